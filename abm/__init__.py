@@ -1,0 +1,58 @@
+"""A framework for agent-based models of robot swarms driven by personality traits.
+
+Built on Mesa. Implements the building blocks of Givigi & Schwartz, "Swarm Robot Systems
+Based on the Evolution of Personality Traits": trait vectors and their adaptation laws,
+Boltzmann action choice, matrix-game tools, and the machinery to run, sweep and report.
+"""
+
+from abm.agent import PersonalityAgent
+from abm.choice import (
+    as_distribution,
+    boltzmann_choice,
+    boltzmann_probabilities,
+    sample_index,
+    two_action_probability,
+)
+from abm.games import (
+    ZeroSumSolution,
+    best_response_col,
+    best_response_row,
+    col_regret,
+    exploitability,
+    row_regret,
+    solve_zero_sum,
+)
+from abm.model import ScenarioModel
+from abm.traits import (
+    adapt_traits,
+    fictitious_play_drift,
+    normalize_traits,
+    pseudo_inverse_reward,
+    relative_reward_step,
+    reward_share_step,
+    trait_update,
+)
+
+__all__ = [
+    "PersonalityAgent",
+    "ScenarioModel",
+    "ZeroSumSolution",
+    "adapt_traits",
+    "as_distribution",
+    "best_response_col",
+    "best_response_row",
+    "boltzmann_choice",
+    "boltzmann_probabilities",
+    "col_regret",
+    "exploitability",
+    "fictitious_play_drift",
+    "normalize_traits",
+    "pseudo_inverse_reward",
+    "relative_reward_step",
+    "reward_share_step",
+    "row_regret",
+    "sample_index",
+    "solve_zero_sum",
+    "trait_update",
+    "two_action_probability",
+]

@@ -1,0 +1,143 @@
+"""The ``abm`` command line: run a scenario, reproduce the paper's tables and figures.
+
+Every bad input (unknown scenario, unknown parameter, a value out of range) prints one
+line naming the problem and exits with code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from abm.params import parse_params
+from abm.scenarios import check_parameters, load_scenario, model_parameters, scenario_names
+
+EXIT_USAGE = 2
+
+
+class UsageError(ValueError):
+    """A problem with what the user typed (reported in one line, exit code 2)."""
+
+
+def _add_common_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--param",
+        "-p",
+        action="append",
+        metavar="NAME=VALUE",
+        help="a model parameter (repeatable), e.g. --param eta=0.1",
+    )
+    p.add_argument("--seed", type=int, default=None, help="seed of the model's generators")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="abm", description="Personality-trait swarm models (Givigi & Schwartz) on Mesa."
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = sub.add_parser("run", help="run one scenario and print its summary")
+    run.add_argument("scenario", help="scenario name (see `abm list`)")
+    _add_common_run_options(run)
+    run.add_argument("--steps", type=int, default=None, help="stop after this many steps")
+    run.add_argument(
+        "--out", type=Path, default=None, help="write the collected data to this .csv or .parquet"
+    )
+    run.set_defaults(func=cmd_run)
+
+    rep = sub.add_parser("reproduce", help="reproduce the paper's tables and figures")
+    rep.add_argument("--out", type=Path, default=Path("report"), help="output folder")
+    rep.add_argument("--quick", action="store_true", help="fewer replications (< 1 minute)")
+    rep.add_argument(
+        "--only", action="append", default=None, help="run only sections matching this name"
+    )
+    rep.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    rep.set_defaults(func=cmd_reproduce)
+
+    lst = sub.add_parser("list", help="list the installed scenarios and their parameters")
+    lst.set_defaults(func=cmd_list)
+    return parser
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    model_cls = load_scenario(args.scenario)
+    params = parse_params(args.param)
+    check_parameters(model_cls, params)
+    if args.steps is not None and args.steps < 1:
+        raise UsageError(f"--steps must be a positive integer; got {args.steps}")
+    if args.out is not None and args.out.suffix not in (".csv", ".parquet"):
+        raise UsageError(f"--out must end in .csv or .parquet; got {str(args.out)!r}")
+    model = model_cls(**params, rng=args.seed)
+    metrics = model.run(max_steps=args.steps)
+    print(f"{args.scenario}: {model.steps} steps (seed {args.seed})")
+    width = max((len(k) for k in metrics), default=0)
+    for key, value in metrics.items():
+        print(f"  {key:<{width}}  {_show(value)}")
+    if args.out is not None:
+        for path in write_collected(model, args.out):
+            print(f"wrote {path}")
+    return 0
+
+
+def write_collected(model: Any, out: Path) -> list[Path]:
+    """Write a model's DataCollector frames: model rows to ``out``, agent rows beside it."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    dc = model.datacollector
+    frames = [(out, dc.get_model_vars_dataframe())]
+    if dc.agent_reporters:
+        agents = out.with_name(f"{out.stem}_agents{out.suffix}")
+        frames.append((agents, dc.get_agent_vars_dataframe()))
+    written = []
+    for path, df in frames:
+        df = df.map(lambda v: str(v) if isinstance(v, list | tuple) else v)
+        if path.suffix == ".parquet":
+            df.to_parquet(path)
+        else:
+            df.to_csv(path)
+        written.append(path)
+    return written
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from abm.report import run_reproduce
+
+    path = run_reproduce(
+        args.out, quick=args.quick, only=args.only, progress=not args.no_progress
+    )
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    for name in scenario_names():
+        cls = load_scenario(name)
+        params = ", ".join(f"{k}={_show(v)}" for k, v in model_parameters(cls).items())
+        print(f"{name}: {cls.__name__}({params})")
+    return 0
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    text = repr(value) if not isinstance(value, str) else value
+    return text if len(text) <= 70 else text[:67] + "..."
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:  # bad input: one line, exit 2
+        print(f"abm: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("abm: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""Parsing ``--param name=value`` arguments, shared by ``abm run`` and ``abm sweep``.
+
+A value is read as a Python literal where it is one (``3``, ``0.1``, ``True``,
+``[[1, 0], [0, 1]]``, ``'eq47'``), else as a plain string (``eq47``). For sweeps a
+value may also be a list ``a,b,c`` or an inclusive integer range ``start:stop`` or
+``start:stop:step`` (``0:20`` is 0, 1, ..., 20).
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from typing import Any
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_RANGE = re.compile(r"^(-?\d+):(-?\d+)(?::(-?\d+))?$")
+
+
+def parse_literal(text: str) -> Any:
+    """A Python literal if ``text`` is one, else ``text`` itself."""
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def split_assignment(text: str) -> tuple[str, str]:
+    """Split ``name=value``, checking that ``name`` is an identifier."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not _NAME.match(name):
+        raise ValueError(f"--param must look like name=value; got {text!r}")
+    return name, value.strip()
+
+
+def parse_param(text: str) -> tuple[str, Any]:
+    """``name=value`` -> (name, a single value) for ``abm run``."""
+    name, value = split_assignment(text)
+    return name, parse_literal(value)
+
+
+def parse_sweep_param(text: str) -> tuple[str, list[Any]]:
+    """``name=value`` -> (name, list of values) for sweeps: scalar, ``a,b,c`` or ``a:b[:s]``."""
+    name, value = split_assignment(text)
+    m = _RANGE.match(value)
+    if m:
+        start, stop = int(m.group(1)), int(m.group(2))
+        step = int(m.group(3) or 1)
+        if step == 0 or (stop - start) * step < 0:
+            raise ValueError(f"--param {name}: range {value!r} is empty or its step is 0")
+        return name, list(range(start, stop + (1 if step > 0 else -1), step))
+    literal = parse_literal(value)
+    if isinstance(literal, tuple):
+        return name, list(literal)
+    if isinstance(literal, str) and "," in value and not value.startswith("["):
+        return name, [parse_literal(v.strip()) for v in value.split(",")]
+    return name, [literal]
+
+
+def parse_params(items: list[str] | None) -> dict[str, Any]:
+    """Parse repeated ``--param`` options for a single run; later ones win."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        name, value = parse_param(item)
+        out[name] = value
+    return out

@@ -1,0 +1,92 @@
+"""Personality-trait vectors and their adaptation laws (Givigi & Schwartz, sec. 3 and 4.3).
+
+Every function here works on the last axis, so the same call updates one robot's trait
+vector of shape ``(n,)`` or a whole swarm's ``(N, n)`` array at once. None of them ever
+returns NaN for finite input: a zero denominator gives a zero step, a zero sum
+renormalises to the uniform vector.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Below this magnitude a denominator of eq. (26) or (45) counts as zero.
+DENOMINATOR_TOL = 1e-9
+
+
+def normalize_traits(gamma: np.ndarray) -> np.ndarray:
+    """Clip to non-negative and scale to sum 1 along the last axis.  # eq. (4)
+
+    A vector whose clipped entries are all zero becomes the uniform vector (the only
+    point of the simplex that prefers no trait), never NaN.
+    """
+    g = np.clip(np.asarray(gamma, dtype=float), 0.0, None)
+    total = g.sum(axis=-1, keepdims=True)
+    n = g.shape[-1]
+    safe = np.where(total > 0, total, 1.0)
+    return np.where(total > 0, g / safe, 1.0 / n)
+
+
+def trait_update(gamma: np.ndarray, drift: np.ndarray, eta: float) -> np.ndarray:
+    """One step of the general difference equation gamma + eta * F.  # eq. (5)"""
+    return np.asarray(gamma, dtype=float) + eta * np.asarray(drift, dtype=float)
+
+
+def fictitious_play_drift(gamma: np.ndarray, reward: np.ndarray) -> np.ndarray:
+    """Drift F(gamma, E) = E - gamma of the zero-sum game.  # eq. (16)"""
+    return np.asarray(reward, dtype=float) - np.asarray(gamma, dtype=float)
+
+
+def pseudo_inverse_reward(mapping: np.ndarray, best_response: np.ndarray) -> np.ndarray:
+    """Trait rewards E = A^T (A A^T)^-1 beta for a best response beta.  # eq. (14)-(15)
+
+    ``mapping`` is the (strategies x traits) matrix A of eq. (13), of full row rank.
+    """
+    a = np.asarray(mapping, dtype=float)
+    return a.T @ np.linalg.solve(a @ a.T, np.asarray(best_response, dtype=float))
+
+
+def relative_reward_step(
+    delta_reward: np.ndarray, *, tol: float = DENOMINATOR_TOL, clip: float | None = None
+) -> np.ndarray:
+    """Step Delta gamma_i = Delta E_i / sum_j Delta E_j.  # eq. (26)
+
+    ``delta_reward`` holds the change of each trait's reward since the last step. Where
+    ``|sum_j Delta E_j| < tol`` the step is zero (no information, no move). ``clip``
+    bounds each component to ``[-clip, clip]``: a denominator near zero otherwise
+    produces steps of any size.
+    """
+    return _share(delta_reward, tol=tol, clip=clip)
+
+
+def reward_share_step(
+    reward: np.ndarray, *, tol: float = DENOMINATOR_TOL, clip: float | None = None
+) -> np.ndarray:
+    """Step Delta gamma_i = Delta E_i / sum_j E_j, with E in place of Delta E.  # eq. (45)
+
+    The paper's eq. (45) divides by the sum of the rewards themselves rather than of
+    their changes; this is that variant, with the same zero-denominator rule as
+    :func:`relative_reward_step`.
+    """
+    return _share(reward, tol=tol, clip=clip)
+
+
+def adapt_traits(
+    gamma: np.ndarray, step: np.ndarray, eta: float, *, normalize: bool = True
+) -> np.ndarray:
+    """Adaptation law gamma(t) = gamma(t-1) + eta * Delta gamma(t).  # eq. (27) / (44)
+
+    With ``normalize`` the result is clipped at zero and renormalised (eq. 4).
+    """
+    out = trait_update(gamma, step, eta)
+    return normalize_traits(out) if normalize else out
+
+
+def _share(x: np.ndarray, *, tol: float, clip: float | None) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    denom = x.sum(axis=-1, keepdims=True)
+    ok = np.abs(denom) >= tol
+    out = np.where(ok, x / np.where(ok, denom, 1.0), 0.0)
+    if clip is not None:
+        out = np.clip(out, -clip, clip)
+    return out

@@ -1,0 +1,148 @@
+"""Parameter validation at the boundary of every model and command.
+
+One small set of helpers, in the manner of scikit-learn's ``_param_validation``: each
+check names the parameter, the value received and what is accepted, and raises
+``ValueError`` (the command line turns it into one line and exit code 2).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+
+def _fmt(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def check_number(
+    name: str,
+    value: Any,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+) -> float:
+    """Return ``value`` as a finite float inside the given interval, or raise.
+
+    >>> check_number("eta", 0.1, low=0, high=1, low_inclusive=False)
+    0.1
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a real number; got {_fmt(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite; got {_fmt(value)}")
+    interval = _interval(low, high, low_inclusive, high_inclusive)
+    if low is not None and (value < low or (value == low and not low_inclusive)):
+        raise ValueError(f"{name} must be in {interval}; got {_fmt(value)}")
+    if high is not None and (value > high or (value == high and not high_inclusive)):
+        raise ValueError(f"{name} must be in {interval}; got {_fmt(value)}")
+    return value
+
+
+def check_int(name: str, value: Any, *, low: int | None = None, high: int | None = None) -> int:
+    """Return ``value`` as an int inside ``[low, high]``, or raise."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise ValueError(f"{name} must be an integer; got {_fmt(value)}")
+    value = int(value)
+    interval = _interval(low, high, True, True, integer=True)
+    if (low is not None and value < low) or (high is not None and value > high):
+        raise ValueError(f"{name} must be an integer in {interval}; got {_fmt(value)}")
+    return value
+
+
+def check_choice(name: str, value: Any, options: Iterable[Any]) -> Any:
+    """Return ``value`` if it is one of ``options``, or raise naming them all."""
+    options = list(options)
+    if value not in options:
+        accepted = ", ".join(repr(o) for o in options)
+        raise ValueError(f"{name} must be one of {accepted}; got {_fmt(value)}")
+    return value
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """Return ``value`` if it is a bool (or numpy bool), or raise."""
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name} must be True or False; got {_fmt(value)}")
+    return bool(value)
+
+
+def check_matrix(
+    name: str,
+    value: Any,
+    *,
+    shape: tuple[int | None, int | None] | None = None,
+    square: bool = False,
+    nonnegative: bool = False,
+    min_rows: int = 1,
+    min_cols: int = 1,
+) -> np.ndarray:
+    """Return ``value`` as a finite 2-D float array, or raise.
+
+    ``shape`` may hold ``None`` for a free dimension.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a 2-D matrix of numbers; got {_fmt(value)}") from None
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D matrix; got an array with {arr.ndim} dimension(s)")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must contain only finite numbers (no NaN or inf)")
+    rows, cols = arr.shape
+    if rows < min_rows or cols < min_cols:
+        raise ValueError(
+            f"{name} must have at least {min_rows} row(s) and {min_cols} column(s); "
+            f"got shape {arr.shape}"
+        )
+    if square and rows != cols:
+        raise ValueError(f"{name} must be square; got shape {arr.shape}")
+    if shape is not None:
+        want_r, want_c = shape
+        if (want_r is not None and rows != want_r) or (want_c is not None and cols != want_c):
+            shown = tuple("any" if s is None else s for s in shape)
+            raise ValueError(f"{name} must have shape {shown}; got {arr.shape}")
+    if nonnegative and np.any(arr < 0):
+        raise ValueError(f"{name} must be non-negative")
+    return arr
+
+
+def check_vector(
+    name: str, value: Any, *, length: int | None = None, nonnegative: bool = False
+) -> np.ndarray:
+    """Return ``value`` as a finite 1-D float array, or raise."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a vector of numbers; got {_fmt(value)}") from None
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D vector; got an array with {arr.ndim} dimension(s)")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must contain only finite numbers (no NaN or inf)")
+    if length is not None and arr.shape[0] != length:
+        raise ValueError(f"{name} must have length {length}; got {arr.shape[0]}")
+    if nonnegative and np.any(arr < 0):
+        raise ValueError(f"{name} must be non-negative; got {_fmt(arr.tolist())}")
+    return arr
+
+
+def _interval(low, high, low_inclusive, high_inclusive, integer=False) -> str:
+    if integer:
+        lo = "-inf" if low is None else str(low)
+        hi = "inf" if high is None else str(high)
+        return f"[{lo}, {hi}]"
+    left = "[" if (low is not None and low_inclusive) else "("
+    right = "]" if (high is not None and high_inclusive) else ")"
+    lo = "-inf" if low is None else f"{low:g}"
+    hi = "inf" if high is None else f"{high:g}"
+    return f"{left}{lo}, {hi}{right}"

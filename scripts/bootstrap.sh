@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Create .venv with Python >= 3.12 and install the project with all its extras.
+# Usage: bash scripts/bootstrap.sh            (installs into ./.venv)
+# Safe to run again: an existing .venv is reused and brought up to date.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+find_python() {
+  local candidates=(python3.13 python3.12 python3)
+  local root
+  root=$(pyenv root 2>/dev/null || true)
+  if [ -n "$root" ]; then
+    for v in "$root"/versions/3.1[2-9]*/bin/python3; do candidates+=("$v"); done
+  fi
+  for c in "${candidates[@]}"; do
+    if command -v "$c" >/dev/null 2>&1 || [ -x "$c" ]; then
+      if "$c" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else 1)' 2>/dev/null; then
+        echo "$c"; return 0
+      fi
+    fi
+  done
+  return 1
+}
+
+if [ ! -x .venv/bin/python ]; then
+  PY=$(find_python) || { echo "bootstrap: no Python >= 3.12 found (python3.12, python3.13 or pyenv)" >&2; exit 1; }
+  echo "bootstrap: creating .venv with $PY ($("$PY" --version))"
+  "$PY" -m venv .venv
+fi
+.venv/bin/python -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
+.venv/bin/python -m pip install --quiet -e ".[all]"
+echo "bootstrap: ready ($(.venv/bin/python --version), $(.venv/bin/python -c 'import mesa; print("mesa", mesa.__version__)'))"
