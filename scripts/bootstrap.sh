@@ -29,4 +29,15 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
 .venv/bin/python -m pip install --quiet -e ".[all]"
+# The browser tests (tests/viz) drive Debian's Chromium through Playwright; a test tool's
+# own browser download does not work offline, so install the system package (as root).
+if ! command -v chromium >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "bootstrap: installing chromium (apt-get) for the browser tests"
+    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; } \
+      >/dev/null 2>&1 || echo "bootstrap: could not install chromium" >&2
+  else
+    echo "bootstrap: chromium not found (install it as root: apt-get install chromium)" >&2
+  fi
+fi
 echo "bootstrap: ready ($(.venv/bin/python --version), $(.venv/bin/python -c 'import mesa; print("mesa", mesa.__version__)'))"
