@@ -30,6 +30,7 @@ from abm.traits import (
     pseudo_inverse_reward,
     relative_reward_step,
     reward_share_step,
+    right_pseudo_inverse,
     trait_update,
 )
 
@@ -50,6 +51,7 @@ __all__ = [
     "pseudo_inverse_reward",
     "relative_reward_step",
     "reward_share_step",
+    "right_pseudo_inverse",
     "row_regret",
     "sample_index",
     "solve_zero_sum",

@@ -59,6 +59,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     lst = sub.add_parser("list", help="list the installed scenarios and their parameters")
     lst.set_defaults(func=cmd_list)
+
+    viz = sub.add_parser("viz", help="explore a scenario in the browser (Solara)")
+    viz.add_argument("scenario", help="scenario name (see `abm list`)")
+    viz.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    viz.add_argument("--port", type=int, default=8765, help="port to listen on (default 8765)")
+    viz.set_defaults(func=cmd_viz)
     return parser
 
 
@@ -104,9 +110,7 @@ def write_collected(model: Any, out: Path) -> list[Path]:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from abm.report import run_reproduce
 
-    path = run_reproduce(
-        args.out, quick=args.quick, only=args.only, progress=not args.no_progress
-    )
+    path = run_reproduce(args.out, quick=args.quick, only=args.only, progress=not args.no_progress)
     print(f"wrote {path}")
     return 0
 
@@ -117,6 +121,42 @@ def cmd_list(args: argparse.Namespace) -> int:
         params = ", ".join(f"{k}={_show(v)}" for k, v in model_parameters(cls).items())
         print(f"{name}: {cls.__name__}({params})")
     return 0
+
+
+def scenario_app(name: str) -> Path:
+    """The SolaraViz page of a scenario: ``app.py`` beside its Model's module."""
+    import importlib.util
+
+    package = load_scenario(name).__module__.rpartition(".")[0]
+    spec = importlib.util.find_spec(package)
+    folders = list(spec.submodule_search_locations or []) if spec else []
+    for folder in folders:
+        app = Path(folder) / "app.py"
+        if app.is_file():
+            return app
+    raise UsageError(f"scenario {name!r} has no browser app (no app.py in {package})")
+
+
+def viz_command(app: Path, host: str, port: int) -> list[str]:
+    """The ``solara run`` command line that serves ``app`` on ``host:port``."""
+    return [
+        *(sys.executable, "-m", "solara", "run", str(app)),
+        *("--host", host, "--port", str(port), "--no-open", "--production"),
+    ]
+
+
+def cmd_viz(args: argparse.Namespace) -> int:
+    import os
+    import subprocess
+
+    if not 0 < args.port < 65536:
+        raise UsageError(f"--port must be between 1 and 65535; got {args.port}")
+    app = scenario_app(args.scenario)
+    # Solara's assets come from solara-assets in the venv; nothing is fetched or reported.
+    env = {**os.environ, "SOLARA_TELEMETRY_MIXPANEL_ENABLE": "False"}
+    print(f"abm viz: {args.scenario} at http://{args.host}:{args.port}/ (Ctrl+C stops)")
+    sys.stdout.flush()
+    return subprocess.call(viz_command(app, args.host, args.port), env=env)
 
 
 def _show(value: Any) -> str:

@@ -80,7 +80,6 @@ def solve_zero_sum(payoff: np.ndarray) -> ZeroSumSolution:
     player's strategy is the dual (minimise w subject to M y <= w).
     """
     m = check_matrix("payoff", payoff)
-    rows, cols = m.shape
     x, v = _maximin(m)
     y, w = _maximin(-m.T)
     if abs(v + w) > 1e-7 * max(1.0, abs(v)):

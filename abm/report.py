@@ -64,9 +64,7 @@ class Section:
 
     def verdict(self, item: str, paper: str, ours: str, reproduced: bool, why: str = "") -> None:
         """Record paper vs ours with a verdict; shown as a table at the end of the section."""
-        self.verdicts.append(
-            Verdict(item, paper, ours, REPRODUCED if reproduced else DIFFERS, why)
-        )
+        self.verdicts.append(Verdict(item, paper, ours, REPRODUCED if reproduced else DIFFERS, why))
 
     def render(self) -> str:
         parts = [f"## {self.title}", *self.blocks]
@@ -108,7 +106,9 @@ class Report:
         vs = self.verdicts()
         if vs:
             n_ok = sum(v.verdict == REPRODUCED for v in vs)
-            head.append(f"**{n_ok} of {len(vs)} checks reproduced**; each section says why the rest differ.")
+            head.append(
+                f"**{n_ok} of {len(vs)} checks reproduced**; each section says why the rest differ."
+            )
         path = self.out_dir / "report.md"
         path.write_text("\n\n".join([*head, *(s.render() for s in self.sections)]) + "\n")
         return path
@@ -121,7 +121,11 @@ def reproduce_sections() -> list[tuple[str, Callable[[Report], None]]]:
 
 
 def run_reproduce(
-    out_dir: str | Path, *, quick: bool = False, only: list[str] | None = None, progress: bool = True
+    out_dir: str | Path,
+    *,
+    quick: bool = False,
+    only: list[str] | None = None,
+    progress: bool = True,
 ) -> Path:
     """Run every section (or those whose name contains one of ``only``) and write the report."""
     report = Report(out_dir, quick=quick, progress=progress)

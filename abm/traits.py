@@ -37,13 +37,21 @@ def fictitious_play_drift(gamma: np.ndarray, reward: np.ndarray) -> np.ndarray:
     return np.asarray(reward, dtype=float) - np.asarray(gamma, dtype=float)
 
 
+def right_pseudo_inverse(mapping: np.ndarray) -> np.ndarray:
+    """A^T (A A^T)^-1 for a (strategies x traits) matrix A of full row rank.  # eq. (14)-(15)
+
+    Precompute it once per player: then A @ (it @ beta) == beta exactly (up to rounding).
+    """
+    a = np.asarray(mapping, dtype=float)
+    return np.linalg.solve(a @ a.T, a).T
+
+
 def pseudo_inverse_reward(mapping: np.ndarray, best_response: np.ndarray) -> np.ndarray:
     """Trait rewards E = A^T (A A^T)^-1 beta for a best response beta.  # eq. (14)-(15)
 
     ``mapping`` is the (strategies x traits) matrix A of eq. (13), of full row rank.
     """
-    a = np.asarray(mapping, dtype=float)
-    return a.T @ np.linalg.solve(a @ a.T, np.asarray(best_response, dtype=float))
+    return right_pseudo_inverse(mapping) @ np.asarray(best_response, dtype=float)
 
 
 def relative_reward_step(

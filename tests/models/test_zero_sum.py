@@ -1,0 +1,188 @@
+"""Scenario 1: personality-trait fictitious play (sec. 4.2, Algorithm 2, Tables 2-3)."""
+
+import subprocess
+import sys
+
+import nashpy
+import numpy as np
+import pandas as pd
+import pytest
+
+from abm.games import best_response_row
+from models.zero_sum import ZeroSumGameModel
+from models.zero_sum.model import PAPER_MAPPING_A, PAPER_MAPPING_B, PAPER_PAYOFF
+
+TABLE3 = {  # the paper's experimental frequencies, percent
+    "A1": 22.04, "A2": 23.93, "A3": 54.03,
+    "B1": 1.05, "B2": 36.10, "B3": 0.02, "B4": 56.39, "B5": 0.0, "B6": 6.44,
+}  # fmt: skip
+
+
+def run_seeds(n_seeds, **params):
+    rows = []
+    for seed in range(n_seeds):
+        model = ZeroSumGameModel(**params, collect_every=10**6, rng=seed)
+        rows.append(model.run())
+    return pd.DataFrame(rows)
+
+
+@pytest.fixture(scope="module")
+def classic_fp():
+    """Table 3's setting: eta = 1 with beliefs first (classic fictitious play), 20 seeds."""
+    return run_seeds(20, eta=1.0, update_order="beliefs-first", n_iterations=5000)
+
+
+@pytest.fixture(scope="module")
+def literal():
+    """The paper's stated setting: eta = 0.1, traits before frequencies, 20 seeds."""
+    return run_seeds(20, eta=0.1, update_order="paper", n_iterations=5000)
+
+
+def test_defaults_are_the_papers_game():
+    model = ZeroSumGameModel(rng=0)
+    np.testing.assert_array_equal(model.payoff, PAPER_PAYOFF)
+    np.testing.assert_array_equal(model.mapping_a, PAPER_MAPPING_A)
+    np.testing.assert_array_equal(model.mapping_b, PAPER_MAPPING_B)
+    assert model.player_a.traits.shape == (5,) and model.player_b.traits.shape == (10,)
+    assert model.eta == 0.1 and model.update_order == "paper"
+    assert np.all((model.player_a.traits >= 0) & (model.player_a.traits <= 1))
+
+
+def test_strategy_recursion_identity():
+    """A (A^T (A A^T)^-1) = I makes q(t+1) = (1 - eta) q(t) + eta beta exactly."""
+    model = ZeroSumGameModel(eta=0.1, rng=5)
+    for _ in range(200):
+        before = {p: (p.raw_strategy.copy(), best_response_row(p.payoff, p.belief)) for p in
+                  (model.player_a, model.player_b)}  # fmt: skip
+        model.step()
+        for p, (q, beta) in before.items():
+            np.testing.assert_allclose(p.raw_strategy, 0.9 * q + 0.1 * beta, atol=1e-12)
+
+
+def test_empirical_frequency_is_running_average_eq12():
+    model = ZeroSumGameModel(rng=3, n_iterations=300)
+    seen_b = []
+    for _ in range(300):
+        model.step()
+        seen_b.append(model.player_b.last_action)
+    counts = np.bincount(seen_b, minlength=6) / len(seen_b)
+    np.testing.assert_allclose(model.player_a.belief, counts, atol=1e-12)
+    np.testing.assert_allclose(model.player_b.empirical_frequency, counts, atol=1e-12)
+
+
+def test_table3_classic_fictitious_play(classic_fp):
+    df = classic_fp
+    assert df.exploitability.between(0.045, 0.065).all(), df.exploitability.describe()
+    for label, paper in TABLE3.items():
+        ours = 100 * df[f"freq_{label}"].mean()
+        tol = 3.0 if label in ("B4", "B6") else 2.0
+        assert abs(ours - paper) <= tol, (label, ours, paper)
+    assert abs(df.mean_payoff_b.mean() - 0.071) <= 0.01
+    assert df.freq_B3.mean() < 0.001 and df.freq_B5.mean() < 0.001
+
+
+def test_literal_reading_is_far_from_table3_at_5000(literal):
+    """eta = 0.1 as Algorithm 2 states does not give Table 3 in 5000 iterations."""
+    assert literal.exploitability.between(0.25, 0.36).all(), literal.exploitability.describe()
+
+
+def test_literal_reading_keeps_converging():
+    model = ZeroSumGameModel(eta=0.1, n_iterations=50_000, collect_every=5000, rng=0)
+    model.run()
+    v = model.datacollector.get_model_vars_dataframe().exploitability.to_numpy()
+    assert np.all(np.diff(v[[0, 1, 3, 9]]) < 0), v  # 5k > 10k > 20k > 50k
+    assert 0.05 < v[-1] < 0.12
+
+
+def test_identity_mapping_with_eta1_is_fictitious_play_like_nashpy():
+    """Identity mappings, eta = 1, beliefs first: play is exactly nashpy's fictitious play
+    started from our first round (a generic game, so best responses never tie)."""
+    gen = np.random.default_rng(11)
+    m = gen.normal(size=(4, 5))
+    model = ZeroSumGameModel(
+        payoff=m, eta=1.0, update_order="beliefs-first", n_iterations=400, rng=2
+    )
+    assert np.array_equal(model.mapping_a, np.eye(4)) and np.array_equal(model.mapping_b, np.eye(5))
+    model.step()
+    counts = [model.player_a.action_counts.copy(), model.player_b.action_counts.copy()]
+    theirs = nashpy.Game(m, -m).fictitious_play(iterations=399, play_counts=counts)
+    next(theirs)  # the starting counts
+    for ref in theirs:
+        model.step()
+        np.testing.assert_array_equal(model.player_a.action_counts, ref[0])
+        np.testing.assert_array_equal(model.player_b.action_counts, ref[1])
+
+
+def test_datacollector_columns_and_values():
+    model = ZeroSumGameModel(rng=1, n_iterations=50)
+    model.run()
+    df = model.datacollector.get_model_vars_dataframe()
+    assert len(df) == 50
+    for col in ["payoff_b", "mean_payoff_b", "exploitability", "q_A1", "q_B6", "freq_A3"]:
+        assert col in df
+    np.testing.assert_allclose(df.payoff_b.cumsum() / np.arange(1, 51), df.mean_payoff_b)
+    q = df[[f"q_B{i}" for i in range(1, 7)]].to_numpy()
+    np.testing.assert_allclose(q.sum(axis=1), 1.0)
+    assert (df.exploitability >= 0).all()
+
+
+def test_same_seed_same_data_and_different_seed_differs():
+    def frame(seed):
+        model = ZeroSumGameModel(rng=seed, n_iterations=300)
+        model.run()
+        return model.datacollector.get_model_vars_dataframe()
+
+    pd.testing.assert_frame_equal(frame(7), frame(7))
+    assert not frame(7).equals(frame(8))
+
+
+def test_same_seed_same_data_in_a_fresh_process():
+    code = (
+        "from models.zero_sum import ZeroSumGameModel as Z;"
+        "m = Z(rng=7, n_iterations=300); m.run();"
+        "print(m.datacollector.get_model_vars_dataframe().to_json())"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    model = ZeroSumGameModel(rng=7, n_iterations=300)
+    model.run()
+    assert out.stdout.strip() == model.datacollector.get_model_vars_dataframe().to_json()
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ({"eta": 0.0}, r"eta must be in \(0, 1\]"),
+        ({"eta": 1.5}, r"eta must be in \(0, 1\]"),
+        ({"eta": float("nan")}, "eta must be finite"),
+        ({"payoff": [[1, np.nan], [0, 1]]}, "payoff must contain only finite numbers"),
+        ({"payoff": [1, 2, 3]}, "payoff must be a 2-D matrix"),
+        ({"mapping_a": np.ones((3, 5))}, "mapping_a must have full row rank 3"),
+        ({"mapping_b": np.eye(6)[:, :4]}, "mapping_b must have at least as many traits"),
+        ({"mapping_a": np.eye(4)}, "mapping_a must have one row per strategy"),
+        ({"n_traits_a": 7}, "mapping_a must be given as a matrix when n_traits_a"),
+        ({"mapping_a": np.eye(3), "n_traits_a": 5}, "n_traits_a must equal the number of col"),
+        ({"update_order": "random"}, "update_order must be one of 'paper', 'beliefs-first'"),
+        ({"n_iterations": 0}, "n_iterations must be an integer"),
+        ({"payoff": [[1, -1], [-1, 1]], "mapping_a": "paper"}, "only defined for the paper"),
+        ({"mapping_a": "pseudo"}, "mapping_a must be one of 'paper', 'identity'"),
+    ],
+)
+def test_bad_parameters_are_named(params, message):
+    with pytest.raises(ValueError, match=message):
+        ZeroSumGameModel(**params)
+
+
+def test_other_games_and_mappings_run():
+    model = ZeroSumGameModel(
+        payoff=[[0, -1, 1], [1, 0, -1], [-1, 1, 0]], eta=1.0, update_order="beliefs-first",
+        n_iterations=3000, rng=0,
+    )  # fmt: skip
+    out = model.run()
+    assert out["game_value_b"] == pytest.approx(0.0, abs=1e-9)
+    # fictitious play converges in empirical frequencies for zero-sum games (Robinson 1951)
+    assert out["exploitability"] < 0.05
+    wide = ZeroSumGameModel(
+        payoff=[[1, -1], [-1, 1]], mapping_a=[[1, 0, 0.5], [0, 1, 0.5]], n_iterations=10, rng=0
+    )
+    assert wide.player_a.traits.shape == (3,)
+    wide.run()
