@@ -48,27 +48,31 @@ def _history(model: ZeroSumGameModel):
     return df, x
 
 
-def StrategyFrequencies(model: ZeroSumGameModel):
-    """Empirical action frequencies of A and B (solid) beside the LP optimum (dashed)."""
-    df, x = _history(model)
-    fig = Figure(figsize=(8, 3.4), layout="constrained")
-    players = (
-        (model.player_a, model.solution.row_strategy),
-        (model.player_b, model.solution.col_strategy),
-    )
-    for ax, (player, optimum) in zip(fig.subplots(1, 2, sharey=True), players, strict=True):
+def _frequency_plot(player_name: str, optimum_name: str):
+    """A component: one player's empirical action frequencies beside its LP optimum."""
+
+    def StrategyFrequencies(model: ZeroSumGameModel):
+        df, x = _history(model)
+        player = getattr(model, player_name)
+        optimum = getattr(model.solution, optimum_name)
+        fig = Figure(figsize=(6, 3.6), layout="constrained")
+        ax = fig.subplots()
         for i, p_star in enumerate(optimum):
             label = f"{player.name}{i + 1}"
-            color = f"C{i}"
             if len(df):
-                ax.plot(x, df[f"freq_{label}"], color=color, lw=1.2, label=label)
-            ax.axhline(p_star, color=color, ls="--", lw=0.9)
-        ax.set_title(f"player {player.name}: frequency (solid) vs LP optimum (dashed)", fontsize=9)
+                ax.plot(x, df[f"freq_{label}"], color=f"C{i}", lw=1.2, label=label)
+            ax.axhline(p_star, color=f"C{i}", ls="--", lw=0.9)
+        ax.set_title(
+            f"player {player.name}: action frequencies (solid) vs LP optimum (dashed)", fontsize=9
+        )
         ax.set_xlabel("iteration")
+        ax.set_ylabel("probability")
         ax.set_ylim(-0.02, 1.02)
-        ax.legend(fontsize=7, ncol=2, loc="upper right")
-    fig.axes[0].set_ylabel("probability")
-    return solara.FigureMatplotlib(fig, format="png")
+        if len(df):
+            ax.legend(fontsize=7, ncol=3, loc="upper right")
+        return solara.FigureMatplotlib(fig, format="png")
+
+    return StrategyFrequencies
 
 
 def Exploitability(model: ZeroSumGameModel):
@@ -92,13 +96,18 @@ def Summary(model: ZeroSumGameModel):
     v12 = model.exploitability_empirical
     lines = [
         f"**Iteration {model.steps}** of {model.n_iterations}, eta = {model.eta:g}",
+        "",
         f"- exploitability V12 = {v12:.4f}" if model.steps else "- exploitability V12 = n/a",
         f"- mean payoff to B = {model.mean_payoff_b:.4f} "
         f"(game value to B = {model.solution.col_value:.4f})",
-        "- A: " + _vector(model.player_a.empirical_frequency, model.solution.row_strategy),
-        "- B: " + _vector(model.player_b.empirical_frequency, model.solution.col_strategy),
+        "- A's frequencies (LP optimum): "
+        + _vector(model.player_a.empirical_frequency, model.solution.row_strategy),
+        "- B's frequencies (LP optimum): "
+        + _vector(model.player_b.empirical_frequency, model.solution.col_strategy),
     ]
-    return solara.Markdown("\n".join(lines))
+    with solara.Column(classes=["abm-summary"]) as summary:
+        solara.Markdown("\n".join(lines))
+    return summary
 
 
 def _vector(freq: np.ndarray, optimum: np.ndarray) -> str:
@@ -111,7 +120,12 @@ def Page():
     model = solara.use_memo(lambda: ZeroSumGameModel(rng=42), dependencies=[])
     return SolaraViz(
         model,
-        components=[StrategyFrequencies, Exploitability, Summary],
+        components=[
+            _frequency_plot("player_a", "row_strategy"),
+            _frequency_plot("player_b", "col_strategy"),
+            Exploitability,
+            Summary,
+        ],
         model_params=model_params,
         render_interval=25,
         name="Zero-sum game: personality-trait fictitious play",
