@@ -114,9 +114,12 @@ class Report:
         return path
 
 
-def reproduce_sections() -> list[tuple[str, Callable[[Report], None]]]:
-    """The installed report sections, in order of their entry-point names."""
+def reproduce_sections(only: list[str] | None = None) -> list[tuple[str, Callable]]:
+    """The installed report sections (those whose name contains one of ``only``, if
+    given), in order of their entry-point names; only the chosen ones are imported."""
     eps = sorted(entry_points(group=GROUP), key=lambda ep: ep.name)
+    if only:
+        eps = [ep for ep in eps if any(o in ep.name for o in only)]
     return [(ep.name, ep.load()) for ep in eps]
 
 
@@ -129,9 +132,11 @@ def run_reproduce(
 ) -> Path:
     """Run every section (or those whose name contains one of ``only``) and write the report."""
     report = Report(out_dir, quick=quick, progress=progress)
-    for name, fn in reproduce_sections():
-        if only and not any(o in name for o in only):
-            continue
+    sections = reproduce_sections(only)
+    if only and not sections:
+        names = ", ".join(ep.name for ep in entry_points(group=GROUP))
+        raise ValueError(f"--only must match one of the report sections {names}; got {only}")
+    for _name, fn in sections:
         fn(report)
     return report.write()
 

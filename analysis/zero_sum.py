@@ -1,0 +1,207 @@
+"""Zero-sum game (sec. 4.2): Table 2 against the exact LP, Table 3 under two readings,
+and the exploitability (Theorem 1's Lyapunov function) falling over iterations."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from abm.games import solve_zero_sum
+from abm.report import Report
+from models.zero_sum import ZeroSumGameModel
+from models.zero_sum.model import PAPER_PAYOFF
+
+#: Table 2 (optimal frequencies, percent, as printed).
+TABLE2 = {"A1": 24, "A2": 21, "A3": 55, "B1": 0, "B2": 36, "B3": 0, "B4": 57, "B5": 0, "B6": 7}
+#: Table 3 (experimental frequencies, percent).
+TABLE3 = {
+    "A1": 22.04, "A2": 23.93, "A3": 54.03,
+    "B1": 1.05, "B2": 36.10, "B3": 0.02, "B4": 56.39, "B5": 0.0, "B6": 6.44,
+}  # fmt: skip
+PAPER_MEAN_PAYOFF_B = 0.0710
+LABELS = list(TABLE2)
+
+READINGS = {
+    "classic FP (eta=1, beliefs first)": {"eta": 1.0, "update_order": "beliefs-first"},
+    "literal (eta=0.1, paper order)": {"eta": 0.1, "update_order": "paper"},
+}
+
+
+def run_reading(params: dict, seeds: list[int], n_iterations: int, every: int, report: Report):
+    """Run one reading over seeds: (end-of-run rows, per-iteration frames)."""
+    rows, frames = [], []
+    for seed in report.progress(seeds, desc=f"zero-sum eta={params['eta']}"):
+        model = ZeroSumGameModel(**params, n_iterations=n_iterations, collect_every=every, rng=seed)
+        rows.append({"seed": seed, **model.run()})
+        df = model.datacollector.get_model_vars_dataframe()
+        df["iteration"] = np.arange(1, len(df) + 1) * every
+        df.loc[df.index[-1], "iteration"] = n_iterations
+        df["seed"] = seed
+        frames.append(df)
+    return pd.DataFrame(rows), pd.concat(frames, ignore_index=True)
+
+
+def reproduce(report: Report) -> None:
+    """Add the zero-sum section to the report."""
+    sec = report.section("Scenario 1: zero-sum game (sec. 4.2, Algorithm 2, Tables 2-3)")
+    n_seeds = 5 if report.quick else 20
+    long_iters = 10_000 if report.quick else 50_000
+    seeds = list(range(n_seeds))
+
+    # -- Table 2 -----------------------------------------------------------------------
+    sol = solve_zero_sum(PAPER_PAYOFF)
+    lp = dict(zip(LABELS, np.concatenate([sol.row_strategy, sol.col_strategy]), strict=True))
+    sec.text(
+        "**Table 2** is the exact solution of the 3x6 game (eq. 9), computed by "
+        "`abm.games.solve_zero_sum` (linear programming, HiGHS): A = (5/21, 3/14, 23/42), "
+        f"B = (0, 5/14, 0, 4/7, 0, 1/14); the value to B is {sol.col_value:.6f} = 1/14 "
+        "(the paper rounds it to 0.07)."
+    )
+    sec.table(
+        [{"strategy": k, "paper (%)": TABLE2[k], "LP (%)": 100 * lp[k]} for k in LABELS],
+        floatfmt=".2f",
+    )
+    rounded_ok = all(round(100 * lp[k]) == TABLE2[k] for k in LABELS)
+    sec.verdict(
+        "Table 2 optimal strategies",
+        "24/21/55; 0/36/0/57/0/7 %",
+        "/".join(f"{100 * lp[k]:.1f}" for k in LABELS[:3])
+        + "; "
+        + "/".join(f"{100 * lp[k]:.1f}" for k in LABELS[3:])
+        + " %",
+        rounded_ok,
+        "LP optimum equals Table 2 to the printed precision",
+    )
+    sec.verdict(
+        "Game value to B", "0.07", f"{sol.col_value:.4f} (1/14)", abs(sol.col_value - 0.07) < 5e-3
+    )
+
+    # -- Table 3 under both readings ----------------------------------------------------
+    results = {}
+    for name, params in READINGS.items():
+        results[name] = run_reading(params, seeds, 5000, 10, report)
+    rows = []
+    for k in LABELS:
+        row = {"strategy": k, "optimal (%)": 100 * lp[k], "paper Table 3 (%)": TABLE3[k]}
+        for name, (df, _) in results.items():
+            col = 100 * df[f"freq_{k}"]
+            row[f"{name}: mean (%)"] = col.mean()
+            row[f"{name}: sd over seeds"] = col.std(ddof=1)
+        rows.append(row)
+    payoff_row = {"strategy": "mean B payoff", "optimal (%)": sol.col_value,
+                  "paper Table 3 (%)": PAPER_MEAN_PAYOFF_B}  # fmt: skip
+    expl_row = {"strategy": "exploitability V1+V2", "optimal (%)": 0.0, "paper Table 3 (%)": "-"}
+    for name, (df, _) in results.items():
+        payoff_row[f"{name}: mean (%)"] = df.mean_payoff_b.mean()
+        payoff_row[f"{name}: sd over seeds"] = df.mean_payoff_b.std(ddof=1)
+        expl_row[f"{name}: mean (%)"] = df.exploitability.mean()
+        expl_row[f"{name}: sd over seeds"] = df.exploitability.std(ddof=1)
+    sec.text(
+        f"**Table 3** reports the *empirical action frequencies over the run* (not the final "
+        f"strategies q, which at 5000 iterations sit at a vertex). Both readings, {n_seeds} "
+        "seeds x 5000 iterations; frequencies in percent, the last two rows in payoff units."
+    )
+    sec.table([*rows, payoff_row, expl_row], floatfmt=".3f")
+
+    fp, _ = results["classic FP (eta=1, beliefs first)"]
+    lit, _ = results["literal (eta=0.1, paper order)"]
+    worst = max(
+        abs(100 * fp[f"freq_{k}"].mean() - TABLE3[k]) - (1.0 if k in ("B4", "B6") else 0.0)
+        for k in LABELS
+    )
+    sec.verdict(
+        "Table 3 frequencies (classic FP reading)",
+        "22.0/23.9/54.0; 1.1/36.1/0.0/56.4/0.0/6.4 %",
+        "/".join(f"{100 * fp[f'freq_{k}'].mean():.1f}" for k in LABELS[:3])
+        + "; "
+        + "/".join(f"{100 * fp[f'freq_{k}'].mean():.1f}" for k in LABELS[3:])
+        + " %",
+        worst <= 2.0,
+        "within 2 points of Table 3 (B4, B6 within 3) with eta = 1",
+    )
+    sec.verdict(
+        "Mean payoff to B (classic FP reading)",
+        "0.0710",
+        f"{fp.mean_payoff_b.mean():.4f} +- {fp.mean_payoff_b.std(ddof=1):.4f}",
+        abs(fp.mean_payoff_b.mean() - PAPER_MEAN_PAYOFF_B) <= 0.01,
+    )
+    sec.verdict(
+        "B3 and B5 almost never used, B5 never",
+        "0.02 %, 0 %",
+        f"{100 * fp.freq_B3.mean():.3f} %, {100 * fp.freq_B5.mean():.3f} %",
+        fp.freq_B3.mean() < 1e-3 and fp.freq_B5.mean() < 1e-3,
+    )
+    sec.verdict(
+        "Table 3 with the stated eta = 0.1 (literal reading)",
+        "exploitability ~0.05 (Table 3)",
+        f"exploitability {lit.exploitability.mean():.3f} "
+        f"[{lit.exploitability.min():.3f}, {lit.exploitability.max():.3f}]",
+        bool(lit.exploitability.max() < 0.065),
+        "Algorithm 2's eta = 0.1 converges too slowly: Table 3 is not what it gives in 5000 "
+        "iterations (see docs/paper-notes.md)",
+    )
+
+    # -- the literal reading keeps converging ----------------------------------------------
+    long_seeds = seeds[:3]
+    _, long_frames = run_reading(
+        READINGS["literal (eta=0.1, paper order)"], long_seeds, long_iters, 100, report
+    )
+    at = long_frames.groupby("iteration").exploitability.mean()
+    checkpoints = [c for c in (1000, 5000, 10_000, 20_000, 50_000) if c <= long_iters]
+    sec.text(
+        f"The literal reading is not wrong, only slow: over {long_iters} iterations "
+        f"({len(long_seeds)} seeds) its exploitability keeps falling: "
+        + ", ".join(f"{at.loc[c]:.3f} at {c}" for c in checkpoints)
+        + "."
+    )
+    sec.verdict(
+        "Literal reading converges (Theorem 1)",
+        "V1+V2 -> 0",
+        f"{at.loc[checkpoints[0]]:.3f} -> {at.loc[checkpoints[-1]]:.3f}",
+        bool(np.all(np.diff([at.loc[c] for c in checkpoints]) < 0)),
+        "monotone decrease of the mean over seeds at the checkpoints",
+    )
+
+    # -- figures ---------------------------------------------------------------------------
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, (name, (_, frames)) in zip(axes, results.items(), strict=True):
+        for col, style in (("exploitability", "-"), ("exploitability_q", ":")):
+            g = frames.groupby("iteration")[col]
+            mean, lo, hi = g.mean(), g.quantile(0.05), g.quantile(0.95)
+            label = "at empirical frequencies" if col == "exploitability" else "at strategies q"
+            ax.plot(mean.index, mean, style, label=label)
+            ax.fill_between(mean.index, lo, hi, alpha=0.2)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(name)
+        ax.set_xlabel("iteration")
+    axes[0].set_ylabel("exploitability V1 + V2 (eq. 22-25)")
+    axes[0].legend()
+    sec.figure(
+        fig,
+        "zero_sum_exploitability",
+        f"Exploitability (the Lyapunov function of Theorem 1) over iterations, mean and "
+        f"5-95% band over {n_seeds} seeds, for both readings.",
+    )
+
+    _, frames = results["classic FP (eta=1, beliefs first)"]
+    one = frames[frames.seed == seeds[0]]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for ax, player, keys in ((axes[0], "A", LABELS[:3]), (axes[1], "B", LABELS[3:])):
+        for k in keys:
+            (line,) = ax.plot(one.iteration, one[f"freq_{k}"], label=k)
+            ax.axhline(lp[k], color=line.get_color(), ls="--", lw=0.8)
+        ax.set_xscale("log")
+        ax.set_title(f"player {player}: empirical frequencies (dashed: LP optimum)")
+        ax.set_xlabel("iteration")
+        ax.legend(ncol=3, fontsize=8)
+    sec.figure(
+        fig,
+        "zero_sum_frequencies",
+        "Empirical strategy frequencies converging to the LP optimum (classic FP reading, "
+        f"seed {seeds[0]}).",
+    )
