@@ -25,11 +25,11 @@ from abm.games import (
 from abm.model import ScenarioModel
 from abm.traits import (
     adapt_traits,
+    delta_over_reward_step,
     fictitious_play_drift,
     normalize_traits,
     pseudo_inverse_reward,
     relative_reward_step,
-    reward_share_step,
     right_pseudo_inverse,
     trait_update,
 )
@@ -45,12 +45,12 @@ __all__ = [
     "boltzmann_choice",
     "boltzmann_probabilities",
     "col_regret",
+    "delta_over_reward_step",
     "exploitability",
     "fictitious_play_drift",
     "normalize_traits",
     "pseudo_inverse_reward",
     "relative_reward_step",
-    "reward_share_step",
     "right_pseudo_inverse",
     "row_regret",
     "sample_index",

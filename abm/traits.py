@@ -64,19 +64,27 @@ def relative_reward_step(
     bounds each component to ``[-clip, clip]``: a denominator near zero otherwise
     produces steps of any size.
     """
-    return _share(delta_reward, tol=tol, clip=clip)
+    return delta_over_reward_step(delta_reward, delta_reward, tol=tol, clip=clip)
 
 
-def reward_share_step(
-    reward: np.ndarray, *, tol: float = DENOMINATOR_TOL, clip: float | None = None
+def delta_over_reward_step(
+    delta_reward: np.ndarray,
+    reward: np.ndarray,
+    *,
+    tol: float = DENOMINATOR_TOL,
+    clip: float | None = None,
 ) -> np.ndarray:
-    """Step Delta gamma_i = Delta E_i / sum_j E_j, with E in place of Delta E.  # eq. (45)
+    """Step Delta gamma_i = Delta E_i / sum_j E_j.  # eq. (45)
 
-    The paper's eq. (45) divides by the sum of the rewards themselves rather than of
-    their changes; this is that variant, with the same zero-denominator rule as
-    :func:`relative_reward_step`.
+    Eq. (45) of Definition 4 divides the change of each reward by the sum of the rewards
+    themselves (eq. 26 divides by the sum of the changes). Same zero-denominator and
+    clipping rules as :func:`relative_reward_step`.
     """
-    return _share(reward, tol=tol, clip=clip)
+    d = np.asarray(delta_reward, dtype=float)
+    den = np.asarray(reward, dtype=float).sum(axis=-1, keepdims=True)
+    ok = np.abs(den) >= tol
+    out = np.where(ok, d / np.where(ok, den, 1.0), 0.0)
+    return np.clip(out, -clip, clip) if clip is not None else out
 
 
 def adapt_traits(
@@ -88,13 +96,3 @@ def adapt_traits(
     """
     out = trait_update(gamma, step, eta)
     return normalize_traits(out) if normalize else out
-
-
-def _share(x: np.ndarray, *, tol: float, clip: float | None) -> np.ndarray:
-    x = np.asarray(x, dtype=float)
-    denom = x.sum(axis=-1, keepdims=True)
-    ok = np.abs(denom) >= tol
-    out = np.where(ok, x / np.where(ok, denom, 1.0), 0.0)
-    if clip is not None:
-        out = np.clip(out, -clip, clip)
-    return out

@@ -8,11 +8,11 @@ from hypothesis.extra.numpy import arrays
 
 from abm.traits import (
     adapt_traits,
+    delta_over_reward_step,
     fictitious_play_drift,
     normalize_traits,
     pseudo_inverse_reward,
     relative_reward_step,
-    reward_share_step,
     right_pseudo_inverse,
     trait_update,
 )
@@ -81,15 +81,25 @@ def test_relative_step_clip_bounds_huge_steps():
     np.testing.assert_array_equal(out, [1.0, -1.0])
 
 
-def test_reward_share_step_is_eq45():
-    np.testing.assert_allclose(reward_share_step([[2.0, 2.0], [0.0, 0.0]]), [[0.5, 0.5], [0, 0]])
+def test_delta_over_reward_step_is_eq45():
+    delta = np.array([[1.0, -1.0], [3.0, 0.0]])
+    reward = np.array([[2.0, 2.0], [0.0, 0.0]])
+    np.testing.assert_allclose(delta_over_reward_step(delta, reward), [[0.25, -0.25], [0, 0]])
+    # with Delta E in place of E it is eq. (26)
+    np.testing.assert_allclose(delta_over_reward_step(reward, reward), relative_reward_step(reward))
 
 
 @given(vectors, vectors, st.floats(0.0, 1.0))
 def test_adaptation_laws_never_nan_and_stay_on_simplex(gamma, reward, eta):
     n = min(len(gamma), len(reward))
     gamma, reward = gamma[:n], reward[:n]
-    for step in (relative_reward_step(reward, clip=1.0), reward_share_step(reward), reward):
+    steps = (
+        relative_reward_step(reward, clip=1.0),
+        delta_over_reward_step(reward, gamma, clip=1.0),
+        delta_over_reward_step(reward, gamma),
+        reward,
+    )
+    for step in steps:
         out = adapt_traits(normalize_traits(gamma), step, eta)
         assert np.all(np.isfinite(out))
         assert np.all(out >= 0)
@@ -109,7 +119,7 @@ def test_adapt_without_normalisation_keeps_raw_values():
     )
 
 
-@pytest.mark.parametrize("fn", [relative_reward_step, reward_share_step])
+@pytest.mark.parametrize("fn", [relative_reward_step, lambda x: delta_over_reward_step(x, x)])
 def test_steps_are_vectorised_over_robots(fn):
     x = np.array([[1.0, 1.0, 2.0], [0.0, 0.0, 0.0], [1.0, -1.0, 0.0]])
     out = fn(x)
