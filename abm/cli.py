@@ -65,7 +65,75 @@ def build_parser() -> argparse.ArgumentParser:
     viz.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     viz.add_argument("--port", type=int, default=8765, help="port to listen on (default 8765)")
     viz.set_defaults(func=cmd_viz)
+    _add_sweep_parser(sub)
     return parser
+
+
+def _add_sweep_parser(sub: Any) -> None:
+    sw = sub.add_parser(
+        "sweep",
+        help="run a replicated parameter sweep into a Parquet folder (resumable)",
+        description="Full factorial sweep; re-running into the same --out resumes it.",
+    )
+    sw.add_argument("scenario", help="scenario name (see `abm list`) or package.module:Class")
+    sw.add_argument(
+        "--param",
+        "-p",
+        action="append",
+        metavar="NAME=VALUES",
+        help="a parameter (repeatable): a range 0:20[:step], a list a,b,c or one value",
+    )
+    sw.add_argument("--replications", "-r", type=int, default=1, help="runs per design point")
+    sw.add_argument("--out", type=Path, required=True, help="output folder (Parquet dataset)")
+    sw.add_argument("--engine", default="processes", help="processes (default), dask or serial")
+    sw.add_argument("--address", default=None, help="dask scheduler to join (tcp://host:8786)")
+    sw.add_argument(
+        "--seed", type=int, default=None, help="root seed (default: the folder's, else fresh)"
+    )
+    sw.add_argument("--max-steps", type=int, default=None, help="stop each run after N steps")
+    sw.add_argument("--chunk-size", type=int, default=None, help="runs per task")
+    sw.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
+    sw.add_argument(
+        "--collect-steps", action="store_true", help="also store per-step DataCollector frames"
+    )
+    sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    sw.set_defaults(func=cmd_sweep)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from abm.params import parse_sweep_param
+    from abm.sweep import Sweep, resume_seed, run_sweep
+
+    params: dict[str, Any] = {}
+    for item in args.param or []:
+        name, values = parse_sweep_param(item)
+        if name in params:
+            raise UsageError(f"--param {name} is given twice")
+        params[name] = values
+    seed = args.seed if args.seed is not None else resume_seed(args.out)
+    sweep = Sweep(
+        args.scenario,
+        params,
+        replications=args.replications,
+        seed=seed,
+        max_steps=args.max_steps,
+        collect_steps=args.collect_steps,
+    )
+    try:
+        summary = run_sweep(
+            sweep,
+            args.out,
+            engine=args.engine,
+            workers=args.workers,
+            address=args.address,
+            chunk_size=args.chunk_size,
+            progress=not args.no_progress,
+        )
+    except KeyboardInterrupt:
+        print("abm sweep: interrupted; re-run the same command to resume", file=sys.stderr)
+        return 130
+    print(f"abm sweep: {summary.line()}; root seed {sweep.seed}; results in {args.out}")
+    return 0 if summary.ok else 1
 
 
 def cmd_run(args: argparse.Namespace) -> int:

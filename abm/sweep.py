@@ -34,6 +34,7 @@ import multiprocessing
 import os
 import time
 import traceback
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import import_module
@@ -43,7 +44,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from abm.scenarios import check_parameters, load_scenario
+from abm.scenarios import check_parameters, load_scenario, model_parameters
 from abm.validation import check_choice, check_int
 
 ENGINES = ("serial", "processes", "dask")
@@ -74,10 +75,11 @@ class Run:
 class Sweep:
     """A full factorial sweep: every combination of ``params`` values, ``replications`` times.
 
-    ``model`` is a Model class (importable by module path, for the parallel engines) or an
-    installed scenario name (``abm list``). A value in ``params`` that is a list (or a
-    range) is the list of values to sweep; anything else is held fixed. To hold a
-    list-valued parameter fixed, wrap it: ``{"payoff": [[[1, -1], [-1, 1]]]}``.
+    ``model`` is a Model class (importable by module path, for the parallel engines), an
+    installed scenario name (``abm list``) or ``"package.module:ClassName"``. A value in
+    ``params`` that is a list (or a range) is the list of values to sweep; anything else
+    is held fixed. To hold a list-valued parameter fixed, wrap it in a list:
+    ``{"payoff": [[[1, -1], [-1, 1]]]}``.
     ``seed`` is the root seed; ``None`` draws fresh entropy, recorded so that the sweep can
     be repeated. ``max_steps`` is passed to ``model.run``. ``collect_steps`` and
     ``collect_agents`` also store the per-step DataCollector model and agent frames.
@@ -99,10 +101,14 @@ class Sweep:
             self.seed = int(np.random.SeedSequence().entropy)
         self.seed = check_int("seed", self.seed, low=0)
         self.params = {name: _as_values(v) for name, v in dict(self.params).items()}
+        if "rng" in self.params:
+            raise ValueError("rng is set for each run from the root seed; give seed= instead")
         check_parameters(self.model_cls, self.params)
 
     @functools.cached_property
     def model_cls(self) -> type:
+        if isinstance(self.model, str) and ":" in self.model:
+            return _import_object(self.model)
         if isinstance(self.model, str):
             return load_scenario(self.model)
         return self.model
@@ -153,9 +159,8 @@ class Sweep:
         m = _read_manifest(Path(out))
         if m is None:
             raise ValueError(f"{str(out)!r} holds no sweep ({MANIFEST} not found)")
-        model = m["scenario"] or _import_object(m["model"])
         return cls(
-            model=model,
+            model=m["scenario"] or m["model"],
             params=m["params"],
             replications=m["replications"],
             seed=m["seed"],
@@ -194,8 +199,8 @@ def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[di
 
     An exception inside the model is recorded in the row (``status="error"`` and the
     exception's message with the line that raised) instead of propagating; ``model`` is
-    then whatever was built (or None). A metric whose name is taken by a parameter or a
-    bookkeeping column is stored as ``metric_<name>``.
+    then whatever was built (or None). A metric whose name is taken by a model parameter
+    or a bookkeeping column is stored as ``metric_<name>``.
     """
     row: dict[str, Any] = {
         "run_id": run.run_id,
@@ -221,9 +226,15 @@ def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[di
         wall_time=time.perf_counter() - start,
         model_steps=getattr(model, "steps", None),
     )
+    taken = row.keys() | _parameter_names(model_cls)
     for k, v in metrics.items():
-        row[f"metric_{k}" if k in row else k] = _cell(v)
+        row[f"metric_{k}" if k in taken else k] = _cell(v)
     return row, model
+
+
+@functools.cache
+def _parameter_names(model_cls: type) -> frozenset[str]:
+    return frozenset(model_parameters(model_cls))
 
 
 def _frames(model: Any, run_id: int) -> tuple[pd.DataFrame | None, pd.DataFrame | None]:
@@ -289,13 +300,19 @@ class SerialExecutor(cf.Executor):
 
 @contextlib.contextmanager
 def open_executor(
-    engine: str = "processes", *, workers: int | None = None, address: str | None = None
+    engine: str = "processes",
+    *,
+    workers: int | None = None,
+    address: str | None = None,
+    start_method: str | None = None,
 ) -> Iterator[tuple[cf.Executor, int]]:
     """An Executor for ``engine`` and its number of parallel slots; shut down on exit.
 
-    ``processes`` uses a ``forkserver`` pool (``spawn`` where there is none), never
-    ``fork``: the parent may hold threads (tqdm, dask). ``dask`` starts a LocalCluster
-    of ``workers`` single-threaded worker processes, or joins the scheduler at ``address``.
+    ``processes`` starts its pool with ``start_method``: by default ``forkserver``
+    (``spawn`` where there is none), not ``fork``, because the parent may hold threads
+    (tqdm, dask, pyarrow); ``"fork"`` starts about a second faster. ``dask`` starts a
+    LocalCluster of ``workers`` single-threaded worker processes, or joins the scheduler
+    at ``address``.
     """
     check_choice("engine", engine, ENGINES)
     if address is not None and engine != "dask":
@@ -307,7 +324,10 @@ def open_executor(
     elif engine == "processes":
         n = workers or os.cpu_count() or 1
         methods = multiprocessing.get_all_start_methods()
-        ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        default = "forkserver" if "forkserver" in methods else "spawn"
+        ctx = multiprocessing.get_context(
+            check_choice("start_method", start_method or default, methods)
+        )
         pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
         try:
             yield pool, n
@@ -336,13 +356,15 @@ def _dask_client(workers: int | None, address: str | None):
             yield client
         return
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
+    with warnings.catch_warnings():  # the scheduler's HTTP port moves if 8787 is taken
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
     with cluster, Client(cluster) as client:
         yield client
 
@@ -361,6 +383,7 @@ class SweepSummary:
     failed: int
     missing: int
     first_error: str | None = None
+    lost_because: str | None = None
 
     @property
     def complete(self) -> bool:
@@ -378,7 +401,9 @@ class SweepSummary:
         if self.first_error:
             text += f" (first: {self.first_error})"
         if self.missing:
-            text += f"; {self.missing} not run (re-run the same sweep to resume)"
+            text += (
+                f"; {self.missing} not run ({self.lost_because}; re-run the same sweep to resume)"
+            )
         return text
 
 
@@ -392,6 +417,7 @@ def run_sweep(
     chunk_size: int | None = None,
     progress: bool = True,
     check_values: bool = True,
+    start_method: str | None = None,
 ) -> SweepSummary:
     """Run ``sweep`` into the folder ``out``, skipping the runs already stored there.
 
@@ -415,9 +441,15 @@ def run_sweep(
             f"{model_cls.__qualname__} is defined inside a function; parallel engines need a "
             "model class importable by module path"
         )
-    _adopt_manifest(sweep, out)
+    if not isinstance(engine, cf.Executor):
+        check_choice("engine", engine, ENGINES)
+        if address is not None and engine != "dask":
+            raise ValueError(f"address is only used with engine 'dask'; got engine {engine!r}")
+    if workers is not None:
+        workers = check_int("workers", workers, low=1)
     if check_values:
         _check_values(sweep)
+    _adopt_manifest(sweep, out)
     done = _prepare_folder(out)
     pending = [r for r in sweep.runs() if r.run_id not in done]
     already = sweep.n_runs - len(pending)
@@ -437,7 +469,7 @@ def run_sweep(
     if isinstance(engine, cf.Executor):
         ctx = contextlib.nullcontext((engine, workers or os.cpu_count() or 1))
     else:
-        ctx = open_executor(engine, workers=workers, address=address)
+        ctx = open_executor(engine, workers=workers, address=address, start_method=start_method)
     try:
         if not pending:
             return summary
@@ -445,6 +477,7 @@ def run_sweep(
             size = chunk_size or max(1, min(200, len(pending) // (8 * slots)))
             chunks = iter(_batched(pending, size))
             in_flight: dict[cf.Future, list[Run]] = {}
+            first_failed: tuple[float, str | None] = (math.inf, None)
 
             def submit_next() -> bool:
                 chunk = next(chunks, None)
@@ -465,16 +498,17 @@ def run_sweep(
                         rows, steps, agents = fut.result()
                     except Exception as exc:  # a worker or the pool died: runs not stored
                         summary.missing += len(chunk)
-                        if summary.first_error is None:
-                            summary.first_error = f"chunk lost: {type(exc).__name__}: {exc}"
+                        summary.lost_because = (
+                            summary.lost_because or f"{type(exc).__name__}: {exc}"
+                        )
                         broken = broken or isinstance(exc, cf.process.BrokenProcessPool)
                         continue
                     _write_chunk(out, chunk, rows, steps, agents, sweep)
                     failed = [r for r in rows if r["status"] != OK]
                     summary.ran += len(rows)
                     summary.failed += len(failed)
-                    if failed and summary.first_error is None:
-                        summary.first_error = f"run {failed[0]['run_id']}: {failed[0]['error']}"
+                    if failed and failed[0]["run_id"] < first_failed[0]:
+                        first_failed = (failed[0]["run_id"], failed[0]["error"])
                     bar.update(len(rows))
                     if summary.failed:
                         bar.set_postfix(failed=summary.failed, refresh=False)
@@ -482,6 +516,8 @@ def run_sweep(
                         submit_next()
             if broken:
                 summary.missing += sum(len(c) for c in chunks)
+            if first_failed[1] is not None:
+                summary.first_error = f"run {first_failed[0]}: {first_failed[1]}"
     finally:
         bar.close()
     return summary
@@ -667,8 +703,12 @@ def _jsonable(params: Mapping[str, list[Any]]) -> dict[str, Any]:
 
 
 def _import_object(ref: str) -> Any:
+    """``"package.module:Name"`` -> the object (ValueError naming ``ref`` if it fails)."""
     module, _, qualname = ref.partition(":")
-    obj = import_module(module)
-    for part in qualname.split("."):
-        obj = getattr(obj, part)
+    try:
+        obj = import_module(module)
+        for part in qualname.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"cannot import the model {ref!r}: {exc}") from None
     return obj
