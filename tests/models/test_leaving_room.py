@@ -68,6 +68,12 @@ def test_walking_throughout_gives_the_best_time_robot_2_blocked_at_the_door():
     assert "".join("W" if a == WALK else "-" for a in m.robots[1].actions) == "WWWWWWWW"
 
 
+def test_printed_start_3_6_would_make_the_best_time_6_seconds():
+    printed = [PAPER_START[0].tolist(), [3.0, 6.0], PAPER_START[2].tolist()]
+    seconds, _ = fastest_evacuation(start_positions=printed)
+    assert seconds == 6 != BEST_TOTAL_TIME
+
+
 # --- the rules of Algorithm 3 -----------------------------------------------------------
 def test_walk_probability_is_eq_32():
     g = np.array([0.3, 0.7])
@@ -147,6 +153,15 @@ def test_a_game_that_hits_the_cap_ends_with_outcome_capped():
     assert not m.running and m.steps == 12
     assert (m.games["outcome"] == "capped").all() and m.games["total_time"].isna().all()
     assert out["n_capped"] == 4 and out["n_evacuated"] == 0 and np.isnan(out["mean_total_time"])
+
+
+def test_two_robots_at_the_door_can_block_each_other_for_good():
+    # 0.9 and 0.7 from the door, 1.14 apart: each step onto the door would overlap the other.
+    starts = [[3.0, 7.1], [3.7, 8.0], [6.0, 1.0]]
+    m = LeavingRoomModel(n_games=2, max_seconds=40, start_positions=starts, rng=0)
+    out = m.run()
+    assert out["n_capped"] == 2 and m.steps == 80
+    assert m.games[["exit_time_1", "exit_time_2"]].isna().all().all()
 
 
 # --- the paper's numbers (bands from the issue; 20 seeds x 100 games) -------------------
