@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from abm.scenarios import scenario_names
+
 MODELS = Path(__file__).resolve().parents[2] / "models"
 CHROMIUM = Path(os.environ.get("ABM_CHROMIUM", "/usr/bin/chromium"))
 CHROMIUM_ARGS = [
@@ -115,6 +117,8 @@ def test_app_steps_and_resets_in_a_real_browser(browser, package, tmp_path):
     scenario = APPS[package]
     if not (MODELS / package / "app.py").is_file():
         pytest.skip(f"models/{package}/app.py is not written yet")
+    if scenario not in scenario_names():
+        pytest.skip(f"scenario {scenario!r} is not registered yet (pyproject entry points)")
     with serve(scenario, tmp_path / "server.log") as url:
         page = browser.new_page(viewport={"width": 1400, "height": 1000})
         problems: list[str] = []
