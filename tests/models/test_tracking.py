@@ -1,0 +1,306 @@
+"""Scenario 3, the target-tracking swarm (Algorithm 4): equivalence, determinism, robustness,
+and the numbers of issue 4 (Tables 6-7, huddling) as statistical checks."""
+
+import math
+import subprocess
+import sys
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from tracking_reference import ReferenceTracking
+
+from abm.choice import two_action_probability
+from models.tracking import READINGS, Reading, RobotState, TargetTrackingModel
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+# ---- the model is the reference algorithm, step by step ---------------------------------
+CONFIGS = [
+    dict(n_robots=10),
+    dict(n_robots=20, shot_model="eq47"),
+    dict(n_robots=8, reading="literal", max_steps=150),
+    dict(n_robots=12, n_courageous=4, shot_model="eq47-10pct", max_steps=250),
+]
+
+
+@pytest.mark.parametrize("kw", CONFIGS, ids=lambda kw: "-".join(map(str, kw.values())))
+def test_every_step_of_a_mission_equals_the_plain_reference(kw):
+    """From the model's exact state (and generator), the loop-based reference takes the same
+    step: the same actions and shots, positions and traits equal to rounding (1e-7)."""
+    model = TargetTrackingModel(rng=3, collect_every=0, **kw)
+    ref = ReferenceTracking(seed=3, **kw)
+    while model.running:
+        ref.load_state(model)
+        before = len(ref.shots)
+        model.step()
+        ref.step()
+        assert [str(r.state) for r in model.robots] == ref.state, model.steps
+        assert [s["robot"] - 1 for s in model.shots[before:]] == [s[0] for s in ref.shots[before:]]
+        np.testing.assert_allclose(model.space.agent_positions, np.c_[ref.x, ref.y], atol=1e-7)
+        np.testing.assert_allclose(model.traits, np.array(ref.traits), atol=1e-7)
+    for mine, theirs in zip(model.shots, ref.shots, strict=True):
+        assert (mine["robot"] - 1, mine["step"]) == theirs[:2]
+        np.testing.assert_allclose(
+            [mine["courage"], mine["fear"], mine["cooperation"]], theirs[4], atol=1e-7
+        )
+
+
+def test_free_running_model_and_reference_agree_until_rounding_grows():
+    """Run side by side without resynchronising: identical to 1e-9 over the first 12 steps.
+    (The dynamics is chaotic: rounding differences grow ~x2.5 per step; see the report.)"""
+    model = TargetTrackingModel(n_robots=10, rng=0, collect_every=0)
+    ref = ReferenceTracking(n_robots=10, seed=0)
+    for _ in range(12):
+        model.step()
+        ref.step()
+        np.testing.assert_allclose(model.space.agent_positions, np.c_[ref.x, ref.y], atol=1e-9)
+        np.testing.assert_allclose(model.traits, np.array(ref.traits), atol=1e-9)
+
+
+def test_positions_and_traits_are_shared_arrays():
+    model = TargetTrackingModel(n_robots=5, rng=1)
+    assert np.shares_memory(model._z, model.space.agent_positions)
+    robot = model.robots[2]
+    assert np.shares_memory(robot.traits, model.traits)
+    model.run(30)
+    assert robot.x == model.space.agent_positions[2, 0]
+
+
+def test_probability_of_uphill_is_the_frameworks_eq43():
+    rng = np.random.default_rng(0)
+    u1, u2 = rng.normal(size=200) * 5, rng.normal(size=200) * 5
+    ours = 0.5 * (1.0 + np.tanh(0.5 * (u1 - u2)))
+    np.testing.assert_allclose(ours, two_action_probability(u1, u2), rtol=1e-14)
+
+
+# ---- events, state, metrics --------------------------------------------------------------
+def test_robot_i_leaves_the_base_at_step_i_and_mission_ends_all_home():
+    model = TargetTrackingModel(n_robots=6, shot_model="eq47", rng=2)
+    model.run()
+    assert [r.launch_step for r in model.robots] == [1, 2, 3, 4, 5, 6]
+    assert not model.running and all(r.state is RobotState.HOME for r in model.robots)
+    m = model.mission_metrics()
+    assert m["total_time"] == model.steps == max(r.home_step for r in model.robots)
+    assert m["n_shot"] + m["n_capped"] + m["n_never_launched"] == 6
+    errors = [s["error"] for s in model.shots]
+    assert m["best_location_error"] == min(errors)
+    assert math.isclose(m["mean_location_error"], float(np.mean(errors)))
+    assert model.metrics() == m
+
+
+def test_cap_sends_robots_home_unrecorded_and_counts_the_unlaunched():
+    model = TargetTrackingModel(n_robots=30, max_steps=20, rng=0)
+    m = model.run()
+    assert model.steps == 20 and not model.running
+    assert m["n_never_launched"] == 10 and m["n_capped"] == 20 - m["n_shot"]
+
+
+def test_table6_uses_the_traits_just_before_the_shot():
+    model = TargetTrackingModel(n_robots=10, shot_model="eq47", rng=4)
+    model.run()
+    shot = [r for r in model.robots if r.traits_at_shot is not None]
+    assert shot
+    for r in shot:
+        assert r.traits[1] > r.traits_at_shot[1]  # the fear bump came after
+        assert math.isclose(r.traits.sum(), 1.0)
+    courage = [r.traits_at_shot[0] for r in shot]
+    assert math.isclose(model.mission_metrics()["courage_mean"], float(np.mean(courage)))
+
+
+def test_courageous_robots_stay_fixed():
+    model = TargetTrackingModel(n_robots=20, n_courageous=5, shot_model="eq47-10pct", rng=1)
+    model.run(100)
+    brave = [r for r in model.robots if r.courageous]
+    assert len(brave) == 5
+    for r in brave:
+        assert r.traits.tolist() == [1.0, 0.0, 0.0]
+
+
+def test_datacollector_histories_and_snapshot():
+    model = TargetTrackingModel(n_robots=8, shot_model="eq47", rng=5)
+    model.run()
+    df = model.datacollector.get_model_vars_dataframe()
+    assert len(df) == model.steps + 1
+    assert {"n_active", "courage", "nn_distance", "n_clusters"} <= set(df.columns)
+    hist = model.robot_history(1)
+    assert {"courage", "fear", "cooperation", "utility", "state", "x", "y"} <= set(hist.columns)
+    assert len(hist) == model.steps + 1
+    snap = model.snapshot()
+    assert len(snap) == 8 and {"x", "y", "state", "courage", "courageous"} <= set(snap.columns)
+
+
+def test_runs_under_mesa_batch_run():
+    import mesa
+
+    rows = mesa.batch_run(
+        TargetTrackingModel,
+        {"n_robots": [5], "shot_model": ["eq47"], "collect_every": [0]},
+        number_processes=1,
+        rng=[1, 2],
+        max_steps=1000,
+        display_progress=False,
+    )
+    assert len(rows) >= 2
+
+
+# ---- determinism -------------------------------------------------------------------------
+SCRIPT = (
+    "from models.tracking import TargetTrackingModel as M;"
+    "m=M(n_robots=10, shot_model='eq47', rng={seed}, collect_every=0); m.run();"
+    "print(repr(m.space.agent_positions.tolist()), repr(m.traits.tolist()), m.shots)"
+)
+
+
+def _fresh(seed):
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT.format(seed=seed)],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    )
+    return out.stdout
+
+
+def test_same_seed_same_mission_in_a_fresh_process():
+    assert _fresh(7) == _fresh(7)
+
+
+def test_different_seed_different_mission():
+    a = TargetTrackingModel(n_robots=10, rng=1, collect_every=0)
+    b = TargetTrackingModel(n_robots=10, rng=2, collect_every=0)
+    a.run(50)
+    b.run(50)
+    assert a.target != b.target
+    assert not np.allclose(a.traits, b.traits)
+
+
+# ---- robustness --------------------------------------------------------------------------
+points = st.sampled_from(["base", "target", "other", "free"])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(points, min_size=2, max_size=7),
+    st.lists(st.floats(-30, 30), min_size=14, max_size=14),
+    st.sampled_from(sorted(READINGS)),
+    st.sampled_from(["eq46", "eq47"]),
+    st.integers(0, 2**16),
+)
+def test_traits_and_probabilities_stay_finite(where, coords, reading, shot, seed):
+    """Coincident robots, robots on the target or base, exactly cancelling gradient sums."""
+    n = len(where)
+    model = TargetTrackingModel(
+        n_robots=n, shot_model=shot, reading=reading, rng=seed, collect_every=0
+    )
+    for _ in range(n):  # launch everyone
+        model.step()
+    for i, kind in enumerate(where):
+        z = {"base": 0j, "target": model.target, "other": complex(model._z[0])}.get(
+            kind, complex(coords[2 * i], coords[2 * i + 1])
+        )
+        model._z[i] = z
+    if n >= 3:  # two robots symmetric about a third: their gradients cancel there
+        model._z[2] = 2 * model._z[0] - model._z[1]
+    for _ in range(5):
+        model.step()
+        for r in model.robots:
+            if r.state is RobotState.ACTIVE or r.traits_at_shot is not None:
+                assert 0.0 <= r.p_uphill <= 1.0 and 0.0 <= r.p_high_risk <= 1.0
+        assert np.all(np.isfinite(model.traits)) and np.all(model.traits >= 0)
+        np.testing.assert_allclose(model.traits.sum(axis=1), 1.0)
+        assert np.all(np.isfinite(model.space.agent_positions))
+
+
+@pytest.mark.parametrize(
+    ("kw", "name"),
+    [
+        (dict(n_robots=5, n_courageous=6), "n_courageous"),
+        (dict(n_courageous=-1), "n_courageous"),
+        (dict(n_robots=0), "n_robots"),
+        (dict(n_robots=-3), "n_robots"),
+        (dict(target_sigma=(0.0, 5.0)), "target_sigma"),
+        (dict(target_sigma=(-1.0, 5.0)), "target_sigma"),
+        (dict(target_sigma=(10.0, 5.0)), "target_sigma"),
+        (dict(target_distance=(-1.0, 5.0)), "target_distance"),
+        (dict(reading="poetic"), "reading"),
+        (dict(shot_model="eq48"), "shot_model"),
+        (dict(eta=0.0), "eta"),
+        (dict(max_steps=0), "max_steps"),
+    ],
+)
+def test_bad_parameters_name_themselves(kw, name):
+    with pytest.raises(ValueError, match=name):
+        TargetTrackingModel(**kw)
+
+
+def test_bad_reading_fields_name_themselves():
+    with pytest.raises(ValueError, match="robot_sigma"):
+        Reading(robot_sigma=0.0)
+    with pytest.raises(ValueError, match="shot_form"):
+        Reading(shot_form="laser")
+
+
+# ---- the numbers of issue 4 --------------------------------------------------------------
+#: The issue's brackets are 5-95% ranges of 10-run means. eq. (47) missions are cheap, so
+#: Table 7 uses 40 runs (its mean falls in a 10-run bracket almost surely if the
+#: distributions agree); eq. (46) missions are long, so Table 6 uses 10.
+RUNS = {"eq47": 40, "eq46": 10}
+
+
+@cache
+def missions(n, shot, collect=0):
+    return [
+        TargetTrackingModel(n_robots=n, shot_model=shot, rng=s, collect_every=collect).run()
+        for s in range(RUNS[shot])
+    ]
+
+
+def mean(n, shot, key, collect=0):
+    return float(np.nanmean([m[key] for m in missions(n, shot, collect)]))
+
+
+@pytest.mark.parametrize(
+    ("n", "best", "time"),
+    [(10, (7.7, 15.8), (53, 97)), (20, (7.6, 15.1), (78, 119)), (50, (6.6, 11.7), (110, 148))],
+)
+def test_table7_eq47_within_the_prototypes_bands(n, best, time):
+    """5-95% bands of 10-run means of the issue's prototype (calibrated reading)."""
+    assert best[0] <= mean(n, "eq47", "best_location_error") <= best[1]
+    assert 18.4 <= mean(n, "eq47", "mean_location_error") <= 26.5
+    assert time[0] <= mean(n, "eq47", "total_time") <= time[1]
+
+
+def test_table7_ordinal_facts():
+    t = [mean(n, "eq47", "total_time") for n in (10, 20, 50)]
+    assert t[0] < t[1] < t[2]
+    assert mean(50, "eq47", "best_location_error") < mean(10, "eq47", "best_location_error")
+
+
+@pytest.mark.parametrize(
+    ("n", "band"), [(10, (0.44, 0.48)), (20, (0.54, 0.60)), (30, (0.57, 0.65))]
+)
+def test_table6_eq46_cooperation_within_the_prototypes_bands(n, band):
+    assert band[0] <= mean(n, "eq46", "cooperation_mean", 1) <= band[1]
+    for trait in ("courage_mean", "fear_mean"):
+        assert 0.15 <= mean(n, "eq46", trait, 1) <= 0.30
+
+
+def test_table6_ordinal_facts_and_huddling():
+    coop = [mean(n, "eq46", "cooperation_mean", 1) for n in (10, 20, 30)]
+    assert coop[0] < coop[1] < coop[2]
+    for n in (20, 30):
+        c = mean(n, "eq46", "cooperation_mean", 1)
+        assert c > mean(n, "eq46", "courage_mean", 1) and c > mean(n, "eq46", "fear_mean", 1)
+        last = np.nanmean(
+            [np.nanmean([m["courage_left_1"], m["courage_left_2"]]) for m in missions(n, "eq46", 1)]
+        )
+        assert last > mean(n, "eq46", "courage_left_10", 1)
+        # one tight cluster (issue: NN ~0.25; we measure ~0.3-0.4, see the report)
+        assert mean(n, "eq46", "largest_cluster_fraction_mean", 1) > 0.95
+        assert mean(n, "eq46", "nn_distance_mean", 1) < 0.5

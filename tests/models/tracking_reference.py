@@ -1,0 +1,235 @@
+"""A deliberately plain reference of Algorithm 4: one robot at a time, one neighbour at a time.
+
+No numpy beyond the random draws (the same draws, in the same order, as
+``TargetTrackingModel``) and the framework's trait-law functions: loops and ``math`` only,
+so that it reads as the paper's pseudocode and can be trusted line by line.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from abm.traits import adapt_traits, normalize_traits, relative_reward_step
+from models.tracking.model import READINGS, SHOT_MODELS, TABLE5, Reading
+
+
+class ReferenceTracking:
+    """Same parameters as TargetTrackingModel (seed instead of rng)."""
+
+    def __init__(
+        self,
+        n_robots=20,
+        n_courageous=0,
+        eta=0.01,
+        shot_model="eq46",
+        target_distance=(10.0, 40.0),
+        target_sigma=(15.0, 25.0),
+        max_steps=1000,
+        reading="calibrated",
+        seed=0,
+    ):
+        rd = READINGS[reading] if isinstance(reading, str) else reading
+        assert isinstance(rd, Reading)
+        self.rd, self.n, self.eta, self.max_steps = rd, n_robots, eta, max_steps
+        self.f, self.c = SHOT_MODELS[shot_model]
+        self.rng = np.random.default_rng(seed)
+        distance = float(self.rng.uniform(*target_distance))
+        angle = float(self.rng.uniform(0.0, 2.0 * math.pi))
+        self.sigma_t = float(self.rng.uniform(*target_sigma))
+        self.tx, self.ty = distance * math.cos(angle), distance * math.sin(angle)
+        self.K = 100.0 / (self.sigma_t * math.sqrt(2 * math.pi))
+        traits = normalize_traits(self.rng.random((n_robots, 3)))
+        if rd.courageous_pick == "random":
+            brave = self.rng.choice(n_robots, n_courageous, replace=False).tolist()
+        else:
+            brave = list(range(n_courageous))
+        self.brave = set(brave)
+        self.traits = [
+            [1.0, 0.0, 0.0] if i in self.brave else list(map(float, traits[i]))
+            for i in range(n_robots)
+        ]
+        self.x = [0.0] * n_robots
+        self.y = [0.0] * n_robots
+        self.state = ["waiting"] * n_robots
+        self.f_max = [0.0] * n_robots
+        self.prev_reward = [None] * n_robots
+        self.track = [[] for _ in range(n_robots)]
+        self.shots = []  # (robot index, step, x, y, traits before the bump)
+        self.capped = []
+        self.steps = 0
+        self.running = True
+        self.total_time = None
+        self.sigma_r = rd.robot_sigma
+        self.amp_r = 1.0 / (self.sigma_r * math.sqrt(2 * math.pi))
+        self.g_max = self.amp_r * math.exp(-0.5) / self.sigma_r
+        self.floor_r = rd.gradient_floor * self.g_max
+        self.floor_t = rd.gradient_floor * self.K * math.exp(-0.5) / self.sigma_t
+        self.launch(0)
+
+    # ---- fields, one source at a time ----
+    def target_grad(self, px, py):
+        t = self.K * math.exp(-((px - self.tx) ** 2 + (py - self.ty) ** 2) / (2 * self.sigma_t**2))
+        return t, -(px - self.tx) / self.sigma_t**2 * t, -(py - self.ty) / self.sigma_t**2 * t
+
+    def is_neighbour(self, j):
+        if self.rd.neighbours == "active":
+            return self.state[j] == "active"
+        return self.state[j] in ("waiting", "active")
+
+    def robots_grad(self, i, px, py):
+        gx = gy = 0.0
+        for j in range(self.n):
+            if j == i or not self.is_neighbour(j):
+                continue
+            r = self.amp_r * math.exp(
+                -((px - self.x[j]) ** 2 + (py - self.y[j]) ** 2) / (2 * self.sigma_r**2)
+            )
+            gx += -(px - self.x[j]) / self.sigma_r**2 * r
+            gy += -(py - self.y[j]) / self.sigma_r**2 * r
+        return gx, gy
+
+    def launch(self, k):
+        if k < self.n and k < self.max_steps:
+            self.state[k] = "active"
+            if self.rd.return_path == "retrace":
+                self.track[k] = [(self.x[k], self.y[k])]
+
+    # ---- the algorithm ----
+    def step(self):
+        self.steps += 1
+        draws = self.rng.random((self.n, 2))
+        for i in range(self.n):
+            if self.state[i] == "active":
+                self.explore(i, float(draws[i, 0]), float(draws[i, 1]))
+            elif self.state[i] == "returning":
+                self.head_home(i)
+        self.launch(self.steps)
+        if all(s == "home" for s in self.state) or self.steps >= self.max_steps:
+            self.running = False
+            self.total_time = self.steps
+            for i in range(self.n):
+                if self.state[i] == "active":
+                    self.state[i] = "home"
+                    self.capped.append(i)
+
+    def explore(self, i, draw_action, draw_shot):
+        rd = self.rd
+        px, py = self.x[i], self.y[i]
+        g1, g2, g3 = self.traits[i]
+        t, tgx, tgy = self.target_grad(px, py)
+        self.f_max[i] = max(self.f_max[i], t)
+        rgx, rgy = self.robots_grad(i, px, py)
+        vx, vy = tgx + rgx, tgy + rgy
+        nv = math.hypot(vx, vy)
+        ux, uy = (vx / nv, vy / nv) if nv > self.floor_r else (0.0, 0.0)
+        ratio = math.hypot(tgx - rgx, tgy - rgy) / self.f_max[i] if self.f_max[i] > 0 else 0.0
+        p1 = min(max(ratio - g1 + g2 + g3, 0.0), 1.0)
+        e1 = tgx * ux + tgy * uy
+        e2 = rgx * ux + rgy * uy
+        if rd.reward_scale != "raw":
+            nt, nr = math.hypot(tgx, tgy), math.hypot(rgx, rgy)
+            e1 = e1 / nt if nt > self.floor_t else 0.0
+            e2 = e2 / nr if nr > self.floor_r else 0.0
+        e3 = []
+        for sign in (1.0, -1.0):
+            dx, dy = sign * ux, sign * uy
+            if nv > self.floor_r:
+                fx, fy = self.robots_grad(i, px + dx, py + dy)
+                val = fx * dx + fy * dy
+                e3.append(val / self.g_max if rd.reward_scale != "raw" else val)
+            else:
+                e3.append(0.0)
+        j_up = g1 * e1 + g2 * e2 + g3 * e3[0]
+        j_down = g1 * -e1 + g2 * -e2 + g3 * e3[1]
+        (a11, a12), (a21, a22) = TABLE5
+        u_up = (a11 * p1 + a12 * (1 - p1)) * j_up
+        u_down = (a21 * p1 + a22 * (1 - p1)) * j_down
+        p_up = 1.0 / (1.0 + math.exp(-(u_up - u_down)))  # eq. (43)
+        uphill = draw_action < p_up
+        reward = [e1, e2, e3[0]] if uphill else [-e1, -e2, e3[1]]
+        # steps 12-13: this robot's traits adapt now (no one else reads them)
+        prev = self.prev_reward[i]
+        if i not in self.brave and (prev is not None or not rd.skip_first_update):
+            prev = prev or [0.0, 0.0, 0.0]
+            delta = [reward[k] - prev[k] for k in range(3)]
+            if rd.trait_denominator == "delta-reward":
+                step = relative_reward_step(np.array(delta), tol=rd.trait_tol, clip=rd.trait_clip)
+            else:
+                den = sum(reward)
+                step = np.array([d / den if abs(den) >= rd.trait_tol else 0.0 for d in delta])
+                if rd.trait_clip is not None:
+                    step = np.clip(step, -rd.trait_clip, rd.trait_clip)
+            self.traits[i] = adapt_traits(np.array(self.traits[i]), step, self.eta).tolist()
+        self.prev_reward[i] = reward
+        # steps 14-15
+        if not rd.shot_after_move:
+            if draw_shot < self.p_shot(i, px, py, tgx, tgy, rgx, rgy):
+                return self.shoot(i, px, py)
+        sign = 1.0 if uphill else -1.0
+        self.x[i] = px + sign * ux * rd.speed
+        self.y[i] = py + sign * uy * rd.speed
+        if self.track[i]:
+            self.track[i].append((self.x[i], self.y[i]))
+        if rd.shot_after_move:
+            nx, ny = self.x[i], self.y[i]
+            if rd.shot_form == "field":
+                p = self.f * self.target_grad(nx, ny)[0] / self.K
+            else:
+                t2, ax, ay = self.target_grad(nx, ny)
+                self.f_max[i] = max(self.f_max[i], t2)
+                bx, by = self.robots_grad(i, nx, ny)
+                p = self.p_shot(i, nx, ny, ax, ay, bx, by)
+            if draw_shot < p:
+                self.shoot(i, nx, ny)
+
+    def p_shot(self, i, px, py, tgx, tgy, rgx, rgy):
+        if self.rd.shot_form == "field":
+            return self.f * self.target_grad(px, py)[0] / self.K
+        if self.f_max[i] <= 0:
+            return 0.0
+        return self.f * math.hypot(tgx - self.c * rgx, tgy - self.c * rgy) / self.f_max[i]
+
+    def shoot(self, i, px, py):
+        self.state[i] = "returning"
+        self.shots.append((i, self.steps, px, py, list(self.traits[i])))
+        if i not in self.brave:
+            g = list(self.traits[i])
+            g[1] += self.rd.fear_bump
+            self.traits[i] = normalize_traits(np.array(g)).tolist()
+
+    def head_home(self, i):
+        if self.track[i]:
+            self.track[i].pop()
+            nx, ny = self.track[i][-1] if self.track[i] else (0.0, 0.0)
+        else:
+            dx, dy = -self.x[i], -self.y[i]
+            d = math.hypot(dx, dy)
+            s = self.rd.speed
+            nx, ny = (0.0, 0.0) if d <= s else (self.x[i] + dx / d * s, self.y[i] + dy / d * s)
+        self.x[i], self.y[i] = nx, ny
+        if nx == 0.0 and ny == 0.0:
+            self.track[i] = []
+            self.state[i] = "home"
+
+    def run(self):
+        while self.running:
+            self.step()
+        return self
+
+    def load_state(self, model):
+        """Copy a TargetTrackingModel's full state (and its generator) into this reference."""
+        self.x = model.space.agent_positions[:, 0].tolist()
+        self.y = model.space.agent_positions[:, 1].tolist()
+        self.traits = model.traits.tolist()
+        self.state = [str(r.state) for r in model.robots]
+        self.f_max = [r.f_max for r in model.robots]
+        self.prev_reward = [
+            model._prev_rewards[i].tolist() if model._has_prev[i] else None for i in range(self.n)
+        ]
+        self.track = [[(z.real, z.imag) for z in r._track] for r in model.robots]
+        self.steps = model.steps
+        if self.steps == 0:  # the model's first launch is an event still pending at time 0
+            self.launch(0)
+        self.rng.bit_generator.state = model.rng.bit_generator.state
