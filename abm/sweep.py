@@ -53,6 +53,9 @@ ID_COLUMNS = ("run_id", "replication", "seed")
 STATUS_COLUMNS = ("status", "error", "wall_time", "model_steps")
 OK, ERROR = "ok", "error"
 MANIFEST = "sweep.json"
+#: Default chunking: about this many seconds of runs per task, at most MAX_CHUNK runs.
+CHUNK_SECONDS = 0.5
+MAX_CHUNK = 1000
 #: Manifest entries that may differ on resume (a model given by class or by name is one).
 _EXTENSIBLE = ("replications", "scenario")
 _FORMAT = 1
@@ -423,9 +426,10 @@ def run_sweep(
 
     ``engine`` is ``"serial"``, ``"processes"`` (default; ``workers`` = cores), ``"dask"``
     (a LocalCluster, or the scheduler at ``address``), or any ``concurrent.futures``
-    Executor. Runs go to workers in chunks of ``chunk_size`` (default: about eight chunks
-    per worker, at most 200 runs); each finished chunk is written before the next result is
-    awaited, and at most two chunks per worker are in flight. ``check_values`` first
+    Executor. Runs go to workers in chunks of ``chunk_size`` runs (default: chunks of
+    about half a second of work, sized from the runs done so far); each finished chunk is
+    written before the next result is awaited, and at most two chunks per worker are in
+    flight, so memory stays bounded and a kill loses at most those. ``check_values`` first
     builds the model once for each value of each parameter, so that a bad value is
     reported at once (ValueError) instead of in every run.
 
@@ -474,13 +478,12 @@ def run_sweep(
         if not pending:
             return summary
         with ctx as (executor, slots):
-            size = chunk_size or max(1, min(200, len(pending) // (8 * slots)))
-            chunks = iter(_batched(pending, size))
+            chunks = _Chunker(pending, chunk_size, slots)
             in_flight: dict[cf.Future, list[Run]] = {}
             first_failed: tuple[float, str | None] = (math.inf, None)
 
             def submit_next() -> bool:
-                chunk = next(chunks, None)
+                chunk = chunks.next()
                 if chunk is None:
                     return False
                 fut = executor.submit(run_chunk, model_cls, chunk, sweep.max_steps, frames)
@@ -504,6 +507,7 @@ def run_sweep(
                         broken = broken or isinstance(exc, cf.process.BrokenProcessPool)
                         continue
                     _write_chunk(out, chunk, rows, steps, agents, sweep)
+                    chunks.observe(rows)
                     failed = [r for r in rows if r["status"] != OK]
                     summary.ran += len(rows)
                     summary.failed += len(failed)
@@ -515,7 +519,7 @@ def run_sweep(
                     if not broken:
                         submit_next()
             if broken:
-                summary.missing += sum(len(c) for c in chunks)
+                summary.missing += chunks.left
             if first_failed[1] is not None:
                 summary.first_error = f"run {first_failed[0]}: {first_failed[1]}"
     finally:
@@ -540,10 +544,34 @@ def sweep(
     return read_results(out)
 
 
-def _batched(runs: list[Run], size: int) -> Iterator[list[Run]]:
-    it = iter(runs)
-    while chunk := list(itertools.islice(it, size)):
-        yield chunk
+class _Chunker:
+    """Cuts the pending runs into chunks: of ``size`` runs, or (``size`` None) of about
+    ``CHUNK_SECONDS`` of work each, judged from the runs done so far (the first chunks
+    hold one run), and never so large near the end that a worker would sit idle."""
+
+    def __init__(self, runs: list[Run], size: int | None, slots: int):
+        self.runs, self.size, self.slots = runs, size, slots
+        self.pos, self.seconds, self.done = 0, 0.0, 0
+
+    @property
+    def left(self) -> int:
+        return len(self.runs) - self.pos
+
+    def observe(self, rows: list[dict]) -> None:
+        self.seconds += sum(r["wall_time"] for r in rows)
+        self.done += len(rows)
+
+    def next(self) -> list[Run] | None:
+        if not self.left:
+            return None
+        size = self.size
+        if size is None:
+            per_run = max(self.seconds / self.done, 1e-6) if self.done else math.inf
+            fair = math.ceil(self.left / (2 * self.slots))
+            size = max(1, min(int(CHUNK_SECONDS / per_run), MAX_CHUNK, fair))
+        chunk = self.runs[self.pos : self.pos + size]
+        self.pos += len(chunk)
+        return chunk
 
 
 def _check_values(sweep: Sweep, tries: int = 20) -> None:

@@ -1,0 +1,99 @@
+"""Sweep throughput: runs per second of one design on the serial engine, a pool of 2
+processes and a dask LocalCluster of 2 workers; speedup over serial; per-run overhead.
+
+    .venv/bin/python benchmarks/bench_sweep.py [--runs 120] [--n-iterations 1000] [--quick]
+
+The design is the zero-sum model (Algorithm 2) with ``n_iterations`` iterations per run.
+Each engine is timed twice: end to end (starting its workers included) and warm (workers
+already started, as in a long sweep).
+Per-run overhead is the wall time the engine adds to each run beyond the model's own:
+``(wall x workers - sum of run times) / runs``. The machine is shared: numbers vary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+from abm.scenarios import scenario_names
+from abm.sweep import Sweep, open_executor, read_results, run_sweep
+
+
+def design(runs: int, n_iterations: int, seed: int = 2026) -> Sweep:
+    if "zero-sum" not in scenario_names():
+        raise SystemExit("the zero-sum scenario is not installed; nothing to time")
+    etas = [0.05, 0.1, 0.2, 0.5, 1.0]
+    params = {"eta": etas, "n_iterations": n_iterations, "collect_every": 100}
+    return Sweep("zero-sum", params, replications=max(1, runs // len(etas)), seed=seed)
+
+
+def timed(sweep: Sweep, engine: str, workers: int, warm: bool) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "sweep"
+        start = time.perf_counter()
+        if warm:
+            with open_executor(engine, workers=workers) as (executor, _):
+                # start every worker (imports included) on a throwaway run per worker
+                warmup = Sweep(sweep.model, {"n_iterations": 1}, replications=workers, seed=0)
+                run_sweep(warmup, Path(tmp) / "warmup", engine=executor, progress=False)
+                start = time.perf_counter()
+                summary = run_sweep(sweep, out, engine=executor, workers=workers, progress=False)
+                wall = time.perf_counter() - start
+        else:
+            summary = run_sweep(sweep, out, engine=engine, workers=workers, progress=False)
+            wall = time.perf_counter() - start
+        assert summary.ok, summary.line()
+        model_time = read_results(out)["wall_time"].sum()
+    n = sweep.n_runs
+    return {
+        "engine": f"{engine} ({workers})",
+        "timing": "warm" if warm else "end to end",
+        "runs": n,
+        "wall_s": wall,
+        "runs_per_s": n / wall,
+        "overhead_ms_per_run": 1000 * (wall * workers - model_time) / n,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=120, help="runs in the design")
+    parser.add_argument("--n-iterations", type=int, default=1000, help="zero-sum iterations")
+    parser.add_argument("--quick", action="store_true", help="30 runs of 300 iterations")
+    args = parser.parse_args()
+    if args.quick:
+        args.runs, args.n_iterations = 30, 300
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    warnings.filterwarnings("ignore", message="Port .* is already in use")
+    sweep = design(args.runs, args.n_iterations)
+    print(
+        f"design: {sweep.model} x {sweep.n_runs} runs, n_iterations={args.n_iterations}; "
+        f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}"
+    )
+    rows = []
+    for engine, workers in [("serial", 1), ("processes", 2), ("dask", 2)]:
+        for warm in (False, True) if engine != "serial" else (False,):
+            rows.append(timed(sweep, engine, workers, warm))
+            r = rows[-1]
+            print(
+                f"  {r['engine']:<14} {r['timing']:<11} {r['wall_s']:7.2f} s  "
+                f"{r['runs_per_s']:7.1f} runs/s  overhead {r['overhead_ms_per_run']:6.2f} ms/run",
+                flush=True,
+            )
+    serial = rows[0]["runs_per_s"]
+    print("\n| engine | timing | runs/s | speedup vs serial | overhead (ms/run) |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print(
+            f"| {r['engine']} | {r['timing']} | {r['runs_per_s']:.1f} | "
+            f"{r['runs_per_s'] / serial:.2f}x | {r['overhead_ms_per_run']:.2f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
