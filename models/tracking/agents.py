@@ -102,8 +102,12 @@ class Robot(ContinuousSpaceAgent, PersonalityAgent):
 
     # ---- events ------------------------------------------------------------------------
     def launch(self) -> None:
-        """Leave the base (scheduled: robot i leaves at step i)."""
+        """Leave the base (an event: robot i leaves after step i - 1, moves in step i)."""
+        if self.state is not RobotState.WAITING:
+            return
         m = self.model
+        m._n_launched += 1
+        m._active[self.index] = True
         self.state = RobotState.ACTIVE
         self.launch_step = m.steps + 1
         m._mask[self.index] = 1.0

@@ -230,7 +230,7 @@ class TargetTrackingModel(ScenarioModel):
 
         # Events: robot i (0-based) leaves after step i, so it first moves in step i + 1.
         for robot in self.robots[: self.max_steps]:
-            self.schedule_event(self._launch, at=robot.index, priority=Priority.LOW)
+            self.schedule_event(robot.launch, at=robot.index, priority=Priority.LOW)
         self._cap_event = self.schedule_event(
             self.end_mission, at=self.max_steps, priority=Priority.LOW
         )
@@ -252,12 +252,6 @@ class TargetTrackingModel(ScenarioModel):
         self._collect()
 
     # ---- events --------------------------------------------------------------------
-    def _launch(self) -> None:
-        robot = self.robots[self._n_launched]
-        self._n_launched += 1
-        self._active[robot.index] = True
-        robot.launch()
-
     def robot_home(self, robot: Robot) -> None:
         """A robot reached the base; when all are home the mission ends."""
         self._n_home += 1
