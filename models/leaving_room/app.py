@@ -133,16 +133,17 @@ def Summary(model: LeavingRoomModel):
     games = model.games
     times = games["total_time"].dropna()
     lines = [
-        f"**Game {model.game}** of {model.n_games}, second {model.second}, "
+        f"Game {model.game} of {model.n_games}, second {model.second}, "
         f"{model.n_in_room} robot(s) in the room",
-        "",
-        "- walk traits: " + ", ".join(f"{model.walk_trait_of(i):.3f}" for i in range(N_ROBOTS)),
-        f"- games finished: {len(games)}",
-        f"- total time: last game {_seconds(times.iloc[-1:])}, mean {_seconds(times, '.2f')}"
+        "walk traits: " + ", ".join(f"{model.walk_trait_of(i):.3f}" for i in range(N_ROBOTS)),
+        f"games finished: {len(games)}",
+        f"total time: last game {_seconds(times.iloc[-1:])}, mean {_seconds(times, '.2f')}"
         f" (fastest possible: {BEST_TOTAL_TIME} s)",
     ]
-    with solara.Column(classes=["abm-summary"]) as summary:
-        solara.Markdown("\n".join(lines))
+    # Plain text: solara.Markdown would fetch KaTeX, which solara-assets does not ship.
+    with solara.Column(classes=["abm-summary"], gap="4px") as summary:
+        for line in lines:
+            solara.Text(line)
     return summary
 
 

@@ -167,19 +167,20 @@ def Summary(model: TargetTrackingModel):
     errors = [s["error"] for s in model.shots]
     states = [r.state for r in model.robots]
     lines = [
-        f"**Step {model.steps}**, {model.n_robots} robots "
+        f"Step {model.steps}, {model.n_robots} robots "
         f"({model.n_courageous} fixed courageous), shot model {model.shot_model}",
-        "",
-        "- waiting / active / returning / home: "
+        "waiting / active / returning / home: "
         + " / ".join(str(states.count(s)) for s in RobotState),
-        f"- shots: {len(errors)}"
+        f"shots: {len(errors)}"
         + (f", best estimate {min(errors):.2f} units from the target" if errors else ""),
-        f"- target {abs(model.target - model.base):.1f} units from the base, "
+        f"target {abs(model.target - model.base):.1f} units from the base, "
         f"sigma {model.target_sigma:.1f}",
-        "- mission " + ("running" if model.running else f"over after {model.total_time} steps"),
+        "mission " + ("running" if model.running else f"over after {model.total_time} steps"),
     ]
-    with solara.Column(classes=["abm-summary"]) as summary:
-        solara.Markdown("\n".join(lines))
+    # Plain text: solara.Markdown would fetch KaTeX, which solara-assets does not ship.
+    with solara.Column(classes=["abm-summary"], gap="4px") as summary:
+        for line in lines:
+            solara.Text(line)
     return summary
 
 

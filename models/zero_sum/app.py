@@ -95,18 +95,19 @@ def Summary(model: ZeroSumGameModel):
     """The numbers behind the plots, as text."""
     v12 = model.exploitability_empirical
     lines = [
-        f"**Iteration {model.steps}** of {model.n_iterations}, eta = {model.eta:g}",
-        "",
-        f"- exploitability V12 = {v12:.4f}" if model.steps else "- exploitability V12 = n/a",
-        f"- mean payoff to B = {model.mean_payoff_b:.4f} "
+        f"Iteration {model.steps} of {model.n_iterations}, eta = {model.eta:g}",
+        f"exploitability V12 = {v12:.4f}" if model.steps else "exploitability V12 = n/a",
+        f"mean payoff to B = {model.mean_payoff_b:.4f} "
         f"(game value to B = {model.solution.col_value:.4f})",
-        "- A's frequencies (LP optimum): "
+        "A's frequencies (LP optimum): "
         + _vector(model.player_a.empirical_frequency, model.solution.row_strategy),
-        "- B's frequencies (LP optimum): "
+        "B's frequencies (LP optimum): "
         + _vector(model.player_b.empirical_frequency, model.solution.col_strategy),
     ]
-    with solara.Column(classes=["abm-summary"]) as summary:
-        solara.Markdown("\n".join(lines))
+    # Plain text: solara.Markdown would fetch KaTeX, which solara-assets does not ship.
+    with solara.Column(classes=["abm-summary"], gap="4px") as summary:
+        for line in lines:
+            solara.Text(line)
     return summary
 
 

@@ -124,6 +124,14 @@ def test_app_steps_and_resets_in_a_real_browser(browser, package, tmp_path):
         problems: list[str] = []
         page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
         page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+        # Offline: nothing may be fetched from anywhere but the app's own server.
+        local = (url, f"blob:{url}", "data:")
+        page.on("request", lambda r: None if r.url.startswith(local) else problems.append(r.url))
+        page.on("requestfailed", lambda r: problems.append(f"failed: {r.url}"))
+        page.on(
+            "response",
+            lambda r: problems.append(f"{r.status}: {r.url}") if r.status >= 400 else None,
+        )
         try:
             page.goto(url)
             page.get_by_text(re.compile(r"^Time: ")).wait_for(timeout=RENDER_TIMEOUT)
@@ -163,7 +171,7 @@ def test_app_steps_and_resets_in_a_real_browser(browser, package, tmp_path):
         finally:
             page.screenshot(path=tmp_path / f"{package}-last.png", full_page=True)
             page.close()
-    assert not problems, f"browser console errors: {problems}"
+    assert not problems, f"console errors, failed or outside requests: {problems}"
 
 
 def test_each_browser_tab_gets_its_own_model(browser, tmp_path):
