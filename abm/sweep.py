@@ -245,7 +245,10 @@ def _frames(model: Any, run_id: int) -> tuple[pd.DataFrame | None, pd.DataFrame 
     steps = agents = None
     if dc.model_reporters:
         df = dc.get_model_vars_dataframe().reset_index(drop=True)
-        df.insert(0, "step", np.arange(len(df)))
+        times = getattr(dc, "_collection_steps", None)  # model.time at each collect()
+        if times is not None and len(times) == len(df):
+            df.insert(0, "time", np.asarray(times, dtype=float))
+        df.insert(0, "collection", np.arange(len(df)))
         df.insert(0, "run_id", run_id)
         steps = _flatten(df)
     if dc.agent_reporters:
@@ -693,8 +696,10 @@ def read_results(out: str | Path) -> pd.DataFrame:
 
 
 def read_steps(out: str | Path) -> pd.DataFrame:
-    """The per-step model frames of a sweep folder (``collect_steps=True``)."""
-    return _read_dir(Path(out) / "steps", ["run_id", "step"])
+    """The DataCollector model frames of a sweep folder (``collect_steps=True``): one row
+    per run and ``collect()`` call, numbered by ``collection``, with the model ``time`` of
+    that call (equal to the step count for step-driven models)."""
+    return _read_dir(Path(out) / "steps", ["run_id", "collection"])
 
 
 def read_agents(out: str | Path) -> pd.DataFrame:

@@ -124,7 +124,8 @@ def test_each_run_is_one_tidy_row_and_reruns_alone(tmp_path):
     assert df["run_id"].tolist() == list(range(24))
     assert df["uniform"].nunique() == 24  # every run has its own seed
     steps = read_steps(tmp_path)
-    assert len(steps) == 24 * 5 and set(steps) >= {"run_id", "step", "total"}
+    assert len(steps) == 24 * 5 and set(steps) >= {"run_id", "collection", "time", "total"}
+    assert steps.groupby("run_id")["time"].apply(list).iloc[0] == [0.0, 1.0, 2.0, 3.0, 4.0]
     assert len(read_agents(tmp_path)) == (2 + 3) * 4 * 5 * 3
 
     for run_id in (0, 13, 23):
