@@ -321,36 +321,48 @@ class TargetTrackingModel(ScenarioModel):
         t = self.target_K * math.exp(-(d.real * d.real + d.imag * d.imag) * self._kt)
         return t, d * (t * 2.0 * self._kt)
 
-    def neighbour_gradient(self, z: complex) -> tuple[complex, np.ndarray, np.ndarray]:
+    def neighbour_gradient(
+        self, z: complex
+    ) -> tuple[complex, tuple[np.ndarray, np.ndarray], np.ndarray]:
         """sum_j grad R_j(z) over the current neighbours (eq. 38), one O(N) pass.
 
         Returns the sum and the arrays reused by :meth:`cooperation_rewards`: the offsets
-        z_j - z and the masked weights e^{-|z_j - z|^2 / 2 sigma^2}.
+        (x_j - x, y_j - y) and the masked weights e^{-|p_j - p|^2 / 2 sigma^2}. Real
+        arithmetic on the space's position columns, in place where it can be.
         """
-        delta = self._z - z
-        w = np.exp((delta * delta.conjugate()).real * self._neg_kr)
+        pos = self.space.agent_positions
+        dx = pos[:, 0] - z.real
+        dy = pos[:, 1] - z.imag
+        w = dx * dx
+        w += dy * dy
+        w *= self._neg_kr
+        np.exp(w, out=w)
         w *= self._mask
-        return complex(np.dot(w, delta)) * self._c_grad, delta, w
+        g = complex(float(w @ dx), float(w @ dy)) * self._c_grad
+        return g, (dx, dy), w
 
     def cooperation_rewards(
-        self, delta: np.ndarray, w: np.ndarray, u: complex
+        self, delta: tuple[np.ndarray, np.ndarray], w: np.ndarray, u: complex
     ) -> tuple[float, float]:
-        """E3 for uphill and downhill: (sum_j grad R_j at z +- u) . (+-u), scaled.
+        """E3 for uphill and downhill: (sum_j grad R_j at p +- u) . (+-u), scaled.
 
-        Uses |z_j - z -+ u|^2 = |z_j - z|^2 -+ 2 s_j + |u|^2 with s_j = (z_j - z) . u, so the
-        weights at both future points come from ``w`` with one exponential each.
+        Uses |p_j - p -+ u|^2 = |p_j - p|^2 -+ 2 s_j + |u|^2 with s_j = (p_j - p) . u, so
+        the weights at both future points are w e^{+-2 k s_j} e^{-k |u|^2}: one
+        exponential of the swarm for both, the last factor a scalar.
         """
         if u == 0:
             return 0.0, 0.0
-        s = (delta * u.conjugate()).real
+        dx, dy = delta
+        s = dx * u.real
+        s += dy * u.imag
+        e = s * self._two_kr
+        np.exp(e, out=e)
+        w_up = w * e
+        w_down = w / e
         uu = u.real * u.real + u.imag * u.imag
-        b = s * self._two_kr
-        kuu = self._kr * uu
-        w_up = w * np.exp(b - kuu)
-        w_down = w * np.exp(-b - kuu)
-        c = self._c_grad * self._e3_scale
-        up = (float(np.dot(w_up, s)) - uu * float(w_up.sum())) * c
-        down = (-float(np.dot(w_down, s)) - uu * float(w_down.sum())) * c
+        c = self._c_grad * self._e3_scale * math.exp(-self._kr * uu)
+        up = (float(w_up @ s) - uu * float(w_up.sum())) * c
+        down = (-float(w_down @ s) - uu * float(w_down.sum())) * c
         return up, down
 
     def shot_probability(

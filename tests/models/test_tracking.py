@@ -247,17 +247,18 @@ def test_bad_reading_fields_name_themselves():
 
 
 # ---- the numbers of issue 4 --------------------------------------------------------------
-#: The issue's brackets are 5-95% ranges of 10-run means. eq. (47) missions are cheap, so
-#: Table 7 uses 40 runs (its mean falls in a 10-run bracket almost surely if the
-#: distributions agree); eq. (46) missions are long, so Table 6 uses 10.
-RUNS = {"eq47": 40, "eq46": 10}
+#: The issue's brackets are 5-95% ranges of 10-run means. We average 100 runs (the issue
+#: asks >= 100 for the ordinal facts), so that if our distribution is the prototype's the
+#: mean falls inside a 10-run bracket almost surely (a 10-run mean would miss it one time
+#: in ten by construction). Cohesion needs per-step collection and uses 10 runs.
+RUNS = {("eq47", 0): 100, ("eq46", 0): 100, ("eq46", 1): 10}
 
 
 @cache
 def missions(n, shot, collect=0):
     return [
         TargetTrackingModel(n_robots=n, shot_model=shot, rng=s, collect_every=collect).run()
-        for s in range(RUNS[shot])
+        for s in range(RUNS[shot, collect])
     ]
 
 
@@ -286,21 +287,21 @@ def test_table7_ordinal_facts():
     ("n", "band"), [(10, (0.44, 0.48)), (20, (0.54, 0.60)), (30, (0.57, 0.65))]
 )
 def test_table6_eq46_cooperation_within_the_prototypes_bands(n, band):
-    assert band[0] <= mean(n, "eq46", "cooperation_mean", 1) <= band[1]
+    assert band[0] <= mean(n, "eq46", "cooperation_mean") <= band[1]
     for trait in ("courage_mean", "fear_mean"):
-        assert 0.15 <= mean(n, "eq46", trait, 1) <= 0.30
+        assert 0.15 <= mean(n, "eq46", trait) <= 0.30
 
 
 def test_table6_ordinal_facts_and_huddling():
-    coop = [mean(n, "eq46", "cooperation_mean", 1) for n in (10, 20, 30)]
+    coop = [mean(n, "eq46", "cooperation_mean") for n in (10, 20, 30)]
     assert coop[0] < coop[1] < coop[2]
     for n in (20, 30):
-        c = mean(n, "eq46", "cooperation_mean", 1)
-        assert c > mean(n, "eq46", "courage_mean", 1) and c > mean(n, "eq46", "fear_mean", 1)
+        c = mean(n, "eq46", "cooperation_mean")
+        assert c > mean(n, "eq46", "courage_mean") and c > mean(n, "eq46", "fear_mean")
         last = np.nanmean(
-            [np.nanmean([m["courage_left_1"], m["courage_left_2"]]) for m in missions(n, "eq46", 1)]
+            [np.nanmean([m["courage_left_1"], m["courage_left_2"]]) for m in missions(n, "eq46")]
         )
-        assert last > mean(n, "eq46", "courage_left_10", 1)
+        assert last > mean(n, "eq46", "courage_left_10")
         # one tight cluster (issue: NN ~0.25; we measure ~0.3-0.4, see the report)
         assert mean(n, "eq46", "largest_cluster_fraction_mean", 1) > 0.95
         assert mean(n, "eq46", "nn_distance_mean", 1) < 0.5
