@@ -14,8 +14,8 @@ Layout of an output folder::
 
     sweep.json                 what was swept (checked on resume)
     runs/chunk-A-B.parquet     one tidy row per run, runs A..B of a chunk
-    steps/chunk-A-B.parquet    optional: the per-step DataCollector model frames
-    agents/chunk-A-B.parquet   optional: the per-step DataCollector agent frames
+    steps/chunk-A-B.parquet    optional: the DataCollector's model rows of those runs
+    agents/chunk-A-B.parquet   optional: the DataCollector's agent rows of those runs
 
 A chunk's ``runs`` file is written last and atomically (write then rename): it marks the
 chunk as done. Re-running into the same folder skips the runs already stored.
@@ -48,7 +48,8 @@ from abm.scenarios import check_parameters, load_scenario, model_parameters
 from abm.validation import check_choice, check_int
 
 ENGINES = ("serial", "processes", "dask")
-#: Columns every row has, before the parameters (``ID_COLUMNS``) and after them.
+#: The bookkeeping columns of every row: these, then the parameters, then
+#: STATUS_COLUMNS, then the model's metrics.
 ID_COLUMNS = ("run_id", "replication", "seed")
 STATUS_COLUMNS = ("status", "error", "wall_time", "model_steps")
 OK, ERROR = "ok", "error"
@@ -85,7 +86,7 @@ class Sweep:
     ``{"payoff": [[[1, -1], [-1, 1]]]}``.
     ``seed`` is the root seed; ``None`` draws fresh entropy, recorded so that the sweep can
     be repeated. ``max_steps`` is passed to ``model.run``. ``collect_steps`` and
-    ``collect_agents`` also store the per-step DataCollector model and agent frames.
+    ``collect_agents`` also store every run's DataCollector model and agent rows.
     """
 
     model: type | str
@@ -456,78 +457,80 @@ def run_sweep(
         workers = check_int("workers", workers, low=1)
     if check_values:
         _check_values(sweep)
-    _adopt_manifest(sweep, out)
-    done = _prepare_folder(out)
-    pending = [r for r in sweep.runs() if r.run_id not in done]
-    already = sweep.n_runs - len(pending)
+    with _folder_lock(out):
+        _adopt_manifest(sweep, out)
+        done = _prepare_folder(out)
+        pending = [r for r in sweep.runs() if r.run_id not in done]
+        already = sweep.n_runs - len(pending)
+        summary = SweepSummary(out, sweep.n_runs, already, 0, 0, 0)
+
+        from tqdm.auto import tqdm
+
+        bar = tqdm(
+            total=sweep.n_runs,
+            initial=already,
+            unit="run",
+            desc=f"sweep {model_cls.__name__}",
+            disable=not progress,
+            dynamic_ncols=True,
+        )
+        if isinstance(engine, cf.Executor):
+            ctx = contextlib.nullcontext((engine, workers or os.cpu_count() or 1))
+        else:
+            ctx = open_executor(engine, workers=workers, address=address, start_method=start_method)
+        try:
+            if pending:
+                with ctx as (executor, slots):
+                    _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar)
+        finally:
+            bar.close()
+        return summary
+
+
+def _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar) -> None:
+    """Keep two chunks per slot in flight; store each as it finishes; fill ``summary``."""
+    model_cls = sweep.model_cls
     frames = sweep.collect_steps or sweep.collect_agents
-    summary = SweepSummary(out, sweep.n_runs, already, 0, 0, 0)
+    chunks = _Chunker(pending, chunk_size, slots)
+    in_flight: dict[cf.Future, list[Run]] = {}
+    first_failed: tuple[float, str | None] = (math.inf, None)
+    broken = False
 
-    from tqdm.auto import tqdm
+    def submit_next() -> bool:
+        chunk = chunks.next()
+        if chunk is not None:
+            in_flight[executor.submit(run_chunk, model_cls, chunk, sweep.max_steps, frames)] = chunk
+        return chunk is not None
 
-    bar = tqdm(
-        total=sweep.n_runs,
-        initial=already,
-        unit="run",
-        desc=f"sweep {model_cls.__name__}",
-        disable=not progress,
-        dynamic_ncols=True,
-    )
-    if isinstance(engine, cf.Executor):
-        ctx = contextlib.nullcontext((engine, workers or os.cpu_count() or 1))
-    else:
-        ctx = open_executor(engine, workers=workers, address=address, start_method=start_method)
-    try:
-        if not pending:
-            return summary
-        with ctx as (executor, slots):
-            chunks = _Chunker(pending, chunk_size, slots)
-            in_flight: dict[cf.Future, list[Run]] = {}
-            first_failed: tuple[float, str | None] = (math.inf, None)
-
-            def submit_next() -> bool:
-                chunk = chunks.next()
-                if chunk is None:
-                    return False
-                fut = executor.submit(run_chunk, model_cls, chunk, sweep.max_steps, frames)
-                in_flight[fut] = chunk
-                return True
-
-            while len(in_flight) < 2 * slots and submit_next():
-                pass
-            broken = False
-            while in_flight:
-                finished, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
-                for fut in finished:
-                    chunk = in_flight.pop(fut)
-                    try:
-                        rows, steps, agents = fut.result()
-                    except Exception as exc:  # a worker or the pool died: runs not stored
-                        summary.missing += len(chunk)
-                        summary.lost_because = (
-                            summary.lost_because or f"{type(exc).__name__}: {exc}"
-                        )
-                        broken = broken or isinstance(exc, cf.process.BrokenProcessPool)
-                        continue
-                    _write_chunk(out, chunk, rows, steps, agents, sweep)
-                    chunks.observe(rows)
-                    failed = [r for r in rows if r["status"] != OK]
-                    summary.ran += len(rows)
-                    summary.failed += len(failed)
-                    if failed and failed[0]["run_id"] < first_failed[0]:
-                        first_failed = (failed[0]["run_id"], failed[0]["error"])
-                    bar.update(len(rows))
-                    if summary.failed:
-                        bar.set_postfix(failed=summary.failed, refresh=False)
-                    if not broken:
-                        submit_next()
-            if broken:
-                summary.missing += chunks.left
-            if first_failed[1] is not None:
-                summary.first_error = f"run {first_failed[0]}: {first_failed[1]}"
-    finally:
-        bar.close()
-    return summary
+    while len(in_flight) < 2 * slots and submit_next():
+        pass
+    while in_flight:
+        finished, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+        for fut in finished:
+            chunk = in_flight.pop(fut)
+            try:
+                rows, steps, agents = fut.result()
+            except Exception as exc:  # a worker or the pool died: these runs are not stored
+                summary.missing += len(chunk)
+                summary.lost_because = summary.lost_because or f"{type(exc).__name__}: {exc}"
+                broken = broken or isinstance(exc, cf.process.BrokenProcessPool)
+                continue
+            _write_chunk(out, chunk, rows, steps, agents, sweep)
+            chunks.observe(rows)
+            failed = [r for r in rows if r["status"] != OK]
+            summary.ran += len(rows)
+            summary.failed += len(failed)
+            if failed and failed[0]["run_id"] < first_failed[0]:
+                first_failed = (failed[0]["run_id"], failed[0]["error"])
+            bar.update(len(rows))
+            if summary.failed:
+                bar.set_postfix(failed=summary.failed, refresh=False)
+            if not broken:
+                submit_next()
+    if broken:  # a broken pool takes no more work
+        summary.missing += chunks.left
+    if first_failed[1] is not None:
+        summary.first_error = f"run {first_failed[0]}: {first_failed[1]}"
 
 
 def sweep(
@@ -610,6 +613,26 @@ def _check_values(sweep: Sweep, tries: int = 20) -> None:
 
 
 # --------------------------------------------------------------------------- storage
+
+
+@contextlib.contextmanager
+def _folder_lock(out: Path) -> Iterator[None]:
+    """Hold ``out/.lock`` while a sweep writes there (released by the OS if killed)."""
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    with open(out / ".lock", "w") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(f"another sweep is writing to {str(out)!r}") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def _prepare_folder(out: Path) -> set[int]:

@@ -7,7 +7,8 @@ The design is the zero-sum model (Algorithm 2) with ``n_iterations`` iterations 
 Each engine is timed twice: end to end (starting its workers included) and warm (workers
 already started, as in a long sweep).
 Per-run overhead is the wall time the engine adds to each run beyond the model's own:
-``(wall x workers - sum of run times) / runs``. The machine is shared: numbers vary.
+``(wall x workers - sum of run times) / runs``. The machine is shared: numbers vary, so
+serial is timed first and last and the speedups are against the mean of the two.
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ def timed(sweep: Sweep, engine: str, workers: int, warm: bool) -> dict:
         "wall_s": wall,
         "runs_per_s": n / wall,
         "overhead_ms_per_run": 1000 * (wall * workers - model_time) / n,
+        "load": os.getloadavg()[0],
     }
 
 
@@ -76,22 +78,25 @@ def main() -> None:
         f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}"
     )
     rows = []
-    for engine, workers in [("serial", 1), ("processes", 2), ("dask", 2)]:
+    # serial is timed first and last: the machine is shared, and the two bracket the drift
+    for engine, workers in [("serial", 1), ("processes", 2), ("dask", 2), ("serial", 1)]:
         for warm in (False, True) if engine != "serial" else (False,):
             rows.append(timed(sweep, engine, workers, warm))
             r = rows[-1]
             print(
                 f"  {r['engine']:<14} {r['timing']:<11} {r['wall_s']:7.2f} s  "
-                f"{r['runs_per_s']:7.1f} runs/s  overhead {r['overhead_ms_per_run']:6.2f} ms/run",
+                f"{r['runs_per_s']:7.1f} runs/s  overhead {r['overhead_ms_per_run']:6.2f} ms/run  "
+                f"load {r['load']:.1f}",
                 flush=True,
             )
-    serial = rows[0]["runs_per_s"]
-    print("\n| engine | timing | runs/s | speedup vs serial | overhead (ms/run) |")
-    print("|---|---|---|---|---|")
+    serial = (rows[0]["runs_per_s"] + rows[-1]["runs_per_s"]) / 2
+    print(f"\nserial baseline: {serial:.1f} runs/s (mean of the first and last serial timing)")
+    print("\n| engine | timing | runs/s | speedup vs serial | overhead (ms/run) | load |")
+    print("|---|---|---|---|---|---|")
     for r in rows:
         print(
             f"| {r['engine']} | {r['timing']} | {r['runs_per_s']:.1f} | "
-            f"{r['runs_per_s'] / serial:.2f}x | {r['overhead_ms_per_run']:.2f} |"
+            f"{r['runs_per_s'] / serial:.2f}x | {r['overhead_ms_per_run']:.2f} | {r['load']:.1f} |"
         )
 
 

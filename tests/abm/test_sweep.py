@@ -22,6 +22,7 @@ from sweep_models import ToyModel
 from abm.cli import main
 from abm.sweep import (
     Sweep,
+    _folder_lock,
     read_agents,
     read_results,
     read_steps,
@@ -309,6 +310,12 @@ def test_a_folder_holds_one_sweep(tmp_path):
     more = run_sweep(toy_sweep(replications=4), tmp_path, engine="serial", progress=False)
     assert (more.already_done, more.ran) == (24, 8)
     assert Sweep.from_folder(tmp_path).replications == 4
+
+
+def test_two_sweeps_cannot_write_one_folder_at_once(tmp_path):
+    with _folder_lock(tmp_path), pytest.raises(ValueError, match="another sweep is writing"):
+        run_sweep(toy_sweep(), tmp_path, engine="serial", progress=False)
+    assert run_sweep(toy_sweep(), tmp_path, engine="serial", progress=False).ok
 
 
 # ------------------------------------------------------------------------- command line
