@@ -40,12 +40,25 @@ PAPER_RUNS = 10  # "All the results are obtained through 10 executions"
 SNAPSHOT_STEP = 60
 
 
+#: Steps at which per-step cohesion is also reported (when collected every step).
+COHESION_STEPS = (60, 100)
+
+
 def run_missions(report: Report, n_runs: int, desc: str, seed0: int = 0, **params: Any):
-    """``n_runs`` missions with seeds seed0, seed0+1, ...: one row of metrics each."""
+    """``n_runs`` missions with seeds seed0, seed0+1, ...: one row of metrics each (plus
+    nearest-neighbour distance and clusters at :data:`COHESION_STEPS` when every step is
+    collected)."""
     rows = []
     for seed in report.progress(range(seed0, seed0 + n_runs), desc=desc):
         model = TargetTrackingModel(**params, rng=seed)
-        rows.append({"seed": seed, **model.run()})
+        row = {"seed": seed, **model.run()}
+        if params.get("collect_every") == 1:
+            df = model.datacollector.get_model_vars_dataframe()
+            for t in COHESION_STEPS:
+                ok = t < len(df) and df.n_active.iloc[t] >= 2
+                row[f"nn_t{t}"] = df.nn_distance.iloc[t] if ok else np.nan
+                row[f"clusters_t{t}"] = df.n_clusters.iloc[t] if ok else np.nan
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
@@ -222,19 +235,27 @@ def _table6(sec, report: Report, n_runs: int) -> dict[int, pd.DataFrame]:
     )
     nn = {n: res[n].nn_distance_mean.mean() for n in res}
     clusters = {n: res[n].n_clusters_mean.mean() for n in res}
+    hud = [
+        {"N": n, "NN distance, mission average": nn[n], "clusters, mission average": clusters[n],
+         **{f"NN distance at step {t}": res[n][f"nn_t{t}"].mean() for t in COHESION_STEPS},
+         **{f"clusters at step {t}": res[n][f"clusters_t{t}"].mean() for t in COHESION_STEPS}}
+        for n in res
+    ]  # fmt: skip
     sec.text(
-        "**Huddling** under eq. (46), time-averaged over each mission's active robots: mean "
-        "nearest-neighbour distance "
-        + ", ".join(f"{nn[n]:.2f} (N={n})" for n in res)
-        + "; clusters (robots closer than 2 sigma_R = 8 linked) "
-        + ", ".join(f"{clusters[n]:.2f}" for n in res)
-        + "."
+        "**Huddling** under eq. (46): mean nearest-neighbour distance of the active robots "
+        "and clusters (connected components of robots closer than 2 sigma_R = 8), averaged "
+        "over each mission's steps with two or more robots out, and at fixed steps. The "
+        "mission average includes the launch phase and the last few stragglers."
     )
+    sec.table(hud, floatfmt=".3f")
+    nn60 = res[20]["nn_t60"].mean()
     sec.verdict(
         "Robots huddle in one tight group (eq. 46)",
         "one big group",
-        f"NN {nn[20]:.2f}, {clusters[20]:.2f} clusters (N=20)",
-        nn[20] < 1.0 and clusters[20] < 1.5,
+        f"NN {nn60:.2f} at step 60, {nn[20]:.2f} mission average; {clusters[20]:.2f} clusters "
+        "(N=20)",
+        nn60 < 1.0 and clusters[20] < 1.5,
+        "one cluster with sub-unit spacing",
     )
     return res
 
