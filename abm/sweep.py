@@ -54,8 +54,9 @@ ID_COLUMNS = ("run_id", "replication", "seed")
 STATUS_COLUMNS = ("status", "error", "wall_time", "model_steps")
 OK, ERROR = "ok", "error"
 MANIFEST = "sweep.json"
-#: Default chunking: about this many seconds of runs per task, at most MAX_CHUNK runs.
-CHUNK_SECONDS = 0.5
+#: Default chunking: about this many seconds of runs per task (few files, little lost to a
+#: kill), at most MAX_CHUNK runs.
+CHUNK_SECONDS = 2.0
 MAX_CHUNK = 1000
 #: Manifest entries that may differ on resume (a model given by class or by name is one).
 _EXTENSIBLE = ("replications", "scenario")
@@ -431,7 +432,7 @@ def run_sweep(
     ``engine`` is ``"serial"``, ``"processes"`` (default; ``workers`` = cores), ``"dask"``
     (a LocalCluster, or the scheduler at ``address``), or any ``concurrent.futures``
     Executor. Runs go to workers in chunks of ``chunk_size`` runs (default: chunks of
-    about half a second of work, sized from the runs done so far); each finished chunk is
+    about ``CHUNK_SECONDS`` of work, sized from the runs done so far); each finished chunk is
     written before the next result is awaited, and at most two chunks per worker are in
     flight, so memory stays bounded and a kill loses at most those. ``check_values`` first
     builds the model once for each value of each parameter, so that a bad value is
