@@ -180,6 +180,20 @@ def _table6(sec, report: Report, n_runs: int) -> dict[int, pd.DataFrame]:
             f"Table 6 N={n}",
             n_robots=n,
             shot_model="eq46",
+            collect_every=0,
+            seed0=10_000,
+        )
+        for n in TABLE6
+    }
+    # cohesion needs every step collected: fewer, costlier missions
+    n_hud = 8 if report.quick else 20
+    hud_runs = {
+        n: run_missions(
+            report,
+            n_hud,
+            f"huddling N={n}",
+            n_robots=n,
+            shot_model="eq46",
             collect_every=1,
             seed0=10_000,
         )
@@ -233,22 +247,24 @@ def _table6(sec, report: Report, n_runs: int) -> dict[int, pd.DataFrame]:
         min(left[1], left[2]) > left[10],
         "mean courage of the active robots when 1, 2 and 10 are left (eq. 46)",
     )
-    nn = {n: res[n].nn_distance_mean.mean() for n in res}
-    clusters = {n: res[n].n_clusters_mean.mean() for n in res}
+    nn = {n: hud_runs[n].nn_distance_mean.mean() for n in res}
+    clusters = {n: hud_runs[n].n_clusters_mean.mean() for n in res}
     hud = [
         {"N": n, "NN distance, mission average": nn[n], "clusters, mission average": clusters[n],
-         **{f"NN distance at step {t}": res[n][f"nn_t{t}"].mean() for t in COHESION_STEPS},
-         **{f"clusters at step {t}": res[n][f"clusters_t{t}"].mean() for t in COHESION_STEPS}}
+         **{f"NN distance at step {t}": hud_runs[n][f"nn_t{t}"].mean() for t in COHESION_STEPS},
+         **{f"clusters at step {t}": hud_runs[n][f"clusters_t{t}"].mean()
+            for t in COHESION_STEPS}}
         for n in res
     ]  # fmt: skip
     sec.text(
-        "**Huddling** under eq. (46): mean nearest-neighbour distance of the active robots "
+        f"**Huddling** under eq. (46), {n_hud} missions per N: mean nearest-neighbour "
+        "distance of the active robots "
         "and clusters (connected components of robots closer than 2 sigma_R = 8), averaged "
         "over each mission's steps with two or more robots out, and at fixed steps. The "
         "mission average includes the launch phase and the last few stragglers."
     )
     sec.table(hud, floatfmt=".3f")
-    nn60 = res[20]["nn_t60"].mean()
+    nn60 = hud_runs[20]["nn_t60"].mean()
     sec.verdict(
         "Robots huddle in one tight group (eq. 46)",
         "one big group",
