@@ -31,6 +31,13 @@ READINGS = {
 }
 
 
+def percents(freq: dict[str, float]) -> str:
+    """'A1/A2/A3; B1/.../B6 %' from frequencies in [0, 1]."""
+    a = "/".join(f"{100 * freq[k]:.1f}" for k in LABELS[:3])
+    b = "/".join(f"{100 * freq[k]:.1f}" for k in LABELS[3:])
+    return f"{a}; {b} %"
+
+
 def run_reading(params: dict, seeds: list[int], n_iterations: int, every: int, report: Report):
     """Run one reading over seeds: (end-of-run rows, per-iteration frames)."""
     rows, frames = [], []
@@ -69,10 +76,7 @@ def reproduce(report: Report) -> None:
     sec.verdict(
         "Table 2 optimal strategies",
         "24/21/55; 0/36/0/57/0/7 %",
-        "/".join(f"{100 * lp[k]:.1f}" for k in LABELS[:3])
-        + "; "
-        + "/".join(f"{100 * lp[k]:.1f}" for k in LABELS[3:])
-        + " %",
+        percents(lp),
         rounded_ok,
         "LP optimum equals Table 2 to the printed precision",
     )
@@ -116,10 +120,7 @@ def reproduce(report: Report) -> None:
     sec.verdict(
         "Table 3 frequencies (classic FP reading)",
         "22.0/23.9/54.0; 1.1/36.1/0.0/56.4/0.0/6.4 %",
-        "/".join(f"{100 * fp[f'freq_{k}'].mean():.1f}" for k in LABELS[:3])
-        + "; "
-        + "/".join(f"{100 * fp[f'freq_{k}'].mean():.1f}" for k in LABELS[3:])
-        + " %",
+        percents({k: fp[f"freq_{k}"].mean() for k in LABELS}),
         worst <= 2.0,
         "within 2 points of Table 3 (B4, B6 within 3) with eta = 1",
     )
