@@ -214,12 +214,16 @@ def viz_command(app: Path, host: str, port: int) -> list[str]:
 
 
 def cmd_viz(args: argparse.Namespace) -> int:
+    import importlib.util
     import os
     import subprocess
 
     if not 0 < args.port < 65536:
         raise UsageError(f"--port must be between 1 and 65535; got {args.port}")
     app = scenario_app(args.scenario)
+    for module, package in (("solara", "solara"), ("solara_assets", "solara-assets")):
+        if importlib.util.find_spec(module) is None:
+            raise UsageError(f"abm viz needs {package}: pip install -e '.[viz]'")
     # Solara's assets come from solara-assets in the venv; nothing is fetched or reported.
     env = {**os.environ, "SOLARA_TELEMETRY_MIXPANEL_ENABLE": "False"}
     print(f"abm viz: {args.scenario} at http://{args.host}:{args.port}/ (Ctrl+C stops)")

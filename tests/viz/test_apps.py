@@ -87,7 +87,9 @@ def serve(scenario: str, log: Path) -> Iterator[str]:
             if proc.poll() is not None or time.monotonic() > deadline:
                 pytest.fail(f"`abm viz {scenario}` did not start:\n{log.read_text()[-3000:]}")
             time.sleep(0.2)
-        yield f"http://127.0.0.1:{port}/"
+        url = f"http://127.0.0.1:{port}/"
+        assert f"at {url}" in log.read_text(), "abm viz must print the address it serves"
+        yield url
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGTERM)
