@@ -111,7 +111,8 @@ def ExitTimes(model: LeavingRoomModel):
             ax.plot(games["game"], exits, ".", ms=4, color=f"C{i}", label=f"robot {i + 1} out")
         ax.plot(games["game"], games["total_time"], color="k", lw=1, label="total time")
     ax.set_xlim(0, max(len(games), 1) + 1)
-    ax.set_ylim(0, max(games["total_time"].max() if len(games) else 0, BEST_TOTAL_TIME) + 2)
+    longest = games["seconds"].max() if len(games) else 0  # a capped game has no total time
+    ax.set_ylim(0, max(longest, BEST_TOTAL_TIME) + 2)
     ax.set(xlabel="game", ylabel="seconds", title="exit time per game")
     ax.legend(fontsize=7, ncol=2)
     return solara.FigureMatplotlib(fig, format="png")
