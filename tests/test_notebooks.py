@@ -7,17 +7,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import nbclient
+import nbformat
 import pytest
-
-nbformat = pytest.importorskip("nbformat")
-nbclient = pytest.importorskip("nbclient")
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 
 
 def test_the_notebooks_are_there():
     names = [nb.name for nb in NOTEBOOKS]
-    assert names[:1] == ["01_zero_sum.ipynb"], names
+    assert names == [
+        "01_zero_sum.ipynb",
+        "02_leaving_room.ipynb",
+        "03_target_tracking.ipynb",
+        "04_resilience_sweep.ipynb",
+    ], names
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

@@ -45,8 +45,7 @@ def _batch(model_cls, params) -> pd.DataFrame:
 
 @pytest.mark.parametrize("name", scenario_names())
 def test_scenario_runs_under_mesa_batch_run(name):
-    if name not in TINY:
-        pytest.skip(f"no tiny design for scenario {name!r}: add one to TINY")
+    assert name in TINY, f"no tiny design for scenario {name!r}: add one to TINY"
     model_cls = load_scenario(name)
     params = TINY[name]
     n_points = 1

@@ -7,7 +7,6 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from abm.scenarios import scenario_names
 from abm.sweep import run_sweep
 from analysis.resilience import TIMES, change_point, design, mean_ci, per_run, summarise
 
@@ -32,7 +31,6 @@ def test_change_point_is_the_first_k_that_differs_from_none():
     assert table["runs"].tolist() == [30] * 5 and (table["y n"] == 30).all()
 
 
-@pytest.mark.skipif("tracking" not in scenario_names(), reason="tracking not installed")
 def test_per_run_reads_cohesion_at_fixed_times_from_a_sweep(tmp_path):
     sweep = design(replications=2, courageous=[0, 20], seed=1)
     assert run_sweep(sweep, tmp_path, engine="serial", progress=False).ok

@@ -117,10 +117,8 @@ def _summary(page) -> str:
 @pytest.mark.parametrize("package", list(APPS))
 def test_app_steps_and_resets_in_a_real_browser(browser, package, tmp_path):
     scenario = APPS[package]
-    if not (MODELS / package / "app.py").is_file():
-        pytest.skip(f"models/{package}/app.py is not written yet")
-    if scenario not in scenario_names():
-        pytest.skip(f"scenario {scenario!r} is not registered yet (pyproject entry points)")
+    assert (MODELS / package / "app.py").is_file(), f"models/{package}/app.py is missing"
+    assert scenario in scenario_names(), f"scenario {scenario!r} is not registered"
     with serve(scenario, tmp_path / "server.log") as url:
         page = browser.new_page(viewport={"width": 1400, "height": 1000})
         problems: list[str] = []
