@@ -20,7 +20,13 @@ from mesa.time import Priority
 from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
 from abm.model import ScenarioModel
 from abm.swarm import cohesion
-from abm.traits import DENOMINATOR_TOL, adapt_traits, normalize_traits, relative_reward_step
+from abm.traits import (
+    DENOMINATOR_TOL,
+    adapt_traits,
+    delta_over_reward_step,
+    normalize_traits,
+    relative_reward_step,
+)
 from abm.validation import check_bool, check_choice, check_int, check_number
 from models.tracking.agents import TRAIT_NAMES, Robot, RobotState
 
@@ -473,13 +479,3 @@ MODEL_REPORTERS = (
 def _observed(key: str, model: TargetTrackingModel) -> float:
     """Model reporter: one value of the model's last observation."""
     return model._obs[key]
-
-
-def delta_over_reward_step(
-    delta: np.ndarray, reward: np.ndarray, *, tol: float, clip: float | None
-) -> np.ndarray:
-    """Delta gamma_i = Delta E_i / sum_j E_j, zero where |sum_j E_j| < tol.  # eq. (45)"""
-    den = np.asarray(reward, dtype=float).sum(axis=-1, keepdims=True)
-    ok = np.abs(den) >= tol
-    out = np.where(ok, delta / np.where(ok, den, 1.0), 0.0)
-    return np.clip(out, -clip, clip) if clip is not None else out
