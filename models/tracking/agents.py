@@ -191,7 +191,7 @@ class Robot(ContinuousSpaceAgent, PersonalityAgent):
             self.shot_down(z)
             return
         z_new = z + u * rd.speed if uphill else z - u * rd.speed  # speed 1 unit per step
-        m._z[i] = z_new
+        m.place(i, z_new)
         if self._track:
             self._track.append(z_new)
         if rd.shot_after_move and draw_shot < m.shot_probability(self, z_new):
@@ -222,7 +222,7 @@ class Robot(ContinuousSpaceAgent, PersonalityAgent):
             dist = abs(d)
             speed = m.reading.speed
             z_new = m.base if dist <= speed else z + d * (speed / dist)
-        m._z[i] = z_new
+        m.place(i, z_new)
         if z_new == m.base:
             self._track = []
             self.state = RobotState.HOME

@@ -215,6 +215,8 @@ class TargetTrackingModel(ScenarioModel):
         #: Positions as complex numbers: a view of the space's (n, 2) position array.
         self._z = self.space.agent_positions.view(np.complex128)[:, 0]
         self._z[:] = self.base
+        self._xs = np.full(n, self.base.real)
+        self._ys = np.full(n, self.base.imag)
 
         # Swarm-wide arrays seen whole by numpy.
         self._mask = np.full(n, 1.0 if rd.neighbours == "unshot" else 0.0)
@@ -282,6 +284,11 @@ class TargetTrackingModel(ScenarioModel):
         """Every robot in turn (Algorithm 4, steps 5-16), then the traits adapt."""
         self._draws = self.rng.random((self.n_robots, 2)).tolist()
         self._acted[:] = False
+        # contiguous copies of the position columns for the O(N) sums, kept in step by
+        # place(); refreshed here so that positions set between steps are seen
+        pos = self.space.agent_positions
+        np.copyto(self._xs, pos[:, 0])
+        np.copyto(self._ys, pos[:, 1])
         for robot in self.robots:
             robot.step()
         self._adapt_traits()
@@ -320,6 +327,12 @@ class TargetTrackingModel(ScenarioModel):
         if left and left not in self.courage_by_robots_left:
             self.courage_by_robots_left[left] = float(self.traits[self._active, 0].mean())
 
+    def place(self, index: int, z: complex) -> None:
+        """Move robot ``index`` to ``z`` (the space's array and the contiguous copies)."""
+        self._z[index] = z
+        self._xs[index] = z.real
+        self._ys[index] = z.imag
+
     # ---- the fields, vectorised over the swarm -----------------------------------------
     def target_field(self, z: complex) -> tuple[float, complex]:
         """T and grad T at z (eq. 37)."""
@@ -334,11 +347,10 @@ class TargetTrackingModel(ScenarioModel):
 
         Returns the sum and the arrays reused by :meth:`cooperation_rewards`: the offsets
         (x_j - x, y_j - y) and the masked weights e^{-|p_j - p|^2 / 2 sigma^2}. Real
-        arithmetic on the space's position columns, in place where it can be.
+        arithmetic on contiguous copies of the position columns, in place where it can be.
         """
-        pos = self.space.agent_positions
-        dx = pos[:, 0] - z.real
-        dy = pos[:, 1] - z.imag
+        dx = self._xs - z.real
+        dy = self._ys - z.imag
         w = dx * dx
         w += dy * dy
         w *= self._neg_kr
@@ -359,16 +371,16 @@ class TargetTrackingModel(ScenarioModel):
         if u == 0:
             return 0.0, 0.0
         dx, dy = delta
-        s = dx * u.real
-        s += dy * u.imag
-        e = s * self._two_kr
-        np.exp(e, out=e)
-        w_up = w * e
-        w_down = w / e
+        k2 = self._two_kr
+        b = dx * (k2 * u.real)  # b_j = 2 k s_j, s_j = (p_j - p) . u
+        b += dy * (k2 * u.imag)
+        e = np.exp(b)
         uu = u.real * u.real + u.imag * u.imag
-        c = self._c_grad * self._e3_scale * math.exp(-self._kr * uu)
-        up = (float(w_up @ s) - uu * float(w_up.sum())) * c
-        down = (-float(w_down @ s) - uu * float(w_down.sum())) * c
+        q = k2 * uu
+        # up: sum_j w_j e^{b_j} (s_j - |u|^2); down: -sum_j w_j e^{-b_j} (s_j + |u|^2)
+        c = self._c_grad * self._e3_scale * math.exp(-self._kr * uu) / k2
+        up = float((w * e) @ (b - q)) * c
+        down = -float((w / e) @ (b + q)) * c
         return up, down
 
     def shot_probability(

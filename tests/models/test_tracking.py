@@ -305,3 +305,19 @@ def test_table6_ordinal_facts_and_huddling():
         # one tight cluster (issue: NN ~0.25; we measure ~0.3-0.4, see the report)
         assert mean(n, "eq46", "largest_cluster_fraction_mean", 1) > 0.95
         assert mean(n, "eq46", "nn_distance_mean", 1) < 0.5
+
+
+def test_contiguous_position_copies_follow_the_space_and_outside_moves():
+    """The O(N) sums read contiguous copies of the position columns: they must equal the
+    Mesa space's array after every step, and a position set through Mesa between steps
+    must be in them when the next step's sums are taken."""
+    model = TargetTrackingModel(n_robots=30, shot_model="eq47", rng=3, collect_every=0)
+    for _ in range(12):
+        model.step()
+        np.testing.assert_array_equal(model._xs, model.space.agent_positions[:, 0])
+        np.testing.assert_array_equal(model._ys, model.space.agent_positions[:, 1])
+    waiting = model.robots[-1]  # still at the base: it does not move in the next step
+    assert waiting.state.value == "waiting"
+    waiting.position = np.array([5.0, -7.0])
+    model.step()
+    assert (model._xs[waiting.index], model._ys[waiting.index]) == (5.0, -7.0)
