@@ -83,13 +83,22 @@ class RoomRobot(ContinuousSpaceAgent, PersonalityAgent):
 
     def play(self) -> None:
         """Lines 7-19 of Algorithm 3 for this robot, in the current second."""
+        self.decide()
+        self.move()
+
+    def decide(self) -> None:
+        """Lines 7-17: walk if alone (or, under ``conflict="pairs"``, in no conflicting
+        pair), else learn from the game against the others; record the action."""
         others = self.model.others_in_room(self)
-        if not others:
-            self.chosen = WALK  # line 8: alone, no conflict, walk
+        if not others or not self.model.has_conflict(self, others):
+            self.chosen = WALK  # line 8: no conflict, walk
         elif self.model.learn:
             self.learn_from(others)  # lines 10-15
         self.last_action = self.chosen
         self.actions.append(self.chosen)  # line 17
+
+    def move(self) -> None:
+        """Lines 18-19: walk unless blocked, and leave at the door."""
         if self.chosen == WALK:
             self.walk()  # line 18
         if self.model.at_door(self.position):

@@ -52,7 +52,8 @@ PAPER_Y = (-1.0, -1.0, -1.0)
 #: The fastest possible evacuation of the paper's geometry, in seconds (proved by
 #: :func:`fastest_evacuation`, pinned by tests/models/test_leaving_room.py).
 BEST_TOTAL_TIME = 8
-CONFLICT_RULES = ("all", "colliding")
+CONFLICT_RULES = ("all", "colliding", "pairs")
+MOVE_RULES = ("sequential", "simultaneous")
 EVACUATED, CAPPED = "evacuated", "capped"
 
 
@@ -84,7 +85,14 @@ class LeavingRoomModel(ScenarioModel):
     conflict:
         Whom a robot learns from: ``"all"`` other robots in the room (line 11, literal),
         or only those it ``"colliding"`` with, i.e. whose one-second move and its own
-        would overlap (docs/paper-notes.md).
+        would overlap (docs/paper-notes.md), or ``"pairs"``: like ``"colliding"``, and a
+        robot in no such pair has no conflict and walks without a game (line 8 read per
+        pair: its draw is ignored and its traits are not updated).
+    moves:
+        ``"sequential"``: robots 1, 2, 3 play and move in turn, each seeing the moves
+        made before it this second; ``"simultaneous"``: every robot decides on the
+        positions at the start of the second, then all walks happen at once (a walk is
+        blocked if it would overlap a robot that stays or another walk's end point).
     max_seconds:
         Cap on the length of one game, in seconds; a game that reaches it ends with
         outcome ``"capped"`` and no total time.
@@ -103,6 +111,7 @@ class LeavingRoomModel(ScenarioModel):
         learn: bool = True,
         carry_traits: bool = True,
         conflict: str = "all",
+        moves: str = "sequential",
         max_seconds: int = 200,
         start_positions: Sequence[Sequence[float]] | None = None,
         rng: Any = None,
@@ -119,6 +128,7 @@ class LeavingRoomModel(ScenarioModel):
         self.learn = check_bool("learn", learn)
         self.carry_traits = check_bool("carry_traits", carry_traits)
         self.conflict = check_choice("conflict", conflict, CONFLICT_RULES)
+        self.moves = check_choice("moves", moves, MOVE_RULES)
         self.max_seconds = check_int("max_seconds", max_seconds, low=1)
         self.initial_traits = _check_traits(initial_traits)
         self.start_positions = _check_start(start_positions)
@@ -189,7 +199,28 @@ class LeavingRoomModel(ScenarioModel):
         if actions is not None:
             for robot in playing:
                 robot.chosen = int(actions[robot.number - 1])
-        playing.do("play")
+        if self.moves == "sequential":
+            playing.do("play")
+            return
+        playing.do("decide")  # every robot on the positions at the start of the second
+        self.move_all(playing.to_list())
+
+    def move_all(self, robots: list[RoomRobot]) -> None:
+        """Simultaneous moves: each walk ends at its target unless that overlaps a robot
+        that stays or another walk's target (a walk that reaches the door leaves and
+        blocks nothing); then the robots at the door leave."""
+        walks = {r: self.walk_target(r.position) for r in robots if r.chosen == WALK}
+        stays = [r.position.copy() for r in robots if r not in walks]
+        ends = [t for t in walks.values() if not self.at_door(t)]
+        for r, target in walks.items():
+            if not self.at_door(target):
+                others = stays + [t for t in ends if t is not target]
+                if any(float(np.hypot(*(target - o))) < DIAMETER - TOL for o in others):
+                    continue  # blocked: stays this second
+            r.position = target
+        for r in robots:
+            if self.at_door(r.position):
+                self.robot_leaves(r)
 
     def robots_in_room(self) -> mesa.agent.AgentSet:
         """The robots still in the room, in the order 1, 2, 3 (line 3's list)."""
@@ -226,6 +257,11 @@ class LeavingRoomModel(ScenarioModel):
         pos = np.array([r.position for r in others])
         return bool(np.any(np.hypot(*(pos - target).T) < DIAMETER - TOL))
 
+    def has_conflict(self, robot: RoomRobot, others: list[RoomRobot]) -> bool:
+        """Line 7: whether ``robot`` plays the game this second. Always, with another robot
+        in the room, except under ``conflict="pairs"``, where it needs one it collides with."""
+        return self.conflict != "pairs" or any(self.in_conflict(robot, o) for o in others)
+
     def in_conflict(self, robot: RoomRobot, other: RoomRobot) -> bool:
         """Whether ``robot`` learns from ``other`` this second (lines 11-13).
 
@@ -235,7 +271,7 @@ class LeavingRoomModel(ScenarioModel):
         overlap each other (a walk that reaches the door leaves and overlaps nothing).
         """
         if self.conflict == "all":
-            return True
+            return True  # "colliding" and "pairs" look at the moves
         p, q = robot.position, other.position
         tp, tq = self.walk_target(p), self.walk_target(q)
         pairs = []

@@ -7,7 +7,8 @@ per step, move one unit up or down the combined gradient, and go home when shot.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields, replace
 from functools import partial
 from typing import Any
 
@@ -113,6 +114,21 @@ READINGS: dict[str, Reading] = {
 }
 
 
+def reading_from(spec: Mapping[str, Any]) -> Reading:
+    """A Reading from a plain dict (what a sweep or the command line can hold): the fields
+    given, on top of the preset named by ``"preset"`` (default "calibrated")."""
+    spec = dict(spec)
+    preset = spec.pop("preset", "calibrated")
+    base = READINGS[check_choice("reading preset", preset, READINGS)]
+    known = {f.name for f in fields(Reading)}
+    unknown = sorted(set(spec) - known)
+    if unknown:
+        raise ValueError(
+            f"reading has no field(s) {unknown}; accepted: preset, {', '.join(sorted(known))}"
+        )
+    return replace(base, **spec)
+
+
 def _check_range(name: str, value: Any, *, positive: bool) -> tuple[float, float]:
     try:
         lo, hi = value
@@ -131,10 +147,13 @@ class TargetTrackingModel(ScenarioModel):
         n_courageous: of those, robots fixed at traits [1, 0, 0] that never adapt.
         eta: learning rate of the traits (eq. 44).
         shot_model: "eq46", "eq47" or "eq47-10pct" (Figures 6-8): the enemy's accuracy.
+        shot_factor: the factor f of eq. (46)-(47) (0.01, 0.1, 0.01), set directly; None
+            takes the shot model's.
         target_distance: (low, high) of the uniform distance of the target from the base.
         target_sigma: (low, high) of the uniform standard deviation of the target's field.
         max_steps: cap; robots still out then go home without an estimate.
-        reading: "calibrated", "literal" or a :class:`Reading`.
+        reading: "calibrated", "literal", a :class:`Reading`, or a dict of Reading fields
+            on top of a preset (``{"preset": "literal", "robot_sigma": 3.0}``).
         collect_every: DataCollector period in steps (0: only at the start and the end).
         rng: seed (or Generator) of all randomness.
     """
@@ -147,6 +166,7 @@ class TargetTrackingModel(ScenarioModel):
         n_courageous: int = 0,
         eta: float = 0.01,
         shot_model: str = "eq46",
+        shot_factor: float | None = None,
         target_distance: tuple[float, float] = (10.0, 40.0),
         target_sigma: tuple[float, float] = (15.0, 25.0),
         max_steps: int = 1000,
@@ -160,11 +180,15 @@ class TargetTrackingModel(ScenarioModel):
         self.eta = check_number("eta", eta, low=0, high=1, low_inclusive=False)
         self.shot_model = check_choice("shot_model", shot_model, SHOT_MODELS)
         self.shot_factor, self.shot_neighbour_weight = SHOT_MODELS[shot_model]
+        if shot_factor is not None:  # the f of eq. (46)-(47), in place of the shot model's
+            self.shot_factor = check_number("shot_factor", shot_factor, low=0, high=1)
         d_lo, d_hi = _check_range("target_distance", target_distance, positive=False)
         s_lo, s_hi = _check_range("target_sigma", target_sigma, positive=True)
         self.max_steps = check_int("max_steps", max_steps, low=1)
         if isinstance(reading, str):
             reading = READINGS[check_choice("reading", reading, READINGS)]
+        elif isinstance(reading, Mapping):
+            reading = reading_from(reading)
         elif not isinstance(reading, Reading):
             raise ValueError(
                 f"reading must be one of {sorted(READINGS)} or a Reading; got {reading!r}"

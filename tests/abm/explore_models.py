@@ -1,0 +1,57 @@
+"""Models with exactly known answers for the explore and sensitivity tests (importable by
+module path, so worker processes can load them)."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from abm.model import ScenarioModel
+from abm.validation import check_choice, check_number
+
+
+class LinearModel(ScenarioModel):
+    """One step; ``y = 4 a + b`` (+ ``noise`` times a standard normal draw), ``z = a * b``.
+
+    ``settings`` is a dict-valued parameter whose field ``c`` adds ``c`` to ``y``.
+    """
+
+    def __init__(self, *, a=0.5, b=0.5, noise=0.0, settings=None, rng=None):
+        super().__init__(rng=rng)
+        self.a = check_number("a", a)
+        self.b = check_number("b", b)
+        self.noise = check_number("noise", noise, low=0)
+        self.c = check_number("settings.c", dict(settings or {}).get("c", 0.0))
+
+    def step(self):
+        self.running = False
+
+    def metrics(self):
+        eps = float(self.rng.normal()) if self.noise else 0.0
+        return {
+            "y": 4 * self.a + self.b + self.c + self.noise * eps,
+            "z": self.a * self.b,
+            "constant": 1.0,
+        }
+
+
+class ModeModel(ScenarioModel):
+    """A "reading" ``mode`` sets the level of two metrics; ``n`` is a condition."""
+
+    LEVELS: ClassVar[dict[str, tuple[float, float]]] = {
+        "low": (1.0, 10.0),
+        "high": (3.0, 30.0),
+        "mixed": (3.0, 10.0),
+    }
+
+    def __init__(self, *, mode="low", n=1, rng=None):
+        super().__init__(rng=rng)
+        self.mode = check_choice("mode", mode, self.LEVELS)
+        self.n = n
+
+    def step(self):
+        self.running = False
+
+    def metrics(self):
+        u, v = self.LEVELS[self.mode]
+        jitter = 0.01 * float(self.rng.normal())
+        return {"u": u * self.n + jitter, "v": v + jitter}

@@ -1,0 +1,80 @@
+"""abm.sensitivity against models whose indices are known exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from abm.sensitivity import Factor, analyze, parse_factor, points, run_sensitivity, sample
+
+MODEL = "explore_models:LinearModel"
+
+
+def test_parse_factor():
+    assert parse_factor("eta=0.001:0.1") == Factor("eta", 0.001, 0.1, False)
+    assert parse_factor("n_robots=10:50") == Factor("n_robots", 10, 50, True)
+    assert parse_factor("reading.robot_sigma=2:6").name == "reading.robot_sigma"
+    for bad in ("eta", "eta=0.1", "eta=a:b", "eta=0.2:0.1", "a.b.c=0:1", "=0:1"):
+        with pytest.raises(ValueError):
+            parse_factor(bad)
+
+
+def test_points_set_top_level_and_dotted_fields():
+    fs = [Factor("a", 0, 1), Factor("settings.c", 0, 10), Factor("n", 0, 10, integer=True)]
+    pts = points(fs, np.array([[0.25, 5.0, 3.4]]), {"settings": {"d": 1}, "b": 2})
+    assert pts == [{"a": 0.25, "b": 2, "settings": {"d": 1, "c": 5.0}, "n": 3}]
+    with pytest.raises(ValueError, match="not a dict"):
+        points(fs[1:2], np.array([[1.0]]), {"settings": 3})
+
+
+def test_sobol_first_order_indices_of_a_linear_model():
+    # y = 4 a + b with a, b uniform on [0, 1]: S1 = ST = 16/17 and 1/17 exactly.
+    fs = [Factor("a", 0, 1), Factor("b", 0, 1)]
+    x = sample("sobol", fs, 1024, seed=1)
+    y = pd.DataFrame({"y": 4 * x[:, 0] + x[:, 1]})
+    idx, skipped = analyze("sobol", fs, x, y, seed=1)
+    assert not skipped
+    s1 = idx.set_index("parameter").S1
+    assert s1["a"] == pytest.approx(16 / 17, abs=0.03)
+    assert s1["b"] == pytest.approx(1 / 17, abs=0.03)
+
+
+def test_morris_ranks_and_ratio_of_a_linear_model_exactly():
+    fs = [Factor("a", 0, 1), Factor("b", 0, 1)]
+    x = sample("morris", fs, 20, seed=3)
+    y = pd.DataFrame({"y": 4 * x[:, 0] + x[:, 1], "flat": np.ones(len(x))})
+    idx, skipped = analyze("morris", fs, x, y, seed=3)
+    mu = idx.set_index("parameter").mu_star
+    assert mu["a"] / mu["b"] == pytest.approx(4.0)
+    assert (idx.sigma.abs() < 1e-9).all()  # linear: every elementary effect is the same
+    assert skipped == ["flat (constant)"]
+
+
+def test_sobol_needs_a_power_of_two_and_two_factors():
+    with pytest.raises(ValueError, match="power of two"):
+        sample("sobol", [Factor("a", 0, 1), Factor("b", 0, 1)], 100, seed=0)
+    with pytest.raises(ValueError, match="at least two factors"):
+        sample("morris", [Factor("a", 0, 1)], 10, seed=0)
+    with pytest.raises(ValueError, match="method must be one of"):
+        sample("fast", [Factor("a", 0, 1), Factor("b", 0, 1)], 10, seed=0)
+
+
+def test_run_sensitivity_through_the_sweep_engine(tmp_path):
+    fs = [Factor("a", 0, 1), Factor("b", 0, 1), Factor("settings.c", 0, 0.5)]
+    res = run_sensitivity(
+        MODEL, "morris", fs, tmp_path / "sa", samples=6, replications=2, seed=5,
+        fixed={"noise": 0.01}, engine="serial", progress=False,
+    )  # fmt: skip
+    assert res.n_points == 6 * 4 and res.n_runs == 48 and res.failed == 0
+    idx = pd.read_csv(tmp_path / "sa" / "indices.csv")
+    assert list(idx.columns) == ["parameter", "metric", "mu_star", "mu_star_conf", "sigma", "mu"]
+    assert set(idx.metric) == {"y", "z"}  # "constant" is left out
+    assert res.dominant("y") == "a"
+    assert (tmp_path / "sa" / "indices.png").stat().st_size > 0
+    # resuming runs nothing again and gives the same indices
+    again = run_sensitivity(
+        MODEL, "morris", fs, tmp_path / "sa", samples=6, replications=2, seed=5,
+        fixed={"noise": 0.01}, engine="serial", progress=False,
+    )  # fmt: skip
+    pd.testing.assert_frame_equal(res.indices, again.indices)
