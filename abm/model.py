@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 import mesa
+import numpy as np
 
 
 class ScenarioModel(mesa.Model):
@@ -17,6 +18,13 @@ class ScenarioModel(mesa.Model):
 
     #: Steps after which :meth:`run` stops even if the model is still running.
     default_max_steps: int = 10_000
+
+    def __init__(self, *args: Any, rng: Any = None, **kwargs: Any) -> None:
+        # Mesa hands an integer rng to random.Random, which refuses numpy integers (a seed
+        # read back from a Parquet table): every seed becomes a Python int here.
+        if isinstance(rng, np.integer):
+            rng = int(rng)
+        super().__init__(*args, rng=rng, **kwargs)
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run results as one flat ``{name: scalar}`` dict (one row of a sweep)."""

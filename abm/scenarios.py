@@ -1,16 +1,25 @@
-"""Scenario discovery through the ``abm.scenarios`` entry-point group.
+"""Scenario discovery through the ``abm.scenarios`` entry-point group, and the one resolver
+of a model named by the user.
 
 The framework never imports a scenario module by name: each scenario package
 advertises its Model class in ``pyproject.toml``, and this registry loads it on demand.
+A model that is not registered is named ``package.module:Class``; the module is imported
+from ``sys.path`` and, failing that, from the current working directory (appended to the
+end of ``sys.path``, so installed packages always win over a file of the same name).
 """
 
 from __future__ import annotations
 
 import inspect
+import os
+import sys
+from importlib import import_module
 from importlib.metadata import entry_points
 from typing import Any
 
 GROUP = "abm.scenarios"
+#: Parameters a scenario takes that are not model parameters a user sets by name.
+RESERVED = frozenset({"rng", "seed"})
 
 
 def scenario_names() -> list[str]:
@@ -23,17 +32,61 @@ def load_scenario(name: str) -> type:
     eps = {ep.name: ep for ep in entry_points(group=GROUP)}
     if name not in eps:
         accepted = ", ".join(sorted(eps)) or "(none installed)"
-        raise ValueError(f"scenario must be one of {accepted}; got {name!r}")
+        raise ValueError(
+            f"scenario must be one of {accepted} or package.module:Class; got {name!r}"
+        )
     return eps[name].load()
 
 
+def resolve_model(model: type | str) -> type:
+    """A Model class from a class, a registered scenario name or ``package.module:Class``."""
+    if isinstance(model, type):
+        return model
+    if not isinstance(model, str):
+        raise ValueError(f"model must be a class or a name; got {type(model).__name__}")
+    if ":" not in model:
+        return load_scenario(model)
+    obj = import_object(model)
+    if not isinstance(obj, type) or not callable(getattr(obj, "run", None)):
+        raise ValueError(f"{model!r} is not a model class (a class with a run() method)")
+    return obj
+
+
+def import_object(ref: str, what: str = "model") -> Any:
+    """``"package.module:Name"`` -> the object (ValueError naming ``ref`` if it fails).
+
+    The module comes from ``sys.path``, else from the current working directory.
+    """
+    module, sep, qualname = ref.partition(":")
+    if not sep or not module or not qualname:
+        raise ValueError(f"a {what} reference must look like package.module:Name; got {ref!r}")
+    try:
+        try:
+            obj = import_module(module)
+        except ModuleNotFoundError as exc:
+            cwd = os.getcwd()
+            if exc.name != module.partition(".")[0] or cwd in sys.path:
+                raise
+            sys.path.append(cwd)
+            obj = import_module(module)
+        for part in qualname.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"cannot import the {what} {ref!r}: {exc}") from None
+    except Exception as exc:  # the module itself raised while importing
+        raise ValueError(f"cannot import the {what} {ref!r}: {type(exc).__name__}: {exc}") from None
+    return obj
+
+
 def model_parameters(model_cls: type) -> dict[str, Any]:
-    """The keyword parameters of a model's ``__init__`` with their defaults."""
+    """The keyword parameters a user sets on a model (``rng`` aside), with their defaults."""
     sig = inspect.signature(model_cls.__init__)
     return {
         p.name: p.default
         for p in sig.parameters.values()
-        if p.name != "self" and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+        if p.name != "self"
+        and p.name not in RESERVED
+        and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
     }
 
 
@@ -41,6 +94,10 @@ def check_parameters(model_cls: type, params: dict[str, Any]) -> None:
     """Raise ValueError if ``params`` names a parameter the model does not take."""
     known = model_parameters(model_cls)
     for name in params:
+        if name in RESERVED:
+            raise ValueError(
+                f"{name} is not a model parameter: the seed is given with --seed (seed=)"
+            )
         if name not in known:
             accepted = ", ".join(sorted(known))
             raise ValueError(

@@ -21,8 +21,9 @@ from sweep_models import ToyModel
 
 from abm.cli import main
 from abm.sweep import (
+    IncompleteSweep,
     Sweep,
-    _folder_lock,
+    folder_lock,
     read_agents,
     read_results,
     read_steps,
@@ -77,10 +78,11 @@ def test_design_is_full_factorial_with_replications_outermost():
     runs = list(sweep.runs())
     assert sweep.n_points == 8 and len(runs) == sweep.n_runs == 24
     assert [r.run_id for r in runs] == list(range(24))
+    # parameters in name order, the last varying fastest, whatever order they came in
     assert [r.params for r in runs[:3]] == [
-        {"x": 0, "n_agents": 2},
-        {"x": 0, "n_agents": 3},
-        {"x": 1, "n_agents": 2},
+        {"n_agents": 2, "x": 0},
+        {"n_agents": 2, "x": 1},
+        {"n_agents": 2, "x": 2},
     ]
     assert runs[8].params == runs[0].params and runs[8].replication == 1
     points = {tuple(r.params.values()) for r in runs}
@@ -101,7 +103,7 @@ def test_seeds_are_spawned_from_the_root_by_run_position():
 
 def test_fixed_values_lists_and_ranges():
     sweep = Sweep(ToyModel, {"x": range(3), "n_agents": 2, "fail_on": [None]})
-    assert sweep.params == {"x": [0, 1, 2], "n_agents": [2], "fail_on": [None]}
+    assert sweep.params == {"fail_on": [None], "n_agents": [2], "x": [0, 1, 2]}
     with pytest.raises(ValueError, match="no parameter 'bogus'"):
         Sweep(ToyModel, {"bogus": [1]})
     with pytest.raises(ValueError, match="replications"):
@@ -118,7 +120,7 @@ def test_each_run_is_one_tidy_row_and_reruns_alone(tmp_path):
     summary = run_sweep(sweep, tmp_path, engine="serial", chunk_size=5, progress=False)
     assert summary.ok and summary.ran == 24
     df = read_results(tmp_path)
-    assert list(df.columns[:5]) == ["run_id", "replication", "seed", "x", "n_agents"]
+    assert list(df.columns[:5]) == ["run_id", "replication", "seed", "n_agents", "x"]
     assert {"status", "error", "wall_time", "model_steps", "total", "uniform"} <= set(df)
     assert "metric_n_agents" in df  # the metric named like a parameter is renamed
     assert (df["status"] == "ok").all() and (df["model_steps"] == 4).all()
@@ -180,13 +182,20 @@ def test_same_root_seed_gives_identical_parquet_on_every_engine(tmp_path, dask_a
             sweep, folders[engine], engine=engine, chunk_size=5, progress=False, **options
         )
         assert summary.ok and summary.ran == 24
-    files = {e: sorted(p.name for p in (f / "runs").iterdir()) for e, f in folders.items()}
+
+    def chunks(folder: Path, sub: str) -> dict[str, Path]:
+        # chunk-A-B-<sha256>.parquet: the hash covers wall times, which differ
+        return {p.name[:23]: p for p in sorted((folder / sub).glob("chunk-*.parquet"))}
+
+    files = {e: list(chunks(f, "runs")) for e, f in folders.items()}
     assert files["serial"] == files["processes"] == files["dask"]
     assert len(files["serial"]) == 5  # 24 runs in chunks of 5
     for name in files["serial"]:
-        tables = [pq.read_table(f / "runs" / name).drop(["wall_time"]) for f in folders.values()]
+        tables = [
+            pq.read_table(chunks(f, "runs")[name]).drop(["wall_time"]) for f in folders.values()
+        ]
         assert tables[0].equals(tables[1]) and tables[0].equals(tables[2])
-        steps = [pq.read_table(f / "steps" / name) for f in folders.values()]
+        steps = [pq.read_table(chunks(f, "steps")[name]) for f in folders.values()]
         assert steps[0].equals(steps[1]) and steps[0].equals(steps[2])
 
 
@@ -289,8 +298,10 @@ def test_a_dead_worker_loses_only_its_chunks_and_the_sweep_resumes(tmp_path):
     flag.touch()
     sweep = Sweep(ToyModel, {"x": [0, 1, 2, 3], "crash_flag": str(flag)}, replications=4)
     out = tmp_path / "out"
-    first = run_sweep(sweep, out, engine="processes", workers=2, chunk_size=2, progress=False)
-    assert first.missing > 0 and not first.complete and "resume" in first.line()
+    with pytest.raises(IncompleteSweep, match="re-run the same sweep to resume") as lost:
+        run_sweep(sweep, out, engine="processes", workers=2, chunk_size=2, progress=False)
+    first = lost.value.summary
+    assert first.missing > 0 and not first.complete
     assert first.ran + first.missing == 16 and len(read_results(out)) == first.ran
     again = run_sweep(sweep, out, engine="serial", progress=False)
     assert again.ok and again.already_done == first.ran
@@ -313,7 +324,7 @@ def test_a_folder_holds_one_sweep(tmp_path):
 
 
 def test_two_sweeps_cannot_write_one_folder_at_once(tmp_path):
-    with _folder_lock(tmp_path), pytest.raises(ValueError, match="another sweep is writing"):
+    with folder_lock(tmp_path), pytest.raises(ValueError, match="another sweep is writing"):
         run_sweep(toy_sweep(), tmp_path, engine="serial", progress=False)
     assert run_sweep(toy_sweep(), tmp_path, engine="serial", progress=False).ok
 

@@ -1,0 +1,71 @@
+"""Replicated parameter sweeps: a full factorial design (or an explicit list of design
+points) run on one core, local processes or a dask cluster, streamed to a Parquet folder
+chunk by chunk, verified and resumable after a kill.
+
+A sweep is data (as in Mesa's ``batch_run``, NetLogo's BehaviorSpace and Agents.jl's
+``paramscan``): a model class or scenario name, a dict of parameter -> value or list of
+values, a number of replications and one root seed. Run ``i`` of the design gets the seed
+``SeedSequence(root).spawn(...)[i]`` turned into an integer, so ``Model(**params, rng=seed)``
+alone reproduces it (:func:`rerun`). What a results folder guarantees is in
+docs/results-folder.md.
+
+One module per seam: :mod:`~abm.sweep.design` (design and seeds),
+:mod:`~abm.sweep.identity` (canonical identity and digest), :mod:`~abm.sweep.executors`
+(where runs execute), :mod:`~abm.sweep.storage` (folder layout and integrity),
+:mod:`~abm.sweep.reading` (tables back) and :mod:`~abm.sweep.runner` (the loop).
+"""
+
+from abm.sweep.design import FORMAT, Run, Sweep, run_seed
+from abm.sweep.executors import (
+    ENGINES,
+    ERROR,
+    OK,
+    SerialExecutor,
+    execute,
+    open_executor,
+    run_chunk,
+)
+from abm.sweep.identity import canonical, decode, digest
+from abm.sweep.reading import SweepDataWarning, read_agents, read_results, read_steps, resume_seed
+from abm.sweep.runner import (
+    CHUNK_SECONDS,
+    MAX_CHUNK,
+    IncompleteSweep,
+    SweepSummary,
+    rerun,
+    run_sweep,
+    sweep,
+)
+from abm.sweep.storage import MANIFEST, SweepFolderError, folder_lock
+
+__all__ = [
+    "CHUNK_SECONDS",
+    "ENGINES",
+    "ERROR",
+    "FORMAT",
+    "MANIFEST",
+    "MAX_CHUNK",
+    "OK",
+    "IncompleteSweep",
+    "Run",
+    "SerialExecutor",
+    "Sweep",
+    "SweepDataWarning",
+    "SweepFolderError",
+    "SweepSummary",
+    "canonical",
+    "decode",
+    "digest",
+    "execute",
+    "folder_lock",
+    "open_executor",
+    "read_agents",
+    "read_results",
+    "read_steps",
+    "rerun",
+    "resume_seed",
+    "run_chunk",
+    "run_seed",
+    "run_sweep",
+    "sweep",
+]

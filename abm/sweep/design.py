@@ -1,0 +1,251 @@
+"""The design of a sweep and its seeds: which parameters each run id gets, and which seed.
+
+Two kinds of design share one run-id scheme, ``run_id = replication * n_points + point``
+(replication outermost, so more replications keep every run and seed already stored):
+
+- factorial: every combination of the ``params`` values, parameters taken in name order
+  (the order they were given in does not matter), the last name varying fastest;
+- points: an explicit list of design points (dicts), in the order given, each merged
+  with the values ``params`` holds fixed for every point.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from abm.scenarios import RESERVED, check_parameters, resolve_model
+from abm.sweep.identity import canonical, decode, digest
+from abm.validation import check_int
+
+#: Version of the folder layout and identity written by this code.
+FORMAT = 2
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a design: ``model_cls(**params, rng=seed).run(max_steps)``."""
+
+    run_id: int
+    replication: int
+    seed: int
+    params: dict[str, Any]
+
+
+@dataclass
+class Sweep:
+    """A replicated sweep: a full factorial design over ``params``, or the explicit design
+    ``points``, each point run ``replications`` times.
+
+    ``model`` is a Model class (importable by module path, for the parallel engines), an
+    installed scenario name (``abm list``) or ``"package.module:ClassName"``. A value in
+    ``params`` that is a list (or a range, or a 1-D array) is the list of values to sweep;
+    anything else is held fixed. To hold a list-valued parameter fixed, wrap it in a list:
+    ``{"payoff": [[[1, -1], [-1, 1]]]}``. With ``points`` (a sequence of dicts, one design
+    point each, run in that order) ``params`` holds only fixed values.
+    ``seed`` is the root seed; ``None`` draws fresh entropy, recorded so that the sweep can
+    be repeated. ``max_steps`` is passed to ``model.run``. ``collect_steps`` and
+    ``collect_agents`` also store every run's DataCollector model and agent rows.
+    """
+
+    model: type | str
+    params: Mapping[str, Any] = field(default_factory=dict)
+    replications: int = 1
+    seed: int | None = None
+    max_steps: int | None = None
+    collect_steps: bool = False
+    collect_agents: bool = False
+    points: Sequence[Mapping[str, Any]] | None = None
+
+    def __post_init__(self) -> None:
+        self.replications = check_int("replications", self.replications, low=1)
+        if self.max_steps is not None:
+            self.max_steps = check_int("max_steps", self.max_steps, low=1)
+        if self.seed is None:
+            self.seed = int(np.random.SeedSequence().entropy)
+        self.seed = check_int("seed", self.seed, low=0)
+        if not isinstance(self.params, Mapping):
+            raise ValueError(f"params must be a dict; got {type(self.params).__name__}")
+        reserved = RESERVED & set(self.params)
+        if reserved:
+            raise ValueError(
+                f"{min(reserved)} is set for each run from the root seed; give seed= instead"
+            )
+        self.params = {name: _as_values(name, v) for name, v in sorted(self.params.items())}
+        check_parameters(self.model_cls, self.params)
+        if self.points is not None:
+            self.points = _check_points(self.points, self.params)
+            for p in self.points:
+                check_parameters(self.model_cls, p)
+        # the identity must exist for every value (ValueError naming it if not)
+        self.identity()
+
+    @functools.cached_property
+    def model_cls(self) -> type:
+        return resolve_model(self.model)
+
+    @property
+    def model_ref(self) -> str:
+        cls = self.model_cls
+        return f"{cls.__module__}:{cls.__qualname__}"
+
+    @property
+    def n_points(self) -> int:
+        if self.points is not None:
+            return len(self.points)
+        return math.prod(len(v) for v in self.params.values())
+
+    @property
+    def n_runs(self) -> int:
+        return self.n_points * self.replications
+
+    @property
+    def varied(self) -> list[str]:
+        """The names of the parameters set per design point (the rest are fixed)."""
+        names = set(self.params)
+        return sorted(names | {k for p in self.points or () for k in p})
+
+    def point(self, index: int) -> dict[str, Any]:
+        """The parameters of design point ``index``."""
+        if self.points is not None:
+            merged = {k: v[0] for k, v in self.params.items()} | dict(self.points[index])
+            return dict(sorted(merged.items()))
+        out = {}
+        for name, values in reversed(self.params.items()):
+            index, k = divmod(index, len(values))
+            out[name] = values[k]
+        return dict(reversed(out.items()))
+
+    def run(self, run_id: int) -> Run:
+        """Run ``run_id`` of the design, with its seed; O(1), no other run is needed."""
+        run_id = check_int("run_id", run_id, low=0, high=self.n_runs - 1)
+        replication, index = divmod(run_id, self.n_points)
+        return Run(run_id, replication, run_seed(self.seed, run_id), self.point(index))
+
+    def runs(self) -> Iterator[Run]:
+        """Every run of the design, in run-id order."""
+        return (self.run(i) for i in range(self.n_runs))
+
+    def identity(self) -> dict[str, Any]:
+        """Everything that fixes what each run id means (replications aside: a sweep may
+        grow by whole replications), as canonical JSON data."""
+        if self.points is None:
+            design = {"kind": "factorial", "params": _canonical_params(self.params)}
+        else:
+            design = {
+                "kind": "points",
+                "fixed": {k: canonical(v[0], k) for k, v in self.params.items()},
+                "points": [
+                    {k: canonical(v, f"points[{i}].{k}") for k, v in sorted(p.items())}
+                    for i, p in enumerate(self.points)
+                ],
+            }
+        return {
+            "format": FORMAT,
+            "model": self.model_ref,
+            "design": design,
+            "seed": self.seed,
+            "max_steps": self.max_steps,
+            "collect_steps": bool(self.collect_steps),
+            "collect_agents": bool(self.collect_agents),
+        }
+
+    @property
+    def digest(self) -> str:
+        """SHA-256 of :meth:`identity`: equal for equal designs, different otherwise."""
+        return digest(self.identity())
+
+    def manifest(self) -> dict[str, Any]:
+        """What ``sweep.json`` holds."""
+        return {
+            "format": FORMAT,
+            "digest": self.digest,
+            "identity": self.identity(),
+            "replications": self.replications,
+            "scenario": self.model if isinstance(self.model, str) else None,
+        }
+
+    @classmethod
+    def from_manifest(cls, m: Mapping[str, Any]) -> Sweep:
+        """The sweep a manifest describes, every parameter value decoded exactly."""
+        ident = m["identity"]
+        design = ident["design"]
+        if design["kind"] == "points":
+            params = {k: [decode(v)] for k, v in design["fixed"].items()}
+            points = [{k: decode(v) for k, v in p.items()} for p in design["points"]]
+        else:
+            params = {k: decode(v) for k, v in design["params"].items()}
+            points = None
+        return cls(
+            model=m.get("scenario") or ident["model"],
+            params=params,
+            replications=m["replications"],
+            seed=ident["seed"],
+            max_steps=ident["max_steps"],
+            collect_steps=ident["collect_steps"],
+            collect_agents=ident["collect_agents"],
+            points=points,
+        )
+
+    @classmethod
+    def from_folder(cls, out: Any) -> Sweep:
+        """The sweep stored in ``out/sweep.json``."""
+        from abm.sweep.storage import read_manifest
+
+        m = read_manifest(out, required=True)
+        return cls.from_manifest(m)
+
+
+def _canonical_params(params: Mapping[str, list[Any]]) -> dict[str, Any]:
+    return {k: canonical(v, k) for k, v in params.items()}
+
+
+def _as_values(name: str, v: Any) -> list[Any]:
+    """A list (or range, or 1-D array) is the values to sweep; anything else is held fixed."""
+    if isinstance(v, range) or (isinstance(v, np.ndarray) and v.ndim == 1):
+        v = list(v) if isinstance(v, range) else v.tolist()
+    if isinstance(v, list):
+        if not v:
+            raise ValueError(f"{name}: a swept parameter needs at least one value; got []")
+        return list(v)
+    return [v]
+
+
+def _check_points(points: Any, params: Mapping[str, list[Any]]) -> list[dict[str, Any]]:
+    if isinstance(points, Mapping | str) or not isinstance(points, Sequence):
+        raise ValueError(f"points must be a list of dicts; got {type(points).__name__}")
+    if not points:
+        raise ValueError("points must hold at least one design point; got []")
+    many = [k for k, v in params.items() if len(v) != 1]
+    if many:
+        raise ValueError(
+            f"with points=, params holds fixed values only; {many[0]} has "
+            f"{len(params[many[0]])} values (put them in the points)"
+        )
+    out = []
+    for i, p in enumerate(points):
+        if not isinstance(p, Mapping) or not all(isinstance(k, str) for k in p):
+            raise ValueError(f"points[{i}] must be a dict of parameter values; got {p!r:.80}")
+        both = sorted(set(p) & set(params))
+        if both:
+            raise ValueError(f"points[{i}] sets {both[0]}, which params holds fixed")
+        reserved = sorted(RESERVED & set(p))
+        if reserved:
+            raise ValueError(f"points[{i}] sets {reserved[0]}; seeds come from the root seed")
+        out.append(dict(sorted(p.items())))
+    return out
+
+
+def run_seed(root: int, run_id: int) -> int:
+    """The integer seed of run ``run_id``: child ``run_id`` of ``SeedSequence(root)``.
+
+    ``SeedSequence(root, spawn_key=(i,))`` is exactly ``SeedSequence(root).spawn(n)[i]``,
+    so a run's seed needs no other run. 63 bits, so it fits a Parquet int64.
+    """
+    child = np.random.SeedSequence(root, spawn_key=(run_id,))
+    return int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))

@@ -1,0 +1,278 @@
+"""Executors: where runs execute (this process, a local process pool, a dask cluster), and
+the worker side of a run (one run never raises; a chunk of runs is one task).
+
+Pool workers watch the process that started them and exit as soon as it is gone, so no
+worker outlives an ``abm sweep`` killed by any signal (SIGKILL included).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import functools
+import logging
+import multiprocessing
+import os
+import select
+import sys
+import threading
+import time
+import traceback
+import warnings
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from abm.scenarios import import_object, model_parameters
+from abm.sweep.design import Run
+from abm.validation import check_choice, check_int
+
+ENGINES = ("serial", "processes", "dask")
+OK, ERROR = "ok", "error"
+#: How often a worker without pidfd support checks that its parent is alive (s).
+_POLL = 0.5
+
+
+# --------------------------------------------------------------------------- one run
+
+
+def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[dict, Any]:
+    """Run one run of a design; never raises. Returns ``(row, model)``.
+
+    An exception inside the model is recorded in the row (``status="error"`` and the
+    exception's message with the line that raised) instead of propagating; ``model`` is
+    then whatever was built (or None). A metric whose name is taken by a model parameter
+    or a bookkeeping column is stored as ``metric_<name>``.
+    """
+    row: dict[str, Any] = {
+        "run_id": run.run_id,
+        "replication": run.replication,
+        "seed": run.seed,
+        **{k: cell(v) for k, v in run.params.items()},
+    }
+    start = time.perf_counter()
+    model = None
+    try:
+        model = model_cls(**run.params, rng=run.seed)
+        metrics = model.run(max_steps=max_steps)
+        if not isinstance(metrics, dict):
+            raise TypeError(f"run() must return a dict of metrics; got {type(metrics).__name__}")
+        status, error = OK, None
+    except Exception as exc:
+        metrics, status = {}, ERROR
+        error = f"{type(exc).__name__}: {exc}"
+        last = traceback.extract_tb(exc.__traceback__)[-1:]
+        if last:
+            error += f" ({Path(last[0].filename).name}:{last[0].lineno})"
+    row.update(
+        status=status,
+        error=error,
+        wall_time=time.perf_counter() - start,
+        model_steps=getattr(model, "steps", None),
+    )
+    taken = row.keys() | _parameter_names(model_cls)
+    for k, v in metrics.items():
+        row[f"metric_{k}" if k in taken else k] = cell(v)
+    return row, model
+
+
+@functools.cache
+def _parameter_names(model_cls: type) -> frozenset[str]:
+    return frozenset(model_parameters(model_cls))
+
+
+def _frames(model: Any, run_id: int) -> tuple[pd.DataFrame | None, pd.DataFrame | None]:
+    dc = model.datacollector
+    steps = agents = None
+    if dc.model_reporters:
+        df = dc.get_model_vars_dataframe().reset_index(drop=True)
+        times = getattr(dc, "_collection_steps", None)  # model.time at each collect()
+        if times is not None and len(times) == len(df):
+            df.insert(0, "time", np.asarray(times, dtype=float))
+        df.insert(0, "collection", np.arange(len(df)))
+        df.insert(0, "run_id", run_id)
+        steps = _flatten(df)
+    if dc.agent_reporters:
+        df = dc.get_agent_vars_dataframe().reset_index()
+        df.insert(0, "run_id", run_id)
+        agents = _flatten(df)
+    return steps, agents
+
+
+def run_chunk(model_cls: type, runs: Sequence[Run], max_steps: int | None, frames: bool):
+    """Worker side: run a chunk; returns (rows, model frames or None, agent frames or None)."""
+    rows, steps, agents = [], [], []
+    for run in runs:
+        row, model = execute(model_cls, run, max_steps)
+        rows.append(row)
+        if frames and getattr(model, "datacollector", None) is not None:
+            s, a = _frames(model, run.run_id)
+            steps += [s] if s is not None else []
+            agents += [a] if a is not None else []
+    return rows, _concat(steps), _concat(agents)
+
+
+def _concat(frames: list[pd.DataFrame]) -> pd.DataFrame | None:
+    return pd.concat(frames, ignore_index=True) if frames else None
+
+
+def cell(v: Any) -> Any:
+    """A value as a Parquet cell: numpy scalars unboxed, containers as their repr."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, list | tuple | dict | set | np.ndarray):
+        return repr(v.tolist() if isinstance(v, np.ndarray) else v)
+    if v is None or isinstance(v, bool | int | float | str):
+        return v
+    return repr(v)
+
+
+def _flatten(df: pd.DataFrame) -> pd.DataFrame:
+    return df.map(lambda v: repr(v) if isinstance(v, list | tuple | dict) else v)
+
+
+# --------------------------------------------------------------------------- workers
+
+
+def watch_parent(parent_pid: int, model_ref: str | None = None) -> None:
+    """Pool worker initializer: exit when ``parent_pid`` ends; import the model once.
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` when the worker's own parent is the
+    sweep (``fork``), and in every case a daemon thread blocked on a pidfd of the sweep
+    process (or polling it where pidfds do not exist), so a worker of a forkserver also
+    goes when the sweep is killed.
+    """
+    if sys.platform.startswith("linux") and os.getppid() == parent_pid:
+        with contextlib.suppress(OSError, AttributeError):
+            import ctypes
+            import signal
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    try:
+        fd = os.pidfd_open(parent_pid)
+    except ProcessLookupError:
+        os._exit(1)  # the sweep is already gone
+    except (AttributeError, OSError):
+        fd = None
+    threading.Thread(target=_wait_for_exit, args=(parent_pid, fd), daemon=True).start()
+    if model_ref is not None:
+        with contextlib.suppress(ValueError):
+            import_object(model_ref)  # imports (and any compilation) once per worker
+
+
+def _wait_for_exit(pid: int, fd: int | None) -> None:
+    if fd is not None:
+        select.select([fd], [], [])
+    else:
+        while _alive(pid):
+            time.sleep(_POLL)
+    os._exit(1)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+# --------------------------------------------------------------------------- engines
+
+
+class SerialExecutor(cf.Executor):
+    """An Executor that runs each call at submit time, in this process."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        fut: cf.Future = cf.Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as exc:
+            if isinstance(exc, KeyboardInterrupt):
+                raise
+            fut.set_exception(exc)
+        return fut
+
+
+@contextlib.contextmanager
+def open_executor(
+    engine: str = "processes",
+    *,
+    workers: int | None = None,
+    address: str | None = None,
+    start_method: str | None = None,
+    model_ref: str | None = None,
+) -> Iterator[tuple[cf.Executor, int]]:
+    """An Executor for ``engine`` and its number of parallel slots; shut down on exit.
+
+    ``processes`` starts its pool with ``start_method``: by default ``forkserver``
+    (``spawn`` where there is none), not ``fork``, because the parent may hold threads
+    (tqdm, dask, pyarrow); ``"fork"`` starts about a second faster. Its workers import
+    ``model_ref`` once when they start and exit when this process ends. ``dask`` starts a
+    LocalCluster of ``workers`` single-threaded worker processes, or joins the scheduler
+    at ``address``.
+    """
+    check_choice("engine", engine, ENGINES)
+    if address is not None and engine != "dask":
+        raise ValueError(f"address is only used with engine 'dask'; got engine {engine!r}")
+    if workers is not None:
+        workers = check_int("workers", workers, low=1, high=1024)
+    if engine == "serial":
+        yield SerialExecutor(), 1
+    elif engine == "processes":
+        n = workers or os.cpu_count() or 1
+        methods = multiprocessing.get_all_start_methods()
+        default = "forkserver" if "forkserver" in methods else "spawn"
+        ctx = multiprocessing.get_context(
+            check_choice("start_method", start_method or default, methods)
+        )
+        pool = cf.ProcessPoolExecutor(
+            max_workers=n,
+            mp_context=ctx,
+            initializer=watch_parent,
+            initargs=(os.getpid(), model_ref),
+        )
+        try:
+            yield pool, n
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+    else:
+        with _dask_client(workers, address) as client:
+            slots = sum(client.nthreads().values()) or 1
+            yield client.get_executor(pure=False), slots
+
+
+@contextlib.contextmanager
+def _dask_client(workers: int | None, address: str | None):
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ValueError(
+            "engine 'dask' needs dask.distributed: pip install 'personality-swarm[dask]'"
+        ) from None
+    if address is not None:
+        try:
+            client = Client(address, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise ValueError(f"cannot reach the dask scheduler at {address!r}: {exc}") from None
+        with client:
+            yield client
+        return
+    n = workers or os.cpu_count() or 1
+    with warnings.catch_warnings():  # the scheduler's HTTP port moves if 8787 is taken
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    with cluster, Client(cluster) as client:
+        yield client

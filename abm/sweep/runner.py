@@ -1,0 +1,349 @@
+"""Running a sweep into a results folder: chunks of runs to an executor, each finished chunk
+stored before the next result is awaited, stored runs skipped, stored failures reported."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import itertools
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from abm.sweep.design import Run, Sweep
+from abm.sweep.executors import ENGINES, OK, execute, open_executor, run_chunk
+from abm.sweep.reading import read_results
+from abm.sweep.storage import check_manifest, folder_lock, scan, write_chunk, write_manifest
+from abm.validation import check_bool, check_choice, check_int
+
+#: Default chunking: about this many seconds of runs per task (few files, little lost to a
+#: kill), at most MAX_CHUNK runs.
+CHUNK_SECONDS = 2.0
+MAX_CHUNK = 1000
+
+GUARD_HINT = (
+    'if this is a script, start the sweep under `if __name__ == "__main__":` '
+    "(worker processes import the script that started them)"
+)
+
+
+@dataclass
+class SweepSummary:
+    """What :func:`run_sweep` did and what the folder holds.
+
+    ``failed`` counts runs of this call that raised; ``stored_failed`` failed runs found
+    stored (run again with ``retry_failed=True``); ``missing`` runs lost to a broken worker
+    or pool; ``set_aside`` damaged files renamed ``*.corrupt`` (their runs ran again).
+    """
+
+    out: Path
+    total: int
+    already_done: int
+    ran: int
+    failed: int
+    missing: int
+    first_error: str | None = None
+    lost_because: str | None = None
+    stored_failed: int = 0
+    retried: int = 0
+    set_aside: list[Path] = field(default_factory=list)
+
+    @property
+    def complete(self) -> bool:
+        return self.missing == 0
+
+    @property
+    def ok(self) -> bool:
+        return self.complete and self.failed == 0 and self.stored_failed == 0
+
+    def line(self) -> str:
+        text = (
+            f"{self.ran} run(s) done, {self.already_done} already stored, "
+            f"{self.total} in the sweep; {self.failed} failed"
+        )
+        if self.stored_failed:
+            text += f", {self.stored_failed} stored as failed (--retry-failed runs them again)"
+        if self.retried:
+            text += f"; {self.retried} failed run(s) retried"
+        if self.first_error:
+            text += f" (first: {self.first_error})"
+        if self.set_aside:
+            text += f"; {len(self.set_aside)} damaged file(s) set aside as *.corrupt, re-run"
+        if self.missing:
+            text += (
+                f"; {self.missing} not run ({self.lost_because}; re-run the same sweep to resume)"
+            )
+        return text
+
+
+class IncompleteSweep(RuntimeError):
+    """Some runs could not execute (a worker or the pool died); what did run is stored."""
+
+    def __init__(self, summary: SweepSummary, hint: str | None = None):
+        self.summary = summary
+        text = summary.line()
+        super().__init__(f"{text}; {hint}" if hint else text)
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path,
+    *,
+    engine: str | cf.Executor = "processes",
+    workers: int | None = None,
+    address: str | None = None,
+    chunk_size: int | None = None,
+    progress: bool = True,
+    check_values: bool = True,
+    start_method: str | None = None,
+    retry_failed: bool = False,
+) -> SweepSummary:
+    """Run ``sweep`` into the folder ``out``, skipping the runs already stored there.
+
+    ``engine`` is ``"serial"``, ``"processes"`` (default; ``workers`` = cores), ``"dask"``
+    (a LocalCluster, or the scheduler at ``address``), or any ``concurrent.futures``
+    Executor. Runs go to workers in chunks of ``chunk_size`` runs (default: chunks of
+    about ``CHUNK_SECONDS`` of work, sized from the runs done so far); each finished chunk is
+    written before the next result is awaited, and at most two chunks per worker are in
+    flight, so memory stays bounded and a kill loses at most those. ``check_values`` first
+    builds the model once for each value of each parameter, so that a bad value is
+    reported at once (ValueError) instead of in every run.
+
+    The folder must hold this sweep (or nothing): its identity, every stored file's bytes
+    and every stored row's parameters are checked first (see docs/results-folder.md).
+    A run that raises is stored with ``status="error"``; the sweep goes on, and every
+    later call reports it (``stored_failed``) until ``retry_failed=True`` runs it again.
+    If runs could not execute at all (a broken pool, a dead worker) this raises
+    :class:`IncompleteSweep` after storing everything that did run.
+    """
+    out = Path(out)
+    if chunk_size is not None:
+        chunk_size = check_int("chunk_size", chunk_size, low=1, high=1_000_000)
+    retry_failed = check_bool("retry_failed", retry_failed)
+    model_cls = sweep.model_cls
+    if engine != "serial" and "<locals>" in model_cls.__qualname__:
+        raise ValueError(
+            f"{model_cls.__qualname__} is defined inside a function; parallel engines need a "
+            "model class importable by module path"
+        )
+    if not isinstance(engine, cf.Executor):
+        check_choice("engine", engine, ENGINES)
+        if address is not None and engine != "dask":
+            raise ValueError(f"address is only used with engine 'dask'; got engine {engine!r}")
+    if workers is not None:
+        workers = check_int("workers", workers, low=1, high=1024)
+    if check_values:
+        _check_values(sweep)
+    with folder_lock(out):
+        manifest = check_manifest(sweep, out)
+        stored = scan(out, sweep, retry_failed=retry_failed)
+        write_manifest(out, manifest)
+        pending = [r for r in sweep.runs() if r.run_id not in stored.done]
+        summary = SweepSummary(
+            out,
+            sweep.n_runs,
+            sweep.n_runs - len(pending),
+            0,
+            0,
+            0,
+            stored_failed=len(stored.failed),
+            retried=stored.retried,
+            set_aside=stored.set_aside,
+        )
+        if stored.failed:
+            rid = min(stored.failed)
+            summary.first_error = f"run {rid}: {stored.failed[rid]}"
+
+        from tqdm.auto import tqdm
+
+        bar = tqdm(
+            total=sweep.n_runs,
+            initial=summary.already_done,
+            unit="run",
+            desc=f"sweep {model_cls.__name__}",
+            disable=not progress,
+            dynamic_ncols=True,
+        )
+        if isinstance(engine, cf.Executor):
+            ctx = contextlib.nullcontext((engine, workers or os.cpu_count() or 1))
+        else:
+            ctx = open_executor(
+                engine,
+                workers=workers,
+                address=address,
+                start_method=start_method,
+                model_ref=sweep.model_ref,
+            )
+        try:
+            if pending:
+                with ctx as (executor, slots):
+                    _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar)
+        finally:
+            bar.close()
+    if summary.missing:
+        broken = summary.ran == 0 and "BrokenProcessPool" in (summary.lost_because or "")
+        raise IncompleteSweep(summary, GUARD_HINT if broken else None)
+    return summary
+
+
+def _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar) -> None:
+    """Keep two chunks per slot in flight; store each as it finishes; fill ``summary``."""
+    model_cls = sweep.model_cls
+    frames = sweep.collect_steps or sweep.collect_agents
+    chunks = _Chunker(pending, chunk_size, slots)
+    in_flight: dict[cf.Future, list[Run]] = {}
+    first_failed: tuple[float, str | None] = (math.inf, None)
+    broken = False
+
+    def submit_next() -> bool:
+        chunk = chunks.next()
+        if chunk is not None:
+            in_flight[executor.submit(run_chunk, model_cls, chunk, sweep.max_steps, frames)] = chunk
+        return chunk is not None
+
+    while len(in_flight) < 2 * slots and submit_next():
+        pass
+    while in_flight:
+        finished, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+        for fut in finished:
+            chunk = in_flight.pop(fut)
+            try:
+                rows, steps, agents = fut.result()
+            except Exception as exc:  # a worker or the pool died: these runs are not stored
+                summary.missing += len(chunk)
+                summary.lost_because = summary.lost_because or f"{type(exc).__name__}: {exc}"
+                broken = broken or isinstance(exc, cf.process.BrokenProcessPool)
+                continue
+            write_chunk(out, chunk[0].run_id, chunk[-1].run_id, rows, steps, agents, sweep)
+            chunks.observe(rows)
+            failed = [r for r in rows if r["status"] != OK]
+            summary.ran += len(rows)
+            summary.failed += len(failed)
+            if failed and failed[0]["run_id"] < first_failed[0]:
+                first_failed = (failed[0]["run_id"], failed[0]["error"])
+            bar.update(len(rows))
+            if summary.failed:
+                bar.set_postfix(failed=summary.failed, refresh=False)
+            if not broken:
+                submit_next()
+    if broken:  # a broken pool takes no more work
+        summary.missing += chunks.left
+    if first_failed[1] is not None and summary.first_error is None:
+        summary.first_error = f"run {first_failed[0]}: {first_failed[1]}"
+
+
+class _Chunker:
+    """Cuts the pending runs into chunks: of ``size`` runs, or (``size`` None) of about
+    ``CHUNK_SECONDS`` of work each, judged from the runs done so far (the first chunks
+    hold one run), and never so large near the end that a worker would sit idle."""
+
+    def __init__(self, runs: list[Run], size: int | None, slots: int):
+        self.runs, self.size, self.slots = runs, size, slots
+        self.pos, self.seconds, self.done = 0, 0.0, 0
+
+    @property
+    def left(self) -> int:
+        return len(self.runs) - self.pos
+
+    def observe(self, rows: list[dict]) -> None:
+        self.seconds += sum(r["wall_time"] for r in rows)
+        self.done += len(rows)
+
+    def next(self) -> list[Run] | None:
+        if not self.left:
+            return None
+        size = self.size
+        if size is None:
+            per_run = max(self.seconds / self.done, 1e-6) if self.done else math.inf
+            fair = math.ceil(self.left / (2 * self.slots))
+            size = max(1, min(int(CHUNK_SECONDS / per_run), MAX_CHUNK, fair))
+        chunk = self.runs[self.pos : self.pos + size]
+        self.pos += len(chunk)
+        return chunk
+
+
+def _check_values(sweep: Sweep, tries: int = 20) -> None:
+    """Build the model for each value of each parameter; raise if a value never builds.
+
+    A value counts as bad when the constructor raises ValueError or TypeError at every
+    one of the first ``tries`` design points holding it (so a value that is only invalid
+    with some other parameter's value, such as n_courageous > n_robots, passes and those
+    runs record the error). For a design of explicit points, each of the first
+    ``tries`` points is built: a point that does not build is refused.
+    """
+    cls = sweep.model_cls
+    if sweep.points is not None:
+        for i in range(min(sweep.n_points, tries)):
+            try:
+                cls(**sweep.point(i), rng=0)
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"points[{i}]: {exc}") from None
+            except Exception:
+                pass  # not a bad value as such: the run will record it
+        return
+    built: set[str] = set()
+    for name, values in sweep.params.items():
+        others = {k: v for k, v in sweep.params.items() if k != name}
+        for value in values:
+            first: Exception | None = None
+            for combo in itertools.islice(itertools.product(*others.values()), tries):
+                params = {**dict(zip(others, combo, strict=True)), name: value}
+                key = repr(sorted(params.items()))
+                if key not in built:
+                    try:
+                        cls(**params, rng=0)
+                    except (ValueError, TypeError) as exc:
+                        first = first or exc
+                        continue
+                    except Exception:
+                        pass  # not a bad value as such: the run will record it
+                    built.add(key)
+                first = None
+                break
+            if first is not None:
+                raise ValueError(f"{name}={value!r:.60}: {first}")
+
+
+def sweep(
+    model: type | str,
+    params: Mapping[str, Any],
+    out: str | Path,
+    *,
+    replications: int = 1,
+    seed: int | None = None,
+    max_steps: int | None = None,
+    collect_steps: bool = False,
+    collect_agents: bool = False,
+    points: list[Mapping[str, Any]] | None = None,
+    **run_options: Any,
+) -> pd.DataFrame:
+    """One call: define a sweep, run it into ``out`` (resuming) and return its rows."""
+    s = Sweep(
+        model,
+        params,
+        replications,
+        seed,
+        max_steps,
+        collect_steps,
+        collect_agents,
+        points=points,
+    )
+    run_sweep(s, out, **run_options)
+    return read_results(out)
+
+
+def rerun(sweep: Sweep | str | Path, run_id: int) -> tuple[dict[str, Any], Any]:
+    """Re-run one run of a sweep (or of the sweep stored in a folder) alone.
+
+    Returns ``(row, model)``: the row as the sweep stores it (wall time aside) and the
+    finished model, for inspection (its DataCollector included). The same run by hand is
+    ``model_cls(**run.params, rng=run.seed).run(max_steps)`` with ``run = sweep.run(run_id)``.
+    """
+    if not isinstance(sweep, Sweep):
+        sweep = Sweep.from_folder(sweep)
+    return execute(sweep.model_cls, sweep.run(run_id), sweep.max_steps)
