@@ -271,12 +271,15 @@ def run_sensitivity(
     return result
 
 
+#: The bookkeeping columns of a sweep's results table (abm.sweep's execute): not metrics.
+BOOKKEEPING = ("run_id", "replication", "seed", "status", "error", "wall_time", "model_steps")
+
+
 def _bookkeeping(design: Any) -> set[str]:
     """Columns of a results table that are not metrics: ids, status, the parameters."""
     from abm.scenarios import model_parameters
-    from abm.sweep import ID_COLUMNS, STATUS_COLUMNS
 
-    return {*ID_COLUMNS, *STATUS_COLUMNS, "point", *model_parameters(design.model_cls)}
+    return {*BOOKKEEPING, "point", *model_parameters(design.model_cls)}
 
 
 def _point_means(
