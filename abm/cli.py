@@ -7,19 +7,62 @@ line naming the problem and exits with code 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import errno
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from abm.params import parse_params
-from abm.scenarios import check_parameters, load_scenario, model_parameters, scenario_names
+from abm.scenarios import (
+    check_parameters,
+    load_scenario,
+    model_parameters,
+    resolve_model,
+    scenario_names,
+)
 
 EXIT_USAGE = 2
+EXIT_FAILED = 1
+#: Upper bounds of the command line's own sizes (a typo must not run for days).
+MAX_STEPS = 10**8
+MAX_REPLICATIONS = 10**6
 
 
 class UsageError(ValueError):
     """A problem with what the user typed (reported in one line, exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (no usage block) and exit code 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer; got {text!r}") from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2**63 - 1]; got {value}")
+    return value
+
+
+def _bounded(low: int, high: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer; got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be in [{low}, {high}]; got {value}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
 
 
 def _add_common_run_options(p: argparse.ArgumentParser) -> None:
@@ -30,22 +73,36 @@ def _add_common_run_options(p: argparse.ArgumentParser) -> None:
         metavar="NAME=VALUE",
         help="a model parameter (repeatable), e.g. --param eta=0.1",
     )
-    p.add_argument("--seed", type=int, default=None, help="seed of the model's generators")
+    p.add_argument(
+        "--seed",
+        type=_seed,
+        default=None,
+        help="seed of the model's generators (default: drawn, printed and stored)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="abm", description="Personality-trait swarm models (Givigi & Schwartz) on Mesa."
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = sub.add_parser("run", help="run one scenario and print its summary")
-    run.add_argument("scenario", help="scenario name (see `abm list`)")
+    run.add_argument("scenario", help="scenario name (see `abm list`) or package.module:Class")
     _add_common_run_options(run)
-    run.add_argument("--steps", type=int, default=None, help="stop after this many steps")
     run.add_argument(
-        "--out", type=Path, default=None, help="write the collected data to this .csv or .parquet"
+        "--steps", type=_bounded(1, MAX_STEPS), default=None, help="stop after this many steps"
     )
+    run.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="write the DataCollector's model rows (one per collect(), with a seed column) to "
+        "this .csv or .parquet file, and its agent rows (one per collect() and agent) to "
+        "<name>_agents.<suffix> beside it; checked before the run, never overwritten "
+        "unless --overwrite",
+    )
+    run.add_argument("--overwrite", action="store_true", help="replace existing --out files")
     run.set_defaults(func=cmd_run)
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's tables and figures")
@@ -61,9 +118,12 @@ def build_parser() -> argparse.ArgumentParser:
     lst.set_defaults(func=cmd_list)
 
     viz = sub.add_parser("viz", help="explore a scenario in the browser (Solara)")
-    viz.add_argument("scenario", help="scenario name (see `abm list`)")
+    viz.add_argument("scenario", help="scenario name (see `abm list`) or package.module:Class")
     viz.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     viz.add_argument("--port", type=int, default=8765, help="port to listen on (default 8765)")
+    viz.add_argument(
+        "--dry-run", action="store_true", help="check the address and print the command only"
+    )
     viz.set_defaults(func=cmd_viz)
     _add_sweep_parser(sub)
     return parser
@@ -73,7 +133,9 @@ def _add_sweep_parser(sub: Any) -> None:
     sw = sub.add_parser(
         "sweep",
         help="run a replicated parameter sweep into a Parquet folder (resumable)",
-        description="Full factorial sweep; re-running into the same --out resumes it.",
+        description="Full factorial sweep; re-running into the same --out resumes it. The "
+        "folder holds the sweep's identity (sweep.json) and checksummed chunk files; a "
+        "folder of another sweep is refused (docs/results-folder.md).",
     )
     sw.add_argument("scenario", help="scenario name (see `abm list`) or package.module:Class")
     sw.add_argument(
@@ -81,20 +143,45 @@ def _add_sweep_parser(sub: Any) -> None:
         "-p",
         action="append",
         metavar="NAME=VALUES",
-        help="a parameter (repeatable): a range 0:20[:step], a list a,b,c or one value",
+        help="a parameter (repeatable, any order): a range 0:20[:step], a list a,b,c or one value",
     )
-    sw.add_argument("--replications", "-r", type=int, default=1, help="runs per design point")
+    sw.add_argument(
+        "--replications",
+        "-r",
+        type=_bounded(1, MAX_REPLICATIONS),
+        default=1,
+        help="runs per design point",
+    )
     sw.add_argument("--out", type=Path, required=True, help="output folder (Parquet dataset)")
     sw.add_argument("--engine", default="processes", help="processes (default), dask or serial")
     sw.add_argument("--address", default=None, help="dask scheduler to join (tcp://host:8786)")
     sw.add_argument(
-        "--seed", type=int, default=None, help="root seed (default: the folder's, else fresh)"
+        "--seed",
+        type=_seed,
+        default=None,
+        help="root seed (default: the folder's, else drawn; printed and stored)",
     )
-    sw.add_argument("--max-steps", type=int, default=None, help="stop each run after N steps")
+    sw.add_argument(
+        "--max-steps", type=_bounded(1, MAX_STEPS), default=None, help="stop each run after N steps"
+    )
     sw.add_argument("--chunk-size", type=int, default=None, help="runs per task")
     sw.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
     sw.add_argument(
-        "--collect-steps", action="store_true", help="also store per-step DataCollector frames"
+        "--collect-steps",
+        action="store_true",
+        help="also store the DataCollector's model rows of every run (steps/: one row per run "
+        "and collect() call)",
+    )
+    sw.add_argument(
+        "--collect-agents",
+        action="store_true",
+        help="also store the DataCollector's agent rows of every run (agents/: one row per "
+        "run, collect() call and agent)",
+    )
+    sw.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="run again the runs stored as failed (with the chunks that hold them)",
     )
     sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     sw.set_defaults(func=cmd_sweep)
@@ -102,7 +189,7 @@ def _add_sweep_parser(sub: Any) -> None:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from abm.params import parse_sweep_param
-    from abm.sweep import Sweep, resume_seed, run_sweep
+    from abm.sweep import IncompleteSweep, Sweep, resume_seed, run_sweep
 
     params: dict[str, Any] = {}
     for item in args.param or []:
@@ -110,6 +197,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if name in params:
             raise UsageError(f"--param {name} is given twice")
         params[name] = values
+    _check_out_folder(args.out)
     seed = args.seed if args.seed is not None else resume_seed(args.out)
     sweep = Sweep(
         args.scenario,
@@ -118,6 +206,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         seed=seed,
         max_steps=args.max_steps,
         collect_steps=args.collect_steps,
+        collect_agents=args.collect_agents,
     )
     try:
         summary = run_sweep(
@@ -128,49 +217,106 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             address=args.address,
             chunk_size=args.chunk_size,
             progress=not args.no_progress,
+            retry_failed=args.retry_failed,
         )
     except KeyboardInterrupt:
-        print("abm sweep: interrupted; re-run the same command to resume", file=sys.stderr)
+        print(
+            f"abm sweep: interrupted; re-run the same command to resume (root seed {sweep.seed})",
+            file=sys.stderr,
+        )
         return 130
+    except IncompleteSweep as exc:
+        print(f"abm sweep: {exc}; root seed {sweep.seed}; results in {args.out}", file=sys.stderr)
+        return EXIT_FAILED
     print(f"abm sweep: {summary.line()}; root seed {sweep.seed}; results in {args.out}")
-    return 0 if summary.ok else 1
+    return 0 if summary.ok else EXIT_FAILED
+
+
+def _check_out_folder(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {str(out)!r} is a file, not a folder")
+    parent = _existing_parent(out)
+    if not parent.is_dir():
+        raise UsageError(f"--out {str(out)!r}: {str(parent)!r} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {str(out)!r}: {str(parent)!r} is not writable")
+
+
+def _existing_parent(path: Path) -> Path:
+    path = path.absolute()
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    model_cls = load_scenario(args.scenario)
+    import numpy as np
+
+    model_cls = resolve_model(args.scenario)
     params = parse_params(args.param)
     check_parameters(model_cls, params)
-    if args.steps is not None and args.steps < 1:
-        raise UsageError(f"--steps must be a positive integer; got {args.steps}")
-    if args.out is not None and args.out.suffix not in (".csv", ".parquet"):
-        raise UsageError(f"--out must end in .csv or .parquet; got {str(args.out)!r}")
-    model = model_cls(**params, rng=args.seed)
+    outputs = _check_run_out(model_cls, args.out, args.overwrite)
+    seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
+    model = model_cls(**params, rng=seed)
     metrics = model.run(max_steps=args.steps)
-    print(f"{args.scenario}: {model.steps} steps (seed {args.seed})")
+    print(f"{args.scenario}: {model.steps} steps (seed {seed})")
     width = max((len(k) for k in metrics), default=0)
     for key, value in metrics.items():
         print(f"  {key:<{width}}  {_show(value)}")
-    if args.out is not None:
-        for path in write_collected(model, args.out):
+    if outputs:
+        for path in write_collected(model, outputs[0], seed=seed):
             print(f"wrote {path}")
     return 0
 
 
-def write_collected(model: Any, out: Path) -> list[Path]:
-    """Write a model's DataCollector frames: model rows to ``out``, agent rows beside it."""
-    out.parent.mkdir(parents=True, exist_ok=True)
+def _check_run_out(model_cls: type, out: Path | None, overwrite: bool) -> list[Path]:
+    """The files ``abm run --out`` will write, checked before any work is done."""
+    if out is None:
+        return []
+    if out.suffix not in (".csv", ".parquet"):
+        raise UsageError(f"--out must end in .csv or .parquet; got {str(out)!r}")
+    paths = [out, agents_path(out)]
+    for path in paths:
+        if path.is_dir():
+            raise UsageError(f"--out {str(path)!r} is a folder, not a file")
+        if path.exists() and not overwrite:
+            raise UsageError(f"--out {str(path)!r} exists; give --overwrite to replace it")
+    parent = _existing_parent(out.parent)
+    if not parent.is_dir():
+        raise UsageError(f"--out {str(out)!r}: {str(parent)!r} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise UsageError(f"--out {str(out)!r} is not writable")
+    return paths
+
+
+def agents_path(out: Path) -> Path:
+    """Where ``abm run --out`` writes the agent rows: ``<name>_agents<suffix>`` beside it."""
+    return out.with_name(f"{out.stem}_agents{out.suffix}")
+
+
+def write_collected(model: Any, out: Path, seed: int | None = None) -> list[Path]:
+    """Write a model's DataCollector frames: model rows to ``out``, agent rows beside it
+    (``<name>_agents<suffix>``), each with a ``seed`` column when ``seed`` is given."""
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {str(out)!r}: {exc.strerror}") from None
     dc = model.datacollector
     frames = [(out, dc.get_model_vars_dataframe())]
     if dc.agent_reporters:
-        agents = out.with_name(f"{out.stem}_agents{out.suffix}")
-        frames.append((agents, dc.get_agent_vars_dataframe()))
+        frames.append((agents_path(out), dc.get_agent_vars_dataframe()))
     written = []
     for path, df in frames:
         df = df.map(lambda v: str(v) if isinstance(v, list | tuple) else v)
-        if path.suffix == ".parquet":
-            df.to_parquet(path)
-        else:
-            df.to_csv(path)
+        if seed is not None:
+            df.insert(0, "seed", seed)
+        try:
+            if path.suffix == ".parquet":
+                df.to_parquet(path)
+            else:
+                df.to_csv(path)
+        except OSError as exc:
+            raise UsageError(f"--out {str(path)!r}: {exc.strerror}") from None
         written.append(path)
     return written
 
@@ -178,6 +324,7 @@ def write_collected(model: Any, out: Path) -> list[Path]:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from abm.report import run_reproduce
 
+    _check_out_folder(args.out)
     path = run_reproduce(args.out, quick=args.quick, only=args.only, progress=not args.no_progress)
     print(f"wrote {path}")
     return 0
@@ -195,14 +342,14 @@ def scenario_app(name: str) -> Path:
     """The SolaraViz page of a scenario: ``app.py`` beside its Model's module."""
     import importlib.util
 
-    package = load_scenario(name).__module__.rpartition(".")[0]
-    spec = importlib.util.find_spec(package)
+    package = resolve_model(name).__module__.rpartition(".")[0]
+    spec = importlib.util.find_spec(package) if package else None
     folders = list(spec.submodule_search_locations or []) if spec else []
     for folder in folders:
         app = Path(folder) / "app.py"
         if app.is_file():
             return app
-    raise UsageError(f"scenario {name!r} has no browser app (no app.py in {package})")
+    raise UsageError(f"scenario {name!r} has no browser app (no app.py in {package or '.'})")
 
 
 def viz_command(app: Path, host: str, port: int) -> list[str]:
@@ -213,22 +360,64 @@ def viz_command(app: Path, host: str, port: int) -> list[str]:
     ]
 
 
+def viz_environment() -> dict[str, str]:
+    """The environment of ``solara run``: nothing reported, nothing fetched from outside.
+
+    Solara's assets proxy (``/_solara/cdn/...``) fetches any file missing from its cache
+    from a public CDN; it is turned off (``SOLARA_ASSETS_PROXY``) and the page's CDN is
+    pointed at the files solara-assets installed, served as static assets: an unknown
+    file is a 404 at once.
+    """
+    import solara.server.settings as settings
+
+    cache = Path(settings.assets.proxy_cache_dir)  # <venv>/share/solara/cdn
+    return {
+        **os.environ,
+        "SOLARA_TELEMETRY_MIXPANEL_ENABLE": "False",
+        "SOLARA_ASSETS_PROXY": "False",
+        "SOLARA_ASSETS_CDN": "/static/assets/cdn/",
+        "SOLARA_ASSETS_EXTRA_LOCATIONS": str(cache.parent),
+    }
+
+
+def check_address(host: str, port: int) -> None:
+    """Refuse an address the server could not listen on (one line, before any URL)."""
+    import socket
+
+    if not 0 < port < 65536:
+        raise UsageError(f"--port must be between 1 and 65535; got {port}")
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise UsageError(f"--host {host!r} is not an address of this machine: {exc}") from None
+    family, kind, proto, _, address = infos[0]
+    with socket.socket(family, kind, proto) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind(address)
+        except OSError as exc:
+            what = "in use" if exc.errno == errno.EADDRINUSE else exc.strerror
+            raise UsageError(f"--port {port} on --host {host!r} cannot be used: {what}") from None
+
+
 def cmd_viz(args: argparse.Namespace) -> int:
     import importlib.util
-    import os
-    import subprocess
 
-    if not 0 < args.port < 65536:
-        raise UsageError(f"--port must be between 1 and 65535; got {args.port}")
+    check_address(args.host, args.port)
     app = scenario_app(args.scenario)
     for module, package in (("solara", "solara"), ("solara_assets", "solara-assets")):
         if importlib.util.find_spec(module) is None:
             raise UsageError(f"abm viz needs {package}: pip install -e '.[viz]'")
-    # Solara's assets come from solara-assets in the venv; nothing is fetched or reported.
-    env = {**os.environ, "SOLARA_TELEMETRY_MIXPANEL_ENABLE": "False"}
+    cmd, env = viz_command(app, args.host, args.port), viz_environment()
+    if args.dry_run:
+        print(" ".join(cmd))
+        return 0
     print(f"abm viz: {args.scenario} at http://{args.host}:{args.port}/ (Ctrl+C stops)")
     sys.stdout.flush()
-    return subprocess.call(viz_command(app, args.host, args.port), env=env)
+    sys.stderr.flush()
+    # exec: the server is this process, so every signal sent to `abm viz` reaches it
+    os.execve(cmd[0], cmd, env)
+    return 0  # not reached
 
 
 def _show(value: Any) -> str:
@@ -240,15 +429,23 @@ def _show(value: Any) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2), already printed
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     try:
         return args.func(args)
     except ValueError as exc:  # bad input: one line, exit 2
-        print(f"abm: error: {exc}", file=sys.stderr)
+        print(f"abm: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("abm: interrupted", file=sys.stderr)
         return 130
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 400 else text[:397] + "..."
 
 
 if __name__ == "__main__":

@@ -13,14 +13,23 @@ import re
 from typing import Any
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_RANGE = re.compile(r"^(-?\d+):(-?\d+)(?::(-?\d+))?$")
+_RANGE = re.compile(r"^(-?\d{1,18}):(-?\d{1,18})(?::(-?\d{1,18}))?$")
+#: Longest value text and most values one ``--param`` may give.
+MAX_TEXT = 100_000
+MAX_VALUES = 100_000
 
 
 def parse_literal(text: str) -> Any:
-    """A Python literal if ``text`` is one, else ``text`` itself."""
+    """A Python literal if ``text`` is one, else ``text`` itself.
+
+    Never raises anything but a one-line ValueError: text that is no literal (or one too
+    deeply nested or too large for the parser) is kept as the string it is.
+    """
+    if len(text) > MAX_TEXT:
+        raise ValueError(f"--param value is {len(text)} characters long; at most {MAX_TEXT}")
     try:
         return ast.literal_eval(text)
-    except (ValueError, SyntaxError):
+    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
         return text
 
 
@@ -48,12 +57,20 @@ def parse_sweep_param(text: str) -> tuple[str, list[Any]]:
         step = int(m.group(3) or 1)
         if step == 0 or (stop - start) * step < 0:
             raise ValueError(f"--param {name}: range {value!r} is empty or its step is 0")
-        return name, list(range(start, stop + (1 if step > 0 else -1), step))
+        values = range(start, stop + (1 if step > 0 else -1), step)
+        if len(values) > MAX_VALUES:
+            raise ValueError(
+                f"--param {name}: range {value!r} gives {len(values)} values; at most {MAX_VALUES}"
+            )
+        return name, list(values)
     literal = parse_literal(value)
     if isinstance(literal, tuple):
         return name, list(literal)
     if isinstance(literal, str) and "," in value and not value.startswith("["):
-        return name, [parse_literal(v.strip()) for v in value.split(",")]
+        parts = value.split(",")
+        if len(parts) > MAX_VALUES:
+            raise ValueError(f"--param {name}: {len(parts)} values; at most {MAX_VALUES}")
+        return name, [parse_literal(v.strip()) for v in parts]
     return name, [literal]
 
 

@@ -32,12 +32,17 @@ class ToyModel(ScenarioModel):
     changing any result: a slow sweep to kill midway, whose resumption is fast.
     ``crash_flag``: a file; while it exists, the run with ``x == 1`` deletes it and kills
     its process (a dead worker, once).
+    ``fail_flag``: a file; while it exists, the run with ``x == 2`` raises at step 2 (a
+    failure that goes away, to retry).
     ``x`` does nothing else; it is a parameter to sweep.
     """
 
-    def __init__(self, x=0, n_agents=3, n_steps=5, fail_on=None, crash_flag=None, rng=None):
+    def __init__(
+        self, x=0, n_agents=3, n_steps=5, fail_on=None, crash_flag=None, fail_flag=None, rng=None
+    ):
         super().__init__(rng=rng)
         self.crash_flag = crash_flag
+        self.fail_flag = fail_flag
         self.x = x
         self.n_steps = check_int("n_steps", n_steps, low=1)
         self.fail_on = fail_on
@@ -56,6 +61,9 @@ class ToyModel(ScenarioModel):
     def step(self):
         if self.fail_on is not None and self.x == self.fail_on and self.steps == 2:
             raise RuntimeError(f"toy failure at x={self.x}")
+        if self.fail_flag is not None and self.x == 2 and self.steps == 2:
+            if os.path.exists(self.fail_flag):
+                raise RuntimeError("toy failure while the flag exists")
         if self.crash_flag is not None and self.x == 1 and os.path.exists(self.crash_flag):
             os.remove(self.crash_flag)
             os._exit(1)

@@ -343,7 +343,7 @@ def test_two_sweeps_cannot_write_one_folder_at_once(tmp_path):
         ([MODEL_REF, "-p", "x=1", "-p", "x=2"], "given twice"),
         ([MODEL_REF, "--engine", "gpu"], "engine must be one of"),
         ([MODEL_REF, "--address", "tcp://127.0.0.1:1"], "only used with engine 'dask'"),
-        ([MODEL_REF, "-r", "0"], "replications must be"),
+        ([MODEL_REF, "-r", "0"], "--replications/-r: must be in [1, 1000000]"),
         ([MODEL_REF, "--chunk-size", "0"], "chunk_size must be"),
         (["no_such_module:Model"], "cannot import the model"),
     ],
