@@ -5,7 +5,9 @@ fixes what each run id means, and its SHA-256 digest.
 tells two values apart: floats keep full precision (``repr`` round-trips), ``1`` and
 ``1.0`` and ``True`` stay distinct, a tuple is not a list, a numpy array keeps its dtype
 and shape and every element, a frozen dataclass keeps its qualified class name and
-every field. A plain JSON object in the output is always one of these tags, so a user's
+every field. Numpy integers, bools and float64 scalars are the Python numbers they equal
+(a value read back from a Parquet table names the same design); narrower floats keep
+their dtype. A plain JSON object in the output is always one of these tags, so a user's
 dict cannot pass for a tagged value. :func:`decode` is its inverse.
 """
 
@@ -30,6 +32,8 @@ def canonical(value: Any, name: str = "value") -> Any:
         return bool(value)
     if isinstance(value, int | np.integer):
         return int(value)
+    if isinstance(value, np.floating) and value.dtype != np.float64:
+        return {"numpy": {"dtype": value.dtype.str, "value": canonical(float(value))}}
     if isinstance(value, float | np.floating):
         v = float(value)
         return v if math.isfinite(v) else {"float": repr(v)}
@@ -82,6 +86,8 @@ def decode(data: Any) -> Any:
     body = data[tag]
     if tag == "float":
         return float(body)
+    if tag == "numpy":
+        return np.dtype(body["dtype"]).type(decode(body["value"]))
     if tag == "complex":
         return complex(decode(body[0]), decode(body[1]))
     if tag == "tuple":
