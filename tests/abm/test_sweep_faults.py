@@ -24,7 +24,6 @@ from sweep_models import ToyModel
 from abm.cli import main
 from abm.scenarios import load_scenario, scenario_names
 from abm.sweep import (
-    IncompleteSweep,
     Sweep,
     SweepDataWarning,
     SweepFolderError,
