@@ -80,11 +80,21 @@ def solve_zero_sum(payoff: np.ndarray) -> ZeroSumSolution:
     player's strategy is the dual (minimise w subject to M y <= w).
     """
     m = check_matrix("payoff", payoff)
-    x, v = _maximin(m)
-    y, w = _maximin(-m.T)
+    # The optimal strategies do not change with the payoff's scale; HiGHS treats entries
+    # beyond 1e20 as infinite and drops ones below 1e-9, so a game far from unit size is
+    # solved scaled to max |entry| = 1 and the value is scaled back (its tolerances are
+    # absolute, so games near unit size are solved as given).
+    scale = float(np.max(np.abs(m)))
+    if scale == 0.0 or 1e-3 <= scale <= 1e3:
+        scale = 1.0
+    x, v = _maximin(m / scale)
+    y, w = _maximin(-m.T / scale)
     if abs(v + w) > 1e-7 * max(1.0, abs(v)):
-        raise RuntimeError(f"LP primal and dual values disagree: {v} vs {-w}")
-    return ZeroSumSolution(row_strategy=x, col_strategy=y, value=v)
+        raise ValueError(
+            f"payoff: the game cannot be solved accurately (LP primal and dual values "
+            f"disagree: {v * scale:g} vs {-w * scale:g})"
+        )
+    return ZeroSumSolution(row_strategy=x, col_strategy=y, value=v * scale)
 
 
 def _maximin(m: np.ndarray) -> tuple[np.ndarray, float]:
@@ -98,16 +108,22 @@ def _maximin(m: np.ndarray) -> tuple[np.ndarray, float]:
     a_eq = np.hstack([np.ones((1, rows)), np.zeros((1, 1))])
     bounds = [(0, None)] * rows + [(None, None)]
     res = linprog(c, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=[1.0], bounds=bounds, method="highs")
-    if not res.success:  # pragma: no cover - a finite matrix game always has a solution
-        raise RuntimeError(f"linear program failed: {res.message}")
+    if not res.success:  # a finite matrix game always has a solution: numerical trouble
+        raise ValueError(f"payoff: the game's linear program failed: {res.message}")
     x = np.clip(res.x[:rows], 0.0, None)
     return x / x.sum(), float(res.x[-1])
+
+
+#: Bounds that keep eq. (13)'s pseudo-inverse A^T (A A^T)^-1 accurate in float64.
+MIN_MAPPING_SCALE, MAX_MAPPING_SCALE = 1e-100, 1e100
+MAX_CONDITION = 1e12
+MAX_MAPPING_TRAITS = 10_000
 
 
 def check_mapping(name: str, mapping: np.ndarray, n_strategies: int) -> np.ndarray:
     """Validate a trait->strategy matrix A of eq. (13): shape (strategies, traits),
     traits >= strategies and rank A = strategies (so that A A^T is invertible)."""
-    a = check_matrix(name, mapping)
+    a = check_matrix(name, mapping, max_cols=MAX_MAPPING_TRAITS)
     if a.shape[0] != n_strategies:
         raise ValueError(
             f"{name} must have one row per strategy ({n_strategies}); got shape {a.shape}"
@@ -120,6 +136,20 @@ def check_mapping(name: str, mapping: np.ndarray, n_strategies: int) -> np.ndarr
     rank = int(np.linalg.matrix_rank(a))
     if rank != n_strategies:
         raise ValueError(f"{name} must have full row rank {n_strategies}; got rank {rank}")
+    # eq. (13) inverts A A^T: its entries must neither overflow nor vanish, and it must be
+    # well conditioned, or the trait update is rounding noise
+    size = float(np.max(np.abs(a)))
+    if not MIN_MAPPING_SCALE <= size <= MAX_MAPPING_SCALE:
+        raise ValueError(
+            f"{name} must have its largest |entry| in [{MIN_MAPPING_SCALE:g}, "
+            f"{MAX_MAPPING_SCALE:g}]; got {size:g}"
+        )
+    cond = float(np.linalg.cond(a @ a.T))
+    if not cond <= MAX_CONDITION:
+        raise ValueError(
+            f"{name} is near-singular: A A^T has condition number {cond:.3g} "
+            f"(at most {MAX_CONDITION:g})"
+        )
     return a
 
 

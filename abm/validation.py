@@ -86,10 +86,14 @@ def check_matrix(
     nonnegative: bool = False,
     min_rows: int = 1,
     min_cols: int = 1,
+    max_rows: int | None = None,
+    max_cols: int | None = None,
+    max_abs: float | None = None,
 ) -> np.ndarray:
     """Return ``value`` as a finite 2-D float array, or raise.
 
-    ``shape`` may hold ``None`` for a free dimension.
+    ``shape`` may hold ``None`` for a free dimension; ``max_rows`` / ``max_cols`` bound the
+    size and ``max_abs`` every entry's magnitude (so sums and products cannot overflow).
     """
     try:
         arr = np.asarray(value, dtype=float)
@@ -105,6 +109,10 @@ def check_matrix(
             f"{name} must have at least {min_rows} row(s) and {min_cols} column(s); "
             f"got shape {arr.shape}"
         )
+    if (max_rows is not None and rows > max_rows) or (max_cols is not None and cols > max_cols):
+        shown = tuple("any" if m is None else m for m in (max_rows, max_cols))
+        raise ValueError(f"{name} must have at most shape {shown}; got shape {arr.shape}")
+    _check_magnitude(name, arr, max_abs)
     if square and rows != cols:
         raise ValueError(f"{name} must be square; got shape {arr.shape}")
     if shape is not None:
@@ -118,9 +126,14 @@ def check_matrix(
 
 
 def check_vector(
-    name: str, value: Any, *, length: int | None = None, nonnegative: bool = False
+    name: str,
+    value: Any,
+    *,
+    length: int | None = None,
+    nonnegative: bool = False,
+    max_abs: float | None = None,
 ) -> np.ndarray:
-    """Return ``value`` as a finite 1-D float array, or raise."""
+    """Return ``value`` as a finite 1-D float array (every ``|entry| <= max_abs``), or raise."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -131,9 +144,17 @@ def check_vector(
         raise ValueError(f"{name} must contain only finite numbers (no NaN or inf)")
     if length is not None and arr.shape[0] != length:
         raise ValueError(f"{name} must have length {length}; got {arr.shape[0]}")
+    _check_magnitude(name, arr, max_abs)
     if nonnegative and np.any(arr < 0):
         raise ValueError(f"{name} must be non-negative; got {_fmt(arr.tolist())}")
     return arr
+
+
+def _check_magnitude(name: str, arr: np.ndarray, max_abs: float | None) -> None:
+    if max_abs is not None and arr.size and float(np.max(np.abs(arr))) > max_abs:
+        raise ValueError(
+            f"{name} must have every |entry| <= {max_abs:g}; got {float(np.max(np.abs(arr))):g}"
+        )
 
 
 def _interval(low, high, low_inclusive, high_inclusive, integer=False) -> str:

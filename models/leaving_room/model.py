@@ -41,6 +41,9 @@ SPEED = 1.0
 #: Distances below this count as zero (float round-off along the diagonal paths).
 TOL = 1e-6
 N_ROBOTS = 3
+#: Bounds on sizes and magnitudes (a typo must not run for days or overflow): games,
+#: seconds per game, |payoff|, |start coordinate| (units; the room is 6 x 8).
+MAX_GAMES, MAX_SECONDS, MAX_PAYOFF, MAX_START = 10**6, 10**6, 1e100, 1e3
 _S = 3.0 * np.sqrt(2.0)
 #: Start positions, 6 units from the door. The paper prints (3, 6) for robot 2, which is
 #: 2 units away; (3, 2) is the point 6 units away (docs/paper-notes.md).
@@ -108,10 +111,10 @@ class LeavingRoomModel(ScenarioModel):
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
-        self.n_games = check_int("n_games", n_games, low=1)
+        self.n_games = check_int("n_games", n_games, low=1, high=MAX_GAMES)
         self.eta = check_number("eta", eta, low=0, high=1, high_inclusive=False)
-        x = check_vector("payoff_x", payoff_x, length=N_ROBOTS)
-        y = check_vector("payoff_y", payoff_y, length=N_ROBOTS)
+        x = check_vector("payoff_x", payoff_x, length=N_ROBOTS, max_abs=MAX_PAYOFF)
+        y = check_vector("payoff_y", payoff_y, length=N_ROBOTS, max_abs=MAX_PAYOFF)
         if np.any(x <= 0):  # eq. (29)
             raise ValueError(f"payoff_x must be > 0 for every robot (eq. 29); got {x.tolist()}")
         if np.any(y >= 0):  # eq. (29)
@@ -119,7 +122,7 @@ class LeavingRoomModel(ScenarioModel):
         self.learn = check_bool("learn", learn)
         self.carry_traits = check_bool("carry_traits", carry_traits)
         self.conflict = check_choice("conflict", conflict, CONFLICT_RULES)
-        self.max_seconds = check_int("max_seconds", max_seconds, low=1)
+        self.max_seconds = check_int("max_seconds", max_seconds, low=1, high=MAX_SECONDS)
         self.initial_traits = _check_traits(initial_traits)
         self.start_positions = _check_start(start_positions)
         self.default_max_steps = self.n_games * self.max_seconds
@@ -362,15 +365,16 @@ def _check_traits(value: Any) -> np.ndarray:
     arr = check_matrix(
         "initial_traits", value, shape=(N_ROBOTS, len(TRAIT_NAMES)), nonnegative=True
     )
-    if np.any(arr.sum(axis=1) <= 0):
+    if np.any(arr.max(axis=1) <= 0):
         raise ValueError("initial_traits must have a positive sum in every row")
+    arr = arr / arr.max(axis=1, keepdims=True)  # huge rows would overflow the sum
     return arr / arr.sum(axis=1, keepdims=True)  # eq. (4)
 
 
 def _check_start(value: Any) -> np.ndarray:
     if value is None:
         return PAPER_START.copy()
-    arr = check_matrix("start_positions", value, shape=(N_ROBOTS, 2))
+    arr = check_matrix("start_positions", value, shape=(N_ROBOTS, 2), max_abs=MAX_START)
     for i, j in ((0, 1), (0, 2), (1, 2)):
         if np.hypot(*(arr[i] - arr[j])) < DIAMETER - TOL:
             raise ValueError(

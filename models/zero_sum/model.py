@@ -48,6 +48,9 @@ PAPER_MAPPING_B = np.array(
 )
 
 UPDATE_ORDERS = ("paper", "beliefs-first")
+#: Size and magnitude bounds (a typo must not run for days, allocate without end or
+#: overflow): strategies per player, traits per player, iterations, |payoff entry|.
+MAX_STRATEGIES, MAX_TRAITS, MAX_ITERATIONS, MAX_PAYOFF = 1000, 10_000, 10**8, 1e100
 
 
 class ZeroSumGameModel(ScenarioModel):
@@ -94,7 +97,17 @@ class ZeroSumGameModel(ScenarioModel):
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
-        self.payoff = PAPER_PAYOFF.copy() if payoff is None else check_matrix("payoff", payoff)
+        self.payoff = (
+            PAPER_PAYOFF.copy()
+            if payoff is None
+            else check_matrix(
+                "payoff",
+                payoff,
+                max_rows=MAX_STRATEGIES,
+                max_cols=MAX_STRATEGIES,
+                max_abs=MAX_PAYOFF,
+            )
+        )
         self.is_paper_game = self.payoff.shape == PAPER_PAYOFF.shape and bool(
             np.array_equal(self.payoff, PAPER_PAYOFF)
         )
@@ -103,8 +116,8 @@ class ZeroSumGameModel(ScenarioModel):
         self.mapping_b = self._mapping("mapping_b", mapping_b, n_traits_b, n, PAPER_MAPPING_B)
         self.eta = check_number("eta", eta, low=0, high=1, low_inclusive=False)
         self.update_order = check_choice("update_order", update_order, UPDATE_ORDERS)
-        self.n_iterations = check_int("n_iterations", n_iterations, low=1)
-        self.collect_every = check_int("collect_every", collect_every, low=1)
+        self.n_iterations = check_int("n_iterations", n_iterations, low=1, high=MAX_ITERATIONS)
+        self.collect_every = check_int("collect_every", collect_every, low=1, high=MAX_ITERATIONS)
         self.solution = solve_zero_sum(self.payoff)
 
         # Traits start uniform in [0, 1] (Algorithm 2, line 4).
@@ -155,7 +168,7 @@ class ZeroSumGameModel(ScenarioModel):
         else:
             a = check_mapping(name, mapping, n_strategies)
         if n_traits is not None:
-            n_traits = check_int(traits_name, n_traits, low=n_strategies)
+            n_traits = check_int(traits_name, n_traits, low=n_strategies, high=MAX_TRAITS)
             if n_traits != a.shape[1]:
                 raise ValueError(
                     f"{traits_name} must equal the number of columns of {name} "

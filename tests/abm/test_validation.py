@@ -52,3 +52,53 @@ def test_matrix_checks():
         check_matrix("payoff", [["a", "b"]])
     with pytest.raises(ValueError, match=r"payoff must have shape \(2, 'any'\)"):
         check_matrix("payoff", np.zeros((3, 3)), shape=(2, None))
+
+
+def test_matrix_and_vector_bounds_name_the_parameter():
+    with pytest.raises(ValueError, match=r"payoff must have at most shape \(2, 'any'\); got"):
+        check_matrix("payoff", np.zeros((3, 2)), max_rows=2)
+    with pytest.raises(ValueError, match=r"payoff must have every \|entry\| <= 10; got 11"):
+        check_matrix("payoff", [[1, -11]], max_abs=10)
+
+
+# Extreme but finite values: each either runs to finite metrics or is refused with a
+# ValueError that names the parameter (never overflow, NaN, "Singular matrix" or an LP
+# RuntimeError).
+ZS_GAME = [[1, -1], [-1, 1]]
+EXTREMES = [
+    ("zero-sum", {"n_iterations": 1e12}, "n_iterations must be an integer in"),
+    ("zero-sum", {"collect_every": 10**9}, "collect_every must be an integer in"),
+    ("zero-sum", {"payoff": [[1e300, -1e300], [-1e300, 1e300]]}, "payoff must have every"),
+    ("zero-sum", {"payoff": np.zeros((1001, 2))}, "payoff must have at most shape"),
+    ("zero-sum", {"payoff": [[1e100, -1e100], [-1e100, 1e100]]}, None),
+    ("zero-sum", {"payoff": [[1e-300, -1e-300], [-1e-300, 1e-300]]}, None),
+    ("zero-sum", {"payoff": ZS_GAME, "mapping_a": [[1, 0], [0, 1e-7]]}, "mapping_a is near-sing"),
+    ("zero-sum", {"payoff": ZS_GAME, "mapping_a": np.eye(2) * 1e-300}, "mapping_a must have its"),
+    ("zero-sum", {"payoff": ZS_GAME, "mapping_a": np.eye(2) * 1e100}, None),
+    ("leaving-room", {"n_games": 1e12}, "n_games must be an integer in"),
+    ("leaving-room", {"max_seconds": 10**12}, "max_seconds must be an integer in"),
+    ("leaving-room", {"payoff_x": [1e308] * 3}, "payoff_x must have every"),
+    ("leaving-room", {"payoff_x": [1e100] * 3, "payoff_y": [-1e100] * 3}, None),
+    ("leaving-room", {"payoff_x": [1e-300] * 3, "payoff_y": [-1e-300] * 3}, None),
+    ("leaving-room", {"initial_traits": [[1e308, 1e308]] * 3}, None),
+    ("leaving-room", {"start_positions": [[1e300, 0], [0, 0], [0, 5]]}, "start_positions must"),
+]
+
+
+@pytest.mark.parametrize(("scenario", "params", "message"), EXTREMES)
+def test_extreme_values_run_finite_or_are_refused_by_name(scenario, params, message):
+    import warnings
+
+    from abm.scenarios import load_scenario
+
+    cls = load_scenario(scenario)
+    short = {"zero-sum": {"n_iterations": 30}, "leaving-room": {"n_games": 3}}[scenario]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow warning is a failure too
+        if message is not None:
+            with pytest.raises(ValueError, match=message):
+                cls(**{**short, **params}, rng=1).run()
+            return
+        metrics = cls(**{**short, **params}, rng=1).run()
+    numbers = [v for v in metrics.values() if isinstance(v, float)]
+    assert numbers and all(np.isfinite(numbers)), metrics
