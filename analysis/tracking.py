@@ -342,8 +342,7 @@ def _figures6to8(sec, report: Report) -> None:
                 ),
                 SNAPSHOT_STEP,
             )
-            model._collect()
-            obs = model._obs
+            obs = model.observe()
             stats.append({"n_clusters": obs["n_clusters"],
                           "largest_cluster_fraction": obs["largest_cluster_fraction"],
                           "spread": obs["spread"], "n_active": obs["n_active"]})  # fmt: skip

@@ -148,7 +148,9 @@ def _axes(ylabel: str, ylim=None):
 
 
 TraitMeans = make_plot_component(
-    TRAIT_COLORS, post_process=_axes("mean trait of active robots", (0, 1)), backend="matplotlib"
+    {f"mean_{t}": c for t, c in TRAIT_COLORS.items()},
+    post_process=_axes("mean trait of active robots", (0, 1)),
+    backend="matplotlib",
 )
 Counts = make_plot_component(
     {"n_active": "tab:orange", "n_returning": "tab:purple", "n_home": "k"},

@@ -20,15 +20,11 @@ from mesa.time import Priority
 from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
 from abm.model import ScenarioModel
 from abm.swarm import cohesion
-from abm.traits import (
-    DENOMINATOR_TOL,
-    adapt_traits,
-    delta_over_reward_step,
-    normalize_traits,
-    relative_reward_step,
-)
+from abm.traits import DENOMINATOR_TOL, normalize_traits
 from abm.validation import check_bool, check_choice, check_int, check_number
+from models.tracking import kernel as K
 from models.tracking.agents import TRAIT_NAMES, Robot, RobotState
+from models.tracking.kernel import Swarm
 
 #: shot_model -> (factor f, weight c of the neighbours' gradient sum in eq. 46-47).
 SHOT_MODELS: dict[str, tuple[float, float]] = {
@@ -78,6 +74,9 @@ class Reading:
     speed: float = 1.0
     #: Which robots are the fixed courageous ones: "random" ids or the "first" to leave.
     courageous_pick: str = "random"
+    #: Neighbour shielding: P(shot) divided by 1 + shielding * n_near, n_near the other
+    #: active robots within 2 robot_sigma of the shot point (0: none, the paper's text).
+    shielding: float = 0.0
 
     def __post_init__(self) -> None:
         check_choice("reading.neighbours", self.neighbours, ("active", "unshot"))
@@ -94,9 +93,10 @@ class Reading:
         check_bool("reading.shot_after_move", self.shot_after_move)
         check_choice("reading.return_path", self.return_path, ("straight", "retrace"))
         check_number("reading.fear_bump", self.fear_bump, low=0)
-        check_number("reading.robot_sigma", self.robot_sigma, low=0, low_inclusive=False)
-        check_number("reading.speed", self.speed, low=0, low_inclusive=False)
+        check_number("reading.robot_sigma", self.robot_sigma, low=1e-3, high=1e6)
+        check_number("reading.speed", self.speed, low=1e-3, high=1e6)
         check_choice("reading.courageous_pick", self.courageous_pick, ("random", "first"))
+        check_number("reading.shielding", self.shielding, low=0, high=1e6)
 
 
 READINGS: dict[str, Reading] = {
@@ -113,27 +113,43 @@ READINGS: dict[str, Reading] = {
 }
 
 
+#: Largest swarm the model accepts: the kernel's tables take ~200 bytes per robot, but a
+#: step is O(N^2) (10,000 robots: ~0.3 s per step) and a collected step O(N^2) too.
+MAX_ROBOTS = 10_000
+#: Accepted range of every length scale (sigmas, distances, speed), so that no field
+#: constant overflows or vanishes: 1 / (2 sigma^2) and A / sigma^2 stay finite and non-zero.
+MIN_LENGTH, MAX_LENGTH = 1e-3, 1e6
+
+
 def _check_range(name: str, value: Any, *, positive: bool) -> tuple[float, float]:
     try:
         lo, hi = value
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a pair (low, high); got {value!r}") from None
-    lo = check_number(f"{name}[0]", lo, low=0, low_inclusive=not positive)
-    hi = check_number(f"{name}[1]", hi, low=lo)
+    low = MIN_LENGTH if positive else 0.0
+    lo = check_number(f"{name}[0]", lo, low=low, high=MAX_LENGTH)
+    hi = check_number(f"{name}[1]", hi, low=lo, high=MAX_LENGTH)
     return lo, hi
 
 
 class TargetTrackingModel(ScenarioModel):
     """Algorithm 4: a swarm locating a target, robots updating in turn.
 
+    The swarm's arrays are one :class:`~models.tracking.kernel.Swarm` (``model.swarm``);
+    a step is one call of the compiled :func:`~models.tracking.kernel.tracking_step`. Only
+    the "retrace" return path (the literal reading) walks its returning robots home in
+    Python, since their tracks are per-robot lists.
+
     Parameters:
-        n_robots: robots in the swarm (all start at the base, one leaves per step).
+        n_robots: robots in the swarm (all start at the base, one leaves per step), at most
+            MAX_ROBOTS.
         n_courageous: of those, robots fixed at traits [1, 0, 0] that never adapt.
         eta: learning rate of the traits (eq. 44).
         shot_model: "eq46", "eq47" or "eq47-10pct" (Figures 6-8): the enemy's accuracy.
         target_distance: (low, high) of the uniform distance of the target from the base.
         target_sigma: (low, high) of the uniform standard deviation of the target's field.
-        max_steps: cap; robots still out then go home without an estimate.
+        max_seconds: the mission's step cap (one step is one second at unit speed); robots
+            still out then go home without an estimate.
         reading: "calibrated", "literal" or a :class:`Reading`.
         collect_every: DataCollector period in steps (0: only at the start and the end).
         rng: seed (or Generator) of all randomness.
@@ -143,26 +159,27 @@ class TargetTrackingModel(ScenarioModel):
 
     def __init__(
         self,
+        *,
         n_robots: int = 20,
         n_courageous: int = 0,
         eta: float = 0.01,
         shot_model: str = "eq46",
         target_distance: tuple[float, float] = (10.0, 40.0),
         target_sigma: tuple[float, float] = (15.0, 25.0),
-        max_steps: int = 1000,
+        max_seconds: int = 1000,
         reading: str | Reading = "calibrated",
         collect_every: int = 1,
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
-        self.n_robots = n = check_int("n_robots", n_robots, low=1)
+        self.n_robots = n = check_int("n_robots", n_robots, low=1, high=MAX_ROBOTS)
         self.n_courageous = check_int("n_courageous", n_courageous, low=0, high=n)
         self.eta = check_number("eta", eta, low=0, high=1, low_inclusive=False)
         self.shot_model = check_choice("shot_model", shot_model, SHOT_MODELS)
         self.shot_factor, self.shot_neighbour_weight = SHOT_MODELS[shot_model]
         d_lo, d_hi = _check_range("target_distance", target_distance, positive=False)
         s_lo, s_hi = _check_range("target_sigma", target_sigma, positive=True)
-        self.max_steps = check_int("max_steps", max_steps, low=1)
+        self.max_seconds = check_int("max_seconds", max_seconds, low=1, high=10**7)
         if isinstance(reading, str):
             reading = READINGS[check_choice("reading", reading, READINGS)]
         elif not isinstance(reading, Reading):
@@ -171,7 +188,7 @@ class TargetTrackingModel(ScenarioModel):
             )
         self.reading = rd = reading
         self.collect_every = check_int("collect_every", collect_every, low=0)
-        self.default_max_steps = self.max_steps
+        self.default_max_steps = self.max_seconds
         self.payoffs = TABLE5
 
         # Algorithm 4, step 1: base, target, traits (in this order of random draws).
@@ -188,59 +205,36 @@ class TargetTrackingModel(ScenarioModel):
             brave = set(range(self.n_courageous))
         initial[sorted(brave)] = (1.0, 0.0, 0.0)
 
-        # Field constants (eq. 37-38).
-        self._kt = 1.0 / (2.0 * self.target_sigma**2)
-        s_r = rd.robot_sigma
-        self._kr = 1.0 / (2.0 * s_r**2)
-        self._neg_kr = -self._kr
-        self._two_kr = 2.0 * self._kr
-        amp = robot_amplitude(s_r)
-        self._c_grad = amp / s_r**2
-        g_peak = max_gradient_norm(amp, s_r)
-        self._e3_scale = 1.0 / g_peak if rd.reward_scale != "raw" else 1.0
-        self._floor_r = rd.gradient_floor * g_peak
-        self._floor_t = rd.gradient_floor * max_gradient_norm(self.target_K, self.target_sigma)
-
-        # An open plane: no robot can get further than max_steps * speed from the base.
-        bound = self.max_steps * rd.speed + 1.0
+        # An open plane: no robot can get further than max_seconds * speed from the base.
+        bound = self.max_seconds * rd.speed + 1.0
         self.space = ContinuousSpace(
             [[-bound, bound], [-bound, bound]], torus=False, random=self.random, n_agents=n
         )
-        self.traits = np.empty((n, 3))
         self.robots: list[Robot] = [
             Robot(self.space, self, initial[i], courageous=i in brave) for i in range(n)
         ]
+        #: The swarm's arrays (positions are the space's agent_positions), for the kernel.
+        self.swarm = swarm = Swarm(self.space.agent_positions, rd.neighbours == "unshot")
+        swarm.positions[:] = (self.base.real, self.base.imag)
         for robot in self.robots:
-            robot.bind_traits(self.traits[robot.index])
-        #: Positions as complex numbers: a view of the space's (n, 2) position array.
-        self._z = self.space.agent_positions.view(np.complex128)[:, 0]
-        self._z[:] = self.base
-        self._xs = np.full(n, self.base.real)
-        self._ys = np.full(n, self.base.imag)
-
-        # Swarm-wide arrays seen whole by numpy.
-        self._mask = np.full(n, 1.0 if rd.neighbours == "unshot" else 0.0)
-        self._active = np.zeros(n, dtype=bool)
-        self._adaptive = np.array([not r.courageous for r in self.robots])
-        self._rewards = np.zeros((n, 3))
-        self._prev_rewards = np.zeros((n, 3))
-        self._has_prev = np.zeros(n, dtype=bool)
-        self._acted = np.zeros(n, dtype=bool)
-        self._draws: list[list[float]] = []
+            robot.bind_swarm(swarm)
+        swarm.adaptive[:] = [not r.courageous for r in self.robots]
+        self._set_kernel_params()
 
         self.shots: list[dict[str, Any]] = []
         self.courage_by_robots_left: dict[int, float] = {}
         self.total_time: int | None = None
         self._n_launched = 0
         self._n_home = 0
+        self._n_active = 0
         self._cohesion_log: list[dict[str, float]] = []
         self._obs: dict[str, float] = {}
 
         # Events: robot i (0-based) leaves after step i, so it first moves in step i + 1.
-        for robot in self.robots[: self.max_steps]:
+        for robot in self.robots[: self.max_seconds]:
             self.schedule_event(robot.launch, at=robot.index, priority=Priority.LOW)
         self._cap_event = self.schedule_event(
-            self.end_mission, at=self.max_steps, priority=Priority.LOW
+            self.end_mission, at=self.max_seconds, priority=Priority.LOW
         )
 
         self.datacollector = mesa.DataCollector(
@@ -258,6 +252,41 @@ class TargetTrackingModel(ScenarioModel):
         )
         self.running = True
         self._collect()
+
+    def _set_kernel_params(self) -> None:
+        """The field constants (eq. 37-38), shot model and trait law, as the kernel reads them."""
+        rd = self.reading
+        p = self.swarm.params
+        p[K.P_TX], p[K.P_TY] = self.target.real, self.target.imag
+        p[K.P_TK] = self.target_K
+        p[K.P_KT] = 1.0 / (2.0 * self.target_sigma**2)
+        s_r = rd.robot_sigma
+        amp = robot_amplitude(s_r)
+        g_peak = max_gradient_norm(amp, s_r)
+        p[K.P_KR] = 1.0 / (2.0 * s_r**2)
+        p[K.P_CGRAD] = amp / s_r**2
+        p[K.P_E3SCALE] = 1.0 / g_peak if rd.reward_scale != "raw" else 1.0
+        p[K.P_FLOOR_R] = rd.gradient_floor * g_peak
+        p[K.P_FLOOR_T] = rd.gradient_floor * max_gradient_norm(self.target_K, self.target_sigma)
+        p[K.P_RAW] = rd.reward_scale == "raw"
+        p[K.P_SHOT_GRADIENT] = rd.shot_form == "gradient"
+        p[K.P_AFTER_MOVE] = rd.shot_after_move
+        p[K.P_STRAIGHT] = rd.return_path == "straight"
+        p[K.P_SPEED] = rd.speed
+        p[K.P_SHOT_F], p[K.P_SHOT_C] = self.shot_factor, self.shot_neighbour_weight
+        p[K.P_SHIELD] = rd.shielding
+        p[K.P_NEAR2] = (2.0 * s_r) ** 2
+        p[K.P_ETA] = self.eta
+        p[K.P_TOL] = rd.trait_tol
+        p[K.P_CLIP] = math.inf if rd.trait_clip is None else rd.trait_clip
+        p[K.P_SKIP_FIRST] = rd.skip_first_update
+        p[K.P_DELTA_DEN] = rd.trait_denominator == "delta-reward"
+        p[K.P_PAYOFF : K.P_PAYOFF + 4] = np.ravel(self.payoffs)
+
+    @property
+    def traits(self) -> np.ndarray:
+        """The swarm's (N, 3) traits [courage, fear, cooperation] (a view of model.swarm)."""
+        return self.swarm.traits
 
     # ---- events --------------------------------------------------------------------
     def robot_home(self, robot: Robot) -> None:
@@ -277,144 +306,63 @@ class TargetTrackingModel(ScenarioModel):
             if robot.state is RobotState.ACTIVE:
                 robot.capped = True
                 robot.state = RobotState.HOME
-                self._active[robot.index] = False
+        self._n_active = 0
 
     # ---- the step --------------------------------------------------------------------
     def step(self) -> None:
         """Every robot in turn (Algorithm 4, steps 5-16), then the traits adapt."""
-        self._draws = self.rng.random((self.n_robots, 2)).tolist()
-        self._acted[:] = False
-        # contiguous copies of the position columns for the O(N) sums, kept in step by
-        # place(); refreshed here so that positions set between steps are seen
-        pos = self.space.agent_positions
-        np.copyto(self._xs, pos[:, 0])
-        np.copyto(self._ys, pos[:, 1])
-        for robot in self.robots:
-            robot.step()
-        self._adapt_traits()
+        swarm = self.swarm
+        self.rng.random(out=swarm.draws)  # (action, shot) draws of every robot
+        retrace = self.reading.return_path == "retrace"
+        if retrace:
+            returning = np.flatnonzero(swarm.state == K.RETURNING).tolist()
+        n_shot, n_arrived, self._n_active = swarm.step()
+        if retrace:
+            for i in np.flatnonzero(swarm.flags[:, K.F_MOVED]).tolist():
+                self.robots[i].track.append(self.robots[i].z)
+            for i in returning:
+                self.robots[i].retrace_step()
+        if n_shot:
+            for i in np.flatnonzero(swarm.flags[:, K.F_SHOT]).tolist():
+                self.robots[i].shot_down()
+        if n_arrived:
+            for i in np.flatnonzero(swarm.flags[:, K.F_ARRIVED]).tolist():
+                self.robots[i].arrived_home()
         self._note_robots_left()
         if self.collect_every and self.steps % self.collect_every == 0:
             self.schedule_event(self._collect, at=self.time, priority=Priority.LOW)
-        elif not self.running or self._n_home == self.n_robots or self.steps >= self.max_steps:
+        elif not self.running or self._n_home == self.n_robots or self.steps >= self.max_seconds:
             self.schedule_event(self._collect, at=self.time, priority=Priority.LOW)
-
-    def _adapt_traits(self) -> None:
-        """Steps 12-13 for every robot that moved (eq. 26 or 45, then eq. 44).
-
-        A robot's traits are read by no one but itself, so adapting them all after the
-        sequential moves gives exactly what adapting each in its own turn gives.
-        """
-        rd = self.reading
-        acted = self._acted
-        update = acted & self._adaptive
-        if rd.skip_first_update:
-            update &= self._has_prev
-        if update.any():
-            reward = self._rewards[update]
-            delta = reward - self._prev_rewards[update]
-            if rd.trait_denominator == "delta-reward":
-                step = relative_reward_step(delta, tol=rd.trait_tol, clip=rd.trait_clip)
-            else:
-                step = delta_over_reward_step(delta, reward, tol=rd.trait_tol, clip=rd.trait_clip)
-            self.traits[update] = adapt_traits(self.traits[update], step, self.eta)
-        self._prev_rewards[acted] = self._rewards[acted]
-        self._has_prev |= acted
 
     def _note_robots_left(self) -> None:
         if self._n_launched < self.n_robots:
             return
-        left = int(self._active.sum())
+        left = self._n_active
         if left and left not in self.courage_by_robots_left:
-            self.courage_by_robots_left[left] = float(self.traits[self._active, 0].mean())
-
-    def place(self, index: int, z: complex) -> None:
-        """Move robot ``index`` to ``z`` (the space's array and the contiguous copies)."""
-        self._z[index] = z
-        self._xs[index] = z.real
-        self._ys[index] = z.imag
-
-    # ---- the fields, vectorised over the swarm -----------------------------------------
-    def target_field(self, z: complex) -> tuple[float, complex]:
-        """T and grad T at z (eq. 37)."""
-        d = self.target - z
-        t = self.target_K * math.exp(-(d.real * d.real + d.imag * d.imag) * self._kt)
-        return t, d * (t * 2.0 * self._kt)
-
-    def neighbour_gradient(
-        self, z: complex
-    ) -> tuple[complex, tuple[np.ndarray, np.ndarray], np.ndarray]:
-        """sum_j grad R_j(z) over the current neighbours (eq. 38), one O(N) pass.
-
-        Returns the sum and the arrays reused by :meth:`cooperation_rewards`: the offsets
-        (x_j - x, y_j - y) and the masked weights e^{-|p_j - p|^2 / 2 sigma^2}. Real
-        arithmetic on contiguous copies of the position columns, in place where it can be.
-        """
-        dx = self._xs - z.real
-        dy = self._ys - z.imag
-        w = dx * dx
-        w += dy * dy
-        w *= self._neg_kr
-        np.exp(w, out=w)
-        w *= self._mask
-        g = complex(float(w @ dx), float(w @ dy)) * self._c_grad
-        return g, (dx, dy), w
-
-    def cooperation_rewards(
-        self, delta: tuple[np.ndarray, np.ndarray], w: np.ndarray, u: complex
-    ) -> tuple[float, float]:
-        """E3 for uphill and downhill: (sum_j grad R_j at p +- u) . (+-u), scaled.
-
-        Uses |p_j - p -+ u|^2 = |p_j - p|^2 -+ 2 s_j + |u|^2 with s_j = (p_j - p) . u, so
-        the weights at both future points are w e^{+-2 k s_j} e^{-k |u|^2}: one
-        exponential of the swarm for both, the last factor a scalar.
-        """
-        if u == 0:
-            return 0.0, 0.0
-        dx, dy = delta
-        k2 = self._two_kr
-        b = dx * (k2 * u.real)  # b_j = 2 k s_j, s_j = (p_j - p) . u
-        b += dy * (k2 * u.imag)
-        e = np.exp(b)
-        uu = u.real * u.real + u.imag * u.imag
-        q = k2 * uu
-        # up: sum_j w_j e^{b_j} (s_j - |u|^2); down: -sum_j w_j e^{-b_j} (s_j + |u|^2)
-        c = self._c_grad * self._e3_scale * math.exp(-self._kr * uu) / k2
-        up = float((w * e) @ (b - q)) * c
-        down = -float((w / e) @ (b + q)) * c
-        return up, down
-
-    def shot_probability(
-        self, robot: Robot, z: complex, g_t: complex | None = None, g_r: complex | None = None
-    ) -> float:
-        """P(shot) at z: f T(z)/K ("field"), or eq. (46)-(47) ("gradient")."""
-        if self.reading.shot_form == "field":
-            d = self.target - z
-            return self.shot_factor * math.exp(-(d.real * d.real + d.imag * d.imag) * self._kt)
-        if g_t is None:
-            t, g_t = self.target_field(z)
-            robot.f_max = max(robot.f_max, t)
-            g_r = self.neighbour_gradient(z)[0]
-        if robot.f_max <= 0:
-            return 0.0
-        return self.shot_factor * abs(g_t - self.shot_neighbour_weight * g_r) / robot.f_max
+            self.courage_by_robots_left[left] = float(self.traits[self.swarm.active, 0].mean())
 
     # ---- observation -----------------------------------------------------------------
-    def _collect(self) -> None:
-        active = self._active
+    def observe(self) -> dict[str, float]:
+        """The model reporters' values now: robot counts, mean traits of the active robots
+        and the cohesion measures of their positions (``mean_*`` columns of the collector)."""
+        state = self.swarm.state
+        active = state == K.ACTIVE
         pos = self.space.agent_positions[active]
         obs = {
-            "n_waiting": float(sum(r.state is RobotState.WAITING for r in self.robots)),
+            "n_waiting": float(np.count_nonzero(state == K.WAITING)),
             "n_active": float(active.sum()),
-            "n_returning": float(sum(r.state is RobotState.RETURNING for r in self.robots)),
+            "n_returning": float(np.count_nonzero(state == K.RETURNING)),
             "n_home": float(self._n_home),
         }
         for k, name in enumerate(TRAIT_NAMES):
-            obs[name] = float(self.traits[active, k].mean()) if active.any() else math.nan
-        coh = cohesion(pos, 2.0 * self.reading.robot_sigma)
-        obs.update(coh)
-        if len(pos) >= 2:
-            self._cohesion_log.append(coh)
-        self._obs = obs
+            obs[f"mean_{name}"] = float(self.traits[active, k].mean()) if active.any() else math.nan
+        obs.update(cohesion(pos, 2.0 * self.reading.robot_sigma))
+        return obs
+
+    def _collect(self) -> None:
+        self._obs = obs = self.observe()
+        if obs["n_active"] >= 2:
+            self._cohesion_log.append({k: obs[k] for k in COHESION})
         self.datacollector.collect(self)
 
     def mission_metrics(self) -> dict[str, Any]:
@@ -433,7 +381,7 @@ class TargetTrackingModel(ScenarioModel):
             col = rows[:, k]
             out[f"{name}_mean"] = float(col.mean()) if len(col) else math.nan
             out[f"{name}_std"] = float(col.std()) if len(col) else math.nan
-        for key in ("n_clusters", "largest_cluster_fraction", "nn_distance", "spread"):
+        for key in COHESION:
             vals = [c[key] for c in self._cohesion_log]
             out[f"{key}_mean"] = float(np.mean(vals)) if vals else math.nan
         out["n_shot"] = len(self.shots)
@@ -475,16 +423,14 @@ class TargetTrackingModel(ScenarioModel):
         return asdict(self.reading)
 
 
+COHESION = ("n_clusters", "largest_cluster_fraction", "nn_distance", "spread")
 MODEL_REPORTERS = (
     "n_waiting",
     "n_active",
     "n_returning",
     "n_home",
-    *TRAIT_NAMES,
-    "n_clusters",
-    "largest_cluster_fraction",
-    "nn_distance",
-    "spread",
+    *(f"mean_{name}" for name in TRAIT_NAMES),
+    *COHESION,
 )
 
 

@@ -23,8 +23,8 @@ ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = [
     dict(n_robots=10),
     dict(n_robots=20, shot_model="eq47"),
-    dict(n_robots=8, reading="literal", max_steps=150),
-    dict(n_robots=12, n_courageous=4, shot_model="eq47-10pct", max_steps=250),
+    dict(n_robots=8, reading="literal", max_seconds=150),
+    dict(n_robots=12, n_courageous=4, shot_model="eq47-10pct", max_seconds=250),
 ]
 
 
@@ -52,7 +52,7 @@ def test_every_step_of_a_mission_equals_the_plain_reference(kw):
 
 def test_free_running_model_and_reference_agree_until_rounding_grows():
     """Run side by side without resynchronising: identical to 1e-9 over the first 12 steps.
-    (The dynamics is chaotic: rounding differences grow ~x2.5 per step; see the report.)"""
+    (In a huddle rounding differences grow ~x1.8-2.5 per step; see the report.)"""
     model = TargetTrackingModel(n_robots=10, rng=0, collect_every=0)
     ref = ReferenceTracking(n_robots=10, seed=0)
     for _ in range(12):
@@ -62,11 +62,33 @@ def test_free_running_model_and_reference_agree_until_rounding_grows():
         np.testing.assert_allclose(model.traits, np.array(ref.traits), atol=1e-9)
 
 
+@pytest.mark.parametrize("shot", ["eq46", "eq47"])
+@pytest.mark.parametrize("reading", ["calibrated", "literal"])
+def test_free_running_missions_have_the_references_metrics(reading, shot):
+    """100 whole missions each, never resynchronised: the same shots (robot, step), mission
+    time and estimates (to 1e-9). One robot: with two or more interacting robots rounding
+    differences grow by x1.8-2.5 per step in a huddle (measured, see the report), so whole
+    missions agree only in lock-step. What this pins is the homecoming tolerance
+    (kernel.HOME_TOL): without it the straight leg (dist <= speed on a whole number up to
+    one ulp) and the retraced one (a track point on the base) arrive a step apart."""
+    for seed in range(100):
+        kw = dict(n_robots=1, shot_model=shot, reading=reading)
+        model = TargetTrackingModel(rng=seed, collect_every=0, **kw)
+        metrics = model.run()
+        ref = ReferenceTracking(seed=seed, **kw).run()
+        assert [(s["robot"] - 1, s["step"]) for s in model.shots] == [s[:2] for s in ref.shots]
+        assert metrics["total_time"] == ref.total_time, seed
+        np.testing.assert_allclose(
+            [(s["x"], s["y"]) for s in model.shots], [s[2:4] for s in ref.shots], atol=1e-9
+        )
+
+
 def test_positions_and_traits_are_shared_arrays():
     model = TargetTrackingModel(n_robots=5, rng=1)
-    assert np.shares_memory(model._z, model.space.agent_positions)
+    assert model.swarm.positions is model.space.agent_positions
     robot = model.robots[2]
     assert np.shares_memory(robot.traits, model.traits)
+    assert np.shares_memory(model.traits, model.swarm.table)
     model.run(30)
     assert robot.x == model.space.agent_positions[2, 0]
 
@@ -94,7 +116,7 @@ def test_robot_i_leaves_the_base_at_step_i_and_mission_ends_all_home():
 
 
 def test_cap_sends_robots_home_unrecorded_and_counts_the_unlaunched():
-    model = TargetTrackingModel(n_robots=30, max_steps=20, rng=0)
+    model = TargetTrackingModel(n_robots=30, max_seconds=20, rng=0)
     m = model.run()
     assert model.steps == 20 and not model.running
     assert m["n_never_launched"] == 10 and m["n_capped"] == 20 - m["n_shot"]
@@ -126,7 +148,7 @@ def test_datacollector_histories_and_snapshot():
     model.run()
     df = model.datacollector.get_model_vars_dataframe()
     assert len(df) == model.steps + 1
-    assert {"n_active", "courage", "nn_distance", "n_clusters"} <= set(df.columns)
+    assert {"n_active", "mean_courage", "nn_distance", "n_clusters"} <= set(df.columns)
     hist = model.robot_history(1)
     assert {"courage", "fear", "cooperation", "utility", "state", "x", "y"} <= set(hist.columns)
     assert len(hist) == model.steps + 1
@@ -201,12 +223,13 @@ def test_traits_and_probabilities_stay_finite(where, coords, reading, shot, seed
     for _ in range(n):  # launch everyone
         model.step()
     for i, kind in enumerate(where):
-        z = {"base": 0j, "target": model.target, "other": complex(model._z[0])}.get(
+        z = {"base": 0j, "target": model.target, "other": model.robots[0].z}.get(
             kind, complex(coords[2 * i], coords[2 * i + 1])
         )
-        model._z[i] = z
+        model.robots[i].position = np.array([z.real, z.imag])
     if n >= 3:  # two robots symmetric about a third: their gradients cancel there
-        model._z[2] = 2 * model._z[0] - model._z[1]
+        pos = model.space.agent_positions
+        model.robots[2].position = 2 * pos[0] - pos[1]
     for _ in range(5):
         model.step()
         for r in model.robots:
@@ -231,7 +254,7 @@ def test_traits_and_probabilities_stay_finite(where, coords, reading, shot, seed
         (dict(reading="poetic"), "reading"),
         (dict(shot_model="eq48"), "shot_model"),
         (dict(eta=0.0), "eta"),
-        (dict(max_steps=0), "max_steps"),
+        (dict(max_seconds=0), "max_seconds"),
     ],
 )
 def test_bad_parameters_name_themselves(kw, name):
@@ -308,16 +331,16 @@ def test_table6_ordinal_facts_and_huddling():
 
 
 def test_contiguous_position_copies_follow_the_space_and_outside_moves():
-    """The O(N) sums read contiguous copies of the position columns: they must equal the
-    Mesa space's array after every step, and a position set through Mesa between steps
-    must be in them when the next step's sums are taken."""
+    """The O(N) sums read contiguous copies of the position columns (swarm.near): they must
+    equal the Mesa space's array after every step, and a position set through Mesa between
+    steps must be in them when the next step's sums are taken."""
     model = TargetTrackingModel(n_robots=30, shot_model="eq47", rng=3, collect_every=0)
+    near = model.swarm.near
     for _ in range(12):
         model.step()
-        np.testing.assert_array_equal(model._xs, model.space.agent_positions[:, 0])
-        np.testing.assert_array_equal(model._ys, model.space.agent_positions[:, 1])
+        np.testing.assert_array_equal(near[:2].T, model.space.agent_positions)
     waiting = model.robots[-1]  # still at the base: it does not move in the next step
     assert waiting.state.value == "waiting"
     waiting.position = np.array([5.0, -7.0])
     model.step()
-    assert (model._xs[waiting.index], model._ys[waiting.index]) == (5.0, -7.0)
+    assert (near[0, waiting.index], near[1, waiting.index]) == (5.0, -7.0)

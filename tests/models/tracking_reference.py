@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from abm.traits import adapt_traits, normalize_traits, relative_reward_step
+from models.tracking.kernel import F_HAS_PREV, HOME_TOL
 from models.tracking.model import READINGS, SHOT_MODELS, TABLE5, Reading
 
 
@@ -26,13 +27,13 @@ class ReferenceTracking:
         shot_model="eq46",
         target_distance=(10.0, 40.0),
         target_sigma=(15.0, 25.0),
-        max_steps=1000,
+        max_seconds=1000,
         reading="calibrated",
         seed=0,
     ):
         rd = READINGS[reading] if isinstance(reading, str) else reading
         assert isinstance(rd, Reading)
-        self.rd, self.n, self.eta, self.max_steps = rd, n_robots, eta, max_steps
+        self.rd, self.n, self.eta, self.max_seconds = rd, n_robots, eta, max_seconds
         self.f, self.c = SHOT_MODELS[shot_model]
         self.rng = np.random.default_rng(seed)
         distance = float(self.rng.uniform(*target_distance))
@@ -91,7 +92,7 @@ class ReferenceTracking:
         return gx, gy
 
     def launch(self, k):
-        if k < self.n and k < self.max_steps:
+        if k < self.n and k < self.max_seconds:
             self.state[k] = "active"
             if self.rd.return_path == "retrace":
                 self.track[k] = [(self.x[k], self.y[k])]
@@ -106,7 +107,7 @@ class ReferenceTracking:
             elif self.state[i] == "returning":
                 self.head_home(i)
         self.launch(self.steps)
-        if all(s == "home" for s in self.state) or self.steps >= self.max_steps:
+        if all(s == "home" for s in self.state) or self.steps >= self.max_seconds:
             self.running = False
             self.total_time = self.steps
             for i in range(self.n):
@@ -175,7 +176,7 @@ class ReferenceTracking:
         if rd.shot_after_move:
             nx, ny = self.x[i], self.y[i]
             if rd.shot_form == "field":
-                p = self.f * self.target_grad(nx, ny)[0] / self.K
+                p = self.p_shot(i, nx, ny, 0.0, 0.0, 0.0, 0.0)
             else:
                 t2, ax, ay = self.target_grad(nx, ny)
                 self.f_max[i] = max(self.f_max[i], t2)
@@ -186,10 +187,21 @@ class ReferenceTracking:
 
     def p_shot(self, i, px, py, tgx, tgy, rgx, rgy):
         if self.rd.shot_form == "field":
-            return self.f * self.target_grad(px, py)[0] / self.K
-        if self.f_max[i] <= 0:
+            p = self.f * self.target_grad(px, py)[0] / self.K
+        elif self.f_max[i] <= 0:
             return 0.0
-        return self.f * math.hypot(tgx - self.c * rgx, tgy - self.c * rgy) / self.f_max[i]
+        else:
+            p = self.f * math.hypot(tgx - self.c * rgx, tgy - self.c * rgy) / self.f_max[i]
+        if self.rd.shielding > 0:  # the other active robots within 2 sigma_R of the point
+            near = sum(
+                1
+                for j in range(self.n)
+                if j != i
+                and self.state[j] == "active"
+                and math.hypot(self.x[j] - px, self.y[j] - py) < 2 * self.sigma_r
+            )
+            p /= 1 + self.rd.shielding * near
+        return p
 
     def shoot(self, i, px, py):
         self.state[i] = "returning"
@@ -203,11 +215,17 @@ class ReferenceTracking:
         if self.track[i]:
             self.track[i].pop()
             nx, ny = self.track[i][-1] if self.track[i] else (0.0, 0.0)
+            if math.hypot(nx, ny) <= HOME_TOL * self.rd.speed:  # on the base: home
+                nx, ny = 0.0, 0.0
         else:
             dx, dy = -self.x[i], -self.y[i]
             d = math.hypot(dx, dy)
             s = self.rd.speed
-            nx, ny = (0.0, 0.0) if d <= s else (self.x[i] + dx / d * s, self.y[i] + dy / d * s)
+            nx, ny = (
+                (0.0, 0.0)
+                if d <= s * (1 + HOME_TOL)
+                else (self.x[i] + dx / d * s, self.y[i] + dy / d * s)
+            )
         self.x[i], self.y[i] = nx, ny
         if nx == 0.0 and ny == 0.0:
             self.track[i] = []
@@ -225,10 +243,11 @@ class ReferenceTracking:
         self.traits = model.traits.tolist()
         self.state = [str(r.state) for r in model.robots]
         self.f_max = [r.f_max for r in model.robots]
+        sw = model.swarm
         self.prev_reward = [
-            model._prev_rewards[i].tolist() if model._has_prev[i] else None for i in range(self.n)
+            sw.prev_rewards[i].tolist() if sw.flags[i, F_HAS_PREV] else None for i in range(self.n)
         ]
-        self.track = [[(z.real, z.imag) for z in r._track] for r in model.robots]
+        self.track = [[(z.real, z.imag) for z in r.track] for r in model.robots]
         self.steps = model.steps
         if self.steps == 0:  # the model's first launch is an event still pending at time 0
             self.launch(0)

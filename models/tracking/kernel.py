@@ -1,0 +1,436 @@
+"""The target-tracking swarm's array state and its compiled step (Algorithm 4, steps 5-16).
+
+:class:`Swarm` is the one object holding every per-robot array of the mission (positions,
+traits, rewards, masks, states); the model owns it, the robots read and write their rows of
+it, and :func:`tracking_step` advances all robots by one step over it in compiled code, in
+the paper's order: robots in turn, each seeing the others' new positions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
+
+# ---- robot states (Swarm.state) ------------------------------------------------------------
+WAITING, ACTIVE, RETURNING, HOME = 0, 1, 2, 3
+STATE_NAMES = ("waiting", "active", "returning", "home")
+#: Swarm.action: no action yet, or the action of the last step.
+NO_ACTION, UPHILL, DOWNHILL = 0, 1, 2
+
+#: A returning robot within speed * (1 + HOME_TOL) of the base arrives there (see
+#: docs/paper-notes.md, "homecoming tolerance"): outward and homeward legs at unit speed make
+#: the distance a whole number up to rounding, so an exact ``dist <= speed`` would move the
+#: homecoming by a step on a last-digit difference.
+HOME_TOL = 1e-9
+
+# ---- the parameter vector of the kernel (Swarm.params) -------------------------------------
+P_TX, P_TY, P_TK, P_KT = 0, 1, 2, 3  # target position, amplitude K, 1 / (2 sigma_T^2)
+P_KR, P_CGRAD, P_E3SCALE = 4, 5, 6  # 1 / (2 sigma_R^2), A_R / sigma_R^2, 1 / g_peak or 1
+P_FLOOR_R, P_FLOOR_T = 7, 8  # gradient floors (Reading.gradient_floor x peak gradient)
+P_RAW, P_SHOT_GRADIENT, P_AFTER_MOVE, P_STRAIGHT = 9, 10, 11, 12  # 0/1 flags of the reading
+P_SPEED, P_SHOT_F, P_SHOT_C, P_SHIELD, P_NEAR2 = 13, 14, 15, 16, 17  # shot model, shielding
+P_ETA, P_TOL, P_CLIP, P_SKIP_FIRST, P_DELTA_DEN = 18, 19, 20, 21, 22  # trait law
+P_PAYOFF = 23  # Table 5: a11, a12, a21, a22 at 23..26
+N_PARAMS = 27
+
+# ---- columns of the per-robot float table (Swarm.table) ------------------------------------
+C_TRAITS, C_REWARD, C_PREV = 0, 3, 6  # three columns each
+C_FMAX, C_PUP, C_PHIGH, C_UTILITY, C_EST_X, C_EST_Y = 9, 10, 11, 12, 13, 14
+N_COLUMNS = 15
+# ---- columns of the per-robot integer table (Swarm.flags) ----------------------------------
+F_STATE, F_ADAPTIVE, F_HAS_PREV, F_ACTED, F_ACTION, F_SHOT, F_ARRIVED, F_MOVED = range(8)
+N_FLAGS = 8
+
+
+class Swarm:
+    """The arrays of one swarm, shared by the model, its robots and the kernels.
+
+    ``positions`` is the Mesa space's ``(n, 2)`` ``agent_positions`` (the kernel writes it);
+    ``near`` holds contiguous copies of its columns and the neighbour mask, the rows the
+    O(N) sums read; ``table`` and ``flags`` hold one row per robot (column constants above),
+    exposed through the named views below.
+    """
+
+    def __init__(self, positions: np.ndarray, neighbours_waiting: bool) -> None:
+        n = len(positions)
+        self.n = n
+        self.positions = positions
+        #: rows: x, y, neighbour weight (1 for robots whose field the others sense).
+        self.near = np.zeros((3, n))
+        self.near[2] = 1.0 if neighbours_waiting else 0.0
+        self.table = np.zeros((n, N_COLUMNS))
+        self.table[:, [C_PUP, C_PHIGH, C_UTILITY]] = math.nan
+        self.flags = np.zeros((n, N_FLAGS), dtype=np.int64)
+        self.params = np.zeros(N_PARAMS)
+        self.draws = np.zeros((n, 2))
+        self.traits = self.table[:, C_TRAITS : C_TRAITS + 3]
+        self.rewards = self.table[:, C_REWARD : C_REWARD + 3]
+        self.prev_rewards = self.table[:, C_PREV : C_PREV + 3]
+        self.f_max = self.table[:, C_FMAX]
+        self.p_uphill = self.table[:, C_PUP]
+        self.p_high_risk = self.table[:, C_PHIGH]
+        self.utility = self.table[:, C_UTILITY]
+        self.estimate = self.table[:, C_EST_X : C_EST_Y + 1]
+        self.mask = self.near[2]
+        self.state = self.flags[:, F_STATE]
+        self.adaptive = self.flags[:, F_ADAPTIVE]
+        self.action = self.flags[:, F_ACTION]
+
+    @property
+    def active(self) -> np.ndarray:
+        """Boolean mask of the robots out looking for the target."""
+        return self.state == ACTIVE
+
+    def step(self) -> tuple[int, int, int]:
+        """One compiled step over the current draws: (robots shot, arrived home, active)."""
+        return tracking_step(
+            self.params, self.positions, self.near, self.table, self.flags, self.draws
+        )
+
+
+# ---- a vectorisable exponential ------------------------------------------------------------
+@intrinsic
+def _float_from_bits(typingctx, bits):
+    """Reinterpret an int64 as the float64 with the same bits."""
+    sig = types.float64(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return sig, codegen
+
+
+_LOG2E = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+
+
+@njit(inline="always", cache=True, error_model="numpy")
+def vexp(x: float) -> float:
+    """e^x in plain arithmetic (about 2 ulp), 0 below -708 and capped at e^709.
+
+    llvmlite has no vector math library, so ``math.exp`` stays a scalar call; this one
+    (range reduction by ln 2, Taylor polynomial of degree 13 on |r| <= ln2 / 2, exponent
+    built from bits) lets LLVM vectorise the pair loops.
+    """
+    xc = min(max(x, -708.0), 709.0)
+    k = math.floor(xc * _LOG2E + 0.5)
+    r = xc - k * _LN2_HI - k * _LN2_LO
+    p = 1.0 / 6227020800.0
+    p = p * r + 1.0 / 479001600.0
+    p = p * r + 1.0 / 39916800.0
+    p = p * r + 1.0 / 3628800.0
+    p = p * r + 1.0 / 362880.0
+    p = p * r + 1.0 / 40320.0
+    p = p * r + 1.0 / 5040.0
+    p = p * r + 1.0 / 720.0
+    p = p * r + 1.0 / 120.0
+    p = p * r + 1.0 / 24.0
+    p = p * r + 1.0 / 6.0
+    p = p * r + 0.5
+    p = p * r + 1.0
+    p = p * r + 1.0
+    scale = _float_from_bits((np.int64(k) + 1023) << 52)
+    return p * scale if x >= -708.0 else 0.0
+
+
+# ---- the O(N) neighbour sums ------------------------------------------------------------------
+@njit(cache=True, fastmath=True, error_model="numpy")
+def neighbour_gradient(near, px, py, kr, w):
+    """sum_j w_j (p_j - p) with w_j = mask_j e^{-kr |p_j - p|^2}.  # eq. (38)
+
+    The weights are left in ``w`` for :func:`cooperation_sums`; times A_R / sigma_R^2 the
+    sum is sum_j grad R_j(p). The caller has zeroed its own mask entry.
+    """
+    xs, ys, mask = near[0], near[1], near[2]
+    gx = 0.0
+    gy = 0.0
+    for j in range(xs.shape[0]):
+        dx = xs[j] - px
+        dy = ys[j] - py
+        wj = vexp(-kr * (dx * dx + dy * dy)) * mask[j]
+        w[j] = wj
+        gx += wj * dx
+        gy += wj * dy
+    return gx, gy
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def cooperation_sums(near, px, py, ux, uy, k2, q, w):
+    """E3 sums for uphill and downhill: sum_j grad R_j(p +- u) . (+-u), unscaled.
+
+    |p_j - p -+ u|^2 = |p_j - p|^2 -+ 2 s_j + |u|^2 with s_j = (p_j - p) . u, so the
+    weights at both future points are w_j e^{+-b_j} e^{-k |u|^2}, b_j = 2 k s_j.
+    Returns sum_j w_j e^{b_j} (b_j - q) and -sum_j w_j e^{-b_j} (b_j + q), q = 2 k |u|^2.
+    """
+    xs, ys = near[0], near[1]
+    up = 0.0
+    down = 0.0
+    for j in range(xs.shape[0]):
+        b = k2 * ((xs[j] - px) * ux + (ys[j] - py) * uy)
+        e = vexp(b)
+        up += w[j] * e * (b - q)
+        down += w[j] / e * (b + q)
+    return up, -down
+
+
+@njit(cache=True, error_model="numpy")
+def count_near(near, flags, i, px, py, r2):
+    """Other active robots closer than sqrt(r2) to (px, py) (the shielding count)."""
+    xs, ys = near[0], near[1]
+    count = 0
+    for j in range(xs.shape[0]):
+        if j != i and flags[j, F_STATE] == ACTIVE:
+            dx = xs[j] - px
+            dy = ys[j] - py
+            if dx * dx + dy * dy < r2:
+                count += 1
+    return count
+
+
+# ---- one robot ----------------------------------------------------------------------------------
+@njit(cache=True, error_model="numpy")
+def target_field(par, px, py):
+    """T and grad T at (px, py).  # eq. (37)"""
+    dx = par[P_TX] - px
+    dy = par[P_TY] - py
+    t = par[P_TK] * math.exp(-(dx * dx + dy * dy) * par[P_KT])
+    c = t * 2.0 * par[P_KT]
+    return t, dx * c, dy * c
+
+
+@njit(cache=True, error_model="numpy")
+def shot_probability(par, near, flags, i, px, py, tgx, tgy, rgx, rgy, f_max):
+    """P(shot) at (px, py): f T/K ("field") or eq. (46)-(47) ("gradient"), shielded.
+
+    ``rgx, rgy`` is sum_j grad R_j at the point. Shielding divides by 1 + s n_near, n_near
+    the other active robots within 2 sigma_R of the point (Reading.shielding).
+    """
+    if par[P_SHOT_GRADIENT] == 0.0:
+        dx = par[P_TX] - px
+        dy = par[P_TY] - py
+        p = par[P_SHOT_F] * math.exp(-(dx * dx + dy * dy) * par[P_KT])
+    elif f_max <= 0.0:
+        return 0.0
+    else:  # eq. (46)-(47)
+        c = par[P_SHOT_C]
+        p = par[P_SHOT_F] * math.hypot(tgx - c * rgx, tgy - c * rgy) / f_max
+    if par[P_SHIELD] > 0.0:
+        p = p / (1.0 + par[P_SHIELD] * count_near(near, flags, i, px, py, par[P_NEAR2]))
+    return p
+
+
+@njit(cache=True, error_model="numpy")
+def _project(gx, gy, ux, uy, raw, floor):
+    """g . u, as a direction cosine (g / |g|) . u or raw; 0 when |g| <= floor."""
+    dot = gx * ux + gy * uy
+    if raw:
+        return dot
+    n = math.hypot(gx, gy)
+    return dot / n if n > floor else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def explore(par, pos, near, table, flags, draws, i, w):
+    """One pass of Algorithm 4, steps 6-11 and 14-15, for active robot i.
+
+    Leaves the rewards of the chosen action in the table (the traits adapt after all robots
+    moved, :func:`adapt_traits`), moves the robot, and flags it when shot.
+    """
+    px = near[0, i]
+    py = near[1, i]
+    g1 = table[i, C_TRAITS]
+    g2 = table[i, C_TRAITS + 1]
+    g3 = table[i, C_TRAITS + 2]
+    raw = par[P_RAW] != 0.0
+
+    # Steps 6-7: the target's gradient and the sum of the others' (eq. 37-38).
+    t, tgx, tgy = target_field(par, px, py)
+    f_max = max(table[i, C_FMAX], t)
+    table[i, C_FMAX] = f_max
+    kr = par[P_KR]
+    near[2, i] = 0.0  # a robot is not its own neighbour
+    sx, sy = neighbour_gradient(near, px, py, kr, w)
+    rgx = sx * par[P_CGRAD]
+    rgy = sy * par[P_CGRAD]
+
+    # Step 11 (needed by step 9): uphill and downhill unit vectors (eq. 39-40).
+    vx = tgx + rgx
+    vy = tgy + rgy
+    nv = math.hypot(vx, vy)
+    moving = nv > par[P_FLOOR_R]
+    ux = vx / nv if moving else 0.0
+    uy = vy / nv if moving else 0.0
+
+    # Step 8: probability of the high-risk state (eq. 41-42), truncated to [0, 1].
+    ratio = math.hypot(tgx - rgx, tgy - rgy) / f_max if f_max > 0.0 else 0.0
+    p1 = min(max(ratio - g1 + g2 + g3, 0.0), 1.0)
+
+    # Step 9: rewards of each trait for each action.
+    e1 = _project(tgx, tgy, ux, uy, raw, par[P_FLOOR_T])
+    e2 = _project(rgx, rgy, ux, uy, raw, par[P_FLOOR_R])
+    e3_up = 0.0
+    e3_down = 0.0
+    if moving:
+        k2 = 2.0 * kr
+        uu = ux * ux + uy * uy
+        up, down = cooperation_sums(near, px, py, ux, uy, k2, k2 * uu, w)
+        c = par[P_CGRAD] * par[P_E3SCALE] * math.exp(-kr * uu) / k2
+        e3_up = up * c
+        e3_down = down * c
+
+    # Step 10: utilities, eq. (35) with Table 5; eq. (3) inside.
+    j_up = g1 * e1 + g2 * e2 + g3 * e3_up
+    j_down = -g1 * e1 - g2 * e2 + g3 * e3_down
+    u_up = (par[P_PAYOFF] * p1 + par[P_PAYOFF + 1] * (1.0 - p1)) * j_up
+    u_down = (par[P_PAYOFF + 2] * p1 + par[P_PAYOFF + 3] * (1.0 - p1)) * j_down
+
+    # Step 11: P(uphill) by eq. (43) (the logistic form of abm.choice), then draw.
+    p_up = 0.5 * (1.0 + math.tanh(0.5 * (u_up - u_down)))
+    uphill = draws[i, 0] < p_up
+    table[i, C_PHIGH] = p1
+    table[i, C_PUP] = p_up
+    flags[i, F_ACTION] = UPHILL if uphill else DOWNHILL
+    table[i, C_UTILITY] = u_up if uphill else u_down
+    sign = 1.0 if uphill else -1.0
+    table[i, C_REWARD] = sign * e1
+    table[i, C_REWARD + 1] = sign * e2
+    table[i, C_REWARD + 2] = e3_up if uphill else e3_down
+    flags[i, F_ACTED] = 1
+
+    # Steps 14-15: the enemy shoots (eq. 46-47 as read), before or after the move.
+    draw_shot = draws[i, 1]
+    if par[P_AFTER_MOVE] == 0.0:
+        if draw_shot < shot_probability(par, near, flags, i, px, py, tgx, tgy, rgx, rgy, f_max):
+            _shoot(near, table, flags, i, px, py)
+            return
+    nx = px + sign * ux * par[P_SPEED]  # speed 1 unit per step
+    ny = py + sign * uy * par[P_SPEED]
+    _place(pos, near, i, nx, ny)
+    flags[i, F_MOVED] = 1
+    if par[P_AFTER_MOVE] != 0.0:
+        if par[P_SHOT_GRADIENT] != 0.0:  # eq. (46)-(47) at the new point
+            t2, tgx, tgy = target_field(par, nx, ny)
+            f_max = max(f_max, t2)
+            table[i, C_FMAX] = f_max
+            sx, sy = neighbour_gradient(near, nx, ny, kr, w)
+            rgx = sx * par[P_CGRAD]
+            rgy = sy * par[P_CGRAD]
+        if draw_shot < shot_probability(par, near, flags, i, nx, ny, tgx, tgy, rgx, rgy, f_max):
+            _shoot(near, table, flags, i, nx, ny)
+            return
+    near[2, i] = 1.0  # a neighbour again for the robots after it
+
+
+@njit(cache=True, error_model="numpy")
+def _place(pos, near, i, x, y):
+    pos[i, 0] = x
+    pos[i, 1] = y
+    near[0, i] = x
+    near[1, i] = y
+
+
+@njit(cache=True, error_model="numpy")
+def _shoot(near, table, flags, i, x, y):
+    """Shot at (x, y): its estimate; it heads home and no longer counts as a neighbour."""
+    flags[i, F_STATE] = RETURNING
+    flags[i, F_SHOT] = 1
+    near[2, i] = 0.0
+    table[i, C_EST_X] = x
+    table[i, C_EST_Y] = y
+
+
+@njit(cache=True, error_model="numpy")
+def head_home_straight(par, pos, near, flags, i):
+    """A straight leg home at speed 1, arriving within HOME_TOL of one step."""
+    x = near[0, i]
+    y = near[1, i]
+    dist = math.hypot(x, y)
+    speed = par[P_SPEED]
+    if dist <= speed * (1.0 + HOME_TOL):
+        _place(pos, near, i, 0.0, 0.0)
+        flags[i, F_STATE] = HOME
+        flags[i, F_ARRIVED] = 1
+    else:
+        _place(pos, near, i, x - x * (speed / dist), y - y * (speed / dist))
+
+
+@njit(cache=True, error_model="numpy")
+def adapt_traits(par, table, flags):
+    """Steps 12-13 for every robot that moved: eq. (26) or (45), then eq. (44) and (4).
+
+    A robot's traits are read by no one but itself, so adapting them all after the
+    sequential moves gives exactly what adapting each in its own turn gives.
+    """
+    eta = par[P_ETA]
+    tol = par[P_TOL]
+    clip = par[P_CLIP]
+    for i in range(table.shape[0]):
+        if flags[i, F_ACTED] == 0:
+            continue
+        update = flags[i, F_ADAPTIVE] != 0 and (
+            par[P_SKIP_FIRST] == 0.0 or flags[i, F_HAS_PREV] != 0
+        )
+        if update:
+            d0 = table[i, C_REWARD] - table[i, C_PREV]
+            d1 = table[i, C_REWARD + 1] - table[i, C_PREV + 1]
+            d2 = table[i, C_REWARD + 2] - table[i, C_PREV + 2]
+            if par[P_DELTA_DEN] != 0.0:  # eq. (26)
+                den = d0 + d1 + d2
+            else:  # eq. (45)
+                den = table[i, C_REWARD] + table[i, C_REWARD + 1] + table[i, C_REWARD + 2]
+            ok = abs(den) >= tol
+            s0 = min(max(d0 / den if ok else 0.0, -clip), clip)
+            s1 = min(max(d1 / den if ok else 0.0, -clip), clip)
+            s2 = min(max(d2 / den if ok else 0.0, -clip), clip)
+            g0 = max(table[i, C_TRAITS] + eta * s0, 0.0)  # eq. (44), then eq. (4)
+            g1 = max(table[i, C_TRAITS + 1] + eta * s1, 0.0)
+            g2 = max(table[i, C_TRAITS + 2] + eta * s2, 0.0)
+            total = g0 + g1 + g2
+            if total > 0.0:
+                table[i, C_TRAITS] = g0 / total
+                table[i, C_TRAITS + 1] = g1 / total
+                table[i, C_TRAITS + 2] = g2 / total
+            else:
+                table[i, C_TRAITS] = 1.0 / 3.0
+                table[i, C_TRAITS + 1] = 1.0 / 3.0
+                table[i, C_TRAITS + 2] = 1.0 / 3.0
+        for k in range(3):
+            table[i, C_PREV + k] = table[i, C_REWARD + k]
+        flags[i, F_HAS_PREV] = 1
+
+
+@njit(cache=True, error_model="numpy")
+def tracking_step(par, pos, near, table, flags, draws):
+    """Algorithm 4, steps 5-16: every robot in turn, then the traits adapt.
+
+    Active robots explore; returning robots head home in a straight line (a "retrace"
+    reading leaves them to the model). Returns (robots shot, robots arrived, robots active).
+    """
+    n = pos.shape[0]
+    w = np.empty(n)
+    near[0, :] = pos[:, 0]  # positions set between steps are seen
+    near[1, :] = pos[:, 1]
+    straight = par[P_STRAIGHT] != 0.0
+    for i in range(n):
+        flags[i, F_ACTED] = 0
+        flags[i, F_SHOT] = 0
+        flags[i, F_ARRIVED] = 0
+        flags[i, F_MOVED] = 0
+    for i in range(n):
+        s = flags[i, F_STATE]
+        if s == ACTIVE:
+            explore(par, pos, near, table, flags, draws, i, w)
+        elif s == RETURNING and straight:
+            head_home_straight(par, pos, near, flags, i)
+    adapt_traits(par, table, flags)
+    shot = arrived = active = 0
+    for i in range(n):
+        shot += flags[i, F_SHOT]
+        arrived += flags[i, F_ARRIVED]
+        active += flags[i, F_STATE] == ACTIVE
+    return shot, arrived, active
