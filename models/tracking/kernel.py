@@ -138,13 +138,17 @@ def vexp(x: float) -> float:
     return p * scale if x >= -708.0 else 0.0
 
 
+#: Largest 1 / (2 sigma_R^2) for which cooperation_sums shares one exponential per pair.
+KR_SHARED_EXP = 160.0
+
+
 # ---- the O(N) neighbour sums ------------------------------------------------------------------
 @njit(cache=True, fastmath=True, error_model="numpy")
 def neighbour_gradient(near, px, py, kr, w):
     """sum_j w_j (p_j - p) with w_j = mask_j e^{-kr |p_j - p|^2}.  # eq. (38)
 
-    The weights are left in ``w`` for :func:`cooperation_sums`; times A_R / sigma_R^2 the
-    sum is sum_j grad R_j(p). The caller has zeroed its own mask entry.
+    Times A_R / sigma_R^2 the sum is sum_j grad R_j(p). The weights are left in ``w`` for
+    :func:`cooperation_sums`. The caller has zeroed its own mask entry.
     """
     xs, ys, mask = near[0], near[1], near[2]
     gx = 0.0
@@ -160,21 +164,42 @@ def neighbour_gradient(near, px, py, kr, w):
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def cooperation_sums(near, px, py, ux, uy, k2, q, w):
+def cooperation_sums(near, px, py, ux, uy, kr, w):
     """E3 sums for uphill and downhill: sum_j grad R_j(p +- u) . (+-u), unscaled.
 
-    |p_j - p -+ u|^2 = |p_j - p|^2 -+ 2 s_j + |u|^2 with s_j = (p_j - p) . u, so the
-    weights at both future points are w_j e^{+-b_j} e^{-k |u|^2}, b_j = 2 k s_j.
-    Returns sum_j w_j e^{b_j} (b_j - q) and -sum_j w_j e^{-b_j} (b_j + q), q = 2 k |u|^2.
+    With d_j = p_j - p, s_j = d_j . u and b_j = 2 kr s_j, the weight at p +- u is
+    e^{-kr |d_j -+ u|^2} = w_j e^{+-b_j} e^{-kr |u|^2} (w_j the weight at p, left in ``w``
+    by :func:`neighbour_gradient`), and grad R_j(p +- u) . (+-u) is proportional to it
+    times (+-s_j - |u|^2). Returns sum_j (weight at p + u) (b_j - q) and
+    -sum_j (weight at p - u) (b_j + q), q = 2 kr |u|^2; times A_R / (sigma_R^2 2 kr)
+    they are the two E3 of eq. (38).
     """
-    xs, ys = near[0], near[1]
+    xs, ys, mask = near[0], near[1], near[2]
+    k2 = 2.0 * kr
+    uu = ux * ux + uy * uy
+    q = k2 * uu
     up = 0.0
     down = 0.0
-    for j in range(xs.shape[0]):
-        b = k2 * ((xs[j] - px) * ux + (ys[j] - py) * uy)
-        e = vexp(b)
-        up += w[j] * e * (b - q)
-        down += w[j] / e * (b + q)
+    if kr <= KR_SHARED_EXP:
+        # the weights w_j of neighbour_gradient times e^{+-b_j}, and the common factor
+        # e^{-kr |u|^2} outside the sums: one more exponential per pair. Exact while
+        # |b| <= 700 wherever w_j is not negligible, i.e. 2 sqrt(745 kr) < 700
+        for j in range(xs.shape[0]):
+            b = k2 * ((xs[j] - px) * ux + (ys[j] - py) * uy)
+            e = vexp(min(max(b, -700.0), 700.0))
+            up += w[j] * e * (b - q)
+            down += w[j] / e * (b + q)
+        c = math.exp(-kr * uu)
+        up *= c
+        down *= c
+    else:  # sharp robot fields (sigma_R < 0.055): each weight from its own exponent
+        for j in range(xs.shape[0]):
+            dx = xs[j] - px
+            dy = ys[j] - py
+            a = -kr * (dx * dx + dy * dy + uu)
+            b = k2 * (dx * ux + dy * uy)
+            up += mask[j] * vexp(a + b) * (b - q)
+            down += mask[j] * vexp(a - b) * (b + q)
     return up, -down
 
 
@@ -276,10 +301,8 @@ def explore(par, pos, near, table, flags, draws, i, w):
     e3_up = 0.0
     e3_down = 0.0
     if moving:
-        k2 = 2.0 * kr
-        uu = ux * ux + uy * uy
-        up, down = cooperation_sums(near, px, py, ux, uy, k2, k2 * uu, w)
-        c = par[P_CGRAD] * par[P_E3SCALE] * math.exp(-kr * uu) / k2
+        up, down = cooperation_sums(near, px, py, ux, uy, kr, w)
+        c = par[P_CGRAD] * par[P_E3SCALE] / (2.0 * kr)
         e3_up = up * c
         e3_down = down * c
 

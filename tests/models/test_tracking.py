@@ -25,10 +25,18 @@ CONFIGS = [
     dict(n_robots=20, shot_model="eq47"),
     dict(n_robots=8, reading="literal", max_seconds=150),
     dict(n_robots=12, n_courageous=4, shot_model="eq47-10pct", max_seconds=250),
+    dict(n_robots=12, shot_model="eq47", reading=Reading(shielding=1.0), max_seconds=200),
+    dict(n_robots=8, reading=Reading(shot_form="gradient", shielding=3.0), max_seconds=150),
 ]
 
 
-@pytest.mark.parametrize("kw", CONFIGS, ids=lambda kw: "-".join(map(str, kw.values())))
+def _config_id(kw):
+    return "-".join(
+        f"shield{v.shielding}" if isinstance(v, Reading) else str(v) for v in kw.values()
+    )
+
+
+@pytest.mark.parametrize("kw", CONFIGS, ids=_config_id)
 def test_every_step_of_a_mission_equals_the_plain_reference(kw):
     """From the model's exact state (and generator), the loop-based reference takes the same
     step: the same actions and shots, positions and traits equal to rounding (1e-7)."""
@@ -255,6 +263,12 @@ def test_traits_and_probabilities_stay_finite(where, coords, reading, shot, seed
         (dict(shot_model="eq48"), "shot_model"),
         (dict(eta=0.0), "eta"),
         (dict(max_seconds=0), "max_seconds"),
+        (dict(n_robots=10_001), "n_robots"),
+        (dict(target_sigma=(1e-300, 1e-300)), "target_sigma"),
+        (dict(target_sigma=(1.0, 1e300)), "target_sigma"),
+        (dict(target_distance=(0.0, 1e300)), "target_distance"),
+        (dict(target_distance=(0.0, math.inf)), "target_distance"),
+        (dict(target_sigma=(math.nan, 5.0)), "target_sigma"),
     ],
 )
 def test_bad_parameters_name_themselves(kw, name):
@@ -262,11 +276,73 @@ def test_bad_parameters_name_themselves(kw, name):
         TargetTrackingModel(**kw)
 
 
+def test_constructor_is_keyword_only():
+    with pytest.raises(TypeError):
+        TargetTrackingModel(20)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(target_sigma=(1e-3, 1e-3), target_distance=(1e6, 1e6)),
+        dict(target_sigma=(1e6, 1e6), target_distance=(0.0, 0.0)),
+        dict(reading=Reading(robot_sigma=1e-3)),
+        dict(reading=Reading(robot_sigma=1e6, shot_form="gradient")),
+        dict(reading="literal", target_sigma=(1e-3, 1e-3)),
+    ],
+    ids=["tiny-far-target", "huge-target", "tiny-robots", "huge-robots", "literal-tiny"],
+)
+def test_extreme_accepted_scales_stay_finite(kw):
+    """The ends of every accepted length range give finite positions, traits and metrics."""
+    model = TargetTrackingModel(n_robots=6, shot_model="eq47", max_seconds=60, rng=1, **kw)
+    with np.errstate(all="raise"):
+        metrics = model.run()
+    assert np.all(np.isfinite(model.space.agent_positions))
+    assert np.all(np.isfinite(model.traits))
+    assert np.all(np.isfinite(model.swarm.table[:, :10]))
+    assert math.isfinite(metrics["total_time"])
+
+
+# ---- neighbour shielding (a Reading field, issue 10) -----------------------------------------
+def _mission(reading, seed, steps=None):
+    model = TargetTrackingModel(
+        n_robots=20, shot_model="eq47", reading=reading, rng=seed, collect_every=0
+    )
+    model.run(steps)
+    return model
+
+
+def test_zero_shielding_is_the_unshielded_model_bit_for_bit():
+    assert Reading().shielding == 0.0
+    for seed in range(3):
+        a = _mission(Reading(shielding=0.0), seed)
+        b = _mission("calibrated", seed)
+        assert a.shots == b.shots
+        assert a.space.agent_positions.tobytes() == b.space.agent_positions.tobytes()
+        assert a.traits.tobytes() == b.traits.tobytes()
+
+
+def test_stronger_shielding_means_fewer_shots():
+    """Shots in the first 60 steps of 20 missions (eq. 47): 0 > 1 > 4 (measured 458 / 48 /
+    18 over 30 missions); the huddle protects robots more as the strength grows."""
+    shots = [
+        sum(len(_mission(Reading(shielding=s), seed, 60).shots) for seed in range(20))
+        for s in (0.0, 1.0, 4.0)
+    ]
+    assert shots[0] > shots[1] > shots[2] > 0
+
+
 def test_bad_reading_fields_name_themselves():
     with pytest.raises(ValueError, match="robot_sigma"):
         Reading(robot_sigma=0.0)
     with pytest.raises(ValueError, match="shot_form"):
         Reading(shot_form="laser")
+    with pytest.raises(ValueError, match="shielding"):
+        Reading(shielding=-1.0)
+    with pytest.raises(ValueError, match="robot_sigma"):
+        Reading(robot_sigma=1e-300)
+    with pytest.raises(ValueError, match="speed"):
+        Reading(speed=1e300)
 
 
 # ---- the numbers of issue 4 --------------------------------------------------------------
