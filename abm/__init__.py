@@ -7,6 +7,8 @@ Boltzmann action choice, matrix-game tools, and the machinery to run, sweep and 
 
 from abm.agent import PersonalityAgent
 from abm.choice import (
+    BoltzmannRule,
+    LogisticRule,
     as_distribution,
     boltzmann_choice,
     boltzmann_probabilities,
@@ -22,7 +24,15 @@ from abm.games import (
     row_regret,
     solve_zero_sum,
 )
+from abm.laws import (
+    AdaptationLaw,
+    DriftLaw,
+    RelativeRewardLaw,
+    RewardNormalisedLaw,
+    RewardStepLaw,
+)
 from abm.model import ScenarioModel
+from abm.reporters import trait_agent_reporters, trait_model_reporters, trait_reporters
 from abm.traits import (
     adapt_traits,
     delta_over_reward_step,
@@ -35,7 +45,14 @@ from abm.traits import (
 )
 
 __all__ = [
+    "AdaptationLaw",
+    "BoltzmannRule",
+    "DriftLaw",
+    "LogisticRule",
     "PersonalityAgent",
+    "RelativeRewardLaw",
+    "RewardNormalisedLaw",
+    "RewardStepLaw",
     "ScenarioModel",
     "ZeroSumSolution",
     "adapt_traits",
@@ -55,6 +72,9 @@ __all__ = [
     "row_regret",
     "sample_index",
     "solve_zero_sum",
+    "trait_agent_reporters",
+    "trait_model_reporters",
+    "trait_reporters",
     "trait_update",
     "two_action_probability",
 ]

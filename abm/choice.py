@@ -1,12 +1,25 @@
-"""Action choice: the Boltzmann ("randomized strategy") rule and sampling helpers (eq. 28)."""
+"""Action choice: the Boltzmann ("randomized strategy") rule and sampling helpers (eq. 28).
+
+The functions work on the last axis; :class:`BoltzmannRule` and :class:`LogisticRule`
+hold ``k`` and ``T`` once (validated once, the same way for every form) for a model
+that draws many actions.
+"""
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from abm.validation import check_number
+
+
+def check_boltzmann(k: float, temperature: float) -> float:
+    """Validate ``k > 0`` and ``temperature > 0``; return the exponent scale ln(k) / T."""
+    k = check_number("k", k, low=0, low_inclusive=False)
+    temperature = check_number("temperature", temperature, low=0, low_inclusive=False)
+    return math.log(k) / temperature
 
 
 def boltzmann_probabilities(
@@ -18,9 +31,11 @@ def boltzmann_probabilities(
     Computed as a softmax of ``U ln(k) / T`` shifted by its maximum, so any finite
     utilities give finite probabilities.
     """
-    k = check_number("k", k, low=0, low_inclusive=False)
-    temperature = check_number("temperature", temperature, low=0, low_inclusive=False)
-    z = np.asarray(utilities, dtype=float) * (math.log(k) / temperature)
+    return _softmax(utilities, check_boltzmann(k, temperature))
+
+
+def _softmax(utilities: np.ndarray, scale: float) -> np.ndarray:
+    z = np.asarray(utilities, dtype=float) * scale
     z = z - z.max(axis=-1, keepdims=True)
     w = np.exp(z)
     return w / w.sum(axis=-1, keepdims=True)
@@ -33,7 +48,10 @@ def two_action_probability(
 
     Vectorised over any array shape; the logistic form never overflows.
     """
-    scale = math.log(k) / temperature
+    return _logistic(u_first, u_second, check_boltzmann(k, temperature))
+
+
+def _logistic(u_first: np.ndarray, u_second: np.ndarray, scale: float) -> np.ndarray:
     d = (np.asarray(u_first, dtype=float) - np.asarray(u_second, dtype=float)) * scale
     return 0.5 * (1.0 + np.tanh(0.5 * d))
 
@@ -65,3 +83,54 @@ def sample_index(rng: np.random.Generator, probabilities: np.ndarray) -> int:
     cdf = np.cumsum(probabilities)
     u = rng.random() * cdf[-1]
     return int(min(np.searchsorted(cdf, u, side="right"), len(cdf) - 1))
+
+
+class BoltzmannRule:
+    """The Boltzmann choice rule of eq. (28) with fixed ``k`` and ``T``, over m actions.
+
+    ``rule.probabilities(U)`` works on the last axis of any array of utilities;
+    ``rule.choose(rng, U)`` draws one action index for a ``(m,)`` vector, and
+    ``rule.choose_many(rng, U)`` one per row of an ``(N, m)`` array.
+    """
+
+    def __init__(self, *, k: float = math.e, temperature: float = 1.0) -> None:
+        self.scale = check_boltzmann(k, temperature)
+        self.k, self.temperature = float(k), float(temperature)
+
+    def probabilities(self, utilities: np.ndarray) -> np.ndarray:
+        """P(a_i) = k^(U_i/T) / sum_j k^(U_j/T).  # eq. (28)"""
+        return _softmax(utilities, self.scale)
+
+    def choose(self, rng: np.random.Generator, utilities: np.ndarray) -> int:
+        """One action index drawn with the probabilities of eq. (28)."""
+        return sample_index(rng, self.probabilities(utilities))
+
+    def choose_many(self, rng: np.random.Generator, utilities: np.ndarray) -> np.ndarray:
+        """One action index per row of ``(N, m)`` utilities (one uniform draw per row)."""
+        cdf = np.cumsum(self.probabilities(utilities), axis=-1)
+        u = rng.random(cdf.shape[0]) * cdf[:, -1]
+        idx = (cdf <= u[:, None]).sum(axis=-1)
+        return np.minimum(idx, cdf.shape[-1] - 1)
+
+
+class LogisticRule:
+    """Eq. (28) for two actions: P(first) = 1 / (1 + k^((U2 - U1)/T)).  # eq. (32)/(43)
+
+    ``rule.choose(rng, u_first, u_second)`` returns 0 (the first action) with that
+    probability, else 1, from one ``rng.random()`` per call (per element for arrays).
+    """
+
+    def __init__(self, *, k: float = math.e, temperature: float = 1.0) -> None:
+        self.scale = check_boltzmann(k, temperature)
+        self.k, self.temperature = float(k), float(temperature)
+
+    def probability(self, u_first: np.ndarray, u_second: np.ndarray) -> np.ndarray:
+        """P(first of two actions).  # eq. (28) with m = 2"""
+        return _logistic(u_first, u_second, self.scale)
+
+    def choose(self, rng: np.random.Generator, u_first: Any, u_second: Any) -> Any:
+        """0 (first action) with :meth:`probability`, else 1."""
+        p = self.probability(u_first, u_second)
+        if np.ndim(p) == 0:
+            return 0 if rng.random() < p else 1
+        return np.where(rng.random(np.shape(p)) < p, 0, 1)

@@ -13,7 +13,7 @@ class Robot(PersonalityAgent):
 
 def test_traits_by_name_and_dominant():
     model = mesa.Model(rng=0)
-    robot = Robot(model, [0.2, 0.5, 0.3])
+    robot = Robot(model, traits=[0.2, 0.5, 0.3])
     assert robot.trait("fear") == 0.5
     assert robot.dominant_trait == "fear"
     assert robot.trait_dict() == {"courage": 0.2, "fear": 0.5, "cooperation": 0.3}
@@ -23,14 +23,14 @@ def test_traits_by_name_and_dominant():
 
 
 def test_normalised_agent_stays_on_the_simplex():
-    robot = Robot(mesa.Model(rng=0), [2.0, 1.0, 1.0], normalized=True)
+    robot = Robot(mesa.Model(rng=0), traits=[2.0, 1.0, 1.0], normalized=True)
     np.testing.assert_allclose(robot.traits, [0.5, 0.25, 0.25])
     robot.traits = [-1.0, 1.0, 3.0]
     np.testing.assert_allclose(robot.traits, [0.0, 0.25, 0.75])
 
 
 def test_unnormalised_agent_keeps_raw_values():
-    agent = PersonalityAgent(mesa.Model(rng=0), [2.0, -1.0])
+    agent = PersonalityAgent(mesa.Model(rng=0), traits=[2.0, -1.0])
     assert agent.trait_names == ("trait_1", "trait_2")
     agent.set_traits([3.0, 4.0])
     np.testing.assert_array_equal(agent.traits, [3.0, 4.0])
@@ -39,7 +39,7 @@ def test_unnormalised_agent_keeps_raw_values():
 def test_bound_traits_share_the_swarm_array():
     model = mesa.Model(rng=0)
     swarm = np.zeros((2, 3))
-    robots = [Robot(model, [1.0, 0.0, 0.0]), Robot(model, [0.0, 0.0, 1.0])]
+    robots = [Robot(model, traits=[1.0, 0.0, 0.0]), Robot(model, traits=[0.0, 0.0, 1.0])]
     for row, robot in zip(swarm, robots, strict=True):
         robot.bind_traits(row)
     np.testing.assert_array_equal(swarm, [[1, 0, 0], [0, 0, 1]])
@@ -52,7 +52,135 @@ def test_bound_traits_share_the_swarm_array():
 def test_shape_errors_are_named():
     model = mesa.Model(rng=0)
     with pytest.raises(ValueError, match="one value per trait name"):
-        Robot(model, [1.0, 0.0])
-    robot = Robot(model, [1.0, 0.0, 0.0])
+        Robot(model, traits=[1.0, 0.0])
+    robot = Robot(model, traits=[1.0, 0.0, 0.0])
     with pytest.raises(ValueError, match=r"traits must have shape \(3,\)"):
         robot.set_traits([1.0])
+
+
+# -- composing with Mesa's own agents (issue 11) ------------------------------------------
+from mesa.discrete_space import CellAgent, FixedAgent, OrthogonalMooreGrid  # noqa: E402
+from mesa.experimental.continuous_space import (  # noqa: E402
+    ContinuousSpace,
+    ContinuousSpaceAgent,
+)
+
+
+class SpaceRobot(PersonalityAgent, ContinuousSpaceAgent):
+    trait_names = ("bold", "shy")
+
+
+class SpaceRobotMesaFirst(ContinuousSpaceAgent, PersonalityAgent):
+    """Mesa's ContinuousSpaceAgent first: its __init__ passes only ``model`` up, so the
+    traits start uniform and are set after ``super().__init__``."""
+
+    trait_names = ("bold", "shy")
+
+    def __init__(self, space, model, traits):
+        super().__init__(space, model)
+        self.traits = traits
+
+
+class Walker(PersonalityAgent, CellAgent):
+    trait_names = ("bold", "shy")
+
+
+class WalkerMesaFirst(CellAgent, PersonalityAgent):
+    trait_names = ("bold", "shy")
+
+
+class Patch(PersonalityAgent, FixedAgent):
+    trait_names = ("bold", "shy")
+
+
+class PatchMesaFirst(FixedAgent, PersonalityAgent):
+    trait_names = ("bold", "shy")
+
+
+def test_composes_with_continuous_space_agent_by_super():
+    model = mesa.Model(rng=0)
+    space = ContinuousSpace([[0, 10], [0, 10]], random=model.random, n_agents=2)
+    robot = SpaceRobot(space, model, traits=[3.0, 1.0], normalized=True)
+    robot.position = np.array([2.0, 3.0])
+    np.testing.assert_array_equal(space.agent_positions, [[2.0, 3.0]])
+    assert robot in model.agents and robot.space is space
+    assert robot.bold == 0.75 and robot.shy == 0.25
+    other = SpaceRobotMesaFirst(space, model, [1.0, 3.0])
+    other.position = np.array([5.0, 5.0])
+    assert other.shy == 3.0 and len(space.agent_positions) == 2
+
+
+def test_composes_with_cell_and_fixed_agents_in_both_orders():
+    model = mesa.Model(rng=0)
+    grid = OrthogonalMooreGrid((3, 3), random=model.random)
+    for cls in (Walker, WalkerMesaFirst, Patch, PatchMesaFirst):
+        agent = cls(model, traits=[0.2, 0.8])
+        agent.cell = grid[(1, 1)]
+        assert agent in grid[(1, 1)].agents
+        assert agent.dominant_trait == "shy"
+    walker = Walker(model, traits=[1.0, 0.0])
+    walker.cell = grid[(0, 0)]
+    walker.move_to(grid[(0, 1)])
+    assert walker.cell is grid[(0, 1)]
+
+
+def test_create_agents_passes_trait_rows():
+    model = mesa.Model(rng=0)
+    grid = OrthogonalMooreGrid((3, 3), random=model.random)
+    walkers = Walker.create_agents(model, 3, traits=[[1, 0], [0, 1], [0.5, 0.5]])
+    for w, cell in zip(walkers, grid.all_cells.cells[:3], strict=True):
+        w.cell = cell
+    assert [w.dominant_trait for w in walkers] == ["bold", "shy", "bold"]
+
+
+def test_traits_view_is_read_only():
+    robot = Robot(mesa.Model(rng=0), traits=[2.0, 1.0, 1.0], normalized=True)
+    with pytest.raises(ValueError, match="read-only"):
+        robot.traits[0] = 5.0
+    np.testing.assert_allclose(robot.traits, [0.5, 0.25, 0.25])
+
+
+def test_per_trait_attributes_write_through_and_renormalise():
+    robot = Robot(mesa.Model(rng=0), traits=[0.5, 0.25, 0.25], normalized=True)
+    robot.fear += 0.5  # tracking's "fear bump": add, then renormalise (eq. 4)
+    np.testing.assert_allclose(robot.traits, np.array([0.5, 0.75, 0.25]) / 1.5)
+    assert abs(robot.traits.sum() - 1) < 1e-15
+    raw = Robot(mesa.Model(rng=0), traits=[0.5, 0.25, 0.25])
+    raw.courage = 7.0
+    np.testing.assert_array_equal(raw.traits, [7.0, 0.25, 0.25])
+
+
+def test_constructor_trait_names_are_readable_attributes():
+    agent = PersonalityAgent(mesa.Model(rng=0), traits=[1.0, 2.0], trait_names=["x", "y"])
+    assert agent.y == 2.0
+    agent.set_trait("x", 4.0)
+    assert agent.x == 4.0
+    with pytest.raises(AttributeError, match="no attribute 'z'"):
+        _ = agent.z
+
+
+def test_trait_name_clashing_with_a_method_is_refused():
+    with pytest.raises(TypeError, match="clashes with an attribute"):
+
+        class Bad(PersonalityAgent):
+            trait_names = ("step",)
+
+
+def test_uniform_start_without_traits_needs_names():
+    assert Walker(mesa.Model(rng=0)).trait_dict() == {"bold": 0.5, "shy": 0.5}
+    with pytest.raises(ValueError, match="traits must be given"):
+        PersonalityAgent(mesa.Model(rng=0))
+
+
+def test_adapt_applies_a_law_and_keeps_the_simplex():
+    from abm.laws import DriftLaw
+
+    robot = Robot(mesa.Model(rng=0), traits=[0.5, 0.25, 0.25], normalized=True)
+    robot.adapt(DriftLaw(eta=0.5, drift="reward"), np.array([0.0, 1.0, 0.0]))
+    np.testing.assert_allclose(robot.traits, [0.5, 0.75, 0.25] / np.float64(1.5))
+
+
+def test_round1_positional_form_still_accepted():
+    # The tracking robot calls PersonalityAgent.__init__(self, model, traits, ...).
+    agent = PersonalityAgent(mesa.Model(rng=0), [1.0, 3.0], trait_names=["a", "b"])
+    assert agent.trait_dict() == {"a": 1.0, "b": 3.0}

@@ -80,3 +80,44 @@ def test_boltzmann_choice_never_picks_a_zero_probability_action():
 def test_as_distribution_clips_and_renormalises():
     np.testing.assert_allclose(as_distribution([-1.0, 1.0, 3.0]), [0, 0.25, 0.75])
     np.testing.assert_allclose(as_distribution([0.0, 0.0]), [0.5, 0.5])
+
+
+# -- choice-rule objects and one validation (issue 11) -------------------------------------
+from abm.choice import BoltzmannRule, LogisticRule  # noqa: E402
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: two_action_probability(1.0, 0.0, temperature=0),
+        lambda: boltzmann_probabilities(np.zeros(2), temperature=0),
+        lambda: BoltzmannRule(temperature=0),
+        lambda: LogisticRule(temperature=0),
+    ],
+)
+def test_zero_temperature_is_a_value_error_everywhere(call):
+    with pytest.raises(ValueError, match=r"temperature must be in \(0, inf\); got 0"):
+        call()
+
+
+def test_logistic_rule_is_eq28_for_two_actions():
+    rule = LogisticRule(k=3.0, temperature=0.5)
+    u1, u2 = np.array([0.2, 1.0]), np.array([0.7, -1.0])
+    direct = boltzmann_probabilities(np.stack([u1, u2], axis=-1), k=3.0, temperature=0.5)[:, 0]
+    np.testing.assert_allclose(rule.probability(u1, u2), direct)
+    rng = np.random.default_rng(1)
+    draws = rule.choose(rng, np.full(20_000, 1.0), np.zeros(20_000))
+    p = float(rule.probability(1.0, 0.0))
+    assert abs((draws == 0).mean() - p) < 4 * np.sqrt(p * (1 - p) / 20_000)
+    assert rule.choose(np.random.default_rng(0), 50.0, 0.0) == 0
+
+
+def test_boltzmann_rule_draws_like_boltzmann_choice():
+    rule = BoltzmannRule(k=2.0)
+    u = np.array([0.0, 1.0, 2.0])
+    a = [rule.choose(np.random.default_rng(s), u) for s in range(50)]
+    b = [boltzmann_choice(np.random.default_rng(s), u, k=2.0) for s in range(50)]
+    assert a == b
+    many = rule.choose_many(np.random.default_rng(2), np.tile(u, (30_000, 1)))
+    freq = np.bincount(many, minlength=3) / 30_000
+    np.testing.assert_allclose(freq, rule.probabilities(u), atol=0.015)

@@ -1,0 +1,97 @@
+"""Standard DataCollector reporters for personality-trait swarms.
+
+Model level ``mean_<trait>`` and ``std_<trait>`` (population spread, ddof = 0); agent
+level ``<trait>``. The names never collide, which matters because ``mesa.batch_run``
+merges model and agent reporters into one dict per row.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import mesa
+import numpy as np
+
+from abm.agent import PersonalityAgent
+
+
+def _swarm_traits(model: mesa.Model, name: str, agents: Callable | None) -> np.ndarray:
+    group = model.agents if agents is None else agents(model)
+    return np.array(
+        [a.trait(name) for a in group if isinstance(a, PersonalityAgent) and name in a.trait_names]
+    )
+
+
+def _mean(name: str, agents: Callable | None) -> Callable[[mesa.Model], float]:
+    def mean(model: mesa.Model) -> float:
+        values = _swarm_traits(model, name, agents)
+        return float(values.mean()) if values.size else math.nan
+
+    return mean
+
+
+def _std(name: str, agents: Callable | None) -> Callable[[mesa.Model], float]:
+    def std(model: mesa.Model) -> float:
+        values = _swarm_traits(model, name, agents)
+        return float(values.std()) if values.size else math.nan
+
+    return std
+
+
+def _agent_trait(name: str) -> Callable[[Any], float]:
+    def value(agent: Any) -> float:
+        if isinstance(agent, PersonalityAgent) and name in agent.trait_names:
+            return agent.trait(name)
+        return math.nan  # an agent without this trait (another type, another player)
+
+    return value
+
+
+def trait_model_reporters(
+    trait_names: Sequence[str], *, agents: Callable[[mesa.Model], Any] | None = None
+) -> dict[str, Callable[[mesa.Model], float]]:
+    """``{"mean_<t>": ..., "std_<t>": ...}`` over the model's PersonalityAgents.
+
+    ``agents`` (``model -> iterable``) narrows the group, e.g. to the robots still
+    active; agents without a trait are left out of its mean. An empty group gives NaN.
+    """
+    out: dict[str, Callable[[mesa.Model], float]] = {}
+    for name in trait_names:
+        out[f"mean_{name}"] = _mean(name, agents)
+        out[f"std_{name}"] = _std(name, agents)
+    return out
+
+
+def trait_agent_reporters(trait_names: Sequence[str]) -> dict[str, Callable[[Any], float]]:
+    """``{"<t>": ...}``: each agent's trait value (NaN for an agent without it)."""
+    return {name: _agent_trait(name) for name in trait_names}
+
+
+def trait_reporters(
+    trait_names: Sequence[str],
+    *,
+    model_reporters: dict[str, Any] | None = None,
+    agent_reporters: dict[str, Any] | None = None,
+    agents: Callable[[mesa.Model], Any] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Keyword arguments for ``mesa.DataCollector``: the standard trait reporters merged
+    with a scenario's own, refusing any name used twice (in either dict or across them).
+
+    >>> dc = mesa.DataCollector(**trait_reporters(["bold"], model_reporters={"food": "food"}))
+    """
+    model_out = trait_model_reporters(trait_names, agents=agents)
+    agent_out = trait_agent_reporters(trait_names)
+    for own, std in ((model_reporters or {}, model_out), (agent_reporters or {}, agent_out)):
+        for key, reporter in own.items():
+            if key in std:
+                raise ValueError(f"reporter name {key!r} is already a standard trait reporter")
+            std[key] = reporter
+    clash = sorted(set(model_out) & set(agent_out))
+    if clash:
+        raise ValueError(
+            f"reporter names must differ between model and agent level "
+            f"(mesa.batch_run merges them); both have {clash}"
+        )
+    return {"model_reporters": model_out, "agent_reporters": agent_out}
