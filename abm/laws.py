@@ -64,7 +64,7 @@ class DriftLaw(AdaptationLaw):
     """gamma(t+1) = gamma(t) + eta F(gamma(t), E(t)).  # eq. (5)
 
     Args:
-        eta: learning rate, > 0.
+        eta: learning rate, >= 0 (0 freezes the traits).
         drift: ``"fictitious-play"`` (F = E - gamma, eq. 16), ``"reward"`` (F = E) or a
             function ``F(gamma, E)`` working on the last axis.
         normalize: clip at zero and renormalise the result (eq. 4).
@@ -77,7 +77,7 @@ class DriftLaw(AdaptationLaw):
         drift: str | Callable[[np.ndarray, np.ndarray], np.ndarray] = "fictitious-play",
         normalize: bool = False,
     ) -> None:
-        self.eta = check_number("eta", eta, low=0, low_inclusive=False)
+        self.eta = check_number("eta", eta, low=0)
         if isinstance(drift, str):
             drift = DRIFTS[check_choice("drift", drift, tuple(DRIFTS))]
         elif not callable(drift):
@@ -102,7 +102,7 @@ class RewardStepLaw(AdaptationLaw):
     remembered; without it the previous reward counts as zero.
 
     Args:
-        eta: learning rate, > 0.
+        eta: learning rate, >= 0 (0 freezes the traits).
         tol: a denominator with ``|den| < tol`` gives a zero step.
         clip: bound each step component to ``[-clip, clip]`` (None: no bound).
         skip_first: no update on a row's first reward.
@@ -118,7 +118,7 @@ class RewardStepLaw(AdaptationLaw):
         skip_first: bool = True,
         normalize: bool = True,
     ) -> None:
-        self.eta = check_number("eta", eta, low=0, low_inclusive=False)
+        self.eta = check_number("eta", eta, low=0)
         self.tol = check_number("tol", tol, low=0)
         self.clip = None if clip is None else check_number("clip", clip, low=0, low_inclusive=False)
         self.skip_first = check_bool("skip_first", skip_first)

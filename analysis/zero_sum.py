@@ -45,8 +45,7 @@ def run_reading(params: dict, seeds: list[int], n_iterations: int, every: int, r
         model = ZeroSumGameModel(**params, n_iterations=n_iterations, collect_every=every, rng=seed)
         rows.append({"seed": seed, **model.run()})
         df = model.datacollector.get_model_vars_dataframe()
-        df["iteration"] = np.arange(1, len(df) + 1) * every
-        df.loc[df.index[-1], "iteration"] = n_iterations
+        df = df[df.iteration > 0].copy()  # iteration 0 has no play yet
         df["seed"] = seed
         frames.append(df)
     return pd.DataFrame(rows), pd.concat(frames, ignore_index=True)

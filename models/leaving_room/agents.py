@@ -7,8 +7,7 @@ import numpy as np
 from mesa.experimental.continuous_space import ContinuousSpace, ContinuousSpaceAgent
 
 from abm.agent import PersonalityAgent
-from abm.choice import two_action_probability
-from abm.traits import trait_update
+from abm.choice import LogisticRule
 
 #: Action indices: rows and columns of the payoff matrices M1, M2 (eq. 30-31).
 WALK, WAIT = 0, 1
@@ -16,12 +15,14 @@ WALK, WAIT = 0, 1
 TRAIT_NAMES = ("walk", "wait")
 #: One letter per action in the recorded action lists (line 17): "W" walk, "-" wait.
 ACTION_LETTERS = ("W", "-")
+#: The choice rule of eq. (32): eq. (28) with k = e, T = 1 over the two traits.
+CHOICE = LogisticRule()
 
 
 def walk_probability(traits: np.ndarray) -> np.ndarray:
     """P(Walk) = e^gamma_1 / (e^gamma_1 + e^gamma_2), along the last axis.  # eq. (32)"""
     traits = np.asarray(traits, dtype=float)
-    return two_action_probability(traits[..., WALK], traits[..., WAIT])
+    return CHOICE.probability(traits[..., WALK], traits[..., WAIT])
 
 
 def payoff_matrix(x: float, y: float) -> np.ndarray:
@@ -33,13 +34,16 @@ def payoff_matrix(x: float, y: float) -> np.ndarray:
     return np.array([[-1.0, x], [y, 0.0]])
 
 
-class RoomRobot(ContinuousSpaceAgent, PersonalityAgent):
+class RoomRobot(PersonalityAgent, ContinuousSpaceAgent):
     """A robot of diameter 1 that walks toward the door at 1 unit/s or waits (Algorithm 3).
 
     ``number`` is the robot's id in the paper (1 and 3 on the sides, 2 in the middle);
     ``payoff`` its 2 x 2 matrix (M1 or M2, eq. 30-31). The robot stays an agent of the
-    model from game to game: between games it is put back at ``start``.
+    model from game to game: between games it is put back at ``start``. Its traits
+    ``walk`` and ``wait`` are attributes (``robot.walk``), kept on the simplex (eq. 4).
     """
+
+    trait_names = TRAIT_NAMES
 
     def __init__(
         self,
@@ -48,13 +52,10 @@ class RoomRobot(ContinuousSpaceAgent, PersonalityAgent):
         number: int,
         payoff: np.ndarray,
         start: np.ndarray,
+        *,
         traits: np.ndarray,
     ) -> None:
-        # PersonalityAgent initialises the Mesa Agent; the continuous-space part only
-        # needs the robot registered in the space (what ContinuousSpaceAgent.__init__ does).
-        PersonalityAgent.__init__(self, model, traits, trait_names=TRAIT_NAMES, normalized=True)
-        self.space = space
-        space._add_agent(self)
+        super().__init__(space, model, traits=traits, normalized=True)
         self.number = number
         self.payoff = np.asarray(payoff, dtype=float)
         self.start = np.array(start, dtype=float)
@@ -70,16 +71,12 @@ class RoomRobot(ContinuousSpaceAgent, PersonalityAgent):
         self.last_action = None
 
     @property
-    def walk_trait(self) -> float:
-        return float(self.traits[WALK])
-
-    @property
     def action_name(self) -> str | None:
         return None if self.last_action is None else TRAIT_NAMES[self.last_action]
 
     def choose_action(self) -> None:
         """Draw Walk or Wait with the probability of eq. (32) (Algorithm 3, line 5)."""
-        self.chosen = WALK if self.model.rng.random() < walk_probability(self.traits) else WAIT
+        self.chosen = CHOICE.choose(self.model.rng, self.walk, self.wait)  # WALK = 0
 
     def play(self) -> None:
         """Lines 7-19 of Algorithm 3 for this robot, in the current second."""
@@ -91,7 +88,7 @@ class RoomRobot(ContinuousSpaceAgent, PersonalityAgent):
         self.last_action = self.chosen
         self.actions.append(self.chosen)  # line 17
         if self.chosen == WALK:
-            self.walk()  # line 18
+            self.move_toward_door()  # line 18
         if self.model.at_door(self.position):
             self.model.robot_leaves(self)  # line 19
 
@@ -101,11 +98,11 @@ class RoomRobot(ContinuousSpaceAgent, PersonalityAgent):
         opponents = [j for j in others if self.model.in_conflict(self, j)]
         if not opponents:
             return
-        drift = np.zeros(len(TRAIT_NAMES))
-        drift[self.chosen] = sum(self.payoff[self.chosen, j.chosen] for j in opponents)
-        self.set_traits(trait_update(self.traits, drift, self.model.eta))  # normalises (eq. 4)
+        reward = np.zeros(len(TRAIT_NAMES))
+        reward[self.chosen] = sum(self.payoff[self.chosen, j.chosen] for j in opponents)
+        self.adapt(self.model.law, reward)  # eq. (5) with F = E, then eq. (4)
 
-    def walk(self) -> None:
+    def move_toward_door(self) -> None:
         """Move one second toward the door unless that would overlap a robot (line 18)."""
         target = self.model.walk_target(self.position)
         if not self.model.would_overlap(self, target):

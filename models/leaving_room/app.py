@@ -81,7 +81,7 @@ def RoomView(model: LeavingRoomModel):
 
     n_out = 0
     for robot in model.robots:
-        walk = float(robot.walk_trait)
+        walk = float(robot.walk)
         if robot.in_room:
             center, alpha = robot.position, 1.0
         else:  # left the room: parked outside, beside the door, in exit order

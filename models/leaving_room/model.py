@@ -13,7 +13,9 @@ import numpy as np
 import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace
 
+from abm.laws import DriftLaw
 from abm.model import ScenarioModel
+from abm.reporters import trait_reporters
 from abm.validation import (
     check_bool,
     check_choice,
@@ -123,6 +125,8 @@ class LeavingRoomModel(ScenarioModel):
         self.initial_traits = _check_traits(initial_traits)
         self.start_positions = _check_start(start_positions)
         self.default_max_steps = self.n_games * self.max_seconds
+        #: Lines 13-15: gamma_l += eta M(A_l, A_j), clipped and renormalised.  # eq. (5), (4)
+        self.law = DriftLaw(eta=self.eta, drift="reward", normalize=True)
 
         # The space holds the room and every start position (the paper's robot 3 starts
         # outside the walls, at x = 3 - 3 sqrt(2) < 0; walls play no part in Algorithm 3).
@@ -141,7 +145,7 @@ class LeavingRoomModel(ScenarioModel):
             [1, 2, 3],
             [payoff_matrix(xi, yi) for xi, yi in zip(x, y, strict=True)],
             list(self.start_positions),
-            list(self.initial_traits),
+            traits=list(self.initial_traits),
         )
         self.robots: list[RoomRobot] = self.swarm.to_list()
         for robot, row in zip(self.robots, self.traits, strict=True):
@@ -150,19 +154,20 @@ class LeavingRoomModel(ScenarioModel):
         self.game = 1
         self.second = 0
         self._finished: list[dict[str, Any]] = []
-        reporters: dict[str, Any] = {"game": "game", "second": "second", "in_room": "n_in_room"}
+        reporters: dict[str, Any] = {"game": "game", "second": "second", "n_in_room": "n_in_room"}
         for i in range(N_ROBOTS):
             reporters[f"walk_trait_{i + 1}"] = [self.walk_trait_of, [i]]
+        agent_reporters = {
+            "number": "number",
+            "x": _coordinate(0),
+            "y": _coordinate(1),
+            "in_room": "in_room",
+            "action": "action_name",
+        }
         self.datacollector = mesa.DataCollector(
-            model_reporters=reporters,
-            agent_reporters={
-                "number": "number",
-                "x": _coordinate(0),
-                "y": _coordinate(1),
-                "in_room": "in_room",
-                "action": "action_name",
-                "walk_trait": "walk_trait",
-            },
+            **trait_reporters(
+                TRAIT_NAMES, model_reporters=reporters, agent_reporters=agent_reporters
+            ),
             tables={"games": _game_columns()},
         )
         self.datacollector.collect(self)

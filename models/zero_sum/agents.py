@@ -8,7 +8,7 @@ import numpy as np
 from abm.agent import PersonalityAgent
 from abm.choice import as_distribution, sample_index
 from abm.games import best_response_row, pure_strategy
-from abm.traits import fictitious_play_drift, right_pseudo_inverse, trait_update
+from abm.traits import right_pseudo_inverse
 
 
 class PlayerAgent(PersonalityAgent):
@@ -17,6 +17,7 @@ class PlayerAgent(PersonalityAgent):
     ``payoff`` is this player's own payoff matrix (rows: own strategies, columns: the
     opponent's), so the same best-response code serves both players: M for player A,
     -M^T for player B. ``mapping`` is the (strategies x traits) matrix A of eq. (13).
+    Its traits are named ``g1``, ``g2``, ... (readable as ``player.g1``).
     """
 
     def __init__(
@@ -29,7 +30,7 @@ class PlayerAgent(PersonalityAgent):
         traits: np.ndarray,
     ) -> None:
         super().__init__(
-            model, traits, trait_names=[f"{name}.g{i + 1}" for i in range(len(traits))]
+            model, traits=traits, trait_names=[f"g{i + 1}" for i in range(len(traits))]
         )
         self.name = name
         self.payoff = payoff
@@ -64,9 +65,8 @@ class PlayerAgent(PersonalityAgent):
 
     def update_traits(self) -> None:
         """gamma += eta (A^T (A A^T)^-1 beta - gamma).  # eq. (5) with (14)-(16)"""
-        reward = self.reward_map @ self.best_response()
-        drift = fictitious_play_drift(self.traits, reward)
-        self.set_traits(trait_update(self.traits, drift, self.model.eta))
+        reward = self.reward_map @ self.best_response()  # eq. (14)-(15)
+        self.adapt(self.model.law, reward)  # eq. (5) with the drift of eq. (16)
 
     def observe(self) -> None:
         """Running average of the opponent's actions.  # eq. (12)"""

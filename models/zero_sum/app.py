@@ -44,8 +44,7 @@ model_params = {
 def _history(model: ZeroSumGameModel):
     """The collected rows and the iteration each row was taken at."""
     df = model.datacollector.get_model_vars_dataframe()
-    x = np.minimum((np.arange(len(df)) + 1) * model.collect_every, model.steps)
-    return df, x
+    return df, df["iteration"].to_numpy()
 
 
 def _frequency_plot(player_name: str, optimum_name: str):

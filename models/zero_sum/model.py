@@ -12,7 +12,9 @@ import numpy as np
 from mesa import DataCollector
 
 from abm.games import check_mapping, exploitability, solve_zero_sum
+from abm.laws import DriftLaw
 from abm.model import ScenarioModel
+from abm.reporters import trait_agent_reporters
 from abm.validation import check_choice, check_int, check_matrix, check_number
 from models.zero_sum.agents import PlayerAgent
 
@@ -106,6 +108,8 @@ class ZeroSumGameModel(ScenarioModel):
         self.n_iterations = check_int("n_iterations", n_iterations, low=1)
         self.collect_every = check_int("collect_every", collect_every, low=1)
         self.solution = solve_zero_sum(self.payoff)
+        #: Algorithm 2, line 12: gamma += eta (E - gamma).  # eq. (5), (16)
+        self.law = DriftLaw(eta=self.eta, drift="fictitious-play")
 
         # Traits start uniform in [0, 1] (Algorithm 2, line 4).
         gamma_a = self.rng.random(self.mapping_a.shape[1])
@@ -121,6 +125,7 @@ class ZeroSumGameModel(ScenarioModel):
         self.total_payoff_b = 0.0
 
         reporters: dict[str, Any] = {
+            "iteration": "steps",
             "payoff_b": "payoff_b",
             "mean_payoff_b": lambda mdl: mdl.mean_payoff_b,
             "exploitability": lambda mdl: mdl.exploitability_empirical,
@@ -131,7 +136,17 @@ class ZeroSumGameModel(ScenarioModel):
                 label = f"{player.name}{i + 1}"
                 reporters[f"q_{label}"] = _component(player, "strategy", i)
                 reporters[f"freq_{label}"] = _component(player, "empirical_frequency", i)
-        self.datacollector = DataCollector(model_reporters=reporters)
+        n_traits = max(self.mapping_a.shape[1], self.mapping_b.shape[1])
+        agent_reporters: dict[str, Any] = {
+            "player": "name",
+            "action": "last_action",
+            "reward": "last_reward",
+            **trait_agent_reporters([f"g{i + 1}" for i in range(n_traits)]),
+        }
+        self.datacollector = DataCollector(
+            model_reporters=reporters, agent_reporters=agent_reporters
+        )
+        self.datacollector.collect(self)  # step 0: the initial traits and strategies
 
     def _mapping(self, name, mapping, n_traits, n_strategies, paper_default) -> np.ndarray:
         """Resolve and validate one trait->strategy mapping (eq. 13)."""

@@ -103,7 +103,7 @@ def test_shape_change_without_reset_is_refused():
 @pytest.mark.parametrize(
     ("make", "message"),
     [
-        (lambda: DriftLaw(eta=0), r"eta must be in \(0, inf\)"),
+        (lambda: DriftLaw(eta=-0.1), r"eta must be in \[0, inf\)"),
         (lambda: DriftLaw(eta=0.1, drift="nope"), "drift must be one of"),
         (lambda: RelativeRewardLaw(eta=0.1, clip=0), "clip must be in"),
         (lambda: RewardNormalisedLaw(eta=0.1, tol=-1), "tol must be in"),

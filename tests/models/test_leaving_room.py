@@ -330,3 +330,42 @@ def test_any_start_never_overlaps_and_each_game_ends_evacuated_or_capped(seed, s
     done = g["outcome"] == "evacuated"
     assert (g.loc[done, "total_time"] <= 60).all() and g.loc[~done, "total_time"].isna().all()
     assert (g.loc[~done, "seconds"] == 60).all()
+
+
+# -- issue 11: framework laws, rules and reporters change no number ------------------------
+DATA = Path(__file__).parent / "data"
+
+
+def test_same_seed_gives_the_round1_frames():
+    """Frames recorded with the round-1 code (hand-written update and choice), seed 7."""
+    m = LeavingRoomModel(n_games=8, rng=7)
+    m.run()
+    old_model = pd.read_csv(DATA / "leaving_room_seed7_8games_model.csv", index_col=0)
+    # round 1's model reporter "in_room" was overwritten by the agent one in batch_run
+    old_model = old_model.rename(columns={"in_room": "n_in_room"})
+    new_model = m.datacollector.get_model_vars_dataframe()
+    pd.testing.assert_frame_equal(new_model[old_model.columns], old_model, check_exact=True)
+    old_agents = pd.read_csv(DATA / "leaving_room_seed7_8games_agents.csv", index_col=[0, 1])
+    new_agents = m.datacollector.get_agent_vars_dataframe()
+    old_agents = old_agents.rename(columns={"walk_trait": "walk"})
+    pd.testing.assert_frame_equal(
+        new_agents[old_agents.columns], old_agents, check_exact=True, check_index_type=False
+    )
+    old_games = pd.read_csv(DATA / "leaving_room_seed7_8games_games.csv", index_col=0)
+    old_games["actions_1"] = old_games["actions_1"].astype(str)
+    games = m.games.astype({f"actions_{i}": str for i in (1, 2, 3)})
+    pd.testing.assert_frame_equal(games, old_games.astype(games.dtypes), check_exact=True)
+
+
+def test_standard_trait_reporters_and_attributes():
+    m = LeavingRoomModel(n_games=2, rng=3)
+    m.run()
+    frame = m.datacollector.get_model_vars_dataframe()
+    walk = np.array([[r.walk for r in m.robots]])
+    assert frame["mean_walk"].iloc[-1] == pytest.approx(walk.mean())
+    assert frame["std_walk"].iloc[-1] == pytest.approx(walk.std())
+    np.testing.assert_allclose(frame["mean_walk"] + frame["mean_wait"], 1.0)
+    agents = m.datacollector.get_agent_vars_dataframe()
+    assert {"walk", "wait"} <= set(agents.columns)
+    robot = m.robots[0]
+    assert robot.walk == m.traits[0, WALK] and robot.wait == m.traits[0, WAIT]

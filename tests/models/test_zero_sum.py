@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import nashpy
 import numpy as np
@@ -89,7 +90,8 @@ def test_literal_reading_is_far_from_table3_at_5000(literal):
 def test_literal_reading_keeps_converging():
     model = ZeroSumGameModel(eta=0.1, n_iterations=50_000, collect_every=5000, rng=0)
     model.run()
-    v = model.datacollector.get_model_vars_dataframe().exploitability.to_numpy()
+    v = model.datacollector.get_model_vars_dataframe().set_index("iteration").exploitability
+    v = v.drop(0).to_numpy()
     assert np.all(np.diff(v[[0, 1, 3, 9]]) < 0), v  # 5k > 10k > 20k > 50k
     assert 0.05 < v[-1] < 0.12
 
@@ -116,7 +118,7 @@ def test_identity_mapping_with_eta1_is_fictitious_play_like_nashpy():
 def test_datacollector_columns_and_values():
     model = ZeroSumGameModel(rng=1, n_iterations=50)
     model.run()
-    df = model.datacollector.get_model_vars_dataframe()
+    df = model.datacollector.get_model_vars_dataframe().iloc[1:]  # after iteration 0
     assert len(df) == 50
     for col in ["payoff_b", "mean_payoff_b", "exploitability", "q_A1", "q_B6", "freq_A3"]:
         assert col in df
@@ -186,3 +188,34 @@ def test_other_games_and_mappings_run():
     )
     assert wide.player_a.traits.shape == (3,)
     wide.run()
+
+
+# -- issue 11: the framework law changes no number; step 0 and agent reporters --------------
+DATA = Path(__file__).parent / "data"
+
+
+def test_same_seed_gives_the_round1_frames():
+    """Frames recorded with the round-1 code (hand-written eq. 5 / 16 update), seed 7."""
+    model = ZeroSumGameModel(n_iterations=100, rng=7)
+    model.run()
+    old = pd.read_csv(DATA / "zero_sum_seed7_100.csv", index_col=0)
+    new = model.datacollector.get_model_vars_dataframe()
+    assert new.iteration.tolist() == list(range(101))
+    new = new.iloc[1:].reset_index(drop=True)  # round 1 did not collect iteration 0
+    pd.testing.assert_frame_equal(new[old.columns], old, check_exact=True, check_dtype=False)
+
+
+def test_step_zero_and_agent_reporters():
+    model = ZeroSumGameModel(n_iterations=3, rng=1)
+    start = model.datacollector.get_model_vars_dataframe().iloc[0]
+    assert start.iteration == 0 and np.isnan(start.payoff_b)
+    assert start.q_A1 == pytest.approx(model.player_a.strategy[0])
+    model.run()
+    agents = model.datacollector.get_agent_vars_dataframe()
+    assert len(agents) == 4 * 2
+    last = agents.xs(3, level="Step")
+    a, b = last.iloc[0], last.iloc[1]
+    assert a.player == "A" and b.player == "B"
+    assert a.g5 == model.player_a.g5 and np.isnan(a.g6)  # A has 5 traits, B 10
+    assert b.g10 == model.player_b.traits[9]
+    assert a.reward == -b.reward == model.payoff[int(a.action), int(b.action)]
