@@ -192,17 +192,25 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def scenario_app(name: str) -> Path:
-    """The SolaraViz page of a scenario: ``app.py`` beside its Model's module."""
+    """The SolaraViz page of a scenario: ``app.py`` beside its Model's module, else the
+    framework's generic page (abm/viz.py), written as a one-line app to a temp folder."""
     import importlib.util
+    import tempfile
+
+    from abm.viz import app_source
 
     package = load_scenario(name).__module__.rpartition(".")[0]
-    spec = importlib.util.find_spec(package)
+    spec = importlib.util.find_spec(package) if package else None
     folders = list(spec.submodule_search_locations or []) if spec else []
     for folder in folders:
         app = Path(folder) / "app.py"
         if app.is_file():
             return app
-    raise UsageError(f"scenario {name!r} has no browser app (no app.py in {package})")
+    safe = "".join(c if c.isalnum() else "_" for c in name)
+    app = Path(tempfile.gettempdir()) / "abm-viz" / f"{safe}_app.py"
+    app.parent.mkdir(parents=True, exist_ok=True)
+    app.write_text(app_source(name))
+    return app
 
 
 def viz_command(app: Path, host: str, port: int) -> list[str]:

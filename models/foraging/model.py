@@ -3,7 +3,7 @@ the richest cells are also the dangerous ones."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from mesa import DataCollector
@@ -40,7 +40,7 @@ class ForagingModel(ScenarioModel):
         rng: seed or numpy Generator.
     """
 
-    parameter_ranges = {
+    parameter_ranges: ClassVar[dict[str, tuple]] = {
         "n_robots": (1, 200, 1),
         "hazard_size": (0, 20, 1),
         "rich_food": (1.0, 10.0, 0.5),
