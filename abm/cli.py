@@ -339,8 +339,12 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def scenario_app(name: str) -> Path:
-    """The SolaraViz page of a scenario: ``app.py`` beside its Model's module."""
+    """The SolaraViz page of a scenario: ``app.py`` beside its Model's module, else the
+    framework's generic page (abm/viz.py), written as a one-line app to a temp folder."""
     import importlib.util
+    import tempfile
+
+    from abm.viz import app_source
 
     package = resolve_model(name).__module__.rpartition(".")[0]
     spec = importlib.util.find_spec(package) if package else None
@@ -349,7 +353,11 @@ def scenario_app(name: str) -> Path:
         app = Path(folder) / "app.py"
         if app.is_file():
             return app
-    raise UsageError(f"scenario {name!r} has no browser app (no app.py in {package or '.'})")
+    safe = "".join(c if c.isalnum() else "_" for c in name)
+    app = Path(tempfile.gettempdir()) / "abm-viz" / f"{safe}_app.py"
+    app.parent.mkdir(parents=True, exist_ok=True)
+    app.write_text(app_source(name))
+    return app
 
 
 def viz_command(app: Path, host: str, port: int) -> list[str]:
