@@ -2,31 +2,21 @@
 
 Usage: .venv/bin/python scripts/viz_screenshot.py zero-sum docs/viz-zero-sum.png [--steps 8]
 
-Starts ``abm viz`` on a free loopback port and drives Debian's Chromium with Playwright.
+Starts ``abm viz`` on a free loopback port and drives Debian's Chromium with Playwright,
+with the browser tests' flags (tests/viz/browser.py).
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
-import re
-import signal
-import socket
-import subprocess
 import sys
-import time
+from pathlib import Path
 
 from playwright.sync_api import sync_playwright
 
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "viz"))
+
+from browser import abm_viz, click_step, free_port, launch, serve, wait_for_counter
 
 
 def main() -> int:
@@ -34,43 +24,23 @@ def main() -> int:
     parser.add_argument("scenario")
     parser.add_argument("out")
     parser.add_argument("--steps", type=int, default=8, help="Step clicks before the shot")
-    parser.add_argument("--chromium", default="/usr/bin/chromium")
+    parser.add_argument("--width", type=int, default=1400)
+    parser.add_argument("--height", type=int, default=1000)
+    parser.add_argument("--full-page", action="store_true", help="the whole page, scrolled")
     args = parser.parse_args()
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    cmd = [sys.executable, "-m", "abm.cli", "viz", args.scenario, "--port", str(port)]
-    server = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), 0.5):
-                break
-            if server.poll() is not None or time.monotonic() > deadline:
-                raise SystemExit(f"abm viz {args.scenario} did not start")
-            time.sleep(0.2)
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=args.chromium, args=CHROMIUM_ARGS)
-            page = browser.new_page(viewport={"width": 1400, "height": 1000})
-            page.goto(f"http://127.0.0.1:{port}/")
-            time_text = page.get_by_text(re.compile(r"^Time: "))
-            time_text.wait_for(timeout=60_000)
-            for _ in range(args.steps):
-                before = time_text.inner_text()
-                page.get_by_role("button", name="Step").click()
-                page.wait_for_function(
-                    "old => [...document.querySelectorAll('*')].some(e => e.children.length == 0"
-                    " && /^Time: /.test(e.textContent) && e.textContent !== old)",
-                    arg=before,
-                )
-            page.wait_for_timeout(500)
-            page.screenshot(path=args.out)
-            browser.close()
-    finally:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(server.pid, signal.SIGTERM)
-        server.wait(timeout=10)
+    port = free_port()
+    with serve(abm_viz(args.scenario, port), port), sync_playwright() as p:
+        browser = launch(p)
+        page = browser.new_page(viewport={"width": args.width, "height": args.height})
+        page.goto(f"http://127.0.0.1:{port}/")
+        wait_for_counter(page)
+        page.wait_for_function("document.images.length > 0", timeout=60_000)
+        for _ in range(args.steps):
+            click_step(page)
+        page.wait_for_timeout(500)
+        page.screenshot(path=args.out, full_page=args.full_page)
+        browser.close()
     print(f"wrote {args.out}")
     return 0
 

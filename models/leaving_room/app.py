@@ -1,22 +1,21 @@
-"""Browser page of the leaving-a-room scenario: the room, its walls and door, the three
-robots coloured by their walk trait, the traits over time and the exit time of every game.
+"""Browser page of the leaving-a-room scenario: the room, its walls and one-robot door, the
+three robots with their walk trait and current action, every game's total time against the
+paper's, and the walk traits game by game.
 
 Run with ``abm viz leaving-room`` (or ``solara run models/leaving_room/app.py``).
 
-The room is drawn by a plain matplotlib component rather than ``SpaceRenderer``: Mesa's
-matplotlib space renderer removes every line and patch on each step and applies its
-``post_process`` hook only once, so static walls drawn there vanish after the first Step.
+The figures are drawn once and then only updated (``models.page.LiveFigure``); Mesa's space
+renderer removes every line and patch on each step, so static walls would vanish.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import solara
 from matplotlib import colormaps
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
-from matplotlib.figure import Figure
 from matplotlib.patches import Circle
-from mesa.visualization import SolaraViz, make_plot_component
 
 from models.leaving_room.model import (
     BEST_TOTAL_TIME,
@@ -27,14 +26,19 @@ from models.leaving_room.model import (
     ROOM,
     LeavingRoomModel,
 )
+from models.page import LiveFigure, ScenarioPage, figure, grown, image, integer_axis, summary
 
-#: Walk trait 0 (always waits) is blue, 1 (always walks) is red.
-TRAIT_COLORS = colormaps["coolwarm"]
+#: The paper's mean total time over its 100 games (sec. 4.4).
+PAPER_MEAN_TOTAL_TIME = 10.04
+#: Walk trait 0 (always waits) is purple, 1/2 (undecided, the start) teal, 1 yellow.
+TRAIT_COLORS = colormaps["viridis"]
 TRAIT_NORM = Normalize(0.0, 1.0)
+ROBOT_COLORS = [f"C{i}" for i in range(N_ROBOTS)]
+DEFAULT_SEED = 42
 
-#: Sliders and choices shown in the sidebar; they apply on Reset.
+#: The sidebar's inputs; they apply on Reset.
 model_params = {
-    "rng": {"type": "SliderInt", "value": 42, "min": 0, "max": 999, "step": 1, "label": "Seed"},
+    "rng": {"type": "InputInt", "value": DEFAULT_SEED, "label": "Seed"},
     "n_games": {
         "type": "SliderInt",
         "value": 100,
@@ -42,6 +46,7 @@ model_params = {
         "max": 300,
         "step": 1,
         "label": "Games",
+        "help": "the paper plays 100 evacuations",
     },
     "eta": {
         "type": "SliderFloat",
@@ -49,116 +54,210 @@ model_params = {
         "min": 0.0,
         "max": 0.2,
         "step": 0.005,
-        "label": "Learning rate eta (line 13)",
+        "label": "Learning rate eta (Algorithm 3, line 13)",
     },
     "conflict": {
         "type": "Select",
         "value": "all",
         "values": list(CONFLICT_RULES),
         "label": "Learn from",
+        "help": {
+            "all": "every other robot still in the room (line 11, literal)",
+            "colliding": "only robots whose next move would overlap its own",
+        },
     },
     "learn": {"type": "Checkbox", "value": True, "label": "Learn (update traits)"},
-    "carry_traits": {"type": "Checkbox", "value": True, "label": "Carry traits between games"},
+    "carry_traits": {
+        "type": "Checkbox",
+        "value": True,
+        "label": "Carry traits between games",
+        "help": "off: every game starts again from walk trait 1/2",
+    },
 }
 
 
-def RoomView(model: LeavingRoomModel):
-    """Walls, the one-robot door, and the robots to scale; those that left wait outside."""
-    fig = Figure(figsize=(5.5, 5.2), layout="constrained")
-    ax = fig.subplots()
-    (x0, x1), (y0, y1) = ROOM
-    half = DIAMETER / 2
-    door_left, door_right = DOOR[0] - half, DOOR[0] + half
-    walls = [
-        ((x0, x0, x1, x1), (y1, y0, y0, y1)),  # left, bottom, right walls
-        ((x0, door_left), (y1, y1)),  # top wall, left of the door
-        ((door_right, x1), (y1, y1)),  # top wall, right of the door
-    ]
-    for xs, ys in walls:
-        ax.plot(xs, ys, color="0.15", lw=4, solid_capstyle="butt")
-    ax.plot((door_left, door_right), (y1, y1), color="tab:green", lw=2, ls=":")
-    ax.annotate("door", (DOOR[0], y1), (DOOR[0], y1 + 0.95), ha="center", color="tab:green")
+class RoomFigure:
+    """Walls and door drawn once; the robots, their traits and actions every frame."""
 
-    n_out = 0
-    for robot in model.robots:
-        walk = float(robot.walk_trait)
-        if robot.in_room:
-            center, alpha = robot.position, 1.0
-        else:  # left the room: parked outside, beside the door, in exit order
-            center, alpha = (door_right + 0.6 + 1.1 * n_out, y1 + 0.6), 0.45
-            n_out += 1
-        ax.add_patch(
-            Circle(center, half, fc=TRAIT_COLORS(TRAIT_NORM(walk)), ec="k", alpha=alpha, zorder=3)
+    def __init__(self, model: LeavingRoomModel) -> None:
+        fig = figure(5.6, 5.0, left=0.1, right=0.9, bottom=0.1, top=0.92)
+        self.live = live = LiveFigure(fig)
+        self.ax = ax = fig.subplots()
+        (x0, x1), (y0, y1) = ROOM
+        half = DIAMETER / 2
+        self.door_right = DOOR[0] + half
+        walls = [
+            ((x0, x0, x1, x1), (y1, y0, y0, y1)),  # left, bottom, right walls
+            ((x0, DOOR[0] - half), (y1, y1)),  # top wall, left of the door
+            ((self.door_right, x1), (y1, y1)),  # top wall, right of the door
+        ]
+        for xs, ys in walls:
+            ax.plot(xs, ys, color="0.15", lw=4, solid_capstyle="butt")
+        ax.plot((DOOR[0] - half, self.door_right), (y1, y1), color="tab:green", lw=2, ls=":")
+        ax.annotate("door", (DOOR[0], y1), (DOOR[0], y1 + 1.0), ha="center", color="tab:green")
+        outside = [r.number for r in model.robots if not _inside(r.start)]
+        if outside:
+            ax.text(
+                x0,
+                y0 - 0.35,
+                f"robot {', '.join(map(str, outside))} starts outside the wall: the paper's "
+                "own start position",
+                fontsize=8,
+                va="top",
+                color="0.3",
+            )
+        fig.colorbar(
+            ScalarMappable(TRAIT_NORM, TRAIT_COLORS), ax=ax, shrink=0.7, label="walk trait"
         )
-        ax.text(*center, str(robot.number), ha="center", va="center", zorder=4, fontsize=10)
-    fig.colorbar(ScalarMappable(TRAIT_NORM, TRAIT_COLORS), ax=ax, shrink=0.7, label="walk trait")
-    ax.set_xlim(min(model.space.x_min, x0) - 0.5, max(model.space.x_max, x1) + 0.5)
-    ax.set_ylim(y0 - 0.5, y1 + 1.6)
-    ax.set_aspect("equal")
-    ax.set_title(f"game {model.game}, second {model.second}", fontsize=10)
-    return solara.FigureMatplotlib(fig, format="png")
+        ax.set_xlim(min(model.space.x_min, x0) - 0.5, max(model.space.x_max, x1) + 0.5)
+        ax.set_ylim(y0 - 1.0, y1 + 1.7)
+        ax.set(aspect="equal", xlabel="x (m)", ylabel="y (m)")
+        self.discs = [live.moving(ax.add_patch(Circle((0, 0), half, ec="k"))) for _ in model.robots]
+        self.labels = [
+            live.moving(ax.text(0, 0, "", ha="center", va="top", fontsize=8)) for _ in model.robots
+        ]
+        self.numbers = [
+            live.moving(ax.text(0, 0, "", ha="center", va="center", fontsize=10, weight="bold"))
+            for _ in model.robots
+        ]
+        self.title = live.moving(ax.set_title("", fontsize=10))
+
+    def png(self, model: LeavingRoomModel) -> bytes:
+        n_out = 0
+        for robot, disc, label, number in zip(
+            model.robots, self.discs, self.labels, self.numbers, strict=True
+        ):
+            walk = float(robot.walk_trait)
+            if robot.in_room:
+                center, alpha = tuple(robot.position), 1.0
+                action = robot.action_name or "ready"
+            else:  # left the room: parked outside, beside the door, in exit order
+                center, alpha = (self.door_right + 0.7 + 1.2 * n_out, ROOM[1][1] + 0.7), 0.5
+                action = "out"
+                n_out += 1
+            disc.set_center(center)
+            disc.set_facecolor(TRAIT_COLORS(TRAIT_NORM(walk)))
+            disc.set_alpha(alpha)
+            number.set_position(center)
+            number.set_text(str(robot.number))
+            number.set_color("w" if walk < 0.6 else "k")
+            label.set_position((center[0], center[1] - DIAMETER / 2 - 0.05))
+            label.set_text(f"{walk:.2f} · {action}")
+        self.title.set_text(
+            f"game {model.game} of {model.n_games}, second {model.second}: walk trait · action"
+        )
+        return self.live.png()
+
+
+def _inside(position) -> bool:
+    (x0, x1), (y0, y1) = ROOM
+    return bool(x0 <= position[0] <= x1 and y0 <= position[1] <= y1)
+
+
+class ExitTimeFigure:
+    """Each finished game's total time, their running mean, the paper's mean and the best."""
+
+    def __init__(self, model: LeavingRoomModel) -> None:
+        fig = figure(5.6, 3.4, left=0.12, right=0.97, bottom=0.16, top=0.9)
+        self.live = live = LiveFigure(fig)
+        self.ax = ax = fig.subplots()
+        ax.axhline(PAPER_MEAN_TOTAL_TIME, color="k", ls="--", lw=1, label="paper's mean 10.04 s")
+        ax.axhline(BEST_TOTAL_TIME, color="tab:green", ls=":", lw=1.5, label="fastest possible 8 s")
+        self.totals = live.moving(ax.plot([], [], "o", ms=3, color="0.45", label="game total")[0])
+        self.mean = live.moving(ax.plot([], [], color="tab:red", lw=1.6, label="running mean")[0])
+        ax.set(xlabel="game", ylabel="total time (s)", xlim=(0.5, model.n_games + 0.5))
+        ax.set_title("time until the last robot is out", fontsize=10)
+        integer_axis(ax.xaxis, ax.yaxis)
+        ax.legend(fontsize=7, loc="upper right", ncol=2)
+
+    def png(self, model: LeavingRoomModel) -> bytes:
+        games = model.games
+        totals = games["total_time"].to_numpy(dtype=float)
+        finished = np.isfinite(totals)
+        number = games["game"].to_numpy(dtype=float)
+        self.totals.set_data(number[finished], totals[finished])
+        running = np.cumsum(totals[finished]) / np.arange(1, finished.sum() + 1)
+        self.mean.set_data(number[finished], running)
+        longest = float(games["seconds"].max()) if len(games) else 0.0
+        top = grown(longest + 1, 16.0, 4.0)
+        self.ax.set_ylim(0, top)
+        return self.live.png(static_key=top)
+
+
+class WalkTraitFigure:
+    """Each robot's walk trait after every game (game 0: the start)."""
+
+    def __init__(self, model: LeavingRoomModel) -> None:
+        fig = figure(5.6, 3.4, left=0.12, right=0.97, bottom=0.16, top=0.9)
+        self.live = live = LiveFigure(fig)
+        ax = fig.subplots()
+        ax.set(xlabel="game", ylabel="walk trait", ylim=(-0.02, 1.02))
+        ax.set(xlim=(-0.5, model.n_games + 0.5))
+        ax.set_title("walk trait after each game (1: always walks)", fontsize=10)
+        integer_axis(ax.xaxis)
+        ax.axhline(0.5, color="0.7", lw=0.8, ls=":")
+        self.lines = [
+            live.moving(ax.plot([], [], color=c, lw=1.4, label=f"robot {i + 1}")[0])
+            for i, c in enumerate(ROBOT_COLORS)
+        ]
+        ax.legend(fontsize=7, loc="lower right", ncol=3)
+        self.start = [float(r.walk_trait) for r in model.robots]
+
+    def png(self, model: LeavingRoomModel) -> bytes:
+        games = model.games
+        x = np.concatenate([[0.0], games["game"].to_numpy(dtype=float)])
+        for i, line in enumerate(self.lines):
+            line.set_data(x, np.concatenate([[self.start[i]], games[f"walk_trait_{i + 1}"]]))
+        return self.live.png()
+
+
+def RoomView(model: LeavingRoomModel):
+    view = solara.use_memo(lambda: RoomFigure(model), [model])
+    return image(view.png(model))
 
 
 def ExitTimes(model: LeavingRoomModel):
-    """Each finished game's total time (last robot out) and each robot's exit time."""
-    games = model.games
-    fig = Figure(figsize=(6, 3.6), layout="constrained")
-    ax = fig.subplots()
-    ax.axhline(BEST_TOTAL_TIME, color="k", ls="--", lw=0.8, label=f"fastest ({BEST_TOTAL_TIME} s)")
-    if len(games):
-        for i in range(N_ROBOTS):
-            exits = games[f"exit_time_{i + 1}"]
-            ax.plot(games["game"], exits, ".", ms=4, color=f"C{i}", label=f"robot {i + 1} out")
-        ax.plot(games["game"], games["total_time"], color="k", lw=1, label="total time")
-    ax.set_xlim(0, max(len(games), 1) + 1)
-    longest = games["seconds"].max() if len(games) else 0  # a capped game has no total time
-    ax.set_ylim(0, max(longest, BEST_TOTAL_TIME) + 2)
-    ax.set(xlabel="game", ylabel="seconds", title="exit time per game")
-    ax.legend(fontsize=7, ncol=2)
-    return solara.FigureMatplotlib(fig, format="png")
+    view = solara.use_memo(lambda: ExitTimeFigure(model), [model])
+    return image(view.png(model))
 
 
-def _label_traits(ax) -> None:
-    ax.set(ylim=(-0.02, 1.02), xlabel="second (all games)", ylabel="walk trait")
+def WalkTraits(model: LeavingRoomModel):
+    view = solara.use_memo(lambda: WalkTraitFigure(model), [model])
+    return image(view.png(model))
 
 
-WalkTraits = make_plot_component(
-    {f"walk_trait_{i + 1}": f"C{i}" for i in range(N_ROBOTS)},
-    post_process=_label_traits,
-    backend="matplotlib",
-)
+def _finished(model: LeavingRoomModel) -> str:
+    return f"All {model.n_games} games played. Press Reset to play again."
 
 
 def Summary(model: LeavingRoomModel):
     """The numbers behind the plots, as text."""
     games = model.games
     times = games["total_time"].dropna()
+    last = f"{times.iloc[-1]:g} s" if len(times) else "n/a"
+    mean = f"{times.mean():.2f} s" if len(times) else "n/a"
     lines = [
         f"Game {model.game} of {model.n_games}, second {model.second}, "
-        f"{model.n_in_room} robot(s) in the room",
-        "walk traits: " + ", ".join(f"{model.walk_trait_of(i):.3f}" for i in range(N_ROBOTS)),
-        f"games finished: {len(games)}",
-        f"total time: last game {_seconds(times.iloc[-1:])}, mean {_seconds(times, '.2f')}"
-        f" (fastest possible: {BEST_TOTAL_TIME} s)",
+        f"{model.n_in_room} robot(s) in the room; walk traits "
+        + ", ".join(f"{model.walk_trait_of(i):.3f}" for i in range(N_ROBOTS)),
+        f"games finished: {len(games)}; total time: last game {last}, mean {mean} "
+        f"(paper: {PAPER_MEAN_TOTAL_TIME} s; fastest possible: {BEST_TOTAL_TIME} s)",
     ]
-    # Plain text: solara.Markdown would fetch KaTeX, which solara-assets does not ship.
-    with solara.Column(classes=["abm-summary"], gap="4px") as summary:
-        for line in lines:
-            solara.Text(line)
-    return summary
+    return summary(lines, None if model.running else _finished(model))
 
 
-def _seconds(times, fmt: str = "g") -> str:
-    return f"{times.mean():{fmt}} s" if len(times) else "n/a"
+def _make_model() -> LeavingRoomModel:
+    return LeavingRoomModel(rng=DEFAULT_SEED)
 
 
 @solara.component
 def Page():
     """One model per browser session (a module-level model would be shared by every tab)."""
-    model = solara.use_memo(lambda: LeavingRoomModel(rng=42), dependencies=[])
-    return SolaraViz(
-        model,
-        components=[RoomView, ExitTimes, WalkTraits, Summary],
+    return ScenarioPage(
+        make_model=_make_model,
         model_params=model_params,
+        rows=[[Summary], [RoomView, ExitTimes], [WalkTraits]],
         name="Leaving a room: walk or wait?",
+        finished=_finished,
+        play_interval=50,
     )

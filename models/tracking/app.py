@@ -1,55 +1,102 @@
-"""Browser page of the target-tracking scenario: the base, the target's Gaussian field as a
-background, robots coloured by their dominant trait (returning robots drawn apart), the
-trait means, the active/returning/home counts and the number of clusters over time.
+"""Browser page of the target-tracking scenario: the plane with the target's field, the robots
+drawn above the base and target markers, a close-up that follows the swarm, the huddling and
+resilience measures, and one picked robot's traits over time (the page's Figure 4).
 
 Run with ``abm viz tracking`` (or ``solara run models/tracking/app.py``).
 
-The swarm is drawn by a plain matplotlib component rather than ``SpaceRenderer``: Mesa's
-space renderer has no background field for a continuous space, and its matplotlib backend
-removes every image and line on each step, applying ``post_process`` only once.
+The figures are drawn once and then only updated (``models.page.LiveFigure``); Mesa's space
+renderer has no background field for a continuous space and redraws everything each step.
 """
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import numpy as np
 import solara
-from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from mesa.visualization import SolaraViz, make_plot_component
+from matplotlib.patches import Rectangle
 
+from models.page import (
+    LiveFigure,
+    ScenarioPage,
+    figure,
+    grown,
+    image,
+    integer_axis,
+    summary,
+)
 from models.tracking import READINGS, SHOT_MODELS, RobotState, TargetTrackingModel
 from models.tracking.agents import TRAIT_NAMES
 
-#: Colour of a robot by its largest trait (courage, fear, cooperation).
+#: Colour of a robot by its largest trait.
 TRAIT_COLORS = {"courage": "tab:red", "fear": "tab:blue", "cooperation": "tab:green"}
+#: Model-level reporter of each trait's mean over the active robots (the one place to rename).
+TRAIT_MEAN_COLUMNS = {name: name for name in TRAIT_NAMES}
+#: Paper's words for the count and cohesion reporters, plotted under these labels.
+COUNT_LABELS = {"n_active": "out searching", "n_returning": "shot, heading home", "n_home": "home"}
+COUNT_COLORS = {"n_active": "tab:orange", "n_returning": "tab:purple", "n_home": "0.2"}
 #: Field grid resolution (cells per side) of the background.
 FIELD_CELLS = 160
+#: Close-up: at least this many units across, and this much room around the swarm.
+CLOSE_UP_MIN_HALF = 2.5
+CLOSE_UP_MARGIN = 1.25
+DEFAULT_SEED = 42
 
-#: Sliders and choices shown in the sidebar; they apply on Reset.
+
+def _shot_help() -> dict[str, str]:
+    words = {
+        "eq46": "eq. (46)",
+        "eq47": "eq. (47)",
+        "eq47-10pct": "10 % of eq. (47)'s factor, as in Figures 6-8",
+    }
+    return {
+        name: f"{words.get(name, name)}: P(shot) factor f = {f:g}, neighbours' weight c = {c:g}"
+        for name, (f, c) in SHOT_MODELS.items()
+    }
+
+
+def _reading_help() -> dict[str, str]:
+    base = asdict(READINGS["calibrated"])
+    out = {
+        "calibrated": "the paper's gaps filled so missions behave as in Tables 6-7 "
+        "(docs/paper-notes.md, Scenario 3)"
+    }
+    for name, reading in READINGS.items():
+        if name != "calibrated":
+            diff = [f"{k}={v}" for k, v in asdict(reading).items() if base[k] != v]
+            out[name] = "Algorithm 4 word for word: " + ", ".join(diff)
+    return out
+
+
+#: The sidebar's inputs; they apply on Reset.
 model_params = {
-    "rng": {"type": "SliderInt", "value": 42, "min": 0, "max": 999, "step": 1, "label": "Seed"},
+    "rng": {"type": "InputInt", "value": DEFAULT_SEED, "label": "Seed"},
     "n_robots": {
         "type": "SliderInt",
         "value": 20,
-        "min": 20,
+        "min": 2,
         "max": 100,
         "step": 1,
         "label": "Robots",
+        "help": "Tables 6-7 use 10 and 20 robots",
     },
-    # At most 20, the fewest robots the slider above allows, so every pair is valid.
     "n_courageous": {
         "type": "SliderInt",
         "value": 0,
         "min": 0,
-        "max": 20,
+        "max": 100,
+        "max_from": "n_robots",
         "step": 1,
         "label": "Fixed courageous robots",
+        "help": "traits fixed at courage 1 and never adapting (Figures 6-8); drawn as diamonds",
     },
     "shot_model": {
         "type": "Select",
         "value": "eq46",
         "values": list(SHOT_MODELS),
-        "label": "Shot model (eq. 46 / 47)",
+        "label": "Shot model",
+        "help": _shot_help(),
     },
     "eta": {
         "type": "SliderFloat",
@@ -64,6 +111,7 @@ model_params = {
         "value": "calibrated",
         "values": list(READINGS),
         "label": "Reading of the paper",
+        "help": _reading_help(),
     },
 }
 
@@ -77,7 +125,7 @@ def _window(model: TargetTrackingModel) -> tuple[float, float, float, float]:
 
 
 def _field(model: TargetTrackingModel, window) -> np.ndarray:
-    """T(x, y) of the target (eq. 37) on a FIELD_CELLS x FIELD_CELLS grid."""
+    """T(x, y) of the target on a FIELD_CELLS x FIELD_CELLS grid."""  # eq. (37)
     x0, x1, y0, y1 = window
     xs, ys = np.linspace(x0, x1, FIELD_CELLS), np.linspace(y0, y1, FIELD_CELLS)
     gx, gy = np.meshgrid(xs, ys)
@@ -85,81 +133,292 @@ def _field(model: TargetTrackingModel, window) -> np.ndarray:
     return model.target_K * np.exp(-d2 / (2 * model.target_sigma**2))
 
 
-def SwarmView(model: TargetTrackingModel):
-    """The plane: target field, base, target, robots out (by dominant trait), estimates."""
-    window = _window(model)
-    field = _field(model, window)
-    fig = Figure(figsize=(5.6, 5.2), layout="constrained")
-    ax = fig.subplots()
-    image = ax.imshow(field, origin="lower", extent=window, cmap="Greys", alpha=0.55)
-    fig.colorbar(image, ax=ax, shrink=0.7, label="target field T")
-
-    robots = [r for r in model.robots if r.state in (RobotState.ACTIVE, RobotState.RETURNING)]
-    for state, marker, size in ((RobotState.ACTIVE, "o", 28), (RobotState.RETURNING, "v", 40)):
-        group = [r for r in robots if r.state is state]
-        if not group:
-            continue
-        colors = [TRAIT_COLORS[TRAIT_NAMES[int(np.argmax(r.traits))]] for r in group]
-        filled = state is RobotState.ACTIVE
-        ax.scatter(
-            [r.x for r in group],
-            [r.y for r in group],
-            s=size,
-            marker=marker,
-            c=colors if filled else "none",
-            edgecolors="k" if filled else colors,
-            linewidths=0.5 if filled else 1.4,
-            zorder=3,
-        )
-    if model.shots:
-        shots = np.array([(s["x"], s["y"]) for s in model.shots])
-        ax.scatter(*shots.T, marker="x", s=22, c="tab:purple", lw=1, zorder=2)
-    ax.plot(model.base.real, model.base.imag, "ks", ms=9, zorder=4)
-    ax.plot(model.target.real, model.target.imag, "*", color="gold", mec="k", ms=16, zorder=4)
-    ax.set_xlim(window[0], window[1])
-    ax.set_ylim(window[2], window[3])
-    ax.set_aspect("equal")
-    ax.set_title(f"step {model.steps}", fontsize=10)
-    ax.legend(handles=_legend(), fontsize=7, loc="upper left", framealpha=0.8)
-    return solara.FigureMatplotlib(fig, format="png")
+def _mark(label, **kw) -> Line2D:
+    return Line2D([], [], ls="", label=label, **kw)
 
 
 def _legend() -> list[Line2D]:
-    def mark(label, **kw):
-        return Line2D([], [], ls="", label=label, **kw)
-
-    handles = [mark(f"{t} highest", marker="o", mfc=c, mec="k") for t, c in TRAIT_COLORS.items()]
     return [
-        *handles,
-        mark("shot, returning", marker="v", mfc="none", mec="0.3"),
-        mark("estimate of the target", marker="x", mec="tab:purple"),
-        mark("base", marker="s", mfc="k", mec="k"),
-        mark("target", marker="*", mfc="gold", mec="k", ms=10),
+        *(_mark(f"{t} highest", marker="o", mfc=c, mec="k") for t, c in TRAIT_COLORS.items()),
+        _mark("fixed courageous", marker="D", mfc="tab:red", mec="k", mew=1.4),
+        _mark("shot, heading home", marker="v", mfc="none", mec="0.3"),
+        _mark("estimate (where shot)", marker="x", mec="tab:purple"),
+        _mark("picked robot", marker="o", mfc="none", mec="k", ms=11),
+        _mark("base", marker="s", mfc="none", mec="k", ms=9),
+        _mark("target", marker="*", mfc="none", mec="darkgoldenrod", ms=12),
     ]
 
 
-def _axes(ylabel: str, ylim=None):
-    def post_process(ax) -> None:
-        ax.set(xlabel="step", ylabel=ylabel)
-        if ylim is not None:
-            ax.set_ylim(*ylim)
+class SwarmFigure:
+    """The plane (left) and a close-up following the swarm (right), one figure."""
 
-    return post_process
+    def __init__(self, model: TargetTrackingModel) -> None:
+        fig = figure(9.6, 5.0, left=0.065, right=0.99, bottom=0.2, top=0.93, wspace=0.1)
+        self.live = live = LiveFigure(fig)
+        plane, close = fig.subplots(1, 2, width_ratios=(1.0, 0.78))
+        window = _window(model)
+        field = _field(model, window)
+        plane.imshow(field, origin="lower", extent=window, cmap="Greys", alpha=0.5)
+        plane.set(xlim=window[:2], ylim=window[2:], aspect="equal", xlabel="x", ylabel="y")
+        plane.set_title("the plane (grey: target field T)", fontsize=10)
+        close.set(xticks=[], yticks=[], aspect="equal")
+        # hollow markers below the robots: robots stay visible over them
+        plane.plot(model.base.real, model.base.imag, "s", mfc="none", mec="k", ms=11)
+        plane.plot(
+            model.target.real, model.target.imag, "*", mfc="none", mec="darkgoldenrod", ms=18
+        )
+        fig.legend(handles=_legend(), fontsize=8, loc="lower center", ncol=5, frameon=False)
+        self.plane, self.close = plane, close
+        self.frame = live.moving(
+            plane.add_patch(Rectangle((0, 0), 0, 0, fill=False, ec="k", ls="--", lw=0.8))
+        )
+        live.moving(  # the close-up's limits move: everything in it is redrawn
+            close.plot(model.base.real, model.base.imag, "s", mfc="none", mec="k", ms=14)[0],
+            close.plot(
+                model.target.real, model.target.imag, "*", mfc="none", mec="darkgoldenrod", ms=22
+            )[0],
+        )
+        self.title = live.moving(close.set_title("", fontsize=10))
+        self.layers = [self._layers(ax) for ax in (plane, close)]
+        self.window = window
+
+    def _layers(self, ax) -> dict:
+        empty = np.empty((0, 2))
+        live = self.live
+        return {
+            "shots": live.moving(ax.scatter(*empty.T, marker="x", s=26, c="tab:purple", lw=1)),
+            "active": live.moving(ax.scatter(*empty.T, s=30, edgecolors="k", linewidths=0.5)),
+            "courageous": live.moving(
+                ax.scatter(*empty.T, marker="D", s=34, c="tab:red", edgecolors="k", linewidths=1.4)
+            ),
+            "returning": live.moving(
+                ax.scatter(*empty.T, marker="v", s=42, facecolors="none", linewidths=1.4)
+            ),
+            "picked": live.moving(
+                ax.scatter(*empty.T, s=170, facecolors="none", edgecolors="k", linewidths=1.2)
+            ),
+        }
+
+    def png(self, model: TargetTrackingModel, picked: int | None) -> bytes:
+        out = [r for r in model.robots if r.state in (RobotState.ACTIVE, RobotState.RETURNING)]
+        groups = {
+            "active": [r for r in out if r.state is RobotState.ACTIVE and not r.courageous],
+            "courageous": [r for r in out if r.state is RobotState.ACTIVE and r.courageous],
+            "returning": [r for r in out if r.state is RobotState.RETURNING],
+            "picked": [r for r in out if r.unique_id == picked],
+        }
+        shots = np.array([(s["x"], s["y"]) for s in model.shots]).reshape(-1, 2)
+        for layers in self.layers:
+            layers["shots"].set_offsets(shots)
+            for key, group in groups.items():
+                xy = np.array([(r.x, r.y) for r in group]).reshape(-1, 2)
+                layers[key].set_offsets(xy)
+                colors = [TRAIT_COLORS[TRAIT_NAMES[int(np.argmax(r.traits))]] for r in group]
+                if key == "active" and group:
+                    layers[key].set_facecolors(colors)
+                elif key == "returning" and group:
+                    layers[key].set_edgecolors(colors)
+        self._follow(np.array([(r.x, r.y) for r in out]).reshape(-1, 2), model)
+        return self.live.png(static_key=None)
+
+    def _follow(self, xy: np.ndarray, model: TargetTrackingModel) -> None:
+        """Close-up limits: the robots out (or the base before launch), with a margin."""
+        if len(xy) == 0:
+            xy = np.array([[model.base.real, model.base.imag]])
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        centre = (lo + hi) / 2
+        half = max(CLOSE_UP_MIN_HALF, CLOSE_UP_MARGIN * float((hi - lo).max()) / 2 + 1.0)
+        self.close.set_xlim(centre[0] - half, centre[0] + half)
+        self.close.set_ylim(centre[1] - half, centre[1] + half)
+        self.frame.set_bounds(centre[0] - half, centre[1] - half, 2 * half, 2 * half)
+        self.title.set_text(f"close-up on the swarm: {2 * half:.1f} units across")
 
 
-TraitMeans = make_plot_component(
-    TRAIT_COLORS, post_process=_axes("mean trait of active robots", (0, 1)), backend="matplotlib"
-)
-Counts = make_plot_component(
-    {"n_active": "tab:orange", "n_returning": "tab:purple", "n_home": "k"},
-    post_process=_axes("robots"),
-    backend="matplotlib",
-)
-Clusters = make_plot_component(
-    {"n_clusters": "tab:brown"},
-    post_process=_axes("clusters (links < 2 sigma_R)"),
-    backend="matplotlib",
-)
+def _history(model: TargetTrackingModel, column: str) -> np.ndarray:
+    """One model reporter's collected values (cheap: no DataFrame each frame)."""
+    return np.asarray(model.datacollector.model_vars[column], dtype=float)
+
+
+class SeriesFigure:
+    """Time series side by side, their lines moving, their limits growing in steps."""
+
+    def __init__(self, panels: list[dict], height: float = 3.0) -> None:
+        fig = figure(4.8 * len(panels), height, left=0.075, right=0.985, bottom=0.17, top=0.88)
+        fig.subplots_adjust(wspace=0.28)
+        self.live = LiveFigure(fig)
+        self.panels = panels
+        axes = fig.subplots(1, len(panels), squeeze=False)[0]
+        for ax, panel in zip(axes, panels, strict=True):
+            ax.set_title(panel["title"], fontsize=10)
+            ax.set(xlabel="step (s)", ylabel=panel["ylabel"], xlim=(0, 50))
+            integer_axis(ax.xaxis)
+            if panel.get("integer"):
+                integer_axis(ax.yaxis)
+            panel["ax"] = ax
+            panel["lines"] = {
+                col: self.live.moving(ax.plot([], [], color=color, lw=1.4, label=label)[0])
+                for col, (label, color) in panel["columns"].items()
+            }
+            ax.legend(fontsize=7, loc=panel.get("legend", "upper right"))
+
+    def png(self, model: TargetTrackingModel) -> bytes:
+        key = []
+        for panel in self.panels:
+            ax, top = panel["ax"], 0.0
+            n = 0
+            for col, line in panel["lines"].items():
+                y = _history(model, col)
+                n = len(y)
+                line.set_data(np.arange(n), y)
+                finite = y[np.isfinite(y)]
+                top = max(top, float(finite.max()) if len(finite) else 0.0)
+            xmax = grown(n, 50, 100)
+            ymax = panel["ylim"](model, top)
+            ax.set_xlim(0, xmax)
+            ax.set_ylim(0, ymax)
+            key.append((xmax, ymax))
+        return self.live.png(static_key=tuple(key))
+
+
+def _fixed(limit: float):
+    return lambda _model, _top: limit
+
+
+def _robots(model, _top) -> float:
+    return model.n_robots + 0.5
+
+
+def _units(_model, top) -> float:
+    return grown(top * 1.1, 5.0, 5.0)
+
+
+def _counts_panels() -> list[dict]:
+    return [
+        {
+            "title": "robots (Tables 6-7 count them)",
+            "ylabel": "robots",
+            "integer": True,
+            "columns": {c: (COUNT_LABELS[c], COUNT_COLORS[c]) for c in COUNT_LABELS},
+            "ylim": _robots,
+        },
+        {
+            "title": "mean trait of the robots out searching",
+            "ylabel": "trait (0 to 1)",
+            "columns": {TRAIT_MEAN_COLUMNS[t]: (t, TRAIT_COLORS[t]) for t in TRAIT_NAMES},
+            "ylim": _fixed(1.02),
+        },
+    ]
+
+
+def _huddle_panels() -> list[dict]:
+    return [
+        {
+            "title": "huddling: distances between robots out",
+            "ylabel": "distance (units)",
+            "columns": {
+                "nn_distance": ("mean nearest-neighbour distance", "tab:cyan"),
+                "spread": ("spread (RMS distance to the centre)", "tab:olive"),
+            },
+            "ylim": _units,
+        },
+        {
+            "title": "resilience: one group or many?",
+            "ylabel": "fraction of robots out",
+            "columns": {
+                "largest_cluster_fraction": ("in the largest cluster (links < 2 sigma_R)", "k")
+            },
+            "ylim": _fixed(1.15),
+            "legend": "lower left",
+        },
+    ]
+
+
+class RobotFigure:
+    """One robot's traits over time, its launch and its shot marked (the paper's Figure 4)."""
+
+    def __init__(self) -> None:
+        fig = figure(6.0, 3.0, left=0.1, right=0.72, bottom=0.17, top=0.88)
+        self.live = LiveFigure(fig)
+        self.ax = ax = fig.subplots()
+        ax.set(xlabel="step (s)", ylabel="trait (0 to 1)", ylim=(-0.02, 1.02))
+        integer_axis(ax.xaxis)
+        self.lines = {
+            t: self.live.moving(ax.plot([], [], color=c, lw=1.5, label=t)[0])
+            for t, c in TRAIT_COLORS.items()
+        }
+        self.events = self.live.moving(ax.vlines([], 0, 1, colors="0.4", linestyles=":"))
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        self.title = self.live.moving(ax.set_title("", fontsize=10))
+
+    def png(self, model: TargetTrackingModel, robot_id: int) -> bytes:
+        robot = next(r for r in model.robots if r.unique_id == robot_id)
+        history = model.robot_history(robot_id)
+        steps = history.index.to_numpy(dtype=float)
+        for trait, line in self.lines.items():
+            line.set_data(steps, history[trait].to_numpy(dtype=float))
+        events = [s for s in (robot.launch_step, _shot_step(history)) if s is not None]
+        self.events.set_segments([[(s, 0), (s, 1)] for s in events])
+        kind = "fixed courageous" if robot.courageous else "adapting"
+        self.title.set_text(f"robot {robot_id} ({kind}), now {robot.state}")
+        xmax = grown(len(steps), 50, 100)
+        self.ax.set_xlim(0, xmax)
+        return self.live.png(static_key=xmax)
+
+
+def _shot_step(history) -> int | None:
+    returning = history.index[history["state"] == str(RobotState.RETURNING)]
+    return int(returning[0]) if len(returning) else None
+
+
+def SwarmView(model: TargetTrackingModel):
+    view = solara.use_memo(lambda: SwarmFigure(model), [model])
+    picked = picked_robot.value
+    return image(view.png(model, picked))
+
+
+def Counts(model: TargetTrackingModel):
+    view = solara.use_memo(lambda: SeriesFigure(_counts_panels()), [model])
+    return image(view.png(model))
+
+
+def Huddling(model: TargetTrackingModel):
+    view = solara.use_memo(lambda: SeriesFigure(_huddle_panels()), [model])
+    return image(view.png(model))
+
+
+#: The robot whose traits are shown (shared by the plane's ring and the trait chart).
+picked_robot = solara.reactive(None)
+
+
+def _robot_choices(model: TargetTrackingModel) -> dict[str, int]:
+    return {
+        f"robot {r.unique_id}" + (" (fixed courageous)" if r.courageous else ""): r.unique_id
+        for r in model.robots
+    }
+
+
+def RobotTraits(model: TargetTrackingModel):
+    view = solara.use_memo(RobotFigure, [model])
+    choices = _robot_choices(model)
+    ids = list(choices.values())
+    if picked_robot.value not in ids:  # new model: the first robot that adapts
+        adaptive = [r.unique_id for r in model.robots if not r.courageous]
+        picked_robot.value = (adaptive or ids)[0]
+    label = next(k for k, v in choices.items() if v == picked_robot.value)
+    with solara.Column(gap="0px") as column:
+        solara.Select(
+            "Pick a robot (ringed on the plane)",
+            values=list(choices),
+            value=label,
+            on_value=lambda k: picked_robot.set(choices[k]),
+            style={"max-width": "320px"},
+        )
+        image(view.png(model, picked_robot.value))
+    return column
+
+
+def _finished(model: TargetTrackingModel) -> str:
+    return f"Mission over after {model.total_time} steps. Press Reset to fly again."
 
 
 def Summary(model: TargetTrackingModel):
@@ -167,30 +426,28 @@ def Summary(model: TargetTrackingModel):
     errors = [s["error"] for s in model.shots]
     states = [r.state for r in model.robots]
     lines = [
-        f"Step {model.steps}, {model.n_robots} robots "
-        f"({model.n_courageous} fixed courageous), shot model {model.shot_model}",
-        "waiting / active / returning / home: "
-        + " / ".join(str(states.count(s)) for s in RobotState),
-        f"shots: {len(errors)}"
+        f"Step {model.steps}: {model.n_robots} robots ({model.n_courageous} fixed courageous), "
+        f"shot model {model.shot_model}; target {abs(model.target - model.base):.1f} units "
+        f"from the base, field sigma {model.target_sigma:.1f}",
+        ", ".join(f"{s.value} {states.count(s)}" for s in RobotState)
+        + f"; shots {len(errors)}"
         + (f", best estimate {min(errors):.2f} units from the target" if errors else ""),
-        f"target {abs(model.target - model.base):.1f} units from the base, "
-        f"sigma {model.target_sigma:.1f}",
-        "mission " + ("running" if model.running else f"over after {model.total_time} steps"),
     ]
-    # Plain text: solara.Markdown would fetch KaTeX, which solara-assets does not ship.
-    with solara.Column(classes=["abm-summary"], gap="4px") as summary:
-        for line in lines:
-            solara.Text(line)
-    return summary
+    return summary(lines, None if model.running else _finished(model))
+
+
+def _make_model() -> TargetTrackingModel:
+    return TargetTrackingModel(rng=DEFAULT_SEED)
 
 
 @solara.component
 def Page():
     """One model per browser session (a module-level model would be shared by every tab)."""
-    model = solara.use_memo(lambda: TargetTrackingModel(rng=42), dependencies=[])
-    return SolaraViz(
-        model,
-        components=[SwarmView, TraitMeans, Counts, Clusters, Summary],
+    return ScenarioPage(
+        make_model=_make_model,
         model_params=model_params,
+        rows=[[Summary], [SwarmView], [Counts], [Huddling], [RobotTraits]],
         name="Tracking a target: courage, fear and cooperation",
+        finished=_finished,
+        play_interval=50,
     )

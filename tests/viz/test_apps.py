@@ -1,46 +1,41 @@
 """The SolaraViz apps, used the way a person uses them: in a real headless Chromium.
 
-Each test starts ``abm viz <scenario>`` on a free loopback port, loads the page, waits for
-the model to render, clicks Step, checks that the time counter and a plotted value move,
-clicks Reset, and fails on any browser console error. A screenshot lands in tmp_path.
+Each page test starts ``abm viz <scenario>`` on a free loopback port, loads the page at
+1400x1000, waits for the model to render, checks what a user must see (the summary on
+screen, every parameter's value, no figure cropped), clicks Step, checks that the integer
+step counter and a plotted image move, clicks Reset, then re-checks the layout at 1280x800,
+and fails on any browser console error or outside request. Screenshots land in tmp_path.
 """
 
 from __future__ import annotations
 
-import contextlib
 import os
 import re
-import signal
-import socket
-import subprocess
-import sys
-import time
-from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
+from browser import (
+    CHROMIUM,
+    READ_COUNTER,
+    abm_viz,
+    click_step,
+    counter,
+    free_port,
+    launch,
+    serve,
+    wait_for_counter,
+)
 
 from abm.scenarios import scenario_names
 
-MODELS = Path(__file__).resolve().parents[2] / "models"
-CHROMIUM = Path(os.environ.get("ABM_CHROMIUM", "/usr/bin/chromium"))
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
-SERVER_START_TIMEOUT = 60  # seconds for `abm viz` to listen
 RENDER_TIMEOUT = 60_000  # ms for the page's first render over the websocket
 STEP_TIMEOUT = 30_000  # ms for one Step to show
+VIEWPORTS = ({"width": 1400, "height": 1000}, {"width": 1280, "height": 800})
 
-#: package under models/ -> scenario (entry-point) name
+#: scenario -> texts the sidebar must show with the parameters' default values
 APPS = {
-    "zero_sum": "zero-sum",
-    "leaving_room": "leaving-room",
-    "tracking": "tracking",
+    "zero-sum": ["Learning rate eta (eq. 5): 0.1", "Iterations: 5000", "Changes apply on Reset"],
+    "leaving-room": ["Games: 100", "Learning rate eta (Algorithm 3, line 13): 0.01"],
+    "tracking": ["Robots: 20", "Fixed courageous robots: 0", "P(shot) factor f = 0.01"],
 }
 
 
@@ -61,52 +56,27 @@ def browser():
     except ImportError:  # pragma: no cover - the viz extra installs it
         _require(False, "playwright not installed (pip install -e '.[viz]')")
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS, headless=True)
+        b = launch(p)
         yield b
         b.close()
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@contextlib.contextmanager
-def serve(scenario: str, log: Path) -> Iterator[str]:
-    """Run ``abm viz`` on a free loopback port; yield its address; always stop it."""
-    port = _free_port()
-    cmd = [sys.executable, "-m", "abm.cli", "viz", scenario, "--port", str(port)]
-    with open(log, "w") as out:
-        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        deadline = time.monotonic() + SERVER_START_TIMEOUT
-        while True:
-            with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), 0.5):
-                break
-            if proc.poll() is not None or time.monotonic() > deadline:
-                pytest.fail(f"`abm viz {scenario}` did not start:\n{log.read_text()[-3000:]}")
-            time.sleep(0.2)
-        url = f"http://127.0.0.1:{port}/"
-        assert f"at {url}" in log.read_text(), "abm viz must print the address it serves"
-        yield url
-    finally:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
-
-
-def _time(page) -> float:
-    text = page.get_by_text(re.compile(r"^Time: ")).inner_text()
-    return float(text.removeprefix("Time: "))
+def _watch(page, url: str) -> list[str]:
+    """Collect console errors, page errors, failed and outside requests."""
+    problems: list[str] = []
+    page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+    local = (url, f"blob:{url}", "data:")
+    page.on("request", lambda r: None if r.url.startswith(local) else problems.append(r.url))
+    page.on("requestfailed", lambda r: problems.append(f"failed: {r.url}"))
+    page.on(
+        "response", lambda r: problems.append(f"{r.status}: {r.url}") if r.status >= 400 else None
+    )
+    return problems
 
 
 def _plots(page) -> list[str]:
-    """The plotted images (matplotlib figures arrive as PNG data URLs)."""
+    """The plotted images (PNG blobs)."""
     return page.locator("img").evaluate_all("els => els.map(e => e.src)")
 
 
@@ -114,80 +84,162 @@ def _summary(page) -> str:
     return page.locator(".abm-summary").inner_text()
 
 
-@pytest.mark.parametrize("package", list(APPS))
-def test_app_steps_and_resets_in_a_real_browser(browser, package, tmp_path):
-    scenario = APPS[package]
-    assert (MODELS / package / "app.py").is_file(), f"models/{package}/app.py is missing"
+#: JS: every image's box, its visible width (after the clipping of all its ancestors)
+#: and its natural width.
+_IMAGE_BOXES = """() => [...document.images].map(img => {
+  const r = img.getBoundingClientRect(); let right = Math.min(r.right, innerWidth);
+  for (let e = img.parentElement; e; e = e.parentElement) {
+    const s = getComputedStyle(e);
+    if (s.overflowX !== 'visible') right = Math.min(right, e.getBoundingClientRect().right);
+  }
+  return {left: r.left, right: r.right, visible_right: right, width: r.width,
+          natural: img.naturalWidth};
+})"""
+
+
+def _check_layout(page) -> None:
+    """The summary is on screen without scrolling; no figure is cropped or overflows."""
+    box = page.locator(".abm-summary").bounding_box()
+    viewport = page.viewport_size
+    assert box is not None and box["y"] >= 0, box
+    assert box["y"] + box["height"] <= viewport["height"], (box, viewport)
+    boxes = page.evaluate(_IMAGE_BOXES)
+    assert boxes, "no figure on the page"
+    for b in boxes:
+        assert b["right"] <= b["visible_right"] + 1, f"figure cropped at the right: {b}"
+        assert b["left"] >= 0, b
+        # shrunk to fit is fine; shrunk to a thumbnail is not
+        assert b["width"] >= 0.6 * min(b["natural"], viewport["width"] - 400), b
+
+
+@pytest.mark.parametrize("scenario", list(APPS))
+def test_app_steps_and_resets_in_a_real_browser(browser, scenario, tmp_path):
     assert scenario in scenario_names(), f"scenario {scenario!r} is not registered"
-    with serve(scenario, tmp_path / "server.log") as url:
-        page = browser.new_page(viewport={"width": 1400, "height": 1000})
-        problems: list[str] = []
-        page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
-        # Offline: nothing may be fetched from anywhere but the app's own server.
-        local = (url, f"blob:{url}", "data:")
-        page.on("request", lambda r: None if r.url.startswith(local) else problems.append(r.url))
-        page.on("requestfailed", lambda r: problems.append(f"failed: {r.url}"))
-        page.on(
-            "response",
-            lambda r: problems.append(f"{r.status}: {r.url}") if r.status >= 400 else None,
-        )
+    port = free_port()
+    with serve(abm_viz(scenario, port), port, tmp_path / "server.log") as url:
+        page = browser.new_page(viewport=VIEWPORTS[0])
+        problems = _watch(page, url)
         try:
             page.goto(url)
-            page.get_by_text(re.compile(r"^Time: ")).wait_for(timeout=RENDER_TIMEOUT)
+            assert wait_for_counter(page, RENDER_TIMEOUT) == 0
             page.locator(".abm-summary").wait_for(timeout=RENDER_TIMEOUT)
             page.wait_for_function("document.images.length > 0", timeout=RENDER_TIMEOUT)
-            assert _time(page) == 0
+            page.get_by_text(re.compile(r"^Step: 0$")).wait_for()  # an integer, not "0.0"
+            sidebar = page.locator(".v-navigation-drawer").inner_text()
+            for text in APPS[scenario]:
+                assert text in sidebar, f"{text!r} not shown in the sidebar:\n{sidebar}"
+            assert "Page 0" not in page.inner_text("body")
+            _check_layout(page)
             plots0, summary0 = _plots(page), _summary(page)
 
-            step = page.get_by_role("button", name="Step")
             times = []
             for _ in range(3):
-                before = _time(page)
-                step.click()
-                page.wait_for_function(
-                    "t => [...document.querySelectorAll('*')].some(e => e.children.length == 0"
-                    " && /^Time: /.test(e.textContent) && parseFloat(e.textContent.slice(6)) > t)",
-                    arg=before,
-                    timeout=STEP_TIMEOUT,
-                )
-                times.append(_time(page))
+                click_step(page, STEP_TIMEOUT)
+                times.append(counter(page))
             assert times == sorted(times) and times[0] > 0, times
+            assert all(t == int(t) for t in times), times
             page.wait_for_function(
                 "old => [...document.images].map(e => e.src).join() !== old",
                 arg=",".join(plots0),
                 timeout=STEP_TIMEOUT,
             )
             assert _summary(page) != summary0
-            page.screenshot(path=tmp_path / f"{package}.png", full_page=True)
+
+            page.get_by_role("button", name="▶").click()  # Play: the counter runs on
+            page.wait_for_function(
+                f"t => {{ const v = ({READ_COUNTER})(); return v !== null && v >= t; }}",
+                arg=times[-1] + 3,
+                timeout=STEP_TIMEOUT,
+            )
+            page.get_by_role("button", name="❚❚").click()
+            page.screenshot(path=tmp_path / f"{scenario}.png", full_page=True)
 
             page.get_by_role("button", name="Reset").click()
-            page.get_by_text(re.compile(r"^Time: 0(\.0)?$")).wait_for(timeout=STEP_TIMEOUT)
+            page.get_by_text(re.compile(r"^Step: 0$")).wait_for(timeout=STEP_TIMEOUT)
             page.wait_for_function(
                 "old => document.querySelector('.abm-summary').innerText === old",
                 arg=summary0,
                 timeout=STEP_TIMEOUT,
             )
+            page.set_viewport_size(VIEWPORTS[1])
+            page.wait_for_timeout(300)
+            _check_layout(page)
         finally:
-            page.screenshot(path=tmp_path / f"{package}-last.png", full_page=True)
+            page.screenshot(path=tmp_path / f"{scenario}-last.png", full_page=True)
             page.close()
     assert not problems, f"console errors, failed or outside requests: {problems}"
 
 
+def test_finished_state_is_shown_and_step_stops(browser, tmp_path):
+    """Zero-sum at its fewest iterations: played out, the page says so."""
+    port = free_port()
+    with serve(abm_viz("zero-sum", port), port, tmp_path / "server.log") as url:
+        page = browser.new_page(viewport=VIEWPORTS[0])
+        try:
+            page.goto(url)
+            wait_for_counter(page, RENDER_TIMEOUT)
+            page.get_by_role("slider", name="Iterations: 5000").focus()
+            page.keyboard.press("Home")
+            page.get_by_text("Iterations: 100", exact=True).wait_for(timeout=STEP_TIMEOUT)
+            page.get_by_role("button", name="Reset").click()
+            page.get_by_text("Step: 0", exact=True).wait_for(timeout=STEP_TIMEOUT)
+            for _ in range(4):  # render interval 25: 4 clicks play the 100 iterations
+                click_step(page, STEP_TIMEOUT)
+            page.locator(".abm-finished").first.wait_for(timeout=STEP_TIMEOUT)
+            assert "All 100 iterations played" in _summary(page)
+            assert page.get_by_role("button", name="Step").is_disabled()
+        finally:
+            page.screenshot(path=tmp_path / "finished.png", full_page=True)
+            page.close()
+
+
+def test_picking_a_robot_shows_its_traits(browser, tmp_path):
+    """Tracking: another robot picked, the trait chart (the page's Figure 4) changes."""
+    port = free_port()
+    with serve(abm_viz("tracking", port), port, tmp_path / "server.log") as url:
+        page = browser.new_page(viewport=VIEWPORTS[0])
+        try:
+            page.goto(url)
+            wait_for_counter(page, RENDER_TIMEOUT)
+            for _ in range(3):
+                click_step(page, STEP_TIMEOUT)
+            picker = page.locator(".v-select").filter(has_text="Pick a robot")
+            assert "robot 1" in picker.inner_text()
+            before = _plots(page)
+            picker.click()
+            page.get_by_role("option", name="robot 5", exact=True).click()
+            page.wait_for_function(
+                "() => [...document.querySelectorAll('.v-select')]"
+                ".some(e => e.innerText.includes('robot 5'))",
+                timeout=STEP_TIMEOUT,
+            )
+            after = page.wait_for_function(
+                "old => { const now = [...document.images].map(e => e.src);"
+                " return now.filter((s, i) => s !== old[i]).length >= 2 ? now : false; }",
+                arg=before,
+                timeout=STEP_TIMEOUT,
+            ).json_value()
+            # the plane (its ring) and the trait chart redraw; the time series do not
+            assert sum(a != b for a, b in zip(after, before, strict=True)) == 2
+        finally:
+            page.screenshot(path=tmp_path / "picked.png", full_page=True)
+            page.close()
+
+
 def test_each_browser_tab_gets_its_own_model(browser, tmp_path):
     """Stepping in one tab leaves another tab's model where it was."""
-    with serve("zero-sum", tmp_path / "server.log") as url:
+    port = free_port()
+    with serve(abm_viz("zero-sum", port), port, tmp_path / "server.log") as url:
         first, second = browser.new_page(), browser.new_page()
         try:
             for page in (first, second):
                 page.goto(url)
-                page.get_by_text(re.compile(r"^Time: ")).wait_for(timeout=RENDER_TIMEOUT)
-            first.get_by_role("button", name="Step").click()
-            first.get_by_text(re.compile(r"^Time: [1-9]")).wait_for(timeout=STEP_TIMEOUT)
+                wait_for_counter(page, RENDER_TIMEOUT)
+            click_step(first, STEP_TIMEOUT)
             second.reload()
-            second.get_by_text(re.compile(r"^Time: ")).wait_for(timeout=RENDER_TIMEOUT)
-            assert _time(first) > 0
-            assert _time(second) == 0
+            wait_for_counter(second, RENDER_TIMEOUT)
+            assert counter(first) > 0
+            assert counter(second) == 0
         finally:
             first.close()
             second.close()

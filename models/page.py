@@ -1,0 +1,242 @@
+"""The page layout the three scenario apps share: Mesa's own Step / Play / Reset controller,
+inputs that show their values, an integer step counter, a finished state, and matplotlib
+figures that are drawn once and then only updated (cheap enough to watch a mission play).
+
+Every app composes ``ScenarioPage`` with its own figures and summary; nothing here knows a
+scenario. Why not ``SolaraViz`` itself: it shows slider values only while dragging, the
+time as a float, a "Page 0" tab, and lays components in a draggable grid that crops them.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import reacton.ipywidgets as rw
+import solara
+from matplotlib.artist import Artist
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+from mesa.visualization.solara_viz import ModelController
+from mesa.visualization.utils import update_counter
+from PIL import Image
+
+#: PNG compression 1 of 9: a third of the encoding time of the default at similar size.
+PNG_COMPRESS_LEVEL = 1
+#: The page's CSS: the summary as a card, figures shrinking to their column.
+PAGE_CSS = """
+.abm-summary { font-size: 14px; line-height: 1.45; }
+.abm-help { font-size: 12px; color: #555; margin: -6px 0 10px 0; line-height: 1.3; }
+.abm-finished { font-weight: 600; color: #1b5e20; }
+.abm-row { display: flex; flex-wrap: wrap; gap: 8px; align-items: flex-start; }
+"""
+
+
+class LiveFigure:
+    """A matplotlib figure rendered by blitting: the static part (axes, ticks, labels, legend,
+    background image) is drawn once per ``static_key`` and kept as pixels; each frame only
+    redraws the artists marked moving, then encodes the pixels as PNG.
+
+    A new figure each render costs ~150 ms here (layout, colour bar, image resampling, PNG);
+    restoring the pixels and drawing a few moving artists costs a few ms.
+    """
+
+    def __init__(self, figure: Figure) -> None:
+        self.figure = figure
+        self.canvas = FigureCanvasAgg(figure)
+        self._moving: list[Artist] = []
+        self._background = None
+        self._key: Any = object()
+
+    def moving(self, *artists: Artist):
+        """Mark artists as redrawn every frame (their data may change); return the first."""
+        for artist in artists:
+            artist.set_animated(True)
+            self._moving.append(artist)
+        return artists[0] if len(artists) == 1 else artists
+
+    def png(self, static_key: Any = None) -> bytes:
+        """The current frame; the static part is redrawn only when ``static_key`` changes
+        (pass everything it depends on: axis limits, titles that change)."""
+        if static_key != self._key or self._background is None:
+            self.canvas.draw()  # draws everything not animated
+            self._background = self.canvas.copy_from_bbox(self.figure.bbox)
+            self._key = static_key
+        else:
+            self.canvas.restore_region(self._background)
+        for artist in self._moving:
+            self.figure.draw_artist(artist)
+        width, height = self.canvas.get_width_height()
+        image = Image.frombuffer("RGBA", (width, height), self.canvas.buffer_rgba(), "raw")
+        out = io.BytesIO()
+        image.save(out, format="png", compress_level=PNG_COMPRESS_LEVEL)
+        return out.getvalue()
+
+
+def figure(width: float, height: float, **margins: float) -> Figure:
+    """A figure with fixed margins (fractions), roomy enough for labels at any limits: a
+    layout engine would recompute them, and clip nothing only while they fit."""
+    fig = Figure(figsize=(width, height), dpi=100)
+    fig.subplots_adjust(**{"left": 0.1, "right": 0.97, "bottom": 0.14, "top": 0.9, **margins})
+    return fig
+
+
+def image(png: bytes, width: int | None = None):
+    """A PNG on the page, shrinking to fit its column (never cropped)."""
+    style = {"max_width": "100%", "height": "auto"}
+    if width:
+        style["width"] = f"{width}px"
+    return rw.Image(value=png, format="png", layout=style)
+
+
+def integer_axis(*axes) -> None:
+    """Integer quantities (robots, games, steps) get integer ticks."""
+    for axis in axes:
+        axis.set_major_locator(MaxNLocator(nbins=7, integer=True))
+
+
+def grown(value: float, minimum: float, step: float) -> float:
+    """An axis limit that grows in steps: ``minimum``, then the next multiple of ``step``
+    above ``value`` (so the static part is redrawn once per ``step``, not every frame)."""
+    if not math.isfinite(value) or value <= minimum:
+        return minimum
+    return step * math.ceil(value / step + 1e-9)
+
+
+def summary(lines: Sequence[str], finished: str | None = None):
+    """The numbers behind the plots, as text; the finished state in bold when there is one.
+
+    Plain text: solara.Markdown would fetch KaTeX, which solara-assets does not ship."""
+    with solara.Column(classes=["abm-summary"], gap="2px") as column:
+        if finished:
+            solara.Text(finished, classes=["abm-finished"])
+        for line in lines:
+            solara.Text(line)
+    return column
+
+
+def _defaults(model_params: dict) -> dict:
+    return {name: spec["value"] for name, spec in model_params.items()}
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+@solara.component
+def ParameterInputs(model_params: dict, values: solara.Reactive[dict]):
+    """Every parameter with its current value in its label; choices explained under them.
+
+    A spec is Mesa's ({"type", "value", "label", "min", "max", "step", "values"}) plus
+    "help": a sentence, or for a Select a dict choice -> sentence; and "max_from": the name
+    of another parameter bounding this slider's maximum (fixed courageous <= robots).
+    """
+    current = values.value
+
+    for name, spec in model_params.items():
+        value = current.get(name, spec["value"])
+        label = spec.get("label", name)
+
+        def set_value(v, name=name):
+            values.value = {**values.value, name: v}
+
+        kind = spec["type"]
+        if kind in ("SliderInt", "SliderFloat"):
+            high = spec["max"]
+            if "max_from" in spec:
+                high = min(high, current.get(spec["max_from"], high))
+                if value > high:  # the bound moved below the value: follow it
+                    value = high
+                    set_value(high)
+            slider = solara.SliderInt if kind == "SliderInt" else solara.SliderFloat
+            slider(
+                f"{label}: {_shown(value)}",
+                value=value,
+                on_value=set_value,
+                min=spec["min"],
+                max=high,
+                step=spec["step"],
+            )
+        elif kind == "InputInt":
+            solara.InputInt(label, value=value, on_value=set_value, continuous_update=True)
+        elif kind == "Select":
+            solara.Select(label, value=value, values=list(spec["values"]), on_value=set_value)
+        elif kind == "Checkbox":
+            solara.Checkbox(label=label, value=value, on_value=set_value)
+        else:
+            raise ValueError(f"parameter {name!r}: type {kind!r} is not supported")
+        helptext = spec.get("help")
+        if isinstance(helptext, dict):
+            helptext = helptext.get(value)
+        if helptext:
+            solara.Text(helptext, classes=["abm-help"])
+
+
+@solara.component
+def StepCounter(model, finished: Callable[[Any], str | None]):
+    """The step as an integer, and the finished state once the model stops."""
+    update_counter.get()
+    solara.Text(f"Step: {model.steps}")
+    done = None if model.running else finished(model)
+    if done:
+        solara.Text(done, classes=["abm-finished"])
+
+
+@solara.component
+def _Live(component: Callable, model):
+    """Re-render a component on every Step / Play frame (Mesa's update counter)."""
+    update_counter.get()
+    return component(model)
+
+
+@solara.component
+def ScenarioPage(
+    *,
+    make_model: Callable[[], Any],
+    model_params: dict,
+    rows: Sequence[Sequence[Callable]],
+    name: str,
+    finished: Callable[[Any], str],
+    play_interval: int = 100,
+    render_interval: int = 1,
+):
+    """A scenario's page: controls, parameters and step counter in the sidebar; ``rows``
+    of components (each a function model -> element) in the main panel."""
+    initial = solara.use_memo(make_model, [])
+    model = solara.use_reactive(initial)
+    parameters = solara.use_reactive(_defaults(model_params))
+    play = solara.use_reactive(play_interval)
+    render = solara.use_reactive(render_interval)
+    # Mesa's ModelController reads .value of use_threads: it must be reactive, not a bool
+    threads = solara.use_reactive(False)
+
+    solara.Style(PAGE_CSS)
+    with solara.AppBar():
+        solara.AppBarTitle(name)
+    with solara.Sidebar(), solara.Column():
+        with solara.Card("Controls"):
+            solara.SliderInt(f"Play interval: {play.value} ms", value=play, min=1, max=500, step=10)
+            solara.SliderInt(
+                f"Render interval: {render.value} steps", value=render, min=1, max=100, step=1
+            )
+            ModelController(
+                model,
+                model_parameters=parameters,
+                play_interval=play,
+                render_interval=render,
+                use_threads=threads,
+            )
+            StepCounter(model.value, finished)
+        with solara.Card("Model parameters"):
+            solara.Text("Changes apply on Reset.", classes=["abm-help"])
+            ParameterInputs(model_params, parameters)
+    with solara.Column(gap="8px"):
+        for row in rows:
+            with solara.Div(classes=["abm-row"]):
+                for component in row:
+                    _Live(component, model.value)

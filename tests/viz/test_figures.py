@@ -1,0 +1,173 @@
+"""The pages' figures, drawn exactly as the pages draw them, checked with Matplotlib's own
+bounding boxes: nothing clipped, legends in the paper's words, integer axes for counts,
+and robots drawn above the markers that used to hide them.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from models.leaving_room.app import ExitTimeFigure, RoomFigure, WalkTraitFigure
+from models.leaving_room.model import LeavingRoomModel
+from models.tracking import TargetTrackingModel
+from models.tracking.app import (
+    RobotFigure,
+    SeriesFigure,
+    SwarmFigure,
+    _counts_panels,
+    _huddle_panels,
+)
+from models.zero_sum.app import ExploitabilityFigure, PlayerFigure
+from models.zero_sum.model import ZeroSumGameModel
+
+#: A DataCollector column name leaking into a legend (n_active, walk_trait_1, n_clusters).
+COLUMN_NAME = re.compile(r"^[a-z]+(_[a-z0-9]+)+$")
+
+
+def _run(model, steps: int):
+    for _ in range(steps):
+        if not model.running:
+            break
+        model.step()
+    return model
+
+
+def _figures(steps: int):
+    """(name, live figure, render) for every figure of every page, after `steps` steps."""
+    tracking = TargetTrackingModel(rng=3)
+    room = LeavingRoomModel(rng=3, n_games=20)
+    game = ZeroSumGameModel(rng=3, n_iterations=2000)
+    built = [
+        ("tracking plane", SwarmFigure(tracking), lambda f: f.png(tracking, 1)),
+        ("tracking counts", SeriesFigure(_counts_panels()), lambda f: f.png(tracking)),
+        ("tracking huddling", SeriesFigure(_huddle_panels()), lambda f: f.png(tracking)),
+        ("tracking robot", RobotFigure(), lambda f: f.png(tracking, 1)),
+        ("room", RoomFigure(room), lambda f: f.png(room)),
+        ("exit times", ExitTimeFigure(room), lambda f: f.png(room)),
+        ("walk traits", WalkTraitFigure(room), lambda f: f.png(room)),
+        ("player A", PlayerFigure(game, "player_a", "row_strategy"), lambda f: f.png(game)),
+        ("player B", PlayerFigure(game, "player_b", "col_strategy"), lambda f: f.png(game)),
+        ("exploitability", ExploitabilityFigure(), lambda f: f.png(game)),
+    ]
+    for model in (tracking, room, game):
+        _run(model, steps)
+    return built
+
+
+def _drawn_ticks(axis) -> list:
+    """The tick labels Matplotlib draws (those inside the view limits)."""
+    low, high = sorted(axis.get_view_interval())
+    span = high - low
+    return [
+        tick.label1
+        for tick in axis.get_major_ticks()
+        if low - 1e-9 * span <= tick.get_loc() <= high + 1e-9 * span
+    ]
+
+
+@pytest.mark.parametrize("steps", [0, 150])
+def test_no_text_outside_its_figure(steps):
+    """Tick labels, axis labels, titles and legends all lie inside the image (an empty
+    chart before any data included)."""
+    for name, fig, render in _figures(steps):
+        png = render(fig)
+        figure = fig.live.figure
+        renderer = fig.live.canvas.get_renderer()
+        box = figure.bbox
+        texts = [t for ax in figure.axes for t in _drawn_ticks(ax.xaxis) + _drawn_ticks(ax.yaxis)]
+        texts += [ax.xaxis.label for ax in figure.axes] + [ax.yaxis.label for ax in figure.axes]
+        texts += [ax.title for ax in figure.axes]
+        legends = [ax.get_legend() for ax in figure.axes] + figure.legends
+        shown = [t for t in texts if t.get_visible() and t.get_text()]
+        shown += [lg for lg in legends if lg is not None]
+        for artist in shown:
+            extent = artist.get_window_extent(renderer)
+            inside = (
+                extent.x0 >= box.x0 - 0.5
+                and extent.x1 <= box.x1 + 0.5
+                and extent.y0 >= box.y0 - 0.5
+                and extent.y1 <= box.y1 + 0.5
+            )
+            label = artist.get_text() if hasattr(artist, "get_text") else "legend"
+            assert inside, f"{name}: {label!r} at {extent} outside the figure {box}"
+        assert Image.open(io.BytesIO(png)).size == tuple(int(v) for v in box.size)
+
+
+def test_legends_and_axes_speak_the_papers_language():
+    for name, fig, render in _figures(40):
+        render(fig)
+        figure = fig.live.figure
+        legends = [ax.get_legend() for ax in figure.axes] + figure.legends
+        labels = [t.get_text() for lg in legends if lg is not None for t in lg.get_texts()]
+        labels += [ax.get_xlabel() for ax in figure.axes] + [ax.get_ylabel() for ax in figure.axes]
+        leaked = [s for s in labels if COLUMN_NAME.match(s)]
+        assert not leaked, f"{name}: column names in legends or axes: {leaked}"
+
+
+def test_counts_get_integer_ticks():
+    """Robots, games, iterations: whole numbers on their axes."""
+    checks = {
+        "tracking counts": lambda f: [f.panels[0]["ax"].yaxis, f.panels[0]["ax"].xaxis],
+        "exit times": lambda f: [f.ax.xaxis, f.ax.yaxis],
+        "exploitability": lambda f: [f.ax.xaxis],
+    }
+    for name, fig, render in _figures(60):
+        if name in checks:
+            render(fig)
+            for axis in checks[name](fig):
+                ticks = axis.get_ticklocs()
+                assert np.allclose(ticks, np.round(ticks)), f"{name}: {ticks}"
+
+
+def test_tracking_robots_drawn_above_base_and_target():
+    """Robots are moving layers drawn after (above) the hollow base and target markers, and
+    the close-up frames every robot out."""
+    model = _run(TargetTrackingModel(rng=3), 60)
+    view = SwarmFigure(model)
+    view.png(model, 1)
+    for layers in view.layers:
+        for layer in layers.values():
+            assert layer.get_animated(), "robot layers are redrawn above the static markers"
+    for line in view.plane.lines:  # base and target: hollow
+        assert line.get_markerfacecolor() == "none"
+    out = np.array([(r.x, r.y) for r in model.robots if str(r.state) in ("active", "returning")])
+    assert len(out) > 1
+    (x0, x1), (y0, y1) = view.close.get_xlim(), view.close.get_ylim()
+    assert (out[:, 0] > x0).all() and (out[:, 0] < x1).all()
+    assert (out[:, 1] > y0).all() and (out[:, 1] < y1).all()
+    # the close-up is closer than the plane: a huddle is more than a dot there
+    assert x1 - x0 < 0.5 * np.ptp(view.plane.get_xlim())
+
+
+def test_fixed_courageous_robots_have_their_own_marker():
+    model = _run(TargetTrackingModel(rng=3, n_courageous=5), 30)
+    view = SwarmFigure(model)
+    view.png(model, None)
+    courageous = view.layers[0]["courageous"].get_offsets()
+    active = {(r.x, r.y) for r in model.robots if r.courageous and str(r.state) == "active"}
+    assert len(courageous) == len(active) > 0
+    assert {tuple(p) for p in courageous} == active
+
+
+def test_picked_robot_chart_shows_that_robots_history():
+    model = _run(TargetTrackingModel(rng=3), 80)
+    view = RobotFigure()
+    view.png(model, 4)
+    history = model.robot_history(4)
+    np.testing.assert_allclose(view.lines["courage"].get_ydata(), history["courage"])
+    assert "robot 4" in view.title.get_text()
+
+
+def test_exit_time_chart_shows_running_mean_of_finished_games():
+    model = _run(LeavingRoomModel(rng=3, n_games=20), 60)
+    view = ExitTimeFigure(model)
+    view.png(model)
+    totals = model.games["total_time"].dropna().to_numpy()
+    assert len(totals) >= 2
+    np.testing.assert_allclose(view.mean.get_ydata()[-1], totals.mean())
+    np.testing.assert_allclose(view.totals.get_ydata(), totals)
