@@ -126,7 +126,159 @@ def build_parser() -> argparse.ArgumentParser:
     )
     viz.set_defaults(func=cmd_viz)
     _add_sweep_parser(sub)
+    _add_study_parsers(sub)
     return parser
+
+
+def _add_engine_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--engine", default="processes", help="processes (default), dask or serial")
+    p.add_argument("--address", default=None, help="dask scheduler to join (tcp://host:8786)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _add_study_parsers(sub: Any) -> None:
+    ex = sub.add_parser(
+        "explore",
+        help="score every reading of the paper against its published numbers (resumable)",
+        description="A full factorial over the scenario's documented reading choices, each "
+        "reading scored per published number by |ours - paper| / (the paper's standard "
+        "error); writes OUT/runs (a sweep folder) and OUT/explore.csv, ranked.",
+    )
+    ex.add_argument("scenario", help="a scenario with a reading space (zero-sum, ...)")
+    ex.add_argument("--out", type=Path, required=True, help="output folder")
+    ex.add_argument("--quick", action="store_true", help="the reduced reading space")
+    ex.add_argument(
+        "--replications",
+        "-r",
+        type=_bounded(1, MAX_REPLICATIONS),
+        default=None,
+        help="runs per reading and condition (default: the scenario's)",
+    )
+    ex.add_argument(
+        "--seed", type=_seed, default=None, help="root seed (default: the folder's, else drawn)"
+    )
+    ex.add_argument("--top", type=_bounded(1, 10_000), default=5, help="readings to print")
+    _add_engine_options(ex)
+    ex.set_defaults(func=cmd_explore)
+
+    sa = sub.add_parser(
+        "sensitivity",
+        help="global sensitivity analysis (SALib Morris or Sobol) of every run metric",
+        description="Samples the factors with SALib, runs every point through the sweep "
+        "engine (replicated, resumable), and writes OUT/indices.csv, OUT/indices.png and "
+        "OUT/runs. A factor is a numeric parameter or a field of a dict parameter "
+        "(reading.robot_sigma).",
+    )
+    sa.add_argument("scenario", help="scenario name (see `abm list`) or package.module:Class")
+    sa.add_argument("--method", required=True, help="morris or sobol")
+    sa.add_argument(
+        "--param",
+        "-p",
+        action="append",
+        required=True,
+        metavar="NAME=LOW:HIGH",
+        help="a factor and its range (repeatable; integers on both ends: an integer factor)",
+    )
+    sa.add_argument(
+        "--samples",
+        type=_bounded(2, 1_000_000),
+        required=True,
+        help="Morris trajectories, or Sobol base samples (a power of two)",
+    )
+    sa.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="a parameter held fixed for every run (repeatable)",
+    )
+    sa.add_argument(
+        "--metric", action="append", help="analyse only this metric (repeatable; default: all)"
+    )
+    sa.add_argument("--levels", type=_bounded(2, 100), default=4, help="Morris grid levels")
+    sa.add_argument(
+        "--replications", "-r", type=_bounded(1, MAX_REPLICATIONS), default=1,
+        help="seeds per sample point (their mean is analysed)",
+    )  # fmt: skip
+    sa.add_argument("--out", type=Path, required=True, help="output folder")
+    sa.add_argument(
+        "--seed", type=_seed, default=None, help="root seed (default: the folder's, else drawn)"
+    )
+    _add_engine_options(sa)
+    sa.set_defaults(func=cmd_sensitivity)
+
+
+def _study_seed(seed: int | None, out: Path) -> int:
+    """The given seed, else the one a previous run stored in ``out/runs``, else drawn."""
+    import numpy as np
+
+    from abm.sweep import resume_seed
+
+    if seed is not None:
+        return seed
+    stored = resume_seed(out / "runs") if (out / "runs").exists() else None
+    return stored if stored is not None else int(np.random.SeedSequence().entropy % 2**63)
+
+
+def cmd_explore(args: argparse.Namespace) -> int:
+    from abm.explore import load_spec, run_explore
+    from abm.sweep import IncompleteSweep
+
+    spec = load_spec(args.scenario, quick=args.quick)
+    _check_out_folder(args.out)
+    seed = _study_seed(args.seed, args.out)
+    try:
+        res = run_explore(
+            args.scenario, args.out, spec=spec, replications=args.replications, seed=seed,
+            engine=args.engine, workers=args.workers, address=args.address,
+            progress=not args.no_progress,
+        )  # fmt: skip
+    except IncompleteSweep as exc:
+        print(f"abm explore: {exc}; root seed {seed}", file=sys.stderr)
+        return EXIT_FAILED
+    cols = ["rank", *spec.choices, *(c for c in res.table if c.startswith("score"))]
+    print(res.table[cols].head(args.top).to_string(index=False, float_format="{:.3g}".format))
+    print(
+        f"abm explore: {len(res.table)} readings, {res.n_runs} runs ({res.failed} failed); "
+        f"root seed {seed}; ranked table in {args.out / 'explore.csv'}"
+    )
+    return 0 if res.failed == 0 else EXIT_FAILED
+
+
+def cmd_sensitivity(args: argparse.Namespace) -> int:
+    from abm.sensitivity import parse_factor, run_sensitivity
+    from abm.sweep import IncompleteSweep
+
+    model_cls = resolve_model(args.scenario)
+    factors = [parse_factor(p) for p in args.param]
+    fixed = parse_params(args.set)
+    check_parameters(model_cls, fixed)
+    check_parameters(model_cls, {f.name.partition(".")[0]: None for f in factors})
+    _check_out_folder(args.out)
+    seed = _study_seed(args.seed, args.out)
+    try:
+        res = run_sensitivity(
+            model_cls, args.method, factors, args.out, samples=args.samples,
+            replications=args.replications, seed=seed, fixed=fixed, metrics=args.metric,
+            levels=args.levels, engine=args.engine, workers=args.workers,
+            address=args.address, progress=not args.no_progress,
+        )  # fmt: skip
+    except IncompleteSweep as exc:
+        print(f"abm sensitivity: {exc}; root seed {seed}", file=sys.stderr)
+        return EXIT_FAILED
+    key = "mu_star" if res.method == "morris" else "ST"
+    for metric, d in res.indices.groupby("metric", sort=False):
+        ranked = d.sort_values(key, ascending=False)
+        shown = ", ".join(f"{r.parameter} {getattr(r, key):.3g}" for r in ranked.itertuples())
+        print(f"  {metric}: {key} {shown}")
+    if res.skipped:
+        print(f"  left out: {', '.join(res.skipped)}")
+    print(
+        f"abm sensitivity: {res.method}, {res.n_points} points x {args.replications} seeds = "
+        f"{res.n_runs} runs ({res.failed} failed); root seed {seed}; indices in "
+        f"{args.out / 'indices.csv'}"
+    )
+    return 0 if res.failed == 0 else EXIT_FAILED
 
 
 def _add_sweep_parser(sub: Any) -> None:
