@@ -111,9 +111,12 @@ def _room_end_pattern(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def leaving_room(quick: bool = False) -> ExploreSpec:
-    """Whom a robot plays against each second, and whether traits carry across games."""
+    """Whom a robot plays against each second (every robot, as lines 6-14 say; only those it
+    would collide with; or per pair, a robot in no conflicting pair walking without a game),
+    sequential or simultaneous moves, and traits carried across games or reset."""
     choices: dict[str, list[Any]] = {
-        "conflict": ["all", "colliding"],
+        "conflict": ["all", "colliding", "pairs"],
+        "moves": ["sequential", "simultaneous"],
         "carry_traits": [True, False],
     }
     se_mean = PAPER_STD / math.sqrt(PAPER_GAMES_ROOM)
@@ -148,7 +151,7 @@ def leaving_room(quick: bool = False) -> ExploreSpec:
         to_params=dict,
         targets=targets,
         fixed={"n_games": PAPER_GAMES_ROOM},
-        replications=5 if quick else 20,
+        replications=3 if quick else 20,
         derive=_room_end_pattern,
         notes="100 games per run, as the paper's statistics.",
     )
