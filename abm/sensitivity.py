@@ -230,12 +230,10 @@ def run_sensitivity(
     replications = check_int("replications", replications, low=1, high=10_000)
     out = Path(out)
     x = sample(method, factors, samples, seed=seed, levels=levels)
+    # fixed values go into every point, so that a factor's field of a dict-valued
+    # parameter lands on top of the fixed dict instead of replacing it
     design = Sweep(
-        model,
-        dict(fixed or {}),
-        points=points(factors, x, None),
-        replications=replications,
-        seed=seed,
+        model, {}, points=points(factors, x, fixed), replications=replications, seed=seed
     )
     summary = run_sweep(design, out / "runs", **run_options)
     runs = read_results(out / "runs")
