@@ -57,7 +57,7 @@ class Factor:
 
 
 def parse_factor(text: str) -> Factor:
-    """``name=low:high`` -> a Factor; integers on both ends make an integer factor."""
+    """``name=low:high`` -> a (real) Factor; see :func:`typed_factors` for integers."""
     name, sep, span = text.partition("=")
     low, colon, high = span.partition(":")
     if not sep or not colon:
@@ -68,13 +68,24 @@ def parse_factor(text: str) -> Factor:
         raise ValueError(
             f"--param {name.strip()}: low and high must be numbers; got {span!r}"
         ) from None
-    integer = all(_is_int_text(s) for s in (low, high))
-    return Factor(name.strip(), lo, hi, integer)
+    return Factor(name.strip(), lo, hi)
 
 
-def _is_int_text(s: str) -> bool:
-    s = s.strip()
-    return s.lstrip("+-").isdigit()
+def typed_factors(model_cls: type, factors: Sequence[Factor]) -> list[Factor]:
+    """The factors, each integer where the model's default for it is an integer (a size
+    such as n_robots is sampled on whole numbers), after checking the model takes them."""
+    from dataclasses import replace
+
+    from abm.scenarios import check_parameters, model_parameters
+
+    check_parameters(model_cls, {f.name.partition(".")[0]: None for f in factors})
+    defaults = model_parameters(model_cls)
+    out = []
+    for f in factors:
+        d = defaults.get(f.name)
+        integer = isinstance(d, int) and not isinstance(d, bool)
+        out.append(replace(f, integer=integer) if integer != f.integer else f)
+    return out
 
 
 def problem(factors: Sequence[Factor]) -> dict[str, Any]:
@@ -230,6 +241,7 @@ def run_sensitivity(
     replications = check_int("replications", replications, low=1, high=10_000)
     out = Path(out)
     x = sample(method, factors, samples, seed=seed, levels=levels)
+    factors = typed_factors(_model_class(model), factors)
     # fixed values go into every point, so that a factor's field of a dict-valued
     # parameter lands on top of the fixed dict instead of replacing it
     design = Sweep(
@@ -267,6 +279,12 @@ def run_sensitivity(
     fig.savefig(result.figure, dpi=110)
     plt.close(fig)
     return result
+
+
+def _model_class(model: type | str) -> type:
+    from abm.scenarios import resolve_model
+
+    return resolve_model(model)
 
 
 #: The bookkeeping columns of a sweep's results table (abm.sweep's execute): not metrics.

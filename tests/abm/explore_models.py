@@ -12,15 +12,17 @@ from abm.validation import check_choice, check_number
 class LinearModel(ScenarioModel):
     """One step; ``y = 4 a + b`` (+ ``noise`` times a standard normal draw), ``z = a * b``.
 
-    ``settings`` is a dict-valued parameter whose field ``c`` adds ``c`` to ``y``.
+    ``settings`` is a dict-valued parameter whose field ``c`` adds ``c`` to ``y``; ``k`` is
+    an integer parameter that only reports whether it was given an int.
     """
 
-    def __init__(self, *, a=0.5, b=0.5, noise=0.0, settings=None, rng=None):
+    def __init__(self, *, a=0.5, b=0.5, noise=0.0, settings=None, k=1, rng=None):
         super().__init__(rng=rng)
         self.a = check_number("a", a)
         self.b = check_number("b", b)
         self.noise = check_number("noise", noise, low=0)
         self.c = check_number("settings.c", dict(settings or {}).get("c", 0.0))
+        self.k = k
 
     def step(self):
         self.running = False
@@ -31,6 +33,7 @@ class LinearModel(ScenarioModel):
             "y": 4 * self.a + self.b + self.c + self.noise * eps,
             "z": self.a * self.b,
             "constant": 1.0,
+            "k_is_int": float(isinstance(self.k, int)),
         }
 
 

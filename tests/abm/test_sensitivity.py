@@ -5,19 +5,37 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from explore_models import LinearModel
 
-from abm.sensitivity import Factor, analyze, parse_factor, points, run_sensitivity, sample
+from abm.sensitivity import (
+    Factor,
+    analyze,
+    parse_factor,
+    points,
+    run_sensitivity,
+    sample,
+    typed_factors,
+)
 
 MODEL = "explore_models:LinearModel"
 
 
 def test_parse_factor():
     assert parse_factor("eta=0.001:0.1") == Factor("eta", 0.001, 0.1, False)
-    assert parse_factor("n_robots=10:50") == Factor("n_robots", 10, 50, True)
+    assert parse_factor("eta=0:1") == Factor("eta", 0, 1, False)
     assert parse_factor("reading.robot_sigma=2:6").name == "reading.robot_sigma"
     for bad in ("eta", "eta=0.1", "eta=a:b", "eta=0.2:0.1", "a.b.c=0:1", "=0:1"):
         with pytest.raises(ValueError):
             parse_factor(bad)
+
+
+def test_a_factor_is_integer_where_the_models_default_is():
+    k, a, c = typed_factors(
+        LinearModel, [Factor("k", 1, 5), Factor("a", 0, 1), Factor("settings.c", 0, 1)]
+    )
+    assert (k.integer, a.integer, c.integer) == (True, False, False)
+    with pytest.raises(ValueError, match="no parameter 'kk'"):
+        typed_factors(LinearModel, [Factor("kk", 1, 5)])
 
 
 def test_points_set_top_level_and_dotted_fields():
@@ -69,7 +87,7 @@ def test_run_sensitivity_through_the_sweep_engine(tmp_path):
     assert res.n_points == 6 * 4 and res.n_runs == 48 and res.failed == 0
     idx = pd.read_csv(tmp_path / "sa" / "indices.csv")
     assert list(idx.columns) == ["parameter", "metric", "mu_star", "mu_star_conf", "sigma", "mu"]
-    assert set(idx.metric) == {"y", "z"}  # "constant" is left out
+    assert set(idx.metric) == {"y", "z"}  # "constant" and "k_is_int" (always 1) are left out
     assert res.dominant("y") == "a"
     assert (tmp_path / "sa" / "indices.png").stat().st_size > 0
     # resuming runs nothing again and gives the same indices
