@@ -17,6 +17,7 @@ TINY: dict[str, dict] = {
     "zero-sum": {"n_iterations": 30, "eta": [0.1, 1.0]},
     "leaving-room": {"n_games": 2, "max_seconds": 40, "eta": [0.01, 0.1]},
     "tracking": {"n_robots": 4, "n_courageous": [0, 2], "max_steps": 40},
+    "foraging": {"n_robots": 5, "n_steps": 20, "risk": [0.0, 0.5]},
 }
 SEEDS = [3, 4]
 MAX_STEPS = 100

@@ -31,7 +31,7 @@ def test_run_writes_collected_data(tmp_path, suffix, capsys):
     out = tmp_path / f"zs{suffix}"
     assert main(["run", "zero-sum", "-p", "n_iterations=50", "--seed", "1", "--out", str(out)]) == 0
     df = pd.read_csv(out) if suffix == ".csv" else pd.read_parquet(out)
-    assert len(df) == 50
+    assert len(df) == 51  # iteration 0, then 50 iterations
     assert {"payoff_b", "exploitability", "q_A1", "freq_B6"} <= set(df.columns)
 
 

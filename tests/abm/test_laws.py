@@ -14,13 +14,13 @@ from abm.traits import (
 )
 
 
-def _reference_run(traits, rewards_seq, acted_seq, adaptive, *, eq, eta, tol, clip):
+def _reference_run(traits, rewards_seq, acted_seq, adaptive, *, eq, eta, tol, clip, skip=True):
     """The tracking model's hand-written loop (round 1), kept here as the reference."""
     traits = traits.copy()
     prev = np.zeros_like(traits)
     has_prev = np.zeros(len(traits), dtype=bool)
     for rewards, acted in zip(rewards_seq, acted_seq, strict=True):
-        update = acted & adaptive & has_prev
+        update = acted & adaptive & has_prev if skip else acted & adaptive
         if update.any():
             reward = rewards[update]
             delta = reward - prev[update]
@@ -35,10 +35,15 @@ def _reference_run(traits, rewards_seq, acted_seq, adaptive, *, eq, eta, tol, cl
 
 
 @pytest.mark.parametrize(
-    ("law_cls", "eq", "clip"),
-    [(RelativeRewardLaw, 26, 1.0), (RelativeRewardLaw, 26, None), (RewardNormalisedLaw, 45, None)],
+    ("law_cls", "eq", "clip", "skip"),
+    [
+        (RelativeRewardLaw, 26, 1.0, True),
+        (RelativeRewardLaw, 26, None, True),
+        (RewardNormalisedLaw, 45, None, True),
+        (RewardNormalisedLaw, 45, 1.0, False),
+    ],
 )
-def test_reward_step_laws_are_bit_identical_to_the_tracking_loop(law_cls, eq, clip):
+def test_reward_step_laws_are_bit_identical_to_the_tracking_loop(law_cls, eq, clip, skip):
     rng = np.random.default_rng(5)
     n = 40
     traits = normalize_traits(rng.random((n, 3)))
@@ -46,9 +51,9 @@ def test_reward_step_laws_are_bit_identical_to_the_tracking_loop(law_cls, eq, cl
     acted_seq = [rng.random(n) < 0.8 for _ in range(30)]
     adaptive = rng.random(n) < 0.9
     expected = _reference_run(
-        traits, rewards_seq, acted_seq, adaptive, eq=eq, eta=0.3, tol=1e-9, clip=clip
+        traits, rewards_seq, acted_seq, adaptive, eq=eq, eta=0.3, tol=1e-9, clip=clip, skip=skip
     )
-    law = law_cls(eta=0.3, tol=1e-9, clip=clip)
+    law = law_cls(eta=0.3, tol=1e-9, clip=clip, skip_first=skip)
     ours = traits.copy()
     for rewards, acted in zip(rewards_seq, acted_seq, strict=True):
         law.update(ours, rewards, where=acted, adapt=adaptive)
