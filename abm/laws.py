@@ -36,7 +36,7 @@ from abm.validation import check_bool, check_choice, check_number
 
 def reward_drift(gamma: np.ndarray, reward: np.ndarray) -> np.ndarray:
     """Drift F(gamma, E) = E: the reward itself moves the traits.  # eq. (5), Algorithm 3 l. 13"""
-    return np.broadcast_to(np.asarray(reward, dtype=float), np.shape(gamma))
+    return np.asarray(reward, dtype=float)  # broadcast against gamma by eq. (5)
 
 
 #: Named drifts F(gamma, E) for :class:`DriftLaw`.

@@ -24,20 +24,19 @@ def _swarm_traits(model: mesa.Model, name: str, agents: Callable | None) -> np.n
     )
 
 
-def _mean(name: str, agents: Callable | None) -> Callable[[mesa.Model], float]:
-    def mean(model: mesa.Model) -> float:
-        values = _swarm_traits(model, name, agents)
-        return float(values.mean()) if values.size else math.nan
+def _statistic(
+    name: str, column: int, agents: Callable | None, array: str | None, how: str
+) -> Callable[[mesa.Model], float]:
+    def statistic(model: mesa.Model) -> float:
+        if array is not None:
+            values = np.asarray(getattr(model, array))[:, column]
+        else:
+            values = _swarm_traits(model, name, agents)
+        if not values.size:
+            return math.nan
+        return float(values.mean() if how == "mean" else values.std())
 
-    return mean
-
-
-def _std(name: str, agents: Callable | None) -> Callable[[mesa.Model], float]:
-    def std(model: mesa.Model) -> float:
-        values = _swarm_traits(model, name, agents)
-        return float(values.std()) if values.size else math.nan
-
-    return std
+    return statistic
 
 
 def _agent_trait(name: str) -> Callable[[Any], float]:
@@ -50,17 +49,24 @@ def _agent_trait(name: str) -> Callable[[Any], float]:
 
 
 def trait_model_reporters(
-    trait_names: Sequence[str], *, agents: Callable[[mesa.Model], Any] | None = None
+    trait_names: Sequence[str],
+    *,
+    agents: Callable[[mesa.Model], Any] | None = None,
+    array: str | None = None,
 ) -> dict[str, Callable[[mesa.Model], float]]:
     """``{"mean_<t>": ..., "std_<t>": ...}`` over the model's PersonalityAgents.
 
     ``agents`` (``model -> iterable``) narrows the group, e.g. to the robots still
     active; agents without a trait are left out of its mean. An empty group gives NaN.
+    ``array`` instead names a model attribute holding the swarm's ``(N, n)`` trait array
+    (columns in ``trait_names`` order): one vectorised read, for large swarms.
     """
+    if agents is not None and array is not None:
+        raise ValueError("trait reporters take agents= or array=, not both")
     out: dict[str, Callable[[mesa.Model], float]] = {}
-    for name in trait_names:
-        out[f"mean_{name}"] = _mean(name, agents)
-        out[f"std_{name}"] = _std(name, agents)
+    for k, name in enumerate(trait_names):
+        out[f"mean_{name}"] = _statistic(name, k, agents, array, "mean")
+        out[f"std_{name}"] = _statistic(name, k, agents, array, "std")
     return out
 
 
@@ -75,13 +81,14 @@ def trait_reporters(
     model_reporters: dict[str, Any] | None = None,
     agent_reporters: dict[str, Any] | None = None,
     agents: Callable[[mesa.Model], Any] | None = None,
+    array: str | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Keyword arguments for ``mesa.DataCollector``: the standard trait reporters merged
     with a scenario's own, refusing any name used twice (in either dict or across them).
 
     >>> dc = mesa.DataCollector(**trait_reporters(["bold"], model_reporters={"food": "food"}))
     """
-    model_out = trait_model_reporters(trait_names, agents=agents)
+    model_out = trait_model_reporters(trait_names, agents=agents, array=array)
     agent_out = trait_agent_reporters(trait_names)
     for own, std in ((model_reporters or {}, model_out), (agent_reporters or {}, agent_out)):
         for key, reporter in own.items():

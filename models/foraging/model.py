@@ -105,6 +105,7 @@ class ForagingModel(ScenarioModel):
         self.datacollector = DataCollector(
             **trait_reporters(
                 TRAIT_NAMES,
+                array="traits",
                 model_reporters={
                     "food_eaten": lambda m: float(m.rewards[:, 0].sum()),
                     "hits": lambda m: sum(r.hit for r in m.robots),

@@ -166,7 +166,10 @@ class LeavingRoomModel(ScenarioModel):
         }
         self.datacollector = mesa.DataCollector(
             **trait_reporters(
-                TRAIT_NAMES, model_reporters=reporters, agent_reporters=agent_reporters
+                TRAIT_NAMES,
+                array="traits",
+                model_reporters=reporters,
+                agent_reporters=agent_reporters,
             ),
             tables={"games": _game_columns()},
         )

@@ -55,3 +55,14 @@ def test_group_can_be_narrowed_and_empty_group_is_nan():
     assert math.isnan(rep["model_reporters"]["mean_bold"](model))
     everyone = trait_reporters(["bold"])["model_reporters"]["std_bold"](model)
     assert everyone == pytest.approx(np.std([0.2, 0.6]))
+
+
+def test_array_source_gives_the_same_numbers():
+    model = _model()
+    model.traits = np.array([[a.bold, a.shy] for a in model.agents if isinstance(a, Bot)])
+    by_agents = trait_reporters(Bot.trait_names)["model_reporters"]
+    by_array = trait_reporters(Bot.trait_names, array="traits")["model_reporters"]
+    for key in by_agents:
+        assert by_array[key](model) == pytest.approx(by_agents[key](model), abs=1e-15)
+    with pytest.raises(ValueError, match="not both"):
+        trait_reporters(["bold"], array="traits", agents=lambda m: m.agents)
