@@ -1,8 +1,10 @@
 """A framework for agent-based models of robot swarms driven by personality traits.
 
 Built on Mesa. Implements the building blocks of Givigi & Schwartz, "Swarm Robot Systems
-Based on the Evolution of Personality Traits": trait vectors and their adaptation laws,
-Boltzmann action choice, matrix-game tools, and the machinery to run, sweep and report.
+Based on the Evolution of Personality Traits": the personality agent, adaptation laws and
+choice rules as objects, standard trait reporters, matrix-game tools, a generic browser
+page (``abm.viz``), and the machinery to run, sweep and report. docs/writing-a-scenario.md
+shows how a scenario composes them.
 """
 
 from abm.agent import PersonalityAgent

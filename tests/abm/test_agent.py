@@ -184,3 +184,28 @@ def test_round1_positional_form_still_accepted():
     # The tracking robot calls PersonalityAgent.__init__(self, model, traits, ...).
     agent = PersonalityAgent(mesa.Model(rng=0), [1.0, 3.0], trait_names=["a", "b"])
     assert agent.trait_dict() == {"a": 1.0, "b": 3.0}
+
+
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_finite = st.floats(-1e6, 1e6, allow_nan=False)
+
+
+@given(
+    st.lists(_finite, min_size=3, max_size=3), _finite, st.lists(_finite, min_size=3, max_size=3)
+)
+def test_every_public_write_keeps_a_normalised_agent_on_the_simplex(vector, one, reward):
+    from abm.laws import DriftLaw
+
+    robot = Robot(mesa.Model(rng=0), traits=[1.0, 1.0, 1.0], normalized=True)
+    for write in (
+        lambda: setattr(robot, "traits", vector),
+        lambda: robot.set_traits(vector),
+        lambda: setattr(robot, "fear", one),
+        lambda: robot.set_trait("courage", one),
+        lambda: robot.adapt(DriftLaw(eta=0.5, drift="reward"), np.array(reward)),
+    ):
+        write()
+        assert np.all(robot.traits >= 0)
+        assert abs(robot.traits.sum() - 1.0) <= 1e-12
