@@ -41,9 +41,10 @@ def _statistic(
 
 def _agent_trait(name: str) -> Callable[[Any], float]:
     def value(agent: Any) -> float:
-        if isinstance(agent, PersonalityAgent) and name in agent.trait_names:
+        try:
             return agent.trait(name)
-        return math.nan  # an agent without this trait (another type, another player)
+        except (AttributeError, ValueError):  # an agent without it (other type or player)
+            return math.nan
 
     return value
 
