@@ -91,8 +91,11 @@ class PersonalityAgent(mesa.Agent):
         **kwargs: Any,
     ) -> None:
         if traits is None and len(args) == 2 and isinstance(args[0], mesa.Model):
-            # Round-1 form PersonalityAgent.__init__(self, model, traits): still accepted.
-            args, traits = args[:1], args[1]
+            mro = type(self).__mro__
+            if mro[mro.index(PersonalityAgent) + 1] is mesa.Agent:
+                # Round-1 form PersonalityAgent.__init__(self, model, traits), where the
+                # next class (mesa.Agent) could take no second argument: still accepted.
+                args, traits = args[:1], args[1]
         super().__init__(*args, **kwargs)
         if trait_names is not None:
             self.trait_names = tuple(trait_names)
