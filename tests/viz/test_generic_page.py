@@ -35,7 +35,7 @@ def test_sidebar_comes_from_declared_ranges_then_validation_then_defaults():
     assert inputs["regrowth"]["min"] == 0.0 and inputs["regrowth"]["max"] == 1.0
     assert inputs["learn"] == {"type": "Checkbox", "value": True, "label": "learn"}
     room = parameter_inputs(LeavingRoomModel)
-    assert room["conflict"]["values"] == ["all", "colliding"]
+    assert room["conflict"]["values"] == ["all", "colliding", "pairs"]
     assert "initial_traits" not in room and "payoff_x" not in room  # arrays: model default
     # eta in (0, 1]: an open end moves in by one step, so every slider value is valid
     eta = parameter_inputs(ZeroSumGameModel)["eta"]
