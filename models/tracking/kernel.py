@@ -15,6 +15,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from abm.swarm import COHESION_MEASURES, cohesion_measures
+
 # ---- robot states (Swarm.state) ------------------------------------------------------------
 WAITING, ACTIVE, RETURNING, HOME = 0, 1, 2, 3
 STATE_NAMES = ("waiting", "active", "returning", "home")
@@ -457,3 +459,58 @@ def tracking_step(par, pos, near, table, flags, draws):
         arrived += flags[i, F_ARRIVED]
         active += flags[i, F_STATE] == ACTIVE
     return shot, arrived, active
+
+
+# ---- observation -------------------------------------------------------------------------------
+#: Model-level values of one observation, in the order observe_swarm writes them.
+OBSERVED = (
+    "n_waiting",
+    "n_active",
+    "n_returning",
+    "n_home",
+    "mean_courage",
+    "mean_fear",
+    "mean_cooperation",
+    *COHESION_MEASURES,
+)
+#: Per-robot values of one observation (columns of the agent block), in order.
+AGENT_VALUES = ("courage", "fear", "cooperation", "state", "x", "y", "utility", "action")
+
+
+@njit(cache=True, error_model="numpy")
+def observe_swarm(pos, table, flags, n_home, radius, row, block):
+    """One observation: counts by state, mean traits and cohesion of the active robots
+    (abm.swarm.cohesion_measures, robots linked closer than ``radius``) into ``row``, and
+    each robot's traits, state, position, utility and action into ``block``. ``n_home``
+    counts the robots that came home (robots stopped by the cap are home but not counted).
+    """
+    n = pos.shape[0]
+    counts = np.zeros(4)
+    means = np.zeros(3)
+    active = np.empty((n, 2))
+    m = 0
+    for i in range(n):
+        s = flags[i, F_STATE]
+        counts[s] += 1.0
+        if s == ACTIVE:
+            active[m, 0] = pos[i, 0]
+            active[m, 1] = pos[i, 1]
+            m += 1
+            for k in range(3):
+                means[k] += table[i, C_TRAITS + k]
+        for k in range(3):
+            block[i, k] = table[i, C_TRAITS + k]
+        block[i, 3] = s
+        block[i, 4] = pos[i, 0]
+        block[i, 5] = pos[i, 1]
+        block[i, 6] = table[i, C_UTILITY]
+        a = flags[i, F_ACTION]
+        block[i, 7] = math.nan if a == NO_ACTION else a
+    for k in range(3):
+        row[k] = counts[k]
+    row[3] = n_home
+    for k in range(3):
+        row[4 + k] = means[k] / m if m > 0 else math.nan
+    coh = cohesion_measures(active[:m], radius)
+    for k in range(4):
+        row[7 + k] = coh[k]

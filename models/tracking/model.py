@@ -8,18 +8,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from functools import partial
 from typing import Any
 
-import mesa
 import numpy as np
 import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace
 from mesa.time import Priority
 
+from abm.collect import ArrayCollector
 from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
 from abm.model import ScenarioModel
-from abm.swarm import cohesion
+from abm.swarm import COHESION_MEASURES
 from abm.traits import DENOMINATOR_TOL, normalize_traits
 from abm.validation import check_bool, check_choice, check_int, check_number
 from models.tracking import kernel as K
@@ -227,8 +226,6 @@ class TargetTrackingModel(ScenarioModel):
         self._n_launched = 0
         self._n_home = 0
         self._n_active = 0
-        self._cohesion_log: list[dict[str, float]] = []
-        self._obs: dict[str, float] = {}
 
         # Events: robot i (0-based) leaves after step i, so it first moves in step i + 1.
         for robot in self.robots[: self.max_seconds]:
@@ -237,18 +234,13 @@ class TargetTrackingModel(ScenarioModel):
             self.end_mission, at=self.max_seconds, priority=Priority.LOW
         )
 
-        self.datacollector = mesa.DataCollector(
-            model_reporters={k: partial(_observed, k) for k in MODEL_REPORTERS},
-            agent_reporters={
-                "courage": "courage",
-                "fear": "fear",
-                "cooperation": "cooperation",
-                "state": "state_name",
-                "x": "x",
-                "y": "y",
-                "utility": "last_utility",
-                "action": "last_action",
-            },
+        #: Per-step records in preallocated arrays, filled by the compiled observe_swarm.
+        self.datacollector = ArrayCollector(
+            MODEL_REPORTERS,
+            AGENT_REPORTERS,
+            [r.unique_id for r in self.robots],
+            self._observe_into,
+            capacity=self._expected_collections(),
         )
         self.running = True
         self._collect()
@@ -342,27 +334,26 @@ class TargetTrackingModel(ScenarioModel):
             self.courage_by_robots_left[left] = float(self.traits[self.swarm.active, 0].mean())
 
     # ---- observation -----------------------------------------------------------------
+    def _observe_into(self, row: np.ndarray, block: np.ndarray) -> None:
+        sw = self.swarm
+        K.observe_swarm(
+            sw.positions, sw.table, sw.flags, self._n_home, 2.0 * self.reading.robot_sigma,
+            row, block,
+        )  # fmt: skip
+
     def observe(self) -> dict[str, float]:
         """The model reporters' values now: robot counts, mean traits of the active robots
         and the cohesion measures of their positions (``mean_*`` columns of the collector)."""
-        state = self.swarm.state
-        active = state == K.ACTIVE
-        pos = self.space.agent_positions[active]
-        obs = {
-            "n_waiting": float(np.count_nonzero(state == K.WAITING)),
-            "n_active": float(active.sum()),
-            "n_returning": float(np.count_nonzero(state == K.RETURNING)),
-            "n_home": float(self._n_home),
-        }
-        for k, name in enumerate(TRAIT_NAMES):
-            obs[f"mean_{name}"] = float(self.traits[active, k].mean()) if active.any() else math.nan
-        obs.update(cohesion(pos, 2.0 * self.reading.robot_sigma))
-        return obs
+        row = np.empty(len(MODEL_REPORTERS))
+        self._observe_into(row, np.empty((self.n_robots, len(AGENT_REPORTERS))))
+        return dict(zip(MODEL_REPORTERS, row.tolist(), strict=True))
+
+    def _expected_collections(self) -> int:
+        """Collections a typical mission makes (the collector grows past it if needed)."""
+        steps = min(self.max_seconds, 8 * self.n_robots + 200)
+        return 2 + (steps // self.collect_every if self.collect_every else 0)
 
     def _collect(self) -> None:
-        self._obs = obs = self.observe()
-        if obs["n_active"] >= 2:
-            self._cohesion_log.append({k: obs[k] for k in COHESION})
         self.datacollector.collect(self)
 
     def mission_metrics(self) -> dict[str, Any]:
@@ -381,9 +372,12 @@ class TargetTrackingModel(ScenarioModel):
             col = rows[:, k]
             out[f"{name}_mean"] = float(col.mean()) if len(col) else math.nan
             out[f"{name}_std"] = float(col.std()) if len(col) else math.nan
-        for key in COHESION:
-            vals = [c[key] for c in self._cohesion_log]
-            out[f"{key}_mean"] = float(np.mean(vals)) if vals else math.nan
+        # cohesion of every collection with at least two robots out
+        dc = self.datacollector
+        huddled = dc.model_column("n_active") >= 2
+        for key in COHESION_MEASURES:
+            vals = dc.model_column(key)[huddled]
+            out[f"{key}_mean"] = float(np.mean(vals)) if len(vals) else math.nan
         out["n_shot"] = len(self.shots)
         out["n_capped"] = sum(r.capped for r in self.robots)
         out["n_never_launched"] = self.n_robots - len(launched)
@@ -423,17 +417,16 @@ class TargetTrackingModel(ScenarioModel):
         return asdict(self.reading)
 
 
-COHESION = ("n_clusters", "largest_cluster_fraction", "nn_distance", "spread")
-MODEL_REPORTERS = (
-    "n_waiting",
-    "n_active",
-    "n_returning",
-    "n_home",
-    *(f"mean_{name}" for name in TRAIT_NAMES),
-    *COHESION,
-)
-
-
-def _observed(key: str, model: TargetTrackingModel) -> float:
-    """Model reporter: one value of the model's last observation."""
-    return model._obs[key]
+#: Model-level columns of the collector (kernel.OBSERVED: counts, mean_* traits, cohesion).
+MODEL_REPORTERS = K.OBSERVED
+#: Agent-level columns (the robots' rows of the kernel's agent block) and their kinds.
+AGENT_REPORTERS = {
+    "courage": "float",
+    "fear": "float",
+    "cooperation": "float",
+    "state": K.STATE_NAMES,
+    "x": "float",
+    "y": "float",
+    "utility": "float",
+    "action": "int",
+}

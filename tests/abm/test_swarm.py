@@ -1,8 +1,10 @@
-"""Swarm cohesion measures: clusters (networkx), nearest-neighbour distance, spread."""
+"""Swarm cohesion measures: clusters, nearest-neighbour distance, spread (compiled, and
+equal to the networkx / scipy definitions)."""
 
 import math
 
 import numpy as np
+import pytest
 
 from abm.swarm import (
     clusters,
@@ -45,3 +47,50 @@ def test_degenerate_sets_give_nan_not_errors():
         "nn_distance": 0.0,
         "spread": 0.0,
     }
+
+
+# ---- the compiled measures are the networkx / scipy definitions --------------------------
+def _reference_cohesion(pos, radius):
+    """Round 1's implementation: networkx components of a pdist graph, pdist minima."""
+    import networkx as nx
+    from scipy.spatial.distance import pdist, squareform
+
+    n = len(pos)
+    g = nx.Graph()
+    g.add_nodes_from(range(n))
+    if n > 1:
+        i, j = np.nonzero(np.triu(squareform(pdist(pos)) < radius, k=1))
+        g.add_edges_from(zip(i.tolist(), j.tolist(), strict=True))
+    comps = sorted(nx.connected_components(g), key=lambda c: (-len(c), min(c)))
+    if n >= 2:
+        d = squareform(pdist(pos))
+        np.fill_diagonal(d, np.inf)
+        nn = float(d.min(axis=1).mean())
+    else:
+        nn = math.nan
+    spread_ = float(np.linalg.norm(pos - pos.mean(axis=0), axis=1).mean()) if n else math.nan
+    return comps, {
+        "n_clusters": float(len(comps)),
+        "largest_cluster_fraction": len(comps[0]) / n if comps else math.nan,
+        "nn_distance": nn,
+        "spread": spread_,
+    }
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 3, 7, 20, 150])
+@pytest.mark.parametrize("scale", [0.5, 4.0, 30.0])
+def test_compiled_cohesion_equals_the_networkx_reference(n, scale):
+    rng = np.random.default_rng(n * 100 + int(scale))
+    pos = rng.normal(scale=scale, size=(n, 2))
+    if n >= 4:
+        pos[1] = pos[0]  # coincident robots
+        pos[3] = pos[2] + (8.0, 0.0)  # a pair exactly at the radius: not linked
+    comps, ref = _reference_cohesion(pos, 8.0)
+    ours = cohesion(pos, 8.0)
+    assert ours.keys() == ref.keys()
+    for key, value in ref.items():
+        if math.isnan(value):
+            assert math.isnan(ours[key]), key
+        else:
+            assert math.isclose(ours[key], value, rel_tol=1e-12, abs_tol=1e-12), key
+    assert clusters(pos, 8.0) == comps

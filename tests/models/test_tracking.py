@@ -8,6 +8,7 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -420,3 +421,111 @@ def test_contiguous_position_copies_follow_the_space_and_outside_moves():
     waiting.position = np.array([5.0, -7.0])
     model.step()
     assert (near[0, waiting.index], near[1, waiting.index]) == (5.0, -7.0)
+
+
+# ---- array-backed collection is the plain DataCollector's ----------------------------------
+def _plain_collector():
+    """Round 1's collector: one Mesa reporter per value, cohesion by networkx and scipy."""
+    import mesa
+    from scipy.spatial.distance import pdist, squareform
+
+    from abm.swarm import proximity_graph
+
+    def active_positions(m):
+        return m.space.agent_positions[[r.state is RobotState.ACTIVE for r in m.robots]]
+
+    def count(state):
+        return lambda m: float(sum(r.state is state for r in m.robots))
+
+    def mean_trait(k):
+        def reporter(m):
+            active = np.array([r.state is RobotState.ACTIVE for r in m.robots])
+            return float(m.traits[active, k].mean()) if active.any() else math.nan
+
+        return reporter
+
+    def n_clusters(m):
+        return float(len(list(nx.connected_components(proximity_graph(active_positions(m), 8)))))
+
+    def largest(m):
+        pos = active_positions(m)
+        comps = list(nx.connected_components(proximity_graph(pos, 8)))
+        return max(map(len, comps)) / len(pos) if len(pos) else math.nan
+
+    def nn(m):
+        pos = active_positions(m)
+        if len(pos) < 2:
+            return math.nan
+        d = squareform(pdist(pos))
+        np.fill_diagonal(d, np.inf)
+        return float(d.min(axis=1).mean())
+
+    def spread(m):
+        pos = active_positions(m)
+        if not len(pos):
+            return math.nan
+        return float(np.linalg.norm(pos - pos.mean(axis=0), axis=1).mean())
+
+    import networkx as nx
+
+    return mesa.DataCollector(
+        model_reporters={
+            "n_waiting": count(RobotState.WAITING),
+            "n_active": count(RobotState.ACTIVE),
+            "n_returning": count(RobotState.RETURNING),
+            "n_home": lambda m: float(m._n_home),
+            "mean_courage": mean_trait(0),
+            "mean_fear": mean_trait(1),
+            "mean_cooperation": mean_trait(2),
+            "n_clusters": n_clusters,
+            "largest_cluster_fraction": largest,
+            "nn_distance": nn,
+            "spread": spread,
+        },
+        agent_reporters={
+            "courage": "courage",
+            "fear": "fear",
+            "cooperation": "cooperation",
+            "state": "state_name",
+            "x": "x",
+            "y": "y",
+            "utility": "last_utility",
+            "action": "last_action",
+        },
+    )
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [dict(n_robots=8, shot_model="eq47"), dict(n_robots=12, max_seconds=40, collect_every=3)],
+)
+def test_array_collector_frames_equal_the_plain_datacollectors(kw):
+    model = TargetTrackingModel(rng=5, **kw)
+    plain = _plain_collector()
+    plain.collect(model)
+    own = model._collect
+
+    def both():
+        own()
+        plain.collect(model)
+
+    model._collect = both
+    model.run()
+    dc = model.datacollector
+    ours, theirs = dc.get_model_vars_dataframe(), plain.get_model_vars_dataframe()
+    assert list(ours.columns) == list(theirs.columns) and len(ours) == len(theirs) > 2
+    pd.testing.assert_frame_equal(ours, theirs, rtol=1e-12)
+    pd.testing.assert_frame_equal(
+        dc.get_agent_vars_dataframe(), plain.get_agent_vars_dataframe(), rtol=1e-12
+    )
+    assert dc._collection_steps == plain._collection_steps
+    assert dc._agent_records.keys() == plain._agent_records.keys()
+    last = max(plain._agent_records)
+    for mine, old in zip(dc._agent_records[last], plain._agent_records[last], strict=True):
+        assert mine[:2] == old[:2] and mine[5] == old[5]  # time, id, state label
+        np.testing.assert_allclose(
+            [np.nan if v is None else v for v in mine[2:5] + mine[6:]],
+            [np.nan if v is None else v for v in old[2:5] + old[6:]],
+            rtol=1e-12,
+        )
+    assert dc.model_vars.keys() == plain.model_vars.keys()
