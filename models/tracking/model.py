@@ -228,7 +228,8 @@ class TargetTrackingModel(ScenarioModel):
         self._n_active = 0
 
         # Events: robot i (0-based) leaves after step i, so it first moves in step i + 1.
-        for robot in self.robots[: self.max_seconds]:
+        self._n_launch_events = min(n, self.max_seconds)
+        for robot in self.robots[: self._n_launch_events]:
             self.schedule_event(robot.launch, at=robot.index, priority=Priority.LOW)
         self._cap_event = self.schedule_event(
             self.end_mission, at=self.max_seconds, priority=Priority.LOW
@@ -321,10 +322,14 @@ class TargetTrackingModel(ScenarioModel):
             for i in np.flatnonzero(swarm.flags[:, K.F_ARRIVED]).tolist():
                 self.robots[i].arrived_home()
         self._note_robots_left()
-        if self.collect_every and self.steps % self.collect_every == 0:
-            self.schedule_event(self._collect, at=self.time, priority=Priority.LOW)
-        elif not self.running or self._n_home == self.n_robots or self.steps >= self.max_seconds:
-            self.schedule_event(self._collect, at=self.time, priority=Priority.LOW)
+        last = not self.running or self._n_home == self.n_robots or self.steps >= self.max_seconds
+        if (self.collect_every and self.steps % self.collect_every == 0) or last:
+            # after this time's launch, shot and end-of-mission events; with none pending
+            # now, collecting at once is the same and saves scheduling an event
+            if n_shot or last or self.steps < self._n_launch_events:
+                self.schedule_event(self._collect, at=self.time, priority=Priority.LOW)
+            else:
+                self._collect()
 
     def _note_robots_left(self) -> None:
         if self._n_launched < self.n_robots:
