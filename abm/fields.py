@@ -74,8 +74,11 @@ def summed_gradient(
 def unit_vector(v: np.ndarray) -> np.ndarray:
     """v / |v| for plane vectors ``(..., 2)``, and the zero vector where |v| = 0.  # eq. (39)-(40)
 
-    The norm is ``hypot`` so that vectors as small as 1e-300 still come out of unit length.
+    Each vector is first divided by its largest component, so that vectors of any size,
+    subnormal ones included (whose norm rounds to a single ulp), come out of unit length.
     """
     v = np.asarray(v, dtype=float)
-    n = np.hypot(v[..., 0], v[..., 1])[..., None]
-    return np.where(n > 0, v / np.where(n > 0, n, 1.0), 0.0)
+    m = np.abs(v).max(axis=-1, keepdims=True)
+    w = v / np.where(m > 0, m, 1.0)  # components in [-1, 1], the largest +-1
+    n = np.hypot(w[..., 0], w[..., 1])[..., None]
+    return np.where(m > 0, w / np.where(m > 0, n, 1.0), 0.0)
