@@ -150,7 +150,7 @@ def main() -> None:
     print(f"  20-robot eq47 mission: {off:.2f} ms collection off, {on:.2f} ms per-step collection")
     print("    (targets <= 1 ms and <= 2 ms)")
     lit = mission_ms(20, 30, 0, "literal")
-    print(f"  same, literal reading (retrace legs home in Python): {lit:.2f} ms collection off")
+    print(f"  same, literal reading (retraced homecoming, longer missions): {lit:.2f} ms")
 
     floor_ns = floor_ns_per_pair()
     sizes, ms = [], []

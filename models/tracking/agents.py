@@ -16,7 +16,7 @@ from mesa.time import Priority
 
 from abm.agent import PersonalityAgent
 from abm.traits import normalize_traits
-from models.tracking.kernel import HOME_TOL, NO_ACTION, STATE_NAMES
+from models.tracking.kernel import NO_ACTION, STATE_NAMES
 
 if TYPE_CHECKING:
     from models.tracking.kernel import Swarm
@@ -65,8 +65,6 @@ class Robot(ContinuousSpaceAgent, PersonalityAgent):
         self.shot_step: int | None = None
         self.traits_at_shot: np.ndarray | None = None
         self.capped = False
-        #: The outward track, kept only by the "retrace" return path.
-        self.track: list[complex] = []
 
     def bind_swarm(self, swarm: Swarm) -> None:
         """Make this robot's traits and results rows of the swarm's arrays."""
@@ -107,6 +105,12 @@ class Robot(ContinuousSpaceAgent, PersonalityAgent):
     @state.setter
     def state(self, value: RobotState) -> None:
         self.swarm.state[self.index] = STATES.index(value)
+
+    @property
+    def track(self) -> list[complex]:
+        """The outward track still to retrace ("retrace" return path; else empty)."""
+        pts = self.swarm.track[self.index, : self.swarm.track_len[self.index]]
+        return [complex(x, y) for x, y in pts.tolist()]
 
     @property
     def state_name(self) -> str:
@@ -157,8 +161,10 @@ class Robot(ContinuousSpaceAgent, PersonalityAgent):
         self.state = RobotState.ACTIVE
         self.launch_step = m.steps + 1
         self.swarm.mask[self.index] = 1.0
-        if m.reading.return_path == "retrace":
-            self.track = [self.z]
+        if m.reading.return_path == "retrace":  # the track starts at the base
+            self.swarm.reserve_track(1)
+            self.swarm.track[self.index, 0] = self.swarm.positions[self.index]
+            self.swarm.track_len[self.index] = 1
 
     def shot_down(self) -> None:
         """Shot in this step (the kernel left the estimate): log it after the adaptation."""
@@ -189,22 +195,9 @@ class Robot(ContinuousSpaceAgent, PersonalityAgent):
             self.set_traits(normalize_traits(bumped))  # eq. (4)
 
     def arrived_home(self) -> None:
-        """Back at the base (the kernel's straight leg or the retraced track ended)."""
-        self.track = []
+        """Back at the base (the kernel's straight leg or the end of the retraced track)."""
         self.home_step = self.model.steps
         self.model.robot_home(self)
-
-    def retrace_step(self) -> None:
-        """The "retrace" return path: step back to the previous point of the outward track."""
-        m = self.model
-        self.track.pop()
-        z_new = self.track[-1] if self.track else m.base
-        if abs(z_new - m.base) <= HOME_TOL * m.reading.speed:  # a track point on the base
-            z_new = m.base
-        self.swarm.positions[self.index] = (z_new.real, z_new.imag)
-        if z_new == m.base:
-            self.state = RobotState.HOME
-            self.arrived_home()
 
 
 #: RobotState by the swarm's state code (models.tracking.kernel.WAITING ...).

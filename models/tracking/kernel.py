@@ -69,6 +69,10 @@ class Swarm:
         self.flags = np.zeros((n, N_FLAGS), dtype=np.int64)
         self.params = np.zeros(N_PARAMS)
         self.draws = np.zeros((n, 2))
+        #: The "retrace" return path's outward tracks: robot i's points are
+        #: track[i, :track_len[i]] (grown by :meth:`reserve_track`; one point otherwise).
+        self.track = np.zeros((n, 1, 2))
+        self.track_len = np.zeros(n, dtype=np.int64)
         self.traits = self.table[:, C_TRAITS : C_TRAITS + 3]
         self.rewards = self.table[:, C_REWARD : C_REWARD + 3]
         self.prev_rewards = self.table[:, C_PREV : C_PREV + 3]
@@ -87,10 +91,27 @@ class Swarm:
         """Boolean mask of the robots out looking for the target."""
         return self.state == ACTIVE
 
+    def reserve_track(self, points: int) -> None:
+        """Room for ``points`` track points per robot (doubling, contents kept)."""
+        cap = self.track.shape[1]
+        if points > cap:
+            track = np.zeros((self.n, max(points, 2 * cap), 2))
+            track[:, :cap] = self.track
+            self.track = track
+
     def step(self) -> tuple[int, int, int]:
         """One compiled step over the current draws: (robots shot, arrived home, active)."""
+        if self.params[P_STRAIGHT] == 0.0:  # a track may grow by one point in this step
+            self.reserve_track(int(self.track_len.max()) + 1)
         return tracking_step(
-            self.params, self.positions, self.near, self.table, self.flags, self.draws
+            self.params,
+            self.positions,
+            self.near,
+            self.table,
+            self.flags,
+            self.draws,
+            self.track,
+            self.track_len,
         )
 
 
@@ -262,7 +283,7 @@ def _project(gx, gy, ux, uy, raw, floor):
 
 
 @njit(cache=True, error_model="numpy")
-def explore(par, pos, near, table, flags, draws, i, w):
+def explore(par, pos, near, table, flags, draws, track, track_len, i, w):
     """One pass of Algorithm 4, steps 6-11 and 14-15, for active robot i.
 
     Leaves the rewards of the chosen action in the table (the traits adapt after all robots
@@ -337,6 +358,11 @@ def explore(par, pos, near, table, flags, draws, i, w):
     ny = py + sign * uy * par[P_SPEED]
     _place(pos, near, i, nx, ny)
     flags[i, F_MOVED] = 1
+    if par[P_STRAIGHT] == 0.0:  # "retrace": remember the outward track
+        k = track_len[i]
+        track[i, k, 0] = nx
+        track[i, k, 1] = ny
+        track_len[i] = k + 1
     if par[P_AFTER_MOVE] != 0.0:
         if par[P_SHOT_GRADIENT] != 0.0:  # eq. (46)-(47) at the new point
             t2, tgx, tgy = target_field(par, nx, ny)
@@ -385,6 +411,24 @@ def head_home_straight(par, pos, near, flags, i):
 
 
 @njit(cache=True, error_model="numpy")
+def head_home_retrace(par, pos, near, flags, track, track_len, i):
+    """Step back to the previous point of the outward track (the base when none is left);
+    a track point within HOME_TOL of one step from the base is the base."""
+    k = track_len[i] - 1
+    x = track[i, k - 1, 0] if k > 0 else 0.0
+    y = track[i, k - 1, 1] if k > 0 else 0.0
+    if math.hypot(x, y) <= HOME_TOL * par[P_SPEED]:
+        x = 0.0
+        y = 0.0
+    _place(pos, near, i, x, y)
+    track_len[i] = max(k, 0)
+    if x == 0.0 and y == 0.0:
+        track_len[i] = 0
+        flags[i, F_STATE] = HOME
+        flags[i, F_ARRIVED] = 1
+
+
+@njit(cache=True, error_model="numpy")
 def adapt_traits(par, table, flags):
     """Steps 12-13 for every robot that moved: eq. (26) or (45), then eq. (44) and (4).
 
@@ -430,11 +474,11 @@ def adapt_traits(par, table, flags):
 
 
 @njit(cache=True, error_model="numpy")
-def tracking_step(par, pos, near, table, flags, draws):
+def tracking_step(par, pos, near, table, flags, draws, track, track_len):
     """Algorithm 4, steps 5-16: every robot in turn, then the traits adapt.
 
-    Active robots explore; returning robots head home in a straight line (a "retrace"
-    reading leaves them to the model). Returns (robots shot, robots arrived, robots active).
+    Active robots explore; returning robots head home, in a straight line or back along
+    their track (Reading.return_path). Returns (robots shot, arrived home, active).
     """
     n = pos.shape[0]
     w = np.empty(n)
@@ -449,9 +493,12 @@ def tracking_step(par, pos, near, table, flags, draws):
     for i in range(n):
         s = flags[i, F_STATE]
         if s == ACTIVE:
-            explore(par, pos, near, table, flags, draws, i, w)
-        elif s == RETURNING and straight:
-            head_home_straight(par, pos, near, flags, i)
+            explore(par, pos, near, table, flags, draws, track, track_len, i, w)
+        elif s == RETURNING:
+            if straight:
+                head_home_straight(par, pos, near, flags, i)
+            else:
+                head_home_retrace(par, pos, near, flags, track, track_len, i)
     adapt_traits(par, table, flags)
     shot = arrived = active = 0
     for i in range(n):

@@ -135,9 +135,8 @@ class TargetTrackingModel(ScenarioModel):
     """Algorithm 4: a swarm locating a target, robots updating in turn.
 
     The swarm's arrays are one :class:`~models.tracking.kernel.Swarm` (``model.swarm``);
-    a step is one call of the compiled :func:`~models.tracking.kernel.tracking_step`. Only
-    the "retrace" return path (the literal reading) walks its returning robots home in
-    Python, since their tracks are per-robot lists.
+    a step is one call of the compiled :func:`~models.tracking.kernel.tracking_step`, for
+    every reading and shot model.
 
     Parameters:
         n_robots: robots in the swarm (all start at the base, one leaves per step), at most
@@ -306,15 +305,7 @@ class TargetTrackingModel(ScenarioModel):
         """Every robot in turn (Algorithm 4, steps 5-16), then the traits adapt."""
         swarm = self.swarm
         self.rng.random(out=swarm.draws)  # (action, shot) draws of every robot
-        retrace = self.reading.return_path == "retrace"
-        if retrace:
-            returning = np.flatnonzero(swarm.state == K.RETURNING).tolist()
         n_shot, n_arrived, self._n_active = swarm.step()
-        if retrace:
-            for i in np.flatnonzero(swarm.flags[:, K.F_MOVED]).tolist():
-                self.robots[i].track.append(self.robots[i].z)
-            for i in returning:
-                self.robots[i].retrace_step()
         if n_shot:
             for i in np.flatnonzero(swarm.flags[:, K.F_SHOT]).tolist():
                 self.robots[i].shot_down()
