@@ -34,7 +34,7 @@ class RobotState(StrEnum):
     HOME = "home"  # back at the base (or stopped by the step cap)
 
 
-class Robot(ContinuousSpaceAgent, PersonalityAgent):
+class Robot(PersonalityAgent, ContinuousSpaceAgent):
     """One robot: a point in the plane with traits [courage, fear, cooperation].
 
     Its position, traits and per-step results are rows of the model's
@@ -43,19 +43,21 @@ class Robot(ContinuousSpaceAgent, PersonalityAgent):
     robot handles its own events (launch, shot, homecoming).
     """
 
+    trait_names = TRAIT_NAMES  # robot.courage, robot.fear, robot.cooperation
+
     def __init__(
         self,
         space: ContinuousSpace,
         model: TargetTrackingModel,
         traits: np.ndarray,
         *,
+        index: int,
         courageous: bool = False,
     ) -> None:
-        # PersonalityAgent.__init__ reaches mesa.Agent through the MRO; then join the space
-        # as ContinuousSpaceAgent.__init__ does (it would pass no traits up the chain).
-        PersonalityAgent.__init__(self, model, traits, trait_names=TRAIT_NAMES)
-        self.space = space
-        self.index = space._add_agent(self)
+        super().__init__(space, model, traits=traits)
+        #: This robot's row of the space's agent_positions and of model.swarm (robots are
+        #: made in this order and never removed).
+        self.index = index
         #: Fixed at [1, 0, 0] and never adapting (the "courageous" robots of Figures 6-8).
         self.courageous = courageous
         self.launch_step: int | None = None
@@ -72,18 +74,6 @@ class Robot(ContinuousSpaceAgent, PersonalityAgent):
         self.bind_traits(swarm.traits[self.index])
 
     # ---- readable views of the swarm's rows -------------------------------------------
-    @property
-    def courage(self) -> float:
-        return float(self.traits[0])
-
-    @property
-    def fear(self) -> float:
-        return float(self.traits[1])
-
-    @property
-    def cooperation(self) -> float:
-        return float(self.traits[2])
-
     @property
     def z(self) -> complex:
         """The position as a complex number x + iy."""

@@ -18,6 +18,7 @@ from mesa.time import Priority
 
 from abm.collect import ArrayCollector
 from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
+from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
 from abm.model import ScenarioModel
 from abm.swarm import COHESION_MEASURES
 from abm.traits import DENOMINATOR_TOL, normalize_traits
@@ -136,6 +137,17 @@ def reading_from(spec: Mapping[str, Any]) -> Reading:
     return replace(base, **spec)
 
 
+def trait_law(reading: Reading, eta: float) -> RelativeRewardLaw | RewardNormalisedLaw:
+    """The reading's adaptation law: eq. (26) ("delta-reward") or eq. (45) ("reward")."""
+    cls = RelativeRewardLaw if reading.trait_denominator == "delta-reward" else RewardNormalisedLaw
+    return cls(
+        eta=eta,
+        tol=reading.trait_tol,
+        clip=reading.trait_clip,
+        skip_first=reading.skip_first_update,
+    )
+
+
 def _check_range(name: str, value: Any, *, positive: bool) -> tuple[float, float]:
     try:
         lo, hi = value
@@ -210,6 +222,9 @@ class TargetTrackingModel(ScenarioModel):
             )
         self.reading = rd = reading
         self.collect_every = check_int("collect_every", collect_every, low=0)
+        #: The adaptation law of steps 12-13 (eq. 26 or eq. 45, then eq. 44 and eq. 4), as
+        #: the framework's object; the compiled step runs it (tests: against law.step).
+        self.law = trait_law(rd, self.eta)
         self.default_max_steps = self.max_seconds
         self.payoffs = TABLE5
 
@@ -233,7 +248,7 @@ class TargetTrackingModel(ScenarioModel):
             [[-bound, bound], [-bound, bound]], torus=False, random=self.random, n_agents=n
         )
         self.robots: list[Robot] = [
-            Robot(self.space, self, initial[i], courageous=i in brave) for i in range(n)
+            Robot(self.space, self, initial[i], index=i, courageous=i in brave) for i in range(n)
         ]
         #: The swarm's arrays (positions are the space's agent_positions), for the kernel.
         self.swarm = swarm = Swarm(self.space.agent_positions, rd.neighbours == "unshot")
@@ -292,11 +307,12 @@ class TargetTrackingModel(ScenarioModel):
         p[K.P_SHOT_F], p[K.P_SHOT_C] = self.shot_factor, self.shot_neighbour_weight
         p[K.P_SHIELD] = rd.shielding
         p[K.P_NEAR2] = (2.0 * s_r) ** 2
-        p[K.P_ETA] = self.eta
-        p[K.P_TOL] = rd.trait_tol
-        p[K.P_CLIP] = math.inf if rd.trait_clip is None else rd.trait_clip
-        p[K.P_SKIP_FIRST] = rd.skip_first_update
-        p[K.P_DELTA_DEN] = rd.trait_denominator == "delta-reward"
+        law = self.law  # the kernel runs this law (steps 12-13), compiled
+        p[K.P_ETA] = law.eta
+        p[K.P_TOL] = law.tol
+        p[K.P_CLIP] = math.inf if law.clip is None else law.clip
+        p[K.P_SKIP_FIRST] = law.skip_first
+        p[K.P_DELTA_DEN] = isinstance(law, RelativeRewardLaw)
         p[K.P_PAYOFF : K.P_PAYOFF + 4] = np.ravel(self.payoffs)
 
     @property

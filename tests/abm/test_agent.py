@@ -181,7 +181,7 @@ def test_adapt_applies_a_law_and_keeps_the_simplex():
 
 
 def test_round1_positional_form_still_accepted():
-    # The tracking robot calls PersonalityAgent.__init__(self, model, traits, ...).
+    # PersonalityAgent(model, traits) used on its own, as round 1's scenarios called it.
     agent = PersonalityAgent(mesa.Model(rng=0), [1.0, 3.0], trait_names=["a", "b"])
     assert agent.trait_dict() == {"a": 1.0, "b": 3.0}
 

@@ -529,3 +529,17 @@ def test_array_collector_frames_equal_the_plain_datacollectors(kw):
             rtol=1e-12,
         )
     assert dc.model_vars.keys() == plain.model_vars.keys()
+
+
+def test_robots_are_mesa_space_agents_rows_in_order_with_the_frameworks_law():
+    from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
+
+    m = TargetTrackingModel(n_robots=6, rng=2)
+    assert m.space.active_agents == m.robots == list(m.agents)
+    for i, r in enumerate(m.robots):
+        assert r.index == i
+        assert np.shares_memory(r.traits, m.swarm.traits)
+        assert (r.courage, r.fear, r.cooperation) == tuple(m.swarm.traits[i])
+    assert isinstance(m.law, RelativeRewardLaw)
+    lit = TargetTrackingModel(n_robots=3, reading="literal", rng=2)
+    assert isinstance(lit.law, RewardNormalisedLaw) and lit.law.clip is None

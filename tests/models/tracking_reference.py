@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from abm.traits import adapt_traits, normalize_traits, relative_reward_step
+from abm.traits import adapt_traits, normalize_traits
 from models.tracking.kernel import F_HAS_PREV, HOME_TOL
-from models.tracking.model import READINGS, SHOT_MODELS, TABLE5, Reading
+from models.tracking.model import READINGS, SHOT_MODELS, TABLE5, Reading, trait_law
 
 
 class ReferenceTracking:
@@ -34,6 +34,7 @@ class ReferenceTracking:
         rd = READINGS[reading] if isinstance(reading, str) else reading
         assert isinstance(rd, Reading)
         self.rd, self.n, self.eta, self.max_seconds = rd, n_robots, eta, max_seconds
+        self.law = trait_law(rd, eta)  # only its step rule (eq. 26 / 45) is used here
         self.f, self.c = SHOT_MODELS[shot_model]
         self.rng = np.random.default_rng(seed)
         distance = float(self.rng.uniform(*target_distance))
@@ -155,13 +156,8 @@ class ReferenceTracking:
         if i not in self.brave and (prev is not None or not rd.skip_first_update):
             prev = prev or [0.0, 0.0, 0.0]
             delta = [reward[k] - prev[k] for k in range(3)]
-            if rd.trait_denominator == "delta-reward":
-                step = relative_reward_step(np.array(delta), tol=rd.trait_tol, clip=rd.trait_clip)
-            else:
-                den = sum(reward)
-                step = np.array([d / den if abs(den) >= rd.trait_tol else 0.0 for d in delta])
-                if rd.trait_clip is not None:
-                    step = np.clip(step, -rd.trait_clip, rd.trait_clip)
+            # eq. (26) or (45): the framework's law the model hands its kernel
+            step = self.law.delta_step(np.array(delta), np.array(reward))
             self.traits[i] = adapt_traits(np.array(self.traits[i]), step, self.eta).tolist()
         self.prev_reward[i] = reward
         # steps 14-15
