@@ -27,6 +27,8 @@ from browser import (  # noqa: E402
     click_step,
     free_port,
     launch,
+    pause,
+    play,
     serve,
     solara_run,
     wait_for_counter,
@@ -61,11 +63,11 @@ def measure(browser, name: str, clicks: int, play_seconds: float) -> dict:
         steps = [click_step(page) for _ in range(clicks)]
         row = {"page": name, "step_median_s": statistics.median(steps)}
         if play_seconds:
-            page.get_by_role("button", name="▶").click()
+            play(page)
             start = time.perf_counter()
             frames = page.evaluate(_COUNT_FRAMES, play_seconds * 1000)
             row["play_rendered_steps_per_s"] = frames / (time.perf_counter() - start)
-            page.get_by_role("button", name="❚❚").click()
+            pause(page)
         page.close()
     return row
 
@@ -74,10 +76,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clicks", type=int, default=15)
     parser.add_argument("--play-seconds", type=float, default=6.0)
+    parser.add_argument("--pages", nargs="+", default=list(PAGES), choices=list(PAGES))
     args = parser.parse_args()
+    names = ["wolf_sheep (Mesa)", *(n for n in args.pages if n != "wolf_sheep (Mesa)")]
     with sync_playwright() as p:
         browser = launch(p)
-        rows = [measure(browser, name, args.clicks, args.play_seconds) for name in PAGES]
+        rows = [measure(browser, name, args.clicks, args.play_seconds) for name in names]
         browser.close()
     base = rows[0]["step_median_s"]
     print(f"{'page':<20} {'Step (s, median)':>17} {'x wolf_sheep':>13} {'Play (steps/s)':>15}")

@@ -76,6 +76,19 @@ class LiveFigure:
         return out.getvalue()
 
 
+def read_while_playing(read: Callable[[], Any], attempts: int = 5) -> Any:
+    """``read()``, tried again if Play's thread stepped the model under it: Mesa steps in a
+    worker thread, so a read that iterates a growing dict (the DataCollector's agent
+    records) can fail with "dictionary changed size during iteration"."""
+    for attempt in range(attempts):
+        try:
+            return read()
+        except RuntimeError as error:
+            if "changed size during iteration" not in str(error) or attempt == attempts - 1:
+                raise
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
 def figure(width: float, height: float, **margins: float) -> Figure:
     """A figure with fixed margins (fractions), roomy enough for labels at any limits: a
     layout engine would recompute them, and clip nothing only while they fit."""

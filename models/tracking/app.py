@@ -24,6 +24,7 @@ from models.page import (
     grown,
     image,
     integer_axis,
+    read_while_playing,
     summary,
 )
 from models.tracking import READINGS, SHOT_MODELS, RobotState, TargetTrackingModel
@@ -36,8 +37,9 @@ TRAIT_MEAN_COLUMNS = {name: name for name in TRAIT_NAMES}
 #: Paper's words for the count and cohesion reporters, plotted under these labels.
 COUNT_LABELS = {"n_active": "out searching", "n_returning": "shot, heading home", "n_home": "home"}
 COUNT_COLORS = {"n_active": "tab:orange", "n_returning": "tab:purple", "n_home": "0.2"}
-#: Field grid resolution (cells per side) of the background.
+#: Field grid resolution (cells per side) of the background, and its number of grey bands.
 FIELD_CELLS = 160
+FIELD_LEVELS = 10
 #: Close-up: at least this many units across, and this much room around the swarm.
 CLOSE_UP_MIN_HALF = 2.5
 CLOSE_UP_MARGIN = 1.25
@@ -157,10 +159,13 @@ class SwarmFigure:
         self.live = live = LiveFigure(fig)
         plane, close = fig.subplots(1, 2, width_ratios=(1.0, 0.78))
         window = _window(model)
-        field = _field(model, window)
-        plane.imshow(field, origin="lower", extent=window, cmap="Greys", alpha=0.5)
+        # banded like a contour plot: flat areas read as levels and compress to small PNGs
+        field = np.floor(_field(model, window) / model.target_K * FIELD_LEVELS) / FIELD_LEVELS
+        plane.imshow(
+            field, origin="lower", extent=window, cmap="Greys", alpha=0.5, vmin=0, vmax=1.2
+        )
         plane.set(xlim=window[:2], ylim=window[2:], aspect="equal", xlabel="x", ylabel="y")
-        plane.set_title("the plane (grey: target field T)", fontsize=10)
+        plane.set_title("the plane (grey bands: target field T, tenths of its peak)", fontsize=10)
         close.set(xticks=[], yticks=[], aspect="equal")
         # hollow markers below the robots: robots stay visible over them
         plane.plot(model.base.real, model.base.imag, "s", mfc="none", mec="k", ms=11)
@@ -352,7 +357,7 @@ class RobotFigure:
 
     def png(self, model: TargetTrackingModel, robot_id: int) -> bytes:
         robot = next(r for r in model.robots if r.unique_id == robot_id)
-        history = model.robot_history(robot_id)
+        history = read_while_playing(lambda: model.robot_history(robot_id))
         steps = history.index.to_numpy(dtype=float)
         for trait, line in self.lines.items():
             line.set_data(steps, history[trait].to_numpy(dtype=float))
@@ -449,5 +454,5 @@ def Page():
         rows=[[Summary], [SwarmView], [Counts], [Huddling], [RobotTraits]],
         name="Tracking a target: courage, fear and cooperation",
         finished=_finished,
-        play_interval=50,
+        play_interval=50,  # shorter, and a click on pause can wait behind the drawing
     )

@@ -36,6 +36,9 @@ READ_COUNTER = (
 )
 
 
+_SHOWS_BUTTON = "t => [...document.querySelectorAll('button')].some(b => b.innerText.includes(t))"
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -109,3 +112,26 @@ def click_step(page, timeout: float = 30_000) -> float:
         polling="raf",
     )
     return time.perf_counter() - start
+
+
+def pause(page) -> None:
+    """Click the pause button from the page's own script: while playing, the page repaints
+    so often that Playwright's wait for a stable, hit-testable button can time out."""
+    page.evaluate(
+        "() => [...document.querySelectorAll('button')].find(b => b.innerText.includes('❚❚'))"
+        ".click()"
+    )
+    page.wait_for_function(_SHOWS_BUTTON, arg="▶")
+
+
+def play(page, attempts: int = 3) -> None:
+    """Click Play and wait until the page shows it playing (the pause button); a click that
+    lands while the page is still repainting its last Step is tried again."""
+    for _ in range(attempts):
+        page.get_by_role("button", name="▶").click()
+        try:
+            page.wait_for_function(_SHOWS_BUTTON, arg="❚❚", timeout=10_000)
+            return
+        except Exception:
+            continue
+    raise RuntimeError(f"Play did not start after {attempts} clicks")

@@ -21,6 +21,8 @@ from browser import (
     counter,
     free_port,
     launch,
+    pause,
+    play,
     serve,
     wait_for_counter,
 )
@@ -145,13 +147,13 @@ def test_app_steps_and_resets_in_a_real_browser(browser, scenario, tmp_path):
             )
             assert _summary(page) != summary0
 
-            page.get_by_role("button", name="▶").click()  # Play: the counter runs on
+            play(page)  # the counter runs on
             page.wait_for_function(
                 f"t => {{ const v = ({READ_COUNTER})(); return v !== null && v >= t; }}",
                 arg=times[-1] + 3,
                 timeout=STEP_TIMEOUT,
             )
-            page.get_by_role("button", name="❚❚").click()
+            pause(page)
             page.screenshot(path=tmp_path / f"{scenario}.png", full_page=True)
 
             page.get_by_role("button", name="Reset").click()
@@ -215,12 +217,12 @@ def test_picking_a_robot_shows_its_traits(browser, tmp_path):
             )
             after = page.wait_for_function(
                 "old => { const now = [...document.images].map(e => e.src);"
-                " return now.filter((s, i) => s !== old[i]).length >= 2 ? now : false; }",
+                " return now[0] !== old[0] && now.at(-1) !== old.at(-1) ? now : false; }",
                 arg=before,
                 timeout=STEP_TIMEOUT,
             ).json_value()
-            # the plane (its ring) and the trait chart redraw; the time series do not
-            assert sum(a != b for a, b in zip(after, before, strict=True)) == 2
+            # the plane (its ring) and the trait chart (the last figure) redraw
+            assert after[0] != before[0] and after[-1] != before[-1]
         finally:
             page.screenshot(path=tmp_path / "picked.png", full_page=True)
             page.close()

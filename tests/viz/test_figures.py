@@ -14,6 +14,7 @@ from PIL import Image
 
 from models.leaving_room.app import ExitTimeFigure, RoomFigure, WalkTraitFigure
 from models.leaving_room.model import LeavingRoomModel
+from models.page import read_while_playing
 from models.tracking import TargetTrackingModel
 from models.tracking.app import (
     RobotFigure,
@@ -171,3 +172,23 @@ def test_exit_time_chart_shows_running_mean_of_finished_games():
     assert len(totals) >= 2
     np.testing.assert_allclose(view.mean.get_ydata()[-1], totals.mean())
     np.testing.assert_allclose(view.totals.get_ydata(), totals)
+
+
+def test_a_read_racing_a_step_is_tried_again():
+    """Play steps the model in a worker thread; a chart's read that meets a dict growing
+    under it is repeated, and any other error still surfaces."""
+    calls = []
+
+    def racing():
+        calls.append(1)
+        if len(calls) < 3:
+            raise RuntimeError("dictionary changed size during iteration")
+        return "read"
+
+    assert read_while_playing(racing) == "read" and len(calls) == 3
+
+    def broken():
+        raise RuntimeError("something else")
+
+    with pytest.raises(RuntimeError, match="something else"):
+        read_while_playing(broken)
