@@ -31,7 +31,8 @@ PAGE_CSS = """
 .abm-summary { font-size: 14px; line-height: 1.45; }
 .abm-help { font-size: 12px; color: #555; margin: -6px 0 10px 0; line-height: 1.3; }
 .abm-finished { font-weight: 600; color: #1b5e20; }
-.abm-row { display: flex; flex-wrap: wrap; gap: 8px; align-items: flex-start; }
+.abm-row { display: grid; gap: 8px; align-items: start; }
+.abm-row > * { min-width: 0; }
 """
 
 
@@ -70,7 +71,8 @@ class LiveFigure:
         for artist in self._moving:
             self.figure.draw_artist(artist)
         width, height = self.canvas.get_width_height()
-        image = Image.frombuffer("RGBA", (width, height), self.canvas.buffer_rgba(), "raw")
+        rgba = Image.frombuffer("RGBA", (width, height), self.canvas.buffer_rgba(), "raw")
+        image = rgba.convert("RGB")  # the figure is opaque: a quarter less to compress
         out = io.BytesIO()
         image.save(out, format="png", compress_level=PNG_COMPRESS_LEVEL)
         return out.getvalue()
@@ -250,6 +252,7 @@ def ScenarioPage(
             ParameterInputs(model_params, parameters)
     with solara.Column(gap="8px"):
         for row in rows:
-            with solara.Div(classes=["abm-row"]):
+            columns = f"grid-template-columns: repeat({len(row)}, minmax(0, 1fr))"
+            with solara.Div(classes=["abm-row"], style=columns):
                 for component in row:
                     _Live(component, model.value)

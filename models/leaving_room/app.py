@@ -54,7 +54,7 @@ model_params = {
         "min": 0.0,
         "max": 0.2,
         "step": 0.005,
-        "label": "Learning rate eta (Algorithm 3, line 13)",
+        "label": "Learning rate eta (line 13)",
     },
     "conflict": {
         "type": "Select",

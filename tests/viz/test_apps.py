@@ -36,7 +36,7 @@ VIEWPORTS = ({"width": 1400, "height": 1000}, {"width": 1280, "height": 800})
 #: scenario -> texts the sidebar must show with the parameters' default values
 APPS = {
     "zero-sum": ["Learning rate eta (eq. 5): 0.1", "Iterations: 5000", "Changes apply on Reset"],
-    "leaving-room": ["Games: 100", "Learning rate eta (Algorithm 3, line 13): 0.01"],
+    "leaving-room": ["Games: 100", "Learning rate eta (line 13): 0.01", "every other robot"],
     "tracking": ["Robots: 20", "Fixed courageous robots: 0", "P(shot) factor f = 0.01"],
 }
 
