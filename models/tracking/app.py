@@ -338,12 +338,42 @@ def _huddle_panels() -> list[dict]:
     ]
 
 
+class TraitTrail:
+    """One robot's traits and state by step: read whole from the DataCollector
+    (``robot_history``) when the robot or the run changes, then extended by one row per
+    consecutive step from the robot itself (the row the DataCollector just took), so a
+    frame of Play does not rebuild the whole agent table."""
+
+    def __init__(self) -> None:
+        self.robot_id: int | None = None
+        self.rows: dict[str, list] = {}
+
+    def read(self, model: TargetTrackingModel, robot) -> dict[str, list]:
+        last = self.rows["step"][-1] if self.rows else None
+        if self.robot_id == robot.unique_id and last == model.steps:
+            return self.rows
+        if self.robot_id == robot.unique_id and model.collect_every == 1 and last is not None:
+            if last == model.steps - 1:
+                self.rows["step"].append(model.steps)
+                for trait in TRAIT_NAMES:
+                    self.rows[trait].append(getattr(robot, trait))
+                self.rows["state"].append(str(robot.state))
+                return self.rows
+        history = read_while_playing(lambda: model.robot_history(robot.unique_id))
+        self.robot_id = robot.unique_id
+        self.rows = {"step": [int(s) for s in history.index], "state": list(history["state"])}
+        for trait in TRAIT_NAMES:
+            self.rows[trait] = list(history[trait])
+        return self.rows
+
+
 class RobotFigure:
     """One robot's traits over time, its launch and its shot marked (the paper's Figure 4)."""
 
     def __init__(self) -> None:
         fig = figure(6.0, 3.0, left=0.1, right=0.72, bottom=0.17, top=0.88)
         self.live = LiveFigure(fig)
+        self.trail = TraitTrail()
         self.ax = ax = fig.subplots()
         ax.set(xlabel="step (s)", ylabel="trait (0 to 1)", ylim=(-0.02, 1.02))
         integer_axis(ax.xaxis)
@@ -357,22 +387,20 @@ class RobotFigure:
 
     def png(self, model: TargetTrackingModel, robot_id: int) -> bytes:
         robot = next(r for r in model.robots if r.unique_id == robot_id)
-        history = read_while_playing(lambda: model.robot_history(robot_id))
-        steps = history.index.to_numpy(dtype=float)
+        rows = self.trail.read(model, robot)
         for trait, line in self.lines.items():
-            line.set_data(steps, history[trait].to_numpy(dtype=float))
-        events = [s for s in (robot.launch_step, _shot_step(history)) if s is not None]
+            line.set_data(rows["step"], rows[trait])
+        returning = str(RobotState.RETURNING)
+        shot = next(
+            (s for s, st in zip(rows["step"], rows["state"], strict=True) if st == returning), None
+        )
+        events = [s for s in (robot.launch_step, shot) if s is not None]
         self.events.set_segments([[(s, 0), (s, 1)] for s in events])
         kind = "fixed courageous" if robot.courageous else "adapting"
         self.title.set_text(f"robot {robot_id} ({kind}), now {robot.state}")
-        xmax = grown(len(steps), 50, 100)
+        xmax = grown(len(rows["step"]), 50, 100)
         self.ax.set_xlim(0, xmax)
         return self.live.png(static_key=xmax)
-
-
-def _shot_step(history) -> int | None:
-    returning = history.index[history["state"] == str(RobotState.RETURNING)]
-    return int(returning[0]) if len(returning) else None
 
 
 def SwarmView(model: TargetTrackingModel):

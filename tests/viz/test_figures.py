@@ -155,13 +155,21 @@ def test_fixed_courageous_robots_have_their_own_marker():
     assert {tuple(p) for p in courageous} == active
 
 
-def test_picked_robot_chart_shows_that_robots_history():
-    model = _run(TargetTrackingModel(rng=3), 80)
+@pytest.mark.parametrize("stride", [1, 7])
+def test_picked_robot_chart_shows_that_robots_history(stride):
+    """Drawn step by step (extended from the robot) or in jumps (read whole), the chart
+    holds exactly the DataCollector's rows for that robot, and follows a new pick."""
+    model = TargetTrackingModel(rng=3)
     view = RobotFigure()
-    view.png(model, 4)
-    history = model.robot_history(4)
-    np.testing.assert_allclose(view.lines["courage"].get_ydata(), history["courage"])
-    assert "robot 4" in view.title.get_text()
+    for robot_id in (4, 9):
+        for _ in range(60 // stride):
+            _run(model, stride)
+            view.png(model, robot_id)
+        history = model.robot_history(robot_id)
+        np.testing.assert_array_equal(view.lines["courage"].get_xdata(), history.index)
+        for trait in ("courage", "fear", "cooperation"):
+            np.testing.assert_allclose(view.lines[trait].get_ydata(), history[trait])
+        assert f"robot {robot_id}" in view.title.get_text()
 
 
 def test_exit_time_chart_shows_running_mean_of_finished_games():
