@@ -72,6 +72,7 @@ class PlayerFigure:
         if not isinstance(self.bars, tuple):
             self.bars = (self.bars,)
         gamma_ax.set(ylim=(0, 1.02), ylabel="trait value", xlabel="trait k of gamma")
+        gamma_ax.tick_params(axis="x", labelsize=7 if len(names) > 6 else 9)
         gamma_ax.set_title(f"{player.name}'s traits gamma", fontsize=10)
         ax = self.ax
         self.lines = []
