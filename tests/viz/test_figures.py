@@ -14,6 +14,7 @@ from PIL import Image
 
 from models.leaving_room.app import ExitTimeFigure, RoomFigure, WalkTraitFigure
 from models.leaving_room.model import LeavingRoomModel
+from models.page import read_while_playing
 from models.tracking import TargetTrackingModel
 from models.tracking.app import (
     RobotFigure,
@@ -154,13 +155,21 @@ def test_fixed_courageous_robots_have_their_own_marker():
     assert {tuple(p) for p in courageous} == active
 
 
-def test_picked_robot_chart_shows_that_robots_history():
-    model = _run(TargetTrackingModel(rng=3), 80)
+@pytest.mark.parametrize("stride", [1, 7])
+def test_picked_robot_chart_shows_that_robots_history(stride):
+    """Drawn step by step (extended from the robot) or in jumps (read whole), the chart
+    holds exactly the DataCollector's rows for that robot, and follows a new pick."""
+    model = TargetTrackingModel(rng=3)
     view = RobotFigure()
-    view.png(model, 4)
-    history = model.robot_history(4)
-    np.testing.assert_allclose(view.lines["courage"].get_ydata(), history["courage"])
-    assert "robot 4" in view.title.get_text()
+    for robot_id in (4, 9):
+        for _ in range(60 // stride):
+            _run(model, stride)
+            view.png(model, robot_id)
+        history = model.robot_history(robot_id)
+        np.testing.assert_array_equal(view.lines["courage"].get_xdata(), history.index)
+        for trait in ("courage", "fear", "cooperation"):
+            np.testing.assert_allclose(view.lines[trait].get_ydata(), history[trait])
+        assert f"robot {robot_id}" in view.title.get_text()
 
 
 def test_exit_time_chart_shows_running_mean_of_finished_games():
@@ -171,3 +180,23 @@ def test_exit_time_chart_shows_running_mean_of_finished_games():
     assert len(totals) >= 2
     np.testing.assert_allclose(view.mean.get_ydata()[-1], totals.mean())
     np.testing.assert_allclose(view.totals.get_ydata(), totals)
+
+
+def test_a_read_racing_a_step_is_tried_again():
+    """Play steps the model in a worker thread; a chart's read that meets a dict growing
+    under it is repeated, and any other error still surfaces."""
+    calls = []
+
+    def racing():
+        calls.append(1)
+        if len(calls) < 3:
+            raise RuntimeError("dictionary changed size during iteration")
+        return "read"
+
+    assert read_while_playing(racing) == "read" and len(calls) == 3
+
+    def broken():
+        raise RuntimeError("something else")
+
+    with pytest.raises(RuntimeError, match="something else"):
+        read_while_playing(broken)
