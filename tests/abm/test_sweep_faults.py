@@ -374,7 +374,7 @@ def test_every_model_takes_a_seed_read_back_from_a_folder(tmp_path, name):
     small = {
         "zero-sum": {"n_iterations": 5},
         "leaving-room": {"n_games": 1},
-        "tracking": {"n_robots": 3, "max_steps": 5},
+        "tracking": {"n_robots": 3, "max_seconds": 5},
     }.get(name, {})
     sweep = Sweep(name, small, seed=1)
     assert serial(sweep, tmp_path).ok

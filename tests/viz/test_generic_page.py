@@ -5,9 +5,16 @@ Reuses the server and browser fixtures of test_apps.py.
 
 from __future__ import annotations
 
-import re
-
-from test_apps import RENDER_TIMEOUT, STEP_TIMEOUT, _plots, _summary, _time, browser, serve
+from browser import (
+    READ_COUNTER,
+    abm_viz,
+    click_step,
+    counter,
+    free_port,
+    serve,
+    wait_for_counter,
+)
+from test_apps import RENDER_TIMEOUT, STEP_TIMEOUT, _plots, _summary, _watch, browser
 
 from abm.cli import scenario_app
 from abm.viz import parameter_inputs, probe_range, scenario_page
@@ -61,23 +68,19 @@ def test_viz_falls_back_to_the_generic_page():
 
 
 def test_generic_page_steps_and_resets_in_a_real_browser(browser, tmp_path):
-    with serve("foraging", tmp_path / "server.log") as url:
+    port = free_port()
+    with serve(abm_viz("foraging", port), port, tmp_path / "server.log") as url:
         page = browser.new_page(viewport={"width": 1400, "height": 1000})
-        problems: list[str] = []
-        page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
-        local = (url, f"blob:{url}", "data:")
-        page.on("request", lambda r: None if r.url.startswith(local) else problems.append(r.url))
+        problems = _watch(page, url)
         try:
             page.goto(url)
-            page.get_by_text(re.compile(r"^Time: ")).wait_for(timeout=RENDER_TIMEOUT)
+            assert wait_for_counter(page, RENDER_TIMEOUT) == 0
             page.locator(".abm-summary").wait_for(timeout=RENDER_TIMEOUT)
             page.wait_for_function("document.images.length >= 2", timeout=RENDER_TIMEOUT)
-            assert _time(page) == 0
             assert page.get_by_text("risk").count() >= 1  # a sidebar slider
             plots0, summary0 = _plots(page), _summary(page)
-            page.get_by_role("button", name="Step").click()
-            page.get_by_text(re.compile(r"^Time: [1-9]")).wait_for(timeout=STEP_TIMEOUT)
+            click_step(page, STEP_TIMEOUT)
+            assert counter(page) >= 1
             page.wait_for_function(
                 "old => [...document.images].map(e => e.src).join() !== old",
                 arg=",".join(plots0),
@@ -86,7 +89,7 @@ def test_generic_page_steps_and_resets_in_a_real_browser(browser, tmp_path):
             assert _summary(page) != summary0
             page.screenshot(path=tmp_path / "foraging.png", full_page=True)
             page.get_by_role("button", name="Reset").click()
-            page.get_by_text(re.compile(r"^Time: 0(\.0)?$")).wait_for(timeout=STEP_TIMEOUT)
+            page.wait_for_function(f"() => ({READ_COUNTER})() === 0", timeout=STEP_TIMEOUT)
         finally:
             page.close()
     assert not problems, f"console errors or outside requests: {problems}"
