@@ -325,6 +325,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from abm.report import run_reproduce
 
     _check_out_folder(args.out)
+    if any(not name.strip() for name in args.only or []):
+        raise UsageError("--only must name a report section; got an empty name")
     path = run_reproduce(args.out, quick=args.quick, only=args.only, progress=not args.no_progress)
     print(f"wrote {path}")
     return 0

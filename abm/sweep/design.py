@@ -67,14 +67,14 @@ class Sweep:
         if self.max_steps is not None:
             self.max_steps = check_int("max_steps", self.max_steps, low=1)
         if self.seed is None:
-            self.seed = int(np.random.SeedSequence().entropy)
+            self.seed = int(np.random.SeedSequence().entropy) % 2**63  # as --seed takes it
         self.seed = check_int("seed", self.seed, low=0)
         if not isinstance(self.params, Mapping):
             raise ValueError(f"params must be a dict; got {type(self.params).__name__}")
         reserved = RESERVED & set(self.params)
         if reserved:
             raise ValueError(
-                f"{min(reserved)} is set for each run from the root seed; give seed= instead"
+                f"{min(reserved)} is set for each run from the root seed; give seed= (--seed)"
             )
         self.params = {name: _as_values(name, v) for name, v in sorted(self.params.items())}
         check_parameters(self.model_cls, self.params)

@@ -1,8 +1,10 @@
 """The `abm` command line: runs, data files, one-line errors with exit code 2."""
 
+import re
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -103,3 +105,103 @@ def test_param_values():
     assert parse_sweep_param("n=20") == ("n", [20])
     with pytest.raises(ValueError, match="empty"):
         parse_sweep_param("n=5:1")
+
+
+# ------------------------------------------------------------------------- outputs first
+
+
+@pytest.mark.parametrize(
+    ("target", "message"),
+    [
+        ("dir.csv", "is a folder, not a file"),
+        ("file.csv/out.csv", "is a file, not a folder"),
+        ("old.csv", "exists; give --overwrite to replace it"),
+        ("old_agents.parquet", "exists; give --overwrite"),
+    ],
+)
+def test_run_checks_its_output_before_running(tmp_path, capsys, target, message):
+    (tmp_path / "dir.csv").mkdir()
+    (tmp_path / "file.csv").write_text("x\n")
+    (tmp_path / "old.csv").write_text("keep me\n")
+    (tmp_path / "old_agents.parquet").write_text("keep me\n")
+    out = tmp_path / target
+    if target == "old_agents.parquet":
+        out = tmp_path / "old.parquet"
+    start = time.perf_counter()
+    # 10**7 iterations would take minutes: the refusal comes before any of them
+    code = main(["run", "zero-sum", "-p", "n_iterations=10000000", "--out", str(out)])
+    assert time.perf_counter() - start < 10
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and err.count("\n") == 1
+    assert (tmp_path / "old.csv").read_text() == "keep me\n"
+
+
+def test_run_overwrites_only_when_asked(tmp_path, capsys):
+    out = tmp_path / "zs.csv"
+    out.write_text("old\n")
+    assert main(["run", "zero-sum", "-p", "n_iterations=5", "--out", str(out), "--overwrite"]) == 0
+    assert len(pd.read_csv(out)) == 5
+
+
+def test_a_run_without_seed_draws_prints_and_stores_it(tmp_path, capsys):
+    out = tmp_path / "zs.parquet"
+    assert main(["run", "zero-sum", "-p", "n_iterations=20", "--out", str(out)]) == 0
+    printed = int(re.search(r"\(seed (\d+)\)", capsys.readouterr().out).group(1))
+    stored = pd.read_parquet(out)
+    assert (stored["seed"] == printed).all()
+    again = tmp_path / "again.parquet"
+    assert main(["run", "zero-sum", "-p", "n_iterations=20", "--seed", str(printed),
+                 "--out", str(again)]) == 0  # fmt: skip
+    pd.testing.assert_frame_equal(pd.read_parquet(again), stored)
+
+
+def test_sweep_out_problems_are_one_line(tmp_path, capsys):
+    (tmp_path / "f").write_text("x\n")
+    for out, message in [(tmp_path / "f", "is a file"), (tmp_path / "f" / "sub", "is a file")]:
+        code = main(["sweep", "zero-sum", "-p", "n_iterations=5", "--out", str(out)])
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and err.count("\n") == 1
+
+
+# ------------------------------------------------------------------------- naming models
+
+
+def test_list_does_not_offer_rng(capsys):
+    assert main(["list"]) == 0
+    assert "rng=" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_rng_is_not_a_param(tmp_path, capsys, command):
+    code = main([command, "zero-sum", "-p", "rng=3", "--out", str(tmp_path / "o")])
+    assert code == 2 and "--seed" in capsys.readouterr().err
+
+
+def test_a_module_class_is_found_in_the_working_directory(tmp_path, monkeypatch, capsys):
+    (tmp_path / "my_local_model.py").write_text(
+        "from sweep_models import ToyModel\n\nclass Mine(ToyModel):\n    pass\n"
+    )
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    assert main(["run", "my_local_model:Mine", "--seed", "2"]) == 0
+    assert "my_local_model:Mine: 5 steps (seed 2)" in capsys.readouterr().out
+    assert sys.path[-1] == str(tmp_path)  # appended: installed packages win
+    out = tmp_path / "sw"
+    argv = ["sweep", "my_local_model:Mine", "-p", "x=0:3", "--out", str(out), "--workers", "2"]
+    assert main([*argv, "--no-progress"]) == 0  # the workers find it too
+    from abm.sweep import Sweep, read_results
+
+    assert len(read_results(out)) == 4
+    assert Sweep("my_local_model:Mine", {"x": [0, 1, 2, 3]}).model_cls.__name__ == "Mine"
+
+
+def test_sweep_stores_agent_frames_when_asked(tmp_path, capsys):
+    from abm.sweep import read_agents, read_steps
+
+    out = tmp_path / "o"
+    args = ["sweep", "sweep_models:ToyModel", "-p", "x=0:1", "-p", "n_agents=2", "--out", str(out)]
+    assert main([*args, "--engine", "serial", "--collect-agents", "--no-progress"]) == 0
+    agents = read_agents(out)
+    assert len(agents) == 2 * 6 * 2  # runs x collect() calls x agents
+    assert {"run_id", "Step", "AgentID", "value"} <= set(agents.columns)
+    assert read_steps(out).empty  # model frames only with --collect-steps
