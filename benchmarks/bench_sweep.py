@@ -2,6 +2,11 @@
 processes and a dask LocalCluster of 2 workers; speedup over serial; per-run overhead.
 
     .venv/bin/python benchmarks/bench_sweep.py [--runs 120] [--n-iterations 1000] [--quick]
+    .venv/bin/python benchmarks/bench_sweep.py --spin-ms 1 [--runs 4000] [--repeats 3]
+
+``--spin-ms`` times a synthetic model whose run takes that many milliseconds of CPU (a
+busy loop; :class:`SpinModel`), where per-run overhead decides the speedup: serial vs a
+warm pool of 2 processes, ``--repeats`` times each, interleaved, medians reported.
 
 The design is the zero-sum model (Algorithm 2) with ``n_iterations`` iterations per run.
 Each engine is timed twice: end to end (starting its workers included) and warm (workers
@@ -21,8 +26,72 @@ import time
 import warnings
 from pathlib import Path
 
+import statistics
+
+from abm.model import ScenarioModel
 from abm.scenarios import scenario_names
 from abm.sweep import Sweep, open_executor, read_results, run_sweep
+
+
+class SpinModel(ScenarioModel):
+    """A run of ``ms`` milliseconds of CPU work in one step: a busy loop on this process's
+    CPU clock, so a run costs the same CPU whatever else shares the machine."""
+
+    def __init__(self, ms: float = 1.0, x: int = 0, rng=None):
+        super().__init__(rng=rng)
+        self.ms, self.x = ms, x
+
+    def step(self):
+        end = time.process_time() + self.ms / 1000
+        while time.process_time() < end:
+            pass
+        self.running = False
+
+    def metrics(self):
+        return {"u": self.random.random()}
+
+
+def spin(runs: int, ms: float, repeats: int) -> None:
+    """Serial vs a warm pool of 2 processes on ``runs`` runs of ``ms`` ms; medians."""
+    sweep = Sweep("bench_sweep:SpinModel", {"ms": ms, "x": list(range(runs))}, seed=1)
+    walls: dict[str, list[float]] = {"serial": [], "processes (2)": []}
+    parent_cpu: dict[str, list[float]] = {"serial": [], "processes (2)": []}
+    with open_executor("processes", workers=2, model_ref=sweep.model_ref) as (pool, _):
+        warm = Sweep(sweep.model, {"ms": ms, "x": [0, 1]}, seed=0)
+        with tempfile.TemporaryDirectory() as tmp:
+            run_sweep(warm, Path(tmp), engine=pool, workers=2, progress=False)
+        for _ in range(repeats):  # interleaved, so drift on a shared machine hits both
+            for name, engine in (("serial", "serial"), ("processes (2)", pool)):
+                with tempfile.TemporaryDirectory() as tmp:
+                    start, cpu = time.perf_counter(), time.process_time()
+                    summary = run_sweep(sweep, Path(tmp), engine=engine, workers=2, progress=False)
+                    walls[name].append(time.perf_counter() - start)
+                    parent_cpu[name].append((time.process_time() - cpu) / runs)
+                    assert summary.ok, summary.line()
+                    model_s = read_results(Path(tmp))["wall_time"].sum()
+                    n_chunks = len(list((Path(tmp) / "runs").glob("chunk-*")))
+                slots = 1 if name == "serial" else 2
+                overhead = (walls[name][-1] * slots - model_s) / runs
+                print(
+                    f"  {name:<14} {walls[name][-1]:6.2f} s  {runs / walls[name][-1]:7.0f} runs/s"
+                    f"  run {1000 * model_s / runs:.3f} ms (wall)  overhead "
+                    f"{1000 * overhead:.3f} ms/run  parent CPU "
+                    f"{1000 * parent_cpu[name][-1]:.3f} ms/run  {n_chunks} chunks  "
+                    f"load {os.getloadavg()[0]:.1f}",
+                    flush=True,
+                )
+    serial, pool = (statistics.median(walls[k]) for k in ("serial", "processes (2)"))
+    print(f"\n| {ms:g} ms runs x {runs} | median wall (s) | runs/s | speedup |")
+    print("|---|---|---|---|")
+    print(f"| serial | {serial:.2f} | {runs / serial:.0f} | 1.00x |")
+    print(f"| processes (2), warm | {pool:.2f} | {runs / pool:.0f} | {serial / pool:.2f}x |")
+    serial_cpu = statistics.median(parent_cpu["serial"])
+    parent = statistics.median(parent_cpu["processes (2)"])
+    print(
+        f"parent CPU per run: {1000 * parent:.3f} ms with the pool (serial, all work: "
+        f"{1000 * serial_cpu:.3f} ms); on 2 idle cores the pool's speedup is at most about "
+        f"{2 * serial_cpu / (serial_cpu + 2 * parent):.2f}x (the parent shares the cores)"
+    )
 
 
 def design(runs: int, n_iterations: int, seed: int = 2026) -> Sweep:
@@ -67,7 +136,12 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=120, help="runs in the design")
     parser.add_argument("--n-iterations", type=int, default=1000, help="zero-sum iterations")
     parser.add_argument("--quick", action="store_true", help="30 runs of 300 iterations")
+    parser.add_argument("--spin-ms", type=float, default=None, help="time SpinModel runs")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats (with --spin-ms)")
     args = parser.parse_args()
+    if args.spin_ms is not None:
+        spin(args.runs if args.runs != 120 else 4000, args.spin_ms, args.repeats)
+        return
     if args.quick:
         args.runs, args.n_iterations = 30, 300
     logging.getLogger("distributed").setLevel(logging.ERROR)

@@ -15,10 +15,17 @@ from typing import Any
 
 import pandas as pd
 
-from abm.sweep.design import Run, Sweep
+from abm.sweep.design import Sweep
 from abm.sweep.executors import ENGINES, OK, execute, open_executor, run_chunk
 from abm.sweep.reading import read_results
-from abm.sweep.storage import check_manifest, folder_lock, scan, write_chunk, write_manifest
+from abm.sweep.storage import (
+    check_manifest,
+    folder_lock,
+    pack_chunk,
+    scan,
+    write_files,
+    write_manifest,
+)
 from abm.validation import check_bool, check_choice, check_int
 
 #: Default chunking: about this many seconds of runs per task (few files, little lost to a
@@ -143,7 +150,7 @@ def run_sweep(
         manifest = check_manifest(sweep, out)
         stored = scan(out, sweep, retry_failed=retry_failed)
         write_manifest(out, manifest)
-        pending = [r for r in sweep.runs() if r.run_id not in stored.done]
+        pending = [i for i in range(sweep.n_runs) if i not in stored.done]
         summary = SweepSummary(
             out,
             sweep.n_runs,
@@ -191,19 +198,33 @@ def run_sweep(
     return summary
 
 
+def run_and_pack(sweep: Sweep, run_ids: list[int], digest: str):
+    """Worker side: run ``run_ids`` of ``sweep`` and pack them as chunk files.
+
+    The runs (seeds included) are made here and the Parquet bytes encoded and hashed
+    here, so the parent only writes bytes: with ~1 ms runs its share of the work stays
+    small. Returns ``(files, n_rows, failed [(run_id, error)], seconds of runs)``.
+    """
+    runs = [sweep.run(i) for i in run_ids]
+    frames = sweep.collect_steps or sweep.collect_agents
+    rows, steps, agents = run_chunk(sweep.model_cls, runs, sweep.max_steps, frames)
+    files = pack_chunk(run_ids[0], run_ids[-1], rows, steps, agents, sweep, digest)
+    failed = [(r["run_id"], r["error"]) for r in rows if r["status"] != OK]
+    return files, len(rows), failed, sum(r["wall_time"] for r in rows)
+
+
 def _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar) -> None:
     """Keep two chunks per slot in flight; store each as it finishes; fill ``summary``."""
-    model_cls = sweep.model_cls
-    frames = sweep.collect_steps or sweep.collect_agents
     chunks = _Chunker(pending, chunk_size, slots)
-    in_flight: dict[cf.Future, list[Run]] = {}
+    digest = sweep.digest
+    in_flight: dict[cf.Future, list[int]] = {}
     first_failed: tuple[float, str | None] = (math.inf, None)
     broken = False
 
     def submit_next() -> bool:
         chunk = chunks.next()
         if chunk is not None:
-            in_flight[executor.submit(run_chunk, model_cls, chunk, sweep.max_steps, frames)] = chunk
+            in_flight[executor.submit(run_and_pack, sweep, chunk, digest)] = chunk
         return chunk is not None
 
     while len(in_flight) < 2 * slots and submit_next():
@@ -213,20 +234,19 @@ def _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar) -> No
         for fut in finished:
             chunk = in_flight.pop(fut)
             try:
-                rows, steps, agents = fut.result()
+                files, n_rows, failed, seconds = fut.result()
             except Exception as exc:  # a worker or the pool died: these runs are not stored
                 summary.missing += len(chunk)
                 summary.lost_because = summary.lost_because or f"{type(exc).__name__}: {exc}"
                 broken = broken or isinstance(exc, cf.process.BrokenProcessPool)
                 continue
-            write_chunk(out, chunk[0].run_id, chunk[-1].run_id, rows, steps, agents, sweep)
-            chunks.observe(rows)
-            failed = [r for r in rows if r["status"] != OK]
-            summary.ran += len(rows)
+            write_files(out, files)
+            chunks.observe(n_rows, seconds)
+            summary.ran += n_rows
             summary.failed += len(failed)
-            if failed and failed[0]["run_id"] < first_failed[0]:
-                first_failed = (failed[0]["run_id"], failed[0]["error"])
-            bar.update(len(rows))
+            if failed and failed[0][0] < first_failed[0]:
+                first_failed = failed[0]
+            bar.update(n_rows)
             if summary.failed:
                 bar.set_postfix(failed=summary.failed, refresh=False)
             if not broken:
@@ -242,7 +262,7 @@ class _Chunker:
     ``CHUNK_SECONDS`` of work each, judged from the runs done so far (the first chunks
     hold one run), and never so large near the end that a worker would sit idle."""
 
-    def __init__(self, runs: list[Run], size: int | None, slots: int):
+    def __init__(self, runs: list[int], size: int | None, slots: int):
         self.runs, self.size, self.slots = runs, size, slots
         self.pos, self.seconds, self.done = 0, 0.0, 0
 
@@ -250,11 +270,11 @@ class _Chunker:
     def left(self) -> int:
         return len(self.runs) - self.pos
 
-    def observe(self, rows: list[dict]) -> None:
-        self.seconds += sum(r["wall_time"] for r in rows)
-        self.done += len(rows)
+    def observe(self, n_runs: int, seconds: float) -> None:
+        self.seconds += seconds
+        self.done += n_runs
 
-    def next(self) -> list[Run] | None:
+    def next(self) -> list[int] | None:
         if not self.left:
             return None
         size = self.size
@@ -267,8 +287,12 @@ class _Chunker:
         return chunk
 
 
-def _check_values(sweep: Sweep, tries: int = 20) -> None:
+def _check_values(sweep: Sweep, tries: int = 20, most: int = 50) -> None:
     """Build the model for each value of each parameter; raise if a value never builds.
+
+    Of a parameter with more than ``most`` values, the first and last ``most // 2`` are
+    built (so the check costs little next to a sweep of quick runs; a bad value in the
+    middle is recorded by its runs instead).
 
     A value counts as bad when the constructor raises ValueError or TypeError at every
     one of the first ``tries`` design points holding it (so a value that is only invalid
@@ -289,6 +313,8 @@ def _check_values(sweep: Sweep, tries: int = 20) -> None:
     built: set[str] = set()
     for name, values in sweep.params.items():
         others = {k: v for k, v in sweep.params.items() if k != name}
+        if len(values) > most:
+            values = values[: most // 2] + values[-(most // 2) :]
         for value in values:
             first: Exception | None = None
             for combo in itertools.islice(itertools.product(*others.values()), tries):

@@ -159,14 +159,16 @@ def write_manifest(out: Path, manifest: dict[str, Any]) -> None:
 # --------------------------------------------------------------------------- writing
 
 
-def _write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".tmp-{os.getpid()}-{path.name}")
+def _write_bytes(path: Path, data: bytes, sync_dir: bool = True) -> None:
+    """Write to a temporary name, flush to disk, rename into place."""
+    tmp = path.with_name(f".tmp-{os.getpid()}-{path.name[:40]}")
     with open(tmp, "wb") as fh:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)
-    _sync_dir(path.parent)
+    if sync_dir:
+        _sync_dir(path.parent)
 
 
 def _sync_dir(folder: Path) -> None:
@@ -178,27 +180,27 @@ def _sync_dir(folder: Path) -> None:
             os.close(fd)
 
 
-def _write_table(df: pd.DataFrame, folder: Path, first: int, last: int, meta: dict) -> str:
-    """Write ``df`` as a chunk file named after its hash; returns the file name."""
+def encode_table(df: pd.DataFrame, meta: dict[str, Any]) -> bytes:
+    """``df`` as the bytes of a Parquet file whose metadata holds ``meta``."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     table = pa.Table.from_pandas(df, preserve_index=False)
     schema_meta = dict(table.schema.metadata or {})
     schema_meta[META_KEY] = json.dumps(meta, sort_keys=True).encode()
-    table = table.replace_schema_metadata(schema_meta)
-    tmp = folder / f".tmp-{os.getpid()}-{first:08d}-{last:08d}.parquet"
-    pq.write_table(table, tmp)
-    with open(tmp, "rb+") as fh:
-        os.fsync(fh.fileno())
-    name = f"chunk-{first:08d}-{last:08d}-{file_hash(tmp)}.parquet"
-    os.replace(tmp, folder / name)
-    return name
+    sink = pa.BufferOutputStream()
+    pq.write_table(table.replace_schema_metadata(schema_meta), sink)
+    return sink.getvalue().to_pybytes()
 
 
-def write_chunk(out: Path, first: int, last: int, rows, steps, agents, sweep: Sweep) -> None:
-    """Store one chunk: its frames, then its runs file (which names them) last."""
-    meta: dict[str, Any] = {"digest": sweep.digest, "format": FORMAT}
+def pack_chunk(
+    first: int, last: int, rows, steps, agents, sweep: Sweep, digest: str | None = None
+) -> list[tuple[str, str, bytes]]:
+    """A chunk as files ``(subfolder, name, bytes)``, its runs file last; each named
+    ``chunk-A-B-<sha256 of its bytes>.parquet``. Runs in the worker: the parent only
+    writes bytes."""
+    meta: dict[str, Any] = {"digest": digest or sweep.digest, "format": FORMAT}
+    files: list[tuple[str, str, bytes]] = []
     frames: dict[str, str | None] = {}
     for sub, df, wanted in (
         ("steps", steps, sweep.collect_steps),
@@ -206,9 +208,29 @@ def write_chunk(out: Path, first: int, last: int, rows, steps, agents, sweep: Sw
     ):
         frames[sub] = None
         if wanted and df is not None:
-            frames[sub] = _write_table(df, out / sub, first, last, meta)
-    _write_table(pd.DataFrame(rows), out / "runs", first, last, {**meta, "frames": frames})
-    _sync_dir(out / "runs")
+            files.append(_named(sub, first, last, encode_table(df, meta)))
+            frames[sub] = files[-1][1]
+    files.append(
+        _named("runs", first, last, encode_table(pd.DataFrame(rows), meta | {"frames": frames}))
+    )
+    return files
+
+
+def _named(sub: str, first: int, last: int, data: bytes) -> tuple[str, str, bytes]:
+    return sub, f"chunk-{first:08d}-{last:08d}-{hashlib.sha256(data).hexdigest()}.parquet", data
+
+
+def write_files(out: Path, files: list[tuple[str, str, bytes]]) -> None:
+    """Write packed chunk files durably, in order (the runs file, last, marks it done)."""
+    for sub, name, data in files:
+        _write_bytes(out / sub / name, data, sync_dir=False)
+    for sub in {sub for sub, _, _ in files}:
+        _sync_dir(out / sub)
+
+
+def write_chunk(out: Path, first: int, last: int, rows, steps, agents, sweep: Sweep) -> None:
+    """Store one chunk: its frames, then its runs file (which names them) last."""
+    write_files(out, pack_chunk(first, last, rows, steps, agents, sweep))
 
 
 def file_hash(path: Path) -> str:
@@ -274,14 +296,15 @@ def scan(out: Path, sweep: Sweep, retry_failed: bool = False) -> Stored:
         for tmp in (out / sub).glob(".tmp-*"):
             tmp.unlink(missing_ok=True)
     stored = Stored()
+    digest = sweep.digest
     keep: set[tuple[str, str]] = set()
     for path in sorted((out / "runs").glob("chunk-*.parquet"), key=chunk_range):
         try:
-            table, meta = check_file(path, sweep.digest)
+            table, meta = check_file(path, digest)
             frames = meta.get("frames") or {}
             for sub in FRAMES:
                 if frames.get(sub):
-                    check_file(out / sub / frames[sub], sweep.digest)
+                    check_file(out / sub / frames[sub], digest)
         except (Damaged, OSError):
             _set_aside(path, stored)
             continue
