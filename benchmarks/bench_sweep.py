@@ -21,12 +21,11 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import statistics
 import tempfile
 import time
 import warnings
 from pathlib import Path
-
-import statistics
 
 from abm.model import ScenarioModel
 from abm.scenarios import scenario_names
