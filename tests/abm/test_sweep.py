@@ -362,3 +362,14 @@ def test_cli_exits_non_zero_with_a_summary_when_runs_fail(tmp_path, capsys):
     out = capsys.readouterr().out
     assert code == 1
     assert "2 failed (first: run 2: RuntimeError: toy failure at x=2" in out
+
+
+def test_the_readme_sweep_script_runs_as_pasted(tmp_path):
+    script = Path(__file__).parents[2] / "examples" / "sweep.py"
+    proc = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert len(read_results(tmp_path / "results" / "zs")) == 30
+    assert len(read_results(tmp_path / "results" / "zs-points")) == 10
+    assert "beliefs-first" not in proc.stdout and "1.0" in proc.stdout
