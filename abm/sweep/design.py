@@ -25,6 +25,8 @@ from abm.validation import check_int
 
 #: Version of the folder layout and identity written by this code.
 FORMAT = 2
+#: Most runs one sweep may hold (the run ids of a sweep are listed in memory).
+MAX_RUNS = 10**8
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,11 @@ class Sweep:
             self.points = _check_points(self.points, self.params)
             for p in self.points:
                 check_parameters(self.model_cls, p)
+        if self.n_runs > MAX_RUNS:
+            raise ValueError(
+                f"the design has {self.n_runs} runs ({self.n_points} points x "
+                f"{self.replications} replications); at most {MAX_RUNS}"
+            )
         # the identity must exist for every value (ValueError naming it if not)
         self.identity()
 

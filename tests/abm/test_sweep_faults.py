@@ -385,3 +385,34 @@ def test_every_model_takes_a_seed_read_back_from_a_folder(tmp_path, name):
     assert json.dumps(a, default=repr, sort_keys=True) == json.dumps(
         b, default=repr, sort_keys=True
     )
+
+
+def test_a_huge_design_is_refused_before_anything_is_listed():
+    with pytest.raises(ValueError, match=r"the design has 10000000000000 runs"):
+        Sweep(ToyModel, {"x": list(range(10))}, replications=10**12)
+
+
+@pytest.mark.skipif("tracking" not in scenario_names(), reason="the tracking scenario is absent")
+def test_a_frozen_dataclass_parameter_is_part_of_the_identity(tmp_path):
+    module = sys.modules[load_scenario("tracking").__module__]
+    readings = list(getattr(module, "READINGS", {}).values())[:2]
+    if len(readings) < 2:
+        pytest.skip("the tracking model has no named Reading presets to sweep over")
+    sweep = Sweep("tracking", {"reading": readings}, seed=3)
+    again = Sweep.from_manifest(json.loads(json.dumps(sweep.manifest())))
+    assert again.params["reading"] == readings and again.digest == sweep.digest
+    assert Sweep("tracking", {"reading": readings[:1]}, seed=3).digest != sweep.digest
+    ident = sweep.identity()["design"]["params"]["reading"][0]
+    assert ident["dataclass"].endswith(":Reading") and "fields" in ident
+
+
+def test_a_folder_of_the_first_format_reads_with_a_warning_and_is_not_resumed(tmp_path):
+    (tmp_path / "runs").mkdir()
+    pd.DataFrame({"run_id": [1, 0], "x": [5, 6]}).to_parquet(
+        tmp_path / "runs" / "chunk-00000000-00000001.parquet"
+    )
+    (tmp_path / "sweep.json").write_text(json.dumps({"format": 1, "seed": 4}))
+    with pytest.warns(SweepDataWarning, match="format 1"):
+        assert read_results(tmp_path)["run_id"].tolist() == [0, 1]
+    with pytest.raises(SweepFolderError, match="format 1 .* can be read, not resumed"):
+        serial(toy(), tmp_path)
