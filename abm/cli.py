@@ -51,6 +51,12 @@ def _seed(text: str) -> int:
     return value
 
 
+def _path(text: str) -> Path:
+    if not text.strip() or "\0" in text:
+        raise argparse.ArgumentTypeError(f"must be a path; got {text!r}")
+    return Path(text)
+
+
 def _bounded(low: int, high: int):
     def parse(text: str) -> int:
         try:
@@ -95,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--out",
-        type=Path,
+        type=_path,
         default=None,
         help="write the DataCollector's model rows (one per collect(), with a seed column) to "
         "this .csv or .parquet file, and its agent rows (one per collect() and agent) to "
@@ -106,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=cmd_run)
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's tables and figures")
-    rep.add_argument("--out", type=Path, default=Path("report"), help="output folder")
+    rep.add_argument("--out", type=_path, default=Path("report"), help="output folder")
     rep.add_argument("--quick", action="store_true", help="fewer replications (< 1 minute)")
     rep.add_argument(
         "--only", action="append", default=None, help="run only sections matching this name"
@@ -152,7 +158,7 @@ def _add_sweep_parser(sub: Any) -> None:
         default=1,
         help="runs per design point",
     )
-    sw.add_argument("--out", type=Path, required=True, help="output folder (Parquet dataset)")
+    sw.add_argument("--out", type=_path, required=True, help="output folder (Parquet dataset)")
     sw.add_argument("--engine", default="processes", help="processes (default), dask or serial")
     sw.add_argument("--address", default=None, help="dask scheduler to join (tcp://host:8786)")
     sw.add_argument(

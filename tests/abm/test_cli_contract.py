@@ -94,12 +94,17 @@ def _alarm(signum, frame):
     raise _Timeout
 
 
-def run_in_process(args: list[str]) -> tuple[int, str, str]:
+def run_in_process(args: list[str], cwd: Path) -> tuple[int, str, str]:
+    """``main(args)`` in ``cwd`` (relative paths land there), under the time limit."""
     out, err = io.StringIO(), io.StringIO()
     old = signal.signal(signal.SIGALRM, _alarm)
     signal.alarm(LIMIT)
     try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with (
+            contextlib.chdir(cwd),
+            contextlib.redirect_stdout(out),
+            contextlib.redirect_stderr(err),
+        ):
             code = main(args)
     finally:
         signal.alarm(0)
@@ -120,7 +125,7 @@ def playground(tmp_path_factory) -> Path:
 @given(data=st.data())
 def test_any_argument_list_exits_0_1_or_2_without_a_traceback(playground, data):
     args = data.draw(argv(playground))
-    code, out, err = run_in_process(args)  # an exception or the time limit fails the test
+    code, out, err = run_in_process(args, playground)  # an exception or the time limit fails
     assert code in (0, 1, 2), (args, code, err)
     assert "Traceback" not in out + err
     if code == 2 and "--help" not in args:
