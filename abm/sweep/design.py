@@ -205,6 +205,11 @@ class Sweep:
         from abm.sweep.storage import read_manifest
 
         m = read_manifest(out, required=True)
+        if m["format"] != FORMAT:
+            raise ValueError(
+                f"{str(out)!r} was written in format {m['format']} (before sweep identities): "
+                "its runs can be read (read_results), not re-run from it"
+            )
         return cls.from_manifest(m)
 
 

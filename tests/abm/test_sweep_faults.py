@@ -416,3 +416,5 @@ def test_a_folder_of_the_first_format_reads_with_a_warning_and_is_not_resumed(tm
         assert read_results(tmp_path)["run_id"].tolist() == [0, 1]
     with pytest.raises(SweepFolderError, match="format 1 .* can be read, not resumed"):
         serial(toy(), tmp_path)
+    with pytest.raises(ValueError, match="format 1 .* not re-run from it"):
+        Sweep.from_folder(tmp_path)
