@@ -74,8 +74,11 @@ def summed_gradient(
 def unit_vector(v: np.ndarray) -> np.ndarray:
     """v / |v| for plane vectors ``(..., 2)``, and the zero vector where |v| = 0.  # eq. (39)-(40)
 
-    The norm is ``hypot`` so that vectors as small as 1e-300 still come out of unit length.
+    Each vector is first divided by its largest component, so that vectors as small as
+    the smallest subnormal (where ``hypot`` itself rounds) still come out of unit length.
     """
     v = np.asarray(v, dtype=float)
-    n = np.hypot(v[..., 0], v[..., 1])[..., None]
-    return np.where(n > 0, v / np.where(n > 0, n, 1.0), 0.0)
+    m = np.max(np.abs(v), axis=-1, keepdims=True)
+    s = v / np.where(m > 0, m, 1.0)
+    n = np.hypot(s[..., 0], s[..., 1])[..., None]
+    return np.where(m > 0, s / np.where(n > 0, n, 1.0), 0.0)
