@@ -25,6 +25,8 @@ from abm.validation import check_int
 
 #: Version of the folder layout and identity written by this code.
 FORMAT = 2
+#: Most runs one sweep may hold (the run ids of a sweep are listed in memory).
+MAX_RUNS = 10**8
 
 
 @dataclass(frozen=True)
@@ -67,14 +69,14 @@ class Sweep:
         if self.max_steps is not None:
             self.max_steps = check_int("max_steps", self.max_steps, low=1)
         if self.seed is None:
-            self.seed = int(np.random.SeedSequence().entropy)
+            self.seed = int(np.random.SeedSequence().entropy) % 2**63  # as --seed takes it
         self.seed = check_int("seed", self.seed, low=0)
         if not isinstance(self.params, Mapping):
             raise ValueError(f"params must be a dict; got {type(self.params).__name__}")
         reserved = RESERVED & set(self.params)
         if reserved:
             raise ValueError(
-                f"{min(reserved)} is set for each run from the root seed; give seed= instead"
+                f"{min(reserved)} is set for each run from the root seed; give seed= (--seed)"
             )
         self.params = {name: _as_values(name, v) for name, v in sorted(self.params.items())}
         check_parameters(self.model_cls, self.params)
@@ -82,6 +84,11 @@ class Sweep:
             self.points = _check_points(self.points, self.params)
             for p in self.points:
                 check_parameters(self.model_cls, p)
+        if self.n_runs > MAX_RUNS:
+            raise ValueError(
+                f"the design has {self.n_runs} runs ({self.n_points} points x "
+                f"{self.replications} replications); at most {MAX_RUNS}"
+            )
         # the identity must exist for every value (ValueError naming it if not)
         self.identity()
 
@@ -198,6 +205,11 @@ class Sweep:
         from abm.sweep.storage import read_manifest
 
         m = read_manifest(out, required=True)
+        if m["format"] != FORMAT:
+            raise ValueError(
+                f"{str(out)!r} was written in format {m['format']} (before sweep identities): "
+                "its runs can be read (read_results), not re-run from it"
+            )
         return cls.from_manifest(m)
 
 

@@ -362,3 +362,17 @@ def test_cli_exits_non_zero_with_a_summary_when_runs_fail(tmp_path, capsys):
     out = capsys.readouterr().out
     assert code == 1
     assert "2 failed (first: run 2: RuntimeError: toy failure at x=2" in out
+
+
+def test_the_readme_sweep_script_runs_as_pasted(tmp_path):
+    root = Path(__file__).parents[2]
+    script = root / "examples" / "sweep.py"
+    readme = (root / "README.md").read_text()
+    assert f"```python\n{script.read_text()}```" in readme  # the README shows this file
+    proc = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert len(read_results(tmp_path / "results" / "zs")) == 30
+    assert len(read_results(tmp_path / "results" / "zs-points")) == 10
+    assert "beliefs-first" not in proc.stdout and "1.0" in proc.stdout
