@@ -140,7 +140,7 @@ def test_run_overwrites_only_when_asked(tmp_path, capsys):
     out = tmp_path / "zs.csv"
     out.write_text("old\n")
     assert main(["run", "zero-sum", "-p", "n_iterations=5", "--out", str(out), "--overwrite"]) == 0
-    assert len(pd.read_csv(out)) == 5
+    assert len(pd.read_csv(out)) == 6  # iterations 0 (the start) to 5
 
 
 def test_a_run_without_seed_draws_prints_and_stores_it(tmp_path, capsys):

@@ -86,7 +86,11 @@ def test_generic_page_steps_and_resets_in_a_real_browser(browser, tmp_path):
                 arg=",".join(plots0),
                 timeout=STEP_TIMEOUT,
             )
-            assert _summary(page) != summary0
+            page.wait_for_function(
+                "old => document.querySelector('.abm-summary').innerText !== old",
+                arg=summary0,
+                timeout=STEP_TIMEOUT,
+            )
             page.screenshot(path=tmp_path / "foraging.png", full_page=True)
             page.get_by_role("button", name="Reset").click()
             page.wait_for_function(f"() => ({READ_COUNTER})() === 0", timeout=STEP_TIMEOUT)
