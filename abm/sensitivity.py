@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -228,12 +228,17 @@ def run_sensitivity(
     fixed: Mapping[str, Any] | None = None,
     metrics: Sequence[str] | None = None,
     levels: int = 4,
+    collect_steps: bool = False,
+    derive: Callable[[Path], pd.DataFrame] | None = None,
     **run_options: Any,
 ) -> SensitivityResult:
     """Sample, run (resumably, on any sweep engine), analyse; write ``indices.csv`` and a figure.
 
     ``run_options`` go to :func:`abm.sweep.run_sweep` (engine, workers, address, progress).
     ``metrics`` limits the outputs (default: every numeric metric the runs return).
+    ``collect_steps`` stores each run's DataCollector rows, and ``derive`` (the runs folder
+    -> the results table with more columns, e.g. cohesion read at one step) makes outputs
+    of them.
     """
     from abm.sweep import Sweep, read_results, run_sweep
 
@@ -245,10 +250,15 @@ def run_sensitivity(
     # fixed values go into every point, so that a factor's field of a dict-valued
     # parameter lands on top of the fixed dict instead of replacing it
     design = Sweep(
-        model, {}, points=points(factors, x, fixed), replications=replications, seed=seed
+        model,
+        {},
+        points=points(factors, x, fixed),
+        replications=replications,
+        seed=seed,
+        collect_steps=collect_steps,
     )
     summary = run_sweep(design, out / "runs", **run_options)
-    runs = read_results(out / "runs")
+    runs = read_results(out / "runs") if derive is None else derive(out / "runs")
     ok = runs[runs.status == "ok"].copy()
     ok["point"] = ok.run_id % design.n_points
     outputs = _point_means(ok, design.n_points, metrics, exclude=_bookkeeping(design))

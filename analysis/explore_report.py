@@ -4,6 +4,7 @@ and what the tracking results depend on (``abm sensitivity``, Morris screening).
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 from typing import Any
 
 import pandas as pd
@@ -11,6 +12,7 @@ import pandas as pd
 from abm.explore import ExploreResult, _slug, load_spec, paper_row, run_explore
 from abm.report import Report
 from abm.sensitivity import Factor, indices_figure, run_sensitivity
+from abm.sweep import read_results, read_steps
 
 #: A table counts as reproduced by a reading when its score (RMS of |ours - paper| in the
 #: paper's standard errors) is below this.
@@ -26,13 +28,14 @@ FACTORS = (
     Factor("shot_factor", 0.02, 0.2),
     Factor("reading.shielding", 0.0, 1.0),
 )
+COHESION_STEP = 60
 SENSITIVITY_METRICS = (
     "best_location_error",
     "mean_location_error",
     "total_time",
     "cooperation_mean",
-    "nn_distance_mean",
-    "largest_cluster_fraction_mean",
+    f"nn_distance@{COHESION_STEP}",
+    f"largest_cluster_fraction@{COHESION_STEP}",
 )
 
 
@@ -98,6 +101,16 @@ def _explore_block(sec: Any, res: ExploreResult) -> None:
     )
 
 
+def cohesion_at_step(folder: Path, step: int = COHESION_STEP) -> pd.DataFrame:
+    """The runs table of a sweep folder with the cohesion measures read at ``step``."""
+    runs = read_results(folder)
+    at = read_steps(folder)
+    at = at[at["time"] == float(step)].set_index("run_id")
+    for key in ("nn_distance", "largest_cluster_fraction", "spread"):
+        runs[f"{key}@{step}"] = runs["run_id"].map(at[key])
+    return runs
+
+
 def _reading(row: pd.Series, choices: list[str]) -> str:
     return ", ".join(f"{c}={row[c]}" for c in choices)
 
@@ -111,17 +124,20 @@ def reproduce_sensitivity(report: Report) -> None:
     res = run_sensitivity(
         "tracking", "morris", FACTORS, out, samples=samples, replications=reps,
         seed=ROOT_SEED, fixed={"n_robots": 20, "shot_model": "eq47", "collect_every": 10},
-        metrics=SENSITIVITY_METRICS, progress=report.show_progress,
+        metrics=SENSITIVITY_METRICS, collect_steps=True, derive=cohesion_at_step,
+        progress=report.show_progress,
     )  # fmt: skip
     sec.text(
         f"Morris screening (SALib; {samples} trajectories of {len(FACTORS) + 1} points, "
         f"{reps} seeds per point, {res.n_runs} missions of 20 robots under eq. 47, "
         f"{res.failed} failed). Factors: "
         + ", ".join(f"{f.name} in [{f.low:g}, {f.high:g}]" for f in FACTORS)
-        + ". mu* is the mean absolute elementary effect of moving a factor across one grid "
-        "step (in the metric's units), with its bootstrap 95% interval; sigma large against "
-        "mu* means interactions or non-linearity. Cohesion is averaged over the mission "
-        "(collected every 10 steps)."
+        + ". mu* is the mean absolute elementary effect with its bootstrap 95% interval, in "
+        "the metric's units per factor range (SALib scales each factor to [0, 1]: for a "
+        "linear response mu* is the change across the whole range); sigma large against mu* "
+        "means interactions or non-linearity. Cohesion is read at step "
+        f"{COHESION_STEP} (nearest-neighbour distance and largest-cluster fraction of the "
+        "active robots; a point whose seeds all had fewer than two robots out is undefined)."
         + (f" Left out: {', '.join(res.skipped)}." if res.skipped else "")
     )
     idx = res.indices.copy()

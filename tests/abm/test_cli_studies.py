@@ -53,3 +53,21 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
         assert main(argv) == 2, argv
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and "Traceback" not in err, err
+
+
+def test_the_readme_explore_script_runs_as_pasted(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).parents[2]
+    script = root / "examples" / "explore.py"
+    assert f"```python\n{script.read_text()}```" in (root / "README.md").read_text()
+    proc = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (tmp_path / "results" / "explore-zs" / "explore.csv").exists()
+    idx = pd.read_csv(tmp_path / "results" / "sa-tracking-py" / "indices.csv")
+    assert set(idx.parameter) == {"eta", "shot_factor"}
+    assert "mu_star" in proc.stdout
