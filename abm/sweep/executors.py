@@ -131,7 +131,14 @@ def cell(v: Any) -> Any:
 
 
 def _flatten(df: pd.DataFrame) -> pd.DataFrame:
-    return df.map(lambda v: repr(v) if isinstance(v, list | tuple | dict) else v)
+    """Containers in cells as their repr (Parquet cells are scalars). Only object columns
+    can hold them, so numeric and string columns are left alone (most of a frame, and the
+    costly part)."""
+    for col in [c for c, t in df.dtypes.items() if t == np.dtype(object)]:
+        values = df[col].tolist()
+        if any(isinstance(v, list | tuple | dict) for v in values):
+            df[col] = [repr(v) if isinstance(v, list | tuple | dict) else v for v in values]
+    return df
 
 
 # --------------------------------------------------------------------------- workers
