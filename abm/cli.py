@@ -311,8 +311,6 @@ def _add_sweep_parser(sub: Any) -> None:
         help="runs per design point",
     )
     sw.add_argument("--out", type=_path, required=True, help="output folder (Parquet dataset)")
-    sw.add_argument("--engine", default="processes", help="processes (default), dask or serial")
-    sw.add_argument("--address", default=None, help="dask scheduler to join (tcp://host:8786)")
     sw.add_argument(
         "--seed",
         type=_seed,
@@ -323,7 +321,6 @@ def _add_sweep_parser(sub: Any) -> None:
         "--max-steps", type=_bounded(1, MAX_STEPS), default=None, help="stop each run after N steps"
     )
     sw.add_argument("--chunk-size", type=int, default=None, help="runs per task")
-    sw.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
     sw.add_argument(
         "--collect-steps",
         action="store_true",
@@ -341,7 +338,7 @@ def _add_sweep_parser(sub: Any) -> None:
         action="store_true",
         help="run again the runs stored as failed (with the chunks that hold them)",
     )
-    sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _add_engine_options(sw)
     sw.set_defaults(func=cmd_sweep)
 
 

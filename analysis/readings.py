@@ -61,31 +61,10 @@ def tracking(quick: bool = False) -> ExploreSpec:
     missing = set(choices) - names
     if missing:
         raise ValueError(f"the tracking Reading has no field(s) {sorted(missing)}")
-    targets = []
-    for n, row in TABLE7.items():
-        for metric, (mean, sd) in row.items():
-            targets.append(
-                Target(
-                    "Table 7",
-                    f"table7_N{n}_{metric}",
-                    metric,
-                    mean,
-                    sd / math.sqrt(PAPER_RUNS_TRACKING),
-                    {"n_robots": n, "shot_model": "eq47"},
-                )
-            )
-    for n, row in TABLE6.items():
-        for trait, (mean, sd) in row.items():
-            targets.append(
-                Target(
-                    "Table 6",
-                    f"table6_N{n}_{trait}_mean",
-                    f"{trait}_mean",
-                    mean,
-                    sd / math.sqrt(PAPER_RUNS_TRACKING),
-                    {"n_robots": n, "shot_model": "eq46"},
-                )
-            )
+    targets = [
+        *_tracking_targets("Table 7", TABLE7, "eq47", lambda key: key),
+        *_tracking_targets("Table 6", TABLE6, "eq46", lambda trait: f"{trait}_mean"),
+    ]
     return ExploreSpec(
         scenario="tracking",
         choices=choices,
@@ -95,6 +74,23 @@ def tracking(quick: bool = False) -> ExploreSpec:
         replications=3 if quick else 10,
         notes="Reading fields on top of the calibrated preset; shot model and N from the tables.",
     )
+
+
+def _tracking_targets(table: str, rows: dict, shot_model: str, metric_of) -> list[Target]:
+    """One target per N and number of a tracking table: its mean, se = sd / sqrt(10)."""
+    slug = table.lower().replace(" ", "")
+    return [
+        Target(
+            table,
+            f"{slug}_N{n}_{metric_of(key)}",
+            metric_of(key),
+            mean,
+            sd / math.sqrt(PAPER_RUNS_TRACKING),
+            {"n_robots": n, "shot_model": shot_model},
+        )
+        for n, row in rows.items()
+        for key, (mean, sd) in row.items()
+    ]
 
 
 # --------------------------------------------------------------------------- leaving the room
