@@ -205,3 +205,19 @@ def test_sweep_stores_agent_frames_when_asked(tmp_path, capsys):
     assert len(agents) == 2 * 6 * 2  # runs x collect() calls x agents
     assert {"run_id", "Step", "AgentID", "value"} <= set(agents.columns)
     assert read_steps(out).empty  # model frames only with --collect-steps
+
+
+def test_a_closed_pipe_ends_quietly():
+    # `abm run ... | head -1`: the reader goes away; no BrokenPipeError traceback. The
+    # read end is closed before the child (a fresh Python) writes, so every write fails.
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "abm.cli", "run", "zero-sum", "-p", "n_iterations=50"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 0
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
