@@ -278,7 +278,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
         shown = ", ".join(f"{r.parameter} {getattr(r, key):.3g}" for r in ranked.itertuples())
         print(f"  {metric}: {key} {shown}")
     if res.skipped:
-        print(f"  left out: {', '.join(res.skipped)}")
+        print(f"  notes: {'; '.join(res.skipped)}")
     print(
         f"abm sensitivity: {res.method}, {res.n_points} points x {args.replications} seeds = "
         f"{res.n_runs} runs ({res.failed} failed); root seed {seed}; indices in "

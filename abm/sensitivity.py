@@ -159,24 +159,41 @@ def analyze(
 ) -> tuple[pd.DataFrame, list[str]]:
     """Indices of every column of ``outputs`` (one row per sample row of ``x``).
 
-    Returns the tidy table (``parameter``, ``metric``, the method's columns) and the metrics
-    left out with the reason (constant, or undefined at some point).
+    Returns the tidy table (``parameter``, ``metric``, the method's columns) and notes on
+    the metrics left out (constant, or undefined at some point) or analysed in part: under
+    Morris a metric undefined at some points is analysed on the trajectories where it is
+    defined throughout (its elementary effects need both ends), if at least two remain.
     """
     check_choice("method", method, METHODS)
     prob = problem(factors)
+    x = np.asarray(x, dtype=float)
     rows, skipped = [], []
     for metric in outputs.columns:
         y = outputs[metric].to_numpy(dtype=float)
+        xm = x
         if not np.all(np.isfinite(y)):
-            skipped.append(f"{metric} (undefined at {int((~np.isfinite(y)).sum())} points)")
-            continue
+            bad = int((~np.isfinite(y)).sum())
+            if method != "morris":
+                skipped.append(f"{metric} (undefined at {bad} points)")
+                continue
+            size = len(factors) + 1  # one Morris trajectory
+            whole = np.isfinite(y.reshape(-1, size)).all(axis=1)
+            if whole.sum() < 2:
+                skipped.append(f"{metric} (undefined at {bad} points)")
+                continue
+            xm = x.reshape(-1, size, x.shape[1])[whole].reshape(-1, x.shape[1])
+            y = y.reshape(-1, size)[whole].ravel()
+            skipped.append(
+                f"{metric} (on {int(whole.sum())} of {len(whole)} trajectories: "
+                "undefined on the others)"
+            )
         if np.ptp(y) == 0:
             skipped.append(f"{metric} (constant)")
             continue
         if method == "morris":
             from SALib.analyze import morris
 
-            res = morris.analyze(prob, np.asarray(x), y, num_levels=levels, seed=seed)
+            res = morris.analyze(prob, xm, y, num_levels=levels, seed=seed)
         else:
             from SALib.analyze import sobol
 

@@ -138,7 +138,7 @@ def reproduce_sensitivity(report: Report) -> None:
         "means interactions or non-linearity. Cohesion is read at step "
         f"{COHESION_STEP} (nearest-neighbour distance and largest-cluster fraction of the "
         "active robots; a point whose seeds all had fewer than two robots out is undefined)."
-        + (f" Left out: {', '.join(res.skipped)}." if res.skipped else "")
+        + (f" Notes: {'; '.join(res.skipped)}." if res.skipped else "")
     )
     idx = res.indices.copy()
     idx["rank"] = idx.groupby("metric").mu_star.rank(ascending=False).astype(int)

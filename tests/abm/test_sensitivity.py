@@ -96,3 +96,20 @@ def test_run_sensitivity_through_the_sweep_engine(tmp_path):
         fixed={"noise": 0.01}, engine="serial", progress=False,
     )  # fmt: skip
     pd.testing.assert_frame_equal(res.indices, again.indices)
+
+
+def test_morris_uses_the_trajectories_where_a_metric_is_defined():
+    fs = [Factor("a", 0, 1), Factor("b", 0, 1)]
+    x = sample("morris", fs, 6, seed=2)
+    y = 4 * x[:, 0] + x[:, 1]
+    holes = y.copy()
+    holes[4] = np.nan  # inside the second trajectory (rows 3-5)
+    idx, notes = analyze("morris", fs, x, pd.DataFrame({"y": holes}), seed=2)
+    assert notes == ["y (on 5 of 6 trajectories: undefined on the others)"]
+    mu = idx.set_index("parameter").mu_star
+    assert mu["a"] / mu["b"] == pytest.approx(4.0)  # linear: any trajectories give it
+    sobol_x = sample("sobol", fs, 8, seed=2)
+    sy = 4 * sobol_x[:, 0]
+    sy[0] = np.nan
+    idx, notes = analyze("sobol", fs, sobol_x, pd.DataFrame({"y": sy}), seed=2)
+    assert idx.empty and notes == ["y (undefined at 1 points)"]
