@@ -392,12 +392,10 @@ def test_a_huge_design_is_refused_before_anything_is_listed():
         Sweep(ToyModel, {"x": list(range(10))}, replications=10**12)
 
 
-@pytest.mark.skipif("tracking" not in scenario_names(), reason="the tracking scenario is absent")
 def test_a_frozen_dataclass_parameter_is_part_of_the_identity(tmp_path):
-    module = sys.modules[load_scenario("tracking").__module__]
-    readings = list(getattr(module, "READINGS", {}).values())[:2]
-    if len(readings) < 2:
-        pytest.skip("the tracking model has no named Reading presets to sweep over")
+    from models.tracking.model import READINGS
+
+    readings = [READINGS["calibrated"], READINGS["literal"]]
     sweep = Sweep("tracking", {"reading": readings}, seed=3)
     again = Sweep.from_manifest(json.loads(json.dumps(sweep.manifest())))
     assert again.params["reading"] == readings and again.digest == sweep.digest
