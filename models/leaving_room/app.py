@@ -22,6 +22,7 @@ from models.leaving_room.model import (
     CONFLICT_RULES,
     DIAMETER,
     DOOR,
+    MOVE_RULES,
     N_ROBOTS,
     ROOM,
     LeavingRoomModel,
@@ -64,6 +65,17 @@ model_params = {
         "help": {
             "all": "every other robot still in the room (line 11, literal)",
             "colliding": "only robots whose next move would overlap its own",
+            "pairs": "as colliding; a robot in no such pair just walks, without learning",
+        },
+    },
+    "moves": {
+        "type": "Select",
+        "value": "sequential",
+        "values": list(MOVE_RULES),
+        "label": "Moves within a second",
+        "help": {
+            "sequential": "robots 1, 2, 3 in turn, each seeing the moves before it (line 6)",
+            "simultaneous": "all decide on the same positions, then move at once",
         },
     },
     "learn": {"type": "Checkbox", "value": True, "label": "Learn (update traits)"},
