@@ -4,7 +4,7 @@ paper's, and the walk traits game by game.
 
 Run with ``abm viz leaving-room`` (or ``solara run models/leaving_room/app.py``).
 
-The figures are drawn once and then only updated (``models.page.LiveFigure``); Mesa's space
+The figures are drawn once and then only updated (``abm.page.LiveFigure``); Mesa's space
 renderer removes every line and patch on each step, so static walls would vanish.
 """
 
@@ -17,6 +17,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.patches import Circle
 
+from abm.page import LiveFigure, ScenarioPage, figure, grown, image, integer_axis, summary
 from models.leaving_room.model import (
     BEST_TOTAL_TIME,
     CONFLICT_RULES,
@@ -27,7 +28,6 @@ from models.leaving_room.model import (
     ROOM,
     LeavingRoomModel,
 )
-from models.page import LiveFigure, ScenarioPage, figure, grown, image, integer_axis, summary
 
 #: The paper's mean total time over its 100 games (sec. 4.4).
 PAPER_MEAN_TOTAL_TIME = 10.04

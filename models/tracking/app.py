@@ -4,7 +4,7 @@ resilience measures, and one picked robot's traits over time (the page's Figure 
 
 Run with ``abm viz tracking`` (or ``solara run models/tracking/app.py``).
 
-The figures are drawn once and then only updated (``models.page.LiveFigure``); Mesa's space
+The figures are drawn once and then only updated (``abm.page.LiveFigure``); Mesa's space
 renderer has no background field for a continuous space and redraws everything each step.
 """
 
@@ -17,7 +17,7 @@ import solara
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
-from models.page import (
+from abm.page import (
     LiveFigure,
     ScenarioPage,
     figure,

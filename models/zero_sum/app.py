@@ -3,7 +3,7 @@ frequencies converging to the exact LP optimum, and the exploitability V12 (eq. 
 
 Run with ``abm viz zero-sum`` (or ``solara run models/zero_sum/app.py``).
 
-The figures are drawn once and then only updated (``models.page.LiveFigure``).
+The figures are drawn once and then only updated (``abm.page.LiveFigure``).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import solara
 
-from models.page import LiveFigure, ScenarioPage, figure, grown, image, integer_axis, summary
+from abm.page import LiveFigure, ScenarioPage, figure, grown, image, integer_axis, summary
 from models.zero_sum.model import UPDATE_ORDERS, ZeroSumGameModel
 
 DEFAULT_SEED = 42

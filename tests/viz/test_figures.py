@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from abm.page import read_while_playing
 from models.leaving_room.app import ExitTimeFigure, RoomFigure, WalkTraitFigure
 from models.leaving_room.model import LeavingRoomModel
-from models.page import read_while_playing
 from models.tracking import TargetTrackingModel
 from models.tracking.app import (
     RobotFigure,
