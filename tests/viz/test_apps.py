@@ -9,6 +9,7 @@ and fails on any browser console error or outside request. Screenshots land in t
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 
@@ -77,6 +78,24 @@ def _watch(page, url: str) -> list[str]:
     return problems
 
 
+@contextlib.contextmanager
+def opened_page(browser, scenario: str, tmp_path, shot: str):
+    """``abm viz scenario`` on a free port, loaded at 1400x1000 until its step counter shows.
+    Yields the page and the list of its console errors and outside requests; always takes
+    the screenshot ``tmp_path / shot`` and closes the page."""
+    port = free_port()
+    with serve(abm_viz(scenario, port), port, tmp_path / "server.log") as url:
+        page = browser.new_page(viewport=VIEWPORTS[0])
+        problems = _watch(page, url)
+        try:
+            page.goto(url)
+            wait_for_counter(page, RENDER_TIMEOUT)
+            yield page, problems
+        finally:
+            page.screenshot(path=tmp_path / shot, full_page=True)
+            page.close()
+
+
 def _plots(page) -> list[str]:
     """The plotted images (PNG blobs)."""
     return page.locator("img").evaluate_all("els => els.map(e => e.src)")
@@ -117,115 +136,91 @@ def _check_layout(page) -> None:
 @pytest.mark.parametrize("scenario", list(APPS))
 def test_app_steps_and_resets_in_a_real_browser(browser, scenario, tmp_path):
     assert scenario in scenario_names(), f"scenario {scenario!r} is not registered"
-    port = free_port()
-    with serve(abm_viz(scenario, port), port, tmp_path / "server.log") as url:
-        page = browser.new_page(viewport=VIEWPORTS[0])
-        problems = _watch(page, url)
-        try:
-            page.goto(url)
-            assert wait_for_counter(page, RENDER_TIMEOUT) == 0
-            page.locator(".abm-summary").wait_for(timeout=RENDER_TIMEOUT)
-            page.wait_for_function("document.images.length > 0", timeout=RENDER_TIMEOUT)
-            page.get_by_text(re.compile(r"^Step: 0$")).wait_for()  # an integer, not "0.0"
-            sidebar = page.locator(".v-navigation-drawer").inner_text()
-            for text in APPS[scenario]:
-                assert text in sidebar, f"{text!r} not shown in the sidebar:\n{sidebar}"
-            assert "Page 0" not in page.inner_text("body")
-            _check_layout(page)
-            plots0, summary0 = _plots(page), _summary(page)
+    with opened_page(browser, scenario, tmp_path, f"{scenario}-last.png") as (page, problems):
+        assert counter(page) == 0
+        page.locator(".abm-summary").wait_for(timeout=RENDER_TIMEOUT)
+        page.wait_for_function("document.images.length > 0", timeout=RENDER_TIMEOUT)
+        page.get_by_text(re.compile(r"^Step: 0$")).wait_for()  # an integer, not "0.0"
+        sidebar = page.locator(".v-navigation-drawer").inner_text()
+        for text in APPS[scenario]:
+            assert text in sidebar, f"{text!r} not shown in the sidebar:\n{sidebar}"
+        assert "Page 0" not in page.inner_text("body")
+        _check_layout(page)
+        plots0, summary0 = _plots(page), _summary(page)
 
-            times = []
-            for _ in range(3):
-                click_step(page, STEP_TIMEOUT)
-                times.append(counter(page))
-            assert times == sorted(times) and times[0] > 0, times
-            assert all(t == int(t) for t in times), times
-            page.wait_for_function(
-                "old => [...document.images].map(e => e.src).join() !== old",
-                arg=",".join(plots0),
-                timeout=STEP_TIMEOUT,
-            )
-            assert _summary(page) != summary0
+        times = []
+        for _ in range(3):
+            click_step(page, STEP_TIMEOUT)
+            times.append(counter(page))
+        assert times == sorted(times) and times[0] > 0, times
+        assert all(t == int(t) for t in times), times
+        page.wait_for_function(
+            "old => [...document.images].map(e => e.src).join() !== old",
+            arg=",".join(plots0),
+            timeout=STEP_TIMEOUT,
+        )
+        assert _summary(page) != summary0
 
-            play(page)  # the counter runs on
-            page.wait_for_function(
-                f"t => {{ const v = ({READ_COUNTER})(); return v !== null && v >= t; }}",
-                arg=times[-1] + 3,
-                timeout=STEP_TIMEOUT,
-            )
-            pause(page)
-            page.screenshot(path=tmp_path / f"{scenario}.png", full_page=True)
+        play(page)  # the counter runs on
+        page.wait_for_function(
+            f"t => {{ const v = ({READ_COUNTER})(); return v !== null && v >= t; }}",
+            arg=times[-1] + 3,
+            timeout=STEP_TIMEOUT,
+        )
+        pause(page)
+        page.screenshot(path=tmp_path / f"{scenario}.png", full_page=True)
 
-            page.get_by_role("button", name="Reset").click()
-            page.get_by_text(re.compile(r"^Step: 0$")).wait_for(timeout=STEP_TIMEOUT)
-            page.wait_for_function(
-                "old => document.querySelector('.abm-summary').innerText === old",
-                arg=summary0,
-                timeout=STEP_TIMEOUT,
-            )
-            page.set_viewport_size(VIEWPORTS[1])
-            page.wait_for_timeout(300)
-            _check_layout(page)
-        finally:
-            page.screenshot(path=tmp_path / f"{scenario}-last.png", full_page=True)
-            page.close()
+        page.get_by_role("button", name="Reset").click()
+        page.get_by_text(re.compile(r"^Step: 0$")).wait_for(timeout=STEP_TIMEOUT)
+        page.wait_for_function(
+            "old => document.querySelector('.abm-summary').innerText === old",
+            arg=summary0,
+            timeout=STEP_TIMEOUT,
+        )
+        page.set_viewport_size(VIEWPORTS[1])
+        page.wait_for_timeout(300)
+        _check_layout(page)
     assert not problems, f"console errors, failed or outside requests: {problems}"
 
 
 def test_finished_state_is_shown_and_step_stops(browser, tmp_path):
     """Zero-sum at its fewest iterations: played out, the page says so."""
-    port = free_port()
-    with serve(abm_viz("zero-sum", port), port, tmp_path / "server.log") as url:
-        page = browser.new_page(viewport=VIEWPORTS[0])
-        try:
-            page.goto(url)
-            wait_for_counter(page, RENDER_TIMEOUT)
-            page.get_by_role("slider", name="Iterations: 5000").focus()
-            page.keyboard.press("Home")
-            page.get_by_text("Iterations: 100", exact=True).wait_for(timeout=STEP_TIMEOUT)
-            page.get_by_role("button", name="Reset").click()
-            page.get_by_text("Step: 0", exact=True).wait_for(timeout=STEP_TIMEOUT)
-            for _ in range(4):  # render interval 25: 4 clicks play the 100 iterations
-                click_step(page, STEP_TIMEOUT)
-            page.locator(".abm-finished").first.wait_for(timeout=STEP_TIMEOUT)
-            assert "All 100 iterations played" in _summary(page)
-            assert page.get_by_role("button", name="Step").is_disabled()
-        finally:
-            page.screenshot(path=tmp_path / "finished.png", full_page=True)
-            page.close()
+    with opened_page(browser, "zero-sum", tmp_path, "finished.png") as (page, _):
+        page.get_by_role("slider", name="Iterations: 5000").focus()
+        page.keyboard.press("Home")
+        page.get_by_text("Iterations: 100", exact=True).wait_for(timeout=STEP_TIMEOUT)
+        page.get_by_role("button", name="Reset").click()
+        page.get_by_text("Step: 0", exact=True).wait_for(timeout=STEP_TIMEOUT)
+        for _ in range(4):  # render interval 25: 4 clicks play the 100 iterations
+            click_step(page, STEP_TIMEOUT)
+        page.locator(".abm-finished").first.wait_for(timeout=STEP_TIMEOUT)
+        assert "All 100 iterations played" in _summary(page)
+        assert page.get_by_role("button", name="Step").is_disabled()
 
 
 def test_picking_a_robot_shows_its_traits(browser, tmp_path):
     """Tracking: another robot picked, the trait chart (the page's Figure 4) changes."""
-    port = free_port()
-    with serve(abm_viz("tracking", port), port, tmp_path / "server.log") as url:
-        page = browser.new_page(viewport=VIEWPORTS[0])
-        try:
-            page.goto(url)
-            wait_for_counter(page, RENDER_TIMEOUT)
-            for _ in range(3):
-                click_step(page, STEP_TIMEOUT)
-            picker = page.locator(".v-select").filter(has_text="Pick a robot")
-            assert "robot 1" in picker.inner_text()
-            before = _plots(page)
-            picker.click()
-            page.get_by_role("option", name="robot 5", exact=True).click()
-            page.wait_for_function(
-                "() => [...document.querySelectorAll('.v-select')]"
-                ".some(e => e.innerText.includes('robot 5'))",
-                timeout=STEP_TIMEOUT,
-            )
-            after = page.wait_for_function(
-                "old => { const now = [...document.images].map(e => e.src);"
-                " return now[0] !== old[0] && now.at(-1) !== old.at(-1) ? now : false; }",
-                arg=before,
-                timeout=STEP_TIMEOUT,
-            ).json_value()
-            # the plane (its ring) and the trait chart (the last figure) redraw
-            assert after[0] != before[0] and after[-1] != before[-1]
-        finally:
-            page.screenshot(path=tmp_path / "picked.png", full_page=True)
-            page.close()
+    with opened_page(browser, "tracking", tmp_path, "picked.png") as (page, _):
+        for _ in range(3):
+            click_step(page, STEP_TIMEOUT)
+        picker = page.locator(".v-select").filter(has_text="Pick a robot")
+        assert "robot 1" in picker.inner_text()
+        before = _plots(page)
+        picker.click()
+        page.get_by_role("option", name="robot 5", exact=True).click()
+        page.wait_for_function(
+            "() => [...document.querySelectorAll('.v-select')]"
+            ".some(e => e.innerText.includes('robot 5'))",
+            timeout=STEP_TIMEOUT,
+        )
+        after = page.wait_for_function(
+            "old => { const now = [...document.images].map(e => e.src);"
+            " return now[0] !== old[0] && now.at(-1) !== old.at(-1) ? now : false; }",
+            arg=before,
+            timeout=STEP_TIMEOUT,
+        ).json_value()
+        # the plane (its ring) and the trait chart (the last figure) redraw
+        assert after[0] != before[0] and after[-1] != before[-1]
 
 
 def test_each_browser_tab_gets_its_own_model(browser, tmp_path):

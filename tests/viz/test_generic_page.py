@@ -7,14 +7,10 @@ from __future__ import annotations
 
 from browser import (
     READ_COUNTER,
-    abm_viz,
     click_step,
     counter,
-    free_port,
-    serve,
-    wait_for_counter,
 )
-from test_apps import RENDER_TIMEOUT, STEP_TIMEOUT, _plots, _summary, _watch, browser
+from test_apps import RENDER_TIMEOUT, STEP_TIMEOUT, _plots, _summary, browser, opened_page
 
 from abm.cli import scenario_app
 from abm.viz import parameter_inputs, probe_range, scenario_page
@@ -68,32 +64,25 @@ def test_viz_falls_back_to_the_generic_page():
 
 
 def test_generic_page_steps_and_resets_in_a_real_browser(browser, tmp_path):
-    port = free_port()
-    with serve(abm_viz("foraging", port), port, tmp_path / "server.log") as url:
-        page = browser.new_page(viewport={"width": 1400, "height": 1000})
-        problems = _watch(page, url)
-        try:
-            page.goto(url)
-            assert wait_for_counter(page, RENDER_TIMEOUT) == 0
-            page.locator(".abm-summary").wait_for(timeout=RENDER_TIMEOUT)
-            page.wait_for_function("document.images.length >= 2", timeout=RENDER_TIMEOUT)
-            assert page.get_by_text("risk").count() >= 1  # a sidebar slider
-            plots0, summary0 = _plots(page), _summary(page)
-            click_step(page, STEP_TIMEOUT)
-            assert counter(page) >= 1
-            page.wait_for_function(
-                "old => [...document.images].map(e => e.src).join() !== old",
-                arg=",".join(plots0),
-                timeout=STEP_TIMEOUT,
-            )
-            page.wait_for_function(
-                "old => document.querySelector('.abm-summary').innerText !== old",
-                arg=summary0,
-                timeout=STEP_TIMEOUT,
-            )
-            page.screenshot(path=tmp_path / "foraging.png", full_page=True)
-            page.get_by_role("button", name="Reset").click()
-            page.wait_for_function(f"() => ({READ_COUNTER})() === 0", timeout=STEP_TIMEOUT)
-        finally:
-            page.close()
+    with opened_page(browser, "foraging", tmp_path, "foraging-last.png") as (page, problems):
+        assert counter(page) == 0
+        page.locator(".abm-summary").wait_for(timeout=RENDER_TIMEOUT)
+        page.wait_for_function("document.images.length >= 2", timeout=RENDER_TIMEOUT)
+        assert page.get_by_text("risk").count() >= 1  # a sidebar slider
+        plots0, summary0 = _plots(page), _summary(page)
+        click_step(page, STEP_TIMEOUT)
+        assert counter(page) >= 1
+        page.wait_for_function(
+            "old => [...document.images].map(e => e.src).join() !== old",
+            arg=",".join(plots0),
+            timeout=STEP_TIMEOUT,
+        )
+        page.wait_for_function(
+            "old => document.querySelector('.abm-summary').innerText !== old",
+            arg=summary0,
+            timeout=STEP_TIMEOUT,
+        )
+        page.screenshot(path=tmp_path / "foraging.png", full_page=True)
+        page.get_by_role("button", name="Reset").click()
+        page.wait_for_function(f"() => ({READ_COUNTER})() === 0", timeout=STEP_TIMEOUT)
     assert not problems, f"console errors or outside requests: {problems}"
