@@ -15,8 +15,15 @@ from mesa.experimental.continuous_space import ContinuousSpace, ContinuousSpaceA
 from mesa.time import Priority
 
 from abm.agent import PersonalityAgent
-from abm.traits import normalize_traits
-from models.tracking.kernel import NO_ACTION, STATE_NAMES
+from models.tracking.kernel import (
+    L_CAPPED,
+    L_HOME,
+    L_LAUNCH,
+    L_SHOT,
+    NO_ACTION,
+    STATE_NAMES,
+    bump_fear,
+)
 
 if TYPE_CHECKING:
     from models.tracking.kernel import Swarm
@@ -60,13 +67,6 @@ class Robot(PersonalityAgent, ContinuousSpaceAgent):
         self.index = index
         #: Fixed at [1, 0, 0] and never adapting (the "courageous" robots of Figures 6-8).
         self.courageous = courageous
-        self.launch_step: int | None = None
-        self.home_step: int | None = None
-        #: Where the robot was shot: its estimate of the target position.
-        self.estimate: complex | None = None
-        self.shot_step: int | None = None
-        self.traits_at_shot: np.ndarray | None = None
-        self.capped = False
 
     def bind_swarm(self, swarm: Swarm) -> None:
         """Make this robot's traits and results rows of the swarm's arrays."""
@@ -119,26 +119,68 @@ class Robot(PersonalityAgent, ContinuousSpaceAgent):
     def p_high_risk(self) -> float:
         return float(self.swarm.p_high_risk[self.index])
 
+    # ---- the mission log (swarm.log, swarm.shot_traits), as the events and kernel left it
+    def _logged(self, column: int) -> int | None:
+        step = int(self.swarm.log[self.index, column])
+        return None if step < 0 else step
+
+    @property
+    def launch_step(self) -> int | None:
+        """The first step the robot moved in (None: still at the base)."""
+        return self._logged(L_LAUNCH)
+
+    @property
+    def home_step(self) -> int | None:
+        """The step it arrived back at the base (None: not back, or stopped by the cap)."""
+        return self._logged(L_HOME)
+
+    @property
+    def shot_step(self) -> int | None:
+        return self._logged(L_SHOT)
+
+    @property
+    def estimate(self) -> complex | None:
+        """Where the robot was shot: its estimate of the target position."""
+        if self.shot_step is None:
+            return None
+        x, y = self.swarm.estimate[self.index]
+        return complex(x, y)
+
+    @property
+    def traits_at_shot(self) -> np.ndarray | None:
+        """The traits logged with the shot (after that step's adaptation, before the bump)."""
+        row = self.swarm.shot_traits[self.index]
+        return None if math.isnan(row[0]) else row.copy()
+
+    @property
+    def capped(self) -> bool:
+        """Still out when the step cap ended the mission (sent home unrecorded)."""
+        return bool(self.swarm.log[self.index, L_CAPPED])
+
+    @capped.setter
+    def capped(self, value: bool) -> None:
+        self.swarm.log[self.index, L_CAPPED] = int(bool(value))
+
     # last_action / last_utility: PersonalityAgent.__init__ sets them to None before the
     # robot has a swarm row; until its first step the row says the same (no action, NaN).
     @property
     def last_action(self) -> int | None:
-        action = int(self.swarm.action[self.index]) if hasattr(self, "swarm") else NO_ACTION
+        action = int(self.swarm.action[self.index]) if "swarm" in self.__dict__ else NO_ACTION
         return None if action == NO_ACTION else action
 
     @last_action.setter
     def last_action(self, value: int | None) -> None:
-        if hasattr(self, "swarm"):
+        if "swarm" in self.__dict__:
             self.swarm.action[self.index] = NO_ACTION if value is None else value
 
     @property
     def last_utility(self) -> float | None:
-        u = float(self.swarm.utility[self.index]) if hasattr(self, "swarm") else math.nan
+        u = float(self.swarm.utility[self.index]) if "swarm" in self.__dict__ else math.nan
         return None if math.isnan(u) else u
 
     @last_utility.setter
     def last_utility(self, value: float | None) -> None:
-        if hasattr(self, "swarm"):
+        if "swarm" in self.__dict__:
             self.swarm.utility[self.index] = math.nan if value is None else value
 
     # ---- events ------------------------------------------------------------------------
@@ -149,7 +191,7 @@ class Robot(PersonalityAgent, ContinuousSpaceAgent):
         m = self.model
         m._n_launched += 1
         self.state = RobotState.ACTIVE
-        self.launch_step = m.steps + 1
+        self.swarm.log[self.index, L_LAUNCH] = m.steps + 1
         self.swarm.mask[self.index] = 1.0
         if m.reading.return_path == "retrace":  # the track starts at the base
             self.swarm.reserve_track(1)
@@ -159,34 +201,20 @@ class Robot(PersonalityAgent, ContinuousSpaceAgent):
     def shot_down(self) -> None:
         """Shot in this step (the kernel left the estimate): log it after the adaptation."""
         m = self.model
-        x, y = self.swarm.estimate[self.index]
-        self.estimate = complex(x, y)
-        self.shot_step = m.steps
+        self.swarm.log[self.index, L_SHOT] = m.steps
         m.schedule_event(self.record_shot, at=m.time, priority=Priority.LOW)
 
     def record_shot(self) -> None:
         """After the step's trait adaptation: log the shot and its traits, then the fear bump."""
         m = self.model
-        self.traits_at_shot = self.traits.copy()
-        m.shots.append(
-            {
-                "robot": self.unique_id,
-                "step": self.shot_step,
-                "x": self.estimate.real,
-                "y": self.estimate.imag,
-                "error": abs(self.estimate - m.target),
-                **self.trait_dict(),
-                "robots_active": int(np.count_nonzero(self.swarm.active)),
-            }
-        )
+        self.swarm.shot_traits[self.index] = self.traits
+        m.shots.append(m.shot_entry(self.index, int(np.count_nonzero(self.swarm.active))))
         if not self.courageous:
-            bumped = self.traits.copy()
-            bumped[1] += self.model.reading.fear_bump
-            self.set_traits(normalize_traits(bumped))  # eq. (4)
+            bump_fear(self.swarm.table, self.index, m.reading.fear_bump)  # eq. (4)
 
     def arrived_home(self) -> None:
         """Back at the base (the kernel's straight leg or the end of the retraced track)."""
-        self.home_step = self.model.steps
+        self.swarm.log[self.index, L_HOME] = self.model.steps
         self.model.robot_home(self)
 
 

@@ -46,6 +46,16 @@ N_COLUMNS = 15
 # ---- columns of the per-robot integer table (Swarm.flags) ----------------------------------
 F_STATE, F_ADAPTIVE, F_HAS_PREV, F_ACTED, F_ACTION, F_SHOT, F_ARRIVED, F_MOVED = range(8)
 N_FLAGS = 8
+# ---- columns of the per-robot mission log (Swarm.log): steps, -1 for none -------------------
+L_LAUNCH, L_HOME, L_SHOT, L_CAPPED = range(4)
+N_LOG = 4
+# ---- the mission's counters, as run_mission reads and leaves them (one int64 vector) -------
+M_STEPS, M_LAUNCHED, M_HOME, M_ACTIVE, M_RUNNING, M_TOTAL_TIME = range(6)
+M_NEXT_LAUNCH, M_N_LAUNCH, M_MAX_SECONDS, M_COLLECT_EVERY = range(6, 10)
+N_MISSION = 10
+#: Why run_mission returned: the mission ended or reached the step limit, a retraced track
+#: needs more room, or the collector's arrays are full.
+RUN_DONE, RUN_TRACK_FULL, RUN_COLLECTOR_FULL = 0, 1, 2
 
 
 class Swarm:
@@ -73,6 +83,13 @@ class Swarm:
         #: track[i, :track_len[i]] (grown by :meth:`reserve_track`; one point otherwise).
         self.track = np.zeros((n, 1, 2))
         self.track_len = np.zeros(n, dtype=np.int64)
+        #: Per-robot steps of launch, homecoming and shot (-1: not yet) and the cap flag.
+        self.log = np.full((n, N_LOG), -1, dtype=np.int64)
+        self.log[:, L_CAPPED] = 0
+        #: Traits logged with each shot, before the fear bump (NaN rows: not shot).
+        self.shot_traits = np.full((n, 3), math.nan)
+        #: Mean courage of the active robots when k were left (index k; NaN: not seen).
+        self.courage_left = np.full(n + 1, math.nan)
         self.traits = self.table[:, C_TRAITS : C_TRAITS + 3]
         self.rewards = self.table[:, C_REWARD : C_REWARD + 3]
         self.prev_rewards = self.table[:, C_PREV : C_PREV + 3]
@@ -429,6 +446,19 @@ def head_home_retrace(par, pos, near, flags, track, track_len, i):
 
 
 @njit(cache=True, error_model="numpy")
+def set_on_simplex(table, i, g0, g1, g2):
+    """Robot i's traits g / sum(g) for non-negative g (uniform if all zero).  # eq. (4)"""
+    total = g0 + g1 + g2
+    if total > 0.0:
+        table[i, C_TRAITS] = g0 / total
+        table[i, C_TRAITS + 1] = g1 / total
+        table[i, C_TRAITS + 2] = g2 / total
+    else:
+        for k in range(3):
+            table[i, C_TRAITS + k] = 1.0 / 3.0
+
+
+@njit(cache=True, error_model="numpy")
 def adapt_traits(par, table, flags):
     """Steps 12-13 for every robot that moved: eq. (26) or (45), then eq. (44) and (4).
 
@@ -459,15 +489,7 @@ def adapt_traits(par, table, flags):
             g0 = max(table[i, C_TRAITS] + eta * s0, 0.0)  # eq. (44), then eq. (4)
             g1 = max(table[i, C_TRAITS + 1] + eta * s1, 0.0)
             g2 = max(table[i, C_TRAITS + 2] + eta * s2, 0.0)
-            total = g0 + g1 + g2
-            if total > 0.0:
-                table[i, C_TRAITS] = g0 / total
-                table[i, C_TRAITS + 1] = g1 / total
-                table[i, C_TRAITS + 2] = g2 / total
-            else:
-                table[i, C_TRAITS] = 1.0 / 3.0
-                table[i, C_TRAITS + 1] = 1.0 / 3.0
-                table[i, C_TRAITS + 2] = 1.0 / 3.0
+            set_on_simplex(table, i, g0, g1, g2)
         for k in range(3):
             table[i, C_PREV + k] = table[i, C_REWARD + k]
         flags[i, F_HAS_PREV] = 1
@@ -561,3 +583,198 @@ def observe_swarm(pos, table, flags, n_home, radius, row, block):
     coh = cohesion_measures(active[:m], radius)
     for k in range(4):
         row[7 + k] = coh[k]
+
+
+# ---- the mission's events and the whole mission loop ------------------------------------------
+@njit(cache=True, error_model="numpy")
+def _block_sum(a, lo, n):
+    """numpy's pairwise_sum of a[lo:lo + n] for n <= 128: a plain loop below 8 values,
+    else 8 accumulators combined as a tree, then the rest in order."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = a[lo + j]
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, error_model="numpy")
+def pairwise_sum(a, n):
+    """a[:n].sum() in numpy's own order, so that a compiled mean equals numpy's to the last
+    bit: blocks of up to 128 values, halves (cut at a multiple of 8) added pairwise. numpy
+    recurses; here an explicit stack (numba's cache cannot reload recursive functions)."""
+    lo_s = np.empty(128, dtype=np.int64)
+    n_s = np.empty(128, dtype=np.int64)
+    stage = np.empty(128, dtype=np.int64)  # 0: to expand, 1: left half pending, 2: right
+    left = np.empty(128)
+    top = 0
+    lo_s[0], n_s[0], stage[0] = 0, n, 0
+    ret = 0.0
+    returning = False
+    while True:
+        if returning:  # hand ret to the frame on top
+            if top < 0:
+                return ret
+            if stage[top] == 1:  # its left half is done: now the right half
+                left[top] = ret
+                stage[top] = 2
+                half = n_s[top] // 2
+                half -= half % 8
+                top += 1
+                lo_s[top], n_s[top], stage[top] = lo_s[top - 1] + half, n_s[top - 1] - half, 0
+                returning = False
+            else:
+                ret = left[top] + ret
+                top -= 1
+            continue
+        m = n_s[top]
+        if m <= 128:
+            ret = _block_sum(a, lo_s[top], m)
+            top -= 1
+            returning = True
+            continue
+        stage[top] = 1
+        half = m // 2
+        half -= half % 8
+        top += 1
+        lo_s[top], n_s[top], stage[top] = lo_s[top - 1], half, 0
+
+
+@njit(cache=True, error_model="numpy")
+def active_courage_mean(table, flags):
+    """Mean courage of the active robots, as numpy's mean of them (NaN when none)."""
+    values = np.empty(table.shape[0])
+    m = 0
+    for i in range(table.shape[0]):
+        if flags[i, F_STATE] == ACTIVE:
+            values[m] = table[i, C_TRAITS]
+            m += 1
+    return pairwise_sum(values, m) / m if m > 0 else math.nan
+
+
+@njit(cache=True, error_model="numpy")
+def launch_robot(par, pos, flags, near, track, track_len, log, mission, i):
+    """Robot i leaves the base (if still waiting): the launch event after step i."""
+    if flags[i, F_STATE] != WAITING:
+        return
+    mission[M_LAUNCHED] += 1
+    flags[i, F_STATE] = ACTIVE
+    log[i, L_LAUNCH] = mission[M_STEPS] + 1
+    near[2, i] = 1.0
+    if par[P_STRAIGHT] == 0.0:  # "retrace": the track starts at the base
+        track[i, 0, 0] = pos[i, 0]
+        track[i, 0, 1] = pos[i, 1]
+        track_len[i] = 1
+
+
+@njit(cache=True, error_model="numpy")
+def end_mission(flags, log, mission):
+    """All robots home, or the step cap: robots still out go home unrecorded."""
+    if mission[M_RUNNING] == 0:
+        return
+    mission[M_RUNNING] = 0
+    mission[M_TOTAL_TIME] = mission[M_STEPS]
+    for i in range(flags.shape[0]):
+        if flags[i, F_STATE] == ACTIVE:
+            log[i, L_CAPPED] = 1
+            flags[i, F_STATE] = HOME
+    mission[M_ACTIVE] = 0
+
+
+@njit(cache=True, error_model="numpy")
+def bump_fear(table, i, bump):
+    """Fear + bump, then back onto the simplex.  # eq. (4)"""
+    g0 = max(table[i, C_TRAITS], 0.0)
+    g1 = max(table[i, C_TRAITS + 1] + bump, 0.0)
+    g2 = max(table[i, C_TRAITS + 2], 0.0)
+    set_on_simplex(table, i, g0, g1, g2)
+
+
+@njit(cache=True, error_model="numpy")
+def run_mission(
+    par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
+    courageous, rng, mission, limit, fear_bump, radius, rows, blocks, times, shots,
+):  # fmt: skip
+    """Steps of Algorithm 4 with the mission's events, until it ends or ``limit`` steps.
+
+    Each step is what the model's step and its Mesa events do, in their order: the draws
+    and :func:`tracking_step`; the shot robots' and homecomings' steps; the courage with k
+    robots left; the launch event at this time; the step cap; each shot logged with the
+    traits after the adaptation, then its fear bump; the end when all are home; the
+    collection (every ``mission[M_COLLECT_EVERY]`` steps and at the last) into ``rows``,
+    ``blocks`` and ``times``. Logged shots go to ``shots`` as (robot, step, robots active).
+
+    Returns (status, collections written, shots logged); status RUN_TRACK_FULL or
+    RUN_COLLECTOR_FULL asks for room before the next step (nothing of it done yet).
+    """
+    n = pos.shape[0]
+    straight = par[P_STRAIGHT] != 0.0
+    every = mission[M_COLLECT_EVERY]
+    k = 0
+    n_shots = 0
+    while mission[M_RUNNING] != 0 and mission[M_STEPS] < limit:
+        # launch events due before this step (the one at time 0, or after a resume)
+        nxt = mission[M_NEXT_LAUNCH]
+        while nxt < mission[M_N_LAUNCH] and nxt <= mission[M_STEPS]:
+            launch_robot(par, pos, flags, near, track, track_len, log, mission, nxt)
+            nxt += 1
+            mission[M_NEXT_LAUNCH] = nxt
+        if not straight and track_len.max() + 1 > track.shape[1]:
+            return RUN_TRACK_FULL, k, n_shots
+        if k == rows.shape[0]:
+            return RUN_COLLECTOR_FULL, k, n_shots
+        for i in range(n):  # as rng.random(out=draws)
+            draws[i, 0] = rng.random()
+            draws[i, 1] = rng.random()
+        n_shot, _, n_active = tracking_step(par, pos, near, table, flags, draws, track, track_len)
+        t = mission[M_STEPS] + 1
+        mission[M_STEPS] = t
+        mission[M_ACTIVE] = n_active
+        for i in range(n):
+            if flags[i, F_SHOT] != 0:
+                log[i, L_SHOT] = t
+            if flags[i, F_ARRIVED] != 0:
+                log[i, L_HOME] = t
+                mission[M_HOME] += 1
+        if mission[M_LAUNCHED] >= n and n_active > 0 and math.isnan(courage_left[n_active]):
+            courage_left[n_active] = active_courage_mean(table, flags)
+        last = mission[M_HOME] == n or t >= mission[M_MAX_SECONDS]
+        # the events at this time, in Mesa's order
+        if mission[M_NEXT_LAUNCH] == t and t < mission[M_N_LAUNCH]:
+            launch_robot(par, pos, flags, near, track, track_len, log, mission, t)
+            mission[M_NEXT_LAUNCH] += 1
+        if t == mission[M_MAX_SECONDS]:
+            end_mission(flags, log, mission)
+        if n_shot:
+            for i in range(n):
+                if flags[i, F_SHOT] != 0:
+                    for c in range(3):
+                        shot_traits[i, c] = table[i, C_TRAITS + c]
+                    active = 0
+                    for j in range(n):
+                        active += flags[j, F_STATE] == ACTIVE
+                    shots[n_shots, 0] = i
+                    shots[n_shots, 1] = t
+                    shots[n_shots, 2] = active
+                    n_shots += 1
+                    if courageous[i] == 0:
+                        bump_fear(table, i, fear_bump)
+        if mission[M_HOME] == n:
+            end_mission(flags, log, mission)
+        if (every != 0 and t % every == 0) or last:
+            observe_swarm(pos, table, flags, mission[M_HOME], radius, rows[k], blocks[k])
+            times[k] = t
+            k += 1
+    return RUN_DONE, k, n_shots

@@ -21,7 +21,7 @@ from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
 from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
 from abm.model import ScenarioModel
 from abm.swarm import COHESION_MEASURES
-from abm.traits import DENOMINATOR_TOL, normalize_traits
+from abm.traits import DENOMINATOR_TOL
 from abm.validation import check_bool, check_choice, check_int, check_number
 from models.tracking import kernel as K
 from models.tracking.agents import TRAIT_NAMES, Robot, RobotState
@@ -235,7 +235,8 @@ class TargetTrackingModel(ScenarioModel):
         self.target_sigma = float(self.rng.uniform(s_lo, s_hi))
         self.target = complex(distance * math.cos(angle), distance * math.sin(angle))
         self.target_K = target_amplitude(self.target_sigma)
-        initial = normalize_traits(self.rng.random((n, 3)))
+        initial = self.rng.random((n, 3))
+        initial /= initial.sum(axis=1, keepdims=True)  # eq. (4): positive draws, sum 1
         if rd.courageous_pick == "random":
             brave = set(self.rng.choice(n, self.n_courageous, replace=False).tolist())
         else:
@@ -259,16 +260,16 @@ class TargetTrackingModel(ScenarioModel):
         self._set_kernel_params()
 
         self.shots: list[dict[str, Any]] = []
-        self.courage_by_robots_left: dict[int, float] = {}
         self.total_time: int | None = None
         self._n_launched = 0
         self._n_home = 0
         self._n_active = 0
 
-        # Events: robot i (0-based) leaves after step i, so it first moves in step i + 1.
+        # Events: robot i (0-based) leaves after step i, so it first moves in step i + 1;
+        # each launch event schedules the next (one pending at a time).
         self._n_launch_events = min(n, self.max_seconds)
-        for robot in self.robots[: self._n_launch_events]:
-            self.schedule_event(robot.launch, at=robot.index, priority=Priority.LOW)
+        self._next_launch = 0
+        self._launch_event = self.schedule_event(self._launch_next, at=0, priority=Priority.LOW)
         self._cap_event = self.schedule_event(
             self.end_mission, at=self.max_seconds, priority=Priority.LOW
         )
@@ -320,7 +321,40 @@ class TargetTrackingModel(ScenarioModel):
         """The swarm's (N, 3) traits [courage, fear, cooperation] (a view of model.swarm)."""
         return self.swarm.traits
 
+    @property
+    def courage_by_robots_left(self) -> dict[int, float]:
+        """Mean courage of the active robots when k were left, {k: value} (k falling)."""
+        left = self.swarm.courage_left
+        return {k: float(left[k]) for k in range(len(left) - 1, 0, -1) if not math.isnan(left[k])}
+
     # ---- events --------------------------------------------------------------------
+    def _launch_next(self) -> None:
+        """The launch event at this time: robot ``time`` leaves; the next one is scheduled."""
+        i = self._next_launch
+        self._next_launch = i + 1
+        self.robots[i].launch()
+        if self._next_launch < self._n_launch_events:
+            self._launch_event = self.schedule_event(
+                self._launch_next, at=self._next_launch, priority=Priority.LOW
+            )
+        else:
+            self._launch_event = None
+
+    def shot_entry(self, i: int, robots_active: int) -> dict[str, Any]:
+        """The log of robot i's shot (a row of ``model.shots``): step, estimate, its
+        error, the traits logged with it and the robots active then."""
+        robot = self.robots[i]
+        est = robot.estimate
+        return {
+            "robot": robot.unique_id,
+            "step": robot.shot_step,
+            "x": est.real,
+            "y": est.imag,
+            "error": abs(est - self.target),
+            **dict(zip(TRAIT_NAMES, self.swarm.shot_traits[i].tolist(), strict=True)),
+            "robots_active": robots_active,
+        }
+
     def robot_home(self, robot: Robot) -> None:
         """A robot reached the base; when all are home the mission ends."""
         self._n_home += 1
@@ -362,12 +396,109 @@ class TargetTrackingModel(ScenarioModel):
             else:
                 self._collect()
 
+    # ---- the whole mission compiled ------------------------------------------------------------
+    def run(self, max_steps: int | None = None) -> dict[str, Any]:
+        """Run the mission until it ends or ``max_steps`` steps; return its metrics.
+
+        When nothing but the model itself acts between steps (its own step, events and
+        collector, no other scheduled event), the steps run in one compiled loop,
+        :func:`~models.tracking.kernel.run_mission`, which does what step() and the events
+        do in the same order: the same run, draw for draw, without Mesa's per-step calls.
+        Anything else (a subclass's step or events, another collector, an event a user
+        scheduled) runs step by step, as :meth:`ScenarioModel.run` does.
+        """
+        limit = self.default_max_steps if max_steps is None else max_steps
+        if self.running and self.steps < limit and self._compiled_run_applies():
+            self._run_compiled(limit)
+        return super().run(max_steps)
+
+    #: Methods the compiled mission loop stands for (a subclass overriding one runs step
+    #: by step).
+    _COMPILED_MODEL_METHODS = (
+        "end_mission", "robot_home", "_launch_next", "_note_robots_left", "_collect",
+        "_observe_into",
+    )  # fmt: skip
+    _COMPILED_ROBOT_METHODS = ("launch", "shot_down", "record_shot", "arrived_home")
+
+    def _compiled_run_applies(self) -> bool:
+        base = TargetTrackingModel
+
+        def own(obj: Any, name: str, cls: type) -> bool:  # not overridden, nor replaced
+            return getattr(getattr(obj, name), "__func__", None) is getattr(cls, name)
+
+        dc = self.datacollector
+        pending = 1 + (self._launch_event is not None) + 1  # step, launch, cap
+        return (
+            getattr(self._user_step, "__func__", None) is base.step
+            and all(own(self, m, base) for m in self._COMPILED_MODEL_METHODS)
+            and all(own(r, m, Robot) for r in self.robots for m in self._COMPILED_ROBOT_METHODS)
+            and type(dc) is ArrayCollector
+            and dc._fill == self._observe_into
+            and self.time == self.steps
+            and len(self._event_generators) == 1
+            and self._default_schedule.is_active
+            and len(self._event_list) == pending
+        )
+
+    def _run_compiled(self, limit: int) -> None:
+        """The steps up to ``limit`` in run_mission; then Mesa's clock and events resume."""
+        sw, dc = self.swarm, self.datacollector
+        mission = np.zeros(K.N_MISSION, dtype=np.int64)
+        mission[K.M_STEPS] = self.steps
+        mission[K.M_LAUNCHED] = self._n_launched
+        mission[K.M_HOME] = self._n_home
+        mission[K.M_ACTIVE] = self._n_active
+        mission[K.M_RUNNING] = 1
+        mission[K.M_NEXT_LAUNCH] = self._next_launch
+        mission[K.M_N_LAUNCH] = self._n_launch_events
+        mission[K.M_MAX_SECONDS] = self.max_seconds
+        mission[K.M_COLLECT_EVERY] = self.collect_every
+        courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
+        shots = np.empty((self.n_robots, 3), dtype=np.int64)
+        steps_before = self.steps
+        # Mesa's step generator and the launch chain stand still while the kernel runs
+        self._default_schedule.pause()
+        if self._launch_event is not None:
+            self._launch_event.cancel()
+        status = K.RUN_TRACK_FULL
+        while status != K.RUN_DONE:
+            if status == K.RUN_TRACK_FULL:
+                sw.reserve_track(int(sw.track_len.max()) + 1)
+            rows, blocks = dc.free_rows()
+            times = np.empty(len(rows))
+            status, k, n_shots = K.run_mission(
+                sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
+                sw.track_len, sw.log, sw.shot_traits, sw.courage_left, courageous, self.rng,
+                mission, limit, self.reading.fear_bump, 2.0 * self.reading.robot_sigma,
+                rows, blocks, times, shots,
+            )  # fmt: skip
+            dc.commit(times[:k])
+            self.shots.extend(self.shot_entry(int(i), int(a)) for i, _, a in shots[:n_shots])
+        self.steps = int(mission[K.M_STEPS])
+        self.time = float(self.steps)
+        self._n_launched = int(mission[K.M_LAUNCHED])
+        self._n_home = int(mission[K.M_HOME])
+        self._n_active = int(mission[K.M_ACTIVE])
+        self._next_launch = int(mission[K.M_NEXT_LAUNCH])
+        self._default_schedule._execution_count += self.steps - steps_before
+        self._default_schedule.resume()  # the next step at time + 1
+        self._launch_event = None
+        if not mission[K.M_RUNNING]:
+            self.running = False
+            self.total_time = int(mission[K.M_TOTAL_TIME])
+            self._cap_event.cancel()
+        elif self._next_launch < self._n_launch_events:
+            self._launch_event = self.schedule_event(
+                self._launch_next, at=self._next_launch, priority=Priority.LOW
+            )
+
     def _note_robots_left(self) -> None:
         if self._n_launched < self.n_robots:
             return
         left = self._n_active
-        if left and left not in self.courage_by_robots_left:
-            self.courage_by_robots_left[left] = float(self.traits[self.swarm.active, 0].mean())
+        if left and math.isnan(self.swarm.courage_left[left]):
+            sw = self.swarm
+            sw.courage_left[left] = K.active_courage_mean(sw.table, sw.flags)
 
     # ---- observation -----------------------------------------------------------------
     def _observe_into(self, row: np.ndarray, block: np.ndarray) -> None:
@@ -395,10 +526,10 @@ class TargetTrackingModel(ScenarioModel):
     def mission_metrics(self) -> dict[str, Any]:
         """The end-of-mission results (Tables 6-7, cohesion, counts), one flat dict."""
         errors = [abs(s["x"] + 1j * s["y"] - self.target) for s in self.shots]
-        launched = [r for r in self.robots if r.launch_step is not None]
-        rows = np.array(
-            [r.traits_at_shot if r.traits_at_shot is not None else r.traits for r in launched]
-        ).reshape(-1, 3)
+        sw = self.swarm
+        launched = sw.log[:, K.L_LAUNCH] >= 0
+        logged = ~np.isnan(sw.shot_traits[:, :1])  # traits logged with a shot, else now
+        rows = np.where(logged, sw.shot_traits, sw.traits)[launched]
         out: dict[str, Any] = {
             "best_location_error": min(errors) if errors else math.nan,
             "mean_location_error": float(np.mean(errors)) if errors else math.nan,
@@ -415,10 +546,12 @@ class TargetTrackingModel(ScenarioModel):
             vals = dc.model_column(key)[huddled]
             out[f"{key}_mean"] = float(np.mean(vals)) if len(vals) else math.nan
         out["n_shot"] = len(self.shots)
-        out["n_capped"] = sum(r.capped for r in self.robots)
-        out["n_never_launched"] = self.n_robots - len(launched)
+        out["n_capped"] = int(sw.log[:, K.L_CAPPED].sum())
+        out["n_never_launched"] = self.n_robots - int(launched.sum())
         for left in (1, 2, 10):
-            out[f"courage_left_{left}"] = self.courage_by_robots_left.get(left, math.nan)
+            out[f"courage_left_{left}"] = (
+                float(sw.courage_left[left]) if left <= self.n_robots else math.nan
+            )
         out["target_distance"] = abs(self.target - self.base)
         out["target_sigma"] = self.target_sigma
         return out

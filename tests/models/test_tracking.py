@@ -543,3 +543,93 @@ def test_robots_are_mesa_space_agents_rows_in_order_with_the_frameworks_law():
     assert isinstance(m.law, RelativeRewardLaw)
     lit = TargetTrackingModel(n_robots=3, reading="literal", rng=2)
     assert isinstance(lit.law, RewardNormalisedLaw) and lit.law.clip is None
+
+
+# ---- the compiled mission loop (run()) against stepping ---------------------------------------
+def _stepped(**kw) -> TargetTrackingModel:
+    model = TargetTrackingModel(**kw)
+    while model.running:
+        model.step()
+    return model
+
+
+def _assert_same_run(a: TargetTrackingModel, b: TargetTrackingModel) -> None:
+    """Every observable of two models equal to the last bit."""
+    ma, mb = a.mission_metrics(), b.mission_metrics()
+    assert ma.keys() == mb.keys()
+    for key in ma:
+        assert ma[key] == mb[key] or (np.isnan(ma[key]) and np.isnan(mb[key])), key
+    assert a.shots == b.shots
+    assert a.courage_by_robots_left == b.courage_by_robots_left
+    for get in ("get_model_vars_dataframe", "get_agent_vars_dataframe"):
+        fa, fb = getattr(a.datacollector, get)(), getattr(b.datacollector, get)()
+        pd.testing.assert_frame_equal(fa, fb, check_exact=True)
+    assert (a.steps, a.time, a.running, a.total_time) == (b.steps, b.time, b.running, b.total_time)
+    assert a.rng.bit_generator.state == b.rng.bit_generator.state
+    for ra, rb in zip(a.robots, b.robots, strict=True):
+        for name in ("launch_step", "home_step", "shot_step", "capped", "estimate", "state"):
+            assert getattr(ra, name) == getattr(rb, name), name
+        np.testing.assert_array_equal(ra.traits, rb.traits)
+        np.testing.assert_array_equal(ra.position, rb.position)
+
+
+@pytest.mark.parametrize("reading", ["calibrated", "literal"])
+@pytest.mark.parametrize("shot_model", ["eq46", "eq47"])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        {"n_courageous": 3, "collect_every": 7},
+        {"max_seconds": 40, "collect_every": 0},  # the cap ends it with robots out
+        {"n_robots": 6, "max_seconds": 4},  # the cap before every robot left
+        {"reading": {"preset": "literal", "shielding": 0.3, "return_path": "straight"}},
+    ],
+)
+def test_compiled_mission_equals_stepping_draw_for_draw(reading, shot_model, kw):
+    kw = {"n_robots": 12, "shot_model": shot_model, "reading": reading, **kw}
+    for seed in range(2):
+        model = TargetTrackingModel(**kw, rng=seed)
+        assert model._compiled_run_applies()
+        model.run()
+        _assert_same_run(model, _stepped(**kw, rng=seed))
+
+
+@pytest.mark.parametrize("before", [0, 1, 5, 30])
+def test_compiled_run_resumes_after_steps_and_steps_resume_after_it(before):
+    kw = {"n_robots": 10, "shot_model": "eq47", "reading": "literal", "rng": before}
+    model = TargetTrackingModel(**kw)
+    for _ in range(before):
+        model.step()
+    model.run(max_steps=before + 20)
+    assert model.steps == before + 20 and model.time == before + 20
+    # Mesa's clock and events resumed: the next step is at time + 1, launches go on
+    assert model._default_schedule.next_scheduled_time == model.time + 1
+    while model.running:
+        model.step()
+    _assert_same_run(model, _stepped(**{k: v for k, v in kw.items() if k != "rng"}, rng=before))
+
+
+def test_a_scheduled_event_or_a_subclass_step_runs_step_by_step():
+    seen = []
+
+    class Watched(TargetTrackingModel):
+        def step(self):
+            seen.append(self.steps)
+            super().step()
+
+    model = Watched(n_robots=8, shot_model="eq47", rng=3)
+    assert not model._compiled_run_applies()
+    model.run()
+    assert seen == list(range(1, model.steps + 1))
+
+    fired = []
+    model = TargetTrackingModel(n_robots=8, shot_model="eq47", rng=3)
+
+    def note() -> None:  # Mesa holds event callbacks weakly: keep it referenced
+        fired.append(model.steps)
+
+    model.schedule_event(note, at=12)
+    assert not model._compiled_run_applies()
+    model.run()
+    assert fired == [12]
+    _assert_same_run(model, _stepped(n_robots=8, shot_model="eq47", rng=3))
