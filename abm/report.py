@@ -7,6 +7,7 @@ in the order of their entry-point names.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -16,6 +17,9 @@ from typing import Any
 
 import pandas as pd
 from tqdm.auto import tqdm
+
+from abm.sweep import open_executor, reuse_pool
+from abm.validation import check_choice
 
 GROUP = "abm.reproduce"
 
@@ -78,12 +82,23 @@ class Section:
 class Report:
     """Collects sections and writes ``out_dir/report.md`` with PNGs beside it."""
 
-    def __init__(self, out_dir: str | Path, *, quick: bool = False, progress: bool = True):
+    def __init__(
+        self,
+        out_dir: str | Path,
+        *,
+        quick: bool = False,
+        progress: bool = True,
+        engine: str = "serial",
+    ):
         self.out_dir = Path(out_dir)
+        #: Where :meth:`map` runs its calls: "serial" (this process) or "processes".
+        self.engine = check_choice("engine", engine, ("serial", "processes"))
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.quick = quick
         self.show_progress = progress
         self.sections: list[Section] = []
+        #: Seconds each section took (run_reproduce), by entry-point name.
+        self.timings: dict[str, float] = {}
 
     def section(self, title: str) -> Section:
         s = Section(title, self)
@@ -93,6 +108,19 @@ class Report:
     def progress(self, iterable: Iterable, *, desc: str, total: int | None = None) -> Iterable:
         """Wrap long work in a tqdm bar (silent when progress is off)."""
         return tqdm(iterable, desc=desc, total=total, disable=not self.show_progress, leave=False)
+
+    def map(self, fn: Callable[[Any], Any], items: Iterable, *, desc: str) -> list[Any]:
+        """``[fn(item) for item in items]``, on the report's engine, in order, with a
+        progress bar. ``fn`` must be picklable (a module-level function or a partial of
+        one) and seed its own model: the results do not depend on the engine. Under
+        :func:`run_reproduce` the processes share one warm pool."""
+        items = list(items)
+        if self.engine == "serial" or len(items) < 2:
+            return [fn(item) for item in self.progress(items, desc=desc)]
+        with open_executor(self.engine) as (executor, slots):
+            chunk = max(1, len(items) // (4 * slots))
+            results = executor.map(fn, items, chunksize=chunk)
+            return list(self.progress(results, desc=desc, total=len(items)))
 
     def verdicts(self) -> list[Verdict]:
         return [v for s in self.sections for v in s.verdicts]
@@ -109,6 +137,9 @@ class Report:
             head.append(
                 f"**{n_ok} of {len(vs)} checks reproduced**; each section says why the rest differ."
             )
+        if self.timings:
+            took = ", ".join(f"{name} {sec:.1f} s" for name, sec in self.timings.items())
+            head.append(f"Sections took {sum(self.timings.values()):.0f} s: {took}.")
         path = self.out_dir / "report.md"
         path.write_text("\n\n".join([*head, *(s.render() for s in self.sections)]) + "\n")
         return path
@@ -129,16 +160,37 @@ def run_reproduce(
     quick: bool = False,
     only: list[str] | None = None,
     progress: bool = True,
+    engine: str = "processes",
 ) -> Path:
-    """Run every section (or those whose name contains one of ``only``) and write the report."""
-    report = Report(out_dir, quick=quick, progress=progress)
+    """Run every section (or those whose name contains one of ``only``) and write the report.
+
+    With ``engine="processes"`` the sections' batches of runs (:meth:`Report.map`) and
+    sweeps share one pool of worker processes, started at once and warmed up while the
+    first section runs."""
+    report = Report(out_dir, quick=quick, progress=progress, engine=engine)
     sections = reproduce_sections(only)
     if only and not sections:
         names = ", ".join(ep.name for ep in entry_points(group=GROUP))
         raise ValueError(f"--only must match one of the report sections {names}; got {only}")
-    for _name, fn in sections:
-        fn(report)
+    with reuse_pool():  # the sections' sweeps and maps share one warm pool of workers
+        if engine == "processes":
+            with open_executor(engine) as (executor, slots):
+                for _ in range(slots):  # start the workers now, not at the first sweep
+                    executor.submit(_warm_up, [ep_name for ep_name, _ in sections])
+        for name, fn in sections:
+            start = time.perf_counter()
+            fn(report)
+            report.timings[name] = time.perf_counter() - start
+            if progress:
+                print(f"{name}: {report.timings[name]:.1f} s", file=sys.stderr)
     return report.write()
+
+
+def _warm_up(names: list[str]) -> None:
+    """In a worker: import the report sections' modules (and what they import) ahead."""
+    for ep in entry_points(group=GROUP):
+        if ep.name in names:
+            ep.load()
 
 
 def _markdown_table(df: pd.DataFrame, floatfmt: str) -> str:

@@ -3,6 +3,8 @@ rich centre of the grid gets more dangerous, against robots whose traits stay fi
 
 from __future__ import annotations
 
+import itertools
+
 import pandas as pd
 
 from abm.report import Report
@@ -11,15 +13,22 @@ from models.foraging import ForagingModel
 RISKS = (0.0, 0.2, 0.4, 0.8)
 
 
+def run(point: tuple[float, bool, int]) -> dict:
+    """One run's metrics; module-level, so that ``report.map`` can send it to a worker."""
+    risk, learn, seed = point
+    return ForagingModel(risk=risk, learn=learn, rng=seed).run()
+
+
 def reproduce(report: Report) -> None:
     """Add the foraging section: one row per hazard risk, learning vs fixed traits."""
     sec = report.section("Scenario 4: foraging robots on a grid (not in the paper)")
     seeds = range(3 if report.quick else 10)
+    points = list(itertools.product(RISKS, (True, False), seeds))
+    results = iter(report.map(run, points, desc="foraging"))  # in the order of points
     rows = []
-    for risk in report.progress(RISKS, desc="foraging"):
-        for learn in (True, False):
-            runs = pd.DataFrame([ForagingModel(risk=risk, learn=learn, rng=s).run() for s in seeds])
-            rows.append({"risk": risk, "learn": learn, **runs.mean(numeric_only=True)})
+    for risk, learn in itertools.product(RISKS, (True, False)):
+        runs = pd.DataFrame([next(results) for _ in seeds])
+        rows.append({"risk": risk, "learn": learn, **runs.mean(numeric_only=True)})
     sec.text(
         f"Robots with traits [boldness, caution] forage for 200 steps; the hazard cells hold "
         f"4x the food. Means over {len(seeds)} seeds. Learning (eq. 5 with F = [food, "

@@ -3,6 +3,8 @@ paper's, the trait trajectories, the exit-time histogram and the claimed end pat
 
 from __future__ import annotations
 
+from functools import partial
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -39,14 +41,18 @@ LITERAL, RESET, COLLIDING, PATTERN_A, PATTERN_B, ALL_WALK = READINGS
 
 def play(params: dict, seeds: list[int], report: Report, desc: str):
     """Run one reading over seeds: (one metrics row per seed, one row per game)."""
-    rows, games = [], []
-    for seed in report.progress(seeds, desc=desc):
-        model = LeavingRoomModel(**params, rng=seed)
-        rows.append({"seed": seed, **model.run()})
-        g = model.games
-        g["seed"] = seed
-        games.append(g)
-    return pd.DataFrame(rows), pd.concat(games, ignore_index=True)
+    results = report.map(partial(play_one, params=params), seeds, desc=desc)
+    rows, games = zip(*results, strict=True)
+    return pd.DataFrame(list(rows)), pd.concat(games, ignore_index=True)
+
+
+def play_one(seed: int, params: dict) -> tuple[dict, pd.DataFrame]:
+    """One seed of :func:`play`: its metrics row and its games."""
+    model = LeavingRoomModel(**params, rng=seed)
+    row = {"seed": seed, **model.run()}
+    games = model.games
+    games["seed"] = seed
+    return row, games
 
 
 def reproduce(report: Report) -> None:

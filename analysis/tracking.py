@@ -6,6 +6,7 @@ explicit seeds; the report shows the paper's value, ours with its spread, and a 
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any
 
 import matplotlib
@@ -47,19 +48,22 @@ COHESION_STEPS = (60, 100)
 def run_missions(report: Report, n_runs: int, desc: str, seed0: int = 0, **params: Any):
     """``n_runs`` missions with seeds seed0, seed0+1, ...: one row of metrics each (plus
     nearest-neighbour distance and clusters at :data:`COHESION_STEPS` when every step is
-    collected)."""
-    rows = []
-    for seed in report.progress(range(seed0, seed0 + n_runs), desc=desc):
-        model = TargetTrackingModel(**params, rng=seed)
-        row = {"seed": seed, **model.run()}
-        if params.get("collect_every") == 1:
-            df = model.datacollector.get_model_vars_dataframe()
-            for t in COHESION_STEPS:
-                ok = t < len(df) and df.n_active.iloc[t] >= 2
-                row[f"nn_t{t}"] = df.nn_distance.iloc[t] if ok else np.nan
-                row[f"clusters_t{t}"] = df.n_clusters.iloc[t] if ok else np.nan
-        rows.append(row)
-    return pd.DataFrame(rows)
+    collected), on the report's engine."""
+    seeds = range(seed0, seed0 + n_runs)
+    return pd.DataFrame(report.map(partial(mission_row, params=params), seeds, desc=desc))
+
+
+def mission_row(seed: int, params: dict[str, Any]) -> dict[str, Any]:
+    """One mission's row of :func:`run_missions`."""
+    model = TargetTrackingModel(**params, rng=seed)
+    row = {"seed": seed, **model.run()}
+    if params.get("collect_every") == 1:
+        df = model.datacollector.get_model_vars_dataframe()
+        for t in COHESION_STEPS:
+            ok = t < len(df) and df.n_active.iloc[t] >= 2
+            row[f"nn_t{t}"] = df.nn_distance.iloc[t] if ok else np.nan
+            row[f"clusters_t{t}"] = df.n_clusters.iloc[t] if ok else np.nan
+    return row
 
 
 def ten_run_band(values: pd.Series, size: int = PAPER_RUNS, draws: int = 2000):
@@ -74,9 +78,8 @@ def ten_run_band(values: pd.Series, size: int = PAPER_RUNS, draws: int = 2000):
 
 
 def run_until(model: TargetTrackingModel, step: int) -> TargetTrackingModel:
-    """Advance a model to ``step`` (or its end)."""
-    while model.running and model.steps < step:
-        model.step()
+    """Advance a model to ``step`` (or its end): ``model.run(step)``, compiled."""
+    model.run(max_steps=step)
     return model
 
 

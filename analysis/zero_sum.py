@@ -3,6 +3,8 @@ and the exploitability (Theorem 1's Lyapunov function) falling over iterations."
 
 from __future__ import annotations
 
+from functools import partial
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -40,15 +42,20 @@ def percents(freq: dict[str, float]) -> str:
 
 def run_reading(params: dict, seeds: list[int], n_iterations: int, every: int, report: Report):
     """Run one reading over seeds: (end-of-run rows, per-iteration frames)."""
-    rows, frames = [], []
-    for seed in report.progress(seeds, desc=f"zero-sum eta={params['eta']}"):
-        model = ZeroSumGameModel(**params, n_iterations=n_iterations, collect_every=every, rng=seed)
-        rows.append({"seed": seed, **model.run()})
-        df = model.datacollector.get_model_vars_dataframe()
-        df = df[df.iteration > 0].copy()  # iteration 0 has no play yet
-        df["seed"] = seed
-        frames.append(df)
-    return pd.DataFrame(rows), pd.concat(frames, ignore_index=True)
+    one = partial(run_one, params=params, n_iterations=n_iterations, every=every)
+    results = report.map(one, seeds, desc=f"zero-sum eta={params['eta']}")
+    rows, frames = zip(*results, strict=True)
+    return pd.DataFrame(list(rows)), pd.concat(frames, ignore_index=True)
+
+
+def run_one(seed: int, params: dict, n_iterations: int, every: int) -> tuple[dict, pd.DataFrame]:
+    """One seed of :func:`run_reading`: its end-of-run row and its frame."""
+    model = ZeroSumGameModel(**params, n_iterations=n_iterations, collect_every=every, rng=seed)
+    row = {"seed": seed, **model.run()}
+    df = model.datacollector.get_model_vars_dataframe()
+    df = df[df.iteration > 0].copy()  # iteration 0 has no play yet
+    df["seed"] = seed
+    return row, df
 
 
 def reproduce(report: Report) -> None:

@@ -23,6 +23,7 @@ from abm.sweep.executors import (
     SerialExecutor,
     execute,
     open_executor,
+    reuse_pool,
     run_chunk,
 )
 from abm.sweep.identity import canonical, decode, digest
@@ -64,6 +65,7 @@ __all__ = [
     "read_steps",
     "rerun",
     "resume_seed",
+    "reuse_pool",
     "run_chunk",
     "run_seed",
     "run_sweep",

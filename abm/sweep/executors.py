@@ -207,6 +207,29 @@ class SerialExecutor(cf.Executor):
         return fut
 
 
+#: (workers, start method) -> the pool kept by an open reuse_pool() (None: none open).
+_SHARED_POOLS: dict[tuple[int, str], cf.ProcessPoolExecutor] | None = None
+
+
+@contextlib.contextmanager
+def reuse_pool() -> Iterator[None]:
+    """Within this block, sweeps on the processes engine with the same number of workers
+    and start method share one pool, started by the first and shut down when the block
+    ends: a program that runs many short sweeps (``abm reproduce``) starts its workers,
+    and loads their compiled kernels, once. Nested blocks are the outer one."""
+    global _SHARED_POOLS
+    if _SHARED_POOLS is not None:
+        yield
+        return
+    _SHARED_POOLS = {}
+    try:
+        yield
+    finally:
+        pools, _SHARED_POOLS = _SHARED_POOLS, None
+        for pool in pools.values():
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
 @contextlib.contextmanager
 def open_executor(
     engine: str = "processes",
@@ -239,12 +262,21 @@ def open_executor(
         ctx = multiprocessing.get_context(
             check_choice("start_method", start_method or default, methods)
         )
+        key = (n, ctx.get_start_method())
+        shared = _SHARED_POOLS.get(key) if _SHARED_POOLS is not None else None
+        if shared is not None and not getattr(shared, "_broken", False):
+            yield shared, n  # reuse_pool(): warm workers, shut down when it closes
+            return
         pool = cf.ProcessPoolExecutor(
             max_workers=n,
             mp_context=ctx,
             initializer=watch_parent,
             initargs=(os.getpid(), model_ref),
         )
+        if _SHARED_POOLS is not None:
+            _SHARED_POOLS[key] = pool
+            yield pool, n
+            return
         try:
             yield pool, n
         finally:

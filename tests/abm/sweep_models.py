@@ -81,3 +81,12 @@ class ToyModel(ScenarioModel):
             "uniform": self.random.random(),
             "n_agents": len(self.agents),  # collides with the parameter: metric_n_agents
         }
+
+
+def toy_metrics(seed: int) -> dict:
+    """One ToyModel run's metrics (a module-level function for Report.map in a worker)."""
+    return {"seed": seed, "pid_differs": os.getpid() != PARENT_PID, **ToyModel(rng=seed).run()}
+
+
+#: The process that imported this module first (a pool's parent, in the tests).
+PARENT_PID = int(os.environ.get("TOY_PARENT_PID", os.getpid()))

@@ -24,10 +24,12 @@ from abm.sweep import (
     IncompleteSweep,
     Sweep,
     folder_lock,
+    open_executor,
     read_agents,
     read_results,
     read_steps,
     rerun,
+    reuse_pool,
     run_seed,
     run_sweep,
 )
@@ -376,3 +378,31 @@ def test_the_readme_sweep_script_runs_as_pasted(tmp_path):
     assert len(read_results(tmp_path / "results" / "zs")) == 30
     assert len(read_results(tmp_path / "results" / "zs-points")) == 10
     assert "beliefs-first" not in proc.stdout and "1.0" in proc.stdout
+
+
+def test_sweeps_in_a_reuse_pool_block_share_one_pool_and_a_broken_one_is_replaced(tmp_path):
+    reference = tmp_path / "reference"
+    run_sweep(toy_sweep(), reference, engine="serial", progress=False)
+    flag = tmp_path / "crash-once"
+    with reuse_pool():
+        run_sweep(toy_sweep(), tmp_path / "a", engine="processes", workers=2, progress=False)
+        with open_executor("processes", workers=2) as (first, _):
+            pids = {first.submit(os.getpid).result() for _ in range(6)}
+        run_sweep(toy_sweep(seed=12), tmp_path / "b", engine="processes", workers=2, progress=False)
+        with open_executor("processes", workers=2) as (same, _):
+            assert same is first and same.submit(os.getpid).result() in pids
+        with open_executor("processes", workers=1) as (other, _):  # another size: its own
+            assert other is not first
+        flag.touch()  # a worker dies: the shared pool is broken, the next sweep gets a new one
+        crash = Sweep(ToyModel, {"x": [0, 1, 2, 3], "crash_flag": str(flag)}, replications=2)
+        with pytest.raises(IncompleteSweep):
+            run_sweep(crash, tmp_path / "c", engine="processes", workers=2, chunk_size=1,
+                      progress=False)  # fmt: skip
+        with open_executor("processes", workers=2) as (fresh, _):
+            assert fresh is not first and fresh.submit(os.getpid).result() not in pids
+    for pool in (fresh, other):  # shut down when the block ends
+        with pytest.raises(RuntimeError, match="shutdown"):
+            pool.submit(os.getpid)
+    pd.testing.assert_frame_equal(
+        without_wall_time(read_results(tmp_path / "a")), without_wall_time(read_results(reference))
+    )

@@ -1,0 +1,45 @@
+"""The report's batches of runs (Report.map) and the reproduce driver's shared pool."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+from sweep_models import toy_metrics
+
+from abm.report import Report, run_reproduce
+from abm.sweep import reuse_pool
+
+
+def test_map_gives_the_serial_results_in_order_on_worker_processes(tmp_path, monkeypatch):
+    monkeypatch.setenv("TOY_PARENT_PID", str(os.getpid()))
+    seeds = [5, 1, 4, 2, 3, 9, 0]
+    serial = Report(tmp_path / "s", progress=False).map(toy_metrics, seeds, desc="toy")
+    with reuse_pool():
+        pooled = Report(tmp_path / "p", progress=False, engine="processes").map(
+            toy_metrics, seeds, desc="toy"
+        )
+    assert [r["seed"] for r in pooled] == seeds
+    assert all(r["pid_differs"] for r in pooled) and not any(r["pid_differs"] for r in serial)
+    strip = [{k: v for k, v in r.items() if k != "pid_differs"} for r in serial]
+    assert [{k: v for k, v in r.items() if k != "pid_differs"} for r in pooled] == strip
+
+
+def test_report_engine_is_validated(tmp_path):
+    with pytest.raises(ValueError, match="engine"):
+        Report(tmp_path, engine="dask")
+
+
+def test_reproduce_on_processes_writes_the_serial_section_and_its_time(tmp_path):
+    """One section (foraging, quick) under run_reproduce's shared pool, against serial."""
+    path = run_reproduce(tmp_path / "pool", quick=True, only=["foraging"], progress=False)
+    serial = run_reproduce(
+        tmp_path / "serial", quick=True, only=["foraging"], progress=False, engine="serial"
+    )
+    text, ref = path.read_text(), serial.read_text()
+    assert "Sections took" in text and "50-foraging" in text
+
+    def body(t: str) -> str:
+        return "\n".join(x for x in t.splitlines() if not x.startswith(("Generated", "Sections")))
+
+    assert body(text) == body(ref)
