@@ -441,7 +441,13 @@ class TargetTrackingModel(ScenarioModel):
         )
 
     def _run_compiled(self, limit: int) -> None:
-        """The steps up to ``limit`` in run_mission; then Mesa's clock and events resume."""
+        """The steps up to ``limit`` in run_mission; then Mesa's clock and events resume.
+
+        Mesa 3.5 has no public call to advance its clock past steps run elsewhere, so this
+        pauses the model's step generator (``_default_schedule``), sets ``steps`` and
+        ``time`` and resumes it, and reads the event list's length in
+        :meth:`_compiled_run_applies`; the tests step a resumed model to the end and
+        compare it with one stepped throughout (mesa is pinned to 3.5.x)."""
         sw, dc = self.swarm, self.datacollector
         mission = np.zeros(K.N_MISSION, dtype=np.int64)
         mission[K.M_STEPS] = self.steps
