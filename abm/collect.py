@@ -105,24 +105,27 @@ class ArrayCollector(mesa.DataCollector):
         agents[: len(self._agents)] = self._agents
         self._model, self._agents = model, agents
 
-    # ---- bulk collection by a compiled loop ------------------------------------------------
-    def free_rows(self) -> tuple[np.ndarray, np.ndarray]:
-        """Views of the unused model rows and agent blocks (at least one of each), for a
-        compiled loop that writes collections there and then calls :meth:`commit`."""
-        if self._n_model == len(self._model) or len(self._agent_times) == len(self._agents):
+    def reserve(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Views of the next ``n`` model rows and agent blocks, for a kernel to fill before
+        :meth:`commit` (grown as needed; a later reserve may move them)."""
+        while self._n_model + n > len(self._model) or len(self._agent_times) + n > len(
+            self._agents
+        ):
             self._grow()
-        k = min(len(self._model) - self._n_model, len(self._agents) - len(self._agent_times))
-        start = len(self._agent_times)
-        return self._model[self._n_model : self._n_model + k], self._agents[start : start + k]
+        k = len(self._agent_times)
+        return self._model[self._n_model : self._n_model + n], self._agents[k : k + n]
 
     def commit(self, times: Sequence[float]) -> None:
-        """Register collections written into :meth:`free_rows`' first ``len(times)`` slots,
-        at these model times (increasing, each after the last collection's)."""
+        """Record the first ``len(times)`` reserved rows as collections at ``times``
+        (increasing, each later than the last collection)."""
         times = [float(t) for t in times]
         if times and self._agent_times and times[0] <= self._agent_times[-1]:
-            raise ValueError("committed collection times must come after the last one")
-        self._agent_times.extend(times)
-        self._collection_steps.extend(times)
+            raise ValueError(
+                f"commit times must follow the last collection at {self._agent_times[-1]}; "
+                f"got {times[0]}"
+            )
+        self._agent_times += times
+        self._collection_steps += times
         self._n_model += len(times)
 
     def collect(self, model: mesa.Model) -> None:

@@ -470,7 +470,8 @@ class TargetTrackingModel(ScenarioModel):
         while status != K.RUN_DONE:
             if status == K.RUN_TRACK_FULL:
                 sw.reserve_track(int(sw.track_len.max()) + 1)
-            rows, blocks = dc.free_rows()
+            # room for the collections of up to 256 steps (the kernel asks for more)
+            rows, blocks = dc.reserve(256 if self.collect_every else 2)
             times = np.empty(len(rows))
             status, k, n_shots = K.run_mission(
                 sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
