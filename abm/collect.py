@@ -18,7 +18,8 @@ import numpy as np
 import pandas as pd
 
 #: Kinds of agent column: real values ("float", NaN meaning "none yet", read back as None),
-#: integers ("int", NaN for none), or a tuple of labels indexed by the stored code.
+#: integers ("int", NaN for none), flags ("bool", 0 or 1), or a tuple of labels indexed by
+#: the stored code. Model columns are "float" (the default) or "int".
 ColumnKind = str | tuple[str, ...]
 
 #: fill(model_row, agent_block): write one collection into a (n_model_columns,) row and an
@@ -30,10 +31,12 @@ class ArrayCollector(mesa.DataCollector):
     """DataCollector over preallocated float arrays, filled by the model.
 
     Parameters:
-        model_columns: names of the model-level values (the frame's columns, in order).
+        model_columns: names of the model-level values (the frame's columns, in order),
+            or name -> kind ("float" or "int", read back and framed as integers).
         agent_columns: name -> kind of the per-agent values (see ColumnKind).
         agent_ids: the agents' unique_id, in the order of the agent block's rows.
-        fill: called by :meth:`collect` with the row and block to write.
+        fill: called by :meth:`collect` with the row and block to write (a model that
+            writes many collections at once uses :meth:`reserve` and :meth:`commit`).
         capacity: collections to allocate at first (doubled when full).
 
     As in Mesa, agent records are keyed by ``model.time``: two collections at one time give
@@ -42,14 +45,16 @@ class ArrayCollector(mesa.DataCollector):
 
     def __init__(
         self,
-        model_columns: Sequence[str],
+        model_columns: Sequence[str] | Mapping[str, str],
         agent_columns: Mapping[str, ColumnKind],
         agent_ids: Sequence[int],
-        fill: Fill,
+        fill: Fill | None = None,
         capacity: int = 64,
     ) -> None:
         super().__init__()
         self.model_reporters = {name: name for name in model_columns}
+        kinds = model_columns if isinstance(model_columns, Mapping) else {}
+        self._int_columns = [k for k, name in enumerate(model_columns) if kinds.get(name) == "int"]
         self.agent_reporters = {name: name for name in agent_columns}
         self._kinds = dict(agent_columns)
         self._ids = np.asarray(agent_ids, dtype=np.int64)
@@ -65,7 +70,11 @@ class ArrayCollector(mesa.DataCollector):
     def model_vars(self) -> dict[str, list[Any]]:
         """Mesa's ``{reporter: [value per collection]}``."""
         rows = self._model[: self._n_model]
-        return {name: rows[:, k].tolist() for k, name in enumerate(self.model_reporters)}
+        out = {name: rows[:, k].tolist() for k, name in enumerate(self.model_reporters)}
+        for k in self._int_columns:
+            name = list(self.model_reporters)[k]
+            out[name] = [int(v) for v in out[name]]
+        return out
 
     @model_vars.setter
     def model_vars(self, value: dict) -> None:
@@ -95,6 +104,8 @@ class ArrayCollector(mesa.DataCollector):
             return [kind[int(v)] for v in values]
         if kind == "int":
             return [None if math.isnan(v) else int(v) for v in values]
+        if kind == "bool":
+            return [bool(v) for v in values]
         return [None if math.isnan(v) else v for v in values.tolist()]
 
     def _grow(self) -> None:
@@ -119,6 +130,29 @@ class ArrayCollector(mesa.DataCollector):
         self._fill(self._model[self._n_model], self._agents[block])
         self._n_model += 1
 
+    def reserve(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Views of the next ``n`` model rows and agent blocks, for a kernel to fill before
+        :meth:`commit` (grown as needed; a later reserve may move them)."""
+        while self._n_model + n > len(self._model) or len(self._agent_times) + n > len(
+            self._agents
+        ):
+            self._grow()
+        k = len(self._agent_times)
+        return self._model[self._n_model : self._n_model + n], self._agents[k : k + n]
+
+    def commit(self, times: Sequence[float]) -> None:
+        """Record the first ``len(times)`` reserved rows as collections at ``times``
+        (increasing, each later than the last collection)."""
+        times = [float(t) for t in times]
+        if times and self._agent_times and times[0] <= self._agent_times[-1]:
+            raise ValueError(
+                f"commit times must follow the last collection at {self._agent_times[-1]}; "
+                f"got {times[0]}"
+            )
+        self._agent_times += times
+        self._collection_steps += times
+        self._n_model += len(times)
+
     def model_column(self, name: str) -> np.ndarray:
         """The collected values of one model column (a read-only view, no frame built)."""
         k = list(self.model_reporters).index(name)
@@ -128,7 +162,12 @@ class ArrayCollector(mesa.DataCollector):
 
     def get_model_vars_dataframe(self) -> pd.DataFrame:
         """One row per collection, one column per model value (as mesa.DataCollector)."""
-        return pd.DataFrame(self._model[: self._n_model].copy(), columns=list(self.model_reporters))
+        frame = pd.DataFrame(
+            self._model[: self._n_model].copy(), columns=list(self.model_reporters)
+        )
+        for k in self._int_columns:
+            frame.isetitem(k, frame.iloc[:, k].astype(np.int64))
+        return frame
 
     def get_agent_vars_dataframe(self) -> pd.DataFrame:
         """Rows indexed by (Step, AgentID), one column per agent value (as mesa's)."""
@@ -141,6 +180,8 @@ class ArrayCollector(mesa.DataCollector):
                 data[name] = np.array(kind, dtype=object)[col.astype(np.int64)]
             elif kind == "int" and not np.isnan(col).any():
                 data[name] = col.astype(np.int64)
+            elif kind == "bool":
+                data[name] = col.astype(bool)
             else:
                 data[name] = col.copy()
         index = pd.MultiIndex.from_arrays(

@@ -7,16 +7,22 @@ import numpy as np
 from mesa.experimental.continuous_space import ContinuousSpace, ContinuousSpaceAgent
 
 from abm.agent import PersonalityAgent
-from abm.choice import LogisticRule
+from models.leaving_room.kernel import (
+    CHOICE,
+    I_CHOSEN,
+    I_EXIT,
+    I_IN_ROOM,
+    I_LAST,
+    I_LOG_END,
+    I_LOG_START,
+    WAIT,
+    WALK,
+)
 
-#: Action indices: rows and columns of the payoff matrices M1, M2 (eq. 30-31).
-WALK, WAIT = 0, 1
 #: The traits gamma_1 (walk) and gamma_2 (wait) of Algorithm 3, line 1.
 TRAIT_NAMES = ("walk", "wait")
 #: One letter per action in the recorded action lists (line 17): "W" walk, "-" wait.
 ACTION_LETTERS = ("W", "-")
-#: The choice rule of eq. (32): eq. (28) with k = e, T = 1 over the two traits.
-CHOICE = LogisticRule()
 
 
 def walk_probability(traits: np.ndarray) -> np.ndarray:
@@ -41,6 +47,11 @@ class RoomRobot(PersonalityAgent, ContinuousSpaceAgent):
     ``payoff`` its 2 x 2 matrix (M1 or M2, eq. 30-31). The robot stays an agent of the
     model from game to game: between games it is put back at ``start``. Its traits
     ``walk`` and ``wait`` are attributes (``robot.walk``), kept on the simplex (eq. 4).
+
+    The robot's state is its row of the model's :class:`~models.leaving_room.kernel.Room`
+    (``model.room``), which the compiled Algorithm 3 plays: ``position`` (the space's row),
+    the traits, ``chosen`` (this second's action), ``last_action``, ``in_room``,
+    ``exit_time`` and ``actions`` (this game's, line 17) read and write it.
     """
 
     trait_names = TRAIT_NAMES
@@ -55,64 +66,64 @@ class RoomRobot(PersonalityAgent, ContinuousSpaceAgent):
         *,
         traits: np.ndarray,
     ) -> None:
+        self.index = number - 1
+        self._ints = model.room.ints[self.index]  # I_* columns of this robot
         super().__init__(space, model, traits=traits, normalized=True)
         self.number = number
         self.payoff = np.asarray(payoff, dtype=float)
         self.start = np.array(start, dtype=float)
-        self.chosen: int = WALK
-        self.reset_for_game()
+        self.position = self.start.copy()
 
     def reset_for_game(self) -> None:
         """Back at the start position, in the room, with an empty action list."""
         self.position = self.start.copy()
         self.in_room = True
-        self.exit_time: int | None = None
-        self.actions: list[int] = []
+        self.exit_time = None
         self.last_action = None
+        self._ints[I_LOG_START] = self._ints[I_LOG_END]
+
+    @property
+    def chosen(self) -> int:
+        """This second's action, WALK (0) or WAIT (1): drawn at line 5, or set to walk."""
+        return int(self._ints[I_CHOSEN])
+
+    @chosen.setter
+    def chosen(self, value: int) -> None:
+        self._ints[I_CHOSEN] = value
+
+    @property
+    def last_action(self) -> int | None:
+        """The action of the robot's last second in the room this game (None before)."""
+        a = int(self._ints[I_LAST])
+        return None if a < 0 else a
+
+    @last_action.setter
+    def last_action(self, value: int | None) -> None:
+        self._ints[I_LAST] = -1 if value is None else value
+
+    @property
+    def in_room(self) -> bool:
+        return bool(self._ints[I_IN_ROOM])
+
+    @in_room.setter
+    def in_room(self, value: bool) -> None:
+        self._ints[I_IN_ROOM] = bool(value)
+
+    @property
+    def exit_time(self) -> int | None:
+        """The second of this game at which the robot left (None while inside)."""
+        t = int(self._ints[I_EXIT])
+        return None if t < 0 else t
+
+    @exit_time.setter
+    def exit_time(self, value: int | None) -> None:
+        self._ints[I_EXIT] = -1 if value is None else value
+
+    @property
+    def actions(self) -> list[int]:
+        """This game's actions, one per second in the room (line 17)."""
+        return self.model.room.actions(self.index).tolist()
 
     @property
     def action_name(self) -> str | None:
         return None if self.last_action is None else TRAIT_NAMES[self.last_action]
-
-    def choose_action(self) -> None:
-        """Draw Walk or Wait with the probability of eq. (32) (Algorithm 3, line 5)."""
-        self.chosen = CHOICE.choose(self.model.rng, self.walk, self.wait)  # WALK = 0
-
-    def play(self) -> None:
-        """Lines 7-19 of Algorithm 3 for this robot, in the current second."""
-        self.decide()
-        self.move()
-
-    def decide(self) -> None:
-        """Lines 7-17: walk if alone (or, under ``conflict="pairs"``, in no conflicting
-        pair), else learn from the game against the others; record the action."""
-        others = self.model.others_in_room(self)
-        if not others or not self.model.has_conflict(self, others):
-            self.chosen = WALK  # line 8: no conflict, walk
-        elif self.model.learn:
-            self.learn_from(others)  # lines 10-15
-        self.last_action = self.chosen
-        self.actions.append(self.chosen)  # line 17
-
-    def move(self) -> None:
-        """Lines 18-19: walk unless blocked, and leave at the door."""
-        if self.chosen == WALK:
-            self.move_toward_door()  # line 18
-        if self.model.at_door(self.position):
-            self.model.robot_leaves(self)  # line 19
-
-    def learn_from(self, others: list[RoomRobot]) -> None:
-        """Add eta * M(A_l, A_j) to the chosen action's trait for each other robot j still
-        in the room, then clip at 0 and renormalise (lines 11-15).  # eq. (5), eq. (4)"""
-        opponents = [j for j in others if self.model.in_conflict(self, j)]
-        if not opponents:
-            return
-        reward = np.zeros(len(TRAIT_NAMES))
-        reward[self.chosen] = sum(self.payoff[self.chosen, j.chosen] for j in opponents)
-        self.adapt(self.model.law, reward)  # eq. (5) with F = E, then eq. (4)
-
-    def move_toward_door(self) -> None:
-        """Move one second toward the door unless that would overlap a robot (line 18)."""
-        target = self.model.walk_target(self.position)
-        if not self.model.would_overlap(self, target):
-            self.position = target

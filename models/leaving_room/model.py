@@ -13,9 +13,9 @@ import numpy as np
 import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace
 
+from abm.collect import ArrayCollector
 from abm.laws import DriftLaw
 from abm.model import ScenarioModel
-from abm.reporters import trait_reporters
 from abm.validation import (
     check_bool,
     check_choice,
@@ -24,8 +24,10 @@ from abm.validation import (
     check_number,
     check_vector,
 )
+from models.leaving_room import kernel as K
 from models.leaving_room.agents import (
     ACTION_LETTERS,
+    CHOICE,
     TRAIT_NAMES,
     WAIT,
     WALK,
@@ -38,11 +40,11 @@ ROOM = np.array([[0.0, 8.0], [0.0, 8.0]])
 #: The centre of the door, on the top wall.
 DOOR = np.array([3.0, 8.0])
 #: Robot diameter (units) and walking speed (units per second, one step = one second).
-DIAMETER = 1.0
-SPEED = 1.0
+DIAMETER = K.DIAMETER
+SPEED = K.SPEED
 #: Distances below this count as zero (float round-off along the diagonal paths).
-TOL = 1e-6
-N_ROBOTS = 3
+TOL = K.TOL
+N_ROBOTS = K.N_ROBOTS
 #: Bounds on sizes and magnitudes (a typo must not run for days or overflow): games,
 #: seconds per game, |payoff|, |start coordinate| (units; the room is 6 x 8).
 MAX_GAMES, MAX_SECONDS, MAX_PAYOFF, MAX_START = 10**6, 10**6, 1e100, 1e3
@@ -60,6 +62,7 @@ BEST_TOTAL_TIME = 8
 CONFLICT_RULES = ("all", "colliding", "pairs")
 MOVE_RULES = ("sequential", "simultaneous")
 EVACUATED, CAPPED = "evacuated", "capped"
+OUTCOMES = (EVACUATED, CAPPED)  # indexed by kernel.EVACUATED, kernel.CAPPED
 
 
 class LeavingRoomModel(ScenarioModel):
@@ -103,6 +106,12 @@ class LeavingRoomModel(ScenarioModel):
         outcome ``"capped"`` and no total time.
     start_positions:
         A 3 x 2 array of start positions (default: the paper's, corrected).
+
+    The robots' state lives in one :class:`~models.leaving_room.kernel.Room` (``model.room``)
+    that the compiled :func:`~models.leaving_room.kernel.play_seconds` plays, draws and
+    collections included; :meth:`step` plays one second through Mesa's event loop, and
+    :meth:`run` plays all remaining seconds in one call when no other event is scheduled,
+    with the same numbers (tests/models/test_leaving_room_kernel.py).
     """
 
     def __init__(
@@ -141,6 +150,22 @@ class LeavingRoomModel(ScenarioModel):
         #: Lines 13-15: gamma_l += eta M(A_l, A_j), clipped and renormalised.  # eq. (5), (4)
         self.law = DriftLaw(eta=self.eta, drift="reward", normalize=True)
 
+        params = np.zeros(K.N_PARAMS)
+        params[K.P_ETA], params[K.P_SCALE] = self.eta, CHOICE.scale
+        params[K.P_LEARN], params[K.P_CARRY] = self.learn, self.carry_traits
+        params[K.P_CONFLICT] = K.CONFLICT_CODES[self.conflict]
+        params[K.P_SIMULTANEOUS] = self.moves == "simultaneous"
+        params[K.P_N_GAMES], params[K.P_MAX_SECONDS] = self.n_games, self.max_seconds
+        capacity = min(self.default_max_steps, 16 * self.n_games) + 1
+        #: The robots' arrays, played by the compiled Algorithm 3 (kernel.py).
+        self.room = K.Room(
+            start=self.start_positions,
+            traits=self.initial_traits,
+            payoffs=np.array([payoff_matrix(xi, yi) for xi, yi in zip(x, y, strict=True)]),
+            params=params,
+            capacity=capacity,
+        )
+
         # The space holds the room and every start position (the paper's robot 3 starts
         # outside the walls, at x = 3 - 3 sqrt(2) < 0; walls play no part in Algorithm 3).
         lo = np.minimum(ROOM[:, 0], self.start_positions.min(axis=0) - DIAMETER)
@@ -148,56 +173,83 @@ class LeavingRoomModel(ScenarioModel):
         self.space = ContinuousSpace(
             np.column_stack([lo, hi]), torus=False, random=self.random, n_agents=N_ROBOTS
         )
-        #: The swarm's traits, one [walk, wait] row per robot; each robot views its row.
-        self.traits = self.initial_traits.copy()
         #: The robots as an AgentSet (in the order 1, 2, 3) and as a plain list.
         self.swarm = RoomRobot.create_agents(
             self,
             N_ROBOTS,
             self.space,
             [1, 2, 3],
-            [payoff_matrix(xi, yi) for xi, yi in zip(x, y, strict=True)],
+            list(self.room.payoffs),
             list(self.start_positions),
             traits=list(self.initial_traits),
         )
         self.robots: list[RoomRobot] = self.swarm.to_list()
+        #: The swarm's traits, one [walk, wait] row per robot; each robot views its row.
+        self.traits = self.room.traits
         for robot, row in zip(self.robots, self.traits, strict=True):
             robot.bind_traits(row)
+        self.room.positions = self.space.agent_positions  # row i is robot i + 1's position
+        if not all(
+            np.shares_memory(r.position, self.room.positions[i]) for i, r in enumerate(self.robots)
+        ):
+            raise RuntimeError("the space must hold the robots' positions in the order 1, 2, 3")
 
-        self.game = 1
-        self.second = 0
-        self._finished: list[dict[str, Any]] = []
-        reporters: dict[str, Any] = {"game": "game", "second": "second", "n_in_room": "n_in_room"}
-        for i in range(N_ROBOTS):
-            reporters[f"walk_trait_{i + 1}"] = [self.walk_trait_of, [i]]
-        agent_reporters = {
-            "number": "number",
-            "x": _coordinate(0),
-            "y": _coordinate(1),
-            "in_room": "in_room",
-            "action": "action_name",
-        }
-        self.datacollector = mesa.DataCollector(
-            **trait_reporters(
-                TRAIT_NAMES,
-                array="traits",
-                model_reporters=reporters,
-                agent_reporters=agent_reporters,
-            ),
-            tables={"games": _game_columns()},
+        #: One model row and one block of agent rows per second, in preallocated arrays.
+        self.datacollector = RoomCollector(self, capacity)
+        self._chunk = capacity  # seconds reserved per kernel call
+        rows, blocks = self.datacollector.reserve(1)
+        K.observe(
+            self.room.positions, self.traits, self.room.ints, self.room.clock, rows[0], blocks[0]
         )
-        self.datacollector.collect(self)
+        self.datacollector.commit([self.time])
 
     # --- Algorithm 3 --------------------------------------------------------------
+    @property
+    def game(self) -> int:
+        """The game being played (1-based; the last one once the run is over)."""
+        return int(self.room.clock[K.C_GAME])
+
+    @property
+    def second(self) -> int:
+        """Seconds played in the current game."""
+        return int(self.room.clock[K.C_SECOND])
+
     def step(self) -> None:
-        """One second: draw every action (line 5), play lines 6-20, then book-keep."""
-        self.robots_in_room().do("choose_action")
-        self.play_second()
-        self.datacollector.collect(self)
-        if self.n_in_room == 0:
-            self._end_game(EVACUATED)
-        elif self.second >= self.max_seconds:
-            self._end_game(CAPPED)
+        """One second: draw every action (line 5), play lines 6-20, collect, and end the
+        game when the room is empty or at ``max_seconds``."""
+        self._play(1, self.time)
+
+    def run(self, max_steps: int | None = None) -> dict[str, Any]:
+        """Play until the last game ends or ``max_steps`` steps; return :meth:`metrics`.
+
+        With no event scheduled but the step itself, every remaining second is played in
+        one compiled call, and ``steps`` and ``time`` advance as if ``step()`` had been
+        called once per second; otherwise the seconds go through Mesa's event loop.
+        """
+        limit = self.default_max_steps if max_steps is None else max_steps
+        if not (self.running and self.steps < limit):
+            return self.metrics()
+        schedule = self._default_schedule
+        pending = self._event_list.peek_ahead(2)
+        if pending != [schedule._current_event]:
+            return super().run(max_steps)
+        schedule.pause()  # its next event would be the next second: played here instead
+        played = self._play(limit - self.steps, self.time + 1)
+        self.steps += played
+        self.time += played
+        schedule.resume()
+        return self.metrics()
+
+    def _play(self, n: int, first_time: float) -> int:
+        """Up to ``n`` seconds in the compiled kernel, collected at first_time, + 1, ..."""
+        played = 0
+        while played < n and self.running:
+            rows, blocks = self.datacollector.reserve(min(n - played, self._chunk))
+            k = self.room.play(self.rng, n - played, rows, blocks)
+            self.datacollector.commit([first_time + played + j for j in range(k)])
+            played += k
+            self.running = bool(self.room.clock[K.C_RUNNING])
+        return played
 
     def play_second(self, actions: Sequence[int] | None = None) -> None:
         """Lines 6-20 for robots 1, 2, 3 in order, with the drawn (or given) actions.
@@ -205,33 +257,11 @@ class LeavingRoomModel(ScenarioModel):
         ``actions`` (one per robot 1..3, WALK=0 / WAIT=1) overrides the draw of line 5;
         the exhaustive search of :func:`fastest_evacuation` uses it.
         """
-        self.second += 1
-        playing = self.robots_in_room()
         if actions is not None:
-            for robot in playing:
-                robot.chosen = int(actions[robot.number - 1])
-        if self.moves == "sequential":
-            playing.do("play")
-            return
-        playing.do("decide")  # every robot on the positions at the start of the second
-        self.move_all(playing.to_list())
-
-    def move_all(self, robots: list[RoomRobot]) -> None:
-        """Simultaneous moves: each walk ends at its target unless that overlaps a robot
-        that stays or another walk's target (a walk that reaches the door leaves and
-        blocks nothing); then the robots at the door leave."""
-        walks = {r: self.walk_target(r.position) for r in robots if r.chosen == WALK}
-        stays = [r.position.copy() for r in robots if r not in walks]
-        ends = [t for t in walks.values() if not self.at_door(t)]
-        for r, target in walks.items():
-            if not self.at_door(target):
-                others = stays + [t for t in ends if t is not target]
-                if any(float(np.hypot(*(target - o))) < DIAMETER - TOL for o in others):
-                    continue  # blocked: stays this second
-            r.position = target
-        for r in robots:
-            if self.at_door(r.position):
-                self.robot_leaves(r)
+            for robot in self.robots:
+                if robot.in_room:
+                    robot.chosen = int(actions[robot.number - 1])
+        self.room.play_second()
 
     def robots_in_room(self) -> mesa.agent.AgentSet:
         """The robots still in the room, in the order 1, 2, 3 (line 3's list)."""
@@ -239,104 +269,51 @@ class LeavingRoomModel(ScenarioModel):
 
     @property
     def n_in_room(self) -> int:
-        return sum(r.in_room for r in self.robots)
+        return int(self.room.ints[:, K.I_IN_ROOM].sum())
 
     def walk_trait_of(self, i: int) -> float:
         """The walk trait of robot ``i + 1``."""
         return float(self.traits[i, WALK])
-
-    def others_in_room(self, robot: RoomRobot) -> list[RoomRobot]:
-        return [r for r in self.robots if r.in_room and r is not robot]
-
-    def walk_target(self, position: np.ndarray) -> np.ndarray:
-        """Where one second of walking at 1 unit/s toward the door centre leads."""
-        gap = DOOR - position
-        dist = float(np.hypot(*gap))
-        if dist <= SPEED + TOL:
-            return DOOR.copy()
-        return position + gap * (SPEED / dist)
-
-    def at_door(self, position: np.ndarray) -> bool:
-        return float(np.hypot(*(DOOR - position))) <= TOL
-
-    def would_overlap(self, robot: RoomRobot, target: np.ndarray) -> bool:
-        """True if a robot centred at ``target`` would overlap another robot in the room
-        (centre distance < diameter; touching is allowed)."""
-        others = self.others_in_room(robot)
-        if not others:
-            return False
-        pos = np.array([r.position for r in others])
-        return bool(np.any(np.hypot(*(pos - target).T) < DIAMETER - TOL))
-
-    def has_conflict(self, robot: RoomRobot, others: list[RoomRobot]) -> bool:
-        """Line 7: whether ``robot`` plays the game this second. Always, with another robot
-        in the room, except under ``conflict="pairs"``, where it needs one it collides with."""
-        return self.conflict != "pairs" or any(self.in_conflict(robot, o) for o in others)
-
-    def in_conflict(self, robot: RoomRobot, other: RoomRobot) -> bool:
-        """Whether ``robot`` learns from ``other`` this second (lines 11-13).
-
-        Under ``conflict="all"`` every other robot in the room counts. Under
-        ``"colliding"`` only one that it would bump into: its walk would overlap the
-        other standing, the other's walk would overlap it standing, or both walks would
-        overlap each other (a walk that reaches the door leaves and overlaps nothing).
-        """
-        if self.conflict == "all":
-            return True  # "colliding" and "pairs" look at the moves
-        p, q = robot.position, other.position
-        tp, tq = self.walk_target(p), self.walk_target(q)
-        pairs = []
-        if not self.at_door(tp):
-            pairs.append((tp, q))
-        if not self.at_door(tq):
-            pairs.append((p, tq))
-        if not self.at_door(tp) and not self.at_door(tq):
-            pairs.append((tp, tq))
-        return any(float(np.hypot(*(a - b))) < DIAMETER - TOL for a, b in pairs)
-
-    def robot_leaves(self, robot: RoomRobot) -> None:
-        """Line 19: the robot at the door leaves the room at once."""
-        robot.in_room = False
-        robot.exit_time = self.second
-
-    def _end_game(self, outcome: str) -> None:
-        row: dict[str, Any] = {
-            "game": self.game,
-            "outcome": outcome,
-            "seconds": self.second,
-            "total_time": float(self.second) if outcome == EVACUATED else np.nan,
-        }
-        for r in self.robots:
-            n = r.number
-            row[f"exit_time_{n}"] = np.nan if r.exit_time is None else float(r.exit_time)
-            row[f"actions_{n}"] = "".join(ACTION_LETTERS[a] for a in r.actions)
-            row[f"walk_trait_{n}"] = float(r.traits[WALK])
-            row[f"wait_trait_{n}"] = float(r.traits[WAIT])
-        self.datacollector.add_table_row("games", row)
-        self._finished.append(row)
-        if self.game >= self.n_games:
-            self.running = False
-            return
-        self.game += 1
-        self.second = 0
-        if not self.carry_traits:
-            self.traits[...] = self.initial_traits
-        for r in self.robots:
-            r.reset_for_game()
 
     # --- results ------------------------------------------------------------------
     @property
     def games(self) -> pd.DataFrame:
         """One row per finished game: outcome, total time, exit times, action lists
         ("W" walk, "-" wait, line 17) and the traits after the game."""
-        return pd.DataFrame(self._finished, columns=_game_columns())
+        return pd.DataFrame(self.game_columns(), columns=_game_columns())
+
+    def game_columns(self) -> dict[str, np.ndarray]:
+        """The finished games as ``{column: array}`` (the columns of :attr:`games`)."""
+        room = self.room
+        g = room.games[: room.clock[K.C_N_FINISHED]]
+        outcome = g[:, K.G_OUTCOME].astype(np.int64)
+        seconds = g[:, K.G_SECONDS].astype(np.int64)
+        out: dict[str, np.ndarray] = {
+            "game": g[:, K.G_GAME].astype(np.int64),
+            "outcome": np.array(OUTCOMES, dtype=object)[outcome],
+            "seconds": seconds,
+            "total_time": np.where(outcome == K.EVACUATED, seconds, np.nan),
+        }
+        letters = np.frombuffer("".join(ACTION_LETTERS).encode(), dtype=np.uint8)
+        for i in range(N_ROBOTS):
+            n = i + 1
+            out[f"exit_time_{n}"] = g[:, K.G_EXIT + i].copy()
+            text = letters[room.log[i, : room.ints[i, K.I_LOG_END]]].tobytes().decode()
+            bounds = g[:, [K.G_LOG_START + i, K.G_LOG_END + i]].astype(np.int64).tolist()
+            out[f"actions_{n}"] = np.array([text[a:b] for a, b in bounds], dtype=object)
+        for i in range(N_ROBOTS):
+            out[f"walk_trait_{i + 1}"] = g[:, K.G_WALK + i].copy()
+        for i in range(N_ROBOTS):
+            out[f"wait_trait_{i + 1}"] = g[:, K.G_WAIT + i].copy()
+        return {name: out[name] for name in _game_columns()}
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary over the finished games (total time = last robot's exit)."""
-        g = self.games
-        times = g["total_time"].dropna().to_numpy()
+        g = self.game_columns()
+        total = g["total_time"]
+        times = total[~np.isnan(total)]
         out: dict[str, Any] = {
-            "games_played": len(g),
+            "games_played": len(total),
             "n_evacuated": len(times),
             "n_capped": int((g["outcome"] == CAPPED).sum()),
             "mean_total_time": float(times.mean()) if len(times) else np.nan,
@@ -346,7 +323,7 @@ class LeavingRoomModel(ScenarioModel):
             "n_best_games": int((times == BEST_TOTAL_TIME).sum()),
         }
         for i in range(N_ROBOTS):
-            out[f"mean_exit_time_{i + 1}"] = float(g[f"exit_time_{i + 1}"].mean())
+            out[f"mean_exit_time_{i + 1}"] = _skipna_mean(g[f"exit_time_{i + 1}"])
         for i, name in product(range(N_ROBOTS), TRAIT_NAMES):
             out[f"final_{name}_trait_{i + 1}"] = float(self.traits[i, TRAIT_NAMES.index(name)])
         return out
@@ -389,11 +366,41 @@ def fastest_evacuation(**params: Any) -> tuple[int, list[tuple[int, int, int]]]:
     raise RuntimeError("no sequence of actions empties the room")
 
 
-def _coordinate(axis: int):
-    def reporter(robot: RoomRobot) -> float:
-        return float(robot.position[axis])
+class RoomCollector(ArrayCollector):
+    """The room's DataCollector: the frames of ``mesa.DataCollector`` with the model
+    reporters ``mean/std_walk/wait``, ``game``, ``second``, ``n_in_room``, ``walk_trait_i``
+    and the agent reporters ``walk``, ``wait``, ``number``, ``x``, ``y``, ``in_room``,
+    ``action``, filled by the kernel; the ``games`` table is read from the room's arrays."""
 
-    return reporter
+    def __init__(self, model: LeavingRoomModel, capacity: int) -> None:
+        super().__init__(
+            K.MODEL_COLUMNS,
+            K.AGENT_COLUMNS,
+            [r.unique_id for r in model.robots],
+            capacity=capacity,
+        )
+        self._room_model = model
+
+    @property
+    def tables(self) -> dict[str, dict[str, list]]:
+        """Mesa's ``{"games": {column: [value per game]}}``."""
+        if "_room_model" not in self.__dict__:
+            return {}
+        columns = self._room_model.game_columns()
+        return {"games": {name: values.tolist() for name, values in columns.items()}}
+
+    @tables.setter
+    def tables(self, value: dict) -> None:
+        if value:
+            raise AttributeError("RoomCollector.tables is read from the room's arrays")
+
+
+def _skipna_mean(values: np.ndarray) -> float:
+    """The mean of the non-NaN values as pandas' Series.mean computes it (NaN as 0 in a
+    numpy sum, divided by the count; NaN if there are none)."""
+    missing = np.isnan(values)
+    count = values.size - int(missing.sum())
+    return float(np.where(missing, 0.0, values).sum() / count) if count else np.nan
 
 
 def _game_columns() -> list[str]:

@@ -1,0 +1,92 @@
+"""abm.collect.ArrayCollector: integer model columns, flag agent columns, and collections
+written many at a time (reserve, then commit) give the frames mesa.DataCollector gives."""
+
+from __future__ import annotations
+
+import mesa
+import numpy as np
+import pandas as pd
+import pytest
+
+from abm.collect import ArrayCollector
+
+
+class Walker(mesa.Agent):
+    def __init__(self, model):
+        super().__init__(model)
+        self.x = 0.0
+        self.moving = False
+
+    def step(self):
+        self.moving = self.model.random.random() < 0.5
+        self.x += 0.25 if self.moving else 0.0
+
+
+class Counting(mesa.Model):
+    """Three walkers; a model value that is an integer and one that is a float."""
+
+    def __init__(self, rng=None):
+        super().__init__(rng=rng)
+        Walker.create_agents(self, 3)
+        self.plain = mesa.DataCollector(
+            model_reporters={"n_moving": "n_moving", "mean_x": "mean_x"},
+            agent_reporters={"x": "x", "moving": "moving"},
+        )
+        self.arrays = ArrayCollector(
+            {"n_moving": "int", "mean_x": "float"},
+            {"x": "float", "moving": "bool"},
+            [a.unique_id for a in self.agents],
+        )
+        self.observe()
+
+    @property
+    def n_moving(self):
+        return sum(a.moving for a in self.agents)
+
+    @property
+    def mean_x(self):
+        return float(np.mean([a.x for a in self.agents]))
+
+    def observe(self):
+        self.plain.collect(self)
+        rows, blocks = self.arrays.reserve(1)
+        rows[0] = self.n_moving, self.mean_x
+        blocks[0] = [[a.x, a.moving] for a in self.agents]
+        self.arrays.commit([self.time])
+
+    def step(self):
+        self.agents.do("step")
+        self.observe()
+
+
+def test_reserved_and_committed_rows_give_the_plain_collectors_frames():
+    m = Counting(rng=4)
+    for _ in range(100):  # past the first capacity: the arrays grow between reserves
+        m.step()
+    pd.testing.assert_frame_equal(
+        m.arrays.get_model_vars_dataframe(), m.plain.get_model_vars_dataframe(), check_exact=True
+    )
+    pd.testing.assert_frame_equal(
+        m.arrays.get_agent_vars_dataframe(), m.plain.get_agent_vars_dataframe(), check_exact=True
+    )
+    assert m.arrays.model_vars == m.plain.model_vars
+    assert m.arrays._agent_records == m.plain._agent_records
+    assert m.arrays._collection_steps == m.plain._collection_steps
+
+
+def test_many_collections_in_one_reserve():
+    dc = ArrayCollector({"k": "int"}, {"on": "bool"}, [7], capacity=2)
+    rows, blocks = dc.reserve(5)
+    rows[:, 0] = np.arange(5)
+    blocks[:, 0, 0] = [0, 1, 1, 0, 1]
+    dc.commit([1.0, 2.0, 3.0])  # only three of the five were used
+    frame = dc.get_model_vars_dataframe()
+    assert frame["k"].dtype == np.int64 and frame["k"].tolist() == [0, 1, 2]
+    agents = dc.get_agent_vars_dataframe()
+    assert agents["on"].dtype == bool and agents["on"].tolist() == [False, True, True]
+    rows, _ = dc.reserve(1)
+    rows[0, 0] = 9
+    dc.commit([4.0])
+    assert dc.model_vars == {"k": [0, 1, 2, 9]}
+    with pytest.raises(ValueError, match="commit times"):
+        dc.commit([4.0])
