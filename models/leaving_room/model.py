@@ -337,16 +337,16 @@ def fastest_evacuation(**params: Any) -> tuple[int, list[tuple[int, int, int]]]:
     ``params`` go to :class:`LeavingRoomModel` (e.g. ``start_positions``).
     """
     model = LeavingRoomModel(n_games=1, learn=False, **params, rng=0)
+    room = model.room  # the robots' rows: positions and in-room flags
 
     def state() -> tuple[tuple, np.ndarray, np.ndarray]:
-        inside = np.array([r.in_room for r in model.robots])
-        pos = np.array([r.position for r in model.robots])
+        inside = room.ints[:, K.I_IN_ROOM] != 0
+        pos = room.positions.copy()
         return (tuple(inside), *np.round(pos, 6).ravel().tolist()), inside, pos
 
     def place(inside: np.ndarray, pos: np.ndarray) -> None:
-        for r, flag, p in zip(model.robots, inside, pos, strict=True):
-            r.position = p.copy()
-            r.in_room = bool(flag)
+        room.positions[:] = pos
+        room.ints[:, K.I_IN_ROOM] = inside
 
     key, inside, pos = state()
     paths: dict[tuple, list[tuple[int, int, int]]] = {key: []}
