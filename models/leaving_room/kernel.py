@@ -150,6 +150,15 @@ class Room:
             n_seconds,
         )  # fmt: skip
 
+    def play_drawn(self, draws: np.ndarray, model_row: np.ndarray, agents: np.ndarray) -> None:
+        """One whole second with ``draws`` (one uniform per robot in the room, in order),
+        collected into the given row and agent block."""
+        self.ensure_room()
+        play_drawn_second(
+            draws, self.positions, self.traits, self.start, self.initial_traits, self.payoffs,
+            self.params, self.ints, self.clock, self.log, self.games, model_row, agents,
+        )  # fmt: skip
+
 
 # ---- geometry ---------------------------------------------------------------------------
 @njit(cache=True, inline="always")
@@ -388,6 +397,38 @@ def _end_game(pos, traits, start, initial, params, ints, clock, games, outcome: 
 
 
 @njit(cache=True)
+def _whole_second(
+    draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block
+):
+    """One second: actions drawn from ``draws`` (one per robot in the room, in order), lines
+    6-20, one collection into row and block, and the end of the game if it is over."""
+    k = 0
+    for i in range(N_ROBOTS):  # line 5, robots 1, 2, 3 in the room
+        if ints[i, I_IN_ROOM]:
+            ints[i, I_CHOSEN] = choose_action(
+                draws[k], traits[i, WALK], traits[i, WAIT], params[P_SCALE]
+            )
+            k += 1
+    play_second(pos, traits, payoffs, params, ints, clock, log)
+    observe(pos, traits, ints, clock, row, block)
+    n_in = ints[0, I_IN_ROOM] + ints[1, I_IN_ROOM] + ints[2, I_IN_ROOM]
+    if n_in == 0:
+        _end_game(pos, traits, start, initial, params, ints, clock, games, EVACUATED)
+    elif clock[C_SECOND] >= params[P_MAX_SECONDS]:
+        _end_game(pos, traits, start, initial, params, ints, clock, games, CAPPED)
+
+
+@njit(cache=True)
+def play_drawn_second(
+    draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block
+) -> None:
+    """One second with the given draws (the caller made room in log and games)."""
+    _whole_second(
+        draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block
+    )
+
+
+@njit(cache=True)
 def play_seconds(
     rng, pos, traits, start, initial, payoffs, params, ints, clock, log, games, rows, blocks, n
 ) -> int:
@@ -395,6 +436,7 @@ def play_seconds(
     a game ending when the room is empty or at max_seconds. Stops early when the run ends,
     or when rows, the log or the games table is full. Returns the seconds played."""
     done = 0
+    draws = np.empty(N_ROBOTS)
     while done < n and clock[C_RUNNING]:
         if done == len(rows) or clock[C_N_FINISHED] == len(games):
             break
@@ -403,18 +445,14 @@ def play_seconds(
             full = full or ints[i, I_LOG_END] >= log.shape[1]
         if full:
             break
-        for i in range(N_ROBOTS):  # line 5, robots 1, 2, 3 in the room
+        k = 0
+        for i in range(N_ROBOTS):
             if ints[i, I_IN_ROOM]:
-                u = rng.random()
-                ints[i, I_CHOSEN] = choose_action(
-                    u, traits[i, WALK], traits[i, WAIT], params[P_SCALE]
-                )
-        play_second(pos, traits, payoffs, params, ints, clock, log)
-        observe(pos, traits, ints, clock, rows[done], blocks[done])
+                draws[k] = rng.random()  # model.rng's stream, as rng.random() in Python
+                k += 1
+        _whole_second(
+            draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games,
+            rows[done], blocks[done],
+        )  # fmt: skip
         done += 1
-        n_in = ints[0, I_IN_ROOM] + ints[1, I_IN_ROOM] + ints[2, I_IN_ROOM]
-        if n_in == 0:
-            _end_game(pos, traits, start, initial, params, ints, clock, games, EVACUATED)
-        elif clock[C_SECOND] >= params[P_MAX_SECONDS]:
-            _end_game(pos, traits, start, initial, params, ints, clock, games, CAPPED)
     return done

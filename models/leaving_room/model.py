@@ -216,8 +216,15 @@ class LeavingRoomModel(ScenarioModel):
 
     def step(self) -> None:
         """One second: draw every action (line 5), play lines 6-20, collect, and end the
-        game when the room is empty or at ``max_seconds``."""
-        self._play(1, self.time)
+        game when the room is empty or at ``max_seconds``. After the last game (``running``
+        False) a step plays nothing."""
+        if not self.running:
+            return
+        draws = self.rng.random(self.n_in_room)  # line 5: one per robot in the room, in order
+        rows, blocks = self.datacollector.reserve(1)
+        self.room.play_drawn(draws, rows[0], blocks[0])
+        self.datacollector.commit([self.time])
+        self.running = bool(self.room.clock[K.C_RUNNING])
 
     def run(self, max_steps: int | None = None) -> dict[str, Any]:
         """Play until the last game ends or ``max_steps`` steps; return :meth:`metrics`.

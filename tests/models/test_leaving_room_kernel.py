@@ -100,6 +100,12 @@ def test_step_by_step_in_pieces_and_whole_runs_agree():
     pieces.step()
     pieces.run()
     assert_same_run(ref, pieces)
+    rows = len(pieces.datacollector.get_model_vars_dataframe())
+    traits = pieces.traits.copy()
+    pieces.step()  # the run is over: nothing is played or collected
+    assert len(pieces.games) == 5 and pieces.second == ref.second
+    assert len(pieces.datacollector.get_model_vars_dataframe()) == rows
+    assert np.array_equal(pieces.traits, traits)
 
 
 class Watched(LeavingRoomModel):
