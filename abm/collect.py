@@ -64,11 +64,23 @@ class ArrayCollector(mesa.DataCollector):
         self._agents = np.empty((capacity, len(self._ids), len(self._kinds)))
         self._n_model = 0
         self._agent_times: list[float] = []
+        #: Mesa's dicts built from the arrays, with the number of collections they hold
+        #: (mesa.batch_run reads them once per collected step).
+        self._built: dict[str, tuple[int, Any]] = {}
+
+    def _cached(self, name: str, build: Callable[[], Any]) -> Any:
+        hit = self._built.get(name)
+        if hit is None or hit[0] != self._n_model:
+            hit = self._built[name] = (self._n_model, build())
+        return hit[1]
 
     # Mesa's __init__ assigns these; here they are derived from the arrays.
     @property
     def model_vars(self) -> dict[str, list[Any]]:
         """Mesa's ``{reporter: [value per collection]}``."""
+        return self._cached("model_vars", self._build_model_vars)
+
+    def _build_model_vars(self) -> dict[str, list[Any]]:
         rows = self._model[: self._n_model]
         out = {name: rows[:, k].tolist() for k, name in enumerate(self.model_reporters)}
         for k in self._int_columns:
@@ -84,6 +96,9 @@ class ArrayCollector(mesa.DataCollector):
     @property
     def _agent_records(self) -> dict[float, list[tuple]]:
         """Mesa's ``{time: [(time, unique_id, value, ...) per agent]}``."""
+        return self._cached("agent_records", self._build_agent_records)
+
+    def _build_agent_records(self) -> dict[float, list[tuple]]:
         out = {}
         ids = self._ids.tolist()
         for k, time in enumerate(self._agent_times):

@@ -80,6 +80,8 @@ def test_many_collections_in_one_reserve():
     rows[:, 0] = np.arange(5)
     blocks[:, 0, 0] = [0, 1, 1, 0, 1]
     dc.commit([1.0, 2.0, 3.0])  # only three of the five were used
+    assert dc.model_vars == {"k": [0, 1, 2]}  # built once, kept until the next commit
+    assert dc.model_vars is dc.model_vars and list(dc._agent_records) == [1.0, 2.0, 3.0]
     frame = dc.get_model_vars_dataframe()
     assert frame["k"].dtype == np.int64 and frame["k"].tolist() == [0, 1, 2]
     agents = dc.get_agent_vars_dataframe()
@@ -88,5 +90,6 @@ def test_many_collections_in_one_reserve():
     rows[0, 0] = 9
     dc.commit([4.0])
     assert dc.model_vars == {"k": [0, 1, 2, 9]}
+    assert list(dc._agent_records) == [1.0, 2.0, 3.0, 4.0]
     with pytest.raises(ValueError, match="commit times"):
         dc.commit([4.0])

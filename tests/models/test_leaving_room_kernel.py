@@ -159,12 +159,16 @@ def test_kernel_draws_the_models_numpy_stream():
     assert ref.rng.random() == new.rng.random()
 
 
-def test_batch_run_gives_the_reference_rows():
+@pytest.mark.parametrize("period", [-1, 1])
+def test_batch_run_gives_the_reference_rows(period):
     params = {"n_games": 3, "conflict": ["all", "pairs"]}
-    kw = dict(number_processes=1, data_collection_period=-1, display_progress=False)
+    kw = dict(number_processes=1, data_collection_period=period, display_progress=False)
     ref = mesa.batch_run(ReferenceRoomModel, params, rng=[1, 2], max_steps=1000, **kw)
     new = mesa.batch_run(LeavingRoomModel, params, rng=[1, 2], max_steps=1000, **kw)
-    assert len(new) == len(ref) == 12  # 2 readings x 2 seeds x 3 robots
+    if period == -1:
+        assert len(new) == 12  # 2 readings x 2 seeds x 3 robots, at the last step
+    else:
+        assert len(new) > 12 * 24  # every step of 3 games of at least 8 s, and step 0
     pd.testing.assert_frame_equal(pd.DataFrame(new), pd.DataFrame(ref), check_exact=True)
 
 
