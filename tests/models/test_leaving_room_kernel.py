@@ -9,6 +9,8 @@ import mesa
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from leaving_room_reference import ReferenceRoomModel
 
 from models.leaving_room import LeavingRoomModel
@@ -84,6 +86,38 @@ def test_100_game_runs_of_the_report_readings_give_the_reference_metrics():
         new = LeavingRoomModel(rng=seed, **params)
         assert same_metrics(new.run(), ref.run())
         pd.testing.assert_frame_equal(new.games, ref.games, check_exact=True)
+
+
+point = st.tuples(st.floats(0.5, 7.5), st.floats(0.5, 7.0))
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    starts=st.lists(point, min_size=3, max_size=3),
+    traits=st.lists(st.floats(0.0, 1.0).map(lambda w: [w, 1.0 - w]), min_size=3, max_size=3),
+    eta=st.floats(0.0, 0.99),
+    x=st.lists(st.floats(0.1, 5.0), min_size=3, max_size=3),
+    y=st.lists(st.floats(-5.0, -0.1), min_size=3, max_size=3),
+    conflict=st.sampled_from(["all", "colliding", "pairs"]),
+    moves=st.sampled_from(["sequential", "simultaneous"]),
+    carry=st.booleans(),
+)
+def test_any_parameters_and_starts_give_the_reference_frames(
+    seed, starts, traits, eta, x, y, conflict, moves, carry
+):
+    arr = np.array(starts)
+    if min(np.hypot(*(arr[i] - arr[j])) for i, j in ((0, 1), (0, 2), (1, 2))) < 1.0:
+        return  # overlapping starts are refused (test_leaving_room.py)
+    params = dict(
+        n_games=3, max_seconds=40, start_positions=starts, initial_traits=traits, eta=eta,
+        payoff_x=x, payoff_y=y, conflict=conflict, moves=moves, carry_traits=carry, rng=seed,
+    )  # fmt: skip
+    ref = ReferenceRoomModel(**params)
+    ref.run()
+    new = LeavingRoomModel(**params)
+    new.run()
+    assert_same_run(ref, new)
 
 
 def test_step_by_step_in_pieces_and_whole_runs_agree():
