@@ -150,13 +150,14 @@ class LeavingRoomModel(ScenarioModel):
         #: Lines 13-15: gamma_l += eta M(A_l, A_j), clipped and renormalised.  # eq. (5), (4)
         self.law = DriftLaw(eta=self.eta, drift="reward", normalize=True)
 
-        params = np.zeros(K.N_PARAMS)
-        params[K.P_ETA], params[K.P_SCALE] = self.eta, CHOICE.scale
+        params = np.zeros(K.N_PARAMS)  # the kernel runs this law and eq. (32), compiled
+        params[K.P_ETA], params[K.P_SCALE] = self.law.eta, CHOICE.scale
         params[K.P_LEARN], params[K.P_CARRY] = self.learn, self.carry_traits
         params[K.P_CONFLICT] = K.CONFLICT_CODES[self.conflict]
         params[K.P_SIMULTANEOUS] = self.moves == "simultaneous"
         params[K.P_N_GAMES], params[K.P_MAX_SECONDS] = self.n_games, self.max_seconds
-        capacity = min(self.default_max_steps, 16 * self.n_games) + 1
+        # seconds of collection allocated at first (a game takes 8-20 s; grown when full)
+        capacity = min(self.default_max_steps, 16 * self.n_games, 2**16) + 1
         #: The robots' arrays, played by the compiled Algorithm 3 (kernel.py).
         self.room = K.Room(
             start=self.start_positions,
