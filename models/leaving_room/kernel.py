@@ -44,16 +44,8 @@ N_INTS = 6
 # ---- the clock (Room.clock) ----------------------------------------------------------------
 C_GAME, C_SECOND, C_RUNNING, C_N_FINISHED = range(4)
 # ---- a finished game (Room.games): columns, three per robot from G_EXIT on -----------------
-G_GAME, G_OUTCOME, G_SECONDS, G_EXIT, G_LOG_START, G_LOG_END, G_WALK, G_WAIT = (
-    0,
-    1,
-    2,
-    3,
-    6,
-    9,
-    12,
-    15,
-)
+G_GAME, G_OUTCOME, G_SECONDS = 0, 1, 2
+G_EXIT, G_LOG_START, G_LOG_END, G_WALK, G_WAIT = 3, 6, 9, 12, 15  # + the robot's index
 N_GAME_COLUMNS = 18
 # ---- one collection: model columns and agent columns, in the DataCollector's order ----------
 MODEL_COLUMNS = {

@@ -38,7 +38,7 @@ from models.leaving_room.agents import (
 #: The room's corners (0, 0) and (8, 8).
 ROOM = np.array([[0.0, 8.0], [0.0, 8.0]])
 #: The centre of the door, on the top wall.
-DOOR = np.array([3.0, 8.0])
+DOOR = np.array([K.DOOR_X, K.DOOR_Y])
 #: Robot diameter (units) and walking speed (units per second, one step = one second).
 DIAMETER = K.DIAMETER
 SPEED = K.SPEED
