@@ -131,29 +131,6 @@ class ArrayCollector(mesa.DataCollector):
         agents[: len(self._agents)] = self._agents
         self._model, self._agents = model, agents
 
-    def reserve(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """Views of the next ``n`` model rows and agent blocks, for a kernel to fill before
-        :meth:`commit` (grown as needed; a later reserve may move them)."""
-        while self._n_model + n > len(self._model) or len(self._agent_times) + n > len(
-            self._agents
-        ):
-            self._grow()
-        k = len(self._agent_times)
-        return self._model[self._n_model : self._n_model + n], self._agents[k : k + n]
-
-    def commit(self, times: Sequence[float]) -> None:
-        """Record the first ``len(times)`` reserved rows as collections at ``times``
-        (increasing, each later than the last collection)."""
-        times = [float(t) for t in times]
-        if times and self._agent_times and times[0] <= self._agent_times[-1]:
-            raise ValueError(
-                f"commit times must follow the last collection at {self._agent_times[-1]}; "
-                f"got {times[0]}"
-            )
-        self._agent_times += times
-        self._collection_steps += times
-        self._n_model += len(times)
-
     def collect(self, model: mesa.Model) -> None:
         """One collection at ``model.time``: the fill writes a new row and agent block."""
         if self._n_model == len(self._model) or len(self._agent_times) == len(self._agents):
