@@ -35,6 +35,8 @@ class ArrayCollector(mesa.DataCollector):
         agent_ids: the agents' unique_id, in the order of the agent block's rows.
         fill: called by :meth:`collect` with the row and block to write.
         capacity: collections to allocate at first (doubled when full).
+        integer_columns: model columns holding whole numbers (a step count): int64 in the
+            frame and ints in ``model_vars``, as Mesa gives an integer reporter.
 
     As in Mesa, agent records are keyed by ``model.time``: two collections at one time give
     two model rows but one set of agent rows (the later).
@@ -47,11 +49,13 @@ class ArrayCollector(mesa.DataCollector):
         agent_ids: Sequence[int],
         fill: Fill,
         capacity: int = 64,
+        integer_columns: Sequence[str] = (),
     ) -> None:
         super().__init__()
         self.model_reporters = {name: name for name in model_columns}
         self.agent_reporters = {name: name for name in agent_columns}
         self._kinds = dict(agent_columns)
+        self._integer = [k for k, name in enumerate(model_columns) if name in integer_columns]
         self._ids = np.asarray(agent_ids, dtype=np.int64)
         self._fill = fill
         capacity = max(1, int(capacity))
@@ -65,7 +69,11 @@ class ArrayCollector(mesa.DataCollector):
     def model_vars(self) -> dict[str, list[Any]]:
         """Mesa's ``{reporter: [value per collection]}``."""
         rows = self._model[: self._n_model]
-        return {name: rows[:, k].tolist() for k, name in enumerate(self.model_reporters)}
+        out = {name: rows[:, k].tolist() for k, name in enumerate(self.model_reporters)}
+        for k in self._integer:
+            name = list(self.model_reporters)[k]
+            out[name] = [int(v) for v in out[name]]
+        return out
 
     @model_vars.setter
     def model_vars(self, value: dict) -> None:
@@ -119,6 +127,24 @@ class ArrayCollector(mesa.DataCollector):
         self._fill(self._model[self._n_model], self._agents[block])
         self._n_model += 1
 
+    def reserve(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Room for ``n`` more collections written at once (by a compiled kernel): the next
+        ``n`` model rows and agent blocks, to be recorded with :meth:`commit`."""
+        while self._n_model + n > len(self._model) or len(self._agent_times) + n > len(
+            self._agents
+        ):
+            self._grow()
+        start = len(self._agent_times)
+        return self._model[self._n_model : self._n_model + n], self._agents[start : start + n]
+
+    def commit(self, times: Sequence[float]) -> None:
+        """Record the first ``len(times)`` reserved collections, taken at these model times
+        (increasing, each later than the last collection)."""
+        times = [float(t) for t in times]
+        self._agent_times.extend(times)
+        self._collection_steps.extend(times)
+        self._n_model += len(times)
+
     def model_column(self, name: str) -> np.ndarray:
         """The collected values of one model column (a read-only view, no frame built)."""
         k = list(self.model_reporters).index(name)
@@ -128,7 +154,13 @@ class ArrayCollector(mesa.DataCollector):
 
     def get_model_vars_dataframe(self) -> pd.DataFrame:
         """One row per collection, one column per model value (as mesa.DataCollector)."""
-        return pd.DataFrame(self._model[: self._n_model].copy(), columns=list(self.model_reporters))
+        frame = pd.DataFrame(
+            self._model[: self._n_model].copy(), columns=list(self.model_reporters)
+        )
+        for k in self._integer:
+            name = frame.columns[k]
+            frame[name] = frame[name].astype(np.int64)
+        return frame
 
     def get_agent_vars_dataframe(self) -> pd.DataFrame:
         """Rows indexed by (Step, AgentID), one column per agent value (as mesa's)."""

@@ -6,74 +6,103 @@ import mesa
 import numpy as np
 
 from abm.agent import PersonalityAgent
-from abm.choice import as_distribution, sample_index
-from abm.games import best_response_row, pure_strategy
-from abm.traits import right_pseudo_inverse
+from abm.games import pure_strategy
+from models.zero_sum.kernel import (
+    I_ACTION_A,
+    I_OBSERVED,
+    NO_ACTION,
+    GameArrays,
+    PlayerArrays,
+    best_response,
+)
 
 
 class PlayerAgent(PersonalityAgent):
-    """One player of Algorithm 2.
+    """One player of Algorithm 2, a view of its row of the game's arrays.
 
     ``payoff`` is this player's own payoff matrix (rows: own strategies, columns: the
     opponent's), so the same best-response code serves both players: M for player A,
     -M^T for player B. ``mapping`` is the (strategies x traits) matrix A of eq. (13).
     Its traits are named ``g1``, ``g2``, ... (readable as ``player.g1``).
+
+    The traits, strategy, belief and counts are views into the model's
+    :class:`~models.zero_sum.kernel.GameArrays`, which the compiled kernel advances; the
+    player itself only reads them (and renews its strategy when its traits are written).
     """
 
     def __init__(
-        self,
-        model: mesa.Model,
-        *,
-        name: str,
-        payoff: np.ndarray,
-        mapping: np.ndarray,
-        traits: np.ndarray,
+        self, model: mesa.Model, *, name: str, game: GameArrays, arrays: PlayerArrays, index: int
     ) -> None:
+        self._game, self._arrays, self._index = game, arrays, index
+        traits = arrays.traits
         super().__init__(
             model, traits=traits, trait_names=[f"g{i + 1}" for i in range(len(traits))]
         )
+        self.bind_traits(arrays.traits)
         self.name = name
-        self.payoff = payoff
-        self.mapping = mapping
-        self.reward_map = right_pseudo_inverse(mapping)  # eq. (14)-(15), computed once
-        n_own, n_opp = payoff.shape
-        self.belief = np.zeros(n_opp)  # empirical frequency of the opponent, eq. (12)
-        self.action_counts = np.zeros(n_own)
-        self.n_observed = 0
-        self.empirical_frequency = np.zeros(n_own)  # own actions so far (Table 3)
+        self.payoff = arrays.payoff
+        self.mapping = arrays.mapping
+        self.reward_map = arrays.reward_map  # eq. (14)-(15), computed once
         self.opponent: PlayerAgent | None = None
-        self._refresh_strategy()
 
-    def _refresh_strategy(self) -> None:
-        # q = A gamma need not be a probability vector; the strategy played is q
-        # clipped at zero and renormalised (docs/paper-notes.md).
-        self.raw_strategy = self.mapping @ self.traits  # eq. (13)
-        self.strategy = as_distribution(self.raw_strategy)
+    # -- views of the game's arrays --------------------------------------------------------
+    @property
+    def raw_strategy(self) -> np.ndarray:
+        """q = A gamma (eq. 13), before clipping."""
+        return self._arrays.raw_strategy
 
+    @property
+    def strategy(self) -> np.ndarray:
+        """The mixed strategy played: q clipped at zero and renormalised (docs/paper-notes.md)."""
+        return self._arrays.strategy
+
+    @property
+    def belief(self) -> np.ndarray:
+        """Empirical frequency of the opponent's actions.  # eq. (12)"""
+        return self._arrays.belief
+
+    @property
+    def action_counts(self) -> np.ndarray:
+        """How often each own strategy was played."""
+        return self._arrays.action_counts
+
+    @property
+    def empirical_frequency(self) -> np.ndarray:
+        """Own actions so far as frequencies (Table 3)."""
+        return self._arrays.empirical_frequency
+
+    @property
+    def n_observed(self) -> int:
+        """Rounds seen so far."""
+        return int(self._game.ints[I_OBSERVED])
+
+    @property
+    def last_action(self) -> int | None:
+        """This round's action (None before the first)."""
+        action = int(self._game.ints[I_ACTION_A + self._index])
+        return None if action == NO_ACTION else action
+
+    @last_action.setter
+    def last_action(self, value: int | None) -> None:
+        self._game.ints[I_ACTION_A + self._index] = NO_ACTION if value is None else value
+
+    @property
+    def last_reward(self) -> float | None:
+        """This round's payoff to the player (None before the first)."""
+        own, other = self.last_action, self.opponent.last_action if self.opponent else None
+        return None if own is None or other is None else float(self.payoff[own, other])
+
+    @last_reward.setter
+    def last_reward(self, value: float | None) -> None:
+        if value is not None:
+            raise AttributeError("last_reward follows from the last actions")
+
+    # -- behaviour -----------------------------------------------------------------------
     def set_traits(self, value: np.ndarray) -> None:
-        """Replace the traits and recompute the strategy they map to."""
+        """Replace the traits and recompute the strategy they map to (eq. 13)."""
         super().set_traits(value)
-        self._refresh_strategy()
-
-    def choose(self) -> None:
-        """Draw this round's action from the current strategy (Algorithm 2, lines 8-9)."""
-        self.last_action = sample_index(self.model.rng, self.strategy)
+        self._arrays.refresh_strategy()
 
     def best_response(self) -> np.ndarray:
         """Pure best response to the empirical frequency of the opponent.  # eq. (10)-(11)"""
-        return best_response_row(self.payoff, self.belief)
-
-    def update_traits(self) -> None:
-        """gamma += eta (A^T (A A^T)^-1 beta - gamma).  # eq. (5) with (14)-(16)"""
-        reward = self.reward_map @ self.best_response()  # eq. (14)-(15)
-        self.adapt(self.model.law, reward)  # eq. (5) with the drift of eq. (16)
-
-    def observe(self) -> None:
-        """Running average of the opponent's actions.  # eq. (12)"""
-        opp = self.opponent
-        self.n_observed += 1
-        vertex = pure_strategy(self.belief.shape[0], opp.last_action)
-        self.belief += (vertex - self.belief) / self.n_observed
-        self.action_counts[self.last_action] += 1
-        self.empirical_frequency = self.action_counts / self.n_observed
-        self.last_reward = float(self.payoff[self.last_action, opp.last_action])
+        return pure_strategy(self.payoff.shape[0], best_response(self.payoff, self.belief))

@@ -9,13 +9,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from mesa import DataCollector
+from mesa.time import EventGenerator, Priority, Schedule
 
-from abm.games import check_mapping, exploitability, solve_zero_sum
+from abm.collect import ArrayCollector, ColumnKind
+from abm.games import check_mapping, solve_zero_sum
 from abm.laws import DriftLaw
 from abm.model import ScenarioModel
-from abm.reporters import trait_agent_reporters
 from abm.validation import check_choice, check_int, check_matrix, check_number
+from models.zero_sum import kernel as K
 from models.zero_sum.agents import PlayerAgent
 
 #: The 3 x 6 game of Table 1, payoffs to player A.  # eq. (9)
@@ -99,7 +100,7 @@ class ZeroSumGameModel(ScenarioModel):
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
-        self.payoff = (
+        self.payoff = np.ascontiguousarray(
             PAPER_PAYOFF.copy()
             if payoff is None
             else check_matrix(
@@ -109,7 +110,7 @@ class ZeroSumGameModel(ScenarioModel):
                 max_cols=MAX_STRATEGIES,
                 max_abs=MAX_PAYOFF,
             )
-        )
+        )  # C order: the kernel's matrix products run the BLAS path numpy runs
         self.is_paper_game = self.payoff.shape == PAPER_PAYOFF.shape and bool(
             np.array_equal(self.payoff, PAPER_PAYOFF)
         )
@@ -122,43 +123,43 @@ class ZeroSumGameModel(ScenarioModel):
         self.collect_every = check_int("collect_every", collect_every, low=1, high=MAX_ITERATIONS)
         self.solution = solve_zero_sum(self.payoff)
         #: Algorithm 2, line 12: gamma += eta (E - gamma).  # eq. (5), (16)
+        #: (the compiled kernel applies exactly this law's arithmetic, eq. 5 with eq. 16)
         self.law = DriftLaw(eta=self.eta, drift="fictitious-play")
 
         # Traits start uniform in [0, 1] (Algorithm 2, line 4).
         gamma_a = self.rng.random(self.mapping_a.shape[1])
         gamma_b = self.rng.random(self.mapping_b.shape[1])
-        self.player_a = PlayerAgent(
-            self, name="A", payoff=self.payoff, mapping=self.mapping_a, traits=gamma_a
+        #: Both players' arrays, advanced by the compiled kernel (models/zero_sum/kernel.py).
+        self.game = K.GameArrays(
+            K.PlayerArrays(self.payoff, self.mapping_a, gamma_a),
+            K.PlayerArrays(-self.payoff.T, self.mapping_b, gamma_b),
         )
-        self.player_b = PlayerAgent(
-            self, name="B", payoff=-self.payoff.T, mapping=self.mapping_b, traits=gamma_b
-        )
+        self.player_a = PlayerAgent(self, name="A", game=self.game, arrays=self.game.a, index=0)
+        self.player_b = PlayerAgent(self, name="B", game=self.game, arrays=self.game.b, index=1)
         self.player_a.opponent, self.player_b.opponent = self.player_b, self.player_a
-        self.payoff_b = np.nan
-        self.total_payoff_b = 0.0
 
-        reporters: dict[str, Any] = {
-            "iteration": "steps",
-            "payoff_b": "payoff_b",
-            "mean_payoff_b": lambda mdl: mdl.mean_payoff_b,
-            "exploitability": lambda mdl: mdl.exploitability_empirical,
-            "exploitability_q": lambda mdl: mdl.exploitability_strategy,
-        }
+        columns = ["iteration", "payoff_b", "mean_payoff_b", "exploitability", "exploitability_q"]
         for player in (self.player_a, self.player_b):
             for i in range(player.payoff.shape[0]):
-                label = f"{player.name}{i + 1}"
-                reporters[f"q_{label}"] = _component(player, "strategy", i)
-                reporters[f"freq_{label}"] = _component(player, "empirical_frequency", i)
+                columns += [f"q_{player.name}{i + 1}", f"freq_{player.name}{i + 1}"]
         n_traits = max(self.mapping_a.shape[1], self.mapping_b.shape[1])
-        agent_reporters: dict[str, Any] = {
-            "player": "name",
-            "action": "last_action",
-            "reward": "last_reward",
-            **trait_agent_reporters([f"g{i + 1}" for i in range(n_traits)]),
+        agent_columns: dict[str, ColumnKind] = {
+            "player": ("A", "B"),
+            "action": "int",
+            "reward": "float",
+            **{f"g{i + 1}": "float" for i in range(n_traits)},
         }
-        self.datacollector = DataCollector(
-            model_reporters=reporters, agent_reporters=agent_reporters
-        )
+        #: Collections in preallocated arrays, written by the kernel (same frames as
+        #: mesa.DataCollector with one reporter per column).
+        self.datacollector = ArrayCollector(
+            columns,
+            agent_columns,
+            [self.player_a.unique_id, self.player_b.unique_id],
+            self._record,
+            capacity=2 + K.collections_between(0, self.n_iterations, self.collect_every,
+                                              self.n_iterations),
+            integer_columns=("iteration",),
+        )  # fmt: skip
         self.datacollector.collect(self)  # step 0: the initial traits and strategies
 
     def _mapping(self, name, mapping, n_traits, n_strategies, paper_default) -> np.ndarray:
@@ -192,24 +193,79 @@ class ZeroSumGameModel(ScenarioModel):
         return a.copy()
 
     # -- Algorithm 2 ---------------------------------------------------------------
+    def _play(self, k: int) -> None:
+        """k iterations of Algorithm 2 in one kernel call, collected as they come."""
+        g = self.game
+        start = int(g.ints[K.I_STEPS])
+        n_rows = K.collections_between(start, start + k, self.collect_every, self.n_iterations)
+        rows, blocks = self.datacollector.reserve(n_rows)
+        done = K.play(
+            self.rng, self.eta, self.update_order == "beliefs-first", self.n_iterations,
+            self.collect_every, k, g.ints, g.floats, self.payoff, g.a.arrays, g.b.arrays,
+            rows, blocks,
+        )  # fmt: skip
+        assert done == n_rows
+        offset = self.time - self.steps  # Mesa's clock runs with the steps
+        collected = [
+            t for t in range(start + 1, start + k + 1)
+            if t % self.collect_every == 0 or t == self.n_iterations
+        ]  # fmt: skip
+        self.datacollector.commit([t + offset for t in collected])
+
+    def _record(self, row: np.ndarray, block: np.ndarray) -> None:
+        g = self.game
+        K.record(g.ints, g.floats, self.payoff, g.a.arrays, g.b.arrays, row, block)
+
     def step(self) -> None:
-        """One iteration of Algorithm 2."""
-        players = self.agents
-        players.do("choose")  # lines 8-10
-        self.payoff_b = float(-self.payoff[self.player_a.last_action, self.player_b.last_action])
-        self.total_payoff_b += self.payoff_b  # lines 11, 15
-        if self.update_order == "paper":
-            players.do("update_traits")  # line 12
-            players.do("observe")  # lines 13-14
-        else:
-            players.do("observe")
-            players.do("update_traits")
-        if self.steps % self.collect_every == 0 or self.steps == self.n_iterations:
-            self.datacollector.collect(self)
+        """One iteration of Algorithm 2 (through the same kernel as :meth:`run`)."""
+        self._play(1)
         if self.steps >= self.n_iterations:
             self.running = False
 
+    def run(self, max_steps: int | None = None) -> dict[str, Any]:
+        """Play the remaining iterations (at most ``max_steps`` in all) in one kernel call.
+
+        Mesa's clock (``steps``, ``time`` and the next step event) moves with them. If
+        other events are scheduled on the model, it steps one iteration at a time instead.
+        """
+        limit = self.n_iterations if max_steps is None else min(max_steps, self.n_iterations)
+        k = limit - self.steps
+        if self.running and k > 0:
+            if self._only_steps_scheduled():
+                self._play(k)
+                self._advance_steps(k)
+                if self.steps >= self.n_iterations:
+                    self.running = False
+            else:
+                super().run(limit)
+        return self.metrics()
+
+    def _only_steps_scheduled(self) -> bool:
+        gen = self._default_schedule
+        return len(self._event_list) == 1 and gen.next_scheduled_time == self.time + 1
+
+    def _advance_steps(self, k: int) -> None:
+        """Move Mesa's clock over k steps played by the kernel: steps and time advance by k
+        and the recurring step event is due one step later, as k calls of step() leave it."""
+        old = self._default_schedule
+        old.stop()
+        self.steps += k
+        self.time += k
+        self._default_schedule = EventGenerator(
+            self, self._do_step, Schedule(interval=1.0, start=self.time + 1), priority=Priority.HIGH
+        ).start()
+
     # -- measurements -------------------------------------------------------------------
+    @property
+    def payoff_b(self) -> float:
+        """Player B's payoff in the last iteration (NaN before the first)."""
+        return float(self.game.floats[K.F_PAYOFF_B])
+
+    @property
+    def total_payoff_b(self) -> float:
+        """Player B's payoffs summed over the iterations so far."""
+        return float(self.game.floats[K.F_TOTAL_B])
+
     @property
     def mean_payoff_b(self) -> float:
         """Running mean of player B's payoff."""
@@ -220,14 +276,14 @@ class ZeroSumGameModel(ScenarioModel):
         """V1 + V2 (eq. 22-25) at the empirical action frequencies of both players."""
         if not self.steps:
             return float("nan")
-        return exploitability(
+        return K.exploitability(
             self.payoff, self.player_a.empirical_frequency, self.player_b.empirical_frequency
         )
 
     @property
     def exploitability_strategy(self) -> float:
         """V1 + V2 (eq. 22-25) at the players' current mixed strategies q."""
-        return exploitability(self.payoff, self.player_a.strategy, self.player_b.strategy)
+        return K.exploitability(self.payoff, self.player_a.strategy, self.player_b.strategy)
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary: empirical frequencies, final strategies, payoff, exploitability."""
@@ -249,12 +305,3 @@ class ZeroSumGameModel(ScenarioModel):
                 out[f"q_{player.name}{i + 1}"] = float(q[i])
             out[f"freq_error_{player.name}"] = float(np.abs(freq - optimum).max())
         return out
-
-
-def _component(player: PlayerAgent, attribute: str, index: int):
-    """A DataCollector reporter reading one component of a player's vector attribute."""
-
-    def report(_model) -> float:
-        return float(getattr(player, attribute)[index])
-
-    return report

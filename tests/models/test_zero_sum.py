@@ -8,6 +8,7 @@ import nashpy
 import numpy as np
 import pandas as pd
 import pytest
+from zero_sum_reference import ReferenceGame
 
 from abm.games import best_response_row
 from models.zero_sum import ZeroSumGameModel
@@ -219,3 +220,123 @@ def test_step_zero_and_agent_reporters():
     assert a.g5 == model.player_a.g5 and np.isnan(a.g6)  # A has 5 traits, B 10
     assert b.g10 == model.player_b.traits[9]
     assert a.reward == -b.reward == model.payoff[int(a.action), int(b.action)]
+
+
+# -- issue 10: the compiled kernel is the plain per-agent model, bit for bit ----------------
+COMPILED_CASES = {
+    "paper": {},
+    "classic-fp": {"eta": 1.0, "update_order": "beliefs-first"},
+    "identity": {"mapping_a": "identity", "mapping_b": "identity", "eta": 0.3},
+    "other-game": {
+        "payoff": np.random.default_rng(4).normal(size=(4, 5)),
+        "mapping_a": np.random.default_rng(5).random((4, 7)),
+        "update_order": "beliefs-first",
+        "collect_every": 7,
+    },
+}
+
+
+@pytest.mark.parametrize("case", list(COMPILED_CASES))
+def test_compiled_steps_are_the_plain_reference_in_lock_step(case):
+    """step() through the kernel: every action, trait, strategy, belief and count equals
+    the per-agent numpy model's after every iteration (exactly, not approximately)."""
+    model = ZeroSumGameModel(**COMPILED_CASES[case], n_iterations=300, rng=3)
+    ref = ReferenceGame.like(model, 3)
+    for _ in range(300):
+        model.step()
+        ref.step()
+        for mine, theirs in ((model.player_a, ref.player_a), (model.player_b, ref.player_b)):
+            assert mine.last_action == theirs.last_action
+            assert mine.last_reward == theirs.last_reward
+            for name in ("traits", "raw_strategy", "strategy", "belief", "action_counts"):
+                np.testing.assert_array_equal(getattr(mine, name), getattr(theirs, name))
+            np.testing.assert_array_equal(mine.empirical_frequency, theirs.empirical_frequency)
+    assert model.steps == ref.steps == 300 and model.time == 300.0 and not model.running
+
+
+@pytest.mark.parametrize("case", list(COMPILED_CASES))
+def test_compiled_run_gives_the_plain_references_frames_exactly(case):
+    """run() in one kernel call: model and agent frames equal Mesa's DataCollector over the
+    per-agent model, same columns, dtypes, index and values (check_exact)."""
+    model = ZeroSumGameModel(**COMPILED_CASES[case], n_iterations=400, rng=11)
+    ref = ReferenceGame.like(model, 11)
+    out = model.run()
+    ref.run()
+    ours, theirs = model.datacollector, ref.datacollector
+    pd.testing.assert_frame_equal(
+        ours.get_model_vars_dataframe(), theirs.get_model_vars_dataframe(), check_exact=True
+    )
+    pd.testing.assert_frame_equal(
+        ours.get_agent_vars_dataframe(), theirs.get_agent_vars_dataframe(), check_exact=True
+    )
+    assert ours.model_vars.keys() == theirs.model_vars.keys()
+    for name, values in theirs.model_vars.items():  # NaN-aware, element types included
+        mine = ours.model_vars[name]
+        assert [type(v) for v in mine] == [type(v) for v in values], name  # int iteration
+        np.testing.assert_array_equal(mine, values)
+    assert ours._collection_steps == theirs._collection_steps
+    assert out["exploitability"] == ours.get_model_vars_dataframe().exploitability.iloc[-1]
+    assert out["mean_payoff_b"] == ref.total_payoff_b / 400
+
+
+def test_run_step_and_run_again_keep_mesas_clock_and_the_same_trajectory():
+    """A partial run, single steps and the rest: the same data as one run, and Mesa's
+    steps, time and next step event move as if step() had been called each time."""
+    whole = ZeroSumGameModel(n_iterations=120, collect_every=5, rng=9)
+    whole.run()
+    parts = ZeroSumGameModel(n_iterations=120, collect_every=5, rng=9)
+    parts.run(max_steps=37)
+    assert parts.steps == 37 and parts.time == 37.0 and parts.running
+    assert parts._default_schedule.next_scheduled_time == 38.0
+    for _ in range(4):
+        parts.step()
+    assert parts.steps == 41 and parts.time == 41.0
+    parts.run()
+    assert parts.steps == 120 and not parts.running
+    pd.testing.assert_frame_equal(
+        parts.datacollector.get_model_vars_dataframe(),
+        whole.datacollector.get_model_vars_dataframe(),
+        check_exact=True,
+    )
+
+
+class _Marker:
+    def __init__(self):
+        self.seen_at = []
+
+    def mark(self):
+        self.seen_at.append(self.model.steps)
+
+
+def test_a_scheduled_event_still_fires_at_its_time_during_run():
+    """With an event of its own on the model, run() steps one iteration at a time, so the
+    event sees the model at its time; the data are those of the uninterrupted run."""
+    plain = ZeroSumGameModel(n_iterations=60, rng=2)
+    plain.run()
+    model = ZeroSumGameModel(n_iterations=60, rng=2)
+    marker = _Marker()
+    marker.model = model
+    model.schedule_event(marker.mark, at=25.5)
+    model.run()
+    assert marker.seen_at == [25] and model.steps == 60
+    pd.testing.assert_frame_equal(
+        model.datacollector.get_model_vars_dataframe(),
+        plain.datacollector.get_model_vars_dataframe(),
+        check_exact=True,
+    )
+
+
+def test_players_are_views_of_the_game_arrays_and_writing_traits_renews_the_strategy():
+    from abm.choice import as_distribution
+
+    model = ZeroSumGameModel(rng=4)
+    a = model.player_a
+    assert list(model.agents) == [model.player_a, model.player_b]
+    assert np.shares_memory(a.traits, model.game.a.traits)
+    assert np.shares_memory(model.player_b.belief, model.game.b.belief)
+    a.traits = np.full(5, 0.2)
+    np.testing.assert_array_equal(a.raw_strategy, PAPER_MAPPING_A @ np.full(5, 0.2))
+    np.testing.assert_array_equal(a.strategy, as_distribution(a.raw_strategy))
+    assert a.last_action is None and a.last_reward is None
+    model.step()
+    assert a.last_reward == model.payoff[a.last_action, model.player_b.last_action]

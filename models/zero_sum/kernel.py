@@ -1,0 +1,320 @@
+"""The zero-sum game's array state and its compiled iteration (Algorithm 2, lines 8-15).
+
+:class:`PlayerArrays` holds one player's vectors (traits, strategy, belief, counts) and
+matrices; :class:`GameArrays` holds both players and the round's scalars. The model owns
+it, each PlayerAgent views its player's arrays, and :func:`play` runs any number of
+iterations over it in compiled code, writing the collected rows into the collector's
+preallocated arrays.
+
+Every operation repeats the plain numpy code's arithmetic in the same order, so the compiled
+run is bit for bit the per-agent Python run (tests/models/zero_sum_reference.py): matrix
+products go through ``np.dot``, which numba hands to the same BLAS routines numpy calls
+(measured: identical results for every shape here, row- and column-major), sums follow
+numpy's pairwise order, and the draw comes from the model's own numpy Generator.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from abm.traits import right_pseudo_inverse
+
+# ---- the round's integers (GameArrays.ints) and floats (GameArrays.floats) ---------------
+I_STEPS, I_OBSERVED, I_ACTION_A, I_ACTION_B = 0, 1, 2, 3
+F_PAYOFF_B, F_TOTAL_B = 0, 1
+#: Model columns before the per-strategy ones: iteration, payoff_b, mean_payoff_b,
+#: exploitability, exploitability_q; then q and freq of each strategy of A, then of B.
+N_LEAD_COLUMNS = 5
+#: Agent columns: player (0 = A, 1 = B), action, reward, then the traits g1, g2, ...
+N_AGENT_LEAD_COLUMNS = 3
+NO_ACTION = -1
+
+
+class PlayerArrays:
+    """One player's state as arrays, shared by its PlayerAgent and the kernel.
+
+    ``payoff`` is the player's own payoff matrix (own strategies x the opponent's),
+    ``mapping`` the matrix A of eq. (13), ``reward_map`` its right pseudo-inverse
+    (eq. 14-15); ``raw_strategy`` is q = A gamma and ``strategy`` the distribution played.
+    """
+
+    def __init__(self, payoff: np.ndarray, mapping: np.ndarray, traits: np.ndarray) -> None:
+        n_own, n_opp = payoff.shape
+        self.payoff = payoff
+        self.mapping = np.ascontiguousarray(mapping, dtype=float)
+        self.reward_map = right_pseudo_inverse(self.mapping)  # eq. (14)-(15), computed once
+        self.traits = np.array(traits, dtype=float)
+        self.raw_strategy = np.zeros(n_own)
+        self.strategy = np.zeros(n_own)
+        self.belief = np.zeros(n_opp)  # empirical frequency of the opponent, eq. (12)
+        self.action_counts = np.zeros(n_own)
+        self.empirical_frequency = np.zeros(n_own)  # own actions so far (Table 3)
+        self.refresh_strategy()
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The arrays in the order the kernel takes them."""
+        return (
+            self.traits,
+            self.mapping,
+            self.reward_map,
+            self.payoff,
+            self.raw_strategy,
+            self.strategy,
+            self.belief,
+            self.action_counts,
+            self.empirical_frequency,
+        )
+
+    def refresh_strategy(self) -> None:
+        """Recompute q = A gamma and the strategy played after the traits changed."""
+        refresh_strategy(self.mapping, self.traits, self.raw_strategy, self.strategy)
+
+
+class GameArrays:
+    """Both players' arrays and the round's scalars: steps played, rounds observed, the
+    last actions (``ints``), B's last payoff and its running total (``floats``)."""
+
+    def __init__(self, a: PlayerArrays, b: PlayerArrays) -> None:
+        self.a, self.b = a, b
+        self.ints = np.array([0, 0, NO_ACTION, NO_ACTION], dtype=np.int64)
+        self.floats = np.array([math.nan, 0.0])
+
+
+# ---- one player's arithmetic --------------------------------------------------------------
+#: numpy's pairwise summation: blocks of up to this many values are summed with 8
+#: accumulators, longer runs are split in halves (a multiple of 8 on the left).
+PAIRWISE_BLOCK = 128
+
+
+@njit(cache=True, error_model="numpy")
+def block_sum(a, lo, n):
+    """sum(a[lo:lo + n]) for n <= PAIRWISE_BLOCK in numpy's order."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, error_model="numpy")
+def pairwise_sum(a, lo, n):
+    """sum(a[lo:lo + n]) in numpy's pairwise order, so that it equals ``a.sum()`` bit for bit.
+
+    numpy recurses on halves above PAIRWISE_BLOCK; numba's cache cannot hold a recursive
+    function (loading it crashes), so the halves are walked with an explicit stack.
+    """
+    if n <= PAIRWISE_BLOCK:
+        return block_sum(a, lo, n)
+    los = np.empty(64, np.int64)
+    ns = np.empty(64, np.int64)
+    stage = np.zeros(64, np.int64)  # 0: start, 1: left half summed, 2: both summed
+    left = np.empty(64)
+    sp = 0
+    los[0], ns[0] = lo, n
+    ret = 0.0
+    while True:
+        start, m = los[sp], ns[sp]
+        if m <= PAIRWISE_BLOCK:
+            ret = block_sum(a, start, m)
+            sp -= 1
+        else:
+            half = m // 2
+            half -= half % 8
+            if stage[sp] == 0:
+                stage[sp] = 1
+                sp += 1
+                los[sp], ns[sp], stage[sp] = start, half, 0
+                continue
+            if stage[sp] == 1:
+                left[sp] = ret
+                stage[sp] = 2
+                sp += 1
+                los[sp], ns[sp], stage[sp] = start + half, m - half, 0
+                continue
+            ret = left[sp] + ret
+            sp -= 1
+        if sp < 0:
+            return ret
+
+
+@njit(cache=True, error_model="numpy")
+def refresh_strategy(mapping, traits, raw, strategy):
+    """q = A gamma, then the strategy played: q clipped at zero and renormalised.  # eq. (13)
+
+    All-zero clipped weights give the uniform distribution (abm.choice.as_distribution).
+    """
+    raw[:] = np.dot(mapping, traits)  # eq. (13)
+    n = raw.shape[0]
+    for i in range(n):
+        strategy[i] = max(raw[i], 0.0)
+    total = pairwise_sum(strategy, 0, n)
+    for i in range(n):
+        strategy[i] = strategy[i] / total if total > 0 else 1.0 / n
+
+
+@njit(cache=True, error_model="numpy")
+def sample_index(rng, probabilities):
+    """One index drawn by inverse CDF, as abm.choice.sample_index (one rng.random())."""
+    n = probabilities.shape[0]
+    cdf = np.cumsum(probabilities)
+    u = rng.random() * cdf[n - 1]
+    i = 0
+    while i < n and cdf[i] <= u:  # searchsorted(cdf, u, side="right")
+        i += 1
+    return min(i, n - 1)
+
+
+@njit(cache=True, error_model="numpy")
+def best_response(payoff, belief):
+    """Index of the pure best response to the belief, argmax M y.  # eq. (10)-(11)
+
+    Ties go to the lowest index (numpy.argmax).
+    """
+    values = np.dot(payoff, belief)
+    best = 0
+    for i in range(1, values.shape[0]):
+        if values[i] > values[best]:
+            best = i
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def update_traits(traits, mapping, reward_map, payoff, raw, strategy, belief, eta):
+    """gamma += eta (A^T (A A^T)^-1 beta - gamma), then the new strategy.  # eq. (5), (14)-(16)
+
+    beta is the vertex of the best response, so A^T (A A^T)^-1 beta is that column of the
+    reward map exactly (every other product is an exact zero).
+    """
+    br = best_response(payoff, belief)  # eq. (10)-(11)
+    for k in range(traits.shape[0]):
+        traits[k] = traits[k] + eta * (reward_map[k, br] - traits[k])  # eq. (5), (16)
+    refresh_strategy(mapping, traits, raw, strategy)  # eq. (13)
+
+
+@njit(cache=True, error_model="numpy")
+def observe(belief, counts, frequency, n_observed, own_action, opponent_action):
+    """Running average of the opponent's actions and the own action counts.  # eq. (12)"""
+    for j in range(belief.shape[0]):
+        vertex = 1.0 if j == opponent_action else 0.0
+        belief[j] += (vertex - belief[j]) / n_observed  # eq. (12)
+    counts[own_action] += 1.0
+    for i in range(counts.shape[0]):
+        frequency[i] = counts[i] / n_observed
+
+
+@njit(cache=True, error_model="numpy")
+def exploitability(payoff, x, y):
+    """V12 = V1 + V2 of Theorem 1 at strategies x (rows) and y (columns).  # eq. (22)-(25)"""
+    my = np.dot(payoff, y)
+    v1 = my.max() - np.dot(x, my)  # eq. (22)-(24)
+    xm = np.dot(x, payoff)
+    v2 = np.dot(y, xm) - xm.min()  # eq. (25)
+    return v1 + v2
+
+
+# ---- collection and the iteration ---------------------------------------------------------
+@njit(cache=True, error_model="numpy")
+def record(ints, floats, payoff, pa, pb, row, block):
+    """One collection: the model row and the two players' agent rows.
+
+    Columns as the model's reporters: iteration, payoff_b, mean_payoff_b, exploitability
+    (at the empirical frequencies, NaN before the first iteration), exploitability_q (at
+    the strategies), q and freq of each strategy; per player: player, action, reward, traits.
+    """
+    steps = ints[I_STEPS]
+    played = steps > 0
+    row[0] = steps
+    row[1] = floats[F_PAYOFF_B]
+    row[2] = floats[F_TOTAL_B] / steps if played else math.nan
+    row[3] = exploitability(payoff, pa[8], pb[8]) if played else math.nan
+    row[4] = exploitability(payoff, pa[5], pb[5])
+    block[:] = math.nan
+    col = record_player(pa, 0, ints, row, N_LEAD_COLUMNS, block[0])
+    record_player(pb, 1, ints, row, col, block[1])
+
+
+@njit(cache=True, error_model="numpy")
+def record_player(p, who, ints, row, col, agent_row):
+    """A player's q and freq columns from ``col`` on, and its agent row; the next column."""
+    strategy, frequency = p[5], p[8]
+    for i in range(strategy.shape[0]):
+        row[col] = strategy[i]
+        row[col + 1] = frequency[i]
+        col += 2
+    agent_row[0] = who
+    if ints[I_STEPS] > 0:
+        action, other = ints[I_ACTION_A + who], ints[I_ACTION_B - who]
+        agent_row[1] = action
+        agent_row[2] = p[3][action, other]
+    traits = p[0]
+    for k in range(traits.shape[0]):
+        agent_row[N_AGENT_LEAD_COLUMNS + k] = traits[k]
+    return col
+
+
+@njit(cache=True, error_model="numpy")
+def play_round(rng, eta, beliefs_first, ints, floats, payoff, pa, pb):
+    """One iteration of Algorithm 2 for both players (A first, then B, in each phase)."""
+    a = sample_index(rng, pa[5])  # lines 8-10
+    b = sample_index(rng, pb[5])
+    ints[I_ACTION_A], ints[I_ACTION_B] = a, b
+    floats[F_PAYOFF_B] = -payoff[a, b]  # line 11
+    floats[F_TOTAL_B] += floats[F_PAYOFF_B]  # line 15
+    if not beliefs_first:
+        update_traits(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], eta)  # line 12
+        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], eta)
+    ints[I_OBSERVED] += 1  # lines 13-14
+    n = ints[I_OBSERVED]
+    observe(pa[6], pa[7], pa[8], n, a, b)
+    observe(pb[6], pb[7], pb[8], n, b, a)
+    if beliefs_first:
+        update_traits(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], eta)
+        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], eta)
+    ints[I_STEPS] += 1
+
+
+@njit(cache=True, error_model="numpy")
+def play(
+    rng, eta, beliefs_first, n_iterations, every, k, ints, floats, payoff, pa, pb, rows, blocks
+):
+    """k iterations of Algorithm 2; collect after each iteration t with t % every == 0 or
+    t == n_iterations into the next rows and blocks. Returns the number collected."""
+    n_rows = 0
+    for _ in range(k):
+        play_round(rng, eta, beliefs_first, ints, floats, payoff, pa, pb)
+        t = ints[I_STEPS]
+        if t % every == 0 or t == n_iterations:
+            record(ints, floats, payoff, pa, pb, rows[n_rows], blocks[n_rows])
+            n_rows += 1
+    return n_rows
+
+
+def collections_between(start: int, stop: int, every: int, n_iterations: int) -> int:
+    """How many of the iterations start+1 .. stop are collected."""
+    count = stop // every - start // every
+    if n_iterations % every and start < n_iterations <= stop:
+        count += 1
+    return count
