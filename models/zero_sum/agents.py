@@ -105,4 +105,5 @@ class PlayerAgent(PersonalityAgent):
 
     def best_response(self) -> np.ndarray:
         """Pure best response to the empirical frequency of the opponent.  # eq. (10)-(11)"""
-        return pure_strategy(self.payoff.shape[0], best_response(self.payoff, self.belief))
+        index = best_response(self.payoff, self.belief, np.empty(self.payoff.shape[0]))
+        return pure_strategy(self.payoff.shape[0], index)

@@ -10,7 +10,8 @@ Every operation repeats the plain numpy code's arithmetic in the same order, so 
 run is bit for bit the per-agent Python run (tests/models/zero_sum_reference.py): matrix
 products go through ``np.dot``, which numba hands to the same BLAS routines numpy calls
 (measured: identical results for every shape here, row- and column-major), sums follow
-numpy's pairwise order, and the draw comes from the model's own numpy Generator.
+numpy's pairwise order, and the draws are the model's own Generator's, drawn in blocks
+(``rng.random((k, 2))`` gives the same numbers as 2k calls of ``rng.random()``).
 """
 
 from __future__ import annotations
@@ -52,6 +53,9 @@ class PlayerArrays:
         self.belief = np.zeros(n_opp)  # empirical frequency of the opponent, eq. (12)
         self.action_counts = np.zeros(n_own)
         self.empirical_frequency = np.zeros(n_own)  # own actions so far (Table 3)
+        #: work space of the kernel: M y or x^T M (best responses, exploitability), the CDF
+        self.values = np.zeros(n_own)
+        self.cdf = np.zeros(n_own)
         self.refresh_strategy()
 
     @property
@@ -67,6 +71,8 @@ class PlayerArrays:
             self.belief,
             self.action_counts,
             self.empirical_frequency,
+            self.values,
+            self.cdf,
         )
 
     def refresh_strategy(self) -> None:
@@ -166,7 +172,7 @@ def refresh_strategy(mapping, traits, raw, strategy):
 
     All-zero clipped weights give the uniform distribution (abm.choice.as_distribution).
     """
-    raw[:] = np.dot(mapping, traits)  # eq. (13)
+    np.dot(mapping, traits, raw)  # eq. (13)
     n = raw.shape[0]
     for i in range(n):
         strategy[i] = max(raw[i], 0.0)
@@ -176,11 +182,18 @@ def refresh_strategy(mapping, traits, raw, strategy):
 
 
 @njit(cache=True, error_model="numpy")
-def sample_index(rng, probabilities):
-    """One index drawn by inverse CDF, as abm.choice.sample_index (one rng.random())."""
+def sample_index(uniform, probabilities, cdf):
+    """One index drawn by inverse CDF from a uniform draw in [0, 1), as
+    abm.choice.sample_index does with one ``rng.random()``.
+
+    ``cdf`` receives the cumulative sums (numpy.cumsum's sequential order).
+    """
     n = probabilities.shape[0]
-    cdf = np.cumsum(probabilities)
-    u = rng.random() * cdf[n - 1]
+    total = 0.0
+    for i in range(n):
+        total += probabilities[i]
+        cdf[i] = total
+    u = uniform * cdf[n - 1]
     i = 0
     while i < n and cdf[i] <= u:  # searchsorted(cdf, u, side="right")
         i += 1
@@ -188,12 +201,12 @@ def sample_index(rng, probabilities):
 
 
 @njit(cache=True, error_model="numpy")
-def best_response(payoff, belief):
+def best_response(payoff, belief, values):
     """Index of the pure best response to the belief, argmax M y.  # eq. (10)-(11)
 
-    Ties go to the lowest index (numpy.argmax).
+    Ties go to the lowest index (numpy.argmax); ``values`` receives M y.
     """
-    values = np.dot(payoff, belief)
+    np.dot(payoff, belief, values)
     best = 0
     for i in range(1, values.shape[0]):
         if values[i] > values[best]:
@@ -202,13 +215,13 @@ def best_response(payoff, belief):
 
 
 @njit(cache=True, error_model="numpy")
-def update_traits(traits, mapping, reward_map, payoff, raw, strategy, belief, eta):
+def update_traits(traits, mapping, reward_map, payoff, raw, strategy, belief, values, eta):
     """gamma += eta (A^T (A A^T)^-1 beta - gamma), then the new strategy.  # eq. (5), (14)-(16)
 
     beta is the vertex of the best response, so A^T (A A^T)^-1 beta is that column of the
     reward map exactly (every other product is an exact zero).
     """
-    br = best_response(payoff, belief)  # eq. (10)-(11)
+    br = best_response(payoff, belief, values)  # eq. (10)-(11)
     for k in range(traits.shape[0]):
         traits[k] = traits[k] + eta * (reward_map[k, br] - traits[k])  # eq. (5), (16)
     refresh_strategy(mapping, traits, raw, strategy)  # eq. (13)
@@ -226,11 +239,14 @@ def observe(belief, counts, frequency, n_observed, own_action, opponent_action):
 
 
 @njit(cache=True, error_model="numpy")
-def exploitability(payoff, x, y):
-    """V12 = V1 + V2 of Theorem 1 at strategies x (rows) and y (columns).  # eq. (22)-(25)"""
-    my = np.dot(payoff, y)
+def exploitability(payoff, x, y, my, xm):
+    """V12 = V1 + V2 of Theorem 1 at strategies x (rows) and y (columns).  # eq. (22)-(25)
+
+    ``my`` and ``xm`` receive M y and x^T M.
+    """
+    np.dot(payoff, y, my)
     v1 = my.max() - np.dot(x, my)  # eq. (22)-(24)
-    xm = np.dot(x, payoff)
+    np.dot(x, payoff, xm)
     v2 = np.dot(y, xm) - xm.min()  # eq. (25)
     return v1 + v2
 
@@ -249,8 +265,8 @@ def record(ints, floats, payoff, pa, pb, row, block):
     row[0] = steps
     row[1] = floats[F_PAYOFF_B]
     row[2] = floats[F_TOTAL_B] / steps if played else math.nan
-    row[3] = exploitability(payoff, pa[8], pb[8]) if played else math.nan
-    row[4] = exploitability(payoff, pa[5], pb[5])
+    row[3] = exploitability(payoff, pa[8], pb[8], pa[9], pb[9]) if played else math.nan
+    row[4] = exploitability(payoff, pa[5], pb[5], pa[9], pb[9])
     block[:] = math.nan
     col = record_player(pa, 0, ints, row, N_LEAD_COLUMNS, block[0])
     record_player(pb, 1, ints, row, col, block[1])
@@ -276,45 +292,39 @@ def record_player(p, who, ints, row, col, agent_row):
 
 
 @njit(cache=True, error_model="numpy")
-def play_round(rng, eta, beliefs_first, ints, floats, payoff, pa, pb):
-    """One iteration of Algorithm 2 for both players (A first, then B, in each phase)."""
-    a = sample_index(rng, pa[5])  # lines 8-10
-    b = sample_index(rng, pb[5])
+def play_round(uniforms, eta, beliefs_first, ints, floats, payoff, pa, pb):
+    """One iteration of Algorithm 2 for both players (A first, then B, in each phase);
+    ``uniforms`` holds A's and B's draw."""
+    a = sample_index(uniforms[0], pa[5], pa[10])  # lines 8-10
+    b = sample_index(uniforms[1], pb[5], pb[10])
     ints[I_ACTION_A], ints[I_ACTION_B] = a, b
     floats[F_PAYOFF_B] = -payoff[a, b]  # line 11
     floats[F_TOTAL_B] += floats[F_PAYOFF_B]  # line 15
     if not beliefs_first:
-        update_traits(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], eta)  # line 12
-        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], eta)
+        update_traits(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], pa[9], eta)  # line 12
+        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], pb[9], eta)
     ints[I_OBSERVED] += 1  # lines 13-14
     n = ints[I_OBSERVED]
     observe(pa[6], pa[7], pa[8], n, a, b)
     observe(pb[6], pb[7], pb[8], n, b, a)
     if beliefs_first:
-        update_traits(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], eta)
-        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], eta)
+        update_traits(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], pa[9], eta)
+        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], pb[9], eta)
     ints[I_STEPS] += 1
 
 
 @njit(cache=True, error_model="numpy")
 def play(
-    rng, eta, beliefs_first, n_iterations, every, k, ints, floats, payoff, pa, pb, rows, blocks
+    uniforms, eta, beliefs_first, n_iterations, every, ints, floats, payoff, pa, pb, rows, blocks
 ):
-    """k iterations of Algorithm 2; collect after each iteration t with t % every == 0 or
-    t == n_iterations into the next rows and blocks. Returns the number collected."""
+    """len(uniforms) iterations of Algorithm 2, row i of ``uniforms`` holding the draws of
+    A and B; collect after each iteration t with t % every == 0 or t == n_iterations into
+    the next rows and blocks. Returns the number collected."""
     n_rows = 0
-    for _ in range(k):
-        play_round(rng, eta, beliefs_first, ints, floats, payoff, pa, pb)
+    for i in range(uniforms.shape[0]):
+        play_round(uniforms[i], eta, beliefs_first, ints, floats, payoff, pa, pb)
         t = ints[I_STEPS]
         if t % every == 0 or t == n_iterations:
             record(ints, floats, payoff, pa, pb, rows[n_rows], blocks[n_rows])
             n_rows += 1
     return n_rows
-
-
-def collections_between(start: int, stop: int, every: int, n_iterations: int) -> int:
-    """How many of the iterations start+1 .. stop are collected."""
-    count = stop // every - start // every
-    if n_iterations % every and start < n_iterations <= stop:
-        count += 1
-    return count

@@ -51,6 +51,8 @@ PAPER_MAPPING_B = np.array(
 )
 
 UPDATE_ORDERS = ("paper", "beliefs-first")
+#: Iterations per kernel call in run() (their draws are made first, 16 bytes each).
+DRAW_BLOCK = 1 << 16
 #: Size and magnitude bounds (a typo must not run for days, allocate without end or
 #: overflow): strategies per player, traits per player, iterations, |payoff entry|.
 MAX_STRATEGIES, MAX_TRAITS, MAX_ITERATIONS, MAX_PAYOFF = 1000, 10_000, 10**8, 1e100
@@ -156,8 +158,7 @@ class ZeroSumGameModel(ScenarioModel):
             agent_columns,
             [self.player_a.unique_id, self.player_b.unique_id],
             self._record,
-            capacity=2 + K.collections_between(0, self.n_iterations, self.collect_every,
-                                              self.n_iterations),
+            capacity=2 + self.n_iterations // self.collect_every,
             integer_columns=("iteration",),
         )  # fmt: skip
         self.datacollector.collect(self)  # step 0: the initial traits and strategies
@@ -194,22 +195,29 @@ class ZeroSumGameModel(ScenarioModel):
 
     # -- Algorithm 2 ---------------------------------------------------------------
     def _play(self, k: int) -> None:
-        """k iterations of Algorithm 2 in one kernel call, collected as they come."""
+        """k iterations of Algorithm 2 in kernel calls of up to DRAW_BLOCK iterations,
+        collected as they come."""
+        while k > 0:
+            block = min(k, DRAW_BLOCK)
+            self._play_block(block)
+            k -= block
+
+    def _play_block(self, k: int) -> None:
         g = self.game
         start = int(g.ints[K.I_STEPS])
-        n_rows = K.collections_between(start, start + k, self.collect_every, self.n_iterations)
-        rows, blocks = self.datacollector.reserve(n_rows)
+        every, stop = self.collect_every, start + k
+        collected = list(range((start // every + 1) * every, stop + 1, every))
+        if self.n_iterations % every and start < self.n_iterations <= stop:
+            collected.append(self.n_iterations)
+        rows, blocks = self.datacollector.reserve(len(collected))
+        # The players' draws, A then B each iteration, as 2k calls of rng.random() give them
+        uniforms = self.rng.random((k, 2))
         done = K.play(
-            self.rng, self.eta, self.update_order == "beliefs-first", self.n_iterations,
-            self.collect_every, k, g.ints, g.floats, self.payoff, g.a.arrays, g.b.arrays,
-            rows, blocks,
+            uniforms, self.eta, self.update_order == "beliefs-first", self.n_iterations,
+            every, g.ints, g.floats, self.payoff, g.a.arrays, g.b.arrays, rows, blocks,
         )  # fmt: skip
-        assert done == n_rows
+        assert done == len(collected)
         offset = self.time - self.steps  # Mesa's clock runs with the steps
-        collected = [
-            t for t in range(start + 1, start + k + 1)
-            if t % self.collect_every == 0 or t == self.n_iterations
-        ]  # fmt: skip
         self.datacollector.commit([t + offset for t in collected])
 
     def _record(self, row: np.ndarray, block: np.ndarray) -> None:
@@ -276,14 +284,18 @@ class ZeroSumGameModel(ScenarioModel):
         """V1 + V2 (eq. 22-25) at the empirical action frequencies of both players."""
         if not self.steps:
             return float("nan")
-        return K.exploitability(
-            self.payoff, self.player_a.empirical_frequency, self.player_b.empirical_frequency
+        return self._exploitability(
+            self.player_a.empirical_frequency, self.player_b.empirical_frequency
         )
 
     @property
     def exploitability_strategy(self) -> float:
         """V1 + V2 (eq. 22-25) at the players' current mixed strategies q."""
-        return K.exploitability(self.payoff, self.player_a.strategy, self.player_b.strategy)
+        return self._exploitability(self.player_a.strategy, self.player_b.strategy)
+
+    def _exploitability(self, x: np.ndarray, y: np.ndarray) -> float:
+        m, n = self.payoff.shape
+        return float(K.exploitability(self.payoff, x, y, np.empty(m), np.empty(n)))
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary: empirical frequencies, final strategies, payoff, exploitability."""

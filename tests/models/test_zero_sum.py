@@ -340,3 +340,21 @@ def test_players_are_views_of_the_game_arrays_and_writing_traits_renews_the_stra
     assert a.last_action is None and a.last_reward is None
     model.step()
     assert a.last_reward == model.payoff[a.last_action, model.player_b.last_action]
+
+
+def test_runs_drawn_in_blocks_give_the_same_data(monkeypatch):
+    """run() draws its uniforms DRAW_BLOCK iterations at a time; any block size gives the
+    run of single draws (rng.random((k, 2)) is 2k calls of rng.random())."""
+    import models.zero_sum.model as zs
+
+    whole = ZeroSumGameModel(n_iterations=200, collect_every=3, rng=6)
+    whole.run()
+    monkeypatch.setattr(zs, "DRAW_BLOCK", 17)
+    blocks = ZeroSumGameModel(n_iterations=200, collect_every=3, rng=6)
+    blocks.run()
+    pd.testing.assert_frame_equal(
+        blocks.datacollector.get_model_vars_dataframe(),
+        whole.datacollector.get_model_vars_dataframe(),
+        check_exact=True,
+    )
+    assert blocks.rng.random() == whole.rng.random()  # the generators end in one state
