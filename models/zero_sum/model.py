@@ -6,13 +6,14 @@ Givigi & Schwartz sec. 4.2, Algorithm 2: each player maps its traits to a mixed 
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from mesa.time import EventGenerator, Priority, Schedule
 
 from abm.collect import ArrayCollector, ColumnKind
-from abm.games import check_mapping, solve_zero_sum
+from abm.games import ZeroSumSolution, check_mapping, solve_zero_sum
 from abm.laws import DriftLaw
 from abm.model import ScenarioModel
 from abm.validation import check_choice, check_int, check_matrix, check_number
@@ -123,7 +124,7 @@ class ZeroSumGameModel(ScenarioModel):
         self.update_order = check_choice("update_order", update_order, UPDATE_ORDERS)
         self.n_iterations = check_int("n_iterations", n_iterations, low=1, high=MAX_ITERATIONS)
         self.collect_every = check_int("collect_every", collect_every, low=1, high=MAX_ITERATIONS)
-        self.solution = solve_zero_sum(self.payoff)
+        self.solution = _solution(self.payoff)
         #: Algorithm 2, line 12: gamma += eta (E - gamma).  # eq. (5), (16)
         #: (the compiled kernel applies exactly this law's arithmetic, eq. 5 with eq. 16)
         self.law = DriftLaw(eta=self.eta, drift="fictitious-play")
@@ -239,13 +240,12 @@ class ZeroSumGameModel(ScenarioModel):
         limit = self.n_iterations if max_steps is None else min(max_steps, self.n_iterations)
         k = limit - self.steps
         if self.running and k > 0:
-            if self._only_steps_scheduled():
-                self._play(k)
-                self._advance_steps(k)
-                if self.steps >= self.n_iterations:
-                    self.running = False
-            else:
-                super().run(limit)
+            if not self._only_steps_scheduled():
+                return super().run(limit)
+            self._play(k)
+            self._advance_steps(k)
+            if self.steps >= self.n_iterations:
+                self.running = False
         return self.metrics()
 
     def _only_steps_scheduled(self) -> bool:
@@ -254,7 +254,12 @@ class ZeroSumGameModel(ScenarioModel):
 
     def _advance_steps(self, k: int) -> None:
         """Move Mesa's clock over k steps played by the kernel: steps and time advance by k
-        and the recurring step event is due one step later, as k calls of step() leave it."""
+        and the recurring step event is due one step later, as k calls of step() leave it.
+
+        Mesa 3.5 has no public call for this: it replaces the model's own step generator
+        (``_default_schedule``, firing ``_do_step``) with one starting a step later, and
+        :meth:`_only_steps_scheduled` reads ``_event_list``; the tests pin the clock.
+        """
         old = self._default_schedule
         old.stop()
         self.steps += k
@@ -317,3 +322,14 @@ class ZeroSumGameModel(ScenarioModel):
                 out[f"q_{player.name}{i + 1}"] = float(q[i])
             out[f"freq_error_{player.name}"] = float(np.abs(freq - optimum).max())
         return out
+
+
+def _solution(payoff: np.ndarray) -> ZeroSumSolution:
+    """The game's exact solution (a linear program, ~3 ms), solved once per payoff matrix."""
+    sol = _solve(payoff.shape, payoff.tobytes())
+    return ZeroSumSolution(sol.row_strategy.copy(), sol.col_strategy.copy(), sol.value)
+
+
+@lru_cache(maxsize=64)
+def _solve(shape: tuple[int, int], data: bytes) -> ZeroSumSolution:
+    return solve_zero_sum(np.frombuffer(data).reshape(shape))
