@@ -105,5 +105,6 @@ class PlayerAgent(PersonalityAgent):
 
     def best_response(self) -> np.ndarray:
         """Pure best response to the empirical frequency of the opponent.  # eq. (10)-(11)"""
-        index = best_response(self.payoff, self.belief, np.empty(self.payoff.shape[0]))
+        m = self.payoff.shape[0]
+        index = best_response(self.payoff, self.belief, np.empty(m), np.empty(m))
         return pure_strategy(self.payoff.shape[0], index)

@@ -32,6 +32,8 @@ N_LEAD_COLUMNS = 5
 #: Agent columns: player (0 = A, 1 = B), action, reward, then the traits g1, g2, ...
 N_AGENT_LEAD_COLUMNS = 3
 NO_ACTION = -1
+#: u = 2^-53, the unit roundoff of float64.
+UNIT_ROUNDOFF = 2.0**-53
 
 
 class PlayerArrays:
@@ -56,6 +58,7 @@ class PlayerArrays:
         #: work space of the kernel: M y or x^T M (best responses, exploitability), the CDF
         self.values = np.zeros(n_own)
         self.cdf = np.zeros(n_own)
+        self.magnitudes = np.zeros(n_own)  # sum_j |M_ij y_j| of the best response's rounding bound
         self.refresh_strategy()
 
     @property
@@ -73,6 +76,7 @@ class PlayerArrays:
             self.empirical_frequency,
             self.values,
             self.cdf,
+            self.magnitudes,
         )
 
     def refresh_strategy(self) -> None:
@@ -201,12 +205,40 @@ def sample_index(uniform, probabilities, cdf):
 
 
 @njit(cache=True, error_model="numpy")
-def best_response(payoff, belief, values):
+def best_response(payoff, belief, values, magnitudes):
     """Index of the pure best response to the belief, argmax M y.  # eq. (10)-(11)
 
-    Ties go to the lowest index (numpy.argmax); ``values`` receives M y.
+    Ties go to the lowest index (numpy.argmax of numpy's M @ y). M y is summed here in a
+    plain loop, with S_i = sum_j |M_ij y_j|; any summation order (BLAS's included) is
+    within gamma_n S_i of the exact sum (gamma_n = n u / (1 - n u), u = 2^-53), so when the
+    loop's best row leads every other by more than 2 gamma_n (S_best + S_i), twice over,
+    numpy's argmax is the same row. Otherwise (near-ties) M y is recomputed through the
+    BLAS call numpy makes and its argmax taken. ``values`` and ``magnitudes`` are work space.
     """
-    np.dot(payoff, belief, values)
+    m, n = payoff.shape
+    for i in range(m):
+        v = 0.0
+        a = 0.0
+        for j in range(n):
+            t = payoff[i, j] * belief[j]
+            v += t
+            a += abs(t)
+        values[i] = v
+        magnitudes[i] = a
+    best = first_argmax(values)
+    gamma = n * UNIT_ROUNDOFF / (1.0 - n * UNIT_ROUNDOFF)
+    for i in range(m):
+        if i != best and values[best] - values[i] <= 4.0 * gamma * (
+            magnitudes[best] + magnitudes[i]
+        ):
+            np.dot(payoff, belief, values)  # a near-tie: decide as numpy does
+            return first_argmax(values)
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def first_argmax(values):
+    """numpy.argmax of a NaN-free vector: the first index of the maximum."""
     best = 0
     for i in range(1, values.shape[0]):
         if values[i] > values[best]:
@@ -215,13 +247,15 @@ def best_response(payoff, belief, values):
 
 
 @njit(cache=True, error_model="numpy")
-def update_traits(traits, mapping, reward_map, payoff, raw, strategy, belief, values, eta):
+def update_traits(
+    traits, mapping, reward_map, payoff, raw, strategy, belief, values, magnitudes, eta
+):
     """gamma += eta (A^T (A A^T)^-1 beta - gamma), then the new strategy.  # eq. (5), (14)-(16)
 
     beta is the vertex of the best response, so A^T (A A^T)^-1 beta is that column of the
     reward map exactly (every other product is an exact zero).
     """
-    br = best_response(payoff, belief, values)  # eq. (10)-(11)
+    br = best_response(payoff, belief, values, magnitudes)  # eq. (10)-(11)
     for k in range(traits.shape[0]):
         traits[k] = traits[k] + eta * (reward_map[k, br] - traits[k])  # eq. (5), (16)
     refresh_strategy(mapping, traits, raw, strategy)  # eq. (13)
@@ -301,15 +335,17 @@ def play_round(uniforms, eta, beliefs_first, ints, floats, payoff, pa, pb):
     floats[F_PAYOFF_B] = -payoff[a, b]  # line 11
     floats[F_TOTAL_B] += floats[F_PAYOFF_B]  # line 15
     if not beliefs_first:
-        update_traits(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], pa[9], eta)  # line 12
-        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], pb[9], eta)
+        update_traits(
+            pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], pa[9], pa[11], eta
+        )  # line 12
+        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], pb[9], pb[11], eta)
     ints[I_OBSERVED] += 1  # lines 13-14
     n = ints[I_OBSERVED]
     observe(pa[6], pa[7], pa[8], n, a, b)
     observe(pb[6], pb[7], pb[8], n, b, a)
     if beliefs_first:
-        update_traits(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], pa[9], eta)
-        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], pb[9], eta)
+        update_traits(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], pa[9], pa[11], eta)
+        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], pb[9], pb[11], eta)
     ints[I_STEPS] += 1
 
 

@@ -358,3 +358,25 @@ def test_runs_drawn_in_blocks_give_the_same_data(monkeypatch):
         check_exact=True,
     )
     assert blocks.rng.random() == whole.rng.random()  # the generators end in one state
+
+
+def test_compiled_best_response_is_numpys_argmax_even_at_near_ties():
+    """The kernel sums M y in a loop and defers to numpy's BLAS product only when two rows
+    are within the rounding bound; on exact ties, one-ulp gaps and generic beliefs it picks
+    numpy's argmax of M @ y (the lowest index on ties)."""
+    from models.zero_sum.kernel import best_response
+
+    gen = np.random.default_rng(8)
+    rps = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
+    cases = [(rps, np.full(3, 1 / 3)), (rps, np.zeros(3)), (-PAPER_PAYOFF.T, np.full(3, 1 / 3))]
+    for _ in range(300):
+        m = gen.normal(size=(int(gen.integers(2, 8)), int(gen.integers(2, 12))))
+        y = gen.dirichlet(np.ones(m.shape[1]))
+        cases.append((m, y))
+        tie = m.copy()
+        tie[1] = np.nextafter(tie[0], np.inf) if gen.random() < 0.5 else tie[0]
+        cases.append((tie, y))  # row 1 equal to row 0, or one ulp above it entry-wise
+        cases.append((np.asfortranarray(-m.T), gen.dirichlet(np.ones(m.shape[0]))))
+    for payoff, y in cases:
+        work = np.empty((2, payoff.shape[0]))
+        assert best_response(payoff, y, work[0], work[1]) == int(np.argmax(payoff @ y))
