@@ -32,6 +32,9 @@ N_LEAD_COLUMNS = 5
 #: Agent columns: player (0 = A, 1 = B), action, reward, then the traits g1, g2, ...
 N_AGENT_LEAD_COLUMNS = 3
 NO_ACTION = -1
+#: Positions of a player's arrays in the tuple the kernel takes (PlayerArrays.arrays).
+TRAITS, MAPPING, REWARD_MAP, PAYOFF, RAW, STRATEGY, BELIEF = 0, 1, 2, 3, 4, 5, 6
+COUNTS, FREQUENCY, VALUES, CDF, MAGNITUDES = 7, 8, 9, 10, 11
 #: u = 2^-53, the unit roundoff of float64.
 UNIT_ROUNDOFF = 2.0**-53
 
@@ -63,7 +66,7 @@ class PlayerArrays:
 
     @property
     def arrays(self) -> tuple[np.ndarray, ...]:
-        """The arrays in the order the kernel takes them."""
+        """The arrays in the order the kernel takes them (TRAITS, MAPPING, ... MAGNITUDES)."""
         return (
             self.traits,
             self.mapping,
@@ -262,6 +265,15 @@ def update_traits(
 
 
 @njit(cache=True, error_model="numpy")
+def adapt(p, eta):
+    """Algorithm 2, line 12 for the player whose arrays are ``p``.  # eq. (5), (14)-(16)"""
+    update_traits(
+        p[TRAITS], p[MAPPING], p[REWARD_MAP], p[PAYOFF], p[RAW], p[STRATEGY], p[BELIEF],
+        p[VALUES], p[MAGNITUDES], eta,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
 def observe(belief, counts, frequency, n_observed, own_action, opponent_action):
     """Running average of the opponent's actions and the own action counts.  # eq. (12)"""
     for j in range(belief.shape[0]):
@@ -299,8 +311,9 @@ def record(ints, floats, payoff, pa, pb, row, block):
     row[0] = steps
     row[1] = floats[F_PAYOFF_B]
     row[2] = floats[F_TOTAL_B] / steps if played else math.nan
-    row[3] = exploitability(payoff, pa[8], pb[8], pa[9], pb[9]) if played else math.nan
-    row[4] = exploitability(payoff, pa[5], pb[5], pa[9], pb[9])
+    my, xm = pa[VALUES], pb[VALUES]
+    row[3] = exploitability(payoff, pa[FREQUENCY], pb[FREQUENCY], my, xm) if played else math.nan
+    row[4] = exploitability(payoff, pa[STRATEGY], pb[STRATEGY], my, xm)
     block[:] = math.nan
     col = record_player(pa, 0, ints, row, N_LEAD_COLUMNS, block[0])
     record_player(pb, 1, ints, row, col, block[1])
@@ -309,7 +322,7 @@ def record(ints, floats, payoff, pa, pb, row, block):
 @njit(cache=True, error_model="numpy")
 def record_player(p, who, ints, row, col, agent_row):
     """A player's q and freq columns from ``col`` on, and its agent row; the next column."""
-    strategy, frequency = p[5], p[8]
+    strategy, frequency = p[STRATEGY], p[FREQUENCY]
     for i in range(strategy.shape[0]):
         row[col] = strategy[i]
         row[col + 1] = frequency[i]
@@ -318,8 +331,8 @@ def record_player(p, who, ints, row, col, agent_row):
     if ints[I_STEPS] > 0:
         action, other = ints[I_ACTION_A + who], ints[I_ACTION_B - who]
         agent_row[1] = action
-        agent_row[2] = p[3][action, other]
-    traits = p[0]
+        agent_row[2] = p[PAYOFF][action, other]
+    traits = p[TRAITS]
     for k in range(traits.shape[0]):
         agent_row[N_AGENT_LEAD_COLUMNS + k] = traits[k]
     return col
@@ -329,23 +342,21 @@ def record_player(p, who, ints, row, col, agent_row):
 def play_round(uniforms, eta, beliefs_first, ints, floats, payoff, pa, pb):
     """One iteration of Algorithm 2 for both players (A first, then B, in each phase);
     ``uniforms`` holds A's and B's draw."""
-    a = sample_index(uniforms[0], pa[5], pa[10])  # lines 8-10
-    b = sample_index(uniforms[1], pb[5], pb[10])
+    a = sample_index(uniforms[0], pa[STRATEGY], pa[CDF])  # lines 8-10
+    b = sample_index(uniforms[1], pb[STRATEGY], pb[CDF])
     ints[I_ACTION_A], ints[I_ACTION_B] = a, b
     floats[F_PAYOFF_B] = -payoff[a, b]  # line 11
     floats[F_TOTAL_B] += floats[F_PAYOFF_B]  # line 15
     if not beliefs_first:
-        update_traits(
-            pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], pa[9], pa[11], eta
-        )  # line 12
-        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], pb[9], pb[11], eta)
+        adapt(pa, eta)  # line 12
+        adapt(pb, eta)
     ints[I_OBSERVED] += 1  # lines 13-14
     n = ints[I_OBSERVED]
-    observe(pa[6], pa[7], pa[8], n, a, b)
-    observe(pb[6], pb[7], pb[8], n, b, a)
+    observe(pa[BELIEF], pa[COUNTS], pa[FREQUENCY], n, a, b)
+    observe(pb[BELIEF], pb[COUNTS], pb[FREQUENCY], n, b, a)
     if beliefs_first:
-        update_traits(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pa[6], pa[9], pa[11], eta)
-        update_traits(pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], pb[9], pb[11], eta)
+        adapt(pa, eta)
+        adapt(pb, eta)
     ints[I_STEPS] += 1
 
 
