@@ -239,7 +239,12 @@ COMPILED_CASES = {
 @pytest.mark.parametrize("case", list(COMPILED_CASES))
 def test_compiled_steps_are_the_plain_reference_in_lock_step(case):
     """step() through the kernel: every action, trait, strategy, belief and count equals
-    the per-agent numpy model's after every iteration (exactly, not approximately)."""
+    the per-agent numpy model's after every iteration (exactly, not approximately).
+
+    The kernel's matrix products are numba's np.dot, which calls scipy's OpenBLAS where
+    numpy calls its own; on this machine the two give identical results for every shape
+    and layout here. A machine where they differ fails this test, it does not pass by luck.
+    """
     model = ZeroSumGameModel(**COMPILED_CASES[case], n_iterations=300, rng=3)
     ref = ReferenceGame.like(model, 3)
     for _ in range(300):
@@ -380,3 +385,20 @@ def test_compiled_best_response_is_numpys_argmax_even_at_near_ties():
     for payoff, y in cases:
         work = np.empty((2, payoff.shape[0]))
         assert best_response(payoff, y, work[0], work[1]) == int(np.argmax(payoff @ y))
+
+
+@pytest.mark.parametrize("case", ["paper", "classic-fp"])
+def test_free_running_games_end_exactly_as_the_plain_reference(case):
+    """Six seeds of 1500 iterations each, run free: the same end-of-run metrics, exactly."""
+    for seed in range(6):
+        params = {**COMPILED_CASES[case], "n_iterations": 1500, "collect_every": 10**6}
+        model = ZeroSumGameModel(**params, rng=seed)
+        out = model.run()
+        ref = ReferenceGame.like(model, seed)
+        ref.run()
+        np.testing.assert_array_equal(model.player_a.action_counts, ref.player_a.action_counts)
+        np.testing.assert_array_equal(model.player_b.traits, ref.player_b.traits)
+        assert out["mean_payoff_b"] == ref.total_payoff_b / 1500
+        last = ref.datacollector.get_model_vars_dataframe().iloc[-1]
+        assert out["exploitability"] == last.exploitability
+        assert out["exploitability_q"] == last.exploitability_q
