@@ -7,7 +7,9 @@ It composes with Mesa's own agents by cooperative inheritance: put it first,
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Mapping, Sequence
+from types import MappingProxyType
 from typing import Any
 
 import mesa
@@ -28,6 +30,12 @@ def _trait_property(index: int, name: str) -> property:
         self.set_trait(name, value)
 
     return property(fget, fset, doc=f"The {name!r} trait (writing it renormalises if normalised).")
+
+
+@functools.lru_cache(maxsize=256)
+def _index_of_names(names: tuple[str, ...]) -> Mapping[str, int]:
+    """``{name: position}`` of a tuple of trait names, shared by the agents that have it."""
+    return MappingProxyType({name: i for i, name in enumerate(names)})
 
 
 class PersonalityAgent(mesa.Agent):
@@ -113,7 +121,7 @@ class PersonalityAgent(mesa.Agent):
             )
         if not self.trait_names:
             self.trait_names = tuple(f"trait_{i + 1}" for i in range(arr.shape[0]))
-        self._trait_index = {name: i for i, name in enumerate(self.trait_names)}
+        self._trait_index = _index_of_names(self.trait_names)
         self.normalized = normalized
         self._traits = normalize_traits(arr) if normalized else arr.copy()
         self.last_action: int | None = None

@@ -106,6 +106,7 @@ def fresh_process_s() -> tuple[float, float]:
 
 
 def reference_ratio(n: int, steps: int) -> tuple[float, float]:
+    huddle(n).step()  # every kernel a step calls loaded (from numba's cache) before timing
     model = huddle(n)
     ref = ReferenceTracking(n_robots=n, shot_model="eq46", seed=0)
     t_model = t_ref = 0.0

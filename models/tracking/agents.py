@@ -208,7 +208,8 @@ class Robot(PersonalityAgent, ContinuousSpaceAgent):
         """After the step's trait adaptation: log the shot and its traits, then the fear bump."""
         m = self.model
         self.swarm.shot_traits[self.index] = self.traits
-        m.shots.append(m.shot_entry(self.index, int(np.count_nonzero(self.swarm.active))))
+        active = np.count_nonzero(self.swarm.active)
+        m.shots += m.shot_entries(np.array([self.index]), np.array([active]))
         if not self.courageous:
             bump_fear(self.swarm.table, self.index, m.reading.fear_bump)  # eq. (4)
 

@@ -340,20 +340,25 @@ class TargetTrackingModel(ScenarioModel):
         else:
             self._launch_event = None
 
-    def shot_entry(self, i: int, robots_active: int) -> dict[str, Any]:
-        """The log of robot i's shot (a row of ``model.shots``): step, estimate, its
+    def shot_entries(self, robots: np.ndarray, robots_active: np.ndarray) -> list[dict[str, Any]]:
+        """The logs of these robots' shots (rows of ``model.shots``): step, estimate, its
         error, the traits logged with it and the robots active then."""
-        robot = self.robots[i]
-        est = robot.estimate
-        return {
-            "robot": robot.unique_id,
-            "step": robot.shot_step,
-            "x": est.real,
-            "y": est.imag,
-            "error": abs(est - self.target),
-            **dict(zip(TRAIT_NAMES, self.swarm.shot_traits[i].tolist(), strict=True)),
-            "robots_active": robots_active,
-        }
+        sw = self.swarm
+        out = []
+        for i, active, step, (x, y), traits in zip(
+            robots.tolist(),
+            robots_active.tolist(),
+            sw.log[robots, K.L_SHOT].tolist(),
+            sw.estimate[robots].tolist(),
+            sw.shot_traits[robots].tolist(),
+            strict=True,
+        ):
+            entry = {"robot": self.robots[i].unique_id, "step": step, "x": x, "y": y}
+            entry["error"] = abs(complex(x, y) - self.target)
+            entry.update(zip(TRAIT_NAMES, traits, strict=True))
+            entry["robots_active"] = active
+            out.append(entry)
+        return out
 
     def robot_home(self, robot: Robot) -> None:
         """A robot reached the base; when all are home the mission ends."""
@@ -418,7 +423,7 @@ class TargetTrackingModel(ScenarioModel):
         "end_mission", "robot_home", "_launch_next", "_note_robots_left", "_collect",
         "_observe_into",
     )  # fmt: skip
-    _COMPILED_ROBOT_METHODS = ("launch", "shot_down", "record_shot", "arrived_home")
+    _COMPILED_ROBOT_METHODS = frozenset(("launch", "shot_down", "record_shot", "arrived_home"))
 
     def _compiled_run_applies(self) -> bool:
         base = TargetTrackingModel
@@ -431,7 +436,12 @@ class TargetTrackingModel(ScenarioModel):
         return (
             getattr(self._user_step, "__func__", None) is base.step
             and all(own(self, m, base) for m in self._COMPILED_MODEL_METHODS)
-            and all(own(r, m, Robot) for r in self.robots for m in self._COMPILED_ROBOT_METHODS)
+            and all(
+                getattr(cls, m) is getattr(Robot, m)
+                for cls in {type(r) for r in self.robots}
+                for m in self._COMPILED_ROBOT_METHODS
+            )
+            and not any(r.__dict__.keys() & self._COMPILED_ROBOT_METHODS for r in self.robots)
             and type(dc) is ArrayCollector
             and dc._fill == self._observe_into
             and self.time == self.steps
@@ -471,7 +481,7 @@ class TargetTrackingModel(ScenarioModel):
             if status == K.RUN_TRACK_FULL:
                 sw.reserve_track(int(sw.track_len.max()) + 1)
             # room for the collections of up to 256 steps (the kernel asks for more)
-            rows, blocks = dc.reserve(256 if self.collect_every else 2)
+            rows, blocks = dc.reserve(256 if self.collect_every else 1)
             times = np.empty(len(rows))
             status, k, n_shots = K.run_mission(
                 sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
@@ -480,7 +490,7 @@ class TargetTrackingModel(ScenarioModel):
                 rows, blocks, times, shots,
             )  # fmt: skip
             dc.commit(times[:k])
-            self.shots.extend(self.shot_entry(int(i), int(a)) for i, _, a in shots[:n_shots])
+            self.shots += self.shot_entries(shots[:n_shots, 0], shots[:n_shots, 2])
         self.steps = int(mission[K.M_STEPS])
         self.time = float(self.steps)
         self._n_launched = int(mission[K.M_LAUNCHED])
