@@ -222,10 +222,18 @@ def _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar) -> No
     broken = False
 
     def submit_next() -> bool:
+        nonlocal broken
         chunk = chunks.next()
-        if chunk is not None:
+        if chunk is None:
+            return False
+        try:
             in_flight[executor.submit(run_and_pack, sweep, chunk, digest)] = chunk
-        return chunk is not None
+        except cf.process.BrokenProcessPool as exc:  # it broke while work was handed out
+            summary.missing += len(chunk)
+            summary.lost_because = summary.lost_because or f"{type(exc).__name__}: {exc}"
+            broken = True
+            return False
+        return True
 
     while len(in_flight) < 2 * slots and submit_next():
         pass

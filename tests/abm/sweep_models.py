@@ -90,3 +90,9 @@ def toy_metrics(seed: int) -> dict:
 
 #: The process that imported this module first (a pool's parent, in the tests).
 PARENT_PID = int(os.environ.get("TOY_PARENT_PID", os.getpid()))
+
+
+def sleepy_pid(seconds: float) -> int:
+    """The worker's pid after a nap (tasks submitted together then reach every worker)."""
+    time.sleep(seconds)
+    return os.getpid()

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from sweep_models import ToyModel
+from sweep_models import ToyModel, sleepy_pid
 
 from abm.cli import main
 from abm.sweep import (
@@ -233,7 +233,7 @@ SLOW = {"x": list(range(12)), "n_steps": 2}
 def test_resume_after_sigkill_equals_an_uninterrupted_sweep(tmp_path, dask_address):
     out = tmp_path / "killed"
     script = textwrap.dedent(f"""
-        from sweep_models import ToyModel
+        from sweep_models import ToyModel, sleepy_pid
         from abm.sweep import Sweep, run_sweep
         if __name__ == "__main__":
             sweep = Sweep(ToyModel, {SLOW!r}, replications=4, seed=7)
@@ -380,6 +380,11 @@ def test_the_readme_sweep_script_runs_as_pasted(tmp_path):
     assert "beliefs-first" not in proc.stdout and "1.0" in proc.stdout
 
 
+def worker_pids(pool) -> set[int]:
+    """The pids of a 2-worker pool's processes (four naps submitted at once reach both)."""
+    return {f.result() for f in [pool.submit(sleepy_pid, 0.2) for _ in range(4)]}
+
+
 def test_sweeps_in_a_reuse_pool_block_share_one_pool_and_a_broken_one_is_replaced(tmp_path):
     reference = tmp_path / "reference"
     run_sweep(toy_sweep(), reference, engine="serial", progress=False)
@@ -387,10 +392,10 @@ def test_sweeps_in_a_reuse_pool_block_share_one_pool_and_a_broken_one_is_replace
     with reuse_pool():
         run_sweep(toy_sweep(), tmp_path / "a", engine="processes", workers=2, progress=False)
         with open_executor("processes", workers=2) as (first, _):
-            pids = {first.submit(os.getpid).result() for _ in range(6)}
+            pids = worker_pids(first)
         run_sweep(toy_sweep(seed=12), tmp_path / "b", engine="processes", workers=2, progress=False)
         with open_executor("processes", workers=2) as (same, _):
-            assert same is first and same.submit(os.getpid).result() in pids
+            assert same is first and worker_pids(same) == pids  # the same two processes
         with open_executor("processes", workers=1) as (other, _):  # another size: its own
             assert other is not first
         flag.touch()  # a worker dies: the shared pool is broken, the next sweep gets a new one
@@ -399,7 +404,7 @@ def test_sweeps_in_a_reuse_pool_block_share_one_pool_and_a_broken_one_is_replace
             run_sweep(crash, tmp_path / "c", engine="processes", workers=2, chunk_size=1,
                       progress=False)  # fmt: skip
         with open_executor("processes", workers=2) as (fresh, _):
-            assert fresh is not first and fresh.submit(os.getpid).result() not in pids
+            assert fresh is not first and not worker_pids(fresh) & pids
     for pool in (fresh, other):  # shut down when the block ends
         with pytest.raises(RuntimeError, match="shutdown"):
             pool.submit(os.getpid)
