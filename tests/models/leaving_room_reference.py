@@ -140,47 +140,8 @@ class ReferenceRobot(PersonalityAgent, ContinuousSpaceAgent):
 
 
 class ReferenceRoomModel(ScenarioModel):
-    """Three personality robots play ``n_games`` evacuations back to back (Algorithm 3).
-
-    One step is one second of Algorithm 3: every robot in the room draws Walk or Wait
-    (eq. 32), then robots 1, 2, 3 in turn learn from the others still in the room, walk
-    one unit toward the door unless that would overlap a robot, and leave on reaching it.
-    A game ends when the room is empty (or after ``max_seconds``); the next starts from
-    the start positions with the traits carried over (or reset). ``running`` turns False
-    after the last game.
-
-    Parameters
-    ----------
-    n_games:
-        Number of evacuations played (the paper plays 100).
-    eta:
-        Learning rate of line 13, in [0, 1) (the paper uses 0.01).
-    payoff_x, payoff_y:
-        Table 4's X > 0 and Y < 0 for robots 1, 2, 3 (defaults: M1, M2, M1 of eq. 30-31).
-    initial_traits:
-        A 3 x 2 array of [walk, wait] traits at the start (default 1/2 each, line 1);
-        each row is clipped and renormalised (eq. 4).
-    learn:
-        False keeps the traits fixed at ``initial_traits`` (no line 11-15 updates).
-    carry_traits:
-        True carries the traits from game to game; False resets them every game.
-    conflict:
-        Whom a robot learns from: ``"all"`` other robots in the room (line 11, literal),
-        or only those it ``"colliding"`` with, i.e. whose one-second move and its own
-        would overlap (docs/paper-notes.md), or ``"pairs"``: like ``"colliding"``, and a
-        robot in no such pair has no conflict and walks without a game (line 8 read per
-        pair: its draw is ignored and its traits are not updated).
-    moves:
-        ``"sequential"``: robots 1, 2, 3 play and move in turn, each seeing the moves
-        made before it this second; ``"simultaneous"``: every robot decides on the
-        positions at the start of the second, then all walks happen at once (a walk is
-        blocked if it would overlap a robot that stays or another walk's end point).
-    max_seconds:
-        Cap on the length of one game, in seconds; a game that reaches it ends with
-        outcome ``"capped"`` and no total time.
-    start_positions:
-        A 3 x 2 array of start positions (default: the paper's, corrected).
-    """
+    """The per-agent Algorithm 3 that LeavingRoomModel replaced, kept as the compiled
+    model's oracle; its parameters are LeavingRoomModel's (see its docstring)."""
 
     def __init__(
         self,
