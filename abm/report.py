@@ -22,6 +22,8 @@ from abm.sweep import open_executor, reuse_pool
 from abm.validation import check_choice
 
 GROUP = "abm.reproduce"
+#: Report.map runs a batch in this process when it would take less than this (s).
+SERIAL_BELOW = 0.5
 
 REPRODUCED = "reproduced"
 DIFFERS = "differs"
@@ -113,14 +115,22 @@ class Report:
         """``[fn(item) for item in items]``, on the report's engine, in order, with a
         progress bar. ``fn`` must be picklable (a module-level function or a partial of
         one) and seed its own model: the results do not depend on the engine. Under
-        :func:`run_reproduce` the processes share one warm pool."""
+        :func:`run_reproduce` the processes share one warm pool. The first two calls run
+        here; if the rest would take less than :data:`SERIAL_BELOW` seconds at the second's
+        pace, they run here too (handing them to workers would cost more)."""
         items = list(items)
         if self.engine == "serial" or len(items) < 2:
             return [fn(item) for item in self.progress(items, desc=desc)]
+        done = [fn(items[0])]  # may load compiled code: the second call tells the pace
+        start = time.perf_counter()
+        done.append(fn(items[1]))
+        rest = items[2:]
+        if (time.perf_counter() - start) * len(rest) < SERIAL_BELOW:
+            return done + [fn(item) for item in self.progress(rest, desc=desc)]
         with open_executor(self.engine) as (executor, slots):
-            chunk = max(1, len(items) // (4 * slots))
-            results = executor.map(fn, items, chunksize=chunk)
-            return list(self.progress(results, desc=desc, total=len(items)))
+            chunk = max(1, len(rest) // (4 * slots))
+            results = executor.map(fn, rest, chunksize=chunk)
+            return done + list(self.progress(results, desc=desc, total=len(rest)))
 
     def verdicts(self) -> list[Verdict]:
         return [v for s in self.sections for v in s.verdicts]
