@@ -131,24 +131,10 @@ class LeavingRoomModel(ScenarioModel):
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
-        self.n_games = check_int("n_games", n_games, low=1, high=MAX_GAMES)
-        self.eta = check_number("eta", eta, low=0, high=1, high_inclusive=False)
-        x = check_vector("payoff_x", payoff_x, length=N_ROBOTS, max_abs=MAX_PAYOFF)
-        y = check_vector("payoff_y", payoff_y, length=N_ROBOTS, max_abs=MAX_PAYOFF)
-        if np.any(x <= 0):  # eq. (29)
-            raise ValueError(f"payoff_x must be > 0 for every robot (eq. 29); got {x.tolist()}")
-        if np.any(y >= 0):  # eq. (29)
-            raise ValueError(f"payoff_y must be < 0 for every robot (eq. 29); got {y.tolist()}")
-        self.learn = check_bool("learn", learn)
-        self.carry_traits = check_bool("carry_traits", carry_traits)
-        self.conflict = check_choice("conflict", conflict, CONFLICT_RULES)
-        self.moves = check_choice("moves", moves, MOVE_RULES)
-        self.max_seconds = check_int("max_seconds", max_seconds, low=1, high=MAX_SECONDS)
-        self.initial_traits = _check_traits(initial_traits)
-        self.start_positions = _check_start(start_positions)
-        self.default_max_steps = self.n_games * self.max_seconds
-        #: Lines 13-15: gamma_l += eta M(A_l, A_j), clipped and renormalised.  # eq. (5), (4)
-        self.law = DriftLaw(eta=self.eta, drift="reward", normalize=True)
+        x, y = LeavingRoomModel._set_parameters(
+            self, n_games, eta, payoff_x, payoff_y, initial_traits, learn, carry_traits,
+            conflict, moves, max_seconds, start_positions,
+        )  # fmt: skip
 
         params = np.zeros(K.N_PARAMS)  # the kernel runs this law and eq. (32), compiled
         params[K.P_ETA], params[K.P_SCALE] = self.law.eta, CHOICE.scale
@@ -203,6 +189,32 @@ class LeavingRoomModel(ScenarioModel):
             self.room.positions, self.traits, self.room.ints, self.room.clock, rows[0], blocks[0]
         )
         self.datacollector.commit([self.time])
+
+    def _set_parameters(
+        self, n_games, eta, payoff_x, payoff_y, initial_traits, learn, carry_traits,
+        conflict, moves, max_seconds, start_positions,
+    ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        """Validate the parameters at the boundary and set them; return payoff_x, payoff_y
+        (also the test reference's constructor, tests/models/leaving_room_reference.py)."""
+        self.n_games = check_int("n_games", n_games, low=1, high=MAX_GAMES)
+        self.eta = check_number("eta", eta, low=0, high=1, high_inclusive=False)
+        x = check_vector("payoff_x", payoff_x, length=N_ROBOTS, max_abs=MAX_PAYOFF)
+        y = check_vector("payoff_y", payoff_y, length=N_ROBOTS, max_abs=MAX_PAYOFF)
+        if np.any(x <= 0):  # eq. (29)
+            raise ValueError(f"payoff_x must be > 0 for every robot (eq. 29); got {x.tolist()}")
+        if np.any(y >= 0):  # eq. (29)
+            raise ValueError(f"payoff_y must be < 0 for every robot (eq. 29); got {y.tolist()}")
+        self.learn = check_bool("learn", learn)
+        self.carry_traits = check_bool("carry_traits", carry_traits)
+        self.conflict = check_choice("conflict", conflict, CONFLICT_RULES)
+        self.moves = check_choice("moves", moves, MOVE_RULES)
+        self.max_seconds = check_int("max_seconds", max_seconds, low=1, high=MAX_SECONDS)
+        self.initial_traits = _check_traits(initial_traits)
+        self.start_positions = _check_start(start_positions)
+        self.default_max_steps = self.n_games * self.max_seconds
+        #: Lines 13-15: gamma_l += eta M(A_l, A_j), clipped and renormalised.  # eq. (5), (4)
+        self.law = DriftLaw(eta=self.eta, drift="reward", normalize=True)
+        return x, y
 
     # --- Algorithm 3 --------------------------------------------------------------
     @property

@@ -13,10 +13,8 @@ import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace, ContinuousSpaceAgent
 
 from abm.agent import PersonalityAgent
-from abm.laws import DriftLaw
 from abm.model import ScenarioModel
 from abm.reporters import trait_reporters
-from abm.validation import check_bool, check_choice, check_int, check_number, check_vector
 from models.leaving_room.agents import (
     ACTION_LETTERS,
     CHOICE,
@@ -28,22 +26,16 @@ from models.leaving_room.agents import (
 from models.leaving_room.model import (
     BEST_TOTAL_TIME,
     CAPPED,
-    CONFLICT_RULES,
     DIAMETER,
     DOOR,
     EVACUATED,
-    MAX_GAMES,
-    MAX_PAYOFF,
-    MAX_SECONDS,
-    MOVE_RULES,
     N_ROBOTS,
     PAPER_X,
     PAPER_Y,
     ROOM,
     SPEED,
     TOL,
-    _check_start,
-    _check_traits,
+    LeavingRoomModel,
     _game_columns,
 )
 
@@ -160,24 +152,10 @@ class ReferenceRoomModel(ScenarioModel):
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
-        self.n_games = check_int("n_games", n_games, low=1, high=MAX_GAMES)
-        self.eta = check_number("eta", eta, low=0, high=1, high_inclusive=False)
-        x = check_vector("payoff_x", payoff_x, length=N_ROBOTS, max_abs=MAX_PAYOFF)
-        y = check_vector("payoff_y", payoff_y, length=N_ROBOTS, max_abs=MAX_PAYOFF)
-        if np.any(x <= 0):  # eq. (29)
-            raise ValueError(f"payoff_x must be > 0 for every robot (eq. 29); got {x.tolist()}")
-        if np.any(y >= 0):  # eq. (29)
-            raise ValueError(f"payoff_y must be < 0 for every robot (eq. 29); got {y.tolist()}")
-        self.learn = check_bool("learn", learn)
-        self.carry_traits = check_bool("carry_traits", carry_traits)
-        self.conflict = check_choice("conflict", conflict, CONFLICT_RULES)
-        self.moves = check_choice("moves", moves, MOVE_RULES)
-        self.max_seconds = check_int("max_seconds", max_seconds, low=1, high=MAX_SECONDS)
-        self.initial_traits = _check_traits(initial_traits)
-        self.start_positions = _check_start(start_positions)
-        self.default_max_steps = self.n_games * self.max_seconds
-        #: Lines 13-15: gamma_l += eta M(A_l, A_j), clipped and renormalised.  # eq. (5), (4)
-        self.law = DriftLaw(eta=self.eta, drift="reward", normalize=True)
+        x, y = LeavingRoomModel._set_parameters(
+            self, n_games, eta, payoff_x, payoff_y, initial_traits, learn, carry_traits,
+            conflict, moves, max_seconds, start_positions,
+        )  # fmt: skip
 
         # The space holds the room and every start position (the paper's robot 3 starts
         # outside the walls, at x = 3 - 3 sqrt(2) < 0; walls play no part in Algorithm 3).
