@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog
 
+from abm.fixedmath import fixed_dot, matvec, vecmat
 from abm.validation import check_matrix, check_vector
 
 
@@ -28,7 +29,7 @@ def best_response_row(payoff: np.ndarray, y: np.ndarray) -> np.ndarray:
     Ties go to the lowest index (``numpy.argmax``), so the result is a vertex.
     """
     m = np.asarray(payoff, dtype=float)
-    return pure_strategy(m.shape[0], int(np.argmax(m @ np.asarray(y, dtype=float))))
+    return pure_strategy(m.shape[0], int(np.argmax(matvec(m, y))))
 
 
 def best_response_col(payoff: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -37,21 +38,21 @@ def best_response_col(payoff: np.ndarray, x: np.ndarray) -> np.ndarray:
     Ties go to the lowest index, so the result is a vertex.
     """
     m = np.asarray(payoff, dtype=float)
-    return pure_strategy(m.shape[1], int(np.argmax(-(np.asarray(x, dtype=float) @ m))))
+    return pure_strategy(m.shape[1], int(np.argmax(-vecmat(x, m))))
 
 
 def row_regret(payoff: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
     """V1 = max_x' x'^T M y - x^T M y >= 0.  # eq. (22)-(24)"""
     m = np.asarray(payoff, dtype=float)
-    my = m @ np.asarray(y, dtype=float)
-    return float(my.max() - np.asarray(x, dtype=float) @ my)
+    my = matvec(m, y)
+    return float(my.max() - fixed_dot(x, my))
 
 
 def col_regret(payoff: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
     """V2 = max_y' -y'^T M^T x + y^T M^T x >= 0.  # eq. (25)"""
     m = np.asarray(payoff, dtype=float)
-    xm = np.asarray(x, dtype=float) @ m
-    return float(np.asarray(y, dtype=float) @ xm - xm.min())
+    xm = vecmat(x, m)
+    return float(fixed_dot(y, xm) - xm.min())
 
 
 def exploitability(payoff: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from abm.fixedmath import gram, solve
+
 #: Below this magnitude a denominator of eq. (26) or (45) counts as zero.
 DENOMINATOR_TOL = 1e-9
 
@@ -41,9 +43,10 @@ def right_pseudo_inverse(mapping: np.ndarray) -> np.ndarray:
     """A^T (A A^T)^-1 for a (strategies x traits) matrix A of full row rank.  # eq. (14)-(15)
 
     Precompute it once per player: then A @ (it @ beta) == beta exactly (up to rounding).
+    Computed without BLAS or LAPACK (abm.fixedmath), so it has the same bits on every CPU.
     """
     a = np.asarray(mapping, dtype=float)
-    return np.linalg.solve(a @ a.T, a).T
+    return solve(gram(a), a).T
 
 
 def pseudo_inverse_reward(mapping: np.ndarray, best_response: np.ndarray) -> np.ndarray:

@@ -62,6 +62,12 @@ class PlayerAgent(PersonalityAgent):
         return self._arrays.belief
 
     @property
+    def seen(self) -> np.ndarray:
+        """How often each opponent action was seen (belief times rounds observed); the best
+        response is taken over these exact counts (ties to the lowest index)."""
+        return self._arrays.seen
+
+    @property
     def action_counts(self) -> np.ndarray:
         """How often each own strategy was played."""
         return self._arrays.action_counts
@@ -105,6 +111,6 @@ class PlayerAgent(PersonalityAgent):
 
     def best_response(self) -> np.ndarray:
         """Pure best response to the empirical frequency of the opponent.  # eq. (10)-(11)"""
-        m = self.payoff.shape[0]
-        index = best_response(self.payoff, self.belief, np.empty(m), np.empty(m))
+        m, n = self.payoff.shape
+        index = best_response(self.payoff, self.seen, np.empty(m), np.empty(n))
         return pure_strategy(self.payoff.shape[0], index)

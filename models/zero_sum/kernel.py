@@ -7,11 +7,12 @@ iterations over it in compiled code, writing the collected rows into the collect
 preallocated arrays.
 
 Every operation repeats the plain numpy code's arithmetic in the same order, so the compiled
-run is bit for bit the per-agent Python run (tests/models/zero_sum_reference.py): matrix
-products go through ``np.dot``, which numba hands to the same BLAS routines numpy calls
-(measured: identical results for every shape here, row- and column-major), sums follow
-numpy's pairwise order, and the draws are the model's own Generator's, drawn in blocks
-(``rng.random((k, 2))`` gives the same numbers as 2k calls of ``rng.random()``).
+run is bit for bit the per-agent Python run (tests/models/zero_sum_reference.py), and the
+same on every CPU: no product goes through BLAS (whose kernel, and so its rounding, OpenBLAS
+picks per CPU at run time). A matrix-vector product is elementwise products summed in
+numpy's pairwise order (``abm.games.matvec`` on the Python side), numba compiles without
+fastmath (no fused multiply-add), and the draws are the model's own Generator's, drawn in
+blocks (``rng.random((k, 2))`` gives the same numbers as 2k calls of ``rng.random()``).
 """
 
 from __future__ import annotations
@@ -34,9 +35,7 @@ N_AGENT_LEAD_COLUMNS = 3
 NO_ACTION = -1
 #: Positions of a player's arrays in the tuple the kernel takes (PlayerArrays.arrays).
 TRAITS, MAPPING, REWARD_MAP, PAYOFF, RAW, STRATEGY, BELIEF = 0, 1, 2, 3, 4, 5, 6
-COUNTS, FREQUENCY, VALUES, CDF, MAGNITUDES = 7, 8, 9, 10, 11
-#: u = 2^-53, the unit roundoff of float64.
-UNIT_ROUNDOFF = 2.0**-53
+COUNTS, FREQUENCY, VALUES, CDF, PRODUCTS, SEEN = 7, 8, 9, 10, 11, 12
 
 
 class PlayerArrays:
@@ -56,17 +55,19 @@ class PlayerArrays:
         self.raw_strategy = np.zeros(n_own)
         self.strategy = np.zeros(n_own)
         self.belief = np.zeros(n_opp)  # empirical frequency of the opponent, eq. (12)
+        self.seen = np.zeros(n_opp)  # how often each opponent action was seen (belief * n)
         self.action_counts = np.zeros(n_own)
         self.empirical_frequency = np.zeros(n_own)  # own actions so far (Table 3)
-        #: work space of the kernel: M y or x^T M (best responses, exploitability), the CDF
+        #: work space of the kernel: M y or x^T M (best responses, exploitability), the CDF,
+        #: the elementwise products of one row of a matrix-vector product
         self.values = np.zeros(n_own)
         self.cdf = np.zeros(n_own)
-        self.magnitudes = np.zeros(n_own)  # sum_j |M_ij y_j| of the best response's rounding bound
+        self.products = np.zeros(max(n_own, n_opp, self.mapping.shape[1]))
         self.refresh_strategy()
 
     @property
     def arrays(self) -> tuple[np.ndarray, ...]:
-        """The arrays in the order the kernel takes them (TRAITS, MAPPING, ... MAGNITUDES)."""
+        """The arrays in the order the kernel takes them (TRAITS, MAPPING, ... SEEN)."""
         return (
             self.traits,
             self.mapping,
@@ -79,12 +80,13 @@ class PlayerArrays:
             self.empirical_frequency,
             self.values,
             self.cdf,
-            self.magnitudes,
+            self.products,
+            self.seen,
         )
 
     def refresh_strategy(self) -> None:
         """Recompute q = A gamma and the strategy played after the traits changed."""
-        refresh_strategy(self.mapping, self.traits, self.raw_strategy, self.strategy)
+        refresh_strategy(self.mapping, self.traits, self.raw_strategy, self.strategy, self.products)
 
 
 class GameArrays:
@@ -174,12 +176,48 @@ def pairwise_sum(a, lo, n):
 
 
 @njit(cache=True, error_model="numpy")
-def refresh_strategy(mapping, traits, raw, strategy):
+def row_dot(m, i, v, products):
+    """Row i of M v: the products M_ij v_j summed in numpy's pairwise order (as
+    abm.games.matvec), the same bits on every CPU; ``products`` is work space."""
+    n = v.shape[0]
+    for j in range(n):
+        products[j] = m[i, j] * v[j]
+    return pairwise_sum(products, 0, n)
+
+
+@njit(cache=True, error_model="numpy")
+def col_dot(v, m, j, products):
+    """Column j of v^T M, the products v_i M_ij summed in numpy's pairwise order (as
+    abm.games.vecmat); ``products`` is work space."""
+    n = v.shape[0]
+    for i in range(n):
+        products[i] = m[i, j] * v[i]
+    return pairwise_sum(products, 0, n)
+
+
+@njit(cache=True, error_model="numpy")
+def vec_dot(u, v, products):
+    """u . v, the products summed in numpy's pairwise order (as abm.games.fixed_dot)."""
+    n = u.shape[0]
+    for i in range(n):
+        products[i] = u[i] * v[i]
+    return pairwise_sum(products, 0, n)
+
+
+@njit(cache=True, error_model="numpy")
+def matvec(m, v, out, products):
+    """out = M v, row by row (:func:`row_dot`)."""
+    for i in range(m.shape[0]):
+        out[i] = row_dot(m, i, v, products)
+
+
+@njit(cache=True, error_model="numpy")
+def refresh_strategy(mapping, traits, raw, strategy, products):
     """q = A gamma, then the strategy played: q clipped at zero and renormalised.  # eq. (13)
 
     All-zero clipped weights give the uniform distribution (abm.choice.as_distribution).
     """
-    np.dot(mapping, traits, raw)  # eq. (13)
+    matvec(mapping, traits, raw, products)  # eq. (13)
     n = raw.shape[0]
     for i in range(n):
         strategy[i] = max(raw[i], 0.0)
@@ -208,35 +246,16 @@ def sample_index(uniform, probabilities, cdf):
 
 
 @njit(cache=True, error_model="numpy")
-def best_response(payoff, belief, values, magnitudes):
+def best_response(payoff, seen, values, products):
     """Index of the pure best response to the belief, argmax M y.  # eq. (10)-(11)
 
-    Ties go to the lowest index (numpy.argmax of numpy's M @ y). M y is summed here in a
-    plain loop, with S_i = sum_j |M_ij y_j|; any summation order (BLAS's included) is
-    within gamma_n S_i of the exact sum (gamma_n = n u / (1 - n u), u = 2^-53), so when the
-    loop's best row leads every other by more than 2 gamma_n (S_best + S_i), twice over,
-    numpy's argmax is the same row. Otherwise (near-ties) M y is recomputed through the
-    BLAS call numpy makes and its argmax taken. ``values`` and ``magnitudes`` are work space.
+    Taken over the opponent's action counts c = n y (the same argmax): with integer payoffs
+    M c is exact, so exact ties, frequent in fictitious play, go to the lowest index instead
+    of to rounding (docs/paper-notes.md). As numpy.argmax of abm.fixedmath.matvec(M, c), the
+    Python side's best_response_row; ``values`` receives M c, ``products`` is work space.
     """
-    m, n = payoff.shape
-    for i in range(m):
-        v = 0.0
-        a = 0.0
-        for j in range(n):
-            t = payoff[i, j] * belief[j]
-            v += t
-            a += abs(t)
-        values[i] = v
-        magnitudes[i] = a
-    best = first_argmax(values)
-    gamma = n * UNIT_ROUNDOFF / (1.0 - n * UNIT_ROUNDOFF)
-    for i in range(m):
-        if i != best and values[best] - values[i] <= 4.0 * gamma * (
-            magnitudes[best] + magnitudes[i]
-        ):
-            np.dot(payoff, belief, values)  # a near-tie: decide as numpy does
-            return first_argmax(values)
-    return best
+    matvec(payoff, seen, values, products)
+    return first_argmax(values)
 
 
 @njit(cache=True, error_model="numpy")
@@ -250,32 +269,31 @@ def first_argmax(values):
 
 
 @njit(cache=True, error_model="numpy")
-def update_traits(
-    traits, mapping, reward_map, payoff, raw, strategy, belief, values, magnitudes, eta
-):
+def update_traits(traits, mapping, reward_map, payoff, raw, strategy, seen, values, products, eta):
     """gamma += eta (A^T (A A^T)^-1 beta - gamma), then the new strategy.  # eq. (5), (14)-(16)
 
     beta is the vertex of the best response, so A^T (A A^T)^-1 beta is that column of the
     reward map exactly (every other product is an exact zero).
     """
-    br = best_response(payoff, belief, values, magnitudes)  # eq. (10)-(11)
+    br = best_response(payoff, seen, values, products)  # eq. (10)-(11)
     for k in range(traits.shape[0]):
         traits[k] = traits[k] + eta * (reward_map[k, br] - traits[k])  # eq. (5), (16)
-    refresh_strategy(mapping, traits, raw, strategy)  # eq. (13)
+    refresh_strategy(mapping, traits, raw, strategy, products)  # eq. (13)
 
 
 @njit(cache=True, error_model="numpy")
 def adapt(p, eta):
     """Algorithm 2, line 12 for the player whose arrays are ``p``.  # eq. (5), (14)-(16)"""
     update_traits(
-        p[TRAITS], p[MAPPING], p[REWARD_MAP], p[PAYOFF], p[RAW], p[STRATEGY], p[BELIEF],
-        p[VALUES], p[MAGNITUDES], eta,
+        p[TRAITS], p[MAPPING], p[REWARD_MAP], p[PAYOFF], p[RAW], p[STRATEGY], p[SEEN],
+        p[VALUES], p[PRODUCTS], eta,
     )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
-def observe(belief, counts, frequency, n_observed, own_action, opponent_action):
-    """Running average of the opponent's actions and the own action counts.  # eq. (12)"""
+def observe(belief, seen, counts, frequency, n_observed, own_action, opponent_action):
+    """Running average of the opponent's actions, their counts, the own counts.  # eq. (12)"""
+    seen[opponent_action] += 1.0
     for j in range(belief.shape[0]):
         vertex = 1.0 if j == opponent_action else 0.0
         belief[j] += (vertex - belief[j]) / n_observed  # eq. (12)
@@ -285,15 +303,17 @@ def observe(belief, counts, frequency, n_observed, own_action, opponent_action):
 
 
 @njit(cache=True, error_model="numpy")
-def exploitability(payoff, x, y, my, xm):
+def exploitability(payoff, x, y, my, xm, products):
     """V12 = V1 + V2 of Theorem 1 at strategies x (rows) and y (columns).  # eq. (22)-(25)
 
-    ``my`` and ``xm`` receive M y and x^T M.
+    ``my`` and ``xm`` receive M y and x^T M; ``products`` (at least max(m, n) long) is work
+    space. The same arithmetic as abm.games.exploitability, bit for bit.
     """
-    np.dot(payoff, y, my)
-    v1 = my.max() - np.dot(x, my)  # eq. (22)-(24)
-    np.dot(x, payoff, xm)
-    v2 = np.dot(y, xm) - xm.min()  # eq. (25)
+    matvec(payoff, y, my, products)
+    v1 = my.max() - vec_dot(x, my, products)  # eq. (22)-(24)
+    for j in range(xm.shape[0]):
+        xm[j] = col_dot(x, payoff, j, products)
+    v2 = vec_dot(y, xm, products) - xm.min()  # eq. (25)
     return v1 + v2
 
 
@@ -311,9 +331,11 @@ def record(ints, floats, payoff, pa, pb, row, block):
     row[0] = steps
     row[1] = floats[F_PAYOFF_B]
     row[2] = floats[F_TOTAL_B] / steps if played else math.nan
-    my, xm = pa[VALUES], pb[VALUES]
-    row[3] = exploitability(payoff, pa[FREQUENCY], pb[FREQUENCY], my, xm) if played else math.nan
-    row[4] = exploitability(payoff, pa[STRATEGY], pb[STRATEGY], my, xm)
+    my, xm, work = pa[VALUES], pb[VALUES], pa[PRODUCTS]
+    row[3] = (
+        exploitability(payoff, pa[FREQUENCY], pb[FREQUENCY], my, xm, work) if played else math.nan
+    )
+    row[4] = exploitability(payoff, pa[STRATEGY], pb[STRATEGY], my, xm, work)
     block[:] = math.nan
     col = record_player(pa, 0, ints, row, N_LEAD_COLUMNS, block[0])
     record_player(pb, 1, ints, row, col, block[1])
@@ -352,8 +374,8 @@ def play_round(uniforms, eta, beliefs_first, ints, floats, payoff, pa, pb):
         adapt(pb, eta)
     ints[I_OBSERVED] += 1  # lines 13-14
     n = ints[I_OBSERVED]
-    observe(pa[BELIEF], pa[COUNTS], pa[FREQUENCY], n, a, b)
-    observe(pb[BELIEF], pb[COUNTS], pb[FREQUENCY], n, b, a)
+    observe(pa[BELIEF], pa[SEEN], pa[COUNTS], pa[FREQUENCY], n, a, b)
+    observe(pb[BELIEF], pb[SEEN], pb[COUNTS], pb[FREQUENCY], n, b, a)
     if beliefs_first:
         adapt(pa, eta)
         adapt(pb, eta)

@@ -299,7 +299,9 @@ class ZeroSumGameModel(ScenarioModel):
 
     def _exploitability(self, x: np.ndarray, y: np.ndarray) -> float:
         m, n = self.payoff.shape
-        return float(K.exploitability(self.payoff, x, y, np.empty(m), np.empty(n)))
+        return float(
+            K.exploitability(self.payoff, x, y, np.empty(m), np.empty(n), np.empty(max(m, n)))
+        )
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary: empirical frequencies, final strategies, payoff, exploitability."""

@@ -54,7 +54,7 @@ def test_strategy_recursion_identity():
     """A (A^T (A A^T)^-1) = I makes q(t+1) = (1 - eta) q(t) + eta beta exactly."""
     model = ZeroSumGameModel(eta=0.1, rng=5)
     for _ in range(200):
-        before = {p: (p.raw_strategy.copy(), best_response_row(p.payoff, p.belief)) for p in
+        before = {p: (p.raw_strategy.copy(), best_response_row(p.payoff, p.seen)) for p in
                   (model.player_a, model.player_b)}  # fmt: skip
         model.step()
         for p, (q, beta) in before.items():
@@ -195,15 +195,41 @@ def test_other_games_and_mappings_run():
 DATA = Path(__file__).parent / "data"
 
 
-def test_same_seed_gives_the_round1_frames():
-    """Frames recorded with the round-1 code (hand-written eq. 5 / 16 update), seed 7."""
+def test_round1_frames_agree_until_round1_broke_an_exact_tie_by_rounding():
+    """Frames recorded with the round-1 code, seed 7: the same to rounding for iterations
+    1-3. After iteration 3, B's best response is an exact tie of actions 0 and 2 (exact
+    rational arithmetic below); round 1 summed the float belief through BLAS and its
+    rounding picked 2, while the model now sums the opponent's counts (exact) and takes the
+    lowest index, 0, as eq. (10)-(11)'s tie rule says (docs/paper-notes.md)."""
+    from fractions import Fraction
+
     model = ZeroSumGameModel(n_iterations=100, rng=7)
     model.run()
     old = pd.read_csv(DATA / "zero_sum_seed7_100.csv", index_col=0)
     new = model.datacollector.get_model_vars_dataframe()
-    assert new.iteration.tolist() == list(range(101))
-    new = new.iloc[1:].reset_index(drop=True)  # round 1 did not collect iteration 0
-    pd.testing.assert_frame_equal(new[old.columns], old, check_exact=True, check_dtype=False)
+    new = new.iloc[1:].reset_index(drop=True)[old.columns]  # round 1 skipped iteration 0
+    pd.testing.assert_frame_equal(new.iloc[:3], old.iloc[:3], rtol=1e-12, check_dtype=False)
+    assert not np.allclose(new.iloc[3], old.iloc[3], rtol=1e-12, equal_nan=True)
+
+    replay = ZeroSumGameModel(n_iterations=100, rng=7)
+    for _ in range(3):
+        replay.step()
+    b, counts = replay.player_b, replay.player_a.action_counts
+    exact = [sum(Fraction(v) * Fraction(c) for v, c in zip(row, counts)) for row in b.payoff]
+    assert [i for i, v in enumerate(exact) if v == max(exact)] == [0, 2]
+    assert np.argmax(b.best_response()) == 0
+
+
+def test_same_seed_gives_the_same_frames_to_the_last_bit_on_any_cpu():
+    """Seed 7, 100 iterations, pinned bit for bit (tests/models/data/zero_sum_seed7_100_fixed.csv,
+    written by this code). No BLAS call is on the path, so the frames do not depend on the
+    CPU nor on OpenBLAS's or numba's kernel choice; .ci/run reruns this test under other
+    OPENBLAS_CORETYPE values and NUMBA_CPU_NAME=generic."""
+    model = ZeroSumGameModel(n_iterations=100, rng=7)
+    model.run()
+    pinned = pd.read_csv(DATA / "zero_sum_seed7_100_fixed.csv", index_col=0)
+    new = model.datacollector.get_model_vars_dataframe()
+    pd.testing.assert_frame_equal(new, pinned, check_exact=True, check_dtype=False)
 
 
 def test_step_zero_and_agent_reporters():
@@ -333,6 +359,7 @@ def test_a_scheduled_event_still_fires_at_its_time_during_run():
 
 def test_players_are_views_of_the_game_arrays_and_writing_traits_renews_the_strategy():
     from abm.choice import as_distribution
+    from abm.fixedmath import matvec
 
     model = ZeroSumGameModel(rng=4)
     a = model.player_a
@@ -340,7 +367,7 @@ def test_players_are_views_of_the_game_arrays_and_writing_traits_renews_the_stra
     assert np.shares_memory(a.traits, model.game.a.traits)
     assert np.shares_memory(model.player_b.belief, model.game.b.belief)
     a.traits = np.full(5, 0.2)
-    np.testing.assert_array_equal(a.raw_strategy, PAPER_MAPPING_A @ np.full(5, 0.2))
+    np.testing.assert_array_equal(a.raw_strategy, matvec(PAPER_MAPPING_A, np.full(5, 0.2)))
     np.testing.assert_array_equal(a.strategy, as_distribution(a.raw_strategy))
     assert a.last_action is None and a.last_reward is None
     model.step()
@@ -365,17 +392,18 @@ def test_runs_drawn_in_blocks_give_the_same_data(monkeypatch):
     assert blocks.rng.random() == whole.rng.random()  # the generators end in one state
 
 
-def test_compiled_best_response_is_numpys_argmax_even_at_near_ties():
-    """The kernel sums M y in a loop and defers to numpy's BLAS product only when two rows
-    are within the rounding bound; on exact ties, one-ulp gaps and generic beliefs it picks
-    numpy's argmax of M @ y (the lowest index on ties)."""
-    from models.zero_sum.kernel import best_response
+def test_compiled_products_are_the_python_sides_bit_for_bit_and_the_best_response_its_argmax():
+    """The kernel's M y, x^T M and x . y are abm.games' fixed-order products (no BLAS) to
+    the last bit, for rows shorter and longer than numpy's 8-wide pairwise blocks; its best
+    response is numpy's argmax of them on exact ties, one-ulp gaps and generic beliefs."""
+    from abm.fixedmath import fixed_dot, matvec, vecmat
+    from models.zero_sum import kernel as K
 
     gen = np.random.default_rng(8)
     rps = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
     cases = [(rps, np.full(3, 1 / 3)), (rps, np.zeros(3)), (-PAPER_PAYOFF.T, np.full(3, 1 / 3))]
     for _ in range(300):
-        m = gen.normal(size=(int(gen.integers(2, 8)), int(gen.integers(2, 12))))
+        m = gen.normal(size=(int(gen.integers(2, 8)), int(gen.integers(2, 40))))
         y = gen.dirichlet(np.ones(m.shape[1]))
         cases.append((m, y))
         tie = m.copy()
@@ -383,8 +411,14 @@ def test_compiled_best_response_is_numpys_argmax_even_at_near_ties():
         cases.append((tie, y))  # row 1 equal to row 0, or one ulp above it entry-wise
         cases.append((np.asfortranarray(-m.T), gen.dirichlet(np.ones(m.shape[0]))))
     for payoff, y in cases:
-        work = np.empty((2, payoff.shape[0]))
-        assert best_response(payoff, y, work[0], work[1]) == int(np.argmax(payoff @ y))
+        m, n = payoff.shape
+        values, work = np.empty(m), np.empty(max(m, n))
+        assert K.best_response(payoff, y, values, work) == int(np.argmax(matvec(payoff, y)))
+        np.testing.assert_array_equal(values, matvec(payoff, y))
+        x = gen.dirichlet(np.ones(m))
+        xm = np.array([K.col_dot(x, payoff, j, work) for j in range(n)])
+        np.testing.assert_array_equal(xm, vecmat(x, payoff))
+        assert K.vec_dot(y, y, work) == fixed_dot(y, y)
 
 
 @pytest.mark.parametrize("case", ["paper", "classic-fp"])

@@ -16,6 +16,7 @@ import numpy as np
 
 from abm.agent import PersonalityAgent
 from abm.choice import as_distribution, sample_index
+from abm.fixedmath import matvec
 from abm.games import best_response_row, exploitability, pure_strategy
 from abm.laws import DriftLaw
 from abm.reporters import trait_agent_reporters
@@ -35,6 +36,7 @@ class ReferencePlayer(PersonalityAgent):
         self.reward_map = right_pseudo_inverse(mapping)  # eq. (14)-(15)
         n_own, n_opp = payoff.shape
         self.belief = np.zeros(n_opp)
+        self.seen = np.zeros(n_opp)  # the opponent's action counts (exact ties, eq. 10-11)
         self.action_counts = np.zeros(n_own)
         self.n_observed = 0
         self.empirical_frequency = np.zeros(n_own)
@@ -42,7 +44,7 @@ class ReferencePlayer(PersonalityAgent):
         self._refresh_strategy()
 
     def _refresh_strategy(self) -> None:
-        self.raw_strategy = self.mapping @ self.traits  # eq. (13)
+        self.raw_strategy = matvec(self.mapping, self.traits)  # eq. (13)
         self.strategy = as_distribution(self.raw_strategy)
 
     def set_traits(self, value: np.ndarray) -> None:
@@ -53,13 +55,14 @@ class ReferencePlayer(PersonalityAgent):
         self.last_action = sample_index(self.model.rng, self.strategy)
 
     def update_traits(self) -> None:
-        reward = self.reward_map @ best_response_row(self.payoff, self.belief)  # eq. (14)-(15)
+        reward = self.reward_map @ best_response_row(self.payoff, self.seen)  # eq. (14)-(15)
         self.adapt(self.model.law, reward)  # eq. (5), (16)
 
     def observe(self) -> None:
         opp = self.opponent
         self.n_observed += 1
         vertex = pure_strategy(self.belief.shape[0], opp.last_action)
+        self.seen[opp.last_action] += 1
         self.belief += (vertex - self.belief) / self.n_observed  # eq. (12)
         self.action_counts[self.last_action] += 1
         self.empirical_frequency = self.action_counts / self.n_observed
