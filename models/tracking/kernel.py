@@ -183,43 +183,64 @@ KR_SHARED_EXP = 160.0
 
 
 # ---- the O(N) neighbour sums ------------------------------------------------------------------
-@njit(cache=True, fastmath=True, error_model="numpy")
+# Each sum is two passes: the pair terms, one per robot, into work rows (a loop without a
+# reduction, which LLVM vectorises as it is), then :func:`fixed_sum` over them. No fastmath
+# (no reassociation, no fused multiply-add), so a sum has the same bits on every x86-64 CPU
+# and numba target (NUMBA_CPU_NAME=generic included), whatever the SIMD width.
+@njit(cache=True, error_model="numpy")
+def fixed_sum(a):
+    """sum(a) in four interleaved partial sums, lane j % 4, added as ((0 + 1) + (2 + 3)),
+    then the last len(a) % 4 terms in order: a fixed order on every CPU."""
+    n = a.shape[0]
+    body = n - n % 4
+    s0 = s1 = s2 = s3 = 0.0
+    for j in range(0, body, 4):
+        s0 += a[j]
+        s1 += a[j + 1]
+        s2 += a[j + 2]
+        s3 += a[j + 3]
+    total = (s0 + s1) + (s2 + s3)
+    for j in range(body, n):
+        total += a[j]
+    return total
+
+
+@njit(cache=True, error_model="numpy")
 def neighbour_gradient(near, px, py, kr, w):
     """sum_j w_j (p_j - p) with w_j = mask_j e^{-kr |p_j - p|^2}.  # eq. (38)
 
-    Times A_R / sigma_R^2 the sum is sum_j grad R_j(p). The weights are left in ``w`` for
-    :func:`cooperation_sums`. The caller has zeroed its own mask entry.
+    Times A_R / sigma_R^2 the sum is sum_j grad R_j(p). The weights are left in ``w[0]`` for
+    :func:`cooperation_sums`; ``w[1]``, ``w[2]`` are work rows. The caller has zeroed its
+    own mask entry.
     """
     xs, ys, mask = near[0], near[1], near[2]
-    gx = 0.0
-    gy = 0.0
+    weight, tx, ty = w[0], w[1], w[2]
     for j in range(xs.shape[0]):
         dx = xs[j] - px
         dy = ys[j] - py
         wj = vexp(-kr * (dx * dx + dy * dy)) * mask[j]
-        w[j] = wj
-        gx += wj * dx
-        gy += wj * dy
-    return gx, gy
+        weight[j] = wj
+        tx[j] = wj * dx
+        ty[j] = wj * dy
+    return fixed_sum(tx), fixed_sum(ty)
 
 
-@njit(cache=True, fastmath=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def cooperation_sums(near, px, py, ux, uy, kr, w):
     """E3 sums for uphill and downhill: sum_j grad R_j(p +- u) . (+-u), unscaled.
 
     With d_j = p_j - p, s_j = d_j . u and b_j = 2 kr s_j, the weight at p +- u is
-    e^{-kr |d_j -+ u|^2} = w_j e^{+-b_j} e^{-kr |u|^2} (w_j the weight at p, left in ``w``
+    e^{-kr |d_j -+ u|^2} = w_j e^{+-b_j} e^{-kr |u|^2} (w_j the weight at p, left in ``w[0]``
     by :func:`neighbour_gradient`), and grad R_j(p +- u) . (+-u) is proportional to it
     times (+-s_j - |u|^2). Returns sum_j (weight at p + u) (b_j - q) and
     -sum_j (weight at p - u) (b_j + q), q = 2 kr |u|^2; times A_R / (sigma_R^2 2 kr)
     they are the two E3 of eq. (38).
     """
     xs, ys, mask = near[0], near[1], near[2]
+    weight, up, down = w[0], w[1], w[2]
     k2 = 2.0 * kr
     uu = ux * ux + uy * uy
     q = k2 * uu
-    up = 0.0
-    down = 0.0
     if kr <= KR_SHARED_EXP:
         # the weights w_j of neighbour_gradient times e^{+-b_j}, and the common factor
         # e^{-kr |u|^2} outside the sums: one more exponential per pair. Exact while
@@ -227,20 +248,18 @@ def cooperation_sums(near, px, py, ux, uy, kr, w):
         for j in range(xs.shape[0]):
             b = k2 * ((xs[j] - px) * ux + (ys[j] - py) * uy)
             e = vexp(min(max(b, -700.0), 700.0))
-            up += w[j] * e * (b - q)
-            down += w[j] / e * (b + q)
+            up[j] = weight[j] * e * (b - q)
+            down[j] = weight[j] / e * (b + q)
         c = math.exp(-kr * uu)
-        up *= c
-        down *= c
-    else:  # sharp robot fields (sigma_R < 0.055): each weight from its own exponent
-        for j in range(xs.shape[0]):
-            dx = xs[j] - px
-            dy = ys[j] - py
-            a = -kr * (dx * dx + dy * dy + uu)
-            b = k2 * (dx * ux + dy * uy)
-            up += mask[j] * vexp(a + b) * (b - q)
-            down += mask[j] * vexp(a - b) * (b + q)
-    return up, -down
+        return fixed_sum(up) * c, -(fixed_sum(down) * c)
+    for j in range(xs.shape[0]):  # sharp robot fields (sigma_R < 0.055): own exponents
+        dx = xs[j] - px
+        dy = ys[j] - py
+        a = -kr * (dx * dx + dy * dy + uu)
+        b = k2 * (dx * ux + dy * uy)
+        up[j] = mask[j] * vexp(a + b) * (b - q)
+        down[j] = mask[j] * vexp(a - b) * (b + q)
+    return fixed_sum(up), -fixed_sum(down)
 
 
 @njit(cache=True, error_model="numpy")
@@ -503,7 +522,7 @@ def tracking_step(par, pos, near, table, flags, draws, track, track_len):
     their track (Reading.return_path). Returns (robots shot, arrived home, active).
     """
     n = pos.shape[0]
-    w = np.empty(n)
+    w = np.empty((3, n))  # work rows of the neighbour sums
     near[0, :] = pos[:, 0]  # positions set between steps are seen
     near[1, :] = pos[:, 1]
     straight = par[P_STRAIGHT] != 0.0
