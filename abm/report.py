@@ -18,6 +18,7 @@ from typing import Any
 import pandas as pd
 from tqdm.auto import tqdm
 
+from abm.atomic import save_figure, write_text_atomic
 from abm.sweep import open_executor, reuse_pool
 from abm.validation import check_choice
 
@@ -63,8 +64,10 @@ class Section:
         import matplotlib.pyplot as plt
 
         path = self.report.out_dir / f"{name}.png"
-        fig.savefig(path, dpi=110, bbox_inches="tight")
-        plt.close(fig)
+        try:
+            save_figure(fig, path, dpi=110, bbox_inches="tight")
+        finally:
+            plt.close(fig)
         self.blocks.append(f"![{caption}]({path.name})\n\n*{caption}*")
         return path
 
@@ -82,7 +85,8 @@ class Section:
 
 
 class Report:
-    """Collects sections and writes ``out_dir/report.md`` with PNGs beside it."""
+    """Collects sections and writes ``out_dir/report.md`` with PNGs beside it (each file
+    whole or not at all: abm.atomic)."""
 
     def __init__(
         self,
@@ -151,8 +155,8 @@ class Report:
             took = ", ".join(f"{name} {sec:.1f} s" for name, sec in self.timings.items())
             head.append(f"Sections took {sum(self.timings.values()):.0f} s: {took}.")
         path = self.out_dir / "report.md"
-        path.write_text("\n\n".join([*head, *(s.render() for s in self.sections)]) + "\n")
-        return path
+        text = "\n\n".join([*head, *(s.render() for s in self.sections)]) + "\n"
+        return write_text_atomic(path, text)
 
 
 def reproduce_sections(only: list[str] | None = None) -> list[tuple[str, Callable]]:
