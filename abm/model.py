@@ -6,7 +6,8 @@ from __future__ import annotations
 from typing import Any
 
 import mesa
-import numpy as np
+
+from abm.validation import check_rng
 
 
 class ScenarioModel(mesa.Model):
@@ -20,11 +21,10 @@ class ScenarioModel(mesa.Model):
     default_max_steps: int = 10_000
 
     def __init__(self, *args: Any, rng: Any = None, **kwargs: Any) -> None:
-        # Mesa hands an integer rng to random.Random, which refuses numpy integers (a seed
-        # read back from a Parquet table): every seed becomes a Python int here.
-        if isinstance(rng, np.integer):
-            rng = int(rng)
-        super().__init__(*args, rng=rng, **kwargs)
+        # Checked once for every model. Mesa hands an integer rng to random.Random, which
+        # refuses numpy integers (a seed read back from a Parquet table): check_rng makes
+        # every seed a Python int.
+        super().__init__(*args, rng=check_rng(rng), **kwargs)
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run results as one flat ``{name: scalar}`` dict (one row of a sweep)."""

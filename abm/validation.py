@@ -77,6 +77,25 @@ def check_bool(name: str, value: Any) -> bool:
     return bool(value)
 
 
+#: What every model's ``rng`` accepts (Mesa hands it to ``numpy.random.default_rng``);
+#: integers are those ``--seed`` takes and a sweep stores (a Parquet int64).
+RNG_ACCEPTED = (
+    "None, an integer in [0, 2**63 - 1], or a numpy Generator, BitGenerator or SeedSequence"
+)
+
+
+def check_rng(value: Any) -> Any:
+    """Return ``rng`` as a model hands it to Mesa (numpy integers as Python ints), or raise."""
+    if value is None or isinstance(
+        value, np.random.Generator | np.random.BitGenerator | np.random.SeedSequence
+    ):
+        return value
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_):
+        if 0 <= int(value) < 2**63:
+            return int(value)
+    raise ValueError(f"rng must be {RNG_ACCEPTED}; got {_fmt(value)}")
+
+
 def check_matrix(
     name: str,
     value: Any,
