@@ -13,6 +13,11 @@ from abm import BoltzmannRule, DriftLaw, ScenarioModel, trait_reporters
 from abm.validation import check_bool, check_int, check_number
 from models.foraging.agents import TRAIT_NAMES, Forager
 
+#: Largest sizes the model accepts (a typo must not run for days): a grid side (Mesa
+#: builds one Cell object per cell: 300 x 300 takes ~3 s), robots (each moves in Python:
+#: ~0.1 ms a step) and steps (the default swarm takes ~2.5 ms a step).
+MAX_SIDE, MAX_ROBOTS, MAX_STEPS = 500, 10_000, 100_000
+
 
 class ForagingModel(ScenarioModel):
     """Robots with traits [boldness, caution] forage on a torus grid.
@@ -25,8 +30,8 @@ class ForagingModel(ScenarioModel):
     E = [food eaten, hit_penalty if hit].
 
     Args:
-        width, height: grid size in cells.
-        n_robots: number of robots, placed on random cells.
+        width, height: grid size in cells, 3 to MAX_SIDE.
+        n_robots: number of robots, placed on random cells, at most MAX_ROBOTS.
         hazard_size: side of the central hazard square, in cells (0: no hazard).
         rich_food: food capacity of a hazard cell (safe cells hold 1).
         risk: probability that a robot on a hazard cell is hit, per step.
@@ -36,17 +41,20 @@ class ForagingModel(ScenarioModel):
         eta: learning rate (eq. 5); 0 keeps the traits fixed.
         temperature: Boltzmann temperature T of the cell choice (eq. 28, k = e).
         learn: False keeps the traits fixed (same as eta = 0).
-        n_steps: steps before the model stops.
+        n_steps: steps before the model stops, at most MAX_STEPS.
         rng: seed or numpy Generator.
     """
 
     parameter_ranges: ClassVar[dict[str, tuple]] = {
+        "width": (3, 40, 1),
+        "height": (3, 40, 1),
         "n_robots": (1, 200, 1),
         "hazard_size": (0, 20, 1),
         "rich_food": (1.0, 10.0, 0.5),
         "risk": (0.0, 1.0, 0.05),
         "eta": (0.0, 0.5, 0.01),
         "temperature": (0.05, 5.0, 0.05),
+        "n_steps": (1, 2000, 1),
     }
 
     def __init__(
@@ -68,8 +76,9 @@ class ForagingModel(ScenarioModel):
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
-        width, height = check_int("width", width, low=3), check_int("height", height, low=3)
-        self.n_robots = check_int("n_robots", n_robots, low=1)
+        width = check_int("width", width, low=3, high=MAX_SIDE)
+        height = check_int("height", height, low=3, high=MAX_SIDE)
+        self.n_robots = check_int("n_robots", n_robots, low=1, high=MAX_ROBOTS)
         size = check_int("hazard_size", hazard_size, low=0, high=min(width, height))
         self.rich_food = check_number("rich_food", rich_food, low=0)
         self.risk = check_number("risk", risk, low=0, high=1)
@@ -77,7 +86,7 @@ class ForagingModel(ScenarioModel):
         self.regrowth = check_number("regrowth", regrowth, low=0, high=1)
         self.bite = check_number("bite", bite, low=0, low_inclusive=False)
         self.learn = check_bool("learn", learn)
-        self.n_steps = check_int("n_steps", n_steps, low=1)
+        self.n_steps = check_int("n_steps", n_steps, low=1, high=MAX_STEPS)
         self.default_max_steps = self.n_steps
         self.choice = BoltzmannRule(temperature=temperature)  # eq. (28)
         self.law = DriftLaw(eta=eta, drift="reward", normalize=True)  # eq. (5), (4)

@@ -117,6 +117,8 @@ READINGS: dict[str, Reading] = {
 #: Largest swarm the model accepts: the kernel's tables take ~200 bytes per robot, but a
 #: step is O(N^2) (10,000 robots: ~0.3 s per step) and a collected step O(N^2) too.
 MAX_ROBOTS = 10_000
+#: Longest mission (steps of one second), also the longest collection period.
+MAX_SECONDS = 10**7
 #: Accepted range of every length scale (sigmas, distances, speed), so that no field
 #: constant overflows or vanishes: 1 / (2 sigma^2) and A / sigma^2 stay finite and non-zero.
 MIN_LENGTH, MAX_LENGTH = 1e-3, 1e6
@@ -211,7 +213,7 @@ class TargetTrackingModel(ScenarioModel):
             self.shot_factor = check_number("shot_factor", shot_factor, low=0, high=1)
         d_lo, d_hi = _check_range("target_distance", target_distance, positive=False)
         s_lo, s_hi = _check_range("target_sigma", target_sigma, positive=True)
-        self.max_seconds = check_int("max_seconds", max_seconds, low=1, high=10**7)
+        self.max_seconds = check_int("max_seconds", max_seconds, low=1, high=MAX_SECONDS)
         if isinstance(reading, str):
             reading = READINGS[check_choice("reading", reading, READINGS)]
         elif isinstance(reading, Mapping):
@@ -221,7 +223,7 @@ class TargetTrackingModel(ScenarioModel):
                 f"reading must be one of {sorted(READINGS)} or a Reading; got {reading!r}"
             )
         self.reading = rd = reading
-        self.collect_every = check_int("collect_every", collect_every, low=0)
+        self.collect_every = check_int("collect_every", collect_every, low=0, high=MAX_SECONDS)
         #: The adaptation law of steps 12-13 (eq. 26 or eq. 45, then eq. 44 and eq. 4), as
         #: the framework's object; the compiled step runs it (tests: against law.step).
         self.law = trait_law(rd, self.eta)

@@ -131,11 +131,26 @@ def test_standard_reporters_and_step_zero():
         ({"n_robots": 0}, "n_robots must be"),
         ({"temperature": 0}, r"temperature must be in \(0, inf\); got 0"),
         ({"hazard_size": 30}, "hazard_size must be"),
+        ({"n_steps": 10**12}, r"n_steps must be an integer in \[1, 100000\]; got 1000000000000"),
+        ({"n_robots": 10**6}, r"n_robots must be an integer in \[1, 10000\]; got 1000000"),
+        ({"width": 10**5}, r"width must be an integer in \[3, 500\]; got 100000"),
+        ({"height": 501}, r"height must be an integer in \[3, 500\]; got 501"),
     ],
 )
 def test_parameters_are_validated(params, message):
     with pytest.raises(ValueError, match=message):
         ForagingModel(**params)
+
+
+def test_the_page_sliders_of_every_size_are_bounded():
+    from abm.viz import parameter_inputs
+    from models.foraging.model import MAX_ROBOTS, MAX_SIDE, MAX_STEPS
+
+    inputs = parameter_inputs(ForagingModel)
+    top = {"width": MAX_SIDE, "height": MAX_SIDE, "n_robots": MAX_ROBOTS, "n_steps": MAX_STEPS}
+    for name, most in top.items():
+        assert 1 <= inputs[name]["max"] <= most, (name, inputs[name])
+        ForagingModel(**{"n_steps": 1, name: inputs[name]["max"]})  # the slider's end is valid
 
 
 def test_command_line_runs_the_scenario(capsys, tmp_path):
