@@ -73,6 +73,11 @@ def import_object(ref: str, what: str = "model") -> Any:
             obj = getattr(obj, part)
     except (ImportError, AttributeError) as exc:
         raise ValueError(f"cannot import the {what} {ref!r}: {exc}") from None
+    except SystemExit as exc:  # the module called sys.exit() (or exit()) while importing
+        raise ValueError(
+            f"cannot import the {what} {ref!r}: the module called sys.exit({exc.code!r}) "
+            "while being imported"
+        ) from None
     except Exception as exc:  # the module itself raised while importing
         raise ValueError(f"cannot import the {what} {ref!r}: {type(exc).__name__}: {exc}") from None
     return obj
