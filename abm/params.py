@@ -19,33 +19,34 @@ MAX_TEXT = 100_000
 MAX_VALUES = 100_000
 
 
-def parse_literal(text: str) -> Any:
+def parse_literal(text: str, option: str = "--param") -> Any:
     """A Python literal if ``text`` is one, else ``text`` itself.
 
-    Never raises anything but a one-line ValueError: text that is no literal (or one too
-    deeply nested or too large for the parser) is kept as the string it is.
+    Never raises anything but a one-line ValueError (naming ``option``, the command-line
+    option the text came from): text that is no literal (or one too deeply nested or too
+    large for the parser) is kept as the string it is.
     """
     if len(text) > MAX_TEXT:
-        raise ValueError(f"--param value is {len(text)} characters long; at most {MAX_TEXT}")
+        raise ValueError(f"{option} value is {len(text)} characters long; at most {MAX_TEXT}")
     try:
         return ast.literal_eval(text)
     except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
         return text
 
 
-def split_assignment(text: str) -> tuple[str, str]:
+def split_assignment(text: str, option: str = "--param") -> tuple[str, str]:
     """Split ``name=value``, checking that ``name`` is an identifier."""
     name, sep, value = text.partition("=")
     name = name.strip()
     if not sep or not _NAME.match(name):
-        raise ValueError(f"--param must look like name=value; got {text!r}")
+        raise ValueError(f"{option} must look like name=value; got {text!r}")
     return name, value.strip()
 
 
-def parse_param(text: str) -> tuple[str, Any]:
-    """``name=value`` -> (name, a single value) for ``abm run``."""
-    name, value = split_assignment(text)
-    return name, parse_literal(value)
+def parse_param(text: str, option: str = "--param") -> tuple[str, Any]:
+    """``name=value`` -> (name, a single value) for ``abm run`` (or ``option``)."""
+    name, value = split_assignment(text, option)
+    return name, parse_literal(value, option)
 
 
 def parse_sweep_param(text: str) -> tuple[str, list[Any]]:
@@ -74,10 +75,10 @@ def parse_sweep_param(text: str) -> tuple[str, list[Any]]:
     return name, [literal]
 
 
-def parse_params(items: list[str] | None) -> dict[str, Any]:
-    """Parse repeated ``--param`` options for a single run; later ones win."""
+def parse_params(items: list[str] | None, option: str = "--param") -> dict[str, Any]:
+    """Parse repeated ``--param`` options (or ``option``) for a single run; later ones win."""
     out: dict[str, Any] = {}
     for item in items or []:
-        name, value = parse_param(item)
+        name, value = parse_param(item, option)
         out[name] = value
     return out
