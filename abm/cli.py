@@ -1,7 +1,9 @@
 """The ``abm`` command line: run a scenario, reproduce the paper's tables and figures.
 
-Every bad input (unknown scenario, unknown parameter, a value out of range) prints one
-line naming the problem and exits with code 2, never a traceback.
+Every bad input (unknown scenario, unknown parameter, a value out of range, an output
+that cannot be written) prints one line naming the problem and exits with code 2, never a
+traceback. Exit code 1: runs failed (stored failures included, see :func:`study_exit`),
+or results could not be written (a full disk: one line).
 """
 
 from __future__ import annotations
@@ -10,10 +12,11 @@ import argparse
 import errno
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from abm.atomic import OutputError, write_atomic
 from abm.params import parse_params
 from abm.scenarios import (
     check_parameters,
@@ -22,6 +25,9 @@ from abm.scenarios import (
     resolve_model,
     scenario_names,
 )
+
+if TYPE_CHECKING:
+    from abm.sweep import SweepSummary
 
 EXIT_USAGE = 2
 EXIT_FAILED = 1
@@ -152,7 +158,7 @@ def _add_study_parsers(sub: Any) -> None:
         "error); writes OUT/runs (a sweep folder) and OUT/explore.csv, ranked.",
     )
     ex.add_argument("scenario", help="a scenario with a reading space (zero-sum, ...)")
-    ex.add_argument("--out", type=Path, required=True, help="output folder")
+    ex.add_argument("--out", type=_path, required=True, help="output folder")
     ex.add_argument("--quick", action="store_true", help="the reduced reading space")
     ex.add_argument(
         "--replications",
@@ -165,6 +171,7 @@ def _add_study_parsers(sub: Any) -> None:
         "--seed", type=_seed, default=None, help="root seed (default: the folder's, else drawn)"
     )
     ex.add_argument("--top", type=_bounded(1, 10_000), default=5, help="readings to print")
+    _add_study_options(ex, "OUT/explore.csv without a sweep in OUT/runs")
     _add_engine_options(ex)
     ex.set_defaults(func=cmd_explore)
 
@@ -199,19 +206,63 @@ def _add_study_parsers(sub: Any) -> None:
         help="a parameter held fixed for every run (repeatable)",
     )
     sa.add_argument(
-        "--metric", action="append", help="analyse only this metric (repeatable; default: all)"
+        "--metric",
+        action="append",
+        help="analyse only this metric (repeatable; default: every numeric one); checked "
+        "before any run against a one-step probe run of the first point",
     )
     sa.add_argument("--levels", type=_bounded(2, 100), default=4, help="Morris grid levels")
     sa.add_argument(
         "--replications", "-r", type=_bounded(1, MAX_REPLICATIONS), default=1,
         help="seeds per sample point (their mean is analysed)",
     )  # fmt: skip
-    sa.add_argument("--out", type=Path, required=True, help="output folder")
+    sa.add_argument("--out", type=_path, required=True, help="output folder")
     sa.add_argument(
         "--seed", type=_seed, default=None, help="root seed (default: the folder's, else drawn)"
     )
+    _add_study_options(sa, "OUT/indices.* of another analysis (OUT/problem.json)")
     _add_engine_options(sa)
     sa.set_defaults(func=cmd_sensitivity)
+
+
+def _add_study_options(p: argparse.ArgumentParser, replaced: str | None = None) -> None:
+    """The options of the failure contract every study command keeps (see study_exit),
+    and ``--overwrite`` for a command whose outputs ``replaced`` describes."""
+    p.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="run again the runs stored as failed (with the chunks that hold them)",
+    )
+    if replaced is not None:
+        p.add_argument("--overwrite", action="store_true", help=f"replace {replaced}")
+
+
+def study_exit(
+    command: str, seed: int, out: Path, run: Callable[[], tuple[SweepSummary, str]]
+) -> int:
+    """Run a study command's work under the contract every study command keeps.
+
+    ``run()`` runs the study into ``out`` (printing what it found) and returns its sweep's
+    summary and a note on what it wrote. The last line names this call's runs, the runs the folder
+    already held, and every failed run, stored ones included, with the first error; the
+    exit code is 1 while any run of the folder is failed (``--retry-failed`` runs them
+    again) or could not run, else 0. Ctrl+C says how to resume (exit 130).
+    """
+    from abm.sweep import IncompleteSweep
+
+    try:
+        summary, where = run()
+    except KeyboardInterrupt:
+        print(
+            f"abm {command}: interrupted; re-run the same command to resume (root seed {seed})",
+            file=sys.stderr,
+        )
+        return 130
+    except IncompleteSweep as exc:
+        print(f"abm {command}: {exc}; root seed {seed}; results in {out}", file=sys.stderr)
+        return EXIT_FAILED
+    print(f"abm {command}: {summary.line()}; root seed {seed}; {where}")
+    return 0 if summary.ok else EXIT_FAILED
 
 
 def _study_seed(seed: int | None, out: Path) -> int:
@@ -228,63 +279,64 @@ def _study_seed(seed: int | None, out: Path) -> int:
 
 def cmd_explore(args: argparse.Namespace) -> int:
     from abm.explore import load_spec, run_explore
-    from abm.sweep import IncompleteSweep
 
     spec = load_spec(args.scenario, quick=args.quick)
-    _check_out_folder(args.out)
+    prepare_out_folder(args.out)
     seed = _study_seed(args.seed, args.out)
-    try:
+
+    def run() -> tuple[SweepSummary, str]:
         res = run_explore(
             args.scenario, args.out, spec=spec, replications=args.replications, seed=seed,
             engine=args.engine, workers=args.workers, address=args.address,
-            progress=not args.no_progress,
+            progress=not args.no_progress, retry_failed=args.retry_failed,
+            overwrite=args.overwrite,
         )  # fmt: skip
-    except IncompleteSweep as exc:
-        print(f"abm explore: {exc}; root seed {seed}", file=sys.stderr)
-        return EXIT_FAILED
-    cols = ["rank", *spec.choices, *(c for c in res.table if c.startswith("score"))]
-    print(res.table[cols].head(args.top).to_string(index=False, float_format="{:.3g}".format))
-    print(
-        f"abm explore: {len(res.table)} readings, {res.n_runs} runs ({res.failed} failed); "
-        f"root seed {seed}; ranked table in {args.out / 'explore.csv'}"
-    )
-    return 0 if res.failed == 0 else EXIT_FAILED
+        cols = ["rank", *spec.choices, *(c for c in res.table if c.startswith("score"))]
+        print(res.table[cols].head(args.top).to_string(index=False, float_format="{:.3g}".format))
+        return res.summary, f"{len(res.table)} readings ranked in {args.out / 'explore.csv'}"
+
+    return study_exit("explore", seed, args.out, run)
 
 
 def cmd_sensitivity(args: argparse.Namespace) -> int:
     from abm.sensitivity import parse_factor, run_sensitivity
-    from abm.sweep import IncompleteSweep
 
     model_cls = resolve_model(args.scenario)
     factors = [parse_factor(p) for p in args.param]
-    fixed = parse_params(args.set)
+    fixed = parse_params(args.set, option="--set")
     check_parameters(model_cls, fixed)
     check_parameters(model_cls, {f.name.partition(".")[0]: None for f in factors})
-    _check_out_folder(args.out)
+    prepare_out_folder(args.out)
     seed = _study_seed(args.seed, args.out)
-    try:
+    analysed = False
+
+    def run() -> tuple[SweepSummary, str]:
+        nonlocal analysed
         res = run_sensitivity(
             model_cls, args.method, factors, args.out, samples=args.samples,
             replications=args.replications, seed=seed, fixed=fixed, metrics=args.metric,
             levels=args.levels, engine=args.engine, workers=args.workers,
             address=args.address, progress=not args.no_progress,
+            retry_failed=args.retry_failed, overwrite=args.overwrite, metrics_option="--metric",
         )  # fmt: skip
-    except IncompleteSweep as exc:
-        print(f"abm sensitivity: {exc}; root seed {seed}", file=sys.stderr)
-        return EXIT_FAILED
-    key = "mu_star" if res.method == "morris" else "ST"
-    for metric, d in res.indices.groupby("metric", sort=False):
-        ranked = d.sort_values(key, ascending=False)
-        shown = ", ".join(f"{r.parameter} {getattr(r, key):.3g}" for r in ranked.itertuples())
-        print(f"  {metric}: {key} {shown}")
-    if res.skipped:
-        print(f"  notes: {'; '.join(res.skipped)}")
-    print(
-        f"abm sensitivity: {res.method}, {res.n_points} points x {args.replications} seeds = "
-        f"{res.n_runs} runs ({res.failed} failed); root seed {seed}; indices in "
-        f"{args.out / 'indices.csv'}"
-    )
-    return 0 if res.failed == 0 else EXIT_FAILED
+        key = "mu_star" if res.method == "morris" else "ST"
+        for metric, d in res.indices.groupby("metric", sort=False):
+            ranked = d.sort_values(key, ascending=False)
+            shown = ", ".join(f"{r.parameter} {getattr(r, key):.3g}" for r in ranked.itertuples())
+            print(f"  {metric}: {key} {shown}")
+        if res.skipped:
+            print(f"  not analysed: {'; '.join(res.skipped)}")
+        analysed = not res.indices.empty
+        if not analysed:
+            print("abm sensitivity: no metric could be analysed (see above)", file=sys.stderr)
+        where = (
+            f"{res.method}, {res.n_points} points x {args.replications} seeds; "
+            f"indices in {args.out / 'indices.csv'}"
+        )
+        return res.summary, where
+
+    code = study_exit("sensitivity", seed, args.out, run)
+    return EXIT_FAILED if code == 0 and not analysed else code
 
 
 def _add_sweep_parser(sub: Any) -> None:
@@ -333,18 +385,14 @@ def _add_sweep_parser(sub: Any) -> None:
         help="also store the DataCollector's agent rows of every run (agents/: one row per "
         "run, collect() call and agent)",
     )
-    sw.add_argument(
-        "--retry-failed",
-        action="store_true",
-        help="run again the runs stored as failed (with the chunks that hold them)",
-    )
+    _add_study_options(sw)
     _add_engine_options(sw)
     sw.set_defaults(func=cmd_sweep)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from abm.params import parse_sweep_param
-    from abm.sweep import IncompleteSweep, Sweep, resume_seed, run_sweep
+    from abm.sweep import Sweep, resume_seed, run_sweep
 
     params: dict[str, Any] = {}
     for item in args.param or []:
@@ -363,7 +411,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         collect_steps=args.collect_steps,
         collect_agents=args.collect_agents,
     )
-    try:
+
+    def run() -> tuple[SweepSummary, str]:
         summary = run_sweep(
             sweep,
             args.out,
@@ -374,27 +423,37 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             retry_failed=args.retry_failed,
         )
-    except KeyboardInterrupt:
-        print(
-            f"abm sweep: interrupted; re-run the same command to resume (root seed {sweep.seed})",
-            file=sys.stderr,
-        )
-        return 130
-    except IncompleteSweep as exc:
-        print(f"abm sweep: {exc}; root seed {sweep.seed}; results in {args.out}", file=sys.stderr)
-        return EXIT_FAILED
-    print(f"abm sweep: {summary.line()}; root seed {sweep.seed}; results in {args.out}")
-    return 0 if summary.ok else EXIT_FAILED
+        return summary, f"results in {args.out}"
+
+    return study_exit("sweep", sweep.seed, args.out, run)
 
 
-def _check_out_folder(out: Path) -> None:
+def _check_out_folder(out: Path, option: str = "--out") -> None:
     if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {str(out)!r} is a file, not a folder")
+        raise UsageError(f"{option} {str(out)!r} is a file, not a folder")
     parent = _existing_parent(out)
     if not parent.is_dir():
-        raise UsageError(f"--out {str(out)!r}: {str(parent)!r} is a file, not a folder")
+        raise UsageError(f"{option} {str(out)!r}: {str(parent)!r} is a file, not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"--out {str(out)!r}: {str(parent)!r} is not writable")
+        raise UsageError(f"{option} {str(out)!r}: {str(parent)!r} is not writable")
+
+
+def prepare_out_folder(out: Path, option: str = "--out") -> None:
+    """Check an output folder before any work: make it and write a file in it.
+
+    Permission bits do not stop root, so the folder is really made and a temporary file
+    written (and removed): a folder that cannot be made (``/proc/x``, a path under a
+    file) or written (read-only) is refused with one line.
+    """
+    import tempfile
+
+    _check_out_folder(out, option)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{option} {str(out)!r} cannot be written: {exc.strerror}") from None
 
 
 def _existing_parent(path: Path) -> Path:
@@ -465,13 +524,10 @@ def write_collected(model: Any, out: Path, seed: int | None = None) -> list[Path
         df = df.map(lambda v: str(v) if isinstance(v, list | tuple) else v)
         if seed is not None:
             df.insert(0, "seed", seed)
-        try:
-            if path.suffix == ".parquet":
-                df.to_parquet(path)
-            else:
-                df.to_csv(path)
-        except OSError as exc:
-            raise UsageError(f"--out {str(path)!r}: {exc.strerror}") from None
+        if path.suffix == ".parquet":
+            write_atomic(path, df.to_parquet)
+        else:
+            write_atomic(path, df.to_csv)
         written.append(path)
     return written
 
@@ -479,9 +535,9 @@ def write_collected(model: Any, out: Path, seed: int | None = None) -> list[Path
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from abm.report import run_reproduce
 
-    _check_out_folder(args.out)
     if any(not name.strip() for name in args.only or []):
         raise UsageError("--only must name a report section; got an empty name")
+    prepare_out_folder(args.out)
     path = run_reproduce(args.out, quick=args.quick, only=args.only, progress=not args.no_progress)
     print(f"wrote {path}")
     return 0
@@ -609,6 +665,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away (`abm run ... | head`): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OutputError as exc:  # a full disk while writing results: one line, exit 1
+        print(f"abm: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILED
 
 
 def _one_line(exc: BaseException) -> str:

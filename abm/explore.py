@@ -23,12 +23,16 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from abm.validation import check_int
+from abm.atomic import write_atomic
+from abm.validation import check_bool, check_int
+
+if TYPE_CHECKING:
+    from abm.sweep import SweepSummary
 
 GROUP = "abm.explore"
 EXPLORE = "explore.csv"
@@ -158,11 +162,19 @@ def _slug(table: str) -> str:
 
 @dataclass
 class ExploreResult:
+    """What :func:`run_explore` wrote; ``summary`` is the sweep's (this call's runs and the
+    failures stored in the folder)."""
+
     out: Path
     spec: ExploreSpec
     table: pd.DataFrame
     n_runs: int
-    failed: int
+    summary: SweepSummary
+
+    @property
+    def failed(self) -> int:
+        """Failed runs in the folder: this call's and those stored by earlier calls."""
+        return self.summary.failed + self.summary.stored_failed
 
     @property
     def tables(self) -> list[str]:
@@ -182,15 +194,23 @@ def run_explore(
     replications: int | None = None,
     seed: int = 0,
     spec: ExploreSpec | None = None,
+    retry_failed: bool = False,
+    overwrite: bool = False,
     **run_options: Any,
 ) -> ExploreResult:
     """Run (resumably, on any sweep engine) and score a scenario's reading space.
 
-    Writes the runs under ``out/runs`` and the ranked table to ``out/explore.csv``.
-    ``run_options`` go to :func:`abm.sweep.run_sweep`.
+    Writes the runs under ``out/runs`` and the ranked table to ``out/explore.csv`` (whole
+    or not at all). ``run_options`` go to :func:`abm.sweep.run_sweep`. Failed runs are
+    stored and reported (``result.failed``, ``result.summary``) by every later call until
+    ``retry_failed=True`` runs them again. The table is recomputed from ``out/runs`` (whose
+    design the sweep checks); an ``explore.csv`` without a sweep in ``out/runs`` is only
+    replaced with ``overwrite=True``.
     """
-    from abm.sweep import Sweep, read_results, run_sweep
+    from abm.sweep import MANIFEST, Sweep, read_results, run_sweep
 
+    retry_failed = check_bool("retry_failed", retry_failed)
+    overwrite = check_bool("overwrite", overwrite)
     spec = spec or load_spec(scenario, quick=quick)
     reps = spec.replications if replications is None else replications
     reps = check_int("replications", reps, low=1, high=100_000)
@@ -199,7 +219,13 @@ def run_explore(
         spec.scenario, {}, points=pts, replications=reps, seed=seed, max_steps=spec.max_steps
     )
     out = Path(out)
-    summary = run_sweep(design, out / "runs", **run_options)
+    table_path = out / EXPLORE
+    if table_path.exists() and not (out / "runs" / MANIFEST).exists() and not overwrite:
+        raise ValueError(
+            f"out {str(out)!r} holds {EXPLORE} but no sweep in runs/ (not this explorer's); "
+            "give --overwrite (overwrite=True) to replace it, or another folder"
+        )
+    summary = run_sweep(design, out / "runs", retry_failed=retry_failed, **run_options)
     table = score(spec, read_results(out / "runs"), design.n_points)
-    table.to_csv(out / EXPLORE, index=False)
-    return ExploreResult(out, spec, table, design.n_runs, summary.failed)
+    write_atomic(table_path, lambda tmp: table.to_csv(tmp, index=False))
+    return ExploreResult(out, spec, table, design.n_runs, summary)

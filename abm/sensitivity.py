@@ -18,12 +18,16 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from abm.validation import check_choice, check_int, check_number
+from abm.atomic import save_figure, write_atomic, write_text_atomic
+from abm.validation import check_bool, check_choice, check_int, check_number
+
+if TYPE_CHECKING:
+    from abm.sweep import SweepSummary
 
 METHODS = ("morris", "sobol")
 #: Columns of ``indices.csv`` after ``parameter`` and ``metric``, per method.
@@ -32,6 +36,7 @@ INDEX_COLUMNS = {
     "sobol": ("S1", "S1_conf", "ST", "ST_conf"),
 }
 INDICES = "indices.csv"
+FIGURE = "indices.png"
 PROBLEM = "problem.json"
 
 
@@ -173,6 +178,9 @@ def analyze(
         xm = x
         if not np.all(np.isfinite(y)):
             bad = int((~np.isfinite(y)).sum())
+            if bad == len(y):
+                skipped.append(f"{metric} (undefined at every point: not analysed)")
+                continue
             if method != "morris":
                 skipped.append(f"{metric} (undefined at {bad} points)")
                 continue
@@ -212,7 +220,8 @@ def analyze(
 
 @dataclass
 class SensitivityResult:
-    """What :func:`run_sensitivity` wrote: the indices, and where."""
+    """What :func:`run_sensitivity` wrote: the indices, and where; ``summary`` is the
+    sweep's (this call's runs and the failures stored in the folder)."""
 
     out: Path
     method: str
@@ -220,11 +229,16 @@ class SensitivityResult:
     skipped: list[str]
     n_points: int
     n_runs: int
-    failed: int
+    summary: SweepSummary
+
+    @property
+    def failed(self) -> int:
+        """Failed runs in the folder: this call's and those stored by earlier calls."""
+        return self.summary.failed + self.summary.stored_failed
 
     @property
     def figure(self) -> Path:
-        return self.out / "indices.png"
+        return self.out / FIGURE
 
     def dominant(self, metric: str) -> str | None:
         """The factor with the largest main index (mu_star or ST) for ``metric``."""
@@ -247,20 +261,32 @@ def run_sensitivity(
     levels: int = 4,
     collect_steps: bool = False,
     derive: Callable[[Path], pd.DataFrame] | None = None,
+    retry_failed: bool = False,
+    overwrite: bool = False,
+    metrics_option: str = "metrics",
     **run_options: Any,
 ) -> SensitivityResult:
     """Sample, run (resumably, on any sweep engine), analyse; write ``indices.csv`` and a figure.
 
     ``run_options`` go to :func:`abm.sweep.run_sweep` (engine, workers, address, progress).
-    ``metrics`` limits the outputs (default: every numeric metric the runs return).
-    ``collect_steps`` stores each run's DataCollector rows, and ``derive`` (the runs folder
-    -> the results table with more columns, e.g. cohesion read at one step) makes outputs
-    of them.
+    ``metrics`` limits the outputs (default: every numeric metric the runs return); the
+    names are checked before any run (:func:`check_metrics`; its messages name the
+    argument ``metrics_option``, ``--metric`` on the command line). ``collect_steps`` stores
+    each run's DataCollector rows, and ``derive`` (the runs folder -> the results table
+    with more columns, e.g. cohesion read at one step) makes outputs of them.
+
+    Failed runs are stored and reported (``result.failed``, ``result.summary``) by every
+    later call until ``retry_failed=True`` runs them again. ``out/indices.*`` are
+    recomputed when ``out/problem.json`` records this same analysis (its runs are then
+    this design's: the sweep checks ``out/runs``); indices of another analysis are only
+    replaced with ``overwrite=True``. Every file is written whole or not at all.
     """
     from abm.sweep import Sweep, read_results, run_sweep
 
     seed = check_int("seed", seed, low=0)
     replications = check_int("replications", replications, low=1, high=10_000)
+    retry_failed = check_bool("retry_failed", retry_failed)
+    overwrite = check_bool("overwrite", overwrite)
     out = Path(out)
     x = sample(method, factors, samples, seed=seed, levels=levels)
     factors = typed_factors(_model_class(model), factors)
@@ -274,38 +300,144 @@ def run_sensitivity(
         seed=seed,
         collect_steps=collect_steps,
     )
-    summary = run_sweep(design, out / "runs", **run_options)
+    metrics = check_metrics(
+        design.model_cls, metrics, design.point(0), derived=derive is not None,
+        option=metrics_option,
+    )  # fmt: skip
+    analysis = {
+        "method": method,
+        "factors": [f.__dict__ for f in factors],
+        "samples": samples,
+        "levels": levels,
+        "replications": replications,
+        "seed": seed,
+        "metrics": metrics,
+    }
+    check_indices_folder(out, analysis, overwrite=overwrite)
+    summary = run_sweep(design, out / "runs", retry_failed=retry_failed, **run_options)
     runs = read_results(out / "runs") if derive is None else derive(out / "runs")
     ok = runs[runs.status == "ok"].copy()
     ok["point"] = ok.run_id % design.n_points
     outputs = _point_means(ok, design.n_points, metrics, exclude=_bookkeeping(design))
     indices, skipped = analyze(method, factors, x, outputs, seed=seed, levels=levels)
     out.mkdir(parents=True, exist_ok=True)
-    indices.to_csv(out / INDICES, index=False)
-    (out / PROBLEM).write_text(
-        json.dumps(
-            {
-                "method": method,
-                "factors": [f.__dict__ for f in factors],
-                "samples": samples,
-                "levels": levels,
-                "replications": replications,
-                "seed": seed,
-                "skipped": skipped,
-            },
-            indent=2,
-        )
-        + "\n"
-    )
-    result = SensitivityResult(
-        out, method, indices, skipped, design.n_points, design.n_runs, summary.failed
-    )
+    write_atomic(out / INDICES, lambda tmp: indices.to_csv(tmp, index=False))
     import matplotlib.pyplot as plt
 
     fig = indices_figure(indices, method)
-    fig.savefig(result.figure, dpi=110)
-    plt.close(fig)
-    return result
+    try:
+        save_figure(fig, out / FIGURE, dpi=110)
+    finally:
+        plt.close(fig)
+    # last: a problem.json that matches means indices.csv and indices.png are this analysis'
+    text = json.dumps({**analysis, "skipped": skipped}, indent=2) + "\n"
+    write_text_atomic(out / PROBLEM, text)
+    return SensitivityResult(out, method, indices, skipped, design.n_points, design.n_runs, summary)
+
+
+def check_indices_folder(out: Path, analysis: Mapping[str, Any], *, overwrite: bool) -> None:
+    """Refuse to replace ``out``'s indices of another analysis (unless ``overwrite``).
+
+    The indices of this same analysis (``problem.json`` records it) are recomputed from
+    ``out/runs``, which the sweep checks holds this design.
+    """
+    found = [name for name in (INDICES, FIGURE, PROBLEM) if (out / name).exists()]
+    if not found or overwrite:
+        return
+    try:
+        stored = json.loads((out / PROBLEM).read_text())
+    except (OSError, ValueError):
+        stored = None
+    if isinstance(stored, dict):
+        stored.pop("skipped", None)
+        stored.setdefault("metrics", None)  # written before metrics were recorded
+    if stored == json.loads(json.dumps(dict(analysis))):
+        return
+    if not isinstance(stored, dict):
+        why = f"{PROBLEM} is missing or unreadable"
+    else:
+        keys = sorted(k for k in {*stored, *analysis} if stored.get(k) != analysis.get(k))
+        why = "another analysis: " + ", ".join(
+            f"{k} {stored.get(k)!r} there, {analysis.get(k)!r} now" for k in keys
+        )
+    raise ValueError(
+        f"out {str(out)!r} holds {found[0]} of {why}; give --overwrite (overwrite=True) to "
+        "replace it, or another folder"
+    )
+
+
+def check_metrics(
+    model_cls: type,
+    metrics: Sequence[str] | None,
+    point: Mapping[str, Any],
+    *,
+    derived: bool = False,
+    option: str = "metrics",
+) -> list[str] | None:
+    """The metric names to analyse, checked before any run (``None``: every numeric one).
+
+    A name must not be a column the sweep keeps for every run (:data:`BOOKKEEPING`) or a
+    model parameter. The model's metrics are known from a probe: the model built at the
+    first design ``point`` and run for one step (its ``metrics()`` keys, named as the
+    sweep stores them); a name that is not among them, or whose value is not a number, is
+    refused. If the probe itself fails, or ``derived`` columns are added after the runs,
+    unknown names are refused after the runs instead.
+    """
+    if metrics is None:
+        return None
+    if isinstance(metrics, str) or not all(isinstance(m, str) for m in metrics):
+        raise ValueError(f"{option} must be a list of metric names; got {metrics!r}")
+    from abm.scenarios import model_parameters
+
+    params = model_parameters(model_cls)
+    probe = _probe_metrics(model_cls, point)
+    names = list(dict.fromkeys(metrics))
+    for name in names:
+        if name in (*BOOKKEEPING, "point"):
+            raise ValueError(
+                f"{option} {name!r} is a column the sweep keeps for every run "
+                f"({', '.join(BOOKKEEPING)}), not a metric"
+            )
+        if name in params:
+            stored = (
+                f"; its metric {name!r} is stored as 'metric_{name}'"
+                if (probe is not None and f"metric_{name}" in probe)
+                else ""
+            )
+            raise ValueError(
+                f"{option} {name!r} is a parameter of {model_cls.__name__}, not a metric{stored}"
+            )
+        if probe is None or (derived and name not in probe):
+            continue
+        numeric = [k for k, v in probe.items() if _is_number(v)]
+        if name not in probe:
+            raise ValueError(
+                f"{option} {name!r} is not a metric of {model_cls.__name__}; its numeric "
+                f"metrics: {', '.join(numeric)}"
+            )
+        if not _is_number(probe[name]):
+            raise ValueError(
+                f"{option} {name!r} is not numeric ({model_cls.__name__} gives "
+                f"{type(probe[name]).__name__} values); its numeric metrics: {', '.join(numeric)}"
+            )
+    return names
+
+
+def _probe_metrics(model_cls: type, point: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The metrics (named as the sweep stores them) of one step of ``point``; None if that fails."""
+    from abm.sweep import Run, execute
+
+    row, _ = execute(model_cls, Run(0, 0, 0, dict(point)), max_steps=1)
+    if row["status"] != "ok":
+        return None
+    skip = {*BOOKKEEPING, *point}
+    return {k: v for k, v in row.items() if k not in skip}
+
+
+def _is_number(value: Any) -> bool:
+    import numbers
+
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
 
 
 def _model_class(model: type | str) -> type:
@@ -336,9 +468,10 @@ def _point_means(
     ]
     if metrics is not None:
         unknown = [m for m in metrics if m not in ok.columns]
-        if unknown:
+        if unknown and len(ok):  # (checked before the runs unless the model's probe failed)
             raise ValueError(f"metrics {unknown} are not among the run's metrics {numeric}")
         numeric = list(metrics)
+        ok = ok.reindex(columns=[*ok.columns, *unknown])  # no run ok: undefined (NaN)
     means = ok.groupby("point")[numeric].mean()
     return means.reindex(range(n_points))  # a point with no ok run is undefined (NaN)
 

@@ -13,7 +13,8 @@ class LinearModel(ScenarioModel):
     """One step; ``y = 4 a + b`` (+ ``noise`` times a standard normal draw), ``z = a * b``.
 
     ``settings`` is a dict-valued parameter whose field ``c`` adds ``c`` to ``y``; ``k`` is
-    an integer parameter that only reports whether it was given an int.
+    an integer parameter that only reports whether it was given an int; ``label`` is a
+    metric that is not a number.
     """
 
     def __init__(self, *, a=0.5, b=0.5, noise=0.0, settings=None, k=1, rng=None):
@@ -34,6 +35,7 @@ class LinearModel(ScenarioModel):
             "z": self.a * self.b,
             "constant": 1.0,
             "k_is_int": float(isinstance(self.k, int)),
+            "label": "linear",  # not a number: never analysed
         }
 
 

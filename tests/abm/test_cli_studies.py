@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import json
+from pathlib import Path
+
 import pandas as pd
+import pytest
 from explore_models import LinearModel  # noqa: F401  (importable by the engine)
 
 from abm.cli import main
@@ -21,7 +26,7 @@ def test_explore_zero_sum_writes_a_ranked_table_and_resumes(tmp_path, capsys):
     # classic fictitious play (eta = 1) is closer to Table 3 than the stated eta = 0.1
     assert table.iloc[0]["eta"] == 1.0
     assert main([*args[:-1], "--no-progress"]) == 0  # resumes: nothing to run
-    assert "8 readings, 8 runs (0 failed)" in capsys.readouterr().out
+    assert "0 run(s) done, 8 already stored, 8 in the sweep; 0 failed" in capsys.readouterr().out
 
 
 def test_sensitivity_from_the_command_line(tmp_path, capsys):
@@ -71,3 +76,205 @@ def test_the_readme_explore_script_runs_as_pasted(tmp_path):
     idx = pd.read_csv(tmp_path / "results" / "sa-tracking-py" / "indices.csv")
     assert set(idx.parameter) == {"eta", "shot_factor"}
     assert "mu_star" in proc.stdout
+    # no metric is undefined at every point: the cohesion measures too (collect_every > 0)
+    problem = json.loads((tmp_path / "results" / "sa-tracking-py" / "problem.json").read_text())
+    assert not [n for n in problem["skipped"] if "undefined at every" in n], problem["skipped"]
+    assert {"nn_distance_mean", "spread_mean"} <= set(idx.metric)
+
+
+# ------------------------------------------------------------------ stored failures
+
+
+def _toy_study(command: str, out, flag) -> list[str]:
+    """A study of sweep_models:ToyModel whose runs with x == 2 fail while ``flag`` exists."""
+    common = ["--seed", "1", "--out", str(out), "--engine", "serial", "--no-progress"]
+    if command == "sensitivity":
+        return ["sensitivity", "sweep_models:ToyModel", "--method", "morris", "-p", "x=0:3",
+                "-p", "n_agents=1:3", "--set", f"fail_flag={str(flag)!r}", "--samples", "4",
+                *common]  # fmt: skip
+    return ["explore", "toy", *common]
+
+
+def _toy_spec(flag):
+    from abm.explore import ExploreSpec, Target
+
+    return ExploreSpec(
+        scenario="sweep_models:ToyModel",
+        choices={"x": [0, 1, 2, 3]},
+        to_params=dict,
+        targets=[Target("T", "total", "total", 0.0, 1.0)],
+        fixed={"fail_flag": str(flag)},
+        replications=2,
+    )
+
+
+@pytest.mark.parametrize("command", ["sensitivity", "explore"])
+def test_stored_failures_are_reported_on_every_rerun_until_retried(
+    tmp_path, capsys, monkeypatch, command
+):
+    import abm.explore
+
+    flag = tmp_path / "fail"
+    flag.touch()
+    monkeypatch.setattr(abm.explore, "load_spec", lambda name, quick=False: _toy_spec(flag))
+    args = _toy_study(command, tmp_path / "out", flag)
+    assert main(args) == 1
+    first = capsys.readouterr().out
+    assert " failed (first: run " in first and "toy failure while the flag exists" in first
+    assert main(args) == 1  # nothing runs, but the folder holds failures
+    again = capsys.readouterr().out.splitlines()[-1]
+    assert again.startswith(f"abm {command}: 0 run(s) done, ")
+    assert "stored as failed (--retry-failed runs them again)" in again
+    assert "(first: run " in again and "toy failure while the flag exists" in again
+    flag.unlink()  # the cause is fixed
+    assert main([*args, "--retry-failed"]) == 0
+    assert "failed run(s) retried" in capsys.readouterr().out
+    assert main(args) == 0
+
+
+def test_the_python_calls_count_stored_failures_and_retry_them(tmp_path):
+    from abm.explore import run_explore
+    from abm.sensitivity import Factor, run_sensitivity
+
+    flag = tmp_path / "fail"
+    flag.touch()
+    fs = [Factor("x", 0, 3), Factor("n_agents", 1, 3)]
+    kw = {"samples": 4, "seed": 1, "fixed": {"fail_flag": str(flag)}, "engine": "serial",
+          "progress": False}  # fmt: skip
+    sa = lambda **more: run_sensitivity(  # noqa: E731
+        "sweep_models:ToyModel", "morris", fs, tmp_path / "sa", **kw, **more
+    )
+    ex = lambda **more: run_explore(  # noqa: E731
+        "", tmp_path / "ex", spec=_toy_spec(flag), engine="serial", progress=False, **more
+    )
+    for study in (sa, ex):
+        first = study().failed
+        assert first > 0
+        second = study()
+        assert second.failed == first and second.summary.ran == 0
+        assert "toy failure" in second.summary.first_error
+    flag.unlink()
+    for study in (sa, ex):
+        assert study(retry_failed=True).failed == 0
+        assert study().summary.ok
+
+
+# ------------------------------------------------------------------ checked before any run
+
+
+@pytest.mark.parametrize(
+    ("metric", "message"),
+    [
+        ("status", "'status' is a column the sweep keeps for every run"),
+        ("seed", "'seed' is a column the sweep keeps for every run"),
+        ("wall_time", "'wall_time' is a column the sweep keeps"),
+        ("x", "'x' is a parameter of ToyModel, not a metric"),
+        (
+            "n_agents",
+            "'n_agents' is a parameter of ToyModel, not a metric; its metric "
+            "'n_agents' is stored as 'metric_n_agents'",
+        ),
+        ("nosuch", "'nosuch' is not a metric of ToyModel; its numeric metrics: total, "),
+    ],
+)
+def test_metric_names_are_checked_before_any_run(tmp_path, capsys, metric, message):
+    out = tmp_path / "sa"
+    args = ["sensitivity", "sweep_models:ToyModel", "--method", "morris", "-p", "x=0:3",
+            "-p", "n_steps=1:3", "--samples", "4", "--metric", metric, "--out", str(out),
+            "--engine", "serial", "--no-progress"]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--metric {message}" in err, err
+    assert not (out / "runs").exists()  # nothing ran
+
+
+def test_a_non_numeric_metric_is_refused_before_any_run(tmp_path, capsys):
+    out = tmp_path / "sa"
+    args = ["sensitivity", "explore_models:LinearModel", "--method", "morris", "-p", "a=0:1",
+            "-p", "b=0:1", "--samples", "4", "--metric", "label", "--out", str(out),
+            "--engine", "serial", "--no-progress"]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--metric 'label' is not numeric" in err, err
+    assert not (out / "runs").exists()
+
+
+@pytest.mark.parametrize("command", ["explore", "sensitivity"])
+def test_an_empty_out_is_refused(tmp_path, capsys, command):
+    args = {
+        "explore": ["explore", "zero-sum", "--quick", "--out", ""],
+        "sensitivity": ["sensitivity", "zero-sum", "--method", "morris", "-p", "eta=0.1:1",
+                        "-p", "n_iterations=10:100", "--samples", "4", "--out", ""],
+    }[command]  # fmt: skip
+    with contextlib.chdir(tmp_path):
+        assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--out: must be a path; got ''" in err, err
+    assert not list(tmp_path.iterdir())  # nothing written into the working directory
+
+
+def test_set_errors_name_set(tmp_path, capsys):
+    args = ["sensitivity", "zero-sum", "--method", "morris", "-p", "eta=0.1:1",
+            "-p", "n_iterations=10:100", "--samples", "4", "--set", "=3",
+            "--out", str(tmp_path / "sa")]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--set must look like name=value; got '=3'" in err, err
+
+
+# ------------------------------------------------------------------ outputs
+
+
+def _linear(out, *more: str) -> list[str]:
+    return ["sensitivity", "explore_models:LinearModel", "--method", "morris", "-p", "a=0:1",
+            "-p", "b=0:1", "--samples", "4", "--seed", "1", "--out", str(out), "--engine",
+            "serial", "--no-progress", *more]  # fmt: skip
+
+
+def test_indices_of_another_analysis_are_replaced_only_with_overwrite(tmp_path, capsys):
+    out = tmp_path / "sa"
+    assert main(_linear(out)) == 0
+    before = (out / "indices.csv").read_text()
+    assert main(_linear(out)) == 0  # the same analysis: recomputed from the stored runs
+    assert (out / "indices.csv").read_text() == before
+    capsys.readouterr()
+    assert main(_linear(out, "--metric", "y")) == 2  # another analysis of the same runs
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "holds indices.csv of another analysis: metrics None" in err
+    assert "--overwrite" in err and (out / "indices.csv").read_text() == before
+    assert main(_linear(out, "--metric", "y", "--overwrite")) == 0
+    assert set(pd.read_csv(out / "indices.csv").metric) == {"y"}
+    (out / "problem.json").unlink()  # indices.csv of unknown origin
+    assert main(_linear(out, "--metric", "y")) == 2
+    assert "problem.json is missing or unreadable" in capsys.readouterr().err
+
+
+def test_a_full_disk_while_writing_indices_is_one_line_and_keeps_the_old_files(
+    tmp_path, capsys, monkeypatch
+):
+    import errno
+
+    from matplotlib.figure import Figure
+
+    out = tmp_path / "sa"
+    assert main(_linear(out)) == 0
+    old = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    capsys.readouterr()
+
+    def full(self, fname, **kw):
+        Path(fname).write_bytes(b"half a png")  # the disk fills up midway
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Figure, "savefig", full)
+    assert main(_linear(out)) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "indices.png" in err and "No space left on device" in err, err
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == old  # no .tmp
+
+
+def test_no_metric_left_to_analyse_exits_1_and_says_so(tmp_path, capsys):
+    assert main(_linear(tmp_path / "sa", "--metric", "constant")) == 1
+    captured = capsys.readouterr()
+    assert "not analysed: constant (constant)" in captured.out
+    assert "no metric could be analysed" in captured.err

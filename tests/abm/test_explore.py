@@ -114,3 +114,16 @@ def test_scenario_specs_load_and_name_metrics_the_models_return():
         assert pts
     with pytest.raises(ValueError, match="scenario must be one of"):
         load_spec("nope")
+
+
+def test_an_explore_csv_without_runs_is_replaced_only_with_overwrite(tmp_path):
+    out = tmp_path / "ex"
+    out.mkdir()
+    (out / "explore.csv").write_text("someone's table\n")
+    with pytest.raises(ValueError, match="holds explore.csv but no sweep in runs/"):
+        run_explore("unused", out, spec=spec(), engine="serial", progress=False)
+    assert (out / "explore.csv").read_text() == "someone's table\n"
+    res = run_explore("unused", out, spec=spec(), engine="serial", progress=False, overwrite=True)
+    assert len(pd.read_csv(out / "explore.csv")) == len(res.table) == 3
+    again = run_explore("unused", out, spec=spec(), engine="serial", progress=False)
+    pd.testing.assert_frame_equal(again.table, res.table)  # the same runs: recomputed

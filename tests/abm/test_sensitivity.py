@@ -113,3 +113,13 @@ def test_morris_uses_the_trajectories_where_a_metric_is_defined():
     sy[0] = np.nan
     idx, notes = analyze("sobol", fs, sobol_x, pd.DataFrame({"y": sy}), seed=2)
     assert idx.empty and notes == ["y (undefined at 1 points)"]
+
+
+def test_a_metric_undefined_at_every_point_is_named_not_analysed():
+    fs = [Factor("a", 0, 1), Factor("b", 0, 1)]
+    for method, xs in (("morris", sample("morris", fs, 4, seed=1)),
+                       ("sobol", sample("sobol", fs, 4, seed=1))):  # fmt: skip
+        y = pd.DataFrame({"y": 4 * xs[:, 0] + xs[:, 1], "gone": np.full(len(xs), np.nan)})
+        idx, notes = analyze(method, fs, xs, y, seed=1)
+        assert set(idx.metric) == {"y"} and idx.notna().all().all()
+        assert notes == ["gone (undefined at every point: not analysed)"]
