@@ -1,5 +1,6 @@
 """The `abm` command line: runs, data files, one-line errors with exit code 2."""
 
+import os
 import re
 import shutil
 import subprocess
@@ -221,3 +222,130 @@ def test_a_closed_pipe_ends_quietly():
     err = proc.stderr.read()
     assert proc.wait(timeout=120) == 0
     assert "Traceback" not in err and "BrokenPipe" not in err, err
+
+
+# ------------------------------------------------------------------------- every size bounded
+
+
+@pytest.mark.parametrize(
+    ("scenario", "param", "message"),
+    [
+        ("foraging", "n_steps=1e12", "n_steps must be an integer in [1, 100000]"),
+        ("foraging", "n_robots=1e6", "n_robots must be an integer in [1, 10000]"),
+        ("foraging", "width=1e5", "width must be an integer in [3, 500]"),
+        ("foraging", "height=1e5", "height must be an integer in [3, 500]"),
+        ("foraging", "hazard_size=1e5", "hazard_size must be an integer in [0, 20]"),
+        ("tracking", "n_robots=1e6", "n_robots must be an integer in [1, 10000]"),
+        ("tracking", "max_seconds=1e12", "max_seconds must be an integer in [1, 10000000]"),
+        ("tracking", "collect_every=1e12", "collect_every must be an integer in [0, 10000000]"),
+        ("leaving-room", "n_games=1e12", "n_games must be an integer in [1, 1000000]"),
+        ("leaving-room", "max_seconds=1e12", "max_seconds must be an integer in [1, 1000000]"),
+        ("zero-sum", "n_iterations=1e12", "n_iterations must be an integer in [1, 100000000]"),
+        ("zero-sum", "collect_every=1e12", "collect_every must be an integer in [1, 100000000]"),
+    ],
+)
+def test_every_size_of_every_model_has_an_upper_bound(capsys, scenario, param, message):
+    start = time.perf_counter()
+    assert main(["run", scenario, "-p", param, "--seed", "1"]) == 2
+    assert time.perf_counter() - start < 10  # refused, not run
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+
+
+# ------------------------------------------------------------------------- rng, once for all
+
+
+@pytest.mark.parametrize("scenario", ["zero-sum", "leaving-room", "tracking", "foraging"])
+@pytest.mark.parametrize("rng", ["abc", 1.5, -1, 2**63, True, [1, 2]])
+def test_every_model_refuses_a_bad_rng_in_one_line(scenario, rng):
+    from abm.scenarios import load_scenario
+
+    with pytest.raises(ValueError) as info:
+        load_scenario(scenario)(rng=rng)
+    text = str(info.value)
+    assert "\n" not in text and text.startswith("rng must be None, an integer in [0, 2**63 - 1]")
+    assert text.endswith(f"; got {rng!r}")
+
+
+@pytest.mark.parametrize(
+    "rng", [None, 0, 2**63 - 1, "numpy-int", "generator", "bit-generator", "seed-sequence"]
+)
+def test_models_take_every_rng_they_took_before(rng):
+    import numpy as np
+
+    from models.zero_sum import ZeroSumGameModel
+
+    value = {
+        "numpy-int": np.int64(7),
+        "generator": np.random.default_rng(7),
+        "bit-generator": np.random.PCG64(7),
+        "seed-sequence": np.random.SeedSequence(7),
+    }.get(rng, rng)
+    model = ZeroSumGameModel(n_iterations=5, rng=value)
+    assert model.run()["exploitability"] >= 0
+    if rng == "numpy-int":  # the same run as the Python int
+        assert model.metrics() == ZeroSumGameModel(n_iterations=5, rng=7).run()
+
+
+# ------------------------------------------------------------------------- a user's module
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("import sys\nsys.exit(0)\n", "the module called sys.exit(0) while being imported"),
+        ("raise SystemExit('bye')\n", "the module called sys.exit('bye') while being imported"),
+        ("exit()\n", "the module called sys.exit(None) while being imported"),
+        ("1 / 0\n", "ZeroDivisionError: division by zero"),
+    ],
+)
+@pytest.mark.parametrize("command", ["run", "sweep", "sensitivity"])
+def test_a_module_that_exits_or_raises_on_import_is_one_line_and_exit_2(
+    tmp_path, monkeypatch, capsys, body, message, command
+):
+    name = f"leaves_{command}_{abs(hash(body))}"
+    (tmp_path / f"{name}.py").write_text(body)
+    monkeypatch.chdir(tmp_path)
+    argv = {
+        "run": ["run", f"{name}:M"],
+        "sweep": ["sweep", f"{name}:M", "--out", "o", "--engine", "serial"],
+        "sensitivity": ["sensitivity", f"{name}:M", "--method", "morris", "-p", "a=0:1",
+                        "-p", "b=0:1", "--samples", "4", "--out", "o"],
+    }[command]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"cannot import the model '{name}:M'" in err
+    assert message in err, err
+    assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------------------------------- reproduce --out
+
+
+@pytest.mark.parametrize(
+    ("target", "message"),
+    [
+        ("/proc/abm-report", "cannot be written: No such file or directory"),
+        ("{tmp}/file.txt", "is a file, not a folder"),
+        ("{tmp}/file.txt/sub", "is a file, not a folder"),
+    ],
+)
+def test_reproduce_refuses_an_out_it_cannot_write_in_one_line(tmp_path, capsys, target, message):
+    (tmp_path / "file.txt").write_text("x\n")
+    out = target.replace("{tmp}", str(tmp_path))
+    assert main(["reproduce", "--out", out, "--only", "zero-sum", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--out '{out}'" in err and message in err, err
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="permission bits do not stop root")
+def test_reproduce_refuses_a_read_only_out(tmp_path, capsys):
+    out = tmp_path / "ro"
+    out.mkdir()
+    out.chmod(0o555)
+    try:
+        assert main(["reproduce", "--out", str(out), "--only", "zero-sum"]) == 2
+    finally:
+        out.chmod(0o755)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot be written" in err, err
