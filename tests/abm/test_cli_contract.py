@@ -1,6 +1,7 @@
 """The command line's contract, whatever is typed: exit code 0, 1 or 2, one line for bad
 input, never a traceback, always ending. Hypothesis generates argument lists for every
-subcommand (run in-process, under a time limit); a few cases run as real processes."""
+subcommand, the study commands (explore, sensitivity) included (run in-process, under a
+time limit); a few cases run as real processes."""
 
 from __future__ import annotations
 
@@ -45,7 +46,20 @@ OPTIONS = {
     "viz": ["--port", "--host"],
     "reproduce": ["--out", "--only"],
     "list": [],
+    "explore": ["--seed", "--out", "-r", "--top", "--engine", "--workers", "--retry-failed",
+                "--overwrite"],
+    "sensitivity": ["-p", "--set", "--set", "--metric", "--metric", "--levels", "--seed",
+                    "--out", "-r", "--engine", "--workers", "--retry-failed", "--overwrite"],
 }  # fmt: skip
+#: The study commands' own values: factors (NAME=LOW:HIGH), fixed values, metrics. None
+#: of them makes a run long (the toy model's n_steps has no upper bound of its own).
+FACTORS = ["x=0:3", "n_agents=1:3", "n_steps=1:3", "x=3:0", "x=a:b", "x=0:nan", "x", "=0:1",
+           "bogus=0:1", "seed=0:1", "x.y=0:1", "x=-1e308:1e308", "n_agents=0:2",
+           "a.b.c=0:1"]  # fmt: skip
+SETS = ["x=1", "n_steps=2", "n_steps=0", "n_agents=2.5", "fail_on=1", "bogus=1", "rng=3",
+        "=", "x", "x=[[[", "x=\x00", "fail_on=[1]"]  # fmt: skip
+METRICS = ["total", "uniform", "metric_n_agents", "status", "seed", "x", "nosuch", ""]
+STUDY_SCENARIOS = [TOY, "zero-sum", "no-such", "no_module:X", ":", ""]
 
 
 @st.composite
@@ -56,13 +70,29 @@ def argv(draw, tmp: Path) -> list[str]:
     args = [command] if command else []
     if command in ("run", "sweep", "viz") and draw(st.integers(0, 9)):
         args.append(draw(pick(SCENARIOS)))
-    if command == "sweep" and draw(st.integers(0, 9)):
+    if command in ("explore", "sensitivity") and draw(st.integers(0, 9)):
+        good = "zero-sum" if command == "explore" else TOY
+        args.append(draw(pick([good, good, good, *STUDY_SCENARIOS])))
+    if command in ("sweep", "explore", "sensitivity") and draw(st.integers(0, 9)):
         args += ["--out", _out(tmp, draw(pick(["dir", "s1", "s2", "s2", *OUTS])))]
+    if command == "sensitivity":  # the required options, mostly good
+        if draw(st.integers(0, 9)):
+            args += ["--method", draw(pick(["morris", "morris", "sobol", "fast", ""]))]
+        if draw(st.integers(0, 2)):
+            args += ["-p", "x=0:3", "-p", "n_agents=1:3"]
+        for _ in range(draw(st.integers(0, 2))):
+            args += ["-p", draw(pick(FACTORS))]
+        if draw(st.integers(0, 9)):
+            args += ["--samples", draw(pick(["2", "4", "2", "4", "3", "1", "0", "1e9", "x"]))]
     names = OPTIONS.get(command, []) + ["--bogus", "--help"] * (draw(st.integers(0, 9)) == 0)
     for _ in range(draw(st.integers(0, 4)) if names else 0):
         option = draw(pick(names))
         value = {
-            "-p": pick(PARAMS),
+            "-p": pick(FACTORS if command == "sensitivity" else PARAMS),
+            "--set": pick(SETS),
+            "--metric": pick(METRICS),
+            "--levels": pick(["2", "4", "1", "101", "x"]),
+            "--top": pick(["1", "0", "x"]),
             "--seed": pick(SEEDS),
             "--out": pick(OUTS).map(lambda n: _out(tmp, n)),
             "-r": pick(["0", "1", "2", "1e9", "-3"]),
@@ -83,6 +113,10 @@ def argv(draw, tmp: Path) -> list[str]:
         args += ["--dry-run"]
     elif command == "reproduce":
         args += ["--only", "nosuch"]
+    elif command == "explore":
+        args += ["--quick", "-r", "1", "--engine", "serial", "--no-progress"]
+    elif command == "sensitivity":
+        args += ["--engine", "serial", "--no-progress"]
     return args
 
 
@@ -152,6 +186,41 @@ def abm(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
         ["run", TOY, "--out", "{tmp}", "--steps", "2"],
         ["run", TOY, "--out", "{tmp}/f.csv/x.csv"],
         ["viz", "zero-sum", "--port", "x"],
+        ["reproduce", "--out", "/proc/abm-out", "--only", "zero-sum"],
+        ["reproduce", "--out", "{tmp}/f.csv/x", "--only", "zero-sum"],
+        ["explore", "zero-sum", "--quick", "--out", ""],
+        [
+            "sensitivity",
+            TOY,
+            "--method",
+            "morris",
+            "-p",
+            "x=0:3",
+            "-p",
+            "n_agents=1:3",
+            "--samples",
+            "2",
+            "--metric",
+            "status",
+            "--out",
+            "{tmp}/sa",
+        ],
+        [
+            "sensitivity",
+            TOY,
+            "--method",
+            "morris",
+            "-p",
+            "x=0:3",
+            "-p",
+            "n_agents=1:3",
+            "--samples",
+            "2",
+            "--set",
+            "x",
+            "--out",
+            "{tmp}/sa",
+        ],
     ],
 )
 def test_real_processes_keep_the_contract(tmp_path, args):
