@@ -155,7 +155,9 @@ def vexp(x: float) -> float:
 
     llvmlite has no vector math library, so ``math.exp`` stays a scalar call; this one
     (range reduction by ln 2, Taylor polynomial of degree 13 on |r| <= ln2 / 2, exponent
-    built from bits) lets LLVM vectorise the pair loops.
+    built from bits) lets LLVM vectorise the pair loops. It is also used for every scalar
+    exponential of the kernel: glibc's ``exp`` picks an FMA or a plain build per CPU, which
+    can differ in the last bit; this arithmetic is the same everywhere.
     """
     xc = min(max(x, -708.0), 709.0)
     k = math.floor(xc * _LOG2E + 0.5)
@@ -250,7 +252,7 @@ def cooperation_sums(near, px, py, ux, uy, kr, w):
             e = vexp(min(max(b, -700.0), 700.0))
             up[j] = weight[j] * e * (b - q)
             down[j] = weight[j] / e * (b + q)
-        c = math.exp(-kr * uu)
+        c = vexp(-kr * uu)
         return fixed_sum(up) * c, -(fixed_sum(down) * c)
     for j in range(xs.shape[0]):  # sharp robot fields (sigma_R < 0.055): own exponents
         dx = xs[j] - px
@@ -282,7 +284,7 @@ def target_field(par, px, py):
     """T and grad T at (px, py).  # eq. (37)"""
     dx = par[P_TX] - px
     dy = par[P_TY] - py
-    t = par[P_TK] * math.exp(-(dx * dx + dy * dy) * par[P_KT])
+    t = par[P_TK] * vexp(-(dx * dx + dy * dy) * par[P_KT])
     c = t * 2.0 * par[P_KT]
     return t, dx * c, dy * c
 
@@ -297,7 +299,7 @@ def shot_probability(par, near, flags, i, px, py, tgx, tgy, rgx, rgy, f_max):
     if par[P_SHOT_GRADIENT] == 0.0:
         dx = par[P_TX] - px
         dy = par[P_TY] - py
-        p = par[P_SHOT_F] * math.exp(-(dx * dx + dy * dy) * par[P_KT])
+        p = par[P_SHOT_F] * vexp(-(dx * dx + dy * dy) * par[P_KT])
     elif f_max <= 0.0:
         return 0.0
     else:  # eq. (46)-(47)
