@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from abm.params import parse_params
+from abm.validation import MAX_SEED
 from abm.scenarios import (
     check_parameters,
     load_scenario,
@@ -46,7 +47,7 @@ def _seed(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be an integer; got {text!r}") from None
-    if not 0 <= value < 2**63:
+    if not 0 <= value <= MAX_SEED:
         raise argparse.ArgumentTypeError(f"must be in [0, 2**63 - 1]; got {value}")
     return value
 

@@ -1,11 +1,16 @@
-"""Scenario discovery through the ``abm.scenarios`` entry-point group, and the one resolver
-of a model named by the user.
+"""Scenario discovery through the ``abm.scenarios`` entry-point group, the one resolver
+of a model named by the user, and the allow-list of parameter dataclasses.
 
 The framework never imports a scenario module by name: each scenario package
 advertises its Model class in ``pyproject.toml``, and this registry loads it on demand.
 A model that is not registered is named ``package.module:Class``; the module is imported
 from ``sys.path`` and, failing that, from the current working directory (appended to the
 end of ``sys.path``, so installed packages always win over a file of the same name).
+Only a name the user typed (or passed) is resolved that way, never one read from a file.
+
+A frozen dataclass that a scenario takes as a parameter value (such as the tracking
+model's ``Reading``) joins :func:`register_dataclass` in its own module; a sweep's stored
+identity may name only such classes (see docs/results-folder.md: a folder is data).
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ from typing import Any
 GROUP = "abm.scenarios"
 #: Parameters a scenario takes that are not model parameters a user sets by name.
 RESERVED = frozenset({"rng", "seed"})
+#: "module:QualName" -> the frozen dataclasses a sweep identity may name.
+_DATACLASSES: dict[str, type] = {}
 
 
 def scenario_names() -> list[str]:
@@ -50,6 +57,43 @@ def resolve_model(model: type | str) -> type:
     if not isinstance(obj, type) or not callable(getattr(obj, "run", None)):
         raise ValueError(f"{model!r} is not a model class (a class with a run() method)")
     return obj
+
+
+def register_dataclass(cls: type) -> type:
+    """Class decorator: let sweep identities (and so results folders) name ``cls``, a
+    frozen dataclass whose fields are parameter values. Returns ``cls`` unchanged."""
+    params = getattr(cls, "__dataclass_params__", None)
+    if not isinstance(cls, type) or params is None or not params.frozen:
+        raise ValueError(f"register_dataclass takes a frozen dataclass; got {cls!r:.80}")
+    _DATACLASSES[dataclass_ref(cls)] = cls
+    return cls
+
+
+def dataclass_ref(cls: type) -> str:
+    """The name a sweep identity stores for a dataclass: ``module:QualName``."""
+    return f"{cls.__module__}:{cls.__qualname__}"
+
+
+def registered_dataclass(ref: Any) -> type:
+    """The registered dataclass named ``ref``; ValueError (one line) for any other name.
+
+    A name not yet registered in this process may belong to an installed scenario whose
+    module was not imported yet: the scenarios (installed code, never a name read from a
+    file) are loaded once, and the name is looked up again. Nothing else is imported.
+    """
+    if isinstance(ref, str) and ref not in _DATACLASSES:
+        for ep in entry_points(group=GROUP):
+            try:
+                ep.load()
+            except Exception:  # a broken scenario is reported when it is used
+                continue
+    if not isinstance(ref, str) or ref not in _DATACLASSES:
+        raise ValueError(
+            f"a sweep identity names the dataclass {ref!r:.80}, which is not registered: a "
+            "results folder is data and is never used to import or call anything else "
+            "(a parameter dataclass joins abm.scenarios.register_dataclass in its module)"
+        )
+    return _DATACLASSES[ref]
 
 
 def import_object(ref: str, what: str = "model") -> Any:

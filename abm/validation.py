@@ -14,6 +14,10 @@ from typing import Any
 
 import numpy as np
 
+#: Largest seed a sweep, a run or the command line takes: seeds are stored in Parquet
+#: int64 columns and in ``sweep.json``, and read back as the same integer.
+MAX_SEED = 2**63 - 1
+
 
 def _fmt(value: Any) -> str:
     text = repr(value)
@@ -59,6 +63,11 @@ def check_int(name: str, value: Any, *, low: int | None = None, high: int | None
     if (low is not None and value < low) or (high is not None and value > high):
         raise ValueError(f"{name} must be an integer in {interval}; got {_fmt(value)}")
     return value
+
+
+def check_seed(name: str, value: Any) -> int:
+    """Return ``value`` as a seed in ``[0, MAX_SEED]``, or raise."""
+    return check_int(name, value, low=0, high=MAX_SEED)
 
 
 def check_choice(name: str, value: Any, options: Iterable[Any]) -> Any:

@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from abm.scenarios import RESERVED, check_parameters, resolve_model
-from abm.sweep.identity import canonical, decode, digest
-from abm.validation import check_int
+from abm.scenarios import RESERVED, check_parameters, resolve_model, scenario_names
+from abm.sweep.identity import canonical, decode, differences, digest
+from abm.validation import MAX_SEED, check_int, check_seed
 
 #: Version of the folder layout and identity written by this code.
 FORMAT = 2
@@ -37,6 +37,82 @@ class Run:
     replication: int
     seed: int
     params: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Design:
+    """Which parameters and which seed each run id gets: a sweep without its model.
+
+    ``params`` maps each name to its list of values (factorial), or to one fixed value in
+    a one-element list (with ``points``). ``points`` is the list of design points, or
+    (:meth:`only`) a dict of some of them by index, with ``size`` the number of points of
+    the whole design. Reading a folder needs only this, so it never imports a model.
+    """
+
+    params: Mapping[str, list[Any]]
+    points: Sequence[Mapping[str, Any]] | Mapping[int, Mapping[str, Any]] | None
+    replications: int
+    seed: int
+    size: int | None = None
+
+    @property
+    def n_points(self) -> int:
+        if self.size is not None:
+            return self.size
+        if self.points is not None:
+            return len(self.points)
+        return math.prod(len(v) for v in self.params.values())
+
+    @property
+    def n_runs(self) -> int:
+        return self.n_points * self.replications
+
+    def point(self, index: int) -> dict[str, Any]:
+        """The parameters of design point ``index``."""
+        if self.points is not None:
+            merged = {k: v[0] for k, v in self.params.items()} | dict(self.points[index])
+            return dict(sorted(merged.items()))
+        out = {}
+        for name, values in reversed(self.params.items()):
+            index, k = divmod(index, len(values))
+            out[name] = values[k]
+        return dict(reversed(out.items()))
+
+    def run(self, run_id: int) -> Run:
+        """Run ``run_id`` of the design, with its seed; O(1), no other run is needed."""
+        run_id = check_int("run_id", run_id, low=0, high=self.n_runs - 1)
+        replication, index = divmod(run_id, self.n_points)
+        return Run(run_id, replication, run_seed(self.seed, run_id), self.point(index))
+
+    def runs(self) -> Iterator[Run]:
+        """Every run of the design, in run-id order."""
+        return (self.run(i) for i in range(self.n_runs))
+
+    def only(self, run_ids: Sequence[int]) -> Design:
+        """The same design holding only the points ``run_ids`` use: what one task needs
+        (a task of a 100 000-point design carries its own points, not all of them)."""
+        n = self.n_points
+        points = {i: self.point(i) for i in sorted({r % n for r in run_ids})}
+        return Design({}, points, self.replications, self.seed, size=n)
+
+    @classmethod
+    def from_identity(cls, identity: Mapping[str, Any], replications: int) -> Design:
+        """The design a stored identity describes, every value decoded exactly (ValueError
+        if it is malformed or names a dataclass that is not registered)."""
+        try:
+            design, seed = identity["design"], identity["seed"]
+            if design["kind"] == "points":
+                params = {k: [decode(v)] for k, v in design["fixed"].items()}
+                points = [{k: decode(v) for k, v in p.items()} for p in design["points"]]
+            elif design["kind"] == "factorial":
+                params = {k: decode(v) for k, v in design["params"].items()}
+                points = None
+            else:
+                raise ValueError(f"unknown design kind {design['kind']!r:.40}")
+        except (KeyError, TypeError, AttributeError, IndexError) as exc:
+            raise ValueError(f"the stored design is malformed ({type(exc).__name__})") from None
+        replications = check_int("replications", replications, low=1)
+        return cls(params, points, replications, check_seed("seed", seed))
 
 
 @dataclass
@@ -69,8 +145,8 @@ class Sweep:
         if self.max_steps is not None:
             self.max_steps = check_int("max_steps", self.max_steps, low=1)
         if self.seed is None:
-            self.seed = int(np.random.SeedSequence().entropy) % 2**63  # as --seed takes it
-        self.seed = check_int("seed", self.seed, low=0)
+            self.seed = int(np.random.SeedSequence().entropy) % (MAX_SEED + 1)
+        self.seed = check_seed("seed", self.seed)
         if not isinstance(self.params, Mapping):
             raise ValueError(f"params must be a dict; got {type(self.params).__name__}")
         reserved = RESERVED & set(self.params)
@@ -102,14 +178,17 @@ class Sweep:
         return f"{cls.__module__}:{cls.__qualname__}"
 
     @property
+    def design(self) -> Design:
+        """Which parameters and seed each run id gets (the sweep without its model)."""
+        return Design(self.params, self.points, self.replications, self.seed)
+
+    @property
     def n_points(self) -> int:
-        if self.points is not None:
-            return len(self.points)
-        return math.prod(len(v) for v in self.params.values())
+        return self.design.n_points
 
     @property
     def n_runs(self) -> int:
-        return self.n_points * self.replications
+        return self.design.n_runs
 
     @property
     def varied(self) -> list[str]:
@@ -119,24 +198,15 @@ class Sweep:
 
     def point(self, index: int) -> dict[str, Any]:
         """The parameters of design point ``index``."""
-        if self.points is not None:
-            merged = {k: v[0] for k, v in self.params.items()} | dict(self.points[index])
-            return dict(sorted(merged.items()))
-        out = {}
-        for name, values in reversed(self.params.items()):
-            index, k = divmod(index, len(values))
-            out[name] = values[k]
-        return dict(reversed(out.items()))
+        return self.design.point(index)
 
     def run(self, run_id: int) -> Run:
         """Run ``run_id`` of the design, with its seed; O(1), no other run is needed."""
-        run_id = check_int("run_id", run_id, low=0, high=self.n_runs - 1)
-        replication, index = divmod(run_id, self.n_points)
-        return Run(run_id, replication, run_seed(self.seed, run_id), self.point(index))
+        return self.design.run(run_id)
 
     def runs(self) -> Iterator[Run]:
         """Every run of the design, in run-id order."""
-        return (self.run(i) for i in range(self.n_runs))
+        return self.design.runs()
 
     def identity(self) -> dict[str, Any]:
         """Everything that fixes what each run id means (replications aside: a sweep may
@@ -178,31 +248,39 @@ class Sweep:
         }
 
     @classmethod
-    def from_manifest(cls, m: Mapping[str, Any]) -> Sweep:
-        """The sweep a manifest describes, every parameter value decoded exactly."""
-        ident = m["identity"]
-        design = ident["design"]
-        if design["kind"] == "points":
-            params = {k: [decode(v)] for k, v in design["fixed"].items()}
-            points = [{k: decode(v) for k, v in p.items()} for p in design["points"]]
-        else:
-            params = {k: decode(v) for k, v in design["params"].items()}
-            points = None
-        return cls(
-            model=m.get("scenario") or ident["model"],
-            params=params,
-            replications=m["replications"],
-            seed=ident["seed"],
-            max_steps=ident["max_steps"],
-            collect_steps=ident["collect_steps"],
-            collect_agents=ident["collect_agents"],
-            points=points,
+    def from_manifest(cls, m: Mapping[str, Any], model: type | str | None = None) -> Sweep:
+        """The sweep a manifest describes, every parameter value decoded exactly.
+
+        A manifest is data, never code: its design may name only registered dataclasses,
+        and its model is taken from the installed scenarios by the stored scenario name.
+        A sweep of a ``module:Class`` model needs the class (or its name) as ``model``;
+        ``model`` must be the model the sweep ran.
+        """
+        try:
+            ident = m["identity"]
+            design = Design.from_identity(ident, m["replications"])
+            options = {k: ident[k] for k in ("max_steps", "collect_steps", "collect_agents")}
+        except (KeyError, TypeError) as exc:
+            raise ValueError(
+                f"the stored sweep is malformed ({type(exc).__name__}: {exc})"
+            ) from None
+        sweep = cls(
+            model=_stored_model(m, model),
+            params=design.params,
+            replications=design.replications,
+            seed=design.seed,
+            points=design.points,
+            **options,
         )
+        if sweep.digest != m.get("digest"):
+            diff = differences(m["identity"], sweep.identity()) or ["digest"]
+            raise ValueError(f"the stored sweep cannot be rebuilt exactly ({diff[0]})")
+        return sweep
 
     @classmethod
-    def from_folder(cls, out: Any) -> Sweep:
-        """The sweep stored in ``out/sweep.json``."""
-        from abm.sweep.storage import read_manifest
+    def from_folder(cls, out: Any, model: type | str | None = None) -> Sweep:
+        """The sweep stored in ``out/sweep.json`` (``model``: see :meth:`from_manifest`)."""
+        from abm.sweep.storage import SweepFolderError, folder_path, read_manifest
 
         m = read_manifest(out, required=True)
         if m["format"] != FORMAT:
@@ -210,7 +288,25 @@ class Sweep:
                 f"{str(out)!r} was written in format {m['format']} (before sweep identities): "
                 "its runs can be read (read_results), not re-run from it"
             )
-        return cls.from_manifest(m)
+        try:
+            return cls.from_manifest(m, model)
+        except ValueError as exc:
+            raise SweepFolderError(f"{str(folder_path(out))!r}: {exc}") from None
+
+
+def _stored_model(m: Mapping[str, Any], model: type | str | None) -> type | str:
+    """The model of a stored sweep: ``model`` if given, else its installed scenario."""
+    if model is not None:
+        return model
+    name = m.get("scenario")
+    if isinstance(name, str) and name in scenario_names():
+        return name  # through the installed entry points only
+    ran = m["identity"].get("model")
+    raise ValueError(
+        f"its sweep ran the model {ran!r:.80}, not an installed scenario; a results folder "
+        "is data and never names code to import: pass the class, e.g. "
+        "Sweep.from_folder(out, model=ModelClass) or rerun(out, run_id, model=ModelClass)"
+    )
 
 
 def _canonical_params(params: Mapping[str, list[Any]]) -> dict[str, Any]:

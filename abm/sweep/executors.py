@@ -44,7 +44,9 @@ def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[di
 
     An exception inside the model is recorded in the row (``status="error"`` and the
     exception's message with the line that raised) instead of propagating; ``model`` is
-    then whatever was built (or None). A metric whose name is taken by a model parameter
+    then whatever was built (or None). So is a metric that can never be stored (a name
+    that is not a string, a value that cannot be turned into a cell): the run is an
+    error naming it, never its chunk. A metric whose name is taken by a model parameter
     or a bookkeeping column is stored as ``metric_<name>``.
     """
     row: dict[str, Any] = {
@@ -57,9 +59,7 @@ def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[di
     model = None
     try:
         model = model_cls(**run.params, rng=run.seed)
-        metrics = model.run(max_steps=max_steps)
-        if not isinstance(metrics, dict):
-            raise TypeError(f"run() must return a dict of metrics; got {type(metrics).__name__}")
+        metrics = storable_metrics(model.run(max_steps=max_steps))
         status, error = OK, None
     except Exception as exc:
         metrics, status = {}, ERROR
@@ -75,8 +75,27 @@ def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[di
     )
     taken = row.keys() | _parameter_names(model_cls)
     for k, v in metrics.items():
-        row[f"metric_{k}" if k in taken else k] = cell(v)
+        row[f"metric_{k}" if k in taken else k] = v
     return row, model
+
+
+def storable_metrics(metrics: Any) -> dict[str, Any]:
+    """``run()``'s metrics as cells, or TypeError / ValueError naming the metric that can
+    never be stored (every cell can: a column whose types disagree is stored as JSON)."""
+    if not isinstance(metrics, dict):
+        raise TypeError(f"run() must return a dict of metrics; got {type(metrics).__name__}")
+    out = {}
+    for k, v in metrics.items():
+        if not isinstance(k, str):
+            raise TypeError(f"run() returned a metric named {k!r:.60}; names must be strings")
+        try:
+            k.encode()
+            out[k] = cell(v)
+        except Exception as exc:
+            raise ValueError(
+                f"metric {k!r:.60} cannot be stored: {type(exc).__name__}: {exc}"
+            ) from None
+    return out
 
 
 @functools.cache
@@ -120,13 +139,17 @@ def _concat(frames: list[pd.DataFrame]) -> pd.DataFrame | None:
 
 
 def cell(v: Any) -> Any:
-    """A value as a Parquet cell: numpy scalars unboxed, containers as their repr."""
+    """A value as a Parquet cell (None, bool, int, float or str): numpy scalars unboxed,
+    subclasses (an IntEnum) as their base type, containers and other objects as repr."""
+    if v is None or type(v) in (bool, int, float, str):
+        return v
     if isinstance(v, np.generic):
-        return v.item()
+        return cell(v.item())
     if isinstance(v, list | tuple | dict | set | np.ndarray):
         return repr(v.tolist() if isinstance(v, np.ndarray) else v)
-    if v is None or isinstance(v, bool | int | float | str):
-        return v
+    for base in (bool, int, float, str):
+        if isinstance(v, base):
+            return base(v)
     return repr(v)
 
 

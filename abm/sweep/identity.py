@@ -5,10 +5,12 @@ fixes what each run id means, and its SHA-256 digest.
 tells two values apart: floats keep full precision (``repr`` round-trips), ``1`` and
 ``1.0`` and ``True`` stay distinct, a tuple is not a list, a numpy array keeps its dtype
 and shape and every element, a frozen dataclass keeps its qualified class name and
-every field. Numpy integers, bools and float64 scalars are the Python numbers they equal
-(a value read back from a Parquet table names the same design); narrower floats keep
-their dtype. A plain JSON object in the output is always one of these tags, so a user's
-dict cannot pass for a tagged value. :func:`decode` is its inverse.
+every field (only a dataclass registered with :func:`abm.scenarios.register_dataclass`:
+decoding never imports or calls anything else). Numpy integers, bools and float64 scalars
+are the Python numbers they equal (a value read back from a Parquet table names the same
+design); narrower floats keep their dtype. A plain JSON object in the output is always
+one of these tags, so a user's dict cannot pass for a tagged value. :func:`decode` is
+its inverse.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from abm.scenarios import import_object
+from abm.scenarios import dataclass_ref, registered_dataclass
 
 
 def canonical(value: Any, name: str = "value") -> Any:
@@ -64,9 +66,14 @@ def canonical(value: Any, name: str = "value") -> Any:
                 f"{name}: a dataclass parameter must be frozen to be part of a sweep's "
                 f"identity; {cls.__qualname__} is not"
             )
+        ref = dataclass_ref(cls)
+        try:
+            registered_dataclass(ref)  # refused now, not when the folder is read back
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
         fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value) if f.init}
         return {
-            "dataclass": f"{cls.__module__}:{cls.__qualname__}",
+            "dataclass": ref,
             "fields": {k: canonical(v, f"{name}.{k}") for k, v in fields.items()},
         }
     raise ValueError(
@@ -97,8 +104,11 @@ def decode(data: Any) -> Any:
     if tag == "dict":
         return {k: decode(v) for k, v in body.items()}
     if tag == "dataclass":
-        cls = import_object(body, what="class")
-        return cls(**{k: decode(v) for k, v in data["fields"].items()})
+        cls = registered_dataclass(body)
+        fields = data.get("fields")
+        if not isinstance(fields, dict):
+            raise ValueError(f"the dataclass {body!r} in a sweep identity has no fields")
+        return cls(**{k: decode(v) for k, v in fields.items()})
     raise ValueError(f"unknown tag {tag!r} in a sweep identity")
 
 
@@ -113,23 +123,39 @@ def digest(data: Any) -> str:
 
 
 def differences(stored: Any, asked: Any, path: str = "") -> list[str]:
-    """Where two canonical designs differ, as ``path: stored X, asked Y`` lines (few)."""
+    """Where two canonical designs differ, as ``path: stored X, asked Y`` lines: the path
+    goes down to the first differing element of a list, and long values are shortened
+    around their first difference (so two long designs never show equal prefixes)."""
     if isinstance(stored, dict) and isinstance(asked, dict):
         out = []
         for k in sorted(stored.keys() | asked.keys()):
             p = f"{path}.{k}" if path else k
             if k not in stored:
-                out.append(f"{p}: not stored, asked {_short(asked[k])}")
+                out.append(f"{p}: not stored, asked {_around(dumps(asked[k]), 0)}")
             elif k not in asked:
-                out.append(f"{p}: stored {_short(stored[k])}, not asked")
+                out.append(f"{p}: stored {_around(dumps(stored[k]), 0)}, not asked")
             else:
                 out += differences(stored[k], asked[k], p)
         return out
+    if isinstance(stored, list) and isinstance(asked, list):
+        for i, (a, b) in enumerate(zip(stored, asked, strict=False)):
+            if a != b:
+                return differences(a, b, f"{path}[{i}]")
+        if len(stored) != len(asked):
+            return [f"{path}: stored {len(stored)} entries, asked {len(asked)}"]
+        return []
     if stored != asked:
-        return [f"{path}: stored {_short(stored)}, asked {_short(asked)}"]
+        a, b = dumps(stored), dumps(asked)
+        at = next((i for i, (x, y) in enumerate(zip(a, b, strict=False)) if x != y), len(a))
+        return [f"{path}: stored {_around(a, at)}, asked {_around(b, at)}"]
     return []
 
 
-def _short(data: Any) -> str:
-    text = dumps(data)
-    return text if len(text) <= 60 else text[:57] + "..."
+def _around(text: str, at: int, width: int = 60) -> str:
+    """``text`` shortened to about ``width`` characters around position ``at``."""
+    if len(text) <= width:
+        return text
+    start = max(0, min(at - width // 3, len(text) - width))
+    head = "..." if start > 0 else ""
+    tail = "..." if start + width < len(text) else ""
+    return head + text[start : start + width] + tail

@@ -1,60 +1,63 @@
 """Reading a results folder: one tidy table of runs, and the optional per-collection frames.
 
-Every file is checked before it is read (its bytes against the SHA-256 in its name, the
-sweep digest in its metadata against the folder's). A file that fails is left out with a
-:class:`SweepDataWarning` naming it; one bad file never makes the folder unreadable.
+Every reader trusts exactly the files the resume would keep (:func:`~abm.sweep.storage.
+survey`): a chunk counts when its runs file (the commit record) is sound and its rows are
+what the stored design gives their run ids; a run stored twice is read from its first
+chunk; frame files are read only when a sound runs file names them. A file left out is
+named in a :class:`SweepDataWarning`; one bad file never makes the folder unreadable.
+Columns stored as JSON (values whose types disagree) come back as object columns holding
+each run's value as it was returned.
 """
 
 from __future__ import annotations
 
+import io
 import warnings
 from pathlib import Path
 
 import pandas as pd
 
-from abm.sweep.storage import Damaged, SweepFolderError, check_file, read_manifest
+from abm.sweep.design import Design
+from abm.sweep.storage import (
+    MANIFEST,
+    NotRegular,
+    SweepDataWarning,
+    SweepFolderError,
+    folder_path,
+    read_manifest,
+    read_regular,
+    survey,
+)
+from abm.sweep.tables import table_frame
 
-
-class SweepDataWarning(UserWarning):
-    """A stored file was left out of a table (damaged, or from another sweep)."""
+__all__ = ["SweepDataWarning", "read_agents", "read_results", "read_steps", "resume_seed"]
 
 
 def read_results(out: str | Path) -> pd.DataFrame:
     """The tidy table of a sweep folder: one row per stored run, sorted by run id."""
-    return _read(Path(out), "runs", ["run_id"])
+    return _read(out, "runs", ["run_id"])
 
 
 def read_steps(out: str | Path) -> pd.DataFrame:
     """The DataCollector model frames of a sweep folder (``collect_steps=True``): one row
     per run and ``collect()`` call, numbered by ``collection``, with the model ``time`` of
     that call (equal to the step count for step-driven models)."""
-    return _read(Path(out), "steps", ["run_id", "collection"])
+    return _read(out, "steps", ["run_id", "collection"])
 
 
 def read_agents(out: str | Path) -> pd.DataFrame:
     """The DataCollector agent frames of a sweep folder (``collect_agents=True``): one row
     per run, ``collect()`` time and agent (``Step``, ``AgentID``, then the reporters)."""
-    return _read(Path(out), "agents", ["run_id"])
+    return _read(out, "agents", ["run_id"])
 
 
-def _read(out: Path, sub: str, order: list[str]) -> pd.DataFrame:
+def _read(out: str | Path, sub: str, order: list[str]) -> pd.DataFrame:
+    out = folder_path(out)
     manifest = read_manifest(out, required=True)
-    files = sorted((out / sub).glob("chunk-*.parquet"))
-    frames = []
     if manifest["format"] == 1:
-        warnings.warn(
-            f"{str(out)!r} was written in format 1: its files cannot be verified",
-            SweepDataWarning,
-            stacklevel=3,
-        )
-        frames = [pd.read_parquet(f) for f in files]
-    for path in files if manifest["format"] != 1 else ():
-        try:
-            table, _ = check_file(path, manifest["digest"])
-        except (Damaged, SweepFolderError, OSError) as exc:
-            warnings.warn(f"left out {str(path)!r}: {exc}", SweepDataWarning, stacklevel=3)
-            continue
-        frames.append(table.to_pandas())
+        frames = _read_format_1(out, sub)
+    else:
+        frames = _read_checked(out, manifest, sub)
     frames = [f for f in frames if len(f)]
     if not frames:
         return pd.DataFrame()
@@ -62,9 +65,39 @@ def _read(out: Path, sub: str, order: list[str]) -> pd.DataFrame:
     return df.sort_values(order, kind="stable", ignore_index=True)
 
 
+def _read_checked(out: Path, manifest: dict, sub: str) -> list[pd.DataFrame]:
+    try:
+        design = Design.from_identity(manifest["identity"], manifest["replications"])
+    except ValueError as exc:
+        raise SweepFolderError(f"{str(out / MANIFEST)!r}: {exc}") from None
+    frames = () if sub == "runs" else (sub,)
+    found = survey(out, design, manifest["digest"], check=frames, keep=frames)
+    for finding in found.findings:
+        if finding.path.parent.name in ("runs", sub):
+            warnings.warn(finding.line(), SweepDataWarning, stacklevel=4)
+    if sub == "runs":
+        return [table_frame(c.table, c.meta) for c in found.chunks]
+    return [table_frame(*c.kept[sub]) for c in found.chunks if sub in c.kept]
+
+
+def _read_format_1(out: Path, sub: str) -> list[pd.DataFrame]:
+    warnings.warn(
+        f"{str(out)!r} was written in format 1: its files cannot be verified",
+        SweepDataWarning,
+        stacklevel=4,
+    )
+    frames = []
+    for path in sorted((out / sub).glob("chunk-*.parquet")):
+        try:
+            frames.append(pd.read_parquet(io.BytesIO(read_regular(path))))
+        except NotRegular as exc:
+            warnings.warn(f"left out {str(path)!r}: {exc}", SweepDataWarning, stacklevel=4)
+    return frames
+
+
 def resume_seed(out: str | Path) -> int | None:
     """The root seed stored in ``out``, if a sweep was started there."""
-    m = read_manifest(Path(out))
+    m = read_manifest(out)
     if m is None:
         return None
     return m["seed"] if m["format"] == 1 else m["identity"]["seed"]

@@ -9,18 +9,20 @@ import itertools
 import math
 import os
 from collections.abc import Mapping
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from abm.sweep.design import Sweep
+from abm.sweep.design import Design, Sweep
 from abm.sweep.executors import ENGINES, OK, execute, open_executor, run_chunk
 from abm.sweep.reading import read_results
 from abm.sweep.storage import (
     check_manifest,
     folder_lock,
+    folder_path,
     pack_chunk,
     scan,
     write_files,
@@ -44,8 +46,10 @@ class SweepSummary:
     """What :func:`run_sweep` did and what the folder holds.
 
     ``failed`` counts runs of this call that raised; ``stored_failed`` failed runs found
-    stored (run again with ``retry_failed=True``); ``missing`` runs lost to a broken worker
-    or pool; ``set_aside`` damaged files renamed ``*.corrupt`` (their runs ran again).
+    stored (run again with ``retry_failed=True``); ``missing`` runs not stored, because
+    ``lost_because`` (a broken worker or pool, a full disk, ...); ``resumable`` whether
+    running the same sweep again can store them; ``set_aside`` damaged files renamed
+    ``*.corrupt`` (their runs ran again).
     """
 
     out: Path
@@ -59,6 +63,13 @@ class SweepSummary:
     stored_failed: int = 0
     retried: int = 0
     set_aside: list[Path] = field(default_factory=list)
+    resumable: bool = True
+
+    def lose(self, n_runs: int, because: str, resumable: bool = True) -> None:
+        """Count ``n_runs`` runs as not stored; the first cause is the one reported."""
+        self.missing += n_runs
+        if self.lost_because is None:
+            self.lost_because, self.resumable = because, resumable
 
     @property
     def complete(self) -> bool:
@@ -82,14 +93,19 @@ class SweepSummary:
         if self.set_aside:
             text += f"; {len(self.set_aside)} damaged file(s) set aside as *.corrupt, re-run"
         if self.missing:
-            text += (
-                f"; {self.missing} not run ({self.lost_because}; re-run the same sweep to resume)"
+            then = (
+                "re-run the same sweep to resume"
+                if self.resumable
+                else "not a lost worker: re-running the same sweep repeats it until the "
+                "cause is fixed"
             )
+            text += f"; {self.missing} not run ({self.lost_because}; {then})"
         return text
 
 
 class IncompleteSweep(RuntimeError):
-    """Some runs could not execute (a worker or the pool died); what did run is stored."""
+    """Some runs could not be run or stored (a worker or the pool died, the disk is full);
+    what did run is stored."""
 
     def __init__(self, summary: SweepSummary, hint: str | None = None):
         self.summary = summary
@@ -128,7 +144,9 @@ def run_sweep(
     If runs could not execute at all (a broken pool, a dead worker) this raises
     :class:`IncompleteSweep` after storing everything that did run.
     """
-    out = Path(out)
+    out = folder_path(out)
+    if not isinstance(sweep, Sweep):
+        raise TypeError(f"sweep must be a Sweep; got {type(sweep).__name__}")
     if chunk_size is not None:
         chunk_size = check_int("chunk_size", chunk_size, low=1, high=1_000_000)
     retry_failed = check_bool("retry_failed", retry_failed)
@@ -149,7 +167,6 @@ def run_sweep(
     with folder_lock(out):
         manifest = check_manifest(sweep, out)
         stored = scan(out, sweep, retry_failed=retry_failed)
-        write_manifest(out, manifest)
         pending = [i for i in range(sweep.n_runs) if i not in stored.done]
         summary = SweepSummary(
             out,
@@ -165,6 +182,11 @@ def run_sweep(
         if stored.failed:
             rid = min(stored.failed)
             summary.first_error = f"run {rid}: {stored.failed[rid]}"
+        try:
+            write_manifest(out, manifest)
+        except OSError as exc:
+            summary.lose(len(pending), cannot_write(out, exc))
+            raise IncompleteSweep(summary) from None
 
         from tqdm.auto import tqdm
 
@@ -198,23 +220,50 @@ def run_sweep(
     return summary
 
 
-def run_and_pack(sweep: Sweep, run_ids: list[int], digest: str):
-    """Worker side: run ``run_ids`` of ``sweep`` and pack them as chunk files.
+@dataclass(frozen=True)
+class ChunkTask:
+    """What a worker needs to run and pack chunks of a sweep: its model, its options and
+    no more of its design than the points of those chunks (:meth:`Design.only`)."""
+
+    model_cls: type
+    design: Design
+    max_steps: int | None
+    collect_steps: bool
+    collect_agents: bool
+    digest: str
+
+    @classmethod
+    def of(cls, sweep: Sweep, run_ids: list[int], digest: str) -> ChunkTask:
+        return cls(
+            sweep.model_cls,
+            sweep.design.only(run_ids),
+            sweep.max_steps,
+            sweep.collect_steps,
+            sweep.collect_agents,
+            digest,
+        )
+
+
+def run_and_pack(task: ChunkTask, run_ids: list[int]):
+    """Worker side: run ``run_ids`` of ``task`` and pack them as chunk files.
 
     The runs (seeds included) are made here and the Parquet bytes encoded and hashed
     here, so the parent only writes bytes: with ~1 ms runs its share of the work stays
     small. Returns ``(files, n_rows, failed [(run_id, error)], seconds of runs)``.
     """
-    runs = [sweep.run(i) for i in run_ids]
-    frames = sweep.collect_steps or sweep.collect_agents
-    rows, steps, agents = run_chunk(sweep.model_cls, runs, sweep.max_steps, frames)
-    files = pack_chunk(run_ids[0], run_ids[-1], rows, steps, agents, sweep, digest)
+    runs = [task.design.run(i) for i in run_ids]
+    frames = task.collect_steps or task.collect_agents
+    rows, steps, agents = run_chunk(task.model_cls, runs, task.max_steps, frames)
+    steps = steps if task.collect_steps else None
+    agents = agents if task.collect_agents else None
+    files = pack_chunk(run_ids[0], run_ids[-1], rows, steps, agents, task.digest)
     failed = [(r["run_id"], r["error"]) for r in rows if r["status"] != OK]
     return files, len(rows), failed, sum(r["wall_time"] for r in rows)
 
 
 def _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar) -> None:
-    """Keep two chunks per slot in flight; store each as it finishes; fill ``summary``."""
+    """Keep two chunks per slot in flight; store each as it finishes; fill ``summary``.
+    A chunk that cannot be written (a full disk) stops the sweep: the rest is not run."""
     chunks = _Chunker(pending, chunk_size, slots)
     digest = sweep.digest
     in_flight: dict[cf.Future, list[int]] = {}
@@ -227,42 +276,63 @@ def _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar) -> No
         if chunk is None:
             return False
         try:
-            in_flight[executor.submit(run_and_pack, sweep, chunk, digest)] = chunk
-        except cf.process.BrokenProcessPool as exc:  # it broke while work was handed out
-            summary.missing += len(chunk)
-            summary.lost_because = summary.lost_because or f"{type(exc).__name__}: {exc}"
+            task = ChunkTask.of(sweep, chunk, digest)
+            in_flight[executor.submit(run_and_pack, task, chunk)] = chunk
+        except BrokenProcessPool as exc:  # it broke while work was handed out
+            summary.lose(len(chunk), f"{type(exc).__name__}: {exc}")
             broken = True
             return False
         return True
 
-    while len(in_flight) < 2 * slots and submit_next():
-        pass
-    while in_flight:
-        finished, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
-        for fut in finished:
-            chunk = in_flight.pop(fut)
-            try:
-                files, n_rows, failed, seconds = fut.result()
-            except Exception as exc:  # a worker or the pool died: these runs are not stored
-                summary.missing += len(chunk)
-                summary.lost_because = summary.lost_because or f"{type(exc).__name__}: {exc}"
-                broken = broken or isinstance(exc, cf.process.BrokenProcessPool)
-                continue
-            write_files(out, files)
-            chunks.observe(n_rows, seconds)
-            summary.ran += n_rows
-            summary.failed += len(failed)
-            if failed and failed[0][0] < first_failed[0]:
-                first_failed = failed[0]
-            bar.update(n_rows)
-            if summary.failed:
-                bar.set_postfix(failed=summary.failed, refresh=False)
-            if not broken:
-                submit_next()
-    if broken:  # a broken pool takes no more work
-        summary.missing += chunks.left
-    if first_failed[1] is not None and summary.first_error is None:
-        summary.first_error = f"run {first_failed[0]}: {first_failed[1]}"
+    try:
+        while len(in_flight) < 2 * slots and submit_next():
+            pass
+        while in_flight:
+            finished, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                chunk = in_flight.pop(fut)
+                try:
+                    files, n_rows, failed, seconds = fut.result()
+                except Exception as exc:  # these runs are not stored
+                    summary.lose(len(chunk), f"{type(exc).__name__}: {exc}", _lost_worker(exc))
+                    broken = broken or isinstance(exc, BrokenProcessPool)
+                    continue
+                try:
+                    write_files(out, files)
+                except OSError as exc:  # a full disk: stop, keep what is stored
+                    rest = len(chunk) + sum(map(len, in_flight.values())) + chunks.left
+                    summary.lose(rest, cannot_write(out, exc))
+                    for other in in_flight:
+                        other.cancel()
+                    return
+                chunks.observe(n_rows, seconds)
+                summary.ran += n_rows
+                summary.failed += len(failed)
+                if failed and failed[0][0] < first_failed[0]:
+                    first_failed = failed[0]
+                bar.update(n_rows)
+                if summary.failed:
+                    bar.set_postfix(failed=summary.failed, refresh=False)
+                if not broken:
+                    submit_next()
+        if broken:  # a broken pool takes no more work
+            summary.missing += chunks.left
+    finally:
+        if first_failed[1] is not None and summary.first_error is None:
+            summary.first_error = f"run {first_failed[0]}: {first_failed[1]}"
+
+
+def cannot_write(out: Path, exc: OSError) -> str:
+    """Why runs are not stored when writing to ``out`` fails (one line)."""
+    return f"cannot write to {str(out)!r}: {exc.strerror or exc}"
+
+
+def _lost_worker(exc: BaseException) -> bool:
+    """Whether a task failed because its worker or the pool went away (running it again
+    can succeed), rather than because of what it ran."""
+    if isinstance(exc, BrokenProcessPool | cf.CancelledError | OSError):
+        return True
+    return type(exc).__name__ in ("KilledWorker", "CommClosedError", "FutureCancelledError")
 
 
 class _Chunker:
@@ -371,13 +441,19 @@ def sweep(
     return read_results(out)
 
 
-def rerun(sweep: Sweep | str | Path, run_id: int) -> tuple[dict[str, Any], Any]:
+def rerun(
+    sweep: Sweep | str | Path, run_id: int, model: type | str | None = None
+) -> tuple[dict[str, Any], Any]:
     """Re-run one run of a sweep (or of the sweep stored in a folder) alone.
 
     Returns ``(row, model)``: the row as the sweep stores it (wall time aside) and the
     finished model, for inspection (its DataCollector included). The same run by hand is
     ``model_cls(**run.params, rng=run.seed).run(max_steps)`` with ``run = sweep.run(run_id)``.
+    A folder names no code: the model of a folder's sweep is its installed scenario, or
+    ``model`` (the class the sweep ran) for a ``module:Class`` sweep.
     """
     if not isinstance(sweep, Sweep):
-        sweep = Sweep.from_folder(sweep)
+        sweep = Sweep.from_folder(sweep, model=model)
+    elif model is not None:
+        raise ValueError("model is only used with a folder; a Sweep names its own model")
     return execute(sweep.model_cls, sweep.run(run_id), sweep.max_steps)

@@ -10,9 +10,13 @@ Layout::
 Every chunk file is written to a temporary name, flushed to disk, named after the SHA-256
 of its bytes and renamed into place; its Parquet metadata holds the sweep's digest. The
 ``runs`` file of a chunk is written last and names its frame files: it marks the chunk
-as done. On resume every file is checked whole (its bytes against its name, its digest
-against the folder's, each row's run id, seed and parameters against the design); a
-damaged chunk is set aside (renamed ``*.corrupt``) and its runs run again.
+as done. :func:`survey` checks every file whole (its bytes against its name, its digest
+against the folder's, each row's run id, seed and parameters against the design, the
+frame files its runs file names); the resume (:func:`scan`) and every reader use it, so
+they trust exactly the same files. The resume sets a damaged chunk aside (renamed
+``*.corrupt``) and runs its runs again; a reader leaves it out with a warning. Only
+regular files are ever opened: a FIFO, socket, device or folder named like a chunk (or
+like ``sweep.json``) is never opened.
 """
 
 from __future__ import annotations
@@ -23,30 +27,47 @@ import json
 import math
 import os
 import re
+import stat
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
-
-from abm.sweep.design import FORMAT, Sweep
+from abm.sweep.design import FORMAT, Design, Sweep
 from abm.sweep.executors import OK, cell
-from abm.sweep.identity import differences
+from abm.sweep.identity import differences, digest
+from abm.sweep.tables import encode_table, runs_frame, table_meta, table_rows
 
 MANIFEST = "sweep.json"
 FRAMES = ("steps", "agents")
 SUBFOLDERS = ("runs", *FRAMES)
-META_KEY = b"abm.sweep"
 _NAME = re.compile(r"^chunk-(\d{8,})-(\d{8,})-([0-9a-f]{64})\.parquet$")
-_HASH_BLOCK = 1 << 20
 
 
 class SweepFolderError(ValueError):
     """A results folder that cannot be used as asked (one line naming the path)."""
 
 
+class SweepDataWarning(UserWarning):
+    """A stored file was left out (damaged, of another sweep, not a regular file, or a
+    frame file no sound runs file names)."""
+
+
 # --------------------------------------------------------------------------- the folder
+
+
+def folder_path(out: Any, name: str = "out") -> Path:
+    """``out`` as the Path of a results folder: a str or path naming one (TypeError or
+    ValueError naming ``name`` otherwise)."""
+    if not isinstance(out, str | os.PathLike) or isinstance(os.fspath(out), bytes):
+        raise TypeError(
+            f"{name} must be a folder path (a str or pathlib.Path); got {type(out).__name__}"
+        )
+    text = os.fspath(out)
+    if not text.strip() or "\0" in text:
+        raise ValueError(f"{name} must be a folder path; got {text!r}")
+    return Path(text)
 
 
 def ensure_folder(out: Path) -> None:
@@ -66,7 +87,7 @@ def ensure_folder(out: Path) -> None:
 @contextlib.contextmanager
 def folder_lock(out: Path) -> Iterator[None]:
     """Hold ``out/.lock`` while a sweep writes there (released by the OS if killed)."""
-    out = Path(out)
+    out = folder_path(out)
     ensure_folder(out)
     try:
         import fcntl
@@ -86,7 +107,7 @@ def folder_lock(out: Path) -> Iterator[None]:
 
 def read_manifest(out: str | Path, required: bool = False) -> dict[str, Any] | None:
     """The folder's ``sweep.json`` (None if absent and not ``required``)."""
-    out = Path(out)
+    out = folder_path(out)
     path = out / MANIFEST
     if not out.exists():
         if required:
@@ -97,7 +118,7 @@ def read_manifest(out: str | Path, required: bool = False) -> dict[str, Any] | N
             raise SweepFolderError(f"{str(out)!r} holds no sweep ({MANIFEST} not found)")
         return None
     try:
-        m = json.loads(path.read_text())
+        m = json.loads(read_regular(path).decode())
         if not isinstance(m, dict):
             raise ValueError("not a JSON object")
         fmt = m.get("format")
@@ -108,9 +129,46 @@ def read_manifest(out: str | Path, required: bool = False) -> dict[str, Any] | N
         for key in ("digest", "identity", "replications"):
             if key not in m:
                 raise ValueError(f"no {key!r} entry")
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        if digest(m["identity"]) != m["digest"]:
+            raise ValueError("its digest is not the SHA-256 of its identity")
+    except (OSError, UnicodeDecodeError, ValueError, TypeError) as exc:
         raise SweepFolderError(f"{str(path)!r} is unreadable or damaged: {exc}") from None
     return m
+
+
+def read_regular(path: Path) -> bytes:
+    """The bytes of ``path``, a regular file (:class:`NotRegular` for anything else).
+
+    The file is opened without blocking and checked before a byte is read, so a FIFO
+    (which would block an ordinary open forever), a socket, a device or a folder is
+    never read.
+    """
+    kind = _kind(os.stat(path).st_mode)
+    if kind:
+        raise NotRegular(f"not a regular file ({kind}): never opened")
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    with open(fd, "rb") as fh:
+        kind = _kind(os.fstat(fd).st_mode)  # replaced since the check
+        if kind:
+            raise NotRegular(f"not a regular file ({kind}): never read")
+        return fh.read()
+
+
+class NotRegular(OSError):
+    """A path that is not a regular file (a FIFO, socket, device or folder)."""
+
+
+def _kind(mode: int) -> str | None:
+    """None for a regular file, else what it is."""
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    return "a folder" if stat.S_ISDIR(mode) else "not a file"
 
 
 def _chunk_files(out: Path) -> list[Path]:
@@ -162,11 +220,16 @@ def write_manifest(out: Path, manifest: dict[str, Any]) -> None:
 def _write_bytes(path: Path, data: bytes, sync_dir: bool = True) -> None:
     """Write to a temporary name, flush to disk, rename into place."""
     tmp = path.with_name(f".tmp-{os.getpid()}-{path.name[:40]}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # a full disk: give back the space of the partial file
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
     if sync_dir:
         _sync_dir(path.parent)
 
@@ -180,38 +243,24 @@ def _sync_dir(folder: Path) -> None:
             os.close(fd)
 
 
-def encode_table(df: pd.DataFrame, meta: dict[str, Any]) -> bytes:
-    """``df`` as the bytes of a Parquet file whose metadata holds ``meta``."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    schema_meta = dict(table.schema.metadata or {})
-    schema_meta[META_KEY] = json.dumps(meta, sort_keys=True).encode()
-    sink = pa.BufferOutputStream()
-    pq.write_table(table.replace_schema_metadata(schema_meta), sink)
-    return sink.getvalue().to_pybytes()
-
-
 def pack_chunk(
-    first: int, last: int, rows, steps, agents, sweep: Sweep, digest: str | None = None
+    first: int, last: int, rows, steps, agents, digest: str
 ) -> list[tuple[str, str, bytes]]:
-    """A chunk as files ``(subfolder, name, bytes)``, its runs file last; each named
+    """A chunk as files ``(subfolder, name, bytes)``: its frame files (``steps``,
+    ``agents``: DataFrames or None) and its runs file last, which names them; each named
     ``chunk-A-B-<sha256 of its bytes>.parquet``. Runs in the worker: the parent only
     writes bytes."""
-    meta: dict[str, Any] = {"digest": digest or sweep.digest, "format": FORMAT}
+    meta: dict[str, Any] = {"digest": digest, "format": FORMAT}
     files: list[tuple[str, str, bytes]] = []
     frames: dict[str, str | None] = {}
-    for sub, df, wanted in (
-        ("steps", steps, sweep.collect_steps),
-        ("agents", agents, sweep.collect_agents),
-    ):
+    for sub, df in (("steps", steps), ("agents", agents)):
         frames[sub] = None
-        if wanted and df is not None:
+        if df is not None:
             files.append(_named(sub, first, last, encode_table(df, meta)))
             frames[sub] = files[-1][1]
+    runs, as_json = runs_frame(rows)
     files.append(
-        _named("runs", first, last, encode_table(pd.DataFrame(rows), meta | {"frames": frames}))
+        _named("runs", first, last, encode_table(runs, meta | {"frames": frames}, as_json))
     )
     return files
 
@@ -230,15 +279,9 @@ def write_files(out: Path, files: list[tuple[str, str, bytes]]) -> None:
 
 def write_chunk(out: Path, first: int, last: int, rows, steps, agents, sweep: Sweep) -> None:
     """Store one chunk: its frames, then its runs file (which names them) last."""
-    write_files(out, pack_chunk(first, last, rows, steps, agents, sweep))
-
-
-def file_hash(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while block := fh.read(_HASH_BLOCK):
-            h.update(block)
-    return h.hexdigest()
+    steps = steps if sweep.collect_steps else None
+    agents = agents if sweep.collect_agents else None
+    write_files(out, pack_chunk(first, last, rows, steps, agents, sweep.digest))
 
 
 # --------------------------------------------------------------------------- checking
@@ -251,25 +294,32 @@ class Damaged(Exception):
 def check_file(path: Path, digest: str | None) -> tuple[Any, dict[str, Any]]:
     """Read ``path`` whole after checking its bytes; returns (pyarrow table, metadata).
 
-    Raises :class:`Damaged` for damaged bytes and :class:`SweepFolderError` for a sound
-    file of another sweep.
+    Raises :class:`Damaged` for damaged bytes, :class:`NotRegular` for what is not a
+    regular file and :class:`SweepFolderError` for a sound file of another sweep.
     """
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     m = _NAME.match(path.name)
     if m is None:
         raise Damaged("its name is not chunk-A-B-<sha256>.parquet")
-    if file_hash(path) != m.group(3):
+    try:
+        data = read_regular(path)
+    except NotRegular:
+        raise
+    except OSError as exc:
+        raise Damaged(f"unreadable: {exc.strerror or exc}") from None
+    if hashlib.sha256(data).hexdigest() != m.group(3):
         raise Damaged("its bytes differ from those written (SHA-256 mismatch)")
     try:
-        table = pq.read_table(path)
-        meta = json.loads(table.schema.metadata[META_KEY])
+        table = pq.read_table(pa.BufferReader(data))
+        meta = table_meta(table)
     except Exception as exc:
         raise Damaged(f"unreadable: {type(exc).__name__}: {exc}") from None
     if digest is not None and meta.get("digest") != digest:
         raise SweepFolderError(
-            f"{str(path)!r} belongs to another sweep (digest {str(meta.get('digest'))[:12]}, "
-            f"the folder's {digest[:12]}); use a new folder"
+            f"it belongs to another sweep (digest {str(meta.get('digest'))[:12]}, the "
+            f"folder's {digest[:12]})"
         )
     return table, meta
 
@@ -277,6 +327,148 @@ def check_file(path: Path, digest: str | None) -> tuple[Any, dict[str, Any]]:
 def chunk_range(path: Path) -> tuple[int, int]:
     m = _NAME.match(path.name)
     return (int(m.group(1)), int(m.group(2))) if m else (-1, -1)
+
+
+#: What is wrong with a file a survey does not trust.
+DAMAGED, DUPLICATE, FOREIGN, UNCOMMITTED, NOT_REGULAR = (
+    "damaged",
+    "duplicate",
+    "foreign",
+    "uncommitted",
+    "not regular",
+)
+
+
+@dataclass
+class Finding:
+    """A file left out of a folder's contents, and why (one line)."""
+
+    path: Path
+    problem: str
+    kind: str
+
+    def line(self) -> str:
+        return f"left out {str(self.path)!r}: {self.problem}"
+
+
+@dataclass
+class Chunk:
+    """A sound chunk: its runs file and rows, and the frame files its runs file names
+    (with the tables of those the survey was asked to keep)."""
+
+    path: Path
+    table: Any
+    meta: dict[str, Any]
+    rows: list[dict[str, Any]]
+    frames: dict[str, Path]
+    kept: dict[str, tuple[Any, dict[str, Any]]] = field(default_factory=dict)
+
+
+@dataclass
+class Survey:
+    """What a folder holds for a design: its sound chunks (in run-id order) and the
+    files left out."""
+
+    chunks: list[Chunk] = field(default_factory=list)
+    findings: list[Finding] = field(default_factory=list)
+
+
+def survey(
+    out: Path, design: Design, digest: str, check: tuple[str, ...] = FRAMES, keep=()
+) -> Survey:
+    """Check a folder's chunks against ``design``: the one scan the resume and every
+    reader trust.
+
+    A chunk counts when its runs file (the commit record) is sound: its bytes match its
+    name, its digest is ``digest``, its run ids are unique and inside its range, every
+    row is what the design gives its run id, and its frame files of the subfolders in
+    ``check`` are sound and hold only its runs. A run stored in two sound chunks keeps
+    the first (in run-id order). Frame files no sound runs file names, and anything
+    named like a chunk that is not a regular file, are left out. ``keep`` lists the
+    frame subfolders whose checked tables are kept in the chunks.
+    """
+    found = Survey()
+    done: set[int] = set()
+    named: set[Path] = set()
+    for path in _listed(out / "runs", found):
+        try:
+            chunk = _check_chunk(out, path, design, digest, check, keep)
+        except Damaged as exc:
+            found.findings.append(Finding(path, str(exc), DAMAGED))
+            continue
+        except NotRegular as exc:
+            found.findings.append(Finding(path, str(exc), DAMAGED))
+            continue
+        except SweepFolderError as exc:
+            found.findings.append(Finding(path, str(exc), FOREIGN))
+            continue
+        ids = {r["run_id"] for r in chunk.rows}
+        if ids & done:
+            found.findings.append(
+                Finding(path, "holds runs a sound chunk before it holds", DUPLICATE)
+            )
+            continue
+        done |= ids
+        found.chunks.append(chunk)
+        named |= set(chunk.frames.values())
+    for sub in FRAMES:
+        for path in _listed(out / sub, found):
+            if path not in named:
+                problem = "no sound runs file names it (its chunk never finished)"
+                found.findings.append(Finding(path, problem, UNCOMMITTED))
+    return found
+
+
+def _listed(folder: Path, found: Survey) -> list[Path]:
+    """The entries of ``folder`` named like chunks that are regular files, in run-id
+    order; the others go to ``found`` (never opened)."""
+    if not folder.is_dir():
+        return []
+    paths = []
+    for entry in os.scandir(folder):
+        if not (entry.name.startswith("chunk-") and entry.name.endswith(".parquet")):
+            continue
+        path = Path(entry.path)
+        try:
+            kind = _kind(os.stat(path).st_mode)
+        except OSError as exc:
+            kind = f"unreadable: {exc.strerror or exc}"
+        if kind:
+            found.findings.append(Finding(path, f"not a regular file ({kind})", NOT_REGULAR))
+        else:
+            paths.append(path)
+    return sorted(paths, key=lambda p: (chunk_range(p), p.name))
+
+
+def _check_chunk(out, path, design, digest, check, keep) -> Chunk:
+    table, meta = check_file(path, digest)
+    rows = table_rows(table, meta)
+    first, last = chunk_range(path)
+    ids = [r.get("run_id") for r in rows]
+    inside = all(isinstance(i, int) and first <= i <= last for i in ids)
+    if not inside or len(set(ids)) != len(ids):
+        raise Damaged(f"its run ids are not unique and inside its range {first}..{last}")
+    _check_rows(path.name, rows, design, digest)
+    frames = {}
+    for sub, name in (meta.get("frames") or {}).items():
+        if sub in FRAMES and name:
+            if not isinstance(name, str) or not _NAME.match(name):
+                raise Damaged(f"it names a {sub} file {str(name)!r:.80} (not a chunk name)")
+            frames[sub] = out / sub / name
+    chunk = Chunk(path, table, meta, rows, frames)
+    for sub in (s for s in check if s in frames):
+        try:
+            frame, frame_meta = check_file(frames[sub], digest)
+        except (Damaged, NotRegular) as exc:
+            raise Damaged(f"its {sub} file {frames[sub].name}: {exc}") from None
+        except FileNotFoundError:
+            raise Damaged(f"its {sub} file {frames[sub].name} is missing") from None
+        held = set(frame.column("run_id").to_pylist()) if "run_id" in frame.column_names else None
+        if held is None or not held <= set(ids):
+            raise Damaged(f"its {sub} file {frames[sub].name} holds runs the chunk does not")
+        if sub in keep:
+            chunk.kept[sub] = (frame, frame_meta)
+    return chunk
 
 
 @dataclass
@@ -290,77 +482,87 @@ class Stored:
 
 
 def scan(out: Path, sweep: Sweep, retry_failed: bool = False) -> Stored:
-    """Check every stored chunk against ``sweep``; set damaged ones aside, drop half-written
-    files and (``retry_failed``) the chunks holding failed runs, so those runs run again."""
+    """Resume's side of :func:`survey`: refuse a folder holding another sweep's files; set
+    damaged chunks (``*.corrupt``) and duplicates (``*.duplicate``) aside; delete
+    half-written files, uncommitted frame files and (``retry_failed``) the chunks holding
+    failed runs, so those runs run again; warn of what is not a regular file."""
     for sub in SUBFOLDERS:
         for tmp in (out / sub).glob(".tmp-*"):
-            tmp.unlink(missing_ok=True)
+            if not tmp.is_dir():
+                tmp.unlink(missing_ok=True)
+    found = survey(out, sweep.design, sweep.digest)
+    for finding in found.findings:
+        if finding.kind == FOREIGN:
+            raise SweepFolderError(
+                f"{str(finding.path)!r}: {finding.problem}; the folder holds another sweep; "
+                "use a new folder"
+            )
     stored = Stored()
-    digest = sweep.digest
-    keep: set[tuple[str, str]] = set()
-    for path in sorted((out / "runs").glob("chunk-*.parquet"), key=chunk_range):
-        try:
-            table, meta = check_file(path, digest)
-            frames = meta.get("frames") or {}
-            for sub in FRAMES:
-                if frames.get(sub):
-                    check_file(out / sub / frames[sub], digest)
-        except (Damaged, OSError):
-            _set_aside(path, stored)
-            continue
-        rows = table.to_pylist()
-        ids = {r["run_id"] for r in rows}
-        first, last = chunk_range(path)
-        if len(ids) != len(rows) or not all(first <= i <= last for i in ids):
-            _set_aside(path, stored)
-            continue
-        for row in rows:
-            _check_row(path, row, sweep)
-        if ids & stored.done:
-            _set_aside(path, stored, ".duplicate")
-            continue
-        failed = {r["run_id"]: r["error"] for r in rows if r["status"] != OK}
+    for finding in found.findings:
+        if finding.kind == DAMAGED:
+            _set_aside(finding.path, stored, ".corrupt")
+        elif finding.kind == DUPLICATE:
+            _set_aside(finding.path, stored, ".duplicate")
+        elif finding.kind == UNCOMMITTED:
+            finding.path.unlink(missing_ok=True)
+        else:
+            warnings.warn(finding.line(), SweepDataWarning, stacklevel=3)
+    for chunk in found.chunks:
+        failed = {r["run_id"]: r.get("error") for r in chunk.rows if r.get("status") != OK}
         if failed and retry_failed:
-            path.unlink()
+            chunk.path.unlink()
+            for path in chunk.frames.values():
+                if path.is_file():
+                    path.unlink()
             stored.retried += len(failed)
             continue
-        stored.done |= ids
+        stored.done |= {r["run_id"] for r in chunk.rows}
         stored.failed.update(failed)
-        keep |= {(sub, frames[sub]) for sub in FRAMES if frames.get(sub)}
-    for sub in FRAMES:  # frames of a chunk whose runs file never landed (or was set aside)
-        for path in (out / sub).glob("chunk-*.parquet"):
-            if (sub, path.name) not in keep:
-                path.unlink()
     return stored
 
 
-def _set_aside(path: Path, stored: Stored, suffix: str = ".corrupt") -> None:
+def _set_aside(path: Path, stored: Stored, suffix: str) -> None:
     target = path.with_name(path.name + suffix)
     os.replace(path, target)
     stored.set_aside.append(target)
 
 
-_BOOK = ("run_id", "replication", "seed")
+#: (digest, SHA-256 of a runs file) whose rows matched that design in this process: the
+#: bytes are checked against the hash on every read, so the rows need no second check
+#: (a resume followed by a read pays for the seeds once).
+_ROWS_MATCH: set[tuple[str, str]] = set()
 
 
-def _check_row(path: Path, row: dict[str, Any], sweep: Sweep) -> None:
+def _check_rows(name: str, rows: list[dict[str, Any]], design: Design, digest: str) -> None:
+    """Raise :class:`SweepFolderError` unless every row is what ``design`` gives its id."""
+    for row in rows:
+        if not 0 <= row["run_id"] < design.n_runs:
+            raise SweepFolderError(
+                f"it holds run {row['run_id']}, outside this sweep's {design.n_runs} runs"
+            )
+    key = (digest, _name_hash(name))
+    if key in _ROWS_MATCH:
+        return
+    for row in rows:
+        _check_row(row, design)
+    _ROWS_MATCH.add(key)
+
+
+def _name_hash(name: str) -> str:
+    m = _NAME.match(name)
+    return m.group(3) if m else name
+
+
+def _check_row(row: dict[str, Any], design: Design) -> None:
     rid = row["run_id"]
-    if not 0 <= rid < sweep.n_runs:
-        raise SweepFolderError(
-            f"{str(path)!r} holds run {rid}, outside this sweep's {sweep.n_runs} runs; "
-            "use a new folder"
-        )
-    run = sweep.run(rid)
+    run = design.run(rid)
     expected = {"replication": run.replication, "seed": run.seed}
     expected |= {k: cell(v) for k, v in run.params.items()}
     for key, want in expected.items():
         got = row.get(key, _MISSING)
         if not _same(got, want):
             shown = "no such column" if got is _MISSING else f"{got!r:.60}"
-            raise SweepFolderError(
-                f"{str(path)!r}: run {rid} holds {key}={shown}, this sweep gives "
-                f"{want!r:.60}; the folder holds another sweep; use a new folder"
-            )
+            raise SweepFolderError(f"run {rid} holds {key}={shown}, this sweep gives {want!r:.60}")
 
 
 _MISSING = object()

@@ -20,6 +20,7 @@ from abm.collect import ArrayCollector
 from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
 from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
 from abm.model import ScenarioModel
+from abm.scenarios import register_dataclass
 from abm.swarm import COHESION_MEASURES
 from abm.traits import DENOMINATOR_TOL
 from abm.validation import check_bool, check_choice, check_int, check_number
@@ -38,6 +39,7 @@ SHOT_MODELS: dict[str, tuple[float, float]] = {
 TABLE5 = ((-1.0, 5.0), (4.0, -2.0))
 
 
+@register_dataclass  # a sweep over readings can be read back from its folder
 @dataclass(frozen=True)
 class Reading:
     """Every choice where the paper leaves a gap (see docs/paper-notes.md, Scenario 3)."""

@@ -134,7 +134,7 @@ def test_each_run_is_one_tidy_row_and_reruns_alone(tmp_path):
     assert len(read_agents(tmp_path)) == (2 + 3) * 4 * 5 * 3
 
     for run_id in (0, 13, 23):
-        row, model = rerun(tmp_path, run_id)
+        row, model = rerun(tmp_path, run_id, model=ToyModel)
         stored = df.iloc[run_id].to_dict()
         assert set(row) == set(stored)
         assert {k: v for k, v in row.items() if k != "wall_time"} == {
@@ -322,7 +322,7 @@ def test_a_folder_holds_one_sweep(tmp_path):
         run_sweep(toy_sweep(replications=2), tmp_path, engine="serial", progress=False)
     more = run_sweep(toy_sweep(replications=4), tmp_path, engine="serial", progress=False)
     assert (more.already_done, more.ran) == (24, 8)
-    assert Sweep.from_folder(tmp_path).replications == 4
+    assert Sweep.from_folder(tmp_path, model=ToyModel).replications == 4
 
 
 def test_two_sweeps_cannot_write_one_folder_at_once(tmp_path):

@@ -22,7 +22,7 @@ import pytest
 from sweep_models import ToyModel
 
 from abm.cli import main
-from abm.scenarios import load_scenario, scenario_names
+from abm.scenarios import load_scenario, register_dataclass, scenario_names
 from abm.sweep import (
     Sweep,
     SweepDataWarning,
@@ -61,6 +61,7 @@ def child_env(**extra: str) -> dict[str, str]:
 # ------------------------------------------------------------------------- identity
 
 
+@register_dataclass
 @dataclass(frozen=True)
 class Frozen:
     a: float = 0.1
@@ -342,7 +343,7 @@ def test_explicit_points_share_the_run_ids_identity_and_resume(tmp_path):
     # resumed, extended by a replication, read back from its folder
     bigger = Sweep(ToyModel, {"n_steps": 4}, points=points, replications=3, seed=8)
     assert serial(bigger, tmp_path / "a").ran == 3
-    assert Sweep.from_folder(tmp_path / "a").digest == bigger.digest
+    assert Sweep.from_folder(tmp_path / "a", model=ToyModel).digest == bigger.digest
     # points in another order are another design
     swapped = Sweep(ToyModel, {"n_steps": 4}, points=points[::-1], replications=3, seed=8)
     with pytest.raises(SweepFolderError, match="design.points"):
