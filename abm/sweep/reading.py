@@ -61,8 +61,31 @@ def _read(out: str | Path, sub: str, order: list[str]) -> pd.DataFrame:
     frames = [f for f in frames if len(f)]
     if not frames:
         return pd.DataFrame()
-    df = pd.concat(frames, ignore_index=True)
+    df = pd.concat(_exact_columns(frames), ignore_index=True)
     return df.sort_values(order, kind="stable", ignore_index=True)
+
+
+def _exact_columns(frames: list[pd.DataFrame]) -> list[pd.DataFrame]:
+    """The frames, with a column whose files' types pandas would merge lossily (bools
+    with numbers become numbers; integers past float64's exact range become floats) made
+    an object column in each, so every value comes back as stored."""
+    names = {name for f in frames for name in f.columns}
+    for name in names:
+        columns = [f[name] for f in frames if name in f.columns]
+        if len({c.dtype for c in columns}) > 1 and not _merge_exactly(columns):
+            for f in frames:
+                if name in f.columns:
+                    f[name] = f[name].astype(object)
+    return frames
+
+
+def _merge_exactly(columns: list[pd.Series]) -> bool:
+    kinds = {c.dtype.kind for c in columns}
+    if "b" in kinds or "u" in kinds:
+        return False
+    if "i" in kinds and "f" in kinds:
+        return all(c.abs().max() <= 2**53 for c in columns if c.dtype.kind == "i")
+    return True
 
 
 def _read_checked(out: Path, manifest: dict, sub: str) -> list[pd.DataFrame]:
