@@ -11,11 +11,12 @@ docs/results-folder.md.
 
 One module per seam: :mod:`~abm.sweep.design` (design and seeds),
 :mod:`~abm.sweep.identity` (canonical identity and digest), :mod:`~abm.sweep.executors`
-(where runs execute), :mod:`~abm.sweep.storage` (folder layout and integrity),
+(where runs execute), :mod:`~abm.sweep.tables` (tables as Parquet bytes, every value
+kept), :mod:`~abm.sweep.storage` (folder layout and integrity),
 :mod:`~abm.sweep.reading` (tables back) and :mod:`~abm.sweep.runner` (the loop).
 """
 
-from abm.sweep.design import FORMAT, Run, Sweep, run_seed
+from abm.sweep.design import FORMAT, Design, Run, Sweep, run_seed
 from abm.sweep.executors import (
     ENGINES,
     ERROR,
@@ -47,6 +48,7 @@ __all__ = [
     "MANIFEST",
     "MAX_CHUNK",
     "OK",
+    "Design",
     "IncompleteSweep",
     "Run",
     "SerialExecutor",

@@ -141,8 +141,9 @@ def run_sweep(
     and every stored row's parameters are checked first (see docs/results-folder.md).
     A run that raises is stored with ``status="error"``; the sweep goes on, and every
     later call reports it (``stored_failed``) until ``retry_failed=True`` runs it again.
-    If runs could not execute at all (a broken pool, a dead worker) this raises
-    :class:`IncompleteSweep` after storing everything that did run.
+    If runs could not execute at all (a broken pool, a dead worker) or could not be
+    written (a full disk: the sweep stops there) this raises :class:`IncompleteSweep`
+    after storing everything that did run.
     """
     out = folder_path(out)
     if not isinstance(sweep, Sweep):
