@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 from abm.params import parse_params
-from abm.validation import MAX_SEED
 from abm.scenarios import (
     check_parameters,
     load_scenario,
@@ -23,6 +22,7 @@ from abm.scenarios import (
     resolve_model,
     scenario_names,
 )
+from abm.validation import MAX_SEED
 
 EXIT_USAGE = 2
 EXIT_FAILED = 1

@@ -299,7 +299,7 @@ def _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar) -> No
                     broken = broken or isinstance(exc, BrokenProcessPool)
                     continue
                 try:
-                    write_files(out, files)
+                    write_files(out, files, digest)
                 except OSError as exc:  # a full disk: stop, keep what is stored
                     rest = len(chunk) + sum(map(len, in_flight.values())) + chunks.left
                     summary.lose(rest, cannot_write(out, exc))

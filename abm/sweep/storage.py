@@ -22,6 +22,7 @@ like ``sweep.json``) is never opened.
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import math
@@ -94,7 +95,18 @@ def folder_lock(out: Path) -> Iterator[None]:
     except ImportError:  # not POSIX: no lock
         yield
         return
-    with open(out / ".lock", "w") as fh:
+    lock = out / ".lock"
+    try:  # never blocks: a FIFO named .lock is refused, not waited on
+        fd = os.open(lock, os.O_WRONLY | os.O_CREAT | getattr(os, "O_NONBLOCK", 0), 0o644)
+        kind = _kind(os.fstat(fd).st_mode)
+    except OSError as exc:
+        kind = "a FIFO" if exc.errno == errno.ENXIO else exc.strerror
+        fd = None
+    if kind:
+        if fd is not None:
+            os.close(fd)
+        raise SweepFolderError(f"{str(lock)!r} is not a regular file ({kind})")
+    with open(fd, "w") as fh:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -269,12 +281,17 @@ def _named(sub: str, first: int, last: int, data: bytes) -> tuple[str, str, byte
     return sub, f"chunk-{first:08d}-{last:08d}-{hashlib.sha256(data).hexdigest()}.parquet", data
 
 
-def write_files(out: Path, files: list[tuple[str, str, bytes]]) -> None:
-    """Write packed chunk files durably, in order (the runs file, last, marks it done)."""
+def write_files(out: Path, files: list[tuple[str, str, bytes]], digest: str | None = None) -> None:
+    """Write packed chunk files durably, in order (the runs file, last, marks it done).
+
+    ``digest``: the files were packed here from that design (by :func:`pack_chunk`), so
+    their rows need no check against it when they are read back in this process."""
     for sub, name, data in files:
         _write_bytes(out / sub / name, data, sync_dir=False)
     for sub in {sub for sub, _, _ in files}:
         _sync_dir(out / sub)
+    if digest is not None:
+        _ROWS_MATCH.update((digest, _name_hash(name)) for sub, name, _ in files if sub == "runs")
 
 
 def write_chunk(out: Path, first: int, last: int, rows, steps, agents, sweep: Sweep) -> None:

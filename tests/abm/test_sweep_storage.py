@@ -265,23 +265,33 @@ def test_a_run_stored_twice_is_read_once_from_the_first_chunk_as_resume_keeps_it
 # ------------------------------------------------------------------------- 5. hangs
 
 
-def test_a_fifo_named_like_a_chunk_or_the_manifest_never_blocks(tmp_path):
+def test_a_fifo_named_like_a_chunk_the_manifest_or_the_lock_never_blocks(tmp_path):
     out = tmp_path / "out"
     serial(toy(collect_steps=True), out, chunk_size=4)
     os.mkfifo(out / "runs" / f"chunk-00000008-00000009-{'0' * 64}.parquet")
     os.mkfifo(out / "steps" / f"chunk-00000008-00000009-{'1' * 64}.parquet")
     (out / "steps" / f"chunk-00000010-00000011-{'2' * 64}.parquet").mkdir()
+    for name in ("manifest", "lock"):
+        (tmp_path / name).mkdir()
+    os.mkfifo(tmp_path / "manifest" / "sweep.json")
+    os.mkfifo(tmp_path / "lock" / ".lock")
     script = textwrap.dedent(f"""
         import warnings
         from sweep_models import ToyModel
-        from abm.sweep import Sweep, read_results, read_steps, run_sweep
+        from abm.sweep import Sweep, SweepFolderError, read_results, read_steps, run_sweep
         warnings.simplefilter("always")
+        sweep = Sweep(ToyModel, {{"x": [0, 1, 2, 3]}}, replications=2, seed=5,
+                      collect_steps=True)
         with warnings.catch_warnings(record=True) as caught:
             print(len(read_results({str(out)!r})), len(read_steps({str(out)!r})))
-            sweep = Sweep(ToyModel, {{"x": [0, 1, 2, 3]}}, replications=2, seed=5,
-                          collect_steps=True)
             print(run_sweep(sweep, {str(out)!r}, engine="serial", progress=False).ran)
         print(sum("not a regular file (a FIFO)" in str(w.message) for w in caught))
+        for attempt in (lambda: read_results({str(tmp_path / "manifest")!r}),
+                        lambda: run_sweep(sweep, {str(tmp_path / "lock")!r}, engine="serial")):
+            try:
+                attempt()
+            except SweepFolderError as exc:
+                print(exc)
     """)
     proc = subprocess.run(
         [sys.executable, "-c", script],
@@ -291,12 +301,10 @@ def test_a_fifo_named_like_a_chunk_or_the_manifest_never_blocks(tmp_path):
         env={**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), *sys.path])},
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert proc.stdout.split() == ["8", str(8 * 6), "0", "5"]
-    fifo_manifest = tmp_path / "fifo"
-    fifo_manifest.mkdir()
-    os.mkfifo(fifo_manifest / "sweep.json")
-    with pytest.raises(SweepFolderError, match=r"sweep.json' is unreadable .*a FIFO"):
-        read_results(fifo_manifest)
+    lines = proc.stdout.splitlines()
+    assert lines[:3] == ["8 48", "0", "5"]  # every stored run read; 5 FIFO warnings
+    assert "sweep.json' is unreadable or damaged: not a regular file (a FIFO)" in lines[3]
+    assert ".lock' is not a regular file (a FIFO)" in lines[4]
 
 
 # ------------------------------------------------------------------------- 6. full disk
@@ -361,7 +369,9 @@ def test_a_different_sweep_is_shown_where_it_differs(tmp_path):
         serial(Sweep(ToyModel, {"x": asked}, seed=1), tmp_path)
     long = "a" * 100
     serial(Sweep(ToyModel, {"fail_on": [long + "b"]}, seed=1), tmp_path / "s")
-    with pytest.raises(SweepFolderError, match=r'fail_on\[0\]: stored \.\.\.a+b", asked \.\.\.a+c"'):
+    with pytest.raises(
+        SweepFolderError, match=r'fail_on\[0\]: stored \.\.\.a+b", asked \.\.\.a+c"'
+    ):
         serial(Sweep(ToyModel, {"fail_on": [long + "c"]}, seed=1), tmp_path / "s")
 
 
