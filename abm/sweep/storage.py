@@ -410,10 +410,7 @@ def survey(
     for path in _listed(out / "runs", found):
         try:
             chunk = _check_chunk(out, path, design, digest, check, keep)
-        except Damaged as exc:
-            found.findings.append(Finding(path, str(exc), DAMAGED))
-            continue
-        except NotRegular as exc:
+        except (Damaged, NotRegular) as exc:  # replaced by a FIFO since it was listed
             found.findings.append(Finding(path, str(exc), DAMAGED))
             continue
         except SweepFolderError as exc:
