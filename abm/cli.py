@@ -25,6 +25,7 @@ from abm.scenarios import (
     resolve_model,
     scenario_names,
 )
+from abm.validation import MAX_SEED
 
 if TYPE_CHECKING:
     from abm.sweep import SweepSummary
@@ -52,7 +53,7 @@ def _seed(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be an integer; got {text!r}") from None
-    if not 0 <= value < 2**63:
+    if not 0 <= value <= MAX_SEED:
         raise argparse.ArgumentTypeError(f"must be in [0, 2**63 - 1]; got {value}")
     return value
 
