@@ -5,11 +5,16 @@ block (a value per agent and column) with array copies or a compiled kernel, ins
 calling one reporter per value; the collector builds the same frames and records as
 ``mesa.DataCollector`` from them, so that ``get_model_vars_dataframe``,
 ``get_agent_vars_dataframe``, ``model_vars`` and ``mesa.batch_run`` see what they always did.
+
+A page steps the model in one thread (Play) while another reads the collector to draw:
+every write publishes under a lock, and every read takes one snapshot under the same lock,
+so a frame never mixes two collections (rows of one length, an index of another).
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -41,6 +46,8 @@ class ArrayCollector(mesa.DataCollector):
 
     As in Mesa, agent records are keyed by ``model.time``: two collections at one time give
     two model rows but one set of agent rows (the later).
+
+    Safe to read from one thread while another collects: a read sees whole collections only.
     """
 
     def __init__(
@@ -51,6 +58,7 @@ class ArrayCollector(mesa.DataCollector):
         fill: Fill | None = None,
         capacity: int = 64,
     ) -> None:
+        self._lock = threading.RLock()
         super().__init__()
         self.model_reporters = {name: name for name in model_columns}
         kinds = model_columns if isinstance(model_columns, Mapping) else {}
@@ -68,20 +76,48 @@ class ArrayCollector(mesa.DataCollector):
         #: (mesa.batch_run reads them once per collected step).
         self._built: dict[str, tuple[int, Any]] = {}
 
-    def _cached(self, name: str, build: Callable[[], Any]) -> Any:
-        hit = self._built.get(name)
-        if hit is None or hit[0] != self._n_model:
-            hit = self._built[name] = (self._n_model, build())
-        return hit[1]
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["_lock"]  # a lock does not pickle (a model sent to a worker process)
+        state["_built"] = {}
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.RLock()
+
+    def _snapshot(self, agents: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(model rows, agent times, agent blocks) of the collections published so far,
+        copied under the lock: one consistent state however the writer moves on (without
+        ``agents``, the blocks are left out: an empty array)."""
+        with self._lock:
+            n_times = len(self._agent_times)
+            blocks = self._agents[:n_times] if agents else self._agents[:0]
+            return (
+                self._model[: self._n_model].copy(),
+                np.array(self._agent_times, dtype=float),
+                blocks.copy(),
+            )
+
+    def _cached(self, name: str, build: Callable[..., Any], agents: bool) -> Any:
+        """``build(*snapshot)``, kept until the next collection."""
+        with self._lock:
+            hit = self._built.get(name)
+            if hit is not None and hit[0] == self._n_model:
+                return hit[1]
+            n_model, snapshot = self._n_model, self._snapshot(agents)
+        value = build(*snapshot)  # outside the lock: the writer is not held up
+        with self._lock:
+            self._built[name] = (n_model, value)
+        return value
 
     # Mesa's __init__ assigns these; here they are derived from the arrays.
     @property
     def model_vars(self) -> dict[str, list[Any]]:
         """Mesa's ``{reporter: [value per collection]}``."""
-        return self._cached("model_vars", self._build_model_vars)
+        return self._cached("model_vars", self._build_model_vars, agents=False)
 
-    def _build_model_vars(self) -> dict[str, list[Any]]:
-        rows = self._model[: self._n_model]
+    def _build_model_vars(self, rows: np.ndarray, *_) -> dict[str, list[Any]]:
         out = {name: rows[:, k].tolist() for k, name in enumerate(self.model_reporters)}
         for k in self._int_columns:
             name = list(self.model_reporters)[k]
@@ -96,15 +132,15 @@ class ArrayCollector(mesa.DataCollector):
     @property
     def _agent_records(self) -> dict[float, list[tuple]]:
         """Mesa's ``{time: [(time, unique_id, value, ...) per agent]}``."""
-        return self._cached("agent_records", self._build_agent_records)
+        return self._cached("agent_records", self._build_agent_records, agents=True)
 
-    def _build_agent_records(self) -> dict[float, list[tuple]]:
+    def _build_agent_records(
+        self, _rows: np.ndarray, times: np.ndarray, blocks: np.ndarray
+    ) -> dict[float, list[tuple]]:
         out = {}
         ids = self._ids.tolist()
-        for k, time in enumerate(self._agent_times):
-            columns = [
-                self._python_values(c, self._agents[k, :, c]) for c in range(len(self._kinds))
-            ]
+        for k, time in enumerate(times.tolist()):
+            columns = [self._python_values(c, blocks[k, :, c]) for c in range(len(self._kinds))]
             out[time] = [(time, ids[a], *(col[a] for col in columns)) for a in range(len(ids))]
         return out
 
@@ -133,61 +169,66 @@ class ArrayCollector(mesa.DataCollector):
 
     def collect(self, model: mesa.Model) -> None:
         """One collection at ``model.time``: the fill writes a new row and agent block."""
-        if self._n_model == len(self._model) or len(self._agent_times) == len(self._agents):
-            self._grow()
-        time = model.time
-        if self._agent_times and self._agent_times[-1] == time:
-            block = len(self._agent_times) - 1  # same time: the agent rows are replaced
-        else:
-            block = len(self._agent_times)
-            self._agent_times.append(time)
-        self._collection_steps.append(time)
-        self._fill(self._model[self._n_model], self._agents[block])
-        self._n_model += 1
+        with self._lock:  # a same-time collection rewrites a block readers may see
+            if self._n_model == len(self._model) or len(self._agent_times) == len(self._agents):
+                self._grow()
+            time = model.time
+            same_time = bool(self._agent_times) and self._agent_times[-1] == time
+            # same time: the agent rows are replaced
+            block = len(self._agent_times) - 1 if same_time else len(self._agent_times)
+            self._fill(self._model[self._n_model], self._agents[block])
+            if not same_time:
+                self._agent_times.append(time)
+            self._collection_steps.append(time)
+            self._n_model += 1
 
     def reserve(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Views of the next ``n`` model rows and agent blocks, for a kernel to fill before
-        :meth:`commit` (grown as needed; a later reserve may move them)."""
-        while self._n_model + n > len(self._model) or len(self._agent_times) + n > len(
-            self._agents
-        ):
-            self._grow()
-        k = len(self._agent_times)
-        return self._model[self._n_model : self._n_model + n], self._agents[k : k + n]
+        :meth:`commit` (grown as needed; a later reserve may move them). Readers see them only
+        once committed."""
+        with self._lock:
+            while self._n_model + n > len(self._model) or len(self._agent_times) + n > len(
+                self._agents
+            ):
+                self._grow()
+            k = len(self._agent_times)
+            return self._model[self._n_model : self._n_model + n], self._agents[k : k + n]
 
     def commit(self, times: Sequence[float]) -> None:
         """Record the first ``len(times)`` reserved rows as collections at ``times``
         (increasing, each later than the last collection)."""
         times = [float(t) for t in times]
-        if times and self._agent_times and times[0] <= self._agent_times[-1]:
-            raise ValueError(
-                f"commit times must follow the last collection at {self._agent_times[-1]}; "
-                f"got {times[0]}"
-            )
-        self._agent_times += times
-        self._collection_steps += times
-        self._n_model += len(times)
+        with self._lock:
+            if times and self._agent_times and times[0] <= self._agent_times[-1]:
+                raise ValueError(
+                    f"commit times must follow the last collection at {self._agent_times[-1]}; "
+                    f"got {times[0]}"
+                )
+            self._agent_times += times
+            self._collection_steps += times
+            self._n_model += len(times)
 
     def model_column(self, name: str) -> np.ndarray:
         """The collected values of one model column (a read-only view, no frame built)."""
         k = list(self.model_reporters).index(name)
-        view = self._model[: self._n_model, k]
+        with self._lock:
+            view = self._model[: self._n_model, k]
         view.flags.writeable = False
         return view
 
     def get_model_vars_dataframe(self) -> pd.DataFrame:
         """One row per collection, one column per model value (as mesa.DataCollector)."""
-        frame = pd.DataFrame(
-            self._model[: self._n_model].copy(), columns=list(self.model_reporters)
-        )
+        rows, _, _ = self._snapshot(agents=False)
+        frame = pd.DataFrame(rows, columns=list(self.model_reporters))
         for k in self._int_columns:
             frame.isetitem(k, frame.iloc[:, k].astype(np.int64))
         return frame
 
     def get_agent_vars_dataframe(self) -> pd.DataFrame:
         """Rows indexed by (Step, AgentID), one column per agent value (as mesa's)."""
-        n_times, n_agents = len(self._agent_times), len(self._ids)
-        block = self._agents[:n_times].reshape(n_times * n_agents, len(self._kinds))
+        _, times, blocks = self._snapshot()
+        n_times, n_agents = len(times), len(self._ids)
+        block = blocks.reshape(n_times * n_agents, len(self._kinds))
         data: dict[str, Any] = {}
         for c, (name, kind) in enumerate(self._kinds.items()):
             col = block[:, c]
@@ -198,9 +239,9 @@ class ArrayCollector(mesa.DataCollector):
             elif kind == "bool":
                 data[name] = col.astype(bool)
             else:
-                data[name] = col.copy()
+                data[name] = col
         index = pd.MultiIndex.from_arrays(
-            [np.repeat(np.asarray(self._agent_times, dtype=float), n_agents),
+            [np.repeat(times, n_agents),
              np.tile(self._ids, n_times)],
             names=["Step", "AgentID"],
         )  # fmt: skip

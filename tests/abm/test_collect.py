@@ -93,3 +93,82 @@ def test_many_collections_in_one_reserve():
     assert list(dc._agent_records) == [1.0, 2.0, 3.0, 4.0]
     with pytest.raises(ValueError, match="commit times"):
         dc.commit([4.0])
+
+
+class Clock:
+    """A stand-in model: only ``time`` is read by ``collect``."""
+
+    time = 0.0
+
+
+def test_a_reader_racing_the_collecting_thread_sees_whole_collections_only():
+    """Play collects in one thread while the page draws from another: every frame a reader
+    gets holds whole collections (an agent row per agent, values of its own collection,
+    never an unwritten block), whatever the writer does meanwhile (grow, collect twice at
+    one time, commit many at once)."""
+    import threading
+    import time
+
+    n_agents = 40
+    clock = Clock()
+
+    def fill(row, block):  # every value of a collection is its time
+        row[:] = clock.time
+        block[:] = clock.time
+
+    dc = ArrayCollector(
+        {"t": "float", "n": "int"}, {"a": "float", "b": "float"}, range(n_agents), fill, 2
+    )
+    dc.collect(clock)
+    stop, problems, reads = threading.Event(), [], [0]
+
+    def write():
+        t = 0.0
+        while not stop.is_set() and t < 3_000:
+            t += 1
+            clock.time = t
+            dc.collect(clock)
+            if int(t) % 7 == 0:
+                dc.collect(clock)  # same time: its agent rows are rewritten
+            if int(t) % 5 == 0:  # a kernel's batch
+                rows, blocks = dc.reserve(3)
+                rows[:] = np.arange(t + 1, t + 4)[:, None]
+                blocks[:] = np.arange(t + 1, t + 4)[:, None, None]
+                dc.commit([t + 1, t + 2, t + 3])
+                t += 3
+                clock.time = t
+            time.sleep(0)  # let the reader in between any two collections
+
+    def read():
+        while not stop.is_set():
+            try:
+                agents = dc.get_agent_vars_dataframe()
+                steps = agents.index.get_level_values("Step").to_numpy()
+                if len(agents) % n_agents or not (agents["a"].to_numpy() == steps).all():
+                    problems.append(f"agent frame of {len(agents)} rows mixes collections")
+                model = dc.get_model_vars_dataframe()
+                if not (model["t"].to_numpy() == model["n"].to_numpy()).all():
+                    problems.append("model frame mixes collections")
+                mv = dc.model_vars
+                if len(mv["t"]) != len(mv["n"]):
+                    problems.append("model_vars columns of different lengths")
+                records = dc._agent_records
+                if any(len(rows) != n_agents for rows in records.values()):
+                    problems.append("agent records with missing agents")
+            except Exception as error:  # any error is the finding
+                problems.append(repr(error))
+            reads[0] += 1
+            if problems:
+                stop.set()
+
+    threads = [threading.Thread(target=write), threading.Thread(target=read)]
+    for thread in threads:
+        thread.start()
+    time.sleep(1.5)
+    stop.set()
+    for thread in threads:
+        thread.join(timeout=30)
+    assert not problems, problems[:3]
+    assert reads[0] > 5, "the reader never ran alongside the writer"
+    n = len(dc.get_model_vars_dataframe())
+    assert n > 100 and len(dc.get_agent_vars_dataframe()) == n_agents * len(dc._agent_records)
