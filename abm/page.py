@@ -1,16 +1,21 @@
-"""The page layout the three scenario apps share: Mesa's own Step / Play / Reset controller,
-inputs that show their values, an integer step counter, a finished state, and matplotlib
-figures that are drawn once and then only updated (cheap enough to watch a mission play).
+"""The page layout the three scenario apps share: a Step / Play / Reset controller (Mesa's,
+but a batch of steps stops where the run ends), inputs that show their values, an integer
+step counter, a finished state, and matplotlib figures that are drawn once and then only
+updated (cheap enough to watch a mission play).
 
 Every app composes ``ScenarioPage`` with its own figures and summary; nothing here knows a
 scenario. Why not ``SolaraViz`` itself: it shows slider values only while dragging, the
 time as a float, a "Page 0" tab, and lays components in a draggable grid that crops them.
+Why not Mesa's ``ModelController``: it plays the whole render interval after the run has
+ended ("Iteration 120 of 100" for an interval of 40).
 """
 
 from __future__ import annotations
 
 import io
 import math
+import time
+import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -20,8 +25,7 @@ from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
-from mesa.visualization.solara_viz import ModelController
-from mesa.visualization.utils import update_counter
+from mesa.visualization.utils import force_update, update_counter
 from PIL import Image
 
 #: PNG compression 1 of 9: a third of the encoding time of the default at similar size.
@@ -192,6 +196,78 @@ def ParameterInputs(model_params: dict, values: solara.Reactive[dict]):
             solara.Text(helptext, classes=["abm-help"])
 
 
+def advance(model: Any, steps: int, stop: Callable[[], bool] = lambda: False) -> int:
+    """Step ``model`` up to ``steps`` times, never past its end (``model.running`` False)
+    and not after ``stop()`` says so; return the steps taken."""
+    taken = 0
+    while taken < steps and model.running and not stop():
+        model.step()
+        taken += 1
+    return taken
+
+
+@solara.component
+def Controller(
+    model: solara.Reactive,
+    parameters: solara.Reactive[dict],
+    play_interval: solara.Reactive[int],
+    render_interval: solara.Reactive[int],
+):
+    """Reset, Play / pause and Step, as Mesa's ``ModelController`` lays them out; a Step
+    or a frame of Play takes ``render_interval`` steps or fewer: it stops at the run's end.
+    Play runs in a worker thread (Solara's task); the figures read the model meanwhile, so
+    what they read must tolerate a step under them (``abm.collect.ArrayCollector`` does)."""
+    playing = solara.use_reactive(False)
+    running = solara.use_reactive(bool(model.value.running))
+    error = solara.use_reactive(None)
+
+    def play_loop() -> None:
+        try:
+            while playing.value and running.value:
+                time.sleep(play_interval.value / 1000)
+                advance(model.value, render_interval.value, stop=lambda: not playing.value)
+                running.value = bool(model.value.running)
+                force_update()
+            playing.value = False  # finished: the button reads Play again (disabled)
+        except Exception as exc:
+            error.value = f"error in step: {exc}"
+            traceback.print_exc()
+
+    solara.lab.use_task(play_loop, dependencies=[playing.value, running.value])
+
+    def step() -> None:
+        advance(model.value, render_interval.value)
+        running.value = bool(model.value.running)
+        force_update()
+
+    def reset() -> None:
+        playing.value = False
+        error.value = None
+        model.value = type(model.value)(**parameters.value)
+        running.value = bool(model.value.running)
+        force_update()
+
+    def play_pause() -> None:
+        playing.value = not playing.value
+
+    with solara.Row(justify="space-between"):
+        solara.Button(label="Reset", color="primary", on_click=reset)
+        solara.Button(
+            label="❚❚" if playing.value else "▶",
+            color="primary",
+            on_click=play_pause,
+            disabled=not running.value,
+        )
+        solara.Button(
+            label="Step",
+            color="primary",
+            on_click=step,
+            disabled=playing.value or not running.value,
+        )
+    if error.value:
+        solara.Error(label=error.value)
+
+
 @solara.component
 def StepCounter(model, finished: Callable[[Any], str | None]):
     """The step as an integer, and the finished state once the model stops."""
@@ -227,8 +303,6 @@ def ScenarioPage(
     parameters = solara.use_reactive(_defaults(model_params))
     play = solara.use_reactive(play_interval)
     render = solara.use_reactive(render_interval)
-    # Mesa's ModelController reads .value of use_threads: it must be reactive, not a bool
-    threads = solara.use_reactive(False)
 
     solara.Style(PAGE_CSS)
     with solara.AppBar():
@@ -239,13 +313,7 @@ def ScenarioPage(
             solara.SliderInt(
                 f"Render interval: {render.value} steps", value=render, min=1, max=100, step=1
             )
-            ModelController(
-                model,
-                model_parameters=parameters,
-                play_interval=play,
-                render_interval=render,
-                use_threads=threads,
-            )
+            Controller(model, parameters, play, render)
             StepCounter(model.value, finished)
         with solara.Card("Model parameters"):
             solara.Text("Changes apply on Reset.", classes=["abm-help"])
