@@ -535,9 +535,12 @@ def viz_environment() -> dict[str, str]:
     """
     import solara.server.settings as settings
 
+    from abm.viz import server_settings
+
     cache = Path(settings.assets.proxy_cache_dir)  # <venv>/share/solara/cdn
     return {
         **os.environ,
+        **server_settings(os.environ),  # abandoned sessions culled (abm.viz.CULL_TIMEOUT)
         "SOLARA_TELEMETRY_MIXPANEL_ENABLE": "False",
         "SOLARA_ASSETS_PROXY": "False",
         "SOLARA_ASSETS_CDN": "/static/assets/cdn/",
@@ -568,7 +571,11 @@ def check_address(host: str, port: int) -> None:
 def cmd_viz(args: argparse.Namespace) -> int:
     import importlib.util
 
+    from abm.viz import exposure_warning
+
     check_address(args.host, args.port)
+    if warning := exposure_warning(args.host):
+        print(warning, file=sys.stderr)
     app = scenario_app(args.scenario)
     for module, package in (("solara", "solara"), ("solara_assets", "solara-assets")):
         if importlib.util.find_spec(module) is None:

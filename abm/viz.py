@@ -14,18 +14,37 @@ choice per string, with their ranges taken from (in this order)
 The page shows a plot of ``mean_<trait>`` for every trait (the standard reporters of
 :mod:`abm.reporters`), the model's Mesa space if it has one (``model.grid`` or
 ``model.space``: agents coloured by their dominant trait), and a one-line summary.
+
+The server's settings live here too: how long a closed tab's model is kept
+(:data:`CULL_TIMEOUT`) and the warning for an address other machines can reach
+(:func:`exposure_warning`).
 """
 
 from __future__ import annotations
 
 import ast
 import inspect
+import ipaddress
 import math
 import re
+import socket
 from typing import Any
 
 from abm.agent import PersonalityAgent
 from abm.scenarios import model_parameters
+
+#: How long the server keeps a browser tab's session (its model, its kernel) after the tab's
+#: connection dropped without closing (a closed tab is freed at once): long enough to come
+#: back from a network blip, short enough that abandoned sessions do not pile up (Solara's
+#: default is 24 h: 350 -> 458 MB after 390 connections). ``SOLARA_KERNEL_CULL_TIMEOUT``
+#: in the environment overrides it (Solara's own setting, e.g. "30s", "10m", "1h").
+CULL_TIMEOUT = "2m"
+CULL_TIMEOUT_VARIABLE = "SOLARA_KERNEL_CULL_TIMEOUT"
+#: glibc's malloc arenas for the server (``MALLOC_ARENA_MAX``; its default is 8 per core).
+#: Each session runs in threads of its own, and the memory of a culled session stays in
+#: their arenas: the server grew ~7 MB per tracking page loaded and culled with the default,
+#: and stays flat with 2 (tests/viz/test_server.py).
+MALLOC_ARENAS = "2"
 
 #: The sidebar's seed slider.
 SEED = {"type": "SliderInt", "value": 42, "min": 0, "max": 999, "step": 1, "label": "Seed"}
@@ -256,4 +275,41 @@ def app_source(scenario: str) -> str:
         f'"""Generic abm viz page of {scenario!r} (written by `abm viz`)."""\n\n'
         "from abm.viz import scenario_page\n\n"
         f"Page = scenario_page({scenario!r})\n"
+    )
+
+
+def server_settings(environ: dict[str, str]) -> dict[str, str]:
+    """The server's environment settings that keep its memory flat: abandoned sessions
+    culled after :data:`CULL_TIMEOUT`, and :data:`MALLOC_ARENAS` malloc arenas, each
+    unless ``environ`` sets its own."""
+    return {
+        CULL_TIMEOUT_VARIABLE: environ.get(CULL_TIMEOUT_VARIABLE) or CULL_TIMEOUT,
+        "MALLOC_ARENA_MAX": environ.get("MALLOC_ARENA_MAX") or MALLOC_ARENAS,
+    }
+
+
+def is_loopback(host: str) -> bool:
+    """Whether every address ``host`` names is this machine's loopback (127.0.0.0/8, ::1):
+    only then can no other machine reach a server bound to it."""
+    try:
+        infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError):
+        return False
+    addresses = {info[4][0].split("%")[0] for info in infos}
+    return bool(addresses) and all(ipaddress.ip_address(a).is_loopback for a in addresses)
+
+
+def exposure_warning(host: str) -> str | None:
+    """The line ``abm viz`` prints before serving on an address other machines can reach
+    (None for loopback). The page runs models on request and has no login."""
+    if is_loopback(host):
+        return None
+    which = (
+        "every network interface of this machine"
+        if host in ("0.0.0.0", "::", "")
+        else f"{host}, an address other machines can reach"
+    )
+    return (
+        f"abm viz: warning: --host {host} serves the page on {which}; anyone who reaches it "
+        "can run models here (no login). Use --host 127.0.0.1 to keep it to this machine."
     )

@@ -57,10 +57,26 @@ def solara_run(app: Path, port: int) -> list[str]:
 
 
 @contextlib.contextmanager
-def serve(cmd: list[str], port: int, log: Path | None = None) -> Iterator[str]:
+def serve(
+    cmd: list[str], port: int, log: Path | None = None, env: dict[str, str] | None = None
+) -> Iterator[str]:
     """Run a server command in its own session; yield its address; always stop it."""
+    with serve_process(cmd, port, log, env) as (url, _):
+        yield url
+
+
+@contextlib.contextmanager
+def serve_process(
+    cmd: list[str], port: int, log: Path | None = None, env: dict[str, str] | None = None
+) -> Iterator[tuple[str, subprocess.Popen]]:
+    """As :func:`serve`, yielding the address and the server's process (``abm viz`` execs
+    the server: its pid is the server's). ``env`` is added to this process's environment
+    (which passes PYTHONPATH on, so the server imports the same ``abm``)."""
     out = open(log, "w") if log else subprocess.DEVNULL  # closed below
-    proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+    environ = {**os.environ, **(env or {})}
+    proc = subprocess.Popen(
+        cmd, stdout=out, stderr=subprocess.STDOUT, start_new_session=True, env=environ
+    )
     try:
         deadline = time.monotonic() + SERVER_START_TIMEOUT
         while True:
@@ -70,7 +86,7 @@ def serve(cmd: list[str], port: int, log: Path | None = None) -> Iterator[str]:
                 tail = log.read_text()[-3000:] if log else ""
                 raise RuntimeError(f"{' '.join(cmd)} did not start:\n{tail}")
             time.sleep(0.2)
-        yield f"http://127.0.0.1:{port}/"
+        yield f"http://127.0.0.1:{port}/", proc
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGTERM)

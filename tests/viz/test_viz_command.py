@@ -48,3 +48,60 @@ def test_viz_without_solara_says_which_extra_to_install(monkeypatch, capsys):
     )
     assert main(["viz", "zero-sum"]) == 2
     assert "pip install -e '.[viz]'" in capsys.readouterr().err
+
+
+def test_viz_culls_abandoned_sessions_after_a_short_timeout(monkeypatch):
+    """Solara keeps a dropped session's kernel 24 h by default; `abm viz` a few minutes,
+    and Solara's own variable still overrides it."""
+    from solara.util import parse_timedelta
+
+    from abm.cli import viz_environment
+    from abm.viz import CULL_TIMEOUT, CULL_TIMEOUT_VARIABLE
+
+    monkeypatch.delenv(CULL_TIMEOUT_VARIABLE, raising=False)
+    assert viz_environment()[CULL_TIMEOUT_VARIABLE] == CULL_TIMEOUT
+    assert 30 <= parse_timedelta(CULL_TIMEOUT) <= 600
+    monkeypatch.setenv(CULL_TIMEOUT_VARIABLE, "3s")
+    assert viz_environment()[CULL_TIMEOUT_VARIABLE] == "3s"
+
+
+@pytest.mark.parametrize("host", ["0.0.0.0", "::"])
+def test_viz_warns_in_one_line_before_binding_every_interface(host, capsys):
+    """Checked with --dry-run: the address is bound for a moment (no traffic), not served."""
+    import socket
+
+    from browser import free_port
+
+    if host == "::" and not socket.has_ipv6:
+        pytest.skip("no IPv6 here")
+    code = main(["viz", "zero-sum", "--host", host, "--port", str(free_port()), "--dry-run"])
+    out, err = capsys.readouterr()
+    if code == 2 and "cannot be used" in err:
+        pytest.skip(f"{host} cannot be bound here: {err.strip()}")
+    assert code == 0
+    warning = [line for line in err.splitlines() if "warning" in line]
+    assert len(warning) == 1, err
+    assert f"--host {host}" in warning[0] and "every network interface" in warning[0]
+    assert "--host 127.0.0.1" in warning[0]
+    assert "solara" in out  # the command, printed by --dry-run
+
+
+@pytest.mark.parametrize("host", ["127.0.0.1", "localhost", "::1"])
+def test_viz_says_nothing_on_loopback(host, capsys):
+    from browser import free_port
+
+    from abm.viz import exposure_warning, is_loopback
+
+    assert is_loopback(host) and exposure_warning(host) is None
+    code = main(["viz", "zero-sum", "--host", host, "--port", str(free_port()), "--dry-run"])
+    err = capsys.readouterr().err
+    if code == 2 and "cannot be used" in err:
+        pytest.skip(f"{host} cannot be bound here: {err.strip()}")
+    assert code == 0 and "warning" not in err
+
+
+def test_a_lan_address_is_not_loopback():
+    from abm.viz import exposure_warning, is_loopback
+
+    assert not is_loopback("192.168.1.20") and not is_loopback("0.0.0.0")
+    assert "192.168.1.20, an address other machines can reach" in exposure_warning("192.168.1.20")
