@@ -28,6 +28,25 @@ from matplotlib.ticker import MaxNLocator
 from mesa.visualization.utils import force_update, update_counter
 from PIL import Image
 
+
+def stay_offline() -> None:
+    """Switch off what Solara fetches from outside the machine when a page is shown in a
+    notebook: its one-time Jupyter check (hidden iframes loading
+    ``https://solara.dev/static/public/success.html?check=purejs`` and ``check=widget``,
+    added by ``AppLayout`` in a notebook until ``~/.solara/.jupyter_checked`` exists) and
+    its usage telemetry (posted to Mixpanel from the kernel). ``abm viz`` turns the server's
+    telemetry off through its environment; this covers the notebook kernel. Called when
+    this module is imported."""
+    import solara.checks
+    import solara.server.settings
+
+    solara.server.settings.telemetry.mixpanel_enable = False
+    # Solara has no setting for the check; AppLayout looks this function up at each render
+    solara.checks.should_perform_jupyter_check = lambda: False
+
+
+stay_offline()
+
 #: PNG compression 1 of 9: a third of the encoding time of the default at similar size.
 PNG_COMPRESS_LEVEL = 1
 #: The page's CSS: the summary as a card, figures shrinking to their column.
@@ -285,6 +304,18 @@ def _Live(component: Callable, model):
     return component(model)
 
 
+#: Controls and parameters side by side above the figures (in a notebook).
+_INLINE_COLUMNS = "grid-template-columns: repeat(2, minmax(0, 1fr))"
+
+
+def controls_in_sidebar() -> bool:
+    """Whether the page is served by Solara's server (``abm viz``, ``solara run``), where
+    the sidebar is open beside the figures. In a notebook Solara folds the sidebar behind
+    the app bar's menu button, where nobody finds the controls: they go above the figures."""
+    using_server = getattr(solara, "_using_solara_server", None)
+    return bool(using_server()) if callable(using_server) else True
+
+
 @solara.component
 def ScenarioPage(
     *,
@@ -296,8 +327,9 @@ def ScenarioPage(
     play_interval: int = 100,
     render_interval: int = 1,
 ):
-    """A scenario's page: controls, parameters and step counter in the sidebar; ``rows``
-    of components (each a function model -> element) in the main panel."""
+    """A scenario's page: controls, parameters and step counter in the sidebar (above the
+    figures in a notebook); ``rows`` of components (each a function model -> element) in
+    the main panel."""
     initial = solara.use_memo(make_model, [])
     model = solara.use_reactive(initial)
     parameters = solara.use_reactive(_defaults(model_params))
@@ -307,7 +339,8 @@ def ScenarioPage(
     solara.Style(PAGE_CSS)
     with solara.AppBar():
         solara.AppBarTitle(name)
-    with solara.Sidebar(), solara.Column():
+
+    def controls() -> None:
         with solara.Card("Controls"):
             solara.SliderInt(f"Play interval: {play.value} ms", value=play, min=1, max=500, step=10)
             solara.SliderInt(
@@ -318,6 +351,13 @@ def ScenarioPage(
         with solara.Card("Model parameters"):
             solara.Text("Changes apply on Reset.", classes=["abm-help"])
             ParameterInputs(model_params, parameters)
+
+    if controls_in_sidebar():
+        with solara.Sidebar(), solara.Column():
+            controls()
+    else:  # a notebook folds the sidebar behind the app bar's menu: show them above
+        with solara.Div(classes=["abm-row", "abm-inline-controls"], style=_INLINE_COLUMNS):
+            controls()
     with solara.Column(gap="8px"):
         for row in rows:
             columns = f"grid-template-columns: repeat({len(row)}, minmax(0, 1fr))"

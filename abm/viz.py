@@ -174,6 +174,8 @@ def scenario_page(model_cls: type | str, *, name: str | None = None):
     from matplotlib.figure import Figure
     from mesa.visualization import SolaraViz
 
+    import abm.page  # noqa: F401 - imported for stay_offline(): no calls home in a notebook
+
     if isinstance(model_cls, str):
         from abm.scenarios import load_scenario
 

@@ -78,3 +78,34 @@ def test_play_with_an_interval_that_does_not_divide_the_run_stops_at_the_end():
     assert "Iteration 100 of 100" in _texts(rc)
     play = rc.find(v.Btn, children=["▶"])  # finished: Play again, and disabled
     assert play.widget.disabled and rc.find(v.Btn, children=["Step"]).widget.disabled
+
+
+def test_in_a_notebook_the_controls_are_on_the_page_not_behind_the_menu(monkeypatch):
+    """Outside Solara's server (a notebook) the sidebar would be folded behind the app
+    bar's menu button: the controls and parameters are drawn above the figures instead."""
+    import abm.page
+    from models.zero_sum.app import Page
+
+    assert not abm.page.controls_in_sidebar()  # this test process is no Solara server
+    _, rc = solara.render(Page(), handle_error=False)
+    inline = rc.find(v.Html, class_="abm-row abm-inline-controls")
+    inline.assert_single()
+    for label in ("Step", "Reset", "▶"):
+        inline.find(v.Btn, children=[label]).assert_single()
+    inline.find(v.Slider, label="Iterations: 5000").assert_single()
+    monkeypatch.setattr(solara, "_using_solara_server", lambda: True)
+    assert abm.page.controls_in_sidebar()
+
+
+def test_no_calls_home_from_a_notebook(monkeypatch, tmp_path):
+    """Solara's one-time Jupyter check loads solara.dev in a hidden iframe, and its
+    telemetry posts from the kernel: both are off once a page module is imported."""
+    import solara.checks
+    import solara.server.settings
+
+    import models.zero_sum.app  # noqa: F401 - imports abm.page
+
+    monkeypatch.delenv("PYTEST_CURRENT_TEST", raising=False)  # Solara skips it under pytest
+    monkeypatch.setenv("SOLARA_HOME", str(tmp_path))
+    assert solara.checks.should_perform_jupyter_check() is False
+    assert solara.server.settings.telemetry.mixpanel_enable is False
