@@ -109,13 +109,14 @@ class RoomFigure:
         ax.annotate("door", (DOOR[0], y1), (DOOR[0], y1 + 1.0), ha="center", color="tab:green")
         outside = [r.number for r in model.robots if not _inside(r.start)]
         if outside:
-            ax.text(
-                x0,
-                y0 - 0.35,
-                f"robot {', '.join(map(str, outside))} starts outside the wall: the paper's "
-                "own start position",
+            ax.text(  # inside the axes: the colour bar stands right of them
+                0.01,
+                0.01,
+                f"robot {', '.join(map(str, outside))} starts outside the wall:\n"
+                "the paper's own start position",
+                transform=ax.transAxes,
                 fontsize=8,
-                va="top",
+                va="bottom",
                 color="0.3",
             )
         fig.colorbar(
@@ -153,8 +154,14 @@ class RoomFigure:
             number.set_position(center)
             number.set_text(str(robot.number))
             number.set_color("w" if walk < 0.6 else "k")
-            label.set_position((center[0], center[1] - DIAMETER / 2 - 0.05))
-            label.set_text(f"{walk:.2f} · {action}")
+            if robot.in_room:
+                label.set_position((center[0], center[1] - DIAMETER / 2 - 0.05))
+                label.set_verticalalignment("top")
+                label.set_text(f"{walk:.2f} · {action}")
+            else:  # above the parked disc, off the wall, short enough not to meet the next
+                label.set_position((center[0], center[1] + DIAMETER / 2 + 0.05))
+                label.set_verticalalignment("bottom")
+                label.set_text(f"{walk:.2f}")
         self.title.set_text(
             f"game {model.game} of {model.n_games}, second {model.second}: walk trait · action"
         )

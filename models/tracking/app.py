@@ -247,8 +247,9 @@ def _history(model: TargetTrackingModel, column: str) -> np.ndarray:
 class SeriesFigure:
     """Time series side by side, their lines moving, their limits growing in steps."""
 
-    def __init__(self, panels: list[dict], height: float = 3.0) -> None:
-        fig = figure(4.8 * len(panels), height, left=0.075, right=0.985, bottom=0.17, top=0.88)
+    def __init__(self, panels: list[dict], height: float = 3.5) -> None:
+        # legends under the axes, beside nothing a line can reach
+        fig = figure(4.8 * len(panels), height, left=0.075, right=0.985, bottom=0.3, top=0.9)
         fig.subplots_adjust(wspace=0.28)
         self.live = LiveFigure(fig)
         self.panels = panels
@@ -264,7 +265,15 @@ class SeriesFigure:
                 col: self.live.moving(ax.plot([], [], color=color, lw=1.4, label=label)[0])
                 for col, (label, color) in panel["columns"].items()
             }
-            ax.legend(fontsize=7, loc=panel.get("legend", "upper right"))
+            ax.legend(
+                fontsize=7,
+                loc="upper center",
+                bbox_to_anchor=(0.5, -0.24),
+                ncol=len(panel["columns"]),
+                frameon=False,
+                handlelength=1.5,
+                columnspacing=1.0,
+            )
 
     def png(self, model: TargetTrackingModel) -> bytes:
         key = []
@@ -333,7 +342,6 @@ def _huddle_panels() -> list[dict]:
                 "largest_cluster_fraction": ("in the largest cluster (links < 2 sigma_R)", "k")
             },
             "ylim": _fixed(1.15),
-            "legend": "lower left",
         },
     ]
 

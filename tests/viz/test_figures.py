@@ -200,3 +200,52 @@ def test_a_read_racing_a_step_is_tried_again():
 
     with pytest.raises(RuntimeError, match="something else"):
         read_while_playing(broken)
+
+
+def _overlap(a, b, pad: float = 0.0) -> bool:
+    return a.x0 < b.x1 - pad and b.x0 < a.x1 - pad and a.y0 < b.y1 - pad and b.y0 < a.y1 - pad
+
+
+@pytest.mark.parametrize("steps", [0, 150])
+def test_tracking_legends_stay_clear_of_lines_and_labels(steps):
+    """The time series' legends sit under their axes: no line can cross them (they did,
+    inside the axes), and they meet no axis label or tick label."""
+    for name, fig, render in _figures(steps):
+        if not name.startswith("tracking ") or name in ("tracking plane", "tracking robot"):
+            continue
+        render(fig)
+        renderer = fig.live.canvas.get_renderer()
+        for ax in fig.live.figure.axes:
+            legend = ax.get_legend().get_window_extent(renderer)
+            assert not _overlap(legend, ax.get_window_extent(renderer)), f"{name}: legend in axes"
+            texts = [ax.xaxis.label, *_drawn_ticks(ax.xaxis)]
+            for text in texts:
+                box = text.get_window_extent(renderer)
+                assert not _overlap(legend, box), f"{name}: legend over {text.get_text()!r}"
+
+
+def test_room_texts_do_not_overlap_each_other_or_the_colour_bar():
+    """The note about robot 3's start stays in the room's axes (not under the colour bar),
+    and the labels of robots that left, parked side by side, do not run into each other."""
+    model = LeavingRoomModel(rng=3, n_games=20)
+    view = RoomFigure(model)
+    parked = 0
+    for _ in range(60):
+        model.step()
+        view.png(model)
+        parked = sum(not r.in_room for r in model.robots)
+        if parked >= 2:
+            break
+    assert parked >= 2
+    renderer = view.live.canvas.get_renderer()
+    axes = view.ax.get_window_extent(renderer)
+    colour_bar = next(a for a in view.live.figure.axes if a is not view.ax)
+    notes = [t for t in view.ax.texts if "starts outside" in t.get_text()]
+    for note in notes:
+        box = note.get_window_extent(renderer)
+        assert axes.x0 <= box.x0 and box.x1 <= axes.x1, "the note leaves the room's axes"
+        assert not _overlap(box, colour_bar.get_window_extent(renderer))
+    labels = [t.get_window_extent(renderer) for t in view.labels if t.get_text()]
+    for i, a in enumerate(labels):
+        for b in labels[i + 1 :]:
+            assert not _overlap(a, b, pad=0.5), "robot labels overlap"
