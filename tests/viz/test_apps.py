@@ -240,3 +240,31 @@ def test_each_browser_tab_gets_its_own_model(browser, tmp_path):
         finally:
             first.close()
             second.close()
+
+
+def test_tracking_plays_30_seconds_without_an_error(browser, tmp_path):
+    """Play for 30 s (Reset and Play again when a mission ends), picking robots meanwhile:
+    the page never turns into a traceback (the trait chart's history read used to meet the
+    collector mid-step: "all arrays must be same length")."""
+    import time
+
+    with opened_page(browser, "tracking", tmp_path, "played.png") as (page, problems):
+        picker = page.locator(".v-select").filter(has_text="Pick a robot")
+        play(page)
+        start, picks = time.monotonic(), 0
+        while time.monotonic() - start < 30:
+            page.wait_for_timeout(2_000)
+            body = page.inner_text("body")
+            assert "Traceback" not in body and "Error" not in body, body[-2000:]
+            if page.locator(".abm-finished").count():  # mission over: fly again
+                page.get_by_role("button", name="Reset").click()
+                page.get_by_text(re.compile(r"^Step: 0$")).wait_for(timeout=STEP_TIMEOUT)
+                play(page)
+            elif picks < 4:  # a pick reads the robot's history while Play steps
+                picker.click()
+                page.get_by_role("option", name=f"robot {2 + 3 * picks}", exact=True).click()
+                picks += 1
+        assert counter(page) > 0 and picks >= 1
+        if page.get_by_role("button", name="❚❚").count():
+            pause(page)
+    assert not problems, f"console errors, failed or outside requests: {problems}"
