@@ -1,16 +1,21 @@
-"""The page layout the three scenario apps share: Mesa's own Step / Play / Reset controller,
-inputs that show their values, an integer step counter, a finished state, and matplotlib
-figures that are drawn once and then only updated (cheap enough to watch a mission play).
+"""The page layout the three scenario apps share: a Step / Play / Reset controller (Mesa's,
+but a batch of steps stops where the run ends), inputs that show their values, an integer
+step counter, a finished state, and matplotlib figures that are drawn once and then only
+updated (cheap enough to watch a mission play).
 
 Every app composes ``ScenarioPage`` with its own figures and summary; nothing here knows a
 scenario. Why not ``SolaraViz`` itself: it shows slider values only while dragging, the
 time as a float, a "Page 0" tab, and lays components in a draggable grid that crops them.
+Why not Mesa's ``ModelController``: it plays the whole render interval after the run has
+ended ("Iteration 120 of 100" for an interval of 40).
 """
 
 from __future__ import annotations
 
 import io
 import math
+import time
+import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -20,9 +25,27 @@ from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
-from mesa.visualization.solara_viz import ModelController
-from mesa.visualization.utils import update_counter
+from mesa.visualization.utils import force_update, update_counter
 from PIL import Image
+
+
+def stay_offline() -> None:
+    """Switch off what Solara fetches from outside the machine when a page is shown in a
+    notebook: its one-time Jupyter check (hidden iframes loading
+    ``https://solara.dev/static/public/success.html?check=purejs`` and ``check=widget``,
+    added by ``AppLayout`` in a notebook until ``~/.solara/.jupyter_checked`` exists) and
+    its usage telemetry (posted to Mixpanel from the kernel). ``abm viz`` turns the server's
+    telemetry off through its environment; this covers the notebook kernel. Called when
+    this module is imported."""
+    import solara.checks
+    import solara.server.settings
+
+    solara.server.settings.telemetry.mixpanel_enable = False
+    # Solara has no setting for the check; AppLayout looks this function up at each render
+    solara.checks.should_perform_jupyter_check = lambda: False
+
+
+stay_offline()
 
 #: PNG compression 1 of 9: a third of the encoding time of the default at similar size.
 PNG_COMPRESS_LEVEL = 1
@@ -192,6 +215,78 @@ def ParameterInputs(model_params: dict, values: solara.Reactive[dict]):
             solara.Text(helptext, classes=["abm-help"])
 
 
+def advance(model: Any, steps: int, stop: Callable[[], bool] = lambda: False) -> int:
+    """Step ``model`` up to ``steps`` times, never past its end (``model.running`` False)
+    and not after ``stop()`` says so; return the steps taken."""
+    taken = 0
+    while taken < steps and model.running and not stop():
+        model.step()
+        taken += 1
+    return taken
+
+
+@solara.component
+def Controller(
+    model: solara.Reactive,
+    parameters: solara.Reactive[dict],
+    play_interval: solara.Reactive[int],
+    render_interval: solara.Reactive[int],
+):
+    """Reset, Play / pause and Step, as Mesa's ``ModelController`` lays them out; a Step
+    or a frame of Play takes ``render_interval`` steps or fewer: it stops at the run's end.
+    Play runs in a worker thread (Solara's task); the figures read the model meanwhile, so
+    what they read must tolerate a step under them (``abm.collect.ArrayCollector`` does)."""
+    playing = solara.use_reactive(False)
+    running = solara.use_reactive(bool(model.value.running))
+    error = solara.use_reactive(None)
+
+    def play_loop() -> None:
+        try:
+            while playing.value and running.value:
+                time.sleep(play_interval.value / 1000)
+                advance(model.value, render_interval.value, stop=lambda: not playing.value)
+                running.value = bool(model.value.running)
+                force_update()
+            playing.value = False  # finished: the button reads Play again (disabled)
+        except Exception as exc:
+            error.value = f"error in step: {exc}"
+            traceback.print_exc()
+
+    solara.lab.use_task(play_loop, dependencies=[playing.value, running.value])
+
+    def step() -> None:
+        advance(model.value, render_interval.value)
+        running.value = bool(model.value.running)
+        force_update()
+
+    def reset() -> None:
+        playing.value = False
+        error.value = None
+        model.value = type(model.value)(**parameters.value)
+        running.value = bool(model.value.running)
+        force_update()
+
+    def play_pause() -> None:
+        playing.value = not playing.value
+
+    with solara.Row(justify="space-between"):
+        solara.Button(label="Reset", color="primary", on_click=reset)
+        solara.Button(
+            label="❚❚" if playing.value else "▶",
+            color="primary",
+            on_click=play_pause,
+            disabled=not running.value,
+        )
+        solara.Button(
+            label="Step",
+            color="primary",
+            on_click=step,
+            disabled=playing.value or not running.value,
+        )
+    if error.value:
+        solara.Error(label=error.value)
+
+
 @solara.component
 def StepCounter(model, finished: Callable[[Any], str | None]):
     """The step as an integer, and the finished state once the model stops."""
@@ -209,6 +304,18 @@ def _Live(component: Callable, model):
     return component(model)
 
 
+#: Controls and parameters side by side above the figures (in a notebook).
+_INLINE_COLUMNS = "grid-template-columns: repeat(2, minmax(0, 1fr))"
+
+
+def controls_in_sidebar() -> bool:
+    """Whether the page is served by Solara's server (``abm viz``, ``solara run``), where
+    the sidebar is open beside the figures. In a notebook Solara folds the sidebar behind
+    the app bar's menu button, where nobody finds the controls: they go above the figures."""
+    using_server = getattr(solara, "_using_solara_server", None)
+    return bool(using_server()) if callable(using_server) else True
+
+
 @solara.component
 def ScenarioPage(
     *,
@@ -220,36 +327,37 @@ def ScenarioPage(
     play_interval: int = 100,
     render_interval: int = 1,
 ):
-    """A scenario's page: controls, parameters and step counter in the sidebar; ``rows``
-    of components (each a function model -> element) in the main panel."""
+    """A scenario's page: controls, parameters and step counter in the sidebar (above the
+    figures in a notebook); ``rows`` of components (each a function model -> element) in
+    the main panel."""
     initial = solara.use_memo(make_model, [])
     model = solara.use_reactive(initial)
     parameters = solara.use_reactive(_defaults(model_params))
     play = solara.use_reactive(play_interval)
     render = solara.use_reactive(render_interval)
-    # Mesa's ModelController reads .value of use_threads: it must be reactive, not a bool
-    threads = solara.use_reactive(False)
 
     solara.Style(PAGE_CSS)
     with solara.AppBar():
         solara.AppBarTitle(name)
-    with solara.Sidebar(), solara.Column():
+
+    def controls() -> None:
         with solara.Card("Controls"):
             solara.SliderInt(f"Play interval: {play.value} ms", value=play, min=1, max=500, step=10)
             solara.SliderInt(
                 f"Render interval: {render.value} steps", value=render, min=1, max=100, step=1
             )
-            ModelController(
-                model,
-                model_parameters=parameters,
-                play_interval=play,
-                render_interval=render,
-                use_threads=threads,
-            )
+            Controller(model, parameters, play, render)
             StepCounter(model.value, finished)
         with solara.Card("Model parameters"):
             solara.Text("Changes apply on Reset.", classes=["abm-help"])
             ParameterInputs(model_params, parameters)
+
+    if controls_in_sidebar():
+        with solara.Sidebar(), solara.Column():
+            controls()
+    else:  # a notebook folds the sidebar behind the app bar's menu: show them above
+        with solara.Div(classes=["abm-row", "abm-inline-controls"], style=_INLINE_COLUMNS):
+            controls()
     with solara.Column(gap="8px"):
         for row in rows:
             columns = f"grid-template-columns: repeat({len(row)}, minmax(0, 1fr))"
