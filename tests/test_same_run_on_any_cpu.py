@@ -46,7 +46,10 @@ def leaving_room():
 
 CASES = {
     "zero-sum paper": (lambda: zero_sum(), "9ccad3897086d07d"),
-    "zero-sum classic fp": (lambda: zero_sum(eta=1.0, update_order="beliefs-first"), "5de6e69397b88dac"),
+    "zero-sum classic fp": (
+        lambda: zero_sum(eta=1.0, update_order="beliefs-first"),
+        "5de6e69397b88dac",
+    ),
     "tracking eq47": (lambda: tracking("eq47"), "2613f474a3ccda28"),
     "tracking eq46": (lambda: tracking("eq46"), "7885e100e78169bc"),
     "leaving-room": (leaving_room, "b932abd619c7f87a"),

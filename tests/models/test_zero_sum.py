@@ -215,7 +215,7 @@ def test_round1_frames_agree_until_round1_broke_an_exact_tie_by_rounding():
     for _ in range(3):
         replay.step()
     b, counts = replay.player_b, replay.player_a.action_counts
-    exact = [sum(Fraction(v) * Fraction(c) for v, c in zip(row, counts)) for row in b.payoff]
+    exact = [sum(map(lambda v, c: Fraction(v) * Fraction(c), row, counts)) for row in b.payoff]
     assert [i for i, v in enumerate(exact) if v == max(exact)] == [0, 2]
     assert np.argmax(b.best_response()) == 0
 
