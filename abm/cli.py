@@ -154,11 +154,25 @@ def _add_study_parsers(sub: Any) -> None:
         "explore",
         help="score every reading of the paper against its published numbers (resumable)",
         description="A full factorial over the scenario's documented reading choices, each "
-        "reading scored per published number by |ours - paper| / (the paper's standard "
-        "error); writes OUT/runs (a sweep folder) and OUT/explore.csv, ranked.",
+        "reading tested per table by a chi-square of |ours - paper| against both standard "
+        "errors (the paper's and our runs'); writes OUT/runs (a sweep folder) and "
+        "OUT/explore.csv, ranked by chi2 / dof.",
     )
     ex.add_argument("scenario", help="a scenario with a reading space (zero-sum, ...)")
-    ex.add_argument("--out", type=_path, required=True, help="output folder")
+    ex.add_argument("--out", type=_path, default=None, help="output folder (required to run)")
+    ex.add_argument(
+        "--targets",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="score against this CSV (table,name,value,se or sd and n instead of se; names "
+        "as --print-targets writes them) instead of the paper's numbers",
+    )
+    ex.add_argument(
+        "--print-targets",
+        action="store_true",
+        help="write the paper's targets in the --targets format to stdout and exit",
+    )
     ex.add_argument("--quick", action="store_true", help="the reduced reading space")
     ex.add_argument(
         "--replications",
@@ -278,9 +292,15 @@ def _study_seed(seed: int | None, out: Path) -> int:
 
 
 def cmd_explore(args: argparse.Namespace) -> int:
-    from abm.explore import load_spec, run_explore
+    from abm.explore import load_spec, read_targets, run_explore, write_targets
 
     spec = load_spec(args.scenario, quick=args.quick)
+    if args.print_targets:
+        sys.stdout.write(write_targets(spec))
+        return 0
+    if args.out is None:
+        raise ValueError("--out is required (or give --print-targets)")
+    targets = None if args.targets is None else read_targets(spec, args.targets)
     prepare_out_folder(args.out)
     seed = _study_seed(args.seed, args.out)
 
@@ -289,9 +309,11 @@ def cmd_explore(args: argparse.Namespace) -> int:
             args.scenario, args.out, spec=spec, replications=args.replications, seed=seed,
             engine=args.engine, workers=args.workers, address=args.address,
             progress=not args.no_progress, retry_failed=args.retry_failed,
-            overwrite=args.overwrite,
+            overwrite=args.overwrite, targets=targets,
         )  # fmt: skip
-        cols = ["rank", *spec.choices, *(c for c in res.table if c.startswith("score"))]
+        shown = ("p_", "verdict_")
+        cols = ["rank", *spec.choices, *(c for c in res.table if c.startswith(shown)),
+                "chi2", "dof", "p", "score"]  # fmt: skip
         print(res.table[cols].head(args.top).to_string(index=False, float_format="{:.3g}".format))
         return res.summary, f"{len(res.table)} readings ranked in {args.out / 'explore.csv'}"
 

@@ -1,18 +1,29 @@
 """Which reading of a paper reproduces which of its numbers: a full factorial over a
-scenario's documented reading choices, each reading scored against the published numbers.
+scenario's documented reading choices, each reading tested against the published numbers.
 
 A scenario describes its reading space in an :class:`ExploreSpec` (advertised in the
 ``abm.explore`` entry-point group, so the framework imports no scenario): the choices and
 their options, how a choice becomes model parameters, the conditions the paper's numbers
 were measured under (N = 10 / 20 / 50 robots, a shot model, ...) and the numbers themselves
-as :class:`Target` s, each with the standard error of the paper's own value.
+as :class:`Target` s, each with the standard error of the paper's own value. Targets are
+data too: :func:`read_targets` reads any table as a CSV (``table,name,value,se`` or
+``sd`` and ``n`` instead of ``se``), :func:`write_targets` writes a spec's own.
 
-The distance of a reading to one number is ``z = |ours - paper| / se_paper``, with ``ours``
-the mean over the replications at the target's condition (so z = 2 is "two of the paper's
-standard errors away"). A table's score is the root mean square of its numbers' z; the
-combined score is the mean of the table scores, so that each table weighs the same however
-many numbers it has. Lower is better; a score below about 2 means the reading reproduces
-the table within the paper's own uncertainty.
+Both sides are noisy, so both variances count. Per number the implausibility is
+``|mean_ours - paper| / sqrt(se_paper^2 + se_ours^2)``, ``se_ours`` the sd of the reading's
+own runs at the target's condition / sqrt(their number) (0 with one run: then only the
+paper's error counts). Per table the numbers measured on the same runs (one condition) are
+correlated; their correlation is the pooled within-reading correlation of our runs at that
+condition, taken for both sides, and a number that is an exact linear function of the
+others on every run (traits or frequencies that sum to 1) is dropped, so it adds no degree
+of freedom. A table's statistic is ``chi2 = d' V^-1 d`` over its conditions, ``V`` the
+sum of both sides' covariances, with ``dof`` the numbers kept; ``p = P(chi2_dof >= chi2)``
+(scipy.stats.chi2) and the verdict is "consistent" when ``p >= alpha`` (0.05), else
+"rejected". The combined statistic sums chi2 and dof over the spec's ``combined`` tables;
+readings are ranked by ``score = chi2 / dof`` (the reduced chi-square: about 1 for a
+reading that could have produced the numbers), equivalent to ranking by the combined p as
+every reading has the same dof. p-values are per reading, not corrected for the number of
+readings compared.
 """
 
 from __future__ import annotations
@@ -74,6 +85,9 @@ class ExploreSpec:
     keep: Callable[[dict[str, Any]], bool] | None = None
     #: the results table -> the same with derived metric columns the targets name
     derive: Callable[[pd.DataFrame], pd.DataFrame] | None = None
+    #: the tables whose chi-squares the combined statistic sums (None: every table); a
+    #: table read another way (Table 6 as one run) is scored but left out of the ranking
+    combined: Sequence[str] | None = None
     notes: str = ""
 
     def readings(self) -> list[dict[str, Any]]:
@@ -112,13 +126,33 @@ def load_spec(scenario: str, *, quick: bool = False) -> ExploreSpec:
     return eps[scenario].load()(quick=quick)
 
 
-def score(spec: ExploreSpec, runs: pd.DataFrame, n_points: int) -> pd.DataFrame:
-    """One row per reading: its choices, the mean of each compared number, per-table scores
-    (``score_<table>``) and the combined ``score``, ranked best first.
+ALPHA = 0.05
+CONSISTENT, REJECTED = "consistent", "rejected"
+#: a number whose variance given the kept ones is below this fraction of its own is
+#: a linear function of them (traits or frequencies that sum to 1)
+_DEPENDENT = 1e-9
+
+
+def score(
+    spec: ExploreSpec,
+    runs: pd.DataFrame,
+    n_points: int,
+    *,
+    targets: Sequence[Target] | None = None,
+    alpha: float = ALPHA,
+) -> pd.DataFrame:
+    """One row per reading, ranked best first: its choices; per number its mean
+    (``<label>``), our standard error (``se_<label>``) and implausibility
+    (``imp_<label>``); per table ``chi2_<table>``, ``dof_<table>``, ``p_<table>`` and
+    ``verdict_<table>``; combined ``chi2``, ``dof``, ``p`` and ``score`` (chi2 / dof).
 
     ``runs`` is the sweep's results table; run ``i`` belongs to design point
-    ``i % n_points`` (the sweep engine puts replications outermost).
+    ``i % n_points`` (the sweep engine puts replications outermost). ``targets`` (default:
+    the spec's) must be measured under the spec's conditions.
     """
+    from scipy.stats import chi2 as chi2_dist
+
+    targets = list(spec.targets if targets is None else targets)
     _, index = spec.points()
     conditions = spec.conditions()
     ok = runs[runs.status == "ok"]
@@ -127,28 +161,189 @@ def score(spec: ExploreSpec, runs: pd.DataFrame, n_points: int) -> pd.DataFrame:
     point = (ok.run_id % n_points).to_numpy()
     reading_of = np.array([r for r, _ in index])[point]
     cond_of = np.array([c for _, c in index])[point]
+    tables = list(dict.fromkeys(t.table for t in targets))
+    combined = [t for t in (spec.combined or tables) if t in tables] or tables
+    # per (table, condition) block: the targets, the numbers kept and their correlation
+    blocks: dict[str, list[tuple[list[int], np.ndarray]]] = {t: [] for t in tables}
+    for table in tables:
+        for c, cond in enumerate(conditions):
+            idx = [
+                i for i, t in enumerate(targets) if t.table == table and dict(t.condition) == cond
+            ]
+            if idx:
+                sel = cond_of == c
+                values = np.column_stack([_metric(ok, targets[i].metric)[sel] for i in idx])
+                kept, corr = _correlation(values, reading_of[sel])
+                blocks[table].append(([idx[k] for k in kept], corr))
     rows = []
-    tables = list(dict.fromkeys(t.table for t in spec.targets))
     for r, reading in enumerate(spec.readings()):
         row: dict[str, Any] = {"reading": r, **reading}
-        z_by_table: dict[str, list[float]] = {t: [] for t in tables}
-        for t in spec.targets:
-            c = conditions.index(dict(t.condition))
-            sel = (reading_of == r) & (cond_of == c)
-            values = ok.loc[sel, t.metric].to_numpy(dtype=float) if t.metric in ok else []
-            values = np.asarray(values, dtype=float)
-            values = values[np.isfinite(values)]
-            mean = float(values.mean()) if len(values) else math.nan
-            row[t.label] = mean
-            z_by_table[t.table].append(abs(mean - t.paper) / t.se if len(values) else math.inf)
-        for table, zs in z_by_table.items():
-            row[f"score_{_slug(table)}"] = math.sqrt(float(np.mean(np.square(zs))))
-        row["score"] = float(np.mean([row[f"score_{_slug(t)}"] for t in tables]))
+        means = np.full(len(targets), math.nan)
+        se_ours = np.zeros(len(targets))
+        for i, t in enumerate(targets):
+            sel = (reading_of == r) & (cond_of == conditions.index(dict(t.condition)))
+            v = _metric(ok, t.metric)[sel]
+            v = v[np.isfinite(v)]
+            if len(v):
+                means[i] = float(v.mean())
+            if len(v) > 1:
+                se_ours[i] = float(v.std(ddof=1)) / math.sqrt(len(v))
+        se_paper = np.array([t.se for t in targets])
+        paper = np.array([t.paper for t in targets])
+        imp = np.abs(means - paper) / np.sqrt(se_paper**2 + se_ours**2)
+        for i, t in enumerate(targets):
+            row[t.label] = means[i]
+            row[f"se_{t.label}"] = se_ours[i]
+            row[f"imp_{t.label}"] = imp[i] if np.isfinite(means[i]) else math.inf
+        total, total_dof = 0.0, 0
+        for table in tables:
+            stat, dof = 0.0, 0
+            for kept, corr in blocks[table]:
+                d = means[kept] - paper[kept]
+                dof += len(kept)
+                if not np.isfinite(d).all():
+                    stat = math.inf
+                    continue
+                dp, do = np.diag(se_paper[kept]), np.diag(se_ours[kept])
+                cov = dp @ corr @ dp + do @ corr @ do
+                stat += float(d @ np.linalg.solve(cov, d))
+            p = float(chi2_dist.sf(stat, dof)) if math.isfinite(stat) else 0.0
+            slug = _slug(table)
+            row[f"chi2_{slug}"], row[f"dof_{slug}"], row[f"p_{slug}"] = stat, dof, p
+            row[f"verdict_{slug}"] = CONSISTENT if p >= alpha else REJECTED
+            if table in combined:
+                total, total_dof = total + stat, total_dof + dof
+        row["chi2"], row["dof"] = total, total_dof
+        row["p"] = float(chi2_dist.sf(total, total_dof)) if math.isfinite(total) else 0.0
+        row["score"] = total / total_dof
         row["runs"] = int((reading_of == r).sum())
         rows.append(row)
     df = pd.DataFrame(rows).sort_values("score", kind="stable", ignore_index=True)
     df.insert(0, "rank", np.arange(1, len(df) + 1))
     return df
+
+
+def _metric(runs: pd.DataFrame, metric: str) -> np.ndarray:
+    if metric not in runs:
+        return np.full(len(runs), math.nan)
+    return pd.to_numeric(runs[metric], errors="coerce").to_numpy(dtype=float)
+
+
+def _correlation(values: np.ndarray, group: np.ndarray) -> tuple[list[int], np.ndarray]:
+    """The columns of ``values`` (runs x numbers) that are not linear functions of earlier
+    ones, and their pooled within-``group`` correlation (identity where it cannot be
+    estimated: too few runs per group, or a number without spread)."""
+    finite = np.isfinite(values).all(axis=1)
+    values, group = values[finite], group[finite]
+    k = values.shape[1]
+    if len(values) < 2:
+        return list(range(k)), np.eye(k)
+    # exact dependence on the runs as measured (a constraint holds on every run)
+    centred = values - values.mean(axis=0)
+    gram = centred.T @ centred
+    kept: list[int] = []
+    for j in range(k):
+        var = gram[j, j]
+        if var <= 0 or not kept:
+            kept.append(j)
+            continue
+        a = gram[np.ix_(kept, kept)]
+        b = gram[kept, j]
+        resid = var - b @ np.linalg.lstsq(a, b, rcond=None)[0]
+        if resid > _DEPENDENT * var:
+            kept.append(j)
+    n_kept = len(kept)
+    sub = values[:, kept]
+    resid = sub.copy()
+    labels = np.unique(group)
+    for g in labels:
+        resid[group == g] -= sub[group == g].mean(axis=0)
+    within_dof = len(sub) - len(labels)
+    if within_dof < n_kept + 1:
+        return kept, np.eye(n_kept)
+    cov = resid.T @ resid / within_dof
+    sd = np.sqrt(np.diag(cov))
+    corr = np.eye(n_kept)
+    ok = sd > 0
+    corr[np.ix_(ok, ok)] = cov[np.ix_(ok, ok)] / np.outer(sd[ok], sd[ok])
+    np.fill_diagonal(corr, 1.0)
+    if np.linalg.eigvalsh(corr).min() < 1e-6:
+        return kept, np.eye(n_kept)
+    return kept, corr
+
+
+TARGET_COLUMNS = ("table", "name", "value", "se")
+
+
+def write_targets(spec: ExploreSpec, path: str | Path | None = None) -> str:
+    """The spec's targets as CSV (``table,name,value,se``), written to ``path`` if given;
+    the text is returned either way."""
+    df = pd.DataFrame(
+        [{"table": t.table, "name": t.label, "value": t.paper, "se": t.se} for t in spec.targets],
+        columns=list(TARGET_COLUMNS),
+    )
+    text = df.to_csv(index=False, float_format="%.10g")
+    if path is not None:
+        write_atomic(Path(path), lambda tmp: Path(tmp).write_text(text))
+    return text
+
+
+def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
+    """Targets from a CSV with columns ``table,name,value`` and ``se`` (or ``sd`` and ``n``:
+    se = sd / sqrt(n)); ``name`` is one of the spec's target names (which gives the metric
+    and condition), ``table`` any grouping. Raises ValueError (one line) on a bad file."""
+    where = f"targets file {str(path)!r}"
+    try:
+        df = pd.read_csv(path, dtype={"table": str, "name": str})
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{where}: cannot be read as CSV ({str(exc).splitlines()[0]})") from None
+    cols = set(df.columns)
+    if not {"table", "name", "value"} <= cols or not ({"se"} <= cols or {"sd", "n"} <= cols):
+        raise ValueError(
+            f"{where}: needs columns table,name,value,se (or sd and n instead of se); "
+            f"got {','.join(map(str, df.columns))}"
+        )
+    if df.empty:
+        raise ValueError(f"{where}: holds no targets")
+    known = {t.label: t for t in spec.targets}
+    out = []
+    for line, rec in enumerate(df.to_dict("records"), start=2):
+        name = rec["name"]
+        if name not in known:
+            names = list(known)
+            shown = ", ".join(names[:6]) + (", ..." if len(names) > 6 else "")
+            raise ValueError(
+                f"{where} line {line}: unknown name {name!r}; {spec.scenario} has "
+                f"{len(names)} ({shown}; `abm explore {spec.scenario} --print-targets` "
+                "lists them)"
+            )
+        if "se" in cols and not pd.isna(rec.get("se")):
+            se = _number(rec["se"])
+        else:
+            sd, n = _number(rec.get("sd")), _number(rec.get("n"))
+            se = sd / math.sqrt(n) if n > 0 else math.nan
+        value = _number(rec["value"])
+        if not math.isfinite(value):
+            raise ValueError(f"{where} line {line}: value must be a number; got {rec['value']!r}")
+        if not (se > 0 and math.isfinite(se)):
+            raise ValueError(
+                f"{where} line {line} ({name}): se must be a positive number; got {se}"
+            )
+        if pd.isna(rec["table"]) or not str(rec["table"]).strip():
+            raise ValueError(f"{where} line {line} ({name}): table is empty")
+        base = known[name]
+        out.append(Target(str(rec["table"]), name, base.metric, value, se, base.condition))
+    dup = [n for n in dict.fromkeys(t.label for t in out) if [t.label for t in out].count(n) > 1]
+    if dup:
+        raise ValueError(f"{where}: name {dup[0]!r} given twice")
+    return out
+
+
+def _number(x: Any) -> float:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def paper_row(spec: ExploreSpec) -> dict[str, float]:
@@ -170,6 +365,8 @@ class ExploreResult:
     table: pd.DataFrame
     n_runs: int
     summary: SweepSummary
+    #: what the table was scored against (the spec's targets unless others were given)
+    targets: list[Target] = field(default_factory=list)
 
     @property
     def failed(self) -> int:
@@ -178,12 +375,15 @@ class ExploreResult:
 
     @property
     def tables(self) -> list[str]:
-        return list(dict.fromkeys(t.table for t in self.spec.targets))
+        return list(dict.fromkeys(t.table for t in self.targets or self.spec.targets))
 
     def best(self, table: str | None = None, n: int = 3) -> pd.DataFrame:
-        """The ``n`` best readings for one table (or combined)."""
-        key = "score" if table is None else f"score_{_slug(table)}"
-        return self.table.sort_values(key, kind="stable").head(n)
+        """The ``n`` best readings for one table (lowest chi2 / dof), or combined."""
+        if table is None:
+            return self.table.head(n)
+        slug = _slug(table)
+        key = self.table[f"chi2_{slug}"] / self.table[f"dof_{slug}"]
+        return self.table.loc[key.sort_values(kind="stable").index].head(n)
 
 
 def run_explore(
@@ -196,6 +396,7 @@ def run_explore(
     spec: ExploreSpec | None = None,
     retry_failed: bool = False,
     overwrite: bool = False,
+    targets: Sequence[Target] | None = None,
     **run_options: Any,
 ) -> ExploreResult:
     """Run (resumably, on any sweep engine) and score a scenario's reading space.
@@ -205,7 +406,8 @@ def run_explore(
     stored and reported (``result.failed``, ``result.summary``) by every later call until
     ``retry_failed=True`` runs them again. The table is recomputed from ``out/runs`` (whose
     design the sweep checks); an ``explore.csv`` without a sweep in ``out/runs`` is only
-    replaced with ``overwrite=True``.
+    replaced with ``overwrite=True``. ``targets`` (e.g. from :func:`read_targets`) replace
+    the spec's numbers in the scoring, not its runs.
     """
     from abm.sweep import MANIFEST, Sweep, read_results, run_sweep
 
@@ -226,6 +428,7 @@ def run_explore(
             "give --overwrite (overwrite=True) to replace it, or another folder"
         )
     summary = run_sweep(design, out / "runs", retry_failed=retry_failed, **run_options)
-    table = score(spec, read_results(out / "runs"), design.n_points)
+    targets = list(spec.targets if targets is None else targets)
+    table = score(spec, read_results(out / "runs"), design.n_points, targets=targets)
     write_atomic(table_path, lambda tmp: table.to_csv(tmp, index=False))
-    return ExploreResult(out, spec, table, design.n_runs, summary)
+    return ExploreResult(out, spec, table, design.n_runs, summary, targets)

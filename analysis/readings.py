@@ -1,16 +1,26 @@
 """The reading spaces of the three scenarios and the paper's numbers each is scored against
 (``abm explore``), with the standard error we give each published number.
 
-Standard errors (the distance unit of :mod:`abm.explore`), per number:
-- Table 7 and Table 6 (tracking): the paper's sd over its 10 missions / sqrt(10).
-- Leaving the room (100 games): mean total time 1.82 / sqrt(100); games at the best 8 s,
-  the binomial sqrt(100 * 0.24 * 0.76); the sd of the total time, 1.82 / sqrt(2 * 99).
+Standard errors of the paper's numbers (the paper side of :mod:`abm.explore`'s tests):
+- Table 7 (tracking): the paper's sd over its 10 missions / sqrt(10).
+- Table 6 (tracking) is read two ways, both scored: as 10 missions (sd / sqrt(10), like
+  Table 7: "Table 6", in the ranking) and as one run, as its text says ("in a given run"),
+  the sd being the spread over that run's robots: then the se of the one run's mean is at
+  most the sd (robots moving together), and we use the sd ("Table 6 as one run", scored,
+  not in the ranking). A mission's three traits sum to 1: the explorer drops the last one
+  (two degrees of freedom per N).
+- Leaving the room (one run of 100 games): the mean total time 1.82 / sqrt(100) (the
+  paper's own sd); the sd of the times and the games at the best 8 s from our run-to-run
+  spread at the paper's n, one run of 100 games of the reading that gives the paper's times
+  (conflict=pairs, sequential, traits reset; 200 runs, seeds 10000-10199): 0.19 s (the
+  textbook 1.82 / sqrt(2 x 99) = 0.13 is 1.4x too small) and 4.9 games (binomial 4.3).
   The end pattern (one side robot walks, the other waits, the middle one 50/50) is a
   claim without a spread: we score it with a tolerance of 0.1 on each final walk trait.
-- Table 3 (zero-sum): one run of 5000 plays, no spread given: a frequency gets the binomial
-  sqrt(p (1 - p) / 5000), at least 0.005 (half a percentage point, the table's rounding
-  of B3 and B5 aside); B's mean payoff gets 1.955 / sqrt(5000), 1.955 being the sd of B's payoff
-  per play at the game's equilibrium (Table 2's strategies).
+- Table 3 (zero-sum, one run of 5000 plays): our run-to-run sd of each number at the
+  paper's n, one run of 5000 plays, RMS over the four eta = 1 readings (both update orders
+  and mappings, 40 runs each, seeds 20000-20039): 1.6x to 3.8x the binomial
+  sqrt(p (1 - p) / 5000), which takes the plays as independent (they are not: a player's
+  belief moves slowly). At least 0.0001, the table's rounding.
 """
 
 from __future__ import annotations
@@ -29,9 +39,18 @@ from analysis.zero_sum import PAPER_MEAN_PAYOFF_B, TABLE3
 PAPER_RUNS_TRACKING = 10
 PAPER_GAMES_ROOM = 100
 PAPER_PLAYS_ZERO_SUM = 5000
-#: sd of B's payoff per play at the equilibrium of the 3x6 game (exact, from the LP solution)
-ZERO_SUM_PAYOFF_SD = 1.955
 END_PATTERN_TOLERANCE = 0.1
+TABLE6_ONE_RUN = "Table 6 as one run"
+#: run-to-run sd of one run of 100 games (conflict=pairs, sequential, traits reset)
+ROOM_SE_STD_TIME = 0.19
+ROOM_SE_BEST_GAMES = 4.9
+#: run-to-run sd of one run of 5000 plays (eta = 1, RMS over orders and mappings)
+TABLE3_SE = {
+    "A1": 0.0139, "A2": 0.0227, "A3": 0.0115,
+    "B1": 0.0092, "B2": 0.0123, "B3": 0.0001, "B4": 0.0260, "B5": 0.0001, "B6": 0.0105,
+    "mean_payoff_b": 0.0191,
+}  # fmt: skip
+TABLE3_SE_FLOOR = 0.0001
 
 
 # --------------------------------------------------------------------------- tracking
@@ -64,6 +83,9 @@ def tracking(quick: bool = False) -> ExploreSpec:
     targets = [
         *_tracking_targets("Table 7", TABLE7, "eq47", lambda key: key),
         *_tracking_targets("Table 6", TABLE6, "eq46", lambda trait: f"{trait}_mean"),
+        *_tracking_targets(
+            TABLE6_ONE_RUN, TABLE6, "eq46", lambda t: f"{t}_mean", runs=1, slug="table6run"
+        ),
     ]
     return ExploreSpec(
         scenario="tracking",
@@ -72,20 +94,23 @@ def tracking(quick: bool = False) -> ExploreSpec:
         targets=targets,
         fixed={"collect_every": 0},
         replications=3 if quick else 10,
+        combined=("Table 7", "Table 6"),
         notes="Reading fields on top of the calibrated preset; shot model and N from the tables.",
     )
 
 
-def _tracking_targets(table: str, rows: dict, shot_model: str, metric_of) -> list[Target]:
-    """One target per N and number of a tracking table: its mean, se = sd / sqrt(10)."""
-    slug = table.lower().replace(" ", "")
+def _tracking_targets(
+    table: str, rows: dict, shot_model: str, metric_of, runs=PAPER_RUNS_TRACKING, slug=None
+) -> list[Target]:
+    """One target per N and number of a tracking table: its mean, se = sd / sqrt(runs)."""
+    slug = slug or table.lower().replace(" ", "")
     return [
         Target(
             table,
             f"{slug}_N{n}_{metric_of(key)}",
             metric_of(key),
             mean,
-            sd / math.sqrt(PAPER_RUNS_TRACKING),
+            sd / math.sqrt(runs),
             {"n_robots": n, "shot_model": shot_model},
         )
         for n, row in rows.items()
@@ -116,7 +141,6 @@ def leaving_room(quick: bool = False) -> ExploreSpec:
         "carry_traits": [True, False],
     }
     se_mean = PAPER_STD / math.sqrt(PAPER_GAMES_ROOM)
-    p = PAPER_BEST_GAMES / PAPER_GAMES_ROOM
     targets = [
         Target("Time to leave", "mean_total_time_mean", "mean_total_time", PAPER_MEAN, se_mean),
         Target(
@@ -124,14 +148,14 @@ def leaving_room(quick: bool = False) -> ExploreSpec:
             "std_total_time_mean",
             "std_total_time",
             PAPER_STD,
-            PAPER_STD / math.sqrt(2 * (PAPER_GAMES_ROOM - 1)),
+            ROOM_SE_STD_TIME,
         ),
         Target(
             "Time to leave",
             "best_games_of_100",
             "n_best_games",
             float(PAPER_BEST_GAMES),
-            math.sqrt(PAPER_GAMES_ROOM * p * (1 - p)),
+            ROOM_SE_BEST_GAMES,
         ),
         Target(
             "End pattern", "walk_trait_walker", "walk_trait_side_high", 1.0, END_PATTERN_TOLERANCE
@@ -165,16 +189,15 @@ def zero_sum(quick: bool = False) -> ExploreSpec:
     }
     targets = []
     for key, pct in TABLE3.items():
-        f = pct / 100
-        se = max(math.sqrt(f * (1 - f) / PAPER_PLAYS_ZERO_SUM), 0.005)
-        targets.append(Target("Table 3", f"table3_{key}", f"freq_{key}", f, se))
+        se = max(TABLE3_SE[key], TABLE3_SE_FLOOR)
+        targets.append(Target("Table 3", f"table3_{key}", f"freq_{key}", pct / 100, se))
     targets.append(
         Target(
             "Table 3",
             "table3_mean_payoff_b",
             "mean_payoff_b",
             PAPER_MEAN_PAYOFF_B,
-            ZERO_SUM_PAYOFF_SD / math.sqrt(PAPER_PLAYS_ZERO_SUM),
+            TABLE3_SE["mean_payoff_b"],
         )
     )
 
