@@ -26,12 +26,13 @@ Standard errors of the paper's numbers (the paper side of :mod:`abm.explore`'s t
 from __future__ import annotations
 
 import math
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
-from abm.explore import ExploreSpec, Target
+from abm.explore import ALPHA, ExploreSpec, Target, score
 from analysis.leaving_room import PAPER_BEST_GAMES, PAPER_MEAN, PAPER_STD
 from analysis.tracking import TABLE6, TABLE7
 from analysis.zero_sum import PAPER_MEAN_PAYOFF_B, TABLE3
@@ -213,3 +214,84 @@ def zero_sum(quick: bool = False) -> ExploreSpec:
         fixed={"n_iterations": PAPER_PLAYS_ZERO_SUM, "collect_every": 100},
         replications=3 if quick else 10,
     )
+
+
+# --------------------------------------------------------------------------- calibration
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """How the explorer judges tables drawn from the model itself at a known reading."""
+
+    truth: dict[str, Any]
+    other: dict[str, Any]
+    n_tables: int
+    replications: int
+    n_readings: int
+    #: per synthetic table: the true reading's combined p, whether it ranked first, and
+    #: the other reading's combined p
+    p_truth: list[float]
+    first: list[bool]
+    p_other: list[float]
+    alpha: float = ALPHA
+
+    @property
+    def consistent(self) -> int:
+        return sum(p >= self.alpha for p in self.p_truth)
+
+    @property
+    def ranked_first(self) -> int:
+        return sum(self.first)
+
+    @property
+    def other_rejected(self) -> int:
+        return sum(p < self.alpha for p in self.p_other)
+
+
+ROOM_TRUTH = {"conflict": "pairs", "moves": "sequential", "carry_traits": False}
+ROOM_OTHER = {"conflict": "pairs", "moves": "simultaneous", "carry_traits": False}
+
+
+def calibrate_room(
+    n_tables: int = 30, replications: int = 4, reference_runs: int = 60, seed: int = 7
+) -> Calibration:
+    """Synthetic "papers" from the room model at :data:`ROOM_TRUTH`: each table is one run of
+    100 games (the paper's n) on its own seed, its se the run-to-run sd of ``reference_runs``
+    other runs; every quick reading is run ``replications`` times on fresh seeds per table
+    and scored by :func:`abm.explore.score`. Seeds: one SeedSequence(seed), spawned."""
+    from models.leaving_room import LeavingRoomModel
+
+    spec = leaving_room(quick=True)
+    readings = spec.readings()
+    pts, _ = spec.points()
+    root = np.random.SeedSequence(seed)
+    ref_seq, *table_seqs = root.spawn(1 + n_tables)
+
+    def run(params: dict[str, Any], ss: np.random.SeedSequence) -> dict[str, Any]:
+        return LeavingRoomModel(**params, rng=np.random.default_rng(ss)).run()
+
+    truth_params = {**spec.fixed, **spec.to_params(dict(ROOM_TRUTH))}
+    ref = pd.DataFrame([run(truth_params, s) for s in ref_seq.spawn(reference_runs)])
+    ref = spec.derive(ref) if spec.derive else ref
+    p_truth, first, p_other = [], [], []
+    for ss in table_seqs:
+        paper_ss, *run_ss = ss.spawn(1 + replications * len(pts))
+        paper = spec.derive(pd.DataFrame([run(truth_params, paper_ss)])).iloc[0]
+        targets = [
+            Target(t.table, t.label, t.metric, float(paper[t.metric]),
+                   float(ref[t.metric].std(ddof=1)), t.condition)
+            for t in spec.targets
+        ]  # fmt: skip
+        rows = [
+            {"run_id": i, "status": "ok", **run(pts[i % len(pts)], s)} for i, s in enumerate(run_ss)
+        ]
+        table = score(spec, pd.DataFrame(rows), len(pts), targets=targets)
+        by = {tuple(r[c] for c in spec.choices): r for r in table.to_dict("records")}
+        key = lambda reading: tuple(reading[c] for c in spec.choices)  # noqa: E731
+        p_truth.append(float(by[key(ROOM_TRUTH)]["p"]))
+        first.append(by[key(ROOM_TRUTH)]["rank"] == 1)
+        p_other.append(float(by[key(ROOM_OTHER)]["p"]))
+    return Calibration(
+        dict(ROOM_TRUTH), dict(ROOM_OTHER), n_tables, replications, len(readings),
+        p_truth, first, p_other,
+    )  # fmt: skip

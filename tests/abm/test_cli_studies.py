@@ -29,6 +29,40 @@ def test_explore_zero_sum_writes_a_ranked_table_and_resumes(tmp_path, capsys):
     assert "0 run(s) done, 8 already stored, 8 in the sweep; 0 failed" in capsys.readouterr().out
 
 
+def test_explore_scores_against_a_targets_file(tmp_path, capsys):
+    assert main(["explore", "zero-sum", "--quick", "--print-targets"]) == 0
+    printed = capsys.readouterr().out
+    assert printed.splitlines()[0] == "table,name,value,se"
+    assert "Table 3,table3_A1,0.2204," in printed
+    mine = tmp_path / "mine.csv"  # our own robots' numbers: two of the spec's names
+    mine.write_text("table,name,value,sd,n\nlab,table3_A1,0.25,0.02,4\nlab,table3_B4,0.5,0.04,4\n")
+    out = tmp_path / "ex"
+    args = ["explore", "zero-sum", "--quick", "-r", "2", "--seed", "3", "--out", str(out),
+            "--engine", "serial", "--no-progress", "--targets", str(mine)]  # fmt: skip
+    assert main(args) == 0
+    table = pd.read_csv(out / "explore.csv")
+    assert {"chi2_lab", "dof_lab", "p_lab", "verdict_lab"} <= set(table.columns)
+    assert (table["dof_lab"] == 2).all() and "p_table_3" not in table.columns
+    assert "verdict_lab" in capsys.readouterr().out
+
+
+def test_a_bad_targets_file_is_one_line_and_exit_2_before_any_run(tmp_path, capsys):
+    bad = {
+        "unknown.csv": "table,name,value,se\nT,table3_A9,0.2,0.01\n",
+        "zero.csv": "table,name,value,se\nT,table3_A1,0.2,0\n",
+        "columns.csv": "table,name,value\nT,table3_A1,0.2\n",
+    }
+    for name, text in [*bad.items(), ("missing.csv", None)]:
+        path = tmp_path / name
+        if text is not None:
+            path.write_text(text)
+        out = tmp_path / f"out-{name}"
+        code = main(["explore", "zero-sum", "--quick", "--out", str(out), "--targets", str(path)])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and "targets file" in err, (name, err)
+        assert not (out / "runs").exists()  # nothing ran
+
+
 def test_sensitivity_from_the_command_line(tmp_path, capsys):
     out = tmp_path / "sa"
     code = main(

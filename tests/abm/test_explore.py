@@ -49,18 +49,37 @@ def test_the_reading_that_gives_the_papers_numbers_ranks_first(tmp_path):
     assert high["u_n1"] == pytest.approx(3.0, abs=0.05)
     assert high["u_n2"] == pytest.approx(6.0, abs=0.05)
     assert high["v_n1"] == pytest.approx(30.0, abs=0.05)
-    assert high["score"] < 1
+    assert high["score"] < 1 and high["verdict_table_a"] == high["verdict_table_b"] == "consistent"
+    assert (high["dof_table_a"], high["dof_table_b"], high["dof"]) == (2, 1, 3)
     mixed = t[t["mode"] == "mixed"].iloc[0]
-    # mixed reproduces Table A but is 20 standard errors off Table B
-    assert mixed["score_table_a"] < 1
-    assert mixed["score_table_b"] == pytest.approx(20.0, abs=0.1)
-    assert mixed["score"] == pytest.approx((mixed["score_table_a"] + 20.0) / 2, abs=0.1)
+    # mixed reproduces Table A but is 20 standard errors off Table B (our se: 0.01 / 2)
+    assert mixed["verdict_table_a"] == "consistent" and mixed["p_table_a"] > 0.5
+    assert mixed["imp_v_n1"] == pytest.approx(20.0, rel=0.01)
+    assert mixed["chi2_table_b"] == pytest.approx(400.0, rel=0.02)
+    assert mixed["verdict_table_b"] == "rejected" and mixed["p_table_b"] < 1e-10
+    assert mixed["score"] == pytest.approx((mixed["chi2_table_a"] + 400.0) / 3, rel=0.02)
     low = t[t["mode"] == "low"].iloc[0]
-    # Table A: z = 20 at n=1 and 40 at n=2 -> RMS sqrt((400 + 1600) / 2)
-    assert low["score_table_a"] == pytest.approx(math.sqrt(1000.0), rel=0.01)
+    # Table A: 20 at n=1 and 40 at n=2 (different runs: independent) -> 400 + 1600
+    assert low["chi2_table_a"] == pytest.approx(2000.0, rel=0.02)
     on_disk = pd.read_csv(tmp_path / "ex" / "explore.csv")
     assert list(on_disk["mode"]) == list(t["mode"])
-    assert set(on_disk.columns) >= {"rank", "reading", "mode", "u_n1", "score", "runs"}
+    assert set(on_disk.columns) >= {
+        "rank",
+        "reading",
+        "mode",
+        "u_n1",
+        "se_u_n1",
+        "imp_u_n1",
+        "chi2_table_a",
+        "dof_table_a",
+        "p_table_a",
+        "verdict_table_a",
+        "chi2",
+        "dof",
+        "p",
+        "score",
+        "runs",
+    }
     assert (on_disk["runs"] == 8).all()
 
 
@@ -94,7 +113,8 @@ def test_scores_are_infinite_when_no_run_measured_a_target():
         {"run_id": [0], "status": ["error"], "u": [float("nan")], "v": [float("nan")]}
     )
     t = score(s, runs, n_points=6)
-    assert math.isinf(t.score.iloc[0])
+    assert math.isinf(t.score.iloc[0]) and (t.p == 0).all()
+    assert (t.verdict_table_a == "rejected").all()
 
 
 def test_dask_engine_gives_the_serial_table(tmp_path):
@@ -127,3 +147,93 @@ def test_an_explore_csv_without_runs_is_replaced_only_with_overwrite(tmp_path):
     assert len(pd.read_csv(out / "explore.csv")) == len(res.table) == 3
     again = run_explore("unused", out, spec=spec(), engine="serial", progress=False)
     pd.testing.assert_frame_equal(again.table, res.table)  # the same runs: recomputed
+
+
+# ------------------------------------------------------------------ the statistics
+
+
+def _runs(values: dict[str, list[list[float]]], n_points: int) -> pd.DataFrame:
+    """A results table: ``values[metric][point]`` lists the replications of each point."""
+    reps = len(next(iter(values.values()))[0])
+    rows = []
+    for rep in range(reps):
+        for pt in range(n_points):
+            rows.append({"run_id": rep * n_points + pt, "status": "ok",
+                         **{m: v[pt][rep] for m, v in values.items()}})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_both_variances_enter_the_implausibility():
+    s = ExploreSpec(
+        scenario=MODEL, choices={"mode": ["a"]}, to_params=dict,
+        targets=[Target("T", "u", "u", 1.0, 0.3)],
+    )  # fmt: skip
+    runs = _runs({"u": [[0.0, 0.8, 1.6, 2.4]]}, 1)  # mean 1.2, var 3.2 / 3
+    t = score(s, runs, 1)
+    se_ours = math.sqrt(3.2 / 3 / 4)
+    assert t["se_u"].iloc[0] == pytest.approx(se_ours, rel=1e-4)
+    assert t["imp_u"].iloc[0] == pytest.approx(0.2 / math.sqrt(0.09 + se_ours**2), rel=1e-4)
+    assert t["chi2_t"].iloc[0] == pytest.approx(t["imp_u"].iloc[0] ** 2)
+    # one run: our error is unknown and left out (only the paper's se counts)
+    one = score(s, _runs({"u": [[1.6]]}, 1), 1)
+    assert one["se_u"].iloc[0] == 0 and one["imp_u"].iloc[0] == pytest.approx(0.6 / 0.3)
+
+
+def test_numbers_that_sum_to_one_on_every_run_lose_a_degree_of_freedom():
+    import numpy as np
+
+    rng = np.random.default_rng(1)
+    a = rng.uniform(0.1, 0.4, size=(2, 6))
+    b = rng.uniform(0.1, 0.4, size=(2, 6))
+    c = 1 - a - b  # three shares of each run
+    s = ExploreSpec(
+        scenario=MODEL, choices={"mode": ["x", "y"]}, to_params=dict,
+        targets=[Target("T", n, n, 1 / 3, 0.05) for n in ("a", "b", "c")],
+    )  # fmt: skip
+    t = score(s, _runs({"a": a.tolist(), "b": b.tolist(), "c": c.tolist()}, 2), 2)
+    assert (t["dof_t"] == 2).all() and (t["dof"] == 2).all()
+
+
+def test_targets_round_trip_through_a_csv(tmp_path):
+    from abm.explore import read_targets, write_targets
+
+    s = spec()
+    path = tmp_path / "t.csv"
+    write_targets(s, path)
+    assert path.read_text().splitlines()[0] == "table,name,value,se"
+    back = read_targets(s, path)
+    assert [(t.table, t.label, t.metric, t.paper, t.se, dict(t.condition)) for t in back] == [
+        (t.table, t.label, t.metric, t.paper, t.se, dict(t.condition)) for t in s.targets
+    ]
+    # sd and n instead of se; a table of one's own, another grouping
+    path.write_text("table,name,value,sd,n\nmine,u_n2,5.5,0.4,4\n")
+    (t,) = read_targets(s, path)
+    assert (t.table, t.metric, t.paper, t.se, dict(t.condition)) == (
+        "mine",
+        "u",
+        5.5,
+        0.2,
+        {"n": 2},
+    )
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("table,name,value\nA,u_n1,3\n", "needs columns table,name,value,se"),
+        ("table,name,value,se\nA,nope,3,0.1\n", "line 2: unknown name 'nope'"),
+        ("table,name,value,se\nA,u_n1,3,0\n", "line 2 (u_n1): se must be a positive"),
+        ("table,name,value,se\nA,u_n1,3,-1\n", "se must be a positive"),
+        ("table,name,value,sd,n\nA,u_n1,3,0.1,0\n", "se must be a positive"),
+        ("table,name,value,se\nA,u_n1,x,0.1\n", "value must be a number"),
+        ("table,name,value,se\nA,u_n1,3,0.1\nA,u_n1,3,0.1\n", "'u_n1' given twice"),
+        ("table,name,value,se\n", "holds no targets"),
+    ],
+)
+def test_a_bad_targets_file_is_refused(tmp_path, text, message):
+    from abm.explore import read_targets
+
+    path = tmp_path / "t.csv"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        read_targets(spec(), path)
