@@ -8,15 +8,13 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+from scipy.stats import binom
 
-from abm.explore import ExploreResult, _slug, load_spec, paper_row, run_explore
+from abm.explore import ALPHA, CONSISTENT, ExploreResult, _slug, load_spec, run_explore
 from abm.report import Report
 from abm.sensitivity import Factor, indices_figure, run_sensitivity
 from abm.sweep import read_results, read_steps
 
-#: A table counts as reproduced by a reading when its score (RMS of |ours - paper| in the
-#: paper's standard errors) is below this.
-REPRODUCED_BELOW = 2.0
 SCENARIOS = ("zero-sum", "leaving-room", "tracking")
 ROOT_SEED = 50_000
 
@@ -40,15 +38,26 @@ SENSITIVITY_METRICS = (
 
 
 def reproduce_readings(report: Report) -> None:
-    """Section "Which readings reproduce the paper": every scenario's explore, ranked."""
+    """Section "Which readings reproduce the paper": every scenario's explore, ranked, and
+    the calibration of the explorer's test on the room model."""
+    from analysis.readings import calibrate_room
+
     sec = report.section("Which readings reproduce the paper (abm explore)")
     sec.text(
         "Each scenario's documented reading choices are run as a full factorial (the sweep "
-        "engine, `abm explore <scenario>`), and each reading is scored per published number "
-        "by z = |ours - paper| / se, se being the standard error of the paper's own number "
-        "(its sd over its runs / sqrt(runs); `analysis/readings.py` says which for each "
-        "number). A table's score is the RMS of its z, the combined score the mean of the "
-        f"table scores; a table counts as reproduced below {REPRODUCED_BELOW:g}."
+        "engine, `abm explore <scenario>`) and each reading is tested against the published "
+        "numbers with both errors: per number the implausibility |mean ours - paper| / "
+        "sqrt(se_paper^2 + se_ours^2), se_paper the paper's standard error "
+        "(`analysis/readings.py` says how for each number), se_ours the sd of the "
+        "reading's own runs / sqrt(their number). Per table a chi-square d' V^-1 d over its "
+        "numbers, V the sum of both sides' covariances (the numbers measured on the same "
+        "runs correlated as our runs are, pooled within readings; a number fixed by the "
+        "others, traits or frequencies summing to 1, dropped), with its degrees of freedom "
+        f"and p-value (scipy.stats.chi2); a table is consistent with a reading at p >= "
+        f"{ALPHA:g}, else rejected. Readings are ranked by the combined chi2 / dof. The "
+        "p-values are per reading, not corrected for the number of readings compared: "
+        "with N readings, about N x 0.05 consistent verdicts are expected by chance among "
+        "readings that do not reproduce the table, and the best of many is optimistic."
         + (" Quick mode: fewer choices and replications." if report.quick else "")
     )
     for scenario in SCENARIOS:
@@ -60,43 +69,76 @@ def reproduce_readings(report: Report) -> None:
             scenario, out, spec=spec, replications=reps, seed=ROOT_SEED,
             progress=report.show_progress,
         )  # fmt: skip
-        _explore_block(sec, res)
+        _explore_block(sec, res, reps)
+    cal = calibrate_room(seed=ROOT_SEED)
+    sec.text(
+        f"**Calibration of the test.** {cal.n_tables} synthetic tables drawn from the room "
+        f"model at a known reading ({_reading(pd.Series(cal.truth), list(cal.truth))}; each "
+        "table one run of 100 games, the paper's n, its se the run-to-run sd of 60 other "
+        f"runs), each scored against all {cal.n_readings} quick readings with "
+        f"{cal.replications} fresh runs each: the true reading is consistent (combined "
+        f"p >= {cal.alpha:g}) on {cal.consistent} of {cal.n_tables} (nominal "
+        f"{(1 - cal.alpha) * cal.n_tables:.1f}), ranked first on {cal.ranked_first} of "
+        f"{cal.n_tables}; {sum(p < 0.5 for p in cal.p_truth)} of {cal.n_tables} of its "
+        "p-values are below 0.5 (uniform: half). A clearly different reading "
+        f"({_reading(pd.Series(cal.other), list(cal.other))}) is rejected on "
+        f"{cal.other_rejected} of {cal.n_tables}. Pinned by "
+        "`tests/analysis/test_explore_calibration.py` (binomial 1% tails)."
+    )
+    sec.verdict(
+        "explore: the test is calibrated on the model itself",
+        f">= {int(binom.ppf(0.01, cal.n_tables, 1 - cal.alpha))} of {cal.n_tables} "
+        "consistent (binomial 1% tail), the other reading rejected as often",
+        f"{cal.consistent} consistent, {cal.other_rejected} rejected",
+        bool(
+            cal.consistent >= binom.ppf(0.01, cal.n_tables, 1 - cal.alpha)
+            and cal.other_rejected >= binom.ppf(0.01, cal.n_tables, 1 - cal.alpha)
+        ),
+    )
 
 
-def _explore_block(sec: Any, res: ExploreResult) -> None:
+def _explore_block(sec: Any, res: ExploreResult, reps: int) -> None:
     spec, t = res.spec, res.table
     choices = list(spec.choices)
+    slugs = [_slug(tb) for tb in res.tables]
     sec.text(
         f"**{spec.scenario}**: {len(t)} readings x {len(spec.conditions())} condition(s), "
-        f"{res.n_runs} runs ({res.failed} failed), stored in `sweeps/explore-{spec.scenario}/`."
+        f"{reps} replications each, {res.n_runs} runs ({res.failed} failed), stored in "
+        f"`sweeps/explore-{spec.scenario}/`. Ranked by chi2 / dof over "
+        + ", ".join(spec.combined or res.tables)
+        + "."
     )
-    score_cols = [f"score_{_slug(tb)}" for tb in res.tables]
-    shown = t[["rank", *choices, *score_cols, "score"]].head(5)
-    sec.table(shown, floatfmt=".2f")
+    cols = [c for s in slugs for c in (f"chi2_{s}", f"dof_{s}", f"p_{s}", f"verdict_{s}")]
+    sec.table(t[["rank", *choices, *cols, "chi2", "dof", "p"]].head(5), floatfmt=".3g")
     best = t.iloc[0]
-    paper = paper_row(spec)
     sec.table(
         [
-            {"number": label, "paper": value, "best reading": best[label],
-             "z": abs(best[label] - value) / tg.se}
-            for (label, value), tg in zip(paper.items(), spec.targets, strict=True)
+            {"number": tg.label, "paper": tg.paper, "se paper": tg.se,
+             "best reading": best[tg.label], "se ours": best[f"se_{tg.label}"],
+             "implausibility": best[f"imp_{tg.label}"], "z (paper se only)":
+             abs(best[tg.label] - tg.paper) / tg.se}
+            for tg in res.targets
         ],
-        floatfmt=".3f",
+        floatfmt=".3g",
     )  # fmt: skip
-    for table, col in zip(res.tables, score_cols, strict=True):
-        top = t.sort_values(col, kind="stable").iloc[0]
+    for table, slug in zip(res.tables, slugs, strict=True):
+        ok = t[t[f"verdict_{slug}"] == CONSISTENT]
+        top = t.loc[(t[f"chi2_{slug}"] / t[f"dof_{slug}"]).idxmin()]
         sec.verdict(
-            f"{spec.scenario}: some reading reproduces {table}",
-            f"score < {REPRODUCED_BELOW:g}",
-            f"best {top[col]:.2f} ({_reading(top, choices)})",
-            bool(top[col] < REPRODUCED_BELOW),
+            f"{spec.scenario}: some reading is consistent with {table}",
+            f"chi-square p >= {ALPHA:g} (per reading, {len(t)} compared)",
+            f"{len(ok)} of {len(t)} readings; best chi2 {top[f'chi2_{slug}']:.1f} on "
+            f"{int(top[f'dof_{slug}'])} dof, p = {top[f'p_{slug}']:.2g} "
+            f"({_reading(top, choices)})",
+            bool(len(ok)),
         )
-    together = (t[score_cols] < REPRODUCED_BELOW).all(axis=1)
+    ranked = [s for s in slugs if s in {_slug(x) for x in (spec.combined or res.tables)}]
+    together = (t[[f"verdict_{s}" for s in ranked]] == CONSISTENT).all(axis=1)
     sec.verdict(
-        f"{spec.scenario}: one reading reproduces every table",
+        f"{spec.scenario}: one reading is consistent with every ranked table",
         "the paper's claims hold together",
-        f"{int(together.sum())} of {len(t)} readings"
-        + (f" (best: {_reading(t[together].iloc[0], choices)})" if together.any() else ""),
+        f"{int(together.sum())} of {len(t)} readings; best combined chi2 {best['chi2']:.1f} "
+        f"on {int(best['dof'])} dof, p = {best['p']:.2g} ({_reading(best, choices)})",
         bool(together.any()),
     )
 
