@@ -315,7 +315,7 @@ def test_no_worker_outlives_a_killed_sweep(tmp_path, sig):
         assert len(family) >= 4, family
         proc.send_signal(sig)
         proc.wait(timeout=30)
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 30  # seconds, not minutes: 10 s was short at load 8
         while any(alive(p) for p in family) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert not [p for p in family if alive(p)]

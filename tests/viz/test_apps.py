@@ -251,11 +251,12 @@ def test_tracking_plays_30_seconds_without_an_error(browser, tmp_path):
     with opened_page(browser, "tracking", tmp_path, "played.png") as (page, problems):
         picker = page.locator(".v-select").filter(has_text="Pick a robot")
         play(page)
-        start, picks = time.monotonic(), 0
+        start, picks, stepped = time.monotonic(), 0, 0
         while time.monotonic() - start < 30:
             page.wait_for_timeout(2_000)
             body = page.inner_text("body")
             assert "Traceback" not in body and "Error" not in body, body[-2000:]
+            stepped = max(stepped, counter(page))  # before a Reset sets it back to 0
             if page.locator(".abm-finished").count():  # mission over: fly again
                 page.get_by_role("button", name="Reset").click()
                 page.get_by_text(re.compile(r"^Step: 0$")).wait_for(timeout=STEP_TIMEOUT)
@@ -264,7 +265,7 @@ def test_tracking_plays_30_seconds_without_an_error(browser, tmp_path):
                 picker.click()
                 page.get_by_role("option", name=f"robot {2 + 3 * picks}", exact=True).click()
                 picks += 1
-        assert counter(page) > 0 and picks >= 1
+        assert max(stepped, counter(page)) > 0 and picks >= 1
         if page.get_by_role("button", name="❚❚").count():
             pause(page)
     assert not problems, f"console errors, failed or outside requests: {problems}"
