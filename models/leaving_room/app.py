@@ -36,6 +36,23 @@ TRAIT_COLORS = colormaps["viridis"]
 TRAIT_NORM = Normalize(0.0, 1.0)
 ROBOT_COLORS = [f"C{i}" for i in range(N_ROBOTS)]
 DEFAULT_SEED = 42
+#: The time series' bottom margin: room for the legend under the axes.
+SERIES_BOTTOM = 0.27
+
+
+def legend_under(ax) -> None:
+    """The legend in one row under the axes' tick labels: the lines and points are drawn
+    above the static legend, so inside the axes they ran over its text."""
+    ax.legend(
+        fontsize=7,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.2),
+        ncol=len(ax.get_legend_handles_labels()[1]),
+        frameon=False,
+        handlelength=1.5,
+        columnspacing=1.0,
+    )
+
 
 #: The sidebar's inputs; they apply on Reset.
 model_params = {
@@ -177,7 +194,7 @@ class ExitTimeFigure:
     """Each finished game's total time, their running mean, the paper's mean and the best."""
 
     def __init__(self, model: LeavingRoomModel) -> None:
-        fig = figure(5.6, 3.4, left=0.12, right=0.97, bottom=0.16, top=0.9)
+        fig = figure(5.6, 3.8, left=0.12, right=0.97, bottom=SERIES_BOTTOM, top=0.9)
         self.live = live = LiveFigure(fig)
         self.ax = ax = fig.subplots()
         ax.axhline(PAPER_MEAN_TOTAL_TIME, color="k", ls="--", lw=1, label="paper's mean 10.04 s")
@@ -187,7 +204,7 @@ class ExitTimeFigure:
         ax.set(xlabel="game", ylabel="total time (s)", xlim=(0.5, model.n_games + 0.5))
         ax.set_title("time until the last robot is out", fontsize=10)
         integer_axis(ax.xaxis, ax.yaxis)
-        ax.legend(fontsize=7, loc="upper right", ncol=2)
+        legend_under(ax)
 
     def png(self, model: LeavingRoomModel) -> bytes:
         games = model.games
@@ -207,7 +224,7 @@ class WalkTraitFigure:
     """Each robot's walk trait after every game (game 0: the start)."""
 
     def __init__(self, model: LeavingRoomModel) -> None:
-        fig = figure(5.6, 3.4, left=0.12, right=0.97, bottom=0.16, top=0.9)
+        fig = figure(5.6, 3.8, left=0.12, right=0.97, bottom=SERIES_BOTTOM, top=0.9)
         self.live = live = LiveFigure(fig)
         ax = fig.subplots()
         ax.set(xlabel="game", ylabel="walk trait", ylim=(-0.02, 1.02))
@@ -219,7 +236,7 @@ class WalkTraitFigure:
             live.moving(ax.plot([], [], color=c, lw=1.4, label=f"robot {i + 1}")[0])
             for i, c in enumerate(ROBOT_COLORS)
         ]
-        ax.legend(fontsize=7, loc="lower right", ncol=3)
+        legend_under(ax)
         self.start = [float(r.walk) for r in model.robots]
 
     def png(self, model: LeavingRoomModel) -> bytes:

@@ -110,16 +110,18 @@ class ExploitabilityFigure:
         self.ax = ax = fig.subplots()
         self.lines = {
             "exploitability": live.moving(
-                ax.plot([], [], color="C3", lw=1.3, label="at the frequencies played")[0]
+                ax.plot([], [], color="C3", lw=1.3, label="at frequencies played")[0]
             ),
             "exploitability_q": live.moving(
-                ax.plot([], [], color="C7", lw=0.9, label="at the strategies q")[0]
+                ax.plot([], [], color="C7", lw=0.9, label="at strategies q")[0]
             ),
         }
         ax.set_yscale("log")
         ax.set(xlabel="iteration", ylabel="V12 = V1 + V2", ylim=(1e-3, 10))
         ax.set_title("exploitability: how far from a Nash point (it falls towards 0)", fontsize=10)
         integer_axis(ax.xaxis)
+        # beside the axes, as the players' legends; short labels: it reached the figure's
+        # right edge and its frame was cut off
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
 
     def png(self, model: ZeroSumGameModel) -> bytes:

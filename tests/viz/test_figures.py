@@ -206,19 +206,63 @@ def _overlap(a, b, pad: float = 0.0) -> bool:
     return a.x0 < b.x1 - pad and b.x0 < a.x1 - pad and a.y0 < b.y1 - pad and b.y0 < a.y1 - pad
 
 
+#: Pixels a legend keeps from its figure's edges: its frame is drawn half a line width
+#: outside its box, so a legend touching the edge loses its frame (exploitability did).
+LEGEND_MARGIN = 2.0
+
+
 @pytest.mark.parametrize("steps", [0, 150])
-def test_tracking_legends_stay_clear_of_lines_and_labels(steps):
-    """The time series' legends sit under their axes: no line can cross them (they did,
-    inside the axes), and they meet no axis label or tick label."""
+def test_legends_keep_clear_of_the_figure_edges(steps):
     for name, fig, render in _figures(steps):
-        if not name.startswith("tracking ") or name in ("tracking plane", "tracking robot"):
+        render(fig)
+        figure = fig.live.figure
+        renderer = fig.live.canvas.get_renderer()
+        box = figure.bbox
+        legends = [ax.get_legend() for ax in figure.axes] + figure.legends
+        for legend in (lg for lg in legends if lg is not None):
+            extent = legend.get_window_extent(renderer)
+            margins = (
+                extent.x0 - box.x0,
+                box.x1 - extent.x1,
+                extent.y0 - box.y0,
+                box.y1 - extent.y1,
+            )
+            assert min(margins) >= LEGEND_MARGIN, f"{name}: legend {extent} at the edge {box}"
+
+
+#: The time series whose legends sit under (tracking, the room) or beside (zero-sum) their
+#: axes, where no line or point can run over them.
+SERIES = (
+    "tracking counts",
+    "tracking huddling",
+    "exit times",
+    "walk traits",
+    "player A",
+    "player B",
+    "exploitability",
+)
+
+
+@pytest.mark.parametrize("steps", [0, 150])
+def test_series_legends_stay_clear_of_lines_and_labels(steps):
+    """The time series' legends lie outside their axes: no line can cross them (they did,
+    inside the axes: moving lines and points are drawn above the legend), and they meet no
+    axis label or tick label."""
+    for name, fig, render in _figures(steps):
+        if name not in SERIES:
             continue
         render(fig)
         renderer = fig.live.canvas.get_renderer()
-        for ax in fig.live.figure.axes:
+        axes = fig.live.figure.axes
+        for ax in axes:
+            if ax.get_legend() is None:  # a player's gamma bars
+                continue
             legend = ax.get_legend().get_window_extent(renderer)
-            assert not _overlap(legend, ax.get_window_extent(renderer)), f"{name}: legend in axes"
-            texts = [ax.xaxis.label, *_drawn_ticks(ax.xaxis)]
+            for other in axes:
+                assert not _overlap(legend, other.get_window_extent(renderer)), (
+                    f"{name}: legend in axes"
+                )
+            texts = [ax.xaxis.label, ax.title, *_drawn_ticks(ax.xaxis), *_drawn_ticks(ax.yaxis)]
             for text in texts:
                 box = text.get_window_extent(renderer)
                 assert not _overlap(legend, box), f"{name}: legend over {text.get_text()!r}"
