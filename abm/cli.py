@@ -588,7 +588,9 @@ def viz_environment() -> dict[str, str]:
     Solara's assets proxy (``/_solara/cdn/...``) fetches any file missing from its cache
     from a public CDN; it is turned off (``SOLARA_ASSETS_PROXY``) and the page's CDN is
     pointed at the files solara-assets installed, served as static assets: an unknown
-    file is a 404 at once.
+    file is a 404 at once. Solara's "This website runs on Solara" banner is switched off
+    (``SOLARA_THEME_SHOW_BANNER``): it is pinned to the window's bottom right corner, over
+    whichever chart scrolls under it.
     """
     import solara.server.settings as settings
 
@@ -602,6 +604,7 @@ def viz_environment() -> dict[str, str]:
         "SOLARA_ASSETS_PROXY": "False",
         "SOLARA_ASSETS_CDN": "/static/assets/cdn/",
         "SOLARA_ASSETS_EXTRA_LOCATIONS": str(cache.parent),
+        "SOLARA_THEME_SHOW_BANNER": "False",
     }
 
 

@@ -47,6 +47,20 @@ def stay_offline() -> None:
 
 stay_offline()
 
+
+def hide_banner() -> None:
+    """Switch off Solara's "This website runs on Solara" banner: it is pinned to the
+    window's bottom right corner, over whichever chart scrolls under it (a legend at
+    1400x1000, a chart's corner at 1280x800). ``abm viz`` sets it in the server's
+    environment (``SOLARA_THEME_SHOW_BANNER``); this covers ``solara run app.py``.
+    Called when this module is imported."""
+    import solara.server.settings
+
+    solara.server.settings.theme.show_banner = False
+
+
+hide_banner()
+
 #: PNG compression 1 of 9: a third of the encoding time of the default at similar size.
 PNG_COMPRESS_LEVEL = 1
 #: The page's CSS: the summary as a card, figures shrinking to their column.

@@ -118,6 +118,62 @@ _IMAGE_BOXES = """() => [...document.images].map(img => {
 })"""
 
 
+#: JS: for every figure, scrolled to the top, middle and bottom of the view in turn, the
+#: elements drawn over the part of it on screen: any fixed or absolutely placed element
+#: (Solara's "This website runs on Solara" banner sat on a chart's corner at 1280x800;
+#: a SolaraViz grid cell ran over the figure above it) whose box meets it, and whatever
+#: the browser hits at a grid of points on it instead of the figure.
+_COVERING = """() => {
+  const found = [];
+  const scrolled = [...document.querySelectorAll('*')].filter(e => e.scrollTop || e.scrollLeft)
+    .map(e => [e, e.scrollTop, e.scrollLeft]);
+  const placed = [...document.querySelectorAll('*')].filter(e => {
+    const s = getComputedStyle(e), r = e.getBoundingClientRect();
+    return ['fixed', 'absolute', 'sticky'].includes(s.position) && r.width * r.height > 0
+      && s.visibility !== 'hidden' && parseFloat(s.opacity) > 0
+      && !(e.classList.contains('v-overlay') && !e.classList.contains('v-overlay--active'));
+  });
+  const name = e => `${e.tagName}.${String(e.className).slice(0, 60)} ${e.innerText.slice(0, 40)}`;
+  for (const [i, img] of [...document.images].entries()) {
+    for (const block of ['start', 'center', 'end']) {
+      img.scrollIntoView({block, inline: 'nearest'});
+      const r = img.getBoundingClientRect();
+      let [x0, y0, x1, y1] = [Math.max(r.left, 0), Math.max(r.top, 0),
+                              Math.min(r.right, innerWidth), Math.min(r.bottom, innerHeight)];
+      for (let e = img.parentElement; e; e = e.parentElement) {
+        if (getComputedStyle(e).overflow === 'visible') continue;
+        const q = e.getBoundingClientRect();
+        [x0, y0, x1, y1] = [Math.max(x0, q.left), Math.max(y0, q.top),
+                            Math.min(x1, q.right), Math.min(y1, q.bottom)];
+      }
+      if (x1 - x0 < 2 || y1 - y0 < 2) continue;
+      for (const e of placed) {
+        if (e.contains(img)) continue;
+        const q = e.getBoundingClientRect();
+        if (q.left < x1 - 1 && x0 < q.right - 1 && q.top < y1 - 1 && y0 < q.bottom - 1)
+          found.push(`figure ${i} (${block}) under ${name(e)} at ${[q.left, q.top]}`);
+      }
+      for (let a = 0.02; a < 1; a += 0.16) for (let b = 0.02; b < 1; b += 0.16) {
+        const x = x0 + a * (x1 - x0), y = y0 + b * (y1 - y0), hit = document.elementFromPoint(x, y);
+        if (hit && hit !== img && !img.contains(hit))
+          found.push(`figure ${i} (${block}) at ${[x, y]} under ${name(hit)}`);
+      }
+    }
+  }
+  for (const [e, top, left] of scrolled) [e.scrollTop, e.scrollLeft] = [top, left];
+  for (const e of document.querySelectorAll('*'))
+    if (e.scrollTop && !scrolled.some(([s]) => s === e)) e.scrollTop = 0;
+  return [...new Set(found)];
+}"""
+
+
+def check_nothing_covers_a_figure(page) -> None:
+    """No element is drawn over any figure, wherever the figures are scrolled to (the
+    page's scroll is put back afterwards)."""
+    covered = page.evaluate(_COVERING)
+    assert not covered, f"at {page.viewport_size}: " + "\n".join(covered[:10])
+
+
 def _check_layout(page) -> None:
     """The summary is on screen without scrolling; no figure is cropped or overflows."""
     box = page.locator(".abm-summary").bounding_box()
@@ -131,6 +187,7 @@ def _check_layout(page) -> None:
         assert b["left"] >= 0, b
         # shrunk to fit is fine; shrunk to a thumbnail is not
         assert b["width"] >= 0.6 * min(b["natural"], viewport["width"] - 400), b
+    check_nothing_covers_a_figure(page)
 
 
 @pytest.mark.parametrize("scenario", list(APPS))
@@ -196,6 +253,35 @@ def test_finished_state_is_shown_and_step_stops(browser, tmp_path):
         page.locator(".abm-finished").first.wait_for(timeout=STEP_TIMEOUT)
         assert "All 100 iterations played" in _summary(page)
         assert page.get_by_role("button", name="Step").is_disabled()
+
+
+def test_play_stops_at_the_end_when_the_render_interval_does_not_divide_the_run(browser, tmp_path):
+    """Zero-sum, 100 iterations, render interval 30 (30 + 30 + 30 + 10): Play runs to the
+    end and the counter reads exactly 100, not 120 (Mesa's controller plays whole batches)."""
+    with opened_page(browser, "zero-sum", tmp_path, "played-out.png") as (page, problems):
+        page.get_by_role("slider", name="Iterations: 5000").focus()
+        page.keyboard.press("Home")
+        page.get_by_text("Iterations: 100", exact=True).wait_for(timeout=STEP_TIMEOUT)
+        render = page.get_by_role("slider", name="Render interval: 25 steps")
+        render.focus()
+        for _ in range(5):
+            page.keyboard.press("ArrowRight")
+        page.get_by_text("Render interval: 30 steps", exact=True).wait_for(timeout=STEP_TIMEOUT)
+        page.get_by_role("button", name="Reset").click()
+        page.get_by_text("Step: 0", exact=True).wait_for(timeout=STEP_TIMEOUT)
+        play(page)
+        page.locator(".abm-finished").first.wait_for(timeout=60_000)
+        page.wait_for_function(_SHOWS_PLAY, timeout=STEP_TIMEOUT)  # Play again, disabled
+        page.wait_for_timeout(1_000)  # a batch more, if the loop were to take one
+        assert counter(page) == 100
+        assert "Iteration 100 of 100" in _summary(page)
+        assert page.get_by_role("button", name="▶").is_disabled()
+        assert page.get_by_role("button", name="Step").is_disabled()
+    assert not problems, f"console errors, failed or outside requests: {problems}"
+
+
+#: JS: the Play button is back (the run has ended or is paused).
+_SHOWS_PLAY = "() => [...document.querySelectorAll('button')].some(b => b.innerText.includes('▶'))"
 
 
 def test_picking_a_robot_shows_its_traits(browser, tmp_path):
