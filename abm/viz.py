@@ -46,6 +46,13 @@ CULL_TIMEOUT_VARIABLE = "SOLARA_KERNEL_CULL_TIMEOUT"
 #: and stays flat with 2 (tests/viz/test_server.py).
 MALLOC_ARENAS = "2"
 
+#: SolaraViz's grid cells have a fixed height (390 px): a figure taller than its cell ran
+#: over the cell under it (the space's tick labels under the summary at 1400x1000). Each
+#: figure shrinks to its cell, keeping its proportions.
+GRID_CSS = """
+.vue-grid-item img { max-width: 100%; max-height: 100%; width: auto; height: auto; }
+"""
+
 #: The sidebar's seed slider.
 SEED = {"type": "SliderInt", "value": 42, "min": 0, "max": 999, "step": 1, "label": "Seed"}
 _INTERVAL = re.compile(
@@ -204,7 +211,7 @@ def scenario_page(model_cls: type | str, *, name: str | None = None):
 
     def SpaceView(model):
         """Agents in the model's space, coloured by their dominant trait."""
-        fig = Figure(figsize=(4.6, 4.2), layout="constrained")
+        fig = Figure(figsize=(5.6, 4.2), layout="constrained")
         ax = fig.subplots()
         _frame_space(ax, model_space(model))
         palette_of = colours(trait_names_of(model))
@@ -221,8 +228,8 @@ def scenario_page(model_cls: type | str, *, name: str | None = None):
                 ax.scatter(xs, ys, s=30, color=palette_of[trait], label=f"{trait} dominant")
         ax.set_aspect("equal")
         ax.set_title("agents by dominant trait", fontsize=10)
-        if any(points.values()):
-            ax.legend(fontsize=7, loc="upper right")
+        if any(points.values()):  # beside the space: inside it, it hid agents
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
         return solara.FigureMatplotlib(fig, format="png")
 
     def Summary(model):
@@ -241,6 +248,7 @@ def scenario_page(model_cls: type | str, *, name: str | None = None):
         if model_space(model) is not None:
             components.append(SpaceView)
         components += [TraitMeans, Summary]
+        solara.Style(GRID_CSS)
         return SolaraViz(model, components=components, model_params=params, name=title)
 
     return Page

@@ -10,7 +10,16 @@ from browser import (
     click_step,
     counter,
 )
-from test_apps import RENDER_TIMEOUT, STEP_TIMEOUT, _plots, _summary, browser, opened_page
+from test_apps import (
+    RENDER_TIMEOUT,
+    STEP_TIMEOUT,
+    VIEWPORTS,
+    _plots,
+    _summary,
+    browser,
+    check_nothing_covers_a_figure,
+    opened_page,
+)
 
 from abm.cli import scenario_app
 from abm.viz import parameter_inputs, probe_range, scenario_page
@@ -83,6 +92,10 @@ def test_generic_page_steps_and_resets_in_a_real_browser(browser, tmp_path):
             timeout=STEP_TIMEOUT,
         )
         page.screenshot(path=tmp_path / "foraging.png", full_page=True)
+        for viewport in VIEWPORTS:  # no banner, no grid cell over a figure
+            page.set_viewport_size(viewport)
+            page.wait_for_timeout(300)
+            check_nothing_covers_a_figure(page)
         page.get_by_role("button", name="Reset").click()
         page.wait_for_function(f"() => ({READ_COUNTER})() === 0", timeout=STEP_TIMEOUT)
     assert not problems, f"console errors or outside requests: {problems}"
