@@ -7,6 +7,11 @@ Two kinds of design share one run-id scheme, ``run_id = replication * n_points +
   (the order they were given in does not matter), the last name varying fastest;
 - points: an explicit list of design points (dicts), in the order given, each merged
   with the values ``params`` holds fixed for every point.
+
+Seeds are children of ``SeedSequence(root)`` (:func:`run_seed`), one per run id by default
+(``seed_per="run"``), or one per replication (``seed_per="replication"``: every point of
+replication ``r`` gets child ``r``, the same seed, so that differences between points
+are the parameters', not the noise's: common random numbers).
 """
 
 from __future__ import annotations
@@ -21,12 +26,14 @@ import numpy as np
 
 from abm.scenarios import RESERVED, check_parameters, resolve_model, scenario_names
 from abm.sweep.identity import canonical, decode, differences, digest
-from abm.validation import MAX_SEED, check_int, check_seed
+from abm.validation import MAX_SEED, check_choice, check_int, check_seed
 
 #: Version of the folder layout and identity written by this code.
 FORMAT = 2
 #: Most runs one sweep may hold (the run ids of a sweep are listed in memory).
 MAX_RUNS = 10**8
+#: How seeds are spawned: a seed per run id, or one per replication (common random numbers).
+SEED_PER = ("run", "replication")
 
 
 @dataclass(frozen=True)
@@ -46,7 +53,8 @@ class Design:
     ``params`` maps each name to its list of values (factorial), or to one fixed value in
     a one-element list (with ``points``). ``points`` is the list of design points, or
     (:meth:`only`) a dict of some of them by index, with ``size`` the number of points of
-    the whole design. Reading a folder needs only this, so it never imports a model.
+    the whole design. ``seed_per``: see :data:`SEED_PER` and :meth:`run`. Reading a folder
+    needs only this, so it never imports a model.
     """
 
     params: Mapping[str, list[Any]]
@@ -54,6 +62,7 @@ class Design:
     replications: int
     seed: int
     size: int | None = None
+    seed_per: str = "run"
 
     @property
     def n_points(self) -> int:
@@ -79,10 +88,15 @@ class Design:
         return dict(reversed(out.items()))
 
     def run(self, run_id: int) -> Run:
-        """Run ``run_id`` of the design, with its seed; O(1), no other run is needed."""
+        """Run ``run_id`` of the design, with its seed; O(1), no other run is needed.
+
+        The seed is child ``run_id`` of ``SeedSequence(seed)``, or child ``replication``
+        with ``seed_per="replication"`` (every point of a replication gets the same seed).
+        """
         run_id = check_int("run_id", run_id, low=0, high=self.n_runs - 1)
         replication, index = divmod(run_id, self.n_points)
-        return Run(run_id, replication, run_seed(self.seed, run_id), self.point(index))
+        child = replication if self.seed_per == "replication" else run_id
+        return Run(run_id, replication, run_seed(self.seed, child), self.point(index))
 
     def runs(self) -> Iterator[Run]:
         """Every run of the design, in run-id order."""
@@ -93,7 +107,7 @@ class Design:
         (a task of a 100 000-point design carries its own points, not all of them)."""
         n = self.n_points
         points = {i: self.point(i) for i in sorted({r % n for r in run_ids})}
-        return Design({}, points, self.replications, self.seed, size=n)
+        return Design({}, points, self.replications, self.seed, size=n, seed_per=self.seed_per)
 
     @classmethod
     def from_identity(cls, identity: Mapping[str, Any], replications: int) -> Design:
@@ -109,10 +123,12 @@ class Design:
                 points = None
             else:
                 raise ValueError(f"unknown design kind {design['kind']!r:.40}")
+            seed_per = identity.get("seed_per", "run")  # absent: a seed per run
         except (KeyError, TypeError, AttributeError, IndexError) as exc:
             raise ValueError(f"the stored design is malformed ({type(exc).__name__})") from None
         replications = check_int("replications", replications, low=1)
-        return cls(params, points, replications, check_seed("seed", seed))
+        seed_per = check_choice("seed_per", seed_per, SEED_PER)
+        return cls(params, points, replications, check_seed("seed", seed), seed_per=seed_per)
 
 
 @dataclass
@@ -127,8 +143,11 @@ class Sweep:
     ``{"payoff": [[[1, -1], [-1, 1]]]}``. With ``points`` (a sequence of dicts, one design
     point each, run in that order) ``params`` holds only fixed values.
     ``seed`` is the root seed; ``None`` draws fresh entropy, recorded so that the sweep can
-    be repeated. ``max_steps`` is passed to ``model.run``. ``collect_steps`` and
-    ``collect_agents`` also store every run's DataCollector model and agent rows.
+    be repeated. ``seed_per="run"`` (the default) gives each run id its own seed;
+    ``seed_per="replication"`` gives every point of replication ``r`` the same seed (common
+    random numbers: points then differ by their parameters only). ``max_steps`` is passed
+    to ``model.run``. ``collect_steps`` and ``collect_agents`` also store every run's
+    DataCollector model and agent rows.
     """
 
     model: type | str
@@ -139,9 +158,11 @@ class Sweep:
     collect_steps: bool = False
     collect_agents: bool = False
     points: Sequence[Mapping[str, Any]] | None = None
+    seed_per: str = "run"
 
     def __post_init__(self) -> None:
         self.replications = check_int("replications", self.replications, low=1)
+        self.seed_per = check_choice("seed_per", self.seed_per, SEED_PER)
         if self.max_steps is not None:
             self.max_steps = check_int("max_steps", self.max_steps, low=1)
         if self.seed is None:
@@ -180,7 +201,9 @@ class Sweep:
     @property
     def design(self) -> Design:
         """Which parameters and seed each run id gets (the sweep without its model)."""
-        return Design(self.params, self.points, self.replications, self.seed)
+        return Design(
+            self.params, self.points, self.replications, self.seed, seed_per=self.seed_per
+        )
 
     @property
     def n_points(self) -> int:
@@ -222,7 +245,7 @@ class Sweep:
                     for i, p in enumerate(self.points)
                 ],
             }
-        return {
+        ident = {
             "format": FORMAT,
             "model": self.model_ref,
             "design": design,
@@ -231,6 +254,9 @@ class Sweep:
             "collect_steps": bool(self.collect_steps),
             "collect_agents": bool(self.collect_agents),
         }
+        if self.seed_per != "run":  # absent for a seed per run: older folders keep their digest
+            ident["seed_per"] = self.seed_per
+        return ident
 
     @property
     def digest(self) -> str:
@@ -270,6 +296,7 @@ class Sweep:
             replications=design.replications,
             seed=design.seed,
             points=design.points,
+            seed_per=design.seed_per,
             **options,
         )
         if sweep.digest != m.get("digest"):

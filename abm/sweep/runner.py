@@ -425,6 +425,7 @@ def sweep(
     collect_steps: bool = False,
     collect_agents: bool = False,
     points: list[Mapping[str, Any]] | None = None,
+    seed_per: str = "run",
     **run_options: Any,
 ) -> pd.DataFrame:
     """One call: define a sweep, run it into ``out`` (resuming) and return its rows."""
@@ -437,6 +438,7 @@ def sweep(
         collect_steps,
         collect_agents,
         points=points,
+        seed_per=seed_per,
     )
     run_sweep(s, out, **run_options)
     return read_results(out)

@@ -103,6 +103,29 @@ def test_seeds_are_spawned_from_the_root_by_run_position():
     assert [bigger.run(i) for i in range(24)] == list(sweep.runs())
 
 
+def test_common_random_numbers_give_every_point_of_a_replication_one_seed(tmp_path):
+    sweep = toy_sweep(seed_per="replication")
+    seeds = {r.run_id: r.seed for r in sweep.runs()}
+    assert [seeds[r * 8 + p] for r in range(3) for p in range(8)] == [
+        run_seed(11, r) for r in range(3) for _ in range(8)
+    ]
+    assert sweep.digest != toy_sweep().digest and sweep.identity()["seed_per"] == "replication"
+    assert "seed_per" not in toy_sweep().identity()  # a seed per run: the digest as before
+    with pytest.raises(ValueError, match="seed_per must be one of 'run', 'replication'"):
+        toy_sweep(seed_per="point")
+    run_sweep(sweep, tmp_path, engine="serial", progress=False)
+    df = read_results(tmp_path)  # rows checked against the design, seeds included
+    assert (df.groupby("replication").seed.nunique() == 1).all()
+    assert df.seed.tolist() == [seeds[i] for i in range(24)]
+    again = Sweep.from_folder(tmp_path, model=ToyModel)
+    assert again.seed_per == "replication" and again.digest == sweep.digest
+    row, _ = rerun(tmp_path, 13, model=ToyModel)
+    assert row["seed"] == run_seed(11, 1) and row["total"] == df.total[13]
+    # a resume never mixes the modes
+    with pytest.raises(ValueError, match="holds a different sweep.*seed_per"):
+        run_sweep(toy_sweep(), tmp_path, engine="serial", progress=False)
+
+
 def test_fixed_values_lists_and_ranges():
     sweep = Sweep(ToyModel, {"x": range(3), "n_agents": 2, "fail_on": [None]})
     assert sweep.params == {"fail_on": [None], "n_agents": [2], "x": [0, 1, 2]}
