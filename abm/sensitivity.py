@@ -5,10 +5,26 @@ A factor is a numeric model parameter, or a field of a dict-valued parameter nam
 dot (``reading.robot_sigma`` sets ``params["reading"]["robot_sigma"]``). SALib draws the
 sample points; each point becomes one design point of a sweep made of an explicit list of
 points, replicated ``replications`` times with seeds spawned from one root seed, so a stopped
-analysis resumes and any single run can be re-run alone. The model's own randomness is
-averaged out per point (the output of a point is the mean of its replications) before SALib
-computes the indices; the bootstrap intervals then cover the sampling of the factor space,
-and the replications the model's noise.
+analysis resumes and any single run can be re-run alone.
+
+Noise. By default the seeds are common random numbers (``seeds="common"``, the sweep's
+``seed_per="replication"``): replication ``r`` runs every design point with one seed, the
+same for all points, so the difference between two points is the factors', not the
+noise's. The output of a point is the mean of its ``r`` replications, so **the indices
+describe the model averaged over those r seeds** (a function of the factors alone), not
+one run and not the expectation over all seeds; more replications bring it closer to the
+latter. ``seeds="independent"`` gives every run its own seed (noise then enters every
+difference between points, and every index).
+
+Every analysis also samples a **dummy factor**, ``(dummy)`` in ``indices.csv``: SALib
+varies it like the others, the model never sees it. Its index is what the estimator and
+the noise give a factor that does nothing (under common seeds exactly 0: points that
+differ in the dummy alone are the same runs). Each index has SALib's bootstrap interval
+(:data:`RESAMPLES` resamples, level :data:`CONF_LEVEL`: ``*_conf`` is the half-width, the
+normal quantile times the bootstrap sd, so the interval is index +- conf); it covers the
+sampling of the factor space given the seeds. ``above_noise`` is True where a factor's
+main index (mu* for Morris, ST for Sobol) minus its conf exceeds the dummy's plus its
+conf. :func:`describe` turns a metric's rows into a sentence from those intervals.
 """
 
 from __future__ import annotations
@@ -30,7 +46,15 @@ if TYPE_CHECKING:
     from abm.sweep import SweepSummary
 
 METHODS = ("morris", "sobol")
-#: Columns of ``indices.csv`` after ``parameter`` and ``metric``, per method.
+#: How the replications' seeds are spawned: common to every point, or one per run.
+SEEDS = ("common", "independent")
+#: The row of the dummy factor (sampled, never passed to the model) in ``indices.csv``.
+DUMMY = "(dummy)"
+#: Bootstrap resamples and confidence level of every interval (SALib's ``*_conf``).
+RESAMPLES = 1000
+CONF_LEVEL = 0.95
+#: Index columns of ``indices.csv`` after ``parameter`` and ``metric``, per method (then
+#: ``above_noise`` when the analysis has the dummy).
 INDEX_COLUMNS = {
     "morris": ("mu_star", "mu_star_conf", "sigma", "mu"),
     "sobol": ("S1", "S1_conf", "ST", "ST_conf"),
@@ -93,32 +117,37 @@ def typed_factors(model_cls: type, factors: Sequence[Factor]) -> list[Factor]:
     return out
 
 
-def problem(factors: Sequence[Factor]) -> dict[str, Any]:
-    """The SALib problem dict of ``factors``."""
+def problem(factors: Sequence[Factor], *, dummy: bool = False) -> dict[str, Any]:
+    """The SALib problem dict of ``factors`` (and, last, the :data:`DUMMY` on [0, 1])."""
     names = [f.name for f in factors]
     if len(set(names)) != len(names):
         raise ValueError(f"each factor may be given once; got {names}")
     if len(factors) < 2:
         raise ValueError("a sensitivity analysis needs at least two factors")
-    return {
-        "num_vars": len(factors),
-        "names": names,
-        "bounds": [[f.low, f.high] for f in factors],
-    }
+    bounds = [[f.low, f.high] for f in factors]
+    if dummy:
+        names, bounds = [*names, DUMMY], [*bounds, [0.0, 1.0]]
+    return {"num_vars": len(names), "names": names, "bounds": bounds}
 
 
 def sample(
-    method: str, factors: Sequence[Factor], samples: int, *, seed: int, levels: int = 4
+    method: str,
+    factors: Sequence[Factor],
+    samples: int,
+    *,
+    seed: int,
+    levels: int = 4,
+    dummy: bool = False,
 ) -> np.ndarray:
-    """SALib's sample matrix, one row per design point.
+    """SALib's sample matrix, one row per design point (``dummy``: its column last).
 
-    Morris: ``samples`` trajectories of ``len(factors) + 1`` points on a ``levels`` grid.
-    Sobol: Saltelli's scheme without second-order terms, ``samples * (len(factors) + 2)``
-    points (``samples`` should be a power of two).
+    Morris: ``samples`` trajectories of ``k + 1`` points on a ``levels`` grid, ``k`` the
+    number of factors (the dummy included). Sobol: Saltelli's scheme without second-order
+    terms, ``samples * (k + 2)`` points (``samples`` should be a power of two).
     """
     check_choice("method", method, METHODS)
     samples = check_int("samples", samples, low=2, high=1_000_000)
-    prob = problem(factors)
+    prob = problem(factors, dummy=dummy)
     if method == "morris":
         from SALib.sample import morris
 
@@ -161,16 +190,19 @@ def analyze(
     *,
     seed: int,
     levels: int = 4,
+    dummy: bool = False,
 ) -> tuple[pd.DataFrame, list[str]]:
     """Indices of every column of ``outputs`` (one row per sample row of ``x``).
 
-    Returns the tidy table (``parameter``, ``metric``, the method's columns) and notes on
-    the metrics left out (constant, or undefined at some point) or analysed in part: under
-    Morris a metric undefined at some points is analysed on the trajectories where it is
-    defined throughout (its elementary effects need both ends), if at least two remain.
+    Returns the tidy table (``parameter``, ``metric``, the method's columns, with
+    ``dummy`` the :data:`DUMMY`'s rows and ``above_noise``) and notes on the metrics left
+    out (constant, or undefined at some point) or analysed in part: under Morris a metric
+    undefined at some points is analysed on the trajectories where it is defined
+    throughout (its elementary effects need both ends), if at least two remain. Intervals:
+    :data:`RESAMPLES` bootstrap resamples at level :data:`CONF_LEVEL`.
     """
     check_choice("method", method, METHODS)
-    prob = problem(factors)
+    prob = problem(factors, dummy=dummy)
     x = np.asarray(x, dtype=float)
     rows, skipped = [], []
     for metric in outputs.columns:
@@ -184,7 +216,7 @@ def analyze(
             if method != "morris":
                 skipped.append(f"{metric} (undefined at {bad} points)")
                 continue
-            size = len(factors) + 1  # one Morris trajectory
+            size = prob["num_vars"] + 1  # one Morris trajectory
             whole = np.isfinite(y.reshape(-1, size)).all(axis=1)
             if whole.sum() < 2:
                 skipped.append(f"{metric} (undefined at {bad} points)")
@@ -201,11 +233,17 @@ def analyze(
         if method == "morris":
             from SALib.analyze import morris
 
-            res = morris.analyze(prob, xm, y, num_levels=levels, seed=seed)
+            res = morris.analyze(
+                prob, xm, y, num_levels=levels, seed=seed,
+                num_resamples=RESAMPLES, conf_level=CONF_LEVEL,
+            )  # fmt: skip
         else:
             from SALib.analyze import sobol
 
-            res = sobol.analyze(prob, y, calc_second_order=False, seed=seed)
+            res = sobol.analyze(
+                prob, y, calc_second_order=False, seed=seed,
+                num_resamples=RESAMPLES, conf_level=CONF_LEVEL,
+            )  # fmt: skip
         for i, name in enumerate(prob["names"]):
             rows.append(
                 {
@@ -215,7 +253,75 @@ def analyze(
                 }
             )
     cols = ["parameter", "metric", *INDEX_COLUMNS[method]]
-    return pd.DataFrame(rows, columns=cols), skipped
+    table = pd.DataFrame(rows, columns=cols)
+    return (mark_above_noise(table) if dummy else table), skipped
+
+
+def main_index(indices: pd.DataFrame) -> tuple[str, str]:
+    """The main index of a table and its interval's column: mu* (Morris) or ST (Sobol)."""
+    return ("mu_star", "mu_star_conf") if "mu_star" in indices else ("ST", "ST_conf")
+
+
+def mark_above_noise(indices: pd.DataFrame) -> pd.DataFrame:
+    """``indices`` with ``above_noise``: per metric, True where a factor's main index minus
+    its conf exceeds the :data:`DUMMY`'s plus its conf (False for the dummy itself)."""
+    key, conf = main_index(indices)
+    out = indices.copy()
+    dummy = out[out.parameter == DUMMY]
+    if dummy.metric.duplicated().any():
+        raise ValueError(f"one {DUMMY} row per metric; got {len(dummy)}")
+    dummy = dummy.set_index("metric")
+    ceiling = out.metric.map(dummy[key] + dummy[conf])
+    if ceiling.isna().any():
+        missing = sorted(set(out.metric[ceiling.isna()]))
+        raise ValueError(f"no {DUMMY} row for metric(s) {missing}")
+    out["above_noise"] = (out[key] - out[conf] > ceiling) & (out.parameter != DUMMY)
+    return out
+
+
+def describe(indices: pd.DataFrame, metric: str) -> str:
+    """One sentence on ``metric`` from its rows' intervals (index +- conf).
+
+    "X dominates" only when X's lower bound clears every other factor's and the dummy's
+    upper bound; otherwise the factors whose intervals overlap the leader's "cannot be told
+    apart". Factors not above the dummy's interval (``above_noise``) are named as such.
+    """
+    key, conf = main_index(indices)
+    label = "mu*" if key == "mu_star" else "ST"
+    d = indices[indices.metric == metric]
+    if d.empty:
+        return f"{metric}: not analysed."
+    d = mark_above_noise(d)  # (recomputed: the sentence rests on the intervals alone)
+    dummy = d[d.parameter == DUMMY].iloc[0]
+    d = d[d.parameter != DUMMY].sort_values(key, ascending=False)
+
+    def show(r: Any) -> str:
+        return f"{r.parameter} ({label} {r[key]:.3g} +- {r[conf]:.2g})"
+
+    noise = f"the dummy's {label} {dummy[key]:.3g} +- {dummy[conf]:.2g}"
+    above, below = d[d.above_noise], d[~d.above_noise]
+    not_above = (
+        f"; not above noise ({noise}): " + ", ".join(map(str, below.parameter))
+        if len(below)
+        else f"; every factor is above noise ({noise})"
+    )
+    if above.empty:
+        shown = ", ".join(show(r) for _, r in d.iterrows())
+        return f"{metric}: no factor is above noise ({noise}): {shown}."
+    top = above.iloc[0]  # the largest index above noise
+    others = d[d.parameter != top.parameter]
+    low = top[key] - top[conf]
+    # intervals overlap top's where their upper bound reaches its lower one (the others'
+    # lower bounds are below top's upper: smaller indices, or not above noise)
+    tied = others[others[key] + others[conf] >= low]
+    told = set(tied.parameter)
+    later = [show(r) for _, r in above.iloc[1:].iterrows() if r.parameter not in told]
+    if tied.empty:  # low also clears the dummy's upper bound: top is above noise
+        then = f", then {', '.join(later)}" if later else ""
+        return f"{metric}: {show(top)} dominates{then}{not_above}."
+    group = " and ".join([show(top), *(show(r) for _, r in tied.iterrows())])
+    then = f"; then {', '.join(later)}" if later else ""
+    return f"{metric}: {group} cannot be told apart (their intervals overlap){then}{not_above}."
 
 
 @dataclass
@@ -241,10 +347,21 @@ class SensitivityResult:
         return self.out / FIGURE
 
     def dominant(self, metric: str) -> str | None:
-        """The factor with the largest main index (mu_star or ST) for ``metric``."""
-        key = INDEX_COLUMNS[self.method][0 if self.method == "morris" else 2]
+        """The factor whose interval clears every other factor's and the dummy's for
+        ``metric`` (see :func:`describe`), or None if no factor does."""
+        key, conf = main_index(self.indices)
         df = self.indices[self.indices.metric == metric]
-        return None if df.empty else str(df.loc[df[key].idxmax(), "parameter"])
+        factors = df[df.parameter != DUMMY]
+        if factors.empty:
+            return None
+        top = factors.loc[factors[key].idxmax()]
+        rest = df[df.parameter != top.parameter]
+        clears = top[key] - top[conf] > (rest[key] + rest[conf]).max()
+        return str(top.parameter) if clears else None
+
+    def describe(self, metric: str) -> str:
+        """One sentence on ``metric`` from the intervals (:func:`describe`)."""
+        return describe(self.indices, metric)
 
 
 def run_sensitivity(
@@ -264,9 +381,17 @@ def run_sensitivity(
     retry_failed: bool = False,
     overwrite: bool = False,
     metrics_option: str = "metrics",
+    seeds: str = "common",
     **run_options: Any,
 ) -> SensitivityResult:
     """Sample, run (resumably, on any sweep engine), analyse; write ``indices.csv`` and a figure.
+
+    Each design point runs ``replications`` times; with ``seeds="common"`` (the default)
+    replication ``r`` uses the same seed at every point (common random numbers), and a
+    point's output is the mean over those ``r`` seeds: the indices describe that mean
+    (the module docstring says more). ``seeds="independent"`` gives every run its own
+    seed. The :data:`DUMMY` factor is sampled in every analysis, never passed to the
+    model; ``indices.csv`` has its rows and ``above_noise``.
 
     ``run_options`` go to :func:`abm.sweep.run_sweep` (engine, workers, address, progress).
     ``metrics`` limits the outputs (default: every numeric metric the runs return); the
@@ -284,21 +409,24 @@ def run_sensitivity(
     from abm.sweep import Sweep, read_results, run_sweep
 
     seed = check_int("seed", seed, low=0)
+    seeds = check_choice("seeds", seeds, SEEDS)
     replications = check_int("replications", replications, low=1, high=10_000)
     retry_failed = check_bool("retry_failed", retry_failed)
     overwrite = check_bool("overwrite", overwrite)
     out = Path(out)
-    x = sample(method, factors, samples, seed=seed, levels=levels)
+    x = sample(method, factors, samples, seed=seed, levels=levels, dummy=True)
     factors = typed_factors(_model_class(model), factors)
     # fixed values go into every point, so that a factor's field of a dict-valued
-    # parameter lands on top of the fixed dict instead of replacing it
+    # parameter lands on top of the fixed dict instead of replacing it; the dummy's
+    # column (last) is not passed to the model
     design = Sweep(
         model,
         {},
-        points=points(factors, x, fixed),
+        points=points(factors, x[:, : len(factors)], fixed),
         replications=replications,
         seed=seed,
         collect_steps=collect_steps,
+        seed_per="replication" if seeds == "common" else "run",
     )
     metrics = check_metrics(
         design.model_cls, metrics, design.point(0), derived=derive is not None,
@@ -312,6 +440,8 @@ def run_sensitivity(
         "replications": replications,
         "seed": seed,
         "metrics": metrics,
+        "seeds": seeds,
+        "dummy": DUMMY,
     }
     check_indices_folder(out, analysis, overwrite=overwrite)
     summary = run_sweep(design, out / "runs", retry_failed=retry_failed, **run_options)
@@ -319,7 +449,7 @@ def run_sensitivity(
     ok = runs[runs.status == "ok"].copy()
     ok["point"] = ok.run_id % design.n_points
     outputs = _point_means(ok, design.n_points, metrics, exclude=_bookkeeping(design))
-    indices, skipped = analyze(method, factors, x, outputs, seed=seed, levels=levels)
+    indices, skipped = analyze(method, factors, x, outputs, seed=seed, levels=levels, dummy=True)
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / INDICES, lambda tmp: indices.to_csv(tmp, index=False))
     import matplotlib.pyplot as plt
@@ -351,6 +481,8 @@ def check_indices_folder(out: Path, analysis: Mapping[str, Any], *, overwrite: b
     if isinstance(stored, dict):
         stored.pop("skipped", None)
         stored.setdefault("metrics", None)  # written before metrics were recorded
+        stored.setdefault("seeds", "independent")  # before common seeds
+        stored.setdefault("dummy", None)  # before the dummy factor
     if stored == json.loads(json.dumps(dict(analysis))):
         return
     if not isinstance(stored, dict):
@@ -477,7 +609,8 @@ def _point_means(
 
 
 def indices_figure(indices: pd.DataFrame, method: str, metrics: Sequence[str] | None = None):
-    """One horizontal bar panel per metric: mu* (Morris) or S1 and ST (Sobol), with intervals."""
+    """One horizontal bar panel per metric: mu* (Morris) or S1 and ST (Sobol), with intervals;
+    a dotted line at the dummy's upper bound (mu* or ST) where the table has the dummy."""
     import matplotlib.pyplot as plt
 
     names = list(metrics or dict.fromkeys(indices.metric))
@@ -491,6 +624,10 @@ def indices_figure(indices: pd.DataFrame, method: str, metrics: Sequence[str] | 
     for ax, metric in zip(axes.flat, names, strict=False):
         d = indices[indices.metric == metric]
         y = np.arange(len(d))
+        key, conf = main_index(indices)
+        noise = d[d.parameter == DUMMY]
+        if len(noise):  # the dummy's upper bound: what noise and the estimator give
+            ax.axvline(float(noise[key].iloc[0] + noise[conf].iloc[0]), color="grey", ls=":")
         if method == "morris":
             ax.barh(y, d.mu_star, xerr=d.mu_star_conf, color="tab:blue", capsize=3)
             ax.set_xlabel("mu* (mean |elementary effect|)")

@@ -60,3 +60,21 @@ class ModeModel(ScenarioModel):
         u, v = self.LEVELS[self.mode]
         jitter = 0.01 * float(self.rng.normal())
         return {"u": u * self.n + jitter, "v": v + jitter}
+
+
+class NoisyModel(ScenarioModel):
+    """One step; ``y = slope * x1 + noise * N(0, 1)``, the draw from the run's seed alone;
+    ``x2`` is taken and kept but changes nothing (an inert factor)."""
+
+    def __init__(self, *, x1=0.5, x2=0.5, slope=1.0, noise=0.3, rng=None):
+        super().__init__(rng=rng)
+        self.x1 = check_number("x1", x1)
+        self.x2 = check_number("x2", x2)
+        self.slope = check_number("slope", slope)
+        self.noise = check_number("noise", noise, low=0)
+
+    def step(self):
+        self.running = False
+
+    def metrics(self):
+        return {"y": self.slope * self.x1 + self.noise * float(self.rng.normal())}
