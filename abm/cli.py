@@ -231,6 +231,11 @@ def _add_study_parsers(sub: Any) -> None:
         "--replications", "-r", type=_bounded(1, MAX_REPLICATIONS), default=1,
         help="seeds per sample point (their mean is analysed)",
     )  # fmt: skip
+    sa.add_argument(
+        "--seeds", choices=("common", "independent"), default="common",
+        help="common: replication r runs every point with one seed (common random numbers, "
+        "the default); independent: a seed per run",
+    )  # fmt: skip
     sa.add_argument("--out", type=_path, required=True, help="output folder")
     sa.add_argument(
         "--seed", type=_seed, default=None, help="root seed (default: the folder's, else drawn)"
@@ -341,19 +346,21 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
             levels=args.levels, engine=args.engine, workers=args.workers,
             address=args.address, progress=not args.no_progress,
             retry_failed=args.retry_failed, overwrite=args.overwrite, metrics_option="--metric",
+            seeds=args.seeds,
         )  # fmt: skip
         key = "mu_star" if res.method == "morris" else "ST"
         for metric, d in res.indices.groupby("metric", sort=False):
             ranked = d.sort_values(key, ascending=False)
             shown = ", ".join(f"{r.parameter} {getattr(r, key):.3g}" for r in ranked.itertuples())
             print(f"  {metric}: {key} {shown}")
+            print(f"    {res.describe(metric)}")
         if res.skipped:
             print(f"  not analysed: {'; '.join(res.skipped)}")
         analysed = not res.indices.empty
         if not analysed:
             print("abm sensitivity: no metric could be analysed (see above)", file=sys.stderr)
         where = (
-            f"{res.method}, {res.n_points} points x {args.replications} seeds; "
+            f"{res.method}, {res.n_points} points x {args.replications} {args.seeds} seeds; "
             f"indices in {args.out / 'indices.csv'}"
         )
         return res.summary, where

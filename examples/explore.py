@@ -10,4 +10,5 @@ if __name__ == "__main__":  # worker processes import this script
         seed=1, fixed={"n_robots": 20, "shot_model": "eq47", "collect_every": 10},
     )  # fmt: skip
     best = sa.indices[sa.indices.metric == "best_location_error"]
-    print(best[["parameter", "mu_star", "mu_star_conf"]])
+    print(best[["parameter", "mu_star", "mu_star_conf", "above_noise"]])
+    print(sa.describe("best_location_error"))  # the sentence, from the intervals

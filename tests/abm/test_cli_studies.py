@@ -74,8 +74,12 @@ def test_sensitivity_from_the_command_line(tmp_path, capsys):
     assert code == 0
     text = capsys.readouterr().out
     assert "y: mu_star a 4" in text  # y = 4 a + b + c: a's elementary effect is exactly 4
+    assert "    y: a (mu* 4 +- " in text and ") dominates, then b (mu* 1 +- " in text
+    assert "4 x 4 common seeds" not in text and "points x 1 common seeds" in text
     idx = pd.read_csv(out / "indices.csv")
-    assert set(idx.parameter) == {"a", "b", "settings.c"}
+    assert set(idx.parameter) == {"a", "b", "settings.c", "(dummy)"}
+    assert not idx.above_noise[idx.parameter == "(dummy)"].any()
+    assert json.loads((out / "problem.json").read_text())["seeds"] == "common"
 
 
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
@@ -108,8 +112,8 @@ def test_the_readme_explore_script_runs_as_pasted(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (tmp_path / "results" / "explore-zs" / "explore.csv").exists()
     idx = pd.read_csv(tmp_path / "results" / "sa-tracking-py" / "indices.csv")
-    assert set(idx.parameter) == {"eta", "shot_factor"}
-    assert "mu_star" in proc.stdout
+    assert set(idx.parameter) == {"eta", "shot_factor", "(dummy)"}
+    assert "mu_star" in proc.stdout and "best_location_error: " in proc.stdout
     # no metric is undefined at every point: the cohesion measures too (collect_every > 0)
     problem = json.loads((tmp_path / "results" / "sa-tracking-py" / "problem.json").read_text())
     assert not [n for n in problem["skipped"] if "undefined at every" in n], problem["skipped"]
