@@ -4,6 +4,7 @@ and what the tracking results depend on (``abm sensitivity``, Morris screening).
 from __future__ import annotations
 
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +13,15 @@ from scipy.stats import binom
 
 from abm.explore import ALPHA, CONSISTENT, ExploreResult, _slug, load_spec, run_explore
 from abm.report import Report
-from abm.sensitivity import Factor, indices_figure, run_sensitivity
+from abm.sensitivity import (
+    CONF_LEVEL,
+    DUMMY,
+    RESAMPLES,
+    Factor,
+    describe,
+    indices_figure,
+    run_sensitivity,
+)
 from abm.sweep import read_results, read_steps
 
 SCENARIOS = ("zero-sum", "leaving-room", "tracking")
@@ -158,7 +167,8 @@ def _reading(row: pd.Series, choices: list[str]) -> str:
 
 
 def reproduce_sensitivity(report: Report) -> None:
-    """Section "What the results depend on": Morris screening of the tracking mission."""
+    """Section "What the results depend on": Morris screening of the tracking mission, with
+    common seeds, a dummy factor and sentences written from the intervals."""
     sec = report.section("What the results depend on (abm sensitivity, tracking)")
     samples, reps = (4, 2) if report.quick else (10, 4)
     out = report.out_dir / "sweeps" / "sensitivity-tracking"
@@ -170,35 +180,43 @@ def reproduce_sensitivity(report: Report) -> None:
         progress=report.show_progress,
     )  # fmt: skip
     sec.text(
-        f"Morris screening (SALib; {samples} trajectories of {len(FACTORS) + 1} points, "
-        f"{reps} seeds per point, {res.n_runs} missions of 20 robots under eq. 47, "
-        f"{res.failed} failed). Factors: "
+        f"Morris screening (SALib; {samples} trajectories of {len(FACTORS) + 2} points: the "
+        f"{len(FACTORS)} factors and a dummy, {reps} seeds per point, {res.n_runs} missions "
+        f"of 20 robots under eq. 47, {res.failed} failed). Factors: "
         + ", ".join(f"{f.name} in [{f.low:g}, {f.high:g}]" for f in FACTORS)
-        + ". mu* is the mean absolute elementary effect with its bootstrap 95% interval, in "
-        "the metric's units per factor range (SALib scales each factor to [0, 1]: for a "
-        "linear response mu* is the change across the whole range); sigma large against mu* "
-        "means interactions or non-linearity. Cohesion is read at step "
-        f"{COHESION_STEP} (nearest-neighbour distance and largest-cluster fraction of the "
-        "active robots; a point whose seeds all had fewer than two robots out is undefined)."
+        + f". The seeds are common random numbers: replicate r flies every point with the "
+        f"same seed, so two points differ by their factors, not by the noise, and each "
+        f"point's output is the mean of its {reps} missions; the indices describe the "
+        f"mission averaged over those {reps} seeds. The dummy ({DUMMY}) is sampled like a "
+        "factor and never given to the model: its mu* is what noise and the estimator give "
+        "a factor that does nothing (0 with common seeds; a real factor that changes a "
+        "mission only by sending it down another path still scores). mu* is the mean "
+        "absolute elementary effect in the metric's units per factor range (SALib scales "
+        "each factor to [0, 1]: for a linear response mu* is the change across the whole "
+        f"range), +- the half-width of its bootstrap {CONF_LEVEL:.0%} interval ({RESAMPLES} "
+        "resamples over the trajectories, the seeds held); above_noise: the interval lies "
+        "wholly above the dummy's. sigma large against mu* means interactions or "
+        f"non-linearity. Cohesion is read at step {COHESION_STEP} (nearest-neighbour "
+        "distance and largest-cluster fraction of the active robots; a point whose seeds "
+        "all had fewer than two robots out is undefined)."
         + (f" Notes: {'; '.join(res.skipped)}." if res.skipped else "")
     )
     idx = res.indices.copy()
-    idx["rank"] = idx.groupby("metric").mu_star.rank(ascending=False).astype(int)
-    sec.table(idx.sort_values(["metric", "rank"]), floatfmt=".3f")
+    idx["rank"] = idx.groupby("metric").mu_star.rank(ascending=False, method="min").astype(int)
+    sec.table(idx.sort_values(["metric", "rank"]), floatfmt=".3g")
     sec.figure(
         indices_figure(res.indices, "morris"),
         "sensitivity-tracking",
-        "Morris mu* per metric (tracking)",
+        "Morris mu* per metric (tracking); dotted: the dummy's upper bound",
     )
-    for metric in SENSITIVITY_METRICS:
-        d = idx[idx.metric == metric].sort_values("mu_star", ascending=False)
-        if len(d) < 2:
-            continue
-        first, second = d.iloc[0], d.iloc[1]
-        clear = first.mu_star - first.mu_star_conf > second.mu_star + second.mu_star_conf
-        sec.text(
-            f"- **{metric}**: {first.parameter} dominates (mu* {first.mu_star:.3g} "
-            f"+- {first.mu_star_conf:.2g}), then {second.parameter} ({second.mu_star:.3g} "
-            f"+- {second.mu_star_conf:.2g}); "
-            + ("the intervals separate them." if clear else "their intervals overlap.")
-        )
+    sec.text(sensitivity_sentences(idx, SENSITIVITY_METRICS))
+
+
+def sensitivity_sentences(indices: pd.DataFrame, metrics: Sequence[str]) -> str:
+    """One bullet per analysed metric, each written from the intervals (:func:`describe`)."""
+    lines = []
+    for metric in metrics:
+        if (indices.metric == metric).any():
+            name, _, sentence = describe(indices, metric).partition(": ")
+            lines.append(f"- **{name}**: {sentence}")
+    return "\n".join(lines)

@@ -1,0 +1,60 @@
+"""The sensitivity section of the report writes its sentences from the intervals."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pandas as pd
+
+import analysis.explore_report as explore_report
+from abm.report import Report
+from abm.sensitivity import DUMMY, SensitivityResult, mark_above_noise
+
+
+def _indices() -> pd.DataFrame:
+    rows = [
+        # best error: two factors whose intervals overlap, one not above the dummy
+        ("eta", "best_location_error", 2.0, 0.5),
+        ("shot_factor", "best_location_error", 1.7, 0.5),
+        ("reading.shielding", "best_location_error", 0.2, 0.2),
+        (DUMMY, "best_location_error", 0.1, 0.1),
+        # total time: one clears every other interval and the dummy's
+        ("eta", "total_time", 9.0, 1.0),
+        ("shot_factor", "total_time", 3.0, 1.0),
+        ("reading.shielding", "total_time", 1.0, 0.5),
+        (DUMMY, "total_time", 0.0, 0.0),
+        # cooperation: the largest mu* (0.003 +- 0.005) is not above noise
+        ("eta", "cooperation_mean", 0.003, 0.005),
+        ("shot_factor", "cooperation_mean", 0.001, 0.001),
+        ("reading.shielding", "cooperation_mean", 0.0, 0.0),
+        (DUMMY, "cooperation_mean", 0.0, 0.0),
+    ]
+    df = pd.DataFrame(rows, columns=["parameter", "metric", "mu_star", "mu_star_conf"])
+    df["sigma"], df["mu"] = df.mu_star, df.mu_star
+    return mark_above_noise(df[["parameter", "metric", "mu_star", "mu_star_conf", "sigma", "mu"]])
+
+
+def test_the_section_says_dominates_only_where_the_intervals_separate(tmp_path, monkeypatch):
+    seen = {}
+
+    def fake(model, method, factors, out, **kw):
+        seen.update(kw, method=method)
+        summary = SimpleNamespace(failed=0, stored_failed=0)
+        return SensitivityResult(out, method, _indices(), [], 70, 280, summary)
+
+    monkeypatch.setattr(explore_report, "run_sensitivity", fake)
+    report = Report(tmp_path, quick=False, progress=False)
+    explore_report.reproduce_sensitivity(report)
+    assert seen["method"] == "morris" and "seeds" not in seen  # common seeds: the default
+    text = report.sections[0].render()
+    assert "common random numbers" in text and "averaged over those 4 seeds" in text
+    assert "above_noise" in text  # the table's column
+    best = next(line for line in text.splitlines() if line.startswith("- **best_location"))
+    assert "eta (mu* 2 +- 0.5) and shot_factor (mu* 1.7 +- 0.5) cannot be told apart" in best
+    assert "not above noise (the dummy's mu* 0.1 +- 0.1): reading.shielding" in best
+    assert "dominates" not in best
+    total = next(line for line in text.splitlines() if line.startswith("- **total_time"))
+    assert total.startswith("- **total_time**: eta (mu* 9 +- 1) dominates, then shot_factor")
+    coop = next(line for line in text.splitlines() if line.startswith("- **cooperation"))
+    assert "no factor is above noise" in coop and "dominates" not in coop
+    assert "nn_distance" not in text.split("Morris mu* per metric")[-1]  # not analysed: no line
