@@ -282,9 +282,11 @@ def mark_above_noise(indices: pd.DataFrame) -> pd.DataFrame:
 def describe(indices: pd.DataFrame, metric: str) -> str:
     """One sentence on ``metric`` from its rows' intervals (index +- conf).
 
-    "X dominates" only when X's lower bound clears every other factor's and the dummy's
-    upper bound; otherwise the factors whose intervals overlap the leader's "cannot be told
-    apart". Factors not above the dummy's interval (``above_noise``) are named as such.
+    The leader is the factor with the largest main index above noise. "X dominates" only
+    when its lower bound clears every other factor's and the dummy's upper bound; otherwise
+    the factors whose intervals overlap the leader's "cannot be told apart" from it. Factors
+    not above the dummy's interval (``above_noise`` False) are named as such; with none
+    above noise the sentence says so and names no leader.
     """
     key, conf = main_index(indices)
     label = "mu*" if key == "mu_star" else "ST"
@@ -319,9 +321,16 @@ def describe(indices: pd.DataFrame, metric: str) -> str:
     if tied.empty:  # low also clears the dummy's upper bound: top is above noise
         then = f", then {', '.join(later)}" if later else ""
         return f"{metric}: {show(top)} dominates{then}{not_above}."
-    group = " and ".join([show(top), *(show(r) for _, r in tied.iterrows())])
+    group = _and([show(r) for _, r in tied.iterrows()])
     then = f"; then {', '.join(later)}" if later else ""
-    return f"{metric}: {group} cannot be told apart (their intervals overlap){then}{not_above}."
+    return (
+        f"{metric}: {show(top)} leads but cannot be told apart from {group} (their "
+        f"intervals overlap its own){then}{not_above}."
+    )
+
+
+def _and(items: Sequence[str]) -> str:
+    return items[0] if len(items) == 1 else f"{', '.join(items[:-1])} and {items[-1]}"
 
 
 @dataclass

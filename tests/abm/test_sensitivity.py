@@ -213,8 +213,13 @@ def test_overlapping_intervals_cannot_be_told_apart_and_noise_is_named():
         [("a", 2.0, 0.5), ("b", 1.8, 0.5), ("c", 0.9, 0.1), ("d", 0.1, 0.1), (DUMMY, 0.1, 0.1)],
     )
     assert describe(t, "m") == (
-        "m: a (mu* 2 +- 0.5) and b (mu* 1.8 +- 0.5) cannot be told apart (their intervals "
-        "overlap); then c (mu* 0.9 +- 0.1); not above noise (the dummy's mu* 0.1 +- 0.1): d."
+        "m: a (mu* 2 +- 0.5) leads but cannot be told apart from b (mu* 1.8 +- 0.5) (their "
+        "intervals overlap its own); then c (mu* 0.9 +- 0.1); not above noise (the dummy's "
+        "mu* 0.1 +- 0.1): d."
+    )
+    three = _table("morris", [("a", 2.0, 0.5), ("b", 1.8, 0.5), ("c", 1.6, 0.5), (DUMMY, 0, 0)])
+    assert "a (mu* 2 +- 0.5) leads but cannot be told apart from b (mu* 1.8 +- 0.5) and " in (
+        describe(three, "m")
     )
     marked = mark_above_noise(t).set_index("parameter").above_noise
     assert marked.to_dict() == {"a": True, "b": True, "c": True, "d": False, DUMMY: False}
@@ -230,8 +235,8 @@ def test_an_index_whose_interval_reaches_the_dummy_is_never_said_to_dominate():
     # a factor not above noise whose wide interval reaches the leader's: not told apart
     t = _table("sobol", [("a", 0.5, 0.1), ("b", 0.6, 0.7), (DUMMY, 0.05, 0.05)])
     assert describe(t, "m") == (
-        "m: a (ST 0.5 +- 0.1) and b (ST 0.6 +- 0.7) cannot be told apart (their intervals "
-        "overlap); not above noise (the dummy's ST 0.05 +- 0.05): b."
+        "m: a (ST 0.5 +- 0.1) leads but cannot be told apart from b (ST 0.6 +- 0.7) (their "
+        "intervals overlap its own); not above noise (the dummy's ST 0.05 +- 0.05): b."
     )
     with pytest.raises(ValueError, match=r"no \(dummy\) row"):
         mark_above_noise(_table("morris", [("a", 1.0, 0.1)]))

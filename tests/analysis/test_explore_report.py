@@ -50,7 +50,7 @@ def test_the_section_says_dominates_only_where_the_intervals_separate(tmp_path, 
     assert "common random numbers" in text and "averaged over those 4 seeds" in text
     assert "above_noise" in text  # the table's column
     best = next(line for line in text.splitlines() if line.startswith("- **best_location"))
-    assert "eta (mu* 2 +- 0.5) and shot_factor (mu* 1.7 +- 0.5) cannot be told apart" in best
+    assert "eta (mu* 2 +- 0.5) leads but cannot be told apart from shot_factor (mu* 1.7" in best
     assert "not above noise (the dummy's mu* 0.1 +- 0.1): reading.shielding" in best
     assert "dominates" not in best
     total = next(line for line in text.splitlines() if line.startswith("- **total_time"))
