@@ -79,7 +79,7 @@ def reproduce_readings(report: Report) -> None:
             progress=report.show_progress,
         )  # fmt: skip
         _explore_block(sec, res, reps)
-    cal = calibrate_room(seed=ROOT_SEED)
+    cal = calibrate_room(n_tables=10 if report.quick else 30, seed=ROOT_SEED)
     sec.text(
         f"**Calibration of the test.** {cal.n_tables} synthetic tables drawn from the room "
         f"model at a known reading ({_reading(pd.Series(cal.truth), list(cal.truth))}; each "
