@@ -94,15 +94,12 @@ def reproduce_readings(report: Report) -> None:
         f"{cal.other_rejected} of {cal.n_tables}. Pinned by "
         "`tests/analysis/test_explore_calibration.py` (binomial 1% tails)."
     )
-    sec.verdict(
-        "explore: the test is calibrated on the model itself",
-        f">= {int(binom.ppf(0.01, cal.n_tables, 1 - cal.alpha))} of {cal.n_tables} "
-        "consistent (binomial 1% tail), the other reading rejected as often",
-        f"{cal.consistent} consistent, {cal.other_rejected} rejected",
-        bool(
-            cal.consistent >= binom.ppf(0.01, cal.n_tables, 1 - cal.alpha)
-            and cal.other_rejected >= binom.ppf(0.01, cal.n_tables, 1 - cal.alpha)
-        ),
+    need = int(binom.ppf(0.01, cal.n_tables, 1 - cal.alpha))
+    ok = cal.consistent >= need and cal.other_rejected >= need
+    sec.text(  # a check of our own test, not a claim of the paper: not among the verdicts
+        f"The calibration {'holds' if ok else 'FAILS'}: it needs at least {need} of "
+        f"{cal.n_tables} consistent and as many rejections of the other reading (the "
+        f"binomial 1% tail); it got {cal.consistent} and {cal.other_rejected}."
     )
 
 
