@@ -177,39 +177,22 @@ def pairwise_sum(a, lo, n):
 
 @njit(cache=True, error_model="numpy")
 def row_dot(m, i, v, products):
-    """Row i of M v: the products M_ij v_j summed in numpy's pairwise order (as
-    abm.games.matvec), the same bits on every CPU; ``products`` is work space."""
-    n = v.shape[0]
-    if n < 8:  # numpy's pairwise sum of fewer than 8 is the plain sum from 0.0
-        total = 0.0
-        for j in range(n):
-            total += m[i, j] * v[j]
-        return total
-    for j in range(n):
-        products[j] = m[i, j] * v[j]
-    return pairwise_sum(products, 0, n)
+    """Row i of M v (as abm.fixedmath.matvec): :func:`vec_dot` of that row."""
+    return vec_dot(m[i], v, products)
 
 
 @njit(cache=True, error_model="numpy")
 def col_dot(v, m, j, products):
-    """Column j of v^T M, the products v_i M_ij summed in numpy's pairwise order (as
-    abm.games.vecmat); ``products`` is work space."""
-    n = v.shape[0]
-    if n < 8:
-        total = 0.0
-        for i in range(n):
-            total += m[i, j] * v[i]
-        return total
-    for i in range(n):
-        products[i] = m[i, j] * v[i]
-    return pairwise_sum(products, 0, n)
+    """Column j of v^T M (as abm.fixedmath.vecmat): :func:`vec_dot` of that column."""
+    return vec_dot(m[:, j], v, products)
 
 
 @njit(cache=True, error_model="numpy")
 def vec_dot(u, v, products):
-    """u . v, the products summed in numpy's pairwise order (as abm.games.fixed_dot)."""
+    """u . v: the products u_i v_i summed in numpy's pairwise order (as
+    abm.fixedmath.fixed_dot), the same bits on every CPU; ``products`` is work space."""
     n = u.shape[0]
-    if n < 8:
+    if n < 8:  # numpy's pairwise sum of fewer than 8 is the plain sum from 0.0
         total = 0.0
         for i in range(n):
             total += u[i] * v[i]
