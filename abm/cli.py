@@ -186,6 +186,27 @@ def _add_study_parsers(sub: Any) -> None:
         "--seed", type=_seed, default=None, help="root seed (default: the folder's, else drawn)"
     )
     ex.add_argument("--top", type=_bounded(1, 10_000), default=5, help="readings to print")
+    ex.add_argument(
+        "--confidence",
+        type=float,
+        default=None,
+        help="race: add missions to the readings in contention until the leader's P(rank 1) "
+        "reaches this (0 < c <= 1; 0.95 when only --budget is given)",
+    )
+    ex.add_argument(
+        "--budget",
+        type=_bounded(1, 10**8),
+        default=None,
+        metavar="N",
+        help="race within N missions in all, the first round's included (default with "
+        "--confidence: ten times the first round's)",
+    )
+    ex.add_argument(
+        "--step",
+        type=_bounded(1, MAX_REPLICATIONS),
+        default=None,
+        help="replications added per round to each contender (default: double its own)",
+    )
     _add_study_options(ex, "OUT/explore.csv without a sweep in OUT/runs")
     _add_engine_options(ex)
     ex.set_defaults(func=cmd_explore)
@@ -298,7 +319,7 @@ def _study_seed(seed: int | None, out: Path) -> int:
 
 
 def cmd_explore(args: argparse.Namespace) -> int:
-    from abm.explore import load_spec, read_targets, run_explore, write_targets
+    from abm.explore import explore_line, load_spec, read_targets, run_explore, write_targets
 
     spec = load_spec(args.scenario, quick=args.quick)
     if args.print_targets:
@@ -315,12 +336,14 @@ def cmd_explore(args: argparse.Namespace) -> int:
             args.scenario, args.out, spec=spec, replications=args.replications, seed=seed,
             engine=args.engine, workers=args.workers, address=args.address,
             progress=not args.no_progress, retry_failed=args.retry_failed,
-            overwrite=args.overwrite, targets=targets,
+            overwrite=args.overwrite, targets=targets, confidence=args.confidence,
+            budget=args.budget, step=args.step,
         )  # fmt: skip
         shown = ("p_", "verdict_")
         cols = ["rank", *spec.choices, *(c for c in res.table if c.startswith(shown)),
-                "chi2", "dof", "p", "score"]  # fmt: skip
+                "chi2", "dof", "p", "score", "runs"]  # fmt: skip
         print(res.table[cols].head(args.top).to_string(index=False, float_format="{:.3g}".format))
+        print(explore_line(res))
         return res.summary, f"{len(res.table)} readings ranked in {args.out / 'explore.csv'}"
 
     return study_exit("explore", seed, args.out, run)

@@ -29,6 +29,7 @@ readings compared.
 from __future__ import annotations
 
 import itertools
+import json
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -40,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from abm.atomic import write_atomic
-from abm.validation import check_bool, check_int
+from abm.validation import check_bool, check_int, check_number
 
 if TYPE_CHECKING:
     from abm.sweep import SweepSummary
@@ -152,37 +153,16 @@ def score(
     """
     from scipy.stats import chi2 as chi2_dist
 
-    targets = list(spec.targets if targets is None else targets)
-    _, index = spec.points()
-    conditions = spec.conditions()
-    ok = runs[runs.status == "ok"]
-    if spec.derive is not None and len(ok):
-        ok = spec.derive(ok)
-    point = (ok.run_id % n_points).to_numpy()
-    reading_of = np.array([r for r, _ in index])[point]
-    cond_of = np.array([c for _, c in index])[point]
-    tables = list(dict.fromkeys(t.table for t in targets))
-    combined = [t for t in (spec.combined or tables) if t in tables] or tables
-    # per (table, condition) block: the targets, the numbers kept and their correlation
-    blocks: dict[str, list[tuple[list[int], np.ndarray]]] = {t: [] for t in tables}
-    for table in tables:
-        for c, cond in enumerate(conditions):
-            idx = [
-                i for i, t in enumerate(targets) if t.table == table and dict(t.condition) == cond
-            ]
-            if idx:
-                sel = cond_of == c
-                values = np.column_stack([_metric(ok, targets[i].metric)[sel] for i in idx])
-                kept, corr = _correlation(values, reading_of[sel])
-                blocks[table].append(([idx[k] for k in kept], corr))
+    prep = _prepare(spec, runs, n_points, targets)
+    targets, reading_of, conditions = prep.targets, prep.reading_of, prep.conditions
+    tables, combined, blocks = prep.tables, prep.combined, prep.blocks
     rows = []
     for r, reading in enumerate(spec.readings()):
         row: dict[str, Any] = {"reading": r, **reading}
         means = np.full(len(targets), math.nan)
         se_ours = np.zeros(len(targets))
         for i, t in enumerate(targets):
-            sel = (reading_of == r) & (cond_of == conditions.index(dict(t.condition)))
-            v = _metric(ok, t.metric)[sel]
+            v = prep.metric(t.metric)[prep.rows(r, conditions.index(dict(t.condition)))]
             v = v[np.isfinite(v)]
             if len(v):
                 means[i] = float(v.mean())
@@ -221,6 +201,167 @@ def score(
     df = pd.DataFrame(rows).sort_values("score", kind="stable", ignore_index=True)
     df.insert(0, "rank", np.arange(1, len(df) + 1))
     return df
+
+
+#: bootstrap resamples behind P(rank 1) and the score intervals
+RESAMPLES = 200
+#: the central probability of a reading's bootstrap score interval
+INTERVAL = 0.95
+#: spawn key of the bootstrap's generator (run seeds are children (run_id,) of the root)
+_BOOTSTRAP_KEY = 0xB007
+
+
+def rank_probability(
+    spec: ExploreSpec,
+    runs: pd.DataFrame,
+    n_points: int,
+    *,
+    targets: Sequence[Target] | None = None,
+    resamples: int = RESAMPLES,
+    seed: int = 0,
+    round: int = 0,
+    level: float = INTERVAL,
+) -> pd.DataFrame:
+    """How sure the ranking is: per reading (index = reading number) ``p_rank1``, the
+    share of bootstrap resamples in which it ranks first, and ``score_low`` /
+    ``score_high``, the central ``level`` interval of its score over the resamples.
+
+    A resample draws, for every reading and every condition (table row), as many of that
+    reading's runs at that condition as it has, with replacement, and re-scores every
+    reading as :func:`score` does (means, our standard errors, chi2 / dof over the
+    combined tables), the correlations of each table's numbers held at the full data's.
+    Readings tied in a resample share its win. The generator is
+    ``SeedSequence(seed, spawn_key=(0xB007, round))``: the same runs and seed give the
+    same probabilities in any process.
+    """
+    resamples = check_int("resamples", resamples, low=1, high=100_000)
+    prep = _prepare(spec, runs, n_points, targets)
+    n_read, n_tg, b = len(spec.readings()), len(prep.targets), resamples
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(_BOOTSTRAP_KEY, round)))
+    means = np.full((n_read, b, n_tg), math.nan)
+    se_ours = np.zeros((n_read, b, n_tg))
+    for c, cond in enumerate(prep.conditions):
+        tg = [i for i, t in enumerate(prep.targets) if dict(t.condition) == cond]
+        if not tg:
+            continue
+        cols = np.column_stack([prep.metric(prep.targets[i].metric) for i in tg])
+        # readings with the same number of runs here are resampled together
+        by_n: dict[int, list[int]] = {}
+        for r in range(n_read):
+            by_n.setdefault(len(prep.rows(r, c)), []).append(r)
+        for n, group in by_n.items():
+            if n == 0:
+                continue
+            x = np.stack([cols[prep.rows(r, c)] for r in group])  # readings x n x numbers
+            pick = rng.integers(0, n, size=(len(group), b, n))
+            xb = x[np.arange(len(group))[:, None, None], pick]  # readings x b x n x numbers
+            finite = np.isfinite(xb)
+            count = finite.sum(axis=2)
+            xz = np.where(finite, xb, 0.0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                m = xz.sum(axis=2) / count
+                dev = np.where(finite, xb - m[:, :, None, :], 0.0)
+                sd = np.sqrt((dev**2).sum(axis=2) / (count - 1))
+            at = np.ix_(group, range(b), tg)
+            means[at] = np.where(count > 0, m, math.nan)
+            se_ours[at] = np.where(count > 1, sd / np.sqrt(np.maximum(count, 1)), 0.0)
+    paper = np.array([t.paper for t in prep.targets])
+    se_paper = np.array([t.se for t in prep.targets])
+    total = np.zeros((n_read, b))
+    dof = 0
+    for table in prep.combined:
+        for kept, corr in prep.blocks[table]:
+            dof += len(kept)
+            d = means[:, :, kept] - paper[kept]
+            sp, so = se_paper[kept], se_ours[:, :, kept]
+            cov = corr * np.outer(sp, sp) + corr * (so[..., :, None] * so[..., None, :])
+            good = np.isfinite(d).all(axis=2)
+            stat = np.full((n_read, b), math.inf)
+            if good.any():
+                dg = d[good]
+                solved = np.linalg.solve(cov[good], dg[..., None])[..., 0]
+                stat[good] = np.einsum("ij,ij->i", dg, solved)
+            total += stat
+    scores = total / max(dof, 1)
+    best = scores.min(axis=0)
+    with np.errstate(invalid="ignore"):
+        first = scores == best  # an all-infinite resample: every reading ties
+    p_rank1 = (first / first.sum(axis=0)).sum(axis=1) / b
+    tail = (1 - level) / 2
+    return pd.DataFrame(
+        {
+            "p_rank1": p_rank1,
+            "score_low": np.quantile(scores, tail, axis=1),
+            "score_high": np.quantile(scores, 1 - tail, axis=1),
+        },
+        index=pd.RangeIndex(n_read, name="reading"),
+    )
+
+
+@dataclass
+class _Prepared:
+    """What scoring needs from a sweep's runs: the ok runs (derived columns added), each
+    run's reading and condition, the tables and, per (table, condition), the numbers kept
+    and their correlation."""
+
+    targets: list[Target]
+    ok: pd.DataFrame
+    reading_of: np.ndarray
+    cond_of: np.ndarray
+    conditions: list[dict[str, Any]]
+    tables: list[str]
+    combined: list[str]
+    blocks: dict[str, list[tuple[list[int], np.ndarray]]]
+    _metrics: dict[str, np.ndarray] = field(default_factory=dict)
+    _rows: dict[tuple[int, int], np.ndarray] | None = None
+
+    def metric(self, name: str) -> np.ndarray:
+        """The ok runs' ``name`` as floats (NaN where missing or not a number)."""
+        if name not in self._metrics:
+            self._metrics[name] = _metric(self.ok, name)
+        return self._metrics[name]
+
+    def rows(self, reading: int, condition: int) -> np.ndarray:
+        """Positions (in ``ok``, in run order) of a reading's runs at a condition."""
+        if self._rows is None:
+            key = self.reading_of * len(self.conditions) + self.cond_of
+            order = np.argsort(key, kind="stable")
+            cuts = np.flatnonzero(np.diff(key[order])) + 1
+            self._rows = (
+                {divmod(int(key[g[0]]), len(self.conditions)): g for g in np.split(order, cuts)}
+                if len(order)
+                else {}
+            )
+        return self._rows.get((reading, condition), np.empty(0, dtype=int))
+
+
+def _prepare(
+    spec: ExploreSpec, runs: pd.DataFrame, n_points: int, targets: Sequence[Target] | None
+) -> _Prepared:
+    targets = list(spec.targets if targets is None else targets)
+    _, index = spec.points()
+    conditions = spec.conditions()
+    ok = runs[runs.status == "ok"]
+    if spec.derive is not None and len(ok):
+        ok = spec.derive(ok)
+    point = (ok.run_id % n_points).to_numpy()
+    reading_of = np.array([r for r, _ in index])[point]
+    cond_of = np.array([c for _, c in index])[point]
+    tables = list(dict.fromkeys(t.table for t in targets))
+    combined = [t for t in (spec.combined or tables) if t in tables] or tables
+    # per (table, condition) block: the targets, the numbers kept and their correlation
+    blocks: dict[str, list[tuple[list[int], np.ndarray]]] = {t: [] for t in tables}
+    for table in tables:
+        for c, cond in enumerate(conditions):
+            idx = [
+                i for i, t in enumerate(targets) if t.table == table and dict(t.condition) == cond
+            ]
+            if idx:
+                sel = cond_of == c
+                values = np.column_stack([_metric(ok, targets[i].metric)[sel] for i in idx])
+                kept, corr = _correlation(values, reading_of[sel])
+                blocks[table].append(([idx[k] for k in kept], corr))
+    return _Prepared(targets, ok, reading_of, cond_of, conditions, tables, combined, blocks)
 
 
 def _metric(runs: pd.DataFrame, metric: str) -> np.ndarray:
@@ -367,6 +508,13 @@ class ExploreResult:
     summary: SweepSummary
     #: what the table was scored against (the spec's targets unless others were given)
     targets: list[Target] = field(default_factory=list)
+    #: what ``explore.json`` holds: missions, rounds, why it stopped, the leader's P(rank 1)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def stopped(self) -> str:
+        """``"fixed"`` (no racing), ``"confidence"`` or ``"budget"``."""
+        return self.meta.get("stopped", FIXED)
 
     @property
     def failed(self) -> int:
@@ -386,6 +534,15 @@ class ExploreResult:
         return self.table.loc[key.sort_values(kind="stable").index].head(n)
 
 
+#: how an explore ended: every reading run the same number of times, or the racing stopped
+#: at the confidence or at the budget
+FIXED, AT_CONFIDENCE, AT_BUDGET = "fixed", "confidence", "budget"
+CONFIDENCE = 0.95
+#: racing without a budget: at most this many times the first round's missions
+DEFAULT_BUDGET_ROUNDS = 10
+META = "explore.json"
+
+
 def run_explore(
     scenario: str,
     out: str | Path,
@@ -397,29 +554,65 @@ def run_explore(
     retry_failed: bool = False,
     overwrite: bool = False,
     targets: Sequence[Target] | None = None,
+    confidence: float | None = None,
+    budget: int | None = None,
+    step: int | None = None,
+    resamples: int = RESAMPLES,
     **run_options: Any,
 ) -> ExploreResult:
     """Run (resumably, on any sweep engine) and score a scenario's reading space.
 
-    Writes the runs under ``out/runs`` and the ranked table to ``out/explore.csv`` (whole
-    or not at all). ``run_options`` go to :func:`abm.sweep.run_sweep`. Failed runs are
-    stored and reported (``result.failed``, ``result.summary``) by every later call until
-    ``retry_failed=True`` runs them again. The table is recomputed from ``out/runs`` (whose
-    design the sweep checks); an ``explore.csv`` without a sweep in ``out/runs`` is only
-    replaced with ``overwrite=True``. ``targets`` (e.g. from :func:`read_targets`) replace
-    the spec's numbers in the scoring, not its runs.
+    Writes the runs under ``out/runs``, the ranked table to ``out/explore.csv`` (whole or
+    not at all) and what was run and why it stopped to ``out/explore.json``.
+    ``run_options`` go to :func:`abm.sweep.run_sweep`. Failed runs are stored and reported
+    (``result.failed``, ``result.summary``) by every later call until
+    ``retry_failed=True`` runs them again. The table is recomputed from ``out/runs``
+    (whose design the sweep checks); an ``explore.csv`` without a sweep in ``out/runs``
+    is only replaced with ``overwrite=True``. ``targets`` (e.g. from :func:`read_targets`)
+    replace the spec's numbers in the scoring, not its runs.
+
+    Every reading is first run ``replications`` times per condition (default: the
+    spec's), and the table gets each reading's ``p_rank1`` and bootstrap score interval
+    (:func:`rank_probability`). With ``confidence`` or ``budget`` the explorer then races
+    (adaptive replication): while the leader's ``p_rank1`` is below ``confidence``
+    (default 0.95) it adds ``step`` replications per condition (default: as many as the
+    reading has, doubling its missions each round) to every reading still in contention
+    (``p_rank1 > 0``, or its score interval reaching the leader's), most likely first, as
+    long as they fit the ``budget`` of missions (runs, the first round's included; default
+    ten times the first round's); it stops when no contender's step fits.
+    ``result.stopped`` (and ``explore.json``) says which ended it. Run ``k`` of a
+    reading is the same run whatever the budget (the sweep's run-id seeds), and the
+    bootstrap of round ``k`` is seeded from (``seed``, ``k``), so a seed gives the same
+    race in any process, resumed or not.
     """
     from abm.sweep import MANIFEST, Sweep, read_results, run_sweep
+    from abm.sweep.runner import SweepSummary
 
     retry_failed = check_bool("retry_failed", retry_failed)
     overwrite = check_bool("overwrite", overwrite)
     spec = spec or load_spec(scenario, quick=quick)
     reps = spec.replications if replications is None else replications
     reps = check_int("replications", reps, low=1, high=100_000)
+    racing = confidence is not None or budget is not None
+    n_read, n_cond = len(spec.readings()), len(spec.conditions())
+    first_round = n_read * n_cond * reps
+    if racing:
+        confidence = check_number(
+            "confidence", CONFIDENCE if confidence is None else confidence,
+            low=0, high=1, low_inclusive=False,
+        )  # fmt: skip
+        if step is not None:
+            step = check_int("step", step, low=1, high=100_000)
+        budget = DEFAULT_BUDGET_ROUNDS * first_round if budget is None else budget
+        try:
+            budget = check_int("budget", budget, low=first_round, high=10**8)
+        except ValueError as exc:
+            raise ValueError(
+                f"{exc} (missions, at least the first round: {n_read} readings x {n_cond} "
+                f"condition(s) x {reps} replications)"
+            ) from None
     pts, _ = spec.points()
-    design = Sweep(
-        spec.scenario, {}, points=pts, replications=reps, seed=seed, max_steps=spec.max_steps
-    )
+    n_points = len(pts)
     out = Path(out)
     table_path = out / EXPLORE
     if table_path.exists() and not (out / "runs" / MANIFEST).exists() and not overwrite:
@@ -427,8 +620,127 @@ def run_explore(
             f"out {str(out)!r} holds {EXPLORE} but no sweep in runs/ (not this explorer's); "
             "give --overwrite (overwrite=True) to replace it, or another folder"
         )
-    summary = run_sweep(design, out / "runs", retry_failed=retry_failed, **run_options)
     targets = list(spec.targets if targets is None else targets)
-    table = score(spec, read_results(out / "runs"), design.n_points, targets=targets)
+    count = np.full(n_read, reps)  # replications per reading (each at every condition)
+    done = np.zeros(n_read, dtype=int)
+    total = SweepSummary(out / "runs", 0, 0, 0, 0, 0)
+    used, rounds = 0, 0
+    while True:
+        new = [
+            rep * n_points + r * n_cond + c
+            for r in range(n_read)
+            for rep in range(done[r], count[r])
+            for c in range(n_cond)
+        ]
+        stored_reps = _stored_replications(out / "runs")
+        design = Sweep(
+            spec.scenario, {}, points=pts, replications=max(int(count.max()), stored_reps),
+            seed=seed, max_steps=spec.max_steps,
+        )  # fmt: skip
+        options = {**run_options, **({"check_values": False} if rounds else {})}
+        summary = run_sweep(design, out / "runs", retry_failed=retry_failed, run_ids=new, **options)
+        _add_summary(total, summary)
+        used += len(new)
+        done = count.copy()
+        runs = read_results(out / "runs")
+        rep_of, point_of = np.divmod(runs.run_id.to_numpy(), n_points)
+        runs = runs[rep_of < count[point_of // n_cond]]  # this race's runs only
+        table = score(spec, runs, n_points, targets=targets)
+        boot = rank_probability(
+            spec, runs, n_points, targets=targets, resamples=resamples, seed=seed, round=rounds
+        )
+        table = table.join(boot, on="reading")
+        leader = int(table.reading.iloc[0])
+        lead_p = float(boot.p_rank1[leader])
+        contenders = _contenders(table, leader)
+        table["in_contention"] = table.reading.isin(contenders)
+        rounds += 1
+        if not racing:
+            stopped = FIXED
+            break
+        if lead_p >= confidence:
+            stopped = AT_CONFIDENCE
+            break
+        left, added = budget - used, False
+        for r in contenders:  # most likely first, while whole steps fit the budget
+            add = step or int(count[r])
+            if add * n_cond <= left:
+                count[r] += add
+                left -= add * n_cond
+                added = True
+        if not added:
+            stopped = AT_BUDGET
+            break
+    meta = {
+        "stopped": stopped,
+        "confidence": confidence,
+        "budget": budget,
+        "missions": used,
+        "rounds": rounds,
+        "replications": reps,
+        "step": step,
+        "resamples": resamples,
+        "readings": n_read,
+        "conditions": n_cond,
+        "seed": seed,
+        "leader": {c: _plain(table[c].iloc[0]) for c in spec.choices},
+        "leader_p_rank1": lead_p,
+        "in_contention": int(table.in_contention.sum()),
+    }
     write_atomic(table_path, lambda tmp: table.to_csv(tmp, index=False))
-    return ExploreResult(out, spec, table, design.n_runs, summary, targets)
+    write_atomic(out / META, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1) + "\n"))
+    return ExploreResult(out, spec, table, used, total, targets, meta)
+
+
+def _contenders(table: pd.DataFrame, leader: int) -> list[int]:
+    """The readings still in contention with the leader (``p_rank1 > 0``, or a score
+    interval reaching the leader's), most likely first, then by score."""
+    top = table.score_high[table.reading == leader].iloc[0]
+    keep = table[(table.p_rank1 > 0) | (table.score_low <= top)]
+    keep = keep.sort_values(["p_rank1", "score"], ascending=[False, True], kind="stable")
+    return [int(r) for r in keep.reading]
+
+
+def _stored_replications(folder: Path) -> int:
+    """The replications a sweep folder's manifest holds (0 if none)."""
+    from abm.sweep import MANIFEST
+
+    try:
+        return int(json.loads((folder / MANIFEST).read_text())["replications"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+
+
+def _add_summary(total: SweepSummary, part: SweepSummary) -> None:
+    """Sum one round's sweep summary into the race's."""
+    total.total += part.total
+    total.already_done += part.already_done
+    total.ran += part.ran
+    total.failed += part.failed
+    total.stored_failed += part.stored_failed
+    total.retried += part.retried
+    total.set_aside.extend(part.set_aside)
+    total.first_error = total.first_error or part.first_error
+    if part.missing:
+        total.lose(part.missing, part.lost_because or "", part.resumable)
+
+
+def _plain(x: Any) -> Any:
+    """A numpy scalar as a plain Python value (for JSON)."""
+    return x.item() if isinstance(x, np.generic) else x
+
+
+def explore_line(res: ExploreResult) -> str:
+    """One sentence: readings and missions run, the leader's P(rank 1), why it stopped."""
+    m = res.meta
+    why = {
+        FIXED: f"every reading run {m['replications']} time(s) per condition (no racing)",
+        AT_CONFIDENCE: f"racing stopped at the confidence {m['confidence']:g}",
+        AT_BUDGET: f"racing stopped at the budget of {m['budget']} missions "
+        f"(confidence {m['confidence']:g} not reached)",
+    }[m["stopped"]]
+    return (
+        f"{m['readings']} readings, {m['missions']} missions in {m['rounds']} round(s); "
+        f"the leader ranks first in {m['leader_p_rank1']:.0%} of {m['resamples']} bootstrap "
+        f"resamples, {m['in_contention']} reading(s) still in contention; {why}"
+    )

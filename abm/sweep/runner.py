@@ -8,7 +8,7 @@ import contextlib
 import itertools
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -125,8 +125,12 @@ def run_sweep(
     check_values: bool = True,
     start_method: str | None = None,
     retry_failed: bool = False,
+    run_ids: Sequence[int] | None = None,
 ) -> SweepSummary:
     """Run ``sweep`` into the folder ``out``, skipping the runs already stored there.
+
+    ``run_ids`` runs only those runs of the design (default: all of them); the summary then
+    counts only those (adaptive designs, e.g. :func:`abm.explore.run_explore`'s racing).
 
     ``engine`` is ``"serial"``, ``"processes"`` (default; ``workers`` = cores), ``"dask"``
     (a LocalCluster, or the scheduler at ``address``), or any ``concurrent.futures``
@@ -168,20 +172,23 @@ def run_sweep(
     with folder_lock(out):
         manifest = check_manifest(sweep, out)
         stored = scan(out, sweep, retry_failed=retry_failed)
-        pending = [i for i in range(sweep.n_runs) if i not in stored.done]
+        wanted = range(sweep.n_runs) if run_ids is None else _wanted(run_ids, sweep.n_runs)
+        pending = [i for i in wanted if i not in stored.done]
+        asked = set(wanted)
+        failed_ids = [i for i in stored.failed if i in asked]
         summary = SweepSummary(
             out,
-            sweep.n_runs,
-            sweep.n_runs - len(pending),
+            len(wanted),
+            len(wanted) - len(pending),
             0,
             0,
             0,
-            stored_failed=len(stored.failed),
+            stored_failed=len(failed_ids),
             retried=stored.retried,
             set_aside=stored.set_aside,
         )
-        if stored.failed:
-            rid = min(stored.failed)
+        if failed_ids:
+            rid = min(failed_ids)
             summary.first_error = f"run {rid}: {stored.failed[rid]}"
         try:
             write_manifest(out, manifest)
@@ -192,7 +199,7 @@ def run_sweep(
         from tqdm.auto import tqdm
 
         bar = tqdm(
-            total=sweep.n_runs,
+            total=summary.total,
             initial=summary.already_done,
             unit="run",
             desc=f"sweep {model_cls.__name__}",
@@ -219,6 +226,11 @@ def run_sweep(
         broken = summary.ran == 0 and "BrokenProcessPool" in (summary.lost_because or "")
         raise IncompleteSweep(summary, GUARD_HINT if broken else None)
     return summary
+
+
+def _wanted(run_ids: Sequence[int], n_runs: int) -> list[int]:
+    """``run_ids`` checked (each a run of the design), sorted, without repeats."""
+    return sorted({check_int("run_ids[]", i, low=0, high=n_runs - 1) for i in run_ids})
 
 
 @dataclass(frozen=True)
