@@ -32,7 +32,7 @@ import itertools
 import json
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -116,6 +116,45 @@ class ExploreSpec:
                 pts.append({**self.fixed, **params, **cond})
                 index.append((r, c))
         return pts, index
+
+
+def screened(spec: ExploreSpec, n: int, seed: int = 0) -> ExploreSpec:
+    """The same spec over a screening subset of at most ``n`` of its readings.
+
+    The subset is a random Latin-hypercube design over the categorical choices: for each
+    choice a column of ``n`` entries in which every option appears equally often (to
+    within one), the columns independently permuted by ``SeedSequence(seed,
+    spawn_key=(0x5C4EE7,))``; each row is a reading. Repeated rows and rows the spec's
+    ``keep`` leaves out are dropped, so it may hold fewer; the spec's first reading (every
+    choice at its first option: by convention the scenario's preset) is always in. Every
+    option of every choice is run about ``n / options`` times (main effects balanced, as
+    in a fractional factorial, without its aliasing pattern); ``n`` at least the
+    factorial's size gives the spec back whole.
+    """
+    n = check_int("screen", n, low=1, high=10**6)
+    full = spec.readings()
+    if n >= len(full):
+        return spec
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x5C4EE7,)))
+    cols = {
+        name: [opts[i] for i in rng.permutation(np.resize(np.arange(len(opts)), n))]
+        for name, opts in spec.choices.items()
+    }
+    keys = {_key(spec, r) for r in full}
+    chosen = {
+        k for k in (tuple(repr(cols[c][i]) for c in spec.choices) for i in range(n)) if k in keys
+    }
+    chosen.add(_key(spec, full[0]))  # the first reading (the spec's own preset) always
+    base_keep = spec.keep
+
+    def keep(r: dict[str, Any]) -> bool:
+        return _key(spec, r) in chosen and (base_keep is None or base_keep(r))
+
+    return replace(spec, keep=keep, notes=f"{spec.notes} Screened: {len(chosen)} of {len(full)}.")
+
+
+def _key(spec: ExploreSpec, reading: Mapping[str, Any]) -> tuple[str, ...]:
+    return tuple(repr(reading[c]) for c in spec.choices)
 
 
 def load_spec(scenario: str, *, quick: bool = False) -> ExploreSpec:

@@ -11,21 +11,39 @@ from typing import Any
 import pandas as pd
 from scipy.stats import binom
 
-from abm.explore import ALPHA, CONSISTENT, ExploreResult, _slug, load_spec, run_explore
+from abm.explore import (
+    ALPHA,
+    AT_CONFIDENCE,
+    CONFIDENCE,
+    CONSISTENT,
+    RESAMPLES,
+    ExploreResult,
+    _slug,
+    load_spec,
+    run_explore,
+    screened,
+)
 from abm.report import Report
 from abm.sensitivity import (
     CONF_LEVEL,
     DUMMY,
-    RESAMPLES,
     Factor,
     describe,
     indices_figure,
     run_sensitivity,
 )
+from abm.sensitivity import RESAMPLES as SA_RESAMPLES
 from abm.sweep import read_results, read_steps
 
 SCENARIOS = ("zero-sum", "leaving-room", "tracking")
 ROOT_SEED = 50_000
+#: full mode, per scenario: missions per condition of the first round, the racing's budget
+#: of missions, and how many readings a screening design keeps (None: the whole space)
+FULL_RACE = {
+    "zero-sum": (4, 200, None),
+    "leaving-room": (10, 480, None),
+    "tracking": (2, 1200, 48),
+}
 
 #: The tracking factors of "What the results depend on" and their ranges.
 FACTORS = (
@@ -66,19 +84,37 @@ def reproduce_readings(report: Report) -> None:
         f"{ALPHA:g}, else rejected. Readings are ranked by the combined chi2 / dof. The "
         "p-values are per reading, not corrected for the number of readings compared: "
         "with N readings, about N x 0.05 consistent verdicts are expected by chance among "
-        "readings that do not reproduce the table, and the best of many is optimistic."
-        + (" Quick mode: fewer choices and replications." if report.quick else "")
+        "readings that do not reproduce the table, and the best of many is optimistic. "
+        "How sure the ranking is: P(rank 1), the share of "
+        f"{RESAMPLES} bootstrap resamples (each reading's missions resampled per table row, "
+        "every reading re-scored) in which a reading ranks first. The explorer races: after "
+        "a first round it doubles the missions of every reading still in contention "
+        "(P(rank 1) > 0, or a bootstrap 95% score interval reaching the leader's) until the "
+        f"leader's P(rank 1) reaches {CONFIDENCE:g} or the next doubling would exceed the "
+        "mission budget, and says which ended it."
+        + (
+            " Quick mode: the reduced reading spaces, a budget of twice the first round."
+            if report.quick
+            else " A reading space too large for the budget (tracking) is screened first: a "
+            "random Latin-hypercube subset of its factorial (every option of every choice "
+            "equally often, the calibrated preset always in), raced in the same way."
+        )
     )
     for scenario in SCENARIOS:
-        spec = load_spec(scenario, quick=True)
+        full = load_spec(scenario, quick=report.quick)
+        if report.quick:
+            reps = max(2, full.replications // 2)
+            spec, budget = full, 2 * len(full.readings()) * len(full.conditions()) * reps
+        else:
+            reps, budget, n_screen = FULL_RACE[scenario]
+            spec = full if n_screen is None else screened(full, n_screen, seed=ROOT_SEED)
         out = report.out_dir / "sweeps" / f"explore-{scenario}"
         shutil.rmtree(out, ignore_errors=True)  # a report is regenerated, never resumed
-        reps = max(2, spec.replications // 2) if report.quick else spec.replications
         res = run_explore(
             scenario, out, spec=spec, replications=reps, seed=ROOT_SEED,
-            progress=report.show_progress,
+            confidence=CONFIDENCE, budget=budget, progress=report.show_progress,
         )  # fmt: skip
-        _explore_block(sec, res, reps)
+        _explore_block(sec, res, len(full.readings()))
     cal = calibrate_room(n_tables=10 if report.quick else 30, seed=ROOT_SEED)
     sec.text(
         f"**Calibration of the test.** {cal.n_tables} synthetic tables drawn from the room "
@@ -103,19 +139,31 @@ def reproduce_readings(report: Report) -> None:
     )
 
 
-def _explore_block(sec: Any, res: ExploreResult, reps: int) -> None:
-    spec, t = res.spec, res.table
+def _explore_block(sec: Any, res: ExploreResult, n_space: int) -> None:
+    spec, t, m = res.spec, res.table, res.meta
     choices = list(spec.choices)
     slugs = [_slug(tb) for tb in res.tables]
+    lead_p = m["leader_p_rank1"]
+    why = (
+        f"the leader's P(rank 1) reached {m['confidence']:g}"
+        if res.stopped == AT_CONFIDENCE
+        else f"the budget of {m['budget']} missions ended it before the leader's P(rank 1) "
+        f"reached {m['confidence']:g}"
+    )
     sec.text(
-        f"**{spec.scenario}**: {len(t)} readings x {len(spec.conditions())} condition(s), "
-        f"{reps} replications each, {res.n_runs} runs ({res.failed} failed), stored in "
-        f"`sweeps/explore-{spec.scenario}/`. Ranked by chi2 / dof over "
+        f"**{spec.scenario}**: {len(t)} of the {n_space} readings"
+        + (" (screened)" if len(t) < n_space else "")
+        + f" x {len(spec.conditions())} condition(s), {m['replications']} missions per "
+        f"condition each in the first round, {res.n_runs} missions in {m['rounds']} "
+        f"round(s) ({res.failed} failed; {int(t.runs.min())} to {int(t.runs.max())} per "
+        f"reading), stored in `sweeps/explore-{spec.scenario}/`. Ranked by chi2 / dof over "
         + ", ".join(spec.combined or res.tables)
-        + "."
+        + f". The racing stopped because {why}: the leader ranks first in {lead_p:.0%} of "
+        f"the resamples, {m['in_contention']} reading(s) still in contention."
     )
     cols = [c for s in slugs for c in (f"chi2_{s}", f"dof_{s}", f"p_{s}", f"verdict_{s}")]
-    sec.table(t[["rank", *choices, *cols, "chi2", "dof", "p"]].head(5), floatfmt=".3g")
+    shown = ["rank", *choices, *cols, "chi2", "dof", "p", "p_rank1", "runs"]
+    sec.table(t[shown].head(5), floatfmt=".3g")
     best = t.iloc[0]
     sec.table(
         [
@@ -190,7 +238,7 @@ def reproduce_sensitivity(report: Report) -> None:
         "mission only by sending it down another path still scores). mu* is the mean "
         "absolute elementary effect in the metric's units per factor range (SALib scales "
         "each factor to [0, 1]: for a linear response mu* is the change across the whole "
-        f"range), +- the half-width of its bootstrap {CONF_LEVEL:.0%} interval ({RESAMPLES} "
+        f"range), +- the half-width of its bootstrap {CONF_LEVEL:.0%} interval ({SA_RESAMPLES} "
         "resamples over the trajectories, the seeds held); above_noise: the interval lies "
         "wholly above the dummy's. sigma large against mu* means interactions or "
         f"non-linearity. Cohesion is read at step {COHESION_STEP} (nearest-neighbour "

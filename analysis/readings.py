@@ -58,7 +58,8 @@ TABLE3_SE_FLOOR = 0.0001
 
 
 def tracking(quick: bool = False) -> ExploreSpec:
-    """Every categorical Reading field of Algorithm 4 and a neighbour-shielding family."""
+    """Every categorical Reading field of Algorithm 4, a neighbour-shielding family and the
+    target's placement (6144 readings: too many to run whole, the report screens them)."""
     from models.tracking.model import Reading
 
     names = {f.name for f in fields(Reading)}
@@ -71,6 +72,9 @@ def tracking(quick: bool = False) -> ExploreSpec:
         "shot_after_move": [True, False],
         "return_path": ["straight", "retrace"],
         "shielding": [0.0, 0.1, 0.3, 1.0],
+        "p_high_form": ["gradient", "field"],
+        "robot_sign": ["as-written", "plus", "minus"],
+        "target": list(TARGET_PLACEMENTS),
     }
     if quick:
         choices = {
@@ -78,7 +82,7 @@ def tracking(quick: bool = False) -> ExploreSpec:
             "shot_form": ["field", "gradient"],
             "shielding": [0.0, 0.3],
         }
-    missing = set(choices) - names
+    missing = set(choices) - names - {"target"}
     if missing:
         raise ValueError(f"the tracking Reading has no field(s) {sorted(missing)}")
     targets = [
@@ -91,13 +95,28 @@ def tracking(quick: bool = False) -> ExploreSpec:
     return ExploreSpec(
         scenario="tracking",
         choices=choices,
-        to_params=lambda r: {"reading": dict(r)},
+        to_params=_tracking_params,
         targets=targets,
         fixed={"collect_every": 0},
         replications=3 if quick else 10,
         combined=("Table 7", "Table 6"),
         notes="Reading fields on top of the calibrated preset; shot model and N from the tables.",
     )
+
+
+#: Where the target is (not a Reading field: the model's target_distance / target_sigma
+#: ranges): "drawn", U(10, 40) away with sigma U(15, 25), our default; "midpoint", always
+#: 25 away with sigma 20, the middle of both ranges (the paper gives neither).
+TARGET_PLACEMENTS: dict[str, dict[str, Any]] = {
+    "drawn": {},
+    "midpoint": {"target_distance": (25.0, 25.0), "target_sigma": (20.0, 20.0)},
+}
+
+
+def _tracking_params(reading: dict[str, Any]) -> dict[str, Any]:
+    """A tracking reading as model parameters: its Reading fields and the target's placement."""
+    r = dict(reading)
+    return {"reading": r, **TARGET_PLACEMENTS[r.pop("target", "drawn")]}
 
 
 def _tracking_targets(

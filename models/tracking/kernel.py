@@ -37,7 +37,8 @@ P_RAW, P_SHOT_GRADIENT, P_AFTER_MOVE, P_STRAIGHT = 9, 10, 11, 12  # 0/1 flags of
 P_SPEED, P_SHOT_F, P_SHOT_C, P_SHIELD, P_NEAR2 = 13, 14, 15, 16, 17  # shot model, shielding
 P_ETA, P_TOL, P_CLIP, P_SKIP_FIRST, P_DELTA_DEN = 18, 19, 20, 21, 22  # trait law
 P_PAYOFF = 23  # Table 5: a11, a12, a21, a22 at 23..26
-N_PARAMS = 27
+P_PHIGH_FIELD, P_DIR_SIGN, P_RATIO_SIGN = 27, 28, 29  # Reading.p_high_form, robot_sign
+N_PARAMS = 30
 
 # ---- columns of the per-robot float table (Swarm.table) ------------------------------------
 C_TRAITS, C_REWARD, C_PREV = 0, 3, 6  # three columns each
@@ -345,15 +346,21 @@ def explore(par, pos, near, table, flags, draws, track, track_len, i, w):
     rgy = sy * par[P_CGRAD]
 
     # Step 11 (needed by step 9): uphill and downhill unit vectors (eq. 39-40).
-    vx = tgx + rgx
-    vy = tgy + rgy
+    vx = tgx + par[P_DIR_SIGN] * rgx  # the sign is 1 as eq. (39) is written
+    vy = tgy + par[P_DIR_SIGN] * rgy
     nv = math.hypot(vx, vy)
     moving = nv > par[P_FLOOR_R]
     ux = vx / nv if moving else 0.0
     uy = vy / nv if moving else 0.0
 
-    # Step 8: probability of the high-risk state (eq. 41-42), truncated to [0, 1].
-    ratio = math.hypot(tgx - rgx, tgy - rgy) / f_max if f_max > 0.0 else 0.0
+    # Step 8: probability of the high-risk state (eq. 41-42, or the field ratio of eq. 33),
+    # truncated to [0, 1]; the robots' sign is -1 as eq. (41) is written.
+    if f_max <= 0.0:
+        ratio = 0.0
+    elif par[P_PHIGH_FIELD] != 0.0:
+        ratio = t / f_max  # eq. (33)
+    else:
+        ratio = math.hypot(tgx - par[P_RATIO_SIGN] * rgx, tgy - par[P_RATIO_SIGN] * rgy) / f_max
     p1 = min(max(ratio - g1 + g2 + g3, 0.0), 1.0)
 
     # Step 9: rewards of each trait for each action.

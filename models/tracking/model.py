@@ -80,6 +80,12 @@ class Reading:
     #: Neighbour shielding: P(shot) divided by 1 + shielding * n_near, n_near the other
     #: active robots within 2 robot_sigma of the shot point (0: none, the paper's text).
     shielding: float = 0.0
+    #: P(high risk) from "gradient": |grad T - sum grad R_j| / F_max (eq. 41, Algorithm 4
+    #: step 8), or "field": the field ratio T / F_max (eq. 33); minus the traits either way.
+    p_high_form: str = "gradient"
+    #: The sign of the robots' term: "as-written" (+ in the direction, eq. 39; - in the
+    #: risk, eq. 41), "plus" (+ in both) or "minus" (- in both: the swarm repels).
+    robot_sign: str = "as-written"
 
     def __post_init__(self) -> None:
         check_choice("reading.neighbours", self.neighbours, ("active", "unshot"))
@@ -100,7 +106,12 @@ class Reading:
         check_number("reading.speed", self.speed, low=1e-3, high=1e6)
         check_choice("reading.courageous_pick", self.courageous_pick, ("random", "first"))
         check_number("reading.shielding", self.shielding, low=0, high=1e6)
+        check_choice("reading.p_high_form", self.p_high_form, ("gradient", "field"))
+        check_choice("reading.robot_sign", self.robot_sign, ROBOT_SIGNS)
 
+
+#: Reading.robot_sign -> the sign of sum grad R_j in the direction (eq. 39) and the risk (eq. 41)
+ROBOT_SIGNS = {"as-written": (1.0, 1.0), "plus": (1.0, -1.0), "minus": (-1.0, 1.0)}
 
 READINGS: dict[str, Reading] = {
     "calibrated": Reading(),
@@ -312,6 +323,8 @@ class TargetTrackingModel(ScenarioModel):
         p[K.P_SHOT_F], p[K.P_SHOT_C] = self.shot_factor, self.shot_neighbour_weight
         p[K.P_SHIELD] = rd.shielding
         p[K.P_NEAR2] = (2.0 * s_r) ** 2
+        p[K.P_PHIGH_FIELD] = rd.p_high_form == "field"
+        p[K.P_DIR_SIGN], p[K.P_RATIO_SIGN] = ROBOT_SIGNS[rd.robot_sign]
         law = self.law  # the kernel runs this law (steps 12-13), compiled
         p[K.P_ETA] = law.eta
         p[K.P_TOL] = law.tol

@@ -34,3 +34,39 @@ def test_shot_factor_overrides_the_shot_models_factor():
     assert never.run()["n_shot"] == 0
     with pytest.raises(ValueError, match="shot_factor must be in"):
         TargetTrackingModel(shot_factor=2.0)
+
+
+def _flown(reading, seed):
+    model = TargetTrackingModel(
+        n_robots=20, shot_model="eq47", reading=reading, rng=seed, collect_every=0
+    )
+    model.run()
+    return model
+
+
+def _same(a, b) -> bool:
+    return (
+        a.shots == b.shots
+        and a.swarm.positions.tobytes() == b.swarm.positions.tobytes()
+        and a.swarm.traits.tobytes() == b.swarm.traits.tobytes()
+    )
+
+
+@pytest.mark.parametrize(
+    "field, default, other",
+    [("p_high_form", "gradient", "field"), ("robot_sign", "as-written", "plus"),
+     ("robot_sign", "as-written", "minus")],
+)  # fmt: skip
+def test_new_reading_fields_leave_the_run_bit_identical_at_default_and_change_it_set(
+    field, default, other
+):
+    Reading = READINGS["calibrated"].__class__
+    assert getattr(Reading(), field) == default
+    for seed in (0, 1):
+        assert _same(_flown(Reading(**{field: default}), seed), _flown("calibrated", seed))
+    changed = [
+        not _same(_flown(Reading(**{field: other}), s), _flown("calibrated", s)) for s in (0, 1)
+    ]
+    assert all(changed)
+    with pytest.raises(ValueError, match=f"reading.{field}"):
+        Reading(**{field: "sideways"})
