@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import pandas as pd
@@ -58,3 +59,31 @@ def test_the_section_says_dominates_only_where_the_intervals_separate(tmp_path, 
     coop = next(line for line in text.splitlines() if line.startswith("- **cooperation"))
     assert "no factor is above noise" in coop and "dominates" not in coop
     assert "nn_distance" not in text.split("Morris mu* per metric")[-1]  # not analysed: no line
+
+
+def test_the_readings_block_says_what_was_run_and_why_the_race_stopped(tmp_path):
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "abm"))  # the explore test models
+    from explore_models import NoisyModel  # noqa: F401
+
+    from abm.explore import ExploreSpec, Target, run_explore
+
+    spec = ExploreSpec(
+        "explore_models:NoisyModel", {"x2": [0.2, 0.8]}, dict,
+        [Target("T", "y", "y", 0.5, 0.1)], replications=2,
+    )  # fmt: skip
+    res = run_explore(
+        spec.scenario, tmp_path / "x", spec=spec, seed=6, budget=20, engine="serial",
+        progress=False,
+    )  # fmt: skip
+    report = Report(tmp_path, quick=True, progress=False)
+    sec = report.section("readings")
+    explore_report._explore_block(sec, res, 6)
+    text = sec.render()
+    m = res.meta
+    assert "2 of the 6 readings (screened)" in text
+    assert f"{res.n_runs} missions in {m['rounds']} round(s)" in text
+    assert res.stopped == "budget" and "the budget of 20 missions ended it" in text
+    assert f"the leader ranks first in {m['leader_p_rank1']:.0%} of the resamples" in text
+    assert "p_rank1" in text and "runs" in text  # the table's columns
