@@ -327,11 +327,13 @@ def rank_probability(
         first = scores == best  # an all-infinite resample: every reading ties
     p_rank1 = (first / first.sum(axis=0)).sum(axis=1) / b
     tail = (1 - level) / 2
+    with np.errstate(invalid="ignore"):  # a reading never measured: infinite scores
+        low, high = np.quantile(scores, [tail, 1 - tail], axis=1)
     return pd.DataFrame(
         {
             "p_rank1": p_rank1,
-            "score_low": np.quantile(scores, tail, axis=1),
-            "score_high": np.quantile(scores, 1 - tail, axis=1),
+            "score_low": np.where(np.isnan(low), math.inf, low),
+            "score_high": np.where(np.isnan(high), math.inf, high),
         },
         index=pd.RangeIndex(n_read, name="reading"),
     )
@@ -772,12 +774,15 @@ def _plain(x: Any) -> Any:
 def explore_line(res: ExploreResult) -> str:
     """One sentence: readings and missions run, the leader's P(rank 1), why it stopped."""
     m = res.meta
-    why = {
-        FIXED: f"every reading run {m['replications']} time(s) per condition (no racing)",
-        AT_CONFIDENCE: f"racing stopped at the confidence {m['confidence']:g}",
-        AT_BUDGET: f"racing stopped at the budget of {m['budget']} missions "
-        f"(confidence {m['confidence']:g} not reached)",
-    }[m["stopped"]]
+    if m["stopped"] == AT_CONFIDENCE:
+        why = f"racing stopped at the confidence {m['confidence']:g}"
+    elif m["stopped"] == AT_BUDGET:
+        why = (
+            f"racing stopped at the budget of {m['budget']} missions (confidence "
+            f"{m['confidence']:g} not reached)"
+        )
+    else:
+        why = f"every reading run {m['replications']} time(s) per condition (no racing)"
     return (
         f"{m['readings']} readings, {m['missions']} missions in {m['rounds']} round(s); "
         f"the leader ranks first in {m['leader_p_rank1']:.0%} of {m['resamples']} bootstrap "

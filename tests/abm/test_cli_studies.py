@@ -316,3 +316,19 @@ def test_no_metric_left_to_analyse_exits_1_and_says_so(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "not analysed: constant (constant)" in captured.out
     assert "no metric could be analysed" in captured.err
+
+
+def test_explore_races_from_the_command_line_and_says_why_it_stopped(tmp_path, capsys):
+    out = tmp_path / "race"
+    args = ["explore", "zero-sum", "--quick", "-r", "1", "--seed", "3", "--out", str(out),
+            "--engine", "serial", "--no-progress", "--budget", "16"]  # fmt: skip
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    meta = json.loads((out / "explore.json").read_text())
+    assert meta["missions"] <= 16 and meta["stopped"] in ("confidence", "budget")
+    assert f"8 readings, {meta['missions']} missions in {meta['rounds']} round(s)" in text
+    assert f"racing stopped at the {meta['stopped']}" in text
+    assert "p_rank1" in text
+    assert main([*args[:-1], "7"]) == 2  # below the first round's 8 missions: one line
+    err = capsys.readouterr().err
+    assert "budget must be an integer in [8, " in err and len(err.strip().splitlines()) == 1
