@@ -626,7 +626,7 @@ def run_explore(
     bootstrap of round ``k`` is seeded from (``seed``, ``k``), so a seed gives the same
     race in any process, resumed or not.
     """
-    from abm.sweep import MANIFEST, Sweep, read_results, run_sweep
+    from abm.sweep import MANIFEST, Sweep, read_results, reuse_pool, run_sweep
     from abm.sweep.runner import SweepSummary
 
     retry_failed = check_bool("retry_failed", retry_failed)
@@ -666,52 +666,54 @@ def run_explore(
     done = np.zeros(n_read, dtype=int)
     total = SweepSummary(out / "runs", 0, 0, 0, 0, 0)
     used, rounds = 0, 0
-    while True:
-        new = [
-            rep * n_points + r * n_cond + c
-            for r in range(n_read)
-            for rep in range(done[r], count[r])
-            for c in range(n_cond)
-        ]
-        stored_reps = _stored_replications(out / "runs")
-        design = Sweep(
-            spec.scenario, {}, points=pts, replications=max(int(count.max()), stored_reps),
-            seed=seed, max_steps=spec.max_steps,
-        )  # fmt: skip
-        options = {**run_options, **({"check_values": False} if rounds else {})}
-        summary = run_sweep(design, out / "runs", retry_failed=retry_failed, run_ids=new, **options)
-        _add_summary(total, summary)
-        used += len(new)
-        done = count.copy()
-        runs = read_results(out / "runs")
-        rep_of, point_of = np.divmod(runs.run_id.to_numpy(), n_points)
-        runs = runs[rep_of < count[point_of // n_cond]]  # this race's runs only
-        table = score(spec, runs, n_points, targets=targets)
-        boot = rank_probability(
-            spec, runs, n_points, targets=targets, resamples=resamples, seed=seed, round=rounds
-        )
-        table = table.join(boot, on="reading")
-        leader = int(table.reading.iloc[0])
-        lead_p = float(boot.p_rank1[leader])
-        contenders = _contenders(table, leader)
-        table["in_contention"] = table.reading.isin(contenders)
-        rounds += 1
-        if not racing:
-            stopped = FIXED
-            break
-        if lead_p >= confidence:
-            stopped = AT_CONFIDENCE
-            break
-        left, added = budget - used, False
-        for r in contenders:  # most likely first, while whole steps fit the budget
-            add = step or int(count[r])
-            if add * n_cond <= left:
-                count[r] += add
-                left -= add * n_cond
-                added = True
-        if not added:
-            stopped = AT_BUDGET
-            break
+    with reuse_pool():  # the rounds share one pool of warm workers
+        while True:
+            new = [
+                rep * n_points + r * n_cond + c
+                for r in range(n_read)
+                for rep in range(done[r], count[r])
+                for c in range(n_cond)
+            ]
+            stored_reps = _stored_replications(out / "runs")
+            design = Sweep(
+                spec.scenario, {}, points=pts, replications=max(int(count.max()), stored_reps),
+                seed=seed, max_steps=spec.max_steps,
+            )  # fmt: skip
+            options = {**run_options, **({"check_values": False} if rounds else {})}
+            options.update(retry_failed=retry_failed, run_ids=new)
+            summary = run_sweep(design, out / "runs", **options)
+            _add_summary(total, summary)
+            used += len(new)
+            done = count.copy()
+            runs = read_results(out / "runs")
+            rep_of, point_of = np.divmod(runs.run_id.to_numpy(), n_points)
+            runs = runs[rep_of < count[point_of // n_cond]]  # this race's runs only
+            table = score(spec, runs, n_points, targets=targets)
+            boot = rank_probability(
+                spec, runs, n_points, targets=targets, resamples=resamples, seed=seed, round=rounds
+            )
+            table = table.join(boot, on="reading")
+            leader = int(table.reading.iloc[0])
+            lead_p = float(boot.p_rank1[leader])
+            contenders = _contenders(table, leader)
+            table["in_contention"] = table.reading.isin(contenders)
+            rounds += 1
+            if not racing:
+                stopped = FIXED
+                break
+            if lead_p >= confidence:
+                stopped = AT_CONFIDENCE
+                break
+            left, added = budget - used, False
+            for r in contenders:  # most likely first, while whole steps fit the budget
+                add = step or int(count[r])
+                if add * n_cond <= left:
+                    count[r] += add
+                    left -= add * n_cond
+                    added = True
+            if not added:
+                stopped = AT_BUDGET
+                break
     meta = {
         "stopped": stopped,
         "confidence": confidence,
