@@ -42,7 +42,7 @@ ROOT_SEED = 50_000
 FULL_RACE = {
     "zero-sum": (4, 200, None),
     "leaving-room": (10, 480, None),
-    "tracking": (2, 1200, 48),
+    "tracking": (2, 960, 40),
 }
 
 #: The tracking factors of "What the results depend on" and their ranges.
