@@ -118,15 +118,20 @@ class ExploreSpec:
         return pts, index
 
 
+#: balanced draws :func:`screened` makes at most to fill its subset
+SCREEN_DRAWS = 50
+
+
 def screened(spec: ExploreSpec, n: int, seed: int = 0) -> ExploreSpec:
     """The same spec over a screening subset of at most ``n`` of its readings.
 
     The subset is a random Latin-hypercube design over the categorical choices: for each
     choice a column of ``n`` entries in which every option appears equally often (to
     within one), the columns independently permuted by ``SeedSequence(seed,
-    spawn_key=(0x5C4EE7,))``; each row is a reading. Repeated rows and rows the spec's
-    ``keep`` leaves out are dropped, so it may hold fewer; the spec's first reading (every
-    choice at its first option: by convention the scenario's preset) is always in. Every
+    spawn_key=(0x5C4EE7,))``; each row is a reading. The spec's first reading (every choice
+    at its first option: by convention the scenario's preset) is always in; repeated rows
+    and rows the spec's ``keep`` leaves out are replaced from further balanced draws (at
+    most :data:`SCREEN_DRAWS`), so it holds ``n`` readings (fewer only if those run out). Every
     option of every choice is run about ``n / options`` times (main effects balanced, as
     in a fractional factorial, without its aliasing pattern); ``n`` at least the
     factorial's size gives the spec back whole.
@@ -136,15 +141,19 @@ def screened(spec: ExploreSpec, n: int, seed: int = 0) -> ExploreSpec:
     if n >= len(full):
         return spec
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x5C4EE7,)))
-    cols = {
-        name: [opts[i] for i in rng.permutation(np.resize(np.arange(len(opts)), n))]
-        for name, opts in spec.choices.items()
-    }
     keys = {_key(spec, r) for r in full}
-    chosen = {
-        k for k in (tuple(repr(cols[c][i]) for c in spec.choices) for i in range(n)) if k in keys
-    }
-    chosen.add(_key(spec, full[0]))  # the first reading (the spec's own preset) always
+    chosen = {_key(spec, full[0])}  # the first reading (the spec's own preset) always
+    for _ in range(SCREEN_DRAWS):  # further balanced draws replace repeats
+        cols = {
+            name: [repr(opts[i]) for i in rng.permutation(np.resize(np.arange(len(opts)), n))]
+            for name, opts in spec.choices.items()
+        }
+        for i in range(n):
+            k = tuple(cols[c][i] for c in spec.choices)
+            if len(chosen) < n and k in keys:
+                chosen.add(k)
+        if len(chosen) >= n:
+            break
     base_keep = spec.keep
 
     def keep(r: dict[str, Any]) -> bool:

@@ -110,3 +110,24 @@ def test_a_budget_below_the_first_round_is_refused(tmp_path):
         run_explore(MODEL, tmp_path, spec=s, budget=5, engine="serial", progress=False)
     with pytest.raises(ValueError, match="confidence"):
         run_explore(MODEL, tmp_path, spec=s, confidence=1.5, engine="serial", progress=False)
+
+
+def test_a_screen_balances_every_option_and_keeps_the_preset():
+    from collections import Counter
+
+    from abm.explore import screened
+
+    s = ExploreSpec(
+        MODEL, {"a": [1, 2], "b": ["x", "y", "z"], "c": [0.1, 0.2, 0.3, 0.4], "d": [True, False]},
+        lambda r: {"x1": 0.5}, [Target("T", "y", "y", 0.5, 0.1)],
+    )  # fmt: skip
+    sub = screened(s, 24, seed=3)
+    rows = sub.readings()
+    assert len(s.readings()) == 48 and len(rows) == 24  # repeats replaced, preset in
+    assert rows == screened(s, 24, seed=3).readings() != screened(s, 24, seed=4).readings()
+    assert {"a": 1, "b": "x", "c": 0.1, "d": True} in rows  # every choice's first option
+    for name, opts in s.choices.items():
+        counts = Counter(r[name] for r in rows)
+        assert set(counts) == set(opts)
+        assert max(counts.values()) - min(counts.values()) <= 5  # ~24 / options each
+    assert screened(s, 48, seed=3) is s  # the whole factorial: the spec itself
