@@ -38,7 +38,8 @@ P_SPEED, P_SHOT_F, P_SHOT_C, P_SHIELD, P_NEAR2 = 13, 14, 15, 16, 17  # shot mode
 P_ETA, P_TOL, P_CLIP, P_SKIP_FIRST, P_DELTA_DEN = 18, 19, 20, 21, 22  # trait law
 P_PAYOFF = 23  # Table 5: a11, a12, a21, a22 at 23..26
 P_PHIGH_FIELD, P_DIR_SIGN, P_RATIO_SIGN = 27, 28, 29  # Reading.p_high_form, robot_sign
-N_PARAMS = 30
+P_FMAX_TOTAL, P_AR = 30, 31  # Reading.f_max_field == "total"; the robots' amplitude A_R
+N_PARAMS = 32
 
 # ---- columns of the per-robot float table (Swarm.table) ------------------------------------
 C_TRAITS, C_REWARD, C_PREV = 0, 3, 6  # three columns each
@@ -344,6 +345,9 @@ def explore(par, pos, near, table, flags, draws, track, track_len, i, w):
     sx, sy = neighbour_gradient(near, px, py, kr, w)
     rgx = sx * par[P_CGRAD]
     rgy = sy * par[P_CGRAD]
+    if par[P_FMAX_TOTAL] != 0.0:  # F_max of the total field T + sum_j R_j (eq. 37-38)
+        f_max = max(f_max, t + par[P_AR] * fixed_sum(w[0]))
+        table[i, C_FMAX] = f_max
 
     # Step 11 (needed by step 9): uphill and downhill unit vectors (eq. 39-40).
     vx = tgx + par[P_DIR_SIGN] * rgx  # the sign is 1 as eq. (39) is written
@@ -416,6 +420,9 @@ def explore(par, pos, near, table, flags, draws, track, track_len, i, w):
             sx, sy = neighbour_gradient(near, nx, ny, kr, w)
             rgx = sx * par[P_CGRAD]
             rgy = sy * par[P_CGRAD]
+            if par[P_FMAX_TOTAL] != 0.0:
+                f_max = max(f_max, t2 + par[P_AR] * fixed_sum(w[0]))
+                table[i, C_FMAX] = f_max
         if draw_shot < shot_probability(par, near, flags, i, nx, ny, tgx, tgy, rgx, rgy, f_max):
             _shoot(near, table, flags, i, nx, ny)
             return

@@ -86,6 +86,9 @@ class Reading:
     #: The sign of the robots' term: "as-written" (+ in the direction, eq. 39; - in the
     #: risk, eq. 41), "plus" (+ in both) or "minus" (- in both: the swarm repels).
     robot_sign: str = "as-written"
+    #: F_max ("the maximum field found so far", eq. 41) of the "target" field alone, or of
+    #: the "total" field the robot senses, T plus the other robots' sum_j R_j.
+    f_max_field: str = "target"
 
     def __post_init__(self) -> None:
         check_choice("reading.neighbours", self.neighbours, ("active", "unshot"))
@@ -108,6 +111,7 @@ class Reading:
         check_number("reading.shielding", self.shielding, low=0, high=1e6)
         check_choice("reading.p_high_form", self.p_high_form, ("gradient", "field"))
         check_choice("reading.robot_sign", self.robot_sign, ROBOT_SIGNS)
+        check_choice("reading.f_max_field", self.f_max_field, ("target", "total"))
 
 
 #: Reading.robot_sign -> the sign of sum grad R_j in the direction (eq. 39) and the risk (eq. 41)
@@ -325,6 +329,7 @@ class TargetTrackingModel(ScenarioModel):
         p[K.P_NEAR2] = (2.0 * s_r) ** 2
         p[K.P_PHIGH_FIELD] = rd.p_high_form == "field"
         p[K.P_DIR_SIGN], p[K.P_RATIO_SIGN] = ROBOT_SIGNS[rd.robot_sign]
+        p[K.P_FMAX_TOTAL], p[K.P_AR] = rd.f_max_field == "total", amp
         law = self.law  # the kernel runs this law (steps 12-13), compiled
         p[K.P_ETA] = law.eta
         p[K.P_TOL] = law.tol

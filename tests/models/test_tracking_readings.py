@@ -55,7 +55,7 @@ def _same(a, b) -> bool:
 @pytest.mark.parametrize(
     "field, default, other",
     [("p_high_form", "gradient", "field"), ("robot_sign", "as-written", "plus"),
-     ("robot_sign", "as-written", "minus")],
+     ("robot_sign", "as-written", "minus"), ("f_max_field", "target", "total")],
 )  # fmt: skip
 def test_new_reading_fields_leave_the_run_bit_identical_at_default_and_change_it_set(
     field, default, other
