@@ -59,7 +59,7 @@ TABLE3_SE_FLOOR = 0.0001
 
 def tracking(quick: bool = False) -> ExploreSpec:
     """Every categorical Reading field of Algorithm 4, a neighbour-shielding family and the
-    target's placement (6144 readings: too many to run whole, the report screens them)."""
+    target's placement (12288 readings: too many to run whole, the report screens them)."""
     from models.tracking.model import Reading
 
     names = {f.name for f in fields(Reading)}
@@ -74,6 +74,7 @@ def tracking(quick: bool = False) -> ExploreSpec:
         "shielding": [0.0, 0.1, 0.3, 1.0],
         "p_high_form": ["gradient", "field"],
         "robot_sign": ["as-written", "plus", "minus"],
+        "f_max_field": ["target", "total"],
         "target": list(TARGET_PLACEMENTS),
     }
     if quick:
