@@ -8,6 +8,7 @@ shows how a scenario composes them.
 """
 
 from abm.agent import PersonalityAgent
+from abm.arrays import SwarmArrays, SwarmRow
 from abm.choice import (
     BoltzmannRule,
     LogisticRule,
@@ -17,6 +18,7 @@ from abm.choice import (
     sample_index,
     two_action_probability,
 )
+from abm.collect import ArrayCollector
 from abm.games import (
     ZeroSumSolution,
     best_response_col,
@@ -48,6 +50,7 @@ from abm.traits import (
 
 __all__ = [
     "AdaptationLaw",
+    "ArrayCollector",
     "BoltzmannRule",
     "DriftLaw",
     "LogisticRule",
@@ -56,6 +59,8 @@ __all__ = [
     "RewardNormalisedLaw",
     "RewardStepLaw",
     "ScenarioModel",
+    "SwarmArrays",
+    "SwarmRow",
     "ZeroSumSolution",
     "adapt_traits",
     "as_distribution",

@@ -101,45 +101,60 @@ class ForagingModel(ScenarioModel):
         self.grid.risk.data[...] = np.where(hazard, self.risk, 0.0)
         self.grid.food.data[...] = self.capacity
 
+        cells = self.random.choices(self.grid.all_cells.cells, k=self.n_robots)
+        start = self.rng.random((self.n_robots, len(TRAIT_NAMES)))
+        self.make_robots(cells, start)
+        self.datacollector = self.make_datacollector()
+        self.datacollector.collect(self)  # step 0
+        self.total_eaten = 0.0
+        self.total_hits = 0
+
+    def make_robots(self, cells: list, start: np.ndarray) -> None:
+        """The robots on their start cells, their traits rows of the swarm's trait array."""
         #: The swarm's traits (one row per robot, viewed by each robot) and rewards.
         self.traits = np.empty((self.n_robots, len(TRAIT_NAMES)))
         self.rewards = np.zeros_like(self.traits)
-        cells = self.random.choices(self.grid.all_cells.cells, k=self.n_robots)
-        start = self.rng.random((self.n_robots, len(TRAIT_NAMES)))
         self.robots = Forager.create_agents(self, self.n_robots, cells, traits=list(start))
         for i, robot in enumerate(self.robots):
             robot.index = i
             robot.bind_traits(self.traits[i])
 
-        self.datacollector = DataCollector(
+    def make_datacollector(self) -> DataCollector:
+        """The standard trait reporters, food eaten, hits and robots on hazard cells."""
+        return DataCollector(
             **trait_reporters(
                 TRAIT_NAMES,
                 array="traits",
                 model_reporters={
                     "food_eaten": lambda m: float(m.rewards[:, 0].sum()),
-                    "hits": lambda m: sum(r.hit for r in m.robots),
+                    "hits": lambda m: m.count_hits(),
                     "on_hazard": lambda m: sum(r.cell.risk > 0 for r in m.robots),
                 },
                 agent_reporters={"eaten": "eaten", "hit": "hit", "risk": lambda r: r.cell.risk},
             )
         )
-        self.datacollector.collect(self)  # step 0
-        self.total_eaten = 0.0
-        self.total_hits = 0
 
     def step(self) -> None:
         """Every robot moves and eats; then traits adapt, food regrows, data is taken."""
         self.rewards[...] = 0.0
-        self.robots.shuffle_do("step")
+        self.move_robots()
         if self.learn:
             self.law.update(self.traits, self.rewards)  # eq. (5) with F = E, then eq. (4)
         food = self.grid.food.data
         food[...] = np.minimum(self.capacity, food + self.regrowth * self.capacity)
         self.total_eaten += float(self.rewards[:, 0].sum())
-        self.total_hits += sum(r.hit for r in self.robots)
+        self.total_hits += self.count_hits()
         self.datacollector.collect(self)
         if self.steps >= self.n_steps:
             self.running = False
+
+    def move_robots(self) -> None:
+        """Each robot, in random order, moves to a cell, eats and may be hit."""
+        self.robots.shuffle_do("step")
+
+    def count_hits(self) -> int:
+        """Robots hit by a hazard this step."""
+        return sum(r.hit for r in self.robots)
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary: mean traits, food eaten and hits per robot-step."""

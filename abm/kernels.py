@@ -1,0 +1,109 @@
+"""Compiled helpers for a kernel over a swarm's arrays (:mod:`abm.arrays`), in numba.
+
+They repeat numpy's arithmetic in numpy's order, so that a compiled loop draws what the
+numpy code draws from the same uniforms: :func:`pairwise_sum` is numpy's sum of a 1-D
+array, :func:`boltzmann_index` is ``BoltzmannRule.choose`` given the uniform it would have
+drawn. Call them from your own ``@njit`` function.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy")
+def pairwise_sum(a: np.ndarray) -> float:
+    """sum(a) of a 1-D float array in numpy's own order (its pairwise sum: below 8 terms in
+    order; up to 128 in 8 interleaved partial sums added as ((0+1)+(2+3))+((4+5)+(6+7)),
+    then the rest in order; longer arrays split in two at a multiple of 8)."""
+    n = a.shape[0]
+    if n < 8:
+        s = 0.0
+        for i in range(n):
+            s += a[i]
+        return s
+    if n <= 128:
+        r0, r1, r2, r3 = a[0], a[1], a[2], a[3]
+        r4, r5, r6, r7 = a[4], a[5], a[6], a[7]
+        body = n - n % 8
+        for i in range(8, body, 8):
+            r0 += a[i]
+            r1 += a[i + 1]
+            r2 += a[i + 2]
+            r3 += a[i + 3]
+            r4 += a[i + 4]
+            r5 += a[i + 5]
+            r6 += a[i + 6]
+            r7 += a[i + 7]
+        s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        for i in range(body, n):
+            s += a[i]
+        return s
+    half = n // 2
+    half -= half % 8
+    return pairwise_sum(a[:half]) + pairwise_sum(a[half:])
+
+
+@njit(cache=True, error_model="numpy")
+def boltzmann_index(utilities: np.ndarray, scale: float, uniform: float) -> int:
+    """The action eq. (28) picks for one uniform draw in [0, 1).  # eq. (28)
+
+    P(a_i) = exp(scale U_i) / sum_j exp(scale U_j) with ``scale = ln(k) / T``
+    (``BoltzmannRule(...).scale``), shifted by the maximum, then the inverse CDF at
+    ``uniform * cdf[-1]``: the arithmetic of ``BoltzmannRule.choose``, which draws
+    ``uniform`` as ``rng.random()``. The exponential is the C library's, numpy's may be
+    its own SIMD code: the probabilities can differ in the last bit, which changes the
+    pick only if the uniform falls within that bit of a boundary (about 1e-16 a draw).
+    """
+    m = utilities.shape[0]
+    z = np.empty(m)
+    top = -math.inf
+    for j in range(m):
+        z[j] = utilities[j] * scale
+        top = max(top, z[j])
+    for j in range(m):
+        z[j] = math.exp(z[j] - top)
+    total = pairwise_sum(z)
+    cdf = 0.0
+    for j in range(m):  # the probabilities, then their cumulative sum in place
+        cdf += z[j] / total
+        z[j] = cdf
+    u = uniform * z[m - 1]
+    for j in range(m):
+        if z[j] > u:
+            return j
+    return m - 1
+
+
+@njit(cache=True, error_model="numpy")
+def mean_std(a: np.ndarray) -> tuple[float, float]:
+    """(a.mean(), a.std()) of a 1-D float array, with numpy's bits (std with ddof = 0)."""
+    n = a.shape[0]
+    if n == 0:
+        return math.nan, math.nan
+    mean = pairwise_sum(a) / n
+    d = np.empty(n)
+    for i in range(n):
+        d[i] = (a[i] - mean) * (a[i] - mean)
+    return mean, math.sqrt(pairwise_sum(d) / n)
+
+
+@njit(cache=True, error_model="numpy")
+def reward_drift_update(traits: np.ndarray, rewards: np.ndarray, eta: float) -> None:
+    """gamma += eta E per row, clipped at zero and renormalised, in place.  # eq. (5), (4)
+
+    ``DriftLaw(eta=eta, drift="reward", normalize=True).update(traits, rewards)`` for an
+    ``(N, n)`` array, compiled, with the same bits (a row whose clipped sum is zero becomes
+    uniform, as :func:`abm.traits.normalize_traits` makes it).
+    """
+    n = traits.shape[1]
+    g = np.empty(n)
+    for i in range(traits.shape[0]):
+        for j in range(n):
+            g[j] = max(traits[i, j] + eta * rewards[i, j], 0.0)  # eq. (5), clipped (eq. 4)
+        total = pairwise_sum(g)
+        for j in range(n):
+            traits[i, j] = g[j] / total if total > 0 else 1.0 / n  # eq. (4)
