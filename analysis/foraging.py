@@ -8,15 +8,17 @@ import itertools
 import pandas as pd
 
 from abm.report import Report
-from models.foraging import ForagingModel
+from models.foraging.fast import FastForagingModel
 
 RISKS = (0.0, 0.2, 0.4, 0.8)
 
 
 def run(point: tuple[float, bool, int]) -> dict:
-    """One run's metrics; module-level, so that ``report.map`` can send it to a worker."""
+    """One run's metrics; module-level, so that ``report.map`` can send it to a worker.
+
+    The compiled model: the same run as ``ForagingModel`` with the same seed."""
     risk, learn, seed = point
-    return ForagingModel(risk=risk, learn=learn, rng=seed).run()
+    return FastForagingModel(risk=risk, learn=learn, rng=seed).run()
 
 
 def reproduce(report: Report) -> None:

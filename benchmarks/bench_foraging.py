@@ -1,73 +1,61 @@
-"""The report's foraging section (analysis/foraging.py) on the plain and the fast model.
+"""The report's foraging section (analysis/foraging.py, "50-foraging") on the plain and the
+compiled model, in one process.
 
-Runs the section's points (4 risks x learning on/off x 10 seeds, 200 steps, 30 robots; or
-``--quick``: 3 seeds) one after the other in this process with each model class, in
-alternation (so that both see the same load), and prints the whole batch's seconds, the
-median run, their ratio and whether every run's metrics are identical::
+Runs the section itself (4 risks x learning on/off x 10 seeds of 200 steps, 30 robots; or
+``--quick``: 3 seeds) on a serial Report, once with ``ForagingModel`` (the section before
+this change) and once with ``FastForagingModel`` (the section now), alternating so that
+both see the same load; prints the median seconds of each, their ratio and whether the two
+sections' tables are identical::
 
     .venv/bin/python benchmarks/bench_foraging.py [--quick] [--repeat 3]
-
-Then times ``abm reproduce --only foraging`` as the report runs it (its own pool and
-overheads), unless ``--no-report``.
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import statistics
 import tempfile
 import time
+from unittest import mock
 
-from analysis.foraging import RISKS
+import analysis.foraging
+from abm.report import Report
 from models.foraging import ForagingModel
 from models.foraging.fast import FastForagingModel
 
 
-def batch(cls: type, points: list) -> tuple[float, list[float], list[dict]]:
-    """(total seconds, seconds per run, metrics per run) of the section's runs."""
-    times, results = [], []
-    start = time.perf_counter()
-    for risk, learn, seed in points:
-        t = time.perf_counter()
-        results.append(cls(risk=risk, learn=learn, rng=seed).run())
-        times.append(time.perf_counter() - t)
-    return time.perf_counter() - start, times, results
+def section(cls: type, quick: bool) -> tuple[float, str]:
+    """(seconds, rendered text) of the foraging section run on ``cls``."""
+    with (
+        tempfile.TemporaryDirectory() as out,
+        mock.patch.object(analysis.foraging, "FastForagingModel", cls),
+    ):
+        report = Report(out, quick=quick, progress=False, engine="serial")
+        start = time.perf_counter()
+        analysis.foraging.reproduce(report)
+        return time.perf_counter() - start, report.sections[0].render()
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 seeds instead of 10")
-    parser.add_argument("--repeat", type=int, default=3, help="batches per model (median)")
-    parser.add_argument("--no-report", action="store_true", help="skip abm reproduce")
+    parser.add_argument("--repeat", type=int, default=3, help="sections per model (median)")
     args = parser.parse_args()
-    seeds = range(3 if args.quick else 10)
-    points = list(itertools.product(RISKS, (True, False), seeds))
     FastForagingModel(n_steps=2, rng=0).run()  # compile (or load the cache) first
-    totals: dict[str, list[float]] = {"plain": [], "fast": []}
-    runs: dict[str, list[float]] = {"plain": [], "fast": []}
-    same = True
+    seconds: dict[str, list[float]] = {"plain": [], "fast": []}
+    texts: dict[str, set[str]] = {"plain": set(), "fast": set()}
     for _ in range(args.repeat):
-        out = {}
         for name, cls in (("plain", ForagingModel), ("fast", FastForagingModel)):
-            total, per_run, out[name] = batch(cls, points)
-            totals[name].append(total)
-            runs[name] += per_run
-        same &= out["plain"] == out["fast"]
-    plain, fast = statistics.median(totals["plain"]), statistics.median(totals["fast"])
-    run_p, run_f = statistics.median(runs["plain"]), statistics.median(runs["fast"])
-    print(f"{len(points)} runs, median of {args.repeat} batches, one process:")
-    print(f"  plain ForagingModel     {plain:8.3f} s   (median run {1e3 * run_p:7.2f} ms)")
-    print(f"  fast FastForagingModel  {fast:8.3f} s   (median run {1e3 * run_f:7.2f} ms)")
-    print(f"  ratio plain / fast      {plain / fast:8.1f} x  (runs {run_p / run_f:.1f} x)")
-    print(f"  same metrics in every run: {same}")
-    if not args.no_report:
-        from abm.report import run_reproduce
-
-        with tempfile.TemporaryDirectory() as out:
-            t = time.perf_counter()
-            run_reproduce(out, quick=args.quick, only=["foraging"], progress=False)
-            print(f"  abm reproduce --only foraging: {time.perf_counter() - t:.2f} s")
+            took, text = section(cls, args.quick)
+            seconds[name].append(took)
+            texts[name].add(text)
+    plain, fast = statistics.median(seconds["plain"]), statistics.median(seconds["fast"])
+    runs = 4 * 2 * (3 if args.quick else 10)
+    print(f"foraging section ({runs} runs), serial, median of {args.repeat}, one process:")
+    print(f"  on ForagingModel (before)      {plain:8.3f} s")
+    print(f"  on FastForagingModel (now)     {fast:8.3f} s")
+    print(f"  ratio                          {plain / fast:8.1f} x")
+    print(f"  the same table: {texts['plain'] == texts['fast'] and len(texts['fast']) == 1}")
 
 
 if __name__ == "__main__":
