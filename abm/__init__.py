@@ -3,8 +3,9 @@
 Built on Mesa. Implements the building blocks of Givigi & Schwartz, "Swarm Robot Systems
 Based on the Evolution of Personality Traits": the personality agent, adaptation laws and
 choice rules as objects, standard trait reporters, matrix-game tools, a generic browser
-page (``abm.viz``), and the machinery to run, sweep and report. docs/writing-a-scenario.md
-shows how a scenario composes them.
+page (``abm.viz``), and the machinery to run, sweep and report; for speed, the array layer
+(``SwarmArrays``, ``SwarmRow``, ``ArrayCollector``; compiled helpers in ``abm.kernels``).
+docs/writing-a-scenario.md shows how a scenario composes them, and how to make it fast.
 """
 
 from abm.agent import PersonalityAgent

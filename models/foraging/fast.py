@@ -6,10 +6,12 @@ same seed gives the same run (docs/writing-a-scenario.md, "Make it fast").
 
 from __future__ import annotations
 
-import itertools
+import functools
+import random
 from collections import namedtuple
 
 import numpy as np
+from mesa.discrete_space import OrthogonalMooreGrid
 from numba import njit
 
 from abm import ArrayCollector, PersonalityAgent, SwarmArrays, SwarmRow
@@ -87,6 +89,23 @@ def forage_step(traits, rewards, cell, eaten, hit, food, risk, capacity, neighbo
     report(swarm, world, row, block)
 
 
+@functools.cache
+def moore_offsets() -> tuple[tuple[int, int], ...]:
+    """The offsets of a cell's neighbours in the order of Mesa's ``cell.neighborhood``
+    (the order Mesa connects them in: the keys of ``cell.connections``)."""
+    probe = OrthogonalMooreGrid((3, 3), torus=True, random=random.Random(0))
+    centre = next(c for c in probe.all_cells.cells if c.coordinate == (1, 1))
+    return tuple(centre.connections)
+
+
+def torus_moore_table(width: int, height: int) -> np.ndarray:
+    """Row k: cell k = (i, j) = (k // height, k % height) and its 8 neighbours on the torus,
+    in the order of Mesa's ``cell.neighborhood`` (tested against Mesa's grid)."""
+    offsets = np.array([(0, 0), *moore_offsets()])
+    i, j = np.divmod(np.arange(width * height), height)
+    return (i[:, None] + offsets[:, 0]) % width * height + (j[:, None] + offsets[:, 1]) % height
+
+
 class FastForager(PersonalityAgent):
     """A foraging robot whose state is its row of ``model.swarm`` (it moves in the kernel).
 
@@ -121,23 +140,41 @@ class FastForagingModel(ForagingModel):
     #: The compiled step; ``staticmethod(forage_step.py_func)`` runs the same code in Python.
     kernel = staticmethod(forage_step)
 
-    def make_robots(self, cells: list, start: np.ndarray) -> None:
-        self.cells = self.grid.all_cells.cells
-        d0, d1 = self.grid.dimensions
-        if [c.coordinate for c in self.cells] != list(itertools.product(range(d0), range(d1))):
-            raise RuntimeError("the grid's cells are not in the order of its layers' data")
-        # Cell (i, j) is entry i * d1 + j of the layers' flat data. Its neighbours on the
-        # torus, in the order of cell.neighborhood: Mesa connects them in the order of the
-        # offsets (the keys of cell.connections). Tested against Mesa's neighbourhoods.
-        offsets = np.array([(0, 0), *self.cells[0].connections])
-        i, j = np.divmod(np.arange(d0 * d1), d1)
-        neighbours = (i[:, None] + offsets[:, 0]) % d0 * d1 + (j[:, None] + offsets[:, 1]) % d1
-        flat = self.grid.food.data.reshape(-1), self.grid.risk.data.reshape(-1)  # views
-        self.world = World(*flat, self.capacity.reshape(-1), neighbours)
+    def make_grid(self, width: int, height: int, hazard: np.ndarray) -> None:
+        """The grid as flat arrays; Mesa's grid is built when first asked for (``grid``)."""
+        self.dimensions, self._grid = (width, height), None
+        risk = np.where(hazard, self.risk, 0.0).reshape(-1)
+        capacity = self.capacity.reshape(-1)
+        self.world = World(capacity.copy(), risk, capacity, torus_moore_table(width, height))
+
+    @property
+    def grid(self) -> OrthogonalMooreGrid:
+        """Mesa's grid with the food and risk layers, built on first use (Mesa builds a
+        Python object per cell and per connection: as long as a run of this model); from
+        then on the kernel works on the layers' data."""
+        if self._grid is None:
+            grid = OrthogonalMooreGrid(self.dimensions, torus=True, random=self.random)
+            for name in ("food", "risk"):
+                grid.create_property_layer(name, 0.0)
+                getattr(grid, name).data[...] = getattr(self.world, name).reshape(self.dimensions)
+            self._grid = grid
+            food, risk = grid.food.data.reshape(-1), grid.risk.data.reshape(-1)  # views
+            self.world = self.world._replace(food=food, risk=risk)
+        return self._grid
+
+    @property
+    def cells(self) -> list:
+        """The grid's cells, in the order of the flat arrays (cell k is (k // h, k % h))."""
+        return self.grid.all_cells.cells
+
+    def make_robots(self) -> None:
+        # the draws of the plain model: start cells (only the number of cells counts), traits
+        cells = self.random.choices(range(len(self.world.food)), k=self.n_robots)
+        start = self.rng.random((self.n_robots, len(TRAIT_NAMES)))
         self.params = Params(self.choice.scale, self.bite, self.hit_penalty, self.law.eta,
                              self.regrowth, self.learn)  # fmt: skip
         self.swarm = SwarmArrays(self.n_robots, **COLUMNS)
-        self.swarm.cell[:] = [c.coordinate[0] * d1 + c.coordinate[1] for c in cells]
+        self.swarm.cell[:] = cells
         self.robots = FastForager.create_agents(self, self.n_robots, traits=list(start))
         self.swarm.bind(self.robots)  # rows 0..n-1, traits copied into swarm.traits
         self.traits, self.rewards = self.swarm.traits, self.swarm.rewards
@@ -172,6 +209,3 @@ class FastForagingModel(ForagingModel):
         self.total_hits += int(rows[0, 5])
         if self.steps >= self.n_steps:
             self.running = False
-
-    def count_hits(self) -> int:
-        return int(np.count_nonzero(self.swarm.hit))

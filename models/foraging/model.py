@@ -91,26 +91,29 @@ class ForagingModel(ScenarioModel):
         self.choice = BoltzmannRule(temperature=temperature)  # eq. (28)
         self.law = DriftLaw(eta=eta, drift="reward", normalize=True)  # eq. (5), (4)
 
-        self.grid = OrthogonalMooreGrid((width, height), torus=True, random=self.random)
         x0, y0 = (width - size) // 2, (height - size) // 2
         hazard = np.zeros((width, height), dtype=bool)
         hazard[x0 : x0 + size, y0 : y0 + size] = True
         self.capacity = np.where(hazard, self.rich_food, 1.0)
-        self.grid.create_property_layer("risk", 0.0)
-        self.grid.create_property_layer("food", 0.0)
-        self.grid.risk.data[...] = np.where(hazard, self.risk, 0.0)
-        self.grid.food.data[...] = self.capacity
-
-        cells = self.random.choices(self.grid.all_cells.cells, k=self.n_robots)
-        start = self.rng.random((self.n_robots, len(TRAIT_NAMES)))
-        self.make_robots(cells, start)
+        self.make_grid(width, height, hazard)
+        self.make_robots()
         self.datacollector = self.make_datacollector()
         self.datacollector.collect(self)  # step 0
         self.total_eaten = 0.0
         self.total_hits = 0
 
-    def make_robots(self, cells: list, start: np.ndarray) -> None:
-        """The robots on their start cells, their traits rows of the swarm's trait array."""
+    def make_grid(self, width: int, height: int, hazard: np.ndarray) -> None:
+        """The torus grid, with a risk layer and a food layer (each cell at capacity)."""
+        self.grid = OrthogonalMooreGrid((width, height), torus=True, random=self.random)
+        self.grid.create_property_layer("risk", 0.0)
+        self.grid.create_property_layer("food", 0.0)
+        self.grid.risk.data[...] = np.where(hazard, self.risk, 0.0)
+        self.grid.food.data[...] = self.capacity
+
+    def make_robots(self) -> None:
+        """The robots on random cells with random traits, each a row of the trait array."""
+        cells = self.random.choices(self.grid.all_cells.cells, k=self.n_robots)
+        start = self.rng.random((self.n_robots, len(TRAIT_NAMES)))
         #: The swarm's traits (one row per robot, viewed by each robot) and rewards.
         self.traits = np.empty((self.n_robots, len(TRAIT_NAMES)))
         self.rewards = np.zeros_like(self.traits)
@@ -127,7 +130,7 @@ class ForagingModel(ScenarioModel):
                 array="traits",
                 model_reporters={
                     "food_eaten": lambda m: float(m.rewards[:, 0].sum()),
-                    "hits": lambda m: m.count_hits(),
+                    "hits": lambda m: sum(r.hit for r in m.robots),
                     "on_hazard": lambda m: sum(r.cell.risk > 0 for r in m.robots),
                 },
                 agent_reporters={"eaten": "eaten", "hit": "hit", "risk": lambda r: r.cell.risk},
@@ -137,24 +140,16 @@ class ForagingModel(ScenarioModel):
     def step(self) -> None:
         """Every robot moves and eats; then traits adapt, food regrows, data is taken."""
         self.rewards[...] = 0.0
-        self.move_robots()
+        self.robots.shuffle_do("step")
         if self.learn:
             self.law.update(self.traits, self.rewards)  # eq. (5) with F = E, then eq. (4)
         food = self.grid.food.data
         food[...] = np.minimum(self.capacity, food + self.regrowth * self.capacity)
         self.total_eaten += float(self.rewards[:, 0].sum())
-        self.total_hits += self.count_hits()
+        self.total_hits += sum(r.hit for r in self.robots)
         self.datacollector.collect(self)
         if self.steps >= self.n_steps:
             self.running = False
-
-    def move_robots(self) -> None:
-        """Each robot, in random order, moves to a cell, eats and may be hit."""
-        self.robots.shuffle_do("step")
-
-    def count_hits(self) -> int:
-        """Robots hit by a hazard this step."""
-        return sum(r.hit for r in self.robots)
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary: mean traits, food eaten and hits per robot-step."""

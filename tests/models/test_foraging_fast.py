@@ -57,6 +57,27 @@ def test_same_run_as_the_plain_model(params):
     assert cells == [(r.cell.coordinate, r.boldness) for r in plain[0].robots]
 
 
+def test_the_grid_built_mid_run_takes_over_the_food_and_keeps_the_run():
+    """Mesa's grid is built on first use (the page, a user), with the food as it is; from
+    then on the kernel eats from its layer, and the run stays the plain model's."""
+    plain, fast = ForagingModel(n_steps=30, rng=12), FastForagingModel(n_steps=30, rng=12)
+    for _ in range(10):
+        plain.step()
+        fast.step()
+    assert fast._grid is None
+    np.testing.assert_array_equal(fast.grid.food.data, plain.grid.food.data)
+    plain.run()
+    fast.run()
+    np.testing.assert_array_equal(fast.grid.food.data, plain.grid.food.data)
+    assert fast.world.food.base is fast.grid.food.data  # the kernel works on the layer
+    assert fast.grid.risk.data.sum() == plain.grid.risk.data.sum() > 0
+    assert [r.cell.coordinate for r in fast.robots] == [r.cell.coordinate for r in plain.robots]
+    pd.testing.assert_frame_equal(
+        fast.datacollector.get_agent_vars_dataframe(),
+        plain.datacollector.get_agent_vars_dataframe(),
+    )
+
+
 def test_the_step_in_python_is_the_same_run():
     params = {"rng": 3, "n_steps": 12, "risk": 0.5}
     python = _run(PythonStepModel, **params)
