@@ -120,3 +120,18 @@ def test_batch_run_and_a_fresh_process_see_the_same_run():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert float(out.stdout) == ForagingModel(n_steps=30, rng=9).run()["food_per_robot_step"]
+
+
+def test_command_line_runs_it_by_module_and_class(tmp_path, capsys):
+    from abm.cli import main as abm_main
+
+    outs = {}
+    for name in ("foraging", "models.foraging.fast:FastForagingModel"):
+        out = tmp_path / f"{name.split(':')[-1]}.csv"
+        argv = ["run", name, "--seed", "3", "--param", "n_steps=15", "--out", str(out)]
+        assert abm_main(argv) == 0
+        outs[name] = (pd.read_csv(out), pd.read_csv(out.with_name(out.stem + "_agents.csv")))
+    assert "food_per_robot_step" in capsys.readouterr().out
+    plain, fast = outs.values()
+    pd.testing.assert_frame_equal(fast[0], plain[0])
+    pd.testing.assert_frame_equal(fast[1], plain[1])
