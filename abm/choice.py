@@ -105,8 +105,26 @@ class BoltzmannRule:
         """One action index drawn with the probabilities of eq. (28)."""
         return sample_index(rng, self.probabilities(utilities))
 
-    def choose_many(self, rng: np.random.Generator, utilities: np.ndarray) -> np.ndarray:
-        """One action index per row of ``(N, m)`` utilities (one uniform draw per row)."""
+    def choose_many(
+        self, rng: np.random.Generator, utilities: np.ndarray, *, where: np.ndarray | None = None
+    ) -> np.ndarray:
+        """One action index per row of ``(N, m)`` utilities (one uniform draw per row, in
+        row order: the draws of N calls of :meth:`choose`).
+
+        ``where`` (bool per row) limits the choice to those rows: only they draw, the
+        others get -1 (e.g. the agents still active in a swarm's arrays).
+        """
+        utilities = np.asarray(utilities, dtype=float)
+        if where is not None:
+            where = np.asarray(where, dtype=bool)
+            if where.shape != utilities.shape[:1]:
+                raise ValueError(
+                    f"where must have one flag per row ({utilities.shape[0]}); "
+                    f"got shape {where.shape}"
+                )
+            out = np.full(utilities.shape[0], -1, dtype=np.int64)
+            out[where] = self.choose_many(rng, utilities[where])
+            return out
         cdf = np.cumsum(self.probabilities(utilities), axis=-1)
         u = rng.random(cdf.shape[0]) * cdf[:, -1]
         idx = (cdf <= u[:, None]).sum(axis=-1)

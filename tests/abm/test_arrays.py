@@ -107,3 +107,16 @@ def test_reward_drift_update_is_the_drift_law_to_the_bit():
         law.update(expected, rewards)  # eq. (5) with F = E, eq. (4)
         reward_drift_update(traits, rewards, 0.07)
         np.testing.assert_array_equal(traits, expected)
+
+
+def test_choose_many_over_a_masked_population_draws_only_for_its_rows():
+    rule = BoltzmannRule(temperature=0.7)
+    utilities = np.random.default_rng(4).normal(size=(6, 5))
+    active = np.array([True, False, True, True, False, True])
+    picks = rule.choose_many(np.random.default_rng(9), utilities, where=active)
+    one_by_one = np.random.default_rng(9)  # the same draws, row by row, active rows only
+    rows = zip(utilities, active, strict=True)
+    expected = [rule.choose(one_by_one, u) if a else -1 for u, a in rows]
+    assert picks.tolist() == expected
+    with pytest.raises(ValueError, match=r"one flag per row \(6\); got shape \(5,\)"):
+        rule.choose_many(np.random.default_rng(0), utilities, where=active[:5])
