@@ -48,8 +48,21 @@ class SwarmArrays:
             width, dtype = spec if isinstance(spec, tuple) and len(spec) == 2 else (spec, float)
             shape = (self.n,) if width in (0, ()) else (self.n, check_int(name, width, low=1))
             self._arrays[name] = np.zeros(shape, dtype=dtype)
-        #: The arrays as one named tuple (same objects): a numba kernel's single argument.
+        self._tuple()
+
+    def _tuple(self) -> None:
+        #: The arrays as one named tuple (the same objects, in column order): unpack it into
+        #: a kernel's arguments (``kernel(*swarm.arrays, ...)``).
         self.arrays = namedtuple("Arrays", self._arrays)(**self._arrays)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["arrays"]  # a class made here does not pickle; rebuilt on loading
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._tuple()
 
     @property
     def names(self) -> tuple[str, ...]:

@@ -191,10 +191,12 @@ class FastForagingModel(ForagingModel):
                 "risk": "float",
             },
             agent_ids=[r.unique_id for r in self.robots],
-            fill=lambda row, block: report(
-                Arrays(*self.swarm.arrays), World(*self.world), row, block
-            ),
+            fill=self.fill,
         )
+
+    def fill(self, row: np.ndarray, block: np.ndarray) -> None:
+        """A collection outside the step (step 0): the kernel's :func:`report`."""
+        report(Arrays(*self.swarm.arrays), World(*self.world), row, block)
 
     def step(self) -> None:
         """Every robot moves and eats; then traits adapt, food regrows, data is taken."""

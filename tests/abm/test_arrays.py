@@ -120,3 +120,13 @@ def test_choose_many_over_a_masked_population_draws_only_for_its_rows():
     assert picks.tolist() == expected
     with pytest.raises(ValueError, match=r"one flag per row \(6\); got shape \(5,\)"):
         rule.choose_many(np.random.default_rng(0), utilities, where=active[:5])
+
+
+def test_a_swarm_pickles_with_its_arrays():
+    import pickle
+
+    swarm = SwarmArrays(3, traits=2, hit=(0, bool))
+    swarm.traits[1] = (0.2, 0.8)
+    copy = pickle.loads(pickle.dumps(swarm))
+    np.testing.assert_array_equal(copy.traits, swarm.traits)
+    assert copy.arrays.traits is copy.traits and copy.arrays._fields == ("traits", "hit")
