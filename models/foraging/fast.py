@@ -130,7 +130,8 @@ class FastForagingModel(ForagingModel):
     """:class:`ForagingModel` with its step compiled: the same run, many times faster.
 
     The robots' state is one :class:`~abm.SwarmArrays` (``model.swarm``), the grid's food
-    and risk are the property layers' data seen as flat arrays (``model.world``). A step
+    and risk are flat arrays (``model.world``: the property layers' data, once Mesa's grid
+    is built on first use of ``model.grid``). A step
     shuffles the robots with ``model.random`` and draws two uniforms per robot with
     ``model.rng`` (what the plain robots draw, in their order) and hands them to
     :func:`forage_step`, which also writes the step's row of the :class:`~abm.ArrayCollector`
