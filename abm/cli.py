@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import errno
 import os
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -581,13 +582,11 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def scenario_app(name: str) -> Path:
-    """The SolaraViz page of a scenario: ``app.py`` beside its Model's module, else the
-    framework's generic page (abm/viz.py), written as a one-line app to a temp folder."""
+def scenario_app(name: str) -> Path | None:
+    """The scenario's own SolaraViz page, ``app.py`` beside its Model's module, or None:
+    then ``abm viz`` serves the framework's generic page (abm/viz_page.py) of the model,
+    built in memory by the module ``abm.viz_app`` (no file is written)."""
     import importlib.util
-    import tempfile
-
-    from abm.viz import app_source
 
     package = resolve_model(name).__module__.rpartition(".")[0]
     spec = importlib.util.find_spec(package) if package else None
@@ -596,15 +595,16 @@ def scenario_app(name: str) -> Path:
         app = Path(folder) / "app.py"
         if app.is_file():
             return app
-    safe = "".join(c if c.isalnum() else "_" for c in name)
-    app = Path(tempfile.gettempdir()) / "abm-viz" / f"{safe}_app.py"
-    app.parent.mkdir(parents=True, exist_ok=True)
-    app.write_text(app_source(name))
-    return app
+    return None
 
 
-def viz_command(app: Path, host: str, port: int) -> list[str]:
-    """The ``solara run`` command line that serves ``app`` on ``host:port``."""
+#: The module ``solara run`` serves for a scenario without an app.py (abm/viz_app.py).
+GENERIC_APP = "abm.viz_app"
+
+
+def viz_command(app: Path | str, host: str, port: int) -> list[str]:
+    """The ``solara run`` command line that serves ``app`` (a file or a module) on
+    ``host:port``."""
     return [
         *(sys.executable, "-m", "solara", "run", str(app)),
         *("--host", host, "--port", str(port), "--no-open", "--production"),
@@ -660,18 +660,21 @@ def check_address(host: str, port: int) -> None:
 def cmd_viz(args: argparse.Namespace) -> int:
     import importlib.util
 
-    from abm.viz import exposure_warning
+    from abm.viz import SCENARIO_VARIABLE, exposure_warning
 
     check_address(args.host, args.port)
     if warning := exposure_warning(args.host):
         print(warning, file=sys.stderr)
-    app = scenario_app(args.scenario)
+    app = scenario_app(args.scenario)  # a bad name: one line, before any address is printed
     for module, package in (("solara", "solara"), ("solara_assets", "solara-assets")):
         if importlib.util.find_spec(module) is None:
             raise UsageError(f"abm viz needs {package}: pip install -e '.[viz]'")
-    cmd, env = viz_command(app, args.host, args.port), viz_environment()
+    cmd, env = viz_command(app or GENERIC_APP, args.host, args.port), viz_environment()
+    if app is None:  # the server resolves the name as here (from the same folder)
+        env[SCENARIO_VARIABLE] = args.scenario
     if args.dry_run:
-        print(" ".join(cmd))
+        setting = f"{SCENARIO_VARIABLE}={shlex.quote(args.scenario)} " if app is None else ""
+        print(setting + " ".join(cmd))
         return 0
     print(f"abm viz: {args.scenario} at http://{args.host}:{args.port}/ (Ctrl+C stops)")
     sys.stdout.flush()

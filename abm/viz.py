@@ -1,8 +1,11 @@
-"""The generic browser page of any scenario: SolaraViz built from the model itself.
+"""The generic browser page of any scenario, and the settings of its server.
 
-``abm viz <scenario>`` serves it when the scenario ships no ``app.py``. The sidebar comes
-from the model's ``__init__`` signature: a slider per number, a checkbox per bool, a
-choice per string, with their ranges taken from (in this order)
+``abm viz <scenario>`` serves a scenario's own ``app.py`` when it ships one, else the page
+:mod:`abm.viz_page` builds from the model itself (in memory: nothing is written to disk),
+for a registered name or a ``package.module:Class`` alike. This module holds what needs no
+browser libraries: the sidebar's inputs read from the model. From ``__init__``'s signature
+come a slider per number, a checkbox per bool, a choice per string, with their ranges taken
+from (in this order)
 
 1. the model's ``parameter_ranges`` class attribute (the public way to declare them):
    ``{"risk": (0.0, 1.0, 0.05), "n_robots": (1, 200), "rule": ["all", "pairs"]}``,
@@ -11,9 +14,8 @@ choice per string, with their ranges taken from (in this order)
    for an out-of-range value names the interval or the choices;
 3. the default alone (a slider from 0 to twice the default).
 
-The page shows a plot of ``mean_<trait>`` for every trait (the standard reporters of
-:mod:`abm.reporters`), the model's Mesa space if it has one (``model.grid`` or
-``model.space``: agents coloured by their dominant trait), and a one-line summary.
+Each input is labelled with its words ("N robots") and explained by its sentence of the
+docstring's ``Args:`` section (:func:`parameter_help`); the seed is an integer input.
 
 The server's settings live here too: how long a closed tab's model is kept
 (:data:`CULL_TIMEOUT`) and the warning for an address other machines can reach
@@ -30,7 +32,6 @@ import re
 import socket
 from typing import Any
 
-from abm.agent import PersonalityAgent
 from abm.scenarios import model_parameters
 
 #: How long the server keeps a browser tab's session (its model, its kernel) after the tab's
@@ -53,8 +54,15 @@ GRID_CSS = """
 .vue-grid-item img { max-width: 100%; max-height: 100%; width: auto; height: auto; }
 """
 
-#: The sidebar's seed slider.
-SEED = {"type": "SliderInt", "value": 42, "min": 0, "max": 999, "step": 1, "label": "Seed"}
+#: The environment variable naming the scenario of the generic page (abm/viz_app.py).
+SCENARIO_VARIABLE = "ABM_VIZ_SCENARIO"
+#: The sidebar's seed: an integer input (as on the scenario pages), 42 when the page opens.
+SEED = {
+    "type": "InputInt",
+    "value": 42,
+    "label": "Seed",
+    "help": "the model's rng: the same seed gives the same run",
+}
 _INTERVAL = re.compile(
     r"must be (?:an integer )?in ([\[(])(-inf|[-+.\deE]+), (inf|[-+.\deE]+)([\])])"
 )
@@ -70,6 +78,7 @@ def parameter_inputs(model_cls: type) -> dict[str, dict[str, Any]]:
     uses the model's default).
     """
     declared = dict(getattr(model_cls, "parameter_ranges", {}) or {})
+    helps = parameter_help(model_cls)
     out: dict[str, dict[str, Any]] = {"rng": dict(SEED)}
     for name, default in model_parameters(model_cls).items():
         if name in ("rng", "seed") or default is inspect.Parameter.empty:
@@ -79,6 +88,8 @@ def parameter_inputs(model_cls: type) -> dict[str, dict[str, Any]]:
             spec = probe_range(model_cls, name, default)
         widget = _widget(name, default, spec)
         if widget is not None:
+            if helps.get(name):
+                widget["help"] = helps[name]
             out[name] = widget
     return out
 
@@ -129,7 +140,7 @@ def probe_range(model_cls: type, name: str, default: Any) -> tuple | list | None
 
 
 def _widget(name: str, default: Any, spec: Any) -> dict[str, Any] | None:
-    label = name.replace("_", " ")
+    label = label_of(name)
     if isinstance(default, bool):
         return {"type": "Checkbox", "value": default, "label": label}
     if isinstance(spec, list):
@@ -156,136 +167,85 @@ def _slider_bounds(default: float, spec: Any, is_int: bool) -> tuple[float, floa
     return float(low), float(high), float(step or (high - low) / 100)
 
 
-def trait_names_of(model: Any) -> list[str]:
-    """Every trait name of the model's PersonalityAgents, in first-seen order."""
-    names: dict[str, None] = {}
-    for agent in model.agents:
-        if isinstance(agent, PersonalityAgent):
-            names.update(dict.fromkeys(agent.trait_names))
-    return list(names)
+def parameter_help(model_cls: type) -> dict[str, str]:
+    """Each parameter's sentence from the model's docstring: the ``Args:`` section (Google
+    style, ``name: text``, ``a, b: text`` for several) or the ``Parameters`` section (NumPy
+    style, ``name : type`` then the indented text), of ``__init__`` or else of the class."""
+    out: dict[str, str] = {}
+    for doc in (model_cls.__doc__, model_cls.__init__.__doc__):  # their own, not inherited
+        if doc:
+            doc = inspect.cleandoc(doc)
+            out.update(_google_args(doc) or _numpy_parameters(doc))
+    known = model_parameters(model_cls)  # not those of a base class's __init__ (mesa.Model)
+    return {name: text for name, text in out.items() if name in known}
 
 
-def model_space(model: Any) -> Any:
-    """The model's Mesa space (``model.grid`` or ``model.space``), or None."""
-    return getattr(model, "grid", None) or getattr(model, "space", None)
+def _google_args(doc: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    lines = doc.splitlines()
+    try:
+        start = next(i for i, line in enumerate(lines) if line.strip() in ("Args:", "Arguments:"))
+    except StopIteration:
+        return out
+    indent, names = None, []
+    for line in lines[start + 1 :]:
+        if not line.strip():
+            continue
+        width = len(line) - len(line.lstrip())
+        if indent is None:
+            indent = width
+        if width < indent or (width == 0 and line.rstrip().endswith(":")):
+            break  # the next section
+        if width == indent:
+            head, sep, text = line.strip().partition(":")
+            head = re.sub(r"\s*\(.*\)$", "", head)  # "name (int)": the type in brackets
+            if not sep:
+                break
+            names = [n.strip() for n in head.split(",") if n.strip().isidentifier()]
+            for name in names:
+                out[name] = text.strip()
+        else:  # a continuation line of the last entry
+            for name in names:
+                out[name] = f"{out[name]} {line.strip()}".strip()
+    return out
 
 
-def scenario_page(model_cls: type | str, *, name: str | None = None):
-    """A Solara ``Page`` component: SolaraViz for ``model_cls`` (a class or scenario name).
-
-    One model per browser session, built with ``rng=42``; the sidebar's values apply on
-    Reset, as on every SolaraViz page.
-    """
-    import solara
-    from matplotlib import colormaps
-    from matplotlib.figure import Figure
-    from mesa.visualization import SolaraViz
-
-    import abm.page  # noqa: F401 - imported for stay_offline(): no calls home in a notebook
-
-    if isinstance(model_cls, str):
-        from abm.scenarios import load_scenario
-
-        name = name or model_cls
-        model_cls = load_scenario(model_cls)
-    title = name or model_cls.__name__
-    params = parameter_inputs(model_cls)
-    palette = colormaps["tab10"]
-
-    def colours(traits: list[str]) -> dict[str, Any]:
-        return {t: palette(i % 10) for i, t in enumerate(traits)}
-
-    def TraitMeans(model):
-        """mean_<trait> over time, from the model's DataCollector."""
-        traits = trait_names_of(model)
-        frame = model.datacollector.get_model_vars_dataframe()
-        fig = Figure(figsize=(6, 3.4), layout="constrained")
-        ax = fig.subplots()
-        for trait, colour in colours(traits).items():
-            if f"mean_{trait}" in frame:
-                ax.plot(frame.index, frame[f"mean_{trait}"], color=colour, label=trait)
-        ax.set(xlabel="collected step", ylabel="mean trait", title="trait means")
-        if ax.lines:
-            ax.legend(fontsize=8)
-        return solara.FigureMatplotlib(fig, format="png")
-
-    def SpaceView(model):
-        """Agents in the model's space, coloured by their dominant trait."""
-        fig = Figure(figsize=(5.6, 4.2), layout="constrained")
-        ax = fig.subplots()
-        _frame_space(ax, model_space(model))
-        palette_of = colours(trait_names_of(model))
-        points: dict[str, list] = {t: [] for t in palette_of}
-        for agent in model.agents:
-            if not isinstance(agent, PersonalityAgent):
-                continue
-            where = _where(agent)
-            if where is not None:
-                points[agent.dominant_trait].append(where)
-        for trait, xy in points.items():
-            if xy:
-                xs, ys = zip(*xy, strict=True)
-                ax.scatter(xs, ys, s=30, color=palette_of[trait], label=f"{trait} dominant")
-        ax.set_aspect("equal")
-        ax.set_title("agents by dominant trait", fontsize=10)
-        if any(points.values()):  # beside the space: inside it, it hid agents
-            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
-        return solara.FigureMatplotlib(fig, format="png")
-
-    def Summary(model):
-        traits = trait_names_of(model)
-        means = {t: [a.trait(t) for a in model.agents if _has(a, t)] for t in traits}
-        line = ", ".join(f"mean {t} {sum(v) / len(v):.3f}" for t, v in means.items() if v)
-        with solara.Column(classes=["abm-summary"], gap="4px") as summary:
-            solara.Text(f"Step {model.steps}: {len(model.agents)} agents")
-            solara.Text(line or "no personality agents")
-        return summary
-
-    @solara.component
-    def Page():
-        model = solara.use_memo(lambda: model_cls(rng=42), dependencies=[])
-        components: list[Any] = []
-        if model_space(model) is not None:
-            components.append(SpaceView)
-        components += [TraitMeans, Summary]
-        solara.Style(GRID_CSS)
-        return SolaraViz(model, components=components, model_params=params, name=title)
-
-    return Page
+def _numpy_parameters(doc: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    lines = doc.splitlines()
+    titles = {i - 1 for i, line in enumerate(lines) if line.strip() and set(line.strip()) == {"-"}}
+    starts = [i for i in titles if lines[i].strip() == "Parameters"]
+    if not starts:
+        return out
+    names: list[str] = []
+    for i in range(starts[0] + 2, len(lines)):
+        line = lines[i]
+        if i in titles:
+            break  # the next section
+        if not line.strip():
+            continue
+        if not line.startswith((" ", "\t")):
+            head = line.partition(":")[0]
+            names = [n.strip() for n in head.split(",") if n.strip().isidentifier()]
+            out.update(dict.fromkeys(names, ""))
+        else:
+            for name in names:
+                out[name] = f"{out[name]} {line.strip()}".strip()
+    return out
 
 
-def _frame_space(ax: Any, space: Any) -> None:
-    """Axis limits covering the whole space: a grid's cells, a continuous space's box."""
-    dims = getattr(space, "dimensions", None)
-    if isinstance(dims, tuple | list) and len(dims) >= 2:
-        ax.set(xlim=(-0.5, dims[0] - 0.5), ylim=(-0.5, dims[1] - 0.5))
-    elif hasattr(space, "x_min"):
-        ax.set(xlim=(space.x_min, space.x_max), ylim=(space.y_min, space.y_max))
+def label_of(name: str) -> str:
+    """A parameter's label: its words, the first capitalised (``n_robots`` -> "N robots")."""
+    words = name.replace("_", " ").strip()
+    return words[:1].upper() + words[1:]
 
 
-def _has(agent: Any, trait: str) -> bool:
-    return isinstance(agent, PersonalityAgent) and trait in agent.trait_names
+def scenario_page(model_cls: type | str, **options: Any):
+    """The generic page of ``model_cls``: see :func:`abm.viz_page.scenario_page` (imported
+    on demand: it needs solara and matplotlib, the ``viz`` extra)."""
+    from abm.viz_page import scenario_page as page
 
-
-def _where(agent: Any) -> tuple[float, float] | None:
-    """An agent's (x, y): its cell's coordinate on a grid, its position in a continuous space."""
-    cell = getattr(agent, "cell", None)
-    if cell is not None:
-        x, y = cell.coordinate[:2]
-        return float(x), float(y)
-    position = getattr(agent, "position", None)
-    if position is not None and len(position) >= 2:
-        return float(position[0]), float(position[1])
-    return None
-
-
-def app_source(scenario: str) -> str:
-    """The text of a one-line Solara app serving the generic page of ``scenario``."""
-    return (
-        f'"""Generic abm viz page of {scenario!r} (written by `abm viz`)."""\n\n'
-        "from abm.viz import scenario_page\n\n"
-        f"Page = scenario_page({scenario!r})\n"
-    )
+    return page(model_cls, **options)
 
 
 def server_settings(environ: dict[str, str]) -> dict[str, str]:

@@ -1,51 +1,64 @@
-"""The generic `abm viz` page (abm/viz.py) for a scenario without app.py, in a real browser.
+"""The generic `abm viz` page (abm/viz.py, abm/viz_page.py) for a scenario without app.py:
+its inputs, its figures on every kind of Mesa space, the page in Solara's test renderer,
+and in a real browser on three scenarios written as a user would (tests/viz/
+user_scenarios.py, registered nowhere, served as ``user_scenarios:Class``).
 
 Reuses the server and browser fixtures of test_apps.py.
 """
 
 from __future__ import annotations
 
-from browser import (
-    READ_COUNTER,
-    click_step,
-    counter,
-)
+import os
+import re
+from pathlib import Path
+
+import ipyvuetify as v
+import numpy as np
+import pytest
+import solara
+from browser import READ_COUNTER, abm_viz, click_step, counter, free_port, serve, wait_for_counter
 from test_apps import (
     RENDER_TIMEOUT,
     STEP_TIMEOUT,
     VIEWPORTS,
     _plots,
     _summary,
+    _watch,
     browser,
     check_nothing_covers_a_figure,
-    opened_page,
 )
+from user_scenarios import ContinuousDrifters, CooperationNote, GridForagers, NetworkDilemma
 
-from abm.cli import scenario_app
-from abm.viz import parameter_inputs, probe_range, scenario_page
+from abm.cli import main, scenario_app
+from abm.viz import parameter_help, parameter_inputs, probe_range
+from abm.viz_page import SpaceFigure, page_reporters, scenario_page, trait_names_of
 from models.foraging import ForagingModel
 from models.leaving_room import LeavingRoomModel
 from models.zero_sum import ZeroSumGameModel
 
 __all__ = ["browser"]  # the fixture, imported for pytest
+HERE = Path(__file__).resolve().parent
 
 
 def test_sidebar_comes_from_declared_ranges_then_validation_then_defaults():
     inputs = parameter_inputs(ForagingModel)
-    assert inputs["rng"]["type"] == "SliderInt"
-    # declared in ForagingModel.parameter_ranges
+    assert inputs["rng"]["type"] == "InputInt" and inputs["rng"]["label"] == "Seed"
+    # declared in ForagingModel.parameter_ranges; the help is the docstring's Args line
     assert inputs["risk"] == {
         "type": "SliderFloat",
         "value": 0.2,
         "min": 0.0,
         "max": 1.0,
         "step": 0.05,
-        "label": "risk",
+        "label": "Risk",
+        "help": "probability that a robot on a hazard cell is hit, per step.",
     }
     # read from validation: check_int("width", low=3) -> [3, inf], capped at twice the default
     assert (inputs["width"]["min"], inputs["width"]["max"]) == (3, 40)
+    assert inputs["width"]["help"] == "grid size in cells, 3 to MAX_SIDE."  # "width, height:"
+    assert inputs["n_robots"]["label"] == "N robots"
     assert inputs["regrowth"]["min"] == 0.0 and inputs["regrowth"]["max"] == 1.0
-    assert inputs["learn"] == {"type": "Checkbox", "value": True, "label": "learn"}
+    assert inputs["learn"]["type"] == "Checkbox" and inputs["learn"]["value"] is True
     room = parameter_inputs(LeavingRoomModel)
     assert room["conflict"]["values"] == ["all", "colliding", "pairs"]
     assert "initial_traits" not in room and "payoff_x" not in room  # arrays: model default
@@ -58,44 +71,189 @@ def test_sidebar_comes_from_declared_ranges_then_validation_then_defaults():
                 assert spec["min"] <= spec["value"] <= spec["max"], name
 
 
+def test_help_comes_from_google_and_numpy_docstrings():
+    assert parameter_help(GridForagers) == {
+        "width": "grid width in cells, 3 to 50.",
+        "n_agents": "number of grazers.",
+        "regrow": "grass regrown per cell and step, in [0, 1].",
+        "hexagonal": "a hexagonal grid instead of a square one.",
+    }
+    assert parameter_help(ContinuousDrifters) == {
+        "n_agents": "number of drifters, 1 to 300.",
+        "spread": "how far apart the traits start, in [0, 1].",
+        "n_steps": "steps before the model stops.",
+    }
+    assert parameter_inputs(NetworkDilemma)["stubborn"]["max"] == 1.0  # from validation
+
+
 def test_probe_reads_the_validation_message():
     assert probe_range(ForagingModel, "risk", 0.2) == (0.0, 1.0, 0.01)
     assert probe_range(ZeroSumGameModel, "update_order", "paper") == ["paper", "beliefs-first"]
     assert probe_range(ForagingModel, "learn", True) is None
 
 
-def test_viz_falls_back_to_the_generic_page():
-    app = scenario_app("foraging")
-    assert app.name == "foraging_app.py"
-    assert "scenario_page('foraging')" in app.read_text()
-    assert scenario_app("zero-sum").parent.name == "zero_sum"  # an app.py still wins
-    assert callable(scenario_page(ForagingModel))
+def test_an_app_beside_the_model_wins_else_the_generic_page_is_served_from_memory():
+    assert scenario_app("zero-sum").parent.name == "zero_sum"
+    assert scenario_app("foraging") is None
+    assert scenario_app("user_scenarios:GridForagers") is None
 
 
-def test_generic_page_steps_and_resets_in_a_real_browser(browser, tmp_path):
-    with opened_page(browser, "foraging", tmp_path, "foraging-last.png") as (page, problems):
-        assert counter(page) == 0
-        page.locator(".abm-summary").wait_for(timeout=RENDER_TIMEOUT)
-        page.wait_for_function("document.images.length >= 2", timeout=RENDER_TIMEOUT)
-        assert page.get_by_text("risk").count() >= 1  # a sidebar slider
-        plots0, summary0 = _plots(page), _summary(page)
-        click_step(page, STEP_TIMEOUT)
-        assert counter(page) >= 1
-        page.wait_for_function(
-            "old => [...document.images].map(e => e.src).join() !== old",
-            arg=",".join(plots0),
-            timeout=STEP_TIMEOUT,
-        )
-        page.wait_for_function(
-            "old => document.querySelector('.abm-summary').innerText !== old",
-            arg=summary0,
-            timeout=STEP_TIMEOUT,
-        )
-        page.screenshot(path=tmp_path / "foraging.png", full_page=True)
-        for viewport in VIEWPORTS:  # no banner, no grid cell over a figure
-            page.set_viewport_size(viewport)
-            page.wait_for_timeout(300)
-            check_nothing_covers_a_figure(page)
-        page.get_by_role("button", name="Reset").click()
-        page.wait_for_function(f"() => ({READ_COUNTER})() === 0", timeout=STEP_TIMEOUT)
+def test_viz_writes_and_follows_no_file_in_the_shared_temp_folder(tmp_path, monkeypatch, capsys):
+    """The old generic page was written to $TMPDIR/abm-viz/<name>_app.py, through any symlink
+    another user had put there. Now nothing is written: a planted link stays untouched."""
+    import tempfile
+
+    shared = tmp_path / "shared-tmp"
+    (shared / "abm-viz").mkdir(parents=True)
+    victim = tmp_path / "victim.txt"
+    victim.write_text("mine")
+    (shared / "abm-viz" / "foraging_app.py").symlink_to(victim)
+    monkeypatch.setattr(tempfile, "tempdir", str(shared))
+    monkeypatch.setenv("TMPDIR", str(shared))
+    before = sorted(p.name for p in shared.rglob("*"))
+    for scenario in ("foraging", "user_scenarios:NetworkDilemma"):
+        assert main(["viz", scenario, "--port", str(free_port()), "--dry-run"]) == 0
+        out = capsys.readouterr().out
+        assert f"ABM_VIZ_SCENARIO={scenario} " in out and "solara run abm.viz_app" in out
+    assert victim.read_text() == "mine"
+    assert sorted(p.name for p in shared.rglob("*")) == before
+
+
+def test_a_bad_module_class_is_one_line_before_any_address(capsys):
+    assert main(["viz", "user_scenarios:NoSuchModel", "--port", str(free_port())]) == 2
+    out, err = capsys.readouterr()
+    assert "http" not in out and err.count("\n") == 1 and "NoSuchModel" in err
+
+
+def test_reporters_are_the_models_own_or_those_the_class_names():
+    grid = GridForagers(rng=1)
+    assert page_reporters(grid) == ["grass_left", "eaten"]  # mean_/std_<trait> shown apart
+    assert page_reporters(ContinuousDrifters(rng=1)) == ["spread_x"]  # page_reporters
+
+
+@pytest.mark.parametrize(
+    ("model", "points"),
+    [
+        (GridForagers(rng=3), 25),
+        (GridForagers(rng=3, hexagonal=True), 25),
+        (ContinuousDrifters(rng=3), 40),
+        (NetworkDilemma(rng=3), None),  # some agents have no traits
+    ],
+    ids=["grid", "hex", "continuous", "network"],
+)
+def test_the_space_is_drawn_without_touching_the_run(model, points):
+    state = (model.rng.bit_generator.state, model.random.getstate())
+    view = SpaceFigure(model, trait_names_of(model))
+    first = view.png(model)
+    assert first.startswith(b"\x89PNG")
+    assert (model.rng.bit_generator.state, model.random.getstate()) == state
+    dots = len(view.dots.get_offsets())
+    if points is not None:
+        assert dots == points and len(view.others.get_offsets()) == 0
+    else:  # a network: traits agents as dots, the others as crosses, one per node
+        assert dots + len(view.others.get_offsets()) == 60 and len(view.others.get_offsets())
+    if view.layer is not None:
+        assert view.layer[0] == "grass"  # the scenario's layer, not Mesa's "empty"
+    model.step()
+    if points is not None:  # the agents moved (the network's stay on their nodes)
+        assert view.png(model) != first
+
+
+def test_a_network_is_drawn_at_the_models_layout_else_a_seeded_one():
+    model = NetworkDilemma(rng=5)
+    view = SpaceFigure(model, trait_names_of(model))
+    agent = next(iter(model.agents))
+    assert np.allclose(view.where(agent), model.layout[agent.cell.coordinate])
+    del model.layout
+    again = [SpaceFigure(model, trait_names_of(model)).where(agent) for _ in range(2)]
+    assert again[0] == again[1] and not np.allclose(again[0], view.where(agent))
+
+
+def _texts(rc) -> str:
+    return " ".join(str(w.children) for w in rc.find(v.Html).widgets)
+
+
+def test_the_page_has_the_scenario_pages_parts(monkeypatch):
+    """In Solara's test renderer: values in the labels, help, the Reset note, an integer
+    step counter, the class's component and the page's own, the finished state."""
+    extra = []
+
+    def Note(model):
+        extra.append(model.steps)
+        return solara.Text(f"my note at {model.steps}")
+
+    Page = scenario_page("user_scenarios:ContinuousDrifters", components=[Note])
+    _, rc = solara.render(Page(), handle_error=False)
+    rc.find(v.Slider, label="N agents: 40").assert_single()
+    rc.find(v.TextField, label="Seed").assert_single()
+    texts = _texts(rc)
+    assert "Changes apply on Reset." in texts and "number of drifters, 1 to 300." in texts
+    assert "Step: 0" in texts and "my note at 0" in texts and "Latest: spread_x" in texts
+    for expected in (1, 2, 3):
+        rc.find(v.Btn, children=["Step"]).widget.click()
+        assert f"Step: {expected}" in _texts(rc)
+    assert "Finished at step 3" in _texts(rc)
+    assert rc.find(v.Btn, children=["Step"]).widget.disabled
+    rc.find(v.Btn, children=["Reset"]).widget.click()
+    assert "Step: 0" in _texts(rc) and "Finished" not in _texts(rc)
+    network = scenario_page(NetworkDilemma)
+    _, rc = solara.render(network(), handle_error=False)
+    assert "Cooperating now" in _texts(rc)  # page_components
+    assert NetworkDilemma.page_components == [CooperationNote]
+
+
+#: Per scenario: a sidebar label with its value, a help text, the images of the page
+#: (summary has none: space, traits, reporters, and nothing more).
+BROWSER_CASES = {
+    "user_scenarios:GridForagers": ("Width: 12", "grid width in cells", 3),
+    "user_scenarios:ContinuousDrifters": ("Spread: 0.5", "how far apart", 3),
+    "user_scenarios:NetworkDilemma": ("N nodes: 60", "share of citizens", 3),
+}
+
+
+@pytest.mark.parametrize("scenario", list(BROWSER_CASES))
+def test_generic_page_of_a_user_scenario_steps_in_a_real_browser(browser, scenario, tmp_path):
+    label, helptext, images = BROWSER_CASES[scenario]
+    port = free_port()
+    env = {"PYTHONPATH": os.pathsep.join(filter(None, (str(HERE), os.environ.get("PYTHONPATH"))))}
+    with serve(abm_viz(scenario, port), port, tmp_path / "server.log", env=env) as url:
+        page = browser.new_page(viewport=VIEWPORTS[0])
+        problems = _watch(page, url)
+        try:
+            page.goto(url)
+            wait_for_counter(page, RENDER_TIMEOUT)
+            page.wait_for_function(f"document.images.length >= {images}", timeout=RENDER_TIMEOUT)
+            assert counter(page) == 0
+            page.get_by_text(re.compile(r"^Step: 0$")).wait_for()  # an integer, not "0.0"
+            for shown in (label, helptext, "Changes apply on Reset.", "Latest: "):
+                assert page.get_by_text(shown).count() >= 1, shown
+            assert page.get_by_text(re.compile("^(Time: |Page 0)", re.I)).count() == 0
+            plots0, summary0 = _plots(page), _summary(page)
+            for _ in range(2):
+                click_step(page, STEP_TIMEOUT)
+            assert counter(page) == 2
+            page.wait_for_function(
+                "old => [...document.images].map(e => e.src).join() !== old",
+                arg=",".join(plots0),
+                timeout=STEP_TIMEOUT,
+            )
+            assert _summary(page) != summary0 and len(_plots(page)) == images
+            if scenario.endswith("NetworkDilemma"):
+                assert page.get_by_text("Cooperating now").count() == 1
+            if scenario.endswith("GridForagers"):  # no banner, no cell over a figure
+                for viewport in VIEWPORTS:
+                    page.set_viewport_size(viewport)
+                    page.wait_for_timeout(300)
+                    check_nothing_covers_a_figure(page)
+            if scenario.endswith("ContinuousDrifters"):  # it stops after 3 steps
+                click_step(page, STEP_TIMEOUT)
+                page.get_by_text(re.compile("^Finished at step 3")).wait_for()
+                assert page.get_by_role("button", name="Step").is_disabled()
+            page.get_by_role("button", name="Reset").click()
+            page.wait_for_function(f"() => ({READ_COUNTER})() === 0", timeout=STEP_TIMEOUT)
+        finally:
+            page.screenshot(path=tmp_path / "last.png", full_page=True)
+            page.close()
+    log = (tmp_path / "server.log").read_text()
+    assert "Traceback" not in log, log[-3000:]
     assert not problems, f"console errors or outside requests: {problems}"
