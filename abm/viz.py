@@ -47,13 +47,6 @@ CULL_TIMEOUT_VARIABLE = "SOLARA_KERNEL_CULL_TIMEOUT"
 #: and stays flat with 2 (tests/viz/test_server.py).
 MALLOC_ARENAS = "2"
 
-#: SolaraViz's grid cells have a fixed height (390 px): a figure taller than its cell ran
-#: over the cell under it (the space's tick labels under the summary at 1400x1000). Each
-#: figure shrinks to its cell, keeping its proportions.
-GRID_CSS = """
-.vue-grid-item img { max-width: 100%; max-height: 100%; width: auto; height: auto; }
-"""
-
 #: The environment variable naming the scenario of the generic page (abm/viz_app.py).
 SCENARIO_VARIABLE = "ABM_VIZ_SCENARIO"
 #: The sidebar's seed: an integer input (as on the scenario pages), 42 when the page opens.

@@ -25,16 +25,32 @@ from typing import Any
 
 import numpy as np
 from matplotlib import colormaps
-from matplotlib.collections import LineCollection
+from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from abm.agent import PersonalityAgent
-from abm.page import LiveFigure, ScenarioPage, figure, grown, image, integer_axis, summary
+from abm.page import (
+    LiveFigure,
+    ScenarioPage,
+    figure,
+    grown,
+    image,
+    integer_axis,
+    read_while_playing,
+    summary,
+)
 from abm.viz import SEED, parameter_inputs
 
 #: The trait colours (a trait keeps its colour in every figure).
 PALETTE = colormaps["tab10"]
+#: A property layer's colours: the light half of grey, so the trait colours stay readable.
+LAYER_COLOURS = ListedColormap(colormaps["Greys"](np.linspace(0.0, 0.55, 256)), name="layer")
+#: A hexagonal cell's corners around its centre (Mesa's HexGrid: pointy top, size 1).
+HEXAGON = np.array(
+    [(math.sqrt(3) / 2 * math.cos(a), math.sin(a)) for a in np.pi / 6 + np.arange(6) * np.pi / 3]
+)
 #: At most this many reporters are plotted (name the others out with ``page_reporters``).
 MAX_REPORTERS = 12
 
@@ -245,18 +261,19 @@ class SpaceFigure:
 
     def _draw_layer(self, fig: Figure, ax: Any) -> None:
         name, data = self.layer
-        cax = fig.add_axes((0.9, 0.1, 0.025, 0.4))
+        cax = fig.add_axes((0.74, 0.1, 0.025, 0.45))  # under the legend
         if _is_hex(self.space):
             cells = list(self.space.all_cells.cells)
             xy = np.array([_xy(c.position) for c in cells])
             self.hex_index = tuple(np.array([c.coordinate for c in cells]).T)
             values = np.asarray(data[self.hex_index], dtype=float)
-            self.heat = ax.scatter(*xy.T, c=values, s=120, marker="h", cmap="YlOrBr", zorder=1)
+            self.heat = PolyCollection(xy[:, None, :] + HEXAGON, array=values, cmap=LAYER_COLOURS)
+            ax.add_collection(self.heat)
         else:
             width, height = data.shape[:2]
             extent = (-0.5, width - 0.5, -0.5, height - 0.5)
             self.heat = ax.imshow(
-                data.T, origin="lower", extent=extent, cmap="YlOrBr", interpolation="nearest"
+                data.T, origin="lower", extent=extent, cmap=LAYER_COLOURS, interpolation="nearest"
             )
         self.live.moving(self.heat)
         fig.colorbar(self.heat, cax=cax)
@@ -442,9 +459,10 @@ def scenario_page(
     from abm.scenarios import resolve_model
 
     if isinstance(model_cls, str):
-        name = name or model_cls
+        name = name or (None if ":" in model_cls else model_cls)
         model_cls = resolve_model(model_cls)
-    title = name or model_cls.__name__
+    doc = (model_cls.__doc__ or "").strip().splitlines()
+    title = name or (f"{model_cls.__name__}: {doc[0]}" if doc else model_cls.__name__)
     params = parameter_inputs(model_cls)
     extra = [*(getattr(model_cls, "page_components", None) or ()), *components]
 
@@ -459,19 +477,20 @@ def scenario_page(
 
     def Space(model):
         view = solara.use_memo(lambda: SpaceFigure(model, trait_names_of(model)), [model])
-        return image(view.png(model))
+        return image(read_while_playing(lambda: view.png(model)))
 
     def Traits(model):
         view = solara.use_memo(lambda: TraitsFigure(trait_names_of(model)), [model])
-        return image(view.png(model))
+        return image(read_while_playing(lambda: view.png(model)))
 
     def Reporters(model):
         view = solara.use_memo(lambda: ReportersFigure(chosen_reporters(model)), [model])
-        return image(view.png(model))
+        return image(read_while_playing(lambda: view.png(model)))
 
     def Summary(model):
         finished = None if model.running else finished_text(model)
-        return summary(summary_lines(model, chosen_reporters(model)), finished)
+        lines = read_while_playing(lambda: summary_lines(model, chosen_reporters(model)))
+        return summary(lines, finished)
 
     def make_model():
         return model_cls(rng=SEED["value"])
