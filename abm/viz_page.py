@@ -251,6 +251,10 @@ class SpaceFigure:
         if self.box is not None:
             ax.set(xlim=self.box[0], ylim=self.box[1])
         ax.set_aspect("equal", adjustable="box")
+        if self.layout is not None:  # a layout's coordinates mean nothing: no ticks
+            ax.set(xticks=[], yticks=[])
+        elif _dimensions(space) and not (_is_hex(space) or hasattr(space, "x_min")):
+            integer_axis(ax.xaxis, ax.yaxis)  # cells
         ax.set_title(f"{type(space).__name__}: agents by dominant trait", fontsize=10)
         handles = [
             Line2D([], [], ls="", marker="o", color=c, label=f"{t} dominant")

@@ -80,6 +80,7 @@ def measure(browser, name: str, clicks: int, play_seconds: float) -> dict:
             row["play_rendered_steps_per_s"] = frames / (time.perf_counter() - start)
             pause(page)
         page.close()
+    print(f"  measured {row}", file=sys.stderr, flush=True)
     return row
 
 
