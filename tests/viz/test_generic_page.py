@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
+from typing import ClassVar
 
 import ipyvuetify as v
 import numpy as np
@@ -129,6 +130,22 @@ def test_reporters_are_the_models_own_or_those_the_class_names():
     grid = GridForagers(rng=1)
     assert page_reporters(grid) == ["grass_left", "eaten"]  # mean_/std_<trait> shown apart
     assert page_reporters(ContinuousDrifters(rng=1)) == ["spread_x"]  # page_reporters
+
+
+def test_a_class_picks_its_layer_and_reporters_and_a_wrong_name_says_so():
+    class FoodView(ForagingModel):
+        page_layer = "food"
+        page_reporters: ClassVar[list[str]] = ["hits", "food_eaten"]
+
+    model = FoodView(rng=2, width=8, height=8, n_robots=5)
+    assert SpaceFigure(model, trait_names_of(model)).layer[0] == "food"
+    assert page_reporters(model) == ["hits", "food_eaten"]
+    assert SpaceFigure(ForagingModel(rng=2), ["boldness", "caution"]).layer[0] == "risk"
+    FoodView.page_layer, FoodView.page_reporters = "water", ["rain"]
+    with pytest.raises(ValueError, match="page_layer 'water' is not a property layer"):
+        SpaceFigure(model, trait_names_of(model))
+    with pytest.raises(ValueError, match=r"page_reporters names \['rain'\]"):
+        page_reporters(model)
 
 
 @pytest.mark.parametrize(
