@@ -32,7 +32,7 @@ from user_scenarios import ContinuousDrifters, CooperationNote, GridForagers, Ne
 
 from abm.cli import main, scenario_app
 from abm.viz import parameter_help, parameter_inputs, probe_range
-from abm.viz_page import SpaceFigure, page_reporters, scenario_page, trait_names_of
+from abm.viz_page import SpaceFigure, model_space, page_reporters, scenario_page, trait_names_of
 from models.foraging import ForagingModel
 from models.leaving_room import LeavingRoomModel
 from models.zero_sum import ZeroSumGameModel
@@ -274,3 +274,40 @@ def test_generic_page_of_a_user_scenario_steps_in_a_real_browser(browser, scenar
     log = (tmp_path / "server.log").read_text()
     assert "Traceback" not in log, log[-3000:]
     assert not problems, f"console errors or outside requests: {problems}"
+
+
+@pytest.mark.parametrize("kind", ["MultiGrid", "HexSingleGrid", "ContinuousSpace", "NetworkGrid"])
+def test_the_older_mesa_space_grids_are_drawn_too(kind):
+    """``mesa.space`` (maintenance-only, still used): agents at their ``pos``."""
+    import warnings
+
+    import mesa
+    import mesa.space
+    import networkx as nx
+
+    from abm import PersonalityAgent
+
+    class Walker(PersonalityAgent, mesa.Agent):
+        trait_names = ("a", "b")
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # mesa.space warns that it is maintenance-only
+        model = mesa.Model(rng=1)
+        if kind == "NetworkGrid":
+            model.grid = mesa.space.NetworkGrid(nx.cycle_graph(8))
+        elif kind == "ContinuousSpace":
+            model.space = mesa.space.ContinuousSpace(5, 5, False)
+        else:
+            model.grid = getattr(mesa.space, kind)(5, 5, True)
+        space = model_space(model)
+        for i in range(5):
+            agent = Walker(model, traits=[0.9, 0.1] if i % 2 else [0.2, 0.8], normalized=True)
+            where = {"NetworkGrid": i, "ContinuousSpace": (i * 0.9, i * 0.5)}.get(kind, (i, i))
+            space.place_agent(agent, where)
+        view = SpaceFigure(model, ["a", "b"])
+        assert view.png(model).startswith(b"\x89PNG")
+    xy = view.dots.get_offsets()
+    assert len(xy) == 5 and len(np.unique(np.round(xy, 6), axis=0)) == 5
+    (x0, x1), (y0, y1) = view.box
+    assert (x0 <= xy[:, 0]).all() and (xy[:, 0] <= x1).all() and (y0 <= xy[:, 1]).all()
+    assert (xy[:, 1] <= y1).all()
