@@ -264,7 +264,8 @@ def test_generic_page_of_a_user_scenario_steps_in_a_real_browser(browser, scenar
                     check_nothing_covers_a_figure(page)
             if scenario.endswith("ContinuousDrifters"):  # it stops after 3 steps
                 click_step(page, STEP_TIMEOUT)
-                page.get_by_text(re.compile("^Finished at step 3")).wait_for()
+                finished = page.get_by_text(re.compile("^Finished at step 3"))
+                finished.first.wait_for()  # in the summary and under the step counter
                 assert page.get_by_role("button", name="Step").is_disabled()
             page.get_by_role("button", name="Reset").click()
             page.wait_for_function(f"() => ({READ_COUNTER})() === 0", timeout=STEP_TIMEOUT)
