@@ -657,6 +657,21 @@ def check_address(host: str, port: int) -> None:
             raise UsageError(f"--port {port} on --host {host!r} cannot be used: {what}") from None
 
 
+def check_generic_page(scenario: str) -> None:
+    """Refuse, in one line before any address is printed, a model the generic page cannot
+    open: it builds the model with its defaults and the page's seed."""
+    from abm.viz import SEED
+
+    model_cls = resolve_model(scenario)
+    try:
+        model_cls(rng=SEED["value"])
+    except Exception as exc:
+        raise UsageError(
+            f"the generic page opens {scenario} with its defaults and rng={SEED['value']}, "
+            f"which fails: {type(exc).__name__}: {exc} (give every parameter a default)"
+        ) from None
+
+
 def cmd_viz(args: argparse.Namespace) -> int:
     import importlib.util
 
@@ -671,6 +686,7 @@ def cmd_viz(args: argparse.Namespace) -> int:
             raise UsageError(f"abm viz needs {package}: pip install -e '.[viz]'")
     cmd, env = viz_command(app or GENERIC_APP, args.host, args.port), viz_environment()
     if app is None:  # the server resolves the name as here (from the same folder)
+        check_generic_page(args.scenario)
         env[SCENARIO_VARIABLE] = args.scenario
     if args.dry_run:
         setting = f"{SCENARIO_VARIABLE}={shlex.quote(args.scenario)} " if app is None else ""

@@ -120,10 +120,17 @@ def test_viz_writes_and_follows_no_file_in_the_shared_temp_folder(tmp_path, monk
     assert sorted(p.name for p in shared.rglob("*")) == before
 
 
-def test_a_bad_module_class_is_one_line_before_any_address(capsys):
-    assert main(["viz", "user_scenarios:NoSuchModel", "--port", str(free_port())]) == 2
+@pytest.mark.parametrize(
+    ("scenario", "message"),
+    [
+        ("user_scenarios:NoSuchModel", "has no attribute 'NoSuchModel'"),
+        ("user_scenarios:NeedsGraph", "missing 1 required positional argument: 'graph'"),
+    ],
+)
+def test_a_model_the_page_cannot_open_is_one_line_before_any_address(scenario, message, capsys):
+    assert main(["viz", scenario, "--port", str(free_port())]) == 2
     out, err = capsys.readouterr()
-    assert "http" not in out and err.count("\n") == 1 and "NoSuchModel" in err
+    assert "http" not in out and err.count("\n") == 1 and message in err, err
 
 
 def test_reporters_are_the_models_own_or_those_the_class_names():

@@ -215,3 +215,14 @@ class NetworkDilemma(ScenarioModel):
 
     def metrics(self) -> dict[str, Any]:
         return {"cooperation": self.cooperation()}
+
+
+class NeedsGraph(ScenarioModel):
+    """A model the generic page cannot open: a parameter without a default."""
+
+    def __init__(self, graph, rng: Any = None) -> None:
+        super().__init__(rng=rng)
+        self.graph = graph
+
+    def metrics(self) -> dict[str, Any]:
+        return {}
