@@ -9,6 +9,7 @@ with the browser tests' flags (tests/viz/browser.py).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -30,7 +31,10 @@ def main() -> int:
     args = parser.parse_args()
 
     port = free_port()
-    with serve(abm_viz(args.scenario, port), port), sync_playwright() as p:
+    # tests/viz/user_scenarios.py's models can be shot too (user_scenarios:NetworkDilemma)
+    paths = (sys.path[0], os.environ.get("PYTHONPATH"))
+    env = {"PYTHONPATH": os.pathsep.join(p for p in paths if p)}
+    with serve(abm_viz(args.scenario, port), port, env=env), sync_playwright() as p:
         browser = launch(p)
         page = browser.new_page(viewport={"width": args.width, "height": args.height})
         page.goto(f"http://127.0.0.1:{port}/")
