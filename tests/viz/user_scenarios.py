@@ -193,6 +193,7 @@ class NetworkDilemma(ScenarioModel):
         graph = nx.watts_strogatz_graph(n_nodes, 4, 0.1, seed=int(self.rng.integers(2**31)))
         self.layout = nx.circular_layout(graph)
         self.grid = Network(graph, random=self.random, layout=None)
+        self.law = DriftLaw(eta=0.2, drift="reward", normalize=True)
         for cell in self.grid.all_cells:
             if self.random.random() < self.stubborn:
                 Stubborn(self, cell)
@@ -210,7 +211,12 @@ class NetworkDilemma(ScenarioModel):
         return sum(a.cooperated for a in self.agents) / len(self.agents)
 
     def step(self) -> None:
+        """Everyone plays; then each citizen trusts more where its neighbours cooperated."""
         self.agents.shuffle_do("step")
+        for citizen in self.agents_by_type[Citizen]:
+            others = list(citizen.cell.neighborhood.agents)
+            share = sum(a.cooperated for a in others) / len(others) if others else 0.5
+            citizen.adapt(self.law, np.array([share, 1.0 - share]))
         self.datacollector.collect(self)
 
     def metrics(self) -> dict[str, Any]:
