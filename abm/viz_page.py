@@ -41,6 +41,7 @@ from abm.page import (
     read_while_playing,
     summary,
 )
+from abm.validation import check_int
 from abm.viz import SEED, parameter_inputs
 
 #: The trait colours (a trait keeps its colour in every figure).
@@ -440,6 +441,11 @@ def summary_lines(model: Any, reporters: Sequence[str]) -> list[str]:
             latest.append(f"{name} {y[-1]:.4g}")
     if latest:
         lines.append("Latest: " + ", ".join(latest))
+    if len(reporters) > MAX_REPORTERS:
+        lines.append(
+            f"Plotted: the first {MAX_REPORTERS} of {len(reporters)} reporters "
+            "(the class's page_reporters names those to plot)"
+        )
     return lines
 
 
@@ -468,7 +474,13 @@ def scenario_page(
     doc = (model_cls.__doc__ or "").strip().splitlines()
     title = name or (f"{model_cls.__name__}: {doc[0]}" if doc else model_cls.__name__)
     params = parameter_inputs(model_cls)
+    render_interval = check_int("render_interval", render_interval, low=1)
     extra = [*(getattr(model_cls, "page_components", None) or ()), *components]
+    for component in extra:
+        if not callable(component):
+            raise ValueError(
+                f"page components must be functions model -> element; got {component!r:.60}"
+            )
 
     def chosen_reporters(model: Any) -> list[str]:
         if reporters is None:

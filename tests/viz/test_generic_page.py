@@ -220,6 +220,10 @@ def test_the_page_has_the_scenario_pages_parts(monkeypatch):
     assert rc.find(v.Btn, children=["Step"]).widget.disabled
     rc.find(v.Btn, children=["Reset"]).widget.click()
     assert "Step: 0" in _texts(rc) and "Finished" not in _texts(rc)
+    with pytest.raises(ValueError, match="page components must be functions"):
+        scenario_page(NetworkDilemma, components=["not a component"])
+    with pytest.raises(ValueError, match="render_interval must be an integer in"):
+        scenario_page(NetworkDilemma, render_interval=0)
     network = scenario_page(NetworkDilemma)
     _, rc = solara.render(network(), handle_error=False)
     assert "Cooperating now" in _texts(rc)  # page_components
