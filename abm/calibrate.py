@@ -280,6 +280,30 @@ def simulate(
     return stats
 
 
+def synthetic_targets(
+    spec: ExploreSpec,
+    reading: Mapping[str, Any],
+    priors: Sequence[Prior],
+    values: Sequence[float],
+    runs: int,
+    seed: int,
+    se_floor: float = 1e-4,
+) -> list[Target]:
+    """A synthetic "paper" made by the model itself at a known reading and parameter point:
+    every spec target's metric averaged over ``runs`` runs (seeds from ``seed``), its se
+    the runs' sd / sqrt(runs) (at least ``se_floor``). For recovery tests."""
+    from abm.scenarios import resolve_model
+
+    model_cls = resolve_model(spec.scenario)
+    ss = np.random.SeedSequence(seed, spawn_key=(_PPC_KEY - 1,))
+    stats = simulate(spec, model_cls, reading, priors, values, spec.targets, runs, ss)
+    return [
+        Target(t.table, t.label, t.metric, stats[t.label],
+               max(stats[f"se_{t.label}"], se_floor), t.condition)
+        for t in spec.targets
+    ]  # fmt: skip
+
+
 @dataclass
 class Simulator:
     """A pyabc model: one reading of a scenario. Pickled to the workers, where it loads
@@ -537,9 +561,10 @@ def run_calibrate(
     )
     _quiet_pyabc()
     url = f"sqlite:///{out / DB}"
-    with open_executor(
-        engine, workers=workers, address=address, model_ref=None
-    ) as (executor, _slots):
+    with open_executor(engine, workers=workers, address=address, model_ref=None) as (
+        executor,
+        _slots,
+    ):
         sampler = _make_sampler(executor if engine != "serial" else None, seed, progress)
         abc = pyabc.ABCSMC(
             models,
@@ -808,7 +833,9 @@ def _figures(result: CalibrationResult) -> None:
     k = len(priors)
     if len(post):
         fig, axes = plt.subplots(k, k, figsize=(2.6 * k + 1, 2.6 * k), squeeze=False)
-        for (reading, sel), colour in zip(post.groupby("reading"), plt.cm.tab10.colors, strict=False):
+        for (reading, sel), colour in zip(
+            post.groupby("reading"), plt.cm.tab10.colors, strict=False
+        ):
             w = sel.weight.to_numpy()
             for a in range(k):
                 for b in range(k):

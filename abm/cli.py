@@ -140,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     viz.set_defaults(func=cmd_viz)
     _add_sweep_parser(sub)
     _add_study_parsers(sub)
+    _add_calibration_parsers(sub)
     return parser
 
 
@@ -367,6 +368,147 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
 
     code = study_exit("sensitivity", seed, args.out, run)
     return EXIT_FAILED if code == 0 and not analysed else code
+
+
+def _add_calibration_parsers(sub: Any) -> None:
+    ca = sub.add_parser(
+        "calibrate",
+        help="ABC-SMC (pyabc) of numeric parameters under readings as models (resumable)",
+        description="Approximate Bayesian computation by sequential Monte Carlo (pyabc): "
+        "uniform priors on the --param ranges (log-uniform with --log), the distance the "
+        "explorer's chi2 / dof against the targets, the readings given as pyabc models "
+        "(posterior model probabilities). Writes OUT/posterior.csv, OUT/summary.csv, "
+        "OUT/generations.csv, OUT/predictive.csv and figures; OUT/abc.db lets a killed run "
+        "resume with the same command.",
+    )
+    ca.add_argument("scenario", help="a scenario with a reading space, or package.module:Class")
+    ca.add_argument(
+        "--param", "-p", action="append", default=None, metavar="NAME=LOW:HIGH",
+        help="a parameter and its prior range (repeatable); NAME.FIELD sets a field of a "
+        "dict parameter (reading.shielding)",
+    )  # fmt: skip
+    ca.add_argument(
+        "--log", action="append", default=[], metavar="NAME",
+        help="give this --param a log-uniform prior (a scale parameter; repeatable)",
+    )  # fmt: skip
+    ca.add_argument(
+        "--readings", default=None, metavar="I,J,...",
+        help="reading indices (as `abm explore` numbers them, calibrated choices left out) "
+        "calibrated together as pyabc models, or 'all' (default: reading 0)",
+    )  # fmt: skip
+    ca.add_argument("--targets", type=Path, default=None, metavar="FILE",
+                    help="targets CSV as for abm explore (default: the paper's)")  # fmt: skip
+    ca.add_argument("--out", type=_path, required=True, help="output folder")
+    ca.add_argument("--quick", action="store_true", help="the scenario's reduced reading space")
+    ca.add_argument("--missions", type=_bounded(1, 1000), default=3,
+                    help="runs per condition and particle (default 3)")  # fmt: skip
+    ca.add_argument("--population", type=_bounded(2, 100_000), default=50,
+                    help="particles per generation (default 50)")  # fmt: skip
+    ca.add_argument("--generations", type=_bounded(1, 1000), default=8,
+                    help="stop after this many generations (default 8)")  # fmt: skip
+    ca.add_argument("--min-eps", type=float, default=1.0,
+                    help="stop once epsilon (chi2 / dof) is at or below this (default 1)")  # fmt: skip
+    ca.add_argument("--max-sims", type=_bounded(1, 10**9), default=None,
+                    help="stop once this many simulations are done (default: no budget)")  # fmt: skip
+    ca.add_argument("--seed", type=_seed, default=None,
+                    help="root seed (default: the folder's, else drawn)")  # fmt: skip
+    ca.add_argument("--overwrite", action="store_true",
+                    help="replace a calibration with other settings in OUT")  # fmt: skip
+    _add_engine_options(ca)
+    ca.set_defaults(func=cmd_calibrate)
+
+    di = sub.add_parser(
+        "discover",
+        help="PRIM scenario discovery (EMA Workbench) over an explore, sensitivity or "
+        "calibrate folder",
+        description="The boxes of parameters and readings where a condition holds (PRIM, "
+        "ema_workbench.analysis.prim), with coverage and density; writes FOLDER/"
+        "discover_boxes.csv, FOLDER/discover_tradeoff.csv and FOLDER/discover.png.",
+    )
+    di.add_argument("folder", type=_path, help="an abm explore, sensitivity or calibrate folder")
+    di.add_argument(
+        "--condition", default=None,
+        help="a pandas expression over the folder's columns that is true for a case of "
+        "interest (default: every table consistent with the paper, p_<table> >= 0.05)",
+    )  # fmt: skip
+    di.add_argument("--boxes", type=_bounded(1, 20), default=3, help="boxes to find (default 3)")
+    di.add_argument("--min-coverage", type=float, default=0.5,
+                    help="each box: the densest step of the trade-off with at least this "
+                    "coverage (default 0.5)")  # fmt: skip
+    di.set_defaults(func=cmd_discover)
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from abm.calibrate import CONFIG, run_calibrate
+    from abm.explore import load_spec, read_targets
+    from abm.sweep.executors import ENGINES
+    from abm.validation import check_choice
+
+    check_choice("--engine", args.engine, ENGINES)
+    if args.address is not None and args.engine != "dask":
+        raise UsageError("--address is only used with --engine dask")
+    if args.param is None:
+        raise UsageError("give at least one --param NAME=LOW:HIGH to calibrate")
+    spec = load_spec(args.scenario, quick=args.quick)
+    targets = None if args.targets is None else read_targets(spec, args.targets)
+    seed = args.seed
+    if seed is None:
+        seed = _stored_calibration_seed(args.out / CONFIG)
+    prepare_out_folder(args.out)
+    try:
+        res = run_calibrate(
+            args.scenario, args.out, args.param, log=args.log, readings=args.readings,
+            targets=targets, quick=args.quick, missions=args.missions,
+            population=args.population, generations=args.generations, min_eps=args.min_eps,
+            max_sims=args.max_sims, seed=seed, engine=args.engine, workers=args.workers,
+            address=args.address, progress=not args.no_progress, overwrite=args.overwrite,
+            spec=spec,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"abm calibrate: interrupted; re-run the same command to resume (root seed "
+              f"{seed})", file=sys.stderr)  # fmt: skip
+        return 130
+    summary = res.summary
+    for row in summary[summary.kind == "reading"].itertuples():
+        print(f"  reading {int(row.reading)} ({row.name}): P = {row.mean:.3f}")
+    for row in summary[summary.kind == "parameter"].itertuples():
+        edge = "  (piles at the range's edge)" if row.at_edge else ""
+        print(f"    reading {int(row.reading)} {row.name} ({row.prior}): median {row.q50:.4g}, "
+              f"90 % [{row.q05:.4g}, {row.q95:.4g}]{edge}")  # fmt: skip
+    moving = "still moving" if res.still_moving else "settled"
+    print(
+        f"abm calibrate: {len(res.generations)} generations, "
+        f"{int(res.generations.simulations.sum()) if len(res.generations) else 0} simulations, "
+        f"final epsilon {res.final_epsilon:.3g}; stopped by {' and '.join(res.stopped_by)}; "
+        f"{moving}; root seed {seed}; results in {args.out}"
+    )
+    return 0
+
+
+def _stored_calibration_seed(config: Path) -> int:
+    """The seed a previous calibration stored in ``config``, else one drawn."""
+    import json
+
+    import numpy as np
+
+    try:
+        return int(json.loads(config.read_text())["seed"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return int(np.random.SeedSequence().entropy % 2**63)
+
+
+def cmd_discover(args: argparse.Namespace) -> int:
+    from abm.discover import run_discover
+
+    res = run_discover(args.folder, condition=args.condition, boxes=args.boxes,
+                       min_coverage=args.min_coverage)  # fmt: skip
+    print(res.boxes.to_string(index=False, float_format="{:.3g}".format))
+    print(
+        f"abm discover: {len(res.boxes_found)} box(es) over {res.n_cases} cases "
+        f"({res.n_interest} of interest: {res.condition}); written to {res.files[0]}, "
+        f"{res.files[1]} and {res.files[2]}"
+    )
+    return 0
 
 
 def _add_sweep_parser(sub: Any) -> None:

@@ -1,0 +1,181 @@
+"""abm calibrate (pyabc ABC-SMC) and abm discover (EMA Workbench PRIM).
+
+Power: the recoveries run small ABC-SMCs (about 20 particles, 3 generations, 2 missions
+per particle), so they check that the truth is inside the 90 % interval AND that the
+interval is clearly narrower than the prior's (it has learnt something), not that the
+posterior is well converged; the reading test compares two readings far apart (conflicts
+read per pair and traits reset vs every robot playing and traits carried).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from abm.calibrate import (
+    make_priors,
+    reading_space,
+    run_calibrate,
+    synthetic_targets,
+)
+from abm.cli import main
+from abm.discover import find_boxes, run_discover
+from abm.explore import load_spec
+from abm.scenarios import resolve_model
+
+ROOT = Path(__file__).resolve().parents[1]
+ROOM_TRUE_ETA = 0.15
+#: readings of the room's space: 0 = all / sequential / carried, 9 = pairs / sequential / reset
+ROOM_OTHER, ROOM_TRUTH = 0, 9
+
+
+def _room_targets():
+    spec = load_spec("leaving-room")
+    priors = make_priors(resolve_model(spec.scenario), ["eta=0.005:0.5"], ["eta"])
+    space = reading_space(spec, priors)
+    assert space[ROOM_TRUTH] == {"conflict": "pairs", "moves": "sequential", "carry_traits": False}
+    return synthetic_targets(spec, space[ROOM_TRUTH], priors, [ROOM_TRUE_ETA], runs=10, seed=99)
+
+
+def test_room_recovers_eta_and_the_reading(tmp_path):
+    res = run_calibrate(
+        "leaving-room", tmp_path, ["eta=0.005:0.5"], log=["eta"],
+        readings=f"{ROOM_OTHER},{ROOM_TRUTH}", targets=_room_targets(), population=24,
+        generations=3, missions=2, seed=3, engine="serial", progress=False,
+        predictive_draws=4,
+    )  # fmt: skip
+    probs = res.probabilities
+    assert probs[ROOM_TRUTH] > probs[ROOM_OTHER]
+    assert probs[ROOM_TRUTH] > 0.5
+    q05, q95 = res.interval("eta", ROOM_TRUTH)
+    assert q05 <= ROOM_TRUE_ETA <= q95
+    # learnt something: narrower (in log10) than the prior's central 90 % (0.9 * 2 decades)
+    assert math.log10(q95 / q05) < 0.9 * 2.0
+    assert res.generations.epsilon.is_monotonic_decreasing
+    for name in ("posterior.csv", "summary.csv", "generations.csv", "predictive.csv",
+                 "posterior.png", "predictive.png"):  # fmt: skip
+        assert (tmp_path / name).stat().st_size > 0, name
+    post = pd.read_csv(tmp_path / "posterior.csv")
+    assert len(post) == 24 and math.isclose(post.weight.sum(), 1.0)
+    assert set(post.reading) <= {ROOM_OTHER, ROOM_TRUTH}
+    summary = pd.read_csv(tmp_path / "summary.csv")
+    stop = summary[summary.kind == "stop"].set_index("name")
+    assert stop.loc["stopped_by", "prior"] == "generation count (3)"
+    assert "log-uniform" in summary[summary.kind == "parameter"].prior.iloc[0]
+    # discover over the calibration's simulations: a box in eta and the reading
+    found = run_discover(tmp_path, condition="`p_time_to_leave` >= 0.05")
+    assert found.kind == "calibrate" and found.n_cases > 24
+    assert (tmp_path / "discover_boxes.csv").exists()
+
+
+def test_zero_sum_recovers_eta(tmp_path):
+    spec = load_spec("zero-sum")
+    priors = make_priors(resolve_model(spec.scenario), ["eta=0.05:1"], ["eta"])
+    space = reading_space(spec, priors)
+    truth = 0.3
+    targets = synthetic_targets(spec, space[0], priors, [truth], runs=6, seed=11)
+    res = run_calibrate(
+        "zero-sum", tmp_path, ["eta=0.05:1"], log=["eta"], targets=targets, population=20,
+        generations=3, missions=2, seed=4, engine="serial", progress=False,
+        predictive_draws=0,
+    )  # fmt: skip
+    q05, q95 = res.interval("eta")
+    assert q05 <= truth <= q95
+    assert math.log10(q95 / q05) < 0.9 * math.log10(20)
+
+
+def _cli(tmp_path: Path, out: str) -> list[str]:
+    return [
+        sys.executable, "-m", "abm.cli", "calibrate", "leaving-room", "--param",
+        "eta=0.005:0.5", "--log", "eta", "--readings", f"{ROOM_OTHER},{ROOM_TRUTH}",
+        "--population", "10", "--generations", "3", "--missions", "1", "--seed", "8",
+        "--engine", "serial", "--out", str(tmp_path / out),
+    ]  # fmt: skip
+
+
+def test_resume_after_a_kill_gives_the_uninterrupted_posterior(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # killed while generation 1 or 2 runs (generation 0 is in the History)
+    proc = subprocess.Popen(
+        _cli(tmp_path, "killed"), stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, env=env,
+        text=True, cwd=tmp_path,
+    )  # fmt: skip
+    for line in proc.stderr:
+        if "generation 0:" in line:
+            break
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    import pyabc
+
+    assert pyabc.History(f"sqlite:///{tmp_path / 'killed' / 'abc.db'}").max_t < 2
+    assert not (tmp_path / "killed" / "posterior.csv").exists()
+    resumed = subprocess.run(_cli(tmp_path, "killed"), env=env, capture_output=True, text=True,
+                             cwd=tmp_path, timeout=300)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    whole = subprocess.run(_cli(tmp_path, "whole"), env=env, capture_output=True, text=True,
+                           cwd=tmp_path, timeout=300)  # fmt: skip
+    assert whole.returncode == 0, whole.stderr
+    a = pd.read_csv(tmp_path / "killed" / "posterior.csv")
+    b = pd.read_csv(tmp_path / "whole" / "posterior.csv")
+    pd.testing.assert_frame_equal(a, b)
+    ga = pd.read_csv(tmp_path / "killed" / "generations.csv")
+    gb = pd.read_csv(tmp_path / "whole" / "generations.csv")
+    pd.testing.assert_frame_equal(ga, gb)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--param", "eta=0.5:0.1"], "eta high"),
+        (["--param", "nope=0:1"], "no parameter 'nope'"),
+        (["--param", "eta=0:1", "--log", "eta"], "low > 0"),
+        (["--param", "eta=0.1:0.5", "--log", "rho"], "--log rho"),
+        (["--param", "eta=0.1:0.5", "--readings", "12"], "not a reading index"),
+        (["--param", "eta=-1:0.5"], "refuses eta=-1"),
+        (["--param", "eta=0.1:0.5", "--engine", "gpu"], "engine"),
+        (["--param", "eta=0.1:0.5", "--min-eps", "-1"], "min_eps"),
+        ([], "--param"),
+    ],
+)
+def test_refusals_before_any_simulation(tmp_path, capsys, args, message):
+    out = tmp_path / "out"
+    code = main(["calibrate", "leaving-room", *args, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not (out / "abc.db").exists()
+
+
+def test_other_settings_in_the_folder_are_refused(tmp_path, capsys):
+    (tmp_path / "calibrate.json").write_text('{"seed": 1}')
+    code = main(["calibrate", "leaving-room", "--param", "eta=0.1:0.5", "--seed", "2",
+                 "--out", str(tmp_path)])  # fmt: skip
+    assert code == 2 and "other settings" in capsys.readouterr().err
+
+
+def test_prim_finds_a_planted_box():
+    rng = np.random.default_rng(1)
+    x = pd.DataFrame(rng.uniform(size=(1000, 3)), columns=["a", "b", "c"])
+    x["reading"] = rng.choice(["u", "v", "w"], size=1000)
+    y = ((x.a < 0.3) & (x.b > 0.6) & (x.reading != "w")).to_numpy()
+    _, found, rows = find_boxes(x, y, 1, 0.8)
+    box = pd.DataFrame(rows).set_index("parameter")
+    assert found == [1]
+    assert set(box.index) == {"a", "b", "reading"}  # c is not restricted
+    assert box.loc["a", "high"] == pytest.approx(0.3, abs=0.03)
+    assert box.loc["b", "low"] == pytest.approx(0.6, abs=0.03)
+    assert box.loc["reading", "values"] == "u|v"
+    assert box.coverage.iloc[0] >= 0.8 and box.density.iloc[0] >= 0.9
+
+
+def test_discover_refuses_a_folder_it_cannot_read(tmp_path, capsys):
+    assert main(["discover", str(tmp_path)]) == 2
+    assert "not an abm explore" in capsys.readouterr().err
