@@ -188,8 +188,8 @@ def choose_readings(spec: ExploreSpec, space: list[dict], text: str | None) -> l
             shown = "; ".join(f"{j} = {reading_label(r)}" for j, r in enumerate(space[:4]))
             raise ValueError(
                 f"--readings: {part.strip()!r} is not a reading index; {spec.scenario} has "
-                f"{len(space)} readings, 0-{len(space) - 1} ({shown}{'; ...' if len(space) > 4 else ''}) "
-                "or 'all'"
+                f"{len(space)} readings, 0-{len(space) - 1} ({shown}"
+                f"{'; ...' if len(space) > 4 else ''}) or 'all'"
             )
         if i in out:
             raise ValueError(f"--readings: reading {i} given twice")
@@ -354,7 +354,7 @@ def loaded_spec(scenario: str, quick: bool) -> tuple[ExploreSpec, type]:
     return _SPECS[key]
 
 
-def distance(x: Mapping[str, float], x0: Mapping[str, float]) -> float:  # noqa: ARG001
+def distance(x: Mapping[str, float], x0: Mapping[str, float]) -> float:
     """The explorer's combined reduced chi-square of a particle (the paper is x0)."""
     return float(x["score"])
 
@@ -426,7 +426,7 @@ def _job(simulate_one: bytes, seed: int, job: tuple[tuple[int, int], int]):
     key, cap = job
     simulate_one = cloudpickle.loads(simulate_one)
     ss = np.random.SeedSequence(seed, spawn_key=key)
-    np.random.seed(ss.generate_state(4))
+    np.random.seed(ss.generate_state(4))  # noqa: NPY002 (pyabc draws from the global state)
     random.seed(int(ss.generate_state(1, np.uint64)[0]))
     from pyabc.population import Sample
 

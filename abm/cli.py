@@ -407,9 +407,9 @@ def _add_calibration_parsers(sub: Any) -> None:
     ca.add_argument("--generations", type=_bounded(1, 1000), default=8,
                     help="stop after this many generations (default 8)")  # fmt: skip
     ca.add_argument("--min-eps", type=float, default=1.0,
-                    help="stop once epsilon (chi2 / dof) is at or below this (default 1)")  # fmt: skip
+                    help="stop once epsilon (chi2 / dof) is at most this (default 1)")  # fmt: skip
     ca.add_argument("--max-sims", type=_bounded(1, 10**9), default=None,
-                    help="stop once this many simulations are done (default: no budget)")  # fmt: skip
+                    help="stop after this many simulations (default: no budget)")  # fmt: skip
     ca.add_argument("--seed", type=_seed, default=None,
                     help="root seed (default: the folder's, else drawn)")  # fmt: skip
     ca.add_argument("--overwrite", action="store_true",
