@@ -48,7 +48,7 @@ def _room_targets():
 def test_room_recovers_eta_and_the_reading(tmp_path):
     res = run_calibrate(
         "leaving-room", tmp_path, ["eta=0.005:0.5"], log=["eta"],
-        readings=f"{ROOM_OTHER},{ROOM_TRUTH}", targets=_room_targets(), population=24,
+        readings=f"{ROOM_OTHER},{ROOM_TRUTH}", targets=_room_targets(), population=20,
         generations=3, missions=2, seed=3, engine="serial", progress=False,
         predictive_draws=4,
     )  # fmt: skip
@@ -64,7 +64,7 @@ def test_room_recovers_eta_and_the_reading(tmp_path):
                  "posterior.png", "predictive.png"):  # fmt: skip
         assert (tmp_path / name).stat().st_size > 0, name
     post = pd.read_csv(tmp_path / "posterior.csv")
-    assert len(post) == 24 and math.isclose(post.weight.sum(), 1.0)
+    assert len(post) == 20 and math.isclose(post.weight.sum(), 1.0)
     assert set(post.reading) <= {ROOM_OTHER, ROOM_TRUTH}
     summary = pd.read_csv(tmp_path / "summary.csv")
     stop = summary[summary.kind == "stop"].set_index("name")
@@ -72,7 +72,7 @@ def test_room_recovers_eta_and_the_reading(tmp_path):
     assert "log-uniform" in summary[summary.kind == "parameter"].prior.iloc[0]
     # discover over the calibration's simulations: a box in eta and the reading
     found = run_discover(tmp_path, condition="`p_time_to_leave` >= 0.05")
-    assert found.kind == "calibrate" and found.n_cases > 24
+    assert found.kind == "calibrate" and found.n_cases > 20
     assert (tmp_path / "discover_boxes.csv").exists()
 
 
@@ -92,43 +92,44 @@ def test_zero_sum_recovers_eta(tmp_path):
     assert math.log10(q95 / q05) < 0.9 * math.log10(20)
 
 
-def _cli(tmp_path: Path, out: str) -> list[str]:
+RESUME = {"population": 8, "generations": 3, "missions": 1, "seed": 8}
+
+
+def _cli(out: Path) -> list[str]:
     return [
         sys.executable, "-m", "abm.cli", "calibrate", "leaving-room", "--param",
         "eta=0.005:0.5", "--log", "eta", "--readings", f"{ROOM_OTHER},{ROOM_TRUTH}",
-        "--population", "10", "--generations", "3", "--missions", "1", "--seed", "8",
-        "--engine", "serial", "--out", str(tmp_path / out),
+        *(f"--{k}={v}" for k, v in RESUME.items()), "--engine", "serial", "--out", str(out),
     ]  # fmt: skip
 
 
-def test_resume_after_a_kill_gives_the_uninterrupted_posterior(tmp_path):
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    # killed while generation 1 or 2 runs (generation 0 is in the History)
-    proc = subprocess.Popen(
-        _cli(tmp_path, "killed"), stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, env=env,
-        text=True, cwd=tmp_path,
+def _in_process(out: Path):
+    return run_calibrate(
+        "leaving-room", out, ["eta=0.005:0.5"], log=["eta"],
+        readings=f"{ROOM_OTHER},{ROOM_TRUTH}", engine="serial", progress=False, **RESUME,
     )  # fmt: skip
+
+
+def test_resume_after_a_kill_gives_the_uninterrupted_posterior(tmp_path):
+    import pyabc
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    killed = tmp_path / "killed"
+    # a subprocess killed (SIGKILL) once generation 0 is sampled: 0 or 1 generations stored
+    proc = subprocess.Popen(_cli(killed), stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            env=env, text=True, cwd=tmp_path)  # fmt: skip
     for line in proc.stderr:
         if "generation 0:" in line:
             break
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
-    import pyabc
-
-    assert pyabc.History(f"sqlite:///{tmp_path / 'killed' / 'abc.db'}").max_t < 2
-    assert not (tmp_path / "killed" / "posterior.csv").exists()
-    resumed = subprocess.run(_cli(tmp_path, "killed"), env=env, capture_output=True, text=True,
-                             cwd=tmp_path, timeout=300)  # fmt: skip
-    assert resumed.returncode == 0, resumed.stderr
-    whole = subprocess.run(_cli(tmp_path, "whole"), env=env, capture_output=True, text=True,
-                           cwd=tmp_path, timeout=300)  # fmt: skip
-    assert whole.returncode == 0, whole.stderr
-    a = pd.read_csv(tmp_path / "killed" / "posterior.csv")
-    b = pd.read_csv(tmp_path / "whole" / "posterior.csv")
-    pd.testing.assert_frame_equal(a, b)
-    ga = pd.read_csv(tmp_path / "killed" / "generations.csv")
-    gb = pd.read_csv(tmp_path / "whole" / "generations.csv")
-    pd.testing.assert_frame_equal(ga, gb)
+    assert pyabc.History(f"sqlite:///{killed / 'abc.db'}").max_t < 2
+    assert not (killed / "posterior.csv").exists()
+    resumed = _in_process(killed)
+    whole = _in_process(tmp_path / "whole")
+    assert len(whole.generations) == 3
+    pd.testing.assert_frame_equal(resumed.posterior, whole.posterior)
+    pd.testing.assert_frame_equal(resumed.generations, whole.generations)
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,158 @@
+"""Report section "Where the paper's numbers can come from": small ABC-SMC calibrations
+(``abm calibrate``) of the room and of tracking (Tables 6 and 7 together) over their
+leading readings, with the posterior model probabilities, the parameter intervals and a
+posterior predictive table; every sentence is computed from the numbers printed beside it.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from dataclasses import dataclass
+from typing import Any
+
+import pandas as pd
+
+from abm.calibrate import CalibrationResult, run_calibrate
+from abm.report import Report, Section
+
+ROOT_SEED = 65_000
+
+
+@dataclass(frozen=True)
+class Case:
+    scenario: str
+    title: str
+    params: tuple[str, ...]
+    log: tuple[str, ...]
+    #: reading indices (the scenario's reading space without the calibrated choices)
+    readings: str
+    why: str
+
+
+CASES = (
+    Case(
+        "leaving-room",
+        "Leaving the room: times and end pattern",
+        ("eta=0.001:0.5",),
+        ("eta",),
+        "0,8,9,11",
+        "the learning rate eta (the paper gives none for the room; the model refuses "
+        "eta >= 1) under the literal reading (0: every robot plays, sequential, traits "
+        "carried) and the three per-pair readings closest to the paper's times (8: "
+        "sequential, carried; 9: sequential, reset; 11: simultaneous, reset)",
+    ),
+    Case(
+        "tracking",
+        "Tracking: Tables 6 and 7 together",
+        ("reading.robot_sigma=2:8", "reading.shielding=0:1"),
+        (),
+        "0,1,16",
+        "the robots' field width sigma_R (`reading.robot_sigma`, uniform on 2-8, the paper "
+        "gives none) and the neighbour shielding strength s (`reading.shielding`, uniform "
+        "on 0-1) under the calibrated preset (0), with a retraced homecoming (1) and with "
+        "the reward as the trait step's denominator (16)",
+    ),
+)
+#: (population, generations, missions per condition) for --quick and the full report
+BUDGET = {True: (8, 1, 1), False: (16, 2, 1)}
+PREDICTIVE_DRAWS = {True: 4, False: 8}
+#: the calibration's threshold: a combined chi2 / dof at most this "reproduces"
+THRESHOLD = 1.0
+
+
+def reproduce(report: Report) -> None:
+    sec = report.section("Where the paper's numbers can come from (abm calibrate)")
+    population, generations, missions = BUDGET[report.quick]
+    sec.text(
+        "Approximate Bayesian computation by sequential Monte Carlo (pyabc, `abm calibrate`): "
+        "each reading is a model, each loose numeric parameter a prior over its range; a "
+        "particle runs the scenario at every condition of the tables and its distance is "
+        "the explorer's combined chi2 / dof (both errors), so 'reproduces' means what it "
+        "means in the readings section: about 1. Epsilon is the median distance of the "
+        f"previous generation (pyabc's MedianEpsilon). Budget here: {population} particles, "
+        f"{generations} generation(s), {missions} mission(s) per condition and particle "
+        f"(root seed {ROOT_SEED}): a coarse look, not a converged posterior; `abm calibrate` "
+        "with larger --population and --generations refines it."
+    )
+    engine = "processes" if report.engine == "processes" else "serial"
+    for case in CASES:
+        out = report.out_dir / "calibration" / case.scenario
+        shutil.rmtree(out, ignore_errors=True)
+        res = run_calibrate(
+            case.scenario, out, list(case.params), log=list(case.log), readings=case.readings,
+            population=population, generations=generations, missions=missions,
+            min_eps=THRESHOLD, seed=ROOT_SEED, engine=engine, progress=False,
+            predictive_draws=PREDICTIVE_DRAWS[report.quick],
+        )  # fmt: skip
+        _describe(sec, case, res)
+
+
+def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
+    sims = int(res.generations.simulations.sum()) if len(res.generations) else 0
+    eps = res.final_epsilon
+    sec.text(f"### {case.title}\n\nCalibrated: {case.why}.")
+    probs = res.summary[res.summary.kind == "reading"]
+    sec.table(
+        [{"reading": int(r.reading), "choices": r.name, "prior": r.prior,
+          "posterior probability": r.mean} for r in probs.itertuples()],
+        floatfmt=".3f",
+    )  # fmt: skip
+    params = res.summary[res.summary.kind == "parameter"]
+    if len(params):
+        sec.table(
+            [{"reading": int(r.reading), "parameter": r.name, "prior": r.prior,
+              "median": r.q50, "q05": r.q05, "q95": r.q95,
+              "at the range's edge": "yes" if r.at_edge else "no"}
+             for r in params.itertuples()],
+            floatfmt=".4g",
+        )  # fmt: skip
+    best = res.posterior.distance.min() if len(res.posterior) else math.inf
+    lines = [
+        f"{len(res.generations)} generation(s), {sims} simulations; stopped by "
+        f"{' and '.join(res.stopped_by)}; last epsilon {eps:.3g}, best accepted distance "
+        f"{best:.3g} (threshold {THRESHOLD:g})."
+    ]
+    if best > THRESHOLD:
+        lines.append(
+            f"No particle came within chi2 / dof = {THRESHOLD:g}: in this budget no region "
+            f"inside these ranges, under these readings, reproduces {case.title.split(': ')[1]}."
+        )
+    top = probs.sort_values("mean", ascending=False)
+    if len(top) > 1:
+        first, second = top.iloc[0], top.iloc[1]
+        lines.append(
+            f"Reading {int(first.reading)} carries the most posterior mass ({first['mean']:.2f}, "
+            f"next {int(second.reading)} at {second['mean']:.2f}; {len(res.posterior)} particles, "
+            "so a difference of a few particles is noise)."
+        )
+    for r in params[params.at_edge.astype(bool)].itertuples():
+        lines.append(
+            f"Under reading {int(r.reading)} the posterior of {r.name} piles at its range's "
+            f"edge (median {r.q50:.3g} within 10 % of an end): the range, not the data, "
+            "bounds it."
+        )
+    if res.still_moving:
+        lines.append("The last generation still moved the posterior: it is not settled.")
+    sec.text(" ".join(lines))
+    pred = res.predictive
+    if len(pred):
+        sec.text("Posterior predictive check (the tables simulated at posterior draws):")
+        sec.table(_predictive(pred), floatfmt=".3g")
+        for table, d in pred.groupby("table", sort=False):
+            sec.verdict(
+                f"{case.scenario}: {table}",
+                "published",
+                f"{d.table_consistent.iloc[0]:.0%} of {int(d.draws.iloc[0])} posterior draws "
+                "consistent (p >= 0.05)",
+                bool(d.table_consistent.iloc[0] >= 0.5),
+                f"calibration budget {sims} simulations, epsilon {eps:.3g}",
+            )
+
+
+def _predictive(pred: pd.DataFrame) -> list[dict[str, Any]]:
+    return [
+        {"table": r.table, "number": r.name, "paper": r.paper, "se": r.se,
+         "posterior draws: mean": r.mean, "q05": r.q05, "q95": r.q95}
+        for r in pred.itertuples()
+    ]  # fmt: skip
