@@ -721,7 +721,8 @@ def _results(
         sel = posterior[posterior.reading == i] if len(posterior) else posterior
         prob = float(sel.weight.sum()) if len(sel) else 0.0
         summary_rows.append({"kind": "reading", "reading": i, "name": reading_label(chosen[k]),
-                             "prior": f"1/{len(ids)}", "mean": prob})  # fmt: skip
+                             "prior": f"1/{len(ids)}", "mean": prob,
+                             "particles": len(sel)})  # fmt: skip
         if len(gens) >= 2 and abs(prob - gens[f"p_reading_{i}"].iloc[-2]) > MOVED:
             moved = True
         if not len(sel):
@@ -737,6 +738,7 @@ def _results(
                 "kind": "parameter", "reading": i, "name": prior.name,
                 "prior": prior.describe(), "mean": float(np.sum(w * x)),
                 "q05": q05, "q50": q50, "q95": q95, "at_edge": bool(edge),
+                "particles": len(sel),
             })  # fmt: skip
             if prev is not None:
                 old = [(prior.value(float(p.parameter[f"p{priors.index(prior)}"])), p.weight)

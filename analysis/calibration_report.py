@@ -59,6 +59,8 @@ BUDGET = {True: (8, 1, 1), False: (16, 2, 1)}
 PREDICTIVE_DRAWS = {True: 4, False: 8}
 #: the calibration's threshold: a combined chi2 / dof at most this "reproduces"
 THRESHOLD = 1.0
+#: a reading's interval needs at least this many particles to be read as one
+MIN_PARTICLES = 5
 
 
 def reproduce(report: Report) -> None:
@@ -70,7 +72,8 @@ def reproduce(report: Report) -> None:
         "particle runs the scenario at every condition of the tables and its distance is "
         "the explorer's combined chi2 / dof (both errors), so 'reproduces' means what it "
         "means in the readings section: about 1. Epsilon is the median distance of the "
-        f"previous generation (pyabc's MedianEpsilon). Budget here: {population} particles, "
+        f"previous generation (pyabc's MedianEpsilon); a prior sample of as many particles "
+        "sets the first. Budget here: {population} particles, "
         f"{generations} generation(s), {missions} mission(s) per condition and particle "
         f"(root seed {ROOT_SEED}): a coarse look, not a converged posterior; `abm calibrate` "
         "with larger --population and --generations refines it."
@@ -94,15 +97,16 @@ def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
     sec.text(f"### {case.title}\n\nCalibrated: {case.why}.")
     probs = res.summary[res.summary.kind == "reading"]
     sec.table(
-        [{"reading": int(r.reading), "choices": r.name, "prior": r.prior,
-          "posterior probability": r.mean} for r in probs.itertuples()],
+        [{"reading": int(r.reading), "choices": _differing(res, int(r.reading)),
+          "prior": r.prior, "posterior probability": r.mean, "particles": int(r.particles)}
+         for r in probs.itertuples()],
         floatfmt=".3f",
     )  # fmt: skip
     params = res.summary[res.summary.kind == "parameter"]
     if len(params):
         sec.table(
             [{"reading": int(r.reading), "parameter": r.name, "prior": r.prior,
-              "median": r.q50, "q05": r.q05, "q95": r.q95,
+              "particles": int(r.particles), "median": r.q50, "q05": r.q05, "q95": r.q95,
               "at the range's edge": "yes" if r.at_edge else "no"}
              for r in params.itertuples()],
             floatfmt=".4g",
@@ -126,6 +130,12 @@ def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
             f"next {int(second.reading)} at {second['mean']:.2f}; {len(res.posterior)} particles, "
             "so a difference of a few particles is noise)."
         )
+    few = params[params.particles < MIN_PARTICLES].reading.unique()
+    if len(few):
+        lines.append(
+            f"Reading(s) {', '.join(str(int(r)) for r in few)} kept fewer than {MIN_PARTICLES} "
+            "particles: their intervals are not estimates."
+        )
     for r in params[params.at_edge.astype(bool)].itertuples():
         lines.append(
             f"Under reading {int(r.reading)} the posterior of {r.name} piles at its range's "
@@ -148,6 +158,13 @@ def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
                 bool(d.table_consistent.iloc[0] >= 0.5),
                 f"calibration budget {sims} simulations, epsilon {eps:.3g}",
             )
+
+
+def _differing(res: CalibrationResult, reading: int) -> str:
+    """The choices of a reading that differ between the calibrated readings."""
+    chosen = dict(zip(res.reading_ids, res.readings, strict=True))
+    keys = [k for k in chosen[reading] if len({repr(r[k]) for r in chosen.values()}) > 1]
+    return ", ".join(f"{k}={chosen[reading][k]}" for k in keys) or "(one reading)"
 
 
 def _predictive(pred: pd.DataFrame) -> list[dict[str, Any]]:
