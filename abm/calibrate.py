@@ -397,7 +397,9 @@ def _make_sampler(executor: Any, seed: int, progress: bool):
             self.nr_evaluations_ = evals
             self.exhausted = not ok
             sample.ok = ok
-            self.records.append({"t": t, "particles": sample.all_particles})
+            seconds = time.perf_counter() - start
+            self.records.append({"t": t, "particles": sample.all_particles, "seconds": seconds,
+                                 "simulations": evals})  # fmt: skip
             if self.progress:
                 what = "prior sample (epsilon)" if t < 0 else f"generation {t}"
                 eps = ""
@@ -408,7 +410,7 @@ def _make_sampler(executor: Any, seed: int, progress: bool):
                         eps = ""
                 print(
                     f"abm calibrate: {what}: {sample.n_accepted} accepted of {evals} "
-                    f"simulations{eps} ({time.perf_counter() - start:.1f} s)",
+                    f"simulations{eps} ({seconds:.1f} s)",
                     file=sys.stderr,
                     flush=True,
                 )
@@ -457,6 +459,8 @@ class CalibrationResult:
     stopped_by: list[str]
     still_moving: bool
     targets: list[Target]
+    #: this call's sampling rounds: (generation, -1 the prior sample), simulations, seconds
+    timings: list[tuple[int, int, float]] = field(default_factory=list)
 
     @property
     def probabilities(self) -> dict[int, float]:
@@ -587,6 +591,7 @@ def run_calibrate(
             out, scenario, priors, ids, chosen, targets, history, generations, min_eps,
             max_sims, sampler.exhausted,
         )  # fmt: skip
+        result.timings = [(r["t"], r["simulations"], r["seconds"]) for r in sampler.records]
         draws = _predictive_draws(result.posterior, priors, predictive_draws, seed)
         fn = functools.partial(_predict, scenario, quick, ids, chosen, priors, targets, missions)
         jobs = [(m, values, np.random.SeedSequence(seed, spawn_key=(_PPC_KEY, i)))
@@ -693,7 +698,7 @@ def _results(
             "acceptance_rate": int(rec.particles) / max(int(rec.samples), 1),
         }
         for k, i in enumerate(ids):
-            row[f"p_reading_{i}"] = float(probs[k].iloc[0]) if k in probs else 0.0
+            row[f"p_reading_{i}"] = float(probs.loc[k, "p"]) if k in probs.index else 0.0
         gen_rows.append(row)
     gens = pd.DataFrame(gen_rows)
     posterior = pd.DataFrame()

@@ -6,8 +6,9 @@ an estimate for a 64-core dask cluster.
         [--missions 1] [--workers 2] [--engine processes]
 
 How the 64-core figure is estimated: from this run, the cost of one simulation
-``t_sim = wall x workers / simulations`` (pool start and pyabc's import included, so an
-upper bound) and each generation's acceptance rate ``a``. pyabc's MappingSampler runs one
+``t_sim = seconds x workers / simulations`` over the generations (the prior sample, which
+also starts the workers and imports pyabc in them, left out) and each generation's
+acceptance rate ``a``. pyabc's MappingSampler runs one
 job per particle, each simulating until it is accepted, so a generation on ``c`` cores
 takes at least ``simulations x t_sim / min(c, population)`` (perfect balance) and about
 ``ceil(population / c) x t_sim x H(min(c, population)) / a`` where the slowest of the
@@ -51,16 +52,19 @@ def main() -> None:
         wall = time.perf_counter() - start
     gens = res.generations
     sims = int(gens.simulations.sum()) + args.population  # + the prior sample (epsilon)
-    t_sim = wall * args.workers / sims
+    rounds_run = [(n, sec) for t, n, sec in res.timings if t >= 0]
+    t_sim = sum(sec for _, sec in rounds_run) * args.workers / sum(n for n, _ in rounds_run)
+    first = next((sec for t, _, sec in res.timings if t < 0), float("nan"))
     print(
         f"tracking calibration: {len(gens)} generations, {sims} simulations (prior sample "
         f"of {args.population} included), {args.missions} mission(s) per condition; "
-        f"wall {wall:.1f} s on {args.workers} workers ({args.engine}); "
-        f"{t_sim * 1000:.0f} ms per simulation and worker"
+        f"wall {wall:.1f} s on {args.workers} workers ({args.engine}), of which the prior "
+        f"sample (workers starting, pyabc imported) {first:.1f} s; "
+        f"{t_sim * 1000:.0f} ms per simulation and worker in the generations"
     )
     print(gens.to_string(index=False, float_format="{:.3g}".format))
     c = min(CORES, args.population)
-    ideal = sims * t_sim / c
+    ideal = sims * t_sim / c  # the prior sample included, at the generations' speed
     rounds = math.ceil(args.population / CORES)
     harmonic = sum(1 / k for k in range(1, c + 1))
     paced = t_sim * rounds * (1 + sum(harmonic / max(a, 1e-9) for a in gens.acceptance_rate))
