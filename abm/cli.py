@@ -478,7 +478,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     moving = "still moving" if res.still_moving else "settled"
     print(
         f"abm calibrate: {len(res.generations)} generations, "
-        f"{int(res.generations.simulations.sum()) if len(res.generations) else 0} simulations, "
+        f"{int(res.generations.simulations.sum()) if len(res.generations) else 0} simulations "
+        f"(+ {args.population} in the prior sample that sets the first epsilon), "
         f"final epsilon {res.final_epsilon:.3g}; stopped by {' and '.join(res.stopped_by)}; "
         f"{moving}; root seed {seed}; results in {args.out}"
     )

@@ -73,7 +73,7 @@ def reproduce(report: Report) -> None:
         "the explorer's combined chi2 / dof (both errors), so 'reproduces' means what it "
         "means in the readings section: about 1. Epsilon is the median distance of the "
         f"previous generation (pyabc's MedianEpsilon); a prior sample of as many particles "
-        "sets the first. Budget here: {population} particles, "
+        f"sets the first. Budget here: {population} particles, "
         f"{generations} generation(s), {missions} mission(s) per condition and particle "
         f"(root seed {ROOT_SEED}): a coarse look, not a converged posterior; `abm calibrate` "
         "with larger --population and --generations refines it."
@@ -136,7 +136,8 @@ def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
             f"Reading(s) {', '.join(str(int(r)) for r in few)} kept fewer than {MIN_PARTICLES} "
             "particles: their intervals are not estimates."
         )
-    for r in params[params.at_edge.astype(bool)].itertuples():
+    read = params[params.particles >= MIN_PARTICLES]
+    for r in read[read.at_edge.astype(bool)].itertuples():
         lines.append(
             f"Under reading {int(r.reading)} the posterior of {r.name} piles at its range's "
             f"edge (median {r.q50:.3g} within 10 % of an end): the range, not the data, "
