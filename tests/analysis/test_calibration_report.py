@@ -1,0 +1,63 @@
+"""The calibration section writes its sentences from the numbers beside them."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from abm.calibrate import CalibrationResult, make_priors
+from abm.report import Report
+from analysis.calibration_report import CASES, _describe
+from models.leaving_room import LeavingRoomModel
+
+
+def _result(tmp_path, best: float, edge: bool, few: int) -> CalibrationResult:
+    priors = make_priors(LeavingRoomModel, ["eta=0.001:0.5"], ["eta"])
+    readings = [{"conflict": "all"}, {"conflict": "pairs"}]
+    summary = pd.DataFrame([
+        {"kind": "reading", "reading": 0, "name": "conflict=all", "prior": "1/2",
+         "mean": 0.2, "particles": few},
+        {"kind": "reading", "reading": 9, "name": "conflict=pairs", "prior": "1/2",
+         "mean": 0.8, "particles": 20 - few},
+        {"kind": "parameter", "reading": 0, "name": "eta", "prior": priors[0].describe(),
+         "mean": 0.1, "q05": 0.01, "q50": 0.1, "q95": 0.3, "at_edge": edge, "particles": few},
+        {"kind": "parameter", "reading": 9, "name": "eta", "prior": priors[0].describe(),
+         "mean": 0.4, "q05": 0.2, "q50": 0.45, "q95": 0.49, "at_edge": edge,
+         "particles": 20 - few},
+    ])  # fmt: skip
+    posterior = pd.DataFrame({"reading": [0] * few + [9] * (20 - few), "distance": best,
+                              "weight": 1 / 20})  # fmt: skip
+    gens = pd.DataFrame({"generation": [0, 1], "epsilon": [5.0, 2.0], "simulations": [30, 40],
+                         "accepted": [20, 20], "acceptance_rate": [0.66, 0.5]})  # fmt: skip
+    pred = pd.DataFrame([{"table": "Time to leave", "name": "mean_total_time_mean",
+                          "paper": 10.04, "se": 0.18, "mean": 9.9, "q05": 9.5, "q95": 10.3,
+                          "draws": 8, "table_consistent": 0.75}])  # fmt: skip
+    return CalibrationResult(
+        tmp_path, "leaving-room", priors, readings, [0, 9], posterior, summary, gens, pred,
+        ["generation count (2)"], False, [],
+    )  # fmt: skip
+
+
+def _text(tmp_path, **kw) -> str:
+    report = Report(tmp_path, quick=True, progress=False)
+    sec = report.section("calibration")
+    _describe(sec, CASES[0], _result(tmp_path, **kw))
+    return sec.render()
+
+
+def test_sentences_follow_the_numbers(tmp_path):
+    text = _text(tmp_path, best=3.2, edge=True, few=3)
+    assert "No particle came within chi2 / dof = 1" in text
+    assert "best accepted distance 3.2" in text
+    assert "Reading 9 carries the most posterior mass (0.80, next 0 at 0.20" in text
+    assert "Reading(s) 0 kept fewer than 5 particles" in text
+    # the edge is said only for the reading with enough particles
+    assert "Under reading 9 the posterior of eta piles" in text
+    assert "Under reading 0" not in text
+    assert "75% of 8 posterior draws consistent" in text and "| reproduced |" in text
+
+
+def test_no_claims_the_numbers_do_not_carry(tmp_path):
+    text = _text(tmp_path, best=0.8, edge=False, few=10)
+    assert "No particle came within" not in text
+    assert "piles" not in text and "fewer than" not in text
+    assert "still moved" not in text
