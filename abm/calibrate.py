@@ -317,6 +317,8 @@ class Simulator:
     targets: tuple[Target, ...]
     missions: int
     seed: int
+    #: a spec given to run_calibrate directly (else the scenario's, loaded by name)
+    spec: ExploreSpec | None = None
     _cache: Any = field(default=None, repr=False, compare=False)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -324,7 +326,12 @@ class Simulator:
 
     def _loaded(self) -> tuple[ExploreSpec, type]:
         if self._cache is None:
-            self._cache = loaded_spec(self.scenario, self.quick)
+            if self.spec is not None:
+                from abm.scenarios import resolve_model
+
+                self._cache = (self.spec, resolve_model(self.spec.scenario))
+            else:
+                self._cache = loaded_spec(self.scenario, self.quick)
         return self._cache
 
     def values(self, pars: Mapping[str, float]) -> list[float]:
@@ -524,6 +531,7 @@ def run_calibrate(
     from abm.scenarios import resolve_model
     from abm.sweep.executors import open_executor
 
+    given = spec
     spec = spec or load_spec(scenario, quick=quick)
     model_cls = resolve_model(spec.scenario)
     priors = make_priors(model_cls, params, log)
@@ -554,7 +562,7 @@ def run_calibrate(
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(out / CONFIG, lambda tmp: Path(tmp).write_text(json.dumps(config, indent=1)))
     models = [
-        Simulator(scenario, quick, k, dict(r), tuple(priors), tuple(targets), missions, seed)
+        Simulator(scenario, quick, k, dict(r), tuple(priors), tuple(targets), missions, seed, given)
         for k, r in enumerate(chosen)
     ]
     prior = pyabc.Distribution(
@@ -593,7 +601,7 @@ def run_calibrate(
         )  # fmt: skip
         result.timings = [(r["t"], r["simulations"], r["seconds"]) for r in sampler.records]
         draws = _predictive_draws(result.posterior, priors, predictive_draws, seed)
-        fn = functools.partial(_predict, scenario, quick, ids, chosen, priors, targets, missions)
+        fn = functools.partial(_predict, models, ids)
         jobs = [(m, values, np.random.SeedSequence(seed, spawn_key=(_PPC_KEY, i)))
                 for i, (m, values) in enumerate(draws)]  # fmt: skip
         mapper = executor.map if engine != "serial" else map
@@ -802,11 +810,12 @@ def _predictive_draws(posterior: pd.DataFrame, priors, n: int, seed: int):
     ]
 
 
-def _predict(scenario, quick, ids, chosen, priors, targets, missions, job):
+def _predict(models: Sequence[Simulator], ids: Sequence[int], job) -> dict[str, float]:
+    """One posterior predictive simulation (in a worker): a draw's reading and values."""
     reading_id, values, seeds = job
-    spec, model_cls = loaded_spec(scenario, quick)
-    reading = chosen[ids.index(reading_id)]
-    return simulate(spec, model_cls, reading, priors, values, targets, missions, seeds)
+    m = models[ids.index(reading_id)]
+    spec, model_cls = m._loaded()
+    return simulate(spec, model_cls, m.reading, m.priors, values, m.targets, m.missions, seeds)
 
 
 def predictive_table(targets: Sequence[Target], predicted: Sequence[dict]) -> pd.DataFrame:

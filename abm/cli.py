@@ -462,7 +462,6 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             population=args.population, generations=args.generations, min_eps=args.min_eps,
             max_sims=args.max_sims, seed=seed, engine=args.engine, workers=args.workers,
             address=args.address, progress=not args.no_progress, overwrite=args.overwrite,
-            spec=spec,
         )  # fmt: skip
     except KeyboardInterrupt:
         print(f"abm calibrate: interrupted; re-run the same command to resume (root seed "
