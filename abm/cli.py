@@ -502,7 +502,17 @@ def cmd_discover(args: argparse.Namespace) -> int:
 
     res = run_discover(args.folder, condition=args.condition, boxes=args.boxes,
                        min_coverage=args.min_coverage)  # fmt: skip
-    print(res.boxes.to_string(index=False, float_format="{:.3g}".format))
+    if len(res.boxes):
+        print(res.boxes.to_string(index=False, float_format="{:.3g}".format))
+    else:
+        print(
+            "  no box: "
+            + (
+                "no case satisfies the condition"
+                if not res.n_interest
+                else "PRIM restricts nothing (every case is of interest)"
+            )
+        )
     print(
         f"abm discover: {len(res.boxes_found)} box(es) over {res.n_cases} cases "
         f"({res.n_interest} of interest: {res.condition}); written to {res.files[0]}, "

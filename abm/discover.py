@@ -76,11 +76,17 @@ def cases(folder: Path) -> tuple[str, pd.DataFrame, list[str], str | None]:
     if (folder / "problem.json").exists():
         from abm.sweep import read_results
 
-        problem = json.loads((folder / "problem.json").read_text())
+        try:
+            problem = json.loads((folder / "problem.json").read_text())
+            names = [f["name"] for f in problem["factors"]]
+        except (ValueError, KeyError, TypeError) as exc:
+            raise ValueError(
+                f"folder {str(folder)!r}: problem.json cannot be read ({exc})"
+            ) from None
         runs = read_results(folder / "runs")
         runs = runs[runs.status == "ok"].reset_index(drop=True)
         x_cols = []
-        for name in problem["names"]:
+        for name in names:
             top, _, fld = name.partition(".")
             if name in runs:
                 x_cols.append(name)
@@ -95,8 +101,13 @@ def cases(folder: Path) -> tuple[str, pd.DataFrame, list[str], str | None]:
 
 
 def _field(value, name: str) -> float:
-    if isinstance(value, str):
-        value = json.loads(value)
+    if isinstance(value, str):  # a dict cell is stored as its repr
+        import ast
+
+        try:
+            value = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            return math.nan
     return float(value[name]) if isinstance(value, dict) else math.nan
 
 
@@ -154,8 +165,13 @@ def run_discover(
 
 
 def _example(df: pd.DataFrame, x_cols: list[str]) -> str:
-    numeric = [c for c in df.select_dtypes("number").columns if c not in x_cols]
-    name = next((c for c in numeric if c not in ("run_id", "replication", "seed")), "metric")
+    from abm.sensitivity import BOOKKEEPING
+
+    numeric = [
+        c for c in df.select_dtypes("number").columns
+        if c not in x_cols and c not in BOOKKEEPING and df[c].nunique() > 1
+    ]  # fmt: skip
+    name = next(iter(numeric), "metric")
     return f"{name} < {df[name].median():.3g}" if name in df else "metric < 1"
 
 

@@ -180,3 +180,21 @@ def test_prim_finds_a_planted_box():
 def test_discover_refuses_a_folder_it_cannot_read(tmp_path, capsys):
     assert main(["discover", str(tmp_path)]) == 2
     assert "not an abm explore" in capsys.readouterr().err
+
+
+def test_discover_reads_an_explore_table(tmp_path):
+    rows = []
+    for conflict in ("all", "colliding", "pairs"):
+        for carry in (True, False):
+            ok = conflict == "pairs" and not carry
+            rows.append({"rank": 0, "reading": len(rows), "conflict": conflict,
+                         "carry_traits": carry, "t": 1.0, "se_t": 0.1, "chi2_time": 1.0,
+                         "p_time": 0.5 if ok else 0.001})  # fmt: skip
+    pd.DataFrame(rows).to_csv(tmp_path / "explore.csv", index=False)
+    res = run_discover(tmp_path)
+    assert res.kind == "explore" and res.condition == "`p_time` >= 0.05"
+    assert res.n_cases == 6 and res.n_interest == 1
+    box = res.boxes.set_index("parameter")
+    assert box.density.iloc[0] == 1.0 and box.coverage.iloc[0] == 1.0
+    assert set(box["values"]) <= {"pairs", "False"}
+    assert (tmp_path / "discover.png").exists()
