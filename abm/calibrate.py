@@ -559,8 +559,6 @@ def run_calibrate(
         "seed": seed,
     }
     _check_config(out, config, overwrite)
-    out.mkdir(parents=True, exist_ok=True)
-    write_atomic(out / CONFIG, lambda tmp: Path(tmp).write_text(json.dumps(config, indent=1)))
     models = [
         Simulator(scenario, quick, k, dict(r), tuple(priors), tuple(targets), missions, seed, given)
         for k, r in enumerate(chosen)
@@ -577,6 +575,8 @@ def run_calibrate(
         executor,
         _slots,
     ):
+        out.mkdir(parents=True, exist_ok=True)  # the engine is up: the run starts
+        write_atomic(out / CONFIG, lambda tmp: Path(tmp).write_text(json.dumps(config, indent=1)))
         sampler = _make_sampler(executor if engine != "serial" else None, seed, progress)
         abc = pyabc.ABCSMC(
             models,
