@@ -159,7 +159,11 @@ def _add_study_parsers(sub: Any) -> None:
         "errors (the paper's and our runs'); writes OUT/runs (a sweep folder) and "
         "OUT/explore.csv, ranked by chi2 / dof.",
     )
-    ex.add_argument("scenario", help="a scenario with a reading space (zero-sum, ...)")
+    ex.add_argument(
+        "scenario",
+        help="a scenario with a reading space (zero-sum, ...) or package.module:Class whose "
+        "class declares one (a classmethod explore_spec)",
+    )
     ex.add_argument("--out", type=_path, default=None, help="output folder (required to run)")
     ex.add_argument(
         "--targets",

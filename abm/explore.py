@@ -31,7 +31,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -70,7 +70,9 @@ class Target:
 class ExploreSpec:
     """A scenario's reading space and the paper's numbers to score it against."""
 
-    scenario: str
+    #: the model the readings run: a registered name, ``package.module:Class`` or the
+    #: class (``""`` in a class's own ``explore_spec``: that class)
+    scenario: str | type
     #: choice name -> its options (the factorial is over these)
     choices: Mapping[str, Sequence[Any]]
     #: a reading (choice name -> option) -> model parameters
@@ -117,13 +119,67 @@ class ExploreSpec:
         return pts, index
 
 
-def load_spec(scenario: str, *, quick: bool = False) -> ExploreSpec:
-    """The ExploreSpec a scenario advertises (``abm.explore`` entry point)."""
+def load_spec(scenario: str | type, *, quick: bool = False) -> ExploreSpec:
+    """The reading space (and targets) of a scenario, as an :class:`ExploreSpec`.
+
+    A name registered in the ``abm.explore`` entry-point group (installed packages) is
+    loaded from there: the entry point is a function ``(quick) -> ExploreSpec`` and wins for
+    the names it registers. Anything else is resolved to a Model class (a registered
+    scenario name, ``package.module:Class`` or the class itself, see
+    :func:`abm.scenarios.resolve_model`) whose classmethod ``explore_spec(quick=False)``
+    declares it. A spec whose ``scenario`` is empty or the class itself is run on that
+    class; one naming another model is refused (an inherited ``explore_spec`` that names
+    its parent would otherwise explore the parent).
+    """
+    from abm.scenarios import resolve_model
+
+    quick = check_bool("quick", quick)
     eps = {ep.name: ep for ep in entry_points(group=GROUP)}
-    if scenario not in eps:
-        accepted = ", ".join(sorted(eps)) or "(none installed)"
-        raise ValueError(f"scenario must be one of {accepted} for explore; got {scenario!r}")
-    return eps[scenario].load()(quick=quick)
+    if isinstance(scenario, str) and scenario in eps:
+        return _checked_spec(eps[scenario].load()(quick=quick), scenario)
+    try:
+        cls = resolve_model(scenario)
+    except ValueError:
+        if isinstance(scenario, str) and ":" in scenario:
+            raise
+        from abm.scenarios import scenario_names
+
+        accepted = ", ".join(sorted({*eps, *scenario_names()})) or "(none installed)"
+        raise ValueError(
+            f"scenario must be one of {accepted} or package.module:Class for explore; "
+            f"got {scenario!r}"
+        ) from None
+    declare = getattr(cls, "explore_spec", None)
+    if not callable(declare):
+        raise ValueError(
+            f"scenario {_name(scenario)} declares no reading space (add a classmethod "
+            f"explore_spec(cls, quick=False) -> abm.explore.ExploreSpec to {cls.__qualname__}, "
+            f"or an {GROUP} entry point)"
+        )
+    spec = _checked_spec(declare(quick=quick), scenario)
+    if not spec.scenario or spec.scenario is cls:
+        return replace(spec, scenario=scenario if isinstance(scenario, str) else cls)
+    if resolve_model(spec.scenario) is not cls:
+        raise ValueError(
+            f"{cls.__qualname__}.explore_spec names the scenario {_name(spec.scenario)}, "
+            f"another model; give scenario=cls (or leave it empty) in its ExploreSpec"
+        )
+    return spec
+
+
+def _name(scenario: str | type) -> str:
+    if isinstance(scenario, type):
+        return f"{scenario.__module__}:{scenario.__qualname__}"
+    return repr(scenario)
+
+
+def _checked_spec(spec: Any, scenario: str | type) -> ExploreSpec:
+    if not isinstance(spec, ExploreSpec):
+        raise ValueError(
+            f"the reading space of {_name(scenario)} must be an abm.explore.ExploreSpec; "
+            f"got {type(spec).__name__}"
+        )
+    return spec
 
 
 ALPHA = 0.05
