@@ -15,7 +15,7 @@ from typing import Any
 import mesa
 import numpy as np
 
-from abm.traits import normalize_traits
+from abm.traits import check_finite, normalize_traits
 
 #: A normalised trait vector whose sum is within this of 1 is stored as given, so that a
 #: law's already renormalised output (eq. 4) is not divided a second time.
@@ -121,6 +121,7 @@ class PersonalityAgent(mesa.Agent):
             )
         if not self.trait_names:
             self.trait_names = tuple(f"trait_{i + 1}" for i in range(arr.shape[0]))
+        check_finite(arr, self._whose_traits(), self.trait_names)
         self._trait_index = _index_of_names(self.trait_names)
         self.normalized = normalized
         self._traits = normalize_traits(arr) if normalized else arr.copy()
@@ -165,11 +166,13 @@ class PersonalityAgent(mesa.Agent):
         """Replace the traits in place (normalising per eq. 4 if the agent is normalised).
 
         A normalised agent given a vector already on the simplex (non-negative, sum
-        within :data:`SIMPLEX_TOL` of 1) stores it unchanged.
+        within :data:`SIMPLEX_TOL` of 1) stores it unchanged. NaN or infinite values are
+        refused with a ValueError naming the trait; the traits then stay as they were.
         """
         value = np.asarray(value, dtype=float)
         if value.shape != self._traits.shape:
             raise ValueError(f"traits must have shape {self._traits.shape}; got {value.shape}")
+        check_finite(value, self._whose_traits(), self.trait_names)
         if self.normalized and not (
             np.all(value >= 0) and abs(float(value.sum()) - 1.0) <= SIMPLEX_TOL
         ):
@@ -183,8 +186,16 @@ class PersonalityAgent(mesa.Agent):
         self.set_traits(new)
 
     def adapt(self, law: Any, reward: np.ndarray, **kwargs: Any) -> None:
-        """Apply an adaptation law (:mod:`abm.laws`) to this agent's traits with ``reward``."""
-        self.set_traits(law.step(self._traits, reward, **kwargs))
+        """Apply an adaptation law (:mod:`abm.laws`) to this agent's traits with ``reward``.
+
+        A law refusing the reward (NaN or infinite) raises a ValueError naming the law
+        and this agent; the traits stay as they were.
+        """
+        try:
+            new = law.step(self._traits, reward, **kwargs)
+        except ValueError as exc:
+            raise ValueError(f"agent {self.unique_id}: {exc}") from None
+        self.set_traits(new)
 
     def bind_traits(self, row: np.ndarray) -> None:
         """Make the agent's traits a view of ``row`` (e.g. a row of a swarm-wide array).
@@ -196,6 +207,9 @@ class PersonalityAgent(mesa.Agent):
             raise ValueError(f"trait row must have shape {self._traits.shape}; got {row.shape}")
         row[...] = self._traits
         self._traits = row
+
+    def _whose_traits(self) -> str:
+        return f"the traits of {type(self).__name__} {getattr(self, 'unique_id', '?')}"
 
     def _index_of(self, name: str) -> int:
         try:

@@ -13,6 +13,12 @@ array, whose rows its agents view through ``PersonalityAgent.bind_traits``).
 The two reward-step laws remember each agent's previous reward (Delta E needs it), treat
 a denominator below ``tol`` as no information (zero step), optionally clip each step
 component to ``[-clip, clip]`` and renormalise the result (eq. 4).
+
+Every law takes ``where=`` (the rows that received a reward this step) and ``adapt=``
+(the rows whose traits may change); the other rows keep their traits, and their rewards
+are not read. A NaN or infinite reward of a row that is read is refused with a ValueError
+naming the law, the row and the entry (nothing is updated or remembered), and so are NaN
+or infinite traits a law's drift would produce: a swarm's traits stay finite.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import numpy as np
 from abm.traits import (
     DENOMINATOR_TOL,
     adapt_traits,
+    check_finite,
     delta_over_reward_step,
     fictitious_play_drift,
     normalize_traits,
@@ -59,6 +66,33 @@ class AdaptationLaw:
     def reset(self) -> None:
         """Forget any memory of past rewards (a new run or a new game)."""
 
+    def _check(self, values: np.ndarray, what: str, single: bool) -> None:
+        """ValueError naming this law and the row (agent index) of a non-finite value."""
+        check_finite(values[0] if single else values, f"{type(self).__name__}: {what}")
+
+
+def _as_rows(traits: np.ndarray, rewards: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Traits and rewards as ``(N, n)`` float arrays (one row for one agent's ``(n,)``
+    vector), and whether the traits were one vector. Rewards of the traits' size are
+    reshaped to them, others broadcast against them (eq. 5)."""
+    gamma = np.asarray(traits, dtype=float)
+    single = gamma.ndim == 1
+    gamma2 = gamma[None, :] if single else gamma
+    reward = np.asarray(rewards, dtype=float)
+    if reward.size != gamma.size:
+        reward = np.broadcast_to(reward, gamma.shape)
+    return gamma2, reward.reshape(gamma2.shape), single
+
+
+def _rows(name: str, mask: np.ndarray | None, n_rows: int) -> np.ndarray:
+    """A ``where`` / ``adapt`` option as one bool per row (all rows for None)."""
+    if mask is None:
+        return np.ones(n_rows, dtype=bool)
+    out = np.asarray(mask, dtype=bool).reshape(-1)
+    if out.shape != (n_rows,):
+        raise ValueError(f"{name} must have one bool per row ({n_rows}); got shape {out.shape}")
+    return out
+
 
 class DriftLaw(AdaptationLaw):
     """gamma(t+1) = gamma(t) + eta F(gamma(t), E(t)).  # eq. (5)
@@ -68,6 +102,8 @@ class DriftLaw(AdaptationLaw):
         drift: ``"fictitious-play"`` (F = E - gamma, eq. 16), ``"reward"`` (F = E) or a
             function ``F(gamma, E)`` working on the last axis.
         normalize: clip at zero and renormalise the result (eq. 4).
+
+    ``step`` / ``update`` take ``where=`` and ``adapt=`` like the reward-step laws.
     """
 
     def __init__(
@@ -85,12 +121,39 @@ class DriftLaw(AdaptationLaw):
         self.drift = drift
         self.normalize = check_bool("normalize", normalize)
 
-    def step(self, traits: np.ndarray, rewards: np.ndarray, **kwargs: Any) -> np.ndarray:
-        """The traits after one step with rewards ``E``.  # eq. (5)"""
-        if kwargs:
-            raise TypeError(f"DriftLaw.step takes no options; got {sorted(kwargs)}")
-        out = trait_update(traits, self.drift(traits, rewards), self.eta)
-        return normalize_traits(out) if self.normalize else out
+    def step(
+        self,
+        traits: np.ndarray,
+        rewards: np.ndarray,
+        *,
+        where: np.ndarray | None = None,
+        adapt: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The traits after one step with rewards ``E``.  # eq. (5)
+
+        ``where`` (bool per row, default all) marks the rows that received a reward,
+        ``adapt`` (bool per row, default all) the rows whose traits may change; rows
+        outside ``where & adapt`` keep their traits and their rewards are not read (they
+        may be NaN). Works on ``(n,)`` as on ``(N, n)``; ``rewards`` broadcast against
+        ``traits``.
+        """
+        if where is None and adapt is None:  # the whole swarm: one vectorised call
+            self._check(np.asarray(rewards, dtype=float), "rewards", False)
+            out = trait_update(traits, self.drift(traits, rewards), self.eta)
+            self._check(out, "the drifted traits", False)
+            return normalize_traits(out) if self.normalize else out
+        gamma2, rewards2, single = _as_rows(traits, rewards)
+        n_rows = gamma2.shape[0]
+        update = _rows("where", where, n_rows) & _rows("adapt", adapt, n_rows)
+        out = gamma2.copy()
+        if update.any():
+            self._check(np.where(update[:, None], rewards2, 0.0), "rewards", single)
+            moved = trait_update(out[update], self.drift(out[update], rewards2[update]), self.eta)
+            full = np.zeros_like(out)
+            full[update] = moved
+            self._check(full, "the drifted traits", single)
+            out[update] = normalize_traits(moved) if self.normalize else moved
+        return out[0] if single else out
 
 
 class RewardStepLaw(AdaptationLaw):
@@ -144,14 +207,12 @@ class RewardStepLaw(AdaptationLaw):
         """New traits after the rows in ``where`` received ``rewards`` this step.
 
         ``where`` (bool per row, default all) marks the rows that acted: only their
-        rewards are remembered. ``adapt`` (bool per row, default all) marks the rows whose
-        traits may change (e.g. not the fixed courageous robots). Rows outside
-        ``where & adapt`` keep their traits. Works on ``(n,)`` as on ``(N, n)``.
+        rewards are read and remembered (a NaN or infinite one is refused). ``adapt``
+        (bool per row, default all) marks the rows whose traits may change (e.g. not the
+        fixed courageous robots). Rows outside ``where & adapt`` keep their traits. Works
+        on ``(n,)`` as on ``(N, n)``.
         """
-        gamma = np.asarray(traits, dtype=float)
-        single = gamma.ndim == 1
-        gamma2 = gamma[None, :] if single else gamma
-        rewards2 = np.asarray(rewards, dtype=float).reshape(gamma2.shape)
+        gamma2, rewards2, single = _as_rows(traits, rewards)
         n_rows = gamma2.shape[0]
         if self.previous is None:
             self.previous = np.zeros_like(gamma2)
@@ -161,8 +222,9 @@ class RewardStepLaw(AdaptationLaw):
                 f"traits must keep the shape {self.previous.shape} between steps "
                 f"(call reset() for a new swarm); got {gamma2.shape}"
             )
-        acted = np.ones(n_rows, dtype=bool) if where is None else np.asarray(where, dtype=bool)
-        update = acted.copy() if adapt is None else acted & np.asarray(adapt, dtype=bool)
+        acted = _rows("where", where, n_rows)
+        update = acted & _rows("adapt", adapt, n_rows)
+        self._check(np.where(acted[:, None], rewards2, 0.0), "rewards", single)
         if self.skip_first:
             update &= self.has_previous
         out = gamma2.copy()

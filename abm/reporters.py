@@ -24,12 +24,55 @@ def _swarm_traits(model: mesa.Model, name: str, agents: Callable | None) -> np.n
     )
 
 
+def _n_bearers(model: mesa.Model, name: str) -> int:
+    """How many of the model's agents carry the trait ``name`` (one look per agent type)."""
+    n = 0
+    for kind, group in model.agents_by_type.items():
+        if not issubclass(kind, PersonalityAgent) or not len(group):
+            continue
+        names = kind.trait_names or next(iter(group)).trait_names
+        n += len(group) if name in names else 0
+    return n
+
+
+def _live_rows(model: mesa.Model, data: np.ndarray, array: str, name: str) -> np.ndarray:
+    """The rows of ``data`` that the model's agents carrying ``name`` view (bind_traits),
+    in row order; ValueError if one of them reads no row of it (so cannot be counted)."""
+    rows = []
+    base = data.__array_interface__["data"][0]
+    for agent in model.agents:
+        if not isinstance(agent, PersonalityAgent) or name not in agent.trait_names:
+            continue
+        view = agent._traits
+        offset = view.__array_interface__["data"][0] - base
+        row, rest = divmod(offset, data.strides[0]) if data.strides[0] else (-1, 1)
+        if rest or not 0 <= row < len(data) or not np.shares_memory(view, data):
+            raise ValueError(
+                f"trait reporters: agent {agent.unique_id} carries {name!r} but reads no row "
+                f"of model.{array} (bind it with agent.bind_traits(model.{array}[i]))"
+            )
+        rows.append(row)
+    return np.sort(np.asarray(rows, dtype=np.intp))
+
+
+def _array_values(model: mesa.Model, array: str, column: int, name: str) -> np.ndarray:
+    """Column ``column`` of the model's trait array over its live agents' rows: the whole
+    column while every row has its agent (the one vectorised read), else only the rows
+    the model's agents still view (a removed agent's row is left out)."""
+    data = np.asarray(getattr(model, array))
+    if data.ndim != 2:
+        raise ValueError(f"trait reporters: model.{array} must be an (N, n) array")
+    if _n_bearers(model, name) == len(data):
+        return data[:, column]
+    return data[_live_rows(model, data, array, name), column]
+
+
 def _statistic(
     name: str, column: int, agents: Callable | None, array: str | None, how: str
 ) -> Callable[[mesa.Model], float]:
     def statistic(model: mesa.Model) -> float:
         if array is not None:
-            values = np.asarray(getattr(model, array))[:, column]
+            values = _array_values(model, array, column, name)
         else:
             values = _swarm_traits(model, name, agents)
         if not values.size:
@@ -60,7 +103,15 @@ def trait_model_reporters(
     ``agents`` (``model -> iterable``) narrows the group, e.g. to the robots still
     active; agents without a trait are left out of its mean. An empty group gives NaN.
     ``array`` instead names a model attribute holding the swarm's ``(N, n)`` trait array
-    (columns in ``trait_names`` order): one vectorised read, for large swarms.
+    (columns in ``trait_names`` order), whose rows the agents view
+    (:meth:`~abm.agent.PersonalityAgent.bind_traits`): one vectorised read, for large
+    swarms, while the array has one row per agent carrying the trait. When it has more
+    (an agent was removed: ``agent.remove()`` leaves its row in the array) only the rows
+    the model's agents still view are counted, found through their views (one pass over
+    the agents); an agent carrying the trait that views no row of the array is a
+    ValueError. The count is by agent type, so a removal together with an addition of an
+    agent that does not view the array is not seen: bind every agent that carries the
+    traits to a row.
     """
     if agents is not None and array is not None:
         raise ValueError("trait reporters take agents= or array=, not both")

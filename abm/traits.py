@@ -3,10 +3,14 @@
 Every function here works on the last axis, so the same call updates one robot's trait
 vector of shape ``(n,)`` or a whole swarm's ``(N, n)`` array at once. None of them ever
 returns NaN for finite input: a zero denominator gives a zero step, a zero sum
-renormalises to the uniform vector.
+renormalises to the uniform vector. Traits that are NaN or infinite are refused
+(:func:`check_finite`, ValueError naming the entry): :func:`normalize_traits` would
+otherwise turn NaN into the uniform vector and inf into ``[nan, 0, ...]``.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -16,13 +20,36 @@ from abm.fixedmath import gram, solve
 DENOMINATOR_TOL = 1e-9
 
 
+def check_finite(
+    values: np.ndarray,
+    what: str = "traits",
+    names: Sequence[str] | None = None,
+    rows: str = "row",
+) -> np.ndarray:
+    """``values`` as a float array; ValueError naming the first NaN or infinite entry.
+
+    The entry is named by ``names`` (one per position of the last axis, e.g. the trait
+    names) or by its index, and for a 2-D array by its ``rows`` index (``row 3``). The
+    check reads the values only: a finite array is returned as ``np.asarray`` gives it.
+    """
+    arr = np.asarray(values, dtype=float)
+    if np.isfinite(arr).all():
+        return arr
+    index = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+    col = index[-1] if index else 0
+    entry = repr(names[col]) if names is not None and col < len(names) else f"entry {col}"
+    where = "".join(f"{rows} {i}, " for i in index[:-1])
+    raise ValueError(f"{what} must be finite numbers; {where}{entry} is {float(arr[index])}")
+
+
 def normalize_traits(gamma: np.ndarray) -> np.ndarray:
     """Clip to non-negative and scale to sum 1 along the last axis.  # eq. (4)
 
     A vector whose clipped entries are all zero becomes the uniform vector (the only
-    point of the simplex that prefers no trait), never NaN.
+    point of the simplex that prefers no trait), never NaN. NaN or infinite entries are
+    refused (ValueError, :func:`check_finite`).
     """
-    g = np.clip(np.asarray(gamma, dtype=float), 0.0, None)
+    g = np.clip(check_finite(gamma), 0.0, None)
     total = g.sum(axis=-1, keepdims=True)
     n = g.shape[-1]
     safe = np.where(total > 0, total, 1.0)
