@@ -140,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     viz.set_defaults(func=cmd_viz)
     _add_sweep_parser(sub)
     _add_study_parsers(sub)
+    _add_new_parser(sub)
     return parser
 
 
@@ -683,6 +684,39 @@ def cmd_viz(args: argparse.Namespace) -> int:
     # exec: the server is this process, so every signal sent to `abm viz` reaches it
     os.execve(cmd[0], cmd, env)
     return 0  # not reached
+
+
+def _add_new_parser(sub: Any) -> None:
+    from abm.scaffold import SPACES
+
+    new = sub.add_parser(
+        "new",
+        help="write a ready scenario package (pyproject, model, agents, tests) into ./NAME",
+        description="A scenario package of your own, outside this repository: its "
+        "pyproject.toml registers the model (abm.scenarios) and its report section "
+        "(abm.reproduce); `pip install -e NAME` makes every abm command know it.",
+    )
+    new.add_argument("name", help="the scenario's name (a Python identifier; '-' allowed)")
+    new.add_argument(
+        "--space",
+        choices=SPACES,
+        default="grid",
+        help="the Mesa space of its model: an OrthogonalMooreGrid (default), a "
+        "ContinuousSpace or a Network",
+    )
+    new.set_defaults(func=cmd_new)
+
+
+def cmd_new(args: argparse.Namespace) -> int:
+    from abm.scaffold import write_package
+
+    try:
+        target = write_package(args.name, space=args.space, where=Path.cwd())
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    print(f"abm new: wrote the scenario {args.name!r} ({args.space}) in {target}")
+    print(f"  pip install -e {target}   # then: abm list, abm run {args.name}, abm viz {args.name}")
+    return 0
 
 
 def _show(value: Any) -> str:
