@@ -28,6 +28,7 @@ readings compared.
 
 from __future__ import annotations
 
+import inspect
 import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -155,6 +156,10 @@ def load_spec(scenario: str | type, *, quick: bool = False) -> ExploreSpec:
             f"scenario {_name(scenario)} declares no reading space (add a classmethod "
             f"explore_spec(cls, quick=False) -> abm.explore.ExploreSpec to {cls.__qualname__}, "
             f"or an {GROUP} entry point)"
+        )
+    if not isinstance(inspect.getattr_static(cls, "explore_spec"), classmethod | staticmethod):
+        raise ValueError(
+            f"{cls.__qualname__}.explore_spec must be a classmethod (@classmethod above it)"
         )
     spec = _checked_spec(declare(quick=quick), scenario)
     if not spec.scenario or spec.scenario is cls:

@@ -65,6 +65,11 @@ class NamesAnother(CoinModel):
         return ExploreSpec("zero-sum", {"x": [1]}, dict, [Target("T", "t", "m", 1.0, 1.0)])
 
 
+class PlainMethod(CoinModel):
+    def explore_spec(self, quick: bool = False):  # forgot @classmethod
+        return CoinModel.explore_spec(quick)
+
+
 class NotASpec(CoinModel):
     @classmethod
     def explore_spec(cls, quick: bool = False):
@@ -92,6 +97,7 @@ def test_registered_names_still_come_from_the_entry_point():
         ("foraging", "scenario 'foraging' declares no reading space"),
         (f"{HERE}:NamesAnother", "NamesAnother.explore_spec names the scenario 'zero-sum'"),
         (f"{HERE}:NotASpec", "must be an abm.explore.ExploreSpec; got dict"),
+        (f"{HERE}:PlainMethod", "PlainMethod.explore_spec must be a classmethod"),
         (f"{HERE}:Missing", "cannot import the model"),
         ("nope", "scenario must be one of"),
     ],
