@@ -41,6 +41,7 @@ _CELL_AGENT = """\
 #: model's space parameters (signature, checks, docstring) and how the space is built.
 _SPACE = {
     "grid": {
+        "n_range": "in [2, width * height] (one per cell)",
         "agent_import": "from mesa.discrete_space import CellAgent",
         "agent_base": "CellAgent",
         "agent_init": _CELL_AGENT.replace("__WHO__", "on the 8 cells around this one (Moore)"),
@@ -70,6 +71,7 @@ MAX_SIDE = 300
 """,
     },
     "continuous": {
+        "n_range": "in [2, MAX_AGENTS]",
         "agent_import": "from mesa.experimental.continuous_space import ContinuousSpaceAgent",
         "agent_base": "ContinuousSpaceAgent",
         "agent_init": """\
@@ -118,6 +120,7 @@ MAX_SIDE = 300
         "extra_max": "",
     },
     "network": {
+        "n_range": "in [3, MAX_AGENTS] (one per node)",
         "agent_import": "from mesa.discrete_space import CellAgent",
         "agent_base": "CellAgent",
         "agent_init": _CELL_AGENT.replace("__WHO__", "on the nodes linked to this one"),
@@ -218,7 +221,7 @@ class __CLASS__(ScenarioModel):
     at once by eq. (5) with F = E, then eq. (4).
 
     Args:
-        n_agents: number of citizens.
+        n_agents: number of citizens, __N_RANGE__.
         eta: learning rate of the traits (eq. 5), >= 0; 0 keeps every citizen at (1/2, 1/2).
         temperature: temperature T of the choice (eq. 32), > 0.
         n_steps: steps to run, in [1, MAX_STEPS].
@@ -455,7 +458,7 @@ testpaths = ["tests"]
 
 _README = """# __NAME__
 
-A scenario for [personality-swarm](https://github.com/) written by `abm new`: citizens on a
+A scenario for the personality-swarm framework, written by `abm new`: citizens on a
 Mesa __SPACE__ play a prisoner's dilemma with their neighbours; their traits `cooperation`
 and `defection` choose the action (logistic rule, eq. 32) and learn from the payoffs
 (eq. 5 with F = E, eq. 4).
@@ -537,6 +540,7 @@ def render(name: str, space: str) -> dict[str, str]:
         "__RANGES__": parts["ranges"],
         "__BUILD__": parts["build"],
         "__EXTRA_MAX__": parts["extra_max"],
+        "__N_RANGE__": parts["n_range"],
         "__SPACE__": {"grid": "grid", "continuous": "continuous space", "network": "network"}[
             space
         ],

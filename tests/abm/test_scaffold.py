@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -60,6 +61,8 @@ def test_each_space_gives_a_model_that_runs_and_declares_its_reading_space(
     assert f"pip install -e {tmp_path / name}" in capsys.readouterr().out
     written = sorted(str(p.relative_to(tmp_path / name)) for p in (tmp_path / name).rglob("*"))
     assert [p for p in written if "." in p] == sorted(render(name, space))
+    for text in render(name, space).values():  # every placeholder of the templates filled
+        assert not re.search(r"__[A-Z][A-Z_]*__", text), text
     monkeypatch.syspath_prepend(str(tmp_path / name))
     try:
         module = importlib.import_module(pkg)
