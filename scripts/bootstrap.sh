@@ -29,6 +29,8 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
 .venv/bin/python -m pip install --quiet -e ".[all]"
+# Compile the numba kernels now (into __pycache__), not in the first report or test run.
+.venv/bin/python -m abm.warmup || echo "bootstrap: kernel warm-up failed; they compile on first use" >&2
 # The browser tests (tests/viz) drive Debian's Chromium through Playwright; a test tool's
 # own browser download does not work offline, so install the system package (as root).
 if ! command -v chromium >/dev/null 2>&1; then

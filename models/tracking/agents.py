@@ -209,7 +209,7 @@ class Robot(PersonalityAgent, ContinuousSpaceAgent):
         m = self.model
         self.swarm.shot_traits[self.index] = self.traits
         active = np.count_nonzero(self.swarm.active)
-        m.shots += m.shot_entries(np.array([self.index]), np.array([active]))
+        m._log_shots(np.array([[self.index, m.steps, active]]))
         if not self.courageous:
             bump_fear(self.swarm.table, self.index, m.reading.fear_bump)  # eq. (4)
 

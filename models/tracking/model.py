@@ -241,11 +241,14 @@ class TargetTrackingModel(ScenarioModel):
         self.target_K = target_amplitude(self.target_sigma)
         initial = self.rng.random((n, 3))
         initial /= initial.sum(axis=1, keepdims=True)  # eq. (4): positive draws, sum 1
-        if rd.courageous_pick == "random":
+        if not self.n_courageous:  # (choosing none draws nothing)
+            brave: set[int] = set()
+        elif rd.courageous_pick == "random":
             brave = set(self.rng.choice(n, self.n_courageous, replace=False).tolist())
         else:
             brave = set(range(self.n_courageous))
-        initial[sorted(brave)] = (1.0, 0.0, 0.0)
+        if brave:
+            initial[sorted(brave)] = (1.0, 0.0, 0.0)
 
         # An open plane: no robot can get further than max_seconds * speed from the base.
         bound = self.max_seconds * rd.speed + 1.0
@@ -263,7 +266,11 @@ class TargetTrackingModel(ScenarioModel):
         swarm.adaptive[:] = [not r.courageous for r in self.robots]
         self._set_kernel_params()
 
-        self.shots: list[dict[str, Any]] = []
+        #: The shot log as the kernel writes it: (robot index, step, robots active) rows in
+        #: the order of the shots (the first ``_n_shots``); ``shots`` reads it as dicts.
+        self._shot_log = np.empty((n, 3), dtype=np.int64)
+        self._n_shots = 0
+        self._shots_read: list[dict[str, Any]] = []
         self.total_time: int | None = None
         self._n_launched = 0
         self._n_home = 0
@@ -343,6 +350,23 @@ class TargetTrackingModel(ScenarioModel):
             )
         else:
             self._launch_event = None
+
+    @property
+    def shots(self) -> list[dict[str, Any]]:
+        """The mission's shots in their order, one dict each: robot (unique_id), step, the
+        estimate x, y, its error |estimate - target|, the traits logged with the shot and
+        the robots active then (built from the shot log when read)."""
+        done = len(self._shots_read)
+        if done < self._n_shots:
+            log = self._shot_log[done : self._n_shots]
+            self._shots_read += self.shot_entries(log[:, 0], log[:, 2])
+        return self._shots_read
+
+    def _log_shots(self, log: np.ndarray) -> None:
+        """Append (robot index, step, robots active) rows to the shot log."""
+        k = self._n_shots
+        self._shot_log[k : k + len(log)] = log
+        self._n_shots = k + len(log)
 
     def shot_entries(self, robots: np.ndarray, robots_active: np.ndarray) -> list[dict[str, Any]]:
         """The logs of these robots' shots (rows of ``model.shots``): step, estimate, its
@@ -494,7 +518,7 @@ class TargetTrackingModel(ScenarioModel):
                 rows, blocks, times, shots,
             )  # fmt: skip
             dc.commit(times[:k])
-            self.shots += self.shot_entries(shots[:n_shots, 0], shots[:n_shots, 2])
+            self._log_shots(shots[:n_shots])
         self.steps = int(mission[K.M_STEPS])
         self.time = float(self.steps)
         self._n_launched = int(mission[K.M_LAUNCHED])
@@ -545,34 +569,29 @@ class TargetTrackingModel(ScenarioModel):
         self.datacollector.collect(self)
 
     def mission_metrics(self) -> dict[str, Any]:
-        """The end-of-mission results (Tables 6-7, cohesion, counts), one flat dict."""
-        errors = [abs(s["x"] + 1j * s["y"] - self.target) for s in self.shots]
-        sw = self.swarm
-        launched = sw.log[:, K.L_LAUNCH] >= 0
-        logged = ~np.isnan(sw.shot_traits[:, :1])  # traits logged with a shot, else now
-        rows = np.where(logged, sw.shot_traits, sw.traits)[launched]
-        out: dict[str, Any] = {
-            "best_location_error": min(errors) if errors else math.nan,
-            "mean_location_error": float(np.mean(errors)) if errors else math.nan,
-            "total_time": self.total_time if self.total_time is not None else self.steps,
-        }
-        for k, name in enumerate(TRAIT_NAMES):
-            col = rows[:, k]
-            out[f"{name}_mean"] = float(col.mean()) if len(col) else math.nan
-            out[f"{name}_std"] = float(col.std()) if len(col) else math.nan
-        # cohesion of every collection with at least two robots out
-        dc = self.datacollector
-        huddled = dc.model_column("n_active") >= 2
-        for key in COHESION_MEASURES:
-            vals = dc.model_column(key)[huddled]
-            out[f"{key}_mean"] = float(np.mean(vals)) if len(vals) else math.nan
-        out["n_shot"] = len(self.shots)
-        out["n_capped"] = int(sw.log[:, K.L_CAPPED].sum())
-        out["n_never_launched"] = self.n_robots - int(launched.sum())
-        for left in (1, 2, 10):
-            out[f"courage_left_{left}"] = (
-                float(sw.courage_left[left]) if left <= self.n_robots else math.nan
-            )
+        """The end-of-mission results (Tables 6-7, cohesion, counts), one flat dict.
+
+        The numbers are one compiled pass, :func:`~models.tracking.kernel.mission_summary`,
+        over the shot log, the swarm's arrays and the collector's columns (the same values,
+        to the last bit, as numpy's mean and std of them)."""
+        sw, dc = self.swarm, self.datacollector
+        s = np.empty(K.N_SUMMARY)
+        cohesion = np.array([dc.model_column(key) for key in COHESION_MEASURES])
+        K.mission_summary(
+            sw.table, sw.log, sw.shot_traits, self._shot_log, self._n_shots,
+            self.target.real, self.target.imag, dc.model_column("n_active"), cohesion, s,
+        )  # fmt: skip
+        values = s.tolist()
+        out: dict[str, Any] = dict(zip(_SUMMARY_HEAD, values[: K.S_TRAITS], strict=True))
+        out["total_time"] = self.total_time if self.total_time is not None else self.steps
+        out.update(zip(_SUMMARY_TRAITS, values[K.S_TRAITS : K.S_COHESION], strict=True))
+        out.update(zip(_SUMMARY_COHESION, values[K.S_COHESION : K.S_N_CAPPED], strict=True))
+        out["n_shot"] = self._n_shots
+        out["n_capped"] = int(values[K.S_N_CAPPED])
+        out["n_never_launched"] = self.n_robots - int(values[K.S_N_LAUNCHED])
+        left = sw.courage_left
+        for k in (1, 2, 10):
+            out[f"courage_left_{k}"] = float(left[k]) if k <= self.n_robots else math.nan
         out["target_distance"] = abs(self.target - self.base)
         out["target_sigma"] = self.target_sigma
         return out
@@ -606,6 +625,11 @@ class TargetTrackingModel(ScenarioModel):
         """The reading in use as a plain dict."""
         return asdict(self.reading)
 
+
+#: Names of mission_summary's entries, in mission_metrics' order.
+_SUMMARY_HEAD = ("best_location_error", "mean_location_error")
+_SUMMARY_TRAITS = tuple(f"{name}_{stat}" for name in TRAIT_NAMES for stat in ("mean", "std"))
+_SUMMARY_COHESION = tuple(f"{key}_mean" for key in COHESION_MEASURES)
 
 #: Model-level columns of the collector (kernel.OBSERVED: counts, mean_* traits, cohesion).
 MODEL_REPORTERS = K.OBSERVED
