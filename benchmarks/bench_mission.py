@@ -47,25 +47,45 @@ def by_step(seed, every):
     return m.metrics()
 
 
-def median_us(fn, every):
+def times_us(fn, every):
     times = []
     for seed in range(runs):
         t = time.process_time()
         fn(seed, every)
         times.append(time.process_time() - t)
-    return statistics.median(times) * 1e6
+    return statistics.median(times) * 1e6, statistics.mean(times) * 1e6
 
 
 for seed in range(10):  # the kernels loaded (or compiled) before timing
     by_run(seed, 1), by_step(seed, 1)
-out = {
-    "run, collection off": median_us(by_run, 0),
-    "run, every step collected": median_us(by_run, 1),
-    "step(), every step collected": median_us(by_step, 1),
-}
-out["step() / run(), collected"] = (
-    out["step(), every step collected"] / out["run, every step collected"]
+out = {}
+for name, fn, every in (
+    ("run, collection off", by_run, 0),
+    ("run, every step collected", by_run, 1),
+    ("step(), every step collected", by_step, 1),
+):
+    out[name + " (median)"], out[name + " (mean)"] = times_us(fn, every)
+out["step() / run() (medians)"] = (
+    out["step(), every step collected (median)"] / out["run, every step collected (median)"]
 )
+# The step path's floor: Mesa's own event loop (a model whose step does nothing), as many
+# steps as the missions take, on top of the run() mission (construction, kernel, metrics).
+import mesa
+
+
+class Bare(mesa.Model):
+    def step(self):
+        pass
+
+
+steps = statistics.median(M(rng=seed, **kw).run()["total_time"] for seed in range(runs))
+bare = Bare(rng=0)
+t = time.process_time()
+for _ in range(20_000):
+    bare.step()
+mesa_step = (time.process_time() - t) / 20_000 * 1e6
+out["Mesa's bare step (us)"] = mesa_step
+out["step() / run() floor"] = 1 + steps * mesa_step / out["run, every step collected (median)"]
 print(json.dumps(out))
 """
 
@@ -118,7 +138,7 @@ def main() -> None:
         this = statistics.median(r[key] for r in results["this tree"])
         ratios = [c[key] / b[key] for b, c in zip(*results.values(), strict=True)]
         unit = "" if "/" in key else " us"
-        print(f"  {key:32s} baseline {base:8.2f}{unit}  this {this:8.2f}{unit}  "
+        print(f"  {key:40s} baseline {base:8.2f}{unit}  this {this:8.2f}{unit}  "
               f"this/baseline {statistics.median(ratios):.2f} (rounds {min(ratios):.2f}-"
               f"{max(ratios):.2f})")  # fmt: skip
 

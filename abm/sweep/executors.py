@@ -10,6 +10,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import functools
+import gc
 import logging
 import multiprocessing
 import os
@@ -192,6 +193,11 @@ def watch_parent(parent_pid: int, model_ref: str | None = None) -> None:
     if model_ref is not None:
         with contextlib.suppress(ValueError):
             import_object(model_ref)  # imports (and any compilation) once per worker
+    # The imports' objects (numba, pandas, Mesa: ~10^5) live as long as the worker: out of
+    # the garbage collector's sight, its full collections, which each run's Mesa model (a
+    # web of cycles) triggers, scan only the runs' objects (a 20-robot tracking mission's
+    # mean time falls by about a third; see benchmarks/bench_mission.py).
+    gc.freeze()
 
 
 def _wait_for_exit(pid: int, fd: int | None) -> None:
