@@ -195,8 +195,9 @@ def watch_parent(parent_pid: int, model_ref: str | None = None) -> None:
             import_object(model_ref)  # imports (and any compilation) once per worker
     # The imports' objects (numba, pandas, Mesa: ~10^5) live as long as the worker: out of
     # the garbage collector's sight, its full collections, which each run's Mesa model (a
-    # web of cycles) triggers, scan only the runs' objects (a 20-robot tracking mission's
-    # mean time falls by about a third; see benchmarks/bench_mission.py).
+    # web of cycles) triggers, scan only the runs' objects (500 20-robot tracking missions
+    # in one process after importing the model, loaded machine: mean CPU time per mission
+    # 3.59 ms, 2.53 ms once frozen; the medians, 2.51 and 2.48 ms, barely move).
     gc.freeze()
 
 
