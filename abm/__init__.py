@@ -3,11 +3,13 @@
 Built on Mesa. Implements the building blocks of Givigi & Schwartz, "Swarm Robot Systems
 Based on the Evolution of Personality Traits": the personality agent, adaptation laws and
 choice rules as objects, standard trait reporters, matrix-game tools, a generic browser
-page (``abm.viz``), and the machinery to run, sweep and report. docs/writing-a-scenario.md
-shows how a scenario composes them.
+page (``abm.viz``), and the machinery to run, sweep and report; for speed, the array layer
+(``SwarmArrays``, ``SwarmRow``, ``ArrayCollector``; compiled helpers in ``abm.kernels``).
+docs/writing-a-scenario.md shows how a scenario composes them, and how to make it fast.
 """
 
 from abm.agent import PersonalityAgent
+from abm.arrays import SwarmArrays, SwarmRow
 from abm.choice import (
     BoltzmannRule,
     LogisticRule,
@@ -17,6 +19,7 @@ from abm.choice import (
     sample_index,
     two_action_probability,
 )
+from abm.collect import ArrayCollector
 from abm.games import (
     ZeroSumSolution,
     best_response_col,
@@ -48,6 +51,7 @@ from abm.traits import (
 
 __all__ = [
     "AdaptationLaw",
+    "ArrayCollector",
     "BoltzmannRule",
     "DriftLaw",
     "LogisticRule",
@@ -56,6 +60,8 @@ __all__ = [
     "RewardNormalisedLaw",
     "RewardStepLaw",
     "ScenarioModel",
+    "SwarmArrays",
+    "SwarmRow",
     "ZeroSumSolution",
     "adapt_traits",
     "as_distribution",

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import errno
 import os
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -140,6 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
     viz.set_defaults(func=cmd_viz)
     _add_sweep_parser(sub)
     _add_study_parsers(sub)
+    _add_new_parser(sub)
+    _add_calibration_parsers(sub)
     return parser
 
 
@@ -159,7 +162,11 @@ def _add_study_parsers(sub: Any) -> None:
         "errors (the paper's and our runs'); writes OUT/runs (a sweep folder) and "
         "OUT/explore.csv, ranked by chi2 / dof.",
     )
-    ex.add_argument("scenario", help="a scenario with a reading space (zero-sum, ...)")
+    ex.add_argument(
+        "scenario",
+        help="a scenario with a reading space (zero-sum, ...) or package.module:Class whose "
+        "class declares one (a classmethod explore_spec)",
+    )
     ex.add_argument("--out", type=_path, default=None, help="output folder (required to run)")
     ex.add_argument(
         "--targets",
@@ -392,6 +399,157 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     return EXIT_FAILED if code == 0 and not analysed else code
 
 
+def _add_calibration_parsers(sub: Any) -> None:
+    ca = sub.add_parser(
+        "calibrate",
+        help="ABC-SMC (pyabc) of numeric parameters under readings as models (resumable)",
+        description="Approximate Bayesian computation by sequential Monte Carlo (pyabc): "
+        "uniform priors on the --param ranges (log-uniform with --log), the distance the "
+        "explorer's chi2 / dof against the targets, the readings given as pyabc models "
+        "(posterior model probabilities). Writes OUT/posterior.csv, OUT/summary.csv, "
+        "OUT/generations.csv, OUT/predictive.csv and figures; OUT/abc.db lets a killed run "
+        "resume with the same command.",
+    )
+    ca.add_argument("scenario", help="a scenario with a reading space, or package.module:Class")
+    ca.add_argument(
+        "--param", "-p", action="append", default=None, metavar="NAME=LOW:HIGH",
+        help="a parameter and its prior range (repeatable); NAME.FIELD sets a field of a "
+        "dict parameter (reading.shielding)",
+    )  # fmt: skip
+    ca.add_argument(
+        "--log", action="append", default=[], metavar="NAME",
+        help="give this --param a log-uniform prior (a scale parameter; repeatable)",
+    )  # fmt: skip
+    ca.add_argument(
+        "--readings", default=None, metavar="I,J,...",
+        help="reading indices (as `abm explore` numbers them, calibrated choices left out) "
+        "calibrated together as pyabc models, or 'all' (default: reading 0)",
+    )  # fmt: skip
+    ca.add_argument("--targets", type=Path, default=None, metavar="FILE",
+                    help="targets CSV as for abm explore (default: the paper's)")  # fmt: skip
+    ca.add_argument("--out", type=_path, required=True, help="output folder")
+    ca.add_argument("--quick", action="store_true", help="the scenario's reduced reading space")
+    ca.add_argument("--missions", type=_bounded(1, 1000), default=3,
+                    help="runs per condition and particle (default 3)")  # fmt: skip
+    ca.add_argument("--population", type=_bounded(2, 100_000), default=50,
+                    help="particles per generation (default 50)")  # fmt: skip
+    ca.add_argument("--generations", type=_bounded(1, 1000), default=8,
+                    help="stop after this many generations (default 8)")  # fmt: skip
+    ca.add_argument("--min-eps", type=float, default=1.0,
+                    help="stop once epsilon (chi2 / dof) is at most this (default 1)")  # fmt: skip
+    ca.add_argument("--max-sims", type=_bounded(1, 10**9), default=None,
+                    help="stop after this many simulations (default: no budget)")  # fmt: skip
+    ca.add_argument("--seed", type=_seed, default=None,
+                    help="root seed (default: the folder's, else drawn)")  # fmt: skip
+    ca.add_argument("--overwrite", action="store_true",
+                    help="replace a calibration with other settings in OUT")  # fmt: skip
+    _add_engine_options(ca)
+    ca.set_defaults(func=cmd_calibrate)
+
+    di = sub.add_parser(
+        "discover",
+        help="PRIM scenario discovery (EMA Workbench) over an explore, sensitivity or "
+        "calibrate folder",
+        description="The boxes of parameters and readings where a condition holds (PRIM, "
+        "ema_workbench.analysis.prim), with coverage and density; writes FOLDER/"
+        "discover_boxes.csv, FOLDER/discover_tradeoff.csv and FOLDER/discover.png.",
+    )
+    di.add_argument("folder", type=_path, help="an abm explore, sensitivity or calibrate folder")
+    di.add_argument(
+        "--condition", default=None,
+        help="a pandas expression over the folder's columns that is true for a case of "
+        "interest (default: every table consistent with the paper, p_<table> >= 0.05)",
+    )  # fmt: skip
+    di.add_argument("--boxes", type=_bounded(1, 20), default=3, help="boxes to find (default 3)")
+    di.add_argument("--min-coverage", type=float, default=0.5,
+                    help="each box: the densest step of the trade-off with at least this "
+                    "coverage (default 0.5)")  # fmt: skip
+    di.set_defaults(func=cmd_discover)
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from abm.calibrate import CONFIG, run_calibrate
+    from abm.explore import load_spec, read_targets
+    from abm.sweep.executors import ENGINES
+    from abm.validation import check_choice
+
+    check_choice("--engine", args.engine, ENGINES)
+    if args.address is not None and args.engine != "dask":
+        raise UsageError("--address is only used with --engine dask")
+    if args.param is None:
+        raise UsageError("give at least one --param NAME=LOW:HIGH to calibrate")
+    spec = load_spec(args.scenario, quick=args.quick)
+    targets = None if args.targets is None else read_targets(spec, args.targets)
+    seed = args.seed
+    if seed is None:
+        seed = _stored_calibration_seed(args.out / CONFIG)
+    prepare_out_folder(args.out)
+    try:
+        res = run_calibrate(
+            args.scenario, args.out, args.param, log=args.log, readings=args.readings,
+            targets=targets, quick=args.quick, missions=args.missions,
+            population=args.population, generations=args.generations, min_eps=args.min_eps,
+            max_sims=args.max_sims, seed=seed, engine=args.engine, workers=args.workers,
+            address=args.address, progress=not args.no_progress, overwrite=args.overwrite,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"abm calibrate: interrupted; re-run the same command to resume (root seed "
+              f"{seed})", file=sys.stderr)  # fmt: skip
+        return 130
+    summary = res.summary
+    for row in summary[summary.kind == "reading"].itertuples():
+        print(f"  reading {int(row.reading)} ({row.name}): P = {row.mean:.3f}")
+    for row in summary[summary.kind == "parameter"].itertuples():
+        edge = "  (piles at the range's edge)" if row.at_edge else ""
+        print(f"    reading {int(row.reading)} {row.name} ({row.prior}): median {row.q50:.4g}, "
+              f"90 % [{row.q05:.4g}, {row.q95:.4g}]{edge}")  # fmt: skip
+    moving = "still moving" if res.still_moving else "settled"
+    print(
+        f"abm calibrate: {len(res.generations)} generations, "
+        f"{int(res.generations.simulations.sum()) if len(res.generations) else 0} simulations "
+        f"(+ {args.population} in the prior sample that sets the first epsilon), "
+        f"final epsilon {res.final_epsilon:.3g}; stopped by {' and '.join(res.stopped_by)}; "
+        f"{moving}; root seed {seed}; results in {args.out}"
+    )
+    return 0
+
+
+def _stored_calibration_seed(config: Path) -> int:
+    """The seed a previous calibration stored in ``config``, else one drawn."""
+    import json
+
+    import numpy as np
+
+    try:
+        return int(json.loads(config.read_text())["seed"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return int(np.random.SeedSequence().entropy % 2**63)
+
+
+def cmd_discover(args: argparse.Namespace) -> int:
+    from abm.discover import run_discover
+
+    res = run_discover(args.folder, condition=args.condition, boxes=args.boxes,
+                       min_coverage=args.min_coverage)  # fmt: skip
+    if len(res.boxes):
+        print(res.boxes.to_string(index=False, float_format="{:.3g}".format))
+    else:
+        print(
+            "  no box: "
+            + (
+                "no case satisfies the condition"
+                if not res.n_interest
+                else "PRIM restricts nothing (every case is of interest)"
+            )
+        )
+    print(
+        f"abm discover: {len(res.boxes_found)} box(es) over {res.n_cases} cases "
+        f"({res.n_interest} of interest: {res.condition}); written to {res.files[0]}, "
+        f"{res.files[1]} and {res.files[2]}"
+    )
+    return 0
+
+
 def _add_sweep_parser(sub: Any) -> None:
     sw = sub.add_parser(
         "sweep",
@@ -604,13 +762,11 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def scenario_app(name: str) -> Path:
-    """The SolaraViz page of a scenario: ``app.py`` beside its Model's module, else the
-    framework's generic page (abm/viz.py), written as a one-line app to a temp folder."""
+def scenario_app(name: str) -> Path | None:
+    """The scenario's own SolaraViz page, ``app.py`` beside its Model's module, or None:
+    then ``abm viz`` serves the framework's generic page (abm/viz_page.py) of the model,
+    built in memory by the module ``abm.viz_app`` (no file is written)."""
     import importlib.util
-    import tempfile
-
-    from abm.viz import app_source
 
     package = resolve_model(name).__module__.rpartition(".")[0]
     spec = importlib.util.find_spec(package) if package else None
@@ -619,15 +775,16 @@ def scenario_app(name: str) -> Path:
         app = Path(folder) / "app.py"
         if app.is_file():
             return app
-    safe = "".join(c if c.isalnum() else "_" for c in name)
-    app = Path(tempfile.gettempdir()) / "abm-viz" / f"{safe}_app.py"
-    app.parent.mkdir(parents=True, exist_ok=True)
-    app.write_text(app_source(name))
-    return app
+    return None
 
 
-def viz_command(app: Path, host: str, port: int) -> list[str]:
-    """The ``solara run`` command line that serves ``app`` on ``host:port``."""
+#: The module ``solara run`` serves for a scenario without an app.py (abm/viz_app.py).
+GENERIC_APP = "abm.viz_app"
+
+
+def viz_command(app: Path | str, host: str, port: int) -> list[str]:
+    """The ``solara run`` command line that serves ``app`` (a file or a module) on
+    ``host:port``."""
     return [
         *(sys.executable, "-m", "solara", "run", str(app)),
         *("--host", host, "--port", str(port), "--no-open", "--production"),
@@ -680,21 +837,40 @@ def check_address(host: str, port: int) -> None:
             raise UsageError(f"--port {port} on --host {host!r} cannot be used: {what}") from None
 
 
+def check_generic_page(scenario: str) -> None:
+    """Refuse, in one line before any address is printed, a model the generic page cannot
+    open: it builds the model with its defaults and the page's seed."""
+    from abm.viz import SEED
+
+    model_cls = resolve_model(scenario)
+    try:
+        model_cls(rng=SEED["value"])
+    except Exception as exc:
+        raise UsageError(
+            f"the generic page opens {scenario} with its defaults and rng={SEED['value']}, "
+            f"which fails: {type(exc).__name__}: {exc} (give every parameter a default)"
+        ) from None
+
+
 def cmd_viz(args: argparse.Namespace) -> int:
     import importlib.util
 
-    from abm.viz import exposure_warning
+    from abm.viz import SCENARIO_VARIABLE, exposure_warning
 
     check_address(args.host, args.port)
     if warning := exposure_warning(args.host):
         print(warning, file=sys.stderr)
-    app = scenario_app(args.scenario)
+    app = scenario_app(args.scenario)  # a bad name: one line, before any address is printed
     for module, package in (("solara", "solara"), ("solara_assets", "solara-assets")):
         if importlib.util.find_spec(module) is None:
             raise UsageError(f"abm viz needs {package}: pip install -e '.[viz]'")
-    cmd, env = viz_command(app, args.host, args.port), viz_environment()
+    cmd, env = viz_command(app or GENERIC_APP, args.host, args.port), viz_environment()
+    if app is None:  # the server resolves the name as here (from the same folder)
+        check_generic_page(args.scenario)
+        env[SCENARIO_VARIABLE] = args.scenario
     if args.dry_run:
-        print(" ".join(cmd))
+        setting = f"{SCENARIO_VARIABLE}={shlex.quote(args.scenario)} " if app is None else ""
+        print(setting + " ".join(cmd))
         return 0
     print(f"abm viz: {args.scenario} at http://{args.host}:{args.port}/ (Ctrl+C stops)")
     sys.stdout.flush()
@@ -702,6 +878,39 @@ def cmd_viz(args: argparse.Namespace) -> int:
     # exec: the server is this process, so every signal sent to `abm viz` reaches it
     os.execve(cmd[0], cmd, env)
     return 0  # not reached
+
+
+def _add_new_parser(sub: Any) -> None:
+    from abm.scaffold import SPACES
+
+    new = sub.add_parser(
+        "new",
+        help="write a ready scenario package (pyproject, model, agents, tests) into ./NAME",
+        description="A scenario package of your own, outside this repository: its "
+        "pyproject.toml registers the model (abm.scenarios) and its report section "
+        "(abm.reproduce); `pip install -e NAME` makes every abm command know it.",
+    )
+    new.add_argument("name", help="the scenario's name (a Python identifier; '-' allowed)")
+    new.add_argument(
+        "--space",
+        choices=SPACES,
+        default="grid",
+        help="the Mesa space of its model: an OrthogonalMooreGrid (default), a "
+        "ContinuousSpace or a Network",
+    )
+    new.set_defaults(func=cmd_new)
+
+
+def cmd_new(args: argparse.Namespace) -> int:
+    from abm.scaffold import write_package
+
+    try:
+        target = write_package(args.name, space=args.space, where=Path.cwd())
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    print(f"abm new: wrote the scenario {args.name!r} ({args.space}) in {target}")
+    print(f"  pip install -e {target}   # then: abm list, abm run {args.name}, abm viz {args.name}")
+    return 0
 
 
 def _show(value: Any) -> str:

@@ -91,27 +91,40 @@ class ForagingModel(ScenarioModel):
         self.choice = BoltzmannRule(temperature=temperature)  # eq. (28)
         self.law = DriftLaw(eta=eta, drift="reward", normalize=True)  # eq. (5), (4)
 
-        self.grid = OrthogonalMooreGrid((width, height), torus=True, random=self.random)
         x0, y0 = (width - size) // 2, (height - size) // 2
         hazard = np.zeros((width, height), dtype=bool)
         hazard[x0 : x0 + size, y0 : y0 + size] = True
         self.capacity = np.where(hazard, self.rich_food, 1.0)
+        self.make_grid(width, height, hazard)
+        self.make_robots()
+        self.datacollector = self.make_datacollector()
+        self.datacollector.collect(self)  # step 0
+        self.total_eaten = 0.0
+        self.total_hits = 0
+
+    def make_grid(self, width: int, height: int, hazard: np.ndarray) -> None:
+        """The torus grid, with a risk layer and a food layer (each cell at capacity)."""
+        self.grid = OrthogonalMooreGrid((width, height), torus=True, random=self.random)
         self.grid.create_property_layer("risk", 0.0)
         self.grid.create_property_layer("food", 0.0)
         self.grid.risk.data[...] = np.where(hazard, self.risk, 0.0)
         self.grid.food.data[...] = self.capacity
 
+    def make_robots(self) -> None:
+        """The robots on random cells with random traits, each a row of the trait array."""
+        cells = self.random.choices(self.grid.all_cells.cells, k=self.n_robots)
+        start = self.rng.random((self.n_robots, len(TRAIT_NAMES)))
         #: The swarm's traits (one row per robot, viewed by each robot) and rewards.
         self.traits = np.empty((self.n_robots, len(TRAIT_NAMES)))
         self.rewards = np.zeros_like(self.traits)
-        cells = self.random.choices(self.grid.all_cells.cells, k=self.n_robots)
-        start = self.rng.random((self.n_robots, len(TRAIT_NAMES)))
         self.robots = Forager.create_agents(self, self.n_robots, cells, traits=list(start))
         for i, robot in enumerate(self.robots):
             robot.index = i
             robot.bind_traits(self.traits[i])
 
-        self.datacollector = DataCollector(
+    def make_datacollector(self) -> DataCollector:
+        """The standard trait reporters, food eaten, hits and robots on hazard cells."""
+        return DataCollector(
             **trait_reporters(
                 TRAIT_NAMES,
                 array="traits",
@@ -123,9 +136,6 @@ class ForagingModel(ScenarioModel):
                 agent_reporters={"eaten": "eaten", "hit": "hit", "risk": lambda r: r.cell.risk},
             )
         )
-        self.datacollector.collect(self)  # step 0
-        self.total_eaten = 0.0
-        self.total_hits = 0
 
     def step(self) -> None:
         """Every robot moves and eats; then traits adapt, food regrows, data is taken."""
