@@ -168,7 +168,7 @@ def reading_space(spec: ExploreSpec, priors: Sequence[Prior]) -> list[dict[str, 
 
 
 def reading_label(reading: Mapping[str, Any]) -> str:
-    return ", ".join(f"{k}={v}" for k, v in reading.items()) or "(the model's defaults)"
+    return ", ".join(f"{k}={v}" for k, v in reading.items()) or "the model's defaults"
 
 
 def choose_readings(spec: ExploreSpec, space: list[dict], text: str | None) -> list[int]:
