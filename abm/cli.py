@@ -540,6 +540,9 @@ def cmd_discover(args: argparse.Namespace) -> int:
                 "no case satisfies the condition"
                 if not res.n_interest
                 else "PRIM restricts nothing (every case is of interest)"
+                if res.n_interest == res.n_cases
+                else f"no peel of PRIM raises the density above the whole set's "
+                f"({res.n_interest / res.n_cases:.3g})"
             )
         )
     print(
