@@ -8,7 +8,6 @@ per agent, one named array per quantity), hands each agent its row (:meth:`Swarm
 while the model's step works on the whole arrays at once: a law's ``update`` over
 ``swarm.traits`` (:mod:`abm.laws`), ``BoltzmannRule.choose_many`` over an ``(N, m)`` array
 of utilities, or a compiled loop (numba) over ``swarm.arrays``, a named tuple numba takes
-as one argument.
 as one argument; :mod:`abm.kernels` has compiled helpers for such a loop.
 
 Nothing here imports numba: ``import abm`` stays light.
