@@ -13,38 +13,87 @@ import math
 import numpy as np
 from numba import njit
 
+#: numpy's pairwise summation: blocks of up to this many values are summed with 8
+#: accumulators, longer runs are split in halves (a multiple of 8 on the left).
+PAIRWISE_BLOCK = 128
+
+
+@njit(cache=True, error_model="numpy")
+def block_sum(a, lo, n):
+    """sum(a[lo:lo + n]) for n <= PAIRWISE_BLOCK in numpy's order."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, error_model="numpy")
+def pairwise_sum_range(a, lo, n):
+    """sum(a[lo:lo + n]) in numpy's pairwise order, so that it equals ``a.sum()`` bit for bit.
+
+    numpy recurses on halves above PAIRWISE_BLOCK; numba's cache cannot hold a recursive
+    function (loading it crashes), so the halves are walked with an explicit stack.
+    """
+    if n <= PAIRWISE_BLOCK:
+        return block_sum(a, lo, n)
+    los = np.empty(64, np.int64)
+    ns = np.empty(64, np.int64)
+    stage = np.zeros(64, np.int64)  # 0: start, 1: left half summed, 2: both summed
+    left = np.empty(64)
+    sp = 0
+    los[0], ns[0] = lo, n
+    ret = 0.0
+    while True:
+        start, m = los[sp], ns[sp]
+        if m <= PAIRWISE_BLOCK:
+            ret = block_sum(a, start, m)
+            sp -= 1
+        else:
+            half = m // 2
+            half -= half % 8
+            if stage[sp] == 0:
+                stage[sp] = 1
+                sp += 1
+                los[sp], ns[sp], stage[sp] = start, half, 0
+                continue
+            if stage[sp] == 1:
+                left[sp] = ret
+                stage[sp] = 2
+                sp += 1
+                los[sp], ns[sp], stage[sp] = start + half, m - half, 0
+                continue
+            ret = left[sp] + ret
+            sp -= 1
+        if sp < 0:
+            return ret
+
 
 @njit(cache=True, error_model="numpy")
 def pairwise_sum(a: np.ndarray) -> float:
     """sum(a) of a 1-D float array in numpy's own order (its pairwise sum: below 8 terms in
     order; up to 128 in 8 interleaved partial sums added as ((0+1)+(2+3))+((4+5)+(6+7)),
     then the rest in order; longer arrays split in two at a multiple of 8)."""
-    n = a.shape[0]
-    if n < 8:
-        s = 0.0
-        for i in range(n):
-            s += a[i]
-        return s
-    if n <= 128:
-        r0, r1, r2, r3 = a[0], a[1], a[2], a[3]
-        r4, r5, r6, r7 = a[4], a[5], a[6], a[7]
-        body = n - n % 8
-        for i in range(8, body, 8):
-            r0 += a[i]
-            r1 += a[i + 1]
-            r2 += a[i + 2]
-            r3 += a[i + 3]
-            r4 += a[i + 4]
-            r5 += a[i + 5]
-            r6 += a[i + 6]
-            r7 += a[i + 7]
-        s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        for i in range(body, n):
-            s += a[i]
-        return s
-    half = n // 2
-    half -= half % 8
-    return pairwise_sum(a[:half]) + pairwise_sum(a[half:])
+    return pairwise_sum_range(a, 0, a.shape[0])
 
 
 @njit(cache=True, error_model="numpy")

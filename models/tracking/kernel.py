@@ -15,6 +15,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from abm.kernels import pairwise_sum_range
 from abm.swarm import COHESION_MEASURES, cohesion_measures
 
 # ---- robot states (Swarm.state) ------------------------------------------------------------
@@ -622,72 +623,6 @@ def observe_swarm(pos, table, flags, n_home, radius, row, block):
 
 # ---- the mission's events and the whole mission loop ------------------------------------------
 @njit(cache=True, error_model="numpy")
-def _block_sum(a, lo, n):
-    """numpy's pairwise_sum of a[lo:lo + n] for n <= 128: a plain loop below 8 values,
-    else 8 accumulators combined as a tree, then the rest in order."""
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += a[lo + i]
-        return res
-    r = np.empty(8)
-    for j in range(8):
-        r[j] = a[lo + j]
-    i = 8
-    while i < n - (n % 8):
-        for j in range(8):
-            r[j] += a[lo + i + j]
-        i += 8
-    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return res
-
-
-@njit(cache=True, error_model="numpy")
-def pairwise_sum(a, n):
-    """a[:n].sum() in numpy's own order, so that a compiled mean equals numpy's to the last
-    bit: blocks of up to 128 values, halves (cut at a multiple of 8) added pairwise. numpy
-    recurses; here an explicit stack (numba's cache cannot reload recursive functions)."""
-    lo_s = np.empty(128, dtype=np.int64)
-    n_s = np.empty(128, dtype=np.int64)
-    stage = np.empty(128, dtype=np.int64)  # 0: to expand, 1: left half pending, 2: right
-    left = np.empty(128)
-    top = 0
-    lo_s[0], n_s[0], stage[0] = 0, n, 0
-    ret = 0.0
-    returning = False
-    while True:
-        if returning:  # hand ret to the frame on top
-            if top < 0:
-                return ret
-            if stage[top] == 1:  # its left half is done: now the right half
-                left[top] = ret
-                stage[top] = 2
-                half = n_s[top] // 2
-                half -= half % 8
-                top += 1
-                lo_s[top], n_s[top], stage[top] = lo_s[top - 1] + half, n_s[top - 1] - half, 0
-                returning = False
-            else:
-                ret = left[top] + ret
-                top -= 1
-            continue
-        m = n_s[top]
-        if m <= 128:
-            ret = _block_sum(a, lo_s[top], m)
-            top -= 1
-            returning = True
-            continue
-        stage[top] = 1
-        half = m // 2
-        half -= half % 8
-        top += 1
-        lo_s[top], n_s[top], stage[top] = lo_s[top - 1], half, 0
-
-
-@njit(cache=True, error_model="numpy")
 def active_courage_mean(table, flags):
     """Mean courage of the active robots, as numpy's mean of them (NaN when none)."""
     values = np.empty(table.shape[0])
@@ -696,7 +631,7 @@ def active_courage_mean(table, flags):
         if flags[i, F_STATE] == ACTIVE:
             values[m] = table[i, C_TRAITS]
             m += 1
-    return pairwise_sum(values, m) / m if m > 0 else math.nan
+    return pairwise_sum_range(values, 0, m) / m if m > 0 else math.nan
 
 
 @njit(cache=True, error_model="numpy")
@@ -830,12 +765,12 @@ def _mean_std(values, n):
     values and of the squared deviations, each divided by n)."""
     if n == 0:
         return math.nan, math.nan
-    mean = pairwise_sum(values, n) / n
+    mean = pairwise_sum_range(values, 0, n) / n
     sq = np.empty(n)
     for i in range(n):
         d = values[i] - mean
         sq[i] = d * d
-    return mean, math.sqrt(pairwise_sum(sq, n) / n)
+    return mean, math.sqrt(pairwise_sum_range(sq, 0, n) / n)
 
 
 @njit(cache=True, error_model="numpy")
@@ -854,7 +789,7 @@ def mission_summary(table, log, shot_traits, shots, n_shots, tx, ty, n_active, c
         errors[s] = e
         best = min(best, e)
     out[S_BEST] = best if n_shots else math.nan
-    out[S_MEAN_ERR] = pairwise_sum(errors, n_shots) / n_shots if n_shots else math.nan
+    out[S_MEAN_ERR] = pairwise_sum_range(errors, 0, n_shots) / n_shots if n_shots else math.nan
     n = table.shape[0]
     col = np.empty(n)
     for k in range(3):
@@ -873,7 +808,7 @@ def mission_summary(table, log, shot_traits, shots, n_shots, tx, ty, n_active, c
             if n_active[r] >= 2:
                 vals[m] = cohesion[c, r]
                 m += 1
-        out[S_COHESION + c] = pairwise_sum(vals, m) / m if m else math.nan
+        out[S_COHESION + c] = pairwise_sum_range(vals, 0, m) / m if m else math.nan
     capped = 0
     launched = 0
     for i in range(n):

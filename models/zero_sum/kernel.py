@@ -22,6 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
+from abm.kernels import pairwise_sum_range
 from abm.traits import right_pseudo_inverse
 
 # ---- the round's integers (GameArrays.ints) and floats (GameArrays.floats) ---------------
@@ -100,79 +101,6 @@ class GameArrays:
 
 
 # ---- one player's arithmetic --------------------------------------------------------------
-#: numpy's pairwise summation: blocks of up to this many values are summed with 8
-#: accumulators, longer runs are split in halves (a multiple of 8 on the left).
-PAIRWISE_BLOCK = 128
-
-
-@njit(cache=True, error_model="numpy")
-def block_sum(a, lo, n):
-    """sum(a[lo:lo + n]) for n <= PAIRWISE_BLOCK in numpy's order."""
-    if n < 8:
-        res = 0.0
-        for i in range(lo, lo + n):
-            res += a[i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    while i < n - (n % 8):
-        j = lo + i
-        r0 += a[j]
-        r1 += a[j + 1]
-        r2 += a[j + 2]
-        r3 += a[j + 3]
-        r4 += a[j + 4]
-        r5 += a[j + 5]
-        r6 += a[j + 6]
-        r7 += a[j + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return res
-
-
-@njit(cache=True, error_model="numpy")
-def pairwise_sum(a, lo, n):
-    """sum(a[lo:lo + n]) in numpy's pairwise order, so that it equals ``a.sum()`` bit for bit.
-
-    numpy recurses on halves above PAIRWISE_BLOCK; numba's cache cannot hold a recursive
-    function (loading it crashes), so the halves are walked with an explicit stack.
-    """
-    if n <= PAIRWISE_BLOCK:
-        return block_sum(a, lo, n)
-    los = np.empty(64, np.int64)
-    ns = np.empty(64, np.int64)
-    stage = np.zeros(64, np.int64)  # 0: start, 1: left half summed, 2: both summed
-    left = np.empty(64)
-    sp = 0
-    los[0], ns[0] = lo, n
-    ret = 0.0
-    while True:
-        start, m = los[sp], ns[sp]
-        if m <= PAIRWISE_BLOCK:
-            ret = block_sum(a, start, m)
-            sp -= 1
-        else:
-            half = m // 2
-            half -= half % 8
-            if stage[sp] == 0:
-                stage[sp] = 1
-                sp += 1
-                los[sp], ns[sp], stage[sp] = start, half, 0
-                continue
-            if stage[sp] == 1:
-                left[sp] = ret
-                stage[sp] = 2
-                sp += 1
-                los[sp], ns[sp], stage[sp] = start + half, m - half, 0
-                continue
-            ret = left[sp] + ret
-            sp -= 1
-        if sp < 0:
-            return ret
 
 
 @njit(cache=True, error_model="numpy")
@@ -199,7 +127,7 @@ def vec_dot(u, v, products):
         return total
     for i in range(n):
         products[i] = u[i] * v[i]
-    return pairwise_sum(products, 0, n)
+    return pairwise_sum_range(products, 0, n)
 
 
 @njit(cache=True, error_model="numpy")
@@ -219,7 +147,7 @@ def refresh_strategy(mapping, traits, raw, strategy, products):
     n = raw.shape[0]
     for i in range(n):
         strategy[i] = max(raw[i], 0.0)
-    total = pairwise_sum(strategy, 0, n)
+    total = pairwise_sum_range(strategy, 0, n)
     for i in range(n):
         strategy[i] = strategy[i] / total if total > 0 else 1.0 / n
 
