@@ -211,7 +211,7 @@ class Robot(PersonalityAgent, ContinuousSpaceAgent):
         active = np.count_nonzero(self.swarm.active)
         m._log_shots(np.array([[self.index, m.steps, active]]))
         if not self.courageous:
-            bump_fear(self.swarm.table, self.index, m.reading.fear_bump)  # eq. (4)
+            bump_fear(self.swarm.table, self.index, m.reading.fear_bump, m.reading.renormalise)
 
     def arrived_home(self) -> None:
         """Back at the base (the kernel's straight leg or the end of the retraced track)."""

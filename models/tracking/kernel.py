@@ -3,7 +3,8 @@
 :class:`Swarm` is the one object holding every per-robot array of the mission (positions,
 traits, rewards, masks, states); the model owns it, the robots read and write their rows of
 it, and :func:`tracking_step` advances all robots by one step over it in compiled code, in
-the paper's order: robots in turn, each seeing the others' new positions.
+the paper's order: robots in turn, each seeing the others' new positions (or, with
+Reading.robot_updates "synchronous", all on the positions of the step's start).
 """
 
 from __future__ import annotations
@@ -40,7 +41,12 @@ P_ETA, P_TOL, P_CLIP, P_SKIP_FIRST, P_DELTA_DEN = 18, 19, 20, 21, 22  # trait la
 P_PAYOFF = 23  # Table 5: a11, a12, a21, a22 at 23..26
 P_PHIGH_FIELD, P_DIR_SIGN, P_RATIO_SIGN = 27, 28, 29  # Reading.p_high_form, robot_sign
 P_FMAX_TOTAL, P_AR = 30, 31  # Reading.f_max_field == "total"; the robots' amplitude A_R
-N_PARAMS = 32
+P_SYNC = 32  # Reading.robot_updates == "synchronous"
+P_E3FORM, P_E3C = 33, 34  # Reading.e3_form (E3_DOT, E3_NORM, E3_FIELD) and its scale
+P_ADDITIVE, P_RENORM = 35, 36  # Reading.utility_form == "additive", Reading.renormalise
+N_PARAMS = 37
+#: Reading.e3_form as the kernel reads it (P_E3FORM)
+E3_DOT, E3_NORM, E3_FIELD = 0.0, 1.0, 2.0
 
 # ---- columns of the per-robot float table (Swarm.table) ------------------------------------
 C_TRAITS, C_REWARD, C_PREV = 0, 3, 6  # three columns each
@@ -268,6 +274,43 @@ def cooperation_sums(near, px, py, ux, uy, kr, w):
 
 
 @njit(cache=True, error_model="numpy")
+def cooperation_forms(near, px, py, ux, uy, kr, norm, w):
+    """E3 read off the neighbours' fields at p + u and p - u without the dot product:
+    (|sum_j w_j+ (p_j - p - u)|, |sum_j w_j- (p_j - p + u)|) with ``norm``, times
+    A_R / sigma_R^2 the norms |sum_j grad R_j(p +- u)|; else (sum_j w_j+, sum_j w_j-), times
+    A_R the fields sum_j R_j(p +- u), w_j+- = mask_j e^{-kr |p_j - p -+ u|^2}.  # eq. (38)
+
+    Work rows ``w[0..3]``; own exponentials (two per pair): only the non-default
+    Reading.e3_form take this path.
+    """
+    xs, ys, mask = near[0], near[1], near[2]
+    n = xs.shape[0]
+    ax, ay, bx, by = px + ux, py + uy, px - ux, py - uy
+    if norm:
+        for j in range(n):
+            dx = xs[j] - ax
+            dy = ys[j] - ay
+            wu = mask[j] * vexp(-kr * (dx * dx + dy * dy))
+            w[0, j] = wu * dx
+            w[1, j] = wu * dy
+            dx = xs[j] - bx
+            dy = ys[j] - by
+            wd = mask[j] * vexp(-kr * (dx * dx + dy * dy))
+            w[2, j] = wd * dx
+            w[3, j] = wd * dy
+        up = math.hypot(fixed_sum(w[0]), fixed_sum(w[1]))
+        return up, math.hypot(fixed_sum(w[2]), fixed_sum(w[3]))
+    for j in range(n):
+        dx = xs[j] - ax
+        dy = ys[j] - ay
+        w[0, j] = mask[j] * vexp(-kr * (dx * dx + dy * dy))
+        dx = xs[j] - bx
+        dy = ys[j] - by
+        w[1, j] = mask[j] * vexp(-kr * (dx * dx + dy * dy))
+    return fixed_sum(w[0]), fixed_sum(w[1])
+
+
+@njit(cache=True, error_model="numpy")
 def count_near(near, flags, i, px, py, r2):
     """Other active robots closer than sqrt(r2) to (px, py) (the shielding count)."""
     xs, ys = near[0], near[1]
@@ -314,6 +357,18 @@ def shot_probability(par, near, flags, i, px, py, tgx, tgy, rgx, rgy, f_max):
 
 
 @njit(cache=True, error_model="numpy")
+def expected_utilities(par, p1, j_up, j_down):
+    """(U(alpha1), U(alpha2)): Table 5's expected payoff against nature, P(theta1) = p1,
+    times J ("product", as eq. 35 is written) or plus J (Reading.utility_form
+    "additive").  # eq. (35)"""
+    pay_up = par[P_PAYOFF] * p1 + par[P_PAYOFF + 1] * (1.0 - p1)
+    pay_down = par[P_PAYOFF + 2] * p1 + par[P_PAYOFF + 3] * (1.0 - p1)
+    if par[P_ADDITIVE] != 0.0:
+        return pay_up + j_up, pay_down + j_down
+    return pay_up * j_up, pay_down * j_down
+
+
+@njit(cache=True, error_model="numpy")
 def _project(gx, gy, ux, uy, raw, floor):
     """g . u, as a direction cosine (g / |g|) . u or raw; 0 when |g| <= floor."""
     dot = gx * ux + gy * uy
@@ -324,11 +379,13 @@ def _project(gx, gy, ux, uy, raw, floor):
 
 
 @njit(cache=True, error_model="numpy")
-def explore(par, pos, near, table, flags, draws, track, track_len, i, w):
+def explore(par, pos, near, src, table, flags, draws, track, track_len, i, w):
     """One pass of Algorithm 4, steps 6-11 and 14-15, for active robot i.
 
     Leaves the rewards of the chosen action in the table (the traits adapt after all robots
-    moved, :func:`adapt_traits`), moves the robot, and flags it when shot.
+    moved, :func:`adapt_traits`), moves the robot, and flags it when shot. The neighbour
+    sums and the shielding count read ``src``: ``near`` itself (sequential updates, the
+    others' positions as moved so far) or the step's starting copy of it (synchronous).
     """
     px = near[0, i]
     py = near[1, i]
@@ -342,8 +399,9 @@ def explore(par, pos, near, table, flags, draws, track, track_len, i, w):
     f_max = max(table[i, C_FMAX], t)
     table[i, C_FMAX] = f_max
     kr = par[P_KR]
-    near[2, i] = 0.0  # a robot is not its own neighbour
-    sx, sy = neighbour_gradient(near, px, py, kr, w)
+    sync = par[P_SYNC] != 0.0
+    src[2, i] = 0.0  # a robot is not its own neighbour
+    sx, sy = neighbour_gradient(src, px, py, kr, w)
     rgx = sx * par[P_CGRAD]
     rgy = sy * par[P_CGRAD]
     if par[P_FMAX_TOTAL] != 0.0:  # F_max of the total field T + sum_j R_j (eq. 37-38)
@@ -373,17 +431,20 @@ def explore(par, pos, near, table, flags, draws, track, track_len, i, w):
     e2 = _project(rgx, rgy, ux, uy, raw, par[P_FLOOR_R])
     e3_up = 0.0
     e3_down = 0.0
-    if moving:
-        up, down = cooperation_sums(near, px, py, ux, uy, kr, w)
+    if moving and par[P_E3FORM] == E3_DOT:  # sum_j grad R_j(p +- u) . (+-u)
+        up, down = cooperation_sums(src, px, py, ux, uy, kr, w)
         c = par[P_CGRAD] * par[P_E3SCALE] / (2.0 * kr)
         e3_up = up * c
         e3_down = down * c
+    elif moving:  # |sum_j grad R_j(p +- u)| or sum_j R_j(p +- u)
+        up, down = cooperation_forms(src, px, py, ux, uy, kr, par[P_E3FORM] == E3_NORM, w)
+        e3_up = up * par[P_E3C]
+        e3_down = down * par[P_E3C]
 
     # Step 10: utilities, eq. (35) with Table 5; eq. (3) inside.
     j_up = g1 * e1 + g2 * e2 + g3 * e3_up
     j_down = -g1 * e1 - g2 * e2 + g3 * e3_down
-    u_up = (par[P_PAYOFF] * p1 + par[P_PAYOFF + 1] * (1.0 - p1)) * j_up
-    u_down = (par[P_PAYOFF + 2] * p1 + par[P_PAYOFF + 3] * (1.0 - p1)) * j_down
+    u_up, u_down = expected_utilities(par, p1, j_up, j_down)
 
     # Step 11: P(uphill) by eq. (43) (the logistic form of abm.choice), then draw.
     p_up = 0.5 * (1.0 + math.tanh(0.5 * (u_up - u_down)))
@@ -401,8 +462,10 @@ def explore(par, pos, near, table, flags, draws, track, track_len, i, w):
     # Steps 14-15: the enemy shoots (eq. 46-47 as read), before or after the move.
     draw_shot = draws[i, 1]
     if par[P_AFTER_MOVE] == 0.0:
-        if draw_shot < shot_probability(par, near, flags, i, px, py, tgx, tgy, rgx, rgy, f_max):
+        if draw_shot < shot_probability(par, src, flags, i, px, py, tgx, tgy, rgx, rgy, f_max):
             _shoot(near, table, flags, i, px, py)
+            if sync:  # seen where it stood at the step's start by the robots after it
+                src[2, i] = 1.0
             return
     nx = px + sign * ux * par[P_SPEED]  # speed 1 unit per step
     ny = py + sign * uy * par[P_SPEED]
@@ -418,16 +481,19 @@ def explore(par, pos, near, table, flags, draws, track, track_len, i, w):
             t2, tgx, tgy = target_field(par, nx, ny)
             f_max = max(f_max, t2)
             table[i, C_FMAX] = f_max
-            sx, sy = neighbour_gradient(near, nx, ny, kr, w)
+            sx, sy = neighbour_gradient(src, nx, ny, kr, w)
             rgx = sx * par[P_CGRAD]
             rgy = sy * par[P_CGRAD]
             if par[P_FMAX_TOTAL] != 0.0:
                 f_max = max(f_max, t2 + par[P_AR] * fixed_sum(w[0]))
                 table[i, C_FMAX] = f_max
-        if draw_shot < shot_probability(par, near, flags, i, nx, ny, tgx, tgy, rgx, rgy, f_max):
+        if draw_shot < shot_probability(par, src, flags, i, nx, ny, tgx, tgy, rgx, rgy, f_max):
             _shoot(near, table, flags, i, nx, ny)
+            if sync:
+                src[2, i] = 1.0
             return
     near[2, i] = 1.0  # a neighbour again for the robots after it
+    src[2, i] = 1.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -496,10 +562,11 @@ def set_on_simplex(table, i, g0, g1, g2):
 
 @njit(cache=True, error_model="numpy")
 def adapt_traits(par, table, flags):
-    """Steps 12-13 for every robot that moved: eq. (26) or (45), then eq. (44) and (4).
+    """Steps 12-13 for every robot that moved: eq. (26) or (45), then eq. (44) and (4)
+    (clip at 0, renormalise; eq. 44 alone with Reading.renormalise off).
 
-    A robot's traits are read by no one but itself, so adapting them all after the
-    sequential moves gives exactly what adapting each in its own turn gives.
+        A robot's traits are read by no one but itself, so adapting them all after the
+        sequential moves gives exactly what adapting each in its own turn gives.
     """
     eta = par[P_ETA]
     tol = par[P_TOL]
@@ -522,10 +589,15 @@ def adapt_traits(par, table, flags):
             s0 = min(max(d0 / den if ok else 0.0, -clip), clip)
             s1 = min(max(d1 / den if ok else 0.0, -clip), clip)
             s2 = min(max(d2 / den if ok else 0.0, -clip), clip)
-            g0 = max(table[i, C_TRAITS] + eta * s0, 0.0)  # eq. (44), then eq. (4)
-            g1 = max(table[i, C_TRAITS + 1] + eta * s1, 0.0)
-            g2 = max(table[i, C_TRAITS + 2] + eta * s2, 0.0)
-            set_on_simplex(table, i, g0, g1, g2)
+            if par[P_RENORM] != 0.0:
+                g0 = max(table[i, C_TRAITS] + eta * s0, 0.0)  # eq. (44), then eq. (4)
+                g1 = max(table[i, C_TRAITS + 1] + eta * s1, 0.0)
+                g2 = max(table[i, C_TRAITS + 2] + eta * s2, 0.0)
+                set_on_simplex(table, i, g0, g1, g2)
+            else:  # eq. (44) alone
+                table[i, C_TRAITS] += eta * s0
+                table[i, C_TRAITS + 1] += eta * s1
+                table[i, C_TRAITS + 2] += eta * s2
         for k in range(3):
             table[i, C_PREV + k] = table[i, C_REWARD + k]
         flags[i, F_HAS_PREV] = 1
@@ -539,9 +611,10 @@ def tracking_step(par, pos, near, table, flags, draws, track, track_len):
     their track (Reading.return_path). Returns (robots shot, arrived home, active).
     """
     n = pos.shape[0]
-    w = np.empty((3, n))  # work rows of the neighbour sums
+    w = np.empty((4, n))  # work rows of the neighbour sums
     near[0, :] = pos[:, 0]  # positions set between steps are seen
     near[1, :] = pos[:, 1]
+    src = near.copy() if par[P_SYNC] != 0.0 else near  # what the sums read
     straight = par[P_STRAIGHT] != 0.0
     for i in range(n):
         flags[i, F_ACTED] = 0
@@ -551,7 +624,7 @@ def tracking_step(par, pos, near, table, flags, draws, track, track_len):
     for i in range(n):
         s = flags[i, F_STATE]
         if s == ACTIVE:
-            explore(par, pos, near, table, flags, draws, track, track_len, i, w)
+            explore(par, pos, near, src, table, flags, draws, track, track_len, i, w)
         elif s == RETURNING:
             if straight:
                 head_home_straight(par, pos, near, flags, i)
@@ -664,8 +737,12 @@ def end_mission(flags, log, mission):
 
 
 @njit(cache=True, error_model="numpy")
-def bump_fear(table, i, bump):
-    """Fear + bump, then back onto the simplex.  # eq. (4)"""
+def bump_fear(table, i, bump, renormalise=True):
+    """Fear + bump, then back onto the simplex (only the bump with ``renormalise`` off,
+    Reading.renormalise).  # eq. (4)"""
+    if not renormalise:
+        table[i, C_TRAITS + 1] += bump
+        return
     g0 = max(table[i, C_TRAITS], 0.0)
     g1 = max(table[i, C_TRAITS + 1] + bump, 0.0)
     g2 = max(table[i, C_TRAITS + 2], 0.0)
@@ -740,7 +817,7 @@ def run_mission(
                     shots[n_shots, 2] = active
                     n_shots += 1
                     if courageous[i] == 0:
-                        bump_fear(table, i, fear_bump)
+                        bump_fear(table, i, fear_bump, par[P_RENORM] != 0.0)
         if mission[M_HOME] == n:
             end_mission(flags, log, mission)
         if (every != 0 and t % every == 0) or last:

@@ -89,6 +89,20 @@ class Reading:
     #: F_max ("the maximum field found so far", eq. 41) of the "target" field alone, or of
     #: the "total" field the robot senses, T plus the other robots' sum_j R_j.
     f_max_field: str = "target"
+    #: "sequential": robots in turn, each seeing the others' positions already moved this
+    #: step (Algorithm 4's "for i in Robots"); "synchronous": all on the step's start.
+    robot_updates: str = "sequential"
+    #: E3 = sum_j grad R_j at the new point p +- u: "dot" with the direction moved, its
+    #: "norm", or the "field" sum_j R_j there (scaled by A_R with "direction-cosine").
+    e3_form: str = "dot"
+    #: eq. (35): U = expected payoff x J ("product", as written) or payoff + J ("additive").
+    utility_form: str = "product"
+    #: Clip at 0 and renormalise the traits after step 13 and the fear bump (eq. 4); off:
+    #: eq. (44) alone, the traits' sum drifts.
+    renormalise: bool = True
+    #: The shielding radius in robot_sigma: the neighbours within shield_radius x
+    #: robot_sigma of the shot point count as n_near (only with shielding > 0).
+    shield_radius: float = 2.0
 
     def __post_init__(self) -> None:
         check_choice("reading.neighbours", self.neighbours, ("active", "unshot"))
@@ -112,8 +126,15 @@ class Reading:
         check_choice("reading.p_high_form", self.p_high_form, ("gradient", "field"))
         check_choice("reading.robot_sign", self.robot_sign, ROBOT_SIGNS)
         check_choice("reading.f_max_field", self.f_max_field, ("target", "total"))
+        check_choice("reading.robot_updates", self.robot_updates, ("sequential", "synchronous"))
+        check_choice("reading.e3_form", self.e3_form, E3_FORMS)
+        check_choice("reading.utility_form", self.utility_form, ("product", "additive"))
+        check_bool("reading.renormalise", self.renormalise)
+        check_number("reading.shield_radius", self.shield_radius, low=0, high=1e6)
 
 
+#: Reading.e3_form -> the kernel's code for it
+E3_FORMS = {"dot": K.E3_DOT, "norm": K.E3_NORM, "field": K.E3_FIELD}
 #: Reading.robot_sign -> the sign of sum grad R_j in the direction (eq. 39) and the risk (eq. 41)
 ROBOT_SIGNS = {"as-written": (1.0, 1.0), "plus": (1.0, -1.0), "minus": (-1.0, 1.0)}
 
@@ -164,6 +185,7 @@ def trait_law(reading: Reading, eta: float) -> RelativeRewardLaw | RewardNormali
         tol=reading.trait_tol,
         clip=reading.trait_clip,
         skip_first=reading.skip_first_update,
+        normalize=reading.renormalise,
     )
 
 
@@ -333,10 +355,19 @@ class TargetTrackingModel(ScenarioModel):
         p[K.P_SPEED] = rd.speed
         p[K.P_SHOT_F], p[K.P_SHOT_C] = self.shot_factor, self.shot_neighbour_weight
         p[K.P_SHIELD] = rd.shielding
-        p[K.P_NEAR2] = (2.0 * s_r) ** 2
+        p[K.P_NEAR2] = (rd.shield_radius * s_r) ** 2
         p[K.P_PHIGH_FIELD] = rd.p_high_form == "field"
         p[K.P_DIR_SIGN], p[K.P_RATIO_SIGN] = ROBOT_SIGNS[rd.robot_sign]
         p[K.P_FMAX_TOTAL], p[K.P_AR] = rd.f_max_field == "total", amp
+        p[K.P_SYNC] = rd.robot_updates == "synchronous"
+        p[K.P_E3FORM] = E3_FORMS[rd.e3_form]
+        scaled = rd.reward_scale != "raw"  # E3 over one robot's peak gradient, or field A_R
+        if rd.e3_form == "norm":
+            p[K.P_E3C] = amp / s_r**2 / g_peak if scaled else amp / s_r**2
+        else:
+            p[K.P_E3C] = 1.0 if scaled else amp
+        p[K.P_ADDITIVE] = rd.utility_form == "additive"
+        p[K.P_RENORM] = rd.renormalise
         law = self.law  # the kernel runs this law (steps 12-13), compiled
         p[K.P_ETA] = law.eta
         p[K.P_TOL] = law.tol
