@@ -54,7 +54,7 @@ import numpy as np
 import pandas as pd
 
 from abm.atomic import write_atomic
-from abm.explore import ALPHA, ExploreSpec, Target, _slug, load_spec, score
+from abm.explore import ALPHA, ExploreSpec, ReadingSpace, Target, _slug, load_spec, score
 from abm.sensitivity import Factor, parse_factor, points, typed_factors
 from abm.validation import check_int, check_number
 
@@ -156,15 +156,15 @@ def check_ends(
 # --------------------------------------------------------------------------- readings
 
 
-def reading_space(spec: ExploreSpec, priors: Sequence[Prior]) -> list[dict[str, Any]]:
+def reading_space(spec: ExploreSpec, priors: Sequence[Prior]) -> Sequence[dict[str, Any]]:
     """The spec's readings without the choices a prior calibrates (``eta`` of zero-sum,
     ``reading.shielding`` of tracking): those are set by the prior instead."""
     calibrated = {p.name for p in priors} | {p.name.partition(".")[2] for p in priors}
     if not calibrated & set(spec.choices):
-        return spec.readings()
+        return ReadingSpace(spec)  # (a space of millions is indexed, not listed)
     rest = {k: v for k, v in spec.choices.items() if k not in calibrated}
     sub = ExploreSpec(spec.scenario, rest, spec.to_params, spec.targets)
-    return sub.readings()
+    return ReadingSpace(sub)
 
 
 def reading_label(reading: Mapping[str, Any]) -> str:

@@ -183,6 +183,15 @@ def _add_study_parsers(sub: Any) -> None:
     )
     ex.add_argument("--quick", action="store_true", help="the reduced reading space")
     ex.add_argument(
+        "--screen",
+        type=_bounded(1, 10**6),
+        default=None,
+        metavar="N",
+        help="run a screening subset of N readings (a balanced random Latin-hypercube design "
+        "over the choices, the scenario's preset always in, drawn from the root seed); "
+        "needed for a space too large to run whole (tracking)",
+    )
+    ex.add_argument(
         "--replications",
         "-r",
         type=_bounded(1, MAX_REPLICATIONS),
@@ -326,7 +335,14 @@ def _study_seed(seed: int | None, out: Path) -> int:
 
 
 def cmd_explore(args: argparse.Namespace) -> int:
-    from abm.explore import explore_line, load_spec, read_targets, run_explore, write_targets
+    from abm.explore import (
+        explore_line,
+        load_spec,
+        read_targets,
+        run_explore,
+        screened,
+        write_targets,
+    )
 
     spec = load_spec(args.scenario, quick=args.quick)
     if args.print_targets:
@@ -337,6 +353,8 @@ def cmd_explore(args: argparse.Namespace) -> int:
     targets = None if args.targets is None else read_targets(spec, args.targets)
     prepare_out_folder(args.out)
     seed = _study_seed(args.seed, args.out)
+    if args.screen is not None:  # the same seed (a resume's) draws the same subset
+        spec = screened(spec, args.screen, seed=seed)
 
     def run() -> tuple[SweepSummary, str]:
         res = run_explore(

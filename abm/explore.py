@@ -93,9 +93,46 @@ class ExploreSpec:
     #: table read another way (Table 6 as one run) is scored but left out of the ranking
     combined: Sequence[str] | None = None
     notes: str = ""
+    #: the readings themselves, in factorial order, when the spec is a design over its
+    #: choices (:func:`screened`) rather than their whole factorial
+    subset: Sequence[Mapping[str, Any]] | None = None
+
+    def factorial_size(self) -> int:
+        """Readings in the choices' full factorial (before ``keep`` and ``subset``)."""
+        return math.prod(len(opts) for opts in self.choices.values())
+
+    def size(self) -> int:
+        """The number of readings :meth:`readings` gives, without listing a large space
+        (its factorial, when nothing is left out)."""
+        if self.subset is not None:
+            return len(self.subset)
+        if self.keep is None:
+            return self.factorial_size()
+        return len(self.readings())
+
+    def reading(self, index: int) -> dict[str, Any]:
+        """The factorial's reading number ``index`` (last choice varying fastest, as
+        :meth:`readings` orders them; ``keep`` and ``subset`` not applied)."""
+        index = check_int("reading index", index, low=0, high=self.factorial_size() - 1)
+        out: dict[str, Any] = {}
+        for name, opts in reversed(list(self.choices.items())):
+            index, k = divmod(index, len(opts))
+            out[name] = opts[k]
+        return dict(reversed(list(out.items())))
 
     def readings(self) -> list[dict[str, Any]]:
-        """Every kept combination of the choices, last choice varying fastest."""
+        """Every kept combination of the choices, last choice varying fastest (the subset's
+        readings for a screened spec). A factorial above :data:`MAX_LISTED` readings is
+        refused: screen it (:func:`screened`, ``abm explore --screen N``)."""
+        if self.subset is not None:
+            return [dict(r) for r in self.subset]
+        size = self.factorial_size()
+        if size > MAX_LISTED:
+            raise ValueError(
+                f"{_name(self.scenario)}: {size} readings are too many to run or list whole "
+                f"(at most {MAX_LISTED}); screen them (abm explore --screen N, or "
+                "abm.explore.screened(spec, N))"
+            )
         names = list(self.choices)
         out = [
             dict(zip(names, combo, strict=True))
@@ -123,6 +160,8 @@ class ExploreSpec:
 
 #: balanced draws :func:`screened` makes at most to fill its subset
 SCREEN_DRAWS = 50
+#: the largest factorial :meth:`ExploreSpec.readings` lists (a larger one is screened)
+MAX_LISTED = 200_000
 
 
 def screened(spec: ExploreSpec, n: int, seed: int = 0) -> ExploreSpec:
@@ -137,36 +176,66 @@ def screened(spec: ExploreSpec, n: int, seed: int = 0) -> ExploreSpec:
     most :data:`SCREEN_DRAWS`), so it holds ``n`` readings (fewer only if those run out). Every
     option of every choice is run about ``n / options`` times (main effects balanced, as
     in a fractional factorial, without its aliasing pattern); ``n`` at least the
-    factorial's size gives the spec back whole.
+    factorial's size gives the spec back whole. The factorial is never listed (a space of
+    millions is screened in the time of its ``n`` rows): the result holds its readings as
+    ``subset``, in factorial order.
     """
     n = check_int("screen", n, low=1, high=10**6)
-    full = spec.readings()
-    if n >= len(full):
+    if spec.subset is not None:
+        raise ValueError("screened: the spec is already a screened subset")
+    names = list(spec.choices)
+    opts_of = [list(spec.choices[c]) for c in names]
+    size = spec.factorial_size() if spec.keep is None else len(spec.readings())
+    if n >= size:
         return spec
+
+    def kept(idx: tuple[int, ...]) -> bool:
+        reading = {c: opts_of[k][i] for k, (c, i) in enumerate(zip(names, idx, strict=True))}
+        return spec.keep is None or bool(spec.keep(reading))
+
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x5C4EE7,)))
-    keys = {_key(spec, r) for r in full}
-    chosen = {_key(spec, full[0])}  # the first reading (the spec's own preset) always
+    first = (0,) * len(names)  # the first reading (the spec's own preset) always
+    if not kept(first):
+        first = next(tuple(spec.choices[c].index(r[c]) for c in names) for r in spec.readings())
+    chosen = {first}
     for _ in range(SCREEN_DRAWS):  # further balanced draws replace repeats
-        cols = {
-            name: [repr(opts[i]) for i in rng.permutation(np.resize(np.arange(len(opts)), n))]
-            for name, opts in spec.choices.items()
-        }
+        cols = [rng.permutation(np.resize(np.arange(len(opts)), n)) for opts in opts_of]
         for i in range(n):
-            k = tuple(cols[c][i] for c in spec.choices)
-            if len(chosen) < n and k in keys:
-                chosen.add(k)
+            idx = tuple(int(col[i]) for col in cols)
+            if len(chosen) < n and idx not in chosen and kept(idx):
+                chosen.add(idx)
         if len(chosen) >= n:
             break
-    base_keep = spec.keep
+    rows = [
+        {c: opts_of[k][i] for k, (c, i) in enumerate(zip(names, idx, strict=True))}
+        for idx in sorted(chosen)
+    ]
+    return replace(spec, subset=tuple(rows), notes=f"{spec.notes} Screened: {len(rows)} of {size}.")
 
-    def keep(r: dict[str, Any]) -> bool:
-        return _key(spec, r) in chosen and (base_keep is None or base_keep(r))
 
-    return replace(spec, keep=keep, notes=f"{spec.notes} Screened: {len(chosen)} of {len(full)}.")
+class ReadingSpace(Sequence):
+    """A spec's readings as a sequence (``len``, indexing, slices, iteration) that lists
+    nothing: reading ``i`` of a plain factorial is computed from ``i``
+    (:meth:`ExploreSpec.reading`); a spec with ``keep`` or ``subset`` is listed."""
 
+    def __init__(self, spec: ExploreSpec) -> None:
+        self.spec = spec
+        lazy = spec.keep is None and spec.subset is None
+        self._listed = None if lazy else spec.readings()
+        self._len = spec.factorial_size() if lazy else len(self._listed)
 
-def _key(spec: ExploreSpec, reading: Mapping[str, Any]) -> tuple[str, ...]:
-    return tuple(repr(reading[c]) for c in spec.choices)
+    def __len__(self) -> int:
+        return self._len
+
+    def __getitem__(self, i: Any) -> Any:
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(self._len))]
+        if self._listed is not None:
+            return self._listed[i]
+        i = int(i) + (self._len if int(i) < 0 else 0)
+        if not 0 <= i < self._len:
+            raise IndexError(f"reading {i} of {self._len}")
+        return self.spec.reading(i)
 
 
 def load_spec(scenario: str | type, *, quick: bool = False) -> ExploreSpec:

@@ -104,7 +104,7 @@ def reproduce_readings(report: Report) -> None:
         full = load_spec(scenario, quick=report.quick)
         if report.quick:
             reps = max(2, full.replications // 2)
-            spec, budget = full, 2 * len(full.readings()) * len(full.conditions()) * reps
+            spec, budget = full, 2 * full.size() * len(full.conditions()) * reps
         else:
             reps, budget, n_screen = FULL_RACE[scenario]
             spec = full if n_screen is None else screened(full, n_screen, seed=ROOT_SEED)
@@ -114,7 +114,7 @@ def reproduce_readings(report: Report) -> None:
             scenario, out, spec=spec, replications=reps, seed=ROOT_SEED,
             confidence=CONFIDENCE, budget=budget, progress=report.show_progress,
         )  # fmt: skip
-        _explore_block(sec, res, len(full.readings()))
+        _explore_block(sec, res, full.size())
     cal = calibrate_room(n_tables=10 if report.quick else 30, seed=ROOT_SEED)
     sec.text(
         f"**Calibration of the test.** {cal.n_tables} synthetic tables drawn from the room "

@@ -58,12 +58,29 @@ TABLE3_SE_FLOOR = 0.0001
 
 
 def tracking(quick: bool = False) -> ExploreSpec:
-    """Every categorical Reading field of Algorithm 4, a neighbour-shielding family and the
-    target's placement (12288 readings: too many to run whole, the report screens them)."""
+    """Every categorical Reading field of Algorithm 4, its numeric gaps at a few levels, a
+    neighbour-shielding family and the target's placement (14,155,776 readings: far too many
+    to run whole, the report screens them).
+
+    The fields added last (issue 17: update order, E3's form, eq. 35's form,
+    renormalisation, the shielding radius, and the never explored skip_first_update,
+    fear_bump, trait_tol, gradient_floor) come first, at their defaults first: readings
+    0-12287 are the earlier space in its order (the indices ``abm calibrate --readings``
+    takes keep their meaning)."""
     from models.tracking.model import Reading
 
     names = {f.name for f in fields(Reading)}
+    d = Reading()
     choices: dict[str, list[Any]] = {
+        "robot_updates": ["sequential", "synchronous"],
+        "e3_form": ["dot", "norm", "field"],
+        "utility_form": ["product", "additive"],
+        "renormalise": [True, False],
+        "shield_radius": [d.shield_radius, 1.0, 4.0],
+        "skip_first_update": [True, False],
+        "fear_bump": [d.fear_bump, 0.5],
+        "trait_tol": [d.trait_tol, 1e-3],
+        "gradient_floor": [d.gradient_floor, 1e-3],
         "neighbours": ["active", "unshot"],
         "reward_scale": ["direction-cosine", "raw"],
         "trait_denominator": ["delta-reward", "reward"],
