@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from tracking_reference import ReferenceTracking
+from tracking_reference import ReferenceTracking, step_in_lock_step
 
 from abm.choice import two_action_probability
 from models.tracking import READINGS, Reading, RobotState, TargetTrackingModel
@@ -43,15 +43,7 @@ def test_every_step_of_a_mission_equals_the_plain_reference(kw):
     step: the same actions and shots, positions and traits equal to rounding (1e-7)."""
     model = TargetTrackingModel(rng=3, collect_every=0, **kw)
     ref = ReferenceTracking(seed=3, **kw)
-    while model.running:
-        ref.load_state(model)
-        before = len(ref.shots)
-        model.step()
-        ref.step()
-        assert [str(r.state) for r in model.robots] == ref.state, model.steps
-        assert [s["robot"] - 1 for s in model.shots[before:]] == [s[0] for s in ref.shots[before:]]
-        np.testing.assert_allclose(model.space.agent_positions, np.c_[ref.x, ref.y], atol=1e-7)
-        np.testing.assert_allclose(model.traits, np.array(ref.traits), atol=1e-7)
+    step_in_lock_step(model, ref)
     for mine, theirs in zip(model.shots, ref.shots, strict=True):
         assert (mine["robot"] - 1, mine["step"]) == theirs[:2]
         np.testing.assert_allclose(

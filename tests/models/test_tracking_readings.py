@@ -5,9 +5,11 @@ no renormalisation after step 13, the shielding radius."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
+from tracking_reference import ReferenceTracking, step_in_lock_step
 
 from models.tracking import kernel as K
 from models.tracking.model import READINGS, Reading, TargetTrackingModel, reading_from
@@ -246,3 +248,35 @@ def test_a_wider_shielding_radius_means_fewer_shots():
         for r in (0.0, 0.5, 2.0)
     ]
     assert shots[0] > shots[1] > shots[2] > 0
+
+
+#: the new fields off their defaults, alone and together, for the lock-step reference
+LOCK_STEP = {
+    "synchronous": dict(n_robots=10, reading=Reading(robot_updates="synchronous")),
+    "sync-shielded": dict(
+        n_robots=12, shot_model="eq47", max_seconds=200,
+        reading=Reading(robot_updates="synchronous", shielding=1.0, shield_radius=1.0),
+    ),
+    "norm-additive": dict(
+        n_robots=10, shot_model="eq47", reading=Reading(e3_form="norm", utility_form="additive")
+    ),
+    "field-raw-unnormalised": dict(
+        n_robots=8, max_seconds=150,
+        reading=Reading(e3_form="field", reward_scale="raw", renormalise=False),
+    ),
+    "literal-field-sync": dict(
+        n_robots=8, shot_model="eq47", max_seconds=150,
+        reading=replace(READINGS["literal"], e3_form="field", robot_updates="synchronous",
+                        renormalise=False, shielding=2.0, shield_radius=3.0),
+    ),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("kw", LOCK_STEP.values(), ids=LOCK_STEP)
+def test_each_new_field_steps_as_the_plain_reference(kw):
+    """From the model's exact state, the loop-based reference (tests/models/
+    tracking_reference.py, one neighbour at a time) takes the same step: the same states and
+    shots, positions and traits equal to rounding (1e-7), for a whole mission."""
+    model = TargetTrackingModel(rng=3, collect_every=0, **kw)
+    step_in_lock_step(model, ReferenceTracking(seed=3, **kw))
+    assert len(model.shots) > 0 and model.steps > 20

@@ -75,22 +75,35 @@ class ReferenceTracking:
         t = self.K * math.exp(-((px - self.tx) ** 2 + (py - self.ty) ** 2) / (2 * self.sigma_t**2))
         return t, -(px - self.tx) / self.sigma_t**2 * t, -(py - self.ty) / self.sigma_t**2 * t
 
-    def is_neighbour(self, j):
+    def is_neighbour(self, state):
         if self.rd.neighbours == "active":
-            return self.state[j] == "active"
-        return self.state[j] in ("waiting", "active")
+            return state == "active"
+        return state in ("waiting", "active")
 
-    def robots_grad(self, i, px, py):
-        gx = gy = 0.0
+    def seen(self):
+        """The others' positions and states a robot's sums read: now (sequential) or at
+        the step's start (Reading.robot_updates "synchronous")."""
+        return (
+            self.start if self.rd.robot_updates == "synchronous" else (self.x, self.y, self.state)
+        )
+
+    def robots_field(self, i, px, py):
+        """sum_j R_j(p) and sum_j grad R_j(p) over i's neighbours.  # eq. (38)"""
+        xs, ys, states = self.seen()
+        f = gx = gy = 0.0
         for j in range(self.n):
-            if j == i or not self.is_neighbour(j):
+            if j == i or not self.is_neighbour(states[j]):
                 continue
             r = self.amp_r * math.exp(
-                -((px - self.x[j]) ** 2 + (py - self.y[j]) ** 2) / (2 * self.sigma_r**2)
+                -((px - xs[j]) ** 2 + (py - ys[j]) ** 2) / (2 * self.sigma_r**2)
             )
-            gx += -(px - self.x[j]) / self.sigma_r**2 * r
-            gy += -(py - self.y[j]) / self.sigma_r**2 * r
-        return gx, gy
+            f += r
+            gx += -(px - xs[j]) / self.sigma_r**2 * r
+            gy += -(py - ys[j]) / self.sigma_r**2 * r
+        return f, gx, gy
+
+    def robots_grad(self, i, px, py):
+        return self.robots_field(i, px, py)[1:]
 
     def launch(self, k):
         if k < self.n and k < self.max_seconds:
@@ -102,6 +115,7 @@ class ReferenceTracking:
     def step(self):
         self.steps += 1
         draws = self.rng.random((self.n, 2))
+        self.start = (list(self.x), list(self.y), list(self.state))
         for i in range(self.n):
             if self.state[i] == "active":
                 self.explore(i, float(draws[i, 0]), float(draws[i, 1]))
@@ -138,16 +152,25 @@ class ReferenceTracking:
         for sign in (1.0, -1.0):
             dx, dy = sign * ux, sign * uy
             if nv > self.floor_r:
-                fx, fy = self.robots_grad(i, px + dx, py + dy)
-                val = fx * dx + fy * dy
-                e3.append(val / self.g_max if rd.reward_scale != "raw" else val)
+                f, fx, fy = self.robots_field(i, px + dx, py + dy)
+                if rd.e3_form == "dot":
+                    val, peak = fx * dx + fy * dy, self.g_max
+                elif rd.e3_form == "norm":
+                    val, peak = math.hypot(fx, fy), self.g_max
+                else:  # "field"
+                    val, peak = f, self.amp_r
+                e3.append(val / peak if rd.reward_scale != "raw" else val)
             else:
                 e3.append(0.0)
         j_up = g1 * e1 + g2 * e2 + g3 * e3[0]
         j_down = g1 * -e1 + g2 * -e2 + g3 * e3[1]
         (a11, a12), (a21, a22) = TABLE5
-        u_up = (a11 * p1 + a12 * (1 - p1)) * j_up
-        u_down = (a21 * p1 + a22 * (1 - p1)) * j_down
+        if rd.utility_form == "product":
+            u_up = (a11 * p1 + a12 * (1 - p1)) * j_up
+            u_down = (a21 * p1 + a22 * (1 - p1)) * j_down
+        else:  # "additive"
+            u_up = (a11 * p1 + a12 * (1 - p1)) + j_up
+            u_down = (a21 * p1 + a22 * (1 - p1)) + j_down
         p_up = 1.0 / (1.0 + math.exp(-(u_up - u_down)))  # eq. (43)
         uphill = draw_action < p_up
         reward = [e1, e2, e3[0]] if uphill else [-e1, -e2, e3[1]]
@@ -158,7 +181,9 @@ class ReferenceTracking:
             delta = [reward[k] - prev[k] for k in range(3)]
             # eq. (26) or (45): the framework's law the model hands its kernel
             step = self.law.delta_step(np.array(delta), np.array(reward))
-            self.traits[i] = adapt_traits(np.array(self.traits[i]), step, self.eta).tolist()
+            self.traits[i] = adapt_traits(
+                np.array(self.traits[i]), step, self.eta, normalize=rd.renormalise
+            ).tolist()
         self.prev_reward[i] = reward
         # steps 14-15
         if not rd.shot_after_move:
@@ -189,12 +214,14 @@ class ReferenceTracking:
         else:
             p = self.f * math.hypot(tgx - self.c * rgx, tgy - self.c * rgy) / self.f_max[i]
         if self.rd.shielding > 0:  # the other active robots within 2 sigma_R of the point
+            xs, ys, _ = self.seen()
+            radius = self.rd.shield_radius * self.sigma_r
             near = sum(
                 1
                 for j in range(self.n)
                 if j != i
                 and self.state[j] == "active"
-                and math.hypot(self.x[j] - px, self.y[j] - py) < 2 * self.sigma_r
+                and math.hypot(xs[j] - px, ys[j] - py) < radius
             )
             p /= 1 + self.rd.shielding * near
         return p
@@ -205,7 +232,7 @@ class ReferenceTracking:
         if i not in self.brave:
             g = list(self.traits[i])
             g[1] += self.rd.fear_bump
-            self.traits[i] = normalize_traits(np.array(g)).tolist()
+            self.traits[i] = normalize_traits(np.array(g)).tolist() if self.rd.renormalise else g
 
     def head_home(self, i):
         if self.track[i]:
@@ -248,3 +275,18 @@ class ReferenceTracking:
         if self.steps == 0:  # the model's first launch is an event still pending at time 0
             self.launch(0)
         self.rng.bit_generator.state = model.rng.bit_generator.state
+
+
+def step_in_lock_step(model, ref) -> None:
+    """Step a TargetTrackingModel and this reference to the mission's end, loading the
+    model's exact state into the reference before each step: the same states and shots
+    each step, positions and traits equal to rounding (1e-7)."""
+    while model.running:
+        ref.load_state(model)
+        before = len(ref.shots)
+        model.step()
+        ref.step()
+        assert [str(r.state) for r in model.robots] == ref.state, model.steps
+        assert [s["robot"] - 1 for s in model.shots[before:]] == [s[0] for s in ref.shots[before:]]
+        np.testing.assert_allclose(model.space.agent_positions, np.c_[ref.x, ref.y], atol=1e-7)
+        np.testing.assert_allclose(model.traits, np.array(ref.traits), atol=1e-7)
