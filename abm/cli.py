@@ -364,9 +364,9 @@ def cmd_explore(args: argparse.Namespace) -> int:
             overwrite=args.overwrite, targets=targets, confidence=args.confidence,
             budget=args.budget, step=args.step,
         )  # fmt: skip
-        shown = ("p_", "verdict_")
-        cols = ["rank", *spec.choices, *(c for c in res.table if c.startswith(shown)),
-                "chi2", "dof", "p", "score", "runs"]  # fmt: skip
+        shown = ("p_", "verdict_")  # (a choice named p_... is shown once, as a choice)
+        tests = [c for c in res.table if c.startswith(shown) and c not in spec.choices]
+        cols = ["rank", *spec.choices, *tests, "chi2", "dof", "p", "score", "runs"]
         print(res.table[cols].head(args.top).to_string(index=False, float_format="{:.3g}".format))
         print(explore_line(res))
         return res.summary, f"{len(res.table)} readings ranked in {args.out / 'explore.csv'}"

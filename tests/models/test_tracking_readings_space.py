@@ -72,6 +72,8 @@ def test_abm_explore_tracking_screens_the_space_from_the_command_line(tmp_path, 
     args = ["explore", "tracking", "--screen", "3", "-r", "1", "--seed", "5", "--out", str(out),
             "--engine", "serial", "--no-progress"]  # fmt: skip
     assert main(args) == 0
+    header = capsys.readouterr().out.splitlines()[0].split()
+    assert header.count("p_high_form") == 1 and "p_table_7" in header  # a choice, once
     table = pd.read_csv(out / "explore.csv")
     assert len(table) == 3 and set(NEW) <= set(table.columns)
     assert (table["robot_updates"] == "sequential").any()  # the preset is in
