@@ -1,7 +1,9 @@
-"""The zero-sum game against the arithmetic floor of its iteration, in one process.
+"""Zero-sum and leaving-room against the arithmetic floors of their runs, in one process.
 
 Run: .venv/bin/python benchmarks/bench_floors.py [--iterations 5000] [--repeats 15]
+[--games 100] [--only zero-sum|leaving-room]
 
+Zero-sum:
 The floor is a minimal compiled loop doing the arithmetic one iteration of Algorithm 2
 cannot avoid, for the model's own game and mappings: both players' draws by inverse CDF,
 the payoff, each player's best response to its counts (M c, argmax, eq. 10-11), the trait
@@ -12,17 +14,34 @@ fastmath as the model's kernel is (fastmath is not an option for a run whose bit
 pinned). Timed: the floor loop, the kernel's ``play`` over the same draws (state reset
 each time), and the whole model run (construction, draws and metrics included), all per
 iteration; CPU time (``time.process_time``), medians; the ratios are what to compare.
+
+Leaving-room: the floor is a minimal compiled loop of a whole ``n_games`` run of Algorithm 3
+(the literal reading: sequential moves, every robot in the room a player, traits carried):
+per second, one uniform per robot in the room from the same numpy Generator (line 5) and
+the walk/wait choice (eq. 32), then robots 1, 2, 3 in turn: the conflict game's reward
+against the others in the room and the trait step (eq. 5, clipped and renormalised, eq. 4),
+the walk toward the door unless it overlaps a robot (line 18), and leaving at the door;
+a game ends when the room is empty and the robots go back to the start. No Mesa, no
+collection, no games table, no action log. With the model's seed it plays the model's very
+games (checked: the same seconds per game), so the two do the same arithmetic. Timed per
+robot-second (one robot in the room for one second): the floor, the kernel's ``play`` over
+a fresh model (collection into preallocated rows included), ``LeavingRoomModel(...).run()``
+(construction, run, metrics), and that plus the ``games`` DataFrame; CPU time, medians of
+the per-repeat ratios to the floor (floor and model timed alternately in each repeat).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 
 import numpy as np
 from numba import njit
 
+from models.leaving_room import LeavingRoomModel
+from models.leaving_room import kernel as RK
 from models.zero_sum import ZeroSumGameModel
 from models.zero_sum import kernel as K
 
@@ -90,6 +109,68 @@ def floor_loop(uniforms, eta, pay_a, pay_b, map_a, map_b, rmap_a, rmap_b, tr_a, 
     return total_b + bel_a[0] + bel_b[0] + cnt_a[0] + cnt_b[0]
 
 
+@njit(cache=True, error_model="numpy")
+def room_floor_loop(rng, n_games, eta, start, traits, payoffs, seconds):
+    """The room's floor: n_games evacuations of Algorithm 3, seconds[g] = game g's length;
+    returns the robot-seconds played (traits updated in place)."""
+    pos = start.copy()
+    inside = np.ones(3, dtype=np.bool_)
+    chosen = np.zeros(3, dtype=np.int64)
+    robot_seconds = 0
+    for g in range(n_games):
+        for i in range(3):
+            pos[i, 0], pos[i, 1] = start[i, 0], start[i, 1]
+            inside[i] = True
+        sec, n_in = 0, 3
+        while n_in > 0:
+            sec += 1
+            robot_seconds += n_in
+            for i in range(3):  # line 5, eq. (32)
+                if inside[i]:
+                    p = 0.5 * (1.0 + math.tanh(0.5 * (traits[i, 0] - traits[i, 1])))
+                    chosen[i] = 0 if rng.random() < p else 1
+            for i in range(3):  # robots 1, 2, 3 in turn
+                if not inside[i]:
+                    continue
+                reward, others = 0.0, False
+                for j in range(3):  # the game against the others in the room
+                    if j != i and inside[j]:
+                        reward += payoffs[i, chosen[i], chosen[j]]
+                        others = True
+                if not others:
+                    chosen[i] = 0  # line 8: alone, walk
+                else:  # eq. (5), then clip and renormalise, eq. (4)
+                    a = chosen[i]
+                    g0 = traits[i, 0] + eta * (reward if a == 0 else 0.0)
+                    g1 = traits[i, 1] + eta * (reward if a == 1 else 0.0)
+                    g0, g1 = max(g0, 0.0), max(g1, 0.0)
+                    total = g0 + g1
+                    if total > 0:
+                        traits[i, 0], traits[i, 1] = g0 / total, g1 / total
+                    else:
+                        traits[i, 0], traits[i, 1] = 0.5, 0.5
+                if chosen[i] == 0:  # line 18: one unit toward the door unless that overlaps
+                    gx, gy = RK.DOOR_X - pos[i, 0], RK.DOOR_Y - pos[i, 1]
+                    dist = math.hypot(gx, gy)
+                    if dist <= RK.SPEED + RK.TOL:
+                        tx, ty = RK.DOOR_X, RK.DOOR_Y
+                    else:
+                        step = RK.SPEED / dist
+                        tx, ty = pos[i, 0] + gx * step, pos[i, 1] + gy * step
+                    free = True
+                    for j in range(3):
+                        if j != i and inside[j]:
+                            if math.hypot(pos[j, 0] - tx, pos[j, 1] - ty) < RK.DIAMETER - RK.TOL:
+                                free = False
+                    if free:
+                        pos[i, 0], pos[i, 1] = tx, ty
+                if math.hypot(RK.DOOR_X - pos[i, 0], RK.DOOR_Y - pos[i, 1]) <= RK.TOL:
+                    inside[i] = False  # line 19: leaves at the door
+                    n_in -= 1
+        seconds[g] = sec
+    return robot_seconds
+
+
 def _cpu_median(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
@@ -135,12 +216,75 @@ def zero_sum(iterations: int, repeats: int) -> None:
           "(construction, draws, metrics)")  # fmt: skip
 
 
+def leaving_room(games: int, repeats: int) -> None:
+    seed = 1
+    model = LeavingRoomModel(n_games=games, rng=seed)
+    model.run()
+    expected = model.games["seconds"].to_numpy()
+    robot_seconds = int(model.room.ints[:, RK.I_LOG_END].sum())  # one action per robot-second
+    room = model.room
+    seconds = np.zeros(games, dtype=np.int64)
+
+    def floor():
+        rng = np.random.default_rng(seed)  # model.rng's stream for this seed
+        t = time.process_time()
+        n = room_floor_loop(rng, games, model.eta, room.start, room.initial_traits.copy(),
+                            room.payoffs, seconds)  # fmt: skip
+        return time.process_time() - t, n
+
+    def kernel():  # a fresh model's whole run in one kernel call, collection included
+        m = LeavingRoomModel(n_games=games, rng=seed)
+        rows, blocks = m.datacollector.reserve(m.default_max_steps)
+        t = time.process_time()
+        m.room.play(m.rng, m.default_max_steps, rows, blocks)
+        return time.process_time() - t
+
+    def whole(with_games: bool):
+        t = time.process_time()
+        m = LeavingRoomModel(n_games=games, rng=seed)
+        m.run()
+        if with_games:
+            _ = m.games
+        return time.process_time() - t
+
+    _, n = floor()  # compiled or loaded before timing
+    if n != robot_seconds or not np.array_equal(seconds, expected):
+        raise RuntimeError("the floor loop does not play the model's games")
+    kernel()
+    ratios: dict[str, list[float]] = {"kernel": [], "run": [], "games": []}
+    floors = []
+    for _ in range(repeats):  # alternately, so that a load change hits both sides
+        t_floor = floor()[0]
+        floors.append(t_floor)
+        ratios["kernel"].append(kernel() / t_floor)
+        ratios["run"].append(whole(False) / t_floor)
+        ratios["games"].append(whole(True) / t_floor)
+    per = statistics.median(floors) / robot_seconds * 1e6
+    print(f"leaving-room, {games} games (seed {seed}: {int(seconds.sum())} seconds, "
+          f"{robot_seconds} robot-seconds); CPU, medians of {repeats}")  # fmt: skip
+    print(f"  floor loop          {per:7.3f} us per robot-second")
+    labels = {
+        "kernel": "kernel play()",
+        "run": "model run()",
+        "games": "run() + games",
+    }
+    for key, label in labels.items():
+        r = statistics.median(ratios[key])
+        print(f"  {label:18s}  {per * r:7.3f} us per robot-second  {r:5.1f}x the floor")
+    print("  (run(): construction, the run with its collection, metrics; + games: the DataFrame)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--iterations", type=int, default=5000)
     parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--games", type=int, default=100)
+    parser.add_argument("--only", choices=("zero-sum", "leaving-room"))
     args = parser.parse_args()
-    zero_sum(args.iterations, args.repeats)
+    if args.only != "leaving-room":
+        zero_sum(args.iterations, args.repeats)
+    if args.only != "zero-sum":
+        leaving_room(args.games, args.repeats)
 
 
 if __name__ == "__main__":
