@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Sequence
-from itertools import product
+from itertools import pairwise, product
 from typing import Any
 
 import mesa
@@ -300,17 +300,27 @@ class LeavingRoomModel(ScenarioModel):
     def games(self) -> pd.DataFrame:
         """One row per finished game: outcome, total time, exit times, action lists
         ("W" walk, "-" wait, line 17) and the traits after the game."""
-        return pd.DataFrame(self.game_columns(), columns=_game_columns())
+        return pd.DataFrame(self._game_columns(text=_text_column))
 
     def game_columns(self) -> dict[str, np.ndarray]:
         """The finished games as ``{column: array}`` (the columns of :attr:`games`)."""
+        return self._game_columns(text=_object_column)
+
+    def _finished_games(self) -> np.ndarray:
+        """The rows of the finished games (kernel.G_* columns), a view."""
+        return self.room.games[: self.room.clock[K.C_N_FINISHED]]
+
+    def _game_columns(self, text: Any) -> dict[str, Any]:
+        """The games' columns, the text ones built by ``text(data, offsets)``."""
         room = self.room
-        g = room.games[: room.clock[K.C_N_FINISHED]]
+        g = self._finished_games()
         outcome = g[:, K.G_OUTCOME].astype(np.int64)
         seconds = g[:, K.G_SECONDS].astype(np.int64)
-        out: dict[str, np.ndarray] = {
+        names = [OUTCOMES[k].encode() for k in outcome.tolist()]
+        bounds = np.cumsum([0] + [len(b) for b in names])
+        out: dict[str, Any] = {
             "game": g[:, K.G_GAME].astype(np.int64),
-            "outcome": np.array(OUTCOMES, dtype=object)[outcome],
+            "outcome": text(b"".join(names), bounds),
             "seconds": seconds,
             "total_time": np.where(outcome == K.EVACUATED, seconds, np.nan),
         }
@@ -318,9 +328,15 @@ class LeavingRoomModel(ScenarioModel):
         for i in range(N_ROBOTS):
             n = i + 1
             out[f"exit_time_{n}"] = g[:, K.G_EXIT + i].copy()
-            text = letters[room.log[i, : room.ints[i, K.I_LOG_END]]].tobytes().decode()
-            bounds = g[:, [K.G_LOG_START + i, K.G_LOG_END + i]].astype(np.int64).tolist()
-            out[f"actions_{n}"] = np.array([text[a:b] for a, b in bounds], dtype=object)
+            data = letters[room.log[i, : room.ints[i, K.I_LOG_END]]].tobytes()
+            starts = g[:, K.G_LOG_START + i].astype(np.int64)
+            ends = g[:, K.G_LOG_END + i].astype(np.int64)
+            if not np.array_equal(starts[1:], ends[:-1]):  # not each game after the last
+                pairs = zip(starts.tolist(), ends.tolist(), strict=True)
+                data = b"".join([data[a:b] for a, b in pairs])
+                starts, ends = np.zeros(1, dtype=np.int64), np.cumsum(ends - starts)
+            first = starts[:1] if len(starts) else np.zeros(1, dtype=np.int64)
+            out[f"actions_{n}"] = text(data, np.concatenate([first, ends]))
         for i in range(N_ROBOTS):
             out[f"walk_trait_{i + 1}"] = g[:, K.G_WALK + i].copy()
         for i in range(N_ROBOTS):
@@ -329,13 +345,14 @@ class LeavingRoomModel(ScenarioModel):
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary over the finished games (total time = last robot's exit)."""
-        g = self.game_columns()
-        total = g["total_time"]
+        g = self._finished_games()  # the columns of games, read without the text ones
+        outcome = g[:, K.G_OUTCOME].astype(np.int64)
+        total = np.where(outcome == K.EVACUATED, g[:, K.G_SECONDS].astype(np.int64), np.nan)
         times = total[~np.isnan(total)]
         out: dict[str, Any] = {
             "games_played": len(total),
             "n_evacuated": len(times),
-            "n_capped": int((g["outcome"] == CAPPED).sum()),
+            "n_capped": int((outcome == K.CAPPED).sum()),
             "mean_total_time": float(times.mean()) if len(times) else np.nan,
             "std_total_time": float(times.std(ddof=1)) if len(times) > 1 else np.nan,
             "min_total_time": float(times.min()) if len(times) else np.nan,
@@ -343,7 +360,7 @@ class LeavingRoomModel(ScenarioModel):
             "n_best_games": int((times == BEST_TOTAL_TIME).sum()),
         }
         for i in range(N_ROBOTS):
-            out[f"mean_exit_time_{i + 1}"] = _skipna_mean(g[f"exit_time_{i + 1}"])
+            out[f"mean_exit_time_{i + 1}"] = _skipna_mean(g[:, K.G_EXIT + i])
         for i, name in product(range(N_ROBOTS), TRAIT_NAMES):
             out[f"final_{name}_trait_{i + 1}"] = float(self.traits[i, TRAIT_NAMES.index(name)])
         return out
@@ -413,6 +430,32 @@ class RoomCollector(ArrayCollector):
     def tables(self, value: dict) -> None:
         if value:
             raise AttributeError("RoomCollector.tables is read from the room's arrays")
+
+
+#: The dtype pandas gives a column of Python str (pandas 3: "str", stored in Arrow).
+_STR_DTYPE = pd.Series(["W"]).dtype
+
+
+def _object_column(data: bytes, offsets: np.ndarray) -> np.ndarray:
+    """The strings ``data[offsets[k]:offsets[k + 1]]`` as an object array of str."""
+    text = data.decode()
+    return np.array([text[a:b] for a, b in pairwise(np.asarray(offsets).tolist())], dtype=object)
+
+
+def _text_column(data: bytes, offsets: np.ndarray) -> Any:
+    """The same strings as the column pandas infers from them, built in one go: where
+    pandas stores str in Arrow, an Arrow array over ``data`` (no Python str per row); no
+    rows give an empty object column, as pandas frames one."""
+    arrow = isinstance(_STR_DTYPE, pd.StringDtype) and _STR_DTYPE.storage == "pyarrow"
+    if not arrow or len(offsets) < 2:
+        return _object_column(data, offsets)
+    import pyarrow as pa
+
+    cuts = np.asarray(offsets, dtype=np.int64) - int(offsets[0])
+    array = pa.LargeStringArray.from_buffers(
+        len(cuts) - 1, pa.py_buffer(cuts), pa.py_buffer(data[int(offsets[0]) :])
+    )
+    return pd.arrays.ArrowStringArray(array, dtype=_STR_DTYPE)
 
 
 def _skipna_mean(values: np.ndarray) -> float:
