@@ -68,7 +68,10 @@ class RoomRobot(PersonalityAgent, ContinuousSpaceAgent):
     ) -> None:
         self.index = number - 1
         self._ints = model.room.ints[self.index]  # I_* columns of this robot
-        super().__init__(space, model, traits=traits, normalized=True)
+        # The traits come on the simplex (the model normalised all three rows at once, eq. 4):
+        # stored as given, then kept there (normalized) like any normalised agent's.
+        super().__init__(space, model, traits=traits, normalized=False)
+        self.normalized = True
         self.number = number
         self.payoff = np.asarray(payoff, dtype=float)
         self.start = np.array(start, dtype=float)

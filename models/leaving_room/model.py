@@ -160,6 +160,9 @@ class LeavingRoomModel(ScenarioModel):
         self.space = ContinuousSpace(
             np.column_stack([lo, hi]), torus=False, random=self.random, n_agents=N_ROBOTS
         )
+        # eq. (4) once more, as each normalised robot did on creation (the kernel's own
+        # arithmetic on Python floats: numpy's for a row of two, without ufunc calls)
+        self.room.traits[...] = [K._normalize.py_func(a, b) for a, b in self.room.traits.tolist()]
         #: The robots as an AgentSet (in the order 1, 2, 3) and as a plain list.
         self.swarm = RoomRobot.create_agents(
             self,
@@ -168,7 +171,7 @@ class LeavingRoomModel(ScenarioModel):
             [1, 2, 3],
             list(self.room.payoffs),
             list(self.start_positions),
-            traits=list(self.initial_traits),
+            traits=list(self.room.traits),
         )
         self.robots: list[RoomRobot] = self.swarm.to_list()
         #: The swarm's traits, one [walk, wait] row per robot; each robot views its row.
