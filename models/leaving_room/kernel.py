@@ -285,12 +285,13 @@ def _leave_if_at_door(pos, ints, clock, i: int) -> None:
 def play_second(pos, traits, payoffs, params, ints, clock, log) -> None:
     """Lines 6-20 for the robots in the room, with the actions in ints[:, I_CHOSEN]."""
     clock[C_SECOND] += 1
-    playing = np.empty(N_ROBOTS, dtype=np.bool_)
+    playing = 0  # bit i: robot i is in the room at the second's start (no array per second)
     for i in range(N_ROBOTS):
-        playing[i] = ints[i, I_IN_ROOM] != 0
+        if ints[i, I_IN_ROOM]:
+            playing |= 1 << i
     if not params[P_SIMULTANEOUS]:
         for i in range(N_ROBOTS):  # robots 1, 2, 3 in turn, each seeing the moves before it
-            if playing[i]:
+            if _has(playing, i):
                 _decide(traits, payoffs, params, ints, pos, log, i)
                 if ints[i, I_CHOSEN] == WALK:
                     tx, ty = _walk_target(pos[i, 0], pos[i, 1])
@@ -299,9 +300,15 @@ def play_second(pos, traits, payoffs, params, ints, clock, log) -> None:
                 _leave_if_at_door(pos, ints, clock, i)
         return
     for i in range(N_ROBOTS):  # every robot decides on the positions at the second's start
-        if playing[i]:
+        if _has(playing, i):
             _decide(traits, payoffs, params, ints, pos, log, i)
     _move_all(pos, ints, clock, playing)
+
+
+@njit(cache=True, inline="always")
+def _has(playing: int, i: int) -> bool:
+    """Whether bit i of the in-room mask is set."""
+    return (playing >> i) & 1 != 0
 
 
 @njit(cache=True)
@@ -313,7 +320,7 @@ def _move_all(pos, ints, clock, playing) -> None:
     ends = np.zeros(N_ROBOTS, dtype=np.bool_)  # walks whose target is not the door
     target = np.empty((N_ROBOTS, 2))
     for i in range(N_ROBOTS):
-        if playing[i] and ints[i, I_CHOSEN] == WALK:
+        if _has(playing, i) and ints[i, I_CHOSEN] == WALK:
             walks[i] = True
             target[i, 0], target[i, 1] = _walk_target(pos[i, 0], pos[i, 1])
             ends[i] = not _at_door(target[i, 0], target[i, 1])
@@ -326,7 +333,7 @@ def _move_all(pos, ints, clock, playing) -> None:
             for j in range(N_ROBOTS):
                 if j == i:
                     continue
-                if playing[j] and not walks[j]:
+                if _has(playing, j) and not walks[j]:
                     d = _dist(target[i, 0], target[i, 1], start[j, 0], start[j, 1])
                 elif ends[j]:
                     d = _dist(target[i, 0], target[i, 1], target[j, 0], target[j, 1])
@@ -338,7 +345,7 @@ def _move_all(pos, ints, clock, playing) -> None:
                 continue  # stays this second
         pos[i, 0], pos[i, 1] = target[i, 0], target[i, 1]
     for i in range(N_ROBOTS):
-        if playing[i]:
+        if _has(playing, i):
             _leave_if_at_door(pos, ints, clock, i)
 
 

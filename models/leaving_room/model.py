@@ -186,7 +186,7 @@ class LeavingRoomModel(ScenarioModel):
 
         #: One model row and one block of agent rows per second, in preallocated arrays.
         self.datacollector = RoomCollector(self, capacity)
-        self._chunk = capacity  # seconds reserved per kernel call
+        self._chunk = capacity - 1  # seconds reserved per kernel call: fit without growing
         rows, blocks = self.datacollector.reserve(1)
         K.observe(
             self.room.positions, self.traits, self.room.ints, self.room.clock, rows[0], blocks[0]
@@ -269,7 +269,7 @@ class LeavingRoomModel(ScenarioModel):
         while played < n and self.running:
             rows, blocks = self.datacollector.reserve(min(n - played, self._chunk))
             k = self.room.play(self.rng, n - played, rows, blocks)
-            self.datacollector.commit([first_time + played + j for j in range(k)])
+            self.datacollector.commit((np.arange(k) + (first_time + played)).tolist())
             played += k
             self.running = bool(self.room.clock[K.C_RUNNING])
         return played
