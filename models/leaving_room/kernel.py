@@ -37,7 +37,8 @@ DRAW_GUARD = 1e-12
 
 # ---- the parameter vector (Room.params) ----------------------------------------------------
 P_ETA, P_SCALE, P_LEARN, P_CARRY, P_CONFLICT, P_SIMULTANEOUS, P_N_GAMES, P_MAX_SECONDS = range(8)
-N_PARAMS = 8
+P_COLLECT_EVERY = 8  # collection period in seconds of the run (steps)
+N_PARAMS = 9
 # ---- per-robot integers (Room.ints): columns -----------------------------------------------
 I_CHOSEN, I_LAST, I_IN_ROOM, I_EXIT, I_LOG_START, I_LOG_END = range(6)
 N_INTS = 6
@@ -130,25 +131,33 @@ class Room:
         )
 
     def play(
-        self, rng: np.random.Generator, n_seconds: int, model_rows: np.ndarray, agents: np.ndarray
-    ) -> int:
-        """Up to ``n_seconds`` whole seconds, collecting each into the given rows; stops
-        early when the run ends or a buffer is full (grow and call again). Returns the
-        number of seconds played."""
+        self,
+        rng: np.random.Generator,
+        n_seconds: int,
+        model_rows: np.ndarray,
+        agents: np.ndarray,
+        step: int = 0,
+    ) -> tuple[int, int]:
+        """Up to ``n_seconds`` whole seconds after the run's ``step``-th, collecting the
+        seconds of the collection period (and the run's last) into the given rows in turn;
+        stops early when the run ends or a buffer is full (grow and call again). Returns the
+        seconds played and the rows filled."""
         self.ensure_room()
         return play_seconds(
             rng, self.positions, self.traits, self.start, self.initial_traits, self.payoffs,
             self.params, self.ints, self.clock, self.log, self.games, model_rows, agents,
-            n_seconds,
+            n_seconds, step,
         )  # fmt: skip
 
-    def play_drawn(self, draws: np.ndarray, model_row: np.ndarray, agents: np.ndarray) -> None:
-        """One whole second with ``draws`` (one uniform per robot in the room, in order),
-        collected into the given row and agent block."""
+    def play_drawn(
+        self, draws: np.ndarray, model_row: np.ndarray, agents: np.ndarray, step: int = 0
+    ) -> bool:
+        """The run's ``step``-th second with ``draws`` (one uniform per robot in the room, in
+        order); returns whether it was collected into the given row and agent block."""
         self.ensure_room()
-        play_drawn_second(
+        return play_drawn_second(
             draws, self.positions, self.traits, self.start, self.initial_traits, self.payoffs,
-            self.params, self.ints, self.clock, self.log, self.games, model_row, agents,
+            self.params, self.ints, self.clock, self.log, self.games, model_row, agents, step,
         )  # fmt: skip
 
 
@@ -397,10 +406,12 @@ def _end_game(pos, traits, start, initial, params, ints, clock, games, outcome: 
 
 @njit(cache=True)
 def _whole_second(
-    draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block
-):
-    """One second: actions drawn from ``draws`` (one per robot in the room, in order), lines
-    6-20, one collection into row and block, and the end of the game if it is over."""
+    draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block, step
+) -> bool:
+    """One second, the run's ``step``-th: actions drawn from ``draws`` (one per robot in the
+    room, in order), lines 6-20, one collection into row and block if ``step`` is a
+    multiple of the collection period or the second ends the run, and the end of the game
+    if it is over. Returns whether it was collected."""
     k = 0
     for i in range(N_ROBOTS):  # line 5, robots 1, 2, 3 in the room
         if ints[i, I_IN_ROOM]:
@@ -409,35 +420,44 @@ def _whole_second(
             )
             k += 1
     play_second(pos, traits, payoffs, params, ints, clock, log)
-    observe(pos, traits, ints, clock, row, block)
     n_in = ints[0, I_IN_ROOM] + ints[1, I_IN_ROOM] + ints[2, I_IN_ROOM]
-    if n_in == 0:
-        _end_game(pos, traits, start, initial, params, ints, clock, games, EVACUATED)
-    elif clock[C_SECOND] >= params[P_MAX_SECONDS]:
-        _end_game(pos, traits, start, initial, params, ints, clock, games, CAPPED)
+    ends = n_in == 0 or clock[C_SECOND] >= params[P_MAX_SECONDS]
+    collected = (ends and clock[C_GAME] >= params[P_N_GAMES]) or (
+        step % int(params[P_COLLECT_EVERY]) == 0
+    )
+    if collected:
+        observe(pos, traits, ints, clock, row, block)
+    if ends:
+        outcome = EVACUATED if n_in == 0 else CAPPED
+        _end_game(pos, traits, start, initial, params, ints, clock, games, outcome)
+    return collected
 
 
 @njit(cache=True)
 def play_drawn_second(
-    draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block
-) -> None:
-    """One second with the given draws (the caller made room in log and games)."""
-    _whole_second(
-        draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block
-    )
+    draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block, step
+) -> bool:
+    """One second, the run's ``step``-th, with the given draws (the caller made room in log
+    and games); returns whether it was collected into row and block."""
+    return _whole_second(
+        draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block,
+        step,
+    )  # fmt: skip
 
 
 @njit(cache=True)
 def play_seconds(
-    rng, pos, traits, start, initial, payoffs, params, ints, clock, log, games, rows, blocks, n
-) -> int:
-    """Up to n seconds of Algorithm 3 (lines 5-20), each collected into rows[k], blocks[k],
-    a game ending when the room is empty or at max_seconds. Stops early when the run ends,
-    or when rows, the log or the games table is full. Returns the seconds played."""
-    done = 0
+    rng, pos, traits, start, initial, payoffs, params, ints, clock, log, games, rows, blocks, n,
+    step,
+) -> tuple[int, int]:  # fmt: skip
+    """Up to n seconds of Algorithm 3 (lines 5-20) after the run's ``step``-th, a game ending
+    when the room is empty or at max_seconds; the collected seconds (see _whole_second) go
+    into rows[k], blocks[k], k = 0, 1, ... Stops early when the run ends, or when rows, the
+    log or the games table is full. Returns the seconds played and the rows filled."""
+    done, filled = 0, 0
     draws = np.empty(N_ROBOTS)
     while done < n and clock[C_RUNNING]:
-        if done == len(rows) or clock[C_N_FINISHED] == len(games):
+        if filled == len(rows) or clock[C_N_FINISHED] == len(games):
             break
         full = False
         for i in range(N_ROBOTS):
@@ -449,9 +469,10 @@ def play_seconds(
             if ints[i, I_IN_ROOM]:
                 draws[k] = rng.random()  # model.rng's stream, as rng.random() in Python
                 k += 1
-        _whole_second(
-            draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games,
-            rows[done], blocks[done],
-        )  # fmt: skip
         done += 1
-    return done
+        if _whole_second(
+            draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games,
+            rows[filled], blocks[filled], step + done,
+        ):  # fmt: skip
+            filled += 1
+    return done, filled

@@ -106,6 +106,11 @@ class LeavingRoomModel(ScenarioModel):
         outcome ``"capped"`` and no total time.
     start_positions:
         A 3 x 2 array of start positions (default: the paper's, corrected).
+    collect_every:
+        DataCollector period in seconds (steps), >= 1: the model and agent rows are
+        collected at construction (time 0), at every ``collect_every``-th second of the run
+        and at the run's last second (the end of the last game), whether or not it falls
+        on the period. The games table and the metrics do not depend on it.
 
     The robots' state lives in one :class:`~models.leaving_room.kernel.Room` (``model.room``)
     that the compiled :func:`~models.leaving_room.kernel.play_seconds` plays, draws and
@@ -128,6 +133,7 @@ class LeavingRoomModel(ScenarioModel):
         moves: str = "sequential",
         max_seconds: int = 200,
         start_positions: Sequence[Sequence[float]] | None = None,
+        collect_every: int = 1,
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
@@ -135,6 +141,9 @@ class LeavingRoomModel(ScenarioModel):
             self, n_games, eta, payoff_x, payoff_y, initial_traits, learn, carry_traits,
             conflict, moves, max_seconds, start_positions,
         )  # fmt: skip
+        self.collect_every = check_int(
+            "collect_every", collect_every, low=1, high=MAX_GAMES * MAX_SECONDS
+        )
 
         params = np.zeros(K.N_PARAMS)  # the kernel runs this law and eq. (32), compiled
         params[K.P_ETA], params[K.P_SCALE] = self.law.eta, CHOICE.scale
@@ -142,6 +151,7 @@ class LeavingRoomModel(ScenarioModel):
         params[K.P_CONFLICT] = K.CONFLICT_CODES[self.conflict]
         params[K.P_SIMULTANEOUS] = self.moves == "simultaneous"
         params[K.P_N_GAMES], params[K.P_MAX_SECONDS] = self.n_games, self.max_seconds
+        params[K.P_COLLECT_EVERY] = self.collect_every
         # seconds of collection allocated at first (a game takes 8-20 s; grown when full)
         capacity = min(self.default_max_steps, 16 * self.n_games, 2**16) + 1
         #: The robots' arrays, played by the compiled Algorithm 3 (kernel.py).
@@ -185,8 +195,9 @@ class LeavingRoomModel(ScenarioModel):
             raise RuntimeError("the space must hold the robots' positions in the order 1, 2, 3")
 
         #: One model row and one block of agent rows per second, in preallocated arrays.
-        self.datacollector = RoomCollector(self, capacity)
-        self._chunk = capacity - 1  # seconds reserved per kernel call: fit without growing
+        rows_capacity = capacity // self.collect_every + 2
+        self.datacollector = RoomCollector(self, rows_capacity)
+        self._chunk = rows_capacity - 1  # rows reserved per kernel call: fit without growing
         rows, blocks = self.datacollector.reserve(1)
         K.observe(
             self.room.positions, self.traits, self.room.ints, self.room.clock, rows[0], blocks[0]
@@ -238,8 +249,8 @@ class LeavingRoomModel(ScenarioModel):
             return
         draws = self.rng.random(self.n_in_room)  # line 5: one per robot in the room, in order
         rows, blocks = self.datacollector.reserve(1)
-        self.room.play_drawn(draws, rows[0], blocks[0])
-        self.datacollector.commit([self.time])
+        if self.room.play_drawn(draws, rows[0], blocks[0], self.steps):  # Mesa counted it
+            self.datacollector.commit([self.time])
         self.running = bool(self.room.clock[K.C_RUNNING])
 
     def run(self, max_steps: int | None = None) -> dict[str, Any]:
@@ -264,14 +275,22 @@ class LeavingRoomModel(ScenarioModel):
         return self.metrics()
 
     def _play(self, n: int, first_time: float) -> int:
-        """Up to ``n`` seconds in the compiled kernel, collected at first_time, + 1, ..."""
-        played = 0
+        """Up to ``n`` seconds in the compiled kernel, the steps after ``self.steps`` at times
+        first_time, + 1, ...; the seconds of the collection period and the run's last are
+        collected."""
+        played, every = 0, self.collect_every
         while played < n and self.running:
             rows, blocks = self.datacollector.reserve(min(n - played, self._chunk))
-            k = self.room.play(self.rng, n - played, rows, blocks)
-            self.datacollector.commit((np.arange(k) + (first_time + played)).tolist())
-            played += k
+            k, filled = self.room.play(self.rng, n - played, rows, blocks, self.steps + played)
             self.running = bool(self.room.clock[K.C_RUNNING])
+            first = self.steps + played + 1  # the step of this call's first second
+            steps = np.arange(-(-first // every) * every, first + k, every)
+            if not self.running and (steps.size == 0 or steps[-1] != first + k - 1):
+                steps = np.append(steps, first + k - 1)  # the run's last second
+            if steps.size != filled:
+                raise RuntimeError(f"the kernel collected {filled} rows, not {steps.size}")
+            self.datacollector.commit((steps - first + (first_time + played)).tolist())
+            played += k
         return played
 
     def play_second(self, actions: Sequence[int] | None = None) -> None:
