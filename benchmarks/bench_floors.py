@@ -26,7 +26,8 @@ collection, no games table, no action log. With the model's seed it plays the mo
 games (checked: the same seconds per game), so the two do the same arithmetic. Timed per
 robot-second (one robot in the room for one second): the floor, the kernel's ``play`` over
 a fresh model (collection into preallocated rows included), ``LeavingRoomModel(...).run()``
-(construction, run, metrics), and that plus the ``games`` DataFrame; CPU time, medians of
+(construction, run, metrics), that plus the ``games`` DataFrame, and ``run()`` collecting
+only the first and last seconds (``collect_every=10**6``); CPU time, medians of
 the per-repeat ratios to the floor (floor and model timed alternately in each repeat).
 """
 
@@ -239,9 +240,9 @@ def leaving_room(games: int, repeats: int) -> None:
         m.room.play(m.rng, m.default_max_steps, rows, blocks)
         return time.process_time() - t
 
-    def whole(with_games: bool):
+    def whole(with_games: bool, every: int = 1):
         t = time.process_time()
-        m = LeavingRoomModel(n_games=games, rng=seed)
+        m = LeavingRoomModel(n_games=games, collect_every=every, rng=seed)
         m.run()
         if with_games:
             _ = m.games
@@ -251,7 +252,7 @@ def leaving_room(games: int, repeats: int) -> None:
     if n != robot_seconds or not np.array_equal(seconds, expected):
         raise RuntimeError("the floor loop does not play the model's games")
     kernel()
-    ratios: dict[str, list[float]] = {"kernel": [], "run": [], "games": []}
+    ratios: dict[str, list[float]] = {"kernel": [], "run": [], "games": [], "thin": []}
     floors = []
     for _ in range(repeats):  # alternately, so that a load change hits both sides
         t_floor = floor()[0]
@@ -259,6 +260,7 @@ def leaving_room(games: int, repeats: int) -> None:
         ratios["kernel"].append(kernel() / t_floor)
         ratios["run"].append(whole(False) / t_floor)
         ratios["games"].append(whole(True) / t_floor)
+        ratios["thin"].append(whole(False, 10**6) / t_floor)
     per = statistics.median(floors) / robot_seconds * 1e6
     print(f"leaving-room, {games} games (seed {seed}: {int(seconds.sum())} seconds, "
           f"{robot_seconds} robot-seconds); CPU, medians of {repeats}")  # fmt: skip
@@ -267,11 +269,13 @@ def leaving_room(games: int, repeats: int) -> None:
         "kernel": "kernel play()",
         "run": "model run()",
         "games": "run() + games",
+        "thin": "run(), no frames",
     }
     for key, label in labels.items():
         r = statistics.median(ratios[key])
         print(f"  {label:18s}  {per * r:7.3f} us per robot-second  {r:5.1f}x the floor")
-    print("  (run(): construction, the run with its collection, metrics; + games: the DataFrame)")
+    print("  (run(): construction, the run with its collection, metrics; + games: the DataFrame;")
+    print("   no frames: collect_every=10**6, only the first and last rows collected)")
 
 
 def main() -> None:

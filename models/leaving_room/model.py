@@ -322,7 +322,8 @@ class LeavingRoomModel(ScenarioModel):
     def games(self) -> pd.DataFrame:
         """One row per finished game: outcome, total time, exit times, action lists
         ("W" walk, "-" wait, line 17) and the traits after the game."""
-        return pd.DataFrame(self._game_columns(text=_text_column))
+        # the columns are new arrays, not views of the room's: framed as they are (no copy)
+        return pd.DataFrame(self._game_columns(text=_text_column), copy=False)
 
     def game_columns(self) -> dict[str, np.ndarray]:
         """The finished games as ``{column: array}`` (the columns of :attr:`games`)."""
