@@ -229,7 +229,7 @@ def choose_action(u: float, walk: float, wait: float, scale: float) -> int:
     return WALK if u < p else WAIT
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _learn(traits, payoffs, params, ints, pos, i: int) -> None:
     """Add eta * sum_j M(A_i, A_j) to the chosen action's trait, over the robots j in the
     room that i is in conflict with, then clip at 0 and renormalise (lines 11-15)."""
@@ -262,7 +262,7 @@ def _normalize(g0: float, g1: float) -> tuple[float, float]:
     return 0.5, 0.5
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _decide(traits, payoffs, params, ints, pos, log, i: int) -> None:
     """Lines 7-17: walk if alone (or, under "pairs", in no conflicting pair), else learn
     from the game against the others; record the action."""
