@@ -3,6 +3,7 @@ lets one through, learning from game to game whether to walk or to wait."""
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Sequence
 from itertools import pairwise, product
@@ -368,22 +369,27 @@ class LeavingRoomModel(ScenarioModel):
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary over the finished games (total time = last robot's exit)."""
-        g = self._finished_games()  # the columns of games, read without the text ones
-        outcome = g[:, K.G_OUTCOME].astype(np.int64)
-        total = np.where(outcome == K.EVACUATED, g[:, K.G_SECONDS].astype(np.int64), np.nan)
-        times = total[~np.isnan(total)]
+        # The games' columns as Python floats (at most a few hundred values: no numpy calls).
+        # Times are whole seconds, so their sums are exact in any order and a mean is the
+        # one division numpy and pandas make; the standard deviation is numpy's.
+        g = self._finished_games()
+        outcome = g[:, K.G_OUTCOME].tolist()
+        seconds = g[:, K.G_SECONDS].tolist()
+        times = [s for s, o in zip(seconds, outcome, strict=True) if o == K.EVACUATED]
+        n = len(times)
         out: dict[str, Any] = {
-            "games_played": len(total),
-            "n_evacuated": len(times),
-            "n_capped": int((outcome == K.CAPPED).sum()),
-            "mean_total_time": float(times.mean()) if len(times) else np.nan,
-            "std_total_time": float(times.std(ddof=1)) if len(times) > 1 else np.nan,
-            "min_total_time": float(times.min()) if len(times) else np.nan,
-            "max_total_time": float(times.max()) if len(times) else np.nan,
-            "n_best_games": int((times == BEST_TOTAL_TIME).sum()),
+            "games_played": len(outcome),
+            "n_evacuated": n,
+            "n_capped": outcome.count(K.CAPPED),
+            "mean_total_time": sum(times) / n if n else np.nan,
+            "std_total_time": float(np.std(times, ddof=1)) if n > 1 else np.nan,
+            "min_total_time": float(min(times)) if n else np.nan,
+            "max_total_time": float(max(times)) if n else np.nan,
+            "n_best_games": times.count(BEST_TOTAL_TIME),
         }
-        for i in range(N_ROBOTS):
-            out[f"mean_exit_time_{i + 1}"] = _skipna_mean(g[:, K.G_EXIT + i])
+        for i in range(N_ROBOTS):  # skipping NaN (capped games), as pandas' Series.mean
+            exits = [t for t in g[:, K.G_EXIT + i].tolist() if not math.isnan(t)]
+            out[f"mean_exit_time_{i + 1}"] = sum(exits) / len(exits) if exits else np.nan
         for i, name in product(range(N_ROBOTS), TRAIT_NAMES):
             out[f"final_{name}_trait_{i + 1}"] = float(self.traits[i, TRAIT_NAMES.index(name)])
         return out
@@ -479,14 +485,6 @@ def _text_column(data: bytes, offsets: np.ndarray) -> Any:
         len(cuts) - 1, pa.py_buffer(cuts), pa.py_buffer(data[int(offsets[0]) :])
     )
     return pd.arrays.ArrowStringArray(array, dtype=_STR_DTYPE)
-
-
-def _skipna_mean(values: np.ndarray) -> float:
-    """The mean of the non-NaN values as pandas' Series.mean computes it (NaN as 0 in a
-    numpy sum, divided by the count; NaN if there are none)."""
-    missing = np.isnan(values)
-    count = values.size - int(missing.sum())
-    return float(np.where(missing, 0.0, values).sum() / count) if count else np.nan
 
 
 def _game_columns() -> list[str]:
