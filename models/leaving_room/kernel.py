@@ -404,7 +404,7 @@ def _end_game(pos, traits, start, initial, params, ints, clock, games, outcome: 
         ints[i, I_LOG_START] = ints[i, I_LOG_END]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _whole_second(
     draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block, step
 ) -> bool:
