@@ -233,9 +233,13 @@ def leaving_room(games: int, repeats: int) -> None:
                             room.payoffs, seconds)  # fmt: skip
         return time.process_time() - t, n
 
+    # rows for every second of the run, allocated once (a collector grown to them on every
+    # repeat would churn megabytes of memory between the timings)
+    rows = np.empty((model.default_max_steps, len(RK.MODEL_COLUMNS)))
+    blocks = np.empty((model.default_max_steps, RK.N_ROBOTS, len(RK.AGENT_COLUMNS)))
+
     def kernel():  # a fresh model's whole run in one kernel call, collection included
         m = LeavingRoomModel(n_games=games, rng=seed)
-        rows, blocks = m.datacollector.reserve(m.default_max_steps)
         t = time.process_time()
         m.room.play(m.rng, m.default_max_steps, rows, blocks)
         return time.process_time() - t
