@@ -3,9 +3,10 @@ lets one through, learning from game to game whether to walk or to wait."""
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Sequence
-from itertools import product
+from itertools import pairwise, product
 from typing import Any
 
 import mesa
@@ -106,6 +107,11 @@ class LeavingRoomModel(ScenarioModel):
         outcome ``"capped"`` and no total time.
     start_positions:
         A 3 x 2 array of start positions (default: the paper's, corrected).
+    collect_every:
+        DataCollector period in seconds (steps), >= 1: the model and agent rows are
+        collected at construction (time 0), at every ``collect_every``-th second of the run
+        and at the run's last second (the end of the last game), whether or not it falls
+        on the period. The games table and the metrics do not depend on it.
 
     The robots' state lives in one :class:`~models.leaving_room.kernel.Room` (``model.room``)
     that the compiled :func:`~models.leaving_room.kernel.play_seconds` plays, draws and
@@ -128,6 +134,7 @@ class LeavingRoomModel(ScenarioModel):
         moves: str = "sequential",
         max_seconds: int = 200,
         start_positions: Sequence[Sequence[float]] | None = None,
+        collect_every: int = 1,
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
@@ -135,6 +142,9 @@ class LeavingRoomModel(ScenarioModel):
             self, n_games, eta, payoff_x, payoff_y, initial_traits, learn, carry_traits,
             conflict, moves, max_seconds, start_positions,
         )  # fmt: skip
+        self.collect_every = check_int(
+            "collect_every", collect_every, low=1, high=MAX_GAMES * MAX_SECONDS
+        )
 
         params = np.zeros(K.N_PARAMS)  # the kernel runs this law and eq. (32), compiled
         params[K.P_ETA], params[K.P_SCALE] = self.law.eta, CHOICE.scale
@@ -142,6 +152,7 @@ class LeavingRoomModel(ScenarioModel):
         params[K.P_CONFLICT] = K.CONFLICT_CODES[self.conflict]
         params[K.P_SIMULTANEOUS] = self.moves == "simultaneous"
         params[K.P_N_GAMES], params[K.P_MAX_SECONDS] = self.n_games, self.max_seconds
+        params[K.P_COLLECT_EVERY] = self.collect_every
         # seconds of collection allocated at first (a game takes 8-20 s; grown when full)
         capacity = min(self.default_max_steps, 16 * self.n_games, 2**16) + 1
         #: The robots' arrays, played by the compiled Algorithm 3 (kernel.py).
@@ -160,6 +171,9 @@ class LeavingRoomModel(ScenarioModel):
         self.space = ContinuousSpace(
             np.column_stack([lo, hi]), torus=False, random=self.random, n_agents=N_ROBOTS
         )
+        # eq. (4) once more, as each normalised robot did on creation (the kernel's own
+        # arithmetic on Python floats: numpy's for a row of two, without ufunc calls)
+        self.room.traits[...] = [K._normalize.py_func(a, b) for a, b in self.room.traits.tolist()]
         #: The robots as an AgentSet (in the order 1, 2, 3) and as a plain list.
         self.swarm = RoomRobot.create_agents(
             self,
@@ -168,7 +182,7 @@ class LeavingRoomModel(ScenarioModel):
             [1, 2, 3],
             list(self.room.payoffs),
             list(self.start_positions),
-            traits=list(self.initial_traits),
+            traits=list(self.room.traits),
         )
         self.robots: list[RoomRobot] = self.swarm.to_list()
         #: The swarm's traits, one [walk, wait] row per robot; each robot views its row.
@@ -182,8 +196,9 @@ class LeavingRoomModel(ScenarioModel):
             raise RuntimeError("the space must hold the robots' positions in the order 1, 2, 3")
 
         #: One model row and one block of agent rows per second, in preallocated arrays.
-        self.datacollector = RoomCollector(self, capacity)
-        self._chunk = capacity  # seconds reserved per kernel call
+        rows_capacity = capacity // self.collect_every + 2
+        self.datacollector = RoomCollector(self, rows_capacity)
+        self._chunk = rows_capacity - 1  # rows reserved per kernel call: fit without growing
         rows, blocks = self.datacollector.reserve(1)
         K.observe(
             self.room.positions, self.traits, self.room.ints, self.room.clock, rows[0], blocks[0]
@@ -235,8 +250,8 @@ class LeavingRoomModel(ScenarioModel):
             return
         draws = self.rng.random(self.n_in_room)  # line 5: one per robot in the room, in order
         rows, blocks = self.datacollector.reserve(1)
-        self.room.play_drawn(draws, rows[0], blocks[0])
-        self.datacollector.commit([self.time])
+        if self.room.play_drawn(draws, rows[0], blocks[0], self.steps):  # Mesa counted it
+            self.datacollector.commit([self.time])
         self.running = bool(self.room.clock[K.C_RUNNING])
 
     def run(self, max_steps: int | None = None) -> dict[str, Any]:
@@ -261,14 +276,22 @@ class LeavingRoomModel(ScenarioModel):
         return self.metrics()
 
     def _play(self, n: int, first_time: float) -> int:
-        """Up to ``n`` seconds in the compiled kernel, collected at first_time, + 1, ..."""
-        played = 0
+        """Up to ``n`` seconds in the compiled kernel, the steps after ``self.steps`` at times
+        first_time, + 1, ...; the seconds of the collection period and the run's last are
+        collected."""
+        played, every = 0, self.collect_every
         while played < n and self.running:
             rows, blocks = self.datacollector.reserve(min(n - played, self._chunk))
-            k = self.room.play(self.rng, n - played, rows, blocks)
-            self.datacollector.commit([first_time + played + j for j in range(k)])
-            played += k
+            k, filled = self.room.play(self.rng, n - played, rows, blocks, self.steps + played)
             self.running = bool(self.room.clock[K.C_RUNNING])
+            first = self.steps + played + 1  # the step of this call's first second
+            steps = np.arange(-(-first // every) * every, first + k, every)
+            if not self.running and (steps.size == 0 or steps[-1] != first + k - 1):
+                steps = np.append(steps, first + k - 1)  # the run's last second
+            if steps.size != filled:
+                raise RuntimeError(f"the kernel collected {filled} rows, not {steps.size}")
+            self.datacollector.commit((steps - first + (first_time + played)).tolist())
+            played += k
         return played
 
     def play_second(self, actions: Sequence[int] | None = None) -> None:
@@ -300,17 +323,28 @@ class LeavingRoomModel(ScenarioModel):
     def games(self) -> pd.DataFrame:
         """One row per finished game: outcome, total time, exit times, action lists
         ("W" walk, "-" wait, line 17) and the traits after the game."""
-        return pd.DataFrame(self.game_columns(), columns=_game_columns())
+        # the columns are new arrays, not views of the room's: framed as they are (no copy)
+        return pd.DataFrame(self._game_columns(text=_text_column), copy=False)
 
     def game_columns(self) -> dict[str, np.ndarray]:
         """The finished games as ``{column: array}`` (the columns of :attr:`games`)."""
+        return self._game_columns(text=_object_column)
+
+    def _finished_games(self) -> np.ndarray:
+        """The rows of the finished games (kernel.G_* columns), a view."""
+        return self.room.games[: self.room.clock[K.C_N_FINISHED]]
+
+    def _game_columns(self, text: Any) -> dict[str, Any]:
+        """The games' columns, the text ones built by ``text(data, offsets)``."""
         room = self.room
-        g = room.games[: room.clock[K.C_N_FINISHED]]
+        g = self._finished_games()
         outcome = g[:, K.G_OUTCOME].astype(np.int64)
         seconds = g[:, K.G_SECONDS].astype(np.int64)
-        out: dict[str, np.ndarray] = {
+        names = [OUTCOMES[k].encode() for k in outcome.tolist()]
+        bounds = np.cumsum([0] + [len(b) for b in names])
+        out: dict[str, Any] = {
             "game": g[:, K.G_GAME].astype(np.int64),
-            "outcome": np.array(OUTCOMES, dtype=object)[outcome],
+            "outcome": text(b"".join(names), bounds),
             "seconds": seconds,
             "total_time": np.where(outcome == K.EVACUATED, seconds, np.nan),
         }
@@ -318,9 +352,15 @@ class LeavingRoomModel(ScenarioModel):
         for i in range(N_ROBOTS):
             n = i + 1
             out[f"exit_time_{n}"] = g[:, K.G_EXIT + i].copy()
-            text = letters[room.log[i, : room.ints[i, K.I_LOG_END]]].tobytes().decode()
-            bounds = g[:, [K.G_LOG_START + i, K.G_LOG_END + i]].astype(np.int64).tolist()
-            out[f"actions_{n}"] = np.array([text[a:b] for a, b in bounds], dtype=object)
+            data = letters[room.log[i, : room.ints[i, K.I_LOG_END]]].tobytes()
+            starts = g[:, K.G_LOG_START + i].astype(np.int64)
+            ends = g[:, K.G_LOG_END + i].astype(np.int64)
+            if not np.array_equal(starts[1:], ends[:-1]):  # not each game after the last
+                pairs = zip(starts.tolist(), ends.tolist(), strict=True)
+                data = b"".join([data[a:b] for a, b in pairs])
+                starts, ends = np.zeros(1, dtype=np.int64), np.cumsum(ends - starts)
+            first = starts[:1] if len(starts) else np.zeros(1, dtype=np.int64)
+            out[f"actions_{n}"] = text(data, np.concatenate([first, ends]))
         for i in range(N_ROBOTS):
             out[f"walk_trait_{i + 1}"] = g[:, K.G_WALK + i].copy()
         for i in range(N_ROBOTS):
@@ -329,21 +369,27 @@ class LeavingRoomModel(ScenarioModel):
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary over the finished games (total time = last robot's exit)."""
-        g = self.game_columns()
-        total = g["total_time"]
-        times = total[~np.isnan(total)]
+        # The games' columns as Python floats (at most a few hundred values: no numpy calls).
+        # Times are whole seconds, so their sums are exact in any order and a mean is the
+        # one division numpy and pandas make; the standard deviation is numpy's.
+        g = self._finished_games()
+        outcome = g[:, K.G_OUTCOME].tolist()
+        seconds = g[:, K.G_SECONDS].tolist()
+        times = [s for s, o in zip(seconds, outcome, strict=True) if o == K.EVACUATED]
+        n = len(times)
         out: dict[str, Any] = {
-            "games_played": len(total),
-            "n_evacuated": len(times),
-            "n_capped": int((g["outcome"] == CAPPED).sum()),
-            "mean_total_time": float(times.mean()) if len(times) else np.nan,
-            "std_total_time": float(times.std(ddof=1)) if len(times) > 1 else np.nan,
-            "min_total_time": float(times.min()) if len(times) else np.nan,
-            "max_total_time": float(times.max()) if len(times) else np.nan,
-            "n_best_games": int((times == BEST_TOTAL_TIME).sum()),
+            "games_played": len(outcome),
+            "n_evacuated": n,
+            "n_capped": outcome.count(K.CAPPED),
+            "mean_total_time": sum(times) / n if n else np.nan,
+            "std_total_time": float(np.std(times, ddof=1)) if n > 1 else np.nan,
+            "min_total_time": float(min(times)) if n else np.nan,
+            "max_total_time": float(max(times)) if n else np.nan,
+            "n_best_games": times.count(BEST_TOTAL_TIME),
         }
-        for i in range(N_ROBOTS):
-            out[f"mean_exit_time_{i + 1}"] = _skipna_mean(g[f"exit_time_{i + 1}"])
+        for i in range(N_ROBOTS):  # skipping NaN (capped games), as pandas' Series.mean
+            exits = [t for t in g[:, K.G_EXIT + i].tolist() if not math.isnan(t)]
+            out[f"mean_exit_time_{i + 1}"] = sum(exits) / len(exits) if exits else np.nan
         for i, name in product(range(N_ROBOTS), TRAIT_NAMES):
             out[f"final_{name}_trait_{i + 1}"] = float(self.traits[i, TRAIT_NAMES.index(name)])
         return out
@@ -415,12 +461,30 @@ class RoomCollector(ArrayCollector):
             raise AttributeError("RoomCollector.tables is read from the room's arrays")
 
 
-def _skipna_mean(values: np.ndarray) -> float:
-    """The mean of the non-NaN values as pandas' Series.mean computes it (NaN as 0 in a
-    numpy sum, divided by the count; NaN if there are none)."""
-    missing = np.isnan(values)
-    count = values.size - int(missing.sum())
-    return float(np.where(missing, 0.0, values).sum() / count) if count else np.nan
+#: The dtype pandas gives a column of Python str (pandas 3: "str", stored in Arrow).
+_STR_DTYPE = pd.Series(["W"]).dtype
+
+
+def _object_column(data: bytes, offsets: np.ndarray) -> np.ndarray:
+    """The strings ``data[offsets[k]:offsets[k + 1]]`` as an object array of str."""
+    text = data.decode()
+    return np.array([text[a:b] for a, b in pairwise(np.asarray(offsets).tolist())], dtype=object)
+
+
+def _text_column(data: bytes, offsets: np.ndarray) -> Any:
+    """The same strings as the column pandas infers from them, built in one go: where
+    pandas stores str in Arrow, an Arrow array over ``data`` (no Python str per row); no
+    rows give an empty object column, as pandas frames one."""
+    arrow = isinstance(_STR_DTYPE, pd.StringDtype) and _STR_DTYPE.storage == "pyarrow"
+    if not arrow or len(offsets) < 2:
+        return _object_column(data, offsets)
+    import pyarrow as pa
+
+    cuts = np.asarray(offsets, dtype=np.int64) - int(offsets[0])
+    array = pa.LargeStringArray.from_buffers(
+        len(cuts) - 1, pa.py_buffer(cuts), pa.py_buffer(data[int(offsets[0]) :])
+    )
+    return pd.arrays.ArrowStringArray(array, dtype=_STR_DTYPE)
 
 
 def _game_columns() -> list[str]:
