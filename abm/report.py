@@ -7,8 +7,11 @@ in the order of their entry-point names.
 
 from __future__ import annotations
 
+import json
+import os
 import sys
 import time
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -19,7 +22,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from abm.atomic import save_figure, write_text_atomic
-from abm.sweep import open_executor, reuse_pool
+from abm.sweep import open_executor
 from abm.validation import check_choice
 
 GROUP = "abm.reproduce"
@@ -105,6 +108,10 @@ class Report:
         self.sections: list[Section] = []
         #: Seconds each section took (run_reproduce), by entry-point name.
         self.timings: dict[str, float] = {}
+        #: CPU seconds each section took (its own process's; run_reproduce), by name.
+        self.cpu: dict[str, float] = {}
+        #: Seconds run_reproduce took, from loading the sections to the last one's end.
+        self.wall: float | None = None
 
     def section(self, title: str) -> Section:
         s = Section(title, self)
@@ -153,7 +160,11 @@ class Report:
             )
         if self.timings:
             took = ", ".join(f"{name} {sec:.1f} s" for name, sec in self.timings.items())
-            head.append(f"Sections took {sum(self.timings.values()):.0f} s: {took}.")
+            line = f"Sections took {sum(self.timings.values()):.0f} s: {took}."
+            if self.wall is not None:
+                how = "concurrently" if self.engine == "processes" else "one after the other"
+                line += f" The report took {self.wall:.0f} s (sections run {how})."
+            head.append(line)
         path = self.out_dir / "report.md"
         text = "\n\n".join([*head, *(s.render() for s in self.sections)]) + "\n"
         return write_text_atomic(path, text)
@@ -175,36 +186,119 @@ def run_reproduce(
     only: list[str] | None = None,
     progress: bool = True,
     engine: str = "processes",
+    workers: int | None = None,
 ) -> Path:
     """Run every section (or those whose name contains one of ``only``) and write the report.
 
-    With ``engine="processes"`` the sections' batches of runs (:meth:`Report.map`) and
-    sweeps share one pool of worker processes, started at once and warmed up while the
-    first section runs."""
+    With ``engine="processes"`` the sections run concurrently, each whole in one of
+    ``workers`` (default: one per core) worker processes forked from this one once it has
+    imported them (so no worker imports them again), longest first (:data:`COST`); a
+    section there runs its batches serially (``Report(engine="serial")``: the same
+    numbers, see :meth:`Report.map`). A section function with a ``parts(quick)``
+    attribute is split into tasks ``fn(report, part=key)``, whose blocks are joined in
+    order under one title. ``engine="serial"`` runs them one after the other here."""
     report = Report(out_dir, quick=quick, progress=progress, engine=engine)
+    start = time.perf_counter()
     sections = reproduce_sections(only)
+    loaded = time.perf_counter() - start
     if only and not sections:
         names = ", ".join(ep.name for ep in entry_points(group=GROUP))
         raise ValueError(f"--only must match one of the report sections {names}; got {only}")
-    with reuse_pool():  # the sections' sweeps and maps share one warm pool of workers
-        if engine == "processes":
-            with open_executor(engine) as (executor, slots):
-                for _ in range(slots):  # start the workers now, not at the first sweep
-                    executor.submit(_warm_up, [ep_name for ep_name, _ in sections])
+    if engine == "serial":
         for name, fn in sections:
-            start = time.perf_counter()
+            began, cpu = time.perf_counter(), time.process_time()
             fn(report)
-            report.timings[name] = time.perf_counter() - start
+            report.timings[name] = time.perf_counter() - began
+            report.cpu[name] = time.process_time() - cpu
             if progress:
                 print(f"{name}: {report.timings[name]:.1f} s", file=sys.stderr)
+    else:
+        _run_concurrently(report, sections, workers)
+    report.wall = time.perf_counter() - start
+    timings = {"wall": report.wall, "load": loaded, "sections": report.timings, "cpu": report.cpu}
+    write_text_atomic(report.out_dir / "timings.json", json.dumps(timings, indent=1) + "\n")
     return report.write()
 
 
-def _warm_up(names: list[str]) -> None:
-    """In a worker: import the report sections' modules (and what they import) ahead."""
-    for ep in entry_points(group=GROUP):
-        if ep.name in names:
-            ep.load()
+#: A section function's ``cost`` attribute: (quick, full) seconds, or a part's in ``parts``.
+COST = "cost"
+
+
+def _tasks(sections: list[tuple[str, Callable]], quick: bool) -> list[tuple[float, int, int, Any]]:
+    """(expected seconds, section index, part index, part key or None), longest first."""
+    tasks = []
+    for i, (_, fn) in enumerate(sections):
+        parts = getattr(fn, "parts", None)
+        whole = [(None, getattr(fn, COST, (1.0, 1.0)))]
+        for j, (key, cost) in enumerate(parts(quick) if parts else whole):
+            tasks.append((cost[0] if quick else cost[1], i, j, key))
+    return sorted(tasks, key=lambda t: (-t[0], t[1], t[2]))
+
+
+def _run_concurrently(
+    report: Report, sections: list[tuple[str, Callable]], workers: int | None
+) -> None:
+    import concurrent.futures as cf
+
+    tasks = _tasks(sections, report.quick)
+    n = min(len(tasks), workers or os.cpu_count() or 1)
+    done: dict[tuple[int, int], list[tuple[str, list[str], list[Verdict]]]] = {}
+    # fork: the workers start with this process's imports (the sections' modules, loaded
+    # above); safe while no Python thread runs here besides this one (numpy's and scipy's
+    # OpenBLAS and pyarrow's jemalloc keep C threads of their own that handle a fork)
+    start_method = "fork" if _fork_safe() else None
+    with (
+        open_executor("processes", workers=n, start_method=start_method) as (executor, _),
+        warnings.catch_warnings(),
+    ):
+        warnings.filterwarnings("ignore", "This process .* is multi-threaded", DeprecationWarning)
+        futures = {
+            executor.submit(_section_task, sections[i][0], key, report.out_dir, report.quick): (
+                i,
+                j,
+            )
+            for _, i, j, key in tasks
+        }
+        for fut in cf.as_completed(futures):
+            i, j = futures[fut]
+            name = sections[i][0]
+            done[(i, j)], seconds, cpu = fut.result()
+            report.timings[name] = report.timings.get(name, 0.0) + seconds
+            report.cpu[name] = report.cpu.get(name, 0.0) + cpu
+            if report.show_progress:
+                part = "" if len([t for t in tasks if t[1] == i]) == 1 else f" (part {j + 1})"
+                print(f"{name}{part}: {seconds:.1f} s", file=sys.stderr)
+    report.timings = {name: report.timings[name] for name, _ in sections}
+    report.cpu = {name: report.cpu[name] for name, _ in sections}
+    for i, j in sorted(done):  # report order: the sections', then each one's parts'
+        for title, blocks, verdicts in done[(i, j)]:
+            last = report.sections[-1] if report.sections else None
+            if j > 0 and last is not None and last.title == title:  # the section goes on
+                last.blocks += blocks
+                last.verdicts += verdicts
+            else:
+                s = report.section(title)
+                s.blocks, s.verdicts = blocks, verdicts
+
+
+def _fork_safe() -> bool:
+    import multiprocessing
+    import threading
+
+    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+
+
+def _section_task(
+    name: str, part: Any, out_dir: Path, quick: bool
+) -> tuple[list[tuple[str, list[str], list[Verdict]]], float, float]:
+    """In a worker: one section (or one part of it) on a serial Report; its sections'
+    titles, blocks and verdicts, and the seconds (wall, CPU) it took."""
+    (fn,) = [ep.load() for ep in entry_points(group=GROUP) if ep.name == name]
+    start, cpu = time.perf_counter(), time.process_time()
+    report = Report(out_dir, quick=quick, progress=False, engine="serial")
+    fn(report) if part is None else fn(report, part=part)
+    seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
+    return [(s.title, s.blocks, s.verdicts) for s in report.sections], seconds, cpu
 
 
 def _markdown_table(df: pd.DataFrame, floatfmt: str) -> str:

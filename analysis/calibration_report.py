@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import pandas as pd
+import pyabc  # noqa: F401  (imported with the section: abm.report's forked workers share it)
 
 from abm.calibrate import CalibrationResult, run_calibrate
 from abm.report import Report, Section
@@ -63,9 +64,40 @@ THRESHOLD = 1.0
 MIN_PARTICLES = 5
 
 
-def reproduce(report: Report) -> None:
+#: expected (quick, full) seconds of each case, which only order the report's work
+CASE_COST = {"leaving-room": (3.0, 8.0), "tracking": (6.0, 20.0)}
+
+
+def reproduce(report: Report, part: str | None = None) -> None:
+    """The section; one case of it (a scenario of :data:`CASES`) if ``part`` is given."""
     sec = report.section("Where the paper's numbers can come from (abm calibrate)")
     population, generations, missions = BUDGET[report.quick]
+    cases = [c for c in CASES if part in (None, c.scenario)]
+    if not cases:
+        raise ValueError(f"part must be one of {[c.scenario for c in CASES]}; got {part!r}")
+    if cases[0] is CASES[0]:
+        _intro(sec, population, generations, missions)
+    engine = "processes" if report.engine == "processes" else "serial"
+    for case in cases:
+        out = report.out_dir / "calibration" / case.scenario
+        shutil.rmtree(out, ignore_errors=True)
+        res = run_calibrate(
+            case.scenario, out, list(case.params), log=list(case.log), readings=case.readings,
+            population=population, generations=generations, missions=missions,
+            min_eps=THRESHOLD, seed=ROOT_SEED, engine=engine, progress=False,
+            predictive_draws=PREDICTIVE_DRAWS[report.quick],
+        )  # fmt: skip
+        _describe(sec, case, res)
+
+
+def _parts(quick: bool) -> list[tuple[str, tuple[float, float]]]:
+    return [(c.scenario, CASE_COST[c.scenario]) for c in CASES]
+
+
+reproduce.parts = _parts  # type: ignore[attr-defined]
+
+
+def _intro(sec: Section, population: int, generations: int, missions: int) -> None:
     sec.text(
         "Approximate Bayesian computation by sequential Monte Carlo (pyabc, `abm calibrate`): "
         "each reading is a model, each loose numeric parameter a prior over its range; a "
@@ -78,17 +110,6 @@ def reproduce(report: Report) -> None:
         f"(root seed {ROOT_SEED}): a coarse look, not a converged posterior; `abm calibrate` "
         "with larger --population and --generations refines it."
     )
-    engine = "processes" if report.engine == "processes" else "serial"
-    for case in CASES:
-        out = report.out_dir / "calibration" / case.scenario
-        shutil.rmtree(out, ignore_errors=True)
-        res = run_calibrate(
-            case.scenario, out, list(case.params), log=list(case.log), readings=case.readings,
-            population=population, generations=generations, missions=missions,
-            min_eps=THRESHOLD, seed=ROOT_SEED, engine=engine, progress=False,
-            predictive_draws=PREDICTIVE_DRAWS[report.quick],
-        )  # fmt: skip
-        _describe(sec, case, res)
 
 
 def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:

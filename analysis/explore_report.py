@@ -34,6 +34,7 @@ from abm.sensitivity import (
 )
 from abm.sensitivity import RESAMPLES as SA_RESAMPLES
 from abm.sweep import read_results, read_steps
+from abm.validation import check_choice
 
 SCENARIOS = ("zero-sum", "leaving-room", "tracking")
 ROOT_SEED = 50_000
@@ -64,12 +65,38 @@ SENSITIVITY_METRICS = (
 )
 
 
-def reproduce_readings(report: Report) -> None:
-    """Section "Which readings reproduce the paper": every scenario's explore, ranked, and
-    the calibration of the explorer's test on the room model."""
-    from analysis.readings import calibrate_room
+#: The readings section's parts (abm.report runs them concurrently) and their expected
+#: (quick, full) seconds, which only order the work.
+READINGS_PARTS = {
+    "zero-sum": (1.0, 3.0),
+    "leaving-room": (1.5, 5.0),
+    "tracking": (3.0, 14.0),
+    "calibration": (3.5, 8.0),
+}
 
+
+def reproduce_readings(report: Report, part: str | None = None) -> None:
+    """Section "Which readings reproduce the paper": every scenario's explore, ranked, and
+    the calibration of the explorer's test on the room model; one ``part`` of it
+    (:data:`READINGS_PARTS`) if given."""
     sec = report.section("Which readings reproduce the paper (abm explore)")
+    parts = list(READINGS_PARTS) if part is None else [check_choice("part", part, READINGS_PARTS)]
+    if parts[0] == next(iter(READINGS_PARTS)):
+        _readings_intro(sec, report.quick)
+    for scenario in [p for p in parts if p in SCENARIOS]:
+        _explore_scenario(sec, report, scenario)
+    if "calibration" in parts:
+        _calibration_of_the_test(sec, report.quick)
+
+
+def _readings_parts(quick: bool) -> list[tuple[str, tuple[float, float]]]:
+    return list(READINGS_PARTS.items())
+
+
+reproduce_readings.parts = _readings_parts  # type: ignore[attr-defined]
+
+
+def _readings_intro(sec: Any, quick: bool) -> None:
     sec.text(
         "Each scenario's documented reading choices are run as a full factorial (the sweep "
         "engine, `abm explore <scenario>`) and each reading is tested against the published "
@@ -94,28 +121,36 @@ def reproduce_readings(report: Report) -> None:
         "mission budget, and says which ended it."
         + (
             " Quick mode: the reduced reading spaces, a budget of twice the first round."
-            if report.quick
+            if quick
             else " A reading space too large for the budget (tracking) is screened first: a "
             "random Latin-hypercube subset of its factorial (every option of every choice "
             "equally often, the calibrated preset always in), raced in the same way."
         )
     )
-    for scenario in SCENARIOS:
-        full = load_spec(scenario, quick=report.quick)
-        if report.quick:
-            reps = max(2, full.replications // 2)
-            spec, budget = full, 2 * len(full.readings()) * len(full.conditions()) * reps
-        else:
-            reps, budget, n_screen = FULL_RACE[scenario]
-            spec = full if n_screen is None else screened(full, n_screen, seed=ROOT_SEED)
-        out = report.out_dir / "sweeps" / f"explore-{scenario}"
-        shutil.rmtree(out, ignore_errors=True)  # a report is regenerated, never resumed
-        res = run_explore(
-            scenario, out, spec=spec, replications=reps, seed=ROOT_SEED,
-            confidence=CONFIDENCE, budget=budget, progress=report.show_progress,
-        )  # fmt: skip
-        _explore_block(sec, res, len(full.readings()))
-    cal = calibrate_room(n_tables=10 if report.quick else 30, seed=ROOT_SEED)
+
+
+def _explore_scenario(sec: Any, report: Report, scenario: str) -> None:
+    full = load_spec(scenario, quick=report.quick)
+    if report.quick:
+        reps = max(2, full.replications // 2)
+        spec, budget = full, 2 * len(full.readings()) * len(full.conditions()) * reps
+    else:
+        reps, budget, n_screen = FULL_RACE[scenario]
+        spec = full if n_screen is None else screened(full, n_screen, seed=ROOT_SEED)
+    out = report.out_dir / "sweeps" / f"explore-{scenario}"
+    shutil.rmtree(out, ignore_errors=True)  # a report is regenerated, never resumed
+    res = run_explore(
+        scenario, out, spec=spec, replications=reps, seed=ROOT_SEED,
+        confidence=CONFIDENCE, budget=budget, progress=report.show_progress,
+        engine=report.engine,
+    )  # fmt: skip
+    _explore_block(sec, res, len(full.readings()))
+
+
+def _calibration_of_the_test(sec: Any, quick: bool) -> None:
+    from analysis.readings import calibrate_room
+
+    cal = calibrate_room(n_tables=10 if quick else 30, seed=ROOT_SEED)
     sec.text(
         f"**Calibration of the test.** {cal.n_tables} synthetic tables drawn from the room "
         f"model at a known reading ({_reading(pd.Series(cal.truth), list(cal.truth))}; each "
@@ -222,7 +257,7 @@ def reproduce_sensitivity(report: Report) -> None:
         "tracking", "morris", FACTORS, out, samples=samples, replications=reps,
         seed=ROOT_SEED, fixed={"n_robots": 20, "shot_model": "eq47", "collect_every": 10},
         metrics=SENSITIVITY_METRICS, collect_steps=True, derive=cohesion_at_step,
-        progress=report.show_progress,
+        progress=report.show_progress, engine=report.engine,
     )  # fmt: skip
     sec.text(
         f"Morris screening (SALib; {samples} trajectories of {len(FACTORS) + 2} points: the "
@@ -265,3 +300,7 @@ def sensitivity_sentences(indices: pd.DataFrame, metrics: Sequence[str]) -> str:
             name, _, sentence = describe(indices, metric).partition(": ")
             lines.append(f"- **{name}**: {sentence}")
     return "\n".join(lines)
+
+
+#: expected seconds (quick, full), measured; they only order abm.report's work
+reproduce_sensitivity.cost = (4.0, 8.5)  # type: ignore[attr-defined]

@@ -244,3 +244,7 @@ def _paper_end_state(metrics: pd.DataFrame) -> pd.Series:
     w = {i: metrics[f"final_walk_trait_{i}"] for i in ROBOTS}
     sides = ((w[1] > 0.99) & (w[3] < 0.01)) | ((w[1] < 0.01) & (w[3] > 0.99))
     return sides & w[2].between(0.4, 0.6)
+
+
+#: expected seconds (quick, full), measured; they only order abm.report's work
+reproduce.cost = (1.3, 1.8)  # type: ignore[attr-defined]

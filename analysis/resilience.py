@@ -124,7 +124,7 @@ def reproduce(report: Report) -> None:
     sweep = design(replications, courageous)
     out = report.out_dir / "sweeps" / "resilience"
     shutil.rmtree(out, ignore_errors=True)  # a report is regenerated, never resumed
-    summary = run_sweep(sweep, out, engine="processes", progress=report.show_progress)
+    summary = run_sweep(sweep, out, engine=report.engine, progress=report.show_progress)
     runs = per_run(out)
     columns = [c for c, _ in COHESION]
     table = summarise(runs, columns)
@@ -220,3 +220,7 @@ def _figure(table: pd.DataFrame):
         ax.set_visible(False)
     fig.tight_layout()
     return fig
+
+
+#: expected seconds (quick, full), measured; they only order abm.report's work
+reproduce.cost = (3.3, 13.0)  # type: ignore[attr-defined]

@@ -411,3 +411,7 @@ def _literal(sec, report: Report, n_runs: int) -> None:
         "the gradient vanishes at the target and is largest on the field's flanks, so the "
         "literal shot model shoots robots far from the target or never",
     )
+
+
+#: expected seconds (quick, full), measured; they only order abm.report's work
+reproduce.cost = (2.7, 5.5)  # type: ignore[attr-defined]

@@ -212,3 +212,7 @@ def reproduce(report: Report) -> None:
         "Empirical strategy frequencies converging to the LP optimum (classic FP reading, "
         f"seed {seeds[0]}).",
     )
+
+
+#: expected seconds (quick, full), measured; they only order abm.report's work
+reproduce.cost = (2.7, 4.8)  # type: ignore[attr-defined]
