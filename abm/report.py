@@ -253,7 +253,7 @@ def _run_concurrently(
     ):
         warnings.filterwarnings("ignore", "This process .* is multi-threaded", DeprecationWarning)
         futures = {
-            executor.submit(_section_task, sections[i][0], key, report.out_dir, report.quick): (
+            executor.submit(_section_task, sections[i][1], key, report.out_dir, report.quick): (
                 i,
                 j,
             )
@@ -289,11 +289,10 @@ def _fork_safe() -> bool:
 
 
 def _section_task(
-    name: str, part: Any, out_dir: Path, quick: bool
+    fn: Callable, part: Any, out_dir: Path, quick: bool
 ) -> tuple[list[tuple[str, list[str], list[Verdict]]], float, float]:
     """In a worker: one section (or one part of it) on a serial Report; its sections'
     titles, blocks and verdicts, and the seconds (wall, CPU) it took."""
-    (fn,) = [ep.load() for ep in entry_points(group=GROUP) if ep.name == name]
     start, cpu = time.perf_counter(), time.process_time()
     report = Report(out_dir, quick=quick, progress=False, engine="serial")
     fn(report) if part is None else fn(report, part=part)

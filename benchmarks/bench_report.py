@@ -94,6 +94,9 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=None, help="runs (default 3 quick, 1 full)")
     ap.add_argument("--engine", default="processes", help="processes (default) or serial")
     ap.add_argument("--profile", metavar="FILE", help="one run in this process under cProfile")
+    ap.add_argument(
+        "--out", type=Path, help="write the runs' report here (default: a temporary folder)"
+    )
     args = ap.parse_args()
     quick = not args.full
     if args.profile:
@@ -104,7 +107,7 @@ def main() -> None:
     results = []
     for _ in range(runs):
         with tempfile.TemporaryDirectory() as tmp:
-            results.append(one_run(quick, Path(tmp), args.engine))
+            results.append(one_run(quick, args.out or Path(tmp), args.engine))
     med = statistics.median
     mode = "--quick" if quick else "(full)"
     after = os.getloadavg()[0]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 
 import pytest
@@ -55,3 +56,30 @@ def test_reproduce_on_processes_writes_the_serial_section_and_its_time(tmp_path)
         return "\n".join(x for x in t.splitlines() if not x.startswith(("Generated", "Sections")))
 
     assert body(text) == body(ref)
+
+
+def test_sections_and_their_parts_run_on_workers_and_join_in_report_order(tmp_path, monkeypatch):
+    import report_sections as rs
+
+    sections = [("10-whole", rs.whole), ("20-parts", rs.in_parts)]
+    monkeypatch.setattr(report_module, "reproduce_sections", lambda only: sections)
+    # longest first: part a (5 s), the whole section (2 s), part b (1 s), part c (0.5 s)
+    assert [(i, j) for _, i, j, _ in report_module._tasks(sections, True)] == [
+        (1, 1), (0, 0), (1, 0), (1, 2),
+    ]  # fmt: skip
+    pooled = run_reproduce(tmp_path / "p", quick=True, progress=False).read_text()
+    serial = run_reproduce(tmp_path / "s", quick=True, progress=False, engine="serial")
+    pids = {p.name: int(p.read_text()) for p in (tmp_path / "p").glob("pid-*")}
+    assert set(pids) == {"pid-whole", "pid-a", "pid-b", "pid-c"}
+    assert os.getpid() not in pids.values()  # every task in a worker process
+
+    def body(t: str) -> str:
+        return "\n".join(x for x in t.splitlines() if not x.startswith(("Generated", "Sections")))
+
+    assert body(pooled) == body(serial.read_text())
+    assert pooled.count("## In parts") == 1  # the parts under one title, in their order
+    assert pooled.index("part b") < pooled.index("part a") < pooled.index("part c")
+    assert "**3 of 4 checks reproduced**" in pooled
+    timings = json.loads((tmp_path / "p" / "timings.json").read_text())
+    assert list(timings["sections"]) == ["10-whole", "20-parts"]
+    assert set(timings["cpu"]) == {"10-whole", "20-parts"}
