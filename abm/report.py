@@ -267,7 +267,7 @@ def _run_concurrently(
             report.cpu[name] = report.cpu.get(name, 0.0) + cpu
             if report.show_progress:
                 part = "" if len([t for t in tasks if t[1] == i]) == 1 else f" (part {j + 1})"
-                print(f"{name}{part}: {seconds:.1f} s", file=sys.stderr)
+                print(f"{name}{part}: {seconds:.1f} s ({cpu:.1f} s CPU)", file=sys.stderr)
     report.timings = {name: report.timings[name] for name, _ in sections}
     report.cpu = {name: report.cpu[name] for name, _ in sections}
     for i, j in sorted(done):  # report order: the sections', then each one's parts'
