@@ -1,8 +1,9 @@
 """The ``abm reproduce`` report: sections of paper-vs-ours tables, figures and verdicts.
 
 Each scenario's analysis module advertises one function in the ``abm.reproduce``
-entry-point group; it receives a :class:`Report` and adds a section to it. Sections run
-in the order of their entry-point names.
+entry-point group; it receives a :class:`Report` and adds a section to it. Sections are
+reported in the order of their entry-point names; :func:`run_reproduce` runs them
+concurrently on worker processes.
 """
 
 from __future__ import annotations
@@ -125,8 +126,9 @@ class Report:
     def map(self, fn: Callable[[Any], Any], items: Iterable, *, desc: str) -> list[Any]:
         """``[fn(item) for item in items]``, on the report's engine, in order, with a
         progress bar. ``fn`` must be picklable (a module-level function or a partial of
-        one) and seed its own model: the results do not depend on the engine. Under
-        :func:`run_reproduce` the processes share one warm pool. The first two calls run
+        one) and seed its own model: the results do not depend on the engine (under
+        :func:`run_reproduce` a section's Report is serial: the sections run concurrently
+        instead). The first two calls run
         here; if the rest would take less than :data:`SERIAL_BELOW` seconds at the second's
         pace, they run here too (handing them to workers would cost more)."""
         items = list(items)
