@@ -23,7 +23,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from abm.atomic import save_figure, write_text_atomic
-from abm.sweep import open_executor
+from abm.sweep import open_executor, reuse_pool
 from abm.validation import check_choice
 
 GROUP = "abm.reproduce"
@@ -198,7 +198,9 @@ def run_reproduce(
     section there runs its batches serially (``Report(engine="serial")``: the same
     numbers, see :meth:`Report.map`). A section function with a ``parts(quick)``
     attribute is split into tasks ``fn(report, part=key)``, whose blocks are joined in
-    order under one title. ``engine="serial"`` runs them one after the other here."""
+    order under one title. With fewer tasks than workers (``only`` one section), or
+    ``engine="serial"``, the sections run one after the other here, on the report's engine
+    (their batches and sweeps sharing one pool of workers: :func:`abm.sweep.reuse_pool`)."""
     report = Report(out_dir, quick=quick, progress=progress, engine=engine)
     start = time.perf_counter()
     sections = reproduce_sections(only)
@@ -206,16 +208,18 @@ def run_reproduce(
     if only and not sections:
         names = ", ".join(ep.name for ep in entry_points(group=GROUP))
         raise ValueError(f"--only must match one of the report sections {names}; got {only}")
-    if engine == "serial":
-        for name, fn in sections:
-            began, cpu = time.perf_counter(), time.process_time()
-            fn(report)
-            report.timings[name] = time.perf_counter() - began
-            report.cpu[name] = time.process_time() - cpu
-            if progress:
-                print(f"{name}: {report.timings[name]:.1f} s", file=sys.stderr)
+    n = workers or os.cpu_count() or 1
+    if engine == "serial" or len(_tasks(sections, quick)) < n:
+        with reuse_pool():
+            for name, fn in sections:
+                began, cpu = time.perf_counter(), time.process_time()
+                fn(report)
+                report.timings[name] = time.perf_counter() - began
+                report.cpu[name] = time.process_time() - cpu  # this process's only
+                if progress:
+                    print(f"{name}: {report.timings[name]:.1f} s", file=sys.stderr)
     else:
-        _run_concurrently(report, sections, workers)
+        _run_concurrently(report, sections, n)
     report.wall = time.perf_counter() - start
     timings = {"wall": report.wall, "load": loaded, "sections": report.timings, "cpu": report.cpu}
     write_text_atomic(report.out_dir / "timings.json", json.dumps(timings, indent=1) + "\n")
@@ -237,13 +241,10 @@ def _tasks(sections: list[tuple[str, Callable]], quick: bool) -> list[tuple[floa
     return sorted(tasks, key=lambda t: (-t[0], t[1], t[2]))
 
 
-def _run_concurrently(
-    report: Report, sections: list[tuple[str, Callable]], workers: int | None
-) -> None:
+def _run_concurrently(report: Report, sections: list[tuple[str, Callable]], n: int) -> None:
     import concurrent.futures as cf
 
     tasks = _tasks(sections, report.quick)
-    n = min(len(tasks), workers or os.cpu_count() or 1)
     done: dict[tuple[int, int], list[tuple[str, list[str], list[Verdict]]]] = {}
     # fork: the workers start with this process's imports (the sections' modules, loaded
     # above); safe while no Python thread runs here besides this one (numpy's and scipy's

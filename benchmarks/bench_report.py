@@ -13,6 +13,9 @@ Printed: medians over the runs (quick: default 3 runs; ``--full``: the full repo
 everything. ``--profile FILE`` instead runs one report in this process under cProfile and
 prints the parent's 25 most costly calls by cumulative time (the sections' own work is in
 their worker processes: ``--engine serial`` profiles it all in this process).
+``--source DIR`` runs another source tree's report instead (e.g. an earlier revision
+extracted with ``git archive``, its numba cache warmed), for a comparison in one session:
+end to end and the process tree's CPU (a tree without timings.json gives no sections).
 """
 
 from __future__ import annotations
@@ -30,16 +33,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def one_run(quick: bool, out: Path, engine: str) -> dict:
+def one_run(quick: bool, out: Path, engine: str, source: Path = ROOT) -> dict:
     import psutil
 
     cmd = [sys.executable, "-m", "abm.cli", "reproduce", "--out", str(out), "--no-progress"]
     cmd += ["--quick"] if quick else []
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(source)}
     if engine != "processes":
         cmd = [sys.executable, "-c", _SERIAL, str(out), str(quick), engine]
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
+    proc = subprocess.Popen(cmd, cwd=source, env=env, stdout=subprocess.DEVNULL)
     cpu: dict[int, float] = {}
     root = psutil.Process(proc.pid)
     while proc.poll() is None:
@@ -54,6 +57,8 @@ def one_run(quick: bool, out: Path, engine: str) -> dict:
     wall = time.perf_counter() - start
     if proc.returncode:
         raise SystemExit(f"the report failed (exit {proc.returncode})")
+    if not (out / "timings.json").exists():  # a source tree before timings.json
+        return {"end_to_end": wall, "tree_cpu": sum(cpu.values())}
     timings = json.loads((out / "timings.json").read_text())
     return {"end_to_end": wall, "tree_cpu": sum(cpu.values()), **timings}
 
@@ -107,7 +112,7 @@ def main() -> None:
     results = []
     for _ in range(runs):
         with tempfile.TemporaryDirectory() as tmp:
-            results.append(one_run(quick, args.out or Path(tmp), args.engine))
+            results.append(one_run(quick, args.out or Path(tmp), args.engine, args.source))
     med = statistics.median
     mode = "--quick" if quick else "(full)"
     after = os.getloadavg()[0]
@@ -115,7 +120,12 @@ def main() -> None:
         f"abm reproduce {mode}, engine {args.engine}, {runs} run(s), {os.cpu_count()} cores, "
         f"load average {load:.1f} before, {after:.1f} after"
     )
-    e2e, wall = med(r["end_to_end"] for r in results), med(r["wall"] for r in results)
+    e2e = med(r["end_to_end"] for r in results)
+    cpu = med(r["tree_cpu"] for r in results)
+    if "wall" not in results[0]:
+        print(f"end to end {e2e:.1f} s; CPU of the process tree {cpu:.1f} s ({args.source})")
+        return
+    wall = med(r["wall"] for r in results)
     each = ", ".join(f"{r['end_to_end']:.1f}" for r in results)
     loading = med(r["load"] for r in results)
     outside = e2e - wall
@@ -123,7 +133,7 @@ def main() -> None:
         f"end to end {e2e:.1f} s (runs: {each}); the report {wall:.1f} s, of which loading "
         f"the sections {loading:.1f} s; outside it (start, imports, exit) {outside:.1f} s"
     )
-    print(f"CPU of the process tree {med(r['tree_cpu'] for r in results):.1f} s")
+    print(f"CPU of the process tree {cpu:.1f} s")
     print(f"{'section':<18}{'wall s':>8}{'CPU s':>8}")
     for name in results[0]["sections"]:
         w = med(r["sections"][name] for r in results)
