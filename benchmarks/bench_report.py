@@ -102,6 +102,9 @@ def main() -> None:
     ap.add_argument(
         "--out", type=Path, help="write the runs' report here (default: a temporary folder)"
     )
+    ap.add_argument(
+        "--source", type=Path, default=ROOT, help="the source tree to run (default: this one)"
+    )
     args = ap.parse_args()
     quick = not args.full
     if args.profile:
