@@ -38,7 +38,3 @@ def reproduce(report: Report) -> None:
         "so the riskier the centre."
     )
     sec.table(pd.DataFrame(rows).drop(columns="steps"), floatfmt=".3f")
-
-
-#: expected seconds (quick, full), measured; they only order abm.report's work
-reproduce.cost = (0.5, 1.7)  # type: ignore[attr-defined]
