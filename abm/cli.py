@@ -117,6 +117,19 @@ def build_parser() -> argparse.ArgumentParser:
         "unless --overwrite",
     )
     run.add_argument("--overwrite", action="store_true", help="replace existing --out files")
+    run.add_argument(
+        "--stream",
+        action="store_true",
+        help="write the rows to the .parquet --out files in chunks while the model runs, "
+        "instead of building the frames at the end (for big missions; the files read back "
+        "as the same frames)",
+    )
+    run.add_argument(
+        "--chunk-rows",
+        type=_bounded(1, 10**9),
+        default=250_000,
+        help="with --stream: agent rows per chunk (Parquet row group; default 250000)",
+    )
     run.set_defaults(func=cmd_run)
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's tables and figures")
@@ -684,17 +697,49 @@ def cmd_run(args: argparse.Namespace) -> int:
     params = parse_params(args.param)
     check_parameters(model_cls, params)
     outputs = _check_run_out(model_cls, args.out, args.overwrite)
+    if args.stream and (args.out is None or args.out.suffix != ".parquet"):
+        raise UsageError("--stream needs --out ending in .parquet")
     seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
     model = model_cls(**params, rng=seed)
-    metrics = model.run(max_steps=args.steps)
+    written: list[Path] = []
+    if args.stream:
+        metrics, written = _run_streaming(model, args, seed)
+        outputs = []
+    else:
+        metrics = model.run(max_steps=args.steps)
     print(f"{args.scenario}: {model.steps} steps (seed {seed})")
     width = max((len(k) for k in metrics), default=0)
     for key, value in metrics.items():
         print(f"  {key:<{width}}  {_show(value)}")
     if outputs:
-        for path in write_collected(model, outputs[0], seed=seed):
-            print(f"wrote {path}")
+        written = write_collected(model, outputs[0], seed=seed)
+    for path in written:
+        print(f"wrote {path}")
     return 0
+
+
+def _run_streaming(
+    model: Any, args: argparse.Namespace, seed: int
+) -> tuple[dict[str, Any], list[Path]]:
+    """``model.run`` with its collector's rows streamed to the ``--out`` files (returned)."""
+    from abm.collect import ArrayCollector, ParquetSink
+
+    dc = getattr(model, "datacollector", None)
+    if not isinstance(dc, ArrayCollector):
+        raise UsageError(
+            f"--stream needs a model whose datacollector is an abm.collect.ArrayCollector; "
+            f"{type(model).__name__} has {type(dc).__name__}"
+        )
+    sink = ParquetSink(
+        args.out, agents_path(args.out), chunk_rows=args.chunk_rows, constants={"seed": seed}
+    )
+    try:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {str(args.out)!r}: {exc.strerror}") from None
+    with dc.stream(sink):
+        metrics = model.run(max_steps=args.steps)
+    return metrics, [args.out, *([sink.agents_path] if dc.agent_reporters else [])]
 
 
 def _check_run_out(model_cls: type, out: Path | None, overwrite: bool) -> list[Path]:

@@ -9,18 +9,31 @@ calling one reporter per value; the collector builds the same frames and records
 A page steps the model in one thread (Play) while another reads the collector to draw:
 every write publishes under a lock, and every read takes one snapshot under the same lock,
 so a frame never mixes two collections (rows of one length, an index of another).
+
+A big mission (thousands of agents, thousands of collections) need not hold its agent rows:
+:meth:`ArrayCollector.stream` sends the collections to a :class:`ParquetSink` in chunks of
+about ``chunk_rows`` agent rows (one Parquet row group each), keeping only the chunk being
+filled; the files are renamed into place when the stream ends well, so a killed run leaves
+only a hidden temporary file, never one that reads as complete.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
-from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import mesa
 import numpy as np
 import pandas as pd
+
+from abm.atomic import atomic_path
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 #: Kinds of agent column: real values ("float", NaN meaning "none yet", read back as None),
 #: integers ("int", NaN for none), flags ("bool", 0 or 1), or a tuple of labels indexed by
@@ -72,6 +85,12 @@ class ArrayCollector(mesa.DataCollector):
         self._agents = np.empty((capacity, len(self._ids), len(self._kinds)))
         self._n_model = 0
         self._agent_times: list[float] = []
+        #: Streaming (see :meth:`stream`): the sink, the collections written to it so far
+        #: (agent blocks leave the array when written; model rows stay, for the metrics).
+        self._sink: ParquetSink | None = None
+        self._blocks_out = 0
+        self._rows_out = 0
+        self._streamed_to: Path | None = None
         #: Mesa's dicts built from the arrays, with the number of collections they hold
         #: (mesa.batch_run reads them once per collected step).
         self._built: dict[str, tuple[int, Any]] = {}
@@ -80,6 +99,8 @@ class ArrayCollector(mesa.DataCollector):
         state = self.__dict__.copy()
         del state["_lock"]  # a lock does not pickle (a model sent to a worker process)
         state["_built"] = {}
+        if state["_sink"] is not None:
+            raise TypeError("an ArrayCollector that streams to a file cannot be pickled")
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -92,6 +113,11 @@ class ArrayCollector(mesa.DataCollector):
         ``agents``, the blocks are left out: an empty array)."""
         with self._lock:
             n_times = len(self._agent_times)
+            if agents and self._blocks_out:
+                raise RuntimeError(
+                    f"the agent rows were streamed to {str(self._streamed_to)!r}: read them "
+                    "with pandas.read_parquet"
+                )
             blocks = self._agents[:n_times] if agents else self._agents[:0]
             return (
                 self._model[: self._n_model].copy(),
@@ -159,39 +185,40 @@ class ArrayCollector(mesa.DataCollector):
             return [bool(v) for v in values]
         return [None if math.isnan(v) else v for v in values.tolist()]
 
-    def _grow(self) -> None:
-        cap = 2 * len(self._model)
-        model = np.empty((cap, self._model.shape[1]))
-        model[: len(self._model)] = self._model
-        agents = np.empty((cap, *self._agents.shape[1:]))
-        agents[: len(self._agents)] = self._agents
-        self._model, self._agents = model, agents
+    def _room(self, n: int) -> None:
+        """Room for ``n`` more model rows and agent blocks (each array doubled as needed)."""
+        while self._n_model + n > len(self._model):
+            self._model = _doubled(self._model)
+        while self._n_blocks + n > len(self._agents):
+            self._agents = _doubled(self._agents)
+
+    @property
+    def _n_blocks(self) -> int:
+        """Agent blocks held in the array (those not streamed out yet)."""
+        return len(self._agent_times) - self._blocks_out
 
     def collect(self, model: mesa.Model) -> None:
         """One collection at ``model.time``: the fill writes a new row and agent block."""
         with self._lock:  # a same-time collection rewrites a block readers may see
-            if self._n_model == len(self._model) or len(self._agent_times) == len(self._agents):
-                self._grow()
+            self._room(1)
             time = model.time
             same_time = bool(self._agent_times) and self._agent_times[-1] == time
             # same time: the agent rows are replaced
-            block = len(self._agent_times) - 1 if same_time else len(self._agent_times)
+            block = self._n_blocks - 1 if same_time else self._n_blocks
             self._fill(self._model[self._n_model], self._agents[block])
             if not same_time:
                 self._agent_times.append(time)
             self._collection_steps.append(time)
             self._n_model += 1
+            self._stream_out()
 
     def reserve(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Views of the next ``n`` model rows and agent blocks, for a kernel to fill before
         :meth:`commit` (grown as needed; a later reserve may move them). Readers see them only
         once committed."""
         with self._lock:
-            while self._n_model + n > len(self._model) or len(self._agent_times) + n > len(
-                self._agents
-            ):
-                self._grow()
-            k = len(self._agent_times)
+            self._room(n)
+            k = self._n_blocks
             return self._model[self._n_model : self._n_model + n], self._agents[k : k + n]
 
     def commit(self, times: Sequence[float]) -> None:
@@ -207,6 +234,89 @@ class ArrayCollector(mesa.DataCollector):
             self._agent_times += times
             self._collection_steps += times
             self._n_model += len(times)
+            self._stream_out()
+
+    # ---- streaming ---------------------------------------------------------------------
+    @contextlib.contextmanager
+    def stream(self, sink: ParquetSink) -> Iterator[ParquetSink]:
+        """Send the collections, those made so far included, to ``sink`` in chunks.
+
+        >>> with model.datacollector.stream(ParquetSink("mission.parquet")):  # doctest: +SKIP
+        ...     model.run()
+
+        When the block ends well the last rows are written and the files renamed into place;
+        if it raises, the temporary files are removed and nothing is left. The model rows
+        stay in memory (the metrics read them); the agent rows leave it once written, and
+        ``get_agent_vars_dataframe`` then says where they are. The files read back
+        (``pandas.read_parquet``) as the frames of the in-memory path.
+        """
+        with self._lock:
+            if self._sink is not None or self._blocks_out:
+                raise RuntimeError("this ArrayCollector streams (or streamed) already")
+            sink._open(self)
+            self._sink, self._streamed_to = sink, sink.agents_path
+            # hold about a chunk of agent blocks, not the capacity asked for a whole run
+            cap = max(self._n_blocks + 1, -(-sink.chunk_rows // max(1, len(self._ids))) + 1)
+            if cap < len(self._agents):
+                self._agents = self._agents[:cap].copy()
+        try:
+            yield sink
+            with self._lock:
+                self._stream_out(final=True)
+            sink._close()
+        except BaseException:
+            sink._abort()
+            raise
+        finally:
+            with self._lock:
+                self._sink = None
+
+    def _stream_out(self, final: bool = False) -> None:
+        """Write the model rows and the agent blocks that are final to the sink, once a chunk
+        is full (or all, ``final``). The last block is final only at the end: a collection at
+        the same time would replace it."""
+        sink = self._sink
+        if sink is None:
+            return
+        n_agents = max(1, len(self._ids))
+        ready = self._n_blocks if final else self._n_blocks - 1
+        if not final and ready * n_agents < sink.chunk_rows:
+            return
+        rows = self._model[self._rows_out : self._n_model]
+        if len(rows) or final:
+            sink._write_model(self._model_frame(rows))
+            self._rows_out = self._n_model
+        if self._kinds and (ready > 0 or final):
+            first = self._blocks_out
+            times = np.array(self._agent_times[first : first + ready], dtype=float)
+            sink._write_agents(self._agent_table(times, self._agents[:ready]))
+        self._agents[: self._n_blocks - ready] = self._agents[ready : self._n_blocks]
+        self._blocks_out += ready
+
+    def _agent_table(self, times: np.ndarray, blocks: np.ndarray) -> pa.Table:
+        """Arrow columns of :meth:`get_agent_vars_dataframe`'s frame of these collections
+        (an "int" column as int64 with nulls for NaN: pandas reads it back as the frame
+        does, int64 if no value is missing, else float64)."""
+        import pyarrow as pa
+
+        n_times, n_agents = len(times), len(self._ids)
+        block = blocks.reshape(n_times * n_agents, len(self._kinds))
+        arrays, names = [], []
+        for c, (name, kind) in enumerate(self._kinds.items()):
+            col = block[:, c]
+            if isinstance(kind, tuple):
+                array = pa.array(np.array(kind, dtype=object)[col.astype(np.int64)], pa.string())
+            elif kind == "int":
+                missing = np.isnan(col)
+                array = pa.array(np.where(missing, 0, col).astype(np.int64), mask=missing)
+            elif kind == "bool":
+                array = pa.array(col.astype(bool))
+            else:
+                array = pa.array(col)
+            arrays.append(array)
+            names.append(name)
+        arrays += [pa.array(np.repeat(times, n_agents)), pa.array(np.tile(self._ids, n_times))]
+        return pa.Table.from_arrays(arrays, names=[*names, "Step", "AgentID"])
 
     def model_column(self, name: str) -> np.ndarray:
         """The collected values of one model column (a read-only view, no frame built)."""
@@ -219,6 +329,9 @@ class ArrayCollector(mesa.DataCollector):
     def get_model_vars_dataframe(self) -> pd.DataFrame:
         """One row per collection, one column per model value (as mesa.DataCollector)."""
         rows, _, _ = self._snapshot(agents=False)
+        return self._model_frame(rows)
+
+    def _model_frame(self, rows: np.ndarray) -> pd.DataFrame:
         frame = pd.DataFrame(rows, columns=list(self.model_reporters))
         for k in self._int_columns:
             frame.isetitem(k, frame.iloc[:, k].astype(np.int64))
@@ -246,3 +359,116 @@ class ArrayCollector(mesa.DataCollector):
             names=["Step", "AgentID"],
         )  # fmt: skip
         return pd.DataFrame(data, index=index)
+
+
+def _doubled(array: np.ndarray) -> np.ndarray:
+    out = np.empty((2 * len(array), *array.shape[1:]))
+    out[: len(array)] = array
+    return out
+
+
+class ParquetSink:
+    """Where :meth:`ArrayCollector.stream` writes: model rows to ``path``, agent rows to
+    ``agents_path`` (default ``<name>_agents.parquet`` beside it), as ``abm run --out``
+    names them.
+
+    Parameters:
+        path: the model rows' file (``.parquet``).
+        agents_path: the agent rows' file.
+        chunk_rows: agent rows per write (a Parquet row group): the memory a stream holds is
+            about this many rows (at least two collections' worth).
+        constants: columns of one value put first in every row (``{"seed": 42}``).
+
+    Each file is written into a hidden temporary file beside it (``.<name>.*.tmp``) and
+    renamed when the stream ends well: a reader sees the previous file or the whole new
+    one, never a partial one.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        agents_path: str | Path | None = None,
+        chunk_rows: int = 250_000,
+        constants: Mapping[str, int | float | str] | None = None,
+    ) -> None:
+        from abm.validation import check_int
+
+        self.path = Path(path)
+        if self.path.suffix != ".parquet":
+            raise ValueError(f"path must end in .parquet; got {str(path)!r}")
+        self.agents_path = (
+            self.path.with_name(f"{self.path.stem}_agents.parquet")
+            if agents_path is None
+            else Path(agents_path)
+        )
+        self.chunk_rows = check_int("chunk_rows", chunk_rows, low=1, high=10**9)
+        self.constants = dict(constants or {})
+        #: (path, writer, temporary path, its context) per open file, by role.
+        self._files: dict[str, tuple[Any, Path, contextlib.ExitStack]] = {}
+
+    def _open(self, collector: ArrayCollector) -> None:
+        if self._files:
+            raise RuntimeError("a ParquetSink takes one stream")
+        self._roles = {"model": self.path}
+        if collector._kinds:
+            self._roles["agents"] = self.agents_path
+
+    def _writer(self, role: str, table: pa.Table) -> Any:
+        """The role's ParquetWriter, opened on its first table's schema."""
+        import pyarrow.parquet as pq
+
+        if role not in self._files:
+            stack = contextlib.ExitStack()
+            tmp = stack.enter_context(atomic_path(self._roles[role]))
+            self._files[role] = (pq.ParquetWriter(tmp, table.schema), tmp, stack)
+        return self._files[role][0]
+
+    def _with_constants(self, table: pa.Table) -> pa.Table:
+        import pyarrow as pa
+
+        for k, (name, value) in enumerate(self.constants.items()):
+            table = table.add_column(k, name, pa.array([value] * len(table)))
+        return table
+
+    def _write_model(self, frame: pd.DataFrame) -> None:
+        import pyarrow as pa
+
+        for k, (name, value) in enumerate(self.constants.items()):
+            frame.insert(k, name, value)
+        table = pa.Table.from_pandas(frame, preserve_index=False)
+        writer = self._writer("model", table)
+        writer.write_table(table.cast(writer.schema))
+
+    def _write_agents(self, table: pa.Table) -> None:
+        import pyarrow as pa
+
+        table = self._with_constants(table)
+        if "agents" not in self._files:
+            # the schema of the in-memory frame: (Step, AgentID) its index, read back as such
+            empty = table.slice(0, 0).to_pandas().set_index(["Step", "AgentID"])
+            schema = pa.Schema.from_pandas(empty, preserve_index=True)
+            fields = [schema.field(name).with_type(table.schema.field(name).type)
+                      for name in schema.names]  # fmt: skip
+            schema = pa.schema(fields, metadata=schema.metadata)
+            self._writer("agents", table.select(schema.names).cast(schema))
+        writer = self._writer("agents", table)
+        writer.write_table(table.select(writer.schema.names).cast(writer.schema), self.chunk_rows)
+
+    def _close(self) -> None:
+        """Close every writer and rename its file into place."""
+        try:
+            for writer, _, _ in self._files.values():
+                writer.close()
+        except BaseException:
+            self._abort()
+            raise
+        for _, _, stack in self._files.values():
+            stack.close()
+
+    def _abort(self) -> None:
+        """Close every writer and remove its temporary file; the outputs are left as they were."""
+        for writer, _, stack in self._files.values():
+            with contextlib.suppress(Exception):
+                writer.close()
+            with contextlib.suppress(Exception):
+                stack.__exit__(RuntimeError, RuntimeError("stream aborted"), None)
