@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from abm.fixedmath import fixed_dot, matvec, vecmat
 from abm.validation import check_matrix, check_vector
@@ -100,6 +99,8 @@ def solve_zero_sum(payoff: np.ndarray) -> ZeroSumSolution:
 
 def _maximin(m: np.ndarray) -> tuple[np.ndarray, float]:
     """max_x min_j (x^T m)_j over the simplex: variables (x, v), minimise -v."""
+    from scipy.optimize import linprog  # here: 10 MB and 150 modules every `import abm` skips
+
     rows, cols = m.shape
     c = np.zeros(rows + 1)
     c[-1] = -1.0
