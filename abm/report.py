@@ -207,6 +207,18 @@ def _warm_up(names: list[str]) -> None:
             ep.load()
 
 
+def subplots(*args: Any, **kwargs: Any) -> tuple[Any, Any]:
+    """``matplotlib.pyplot.subplots`` on the Agg backend, matplotlib imported at the first
+    figure: the report's worker processes import the sections' modules but never plot, and
+    skip matplotlib's ~26 MB."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(*args, **kwargs)
+
+
 def _markdown_table(df: pd.DataFrame, floatfmt: str) -> str:
     def cell(v: Any) -> str:
         if isinstance(v, float):

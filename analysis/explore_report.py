@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-from scipy.stats import binom
 
 from abm.explore import (
     ALPHA,
@@ -130,6 +129,8 @@ def reproduce_readings(report: Report) -> None:
         f"{cal.other_rejected} of {cal.n_tables}. Pinned by "
         "`tests/analysis/test_explore_calibration.py` (binomial 1% tails)."
     )
+    from scipy.stats import binom  # here: the report's workers import this module
+
     need = int(binom.ppf(0.01, cal.n_tables, 1 - cal.alpha))
     ok = cal.consistent >= need and cal.other_rejected >= need
     sec.text(  # a check of our own test, not a claim of the paper: not among the verdicts

@@ -5,14 +5,10 @@ from __future__ import annotations
 
 from functools import partial
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from abm.report import Report
+from abm.report import Report, subplots
 from models.leaving_room import BEST_TOTAL_TIME, LeavingRoomModel, fastest_evacuation
 from models.leaving_room.agents import walk_probability
 
@@ -143,7 +139,7 @@ def reproduce(report: Report) -> None:
 
     # -- trait trajectories -----------------------------------------------------------
     g = games[LITERAL]
-    fig, ax = plt.subplots(figsize=(7, 3.8))
+    fig, ax = subplots(figsize=(7, 3.8))
     for i, colour in zip(ROBOTS, ("tab:blue", "tab:orange", "tab:green"), strict=True):
         col = f"walk_trait_{i}"
         by_game = g.groupby("game")[col]
@@ -176,7 +172,7 @@ def reproduce(report: Report) -> None:
     )
 
     # -- exit times and the claimed pattern ---------------------------------------------
-    fig, ax = plt.subplots(figsize=(7, 3.8))
+    fig, ax = subplots(figsize=(7, 3.8))
     bins = np.arange(BEST_TOTAL_TIME - 0.5, 35.5, 1.0)
     pattern = pd.concat([games[PATTERN_A], games[PATTERN_B]])
     ax.hist(g["total_time"], bins=bins, alpha=0.6, density=True, label="literal, carried")

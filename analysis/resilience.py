@@ -13,15 +13,10 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-from scipy import stats
 
-from abm.report import Report
+from abm.report import Report, subplots
 from abm.sweep import Sweep, read_results, read_steps, run_sweep
 
 N_ROBOTS = 20
@@ -80,6 +75,8 @@ def per_run(out: str | Path) -> pd.DataFrame:
 
 def mean_ci(values: pd.Series, level: float = 0.95) -> tuple[float, float, int]:
     """Mean and the half-width of its Student-t confidence interval (NaNs dropped)."""
+    from scipy import stats  # here: the report's workers import this module, never call it
+
     v = values.dropna().to_numpy(dtype=float)
     if len(v) < 2:
         return (float(v.mean()) if len(v) else np.nan), np.nan, len(v)
@@ -102,6 +99,8 @@ def summarise(runs: pd.DataFrame, columns: list[str]) -> pd.DataFrame:
 def change_point(runs: pd.DataFrame, column: str) -> int | None:
     """The smallest k > 0 whose ``column`` differs from k = 0 at the 5% level (Welch's
     t-test), or None if no k does."""
+    from scipy import stats
+
     base = runs.loc[runs["n_courageous"] == 0, column].dropna()
     for k in sorted(runs["n_courageous"].unique()):
         if k == 0:
@@ -208,7 +207,7 @@ def _k(k: int | None) -> str:
 def _figure(table: pd.DataFrame):
     n = len(COHESION)
     cols = 5
-    fig, axes = plt.subplots(-(-n // cols), cols, figsize=(3.4 * cols, 3.0 * -(-n // cols)))
+    fig, axes = subplots(-(-n // cols), cols, figsize=(3.4 * cols, 3.0 * -(-n // cols)))
     for ax, (col, label) in zip(axes.ravel(), COHESION, strict=False):
         x = table["n_courageous"]
         ax.errorbar(x, table[col], yerr=table[f"{col} ci"], fmt="o-", ms=3, capsize=2)

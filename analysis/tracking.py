@@ -9,15 +9,11 @@ from __future__ import annotations
 from functools import partial
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
 from abm.fields import gaussian_field
-from abm.report import Report
+from abm.report import Report, subplots
 from models.tracking import TargetTrackingModel
 
 #: Table 6 (eq. 46): N -> trait -> (mean, sd).
@@ -288,7 +284,7 @@ def _figure4(sec, t6: dict[int, pd.DataFrame]) -> None:
     robot = max(active_steps, key=active_steps.get)
     hist = model.robot_history(robot)
     hist = hist[hist.state == "active"]
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(8, 5.5), sharex=True)
     for trait in TRAITS:
         ax1.plot(hist.index, hist[trait], color=TRAIT_COLOURS[trait], label=trait)
     ax1.set_ylabel("trait")
@@ -321,7 +317,7 @@ def _figure5(sec) -> None:
         TargetTrackingModel(n_robots=20, shot_model="eq46", collect_every=0, rng=10_001),
         SNAPSHOT_STEP,
     )
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, ax = subplots(figsize=(6, 6))
     draw_snapshot(ax, model, f"N=20, eq. 46, step {model.steps}")
     ax.legend(fontsize=7, loc="best")
     sec.figure(
@@ -334,7 +330,7 @@ def _figure5(sec) -> None:
 
 def _figures6to8(sec, report: Report) -> None:
     n_reps = 10 if report.quick else 40
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5))
+    fig, axes = subplots(1, 3, figsize=(15, 5))
     rows = []
     for ax, k in zip(axes, (2, 5, 10), strict=True):
         stats = []

@@ -5,15 +5,11 @@ from __future__ import annotations
 
 from functools import partial
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
 from abm.games import solve_zero_sum
-from abm.report import Report
+from abm.report import Report, subplots
 from models.zero_sum import ZeroSumGameModel
 from models.zero_sum.model import PAPER_PAYOFF
 
@@ -174,7 +170,7 @@ def reproduce(report: Report) -> None:
     )
 
     # -- figures ---------------------------------------------------------------------------
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    fig, axes = subplots(1, 2, figsize=(11, 4), sharey=True)
     for ax, (name, (_, frames)) in zip(axes, results.items(), strict=True):
         for col, style in (("exploitability", "-"), ("exploitability_q", ":")):
             g = frames.groupby("iteration")[col]
@@ -197,7 +193,7 @@ def reproduce(report: Report) -> None:
 
     _, frames = results["classic FP (eta=1, beliefs first)"]
     one = frames[frames.seed == seeds[0]]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    fig, axes = subplots(1, 2, figsize=(11, 4))
     for ax, player, keys in ((axes[0], "A", LABELS[:3]), (axes[1], "B", LABELS[3:])):
         for k in keys:
             (line,) = ax.plot(one.iteration, one[f"freq_{k}"], label=k)
