@@ -30,7 +30,7 @@ import mesa
 import numpy as np
 import pandas as pd
 
-from abm.atomic import atomic_path
+from abm.atomic import OutputError, atomic_path
 
 if TYPE_CHECKING:
     import pyarrow as pa
@@ -420,8 +420,20 @@ class ParquetSink:
         if role not in self._files:
             stack = contextlib.ExitStack()
             tmp = stack.enter_context(atomic_path(self._roles[role]))
-            self._files[role] = (pq.ParquetWriter(tmp, table.schema), tmp, stack)
+            try:
+                self._files[role] = (pq.ParquetWriter(tmp, table.schema), tmp, stack)
+            except OSError as exc:
+                stack.close()
+                raise OutputError.of(self._roles[role], exc) from None
         return self._files[role][0]
+
+    def _write(self, role: str, table: pa.Table, row_group_size: int | None = None) -> None:
+        writer = self._writer(role, table)
+        table = table.select(writer.schema.names).cast(writer.schema)
+        try:  # a full disk: one line naming the output (abm run exits 1)
+            writer.write_table(table, row_group_size)
+        except OSError as exc:
+            raise OutputError.of(self._roles[role], exc) from None
 
     def _with_constants(self, table: pa.Table) -> pa.Table:
         import pyarrow as pa
@@ -435,9 +447,7 @@ class ParquetSink:
 
         for k, (name, value) in enumerate(self.constants.items()):
             frame.insert(k, name, value)
-        table = pa.Table.from_pandas(frame, preserve_index=False)
-        writer = self._writer("model", table)
-        writer.write_table(table.cast(writer.schema))
+        self._write("model", pa.Table.from_pandas(frame, preserve_index=False))
 
     def _write_agents(self, table: pa.Table) -> None:
         import pyarrow as pa
@@ -451,8 +461,7 @@ class ParquetSink:
                       for name in schema.names]  # fmt: skip
             schema = pa.schema(fields, metadata=schema.metadata)
             self._writer("agents", table.select(schema.names).cast(schema))
-        writer = self._writer("agents", table)
-        writer.write_table(table.select(writer.schema.names).cast(writer.schema), self.chunk_rows)
+        self._write("agents", table, self.chunk_rows)
 
     def _close(self) -> None:
         """Close every writer and rename its file into place."""

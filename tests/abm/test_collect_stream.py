@@ -194,3 +194,18 @@ def test_abm_run_stream_usage_errors(tmp_path, monkeypatch, capsys, args, messag
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_while_streaming_is_one_line_exit_1_and_no_file(tmp_path, monkeypatch, capsys):
+    import errno
+
+    def full(self, table, row_group_size=None):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(pq.ParquetWriter, "write_table", full)
+    out = tmp_path / "m.parquet"
+    args = ["run", "tracking", "-p", "n_robots=5", "--seed", "1", "--out", str(out), "--stream"]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert err == f"abm: error: cannot write {str(out)!r}: No space left on device\n"
+    assert list(tmp_path.iterdir()) == []
