@@ -13,9 +13,13 @@ the cost of each library is the difference between lines.
 ``os.wait4``) and wall time, medians over ``--repeat``.
 
 ``reproduce``: ``abm reproduce [--quick]`` into a temporary folder, the process tree
-sampled every 50 ms with psutil: the peak of the summed RSS (what ``top`` adds up; pages
-shared by forked workers counted in each) and of the summed PSS (each shared page split
-between its processes: the memory the tree really takes), and the most processes seen.
+sampled every 50 ms with psutil: the peak of the summed RSS (what ``top`` adds up: the
+library code every process maps, the same pages, counted once per process), of the
+summed PSS (each shared page split between all the processes that map it, those outside
+the tree too: on a busy machine it reads low), and of the "tree" figure, the summed USS
+(pages of one process only) plus the largest process's shared pages (RSS - USS): the
+tree's own memory, the shared library pages counted once (an estimate: it assumes every
+process maps the libraries the largest one maps, true of the report and its workers).
 """
 
 from __future__ import annotations
@@ -128,7 +132,7 @@ def _role(p: psutil.Process, root: psutil.Process) -> str:
 
 def _sample(root: psutil.Process, stop: threading.Event, peak: dict[str, float]) -> None:
     while not stop.is_set():
-        rss = pss = 0
+        rss = pss = uss = shared = 0
         procs = _tree(root)
         for p in procs:
             try:
@@ -138,10 +142,13 @@ def _sample(root: psutil.Process, stop: threading.Event, peak: dict[str, float])
                 continue
             rss += info.rss
             pss += info.pss
+            uss += info.uss
+            shared = max(shared, info.rss - info.uss)
             old = peak["each"].get(role, (0.0, 0.0))
             peak["each"][role] = (max(old[0], info.rss / MB), max(old[1], info.pss / MB))
         peak["rss"] = max(peak["rss"], rss / MB)
         peak["pss"] = max(peak["pss"], pss / MB)
+        peak["tree"] = max(peak["tree"], (uss + shared) / MB)
         peak["procs"] = max(peak["procs"], len(procs))
         stop.wait(0.05)
 
@@ -155,7 +162,7 @@ def bench_reproduce(full: bool, repeat: int) -> None:
                 args.append("--quick")
             start = time.perf_counter()
             proc = psutil.Popen(args, stdout=subprocess.DEVNULL, env=_env())
-            peak: dict[str, Any] = {"rss": 0.0, "pss": 0.0, "procs": 0, "each": {}}
+            peak: dict[str, Any] = {"rss": 0.0, "pss": 0.0, "tree": 0.0, "procs": 0, "each": {}}
             stop = threading.Event()
             sampler = threading.Thread(target=_sample, args=(proc, stop, peak))
             sampler.start()
@@ -169,6 +176,7 @@ def bench_reproduce(full: bool, repeat: int) -> None:
     print(f"abm reproduce {name} (medians of {repeat}; process tree sampled every 50 ms):")
     print(f"  peak summed RSS {statistics.median(r[1]['rss'] for r in rows):6.0f} MB, "
           f"peak summed PSS {statistics.median(r[1]['pss'] for r in rows):6.0f} MB, "
+          f"peak tree {statistics.median(r[1]['tree'] for r in rows):6.0f} MB, "
           f"up to {max(r[1]['procs'] for r in rows)} processes, "
           f"wall {statistics.median(r[0] for r in rows):5.1f} s")  # fmt: skip
     each = rows[-1][1]["each"]
