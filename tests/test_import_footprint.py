@@ -1,6 +1,7 @@
-"""What importing costs: the report's worker processes import every section's module but
-never plot, so matplotlib (and scipy.stats, scipy.optimize) wait for the first figure or
-test that needs them (benchmarks/bench_memory.py measures the megabytes)."""
+"""What importing costs: the framework, every scenario and the study modules never plot nor
+test, so matplotlib (and scipy.stats, scipy.optimize) wait for the first figure or test
+that needs them (benchmarks/bench_memory.py measures the megabytes). The report loads its
+sections, pyabc among them, once before it forks its workers, which share those pages."""
 
 import subprocess
 import sys
@@ -18,12 +19,12 @@ def loaded_after(statement: str) -> str:
     return out.stdout.strip()
 
 
-def test_a_report_worker_imports_no_plotting_nor_statistics():
-    warm_up = (
-        "from abm.report import _warm_up, reproduce_sections\n"
-        "_warm_up([name for name, _ in reproduce_sections()])"
-    )
-    assert loaded_after(warm_up) == "[]"  # every scenario and abm's modules among them
+def test_the_framework_and_scenarios_import_no_plotting_nor_statistics():
+    modules = (
+        "abm", "abm.sweep", "abm.explore", "abm.sensitivity", "abm.collect", "abm.report",
+        "models.zero_sum", "models.leaving_room", "models.tracking", "models.foraging",
+    )  # fmt: skip
+    assert loaded_after("\n".join(f"import {m}" for m in modules)) == "[]"
 
 
 def test_the_first_figure_imports_matplotlib_and_the_first_solve_scipy_optimize():
