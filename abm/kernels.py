@@ -18,9 +18,11 @@ from numba import njit
 PAIRWISE_BLOCK = 128
 
 
-@njit(cache=True, error_model="numpy")
-def block_sum(a, lo, n):
-    """sum(a[lo:lo + n]) for n <= PAIRWISE_BLOCK in numpy's order."""
+@njit(cache=True, error_model="numpy", inline="always")
+def block_sum_inline(a, lo, n):
+    """sum(a[lo:lo + n]) for n <= PAIRWISE_BLOCK in numpy's order, compiled into its caller
+    (numba's ``inline="always"``): a hot loop summing short vectors pays no call and no
+    reference counting of the array."""
     if n < 8:
         res = 0.0
         for i in range(lo, lo + n):
@@ -45,6 +47,12 @@ def block_sum(a, lo, n):
         res += a[lo + i]
         i += 1
     return res
+
+
+@njit(cache=True, error_model="numpy")
+def block_sum(a, lo, n):
+    """sum(a[lo:lo + n]) for n <= PAIRWISE_BLOCK in numpy's order."""
+    return block_sum_inline(a, lo, n)
 
 
 @njit(cache=True, error_model="numpy")

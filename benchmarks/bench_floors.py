@@ -12,6 +12,19 @@ fastmath as the model's kernel is (fastmath is not an option for a run whose bit
 pinned). Timed: the floor loop, the kernel's ``play`` over the same draws (state reset
 each time), and the whole model run (construction, draws and metrics included), all per
 iteration; CPU time (``time.process_time``), medians; the ratios are what to compare.
+
+What separated the kernel from the floor (issue 20, measured with numba's inspect_llvm and
+this script): not the arithmetic, nor the pairwise sum (below 8 terms it is the plain sum;
+up to 128 one block), but numba's calls and reference counts. Each helper was a separate
+compiled function (LLVM did not inline across them), every call bound its arrays to new
+names (an NRT_incref/NRT_decref pair, an atomic add each, per array), ``m[i]`` built a view
+per row, and ``p[TRAITS]`` took a tuple item per use: 10x the floor. The helpers are now
+compiled into ``play`` (``inline="always"``, the same operations in the same order, so the
+same bits) and the players' tuples unpacked once: 3.8-4.4x. What is left is the same
+reference counting at the inlined helpers' boundaries (136 incref sites in ``play``'s
+compiled body; the floor, one flat loop, has almost none): removing it means writing the
+iteration as one flat function, which the per-player arrays and the shared helpers
+(``record``, the tests' ``best_response``) would then no longer share.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from abm.kernels import pairwise_sum_range
+from abm.kernels import PAIRWISE_BLOCK, block_sum_inline, pairwise_sum_range
 from abm.traits import right_pseudo_inverse
 
 # ---- the round's integers (GameArrays.ints) and floats (GameArrays.floats) ---------------
@@ -103,19 +103,28 @@ class GameArrays:
 # ---- one player's arithmetic --------------------------------------------------------------
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def row_dot(m, i, v, products):
-    """Row i of M v (as abm.fixedmath.matvec): :func:`vec_dot` of that row."""
-    return vec_dot(m[i], v, products)
+    """Row i of M v (as abm.fixedmath.matvec), :func:`vec_dot`'s arithmetic on that row."""
+    n = m.shape[1]
+    if n < 8:  # numpy's pairwise sum of fewer than 8 is the plain sum from 0.0
+        total = 0.0
+        for k in range(n):
+            total += m[i, k] * v[k]
+        return total
+    for k in range(n):
+        products[k] = m[i, k] * v[k]
+    return fixed_sum(products, n)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def col_dot(v, m, j, products):
-    """Column j of v^T M (as abm.fixedmath.vecmat): :func:`vec_dot` of that column."""
+    """Column j of v^T M (as abm.fixedmath.vecmat): :func:`vec_dot` of that column (a view,
+    off the iteration's path: only the collection's exploitability uses it)."""
     return vec_dot(m[:, j], v, products)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def vec_dot(u, v, products):
     """u . v: the products u_i v_i summed in numpy's pairwise order (as
     abm.fixedmath.fixed_dot), the same bits on every CPU; ``products`` is work space."""
@@ -127,17 +136,25 @@ def vec_dot(u, v, products):
         return total
     for i in range(n):
         products[i] = u[i] * v[i]
-    return pairwise_sum_range(products, 0, n)
+    return fixed_sum(products, n)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
+def fixed_sum(a, n):
+    """sum(a[:n]) in numpy's pairwise order; a single block (n <= 128) compiled in place."""
+    if n <= PAIRWISE_BLOCK:
+        return block_sum_inline(a, 0, n)
+    return pairwise_sum_range(a, 0, n)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def matvec(m, v, out, products):
     """out = M v, row by row (:func:`row_dot`)."""
     for i in range(m.shape[0]):
         out[i] = row_dot(m, i, v, products)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def refresh_strategy(mapping, traits, raw, strategy, products):
     """q = A gamma, then the strategy played: q clipped at zero and renormalised.  # eq. (13)
 
@@ -147,12 +164,12 @@ def refresh_strategy(mapping, traits, raw, strategy, products):
     n = raw.shape[0]
     for i in range(n):
         strategy[i] = max(raw[i], 0.0)
-    total = pairwise_sum_range(strategy, 0, n)
+    total = fixed_sum(strategy, n)
     for i in range(n):
         strategy[i] = strategy[i] / total if total > 0 else 1.0 / n
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def sample_index(uniform, probabilities, cdf):
     """One index drawn by inverse CDF from a uniform draw in [0, 1), as
     abm.choice.sample_index does with one ``rng.random()``.
@@ -171,7 +188,7 @@ def sample_index(uniform, probabilities, cdf):
     return min(i, n - 1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def best_response(payoff, seen, values, products):
     """Index of the pure best response to the belief, argmax M y.  # eq. (10)-(11)
 
@@ -184,7 +201,7 @@ def best_response(payoff, seen, values, products):
     return first_argmax(values)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def first_argmax(values):
     """numpy.argmax of a NaN-free vector: the first index of the maximum."""
     best = 0
@@ -194,7 +211,7 @@ def first_argmax(values):
     return best
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def update_traits(traits, mapping, reward_map, payoff, raw, strategy, seen, values, products, eta):
     """gamma += eta (A^T (A A^T)^-1 beta - gamma), then the new strategy.  # eq. (5), (14)-(16)
 
@@ -207,16 +224,7 @@ def update_traits(traits, mapping, reward_map, payoff, raw, strategy, seen, valu
     refresh_strategy(mapping, traits, raw, strategy, products)  # eq. (13)
 
 
-@njit(cache=True, error_model="numpy")
-def adapt(p, eta):
-    """Algorithm 2, line 12 for the player whose arrays are ``p``.  # eq. (5), (14)-(16)"""
-    update_traits(
-        p[TRAITS], p[MAPPING], p[REWARD_MAP], p[PAYOFF], p[RAW], p[STRATEGY], p[SEEN],
-        p[VALUES], p[PRODUCTS], eta,
-    )  # fmt: skip
-
-
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def observe(belief, seen, counts, frequency, n_observed, own_action, opponent_action):
     """Running average of the opponent's actions, their counts, the own counts.  # eq. (12)"""
     seen[opponent_action] += 1.0
@@ -287,37 +295,37 @@ def record_player(p, who, ints, row, col, agent_row):
 
 
 @njit(cache=True, error_model="numpy")
-def play_round(uniforms, eta, beliefs_first, ints, floats, payoff, pa, pb):
-    """One iteration of Algorithm 2 for both players (A first, then B, in each phase);
-    ``uniforms`` holds A's and B's draw."""
-    a = sample_index(uniforms[0], pa[STRATEGY], pa[CDF])  # lines 8-10
-    b = sample_index(uniforms[1], pb[STRATEGY], pb[CDF])
-    ints[I_ACTION_A], ints[I_ACTION_B] = a, b
-    floats[F_PAYOFF_B] = -payoff[a, b]  # line 11
-    floats[F_TOTAL_B] += floats[F_PAYOFF_B]  # line 15
-    if not beliefs_first:
-        adapt(pa, eta)  # line 12
-        adapt(pb, eta)
-    ints[I_OBSERVED] += 1  # lines 13-14
-    n = ints[I_OBSERVED]
-    observe(pa[BELIEF], pa[SEEN], pa[COUNTS], pa[FREQUENCY], n, a, b)
-    observe(pb[BELIEF], pb[SEEN], pb[COUNTS], pb[FREQUENCY], n, b, a)
-    if beliefs_first:
-        adapt(pa, eta)
-        adapt(pb, eta)
-    ints[I_STEPS] += 1
-
-
-@njit(cache=True, error_model="numpy")
 def play(
     uniforms, eta, beliefs_first, n_iterations, every, ints, floats, payoff, pa, pb, rows, blocks
 ):
     """len(uniforms) iterations of Algorithm 2, row i of ``uniforms`` holding the draws of
     A and B; collect after each iteration t with t % every == 0 or t == n_iterations into
-    the next rows and blocks. Returns the number collected."""
+    the next rows and blocks. Returns the number collected.
+
+    The players' tuples are unpacked once (in the order TRAITS ... SEEN) and the helpers are
+    compiled into the loop (``inline="always"``): a call or a tuple item per use would cost
+    a reference count of each array it touches (see bench_floors.py).
+    """
+    ta, ma, rma, ya, qa, sa, bela, cnta, fra, va, cdfa, wa, seena = pa
+    tb, mb, rmb, yb, qb, sb, belb, cntb, frb, vb, cdfb, wb, seenb = pb
     n_rows = 0
-    for i in range(uniforms.shape[0]):
-        play_round(uniforms[i], eta, beliefs_first, ints, floats, payoff, pa, pb)
+    for i in range(uniforms.shape[0]):  # one iteration: A first, then B, in each phase
+        a = sample_index(uniforms[i, 0], sa, cdfa)  # lines 8-10
+        b = sample_index(uniforms[i, 1], sb, cdfb)
+        ints[I_ACTION_A], ints[I_ACTION_B] = a, b
+        floats[F_PAYOFF_B] = -payoff[a, b]  # line 11
+        floats[F_TOTAL_B] += floats[F_PAYOFF_B]  # line 15
+        if not beliefs_first:  # line 12
+            update_traits(ta, ma, rma, ya, qa, sa, seena, va, wa, eta)
+            update_traits(tb, mb, rmb, yb, qb, sb, seenb, vb, wb, eta)
+        ints[I_OBSERVED] += 1  # lines 13-14
+        n = ints[I_OBSERVED]
+        observe(bela, seena, cnta, fra, n, a, b)
+        observe(belb, seenb, cntb, frb, n, b, a)
+        if beliefs_first:
+            update_traits(ta, ma, rma, ya, qa, sa, seena, va, wa, eta)
+            update_traits(tb, mb, rmb, yb, qb, sb, seenb, vb, wb, eta)
+        ints[I_STEPS] += 1
         t = ints[I_STEPS]
         if t % every == 0 or t == n_iterations:
             record(ints, floats, payoff, pa, pb, rows[n_rows], blocks[n_rows])
