@@ -315,16 +315,17 @@ def play(
         ints[I_ACTION_A], ints[I_ACTION_B] = a, b
         floats[F_PAYOFF_B] = -payoff[a, b]  # line 11
         floats[F_TOTAL_B] += floats[F_PAYOFF_B]  # line 15
-        if not beliefs_first:  # line 12
-            update_traits(ta, ma, rma, ya, qa, sa, seena, va, wa, eta)
-            update_traits(tb, mb, rmb, yb, qb, sb, seenb, vb, wb, eta)
-        ints[I_OBSERVED] += 1  # lines 13-14
-        n = ints[I_OBSERVED]
-        observe(bela, seena, cnta, fra, n, a, b)
-        observe(belb, seenb, cntb, frb, n, b, a)
-        if beliefs_first:
-            update_traits(ta, ma, rma, ya, qa, sa, seena, va, wa, eta)
-            update_traits(tb, mb, rmb, yb, qb, sb, seenb, vb, wb, eta)
+        if beliefs_first:  # lines 13-14 before line 12
+            ints[I_OBSERVED] += 1
+            observe(bela, seena, cnta, fra, ints[I_OBSERVED], a, b)
+            observe(belb, seenb, cntb, frb, ints[I_OBSERVED], b, a)
+        # line 12 (once in the compiled code: each inlined copy costs compile time)
+        update_traits(ta, ma, rma, ya, qa, sa, seena, va, wa, eta)
+        update_traits(tb, mb, rmb, yb, qb, sb, seenb, vb, wb, eta)
+        if not beliefs_first:  # lines 13-14
+            ints[I_OBSERVED] += 1
+            observe(bela, seena, cnta, fra, ints[I_OBSERVED], a, b)
+            observe(belb, seenb, cntb, frb, ints[I_OBSERVED], b, a)
         ints[I_STEPS] += 1
         t = ints[I_STEPS]
         if t % every == 0 or t == n_iterations:
