@@ -221,10 +221,6 @@ class TargetTrackingModel(ScenarioModel):
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
-        #: Steps when model.step() entered the compiled mission (None: Mesa's events run).
-        self._compiled_steps: int | None = None
-        self._mission: np.ndarray | None = None
-        self.step = self._step_path  # in place of Mesa's wrapper (``_user_step`` is step)
         self.n_robots = n = check_int("n_robots", n_robots, low=1, high=MAX_ROBOTS)
         self.n_courageous = check_int("n_courageous", n_courageous, low=0, high=n)
         self.eta = check_number("eta", eta, low=0, high=1, low_inclusive=False)
@@ -462,7 +458,6 @@ class TargetTrackingModel(ScenarioModel):
         Anything else (a subclass's step or events, another collector, an event a user
         scheduled) runs step by step, as :meth:`ScenarioModel.run` does.
         """
-        self._resume_mesa()
         limit = self.default_max_steps if max_steps is None else max_steps
         if self.running and self.steps < limit and self._compiled_run_applies():
             self._run_compiled(limit)
@@ -509,114 +504,56 @@ class TargetTrackingModel(ScenarioModel):
         ``time`` and resumes it, and reads the event list's length in
         :meth:`_compiled_run_applies`; the tests step a resumed model to the end and
         compare it with one stepped throughout (mesa is pinned to 3.5.x)."""
-        self._enter_compiled()
-        self._advance_compiled(limit, 256 if self.collect_every else 1)
-        self._leave_compiled()
-
-    def _enter_compiled(self) -> None:
-        """Mesa's step generator and the launch chain stand still while the kernel runs."""
-        self._compiled_steps = self.steps
-        self._default_schedule.pause()
-        if self._launch_event is not None:
-            self._launch_event.cancel()
-            self._launch_event = None
-        if self._mission is None:  # run_mission's buffers, kept for the next call
-            self._mission = np.zeros(K.N_MISSION, dtype=np.int64)
-            self._courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
-            self._shots_buf = np.empty((self.n_robots, 3), dtype=np.int64)
-            self._times_buf = np.empty(256)
-        mission = self._mission
-        mission[K.M_RUNNING] = 1
+        sw, dc = self.swarm, self.datacollector
+        mission = np.zeros(K.N_MISSION, dtype=np.int64)
         mission[K.M_STEPS] = self.steps
         mission[K.M_LAUNCHED] = self._n_launched
         mission[K.M_HOME] = self._n_home
         mission[K.M_ACTIVE] = self._n_active
+        mission[K.M_RUNNING] = 1
         mission[K.M_NEXT_LAUNCH] = self._next_launch
         mission[K.M_N_LAUNCH] = self._n_launch_events
         mission[K.M_MAX_SECONDS] = self.max_seconds
         mission[K.M_COLLECT_EVERY] = self.collect_every
-
-    def _advance_compiled(self, limit: int, rows_ahead: int) -> None:
-        """run_mission up to ``limit`` steps (between _enter_compiled and _leave_compiled),
-        room made as it asks; the model's counters and clock follow the mission's."""
-        sw, dc, mission, times = self.swarm, self.datacollector, self._mission, self._times_buf
-        rows, blocks = dc.reserve(rows_ahead)
-        while True:
-            status, k, n_shots = K.run_mission(
-                sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
-                sw.track_len, sw.log, sw.shot_traits, sw.courage_left, self._courageous,
-                self.rng, mission, limit, self.reading.fear_bump, 2.0 * self.reading.robot_sigma,
-                rows, blocks, times, self._shots_buf,
-            )  # fmt: skip
-            if k:
-                dc.commit(times[:k])
-            if n_shots:
-                self._log_shots(self._shots_buf[:n_shots])
-            if status == K.RUN_DONE:
-                break
+        courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
+        shots = np.empty((self.n_robots, 3), dtype=np.int64)
+        steps_before = self.steps
+        # Mesa's step generator and the launch chain stand still while the kernel runs
+        self._default_schedule.pause()
+        if self._launch_event is not None:
+            self._launch_event.cancel()
+        status = K.RUN_TRACK_FULL
+        while status != K.RUN_DONE:
             if status == K.RUN_TRACK_FULL:
                 sw.reserve_track(int(sw.track_len.max()) + 1)
-            rows, blocks = dc.reserve(256)  # room for the collections of up to 256 steps
+            # room for the collections of up to 256 steps (the kernel asks for more)
+            rows, blocks = dc.reserve(256 if self.collect_every else 1)
+            times = np.empty(len(rows))
+            status, k, n_shots = K.run_mission(
+                sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
+                sw.track_len, sw.log, sw.shot_traits, sw.courage_left, courageous, self.rng,
+                mission, limit, self.reading.fear_bump, 2.0 * self.reading.robot_sigma,
+                rows, blocks, times, shots,
+            )  # fmt: skip
+            dc.commit(times[:k])
+            self._log_shots(shots[:n_shots])
         self.steps = int(mission[K.M_STEPS])
         self.time = float(self.steps)
         self._n_launched = int(mission[K.M_LAUNCHED])
         self._n_home = int(mission[K.M_HOME])
         self._n_active = int(mission[K.M_ACTIVE])
         self._next_launch = int(mission[K.M_NEXT_LAUNCH])
+        self._default_schedule._execution_count += self.steps - steps_before
+        self._default_schedule.resume()  # the next step at time + 1
+        self._launch_event = None
         if not mission[K.M_RUNNING]:
             self.running = False
             self.total_time = int(mission[K.M_TOTAL_TIME])
-
-    def _leave_compiled(self) -> None:
-        """Mesa's clock and events resume where the kernel left the mission."""
-        self._default_schedule._execution_count += self.steps - self._compiled_steps
-        self._compiled_steps = None
-        self._default_schedule.resume()  # the next step at time + 1
-        if not self.running:
             self._cap_event.cancel()
         elif self._next_launch < self._n_launch_events:
             self._launch_event = self.schedule_event(
                 self._launch_next, at=self._next_launch, priority=Priority.LOW
             )
-
-    # ---- model.step(): the step path ------------------------------------------------------
-    def _step_path(self) -> None:
-        """``model.step()`` (Mesa's: one time unit with its events), one step of the
-        compiled mission when :meth:`run` would compile it: the same run, step by step.
-
-        The first such step pauses Mesa's step generator and the launch chain (as
-        :meth:`run` does for a whole mission); the next steps advance the kernel and the
-        clock only; Mesa's events resume when the mission ends or before anything else
-        touches the schedule (``schedule_event``, ``schedule_recurring``, ``run_for``,
-        ``run_until``, :meth:`run`). Otherwise it is Mesa's own step."""
-        if self._compiled_steps is None:
-            if not (self.running and self._compiled_run_applies()):
-                self._wrapped_step()
-                return
-            self._enter_compiled()
-        self._advance_compiled(self.steps + 1, 1)
-        if not self.running:
-            self._leave_compiled()
-
-    def _resume_mesa(self) -> None:
-        if self._compiled_steps is not None:
-            self._leave_compiled()
-
-    def schedule_event(self, *args: Any, **kwargs: Any) -> Any:
-        self._resume_mesa()
-        return super().schedule_event(*args, **kwargs)
-
-    def schedule_recurring(self, *args: Any, **kwargs: Any) -> Any:
-        self._resume_mesa()
-        return super().schedule_recurring(*args, **kwargs)
-
-    def run_for(self, duration: float | int) -> None:
-        self._resume_mesa()
-        super().run_for(duration)
-
-    def run_until(self, end_time: float | int) -> None:
-        self._resume_mesa()
-        super().run_until(end_time)
 
     def _note_robots_left(self) -> None:
         if self._n_launched < self.n_robots:
