@@ -221,6 +221,11 @@ class TargetTrackingModel(ScenarioModel):
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
+        #: Steps when model.step() began stepping without Mesa's event list (None: with it).
+        self._direct_from: int | None = None
+        self._same_time: list[Any] | None = None  # this time's LOW events, in direct steps
+        self._mesa_after_step = False
+        self.step = self._step_path  # in place of Mesa's wrapper (``_user_step`` is step)
         self.n_robots = n = check_int("n_robots", n_robots, low=1, high=MAX_ROBOTS)
         self.n_courageous = check_int("n_courageous", n_courageous, low=0, high=n)
         self.eta = check_number("eta", eta, low=0, high=1, low_inclusive=False)
@@ -458,6 +463,7 @@ class TargetTrackingModel(ScenarioModel):
         Anything else (a subclass's step or events, another collector, an event a user
         scheduled) runs step by step, as :meth:`ScenarioModel.run` does.
         """
+        self._resume_mesa()
         limit = self.default_max_steps if max_steps is None else max_steps
         if self.running and self.steps < limit and self._compiled_run_applies():
             self._run_compiled(limit)
@@ -554,6 +560,88 @@ class TargetTrackingModel(ScenarioModel):
             self._launch_event = self.schedule_event(
                 self._launch_next, at=self._next_launch, priority=Priority.LOW
             )
+
+    # ---- model.step(): the step path ------------------------------------------------------
+    def _step_path(self) -> None:
+        """``model.step()``: one time unit, as Mesa's wrapper (``_advance_time``) does it, but,
+        when :meth:`run` would compile the mission (nothing but the model's own step, events
+        and collector), without Mesa's event list: the model's step, then this time's low
+        priority events in Mesa's order (the step cap and the launch scheduled before this
+        time, then those the step scheduled, first in first out), called directly.
+
+        The first such step pauses Mesa's step generator and the launch chain (as :meth:`run`
+        does); they resume when the mission ends or before anything else uses the schedule
+        (``schedule_event`` from outside a step, ``schedule_recurring``, ``run_for``,
+        ``run_until``, :meth:`run`). Tests compare it, step for step, with Mesa's loop."""
+        if self._direct_from is None:
+            if not (self.running and self._compiled_run_applies()):
+                self._wrapped_step()
+                return
+            self._direct_from = self.steps
+            self._default_schedule.pause()
+            if self._launch_event is not None:
+                self._launch_event.cancel()
+                self._launch_event = None
+        t = self.steps + 1
+        while self._next_launch < min(t, self._n_launch_events):  # launches before time t
+            self._launch_direct()
+        self.time = float(t)
+        self.steps = t
+        self._same_time = events = []
+        try:
+            self._user_step()
+            if t == self.max_seconds:  # the cap, scheduled first
+                self.end_mission()
+            if self._next_launch == t and t < self._n_launch_events:  # scheduled at t - 1
+                self._launch_direct()
+            for event in events:  # the step's events (the list grows as they run)
+                event()
+        finally:
+            self._same_time = None
+        if not self.running or self._mesa_after_step:
+            self._mesa_after_step = False
+            self._resume_mesa()
+
+    def _launch_direct(self) -> None:
+        """The launch event's work (:meth:`_launch_next`) without scheduling the next one."""
+        i = self._next_launch
+        self._next_launch = i + 1
+        self.robots[i].launch()
+
+    def _resume_mesa(self) -> None:
+        """Back to Mesa's event list after direct steps: its step generator and launches."""
+        if self._direct_from is None:
+            return
+        self._default_schedule._execution_count += self.steps - self._direct_from
+        self._direct_from = None
+        self._default_schedule.resume()  # the next step at time + 1
+        if self.running and self._next_launch < self._n_launch_events:
+            self._launch_event = self.schedule_event(
+                self._launch_next, at=self._next_launch, priority=Priority.LOW
+            )
+
+    def schedule_event(self, function: Any, *args: Any, **kwargs: Any) -> Any:
+        at, priority = kwargs.get("at"), kwargs.get("priority")
+        if self._same_time is not None and at == self.time and priority is Priority.LOW:
+            self._same_time.append(function)  # a direct step's own event at this time
+            return None
+        if self._same_time is None:
+            self._resume_mesa()
+        else:  # anything else scheduled in a direct step: Mesa's events resume after it
+            self._mesa_after_step = True
+        return super().schedule_event(function, *args, **kwargs)
+
+    def schedule_recurring(self, *args: Any, **kwargs: Any) -> Any:
+        self._resume_mesa()
+        return super().schedule_recurring(*args, **kwargs)
+
+    def run_for(self, duration: float | int) -> None:
+        self._resume_mesa()
+        super().run_for(duration)
+
+    def run_until(self, end_time: float | int) -> None:
+        self._resume_mesa()
+        super().run_until(end_time)
 
     def _note_robots_left(self) -> None:
         if self._n_launched < self.n_robots:

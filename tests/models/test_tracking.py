@@ -547,9 +547,10 @@ def test_robots_are_mesa_space_agents_rows_in_order_with_the_frameworks_law():
 
 # ---- the compiled mission loop (run()) against stepping ---------------------------------------
 def _stepped(**kw) -> TargetTrackingModel:
+    """A mission stepped through Mesa's own event loop (its step wrapper, every event)."""
     model = TargetTrackingModel(**kw)
     while model.running:
-        model.step()
+        model._wrapped_step()
     return model
 
 
@@ -592,6 +593,58 @@ def test_compiled_mission_equals_stepping_draw_for_draw(reading, shot_model, kw)
         assert model._compiled_run_applies()
         model.run()
         _assert_same_run(model, _stepped(**kw, rng=seed))
+
+
+@pytest.mark.parametrize("reading", ["calibrated", "literal"])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"shot_model": "eq47"},
+        {"shot_model": "eq46", "n_courageous": 3, "collect_every": 7},
+        {"shot_model": "eq47", "max_seconds": 40, "collect_every": 0},
+        {"shot_model": "eq47", "n_robots": 6, "max_seconds": 4},
+    ],
+)
+def test_model_step_equals_mesas_event_loop_step_for_step(reading, kw):
+    kw = {"n_robots": 12, "reading": reading, **kw}
+    for seed in range(2):
+        model, mesa_model = TargetTrackingModel(**kw, rng=seed), TargetTrackingModel(**kw, rng=seed)
+        while mesa_model.running:
+            model.step()
+            mesa_model._wrapped_step()
+            assert model._direct_from is not None or not model.running
+            assert (model.steps, model.time) == (mesa_model.steps, mesa_model.time)
+            np.testing.assert_array_equal(model.swarm.table, mesa_model.swarm.table)
+            assert len(model.datacollector.get_model_vars_dataframe()) == len(
+                mesa_model.datacollector.get_model_vars_dataframe()
+            )
+        assert not model.running and model._direct_from is None
+        _assert_same_run(model, mesa_model)
+        model.step()  # past the end: Mesa's own step, its clock resumed
+        mesa_model._wrapped_step()
+        assert (model.steps, model.time) == (mesa_model.steps, mesa_model.time)
+
+
+def test_scheduling_or_run_for_after_direct_from_resumes_mesas_events():
+    kw = {"n_robots": 8, "shot_model": "eq47", "rng": 4}
+    fired = []
+    model = TargetTrackingModel(**kw)
+    for _ in range(3):
+        model.step()
+    assert model._direct_from is not None and model._default_schedule._paused
+
+    def note() -> None:  # Mesa holds event callbacks weakly: keep it referenced
+        fired.append(model.steps)
+
+    model.schedule_event(note, at=10)  # Mesa's events back before the event is added
+    assert model._direct_from is None
+    assert model._default_schedule.next_scheduled_time == model.time + 1
+    model.run_for(4)
+    assert model.steps == 7
+    while model.running:
+        model.step()  # Mesa's step: an event of the user's is pending or ran
+    assert fired == [10]
+    _assert_same_run(model, _stepped(**kw))
 
 
 @pytest.mark.parametrize("before", [0, 1, 5, 30])
