@@ -20,11 +20,11 @@ compiled function (LLVM did not inline across them), every call bound its arrays
 names (an NRT_incref/NRT_decref pair, an atomic add each, per array), ``m[i]`` built a view
 per row, and ``p[TRAITS]`` took a tuple item per use: 10x the floor. The helpers are now
 compiled into ``play`` (``inline="always"``, the same operations in the same order, so the
-same bits) and the players' tuples unpacked once: 3.8-4.4x. What is left is the same
-reference counting at the inlined helpers' boundaries (136 incref sites in ``play``'s
-compiled body; the floor, one flat loop, has almost none): removing it means writing the
-iteration as one flat function, which the per-player arrays and the shared helpers
-(``record``, the tests' ``best_response``) would then no longer share.
+same bits), the players' tuples unpacked once, the trait step inlined once: 3.8-4.5x. What
+is left is the same reference counting at the inlined helpers' boundaries (98 incref sites
+in ``play``'s compiled body; the floor, one flat loop, has almost none): removing it means
+writing the iteration as one flat function, which the per-player arrays and the shared
+helpers (``record``, the tests' ``best_response``) would then no longer share.
 """
 
 from __future__ import annotations
