@@ -85,11 +85,7 @@ class ToyModel(ScenarioModel):
 
 def toy_metrics(seed: int) -> dict:
     """One ToyModel run's metrics (a module-level function for Report.map in a worker)."""
-    return {"seed": seed, "pid_differs": os.getpid() != PARENT_PID, **ToyModel(rng=seed).run()}
-
-
-#: The process that imported this module first (a pool's parent, in the tests).
-PARENT_PID = int(os.environ.get("TOY_PARENT_PID", os.getpid()))
+    return {"seed": seed, "pid": os.getpid(), **ToyModel(rng=seed).run()}
 
 
 def sleepy_pid(seconds: float) -> int:

@@ -14,7 +14,6 @@ from abm.sweep import reuse_pool
 
 
 def test_map_gives_the_serial_results_in_order_on_worker_processes(tmp_path, monkeypatch):
-    monkeypatch.setenv("TOY_PARENT_PID", str(os.getpid()))
     monkeypatch.setattr(report_module, "SERIAL_BELOW", 0.0)  # any batch goes to the pool
     seeds = [5, 1, 4, 2, 3, 9, 0]
     serial = Report(tmp_path / "s", progress=False).map(toy_metrics, seeds, desc="toy")
@@ -24,18 +23,20 @@ def test_map_gives_the_serial_results_in_order_on_worker_processes(tmp_path, mon
         )
     assert [r["seed"] for r in pooled] == seeds
     # the first two run here (they time the batch), the rest in workers
-    assert [r["pid_differs"] for r in pooled] == [False, False] + [True] * 5
-    assert not any(r["pid_differs"] for r in serial)
-    strip = [{k: v for k, v in r.items() if k != "pid_differs"} for r in serial]
-    assert [{k: v for k, v in r.items() if k != "pid_differs"} for r in pooled] == strip
+    # (the pid itself, not an environment variable: a forkserver started by an earlier
+    # test keeps the environment of its start)
+    here = os.getpid()
+    assert [r["pid"] != here for r in pooled] == [False, False] + [True] * 5
+    assert all(r["pid"] == here for r in serial)
+    strip = [{k: v for k, v in r.items() if k != "pid"} for r in serial]
+    assert [{k: v for k, v in r.items() if k != "pid"} for r in pooled] == strip
 
 
 def test_map_keeps_a_batch_that_costs_less_than_the_pool_in_this_process(tmp_path, monkeypatch):
-    monkeypatch.setenv("TOY_PARENT_PID", str(os.getpid()))
     report = Report(tmp_path, progress=False, engine="processes")
     results = report.map(toy_metrics, range(6), desc="toy")  # ~1 ms runs: far below 0.5 s
     assert [r["seed"] for r in results] == list(range(6))
-    assert not any(r["pid_differs"] for r in results)
+    assert all(r["pid"] == os.getpid() for r in results)
 
 
 def test_report_engine_is_validated(tmp_path):
