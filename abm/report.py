@@ -305,8 +305,8 @@ def _section_task(
 
 def subplots(*args: Any, **kwargs: Any) -> tuple[Any, Any]:
     """``matplotlib.pyplot.subplots`` on the Agg backend, matplotlib imported at the first
-    figure: the report's worker processes import the sections' modules but never plot, and
-    skip matplotlib's ~26 MB."""
+    figure: importing the framework, a scenario or a section's module does not load
+    matplotlib's ~26 MB (tests/test_import_footprint.py)."""
     import matplotlib
 
     matplotlib.use("Agg")
