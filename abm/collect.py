@@ -223,8 +223,12 @@ class ArrayCollector(mesa.DataCollector):
 
     def commit(self, times: Sequence[float]) -> None:
         """Record the first ``len(times)`` reserved rows as collections at ``times``
-        (increasing, each later than the last collection)."""
-        times = [float(t) for t in times]
+        (increasing, each later than the last collection; a float array is read in one
+        ``tolist``)."""
+        if isinstance(times, np.ndarray) and times.dtype == np.float64:
+            times = times.tolist()
+        else:
+            times = [float(t) for t in times]
         with self._lock:
             if times and self._agent_times and times[0] <= self._agent_times[-1]:
                 raise ValueError(
