@@ -476,3 +476,36 @@ def play_seconds(
         ):  # fmt: skip
             filled += 1
     return done, filled
+
+
+# ---- the metrics ---------------------------------------------------------------------------
+#: summarize_games' output: counts, the evacuated games' total times, each robot's exit times
+S_EVACUATED, S_CAPPED, S_SUM, S_MIN, S_MAX, S_BEST = 0, 1, 2, 3, 4, 5
+S_EXIT_SUM, S_EXIT_N = 6, 9  # + the robot's index
+N_SUMMARY = 12
+
+
+@njit(cache=True)
+def summarize_games(games: np.ndarray, best: float) -> np.ndarray:
+    """One pass over the finished games' rows: the number evacuated and capped, the sum,
+    minimum and maximum of the evacuated games' seconds and how many equal ``best``, and
+    per robot the sum and number of its exit times (NaN, a capped robot, skipped). The
+    values are whole seconds, so the sums are exact in any order."""
+    out = np.zeros(N_SUMMARY)
+    out[S_MIN], out[S_MAX] = np.inf, -np.inf
+    for g in range(games.shape[0]):
+        if games[g, G_OUTCOME] == EVACUATED:
+            s = games[g, G_SECONDS]
+            out[S_EVACUATED] += 1
+            out[S_SUM] += s
+            out[S_MIN] = min(out[S_MIN], s)
+            out[S_MAX] = max(out[S_MAX], s)
+            out[S_BEST] += s == best
+        elif games[g, G_OUTCOME] == CAPPED:
+            out[S_CAPPED] += 1
+        for i in range(N_ROBOTS):
+            t = games[g, G_EXIT + i]
+            if not np.isnan(t):
+                out[S_EXIT_SUM + i] += t
+                out[S_EXIT_N + i] += 1
+    return out

@@ -3,7 +3,6 @@ lets one through, learning from game to game whether to walk or to wait."""
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from collections.abc import Sequence
 from itertools import pairwise, product
@@ -290,7 +289,7 @@ class LeavingRoomModel(ScenarioModel):
                 steps = np.append(steps, first + k - 1)  # the run's last second
             if steps.size != filled:
                 raise RuntimeError(f"the kernel collected {filled} rows, not {steps.size}")
-            self.datacollector.commit((steps - first + (first_time + played)).tolist())
+            self.datacollector.commit(steps - first + (first_time + played))
             played += k
         return played
 
@@ -369,29 +368,33 @@ class LeavingRoomModel(ScenarioModel):
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary over the finished games (total time = last robot's exit)."""
-        # The games' columns as Python floats (at most a few hundred values: no numpy calls).
-        # Times are whole seconds, so their sums are exact in any order and a mean is the
-        # one division numpy and pandas make; the standard deviation is numpy's.
+        # One compiled pass over the games' rows (kernel.summarize_games). Times are whole
+        # seconds, so their sums are exact in any order and a mean is the one division numpy
+        # and pandas make; the standard deviation is numpy's, of the evacuated games' times.
         g = self._finished_games()
-        outcome = g[:, K.G_OUTCOME].tolist()
-        seconds = g[:, K.G_SECONDS].tolist()
-        times = [s for s, o in zip(seconds, outcome, strict=True) if o == K.EVACUATED]
-        n = len(times)
+        s = K.summarize_games(g, BEST_TOTAL_TIME).tolist()
+        n = int(s[K.S_EVACUATED])
+        if n > 1:
+            times = g[:, K.G_SECONDS][g[:, K.G_OUTCOME] == K.EVACUATED]
+            std = float(np.std(times, ddof=1))
+        else:
+            std = np.nan
         out: dict[str, Any] = {
-            "games_played": len(outcome),
+            "games_played": len(g),
             "n_evacuated": n,
-            "n_capped": outcome.count(K.CAPPED),
-            "mean_total_time": sum(times) / n if n else np.nan,
-            "std_total_time": float(np.std(times, ddof=1)) if n > 1 else np.nan,
-            "min_total_time": float(min(times)) if n else np.nan,
-            "max_total_time": float(max(times)) if n else np.nan,
-            "n_best_games": times.count(BEST_TOTAL_TIME),
+            "n_capped": int(s[K.S_CAPPED]),
+            "mean_total_time": s[K.S_SUM] / n if n else np.nan,
+            "std_total_time": std,
+            "min_total_time": s[K.S_MIN] if n else np.nan,
+            "max_total_time": s[K.S_MAX] if n else np.nan,
+            "n_best_games": int(s[K.S_BEST]),
         }
         for i in range(N_ROBOTS):  # skipping NaN (capped games), as pandas' Series.mean
-            exits = [t for t in g[:, K.G_EXIT + i].tolist() if not math.isnan(t)]
-            out[f"mean_exit_time_{i + 1}"] = sum(exits) / len(exits) if exits else np.nan
+            k = int(s[K.S_EXIT_N + i])
+            out[f"mean_exit_time_{i + 1}"] = s[K.S_EXIT_SUM + i] / k if k else np.nan
+        traits = self.traits.tolist()
         for i, name in product(range(N_ROBOTS), TRAIT_NAMES):
-            out[f"final_{name}_trait_{i + 1}"] = float(self.traits[i, TRAIT_NAMES.index(name)])
+            out[f"final_{name}_trait_{i + 1}"] = traits[i][TRAIT_NAMES.index(name)]
         return out
 
 
