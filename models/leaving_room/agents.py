@@ -75,7 +75,8 @@ class RoomRobot(PersonalityAgent, ContinuousSpaceAgent):
         self.number = number
         self.payoff = np.asarray(payoff, dtype=float)
         self.start = np.array(start, dtype=float)
-        self.position = self.start.copy()
+        # its position, row ``index`` of space.agent_positions, is set by the model, which
+        # places the three robots at once (the setter's bounds check is one per robot)
 
     def reset_for_game(self) -> None:
         """Back at the start position, in the room, with an empty action list."""

@@ -3,6 +3,7 @@ lets one through, learning from game to game whether to walk or to wait."""
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from collections.abc import Sequence
 from itertools import pairwise, product
@@ -137,7 +138,7 @@ class LeavingRoomModel(ScenarioModel):
         rng: Any = None,
     ) -> None:
         super().__init__(rng=rng)
-        x, y = LeavingRoomModel._set_parameters(
+        LeavingRoomModel._set_parameters(
             self, n_games, eta, payoff_x, payoff_y, initial_traits, learn, carry_traits,
             conflict, moves, max_seconds, start_positions,
         )  # fmt: skip
@@ -145,6 +146,7 @@ class LeavingRoomModel(ScenarioModel):
             "collect_every", collect_every, low=1, high=MAX_GAMES * MAX_SECONDS
         )
 
+        payoffs, normalized, dimensions = self._derived
         params = np.zeros(K.N_PARAMS)  # the kernel runs this law and eq. (32), compiled
         params[K.P_ETA], params[K.P_SCALE] = self.law.eta, CHOICE.scale
         params[K.P_LEARN], params[K.P_CARRY] = self.learn, self.carry_traits
@@ -158,21 +160,16 @@ class LeavingRoomModel(ScenarioModel):
         self.room = K.Room(
             start=self.start_positions,
             traits=self.initial_traits,
-            payoffs=np.array([payoff_matrix(xi, yi) for xi, yi in zip(x, y, strict=True)]),
+            payoffs=payoffs.copy(),
             params=params,
             capacity=capacity,
         )
 
-        # The space holds the room and every start position (the paper's robot 3 starts
-        # outside the walls, at x = 3 - 3 sqrt(2) < 0; walls play no part in Algorithm 3).
-        lo = np.minimum(ROOM[:, 0], self.start_positions.min(axis=0) - DIAMETER)
-        hi = np.maximum(ROOM[:, 1], self.start_positions.max(axis=0) + DIAMETER)
+        # The space holds the room and every start position (_check_parameters).
         self.space = ContinuousSpace(
-            np.column_stack([lo, hi]), torus=False, random=self.random, n_agents=N_ROBOTS
+            dimensions.copy(), torus=False, random=self.random, n_agents=N_ROBOTS
         )
-        # eq. (4) once more, as each normalised robot did on creation (the kernel's own
-        # arithmetic on Python floats: numpy's for a row of two, without ufunc calls)
-        self.room.traits[...] = [K._normalize.py_func(a, b) for a, b in self.room.traits.tolist()]
+        self.room.traits[...] = normalized  # eq. (4) once more (_check_parameters)
         #: The robots as an AgentSet (in the order 1, 2, 3) and as a plain list.
         self.swarm = RoomRobot.create_agents(
             self,
@@ -189,6 +186,7 @@ class LeavingRoomModel(ScenarioModel):
         for robot, row in zip(self.robots, self.traits, strict=True):
             robot.bind_traits(row)
         self.room.positions = self.space.agent_positions  # row i is robot i + 1's position
+        self.room.positions[...] = self.start_positions  # in the space's bounds, by their make
         if not all(
             np.shares_memory(r.position, self.room.positions[i]) for i, r in enumerate(self.robots)
         ):
@@ -209,25 +207,31 @@ class LeavingRoomModel(ScenarioModel):
         conflict, moves, max_seconds, start_positions,
     ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
         """Validate the parameters at the boundary and set them; return payoff_x, payoff_y
-        (also the test reference's constructor, tests/models/leaving_room_reference.py)."""
-        self.n_games = check_int("n_games", n_games, low=1, high=MAX_GAMES)
-        self.eta = check_number("eta", eta, low=0, high=1, high_inclusive=False)
-        x = check_vector("payoff_x", payoff_x, length=N_ROBOTS, max_abs=MAX_PAYOFF)
-        y = check_vector("payoff_y", payoff_y, length=N_ROBOTS, max_abs=MAX_PAYOFF)
-        if np.any(x <= 0):  # eq. (29)
-            raise ValueError(f"payoff_x must be > 0 for every robot (eq. 29); got {x.tolist()}")
-        if np.any(y >= 0):  # eq. (29)
-            raise ValueError(f"payoff_y must be < 0 for every robot (eq. 29); got {y.tolist()}")
-        self.learn = check_bool("learn", learn)
-        self.carry_traits = check_bool("carry_traits", carry_traits)
-        self.conflict = check_choice("conflict", conflict, CONFLICT_RULES)
-        self.moves = check_choice("moves", moves, MOVE_RULES)
-        self.max_seconds = check_int("max_seconds", max_seconds, low=1, high=MAX_SECONDS)
-        self.initial_traits = _check_traits(initial_traits)
-        self.start_positions = _check_start(start_positions)
+        (also the test reference's constructor, tests/models/leaving_room_reference.py).
+
+        A parameter set given as plain Python values (None, bool, int, float, str and
+        tuples or lists of them) is validated once: its checked values are kept under a key
+        of the values with their types (``True`` is not ``1``, ``-0.0`` not ``0.0``), and a
+        later model with the same set gets copies of them (sweeps and the report build
+        thousands of models from a few sets). Arrays and numpy scalars are checked each time.
+        """
+        args = (n_games, eta, payoff_x, payoff_y, initial_traits, learn, carry_traits,
+                conflict, moves, max_seconds, start_positions)  # fmt: skip
+        key = _frozen(args)
+        checked = _CHECKED.get(key) if key is not None else None
+        if checked is None:
+            checked = _check_parameters(*args)
+            if key is not None:
+                if len(_CHECKED) >= _CHECKED_MAX:
+                    del _CHECKED[next(iter(_CHECKED))]  # the oldest set
+                _CHECKED[key] = checked
+        scalars, arrays, law, self._derived = checked
+        (self.n_games, self.eta, self.learn, self.carry_traits, self.conflict, self.moves,
+         self.max_seconds) = scalars  # fmt: skip
+        x, y, self.initial_traits, self.start_positions = (a.copy() for a in arrays)
         self.default_max_steps = self.n_games * self.max_seconds
         #: Lines 13-15: gamma_l += eta M(A_l, A_j), clipped and renormalised.  # eq. (5), (4)
-        self.law = DriftLaw(eta=self.eta, drift="reward", normalize=True)
+        self.law = copy.copy(law)
         return x, y
 
     # --- Algorithm 3 --------------------------------------------------------------
@@ -495,6 +499,65 @@ def _game_columns() -> list[str]:
     for field in ("exit_time", "actions", "walk_trait", "wait_trait"):
         cols += [f"{field}_{i + 1}" for i in range(N_ROBOTS)]
     return cols
+
+
+def _check_parameters(
+    n_games, eta, payoff_x, payoff_y, initial_traits, learn, carry_traits,
+    conflict, moves, max_seconds, start_positions,
+) -> tuple[tuple, tuple[np.ndarray, ...], DriftLaw, tuple[np.ndarray, ...]]:  # fmt: skip
+    """The checked parameters: (n_games, eta, learn, carry_traits, conflict, moves,
+    max_seconds), the arrays (payoff_x, payoff_y, initial_traits, start_positions), the
+    learning law and the arrays the model derives from them (payoff matrices, normalised
+    traits, space dimensions); a bad value raises ValueError naming it and its range."""
+    n_games = check_int("n_games", n_games, low=1, high=MAX_GAMES)
+    eta = check_number("eta", eta, low=0, high=1, high_inclusive=False)
+    x = check_vector("payoff_x", payoff_x, length=N_ROBOTS, max_abs=MAX_PAYOFF)
+    y = check_vector("payoff_y", payoff_y, length=N_ROBOTS, max_abs=MAX_PAYOFF)
+    if np.any(x <= 0):  # eq. (29)
+        raise ValueError(f"payoff_x must be > 0 for every robot (eq. 29); got {x.tolist()}")
+    if np.any(y >= 0):  # eq. (29)
+        raise ValueError(f"payoff_y must be < 0 for every robot (eq. 29); got {y.tolist()}")
+    learn = check_bool("learn", learn)
+    carry_traits = check_bool("carry_traits", carry_traits)
+    conflict = check_choice("conflict", conflict, CONFLICT_RULES)
+    moves = check_choice("moves", moves, MOVE_RULES)
+    max_seconds = check_int("max_seconds", max_seconds, low=1, high=MAX_SECONDS)
+    arrays = (x, y, _check_traits(initial_traits), _check_start(start_positions))
+    law = DriftLaw(eta=eta, drift="reward", normalize=True)
+    x, y, traits, start = arrays
+    # what the model builds from them: the payoff matrices (Table 4), the traits after
+    # eq. (4) once more (as each normalised robot does on creation: the kernel's own
+    # arithmetic on Python floats, numpy's for a row of two, without ufunc calls), and the
+    # space's dimensions, which hold the room and every start position (the paper's robot 3
+    # starts outside the walls, at x = 3 - 3 sqrt(2) < 0; walls play no part in Algorithm 3)
+    payoffs = np.array([payoff_matrix(xi, yi) for xi, yi in zip(x, y, strict=True)])
+    normalized = np.array([K._normalize.py_func(a, b) for a, b in traits.tolist()])
+    lo = np.minimum(ROOM[:, 0], start.min(axis=0) - DIAMETER)
+    hi = np.maximum(ROOM[:, 1], start.max(axis=0) + DIAMETER)
+    derived = (payoffs, normalized, np.column_stack([lo, hi]))
+    for a in (*arrays, *derived):
+        a.flags.writeable = False  # kept for later models: each gets copies
+    scalars = (n_games, eta, learn, carry_traits, conflict, moves, max_seconds)
+    return scalars, arrays, law, derived
+
+
+#: Checked parameter sets, by :func:`_frozen` key (LeavingRoomModel._set_parameters).
+_CHECKED: dict[tuple, tuple] = {}
+_CHECKED_MAX = 256
+
+
+def _frozen(value: Any) -> tuple | None:
+    """A hashable key of ``value`` and its types, for None, bool, int, float (by its bits:
+    -0.0 is not 0.0), str and tuples or lists of them; None for anything else."""
+    kind = type(value)
+    if kind is float:
+        return (kind, value.hex())
+    if value is None or kind is bool or kind is int or kind is str:
+        return (kind, value)
+    if kind is tuple or kind is list:
+        parts = tuple(_frozen(v) for v in value)
+        return None if any(p is None for p in parts) else (kind, parts)
+    return None
 
 
 def _check_traits(value: Any) -> np.ndarray:
