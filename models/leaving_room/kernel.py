@@ -486,16 +486,19 @@ N_SUMMARY = 12
 
 
 @njit(cache=True)
-def summarize_games(games: np.ndarray, best: float) -> np.ndarray:
+def summarize_games(games: np.ndarray, best: float) -> tuple[np.ndarray, np.ndarray]:
     """One pass over the finished games' rows: the number evacuated and capped, the sum,
     minimum and maximum of the evacuated games' seconds and how many equal ``best``, and
-    per robot the sum and number of its exit times (NaN, a capped robot, skipped). The
-    values are whole seconds, so the sums are exact in any order."""
+    per robot the sum and number of its exit times (NaN, a capped robot, skipped); and the
+    evacuated games' seconds, in order. The values are whole seconds, so the sums are exact
+    in any order."""
     out = np.zeros(N_SUMMARY)
+    times = np.empty(games.shape[0])
     out[S_MIN], out[S_MAX] = np.inf, -np.inf
     for g in range(games.shape[0]):
         if games[g, G_OUTCOME] == EVACUATED:
             s = games[g, G_SECONDS]
+            times[int(out[S_EVACUATED])] = s
             out[S_EVACUATED] += 1
             out[S_SUM] += s
             out[S_MIN] = min(out[S_MIN], s)
@@ -508,4 +511,4 @@ def summarize_games(games: np.ndarray, best: float) -> np.ndarray:
             if not np.isnan(t):
                 out[S_EXIT_SUM + i] += t
                 out[S_EXIT_N + i] += 1
-    return out
+    return out, times[: int(out[S_EVACUATED])]

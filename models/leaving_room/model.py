@@ -4,6 +4,7 @@ lets one through, learning from game to game whether to walk or to wait."""
 from __future__ import annotations
 
 import copy
+import math
 from collections import deque
 from collections.abc import Sequence
 from itertools import pairwise, product
@@ -374,15 +375,17 @@ class LeavingRoomModel(ScenarioModel):
         """End-of-run summary over the finished games (total time = last robot's exit)."""
         # One compiled pass over the games' rows (kernel.summarize_games). Times are whole
         # seconds, so their sums are exact in any order and a mean is the one division numpy
-        # and pandas make; the standard deviation is numpy's, of the evacuated games' times.
+        # and pandas make. The standard deviation is np.std(times, ddof=1)'s arithmetic
+        # (numpy's _var: the deviations from the mean squared, numpy's pairwise sum, divided
+        # by n - 1, the square root) without its Python wrapper, a third of the metrics' time.
         g = self._finished_games()
-        s = K.summarize_games(g, BEST_TOTAL_TIME).tolist()
+        summary, times = K.summarize_games(g, BEST_TOTAL_TIME)
+        s = summary.tolist()
         n = int(s[K.S_EVACUATED])
+        std = np.nan
         if n > 1:
-            times = g[:, K.G_SECONDS][g[:, K.G_OUTCOME] == K.EVACUATED]
-            std = float(np.std(times, ddof=1))
-        else:
-            std = np.nan
+            deviations = np.subtract(times, s[K.S_SUM] / n)
+            std = math.sqrt(float(np.add.reduce(np.square(deviations, out=deviations))) / (n - 1))
         out: dict[str, Any] = {
             "games_played": len(g),
             "n_evacuated": n,

@@ -53,3 +53,26 @@ def test_the_kept_sets_are_bounded():
     for k in range(M._CHECKED_MAX + 10):
         LeavingRoomModel(n_games=1, eta=k * 1e-6, rng=0)
     assert len(M._CHECKED) <= M._CHECKED_MAX
+
+
+@pytest.mark.parametrize("n_games", [2, 7, 100, 300, 1000])  # numpy sums 8 at a time, 128 a block
+def test_the_metrics_are_numpys_and_pythons_numbers_of_the_games_to_the_bit(n_games):
+    for seed, params in enumerate(({}, {"carry_traits": False}, {"max_seconds": 9})):
+        model = LeavingRoomModel(n_games=n_games, rng=seed, **params)
+        out = model.run()
+        games = model.games
+        times = games.loc[games.outcome == "evacuated", "seconds"].to_numpy(dtype=float)
+        assert out["n_evacuated"] == len(times)
+        assert out["n_capped"] == (games.outcome == "capped").sum()
+        if len(times) > 1:
+            assert out["std_total_time"] == float(np.std(times, ddof=1))
+        if len(times):
+            assert out["mean_total_time"] == sum(times.tolist()) / len(times)
+            assert out["min_total_time"] == times.min() and out["max_total_time"] == times.max()
+        assert out["n_best_games"] == (times == M.BEST_TOTAL_TIME).sum()
+        for i in (1, 2, 3):
+            exits = games[f"exit_time_{i}"].dropna().tolist()
+            expected = sum(exits) / len(exits) if exits else None
+            assert out[f"mean_exit_time_{i}"] == expected or (
+                expected is None and math.isnan(out[f"mean_exit_time_{i}"])
+            )
