@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import math
+import threading
 from collections import deque
 from collections.abc import Sequence
 from itertools import pairwise, product
@@ -223,9 +224,10 @@ class LeavingRoomModel(ScenarioModel):
         if checked is None:
             checked = _check_parameters(*args)
             if key is not None:
-                if len(_CHECKED) >= _CHECKED_MAX:
-                    del _CHECKED[next(iter(_CHECKED))]  # the oldest set
-                _CHECKED[key] = checked
+                with _CHECKED_LOCK:  # models built in several threads (a page's, a pool's)
+                    if len(_CHECKED) >= _CHECKED_MAX:
+                        del _CHECKED[next(iter(_CHECKED))]  # the oldest set
+                    _CHECKED[key] = checked
         scalars, arrays, law, self._derived = checked
         (self.n_games, self.eta, self.learn, self.carry_traits, self.conflict, self.moves,
          self.max_seconds) = scalars  # fmt: skip
@@ -547,6 +549,7 @@ def _check_parameters(
 #: Checked parameter sets, by :func:`_frozen` key (LeavingRoomModel._set_parameters).
 _CHECKED: dict[tuple, tuple] = {}
 _CHECKED_MAX = 256
+_CHECKED_LOCK = threading.Lock()
 
 
 def _frozen(value: Any) -> tuple | None:

@@ -76,3 +76,15 @@ def test_the_metrics_are_numpys_and_pythons_numbers_of_the_games_to_the_bit(n_ga
             assert out[f"mean_exit_time_{i}"] == expected or (
                 expected is None and math.isnan(out[f"mean_exit_time_{i}"])
             )
+
+
+def test_models_built_in_threads_keep_the_bound_and_their_own_sets():
+    from concurrent.futures import ThreadPoolExecutor
+
+    def build(k):
+        return LeavingRoomModel(n_games=1, eta=(k % 300) * 1e-5, rng=0).eta
+
+    with ThreadPoolExecutor(4) as pool:
+        etas = list(pool.map(build, range(1200)))
+    assert etas == [(k % 300) * 1e-5 for k in range(1200)]
+    assert len(M._CHECKED) <= M._CHECKED_MAX
