@@ -38,6 +38,11 @@ def _index_of_names(names: tuple[str, ...]) -> Mapping[str, int]:
     return MappingProxyType({name: i for i, name in enumerate(names)})
 
 
+class _CheckedRows(np.ndarray):
+    """Rows of a trait matrix that :meth:`PersonalityAgent.trait_matrix` checked (what
+    ``create_agents`` hands each agent as its ``traits``)."""
+
+
 class PersonalityAgent(mesa.Agent):
     """A Mesa Agent whose behaviour is weighed by named personality traits (eq. 1).
 
@@ -64,11 +69,23 @@ class PersonalityAgent(mesa.Agent):
     a row of it with :meth:`bind_traits`; the model then owns that array and updates it
     with a law's vectorised :meth:`~abm.laws.AdaptationLaw.update`.
 
+    Many agents at once: :meth:`create_agents` (Mesa's, with ``traits`` one ``(n, k)``
+    matrix checked once for all rows), or :meth:`trait_matrix` to check a swarm's array
+    once and ``trait_row=`` to hand each agent its row (a view, neither copied nor checked
+    again).
+
     The last action, reward and utility are plain attributes (``last_action``,
     ``last_reward``, ``last_utility``) for a DataCollector's agent reporters.
     """
 
     trait_names: tuple[str, ...] = ()
+    #: Class defaults, so that an agent sets only what differs (a bulk-made swarm of
+    #: agents pays no per-agent attribute for them).
+    normalized: bool = False
+    last_action: int | None = None
+    last_reward: float | None = None
+    last_utility: float | None = None
+    _trait_index: Mapping[str, int] = MappingProxyType({})
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -76,6 +93,7 @@ class PersonalityAgent(mesa.Agent):
         if names is None:
             return
         cls.trait_names = tuple(names)
+        cls._trait_index = _index_of_names(cls.trait_names)
         for i, name in enumerate(cls.trait_names):
             if not name.isidentifier():
                 continue
@@ -96,8 +114,17 @@ class PersonalityAgent(mesa.Agent):
         traits: Sequence[float] | np.ndarray | None = None,
         trait_names: Sequence[str] | None = None,
         normalized: bool = False,
+        trait_row: np.ndarray | None = None,
         **kwargs: Any,
     ) -> None:
+        if type(traits) is _CheckedRows:  # a row of the matrix create_agents checked
+            trait_row, traits = traits.view(np.ndarray), None
+            if normalized:  # (asked for by the class itself: a row at a time, eq. 4)
+                trait_row[...] = normalize_traits(trait_row)
+        if trait_row is not None:  # a row of a matrix checked once
+            super().__init__(*args, **kwargs)
+            self._bind_checked_row(trait_row, traits, trait_names, normalized)
+            return
         if traits is None and len(args) == 2 and isinstance(args[0], mesa.Model):
             mro = type(self).__mro__
             if mro[mro.index(PersonalityAgent) + 1] is mesa.Agent:
@@ -122,12 +149,84 @@ class PersonalityAgent(mesa.Agent):
         if not self.trait_names:
             self.trait_names = tuple(f"trait_{i + 1}" for i in range(arr.shape[0]))
         check_finite(arr, self._whose_traits(), self.trait_names)
-        self._trait_index = _index_of_names(self.trait_names)
-        self.normalized = normalized
+        if trait_names is not None or "trait_names" in self.__dict__:
+            self._trait_index = _index_of_names(self.trait_names)
+        if normalized:
+            self.normalized = True
         self._traits = normalize_traits(arr) if normalized else arr.copy()
-        self.last_action: int | None = None
-        self.last_reward: float | None = None
-        self.last_utility: float | None = None
+
+    def _bind_checked_row(
+        self,
+        row: np.ndarray,
+        traits: Any,
+        trait_names: Sequence[str] | None,
+        normalized: bool,
+    ) -> None:
+        """The ``trait_row=`` form of ``__init__``: the traits are ``row`` itself."""
+        if traits is not None:
+            raise ValueError("give traits or trait_row, not both")
+        if trait_names is not None:
+            self.trait_names = tuple(trait_names)
+            self._trait_index = _index_of_names(self.trait_names)
+        if row.shape != (len(self.trait_names),):
+            raise ValueError(
+                f"trait_row must have one value per trait name {self.trait_names}; "
+                f"got shape {row.shape}"
+            )
+        if normalized:
+            self.normalized = True
+        self._traits = row
+
+    @classmethod
+    def trait_matrix(
+        cls,
+        traits: Sequence[Sequence[float]] | np.ndarray,
+        n: int,
+        *,
+        trait_names: Sequence[str] | None = None,
+        normalized: bool = False,
+    ) -> np.ndarray:
+        """The traits of ``n`` agents of this class as one new checked ``(n, k)`` array.
+
+        ``traits`` is one row per agent, or one vector that every agent starts from. The
+        checks are those of the constructor, made once for all rows (one numpy pass):
+        one value per trait name, finite (the message names the row and the trait), and
+        each row normalised (eq. 4) when ``normalized``. Hand row ``i`` to agent ``i``
+        with ``trait_row=``, as :meth:`create_agents` does.
+        """
+        names = tuple(trait_names) if trait_names is not None else cls.trait_names
+        arr = np.asarray(traits, dtype=float)
+        if arr.ndim == 1:
+            arr = np.broadcast_to(arr, (n, arr.shape[0]))
+        if arr.ndim != 2 or arr.shape[0] != n:
+            raise ValueError(
+                f"traits must be one vector or one row per agent ({n} rows); got shape {arr.shape}"
+            )
+        if names and len(names) != arr.shape[1]:
+            raise ValueError(
+                f"traits must have one value per trait name {names}; got {arr.shape[1]} values"
+            )
+        if not names:
+            raise ValueError("trait_names must be given when the class declares none")
+        check_finite(arr, f"the traits of {cls.__name__} agents", names)
+        return normalize_traits(arr) if normalized else arr.copy()
+
+    @classmethod
+    def create_agents(cls, model: mesa.Model, n: int, *args: Any, **kwargs: Any) -> Any:
+        """Mesa's ``Agent.create_agents``, with ``traits`` one matrix checked once.
+
+        ``traits`` (one row per agent, or one vector for all) goes through
+        :meth:`trait_matrix` once; each agent's ``traits`` is then its row of that new
+        matrix, which the constructor keeps (a view: no second check, no copy; normalised
+        in place if the agent is ``normalized``), also through a subclass's own
+        ``__init__`` that passes ``traits`` on. The other
+        arguments are Mesa's (a sequence of length ``n`` gives one item per agent).
+        """
+        traits = kwargs.get("traits")
+        if traits is not None:
+            matrix = cls.trait_matrix(traits, n, trait_names=kwargs.get("trait_names"))
+            kwargs["traits"] = matrix.view(_CheckedRows)
+        return super().create_agents(model, n, *args, **kwargs)
 
     def __getattr__(self, name: str) -> Any:
         # Only reached when normal lookup fails: traits named in the constructor.

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Iterable
+import threading
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -195,3 +196,54 @@ def _interval(low, high, low_inclusive, high_inclusive, integer=False) -> str:
     lo = "-inf" if low is None else f"{low:g}"
     hi = "inf" if high is None else f"{high:g}"
     return f"{left}{lo}, {hi}{right}"
+
+
+def frozen_key(value: Any) -> tuple | None:
+    """A hashable key of ``value`` and its types, for None, bool, int, float (by its bits:
+    -0.0 is not 0.0), str and tuples or lists of them; None for anything else."""
+    kind = type(value)
+    if kind is float:
+        return (kind, value.hex())
+    if value is None or kind is bool or kind is int or kind is str:
+        return (kind, value)
+    if kind is tuple or kind is list:
+        parts = []
+        for item in value:
+            part = frozen_key(item)
+            if part is None:
+                return None
+            parts.append(part)
+        return (kind, tuple(parts))
+    return None
+
+
+class CheckedSets:
+    """The checked form of a model's parameter sets, by a :func:`frozen_key` of them.
+
+    Sweeps and the report build thousands of models from a few parameter sets; a model
+    checks a set once and later models with the same plain values (and types: ``True``
+    is not ``1``) take the kept result, which they must copy where they change it. At most
+    ``maxsize`` sets are kept (the oldest goes first); the writes hold a lock, so models
+    built in several threads (a page's, a pool's) share one cache safely.
+    """
+
+    def __init__(self, maxsize: int = 256) -> None:
+        self.maxsize = maxsize
+        self._sets: dict[tuple, Any] = {}
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return len(self._sets)
+
+    def get(self, key: tuple | None, check: Callable[[], Any]) -> Any:
+        """The kept result for ``key``, else ``check()`` (kept unless ``key`` is None)."""
+        if key is None:
+            return check()
+        checked = self._sets.get(key)
+        if checked is None:
+            checked = check()
+            with self._lock:
+                if len(self._sets) >= self.maxsize:
+                    del self._sets[next(iter(self._sets))]  # the oldest set
+                self._sets[key] = checked
+        return checked

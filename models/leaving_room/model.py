@@ -26,6 +26,7 @@ from abm.validation import (
     check_matrix,
     check_number,
     check_vector,
+    frozen_key,
 )
 from models.leaving_room import kernel as K
 from models.leaving_room.agents import (
@@ -552,18 +553,8 @@ _CHECKED_MAX = 256
 _CHECKED_LOCK = threading.Lock()
 
 
-def _frozen(value: Any) -> tuple | None:
-    """A hashable key of ``value`` and its types, for None, bool, int, float (by its bits:
-    -0.0 is not 0.0), str and tuples or lists of them; None for anything else."""
-    kind = type(value)
-    if kind is float:
-        return (kind, value.hex())
-    if value is None or kind is bool or kind is int or kind is str:
-        return (kind, value)
-    if kind is tuple or kind is list:
-        parts = tuple(_frozen(v) for v in value)
-        return None if any(p is None for p in parts) else (kind, parts)
-    return None
+#: The key of a parameter set (now the framework's, shared with tracking's kept sets).
+_frozen = frozen_key
 
 
 def _check_traits(value: Any) -> np.ndarray:

@@ -52,21 +52,29 @@ class Robot(PersonalityAgent, ContinuousSpaceAgent):
 
     trait_names = TRAIT_NAMES  # robot.courage, robot.fear, robot.cooperation
 
+    #: Fixed at [1, 0, 0] and never adapting (the "courageous" robots of Figures 6-8).
+    courageous: bool = False
+
     def __init__(
         self,
         space: ContinuousSpace,
         model: TargetTrackingModel,
-        traits: np.ndarray,
+        traits: np.ndarray | None = None,
         *,
         index: int,
         courageous: bool = False,
+        swarm: Swarm | None = None,
     ) -> None:
-        super().__init__(space, model, traits=traits)
+        if swarm is None:  # traits checked and copied; bind_swarm later
+            super().__init__(space, model, traits=traits)
+        else:  # made in bulk: the row of swarm.traits the model checked once, as it is
+            super().__init__(space, model, traits=traits, trait_row=swarm.traits[index])
+            self.swarm = swarm
         #: This robot's row of the space's agent_positions and of model.swarm (robots are
         #: made in this order and never removed).
         self.index = index
-        #: Fixed at [1, 0, 0] and never adapting (the "courageous" robots of Figures 6-8).
-        self.courageous = courageous
+        if courageous:
+            self.courageous = True
 
     def bind_swarm(self, swarm: Swarm) -> None:
         """Make this robot's traits and results rows of the swarm's arrays."""

@@ -9,6 +9,7 @@ Reading.robot_updates "synchronous", all on the positions of the step's start).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -67,6 +68,15 @@ N_MISSION = 10
 RUN_DONE, RUN_TRACK_FULL, RUN_COLLECTOR_FULL = 0, 1, 2
 
 
+def _view(array: str, columns: int | slice) -> functools.cached_property:
+    """A named view of some columns of a Swarm's array, made when first read."""
+
+    def view(self: Swarm) -> np.ndarray:
+        return getattr(self, array)[:, columns]
+
+    return functools.cached_property(view)
+
+
 class Swarm:
     """The arrays of one swarm, shared by the model, its robots and the kernels.
 
@@ -76,15 +86,19 @@ class Swarm:
     exposed through the named views below.
     """
 
-    def __init__(self, positions: np.ndarray, neighbours_waiting: bool) -> None:
-        n = len(positions)
+    def __init__(self, positions: np.ndarray | int, neighbours_waiting: bool) -> None:
+        # positions: the space's agent_positions, or the number of robots n when the
+        # robots are made after the swarm (then :meth:`bind_positions` once they are in)
+        n = positions if isinstance(positions, int) else len(positions)
         self.n = n
-        self.positions = positions
+        self.positions = np.zeros((n, 2)) if isinstance(positions, int) else positions
         #: rows: x, y, neighbour weight (1 for robots whose field the others sense).
         self.near = np.zeros((3, n))
-        self.near[2] = 1.0 if neighbours_waiting else 0.0
+        if neighbours_waiting:
+            self.near[2] = 1.0
         self.table = np.zeros((n, N_COLUMNS))
-        self.table[:, [C_PUP, C_PHIGH, C_UTILITY]] = math.nan
+        for column in (C_PUP, C_PHIGH, C_UTILITY):  # (one column at a time: cheaper)
+            self.table[:, column] = math.nan
         self.flags = np.zeros((n, N_FLAGS), dtype=np.int64)
         self.params = np.zeros(N_PARAMS)
         self.draws = np.zeros((n, 2))
@@ -93,24 +107,35 @@ class Swarm:
         self.track = np.zeros((n, 1, 2))
         self.track_len = np.zeros(n, dtype=np.int64)
         #: Per-robot steps of launch, homecoming and shot (-1: not yet) and the cap flag.
-        self.log = np.full((n, N_LOG), -1, dtype=np.int64)
+        self.log = np.empty((n, N_LOG), dtype=np.int64)
+        self.log.fill(-1)  # (np.full costs several times more on small arrays)
         self.log[:, L_CAPPED] = 0
         #: Traits logged with each shot, before the fear bump (NaN rows: not shot).
-        self.shot_traits = np.full((n, 3), math.nan)
+        self.shot_traits = np.empty((n, 3))
+        self.shot_traits.fill(math.nan)
         #: Mean courage of the active robots when k were left (index k; NaN: not seen).
-        self.courage_left = np.full(n + 1, math.nan)
+        self.courage_left = np.empty(n + 1)
+        self.courage_left.fill(math.nan)
         self.traits = self.table[:, C_TRAITS : C_TRAITS + 3]
-        self.rewards = self.table[:, C_REWARD : C_REWARD + 3]
-        self.prev_rewards = self.table[:, C_PREV : C_PREV + 3]
-        self.f_max = self.table[:, C_FMAX]
-        self.p_uphill = self.table[:, C_PUP]
-        self.p_high_risk = self.table[:, C_PHIGH]
-        self.utility = self.table[:, C_UTILITY]
-        self.estimate = self.table[:, C_EST_X : C_EST_Y + 1]
         self.mask = self.near[2]
         self.state = self.flags[:, F_STATE]
         self.adaptive = self.flags[:, F_ADAPTIVE]
         self.action = self.flags[:, F_ACTION]
+
+    # The other named views of the table, made when first read (the kernels read the table).
+    rewards = _view("table", slice(C_REWARD, C_REWARD + 3))
+    prev_rewards = _view("table", slice(C_PREV, C_PREV + 3))
+    f_max = _view("table", C_FMAX)
+    p_uphill = _view("table", C_PUP)
+    p_high_risk = _view("table", C_PHIGH)
+    utility = _view("table", C_UTILITY)
+    estimate = _view("table", slice(C_EST_X, C_EST_Y + 1))
+
+    def bind_positions(self, positions: np.ndarray) -> None:
+        """Make ``positions`` (the space's ``(n, 2)`` agent_positions) the swarm's."""
+        if positions.shape != (self.n, 2):
+            raise ValueError(f"positions must have shape ({self.n}, 2); got {positions.shape}")
+        self.positions = positions
 
     @property
     def active(self) -> np.ndarray:

@@ -6,6 +6,7 @@ per step, move one unit up or down the combined gradient, and go home when shot.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
@@ -23,7 +24,14 @@ from abm.model import ScenarioModel
 from abm.scenarios import register_dataclass
 from abm.swarm import COHESION_MEASURES
 from abm.traits import DENOMINATOR_TOL
-from abm.validation import check_bool, check_choice, check_int, check_number
+from abm.validation import (
+    CheckedSets,
+    check_bool,
+    check_choice,
+    check_int,
+    check_number,
+    frozen_key,
+)
 from models.tracking import kernel as K
 from models.tracking.agents import TRAIT_NAMES, Robot, RobotState
 from models.tracking.kernel import Swarm
@@ -189,6 +197,99 @@ def trait_law(reading: Reading, eta: float) -> RelativeRewardLaw | RewardNormali
     )
 
 
+def _reading_params(
+    rd: Reading, law: RelativeRewardLaw | RewardNormalisedLaw, f: float, c: float
+) -> np.ndarray:
+    """The kernel's parameter vector but the target's entries (TargetTrackingModel.
+    _set_kernel_params): robot fields (eq. 37-38), shot model f, c and the trait law."""
+    p = np.zeros(K.N_PARAMS)
+    s_r = rd.robot_sigma
+    amp = robot_amplitude(s_r)
+    g_peak = max_gradient_norm(amp, s_r)
+    p[K.P_KR] = 1.0 / (2.0 * s_r**2)
+    p[K.P_CGRAD] = amp / s_r**2
+    p[K.P_E3SCALE] = 1.0 / g_peak if rd.reward_scale != "raw" else 1.0
+    p[K.P_FLOOR_R] = rd.gradient_floor * g_peak
+    p[K.P_RAW] = rd.reward_scale == "raw"
+    p[K.P_SHOT_GRADIENT] = rd.shot_form == "gradient"
+    p[K.P_AFTER_MOVE] = rd.shot_after_move
+    p[K.P_STRAIGHT] = rd.return_path == "straight"
+    p[K.P_SPEED] = rd.speed
+    p[K.P_SHOT_F], p[K.P_SHOT_C] = f, c
+    p[K.P_SHIELD] = rd.shielding
+    p[K.P_NEAR2] = (rd.shield_radius * s_r) ** 2
+    p[K.P_PHIGH_FIELD] = rd.p_high_form == "field"
+    p[K.P_DIR_SIGN], p[K.P_RATIO_SIGN] = ROBOT_SIGNS[rd.robot_sign]
+    p[K.P_FMAX_TOTAL], p[K.P_AR] = rd.f_max_field == "total", amp
+    p[K.P_SYNC] = rd.robot_updates == "synchronous"
+    p[K.P_E3FORM] = E3_FORMS[rd.e3_form]
+    scaled = rd.reward_scale != "raw"  # E3 over one robot's peak gradient, or field A_R
+    if rd.e3_form == "norm":
+        p[K.P_E3C] = amp / s_r**2 / g_peak if scaled else amp / s_r**2
+    else:
+        p[K.P_E3C] = 1.0 if scaled else amp
+    p[K.P_ADDITIVE] = rd.utility_form == "additive"
+    p[K.P_RENORM] = rd.renormalise
+    p[K.P_ETA] = law.eta  # the kernel runs this law (steps 12-13), compiled
+    p[K.P_TOL] = law.tol
+    p[K.P_CLIP] = math.inf if law.clip is None else law.clip
+    p[K.P_SKIP_FIRST] = law.skip_first
+    p[K.P_DELTA_DEN] = isinstance(law, RelativeRewardLaw)
+    p[K.P_PAYOFF : K.P_PAYOFF + 4] = np.ravel(TABLE5)
+    return p
+
+
+def _check(
+    n_robots: Any, n_courageous: Any, eta: Any, shot_model: Any, shot_factor: Any,
+    target_distance: Any, target_sigma: Any, max_seconds: Any, collect_every: Any,
+    reading: Any,
+) -> tuple:  # fmt: skip
+    """TargetTrackingModel's parameters checked at the boundary, in its order, with the
+    kernel's parameter vector but the target's entries (kept in _CHECKED)."""
+    n = check_int("n_robots", n_robots, low=1, high=MAX_ROBOTS)
+    n_brave = check_int("n_courageous", n_courageous, low=0, high=n)
+    eta = check_number("eta", eta, low=0, high=1, low_inclusive=False)
+    shot_model = check_choice("shot_model", shot_model, SHOT_MODELS)
+    f, c = SHOT_MODELS[shot_model]
+    if shot_factor is not None:  # the f of eq. (46)-(47), in place of the shot model's
+        f = check_number("shot_factor", shot_factor, low=0, high=1)
+    distance = _check_range("target_distance", target_distance, positive=False)
+    sigma = _check_range("target_sigma", target_sigma, positive=True)
+    max_seconds = check_int("max_seconds", max_seconds, low=1, high=MAX_SECONDS)
+    if isinstance(reading, str):
+        reading = READINGS[check_choice("reading", reading, READINGS)]
+    elif isinstance(reading, Mapping):
+        reading = reading_from(reading)
+    elif not isinstance(reading, Reading):
+        raise ValueError(f"reading must be one of {sorted(READINGS)} or a Reading; got {reading!r}")
+    collect_every = check_int("collect_every", collect_every, low=0, high=MAX_SECONDS)
+    params = _reading_params(reading, trait_law(reading, eta), f, c)
+    params.flags.writeable = False  # shared by the models of this set: they copy it
+    return (n, n_brave, eta, shot_model, f, c, distance, sigma, max_seconds, collect_every,
+            reading, params)  # fmt: skip
+
+
+def _parameters_key(args: tuple, reading: Any) -> tuple | None:
+    """The _CHECKED key of a parameter set: its plain values (frozen_key), the reading by
+    preset name, by its items (a dict of plain values) or by the Reading object itself
+    (kept alive by the cache, so its id stays its own); None: check it every time."""
+    if isinstance(reading, str):
+        reading_key: tuple | None = ("preset", reading)
+    elif type(reading) is Reading:
+        reading_key = ("object", id(reading))
+    elif type(reading) is dict and all(type(name) is str for name in reading):
+        reading_key = frozen_key(tuple(sorted(reading.items())))
+    else:
+        return None
+    key = frozen_key(args)
+    return None if key is None or reading_key is None else (key, reading_key)
+
+
+#: Checked parameter sets (TargetTrackingModel.__init__): sweeps and the report build
+#: thousands of missions from a few sets.
+_CHECKED = CheckedSets()
+
+
 def _check_range(name: str, value: Any, *, positive: bool) -> tuple[float, float]:
     try:
         lo, hi = value
@@ -248,29 +349,14 @@ class TargetTrackingModel(ScenarioModel):
         self._same_time: list[Any] | None = None  # this time's LOW events, in direct steps
         self._mesa_after_step = False
         self.step = self._step_path  # in place of Mesa's wrapper (``_user_step`` is step)
-        self.n_robots = n = check_int("n_robots", n_robots, low=1, high=MAX_ROBOTS)
-        self.n_courageous = check_int("n_courageous", n_courageous, low=0, high=n)
-        self.eta = check_number("eta", eta, low=0, high=1, low_inclusive=False)
-        self.shot_model = check_choice("shot_model", shot_model, SHOT_MODELS)
-        self.shot_factor, self.shot_neighbour_weight = SHOT_MODELS[shot_model]
-        if shot_factor is not None:  # the f of eq. (46)-(47), in place of the shot model's
-            self.shot_factor = check_number("shot_factor", shot_factor, low=0, high=1)
-        d_lo, d_hi = _check_range("target_distance", target_distance, positive=False)
-        s_lo, s_hi = _check_range("target_sigma", target_sigma, positive=True)
-        self.max_seconds = check_int("max_seconds", max_seconds, low=1, high=MAX_SECONDS)
-        if isinstance(reading, str):
-            reading = READINGS[check_choice("reading", reading, READINGS)]
-        elif isinstance(reading, Mapping):
-            reading = reading_from(reading)
-        elif not isinstance(reading, Reading):
-            raise ValueError(
-                f"reading must be one of {sorted(READINGS)} or a Reading; got {reading!r}"
-            )
-        self.reading = rd = reading
-        self.collect_every = check_int("collect_every", collect_every, low=0, high=MAX_SECONDS)
-        #: The adaptation law of steps 12-13 (eq. 26 or eq. 45, then eq. 44 and eq. 4), as
-        #: the framework's object; the compiled step runs it (tests: against law.step).
-        self.law = trait_law(rd, self.eta)
+        args = (n_robots, n_courageous, eta, shot_model, shot_factor, target_distance,
+                target_sigma, max_seconds, collect_every)  # fmt: skip
+        checked = _CHECKED.get(_parameters_key(args, reading), lambda: _check(*args, reading))
+        (self.n_robots, self.n_courageous, self.eta, self.shot_model, self.shot_factor,
+         self.shot_neighbour_weight, (d_lo, d_hi), (s_lo, s_hi), self.max_seconds,
+         self.collect_every, rd, params) = checked  # fmt: skip
+        n = self.n_robots
+        self.reading = rd
         self.default_max_steps = self.max_seconds
         self.payoffs = TABLE5
 
@@ -297,15 +383,20 @@ class TargetTrackingModel(ScenarioModel):
         self.space = ContinuousSpace(
             [[-bound, bound], [-bound, bound]], torus=False, random=self.random, n_agents=n
         )
-        self.robots: list[Robot] = [
-            Robot(self.space, self, initial[i], index=i, courageous=i in brave) for i in range(n)
-        ]
         #: The swarm's arrays (positions are the space's agent_positions), for the kernel.
-        self.swarm = swarm = Swarm(self.space.agent_positions, rd.neighbours == "unshot")
+        self.swarm = swarm = Swarm(n, rd.neighbours == "unshot")
+        swarm.traits[:] = Robot.trait_matrix(initial, n)  # one check for the whole swarm
+        # The robots, made in bulk: each takes its row of swarm.traits as it is (a view).
+        self.robots: list[Robot] = [
+            Robot(self.space, self, index=i, courageous=i in brave, swarm=swarm)
+            for i in range(n)
+        ]  # fmt: skip
+        swarm.bind_positions(self.space.agent_positions)
         swarm.positions[:] = (self.base.real, self.base.imag)
-        for robot in self.robots:
-            robot.bind_swarm(swarm)
-        swarm.adaptive[:] = [not r.courageous for r in self.robots]
+        swarm.adaptive[:] = 1
+        if brave:
+            swarm.adaptive[sorted(brave)] = 0
+        swarm.params[:] = params
         self._set_kernel_params()
 
         #: The shot log as the kernel writes it: (robot index, step, robots active) rows in
@@ -338,48 +429,22 @@ class TargetTrackingModel(ScenarioModel):
         self.running = True
         self._collect()
 
+    @functools.cached_property
+    def law(self) -> RelativeRewardLaw | RewardNormalisedLaw:
+        """The adaptation law of steps 12-13 (eq. 26 or eq. 45, then eq. 44 and eq. 4), as
+        the framework's object (made when first read); the compiled step runs it from its
+        parameters (tests: against law.step)."""
+        return trait_law(self.reading, self.eta)
+
     def _set_kernel_params(self) -> None:
-        """The field constants (eq. 37-38), shot model and trait law, as the kernel reads them."""
-        rd = self.reading
+        """The target's field constants (eq. 37-38), as the kernel reads them (the rest of
+        ``swarm.params`` depends on the parameters only: :func:`_reading_params`)."""
         p = self.swarm.params
         p[K.P_TX], p[K.P_TY] = self.target.real, self.target.imag
         p[K.P_TK] = self.target_K
         p[K.P_KT] = 1.0 / (2.0 * self.target_sigma**2)
-        s_r = rd.robot_sigma
-        amp = robot_amplitude(s_r)
-        g_peak = max_gradient_norm(amp, s_r)
-        p[K.P_KR] = 1.0 / (2.0 * s_r**2)
-        p[K.P_CGRAD] = amp / s_r**2
-        p[K.P_E3SCALE] = 1.0 / g_peak if rd.reward_scale != "raw" else 1.0
-        p[K.P_FLOOR_R] = rd.gradient_floor * g_peak
-        p[K.P_FLOOR_T] = rd.gradient_floor * max_gradient_norm(self.target_K, self.target_sigma)
-        p[K.P_RAW] = rd.reward_scale == "raw"
-        p[K.P_SHOT_GRADIENT] = rd.shot_form == "gradient"
-        p[K.P_AFTER_MOVE] = rd.shot_after_move
-        p[K.P_STRAIGHT] = rd.return_path == "straight"
-        p[K.P_SPEED] = rd.speed
-        p[K.P_SHOT_F], p[K.P_SHOT_C] = self.shot_factor, self.shot_neighbour_weight
-        p[K.P_SHIELD] = rd.shielding
-        p[K.P_NEAR2] = (rd.shield_radius * s_r) ** 2
-        p[K.P_PHIGH_FIELD] = rd.p_high_form == "field"
-        p[K.P_DIR_SIGN], p[K.P_RATIO_SIGN] = ROBOT_SIGNS[rd.robot_sign]
-        p[K.P_FMAX_TOTAL], p[K.P_AR] = rd.f_max_field == "total", amp
-        p[K.P_SYNC] = rd.robot_updates == "synchronous"
-        p[K.P_E3FORM] = E3_FORMS[rd.e3_form]
-        scaled = rd.reward_scale != "raw"  # E3 over one robot's peak gradient, or field A_R
-        if rd.e3_form == "norm":
-            p[K.P_E3C] = amp / s_r**2 / g_peak if scaled else amp / s_r**2
-        else:
-            p[K.P_E3C] = 1.0 if scaled else amp
-        p[K.P_ADDITIVE] = rd.utility_form == "additive"
-        p[K.P_RENORM] = rd.renormalise
-        law = self.law  # the kernel runs this law (steps 12-13), compiled
-        p[K.P_ETA] = law.eta
-        p[K.P_TOL] = law.tol
-        p[K.P_CLIP] = math.inf if law.clip is None else law.clip
-        p[K.P_SKIP_FIRST] = law.skip_first
-        p[K.P_DELTA_DEN] = isinstance(law, RelativeRewardLaw)
-        p[K.P_PAYOFF : K.P_PAYOFF + 4] = np.ravel(self.payoffs)
+        floor = self.reading.gradient_floor
+        p[K.P_FLOOR_T] = floor * max_gradient_norm(self.target_K, self.target_sigma)
 
     @property
     def traits(self) -> np.ndarray:

@@ -209,3 +209,72 @@ def test_every_public_write_keeps_a_normalised_agent_on_the_simplex(vector, one,
         write()
         assert np.all(robot.traits >= 0)
         assert abs(robot.traits.sum() - 1.0) <= 1e-12
+
+
+# -- bulk creation (issue 20): one check for the whole trait matrix -----------------------
+class Forager(PersonalityAgent):
+    """An agent with its own signature that passes ``traits`` on (as foraging's does)."""
+
+    trait_names = ("bold", "shy")
+
+    def __init__(self, model, cell, *, traits):
+        super().__init__(model, traits=traits, normalized=True)
+        self.cell_name = cell
+
+
+def _owner(array):
+    while array.base is not None:
+        array = array.base
+    return array
+
+
+def test_create_agents_checks_the_matrix_once_and_gives_each_agent_its_row():
+    model = mesa.Model(rng=0)
+    given = np.array([[1.0, 0.0, 0.0], [0.2, 0.3, 0.5], [0.0, 0.0, 1.0]])
+    robots = Robot.create_agents(model, 3, traits=given)
+    assert list(model.agents) == list(robots)
+    owners = {id(_owner(r.traits)) for r in robots}
+    assert len(owners) == 1 and _owner(robots.to_list()[0].traits).shape == (3, 3)  # one matrix
+    assert not np.shares_memory(
+        _owner(robots.to_list()[0].traits), given
+    )  # a copy of the caller's array
+    given[1] = 9.0
+    assert robots.to_list()[1].trait_dict() == {"courage": 0.2, "fear": 0.3, "cooperation": 0.5}
+    same = Robot.create_agents(model, 2, traits=[0.1, 0.2, 0.7])  # one vector for all
+    assert [r.fear for r in same] == [0.2, 0.2]
+    bad = [[0.5, 0.5, 0.0], [0.5, float("nan"), 0.0]]
+    with pytest.raises(
+        ValueError, match="Robot agents must be finite numbers; row 1, 'fear' is nan"
+    ):
+        Robot.create_agents(model, 2, traits=bad)
+    with pytest.raises(ValueError, match="one value per trait name"):
+        Robot.create_agents(model, 2, traits=[[1.0, 0.0], [0.0, 1.0]])
+
+
+def test_bulk_made_agents_equal_agents_made_one_by_one_to_the_last_bit():
+    rng = np.random.default_rng(3)
+    start = rng.random((50, 2)) * 10 ** rng.uniform(-3, 3, (50, 1))
+    one = [Forager(mesa.Model(rng=0), "c", traits=row) for row in start]
+    bulk = Forager.create_agents(mesa.Model(rng=0), 50, "c", traits=list(start))
+    for a, b in zip(one, bulk, strict=True):
+        assert a.traits.tobytes() == b.traits.tobytes() and b.normalized and b.cell_name == "c"
+    wide = rng.random((9, 12))  # a long last axis (numpy sums it pairwise)
+    names = tuple(f"t{i}" for i in range(12))
+    per_agent = [PersonalityAgent(mesa.Model(rng=0), traits=r, trait_names=names, normalized=True)
+                 for r in wide]  # fmt: skip
+    matrix = PersonalityAgent.trait_matrix(wide, 9, trait_names=names, normalized=True)
+    assert matrix.tobytes() == np.array([a.traits for a in per_agent]).tobytes()
+
+
+def test_trait_row_is_taken_as_it_is_and_its_shape_checked():
+    model = mesa.Model(rng=0)
+    swarm = Robot.trait_matrix([[0.2, 0.3, 0.5], [0.6, 0.4, 0.0]], 2)
+    a = Robot(model, trait_row=swarm[1])
+    assert np.shares_memory(a.traits, swarm) and a.dominant_trait == "courage"
+    a.set_traits([0.0, 1.0, 0.0])
+    assert swarm[1].tolist() == [0.0, 1.0, 0.0]
+    assert a.last_action is None and a.last_reward is None and not a.normalized
+    with pytest.raises(ValueError, match=r"trait_row must have one value per trait name"):
+        Robot(model, trait_row=np.zeros(2))
+    with pytest.raises(ValueError, match="give traits or trait_row, not both"):
+        Robot(model, traits=[1.0, 0.0, 0.0], trait_row=swarm[0])

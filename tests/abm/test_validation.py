@@ -102,3 +102,46 @@ def test_extreme_values_run_finite_or_are_refused_by_name(scenario, params, mess
         metrics = cls(**{**short, **params}, rng=1).run()
     numbers = [v for v in metrics.values() if isinstance(v, float)]
     assert numbers and all(np.isfinite(numbers)), metrics
+
+
+def test_frozen_keys_tell_types_and_signed_zeros_apart():
+    from abm.validation import frozen_key
+
+    assert frozen_key((1, True, 1.0, "1", None)) == frozen_key((1, True, 1.0, "1", None))
+    assert len({frozen_key(v) for v in (1, True, 1.0, -0.0, 0.0, "1", (1,), [1])}) == 8
+    assert frozen_key([1, (2.0, [None])]) is not None
+    assert frozen_key((1, np.float64(2.0))) is None and frozen_key({"a": 1}) is None
+
+
+def test_checked_sets_keep_a_bounded_number_of_results_across_threads():
+    import threading
+
+    from abm.validation import CheckedSets
+
+    kept = CheckedSets(maxsize=8)
+    calls = []
+
+    def check(k):
+        calls.append(k)
+        return ("checked", k)
+
+    assert kept.get(None, lambda: check(-1)) == ("checked", -1)
+    assert kept.get(None, lambda: check(-1)) == ("checked", -1) and len(kept) == 0
+    assert calls == [-1, -1]  # no key: checked every time
+
+    def build(offset):
+        for k in range(200):
+            assert kept.get(((k + offset) % 20,), lambda k=k: check((k + offset) % 20)) == (
+                "checked",
+                (k + offset) % 20,
+            )
+
+    threads = [threading.Thread(target=build, args=(t,)) for t in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(kept) == 8
+    calls.clear()
+    kept.get((5,), lambda: check(5))
+    assert kept.get((5,), lambda: check(5)) == ("checked", 5) and calls in ([], [5])
