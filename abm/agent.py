@@ -123,7 +123,16 @@ class PersonalityAgent(mesa.Agent):
                 trait_row[...] = normalize_traits(trait_row)
         if trait_row is not None:  # a row of a matrix checked once
             super().__init__(*args, **kwargs)
-            self._bind_checked_row(trait_row, traits, trait_names, normalized)
+            if (
+                traits is not None
+                or trait_names is not None
+                or trait_row.shape != (len(self.trait_names),)
+            ):
+                self._bind_checked_row(trait_row, traits, trait_names, normalized)
+            else:  # (the common case inline: made in bulk, class trait names)
+                self._traits = trait_row
+                if normalized:
+                    self.normalized = True
             return
         if traits is None and len(args) == 2 and isinstance(args[0], mesa.Model):
             mro = type(self).__mro__

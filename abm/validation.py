@@ -208,11 +208,17 @@ def frozen_key(value: Any) -> tuple | None:
         return (kind, value)
     if kind is tuple or kind is list:
         parts = []
-        for item in value:
-            part = frozen_key(item)
-            if part is None:
-                return None
-            parts.append(part)
+        for item in value:  # (the scalars inline: a parameter set is mostly scalars)
+            sub = type(item)
+            if sub is float:
+                parts.append((sub, item.hex()))
+            elif item is None or sub is bool or sub is int or sub is str:
+                parts.append((sub, item))
+            else:
+                part = frozen_key(item)
+                if part is None:
+                    return None
+                parts.append(part)
         return (kind, tuple(parts))
     return None
 
