@@ -65,6 +65,10 @@ for name, fn, every in (
     ("step(), every step collected", by_step, 1),
 ):
     out[name + " (median)"], out[name + " (mean)"] = times_us(fn, every)
+# The construction alone (the model, its 20 Mesa agents, the swarm's arrays, the collector)
+out["construction (median)"], out["construction (mean)"] = times_us(
+    lambda seed, every: M(rng=seed, collect_every=every, **kw), 0
+)
 out["step() / run() (medians)"] = (
     out["step(), every step collected (median)"] / out["run, every step collected (median)"]
 )
