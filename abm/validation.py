@@ -96,6 +96,8 @@ RNG_ACCEPTED = (
 
 def check_rng(value: Any) -> Any:
     """Return ``rng`` as a model hands it to Mesa (numpy integers as Python ints), or raise."""
+    if type(value) is int and 0 <= value < 2**63:  # the common case, without the ABC checks
+        return value
     if value is None or isinstance(
         value, np.random.Generator | np.random.BitGenerator | np.random.SeedSequence
     ):
