@@ -38,6 +38,11 @@ def _index_of_names(names: tuple[str, ...]) -> Mapping[str, int]:
     return MappingProxyType({name: i for i, name in enumerate(names)})
 
 
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 class _CheckedRows(np.ndarray):
     """Rows of a trait matrix that :meth:`PersonalityAgent.trait_matrix` checked (what
     ``create_agents`` hands each agent as its ``traits``)."""
@@ -174,8 +179,9 @@ class PersonalityAgent(mesa.Agent):
         """The ``trait_row=`` form of ``__init__``: the traits are ``row`` itself."""
         if traits is not None:
             raise ValueError("give traits or trait_row, not both")
-        if trait_names is not None:
-            self.trait_names = tuple(trait_names)
+        if trait_names is not None or (not self.trait_names and row.ndim == 1):
+            # the names given, or named as the constructor names them
+            self.trait_names = tuple(trait_names or (f"trait_{i + 1}" for i in range(len(row))))
             self._trait_index = _index_of_names(self.trait_names)
         if row.shape != (len(self.trait_names),):
             raise ValueError(
@@ -204,19 +210,21 @@ class PersonalityAgent(mesa.Agent):
         with ``trait_row=``, as :meth:`create_agents` does.
         """
         names = tuple(trait_names) if trait_names is not None else cls.trait_names
-        arr = np.asarray(traits, dtype=float)
+        wanted = f"traits must be one vector or one row per agent ({n} rows) of numbers"
+        try:
+            arr = np.asarray(traits, dtype=float)
+        except (TypeError, ValueError):  # ragged rows, strings
+            raise ValueError(f"{wanted}; got {_short(traits)}") from None
         if arr.ndim == 1:
             arr = np.broadcast_to(arr, (n, arr.shape[0]))
         if arr.ndim != 2 or arr.shape[0] != n:
-            raise ValueError(
-                f"traits must be one vector or one row per agent ({n} rows); got shape {arr.shape}"
-            )
+            raise ValueError(f"{wanted}; got shape {arr.shape}")
         if names and len(names) != arr.shape[1]:
             raise ValueError(
                 f"traits must have one value per trait name {names}; got {arr.shape[1]} values"
             )
-        if not names:
-            raise ValueError("trait_names must be given when the class declares none")
+        if not names:  # named as the constructor names them
+            names = tuple(f"trait_{i + 1}" for i in range(arr.shape[1]))
         check_finite(arr, f"the traits of {cls.__name__} agents", names)
         return normalize_traits(arr) if normalized else arr.copy()
 

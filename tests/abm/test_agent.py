@@ -278,3 +278,17 @@ def test_trait_row_is_taken_as_it_is_and_its_shape_checked():
         Robot(model, trait_row=np.zeros(2))
     with pytest.raises(ValueError, match="give traits or trait_row, not both"):
         Robot(model, traits=[1.0, 0.0, 0.0], trait_row=swarm[0])
+
+
+def test_bulk_creation_without_trait_names_names_them_as_the_constructor_does():
+    model = mesa.Model(rng=0)
+    agents = PersonalityAgent.create_agents(model, 2, traits=[[1.0, 2.0], [3.0, 4.0]])
+    assert [a.trait_dict() for a in agents] == [
+        {"trait_1": 1.0, "trait_2": 2.0},
+        {"trait_1": 3.0, "trait_2": 4.0},
+    ]
+    assert agents.to_list()[1].trait_2 == 4.0
+    with pytest.raises(ValueError, match="row 1, 'trait_1' is nan"):
+        PersonalityAgent.create_agents(model, 2, traits=[[1.0, 2.0], [float("nan"), 4.0]])
+    with pytest.raises(ValueError, match=r"one row per agent \(2 rows\) of numbers; got \[\[1"):
+        PersonalityAgent.create_agents(model, 2, traits=[[1.0, 2.0], [3.0]])
