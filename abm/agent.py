@@ -45,7 +45,14 @@ def _short(value: Any) -> str:
 
 class _CheckedRows(np.ndarray):
     """Rows of a trait matrix that :meth:`PersonalityAgent.trait_matrix` checked (what
-    ``create_agents`` hands each agent as its ``traits``)."""
+    ``create_agents`` hands each agent as its ``traits``). Arithmetic on them gives plain
+    arrays, which a constructor checks again."""
+
+    def __array_wrap__(
+        self, array: np.ndarray, context: Any = None, return_scalar: bool = False
+    ) -> Any:
+        result = array.view(np.ndarray)
+        return result[()] if return_scalar else result
 
 
 class PersonalityAgent(mesa.Agent):
@@ -236,8 +243,8 @@ class PersonalityAgent(mesa.Agent):
         :meth:`trait_matrix` once; each agent's ``traits`` is then its row of that new
         matrix, which the constructor keeps (a view: no second check, no copy; normalised
         in place if the agent is ``normalized``), also through a subclass's own
-        ``__init__`` that passes ``traits`` on. The other
-        arguments are Mesa's (a sequence of length ``n`` gives one item per agent).
+        ``__init__`` that passes ``traits`` on. The other arguments are Mesa's (a
+        sequence of length ``n`` gives one item per agent).
         """
         traits = kwargs.get("traits")
         if traits is not None:

@@ -292,3 +292,16 @@ def test_bulk_creation_without_trait_names_names_them_as_the_constructor_does():
         PersonalityAgent.create_agents(model, 2, traits=[[1.0, 2.0], [float("nan"), 4.0]])
     with pytest.raises(ValueError, match=r"one row per agent \(2 rows\) of numbers; got \[\[1"):
         PersonalityAgent.create_agents(model, 2, traits=[[1.0, 2.0], [3.0]])
+
+
+def test_traits_a_subclass_computes_from_its_row_are_checked_again():
+    class Doubler(PersonalityAgent):
+        trait_names = ("bold", "shy")
+
+        def __init__(self, model, *, traits):
+            with np.errstate(over="ignore"):
+                doubled = traits * 1e308  # overflows to inf
+            super().__init__(model, traits=doubled)
+
+    with pytest.raises(ValueError, match="the traits of Doubler 1 must be finite numbers"):
+        Doubler.create_agents(mesa.Model(rng=0), 2, traits=[[1.0, 2.0], [3.0, 4.0]])
