@@ -20,13 +20,18 @@ this script): not the arithmetic, nor the pairwise sum (below 8 terms it is the 
 up to 128 one block), but numba's calls and reference counts. Each helper was a separate
 compiled function (LLVM did not inline across them), every call bound its arrays to new
 names (an NRT_incref/NRT_decref pair, an atomic add each, per array), ``m[i]`` built a view
-per row, and ``p[TRAITS]`` took a tuple item per use: 10x the floor. The helpers are now
-compiled into ``play`` (``inline="always"``, the same operations in the same order, so the
-same bits), the players' tuples unpacked once, the trait step inlined once: 3.8-4.5x. What
-is left is the same reference counting at the inlined helpers' boundaries (98 incref sites
-in ``play``'s compiled body; the floor, one flat loop, has almost none): removing it means
-writing the iteration as one flat function, which the per-player arrays and the shared
-helpers (``record``, the tests' ``best_response``) would then no longer share.
+per row, and ``p[TRAITS]`` took a tuple item per use: 10x the floor. Round 2 compiled the
+helpers into ``play`` (``inline="always"``), unpacked the players' tuples once and inlined
+the trait step once: 3.8-4.5x, with 98 incref sites left at the inlined helpers'
+boundaries (an inlined helper's argument is a new name for the caller's array, counted up
+where it is bound and down where it dies, in other blocks than the pruning pass pairs).
+Round 3 compiles ``play``, ``record`` and ``exploitability`` without numba's runtime
+(``kernel.NO_REFCOUNTS``: they allocate nothing, and the arrays they are handed belong to
+the caller for the whole call), which removes every count and leaves the helpers as they
+are: 1.1-1.2x, the same bits. The rest was not broken down further; the kernel does more
+than the floor (B's 10-term rows summed in numpy's pairwise order through a work array, the
+raw q, beliefs and frequencies kept in the state's arrays, the collection's test each
+iteration).
 
 Leaving-room: the floor is a minimal compiled loop of a whole ``n_games`` run of Algorithm 3
 (the literal reading: sequential moves, every robot in the room a player, traits carried):

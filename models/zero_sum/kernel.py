@@ -25,6 +25,16 @@ from numba import njit
 from abm.kernels import PAIRWISE_BLOCK, block_sum_inline, pairwise_sum_range
 from abm.traits import right_pseudo_inverse
 
+#: Compile options of the iteration's functions: no fastmath, and no reference counting
+#: (numba's ``_nrt=False``). They allocate nothing and the arrays they are handed belong to
+#: the Python caller for the whole call, so the counts of numba's runtime (NRT) guard
+#: nothing here, while they cost most of an iteration: an atomic increment and decrement at
+#: every place an inlined helper binds an array (measured in benchmarks/bench_floors.py).
+#: A function that needs the runtime (an allocation) then fails to compile, loudly, and a
+#: helper called rather than inlined (``pairwise_sum_range`` above 128 terms) keeps its own
+#: runtime. ``_nrt`` is numba's own option (``numba.core.options``), not in its public docs.
+NO_REFCOUNTS = {"cache": True, "error_model": "numpy", "_nrt": False}
+
 # ---- the round's integers (GameArrays.ints) and floats (GameArrays.floats) ---------------
 I_STEPS, I_OBSERVED, I_ACTION_A, I_ACTION_B = 0, 1, 2, 3
 F_PAYOFF_B, F_TOTAL_B = 0, 1
@@ -236,7 +246,7 @@ def observe(belief, seen, counts, frequency, n_observed, own_action, opponent_ac
         frequency[i] = counts[i] / n_observed
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**NO_REFCOUNTS)
 def exploitability(payoff, x, y, my, xm, products):
     """V12 = V1 + V2 of Theorem 1 at strategies x (rows) and y (columns).  # eq. (22)-(25)
 
@@ -244,15 +254,28 @@ def exploitability(payoff, x, y, my, xm, products):
     space. The same arithmetic as abm.games.exploitability, bit for bit.
     """
     matvec(payoff, y, my, products)
-    v1 = my.max() - vec_dot(x, my, products)  # eq. (22)-(24)
+    v1 = extreme(my, 1.0) - vec_dot(x, my, products)  # eq. (22)-(24)
     for j in range(xm.shape[0]):
         xm[j] = col_dot(x, payoff, j, products)
-    v2 = vec_dot(y, xm, products) - xm.min()  # eq. (25)
+    v2 = vec_dot(y, xm, products) + extreme(xm, -1.0)  # eq. (25): ... - min(xm)
     return v1 + v2
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def extreme(values, sign):
+    """values.max() for sign 1, -values.min() for sign -1 (numpy's: NaN if any is NaN)."""
+    best = sign * values[0]
+    for i in range(1, values.shape[0]):
+        v = sign * values[i]
+        if v > best or v != v:
+            best = v
+            if v != v:
+                break
+    return best
+
+
 # ---- collection and the iteration ---------------------------------------------------------
-@njit(cache=True, error_model="numpy")
+@njit(**NO_REFCOUNTS)
 def record(ints, floats, payoff, pa, pb, row, block):
     """One collection: the model row and the two players' agent rows.
 
@@ -275,7 +298,7 @@ def record(ints, floats, payoff, pa, pb, row, block):
     record_player(pb, 1, ints, row, col, block[1])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**NO_REFCOUNTS)
 def record_player(p, who, ints, row, col, agent_row):
     """A player's q and freq columns from ``col`` on, and its agent row; the next column."""
     strategy, frequency = p[STRATEGY], p[FREQUENCY]
@@ -294,7 +317,7 @@ def record_player(p, who, ints, row, col, agent_row):
     return col
 
 
-@njit(cache=True, error_model="numpy")
+@njit(**NO_REFCOUNTS)
 def play(
     uniforms, eta, beliefs_first, n_iterations, every, ints, floats, payoff, pa, pb, rows, blocks
 ):
@@ -302,9 +325,10 @@ def play(
     A and B; collect after each iteration t with t % every == 0 or t == n_iterations into
     the next rows and blocks. Returns the number collected.
 
-    The players' tuples are unpacked once (in the order TRAITS ... SEEN) and the helpers are
-    compiled into the loop (``inline="always"``): a call or a tuple item per use would cost
-    a reference count of each array it touches (see bench_floors.py).
+    The players' tuples are unpacked once (in the order TRAITS ... SEEN), the helpers are
+    compiled into the loop (``inline="always"``) and nothing is reference counted
+    (:data:`NO_REFCOUNTS`): each array an inlined helper binds would otherwise cost an
+    atomic count up and down, most of an iteration (see bench_floors.py).
     """
     ta, ma, rma, ya, qa, sa, bela, cnta, fra, va, cdfa, wa, seena = pa
     tb, mb, rmb, yb, qb, sb, belb, cntb, frb, vb, cdfb, wb, seenb = pb
