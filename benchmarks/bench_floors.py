@@ -20,12 +20,12 @@ this script): not the arithmetic, nor the pairwise sum (below 8 terms it is the 
 up to 128 one block), but numba's calls and reference counts. Each helper was a separate
 compiled function (LLVM did not inline across them), every call bound its arrays to new
 names (an NRT_incref/NRT_decref pair, an atomic add each, per array), ``m[i]`` built a view
-per row, and ``p[TRAITS]`` took a tuple item per use: 10x the floor. Round 2 compiled the
+per row, and ``p[TRAITS]`` took a tuple item per use: 10x the floor. Round 3 compiled the
 helpers into ``play`` (``inline="always"``), unpacked the players' tuples once and inlined
 the trait step once: 3.8-4.5x, with 98 incref sites left at the inlined helpers'
 boundaries (an inlined helper's argument is a new name for the caller's array, counted up
 where it is bound and down where it dies, in other blocks than the pruning pass pairs).
-Round 3 compiles ``play``, ``record`` and ``exploitability`` without numba's runtime
+Round 4 compiles ``play``, ``record`` and ``exploitability`` without numba's runtime
 (``kernel.NO_REFCOUNTS``: they allocate nothing, and the arrays they are handed belong to
 the caller for the whole call), which removes every count and leaves the helpers as they
 are: 1.1-1.2x, the same bits. The rest was not broken down further; the kernel does more

@@ -15,6 +15,7 @@ import mesa
 import numpy as np
 import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace
+from pandas.api.internals import create_dataframe_from_blocks
 
 from abm.collect import ArrayCollector
 from abm.laws import DriftLaw
@@ -328,9 +329,28 @@ class LeavingRoomModel(ScenarioModel):
     @property
     def games(self) -> pd.DataFrame:
         """One row per finished game: outcome, total time, exit times, action lists
-        ("W" walk, "-" wait, line 17) and the traits after the game."""
-        # the columns are new arrays, not views of the room's: framed as they are (no copy)
-        return pd.DataFrame(self._game_columns(text=_text_column), copy=False)
+        ("W" walk, "-" wait, line 17) and the traits after the game.
+
+        Built on first access from the room's arrays in one go and kept until another game
+        finishes; each access returns a shallow copy (pandas' copy-on-write: writing to it
+        leaves the kept frame, and the room, as they are)."""
+        n = int(self.room.clock[K.C_N_FINISHED])
+        kept = self.__dict__.get("_games_frame")
+        if kept is None or kept[0] != n:
+            kept = self._games_frame = (n, self._build_games())
+        return kept[1].copy(deep=False)
+
+    def _build_games(self) -> pd.DataFrame:
+        """The games frame: pandas' ``DataFrame`` of :meth:`_game_columns`, the same
+        columns, dtypes, index and values, built from its blocks (one 2-D array of the
+        integer columns, one of the float ones, an Arrow string array per text column)."""
+        ints, floats, texts = self._game_parts(text=_text_column)
+        if not all(isinstance(t, pd.arrays.ArrowStringArray) for t in texts.values()):
+            # no Arrow strings (pandas without pyarrow): pandas infers the text columns
+            return pd.DataFrame(self._game_columns(text=_text_column), copy=False)
+        blocks = [(ints, _INT_PLACES), (floats, _FLOAT_PLACES)]
+        blocks += [(texts[name], np.array([k])) for k, name in _TEXT_PLACES]
+        return create_dataframe_from_blocks(blocks, pd.RangeIndex(ints.shape[1]), _GAMES_INDEX)
 
     def game_columns(self) -> dict[str, np.ndarray]:
         """The finished games as ``{column: array}`` (the columns of :attr:`games`)."""
@@ -342,22 +362,31 @@ class LeavingRoomModel(ScenarioModel):
 
     def _game_columns(self, text: Any) -> dict[str, Any]:
         """The games' columns, the text ones built by ``text(data, offsets)``."""
+        ints, floats, texts = self._game_parts(text)
+        out = dict(zip(_INT_COLUMNS, ints, strict=True))
+        out.update(zip(_FLOAT_COLUMNS, floats, strict=True))
+        out.update(texts)
+        return {name: out[name] for name in _game_columns()}
+
+    def _game_parts(self, text: Any) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+        """The games' integer columns (_INT_COLUMNS, one row each), float columns
+        (_FLOAT_COLUMNS) and text columns by name, each built by ``text(data, offsets)``;
+        new arrays, not views of the room's."""
         room = self.room
         g = self._finished_games()
+        ints = g[:, [K.G_GAME, K.G_SECONDS]].T.astype(np.int64, order="C")
         outcome = g[:, K.G_OUTCOME].astype(np.int64)
-        seconds = g[:, K.G_SECONDS].astype(np.int64)
-        names = [OUTCOMES[k].encode() for k in outcome.tolist()]
-        bounds = np.cumsum([0] + [len(b) for b in names])
-        out: dict[str, Any] = {
-            "game": g[:, K.G_GAME].astype(np.int64),
-            "outcome": text(b"".join(names), bounds),
-            "seconds": seconds,
-            "total_time": np.where(outcome == K.EVACUATED, seconds, np.nan),
-        }
+        floats = np.empty((len(_FLOAT_COLUMNS), len(g)))
+        floats[0] = np.where(outcome == K.EVACUATED, ints[1], np.nan)
+        floats[1:] = g[:, _FLOAT_FIELDS].T
+        lengths = _OUTCOME_LENGTHS[outcome]
+        bounds = np.zeros(len(g) + 1, dtype=np.int64)
+        np.cumsum(lengths, out=bounds[1:])
+        # each game's outcome name: its bytes of the names' buffer, taken in one go
+        at = np.arange(bounds[-1]) + np.repeat(_OUTCOME_STARTS[outcome] - bounds[:-1], lengths)
+        texts: dict[str, Any] = {"outcome": text(_OUTCOME_BYTES[at].tobytes(), bounds)}
         letters = np.frombuffer("".join(ACTION_LETTERS).encode(), dtype=np.uint8)
         for i in range(N_ROBOTS):
-            n = i + 1
-            out[f"exit_time_{n}"] = g[:, K.G_EXIT + i].copy()
             data = letters[room.log[i, : room.ints[i, K.I_LOG_END]]].tobytes()
             starts = g[:, K.G_LOG_START + i].astype(np.int64)
             ends = g[:, K.G_LOG_END + i].astype(np.int64)
@@ -366,12 +395,8 @@ class LeavingRoomModel(ScenarioModel):
                 data = b"".join([data[a:b] for a, b in pairs])
                 starts, ends = np.zeros(1, dtype=np.int64), np.cumsum(ends - starts)
             first = starts[:1] if len(starts) else np.zeros(1, dtype=np.int64)
-            out[f"actions_{n}"] = text(data, np.concatenate([first, ends]))
-        for i in range(N_ROBOTS):
-            out[f"walk_trait_{i + 1}"] = g[:, K.G_WALK + i].copy()
-        for i in range(N_ROBOTS):
-            out[f"wait_trait_{i + 1}"] = g[:, K.G_WAIT + i].copy()
-        return {name: out[name] for name in _game_columns()}
+            texts[f"actions_{i + 1}"] = text(data, np.concatenate([first, ends]))
+        return ints, floats, texts
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary over the finished games (total time = last robot's exit)."""
@@ -504,6 +529,27 @@ def _game_columns() -> list[str]:
     for field in ("exit_time", "actions", "walk_trait", "wait_trait"):
         cols += [f"{field}_{i + 1}" for i in range(N_ROBOTS)]
     return cols
+
+
+#: The games frame's columns by kind, and where each sits among _game_columns().
+_INT_COLUMNS = ["game", "seconds"]
+_FLOAT_COLUMNS = ["total_time"] + [
+    f"{field}_{i + 1}"
+    for field in ("exit_time", "walk_trait", "wait_trait")
+    for i in range(N_ROBOTS)
+]
+_FLOAT_FIELDS = [f + i for f in (K.G_EXIT, K.G_WALK, K.G_WAIT) for i in range(N_ROBOTS)]
+_GAMES_INDEX = pd.Index(_game_columns())
+_INT_PLACES = np.array([_GAMES_INDEX.get_loc(c) for c in _INT_COLUMNS])
+_FLOAT_PLACES = np.array([_GAMES_INDEX.get_loc(c) for c in _FLOAT_COLUMNS])
+_TEXT_PLACES = [
+    (k, c) for k, c in enumerate(_game_columns()) if c not in _INT_COLUMNS + _FLOAT_COLUMNS
+]
+#: The outcomes' names in one buffer (kernel.EVACUATED, kernel.CAPPED), where each starts
+#: and how long it is.
+_OUTCOME_BYTES = np.frombuffer("".join(OUTCOMES).encode(), dtype=np.uint8)
+_OUTCOME_LENGTHS = np.array([len(o.encode()) for o in OUTCOMES], dtype=np.int64)
+_OUTCOME_STARTS = np.concatenate([[0], np.cumsum(_OUTCOME_LENGTHS)[:-1]])
 
 
 def _check_parameters(
