@@ -512,3 +512,38 @@ def summarize_games(games: np.ndarray, best: float) -> tuple[np.ndarray, np.ndar
                 out[S_EXIT_SUM + i] += t
                 out[S_EXIT_N + i] += 1
     return out, times[: int(out[S_EVACUATED])]
+
+
+# ---- the games table -----------------------------------------------------------------------
+@njit(cache=True)
+def game_table(games, log, float_fields, letters, names, name_starts, name_lengths):
+    """The finished games' rows as the games table's columns, in one pass: the game and its
+    seconds (``ints``, int64), the total time (the seconds of an evacuated game, else NaN)
+    and the row fields ``float_fields`` (``floats``); and the text columns as bytes, row 0
+    each game's outcome name (``names[name_starts[o]:][:name_lengths[o]]``), row 1 + i robot
+    i's actions of each game as ``letters[action]``: column k's text of game g is
+    ``text[k, offsets[k, g]:offsets[k, g + 1]]``."""
+    n = games.shape[0]
+    ints = np.empty((2, n), np.int64)
+    floats = np.empty((1 + len(float_fields), n))
+    offsets = np.zeros((1 + N_ROBOTS, n + 1), np.int64)
+    for g in range(n):
+        offsets[0, g + 1] = offsets[0, g] + name_lengths[int(games[g, G_OUTCOME])]
+        for i in range(N_ROBOTS):
+            played = int(games[g, G_LOG_END + i]) - int(games[g, G_LOG_START + i])
+            offsets[1 + i, g + 1] = offsets[1 + i, g] + played
+    text = np.empty((1 + N_ROBOTS, max(1, offsets[:, n].max())), np.uint8)
+    for g in range(n):
+        outcome, seconds = int(games[g, G_OUTCOME]), int(games[g, G_SECONDS])
+        ints[0, g], ints[1, g] = int(games[g, G_GAME]), seconds
+        floats[0, g] = seconds if outcome == EVACUATED else np.nan
+        for k in range(len(float_fields)):
+            floats[1 + k, g] = games[g, float_fields[k]]
+        at = offsets[0, g]
+        for c in range(name_lengths[outcome]):
+            text[0, at + c] = names[name_starts[outcome] + c]
+        for i in range(N_ROBOTS):
+            at, first = offsets[1 + i, g], int(games[g, G_LOG_START + i])
+            for c in range(offsets[1 + i, g + 1] - at):
+                text[1 + i, at + c] = letters[log[i, first + c]]
+    return ints, floats, text, offsets

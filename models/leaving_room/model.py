@@ -373,29 +373,13 @@ class LeavingRoomModel(ScenarioModel):
         (_FLOAT_COLUMNS) and text columns by name, each built by ``text(data, offsets)``;
         new arrays, not views of the room's."""
         room = self.room
-        g = self._finished_games()
-        ints = g[:, [K.G_GAME, K.G_SECONDS]].T.astype(np.int64, order="C")
-        outcome = g[:, K.G_OUTCOME].astype(np.int64)
-        floats = np.empty((len(_FLOAT_COLUMNS), len(g)))
-        floats[0] = np.where(outcome == K.EVACUATED, ints[1], np.nan)
-        floats[1:] = g[:, _FLOAT_FIELDS].T
-        lengths = _OUTCOME_LENGTHS[outcome]
-        bounds = np.zeros(len(g) + 1, dtype=np.int64)
-        np.cumsum(lengths, out=bounds[1:])
-        # each game's outcome name: its bytes of the names' buffer, taken in one go
-        at = np.arange(bounds[-1]) + np.repeat(_OUTCOME_STARTS[outcome] - bounds[:-1], lengths)
-        texts: dict[str, Any] = {"outcome": text(_OUTCOME_BYTES[at].tobytes(), bounds)}
-        letters = np.frombuffer("".join(ACTION_LETTERS).encode(), dtype=np.uint8)
-        for i in range(N_ROBOTS):
-            data = letters[room.log[i, : room.ints[i, K.I_LOG_END]]].tobytes()
-            starts = g[:, K.G_LOG_START + i].astype(np.int64)
-            ends = g[:, K.G_LOG_END + i].astype(np.int64)
-            if not np.array_equal(starts[1:], ends[:-1]):  # not each game after the last
-                pairs = zip(starts.tolist(), ends.tolist(), strict=True)
-                data = b"".join([data[a:b] for a, b in pairs])
-                starts, ends = np.zeros(1, dtype=np.int64), np.cumsum(ends - starts)
-            first = starts[:1] if len(starts) else np.zeros(1, dtype=np.int64)
-            texts[f"actions_{i + 1}"] = text(data, np.concatenate([first, ends]))
+        ints, floats, data, offsets = K.game_table(
+            self._finished_games(), room.log, _FLOAT_FIELDS, _ACTION_BYTES,
+            _OUTCOME_BYTES, _OUTCOME_STARTS, _OUTCOME_LENGTHS,
+        )  # fmt: skip
+        texts = {}
+        for k, name in enumerate(_TEXT_COLUMNS):
+            texts[name] = text(data[k, : offsets[k, -1]].tobytes(), offsets[k])
         return ints, floats, texts
 
     def metrics(self) -> dict[str, Any]:
@@ -538,15 +522,15 @@ _FLOAT_COLUMNS = ["total_time"] + [
     for field in ("exit_time", "walk_trait", "wait_trait")
     for i in range(N_ROBOTS)
 ]
-_FLOAT_FIELDS = [f + i for f in (K.G_EXIT, K.G_WALK, K.G_WAIT) for i in range(N_ROBOTS)]
+_FLOAT_FIELDS = np.array([f + i for f in (K.G_EXIT, K.G_WALK, K.G_WAIT) for i in range(N_ROBOTS)])
 _GAMES_INDEX = pd.Index(_game_columns())
 _INT_PLACES = np.array([_GAMES_INDEX.get_loc(c) for c in _INT_COLUMNS])
 _FLOAT_PLACES = np.array([_GAMES_INDEX.get_loc(c) for c in _FLOAT_COLUMNS])
-_TEXT_PLACES = [
-    (k, c) for k, c in enumerate(_game_columns()) if c not in _INT_COLUMNS + _FLOAT_COLUMNS
-]
-#: The outcomes' names in one buffer (kernel.EVACUATED, kernel.CAPPED), where each starts
-#: and how long it is.
+_TEXT_COLUMNS = ["outcome"] + [f"actions_{i + 1}" for i in range(N_ROBOTS)]
+_TEXT_PLACES = [(_GAMES_INDEX.get_loc(c), c) for c in _TEXT_COLUMNS]
+#: The action letters (kernel.WALK, kernel.WAIT) and the outcomes' names in one buffer
+#: (kernel.EVACUATED, kernel.CAPPED) with where each starts and how long it is, as bytes.
+_ACTION_BYTES = np.frombuffer("".join(ACTION_LETTERS).encode(), dtype=np.uint8)
 _OUTCOME_BYTES = np.frombuffer("".join(OUTCOMES).encode(), dtype=np.uint8)
 _OUTCOME_LENGTHS = np.array([len(o.encode()) for o in OUTCOMES], dtype=np.int64)
 _OUTCOME_STARTS = np.concatenate([[0], np.cumsum(_OUTCOME_LENGTHS)[:-1]])

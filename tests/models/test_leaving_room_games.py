@@ -49,3 +49,26 @@ def test_games_is_kept_until_a_game_finishes_and_a_write_to_it_stays_in_the_copy
     model.run()
     assert len(model.games) == 5 and model.__dict__["_games_frame"][1] is not kept
     pd.testing.assert_frame_equal(model.games.iloc[: len(first)], again, check_exact=True)
+
+
+def test_games_reads_each_finished_game_from_the_rooms_arrays():
+    """Every cell of the table against the room's rows and action log, read plainly."""
+    model = LeavingRoomModel(n_games=12, max_seconds=9, rng=7)  # some games capped
+    model.run()
+    games, room = model.games, model.room
+    rows = room.games[: room.clock[K.C_N_FINISHED]]
+    assert len(games) == 12 and set(games["outcome"]) == {"evacuated", "capped"}
+    for g, row in enumerate(rows):
+        got = games.iloc[g]
+        evacuated = row[K.G_OUTCOME] == K.EVACUATED
+        assert got["game"] == row[K.G_GAME] and got["seconds"] == row[K.G_SECONDS]
+        assert got["outcome"] == ("evacuated" if evacuated else "capped")
+        assert (got["total_time"] == row[K.G_SECONDS]) if evacuated else np.isnan(got["total_time"])
+        for i in range(K.N_ROBOTS):
+            n = i + 1
+            start, end = int(row[K.G_LOG_START + i]), int(row[K.G_LOG_END + i])
+            actions = "".join("W" if a == K.WALK else "-" for a in room.log[i, start:end])
+            assert got[f"actions_{n}"] == actions and 0 < len(actions) <= got["seconds"]
+            np.testing.assert_array_equal(got[f"exit_time_{n}"], row[K.G_EXIT + i])
+            assert got[f"walk_trait_{n}"] == row[K.G_WALK + i]
+            assert got[f"wait_trait_{n}"] == row[K.G_WAIT + i]
