@@ -44,9 +44,20 @@ collection, no games table, no action log. With the model's seed it plays the mo
 games (checked: the same seconds per game), so the two do the same arithmetic. Timed per
 robot-second (one robot in the room for one second): the floor, the kernel's ``play`` over
 a fresh model (collection into preallocated rows included), ``LeavingRoomModel(...).run()``
-(construction, run, metrics), that plus the ``games`` DataFrame, and ``run()`` collecting
-only the first and last seconds (``collect_every=10**6``); CPU time, medians of
-the per-repeat ratios to the floor (floor and model timed alternately in each repeat).
+(construction, run, metrics), that plus the ``games`` DataFrame (and that first read of
+``games`` alone), and ``run()`` collecting only the first and last seconds
+(``collect_every=10**6``); CPU time, medians of the per-repeat ratios to the floor (floor
+and model timed alternately in each repeat).
+
+The games frame (issue 20): it was pandas' ``DataFrame`` of 16 columns built from the
+room's arrays with numpy calls per column and per robot, about 4 floors. It is now one
+compiled pass over the finished games' rows (``kernel.game_table``: the integer and float
+columns as two 2-D arrays, the outcome names and action letters as byte buffers with their
+offsets), an Arrow string array over each buffer, and the frame made from those blocks
+(``pandas.api.internals.create_dataframe_from_blocks``: no inference, no copy); it is kept
+until another game finishes and each read returns a shallow copy (copy-on-write keeps the
+kept frame as built). What is left is pandas' per-object cost: the four string arrays, the
+frame's six blocks and the shallow copy.
 """
 
 from __future__ import annotations
@@ -266,22 +277,27 @@ def leaving_room(games: int, repeats: int) -> None:
         t = time.process_time()
         m = LeavingRoomModel(n_games=games, collect_every=every, rng=seed)
         m.run()
-        if with_games:
-            _ = m.games
-        return time.process_time() - t
+        if not with_games:
+            return time.process_time() - t
+        t_games = time.process_time()
+        _ = m.games
+        end = time.process_time()
+        return end - t, end - t_games
 
     _, n = floor()  # compiled or loaded before timing
     if n != robot_seconds or not np.array_equal(seconds, expected):
         raise RuntimeError("the floor loop does not play the model's games")
     kernel()
-    ratios: dict[str, list[float]] = {"kernel": [], "run": [], "games": [], "thin": []}
+    ratios: dict[str, list[float]] = {k: [] for k in ("kernel", "run", "games", "frame", "thin")}
     floors = []
     for _ in range(repeats):  # alternately, so that a load change hits both sides
         t_floor = floor()[0]
         floors.append(t_floor)
         ratios["kernel"].append(kernel() / t_floor)
         ratios["run"].append(whole(False) / t_floor)
-        ratios["games"].append(whole(True) / t_floor)
+        t_whole, t_games = whole(True)
+        ratios["games"].append(t_whole / t_floor)
+        ratios["frame"].append(t_games / t_floor)
         ratios["thin"].append(whole(False, 10**6) / t_floor)
     per = statistics.median(floors) / robot_seconds * 1e6
     print(f"leaving-room, {games} games (seed {seed}: {int(seconds.sum())} seconds, "
@@ -291,12 +307,14 @@ def leaving_room(games: int, repeats: int) -> None:
         "kernel": "kernel play()",
         "run": "model run()",
         "games": "run() + games",
+        "frame": "the games alone",
         "thin": "run(), no frames",
     }
     for key, label in labels.items():
         r = statistics.median(ratios[key])
         print(f"  {label:18s}  {per * r:7.3f} us per robot-second  {r:5.1f}x the floor")
-    print("  (run(): construction, the run with its collection, metrics; + games: the DataFrame;")
+    print("  (run(): construction, the run with its collection, metrics; + games: the DataFrame,")
+    print("   the games alone: reading model.games after that run, built on that first access;")
     print("   no frames: collect_every=10**6, only the first and last rows collected)")
 
 
