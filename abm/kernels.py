@@ -13,6 +13,20 @@ import math
 import numpy as np
 from numba import njit
 
+#: Compile options of a kernel's hot functions: cached, and no reference counting (numba's
+#: ``_nrt=False``). A kernel that allocates nothing, and whose arrays belong to the Python
+#: caller for the whole call, gains nothing from the counts of numba's runtime (NRT), while
+#: they can cost most of its time: an atomic increment and decrement wherever a function, or
+#: an inlined helper, binds an array to a name (measured in benchmarks/bench_floors.py). A
+#: function that needs the runtime (an allocation) then fails to compile, loudly; a helper
+#: it calls rather than inlines keeps its runtime only if it says so (KEEPS_RUNTIME).
+#: ``_nrt`` is numba's own option (``numba.core.options``), not in its public docs.
+NO_REFCOUNTS = {"cache": True, "_nrt": False}
+#: The option of a function that allocates and may be called from a NO_REFCOUNTS one: numba
+#: compiles a callee with its caller's ``_nrt`` unless the callee sets its own, so without
+#: it the callee would fail to compile, or not, depending on which caller compiled it first.
+KEEPS_RUNTIME = {"_nrt": True}
+
 #: numpy's pairwise summation: blocks of up to this many values are summed with 8
 #: accumulators, longer runs are split in halves (a multiple of 8 on the left).
 PAIRWISE_BLOCK = 128
@@ -55,7 +69,7 @@ def block_sum(a, lo, n):
     return block_sum_inline(a, lo, n)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **KEEPS_RUNTIME)  # its stack is allocated
 def pairwise_sum_range(a, lo, n):
     """sum(a[lo:lo + n]) in numpy's pairwise order, so that it equals ``a.sum()`` bit for bit.
 

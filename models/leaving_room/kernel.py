@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit, objmode
 
 from abm.choice import LogisticRule
+from abm.kernels import KEEPS_RUNTIME, NO_REFCOUNTS
 
 #: Action indices: rows and columns of the payoff matrices M1, M2 (eq. 30-31).
 WALK, WAIT = 0, 1
@@ -107,6 +108,7 @@ class Room:
         self.clock = np.array([1, 0, 1, 0], dtype=np.int64)
         self.log = np.empty((N_ROBOTS, max(1, capacity)), dtype=np.int8)
         self.games = np.empty((max(1, capacity // 8), N_GAME_COLUMNS))
+        self.draws = np.empty(N_ROBOTS)  # play_seconds' work space: one second's draws
 
     def ensure_room(self) -> None:
         """Grow the action log and the games table so that one more second fits."""
@@ -146,7 +148,7 @@ class Room:
         return play_seconds(
             rng, self.positions, self.traits, self.start, self.initial_traits, self.payoffs,
             self.params, self.ints, self.clock, self.log, self.games, model_rows, agents,
-            n_seconds, step,
+            n_seconds, step, self.draws,
         )  # fmt: skip
 
     def play_drawn(
@@ -183,7 +185,7 @@ def _walk_target(x: float, y: float) -> tuple[float, float]:
     return x + gx * step, y + gy * step
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNTS)
 def _would_overlap(pos: np.ndarray, ints: np.ndarray, i: int, tx: float, ty: float) -> bool:
     """A robot centred at (tx, ty) would overlap another robot in the room (touching is
     allowed)."""
@@ -193,7 +195,7 @@ def _would_overlap(pos: np.ndarray, ints: np.ndarray, i: int, tx: float, ty: flo
     return False
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNTS)
 def _in_conflict(pos: np.ndarray, conflict: int, i: int, j: int) -> bool:
     """Whether robot i learns from robot j this second (lines 11-13): always under "all";
     under "colliding"/"pairs" if i's walk would overlap j standing, j's walk i standing,
@@ -213,7 +215,7 @@ def _in_conflict(pos: np.ndarray, conflict: int, i: int, j: int) -> bool:
 
 
 # ---- lines 5-17 ----------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, **KEEPS_RUNTIME)  # object mode
 def choose_action(u: float, walk: float, wait: float, scale: float) -> int:
     """Walk (0) if the uniform draw u < P(Walk), else Wait (1) (line 5).  # eq. (32)
 
@@ -282,7 +284,7 @@ def _decide(traits, payoffs, params, ints, pos, log, i: int) -> None:
     ints[i, I_LOG_END] += 1
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNTS)
 def _leave_if_at_door(pos, ints, clock, i: int) -> None:
     if _at_door(pos[i, 0], pos[i, 1]):
         ints[i, I_IN_ROOM] = 0  # line 19: the robot at the door leaves at once
@@ -290,7 +292,7 @@ def _leave_if_at_door(pos, ints, clock, i: int) -> None:
 
 
 # ---- lines 6-20 ----------------------------------------------------------------------------
-@njit(cache=True)
+@njit(**NO_REFCOUNTS)
 def play_second(pos, traits, payoffs, params, ints, clock, log) -> None:
     """Lines 6-20 for the robots in the room, with the actions in ints[:, I_CHOSEN]."""
     clock[C_SECOND] += 1
@@ -320,7 +322,7 @@ def _has(playing: int, i: int) -> bool:
     return (playing >> i) & 1 != 0
 
 
-@njit(cache=True)
+@njit(cache=True, **KEEPS_RUNTIME)  # its work arrays are allocated
 def _move_all(pos, ints, clock, playing) -> None:
     """Simultaneous moves: each walk ends at its target unless that overlaps a robot that
     stays or another walk's target (a walk that reaches the door blocks nothing); then the
@@ -359,7 +361,7 @@ def _move_all(pos, ints, clock, playing) -> None:
 
 
 # ---- whole seconds: draw, play, collect, end a game ------------------------------------
-@njit(cache=True)
+@njit(**NO_REFCOUNTS)
 def observe(pos, traits, ints, clock, row, block) -> None:
     """One collection: the model row (MODEL_COLUMNS) and one agent row per robot."""
     for k in range(2):  # mean and std (ddof 0) as numpy computes them for 3 values
@@ -380,7 +382,7 @@ def observe(pos, traits, ints, clock, row, block) -> None:
     row[4], row[5], row[6] = clock[C_GAME], clock[C_SECOND], n_in
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNTS)
 def _end_game(pos, traits, start, initial, params, ints, clock, games, outcome: int) -> None:
     """Record the finished game; then stop after the last, or put the robots back at the
     start (traits carried or reset) for the next."""
@@ -397,7 +399,8 @@ def _end_game(pos, traits, start, initial, params, ints, clock, games, outcome: 
     clock[C_GAME] += 1
     clock[C_SECOND] = 0
     if not params[P_CARRY]:
-        traits[:, :] = initial
+        for i in range(N_ROBOTS):  # an element at a time: a slice assignment may allocate
+            traits[i, WALK], traits[i, WAIT] = initial[i, WALK], initial[i, WAIT]
     for i in range(N_ROBOTS):
         pos[i, 0], pos[i, 1] = start[i, 0], start[i, 1]
         ints[i, I_IN_ROOM], ints[i, I_EXIT], ints[i, I_LAST] = 1, -1, -1
@@ -433,7 +436,7 @@ def _whole_second(
     return collected
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNTS)
 def play_drawn_second(
     draws, pos, traits, start, initial, payoffs, params, ints, clock, log, games, row, block, step
 ) -> bool:
@@ -445,17 +448,17 @@ def play_drawn_second(
     )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(**NO_REFCOUNTS)
 def play_seconds(
     rng, pos, traits, start, initial, payoffs, params, ints, clock, log, games, rows, blocks, n,
-    step,
+    step, draws,
 ) -> tuple[int, int]:  # fmt: skip
     """Up to n seconds of Algorithm 3 (lines 5-20) after the run's ``step``-th, a game ending
     when the room is empty or at max_seconds; the collected seconds (see _whole_second) go
     into rows[k], blocks[k], k = 0, 1, ... Stops early when the run ends, or when rows, the
-    log or the games table is full. Returns the seconds played and the rows filled."""
+    log or the games table is full. Returns the seconds played and the rows filled.
+    ``draws`` (N_ROBOTS long) is work space for a second's draws."""
     done, filled = 0, 0
-    draws = np.empty(N_ROBOTS)
     while done < n and clock[C_RUNNING]:
         if filled == len(rows) or clock[C_N_FINISHED] == len(games):
             break

@@ -22,18 +22,8 @@ import math
 import numpy as np
 from numba import njit
 
-from abm.kernels import PAIRWISE_BLOCK, block_sum_inline, pairwise_sum_range
+from abm.kernels import NO_REFCOUNTS, PAIRWISE_BLOCK, block_sum_inline, pairwise_sum_range
 from abm.traits import right_pseudo_inverse
-
-#: Compile options of the iteration's functions: no fastmath, and no reference counting
-#: (numba's ``_nrt=False``). They allocate nothing and the arrays they are handed belong to
-#: the Python caller for the whole call, so the counts of numba's runtime (NRT) guard
-#: nothing here, while they cost most of an iteration: an atomic increment and decrement at
-#: every place an inlined helper binds an array (measured in benchmarks/bench_floors.py).
-#: A function that needs the runtime (an allocation) then fails to compile, loudly, and a
-#: helper called rather than inlined (``pairwise_sum_range`` above 128 terms) keeps its own
-#: runtime. ``_nrt`` is numba's own option (``numba.core.options``), not in its public docs.
-NO_REFCOUNTS = {"cache": True, "error_model": "numpy", "_nrt": False}
 
 # ---- the round's integers (GameArrays.ints) and floats (GameArrays.floats) ---------------
 I_STEPS, I_OBSERVED, I_ACTION_A, I_ACTION_B = 0, 1, 2, 3
@@ -246,7 +236,7 @@ def observe(belief, seen, counts, frequency, n_observed, own_action, opponent_ac
         frequency[i] = counts[i] / n_observed
 
 
-@njit(**NO_REFCOUNTS)
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def exploitability(payoff, x, y, my, xm, products):
     """V12 = V1 + V2 of Theorem 1 at strategies x (rows) and y (columns).  # eq. (22)-(25)
 
@@ -275,7 +265,7 @@ def extreme(values, sign):
 
 
 # ---- collection and the iteration ---------------------------------------------------------
-@njit(**NO_REFCOUNTS)
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def record(ints, floats, payoff, pa, pb, row, block):
     """One collection: the model row and the two players' agent rows.
 
@@ -298,7 +288,7 @@ def record(ints, floats, payoff, pa, pb, row, block):
     record_player(pb, 1, ints, row, col, block[1])
 
 
-@njit(**NO_REFCOUNTS)
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def record_player(p, who, ints, row, col, agent_row):
     """A player's q and freq columns from ``col`` on, and its agent row; the next column."""
     strategy, frequency = p[STRATEGY], p[FREQUENCY]
@@ -317,7 +307,7 @@ def record_player(p, who, ints, row, col, agent_row):
     return col
 
 
-@njit(**NO_REFCOUNTS)
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def play(
     uniforms, eta, beliefs_first, n_iterations, every, ints, floats, payoff, pa, pb, rows, blocks
 ):
@@ -327,7 +317,7 @@ def play(
 
     The players' tuples are unpacked once (in the order TRAITS ... SEEN), the helpers are
     compiled into the loop (``inline="always"``) and nothing is reference counted
-    (:data:`NO_REFCOUNTS`): each array an inlined helper binds would otherwise cost an
+    (``abm.kernels.NO_REFCOUNTS``): each array an inlined helper binds would otherwise cost an
     atomic count up and down, most of an iteration (see bench_floors.py).
     """
     ta, ma, rma, ya, qa, sa, bela, cnta, fra, va, cdfa, wa, seena = pa

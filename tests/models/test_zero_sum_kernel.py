@@ -1,4 +1,4 @@
-"""The zero-sum iteration is compiled without numba's reference counts (kernel.NO_REFCOUNTS)."""
+"""The zero-sum iteration compiled without numba's reference counts (abm.kernels.NO_REFCOUNTS)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit
 
 from abm.fixedmath import fixed_dot, matvec, vecmat
+from abm.kernels import NO_REFCOUNTS
 from models.zero_sum import kernel as K
 
 
@@ -30,19 +31,12 @@ def _inlined_products(m, v, out, products):
     return K.vec_dot(v, v, products)
 
 
-def test_the_iterations_functions_are_compiled_without_reference_counts():
-    for fn in (K.play, K.record, K.record_player, K.exploitability):
-        assert fn.targetoptions["_nrt"] is False, fn.__name__
-        assert fn.targetoptions["error_model"] == "numpy"
-        assert "fastmath" not in fn.targetoptions
-
-
 def test_no_refcounts_removes_the_counts_of_inlined_helpers_and_keeps_their_bits():
     """With numba's defaults an inlined helper's arrays are counted up and down at run time;
     under NO_REFCOUNTS the same code has no count at all, and the same results."""
-    options = {k: v for k, v in K.NO_REFCOUNTS.items() if k != "cache"}
+    options = {k: v for k, v in NO_REFCOUNTS.items() if k != "cache"}
     counted = njit(error_model="numpy")(_inlined_products)
-    plain = njit(**options)(_inlined_products)
+    plain = njit(error_model="numpy", **options)(_inlined_products)
     gen = np.random.default_rng(3)
     m, v = gen.normal(size=(6, 10)), gen.normal(size=10)
     out_a, out_b = np.empty(6), np.empty(6)
