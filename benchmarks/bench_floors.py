@@ -13,7 +13,8 @@ plainly (no pairwise order, no per-player array tuples, no collection), compiled
 fastmath as the model's kernel is (fastmath is not an option for a run whose bits are
 pinned). Timed: the floor loop, the kernel's ``play`` over the same draws (state reset
 each time), and the whole model run (construction, draws and metrics included), all per
-iteration; CPU time (``time.process_time``), medians; the ratios are what to compare.
+iteration; CPU time (``time.process_time``), the three timed in turn in each repeat, medians
+of the per-repeat ratios to the floor; the ratios are what to compare.
 
 What separated the kernel from the floor (issue 20, measured with numba's inspect_llvm and
 this script): not the arithmetic, nor the pairwise sum (below 8 terms it is the plain sum;
@@ -236,13 +237,19 @@ def zero_sum(iterations: int, repeats: int) -> None:
 
     for fn in (floor, kernel, whole):
         fn()  # compiled or loaded before timing
-    t_floor = _cpu_median(floor, repeats) / iterations * 1e6
-    t_kernel = _cpu_median(kernel, repeats) / iterations * 1e6
-    t_whole = _cpu_median(whole, repeats) / iterations * 1e6
-    print(f"zero-sum, {iterations} iterations, collection off; CPU us per iteration (medians)")
+    times: dict[str, list[float]] = {"floor": [], "kernel": [], "whole": []}
+    for _ in range(repeats):  # alternately, so that a load change hits all three
+        for name, fn in (("floor", floor), ("kernel", kernel), ("whole", whole)):
+            times[name].append(_cpu_median(fn, 1))
+    t_floor = statistics.median(times["floor"]) / iterations * 1e6
+    floors = times["floor"]
+    kernel_x = statistics.median([k / f for k, f in zip(times["kernel"], floors, strict=True)])
+    whole_x = statistics.median([w / f for w, f in zip(times["whole"], floors, strict=True)])
+    print(f"zero-sum, {iterations} iterations, collection off; CPU us per iteration, medians "
+          f"of {repeats} (ratios per repeat)")  # fmt: skip
     print(f"  floor loop        {t_floor:7.3f}")
-    print(f"  kernel play()     {t_kernel:7.3f}   {t_kernel / t_floor:5.1f}x the floor")
-    print(f"  model run()       {t_whole:7.3f}   {t_whole / t_floor:5.1f}x the floor "
+    print(f"  kernel play()     {t_floor * kernel_x:7.3f}   {kernel_x:5.1f}x the floor")
+    print(f"  model run()       {t_floor * whole_x:7.3f}   {whole_x:5.1f}x the floor "
           "(construction, draws, metrics)")  # fmt: skip
 
 
