@@ -4,7 +4,8 @@
 run) of a fresh clone loads its kernels from ``__pycache__`` instead of compiling them.
 A kernel is compiled for the argument types of its first call, together with every
 compiled function it calls, whatever branches a run takes; so one short run of each
-registered scenario, stepped and run, compiles what later runs of it load. Scenarios are
+registered scenario, stepped and run (and the results its class names in ``warmup_reads``
+read), compiles what later runs of it load. Scenarios are
 warmed in parallel processes (``--jobs``, default one per core); nothing is written but
 numba's cache files.
 """
@@ -33,6 +34,8 @@ def warm(name: str) -> tuple[str, float]:
             model.step()
     model.run(max_steps=model.steps + STEPS)
     model.metrics()
+    for attribute in getattr(type(model), "warmup_reads", ()):
+        getattr(model, attribute)  # results a compiled function builds on their first read
     # the compiled whole-run path, where a scenario has one (a fresh model: nothing stepped)
     load_scenario(name)(rng=0).run(max_steps=STEPS)
     return name, time.perf_counter() - start

@@ -123,6 +123,10 @@ class LeavingRoomModel(ScenarioModel):
     with the same numbers (tests/models/test_leaving_room_kernel.py).
     """
 
+    #: Read by ``python -m abm.warmup`` after its run: the games table is built by a
+    #: compiled function (kernel.game_table), compiled into the cache there.
+    warmup_reads = ("games",)
+
     def __init__(
         self,
         *,
