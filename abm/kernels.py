@@ -3,7 +3,9 @@
 They repeat numpy's arithmetic in numpy's order, so that a compiled loop draws what the
 numpy code draws from the same uniforms: :func:`pairwise_sum` is numpy's sum of a 1-D
 array, :func:`boltzmann_index` is ``BoltzmannRule.choose`` given the uniform it would have
-drawn. Call them from your own ``@njit`` function.
+drawn. Call them from your own ``@njit`` function. :data:`NO_REFCOUNTS` and
+:data:`KEEPS_RUNTIME` are the compile options of a hot loop that allocates nothing and of a
+helper of it that does.
 """
 
 from __future__ import annotations
