@@ -50,6 +50,9 @@ a fresh model (collection into preallocated rows included), ``LeavingRoomModel(.
 (``collect_every=10**6``); CPU time, medians of the per-repeat ratios to the floor (floor
 and model timed alternately in each repeat).
 
+The room's kernel is compiled as zero-sum's, without reference counts (issue 20, third
+pass): ``play`` went from 2.2x its floor to 1.6x, with the same bits.
+
 The games frame (issue 20): it was pandas' ``DataFrame`` of 16 columns built from the
 room's arrays with numpy calls per column and per robot, about 4 floors. It is now one
 compiled pass over the finished games' rows (``kernel.game_table``: the integer and float

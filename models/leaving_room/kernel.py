@@ -6,6 +6,9 @@ owns it, each robot reads and writes its row, and :func:`play_seconds` plays who
 over it in compiled code: the draws of line 5, lines 6-20 in the robots' order (or all at
 once), one collection row, and the end of a game. Every operation is the one the plain
 Python model performed, in the same order, so the numbers are the same to the last bit.
+The functions of a second are compiled without numba's reference counts
+(``abm.kernels.NO_REFCOUNTS``: they allocate nothing; the one second's draws go into the
+room's ``draws``), the allocating ones keep numba's runtime (``KEEPS_RUNTIME``).
 """
 
 from __future__ import annotations
