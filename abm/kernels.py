@@ -3,7 +3,9 @@
 They repeat numpy's arithmetic in numpy's order, so that a compiled loop draws what the
 numpy code draws from the same uniforms: :func:`pairwise_sum` is numpy's sum of a 1-D
 array, :func:`boltzmann_index` is ``BoltzmannRule.choose`` given the uniform it would have
-drawn. Call them from your own ``@njit`` function.
+drawn. Call them from your own ``@njit`` function. :data:`NO_REFCOUNTS` and
+:data:`KEEPS_RUNTIME` are the compile options of a hot loop that allocates nothing and of a
+helper of it that does.
 """
 
 from __future__ import annotations
@@ -12,6 +14,20 @@ import math
 
 import numpy as np
 from numba import njit
+
+#: Compile options of a kernel's hot functions: cached, and no reference counting (numba's
+#: ``_nrt=False``). A kernel that allocates nothing, and whose arrays belong to the Python
+#: caller for the whole call, gains nothing from the counts of numba's runtime (NRT), while
+#: they can cost most of its time: an atomic increment and decrement wherever a function, or
+#: an inlined helper, binds an array to a name (measured in benchmarks/bench_floors.py). A
+#: function that needs the runtime (an allocation) then fails to compile, loudly; a helper
+#: it calls rather than inlines keeps its runtime only if it says so (KEEPS_RUNTIME).
+#: ``_nrt`` is numba's own option (``numba.core.options``), not in its public docs.
+NO_REFCOUNTS = {"cache": True, "_nrt": False}
+#: The option of a function that allocates and may be called from a NO_REFCOUNTS one: numba
+#: compiles a callee with its caller's ``_nrt`` unless the callee sets its own, so without
+#: it the callee would fail to compile, or not, depending on which caller compiled it first.
+KEEPS_RUNTIME = {"_nrt": True}
 
 #: numpy's pairwise summation: blocks of up to this many values are summed with 8
 #: accumulators, longer runs are split in halves (a multiple of 8 on the left).
@@ -55,7 +71,7 @@ def block_sum(a, lo, n):
     return block_sum_inline(a, lo, n)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **KEEPS_RUNTIME)  # its stack is allocated
 def pairwise_sum_range(a, lo, n):
     """sum(a[lo:lo + n]) in numpy's pairwise order, so that it equals ``a.sum()`` bit for bit.
 

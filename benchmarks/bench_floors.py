@@ -13,20 +13,26 @@ plainly (no pairwise order, no per-player array tuples, no collection), compiled
 fastmath as the model's kernel is (fastmath is not an option for a run whose bits are
 pinned). Timed: the floor loop, the kernel's ``play`` over the same draws (state reset
 each time), and the whole model run (construction, draws and metrics included), all per
-iteration; CPU time (``time.process_time``), medians; the ratios are what to compare.
+iteration; CPU time (``time.process_time``), the three timed in turn in each repeat, medians
+of the per-repeat ratios to the floor; the ratios are what to compare.
 
 What separated the kernel from the floor (issue 20, measured with numba's inspect_llvm and
 this script): not the arithmetic, nor the pairwise sum (below 8 terms it is the plain sum;
 up to 128 one block), but numba's calls and reference counts. Each helper was a separate
 compiled function (LLVM did not inline across them), every call bound its arrays to new
 names (an NRT_incref/NRT_decref pair, an atomic add each, per array), ``m[i]`` built a view
-per row, and ``p[TRAITS]`` took a tuple item per use: 10x the floor. The helpers are now
-compiled into ``play`` (``inline="always"``, the same operations in the same order, so the
-same bits), the players' tuples unpacked once, the trait step inlined once: 3.8-4.5x. What
-is left is the same reference counting at the inlined helpers' boundaries (98 incref sites
-in ``play``'s compiled body; the floor, one flat loop, has almost none): removing it means
-writing the iteration as one flat function, which the per-player arrays and the shared
-helpers (``record``, the tests' ``best_response``) would then no longer share.
+per row, and ``p[TRAITS]`` took a tuple item per use: 10x the floor. Round 3 compiled the
+helpers into ``play`` (``inline="always"``), unpacked the players' tuples once and inlined
+the trait step once: 3.8-4.5x, with 98 incref sites left at the inlined helpers'
+boundaries (an inlined helper's argument is a new name for the caller's array, counted up
+where it is bound and down where it dies, in other blocks than the pruning pass pairs).
+Round 4 compiles ``play``, ``record`` and ``exploitability`` without numba's runtime
+(``kernel.NO_REFCOUNTS``: they allocate nothing, and the arrays they are handed belong to
+the caller for the whole call), which removes every count and leaves the helpers as they
+are: 1.1-1.2x, the same bits. The rest was not broken down further; the kernel does more
+than the floor (B's 10-term rows summed in numpy's pairwise order through a work array, the
+raw q, beliefs and frequencies kept in the state's arrays, the collection's test each
+iteration).
 
 Leaving-room: the floor is a minimal compiled loop of a whole ``n_games`` run of Algorithm 3
 (the literal reading: sequential moves, every robot in the room a player, traits carried):
@@ -39,9 +45,23 @@ collection, no games table, no action log. With the model's seed it plays the mo
 games (checked: the same seconds per game), so the two do the same arithmetic. Timed per
 robot-second (one robot in the room for one second): the floor, the kernel's ``play`` over
 a fresh model (collection into preallocated rows included), ``LeavingRoomModel(...).run()``
-(construction, run, metrics), that plus the ``games`` DataFrame, and ``run()`` collecting
-only the first and last seconds (``collect_every=10**6``); CPU time, medians of
-the per-repeat ratios to the floor (floor and model timed alternately in each repeat).
+(construction, run, metrics), that plus the ``games`` DataFrame (and that first read of
+``games`` alone), and ``run()`` collecting only the first and last seconds
+(``collect_every=10**6``); CPU time, medians of the per-repeat ratios to the floor (floor
+and model timed alternately in each repeat).
+
+The room's kernel is compiled as zero-sum's, without reference counts (issue 20, third
+pass): ``play`` went from 2.2x its floor to 1.6x, with the same bits.
+
+The games frame (issue 20): it was pandas' ``DataFrame`` of 16 columns built from the
+room's arrays with numpy calls per column and per robot, about 4 floors. It is now one
+compiled pass over the finished games' rows (``kernel.game_table``: the integer and float
+columns as two 2-D arrays, the outcome names and action letters as byte buffers with their
+offsets), an Arrow string array over each buffer, and the frame made from those blocks
+(``pandas.api.internals.create_dataframe_from_blocks``: no inference, no copy); it is kept
+until another game finishes and each read returns a shallow copy (copy-on-write keeps the
+kept frame as built). What is left is pandas' per-object cost: the four string arrays, the
+frame's six blocks and the shallow copy.
 """
 
 from __future__ import annotations
@@ -220,13 +240,19 @@ def zero_sum(iterations: int, repeats: int) -> None:
 
     for fn in (floor, kernel, whole):
         fn()  # compiled or loaded before timing
-    t_floor = _cpu_median(floor, repeats) / iterations * 1e6
-    t_kernel = _cpu_median(kernel, repeats) / iterations * 1e6
-    t_whole = _cpu_median(whole, repeats) / iterations * 1e6
-    print(f"zero-sum, {iterations} iterations, collection off; CPU us per iteration (medians)")
+    times: dict[str, list[float]] = {"floor": [], "kernel": [], "whole": []}
+    for _ in range(repeats):  # alternately, so that a load change hits all three
+        for name, fn in (("floor", floor), ("kernel", kernel), ("whole", whole)):
+            times[name].append(_cpu_median(fn, 1))
+    t_floor = statistics.median(times["floor"]) / iterations * 1e6
+    floors = times["floor"]
+    kernel_x = statistics.median([k / f for k, f in zip(times["kernel"], floors, strict=True)])
+    whole_x = statistics.median([w / f for w, f in zip(times["whole"], floors, strict=True)])
+    print(f"zero-sum, {iterations} iterations, collection off; CPU us per iteration, medians "
+          f"of {repeats} (ratios per repeat)")  # fmt: skip
     print(f"  floor loop        {t_floor:7.3f}")
-    print(f"  kernel play()     {t_kernel:7.3f}   {t_kernel / t_floor:5.1f}x the floor")
-    print(f"  model run()       {t_whole:7.3f}   {t_whole / t_floor:5.1f}x the floor "
+    print(f"  kernel play()     {t_floor * kernel_x:7.3f}   {kernel_x:5.1f}x the floor")
+    print(f"  model run()       {t_floor * whole_x:7.3f}   {whole_x:5.1f}x the floor "
           "(construction, draws, metrics)")  # fmt: skip
 
 
@@ -261,22 +287,27 @@ def leaving_room(games: int, repeats: int) -> None:
         t = time.process_time()
         m = LeavingRoomModel(n_games=games, collect_every=every, rng=seed)
         m.run()
-        if with_games:
-            _ = m.games
-        return time.process_time() - t
+        if not with_games:
+            return time.process_time() - t
+        t_games = time.process_time()
+        _ = m.games
+        end = time.process_time()
+        return end - t, end - t_games
 
     _, n = floor()  # compiled or loaded before timing
     if n != robot_seconds or not np.array_equal(seconds, expected):
         raise RuntimeError("the floor loop does not play the model's games")
     kernel()
-    ratios: dict[str, list[float]] = {"kernel": [], "run": [], "games": [], "thin": []}
+    ratios: dict[str, list[float]] = {k: [] for k in ("kernel", "run", "games", "frame", "thin")}
     floors = []
     for _ in range(repeats):  # alternately, so that a load change hits both sides
         t_floor = floor()[0]
         floors.append(t_floor)
         ratios["kernel"].append(kernel() / t_floor)
         ratios["run"].append(whole(False) / t_floor)
-        ratios["games"].append(whole(True) / t_floor)
+        t_whole, t_games = whole(True)
+        ratios["games"].append(t_whole / t_floor)
+        ratios["frame"].append(t_games / t_floor)
         ratios["thin"].append(whole(False, 10**6) / t_floor)
     per = statistics.median(floors) / robot_seconds * 1e6
     print(f"leaving-room, {games} games (seed {seed}: {int(seconds.sum())} seconds, "
@@ -286,12 +317,14 @@ def leaving_room(games: int, repeats: int) -> None:
         "kernel": "kernel play()",
         "run": "model run()",
         "games": "run() + games",
+        "frame": "the games alone",
         "thin": "run(), no frames",
     }
     for key, label in labels.items():
         r = statistics.median(ratios[key])
         print(f"  {label:18s}  {per * r:7.3f} us per robot-second  {r:5.1f}x the floor")
-    print("  (run(): construction, the run with its collection, metrics; + games: the DataFrame;")
+    print("  (run(): construction, the run with its collection, metrics; + games: the DataFrame,")
+    print("   the games alone: reading model.games after that run, built on that first access;")
     print("   no frames: collect_every=10**6, only the first and last rows collected)")
 
 

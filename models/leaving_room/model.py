@@ -15,6 +15,7 @@ import mesa
 import numpy as np
 import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace
+from pandas.api.internals import create_dataframe_from_blocks
 
 from abm.collect import ArrayCollector
 from abm.laws import DriftLaw
@@ -122,6 +123,10 @@ class LeavingRoomModel(ScenarioModel):
     :meth:`run` plays all remaining seconds in one call when no other event is scheduled,
     with the same numbers (tests/models/test_leaving_room_kernel.py).
     """
+
+    #: Read by ``python -m abm.warmup`` after its run: the games table is built by a
+    #: compiled function (kernel.game_table), compiled into the cache there.
+    warmup_reads = ("games",)
 
     def __init__(
         self,
@@ -329,9 +334,28 @@ class LeavingRoomModel(ScenarioModel):
     @property
     def games(self) -> pd.DataFrame:
         """One row per finished game: outcome, total time, exit times, action lists
-        ("W" walk, "-" wait, line 17) and the traits after the game."""
-        # the columns are new arrays, not views of the room's: framed as they are (no copy)
-        return pd.DataFrame(self._game_columns(text=_text_column), copy=False)
+        ("W" walk, "-" wait, line 17) and the traits after the game.
+
+        Built on first access from the room's arrays in one go and kept until another game
+        finishes; each access returns a shallow copy (pandas' copy-on-write: writing to it
+        leaves the kept frame, and the room, as they are)."""
+        n = int(self.room.clock[K.C_N_FINISHED])
+        kept = self.__dict__.get("_games_frame")
+        if kept is None or kept[0] != n:
+            kept = self._games_frame = (n, self._build_games())
+        return kept[1].copy(deep=False)
+
+    def _build_games(self) -> pd.DataFrame:
+        """The games frame: pandas' ``DataFrame`` of :meth:`_game_columns`, the same
+        columns, dtypes, index and values, built from its blocks (one 2-D array of the
+        integer columns, one of the float ones, an Arrow string array per text column)."""
+        ints, floats, texts = self._game_parts(text=_text_column)
+        if not all(isinstance(t, pd.arrays.ArrowStringArray) for t in texts.values()):
+            # no Arrow strings (pandas without pyarrow): pandas infers the text columns
+            return pd.DataFrame(self._game_columns(text=_text_column), copy=False)
+        blocks = [(ints, _INT_PLACES), (floats, _FLOAT_PLACES)]
+        blocks += [(texts[name], np.array([k])) for k, name in _TEXT_PLACES]
+        return create_dataframe_from_blocks(blocks, pd.RangeIndex(ints.shape[1]), _GAMES_INDEX)
 
     def game_columns(self) -> dict[str, np.ndarray]:
         """The finished games as ``{column: array}`` (the columns of :attr:`games`)."""
@@ -343,36 +367,25 @@ class LeavingRoomModel(ScenarioModel):
 
     def _game_columns(self, text: Any) -> dict[str, Any]:
         """The games' columns, the text ones built by ``text(data, offsets)``."""
-        room = self.room
-        g = self._finished_games()
-        outcome = g[:, K.G_OUTCOME].astype(np.int64)
-        seconds = g[:, K.G_SECONDS].astype(np.int64)
-        names = [OUTCOMES[k].encode() for k in outcome.tolist()]
-        bounds = np.cumsum([0] + [len(b) for b in names])
-        out: dict[str, Any] = {
-            "game": g[:, K.G_GAME].astype(np.int64),
-            "outcome": text(b"".join(names), bounds),
-            "seconds": seconds,
-            "total_time": np.where(outcome == K.EVACUATED, seconds, np.nan),
-        }
-        letters = np.frombuffer("".join(ACTION_LETTERS).encode(), dtype=np.uint8)
-        for i in range(N_ROBOTS):
-            n = i + 1
-            out[f"exit_time_{n}"] = g[:, K.G_EXIT + i].copy()
-            data = letters[room.log[i, : room.ints[i, K.I_LOG_END]]].tobytes()
-            starts = g[:, K.G_LOG_START + i].astype(np.int64)
-            ends = g[:, K.G_LOG_END + i].astype(np.int64)
-            if not np.array_equal(starts[1:], ends[:-1]):  # not each game after the last
-                pairs = zip(starts.tolist(), ends.tolist(), strict=True)
-                data = b"".join([data[a:b] for a, b in pairs])
-                starts, ends = np.zeros(1, dtype=np.int64), np.cumsum(ends - starts)
-            first = starts[:1] if len(starts) else np.zeros(1, dtype=np.int64)
-            out[f"actions_{n}"] = text(data, np.concatenate([first, ends]))
-        for i in range(N_ROBOTS):
-            out[f"walk_trait_{i + 1}"] = g[:, K.G_WALK + i].copy()
-        for i in range(N_ROBOTS):
-            out[f"wait_trait_{i + 1}"] = g[:, K.G_WAIT + i].copy()
+        ints, floats, texts = self._game_parts(text)
+        out = dict(zip(_INT_COLUMNS, ints, strict=True))
+        out.update(zip(_FLOAT_COLUMNS, floats, strict=True))
+        out.update(texts)
         return {name: out[name] for name in _game_columns()}
+
+    def _game_parts(self, text: Any) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+        """The games' integer columns (_INT_COLUMNS, one row each), float columns
+        (_FLOAT_COLUMNS) and text columns by name, each built by ``text(data, offsets)``;
+        new arrays, not views of the room's."""
+        room = self.room
+        ints, floats, data, offsets = K.game_table(
+            self._finished_games(), room.log, _FLOAT_FIELDS, _ACTION_BYTES,
+            _OUTCOME_BYTES, _OUTCOME_STARTS, _OUTCOME_LENGTHS,
+        )  # fmt: skip
+        texts = {}
+        for k, name in enumerate(_TEXT_COLUMNS):
+            texts[name] = text(data[k, : offsets[k, -1]].tobytes(), offsets[k])
+        return ints, floats, texts
 
     def metrics(self) -> dict[str, Any]:
         """End-of-run summary over the finished games (total time = last robot's exit)."""
@@ -505,6 +518,27 @@ def _game_columns() -> list[str]:
     for field in ("exit_time", "actions", "walk_trait", "wait_trait"):
         cols += [f"{field}_{i + 1}" for i in range(N_ROBOTS)]
     return cols
+
+
+#: The games frame's columns by kind, and where each sits among _game_columns().
+_INT_COLUMNS = ["game", "seconds"]
+_FLOAT_COLUMNS = ["total_time"] + [
+    f"{field}_{i + 1}"
+    for field in ("exit_time", "walk_trait", "wait_trait")
+    for i in range(N_ROBOTS)
+]
+_FLOAT_FIELDS = np.array([f + i for f in (K.G_EXIT, K.G_WALK, K.G_WAIT) for i in range(N_ROBOTS)])
+_GAMES_INDEX = pd.Index(_game_columns())
+_INT_PLACES = np.array([_GAMES_INDEX.get_loc(c) for c in _INT_COLUMNS])
+_FLOAT_PLACES = np.array([_GAMES_INDEX.get_loc(c) for c in _FLOAT_COLUMNS])
+_TEXT_COLUMNS = ["outcome"] + [f"actions_{i + 1}" for i in range(N_ROBOTS)]
+_TEXT_PLACES = [(_GAMES_INDEX.get_loc(c), c) for c in _TEXT_COLUMNS]
+#: The action letters (kernel.WALK, kernel.WAIT) and the outcomes' names in one buffer
+#: (kernel.EVACUATED, kernel.CAPPED) with where each starts and how long it is, as bytes.
+_ACTION_BYTES = np.frombuffer("".join(ACTION_LETTERS).encode(), dtype=np.uint8)
+_OUTCOME_BYTES = np.frombuffer("".join(OUTCOMES).encode(), dtype=np.uint8)
+_OUTCOME_LENGTHS = np.array([len(o.encode()) for o in OUTCOMES], dtype=np.int64)
+_OUTCOME_STARTS = np.concatenate([[0], np.cumsum(_OUTCOME_LENGTHS)[:-1]])
 
 
 def _check_parameters(
