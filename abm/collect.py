@@ -240,6 +240,29 @@ class ArrayCollector(mesa.DataCollector):
             self._n_model += len(times)
             self._stream_out()
 
+    def slot(self) -> tuple[np.ndarray, np.ndarray]:
+        """The model row and agent block of the next collection (room made), for a kernel to
+        fill before :meth:`commit_one`: :meth:`reserve` for one collection, as a model that
+        collects step by step needs it (no slices of slices)."""
+        with self._lock:
+            self._room(1)
+            return self._model[self._n_model], self._agents[self._n_blocks]
+
+    def commit_one(self, time: float) -> None:
+        """Record the :meth:`slot` filled as one collection at ``time`` (later than the last
+        collection): :meth:`commit` for one time, without building a list."""
+        with self._lock:
+            times = self._agent_times
+            if times and time <= times[-1]:
+                raise ValueError(
+                    f"commit times must follow the last collection at {times[-1]}; got {time}"
+                )
+            times.append(time)
+            self._collection_steps.append(time)
+            self._n_model += 1
+            if self._sink is not None:
+                self._stream_out()
+
     # ---- streaming ---------------------------------------------------------------------
     @contextlib.contextmanager
     def stream(self, sink: ParquetSink) -> Iterator[ParquetSink]:

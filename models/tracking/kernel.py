@@ -750,6 +750,62 @@ def bump_fear(table, i, bump, renormalise=True):
 
 
 @njit(cache=True, error_model="numpy")
+def mission_step(
+    par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
+    courageous, mission, fear_bump, radius, row, block, shots, n_shots,
+):  # fmt: skip
+    """One step of :func:`run_mission` over the step's ``draws``: :func:`tracking_step`, then
+    this time's events in Mesa's order (the shot robots' and homecomings' steps, the courage
+    with k robots left, the launch event at this time, the step cap, each shot logged after
+    the adaptation with its fear bump, the end when all are home) and the collection into
+    ``row`` and ``block`` when due. The model's step path calls it once per ``step()``.
+
+    Returns (shots logged in ``shots`` so far, whether it collected).
+    """
+    n = pos.shape[0]
+    every = mission[M_COLLECT_EVERY]
+    n_shot, _, n_active = tracking_step(par, pos, near, table, flags, draws, track, track_len)
+    t = mission[M_STEPS] + 1
+    mission[M_STEPS] = t
+    mission[M_ACTIVE] = n_active
+    for i in range(n):
+        if flags[i, F_SHOT] != 0:
+            log[i, L_SHOT] = t
+        if flags[i, F_ARRIVED] != 0:
+            log[i, L_HOME] = t
+            mission[M_HOME] += 1
+    if mission[M_LAUNCHED] >= n and n_active > 0 and math.isnan(courage_left[n_active]):
+        courage_left[n_active] = active_courage_mean(table, flags)
+    last = mission[M_HOME] == n or t >= mission[M_MAX_SECONDS]
+    # the events at this time, in Mesa's order
+    if mission[M_NEXT_LAUNCH] == t and t < mission[M_N_LAUNCH]:
+        launch_robot(par, pos, flags, near, track, track_len, log, mission, t)
+        mission[M_NEXT_LAUNCH] += 1
+    if t == mission[M_MAX_SECONDS]:
+        end_mission(flags, log, mission)
+    if n_shot:
+        for i in range(n):
+            if flags[i, F_SHOT] != 0:
+                for c in range(3):
+                    shot_traits[i, c] = table[i, C_TRAITS + c]
+                active = 0
+                for j in range(n):
+                    active += flags[j, F_STATE] == ACTIVE
+                shots[n_shots, 0] = i
+                shots[n_shots, 1] = t
+                shots[n_shots, 2] = active
+                n_shots += 1
+                if courageous[i] == 0:
+                    bump_fear(table, i, fear_bump, par[P_RENORM] != 0.0)
+    if mission[M_HOME] == n:
+        end_mission(flags, log, mission)
+    if (every != 0 and t % every == 0) or last:
+        observe_swarm(pos, table, flags, mission[M_HOME], radius, row, block)
+        return n_shots, True
+    return n_shots, False
+
+
+@njit(cache=True, error_model="numpy")
 def run_mission(
     par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
     courageous, rng, mission, limit, fear_bump, radius, rows, blocks, times, shots,
@@ -768,7 +824,6 @@ def run_mission(
     """
     n = pos.shape[0]
     straight = par[P_STRAIGHT] != 0.0
-    every = mission[M_COLLECT_EVERY]
     k = 0
     n_shots = 0
     while mission[M_RUNNING] != 0 and mission[M_STEPS] < limit:
@@ -785,44 +840,13 @@ def run_mission(
         for i in range(n):  # as rng.random(out=draws)
             draws[i, 0] = rng.random()
             draws[i, 1] = rng.random()
-        n_shot, _, n_active = tracking_step(par, pos, near, table, flags, draws, track, track_len)
-        t = mission[M_STEPS] + 1
-        mission[M_STEPS] = t
-        mission[M_ACTIVE] = n_active
-        for i in range(n):
-            if flags[i, F_SHOT] != 0:
-                log[i, L_SHOT] = t
-            if flags[i, F_ARRIVED] != 0:
-                log[i, L_HOME] = t
-                mission[M_HOME] += 1
-        if mission[M_LAUNCHED] >= n and n_active > 0 and math.isnan(courage_left[n_active]):
-            courage_left[n_active] = active_courage_mean(table, flags)
-        last = mission[M_HOME] == n or t >= mission[M_MAX_SECONDS]
-        # the events at this time, in Mesa's order
-        if mission[M_NEXT_LAUNCH] == t and t < mission[M_N_LAUNCH]:
-            launch_robot(par, pos, flags, near, track, track_len, log, mission, t)
-            mission[M_NEXT_LAUNCH] += 1
-        if t == mission[M_MAX_SECONDS]:
-            end_mission(flags, log, mission)
-        if n_shot:
-            for i in range(n):
-                if flags[i, F_SHOT] != 0:
-                    for c in range(3):
-                        shot_traits[i, c] = table[i, C_TRAITS + c]
-                    active = 0
-                    for j in range(n):
-                        active += flags[j, F_STATE] == ACTIVE
-                    shots[n_shots, 0] = i
-                    shots[n_shots, 1] = t
-                    shots[n_shots, 2] = active
-                    n_shots += 1
-                    if courageous[i] == 0:
-                        bump_fear(table, i, fear_bump, par[P_RENORM] != 0.0)
-        if mission[M_HOME] == n:
-            end_mission(flags, log, mission)
-        if (every != 0 and t % every == 0) or last:
-            observe_swarm(pos, table, flags, mission[M_HOME], radius, rows[k], blocks[k])
-            times[k] = t
+        n_shots, collected = mission_step(
+            par, pos, near, table, flags, draws, track, track_len, log, shot_traits,
+            courage_left, courageous, mission, fear_bump, radius, rows[k], blocks[k], shots,
+            n_shots,
+        )  # fmt: skip
+        if collected:
+            times[k] = mission[M_STEPS]
             k += 1
     return RUN_DONE, k, n_shots
 

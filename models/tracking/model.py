@@ -613,12 +613,20 @@ class TargetTrackingModel(ScenarioModel):
             if self._launch_event is not None:
                 self._launch_event.cancel()
                 self._launch_event = None
+            # what the compiled steps read besides the swarm (as run() makes them)
+            self._courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
+            self._mission = np.zeros(K.N_MISSION, dtype=np.int64)  # the model's counters
         t = self.steps + 1
         while self._next_launch < min(t, self._n_launch_events):  # launches before time t
             self._launch_direct()
         self.time = float(t)
         self.steps = t
-        self._same_time = events = []
+        if self.running:
+            self._mission_step(t)
+            if not self.running:
+                self._resume_mesa()
+            return
+        self._same_time = events = []  # (a mission ended from outside: the steps in Python)
         try:
             self._user_step()
             if t == self.max_seconds:  # the cap, scheduled first
@@ -632,6 +640,36 @@ class TargetTrackingModel(ScenarioModel):
         if not self.running or self._mesa_after_step:
             self._mesa_after_step = False
             self._resume_mesa()
+
+    def _mission_step(self, t: int) -> None:
+        """The step at time ``t`` and this time's events in one compiled call,
+        :func:`~models.tracking.kernel.mission_step` (what :meth:`run` does for each step):
+        the model's counters go in and come back through one int64 vector."""
+        sw, rd = self.swarm, self.reading
+        mission = self._mission
+        mission[:] = (
+            t - 1, self._n_launched, self._n_home, self._n_active, 1, 0, self._next_launch,
+            self._n_launch_events, self.max_seconds, self.collect_every,
+        )  # fmt: skip
+        if sw.params[K.P_STRAIGHT] == 0.0:  # a retraced track may grow by one point
+            sw.reserve_track(int(sw.track_len.max()) + 1)
+        self.rng.random(out=sw.draws)  # (action, shot) draws of every robot
+        dc = self.datacollector
+        row, block = dc.slot()
+        self._n_shots, collected = K.mission_step(
+            sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
+            sw.track_len, sw.log, sw.shot_traits, sw.courage_left, self._courageous, mission,
+            rd.fear_bump, 2.0 * rd.robot_sigma, row, block, self._shot_log, self._n_shots,
+        )  # fmt: skip
+        _, self._n_launched, self._n_home, self._n_active, running, total, self._next_launch = (
+            mission[: K.M_N_LAUNCH].tolist()
+        )
+        if collected:
+            dc.commit_one(self.time)
+        if not running:
+            self.running = False
+            self.total_time = total
+            self._cap_event.cancel()
 
     def _launch_direct(self) -> None:
         """The launch event's work (:meth:`_launch_next`) without scheduling the next one."""
