@@ -240,13 +240,16 @@ class ArrayCollector(mesa.DataCollector):
             self._n_model += len(times)
             self._stream_out()
 
-    def slot(self) -> tuple[np.ndarray, np.ndarray]:
-        """The model row and agent block of the next collection (room made), for a kernel to
-        fill before :meth:`commit_one`: :meth:`reserve` for one collection, as a model that
-        collects step by step needs it (no slices of slices)."""
+    def slot(self) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """Where the next collection goes, for a kernel to fill before :meth:`commit_one`:
+        the model rows and agent blocks arrays (room made) and the indices of its row and
+        block in them (:meth:`reserve` for one collection, as a model that collects step by
+        step needs it: no views made; the arrays move when a later call makes room)."""
         with self._lock:
-            self._room(1)
-            return self._model[self._n_model], self._agents[self._n_blocks]
+            i, j = self._n_model, len(self._agent_times) - self._blocks_out
+            if i == len(self._model) or j == len(self._agents):
+                self._room(1)
+            return self._model, self._agents, i, j
 
     def commit_one(self, time: float) -> None:
         """Record the :meth:`slot` filled as one collection at ``time`` (later than the last

@@ -16,6 +16,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from abm.bitgen import fill_uniform
 from abm.kernels import pairwise_sum_range
 from abm.swarm import COHESION_MEASURES, cohesion_measures
 
@@ -752,18 +753,24 @@ def bump_fear(table, i, bump, renormalise=True):
 @njit(cache=True, error_model="numpy")
 def mission_step(
     par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
-    courageous, mission, fear_bump, radius, row, block, shots, n_shots,
+    courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots,
+    draw_fn, draw_state,
 ):  # fmt: skip
-    """One step of :func:`run_mission` over the step's ``draws``: :func:`tracking_step`, then
-    this time's events in Mesa's order (the shot robots' and homecomings' steps, the courage
-    with k robots left, the launch event at this time, the step cap, each shot logged after
-    the adaptation with its fear bump, the end when all are home) and the collection into
-    ``row`` and ``block`` when due. The model's step path calls it once per ``step()``.
+    """One step of :func:`run_mission`: the step's ``draws`` (drawn here from the model's
+    Generator as ``rng.random(out=draws)`` would, through the ``draw_fn`` and ``draw_state``
+    of :func:`abm.bitgen.next_double_address`; given, when ``draw_fn`` is 0), then
+    :func:`tracking_step` and this time's events in Mesa's order (the shot robots' and
+    homecomings' steps, the courage with k robots left, the launch event at this time, the
+    step cap, each shot logged after the adaptation with its fear bump, the end when all are
+    home) and the collection into ``rows[k_row]`` and ``blocks[k_block]`` when due. The
+    model's step path calls it once per ``step()``, with the collector's arrays.
 
     Returns (shots logged in ``shots`` so far, whether it collected).
     """
     n = pos.shape[0]
     every = mission[M_COLLECT_EVERY]
+    if draw_fn != 0:
+        fill_uniform(draws, draw_fn, draw_state)
     n_shot, _, n_active = tracking_step(par, pos, near, table, flags, draws, track, track_len)
     t = mission[M_STEPS] + 1
     mission[M_STEPS] = t
@@ -800,7 +807,7 @@ def mission_step(
     if mission[M_HOME] == n:
         end_mission(flags, log, mission)
     if (every != 0 and t % every == 0) or last:
-        observe_swarm(pos, table, flags, mission[M_HOME], radius, row, block)
+        observe_swarm(pos, table, flags, mission[M_HOME], radius, rows[k_row], blocks[k_block])
         return n_shots, True
     return n_shots, False
 
@@ -842,8 +849,8 @@ def run_mission(
             draws[i, 1] = rng.random()
         n_shots, collected = mission_step(
             par, pos, near, table, flags, draws, track, track_len, log, shot_traits,
-            courage_left, courageous, mission, fear_bump, radius, rows[k], blocks[k], shots,
-            n_shots,
+            courage_left, courageous, mission, fear_bump, radius, rows, blocks, k, k, shots,
+            n_shots, 0, 0,
         )  # fmt: skip
         if collected:
             times[k] = mission[M_STEPS]

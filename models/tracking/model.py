@@ -16,6 +16,7 @@ import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace
 from mesa.time import Priority
 
+from abm.bitgen import next_double_address
 from abm.collect import ArrayCollector
 from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
 from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
@@ -616,9 +617,15 @@ class TargetTrackingModel(ScenarioModel):
             # what the compiled steps read besides the swarm (as run() makes them)
             self._courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
             self._mission = np.zeros(K.N_MISSION, dtype=np.int64)  # the model's counters
+            self._mission[K.M_N_LAUNCH] = self._n_launch_events
+            self._mission[K.M_MAX_SECONDS] = self.max_seconds
+            rd = self.reading
+            self._retrace = rd.return_path == "retrace"
+            self._fear_bump, self._link_radius = rd.fear_bump, 2.0 * rd.robot_sigma
+            self._draws_from = None  # the Generator whose next_double the steps call
         t = self.steps + 1
-        while self._next_launch < min(t, self._n_launch_events):  # launches before time t
-            self._launch_direct()
+        while self._next_launch < t and self._next_launch < self._n_launch_events:
+            self._launch_direct()  # launches before time t
         self.time = float(t)
         self.steps = t
         if self.running:
@@ -645,21 +652,26 @@ class TargetTrackingModel(ScenarioModel):
         """The step at time ``t`` and this time's events in one compiled call,
         :func:`~models.tracking.kernel.mission_step` (what :meth:`run` does for each step):
         the model's counters go in and come back through one int64 vector."""
-        sw, rd = self.swarm, self.reading
-        mission = self._mission
-        mission[:] = (
-            t - 1, self._n_launched, self._n_home, self._n_active, 1, 0, self._next_launch,
-            self._n_launch_events, self.max_seconds, self.collect_every,
-        )  # fmt: skip
-        if sw.params[K.P_STRAIGHT] == 0.0:  # a retraced track may grow by one point
+        sw, mission = self.swarm, self._mission
+        mission[K.M_STEPS] = t - 1
+        mission[K.M_LAUNCHED] = self._n_launched
+        mission[K.M_HOME] = self._n_home
+        mission[K.M_ACTIVE] = self._n_active
+        mission[K.M_RUNNING] = 1
+        mission[K.M_NEXT_LAUNCH] = self._next_launch
+        mission[K.M_COLLECT_EVERY] = self.collect_every
+        if self._retrace:  # a retraced track may grow by one point
             sw.reserve_track(int(sw.track_len.max()) + 1)
-        self.rng.random(out=sw.draws)  # (action, shot) draws of every robot
+        if self.rng is not self._draws_from:  # (action, shot) draws of every robot, compiled
+            self._draws_from = self.rng
+            self._draw_fn, self._draw_state = next_double_address(self.rng)
         dc = self.datacollector
-        row, block = dc.slot()
+        rows, blocks, k_row, k_block = dc.slot()
         self._n_shots, collected = K.mission_step(
             sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
             sw.track_len, sw.log, sw.shot_traits, sw.courage_left, self._courageous, mission,
-            rd.fear_bump, 2.0 * rd.robot_sigma, row, block, self._shot_log, self._n_shots,
+            self._fear_bump, self._link_radius, rows, blocks, k_row, k_block, self._shot_log,
+            self._n_shots, self._draw_fn, self._draw_state,
         )  # fmt: skip
         _, self._n_launched, self._n_home, self._n_active, running, total, self._next_launch = (
             mission[: K.M_N_LAUNCH].tolist()

@@ -1,0 +1,54 @@
+"""Draws from a model's numpy Generator inside compiled code, without passing the Generator.
+
+numba can take a ``numpy.random.Generator`` as an argument, but typing and unboxing one costs
+several microseconds a call, more than a small kernel's step. numpy documents a lower-level
+door to every BitGenerator (``bit_generator.ctypes``: the C function ``next_double`` and the
+address of its state, what ``Generator.random`` calls once per value): a kernel given those
+two addresses as integers draws the very same numbers, and moves the Generator's state just
+as ``rng.random`` would, for about a nanosecond a value.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
+
+
+def next_double_address(rng: np.random.Generator) -> tuple[int, int]:
+    """(address of ``next_double``, address of its state) of ``rng``'s BitGenerator, valid
+    while ``rng`` lives (numpy's ``bit_generator.ctypes`` interface)."""
+    face = rng.bit_generator.ctypes
+    return ctypes.cast(face.next_double, ctypes.c_void_p).value, face.state_address
+
+
+@intrinsic
+def _next_double(typingctx, fn, state):
+    """Call ``double fn(void *state)`` at the address ``fn``."""
+    sig = types.float64(types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        void_p = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.DoubleType(), [void_p])
+        call = builder.inttoptr(args[0], fnty.as_pointer())
+        return builder.call(call, [builder.inttoptr(args[1], void_p)])
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def next_double(fn, state):
+    """One uniform [0, 1) float64, as ``rng.random()`` (addresses from next_double_address)."""
+    return _next_double(fn, state)
+
+
+@njit(cache=True)
+def fill_uniform(out, fn, state):
+    """``rng.random(out=out)`` for a C-contiguous 2-D float64 ``out``: the same values, in the
+    same order (addresses from next_double_address)."""
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[i, j] = _next_double(fn, state)
