@@ -245,11 +245,11 @@ class ArrayCollector(mesa.DataCollector):
         the model rows and agent blocks arrays (room made) and the indices of its row and
         block in them (:meth:`reserve` for one collection, as a model that collects step by
         step needs it: no views made; the arrays move when a later call makes room)."""
-        with self._lock:
-            i, j = self._n_model, len(self._agent_times) - self._blocks_out
-            if i == len(self._model) or j == len(self._agents):
+        i, j = self._n_model, len(self._agent_times) - self._blocks_out  # the writer's own
+        if i == len(self._model) or j == len(self._agents):
+            with self._lock:
                 self._room(1)
-            return self._model, self._agents, i, j
+        return self._model, self._agents, i, j
 
     def commit_one(self, time: float) -> None:
         """Record the :meth:`slot` filled as one collection at ``time`` (later than the last

@@ -813,6 +813,35 @@ def mission_step(
 
 
 @njit(cache=True, error_model="numpy")
+def counted_step(
+    par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
+    courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots,
+    draw_fn, draw_state, steps, launched, home, active, next_launch, every,
+):  # fmt: skip
+    """:func:`mission_step` with the model's counters as numbers (its step count, robots
+    launched, home and active, the next launch, the collection period), written into
+    ``mission`` (whose launch count and step cap are set), and back as numbers: (shots
+    logged so far, whether it collected, launched, home, active, running, total time, next
+    launch). A model stepped from Python passes no vector to fill or read back."""
+    mission[M_STEPS] = steps
+    mission[M_LAUNCHED] = launched
+    mission[M_HOME] = home
+    mission[M_ACTIVE] = active
+    mission[M_RUNNING] = 1
+    mission[M_NEXT_LAUNCH] = next_launch
+    mission[M_COLLECT_EVERY] = every
+    n_shots, collected = mission_step(
+        par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
+        courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots,
+        draw_fn, draw_state,
+    )  # fmt: skip
+    return (
+        n_shots, collected, mission[M_LAUNCHED], mission[M_HOME], mission[M_ACTIVE],
+        mission[M_RUNNING], mission[M_TOTAL_TIME], mission[M_NEXT_LAUNCH],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
 def run_mission(
     par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
     courageous, rng, mission, limit, fear_bump, radius, rows, blocks, times, shots,

@@ -623,6 +623,7 @@ class TargetTrackingModel(ScenarioModel):
             self._retrace = rd.return_path == "retrace"
             self._fear_bump, self._link_radius = rd.fear_bump, 2.0 * rd.robot_sigma
             self._draws_from = None  # the Generator whose next_double the steps call
+            self._step_arrays = self._swarm_arrays()
         t = self.steps + 1
         while self._next_launch < t and self._next_launch < self._n_launch_events:
             self._launch_direct()  # launches before time t
@@ -651,37 +652,40 @@ class TargetTrackingModel(ScenarioModel):
     def _mission_step(self, t: int) -> None:
         """The step at time ``t`` and this time's events in one compiled call,
         :func:`~models.tracking.kernel.mission_step` (what :meth:`run` does for each step):
-        the model's counters go in and come back through one int64 vector."""
-        sw, mission = self.swarm, self._mission
-        mission[K.M_STEPS] = t - 1
-        mission[K.M_LAUNCHED] = self._n_launched
-        mission[K.M_HOME] = self._n_home
-        mission[K.M_ACTIVE] = self._n_active
-        mission[K.M_RUNNING] = 1
-        mission[K.M_NEXT_LAUNCH] = self._next_launch
-        mission[K.M_COLLECT_EVERY] = self.collect_every
+        the model's counters go in and come back as numbers."""
+        sw = self.swarm
         if self._retrace:  # a retraced track may grow by one point
             sw.reserve_track(int(sw.track_len.max()) + 1)
+            if sw.track is not self._step_arrays[6]:
+                self._step_arrays = self._swarm_arrays()
         if self.rng is not self._draws_from:  # (action, shot) draws of every robot, compiled
             self._draws_from = self.rng
             self._draw_fn, self._draw_state = next_double_address(self.rng)
         dc = self.datacollector
         rows, blocks, k_row, k_block = dc.slot()
-        self._n_shots, collected = K.mission_step(
-            sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
-            sw.track_len, sw.log, sw.shot_traits, sw.courage_left, self._courageous, mission,
-            self._fear_bump, self._link_radius, rows, blocks, k_row, k_block, self._shot_log,
-            self._n_shots, self._draw_fn, self._draw_state,
+        (
+            self._n_shots, collected, self._n_launched, self._n_home, self._n_active, running,
+            total, self._next_launch,
+        ) = K.counted_step(
+            *self._step_arrays, self._fear_bump, self._link_radius, rows, blocks, k_row,
+            k_block, self._shot_log, self._n_shots, self._draw_fn, self._draw_state, t - 1,
+            self._n_launched, self._n_home, self._n_active, self._next_launch, self.collect_every,
         )  # fmt: skip
-        _, self._n_launched, self._n_home, self._n_active, running, total, self._next_launch = (
-            mission[: K.M_N_LAUNCH].tolist()
-        )
         if collected:
             dc.commit_one(self.time)
         if not running:
             self.running = False
             self.total_time = total
             self._cap_event.cancel()
+
+    def _swarm_arrays(self) -> tuple[np.ndarray, ...]:
+        """The arrays the compiled step takes first (those of :meth:`_run_compiled`)."""
+        sw = self.swarm
+        return (
+            sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
+            sw.track_len, sw.log, sw.shot_traits, sw.courage_left, self._courageous,
+            self._mission,
+        )  # fmt: skip
 
     def _launch_direct(self) -> None:
         """The launch event's work (:meth:`_launch_next`) without scheduling the next one."""
