@@ -172,3 +172,33 @@ def test_a_reader_racing_the_collecting_thread_sees_whole_collections_only():
     assert reads[0] > 5, "the reader never ran alongside the writer"
     n = len(dc.get_model_vars_dataframe())
     assert n > 100 and len(dc.get_agent_vars_dataframe()) == n_agents * len(dc._agent_records)
+
+
+def test_one_slot_at_a_time_gives_the_plain_collectors_frames():
+    m = Counting(rng=4)
+    sloted = ArrayCollector(
+        {"n_moving": "int", "mean_x": "float"},
+        {"x": "float", "moving": "bool"},
+        [a.unique_id for a in m.agents],
+        capacity=1,
+    )
+    for _ in range(40):  # past the first capacity: slot makes room
+        rows, blocks, i, j = sloted.slot()
+        rows[i] = m.n_moving, m.mean_x
+        blocks[j] = [[a.x, a.moving] for a in m.agents]
+        sloted.commit_one(m.time)
+        m.step()
+    rows, blocks, i, j = sloted.slot()
+    rows[i] = -1.0, -1.0  # filled, not committed: no reader sees it
+    assert len(sloted.get_model_vars_dataframe()) == 40
+    plain = m.plain.get_model_vars_dataframe().iloc[:40]
+    pd.testing.assert_frame_equal(sloted.get_model_vars_dataframe(), plain, check_exact=True)
+    agents = m.plain.get_agent_vars_dataframe()
+    pd.testing.assert_frame_equal(
+        sloted.get_agent_vars_dataframe(),
+        agents[agents.index.get_level_values("Step") < 40],
+        check_exact=True,
+    )
+    assert sloted._collection_steps == m.plain._collection_steps[:40]
+    with pytest.raises(ValueError, match="commit times must follow the last collection at 39.0"):
+        sloted.commit_one(39.0)
