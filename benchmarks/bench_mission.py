@@ -79,6 +79,10 @@ class Bare(mesa.Model):
 
 
 steps = statistics.median(M(rng=seed, **kw).run()["total_time"] for seed in range(runs))
+# what a step by step() costs beyond the same step in run() (Python, dispatch, collection)
+out["step() extra per step over run()"] = (
+    out["step(), every step collected (median)"] - out["run, every step collected (median)"]
+) / steps
 bare = Bare(rng=0)
 t = time.process_time()
 for _ in range(20_000):
