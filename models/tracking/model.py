@@ -678,6 +678,11 @@ class TargetTrackingModel(ScenarioModel):
             self.total_time = total
             self._cap_event.cancel()
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_draws_from"] = None  # the draws' addresses belong to this Generator object
+        return state
+
     def _swarm_arrays(self) -> tuple[np.ndarray, ...]:
         """The arrays the compiled step takes first (those of :meth:`_run_compiled`)."""
         sw = self.swarm

@@ -4,6 +4,8 @@ Mesa's own loop's, to the last bit; whatever else acts between steps still takes
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
@@ -110,3 +112,12 @@ def test_a_stepped_mission_streams_the_frames_it_keeps(tmp_path):
     got, expected = streamed.mission_metrics(), kept.mission_metrics()
     assert got.keys() == expected.keys()
     assert all(got[k] == expected[k] or (np.isnan(got[k]) and np.isnan(expected[k])) for k in got)
+
+
+def test_a_copy_finds_the_draws_of_its_own_generator():
+    model = TargetTrackingModel(n_robots=8, shot_model="eq47", rng=1)
+    for _ in range(4):
+        model.step()
+    assert model._draws_from is model.rng
+    clone = copy.copy(model)  # as pickle and deepcopy do: the model's __getstate__
+    assert clone._draws_from is None  # the addresses are looked up again from clone.rng
