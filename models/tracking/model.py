@@ -597,9 +597,11 @@ class TargetTrackingModel(ScenarioModel):
     def _step_path(self) -> None:
         """``model.step()``: one time unit, as Mesa's wrapper (``_advance_time``) does it, but,
         when :meth:`run` would compile the mission (nothing but the model's own step, events
-        and collector), without Mesa's event list: the model's step, then this time's low
-        priority events in Mesa's order (the step cap and the launch scheduled before this
-        time, then those the step scheduled, first in first out), called directly.
+        and collector), without Mesa's event list: the step and this time's events in Mesa's
+        order (the launch and step cap scheduled before this time, then those the step
+        schedules) in one compiled call, :meth:`_mission_step`, as :meth:`run` does each
+        step. (A mission ended from outside between two such steps steps in Python: the
+        model's step, then this time's low priority events, called directly.)
 
         The first such step pauses Mesa's step generator and the launch chain (as :meth:`run`
         does); they resume when the mission ends or before anything else uses the schedule
