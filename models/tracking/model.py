@@ -674,7 +674,7 @@ class TargetTrackingModel(ScenarioModel):
             self._n_launched, self._n_home, self._n_active, self._next_launch, self.collect_every,
         )  # fmt: skip
         if collected:
-            dc.commit_one(self.time)
+            dc.commit_one(float(t))  # model.time (read without its Observable)
         if not running:
             self.running = False
             self.total_time = total
