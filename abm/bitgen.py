@@ -2,10 +2,12 @@
 
 numba can take a ``numpy.random.Generator`` as an argument, but typing and unboxing one costs
 several microseconds a call, more than a small kernel's step. numpy documents a lower-level
-door to every BitGenerator (``bit_generator.ctypes``: the C function ``next_double`` and the
-address of its state, what ``Generator.random`` calls once per value): a kernel given those
-two addresses as integers draws the very same numbers, and moves the Generator's state just
-as ``rng.random`` would, for about a nanosecond a value.
+door to every BitGenerator: its ``bitgen_t`` struct (numpy's random C API: the state pointer,
+then the ``next_uint64``, ``next_uint32`` and ``next_double`` functions), in the PyCapsule
+``bit_generator.capsule``, and the same two addresses in ``bit_generator.ctypes``. A kernel
+given the addresses of ``next_double`` (what ``Generator.random`` calls once per value) and
+its state as integers draws the very same numbers, and moves the Generator's state just as
+``rng.random`` would, for about a nanosecond a value.
 """
 
 from __future__ import annotations
@@ -17,12 +19,21 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+_capsule_pointer = ctypes.pythonapi.PyCapsule_GetPointer
+_capsule_pointer.restype = ctypes.c_void_p
+_capsule_pointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+#: The first fields of numpy's bitgen_t: state, next_uint64, next_uint32, next_double.
+_BITGEN_HEAD = ctypes.c_void_p * 4
+
 
 def next_double_address(rng: np.random.Generator) -> tuple[int, int]:
     """(address of ``next_double``, address of its state) of ``rng``'s BitGenerator, valid
-    while ``rng`` lives (numpy's ``bit_generator.ctypes`` interface)."""
-    face = rng.bit_generator.ctypes
-    return ctypes.cast(face.next_double, ctypes.c_void_p).value, face.state_address
+    while ``rng`` lives: read from its ``bitgen_t`` (``bit_generator.capsule``, a few
+    microseconds; ``bit_generator.ctypes`` gives the same two, but builds its ctypes
+    interface on first use, ~15 us a Generator)."""
+    bitgen = _capsule_pointer(rng.bit_generator.capsule, b"BitGenerator")
+    state, _, _, next_double = _BITGEN_HEAD.from_address(bitgen)
+    return next_double, state
 
 
 @intrinsic

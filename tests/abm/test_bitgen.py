@@ -1,5 +1,7 @@
 """abm.bitgen: compiled draws through a BitGenerator's next_double are numpy's own."""
 
+import ctypes
+
 import numpy as np
 import pytest
 
@@ -13,6 +15,8 @@ from abm.bitgen import fill_uniform, next_double, next_double_address
 def test_compiled_draws_are_generator_random_and_move_its_state_alike(bit_generator):
     ours, numpys = (np.random.Generator(bit_generator(7)) for _ in range(2))
     fn, state = next_double_address(ours)
+    face = ours.bit_generator.ctypes  # numpy's other door to the same bitgen_t
+    assert (fn, state) == (ctypes.cast(face.next_double, ctypes.c_void_p).value, face.state_address)
     out = np.empty((13, 2))
     for _ in range(3):
         fill_uniform(out, fn, state)
