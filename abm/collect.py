@@ -240,6 +240,32 @@ class ArrayCollector(mesa.DataCollector):
             self._n_model += len(times)
             self._stream_out()
 
+    def slot(self) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """Where the next collection goes, for a kernel to fill before :meth:`commit_one`:
+        the model rows and agent blocks arrays (room made) and the indices of its row and
+        block in them (:meth:`reserve` for one collection, as a model that collects step by
+        step needs it: no views made; the arrays move when a later call makes room)."""
+        i, j = self._n_model, len(self._agent_times) - self._blocks_out  # the writer's own
+        if i == len(self._model) or j == len(self._agents):
+            with self._lock:
+                self._room(1)
+        return self._model, self._agents, i, j
+
+    def commit_one(self, time: float) -> None:
+        """Record the :meth:`slot` filled as one collection at ``time`` (later than the last
+        collection): :meth:`commit` for one time, without building a list."""
+        with self._lock:
+            times = self._agent_times
+            if times and time <= times[-1]:
+                raise ValueError(
+                    f"commit times must follow the last collection at {times[-1]}; got {time}"
+                )
+            times.append(time)
+            self._collection_steps.append(time)
+            self._n_model += 1
+            if self._sink is not None:
+                self._stream_out()
+
     # ---- streaming ---------------------------------------------------------------------
     @contextlib.contextmanager
     def stream(self, sink: ParquetSink) -> Iterator[ParquetSink]:

@@ -17,6 +17,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from abm.bitgen import fill_uniform
 from abm.kernels import pairwise_sum_range
 from abm.swarm import COHESION_MEASURES, cohesion_measures
 
@@ -775,6 +776,97 @@ def bump_fear(table, i, bump, renormalise=True):
 
 
 @njit(cache=True, error_model="numpy")
+def mission_step(
+    par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
+    courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots,
+    draw_fn, draw_state,
+):  # fmt: skip
+    """One step of :func:`run_mission`: the step's ``draws`` (drawn here from the model's
+    Generator as ``rng.random(out=draws)`` would, through the ``draw_fn`` and ``draw_state``
+    of :func:`abm.bitgen.next_double_address`; given, when ``draw_fn`` is 0), then
+    :func:`tracking_step` and this time's events in Mesa's order (the shot robots' and
+    homecomings' steps, the courage with k robots left, the launch event at this time, the
+    step cap, each shot logged after the adaptation with its fear bump, the end when all are
+    home) and the collection into ``rows[k_row]`` and ``blocks[k_block]`` when due. The
+    model's step path calls it once per ``step()``, with the collector's arrays.
+
+    Returns (shots logged in ``shots`` so far, whether it collected).
+    """
+    n = pos.shape[0]
+    every = mission[M_COLLECT_EVERY]
+    if draw_fn != 0:
+        fill_uniform(draws, draw_fn, draw_state)
+    n_shot, _, n_active = tracking_step(par, pos, near, table, flags, draws, track, track_len)
+    t = mission[M_STEPS] + 1
+    mission[M_STEPS] = t
+    mission[M_ACTIVE] = n_active
+    for i in range(n):
+        if flags[i, F_SHOT] != 0:
+            log[i, L_SHOT] = t
+        if flags[i, F_ARRIVED] != 0:
+            log[i, L_HOME] = t
+            mission[M_HOME] += 1
+    if mission[M_LAUNCHED] >= n and n_active > 0 and math.isnan(courage_left[n_active]):
+        courage_left[n_active] = active_courage_mean(table, flags)
+    last = mission[M_HOME] == n or t >= mission[M_MAX_SECONDS]
+    # the events at this time, in Mesa's order
+    if mission[M_NEXT_LAUNCH] == t and t < mission[M_N_LAUNCH]:
+        launch_robot(par, pos, flags, near, track, track_len, log, mission, t)
+        mission[M_NEXT_LAUNCH] += 1
+    if t == mission[M_MAX_SECONDS]:
+        end_mission(flags, log, mission)
+    if n_shot:
+        for i in range(n):
+            if flags[i, F_SHOT] != 0:
+                for c in range(3):
+                    shot_traits[i, c] = table[i, C_TRAITS + c]
+                active = 0
+                for j in range(n):
+                    active += flags[j, F_STATE] == ACTIVE
+                shots[n_shots, 0] = i
+                shots[n_shots, 1] = t
+                shots[n_shots, 2] = active
+                n_shots += 1
+                if courageous[i] == 0:
+                    bump_fear(table, i, fear_bump, par[P_RENORM] != 0.0)
+    if mission[M_HOME] == n:
+        end_mission(flags, log, mission)
+    if (every != 0 and t % every == 0) or last:
+        observe_swarm(pos, table, flags, mission[M_HOME], radius, rows[k_row], blocks[k_block])
+        return n_shots, True
+    return n_shots, False
+
+
+@njit(cache=True, error_model="numpy")
+def counted_step(
+    par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
+    courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots,
+    draw_fn, draw_state, steps, launched, home, active, next_launch, every,
+):  # fmt: skip
+    """:func:`mission_step` with the model's counters as numbers (its step count, robots
+    launched, home and active, the next launch, the collection period), written into
+    ``mission`` (whose launch count and step cap are set), and back as numbers: (shots
+    logged so far, whether it collected, launched, home, active, running, total time, next
+    launch). A model stepped from Python passes no vector to fill or read back."""
+    mission[M_STEPS] = steps
+    mission[M_LAUNCHED] = launched
+    mission[M_HOME] = home
+    mission[M_ACTIVE] = active
+    mission[M_RUNNING] = 1
+    mission[M_NEXT_LAUNCH] = next_launch
+    mission[M_COLLECT_EVERY] = every
+    n_shots, collected = mission_step(
+        par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
+        courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots,
+        draw_fn, draw_state,
+    )  # fmt: skip
+    return (
+        n_shots, collected, mission[M_LAUNCHED], mission[M_HOME], mission[M_ACTIVE],
+        mission[M_RUNNING], mission[M_TOTAL_TIME], mission[M_NEXT_LAUNCH],
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
 def run_mission(
     par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
     courageous, rng, mission, limit, fear_bump, radius, rows, blocks, times, shots,
@@ -793,7 +885,6 @@ def run_mission(
     """
     n = pos.shape[0]
     straight = par[P_STRAIGHT] != 0.0
-    every = mission[M_COLLECT_EVERY]
     k = 0
     n_shots = 0
     while mission[M_RUNNING] != 0 and mission[M_STEPS] < limit:
@@ -810,44 +901,13 @@ def run_mission(
         for i in range(n):  # as rng.random(out=draws)
             draws[i, 0] = rng.random()
             draws[i, 1] = rng.random()
-        n_shot, _, n_active = tracking_step(par, pos, near, table, flags, draws, track, track_len)
-        t = mission[M_STEPS] + 1
-        mission[M_STEPS] = t
-        mission[M_ACTIVE] = n_active
-        for i in range(n):
-            if flags[i, F_SHOT] != 0:
-                log[i, L_SHOT] = t
-            if flags[i, F_ARRIVED] != 0:
-                log[i, L_HOME] = t
-                mission[M_HOME] += 1
-        if mission[M_LAUNCHED] >= n and n_active > 0 and math.isnan(courage_left[n_active]):
-            courage_left[n_active] = active_courage_mean(table, flags)
-        last = mission[M_HOME] == n or t >= mission[M_MAX_SECONDS]
-        # the events at this time, in Mesa's order
-        if mission[M_NEXT_LAUNCH] == t and t < mission[M_N_LAUNCH]:
-            launch_robot(par, pos, flags, near, track, track_len, log, mission, t)
-            mission[M_NEXT_LAUNCH] += 1
-        if t == mission[M_MAX_SECONDS]:
-            end_mission(flags, log, mission)
-        if n_shot:
-            for i in range(n):
-                if flags[i, F_SHOT] != 0:
-                    for c in range(3):
-                        shot_traits[i, c] = table[i, C_TRAITS + c]
-                    active = 0
-                    for j in range(n):
-                        active += flags[j, F_STATE] == ACTIVE
-                    shots[n_shots, 0] = i
-                    shots[n_shots, 1] = t
-                    shots[n_shots, 2] = active
-                    n_shots += 1
-                    if courageous[i] == 0:
-                        bump_fear(table, i, fear_bump, par[P_RENORM] != 0.0)
-        if mission[M_HOME] == n:
-            end_mission(flags, log, mission)
-        if (every != 0 and t % every == 0) or last:
-            observe_swarm(pos, table, flags, mission[M_HOME], radius, rows[k], blocks[k])
-            times[k] = t
+        n_shots, collected = mission_step(
+            par, pos, near, table, flags, draws, track, track_len, log, shot_traits,
+            courage_left, courageous, mission, fear_bump, radius, rows, blocks, k, k, shots,
+            n_shots, 0, 0,
+        )  # fmt: skip
+        if collected:
+            times[k] = mission[M_STEPS]
             k += 1
     return RUN_DONE, k, n_shots
 

@@ -17,6 +17,7 @@ import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace
 from mesa.time import Priority
 
+from abm.bitgen import next_double_address
 from abm.collect import ArrayCollector
 from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
 from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
@@ -661,9 +662,11 @@ class TargetTrackingModel(ScenarioModel):
     def _step_path(self) -> None:
         """``model.step()``: one time unit, as Mesa's wrapper (``_advance_time``) does it, but,
         when :meth:`run` would compile the mission (nothing but the model's own step, events
-        and collector), without Mesa's event list: the model's step, then this time's low
-        priority events in Mesa's order (the step cap and the launch scheduled before this
-        time, then those the step scheduled, first in first out), called directly.
+        and collector), without Mesa's event list: the step and this time's events in Mesa's
+        order (the launch and step cap scheduled before this time, then those the step
+        schedules) in one compiled call, :meth:`_mission_step`, as :meth:`run` does each
+        step. (A mission ended from outside between two such steps steps in Python: the
+        model's step, then this time's low priority events, called directly.)
 
         The first such step pauses Mesa's step generator and the launch chain (as :meth:`run`
         does); they resume when the mission ends or before anything else uses the schedule
@@ -678,12 +681,27 @@ class TargetTrackingModel(ScenarioModel):
             if self._launch_event is not None:
                 self._launch_event.cancel()
                 self._launch_event = None
+            # what the compiled steps read besides the swarm (as run() makes them)
+            self._courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
+            self._mission = np.zeros(K.N_MISSION, dtype=np.int64)  # the model's counters
+            self._mission[K.M_N_LAUNCH] = self._n_launch_events
+            self._mission[K.M_MAX_SECONDS] = self.max_seconds
+            rd = self.reading
+            self._retrace = rd.return_path == "retrace"
+            self._fear_bump, self._link_radius = rd.fear_bump, 2.0 * rd.robot_sigma
+            self._draws_from = None  # the Generator whose next_double the steps call
+            self._step_arrays = self._swarm_arrays()
         t = self.steps + 1
-        while self._next_launch < min(t, self._n_launch_events):  # launches before time t
-            self._launch_direct()
+        while self._next_launch < t and self._next_launch < self._n_launch_events:
+            self._launch_direct()  # launches before time t
         self.time = float(t)
         self.steps = t
-        self._same_time = events = []
+        if self.running:
+            self._mission_step(t)
+            if not self.running:
+                self._resume_mesa()
+            return
+        self._same_time = events = []  # (a mission ended from outside: the steps in Python)
         try:
             self._user_step()
             if t == self.max_seconds:  # the cap, scheduled first
@@ -697,6 +715,49 @@ class TargetTrackingModel(ScenarioModel):
         if not self.running or self._mesa_after_step:
             self._mesa_after_step = False
             self._resume_mesa()
+
+    def _mission_step(self, t: int) -> None:
+        """The step at time ``t`` and this time's events in one compiled call,
+        :func:`~models.tracking.kernel.mission_step` (what :meth:`run` does for each step):
+        the model's counters go in and come back as numbers."""
+        sw = self.swarm
+        if self._retrace:  # a retraced track may grow by one point
+            sw.reserve_track(int(sw.track_len.max()) + 1)
+            if sw.track is not self._step_arrays[6]:
+                self._step_arrays = self._swarm_arrays()
+        if self.rng is not self._draws_from:  # (action, shot) draws of every robot, compiled
+            self._draws_from = self.rng
+            self._draw_fn, self._draw_state = next_double_address(self.rng)
+        dc = self.datacollector
+        rows, blocks, k_row, k_block = dc.slot()
+        (
+            self._n_shots, collected, self._n_launched, self._n_home, self._n_active, running,
+            total, self._next_launch,
+        ) = K.counted_step(
+            *self._step_arrays, self._fear_bump, self._link_radius, rows, blocks, k_row,
+            k_block, self._shot_log, self._n_shots, self._draw_fn, self._draw_state, t - 1,
+            self._n_launched, self._n_home, self._n_active, self._next_launch, self.collect_every,
+        )  # fmt: skip
+        if collected:
+            dc.commit_one(float(t))  # model.time (read without its Observable)
+        if not running:
+            self.running = False
+            self.total_time = total
+            self._cap_event.cancel()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_draws_from"] = None  # the draws' addresses belong to this Generator object
+        return state
+
+    def _swarm_arrays(self) -> tuple[np.ndarray, ...]:
+        """The arrays the compiled step takes first (those of :meth:`_run_compiled`)."""
+        sw = self.swarm
+        return (
+            sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
+            sw.track_len, sw.log, sw.shot_traits, sw.courage_left, self._courageous,
+            self._mission,
+        )  # fmt: skip
 
     def _launch_direct(self) -> None:
         """The launch event's work (:meth:`_launch_next`) without scheduling the next one."""
