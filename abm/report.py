@@ -111,6 +111,9 @@ class Report:
         self.timings: dict[str, float] = {}
         #: CPU seconds each section took (its own process's; run_reproduce), by name.
         self.cpu: dict[str, float] = {}
+        #: CPU seconds of sections' work each worker process did (run_reproduce), by pid:
+        #: how evenly the sections were packed.
+        self.workers: dict[int, float] = {}
         #: Seconds run_reproduce took, from loading the sections to the last one's end.
         self.wall: float | None = None
 
@@ -204,12 +207,15 @@ def run_reproduce(
     report = Report(out_dir, quick=quick, progress=progress, engine=engine)
     start = time.perf_counter()
     sections = reproduce_sections(only)
+    n = workers or os.cpu_count() or 1
+    concurrent = engine != "serial" and len(_tasks(sections, quick)) >= n
+    if concurrent:
+        _preload(sections, quick)
     loaded = time.perf_counter() - start
     if only and not sections:
         names = ", ".join(ep.name for ep in entry_points(group=GROUP))
         raise ValueError(f"--only must match one of the report sections {names}; got {only}")
-    n = workers or os.cpu_count() or 1
-    if engine == "serial" or len(_tasks(sections, quick)) < n:
+    if not concurrent:
         with reuse_pool():
             for name, fn in sections:
                 began, cpu = time.perf_counter(), time.process_time()
@@ -221,13 +227,34 @@ def run_reproduce(
     else:
         _run_concurrently(report, sections, n)
     report.wall = time.perf_counter() - start
-    timings = {"wall": report.wall, "load": loaded, "sections": report.timings, "cpu": report.cpu}
+    timings = {
+        "wall": report.wall,
+        "load": loaded,
+        "sections": report.timings,
+        "cpu": report.cpu,
+        "workers": sorted(report.workers.values(), reverse=True),
+    }
     write_text_atomic(report.out_dir / "timings.json", json.dumps(timings, indent=1) + "\n")
     return report.write()
 
 
 #: A section function's ``cost`` attribute: (quick, full) seconds, or a part's in ``parts``.
 COST = "cost"
+#: A section function's ``preload(quick)`` attribute: the modules its tasks share, imported
+#: before the workers fork (once, for all); a module one task alone needs is better left
+#: to that task's worker, which imports it while the other worker computes.
+PRELOAD = "preload"
+
+
+def _preload(sections: list[tuple[str, Callable]], quick: bool) -> None:
+    """Import, before the fork, what the workers share: matplotlib's pyplot on Agg
+    (:func:`subplots`: every worker draws) and each section's :data:`PRELOAD` modules."""
+    import importlib
+
+    _pyplot()
+    for _, fn in sections:
+        for module in getattr(fn, PRELOAD, lambda quick: ())(quick):
+            importlib.import_module(module)
 
 
 def _tasks(sections: list[tuple[str, Callable]], quick: bool) -> list[tuple[float, int, int, Any]]:
@@ -265,9 +292,10 @@ def _run_concurrently(report: Report, sections: list[tuple[str, Callable]], n: i
         for fut in cf.as_completed(futures):
             i, j = futures[fut]
             name = sections[i][0]
-            done[(i, j)], seconds, cpu = fut.result()
+            done[(i, j)], seconds, cpu, pid = fut.result()
             report.timings[name] = report.timings.get(name, 0.0) + seconds
             report.cpu[name] = report.cpu.get(name, 0.0) + cpu
+            report.workers[pid] = report.workers.get(pid, 0.0) + cpu
             if report.show_progress:
                 part = "" if len([t for t in tasks if t[1] == i]) == 1 else f" (part {j + 1})"
                 print(f"{name}{part}: {seconds:.1f} s ({cpu:.1f} s CPU)", file=sys.stderr)
@@ -293,26 +321,30 @@ def _fork_safe() -> bool:
 
 def _section_task(
     fn: Callable, part: Any, out_dir: Path, quick: bool
-) -> tuple[list[tuple[str, list[str], list[Verdict]]], float, float]:
+) -> tuple[list[tuple[str, list[str], list[Verdict]]], float, float, int]:
     """In a worker: one section (or one part of it) on a serial Report; its sections'
-    titles, blocks and verdicts, and the seconds (wall, CPU) it took."""
+    titles, blocks and verdicts, the seconds (wall, CPU) it took and the worker's pid."""
     start, cpu = time.perf_counter(), time.process_time()
     report = Report(out_dir, quick=quick, progress=False, engine="serial")
     fn(report) if part is None else fn(report, part=part)
     seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
-    return [(s.title, s.blocks, s.verdicts) for s in report.sections], seconds, cpu
+    return [(s.title, s.blocks, s.verdicts) for s in report.sections], seconds, cpu, os.getpid()
 
 
 def subplots(*args: Any, **kwargs: Any) -> tuple[Any, Any]:
     """``matplotlib.pyplot.subplots`` on the Agg backend, matplotlib imported at the first
     figure: importing the framework, a scenario or a section's module does not load
     matplotlib's ~26 MB (tests/test_import_footprint.py)."""
+    return _pyplot().subplots(*args, **kwargs)
+
+
+def _pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    return plt.subplots(*args, **kwargs)
+    return plt
 
 
 def _markdown_table(df: pd.DataFrame, floatfmt: str) -> str:

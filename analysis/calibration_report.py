@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import pandas as pd
-import pyabc  # noqa: F401  (imported with the section: abm.report's forked workers share it)
 
 from abm.calibrate import CalibrationResult, run_calibrate
 from abm.report import Report, Section
@@ -90,11 +89,21 @@ def reproduce(report: Report, part: str | None = None) -> None:
         _describe(sec, case, res)
 
 
-def _parts(quick: bool) -> list[tuple[str, tuple[float, float]]]:
+def _parts(quick: bool) -> list[tuple[str | None, tuple[float, float]]]:
+    """The full report's cases are two tasks (their workers share pyabc, imported before
+    the fork: :data:`abm.report.PRELOAD`); the quick report's are one, whose worker alone imports
+    pyabc (about 1.5 s) while the other worker computes."""
+    if quick:
+        return [(None, tuple(sum(c) for c in zip(*CASE_COST.values(), strict=True)))]
     return [(c.scenario, CASE_COST[c.scenario]) for c in CASES]
 
 
+def _preload(quick: bool) -> tuple[str, ...]:
+    return () if quick else ("pyabc",)
+
+
 reproduce.parts = _parts  # type: ignore[attr-defined]
+reproduce.preload = _preload  # type: ignore[attr-defined]
 
 
 def _intro(sec: Section, population: int, generations: int, missions: int) -> None:

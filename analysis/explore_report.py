@@ -93,6 +93,7 @@ def _readings_parts(quick: bool) -> list[tuple[str, tuple[float, float]]]:
 
 
 reproduce_readings.parts = _readings_parts  # type: ignore[attr-defined]
+reproduce_readings.preload = lambda quick: ("scipy.stats",)  # type: ignore[attr-defined]
 
 
 def _readings_intro(sec: Any, quick: bool) -> None:

@@ -223,3 +223,4 @@ def _figure(table: pd.DataFrame):
 
 #: expected seconds (quick, full), measured; they only order abm.report's work
 reproduce.cost = (3.3, 13.0)  # type: ignore[attr-defined]
+reproduce.preload = lambda quick: ("scipy.stats",)  # type: ignore[attr-defined]

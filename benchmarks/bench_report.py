@@ -6,7 +6,8 @@ Each run is a fresh ``python -m abm.cli reproduce [--quick] --no-progress`` proc
 user types it), timed from start to exit; its process tree's CPU time is summed by polling
 it with psutil (every pid's last reading, workers included). The report writes
 ``timings.json`` beside report.md: each section's wall and CPU seconds (in the worker that
-ran it), the time to load the sections, and the report's own wall time; "outside" is the
+ran it), each worker's CPU seconds (how evenly the sections were packed), the time to
+load the sections, and the report's own wall time; "outside" is the
 end-to-end time minus the report's (Python's start, the ``abm`` command's imports, exit).
 Printed: medians over the runs (quick: default 3 runs; ``--full``: the full report, default
 1 run) and the load average before and after, since other work on the machine slows
@@ -137,6 +138,10 @@ def main() -> None:
         f"the sections {loading:.1f} s; outside it (start, imports, exit) {outside:.1f} s"
     )
     print(f"CPU of the process tree {cpu:.1f} s")
+    if results[0].get("workers"):
+        busiest = med(r["workers"][0] for r in results)
+        least = med(r["workers"][-1] for r in results)
+        print(f"sections' CPU per worker: busiest {busiest:.1f} s, least busy {least:.1f} s")
     print(f"{'section':<18}{'wall s':>8}{'CPU s':>8}")
     for name in results[0]["sections"]:
         w = med(r["sections"][name] for r in results)

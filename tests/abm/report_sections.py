@@ -13,6 +13,9 @@ def whole(report) -> None:
     sec.text(f"one block ({'quick' if report.quick else 'full'})")
     sec.verdict("whole", "1", "1", True)
     (report.out_dir / "pid-whole").write_text(str(os.getpid()))
+    import report_shared
+
+    (report.out_dir / "shared-imported-in").write_text(str(report_shared.IMPORTED_IN))
 
 
 def in_parts(report, part: str | None = None) -> None:
@@ -29,3 +32,4 @@ def _parts(quick: bool):
 
 in_parts.parts = _parts
 whole.cost = (2.0, 2.0)
+whole.preload = lambda quick: ("report_shared",)

@@ -68,6 +68,7 @@ def test_sections_and_their_parts_run_on_workers_and_join_in_report_order(tmp_pa
     assert [(i, j) for _, i, j, _ in report_module._tasks(sections, True)] == [
         (1, 1), (0, 0), (1, 0), (1, 2),
     ]  # fmt: skip
+    forked = report_module._fork_safe()  # no thread left by an earlier test: workers fork
     pooled = run_reproduce(tmp_path / "p", quick=True, progress=False).read_text()
     serial = run_reproduce(tmp_path / "s", quick=True, progress=False, engine="serial")
     pids = {p.name: int(p.read_text()) for p in (tmp_path / "p").glob("pid-*")}
@@ -84,3 +85,10 @@ def test_sections_and_their_parts_run_on_workers_and_join_in_report_order(tmp_pa
     timings = json.loads((tmp_path / "p" / "timings.json").read_text())
     assert list(timings["sections"]) == ["10-whole", "20-parts"]
     assert set(timings["cpu"]) == {"10-whole", "20-parts"}
+    # each worker's share of the sections' CPU, busiest first, adds up to the sections'
+    workers = timings["workers"]
+    assert 1 <= len(workers) <= 2 and workers == sorted(workers, reverse=True)
+    assert sum(workers) == pytest.approx(sum(timings["cpu"].values()))
+    # a section's preload modules are imported once, here, before the workers fork
+    imported_in = int((tmp_path / "p" / "shared-imported-in").read_text())
+    assert imported_in == os.getpid() or not forked
