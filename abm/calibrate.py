@@ -516,6 +516,7 @@ def run_calibrate(
     overwrite: bool = False,
     predictive_draws: int = 20,
     spec: ExploreSpec | None = None,
+    figures: bool = True,
 ) -> CalibrationResult:
     """ABC-SMC of ``params`` (``name=low:high``) under the chosen readings; resumable.
 
@@ -524,7 +525,8 @@ def run_calibrate(
     checked before any simulation. Writes ``out/abc.db`` (pyabc's History), ``out/
     calibrate.json`` (the settings a resume must match), ``out/simulations/`` (every
     simulation: parameters, reading, score, per-table p), and the outputs named in the
-    module's constants.
+    module's constants (the figures only with ``figures``: the quick report, which does not
+    show them, draws none).
     """
     import pyabc
 
@@ -608,7 +610,8 @@ def run_calibrate(
         predicted = list(mapper(fn, jobs))
     result.predictive = predictive_table(targets, predicted)
     write_atomic(out / PREDICTIVE, lambda tmp: result.predictive.to_csv(tmp, index=False))
-    _figures(result)
+    if figures:
+        _figures(result)
     return result
 
 

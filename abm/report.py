@@ -22,7 +22,7 @@ from typing import Any
 import pandas as pd
 from tqdm.auto import tqdm
 
-from abm.atomic import save_figure, write_text_atomic
+from abm.atomic import save_figure, write_atomic, write_text_atomic
 from abm.sweep import open_executor, reuse_pool
 from abm.validation import check_choice
 
@@ -72,6 +72,17 @@ class Section:
             save_figure(fig, path, dpi=110, bbox_inches="tight")
         finally:
             plt.close(fig)
+        return self._show(path, caption)
+
+    def image(self, source: str | Path, name: str, caption: str) -> Path:
+        """Show a PNG already drawn elsewhere (a sweep's own figure), copied beside the
+        report as ``name``.png: drawing the same figure twice costs matplotlib's time twice."""
+        path = self.report.out_dir / f"{name}.png"
+        data = Path(source).read_bytes()
+        write_atomic(path, lambda tmp: tmp.write_bytes(data))
+        return self._show(path, caption)
+
+    def _show(self, path: Path, caption: str) -> Path:
         self.blocks.append(f"![{caption}]({path.name})\n\n*{caption}*")
         return path
 

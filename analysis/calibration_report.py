@@ -84,7 +84,7 @@ def reproduce(report: Report, part: str | None = None) -> None:
             case.scenario, out, list(case.params), log=list(case.log), readings=case.readings,
             population=population, generations=generations, missions=missions,
             min_eps=THRESHOLD, seed=ROOT_SEED, engine=engine, progress=False,
-            predictive_draws=PREDICTIVE_DRAWS[report.quick],
+            predictive_draws=PREDICTIVE_DRAWS[report.quick], figures=not report.quick,
         )  # fmt: skip
         _describe(sec, case, res)
 

@@ -28,7 +28,6 @@ from abm.sensitivity import (
     DUMMY,
     Factor,
     describe,
-    indices_figure,
     run_sensitivity,
 )
 from abm.sensitivity import RESAMPLES as SA_RESAMPLES
@@ -120,7 +119,10 @@ def _readings_intro(sec: Any, quick: bool) -> None:
         f"leader's P(rank 1) reaches {CONFIDENCE:g} or the next doubling would exceed the "
         "mission budget, and says which ended it."
         + (
-            " Quick mode: the reduced reading spaces, a budget of twice the first round."
+            " Quick mode: the reduced reading spaces and one round of missions, no racing: "
+            "se_ours and P(rank 1) rest on the first round's missions per reading alone, "
+            "enough to tell readings far apart, not to rank close ones (the full report "
+            "races)."
             if quick
             else " A reading space too large for the budget (tracking) is screened first: a "
             "random Latin-hypercube subset of its factorial (every option of every choice "
@@ -133,7 +135,7 @@ def _explore_scenario(sec: Any, report: Report, scenario: str) -> None:
     full = load_spec(scenario, quick=report.quick)
     if report.quick:
         reps = max(2, full.replications // 2)
-        spec, budget = full, 2 * full.size() * len(full.conditions()) * reps
+        spec, budget = full, full.size() * len(full.conditions()) * reps
     else:
         reps, budget, n_screen = FULL_RACE[scenario]
         spec = full if n_screen is None else screened(full, n_screen, seed=ROOT_SEED)
@@ -286,8 +288,8 @@ def reproduce_sensitivity(report: Report) -> None:
     idx = res.indices.copy()
     idx["rank"] = idx.groupby("metric").mu_star.rank(ascending=False, method="min").astype(int)
     sec.table(idx.sort_values(["metric", "rank"]), floatfmt=".3g")
-    sec.figure(
-        indices_figure(res.indices, "morris"),
+    sec.image(
+        res.figure,  # the one run_sensitivity drew
         "sensitivity-tracking",
         "Morris mu* per metric (tracking); dotted: the dummy's upper bound",
     )
