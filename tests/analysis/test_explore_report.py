@@ -41,7 +41,10 @@ def test_the_section_says_dominates_only_where_the_intervals_separate(tmp_path, 
     def fake(model, method, factors, out, **kw):
         seen.update(kw, method=method)
         summary = SimpleNamespace(failed=0, stored_failed=0)
-        return SensitivityResult(out, method, _indices(), [], 70, 280, summary)
+        res = SensitivityResult(out, method, _indices(), [], 70, 280, summary)
+        res.figure.parent.mkdir(parents=True)
+        res.figure.write_bytes(b"the sweep's figure")  # the section shows it, drawn once
+        return res
 
     monkeypatch.setattr(explore_report, "run_sensitivity", fake)
     report = Report(tmp_path, quick=False, progress=False)
@@ -59,6 +62,7 @@ def test_the_section_says_dominates_only_where_the_intervals_separate(tmp_path, 
     coop = next(line for line in text.splitlines() if line.startswith("- **cooperation"))
     assert "no factor is above noise" in coop and "dominates" not in coop
     assert "nn_distance" not in text.split("Morris mu* per metric")[-1]  # not analysed: no line
+    assert (tmp_path / "sensitivity-tracking.png").read_bytes() == b"the sweep's figure"
 
 
 def test_the_readings_block_says_what_was_run_and_why_the_race_stopped(tmp_path):
@@ -87,3 +91,15 @@ def test_the_readings_block_says_what_was_run_and_why_the_race_stopped(tmp_path)
     assert res.stopped == "budget" and "the budget of 20 missions ended it" in text
     assert f"the leader ranks first in {m['leader_p_rank1']:.0%} of the resamples" in text
     assert "p_rank1" in text and "runs" in text  # the table's columns
+
+
+def test_quick_readings_run_one_round_and_say_what_it_cannot_tell(tmp_path):
+    report = Report(tmp_path, quick=True, progress=False, engine="serial")
+    sec = report.section("readings")
+    explore_report._readings_intro(sec, quick=True)
+    explore_report._explore_scenario(sec, report, "zero-sum")
+    text = sec.render()
+    assert "one round of missions, no racing" in text and "not to rank close ones" in text
+    # 8 readings x 1 condition x 2 missions: the budget is the first round, all of it run
+    assert "16 missions in 1 round(s)" in text and "(0 failed; 2 to 2 per reading)" in text
+    assert "the budget of 16 missions ended it before the leader's P(rank 1)" in text
