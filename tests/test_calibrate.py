@@ -198,3 +198,15 @@ def test_discover_reads_an_explore_table(tmp_path):
     assert box.density.iloc[0] == 1.0 and box.coverage.iloc[0] == 1.0
     assert set(box["values"]) <= {"pairs", "False"}
     assert (tmp_path / "discover.png").exists()
+
+
+def test_without_figures_the_tables_are_written_and_no_png(tmp_path):
+    """The quick report's calibrations (figures=False): the same tables, no figure drawn."""
+    run_calibrate(
+        "leaving-room", tmp_path, ["eta=0.005:0.5"], log=["eta"], readings=str(ROOM_TRUTH),
+        population=4, generations=1, missions=1, seed=3, engine="serial", progress=False,
+        predictive_draws=2, figures=False,
+    )  # fmt: skip
+    for name in ("posterior.csv", "summary.csv", "generations.csv", "predictive.csv"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert not list(tmp_path.glob("*.png"))
