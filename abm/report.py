@@ -220,7 +220,7 @@ def run_reproduce(
     sections = reproduce_sections(only)
     n = workers or os.cpu_count() or 1
     concurrent = engine != "serial" and len(_tasks(sections, quick)) >= n
-    if concurrent:
+    if concurrent and _fork_safe():  # spawned workers would import them again anyway
         _preload(sections, quick)
     loaded = time.perf_counter() - start
     if only and not sections:
