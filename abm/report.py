@@ -208,7 +208,9 @@ def run_reproduce(
 
     With ``engine="processes"`` the sections run concurrently, each whole in one of
     ``workers`` (default: one per core) worker processes forked from this one once it has
-    imported them (so no worker imports them again), longest first (:data:`COST`); a
+    imported them and the modules they share (:data:`PRELOAD`; so no worker imports them
+    again, while a module one task alone needs waits for its worker), longest first
+    (:data:`COST`); a
     section there runs its batches serially (``Report(engine="serial")``: the same
     numbers, see :meth:`Report.map`). A section function with a ``parts(quick)``
     attribute is split into tasks ``fn(report, part=key)``, whose blocks are joined in
