@@ -92,7 +92,7 @@ def reproduce(report: Report, part: str | None = None) -> None:
 def _parts(quick: bool) -> list[tuple[str | None, tuple[float, float]]]:
     """The full report's cases are two tasks (their workers share pyabc, imported before
     the fork: :data:`abm.report.PRELOAD`); the quick report's are one, whose worker alone imports
-    pyabc (about 1.5 s) while the other worker computes."""
+    pyabc (about 2 s of CPU) while the other worker computes."""
     if quick:
         return [(None, tuple(sum(c) for c in zip(*CASE_COST.values(), strict=True)))]
     return [(c.scenario, CASE_COST[c.scenario]) for c in CASES]

@@ -1,7 +1,8 @@
 """What importing costs: the framework, every scenario and the study modules never plot nor
 test, so matplotlib (and scipy.stats, scipy.optimize) wait for the first figure or test
 that needs them (benchmarks/bench_memory.py measures the megabytes). The report loads its
-sections, pyabc among them, once before it forks its workers, which share those pages."""
+sections and the modules they share (abm.report.PRELOAD) once before it forks its workers,
+which share those pages."""
 
 import subprocess
 import sys
