@@ -89,6 +89,10 @@ def test_sections_and_their_parts_run_on_workers_and_join_in_report_order(tmp_pa
     workers = timings["workers"]
     assert 1 <= len(workers) <= 2 and workers == sorted(workers, reverse=True)
     assert sum(workers) == pytest.approx(sum(timings["cpu"].values()))
-    # a section's preload modules are imported once, here, before the workers fork
+    # a section's preload modules are imported once, here, before the workers fork; when a
+    # thread left by an earlier test keeps the report from forking, in the worker that runs it
     imported_in = int((tmp_path / "p" / "shared-imported-in").read_text())
-    assert imported_in == os.getpid() or not forked
+    if forked:
+        assert imported_in == os.getpid()
+    else:
+        assert imported_in == pids["pid-whole"]
