@@ -65,6 +65,9 @@ MIN_PARTICLES = 5
 
 #: expected (quick, full) seconds of each case, which only order the report's work
 CASE_COST = {"leaving-room": (3.0, 8.0), "tracking": (6.0, 20.0)}
+#: the cases the quick report runs: the room's (its fixed costs, pyabc's, are the quick
+#: report's longest task already; tracking's case runs in the full report)
+QUICK_CASES = ("leaving-room",)
 
 
 def reproduce(report: Report, part: str | None = None) -> None:
@@ -75,7 +78,9 @@ def reproduce(report: Report, part: str | None = None) -> None:
     if not cases:
         raise ValueError(f"part must be one of {[c.scenario for c in CASES]}; got {part!r}")
     if cases[0] is CASES[0]:
-        _intro(sec, population, generations, missions)
+        _intro(sec, population, generations, missions, report.quick)
+    if report.quick:
+        cases = [c for c in cases if c.scenario in QUICK_CASES]
     engine = "processes" if report.engine == "processes" else "serial"
     for case in cases:
         out = report.out_dir / "calibration" / case.scenario
@@ -91,10 +96,10 @@ def reproduce(report: Report, part: str | None = None) -> None:
 
 def _parts(quick: bool) -> list[tuple[str | None, tuple[float, float]]]:
     """The full report's cases are two tasks (their workers share pyabc, imported before
-    the fork: :data:`abm.report.PRELOAD`); the quick report's are one, whose worker alone imports
-    pyabc (about 2 s of CPU) while the other worker computes."""
+    the fork: :data:`abm.report.PRELOAD`); the quick report runs :data:`QUICK_CASES` as one
+    task, whose worker alone imports pyabc (about 2 s of CPU) while the other worker computes."""
     if quick:
-        return [(None, tuple(sum(c) for c in zip(*CASE_COST.values(), strict=True)))]
+        return [(None, tuple(sum(CASE_COST[c][i] for c in QUICK_CASES) for i in (0, 1)))]
     return [(c.scenario, CASE_COST[c.scenario]) for c in CASES]
 
 
@@ -106,7 +111,7 @@ reproduce.parts = _parts  # type: ignore[attr-defined]
 reproduce.preload = _preload  # type: ignore[attr-defined]
 
 
-def _intro(sec: Section, population: int, generations: int, missions: int) -> None:
+def _intro(sec: Section, population: int, generations: int, missions: int, quick: bool) -> None:
     sec.text(
         "Approximate Bayesian computation by sequential Monte Carlo (pyabc, `abm calibrate`): "
         "each reading is a model, each loose numeric parameter a prior over its range; a "
@@ -119,6 +124,13 @@ def _intro(sec: Section, population: int, generations: int, missions: int) -> No
         f"(root seed {ROOT_SEED}): a coarse look, not a converged posterior; `abm calibrate` "
         "with larger --population and --generations refines it."
     )
+    if quick:
+        ran = ", ".join(f'"{c.title}"' for c in CASES if c.scenario in QUICK_CASES)
+        skipped = ", ".join(f'"{c.title}"' for c in CASES if c.scenario not in QUICK_CASES)
+        sec.text(
+            f"The quick report runs the case {ran} only; {skipped} runs in the full report "
+            "(`abm reproduce`): nothing here speaks for it."
+        )
 
 
 def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:

@@ -61,3 +61,26 @@ def test_no_claims_the_numbers_do_not_carry(tmp_path):
     assert "No particle came within" not in text
     assert "piles" not in text and "fewer than" not in text
     assert "still moved" not in text
+
+
+def test_quick_report_runs_the_quick_cases_and_says_the_rest_is_not_covered(tmp_path, monkeypatch):
+    import analysis.calibration_report as cr
+
+    ran = []
+
+    def fake(scenario, out, *a, **kw):
+        ran.append(scenario)
+        return _result(tmp_path, best=0.8, edge=False, few=10)
+
+    monkeypatch.setattr(cr, "run_calibrate", fake)
+    texts = {}
+    for quick in (True, False):
+        ran.clear()
+        report = Report(tmp_path / str(quick), quick=quick, progress=False)
+        cr.reproduce(report)
+        texts[quick] = (list(ran), report.sections[-1].render())
+    assert texts[True][0] == list(cr.QUICK_CASES) == ["leaving-room"]
+    assert texts[False][0] == [c.scenario for c in CASES]
+    assert '"Tracking: Tables 6 and 7 together" runs in the full report' in texts[True][1]
+    assert "### Tracking" not in texts[True][1] and "### Tracking" in texts[False][1]
+    assert "quick report runs the case" not in texts[False][1]
