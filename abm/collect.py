@@ -348,6 +348,13 @@ class ArrayCollector(mesa.DataCollector):
         arrays += [pa.array(np.repeat(times, n_agents)), pa.array(np.tile(self._ids, n_times))]
         return pa.Table.from_arrays(arrays, names=[*names, "Step", "AgentID"])
 
+    def model_rows(self) -> np.ndarray:
+        """The collected model rows, one column per model value (a read-only view)."""
+        with self._lock:
+            view = self._model[: self._n_model]
+        view.flags.writeable = False
+        return view
+
     def model_column(self, name: str) -> np.ndarray:
         """The collected values of one model column (a read-only view, no frame built)."""
         k = list(self.model_reporters).index(name)

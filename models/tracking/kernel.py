@@ -869,7 +869,7 @@ def counted_step(
 @njit(cache=True, error_model="numpy")
 def run_mission(
     par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
-    courageous, rng, mission, limit, fear_bump, radius, rows, blocks, times, shots,
+    courageous, rng, mission, limit, fear_bump, radius, rows, blocks, times, shots, n_shots,
 ):  # fmt: skip
     """Steps of Algorithm 4 with the mission's events, until it ends or ``limit`` steps.
 
@@ -878,15 +878,15 @@ def run_mission(
     robots left; the launch event at this time; the step cap; each shot logged with the
     traits after the adaptation, then its fear bump; the end when all are home; the
     collection (every ``mission[M_COLLECT_EVERY]`` steps and at the last) into ``rows``,
-    ``blocks`` and ``times``. Logged shots go to ``shots`` as (robot, step, robots active).
+    ``blocks`` and ``times``. Logged shots go to ``shots`` as (robot, step, robots active)
+    rows after its first ``n_shots`` (the model's shot log itself).
 
-    Returns (status, collections written, shots logged); status RUN_TRACK_FULL or
+    Returns (status, collections written, rows of ``shots`` now logged); status RUN_TRACK_FULL or
     RUN_COLLECTOR_FULL asks for room before the next step (nothing of it done yet).
     """
     n = pos.shape[0]
     straight = par[P_STRAIGHT] != 0.0
     k = 0
-    n_shots = 0
     while mission[M_RUNNING] != 0 and mission[M_STEPS] < limit:
         # launch events due before this step (the one at time 0, or after a resume)
         nxt = mission[M_NEXT_LAUNCH]
@@ -936,13 +936,14 @@ def _mean_std(values, n):
 
 
 @njit(cache=True, error_model="numpy")
-def mission_summary(table, log, shot_traits, shots, n_shots, tx, ty, n_active, cohesion, out):
+def mission_summary(table, log, shot_traits, shots, n_shots, tx, ty, rows, active, cohesion, out):
     """The end-of-mission numbers of ``TargetTrackingModel.mission_metrics`` into ``out``
     (S_* entries), as its numpy code computed them: the shots' location errors |estimate -
     target| (their best and mean), the mean and standard deviation of each trait over the
     launched robots (the traits logged with a shot, else the current ones), the mean of each
-    cohesion column over the collections with two robots or more out (``n_active`` and the
-    four ``cohesion`` columns of the collector), the capped and launched counts."""
+    cohesion column over the collections with two robots or more out (the collector's model
+    ``rows``, read in place: ``active`` the index of its n_active column, ``cohesion`` those
+    of the four cohesion columns), the capped and launched counts."""
     errors = np.empty(max(n_shots, 1))
     best = math.inf
     for s in range(n_shots):
@@ -962,13 +963,14 @@ def mission_summary(table, log, shot_traits, shots, n_shots, tx, ty, n_active, c
                 col[m] = shot_traits[i, k] if logged else table[i, C_TRAITS + k]
                 m += 1
         out[S_TRAITS + 2 * k], out[S_TRAITS + 2 * k + 1] = _mean_std(col, m)
-    n_rows = n_active.shape[0]
+    n_rows = rows.shape[0]
     vals = np.empty(max(n_rows, 1))
     for c in range(cohesion.shape[0]):
+        j = cohesion[c]
         m = 0
         for r in range(n_rows):
-            if n_active[r] >= 2:
-                vals[m] = cohesion[c, r]
+            if rows[r, active] >= 2:
+                vals[m] = rows[r, j]
                 m += 1
         out[S_COHESION + c] = pairwise_sum_range(vals, 0, m) / m if m else math.nan
     capped = 0

@@ -414,6 +414,8 @@ class TargetTrackingModel(ScenarioModel):
         # each launch event schedules the next (one pending at a time).
         self._n_launch_events = min(n, self.max_seconds)
         self._next_launch = 0
+        #: run()'s mission counters, as run_mission reads and leaves them (one vector).
+        self._run_mission = np.zeros(K.N_MISSION, dtype=np.int64)
         self._launch_event = self.schedule_event(self._launch_next, at=0, priority=Priority.LOW)
         self._cap_event = self.schedule_event(
             self.end_mission, at=self.max_seconds, priority=Priority.LOW
@@ -572,32 +574,41 @@ class TargetTrackingModel(ScenarioModel):
         "end_mission", "robot_home", "_launch_next", "_note_robots_left", "_collect",
         "_observe_into",
     )  # fmt: skip
+    _COMPILED_MODEL_NAMES = frozenset(_COMPILED_MODEL_METHODS)
     _COMPILED_ROBOT_METHODS = frozenset(("launch", "shot_down", "record_shot", "arrived_home"))
 
     def _compiled_run_applies(self) -> bool:
+        """Whether the model's own step, events and collector are all that acts: no method
+        the compiled loop stands for overridden by a subclass or replaced on the instance
+        (the model or a robot), the collector an ArrayCollector filled by the model, and no
+        event but the step, launch and step cap pending."""
         base = TargetTrackingModel
-
-        def own(obj: Any, name: str, cls: type) -> bool:  # not overridden, nor replaced
-            return getattr(getattr(obj, name), "__func__", None) is getattr(cls, name)
-
+        cls = type(self)
+        methods = self._COMPILED_MODEL_METHODS
+        if getattr(self._user_step, "__func__", None) is not base.step or not (
+            cls is base or all(getattr(cls, m) is getattr(base, m) for m in methods)
+        ):
+            return False
+        if not self._COMPILED_MODEL_NAMES.isdisjoint(self.__dict__):  # replaced on the model
+            return False
         dc = self.datacollector
-        pending = 1 + (self._launch_event is not None) + 1  # step, launch, cap
-        return (
-            getattr(self._user_step, "__func__", None) is base.step
-            and all(own(self, m, base) for m in self._COMPILED_MODEL_METHODS)
-            and all(
-                getattr(cls, m) is getattr(Robot, m)
-                for cls in {type(r) for r in self.robots}
-                for m in self._COMPILED_ROBOT_METHODS
-            )
-            and not any(r.__dict__.keys() & self._COMPILED_ROBOT_METHODS for r in self.robots)
-            and type(dc) is ArrayCollector
+        if not (
+            type(dc) is ArrayCollector
             and dc._fill == self._observe_into
             and self.time == self.steps
             and len(self._event_generators) == 1
             and self._default_schedule.is_active
-            and len(self._event_list) == pending
-        )
+            and len(self._event_list) == 2 + (self._launch_event is not None)  # step, cap
+        ):
+            return False
+        names = self._COMPILED_ROBOT_METHODS
+        for r in self.robots:
+            rcls = type(r)
+            if rcls is not Robot and any(getattr(rcls, m) is not getattr(Robot, m) for m in names):
+                return False
+            if not names.isdisjoint(r.__dict__):  # replaced on the robot
+                return False
+        return True
 
     def _run_compiled(self, limit: int) -> None:
         """The steps up to ``limit`` in run_mission; then Mesa's clock and events resume.
@@ -608,7 +619,7 @@ class TargetTrackingModel(ScenarioModel):
         :meth:`_compiled_run_applies`; the tests step a resumed model to the end and
         compare it with one stepped throughout (mesa is pinned to 3.5.x)."""
         sw, dc = self.swarm, self.datacollector
-        mission = np.zeros(K.N_MISSION, dtype=np.int64)
+        mission = self._run_mission
         mission[K.M_STEPS] = self.steps
         mission[K.M_LAUNCHED] = self._n_launched
         mission[K.M_HOME] = self._n_home
@@ -619,7 +630,6 @@ class TargetTrackingModel(ScenarioModel):
         mission[K.M_MAX_SECONDS] = self.max_seconds
         mission[K.M_COLLECT_EVERY] = self.collect_every
         courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
-        shots = np.empty((self.n_robots, 3), dtype=np.int64)
         steps_before = self.steps
         # Mesa's step generator and the launch chain stand still while the kernel runs
         self._default_schedule.pause()
@@ -632,14 +642,13 @@ class TargetTrackingModel(ScenarioModel):
             # room for the collections of up to 256 steps (the kernel asks for more)
             rows, blocks = dc.reserve(256 if self.collect_every else 1)
             times = np.empty(len(rows))
-            status, k, n_shots = K.run_mission(
+            status, k, self._n_shots = K.run_mission(
                 sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
                 sw.track_len, sw.log, sw.shot_traits, sw.courage_left, courageous, self.rng,
                 mission, limit, self.reading.fear_bump, 2.0 * self.reading.robot_sigma,
-                rows, blocks, times, shots,
+                rows, blocks, times, self._shot_log, self._n_shots,
             )  # fmt: skip
             dc.commit(times[:k])
-            self._log_shots(shots[:n_shots])
         self.steps = int(mission[K.M_STEPS])
         self.time = float(self.steps)
         self._n_launched = int(mission[K.M_LAUNCHED])
@@ -839,10 +848,15 @@ class TargetTrackingModel(ScenarioModel):
         to the last bit, as numpy's mean and std of them)."""
         sw, dc = self.swarm, self.datacollector
         s = np.empty(K.N_SUMMARY)
-        cohesion = np.array([dc.model_column(key) for key in COHESION_MEASURES])
+        names = tuple(dc.model_reporters)
+        if names == MODEL_REPORTERS:  # (the model's own columns)
+            active, cohesion = _I_ACTIVE, _I_COHESION
+        else:
+            active = names.index("n_active")
+            cohesion = np.array([names.index(key) for key in COHESION_MEASURES], dtype=np.int64)
         K.mission_summary(
             sw.table, sw.log, sw.shot_traits, self._shot_log, self._n_shots,
-            self.target.real, self.target.imag, dc.model_column("n_active"), cohesion, s,
+            self.target.real, self.target.imag, dc.model_rows(), active, cohesion, s,
         )  # fmt: skip
         values = s.tolist()
         out: dict[str, Any] = dict(zip(_SUMMARY_HEAD, values[: K.S_TRAITS], strict=True))
@@ -896,6 +910,9 @@ _SUMMARY_COHESION = tuple(f"{key}_mean" for key in COHESION_MEASURES)
 
 #: Model-level columns of the collector (kernel.OBSERVED: counts, mean_* traits, cohesion).
 MODEL_REPORTERS = K.OBSERVED
+#: Where mission_summary finds n_active and the cohesion measures in the collector's rows.
+_I_ACTIVE = MODEL_REPORTERS.index("n_active")
+_I_COHESION = np.array([MODEL_REPORTERS.index(key) for key in COHESION_MEASURES], dtype=np.int64)
 #: Agent-level columns (the robots' rows of the kernel's agent block) and their kinds.
 AGENT_REPORTERS = {
     "courage": "float",

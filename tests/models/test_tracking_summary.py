@@ -124,9 +124,10 @@ def test_mission_summary_edge_cases():
     log[:, K.L_CAPPED] = 0
     shot_traits = np.full((n, 3), math.nan)
     out = np.zeros(K.N_SUMMARY)
-    no_rows = np.zeros(0)
+    # the collector's rows: n_active in column 4, the cohesion measures in columns 0-3
+    active, cohesion = 4, np.arange(4, dtype=np.int64)
     K.mission_summary(table, log, shot_traits, np.zeros((n, 3), np.int64), 0, 1.0, 2.0,
-                      no_rows, np.zeros((4, 0)), out)  # fmt: skip
+                      np.zeros((0, 5)), active, cohesion, out)  # fmt: skip
     assert np.isnan(out[: K.S_N_CAPPED]).all()
     assert out[K.S_N_CAPPED] == out[K.S_N_LAUNCHED] == 0
     # one launched robot, shot at (4, 6): error 5 from (1, 2); traits logged with the shot
@@ -136,9 +137,8 @@ def test_mission_summary_edge_cases():
     shot_traits[2] = (0.5, 0.25, 0.25)
     table[2, :3] = (0.1, 0.8, 0.1)
     shots = np.array([[2, 5, 1]] + [[0, 0, 0]] * (n - 1), dtype=np.int64)
-    n_active = np.array([0.0, 2.0, 3.0])
-    cohesion = np.array([[9.0, 1.0, 2.0]] * 4)
-    K.mission_summary(table, log, shot_traits, shots, 1, 1.0, 2.0, n_active, cohesion, out)
+    rows = np.array([[9.0] * 4 + [0.0], [1.0] * 4 + [2.0], [2.0] * 4 + [3.0]])
+    K.mission_summary(table, log, shot_traits, shots, 1, 1.0, 2.0, rows, active, cohesion, out)
     assert out[K.S_BEST] == out[K.S_MEAN_ERR] == 5.0
     assert out[K.S_TRAITS : K.S_COHESION].tolist() == [0.5, 0.0, 0.25, 0.0, 0.25, 0.0]
     assert out[K.S_COHESION : K.S_N_CAPPED].tolist() == [1.5] * 4
