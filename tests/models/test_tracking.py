@@ -7,6 +7,7 @@ import sys
 from functools import cache
 from pathlib import Path
 
+import mesa
 import numpy as np
 import pandas as pd
 import pytest
@@ -16,6 +17,7 @@ from tracking_reference import ReferenceTracking, step_in_lock_step
 
 from abm.choice import two_action_probability
 from models.tracking import READINGS, Reading, RobotState, TargetTrackingModel
+from models.tracking.agents import Robot
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -678,3 +680,34 @@ def test_a_scheduled_event_or_a_subclass_step_runs_step_by_step():
     model.run()
     assert fired == [12]
     _assert_same_run(model, _stepped(n_robots=8, shot_model="eq47", rng=3))
+
+
+def test_the_compiled_run_applies_only_to_the_models_own_methods_and_collector():
+    kw = {"n_robots": 6, "shot_model": "eq47", "rng": 1}
+
+    class Plain(TargetTrackingModel):  # overrides none of the methods run_mission stands for
+        pass
+
+    class OwnCollect(TargetTrackingModel):
+        def _collect(self):
+            super()._collect()
+
+    class SlowRobot(Robot):
+        def launch(self):
+            super().launch()
+
+    assert TargetTrackingModel(**kw)._compiled_run_applies()
+    assert Plain(**kw)._compiled_run_applies()
+    assert not OwnCollect(**kw)._compiled_run_applies()
+    model = TargetTrackingModel(**kw)
+    model.end_mission = lambda: None  # replaced on the model
+    assert not model._compiled_run_applies()
+    model = TargetTrackingModel(**kw)
+    model.robots[3].shot_down = lambda: None  # replaced on one robot
+    assert not model._compiled_run_applies()
+    model = TargetTrackingModel(**kw)
+    model.robots[2].__class__ = SlowRobot  # one robot of a subclass with its own launch
+    assert not model._compiled_run_applies()
+    model = TargetTrackingModel(**kw)
+    model.datacollector = mesa.DataCollector(model_reporters={"n": lambda m: m.steps})
+    assert not model._compiled_run_applies()
