@@ -869,22 +869,25 @@ def counted_step(
 @njit(cache=True, error_model="numpy")
 def run_mission(
     par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
-    courageous, rng, mission, limit, fear_bump, radius, rows, blocks, times, shots, n_shots,
+    courageous, draw_fn, draw_state, mission, limit, fear_bump, radius, rows, blocks, times,
+    shots, n_shots,
 ):  # fmt: skip
     """Steps of Algorithm 4 with the mission's events, until it ends or ``limit`` steps.
 
     Each step is what the model's step and its Mesa events do, in their order: the draws
-    and :func:`tracking_step`; the shot robots' and homecomings' steps; the courage with k
-    robots left; the launch event at this time; the step cap; each shot logged with the
-    traits after the adaptation, then its fear bump; the end when all are home; the
-    collection (every ``mission[M_COLLECT_EVERY]`` steps and at the last) into ``rows``,
-    ``blocks`` and ``times``. Logged shots go to ``shots`` as (robot, step, robots active)
-    rows after its first ``n_shots`` (the model's shot log itself).
+    (as ``rng.random(out=draws)``, through the ``draw_fn`` and ``draw_state`` of
+    :func:`abm.bitgen.next_double_address`) and :func:`tracking_step`; the shot robots'
+    and homecomings' steps; the courage with k robots left; the launch event at this time;
+    the step cap; each shot logged with the traits after the adaptation, then its fear
+    bump; the end when all are home; the collection (every ``mission[M_COLLECT_EVERY]``
+    steps and at the last) into ``rows``, ``blocks`` and ``times``. Logged shots go to
+    ``shots`` as (robot, step, robots active) rows after its first ``n_shots`` (the
+    model's shot log itself).
 
-    Returns (status, collections written, rows of ``shots`` now logged); status RUN_TRACK_FULL or
-    RUN_COLLECTOR_FULL asks for room before the next step (nothing of it done yet).
+    Returns (status, collections written, rows of ``shots`` now logged); status
+    RUN_TRACK_FULL or RUN_COLLECTOR_FULL asks for room before the next step (nothing of it
+    done yet).
     """
-    n = pos.shape[0]
     straight = par[P_STRAIGHT] != 0.0
     k = 0
     while mission[M_RUNNING] != 0 and mission[M_STEPS] < limit:
@@ -898,13 +901,10 @@ def run_mission(
             return RUN_TRACK_FULL, k, n_shots
         if k == rows.shape[0]:
             return RUN_COLLECTOR_FULL, k, n_shots
-        for i in range(n):  # as rng.random(out=draws)
-            draws[i, 0] = rng.random()
-            draws[i, 1] = rng.random()
-        n_shots, collected = mission_step(
+        n_shots, collected = mission_step(  # the draws as rng.random(out=draws) (draw_fn)
             par, pos, near, table, flags, draws, track, track_len, log, shot_traits,
             courage_left, courageous, mission, fear_bump, radius, rows, blocks, k, k, shots,
-            n_shots, 0, 0,
+            n_shots, draw_fn, draw_state,
         )  # fmt: skip
         if collected:
             times[k] = mission[M_STEPS]

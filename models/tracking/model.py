@@ -368,16 +368,13 @@ class TargetTrackingModel(ScenarioModel):
         self.target_sigma = float(self.rng.uniform(s_lo, s_hi))
         self.target = complex(distance * math.cos(angle), distance * math.sin(angle))
         self.target_K = target_amplitude(self.target_sigma)
-        initial = self.rng.random((n, 3))
-        initial /= initial.sum(axis=1, keepdims=True)  # eq. (4): positive draws, sum 1
+        initial = self.rng.random((n, 3))  # eq. (4): positive draws, then sum 1 (below)
         if not self.n_courageous:  # (choosing none draws nothing)
             brave: set[int] = set()
         elif rd.courageous_pick == "random":
             brave = set(self.rng.choice(n, self.n_courageous, replace=False).tolist())
         else:
             brave = set(range(self.n_courageous))
-        if brave:
-            initial[sorted(brave)] = (1.0, 0.0, 0.0)
 
         # An open plane: no robot can get further than max_seconds * speed from the base.
         bound = self.max_seconds * rd.speed + 1.0
@@ -386,7 +383,10 @@ class TargetTrackingModel(ScenarioModel):
         )
         #: The swarm's arrays (positions are the space's agent_positions), for the kernel.
         self.swarm = swarm = Swarm(n, rd.neighbours == "unshot")
-        swarm.traits[:] = Robot.trait_matrix(initial, n)  # one check for the whole swarm
+        # the draws normalised into the swarm's traits (in [0, 1): finite, no check needed)
+        np.divide(initial, initial.sum(axis=1, keepdims=True), out=swarm.traits)
+        if brave:
+            swarm.traits[sorted(brave)] = (1.0, 0.0, 0.0)
         # The robots, made in bulk: each takes its row of swarm.traits as it is (a view).
         self.robots: list[Robot] = [
             Robot(self.space, self, index=i, courageous=i in brave, swarm=swarm)
@@ -630,6 +630,8 @@ class TargetTrackingModel(ScenarioModel):
         mission[K.M_MAX_SECONDS] = self.max_seconds
         mission[K.M_COLLECT_EVERY] = self.collect_every
         courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
+        # the draws from model.rng's BitGenerator, addressed (no Generator to type and unbox)
+        draw_fn, draw_state = next_double_address(self.rng)
         steps_before = self.steps
         # Mesa's step generator and the launch chain stand still while the kernel runs
         self._default_schedule.pause()
@@ -644,8 +646,8 @@ class TargetTrackingModel(ScenarioModel):
             times = np.empty(len(rows))
             status, k, self._n_shots = K.run_mission(
                 sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
-                sw.track_len, sw.log, sw.shot_traits, sw.courage_left, courageous, self.rng,
-                mission, limit, self.reading.fear_bump, 2.0 * self.reading.robot_sigma,
+                sw.track_len, sw.log, sw.shot_traits, sw.courage_left, courageous, draw_fn,
+                draw_state, mission, limit, self.reading.fear_bump, 2.0 * self.reading.robot_sigma,
                 rows, blocks, times, self._shot_log, self._n_shots,
             )  # fmt: skip
             dc.commit(times[:k])
