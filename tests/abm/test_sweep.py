@@ -418,7 +418,10 @@ def test_sweeps_in_a_reuse_pool_block_share_one_pool_and_a_broken_one_is_replace
             pids = worker_pids(first)
         run_sweep(toy_sweep(seed=12), tmp_path / "b", engine="processes", workers=2, progress=False)
         with open_executor("processes", workers=2) as (same, _):
-            assert same is first and worker_pids(same) == pids  # the same two processes
+            # the same pool, its processes still alive (the executor starts its second
+            # worker when the work needs it, so the naps may meet it only now)
+            alive = set(same._processes)
+            assert same is first and pids <= alive and worker_pids(same) <= alive
         with open_executor("processes", workers=1) as (other, _):  # another size: its own
             assert other is not first
         flag.touch()  # a worker dies: the shared pool is broken, the next sweep gets a new one

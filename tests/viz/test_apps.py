@@ -251,6 +251,9 @@ def test_finished_state_is_shown_and_step_stops(browser, tmp_path):
         for _ in range(4):  # render interval 25: 4 clicks play the 100 iterations
             click_step(page, STEP_TIMEOUT)
         page.locator(".abm-finished").first.wait_for(timeout=STEP_TIMEOUT)
+        # the step counter shows the finished state at once, the summary when it next
+        # renders (a separate component): wait for the summary's own
+        page.locator(".abm-summary .abm-finished").wait_for(timeout=STEP_TIMEOUT)
         assert "All 100 iterations played" in _summary(page)
         assert page.get_by_role("button", name="Step").is_disabled()
 
