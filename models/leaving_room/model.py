@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import copy
 import math
-import threading
 from collections import deque
 from collections.abc import Sequence
 from itertools import pairwise, product
@@ -21,6 +20,7 @@ from abm.collect import ArrayCollector
 from abm.laws import DriftLaw
 from abm.model import ScenarioModel
 from abm.validation import (
+    CheckedSets,
     check_bool,
     check_choice,
     check_int,
@@ -225,15 +225,7 @@ class LeavingRoomModel(ScenarioModel):
         """
         args = (n_games, eta, payoff_x, payoff_y, initial_traits, learn, carry_traits,
                 conflict, moves, max_seconds, start_positions)  # fmt: skip
-        key = _frozen(args)
-        checked = _CHECKED.get(key) if key is not None else None
-        if checked is None:
-            checked = _check_parameters(*args)
-            if key is not None:
-                with _CHECKED_LOCK:  # models built in several threads (a page's, a pool's)
-                    if len(_CHECKED) >= _CHECKED_MAX:
-                        del _CHECKED[next(iter(_CHECKED))]  # the oldest set
-                    _CHECKED[key] = checked
+        checked = _CHECKED.get(frozen_key(args), lambda: _check_parameters(*args))
         scalars, arrays, law, self._derived = checked
         (self.n_games, self.eta, self.learn, self.carry_traits, self.conflict, self.moves,
          self.max_seconds) = scalars  # fmt: skip
@@ -581,14 +573,10 @@ def _check_parameters(
     return scalars, arrays, law, derived
 
 
-#: Checked parameter sets, by :func:`_frozen` key (LeavingRoomModel._set_parameters).
-_CHECKED: dict[tuple, tuple] = {}
+#: Checked parameter sets, by :func:`abm.validation.frozen_key` (thread-safe, bounded;
+#: LeavingRoomModel._set_parameters).
 _CHECKED_MAX = 256
-_CHECKED_LOCK = threading.Lock()
-
-
-#: The key of a parameter set (now the framework's, shared with tracking's kept sets).
-_frozen = frozen_key
+_CHECKED = CheckedSets(_CHECKED_MAX)
 
 
 def _check_traits(value: Any) -> np.ndarray:

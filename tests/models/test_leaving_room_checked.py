@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from abm.validation import frozen_key
 from models.leaving_room import LeavingRoomModel
 from models.leaving_room import model as M
 
@@ -35,13 +36,13 @@ def test_models_of_one_set_share_no_arrays_and_run_as_an_unchecked_set():
     starts = [[5.0, 4.0], [3.0, 2.0], [1.0, 4.0]]
     a = LeavingRoomModel(n_games=20, start_positions=starts, rng=7)
     b = LeavingRoomModel(n_games=20, start_positions=starts, rng=7)
-    assert M._frozen((20, starts)) is not None  # a list of lists is kept
+    assert frozen_key((20, starts)) is not None  # a list of lists is kept
     for name in ("start_positions", "initial_traits", "traits"):
         assert not np.shares_memory(getattr(a, name), getattr(b, name)), name
     assert not np.shares_memory(a.room.payoffs, b.room.payoffs)
     assert a.law is not b.law
     c = LeavingRoomModel(n_games=20, start_positions=np.array(starts), rng=7)  # checked anew
-    assert M._frozen(np.array(starts)) is None
+    assert frozen_key(np.array(starts)) is None
     runs = [m.run() for m in (a, b, c)]
     assert runs[0] == runs[1] == runs[2]
     a.start_positions[0, 0] = 99.0  # one model's arrays are its own
