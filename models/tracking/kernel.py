@@ -18,7 +18,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from abm.bitgen import fill_uniform
-from abm.kernels import pairwise_sum_range
+from abm.kernels import KEEPS_RUNTIME, NO_REFCOUNTS, pairwise_sum_range
 from abm.swarm import COHESION_MEASURES, cohesion_measures
 
 # ---- robot states (Swarm.state) ------------------------------------------------------------
@@ -107,6 +107,9 @@ class Swarm:
         #: track[i, :track_len[i]] (grown by :meth:`reserve_track`; one point otherwise).
         self.track = np.zeros((n, 1, 2))
         self.track_len = np.zeros(n, dtype=np.int64)
+        #: The step's work rows: the neighbour sums' (work[0]) and, for synchronous updates,
+        #: the copy of ``near`` the sums read (work[1, :3]).
+        self.work = np.empty((2, 4, n))
         #: Per-robot steps of launch, homecoming and shot (-1: not yet) and the cap flag.
         self.log = np.empty((n, N_LOG), dtype=np.int64)
         self.log.fill(-1)  # (np.full costs several times more on small arrays)
@@ -164,6 +167,7 @@ class Swarm:
             self.draws,
             self.track,
             self.track_len,
+            self.work,
         )
 
 
@@ -224,7 +228,7 @@ KR_SHARED_EXP = 160.0
 # reduction, which LLVM vectorises as it is), then :func:`fixed_sum` over them. No fastmath
 # (no reassociation, no fused multiply-add), so a sum has the same bits on every x86-64 CPU
 # and numba target (NUMBA_CPU_NAME=generic included), whatever the SIMD width.
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def fixed_sum(a):
     """sum(a) in four interleaved partial sums, lane j % 4, added as ((0 + 1) + (2 + 3)),
     then the last len(a) % 4 terms in order: a fixed order on every CPU."""
@@ -242,7 +246,7 @@ def fixed_sum(a):
     return total
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def neighbour_gradient(near, px, py, kr, w):
     """sum_j w_j (p_j - p) with w_j = mask_j e^{-kr |p_j - p|^2}.  # eq. (38)
 
@@ -262,7 +266,7 @@ def neighbour_gradient(near, px, py, kr, w):
     return fixed_sum(tx), fixed_sum(ty)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def cooperation_sums(near, px, py, ux, uy, kr, w):
     """E3 sums for uphill and downhill: sum_j grad R_j(p +- u) . (+-u), unscaled.
 
@@ -299,7 +303,7 @@ def cooperation_sums(near, px, py, ux, uy, kr, w):
     return fixed_sum(up), -fixed_sum(down)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def cooperation_forms(near, px, py, ux, uy, kr, norm, w):
     """E3 read off the neighbours' fields at p + u and p - u without the dot product:
     (|sum_j w_j+ (p_j - p - u)|, |sum_j w_j- (p_j - p + u)|) with ``norm``, times
@@ -336,7 +340,7 @@ def cooperation_forms(near, px, py, ux, uy, kr, norm, w):
     return fixed_sum(w[0]), fixed_sum(w[1])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def count_near(near, flags, i, px, py, r2):
     """Other active robots closer than sqrt(r2) to (px, py) (the shielding count)."""
     xs, ys = near[0], near[1]
@@ -351,7 +355,7 @@ def count_near(near, flags, i, px, py, r2):
 
 
 # ---- one robot ----------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def target_field(par, px, py):
     """T and grad T at (px, py).  # eq. (37)"""
     dx = par[P_TX] - px
@@ -361,7 +365,7 @@ def target_field(par, px, py):
     return t, dx * c, dy * c
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def shot_probability(par, near, flags, i, px, py, tgx, tgy, rgx, rgy, f_max):
     """P(shot) at (px, py): f T/K ("field") or eq. (46)-(47) ("gradient"), shielded.
 
@@ -382,7 +386,7 @@ def shot_probability(par, near, flags, i, px, py, tgx, tgy, rgx, rgy, f_max):
     return p
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def expected_utilities(par, p1, j_up, j_down):
     """(U(alpha1), U(alpha2)): Table 5's expected payoff against nature, P(theta1) = p1,
     times J ("product", as eq. 35 is written) or plus J (Reading.utility_form
@@ -394,7 +398,7 @@ def expected_utilities(par, p1, j_up, j_down):
     return pay_up * j_up, pay_down * j_down
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def _project(gx, gy, ux, uy, raw, floor):
     """g . u, as a direction cosine (g / |g|) . u or raw; 0 when |g| <= floor."""
     dot = gx * ux + gy * uy
@@ -404,7 +408,7 @@ def _project(gx, gy, ux, uy, raw, floor):
     return dot / n if n > floor else 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def explore(par, pos, near, src, table, flags, draws, track, track_len, i, w):
     """One pass of Algorithm 4, steps 6-11 and 14-15, for active robot i.
 
@@ -522,7 +526,7 @@ def explore(par, pos, near, src, table, flags, draws, track, track_len, i, w):
     src[2, i] = 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def _place(pos, near, i, x, y):
     pos[i, 0] = x
     pos[i, 1] = y
@@ -530,7 +534,7 @@ def _place(pos, near, i, x, y):
     near[1, i] = y
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def _shoot(near, table, flags, i, x, y):
     """Shot at (x, y): its estimate; it heads home and no longer counts as a neighbour."""
     flags[i, F_STATE] = RETURNING
@@ -540,7 +544,7 @@ def _shoot(near, table, flags, i, x, y):
     table[i, C_EST_Y] = y
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def head_home_straight(par, pos, near, flags, i):
     """A straight leg home at speed 1, arriving within HOME_TOL of one step."""
     x = near[0, i]
@@ -555,7 +559,7 @@ def head_home_straight(par, pos, near, flags, i):
         _place(pos, near, i, x - x * (speed / dist), y - y * (speed / dist))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def head_home_retrace(par, pos, near, flags, track, track_len, i):
     """Step back to the previous point of the outward track (the base when none is left);
     a track point within HOME_TOL of one step from the base is the base."""
@@ -573,7 +577,7 @@ def head_home_retrace(par, pos, near, flags, track, track_len, i):
         flags[i, F_ARRIVED] = 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def set_on_simplex(table, i, g0, g1, g2):
     """Robot i's traits g / sum(g) for non-negative g (uniform if all zero).  # eq. (4)"""
     total = g0 + g1 + g2
@@ -586,7 +590,7 @@ def set_on_simplex(table, i, g0, g1, g2):
             table[i, C_TRAITS + k] = 1.0 / 3.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def adapt_traits(par, table, flags):
     """Steps 12-13 for every robot that moved: eq. (26) or (45), then eq. (44) and (4)
     (clip at 0, renormalise; eq. 44 alone with Reading.renormalise off).
@@ -629,18 +633,24 @@ def adapt_traits(par, table, flags):
         flags[i, F_HAS_PREV] = 1
 
 
-@njit(cache=True, error_model="numpy")
-def tracking_step(par, pos, near, table, flags, draws, track, track_len):
+@njit(error_model="numpy", **NO_REFCOUNTS)
+def tracking_step(par, pos, near, table, flags, draws, track, track_len, work):
     """Algorithm 4, steps 5-16: every robot in turn, then the traits adapt.
 
     Active robots explore; returning robots head home, in a straight line or back along
     their track (Reading.return_path). Returns (robots shot, arrived home, active).
     """
     n = pos.shape[0]
-    w = np.empty((4, n))  # work rows of the neighbour sums
-    near[0, :] = pos[:, 0]  # positions set between steps are seen
-    near[1, :] = pos[:, 1]
-    src = near.copy() if par[P_SYNC] != 0.0 else near  # what the sums read
+    w = work[0]  # work rows of the neighbour sums
+    for j in range(n):  # positions set between steps are seen
+        near[0, j] = pos[j, 0]
+        near[1, j] = pos[j, 1]
+    src = near  # what the sums read: near itself, or its copy at the step's start
+    if par[P_SYNC] != 0.0:
+        src = work[1]
+        for r in range(3):
+            for j in range(n):
+                src[r, j] = near[r, j]
     straight = par[P_STRAIGHT] != 0.0
     for i in range(n):
         flags[i, F_ACTED] = 0
@@ -681,7 +691,7 @@ OBSERVED = (
 AGENT_VALUES = ("courage", "fear", "cooperation", "state", "x", "y", "utility", "action")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **KEEPS_RUNTIME)
 def observe_swarm(pos, table, flags, n_home, radius, row, block):
     """One observation: counts by state, mean traits and cohesion of the active robots
     (abm.swarm.cohesion_measures, robots linked closer than ``radius``) into ``row``, and
@@ -721,7 +731,7 @@ def observe_swarm(pos, table, flags, n_home, radius, row, block):
 
 
 # ---- the mission's events and the whole mission loop ------------------------------------------
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **KEEPS_RUNTIME)
 def active_courage_mean(table, flags):
     """Mean courage of the active robots, as numpy's mean of them (NaN when none)."""
     values = np.empty(table.shape[0])
@@ -733,7 +743,7 @@ def active_courage_mean(table, flags):
     return pairwise_sum_range(values, 0, m) / m if m > 0 else math.nan
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def launch_robot(par, pos, flags, near, track, track_len, log, mission, i):
     """Robot i leaves the base (if still waiting): the launch event after step i."""
     if flags[i, F_STATE] != WAITING:
@@ -748,7 +758,7 @@ def launch_robot(par, pos, flags, near, track, track_len, log, mission, i):
         track_len[i] = 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def end_mission(flags, log, mission):
     """All robots home, or the step cap: robots still out go home unrecorded."""
     if mission[M_RUNNING] == 0:
@@ -762,7 +772,7 @@ def end_mission(flags, log, mission):
     mission[M_ACTIVE] = 0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def bump_fear(table, i, bump, renormalise=True):
     """Fear + bump, then back onto the simplex (only the bump with ``renormalise`` off,
     Reading.renormalise).  # eq. (4)"""
@@ -775,11 +785,11 @@ def bump_fear(table, i, bump, renormalise=True):
     set_on_simplex(table, i, g0, g1, g2)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def mission_step(
-    par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
-    courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots,
-    draw_fn, draw_state,
+    par, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
+    courage_left, courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots,
+    n_shots, draw_fn, draw_state,
 ):  # fmt: skip
     """One step of :func:`run_mission`: the step's ``draws`` (drawn here from the model's
     Generator as ``rng.random(out=draws)`` would, through the ``draw_fn`` and ``draw_state``
@@ -796,7 +806,7 @@ def mission_step(
     every = mission[M_COLLECT_EVERY]
     if draw_fn != 0:
         fill_uniform(draws, draw_fn, draw_state)
-    n_shot, _, n_active = tracking_step(par, pos, near, table, flags, draws, track, track_len)
+    n_shot, _, n_active = tracking_step(par, pos, near, table, flags, draws, track, track_len, work)
     t = mission[M_STEPS] + 1
     mission[M_STEPS] = t
     mission[M_ACTIVE] = n_active
@@ -837,11 +847,11 @@ def mission_step(
     return n_shots, False
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def counted_step(
-    par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
-    courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots,
-    draw_fn, draw_state, steps, launched, home, active, next_launch, every,
+    par, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
+    courage_left, courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots,
+    n_shots, draw_fn, draw_state, steps, launched, home, active, next_launch, every,
 ):  # fmt: skip
     """:func:`mission_step` with the model's counters as numbers (its step count, robots
     launched, home and active, the next launch, the collection period), written into
@@ -856,9 +866,9 @@ def counted_step(
     mission[M_NEXT_LAUNCH] = next_launch
     mission[M_COLLECT_EVERY] = every
     n_shots, collected = mission_step(
-        par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
-        courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots,
-        draw_fn, draw_state,
+        par, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
+        courage_left, courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block,
+        shots, n_shots, draw_fn, draw_state,
     )  # fmt: skip
     return (
         n_shots, collected, mission[M_LAUNCHED], mission[M_HOME], mission[M_ACTIVE],
@@ -866,11 +876,20 @@ def counted_step(
     )  # fmt: skip
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy", **NO_REFCOUNTS)
+def _longest(track_len):
+    """track_len.max() (numba's max allocates), 0 for no robots."""
+    m = 0
+    for i in range(track_len.shape[0]):
+        m = max(m, track_len[i])
+    return m
+
+
+@njit(error_model="numpy", **NO_REFCOUNTS)
 def run_mission(
-    par, pos, near, table, flags, draws, track, track_len, log, shot_traits, courage_left,
-    courageous, draw_fn, draw_state, mission, limit, fear_bump, radius, rows, blocks, times,
-    shots, n_shots,
+    par, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
+    courage_left, courageous, draw_fn, draw_state, mission, limit, fear_bump, radius, rows,
+    blocks, times, shots, n_shots,
 ):  # fmt: skip
     """Steps of Algorithm 4 with the mission's events, until it ends or ``limit`` steps.
 
@@ -897,12 +916,12 @@ def run_mission(
             launch_robot(par, pos, flags, near, track, track_len, log, mission, nxt)
             nxt += 1
             mission[M_NEXT_LAUNCH] = nxt
-        if not straight and track_len.max() + 1 > track.shape[1]:
+        if not straight and _longest(track_len) + 1 > track.shape[1]:
             return RUN_TRACK_FULL, k, n_shots
         if k == rows.shape[0]:
             return RUN_COLLECTOR_FULL, k, n_shots
         n_shots, collected = mission_step(  # the draws as rng.random(out=draws) (draw_fn)
-            par, pos, near, table, flags, draws, track, track_len, log, shot_traits,
+            par, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
             courage_left, courageous, mission, fear_bump, radius, rows, blocks, k, k, shots,
             n_shots, draw_fn, draw_state,
         )  # fmt: skip
@@ -921,7 +940,7 @@ S_N_CAPPED, S_N_LAUNCHED = 12, 13
 N_SUMMARY = 14
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **KEEPS_RUNTIME)
 def _mean_std(values, n):
     """numpy's ``mean`` and ``std`` of values[:n] to the last bit (pairwise sums of the
     values and of the squared deviations, each divided by n)."""
@@ -935,7 +954,7 @@ def _mean_std(values, n):
     return mean, math.sqrt(pairwise_sum_range(sq, 0, n) / n)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", **KEEPS_RUNTIME)
 def mission_summary(table, log, shot_traits, shots, n_shots, tx, ty, rows, active, cohesion, out):
     """The end-of-mission numbers of ``TargetTrackingModel.mission_metrics`` into ``out``
     (S_* entries), as its numpy code computed them: the shots' location errors |estimate -

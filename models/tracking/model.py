@@ -349,6 +349,7 @@ class TargetTrackingModel(ScenarioModel):
         self._direct_from: int | None = None
         self._same_time: list[Any] | None = None  # this time's LOW events, in direct steps
         self._mesa_after_step = False
+        self._draws_from: np.random.Generator | None = None  # (see _draw_address)
         self.step = self._step_path  # in place of Mesa's wrapper (``_user_step`` is step)
         args = (n_robots, n_courageous, eta, shot_model, shot_factor, target_distance,
                 target_sigma, max_seconds, collect_every)  # fmt: skip
@@ -361,14 +362,17 @@ class TargetTrackingModel(ScenarioModel):
         self.default_max_steps = self.max_seconds
         self.payoffs = TABLE5
 
-        # Algorithm 4, step 1: base, target, traits (in this order of random draws).
+        # Algorithm 4, step 1: base, target, traits (in this order of random draws), in one
+        # draw: rng.uniform(lo, hi) is lo + (hi - lo) * rng.random(), the same double.
         self.base = 0j
-        distance = float(self.rng.uniform(d_lo, d_hi))
-        angle = float(self.rng.uniform(0.0, 2.0 * math.pi))
-        self.target_sigma = float(self.rng.uniform(s_lo, s_hi))
+        drawn = self.rng.random(3 + 3 * n)
+        u_distance, u_angle, u_sigma = drawn[:3].tolist()
+        distance = d_lo + (d_hi - d_lo) * u_distance
+        angle = 2.0 * math.pi * u_angle
+        self.target_sigma = s_lo + (s_hi - s_lo) * u_sigma
         self.target = complex(distance * math.cos(angle), distance * math.sin(angle))
         self.target_K = target_amplitude(self.target_sigma)
-        initial = self.rng.random((n, 3))  # eq. (4): positive draws, then sum 1 (below)
+        initial = drawn[3:].reshape(n, 3)  # eq. (4): positive draws, then sum 1 (below)
         if not self.n_courageous:  # (choosing none draws nothing)
             brave: set[int] = set()
         elif rd.courageous_pick == "random":
@@ -630,8 +634,7 @@ class TargetTrackingModel(ScenarioModel):
         mission[K.M_MAX_SECONDS] = self.max_seconds
         mission[K.M_COLLECT_EVERY] = self.collect_every
         courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
-        # the draws from model.rng's BitGenerator, addressed (no Generator to type and unbox)
-        draw_fn, draw_state = next_double_address(self.rng)
+        draw_fn, draw_state = self._draw_address()
         steps_before = self.steps
         # Mesa's step generator and the launch chain stand still while the kernel runs
         self._default_schedule.pause()
@@ -646,7 +649,7 @@ class TargetTrackingModel(ScenarioModel):
             times = np.empty(len(rows))
             status, k, self._n_shots = K.run_mission(
                 sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
-                sw.track_len, sw.log, sw.shot_traits, sw.courage_left, courageous, draw_fn,
+                sw.track_len, sw.work, sw.log, sw.shot_traits, sw.courage_left, courageous, draw_fn,
                 draw_state, mission, limit, self.reading.fear_bump, 2.0 * self.reading.robot_sigma,
                 rows, blocks, times, self._shot_log, self._n_shots,
             )  # fmt: skip
@@ -700,7 +703,6 @@ class TargetTrackingModel(ScenarioModel):
             rd = self.reading
             self._retrace = rd.return_path == "retrace"
             self._fear_bump, self._link_radius = rd.fear_bump, 2.0 * rd.robot_sigma
-            self._draws_from = None  # the Generator whose next_double the steps call
             self._step_arrays = self._swarm_arrays()
         t = self.steps + 1
         while self._next_launch < t and self._next_launch < self._n_launch_events:
@@ -736,9 +738,7 @@ class TargetTrackingModel(ScenarioModel):
             sw.reserve_track(int(sw.track_len.max()) + 1)
             if sw.track is not self._step_arrays[6]:
                 self._step_arrays = self._swarm_arrays()
-        if self.rng is not self._draws_from:  # (action, shot) draws of every robot, compiled
-            self._draws_from = self.rng
-            self._draw_fn, self._draw_state = next_double_address(self.rng)
+        draw_fn, draw_state = self._draw_address()  # (action, shot) draws of every robot
         dc = self.datacollector
         rows, blocks, k_row, k_block = dc.slot()
         (
@@ -746,7 +746,7 @@ class TargetTrackingModel(ScenarioModel):
             total, self._next_launch,
         ) = K.counted_step(
             *self._step_arrays, self._fear_bump, self._link_radius, rows, blocks, k_row,
-            k_block, self._shot_log, self._n_shots, self._draw_fn, self._draw_state, t - 1,
+            k_block, self._shot_log, self._n_shots, draw_fn, draw_state, t - 1,
             self._n_launched, self._n_home, self._n_active, self._next_launch, self.collect_every,
         )  # fmt: skip
         if collected:
@@ -755,6 +755,14 @@ class TargetTrackingModel(ScenarioModel):
             self.running = False
             self.total_time = total
             self._cap_event.cancel()
+
+    def _draw_address(self) -> tuple[int, int]:
+        """model.rng's BitGenerator's next_double and state addresses, for the compiled
+        draws (no Generator to type and unbox), kept while model.rng is the same object."""
+        if self.rng is not self._draws_from:
+            self._draws_from = self.rng
+            self._draw_addresses = next_double_address(self.rng)
+        return self._draw_addresses
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -766,7 +774,7 @@ class TargetTrackingModel(ScenarioModel):
         sw = self.swarm
         return (
             sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
-            sw.track_len, sw.log, sw.shot_traits, sw.courage_left, self._courageous,
+            sw.track_len, sw.work, sw.log, sw.shot_traits, sw.courage_left, self._courageous,
             self._mission,
         )  # fmt: skip
 
