@@ -415,15 +415,14 @@ class TargetTrackingModel(ScenarioModel):
         self._n_active = 0
 
         # Events: robot i (0-based) leaves after step i, so it first moves in step i + 1;
-        # each launch event schedules the next (one pending at a time).
+        # each launch event schedules the next (one pending at a time). The launch chain and
+        # the step cap go into Mesa's event list when its loop first runs or anything else
+        # uses it (_pay_events); run() and direct steps do their work without them.
         self._n_launch_events = min(n, self.max_seconds)
         self._next_launch = 0
-        #: run()'s mission counters, as run_mission reads and leaves them (one vector).
-        self._run_mission = np.zeros(K.N_MISSION, dtype=np.int64)
-        self._launch_event = self.schedule_event(self._launch_next, at=0, priority=Priority.LOW)
-        self._cap_event = self.schedule_event(
-            self.end_mission, at=self.max_seconds, priority=Priority.LOW
-        )
+        self._launch_event: Any = None
+        self._cap_event: Any = None
+        self._launch_owed = self._cap_owed = True
 
         #: Per-step records in preallocated arrays, filled by the compiled observe_swarm.
         self.datacollector = ArrayCollector(
@@ -526,7 +525,7 @@ class TargetTrackingModel(ScenarioModel):
             return
         self.running = False
         self.total_time = self.steps
-        self._cap_event.cancel()
+        self._cancel_cap()
         for robot in self.robots:
             if robot.state is RobotState.ACTIVE:
                 robot.capped = True
@@ -566,7 +565,7 @@ class TargetTrackingModel(ScenarioModel):
         Anything else (a subclass's step or events, another collector, an event a user
         scheduled) runs step by step, as :meth:`ScenarioModel.run` does.
         """
-        self._resume_mesa()
+        self._resume_mesa(events=False)  # (after direct steps: Mesa's clock, for the check)
         limit = self.default_max_steps if max_steps is None else max_steps
         if self.running and self.steps < limit and self._compiled_run_applies():
             self._run_compiled(limit)
@@ -602,7 +601,9 @@ class TargetTrackingModel(ScenarioModel):
             and self.time == self.steps
             and len(self._event_generators) == 1
             and self._default_schedule.is_active
-            and len(self._event_list) == 2 + (self._launch_event is not None)  # step, cap
+            # the step generator's next step, the launch and the cap when scheduled
+            and len(self._event_list)
+            == 1 + (self._launch_event is not None) + (self._cap_event is not None)
         ):
             return False
         names = self._COMPILED_ROBOT_METHODS
@@ -615,43 +616,36 @@ class TargetTrackingModel(ScenarioModel):
         return True
 
     def _run_compiled(self, limit: int) -> None:
-        """The steps up to ``limit`` in run_mission; then Mesa's clock and events resume.
+        """The steps up to ``limit`` in run_mission, off Mesa's event list (as direct steps).
 
         Mesa 3.5 has no public call to advance its clock past steps run elsewhere, so this
-        pauses the model's step generator (``_default_schedule``), sets ``steps`` and
-        ``time`` and resumes it, and reads the event list's length in
-        :meth:`_compiled_run_applies`; the tests step a resumed model to the end and
-        compare it with one stepped throughout (mesa is pinned to 3.5.x)."""
+        pauses the model's step generator (``_default_schedule``) and sets ``steps`` and
+        ``time``; the generator resumes, and the launch chain and step cap are scheduled,
+        only when Mesa's loop or anything else uses the event list (:meth:`_resume_mesa`),
+        and :meth:`_compiled_run_applies` reads the list's length. The tests step such a
+        model on and compare it with one stepped throughout (mesa is pinned to 3.5.x)."""
+        self._enter_direct()
         sw, dc = self.swarm, self.datacollector
-        mission = self._run_mission
+        mission = self._mission
         mission[K.M_STEPS] = self.steps
         mission[K.M_LAUNCHED] = self._n_launched
         mission[K.M_HOME] = self._n_home
         mission[K.M_ACTIVE] = self._n_active
         mission[K.M_RUNNING] = 1
         mission[K.M_NEXT_LAUNCH] = self._next_launch
-        mission[K.M_N_LAUNCH] = self._n_launch_events
-        mission[K.M_MAX_SECONDS] = self.max_seconds
         mission[K.M_COLLECT_EVERY] = self.collect_every
-        courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
         draw_fn, draw_state = self._draw_address()
-        steps_before = self.steps
-        # Mesa's step generator and the launch chain stand still while the kernel runs
-        self._default_schedule.pause()
-        if self._launch_event is not None:
-            self._launch_event.cancel()
         status = K.RUN_TRACK_FULL
         while status != K.RUN_DONE:
             if status == K.RUN_TRACK_FULL:
                 sw.reserve_track(int(sw.track_len.max()) + 1)
+                self._step_arrays = self._swarm_arrays()  # (the track may have moved)
             # room for the collections of up to 256 steps (the kernel asks for more)
             rows, blocks = dc.reserve(256 if self.collect_every else 1)
             times = np.empty(len(rows))
             status, k, self._n_shots = K.run_mission(
-                sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
-                sw.track_len, sw.work, sw.log, sw.shot_traits, sw.courage_left, courageous, draw_fn,
-                draw_state, mission, limit, self.reading.fear_bump, 2.0 * self.reading.robot_sigma,
-                rows, blocks, times, self._shot_log, self._n_shots,
+                *self._step_arrays[:13], draw_fn, draw_state, mission, limit, self._fear_bump,
+                self._link_radius, rows, blocks, times, self._shot_log, self._n_shots,
             )  # fmt: skip
             dc.commit(times[:k])
         self.steps = int(mission[K.M_STEPS])
@@ -660,17 +654,29 @@ class TargetTrackingModel(ScenarioModel):
         self._n_home = int(mission[K.M_HOME])
         self._n_active = int(mission[K.M_ACTIVE])
         self._next_launch = int(mission[K.M_NEXT_LAUNCH])
-        self._default_schedule._execution_count += self.steps - steps_before
-        self._default_schedule.resume()  # the next step at time + 1
-        self._launch_event = None
         if not mission[K.M_RUNNING]:
             self.running = False
             self.total_time = int(mission[K.M_TOTAL_TIME])
-            self._cap_event.cancel()
-        elif self._next_launch < self._n_launch_events:
-            self._launch_event = self.schedule_event(
-                self._launch_next, at=self._next_launch, priority=Priority.LOW
-            )
+            self._cancel_cap()
+
+    def _enter_direct(self) -> None:
+        """Off Mesa's event list (:meth:`run` and direct steps): its step generator paused
+        and the launch chain owed until :meth:`_resume_mesa`; what the compiled steps read
+        besides the swarm."""
+        self._direct_from = self.steps
+        self._default_schedule.pause()
+        if self._launch_event is not None:
+            self._launch_event.cancel()
+            self._launch_event = None
+        self._launch_owed = True
+        self._courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
+        self._mission = np.zeros(K.N_MISSION, dtype=np.int64)  # the model's counters
+        self._mission[K.M_N_LAUNCH] = self._n_launch_events
+        self._mission[K.M_MAX_SECONDS] = self.max_seconds
+        rd = self.reading
+        self._retrace = rd.return_path == "retrace"
+        self._fear_bump, self._link_radius = rd.fear_bump, 2.0 * rd.robot_sigma
+        self._step_arrays = self._swarm_arrays()
 
     # ---- model.step(): the step path ------------------------------------------------------
     def _step_path(self) -> None:
@@ -690,20 +696,7 @@ class TargetTrackingModel(ScenarioModel):
             if not (self.running and self._compiled_run_applies()):
                 self._wrapped_step()
                 return
-            self._direct_from = self.steps
-            self._default_schedule.pause()
-            if self._launch_event is not None:
-                self._launch_event.cancel()
-                self._launch_event = None
-            # what the compiled steps read besides the swarm (as run() makes them)
-            self._courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
-            self._mission = np.zeros(K.N_MISSION, dtype=np.int64)  # the model's counters
-            self._mission[K.M_N_LAUNCH] = self._n_launch_events
-            self._mission[K.M_MAX_SECONDS] = self.max_seconds
-            rd = self.reading
-            self._retrace = rd.return_path == "retrace"
-            self._fear_bump, self._link_radius = rd.fear_bump, 2.0 * rd.robot_sigma
-            self._step_arrays = self._swarm_arrays()
+            self._enter_direct()
         t = self.steps + 1
         while self._next_launch < t and self._next_launch < self._n_launch_events:
             self._launch_direct()  # launches before time t
@@ -754,7 +747,7 @@ class TargetTrackingModel(ScenarioModel):
         if not running:
             self.running = False
             self.total_time = total
-            self._cap_event.cancel()
+            self._cancel_cap()
 
     def _draw_address(self) -> tuple[int, int]:
         """model.rng's BitGenerator's next_double and state addresses, for the compiled
@@ -784,17 +777,38 @@ class TargetTrackingModel(ScenarioModel):
         self._next_launch = i + 1
         self.robots[i].launch()
 
-    def _resume_mesa(self) -> None:
-        """Back to Mesa's event list after direct steps: its step generator and launches."""
-        if self._direct_from is None:
-            return
-        self._default_schedule._execution_count += self.steps - self._direct_from
-        self._direct_from = None
-        self._default_schedule.resume()  # the next step at time + 1
-        if self.running and self._next_launch < self._n_launch_events:
-            self._launch_event = self.schedule_event(
-                self._launch_next, at=self._next_launch, priority=Priority.LOW
-            )
+    def _resume_mesa(self, events: bool = True) -> None:
+        """Back to Mesa's event list after direct steps (or :meth:`run`): its step generator;
+        with ``events``, the launch chain's next event and the step cap, which the model owes
+        the list from its construction (or its direct steps) until they are needed: before
+        Mesa's loop runs or anything else is scheduled."""
+        if self._direct_from is not None:
+            self._default_schedule._execution_count += self.steps - self._direct_from
+            self._direct_from = None
+            self._default_schedule.resume()  # the next step at time + 1
+        if events and (self._launch_owed or self._cap_owed):
+            launch, cap = self._launch_owed, self._cap_owed
+            self._launch_owed = self._cap_owed = False
+            if launch and self.running and self._next_launch < self._n_launch_events:
+                self._launch_event = self.schedule_event(
+                    self._launch_next, at=self._next_launch, priority=Priority.LOW
+                )
+            if cap and self.running:
+                self._cap_event = self.schedule_event(
+                    self.end_mission, at=self.max_seconds, priority=Priority.LOW
+                )
+
+    def _cancel_cap(self) -> None:
+        """The mission ended: its step cap leaves the event list (or is no longer owed)."""
+        self._cap_owed = False
+        if self._cap_event is not None:
+            self._cap_event.cancel()
+            self._cap_event = None
+
+    def _advance_time(self, until: float) -> None:
+        # Mesa's loop (step(), run_for, run_until, a simulator): the model's events first
+        self._resume_mesa()
+        super()._advance_time(until)
 
     def schedule_event(self, function: Any, *args: Any, **kwargs: Any) -> Any:
         at, priority = kwargs.get("at"), kwargs.get("priority")

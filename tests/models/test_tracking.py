@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from mesa.time import Priority
 from tracking_reference import ReferenceTracking, step_in_lock_step
 
 from abm.choice import two_action_probability
@@ -649,11 +650,25 @@ def test_compiled_run_resumes_after_steps_and_steps_resume_after_it(before):
         model.step()
     model.run(max_steps=before + 20)
     assert model.steps == before + 20 and model.time == before + 20
-    # Mesa's clock and events resumed: the next step is at time + 1, launches go on
-    assert model._default_schedule.next_scheduled_time == model.time + 1
+    expected = _stepped(**{k: v for k, v in kw.items() if k != "rng"}, rng=before)
+    # run() leaves Mesa's clock paused: the next step() goes on directly, as run() would
+    assert model._direct_from is not None and model._default_schedule._paused
+    twin = TargetTrackingModel(**kw)
+    for _ in range(before):
+        twin.step()
+    twin.run(max_steps=before + 20)
+    twin._resume_mesa()  # (what anything using Mesa's event list does first)
+    assert twin._direct_from is None
+    assert twin._default_schedule.next_scheduled_time == twin.time + 1
+    assert twin._cap_event is not None and twin._cap_event.time == twin.max_seconds
+    pending = twin._launch_event is not None
+    assert pending == (twin._next_launch < twin._n_launch_events)
     while model.running:
         model.step()
-    _assert_same_run(model, _stepped(**{k: v for k, v in kw.items() if k != "rng"}, rng=before))
+    while twin.running:
+        twin._wrapped_step()  # Mesa's own loop from there
+    _assert_same_run(model, expected)
+    _assert_same_run(twin, expected)
 
 
 def test_a_scheduled_event_or_a_subclass_step_runs_step_by_step():
@@ -711,3 +726,37 @@ def test_the_compiled_run_applies_only_to_the_models_own_methods_and_collector()
     model = TargetTrackingModel(**kw)
     model.datacollector = mesa.DataCollector(model_reporters={"n": lambda m: m.steps})
     assert not model._compiled_run_applies()
+
+
+def test_the_launch_chain_and_cap_enter_mesas_event_list_when_it_is_used():
+    """A model owes Mesa's event list its launch chain and step cap until Mesa's loop runs
+    or anything else is scheduled; they then come first, as when they were scheduled at
+    construction: an event of the user's at the cap's time runs after the cap."""
+    kw = {"n_robots": 6, "shot_model": "eq47", "max_seconds": 4, "rng": 2}
+    model = TargetTrackingModel(**kw)
+    assert len(model._event_list) == 1  # Mesa's own first step
+    seen = []
+
+    def note() -> None:  # Mesa holds event callbacks weakly: keep it referenced
+        seen.append((model.steps, model.running, model.total_time))
+
+    model.schedule_event(note, at=4, priority=Priority.LOW)
+    assert model._launch_event.time == 0 and model._cap_event.time == 4
+    assert len(model._event_list) == 4
+    model.run()
+    assert seen == [(4, False, 4)]  # the cap ran first
+    _assert_same_run(model, _stepped(**{k: v for k, v in kw.items() if k != "rng"}, rng=2))
+
+
+def test_mesas_deprecated_abm_simulator_still_runs_a_fresh_mission():
+    from mesa.experimental.devs import ABMSimulator
+
+    kw = {"n_robots": 8, "shot_model": "eq47", "rng": 6}
+    model = TargetTrackingModel(**kw)
+    with pytest.warns(FutureWarning):
+        simulator = ABMSimulator()
+    simulator.setup(model)
+    simulator.run_until(400)  # Mesa's _advance_time, without model.step()
+    assert not model.running and model.time == 400  # (Mesa's loop steps on past the end)
+    expected = _stepped(**kw)
+    assert model.metrics() == expected.metrics() and model.shots == expected.shots

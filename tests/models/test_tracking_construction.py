@@ -142,3 +142,26 @@ def test_swarm_made_before_its_robots_binds_the_spaces_positions():
     assert np.shares_memory(swarm.utility, swarm.table) and swarm.rewards.shape == (4, 3)
     with pytest.raises(ValueError, match=r"positions must have shape \(4, 2\)"):
         swarm.bind_positions(np.zeros((3, 2)))
+
+
+@pytest.mark.parametrize("bits", [np.random.PCG64, np.random.MT19937, np.random.Philox])
+def test_the_one_draw_of_construction_is_rngs_uniform_then_random(bits):
+    """The target, its sigma and the first traits come from one rng.random call: the same
+    doubles as rng.uniform(distance), rng.uniform(0, 2 pi), rng.uniform(sigma) and
+    rng.random((n, 3)), drawn in that order (construction before issue 20)."""
+    for seed in range(5):
+        model = TargetTrackingModel(
+            n_robots=9, target_distance=(3.0, 71.5), target_sigma=(0.5, 30.0),
+            rng=np.random.Generator(bits(seed)),
+        )  # fmt: skip
+        # (Mesa's Model draws its own seed first when given a Generator)
+        reference = np.random.Generator(bits(seed))
+        reference.integers(np.iinfo(np.int32).max)
+        distance = float(reference.uniform(3.0, 71.5))
+        angle = float(reference.uniform(0.0, 2.0 * math.pi))
+        sigma = float(reference.uniform(0.5, 30.0))
+        initial = reference.random((9, 3))
+        assert model.target_sigma == sigma
+        assert model.target == complex(distance * math.cos(angle), distance * math.sin(angle))
+        np.testing.assert_array_equal(model.traits, initial / initial.sum(axis=1, keepdims=True))
+        assert model.rng.random(4).tolist() == reference.random(4).tolist()  # same state
