@@ -22,18 +22,35 @@ from numba.extending import intrinsic
 _capsule_pointer = ctypes.pythonapi.PyCapsule_GetPointer
 _capsule_pointer.restype = ctypes.c_void_p
 _capsule_pointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
-#: The first fields of numpy's bitgen_t: state, next_uint64, next_uint32, next_double.
-_BITGEN_HEAD = ctypes.c_void_p * 4
+#: Byte offsets in numpy's bitgen_t (state, next_uint64, next_uint32, next_double: pointers).
+_STATE, _NEXT_DOUBLE = 0, 3 * ctypes.sizeof(ctypes.c_void_p)
 
 
 def next_double_address(rng: np.random.Generator) -> tuple[int, int]:
     """(address of ``next_double``, address of its state) of ``rng``'s BitGenerator, valid
-    while ``rng`` lives: read from its ``bitgen_t`` (``bit_generator.capsule``, a few
+    while ``rng`` lives: read from its ``bitgen_t`` (``bit_generator.capsule``, about two
     microseconds; ``bit_generator.ctypes`` gives the same two, but builds its ctypes
-    interface on first use, ~15 us a Generator)."""
-    bitgen = _capsule_pointer(rng.bit_generator.capsule, b"BitGenerator")
-    state, _, _, next_double = _BITGEN_HEAD.from_address(bitgen)
-    return next_double, state
+    interface on first use, ~15 us a Generator; a ctypes view of the struct reads its
+    fields in ~2 us, the compiled read below in a tenth of that)."""
+    return _bitgen_head(_capsule_pointer(rng.bit_generator.capsule, b"BitGenerator"))
+
+
+@intrinsic
+def _load_address(typingctx, address):
+    """The pointer-sized word at ``address``, as an integer."""
+    sig = types.intp(types.intp)
+
+    def codegen(context, builder, signature, args):
+        word = ir.IntType(64)
+        return builder.load(builder.inttoptr(args[0], word.as_pointer()))
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def _bitgen_head(bitgen):
+    """(next_double, state) of the bitgen_t at address ``bitgen``."""
+    return _load_address(bitgen + _NEXT_DOUBLE), _load_address(bitgen + _STATE)
 
 
 @intrinsic

@@ -882,20 +882,21 @@ class TargetTrackingModel(ScenarioModel):
             sw.table, sw.log, sw.shot_traits, self._shot_log, self._n_shots,
             self.target.real, self.target.imag, dc.model_rows(), active, cohesion, s,
         )  # fmt: skip
-        values = s.tolist()
-        out: dict[str, Any] = dict(zip(_SUMMARY_HEAD, values[: K.S_TRAITS], strict=True))
-        out["total_time"] = self.total_time if self.total_time is not None else self.steps
-        out.update(zip(_SUMMARY_TRAITS, values[K.S_TRAITS : K.S_COHESION], strict=True))
-        out.update(zip(_SUMMARY_COHESION, values[K.S_COHESION : K.S_N_CAPPED], strict=True))
-        out["n_shot"] = self._n_shots
-        out["n_capped"] = int(values[K.S_N_CAPPED])
-        out["n_never_launched"] = self.n_robots - int(values[K.S_N_LAUNCHED])
+        v = s.tolist()
         left = sw.courage_left
-        for k in (1, 2, 10):
-            out[f"courage_left_{k}"] = float(left[k]) if k <= self.n_robots else math.nan
-        out["target_distance"] = abs(self.target - self.base)
-        out["target_sigma"] = self.target_sigma
-        return out
+        n = self.n_robots
+        values = [
+            *v[: K.S_TRAITS],
+            self.total_time if self.total_time is not None else self.steps,
+            *v[K.S_TRAITS : K.S_N_CAPPED],
+            self._n_shots,
+            int(v[K.S_N_CAPPED]),
+            n - int(v[K.S_N_LAUNCHED]),
+            *(float(left[k]) if k <= n else math.nan for k in (1, 2, 10)),
+            abs(self.target - self.base),
+            self.target_sigma,
+        ]
+        return dict(zip(_METRIC_NAMES, values, strict=True))
 
     def metrics(self) -> dict[str, Any]:
         return self.mission_metrics()
@@ -931,6 +932,12 @@ class TargetTrackingModel(ScenarioModel):
 _SUMMARY_HEAD = ("best_location_error", "mean_location_error")
 _SUMMARY_TRAITS = tuple(f"{name}_{stat}" for name in TRAIT_NAMES for stat in ("mean", "std"))
 _SUMMARY_COHESION = tuple(f"{key}_mean" for key in COHESION_MEASURES)
+#: mission_metrics' keys, in order.
+_METRIC_NAMES = (
+    *_SUMMARY_HEAD, "total_time", *_SUMMARY_TRAITS, *_SUMMARY_COHESION, "n_shot", "n_capped",
+    "n_never_launched", "courage_left_1", "courage_left_2", "courage_left_10",
+    "target_distance", "target_sigma",
+)  # fmt: skip
 
 #: Model-level columns of the collector (kernel.OBSERVED: counts, mean_* traits, cohesion).
 MODEL_REPORTERS = K.OBSERVED
