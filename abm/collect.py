@@ -246,7 +246,7 @@ class ArrayCollector(mesa.DataCollector):
         block in them (:meth:`reserve` for one collection, as a model that collects step by
         step needs it: no views made; the arrays move when a later call makes room)."""
         i, j = self._n_model, len(self._agent_times) - self._blocks_out  # the writer's own
-        if i == len(self._model) or j == len(self._agents):
+        if i >= len(self._model) or j >= len(self._agents):
             with self._lock:
                 self._room(1)
         return self._model, self._agents, i, j

@@ -689,9 +689,11 @@ class TargetTrackingModel(ScenarioModel):
         model's step, then this time's low priority events, called directly.)
 
         The first such step pauses Mesa's step generator and the launch chain (as :meth:`run`
-        does); they resume when the mission ends or before anything else uses the schedule
-        (``schedule_event`` from outside a step, ``schedule_recurring``, ``run_for``,
-        ``run_until``, :meth:`run`). Tests compare it, step for step, with Mesa's loop."""
+        does); they resume, and the launch chain and step cap the model owes the event list
+        from its construction are scheduled, when the mission ends or before anything else
+        uses the schedule (``schedule_event`` from outside a step, ``schedule_recurring``,
+        ``run_for``, ``run_until``, Mesa's own loop in ``_advance_time``, :meth:`run`). Tests
+        compare it, step for step, with Mesa's loop."""
         if self._direct_from is None:
             if not (self.running and self._compiled_run_applies()):
                 self._wrapped_step()
