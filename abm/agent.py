@@ -55,6 +55,10 @@ class _CheckedRows(np.ndarray):
         return result[()] if return_scalar else result
 
 
+#: What a pickled agent keeps for traits that are its row of ``agent.swarm.traits``.
+_SWARM_ROW = "<the agent's row of swarm.traits>"
+
+
 class PersonalityAgent(mesa.Agent):
     """A Mesa Agent whose behaviour is weighed by named personality traits (eq. 1).
 
@@ -319,6 +323,36 @@ class PersonalityAgent(mesa.Agent):
         except ValueError as exc:
             raise ValueError(f"agent {self.unique_id}: {exc}") from None
         self.set_traits(new)
+
+    def __getstate__(self) -> Any:
+        state = super().__getstate__()  # the __dict__, or (__dict__, slots) with __slots__
+        if self._is_swarm_row():  # numpy pickles a view as an array of its own
+            attrs = {**(state[0] if isinstance(state, tuple) else state), "_traits": _SWARM_ROW}
+            state = (attrs, state[1]) if isinstance(state, tuple) else attrs
+        return state
+
+    def __setstate__(self, state: Any) -> None:
+        attrs, slots = state if isinstance(state, tuple) else (state, None)
+        self.__dict__.update(attrs or {})
+        for name, value in (slots or {}).items():
+            setattr(self, name, value)
+        traits = self.__dict__.get("_traits")
+        if isinstance(traits, str) and traits == _SWARM_ROW:  # viewed again in the loaded swarm
+            self._traits = self.swarm.traits[self.index]
+
+    def _is_swarm_row(self) -> bool:
+        """Whether the traits are the agent's row of ``swarm.traits`` (``agent.swarm`` and
+        ``agent.index``: :meth:`abm.arrays.SwarmArrays.bind`, or a scenario's own swarm)."""
+        swarm, index = self.__dict__.get("swarm"), self.__dict__.get("index")
+        traits = getattr(swarm, "traits", None) if swarm is not None else None
+        if not isinstance(traits, np.ndarray) or not isinstance(index, int):
+            return False
+        row = traits[index]
+        return (
+            row.shape == self._traits.shape
+            and row.__array_interface__["data"][0] == self._traits.__array_interface__["data"][0]
+            and row.strides == self._traits.strides
+        )
 
     def bind_traits(self, row: np.ndarray) -> None:
         """Make the agent's traits a view of ``row`` (e.g. a row of a swarm-wide array).

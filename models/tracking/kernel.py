@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import carray, njit, types
 from numba.extending import intrinsic
 
 from abm.bitgen import fill_uniform
@@ -120,11 +121,27 @@ class Swarm:
         #: Mean courage of the active robots when k were left (index k; NaN: not seen).
         self.courage_left = np.empty(n + 1)
         self.courage_left.fill(math.nan)
+        self._bind_views()
+
+    def _bind_views(self) -> None:
         self.traits = self.table[:, C_TRAITS : C_TRAITS + 3]
         self.mask = self.near[2]
         self.state = self.flags[:, F_STATE]
         self.adaptive = self.flags[:, F_ADAPTIVE]
         self.action = self.flags[:, F_ACTION]
+
+    #: Attributes that are views of the swarm's arrays (the named views below included).
+    _VIEWS = ("traits", "mask", "state", "adaptive", "action", "rewards", "prev_rewards",
+              "f_max", "p_uphill", "p_high_risk", "utility", "estimate")  # fmt: skip
+
+    def __getstate__(self) -> dict[str, Any]:
+        # numpy pickles (and deep-copies) a view as an array of its own: the views are
+        # left out and made again of the loaded arrays
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     # The other named views of the table, made when first read (the kernels read the table).
     rewards = _view("table", slice(C_REWARD, C_REWARD + 3))
@@ -873,6 +890,76 @@ def counted_step(
     return (
         n_shots, collected, mission[M_LAUNCHED], mission[M_HOME], mission[M_ACTIVE],
         mission[M_RUNNING], mission[M_TOTAL_TIME], mission[M_NEXT_LAUNCH],
+    )  # fmt: skip
+
+
+#: The arrays counted_step takes first (the model's _step_arrays), as step_table checks them:
+#: dtype and shape, n the robots and L the track's points per robot.
+_STEP_ARRAYS = (
+    (np.float64, lambda n, L: (N_PARAMS,)), (np.float64, lambda n, L: (n, 2)),
+    (np.float64, lambda n, L: (3, n)), (np.float64, lambda n, L: (n, N_COLUMNS)),
+    (np.int64, lambda n, L: (n, N_FLAGS)), (np.float64, lambda n, L: (n, 2)),
+    (np.float64, lambda n, L: (n, L, 2)), (np.int64, lambda n, L: (n,)),
+    (np.float64, lambda n, L: (2, 4, n)), (np.int64, lambda n, L: (n, N_LOG)),
+    (np.float64, lambda n, L: (n, 3)), (np.float64, lambda n, L: (n + 1,)),
+    (np.int64, lambda n, L: (n,)), (np.int64, lambda n, L: (N_MISSION,)),
+)  # fmt: skip
+
+
+def step_table(arrays: tuple[np.ndarray, ...]) -> np.ndarray | None:
+    """counted_step's first 14 arrays as one int64 vector for :func:`counted_step_at`: the
+    robots n, the track's points L, then each array's data address; None when one of them is
+    not the C-contiguous, writeable array of the dtype and shape counted_step reads (then
+    call counted_step itself). The caller keeps ``arrays`` alive while it uses the table."""
+    if len(arrays) != len(_STEP_ARRAYS):
+        return None
+    n, points = arrays[1].shape[0], arrays[6].shape[1] if arrays[6].ndim == 3 else -1
+    for a, (dtype, shape) in zip(arrays, _STEP_ARRAYS, strict=True):
+        if not (
+            type(a) is np.ndarray and a.dtype == dtype and a.shape == shape(n, points)
+            and a.flags.c_contiguous and a.flags.writeable
+        ):  # fmt: skip
+            return None
+    return np.array([n, points, *(a.ctypes.data for a in arrays)], dtype=np.int64)
+
+
+@intrinsic
+def _address(typingctx, address):
+    """The integer ``address`` as a ``void *``."""
+    sig = types.voidptr(types.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.IntType(8).as_pointer())
+
+    return sig, codegen
+
+
+@njit(cache=True, error_model="numpy")  # (numba's carray views need its runtime on)
+def counted_step_at(
+    table, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots, draw_fn,
+    draw_state, steps, launched, home, active, next_launch, every,
+):  # fmt: skip
+    """:func:`counted_step` with its first 14 arrays given by :func:`step_table`: numba's
+    dispatcher types and unboxes one array instead of 14 (a step by ``model.step()`` pays
+    that on every call)."""
+    n, points = table[0], table[1]
+    return counted_step(
+        carray(_address(table[2]), (N_PARAMS,), np.float64),
+        carray(_address(table[3]), (n, 2), np.float64),
+        carray(_address(table[4]), (3, n), np.float64),
+        carray(_address(table[5]), (n, N_COLUMNS), np.float64),
+        carray(_address(table[6]), (n, N_FLAGS), np.int64),
+        carray(_address(table[7]), (n, 2), np.float64),
+        carray(_address(table[8]), (n, points, 2), np.float64),
+        carray(_address(table[9]), (n,), np.int64),
+        carray(_address(table[10]), (2, 4, n), np.float64),
+        carray(_address(table[11]), (n, N_LOG), np.int64),
+        carray(_address(table[12]), (n, 3), np.float64),
+        carray(_address(table[13]), (n + 1,), np.float64),
+        carray(_address(table[14]), (n,), np.int64),
+        carray(_address(table[15]), (N_MISSION,), np.int64),
+        fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots, draw_fn, draw_state,
+        steps, launched, home, active, next_launch, every,
     )  # fmt: skip
 
 

@@ -130,3 +130,26 @@ def test_a_swarm_pickles_with_its_arrays():
     copy = pickle.loads(pickle.dumps(swarm))
     np.testing.assert_array_equal(copy.traits, swarm.traits)
     assert copy.arrays.traits is copy.traits and copy.arrays._fields == ("traits", "hit")
+
+
+def test_bound_agents_pickle_as_rows_of_the_loaded_swarm():
+    """numpy pickles a view as an array of its own: a bound agent's traits come back as its
+    row of the loaded swarm's traits, not as a detached copy (an unbound agent's as they are)."""
+    import pickle
+
+    agents, swarm = _swarm(3)
+    model = agents[0].model
+    loose = Walker(model, traits=[0.3, 0.7])
+    agents[1].traits = [0.1, 0.9]
+    model2 = pickle.loads(pickle.dumps(model))
+    by_id = {a.unique_id: a for a in model2.agents}
+    copies = [by_id[a.unique_id] for a in agents]
+    swarm2 = copies[0].swarm
+    assert swarm2 is not swarm and all(c.swarm is swarm2 for c in copies)
+    for i, c in enumerate(copies):
+        assert np.shares_memory(c._traits, swarm2.traits) and c.index == i
+    swarm2.traits[1] = (0.6, 0.4)  # the kernel's write is the agent's reading
+    assert copies[1].traits.tolist() == [0.6, 0.4]
+    assert agents[1].traits.tolist() == [0.1, 0.9]  # the original's swarm untouched
+    loose2 = by_id[loose.unique_id]
+    assert loose2.traits.tolist() == [0.3, 0.7] and "swarm" not in loose2.__dict__

@@ -5,6 +5,7 @@ Mesa's own loop's, to the last bit; whatever else acts between steps still takes
 from __future__ import annotations
 
 import copy
+import pickle
 
 import numpy as np
 import pandas as pd
@@ -14,6 +15,7 @@ from test_tracking import _assert_same_run, _stepped
 
 from abm.collect import ParquetSink
 from models.tracking import TargetTrackingModel
+from models.tracking import kernel as K
 
 
 def _by_step(model: TargetTrackingModel) -> TargetTrackingModel:
@@ -121,3 +123,50 @@ def test_a_copy_finds_the_draws_of_its_own_generator():
     assert model._draws_from is model.rng
     clone = copy.copy(model)  # as pickle and deepcopy do: the model's __getstate__
     assert clone._draws_from is None  # the addresses are looked up again from clone.rng
+
+
+def test_the_step_table_gives_the_arrays_addresses_or_none_when_one_is_not_as_read():
+    model = TargetTrackingModel(n_robots=6, shot_model="eq47", rng=2)
+    model.step()
+    arrays = model._step_arrays
+    table = K.step_table(arrays)
+    assert table.tolist() == [6, arrays[6].shape[1], *(a.ctypes.data for a in arrays)]
+    assert model._step_table.tolist() == table.tolist()
+    for i, bad in (
+        (3, np.asfortranarray(arrays[3])),  # not C-contiguous
+        (4, arrays[4].astype(np.int32)),  # another dtype
+        (11, arrays[11][:-1]),  # another shape
+        (0, arrays[0].view()),  # read-only below
+    ):
+        if i == 0:
+            bad.flags.writeable = False
+        assert K.step_table((*arrays[:i], bad, *arrays[i + 1 :])) is None
+    assert K.step_table(arrays[:-1]) is None
+
+
+def test_steps_without_a_step_table_call_counted_step_with_the_arrays(monkeypatch):
+    kw = {"n_robots": 9, "reading": "literal", "max_seconds": 60}  # retraced tracks grow
+    monkeypatch.setattr(K, "step_table", lambda arrays: None)
+    stepped = _by_step(TargetTrackingModel(**kw, rng=1))
+    assert stepped._step_table is None
+    _assert_same_run(stepped, _run(kw, 1))
+
+
+def test_a_deep_copy_mid_mission_steps_its_own_arrays():
+    """A copy (deepcopy, pickle) has arrays of its own: the swarm's views and the robots'
+    trait rows are views of them again, its steps find their addresses, and neither the
+    copy's steps nor the original's reach the other's swarm."""
+    kw = {"n_robots": 10, "shot_model": "eq47"}
+    model = TargetTrackingModel(**kw, rng=4)
+    for _ in range(12):
+        model.step()
+    before = model.swarm.table.copy()
+    for clone in (copy.deepcopy(model), pickle.loads(pickle.dumps(model))):
+        assert np.shares_memory(clone.robots[2].traits, clone.swarm.table)  # views again
+        assert np.shares_memory(clone.swarm.traits, clone.swarm.table)
+        _by_step(clone)
+        np.testing.assert_array_equal(model.swarm.table, before)  # the original untouched
+        assert clone._step_arrays[3] is clone.swarm.table
+        assert clone._step_table[5] == clone.swarm.table.ctypes.data
+        _assert_same_run(clone, _run(kw, 4))
+    _assert_same_run(_by_step(model), _run(kw, 4))
