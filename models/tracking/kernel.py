@@ -893,16 +893,11 @@ def counted_step(
     )  # fmt: skip
 
 
-#: The arrays counted_step takes first (the model's _step_arrays), as step_table checks them:
-#: dtype and shape, n the robots and L the track's points per robot.
+#: The dtype and ndim of each array counted_step takes first (the model's _step_arrays).
 _STEP_ARRAYS = (
-    (np.float64, lambda n, L: (N_PARAMS,)), (np.float64, lambda n, L: (n, 2)),
-    (np.float64, lambda n, L: (3, n)), (np.float64, lambda n, L: (n, N_COLUMNS)),
-    (np.int64, lambda n, L: (n, N_FLAGS)), (np.float64, lambda n, L: (n, 2)),
-    (np.float64, lambda n, L: (n, L, 2)), (np.int64, lambda n, L: (n,)),
-    (np.float64, lambda n, L: (2, 4, n)), (np.int64, lambda n, L: (n, N_LOG)),
-    (np.float64, lambda n, L: (n, 3)), (np.float64, lambda n, L: (n + 1,)),
-    (np.int64, lambda n, L: (n,)), (np.int64, lambda n, L: (N_MISSION,)),
+    (np.float64, 1), (np.float64, 2), (np.float64, 2), (np.float64, 2), (np.int64, 2),
+    (np.float64, 2), (np.float64, 3), (np.int64, 1), (np.float64, 3), (np.int64, 2),
+    (np.float64, 2), (np.float64, 1), (np.int64, 1), (np.int64, 1),
 )  # fmt: skip
 
 
@@ -913,14 +908,40 @@ def step_table(arrays: tuple[np.ndarray, ...]) -> np.ndarray | None:
     call counted_step itself). The caller keeps ``arrays`` alive while it uses the table."""
     if len(arrays) != len(_STEP_ARRAYS):
         return None
-    n, points = arrays[1].shape[0], arrays[6].shape[1] if arrays[6].ndim == 3 else -1
-    for a, (dtype, shape) in zip(arrays, _STEP_ARRAYS, strict=True):
+    for a, (dtype, ndim) in zip(arrays, _STEP_ARRAYS, strict=True):
         if not (
-            type(a) is np.ndarray and a.dtype == dtype and a.shape == shape(n, points)
+            type(a) is np.ndarray and a.dtype == dtype and a.ndim == ndim
             and a.flags.c_contiguous and a.flags.writeable
         ):  # fmt: skip
             return None
-    return np.array([n, points, *(a.ctypes.data for a in arrays)], dtype=np.int64)
+    table = np.empty(2 + len(arrays), dtype=np.int64)
+    return table if _step_addresses(*arrays, table) else None
+
+
+@njit(error_model="numpy", **NO_REFCOUNTS)
+def _step_addresses(
+    par, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
+    courage_left, courageous, mission, out,
+):  # fmt: skip
+    """step_table's vector into ``out`` if the shapes are counted_step's (else False)."""
+    n, points = pos.shape[0], track.shape[1]
+    if not (
+        par.shape[0] == N_PARAMS and pos.shape[1] == 2 and near.shape == (3, n)
+        and table.shape == (n, N_COLUMNS) and flags.shape == (n, N_FLAGS)
+        and draws.shape == (n, 2) and track.shape == (n, points, 2)
+        and track_len.shape[0] == n and work.shape == (2, 4, n) and log.shape == (n, N_LOG)
+        and shot_traits.shape == (n, 3) and courage_left.shape[0] == n + 1
+        and courageous.shape[0] == n and mission.shape[0] == N_MISSION
+    ):  # fmt: skip
+        return False
+    out[0], out[1] = n, points
+    out[2], out[3], out[4] = par.ctypes.data, pos.ctypes.data, near.ctypes.data
+    out[5], out[6], out[7] = table.ctypes.data, flags.ctypes.data, draws.ctypes.data
+    out[8], out[9], out[10] = track.ctypes.data, track_len.ctypes.data, work.ctypes.data
+    out[11], out[12] = log.ctypes.data, shot_traits.ctypes.data
+    out[13], out[14] = courage_left.ctypes.data, courageous.ctypes.data
+    out[15] = mission.ctypes.data
+    return True
 
 
 @intrinsic

@@ -639,7 +639,7 @@ class TargetTrackingModel(ScenarioModel):
         while status != K.RUN_DONE:
             if status == K.RUN_TRACK_FULL:
                 sw.reserve_track(int(sw.track_len.max()) + 1)
-                self._set_step_arrays()  # (the track may have moved)
+                self._step_arrays = self._swarm_arrays()  # (the track may have moved)
             # room for the collections of up to 256 steps (the kernel asks for more)
             rows, blocks = dc.reserve(256 if self.collect_every else 1)
             times = np.empty(len(rows))
@@ -676,7 +676,8 @@ class TargetTrackingModel(ScenarioModel):
         rd = self.reading
         self._retrace = rd.return_path == "retrace"
         self._fear_bump, self._link_radius = rd.fear_bump, 2.0 * rd.robot_sigma
-        self._set_step_arrays()
+        self._step_arrays = self._swarm_arrays()
+        self._step_table_of = None  # (step_table, made by the first direct step)
 
     # ---- model.step(): the step path ------------------------------------------------------
     def _step_path(self) -> None:
@@ -732,7 +733,7 @@ class TargetTrackingModel(ScenarioModel):
         if self._retrace:  # a retraced track may grow by one point
             sw.reserve_track(int(sw.track_len.max()) + 1)
             if sw.track is not self._step_arrays[6]:
-                self._set_step_arrays()
+                self._step_arrays = self._swarm_arrays()
         draw_fn, draw_state = self._draw_address()  # (action, shot) draws of every robot
         dc = self.datacollector
         rows, blocks, k_row, k_block = dc.slot()
@@ -741,8 +742,11 @@ class TargetTrackingModel(ScenarioModel):
             self._n_shots, draw_fn, draw_state, t - 1, self._n_launched, self._n_home,
             self._n_active, self._next_launch, self.collect_every,
         )  # fmt: skip
-        if self._step_table_of is not self._step_arrays:  # (a copy's arrays are its own)
-            self._set_step_arrays()
+        if self._step_table_of is not self._step_arrays:  # new arrays (or a copy's own)
+            # their addresses for counted_step_at (None: one is not as the kernel reads it);
+            # the tuple keeps the arrays alive while the table is used
+            self._step_table = K.step_table(self._step_arrays)
+            self._step_table_of = self._step_arrays
         if self._step_table is not None:  # the swarm's arrays by their addresses (one argument)
             out = K.counted_step_at(self._step_table, *counts)
         else:
@@ -777,14 +781,6 @@ class TargetTrackingModel(ScenarioModel):
         state["_draws_from"] = None  # the draws' addresses belong to this Generator object
         state["_step_table"] = state["_step_table_of"] = None  # and these to these arrays
         return state
-
-    def _set_step_arrays(self) -> None:
-        """The arrays the compiled step takes first (those of :meth:`_run_compiled`), and
-        their addresses for :func:`~models.tracking.kernel.counted_step_at` (None when one is
-        not as the kernel reads it; the tuple keeps them alive while the table is used)."""
-        self._step_arrays = self._swarm_arrays()
-        self._step_table = K.step_table(self._step_arrays)
-        self._step_table_of = self._step_arrays
 
     def _swarm_arrays(self) -> tuple[np.ndarray, ...]:
         """The arrays the compiled step takes first (those of :meth:`_run_compiled`)."""
