@@ -417,7 +417,7 @@ class TargetTrackingModel(ScenarioModel):
         # Events: robot i (0-based) leaves after step i, so it first moves in step i + 1;
         # each launch event schedules the next (one pending at a time). The launch chain and
         # the step cap go into Mesa's event list when its loop first runs or anything else
-        # uses it (_pay_events); run() and direct steps do their work without them.
+        # uses it (_resume_mesa); run() and direct steps do their work without them.
         self._n_launch_events = min(n, self.max_seconds)
         self._next_launch = 0
         self._launch_event: Any = None
