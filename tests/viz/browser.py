@@ -130,21 +130,16 @@ def click_step(page, timeout: float = 30_000) -> float:
     return time.perf_counter() - start
 
 
-def pause(page, attempts: int = 3) -> None:
-    """Click the pause button from the page's own script: while playing, the page repaints
-    so often that Playwright's wait for a stable, hit-testable button can time out; a click
-    that lands on a button the page has just replaced is tried again."""
-    for _ in range(attempts):
-        page.evaluate(
-            "() => { const b = [...document.querySelectorAll('button')]"
-            ".find(b => b.innerText.includes('❚❚')); if (b) b.click(); }"
-        )
-        try:
-            page.wait_for_function(_SHOWS_BUTTON, arg="▶", timeout=10_000)
-            return
-        except Exception:
-            continue
-    raise RuntimeError(f"Pause did not take after {attempts} clicks")
+def pause(page, timeout: float = 90_000) -> None:
+    """Click the pause button from the page's own script (while playing, the page repaints
+    so often that Playwright's wait for a stable, hit-testable button can time out), once:
+    a second click would start Play again. Under load the page's repaints queue ahead of
+    the button's (CI met a 30 s wait), hence the long wait."""
+    page.evaluate(
+        "() => [...document.querySelectorAll('button')].find(b => b.innerText.includes('❚❚'))"
+        ".click()"
+    )
+    page.wait_for_function(_SHOWS_BUTTON, arg="▶", timeout=timeout)
 
 
 def play(page, attempts: int = 3) -> None:
