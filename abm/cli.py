@@ -711,6 +711,8 @@ def _existing_parent(path: Path) -> Path:
 def cmd_run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from abm.model import build_model, run_model
+
     model_cls = resolve_model(args.scenario)
     params = parse_params(args.param)
     check_parameters(model_cls, params)
@@ -718,13 +720,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.stream and (args.out is None or args.out.suffix != ".parquet"):
         raise UsageError("--stream needs --out ending in .parquet")
     seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
-    model = model_cls(**params, rng=seed)
+    model = build_model(model_cls, params, seed)
     written: list[Path] = []
     if args.stream:
         metrics, written = _run_streaming(model, args, seed)
         outputs = []
     else:
-        metrics = model.run(max_steps=args.steps)
+        metrics = run_model(model, args.steps)
     print(f"{args.scenario}: {model.steps} steps (seed {seed})")
     width = max((len(k) for k in metrics), default=0)
     for key, value in metrics.items():

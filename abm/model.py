@@ -3,6 +3,7 @@ report can drive any of them without knowing which one it is."""
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import mesa
@@ -36,3 +37,103 @@ class ScenarioModel(mesa.Model):
         while self.running and self.steps < limit:
             self.step()
         return self.metrics()
+
+
+#: Steps a plain ``mesa.Model`` runs at most when none are given: ``mesa.batch_run``'s default.
+PLAIN_MAX_STEPS = 1000
+
+
+def is_model_class(obj: Any) -> bool:
+    """True for a class this framework can run: a ``mesa.Model`` subclass (run as
+    ``mesa.batch_run`` runs it) or any class with a ``run()`` method (a ScenarioModel)."""
+    return isinstance(obj, type) and (
+        issubclass(obj, mesa.Model) or callable(getattr(obj, "run", None))
+    )
+
+
+def is_plain(model_cls: type) -> bool:
+    """True for a model without this framework's ``run()`` / ``metrics()`` contract."""
+    return not (callable(getattr(model_cls, "run", None)) and callable(
+        getattr(model_cls, "metrics", None)
+    ))
+
+
+@functools.lru_cache(maxsize=256)
+def scenario_type(model_cls: type) -> type | None:
+    """The ``mesa.experimental.scenarios.Scenario`` subclass a model takes its parameters
+    by (Mesa 3.5's own examples: ``__init__(self, scenario=None)``), or None.
+
+    Read from the ``scenario`` parameter's annotation, else from the scenario a model built
+    with no arguments makes for itself (one unseeded probe, cached per class).
+    """
+    import inspect
+    import typing
+
+    from mesa.experimental.scenarios import Scenario
+
+    params = inspect.signature(model_cls.__init__).parameters
+    if "scenario" not in params or not is_plain(model_cls):
+        return None
+    try:
+        hint = typing.get_type_hints(model_cls.__init__).get("scenario")
+    except Exception:  # an annotation that does not resolve: fall back to the probe
+        hint = None
+    for candidate in (hint, *typing.get_args(hint)):
+        if isinstance(candidate, type) and issubclass(candidate, Scenario):
+            if candidate is not Scenario:
+                return candidate
+    try:
+        made = type(model_cls().scenario)
+    except Exception:
+        return None
+    return made if made is not Scenario else None
+
+
+@functools.lru_cache(maxsize=256)
+def seed_keyword(model_cls: type) -> str:
+    """The keyword a model takes its seed by: ``rng`` (Mesa 3.5's), else ``seed`` (Mesa's
+    older tutorials write ``__init__(self, ..., seed=None)``); ValueError if neither."""
+    import inspect
+
+    params = inspect.signature(model_cls.__init__).parameters
+    if "rng" in params or any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return "rng"
+    if "seed" in params:
+        return "seed"
+    raise ValueError(
+        f"{model_cls.__name__}.__init__ takes neither rng= nor seed=, so its runs cannot be "
+        "seeded: give it rng=None and pass it to super().__init__(rng=rng)"
+    )
+
+
+def build_model(model_cls: type, params: dict[str, Any], seed: Any) -> Any:
+    """``model_cls(**params, rng=seed)``, or ``seed=seed`` for a model that takes that, or
+    ``scenario=Scenario(rng=seed, **params)`` for one that takes a Mesa Scenario."""
+    if (kind := scenario_type(model_cls)) is not None:
+        return model_cls(scenario=kind(rng=seed, **params))
+    return model_cls(**params, **{seed_keyword(model_cls): seed})
+
+
+def run_model(model: Any, max_steps: int | None = None) -> dict[str, Any]:
+    """Run ``model`` to its end and return its metrics (one flat dict, a sweep's row).
+
+    A model with this framework's contract runs its own ``run(max_steps)``. A plain
+    ``mesa.Model`` runs as ``mesa.batch_run`` runs it: ``step()`` until ``running`` is
+    False or ``max_steps`` steps (default :data:`PLAIN_MAX_STEPS`, batch_run's), and its
+    metrics are its DataCollector's model variables at the last collection (none without
+    a DataCollector). ``batch_run``'s ``steps <= max_steps`` check runs one step more
+    than it is given; here ``max_steps`` is the number of steps.
+    """
+    if not is_plain(type(model)):
+        return model.run(max_steps=max_steps)
+    limit = PLAIN_MAX_STEPS if max_steps is None else max_steps
+    while model.running and model.steps < limit:
+        model.step()
+    return plain_metrics(model)
+
+
+def plain_metrics(model: Any) -> dict[str, Any]:
+    """A plain model's metrics: each DataCollector model variable's last collected value."""
+    dc = getattr(model, "datacollector", None)
+    variables = getattr(dc, "model_vars", None) or {}
+    return {name: values[-1] for name, values in variables.items() if len(values)}

@@ -24,7 +24,7 @@ from typing import Any
 
 GROUP = "abm.scenarios"
 #: Parameters a scenario takes that are not model parameters a user sets by name.
-RESERVED = frozenset({"rng", "seed"})
+RESERVED = frozenset({"rng", "seed", "scenario"})
 #: "module:QualName" -> the frozen dataclasses a sweep identity may name.
 _DATACLASSES: dict[str, type] = {}
 
@@ -53,9 +53,14 @@ def resolve_model(model: type | str) -> type:
         raise ValueError(f"model must be a class or a name; got {type(model).__name__}")
     if ":" not in model:
         return load_scenario(model)
+    from abm.model import is_model_class
+
     obj = import_object(model)
-    if not isinstance(obj, type) or not callable(getattr(obj, "run", None)):
-        raise ValueError(f"{model!r} is not a model class (a class with a run() method)")
+    if not is_model_class(obj):
+        raise ValueError(
+            f"{model!r} is not a model class (a mesa.Model subclass or a class with a "
+            "run() method)"
+        )
     return obj
 
 
@@ -128,7 +133,12 @@ def import_object(ref: str, what: str = "model") -> Any:
 
 
 def model_parameters(model_cls: type) -> dict[str, Any]:
-    """The keyword parameters a user sets on a model (``rng`` aside), with their defaults."""
+    """The keyword parameters a user sets on a model (``rng`` aside), with their defaults:
+    a Mesa Scenario's fields for a model that takes one (``__init__(self, scenario=None)``)."""
+    from abm.model import scenario_type
+
+    if (kind := scenario_type(model_cls)) is not None:
+        return {k: v for k, v in kind._scenario_defaults.items() if k not in RESERVED}
     sig = inspect.signature(model_cls.__init__)
     return {
         p.name: p.default

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from abm.model import build_model, run_model
 from abm.scenarios import import_object, model_parameters
 from abm.sweep.design import Run
 from abm.validation import check_choice, check_int
@@ -59,8 +60,8 @@ def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[di
     start = time.perf_counter()
     model = None
     try:
-        model = model_cls(**run.params, rng=run.seed)
-        metrics = storable_metrics(model.run(max_steps=max_steps))
+        model = build_model(model_cls, run.params, run.seed)
+        metrics = storable_metrics(run_model(model, max_steps))
         status, error = OK, None
     except Exception as exc:
         metrics, status = {}, ERROR
