@@ -48,10 +48,15 @@ from abm.viz import SEED, parameter_inputs
 PALETTE = colormaps["tab10"]
 #: A property layer's colours: the light half of grey, so the trait colours stay readable.
 LAYER_COLOURS = ListedColormap(colormaps["Greys"](np.linspace(0.0, 0.55, 256)), name="layer")
-#: A hexagonal cell's corners around its centre (Mesa's HexGrid: pointy top, size 1).
-HEXAGON = np.array(
-    [(math.sqrt(3) / 2 * math.cos(a), math.sin(a)) for a in np.pi / 6 + np.arange(6) * np.pi / 3]
-)
+#: A hexagonal cell's corners around its centre, size 1 (centre to corner): pointy top for
+#: ``mesa.discrete_space.HexGrid`` (rows offset), flat top for ``mesa.space``'s hex grids
+#: (columns offset). Neighbouring centres are sqrt(3) apart in both (:func:`hex_centres`).
+HEXAGON = np.array([(math.cos(a), math.sin(a)) for a in np.pi / 6 + np.arange(6) * np.pi / 3])
+FLAT_HEXAGON = np.array([(math.cos(a), math.sin(a)) for a in np.arange(6) * np.pi / 3])
+#: The space figure's margins (figure fractions): the legend's and the colour bar's left
+#: edge right of the axes, the legend's top, the colour bar's bottom and highest top, its
+#: least height, and the room its title takes between the legend and the bar.
+SIDE_X, TOP, BOTTOM, BAR_TOP, MIN_BAR, BAR_GAP = 0.72, 0.92, 0.1, 0.55, 0.12, 0.07
 #: At most this many reporters are plotted (name the others out with ``page_reporters``).
 MAX_REPORTERS = 12
 
@@ -229,12 +234,12 @@ class SpaceFigure:
         self.traits = list(traits)
         self.colour = {t: PALETTE(i % 10) for i, t in enumerate(self.traits)}
         self.layout = _node_layout(model, space)
-        fig = figure(6.4, 4.6, left=0.08, right=0.7, bottom=0.1, top=0.92)
+        fig = figure(6.4, 4.6, left=0.08, right=0.7, bottom=BOTTOM, top=TOP)
         self.live = live = LiveFigure(fig)
         self.ax = ax = fig.subplots()
-        self.layer, self.heat, self.heat_limits = _layer(model, space), None, _Limits()
+        self.layer, self.heat, self.heat_range = _layer(model, space), None, None
         if self.layer is not None:
-            self._draw_layer(fig, ax)
+            self._draw_layer(ax)
         if self.layout is not None:  # a network: its edges, drawn once
             graph = getattr(space, "G", None)
             edges = [
@@ -262,17 +267,27 @@ class SpaceFigure:
             for t, c in self.colour.items()
         ]
         handles.append(Line2D([], [], ls="", marker="x", color="0.45", label="other agents"))
-        ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+        # at the figure's top right, not at the axes' corner: an equal-aspect axes (a wide
+        # hex grid) is shorter than its box, and the legend came down onto the colour bar
+        self.legend = ax.legend(
+            handles=handles,
+            fontsize=7,
+            loc="upper left",
+            bbox_to_anchor=(SIDE_X, TOP),
+            bbox_transform=fig.transFigure,
+        )
+        if self.heat is not None:
+            self._colour_bar(fig)
 
-    def _draw_layer(self, fig: Figure, ax: Any) -> None:
-        name, data = self.layer
-        cax = fig.add_axes((0.74, 0.1, 0.025, 0.45))  # under the legend
+    def _draw_layer(self, ax: Any) -> None:
+        data = self.layer[1]
         if _is_hex(self.space):
-            cells = list(self.space.all_cells.cells)
-            xy = np.array([_xy(c.position) for c in cells])
-            self.hex_index = tuple(np.array([c.coordinate for c in cells]).T)
+            centres = hex_centres(self.space)
+            xy = np.array(list(centres.values()))
+            self.hex_index = tuple(np.array(list(centres)).T)
             values = np.asarray(data[self.hex_index], dtype=float)
-            self.heat = PolyCollection(xy[:, None, :] + HEXAGON, array=values, cmap=LAYER_COLOURS)
+            corners = FLAT_HEXAGON if _columns_offset(self.space) else HEXAGON
+            self.heat = PolyCollection(xy[:, None, :] + corners, array=values, cmap=LAYER_COLOURS)
             ax.add_collection(self.heat)
         else:
             width, height = data.shape[:2]
@@ -281,9 +296,34 @@ class SpaceFigure:
                 data.T, origin="lower", extent=extent, cmap=LAYER_COLOURS, interpolation="nearest"
             )
         self.live.moving(self.heat)
+        self._clim(data)
+
+    def _colour_bar(self, fig: Figure) -> None:
+        """The layer's colour bar under the legend, its title clear of the legend's box."""
+        renderer = self.live.canvas.get_renderer()
+        legend = self.legend.get_window_extent(renderer).transformed(fig.transFigure.inverted())
+        top = max(BOTTOM + MIN_BAR, min(BAR_TOP, legend.y0 - BAR_GAP))
+        self.colour_bar_axes = cax = fig.add_axes((SIDE_X + 0.02, BOTTOM, 0.025, top - BOTTOM))
         fig.colorbar(self.heat, cax=cax)
-        cax.set_title(name, fontsize=8, loc="left")
+        cax.set_title(self.layer[0], fontsize=8, loc="left")
         cax.tick_params(labelsize=7)
+
+    def _clim(self, data: np.ndarray) -> tuple[float, float]:
+        """The layer's colour limits: the least and greatest value it has held while drawn
+        (not padded: the bar ends where the data do; a scale that only widens keeps a shade
+        meaning one value from frame to frame). A layer that has held one value only gets
+        a bar of width 1 around it."""
+        finite = np.asarray(data, dtype=float)
+        finite = finite[np.isfinite(finite)]
+        if len(finite):
+            lo, hi = float(finite.min()), float(finite.max())
+            if self.heat_range is not None:
+                lo, hi = min(lo, self.heat_range[0]), max(hi, self.heat_range[1])
+            self.heat_range = (lo, hi)
+        lo, hi = self.heat_range or (0.0, 1.0)
+        limits = (lo, hi) if hi > lo else (lo - 0.5, hi + 0.5)
+        self.heat.set_clim(*limits)
+        return limits
 
     def png(self, model: Any) -> bytes:
         points, colours, others = [], [], []
@@ -306,8 +346,7 @@ class SpaceFigure:
                 self.heat.set_array(data[self.hex_index])
             else:
                 self.heat.set_data(data.T)
-            key = self.heat_limits.cover(data.ravel())
-            self.heat.set_clim(*key)
+            key = self._clim(data)
         if self.box is None:  # a space without bounds: follow the agents
             allxy = np.array(points + others).reshape(-1, 2)
             if len(allxy):
@@ -322,6 +361,8 @@ class SpaceFigure:
         if cell is not None:
             if self.layout is not None:
                 return self.layout.get(cell.coordinate)
+            if _is_hex(self.space):
+                return hex_centre(self.space, cell.coordinate)
             return _xy(cell.position)
         position = getattr(agent, "position", None)
         if position is not None:
@@ -332,8 +373,7 @@ class SpaceFigure:
         if self.layout is not None:
             return self.layout.get(pos)
         if _is_hex(self.space):
-            col, row = pos
-            return (math.sqrt(3) * (col + 0.5 * (row % 2)), 1.5 * row)
+            return hex_centre(self.space, pos)
         return _xy(pos)
 
 
@@ -344,6 +384,35 @@ def _xy(position: Any) -> tuple[float, float] | None:
 
 def _is_hex(space: Any) -> bool:
     return "hex" in type(space).__name__.lower()
+
+
+def _columns_offset(space: Any) -> bool:
+    """Whether a hex grid offsets its columns (``mesa.space``'s, flat top) rather than its
+    rows (``mesa.discrete_space.HexGrid``, pointy top)."""
+    return not hasattr(space, "all_cells")
+
+
+def hex_centre(space: Any, coordinate: Any) -> tuple[float, float]:
+    """Where a hex grid's cell is drawn: centres sqrt(3) apart exactly where the grid links
+    cells as neighbours (the links are what the model uses).
+
+    ``mesa.discrete_space.HexGrid`` links (col, row) to (col +- 1, row) and, in the rows
+    above and below, to columns col - 1 and col from an odd row, col and col + 1 from an
+    even one: even rows sit half a cell to the right, as Mesa's own ``HexSpaceDrawer`` draws
+    them. Its cells' ``position`` (Mesa 3.5.1) shifts the odd rows instead, which puts 270 of
+    the 858 neighbour pairs of a 16 x 10 grid apart (docs/upstream/mesa-hexgrid.md): it is
+    not used. ``mesa.space``'s hex grids link (x, y) to (x +- 1, y) and (x +- 1, y + 1) in an
+    even column, (x +- 1, y - 1) in an odd one: even columns sit half a cell higher."""
+    col, row = int(coordinate[0]), int(coordinate[1])
+    if _columns_offset(space):
+        return (1.5 * col, math.sqrt(3) * (row + 0.5 * (1 - col % 2)))
+    return (math.sqrt(3) * (col + 0.5 * (1 - row % 2)), 1.5 * row)
+
+
+def hex_centres(space: Any) -> dict[tuple[int, int], tuple[float, float]]:
+    """Every cell's centre (:func:`hex_centre`), by coordinate, in the layer array's order."""
+    width, height = _dimensions(space)
+    return {(c, r): hex_centre(space, (c, r)) for c in range(width) for r in range(height)}
 
 
 def _is_network(space: Any) -> bool:
@@ -404,9 +473,12 @@ def _box(space: Any, layout: dict | None) -> tuple[tuple[float, float], tuple[fl
         )
     if hasattr(space, "x_min"):
         return (float(space.x_min), float(space.x_max)), (float(space.y_min), float(space.y_max))
-    if _is_hex(space):
-        width, height = _dimensions(space)
-        return (-1.0, math.sqrt(3) * (width + 0.5)), (-1.0, 1.5 * (height - 1) + 1.0)
+    if _is_hex(space):  # the cells' centres and a corner's reach around them
+        xy = np.array(list(hex_centres(space).values()))
+        return (xy[:, 0].min() - 1.0, xy[:, 0].max() + 1.0), (
+            xy[:, 1].min() - 1.0,
+            xy[:, 1].max() + 1.0,
+        )
     dims = _dimensions(space)
     if dims is not None:
         return (-0.5, dims[0] - 0.5), (-0.5, dims[1] - 0.5)

@@ -6,13 +6,20 @@ and robots drawn above the markers that used to hide them.
 from __future__ import annotations
 
 import io
+import math
+import random
 import re
 
+import mesa
 import numpy as np
 import pytest
+from mesa.discrete_space import CellAgent, HexGrid
 from PIL import Image
 
+from abm import PersonalityAgent
 from abm.page import read_while_playing
+from abm.viz_page import SpaceFigure, hex_centres
+from models.foraging import ForagingModel
 from models.leaving_room.app import ExitTimeFigure, RoomFigure, WalkTraitFigure
 from models.leaving_room.model import LeavingRoomModel
 from models.tracking import TargetTrackingModel
@@ -293,3 +300,115 @@ def test_room_texts_do_not_overlap_each_other_or_the_colour_bar():
     for i, a in enumerate(labels):
         for b in labels[i + 1 :]:
             assert not _overlap(a, b, pad=0.5), "robot labels overlap"
+
+
+class Walker(PersonalityAgent, CellAgent):
+    """An agent with six traits on a hex grid: a legend as tall as the page draws."""
+
+    trait_names = ("thirst", "hunger", "rest", "play", "fear", "greed")
+
+    def __init__(self, model, cell, traits) -> None:
+        super().__init__(model, traits=traits, normalized=True)
+        self.cell = cell
+
+    def step(self) -> None:
+        self.cell = self.model.random.choice(list(self.cell.neighborhood))
+        self.cell.water = self.cell.water * 0.5
+
+
+class WideHexModel(mesa.Model):
+    """A 16 x 10 hex grid (wider than tall: the axes are shorter than their box) with a
+    water layer between 0.25 and 3 and six-trait walkers."""
+
+    def __init__(self, rng=None) -> None:
+        super().__init__(rng=rng)
+        self.grid = HexGrid((16, 10), torus=False, random=self.random)
+        self.grid.create_property_layer("water", 1.0)
+        self.grid.water.data[...] = 0.25 + 2.75 * self.rng.random((16, 10))
+        cells = self.random.choices(self.grid.all_cells.cells, k=30)
+        for cell in cells:
+            Walker(self, cell, list(self.rng.random(6)))
+
+    def step(self) -> None:
+        self.agents.shuffle_do("step")
+
+
+def _hex_links(grid) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    if hasattr(grid, "all_cells"):
+        return [(c.coordinate, n.coordinate) for c in grid.all_cells for n in c.neighborhood]
+    return [
+        ((x, y), n)
+        for x in range(grid.width)
+        for y in range(grid.height)
+        for n in grid.get_neighborhood((x, y))
+    ]
+
+
+@pytest.mark.parametrize("kind", ["HexGrid", "HexSingleGrid"])
+def test_every_hex_neighbour_pair_is_drawn_side_by_side(kind):
+    """The page draws a hex cell where the grid's links put it: every neighbour pair's
+    centres are one cell width (sqrt 3) apart, every other pair further. Mesa 3.5.1's own
+    ``cell.position`` puts 270 of the 858 pairs of this grid apart (docs/upstream)."""
+    import warnings
+
+    import mesa.space
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # mesa.space is maintenance-only
+        if kind == "HexGrid":
+            grid = HexGrid((16, 10), torus=False, random=random.Random(0))
+        else:
+            grid = mesa.space.HexSingleGrid(16, 10, torus=False)
+        links = _hex_links(grid)
+    centres = hex_centres(grid)
+    assert len(centres) == 160 and len(links) == 858
+    for a, b in links:
+        gap = math.dist(centres[a], centres[b])
+        assert math.isclose(gap, math.sqrt(3)), f"{kind}: neighbours {a} {b} drawn {gap:.3f} apart"
+    linked = {frozenset(pair) for pair in links}
+    xy = np.array(list(centres.values()))
+    near = np.isclose(np.linalg.norm(xy[:, None] - xy[None], axis=2), math.sqrt(3))
+    keys = list(centres)
+    drawn = {frozenset((keys[i], keys[j])) for i, j in zip(*np.nonzero(near), strict=True)}
+    assert drawn == linked, "cells drawn side by side that the grid does not link"
+
+
+def test_a_hex_agent_is_drawn_on_its_cells_hexagon():
+    model = WideHexModel(rng=4)
+    view = SpaceFigure(model, Walker.trait_names)
+    view.png(model)
+    polygons = [p.vertices[:6].mean(axis=0) for p in view.heat.get_paths()]
+    by_cell = dict(zip(hex_centres(model.grid), polygons, strict=True))
+    for agent in model.agents:
+        assert np.allclose(view.where(agent), by_cell[agent.cell.coordinate])
+
+
+def test_the_colour_bar_sits_under_the_legend_and_ends_at_the_data():
+    """On a wide hex grid with six traits, the colour bar's title and bar keep clear of the
+    trait legend, and the bar spans exactly the values the layer has held (no padding)."""
+    model = WideHexModel(rng=4)
+    view = SpaceFigure(model, Walker.trait_names)
+    view.png(model)
+    renderer = view.live.canvas.get_renderer()
+    legend = view.legend.get_window_extent(renderer)
+    bar = view.colour_bar_axes
+    for artist in (bar.title, bar):
+        assert not _overlap(legend, artist.get_window_extent(renderer)), artist
+    data = model.grid.water.data
+    assert view.heat.get_clim() == (data.min(), data.max())
+    low, high = float(data.min()), float(data.max())
+    for _ in range(5):
+        model.step()
+        view.png(model)
+        low, high = min(low, float(data.min())), max(high, float(data.max()))
+        assert view.heat.get_clim() == (low, high)
+    assert low < 0.25  # the walkers drank: the bar followed the data down
+
+
+def test_a_square_grids_colour_bar_ends_at_the_data():
+    model = ForagingModel(rng=2)
+    view = SpaceFigure(model, ["boldness", "caution"])
+    view.png(model)
+    data = view.layer[1]
+    assert data.min() < data.max()
+    assert view.heat.get_clim() == (data.min(), data.max())
