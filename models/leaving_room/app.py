@@ -10,12 +10,15 @@ renderer removes every line and patch on each step, so static walls would vanish
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import solara
 from matplotlib import colormaps
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.patches import Circle
+from matplotlib.transforms import Bbox
 
 from abm.page import LiveFigure, ScenarioPage, figure, grown, image, integer_axis, summary
 from models.leaving_room.model import (
@@ -38,6 +41,9 @@ ROBOT_COLORS = [f"C{i}" for i in range(N_ROBOTS)]
 DEFAULT_SEED = 42
 #: The time series' bottom margin: room for the legend under the axes.
 SERIES_BOTTOM = 0.27
+#: The walls' line width (points), and the gap (pixels) a robot's label keeps from them.
+WALL_WIDTH = 4
+WALL_GAP = 2.0
 
 
 def legend_under(ax) -> None:
@@ -120,8 +126,10 @@ class RoomFigure:
             ((x0, DOOR[0] - half), (y1, y1)),  # top wall, left of the door
             ((self.door_right, x1), (y1, y1)),  # top wall, right of the door
         ]
-        for xs, ys in walls:
-            ax.plot(xs, ys, color="0.15", lw=4, solid_capstyle="butt")
+        self.walls = [
+            ax.plot(xs, ys, color="0.15", lw=WALL_WIDTH, solid_capstyle="butt")[0]
+            for xs, ys in walls
+        ]
         ax.plot((DOOR[0] - half, self.door_right), (y1, y1), color="tab:green", lw=2, ls=":")
         ax.annotate("door", (DOOR[0], y1), (DOOR[0], y1 + 1.0), ha="center", color="tab:green")
         outside = [r.number for r in model.robots if not _inside(r.start)]
@@ -151,6 +159,37 @@ class RoomFigure:
             for _ in model.robots
         ]
         self.title = live.moving(ax.set_title("", fontsize=10))
+        ax.apply_aspect()  # the axes' final box now: labels are placed in its pixels
+
+    def wall_boxes(self) -> list:
+        """Each straight piece of wall as a box in pixels, as thick as it is drawn."""
+        reach = WALL_WIDTH / 2 * self.live.figure.dpi / 72
+        boxes = []
+        for line in self.walls:
+            xy = self.ax.transData.transform(line.get_xydata())
+            for a, b in pairwise(xy):
+                corners = (*np.minimum(a, b), *np.maximum(a, b))
+                boxes.append(Bbox.from_extents(*corners).padded(reach))
+        return boxes
+
+    def _clear_of_walls(self, label, center) -> None:
+        """Move a robot's label (under its disc) off the walls: sideways to the robot's side
+        of a wall it crosses (a robot that starts outside walks along the left wall), above
+        the disc from the bottom wall."""
+        renderer = self.live.canvas.get_renderer()
+        walls = self.wall_boxes()
+        box = label.get_window_extent(renderer)
+        if any(box.overlaps(w) for w in walls) and center[1] < ROOM[1][0] + DIAMETER:
+            label.set_position((center[0], center[1] + DIAMETER / 2 + 0.05))
+            label.set_verticalalignment("bottom")
+            box = label.get_window_extent(renderer)
+        x = self.ax.transData.transform(center)[0]
+        for wall in walls:
+            if box.overlaps(wall) and wall.width < wall.height:  # a side wall
+                shift = wall.x0 - WALL_GAP - box.x1 if x < wall.x0 else wall.x1 + WALL_GAP - box.x0
+                box = box.translated(shift, 0)
+                px, py = self.ax.transData.transform(label.get_position())
+                label.set_position(self.ax.transData.inverted().transform((px + shift, py)))
 
     def png(self, model: LeavingRoomModel) -> bytes:
         n_out = 0
@@ -175,6 +214,7 @@ class RoomFigure:
                 label.set_position((center[0], center[1] - DIAMETER / 2 - 0.05))
                 label.set_verticalalignment("top")
                 label.set_text(f"{walk:.2f} · {action}")
+                self._clear_of_walls(label, center)
             else:  # above the parked disc, off the wall, short enough not to meet the next
                 label.set_position((center[0], center[1] + DIAMETER / 2 + 0.05))
                 label.set_verticalalignment("bottom")

@@ -412,3 +412,26 @@ def test_a_square_grids_colour_bar_ends_at_the_data():
     data = view.layer[1]
     assert data.min() < data.max()
     assert view.heat.get_clim() == (data.min(), data.max())
+
+
+def test_room_labels_keep_off_the_walls():
+    """A robot's label never lies on a wall line (robot 3 starts outside the left wall and
+    walks along it; robots 1 and 2 pass the side walls), and stays beside its own robot."""
+    model = LeavingRoomModel(rng=42, n_games=3)
+    view = RoomFigure(model)
+    renderer = view.live.canvas.get_renderer()
+    near_a_wall = 0
+    for _ in range(40):
+        view.png(model)
+        walls = view.wall_boxes()
+        for robot, label in zip(model.robots, view.labels, strict=True):
+            box = label.get_window_extent(renderer)
+            hit = [w for w in walls if _overlap(box, w)]
+            assert not hit, f"robot {robot.number}'s label {label.get_text()!r} on a wall {hit}"
+            if robot.in_room:
+                x, y = view.ax.transData.transform(robot.position)
+                disc = view.discs[0].get_radius() * view.ax.transData.get_matrix()[0, 0]
+                assert box.x0 - disc <= x <= box.x1 + disc and abs((box.y0 + box.y1) / 2 - y) < 3 * disc
+                near_a_wall += any(_overlap(box.padded(10), w) for w in walls)
+        model.step()
+    assert near_a_wall  # the run put a label next to a wall: the check was exercised
