@@ -331,7 +331,7 @@ def _huddle_panels() -> list[dict]:
             "ylabel": "distance (units)",
             "columns": {
                 "nn_distance": ("mean nearest-neighbour distance", "tab:cyan"),
-                "spread": ("spread (RMS distance to the centre)", "tab:olive"),
+                "spread": ("spread (mean distance to the centre)", "tab:olive"),
             },
             "ylim": _units,
         },

@@ -118,7 +118,9 @@ class ExploitabilityFigure:
         }
         ax.set_yscale("log")
         ax.set(xlabel="iteration", ylabel="V12 = V1 + V2", ylim=(1e-3, 10))
-        ax.set_title("exploitability: how far from a Nash point (it falls towards 0)", fontsize=10)
+        # no trend in the title: the frequencies' V12 falls, the strategies' need not (with
+        # eta = 0.1 it stays near 5)
+        ax.set_title("exploitability V12: how far from a Nash point (0 at one)", fontsize=10)
         integer_axis(ax.xaxis)
         # beside the axes, as the players' legends; short labels: it reached the figure's
         # right edge and its frame was cut off

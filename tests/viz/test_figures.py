@@ -431,7 +431,43 @@ def test_room_labels_keep_off_the_walls():
             if robot.in_room:
                 x, y = view.ax.transData.transform(robot.position)
                 disc = view.discs[0].get_radius() * view.ax.transData.get_matrix()[0, 0]
-                assert box.x0 - disc <= x <= box.x1 + disc and abs((box.y0 + box.y1) / 2 - y) < 3 * disc
+                assert box.x0 - disc <= x <= box.x1 + disc
+                assert abs((box.y0 + box.y1) / 2 - y) < 3 * disc
                 near_a_wall += any(_overlap(box.padded(10), w) for w in walls)
         model.step()
     assert near_a_wall  # the run put a label next to a wall: the check was exercised
+
+
+def test_the_huddling_legend_says_what_the_spread_column_holds():
+    """'spread' is the mean distance of the robots out to their centroid (not the RMS):
+    the legend says so, and the collected column is that mean."""
+    model = _run(TargetTrackingModel(rng=3), 60)
+    label = _huddle_panels()[0]["columns"]["spread"][0]
+    assert "mean distance to the centre" in label and "RMS" not in label
+    out = np.array([(r.x, r.y) for r in model.robots if str(r.state) == "active"])
+    assert len(out) >= 3
+    distances = np.linalg.norm(out - out.mean(axis=0), axis=1)
+    spread = model.datacollector.model_vars["spread"][-1]
+    assert spread == pytest.approx(distances.mean(), rel=1e-9)
+    assert spread != pytest.approx(np.sqrt((distances**2).mean()), rel=1e-3)
+
+
+#: Words that claim a direction for a whole chart.
+TREND = re.compile(r"\b(fall|rise|grow|shrink|decreas|increas|converg|towards)", re.IGNORECASE)
+
+
+def test_the_exploitability_caption_claims_no_trend_one_line_does_not_follow():
+    """The title speaks for both lines; they do not move together (the frequencies' V12
+    falls, the strategies' stays high), so it names no direction; the y axis and the
+    legend say which line is which."""
+    model = ZeroSumGameModel(rng=42, n_iterations=2000)
+    view = ExploitabilityFigure()
+    _run(model, 2000)
+    view.png(model)
+    title = view.ax.get_title()
+    assert not TREND.search(title), title
+    assert "Nash" in title and "0" in title
+    played = view.lines["exploitability"].get_ydata()
+    at_q = view.lines["exploitability_q"].get_ydata()
+    assert played[-1] < played[10] / 3  # falls
+    assert np.nanmean(at_q[-200:]) > np.nanmean(played[-200:]) * 5  # does not follow
