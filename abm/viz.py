@@ -15,7 +15,9 @@ from (in this order)
 3. the default alone (a slider from 0 to twice the default).
 
 Each input is labelled with its words ("N robots") and explained by its sentence of the
-docstring's ``Args:`` section (:func:`parameter_help`); the seed is an integer input.
+docstring's ``Args:`` section (:func:`parameter_help`), a constant it names written as its
+value ("3 to MAX_SIDE" reads "3 to 500"), and a slider's own ends added where the sentence
+states another range (:func:`slider_help`); the seed is an integer input.
 
 The server's settings live here too: how long a closed tab's model is kept
 (:data:`CULL_TIMEOUT`) and the warning for an address other machines can reach
@@ -30,6 +32,7 @@ import ipaddress
 import math
 import re
 import socket
+import sys
 from typing import Any
 
 from abm.scenarios import model_parameters
@@ -82,7 +85,7 @@ def parameter_inputs(model_cls: type) -> dict[str, dict[str, Any]]:
         widget = _widget(name, default, spec)
         if widget is not None:
             if helps.get(name):
-                widget["help"] = helps[name]
+                widget["help"] = slider_help(helps[name], widget)
             out[name] = widget
     return out
 
@@ -170,7 +173,61 @@ def parameter_help(model_cls: type) -> dict[str, str]:
             doc = inspect.cleandoc(doc)
             out.update(_google_args(doc) or _numpy_parameters(doc))
     known = model_parameters(model_cls)  # not those of a base class's __init__ (mesa.Model)
-    return {name: text for name, text in out.items() if name in known}
+    module = vars(sys.modules[model_cls.__module__]) if model_cls.__module__ in sys.modules else {}
+    return {name: with_constants(text, module) for name, text in out.items() if name in known}
+
+
+#: A constant's name in a docstring ("3 to MAX_SIDE"): capitals with an underscore.
+_CONSTANT = re.compile(r"\b[A-Z][A-Z0-9]*(?:_[A-Z0-9]+)+\b")
+#: A sentence that states a range: "3 to 500", "at most 200", "up to 9", "in [0, 1]",
+#: "in (0, 1e6]", "> 0".
+_RANGE = re.compile(
+    r"\d\s+to\s+-?\d|\b(?:at most|at least|up to)\s+-?\d"
+    r"|[\[(]\s*-?\d[^\])]*,[^\])]*[\])]|[<>]=?\s*-?\d"
+)
+_NUMBER = re.compile(r"-?\d[\d,]*(?:\.\d+)?(?:[eE][-+]?\d+)?")
+
+
+def with_constants(text: str, namespace: dict[str, Any]) -> str:
+    """``text`` with each constant the model's module defines (an int or a float named in
+    capitals, ``MAX_SIDE``) written as its value: a page's reader sees "3 to 500", not the
+    name. Other names are left as they are."""
+
+    def value(match: re.Match) -> str:
+        number = namespace.get(match.group(0))
+        if isinstance(number, bool) or not isinstance(number, int | float):
+            return match.group(0)
+        return _number_text(number)
+
+    return _CONSTANT.sub(value, text)
+
+
+def _number_text(number: float) -> str:
+    return f"{number:,}" if isinstance(number, int) else f"{number:g}"
+
+
+def numbers_in(text: str) -> set[float]:
+    """The numbers a sentence names ("10,000" is 10000)."""
+    out = set()
+    for token in _NUMBER.findall(text):
+        try:
+            out.add(float(token.replace(",", "")))
+        except ValueError:  # pragma: no cover - the pattern reads numbers only
+            continue
+    return out
+
+
+def slider_help(text: str, widget: dict[str, Any]) -> str:
+    """A slider's help: the docstring's sentence, and the slider's own ends where the
+    sentence states a range they are not (the model takes 3 to 500, the page's slider
+    ``parameter_ranges`` offers 3 to 40): "grid size in cells, 3 to 500; the slider: 3 to
+    40". Other inputs' help is the sentence as it is."""
+    if widget.get("type") not in ("SliderInt", "SliderFloat") or not _RANGE.search(text):
+        return text
+    low, high = widget["min"], widget["max"]
+    if {float(low), float(high)} <= numbers_in(text):
+        return text
+    return f"{text.rstrip('. ')}; the slider: {_number_text(low)} to {_number_text(high)}."
 
 
 def _google_args(doc: str) -> dict[str, str]:

@@ -56,7 +56,8 @@ def test_sidebar_comes_from_declared_ranges_then_validation_then_defaults():
     }
     # read from validation: check_int("width", low=3) -> [3, inf], capped at twice the default
     assert (inputs["width"]["min"], inputs["width"]["max"]) == (3, 40)
-    assert inputs["width"]["help"] == "grid size in cells, 3 to MAX_SIDE."  # "width, height:"
+    # "width, height:" both; MAX_SIDE written as its value, and the slider's own ends
+    assert inputs["width"]["help"] == "grid size in cells, 3 to 500; the slider: 3 to 40."
     assert inputs["n_robots"]["label"] == "N robots"
     assert inputs["regrowth"]["min"] == 0.0 and inputs["regrowth"]["max"] == 1.0
     assert inputs["learn"]["type"] == "Checkbox" and inputs["learn"]["value"] is True
