@@ -20,6 +20,20 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.i
 #: Run after a notebook, in its kernel: the findings it displayed (``findings``, a list of
 #: sentences) say what its numbers say.
 CHECKS = {
+    "01_zero_sum": """
+text = " ".join(findings)
+assert f"{N_ITERATIONS} iterations, {len(SEEDS)} seeds" in text, text
+for row in (literal, classic):
+    assert f"{row.mean_payoff_b:.4f}" in text and f"{row.freq_B4:.0%}" in text, text
+assert f"{literal.exploitability:.2f}" in text and f"{classic.exploitability:.3f}" in text
+gaps = [abs(row.mean_payoff_b - solution.col_value) for row in (classic, literal)]
+assert ("as classic fictitious play it is the closer" in text) == (gaps[0] < gaps[1]), text
+assert ("read literally it is the closer" in text) == (gaps[0] >= gaps[1]), text
+closer = classic.freq_error_B < literal.freq_error_B
+assert ("frequencies are closer to the optimum" in text) == closer, text
+lower = classic.exploitability < literal.exploitability
+assert (", lower than read literally" in text) == lower, text
+""",
     "03_target_tracking": """
 text = " ".join(findings)
 best = table7.best_location_error
@@ -57,7 +71,12 @@ assert f"from {REPLICATIONS} replications" in text, text
 """,
 }
 #: Words the findings used to carry whatever the numbers said.
-STALE = ["(11.5, 13.6, 8.4)", "inverted U. A few courageous", "about 0.23 units with none"]
+STALE = [
+    "(11.5, 13.6, 8.4)",
+    "inverted U. A few courageous",
+    "about 0.23 units with none",
+    "B's mean payoff is close to the game value",
+]
 #: Addresses a page may load from: the machine itself (and inline data).
 LOCAL = re.compile(r"^(https?|wss?)://(127\.0\.0\.1|localhost|\[::1\])[:/]")
 
