@@ -3,7 +3,9 @@
 "Changes apply on Reset", an integer step counter, a finished state) filled from the model:
 
 - its Mesa space (``model.grid`` or ``model.space``): orthogonal and hexagonal grids with a
-  property layer as a heat map (the first, or the one the class names in ``page_layer``),
+  property layer as a heat map (the first, or the one the class names in ``page_layer``;
+  its colour bar spans the values the layer has held; hex cells are drawn where the grid's
+  neighbour links put them, :func:`hex_centre`),
   continuous spaces, networks (positions from the model's ``layout`` / ``pos`` mapping, else
   from the space's cells, else a spring layout seeded with 0, computed once), the older
   ``mesa.space`` grids too; agents coloured by their dominant trait, other agents grey;
