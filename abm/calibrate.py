@@ -55,6 +55,7 @@ import pandas as pd
 
 from abm.atomic import write_atomic
 from abm.explore import ALPHA, ExploreSpec, ReadingSpace, Target, _slug, load_spec, score
+from abm.model import build_model
 from abm.sensitivity import Factor, parse_factor, points, typed_factors
 from abm.validation import check_int, check_number
 
@@ -145,7 +146,7 @@ def check_ends(
             for reading in readings:
                 for point in _points(spec, reading, priors, values):
                     try:
-                        model_cls(**point, rng=0)
+                        build_model(model_cls, point, 0)
                     except (ValueError, TypeError) as exc:
                         raise ValueError(
                             f"--param {prior.name}={prior.factor.low:g}:{prior.factor.high:g}: "

@@ -721,6 +721,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UsageError("--stream needs --out ending in .parquet")
     seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
     model = build_model(model_cls, params, seed)
+    if outputs and getattr(model, "datacollector", None) is None:
+        raise UsageError(
+            f"--out: {model_cls.__name__} has no datacollector, so a run has no frames to "
+            "write (its metrics are printed)"
+        )
     written: list[Path] = []
     if args.stream:
         metrics, written = _run_streaming(model, args, seed)
@@ -741,8 +746,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 def _run_streaming(
     model: Any, args: argparse.Namespace, seed: int
 ) -> tuple[dict[str, Any], list[Path]]:
-    """``model.run`` with its collector's rows streamed to the ``--out`` files (returned)."""
+    """``run_model`` with its collector's rows streamed to the ``--out`` files (returned)."""
     from abm.collect import ArrayCollector, ParquetSink
+    from abm.model import run_model
 
     dc = getattr(model, "datacollector", None)
     if not isinstance(dc, ArrayCollector):
@@ -758,7 +764,7 @@ def _run_streaming(
     except OSError as exc:
         raise UsageError(f"--out {str(args.out)!r}: {exc.strerror}") from None
     with dc.stream(sink):
-        metrics = model.run(max_steps=args.steps)
+        metrics = run_model(model, args.steps)
     return metrics, [args.out, *([sink.agents_path] if dc.agent_reporters else [])]
 
 

@@ -273,7 +273,9 @@ def load_spec(scenario: str | type, *, quick: bool = False) -> ExploreSpec:
         raise ValueError(
             f"scenario {_name(scenario)} declares no reading space (add a classmethod "
             f"explore_spec(cls, quick=False) -> abm.explore.ExploreSpec to {cls.__qualname__}, "
-            f"or an {GROUP} entry point)"
+            f"or an {GROUP} entry point): explore and calibrate score readings against "
+            "published targets, which a plain mesa.Model does not name (see "
+            "docs/writing-a-scenario.md, section 6; abm run, sweep and sensitivity need none)"
         )
     if not isinstance(inspect.getattr_static(cls, "explore_spec"), classmethod | staticmethod):
         raise ValueError(

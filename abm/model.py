@@ -53,9 +53,9 @@ def is_model_class(obj: Any) -> bool:
 
 def is_plain(model_cls: type) -> bool:
     """True for a model without this framework's ``run()`` / ``metrics()`` contract."""
-    return not (callable(getattr(model_cls, "run", None)) and callable(
-        getattr(model_cls, "metrics", None)
-    ))
+    return not (
+        callable(getattr(model_cls, "run", None)) and callable(getattr(model_cls, "metrics", None))
+    )
 
 
 @functools.lru_cache(maxsize=256)
@@ -118,13 +118,23 @@ def run_model(model: Any, max_steps: int | None = None) -> dict[str, Any]:
     """Run ``model`` to its end and return its metrics (one flat dict, a sweep's row).
 
     A model with this framework's contract runs its own ``run(max_steps)``. A plain
-    ``mesa.Model`` runs as ``mesa.batch_run`` runs it: ``step()`` until ``running`` is
-    False or ``max_steps`` steps (default :data:`PLAIN_MAX_STEPS`, batch_run's), and its
-    metrics are its DataCollector's model variables at the last collection (none without
-    a DataCollector). ``batch_run``'s ``steps <= max_steps`` check runs one step more
-    than it is given; here ``max_steps`` is the number of steps.
+    ``mesa.Model`` runs as ``mesa.batch_run`` (Mesa 3.5.1, ``batchrunner._model_run_func``)
+    runs it: ``step()`` while ``running`` is True and ``model.steps < max_steps`` (default
+    :data:`PLAIN_MAX_STEPS`, batch_run's 1000), so ``max_steps`` is the number of steps, as
+    in batch_run; its metrics are :func:`plain_metrics`, the model variables of the row
+    ``batch_run(..., data_collection_period=-1)`` returns for the same seed. Deliberate
+    differences, all about what batch_run cannot do or would warn about:
+
+    - a model without a DataCollector (batch_run raises AttributeError), or whose
+      collector holds no model variable (batch_run returns one row per agent, or none at
+      all), gets ``{"steps": model.steps}``, so every run has a row;
+    - agent reporters are not metrics (batch_run repeats the model's values on one row
+      per agent): they are the run's frames (``abm run --out``, ``abm sweep
+      --collect-agents``);
+    - a model whose ``__init__`` takes both ``rng`` and ``seed`` is seeded by ``rng``
+      (batch_run passes ``seed``, which Mesa 3.5 deprecates); see :func:`seed_keyword`.
     """
-    if not is_plain(type(model)):
+    if not is_plain(type(model)) or not isinstance(model, mesa.Model):
         return model.run(max_steps=max_steps)
     limit = PLAIN_MAX_STEPS if max_steps is None else max_steps
     while model.running and model.steps < limit:
@@ -133,7 +143,11 @@ def run_model(model: Any, max_steps: int | None = None) -> dict[str, Any]:
 
 
 def plain_metrics(model: Any) -> dict[str, Any]:
-    """A plain model's metrics: each DataCollector model variable's last collected value."""
+    """A plain model's metrics: each DataCollector model variable at the last
+    ``collect()`` (batch_run's "end" with ``data_collection_period=-1``), or
+    ``{"steps": model.steps}`` when it has none (no DataCollector, no model reporter, or
+    nothing collected yet)."""
     dc = getattr(model, "datacollector", None)
     variables = getattr(dc, "model_vars", None) or {}
-    return {name: values[-1] for name, values in variables.items() if len(values)}
+    metrics = {name: values[-1] for name, values in variables.items() if len(values)}
+    return metrics or {"steps": model.steps}

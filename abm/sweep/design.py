@@ -38,7 +38,8 @@ SEED_PER = ("run", "replication")
 
 @dataclass(frozen=True)
 class Run:
-    """One run of a design: ``model_cls(**params, rng=seed).run(max_steps)``."""
+    """One run of a design: ``run_model(build_model(model_cls, params, seed), max_steps)``
+    (``abm.model``: ``model_cls(**params, rng=seed).run(max_steps)`` for a ScenarioModel)."""
 
     run_id: int
     replication: int

@@ -16,6 +16,7 @@ from typing import Any
 
 import pandas as pd
 
+from abm.model import build_model
 from abm.sweep.design import Design, Sweep
 from abm.sweep.executors import ENGINES, OK, execute, open_executor, run_chunk
 from abm.sweep.reading import read_results
@@ -395,7 +396,7 @@ def _check_values(sweep: Sweep, tries: int = 20, most: int = 50) -> None:
     if sweep.points is not None:
         for i in range(min(sweep.n_points, tries)):
             try:
-                cls(**sweep.point(i), rng=0)
+                build_model(cls, sweep.point(i), 0)
             except (ValueError, TypeError) as exc:
                 raise ValueError(f"points[{i}]: {exc}") from None
             except Exception:
@@ -413,7 +414,7 @@ def _check_values(sweep: Sweep, tries: int = 20, most: int = 50) -> None:
                 key = repr(sorted(params.items()))
                 if key not in built:
                     try:
-                        cls(**params, rng=0)
+                        build_model(cls, params, 0)
                     except (ValueError, TypeError) as exc:
                         first = first or exc
                         continue
@@ -463,9 +464,10 @@ def rerun(
 
     Returns ``(row, model)``: the row as the sweep stores it (wall time aside) and the
     finished model, for inspection (its DataCollector included). The same run by hand is
-    ``model_cls(**run.params, rng=run.seed).run(max_steps)`` with ``run = sweep.run(run_id)``.
-    A folder names no code: the model of a folder's sweep is its installed scenario, or
-    ``model`` (the class the sweep ran) for a ``module:Class`` sweep.
+    ``run_model(build_model(model_cls, run.params, run.seed), max_steps)`` (``abm.model``)
+    with ``run = sweep.run(run_id)``. A folder names no code: the model of a folder's
+    sweep is its installed scenario, or ``model`` (the class the sweep ran) for a
+    ``module:Class`` sweep.
     """
     if not isinstance(sweep, Sweep):
         sweep = Sweep.from_folder(sweep, model=model)
