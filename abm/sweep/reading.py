@@ -23,9 +23,10 @@ from abm.sweep.storage import (
     NotRegular,
     SweepDataWarning,
     SweepFolderError,
+    WrongSize,
     folder_path,
+    read_chunk_bytes,
     read_manifest,
-    read_regular,
     survey,
 )
 from abm.sweep.tables import table_frame
@@ -112,8 +113,8 @@ def _read_format_1(out: Path, sub: str) -> list[pd.DataFrame]:
     frames = []
     for path in sorted((out / sub).glob("chunk-*.parquet")):
         try:
-            frames.append(pd.read_parquet(io.BytesIO(read_regular(path))))
-        except NotRegular as exc:
+            frames.append(pd.read_parquet(io.BytesIO(read_chunk_bytes(path))))
+        except (NotRegular, WrongSize) as exc:
             warnings.warn(f"left out {str(path)!r}: {exc}", SweepDataWarning, stacklevel=4)
     return frames
 

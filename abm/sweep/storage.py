@@ -43,6 +43,9 @@ from abm.sweep.tables import encode_table, runs_frame, table_meta, table_rows
 MANIFEST = "sweep.json"
 FRAMES = ("steps", "agents")
 SUBFOLDERS = ("runs", *FRAMES)
+#: The runs file's record of its frame files' sizes in bytes (folders written before it
+#: have none: their frame files are checked against their own Parquet footers).
+FRAME_SIZES = "frame_sizes"
 _NAME = re.compile(r"^chunk-(\d{8,})-(\d{8,})-([0-9a-f]{64})\.parquet$")
 
 
@@ -130,7 +133,7 @@ def read_manifest(out: str | Path, required: bool = False) -> dict[str, Any] | N
             raise SweepFolderError(f"{str(out)!r} holds no sweep ({MANIFEST} not found)")
         return None
     try:
-        m = json.loads(read_regular(path).decode())
+        m = json.loads(read_regular(path, limit=MANIFEST_LIMIT).decode())
         if not isinstance(m, dict):
             raise ValueError("not a JSON object")
         fmt = m.get("format")
@@ -148,26 +151,92 @@ def read_manifest(out: str | Path, required: bool = False) -> dict[str, Any] | N
     return m
 
 
-def read_regular(path: Path) -> bytes:
-    """The bytes of ``path``, a regular file (:class:`NotRegular` for anything else).
+def read_regular(path: Path, size: int | None = None, limit: int | None = None) -> bytes:
+    """The bytes of ``path``, a regular file (:class:`NotRegular` for anything else) of
+    ``size`` bytes when that is known, else of at most ``limit`` (:class:`WrongSize`).
 
     The file is opened without blocking and checked before a byte is read, so a FIFO
     (which would block an ordinary open forever), a socket, a device or a folder is
-    never read.
+    never read, nor is a file larger than it may be (a 50 GB sparse file named like a
+    chunk is refused at once, never read into memory).
     """
-    kind = _kind(os.stat(path).st_mode)
-    if kind:
-        raise NotRegular(f"not a regular file ({kind}): never opened")
+    _check_stat(os.stat(path), size, limit)
     fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     with open(fd, "rb") as fh:
-        kind = _kind(os.fstat(fd).st_mode)  # replaced since the check
-        if kind:
-            raise NotRegular(f"not a regular file ({kind}): never read")
+        _check_stat(os.fstat(fd), size, limit, "read")  # replaced since the check
         return fh.read()
+
+
+def read_chunk_bytes(path: Path, size: int | None = None) -> bytes:
+    """The bytes of a chunk file, checked before they are read whole: a regular file,
+    of the ``size`` its runs file records (frame files), and in every case exactly as
+    long as its own Parquet footer accounts for (read first, a few kilobytes), so a
+    file that is larger than the table it holds is :class:`WrongSize`, never read."""
+    _check_stat(os.stat(path), size, None)
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    with open(fd, "rb") as fh:
+        info = os.fstat(fd)
+        _check_stat(info, size, None, "read")
+        _check_footer(fd, info.st_size)
+        return fh.read()
+
+
+def _check_stat(info: os.stat_result, size: int | None, limit: int | None, verb="opened") -> None:
+    kind = _kind(info.st_mode)
+    if kind:
+        raise NotRegular(f"not a regular file ({kind}): never {verb}")
+    if size is not None and info.st_size != size:
+        raise WrongSize(f"it holds {info.st_size} bytes, {size} were written (never {verb})")
+    if limit is not None and info.st_size > limit:
+        raise WrongSize(f"it holds {info.st_size} bytes, more than {limit} (never {verb})")
+
+
+#: Largest Parquet footer a chunk file may have (ours hold a few kilobytes).
+FOOTER_LIMIT = 2**26
+#: Largest ``sweep.json`` read (an identity listing 10**6 design points is ~100 MB).
+MANIFEST_LIMIT = 2**30
+_MAGIC = b"PAR1"
+
+
+def _check_footer(fd: int, size: int) -> None:
+    """Raise :class:`WrongSize` unless the Parquet file open as ``fd`` is exactly as long
+    as its footer says: ``PAR1``, the column chunks, the footer, its length, ``PAR1``."""
+    import struct
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    head, tail = os.pread(fd, 4, 0), os.pread(fd, 8, max(size - 8, 0))
+    if size < 12 or head != _MAGIC or tail[4:] != _MAGIC:
+        raise WrongSize(f"it holds {size} bytes and is not a Parquet file (never read whole)")
+    footer = struct.unpack("<I", tail[:4])[0]
+    if footer > min(size - 12, FOOTER_LIMIT):
+        raise WrongSize(f"it holds {size} bytes and a footer of {footer} (never read whole)")
+    try:
+        raw = _MAGIC + os.pread(fd, footer, size - 8 - footer) + tail
+        meta = pq.read_metadata(pa.BufferReader(raw))
+        end = 4
+        for g in range(meta.num_row_groups):
+            group = meta.row_group(g)
+            for c in range(group.num_columns):
+                col = group.column(c)
+                start = col.dictionary_page_offset if col.has_dictionary_page else None
+                end = max(end, (start or col.data_page_offset) + col.total_compressed_size)
+    except Exception as exc:
+        raise WrongSize(f"its Parquet footer is unreadable: {type(exc).__name__}: {exc}") from None
+    if end + footer + 8 != size:
+        raise WrongSize(
+            f"it holds {size} bytes; its Parquet footer accounts for {end + footer + 8} "
+            "(never read whole)"
+        )
 
 
 class NotRegular(OSError):
     """A path that is not a regular file (a FIFO, socket, device or folder)."""
+
+
+class WrongSize(OSError):
+    """A regular file whose size is not what was written (checked before reading it)."""
 
 
 def _kind(mode: int) -> str | None:
@@ -265,15 +334,16 @@ def pack_chunk(
     meta: dict[str, Any] = {"digest": digest, "format": FORMAT}
     files: list[tuple[str, str, bytes]] = []
     frames: dict[str, str | None] = {}
+    sizes: dict[str, int] = {}
     for sub, df in (("steps", steps), ("agents", agents)):
         frames[sub] = None
         if df is not None:
             files.append(_named(sub, first, last, encode_table(df, meta)))
             frames[sub] = files[-1][1]
+            sizes[sub] = len(files[-1][2])
     runs, as_json = runs_frame(rows)
-    files.append(
-        _named("runs", first, last, encode_table(runs, meta | {"frames": frames}, as_json))
-    )
+    chunk_meta = meta | {"frames": frames} | ({FRAME_SIZES: sizes} if sizes else {})
+    files.append(_named("runs", first, last, encode_table(runs, chunk_meta, as_json)))
     return files
 
 
@@ -308,11 +378,16 @@ class Damaged(Exception):
     """A chunk file whose bytes are not what was written."""
 
 
-def check_file(path: Path, digest: str | None) -> tuple[Any, dict[str, Any]]:
+def check_file(
+    path: Path, digest: str | None, size: int | None = None
+) -> tuple[Any, dict[str, Any]]:
     """Read ``path`` whole after checking its bytes; returns (pyarrow table, metadata).
 
-    Raises :class:`Damaged` for damaged bytes, :class:`NotRegular` for what is not a
-    regular file and :class:`SweepFolderError` for a sound file of another sweep.
+    Before a byte past its footer is read, the file must be a regular file of ``size``
+    bytes (what its runs file records, for a frame file) and as long as its Parquet
+    footer accounts for (:func:`read_chunk_bytes`). Raises :class:`Damaged` for damaged
+    bytes or a wrong size, :class:`NotRegular` for what is not a regular file and
+    :class:`SweepFolderError` for a sound file of another sweep.
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -321,9 +396,11 @@ def check_file(path: Path, digest: str | None) -> tuple[Any, dict[str, Any]]:
     if m is None:
         raise Damaged("its name is not chunk-A-B-<sha256>.parquet")
     try:
-        data = read_regular(path)
+        data = read_chunk_bytes(path, size)
     except NotRegular:
         raise
+    except WrongSize as exc:
+        raise Damaged(str(exc)) from None
     except OSError as exc:
         raise Damaged(f"unreadable: {exc.strerror or exc}") from None
     if hashlib.sha256(data).hexdigest() != m.group(3):
@@ -469,10 +546,16 @@ def _check_chunk(out, path, design, digest, check, keep) -> Chunk:
             if not isinstance(name, str) or not _NAME.match(name):
                 raise Damaged(f"it names a {sub} file {str(name)!r:.80} (not a chunk name)")
             frames[sub] = out / sub / name
+    sizes = meta.get(FRAME_SIZES) or {}
+    if not isinstance(sizes, dict):
+        raise Damaged(f"its {FRAME_SIZES} is not a record of sizes")
     chunk = Chunk(path, table, meta, rows, frames)
     for sub in (s for s in check if s in frames):
+        size = sizes.get(sub)
+        if size is not None and (type(size) is not int or size < 0):
+            raise Damaged(f"it records the size of its {sub} file as {size!r:.40}")
         try:
-            frame, frame_meta = check_file(frames[sub], digest)
+            frame, frame_meta = check_file(frames[sub], digest, size)
         except (Damaged, NotRegular) as exc:
             raise Damaged(f"its {sub} file {frames[sub].name}: {exc}") from None
         except FileNotFoundError:

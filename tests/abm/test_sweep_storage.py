@@ -34,6 +34,7 @@ from abm.sweep import (
     runner,
     storage,
 )
+from abm.sweep.executors import run_chunk
 from abm.sweep.identity import digest
 from abm.sweep.runner import ChunkTask, run_and_pack
 from abm.sweep.storage import write_chunk
@@ -305,6 +306,96 @@ def test_a_fifo_named_like_a_chunk_the_manifest_or_the_lock_never_blocks(tmp_pat
     assert lines[:3] == ["8 48", "0", "5"]  # every stored run read; 5 FIFO warnings
     assert "sweep.json' is unreadable or damaged: not a regular file (a FIFO)" in lines[3]
     assert ".lock' is not a regular file (a FIFO)" in lines[4]
+
+
+def test_a_huge_file_named_like_a_chunk_or_the_manifest_is_refused_unread(tmp_path):
+    """50 GB sparse files (instant, no disk) and a FIFO where chunks and sweep.json are
+    expected: each is refused in one line naming it, read by no reader and no resume."""
+    out, lone = tmp_path / "out", tmp_path / "lone"
+    serial(toy(collect_steps=True), out, chunk_size=4)
+    huge = 50 * 2**30
+    with open(out / "runs" / f"chunk-00000008-00000009-{'0' * 64}.parquet", "wb") as f:
+        f.truncate(huge)  # zeros, a hole: no Parquet footer
+    padded = sorted((out / "runs").glob("chunk-*"))[0]  # runs 0-3: a sound runs file...
+    data = padded.read_bytes()
+    with open(padded, "r+b") as f:  # ...moved to the end of 50 GB: its footer is sound
+        f.truncate(huge)
+        f.seek(huge - len(data))
+        f.write(data)
+    named = sorted((out / "steps").glob("chunk-00000004-*"))[0]  # runs 4-7's steps file
+    named.unlink()
+    os.mkfifo(named)
+    lone.mkdir()
+    with open(lone / "sweep.json", "wb") as f:
+        f.truncate(huge)
+    script = textwrap.dedent(f"""
+        import warnings
+        from sweep_models import ToyModel
+        from abm.sweep import Sweep, SweepFolderError, read_results, read_steps, run_sweep
+        warnings.simplefilter("always")
+        sweep = Sweep(ToyModel, {{"x": [0, 1, 2, 3]}}, replications=2, seed=5,
+                      collect_steps=True)
+        ids = lambda df: sorted(set(df["run_id"])) if len(df) else []
+        with warnings.catch_warnings(record=True) as caught:
+            print(ids(read_results({str(out)!r})))
+            print(ids(read_steps({str(out)!r})))
+        for w in caught:
+            print("warned", w.message)
+        print("ran", run_sweep(sweep, {str(out)!r}, engine="serial", progress=False).ran)
+        print(ids(read_steps({str(out)!r})))
+        try:
+            read_results({str(lone)!r})
+        except SweepFolderError as exc:
+            print(exc)
+    """)
+    proc = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        timeout=120,  # reading 50 GB would take minutes or raise MemoryError: fails fast
+        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), *sys.path])},
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = proc.stdout.splitlines()
+    assert lines[0] == "[4, 5, 6, 7]" and lines[1] == "[]"
+    warned = "\n".join(line for line in lines if line.startswith("warned"))
+    assert f"{padded.name}': it holds {huge} bytes; its Parquet footer accounts for " in warned
+    assert (
+        f"chunk-00000008-00000009-{'0' * 64}.parquet': it holds {huge} bytes and is not "
+        "a Parquet file (never read whole)" in warned
+    )
+    assert f"its steps file {named.name}: not a regular file (a FIFO): never opened" in warned
+    assert "ran 8" in lines  # both damaged chunks set aside (*.corrupt) and run again
+    assert lines[-2] == "[0, 1, 2, 3, 4, 5, 6, 7]"
+    assert lines[-1] == (
+        f"{str(lone / 'sweep.json')!r} is unreadable or damaged: it holds {huge} bytes, "
+        "more than 1073741824 (never opened)"
+    )
+
+
+def test_runs_files_record_their_frames_sizes_and_old_folders_still_read(tmp_path, monkeypatch):
+    sweep = toy(collect_steps=True, collect_agents=True)
+    serial(sweep, tmp_path / "new", chunk_size=4)
+    for runs in (tmp_path / "new" / "runs").glob("chunk-*"):
+        meta = storage.check_file(runs, sweep.digest)[1]
+        for sub, name in meta["frames"].items():
+            assert meta[storage.FRAME_SIZES][sub] == (tmp_path / "new" / sub / name).stat().st_size
+    # A folder written before sizes were recorded: its runs files name frames, no sizes.
+    old = tmp_path / "old"
+    storage.ensure_folder(old)
+    storage.write_manifest(old, sweep.manifest())
+    real = storage.encode_table
+
+    def without_sizes(df, meta, as_json=()):
+        return real(df, {k: v for k, v in meta.items() if k != storage.FRAME_SIZES}, as_json)
+
+    runs_rows, steps, _ = run_chunk(ToyModel, [sweep.run(i) for i in range(4)], None, True)
+    with monkeypatch.context() as m:
+        m.setattr(storage, "encode_table", without_sizes)
+        storage.write_chunk(old, 0, 3, runs_rows, steps, None, sweep)
+    runs = next((old / "runs").glob("chunk-*"))
+    assert storage.FRAME_SIZES not in storage.check_file(runs, sweep.digest)[1]
+    assert sorted(read_steps(old)["run_id"].unique()) == [0, 1, 2, 3]
 
 
 # ------------------------------------------------------------------------- 6. full disk
