@@ -82,8 +82,9 @@ def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[di
 
 
 def storable_metrics(metrics: Any) -> dict[str, Any]:
-    """``run()``'s metrics as cells, or TypeError / ValueError naming the metric that can
-    never be stored (every cell can: a column whose types disagree is stored as JSON)."""
+    """``run()``'s metrics as cells (:func:`metric_cell`), or TypeError / ValueError naming
+    the metric that can never be stored (every cell can: a column whose types disagree,
+    or that holds lists, is stored as JSON)."""
     if not isinstance(metrics, dict):
         raise TypeError(f"run() must return a dict of metrics; got {type(metrics).__name__}")
     out = {}
@@ -92,7 +93,7 @@ def storable_metrics(metrics: Any) -> dict[str, Any]:
             raise TypeError(f"run() returned a metric named {k!r:.60}; names must be strings")
         try:
             k.encode()
-            out[k] = cell(v)
+            out[k] = metric_cell(v)
         except Exception as exc:
             raise ValueError(
                 f"metric {k!r:.60} cannot be stored: {type(exc).__name__}: {exc}"
@@ -153,6 +154,20 @@ def cell(v: Any) -> Any:
         if isinstance(v, base):
             return base(v)
     return repr(v)
+
+
+def metric_cell(v: Any) -> Any:
+    """A metric as a cell: a scalar as :func:`cell` gives it; a list, tuple or numpy array
+    as a list, and a dict with string keys as a dict, of such cells (nested), which the
+    runs file stores as JSON and the readers give back as lists and dicts; anything else
+    (a set, a dict with other keys, an object) as its repr, as :func:`cell` does."""
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if isinstance(v, list | tuple):
+        return [metric_cell(x) for x in v]
+    if isinstance(v, dict) and all(type(k) is str for k in v):
+        return {k: metric_cell(x) for k, x in v.items()}
+    return cell(v)
 
 
 def _flatten(df: pd.DataFrame) -> pd.DataFrame:

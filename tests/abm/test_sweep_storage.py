@@ -108,6 +108,40 @@ def test_values_of_mixed_types_are_all_stored_and_read_back_whatever_the_chunkin
     assert (again.ran, again.already_done) == (0, 4)
 
 
+class ListModel:
+    """Metrics that are lists, arrays and dicts (a histogram, a trajectory), and a string
+    that only looks like a list."""
+
+    def __init__(self, x=0, rng=None):
+        self.x = x
+
+    def run(self, max_steps=None):
+        return {
+            "hist": [self.x, 1.5, float("nan")] if self.x != 2 else None,
+            "path": np.arange(3) * self.x,  # numpy: a list of Python ints
+            "pair": (self.x, "a"),  # a tuple: a list, as JSON has no tuples
+            "by_kind": {"a": [np.int64(self.x)], "b": 0.5},
+            "tags": {self.x},  # a set: its repr, as before
+            "label": "[1, 2]",
+        }
+
+
+@pytest.mark.parametrize("chunk_size", [1, 3])
+def test_list_metrics_come_back_as_lists(tmp_path, chunk_size):
+    sweep = Sweep(ListModel, {"x": [0, 1, 2]}, seed=1)
+    serial(sweep, tmp_path, chunk_size=chunk_size)
+    df = read_results(tmp_path)
+    assert df["hist"][0][:2] == [0, 1.5] and np.isnan(df["hist"][0][2]) and df["hist"][2] is None
+    assert df["path"].tolist() == [[0, 0, 0], [0, 1, 2], [0, 2, 4]]
+    assert all(type(v) is int for v in df["path"][2])
+    assert df["pair"][1] == [1, "a"]
+    assert df["by_kind"][2] == {"a": [2], "b": 0.5}
+    assert df["tags"].tolist() == ["{0}", "{1}", "{2}"]
+    assert df["label"].tolist() == ["[1, 2]"] * 3  # a string stays a string
+    row, _ = rerun(sweep, 1)
+    assert row["path"] == [0, 1, 2] and row["pair"] == [1, "a"]
+
+
 def test_a_value_that_can_never_be_stored_fails_its_run_not_its_chunk(tmp_path):
     summary = serial(Sweep(UnstorableModel, {"x": [0, 1, 2]}, seed=1), tmp_path, chunk_size=3)
     assert (summary.ran, summary.failed, summary.missing) == (3, 1, 0)
