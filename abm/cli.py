@@ -95,13 +95,24 @@ def _add_common_run_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+#: What ``abm run`` / ``abm sweep`` / ``abm list`` say a plain ``mesa.Model`` gets.
+PLAIN_MODEL_HELP = (
+    "package.module:Class may name any mesa.Model subclass (Mesa's examples, a tutorial "
+    "model), run as mesa.batch_run runs it: step() until running is False or the step "
+    "limit (default 1000), its DataCollector's model variables at the last collect() as "
+    "the metrics (steps without one), the seed as rng= (or seed=, or a Mesa Scenario's)."
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="abm", description="Personality-trait swarm models (Givigi & Schwartz) on Mesa."
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    run = sub.add_parser("run", help="run one scenario and print its summary")
+    run = sub.add_parser(
+        "run", help="run one scenario and print its summary", epilog=PLAIN_MODEL_HELP
+    )
     run.add_argument("scenario", help="scenario name (see `abm list`) or package.module:Class")
     _add_common_run_options(run)
     run.add_argument(
@@ -591,6 +602,7 @@ def _add_sweep_parser(sub: Any) -> None:
         description="Full factorial sweep; re-running into the same --out resumes it. The "
         "folder holds the sweep's identity (sweep.json) and checksummed chunk files; a "
         "folder of another sweep is refused (docs/results-folder.md).",
+        epilog=PLAIN_MODEL_HELP,
     )
     sw.add_argument("scenario", help="scenario name (see `abm list`) or package.module:Class")
     sw.add_argument(
@@ -833,6 +845,10 @@ def cmd_list(args: argparse.Namespace) -> int:
         cls = load_scenario(name)
         params = ", ".join(f"{k}={_show(v)}" for k, v in model_parameters(cls).items())
         print(f"{name}: {cls.__name__}({params})")
+    print(
+        "\nalso: package.module:Class, any mesa.Model subclass (abm run --help says how it "
+        "runs; explore and calibrate also need its explore_spec)"
+    )
     return 0
 
 
