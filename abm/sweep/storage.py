@@ -172,13 +172,22 @@ def read_chunk_bytes(path: Path, size: int | None = None) -> bytes:
     of the ``size`` its runs file records (frame files), and in every case exactly as
     long as its own Parquet footer accounts for (read first, a few kilobytes), so a
     file that is larger than the table it holds is :class:`WrongSize`, never read."""
+    return read_chunk(path, size)[0]
+
+
+def read_chunk(path: Path, size: int | None = None) -> tuple[bytes, Any]:
+    """:func:`read_chunk_bytes` and the file's Parquet metadata, parsed from its footer
+    once (the footer read first is the one the bytes end with)."""
     _check_stat(os.stat(path), size, None)
     fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     with open(fd, "rb") as fh:
         info = os.fstat(fd)
         _check_stat(info, size, None, "read")
-        _check_footer(fd, info.st_size)
-        return fh.read()
+        metadata, footer = _check_footer(fd, info.st_size)
+        data = fh.read()
+    if len(data) != info.st_size or not data.endswith(footer):
+        raise WrongSize("it changed while it was read")
+    return data, metadata
 
 
 def _check_stat(info: os.stat_result, size: int | None, limit: int | None, verb="opened") -> None:
@@ -198,9 +207,10 @@ MANIFEST_LIMIT = 2**30
 _MAGIC = b"PAR1"
 
 
-def _check_footer(fd: int, size: int) -> None:
-    """Raise :class:`WrongSize` unless the Parquet file open as ``fd`` is exactly as long
-    as its footer says: ``PAR1``, the column chunks, the footer, its length, ``PAR1``."""
+def _check_footer(fd: int, size: int) -> tuple[Any, bytes]:
+    """The Parquet metadata of the file open as ``fd`` and the bytes of its footer (with
+    its length and ``PAR1``); :class:`WrongSize` unless the file is exactly as long as the
+    footer says: ``PAR1``, the column chunks, the footer, its length, ``PAR1``."""
     import struct
 
     import pyarrow as pa
@@ -213,8 +223,8 @@ def _check_footer(fd: int, size: int) -> None:
     if footer > min(size - 12, FOOTER_LIMIT):
         raise WrongSize(f"it holds {size} bytes and a footer of {footer} (never read whole)")
     try:
-        raw = _MAGIC + os.pread(fd, footer, size - 8 - footer) + tail
-        meta = pq.read_metadata(pa.BufferReader(raw))
+        raw = os.pread(fd, footer, size - 8 - footer) + tail
+        meta = pq.read_metadata(pa.BufferReader(_MAGIC + raw))
         end = 4
         for g in range(meta.num_row_groups):
             group = meta.row_group(g)
@@ -229,6 +239,7 @@ def _check_footer(fd: int, size: int) -> None:
             f"it holds {size} bytes; its Parquet footer accounts for {end + footer + 8} "
             "(never read whole)"
         )
+    return meta, raw
 
 
 class NotRegular(OSError):
@@ -396,7 +407,7 @@ def check_file(
     if m is None:
         raise Damaged("its name is not chunk-A-B-<sha256>.parquet")
     try:
-        data = read_chunk_bytes(path, size)
+        data, metadata = read_chunk(path, size)
     except NotRegular:
         raise
     except WrongSize as exc:
@@ -406,7 +417,7 @@ def check_file(
     if hashlib.sha256(data).hexdigest() != m.group(3):
         raise Damaged("its bytes differ from those written (SHA-256 mismatch)")
     try:
-        table = pq.read_table(pa.BufferReader(data))
+        table = pq.ParquetFile(pa.BufferReader(data), metadata=metadata).read()
         meta = table_meta(table)
     except Exception as exc:
         raise Damaged(f"unreadable: {type(exc).__name__}: {exc}") from None
