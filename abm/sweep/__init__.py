@@ -6,8 +6,9 @@ A sweep is data (as in Mesa's ``batch_run``, NetLogo's BehaviorSpace and Agents.
 ``paramscan``): a model class or scenario name, a dict of parameter -> value or list of
 values, a number of replications and one root seed. Run ``i`` of the design gets the seed
 ``SeedSequence(root).spawn(...)[i]`` turned into an integer, so ``Model(**params, rng=seed)``
-alone reproduces it (:func:`rerun`). What a results folder guarantees is in
-docs/results-folder.md.
+alone reproduces it (:func:`rerun`; for any model, ``abm.model.build_model`` and
+``run_model``: a plain ``mesa.Model`` runs as ``mesa.batch_run`` runs it). What a results
+folder guarantees is in docs/results-folder.md.
 
 One module per seam: :mod:`~abm.sweep.design` (design and seeds),
 :mod:`~abm.sweep.identity` (canonical identity and digest), :mod:`~abm.sweep.executors`

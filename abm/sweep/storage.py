@@ -184,7 +184,10 @@ def read_chunk(path: Path, size: int | None = None) -> tuple[bytes, Any]:
         info = os.fstat(fd)
         _check_stat(info, size, None, "read")
         metadata, footer = _check_footer(fd, info.st_size)
-        data = fh.read()
+        try:
+            data = fh.read()
+        except MemoryError:  # a footer that describes that many bytes of columns
+            raise WrongSize(f"it holds {info.st_size} bytes, more than fit in memory") from None
     if len(data) != info.st_size or not data.endswith(footer):
         raise WrongSize("it changed while it was read")
     return data, metadata

@@ -167,6 +167,17 @@ def test_sweep_out_problems_are_one_line(tmp_path, capsys):
 # ------------------------------------------------------------------------- naming models
 
 
+def test_list_and_help_say_what_a_plain_mesa_model_gets(capsys):
+    assert main(["list"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("also: package.module:Class, any mesa.Model subclass")
+    for command in ("run", "sweep"):
+        assert main([command, "--help"]) == 0
+        text = " ".join(capsys.readouterr().out.split())
+        assert "package.module:Class may name any mesa.Model subclass" in text
+        assert "run as mesa.batch_run runs it" in text and "(default 1000)" in text
+
+
 def test_list_does_not_offer_rng(capsys):
     assert main(["list"]) == 0
     assert "rng=" not in capsys.readouterr().out
