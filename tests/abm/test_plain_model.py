@@ -20,7 +20,7 @@ from mesa.examples.basic.schelling.model import Schelling, SchellingScenario
 
 from abm.cli import main
 from abm.model import PLAIN_MAX_STEPS, build_model, run_model
-from abm.sweep import Sweep, read_agents, read_results, run_sweep
+from abm.sweep import Sweep, read_agents, read_results, rerun, run_sweep
 
 BOLTZMANN = "mesa.examples.basic.boltzmann_wealth_model.model:BoltzmannWealth"
 SCHELLING = "mesa.examples.basic.schelling.model:Schelling"
@@ -100,6 +100,13 @@ TUTORIAL = textwrap.dedent(
             super().step()
             if min(a.wealth for a in self.agents) == 0 or self.steps >= self.limit:
                 self.running = False
+
+
+    class Unseedable(mesa.Model):
+        """Takes no rng= or seed=: its runs cannot be seeded."""
+
+        def __init__(self, n=3):
+            super().__init__()
 
 
     class NoCollector(mesa.Model):
@@ -294,6 +301,15 @@ def test_abm_run_of_a_model_without_a_collector(tutorial, tmp_path):
     ]
 
 
+def test_a_model_that_takes_no_seed_is_refused_in_one_line(tutorial):
+    folder = Path(tutorial.__file__).parent
+    done = abm("run", "tutorial_models:Unseedable", cwd=folder)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert "Unseedable.__init__ takes neither rng= nor seed=, so its runs cannot be seeded" in (
+        done.stderr
+    )
+
+
 # --------------------------------------------------------------------------- abm sweep
 
 
@@ -321,6 +337,11 @@ def test_a_sweeps_table_holds_each_runs_metrics(tutorial, tmp_path, model, param
         assert row["model_steps"] == m.steps
     agents = read_agents(tmp_path / "o")
     assert set(agents["run_id"]) == set(df["run_id"])
+    with pytest.warns(FutureWarning) if model.endswith(":MoneyModel") else _nothing():
+        again, _ = rerun(tmp_path / "o", 3, model=cls)  # one run alone, from the folder
+    assert {k: v for k, v in again.items() if k != "wall_time"} == {
+        k: v for k, v in df.iloc[3].to_dict().items() if k != "wall_time"
+    }
 
 
 def test_the_sweep_command_runs_boltzmann_wealth(tmp_path, capsys):
