@@ -16,7 +16,8 @@ frame files its runs file names); the resume (:func:`scan`) and every reader use
 they trust exactly the same files. The resume sets a damaged chunk aside (renamed
 ``*.corrupt``) and runs its runs again; a reader leaves it out with a warning. Only
 regular files are ever opened: a FIFO, socket, device or folder named like a chunk (or
-like ``sweep.json``) is never opened.
+like ``sweep.json``) is never opened; nor is a file read whole whose size is not what its
+runs file records (``frame_sizes``) or what its own Parquet footer accounts for.
 """
 
 from __future__ import annotations
