@@ -7,6 +7,7 @@ merges model and agent reporters into one dict per row.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -67,29 +68,73 @@ def _array_values(model: mesa.Model, array: str, column: int, name: str) -> np.n
     return data[_live_rows(model, data, array, name), column]
 
 
-def _statistic(
-    name: str, column: int, agents: Callable | None, array: str | None, how: str
-) -> Callable[[mesa.Model], float]:
-    def statistic(model: mesa.Model) -> float:
-        if array is not None:
-            values = _array_values(model, array, column, name)
-        else:
-            values = _swarm_traits(model, name, agents)
-        if not values.size:
-            return math.nan
-        return float(values.mean() if how == "mean" else values.std())
+def trait_statistic(
+    model: mesa.Model,
+    *,
+    name: str,
+    column: int,
+    agents: Callable | None = None,
+    array: str | None = None,
+    how: str = "mean",
+) -> float:
+    """The mean or the population standard deviation (ddof = 0) of the trait ``name`` over
+    the model's PersonalityAgents (or the group ``agents`` picks, or column ``column`` of
+    the trait array ``model.<array>``); NaN for an empty group.
 
-    return statistic
+    The standard model reporters are this function with the keywords bound
+    (``functools.partial``): Mesa's DataCollector calls a partial with the model (any
+    other callable object it calls with no argument, as a bound method), and a partial of
+    a module-level function pickles, so a model holding the collector pickles and
+    deep-copies (``agents``, if given, must pickle too: a module-level function).
+    """
+    if array is not None:
+        values = _array_values(model, array, column, name)
+    else:
+        values = _swarm_traits(model, name, agents)
+    if not values.size:
+        return math.nan
+    return float(values.mean() if how == "mean" else values.std())
 
 
-def _agent_trait(name: str) -> Callable[[Any], float]:
-    def value(agent: Any) -> float:
+class AgentTrait:
+    """Agent reporter: the agent's value of one trait (NaN for an agent without it, of
+    another type or a player without traits); picklable, unlike a closure."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __call__(self, agent: Any) -> float:
         try:
-            return agent.trait(name)
+            return agent.trait(self.name)
         except (AttributeError, ValueError):  # an agent without it (other type or player)
             return math.nan
 
-    return value
+    def __repr__(self) -> str:
+        return f"AgentTrait({self.name!r})"
+
+
+class AgentAttribute:
+    """Agent reporter: the agent's attribute ``name``, as Mesa reads a reporter given as a
+    string, but picklable (Mesa's DataCollector wraps a string agent reporter in a
+    closure, which neither pickles nor deep-copies).
+
+    :func:`trait_reporters` turns a scenario's string agent reporters into these.
+    """
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __call__(self, agent: Any) -> Any:
+        try:
+            return getattr(agent, self.name)
+        except AttributeError as exc:
+            raise AttributeError(
+                f"Agent {agent.unique_id} of type {type(agent).__name__} has no attribute "
+                f"{self.name!r} (reporter: {self.name!r})"
+            ) from exc
+
+    def __repr__(self) -> str:
+        return f"AgentAttribute({self.name!r})"
 
 
 def trait_model_reporters(
@@ -117,14 +162,16 @@ def trait_model_reporters(
         raise ValueError("trait reporters take agents= or array=, not both")
     out: dict[str, Callable[[mesa.Model], float]] = {}
     for k, name in enumerate(trait_names):
-        out[f"mean_{name}"] = _statistic(name, k, agents, array, "mean")
-        out[f"std_{name}"] = _statistic(name, k, agents, array, "std")
+        for how in ("mean", "std"):
+            out[f"{how}_{name}"] = functools.partial(
+                trait_statistic, name=name, column=k, agents=agents, array=array, how=how
+            )
     return out
 
 
 def trait_agent_reporters(trait_names: Sequence[str]) -> dict[str, Callable[[Any], float]]:
     """``{"<t>": ...}``: each agent's trait value (NaN for an agent without it)."""
-    return {name: _agent_trait(name) for name in trait_names}
+    return {name: AgentTrait(name) for name in trait_names}
 
 
 def trait_reporters(
@@ -138,6 +185,11 @@ def trait_reporters(
     """Keyword arguments for ``mesa.DataCollector``: the standard trait reporters merged
     with a scenario's own, refusing any name used twice (in either dict or across them).
 
+    Every reporter made here pickles (a model holding the collector can be pickled,
+    deep-copied or sent to a worker): a scenario's agent reporter given as an attribute
+    name becomes an :class:`AgentAttribute`; its own callables must be module-level
+    functions or picklable objects (not lambdas) for the model to pickle.
+
     >>> dc = mesa.DataCollector(**trait_reporters(["bold"], model_reporters={"food": "food"}))
     """
     model_out = trait_model_reporters(trait_names, agents=agents, array=array)
@@ -146,6 +198,8 @@ def trait_reporters(
         for key, reporter in own.items():
             if key in std:
                 raise ValueError(f"reporter name {key!r} is already a standard trait reporter")
+            if std is agent_out and isinstance(reporter, str):
+                reporter = AgentAttribute(reporter)  # Mesa's own form is a closure
             std[key] = reporter
     clash = sorted(set(model_out) & set(agent_out))
     if clash:

@@ -10,6 +10,7 @@ from mesa import DataCollector
 from mesa.discrete_space import OrthogonalMooreGrid
 
 from abm import BoltzmannRule, DriftLaw, ScenarioModel, trait_reporters
+from abm.pickling import picklable_grid
 from abm.validation import check_bool, check_int, check_number
 from models.foraging.agents import TRAIT_NAMES, Forager
 
@@ -105,6 +106,7 @@ class ForagingModel(ScenarioModel):
     def make_grid(self, width: int, height: int, hazard: np.ndarray) -> None:
         """The torus grid, with a risk layer and a food layer (each cell at capacity)."""
         self.grid = OrthogonalMooreGrid((width, height), torus=True, random=self.random)
+        picklable_grid(self.grid)  # its cells keep their layers when pickled or copied
         self.grid.create_property_layer("risk", 0.0)
         self.grid.create_property_layer("food", 0.0)
         self.grid.risk.data[...] = np.where(hazard, self.risk, 0.0)
@@ -128,14 +130,17 @@ class ForagingModel(ScenarioModel):
             **trait_reporters(
                 TRAIT_NAMES,
                 array="traits",
-                model_reporters={
-                    "food_eaten": lambda m: float(m.rewards[:, 0].sum()),
-                    "hits": lambda m: sum(r.hit for r in m.robots),
-                    "on_hazard": lambda m: sum(r.cell.risk > 0 for r in m.robots),
-                },
-                agent_reporters={"eaten": "eaten", "hit": "hit", "risk": lambda r: r.cell.risk},
+                model_reporters={"food_eaten": food_eaten, "hits": hits, "on_hazard": on_hazard},
+                agent_reporters={"eaten": "eaten", "hit": "hit", "risk": cell_risk},
             )
         )
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # numpy pickles (and deep-copies) a view as an array of its own: each robot views
+        # its row of the loaded trait array again
+        self.__dict__.update(state)
+        for robot in self.robots:
+            robot.bind_traits(self.traits[robot.index])
 
     def step(self) -> None:
         """Every robot moves and eats; then traits adapt, food regrows, data is taken."""
@@ -161,3 +166,24 @@ class ForagingModel(ScenarioModel):
             "food_per_robot_step": self.total_eaten / robot_steps,
             "hits_per_robot_step": self.total_hits / robot_steps,
         }
+
+
+# The model's own reporters: module-level functions, so that the model pickles.
+def food_eaten(model: ForagingModel) -> float:
+    """Food the robots ate this step."""
+    return float(model.rewards[:, 0].sum())
+
+
+def hits(model: ForagingModel) -> int:
+    """Robots hit this step."""
+    return sum(r.hit for r in model.robots)
+
+
+def on_hazard(model: ForagingModel) -> int:
+    """Robots on a hazard cell."""
+    return sum(r.cell.risk > 0 for r in model.robots)
+
+
+def cell_risk(robot: Forager) -> float:
+    """The risk of the robot's cell (an agent reporter)."""
+    return robot.cell.risk

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from types import MappingProxyType
+from typing import Any
+
 import mesa
 import numpy as np
 
@@ -44,6 +47,19 @@ class PlayerAgent(PersonalityAgent):
         self.mapping = arrays.mapping
         self.reward_map = arrays.reward_map  # eq. (14)-(15), computed once
         self.opponent: PlayerAgent | None = None
+
+    # -- pickling ----------------------------------------------------------------------------
+    def __getstate__(self) -> Any:
+        # The name -> position map of the traits named here is a read-only mappingproxy,
+        # which does not pickle; it follows from the names (made again on loading).
+        state = super().__getstate__()
+        attrs = state[0] if isinstance(state, tuple) else state
+        attrs = {k: v for k, v in attrs.items() if k != "_trait_index"}
+        return (attrs, state[1]) if isinstance(state, tuple) else attrs
+
+    def __setstate__(self, state: Any) -> None:
+        super().__setstate__(state)
+        self._trait_index = MappingProxyType({n: i for i, n in enumerate(self.trait_names)})
 
     # -- views of the game's arrays --------------------------------------------------------
     @property
