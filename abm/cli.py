@@ -949,7 +949,7 @@ def cmd_viz(args: argparse.Namespace) -> int:
 
 
 def _add_new_parser(sub: Any) -> None:
-    from abm.scaffold import SPACES
+    from abm.scaffold import SPACES, TEMPLATES
 
     new = sub.add_parser(
         "new",
@@ -958,12 +958,26 @@ def _add_new_parser(sub: Any) -> None:
         "pyproject.toml registers the model (abm.scenarios) and its report section "
         "(abm.reproduce); `pip install -e NAME` makes every abm command know it.",
     )
-    new.add_argument("name", help="the scenario's name (a Python identifier; '-' allowed)")
+    new.add_argument(
+        "name",
+        help="the scenario's name: ASCII letters, digits, '_' and '-', starting with a letter "
+        "and ending in a letter or digit, not a Python keyword (the package is the name with "
+        "'-' as '_': my-swarm gives my_swarm)",
+    )
+    new.add_argument(
+        "--template",
+        choices=TEMPLATES,
+        default="game",
+        help="the model: game (default), a prisoner's dilemma whose players' traits learn "
+        "from their payoffs; grid, grazers moving on an OrthogonalMooreGrid whose grass (a "
+        "PropertyLayer) regrows; swarm, a swarm in a ContinuousSpace whose traits learn "
+        "whether company pays",
+    )
     new.add_argument(
         "--space",
         choices=SPACES,
-        default="grid",
-        help="the Mesa space of its model: an OrthogonalMooreGrid (default), a "
+        default=None,
+        help="the Mesa space of the game template: an OrthogonalMooreGrid (default), a "
         "ContinuousSpace or a Network",
     )
     new.set_defaults(func=cmd_new)
@@ -973,10 +987,13 @@ def cmd_new(args: argparse.Namespace) -> int:
     from abm.scaffold import write_package
 
     try:
-        target = write_package(args.name, space=args.space, where=Path.cwd())
+        target = write_package(
+            args.name, space=args.space, template=args.template, where=Path.cwd()
+        )
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    print(f"abm new: wrote the scenario {args.name!r} ({args.space}) in {target}")
+    kind = f"game, {args.space or 'grid'}" if args.template == "game" else args.template
+    print(f"abm new: wrote the scenario {args.name!r} ({kind}) in {target}")
     print(f"  pip install -e {target}   # then: abm list, abm run {args.name}, abm viz {args.name}")
     return 0
 
