@@ -16,6 +16,7 @@ from numba import njit
 
 from abm import ArrayCollector, PersonalityAgent, SwarmArrays, SwarmRow
 from abm.kernels import boltzmann_index, mean_std, pairwise_sum, reward_drift_update
+from abm.pickling import picklable_grid
 from models.foraging.agents import TRAIT_NAMES
 from models.foraging.model import ForagingModel
 
@@ -155,13 +156,23 @@ class FastForagingModel(ForagingModel):
         then on the kernel works on the layers' data."""
         if self._grid is None:
             grid = OrthogonalMooreGrid(self.dimensions, torus=True, random=self.random)
+            picklable_grid(grid)  # its cells keep their layers when pickled or copied
             for name in ("food", "risk"):
                 grid.create_property_layer(name, 0.0)
                 getattr(grid, name).data[...] = getattr(self.world, name).reshape(self.dimensions)
             self._grid = grid
-            food, risk = grid.food.data.reshape(-1), grid.risk.data.reshape(-1)  # views
-            self.world = self.world._replace(food=food, risk=risk)
+            self._view_layers()
         return self._grid
+
+    def _view_layers(self) -> None:
+        """The world's food and risk as views of the grid's layers."""
+        food, risk = self._grid.food.data.reshape(-1), self._grid.risk.data.reshape(-1)
+        self.world = self.world._replace(food=food, risk=risk)
+
+    def __setstate__(self, state: dict) -> None:
+        super().__setstate__(state)
+        if self._grid is not None:  # numpy pickles a view as an array of its own
+            self._view_layers()
 
     @property
     def cells(self) -> list:

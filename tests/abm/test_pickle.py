@@ -14,7 +14,7 @@ import pytest
 
 from abm.pickling import picklable_grid
 from abm.reporters import AgentAttribute, trait_reporters
-from abm.scenarios import load_scenario
+from abm.scenarios import resolve_model
 
 #: Each scenario with a short run of it (a few dozen steps).
 MODELS = {
@@ -22,7 +22,9 @@ MODELS = {
     "leaving-room": {"n_games": 4},
     "tracking": {"n_robots": 8, "max_seconds": 40},
     "foraging": {"width": 8, "height": 8, "n_robots": 10, "n_steps": 12},
-}
+    "models.foraging.fast:FastForagingModel": {"width": 8, "height": 8, "n_robots": 10,
+                                               "n_steps": 12},
+}  # fmt: skip
 COPIES = {
     "pickle": lambda model: pickle.loads(pickle.dumps(model)),
     "deepcopy": copy.deepcopy,
@@ -50,7 +52,7 @@ def assert_same_run(model: mesa.Model, other: mesa.Model) -> None:
 @pytest.mark.parametrize("how", COPIES)
 @pytest.mark.parametrize("name", MODELS)
 def test_a_copy_fresh_or_mid_run_continues_to_the_originals_numbers(name, how):
-    cls, kw, make_copy = load_scenario(name), MODELS[name], COPIES[how]
+    cls, kw, make_copy = resolve_model(name), MODELS[name], COPIES[how]
     for stage in ("fresh", "steps", "part run"):
         model = cls(**kw, rng=5)
         if stage == "steps":
@@ -80,13 +82,31 @@ def _reference(cls: type, kw: dict) -> mesa.Model:
 
 @pytest.mark.parametrize("name", MODELS)
 def test_a_finished_model_copies_with_its_data(name):
-    cls, kw = load_scenario(name), MODELS[name]
+    cls, kw = resolve_model(name), MODELS[name]
     model = cls(**kw, rng=2)
     model.run()
     for make_copy in COPIES.values():
         clone = make_copy(model)
         assert not clone.running
         assert_same_run(model, clone)
+
+
+def test_the_fast_foraging_model_copies_with_the_grid_a_page_built():
+    """FastForagingModel builds Mesa's grid on first use (a page's drawing) and then moves
+    its robots on the layers' data: a copy's kernel works on the copy's layers."""
+    cls = resolve_model("models.foraging.fast:FastForagingModel")
+    kw = MODELS["models.foraging.fast:FastForagingModel"]
+    reference = _reference(cls, kw)
+    for make_copy in COPIES.values():
+        model = cls(**kw, rng=5)
+        _steps(model, 3)
+        food = model.grid.food.data.copy()  # built now, its layers viewed by the kernel
+        clone = make_copy(model)
+        clone.run()
+        np.testing.assert_array_equal(model.grid.food.data, food)  # the original untouched
+        assert_same_run(reference, clone)
+        np.testing.assert_array_equal(clone.grid.food.data, reference.grid.food.data)
+        assert [c.food for c in clone.cells] == [c.food for c in reference.cells]
 
 
 def test_a_loaded_grid_gives_every_cell_its_layers():
