@@ -25,6 +25,7 @@ from packaging.utils import canonicalize_name
 from abm.cli import main
 from abm.explore import load_spec
 from abm.scaffold import SPACES, TEMPLATES, class_name, package_name, render
+from abm.viz_page import SpaceFigure, trait_names_of
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -156,6 +157,8 @@ def test_each_template_gives_a_model_that_runs_declares_its_outputs_and_pickles(
         pd.testing.assert_frame_equal(clone.datacollector.get_agent_vars_dataframe(), agents)
     spec = load_spec(f"{pkg}.model:{cls.__name__}", quick=True)
     assert spec.scenario == f"{pkg}.model:{cls.__name__}"
+    view = SpaceFigure(model, trait_names_of(model))  # what `abm viz` draws of it
+    assert view.png(model).startswith(b"\x89PNG") and len(view.dots.get_offsets()) == 12
     if template == "game":
         assert 0 <= metrics["cooperating"] <= 1
         assert list(frame.columns) == [
@@ -165,7 +168,7 @@ def test_each_template_gives_a_model_that_runs_declares_its_outputs_and_pickles(
         assert spec.readings() == [{"eta": 0.0}, {"eta": 0.5}]
     elif template == "grid":
         assert type(model.grid).__name__ == "OrthogonalMooreGrid"
-        assert 0 <= metrics["grass"] <= 1 and "grass" in model.grid._mesa_property_layers
+        assert 0 <= metrics["grass"] <= 1 and view.layer[0] == "grass"  # the page's layer
         assert spec.readings() == [{"regrowth": 1.0}, {"regrowth": 0.0}]
     else:
         assert type(model.space).__module__.startswith("mesa.experimental.continuous_space")
