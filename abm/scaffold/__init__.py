@@ -51,6 +51,8 @@ _OWN_SPACE = {"grid": "grid", "swarm": "continuous"}
 #: ending in a letter or digit) that is a Python identifier once '-' is '_' (so no '.'),
 #: starting with a letter (a leading '_' or digit makes neither).
 _NAME = re.compile(r"[A-Za-z](?:[A-Za-z0-9_-]*[A-Za-z0-9])?")
+#: Longest name accepted (the folder, and its staging folder, must make a file name).
+MAX_NAME = 64
 _ACCEPTED = (
     "ASCII letters, digits, '_' and '-', starting with a letter and ending in a letter or "
     "digit, not a Python keyword (a package name once '-' is '_', and a project name)"
@@ -61,7 +63,9 @@ def package_name(name: str) -> str:
     """The import name of a scenario called ``name`` ('-' becomes '_'), or ValueError (one
     line saying what is accepted)."""
     if not isinstance(name, str) or _NAME.fullmatch(name) is None:
-        raise ValueError(f"name must be {_ACCEPTED}; got {name!r}")
+        raise ValueError(f"name must be {_ACCEPTED}; got {name!r:.80}")
+    if len(name) > MAX_NAME:
+        raise ValueError(f"name must be at most {MAX_NAME} characters; got {len(name)}")
     pkg = name.replace("-", "_")
     if keyword.iskeyword(pkg):
         raise ValueError(f"name must be {_ACCEPTED}; got {name!r}, a keyword")
@@ -78,7 +82,11 @@ def check_new(name: str, where: Path) -> tuple[str, Path]:
     bad name, an existing folder, a module or a scenario of that name already installed."""
     pkg = package_name(name)
     target = Path(where) / name
-    if target.exists() or target.is_symlink():
+    try:
+        taken = target.exists() or target.is_symlink()
+    except OSError as exc:  # e.g. a folder that cannot be read
+        raise ValueError(f"cannot write in {str(target.parent)!r}: {exc.strerror}") from None
+    if taken:
         raise ValueError(f"{str(target)!r} already exists; choose another name or folder")
     if name in {ep.name for ep in entry_points(group="abm.scenarios")}:
         raise ValueError(f"a scenario named {name!r} is already installed (see abm list)")

@@ -54,6 +54,9 @@ ACCEPTED = (
         ("numpy", "a module named 'numpy' is already importable"),
         ("foraging", "a scenario named 'foraging' is already installed"),
         ("taken", "already exists"),
+        pytest.param("a" * 65, "name must be at most 64 characters; got 65", id="a*65"),
+        pytest.param("a" * 10**5, "at most 64 characters; got 100000", id="a*100000"),
+        pytest.param("-" * 10**5, ACCEPTED, id="-*100000"),
     ],
 )
 def test_a_bad_name_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys, name, message):
