@@ -3,6 +3,9 @@
 Model level ``mean_<trait>`` and ``std_<trait>`` (population spread, ddof = 0); agent
 level ``<trait>``. The names never collide, which matters because ``mesa.batch_run``
 merges model and agent reporters into one dict per row.
+
+Every reporter made here pickles and deep-copies (a partial of a module-level function or
+a small class, never a closure), so a model holding its DataCollector does too.
 """
 
 from __future__ import annotations
@@ -121,8 +124,10 @@ class AgentAttribute:
     :func:`trait_reporters` turns a scenario's string agent reporters into these.
     """
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, reporter: str | None = None) -> None:
         self.name = name
+        #: the reporter's name in the collector (for the error message)
+        self.reporter = name if reporter is None else reporter
 
     def __call__(self, agent: Any) -> Any:
         try:
@@ -130,11 +135,11 @@ class AgentAttribute:
         except AttributeError as exc:
             raise AttributeError(
                 f"Agent {agent.unique_id} of type {type(agent).__name__} has no attribute "
-                f"{self.name!r} (reporter: {self.name!r})"
+                f"{self.name!r} (reporter: {self.reporter!r})"
             ) from exc
 
     def __repr__(self) -> str:
-        return f"AgentAttribute({self.name!r})"
+        return f"AgentAttribute({self.name!r}, reporter={self.reporter!r})"
 
 
 def trait_model_reporters(
@@ -199,7 +204,7 @@ def trait_reporters(
             if key in std:
                 raise ValueError(f"reporter name {key!r} is already a standard trait reporter")
             if std is agent_out and isinstance(reporter, str):
-                reporter = AgentAttribute(reporter)  # Mesa's own form is a closure
+                reporter = AgentAttribute(reporter, key)  # Mesa's own form is a closure
             std[key] = reporter
     clash = sorted(set(model_out) & set(agent_out))
     if clash:

@@ -144,5 +144,5 @@ def test_the_standard_reporters_and_string_agent_reporters_pickle():
 
 def test_a_string_agent_reporter_names_a_missing_attribute():
     agent = mesa.Agent(mesa.Model(rng=1))
-    with pytest.raises(AttributeError, match="has no attribute 'energy' \\(reporter: 'energy'\\)"):
-        AgentAttribute("energy")(agent)
+    with pytest.raises(AttributeError, match="has no attribute 'energy' \\(reporter: 'power'\\)"):
+        AgentAttribute("energy", "power")(agent)
