@@ -44,6 +44,7 @@ import math
 import random
 import shutil
 import sys
+import textwrap
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -55,6 +56,7 @@ import pandas as pd
 
 from abm.atomic import write_atomic
 from abm.explore import ALPHA, ExploreSpec, ReadingSpace, Target, _slug, load_spec, score
+from abm.lock import writing
 from abm.sensitivity import Factor, parse_factor, points, typed_factors
 from abm.validation import check_int, check_number
 
@@ -122,6 +124,8 @@ def make_priors(model_cls: type, params: Sequence[str], log: Sequence[str] = ())
     if len(set(names)) != len(names):
         raise ValueError(f"--param: each parameter may be given once; got {names}")
     for name in log:
+        if list(log).count(name) > 1:
+            raise ValueError(f"--log {name}: given {list(log).count(name)} times; give it once")
         if name not in names:
             raise ValueError(f"--log {name}: not one of the --param names {names}")
     priors = []
@@ -369,7 +373,7 @@ def distance(x: Mapping[str, float], x0: Mapping[str, float]) -> float:
 # --------------------------------------------------------------------------- the sampler
 
 
-def _make_sampler(executor: Any, seed: int, progress: bool):
+def _make_sampler(executor: Any, seed: int, progress: bool, out: Path):
     from pyabc.sampler import MappingSampler
 
     class SeededSampler(MappingSampler):
@@ -377,7 +381,8 @@ def _make_sampler(executor: Any, seed: int, progress: bool):
         numpy and random from ``SeedSequence(seed, spawn_key=(t + 1, j))`` (pyabc's own
         samplers reseed from the operating system), keeps every simulation it makes (for
         ``abm discover``) and gives up a job after :data:`MAX_TRIES` simulations or the
-        remaining budget (the generation is then incomplete and pyabc stops)."""
+        remaining budget (the generation is then incomplete and pyabc stops). Each
+        round's simulations are written to ``out/simulations/`` as soon as it is sampled."""
 
         def __init__(self) -> None:
             super().__init__(map_=executor.map if executor is not None else map)
@@ -405,8 +410,10 @@ def _make_sampler(executor: Any, seed: int, progress: bool):
             self.exhausted = not ok
             sample.ok = ok
             seconds = time.perf_counter() - start
-            self.records.append({"t": t, "particles": sample.all_particles, "seconds": seconds,
-                                 "simulations": evals})  # fmt: skip
+            record = {"t": t, "particles": sample.all_particles, "seconds": seconds,
+                      "simulations": evals}  # fmt: skip
+            _store_generation(out, record)
+            self.records.append(record)
             if self.progress:
                 what = "prior sample (epsilon)" if t < 0 else f"generation {t}"
                 eps = ""
@@ -468,6 +475,8 @@ class CalibrationResult:
     targets: list[Target]
     #: this call's sampling rounds: (generation, -1 the prior sample), simulations, seconds
     timings: list[tuple[int, int, float]] = field(default_factory=list)
+    #: where the targets come from: "paper" (the spec's own), or a targets file's name
+    source: str = "paper"
 
     @property
     def probabilities(self) -> dict[int, float]:
@@ -517,6 +526,7 @@ def run_calibrate(
     predictive_draws: int = 20,
     spec: ExploreSpec | None = None,
     figures: bool = True,
+    source: str | None = None,
 ) -> CalibrationResult:
     """ABC-SMC of ``params`` (``name=low:high``) under the chosen readings; resumable.
 
@@ -526,7 +536,9 @@ def run_calibrate(
     calibrate.json`` (the settings a resume must match), ``out/simulations/`` (every
     simulation: parameters, reading, score, per-table p), and the outputs named in the
     module's constants (the figures only with ``figures``: the quick report, which does not
-    show them, draws none).
+    show them, draws none). ``source`` names where ``targets`` come from (a targets file's
+    name; default "targets", or "paper" for the spec's own): ``predictive.csv``'s ``source``
+    column and the predictive figure say it.
     """
     import pyabc
 
@@ -540,6 +552,7 @@ def run_calibrate(
     space = reading_space(spec, priors)
     ids = choose_readings(spec, space, readings)
     chosen = [space[i] for i in ids]
+    source = "paper" if targets is None else str(source or "targets")
     targets = list(spec.targets if targets is None else targets)
     missions = check_int("missions", missions, low=1, high=1000)
     population = check_int("population", population, low=2, high=100_000)
@@ -560,7 +573,7 @@ def run_calibrate(
         "population": population,
         "seed": seed,
     }
-    _check_config(out, config, overwrite)
+    _check_config(out, config, overwrite, clear=False)  # refused before anything is made
     models = [
         Simulator(scenario, quick, k, dict(r), tuple(priors), tuple(targets), missions, seed, given)
         for k, r in enumerate(chosen)
@@ -577,41 +590,45 @@ def run_calibrate(
         executor,
         _slots,
     ):
-        out.mkdir(parents=True, exist_ok=True)  # the engine is up: the run starts
-        write_atomic(out / CONFIG, lambda tmp: Path(tmp).write_text(json.dumps(config, indent=1)))
-        sampler = _make_sampler(executor if engine != "serial" else None, seed, progress)
-        abc = pyabc.ABCSMC(
-            models,
-            [prior] * len(models),
-            distance,
-            population_size=population,
-            sampler=sampler,
-            eps=pyabc.MedianEpsilon(),
-        )
-        done, history = _open_history(abc, url)
-        if not _finished(history, done, generations, min_eps, max_sims):
-            abc.run(
-                minimum_epsilon=min_eps,
-                max_nr_populations=generations - done,
-                max_total_nr_simulations=math.inf if max_sims is None else max_sims,
+        # the engine is up: the run starts; one writer at a time (abc.db is not shared)
+        with writing(out, "calibration"):
+            _check_config(out, config, overwrite, clear=True)  # as it is now, under the lock
+            write_atomic(
+                out / CONFIG, lambda tmp: Path(tmp).write_text(json.dumps(config, indent=1))
             )
-        history = abc.history
-        _store_simulations(out, sampler.records, len(priors))
-        result = _results(
-            out, scenario, priors, ids, chosen, targets, history, generations, min_eps,
-            max_sims, sampler.exhausted,
-        )  # fmt: skip
-        result.timings = [(r["t"], r["simulations"], r["seconds"]) for r in sampler.records]
-        draws = _predictive_draws(result.posterior, priors, predictive_draws, seed)
-        fn = functools.partial(_predict, models, ids)
-        jobs = [(m, values, np.random.SeedSequence(seed, spawn_key=(_PPC_KEY, i)))
-                for i, (m, values) in enumerate(draws)]  # fmt: skip
-        mapper = executor.map if engine != "serial" else map
-        predicted = list(mapper(fn, jobs))
-    result.predictive = predictive_table(targets, predicted)
-    write_atomic(out / PREDICTIVE, lambda tmp: result.predictive.to_csv(tmp, index=False))
-    if figures:
-        _figures(result)
+            sampler = _make_sampler(executor if engine != "serial" else None, seed, progress, out)
+            abc = pyabc.ABCSMC(
+                models,
+                [prior] * len(models),
+                distance,
+                population_size=population,
+                sampler=sampler,
+                eps=pyabc.MedianEpsilon(),
+            )
+            done, history = _open_history(abc, url)
+            if not _finished(history, done, generations, min_eps, max_sims):
+                abc.run(
+                    minimum_epsilon=min_eps,
+                    max_nr_populations=generations - done,
+                    max_total_nr_simulations=math.inf if max_sims is None else max_sims,
+                )
+            history = abc.history
+            result = _results(
+                out, scenario, priors, ids, chosen, targets, history, generations, min_eps,
+                max_sims, sampler.exhausted,
+            )  # fmt: skip
+            result.timings = [(r["t"], r["simulations"], r["seconds"]) for r in sampler.records]
+            result.source = source
+            draws = _predictive_draws(result.posterior, priors, predictive_draws, seed)
+            fn = functools.partial(_predict, models, ids)
+            jobs = [(m, values, np.random.SeedSequence(seed, spawn_key=(_PPC_KEY, i)))
+                    for i, (m, values) in enumerate(draws)]  # fmt: skip
+            mapper = executor.map if engine != "serial" else map
+            predicted = list(mapper(fn, jobs))
+            result.predictive = predictive_table(targets, predicted, source)
+            write_atomic(out / PREDICTIVE, lambda tmp: result.predictive.to_csv(tmp, index=False))
+            if figures:
+                _figures(result)
     return result
 
 
@@ -622,7 +639,9 @@ def _quiet_pyabc() -> None:
         logging.getLogger(name).setLevel(logging.WARNING)
 
 
-def _check_config(out: Path, config: dict[str, Any], overwrite: bool) -> None:
+def _check_config(out: Path, config: dict[str, Any], overwrite: bool, *, clear: bool) -> None:
+    """Refuse a folder holding a calibration with other settings (unless ``overwrite``;
+    then, with ``clear``, remove its files)."""
     path = out / CONFIG
     if not path.exists() and not (out / DB).exists():
         return
@@ -640,6 +659,8 @@ def _check_config(out: Path, config: dict[str, Any], overwrite: bool) -> None:
             "differ); give the same ones to resume it, --overwrite to replace it, or another "
             "folder"
         )
+    if not clear:
+        return
     for name in (DB, CONFIG, POSTERIOR, SUMMARY, GENERATIONS, PREDICTIVE):
         (out / name).unlink(missing_ok=True)
     shutil.rmtree(out / SIMULATIONS, ignore_errors=True)
@@ -672,20 +693,22 @@ def _finished(history, done: int, generations: int, min_eps: float, max_sims) ->
     return max_sims is not None and history.total_nr_simulations >= max_sims
 
 
-def _store_simulations(out: Path, records: list[dict[str, Any]], n_priors: int) -> None:
-    """Every simulation of this call, one file per generation (``simulations/t<t>.csv``):
-    reading (model index), parameters, distance, accepted and the summary statistics."""
+def _store_generation(out: Path, rec: dict[str, Any]) -> None:
+    """One sampling round's simulations, written as soon as it is sampled
+    (``simulations/t<t>.csv``, ``prior.csv`` for the sample that sets the first epsilon):
+    reading (model index), accepted, distance and the summary statistics. A round a kill
+    interrupts before pyabc stores it is sampled again on resume with the same seeds, so its
+    file is written again with the same rows; the folder holds every round of every call."""
     folder = out / SIMULATIONS
     folder.mkdir(exist_ok=True)
-    for rec in records:
-        rows = []
-        for p in rec["particles"]:
-            stats = {k: v for k, v in p.sum_stat.items() if np.ndim(v) == 0}
-            rows.append({"model": p.m, "accepted": bool(p.accepted), "distance": p.distance,
-                         **stats})  # fmt: skip
-        df = pd.DataFrame(rows)
-        name = "prior" if rec["t"] < 0 else f"t{rec['t']:03d}"
-        write_atomic(folder / f"{name}.csv", lambda tmp, df=df: df.to_csv(tmp, index=False))
+    rows = []
+    for p in rec["particles"]:
+        stats = {k: v for k, v in p.sum_stat.items() if np.ndim(v) == 0}
+        rows.append({"model": p.m, "accepted": bool(p.accepted), "distance": p.distance,
+                     **stats})  # fmt: skip
+    df = pd.DataFrame(rows)
+    name = "prior" if rec["t"] < 0 else f"t{rec['t']:03d}"
+    write_atomic(folder / f"{name}.csv", lambda tmp: df.to_csv(tmp, index=False))
 
 
 # --------------------------------------------------------------------------- outputs
@@ -821,16 +844,20 @@ def _predict(models: Sequence[Simulator], ids: Sequence[int], job) -> dict[str, 
     return simulate(spec, model_cls, m.reading, m.priors, values, m.targets, m.missions, seeds)
 
 
-def predictive_table(targets: Sequence[Target], predicted: Sequence[dict]) -> pd.DataFrame:
-    """Per target: the paper's value and se beside the means simulated at posterior draws
-    (mean, q05, q95 over draws), and per table the fraction of draws consistent with it."""
+def predictive_table(
+    targets: Sequence[Target], predicted: Sequence[dict], source: str = "paper"
+) -> pd.DataFrame:
+    """Per target: its ``source`` ("paper", or a targets file's name), its value
+    (``target``) and se beside the means simulated at posterior draws (mean, q05, q95 over
+    draws), and per table the fraction of draws consistent with it."""
     rows = []
     for t in targets:
         v = np.array([d.get(t.label, math.nan) for d in predicted], dtype=float)
         v = v[np.isfinite(v)]
         p = np.array([d.get(f"p_{_slug(t.table)}", 0.0) for d in predicted], dtype=float)
         rows.append({
-            "table": t.table, "name": t.label, "paper": t.paper, "se": t.se,
+            "table": t.table, "name": t.label, "source": source, "target": t.paper,
+            "se": t.se,
             "mean": float(v.mean()) if len(v) else math.nan,
             "q05": float(np.quantile(v, 0.05)) if len(v) else math.nan,
             "q95": float(np.quantile(v, 0.95)) if len(v) else math.nan,
@@ -880,22 +907,27 @@ def _figures(result: CalibrationResult) -> None:
                     if b == 0:
                         ax.set_ylabel(priors[a].name if a else "weight")
         axes[0][0].legend(fontsize=7)
-        fig.suptitle(f"{result.scenario}: posterior (marginals, pairs; last generation)")
+        what = "marginals, pairs" if k > 1 else "marginal"
+        title = f"{result.scenario}: posterior ({what}; last generation)"
+        # wrapped to the figure's width (about 11 characters of the title's font per inch)
+        fig.suptitle(textwrap.fill(title, width=max(20, int(11 * fig.get_figwidth()))))
         fig.tight_layout()
         save_figure(fig, result.out / DENSITY_FIGURE, dpi=100)
         plt.close(fig)
     pred = result.predictive
     if len(pred) and pred["draws"].sum():
         fig, ax = plt.subplots(figsize=(7, 0.28 * len(pred) + 1.5))
-        z = (pred["mean"] - pred.paper) / pred.se
-        lo, hi = (pred.q05 - pred.paper) / pred.se, (pred.q95 - pred.paper) / pred.se
+        z = (pred["mean"] - pred.target) / pred.se
+        lo, hi = (pred.q05 - pred.target) / pred.se, (pred.q95 - pred.target) / pred.se
+        what = "paper" if result.source == "paper" else "target"
         y = np.arange(len(pred))
         ax.errorbar(z, y, xerr=[z - lo, hi - z], fmt="o", capsize=2, label="posterior draws")
-        ax.axvspan(-2, 2, color="0.9", label="paper +- 2 se")
+        ax.axvspan(-2, 2, color="0.9", label=f"{what} +- 2 se")
         ax.set_yticks(y, pred.name, fontsize=7)
-        ax.set_xlabel("(simulated - paper) / paper's se")
+        ax.set_xlabel(f"(simulated - {what}) / {what}'s se")
         ax.legend(fontsize=7)
-        ax.set_title("posterior predictive check")
+        shown = "the paper" if result.source == "paper" else result.source
+        ax.set_title(f"posterior predictive check against {shown}")
         fig.tight_layout()
         save_figure(fig, result.out / PREDICTIVE_FIGURE, dpi=100)
         plt.close(fig)

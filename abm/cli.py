@@ -351,6 +351,7 @@ def cmd_explore(args: argparse.Namespace) -> int:
     from abm.explore import (
         explore_line,
         load_spec,
+        race_settings,
         read_targets,
         run_explore,
         screened,
@@ -364,9 +365,13 @@ def cmd_explore(args: argparse.Namespace) -> int:
     if args.out is None:
         raise ValueError("--out is required (or give --print-targets)")
     targets = None if args.targets is None else read_targets(spec, args.targets)
-    prepare_out_folder(args.out)
+    check_out_writable(args.out)
     seed = _study_seed(args.seed, args.out)
     if args.screen is not None:  # the same seed (a resume's) draws the same subset
+        # the race's budget checked from the screen's size before the screen is drawn
+        reps = spec.replications if args.replications is None else args.replications
+        n_read = min(args.screen, spec.size())  # (arithmetic: a factorial is not listed)
+        race_settings(n_read, len(spec.conditions()), reps, args.confidence, args.budget, None)
         spec = screened(spec, args.screen, seed=seed)
 
     def run() -> tuple[SweepSummary, str]:
@@ -382,9 +387,16 @@ def cmd_explore(args: argparse.Namespace) -> int:
         cols = ["rank", *spec.choices, *tests, "chi2", "dof", "p", "score", "runs"]
         print(res.table[cols].head(args.top).to_string(index=False, float_format="{:.3g}".format))
         print(explore_line(res))
-        return res.summary, f"{len(res.table)} readings ranked in {args.out / 'explore.csv'}"
+        unranked.extend(res.unranked.itertuples(index=False))
+        for row in unranked[:5]:
+            print(f"abm explore: reading {row.reading} unranked: {row.unranked}", file=sys.stderr)
+        ranked = len(res.table) - len(unranked)
+        where = f"{ranked} readings ranked in {args.out / 'explore.csv'}"
+        return res.summary, where + (f", {len(unranked)} unranked" if unranked else "")
 
-    return study_exit("explore", seed, args.out, run)
+    unranked: list[Any] = []
+    code = study_exit("explore", seed, args.out, run)
+    return EXIT_FAILED if code == 0 and unranked else code
 
 
 def cmd_sensitivity(args: argparse.Namespace) -> int:
@@ -395,7 +407,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     fixed = parse_params(args.set, option="--set")
     check_parameters(model_cls, fixed)
     check_parameters(model_cls, {f.name.partition(".")[0]: None for f in factors})
-    prepare_out_folder(args.out)
+    check_out_writable(args.out)
     seed = _study_seed(args.seed, args.out)
     analysed = False
 
@@ -514,7 +526,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     seed = args.seed
     if seed is None:
         seed = _stored_calibration_seed(args.out / CONFIG)
-    prepare_out_folder(args.out)
+    check_out_writable(args.out)
     try:
         res = run_calibrate(
             args.scenario, args.out, args.param, log=args.log, readings=args.readings,
@@ -522,6 +534,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             population=args.population, generations=args.generations, min_eps=args.min_eps,
             max_sims=args.max_sims, seed=seed, engine=args.engine, workers=args.workers,
             address=args.address, progress=not args.no_progress, overwrite=args.overwrite,
+            source=None if args.targets is None else args.targets.name,
         )  # fmt: skip
     except KeyboardInterrupt:
         print(f"abm calibrate: interrupted; re-run the same command to resume (root seed "
@@ -697,6 +710,24 @@ def prepare_out_folder(out: Path, option: str = "--out") -> None:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=out):
             pass
+    except OSError as exc:
+        raise UsageError(f"{option} {str(out)!r} cannot be written: {exc.strerror}") from None
+
+
+def check_out_writable(out: Path, option: str = "--out") -> None:
+    """Check an output folder before any work, making nothing: the folder (or, when it does
+    not exist yet, its nearest existing parent) gets a temporary file or folder, removed at
+    once, so a folder that cannot be made (``/proc/x``, a path under a file) or written
+    (read-only) is refused with one line and a refused command leaves no folder behind."""
+    import tempfile
+
+    _check_out_folder(out, option)
+    try:
+        if out.is_dir():
+            with tempfile.TemporaryFile(dir=out):
+                pass
+        else:
+            os.rmdir(tempfile.mkdtemp(prefix=".abm-probe-", dir=_existing_parent(out)))
     except OSError as exc:
         raise UsageError(f"{option} {str(out)!r} cannot be written: {exc.strerror}") from None
 

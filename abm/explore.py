@@ -42,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from abm.atomic import write_atomic
+from abm.lock import writing
 from abm.validation import check_bool, check_int, check_number
 
 if TYPE_CHECKING:
@@ -307,6 +308,9 @@ def _checked_spec(spec: Any, scenario: str | type) -> ExploreSpec:
 
 ALPHA = 0.05
 CONSISTENT, REJECTED = "consistent", "rejected"
+#: the verdict of a table one of whose metrics a reading never measured (NaN, inf or not a
+#: number in every run): neither consistent nor rejected; the reading is left unranked
+UNRANKED = "unranked"
 #: a number whose variance given the kept ones is below this fraction of its own is
 #: a linear function of them (traits or frequencies that sum to 1)
 _DEPENDENT = 1e-9
@@ -325,6 +329,12 @@ def score(
     (``imp_<label>``); per table ``chi2_<table>``, ``dof_<table>``, ``p_<table>`` and
     ``verdict_<table>``; combined ``chi2``, ``dof``, ``p`` and ``score`` (chi2 / dof).
 
+    A reading whose runs never measure a target's metric at its condition (NaN, inf or not
+    a number in every run) is **unranked**, not rejected: its ``unranked`` column says why
+    ("metric X missing in all N runs"), that table's verdict is ``"unranked"`` (chi2 and p
+    NaN), its combined score is NaN, and it comes last with no rank (``rank`` is then a
+    nullable integer). ``unranked`` is empty for a ranked reading.
+
     ``runs`` is the sweep's results table; run ``i`` belongs to design point
     ``i % n_points`` (the sweep engine puts replications outermost). ``targets`` (default:
     the spec's) must be measured under the spec's conditions.
@@ -339,9 +349,13 @@ def score(
         row: dict[str, Any] = {"reading": r, **reading}
         means = np.full(len(targets), math.nan)
         se_ours = np.zeros(len(targets))
+        missing: dict[str, int] = {}  # metric -> runs in which it is never a number
         for i, t in enumerate(targets):
             v = prep.metric(t.metric)[prep.rows(r, conditions.index(dict(t.condition)))]
+            n_runs = len(v)
             v = v[np.isfinite(v)]
+            if n_runs and not len(v):
+                missing[t.metric] = missing.get(t.metric, 0) + n_runs
             if len(v):
                 means[i] = float(v.mean())
             if len(v) > 1:
@@ -349,10 +363,13 @@ def score(
         se_paper = np.array([t.se for t in targets])
         paper = np.array([t.paper for t in targets])
         imp = np.abs(means - paper) / np.sqrt(se_paper**2 + se_ours**2)
+        absent = [t.metric in missing and not np.isfinite(means[i]) for i, t in enumerate(targets)]
         for i, t in enumerate(targets):
             row[t.label] = means[i]
             row[f"se_{t.label}"] = se_ours[i]
-            row[f"imp_{t.label}"] = imp[i] if np.isfinite(means[i]) else math.inf
+            row[f"imp_{t.label}"] = (
+                imp[i] if np.isfinite(means[i]) else math.nan if absent[i] else math.inf
+            )
         total, total_dof = 0.0, 0
         for table in tables:
             stat, dof = 0.0, 0
@@ -367,17 +384,29 @@ def score(
                 stat += float(d @ np.linalg.solve(cov, d))
             p = float(chi2_dist.sf(stat, dof)) if math.isfinite(stat) else 0.0
             slug = _slug(table)
+            verdict = CONSISTENT if p >= alpha else REJECTED
+            if any(a and t.table == table for a, t in zip(absent, targets, strict=True)):
+                stat, p, verdict = math.nan, math.nan, UNRANKED  # not measured: not rejected
             row[f"chi2_{slug}"], row[f"dof_{slug}"], row[f"p_{slug}"] = stat, dof, p
-            row[f"verdict_{slug}"] = CONSISTENT if p >= alpha else REJECTED
+            row[f"verdict_{slug}"] = verdict
             if table in combined:
                 total, total_dof = total + stat, total_dof + dof
         row["chi2"], row["dof"] = total, total_dof
         row["p"] = float(chi2_dist.sf(total, total_dof)) if math.isfinite(total) else 0.0
         row["score"] = total / total_dof
         row["runs"] = int((reading_of == r).sum())
+        row["unranked"] = "; ".join(
+            f"metric {m} missing in all {n} runs" for m, n in missing.items()
+        )
+        if missing:  # a metric never measured: the reading cannot be ranked (nor rejected)
+            row["chi2"] = row["p"] = row["score"] = math.nan
         rows.append(row)
     df = pd.DataFrame(rows).sort_values("score", kind="stable", ignore_index=True)
-    df.insert(0, "rank", np.arange(1, len(df) + 1))
+    ranked = (df["unranked"] == "").to_numpy()
+    rank: Any = np.arange(1, len(df) + 1)
+    if not ranked.all():  # unranked readings last, without a rank
+        rank = pd.array([k if ok else pd.NA for k, ok in zip(rank, ranked, strict=True)], "Int64")
+    df.insert(0, "rank", rank)
     return df
 
 
@@ -615,8 +644,11 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
     and condition), ``table`` any grouping. Raises ValueError (one line) on a bad file."""
     where = f"targets file {str(path)!r}"
     try:
-        df = pd.read_csv(path, dtype={"table": str, "name": str})
-    except (OSError, ValueError) as exc:
+        _check_fields(path, where)
+        df = pd.read_csv(path, dtype={"table": str, "name": str}, index_col=False)
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        if str(exc).startswith(where):
+            raise
         raise ValueError(f"{where}: cannot be read as CSV ({str(exc).splitlines()[0]})") from None
     cols = set(df.columns)
     if not {"table", "name", "value"} <= cols or not ({"se"} <= cols or {"sd", "n"} <= cols):
@@ -638,11 +670,23 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
                 f"{len(names)} ({shown}; `abm explore {spec.scenario} --print-targets` "
                 "lists them)"
             )
-        if "se" in cols and not pd.isna(rec.get("se")):
+        has_se = "se" in cols and not pd.isna(rec.get("se"))
+        has_sd = any(k in cols and not pd.isna(rec.get(k)) for k in ("sd", "n"))
+        if has_se and has_sd:
+            raise ValueError(
+                f"{where} line {line} ({name}): gives both se and sd,n; give se, or sd and n "
+                "(se = sd / sqrt(n)), not both"
+            )
+        if has_se:
             se = _number(rec["se"])
         else:
             sd, n = _number(rec.get("sd")), _number(rec.get("n"))
-            se = sd / math.sqrt(n) if n > 0 else math.nan
+            if not (math.isfinite(n) and n == int(n) and n >= 2):
+                raise ValueError(
+                    f"{where} line {line} ({name}): n must be a whole number of runs, at "
+                    f"least 2; got {rec.get('n')!r}"
+                )
+            se = sd / math.sqrt(n)
         value = _number(rec["value"])
         if not math.isfinite(value):
             raise ValueError(f"{where} line {line}: value must be a number; got {rec['value']!r}")
@@ -658,6 +702,30 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
     if dup:
         raise ValueError(f"{where}: name {dup[0]!r} given twice")
     return out
+
+
+def _check_fields(path: str | Path, where: str) -> None:
+    """Refuse a row with more or fewer fields than the header (pandas would shift a row
+    with one more into its index)."""
+    import csv
+
+    with open(path, newline="") as fh:
+        rows = csv.reader(fh)
+        header = next(rows, [])
+        for row in rows:
+            if not row or len(row) == len(header):
+                continue
+            line = rows.line_num
+            if len(row) > len(header):
+                extra = ", ".join(repr(v) for v in row[len(header) :])
+                raise ValueError(
+                    f"{where} line {line}: extra field(s) {extra} after the header's "
+                    f"{len(header)} ({','.join(header)}); each row gives exactly those fields"
+                )
+            raise ValueError(
+                f"{where} line {line}: {len(row)} field(s), the header has {len(header)} "
+                f"({','.join(header)}); each row gives exactly those fields"
+            )
 
 
 def _number(x: Any) -> float:
@@ -700,6 +768,12 @@ class ExploreResult:
     def failed(self) -> int:
         """Failed runs in the folder: this call's and those stored by earlier calls."""
         return self.summary.failed + self.summary.stored_failed
+
+    @property
+    def unranked(self) -> pd.DataFrame:
+        """The readings left unranked (a metric never measured in their runs) and why."""
+        keep = self.table["unranked"].fillna("") != ""
+        return self.table.loc[keep, ["reading", *self.spec.choices, "unranked"]]
 
     @property
     def tables(self) -> list[str]:
@@ -766,31 +840,16 @@ def run_explore(
     race in any process, resumed or not.
     """
     from abm.sweep import MANIFEST, Sweep, read_results, reuse_pool, run_sweep
-    from abm.sweep.runner import SweepSummary
+    from abm.sweep.runner import SweepSummary, _check_values
 
     retry_failed = check_bool("retry_failed", retry_failed)
     overwrite = check_bool("overwrite", overwrite)
     spec = spec or load_spec(scenario, quick=quick)
     reps = spec.replications if replications is None else replications
     reps = check_int("replications", reps, low=1, high=100_000)
-    racing = confidence is not None or budget is not None
     n_read, n_cond = len(spec.readings()), len(spec.conditions())
-    first_round = n_read * n_cond * reps
-    if racing:
-        confidence = check_number(
-            "confidence", CONFIDENCE if confidence is None else confidence,
-            low=0, high=1, low_inclusive=False,
-        )  # fmt: skip
-        if step is not None:
-            step = check_int("step", step, low=1, high=100_000)
-        budget = DEFAULT_BUDGET_ROUNDS * first_round if budget is None else budget
-        try:
-            budget = check_int("budget", budget, low=first_round, high=10**8)
-        except ValueError as exc:
-            raise ValueError(
-                f"{exc} (missions, at least the first round: {n_read} readings x {n_cond} "
-                f"condition(s) x {reps} replications)"
-            ) from None
+    confidence, budget, step = race_settings(n_read, n_cond, reps, confidence, budget, step)
+    racing = confidence is not None
     pts, _ = spec.points()
     n_points = len(pts)
     out = Path(out)
@@ -805,73 +864,116 @@ def run_explore(
     done = np.zeros(n_read, dtype=int)
     total = SweepSummary(out / "runs", 0, 0, 0, 0, 0)
     used, rounds = 0, 0
-    with reuse_pool():  # the rounds share one pool of warm workers
-        while True:
-            new = [
-                rep * n_points + r * n_cond + c
-                for r in range(n_read)
-                for rep in range(done[r], count[r])
-                for c in range(n_cond)
-            ]
-            stored_reps = _stored_replications(out / "runs")
-            design = Sweep(
-                spec.scenario, {}, points=pts, replications=max(int(count.max()), stored_reps),
-                seed=seed, max_steps=spec.max_steps,
-            )  # fmt: skip
-            options = {**run_options, **({"check_values": False} if rounds else {})}
-            options.update(retry_failed=retry_failed, run_ids=new)
-            summary = run_sweep(design, out / "runs", **options)
-            _add_summary(total, summary)
-            used += len(new)
-            done = count.copy()
-            runs = read_results(out / "runs")
-            rep_of, point_of = np.divmod(runs.run_id.to_numpy(), n_points)
-            runs = runs[rep_of < count[point_of // n_cond]]  # this race's runs only
-            table = score(spec, runs, n_points, targets=targets)
-            boot = rank_probability(
-                spec, runs, n_points, targets=targets, resamples=resamples, seed=seed, round=rounds
-            )
-            table = table.join(boot, on="reading")
-            leader = int(table.reading.iloc[0])
-            lead_p = float(boot.p_rank1[leader])
-            contenders = _contenders(table, leader)
-            table["in_contention"] = table.reading.isin(contenders)
-            rounds += 1
-            if not racing:
-                stopped = FIXED
-                break
-            if lead_p >= confidence:
-                stopped = AT_CONFIDENCE
-                break
-            left, added = budget - used, False
-            for r in contenders:  # most likely first, while whole steps fit the budget
-                add = step or int(count[r])
-                if add * n_cond <= left:
-                    count[r] += add
-                    left -= add * n_cond
-                    added = True
-            if not added:
-                stopped = AT_BUDGET
-                break
-    meta = {
-        "stopped": stopped,
-        "confidence": confidence,
-        "budget": budget,
-        "missions": used,
-        "rounds": rounds,
-        "replications": reps,
-        "step": step,
-        "resamples": resamples,
-        "readings": n_read,
-        "conditions": n_cond,
-        "seed": seed,
-        "leader": {c: _plain(table[c].iloc[0]) for c in spec.choices},
-        "leader_p_rank1": lead_p,
-        "in_contention": int(table.in_contention.sum()),
-    }
-    write_atomic(table_path, lambda tmp: table.to_csv(tmp, index=False))
-    write_atomic(out / META, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1) + "\n"))
+    if run_options.pop("check_values", True):  # every value is built before the folder is made
+        _check_values(Sweep(spec.scenario, {}, points=pts, seed=seed, max_steps=spec.max_steps))
+    with writing(out, "explore"):  # one writer at a time: the lock, then the rounds
+        with reuse_pool():  # the rounds share one pool of warm workers
+            while True:
+                new = [
+                    rep * n_points + r * n_cond + c
+                    for r in range(n_read)
+                    for rep in range(done[r], count[r])
+                    for c in range(n_cond)
+                ]
+                stored_reps = _stored_replications(out / "runs")
+                design = Sweep(
+                    spec.scenario, {}, points=pts, replications=max(int(count.max()), stored_reps),
+                    seed=seed, max_steps=spec.max_steps,
+                )  # fmt: skip
+                options = {**run_options, "check_values": False}
+                options.update(retry_failed=retry_failed, run_ids=new)
+                summary = run_sweep(design, out / "runs", **options)
+                _add_summary(total, summary)
+                used += len(new)
+                done = count.copy()
+                runs = read_results(out / "runs")
+                rep_of, point_of = np.divmod(runs.run_id.to_numpy(), n_points)
+                runs = runs[rep_of < count[point_of // n_cond]]  # this race's runs only
+                table = score(spec, runs, n_points, targets=targets)
+                boot = rank_probability(
+                    spec,
+                    runs,
+                    n_points,
+                    targets=targets,
+                    resamples=resamples,
+                    seed=seed,
+                    round=rounds,
+                )
+                table = table.join(boot, on="reading")
+                leader = int(table.reading.iloc[0])
+                lead_p = float(boot.p_rank1[leader])
+                contenders = _contenders(table, leader)
+                table["in_contention"] = table.reading.isin(contenders)
+                rounds += 1
+                if not racing:
+                    stopped = FIXED
+                    break
+                if lead_p >= confidence:
+                    stopped = AT_CONFIDENCE
+                    break
+                left, added = budget - used, False
+                for r in contenders:  # most likely first, while whole steps fit the budget
+                    add = step or int(count[r])
+                    if add * n_cond <= left:
+                        count[r] += add
+                        left -= add * n_cond
+                        added = True
+                if not added:
+                    stopped = AT_BUDGET
+                    break
+        meta = {
+            "stopped": stopped,
+            "confidence": confidence,
+            "budget": budget,
+            "missions": used,
+            "rounds": rounds,
+            "replications": reps,
+            "step": step,
+            "resamples": resamples,
+            "readings": n_read,
+            "conditions": n_cond,
+            "seed": seed,
+            "leader": {c: _plain(table[c].iloc[0]) for c in spec.choices},
+            "leader_p_rank1": lead_p,
+            "in_contention": int(table.in_contention.sum()),
+        }
+        write_atomic(table_path, lambda tmp: table.to_csv(tmp, index=False))
+        write_atomic(
+            out / META, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1) + "\n")
+        )
     return ExploreResult(out, spec, table, used, total, targets, meta)
+
+
+def race_settings(
+    n_read: int,
+    n_cond: int,
+    reps: int,
+    confidence: float | None,
+    budget: int | None,
+    step: int | None,
+) -> tuple[float | None, int | None, int | None]:
+    """The race's ``(confidence, budget, step)`` checked from the design's size alone
+    (``n_read`` readings x ``n_cond`` conditions x ``reps`` replications in the first
+    round), so a screen too large for its budget is refused before it is drawn; all None
+    when neither ``confidence`` nor ``budget`` is given (no racing)."""
+    if confidence is None and budget is None:
+        return None, None, step
+    confidence = check_number(
+        "confidence", CONFIDENCE if confidence is None else confidence,
+        low=0, high=1, low_inclusive=False,
+    )  # fmt: skip
+    if step is not None:
+        step = check_int("step", step, low=1, high=100_000)
+    first_round = n_read * n_cond * reps
+    budget = DEFAULT_BUDGET_ROUNDS * first_round if budget is None else budget
+    try:
+        budget = check_int("budget", budget, low=first_round, high=10**8)
+    except ValueError as exc:
+        raise ValueError(
+            f"{exc} (missions, at least the first round: {n_read} readings x {n_cond} "
+            f"condition(s) x {reps} replications)"
+        ) from None
+    return confidence, budget, step
 
 
 def _contenders(table: pd.DataFrame, leader: int) -> list[int]:
@@ -924,8 +1026,10 @@ def explore_line(res: ExploreResult) -> str:
         )
     else:
         why = f"every reading run {m['replications']} time(s) per condition (no racing)"
+    unranked = m.get("unranked", 0)
+    left = f", {unranked} unranked (a metric missing in all their runs)" if unranked else ""
     return (
-        f"{m['readings']} readings, {m['missions']} missions in {m['rounds']} round(s); "
+        f"{m['readings']} readings{left}, {m['missions']} missions in {m['rounds']} round(s); "
         f"the leader ranks first in {m['leader_p_rank1']:.0%} of {m['resamples']} bootstrap "
         f"resamples, {m['in_contention']} reading(s) still in contention; {why}"
     )

@@ -40,6 +40,7 @@ import numpy as np
 import pandas as pd
 
 from abm.atomic import save_figure, write_atomic, write_text_atomic
+from abm.lock import writing
 from abm.validation import check_bool, check_choice, check_int, check_number
 
 if TYPE_CHECKING:
@@ -416,6 +417,7 @@ def run_sensitivity(
     replaced with ``overwrite=True``. Every file is written whole or not at all.
     """
     from abm.sweep import Sweep, read_results, run_sweep
+    from abm.sweep.runner import _check_values
 
     seed = check_int("seed", seed, low=0)
     seeds = check_choice("seeds", seeds, SEEDS)
@@ -453,24 +455,29 @@ def run_sensitivity(
         "dummy": DUMMY,
     }
     check_indices_folder(out, analysis, overwrite=overwrite)
-    summary = run_sweep(design, out / "runs", retry_failed=retry_failed, **run_options)
-    runs = read_results(out / "runs") if derive is None else derive(out / "runs")
-    ok = runs[runs.status == "ok"].copy()
-    ok["point"] = ok.run_id % design.n_points
-    outputs = _point_means(ok, design.n_points, metrics, exclude=_bookkeeping(design))
-    indices, skipped = analyze(method, factors, x, outputs, seed=seed, levels=levels, dummy=True)
-    out.mkdir(parents=True, exist_ok=True)
-    write_atomic(out / INDICES, lambda tmp: indices.to_csv(tmp, index=False))
-    import matplotlib.pyplot as plt
+    if run_options.pop("check_values", True):  # every value is built before the folder is made
+        _check_values(design)
+    run_options["check_values"] = False
+    with writing(out, "sensitivity analysis"):  # one writer at a time
+        summary = run_sweep(design, out / "runs", retry_failed=retry_failed, **run_options)
+        runs = read_results(out / "runs") if derive is None else derive(out / "runs")
+        ok = runs[runs.status == "ok"].copy()
+        ok["point"] = ok.run_id % design.n_points
+        outputs = _point_means(ok, design.n_points, metrics, exclude=_bookkeeping(design))
+        indices, skipped = analyze(
+            method, factors, x, outputs, seed=seed, levels=levels, dummy=True
+        )
+        write_atomic(out / INDICES, lambda tmp: indices.to_csv(tmp, index=False))
+        import matplotlib.pyplot as plt
 
-    fig = indices_figure(indices, method)
-    try:
-        save_figure(fig, out / FIGURE, dpi=110)
-    finally:
-        plt.close(fig)
-    # last: a problem.json that matches means indices.csv and indices.png are this analysis'
-    text = json.dumps({**analysis, "skipped": skipped}, indent=2) + "\n"
-    write_text_atomic(out / PROBLEM, text)
+        fig = indices_figure(indices, method)
+        try:
+            save_figure(fig, out / FIGURE, dpi=110)
+        finally:
+            plt.close(fig)
+        # last: a problem.json that matches means indices.csv and indices.png are this analysis'
+        text = json.dumps({**analysis, "skipped": skipped}, indent=2) + "\n"
+        write_text_atomic(out / PROBLEM, text)
     return SensitivityResult(out, method, indices, skipped, design.n_points, design.n_runs, summary)
 
 

@@ -212,7 +212,7 @@ def _differing(res: CalibrationResult, reading: int) -> str:
 
 def _predictive(pred: pd.DataFrame) -> list[dict[str, Any]]:
     return [
-        {"table": r.table, "number": r.name, "paper": r.paper, "se": r.se,
+        {"table": r.table, "number": r.name, "paper": r.target, "se": r.se,
          "posterior draws: mean": r.mean, "q05": r.q05, "q95": r.q95}
         for r in pred.itertuples()
     ]  # fmt: skip

@@ -22,19 +22,19 @@ like ``sweep.json``) is never opened.
 from __future__ import annotations
 
 import contextlib
-import errno
 import hashlib
 import json
 import math
 import os
 import re
-import stat
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from abm.lock import file_kind as _kind
+from abm.lock import folder_lock as hold_lock
 from abm.sweep.design import FORMAT, Design, Sweep
 from abm.sweep.executors import OK, cell
 from abm.sweep.identity import differences, digest
@@ -87,34 +87,12 @@ def ensure_folder(out: Path) -> None:
 
 @contextlib.contextmanager
 def folder_lock(out: Path) -> Iterator[None]:
-    """Hold ``out/.lock`` while a sweep writes there (released by the OS if killed)."""
+    """Hold ``out/.lock`` while a sweep writes there (released by the OS if killed); the
+    one lock of every results folder (:func:`abm.lock.folder_lock`)."""
     out = folder_path(out)
     ensure_folder(out)
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no lock
+    with hold_lock(out, "sweep", SweepFolderError):
         yield
-        return
-    lock = out / ".lock"
-    try:  # never blocks: a FIFO named .lock is refused, not waited on
-        fd = os.open(lock, os.O_WRONLY | os.O_CREAT | getattr(os, "O_NONBLOCK", 0), 0o644)
-        kind = _kind(os.fstat(fd).st_mode)
-    except OSError as exc:
-        kind = "a FIFO" if exc.errno == errno.ENXIO else exc.strerror
-        fd = None
-    if kind:
-        if fd is not None:
-            os.close(fd)
-        raise SweepFolderError(f"{str(lock)!r} is not a regular file ({kind})")
-    with open(fd, "w") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise SweepFolderError(f"another sweep is writing to {str(out)!r}") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def read_manifest(out: str | Path, required: bool = False) -> dict[str, Any] | None:
@@ -168,19 +146,6 @@ def read_regular(path: Path) -> bytes:
 
 class NotRegular(OSError):
     """A path that is not a regular file (a FIFO, socket, device or folder)."""
-
-
-def _kind(mode: int) -> str | None:
-    """None for a regular file, else what it is."""
-    if stat.S_ISREG(mode):
-        return None
-    if stat.S_ISFIFO(mode):
-        return "a FIFO"
-    if stat.S_ISSOCK(mode):
-        return "a socket"
-    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
-        return "a device"
-    return "a folder" if stat.S_ISDIR(mode) else "not a file"
 
 
 def _chunk_files(out: Path) -> list[Path]:
