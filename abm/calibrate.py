@@ -867,6 +867,51 @@ def predictive_table(
     return pd.DataFrame(rows)
 
 
+def posterior_figure(result: CalibrationResult) -> Any:
+    """The posterior's marginals (diagonal) and pairs of the last generation, one colour per
+    reading; the title wrapped to the figure's width (a figure of one parameter is narrow)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    post, priors = result.posterior, result.priors
+    k = len(priors)
+    fig, axes = plt.subplots(k, k, figsize=(2.6 * k + 1, 2.6 * k), squeeze=False)
+    for (reading, sel), colour in zip(post.groupby("reading"), plt.cm.tab10.colors, strict=False):
+        w = sel.weight.to_numpy()
+        for a in range(k):
+            for b in range(k):
+                ax = axes[a][b]
+                xa, xb = sel[priors[b].name], sel[priors[a].name]
+                if a == b:
+                    bins = np.linspace(*_range(priors[a]), 21)
+                    if priors[a].log:
+                        bins = np.logspace(*priors[a].bounds, 21)
+                    ax.hist(xa, bins=bins, weights=w, alpha=0.5, color=colour,
+                            label=f"reading {reading}")  # fmt: skip
+                else:
+                    ax.scatter(xa, xb, s=60 * w / w.max(), alpha=0.5, color=colour)
+                ax.set_xlim(*_range(priors[b]))
+                if a != b:
+                    ax.set_ylim(*_range(priors[a]))
+                if priors[b].log:
+                    ax.set_xscale("log")
+                if a != b and priors[a].log:
+                    ax.set_yscale("log")
+                if a == k - 1:
+                    ax.set_xlabel(priors[b].name)
+                if b == 0:
+                    ax.set_ylabel(priors[a].name if a else "weight")
+    axes[0][0].legend(fontsize=7)
+    what = "marginals, pairs" if k > 1 else "marginal"
+    title = f"{result.scenario}: posterior ({what}; last generation)"
+    # wrapped to the figure's width (about 11 characters of the title's font per inch)
+    fig.suptitle(textwrap.fill(title, width=max(20, int(11 * fig.get_figwidth()))))
+    fig.tight_layout()
+    return fig
+
+
 def _figures(result: CalibrationResult) -> None:
     import matplotlib
 
@@ -875,43 +920,8 @@ def _figures(result: CalibrationResult) -> None:
 
     from abm.atomic import save_figure
 
-    post, priors = result.posterior, result.priors
-    k = len(priors)
-    if len(post):
-        fig, axes = plt.subplots(k, k, figsize=(2.6 * k + 1, 2.6 * k), squeeze=False)
-        for (reading, sel), colour in zip(
-            post.groupby("reading"), plt.cm.tab10.colors, strict=False
-        ):
-            w = sel.weight.to_numpy()
-            for a in range(k):
-                for b in range(k):
-                    ax = axes[a][b]
-                    xa, xb = sel[priors[b].name], sel[priors[a].name]
-                    if a == b:
-                        bins = np.linspace(*_range(priors[a]), 21)
-                        if priors[a].log:
-                            bins = np.logspace(*priors[a].bounds, 21)
-                        ax.hist(xa, bins=bins, weights=w, alpha=0.5, color=colour,
-                                label=f"reading {reading}")  # fmt: skip
-                    else:
-                        ax.scatter(xa, xb, s=60 * w / w.max(), alpha=0.5, color=colour)
-                    ax.set_xlim(*_range(priors[b]))
-                    if a != b:
-                        ax.set_ylim(*_range(priors[a]))
-                    if priors[b].log:
-                        ax.set_xscale("log")
-                    if a != b and priors[a].log:
-                        ax.set_yscale("log")
-                    if a == k - 1:
-                        ax.set_xlabel(priors[b].name)
-                    if b == 0:
-                        ax.set_ylabel(priors[a].name if a else "weight")
-        axes[0][0].legend(fontsize=7)
-        what = "marginals, pairs" if k > 1 else "marginal"
-        title = f"{result.scenario}: posterior ({what}; last generation)"
-        # wrapped to the figure's width (about 11 characters of the title's font per inch)
-        fig.suptitle(textwrap.fill(title, width=max(20, int(11 * fig.get_figwidth()))))
-        fig.tight_layout()
+    if len(result.posterior):
+        fig = posterior_figure(result)
         save_figure(fig, result.out / DENSITY_FIGURE, dpi=100)
         plt.close(fig)
     pred = result.predictive

@@ -110,16 +110,23 @@ def _in_process(out: Path):
     )  # fmt: skip
 
 
-def test_resume_after_a_kill_gives_the_uninterrupted_posterior(tmp_path):
+def _simulations(out: Path) -> dict[str, pd.DataFrame]:
+    return {f.name: pd.read_csv(f) for f in sorted((out / "simulations").glob("*.csv"))}
+
+
+@pytest.mark.parametrize("kill_at", ["generation 0:", "generation 1:"])
+def test_resume_after_a_kill_gives_the_uninterrupted_posterior(tmp_path, kill_at):
+    """Killed once a generation is sampled (generation 1: generation 0 is stored, so the
+    resumed call never samples it again), resumed: the posterior and every simulation of
+    every generation, the killed call's included, are an uninterrupted run's."""
     import pyabc
 
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     killed = tmp_path / "killed"
-    # a subprocess killed (SIGKILL) once generation 0 is sampled: 0 or 1 generations stored
     proc = subprocess.Popen(_cli(killed), stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
                             env=env, text=True, cwd=tmp_path)  # fmt: skip
     for line in proc.stderr:
-        if "generation 0:" in line:
+        if kill_at in line:
             break
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
@@ -130,6 +137,47 @@ def test_resume_after_a_kill_gives_the_uninterrupted_posterior(tmp_path):
     assert len(whole.generations) == 3
     pd.testing.assert_frame_equal(resumed.posterior, whole.posterior)
     pd.testing.assert_frame_equal(resumed.generations, whole.generations)
+    kept, every = _simulations(killed), _simulations(tmp_path / "whole")
+    assert list(kept) == list(every) == ["prior.csv", "t000.csv", "t001.csv", "t002.csv"]
+    assert sum(map(len, kept.values())) == sum(map(len, every.values()))
+    for name in every:
+        pd.testing.assert_frame_equal(kept[name], every[name])
+
+
+def test_a_second_calibration_on_one_folder_is_refused_and_the_folder_resumes(tmp_path):
+    """While one calibration writes a folder (here stopped mid-run with SIGSTOP, holding
+    it), a second on that folder is refused in one line (exit 2) and changes nothing; the
+    first then ends as an uninterrupted run does, and the folder resumes."""
+    import pyabc
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = tmp_path / "shared"
+    first = subprocess.Popen(_cli(out), stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                             env=env, text=True, cwd=tmp_path)  # fmt: skip
+    try:
+        for line in first.stderr:
+            if "generation 0:" in line:
+                break
+        first.send_signal(signal.SIGSTOP)
+        second = subprocess.run(_cli(out), capture_output=True, text=True, env=env,
+                                cwd=tmp_path, timeout=300)  # fmt: skip
+    finally:
+        first.send_signal(signal.SIGCONT)
+    assert second.returncode == 2, second.stderr
+    err = second.stderr.strip().splitlines()
+    assert err == [f"abm: error: another calibration is writing to '{out}'"], err
+    first.stderr.read()
+    assert first.wait(timeout=300) == 0
+    whole = _in_process(tmp_path / "whole")
+    history = pyabc.History(f"sqlite:///{out / 'abc.db'}")
+    pops = history.get_all_populations()
+    assert list(pops.t[pops.t >= 0]) == [0, 1, 2]  # each generation stored once
+    pd.testing.assert_frame_equal(pd.read_csv(out / "posterior.csv"),
+                                  pd.read_csv(tmp_path / "whole" / "posterior.csv"))  # fmt: skip
+    again = subprocess.run(_cli(out), capture_output=True, text=True, env=env, cwd=tmp_path,
+                           timeout=300)  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    pd.testing.assert_frame_equal(pd.read_csv(out / "posterior.csv"), whole.posterior)
 
 
 @pytest.mark.parametrize(
@@ -144,15 +192,21 @@ def test_resume_after_a_kill_gives_the_uninterrupted_posterior(tmp_path):
         (["--param", "eta=0.1:0.5", "--engine", "gpu"], "engine"),
         (["--param", "eta=0.1:0.5", "--min-eps", "-1"], "min_eps"),
         ([], "--param"),
+        (["--param", "eta=0.1:0.5", "--log", "eta", "--log", "eta"], "--log eta: given 2 times"),
+        (["--param", "eta=0.1:0.5", "--targets", "{tmp}/targets.csv"], "extra field(s) '9'"),
+        (["--param", "eta=0.1:0.5", "--targets", "{tmp}/none.csv"], "cannot be read as CSV"),
     ],
 )
 def test_refusals_before_any_simulation(tmp_path, capsys, args, message):
-    out = tmp_path / "out"
+    """Every refusal is one line, exit 2, and leaves no --out folder behind."""
+    (tmp_path / "targets.csv").write_text("table,name,value,se\nT,mean_total_time_mean,3,0.1,9\n")
+    out = tmp_path / "deep" / "out"
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     code = main(["calibrate", "leaving-room", *args, "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 2
     assert message in err and len(err.strip().splitlines()) == 1, err
-    assert not (out / "abc.db").exists()
+    assert not (tmp_path / "deep").exists()
 
 
 def test_other_settings_in_the_folder_are_refused(tmp_path, capsys):
@@ -160,6 +214,7 @@ def test_other_settings_in_the_folder_are_refused(tmp_path, capsys):
     code = main(["calibrate", "leaving-room", "--param", "eta=0.1:0.5", "--seed", "2",
                  "--out", str(tmp_path)])  # fmt: skip
     assert code == 2 and "other settings" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["calibrate.json"]  # nothing else made
 
 
 def test_prim_finds_a_planted_box():
@@ -210,3 +265,45 @@ def test_without_figures_the_tables_are_written_and_no_png(tmp_path):
     for name in ("posterior.csv", "summary.csv", "generations.csv", "predictive.csv"):
         assert (tmp_path / name).stat().st_size > 0, name
     assert not list(tmp_path.glob("*.png"))
+    pred = pd.read_csv(tmp_path / "predictive.csv")
+    assert set(pred.source) == {"paper"} and "paper" not in pred.columns
+
+
+def test_predictive_names_a_targets_file_as_the_source(tmp_path, capsys):
+    """A user's own targets are labelled by their file, not "paper" (table and figure)."""
+    mine = tmp_path / "lab.csv"
+    mine.write_text("table,name,value,sd,n\nlab,mean_total_time_mean,10,0.4,4\n")
+    out = tmp_path / "out"
+    code = main(["calibrate", "leaving-room", "--param", "eta=0.005:0.5", "--log", "eta",
+                 "--readings", str(ROOM_TRUTH), "--targets", str(mine), "--population", "4",
+                 "--generations", "1", "--missions", "1", "--seed", "3", "--engine", "serial",
+                 "--no-progress", "--out", str(out)])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    pred = pd.read_csv(out / "predictive.csv")
+    assert list(pred.name) == ["mean_total_time_mean"] and set(pred.source) == {"lab.csv"}
+    assert list(pred.target) == [10.0] and list(pred.se) == [0.2]
+
+
+@pytest.mark.parametrize("params", [["eta=0.005:0.5"], ["eta=0.005:0.5", "payoff_x=0.5:2"]])
+def test_the_posterior_figures_title_is_inside_the_figure(tmp_path, params):
+    """With one parameter the figure is narrow: its title is wrapped, never cut."""
+    import matplotlib.pyplot as plt
+
+    from abm.calibrate import CalibrationResult, posterior_figure
+
+    priors = make_priors(resolve_model("leaving-room"), params, ["eta"])
+    rng = np.random.default_rng(0)
+    post = pd.DataFrame({"reading": rng.integers(0, 2, 40), "weight": np.full(40, 1 / 40)})
+    for p in priors:
+        post[p.name] = rng.uniform(p.factor.low, p.factor.high, 40)
+    none = pd.DataFrame()
+    res = CalibrationResult(tmp_path, "leaving-room", priors, [{}, {}], [0, 9], post, none,
+                            none, none, [], False, [])  # fmt: skip
+    fig = posterior_figure(res)
+    try:
+        fig.canvas.draw()
+        (title,) = [t for t in fig.texts if "posterior" in t.get_text()]
+        box, page = title.get_window_extent(), fig.bbox
+        assert page.x0 <= box.x0 and box.x1 <= page.x1 and box.y1 <= page.y1, (box, page)
+    finally:
+        plt.close(fig)
