@@ -936,6 +936,7 @@ def run_explore(
             "leader": {c: _plain(table[c].iloc[0]) for c in spec.choices},
             "leader_p_rank1": lead_p,
             "in_contention": int(table.in_contention.sum()),
+            "unranked": int((table["unranked"] != "").sum()),
         }
         write_atomic(table_path, lambda tmp: table.to_csv(tmp, index=False))
         write_atomic(

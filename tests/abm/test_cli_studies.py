@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 from pathlib import Path
+from typing import ClassVar
 
 import pandas as pd
 import pytest
 from explore_models import LinearModel  # noqa: F401  (importable by the engine)
 
 from abm.cli import main
+from abm.explore import ExploreSpec, Target
+from abm.model import ScenarioModel
+from abm.validation import check_choice
 
 
 def test_explore_zero_sum_writes_a_ranked_table_and_resumes(tmp_path, capsys):
@@ -60,7 +65,7 @@ def test_a_bad_targets_file_is_one_line_and_exit_2_before_any_run(tmp_path, caps
         code = main(["explore", "zero-sum", "--quick", "--out", str(out), "--targets", str(path)])
         err = capsys.readouterr().err
         assert code == 2 and err.count("\n") == 1 and "targets file" in err, (name, err)
-        assert not (out / "runs").exists()  # nothing ran
+        assert not out.exists()  # nothing ran, no folder made
 
 
 def test_sensitivity_from_the_command_line(tmp_path, capsys):
@@ -96,6 +101,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
         assert main(argv) == 2, argv
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and "Traceback" not in err, err
+    assert not list(tmp_path.iterdir())  # a refused command makes no --out folder
 
 
 def test_the_readme_explore_script_runs_as_pasted(tmp_path):
@@ -223,7 +229,7 @@ def test_metric_names_are_checked_before_any_run(tmp_path, capsys, metric, messa
     assert main(args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"--metric {message}" in err, err
-    assert not (out / "runs").exists()  # nothing ran
+    assert not out.exists()  # nothing ran, no folder made
 
 
 def test_a_non_numeric_metric_is_refused_before_any_run(tmp_path, capsys):
@@ -234,7 +240,7 @@ def test_a_non_numeric_metric_is_refused_before_any_run(tmp_path, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--metric 'label' is not numeric" in err, err
-    assert not (out / "runs").exists()
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("command", ["explore", "sensitivity"])
@@ -258,6 +264,7 @@ def test_set_errors_name_set(tmp_path, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--set must look like name=value; got '=3'" in err, err
+    assert not (tmp_path / "sa").exists()
 
 
 # ------------------------------------------------------------------ outputs
@@ -332,3 +339,126 @@ def test_explore_races_from_the_command_line_and_says_why_it_stopped(tmp_path, c
     assert main([*args[:-1], "7"]) == 2  # below the first round's 8 missions: one line
     err = capsys.readouterr().err
     assert "budget must be an integer in [8, " in err and len(err.strip().splitlines()) == 1
+
+
+# ------------------------------------------------------------------ one writer, nothing made
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["explore", "zero-sum", "--quick", "-r", "1", "--budget", "3"],
+         "budget must be an integer in [8, 100000000]; got 3"),
+        (["sensitivity", "explore_models:LinearModel", "--method", "sobol", "-p", "a=0:1",
+          "-p", "b=0:1", "--samples", "6"], "power of two"),
+        (["sensitivity", "explore_models:LinearModel", "--method", "morris", "-p", "a=0:1",
+          "-p", "a=0:1", "--samples", "4"], "each factor may be given once"),
+        (["sensitivity", "explore_models:LinearModel", "--method", "morris", "-p", "a=0:1",
+          "-p", "b=0:1", "--samples", "4", "--set", "noise=-1"], "noise"),
+    ],
+)  # fmt: skip
+def test_a_refused_study_makes_no_out_folder(tmp_path, capsys, args, message):
+    out = tmp_path / "deep" / "out"
+    assert main([*args, "--out", str(out), "--engine", "serial", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "deep").exists()
+
+
+def test_a_huge_screen_is_refused_by_its_budget_before_it_is_drawn(tmp_path):
+    """1,000,000 readings of tracking's space took a minute and 1.4 GB to draw before
+    the budget was checked; now the screen's size alone refuses it."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "ex"
+    root = Path(__file__).resolve().parents[2]
+    done = subprocess.run(
+        [sys.executable, "-m", "abm.cli", "explore", "tracking", "--screen", "1000000",
+         "--budget", "100", "--out", str(out)],
+        capture_output=True, text=True, timeout=45, cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.count("\n") == 1 and "1000000 readings x 6 condition(s)" in done.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["explore", "sensitivity"])
+def test_a_folder_another_study_writes_is_refused_in_one_line(tmp_path, capsys, command):
+    from abm.lock import folder_lock
+
+    out = tmp_path / "out"
+    out.mkdir()
+    args = {
+        "explore": ["explore", "zero-sum", "--quick", "-r", "1", "--seed", "3"],
+        "sensitivity": ["sensitivity", "explore_models:LinearModel", "--method", "morris",
+                        "-p", "a=0:1", "-p", "b=0:1", "--samples", "4", "--seed", "1"],
+    }[command]  # fmt: skip
+    what = {"explore": "explore", "sensitivity": "sensitivity analysis"}[command]
+    with folder_lock(out, "test"):  # another process's lock: flock is per open file
+        assert main([*args, "--out", str(out), "--engine", "serial", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"abm: error: another {what} is writing to '{out}'\n"
+    assert sorted(p.name for p in out.iterdir()) == [".lock"]  # nothing written
+    assert main([*args, "--out", str(out), "--engine", "serial", "--no-progress"]) == 0
+
+
+# ------------------------------------------------------------------ a metric never measured
+
+
+class GappyModel(ScenarioModel):
+    """A reading ``gap`` says how the metric ``w`` comes out: measured (2), NaN, inf or
+    a text; ``u`` (1) is always measured."""
+
+    W: ClassVar[dict[str, object]] = {
+        "measured": 2.0, "not-a-number": math.nan, "infinite": math.inf, "text": "n/a",
+    }  # fmt: skip
+
+    def __init__(self, *, gap="measured", rng=None):
+        super().__init__(rng=rng)
+        self.gap = check_choice("gap", gap, self.W)
+
+    def step(self):
+        self.running = False
+
+    def metrics(self):
+        jitter = 0.01 * float(self.rng.normal())
+        w = self.W[self.gap]
+        return {"u": 1.0 + jitter, "w": w + jitter if isinstance(w, float) else w}
+
+    @classmethod
+    def explore_spec(cls, quick: bool = False) -> ExploreSpec:
+        return ExploreSpec(
+            scenario=cls,
+            choices={"gap": list(cls.W)},
+            to_params=dict,
+            targets=[Target("U", "u", "u", 1.0, 0.1), Target("W", "w", "w", 2.0, 0.1)],
+            replications=3,
+        )
+
+
+def test_a_metric_missing_in_every_run_leaves_its_reading_unranked(tmp_path, capsys):
+    """NaN, inf or a text in every run of a reading: "unranked" with the reason, counted,
+    exit 1 (as for failed runs); never "rejected"."""
+    out = tmp_path / "ex"
+    args = ["explore", f"{__name__}:GappyModel", "--seed", "1", "--out", str(out),
+            "--engine", "serial", "--no-progress"]  # fmt: skip
+    assert main(args) == 1
+    captured = capsys.readouterr()
+    for gap in ("not-a-number", "infinite", "text"):
+        reading = list(GappyModel.W).index(gap)
+        assert f"reading {reading} unranked: metric w missing in all 3 runs" in captured.err
+    assert "1 readings ranked in" in captured.out and ", 3 unranked" in captured.out
+    assert "4 readings, 3 unranked (a metric missing in all their runs)" in captured.out
+    table = pd.read_csv(out / "explore.csv")
+    assert list(table.gap) == ["measured", "not-a-number", "infinite", "text"]
+    assert list(table["rank"].fillna(0)) == [1, 0, 0, 0]
+    measured, rest = table.iloc[0], table.iloc[1:]
+    assert measured.verdict_w == measured.verdict_u == "consistent"
+    assert pd.isna(measured.unranked)
+    assert set(rest.verdict_w) == {"unranked"} and set(rest.verdict_u) == {"consistent"}
+    assert set(rest.unranked) == {"metric w missing in all 3 runs"}
+    assert rest.score.isna().all() and rest.p_w.isna().all()
+    assert json.loads((out / "explore.json").read_text())["unranked"] == 3
