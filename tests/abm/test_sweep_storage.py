@@ -344,7 +344,7 @@ def test_a_full_disk_ends_the_sweep_in_one_line_and_it_resumes(tmp_path, monkeyp
     out = tmp_path / "out"
     args = ["sweep", MODEL_REF, "-p", "x=0:3", "-r", "2", "--seed", "5", "--out", str(out)]
     args += ["--engine", "serial", "--no-progress", "--chunk-size", "2"]
-    fill_disk_after(monkeypatch, 4)  # .lock, sweep.json and two chunks fit
+    fill_disk_after(monkeypatch, 3)  # sweep.json and two chunks fit (abm.lock opens .lock)
     assert main(args) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err

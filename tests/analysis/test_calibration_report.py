@@ -29,7 +29,8 @@ def _result(tmp_path, best: float, edge: bool, few: int) -> CalibrationResult:
     gens = pd.DataFrame({"generation": [0, 1], "epsilon": [5.0, 2.0], "simulations": [30, 40],
                          "accepted": [20, 20], "acceptance_rate": [0.66, 0.5]})  # fmt: skip
     pred = pd.DataFrame([{"table": "Time to leave", "name": "mean_total_time_mean",
-                          "paper": 10.04, "se": 0.18, "mean": 9.9, "q05": 9.5, "q95": 10.3,
+                          "source": "paper", "target": 10.04, "se": 0.18, "mean": 9.9,
+                          "q05": 9.5, "q95": 10.3,
                           "draws": 8, "table_consistent": 0.75}])  # fmt: skip
     return CalibrationResult(
         tmp_path, "leaving-room", priors, readings, [0, 9], posterior, summary, gens, pred,
