@@ -3,7 +3,9 @@
 Every bad input (unknown scenario, unknown parameter, a value out of range, an output
 that cannot be written) prints one line naming the problem and exits with code 2, never a
 traceback. Exit code 1: runs failed (stored failures included, see :func:`study_exit`),
-or results could not be written (a full disk: one line).
+readings ``abm explore`` left unranked (a metric missing in all their runs), or results
+could not be written (a full disk: one line). A refused command makes no output folder, and
+a results folder has one writer at a time (:mod:`abm.lock`).
 """
 
 from __future__ import annotations

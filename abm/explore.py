@@ -640,9 +640,13 @@ def write_targets(spec: ExploreSpec, path: str | Path | None = None) -> str:
 
 def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
     """Targets from a CSV with columns ``table,name,value`` and ``se`` (or ``sd`` and ``n``:
-    se = sd / sqrt(n)); ``name`` is one of the spec's target names (which gives the metric
-    and condition), ``table`` any grouping. Raises ValueError (one line) on a bad file."""
+    se = sd / sqrt(n), ``n`` a whole number of runs >= 2; a row gives one or the other, not
+    both); ``name`` is one of the spec's target names (which gives the metric and
+    condition), ``table`` any grouping. Every row has the header's fields, no more. Raises
+    ValueError (one line naming the line and the field) on a bad file."""
     where = f"targets file {str(path)!r}"
+    if Path(path).exists() and not Path(path).is_file():  # a FIFO would block the read
+        raise ValueError(f"{where}: not a regular file")
     try:
         _check_fields(path, where)
         df = pd.read_csv(path, dtype={"table": str, "name": str}, index_col=False)

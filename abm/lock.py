@@ -35,15 +35,29 @@ def file_kind(mode: int) -> str | None:
     return "a folder" if stat.S_ISDIR(mode) else "not a file"
 
 
+def _holder(lock: Path, what: str) -> str:
+    """What the holder of ``lock`` wrote in it ("sweep", "calibration", ...), else ``what``."""
+    try:  # without blocking, whatever the file has become since it was checked
+        fd = os.open(lock, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        try:
+            text = os.read(fd, 200).decode("utf-8", "replace").strip()
+        finally:
+            os.close(fd)
+    except OSError:
+        text = ""
+    return text if text and text.isprintable() else what
+
+
 @contextlib.contextmanager
 def folder_lock(
     out: str | Path, what: str = "sweep", error: type[ValueError] = FolderLockError
 ) -> Iterator[None]:
     """Hold ``out/.lock`` (``out`` must exist) while the block writes to ``out``.
 
-    Raises ``error`` in one line: ``another <what> is writing to 'out'`` when another
-    process holds it, or ``'out/.lock' is not a regular file (...)`` (a FIFO named
-    ``.lock`` is refused, not waited on). Released by the OS if the process is killed.
+    The holder writes ``what`` into the file. Raises ``error`` in one line: ``another
+    <what the holder wrote> is writing to 'out'`` when another process holds it, or
+    ``'out/.lock' is not a regular file (...)`` (a FIFO named ``.lock`` is refused, not
+    waited on). Released by the OS if the process is killed.
     """
     out = Path(out)
     try:
@@ -66,7 +80,11 @@ def folder_lock(
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise error(f"another {what} is writing to {str(out)!r}") from None
+            raise error(f"another {_holder(lock, what)} is writing to {str(out)!r}") from None
+        with contextlib.suppress(OSError):  # who holds it, for the message of a refused one
+            fh.truncate(0)
+            fh.write(f"{what}\n")
+            fh.flush()
         try:
             yield
         finally:

@@ -387,6 +387,7 @@ def test_a_huge_screen_is_refused_by_its_budget_before_it_is_drawn(tmp_path):
 
 @pytest.mark.parametrize("command", ["explore", "sensitivity"])
 def test_a_folder_another_study_writes_is_refused_in_one_line(tmp_path, capsys, command):
+    """One writer per folder, whatever the commands: the refused one names the holder."""
     from abm.lock import folder_lock
 
     out = tmp_path / "out"
@@ -396,11 +397,10 @@ def test_a_folder_another_study_writes_is_refused_in_one_line(tmp_path, capsys, 
         "sensitivity": ["sensitivity", "explore_models:LinearModel", "--method", "morris",
                         "-p", "a=0:1", "-p", "b=0:1", "--samples", "4", "--seed", "1"],
     }[command]  # fmt: skip
-    what = {"explore": "explore", "sensitivity": "sensitivity analysis"}[command]
-    with folder_lock(out, "test"):  # another process's lock: flock is per open file
+    with folder_lock(out, "calibration"):  # as another process's: flock is per open file
         assert main([*args, "--out", str(out), "--engine", "serial", "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert err == f"abm: error: another {what} is writing to '{out}'\n"
+    assert err == f"abm: error: another calibration is writing to '{out}'\n"  # the holder
     assert sorted(p.name for p in out.iterdir()) == [".lock"]  # nothing written
     assert main([*args, "--out", str(out), "--engine", "serial", "--no-progress"]) == 0
 
