@@ -110,12 +110,18 @@ def _in_process(out: Path):
     )  # fmt: skip
 
 
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory):
+    """The uninterrupted calibration the resume tests compare with (run once)."""
+    return _in_process(tmp_path_factory.mktemp("whole") / "whole")
+
+
 def _simulations(out: Path) -> dict[str, pd.DataFrame]:
     return {f.name: pd.read_csv(f) for f in sorted((out / "simulations").glob("*.csv"))}
 
 
 @pytest.mark.parametrize("kill_at", ["generation 0:", "generation 1:"])
-def test_resume_after_a_kill_gives_the_uninterrupted_posterior(tmp_path, kill_at):
+def test_resume_after_a_kill_gives_the_uninterrupted_posterior(tmp_path, kill_at, whole):
     """Killed once a generation is sampled (generation 1: generation 0 is stored, so the
     resumed call never samples it again), resumed: the posterior and every simulation of
     every generation, the killed call's included, are an uninterrupted run's."""
@@ -133,18 +139,17 @@ def test_resume_after_a_kill_gives_the_uninterrupted_posterior(tmp_path, kill_at
     assert pyabc.History(f"sqlite:///{killed / 'abc.db'}").max_t < 2
     assert not (killed / "posterior.csv").exists()
     resumed = _in_process(killed)
-    whole = _in_process(tmp_path / "whole")
     assert len(whole.generations) == 3
     pd.testing.assert_frame_equal(resumed.posterior, whole.posterior)
     pd.testing.assert_frame_equal(resumed.generations, whole.generations)
-    kept, every = _simulations(killed), _simulations(tmp_path / "whole")
+    kept, every = _simulations(killed), _simulations(whole.out)
     assert list(kept) == list(every) == ["prior.csv", "t000.csv", "t001.csv", "t002.csv"]
     assert sum(map(len, kept.values())) == sum(map(len, every.values()))
     for name in every:
         pd.testing.assert_frame_equal(kept[name], every[name])
 
 
-def test_a_second_calibration_on_one_folder_is_refused_and_the_folder_resumes(tmp_path):
+def test_a_second_calibration_on_one_folder_is_refused_and_the_folder_resumes(tmp_path, whole):
     """While one calibration writes a folder (here stopped mid-run with SIGSTOP, holding
     it), a second on that folder is refused in one line (exit 2) and changes nothing; the
     first then ends as an uninterrupted run does, and the folder resumes."""
@@ -168,12 +173,11 @@ def test_a_second_calibration_on_one_folder_is_refused_and_the_folder_resumes(tm
     assert err == [f"abm: error: another calibration is writing to '{out}'"], err
     first.stderr.read()
     assert first.wait(timeout=300) == 0
-    whole = _in_process(tmp_path / "whole")
     history = pyabc.History(f"sqlite:///{out / 'abc.db'}")
     pops = history.get_all_populations()
     assert list(pops.t[pops.t >= 0]) == [0, 1, 2]  # each generation stored once
     pd.testing.assert_frame_equal(pd.read_csv(out / "posterior.csv"),
-                                  pd.read_csv(tmp_path / "whole" / "posterior.csv"))  # fmt: skip
+                                  pd.read_csv(whole.out / "posterior.csv"))  # fmt: skip
     again = subprocess.run(_cli(out), capture_output=True, text=True, env=env, cwd=tmp_path,
                            timeout=300)  # fmt: skip
     assert again.returncode == 0, again.stderr
