@@ -907,15 +907,16 @@ def check_address(host: str, port: int) -> None:
 
 def check_generic_page(scenario: str) -> None:
     """Refuse, in one line before any address is printed, a model the generic page cannot
-    open: it builds the model with its defaults and the page's seed."""
+    open: it builds the model with its defaults and the page's seed, as the page does."""
+    from abm.model import build_model
     from abm.viz import SEED
 
     model_cls = resolve_model(scenario)
     try:
-        model_cls(rng=SEED["value"])
+        build_model(model_cls, {}, SEED["value"])
     except Exception as exc:
         raise UsageError(
-            f"the generic page opens {scenario} with its defaults and rng={SEED['value']}, "
+            f"the generic page opens {scenario} with its defaults and the seed {SEED['value']}, "
             f"which fails: {type(exc).__name__}: {exc} (give every parameter a default)"
         ) from None
 

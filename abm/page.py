@@ -216,6 +216,8 @@ def ParameterInputs(model_params: dict, values: solara.Reactive[dict]):
             )
         elif kind == "InputInt":
             solara.InputInt(label, value=value, on_value=set_value, continuous_update=True)
+        elif kind == "InputFloat":  # a number no slider position holds (abm.viz.slider_step)
+            solara.InputFloat(label, value=value, on_value=set_value, continuous_update=True)
         elif kind == "Select":
             solara.Select(label, value=value, values=list(spec["values"]), on_value=set_value)
         elif kind == "Checkbox":
@@ -245,11 +247,15 @@ def Controller(
     parameters: solara.Reactive[dict],
     play_interval: solara.Reactive[int],
     render_interval: solara.Reactive[int],
+    build: Callable[[dict], Any] | None = None,
 ):
     """Reset, Play / pause and Step, as Mesa's ``ModelController`` lays them out; a Step
     or a frame of Play takes ``render_interval`` steps or fewer: it stops at the run's end.
     Play runs in a worker thread (Solara's task); the figures read the model meanwhile, so
-    what they read must tolerate a step under them (``abm.collect.ArrayCollector`` does)."""
+    what they read must tolerate a step under them (``abm.collect.ArrayCollector`` does).
+
+    Reset builds the model with ``build(parameters)``, by default the model's class called
+    with the parameters as keywords; a value the model refuses is shown, the model kept."""
     playing = solara.use_reactive(False)
     running = solara.use_reactive(bool(model.value.running))
     error = solara.use_reactive(None)
@@ -276,7 +282,13 @@ def Controller(
     def reset() -> None:
         playing.value = False
         error.value = None
-        model.value = type(model.value)(**parameters.value)
+        try:
+            if build is None:
+                model.value = type(model.value)(**parameters.value)
+            else:
+                model.value = build(parameters.value)
+        except ValueError as exc:  # a value typed into a number input the model refuses
+            error.value = f"cannot build the model: {exc}"
         running.value = bool(model.value.running)
         force_update()
 
@@ -340,10 +352,11 @@ def ScenarioPage(
     finished: Callable[[Any], str],
     play_interval: int = 100,
     render_interval: int = 1,
+    build: Callable[[dict], Any] | None = None,
 ):
     """A scenario's page: controls, parameters and step counter in the sidebar (above the
     figures in a notebook); ``rows`` of components (each a function model -> element) in
-    the main panel."""
+    the main panel. Reset builds the model with ``build(values)`` (see :func:`Controller`)."""
     initial = solara.use_memo(make_model, [])
     model = solara.use_reactive(initial)
     parameters = solara.use_reactive(_defaults(model_params))
@@ -360,7 +373,7 @@ def ScenarioPage(
             solara.SliderInt(
                 f"Render interval: {render.value} steps", value=render, min=1, max=100, step=1
             )
-            Controller(model, parameters, play, render)
+            Controller(model, parameters, play, render, build=build)
             StepCounter(model.value, finished)
         with solara.Card("Model parameters"):
             solara.Text("Changes apply on Reset.", classes=["abm-help"])

@@ -14,6 +14,12 @@ from (in this order)
    for an out-of-range value names the interval or the choices;
 3. the default alone (a slider from 0 to twice the default).
 
+A slider's positions always contain the model's default (:func:`slider_step`): the browser
+moves a slider's value to its nearest position (:func:`slider_position`) when the page first
+paints, so a default between two positions would be changed before anyone touched it (bite
+1.0 on a slider from 0.01 in steps of 0.0199 showed, and ran, 1.005). Where no round step
+reaches the default, the parameter gets a number input instead.
+
 Each input is labelled with its words ("N robots") and explained by its sentence of the
 docstring's ``Args:`` section (:func:`parameter_help`); the seed is an integer input.
 
@@ -30,6 +36,7 @@ import ipaddress
 import math
 import re
 import socket
+from decimal import ROUND_HALF_UP, Decimal
 from typing import Any
 
 from abm.scenarios import model_parameters
@@ -62,6 +69,13 @@ _INTERVAL = re.compile(
 _CHOICES = re.compile(r"must be one of (.+); got ")
 #: A value no model accepts for a number or a string (so its validation names the range).
 _PROBES: dict[type, Any] = {int: -(10**12), float: -1e300, str: "\x00"}
+#: A float slider's positions when the model declares no step (its range in a hundred steps).
+SLIDER_POSITIONS = 100
+#: ... and at most this many: where no round step reaches the default, a number input.
+MAX_SLIDER_POSITIONS = 100_000
+#: The smallest step a slider may have: the browser writes smaller numbers with an exponent
+#: (1e-7), and its slider then rounds every value to an integer.
+MIN_STEP = 1e-6
 
 
 def parameter_inputs(model_cls: type) -> dict[str, dict[str, Any]]:
@@ -98,8 +112,10 @@ def probe_range(model_cls: type, name: str, default: Any) -> tuple | list | None
     probe = _PROBES[type(default)] if type(default) in _PROBES else None
     if probe is None:
         return None
+    from abm.model import build_model
+
     try:
-        model_cls(**{name: probe})
+        build_model(model_cls, {name: probe}, None)
     except ValueError as err:
         message = str(err)
     except Exception:
@@ -138,16 +154,22 @@ def _widget(name: str, default: Any, spec: Any) -> dict[str, Any] | None:
         return {"type": "Checkbox", "value": default, "label": label}
     if isinstance(spec, list):
         return {"type": "Select", "value": default, "values": list(spec), "label": label}
-    if not isinstance(default, int | float):
+    if not isinstance(default, int | float) or not math.isfinite(default):
         return None
     is_int = isinstance(default, int)
-    low, high, step = _slider_bounds(default, spec, is_int)
+    low, high, declared = _slider_bounds(default, spec, is_int)
+    # a declared range that leaves the default out grows to take it in: the page opens on
+    # the model's own defaults
+    low, high = min(low, default), max(high, default)
+    step = slider_step(default, low, high, declared, is_int)
+    if step is None:  # no round step reaches the default: type it
+        return {"type": "InputFloat", "value": default, "min": low, "max": high, "label": label}
     kind = "SliderInt" if is_int else "SliderFloat"
-    value = min(max(default, low), high)
-    return {"type": kind, "value": value, "min": low, "max": high, "step": step, "label": label}
+    return {"type": kind, "value": default, "min": low, "max": high, "step": step, "label": label}
 
 
-def _slider_bounds(default: float, spec: Any, is_int: bool) -> tuple[float, float, float]:
+def _slider_bounds(default: float, spec: Any, is_int: bool) -> tuple[float, float, float | None]:
+    """A slider's (low, high) and the step the model declares, if it does."""
     low, high = (spec[0], spec[1]) if spec is not None else (min(0, default), math.inf)
     step = spec[2] if spec is not None and len(spec) > 2 else None
     span = max(abs(default), 1)
@@ -156,16 +178,89 @@ def _slider_bounds(default: float, spec: Any, is_int: bool) -> tuple[float, floa
     if not math.isfinite(high):
         high = max(2 * default, low + (10 if is_int else 1)) if default > 0 else low + 2 * span
     if is_int:
-        return math.ceil(low), math.floor(high), int(step or 1)
-    return float(low), float(high), float(step or (high - low) / 100)
+        return math.ceil(low), math.floor(high), (int(step) if step else None)
+    return float(low), float(high), (float(step) if step else None)
+
+
+def _decimal(x: float) -> Decimal:
+    return Decimal(repr(x))
+
+
+def _round_steps(largest: Decimal, smallest: Decimal):
+    """Round steps (1, 2, 2.5 and 5 times a power of ten) from ``largest`` down."""
+    exponent = largest.adjusted() + 1
+    while True:
+        for mantissa in ("5", "2.5", "2", "1"):
+            step = Decimal(mantissa).scaleb(exponent)
+            if step < smallest:
+                return
+            if step <= largest:
+                yield step
+        exponent -= 1
+
+
+def slider_step(
+    default: float, low: float, high: float, declared: float | None = None, is_int: bool = False
+) -> float | int | None:
+    """A step whose slider positions, ``low + k * step``, hold ``default`` exactly (in decimal
+    arithmetic, and where the browser's slider puts it: :func:`slider_position`).
+
+    For a float, the first that does of: the declared step; a hundredth of the range; the
+    round steps (1, 2, 2.5, 5 times a power of ten) below either, down to a range of
+    :data:`MAX_SLIDER_POSITIONS` positions. None if none does (the page then shows a number
+    input). For an integer, the declared step if it does, else 1.
+    """
+    offset = _decimal(default) - _decimal(low)
+
+    def reaches(step: Decimal) -> bool:
+        if step <= 0 or offset % step != 0:
+            return False
+        as_number = int(step) if is_int else float(step)
+        return slider_position(default, low, high, as_number) == default
+
+    if declared is not None and reaches(_decimal(declared)):
+        return declared
+    if is_int:
+        return 1
+    span = _decimal(high) - _decimal(low)
+    if span <= 0:
+        return None
+    largest = _decimal(declared) if declared is not None else span / SLIDER_POSITIONS
+    smallest = max(span / MAX_SLIDER_POSITIONS, _decimal(MIN_STEP))
+    if largest >= smallest and reaches(largest):
+        return float(largest)
+    for step in _round_steps(largest, smallest):
+        if reaches(step):
+            return float(step)
+    return None
+
+
+def slider_position(value: float, low: float, high: float, step: float) -> float:
+    """Where the browser's slider puts ``value``: Vuetify 2's ``VSlider.roundValue`` (the
+    slider Solara draws), which the page reports back as the parameter's value.
+
+    The nearest ``offset + k * step`` with ``offset = low % step`` (JavaScript's ``%``,
+    ``Math.round``), at most ``high``, written with the step's decimals (``toFixed``).
+    """
+    value = min(max(value, low), high)
+    decimals = max(0, -_decimal(step).normalize().as_tuple().exponent)
+    offset = math.fmod(low, step)
+    raw = min(math.floor((value - offset) / step + 0.5) * step + offset, high)
+    exact = Decimal(raw).quantize(Decimal(1).scaleb(-decimals), rounding=ROUND_HALF_UP)
+    return int(exact) if isinstance(step, int) and isinstance(value, int) else float(exact)
 
 
 def parameter_help(model_cls: type) -> dict[str, str]:
     """Each parameter's sentence from the model's docstring: the ``Args:`` section (Google
     style, ``name: text``, ``a, b: text`` for several) or the ``Parameters`` section (NumPy
-    style, ``name : type`` then the indented text), of ``__init__`` or else of the class."""
+    style, ``name : type`` then the indented text), of ``__init__`` or else of the class, or
+    of the Mesa Scenario the model takes its parameters by."""
+    from abm.model import scenario_type
+
     out: dict[str, str] = {}
-    for doc in (model_cls.__doc__, model_cls.__init__.__doc__):  # their own, not inherited
+    kind = scenario_type(model_cls)
+    docs = (kind.__doc__ if kind else None, model_cls.__doc__, model_cls.__init__.__doc__)
+    for doc in docs:  # their own, not inherited
         if doc:
             doc = inspect.cleandoc(doc)
             out.update(_google_args(doc) or _numpy_parameters(doc))

@@ -31,6 +31,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from abm.agent import PersonalityAgent
+from abm.model import build_model
 from abm.page import (
     LiveFigure,
     ScenarioPage,
@@ -460,9 +461,11 @@ def scenario_page(
     """A Solara ``Page`` component: the generic page of ``model_cls`` (a class, a registered
     name or ``package.module:Class``), laid out as the scenario pages (abm.page.ScenarioPage).
 
-    One model per browser session, built with ``rng=42``. ``components`` (functions model ->
-    element) are added below the built-in figures, after the class's ``page_components``;
-    ``reporters`` overrides the class's ``page_reporters``.
+    One model per browser session, built with its defaults and the seed 42 as ``abm run``
+    builds it (:func:`abm.model.build_model`: ``rng=``, ``seed=`` or a Mesa Scenario's);
+    Reset passes the model only the parameters the user changed, and the seed.
+    ``components`` (functions model -> element) are added below the built-in figures, after
+    the class's ``page_components``; ``reporters`` overrides the class's ``page_reporters``.
     """
     import solara
 
@@ -508,8 +511,14 @@ def scenario_page(
         lines = read_while_playing(lambda: summary_lines(model, chosen_reporters(model)))
         return summary(lines, finished)
 
+    defaults = {name: spec["value"] for name, spec in params.items() if name != "rng"}
+
+    def build(values: dict) -> Any:
+        changed = {k: v for k, v in values.items() if k != "rng" and v != defaults.get(k)}
+        return build_model(model_cls, changed, values.get("rng", SEED["value"]))
+
     def make_model():
-        return model_cls(rng=SEED["value"])
+        return build({})
 
     probe = make_model()
     rows: list[list[Callable]] = [[Summary]]
@@ -530,6 +539,7 @@ def scenario_page(
             name=title,
             finished=finished_text,
             render_interval=render_interval,
+            build=build,
         )
 
     return Page

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import re
+from decimal import Decimal
 from pathlib import Path
 from typing import ClassVar
 
@@ -28,10 +29,24 @@ from test_apps import (
     browser,
     check_nothing_covers_a_figure,
 )
-from user_scenarios import ContinuousDrifters, CooperationNote, GridForagers, NetworkDilemma
+from user_scenarios import (
+    ContinuousDrifters,
+    CooperationNote,
+    GridForagers,
+    NetworkDilemma,
+    TutorialMoney,
+)
 
+from abm import ScenarioModel
 from abm.cli import main, scenario_app
-from abm.viz import parameter_help, parameter_inputs, probe_range
+from abm.scenarios import load_scenario, model_parameters, scenario_names
+from abm.viz import (
+    parameter_help,
+    parameter_inputs,
+    probe_range,
+    slider_position,
+    slider_step,
+)
 from abm.viz_page import SpaceFigure, model_space, page_reporters, scenario_page, trait_names_of
 from models.foraging import ForagingModel
 from models.leaving_room import LeavingRoomModel
@@ -39,6 +54,9 @@ from models.zero_sum import ZeroSumGameModel
 
 __all__ = ["browser"]  # the fixture, imported for pytest
 HERE = Path(__file__).resolve().parent
+#: Mesa's own example models (a Mesa Scenario holds their parameters and seed).
+SCHELLING = "mesa.examples.basic.schelling.model:Schelling"
+BOLTZMANN = "mesa.examples.basic.boltzmann_wealth_model.model:BoltzmannWealth"
 
 
 def test_sidebar_comes_from_declared_ranges_then_validation_then_defaults():
@@ -70,6 +88,65 @@ def test_sidebar_comes_from_declared_ranges_then_validation_then_defaults():
         for name, spec in params.items():
             if spec["type"].startswith("Slider"):
                 assert spec["min"] <= spec["value"] <= spec["max"], name
+
+
+def test_the_slider_position_is_where_the_browser_puts_a_value():
+    """Vuetify's slider moves a value to its nearest position when the page paints: bite 1.0
+    on the old slider (from 0.01 in steps of 0.0199) showed, and ran, 1.005 in Chromium."""
+    assert slider_position(1.0, 0.01, 2.0, 0.0199) == 1.005
+    assert slider_position(0.3, 0.0, 1.0, 0.1) == 0.3  # 3 * 0.1 is 0.30000000000000004
+    assert slider_position(7, 0, 10, 5) == 5 and slider_position(9.0, 0.0, 4.0, 0.5) == 4.0
+
+
+@pytest.mark.parametrize(
+    "model_cls",
+    [
+        *(load_scenario(name) for name in scenario_names()),
+        GridForagers,
+        ContinuousDrifters,
+        NetworkDilemma,
+        TutorialMoney,
+        SCHELLING,
+        BOLTZMANN,
+    ],
+    ids=lambda c: c if isinstance(c, str) else c.__name__,
+)
+def test_every_input_opens_on_the_models_default_and_a_slider_holds_it(model_cls):
+    from abm.scenarios import resolve_model
+
+    model_cls = resolve_model(model_cls)
+    defaults = model_parameters(model_cls)
+    inputs = parameter_inputs(model_cls)
+    assert len(inputs) > 1
+    for name, spec in inputs.items():
+        if name == "rng":
+            continue
+        assert spec["value"] == defaults[name], name
+        assert type(spec["value"]) is type(defaults[name]), name
+        if spec["type"].startswith("Slider"):
+            low, high, step = spec["min"], spec["max"], spec["step"]
+            assert low <= spec["value"] <= high, name
+            offset = Decimal(repr(spec["value"])) - Decimal(repr(low))
+            assert offset % Decimal(repr(step)) == 0, (name, spec)  # a position, exactly
+            assert slider_position(spec["value"], low, high, step) == spec["value"], name
+
+
+def test_a_default_no_round_step_reaches_gets_a_number_input():
+    class Odd(ScenarioModel):
+        parameter_ranges: ClassVar[dict] = {"share": (0.0, 1.0, 0.3), "size": (0, 9, 4)}
+
+        def __init__(self, third=1 / 3, share=0.5, size=6, outside=5.0, rng=None):
+            super().__init__(rng=rng)
+
+    inputs = parameter_inputs(Odd)
+    assert inputs["third"] == {
+        "type": "InputFloat", "value": 1 / 3, "min": 0.0, "max": 1.0, "label": "Third"
+    }  # fmt: skip
+    assert inputs["share"]["step"] == 0.25  # the declared 0.3 misses 0.5: a round step below
+    assert inputs["size"]["step"] == 1 and inputs["size"]["value"] == 6
+    assert slider_step(0.7, 0.1, 1.1) == 0.01 and slider_step(2.0, 0.0, 4.0, 0.04) == 0.04
+    room = parameter_inputs(type("Declared", (Odd,), {"parameter_ranges": {"outside": (0, 1)}}))
+    assert room["outside"]["value"] == 5.0 and room["outside"]["max"] == 5.0  # grown to it
 
 
 def test_help_comes_from_google_and_numpy_docstrings():
@@ -228,6 +305,40 @@ def test_the_page_has_the_scenario_pages_parts(monkeypatch):
     _, rc = solara.render(network(), handle_error=False)
     assert "Cooperating now" in _texts(rc)  # page_components
     assert NetworkDilemma.page_components == [CooperationNote]
+
+
+@pytest.mark.parametrize("scenario", ["foraging", "user_scenarios:TutorialMoney", SCHELLING])
+def test_the_page_opens_on_and_resets_to_the_models_defaults_and_seed(scenario):
+    """The page builds its model as ``abm run`` does (rng=, seed= or a Mesa Scenario), with
+    the defaults: Reset passes the model only what the user changed, and the seed."""
+    from abm.model import build_model
+    from abm.scenarios import resolve_model
+
+    seen = []
+
+    def Record(model):
+        seen.append(model)
+        return solara.Text("recorded")
+
+    model_cls = resolve_model(scenario)
+    fresh = build_model(model_cls, {}, 42)
+    for _ in range(3):
+        fresh.step()
+    Page = scenario_page(scenario, components=[Record])
+    _, rc = solara.render(Page(), handle_error=False)
+    for _ in range(3):
+        rc.find(v.Btn, children=["Step"]).widget.click()
+    rc.find(v.Btn, children=["Reset"]).widget.click()
+    assert len({id(m) for m in seen}) == 2  # the first model, then Reset's
+    for _ in range(3):
+        rc.find(v.Btn, children=["Step"]).widget.click()
+    model = seen[-1]
+    assert model.steps == 3
+    assert model.datacollector.get_model_vars_dataframe().equals(
+        fresh.datacollector.get_model_vars_dataframe()
+    )
+    if scenario == "foraging":
+        assert model.bite == 1.0
 
 
 #: Per scenario: a sidebar label with its value, a help text, the images of the page

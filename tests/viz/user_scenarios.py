@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
+import mesa
 import networkx as nx
 import numpy as np
 import solara
@@ -232,3 +233,49 @@ class NeedsGraph(ScenarioModel):
 
     def metrics(self) -> dict[str, Any]:
         return {}
+
+
+class MoneyAgent(CellAgent):
+    """An agent with some money, as Mesa's tutorial writes it."""
+
+    def __init__(self, model, cell) -> None:
+        super().__init__(model)
+        self.cell = cell
+        self.wealth = 1
+
+    def move(self) -> None:
+        self.cell = self.cell.neighborhood.select_random_cell()
+
+    def give_money(self) -> None:
+        others = [a for a in self.cell.agents if a is not self]
+        if self.wealth > 0 and others:
+            self.random.choice(others).wealth += 1
+            self.wealth -= 1
+
+
+def compute_gini(model) -> float:
+    wealths = sorted(agent.wealth for agent in model.agents)
+    n = len(wealths)
+    b = sum(x * (n - i) for i, x in enumerate(wealths)) / (n * sum(wealths))
+    return 1 + (1 / n) - 2 * b
+
+
+class TutorialMoney(mesa.Model):
+    """Money changing hands on a grid, written as Mesa's tutorial writes a model (a plain
+    mesa.Model, seeded by ``seed=``, no traits, no run() or metrics())."""
+
+    def __init__(self, n: int = 50, width: int = 10, height: int = 10, seed=None) -> None:
+        super().__init__(rng=seed)
+        self.num_agents = n
+        self.grid = OrthogonalMooreGrid((width, height), torus=True, random=self.random)
+        cells = self.random.choices(self.grid.all_cells.cells, k=n)
+        MoneyAgent.create_agents(self, n, cells)
+        self.datacollector = DataCollector(
+            model_reporters={"Gini": compute_gini}, agent_reporters={"Wealth": "wealth"}
+        )
+        self.datacollector.collect(self)
+
+    def step(self) -> None:
+        self.agents.shuffle_do("move")
+        self.agents.shuffle_do("give_money")
+        self.datacollector.collect(self)
