@@ -6,7 +6,10 @@
   property layer as a heat map (the first, or the one the class names in ``page_layer``),
   continuous spaces, networks (positions from the model's ``layout`` / ``pos`` mapping, else
   from the space's cells, else a spring layout seeded with 0, computed once), the older
-  ``mesa.space`` grids too; agents coloured by their dominant trait, other agents grey;
+  ``mesa.space`` grids too; agents coloured by their dominant trait, other agents grey, or
+  by what the class names in ``page_color`` (:class:`AgentColours`: any agent attribute or
+  a function of the agent, categorical with a legend of its values, or numeric with a
+  colour bar);
 - the trait means (now, and over time from the ``mean_<trait>`` reporters);
 - the model's own DataCollector model reporters, one small plot each: every one, or those
   the class names in ``page_reporters``;
@@ -26,7 +29,7 @@ from typing import Any
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.collections import LineCollection, PolyCollection
-from matplotlib.colors import ListedColormap
+from matplotlib.colors import ListedColormap, Normalize, to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
@@ -220,15 +223,121 @@ def trait_means(model: Any) -> dict[str, float]:
     return {t: sum(v) / len(v) for t, v in sums.items()}
 
 
+#: A ``page_color`` with more distinct numbers than this (or any fraction) is numeric.
+MAX_CATEGORIES = 10
+
+
+class AgentColours:
+    """How the space figure colours agents by what the model class names in ``page_color``
+    (as a Mesa ``agent_portrayal`` colours them):
+
+    - an agent attribute's name, ``page_color = "type"``;
+    - a function of the agent, ``page_color = lambda agent: agent.wealth > 2``;
+    - either of those mapped to its colours, ``page_color = {"type": {0: "tab:blue",
+      1: "tab:red"}}`` (categorical), or to a colormap, ``{"wealth": "viridis"}`` (numeric).
+
+    Numbers with more than :data:`MAX_CATEGORIES` distinct values (or any fraction) among
+    the agents when the page opens are numeric (a colour bar whose range only grows); the
+    rest are categorical (a legend of the values: ``type 0``, ``type 1``). Agents without
+    the attribute are drawn as the other agents (grey crosses). A name no agent has is a
+    ValueError.
+    """
+
+    def __init__(self, model: Any, spec: Any) -> None:
+        given: Any = None
+        if isinstance(spec, Mapping):
+            if len(spec) != 1:
+                raise ValueError(
+                    f"page_color must map one attribute to its colours; got {dict(spec)!r:.80}"
+                )
+            ((spec, given),) = spec.items()
+        if isinstance(spec, str):
+            self.name = spec
+            self.read: Callable[[Any], Any] = lambda agent: getattr(agent, spec)
+        elif callable(spec):
+            self.name = getattr(spec, "__name__", "colour")
+            if self.name in ("<lambda>", "page_color"):  # a name that says nothing
+                self.name = "colour"
+            self.read = spec
+        else:
+            raise ValueError(
+                "page_color must be an agent attribute's name, a function agent -> value, or "
+                f"one of those mapped to colours; got {spec!r:.60}"
+            )
+        values = [v for v in map(self.value, model.agents) if v is not None]
+        if isinstance(spec, str) and len(model.agents) and not values:
+            kinds = sorted({type(a).__name__ for a in model.agents})
+            raise ValueError(f"page_color {spec!r} is not an attribute of any agent ({kinds})")
+        if isinstance(given, str):
+            self.cmap, self.categories = colormaps[given], None
+        elif given is None and _is_numeric(values):
+            self.cmap, self.categories = colormaps["viridis"], None
+        else:
+            self.cmap = None
+            fixed = {k: to_rgba(c) for k, c in (given or {}).items()}
+            self.categories: dict[Any, tuple] | None = fixed
+            for v in _sorted(set(values)):
+                self.category(v)
+        self.limits = _Limits()
+
+    @property
+    def numeric(self) -> bool:
+        return self.cmap is not None
+
+    def value(self, agent: Any) -> Any:
+        """The agent's value, or None if it has none (drawn as the other agents)."""
+        try:
+            return self.read(agent)
+        except AttributeError:
+            return None
+
+    def category(self, value: Any) -> tuple:
+        """A categorical value's colour, the next of the palette for a value not seen yet."""
+        if value not in self.categories:
+            self.categories[value] = PALETTE(len(self.categories) % 10)
+        return self.categories[value]
+
+    def colours(self, values: list) -> np.ndarray:
+        """RGBA rows for the agents' values (a numeric range grows to cover them)."""
+        if not self.numeric:
+            return np.array([self.category(v) for v in values]).reshape(-1, 4)
+        numbers = np.array([_number(v) for v in values], dtype=float)
+        low, high = self.limits.cover(numbers)
+        return self.cmap(Normalize(low, high)(numbers)).reshape(-1, 4)
+
+    def key(self) -> tuple:
+        """What the legend or the colour bar shows (the figure's static part)."""
+        if self.numeric:
+            return (self.limits.low, self.limits.high)
+        return tuple(self.categories)
+
+
+def _is_numeric(values: list) -> bool:
+    numbers = [v for v in values if isinstance(v, int | float | np.integer | np.floating)]
+    if not values or len(numbers) < len(values) or any(isinstance(v, bool) for v in values):
+        return False
+    return len(set(numbers)) > MAX_CATEGORIES or any(float(v) != int(v) for v in numbers)
+
+
+def _sorted(values: set) -> list:
+    try:
+        return sorted(values)
+    except TypeError:
+        return sorted(values, key=repr)
+
+
 class SpaceFigure:
     """The model's Mesa space: a grid's first property layer (or ``page_layer``) as a heat
     map, a network's edges, a continuous space's box; agents as dots coloured by their
-    dominant trait (other agents grey)."""
+    dominant trait (other agents grey), or by the class's ``page_color`` (:class:`AgentColours`).
+    The title says which: "agents by dominant trait", "agents by type", or just "agents"."""
 
     def __init__(self, model: Any, traits: Sequence[str]) -> None:
         self.space = space = model_space(model)
         self.traits = list(traits)
         self.colour = {t: PALETTE(i % 10) for i, t in enumerate(self.traits)}
+        spec = getattr(type(model), "page_color", None)
+        self.by = AgentColours(model, spec) if spec is not None else None
         self.layout = _node_layout(model, space)
         fig = figure(6.4, 4.6, left=0.08, right=0.7, bottom=0.1, top=0.92)
         self.live = live = LiveFigure(fig)
@@ -257,13 +366,47 @@ class SpaceFigure:
             ax.set(xticks=[], yticks=[])
         elif _dimensions(space) and not (_is_hex(space) or hasattr(space, "x_min")):
             integer_axis(ax.xaxis, ax.yaxis)  # cells
-        ax.set_title(f"{type(space).__name__}: agents by dominant trait", fontsize=10)
-        handles = [
-            Line2D([], [], ls="", marker="o", color=c, label=f"{t} dominant")
-            for t, c in self.colour.items()
-        ]
-        handles.append(Line2D([], [], ls="", marker="x", color="0.45", label="other agents"))
-        ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+        if self.by is not None:
+            what = f"agents by {self.by.name}"
+        else:
+            what = "agents by dominant trait" if self.traits else "agents"
+        ax.set_title(f"{type(space).__name__}: {what}", fontsize=10)
+        self.key_axes = None
+        if self.by is not None and self.by.numeric:  # a colour bar above the layer's
+            self.key_axes = fig.add_axes((0.74, 0.6, 0.025, 0.2))
+            self.key_axes.set_title(self.by.name, fontsize=8, loc="left")
+            self.key_axes.tick_params(labelsize=7)
+        self._legend()
+
+    def _legend(self) -> None:
+        """The legend: the traits' or ``page_color``'s categories, and the other agents (all
+        agents when there are neither); a numeric ``page_color`` has its colour bar."""
+        if self.by is not None and not self.by.numeric:
+            name, colours = self.by.name, self.by.categories
+            handles = [
+                Line2D([], [], ls="", marker="o", color=colours[value], label=f"{name} {value}")
+                for value in _sorted(set(colours))
+            ]
+        else:
+            handles = [
+                Line2D([], [], ls="", marker="o", color=c, label=f"{t} dominant")
+                for t, c in self.colour.items()
+            ]
+        coloured = self.by is not None or self.traits
+        label = "other agents" if coloured else "agents"
+        handles.append(Line2D([], [], ls="", marker="x", color="0.45", label=label))
+        self.ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+
+    def _colour_bar(self) -> None:
+        """A numeric ``page_color``'s colour bar, at the range it has grown to."""
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colorbar import Colorbar
+
+        self.key_axes.clear()
+        mappable = ScalarMappable(Normalize(*self.by.key()), cmap=self.by.cmap)
+        Colorbar(self.key_axes, mappable)
+        self.key_axes.set_title(self.by.name, fontsize=8, loc="left")
+        self.key_axes.tick_params(labelsize=7)
 
     def _draw_layer(self, fig: Figure, ax: Any) -> None:
         name, data = self.layer
@@ -287,16 +430,32 @@ class SpaceFigure:
         cax.tick_params(labelsize=7)
 
     def png(self, model: Any) -> bytes:
-        points, colours, others = [], [], []
+        points, colours, others, values = [], [], [], []
         for agent in model.agents:
             xy = self.where(agent)
             if xy is None:
                 continue
-            if isinstance(agent, PersonalityAgent):
+            if self.by is not None:
+                value = self.by.value(agent)
+                if value is None:
+                    others.append(xy)
+                else:
+                    points.append(xy)
+                    values.append(value)
+            elif isinstance(agent, PersonalityAgent):
                 points.append(xy)
                 colours.append(self.colour.get(agent.dominant_trait, (0.3, 0.3, 0.3, 1.0)))
             else:
                 others.append(xy)
+        colour_key: tuple = ()
+        if self.by is not None:
+            before = self.by.key()
+            colours = self.by.colours(values)
+            colour_key = self.by.key()
+            if colour_key != before and self.by.numeric:  # the numbers left the colour bar
+                self._colour_bar()
+            elif colour_key != before:  # a new category
+                self._legend()
         self.dots.set_offsets(np.array(points).reshape(-1, 2))
         self.dots.set_facecolors(np.array(colours).reshape(-1, 4))
         self.others.set_offsets(np.array(others).reshape(-1, 2))
@@ -314,7 +473,7 @@ class SpaceFigure:
             if len(allxy):
                 self.ax.set(xlim=self.xlim.cover(allxy[:, 0]), ylim=self.ylim.cover(allxy[:, 1]))
                 key = (*key, *self.ax.get_xlim(), *self.ax.get_ylim())
-        return self.live.png(static_key=key)
+        return self.live.png(static_key=(colour_key, key))
 
     def where(self, agent: Any) -> tuple[float, float] | None:
         """An agent's (x, y) on the plot: its cell's position (a network node's from the
@@ -431,7 +590,9 @@ def finished_text(model: Any) -> str:
 def summary_lines(model: Any, reporters: Sequence[str]) -> list[str]:
     """The numbers behind the figures: agents, trait means, each reporter's latest value."""
     n_personality = sum(isinstance(a, PersonalityAgent) for a in model.agents)
-    lines = [f"Step {model.steps}: {len(model.agents)} agents, {n_personality} with traits"]
+    lines = [f"Step {model.steps}: {len(model.agents)} agents"]
+    if n_personality:  # a model without traits is not told it has none
+        lines[0] += f", {n_personality} with traits"
     means = trait_means(model)
     if means:
         lines.append("Trait means: " + ", ".join(f"{t} {m:.3f}" for t, m in means.items()))

@@ -30,6 +30,7 @@ from test_apps import (
     check_nothing_covers_a_figure,
 )
 from user_scenarios import (
+    ColouredSchelling,
     ContinuousDrifters,
     CooperationNote,
     GridForagers,
@@ -47,7 +48,14 @@ from abm.viz import (
     slider_position,
     slider_step,
 )
-from abm.viz_page import SpaceFigure, model_space, page_reporters, scenario_page, trait_names_of
+from abm.viz_page import (
+    SpaceFigure,
+    model_space,
+    page_reporters,
+    scenario_page,
+    summary_lines,
+    trait_names_of,
+)
 from models.foraging import ForagingModel
 from models.leaving_room import LeavingRoomModel
 from models.zero_sum import ZeroSumGameModel
@@ -258,6 +266,79 @@ def test_the_space_is_drawn_without_touching_the_run(model, points):
     model.step()
     if points is not None:  # the agents moved (the network's stay on their nodes)
         assert view.png(model) != first
+
+
+def _legend(view) -> list[str]:
+    return [t.get_text() for t in view.ax.get_legend().get_texts()]
+
+
+def test_agents_are_coloured_by_the_attribute_the_class_names_with_a_legend_of_its_values():
+    from abm.model import build_model
+
+    model = build_model(ColouredSchelling, {}, 42)
+    state = (model.rng.bit_generator.state, model.random.getstate())
+    view = SpaceFigure(model, trait_names_of(model))
+    view.png(model)
+    assert (model.rng.bit_generator.state, model.random.getstate()) == state
+    assert view.ax.get_title() == "OrthogonalMooreGrid: agents by type"
+    assert _legend(view) == ["type 0", "type 1", "other agents"]
+    colours = view.dots.get_facecolors()
+    assert len(colours) == len(model.agents) and len(view.others.get_offsets()) == 0
+    by_type = {}
+    for agent, colour in zip(model.agents, colours, strict=True):
+        by_type.setdefault(agent.type, set()).add(tuple(colour))
+    assert sorted(by_type) == [0, 1] and all(len(c) == 1 for c in by_type.values())
+    assert by_type[0] != by_type[1]  # the two groups are told apart
+
+
+def test_a_numeric_colour_has_a_colour_bar_and_a_function_or_a_wrong_name_works_or_says_so():
+    from matplotlib import colormaps
+
+    class ByWealth(TutorialMoney):
+        page_color: ClassVar[dict] = {"wealth": "viridis"}
+
+    model = ByWealth(seed=3)
+    for _ in range(6):
+        model.step()
+    view = SpaceFigure(model, [])
+    view.png(model)
+    wealth = np.array([a.wealth for a in model.agents], dtype=float)
+    assert len(set(wealth)) > 2
+    low, high = view.by.limits.low, view.by.limits.high
+    expected = colormaps["viridis"]((wealth - low) / (high - low))
+    assert np.allclose(view.dots.get_facecolors(), expected)
+    assert view.key_axes.get_title(loc="left") == "wealth" and view.key_axes.collections
+    assert view.ax.get_title() == "OrthogonalMooreGrid: agents by wealth"
+
+    class Rich(TutorialMoney):
+        @staticmethod
+        def page_color(agent):
+            return "rich" if agent.wealth > 1 else "poor"
+
+    rich = Rich(seed=3)
+    for _ in range(6):
+        rich.step()
+    view = SpaceFigure(rich, [])
+    view.png(rich)
+    assert _legend(view) == ["colour poor", "colour rich", "other agents"]
+
+    class Typo(TutorialMoney):
+        page_color = "welth"
+
+    with pytest.raises(ValueError, match="page_color 'welth' is not an attribute of any agent"):
+        SpaceFigure(Typo(seed=1), [])
+
+
+def test_a_model_without_traits_is_not_titled_by_dominant_trait():
+    money = TutorialMoney(seed=1)
+    plain = SpaceFigure(money, [])
+    assert plain.ax.get_title() == "OrthogonalMooreGrid: agents"
+    assert summary_lines(money, ["Gini"])[0] == "Step 0: 50 agents"
+    assert _legend(plain) == ["agents"]
+    grid = GridForagers(rng=1)
+    traits = SpaceFigure(grid, trait_names_of(grid))
+    assert traits.ax.get_title().endswith(": agents by dominant trait")
+    assert _legend(traits) == ["greed dominant", "rest dominant", "other agents"]
 
 
 def test_a_network_is_drawn_at_the_models_layout_else_a_seeded_one():

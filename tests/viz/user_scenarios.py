@@ -2,7 +2,9 @@
 generic page serves them as ``user_scenarios:GridForagers`` and so on (tests/viz).
 
 One Mesa space each: a grid with a property layer (orthogonal or hexagonal), a continuous
-space, and a network with some agents that have no traits.
+space, and a network with some agents that have no traits; and plain Mesa models without
+traits: one as Mesa's tutorial writes it (seeded by ``seed=``), and Mesa's own Schelling
+model coloured by its agents' group (``page_color``).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import numpy as np
 import solara
 from mesa import DataCollector
 from mesa.discrete_space import CellAgent, HexGrid, Network, OrthogonalMooreGrid
+from mesa.examples.basic.schelling.model import Schelling
 from mesa.experimental.continuous_space import ContinuousSpace, ContinuousSpaceAgent
 
 from abm import DriftLaw, PersonalityAgent, ScenarioModel, trait_reporters
@@ -279,3 +282,9 @@ class TutorialMoney(mesa.Model):
         self.agents.shuffle_do("move")
         self.agents.shuffle_do("give_money")
         self.datacollector.collect(self)
+
+
+class ColouredSchelling(Schelling):
+    """Mesa's own Schelling model, its agents coloured by their group on the generic page."""
+
+    page_color = "type"
