@@ -149,6 +149,12 @@ def build_parser() -> argparse.ArgumentParser:
     viz.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     viz.add_argument("--port", type=int, default=8765, help="port to listen on (default 8765)")
     viz.add_argument(
+        "--generic",
+        action="store_true",
+        help="serve the framework's generic page even where the model ships an app.py "
+        "(Mesa's own examples do)",
+    )
+    viz.add_argument(
         "--dry-run", action="store_true", help="check the address and print the command only"
     )
     viz.set_defaults(func=cmd_viz)
@@ -924,12 +930,14 @@ def check_generic_page(scenario: str) -> None:
 def cmd_viz(args: argparse.Namespace) -> int:
     import importlib.util
 
-    from abm.viz import SCENARIO_VARIABLE, exposure_warning
+    from abm.viz import SCENARIO_VARIABLE, exposure_warning, page_address, run_server
 
     check_address(args.host, args.port)
     if warning := exposure_warning(args.host):
         print(warning, file=sys.stderr)
     app = scenario_app(args.scenario)  # a bad name: one line, before any address is printed
+    if args.generic:
+        app = None
     for module, package in (("solara", "solara"), ("solara_assets", "solara-assets")):
         if importlib.util.find_spec(module) is None:
             raise UsageError(f"abm viz needs {package}: pip install -e '.[viz]'")
@@ -941,12 +949,12 @@ def cmd_viz(args: argparse.Namespace) -> int:
         setting = f"{SCENARIO_VARIABLE}={shlex.quote(args.scenario)} " if app is None else ""
         print(setting + " ".join(cmd))
         return 0
-    print(f"abm viz: {args.scenario} at http://{args.host}:{args.port}/ (Ctrl+C stops)")
+    address = page_address(args.host, args.port)
     sys.stdout.flush()
     sys.stderr.flush()
-    # exec: the server is this process, so every signal sent to `abm viz` reaches it
-    os.execve(cmd[0], cmd, env)
-    return 0  # not reached
+    # the server as a child, stopped with abm viz; its address printed once it answers
+    announce = f"abm viz: {args.scenario} at {address} (Ctrl+C stops)"
+    return run_server(cmd, env, args.host, args.port, announce)
 
 
 def _add_new_parser(sub: Any) -> None:

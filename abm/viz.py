@@ -24,18 +24,26 @@ Each input is labelled with its words ("N robots") and explained by its sentence
 docstring's ``Args:`` section (:func:`parameter_help`); the seed is an integer input.
 
 The server's settings live here too: how long a closed tab's model is kept
-(:data:`CULL_TIMEOUT`) and the warning for an address other machines can reach
-(:func:`exposure_warning`).
+(:data:`CULL_TIMEOUT`), the warning for an address other machines can reach
+(:func:`exposure_warning`), and how ``abm viz`` runs the server (:func:`run_server`: a
+child it stops with itself, its address printed once it answers).
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import inspect
 import ipaddress
 import math
+import os
 import re
+import signal
 import socket
+import subprocess
+import sys
+import threading
+import time
 from decimal import ROUND_HALF_UP, Decimal
 from typing import Any
 
@@ -347,14 +355,22 @@ def server_settings(environ: dict[str, str]) -> dict[str, str]:
 
 
 def is_loopback(host: str) -> bool:
-    """Whether every address ``host`` names is this machine's loopback (127.0.0.0/8, ::1):
-    only then can no other machine reach a server bound to it."""
+    """Whether every address ``host`` names is this machine's loopback (127.0.0.0/8, ::1,
+    and 127.0.0.0/8 written as IPv4-mapped IPv6, ``::ffff:127.0.0.1``): only then can no
+    other machine reach a server bound to it."""
     try:
         infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
     except (socket.gaierror, UnicodeError):
         return False
-    addresses = {info[4][0].split("%")[0] for info in infos}
-    return bool(addresses) and all(ipaddress.ip_address(a).is_loopback for a in addresses)
+    addresses = {ipaddress.ip_address(info[4][0].split("%")[0]) for info in infos}
+    return bool(addresses) and all(_unmapped(a).is_loopback for a in addresses)
+
+
+def _unmapped(address: ipaddress.IPv4Address | ipaddress.IPv6Address):
+    """An IPv4-mapped IPv6 address (``::ffff:127.0.0.1``, ``::ffff:7f00:1``) as the IPv4
+    address it is: a socket bound to it serves that IPv4 address only."""
+    mapped = getattr(address, "ipv4_mapped", None)
+    return mapped if mapped is not None else address
 
 
 def exposure_warning(host: str) -> str | None:
@@ -371,3 +387,126 @@ def exposure_warning(host: str) -> str | None:
         f"abm viz: warning: --host {host} serves the page on {which}; anyone who reaches it "
         "can run models here (no login). Use --host 127.0.0.1 to keep it to this machine."
     )
+
+
+#: Seconds the server has to stop once ``abm viz`` passed it a signal; then it is killed.
+STOP_GRACE = 5.0
+#: Seconds between two tries of the server's port while it starts.
+POLL_INTERVAL = 0.1
+#: The signals ``abm viz`` passes on to the server (Ctrl-C, ``kill``, a closed terminal).
+FORWARDED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def page_address(host: str, port: int) -> str:
+    """The page's address as a browser takes it (an IPv6 literal in brackets)."""
+    return f"http://[{host}]:{port}/" if ":" in host else f"http://{host}:{port}/"
+
+
+def _reachable(host: str, port: int) -> bool:
+    """Whether a server answers on ``host:port`` (a wildcard address: on loopback)."""
+    target = {"0.0.0.0": "127.0.0.1", "::": "::1", "": "127.0.0.1"}.get(host, host)
+    try:
+        socket.create_connection((target, port), timeout=0.5).close()
+    except OSError:
+        return False
+    return True
+
+
+def _stop_with_parent(parent: int) -> None:  # pragma: no cover - runs in the child
+    """In the server's process before it starts (Linux): the kernel sends it SIGTERM when
+    ``abm viz`` dies, even of SIGKILL, which no handler can pass on."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # abm viz died before the line above
+        os._exit(1)
+
+
+#: Solara's own line with the address, printed before its server listens: left out.
+_SOLARAS_ADDRESS = "Solara server is starting at"
+
+
+def _pass_on(stream: Any) -> None:
+    """Copy the server's output to ours as it comes, but for Solara's early address line;
+    keep reading if ours is closed (``abm viz | head``), so the server never blocks."""
+    for line in iter(stream.readline, b""):
+        if _SOLARAS_ADDRESS.encode() in line:
+            continue
+        with contextlib.suppress(OSError, ValueError):
+            sys.stdout.buffer.write(line)
+            sys.stdout.flush()
+    stream.close()
+
+
+def run_server(cmd: list[str], env: dict[str, str], host: str, port: int, announce: str) -> int:
+    """Run the server ``cmd`` until it stops and return ``abm viz``'s exit code.
+
+    The server is a child in a process group of its own; Ctrl-C, ``kill`` and a closed
+    terminal (:data:`FORWARDED`) reach ``abm viz``, which passes them on to the server's
+    whole group and waits for it (killed after :data:`STOP_GRACE` seconds); on Linux the
+    server also gets SIGTERM if ``abm viz`` itself is killed. ``announce`` (the address) is
+    printed once the port answers, not before (a browser opening it earlier was refused);
+    the server's output passes through, but for Solara's own early address line.
+    A server that exits before it answers is one line on stderr and exit code 1; one that
+    a signal stopped gives 128 + the signal's number, as a shell reports it.
+    """
+    received: list[int] = []  # the signals passed on
+    since: list[float] = []  # when the first came
+    server: list[subprocess.Popen] = []
+
+    def forward(signum: int, _frame: Any) -> None:
+        received.append(signum)
+        since[:] = since or [time.monotonic()]
+        if server:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(server[0].pid, signum)
+
+    previous = {sig: signal.signal(sig, forward) for sig in FORWARDED}
+    try:
+        preexec = None
+        if sys.platform.startswith("linux"):
+            parent = os.getpid()
+            preexec = lambda: _stop_with_parent(parent)  # noqa: E731
+        env = {**env, "PYTHONUNBUFFERED": "1"}  # its lines pass on as they come
+        proc = subprocess.Popen(
+            cmd, env=env, process_group=0, preexec_fn=preexec, stdout=subprocess.PIPE
+        )
+        server.append(proc)
+        relay = threading.Thread(target=_pass_on, args=(proc.stdout,), daemon=True)
+        relay.start()
+        for signum in received[:1]:  # a signal that came while the server was starting
+            os.killpg(proc.pid, signum)
+        answered = False
+        while proc.poll() is None:
+            if not answered and not received and _reachable(host, port):
+                answered = True
+                print(announce, flush=True)
+            if since and time.monotonic() - since[0] > STOP_GRACE:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=POLL_INTERVAL if not answered else 1.0)
+        relay.join(timeout=1.0)
+        if received:
+            return 128 + received[0]
+        if not answered:
+            print(
+                f"abm viz: the server stopped before it served {page_address(host, port)} "
+                f"(exit code {proc.returncode}; its output is above)",
+                file=sys.stderr,
+            )
+            return 1
+        return proc.returncode if proc.returncode >= 0 else 128 - proc.returncode
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for proc in server:  # abm viz stopped on an error of its own: so does the server
+            if proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGTERM)
+                try:
+                    proc.wait(timeout=STOP_GRACE)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    proc.wait()

@@ -69,8 +69,9 @@ def serve(
 def serve_process(
     cmd: list[str], port: int, log: Path | None = None, env: dict[str, str] | None = None
 ) -> Iterator[tuple[str, subprocess.Popen]]:
-    """As :func:`serve`, yielding the address and the server's process (``abm viz`` execs
-    the server: its pid is the server's). ``env`` is added to this process's environment
+    """As :func:`serve`, yielding the address and the process ``cmd`` started (``abm viz``
+    runs the server as its child: :func:`server_of`). ``env`` is added to this process's
+    environment
     (which passes PYTHONPATH on, so the server imports the same ``abm``)."""
     out = open(log, "w") if log else subprocess.DEVNULL  # closed below
     environ = {**os.environ, **(env or {})}
@@ -97,6 +98,16 @@ def serve_process(
             proc.wait(timeout=10)
         if log:
             out.close()
+
+
+def server_of(proc: subprocess.Popen):
+    """The serving process (psutil) of what :func:`serve_process` started: ``abm viz``'s
+    child, or the process itself (``solara run``)."""
+    import psutil
+
+    root = psutil.Process(proc.pid)
+    children = root.children()
+    return children[0] if children else root
 
 
 def launch(playwright):

@@ -13,8 +13,7 @@ import time
 import urllib.request
 import uuid
 
-import psutil
-from browser import abm_viz, free_port, serve_process, wait_for_counter
+from browser import abm_viz, free_port, serve_process, server_of, wait_for_counter
 from test_apps import RENDER_TIMEOUT, browser
 
 __all__ = ["browser"]  # the fixture, imported for pytest
@@ -62,7 +61,8 @@ def test_dropped_sessions_are_culled_and_memory_stays_flat(browser, tmp_path):
         url,
         proc,
     ):
-        server = psutil.Process(proc.pid)
+        server = server_of(proc)  # abm viz's child
+        assert server.pid != proc.pid
         rss = []
         for _ in range(3):  # warm-up, then two rounds measured
             for _ in range(PAGES_PER_ROUND):
