@@ -8,6 +8,7 @@ Reuses the server and browser fixtures of test_apps.py.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 from decimal import Decimal
@@ -18,7 +19,17 @@ import ipyvuetify as v
 import numpy as np
 import pytest
 import solara
-from browser import READ_COUNTER, abm_viz, click_step, counter, free_port, serve, wait_for_counter
+from browser import (
+    READ_COUNTER,
+    abm_viz,
+    click_step,
+    counter,
+    free_port,
+    pause,
+    play,
+    serve,
+    wait_for_counter,
+)
 from test_apps import (
     RENDER_TIMEOUT,
     STEP_TIMEOUT,
@@ -478,6 +489,84 @@ def test_generic_page_of_a_user_scenario_steps_in_a_real_browser(browser, scenar
     log = (tmp_path / "server.log").read_text()
     assert "Traceback" not in log, log[-3000:]
     assert not problems, f"console errors or outside requests: {problems}"
+
+
+@contextlib.contextmanager
+def generic_page(browser, scenario: str, tmp_path):
+    """``abm viz --generic scenario`` (the generic page even where the model ships an
+    app.py, as Mesa's examples do) loaded until its counter and figures show; yields the
+    page and its console errors and outside requests; checks the server logged no error."""
+    port = free_port()
+    env = {"PYTHONPATH": os.pathsep.join(filter(None, (str(HERE), os.environ.get("PYTHONPATH"))))}
+    cmd = [*abm_viz(scenario, port), "--generic"]
+    with serve(cmd, port, tmp_path / "server.log", env=env) as url:
+        page = browser.new_page(viewport=VIEWPORTS[0])
+        problems = _watch(page, url)
+        try:
+            page.goto(url)
+            wait_for_counter(page, RENDER_TIMEOUT)
+            page.wait_for_function("document.images.length >= 2", timeout=RENDER_TIMEOUT)
+            yield page, problems
+        finally:
+            page.screenshot(path=tmp_path / "last.png", full_page=True)
+            page.close()
+    log = (tmp_path / "server.log").read_text()
+    assert "Traceback" not in log, log[-3000:]
+    assert not problems, f"console errors or outside requests: {problems}"
+
+
+def _no_error_text(page) -> None:
+    shown = page.get_by_text(re.compile("Traceback|error in step|cannot build|Error:"))
+    assert shown.count() == 0, shown.all_inner_texts()
+
+
+def test_the_foraging_page_opens_on_and_resets_to_its_defaults_as_abm_run_builds_it(
+    browser, tmp_path
+):
+    """The issue's case: bite 1.0 on a slider from 0.01 in steps of 0.0199 showed 1.005 from
+    the first paint, and Reset ran it (food eaten at step 8: 16.38, not abm run's 16.35)."""
+    model = ForagingModel(rng=42)
+    for _ in range(8):
+        model.step()
+    eaten = f"food_eaten {model.datacollector.model_vars['food_eaten'][-1]:.4g}"
+    with generic_page(browser, "foraging", tmp_path) as (page, _):
+        assert page.get_by_text(re.compile(r"^Bite: 1$")).count() == 1
+        page.get_by_role("button", name="Reset").click()
+        page.wait_for_function(f"() => ({READ_COUNTER})() === 0", timeout=STEP_TIMEOUT)
+        for _ in range(8):
+            click_step(page, STEP_TIMEOUT)
+        page.get_by_text(re.compile(r"^Step 8: ")).wait_for(timeout=STEP_TIMEOUT)
+        assert eaten in _summary(page), (eaten, _summary(page))
+        assert page.get_by_text(re.compile(r"^Bite: 1$")).count() == 1  # still the default
+        _no_error_text(page)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "reporter"),
+    [(SCHELLING, "happy"), (BOLTZMANN, "Gini"), ("user_scenarios:ColouredSchelling", "happy")],
+    ids=["Schelling", "BoltzmannWealth", "ColouredSchelling"],
+)
+def test_mesas_own_models_step_on_the_generic_page(browser, scenario, reporter, tmp_path):
+    with generic_page(browser, scenario, tmp_path) as (page, _):
+        assert counter(page) == 0
+        assert f"Latest: {reporter} " in _summary(page)  # its DataCollector's reporters
+        assert len(_plots(page)) == 2  # its grid and its reporters (no traits figure)
+        plots0 = _plots(page)
+        for _ in range(2):
+            click_step(page, STEP_TIMEOUT)
+        assert counter(page) == 2
+        page.wait_for_function(
+            "old => [...document.images].map(e => e.src).join() !== old",
+            arg=",".join(plots0),
+            timeout=STEP_TIMEOUT,
+        )
+        if scenario == BOLTZMANN:  # it never stops: Play, then pause
+            play(page)
+            page.wait_for_function(
+                f"() => ({READ_COUNTER})() >= 4", timeout=STEP_TIMEOUT, polling="raf"
+            )
+            pause(page)
+        _no_error_text(page)
 
 
 @pytest.mark.parametrize("kind", ["MultiGrid", "HexSingleGrid", "ContinuousSpace", "NetworkGrid"])
