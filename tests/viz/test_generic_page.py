@@ -52,6 +52,7 @@ from user_scenarios import (
 from abm import ScenarioModel
 from abm.cli import main, scenario_app
 from abm.scenarios import load_scenario, model_parameters, scenario_names
+from abm.validation import check_number
 from abm.viz import (
     parameter_help,
     parameter_inputs,
@@ -433,6 +434,25 @@ def test_the_page_opens_on_and_resets_to_the_models_defaults_and_seed(scenario):
         assert model.bite == 1.0
 
 
+def test_a_number_the_model_refuses_is_shown_on_reset_and_the_model_kept():
+    class Third(ScenarioModel):
+        """A share no round slider step reaches."""
+
+        def __init__(self, share: float = 1 / 3, rng=None) -> None:
+            super().__init__(rng=rng)
+            self.share = check_number("share", share, low=0, high=1)
+
+    _, rc = solara.render(scenario_page(Third)(), handle_error=False)
+    field = rc.find(v.TextField, label="Share")
+    field.assert_single()  # a number input, not a slider
+    field.widget.v_model = "2.5"
+    rc.find(v.Btn, children=["Reset"]).widget.click()
+    alert = rc.find(v.Alert).widget
+    assert "cannot build the model: share must be in [0, 1]; got 2.5" in str(alert.children)
+    rc.find(v.Btn, children=["Step"]).widget.click()
+    assert "Step: 1" in _texts(rc)  # the model the page had
+
+
 #: Per scenario: a sidebar label with its value, a help text, the images of the page
 #: (summary has none: space, traits, reporters, and nothing more).
 BROWSER_CASES = {
@@ -543,10 +563,17 @@ def test_the_foraging_page_opens_on_and_resets_to_its_defaults_as_abm_run_builds
 
 @pytest.mark.parametrize(
     ("scenario", "reporter"),
-    [(SCHELLING, "happy"), (BOLTZMANN, "Gini"), ("user_scenarios:ColouredSchelling", "happy")],
-    ids=["Schelling", "BoltzmannWealth", "ColouredSchelling"],
+    [
+        (SCHELLING, "happy"),
+        (BOLTZMANN, "Gini"),
+        ("user_scenarios:ColouredSchelling", "happy"),
+        ("user_scenarios:TutorialMoney", "Gini"),
+    ],
+    ids=["Schelling", "BoltzmannWealth", "ColouredSchelling", "TutorialMoney"],
 )
-def test_mesas_own_models_step_on_the_generic_page(browser, scenario, reporter, tmp_path):
+def test_plain_mesa_models_step_on_the_generic_page(browser, scenario, reporter, tmp_path):
+    """Mesa's own examples (a Mesa Scenario holds their parameters) and a model written as
+    Mesa's tutorial writes one (seeded by ``seed=``), none of them with traits."""
     with generic_page(browser, scenario, tmp_path) as (page, _):
         assert counter(page) == 0
         assert f"Latest: {reporter} " in _summary(page)  # its DataCollector's reporters
