@@ -915,16 +915,20 @@ def check_generic_page(scenario: str) -> None:
     """Refuse, in one line before any address is printed, a model the generic page cannot
     open: it builds the model with its defaults and the page's seed, as the page does."""
     from abm.model import build_model
-    from abm.viz import SEED
+    from abm.viz import SEED, page_color_of
 
     model_cls = resolve_model(scenario)
     try:
-        build_model(model_cls, {}, SEED["value"])
+        model = build_model(model_cls, {}, SEED["value"])
     except Exception as exc:
         raise UsageError(
             f"the generic page opens {scenario} with its defaults and the seed {SEED['value']}, "
             f"which fails: {type(exc).__name__}: {exc} (give every parameter a default)"
         ) from None
+    try:
+        page_color_of(model)
+    except ValueError as exc:
+        raise UsageError(f"{model_cls.__name__}.{exc}") from None
 
 
 def cmd_viz(args: argparse.Namespace) -> int:

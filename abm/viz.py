@@ -44,6 +44,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Mapping
 from decimal import ROUND_HALF_UP, Decimal
 from typing import Any
 
@@ -334,6 +335,38 @@ def label_of(name: str) -> str:
     """A parameter's label: its words, the first capitalised (``n_robots`` -> "N robots")."""
     words = name.replace("_", " ").strip()
     return words[:1].upper() + words[1:]
+
+
+def page_color_of(model: Any) -> tuple[str | Callable, Any] | None:
+    """The class's ``page_color`` (:class:`abm.viz_page.AgentColours`) as (an attribute's
+    name or a function of the agent, its colours or colormap or None), or None if it
+    declares none. ValueError for a declaration the page cannot use: another kind of value,
+    a mapping of more than one entry, or an attribute that none of the model's agents has."""
+    spec = getattr(type(model), "page_color", None)
+    if spec is None:
+        return None
+    given = None
+    if isinstance(spec, Mapping):
+        if len(spec) != 1:
+            raise ValueError(
+                f"page_color must map one attribute to its colours; got {dict(spec)!r:.80}"
+            )
+        ((spec, given),) = spec.items()
+        if not isinstance(given, str | Mapping):
+            raise ValueError(
+                "page_color maps an attribute to a colormap's name or to {value: colour}; "
+                f"got {given!r:.60}"
+            )
+    if not (isinstance(spec, str) or callable(spec)):
+        raise ValueError(
+            "page_color must be an agent attribute's name, a function agent -> value, or "
+            f"one of those mapped to its colours; got {spec!r:.60}"
+        )
+    agents = list(model.agents)
+    if isinstance(spec, str) and agents and not any(hasattr(a, spec) for a in agents):
+        kinds = ", ".join(sorted({type(a).__name__ for a in agents}))
+        raise ValueError(f"page_color {spec!r} is not an attribute of any agent ({kinds})")
+    return spec, given
 
 
 def scenario_page(model_cls: type | str, **options: Any):

@@ -46,7 +46,7 @@ from abm.page import (
     summary,
 )
 from abm.validation import check_int
-from abm.viz import SEED, parameter_inputs
+from abm.viz import SEED, page_color_of, parameter_inputs
 
 #: The trait colours (a trait keeps its colour in every figure).
 PALETTE = colormaps["tab10"]
@@ -239,42 +239,32 @@ class AgentColours:
     Numbers with more than :data:`MAX_CATEGORIES` distinct values (or any fraction) among
     the agents when the page opens are numeric (a colour bar whose range only grows); the
     rest are categorical (a legend of the values: ``type 0``, ``type 1``). Agents without
-    the attribute are drawn as the other agents (grey crosses). A name no agent has is a
-    ValueError.
+    the attribute are drawn as the other agents (grey crosses). The declaration is checked
+    by :func:`abm.viz.page_color_of` (``abm viz`` checks it before serving).
     """
 
-    def __init__(self, model: Any, spec: Any) -> None:
-        given: Any = None
-        if isinstance(spec, Mapping):
-            if len(spec) != 1:
-                raise ValueError(
-                    f"page_color must map one attribute to its colours; got {dict(spec)!r:.80}"
-                )
-            ((spec, given),) = spec.items()
+    def __init__(self, model: Any, spec: str | Callable, given: Any = None) -> None:
         if isinstance(spec, str):
             self.name = spec
             self.read: Callable[[Any], Any] = lambda agent: getattr(agent, spec)
-        elif callable(spec):
+        else:
             self.name = getattr(spec, "__name__", "colour")
             if self.name in ("<lambda>", "page_color"):  # a name that says nothing
                 self.name = "colour"
             self.read = spec
-        else:
-            raise ValueError(
-                "page_color must be an agent attribute's name, a function agent -> value, or "
-                f"one of those mapped to colours; got {spec!r:.60}"
-            )
         values = [v for v in map(self.value, model.agents) if v is not None]
-        if isinstance(spec, str) and len(model.agents) and not values:
-            kinds = sorted({type(a).__name__ for a in model.agents})
-            raise ValueError(f"page_color {spec!r} is not an attribute of any agent ({kinds})")
         if isinstance(given, str):
+            if given not in colormaps:
+                raise ValueError(f"page_color's colormap {given!r} is not a matplotlib colormap")
             self.cmap, self.categories = colormaps[given], None
         elif given is None and _is_numeric(values):
             self.cmap, self.categories = colormaps["viridis"], None
         else:
             self.cmap = None
-            fixed = {k: to_rgba(c) for k, c in (given or {}).items()}
+            try:
+                fixed = {k: to_rgba(c) for k, c in (given or {}).items()}
+            except ValueError as exc:
+                raise ValueError(f"page_color's colours: {exc}") from None
             self.categories: dict[Any, tuple] | None = fixed
             for v in _sorted(set(values)):
                 self.category(v)
@@ -336,8 +326,8 @@ class SpaceFigure:
         self.space = space = model_space(model)
         self.traits = list(traits)
         self.colour = {t: PALETTE(i % 10) for i, t in enumerate(self.traits)}
-        spec = getattr(type(model), "page_color", None)
-        self.by = AgentColours(model, spec) if spec is not None else None
+        declared = page_color_of(model)
+        self.by = AgentColours(model, *declared) if declared is not None else None
         self.layout = _node_layout(model, space)
         fig = figure(6.4, 4.6, left=0.08, right=0.7, bottom=0.1, top=0.92)
         self.live = live = LiveFigure(fig)

@@ -222,6 +222,10 @@ def test_viz_writes_and_follows_no_file_in_the_shared_temp_folder(tmp_path, monk
     [
         ("user_scenarios:NoSuchModel", "has no attribute 'NoSuchModel'"),
         ("user_scenarios:NeedsGraph", "missing 1 required positional argument: 'graph'"),
+        (
+            "user_scenarios:WrongColour",
+            "WrongColour.page_color 'group' is not an attribute of any agent (MoneyAgent)",
+        ),
     ],
 )
 def test_a_model_the_page_cannot_open_is_one_line_before_any_address(scenario, message, capsys):
@@ -339,6 +343,15 @@ def test_a_numeric_colour_has_a_colour_bar_and_a_function_or_a_wrong_name_works_
 
     with pytest.raises(ValueError, match="page_color 'welth' is not an attribute of any agent"):
         SpaceFigure(Typo(seed=1), [])
+    for wrong, message in [
+        ({"wealth": "no-such-map"}, "colormap 'no-such-map' is not a matplotlib colormap"),
+        ({"wealth": {1: "no-such-colour"}}, "page_color's colours: "),
+        ({"a": "viridis", "b": "viridis"}, "page_color must map one attribute"),
+        (3, "page_color must be an agent attribute's name, a function"),
+    ]:
+        Typo.page_color = wrong
+        with pytest.raises(ValueError, match=re.escape(message)):
+            SpaceFigure(Typo(seed=1), [])
 
 
 def test_a_model_without_traits_is_not_titled_by_dominant_trait():

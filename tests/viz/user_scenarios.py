@@ -288,3 +288,9 @@ class ColouredSchelling(Schelling):
     """Mesa's own Schelling model, its agents coloured by their group on the generic page."""
 
     page_color = "type"
+
+
+class WrongColour(TutorialMoney):
+    """A model the generic page cannot colour: its agents have no ``group``."""
+
+    page_color = "group"
