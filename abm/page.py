@@ -369,7 +369,16 @@ def ScenarioPage(
 
     def controls() -> None:
         with solara.Card("Controls"):
-            solara.SliderInt(f"Play interval: {play.value} ms", value=play, min=1, max=500, step=10)
+            # in tens of ms, or ms for an interval that is no multiple of ten: the slider's
+            # positions hold the page's interval (the browser moves a value to a position)
+            low = 10 if play_interval % 10 == 0 else 1
+            solara.SliderInt(
+                f"Play interval: {play.value} ms",
+                value=play,
+                min=low,
+                max=max(500, play_interval),
+                step=low,
+            )
             solara.SliderInt(
                 f"Render interval: {render.value} steps", value=render, min=1, max=100, step=1
             )

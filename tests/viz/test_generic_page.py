@@ -151,6 +151,23 @@ def test_every_input_opens_on_the_models_default_and_a_slider_holds_it(model_cls
             assert slider_position(spec["value"], low, high, step) == spec["value"], name
 
 
+@pytest.mark.parametrize("page", ["foraging", SCHELLING, "zero-sum app", "tracking app"])
+def test_every_slider_on_a_page_holds_its_value_at_a_position(page):
+    """The play interval's too: from 1 in steps of 10, its 100 ms showed as 101 ms."""
+    if page.endswith(" app"):
+        from importlib import import_module
+
+        Page = import_module(f"models.{page.split()[0].replace('-', '_')}.app").Page
+    else:
+        Page = scenario_page(page)
+    _, rc = solara.render(Page(), handle_error=False)
+    sliders = rc.find(v.Slider).widgets
+    assert len(sliders) >= 3
+    for slider in sliders:
+        value, low, high, step = slider.v_model, slider.min, slider.max, slider.step
+        assert slider_position(value, low, high, step) == value, (slider.label, low, step)
+
+
 def test_a_default_no_round_step_reaches_gets_a_number_input():
     class Odd(ScenarioModel):
         parameter_ranges: ClassVar[dict] = {"share": (0.0, 1.0, 0.3), "size": (0, 9, 4)}
