@@ -14,25 +14,40 @@ from (in this order)
    for an out-of-range value names the interval or the choices;
 3. the default alone (a slider from 0 to twice the default).
 
+A slider's positions always contain the model's default (:func:`slider_step`): the browser
+moves a slider's value to its nearest position (:func:`slider_position`) when the page first
+paints, so a default between two positions would be changed before anyone touched it (bite
+1.0 on a slider from 0.01 in steps of 0.0199 showed, and ran, 1.005). Where no round step
+reaches the default, the parameter gets a number input instead.
+
 Each input is labelled with its words ("N robots") and explained by its sentence of the
 docstring's ``Args:`` section (:func:`parameter_help`), a constant it names written as its
 value ("3 to MAX_SIDE" reads "3 to 500"), and a slider's own ends added where the sentence
 states another range (:func:`slider_help`); the seed is an integer input.
 
 The server's settings live here too: how long a closed tab's model is kept
-(:data:`CULL_TIMEOUT`) and the warning for an address other machines can reach
-(:func:`exposure_warning`).
+(:data:`CULL_TIMEOUT`), the warning for an address other machines can reach
+(:func:`exposure_warning`), and how ``abm viz`` runs the server (:func:`run_server`: a
+child it stops with itself, its address printed once it answers).
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import inspect
 import ipaddress
 import math
+import os
 import re
+import signal
 import socket
+import subprocess
 import sys
+import threading
+import time
+from collections.abc import Callable, Mapping
+from decimal import ROUND_HALF_UP, Decimal
 from typing import Any
 
 from abm.scenarios import model_parameters
@@ -65,6 +80,13 @@ _INTERVAL = re.compile(
 _CHOICES = re.compile(r"must be one of (.+); got ")
 #: A value no model accepts for a number or a string (so its validation names the range).
 _PROBES: dict[type, Any] = {int: -(10**12), float: -1e300, str: "\x00"}
+#: A float slider's positions when the model declares no step (its range in a hundred steps).
+SLIDER_POSITIONS = 100
+#: ... and at most this many: where no round step reaches the default, a number input.
+MAX_SLIDER_POSITIONS = 100_000
+#: The smallest step a slider may have: the browser writes smaller numbers with an exponent
+#: (1e-7), and its slider then rounds every value to an integer.
+MIN_STEP = 1e-6
 
 
 def parameter_inputs(model_cls: type) -> dict[str, dict[str, Any]]:
@@ -101,8 +123,10 @@ def probe_range(model_cls: type, name: str, default: Any) -> tuple | list | None
     probe = _PROBES[type(default)] if type(default) in _PROBES else None
     if probe is None:
         return None
+    from abm.model import build_model
+
     try:
-        model_cls(**{name: probe})
+        build_model(model_cls, {name: probe}, None)
     except ValueError as err:
         message = str(err)
     except Exception:
@@ -141,16 +165,22 @@ def _widget(name: str, default: Any, spec: Any) -> dict[str, Any] | None:
         return {"type": "Checkbox", "value": default, "label": label}
     if isinstance(spec, list):
         return {"type": "Select", "value": default, "values": list(spec), "label": label}
-    if not isinstance(default, int | float):
+    if not isinstance(default, int | float) or not math.isfinite(default):
         return None
     is_int = isinstance(default, int)
-    low, high, step = _slider_bounds(default, spec, is_int)
+    low, high, declared = _slider_bounds(default, spec, is_int)
+    # a declared range that leaves the default out grows to take it in: the page opens on
+    # the model's own defaults
+    low, high = min(low, default), max(high, default)
+    step = slider_step(default, low, high, declared, is_int)
+    if step is None:  # no round step reaches the default: type it
+        return {"type": "InputFloat", "value": default, "min": low, "max": high, "label": label}
     kind = "SliderInt" if is_int else "SliderFloat"
-    value = min(max(default, low), high)
-    return {"type": kind, "value": value, "min": low, "max": high, "step": step, "label": label}
+    return {"type": kind, "value": default, "min": low, "max": high, "step": step, "label": label}
 
 
-def _slider_bounds(default: float, spec: Any, is_int: bool) -> tuple[float, float, float]:
+def _slider_bounds(default: float, spec: Any, is_int: bool) -> tuple[float, float, float | None]:
+    """A slider's (low, high) and the step the model declares, if it does."""
     low, high = (spec[0], spec[1]) if spec is not None else (min(0, default), math.inf)
     step = spec[2] if spec is not None and len(spec) > 2 else None
     span = max(abs(default), 1)
@@ -159,16 +189,89 @@ def _slider_bounds(default: float, spec: Any, is_int: bool) -> tuple[float, floa
     if not math.isfinite(high):
         high = max(2 * default, low + (10 if is_int else 1)) if default > 0 else low + 2 * span
     if is_int:
-        return math.ceil(low), math.floor(high), int(step or 1)
-    return float(low), float(high), float(step or (high - low) / 100)
+        return math.ceil(low), math.floor(high), (int(step) if step else None)
+    return float(low), float(high), (float(step) if step else None)
+
+
+def _decimal(x: float) -> Decimal:
+    return Decimal(repr(x))
+
+
+def _round_steps(largest: Decimal, smallest: Decimal):
+    """Round steps (1, 2, 2.5 and 5 times a power of ten) from ``largest`` down."""
+    exponent = largest.adjusted() + 1
+    while True:
+        for mantissa in ("5", "2.5", "2", "1"):
+            step = Decimal(mantissa).scaleb(exponent)
+            if step < smallest:
+                return
+            if step <= largest:
+                yield step
+        exponent -= 1
+
+
+def slider_step(
+    default: float, low: float, high: float, declared: float | None = None, is_int: bool = False
+) -> float | int | None:
+    """A step whose slider positions, ``low + k * step``, hold ``default`` exactly (in decimal
+    arithmetic, and where the browser's slider puts it: :func:`slider_position`).
+
+    For a float, the first that does of: the declared step; a hundredth of the range; the
+    round steps (1, 2, 2.5, 5 times a power of ten) below either, down to a range of
+    :data:`MAX_SLIDER_POSITIONS` positions. None if none does (the page then shows a number
+    input). For an integer, the declared step if it does, else 1.
+    """
+    offset = _decimal(default) - _decimal(low)
+
+    def reaches(step: Decimal) -> bool:
+        if step <= 0 or offset % step != 0:
+            return False
+        as_number = int(step) if is_int else float(step)
+        return slider_position(default, low, high, as_number) == default
+
+    if declared is not None and reaches(_decimal(declared)):
+        return declared
+    if is_int:
+        return 1
+    span = _decimal(high) - _decimal(low)
+    if span <= 0:
+        return None
+    largest = _decimal(declared) if declared is not None else span / SLIDER_POSITIONS
+    smallest = max(span / MAX_SLIDER_POSITIONS, _decimal(MIN_STEP))
+    if largest >= smallest and reaches(largest):
+        return float(largest)
+    for step in _round_steps(largest, smallest):
+        if reaches(step):
+            return float(step)
+    return None
+
+
+def slider_position(value: float, low: float, high: float, step: float) -> float:
+    """Where the browser's slider puts ``value``: Vuetify 2's ``VSlider.roundValue`` (the
+    slider Solara draws), which the page reports back as the parameter's value.
+
+    The nearest ``offset + k * step`` with ``offset = low % step`` (JavaScript's ``%``,
+    ``Math.round``), at most ``high``, written with the step's decimals (``toFixed``).
+    """
+    value = min(max(value, low), high)
+    decimals = max(0, -_decimal(step).normalize().as_tuple().exponent)
+    offset = math.fmod(low, step)
+    raw = min(math.floor((value - offset) / step + 0.5) * step + offset, high)
+    exact = Decimal(raw).quantize(Decimal(1).scaleb(-decimals), rounding=ROUND_HALF_UP)
+    return int(exact) if isinstance(step, int) and isinstance(value, int) else float(exact)
 
 
 def parameter_help(model_cls: type) -> dict[str, str]:
     """Each parameter's sentence from the model's docstring: the ``Args:`` section (Google
     style, ``name: text``, ``a, b: text`` for several) or the ``Parameters`` section (NumPy
-    style, ``name : type`` then the indented text), of ``__init__`` or else of the class."""
+    style, ``name : type`` then the indented text), of ``__init__`` or else of the class, or
+    of the Mesa Scenario the model takes its parameters by."""
+    from abm.model import scenario_type
+
     out: dict[str, str] = {}
-    for doc in (model_cls.__doc__, model_cls.__init__.__doc__):  # their own, not inherited
+    kind = scenario_type(model_cls)
+    docs = (kind.__doc__ if kind else None, model_cls.__doc__, model_cls.__init__.__doc__)
+    for doc in docs:  # their own, not inherited
         if doc:
             doc = inspect.cleandoc(doc)
             out.update(_google_args(doc) or _numpy_parameters(doc))
@@ -290,6 +393,38 @@ def label_of(name: str) -> str:
     return words[:1].upper() + words[1:]
 
 
+def page_color_of(model: Any) -> tuple[str | Callable, Any] | None:
+    """The class's ``page_color`` (:class:`abm.viz_page.AgentColours`) as (an attribute's
+    name or a function of the agent, its colours or colormap or None), or None if it
+    declares none. ValueError for a declaration the page cannot use: another kind of value,
+    a mapping of more than one entry, or an attribute that none of the model's agents has."""
+    spec = getattr(type(model), "page_color", None)
+    if spec is None:
+        return None
+    given = None
+    if isinstance(spec, Mapping):
+        if len(spec) != 1:
+            raise ValueError(
+                f"page_color must map one attribute to its colours; got {dict(spec)!r:.80}"
+            )
+        ((spec, given),) = spec.items()
+        if not isinstance(given, str | Mapping):
+            raise ValueError(
+                "page_color maps an attribute to a colormap's name or to {value: colour}; "
+                f"got {given!r:.60}"
+            )
+    if not (isinstance(spec, str) or callable(spec)):
+        raise ValueError(
+            "page_color must be an agent attribute's name, a function agent -> value, or "
+            f"one of those mapped to its colours; got {spec!r:.60}"
+        )
+    agents = list(model.agents)
+    if isinstance(spec, str) and agents and not any(hasattr(a, spec) for a in agents):
+        kinds = ", ".join(sorted({type(a).__name__ for a in agents}))
+        raise ValueError(f"page_color {spec!r} is not an attribute of any agent ({kinds})")
+    return spec, given
+
+
 def scenario_page(model_cls: type | str, **options: Any):
     """The generic page of ``model_cls``: see :func:`abm.viz_page.scenario_page` (imported
     on demand: it needs solara and matplotlib, the ``viz`` extra)."""
@@ -309,14 +444,22 @@ def server_settings(environ: dict[str, str]) -> dict[str, str]:
 
 
 def is_loopback(host: str) -> bool:
-    """Whether every address ``host`` names is this machine's loopback (127.0.0.0/8, ::1):
-    only then can no other machine reach a server bound to it."""
+    """Whether every address ``host`` names is this machine's loopback (127.0.0.0/8, ::1,
+    and 127.0.0.0/8 written as IPv4-mapped IPv6, ``::ffff:127.0.0.1``): only then can no
+    other machine reach a server bound to it."""
     try:
         infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
     except (socket.gaierror, UnicodeError):
         return False
-    addresses = {info[4][0].split("%")[0] for info in infos}
-    return bool(addresses) and all(ipaddress.ip_address(a).is_loopback for a in addresses)
+    addresses = {ipaddress.ip_address(info[4][0].split("%")[0]) for info in infos}
+    return bool(addresses) and all(_unmapped(a).is_loopback for a in addresses)
+
+
+def _unmapped(address: ipaddress.IPv4Address | ipaddress.IPv6Address):
+    """An IPv4-mapped IPv6 address (``::ffff:127.0.0.1``, ``::ffff:7f00:1``) as the IPv4
+    address it is: a socket bound to it serves that IPv4 address only."""
+    mapped = getattr(address, "ipv4_mapped", None)
+    return mapped if mapped is not None else address
 
 
 def exposure_warning(host: str) -> str | None:
@@ -333,3 +476,126 @@ def exposure_warning(host: str) -> str | None:
         f"abm viz: warning: --host {host} serves the page on {which}; anyone who reaches it "
         "can run models here (no login). Use --host 127.0.0.1 to keep it to this machine."
     )
+
+
+#: Seconds the server has to stop once ``abm viz`` passed it a signal; then it is killed.
+STOP_GRACE = 5.0
+#: Seconds between two tries of the server's port while it starts.
+POLL_INTERVAL = 0.1
+#: The signals ``abm viz`` passes on to the server (Ctrl-C, ``kill``, a closed terminal).
+FORWARDED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def page_address(host: str, port: int) -> str:
+    """The page's address as a browser takes it (an IPv6 literal in brackets)."""
+    return f"http://[{host}]:{port}/" if ":" in host else f"http://{host}:{port}/"
+
+
+def _reachable(host: str, port: int) -> bool:
+    """Whether a server answers on ``host:port`` (a wildcard address: on loopback)."""
+    target = {"0.0.0.0": "127.0.0.1", "::": "::1", "": "127.0.0.1"}.get(host, host)
+    try:
+        socket.create_connection((target, port), timeout=0.5).close()
+    except OSError:
+        return False
+    return True
+
+
+def _stop_with_parent(parent: int) -> None:  # pragma: no cover - runs in the child
+    """In the server's process before it starts (Linux): the kernel sends it SIGTERM when
+    ``abm viz`` dies, even of SIGKILL, which no handler can pass on."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # abm viz died before the line above
+        os._exit(1)
+
+
+#: Solara's own line with the address, printed before its server listens: left out.
+_SOLARAS_ADDRESS = "Solara server is starting at"
+
+
+def _pass_on(stream: Any) -> None:
+    """Copy the server's output to ours as it comes, but for Solara's early address line;
+    keep reading if ours is closed (``abm viz | head``), so the server never blocks."""
+    for line in iter(stream.readline, b""):
+        if _SOLARAS_ADDRESS.encode() in line:
+            continue
+        with contextlib.suppress(OSError, ValueError):
+            sys.stdout.buffer.write(line)
+            sys.stdout.flush()
+    stream.close()
+
+
+def run_server(cmd: list[str], env: dict[str, str], host: str, port: int, announce: str) -> int:
+    """Run the server ``cmd`` until it stops and return ``abm viz``'s exit code.
+
+    The server is a child in a process group of its own; Ctrl-C, ``kill`` and a closed
+    terminal (:data:`FORWARDED`) reach ``abm viz``, which passes them on to the server's
+    whole group and waits for it (killed after :data:`STOP_GRACE` seconds); on Linux the
+    server also gets SIGTERM if ``abm viz`` itself is killed. ``announce`` (the address) is
+    printed once the port answers, not before (a browser opening it earlier was refused);
+    the server's output passes through, but for Solara's own early address line.
+    A server that exits before it answers is one line on stderr and exit code 1; one that
+    a signal stopped gives 128 + the signal's number, as a shell reports it.
+    """
+    received: list[int] = []  # the signals passed on
+    since: list[float] = []  # when the first came
+    server: list[subprocess.Popen] = []
+
+    def forward(signum: int, _frame: Any) -> None:
+        received.append(signum)
+        since[:] = since or [time.monotonic()]
+        if server:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(server[0].pid, signum)
+
+    previous = {sig: signal.signal(sig, forward) for sig in FORWARDED}
+    try:
+        preexec = None
+        if sys.platform.startswith("linux"):
+            parent = os.getpid()
+            preexec = lambda: _stop_with_parent(parent)  # noqa: E731
+        env = {**env, "PYTHONUNBUFFERED": "1"}  # its lines pass on as they come
+        proc = subprocess.Popen(
+            cmd, env=env, process_group=0, preexec_fn=preexec, stdout=subprocess.PIPE
+        )
+        server.append(proc)
+        relay = threading.Thread(target=_pass_on, args=(proc.stdout,), daemon=True)
+        relay.start()
+        for signum in received[:1]:  # a signal that came while the server was starting
+            os.killpg(proc.pid, signum)
+        answered = False
+        while proc.poll() is None:
+            if not answered and not received and _reachable(host, port):
+                answered = True
+                print(announce, flush=True)
+            if since and time.monotonic() - since[0] > STOP_GRACE:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=POLL_INTERVAL if not answered else 1.0)
+        relay.join(timeout=1.0)
+        if received:
+            return 128 + received[0]
+        if not answered:
+            print(
+                f"abm viz: the server stopped before it served {page_address(host, port)} "
+                f"(exit code {proc.returncode}; its output is above)",
+                file=sys.stderr,
+            )
+            return 1
+        return proc.returncode if proc.returncode >= 0 else 128 - proc.returncode
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for proc in server:  # abm viz stopped on an error of its own: so does the server
+            if proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGTERM)
+                try:
+                    proc.wait(timeout=STOP_GRACE)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    proc.wait()

@@ -8,8 +8,10 @@ Reuses the server and browser fixtures of test_apps.py.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
+from decimal import Decimal
 from pathlib import Path
 from typing import ClassVar
 
@@ -17,7 +19,17 @@ import ipyvuetify as v
 import numpy as np
 import pytest
 import solara
-from browser import READ_COUNTER, abm_viz, click_step, counter, free_port, serve, wait_for_counter
+from browser import (
+    READ_COUNTER,
+    abm_viz,
+    click_step,
+    counter,
+    free_port,
+    pause,
+    play,
+    serve,
+    wait_for_counter,
+)
 from test_apps import (
     RENDER_TIMEOUT,
     STEP_TIMEOUT,
@@ -28,17 +40,43 @@ from test_apps import (
     browser,
     check_nothing_covers_a_figure,
 )
-from user_scenarios import ContinuousDrifters, CooperationNote, GridForagers, NetworkDilemma
+from user_scenarios import (
+    ColouredSchelling,
+    ContinuousDrifters,
+    CooperationNote,
+    GridForagers,
+    NetworkDilemma,
+    TutorialMoney,
+)
 
+from abm import ScenarioModel
 from abm.cli import main, scenario_app
-from abm.viz import parameter_help, parameter_inputs, probe_range
-from abm.viz_page import SpaceFigure, model_space, page_reporters, scenario_page, trait_names_of
+from abm.scenarios import load_scenario, model_parameters, scenario_names
+from abm.validation import check_number
+from abm.viz import (
+    parameter_help,
+    parameter_inputs,
+    probe_range,
+    slider_position,
+    slider_step,
+)
+from abm.viz_page import (
+    SpaceFigure,
+    model_space,
+    page_reporters,
+    scenario_page,
+    summary_lines,
+    trait_names_of,
+)
 from models.foraging import ForagingModel
 from models.leaving_room import LeavingRoomModel
 from models.zero_sum import ZeroSumGameModel
 
 __all__ = ["browser"]  # the fixture, imported for pytest
 HERE = Path(__file__).resolve().parent
+#: Mesa's own example models (a Mesa Scenario holds their parameters and seed).
+SCHELLING = "mesa.examples.basic.schelling.model:Schelling"
+BOLTZMANN = "mesa.examples.basic.boltzmann_wealth_model.model:BoltzmannWealth"
 
 
 def test_sidebar_comes_from_declared_ranges_then_validation_then_defaults():
@@ -71,6 +109,82 @@ def test_sidebar_comes_from_declared_ranges_then_validation_then_defaults():
         for name, spec in params.items():
             if spec["type"].startswith("Slider"):
                 assert spec["min"] <= spec["value"] <= spec["max"], name
+
+
+def test_the_slider_position_is_where_the_browser_puts_a_value():
+    """Vuetify's slider moves a value to its nearest position when the page paints: bite 1.0
+    on the old slider (from 0.01 in steps of 0.0199) showed, and ran, 1.005 in Chromium."""
+    assert slider_position(1.0, 0.01, 2.0, 0.0199) == 1.005
+    assert slider_position(0.3, 0.0, 1.0, 0.1) == 0.3  # 3 * 0.1 is 0.30000000000000004
+    assert slider_position(7, 0, 10, 5) == 5 and slider_position(9.0, 0.0, 4.0, 0.5) == 4.0
+
+
+@pytest.mark.parametrize(
+    "model_cls",
+    [
+        *(load_scenario(name) for name in scenario_names()),
+        GridForagers,
+        ContinuousDrifters,
+        NetworkDilemma,
+        TutorialMoney,
+        SCHELLING,
+        BOLTZMANN,
+    ],
+    ids=lambda c: c if isinstance(c, str) else c.__name__,
+)
+def test_every_input_opens_on_the_models_default_and_a_slider_holds_it(model_cls):
+    from abm.scenarios import resolve_model
+
+    model_cls = resolve_model(model_cls)
+    defaults = model_parameters(model_cls)
+    inputs = parameter_inputs(model_cls)
+    assert len(inputs) > 1
+    for name, spec in inputs.items():
+        if name == "rng":
+            continue
+        assert spec["value"] == defaults[name], name
+        assert type(spec["value"]) is type(defaults[name]), name
+        if spec["type"].startswith("Slider"):
+            low, high, step = spec["min"], spec["max"], spec["step"]
+            assert low <= spec["value"] <= high, name
+            offset = Decimal(repr(spec["value"])) - Decimal(repr(low))
+            assert offset % Decimal(repr(step)) == 0, (name, spec)  # a position, exactly
+            assert slider_position(spec["value"], low, high, step) == spec["value"], name
+
+
+@pytest.mark.parametrize("page", ["foraging", SCHELLING, "zero-sum app", "tracking app"])
+def test_every_slider_on_a_page_holds_its_value_at_a_position(page):
+    """The play interval's too: from 1 in steps of 10, its 100 ms showed as 101 ms."""
+    if page.endswith(" app"):
+        from importlib import import_module
+
+        Page = import_module(f"models.{page.split()[0].replace('-', '_')}.app").Page
+    else:
+        Page = scenario_page(page)
+    _, rc = solara.render(Page(), handle_error=False)
+    sliders = rc.find(v.Slider).widgets
+    assert len(sliders) >= 3
+    for slider in sliders:
+        value, low, high, step = slider.v_model, slider.min, slider.max, slider.step
+        assert slider_position(value, low, high, step) == value, (slider.label, low, step)
+
+
+def test_a_default_no_round_step_reaches_gets_a_number_input():
+    class Odd(ScenarioModel):
+        parameter_ranges: ClassVar[dict] = {"share": (0.0, 1.0, 0.3), "size": (0, 9, 4)}
+
+        def __init__(self, third=1 / 3, share=0.5, size=6, outside=5.0, rng=None):
+            super().__init__(rng=rng)
+
+    inputs = parameter_inputs(Odd)
+    assert inputs["third"] == {
+        "type": "InputFloat", "value": 1 / 3, "min": 0.0, "max": 1.0, "label": "Third"
+    }  # fmt: skip
+    assert inputs["share"]["step"] == 0.25  # the declared 0.3 misses 0.5: a round step below
+    assert inputs["size"]["step"] == 1 and inputs["size"]["value"] == 6
+    assert slider_step(0.7, 0.1, 1.1) == 0.01 and slider_step(2.0, 0.0, 4.0, 0.04) == 0.04
+    room = parameter_inputs(type("Declared", (Odd,), {"parameter_ranges": {"outside": (0, 1)}}))
+    assert room["outside"]["value"] == 5.0 and room["outside"]["max"] == 5.0  # grown to it
 
 
 def test_help_comes_from_google_and_numpy_docstrings():
@@ -126,6 +240,10 @@ def test_viz_writes_and_follows_no_file_in_the_shared_temp_folder(tmp_path, monk
     [
         ("user_scenarios:NoSuchModel", "has no attribute 'NoSuchModel'"),
         ("user_scenarios:NeedsGraph", "missing 1 required positional argument: 'graph'"),
+        (
+            "user_scenarios:WrongColour",
+            "WrongColour.page_color 'group' is not an attribute of any agent (MoneyAgent)",
+        ),
     ],
 )
 def test_a_model_the_page_cannot_open_is_one_line_before_any_address(scenario, message, capsys):
@@ -184,6 +302,88 @@ def test_the_space_is_drawn_without_touching_the_run(model, points):
         assert view.png(model) != first
 
 
+def _legend(view) -> list[str]:
+    return [t.get_text() for t in view.ax.get_legend().get_texts()]
+
+
+def test_agents_are_coloured_by_the_attribute_the_class_names_with_a_legend_of_its_values():
+    from abm.model import build_model
+
+    model = build_model(ColouredSchelling, {}, 42)
+    state = (model.rng.bit_generator.state, model.random.getstate())
+    view = SpaceFigure(model, trait_names_of(model))
+    view.png(model)
+    assert (model.rng.bit_generator.state, model.random.getstate()) == state
+    assert view.ax.get_title() == "OrthogonalMooreGrid: agents by type"
+    assert _legend(view) == ["type 0", "type 1", "other agents"]
+    colours = view.dots.get_facecolors()
+    assert len(colours) == len(model.agents) and len(view.others.get_offsets()) == 0
+    by_type = {}
+    for agent, colour in zip(model.agents, colours, strict=True):
+        by_type.setdefault(agent.type, set()).add(tuple(colour))
+    assert sorted(by_type) == [0, 1] and all(len(c) == 1 for c in by_type.values())
+    assert by_type[0] != by_type[1]  # the two groups are told apart
+
+
+def test_a_numeric_colour_has_a_colour_bar_and_a_function_or_a_wrong_name_works_or_says_so():
+    from matplotlib import colormaps
+
+    class ByWealth(TutorialMoney):
+        page_color: ClassVar[dict] = {"wealth": "viridis"}
+
+    model = ByWealth(seed=3)
+    for _ in range(6):
+        model.step()
+    view = SpaceFigure(model, [])
+    view.png(model)
+    wealth = np.array([a.wealth for a in model.agents], dtype=float)
+    assert len(set(wealth)) > 2
+    low, high = view.by.limits.low, view.by.limits.high
+    expected = colormaps["viridis"]((wealth - low) / (high - low))
+    assert np.allclose(view.dots.get_facecolors(), expected)
+    assert view.key_axes.get_title(loc="left") == "wealth" and view.key_axes.collections
+    assert view.ax.get_title() == "OrthogonalMooreGrid: agents by wealth"
+
+    class Rich(TutorialMoney):
+        @staticmethod
+        def page_color(agent):
+            return "rich" if agent.wealth > 1 else "poor"
+
+    rich = Rich(seed=3)
+    for _ in range(6):
+        rich.step()
+    view = SpaceFigure(rich, [])
+    view.png(rich)
+    assert _legend(view) == ["colour poor", "colour rich", "other agents"]
+
+    class Typo(TutorialMoney):
+        page_color = "welth"
+
+    with pytest.raises(ValueError, match="page_color 'welth' is not an attribute of any agent"):
+        SpaceFigure(Typo(seed=1), [])
+    for wrong, message in [
+        ({"wealth": "no-such-map"}, "colormap 'no-such-map' is not a matplotlib colormap"),
+        ({"wealth": {1: "no-such-colour"}}, "page_color's colours: "),
+        ({"a": "viridis", "b": "viridis"}, "page_color must map one attribute"),
+        (3, "page_color must be an agent attribute's name, a function"),
+    ]:
+        Typo.page_color = wrong
+        with pytest.raises(ValueError, match=re.escape(message)):
+            SpaceFigure(Typo(seed=1), [])
+
+
+def test_a_model_without_traits_is_not_titled_by_dominant_trait():
+    money = TutorialMoney(seed=1)
+    plain = SpaceFigure(money, [])
+    assert plain.ax.get_title() == "OrthogonalMooreGrid: agents"
+    assert summary_lines(money, ["Gini"])[0] == "Step 0: 50 agents"
+    assert _legend(plain) == ["agents"]
+    grid = GridForagers(rng=1)
+    traits = SpaceFigure(grid, trait_names_of(grid))
+    assert traits.ax.get_title().endswith(": agents by dominant trait")
+    assert _legend(traits) == ["greed dominant", "rest dominant", "other agents"]
+
+
 def test_a_network_is_drawn_at_the_models_layout_else_a_seeded_one():
     model = NetworkDilemma(rng=5)
     view = SpaceFigure(model, trait_names_of(model))
@@ -229,6 +429,59 @@ def test_the_page_has_the_scenario_pages_parts(monkeypatch):
     _, rc = solara.render(network(), handle_error=False)
     assert "Cooperating now" in _texts(rc)  # page_components
     assert NetworkDilemma.page_components == [CooperationNote]
+
+
+@pytest.mark.parametrize("scenario", ["foraging", "user_scenarios:TutorialMoney", SCHELLING])
+def test_the_page_opens_on_and_resets_to_the_models_defaults_and_seed(scenario):
+    """The page builds its model as ``abm run`` does (rng=, seed= or a Mesa Scenario), with
+    the defaults: Reset passes the model only what the user changed, and the seed."""
+    from abm.model import build_model
+    from abm.scenarios import resolve_model
+
+    seen = []
+
+    def Record(model):
+        seen.append(model)
+        return solara.Text("recorded")
+
+    model_cls = resolve_model(scenario)
+    fresh = build_model(model_cls, {}, 42)
+    for _ in range(3):
+        fresh.step()
+    Page = scenario_page(scenario, components=[Record])
+    _, rc = solara.render(Page(), handle_error=False)
+    for _ in range(3):
+        rc.find(v.Btn, children=["Step"]).widget.click()
+    rc.find(v.Btn, children=["Reset"]).widget.click()
+    assert len({id(m) for m in seen}) == 2  # the first model, then Reset's
+    for _ in range(3):
+        rc.find(v.Btn, children=["Step"]).widget.click()
+    model = seen[-1]
+    assert model.steps == 3
+    assert model.datacollector.get_model_vars_dataframe().equals(
+        fresh.datacollector.get_model_vars_dataframe()
+    )
+    if scenario == "foraging":
+        assert model.bite == 1.0
+
+
+def test_a_number_the_model_refuses_is_shown_on_reset_and_the_model_kept():
+    class Third(ScenarioModel):
+        """A share no round slider step reaches."""
+
+        def __init__(self, share: float = 1 / 3, rng=None) -> None:
+            super().__init__(rng=rng)
+            self.share = check_number("share", share, low=0, high=1)
+
+    _, rc = solara.render(scenario_page(Third)(), handle_error=False)
+    field = rc.find(v.TextField, label="Share")
+    field.assert_single()  # a number input, not a slider
+    field.widget.v_model = "2.5"
+    rc.find(v.Btn, children=["Reset"]).widget.click()
+    alert = rc.find(v.Alert).widget
+    assert "cannot build the model: share must be in [0, 1]; got 2.5" in str(alert.children)
+    rc.find(v.Btn, children=["Step"]).widget.click()
+    assert "Step: 1" in _texts(rc)  # the model the page had
 
 
 #: Per scenario: a sidebar label with its value, a help text, the images of the page
@@ -287,6 +540,91 @@ def test_generic_page_of_a_user_scenario_steps_in_a_real_browser(browser, scenar
     log = (tmp_path / "server.log").read_text()
     assert "Traceback" not in log, log[-3000:]
     assert not problems, f"console errors or outside requests: {problems}"
+
+
+@contextlib.contextmanager
+def generic_page(browser, scenario: str, tmp_path):
+    """``abm viz --generic scenario`` (the generic page even where the model ships an
+    app.py, as Mesa's examples do) loaded until its counter and figures show; yields the
+    page and its console errors and outside requests; checks the server logged no error."""
+    port = free_port()
+    env = {"PYTHONPATH": os.pathsep.join(filter(None, (str(HERE), os.environ.get("PYTHONPATH"))))}
+    cmd = [*abm_viz(scenario, port), "--generic"]
+    with serve(cmd, port, tmp_path / "server.log", env=env) as url:
+        page = browser.new_page(viewport=VIEWPORTS[0])
+        problems = _watch(page, url)
+        try:
+            page.goto(url)
+            wait_for_counter(page, RENDER_TIMEOUT)
+            page.wait_for_function("document.images.length >= 2", timeout=RENDER_TIMEOUT)
+            yield page, problems
+        finally:
+            page.screenshot(path=tmp_path / "last.png", full_page=True)
+            page.close()
+    log = (tmp_path / "server.log").read_text()
+    assert "Traceback" not in log, log[-3000:]
+    assert not problems, f"console errors or outside requests: {problems}"
+
+
+def _no_error_text(page) -> None:
+    shown = page.get_by_text(re.compile("Traceback|error in step|cannot build|Error:"))
+    assert shown.count() == 0, shown.all_inner_texts()
+
+
+def test_the_foraging_page_opens_on_and_resets_to_its_defaults_as_abm_run_builds_it(
+    browser, tmp_path
+):
+    """The issue's case: bite 1.0 on a slider from 0.01 in steps of 0.0199 showed 1.005 from
+    the first paint, and Reset ran it (food eaten at step 8: 16.38, not abm run's 16.35)."""
+    model = ForagingModel(rng=42)
+    for _ in range(8):
+        model.step()
+    eaten = f"food_eaten {model.datacollector.model_vars['food_eaten'][-1]:.4g}"
+    with generic_page(browser, "foraging", tmp_path) as (page, _):
+        assert page.get_by_text(re.compile(r"^Bite: 1$")).count() == 1
+        page.get_by_role("button", name="Reset").click()
+        page.wait_for_function(f"() => ({READ_COUNTER})() === 0", timeout=STEP_TIMEOUT)
+        for _ in range(8):
+            click_step(page, STEP_TIMEOUT)
+        page.get_by_text(re.compile(r"^Step 8: ")).wait_for(timeout=STEP_TIMEOUT)
+        assert eaten in _summary(page), (eaten, _summary(page))
+        assert page.get_by_text(re.compile(r"^Bite: 1$")).count() == 1  # still the default
+        _no_error_text(page)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "reporter"),
+    [
+        (SCHELLING, "happy"),
+        (BOLTZMANN, "Gini"),
+        ("user_scenarios:ColouredSchelling", "happy"),
+        ("user_scenarios:TutorialMoney", "Gini"),
+    ],
+    ids=["Schelling", "BoltzmannWealth", "ColouredSchelling", "TutorialMoney"],
+)
+def test_plain_mesa_models_step_on_the_generic_page(browser, scenario, reporter, tmp_path):
+    """Mesa's own examples (a Mesa Scenario holds their parameters) and a model written as
+    Mesa's tutorial writes one (seeded by ``seed=``), none of them with traits."""
+    with generic_page(browser, scenario, tmp_path) as (page, _):
+        assert counter(page) == 0
+        assert f"Latest: {reporter} " in _summary(page)  # its DataCollector's reporters
+        assert len(_plots(page)) == 2  # its grid and its reporters (no traits figure)
+        plots0 = _plots(page)
+        for _ in range(2):
+            click_step(page, STEP_TIMEOUT)
+        assert counter(page) == 2
+        page.wait_for_function(
+            "old => [...document.images].map(e => e.src).join() !== old",
+            arg=",".join(plots0),
+            timeout=STEP_TIMEOUT,
+        )
+        if scenario == BOLTZMANN:  # it never stops: Play, then pause
+            play(page)
+            page.wait_for_function(
+                f"() => ({READ_COUNTER})() >= 4", timeout=STEP_TIMEOUT, polling="raf"
+            )
+            pause(page)
+        _no_error_text(page)
 
 
 @pytest.mark.parametrize("kind", ["MultiGrid", "HexSingleGrid", "ContinuousSpace", "NetworkGrid"])
