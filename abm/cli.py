@@ -488,8 +488,10 @@ def _add_calibration_parsers(sub: Any) -> None:
     di.add_argument("folder", type=_path, help="an abm explore, sensitivity or calibrate folder")
     di.add_argument(
         "--condition", default=None,
-        help="a pandas expression over the folder's columns that is true for a case of "
-        "interest (default: every table consistent with the paper, p_<table> >= 0.05)",
+        help="true for a case of interest: comparisons of the folder's columns (a name, or "
+        "`a name` in backquotes) with numbers, strings or True/False (== != < <= > >=, "
+        "in [...], not in [...]) joined by and, or, not and parentheses; never evaluated as "
+        "Python (default: every table consistent with the paper, p_<table> >= 0.05)",
     )  # fmt: skip
     di.add_argument("--boxes", type=_bounded(1, 20), default=3, help="boxes to find (default 3)")
     di.add_argument("--min-coverage", type=float, default=0.5,
