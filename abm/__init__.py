@@ -8,6 +8,7 @@ page (``abm.viz``), and the machinery to run, sweep and report; for speed, the a
 docs/writing-a-scenario.md shows how a scenario composes them, and how to make it fast.
 """
 
+from abm import exits as _exits  # noqa: F401  (first: Ctrl+C while `abm` starts, abm.exits)
 from abm.agent import PersonalityAgent
 from abm.arrays import SwarmArrays, SwarmRow
 from abm.choice import (

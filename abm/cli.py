@@ -991,6 +991,30 @@ def _show(value: Any) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The ``abm`` command: its exit code. Ctrl+C at any point is one line and exit code 130
+    (while the command starts, too: abm.exits); as the command, it ends once its work is
+    done even if a model left threads running (one line names them)."""
+    from abm import exits
+
+    exits.started()
+    try:
+        code = _command(argv)
+    except KeyboardInterrupt:  # while the parser is built (its imports)
+        print(exits.INTERRUPTED, file=sys.stderr)
+        code = exits.EXIT_INTERRUPTED
+    except Exception:  # a bug: the traceback and exit code 1 Python gives, past any threads
+        if not exits.started_as_command():
+            raise
+        import traceback
+
+        traceback.print_exc()
+        code = EXIT_FAILED
+    if exits.started_as_command():
+        exits.exit_past_threads(code)
+    return code
+
+
+def _command(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from abm.exits import end_workers_past_threads
 from abm.model import build_model, run_model
 from abm.scenarios import import_object, model_parameters
 from abm.sweep.design import Run
@@ -191,6 +192,7 @@ def watch_parent(parent_pid: int, model_ref: str | None = None) -> None:
     except (AttributeError, OSError):
         fd = None
     threading.Thread(target=_wait_for_exit, args=(parent_pid, fd), daemon=True).start()
+    end_workers_past_threads()  # a model's non-daemon threads do not keep the pool open
     if model_ref is not None:
         with contextlib.suppress(ValueError):
             import_object(model_ref)  # imports (and any compilation) once per worker

@@ -1,0 +1,138 @@
+"""How the ``abm`` command ends (abm.exits): Ctrl+C while it imports is the same one line and
+exit code 130 as later, and a model that leaves a non-daemon thread running does not keep
+``abm run``, ``sweep`` or ``explore`` alive once their results are written."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from abm.exits import started_as_command
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+ENV = {
+    **os.environ,
+    "PYTHONPATH": os.pathsep.join(
+        filter(None, [str(ROOT), str(HERE), os.environ.get("PYTHONPATH")])
+    ),
+}
+
+
+def _importing(proc: subprocess.Popen, timeout: float = 60) -> None:
+    """Wait until ``proc`` runs abm's imports: numpy's core is mapped (abm is the first to
+    import numpy, after the interpreter's own start, when Ctrl+C is not abm's to handle)."""
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < deadline:
+        try:
+            if "_multiarray_umath" in Path(f"/proc/{proc.pid}/maps").read_text():
+                return
+        except OSError:
+            pass
+        time.sleep(0.002)
+    raise AssertionError("the command never reached its imports")
+
+
+def _console_script() -> list[str]:
+    script = shutil.which("abm", path=str(Path(sys.executable).parent))
+    assert script is not None
+    return [sys.executable, script]
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.05, 0.2, 0.6, 1.5])
+@pytest.mark.parametrize("command", ["module", "script"])
+def test_ctrl_c_while_the_command_starts_is_one_line_and_130(tmp_path, delay, command):
+    start = [sys.executable, "-m", "abm.cli"] if command == "module" else _console_script()
+    args = ["explore", "zero-sum", "--quick", "--engine", "serial", "--no-progress"]
+    proc = subprocess.Popen(
+        [*start, *args, "--seed", "1", "--out", str(tmp_path / "ex")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+    )  # fmt: skip
+    try:
+        _importing(proc)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert err.count("\n") == 1 and "interrupted" in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize(
+    "orig_argv, expected",
+    [
+        (["python", "-m", "abm.cli", "run"], True),
+        (["python", "-X", "importtime", "-m", "abm.cli"], True),
+        (["python", "-mabm.cli"], True),
+        (["/venv/bin/python", "/venv/bin/abm", "explore"], True),
+        (["python", "-m", "pytest", "tests"], False),
+        (["python", "-c", "from multiprocessing.spawn import spawn_main"], False),
+        (["python", "notebook.py"], False),
+        (["python"], False),
+    ],
+)
+def test_only_the_command_handles_ctrl_c_at_start(monkeypatch, orig_argv, expected):
+    monkeypatch.setattr(sys, "orig_argv", orig_argv)
+    monkeypatch.setattr(sys, "argv", ["/venv/bin/abm"])  # a spawned worker's: not used
+    assert started_as_command() is expected
+
+
+def abm(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "abm.cli", *args],
+        capture_output=True, text=True, timeout=180, env=ENV,
+    )  # fmt: skip
+
+
+def _left_one_line(proc: subprocess.CompletedProcess) -> None:
+    assert proc.returncode == 0, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if "thread(s) running" in line]
+    assert len(lines) == 1 and "left-by-the-model" in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_run_exits_past_a_models_thread():
+    proc = abm("run", "thread_models:ThreadModel", "--seed", "1")
+    _left_one_line(proc)
+    assert "1 steps (seed 1)" in proc.stdout
+
+
+def test_a_traceback_still_exits_past_a_models_thread(tmp_path):
+    """--out needs a DataCollector, which the model lacks: the run's AttributeError is a
+    traceback and exit code 1, not a process waiting for the thread."""
+    proc = abm("run", "thread_models:ThreadModel", "--seed", "1", "--out", str(tmp_path / "r.csv"))
+    assert proc.returncode == 1
+    assert "AttributeError" in proc.stderr and "left-by-the-model" in proc.stderr
+
+
+@pytest.mark.parametrize("engine", ["serial", "processes"])
+def test_explore_exits_past_a_models_thread_once_its_results_are_written(tmp_path, engine):
+    out = tmp_path / "ex"
+    proc = abm(
+        "explore", "thread_models:ThreadModel", "--out", str(out), "--engine", engine,
+        "--workers", "2", "--no-progress", "--seed", "1",
+    )  # fmt: skip
+    _left_one_line(proc)
+    table = pd.read_csv(out / "explore.csv")
+    assert list(table["a"]) == [0.5, 0.2]  # the reading that gives y = 0.5 ranks first
+
+
+def test_sweep_on_the_processes_engine_exits_past_a_models_thread(tmp_path):
+    from abm.sweep import read_results
+
+    out = tmp_path / "sw"
+    proc = abm(
+        "sweep", "thread_models:ThreadModel", "-p", "a=0.1,0.2", "--out", str(out),
+        "--workers", "2", "--no-progress", "--seed", "1",
+    )  # fmt: skip
+    _left_one_line(proc)
+    assert len(read_results(out)) == 2

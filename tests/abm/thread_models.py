@@ -1,0 +1,39 @@
+"""A user's model that starts a non-daemon thread and never stops it (a logger, a socket
+watcher written carelessly): ``abm run``, ``sweep`` and ``explore`` must still exit once
+their results are written (importable by module path, so worker processes can load it)."""
+
+from __future__ import annotations
+
+import threading
+
+from abm.explore import ExploreSpec, Target
+from abm.model import ScenarioModel
+from abm.validation import check_number
+
+#: set by nobody: the threads wait on it for ever
+_NEVER = threading.Event()
+
+
+class ThreadModel(ScenarioModel):
+    """One step; ``y = a``; its constructor starts a thread that outlives the run."""
+
+    def __init__(self, *, a=0.5, rng=None):
+        super().__init__(rng=rng)
+        self.a = check_number("a", a)
+        threading.Thread(target=_NEVER.wait, name="left-by-the-model", daemon=False).start()
+
+    def step(self):
+        self.running = False
+
+    def metrics(self):
+        return {"y": self.a + 0.01 * float(self.rng.normal())}
+
+    @classmethod
+    def explore_spec(cls, quick: bool = False) -> ExploreSpec:
+        return ExploreSpec(
+            scenario=cls,
+            choices={"a": [0.2, 0.5]},
+            to_params=dict,
+            targets=[Target("Lab", "y", "y", 0.5, 0.05, {})],
+            replications=2,
+        )
