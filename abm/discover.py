@@ -29,6 +29,7 @@ import logging
 import math
 import os
 import stat
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -295,18 +296,19 @@ def _sensitivity_cases(folder: Path) -> tuple[str, pd.DataFrame, list[str], Cond
     runs_dir = folder / "runs"
     _check_tree(runs_dir)
     try:
-        runs = read_results(runs_dir)
-    except FolderError:
-        raise
+        with warnings.catch_warnings(record=True) as caught:  # damaged chunks left out
+            warnings.simplefilter("always")
+            runs = read_results(runs_dir)
     except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:
         raise FolderError(
             f"{str(runs_dir)!r} cannot be read: {type(exc).__name__}: {_short(exc)}"
         ) from None
-    if "status" not in runs.columns:
-        raise FolderError(f"{str(runs_dir)!r}: its runs have no 'status' column")
+    if "status" not in runs.columns or not (runs.status == "ok").any():
+        damaged = f" ({len(caught)} damaged: {_short(caught[0].message)})" if caught else ""
+        raise FolderError(f"{str(runs_dir)!r} holds no finished run{damaged}")
+    for w in caught:  # some runs are read: say what was left out, as read_results does
+        warnings.warn(w.message, w.category, stacklevel=2)
     runs = runs[runs.status == "ok"].reset_index(drop=True)
-    if runs.empty:
-        raise FolderError(f"{str(runs_dir)!r} holds no finished runs")
     x_cols = []
     for name in names:
         top, _, fld = name.partition(".")
@@ -434,8 +436,6 @@ def find_boxes(
     """Up to ``boxes`` PRIM boxes, while a case of interest is left outside the earlier
     ones: the whole trade-off of each, and per box the densest step with coverage >=
     ``min_coverage`` (one row per restricted dimension)."""
-    import warnings
-
     with warnings.catch_warnings():  # "ipyparallel not installed": not used here
         warnings.simplefilter("ignore", UserWarning)
         from ema_workbench.analysis import prim

@@ -18,6 +18,7 @@ import pytest
 from abm.cli import main
 from abm.condition import ConditionError, all_of, parse_condition
 from abm.discover import run_discover
+from abm.sensitivity import parse_factor, run_sensitivity
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -342,3 +343,48 @@ def test_a_calibration_folder_is_read_without_running_pyabc(tmp_path):
     box = res.boxes.set_index("parameter")
     assert box.loc["reading", "values"] == "reading 9"
     assert box.loc["eta", "high"] == pytest.approx(0.3, abs=0.1)
+
+
+@pytest.fixture(scope="module")
+def sensitivity_folder(tmp_path_factory) -> Path:
+    """A Morris analysis of the linear model y = 4 a + b (16 runs, serial)."""
+    out = tmp_path_factory.mktemp("sa") / "sa"
+    factors = [parse_factor("a=0:1"), parse_factor("b=0:1")]
+    run_sensitivity("explore_models:LinearModel", "morris", factors, out, samples=4, seed=1,
+                    engine="serial", progress=False)  # fmt: skip
+    return out
+
+
+def _copy(folder: Path, to: Path) -> Path:
+    import shutil
+
+    shutil.copytree(folder, to)
+    return to
+
+
+def test_a_sensitivity_folder_needs_a_condition_and_finds_the_box_of_a(
+    tmp_path, capsys, sensitivity_folder
+):
+    folder = _copy(sensitivity_folder, tmp_path / "sa")
+    assert main(["discover", str(folder)]) == 2
+    assert "scores no tables: give --condition" in capsys.readouterr().err
+    res = run_discover(folder, condition="y > 2.5")
+    box = res.boxes.set_index("parameter")
+    assert res.kind == "sensitivity" and res.n_cases == 16
+    assert box.loc["a", "low"] == pytest.approx(0.5, abs=0.2)
+
+
+def test_a_sensitivity_folder_with_a_fifo_or_damaged_chunks_is_one_line(
+    tmp_path, sensitivity_folder
+):
+    fifo = _copy(sensitivity_folder, tmp_path / "fifo")
+    os.mkfifo(fifo / "runs" / "extra.parquet")
+    proc = abm("discover", str(fifo), "--condition", "y > 2.5")
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert f"{fifo / 'runs' / 'extra.parquet'}' is a FIFO, not a file" in proc.stderr
+    damaged = _copy(sensitivity_folder, tmp_path / "damaged")
+    for chunk in (damaged / "runs").rglob("*.parquet"):
+        chunk.write_bytes(b"not parquet")
+    proc = abm("discover", str(damaged), "--condition", "y > 2.5")
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "holds no finished run" in proc.stderr and "damaged" in proc.stderr
