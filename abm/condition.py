@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import ast
 import operator
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -144,7 +145,9 @@ def parse_condition(text: str, option: str = "--condition") -> Condition:
         raise ConditionError(f"{option} is {len(text)} characters long; at most {MAX_LENGTH}")
     source, names = _hide_backquotes(text, where)
     try:
-        tree = ast.parse(source.strip(), mode="eval")
+        with warnings.catch_warnings():  # "invalid escape sequence": the text is refused
+            warnings.simplefilter("ignore", SyntaxWarning)
+            tree = ast.parse(source.strip(), mode="eval")
     except SyntaxError as exc:
         raise ConditionError(f"{where} is not a condition ({exc.msg}): {GRAMMAR}") from None
     except (RecursionError, MemoryError, ValueError):
@@ -228,6 +231,8 @@ class _Parser:
         parts: list[Node] = []
         left = node.left
         for op_node, right in zip(node.ops, node.comparators, strict=True):
+            if type(op_node) not in _AST_OPS:  # is, is not
+                raise self.refuse(node, "'is' (compare with == or !=)")
             op = _AST_OPS[type(op_node)]
             if op in ("in", "not in"):
                 if not isinstance(left, ast.Name):
