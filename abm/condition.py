@@ -391,4 +391,4 @@ def _as_array(series: pd.Series) -> tuple[str, np.ndarray]:
         return "bool", series.to_numpy(dtype=bool)
     if pd.api.types.is_numeric_dtype(series) and not pd.api.types.is_complex_dtype(series):
         return "number", series.to_numpy(dtype=float)
-    return "text", series.astype(str).to_numpy(dtype=object)
+    return "text", series.astype(object).map(str).to_numpy(dtype=object)  # missing: 'nan'

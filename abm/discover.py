@@ -394,20 +394,19 @@ def run_discover(
         )
     if not x_cols:
         raise FolderError(f"folder {str(folder)!r} has no parameters or choices to restrict")
-    if df.empty:
-        raise FolderError(f"folder {str(folder)!r} holds no cases")
+    if len(df) < 2:
+        raise FolderError(f"folder {str(folder)!r} holds {len(df)} case(s); PRIM needs two or more")
     y = parsed.evaluate(df)
     x = df[x_cols].copy()
     for c in x_cols:
+        if x[c].isna().any():
+            raise FolderError(
+                f"folder {str(folder)!r}: {int(x[c].isna().sum())} case(s) have no value of {c!r}"
+            )
         if pd.api.types.is_bool_dtype(x[c]) or not pd.api.types.is_numeric_dtype(x[c]):
             x[c] = x[c].astype(str)
         else:
             x[c] = x[c].astype(float)
-            if x[c].isna().any():
-                raise FolderError(
-                    f"folder {str(folder)!r}: {int(x[c].isna().sum())} case(s) have no value "
-                    f"of {c!r}"
-                )
     tradeoff, found, rows = find_boxes(x, y, boxes, min_coverage)
     result = DiscoverResult(
         kind, parsed.text, len(df), int(y.sum()), pd.DataFrame(rows), tradeoff, found,

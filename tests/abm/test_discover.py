@@ -391,3 +391,10 @@ def test_a_sensitivity_folder_with_a_fifo_or_damaged_chunks_is_one_line(
     proc = abm("discover", str(damaged), "--condition", "y > 2.5")
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
     assert "holds no finished run" in proc.stderr and "damaged" in proc.stderr
+
+
+def test_one_case_is_refused_before_prim(tmp_path):
+    folder = write_explore(tmp_path / "ex", explore_table().iloc[-1:])
+    with pytest.raises(ValueError, match="holds 1 case"):
+        run_discover(folder)
+    assert not (folder / "discover_boxes.csv").exists()
