@@ -85,8 +85,11 @@ def exit_past_threads(code: int, grace: float = THREAD_GRACE) -> None:
 
     left = threads_left()
     deadline = time.monotonic() + grace
-    for thread in left:
-        thread.join(max(0.0, deadline - time.monotonic()))
+    try:
+        for thread in left:
+            thread.join(max(0.0, deadline - time.monotonic()))
+    except KeyboardInterrupt:  # Ctrl+C while waiting: stop waiting
+        code = EXIT_INTERRUPTED
     left = [t for t in left if t.is_alive()]
     if not left:
         return
