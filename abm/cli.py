@@ -519,8 +519,10 @@ def _add_calibration_parsers(sub: Any) -> None:
     di.add_argument("folder", type=_path, help="an abm explore, sensitivity or calibrate folder")
     di.add_argument(
         "--condition", default=None,
-        help="a pandas expression over the folder's columns that is true for a case of "
-        "interest (default: every table consistent with the paper, p_<table> >= 0.05)",
+        help="true for a case of interest: comparisons of the folder's columns (a name, or "
+        "`a name` in backquotes) with numbers, strings or True/False (== != < <= > >=, "
+        "in [...], not in [...]) joined by and, or, not and parentheses; never evaluated as "
+        "Python (default: every table consistent with the paper, p_<table> >= 0.05)",
     )  # fmt: skip
     di.add_argument("--boxes", type=_bounded(1, 20), default=3, help="boxes to find (default 3)")
     di.add_argument("--min-coverage", type=float, default=0.5,
@@ -1074,6 +1076,30 @@ def _show(value: Any) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The ``abm`` command: its exit code. Ctrl+C at any point is one line and exit code 130
+    (while the command starts, too: abm.exits); as the command, it ends once its work is
+    done even if a model left threads running (one line names them)."""
+    from abm import exits
+
+    exits.started()
+    try:
+        code = _command(argv)
+    except KeyboardInterrupt:  # while the parser is built (its imports)
+        print(exits.INTERRUPTED, file=sys.stderr)
+        code = exits.EXIT_INTERRUPTED
+    except Exception:  # a bug: the traceback and exit code 1 Python gives, past any threads
+        if not exits.started_as_command():
+            raise
+        import traceback
+
+        traceback.print_exc()
+        code = EXIT_FAILED
+    if exits.started_as_command():
+        exits.exit_past_threads(code)
+    return code
+
+
+def _command(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
