@@ -40,6 +40,7 @@ import pandas as pd
 from abm.atomic import save_figure, write_atomic
 from abm.condition import Condition, all_of, parse_condition, show_name
 from abm.explore import ALPHA, EXPLORE
+from abm.lock import folder_lock
 
 BOXES = "discover_boxes.csv"
 TRADEOFF = "discover_tradeoff.csv"
@@ -66,11 +67,8 @@ class DiscoverResult:
     files: list[Path]
 
 
-def cases(folder: Path) -> tuple[str, pd.DataFrame, list[str], Condition | None]:
-    """The folder's kind, its cases (one row each), the columns PRIM may restrict and the
-    default condition (None where there is none)."""
-    from abm.calibrate import CONFIG
-
+def _folder_of_cases(folder: Path) -> Path:
+    """``folder``, checked to be a folder (FolderError in one line otherwise)."""
     folder = Path(folder)
     try:
         info = folder.stat()
@@ -78,6 +76,15 @@ def cases(folder: Path) -> tuple[str, pd.DataFrame, list[str], Condition | None]
         raise FolderError(f"folder {str(folder)!r}: {exc.strerror}") from None
     if not stat.S_ISDIR(info.st_mode):
         raise FolderError(f"{str(folder)!r} is {_kind(info.st_mode)}, not a folder")
+    return folder
+
+
+def cases(folder: Path) -> tuple[str, pd.DataFrame, list[str], Condition | None]:
+    """The folder's kind, its cases (one row each), the columns PRIM may restrict and the
+    default condition (None where there is none)."""
+    from abm.calibrate import CONFIG
+
+    folder = _folder_of_cases(folder)
     if _present(folder / CONFIG):
         return _calibrate_cases(folder)
     if _present(folder / EXPLORE):
@@ -385,6 +392,16 @@ def run_discover(
     boxes = check_int("boxes", boxes, low=1, high=20)
     min_coverage = check_number("min_coverage", min_coverage, low=0.0, high=1.0)
     parsed = None if condition is None else parse_condition(condition)
+    _folder_of_cases(folder)  # one line for a missing folder or a file, before any lock
+    # one writer at a time, and never while a study still writes the folder (a half-stored
+    # simulations/ would give another box)
+    with folder_lock(folder, "discover"):
+        return _discover(folder, parsed, boxes, min_coverage)
+
+
+def _discover(
+    folder: Path, parsed: Condition | None, boxes: int, min_coverage: float
+) -> DiscoverResult:
     kind, df, x_cols, default = cases(folder)
     parsed = parsed or default
     if parsed is None:

@@ -398,3 +398,18 @@ def test_one_case_is_refused_before_prim(tmp_path):
     with pytest.raises(ValueError, match="holds 1 case"):
         run_discover(folder)
     assert not (folder / "discover_boxes.csv").exists()
+
+
+def test_a_folder_a_study_is_writing_is_refused_and_read_once_it_is_done(tmp_path):
+    # a calibration still storing simulations/ would give another box: discover waits for
+    # no one and reads nothing while another command holds the folder
+    from abm.discover import run_discover
+    from abm.lock import folder_lock
+
+    folder = write_calibration(tmp_path / "cal")
+    with folder_lock(folder, "calibration"):
+        before = sorted(p.name for p in folder.iterdir())
+        with pytest.raises(ValueError, match="another calibration is writing"):
+            run_discover(folder)
+        assert sorted(p.name for p in folder.iterdir()) == before
+    assert run_discover(folder).n_cases > 0
