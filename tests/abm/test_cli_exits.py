@@ -107,11 +107,11 @@ def test_run_exits_past_a_models_thread():
 
 
 def test_a_traceback_still_exits_past_a_models_thread(tmp_path):
-    """--out needs a DataCollector, which the model lacks: the run's AttributeError is a
-    traceback and exit code 1, not a process waiting for the thread."""
-    proc = abm("run", "thread_models:ThreadModel", "--seed", "1", "--out", str(tmp_path / "r.csv"))
+    """The model's step raises KeyError: a traceback and exit code 1, not a process
+    waiting for the thread."""
+    proc = abm("run", "thread_models:ThreadModel", "--seed", "1", "-p", "fail=True")
     assert proc.returncode == 1
-    assert "AttributeError" in proc.stderr and "left-by-the-model" in proc.stderr
+    assert "KeyError" in proc.stderr and "left-by-the-model" in proc.stderr
 
 
 @pytest.mark.parametrize("engine", ["serial", "processes"])

@@ -15,14 +15,18 @@ _NEVER = threading.Event()
 
 
 class ThreadModel(ScenarioModel):
-    """One step; ``y = a``; its constructor starts a thread that outlives the run."""
+    """One step; ``y = a``; its constructor starts a thread that outlives the run (``fail``:
+    its step raises KeyError)."""
 
-    def __init__(self, *, a=0.5, rng=None):
+    def __init__(self, *, a=0.5, fail=False, rng=None):
         super().__init__(rng=rng)
         self.a = check_number("a", a)
+        self.fail = bool(fail)
         threading.Thread(target=_NEVER.wait, name="left-by-the-model", daemon=False).start()
 
     def step(self):
+        if self.fail:  # a bug in the user's model (not a usage error)
+            raise KeyError("no such robot")
         self.running = False
 
     def metrics(self):
