@@ -1,0 +1,427 @@
+"""Simulation-based calibration of the explorer's verdicts (``abm check``): truths drawn from
+a scenario's reading space, synthetic papers made from them, the study run as a user runs it.
+
+A replicate ``b`` draws its seeds from ``SeedSequence(seed, spawn_key=(b,))`` alone, so a
+check gives the same ``check.csv`` on any engine and any number of workers, resumed or not.
+For the explore study a replicate picks a truth (reading ``b mod size`` when ``truths`` covers
+the space, else one drawn from the replicate's generator; ``truth`` fixes it), makes a
+synthetic paper from one run of the truth per condition on fresh seeds (the spec's fixed
+parameters give the paper's n, as they give every run; ``se`` from the spec's targets, or
+the sd of ``reference_runs`` runs of the truth), then runs :func:`abm.explore.run_explore`
+on fresh seeds against those targets, as ``abm explore --targets`` would, and records the
+truth's verdicts, its rank, every other reading's verdict, the leader's P(rank 1) and,
+with ``race``, why the race stopped and whether it stopped on a wrong leader.
+
+Rates are reported with Clopper-Pearson (exact binomial) intervals
+(``scipy.stats.binomtest(k, n).proportion_ci(method="exact")``); a statistic is called
+calibrated when its interval holds the nominal value.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import itertools
+import json
+import math
+import shutil
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from abm.atomic import save_figure, write_atomic
+from abm.lock import writing
+from abm.validation import check_choice, check_int, check_number
+
+STUDIES = ("explore",)
+SE_SOURCES = ("targets", "reference")
+CHECK_CSV, CHECK_JSON, CHECK_MD, CHECK_PNG = "check.csv", "check.json", "check.md", "check.png"
+#: the bins of the reliability table: a leader's stated P(rank 1) in [low, high)
+RELIABILITY_BINS = (0.0, 0.5, 0.8, 0.95, 1.0 + 1e-9)
+#: the central probability of every Clopper-Pearson interval the check reports
+LEVEL = 0.95
+
+
+def clopper_pearson(k: int, n: int, level: float = LEVEL) -> tuple[float, float]:
+    """The exact (Clopper-Pearson) ``level`` interval of a binomial proportion ``k / n``
+    (scipy's ``binomtest(k, n).proportion_ci(method="exact")``); NaNs for ``n = 0``."""
+    from scipy.stats import binomtest
+
+    if n == 0:
+        return math.nan, math.nan
+    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="exact")
+    return float(ci.low), float(ci.high)
+
+
+@dataclass(frozen=True)
+class ExploreCheck:
+    """What an explore check runs (stored in ``check.json``; a resume must match it)."""
+
+    scenario: str
+    truths: int = 20
+    replications: int | None = None
+    quick: bool = True
+    truth: int | None = None
+    se: str = "targets"
+    reference_runs: int = 20
+    race: bool = False
+    confidence: float | None = None
+    budget: int | None = None
+    seed: int = 0
+    alpha: float = 0.05
+    study: str = "explore"
+
+    def checked(self) -> ExploreCheck:
+        """The same settings, each checked (one line naming the field on a bad value)."""
+        check_int("truths", self.truths, low=1, high=100_000)
+        if self.replications is not None:
+            check_int("replications", self.replications, low=1, high=100_000)
+        check_choice("se", self.se, SE_SOURCES)
+        check_int("reference_runs", self.reference_runs, low=2, high=100_000)
+        check_int("seed", self.seed, low=0, high=2**63 - 1)
+        check_number("alpha", self.alpha, low=0, high=1, low_inclusive=False, high_inclusive=False)
+        if self.confidence is not None:
+            check_number("confidence", self.confidence, low=0, high=1, low_inclusive=False)
+        if (self.confidence is not None or self.budget is not None) and not self.race:
+            raise ValueError("confidence and budget are racing settings: give race=True (--race)")
+        return self
+
+
+def replicate_seed(root: int, replicate: int) -> np.random.SeedSequence:
+    """The seed sequence of one replicate: ``SeedSequence(root, spawn_key=(replicate,))``."""
+    return np.random.SeedSequence(root, spawn_key=(replicate,))
+
+
+def _int_seed(ss: np.random.SeedSequence) -> int:
+    return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+
+
+def _run_points(spec: Any, points: list[dict[str, Any]], seeds: list[int]) -> pd.DataFrame:
+    """One run per point, each on its seed, as the sweep engine runs it (derived columns
+    added); a failed run raises RuntimeError naming its error."""
+    from abm.scenarios import resolve_model
+    from abm.sweep.design import Run
+    from abm.sweep.executors import execute
+
+    model_cls = resolve_model(spec.scenario)
+    rows = []
+    for i, (params, seed) in enumerate(zip(points, seeds, strict=True)):
+        row, _ = execute(model_cls, Run(i, 0, seed, params), spec.max_steps)
+        if row["status"] != "ok":
+            raise RuntimeError(f"a run of the truth failed: {row['error']}")
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    return spec.derive(df) if spec.derive is not None else df
+
+
+def default_replications(spec: Any, config: ExploreCheck) -> int:
+    """Runs per reading and condition: ``config.replications``, else the quick report's
+    (half the quick spec's, at least 2) with ``quick``, else the spec's own."""
+    if config.replications is not None:
+        return config.replications
+    return max(2, spec.replications // 2) if config.quick else spec.replications
+
+
+def pick_truth(config: ExploreCheck, size: int, replicate: int) -> int:
+    """The truth of a replicate: ``config.truth``; reading ``replicate mod size`` when the
+    check's truths cover the space; else a reading drawn from the replicate's generator."""
+    if config.truth is not None:
+        return config.truth
+    if config.truths >= size:
+        return replicate % size
+    pick = replicate_seed(config.seed, replicate).spawn(1)[0]
+    return int(np.random.default_rng(pick).integers(size))
+
+
+def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config: ExploreCheck):
+    """The spec's targets with the paper's numbers from one run of reading ``truth`` per
+    condition (seeds from ``ss``), se the spec's or, with ``config.se == "reference"``, the
+    sd of ``config.reference_runs`` runs of the truth per condition; and those seeds."""
+    from abm.explore import Target
+
+    reading = spec.readings()[truth]
+    params = {**spec.fixed, **spec.to_params(dict(reading))}
+    conditions = spec.conditions()
+    paper_ss, ref_ss = ss.spawn(2)
+    seeds = [_int_seed(s) for s in paper_ss.spawn(len(conditions))]
+    paper = _run_points(spec, [{**params, **c} for c in conditions], seeds)
+    ref = None
+    if config.se == "reference":
+        n = config.reference_runs
+        pts = [{**params, **c} for c in conditions for _ in range(n)]
+        ref = _run_points(spec, pts, [_int_seed(s) for s in ref_ss.spawn(len(pts))])
+        ref["_condition"] = np.repeat(np.arange(len(conditions)), n)
+    out = []
+    for t in spec.targets:
+        c = conditions.index(dict(t.condition))
+        se = t.se
+        if ref is not None:
+            sd = pd.to_numeric(ref[ref._condition == c][t.metric], errors="coerce").std(ddof=1)
+            se = float(sd) if np.isfinite(sd) and sd > 0 else t.se
+        value = float(pd.to_numeric(paper[t.metric], errors="coerce").iloc[c])
+        out.append(Target(t.table, t.label, t.metric, value, se, t.condition))
+    return out, seeds
+
+
+def explore_replicate(config: ExploreCheck, replicate: int, work: str | Path) -> dict[str, Any]:
+    """One replicate of an explore check (``work``: a scratch folder, removed after):
+    the truth, its synthetic paper, the explorer run against it; one row of ``check.csv``."""
+    from abm.explore import load_spec, run_explore
+
+    spec = load_spec(config.scenario, quick=config.quick)
+    size = len(spec.readings())
+    truth = pick_truth(config, size, replicate)
+    reps = default_replications(spec, config)
+    _, paper_ss, run_ss = replicate_seed(config.seed, replicate).spawn(3)
+    targets, paper_seeds = synthetic_targets(spec, truth, paper_ss, config)
+    seed = _int_seed(run_ss)
+    work = Path(work)
+    shutil.rmtree(work, ignore_errors=True)
+    race = {"confidence": config.confidence, "budget": config.budget} if config.race else {}
+    if config.race and config.confidence is None and config.budget is None:
+        race = {"confidence": 0.95}
+    try:
+        res = run_explore(
+            config.scenario, work, spec=spec, replications=reps, seed=seed,
+            targets=targets, engine="serial", progress=False, **race,
+        )  # fmt: skip
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    table = res.table.set_index("reading")
+    me = table.loc[truth]
+    row: dict[str, Any] = {"replicate": replicate, "truth": truth, "seed": seed}
+    row["paper_seeds"] = ";".join(map(str, paper_seeds))
+    for col in [c for c in table if c.startswith("verdict_")]:
+        v = me[col]
+        row[f"consistent_{col[8:]}"] = math.nan if v == "unranked" else float(v == "consistent")
+    row["consistent"] = float(me["p"] >= config.alpha) if np.isfinite(me["p"]) else math.nan
+    row["truth_p"] = float(me["p"])
+    row["truth_rank"] = float(me["rank"]) if not pd.isna(me["rank"]) else math.nan
+    others = [int(r) for r in table.index if r != truth]
+    row["others"] = ";".join(map(str, others))
+    row["rejected"] = ";".join(str(r) for r in others if table.loc[r, "p"] < config.alpha)
+    leader = int(res.table.reading.iloc[0])
+    row["leader"] = leader
+    row["leader_p_rank1"] = float(res.table.p_rank1.iloc[0])
+    row["leader_is_truth"] = float(leader == truth)
+    row["stopped"] = res.stopped
+    row["missions"] = res.n_runs
+    row["wrong_leader"] = float(res.stopped == "confidence" and leader != truth)
+    return row
+
+
+def _replicate(config: ExploreCheck, replicate: int, work: str) -> dict[str, Any]:
+    """The worker side: one replicate (module level, so any engine can ship it)."""
+    return explore_replicate(config, replicate, Path(work) / f"{replicate:06d}")
+
+
+def run_check(
+    config: ExploreCheck,
+    out: str | Path,
+    *,
+    engine: str = "processes",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    figure: bool = True,
+) -> pd.DataFrame:
+    """Run (resumably, on any engine) the replicates ``config`` asks for into ``out``:
+    ``check.csv`` (rewritten whole as each replicate finishes), ``check.json``, ``check.md``
+    and ``check.png``. A folder holding another check's ``check.json`` is refused (one
+    line). Returns the summary table (:func:`summarize`)."""
+    from abm.explore import load_spec
+    from abm.sweep.executors import open_executor
+
+    config = config.checked()
+    spec = load_spec(config.scenario, quick=config.quick)  # refusals before any folder
+    size = len(spec.readings())
+    reps = default_replications(spec, config)
+    if config.truth is not None:
+        check_int("truth", config.truth, low=0, high=size - 1)
+    out = Path(out)
+    meta = {**asdict(config), "readings": size, "layout": 1}
+    stored = _stored_meta(out)
+    if stored is not None and stored != meta:
+        diff = [k for k in meta if stored.get(k) != meta[k]]
+        shown = ", ".join(f"{k} {stored.get(k)!r} there, {meta[k]!r} here" for k in diff[:3])
+        raise ValueError(
+            f"out {str(out)!r} holds another check ({shown}); give another --out or the "
+            "same command"
+        )
+    with writing(out, "check"):
+        write_atomic(out / CHECK_JSON, lambda p: Path(p).write_text(json.dumps(meta, indent=1)))
+        rows = _stored_rows(out)
+        done = {int(r["replicate"]) for r in rows}
+        todo = [b for b in range(config.truths) if b not in done]
+        work = out / "work"
+        with open_executor(engine, workers=workers, address=address) as (pool, _slots):
+            futures = {pool.submit(_replicate, config, b, str(work)): b for b in todo}
+            for fut in cf.as_completed(futures):
+                rows.append(fut.result())
+                _write_rows(out, rows)
+                if progress is not None:
+                    progress(len(rows), config.truths)
+        shutil.rmtree(work, ignore_errors=True)
+        df = _frame(rows)
+        summary = summarize(df, config)
+        write_atomic(out / CHECK_MD, lambda p: Path(p).write_text(report(summary, config, reps)))
+        if figure:
+            draw(summary, out / CHECK_PNG)
+    return summary
+
+
+def _stored_meta(out: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads((out / CHECK_JSON).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _stored_rows(out: Path) -> list[dict[str, Any]]:
+    if not (out / CHECK_CSV).is_file():
+        return []
+    df = pd.read_csv(out / CHECK_CSV, dtype={"others": str, "rejected": str, "paper_seeds": str})
+    return df.where(pd.notna(df), None).to_dict("records")
+
+
+def _frame(rows: Sequence[dict[str, Any]]) -> pd.DataFrame:
+    df = pd.DataFrame(list(rows)).sort_values("replicate", ignore_index=True)
+    for col in ("others", "rejected", "paper_seeds"):
+        df[col] = df[col].fillna("").astype(str)
+    return df
+
+
+def _write_rows(out: Path, rows: Sequence[dict[str, Any]]) -> None:
+    df = _frame(rows)
+    write_atomic(out / CHECK_CSV, lambda p: df.to_csv(p, index=False, float_format="%.10g"))
+
+
+def read_check(out: str | Path) -> pd.DataFrame:
+    """A check folder's ``check.csv`` (one row per replicate, in replicate order)."""
+    return _frame(_stored_rows(Path(out)))
+
+
+def _rate(kind: str, what: str, k: int, n: int, nominal: float | None, **extra: Any) -> dict:
+    low, high = clopper_pearson(k, n)
+    row = {"statistic": kind, "what": what, "k": k, "n": n, "rate": k / n if n else math.nan}
+    row.update(low=low, high=high, nominal=nominal if nominal is not None else math.nan, **extra)
+    return row
+
+
+def summarize(df: pd.DataFrame, config: ExploreCheck) -> pd.DataFrame:
+    """The check's table: one row per statistic with ``k`` of ``n``, the rate and its
+    Clopper-Pearson interval (``low``, ``high``) and the nominal value where there is one:
+    ``size`` per table and combined (the truth consistent; nominal 1 - alpha), ``power``
+    per other reading (rejected when it is not the truth), ``reliability`` per bin of the
+    leader's P(rank 1) (the leader is the truth; nominal the bin's mean stated P), and
+    ``wrong_leader`` (races stopped at the confidence on a reading that is not the truth;
+    nominal 1 - confidence)."""
+    rows = []
+    for col in [c for c in df if c.startswith("consistent")]:
+        v = df[col].dropna()
+        what = "combined" if col == "consistent" else col[len("consistent_") :]
+        rows.append(_rate("size", what, int(v.sum()), len(v), 1 - config.alpha))
+    counts: dict[int, list[int]] = {}
+    for others, rejected in zip(df.others, df.rejected, strict=True):
+        rej = {int(x) for x in rejected.split(";") if x}
+        for r in (int(x) for x in others.split(";") if x):
+            k_n = counts.setdefault(r, [0, 0])
+            k_n[0] += r in rej
+            k_n[1] += 1
+    for r in sorted(counts):
+        rows.append(_rate("power", f"reading {r}", *counts[r], None))
+    stated = df.leader_p_rank1.to_numpy(dtype=float)
+    for lo, hi in itertools.pairwise(RELIABILITY_BINS):
+        sel = (stated >= lo) & (stated < hi)
+        if sel.any():
+            k = int(df.leader_is_truth[sel].sum())
+            rows.append(
+                _rate("reliability", f"P(rank 1) in [{lo:g}, {min(hi, 1):g}]", k, int(sel.sum()),
+                      float(stated[sel].mean()))
+            )  # fmt: skip
+    if config.race:
+        stops = df[df.stopped == "confidence"]
+        conf = config.confidence or 0.95
+        rows.append(
+            _rate("wrong_leader", "races stopped at the confidence", int(stops.wrong_leader.sum()),
+                  len(stops), 1 - conf)
+        )  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def verdict(row: pd.Series, replications: Any) -> str:
+    """One sentence from a summary row's interval: calibrated when it holds the nominal."""
+    r = f"r = {replications}"
+    shown = f"{row.rate:.2f} [{row.low:.2f}, {row.high:.2f}] of {row.n}"
+    if row.statistic == "power":
+        return f"power against {row.what} at {r}: {shown}"
+    name = {"size": f"size ({row.what})", "reliability": f"reliability, {row.what}"}.get(
+        row.statistic, "wrong-leader rate"
+    )
+    if not np.isfinite(row.nominal) or row.n == 0:
+        return f"{name} at {r}: no replicates"
+    if row.statistic == "wrong_leader":
+        ok = row.low <= row.nominal  # at most the nominal rate
+    else:
+        ok = row.low <= row.nominal <= row.high
+    word = "calibrated" if ok else "NOT calibrated"
+    return f"{word} at {r}: {name} {shown} {'holds' if ok else 'misses'} nominal {row.nominal:.2f}"
+
+
+def report(summary: pd.DataFrame, config: ExploreCheck, reps: int) -> str:
+    """``check.md``: what was run, the table, and a verdict line per statistic."""
+    lines = [
+        f"# abm check {config.scenario} --study {config.study}",
+        "",
+        f"{int(summary.n.max()) if len(summary) else 0} replicate(s) of {config.truths}; "
+        f"r = {reps}, quick = {config.quick}, se from {config.se}, alpha = {config.alpha:g}, "
+        f"race = {config.race}, root seed {config.seed}. Intervals: Clopper-Pearson "
+        f"{LEVEL:.0%}.",
+        "",
+        "| statistic | what | k | n | rate | low | high | nominal |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in summary.itertuples(index=False):
+        lines.append(
+            f"| {row.statistic} | {row.what} | {row.k} | {row.n} | {row.rate:.3f} | "
+            f"{row.low:.3f} | {row.high:.3f} | {row.nominal:.3f} |".replace("nan", "")
+        )
+    lines += ["", *(f"- {verdict(row, reps)}" for _, row in summary.iterrows()), ""]
+    return "\n".join(lines)
+
+
+def draw(summary: pd.DataFrame, path: str | Path) -> Path:
+    """``check.png``: the size per table with its interval against the nominal, and the
+    reliability diagram (stated P(rank 1) against the observed share leader == truth)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    size = summary[summary.statistic == "size"]
+    x = np.arange(len(size))
+    ax1.errorbar(x, size.rate, yerr=[size.rate - size.low, size.high - size.rate], fmt="o")
+    if len(size):
+        ax1.axhline(float(size.nominal.iloc[0]), ls="--", color="grey", label="nominal")
+    ax1.set_xticks(x, size.what, rotation=20)
+    ax1.set_ylim(0, 1.05)
+    ax1.set_ylabel("share of truths consistent")
+    ax1.set_title("size")
+    ax1.legend()
+    rel = summary[summary.statistic == "reliability"]
+    ax2.plot([0, 1], [0, 1], ls="--", color="grey")
+    ax2.errorbar(rel.nominal, rel.rate, yerr=[rel.rate - rel.low, rel.high - rel.rate], fmt="o")
+    ax2.set_xlim(0, 1.05)
+    ax2.set_ylim(0, 1.05)
+    ax2.set_xlabel("stated P(rank 1) of the leader")
+    ax2.set_ylabel("observed share leader == truth")
+    ax2.set_title("reliability")
+    fig.tight_layout()
+    try:
+        return save_figure(fig, path, dpi=100)
+    finally:
+        plt.close(fig)
