@@ -63,7 +63,7 @@ class ExploreCheck:
     scenario: str
     truths: int = 20
     replications: int | None = None
-    quick: bool = True
+    quick: bool = False
     truth: int | None = None
     se: str = "targets"
     reference_runs: int = 20
@@ -233,9 +233,14 @@ def run_check(
     and ``check.png``. A folder holding another check's ``check.json`` is refused (one
     line). Returns the summary table (:func:`summarize`)."""
     from abm.explore import load_spec
-    from abm.sweep.executors import open_executor
+    from abm.sweep.executors import ENGINES, open_executor
 
     config = config.checked()
+    check_choice("engine", engine, ENGINES)
+    if address is not None and engine != "dask":
+        raise ValueError(f"address is only used with engine 'dask'; got engine {engine!r}")
+    if workers is not None:
+        check_int("workers", workers, low=1, high=1024)
     spec = load_spec(config.scenario, quick=config.quick)  # refusals before any folder
     size = len(spec.readings())
     reps = default_replications(spec, config)

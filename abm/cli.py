@@ -175,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_study_parsers(sub)
     _add_new_parser(sub)
     _add_calibration_parsers(sub)
+    _add_check_parser(sub)
     return parser
 
 
@@ -1071,6 +1072,116 @@ def _show(value: Any) -> str:
         return f"{value:.6g}"
     text = repr(value) if not isinstance(value, str) else value
     return text if len(text) <= 70 else text[:67] + "..."
+
+
+def _add_check_parser(sub: Any) -> None:
+    ck = sub.add_parser(
+        "check",
+        help="check a study's verdicts by simulation: truths drawn, synthetic papers made, the "
+        "study run as a user runs it (size, power, reliability, with exact intervals)",
+        description="Simulation-based calibration (docs/check.md): each replicate draws a "
+        "truth from the scenario's reading space, makes a synthetic paper from one run of it "
+        "per condition on fresh seeds, runs abm explore against it on fresh seeds and records "
+        "the verdicts; OUT/check.csv (one row per replicate, resumable), OUT/check.md (the "
+        "table, Clopper-Pearson 95% intervals, a verdict line per statistic), OUT/check.png.",
+    )
+    ck.add_argument("scenario", help="a scenario with a reading space (see abm explore)")
+    ck.add_argument("--study", required=True, help="the study to check: explore")
+    ck.add_argument("--out", type=_path, required=True, help="results folder")
+    ck.add_argument(
+        "--truths", type=_bounded(1, 100_000), default=20, help="replicates (default 20)"
+    )
+    ck.add_argument(
+        "--truth",
+        type=_bounded(0, 10**9),
+        default=None,
+        metavar="INDEX",
+        help="fix the truth to this reading (default: every reading in turn when --truths "
+        "covers the space, else drawn)",
+    )
+    ck.add_argument(
+        "--replications",
+        "-r",
+        type=_bounded(1, MAX_REPLICATIONS),
+        default=None,
+        help="runs per reading and condition (default: the spec's; with --quick the quick "
+        "report's, half the quick spec's and at least 2)",
+    )
+    ck.add_argument("--quick", action="store_true", help="the reduced reading space")
+    ck.add_argument(
+        "--se",
+        default="targets",
+        help="the synthetic paper's se: targets (the spec's, default) or reference (the sd "
+        "of --reference-runs runs of the truth)",
+    )
+    ck.add_argument("--reference-runs", type=_bounded(2, 100_000), default=20)
+    ck.add_argument("--race", action="store_true", help="race as abm explore --confidence does")
+    ck.add_argument("--confidence", type=float, default=None, help="the race's (default 0.95)")
+    ck.add_argument("--budget", type=_bounded(1, 10**8), default=None, help="the race's budget")
+    ck.add_argument("--alpha", type=float, default=0.05, help="the tests' level (0.05)")
+    ck.add_argument(
+        "--seed", type=_seed, default=None, help="root seed (default: the folder's, else 0)"
+    )
+    _add_engine_options(ck)
+    ck.set_defaults(func=cmd_check)
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    import json
+
+    from abm.check import CHECK_JSON, CHECK_MD, ExploreCheck, run_check
+
+    if args.study != "explore":
+        raise UsageError(
+            f"--study must be explore (calibrate and sensitivity are not checked yet); "
+            f"got {args.study!r}"
+        )
+    if args.address is not None and args.engine != "dask":
+        raise UsageError("--address is only used with --engine dask")
+    seed = args.seed
+    if seed is None:
+        try:
+            seed = int(json.loads((args.out / CHECK_JSON).read_text())["seed"])
+        except (OSError, ValueError, KeyError, TypeError):
+            seed = 0
+    config = ExploreCheck(
+        args.scenario, truths=args.truths, replications=args.replications, quick=args.quick,
+        truth=args.truth, se=args.se, reference_runs=args.reference_runs, race=args.race,
+        confidence=args.confidence, budget=args.budget, seed=seed, alpha=args.alpha,
+    )  # fmt: skip
+    check_out_writable(args.out)
+    bar: Any = None
+
+    def progress(done: int, total: int) -> None:  # the bar starts with the first replicate
+        nonlocal bar
+        if args.no_progress:
+            return
+        if bar is None:
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, desc="abm check", unit="truth", file=sys.stderr)
+        bar.n = done
+        bar.refresh()
+
+    try:
+        run_check(
+            config, args.out, engine=args.engine, workers=args.workers, address=args.address,
+            progress=progress,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(
+            f"abm check: interrupted; re-run the same command to resume (root seed {seed})",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        if bar is not None:
+            bar.close()
+    text = (args.out / CHECK_MD).read_text()
+    print("\n".join(line for line in text.splitlines() if line.startswith("- ")))
+    where = args.out / CHECK_MD
+    print(f"abm check: {args.truths} replicate(s); root seed {seed}; table in {where}")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
