@@ -1,0 +1,155 @@
+"""abm check: simulation-based calibration of the explorer on a model whose exact answer is
+known (tests/abm/check_models.py), and one smoke run on the room model."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from check_models import NormalModel  # noqa: F401  (importable by the engine)
+from scipy.stats import beta, binom
+
+from abm.check import CHECK_CSV, ExploreCheck, clopper_pearson, read_check, run_check
+from abm.cli import main
+
+MODEL = "check_models:NormalModel"
+ROOT = Path(__file__).resolve().parents[2]
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(Path(__file__).parent)])}
+
+
+def _check(out: Path, engine: str = "serial", workers: int | None = None) -> pd.DataFrame:
+    config = ExploreCheck(MODEL, truths=6, replications=10, seed=5)
+    return run_check(config, out, engine=engine, workers=workers, figure=False)
+
+
+def test_clopper_pearson_is_the_exact_beta_interval():
+    for k, n in [(0, 10), (3, 10), (10, 10), (57, 60), (1, 1)]:
+        low, high = clopper_pearson(k, n)
+        assert low == pytest.approx(beta.ppf(0.025, k, n - k + 1) if k else 0.0, abs=1e-12)
+        assert high == pytest.approx(beta.ppf(0.975, k + 1, n - k) if k < n else 1.0, abs=1e-12)
+
+
+def test_the_size_of_a_nearly_exact_test_on_a_planted_truth_is_nominal(tmp_path):
+    # two independent normal numbers, the paper one run (se known exactly), ours the mean
+    # of 10 runs: the chi-square is (nearly) exact, so the truth is consistent in ~95 %
+    n = 60
+    summary = run_check(
+        ExploreCheck(MODEL, truths=n, replications=10, truth=2, seed=1), tmp_path / "c",
+        engine="serial", figure=False,
+    )  # fmt: skip
+    size = summary[summary.statistic == "size"].set_index("what")
+    low, high = binom.ppf(0.005, n, 0.95), binom.ppf(0.995, n, 0.95)
+    for what in ("table_a", "table_b", "combined"):
+        assert size.loc[what, "n"] == n
+        assert low <= size.loc[what, "k"] <= high, what
+        cp = clopper_pearson(int(size.loc[what, "k"]), n)
+        assert (size.loc[what, "low"], size.loc[what, "high"]) == pytest.approx(cp)
+    # six paper se away, the third reading is always rejected when it is not the truth
+    df = read_check(tmp_path / "c")
+    assert (df.truth == 2).all()
+    assert df.rejected.str.split(";").map(lambda r: "0" in r).all()
+    text = (tmp_path / "c" / "check.md").read_text()
+    assert "size (combined)" in text and "nominal 0.95" in text
+
+
+def test_every_reading_is_a_truth_in_turn_and_power_is_per_other_reading(tmp_path):
+    summary = _check(tmp_path / "c")
+    df = read_check(tmp_path / "c")
+    assert list(df.truth) == [0, 1, 2, 0, 1, 2]
+    power = summary[summary.statistic == "power"].set_index("what")
+    assert list(power.n) == [4, 4, 4]  # each reading is another's "other" 4 times of 6
+    # reading 2 (level 3) is six paper se from both others: always rejected
+    assert power.loc["reading 2", "k"] == 4
+    assert set(summary.statistic) >= {"size", "power", "reliability"}
+
+
+def test_the_same_check_on_one_and_two_workers(tmp_path):
+    _check(tmp_path / "one", engine="processes", workers=1)
+    one = (tmp_path / "one" / CHECK_CSV).read_bytes()
+    _check(tmp_path / "two", engine="processes", workers=2)
+    assert (tmp_path / "two" / CHECK_CSV).read_bytes() == one
+    _check(tmp_path / "ser")
+    assert (tmp_path / "ser" / CHECK_CSV).read_bytes() == one
+
+
+def _cli(out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "abm.cli", "check", MODEL, "--study", "explore", "--out",
+            str(out), "--truths", "12", "-r", "10", "--seed", "9", "--engine", "serial",
+            "--no-progress", *extra]  # fmt: skip
+
+
+def test_resume_after_a_kill_gives_the_same_check_csv(tmp_path):
+    whole = tmp_path / "whole"
+    subprocess.run(_cli(whole), env=ENV, check=True, timeout=300, capture_output=True)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(_cli(out), env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            if (out / CHECK_CSV).exists() and len(read_check(out)) >= 3:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.stderr.read().decode()
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=60)
+    assert 3 <= len(read_check(out)) < 12
+    done = subprocess.run(_cli(out), env=ENV, timeout=300, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (out / CHECK_CSV).read_bytes() == (whole / CHECK_CSV).read_bytes()
+    assert (out / "check.png").stat().st_size > 0
+    assert "replicate(s); root seed 9" in done.stdout
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--study", "sensitivity"], "--study must be explore"),
+        (["--truth", "3"], "truth must be an integer in [0, 2]; got 3"),
+        (["--se", "paper"], "se must be one of 'targets', 'reference'; got 'paper'"),
+        (["--engine", "threads"], "engine must be one of"),
+        (["--alpha", "1.5"], "alpha"),
+        (["--confidence", "0.9"], "give race=True (--race)"),
+    ],
+)
+def test_refusals_are_one_line_and_make_no_folder(tmp_path, capsys, extra, message):
+    out = tmp_path / "no" / "check"
+    args = ["check", MODEL, "--study", "explore", "--out", str(out), "--no-progress", *extra]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "no").exists()
+
+
+def test_a_changed_command_on_a_check_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "c"
+    args = ["check", MODEL, "--study", "explore", "--out", str(out), "--truths", "2", "-r", "4",
+            "--engine", "serial", "--no-progress"]  # fmt: skip
+    assert main(args) == 0
+    before = (out / CHECK_CSV).read_bytes()
+    capsys.readouterr()
+    assert main([*args[:-4], "5", "--engine", "serial", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "holds another check (replications 4 there, 5 here)" in err
+    assert (out / CHECK_CSV).read_bytes() == before
+
+
+def test_smoke_check_of_the_room_explorer_from_the_command_line(tmp_path):
+    out = tmp_path / "room"
+    done = subprocess.run(
+        [sys.executable, "-m", "abm.cli", "check", "leaving-room", "--study", "explore", "-r",
+         "2", "--truths", "10", "--out", str(out), "--workers", "2", "--no-progress"],
+        env=ENV, timeout=600, capture_output=True, text=True,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    df = read_check(out)
+    # 10 truths of 12 readings: drawn from each replicate's own generator
+    assert len(df) == 10 and df.truth.between(0, 11).all() and df.truth.nunique() > 1
+    assert "size (combined)" in done.stdout
+    assert {"check.csv", "check.json", "check.md", "check.png"} <= {p.name for p in out.iterdir()}
