@@ -36,7 +36,7 @@ from abm.atomic import save_figure, write_atomic
 from abm.lock import writing
 from abm.validation import check_choice, check_int, check_number
 
-STUDIES = ("explore",)
+STUDIES = ("explore", "sensitivity")
 SE_SOURCES = ("targets", "reference")
 CHECK_CSV, CHECK_JSON, CHECK_MD, CHECK_PNG = "check.csv", "check.json", "check.md", "check.png"
 #: the bins of the reliability table: a leader's stated P(rank 1) in [low, high)
@@ -213,13 +213,40 @@ def explore_replicate(config: ExploreCheck, replicate: int, work: str | Path) ->
     return row
 
 
-def _replicate(config: ExploreCheck, replicate: int, work: str) -> dict[str, Any]:
+def _replicate(config: Any, replicate: int, work: str) -> dict[str, Any]:
     """The worker side: one replicate (module level, so any engine can ship it)."""
-    return explore_replicate(config, replicate, Path(work) / f"{replicate:06d}")
+    folder = Path(work) / f"{replicate:06d}"
+    if config.study == "sensitivity":
+        from abm.check_sensitivity import sensitivity_replicate
+
+        return sensitivity_replicate(config, replicate, folder)
+    return explore_replicate(config, replicate, folder)
+
+
+def _prepare_check(config: Any) -> tuple[Any, str]:
+    """The checked config and the size the verdict lines name (refusals before any folder)."""
+    config = config.checked()
+    if config.study == "sensitivity":
+        return config, f"samples = {config.samples}, r = {config.replications}"
+    from abm.explore import load_spec
+
+    spec = load_spec(config.scenario, quick=config.quick)
+    size = len(spec.readings())
+    if config.truth is not None:
+        check_int("truth", config.truth, low=0, high=size - 1)
+    return config, f"r = {default_replications(spec, config)}"
+
+
+def _summarize(df: pd.DataFrame, config: Any) -> pd.DataFrame:
+    if config.study == "sensitivity":
+        from abm.check_sensitivity import summarize_sensitivity
+
+        return summarize_sensitivity(df, config)
+    return summarize(df, config)
 
 
 def run_check(
-    config: ExploreCheck,
+    config: Any,
     out: str | Path,
     *,
     engine: str = "processes",
@@ -228,26 +255,21 @@ def run_check(
     progress: Callable[[int, int], None] | None = None,
     figure: bool = True,
 ) -> pd.DataFrame:
-    """Run (resumably, on any engine) the replicates ``config`` asks for into ``out``:
+    """Run (resumably, on any engine) the replicates ``config`` (an :class:`ExploreCheck`
+    or :class:`abm.check_sensitivity.SensitivityCheck`) asks for into ``out``:
     ``check.csv`` (rewritten whole as each replicate finishes), ``check.json``, ``check.md``
     and ``check.png``. A folder holding another check's ``check.json`` is refused (one
     line). Returns the summary table (:func:`summarize`)."""
-    from abm.explore import load_spec
     from abm.sweep.executors import ENGINES, open_executor
 
-    config = config.checked()
     check_choice("engine", engine, ENGINES)
     if address is not None and engine != "dask":
         raise ValueError(f"address is only used with engine 'dask'; got engine {engine!r}")
     if workers is not None:
         check_int("workers", workers, low=1, high=1024)
-    spec = load_spec(config.scenario, quick=config.quick)  # refusals before any folder
-    size = len(spec.readings())
-    reps = default_replications(spec, config)
-    if config.truth is not None:
-        check_int("truth", config.truth, low=0, high=size - 1)
+    config, sizes = _prepare_check(config)
     out = Path(out)
-    meta = {**asdict(config), "readings": size, "layout": 1}
+    meta = json.loads(json.dumps({**asdict(config), "layout": 1}))
     stored = _stored_meta(out)
     if stored is not None and stored != meta:
         diff = [k for k in meta if stored.get(k) != meta[k]]
@@ -270,9 +292,8 @@ def run_check(
                 if progress is not None:
                     progress(len(rows), config.truths)
         shutil.rmtree(work, ignore_errors=True)
-        df = _frame(rows)
-        summary = summarize(df, config)
-        write_atomic(out / CHECK_MD, lambda p: Path(p).write_text(report(summary, config, reps)))
+        summary = _summarize(_frame(rows), config)
+        write_atomic(out / CHECK_MD, lambda p: Path(p).write_text(report(summary, config, sizes)))
         if figure:
             draw(summary, out / CHECK_PNG)
     return summary
@@ -295,7 +316,8 @@ def _stored_rows(out: Path) -> list[dict[str, Any]]:
 def _frame(rows: Sequence[dict[str, Any]]) -> pd.DataFrame:
     df = pd.DataFrame(list(rows)).sort_values("replicate", ignore_index=True)
     for col in ("others", "rejected", "paper_seeds"):
-        df[col] = df[col].fillna("").astype(str)
+        if col in df:
+            df[col] = df[col].fillna("").astype(str)
     return df
 
 
@@ -357,34 +379,40 @@ def summarize(df: pd.DataFrame, config: ExploreCheck) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def verdict(row: pd.Series, replications: Any) -> str:
-    """One sentence from a summary row's interval: calibrated when it holds the nominal."""
-    r = f"r = {replications}"
+#: statistics whose nominal is a ceiling (calibrated when the rate can be at most it)
+AT_MOST = ("wrong_leader", "false_positive")
+
+
+def verdict(row: pd.Series, sizes: str) -> str:
+    """One sentence from a summary row's interval: calibrated when it holds the nominal
+    (for a rate that should be at most its nominal, when its lower end is at most it)."""
+    r = sizes
     shown = f"{row.rate:.2f} [{row.low:.2f}, {row.high:.2f}] of {row.n}"
     if row.statistic == "power":
         return f"power against {row.what} at {r}: {shown}"
-    name = {"size": f"size ({row.what})", "reliability": f"reliability, {row.what}"}.get(
-        row.statistic, "wrong-leader rate"
-    )
+    name = {
+        "size": f"size ({row.what})",
+        "reliability": f"reliability, {row.what}",
+        "false_positive": f"null factor above noise ({row.what})",
+    }.get(row.statistic, "wrong-leader rate")
     if not np.isfinite(row.nominal) or row.n == 0:
         return f"{name} at {r}: no replicates"
-    if row.statistic == "wrong_leader":
-        ok = row.low <= row.nominal  # at most the nominal rate
+    if row.statistic in AT_MOST:
+        ok = row.low <= row.nominal
     else:
         ok = row.low <= row.nominal <= row.high
     word = "calibrated" if ok else "NOT calibrated"
     return f"{word} at {r}: {name} {shown} {'holds' if ok else 'misses'} nominal {row.nominal:.2f}"
 
 
-def report(summary: pd.DataFrame, config: ExploreCheck, reps: int) -> str:
+def report(summary: pd.DataFrame, config: Any, sizes: str) -> str:
     """``check.md``: what was run, the table, and a verdict line per statistic."""
+    settings = ", ".join(f"{k} = {v}" for k, v in asdict(config).items() if k != "study")
     lines = [
         f"# abm check {config.scenario} --study {config.study}",
         "",
-        f"{int(summary.n.max()) if len(summary) else 0} replicate(s) of {config.truths}; "
-        f"r = {reps}, quick = {config.quick}, se from {config.se}, alpha = {config.alpha:g}, "
-        f"race = {config.race}, root seed {config.seed}. Intervals: Clopper-Pearson "
-        f"{LEVEL:.0%}.",
+        f"{int(summary.n.max()) if len(summary) else 0} replicate(s) of {config.truths} at "
+        f"{sizes}; {settings}. Intervals: Clopper-Pearson {LEVEL:.0%}.",
         "",
         "| statistic | what | k | n | rate | low | high | nominal |",
         "|---|---|---|---|---|---|---|---|",
@@ -394,7 +422,7 @@ def report(summary: pd.DataFrame, config: ExploreCheck, reps: int) -> str:
             f"| {row.statistic} | {row.what} | {row.k} | {row.n} | {row.rate:.3f} | "
             f"{row.low:.3f} | {row.high:.3f} | {row.nominal:.3f} |".replace("nan", "")
         )
-    lines += ["", *(f"- {verdict(row, reps)}" for _, row in summary.iterrows()), ""]
+    lines += ["", *(f"- {verdict(row, sizes)}" for _, row in summary.iterrows()), ""]
     return "\n".join(lines)
 
 
@@ -407,15 +435,15 @@ def draw(summary: pd.DataFrame, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
-    size = summary[summary.statistic == "size"]
+    size = summary[summary.statistic.isin(["size", "false_positive"])]
     x = np.arange(len(size))
     ax1.errorbar(x, size.rate, yerr=[size.rate - size.low, size.high - size.rate], fmt="o")
     if len(size):
         ax1.axhline(float(size.nominal.iloc[0]), ls="--", color="grey", label="nominal")
     ax1.set_xticks(x, size.what, rotation=20)
     ax1.set_ylim(0, 1.05)
-    ax1.set_ylabel("share of truths consistent")
-    ax1.set_title("size")
+    ax1.set_ylabel("share of replicates")
+    ax1.set_title("size (truth consistent) or null factor above noise")
     ax1.legend()
     rel = summary[summary.statistic == "reliability"]
     ax2.plot([0, 1], [0, 1], ls="--", color="grey")
