@@ -1085,8 +1085,10 @@ def _add_check_parser(sub: Any) -> None:
         "the verdicts; OUT/check.csv (one row per replicate, resumable), OUT/check.md (the "
         "table, Clopper-Pearson 95% intervals, a verdict line per statistic), OUT/check.png.",
     )
-    ck.add_argument("scenario", help="a scenario with a reading space (see abm explore)")
-    ck.add_argument("--study", required=True, help="the study to check: explore")
+    ck.add_argument(
+        "scenario", help="a scenario (with a reading space for explore) or package.module:Class"
+    )
+    ck.add_argument("--study", required=True, help="the study to check: explore or sensitivity")
     ck.add_argument("--out", type=_path, required=True, help="results folder")
     ck.add_argument(
         "--truths", type=_bounded(1, 100_000), default=20, help="replicates (default 20)"
@@ -1104,9 +1106,25 @@ def _add_check_parser(sub: Any) -> None:
         "-r",
         type=_bounded(1, MAX_REPLICATIONS),
         default=None,
-        help="runs per reading and condition (default: the spec's; with --quick the quick "
-        "report's, half the quick spec's and at least 2)",
+        help="explore: runs per reading and condition (default: the spec's; with --quick "
+        "the quick report's, half the quick spec's and at least 2); sensitivity: seeds per "
+        "sample point (default 4, the report's)",
     )
+    ck.add_argument(
+        "--param",
+        "-p",
+        action="append",
+        default=None,
+        metavar="NAME=LOW:HIGH",
+        help="sensitivity: a factor and its range, as abm sensitivity takes it (repeatable)",
+    )
+    ck.add_argument("--method", default="morris", help="sensitivity: morris (default) or sobol")
+    ck.add_argument(
+        "--samples", type=_bounded(1, 10**6), default=10, help="sensitivity: as abm sensitivity"
+    )
+    ck.add_argument("--levels", type=_bounded(2, 100), default=4, help="sensitivity: Morris")
+    ck.add_argument("--set", action="append", metavar="NAME=VALUE", help="sensitivity: fixed")
+    ck.add_argument("--metric", action="append", default=None, help="sensitivity: a metric")
     ck.add_argument("--quick", action="store_true", help="the reduced reading space")
     ck.add_argument(
         "--se",
@@ -1130,12 +1148,17 @@ def cmd_check(args: argparse.Namespace) -> int:
     import json
 
     from abm.check import CHECK_JSON, CHECK_MD, ExploreCheck, run_check
+    from abm.check_sensitivity import SensitivityCheck
 
-    if args.study != "explore":
+    if args.study not in ("explore", "sensitivity"):
         raise UsageError(
-            f"--study must be explore (calibrate and sensitivity are not checked yet); "
+            f"--study must be explore or sensitivity (calibrate is not checked yet); "
             f"got {args.study!r}"
         )
+    if args.param and args.study != "sensitivity":
+        raise UsageError("--param is a sensitivity factor: give it with --study sensitivity")
+    if args.study == "sensitivity" and not args.param:
+        raise UsageError("--study sensitivity needs at least one --param NAME=LOW:HIGH")
     if args.address is not None and args.engine != "dask":
         raise UsageError("--address is only used with --engine dask")
     seed = args.seed
@@ -1144,11 +1167,25 @@ def cmd_check(args: argparse.Namespace) -> int:
             seed = int(json.loads((args.out / CHECK_JSON).read_text())["seed"])
         except (OSError, ValueError, KeyError, TypeError):
             seed = 0
-    config = ExploreCheck(
-        args.scenario, truths=args.truths, replications=args.replications, quick=args.quick,
-        truth=args.truth, se=args.se, reference_runs=args.reference_runs, race=args.race,
-        confidence=args.confidence, budget=args.budget, seed=seed, alpha=args.alpha,
-    )  # fmt: skip
+    config: Any
+    if args.study == "sensitivity":
+        from abm.sensitivity import parse_factor
+
+        factors = tuple((f.name, f.low, f.high) for f in map(parse_factor, args.param))
+        fixed = tuple(parse_params(args.set, option="--set").items())
+        config = SensitivityCheck(
+            args.scenario, factors, method=args.method, samples=args.samples,
+            replications=args.replications or 4, levels=args.levels,
+            metrics=tuple(args.metric) if args.metric else None, fixed=fixed,
+            truths=args.truths, seed=seed,
+        )  # fmt: skip
+    else:
+        config = ExploreCheck(
+            args.scenario, truths=args.truths, replications=args.replications,
+            quick=args.quick, truth=args.truth, se=args.se,
+            reference_runs=args.reference_runs, race=args.race, confidence=args.confidence,
+            budget=args.budget, seed=seed, alpha=args.alpha,
+        )  # fmt: skip
     check_out_writable(args.out)
     bar: Any = None
 

@@ -153,3 +153,40 @@ def test_smoke_check_of_the_room_explorer_from_the_command_line(tmp_path):
     assert len(df) == 10 and df.truth.between(0, 11).all() and df.truth.nunique() > 1
     assert "size (combined)" in done.stdout
     assert {"check.csv", "check.json", "check.md", "check.png"} <= {p.name for p in out.iterdir()}
+
+
+def test_the_null_factor_shifts_the_random_stream_and_nothing_else():
+    from explore_models import NoisyModel
+
+    from abm.check_sensitivity import NULL, null_model
+    from abm.scenarios import model_parameters
+
+    cls = null_model(NoisyModel)
+    assert null_model(NoisyModel) is cls  # one class per model, named in its module
+    assert set(model_parameters(cls)) == {*model_parameters(NoisyModel), NULL}
+    y = [cls(x1=0.5, check_null=v, rng=7).run()["y"] for v in (0.2, 0.2, 0.7)]
+    assert y[0] == y[1] != y[2]  # the same value, the same stream; another, another
+    # the distribution is unchanged: 400 seeds at two null values, the same mean and sd
+    a = [cls(x1=0.5, check_null=0.1, rng=s).run()["y"] for s in range(400)]
+    b = [cls(x1=0.5, check_null=0.9, rng=s).run()["y"] for s in range(400)]
+    from scipy.stats import ks_2samp
+
+    assert ks_2samp(a, b).pvalue > 0.001
+
+
+def test_sensitivity_check_counts_the_null_factor_above_noise(tmp_path, capsys):
+    out = tmp_path / "s"
+    args = ["check", "explore_models:NoisyModel", "--study", "sensitivity", "--param",
+            "x1=0:1", "--samples", "4", "-r", "2", "--truths", "3", "--out", str(out),
+            "--engine", "serial", "--no-progress"]  # fmt: skip
+    assert main(args) == 0
+    assert "null factor above noise (y)" in capsys.readouterr().out
+    df = read_check(out)
+    assert list(df.replicate) == [0, 1, 2] and set(df.null_above_y) <= {0.0, 1.0}
+    text = (out / "check.md").read_text()
+    k = int(df.null_above_y.sum())
+    low, high = clopper_pearson(k, 3)
+    assert f"| false_positive | y | {k} | 3 | {k / 3:.3f} | {low:.3f} | {high:.3f} |" in text
+    assert main([*args[:4], "--out", str(tmp_path / "t"), "--no-progress"]) == 2
+    assert "--study sensitivity needs at least one --param" in capsys.readouterr().err
+    assert not (tmp_path / "t").exists()
