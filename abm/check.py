@@ -36,7 +36,7 @@ from abm.atomic import save_figure, write_atomic
 from abm.lock import writing
 from abm.validation import check_choice, check_int, check_number
 
-STUDIES = ("explore", "sensitivity")
+STUDIES = ("explore", "calibrate", "sensitivity")
 SE_SOURCES = ("targets", "reference")
 CHECK_CSV, CHECK_JSON, CHECK_MD, CHECK_PNG = "check.csv", "check.json", "check.md", "check.png"
 #: the bins of the reliability table: a leader's stated P(rank 1) in [low, high)
@@ -216,6 +216,10 @@ def explore_replicate(config: ExploreCheck, replicate: int, work: str | Path) ->
 def _replicate(config: Any, replicate: int, work: str) -> dict[str, Any]:
     """The worker side: one replicate (module level, so any engine can ship it)."""
     folder = Path(work) / f"{replicate:06d}"
+    if config.study == "calibrate":
+        from abm.check_calibrate import calibrate_replicate
+
+        return calibrate_replicate(config, replicate, folder)
     if config.study == "sensitivity":
         from abm.check_sensitivity import sensitivity_replicate
 
@@ -228,6 +232,11 @@ def _prepare_check(config: Any) -> tuple[Any, str]:
     config = config.checked()
     if config.study == "sensitivity":
         return config, f"samples = {config.samples}, r = {config.replications}"
+    if config.study == "calibrate":
+        return config, (
+            f"population = {config.population}, generations = {config.generations}, "
+            f"missions = {config.missions}"
+        )
     from abm.explore import load_spec
 
     spec = load_spec(config.scenario, quick=config.quick)
@@ -238,6 +247,10 @@ def _prepare_check(config: Any) -> tuple[Any, str]:
 
 
 def _summarize(df: pd.DataFrame, config: Any) -> pd.DataFrame:
+    if config.study == "calibrate":
+        from abm.check_calibrate import summarize_calibrate
+
+        return summarize_calibrate(df, config)
     if config.study == "sensitivity":
         from abm.check_sensitivity import summarize_sensitivity
 
@@ -390,10 +403,13 @@ def verdict(row: pd.Series, sizes: str) -> str:
     shown = f"{row.rate:.2f} [{row.low:.2f}, {row.high:.2f}] of {row.n}"
     if row.statistic == "power":
         return f"power against {row.what} at {r}: {shown}"
+    if row.statistic == "reading":
+        return f"{row.what} at {r}: {shown}"
     name = {
         "size": f"size ({row.what})",
         "reliability": f"reliability, {row.what}",
         "false_positive": f"null factor above noise ({row.what})",
+        "coverage": f"coverage of the 90 % interval ({row.what})",
     }.get(row.statistic, "wrong-leader rate")
     if not np.isfinite(row.nominal) or row.n == 0:
         return f"{name} at {r}: no replicates"
@@ -402,25 +418,30 @@ def verdict(row: pd.Series, sizes: str) -> str:
     else:
         ok = row.low <= row.nominal <= row.high
     word = "calibrated" if ok else "NOT calibrated"
-    return f"{word} at {r}: {name} {shown} {'holds' if ok else 'misses'} nominal {row.nominal:.2f}"
+    line = f"{word} at {r}: {name} {shown} {'holds' if ok else 'misses'} nominal {row.nominal:.2f}"
+    if row.statistic == "coverage":
+        line += f"; SBC rank histogram {row.ranks} (chi-square uniformity p = {row.rank_p:.2g})"
+    return line
 
 
 def report(summary: pd.DataFrame, config: Any, sizes: str) -> str:
     """``check.md``: what was run, the table, and a verdict line per statistic."""
     settings = ", ".join(f"{k} = {v}" for k, v in asdict(config).items() if k != "study")
+    sbc = (" SBC ranks | uniformity p |", "---|---|") if "ranks" in summary else ("", "")
     lines = [
         f"# abm check {config.scenario} --study {config.study}",
         "",
         f"{int(summary.n.max()) if len(summary) else 0} replicate(s) of {config.truths} at "
         f"{sizes}; {settings}. Intervals: Clopper-Pearson {LEVEL:.0%}.",
         "",
-        "| statistic | what | k | n | rate | low | high | nominal |",
-        "|---|---|---|---|---|---|---|---|",
+        "| statistic | what | k | n | rate | low | high | nominal |" + sbc[0],
+        "|---|---|---|---|---|---|---|---|" + sbc[1],
     ]
     for row in summary.itertuples(index=False):
+        extra = f" {row.ranks} | {row.rank_p:.3g} |" if sbc[0] else ""
         lines.append(
             f"| {row.statistic} | {row.what} | {row.k} | {row.n} | {row.rate:.3f} | "
-            f"{row.low:.3f} | {row.high:.3f} | {row.nominal:.3f} |".replace("nan", "")
+            f"{row.low:.3f} | {row.high:.3f} | {row.nominal:.3f} |{extra}".replace("nan", "")
         )
     lines += ["", *(f"- {verdict(row, sizes)}" for _, row in summary.iterrows()), ""]
     return "\n".join(lines)
@@ -435,7 +456,7 @@ def draw(summary: pd.DataFrame, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
-    size = summary[summary.statistic.isin(["size", "false_positive"])]
+    size = summary[summary.statistic.isin(["size", "false_positive", "coverage"])]
     x = np.arange(len(size))
     ax1.errorbar(x, size.rate, yerr=[size.rate - size.low, size.high - size.rate], fmt="o")
     if len(size):
@@ -443,7 +464,11 @@ def draw(summary: pd.DataFrame, path: str | Path) -> Path:
     ax1.set_xticks(x, size.what, rotation=20)
     ax1.set_ylim(0, 1.05)
     ax1.set_ylabel("share of replicates")
-    ax1.set_title("size (truth consistent) or null factor above noise")
+    ax1.set_title(
+        {"size": "size (truth consistent)", "coverage": "coverage of the 90 % interval"}.get(
+            str(size.statistic.iloc[0]) if len(size) else "", "null factor above noise"
+        )
+    )
     ax1.legend()
     rel = summary[summary.statistic == "reliability"]
     ax2.plot([0, 1], [0, 1], ls="--", color="grey")

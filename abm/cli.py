@@ -1091,7 +1091,10 @@ def _add_check_parser(sub: Any) -> None:
     ck.add_argument("--study", required=True, help="the study to check: explore or sensitivity")
     ck.add_argument("--out", type=_path, required=True, help="results folder")
     ck.add_argument(
-        "--truths", type=_bounded(1, 100_000), default=20, help="replicates (default 20)"
+        "--truths",
+        type=_bounded(1, 100_000),
+        default=None,
+        help="replicates (default 20; 4 for calibrate, each a whole calibration)",
     )
     ck.add_argument(
         "--truth",
@@ -1117,6 +1120,18 @@ def _add_check_parser(sub: Any) -> None:
         default=None,
         metavar="NAME=LOW:HIGH",
         help="sensitivity: a factor and its range, as abm sensitivity takes it (repeatable)",
+    )
+    ck.add_argument("--log", action="append", default=[], metavar="NAME", help="calibrate")
+    ck.add_argument("--readings", default=None, help="calibrate: as abm calibrate --readings")
+    ck.add_argument("--missions", type=_bounded(1, 1000), default=3, help="calibrate (3)")
+    ck.add_argument("--population", type=_bounded(2, 100_000), default=50, help="calibrate (50)")
+    ck.add_argument("--generations", type=_bounded(1, 1000), default=8, help="calibrate (8)")
+    ck.add_argument("--min-eps", type=float, default=1.0, help="calibrate (1)")
+    ck.add_argument(
+        "--rank-draws",
+        type=_bounded(1, 10_000),
+        default=19,
+        help="calibrate: posterior draws each truth is ranked among (SBC; default 19)",
     )
     ck.add_argument("--method", default="morris", help="sensitivity: morris (default) or sobol")
     ck.add_argument(
@@ -1147,18 +1162,17 @@ def _add_check_parser(sub: Any) -> None:
 def cmd_check(args: argparse.Namespace) -> int:
     import json
 
-    from abm.check import CHECK_JSON, CHECK_MD, ExploreCheck, run_check
+    from abm.check import CHECK_JSON, CHECK_MD, STUDIES, ExploreCheck, run_check
+    from abm.check_calibrate import CalibrateCheck
     from abm.check_sensitivity import SensitivityCheck
 
-    if args.study not in ("explore", "sensitivity"):
-        raise UsageError(
-            f"--study must be explore or sensitivity (calibrate is not checked yet); "
-            f"got {args.study!r}"
-        )
-    if args.param and args.study != "sensitivity":
-        raise UsageError("--param is a sensitivity factor: give it with --study sensitivity")
-    if args.study == "sensitivity" and not args.param:
-        raise UsageError("--study sensitivity needs at least one --param NAME=LOW:HIGH")
+    if args.study not in STUDIES:
+        raise UsageError(f"--study must be one of {', '.join(STUDIES)}; got {args.study!r}")
+    if args.param and args.study == "explore":
+        raise UsageError("--param is for --study calibrate or sensitivity, not explore")
+    if args.study != "explore" and not args.param:
+        raise UsageError(f"--study {args.study} needs at least one --param NAME=LOW:HIGH")
+    truths = args.truths or (4 if args.study == "calibrate" else 20)
     if args.address is not None and args.engine != "dask":
         raise UsageError("--address is only used with --engine dask")
     seed = args.seed
@@ -1177,11 +1191,18 @@ def cmd_check(args: argparse.Namespace) -> int:
             args.scenario, factors, method=args.method, samples=args.samples,
             replications=args.replications or 4, levels=args.levels,
             metrics=tuple(args.metric) if args.metric else None, fixed=fixed,
-            truths=args.truths, seed=seed,
+            truths=truths, seed=seed,
+        )  # fmt: skip
+    elif args.study == "calibrate":
+        config = CalibrateCheck(
+            args.scenario, tuple(args.param), log=tuple(args.log), readings=args.readings,
+            quick=args.quick, missions=args.missions, population=args.population,
+            generations=args.generations, min_eps=args.min_eps, rank_draws=args.rank_draws,
+            truths=truths, seed=seed,
         )  # fmt: skip
     else:
         config = ExploreCheck(
-            args.scenario, truths=args.truths, replications=args.replications,
+            args.scenario, truths=truths, replications=args.replications,
             quick=args.quick, truth=args.truth, se=args.se,
             reference_runs=args.reference_runs, race=args.race, confidence=args.confidence,
             budget=args.budget, seed=seed, alpha=args.alpha,
@@ -1217,7 +1238,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     text = (args.out / CHECK_MD).read_text()
     print("\n".join(line for line in text.splitlines() if line.startswith("- ")))
     where = args.out / CHECK_MD
-    print(f"abm check: {args.truths} replicate(s); root seed {seed}; table in {where}")
+    print(f"abm check: {truths} replicate(s); root seed {seed}; table in {where}")
     return 0
 
 
