@@ -47,7 +47,7 @@ class CalibrateCheck:
     study: str = "calibrate"
 
     def checked(self) -> CalibrateCheck:
-        from abm.calibrate import choose_readings, make_priors, reading_space
+        from abm.calibrate import check_ends, choose_readings, make_priors, reading_space
         from abm.explore import load_spec
         from abm.scenarios import resolve_model
 
@@ -59,8 +59,11 @@ class CalibrateCheck:
         check_int("rank_draws", self.rank_draws, low=1, high=10_000)
         check_int("seed", self.seed, low=0, high=2**63 - 1)
         spec = load_spec(self.scenario, quick=self.quick)
-        priors = make_priors(resolve_model(spec.scenario), list(self.params), list(self.log))
-        choose_readings(spec, reading_space(spec, priors), self.readings)
+        model_cls = resolve_model(spec.scenario)
+        priors = make_priors(model_cls, list(self.params), list(self.log))
+        space = reading_space(spec, priors)
+        ids = choose_readings(spec, space, self.readings)
+        check_ends(spec, model_cls, priors, [space[i] for i in ids])
         return self
 
 

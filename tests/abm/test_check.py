@@ -190,3 +190,22 @@ def test_sensitivity_check_counts_the_null_factor_above_noise(tmp_path, capsys):
     assert main([*args[:4], "--out", str(tmp_path / "t"), "--no-progress"]) == 2
     assert "--study sensitivity needs at least one --param" in capsys.readouterr().err
     assert not (tmp_path / "t").exists()
+
+
+def test_calibrate_check_records_coverage_and_sbc_ranks(tmp_path, capsys):
+    out = tmp_path / "c"
+    args = ["check", MODEL, "--study", "calibrate", "--param", "level=0:1", "--truths", "2",
+            "--population", "10", "--generations", "1", "--missions", "2", "--rank-draws", "9",
+            "--out", str(out), "--engine", "serial", "--no-progress"]  # fmt: skip
+    assert main(args) == 0
+    assert "coverage of the 90 % interval (level)" in capsys.readouterr().out
+    df = read_check(out)
+    assert list(df.replicate) == [0, 1]
+    assert df.truth_level.between(0, 1).all() and df.truth_level.nunique() == 2
+    assert set(df.covered_level) <= {0.0, 1.0} and df.rank_level.between(0, 9).all()
+    assert "| coverage | level |" in (out / "check.md").read_text()
+    # a prior the model refuses is one line, before any folder
+    bad = [*args[:5], "draws=0:2", *args[6:-4], str(tmp_path / "no"), "--no-progress"]
+    assert main(bad) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert not (tmp_path / "no").exists()
