@@ -400,7 +400,7 @@ def verdict(row: pd.Series, sizes: str) -> str:
     """One sentence from a summary row's interval: calibrated when it holds the nominal
     (for a rate that should be at most its nominal, when its lower end is at most it)."""
     r = sizes
-    shown = f"{row.rate:.2f} [{row.low:.2f}, {row.high:.2f}] of {row.n}"
+    shown = f"{row.rate:.3f} [{row.low:.3f}, {row.high:.3f}] of {row.n}"
     if row.statistic == "power":
         return f"power against {row.what} at {r}: {shown}"
     if row.statistic == "reading":
@@ -418,7 +418,7 @@ def verdict(row: pd.Series, sizes: str) -> str:
     else:
         ok = row.low <= row.nominal <= row.high
     word = "calibrated" if ok else "NOT calibrated"
-    line = f"{word} at {r}: {name} {shown} {'holds' if ok else 'misses'} nominal {row.nominal:.2f}"
+    line = f"{word} at {r}: {name} {shown} {'holds' if ok else 'misses'} nominal {row.nominal:.3f}"
     if row.statistic == "coverage":
         line += f"; SBC rank histogram {row.ranks} (chi-square uniformity p = {row.rank_p:.2g})"
     return line

@@ -55,7 +55,7 @@ def test_the_size_of_a_nearly_exact_test_on_a_planted_truth_is_nominal(tmp_path)
     assert (df.truth == 2).all()
     assert df.rejected.str.split(";").map(lambda r: "0" in r).all()
     text = (tmp_path / "c" / "check.md").read_text()
-    assert "size (combined)" in text and "nominal 0.95" in text
+    assert "size (combined)" in text and "nominal 0.950" in text
 
 
 def test_every_reading_is_a_truth_in_turn_and_power_is_per_other_reading(tmp_path):
@@ -69,13 +69,13 @@ def test_every_reading_is_a_truth_in_turn_and_power_is_per_other_reading(tmp_pat
     assert set(summary.statistic) >= {"size", "power", "reliability"}
 
 
-def test_the_same_check_on_one_and_two_workers(tmp_path):
+def test_the_same_check_on_one_and_two_workers_and_on_dask(tmp_path):
     _check(tmp_path / "one", engine="processes", workers=1)
     one = (tmp_path / "one" / CHECK_CSV).read_bytes()
     _check(tmp_path / "two", engine="processes", workers=2)
     assert (tmp_path / "two" / CHECK_CSV).read_bytes() == one
-    _check(tmp_path / "ser")
-    assert (tmp_path / "ser" / CHECK_CSV).read_bytes() == one
+    _check(tmp_path / "dask", engine="dask", workers=2)
+    assert (tmp_path / "dask" / CHECK_CSV).read_bytes() == one
 
 
 def _cli(out: Path, *extra: str) -> list[str]:
