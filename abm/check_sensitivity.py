@@ -77,7 +77,7 @@ class SensitivityCheck:
 
     def checked(self) -> SensitivityCheck:
         from abm.scenarios import check_parameters, resolve_model
-        from abm.sensitivity import METHODS, Factor
+        from abm.sensitivity import METHODS, Factor, check_metrics, points, typed_factors
 
         check_choice("method", self.method, METHODS)
         check_int("truths", self.truths, low=1, high=100_000)
@@ -92,6 +92,11 @@ class SensitivityCheck:
         model_cls = resolve_model(self.scenario)
         check_parameters(model_cls, dict(self.fixed))
         check_parameters(model_cls, {n.partition(".")[0]: None for n in names})
+        if self.metrics is not None:  # named as abm sensitivity names them, before any run
+            factors = typed_factors(model_cls, [Factor(*f) for f in self.factors])
+            low = np.array([[f.low for f in factors]], dtype=float)
+            point = points(factors, low, dict(self.fixed))[0]
+            check_metrics(model_cls, list(self.metrics), point, option="--metric")
         return self
 
 

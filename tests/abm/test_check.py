@@ -110,7 +110,9 @@ def test_resume_after_a_kill_gives_the_same_check_csv(tmp_path):
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--study", "sensitivity"], "--study must be explore"),
+        (["--study", "bogus"], "--study must be one of explore, calibrate, sensitivity"),
+        (["--study", "sensitivity"], "--study sensitivity needs at least one --param"),
+        (["--param", "a=0:1"], "--param is for --study calibrate or sensitivity"),
         (["--truth", "3"], "truth must be an integer in [0, 2]; got 3"),
         (["--se", "paper"], "se must be one of 'targets', 'reference'; got 'paper'"),
         (["--engine", "threads"], "engine must be one of"),
@@ -209,3 +211,25 @@ def test_calibrate_check_records_coverage_and_sbc_ranks(tmp_path, capsys):
     assert main(bad) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
     assert not (tmp_path / "no").exists()
+
+
+def test_a_racing_check_records_why_each_race_stopped(tmp_path):
+    config = ExploreCheck(MODEL, truths=3, replications=4, race=True, budget=240, seed=2)
+    summary = run_check(config, tmp_path / "r", engine="serial", figure=False)
+    df = read_check(tmp_path / "r")
+    assert set(df.stopped) <= {"confidence", "budget"}
+    stops = df[df.stopped == "confidence"]
+    assert list(df.wrong_leader) == [float(s == "confidence" and not t) for s, t in
+                                     zip(df.stopped, df.leader_is_truth, strict=True)]  # fmt: skip
+    wrong = summary[summary.statistic == "wrong_leader"].iloc[0]
+    assert (wrong.k, wrong.n) == (int(stops.wrong_leader.sum()), len(stops))
+    assert wrong.nominal == pytest.approx(0.05)
+
+
+def test_a_sensitivity_check_refuses_an_unknown_metric_before_any_folder(tmp_path, capsys):
+    out = tmp_path / "no"
+    args = ["check", "explore_models:NoisyModel", "--study", "sensitivity", "--param",
+            "x1=0:1", "--metric", "nope", "--out", str(out), "--no-progress"]  # fmt: skip
+    assert main(args) == 2
+    assert "--metric 'nope'" in capsys.readouterr().err
+    assert not out.exists()
