@@ -272,7 +272,8 @@ def run_check(
     or :class:`abm.check_sensitivity.SensitivityCheck`) asks for into ``out``:
     ``check.csv`` (rewritten whole as each replicate finishes), ``check.json``, ``check.md``
     and ``check.png``. A folder holding another check's ``check.json`` is refused (one
-    line). Returns the summary table (:func:`summarize`)."""
+    line); the same check with more ``truths`` adds replicates (each depends on its index
+    alone), fewer are refused. Returns the summary table (:func:`summarize`)."""
     from abm.sweep.executors import ENGINES, open_executor
 
     check_choice("engine", engine, ENGINES)
@@ -284,12 +285,17 @@ def run_check(
     out = Path(out)
     meta = json.loads(json.dumps({**asdict(config), "layout": 1}))
     stored = _stored_meta(out)
-    if stored is not None and stored != meta:
-        diff = [k for k in meta if stored.get(k) != meta[k]]
+    if stored is not None and {**stored, "truths": 0} != {**meta, "truths": 0}:
+        diff = [k for k in meta if k != "truths" and stored.get(k) != meta[k]]
         shown = ", ".join(f"{k} {stored.get(k)!r} there, {meta[k]!r} here" for k in diff[:3])
         raise ValueError(
             f"out {str(out)!r} holds another check ({shown}); give another --out or the "
             "same command"
+        )
+    if stored is not None and int(stored.get("truths", 0)) > config.truths:
+        raise ValueError(
+            f"out {str(out)!r} holds a check of {stored['truths']} truths; give --truths "
+            f"{stored['truths']} or more (more truths add replicates to it)"
         )
     with writing(out, "check"):
         write_atomic(out / CHECK_JSON, lambda p: Path(p).write_text(json.dumps(meta, indent=1)))

@@ -233,3 +233,16 @@ def test_a_sensitivity_check_refuses_an_unknown_metric_before_any_folder(tmp_pat
     assert main(args) == 2
     assert "--metric 'nope'" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_more_truths_add_replicates_to_a_check_and_fewer_are_refused(tmp_path, capsys):
+    base = ["check", MODEL, "--study", "explore", "-r", "4", "--engine", "serial",
+            "--no-progress"]  # fmt: skip
+    assert main([*base, "--out", str(tmp_path / "a"), "--truths", "2"]) == 0
+    assert main([*base, "--out", str(tmp_path / "a"), "--truths", "4"]) == 0
+    assert main([*base, "--out", str(tmp_path / "b"), "--truths", "4"]) == 0
+    a, b = (tmp_path / "a" / CHECK_CSV).read_bytes(), (tmp_path / "b" / CHECK_CSV).read_bytes()
+    assert a == b
+    capsys.readouterr()
+    assert main([*base, "--out", str(tmp_path / "a"), "--truths", "3"]) == 2
+    assert "holds a check of 4 truths; give --truths 4 or more" in capsys.readouterr().err
