@@ -303,13 +303,21 @@ def run_check(
         done = {int(r["replicate"]) for r in rows}
         todo = [b for b in range(config.truths) if b not in done]
         work = out / "work"
-        with open_executor(engine, workers=workers, address=address) as (pool, _slots):
-            futures = {pool.submit(_replicate, config, b, str(work)): b for b in todo}
-            for fut in cf.as_completed(futures):
-                rows.append(fut.result())
-                _write_rows(out, rows)
-                if progress is not None:
-                    progress(len(rows), config.truths)
+        with open_executor(engine, workers=workers, address=address) as (pool, slots):
+            pending = iter(todo)  # two replicates per slot in flight, each stored as it ends
+            in_flight = {
+                pool.submit(_replicate, config, b, str(work))
+                for b in itertools.islice(pending, 2 * slots)
+            }
+            while in_flight:
+                finished, in_flight = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+                for fut in finished:
+                    rows.append(fut.result())
+                    _write_rows(out, rows)
+                    if progress is not None:
+                        progress(len(rows), config.truths)
+                    for b in itertools.islice(pending, 1):
+                        in_flight.add(pool.submit(_replicate, config, b, str(work)))
         shutil.rmtree(work, ignore_errors=True)
         summary = _summarize(_frame(rows), config)
         write_atomic(out / CHECK_MD, lambda p: Path(p).write_text(report(summary, config, sizes)))
