@@ -265,7 +265,11 @@ def _add_study_parsers(sub: Any) -> None:
         description="Samples the factors with SALib, runs every point through the sweep "
         "engine (replicated, resumable), and writes OUT/indices.csv, OUT/indices.png and "
         "OUT/runs. A factor is a numeric parameter or a field of a dict parameter "
-        "(reading.robot_sigma).",
+        "(reading.robot_sigma). Every analysis also samples the null factor, (null), which "
+        "changes each point's random stream and nothing else: above_noise compares each "
+        "factor's interval with its own. Below the calibrated number of samples (Morris "
+        "trajectories or Sobol base samples at which a factor that only shifts the random "
+        "stream is above noise in at most 5 % of analyses) it warns in one line.",
     )
     sa.add_argument("scenario", help="scenario name (see `abm list`) or package.module:Class")
     sa.add_argument("--method", required=True, help="morris or sobol")
@@ -419,7 +423,9 @@ def cmd_explore(args: argparse.Namespace) -> int:
 
 
 def cmd_sensitivity(args: argparse.Namespace) -> int:
-    from abm.sensitivity import parse_factor, run_sensitivity
+    import warnings
+
+    from abm.sensitivity import SensitivityWarning, parse_factor, run_sensitivity
 
     model_cls = resolve_model(args.scenario)
     factors = [parse_factor(p) for p in args.param]
@@ -432,14 +438,18 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
 
     def run() -> tuple[SweepSummary, str]:
         nonlocal analysed
-        res = run_sensitivity(
-            model_cls, args.method, factors, args.out, samples=args.samples,
-            replications=args.replications, seed=seed, fixed=fixed, metrics=args.metric,
-            levels=args.levels, engine=args.engine, workers=args.workers,
-            address=args.address, progress=not args.no_progress,
-            retry_failed=args.retry_failed, overwrite=args.overwrite, metrics_option="--metric",
-            seeds=args.seeds,
-        )  # fmt: skip
+        with warnings.catch_warnings():  # printed once below, as one line
+            warnings.simplefilter("ignore", SensitivityWarning)
+            res = run_sensitivity(
+                model_cls, args.method, factors, args.out, samples=args.samples,
+                replications=args.replications, seed=seed, fixed=fixed, metrics=args.metric,
+                levels=args.levels, engine=args.engine, workers=args.workers,
+                address=args.address, progress=not args.no_progress,
+                retry_failed=args.retry_failed, overwrite=args.overwrite,
+                metrics_option="--metric", seeds=args.seeds,
+            )  # fmt: skip
+        if res.warning:
+            print(f"abm sensitivity: warning: {res.warning}", file=sys.stderr)
         key = "mu_star" if res.method == "morris" else "ST"
         for metric, d in res.indices.groupby("metric", sort=False):
             ranked = d.sort_values(key, ascending=False)

@@ -8,23 +8,43 @@ points, replicated ``replications`` times with seeds spawned from one root seed,
 analysis resumes and any single run can be re-run alone.
 
 Noise. By default the seeds are common random numbers (``seeds="common"``, the sweep's
-``seed_per="replication"``): replication ``r`` runs every design point with one seed, the
-same for all points, so the difference between two points is the factors', not the
+``seed_per="replication"``): replication ``r`` runs every design point of one random stream
+(below) with one seed, so the difference between two such points is the factors', not the
 noise's. The output of a point is the mean of its ``r`` replications, so **the indices
 describe the model averaged over those r seeds** (a function of the factors alone), not
 one run and not the expectation over all seeds; more replications bring it closer to the
 latter. ``seeds="independent"`` gives every run its own seed (noise then enters every
 difference between points, and every index).
 
-Every analysis also samples a **dummy factor**, ``(dummy)`` in ``indices.csv``: SALib
-varies it like the others, the model never sees it. Its index is what the estimator and
-the noise give a factor that does nothing (under common seeds exactly 0: points that
-differ in the dummy alone are the same runs). Each index has SALib's bootstrap interval
-(:data:`RESAMPLES` resamples, level :data:`CONF_LEVEL`: ``*_conf`` is the half-width, the
-normal quantile times the bootstrap sd, so the interval is index +- conf); it covers the
-sampling of the factor space given the seeds. ``above_noise`` is True where a factor's
-main index (mu* for Morris, ST for Sobol) minus its conf exceeds the dummy's plus its
-conf. :func:`describe` turns a metric's rows into a sentence from those intervals.
+The null factor. Every analysis also samples a **null factor**, :data:`NULL` (``(null)``
+in ``indices.csv``), on [0, 1] like the others (SALib's design), that changes the random
+stream and nothing else: a point's stream is ``floor(null * STREAM_BINS)``, plus its
+trajectory's index under Morris (:func:`null_streams`), and its runs' seeds are child
+``(replication, stream)`` of ``SeedSequence(seed)`` (``abm.sweep``'s ``streams``); the
+model never sees it. Two points that differ in the null factor (or, Morris, lie on two
+trajectories) are different random runs; two that share its stream share their seeds.
+Exactly what is common under ``seeds="common"``: the runs of one replication at points of
+one stream (Morris: the points of a trajectory before and after each step that moves a
+real factor; Sobol: each row of A with its rows AB_i, i a real factor, and B's row with
+AB_null's), which is every pair whose difference a real factor's index is made of. Its
+index is what the estimator and the noise give a factor that does nothing but send the
+runs down other random paths (a factor that changes nothing at all scores exactly 0 under
+common seeds, and would be no reference).
+Before the null factor the reference was a dummy that the seeds never saw, 0 +- 0 under
+common seeds (folders written then are refused in one line: see
+:func:`check_indices_folder`); the seeds of a sensitivity design therefore changed with it,
+every other sweep's seeds are as they were.
+
+Each index has SALib's bootstrap interval (:data:`RESAMPLES` resamples, level
+:data:`CONF_LEVEL`: ``*_conf`` is the half-width, the normal quantile times the bootstrap
+sd, so the interval is index +- conf); it covers the sampling of the factor space given the
+seeds. ``above_noise`` is True where a factor's main index (mu* for Morris, ST for Sobol)
+minus its conf exceeds the null factor's plus its conf. Measured
+(``benchmarks/check_sensitivity.py``), a factor that only shifts the random stream is
+above noise that way in at most 5 % of analyses (upper Clopper-Pearson bound) from
+:data:`CALIBRATED_SAMPLES` on; below it every analysis warns in one line
+(:func:`calibration_warning`). :func:`describe` turns a metric's rows into a sentence from
+those intervals alone.
 """
 
 from __future__ import annotations
@@ -49,13 +69,23 @@ if TYPE_CHECKING:
 METHODS = ("morris", "sobol")
 #: How the replications' seeds are spawned: common to every point, or one per run.
 SEEDS = ("common", "independent")
-#: The row of the dummy factor (sampled, never passed to the model) in ``indices.csv``.
-DUMMY = "(dummy)"
+#: The row of the null factor in ``indices.csv``: sampled like a factor, it changes each
+#: point's random stream and nothing else (the model never sees it).
+NULL = "(null)"
+#: The old name of the reference row (kept for callers: it now names the null factor).
+DUMMY = NULL
+#: A point's random stream is ``floor(null * STREAM_BINS)``: distinct null values (Morris's
+#: grid levels, Sobol's sample values) give distinct streams.
+STREAM_BINS = 2**32
+#: The samples (Morris trajectories, Sobol base samples) from which a factor that only
+#: shifts the random stream is above noise in at most 5 % of analyses (the upper
+#: Clopper-Pearson 95 % bound, measured by benchmarks/check_sensitivity.py; see there).
+CALIBRATED_SAMPLES = {"morris": 10, "sobol": 8}
 #: Bootstrap resamples and confidence level of every interval (SALib's ``*_conf``).
 RESAMPLES = 1000
 CONF_LEVEL = 0.95
 #: Index columns of ``indices.csv`` after ``parameter`` and ``metric``, per method (then
-#: ``above_noise`` when the analysis has the dummy).
+#: ``above_noise`` when the analysis has the null factor).
 INDEX_COLUMNS = {
     "morris": ("mu_star", "mu_star_conf", "sigma", "mu"),
     "sobol": ("S1", "S1_conf", "ST", "ST_conf"),
@@ -119,7 +149,8 @@ def typed_factors(model_cls: type, factors: Sequence[Factor]) -> list[Factor]:
 
 
 def problem(factors: Sequence[Factor], *, dummy: bool = False) -> dict[str, Any]:
-    """The SALib problem dict of ``factors`` (and, last, the :data:`DUMMY` on [0, 1])."""
+    """The SALib problem dict of ``factors`` (and, last with ``dummy``, the :data:`NULL`
+    factor on [0, 1])."""
     names = [f.name for f in factors]
     if len(set(names)) != len(names):
         raise ValueError(f"each factor may be given once; got {names}")
@@ -127,7 +158,7 @@ def problem(factors: Sequence[Factor], *, dummy: bool = False) -> dict[str, Any]
         raise ValueError("a sensitivity analysis needs at least two factors")
     bounds = [[f.low, f.high] for f in factors]
     if dummy:
-        names, bounds = [*names, DUMMY], [*bounds, [0.0, 1.0]]
+        names, bounds = [*names, NULL], [*bounds, [0.0, 1.0]]
     return {"num_vars": len(names), "names": names, "bounds": bounds}
 
 
@@ -140,10 +171,11 @@ def sample(
     levels: int = 4,
     dummy: bool = False,
 ) -> np.ndarray:
-    """SALib's sample matrix, one row per design point (``dummy``: its column last).
+    """SALib's sample matrix, one row per design point (``dummy``: the null factor's column
+    last).
 
     Morris: ``samples`` trajectories of ``k + 1`` points on a ``levels`` grid, ``k`` the
-    number of factors (the dummy included). Sobol: Saltelli's scheme without second-order
+    number of factors (the null factor included). Sobol: Saltelli's scheme without second-order
     terms, ``samples * (k + 2)`` points (``samples`` should be a power of two).
     """
     check_choice("method", method, METHODS)
@@ -159,6 +191,42 @@ def sample(
     if samples & (samples - 1):
         raise ValueError(f"samples must be a power of two for Sobol (Saltelli); got {samples}")
     return sobol.sample(prob, samples, calc_second_order=False, seed=seed)
+
+
+def null_streams(null: np.ndarray, trajectory: int | None = None) -> list[int]:
+    """The random stream of each point from its null factor's value in [0, 1]:
+    ``floor(null * STREAM_BINS)``, so equal values share a stream and distinct ones do not.
+
+    ``trajectory`` (Morris: the points per trajectory, ``k + 1``) adds the trajectory's
+    index, ``t * (STREAM_BINS + 1)``: Morris's null takes only ``levels`` values, and
+    streams shared across trajectories would make its elementary effects the same few
+    differences over and over (measured: a stream-shifting factor then came out above
+    noise in 15-20 % of analyses at any size). Sobol's values are distinct already.
+    """
+    v = np.asarray(null, dtype=float)
+    if v.ndim != 1 or not np.all((v >= 0) & (v <= 1)):
+        raise ValueError("the null factor's values must be a 1-D array in [0, 1]")
+    bins = [int(b) for b in np.floor(v * STREAM_BINS).astype(np.int64)]
+    if trajectory is None:
+        return bins
+    return [(i // trajectory) * (STREAM_BINS + 1) + b for i, b in enumerate(bins)]
+
+
+def calibration_warning(method: str, samples: int) -> str | None:
+    """One line when ``samples`` is below :data:`CALIBRATED_SAMPLES` for ``method``, else None."""
+    need = CALIBRATED_SAMPLES[check_choice("method", method, METHODS)]
+    if samples >= need:
+        return None
+    what = "trajectories" if method == "morris" else "base samples"
+    return (
+        f"{samples} {what} is below the {need} at which above_noise is calibrated (a factor "
+        "that only shifts the random stream is above noise in at most 5 % of analyses): "
+        "treat above_noise and any factor named as indicative"
+    )
+
+
+class SensitivityWarning(UserWarning):
+    """An analysis ran below its calibrated size (:func:`calibration_warning`)."""
 
 
 def points(
@@ -196,7 +264,7 @@ def analyze(
     """Indices of every column of ``outputs`` (one row per sample row of ``x``).
 
     Returns the tidy table (``parameter``, ``metric``, the method's columns, with
-    ``dummy`` the :data:`DUMMY`'s rows and ``above_noise``) and notes on the metrics left
+    ``dummy`` the :data:`NULL` factor's rows and ``above_noise``) and notes on the metrics left
     out (constant, or undefined at some point) or analysed in part: under Morris a metric
     undefined at some points is analysed on the trajectories where it is defined
     throughout (its elementary effects need both ends), if at least two remain. Intervals:
@@ -265,29 +333,42 @@ def main_index(indices: pd.DataFrame) -> tuple[str, str]:
 
 def mark_above_noise(indices: pd.DataFrame) -> pd.DataFrame:
     """``indices`` with ``above_noise``: per metric, True where a factor's main index minus
-    its conf exceeds the :data:`DUMMY`'s plus its conf (False for the dummy itself)."""
+    its conf exceeds the :data:`NULL` factor's plus its conf (False for the null itself)."""
     key, conf = main_index(indices)
     out = indices.copy()
-    dummy = out[out.parameter == DUMMY]
-    if dummy.metric.duplicated().any():
-        raise ValueError(f"one {DUMMY} row per metric; got {len(dummy)}")
-    dummy = dummy.set_index("metric")
-    ceiling = out.metric.map(dummy[key] + dummy[conf])
-    if ceiling.isna().any():
-        missing = sorted(set(out.metric[ceiling.isna()]))
-        raise ValueError(f"no {DUMMY} row for metric(s) {missing}")
-    out["above_noise"] = (out[key] - out[conf] > ceiling) & (out.parameter != DUMMY)
+    null = out[out.parameter == NULL]
+    if null.metric.duplicated().any():
+        raise ValueError(f"one {NULL} row per metric; got {len(null)}")
+    null = null.set_index("metric")
+    ceiling = out.metric.map(null[key] + null[conf])
+    if out.metric.map(lambda m: m not in null.index).any():
+        missing = sorted(set(out.metric[~out.metric.isin(null.index)]))
+        raise ValueError(f"no {NULL} row for metric(s) {missing}")
+    out["above_noise"] = (out[key] - out[conf] > ceiling) & (out.parameter != NULL)
     return out
 
 
-def describe(indices: pd.DataFrame, metric: str) -> str:
-    """One sentence on ``metric`` from its rows' intervals (index +- conf).
+def leader(indices: pd.DataFrame, metric: str) -> str | None:
+    """The factor of ``metric`` whose interval's lower bound clears every other factor's
+    upper bound and the :data:`NULL` factor's, or None: at most one can (its index is then
+    the largest too), and none where an interval is undefined."""
+    key, conf = main_index(indices)
+    d = indices[indices.metric == metric]
+    lower, upper = d[key] - d[conf], d[key] + d[conf]
+    for i in d.index[d.parameter != NULL]:
+        others = upper.drop(i)
+        if len(others) and bool((lower[i] > others).all()):
+            return str(d.parameter[i])
+    return None
 
-    The leader is the factor with the largest main index above noise. "X dominates" only
-    when its lower bound clears every other factor's and the dummy's upper bound; otherwise
-    the factors whose intervals overlap the leader's "cannot be told apart" from it. Factors
-    not above the dummy's interval (``above_noise`` False) are named as such; with none
-    above noise the sentence says so and names no leader.
+
+def describe(indices: pd.DataFrame, metric: str) -> str:
+    """One sentence on ``metric`` from its rows' intervals (index +- conf) alone.
+
+    A factor "stands out" only when its lower bound clears every other factor's upper
+    bound and the null factor's (:func:`leader`); otherwise "no factor stands out", with
+    every interval. Then which factors are above noise (lower bound above the null's upper
+    bound, ``above_noise``) and which are not, with the null factor's interval.
     """
     key, conf = main_index(indices)
     label = "mu*" if key == "mu_star" else "ST"
@@ -295,38 +376,30 @@ def describe(indices: pd.DataFrame, metric: str) -> str:
     if d.empty:
         return f"{metric}: not analysed."
     d = mark_above_noise(d)  # (recomputed: the sentence rests on the intervals alone)
-    dummy = d[d.parameter == DUMMY].iloc[0]
-    d = d[d.parameter != DUMMY].sort_values(key, ascending=False)
+    null = d[d.parameter == NULL].iloc[0]
+    d = d[d.parameter != NULL].sort_values(key, ascending=False)
 
     def show(r: Any) -> str:
         return f"{r.parameter} ({label} {r[key]:.3g} +- {r[conf]:.2g})"
 
-    noise = f"the dummy's {label} {dummy[key]:.3g} +- {dummy[conf]:.2g}"
-    above, below = d[d.above_noise], d[~d.above_noise]
-    not_above = (
-        f"; not above noise ({noise}): " + ", ".join(map(str, below.parameter))
-        if len(below)
-        else f"; every factor is above noise ({noise})"
-    )
-    if above.empty:
+    noise = f"the null factor's {label} {null[key]:.3g} +- {null[conf]:.2g}"
+    above, below = list(d.parameter[d.above_noise]), list(d.parameter[~d.above_noise])
+    if not above:
+        rest = f"none is above noise ({noise})"
+    elif not below:
+        rest = f"every factor is above noise ({noise})"
+    else:
+        rest = f"above noise: {', '.join(above)}; not above noise ({noise}): {', '.join(below)}"
+    top = leader(indices, metric)
+    if top is None:
         shown = ", ".join(show(r) for _, r in d.iterrows())
-        return f"{metric}: no factor is above noise ({noise}): {shown}."
-    top = above.iloc[0]  # the largest index above noise
-    others = d[d.parameter != top.parameter]
-    low = top[key] - top[conf]
-    # intervals overlap top's where their upper bound reaches its lower one (the others'
-    # lower bounds are below top's upper: smaller indices, or not above noise)
-    tied = others[others[key] + others[conf] >= low]
-    told = set(tied.parameter)
-    later = [show(r) for _, r in above.iloc[1:].iterrows() if r.parameter not in told]
-    if tied.empty:  # low also clears the dummy's upper bound: top is above noise
-        then = f", then {', '.join(later)}" if later else ""
-        return f"{metric}: {show(top)} dominates{then}{not_above}."
-    group = _and([show(r) for _, r in tied.iterrows()])
-    then = f"; then {', '.join(later)}" if later else ""
+        return f"{metric}: no factor stands out: {shown}; {rest}."
+    first = d[d.parameter == top].iloc[0]
+    others = ", ".join(show(r) for _, r in d[d.parameter != top].iterrows())
+    then = f", then {others}" if others else ""
     return (
-        f"{metric}: {show(top)} leads but cannot be told apart from {group} (their "
-        f"intervals overlap its own){then}{not_above}."
+        f"{metric}: {show(first)} stands out (its interval clears every other factor's and "
+        f"the null factor's){then}; {rest}."
     )
 
 
@@ -346,6 +419,7 @@ class SensitivityResult:
     n_points: int
     n_runs: int
     summary: SweepSummary
+    samples: int = 0
 
     @property
     def failed(self) -> int:
@@ -356,18 +430,15 @@ class SensitivityResult:
     def figure(self) -> Path:
         return self.out / FIGURE
 
+    @property
+    def warning(self) -> str | None:
+        """One line when the analysis ran below :data:`CALIBRATED_SAMPLES`, else None."""
+        return calibration_warning(self.method, self.samples)
+
     def dominant(self, metric: str) -> str | None:
-        """The factor whose interval clears every other factor's and the dummy's for
-        ``metric`` (see :func:`describe`), or None if no factor does."""
-        key, conf = main_index(self.indices)
-        df = self.indices[self.indices.metric == metric]
-        factors = df[df.parameter != DUMMY]
-        if factors.empty:
-            return None
-        top = factors.loc[factors[key].idxmax()]
-        rest = df[df.parameter != top.parameter]
-        clears = top[key] - top[conf] > (rest[key] + rest[conf]).max()
-        return str(top.parameter) if clears else None
+        """The factor whose interval clears every other factor's and the null factor's for
+        ``metric`` (:func:`leader`), or None if no factor does."""
+        return leader(self.indices, metric)
 
     def describe(self, metric: str) -> str:
         """One sentence on ``metric`` from the intervals (:func:`describe`)."""
@@ -392,6 +463,7 @@ def run_sensitivity(
     overwrite: bool = False,
     metrics_option: str = "metrics",
     seeds: str = "common",
+    figure: bool = True,
     **run_options: Any,
 ) -> SensitivityResult:
     """Sample, run (resumably, on any sweep engine), analyse; write ``indices.csv`` and a figure.
@@ -400,8 +472,10 @@ def run_sensitivity(
     replication ``r`` uses the same seed at every point (common random numbers), and a
     point's output is the mean over those ``r`` seeds: the indices describe that mean
     (the module docstring says more). ``seeds="independent"`` gives every run its own
-    seed. The :data:`DUMMY` factor is sampled in every analysis, never passed to the
-    model; ``indices.csv`` has its rows and ``above_noise``.
+    seed. The :data:`NULL` factor is sampled in every analysis and changes only each
+    point's random stream (:func:`null_streams`), never passed to the model; ``indices.csv``
+    has its rows and ``above_noise`` against it. Below :data:`CALIBRATED_SAMPLES` it warns
+    (a :class:`SensitivityWarning`, and ``result.warning``).
 
     ``run_options`` go to :func:`abm.sweep.run_sweep` (engine, workers, address, progress).
     ``metrics`` limits the outputs (default: every numeric metric the runs return); the
@@ -409,6 +483,7 @@ def run_sensitivity(
     argument ``metrics_option``, ``--metric`` on the command line). ``collect_steps`` stores
     each run's DataCollector rows, and ``derive`` (the runs folder -> the results table
     with more columns, e.g. cohesion read at one step) makes outputs of them.
+    ``figure=False`` draws no ``indices.png`` (a check that runs many analyses).
 
     Failed runs are stored and reported (``result.failed``, ``result.summary``) by every
     later call until ``retry_failed=True`` runs them again. ``out/indices.*`` are
@@ -428,8 +503,8 @@ def run_sensitivity(
     x = sample(method, factors, samples, seed=seed, levels=levels, dummy=True)
     factors = typed_factors(_model_class(model), factors)
     # fixed values go into every point, so that a factor's field of a dict-valued
-    # parameter lands on top of the fixed dict instead of replacing it; the dummy's
-    # column (last) is not passed to the model
+    # parameter lands on top of the fixed dict instead of replacing it; the null factor's
+    # column (last) is not passed to the model: it picks each point's random stream
     design = Sweep(
         model,
         {},
@@ -438,6 +513,7 @@ def run_sensitivity(
         seed=seed,
         collect_steps=collect_steps,
         seed_per="replication" if seeds == "common" else "run",
+        streams=null_streams(x[:, -1], len(factors) + 2 if method == "morris" else None),
     )
     metrics = check_metrics(
         design.model_cls, metrics, design.point(0), derived=derive is not None,
@@ -452,12 +528,17 @@ def run_sensitivity(
         "seed": seed,
         "metrics": metrics,
         "seeds": seeds,
-        "dummy": DUMMY,
+        "null": NULL,
     }
     check_indices_folder(out, analysis, overwrite=overwrite)
     if run_options.pop("check_values", True):  # every value is built before the folder is made
         _check_values(design)
     run_options["check_values"] = False
+    warning = calibration_warning(method, samples)
+    if warning is not None:
+        import warnings
+
+        warnings.warn(warning, SensitivityWarning, stacklevel=2)
     with writing(out, "sensitivity analysis"):  # one writer at a time
         summary = run_sweep(design, out / "runs", retry_failed=retry_failed, **run_options)
         runs = read_results(out / "runs") if derive is None else derive(out / "runs")
@@ -468,24 +549,28 @@ def run_sensitivity(
             method, factors, x, outputs, seed=seed, levels=levels, dummy=True
         )
         write_atomic(out / INDICES, lambda tmp: indices.to_csv(tmp, index=False))
-        import matplotlib.pyplot as plt
+        if check_bool("figure", figure):
+            import matplotlib.pyplot as plt
 
-        fig = indices_figure(indices, method)
-        try:
-            save_figure(fig, out / FIGURE, dpi=110)
-        finally:
-            plt.close(fig)
+            fig = indices_figure(indices, method)
+            try:
+                save_figure(fig, out / FIGURE, dpi=110)
+            finally:
+                plt.close(fig)
         # last: a problem.json that matches means indices.csv and indices.png are this analysis'
         text = json.dumps({**analysis, "skipped": skipped}, indent=2) + "\n"
         write_text_atomic(out / PROBLEM, text)
-    return SensitivityResult(out, method, indices, skipped, design.n_points, design.n_runs, summary)
+    return SensitivityResult(
+        out, method, indices, skipped, design.n_points, design.n_runs, summary, samples
+    )
 
 
 def check_indices_folder(out: Path, analysis: Mapping[str, Any], *, overwrite: bool) -> None:
     """Refuse to replace ``out``'s indices of another analysis (unless ``overwrite``).
 
     The indices of this same analysis (``problem.json`` records it) are recomputed from
-    ``out/runs``, which the sweep checks holds this design.
+    ``out/runs``, which the sweep checks holds this design. A folder written with the old
+    dummy factor (before the null factor changed the design's seeds) is refused in one line.
     """
     found = [name for name in (INDICES, FIGURE, PROBLEM) if (out / name).exists()]
     if not found or overwrite:
@@ -498,10 +583,15 @@ def check_indices_folder(out: Path, analysis: Mapping[str, Any], *, overwrite: b
         stored.pop("skipped", None)
         stored.setdefault("metrics", None)  # written before metrics were recorded
         stored.setdefault("seeds", "independent")  # before common seeds
-        stored.setdefault("dummy", None)  # before the dummy factor
+        stored.setdefault("null", None)  # before the null factor
     if stored == json.loads(json.dumps(dict(analysis))):
         return
-    if not isinstance(stored, dict):
+    if isinstance(stored, dict) and stored.get("null") is None:
+        why = (
+            "an analysis written before the null factor (its reference was a dummy the "
+            "seeds never saw; the null factor's design has other seeds)"
+        )
+    elif not isinstance(stored, dict):
         why = f"{PROBLEM} is missing or unreadable"
     else:
         keys = sorted(k for k in {*stored, *analysis} if stored.get(k) != analysis.get(k))
@@ -626,7 +716,7 @@ def _point_means(
 
 def indices_figure(indices: pd.DataFrame, method: str, metrics: Sequence[str] | None = None):
     """One horizontal bar panel per metric: mu* (Morris) or S1 and ST (Sobol), with intervals;
-    a dotted line at the dummy's upper bound (mu* or ST) where the table has the dummy."""
+    a dotted line at the null factor's upper bound (mu* or ST) where the table has it."""
     import matplotlib.pyplot as plt
 
     names = list(metrics or dict.fromkeys(indices.metric))
@@ -641,8 +731,8 @@ def indices_figure(indices: pd.DataFrame, method: str, metrics: Sequence[str] | 
         d = indices[indices.metric == metric]
         y = np.arange(len(d))
         key, conf = main_index(indices)
-        noise = d[d.parameter == DUMMY]
-        if len(noise):  # the dummy's upper bound: what noise and the estimator give
+        noise = d[d.parameter == NULL]
+        if len(noise):  # the null factor's upper bound: what noise and the estimator give
             ax.axvline(float(noise[key].iloc[0] + noise[conf].iloc[0]), color="grey", ls=":")
         if method == "morris":
             ax.barh(y, d.mu_star, xerr=d.mu_star_conf, color="tab:blue", capsize=3)

@@ -11,7 +11,11 @@ Two kinds of design share one run-id scheme, ``run_id = replication * n_points +
 Seeds are children of ``SeedSequence(root)`` (:func:`run_seed`), one per run id by default
 (``seed_per="run"``), or one per replication (``seed_per="replication"``: every point of
 replication ``r`` gets child ``r``, the same seed, so that differences between points
-are the parameters', not the noise's: common random numbers).
+are the parameters', not the noise's: common random numbers). A design may also give each
+point a random ``stream`` (an integer, :attr:`Design.streams`): the seed of a run is then
+child ``(child, stream)`` of ``SeedSequence(root)``, so points of different streams are
+different random runs and points of one stream keep the scheme above between them (what
+``abm.sensitivity``'s null factor uses). Without streams the seeds are as they always were.
 """
 
 from __future__ import annotations
@@ -54,8 +58,9 @@ class Design:
     ``params`` maps each name to its list of values (factorial), or to one fixed value in
     a one-element list (with ``points``). ``points`` is the list of design points, or
     (:meth:`only`) a dict of some of them by index, with ``size`` the number of points of
-    the whole design. ``seed_per``: see :data:`SEED_PER` and :meth:`run`. Reading a folder
-    needs only this, so it never imports a model.
+    the whole design. ``seed_per``: see :data:`SEED_PER` and :meth:`run`. ``streams`` (one
+    integer per point, like ``points``, or None): see :meth:`run`. Reading a folder needs
+    only this, so it never imports a model.
     """
 
     params: Mapping[str, list[Any]]
@@ -64,6 +69,7 @@ class Design:
     seed: int
     size: int | None = None
     seed_per: str = "run"
+    streams: Sequence[int] | Mapping[int, int] | None = None
 
     @property
     def n_points(self) -> int:
@@ -93,11 +99,14 @@ class Design:
 
         The seed is child ``run_id`` of ``SeedSequence(seed)``, or child ``replication``
         with ``seed_per="replication"`` (every point of a replication gets the same seed).
+        With :attr:`streams` it is child ``(child, stream)``, the point's stream second: two
+        points share a seed only if they share a stream.
         """
         run_id = check_int("run_id", run_id, low=0, high=self.n_runs - 1)
         replication, index = divmod(run_id, self.n_points)
         child = replication if self.seed_per == "replication" else run_id
-        return Run(run_id, replication, run_seed(self.seed, child), self.point(index))
+        key = (child,) if self.streams is None else (child, int(self.streams[index]))
+        return Run(run_id, replication, run_seed(self.seed, *key), self.point(index))
 
     def runs(self) -> Iterator[Run]:
         """Every run of the design, in run-id order."""
@@ -108,7 +117,11 @@ class Design:
         (a task of a 100 000-point design carries its own points, not all of them)."""
         n = self.n_points
         points = {i: self.point(i) for i in sorted({r % n for r in run_ids})}
-        return Design({}, points, self.replications, self.seed, size=n, seed_per=self.seed_per)
+        streams = None if self.streams is None else {i: self.streams[i] for i in points}
+        return Design(
+            {}, points, self.replications, self.seed, size=n, seed_per=self.seed_per,
+            streams=streams,
+        )  # fmt: skip
 
     @classmethod
     def from_identity(cls, identity: Mapping[str, Any], replications: int) -> Design:
@@ -125,11 +138,16 @@ class Design:
             else:
                 raise ValueError(f"unknown design kind {design['kind']!r:.40}")
             seed_per = identity.get("seed_per", "run")  # absent: a seed per run
+            streams = identity.get("streams")  # absent: no streams
         except (KeyError, TypeError, AttributeError, IndexError) as exc:
             raise ValueError(f"the stored design is malformed ({type(exc).__name__})") from None
         replications = check_int("replications", replications, low=1)
         seed_per = check_choice("seed_per", seed_per, SEED_PER)
-        return cls(params, points, replications, check_seed("seed", seed), seed_per=seed_per)
+        streams = _check_streams(streams, points)
+        return cls(
+            params, points, replications, check_seed("seed", seed), seed_per=seed_per,
+            streams=streams,
+        )  # fmt: skip
 
 
 @dataclass
@@ -146,7 +164,9 @@ class Sweep:
     ``seed`` is the root seed; ``None`` draws fresh entropy, recorded so that the sweep can
     be repeated. ``seed_per="run"`` (the default) gives each run id its own seed;
     ``seed_per="replication"`` gives every point of replication ``r`` the same seed (common
-    random numbers: points then differ by their parameters only). ``max_steps`` is passed
+    random numbers: points then differ by their parameters only). ``streams`` (with
+    ``points``: one non-negative integer per point) gives points their own random streams
+    (:meth:`Design.run`). ``max_steps`` is passed
     to ``model.run``. ``collect_steps`` and ``collect_agents`` also store every run's
     DataCollector model and agent rows.
     """
@@ -160,6 +180,7 @@ class Sweep:
     collect_agents: bool = False
     points: Sequence[Mapping[str, Any]] | None = None
     seed_per: str = "run"
+    streams: Sequence[int] | None = None
 
     def __post_init__(self) -> None:
         self.replications = check_int("replications", self.replications, low=1)
@@ -182,6 +203,7 @@ class Sweep:
             self.points = _check_points(self.points, self.params)
             for p in self.points:
                 check_parameters(self.model_cls, p)
+        self.streams = _check_streams(self.streams, self.points)
         if self.n_runs > MAX_RUNS:
             raise ValueError(
                 f"the design has {self.n_runs} runs ({self.n_points} points x "
@@ -203,8 +225,9 @@ class Sweep:
     def design(self) -> Design:
         """Which parameters and seed each run id gets (the sweep without its model)."""
         return Design(
-            self.params, self.points, self.replications, self.seed, seed_per=self.seed_per
-        )
+            self.params, self.points, self.replications, self.seed, seed_per=self.seed_per,
+            streams=self.streams,
+        )  # fmt: skip
 
     @property
     def n_points(self) -> int:
@@ -257,6 +280,8 @@ class Sweep:
         }
         if self.seed_per != "run":  # absent for a seed per run: older folders keep their digest
             ident["seed_per"] = self.seed_per
+        if self.streams is not None:  # absent without streams: older folders keep their digest
+            ident["streams"] = list(self.streams)
         return ident
 
     @property
@@ -298,6 +323,7 @@ class Sweep:
             seed=design.seed,
             points=design.points,
             seed_per=design.seed_per,
+            streams=design.streams,
             **options,
         )
         if sweep.digest != m.get("digest"):
@@ -377,11 +403,26 @@ def _check_points(points: Any, params: Mapping[str, list[Any]]) -> list[dict[str
     return out
 
 
-def run_seed(root: int, run_id: int) -> int:
-    """The integer seed of run ``run_id``: child ``run_id`` of ``SeedSequence(root)``.
+def _check_streams(streams: Any, points: Sequence[Any] | None) -> list[int] | None:
+    """``streams`` as a list of non-negative ints, one per point (None stays None)."""
+    if streams is None:
+        return None
+    if points is None:
+        raise ValueError("streams need an explicit list of points (points=)")
+    if isinstance(streams, Mapping | str) or not isinstance(streams, Sequence | np.ndarray):
+        raise ValueError(f"streams must be a list of integers; got {type(streams).__name__}")
+    out = [check_int(f"streams[{i}]", s, low=0) for i, s in enumerate(streams)]
+    if len(out) != len(points):
+        raise ValueError(f"streams must hold one integer per point ({len(points)}); got {len(out)}")
+    return out
+
+
+def run_seed(root: int, run_id: int, *more: int) -> int:
+    """The integer seed of run ``run_id``: child ``run_id`` of ``SeedSequence(root)``
+    (``more``: the grandchild ``(run_id, *more)``, e.g. a point's random stream).
 
     ``SeedSequence(root, spawn_key=(i,))`` is exactly ``SeedSequence(root).spawn(n)[i]``,
     so a run's seed needs no other run. 63 bits, so it fits a Parquet int64.
     """
-    child = np.random.SeedSequence(root, spawn_key=(run_id,))
+    child = np.random.SeedSequence(root, spawn_key=(run_id, *more))
     return int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))

@@ -1,0 +1,144 @@
+"""How often ``above_noise`` calls a factor that does nothing "above noise": the null factor's
+calibration (``abm.sensitivity``), printed as a table.
+
+For each method and size, ``--seeds`` analyses (root seeds 0, 1, ...) of a cheap model
+(``tests/abm/sensitivity_models.py``: ``y = slope * effect + N(0, 1)``) with three factors
+besides the null one: ``inert`` (taken and ignored), ``shift`` (one extra draw: only the
+random stream moves) and ``effect`` (a real small effect, slope 2 against unit noise).
+Common seeds, 2 replications. Each row: how many analyses called ``inert`` and ``shift``
+above noise (the false-positive rate) and ``effect`` above noise (the power), with
+Clopper-Pearson 95 % intervals. ``--tracking N`` adds the headline row: the report's
+tracking design (10 trajectories, 4 seeds per point, its factors) with ``ignored`` and
+``shift`` added as factors, over N root seeds, counted per analysis and metric.
+
+    PYTHONPATH=. .venv/bin/python benchmarks/check_sensitivity.py --seeds 40 --tracking 10
+
+The size from which the upper bound of the shift's false-positive rate is at most 5 % is
+``abm.sensitivity.CALIBRATED_SAMPLES``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import pandas as pd
+from scipy.stats import binomtest
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "tests" / "abm"))
+
+from sensitivity_models import StreamModel, probe_of
+
+from abm.sensitivity import NULL, Factor, SensitivityWarning, run_sensitivity
+
+SIZES = {"morris": (4, 10, 20, 40), "sobol": (8, 16, 32, 64)}
+FACTORS = [Factor("effect", 0, 1), Factor("inert", 0, 1), Factor("shift", 0, 1)]
+
+
+def rate(k: int, n: int) -> str:
+    ci = binomtest(k, n).proportion_ci(method="exact")
+    return f"{k}/{n} = {k / n:.2f} [{ci.low:.2f}, {ci.high:.2f}]"
+
+
+def upper(k: int, n: int) -> float:
+    return float(binomtest(k, n).proportion_ci(method="exact").high)
+
+
+def cheap(method: str, samples: int, seeds: int, folder: Path) -> dict[str, int]:
+    hits = {"inert": 0, "shift": 0, "effect": 0, "n": 0}
+    for seed in range(seeds):
+        res = run_sensitivity(
+            StreamModel, method, FACTORS, folder / f"{method}-{samples}-{seed}",
+            samples=samples, replications=2, seed=seed, fixed={"slope": 2.0},
+            engine="serial", progress=False, figure=False,
+        )  # fmt: skip
+        above = res.indices.set_index("parameter").above_noise
+        for name in ("inert", "shift", "effect"):
+            hits[name] += bool(above[name])
+        hits["n"] += 1
+    return hits
+
+
+def tracking(seeds: int, folder: Path) -> dict[str, int]:
+    sys.path.insert(0, str(Path(__file__).parents[1]))
+    from analysis.explore_report import (
+        FACTORS as TRACKING_FACTORS,
+    )
+    from analysis.explore_report import (
+        ROOT_SEED,
+        SENSITIVITY_METRICS,
+        cohesion_at_step,
+    )
+    from models.tracking import TargetTrackingModel
+
+    probe = probe_of(TargetTrackingModel)
+    factors = [*TRACKING_FACTORS, Factor("ignored", 0, 1), Factor("shift", 0, 1)]
+    hits = {"inert": 0, "shift": 0, "n": 0}
+    for seed in range(seeds):
+        res = run_sensitivity(
+            probe, "morris", factors, folder / f"tracking-{seed}", samples=10, replications=4,
+            seed=ROOT_SEED + seed, fixed={"n_robots": 20, "shot_model": "eq47",
+                                          "collect_every": 10},
+            metrics=SENSITIVITY_METRICS, collect_steps=True, derive=cohesion_at_step,
+            engine="serial", progress=False, figure=False,
+        )  # fmt: skip
+        idx = res.indices
+        for _, d in idx.groupby("metric"):
+            above = d.set_index("parameter").above_noise
+            hits["inert"] += bool(above["ignored"])
+            hits["shift"] += bool(above["shift"])
+            hits["n"] += 1
+        print(f"  tracking seed {ROOT_SEED + seed}: {len(idx.metric.unique())} metrics", flush=True)
+    return hits
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=40, help="analyses per method and size")
+    ap.add_argument("--tracking", type=int, default=0, help="tracking analyses (0: none)")
+    ap.add_argument("--methods", default="morris,sobol")
+    args = ap.parse_args()
+    warnings.simplefilter("ignore", SensitivityWarning)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for method in args.methods.split(","):
+            for samples in SIZES[method]:
+                t = time.perf_counter()
+                h = cheap(method, samples, args.seeds, Path(tmp))
+                rows.append({
+                    "model": "StreamModel", "method": method, "samples": samples,
+                    "inert above noise": rate(h["inert"], h["n"]),
+                    "shift above noise": rate(h["shift"], h["n"]),
+                    "shift FPR upper": round(upper(h["shift"], h["n"]), 3),
+                    "power (effect)": rate(h["effect"], h["n"]),
+                    "seconds": round(time.perf_counter() - t, 1),
+                })  # fmt: skip
+                print(rows[-1], flush=True)
+        if args.tracking:
+            t = time.perf_counter()
+            h = tracking(args.tracking, Path(tmp))
+            rows.append({
+                "model": "tracking (report)", "method": "morris", "samples": 10,
+                "inert above noise": rate(h["inert"], h["n"]),
+                "shift above noise": rate(h["shift"], h["n"]),
+                "shift FPR upper": round(upper(h["shift"], h["n"]), 3),
+                "power (effect)": "-", "seconds": round(time.perf_counter() - t, 1),
+            })  # fmt: skip
+    table = pd.DataFrame(rows)
+    print(f"\nabove_noise against the null factor {NULL} (common seeds; counts, CP 95 %):")
+    print(table.to_markdown(index=False))
+    for method in args.methods.split(","):
+        ok = table[(table.method == method) & (table.model == "StreamModel")]
+        ok = ok[ok["shift FPR upper"] <= 0.05]
+        print(
+            f"{method}: FPR upper bound <= 5 % from samples = "
+            f"{int(ok.samples.min()) if len(ok) else 'none measured'}"
+        )
+
+
+if __name__ == "__main__":
+    main()
