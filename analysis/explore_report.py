@@ -4,6 +4,7 @@ and what the tracking results depend on (``abm sensitivity``, Morris screening).
 from __future__ import annotations
 
 import shutil
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -24,9 +25,11 @@ from abm.explore import (
 )
 from abm.report import Report
 from abm.sensitivity import (
+    CALIBRATED_SAMPLES,
     CONF_LEVEL,
-    DUMMY,
+    NULL,
     Factor,
+    SensitivityWarning,
     describe,
     run_sensitivity,
 )
@@ -252,48 +255,70 @@ def _reading(row: pd.Series, choices: list[str]) -> str:
 
 def reproduce_sensitivity(report: Report) -> None:
     """Section "What the results depend on": Morris screening of the tracking mission, with
-    common seeds, a dummy factor and sentences written from the intervals."""
+    common seeds, the null factor as the noise reference and sentences written from the
+    intervals printed beside them (and marked when the sample is below the calibrated size)."""
     sec = report.section("What the results depend on (abm sensitivity, tracking)")
     samples, reps = (4, 2) if report.quick else (10, 4)
     out = report.out_dir / "sweeps" / "sensitivity-tracking"
     shutil.rmtree(out, ignore_errors=True)
-    res = run_sensitivity(
-        "tracking", "morris", FACTORS, out, samples=samples, replications=reps,
-        seed=ROOT_SEED, fixed={"n_robots": 20, "shot_model": "eq47", "collect_every": 10},
-        metrics=SENSITIVITY_METRICS, collect_steps=True, derive=cohesion_at_step,
-        progress=report.show_progress, engine=report.engine,
-    )  # fmt: skip
+    with warnings.catch_warnings():  # said in the section's text instead
+        warnings.simplefilter("ignore", SensitivityWarning)
+        res = run_sensitivity(
+            "tracking", "morris", FACTORS, out, samples=samples, replications=reps,
+            seed=ROOT_SEED, fixed={"n_robots": 20, "shot_model": "eq47", "collect_every": 10},
+            metrics=SENSITIVITY_METRICS, collect_steps=True, derive=cohesion_at_step,
+            progress=report.show_progress, engine=report.engine,
+        )  # fmt: skip
+    calibrated = CALIBRATED_SAMPLES["morris"]
     sec.text(
         f"Morris screening (SALib; {samples} trajectories of {len(FACTORS) + 2} points: the "
-        f"{len(FACTORS)} factors and a dummy, {reps} seeds per point, {res.n_runs} missions "
-        f"of 20 robots under eq. 47, {res.failed} failed). Factors: "
+        f"{len(FACTORS)} factors and the null factor, {reps} seeds per point, {res.n_runs} "
+        f"missions of 20 robots under eq. 47, {res.failed} failed). Factors: "
         + ", ".join(f"{f.name} in [{f.low:g}, {f.high:g}]" for f in FACTORS)
-        + f". The seeds are common random numbers: replicate r flies every point with the "
-        f"same seed, so two points differ by their factors, not by the noise, and each "
-        f"point's output is the mean of its {reps} missions; the indices describe the "
-        f"mission averaged over those {reps} seeds. The dummy ({DUMMY}) is sampled like a "
-        "factor and never given to the model: its mu* is what noise and the estimator give "
-        "a factor that does nothing (0 with common seeds; a real factor that changes a "
-        "mission only by sending it down another path still scores). mu* is the mean "
+        + f". The seeds are common random numbers within a random stream: replicate r flies "
+        f"every point of one stream with the same seed, so two such points differ by their "
+        f"factors, not by the noise, and each point's output is the mean of its {reps} "
+        f"missions; the indices describe the mission averaged over those {reps} seeds. The "
+        f"null factor ({NULL}) is sampled like a factor and never given to the model: it "
+        "picks each point's random stream (a trajectory's step that moves it flies the "
+        "missions with other seeds), so its mu* is what a factor gets that does nothing but "
+        "send the missions down other random paths. mu* is the mean "
         "absolute elementary effect in the metric's units per factor range (SALib scales "
         "each factor to [0, 1]: for a linear response mu* is the change across the whole "
         f"range), +- the half-width of its bootstrap {CONF_LEVEL:.0%} interval ({SA_RESAMPLES} "
         "resamples over the trajectories, the seeds held); above_noise: the interval lies "
-        "wholly above the dummy's. sigma large against mu* means interactions or "
-        f"non-linearity. Cohesion is read at step {COHESION_STEP} (nearest-neighbour "
-        "distance and largest-cluster fraction of the active robots; a point whose seeds "
-        "all had fewer than two robots out is undefined)."
+        "wholly above the null factor's. A factor is said to stand out only when its "
+        "interval clears every other factor's and the null factor's. sigma large against "
+        f"mu* means interactions or non-linearity. Cohesion is read at step {COHESION_STEP} "
+        "(nearest-neighbour distance and largest-cluster fraction of the active robots; a "
+        "point whose seeds all had fewer than two robots out is undefined)."
         + (f" Notes: {'; '.join(res.skipped)}." if res.skipped else "")
     )
+    sec.text(calibration_sentence(samples, calibrated))
     idx = res.indices.copy()
     idx["rank"] = idx.groupby("metric").mu_star.rank(ascending=False, method="min").astype(int)
     sec.table(idx.sort_values(["metric", "rank"]), floatfmt=".3g")
     sec.image(
         res.figure,  # the one run_sensitivity drew
         "sensitivity-tracking",
-        "Morris mu* per metric (tracking); dotted: the dummy's upper bound",
+        "Morris mu* per metric (tracking); dotted: the null factor's upper bound",
     )
     sec.text(sensitivity_sentences(idx, SENSITIVITY_METRICS))
+
+
+def calibration_sentence(samples: int, calibrated: int) -> str:
+    """Whether ``samples`` trajectories reach the size at which above_noise is calibrated."""
+    measured = (
+        "(benchmarks/check_sensitivity.py: a factor that only shifts the random stream is "
+        "above noise in at most 5 % of analyses, the upper Clopper-Pearson bound, from "
+        f"{calibrated} trajectories on)"
+    )
+    if samples >= calibrated:
+        return f"{samples} trajectories: at or above the calibrated size {measured}."
+    return (
+        f"**{samples} trajectories is below the calibrated size** {measured}: above_noise "
+        "and any factor named below are indicative only."
+    )
 
 
 def sensitivity_sentences(indices: pd.DataFrame, metrics: Sequence[str]) -> str:

@@ -4,7 +4,7 @@ calibration (``abm.sensitivity``), printed as a table.
 For each method and size, ``--seeds`` analyses (root seeds 0, 1, ...) of a cheap model
 (``tests/abm/sensitivity_models.py``: ``y = slope * effect + N(0, 1)``) with three factors
 besides the null one: ``inert`` (taken and ignored), ``shift`` (one extra draw: only the
-random stream moves) and ``effect`` (a real small effect, slope 2 against unit noise).
+random stream moves) and ``effect`` (a real small effect, :data:`SLOPE` against unit noise).
 Common seeds, 2 replications. Each row: how many analyses called ``inert`` and ``shift``
 above noise (the false-positive rate) and ``effect`` above noise (the power), with
 Clopper-Pearson 95 % intervals. ``--tracking N`` adds the headline row: the report's
@@ -37,6 +37,11 @@ from abm.sensitivity import NULL, Factor, SensitivityWarning, run_sensitivity
 
 SIZES = {"morris": (4, 10, 20, 40), "sobol": (8, 16, 32, 64)}
 FACTORS = [Factor("effect", 0, 1), Factor("inert", 0, 1), Factor("shift", 0, 1)]
+#: The effect's slope against unit noise, per method: Morris compares mean absolute
+#: elementary effects (slope 2: about 1.7 times the null's mu* at 2 seeds per point), Sobol
+#: shares of variance (slope 4: the effect's variance 4/3 against the noise's 1/2; at slope
+#: 2 the noise explains more than the effect and ST cannot put it above the null's)
+SLOPE = {"morris": 2.0, "sobol": 4.0}
 
 
 def rate(k: int, n: int) -> str:
@@ -48,12 +53,12 @@ def upper(k: int, n: int) -> float:
     return float(binomtest(k, n).proportion_ci(method="exact").high)
 
 
-def cheap(method: str, samples: int, seeds: int, folder: Path) -> dict[str, int]:
+def cheap(method: str, samples: int, seeds: int, folder: Path, slope: float) -> dict[str, int]:
     hits = {"inert": 0, "shift": 0, "effect": 0, "n": 0}
     for seed in range(seeds):
         res = run_sensitivity(
             StreamModel, method, FACTORS, folder / f"{method}-{samples}-{seed}",
-            samples=samples, replications=2, seed=seed, fixed={"slope": 2.0},
+            samples=samples, replications=2, seed=seed, fixed={"slope": slope},
             engine="serial", progress=False, figure=False,
         )  # fmt: skip
         above = res.indices.set_index("parameter").above_noise
@@ -100,17 +105,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=40, help="analyses per method and size")
     ap.add_argument("--tracking", type=int, default=0, help="tracking analyses (0: none)")
-    ap.add_argument("--methods", default="morris,sobol")
+    ap.add_argument("--methods", default="morris,sobol", help="comma-separated; '' for none")
+    ap.add_argument("--slope", type=float, default=None, help="the effect's slope (default: SLOPE)")
     args = ap.parse_args()
     warnings.simplefilter("ignore", SensitivityWarning)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for method in args.methods.split(","):
+        for method in filter(None, args.methods.split(",")):
             for samples in SIZES[method]:
                 t = time.perf_counter()
-                h = cheap(method, samples, args.seeds, Path(tmp))
+                slope = SLOPE[method] if args.slope is None else args.slope
+                h = cheap(method, samples, args.seeds, Path(tmp), slope)
                 rows.append({
-                    "model": "StreamModel", "method": method, "samples": samples,
+                    "model": "StreamModel", "method": method, "samples": samples, "slope": slope,
                     "inert above noise": rate(h["inert"], h["n"]),
                     "shift above noise": rate(h["shift"], h["n"]),
                     "shift FPR upper": round(upper(h["shift"], h["n"]), 3),
@@ -130,8 +137,8 @@ def main() -> None:
             })  # fmt: skip
     table = pd.DataFrame(rows)
     print(f"\nabove_noise against the null factor {NULL} (common seeds; counts, CP 95 %):")
-    print(table.to_markdown(index=False))
-    for method in args.methods.split(","):
+    print(table.to_string(index=False))
+    for method in filter(None, args.methods.split(",")):
         ok = table[(table.method == method) & (table.model == "StreamModel")]
         ok = ok[ok["shift FPR upper"] <= 0.05]
         print(

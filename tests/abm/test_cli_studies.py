@@ -77,13 +77,19 @@ def test_sensitivity_from_the_command_line(tmp_path, capsys):
          "--no-progress"]
     )  # fmt: skip
     assert code == 0
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
     assert "y: mu_star a 4" in text  # y = 4 a + b + c: a's elementary effect is exactly 4
-    assert "    y: a (mu* 4 +- " in text and ") dominates, then b (mu* 1 +- " in text
+    assert "    y: a (mu* 4 +- " in text and "the null factor's), then b (mu* 1 +- " in text
+    assert captured.err == (  # 4 trajectories: below the calibrated size, one line
+        "abm sensitivity: warning: 4 trajectories is below the 10 at which above_noise is "
+        "calibrated (a factor that only shifts the random stream is above noise in at most "
+        "5 % of analyses): treat above_noise and any factor named as indicative\n"
+    )
     assert "4 x 4 common seeds" not in text and "points x 1 common seeds" in text
     idx = pd.read_csv(out / "indices.csv")
-    assert set(idx.parameter) == {"a", "b", "settings.c", "(dummy)"}
-    assert not idx.above_noise[idx.parameter == "(dummy)"].any()
+    assert set(idx.parameter) == {"a", "b", "settings.c", "(null)"}
+    assert not idx.above_noise[idx.parameter == "(null)"].any()
     assert json.loads((out / "problem.json").read_text())["seeds"] == "common"
 
 

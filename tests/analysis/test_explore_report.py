@@ -52,17 +52,41 @@ def test_the_section_says_dominates_only_where_the_intervals_separate(tmp_path, 
     assert seen["method"] == "morris" and "seeds" not in seen  # common seeds: the default
     text = report.sections[0].render()
     assert "common random numbers" in text and "averaged over those 4 seeds" in text
-    assert "above_noise" in text  # the table's column
+    assert "above_noise" in text and "(null)" in text  # the table's column, the null's row
+    assert "10 trajectories: at or above the calibrated size" in text
     best = next(line for line in text.splitlines() if line.startswith("- **best_location"))
-    assert "eta (mu* 2 +- 0.5) leads but cannot be told apart from shot_factor (mu* 1.7" in best
-    assert "not above noise (the dummy's mu* 0.1 +- 0.1): reading.shielding" in best
-    assert "dominates" not in best
+    assert best.startswith("- **best_location_error**: no factor stands out: eta (mu* 2 +- 0.5)")
+    assert "not above noise (the null factor's mu* 0.1 +- 0.1): reading.shielding" in best
     total = next(line for line in text.splitlines() if line.startswith("- **total_time"))
-    assert total.startswith("- **total_time**: eta (mu* 9 +- 1) dominates, then shot_factor")
+    assert total.startswith("- **total_time**: eta (mu* 9 +- 1) stands out")
     coop = next(line for line in text.splitlines() if line.startswith("- **cooperation"))
-    assert "no factor is above noise" in coop and "dominates" not in coop
+    assert "no factor stands out" in coop and "none is above noise" in coop
     assert "nn_distance" not in text.split("Morris mu* per metric")[-1]  # not analysed: no line
     assert (tmp_path / "sensitivity-tracking.png").read_bytes() == b"the sweep's figure"
+    # the sentences are the intervals printed in the table beside them
+    for _, r in _indices().iterrows():
+        if r.parameter != DUMMY:
+            assert f"{r.parameter} (mu* {r.mu_star:.3g} +- {r.mu_star_conf:.2g})" in text
+
+
+def test_the_quick_section_says_it_is_below_the_calibrated_size(tmp_path, monkeypatch):
+    def fake(model, method, factors, out, **kw):
+        res = SensitivityResult(out, method, _indices(), [], 28, 56, SimpleNamespace(
+            failed=0, stored_failed=0), kw["samples"])  # fmt: skip
+        res.figure.parent.mkdir(parents=True)
+        res.figure.write_bytes(b"png")
+        return res
+
+    monkeypatch.setattr(explore_report, "run_sensitivity", fake)
+    report = Report(tmp_path, quick=True, progress=False)
+    explore_report.reproduce_sensitivity(report)
+    text = report.sections[0].render()
+    assert "**4 trajectories is below the calibrated size** (benchmarks/check_sensitivity.py" in (
+        text
+    )
+    assert "from 10 trajectories on): above_noise and any factor named below are indicative" in (
+        text
+    )
 
 
 def test_the_readings_block_says_what_was_run_and_why_the_race_stopped(tmp_path):
