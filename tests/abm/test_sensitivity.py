@@ -183,8 +183,10 @@ def test_the_null_factor_alone_picks_each_points_random_stream(tmp_path):
     assert len(set(seeds[0, :, 0])) == 6  # no two trajectories share a stream
 
 
-def test_streams_give_points_their_own_seeds_and_leave_other_sweeps_as_they_were():
-    from abm.sweep import Sweep, run_seed
+def test_streams_give_points_their_own_seeds_and_leave_other_sweeps_as_they_were(tmp_path):
+    from explore_models import NoisyModel
+
+    from abm.sweep import Sweep, rerun, run_seed, run_sweep
 
     pts = [{"x1": 0.1}, {"x1": 0.2}, {"x1": 0.3}]
     plain = Sweep(NOISY, {}, points=pts, replications=2, seed=7, seed_per="replication")
@@ -199,6 +201,11 @@ def test_streams_give_points_their_own_seeds_and_leave_other_sweeps_as_they_were
     assert streamed.digest != plain.digest
     only = streamed.design.only([5])
     assert only.run(5).seed == seeds[5]  # what a task of a parallel engine carries
+    run_sweep(streamed, tmp_path / "runs", engine="serial", progress=False)
+    stored = Sweep.from_folder(tmp_path / "runs", model=NoisyModel)
+    assert stored.digest == streamed.digest and stored.streams == [5, 5, 9]
+    row, _ = rerun(tmp_path / "runs", 5, model=NoisyModel)
+    assert row["seed"] == seeds[5] and row["y"] == read_results(tmp_path / "runs").y[5]
     with pytest.raises(ValueError, match="one integer per point"):
         Sweep(NOISY, {}, points=pts, streams=[1, 2])
     with pytest.raises(ValueError, match=r"streams\[1\] must be an integer in \[0, inf"):
