@@ -363,7 +363,8 @@ def leader(indices: pd.DataFrame, metric: str) -> str | None:
 
 
 def describe(indices: pd.DataFrame, metric: str) -> str:
-    """One sentence on ``metric`` from its rows' intervals (index +- conf) alone.
+    """One sentence on ``metric`` from its rows' intervals (index +- conf) alone, each
+    number to 3 significant digits (as the report's table prints them).
 
     A factor "stands out" only when its lower bound clears every other factor's upper
     bound and the null factor's (:func:`leader`); otherwise "no factor stands out", with
@@ -380,9 +381,9 @@ def describe(indices: pd.DataFrame, metric: str) -> str:
     d = d[d.parameter != NULL].sort_values(key, ascending=False)
 
     def show(r: Any) -> str:
-        return f"{r.parameter} ({label} {r[key]:.3g} +- {r[conf]:.2g})"
+        return f"{r.parameter} ({label} {r[key]:.3g} +- {r[conf]:.3g})"
 
-    noise = f"the null factor's {label} {null[key]:.3g} +- {null[conf]:.2g}"
+    noise = f"the null factor's {label} {null[key]:.3g} +- {null[conf]:.3g}"
     above, below = list(d.parameter[d.above_noise]), list(d.parameter[~d.above_noise])
     if not above:
         rest = f"none is above noise ({noise})"

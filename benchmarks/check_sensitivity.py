@@ -68,7 +68,7 @@ def cheap(method: str, samples: int, seeds: int, folder: Path, slope: float) -> 
     return hits
 
 
-def tracking(seeds: int, folder: Path) -> dict[str, int]:
+def tracking(seeds: int, folder: Path, first: int = 0) -> dict[str, int]:
     sys.path.insert(0, str(Path(__file__).parents[1]))
     from analysis.explore_report import (
         FACTORS as TRACKING_FACTORS,
@@ -83,7 +83,7 @@ def tracking(seeds: int, folder: Path) -> dict[str, int]:
     probe = probe_of(TargetTrackingModel)
     factors = [*TRACKING_FACTORS, Factor("ignored", 0, 1), Factor("shift", 0, 1)]
     hits = {"inert": 0, "shift": 0, "n": 0}
-    for seed in range(seeds):
+    for seed in range(first, first + seeds):
         res = run_sensitivity(
             probe, "morris", factors, folder / f"tracking-{seed}", samples=10, replications=4,
             seed=ROOT_SEED + seed, fixed={"n_robots": 20, "shot_model": "eq47",
@@ -105,6 +105,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=40, help="analyses per method and size")
     ap.add_argument("--tracking", type=int, default=0, help="tracking analyses (0: none)")
+    ap.add_argument(
+        "--tracking-first", type=int, default=0, help="the first tracking root seed's offset"
+    )
     ap.add_argument("--methods", default="morris,sobol", help="comma-separated; '' for none")
     ap.add_argument("--slope", type=float, default=None, help="the effect's slope (default: SLOPE)")
     args = ap.parse_args()
@@ -127,7 +130,7 @@ def main() -> None:
                 print(rows[-1], flush=True)
         if args.tracking:
             t = time.perf_counter()
-            h = tracking(args.tracking, Path(tmp))
+            h = tracking(args.tracking, Path(tmp), args.tracking_first)
             rows.append({
                 "model": "tracking (report)", "method": "morris", "samples": 10,
                 "inert above noise": rate(h["inert"], h["n"]),

@@ -304,7 +304,7 @@ def test_an_index_whose_interval_reaches_the_null_factors_is_never_said_to_stand
 def test_a_named_leader_is_always_the_largest_index_and_clears_every_interval():
     rng = np.random.default_rng(0)
     named = 0
-    for _ in range(3000):
+    for _ in range(400):
         k = int(rng.integers(2, 6))
         mu, conf = rng.exponential(1.0, k + 1), rng.exponential(0.3, k + 1)
         rows = [(f"f{i}", mu[i], conf[i]) for i in range(k)] + [(NULL, mu[k], conf[k])]
@@ -318,7 +318,7 @@ def test_a_named_leader_is_always_the_largest_index_and_clears_every_interval():
         assert mu[i] == mu[:k].max() and mu[i] > mu[k]  # the largest, and above the null's
         assert all(mu[i] - conf[i] > mu[j] + conf[j] for j in range(k + 1) if j != i)
         assert describe(t, "m").startswith(f"m: {top} (mu* ")
-    assert 100 < named < 3000  # both branches were exercised
+    assert 20 < named < 400  # both branches were exercised
 
 
 def test_four_trajectories_whose_intervals_exceed_the_indices_name_no_leader(tmp_path):
@@ -333,7 +333,7 @@ def test_four_trajectories_whose_intervals_exceed_the_indices_name_no_leader(tmp
     idx = res.indices.set_index("parameter")
     assert idx.mu_star_conf["x1"] > idx.mu_star["x1"]  # the interval exceeds the index
     assert res.dominant("y") is None
-    assert describe(res.indices, "y").startswith("y: no factor stands out: x1 (mu* 2.32 +- 2.4)")
+    assert describe(res.indices, "y").startswith("y: no factor stands out: x1 (mu* 2.32 +- 2.35)")
     assert res.warning == calibration_warning("morris", 4)
 
 

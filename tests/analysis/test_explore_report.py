@@ -66,7 +66,7 @@ def test_the_section_says_dominates_only_where_the_intervals_separate(tmp_path, 
     # the sentences are the intervals printed in the table beside them
     for _, r in _indices().iterrows():
         if r.parameter != DUMMY:
-            assert f"{r.parameter} (mu* {r.mu_star:.3g} +- {r.mu_star_conf:.2g})" in text
+            assert f"{r.parameter} (mu* {r.mu_star:.3g} +- {r.mu_star_conf:.3g})" in text
 
 
 def test_the_quick_section_says_it_is_below_the_calibrated_size(tmp_path, monkeypatch):
