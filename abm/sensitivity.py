@@ -79,7 +79,9 @@ DUMMY = NULL
 STREAM_BINS = 2**32
 #: The samples (Morris trajectories, Sobol base samples) from which a factor that only
 #: shifts the random stream is above noise in at most 5 % of analyses (the upper
-#: Clopper-Pearson 95 % bound, measured by benchmarks/check_sensitivity.py; see there).
+#: Clopper-Pearson 95 % bound, measured by benchmarks/check_sensitivity.py; see there):
+#: Morris 0/80 from 10 trajectories (2/80, bound 9 %, at 4), Sobol 0/80 from 8 base
+#: samples (the smallest measured); the report's tracking design 1/167 at 10.
 CALIBRATED_SAMPLES = {"morris": 10, "sobol": 8}
 #: Bootstrap resamples and confidence level of every interval (SALib's ``*_conf``).
 RESAMPLES = 1000

@@ -15,6 +15,27 @@ tracking design (10 trajectories, 4 seeds per point, its factors) with ``ignored
 
 The size from which the upper bound of the shift's false-positive rate is at most 5 % is
 ``abm.sensitivity.CALIBRATED_SAMPLES``.
+
+Measured 2026-12-23 (``--seeds 80``; tracking ``--tracking 10`` then ``--tracking 20
+--tracking-first 10``, 30 analyses of up to 6 metrics each), "above noise" counts with
+Clopper-Pearson 95 % intervals:
+
+    method  samples  inert                   shift                   power (effect)
+    morris   4       0/80 0.00 [0.00, 0.05]  2/80 0.03 [0.00, 0.09]  42/80 0.53 [0.41, 0.64]
+    morris  10       0/80 0.00 [0.00, 0.05]  0/80 0.00 [0.00, 0.05]  61/80 0.76 [0.65, 0.85]
+    morris  20       0/80 0.00 [0.00, 0.05]  0/80 0.00 [0.00, 0.05]  76/80 0.95 [0.88, 0.99]
+    morris  40       0/80 0.00 [0.00, 0.05]  0/80 0.00 [0.00, 0.05]  80/80 1.00 [0.95, 1.00]
+    sobol    8       0/80 0.00 [0.00, 0.05]  0/80 0.00 [0.00, 0.05]  17/80 0.21 [0.13, 0.32]
+    sobol   16       0/80 0.00 [0.00, 0.05]  0/80 0.00 [0.00, 0.05]  11/80 0.14 [0.07, 0.23]
+    sobol   32       0/80 0.00 [0.00, 0.05]  0/80 0.00 [0.00, 0.05]  41/80 0.51 [0.40, 0.63]
+    sobol   64       0/80 0.00 [0.00, 0.05]  0/80 0.00 [0.00, 0.05]  78/80 0.97 [0.91, 1.00]
+    tracking, the report's full design (Morris, 10 trajectories, 4 seeds per point), per
+    analysis and metric: ignored 0/167 [0.00, 0.02], shift 1/167 [0.00, 0.03]
+
+(0 of 80 has the upper bound 0.045: 80 analyses are the fewest that can show <= 5 %.)
+Before the null factor had its own streams per Morris trajectory (its 4 grid levels were
+4 streams shared by every trajectory) the shift was above noise in 15-20 % of the cheap
+analyses at every size; with the old dummy (no streams at all) the issue counted 5-6 of 6.
 """
 
 from __future__ import annotations
