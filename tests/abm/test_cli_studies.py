@@ -124,7 +124,7 @@ def test_the_readme_explore_script_runs_as_pasted(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (tmp_path / "results" / "explore-zs" / "explore.csv").exists()
     idx = pd.read_csv(tmp_path / "results" / "sa-tracking-py" / "indices.csv")
-    assert set(idx.parameter) == {"eta", "shot_factor", "(dummy)"}
+    assert set(idx.parameter) == {"eta", "shot_factor", "(null)"}
     assert "mu_star" in proc.stdout and "best_location_error: " in proc.stdout
     # no metric is undefined at every point: the cohesion measures too (collect_every > 0)
     problem = json.loads((tmp_path / "results" / "sa-tracking-py" / "problem.json").read_text())

@@ -144,5 +144,5 @@ def test_the_cli_runs_sensitivity_on_a_class_reference(tmp_path, capsys):
             "--no-progress"]  # fmt: skip
     assert main(args) == 0
     indices = pd.read_csv(out / "indices.csv")
-    assert set(indices["parameter"]) == {"n", "offset", "(dummy)"}
+    assert set(indices["parameter"]) == {"n", "offset", "(null)"}
     assert set(indices["metric"]) == {"heads"}

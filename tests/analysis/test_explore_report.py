@@ -14,12 +14,12 @@ from abm.sensitivity import DUMMY, SensitivityResult, mark_above_noise
 
 def _indices() -> pd.DataFrame:
     rows = [
-        # best error: two factors whose intervals overlap, one not above the dummy
+        # best error: two factors whose intervals overlap, one not above the null factor
         ("eta", "best_location_error", 2.0, 0.5),
         ("shot_factor", "best_location_error", 1.7, 0.5),
         ("reading.shielding", "best_location_error", 0.2, 0.2),
         (DUMMY, "best_location_error", 0.1, 0.1),
-        # total time: one clears every other interval and the dummy's
+        # total time: one clears every other interval and the null factor's
         ("eta", "total_time", 9.0, 1.0),
         ("shot_factor", "total_time", 3.0, 1.0),
         ("reading.shielding", "total_time", 1.0, 0.5),
