@@ -248,7 +248,7 @@ def test_intervals_are_bootstrapped_as_documented():
     assert (RESAMPLES, CONF_LEVEL) == (1000, 0.95)
     fs = [Factor("a", 0, 1), Factor("b", 0, 1)]
     x = sample("morris", fs, 30, seed=4, dummy=True)
-    assert x.shape == (30 * 4, 3)  # trajectories of k + 1 points, the dummy's column last
+    assert x.shape == (30 * 4, 3)  # trajectories of k + 1 points, the null factor's column last
     rng = np.random.default_rng(0)
     y = pd.DataFrame({"y": 4 * x[:, 0] + x[:, 0] * rng.normal(size=len(x))})
     idx, _ = analyze("morris", fs, x, y, seed=4, dummy=True)

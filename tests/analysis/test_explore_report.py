@@ -35,7 +35,7 @@ def _indices() -> pd.DataFrame:
     return mark_above_noise(df[["parameter", "metric", "mu_star", "mu_star_conf", "sigma", "mu"]])
 
 
-def test_the_section_says_dominates_only_where_the_intervals_separate(tmp_path, monkeypatch):
+def test_the_section_names_a_factor_only_where_the_intervals_separate(tmp_path, monkeypatch):
     seen = {}
 
     def fake(model, method, factors, out, **kw):
