@@ -54,6 +54,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from abm import calibrate_noise as cn
 from abm.atomic import write_atomic
 from abm.explore import ALPHA, ExploreSpec, ReadingSpace, Target, _slug, load_spec, score
 from abm.lock import writing
@@ -66,12 +67,15 @@ CONFIG = "calibrate.json"
 POSTERIOR = "posterior.csv"
 SUMMARY = "summary.csv"
 GENERATIONS = "generations.csv"
+NOISE = "noise.json"
 PREDICTIVE = "predictive.csv"
 SIMULATIONS = "simulations"
 DENSITY_FIGURE = "posterior.png"
 PREDICTIVE_FIGURE = "predictive.png"
 #: spawn key of the posterior predictive draws (generations use t + 1 >= 0)
 _PPC_KEY = 2**31 - 1
+#: spawn key of the pilot that estimates our own noise (synthetic targets use _PPC_KEY - 1)
+_PILOT_KEY = _PPC_KEY - 2
 #: a job (one accepted particle) gives up after this many simulations
 MAX_TRIES = 10_000
 #: a posterior median within this fraction of its range from an end "piles at the edge"
@@ -269,6 +273,7 @@ def simulate(
     stats["failed"] = float(failed)
     if failed == len(runs):
         stats.update(score=math.inf, chi2=math.inf, dof=0.0, p=0.0)
+        stats.update({t.label: math.nan for t in targets})
         return stats
     row = score(sub, runs, len(pts), targets=targets).iloc[0]
     for key in ("score", "chi2", "dof", "p"):
@@ -324,6 +329,8 @@ class Simulator:
     seed: int
     #: a spec given to run_calibrate directly (else the scenario's, loaded by name)
     spec: ExploreSpec | None = None
+    #: the noise model (pooled pilot variance, kept targets): it sets the score
+    noise: cn.Noise | None = None
     _cache: Any = field(default=None, repr=False, compare=False)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -343,12 +350,20 @@ class Simulator:
         return [p.value(float(pars[f"p{i}"])) for i, p in enumerate(self.priors)]
 
     def __call__(self, pars: Mapping[str, float]) -> dict[str, float]:
-        spec, model_cls = self._loaded()
         values = self.values(pars)
-        seeds = particle_seed(self.seed, self.index, values)
-        return simulate(
+        return self.run(values, particle_seed(self.seed, self.index, values))
+
+    def run(self, values: Sequence[float], seeds: np.random.SeedSequence) -> dict[str, float]:
+        """One particle's statistics: :func:`simulate`'s, scored under the noise model
+        (``score``, ``chi2``, ``p`` and per table; ``log_density``) when it is set."""
+        spec, model_cls = self._loaded()
+        stats = simulate(
             spec, model_cls, self.reading, self.priors, values, self.targets, self.missions, seeds
         )
+        if self.noise is not None:
+            stats.update(cn.noise_scores(stats, self.noise))
+            stats["log_density"] = cn.log_density(stats, self.noise)
+        return stats
 
 
 _SPECS: dict[tuple[str, bool], tuple[ExploreSpec, type]] = {}
@@ -478,6 +493,25 @@ class CalibrationResult:
     timings: list[tuple[int, int, float]] = field(default_factory=list)
     #: where the targets come from: "paper" (the spec's own), or a targets file's name
     source: str = "paper"
+    #: the posterior predictive check (None without predictive draws)
+    check: cn.PredictiveCheck | None = None
+    #: "stochastic" (epsilon is the temperature) or "distance"
+    acceptor: str = "stochastic"
+
+    @property
+    def settled(self) -> bool:
+        """The last generations agree and the posterior predictive check agrees."""
+        return not self.still_moving and self.check is not None and self.check.passed
+
+    def settled_sentence(self) -> str:
+        """The verdict: "settled", or "not settled: ..." with the reason."""
+        if self.check is None:
+            return "not settled: no predictive check (no predictive draws)"
+        if not self.check.passed:
+            return self.check.sentence()
+        if self.still_moving:
+            return "not settled: the last generation still moved the posterior"
+        return f"settled ({self.check.sentence()})"
 
     @property
     def probabilities(self) -> dict[int, float]:
@@ -528,6 +562,8 @@ def run_calibrate(
     spec: ExploreSpec | None = None,
     figures: bool = True,
     source: str | None = None,
+    acceptor: str = "stochastic",
+    pilot: int = 20,
 ) -> CalibrationResult:
     """ABC-SMC of ``params`` (``name=low:high``) under the chosen readings; resumable.
 
@@ -540,6 +576,13 @@ def run_calibrate(
     show them, draws none). ``source`` names where ``targets`` come from (a targets file's
     name; default "targets", or "paper" for the spec's own): ``predictive.csv``'s ``source``
     column and the predictive figure say it.
+
+    ``acceptor``: ``"stochastic"`` (pyabc's StochasticAcceptor, IndependentNormalKernel and
+    Temperature: exact inference under the paper's Gaussian noise; it stops when the
+    temperature reaches 1, ``min_eps`` unused) or ``"distance"`` (chi2 / dof under the same
+    noise model, MedianEpsilon down to ``min_eps``). ``pilot`` missions per reading at the
+    prior's centre estimate our own noise (:mod:`abm.calibrate_noise`). The summary's
+    ``settled`` row says whether the posterior predictive check agrees.
     """
     import pyabc
 
@@ -562,6 +605,15 @@ def run_calibrate(
     if max_sims is not None:
         max_sims = check_int("max_sims", max_sims, low=1, high=10**9)
     predictive_draws = check_int("predictive_draws", predictive_draws, low=0, high=10_000)
+    pilot = check_int("pilot", pilot, low=2, high=10_000)
+    if acceptor not in cn.ACCEPTORS:
+        raise ValueError(f"acceptor: must be one of {list(cn.ACCEPTORS)}; got {acceptor!r}")
+    kept = cn.kept_targets(spec, targets)
+    if not kept:
+        raise ValueError("targets: every target is declared dependent; none is left to score")
+    stochastic = acceptor == "stochastic"
+    if stochastic:
+        min_eps = 1.0  # the temperature: 1 is exact inference
     check_ends(spec, model_cls, priors, chosen)
     out = Path(out)
     config = {
@@ -573,6 +625,8 @@ def run_calibrate(
         "missions": missions,
         "population": population,
         "seed": seed,
+        "acceptor": acceptor,
+        "pilot": pilot,
     }
     _check_config(out, config, overwrite, clear=False)  # refused before anything is made
     models = [
@@ -597,16 +651,29 @@ def run_calibrate(
             write_atomic(
                 out / CONFIG, lambda tmp: Path(tmp).write_text(json.dumps(config, indent=1))
             )
-            sampler = _make_sampler(executor if engine != "serial" else None, seed, progress, out)
-            abc = pyabc.ABCSMC(
-                models,
-                [prior] * len(models),
-                distance,
-                population_size=population,
-                sampler=sampler,
-                eps=pyabc.MedianEpsilon(),
+            mapper = executor.map if engine != "serial" else map
+            noise = pilot_noise(models, kept, pilot, seed, mapper)
+            write_atomic(
+                out / NOISE,
+                lambda tmp: Path(tmp).write_text(
+                    json.dumps({"acceptor": acceptor, "pilot": pilot, **noise.as_json()}, indent=1)
+                ),
             )
-            done, history = _open_history(abc, url)
+            for m in models:
+                m.noise = noise
+            sampler = _make_sampler(executor if engine != "serial" else None, seed, progress, out)
+            if stochastic:
+                kw = {"acceptor": cn.acceptor(), "eps": cn.temperature(generations)}
+                dist, x0 = cn.kernel(noise), dict(zip(noise.labels, noise.paper, strict=True))
+            else:
+                kw, dist, x0 = {"eps": pyabc.MedianEpsilon()}, distance, {"score": 0.0}
+            abc = pyabc.ABCSMC(
+                models, [prior] * len(models), dist, population_size=population,
+                sampler=sampler, **kw,
+            )  # fmt: skip
+            done, history = _open_history(abc, url, x0)
+            if stochastic and done:
+                kw["eps"].restore(history)
             if not _finished(history, done, generations, min_eps, max_sims):
                 abc.run(
                     minimum_epsilon=min_eps,
@@ -616,7 +683,7 @@ def run_calibrate(
             history = abc.history
             result = _results(
                 out, scenario, priors, ids, chosen, targets, history, generations, min_eps,
-                max_sims, sampler.exhausted,
+                max_sims, sampler.exhausted, stochastic,
             )  # fmt: skip
             result.timings = [(r["t"], r["simulations"], r["seconds"]) for r in sampler.records]
             result.source = source
@@ -624,10 +691,11 @@ def run_calibrate(
             fn = functools.partial(_predict, models, ids)
             jobs = [(m, values, np.random.SeedSequence(seed, spawn_key=(_PPC_KEY, i)))
                     for i, (m, values) in enumerate(draws)]  # fmt: skip
-            mapper = executor.map if engine != "serial" else map
             predicted = list(mapper(fn, jobs))
             result.predictive = predictive_table(targets, predicted, source)
             write_atomic(out / PREDICTIVE, lambda tmp: result.predictive.to_csv(tmp, index=False))
+            result.check = cn.predictive_check(result.predictive, predicted, noise.labels)
+            _add_check(out, result)
             if figures:
                 _figures(result)
     return result
@@ -667,7 +735,7 @@ def _check_config(out: Path, config: dict[str, Any], overwrite: bool, *, clear: 
     shutil.rmtree(out / SIMULATIONS, ignore_errors=True)
 
 
-def _open_history(abc: Any, url: str) -> tuple[int, Any]:
+def _open_history(abc: Any, url: str, x0: dict[str, float]) -> tuple[int, Any]:
     """Load the stored run (resume) or start a new one; the number of generations done."""
     import pyabc
 
@@ -678,7 +746,7 @@ def _open_history(abc: Any, url: str) -> tuple[int, Any]:
             abc.load(url, 1)
             return history.max_t + 1, history
         path.unlink()
-    abc.new(url, {"score": 0.0})
+    abc.new(url, x0)
     return 0, abc.history
 
 
@@ -716,8 +784,9 @@ def _store_generation(out: Path, rec: dict[str, Any]) -> None:
 
 
 def _results(
-    out, scenario, priors, ids, chosen, targets, history, generations, min_eps, max_sims, exhausted
-) -> CalibrationResult:
+    out, scenario, priors, ids, chosen, targets, history, generations, min_eps, max_sims,
+    exhausted, stochastic=False,
+) -> CalibrationResult:  # fmt: skip
     from pyabc.weighted_statistics import weighted_quantile
 
     pops = history.get_all_populations()
@@ -788,14 +857,15 @@ def _results(
                     shift = abs(float(weighted_quantile(xo, wo / wo.sum(), alpha=0.5)) - q50)
                     if shift > MOVED * max(q95 - q05, 1e-300):
                         moved = True
-    stopped = _stopped_by(gens, generations, min_eps, max_sims, exhausted)
+    stopped = _stopped_by(gens, generations, min_eps, max_sims, exhausted, stochastic)
     total = int(gens.simulations.sum()) if len(gens) else 0
     for name, value, note in (
         ("stopped_by", math.nan, " and ".join(stopped)),
         ("generations", float(len(gens)), f"of at most {generations}"),
         ("simulations", float(total), "budget " + ("none" if max_sims is None else str(max_sims))),
         ("final_epsilon", float(gens.epsilon.iloc[-1]) if len(gens) else math.nan,
-         f"minimum epsilon {min_eps:g}"),
+         "the temperature (1: exact under the noise model)" if stochastic
+         else f"minimum epsilon {min_eps:g}"),
         ("still_moving", float(moved),
          "the last generation moved a median by more than "
          f"{MOVED:g} of its 90 % interval or a reading's probability by more than {MOVED:g}"
@@ -809,14 +879,30 @@ def _results(
     return CalibrationResult(
         out, scenario, list(priors), list(chosen), list(ids), posterior, summary, gens,
         pd.DataFrame(), stopped, moved, list(targets),
+        acceptor="stochastic" if stochastic else "distance",
     )  # fmt: skip
 
 
-def _stopped_by(gens, generations, min_eps, max_sims, exhausted) -> list[str]:
+def _add_check(out: Path, result: CalibrationResult) -> None:
+    """The predictive check's and the verdict's rows at the end of ``summary.csv``."""
+    check = result.check
+    rows = [
+        {"kind": "stop", "name": "predictive_check", "mean": check.p,
+         "prior": check.sentence()},
+        {"kind": "stop", "name": "settled", "mean": float(result.settled),
+         "prior": result.settled_sentence()},
+    ]  # fmt: skip
+    result.summary = pd.concat([result.summary, pd.DataFrame(rows)], ignore_index=True)
+    write_atomic(out / SUMMARY, lambda tmp: result.summary.to_csv(tmp, index=False))
+
+
+def _stopped_by(gens, generations, min_eps, max_sims, exhausted, stochastic=False) -> list[str]:
     if exhausted:
         return [f"a particle found no acceptance within {MAX_TRIES} simulations or the budget"]
     out = []
-    if len(gens) and gens.epsilon.iloc[-1] <= min_eps:
+    if stochastic and len(gens) and gens.epsilon.iloc[-1] <= 1.0:
+        out.append("temperature 1 reached (exact under the noise model)")
+    elif len(gens) and gens.epsilon.iloc[-1] <= min_eps:
         out.append(f"minimum epsilon ({gens.epsilon.iloc[-1]:.3g} <= {min_eps:g})")
     if max_sims is not None and len(gens) and gens.simulations.sum() >= max_sims:
         out.append(f"simulation budget ({int(gens.simulations.sum())} >= {max_sims})")
@@ -840,9 +926,29 @@ def _predictive_draws(posterior: pd.DataFrame, priors, n: int, seed: int):
 def _predict(models: Sequence[Simulator], ids: Sequence[int], job) -> dict[str, float]:
     """One posterior predictive simulation (in a worker): a draw's reading and values."""
     reading_id, values, seeds = job
-    m = models[ids.index(reading_id)]
-    spec, model_cls = m._loaded()
-    return simulate(spec, model_cls, m.reading, m.priors, values, m.targets, m.missions, seeds)
+    return models[ids.index(reading_id)].run(values, seeds)
+
+
+def _pilot(runs: int, job) -> dict[str, float]:
+    """The pilot of one reading (in a worker): ``runs`` missions at the prior's centre."""
+    model, values, seeds = job
+    spec, model_cls = model._loaded()
+    return simulate(spec, model_cls, model.reading, model.priors, values, model.targets, runs,
+                    seeds)  # fmt: skip
+
+
+def pilot_noise(
+    models: Sequence[Simulator], kept: Sequence[Target], runs: int, seed: int, mapper=map
+) -> cn.Noise:
+    """Our own noise from a pilot of ``runs`` missions per reading at the prior's centre
+    (seeds ``SeedSequence(seed, spawn_key=(_PILOT_KEY, k))`` for reading k), pooled over the
+    readings (:mod:`abm.calibrate_noise`)."""
+    priors = models[0].priors
+    centre = [p.value((p.bounds[0] + p.bounds[1]) / 2) for p in priors]
+    jobs = [(m, centre, np.random.SeedSequence(seed, spawn_key=(_PILOT_KEY, m.index)))
+            for m in models]  # fmt: skip
+    pilots = list(mapper(functools.partial(_pilot, runs), jobs))
+    return cn.make_noise(kept, pilots, runs, models[0].missions)
 
 
 def predictive_table(

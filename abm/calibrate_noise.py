@@ -1,0 +1,224 @@
+"""The paper's noise model for ``abm calibrate``: a published number is the model's mean plus
+Gaussian noise with its se, and a particle's mean over its missions adds our own simulation noise.
+
+**Our own noise, once per calibration.** A particle has a handful of missions, too few to
+estimate a variance (at 1 mission there is none; at 2-3 a correlation is rank-deficient). The
+variance of one mission's number is instead estimated once, before any particle, from a
+**pilot** of ``pilot`` missions per reading at the prior's centre (the midpoint of every range in
+pyabc's coordinates), pooled over the readings calibrated together (their within-reading
+variances averaged: pyabc shares one kernel between its models). The centre is used because it
+is known before any sampling, the same on resume, and the first generation's particles are
+spread over the whole prior (their spread mixes the parameters' effect into the noise). A
+particle's mean over ``m`` missions then has variance ``var_one / m``.
+
+**Dependent numbers.** Targets named in ``spec.dependent`` (a table's numbers determined by its
+others, e.g. traits that sum to 1) are declared, never inferred from a few runs: they are left
+out of the kernel and of the chi-square, and every other published number is kept.
+
+**Two routes.** ``stochastic`` (default): pyabc's ``StochasticAcceptor`` with an
+``IndependentNormalKernel`` whose variance per number is ``se^2 + var_one / m`` and a
+``Temperature`` schedule that ends at temperature 1, which is exact inference under that noise
+model (Wilkinson 2013). ``distance``: the chi-square of the same numbers under the same
+variances; for the truth its ``chi2 / dof`` has mean 1 at every ``--missions``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from abm.explore import ALPHA, ExploreSpec, Target, _slug
+
+ACCEPTORS = ("stochastic", "distance")
+#: a posterior predictive check passes at p >= this
+PPC_ALPHA = 0.05
+
+
+def dependent_labels(spec: ExploreSpec) -> set[str]:
+    """The labels of the targets the spec declares determined by the others."""
+    return set(getattr(spec, "dependent", ()) or ())
+
+
+def kept_targets(spec: ExploreSpec, targets: Sequence[Target]) -> list[Target]:
+    """The targets the noise model scores: all but the declared dependent ones."""
+    dependent = dependent_labels(spec)
+    return [t for t in targets if t.label not in dependent]
+
+
+@dataclass(frozen=True)
+class Noise:
+    """The variance per kept target of one mission's number (pooled pilot) and the missions a
+    particle averages; :meth:`variance` is the kernel's variance of (target - particle mean)."""
+
+    labels: tuple[str, ...]
+    tables: tuple[str, ...]
+    paper: tuple[float, ...]
+    se: tuple[float, ...]
+    var_one: tuple[float, ...]
+    missions: int
+    pilot: int
+
+    def variance(self) -> np.ndarray:
+        return np.asarray(self.se) ** 2 + np.asarray(self.var_one) / self.missions
+
+    def as_json(self) -> dict[str, list]:
+        return {"labels": list(self.labels), "var_one": [float(v) for v in self.var_one]}
+
+
+def pooled_variance(pilots: Sequence[Mapping[str, float]], labels: Sequence[str], runs: int):
+    """Per label, the average over readings of the pilot's within-reading variance of one
+    mission (``se_<label>^2 * runs``: :func:`abm.calibrate.simulate` gives the se of the mean);
+    a number without spread (or not measured) counts 0."""
+    out = []
+    for label in labels:
+        v = [float(p.get(f"se_{label}", math.nan)) ** 2 * runs for p in pilots]
+        v = [x for x in v if math.isfinite(x)]
+        out.append(float(np.mean(v)) if v else 0.0)
+    return out
+
+
+def make_noise(
+    kept: Sequence[Target], pilots: Sequence[Mapping[str, float]], runs: int, missions: int
+) -> Noise:
+    return Noise(
+        tuple(t.label for t in kept),
+        tuple(t.table for t in kept),
+        tuple(float(t.paper) for t in kept),
+        tuple(float(t.se) for t in kept),
+        tuple(pooled_variance(pilots, [t.label for t in kept], runs)),
+        missions,
+        runs,
+    )
+
+
+def noise_scores(stats: Mapping[str, float], noise: Noise) -> dict[str, float]:
+    """The chi-square of a particle's means against the kept targets under the noise model,
+    per table (``chi2_/dof_/p_<table>``) and combined (``chi2``, ``dof``, ``p``, ``score`` =
+    chi2 / dof); a number not measured makes its table's and the combined chi2 inf."""
+    from scipy.stats import chi2 as chi2_dist
+
+    var = noise.variance()
+    out: dict[str, float] = {}
+    total, total_dof = 0.0, 0
+    for table in dict.fromkeys(noise.tables):
+        idx = [i for i, t in enumerate(noise.tables) if t == table]
+        d = np.array([float(stats.get(noise.labels[i], math.nan)) - noise.paper[i] for i in idx])
+        stat = float(np.sum(d**2 / var[idx])) if np.isfinite(d).all() else math.inf
+        slug = _slug(table)
+        out[f"chi2_{slug}"], out[f"dof_{slug}"] = stat, float(len(idx))
+        out[f"p_{slug}"] = float(chi2_dist.sf(stat, len(idx))) if math.isfinite(stat) else 0.0
+        total, total_dof = total + stat, total_dof + len(idx)
+    out["chi2"], out["dof"] = total, float(total_dof)
+    out["p"] = float(chi2_dist.sf(total, total_dof)) if math.isfinite(total) else 0.0
+    out["score"] = total / total_dof if total_dof else math.inf
+    return out
+
+
+def log_density(stats: Mapping[str, float], noise: Noise) -> float:
+    """The kernel's log-density of the targets given a particle's means, relative to its
+    maximum (the targets' own point): ``-chi2 / 2``, so the truth's median is about
+    ``-chi2_dof_median / 2`` and its mean ``-dof / 2``."""
+    d = np.array([float(stats.get(k, math.nan)) for k in noise.labels]) - np.asarray(noise.paper)
+    return float(-0.5 * np.sum(d**2 / noise.variance()))
+
+
+def kernel(noise: Noise):
+    """pyabc's IndependentNormalKernel over the kept targets with the noise model's variance
+    (log scale; its maximum is at the targets themselves)."""
+    import pyabc
+
+    return pyabc.IndependentNormalKernel(var=noise.variance(), keys=list(noise.labels))
+
+
+def acceptor():
+    """pyabc's StochasticAcceptor, normalised by the kernel's own maximum (the density at the
+    targets), so that acceptance at temperature 1 is exactly the noise model's likelihood."""
+    import pyabc
+    from pyabc.acceptor import pdf_norm_from_kernel
+
+    return pyabc.StochasticAcceptor(pdf_norm_method=pdf_norm_from_kernel)
+
+
+def temperature(generations: int):
+    """pyabc's Temperature (an acceptance-rate and an exponential-decay scheme, the minimum),
+    counted in absolute generations: forced to 1 in generation ``generations - 1`` however
+    many a resumed run has left (pyabc counts the generations of one ``run`` call)."""
+    import pyabc
+
+    class AbsoluteTemperature(pyabc.Temperature):
+        def initialize(self, t, get_weighted_distances, get_all_records, max_nr_populations,
+                       acceptor_config):  # fmt: skip
+            super().initialize(t, get_weighted_distances, get_all_records, generations,
+                               acceptor_config)  # fmt: skip
+
+        def restore(self, history) -> None:
+            """The temperatures of the generations a resumed run has done (its History's
+            epsilons), so that the next one continues from the last, never rises."""
+            pops = history.get_all_populations()
+            self.temperatures = {int(r.t): float(r.epsilon) for r in pops.itertuples()
+                                 if r.t >= 0}  # fmt: skip
+
+    return AbsoluteTemperature()
+
+
+# --------------------------------------------------------------------------- the check
+
+
+@dataclass(frozen=True)
+class PredictiveCheck:
+    """The targets' chi-square against the posterior predictive: per kept target,
+    ``(target - mean of draws)^2 / (se^2 + var of draws)``, summed; passes at p >= 0.05."""
+
+    chi2: float
+    dof: int
+    p: float
+    worst: str
+    draws: int
+
+    @property
+    def passed(self) -> bool:
+        return self.draws >= 2 and math.isfinite(self.p) and self.p >= PPC_ALPHA
+
+    def sentence(self) -> str:
+        if self.draws < 2:
+            return f"not settled: the predictive check has {self.draws} draw(s), it needs 2"
+        what = (
+            f"chi2 = {self.chi2:.3g} on {self.dof} numbers, p = {self.p:.3g}; farthest {self.worst}"
+        )
+        if self.passed:
+            return f"the predictive check agrees ({what})"
+        return f"not settled: the predictive check fails ({what})"
+
+
+def predictive_check(
+    predictive: pd.DataFrame, predicted: Sequence[Mapping[str, float]], kept: Sequence[str]
+) -> PredictiveCheck:
+    """The check from ``predictive.csv``'s rows (target, se) and the draws' means."""
+    from scipy.stats import chi2 as chi2_dist
+
+    rows = predictive.set_index("name")
+    stat, dof, worst, worst_z = 0.0, 0, "", -1.0
+    draws = len(predicted)
+    for label in kept:
+        v = np.array([d.get(label, math.nan) for d in predicted], dtype=float)
+        v = v[np.isfinite(v)]
+        if len(v) < 2:
+            return PredictiveCheck(math.inf, len(kept), 0.0, label, min(draws, len(v)))
+        r = rows.loc[label]
+        z2 = (float(r.target) - float(v.mean())) ** 2 / (float(r.se) ** 2 + float(v.var(ddof=1)))
+        stat += z2
+        dof += 1
+        if z2 > worst_z:
+            worst, worst_z = label, z2
+    p = float(chi2_dist.sf(stat, dof)) if dof else math.nan
+    worst_text = f"{worst} at {math.sqrt(worst_z):.2g} sd" if dof else "none"
+    return PredictiveCheck(stat, dof, p, worst_text, draws)
+
+
+def table_consistent(p_values: Sequence[float]) -> float:
+    p = np.asarray(p_values, dtype=float)
+    return float(np.mean(p >= ALPHA)) if len(p) else math.nan
