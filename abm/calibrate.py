@@ -694,7 +694,7 @@ def run_calibrate(
             predicted = list(mapper(fn, jobs))
             result.predictive = predictive_table(targets, predicted, source)
             write_atomic(out / PREDICTIVE, lambda tmp: result.predictive.to_csv(tmp, index=False))
-            result.check = cn.predictive_check(result.predictive, predicted, noise.labels)
+            result.check = cn.predictive_check(result.predictive, noise.labels)
             _add_check(out, result)
             if figures:
                 _figures(result)
@@ -847,6 +847,7 @@ def _results(
                 "kind": "parameter", "reading": i, "name": prior.name,
                 "prior": prior.describe(), "mean": float(np.sum(w * x)),
                 "q05": q05, "q50": q50, "q95": q95, "at_edge": bool(edge),
+                "vs_prior": (prior.coordinate(q95) - prior.coordinate(q05)) / (0.9 * (hi - lo)),
                 "particles": len(sel),
             })  # fmt: skip
             if prev is not None:
@@ -940,13 +941,14 @@ def _pilot(runs: int, job) -> dict[str, float]:
 def pilot_noise(
     models: Sequence[Simulator], kept: Sequence[Target], runs: int, seed: int, mapper=map
 ) -> cn.Noise:
-    """Our own noise from a pilot of ``runs`` missions per reading at the prior's centre
-    (seeds ``SeedSequence(seed, spawn_key=(_PILOT_KEY, k))`` for reading k), pooled over the
-    readings (:mod:`abm.calibrate_noise`)."""
+    """Our own noise from a pilot of ``runs`` missions per reading at the prior's quartiles
+    and centre (seeds ``SeedSequence(seed, spawn_key=(_PILOT_KEY, k, q))`` for reading k at
+    point q), pooled over points and readings (:mod:`abm.calibrate_noise`)."""
     priors = models[0].priors
-    centre = [p.value((p.bounds[0] + p.bounds[1]) / 2) for p in priors]
-    jobs = [(m, centre, np.random.SeedSequence(seed, spawn_key=(_PILOT_KEY, m.index)))
-            for m in models]  # fmt: skip
+    where = [[p.value(p.bounds[0] + f * (p.bounds[1] - p.bounds[0])) for p in priors]
+             for f in (0.25, 0.5, 0.75)]  # fmt: skip
+    jobs = [(m, values, np.random.SeedSequence(seed, spawn_key=(_PILOT_KEY, m.index, q)))
+            for m in models for q, values in enumerate(where)]  # fmt: skip
     pilots = list(mapper(functools.partial(_pilot, runs), jobs))
     return cn.make_noise(kept, pilots, runs, models[0].missions)
 
@@ -955,7 +957,7 @@ def predictive_table(
     targets: Sequence[Target], predicted: Sequence[dict], source: str = "paper"
 ) -> pd.DataFrame:
     """Per target: its ``source`` ("paper", or a targets file's name), its value
-    (``target``) and se beside the means simulated at posterior draws (mean, q05, q95 over
+    (``target``) and se beside the means simulated at posterior draws (mean, sd, q05, q95 over
     draws), and per table the fraction of draws consistent with it."""
     rows = []
     for t in targets:
@@ -966,6 +968,7 @@ def predictive_table(
             "table": t.table, "name": t.label, "source": source, "target": t.paper,
             "se": t.se,
             "mean": float(v.mean()) if len(v) else math.nan,
+            "sd": float(v.std(ddof=1)) if len(v) > 1 else math.nan,
             "q05": float(np.quantile(v, 0.05)) if len(v) else math.nan,
             "q95": float(np.quantile(v, 0.95)) if len(v) else math.nan,
             "draws": len(v),

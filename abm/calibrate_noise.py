@@ -4,12 +4,13 @@ Gaussian noise with its se, and a particle's mean over its missions adds our own
 **Our own noise, once per calibration.** A particle has a handful of missions, too few to
 estimate a variance (at 1 mission there is none; at 2-3 a correlation is rank-deficient). The
 variance of one mission's number is instead estimated once, before any particle, from a
-**pilot** of ``pilot`` missions per reading at the prior's centre (the midpoint of every range in
-pyabc's coordinates), pooled over the readings calibrated together (their within-reading
-variances averaged: pyabc shares one kernel between its models). The centre is used because it
-is known before any sampling, the same on resume, and the first generation's particles are
-spread over the whole prior (their spread mixes the parameters' effect into the noise). A
-particle's mean over ``m`` missions then has variance ``var_one / m``.
+**pilot** of ``pilot`` missions at each of three points of the prior (the quartiles and the
+centre of every range, in pyabc's coordinates) for every reading, the within-point variances
+averaged over points and readings (pyabc shares one kernel between its models). Fixed points
+are known before any sampling and the same on resume; the first generation's particles would
+mix the parameters' effect into the noise; three points rather than the centre alone keep a
+number that varies in one region of the prior from counting as exact. A particle's mean over
+``m`` missions then has variance ``var_one / m``.
 
 **Dependent numbers.** Targets named in ``spec.dependent`` (a table's numbers determined by its
 others, e.g. traits that sum to 1) are declared, never inferred from a few runs: they are left
@@ -98,24 +99,37 @@ def make_noise(
 def noise_scores(stats: Mapping[str, float], noise: Noise) -> dict[str, float]:
     """The chi-square of a particle's means against the kept targets under the noise model,
     per table (``chi2_/dof_/p_<table>``) and combined (``chi2``, ``dof``, ``p``, ``score`` =
-    chi2 / dof); a number not measured makes its table's and the combined chi2 inf."""
-    from scipy.stats import chi2 as chi2_dist
-
+    chi2 / dof); a number not measured makes its table's and the combined chi2 inf. A number
+    the pilot found without spread (the model gives it exactly, e.g. a trait at its bound) adds
+    its squared error to chi2 but no degree of freedom: for the truth it adds 0."""
     var = noise.variance()
+    spread = np.asarray(noise.var_one) > 0
     out: dict[str, float] = {}
     total, total_dof = 0.0, 0
     for table in dict.fromkeys(noise.tables):
         idx = [i for i, t in enumerate(noise.tables) if t == table]
         d = np.array([float(stats.get(noise.labels[i], math.nan)) - noise.paper[i] for i in idx])
         stat = float(np.sum(d**2 / var[idx])) if np.isfinite(d).all() else math.inf
+        dof = int(spread[idx].sum())
         slug = _slug(table)
-        out[f"chi2_{slug}"], out[f"dof_{slug}"] = stat, float(len(idx))
-        out[f"p_{slug}"] = float(chi2_dist.sf(stat, len(idx))) if math.isfinite(stat) else 0.0
-        total, total_dof = total + stat, total_dof + len(idx)
+        out[f"chi2_{slug}"], out[f"dof_{slug}"] = stat, float(dof)
+        out[f"p_{slug}"] = _sf(stat, dof)
+        total, total_dof = total + stat, total_dof + dof
     out["chi2"], out["dof"] = total, float(total_dof)
-    out["p"] = float(chi2_dist.sf(total, total_dof)) if math.isfinite(total) else 0.0
-    out["score"] = total / total_dof if total_dof else math.inf
+    out["p"] = _sf(total, total_dof)
+    out["score"] = total / total_dof if total_dof else (0.0 if total == 0 else math.inf)
     return out
+
+
+def _sf(stat: float, dof: int) -> float:
+    """P(chi2_dof >= stat); on 0 degrees of freedom 1 for 0 and 0 otherwise."""
+    from scipy.stats import chi2 as chi2_dist
+
+    if not math.isfinite(stat):
+        return 0.0
+    if dof == 0:
+        return 1.0 if stat == 0 else 0.0
+    return float(chi2_dist.sf(stat, dof))
 
 
 def log_density(stats: Mapping[str, float], noise: Noise) -> float:
@@ -144,9 +158,12 @@ def acceptor():
 
 
 def temperature(generations: int):
-    """pyabc's Temperature (an acceptance-rate and an exponential-decay scheme, the minimum),
-    counted in absolute generations: forced to 1 in generation ``generations - 1`` however
-    many a resumed run has left (pyabc counts the generations of one ``run`` call)."""
+    """pyabc's Temperature: the first from pyabc's acceptance-rate scheme on the prior sample,
+    then pyabc's exponential decay to 1, counted in absolute generations (forced to 1 in
+    generation ``generations - 1`` however many a resumed run has left; pyabc counts those of
+    one ``run`` call). pyabc's acceptance-rate scheme after the first generation evaluates the
+    transitions of every model on every particle, and fails once a reading has lost all its
+    particles (pyabc 0.13), so it is not used there."""
     import pyabc
 
     class AbsoluteTemperature(pyabc.Temperature):
@@ -162,7 +179,7 @@ def temperature(generations: int):
             self.temperatures = {int(r.t): float(r.epsilon) for r in pops.itertuples()
                                  if r.t >= 0}  # fmt: skip
 
-    return AbsoluteTemperature()
+    return AbsoluteTemperature(schemes=[pyabc.ExpDecayFixedIterScheme()])
 
 
 # --------------------------------------------------------------------------- the check
@@ -194,27 +211,22 @@ class PredictiveCheck:
         return f"not settled: the predictive check fails ({what})"
 
 
-def predictive_check(
-    predictive: pd.DataFrame, predicted: Sequence[Mapping[str, float]], kept: Sequence[str]
-) -> PredictiveCheck:
-    """The check from ``predictive.csv``'s rows (target, se) and the draws' means."""
-    from scipy.stats import chi2 as chi2_dist
-
+def predictive_check(predictive: pd.DataFrame, kept: Sequence[str]) -> PredictiveCheck:
+    """The check from ``predictive.csv`` itself: per kept number its target and se, the draws'
+    mean and sd (so anyone can recompute it from the file)."""
     rows = predictive.set_index("name")
     stat, dof, worst, worst_z = 0.0, 0, "", -1.0
-    draws = len(predicted)
+    draws = int(rows.draws.min()) if len(rows) else 0
     for label in kept:
-        v = np.array([d.get(label, math.nan) for d in predicted], dtype=float)
-        v = v[np.isfinite(v)]
-        if len(v) < 2:
-            return PredictiveCheck(math.inf, len(kept), 0.0, label, min(draws, len(v)))
         r = rows.loc[label]
-        z2 = (float(r.target) - float(v.mean())) ** 2 / (float(r.se) ** 2 + float(v.var(ddof=1)))
+        if int(r.draws) < 2:
+            return PredictiveCheck(math.inf, len(kept), 0.0, label, int(r.draws))
+        z2 = (float(r.target) - float(r["mean"])) ** 2 / (float(r.se) ** 2 + float(r.sd) ** 2)
         stat += z2
         dof += 1
         if z2 > worst_z:
             worst, worst_z = label, z2
-    p = float(chi2_dist.sf(stat, dof)) if dof else math.nan
+    p = _sf(stat, dof)
     worst_text = f"{worst} at {math.sqrt(worst_z):.2g} sd" if dof else "none"
     return PredictiveCheck(stat, dof, p, worst_text, draws)
 
@@ -222,3 +234,80 @@ def predictive_check(
 def table_consistent(p_values: Sequence[float]) -> float:
     p = np.asarray(p_values, dtype=float)
     return float(np.mean(p >= ALPHA)) if len(p) else math.nan
+
+
+# --------------------------------------------------------------------------- calibrated?
+
+
+def truth_scores(
+    scenario: str,
+    params: Sequence[str],
+    missions: Sequence[int],
+    truths: int,
+    *,
+    log: Sequence[str] = (),
+    reading: int = 0,
+    target_runs: int = 20,
+    pilot: int = 20,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """The truth's own distance under the noise model: ``truths`` parameter points drawn from
+    the priors (seeded), each with synthetic targets from ``target_runs`` runs, scored at its own
+    values with fresh seeds at every ``missions``, with our noise from the pilot
+    :func:`abm.calibrate.run_calibrate` uses (``pilot`` missions at the prior's centre). One row
+    per (truth, missions): ``chi2``, ``dof``, ``score`` (chi2 / dof, nominal mean 1) and
+    ``log_density`` (relative to the kernel's maximum, nominal mean -dof / 2)."""
+    from abm.calibrate import (
+        Simulator,
+        make_priors,
+        pilot_noise,
+        reading_space,
+        synthetic_targets,
+    )
+    from abm.explore import load_spec
+    from abm.scenarios import resolve_model
+
+    spec = load_spec(scenario)
+    priors = make_priors(resolve_model(spec.scenario), params, log)
+    space = reading_space(spec, priors)
+    chosen = dict(space[reading])
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1,)))
+    rows = []
+    for i in range(truths):
+        coords = [rng.uniform(*p.bounds) for p in priors]
+        values = [p.value(c) for p, c in zip(priors, coords, strict=True)]
+        targets = synthetic_targets(spec, chosen, priors, values, target_runs, seed + 1 + i)
+        kept = kept_targets(spec, targets)
+        for m in missions:
+            sim = Simulator(scenario, False, reading, chosen, tuple(priors), tuple(targets), m,
+                            seed + 1 + i, spec)  # fmt: skip
+            sim.noise = pilot_noise([sim], kept, pilot, seed + 1 + i)
+            stats = sim.run(values, np.random.SeedSequence(seed + 1 + i, spawn_key=(7, m)))
+            rows.append({"truth": i, **{p.name: v for p, v in zip(priors, values, strict=True)},
+                         "missions": m, "chi2": stats["chi2"], "dof": stats["dof"],
+                         "score": stats["score"], "log_density": stats["log_density"]})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def nominal(dof: int) -> dict[str, float]:
+    """The quartiles of chi2 / dof for a chi-square on ``dof`` degrees of freedom."""
+    from scipy.stats import chi2 as chi2_dist
+
+    return {f"q{int(q * 100)}": float(chi2_dist.ppf(q, dof)) / dof for q in (0.25, 0.5, 0.75)}
+
+
+def truth_table(scores: pd.DataFrame) -> pd.DataFrame:
+    """Per ``missions``: the truths' chi2 / dof quartiles and log-density median beside the
+    nominal quartiles of chi2_dof / dof and the nominal median log-density."""
+    rows = []
+    for m, d in scores.groupby("missions"):
+        dof = int(d.dof.iloc[0])
+        nom = nominal(dof)
+        q = d.score.quantile([0.25, 0.5, 0.75]).to_numpy()
+        rows.append({"missions": int(m), "truths": len(d), "dof": dof,
+                     "q25": q[0], "median": q[1], "q75": q[2],
+                     "nominal q25": nom["q25"], "nominal median": nom["q50"],
+                     "nominal q75": nom["q75"], "mean": float(d.score.mean()),
+                     "log-density median": float(d.log_density.median()),
+                     "nominal log-density median": -nom["q50"] * dof / 2})  # fmt: skip
+    return pd.DataFrame(rows)

@@ -466,8 +466,10 @@ def _add_calibration_parsers(sub: Any) -> None:
         "calibrate",
         help="ABC-SMC (pyabc) of numeric parameters under readings as models (resumable)",
         description="Approximate Bayesian computation by sequential Monte Carlo (pyabc): "
-        "uniform priors on the --param ranges (log-uniform with --log), the distance the "
-        "explorer's chi2 / dof against the targets, the readings given as pyabc models "
+        "uniform priors on the --param ranges (log-uniform with --log), the targets as the "
+        "model's output plus Gaussian noise with their se (pyabc's StochasticAcceptor and "
+        "Temperature; --acceptor distance: chi2 / dof under the same noise), our own noise "
+        "from a --pilot at the prior's centre, the readings given as pyabc models "
         "(posterior model probabilities). Writes OUT/posterior.csv, OUT/summary.csv, "
         "OUT/generations.csv, OUT/predictive.csv and figures; OUT/abc.db lets a killed run "
         "resume with the same command.",
@@ -498,7 +500,14 @@ def _add_calibration_parsers(sub: Any) -> None:
     ca.add_argument("--generations", type=_bounded(1, 1000), default=8,
                     help="stop after this many generations (default 8)")  # fmt: skip
     ca.add_argument("--min-eps", type=float, default=1.0,
-                    help="stop once epsilon (chi2 / dof) is at most this (default 1)")  # fmt: skip
+                    help="--acceptor distance: stop once epsilon (chi2 / dof) is at most this "
+                    "(default 1; the stochastic route stops at temperature 1)")  # fmt: skip
+    ca.add_argument("--acceptor", choices=("stochastic", "distance"), default="stochastic",
+                    help="stochastic (default): exact inference under the paper's noise; "
+                    "distance: MedianEpsilon on chi2 / dof")  # fmt: skip
+    ca.add_argument("--pilot", type=_bounded(2, 10_000), default=20,
+                    help="missions per reading at the prior's centre that estimate our own "
+                    "noise (default 20)")  # fmt: skip
     ca.add_argument("--max-sims", type=_bounded(1, 10**9), default=None,
                     help="stop after this many simulations (default: no budget)")  # fmt: skip
     ca.add_argument("--seed", type=_seed, default=None,
@@ -554,6 +563,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             max_sims=args.max_sims, seed=seed, engine=args.engine, workers=args.workers,
             address=args.address, progress=not args.no_progress, overwrite=args.overwrite,
             source=None if args.targets is None else args.targets.name,
+            acceptor=args.acceptor, pilot=args.pilot,
         )  # fmt: skip
     except KeyboardInterrupt:
         print(f"abm calibrate: interrupted; re-run the same command to resume (root seed "
@@ -565,13 +575,15 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     for row in summary[summary.kind == "parameter"].itertuples():
         edge = "  (piles at the range's edge)" if row.at_edge else ""
         print(f"    reading {int(row.reading)} {row.name} ({row.prior}): median {row.q50:.4g}, "
-              f"90 % [{row.q05:.4g}, {row.q95:.4g}]{edge}")  # fmt: skip
-    moving = "still moving" if res.still_moving else "settled"
+              f"90 % [{row.q05:.4g}, {row.q95:.4g}], {row.vs_prior:.0%} of the prior's"
+              f"{edge}")  # fmt: skip
+    moving = res.settled_sentence()
     print(
         f"abm calibrate: {len(res.generations)} generations, "
         f"{int(res.generations.simulations.sum()) if len(res.generations) else 0} simulations "
         f"(+ {args.population} in the prior sample that sets the first epsilon), "
-        f"final epsilon {res.final_epsilon:.3g}; stopped by {' and '.join(res.stopped_by)}; "
+        f"final {'temperature' if res.acceptor == 'stochastic' else 'epsilon'} "
+        f"{res.final_epsilon:.3g}; stopped by {' and '.join(res.stopped_by)}; "
         f"{moving}; root seed {seed}; results in {args.out}"
     )
     return 0
