@@ -816,7 +816,7 @@ def _results(
             r["weight"] = float(p.weight)
             r["distance"] = float(p.distance)
             for k, v in p.sum_stat.items():
-                if k.startswith("p_") or k in ("chi2", "p"):
+                if k.startswith("p_") or k in ("chi2", "p", "dof", "score", "log_density"):
                     r[k] = float(v)
             rows.append(r)
         posterior = pd.DataFrame(rows)

@@ -1,7 +1,8 @@
 """Report section "Where the paper's numbers can come from": small ABC-SMC calibrations
 (``abm calibrate``) of the room and of tracking (Tables 6 and 7 together) over their
-leading readings, with the posterior model probabilities, the parameter intervals and a
-posterior predictive table; every sentence is computed from the numbers printed beside it.
+leading readings under the paper's noise model, with the posterior model probabilities, the
+parameter intervals, a posterior predictive table and the predictive check's verdict; every
+sentence is computed from the numbers printed beside it.
 """
 
 from __future__ import annotations
@@ -12,8 +13,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import pandas as pd
+from scipy.stats import chi2 as chi2_dist
 
 from abm.calibrate import CalibrationResult, run_calibrate
+from abm.explore import ALPHA
 from abm.report import Report, Section
 
 ROOT_SEED = 65_000
@@ -57,8 +60,11 @@ CASES = (
 #: (population, generations, missions per condition) for --quick and the full report
 BUDGET = {True: (8, 1, 1), False: (16, 2, 1)}
 PREDICTIVE_DRAWS = {True: 4, False: 8}
-#: the calibration's threshold: a combined chi2 / dof at most this "reproduces"
+#: --acceptor distance's minimum epsilon (the stochastic route stops at temperature 1), and
+#: the yardstick of a result without degrees of freedom
 THRESHOLD = 1.0
+#: a 90 % interval at least this fraction of the prior's central 90 % "is not narrowed"
+WIDE = 0.8
 #: a reading's interval needs at least this many particles to be read as one
 MIN_PARTICLES = 5
 
@@ -114,15 +120,18 @@ reproduce.preload = _preload  # type: ignore[attr-defined]
 def _intro(sec: Section, population: int, generations: int, missions: int, quick: bool) -> None:
     sec.text(
         "Approximate Bayesian computation by sequential Monte Carlo (pyabc, `abm calibrate`): "
-        "each reading is a model, each loose numeric parameter a prior over its range; a "
-        "particle runs the scenario at every condition of the tables and its distance is "
-        "the explorer's combined chi2 / dof (both errors), so 'reproduces' means what it "
-        "means in the readings section: about 1. Epsilon is the median distance of the "
-        f"previous generation (pyabc's MedianEpsilon); a prior sample of as many particles "
-        f"sets the first. Budget here: {population} particles, "
-        f"{generations} generation(s), {missions} mission(s) per condition and particle "
-        f"(root seed {ROOT_SEED}): a coarse look, not a converged posterior; `abm calibrate` "
-        "with larger --population and --generations refines it."
+        "each reading is a model, each loose numeric parameter a prior over its range. The "
+        "paper's numbers are read as the model's output plus Gaussian noise with their se: a "
+        "particle runs the scenario at every condition of the tables, and pyabc's "
+        "StochasticAcceptor accepts it with the likelihood of an IndependentNormalKernel "
+        "(variance per number: the paper's se^2 plus our own variance of the particle's mean, "
+        "estimated once from a pilot of 20 missions at the prior's quartiles and centre), "
+        "tempered by pyabc's Temperature down to 1, at which the posterior is exact under "
+        "that noise (Wilkinson 2013). A particle's chi2 / dof under the same variances is "
+        "about 1 for a model that made the numbers, at any number of missions. Budget here: "
+        f"{population} particles, {generations} generation(s), {missions} mission(s) per "
+        f"condition and particle (root seed {ROOT_SEED}): a coarse look, not a converged "
+        "posterior; `abm calibrate` with larger --population and --generations refines it."
     )
     if quick:
         ran = ", ".join(f'"{c.title}"' for c in CASES if c.scenario in QUICK_CASES)
@@ -136,6 +145,7 @@ def _intro(sec: Section, population: int, generations: int, missions: int, quick
 def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
     sims = int(res.generations.simulations.sum()) if len(res.generations) else 0
     eps = res.final_epsilon
+    what = "temperature" if res.acceptor == "stochastic" else "epsilon"
     sec.text(f"### {case.title}\n\nCalibrated: {case.why}.")
     probs = res.summary[res.summary.kind == "reading"]
     sec.table(
@@ -149,20 +159,28 @@ def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
         sec.table(
             [{"reading": int(r.reading), "parameter": r.name, "prior": r.prior,
               "particles": int(r.particles), "median": r.q50, "q05": r.q05, "q95": r.q95,
+              "90 % interval / prior's": getattr(r, "vs_prior", math.nan),
               "at the range's edge": "yes" if r.at_edge else "no"}
              for r in params.itertuples()],
             floatfmt=".4g",
         )  # fmt: skip
-    best = res.posterior.distance.min() if len(res.posterior) else math.inf
+    post = res.posterior
+    column = "score" if "score" in post else "distance"
+    best = post[column].min() if len(post) else math.inf
+    dof = int(post.dof.max()) if "dof" in post and len(post) else 0
+    # a chi2 / dof the truth exceeds 5 % of the time (chi2 / dof = 1 without a dof)
+    limit = chi2_dist.ppf(1 - ALPHA, dof) / dof if dof else THRESHOLD
     lines = [
         f"{len(res.generations)} generation(s), {sims} simulations; stopped by "
-        f"{' and '.join(res.stopped_by)}; last epsilon {eps:.3g}, best accepted distance "
-        f"{best:.3g} (threshold {THRESHOLD:g})."
+        f"{' and '.join(res.stopped_by)}; last {what} {eps:.3g}; the best posterior "
+        f"particle's chi2 / dof {best:.3g} on {dof} numbers (a model that made the tables "
+        f"stays below {limit:.3g} 95 % of the time)."
     ]
-    if best > THRESHOLD:
+    if best > limit:
         lines.append(
-            f"No particle came within chi2 / dof = {THRESHOLD:g}: in this budget no region "
-            f"inside these ranges, under these readings, reproduces {case.title.split(': ')[1]}."
+            f"No posterior particle is within the paper's noise (chi2 / dof <= {limit:.3g}): in "
+            f"this budget no region inside these ranges, under these readings, reproduces "
+            f"{case.title.split(': ')[1]}."
         )
     top = probs.sort_values("mean", ascending=False)
     if len(top) > 1:
@@ -185,8 +203,16 @@ def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
             f"edge (median {r.q50:.3g} within 10 % of an end): the range, not the data, "
             "bounds it."
         )
+    if "vs_prior" in read:
+        for r in read[read.vs_prior >= WIDE].itertuples():
+            lines.append(
+                f"Under reading {int(r.reading)} the 90 % interval of {r.name} is "
+                f"{r.vs_prior:.0%} of the prior's: the tables do not narrow it at this budget."
+            )
     if res.still_moving:
         lines.append("The last generation still moved the posterior: it is not settled.")
+    if res.check is not None:
+        lines.append(f"Verdict: {res.settled_sentence()}.")
     sec.text(" ".join(lines))
     pred = res.predictive
     if len(pred):
@@ -199,7 +225,7 @@ def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
                 f"{d.table_consistent.iloc[0]:.0%} of {int(d.draws.iloc[0])} posterior draws "
                 "consistent (p >= 0.05)",
                 bool(d.table_consistent.iloc[0] >= 0.5),
-                f"calibration budget {sims} simulations, epsilon {eps:.3g}",
+                f"calibration budget {sims} simulations, {what} {eps:.3g}",
             )
 
 

@@ -68,7 +68,9 @@ def test_room_recovers_eta_and_the_reading(tmp_path):
     assert set(post.reading) <= {ROOM_OTHER, ROOM_TRUTH}
     summary = pd.read_csv(tmp_path / "summary.csv")
     stop = summary[summary.kind == "stop"].set_index("name")
-    assert stop.loc["stopped_by", "prior"] == "generation count (3)"
+    # the stochastic route ends at temperature 1 (exact), here in the last generation allowed
+    assert stop.loc["stopped_by", "prior"].startswith("temperature 1 reached")
+    assert res.generations.epsilon.iloc[-1] == 1.0
     assert "log-uniform" in summary[summary.kind == "parameter"].prior.iloc[0]
     # discover over the calibration's simulations: a box in eta and the reading
     found = run_discover(tmp_path, condition="`p_time_to_leave` >= 0.05")

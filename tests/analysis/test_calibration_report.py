@@ -24,8 +24,8 @@ def _result(tmp_path, best: float, edge: bool, few: int) -> CalibrationResult:
          "mean": 0.4, "q05": 0.2, "q50": 0.45, "q95": 0.49, "at_edge": edge,
          "particles": 20 - few},
     ])  # fmt: skip
-    posterior = pd.DataFrame({"reading": [0] * few + [9] * (20 - few), "distance": best,
-                              "weight": 1 / 20})  # fmt: skip
+    posterior = pd.DataFrame({"reading": [0] * few + [9] * (20 - few), "score": best,
+                              "dof": 3.0, "distance": -1.0, "weight": 1 / 20})  # fmt: skip
     gens = pd.DataFrame({"generation": [0, 1], "epsilon": [5.0, 2.0], "simulations": [30, 40],
                          "accepted": [20, 20], "acceptance_rate": [0.66, 0.5]})  # fmt: skip
     pred = pd.DataFrame([{"table": "Time to leave", "name": "mean_total_time_mean",
@@ -47,8 +47,9 @@ def _text(tmp_path, **kw) -> str:
 
 def test_sentences_follow_the_numbers(tmp_path):
     text = _text(tmp_path, best=3.2, edge=True, few=3)
-    assert "No particle came within chi2 / dof = 1" in text
-    assert "best accepted distance 3.2" in text
+    # 3 numbers: the truth's chi2 / dof stays below chi2.ppf(0.95, 3) / 3 = 2.6 95 % of the time
+    assert "No posterior particle is within the paper's noise (chi2 / dof <= 2.6)" in text
+    assert "best posterior particle's chi2 / dof 3.2 on 3 numbers" in text
     assert "Reading 9 carries the most posterior mass (0.80, next 0 at 0.20" in text
     assert "Reading(s) 0 kept fewer than 5 particles" in text
     # the edge is said only for the reading with enough particles
@@ -58,8 +59,8 @@ def test_sentences_follow_the_numbers(tmp_path):
 
 
 def test_no_claims_the_numbers_do_not_carry(tmp_path):
-    text = _text(tmp_path, best=0.8, edge=False, few=10)
-    assert "No particle came within" not in text
+    text = _text(tmp_path, best=2.5, edge=False, few=10)
+    assert "No posterior particle" not in text
     assert "piles" not in text and "fewer than" not in text
     assert "still moved" not in text
 
@@ -85,3 +86,23 @@ def test_quick_report_runs_the_quick_cases_and_says_the_rest_is_not_covered(tmp_
     assert '"Tracking: Tables 6 and 7 together" runs in the full report' in texts[True][1]
     assert "### Tracking" not in texts[True][1] and "### Tracking" in texts[False][1]
     assert "quick report runs the case" not in texts[False][1]
+
+
+def test_the_verdict_and_a_wide_interval_are_said_from_the_check(tmp_path):
+    from abm.calibrate_noise import PredictiveCheck
+
+    res = _result(tmp_path, best=1.0, edge=False, few=10)
+    res.summary["vs_prior"] = [None, None, 0.3, 0.85]
+    res.check = PredictiveCheck(chi2=20.0, dof=6, p=0.0028, worst="best_games_of_100 at 3 sd",
+                                draws=8)  # fmt: skip
+    report = Report(tmp_path, quick=True, progress=False)
+    sec = report.section("calibration")
+    _describe(sec, CASES[0], res)
+    text = sec.render()
+    assert "Under reading 9 the 90 % interval of eta is 85% of the prior's" in text
+    assert "Under reading 0 the 90 % interval" not in text
+    assert "Verdict: not settled: the predictive check fails (chi2 = 20 on 6 numbers" in text
+    res.check = PredictiveCheck(chi2=5.0, dof=6, p=0.54, worst="x at 1 sd", draws=8)
+    sec = report.section("calibration 2")
+    _describe(sec, CASES[0], res)
+    assert "Verdict: settled (the predictive check agrees (chi2 = 5 on 6" in sec.render()
