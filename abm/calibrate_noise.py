@@ -149,12 +149,14 @@ def kernel(noise: Noise):
 
 
 def acceptor():
-    """pyabc's StochasticAcceptor, normalised by the kernel's own maximum (the density at the
-    targets), so that acceptance at temperature 1 is exactly the noise model's likelihood."""
+    """pyabc's StochasticAcceptor with its default normalisation: the largest density found so
+    far (pyabc reweights a particle that exceeds it, rejection-control importance sampling).
+    The kernel's own maximum (the density at the targets) would make acceptance at
+    temperature 1 about exp(-chi2 / 2): hopeless for a reading that misses the tables by a
+    chi2 of 30, which is exactly what a calibration must be able to say."""
     import pyabc
-    from pyabc.acceptor import pdf_norm_from_kernel
 
-    return pyabc.StochasticAcceptor(pdf_norm_method=pdf_norm_from_kernel)
+    return pyabc.StochasticAcceptor()
 
 
 def temperature(generations: int):
