@@ -693,6 +693,8 @@ def run_calibrate(
                     for i, (m, values) in enumerate(draws)]  # fmt: skip
             predicted = list(mapper(fn, jobs))
             result.predictive = predictive_table(targets, predicted, source)
+            ours = dict(zip(noise.labels, np.asarray(noise.var_one) / missions, strict=True))
+            result.predictive["noise_var"] = [ours.get(t.label, math.nan) for t in targets]
             write_atomic(out / PREDICTIVE, lambda tmp: result.predictive.to_csv(tmp, index=False))
             result.check = cn.predictive_check(result.predictive, noise.labels)
             _add_check(out, result)

@@ -190,7 +190,10 @@ def temperature(generations: int):
 @dataclass(frozen=True)
 class PredictiveCheck:
     """The targets' chi-square against the posterior predictive: per kept target,
-    ``(target - mean of draws)^2 / (se^2 + var of draws)``, summed; passes at p >= 0.05."""
+    ``(target - mean of draws)^2 / (se^2 + v + sd^2 / draws)`` with ``v = max(sd^2 -
+    noise_var, 0)`` the posterior's own spread of the number (the draws' variance ``sd^2``
+    less our noise of a particle's mean, ``noise_var``, which a published number does not
+    carry), summed; passes at p >= 0.05."""
 
     chi2: float
     dof: int
@@ -215,7 +218,7 @@ class PredictiveCheck:
 
 def predictive_check(predictive: pd.DataFrame, kept: Sequence[str]) -> PredictiveCheck:
     """The check from ``predictive.csv`` itself: per kept number its target and se, the draws'
-    mean and sd (so anyone can recompute it from the file)."""
+    mean, sd and count, and ``noise_var`` (so anyone can recompute it from the file)."""
     rows = predictive.set_index("name")
     stat, dof, worst, worst_z = 0.0, 0, "", -1.0
     draws = int(rows.draws.min()) if len(rows) else 0
@@ -223,7 +226,11 @@ def predictive_check(predictive: pd.DataFrame, kept: Sequence[str]) -> Predictiv
         r = rows.loc[label]
         if int(r.draws) < 2:
             return PredictiveCheck(math.inf, len(kept), 0.0, label, int(r.draws))
-        z2 = (float(r.target) - float(r["mean"])) ** 2 / (float(r.se) ** 2 + float(r.sd) ** 2)
+        sd2 = float(r.sd) ** 2
+        spread = max(sd2 - float(r.noise_var), 0.0)
+        z2 = (float(r.target) - float(r["mean"])) ** 2 / (
+            float(r.se) ** 2 + spread + sd2 / int(r.draws)
+        )
         stat += z2
         dof += 1
         if z2 > worst_z:

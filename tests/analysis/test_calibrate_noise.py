@@ -51,7 +51,10 @@ def test_a_new_users_calibration_reports_what_its_posterior_carries(tmp_path):
     assert math.isclose(row.vs_prior, (q95 - q05) / (0.9 * 0.099), rel_tol=1e-9)
     # the predictive check's sentence agrees with predictive.csv, recomputed here
     pred = pd.read_csv(tmp_path / "predictive.csv")
-    stat = float((((pred.target - pred["mean"]) ** 2) / (pred.se**2 + pred.sd**2)).sum())
+    # the posterior's spread of a number: the draws' variance less our noise of a mean
+    spread = (pred.sd**2 - pred.noise_var).clip(lower=0)
+    var = pred.se**2 + spread + pred.sd**2 / pred.draws
+    stat = float(((pred.target - pred["mean"]) ** 2 / var).sum())
     p = chi2_dist.sf(stat, len(pred))
     sentence = stop.loc["predictive_check", "prior"]
     assert math.isclose(stop.loc["predictive_check", "mean"], p, rel_tol=1e-9)
