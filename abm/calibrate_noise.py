@@ -37,6 +37,8 @@ from abm.explore import ALPHA, ExploreSpec, Target, _slug
 ACCEPTORS = ("stochastic", "distance")
 #: a posterior predictive check passes at p >= this
 PPC_ALPHA = 0.05
+#: and only from at least this many draws (fewer give neither the mean nor the spread)
+MIN_DRAWS = 10
 
 
 def dependent_labels(spec: ExploreSpec) -> set[str]:
@@ -193,7 +195,7 @@ class PredictiveCheck:
     ``(target - mean of draws)^2 / (se^2 + v + sd^2 / draws)`` with ``v = max(sd^2 -
     noise_var, 0)`` the posterior's own spread of the number (the draws' variance ``sd^2``
     less our noise of a particle's mean, ``noise_var``, which a published number does not
-    carry), summed; passes at p >= 0.05."""
+    carry), summed; passes at p >= 0.05 from at least :data:`MIN_DRAWS` draws."""
 
     chi2: float
     dof: int
@@ -203,11 +205,13 @@ class PredictiveCheck:
 
     @property
     def passed(self) -> bool:
-        return self.draws >= 2 and math.isfinite(self.p) and self.p >= PPC_ALPHA
+        return self.draws >= MIN_DRAWS and math.isfinite(self.p) and self.p >= PPC_ALPHA
 
     def sentence(self) -> str:
-        if self.draws < 2:
-            return f"not settled: the predictive check has {self.draws} draw(s), it needs 2"
+        if self.draws < MIN_DRAWS:
+            return (
+                f"not settled: the predictive check has {self.draws} draw(s), it needs {MIN_DRAWS}"
+            )
         what = (
             f"chi2 = {self.chi2:.3g} on {self.dof} numbers, p = {self.p:.3g}; farthest {self.worst}"
         )

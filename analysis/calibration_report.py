@@ -59,7 +59,9 @@ CASES = (
 )
 #: (population, generations, missions per condition) for --quick and the full report
 BUDGET = {True: (8, 1, 1), False: (16, 2, 1)}
-PREDICTIVE_DRAWS = {True: 4, False: 8}
+#: the quick report's 4 draws are too few for the predictive check (it says so); the full
+#: report's are as many as the check needs
+PREDICTIVE_DRAWS = {True: 4, False: 10}
 #: --acceptor distance's minimum epsilon (the stochastic route stops at temperature 1), and
 #: the yardstick of a result without degrees of freedom
 THRESHOLD = 1.0

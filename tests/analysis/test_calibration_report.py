@@ -94,7 +94,7 @@ def test_the_verdict_and_a_wide_interval_are_said_from_the_check(tmp_path):
     res = _result(tmp_path, best=1.0, edge=False, few=10)
     res.summary["vs_prior"] = [None, None, 0.3, 0.85]
     res.check = PredictiveCheck(chi2=20.0, dof=6, p=0.0028, worst="best_games_of_100 at 3 sd",
-                                draws=8)  # fmt: skip
+                                draws=10)  # fmt: skip
     report = Report(tmp_path, quick=True, progress=False)
     sec = report.section("calibration")
     _describe(sec, CASES[0], res)
@@ -102,7 +102,12 @@ def test_the_verdict_and_a_wide_interval_are_said_from_the_check(tmp_path):
     assert "Under reading 9 the 90 % interval of eta is 85% of the prior's" in text
     assert "Under reading 0 the 90 % interval" not in text
     assert "Verdict: not settled: the predictive check fails (chi2 = 20 on 6 numbers" in text
-    res.check = PredictiveCheck(chi2=5.0, dof=6, p=0.54, worst="x at 1 sd", draws=8)
+    res.check = PredictiveCheck(chi2=5.0, dof=6, p=0.54, worst="x at 1 sd", draws=10)
     sec = report.section("calibration 2")
     _describe(sec, CASES[0], res)
     assert "Verdict: settled (the predictive check agrees (chi2 = 5 on 6" in sec.render()
+    # fewer draws than a check needs: never settled, whatever its p
+    res.check = PredictiveCheck(chi2=5.0, dof=6, p=0.54, worst="x at 1 sd", draws=4)
+    sec = report.section("calibration 3")
+    _describe(sec, CASES[0], res)
+    assert "Verdict: not settled: the predictive check has 4 draw(s), it needs 10" in sec.render()
