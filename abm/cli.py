@@ -578,11 +578,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
               f"90 % [{row.q05:.4g}, {row.q95:.4g}], {row.vs_prior:.0%} of the prior's"
               f"{edge}")  # fmt: skip
     moving = res.settled_sentence()
+    eps = "temperature" if res.acceptor == "stochastic" else "epsilon"
     print(
         f"abm calibrate: {len(res.generations)} generations, "
         f"{int(res.generations.simulations.sum()) if len(res.generations) else 0} simulations "
-        f"(+ {args.population} in the prior sample that sets the first epsilon), "
-        f"final {'temperature' if res.acceptor == 'stochastic' else 'epsilon'} "
+        f"(+ {args.population} in the prior sample that sets the first {eps}), final {eps} "
         f"{res.final_epsilon:.3g}; stopped by {' and '.join(res.stopped_by)}; "
         f"{moving}; root seed {seed}; results in {args.out}"
     )
