@@ -410,9 +410,16 @@ def summarize(df: pd.DataFrame, config: ExploreCheck) -> pd.DataFrame:
 AT_MOST = ("wrong_leader", "false_positive")
 
 
+#: a verdict's interval wider than this is "undecided" even when it holds the nominal: at a
+#: few replicates a 95 % Clopper-Pearson interval holds nearly any rate (3 of 3: [0.29, 1])
+MAX_WIDTH = 0.2
+
+
 def verdict(row: pd.Series, sizes: str) -> str:
     """One sentence from a summary row's interval: calibrated when it holds the nominal
-    (for a rate that should be at most its nominal, when its lower end is at most it)."""
+    (for a rate that should be at most its nominal, when its lower end is at most it) and
+    is at most :data:`MAX_WIDTH` wide; undecided when it holds it but is wider; NOT
+    calibrated when it excludes it."""
     r = sizes
     shown = f"{row.rate:.3f} [{row.low:.3f}, {row.high:.3f}] of {row.n}"
     if row.statistic == "power":
@@ -431,6 +438,11 @@ def verdict(row: pd.Series, sizes: str) -> str:
         ok = row.low <= row.nominal
     else:
         ok = row.low <= row.nominal <= row.high
+    if ok and row.high - row.low > MAX_WIDTH:  # holds the nominal, but so would much else
+        return (
+            f"undecided at {r}: {name} {shown} holds nominal {row.nominal:.3f}, but the "
+            f"interval is wider than {MAX_WIDTH:g} (give more --truths)"
+        )
     word = "calibrated" if ok else "NOT calibrated"
     line = f"{word} at {r}: {name} {shown} {'holds' if ok else 'misses'} nominal {row.nominal:.3f}"
     if row.statistic == "coverage":

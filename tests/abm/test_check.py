@@ -246,3 +246,27 @@ def test_more_truths_add_replicates_to_a_check_and_fewer_are_refused(tmp_path, c
     capsys.readouterr()
     assert main([*base, "--out", str(tmp_path / "a"), "--truths", "3"]) == 2
     assert "holds a check of 4 truths; give --truths 4 or more" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("statistic", "k", "n", "nominal", "word"),
+    [
+        ("size", 76, 80, 0.95, "calibrated"),  # [0.88, 0.99] holds 0.95, 0.11 wide
+        ("size", 3, 3, 0.95, "undecided"),  # [0.29, 1] holds 0.95 and nearly anything
+        ("size", 13, 40, 0.95, "NOT calibrated"),  # [0.19, 0.49]
+        ("false_positive", 0, 80, 0.05, "calibrated"),  # [0, 0.045]
+        ("false_positive", 0, 10, 0.05, "undecided"),  # [0, 0.31]
+        ("false_positive", 12, 40, 0.05, "NOT calibrated"),  # [0.17, 0.47]
+    ],
+)
+def test_a_verdict_says_calibrated_only_when_its_interval_is_narrow_and_holds_the_nominal(
+    statistic, k, n, nominal, word
+):
+    from abm.check import verdict
+
+    low, high = clopper_pearson(k, n)
+    row = pd.Series(
+        {"statistic": statistic, "what": "combined", "k": k, "n": n, "rate": k / n,
+         "low": low, "high": high, "nominal": nominal}
+    )  # fmt: skip
+    assert verdict(row, "r = 2").startswith(f"{word} at r = 2")
