@@ -330,12 +330,7 @@ def _sensitivity_cases(folder: Path) -> tuple[str, pd.DataFrame, list[str], Cond
 def _check_tree(root: Path) -> None:
     """Refuse a folder that is missing or holds anything but folders and regular files
     (a FIFO would block its reader), before a reader opens any file in it."""
-    try:
-        info = root.stat()
-    except OSError as exc:
-        raise FolderError(f"{str(root)!r}: {exc.strerror}") from None
-    if not stat.S_ISDIR(info.st_mode):
-        raise FolderError(f"{str(root)!r} is {_kind(info.st_mode)}, not a folder")
+    _folder_of_cases(root)
     for here, dirs, files in os.walk(root):
         for name in files + dirs:
             path = Path(here) / name
