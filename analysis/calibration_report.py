@@ -59,6 +59,11 @@ CASES = (
 )
 #: (population, generations, missions per condition) for --quick and the full report
 BUDGET = {True: (8, 1, 1), False: (16, 2, 1)}
+#: the route of acceptance: the full report's is the exact one under the paper's noise; at
+#: temperature 1 pyabc accepts about 1 particle in 450 here (3,635 simulations for 8
+#: particles, 50 s of the quick report's CPU), so the quick report accepts by distance under
+#: the same variances (about 100 simulations, as before the noise model)
+ACCEPTOR = {True: "distance", False: "stochastic"}
 #: the quick report's 4 draws are too few for the predictive check (it says so); the full
 #: report's are as many as the check needs
 PREDICTIVE_DRAWS = {True: 4, False: 10}
@@ -97,6 +102,7 @@ def reproduce(report: Report, part: str | None = None) -> None:
             case.scenario, out, list(case.params), log=list(case.log), readings=case.readings,
             population=population, generations=generations, missions=missions,
             min_eps=THRESHOLD, seed=ROOT_SEED, engine=engine, progress=False,
+            acceptor=ACCEPTOR[report.quick],
             predictive_draws=PREDICTIVE_DRAWS[report.quick], figures=not report.quick,
         )  # fmt: skip
         _describe(sec, case, res)
@@ -136,6 +142,12 @@ def _intro(sec: Section, population: int, generations: int, missions: int, quick
         "posterior; `abm calibrate` with larger --population and --generations refines it."
     )
     if quick:
+        sec.text(
+            "The quick report accepts by distance instead (`--acceptor distance`: a particle "
+            "whose chi2 / dof under the same variances is within epsilon, epsilon falling "
+            f"towards {THRESHOLD:g}): the same yardstick at a small part of the cost, but not "
+            "exact under the noise model; the full report runs the noise model."
+        )
         ran = ", ".join(f'"{c.title}"' for c in CASES if c.scenario in QUICK_CASES)
         skipped = ", ".join(f'"{c.title}"' for c in CASES if c.scenario not in QUICK_CASES)
         sec.text(

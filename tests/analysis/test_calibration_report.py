@@ -71,7 +71,7 @@ def test_quick_report_runs_the_quick_cases_and_says_the_rest_is_not_covered(tmp_
     ran = []
 
     def fake(scenario, out, *a, **kw):
-        ran.append(scenario)
+        ran.append((scenario, kw["acceptor"]))
         return _result(tmp_path, best=0.8, edge=False, few=10)
 
     monkeypatch.setattr(cr, "run_calibrate", fake)
@@ -81,8 +81,12 @@ def test_quick_report_runs_the_quick_cases_and_says_the_rest_is_not_covered(tmp_
         report = Report(tmp_path / str(quick), quick=quick, progress=False)
         cr.reproduce(report)
         texts[quick] = (list(ran), report.sections[-1].render())
-    assert texts[True][0] == list(cr.QUICK_CASES) == ["leaving-room"]
-    assert texts[False][0] == [c.scenario for c in CASES]
+    # the quick report accepts by distance (the noise model at temperature 1 costs it
+    # thousands of simulations) and says so; the full report runs the noise model
+    assert texts[True][0] == [("leaving-room", "distance")] and cr.QUICK_CASES == ("leaving-room",)
+    assert texts[False][0] == [(c.scenario, "stochastic") for c in CASES]
+    assert "The quick report accepts by distance" in texts[True][1]
+    assert "accepts by distance" not in texts[False][1]
     assert '"Tracking: Tables 6 and 7 together" runs in the full report' in texts[True][1]
     assert "### Tracking" not in texts[True][1] and "### Tracking" in texts[False][1]
     assert "quick report runs the case" not in texts[False][1]
