@@ -1274,19 +1274,22 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     exits.started()
     try:
-        code = _command(argv)
-    except KeyboardInterrupt:  # while the parser is built (its imports)
-        print(exits.INTERRUPTED, file=sys.stderr)
-        code = exits.EXIT_INTERRUPTED
-    except Exception:  # a bug: the traceback and exit code 1 Python gives, past any threads
-        if not exits.started_as_command():
-            raise
-        import traceback
+        try:
+            code = _command(argv)
+        except KeyboardInterrupt:  # while the parser is built (its imports)
+            print(exits.INTERRUPTED, file=sys.stderr)
+            code = exits.EXIT_INTERRUPTED
+        except Exception:  # a bug: the traceback and exit code 1 Python gives, past any threads
+            if not exits.started_as_command():
+                raise
+            import traceback
 
-        traceback.print_exc()
-        code = EXIT_FAILED
+            traceback.print_exc()
+            code = EXIT_FAILED
+    except KeyboardInterrupt:  # Ctrl+C as the line above was printed
+        code = exits.EXIT_INTERRUPTED
     if exits.started_as_command():
-        exits.exit_past_threads(code)
+        return exits.finish(code)
     return code
 
 

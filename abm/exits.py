@@ -72,6 +72,21 @@ def started() -> None:
         signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
+def finish(code: int) -> int:
+    """The command's work is done with exit ``code``: from here Ctrl+C is ignored, so a
+    press as the command exits cannot turn a finished run into a death by SIGINT (Python
+    restores SIGINT's default action while it finalizes, unless it is ignored). The flag by
+    which CPython 3.12 reports an interrupt under ``python -m`` even after the command caught
+    it (``unhandled_keyboard_interrupt``, set when a string ``exec``, such as a dataclass or a
+    namedtuple being built, ends in KeyboardInterrupt) is cleared: the next string eval resets
+    it. Then the command ends past threads a model left running (:func:`exit_past_threads`)."""
+    with contextlib.suppress(ValueError):  # not the main thread
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    exec("None")  # clears the flag: CPython resets it at the start of every string eval
+    exit_past_threads(code)
+    return code
+
+
 def threads_left() -> list[threading.Thread]:
     """The live non-daemon threads besides the main one (what Python waits for at exit)."""
     main = threading.main_thread()

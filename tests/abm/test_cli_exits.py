@@ -4,6 +4,7 @@ exit code 130 as later, and a model that leaves a non-daemon thread running does
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -50,10 +51,11 @@ def _console_script() -> list[str]:
 @pytest.mark.parametrize("delay", [0.0, 0.05, 0.2, 0.6, 1.5])
 @pytest.mark.parametrize("command", ["module", "script"])
 def test_ctrl_c_while_the_command_starts_is_one_line_and_130(tmp_path, delay, command):
+    """A mission far longer than the delays, so each Ctrl+C lands before the work ends."""
     start = [sys.executable, "-m", "abm.cli"] if command == "module" else _console_script()
-    args = ["explore", "zero-sum", "--quick", "--engine", "serial", "--no-progress"]
+    args = ["run", "zero-sum", "-p", "n_iterations=10000000", "--seed", "1"]
     proc = subprocess.Popen(
-        [*start, *args, "--seed", "1", "--out", str(tmp_path / "ex")],
+        [*start, *args, "--out", str(tmp_path / "run.csv")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
     )  # fmt: skip
     try:
@@ -65,6 +67,43 @@ def test_ctrl_c_while_the_command_starts_is_one_line_and_130(tmp_path, delay, co
         proc.kill()
     assert proc.returncode == 130, err
     assert err.count("\n") == 1 and "interrupted" in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize("command", ["module", "script"])
+def test_ctrl_c_caught_inside_a_string_exec_is_still_130(command):
+    """CPython 3.12 marks an interrupt that ends a string ``exec`` as unhandled, even once the
+    command has caught it, and ``python -m`` then dies by SIGINT (-2) at exit (abm.exits.finish)."""
+    start = [sys.executable, "-m", "abm.cli"] if command == "module" else _console_script()
+    proc = subprocess.run(
+        [*start, "run", "thread_models:InterruptedInExecModel", "--seed", "1"],
+        capture_output=True, text=True, timeout=180, env=ENV,
+    )  # fmt: skip
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr == "abm: interrupted\n"
+
+
+def test_ctrl_c_as_the_command_ends_is_its_exit_code_or_130(tmp_path):
+    """Ctrl+C at any moment of a short command, its last steps and Python's exit included:
+    the exit code is the work's (0) or 130, never a death by SIGINT, and at most one line."""
+    codes = []
+    for i, delay in enumerate([0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]):
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "abm.cli", "run", "zero-sum", "--seed", "1",
+             "--out", str(tmp_path / f"run{i}.csv")],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+        )  # fmt: skip
+        try:
+            _importing(proc)
+            time.sleep(delay)
+            with contextlib.suppress(ProcessLookupError):
+                proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=60)
+        finally:
+            proc.kill()
+        assert proc.returncode in (0, 130), (delay, proc.returncode, err)
+        assert err.count("\n") <= 1 and "Traceback" not in err, err
+        codes.append(proc.returncode)
+    assert 130 in codes  # the early presses land in the work
 
 
 @pytest.mark.parametrize(

@@ -41,3 +41,16 @@ class ThreadModel(ScenarioModel):
             targets=[Target("Lab", "y", "y", 0.5, 0.05, {})],
             replications=2,
         )
+
+
+class InterruptedInExecModel(ScenarioModel):
+    """Ctrl+C lands while a string ``exec`` runs (as when a dataclass or a namedtuple is
+    built during an import): the KeyboardInterrupt the command catches must still give exit
+    code 130 under ``python -m`` (CPython 3.12 would otherwise report a death by SIGINT)."""
+
+    def __init__(self, *, rng=None):
+        super().__init__(rng=rng)
+        exec("raise KeyboardInterrupt", {})
+
+    def step(self):
+        self.running = False
