@@ -58,8 +58,7 @@ def resolve_model(model: type | str) -> type:
     obj = import_object(model)
     if not is_model_class(obj):
         raise ValueError(
-            f"{model!r} is not a model class (a mesa.Model subclass or a class with a "
-            "run() method)"
+            f"{model!r} is not a model class (a mesa.Model subclass or a class with a run() method)"
         )
     return obj
 
