@@ -1,4 +1,4 @@
-"""The README's "Writing a scenario" example, as a script (tests keep the two equal)."""
+"""docs/guide/new.md's example, "The framework's pieces", as a script (a test keeps both equal)."""
 
 import mesa
 import numpy as np

@@ -1,4 +1,4 @@
-"""The README's tracking example (kept runnable: `.venv/bin/python scripts/example_tracking.py`)."""
+"""docs/scenarios/tracking.md's example (run: `.venv/bin/python scripts/example_tracking.py`)."""
 
 from models.tracking import Reading, TargetTrackingModel
 

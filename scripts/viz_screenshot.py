@@ -1,4 +1,4 @@
-"""Screenshot a scenario's browser page after a few Steps (the README's pictures).
+"""Screenshot a scenario's browser page after a few Steps (the pictures of docs/guide/viz.md).
 
 Usage: .venv/bin/python scripts/viz_screenshot.py zero-sum docs/viz-zero-sum.png [--steps 8]
 

@@ -86,9 +86,9 @@ def test_python_and_shell_blocks_run(tmp_path):
     assert (tmp_path / "report-foraging" / "report.md").is_file()
 
 
-def test_readme_framework_example_is_its_script_and_runs(tmp_path):
-    readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("## Writing a scenario") :]
+def test_framework_example_is_its_script_and_runs(tmp_path):
+    page = (ROOT / "docs" / "guide" / "new.md").read_text()
+    section = page[page.index("## The framework's pieces") :]
     code = re.search(r"```python\n(.*?)```", section, re.DOTALL).group(1)
     script = ROOT / "docs" / "readme_framework.py"
     assert script.read_text().endswith(code)

@@ -110,14 +110,15 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert not list(tmp_path.iterdir())  # a refused command makes no --out folder
 
 
-def test_the_readme_explore_script_runs_as_pasted(tmp_path):
+def test_the_documented_explore_script_runs_as_pasted(tmp_path):
     import subprocess
     import sys
     from pathlib import Path
 
     root = Path(__file__).parents[2]
     script = root / "examples" / "explore.py"
-    assert f"```python\n{script.read_text()}```" in (root / "README.md").read_text()
+    guide = root / "docs" / "guide" / "explore.md"  # the explore guide shows this very file
+    assert f"```python\n{script.read_text()}```" in guide.read_text()
     proc = subprocess.run(
         [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=600
     )

@@ -389,11 +389,11 @@ def test_cli_exits_non_zero_with_a_summary_when_runs_fail(tmp_path, capsys):
     assert "2 failed (first: run 2: RuntimeError: toy failure at x=2" in out
 
 
-def test_the_readme_sweep_script_runs_as_pasted(tmp_path):
+def test_the_documented_sweep_script_runs_as_pasted(tmp_path):
     root = Path(__file__).parents[2]
     script = root / "examples" / "sweep.py"
-    readme = (root / "README.md").read_text()
-    assert f"```python\n{script.read_text()}```" in readme  # the README shows this file
+    guide = (root / "docs" / "guide" / "sweep.md").read_text()
+    assert f"```python\n{script.read_text()}```" in guide  # the sweep guide shows this file
     proc = subprocess.run(
         [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300
     )
