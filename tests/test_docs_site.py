@@ -36,9 +36,11 @@ def test_the_site_builds_strictly(tmp_path):
         html = (site / "reference" / page.stem / "index.html").read_text()
         for module in re.findall(r"^::: (\S+)", page.read_text(), re.MULTILINE):
             assert f'id="{module}"' in html, (page.name, module)
-    # offline: no page asks a CDN for fonts or scripts
+    # offline: no page loads a script, a stylesheet or a font from the network
+    remote = re.compile(r"<(?:script|link)\b[^>]*\b(?:src|href)=\"(?:https?:)?//")
     for html in site.rglob("*.html"):
         text = html.read_text()
+        assert not remote.search(text), (html, remote.search(text))
         assert "fonts.googleapis.com" not in text and "fonts.gstatic.com" not in text, html
 
 
