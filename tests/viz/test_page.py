@@ -70,8 +70,10 @@ def test_step_with_an_interval_that_does_not_divide_the_run_stops_at_the_end():
 def test_play_with_an_interval_that_does_not_divide_the_run_stops_at_the_end():
     rc, model = _page(100, 30)  # 30 + 30 + 30 + 10
     rc.find(v.Btn, children=["▶"]).widget.click()
-    deadline = time.monotonic() + 30
-    while model.value.running and time.monotonic() < deadline:
+    deadline = time.monotonic() + 30  # the loop's thread steps, then the page renders
+    while time.monotonic() < deadline and (
+        model.value.running or "Iteration 100 of 100" not in _texts(rc)
+    ):
         time.sleep(0.05)
     time.sleep(0.3)  # a frame more, if the loop were to take one
     assert model.value.steps == 100
