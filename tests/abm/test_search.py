@@ -1,0 +1,151 @@
+"""abm search: Optuna over a scenario's readings and loose numbers, on a model with a known
+answer (tests/abm/search_models.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from search_models import ChoiceModel
+
+import abm.search as search
+from abm.calibrate import make_priors, synthetic_targets
+from abm.cli import main
+from abm.explore import load_spec
+
+MODEL = "search_models:ChoiceModel"
+TRUTH = {"a": "z", "b": "q", "c": 2}
+TRUE_K = 0.8
+FAST = dict(engine="serial", figures=False, min_missions=2, max_missions=4)
+
+
+def truth_targets(seed: int = 2027):
+    """A "paper" made by the model at a reading that is not the preset (fresh seeds)."""
+    spec = load_spec(MODEL)
+    priors = make_priors(ChoiceModel, ["k=0:1"])
+    return synthetic_targets(spec, TRUTH, priors, [TRUE_K], 30, seed=seed)
+
+
+def test_the_search_finds_a_reading_the_test_cannot_tell_from_the_truth(tmp_path):
+    # budget: 30 trials of 18 readings x k on [0, 1], combined chi2/dof, TPE + halving
+    res = search.run_search(
+        MODEL, tmp_path / "s", params=["k=0:1"], budget=30, objectives="combined",
+        patience=100, targets=truth_targets(), seed=0, **FAST,
+    )  # fmt: skip
+    best = res.best[res.best.table == "combined"].iloc[0]
+    assert {c: best[c] for c in TRUTH} == TRUTH
+    assert best.verdict == "consistent" and best.p >= 0.05
+    # every other reading is many standard errors off: none of them is consistent
+    done = res.table[res.table.state == "complete"]
+    wrong = done[(done[list(TRUTH)] != pd.Series(TRUTH)).any(axis=1)]
+    assert len(wrong) and (wrong.p < 1e-6).all()
+    assert res.stopped == "budget" and len(res.table) == 30
+    # what matters: Table A is set by a and b only, Table B by c and k
+    assert set(res.importances.objective) == {"combined"}
+
+
+def test_one_objective_per_table_gives_a_pareto_front_and_the_importances(tmp_path):
+    res = search.run_search(
+        MODEL, tmp_path / "s", params=["k=0:1"], budget=24, patience=100,
+        targets=truth_targets(), seed=1, **FAST,
+    )  # fmt: skip
+    assert res.objectives == ["Table A", "Table B"]
+    done = res.table[res.table.state == "complete"]
+    assert len(done) == 24 and (done.missions == 4).all()  # no halving with two objectives
+    obj = np.column_stack([done.chi2_table_a / 2, done.chi2_table_b / 1])
+    front = done[search.on_front(obj)]
+    assert sorted(res.front.trial) == sorted(front.trial)
+    # no front trial is dominated by any trial
+    for row in obj[search.on_front(obj)]:
+        assert not ((obj <= row).all(axis=1) & (obj < row).any(axis=1)).any()
+    imp = res.importances.set_index(["objective", "parameter"]).importance
+    # Table A depends on a and b, never on c or k; Table B on c and k, never on a or b
+    assert imp["Table A", "b"] + imp["Table A", "a"] > imp["Table A", "c"] + imp["Table A", "k"]
+    assert imp["Table B", "c"] + imp["Table B", "k"] > imp["Table B", "a"] + imp["Table B", "b"]
+    text = (tmp_path / "s" / search.REPORT).read_text()
+    assert "Stopped at the budget of 24 trials" in text and "What matters for Table A" in text
+
+
+def _run(out, **kw):
+    return search.run_search(
+        MODEL, out, params=["k=0:1"], budget=8, objectives="combined", patience=100,
+        seed=5, startup=3, **FAST, **kw,
+    )  # fmt: skip
+
+
+def test_same_seed_same_trials_and_a_killed_search_resumes_to_them(tmp_path, monkeypatch):
+    a = _run(tmp_path / "a")
+    b = _run(tmp_path / "b")
+    ta = pd.read_csv(tmp_path / "a" / search.SEARCH)
+    pd.testing.assert_frame_equal(ta, pd.read_csv(tmp_path / "b" / search.SEARCH))
+    assert (ta.state == "pruned").any()  # the halving pruned some (it is exercised)
+    assert a.summary.ran == b.summary.ran > 0
+
+    calls = {"n": 0}
+    evaluate = search._Missions.evaluate
+
+    def killed(self, reading, values, seed, missions):  # the 6th evaluation is killed
+        calls["n"] += 1
+        if calls["n"] == 6:
+            self.run(reading, values, seed, missions)  # its missions are stored, then Ctrl+C
+            raise KeyboardInterrupt
+        return evaluate(self, reading, values, seed, missions)
+
+    monkeypatch.setattr(search._Missions, "evaluate", killed)
+    with pytest.raises(KeyboardInterrupt):
+        _run(tmp_path / "c")
+    monkeypatch.setattr(search._Missions, "evaluate", evaluate)
+    c = _run(tmp_path / "c")
+    tc = pd.read_csv(tmp_path / "c" / search.SEARCH)
+    # the same trials in the same order (Optuna's trial numbers skip the killed one)
+    pd.testing.assert_frame_equal(ta.drop(columns="number"), tc.drop(columns="number"))
+    assert c.summary.already_done > 0  # the killed trial's stored missions were reused
+    # the default storage is the journal file in the folder, nothing else
+    top = {p.name for p in (tmp_path / "c").iterdir()}
+    assert top == {
+        ".lock", "search.journal", "search.json", "search.csv", "front.csv", "best.csv",
+        "importances.csv", "search.md", "trials",
+    }  # fmt: skip
+
+
+def test_trial_seeds_come_from_the_reading_and_the_parameter_bits():
+    s = search.trial_seed(0, 5, [0.25])
+    assert s == search.trial_seed(0, 5, [0.25])
+    assert s != search.trial_seed(0, 5, [np.nextafter(0.25, 1)])
+    assert s != search.trial_seed(0, 6, [0.25]) != search.trial_seed(1, 5, [0.25])
+
+
+def test_front_bookkeeping_on_known_points():
+    v = np.array([[3.0, 3.0], [1.0, 4.0], [2.0, 2.0], [2.0, 2.0], [5.0, 0.5], [4.0, 4.0]])
+    assert search.improved_front(v).tolist() == [True, True, True, False, True, False]
+    assert search.on_front(v).tolist() == [False, True, True, True, True, False]
+    assert search._rungs(2, 8) == [2, 4, 8] and search._rungs(2, 6) == [2, 4, 6]
+    assert search._rungs(3, 3) == [3]
+
+
+def test_other_settings_in_the_folder_are_refused(tmp_path):
+    _run(tmp_path / "a")
+    with pytest.raises(ValueError, match=r"other settings \(max_missions\)"):
+        search.run_search(
+            MODEL, tmp_path / "a", params=["k=0:1"], budget=8, objectives="combined",
+            seed=5, startup=3, engine="serial", figures=False, max_missions=8,
+        )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--param", "k=1:0"], "k high must be in (1, inf); got 0.0"),
+        (["--param", "k"], "--param must look like name=low:high; got 'k'"),
+        (["--param", "nope=0:1"], "has no parameter 'nope'"),
+        (["--log", "k", "--param", "k=0:1"], "--log k: a log-uniform prior needs low > 0"),
+        (["--storage", "redis://x"], "storage must be an RDB URL"),
+        (["--min-missions", "8", "--max-missions", "4"], "--min-missions 8 is above"),
+    ],
+)
+def test_bad_options_are_one_line_refusals(tmp_path, capsys, argv, message):
+    out = tmp_path / "s"
+    code = main(["search", MODEL, "--out", str(out), "--engine", "serial", *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and message in err
+    assert not out.exists()
