@@ -269,11 +269,13 @@ def run_search(
     progress: bool = False,
     figures: bool = True,
     startup: int = 10,
+    importance_seeds: int = IMPORTANCE_SEEDS,
 ) -> SearchResult:
     """Search the scenario's readings and ``params`` (``NAME=LOW:HIGH``) on Optuna; see the
     module's docstring. Resumable: the same call on the same ``out`` continues the study
     (``budget`` and ``patience`` may grow; the other settings must match ``search.json``).
-    ``startup`` trials are drawn at random (seeded) before TPE models the space."""
+    ``startup`` trials are drawn at random (seeded) before TPE models the space; the
+    importances' spread is over ``importance_seeds`` fANOVA evaluator seeds."""
     import optuna
 
     from abm.scenarios import resolve_model
@@ -290,6 +292,7 @@ def run_search(
     min_missions = check_int("min_missions", min_missions, low=1, high=1000)
     max_missions = check_int("max_missions", max_missions, low=min_missions, high=1000)
     startup = check_int("startup", startup, low=1, high=10**6)
+    importance_seeds = check_int("importance_seeds", importance_seeds, low=2, high=100)
     objectives = check_choice("objectives", objectives, OBJECTIVES)
     seed = check_seed("seed", seed)
     check_choice("engine", engine, ENGINES)
@@ -336,7 +339,10 @@ def run_search(
             missions = _Missions(space, targets, out, runner, max_missions, progress)
             stopped = _loop(study, space, missions, names, seed, budget, patience, startup,
                             min_missions, max_missions)  # fmt: skip
-        result = _results(out, study, space, missions, names, tables, stopped, budget, patience)
+        result = _results(
+            out, study, space, missions, names, tables, stopped, budget, patience,
+            importance_seeds,
+        )  # fmt: skip
         result.meta.update(config=config)
         result.summary = missions.total
         _write(result, figures)
@@ -586,7 +592,7 @@ def _importance_shift(study, now, before, names) -> float:
 # --------------------------------------------------------------------------- results
 
 
-def _results(out, study, space, missions, names, tables, stopped, budget, patience):
+def _results(out, study, space, missions, names, tables, stopped, budget, patience, seeds):
     from optuna.trial import TrialState
 
     counted = _counted(study)
@@ -618,7 +624,7 @@ def _results(out, study, space, missions, names, tables, stopped, budget, patien
     front = table[table.on_front].copy()
     for i, name in enumerate(names):
         front[f"objective_{_slug(name)}"] = vals[on_front(vals), i] if len(done) else []
-    imps = importances(study, done, names, IMPORTANCE_SEEDS) if len(done) >= 4 else pd.DataFrame(
+    imps = importances(study, done, names, seeds) if len(done) >= 4 else pd.DataFrame(
         columns=["objective", "parameter", "importance", "sd"])  # fmt: skip
     best = _best(space, missions, table, counted, tables)
     n_state = table.state.value_counts().to_dict() if len(table) else {}
@@ -626,7 +632,7 @@ def _results(out, study, space, missions, names, tables, stopped, budget, patien
     meta = {
         "stopped": stopped, "budget": budget, "patience": patience, "trials": len(table),
         "states": n_state, "missions": int((table.missions * len(space.spec.conditions())).sum()),
-        "last_improved": last, "objectives": names,
+        "last_improved": last, "objectives": names, "importance_seeds": seeds,
     }  # fmt: skip
     return SearchResult(out, space.spec, names, table, front, best, imps, meta)
 
@@ -749,7 +755,7 @@ def summary_lines(res: SearchResult) -> list[str]:
             f"{r.parameter} {r.importance:.2f} ± {r.sd:.2f}" for r in d.head(3).itertuples()
         )
         lines.append(
-            f"- What matters for {obj} (fANOVA, mean ± sd over {IMPORTANCE_SEEDS} evaluator "
+            f"- What matters for {obj} (fANOVA, mean ± sd over {m['importance_seeds']} evaluator "
             f"seeds): {top}."
         )
     if not len(t):

@@ -26,32 +26,34 @@ def truth_targets(seed: int = 2027):
     return synthetic_targets(spec, TRUTH, priors, [TRUE_K], 30, seed=seed)
 
 
-def test_the_search_finds_a_reading_the_test_cannot_tell_from_the_truth(tmp_path):
-    # budget: 30 trials of 18 readings x k on [0, 1], combined chi2/dof, TPE + halving
-    res = search.run_search(
-        MODEL, tmp_path / "s", params=["k=0:1"], budget=30, objectives="combined",
-        patience=100, targets=truth_targets(), seed=0, **FAST,
+@pytest.fixture(scope="module")
+def found(tmp_path_factory):
+    """One search per table (the default objectives) against the truth's synthetic paper:
+    60 trials over 18 readings x k on [0, 1], 4 missions per condition, seed 0 (found the
+    truth in 5 of 5 seeds measured at 60 trials, 4 of 5 at 40; docs/search.md)."""
+    return search.run_search(
+        MODEL, tmp_path_factory.mktemp("found") / "s", params=["k=0:1"], budget=60,
+        patience=1000, targets=truth_targets(), seed=0, importance_seeds=2, **FAST,
     )  # fmt: skip
-    best = res.best[res.best.table == "combined"].iloc[0]
+
+
+def test_the_search_finds_a_reading_the_test_cannot_tell_from_the_truth(found):
+    best = found.best[found.best.table == "combined"].iloc[0]
     assert {c: best[c] for c in TRUTH} == TRUTH
     assert best.verdict == "consistent" and best.p >= 0.05
-    # every other reading is many standard errors off: none of them is consistent
-    done = res.table[res.table.state == "complete"]
+    assert abs(best["param.k"] - TRUE_K) < 0.2
+    # every trial at another reading is rejected: it is many standard errors off
+    done = found.table[found.table.state == "complete"]
     wrong = done[(done[list(TRUTH)] != pd.Series(TRUTH)).any(axis=1)]
     assert len(wrong) and (wrong.p < 1e-6).all()
-    assert res.stopped == "budget" and len(res.table) == 30
-    # what matters: Table A is set by a and b only, Table B by c and k
-    assert set(res.importances.objective) == {"combined"}
+    assert found.stopped == "budget" and len(found.table) == 60
 
 
-def test_one_objective_per_table_gives_a_pareto_front_and_the_importances(tmp_path):
-    res = search.run_search(
-        MODEL, tmp_path / "s", params=["k=0:1"], budget=24, patience=100,
-        targets=truth_targets(), seed=1, **FAST,
-    )  # fmt: skip
+def test_one_objective_per_table_gives_a_pareto_front_and_the_importances(found):
+    res = found
     assert res.objectives == ["Table A", "Table B"]
     done = res.table[res.table.state == "complete"]
-    assert len(done) == 24 and (done.missions == 4).all()  # no halving with two objectives
+    assert len(done) == 60 and (done.missions == 4).all()  # no halving with two objectives
     obj = np.column_stack([done.chi2_table_a / 2, done.chi2_table_b / 1])
     front = done[search.on_front(obj)]
     assert sorted(res.front.trial) == sorted(front.trial)
@@ -60,16 +62,18 @@ def test_one_objective_per_table_gives_a_pareto_front_and_the_importances(tmp_pa
         assert not ((obj <= row).all(axis=1) & (obj < row).any(axis=1)).any()
     imp = res.importances.set_index(["objective", "parameter"]).importance
     # Table A depends on a and b, never on c or k; Table B on c and k, never on a or b
-    assert imp["Table A", "b"] + imp["Table A", "a"] > imp["Table A", "c"] + imp["Table A", "k"]
-    assert imp["Table B", "c"] + imp["Table B", "k"] > imp["Table B", "a"] + imp["Table B", "b"]
-    text = (tmp_path / "s" / search.REPORT).read_text()
-    assert "Stopped at the budget of 24 trials" in text and "What matters for Table A" in text
+    assert imp["Table A", "b"] + imp["Table A", "a"] > 0.8
+    assert imp["Table B", "c"] + imp["Table B", "k"] > 0.8
+    text = (res.out / search.REPORT).read_text()
+    assert "Stopped at the budget of 60 trials" in text and "What matters for Table A" in text
+    table_a = res.best[res.best.table == "Table A"].iloc[0]
+    assert (table_a.a, table_a.b) == ("z", "q") and table_a.verdict == "consistent"
 
 
 def _run(out, **kw):
     return search.run_search(
         MODEL, out, params=["k=0:1"], budget=8, objectives="combined", patience=100,
-        seed=5, startup=3, **FAST, **kw,
+        seed=5, startup=3, importance_seeds=2, **FAST, **kw,
     )  # fmt: skip
 
 
@@ -124,10 +128,13 @@ def test_front_bookkeeping_on_known_points():
 
 
 def test_other_settings_in_the_folder_are_refused(tmp_path):
-    _run(tmp_path / "a")
+    search.run_search(
+        MODEL, tmp_path / "a", params=["k=0:1"], budget=2, objectives="combined",
+        seed=5, startup=3, importance_seeds=2, **FAST,
+    )  # fmt: skip
     with pytest.raises(ValueError, match=r"other settings \(max_missions\)"):
         search.run_search(
-            MODEL, tmp_path / "a", params=["k=0:1"], budget=8, objectives="combined",
+            MODEL, tmp_path / "a", params=["k=0:1"], budget=2, objectives="combined",
             seed=5, startup=3, engine="serial", figures=False, max_missions=8,
         )  # fmt: skip
 
