@@ -29,12 +29,12 @@ bits alone (:func:`trial_seed`), so a trial's missions are the same on any machi
 
 **Storage and resume.** The study lives in ``OUT/search.journal`` (Optuna's
 JournalStorage on a file) unless ``storage`` names an RDB URL (``postgresql://...``,
-``sqlite:///...``) shared by workers started anywhere (Optuna's heartbeat then fails and
-re-enqueues a dead worker's trial). With the journal file the folder lock makes this the
-only writer, so a trial found RUNNING was killed: it is marked failed (``killed``) and its
-parameters are enqueued first, so the resumed search runs the same trials in the same
-order (its stored missions reused). With many workers on one RDB study the trials
-depend on timing; each trial's missions do not.
+``sqlite:///...``) shared by workers started anywhere (a dead worker's trial then stays
+RUNNING in the study: Optuna's heartbeat runs only inside ``Study.optimize``). With the
+journal file the folder lock makes this the only writer, so a trial found RUNNING was
+killed: it is marked failed (``killed``) and its parameters are enqueued first, so the
+resumed search runs the same trials in the same order (its stored missions reused). With
+many workers on one RDB study the trials depend on timing; each trial's missions do not.
 
 **Stopping.** At ``budget`` trials, or earlier when the last ``patience`` trials have not
 improved the front (no trial that no earlier complete trial weakly dominates) and the
@@ -327,9 +327,10 @@ def run_search(
     }
     _check_config(out, config)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    store = None if storage is None else _rdb(storage)  # refused before the folder is made
     with writing(out, "search"):
+        study = _open_study(out, store, names, min_missions)
         write_atomic(out / CONFIG, lambda tmp: Path(tmp).write_text(json.dumps(config, indent=1)))
-        study = _open_study(out, storage, names, min_missions)
         if storage is None:
             _requeue_killed(study)
         runner = engine
@@ -389,18 +390,25 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
         )
 
 
-def _open_study(out: Path, storage: str | None, names: list[str], min_missions: int) -> Any:
+def _rdb(storage: str) -> Any:
+    """The RDB storage at ``storage`` (no heartbeat: Optuna records heartbeats only inside
+    ``Study.optimize``, and the search asks and tells)."""
+    from optuna.storages import RDBStorage
+
+    try:  # a server that does not answer, a driver not installed: one line
+        return RDBStorage(storage)
+    except Exception as exc:  # SQLAlchemy's and the drivers' errors
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise ValueError(f"storage {storage!r} cannot be opened: {first}") from None
+
+
+def _open_study(out: Path, store: Any, names: list[str], min_missions: int) -> Any:
     import optuna
-    from optuna.storages import JournalStorage, RDBStorage, RetryFailedTrialCallback
+    from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
-    if storage is None:
-        store: Any = JournalStorage(JournalFileBackend(str(out / JOURNAL)))
-    else:
-        store = RDBStorage(
-            storage, heartbeat_interval=60, grace_period=180,
-            failed_trial_callback=RetryFailedTrialCallback(max_retry=3),
-        )  # fmt: skip
+    if store is None:
+        store = JournalStorage(JournalFileBackend(str(out / JOURNAL)))
     pruner = None
     if len(names) == 1:
         pruner = counted_halving(min_missions)
@@ -780,6 +788,7 @@ def search_figure(res: SearchResult) -> Any:
         ax.scatter(x[f], y[f], s=20, c="C3", label="front")
         ax.set_xlabel(f"{res.objectives[0]} chi2/dof")
         ax.set_ylabel(f"{res.objectives[1]} chi2/dof")
+        ax.set_xscale("log")
     else:
         ax.scatter(done.trial, done.score, s=10, c="0.6", label="trials")
         ax.set_xlabel("trial")

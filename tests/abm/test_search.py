@@ -156,3 +156,36 @@ def test_bad_options_are_one_line_refusals(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and message in err
     assert not out.exists()
+
+
+def test_the_stopping_rule_ends_a_search_whose_front_stopped_moving(tmp_path):
+    res = search.run_search(
+        MODEL, tmp_path / "s", params=["k=0:1"], budget=40, objectives="combined",
+        patience=5, seed=0, startup=3, importance_seeds=2, **FAST,
+    )  # fmt: skip
+    t = res.table
+    assert res.stopped == "patience" and len(t) < 40
+    # the last 5 trials improved nothing; the one before them did (else it stopped earlier)
+    assert not t.improved_front.tail(5).any()
+    assert res.meta["last_improved"] == t.trial[t.improved_front].max() < len(t) - 5
+    assert (
+        "Stopped by the rule: the last 5 trials did not improve the front"
+        in (tmp_path / "s" / search.REPORT).read_text()
+    )
+
+
+def test_a_shared_rdb_study_is_resumed_and_an_unreachable_one_refused(tmp_path, capsys):
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    kw = dict(params=["k=0:1"], objectives="combined", seed=2, startup=3, storage=url)
+    first = search.run_search(MODEL, tmp_path / "w1", budget=2, importance_seeds=2, **kw, **FAST)
+    more = search.run_search(MODEL, tmp_path / "w1", budget=4, importance_seeds=2, **kw, **FAST)
+    assert len(first.table) == 2 and len(more.table) == 4
+    # the first two trials are kept as they were (only the front moved on)
+    keep = [c for c in first.table if c != "on_front"]
+    pd.testing.assert_frame_equal(more.table.head(2)[keep], first.table[keep])
+    assert not (tmp_path / "w1" / search.JOURNAL).exists()
+    bad = "postgresql://u:p@127.0.0.1:1/db"
+    code = main(["search", MODEL, "--storage", bad, "--out", str(tmp_path / "w2")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "cannot be opened" in err
+    assert not (tmp_path / "w2").exists()
