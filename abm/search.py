@@ -59,6 +59,9 @@ import pandas as pd
 from abm.atomic import write_atomic
 from abm.calibrate import Prior, _one_reading_spec, _to_params, check_ends, make_priors
 from abm.explore import (
+    ALPHA,
+    CONSISTENT,
+    REJECTED,
     ExploreSpec,
     Target,
     _add_summary,
@@ -679,26 +682,32 @@ def _best(space, missions, table, counted, tables, n: int = BEST_N) -> pd.DataFr
         race = ExploreSpec(
             spec.scenario, {"trial": list(range(len(top)))},
             functools.partial(_params_of, params_of), spec.targets, fixed=spec.fixed,
-            derive=spec.derive, combined=None if table_name is None else [table_name],
+            derive=spec.derive, combined=spec.combined if table_name is None else [table_name],
         )  # fmt: skip
         allruns = pd.concat(runs, ignore_index=True)
         n_pts = len(top) * n_points
         scored = score(race, allruns, n_pts, targets=missions.targets).set_index("reading")
         boot = rank_probability(race, allruns, n_pts, targets=missions.targets, seed=0)
         s = None if table_name is None else _slug(table_name)
+        group = []
         for k, rec in enumerate(top.itertuples()):
             reading, values = readings[k]
-            row = {"table": table_name or "combined", "rank": k + 1, "trial": int(rec.trial)}
+            row = {"table": table_name or "combined", "rank": 0, "trial": int(rec.trial)}
             row.update({c: _plain(v) for c, v in reading.items()})
             row.update({f"param.{p.name}": v for p, v in zip(space.priors, values, strict=True)})
             if s is None:
                 row.update(chi2=scored.chi2[k], dof=scored.dof[k], p=scored.p[k])
-                row["verdict"] = "consistent" if scored.p[k] >= 0.05 else "rejected"
+                row["verdict"] = CONSISTENT if scored.p[k] >= ALPHA else REJECTED
             else:
                 row.update(chi2=scored[f"chi2_{s}"][k], dof=scored[f"dof_{s}"][k],
                            p=scored[f"p_{s}"][k], verdict=scored[f"verdict_{s}"][k])  # fmt: skip
             row["p_rank1"] = float(boot.p_rank1[k])
-            rows.append(row)
+            group.append(row)
+        # ranked as the explorer ranks them scored together (their pooled correlation)
+        group.sort(key=lambda r: r["chi2"] / max(r["dof"], 1))
+        for rank, row in enumerate(group, start=1):
+            row["rank"] = rank
+        rows.extend(group)
     return pd.DataFrame(rows)
 
 

@@ -66,6 +66,10 @@ def test_one_objective_per_table_gives_a_pareto_front_and_the_importances(found)
     assert imp["Table B", "c"] + imp["Table B", "k"] > 0.8
     text = (res.out / search.REPORT).read_text()
     assert "Stopped at the budget of 60 trials" in text and "What matters for Table A" in text
+    for _, d in res.best.groupby("table"):  # ranked by the explorer's joint score
+        assert list(d["rank"]) == [1, 2, 3]
+        assert (np.diff((d.chi2 / d.dof).to_numpy()) >= 0).all()
+        assert d.p_rank1.sum() == pytest.approx(1.0)
     table_a = res.best[res.best.table == "Table A"].iloc[0]
     assert (table_a.a, table_a.b) == ("z", "q") and table_a.verdict == "consistent"
 
