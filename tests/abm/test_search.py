@@ -193,3 +193,23 @@ def test_a_shared_rdb_study_is_resumed_and_an_unreachable_one_refused(tmp_path, 
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "cannot be opened" in err
     assert not (tmp_path / "w2").exists()
+
+
+def test_the_command_searches_readings_alone_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "s"
+    argv = ["search", MODEL, "--out", str(out), "--engine", "serial", "--budget", "3",
+            "--objectives", "combined", "--seed", "4", "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1].startswith("abm search: ") and "root seed 4; 3 trials" in lines[-1]
+    table = pd.read_csv(out / search.SEARCH)
+    assert list(table.columns[3:6]) == ["a", "b", "c"] and len(table) == 3
+    assert not any(c.startswith("param.") for c in table.columns)  # no --param: readings only
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(search, "run_search", interrupted)
+    assert main([*argv[:-3], "--budget", "5", "--no-progress"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted; re-run the same command to resume (root seed" in err
