@@ -58,6 +58,7 @@ nav:
       - Sensitivity: guide/sensitivity.md
       - Calibrate: guide/calibrate.md
       - Discover: guide/discover.md
+      - Search the whole space: search.md
       - Check the verdicts: check.md
       - Writing a scenario, in short: guide/new.md
   - Scenarios:
