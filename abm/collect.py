@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from abm.atomic import OutputError, atomic_path
+from abm.mesa_compat import DerivedRecordsCollector, collection_times
 
 if TYPE_CHECKING:
     import pyarrow as pa
@@ -45,7 +46,7 @@ ColumnKind = str | tuple[str, ...]
 Fill = Callable[[np.ndarray, np.ndarray], None]
 
 
-class ArrayCollector(mesa.DataCollector):
+class ArrayCollector(DerivedRecordsCollector):
     """DataCollector over preallocated float arrays, filled by the model.
 
     Parameters:
@@ -155,8 +156,7 @@ class ArrayCollector(mesa.DataCollector):
         if value:
             raise AttributeError("ArrayCollector.model_vars is read from its arrays")
 
-    @property
-    def _agent_records(self) -> dict[float, list[tuple]]:
+    def agent_records(self) -> dict[float, list[tuple]]:
         """Mesa's ``{time: [(time, unique_id, value, ...) per agent]}``."""
         return self._cached("agent_records", self._build_agent_records, agents=True)
 
@@ -169,11 +169,6 @@ class ArrayCollector(mesa.DataCollector):
             columns = [self._python_values(c, blocks[k, :, c]) for c in range(len(self._kinds))]
             out[time] = [(time, ids[a], *(col[a] for col in columns)) for a in range(len(ids))]
         return out
-
-    @_agent_records.setter
-    def _agent_records(self, value: dict) -> None:
-        if value:
-            raise AttributeError("ArrayCollector._agent_records is read from its arrays")
 
     def _python_values(self, c: int, values: np.ndarray) -> list[Any]:
         kind = list(self._kinds.values())[c]
@@ -208,7 +203,7 @@ class ArrayCollector(mesa.DataCollector):
             self._fill(self._model[self._n_model], self._agents[block])
             if not same_time:
                 self._agent_times.append(time)
-            self._collection_steps.append(time)
+            collection_times(self).append(time)
             self._n_model += 1
             self._stream_out()
 
@@ -236,7 +231,7 @@ class ArrayCollector(mesa.DataCollector):
                     f"got {times[0]}"
                 )
             self._agent_times += times
-            self._collection_steps += times
+            collection_times(self).extend(times)
             self._n_model += len(times)
             self._stream_out()
 
@@ -261,7 +256,7 @@ class ArrayCollector(mesa.DataCollector):
                     f"commit times must follow the last collection at {times[-1]}; got {time}"
                 )
             times.append(time)
-            self._collection_steps.append(time)
+            collection_times(self).append(time)
             self._n_model += 1
             if self._sink is not None:
                 self._stream_out()

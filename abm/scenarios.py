@@ -58,8 +58,7 @@ def resolve_model(model: type | str) -> type:
     obj = import_object(model)
     if not is_model_class(obj):
         raise ValueError(
-            f"{model!r} is not a model class (a mesa.Model subclass or a class with a "
-            "run() method)"
+            f"{model!r} is not a model class (a mesa.Model subclass or a class with a run() method)"
         )
     return obj
 
@@ -135,10 +134,11 @@ def import_object(ref: str, what: str = "model") -> Any:
 def model_parameters(model_cls: type) -> dict[str, Any]:
     """The keyword parameters a user sets on a model (``rng`` aside), with their defaults:
     a Mesa Scenario's fields for a model that takes one (``__init__(self, scenario=None)``)."""
+    from abm.mesa_compat import scenario_defaults
     from abm.model import scenario_type
 
     if (kind := scenario_type(model_cls)) is not None:
-        return {k: v for k, v in kind._scenario_defaults.items() if k not in RESERVED}
+        return {k: v for k, v in scenario_defaults(kind).items() if k not in RESERVED}
     sig = inspect.signature(model_cls.__init__)
     return {
         p.name: p.default

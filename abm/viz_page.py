@@ -36,6 +36,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from abm.agent import PersonalityAgent
+from abm.mesa_compat import collection_times, given_position, property_layers, space_cells
 from abm.model import build_model
 from abm.page import (
     LiveFigure,
@@ -108,7 +109,7 @@ def collected(model: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
     """A model reporter's collected values (nan where not a number) and the time of each."""
     collector = getattr(model, "datacollector", None)
     values = list(getattr(collector, "model_vars", {}).get(name, ()))
-    times = list(getattr(collector, "_collection_steps", ()) or ())  # Mesa: model.time
+    times = list(collection_times(collector) or ())  # Mesa: model.time
     n = min(len(values), len(times)) if times else len(values)
     y = np.array([_number(v) for v in values[:n]], dtype=float)
     x = np.asarray(times[:n], dtype=float) if times else np.arange(n, dtype=float)
@@ -581,10 +582,9 @@ def _node_layout(model: Any, space: Any) -> dict[Any, tuple[float, float]] | Non
         given = getattr(model, name, None)
         if isinstance(given, Mapping) and given:
             return {node: _xy(xy) for node, xy in given.items()}
-    cells = getattr(space, "_cells", None) or {}
     from_cells = {}
-    for node, cell in cells.items():
-        xy = _xy(getattr(cell, "_position", None)) if hasattr(cell, "_position") else None
+    for node, cell in space_cells(space).items():
+        xy = _xy(given_position(cell))
         if xy is None:
             break
         from_cells[node] = xy
@@ -599,7 +599,7 @@ def _node_layout(model: Any, space: Any) -> dict[Any, tuple[float, float]] | Non
 def _layer(model: Any, space: Any) -> tuple[str, np.ndarray] | None:
     """The property layer the page shows: ``page_layer`` if the model names one, else the
     space's first (Mesa's discrete grids), as (name, 2-d array); None without layers."""
-    layers = getattr(space, "_mesa_property_layers", None) or getattr(space, "properties", None)
+    layers = property_layers(space) or getattr(space, "properties", None)
     layers = {k: v for k, v in (layers or {}).items() if k != "empty"}  # Mesa's own layer
     if not layers:
         return None

@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from abm.exits import end_workers_past_threads
+from abm.mesa_compat import collection_times
 from abm.model import build_model, run_model
 from abm.scenarios import import_object, model_parameters
 from abm.sweep.design import Run
@@ -112,7 +113,7 @@ def _frames(model: Any, run_id: int) -> tuple[pd.DataFrame | None, pd.DataFrame 
     steps = agents = None
     if dc.model_reporters:
         df = dc.get_model_vars_dataframe().reset_index(drop=True)
-        times = getattr(dc, "_collection_steps", None)  # model.time at each collect()
+        times = collection_times(dc)  # model.time at each collect()
         if times is not None and len(times) == len(df):
             df.insert(0, "time", np.asarray(times, dtype=float))
         df.insert(0, "collection", np.arange(len(df)))

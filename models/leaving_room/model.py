@@ -18,6 +18,7 @@ from pandas.api.internals import create_dataframe_from_blocks
 
 from abm.collect import ArrayCollector
 from abm.laws import DriftLaw
+from abm.mesa_compat import advance_clock, only_steps_pending
 from abm.model import ScenarioModel
 from abm.validation import (
     CheckedSets,
@@ -268,15 +269,10 @@ class LeavingRoomModel(ScenarioModel):
         limit = self.default_max_steps if max_steps is None else max_steps
         if not (self.running and self.steps < limit):
             return self.metrics()
-        schedule = self._default_schedule
-        pending = self._event_list.peek_ahead(2)
-        if pending != [schedule._current_event]:
+        if not only_steps_pending(self):
             return super().run(max_steps)
-        schedule.pause()  # its next event would be the next second: played here instead
         played = self._play(limit - self.steps, self.time + 1)
-        self.steps += played
-        self.time += played
-        schedule.resume()
+        advance_clock(self, played)  # Mesa's clock as one step() per second played leaves it
         return self.metrics()
 
     def _play(self, n: int, first_time: float) -> int:

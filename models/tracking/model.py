@@ -21,6 +21,16 @@ from abm.bitgen import next_double_address
 from abm.collect import ArrayCollector
 from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
 from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
+from abm.mesa_compat import (
+    BeforeEventLoop,
+    count_events,
+    count_generators,
+    mesa_step,
+    pause_steps,
+    resume_steps,
+    steps_active,
+    user_step,
+)
 from abm.model import ScenarioModel
 from abm.scenarios import register_dataclass
 from abm.swarm import COHESION_MEASURES
@@ -302,7 +312,7 @@ def _check_range(name: str, value: Any, *, positive: bool) -> tuple[float, float
     return lo, hi
 
 
-class TargetTrackingModel(ScenarioModel):
+class TargetTrackingModel(BeforeEventLoop, ScenarioModel):
     """Algorithm 4: a swarm locating a target, robots updating in turn.
 
     The swarm's arrays are one :class:`~models.tracking.kernel.Swarm` (``model.swarm``);
@@ -588,7 +598,7 @@ class TargetTrackingModel(ScenarioModel):
         base = TargetTrackingModel
         cls = type(self)
         methods = self._COMPILED_MODEL_METHODS
-        if getattr(self._user_step, "__func__", None) is not base.step or not (
+        if getattr(user_step(self), "__func__", None) is not base.step or not (
             cls is base or all(getattr(cls, m) is getattr(base, m) for m in methods)
         ):
             return False
@@ -599,10 +609,10 @@ class TargetTrackingModel(ScenarioModel):
             type(dc) is ArrayCollector
             and dc._fill == self._observe_into
             and self.time == self.steps
-            and len(self._event_generators) == 1
-            and self._default_schedule.is_active
+            and count_generators(self) == 1
+            and steps_active(self)
             # the step generator's next step, the launch and the cap when scheduled
-            and len(self._event_list)
+            and count_events(self)
             == 1 + (self._launch_event is not None) + (self._cap_event is not None)
         ):
             return False
@@ -619,7 +629,7 @@ class TargetTrackingModel(ScenarioModel):
         """The steps up to ``limit`` in run_mission, off Mesa's event list (as direct steps).
 
         Mesa 3.5 has no public call to advance its clock past steps run elsewhere, so this
-        pauses the model's step generator (``_default_schedule``) and sets ``steps`` and
+        pauses the model's step generator (``abm.mesa_compat.pause_steps``) and sets ``steps`` and
         ``time``; the generator resumes, and the launch chain and step cap are scheduled,
         only when Mesa's loop or anything else uses the event list (:meth:`_resume_mesa`),
         and :meth:`_compiled_run_applies` reads the list's length. The tests step such a
@@ -664,7 +674,7 @@ class TargetTrackingModel(ScenarioModel):
         and the launch chain owed until :meth:`_resume_mesa`; what the compiled steps read
         besides the swarm."""
         self._direct_from = self.steps
-        self._default_schedule.pause()
+        pause_steps(self)
         if self._launch_event is not None:
             self._launch_event.cancel()
             self._launch_event = None
@@ -697,7 +707,7 @@ class TargetTrackingModel(ScenarioModel):
         compare it, step for step, with Mesa's loop."""
         if self._direct_from is None:
             if not (self.running and self._compiled_run_applies()):
-                self._wrapped_step()
+                mesa_step(self)
                 return
             self._enter_direct()
         t = self.steps + 1
@@ -712,7 +722,7 @@ class TargetTrackingModel(ScenarioModel):
             return
         self._same_time = events = []  # (a mission ended from outside: the steps in Python)
         try:
-            self._user_step()
+            user_step(self)()
             if t == self.max_seconds:  # the cap, scheduled first
                 self.end_mission()
             if self._next_launch == t and t < self._n_launch_events:  # scheduled at t - 1
@@ -803,9 +813,8 @@ class TargetTrackingModel(ScenarioModel):
         the list from its construction (or its direct steps) until they are needed: before
         Mesa's loop runs or anything else is scheduled."""
         if self._direct_from is not None:
-            self._default_schedule._execution_count += self.steps - self._direct_from
-            self._direct_from = None
-            self._default_schedule.resume()  # the next step at time + 1
+            steps_run, self._direct_from = self.steps - self._direct_from, None
+            resume_steps(self, steps_run)  # the next step at time + 1
         if events and (self._launch_owed or self._cap_owed):
             launch, cap = self._launch_owed, self._cap_owed
             self._launch_owed = self._cap_owed = False
@@ -825,10 +834,9 @@ class TargetTrackingModel(ScenarioModel):
             self._cap_event.cancel()
             self._cap_event = None
 
-    def _advance_time(self, until: float) -> None:
+    def before_event_loop(self) -> None:
         # Mesa's loop (step(), run_for, run_until, a simulator): the model's events first
         self._resume_mesa()
-        super()._advance_time(until)
 
     def schedule_event(self, function: Any, *args: Any, **kwargs: Any) -> Any:
         at, priority = kwargs.get("at"), kwargs.get("priority")

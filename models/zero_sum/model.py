@@ -10,11 +10,11 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
-from mesa.time import EventGenerator, Priority, Schedule
 
 from abm.collect import ArrayCollector, ColumnKind
 from abm.games import ZeroSumSolution, check_mapping, solve_zero_sum
 from abm.laws import DriftLaw
+from abm.mesa_compat import advance_clock, only_steps_pending
 from abm.model import ScenarioModel
 from abm.validation import check_choice, check_int, check_matrix, check_number
 from models.zero_sum import kernel as K
@@ -239,33 +239,13 @@ class ZeroSumGameModel(ScenarioModel):
         limit = self.n_iterations if max_steps is None else min(max_steps, self.n_iterations)
         k = limit - self.steps
         if self.running and k > 0:
-            if not self._only_steps_scheduled():
+            if not only_steps_pending(self):
                 return super().run(limit)
             self._play(k)
-            self._advance_steps(k)
+            advance_clock(self, k)  # Mesa's clock as k calls of step() leave it
             if self.steps >= self.n_iterations:
                 self.running = False
         return self.metrics()
-
-    def _only_steps_scheduled(self) -> bool:
-        gen = self._default_schedule
-        return len(self._event_list) == 1 and gen.next_scheduled_time == self.time + 1
-
-    def _advance_steps(self, k: int) -> None:
-        """Move Mesa's clock over k steps played by the kernel: steps and time advance by k
-        and the recurring step event is due one step later, as k calls of step() leave it.
-
-        Mesa 3.5 has no public call for this: it replaces the model's own step generator
-        (``_default_schedule``, firing ``_do_step``) with one starting a step later, and
-        :meth:`_only_steps_scheduled` reads ``_event_list``; the tests pin the clock.
-        """
-        old = self._default_schedule
-        old.stop()
-        self.steps += k
-        self.time += k
-        self._default_schedule = EventGenerator(
-            self, self._do_step, Schedule(interval=1.0, start=self.time + 1), priority=Priority.HIGH
-        ).start()
 
     # -- measurements -------------------------------------------------------------------
     @property

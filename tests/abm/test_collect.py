@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from abm.collect import ArrayCollector
+from abm.mesa_compat import agent_records, collection_times
 
 
 class Walker(mesa.Agent):
@@ -70,8 +71,8 @@ def test_reserved_and_committed_rows_give_the_plain_collectors_frames():
         m.arrays.get_agent_vars_dataframe(), m.plain.get_agent_vars_dataframe(), check_exact=True
     )
     assert m.arrays.model_vars == m.plain.model_vars
-    assert m.arrays._agent_records == m.plain._agent_records
-    assert m.arrays._collection_steps == m.plain._collection_steps
+    assert agent_records(m.arrays) == agent_records(m.plain)
+    assert collection_times(m.arrays) == collection_times(m.plain)
 
 
 def test_many_collections_in_one_reserve():
@@ -81,7 +82,7 @@ def test_many_collections_in_one_reserve():
     blocks[:, 0, 0] = [0, 1, 1, 0, 1]
     dc.commit([1.0, 2.0, 3.0])  # only three of the five were used
     assert dc.model_vars == {"k": [0, 1, 2]}  # built once, kept until the next commit
-    assert dc.model_vars is dc.model_vars and list(dc._agent_records) == [1.0, 2.0, 3.0]
+    assert dc.model_vars is dc.model_vars and list(agent_records(dc)) == [1.0, 2.0, 3.0]
     frame = dc.get_model_vars_dataframe()
     assert frame["k"].dtype == np.int64 and frame["k"].tolist() == [0, 1, 2]
     agents = dc.get_agent_vars_dataframe()
@@ -90,7 +91,7 @@ def test_many_collections_in_one_reserve():
     rows[0, 0] = 9
     dc.commit([4.0])
     assert dc.model_vars == {"k": [0, 1, 2, 9]}
-    assert list(dc._agent_records) == [1.0, 2.0, 3.0, 4.0]
+    assert list(agent_records(dc)) == [1.0, 2.0, 3.0, 4.0]
     with pytest.raises(ValueError, match="commit times"):
         dc.commit([4.0])
 
@@ -152,7 +153,7 @@ def test_a_reader_racing_the_collecting_thread_sees_whole_collections_only():
                 mv = dc.model_vars
                 if len(mv["t"]) != len(mv["n"]):
                     problems.append("model_vars columns of different lengths")
-                records = dc._agent_records
+                records = agent_records(dc)
                 if any(len(rows) != n_agents for rows in records.values()):
                     problems.append("agent records with missing agents")
             except Exception as error:  # any error is the finding
@@ -171,7 +172,7 @@ def test_a_reader_racing_the_collecting_thread_sees_whole_collections_only():
     assert not problems, problems[:3]
     assert reads[0] > 5, "the reader never ran alongside the writer"
     n = len(dc.get_model_vars_dataframe())
-    assert n > 100 and len(dc.get_agent_vars_dataframe()) == n_agents * len(dc._agent_records)
+    assert n > 100 and len(dc.get_agent_vars_dataframe()) == n_agents * len(agent_records(dc))
 
 
 def test_one_slot_at_a_time_gives_the_plain_collectors_frames():
@@ -199,6 +200,6 @@ def test_one_slot_at_a_time_gives_the_plain_collectors_frames():
         agents[agents.index.get_level_values("Step") < 40],
         check_exact=True,
     )
-    assert sloted._collection_steps == m.plain._collection_steps[:40]
+    assert collection_times(sloted) == collection_times(m.plain)[:40]
     with pytest.raises(ValueError, match="commit times must follow the last collection at 39.0"):
         sloted.commit_one(39.0)

@@ -17,6 +17,14 @@ from mesa.time import Priority
 from tracking_reference import ReferenceTracking, step_in_lock_step
 
 from abm.choice import two_action_probability
+from abm.mesa_compat import (
+    agent_records,
+    collection_times,
+    count_events,
+    mesa_step,
+    next_step_time,
+    steps_paused,
+)
 from models.tracking import READINGS, Reading, RobotState, TargetTrackingModel
 from models.tracking.agents import Robot
 
@@ -513,10 +521,10 @@ def test_array_collector_frames_equal_the_plain_datacollectors(kw):
     pd.testing.assert_frame_equal(
         dc.get_agent_vars_dataframe(), plain.get_agent_vars_dataframe(), rtol=1e-12
     )
-    assert dc._collection_steps == plain._collection_steps
-    assert dc._agent_records.keys() == plain._agent_records.keys()
-    last = max(plain._agent_records)
-    for mine, old in zip(dc._agent_records[last], plain._agent_records[last], strict=True):
+    assert collection_times(dc) == collection_times(plain)
+    assert agent_records(dc).keys() == agent_records(plain).keys()
+    last = max(agent_records(plain))
+    for mine, old in zip(agent_records(dc)[last], agent_records(plain)[last], strict=True):
         assert mine[:2] == old[:2] and mine[5] == old[5]  # time, id, state label
         np.testing.assert_allclose(
             [np.nan if v is None else v for v in mine[2:5] + mine[6:]],
@@ -545,7 +553,7 @@ def _stepped(**kw) -> TargetTrackingModel:
     """A mission stepped through Mesa's own event loop (its step wrapper, every event)."""
     model = TargetTrackingModel(**kw)
     while model.running:
-        model._wrapped_step()
+        mesa_step(model)
     return model
 
 
@@ -606,7 +614,7 @@ def test_model_step_equals_mesas_event_loop_step_for_step(reading, kw):
         model, mesa_model = TargetTrackingModel(**kw, rng=seed), TargetTrackingModel(**kw, rng=seed)
         while mesa_model.running:
             model.step()
-            mesa_model._wrapped_step()
+            mesa_step(mesa_model)
             assert model._direct_from is not None or not model.running
             assert (model.steps, model.time) == (mesa_model.steps, mesa_model.time)
             np.testing.assert_array_equal(model.swarm.table, mesa_model.swarm.table)
@@ -616,7 +624,7 @@ def test_model_step_equals_mesas_event_loop_step_for_step(reading, kw):
         assert not model.running and model._direct_from is None
         _assert_same_run(model, mesa_model)
         model.step()  # past the end: Mesa's own step, its clock resumed
-        mesa_model._wrapped_step()
+        mesa_step(mesa_model)
         assert (model.steps, model.time) == (mesa_model.steps, mesa_model.time)
 
 
@@ -626,14 +634,14 @@ def test_scheduling_or_run_for_after_direct_from_resumes_mesas_events():
     model = TargetTrackingModel(**kw)
     for _ in range(3):
         model.step()
-    assert model._direct_from is not None and model._default_schedule._paused
+    assert model._direct_from is not None and steps_paused(model)
 
     def note() -> None:  # Mesa holds event callbacks weakly: keep it referenced
         fired.append(model.steps)
 
     model.schedule_event(note, at=10)  # Mesa's events back before the event is added
     assert model._direct_from is None
-    assert model._default_schedule.next_scheduled_time == model.time + 1
+    assert next_step_time(model) == model.time + 1
     model.run_for(4)
     assert model.steps == 7
     while model.running:
@@ -652,21 +660,21 @@ def test_compiled_run_resumes_after_steps_and_steps_resume_after_it(before):
     assert model.steps == before + 20 and model.time == before + 20
     expected = _stepped(**{k: v for k, v in kw.items() if k != "rng"}, rng=before)
     # run() leaves Mesa's clock paused: the next step() goes on directly, as run() would
-    assert model._direct_from is not None and model._default_schedule._paused
+    assert model._direct_from is not None and steps_paused(model)
     twin = TargetTrackingModel(**kw)
     for _ in range(before):
         twin.step()
     twin.run(max_steps=before + 20)
     twin._resume_mesa()  # (what anything using Mesa's event list does first)
     assert twin._direct_from is None
-    assert twin._default_schedule.next_scheduled_time == twin.time + 1
+    assert next_step_time(twin) == twin.time + 1
     assert twin._cap_event is not None and twin._cap_event.time == twin.max_seconds
     pending = twin._launch_event is not None
     assert pending == (twin._next_launch < twin._n_launch_events)
     while model.running:
         model.step()
     while twin.running:
-        twin._wrapped_step()  # Mesa's own loop from there
+        mesa_step(twin)  # Mesa's own loop from there
     _assert_same_run(model, expected)
     _assert_same_run(twin, expected)
 
@@ -734,7 +742,7 @@ def test_the_launch_chain_and_cap_enter_mesas_event_list_when_it_is_used():
     construction: an event of the user's at the cap's time runs after the cap."""
     kw = {"n_robots": 6, "shot_model": "eq47", "max_seconds": 4, "rng": 2}
     model = TargetTrackingModel(**kw)
-    assert len(model._event_list) == 1  # Mesa's own first step
+    assert count_events(model) == 1  # Mesa's own first step
     seen = []
 
     def note() -> None:  # Mesa holds event callbacks weakly: keep it referenced
@@ -742,7 +750,7 @@ def test_the_launch_chain_and_cap_enter_mesas_event_list_when_it_is_used():
 
     model.schedule_event(note, at=4, priority=Priority.LOW)
     assert model._launch_event.time == 0 and model._cap_event.time == 4
-    assert len(model._event_list) == 4
+    assert count_events(model) == 4
     model.run()
     assert seen == [(4, False, 4)]  # the cap ran first
     _assert_same_run(model, _stepped(**{k: v for k, v in kw.items() if k != "rng"}, rng=2))

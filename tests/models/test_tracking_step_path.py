@@ -5,6 +5,7 @@ Mesa's own loop's, to the last bit; whatever else acts between steps still takes
 from __future__ import annotations
 
 import copy
+import functools
 import pickle
 
 import numpy as np
@@ -14,6 +15,7 @@ import pytest
 from test_tracking import _assert_same_run, _stepped
 
 from abm.collect import ParquetSink
+from abm.mesa_compat import mesa_step
 from models.tracking import TargetTrackingModel
 from models.tracking import kernel as K
 
@@ -62,11 +64,11 @@ def test_a_users_event_that_changes_the_swarm_takes_its_turn_and_the_direct_step
         model = TargetTrackingModel(**kw, rng=2)
         scare = Scare(model)
         for _ in range(6):
-            model._wrapped_step() if mesas_loop else model.step()
+            mesa_step(model) if mesas_loop else model.step()
         model.schedule_event(scare.__call__, at=9)
         while model.running:
             if mesas_loop:
-                model._wrapped_step()
+                mesa_step(model)
             else:
                 model.step()
                 direct.append(model._direct_from is not None)
@@ -82,7 +84,7 @@ def test_a_users_event_that_changes_the_swarm_takes_its_turn_and_the_direct_step
 def test_a_mission_ended_or_a_generator_replaced_between_steps_is_mesas_loops():
     kw = {"n_robots": 8, "shot_model": "eq47", "rng": 5}
     a, b = TargetTrackingModel(**kw), TargetTrackingModel(**kw)
-    for model, step in ((a, a.step), (b, b._wrapped_step)):
+    for model, step in ((a, a.step), (b, functools.partial(mesa_step, b))):
         for _ in range(12):
             step()
         model.rng = np.random.default_rng(77)  # later draws come from the new Generator
@@ -90,7 +92,7 @@ def test_a_mission_ended_or_a_generator_replaced_between_steps_is_mesas_loops():
             step()
     assert a._direct_from is not None
     _assert_same_run(a, b)
-    for model, step in ((a, a.step), (b, b._wrapped_step)):
+    for model, step in ((a, a.step), (b, functools.partial(mesa_step, b))):
         model.end_mission()  # from outside, between two steps
         step()
     _assert_same_run(a, b)

@@ -11,6 +11,7 @@ import pytest
 from zero_sum_reference import ReferenceGame
 
 from abm.games import best_response_row
+from abm.mesa_compat import collection_times, next_step_time
 from models.zero_sum import ZeroSumGameModel
 from models.zero_sum.model import PAPER_MAPPING_A, PAPER_MAPPING_B, PAPER_PAYOFF
 
@@ -305,7 +306,7 @@ def test_compiled_run_gives_the_plain_references_frames_exactly(case):
         mine = ours.model_vars[name]
         assert [type(v) for v in mine] == [type(v) for v in values], name  # int iteration
         np.testing.assert_array_equal(mine, values)
-    assert ours._collection_steps == theirs._collection_steps
+    assert collection_times(ours) == collection_times(theirs)
     assert out["exploitability"] == ours.get_model_vars_dataframe().exploitability.iloc[-1]
     assert out["mean_payoff_b"] == ref.total_payoff_b / 400
 
@@ -318,7 +319,7 @@ def test_run_step_and_run_again_keep_mesas_clock_and_the_same_trajectory():
     parts = ZeroSumGameModel(n_iterations=120, collect_every=5, rng=9)
     parts.run(max_steps=37)
     assert parts.steps == 37 and parts.time == 37.0 and parts.running
-    assert parts._default_schedule.next_scheduled_time == 38.0
+    assert next_step_time(parts) == 38.0
     for _ in range(4):
         parts.step()
     assert parts.steps == 41 and parts.time == 41.0
