@@ -12,6 +12,7 @@ it, since a scan of source cannot tell other receivers apart.
 from __future__ import annotations
 
 import ast
+import functools
 import importlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -20,7 +21,7 @@ from pathlib import Path
 import mesa
 
 ROOT = Path(__file__).resolve().parents[1]
-SCANNED = ("abm", "models", "analysis", "tests")
+SCANNED = ("abm", "models", "analysis", "tests", "benchmarks", "examples", "scripts")
 SEAM = Path("abm/mesa_compat.py")
 MESA_ROOT = Path(mesa.__file__).parent
 
@@ -218,7 +219,9 @@ class Seam:
             yield from self._walk(mod, child, on_self)
 
 
-def project_modules() -> list[Module]:
+@functools.cache
+def project_modules() -> tuple[Module, ...]:
+    """Every scanned file, parsed (once per session)."""
     modules = []
     for top in SCANNED:
         for path in sorted((ROOT / top).rglob("*.py")):
@@ -226,7 +229,7 @@ def project_modules() -> list[Module]:
             parts = list(rel.with_suffix("").parts)
             name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
             modules.append(_parse(name, rel, path.read_text(encoding="utf-8")))
-    return modules
+    return tuple(modules)
 
 
 def violations(seam: Seam, names: Iterable[str] | None = None) -> list[str]:
