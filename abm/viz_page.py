@@ -49,7 +49,7 @@ from abm.page import (
     summary,
 )
 from abm.validation import check_int
-from abm.viz import SEED, page_color_of, parameter_inputs
+from abm.viz_inputs import SEED, page_color_of, parameter_inputs
 
 #: The trait colours (a trait keeps its colour in every figure).
 PALETTE = colormaps["tab10"]
