@@ -73,6 +73,7 @@ nav:
   - Guarantees:
       - Results folders: results-folder.md
       - Reliability: reliability.md
+      - The seam to Mesa: mesa-seam.md
       - Performance: performance.md
       - Mesa's hex grid: upstream/mesa-hexgrid.md
   - API reference:

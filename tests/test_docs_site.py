@@ -44,6 +44,21 @@ def test_the_site_builds_strictly(tmp_path):
         assert "fonts.googleapis.com" not in text and "fonts.gstatic.com" not in text, html
 
 
+def test_every_abm_module_has_its_reference():
+    """A module of the framework the API reference does not render is a module whose
+    docstrings nobody reads on the site: each has its ``::: abm...`` line."""
+    referenced = set()
+    for page in (ROOT / "docs" / "reference").glob("*.md"):
+        referenced |= set(re.findall(r"^::: (\S+)", page.read_text(), re.MULTILINE))
+    modules = set()
+    for path in (ROOT / "abm").rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        if parts[-1] == "__main__" or "templates" in parts:
+            continue
+        modules.add(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    assert not modules - referenced, sorted(modules - referenced)
+
+
 def test_every_page_is_in_the_nav():
     """A page of docs/ the site's navigation does not list is a page nobody finds (the strict
     build refuses it too; this says which)."""
