@@ -47,6 +47,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import sys
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -214,7 +215,7 @@ class _Missions:
         )  # fmt: skip
         folder = self.out / TRIALS / f"{seed:016x}"
         summary = run_sweep(
-            design, folder, engine=self.engine, progress=self.progress, check_values=False,
+            design, folder, engine=self.engine, progress=False, check_values=False,
             run_ids=range(missions * len(pts)),
         )  # fmt: skip
         runs = read_results(folder)
@@ -341,8 +342,18 @@ def run_search(
             if engine != "serial":
                 runner = ex
             missions = _Missions(space, targets, out, runner, max_missions, progress)
-            stopped = _loop(study, space, missions, names, seed, budget, patience, startup,
-                            min_missions, max_missions)  # fmt: skip
+            bar = None
+            if progress:  # one bar over the trials (each trial's sweep runs without its own)
+                from tqdm import tqdm
+
+                bar = tqdm(total=budget, desc="abm search", unit="trial",
+                           file=sys.stderr)  # fmt: skip
+            try:
+                stopped = _loop(study, space, missions, names, seed, budget, patience,
+                                startup, min_missions, max_missions, bar)  # fmt: skip
+            finally:
+                if bar is not None:
+                    bar.close()
         result = _results(
             out, study, space, missions, names, tables, stopped, budget, patience,
             importance_seeds,
@@ -471,14 +482,20 @@ def _counted(study: Any) -> list[Any]:
     return [t for t in study.get_trials(deepcopy=False) if f"killed_{t.number}" not in killed]
 
 
-def _loop(study, space, missions, names, seed, budget, patience, startup, m0, m_max) -> str:
-    """Trials until the budget or the stopping rule; returns which stopped it."""
+def _loop(
+    study, space, missions, names, seed, budget, patience, startup, m0, m_max, bar=None
+) -> str:
+    """Trials until the budget or the stopping rule; returns which stopped it (``bar``: a
+    progress bar told the finished trials)."""
     from optuna.trial import TrialState
 
     checked = -patience  # the rule's importances are fitted every patience / 5 trials at most
     while True:
         counted = _counted(study)
         finished = [t for t in counted if t.state.is_finished()]
+        if bar is not None:
+            bar.n = min(len(finished), budget)
+            bar.refresh()
         if len(finished) >= budget:
             return AT_BUDGET
         if len(finished) - checked >= max(1, patience // 5):
