@@ -15,6 +15,7 @@ identity may name only such classes (see docs/results-folder.md: a folder is dat
 
 from __future__ import annotations
 
+import enum
 import inspect
 import os
 import sys
@@ -65,10 +66,14 @@ def resolve_model(model: type | str) -> type:
 
 def register_dataclass(cls: type) -> type:
     """Class decorator: let sweep identities (and so results folders) name ``cls``, a
-    frozen dataclass whose fields are parameter values. Returns ``cls`` unchanged."""
+    frozen dataclass whose fields are parameter values, or an Enum (a field's or a
+    parameter's type). Returns ``cls`` unchanged."""
     params = getattr(cls, "__dataclass_params__", None)
-    if not isinstance(cls, type) or params is None or not params.frozen:
-        raise ValueError(f"register_dataclass takes a frozen dataclass; got {cls!r:.80}")
+    is_enum = isinstance(cls, type) and issubclass(cls, enum.Enum)
+    if not is_enum and (not isinstance(cls, type) or params is None or not params.frozen):
+        raise ValueError(
+            f"register_dataclass takes a frozen dataclass or an Enum; got {cls!r:.80}"
+        )
     _DATACLASSES[dataclass_ref(cls)] = cls
     return cls
 

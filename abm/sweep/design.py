@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 
 from abm.scenarios import RESERVED, check_parameters, resolve_model, scenario_names
-from abm.sweep.identity import canonical, decode, differences, digest
+from abm.sweep.codec import LAYOUT
+from abm.sweep.identity import canonical, decode, differences, digest, dumps
 from abm.validation import MAX_SEED, check_choice, check_int, check_seed
 
 #: Version of the folder layout and identity written by this code.
@@ -258,17 +259,7 @@ class Sweep:
     def identity(self) -> dict[str, Any]:
         """Everything that fixes what each run id means (replications aside: a sweep may
         grow by whole replications), as canonical JSON data."""
-        if self.points is None:
-            design = {"kind": "factorial", "params": _canonical_params(self.params)}
-        else:
-            design = {
-                "kind": "points",
-                "fixed": {k: canonical(v[0], k) for k, v in self.params.items()},
-                "points": [
-                    {k: canonical(v, f"points[{i}].{k}") for k, v in sorted(p.items())}
-                    for i, p in enumerate(self.points)
-                ],
-            }
+        design = design_identity(self.params, self.points)
         ident = {
             "format": FORMAT,
             "model": self.model_ref,
@@ -297,6 +288,7 @@ class Sweep:
             "identity": self.identity(),
             "replications": self.replications,
             "scenario": self.model if isinstance(self.model, str) else None,
+            "layout": LAYOUT,
         }
 
     @classmethod
@@ -326,8 +318,9 @@ class Sweep:
             streams=design.streams,
             **options,
         )
-        if sweep.digest != m.get("digest"):
-            diff = differences(m["identity"], sweep.identity()) or ["digest"]
+        renewed = renewed_identity(m["identity"])  # a field gained since: its default
+        if sweep.digest != m.get("digest") and dumps(renewed) != dumps(sweep.identity()):
+            diff = differences(renewed, sweep.identity()) or ["digest"]
             raise ValueError(f"the stored sweep cannot be rebuilt exactly ({diff[0]})")
         return sweep
 
@@ -363,8 +356,30 @@ def _stored_model(m: Mapping[str, Any], model: type | str | None) -> type | str:
     )
 
 
-def _canonical_params(params: Mapping[str, list[Any]]) -> dict[str, Any]:
-    return {k: canonical(v, k) for k, v in params.items()}
+def design_identity(
+    params: Mapping[str, list[Any]], points: Sequence[Mapping[str, Any]] | None
+) -> dict[str, Any]:
+    """The ``design`` entry of an identity: the values, canonical (:mod:`abm.sweep.codec`)."""
+    if points is None:
+        return {"kind": "factorial", "params": {k: canonical(v, k) for k, v in params.items()}}
+    return {
+        "kind": "points",
+        "fixed": {k: canonical(v[0], k) for k, v in params.items()},
+        "points": [
+            {k: canonical(v, f"points[{i}].{k}") for k, v in sorted(p.items())}
+            for i, p in enumerate(points)
+        ],
+    }
+
+
+def renewed_identity(identity: Mapping[str, Any]) -> dict[str, Any]:
+    """A stored identity with its values decoded and encoded again by the classes of
+    today: equal to a sweep's identity exactly when they name the same values (a
+    dataclass that gained a field with a default gets it). ValueError (one line naming
+    the field) for a value today's classes refuse."""
+    design = Design.from_identity(identity, 1)
+    points = None if design.points is None else list(design.points)
+    return dict(identity) | {"design": design_identity(design.params, points)}
 
 
 def _as_values(name: str, v: Any) -> list[Any]:

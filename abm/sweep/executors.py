@@ -31,11 +31,11 @@ from abm.exits import end_workers_past_threads
 from abm.mesa_compat import collection_times
 from abm.model import build_model, run_model
 from abm.scenarios import import_object, model_parameters
+from abm.sweep.codec import ERROR, LAYOUT, OK, metric_cell, param_cell
 from abm.sweep.design import Run
 from abm.validation import check_choice, check_int
 
 ENGINES = ("serial", "processes", "dask")
-OK, ERROR = "ok", "error"
 #: How often a worker without pidfd support checks that its parent is alive (s).
 _POLL = 0.5
 
@@ -43,7 +43,9 @@ _POLL = 0.5
 # --------------------------------------------------------------------------- one run
 
 
-def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[dict, Any]:
+def execute(
+    model_cls: type, run: Run, max_steps: int | None = None, layout: int = LAYOUT
+) -> tuple[dict, Any]:
     """Run one run of a design; never raises. Returns ``(row, model)``.
 
     An exception inside the model is recorded in the row (``status="error"`` and the
@@ -57,7 +59,7 @@ def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[di
         "run_id": run.run_id,
         "replication": run.replication,
         "seed": run.seed,
-        **{k: cell(v) for k, v in run.params.items()},
+        **{k: param_cell(v, layout) for k, v in run.params.items()},
     }
     start = time.perf_counter()
     model = None
@@ -126,11 +128,17 @@ def _frames(model: Any, run_id: int) -> tuple[pd.DataFrame | None, pd.DataFrame 
     return steps, agents
 
 
-def run_chunk(model_cls: type, runs: Sequence[Run], max_steps: int | None, frames: bool):
+def run_chunk(
+    model_cls: type,
+    runs: Sequence[Run],
+    max_steps: int | None,
+    frames: bool,
+    layout: int = LAYOUT,
+):
     """Worker side: run a chunk; returns (rows, model frames or None, agent frames or None)."""
     rows, steps, agents = [], [], []
     for run in runs:
-        row, model = execute(model_cls, run, max_steps)
+        row, model = execute(model_cls, run, max_steps, layout)
         rows.append(row)
         if frames and getattr(model, "datacollector", None) is not None:
             s, a = _frames(model, run.run_id)
@@ -141,35 +149,6 @@ def run_chunk(model_cls: type, runs: Sequence[Run], max_steps: int | None, frame
 
 def _concat(frames: list[pd.DataFrame]) -> pd.DataFrame | None:
     return pd.concat(frames, ignore_index=True) if frames else None
-
-
-def cell(v: Any) -> Any:
-    """A value as a Parquet cell (None, bool, int, float or str): numpy scalars unboxed,
-    subclasses (an IntEnum) as their base type, containers and other objects as repr."""
-    if v is None or type(v) in (bool, int, float, str):
-        return v
-    if isinstance(v, np.generic):
-        return cell(v.item())
-    if isinstance(v, list | tuple | dict | set | np.ndarray):
-        return repr(v.tolist() if isinstance(v, np.ndarray) else v)
-    for base in (bool, int, float, str):
-        if isinstance(v, base):
-            return base(v)
-    return repr(v)
-
-
-def metric_cell(v: Any) -> Any:
-    """A metric as a cell: a scalar as :func:`cell` gives it; a list, tuple or numpy array
-    as a list, and a dict with string keys as a dict, of such cells (nested), which the
-    runs file stores as JSON and the readers give back as lists and dicts; anything else
-    (a set, a dict with other keys, an object) as its repr, as :func:`cell` does."""
-    if isinstance(v, np.ndarray):
-        v = v.tolist()
-    if isinstance(v, list | tuple):
-        return [metric_cell(x) for x in v]
-    if isinstance(v, dict) and all(type(k) is str for k in v):
-        return {k: metric_cell(x) for k, x in v.items()}
-    return cell(v)
 
 
 def _flatten(df: pd.DataFrame) -> pd.DataFrame:

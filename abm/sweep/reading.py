@@ -17,13 +17,16 @@ from pathlib import Path
 
 import pandas as pd
 
+from abm.sweep.codec import holds_class_value
 from abm.sweep.design import Design
 from abm.sweep.storage import (
     MANIFEST,
+    STAGED,
     NotRegular,
     SweepDataWarning,
     SweepFolderError,
     WrongSize,
+    folder_layout,
     folder_path,
     read_chunk_bytes,
     read_manifest,
@@ -95,13 +98,27 @@ def _read_checked(out: Path, manifest: dict, sub: str) -> list[pd.DataFrame]:
     except ValueError as exc:
         raise SweepFolderError(f"{str(out / MANIFEST)!r}: {exc}") from None
     frames = () if sub == "runs" else (sub,)
-    found = survey(out, design, manifest["digest"], check=frames, keep=frames)
-    for finding in found.findings:
-        if finding.path.parent.name in ("runs", sub):
+    layout = folder_layout(manifest)
+    found = survey(out, design, manifest["digest"], check=frames, keep=frames, layout=layout)
+    for finding in found.findings:  # a migration's files of the other layout: not data
+        if finding.path.parent.name in ("runs", sub) and finding.kind != STAGED:
             warnings.warn(finding.line(), SweepDataWarning, stacklevel=4)
     if sub == "runs":
-        return [table_frame(c.table, c.meta) for c in found.chunks]
+        return [_values(table_frame(c.table, c.meta), design) for c in found.chunks]
     return [table_frame(*c.kept[sub]) for c in found.chunks if sub in c.kept]
+
+
+def _values(df: pd.DataFrame, design: Design) -> pd.DataFrame:
+    """A runs frame whose parameter columns holding dataclasses or enums hold the values
+    (today's classes, every row already checked against the design), not their cells."""
+    names = {k for k, vs in design.params.items() if any(map(holds_class_value, vs))}
+    for p in design.points or ():
+        names |= {k for k, v in p.items() if holds_class_value(v)}
+    n = design.n_points
+    for name in sorted(names & set(df.columns)):
+        values = [design.point(int(r) % n).get(name) for r in df.run_id]
+        df[name] = pd.Series(values, dtype=object, index=df.index)
+    return df
 
 
 def _read_format_1(out: Path, sub: str) -> list[pd.DataFrame]:

@@ -17,11 +17,13 @@ from typing import Any
 import pandas as pd
 
 from abm.model import build_model
+from abm.sweep.codec import LAYOUT
 from abm.sweep.design import Design, Sweep
 from abm.sweep.executors import ENGINES, OK, execute, open_executor, run_chunk
 from abm.sweep.reading import read_results
 from abm.sweep.storage import (
     check_manifest,
+    folder_layout,
     folder_lock,
     folder_path,
     pack_chunk,
@@ -172,7 +174,8 @@ def run_sweep(
         _check_values(sweep)
     with folder_lock(out):
         manifest = check_manifest(sweep, out)
-        stored = scan(out, sweep, retry_failed=retry_failed)
+        digest, layout = manifest["digest"], folder_layout(manifest)
+        stored = scan(out, sweep, retry_failed, digest, layout)
         wanted = range(sweep.n_runs) if run_ids is None else _wanted(run_ids, sweep.n_runs)
         pending = [i for i in wanted if i not in stored.done]
         asked = set(wanted)
@@ -220,7 +223,8 @@ def run_sweep(
         try:
             if pending:
                 with ctx as (executor, slots):
-                    _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar)
+                    where = (out, digest, layout)
+                    _drive(executor, slots, sweep, pending, where, chunk_size, summary, bar)
         finally:
             bar.close()
     if summary.missing:
@@ -245,9 +249,10 @@ class ChunkTask:
     collect_steps: bool
     collect_agents: bool
     digest: str
+    layout: int = LAYOUT
 
     @classmethod
-    def of(cls, sweep: Sweep, run_ids: list[int], digest: str) -> ChunkTask:
+    def of(cls, sweep: Sweep, run_ids: list[int], digest: str, layout: int = LAYOUT) -> ChunkTask:
         return cls(
             sweep.model_cls,
             sweep.design.only(run_ids),
@@ -255,6 +260,7 @@ class ChunkTask:
             sweep.collect_steps,
             sweep.collect_agents,
             digest,
+            layout,
         )
 
 
@@ -267,19 +273,21 @@ def run_and_pack(task: ChunkTask, run_ids: list[int]):
     """
     runs = [task.design.run(i) for i in run_ids]
     frames = task.collect_steps or task.collect_agents
-    rows, steps, agents = run_chunk(task.model_cls, runs, task.max_steps, frames)
+    rows, steps, agents = run_chunk(task.model_cls, runs, task.max_steps, frames, task.layout)
     steps = steps if task.collect_steps else None
     agents = agents if task.collect_agents else None
-    files = pack_chunk(run_ids[0], run_ids[-1], rows, steps, agents, task.digest)
+    first, last = run_ids[0], run_ids[-1]
+    files = pack_chunk(first, last, rows, steps, agents, task.digest, task.layout)
     failed = [(r["run_id"], r["error"]) for r in rows if r["status"] != OK]
     return files, len(rows), failed, sum(r["wall_time"] for r in rows)
 
 
-def _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar) -> None:
+def _drive(executor, slots, sweep, pending, where, chunk_size, summary, bar) -> None:
     """Keep two chunks per slot in flight; store each as it finishes; fill ``summary``.
-    A chunk that cannot be written (a full disk) stops the sweep: the rest is not run."""
+    A chunk that cannot be written (a full disk) stops the sweep: the rest is not run.
+    ``where``: the folder, its digest and its layout."""
+    out, digest, layout = where
     chunks = _Chunker(pending, chunk_size, slots)
-    digest = sweep.digest
     in_flight: dict[cf.Future, list[int]] = {}
     first_failed: tuple[float, str | None] = (math.inf, None)
     broken = False
@@ -290,7 +298,7 @@ def _drive(executor, slots, sweep, pending, out, chunk_size, summary, bar) -> No
         if chunk is None:
             return False
         try:
-            task = ChunkTask.of(sweep, chunk, digest)
+            task = ChunkTask.of(sweep, chunk, digest, layout)
             in_flight[executor.submit(run_and_pack, task, chunk)] = chunk
         except BrokenProcessPool as exc:  # it broke while work was handed out
             summary.lose(len(chunk), f"{type(exc).__name__}: {exc}")

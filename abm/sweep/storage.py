@@ -1,6 +1,7 @@
 """Storage and integrity of a results folder (see docs/results-folder.md).
 
-Layout::
+Layout (``layout`` 2 in ``sweep.json``; a folder without it is layout 1, whose runs cells
+keep dataclass parameter values as their repr: see docs/results-folder.md)::
 
     sweep.json                          the sweep's identity, its digest, replications
     runs/chunk-A-B-<sha256>.parquet     one tidy row per run, runs A..B of one chunk
@@ -36,9 +37,9 @@ from typing import Any
 
 from abm.lock import file_kind as _kind
 from abm.lock import folder_lock as hold_lock
-from abm.sweep.design import FORMAT, Design, Sweep
-from abm.sweep.executors import OK, cell
-from abm.sweep.identity import differences, digest
+from abm.sweep.codec import LAYOUT, OK, canonical, decode, holds_class_value, param_cell
+from abm.sweep.design import FORMAT, Design, Sweep, renewed_identity
+from abm.sweep.identity import differences, digest, dumps
 from abm.sweep.tables import encode_table, runs_frame, table_meta, table_rows
 
 MANIFEST = "sweep.json"
@@ -52,6 +53,11 @@ _NAME = re.compile(r"^chunk-(\d{8,})-(\d{8,})-([0-9a-f]{64})\.parquet$")
 
 class SweepFolderError(ValueError):
     """A results folder that cannot be used as asked (one line naming the path)."""
+
+
+class NeedsMigration(SweepFolderError):
+    """A layout-1 folder whose repr-keyed cells today's classes no longer give (one line
+    saying to migrate it: ``abm folder FOLDER --migrate``)."""
 
 
 class SweepDataWarning(UserWarning):
@@ -118,6 +124,8 @@ def read_manifest(out: str | Path, required: bool = False) -> dict[str, Any] | N
         fmt = m.get("format")
         if fmt == 1:
             return m
+        if m.setdefault("layout", 1) not in (1, LAYOUT):
+            raise ValueError(f"unknown layout {m['layout']!r:.20} (written by newer code)")
         if fmt != FORMAT:
             raise ValueError(f"unknown format {fmt!r}")
         for key in ("digest", "identity", "replications"):
@@ -257,18 +265,39 @@ def check_manifest(sweep: Sweep, out: Path) -> dict[str, Any]:
             f"{str(out)!r} was written in format {old['format']} (before sweep identities); "
             "it can be read, not resumed: use a new folder"
         )
-    elif old["digest"] != new["digest"]:
+    elif old["digest"] != new["digest"] and not _same_values(out, old, new):
         diff = differences(old["identity"], new["identity"]) or ["digest"]
         shown = "; ".join(diff[:3]) + ("; ..." if len(diff) > 3 else "")
         raise SweepFolderError(f"{str(out)!r} holds a different sweep ({shown}); use a new folder")
-    elif new["replications"] < old["replications"]:
+    if old is not None and new["replications"] < old["replications"]:
         raise SweepFolderError(
             f"{str(out)!r} holds {old['replications']} replications; asked for "
             f"{new['replications']} (a sweep can be extended, not shrunk)"
         )
     if old is not None and old.get("scenario") and not new["scenario"]:
         new["scenario"] = old["scenario"]
+    if old is not None:  # the folder keeps its identity, digest and layout
+        new |= {k: old[k] for k in ("digest", "identity", "layout")}
     return new
+
+
+def _same_values(out: Path, old: dict[str, Any], new: dict[str, Any]) -> bool:
+    """Whether the stored identity names the same values as ``new``'s once decoded with
+    the classes of today (a dataclass that gained a field with a default names the same
+    values); a stored value today's classes refuse is one line naming its field."""
+    try:
+        renewed = renewed_identity(old["identity"])
+    except ValueError as exc:
+        raise SweepFolderError(f"{str(out / MANIFEST)!r}: {exc}") from None
+    if dumps(renewed) != dumps(new["identity"]):
+        old["identity"] = renewed  # shown as it differs today
+        return False
+    return True
+
+
+def folder_layout(manifest: dict[str, Any] | None) -> int:
+    """The layout of a folder holding ``manifest`` (a new folder: this code's)."""
+    return LAYOUT if manifest is None else int(manifest.get("layout", 1))
 
 
 def write_manifest(out: Path, manifest: dict[str, Any]) -> None:
@@ -305,12 +334,12 @@ def _sync_dir(folder: Path) -> None:
 
 
 def pack_chunk(
-    first: int, last: int, rows, steps, agents, digest: str
+    first: int, last: int, rows, steps, agents, digest: str, layout: int = LAYOUT
 ) -> list[tuple[str, str, bytes]]:
     """A chunk as files ``(subfolder, name, bytes)``: its frame files (``steps``,
     ``agents``: DataFrames or None) and its runs file last, which names them; each named
     ``chunk-A-B-<sha256 of its bytes>.parquet``. Runs in the worker: the parent only
-    writes bytes."""
+    writes bytes. A runs file of layout 2 records it (``layout`` in its metadata)."""
     meta: dict[str, Any] = {"digest": digest, "format": FORMAT}
     files: list[tuple[str, str, bytes]] = []
     frames: dict[str, str | None] = {}
@@ -318,16 +347,18 @@ def pack_chunk(
     for sub, df in (("steps", steps), ("agents", agents)):
         frames[sub] = None
         if df is not None:
-            files.append(_named(sub, first, last, encode_table(df, meta)))
+            files.append(named_file(sub, first, last, encode_table(df, meta)))
             frames[sub] = files[-1][1]
             sizes[sub] = len(files[-1][2])
     runs, as_json = runs_frame(rows)
     chunk_meta = meta | {"frames": frames} | ({FRAME_SIZES: sizes} if sizes else {})
-    files.append(_named("runs", first, last, encode_table(runs, chunk_meta, as_json)))
+    if layout >= 2:
+        chunk_meta["layout"] = layout
+    files.append(named_file("runs", first, last, encode_table(runs, chunk_meta, as_json)))
     return files
 
 
-def _named(sub: str, first: int, last: int, data: bytes) -> tuple[str, str, bytes]:
+def named_file(sub: str, first: int, last: int, data: bytes) -> tuple[str, str, bytes]:
     return sub, f"chunk-{first:08d}-{last:08d}-{hashlib.sha256(data).hexdigest()}.parquet", data
 
 
@@ -404,13 +435,18 @@ def chunk_range(path: Path) -> tuple[int, int]:
 
 
 #: What is wrong with a file a survey does not trust.
-DAMAGED, DUPLICATE, FOREIGN, UNCOMMITTED, NOT_REGULAR = (
+DAMAGED, DUPLICATE, FOREIGN, UNCOMMITTED, NOT_REGULAR, STAGED = (
     "damaged",
     "duplicate",
     "foreign",
     "uncommitted",
     "not regular",
+    "staged",
 )
+
+
+class Staged(Exception):
+    """A runs file of another layout than its folder's: left by an unfinished migration."""
 
 
 @dataclass
@@ -448,7 +484,12 @@ class Survey:
 
 
 def survey(
-    out: Path, design: Design, digest: str, check: tuple[str, ...] = FRAMES, keep=()
+    out: Path,
+    design: Design,
+    digest: str,
+    check: tuple[str, ...] = FRAMES,
+    keep=(),
+    layout: int = LAYOUT,
 ) -> Survey:
     """Check a folder's chunks against ``design``: the one scan the resume and every
     reader trust.
@@ -459,14 +500,20 @@ def survey(
     ``check`` are sound and hold only its runs. A run stored in two sound chunks keeps
     the first (in run-id order). Frame files no sound runs file names, and anything
     named like a chunk that is not a regular file, are left out. ``keep`` lists the
-    frame subfolders whose checked tables are kept in the chunks.
+    frame subfolders whose checked tables are kept in the chunks. A runs file of another
+    ``layout`` than the folder's (one an unfinished migration left) is left out.
     """
     found = Survey()
     done: set[int] = set()
     named: set[Path] = set()
     for path in _listed(out / "runs", found):
         try:
-            chunk = _check_chunk(out, path, design, digest, check, keep)
+            chunk = _check_chunk(out, path, design, digest, check, keep, layout)
+        except Staged as exc:
+            found.findings.append(Finding(path, str(exc), STAGED))
+            continue
+        except NeedsMigration as exc:
+            raise NeedsMigration(f"{str(out)!r}: {exc}") from None
         except (Damaged, NotRegular) as exc:  # replaced by a FIFO since it was listed
             found.findings.append(Finding(path, str(exc), DAMAGED))
             continue
@@ -511,15 +558,20 @@ def _listed(folder: Path, found: Survey) -> list[Path]:
     return sorted(paths, key=lambda p: (chunk_range(p), p.name))
 
 
-def _check_chunk(out, path, design, digest, check, keep) -> Chunk:
+def _check_chunk(out, path, design, digest, check, keep, layout) -> Chunk:
     table, meta = check_file(path, digest)
+    if meta.get("layout", 1) != layout:
+        raise Staged(
+            f"it is of layout {meta.get('layout', 1)!r:.20}, the folder of layout {layout} "
+            "(left by an unfinished migration)"
+        )
     rows = table_rows(table, meta)
     first, last = chunk_range(path)
     ids = [r.get("run_id") for r in rows]
     inside = all(isinstance(i, int) and first <= i <= last for i in ids)
     if not inside or len(set(ids)) != len(ids):
         raise Damaged(f"its run ids are not unique and inside its range {first}..{last}")
-    _check_rows(path.name, rows, design, digest)
+    _check_rows(path.name, rows, design, digest, layout)
     frames = {}
     for sub, name in (meta.get("frames") or {}).items():
         if sub in FRAMES and name:
@@ -558,16 +610,24 @@ class Stored:
     retried: int = 0
 
 
-def scan(out: Path, sweep: Sweep, retry_failed: bool = False) -> Stored:
+def scan(
+    out: Path,
+    sweep: Sweep,
+    retry_failed: bool = False,
+    digest: str | None = None,
+    layout: int = LAYOUT,
+) -> Stored:
     """Resume's side of :func:`survey`: refuse a folder holding another sweep's files; set
     damaged chunks (``*.corrupt``) and duplicates (``*.duplicate``) aside; delete
-    half-written files, uncommitted frame files and (``retry_failed``) the chunks holding
-    failed runs, so those runs run again; warn of what is not a regular file."""
+    half-written files, uncommitted frame files, runs files an unfinished migration left
+    and (``retry_failed``) the chunks holding failed runs, so those runs run again; warn
+    of what is not a regular file. ``digest`` and ``layout``: the folder's (default: the
+    sweep's digest, this code's layout)."""
     for sub in SUBFOLDERS:
         for tmp in (out / sub).glob(".tmp-*"):
             if not tmp.is_dir():
                 tmp.unlink(missing_ok=True)
-    found = survey(out, sweep.design, sweep.digest)
+    found = survey(out, sweep.design, digest or sweep.digest, layout=layout)
     for finding in found.findings:
         if finding.kind == FOREIGN:
             raise SweepFolderError(
@@ -580,7 +640,7 @@ def scan(out: Path, sweep: Sweep, retry_failed: bool = False) -> Stored:
             _set_aside(finding.path, stored, ".corrupt")
         elif finding.kind == DUPLICATE:
             _set_aside(finding.path, stored, ".duplicate")
-        elif finding.kind == UNCOMMITTED:
+        elif finding.kind in (UNCOMMITTED, STAGED):
             finding.path.unlink(missing_ok=True)
         else:
             warnings.warn(finding.line(), SweepDataWarning, stacklevel=3)
@@ -610,7 +670,9 @@ def _set_aside(path: Path, stored: Stored, suffix: str) -> None:
 _ROWS_MATCH: set[tuple[str, str]] = set()
 
 
-def _check_rows(name: str, rows: list[dict[str, Any]], design: Design, digest: str) -> None:
+def _check_rows(
+    name: str, rows: list[dict[str, Any]], design: Design, digest: str, layout: int
+) -> None:
     """Raise :class:`SweepFolderError` unless every row is what ``design`` gives its id."""
     for row in rows:
         if not 0 <= row["run_id"] < design.n_runs:
@@ -621,7 +683,7 @@ def _check_rows(name: str, rows: list[dict[str, Any]], design: Design, digest: s
     if key in _ROWS_MATCH:
         return
     for row in rows:
-        _check_row(row, design)
+        _check_row(row, design, layout)
     _ROWS_MATCH.add(key)
 
 
@@ -630,16 +692,44 @@ def _name_hash(name: str) -> str:
     return m.group(3) if m else name
 
 
-def _check_row(row: dict[str, Any], design: Design) -> None:
+def _check_row(row: dict[str, Any], design: Design, layout: int) -> None:
     rid = row["run_id"]
     run = design.run(rid)
-    expected = {"replication": run.replication, "seed": run.seed}
-    expected |= {k: cell(v) for k, v in run.params.items()}
-    for key, want in expected.items():
+    for key, want in {"replication": run.replication, "seed": run.seed}.items():
+        _check_cell(rid, key, row.get(key, _MISSING), want)
+    for key, value in run.params.items():
         got = row.get(key, _MISSING)
-        if not _same(got, want):
-            shown = "no such column" if got is _MISSING else f"{got!r:.60}"
-            raise SweepFolderError(f"run {rid} holds {key}={shown}, this sweep gives {want!r:.60}")
+        if layout >= 2 and holds_class_value(value):
+            _check_value(rid, key, got, value)
+            continue
+        if layout == 1 and holds_class_value(value) and not _same(got, param_cell(value, 1)):
+            raise NeedsMigration(
+                f"run {rid} holds {key} as the repr of an older class ({str(got)[:80]}); "
+                "a layout-1 folder keys values by repr: migrate it (`abm folder FOLDER "
+                "--migrate`)"
+            )
+        _check_cell(rid, key, got, param_cell(value, layout))
+
+
+def _check_cell(rid: int, key: str, got: Any, want: Any) -> None:
+    if not _same(got, want):
+        shown = "no such column" if got is _MISSING else f"{got!r:.60}"
+        raise SweepFolderError(f"run {rid} holds {key}={shown}, this sweep gives {want!r:.60}")
+
+
+def _check_value(rid: int, key: str, got: Any, want: Any) -> None:
+    """A layout-2 cell against the design's value: decoded with today's classes (a field
+    gained since takes its default) and compared as values, never as reprs."""
+    if got is _MISSING:
+        raise SweepFolderError(f"run {rid} holds no {key} column, this sweep gives one")
+    try:
+        value = decode(got)
+    except ValueError as exc:
+        raise SweepFolderError(f"run {rid}: {key}: {exc}") from None
+    if dumps(canonical(value)) != dumps(canonical(want)):
+        raise SweepFolderError(
+            f"run {rid} holds {key}={value!r:.80}, this sweep gives {want!r:.80}"
+        )
 
 
 _MISSING = object()

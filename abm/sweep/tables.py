@@ -74,7 +74,6 @@ def encode_table(df: pd.DataFrame, meta: dict[str, Any], as_json: Iterable[str] 
     """``df`` as the bytes of a Parquet file whose metadata holds ``meta``; the columns
     ``as_json``, and any other column Arrow cannot convert, stored as JSON text."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     as_json = set(as_json)
     try:
@@ -84,6 +83,14 @@ def encode_table(df: pd.DataFrame, meta: dict[str, Any], as_json: Iterable[str] 
         table = pa.Table.from_pandas(_jsoned(df, as_json), preserve_index=False)
     if as_json:
         meta = meta | {JSON_COLUMNS: sorted(as_json)}
+    return encode_arrow(table, meta)
+
+
+def encode_arrow(table: Any, meta: dict[str, Any]) -> bytes:
+    """A pyarrow table as the bytes of a Parquet file whose metadata holds ``meta``."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     schema_meta = dict(table.schema.metadata or {})
     schema_meta[META_KEY] = json.dumps(meta, sort_keys=True).encode()
     sink = pa.BufferOutputStream()
@@ -107,11 +114,12 @@ def _jsoned(df: pd.DataFrame, as_json: set[str]) -> pd.DataFrame:
     df = df.copy()
     for name in df.columns:
         if str(name) in as_json:
-            df[name] = pd.Series([_to_json(v) for v in df[name]], dtype=object, index=df.index)
+            df[name] = pd.Series([to_json(v) for v in df[name]], dtype=object, index=df.index)
     return df
 
 
-def _to_json(v: Any) -> str | None:
+def to_json(v: Any) -> str | None:
+    """A cell of a JSON column (None: no value)."""
     if v is None:
         return None
     return json.dumps(v.item() if isinstance(v, np.generic) else v, default=repr)
