@@ -10,11 +10,13 @@ alone reproduces it (:func:`rerun`; for any model, ``abm.model.build_model`` and
 ``run_model``: a plain ``mesa.Model`` runs as ``mesa.batch_run`` runs it). What a results
 folder guarantees is in docs/results-folder.md.
 
-One module per seam: :mod:`~abm.sweep.design` (design and seeds),
-:mod:`~abm.sweep.identity` (canonical identity and digest), :mod:`~abm.sweep.executors`
-(where runs execute), :mod:`~abm.sweep.tables` (tables as Parquet bytes, every value
-kept), :mod:`~abm.sweep.storage` (folder layout and integrity),
-:mod:`~abm.sweep.reading` (tables back) and :mod:`~abm.sweep.runner` (the loop).
+One module per seam: :mod:`~abm.sweep.codec` (values as exact JSON and as cells, keyed
+by value), :mod:`~abm.sweep.design` (design and seeds), :mod:`~abm.sweep.identity`
+(canonical identity and digest), :mod:`~abm.sweep.executors` (where runs execute),
+:mod:`~abm.sweep.tables` (tables as Parquet bytes, every value kept),
+:mod:`~abm.sweep.storage` (folder layout and integrity), :mod:`~abm.sweep.layout` (which
+layout a folder holds; migration), :mod:`~abm.sweep.reading` (tables back) and
+:mod:`~abm.sweep.runner` (the loop).
 """
 
 from abm.sweep.design import FORMAT, Design, Run, Sweep, run_seed

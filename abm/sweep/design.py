@@ -30,11 +30,10 @@ import numpy as np
 
 from abm.scenarios import RESERVED, check_parameters, resolve_model, scenario_names
 from abm.sweep.codec import LAYOUT
-from abm.sweep.identity import canonical, decode, differences, digest, dumps
+from abm.sweep.folder import SweepFolderError, folder_path, read_manifest
+from abm.sweep.identity import FORMAT, canonical, decode, differences, digest, dumps
 from abm.validation import MAX_SEED, check_choice, check_int, check_seed
 
-#: Version of the folder layout and identity written by this code.
-FORMAT = 2
 #: Most runs one sweep may hold (the run ids of a sweep are listed in memory).
 MAX_RUNS = 10**8
 #: How seeds are spawned: a seed per run id, or one per replication (common random numbers).
@@ -327,8 +326,6 @@ class Sweep:
     @classmethod
     def from_folder(cls, out: Any, model: type | str | None = None) -> Sweep:
         """The sweep stored in ``out/sweep.json`` (``model``: see :meth:`from_manifest`)."""
-        from abm.sweep.storage import SweepFolderError, folder_path, read_manifest
-
         m = read_manifest(out, required=True)
         if m["format"] != FORMAT:
             raise ValueError(

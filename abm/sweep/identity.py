@@ -15,7 +15,11 @@ from typing import Any
 
 from abm.sweep.codec import canonical, decode
 
-__all__ = ["canonical", "decode", "differences", "digest", "dumps"]
+__all__ = ["FORMAT", "canonical", "decode", "differences", "digest", "dumps"]
+
+#: Version of the folder layout and identity written by this code (1: before identities;
+#: the layout of the cells is the folder's ``layout``, :data:`abm.sweep.codec.LAYOUT`).
+FORMAT = 2
 
 
 def dumps(data: Any) -> str:

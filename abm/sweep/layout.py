@@ -53,7 +53,7 @@ class FolderInfo:
 
     path: Path
     layout: int | None  # None: format 1 (before identities)
-    runs: int
+    runs: int  # -1: not surveyed (the note says why)
     total: int
     chunks: int
     left_out: int
@@ -63,6 +63,8 @@ class FolderInfo:
         if self.layout is None:
             return f"{self.path}: format 1 (before sweep identities; read-only), {self.note}"
         now = "this code's" if self.layout == LAYOUT else f"migrate to {LAYOUT}: --migrate"
+        if self.runs < 0:
+            return f"{self.path}: layout {self.layout} ({now}); {self.note}"
         text = (
             f"{self.path}: layout {self.layout} ({now}); {self.runs} of {self.total} run(s) "
             f"stored in {self.chunks} chunk(s)"
@@ -102,8 +104,8 @@ def describe(out: Any) -> FolderInfo:
     layout = folder_layout(m)
     try:
         found = survey(out, design, m["digest"], check=(), layout=layout)
-    except SweepFolderError as exc:
-        return FolderInfo(out, layout, 0, design.n_runs, 0, 0, str(exc))
+    except SweepFolderError as exc:  # a layout-1 folder today's classes do not match
+        return FolderInfo(out, layout, -1, design.n_runs, -1, 0, str(exc))
     runs = sum(len(c.rows) for c in found.chunks)
     left_out = [f for f in found.findings if f.kind != STAGED]
     return FolderInfo(out, layout, runs, design.n_runs, len(found.chunks), len(left_out))

@@ -38,11 +38,20 @@ from typing import Any
 from abm.lock import file_kind as _kind
 from abm.lock import folder_lock as hold_lock
 from abm.sweep.codec import LAYOUT, OK, canonical, decode, holds_class_value, param_cell
-from abm.sweep.design import FORMAT, Design, Sweep, renewed_identity
-from abm.sweep.identity import differences, digest, dumps
+from abm.sweep.design import Design, Sweep, renewed_identity
+from abm.sweep.folder import MANIFEST as MANIFEST
+from abm.sweep.folder import NeedsMigration as NeedsMigration
+from abm.sweep.folder import NotRegular as NotRegular
+from abm.sweep.folder import SweepFolderError as SweepFolderError
+from abm.sweep.folder import WrongSize as WrongSize
+from abm.sweep.folder import check_stat
+from abm.sweep.folder import folder_layout as folder_layout
+from abm.sweep.folder import folder_path as folder_path
+from abm.sweep.folder import read_manifest as read_manifest
+from abm.sweep.folder import read_regular as read_regular
+from abm.sweep.identity import FORMAT, differences, dumps
 from abm.sweep.tables import encode_table, runs_frame, table_meta, table_rows
 
-MANIFEST = "sweep.json"
 FRAMES = ("steps", "agents")
 SUBFOLDERS = ("runs", *FRAMES)
 #: The runs file's record of its frame files' sizes in bytes (folders written before it
@@ -51,34 +60,12 @@ FRAME_SIZES = "frame_sizes"
 _NAME = re.compile(r"^chunk-(\d{8,})-(\d{8,})-([0-9a-f]{64})\.parquet$")
 
 
-class SweepFolderError(ValueError):
-    """A results folder that cannot be used as asked (one line naming the path)."""
-
-
-class NeedsMigration(SweepFolderError):
-    """A layout-1 folder whose repr-keyed cells today's classes no longer give (one line
-    saying to migrate it: ``abm folder FOLDER --migrate``)."""
-
-
 class SweepDataWarning(UserWarning):
     """A stored file was left out (damaged, of another sweep, not a regular file, or a
     frame file no sound runs file names)."""
 
 
 # --------------------------------------------------------------------------- the folder
-
-
-def folder_path(out: Any, name: str = "out") -> Path:
-    """``out`` as the Path of a results folder: a str or path naming one (TypeError or
-    ValueError naming ``name`` otherwise)."""
-    if not isinstance(out, str | os.PathLike) or isinstance(os.fspath(out), bytes):
-        raise TypeError(
-            f"{name} must be a folder path (a str or pathlib.Path); got {type(out).__name__}"
-        )
-    text = os.fspath(out)
-    if not text.strip() or "\0" in text:
-        raise ValueError(f"{name} must be a folder path; got {text!r}")
-    return Path(text)
 
 
 def ensure_folder(out: Path) -> None:
@@ -105,55 +92,6 @@ def folder_lock(out: Path) -> Iterator[None]:
         yield
 
 
-def read_manifest(out: str | Path, required: bool = False) -> dict[str, Any] | None:
-    """The folder's ``sweep.json`` (None if absent and not ``required``)."""
-    out = folder_path(out)
-    path = out / MANIFEST
-    if not out.exists():
-        if required:
-            raise SweepFolderError(f"{str(out)!r} does not exist")
-        return None
-    if not path.exists():
-        if required:
-            raise SweepFolderError(f"{str(out)!r} holds no sweep ({MANIFEST} not found)")
-        return None
-    try:
-        m = json.loads(read_regular(path, limit=MANIFEST_LIMIT).decode())
-        if not isinstance(m, dict):
-            raise ValueError("not a JSON object")
-        fmt = m.get("format")
-        if fmt == 1:
-            return m
-        if m.setdefault("layout", 1) not in (1, LAYOUT):
-            raise ValueError(f"unknown layout {m['layout']!r:.20} (written by newer code)")
-        if fmt != FORMAT:
-            raise ValueError(f"unknown format {fmt!r}")
-        for key in ("digest", "identity", "replications"):
-            if key not in m:
-                raise ValueError(f"no {key!r} entry")
-        if digest(m["identity"]) != m["digest"]:
-            raise ValueError("its digest is not the SHA-256 of its identity")
-    except (OSError, UnicodeDecodeError, ValueError, TypeError) as exc:
-        raise SweepFolderError(f"{str(path)!r} is unreadable or damaged: {exc}") from None
-    return m
-
-
-def read_regular(path: Path, size: int | None = None, limit: int | None = None) -> bytes:
-    """The bytes of ``path``, a regular file (:class:`NotRegular` for anything else) of
-    ``size`` bytes when that is known, else of at most ``limit`` (:class:`WrongSize`).
-
-    The file is opened without blocking and checked before a byte is read, so a FIFO
-    (which would block an ordinary open forever), a socket, a device or a folder is
-    never read, nor is a file larger than it may be (a 50 GB sparse file named like a
-    chunk is refused at once, never read into memory).
-    """
-    _check_stat(os.stat(path), size, limit)
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
-    with open(fd, "rb") as fh:
-        _check_stat(os.fstat(fd), size, limit, "read")  # replaced since the check
-        return fh.read()
-
-
 def read_chunk_bytes(path: Path, size: int | None = None) -> bytes:
     """The bytes of a chunk file, checked before they are read whole: a regular file,
     of the ``size`` its runs file records (frame files), and in every case exactly as
@@ -165,11 +103,11 @@ def read_chunk_bytes(path: Path, size: int | None = None) -> bytes:
 def read_chunk(path: Path, size: int | None = None) -> tuple[bytes, Any]:
     """:func:`read_chunk_bytes` and the file's Parquet metadata, parsed from its footer
     once (the footer read first is the one the bytes end with)."""
-    _check_stat(os.stat(path), size, None)
+    check_stat(os.stat(path), size, None)
     fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     with open(fd, "rb") as fh:
         info = os.fstat(fd)
-        _check_stat(info, size, None, "read")
+        check_stat(info, size, None, "read")
         metadata, footer = _check_footer(fd, info.st_size)
         try:
             data = fh.read()
@@ -180,20 +118,8 @@ def read_chunk(path: Path, size: int | None = None) -> tuple[bytes, Any]:
     return data, metadata
 
 
-def _check_stat(info: os.stat_result, size: int | None, limit: int | None, verb="opened") -> None:
-    kind = _kind(info.st_mode)
-    if kind:
-        raise NotRegular(f"not a regular file ({kind}): never {verb}")
-    if size is not None and info.st_size != size:
-        raise WrongSize(f"it holds {info.st_size} bytes, {size} were written (never {verb})")
-    if limit is not None and info.st_size > limit:
-        raise WrongSize(f"it holds {info.st_size} bytes, more than {limit} (never {verb})")
-
-
 #: Largest Parquet footer a chunk file may have (ours hold a few kilobytes).
 FOOTER_LIMIT = 2**26
-#: Largest ``sweep.json`` read (an identity listing 10**6 design points is ~100 MB).
-MANIFEST_LIMIT = 2**30
 _MAGIC = b"PAR1"
 
 
@@ -230,14 +156,6 @@ def _check_footer(fd: int, size: int) -> tuple[Any, bytes]:
             "(never read whole)"
         )
     return meta, raw
-
-
-class NotRegular(OSError):
-    """A path that is not a regular file (a FIFO, socket, device or folder)."""
-
-
-class WrongSize(OSError):
-    """A regular file whose size is not what was written (checked before reading it)."""
 
 
 def _chunk_files(out: Path) -> list[Path]:
@@ -293,11 +211,6 @@ def _same_values(out: Path, old: dict[str, Any], new: dict[str, Any]) -> bool:
         old["identity"] = renewed  # shown as it differs today
         return False
     return True
-
-
-def folder_layout(manifest: dict[str, Any] | None) -> int:
-    """The layout of a folder holding ``manifest`` (a new folder: this code's)."""
-    return LAYOUT if manifest is None else int(manifest.get("layout", 1))
 
 
 def write_manifest(out: Path, manifest: dict[str, Any]) -> None:
@@ -682,8 +595,9 @@ def _check_rows(
     key = (digest, _name_hash(name))
     if key in _ROWS_MATCH:
         return
+    known: dict[Any, str] = {}  # a value's canonical text, by its cell's text / the value
     for row in rows:
-        _check_row(row, design, layout)
+        _check_row(row, design, layout, known)
     _ROWS_MATCH.add(key)
 
 
@@ -692,7 +606,7 @@ def _name_hash(name: str) -> str:
     return m.group(3) if m else name
 
 
-def _check_row(row: dict[str, Any], design: Design, layout: int) -> None:
+def _check_row(row: dict[str, Any], design: Design, layout: int, known: dict) -> None:
     rid = row["run_id"]
     run = design.run(rid)
     for key, want in {"replication": run.replication, "seed": run.seed}.items():
@@ -700,7 +614,7 @@ def _check_row(row: dict[str, Any], design: Design, layout: int) -> None:
     for key, value in run.params.items():
         got = row.get(key, _MISSING)
         if layout >= 2 and holds_class_value(value):
-            _check_value(rid, key, got, value)
+            _check_value(rid, key, got, value, known)
             continue
         if layout == 1 and holds_class_value(value) and not _same(got, param_cell(value, 1)):
             raise NeedsMigration(
@@ -717,18 +631,23 @@ def _check_cell(rid: int, key: str, got: Any, want: Any) -> None:
         raise SweepFolderError(f"run {rid} holds {key}={shown}, this sweep gives {want!r:.60}")
 
 
-def _check_value(rid: int, key: str, got: Any, want: Any) -> None:
+def _check_value(rid: int, key: str, got: Any, want: Any, known: dict) -> None:
     """A layout-2 cell against the design's value: decoded with today's classes (a field
-    gained since takes its default) and compared as values, never as reprs."""
+    gained since takes its default) and compared as values, never as reprs. ``known``
+    holds the values already decoded and encoded (a design repeats its values)."""
     if got is _MISSING:
         raise SweepFolderError(f"run {rid} holds no {key} column, this sweep gives one")
     try:
-        value = decode(got)
-    except ValueError as exc:
+        cell_text = dumps(got)
+        if cell_text not in known:
+            known[cell_text] = dumps(canonical(decode(got)))
+    except (ValueError, TypeError, KeyError) as exc:
         raise SweepFolderError(f"run {rid}: {key}: {exc}") from None
-    if dumps(canonical(value)) != dumps(canonical(want)):
+    if id(want) not in known:
+        known[id(want)] = dumps(canonical(want))
+    if known[cell_text] != known[id(want)]:
         raise SweepFolderError(
-            f"run {rid} holds {key}={value!r:.80}, this sweep gives {want!r:.80}"
+            f"run {rid} holds {key}={decode(got)!r:.80}, this sweep gives {want!r:.80}"
         )
 
 

@@ -43,10 +43,17 @@ HERE = Path(__file__).parent
 #: The module of a dataclass parameter and a model taking it; ``{extra}`` is where a
 #: version of the class adds, renames or re-versions fields.
 MODULE = """
+import enum
 from dataclasses import dataclass, field
 
 from abm.scenarios import register_dataclass
 from sweep_models import ToyModel
+
+
+@register_dataclass
+class Mode(enum.Enum):
+    FAST = 1
+    SLOW = 2
 
 
 @register_dataclass
@@ -208,8 +215,11 @@ def test_the_codec_keys_values_by_fields_and_version_and_builds_only_allowed_cla
     assert data == {"dataclass": ref, "version": 1, "fields": {"a": 2, "scale": 0.5}}
     assert canonical(value) == {"dataclass": ref, "fields": {"a": 2, "scale": 0.5}}  # digest kept
     assert param_cell(value, layout=1) == repr(value)
-    nested = (value, [m.Setting()])
-    assert decode(canonical(nested, version=True)) == nested
+    nested = (value, [m.Setting(a=1, scale=m.Mode.SLOW)], {"mode": m.Mode.FAST})
+    back = decode(canonical(nested, version=True))
+    assert back == nested and back[1][0].scale is m.Mode.SLOW and type(back) is tuple
+    with pytest.raises(StoredValueError, match=r"Mode has no member 'GONE' \(renamed or"):
+        decode({"enum": f"{m.__name__}:Mode", "name": "GONE"})
     m2 = module.write(GAINED)
     assert decode(data) == m2.Setting(a=2, scale=0.5, extra="none")
     with pytest.raises(StoredValueError, match=r"Setting is stored at version 3, this code's is 1"):
@@ -272,6 +282,7 @@ def test_a_layout_1_folder_reads_migrates_in_place_and_reads_the_same_frame(tmp_
     with pytest.raises(NeedsMigration, match=r"repr of an older class .*--migrate") as exc:
         read_results(old)
     one_line(exc)
+    assert "repr of an older class" in describe(old).line()
     sweep = Sweep(m.SettingModel, {"setting": [m.Setting(a=0), m.Setting(a=1)]}, seed=3)
     with pytest.raises(NeedsMigration, match="migrate"):
         serial(dataclasses.replace(sweep, replications=2, collect_steps=True), old)
