@@ -71,9 +71,7 @@ def register_dataclass(cls: type) -> type:
     params = getattr(cls, "__dataclass_params__", None)
     is_enum = isinstance(cls, type) and issubclass(cls, enum.Enum)
     if not is_enum and (not isinstance(cls, type) or params is None or not params.frozen):
-        raise ValueError(
-            f"register_dataclass takes a frozen dataclass or an Enum; got {cls!r:.80}"
-        )
+        raise ValueError(f"register_dataclass takes a frozen dataclass or an Enum; got {cls!r:.80}")
     _DATACLASSES[dataclass_ref(cls)] = cls
     return cls
 
