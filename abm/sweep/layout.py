@@ -44,6 +44,8 @@ STUDIES = {
     "explore.json": "explore",
     "calibrate.json": "calibrate",
     "problem.json": "sensitivity",
+    "search.json": "search",
+    "check.json": "check",
 }
 
 
@@ -87,10 +89,12 @@ def study_kind(out: Path) -> str:
 
 
 def sweep_folders(out: Path) -> list[Path]:
-    """The sweep folders of ``out``: itself, or a study's subfolders holding sweep.json."""
+    """The sweep folders of ``out``: itself, or a study's subfolders (one or two levels down,
+    as a search's ``trials/<seed>/``) holding sweep.json."""
     if (out / MANIFEST).is_file():
         return [out]
-    return sorted(p.parent for p in out.glob(f"*/{MANIFEST}") if p.is_file())
+    found = [*out.glob(f"*/{MANIFEST}"), *out.glob(f"*/*/{MANIFEST}")]  # a search's trials/*/
+    return sorted(p.parent for p in found if p.is_file())
 
 
 def describe(out: Any) -> FolderInfo:

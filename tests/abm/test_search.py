@@ -213,3 +213,13 @@ def test_the_command_searches_readings_alone_and_says_how_to_resume(tmp_path, ca
     assert main([*argv[:-3], "--budget", "5", "--no-progress"]) == 130
     err = capsys.readouterr().err
     assert "interrupted; re-run the same command to resume (root seed" in err
+
+
+def test_abm_folder_names_a_search_and_its_trial_folders(found, capsys):
+    """``abm folder`` on a search: the study, then each trial's sweep folder (two levels
+    down, ``trials/<seed>/``), written at today's layout."""
+    assert main(["folder", str(found.out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    trials = {p.name for p in (found.out / search.TRIALS).iterdir()}
+    assert lines[0].endswith(f"search study, {len(trials)} sweep folder(s)")
+    assert len(lines) == 1 + len(trials) and all("layout 2" in line for line in lines[1:])
