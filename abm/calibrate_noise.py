@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from abm.explore import ALPHA, ExploreSpec, Target, _slug
+from abm.explore import ALPHA, ExploreSpec, Target, _slug, dependent_dropped
 
 ACCEPTORS = ("stochastic", "distance")
 #: a posterior predictive check passes at p >= this
@@ -42,8 +42,9 @@ MIN_DRAWS = 10
 
 
 def dependent_labels(spec: ExploreSpec) -> set[str]:
-    """The labels of the targets the spec declares determined by the others."""
-    return set(getattr(spec, "dependent", ()) or ())
+    """The labels of the targets the spec declares determined by the others: the one
+    number of each ``dependent`` group the explorer leaves out too."""
+    return set(dependent_dropped(spec))
 
 
 def kept_targets(spec: ExploreSpec, targets: Sequence[Target]) -> list[Target]:

@@ -97,6 +97,30 @@ class ExploreSpec:
     #: the readings themselves, in factorial order, when the spec is a design over its
     #: choices (:func:`screened`) rather than their whole factorial
     subset: Sequence[Mapping[str, Any]] | None = None
+    #: groups of target labels whose numbers sum to a constant on every run (a mission's
+    #: traits, a table's frequencies): declared, never inferred from a few runs; the test
+    #: leaves out the last label of each group (:func:`dependent_dropped` names them)
+    dependent: Sequence[Sequence[str]] = ()
+
+    def __post_init__(self) -> None:
+        labels = {t.label: t for t in self.targets}
+        for group in self.dependent:
+            if isinstance(group, str) or len(group) < 2:
+                raise ValueError(
+                    f"dependent: each group names at least 2 target labels; got {group!r}"
+                )
+            unknown = [g for g in group if g not in labels]
+            if unknown:
+                raise ValueError(
+                    f"dependent: {unknown[0]!r} is not a target label (one of "
+                    f"{', '.join(list(labels)[:6])}, ...)"
+                )
+            where = {(labels[g].table, repr(sorted(labels[g].condition.items()))) for g in group}
+            if len(where) > 1:
+                raise ValueError(
+                    f"dependent: the group {tuple(group)!r} spans several tables or conditions; "
+                    "a group's numbers are measured on the same runs of one table"
+                )
 
     def factorial_size(self) -> int:
         """Readings in the choices' full factorial (before ``keep`` and ``subset``)."""
@@ -313,9 +337,129 @@ CONSISTENT, REJECTED = "consistent", "rejected"
 #: the verdict of a table one of whose metrics a reading never measured (NaN, inf or not a
 #: number in every run): neither consistent nor rejected; the reading is left unranked
 UNRANKED = "unranked"
-#: a number whose variance given the kept ones is below this fraction of its own is
-#: a linear function of them (traits or frequencies that sum to 1)
-_DEPENDENT = 1e-9
+#: an effective degrees of freedom above this is taken as infinite (the chi-square limit)
+_NU_INFINITE = 1e7
+
+
+def dependent_dropped(spec: ExploreSpec, targets: Sequence[Target] | None = None) -> list[str]:
+    """The labels the test leaves out: the last label of each of the spec's declared
+    ``dependent`` groups (numbers that sum to a constant on every run) among ``targets``
+    (default: the spec's), one per group; every other published number is kept."""
+    present = {t.label for t in (spec.targets if targets is None else targets)}
+    out = []
+    for group in spec.dependent:
+        kept = [g for g in group if g in present]
+        if len(kept) == len(group):
+            out.append(kept[-1])
+    return out
+
+
+def variance_prior(s2: np.ndarray, dof: np.ndarray) -> tuple[float, float]:
+    """The scaled inverse-chi-square prior ``(d0, s0^2)`` of one number's variance over the
+    readings, fitted by moments of the log sample variances ``s2`` (each on ``dof`` degrees
+    of freedom; Smyth 2004, limma's ``fitFDist``): ``d0 = 0`` (no pooling) when fewer than
+    three readings have a positive variance, ``inf`` (one variance for all) when the log
+    variances spread no more than sampling alone would. Readings with very different scales
+    give a wide spread, so a small ``d0``: each keeps its own variance."""
+    from scipy.special import digamma, polygamma
+
+    ok = (dof > 0) & (s2 > 0) & np.isfinite(s2)
+    if ok.sum() < 3:
+        return 0.0, 0.0
+    s2, dof = s2[ok], dof[ok].astype(float)
+    e = np.log(s2) - digamma(dof / 2) + np.log(dof / 2)
+    excess = e.var(ddof=1) - float(np.mean(polygamma(1, dof / 2)))
+    if excess <= 0:
+        return math.inf, float(np.exp(e.mean()))
+    d0 = 2 * _trigamma_inverse(excess)
+    return d0, float(np.exp(e.mean() + digamma(d0 / 2) - np.log(d0 / 2)))
+
+
+def _trigamma_inverse(x: float) -> float:
+    """The y with trigamma(y) = x (Newton's method, as limma's ``trigammaInverse``)."""
+    from scipy.special import polygamma
+
+    if x > 1e7:
+        return 1 / math.sqrt(x)
+    if x < 1e-6:
+        return 1 / x
+    y = 0.5 + 1 / x
+    for _ in range(50):
+        tri = float(polygamma(1, y))
+        step = tri * (1 - tri / x) / float(polygamma(2, y))
+        y += step
+        if -step / y < 1e-8:
+            break
+    return y
+
+
+def moderated_se(
+    sd: np.ndarray, n: np.ndarray, d0: np.ndarray, s0sq: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Our standard errors from ``n`` runs of sd ``sd``, each variance moderated by its
+    number's prior (``d0``, ``s0^2``, :func:`variance_prior`): ``s~^2 = (d0 s0^2 +
+    (n - 1) sd^2) / (d0 + n - 1)`` on ``d0 + n - 1`` degrees of freedom (Smyth 2004), and
+    ``se = s~ / sqrt(n)``; one run or none: 0 on 0 degrees of freedom (the paper's error
+    alone counts). Returns ``(se, dof)``."""
+    n = np.asarray(n, dtype=float)
+    d = np.maximum(n - 1, 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pooled = np.where(
+            np.isinf(d0),
+            s0sq,
+            (d0 * s0sq + d * np.nan_to_num(sd) ** 2) / np.maximum(d0 + d, 1e-300),
+        )
+        se = np.where(n > 1, np.sqrt(pooled / np.maximum(n, 1)), 0.0)
+    return se, np.where(n > 1, d + d0, 0.0)
+
+
+def block_test(
+    d: np.ndarray, se_paper: np.ndarray, se_ours: np.ndarray, corr: np.ndarray, dof: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The test of one block of ``k`` numbers measured on the same runs, vectorised over
+    leading axes: ``d`` (..., k) our means minus the paper's, ``se_paper`` (k,), ``se_ours``
+    (..., k) our standard errors, whose variances are estimated with ``dof`` (...) degrees
+    of freedom (``n - 1`` from ``n`` runs; more when moderated, :func:`moderated_se`),
+    ``corr`` (k, k) both sides' correlation. Returns ``(stat, chi2, nu)``.
+
+    ``stat = d' V^-1 d`` with ``V = Dp C Dp + Do C Do`` (the Hotelling-type statistic of
+    two noisy sides). The paper's covariance is taken as known; ours is estimated, so
+    ``stat / k`` is referred to ``F(k, nu)``, ``nu`` the Satterthwaite-type degrees of
+    freedom of the estimated ``V`` (Krishnamoorthy & Yu 2004, with ``dof`` for the
+    Wishart's): ``nu = k (k + 1) dof / (tr(A^2) + tr(A)^2)``, ``A = Do C Do V^-1``; ``nu``
+    is ``dof`` when our noise is all of ``V`` and infinite (the chi-square) when it is none
+    of it. ``chi2`` is the chi-square with ``k`` degrees
+    of freedom of the same p-value (so blocks and tables add), ``stat`` where that p
+    underflows to 0."""
+    from scipy.stats import chi2 as chi2_dist
+    from scipy.stats import f as f_dist
+
+    k = d.shape[-1]
+    vp = corr * np.outer(se_paper, se_paper)
+    vo = corr * (se_ours[..., :, None] * se_ours[..., None, :])
+    v = vp + vo
+    good = np.isfinite(d).all(axis=-1)
+    stat = np.full(d.shape[:-1], math.inf)
+    nu = np.full(d.shape[:-1], math.inf)
+    if good.any():
+        full = (*d.shape[:-1], k, k)
+        dg, vg, vog = d[good], np.broadcast_to(v, full)[good], np.broadcast_to(vo, full)[good]
+        stat[good] = np.einsum("...i,...i->...", dg, np.linalg.solve(vg, dg[..., None])[..., 0])
+        b = np.linalg.solve(vg, vog)  # V^-1 Do C Do: the spectrum of A
+        tr = np.trace(b, axis1=-2, axis2=-1)
+        tr2 = np.einsum("...ij,...ji->...", b, b)
+        df = np.broadcast_to(np.asarray(dof, dtype=float), d.shape[:-1])[good]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            den = np.where(df > 0, (tr2 + tr**2) / df, 0.0)
+        with np.errstate(divide="ignore"):
+            nu[good] = np.where(den > 0, k * (k + 1) / den, math.inf)
+    finite_nu = good & (nu < _NU_INFINITE)
+    p = np.where(np.isfinite(stat), chi2_dist.sf(np.where(np.isfinite(stat), stat, 0), k), 0.0)
+    if finite_nu.any():
+        p[finite_nu] = f_dist.sf(stat[finite_nu] / k, k, nu[finite_nu])
+    with np.errstate(over="ignore"):
+        q = np.where(p > 0, chi2_dist.isf(np.where(p > 0, p, 1.0), k), stat)
+    return stat, q, nu
 
 
 def score(
@@ -351,6 +495,7 @@ def score(
         row: dict[str, Any] = {"reading": r, **reading}
         means = np.full(len(targets), math.nan)
         se_ours = np.zeros(len(targets))
+        n_of = np.zeros(len(targets))
         missing: dict[str, int] = {}  # metric -> runs in which it is never a number
         for i, t in enumerate(targets):
             v = prep.metric(t.metric)[prep.rows(r, conditions.index(dict(t.condition)))]
@@ -358,10 +503,12 @@ def score(
             v = v[np.isfinite(v)]
             if n_runs and not len(v):
                 missing[t.metric] = missing.get(t.metric, 0) + n_runs
+            n_of[i] = len(v)
             if len(v):
                 means[i] = float(v.mean())
             if len(v) > 1:
-                se_ours[i] = float(v.std(ddof=1)) / math.sqrt(len(v))
+                se_ours[i] = float(v.std(ddof=1))  # the sd, moderated below
+        se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
         se_paper = np.array([t.se for t in targets])
         paper = np.array([t.paper for t in targets])
         imp = np.abs(means - paper) / np.sqrt(se_paper**2 + se_ours**2)
@@ -374,18 +521,17 @@ def score(
             )
         total, total_dof = 0.0, 0
         for table in tables:
-            stat, dof = 0.0, 0
+            stat, raw, dof, nu = 0.0, 0.0, 0, math.inf
             for kept, corr in blocks[table]:
                 d = means[kept] - paper[kept]
                 dof += len(kept)
-                if not np.isfinite(d).all():
-                    stat = math.inf
-                    continue
-                dp, do = np.diag(se_paper[kept]), np.diag(se_ours[kept])
-                cov = dp @ corr @ dp + do @ corr @ do
-                stat += float(d @ np.linalg.solve(cov, d))
+                b_raw, b_stat, b_nu = block_test(
+                    d, se_paper[kept], se_ours[kept], corr, dof_ours[kept].min()
+                )
+                stat, raw, nu = stat + float(b_stat), raw + float(b_raw), min(nu, float(b_nu))
             p = float(chi2_dist.sf(stat, dof)) if math.isfinite(stat) else 0.0
             slug = _slug(table)
+            row[f"stat_{slug}"], row[f"nu_{slug}"] = raw, nu
             verdict = CONSISTENT if p >= alpha else REJECTED
             if any(a and t.table == table for a, t in zip(absent, targets, strict=True)):
                 stat, p, verdict = math.nan, math.nan, UNRANKED  # not measured: not rejected
@@ -436,11 +582,18 @@ def rank_probability(
     ``score_high``, the central ``level`` interval of its score over the resamples.
 
     A resample draws, for every reading and every condition (table row), as many of that
-    reading's runs at that condition as it has, with replacement, and re-scores every
-    reading as :func:`score` does (means, our standard errors, chi2 / dof over the
-    combined tables), the correlations of each table's numbers held at the full data's.
-    Readings tied in a resample share its win. The generator is
-    ``SeedSequence(seed, spawn_key=(0xB007, round))``: the same runs and seed give the
+    reading's runs at that condition as it has, with replacement, and the paper's numbers
+    from their own noise (``paper + N(0, Dp C Dp)`` per table and condition, the paper's
+    se and the block's correlation: one draw per resample, shared by every reading), and
+    re-scores every reading as :func:`score` does (means, our standard errors, the
+    small-sample chi2 / dof over the combined tables), the correlations of each table's
+    numbers held at the full data's. Readings tied in a resample share its win. So two
+    readings the paper's se cannot separate share P(rank 1), however many runs we make.
+    ``p_rank1_paper`` is the same share with the paper's numbers resampled alone (our runs
+    as measured): what more of our runs could reach at most; a reading with
+    ``p_rank1_paper > 0`` beside the leader is "indistinguishable from the leader" by the
+    paper's noise. The generators are ``SeedSequence(seed, spawn_key=(0xB007, round))``
+    (our runs) and ``(0xB007, round, 1)`` (the paper's): the same runs and seed give the
     same probabilities in any process.
     """
     resamples = check_int("resamples", resamples, low=1, high=100_000)
@@ -449,6 +602,7 @@ def rank_probability(
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(_BOOTSTRAP_KEY, round)))
     means = np.full((n_read, b, n_tg), math.nan)
     se_ours = np.zeros((n_read, b, n_tg))
+    n_of = np.zeros((n_read, b, n_tg))
     for c, cond in enumerate(prep.conditions):
         tg = [i for i, t in enumerate(prep.targets) if dict(t.condition) == cond]
         if not tg:
@@ -473,29 +627,35 @@ def rank_probability(
                 sd = np.sqrt((dev**2).sum(axis=2) / (count - 1))
             at = np.ix_(group, range(b), tg)
             means[at] = np.where(count > 0, m, math.nan)
-            se_ours[at] = np.where(count > 1, sd / np.sqrt(np.maximum(count, 1)), 0.0)
-    paper = np.array([t.paper for t in prep.targets])
+            n_of[at] = count
+            se_ours[at] = np.where(count > 1, sd, 0.0)  # the sd, moderated below
+    se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
+    paper_rng = np.random.default_rng(
+        np.random.SeedSequence(seed, spawn_key=(_BOOTSTRAP_KEY, round, 1))
+    )
+    full = _full_data(prep, n_read)
     se_paper = np.array([t.se for t in prep.targets])
-    total = np.zeros((n_read, b))
+    total, total_paper = np.zeros((n_read, b)), np.zeros((n_read, b))
     dof = 0
     for table in prep.combined:
         for kept, corr in prep.blocks[table]:
             dof += len(kept)
-            d = means[:, :, kept] - paper[kept]
-            sp, so = se_paper[kept], se_ours[:, :, kept]
-            cov = corr * np.outer(sp, sp) + corr * (so[..., :, None] * so[..., None, :])
-            good = np.isfinite(d).all(axis=2)
-            stat = np.full((n_read, b), math.inf)
-            if good.any():
-                dg = d[good]
-                solved = np.linalg.solve(cov[good], dg[..., None])[..., 0]
-                stat[good] = np.einsum("ij,ij->i", dg, solved)
-            total += stat
+            sp = se_paper[kept]
+            noise = paper_rng.multivariate_normal(
+                np.zeros(len(kept)), corr * np.outer(sp, sp), size=b, method="cholesky"
+            )
+            paper = np.array([prep.targets[i].paper for i in kept]) + noise  # b x numbers
+            dof_min = dof_ours[:, :, kept].min(axis=2)
+            total += block_test(means[:, :, kept] - paper, sp, se_ours[:, :, kept], corr, dof_min)[
+                1
+            ]
+            m0, s0, n0 = (x[:, None, kept] for x in full)
+            d0 = m0 - paper[None]
+            s0 = np.broadcast_to(s0, d0.shape)
+            total_paper += block_test(d0, sp, s0, corr, n0.min(axis=2))[1]  # n0: dof
     scores = total / max(dof, 1)
-    best = scores.min(axis=0)
-    with np.errstate(invalid="ignore"):
-        first = scores == best  # an all-infinite resample: every reading ties
-    p_rank1 = (first / first.sum(axis=0)).sum(axis=1) / b
+    p_rank1 = _first_share(scores)
+    p_rank1_paper = _first_share(total_paper / max(dof, 1))
     tail = (1 - level) / 2
     with np.errstate(invalid="ignore"):  # a reading never measured: infinite scores
         low, high = np.quantile(scores, [tail, 1 - tail], axis=1)
@@ -504,9 +664,40 @@ def rank_probability(
             "p_rank1": p_rank1,
             "score_low": np.where(np.isnan(low), math.inf, low),
             "score_high": np.where(np.isnan(high), math.inf, high),
+            "p_rank1_paper": p_rank1_paper,
         },
         index=pd.RangeIndex(n_read, name="reading"),
     )
+
+
+def _first_share(scores: np.ndarray) -> np.ndarray:
+    """Per reading (rows), the share of resamples (columns) in which its score is the
+    lowest, ties sharing the win (an all-infinite resample: every reading ties)."""
+    best = scores.min(axis=0)
+    with np.errstate(invalid="ignore"):
+        first = scores == best
+    return (first / first.sum(axis=0)).sum(axis=1) / scores.shape[1]
+
+
+def _full_data(prep: _Prepared, n_read: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per reading and target (readings x targets): our mean, standard error and its
+    degrees of freedom, as :func:`score` computes them from every run."""
+    means = np.full((n_read, len(prep.targets)), math.nan)
+    se = np.zeros_like(means)
+    n_of = np.zeros_like(means)
+    for i, t in enumerate(prep.targets):
+        c = prep.conditions.index(dict(t.condition))
+        col = prep.metric(t.metric)
+        for r in range(n_read):
+            v = col[prep.rows(r, c)]
+            v = v[np.isfinite(v)]
+            n_of[r, i] = len(v)
+            if len(v):
+                means[r, i] = v.mean()
+            if len(v) > 1:
+                se[r, i] = v.std(ddof=1)
+    se, dof = moderated_se(se, n_of, prep.d0, prep.s0sq)
+    return means, se, dof
 
 
 @dataclass
@@ -523,6 +714,9 @@ class _Prepared:
     tables: list[str]
     combined: list[str]
     blocks: dict[str, list[tuple[list[int], np.ndarray]]]
+    #: per target, the prior of our variance over the readings (:func:`variance_prior`)
+    d0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    s0sq: np.ndarray = field(default_factory=lambda: np.zeros(0))
     _metrics: dict[str, np.ndarray] = field(default_factory=dict)
     _rows: dict[tuple[int, int], np.ndarray] | None = None
 
@@ -560,19 +754,31 @@ def _prepare(
     cond_of = np.array([c for _, c in index])[point]
     tables = list(dict.fromkeys(t.table for t in targets))
     combined = [t for t in (spec.combined or tables) if t in tables] or tables
-    # per (table, condition) block: the targets, the numbers kept and their correlation
+    # per (table, condition) block: the numbers kept (all but one per declared dependent
+    # group) and their correlation
+    dropped = set(dependent_dropped(spec, targets))
     blocks: dict[str, list[tuple[list[int], np.ndarray]]] = {t: [] for t in tables}
     for table in tables:
         for c, cond in enumerate(conditions):
             idx = [
-                i for i, t in enumerate(targets) if t.table == table and dict(t.condition) == cond
+                i
+                for i, t in enumerate(targets)
+                if t.table == table and dict(t.condition) == cond and t.label not in dropped
             ]
             if idx:
                 sel = cond_of == c
                 values = np.column_stack([_metric(ok, targets[i].metric)[sel] for i in idx])
-                kept, corr = _correlation(values, reading_of[sel])
-                blocks[table].append(([idx[k] for k in kept], corr))
-    return _Prepared(targets, ok, reading_of, cond_of, conditions, tables, combined, blocks)
+                blocks[table].append((idx, _correlation(values, reading_of[sel])))
+    prep = _Prepared(targets, ok, reading_of, cond_of, conditions, tables, combined, blocks)
+    prep.d0, prep.s0sq = np.zeros(len(targets)), np.zeros(len(targets))
+    for i, t in enumerate(targets):  # each number's variance prior over the readings
+        c, col = conditions.index(dict(t.condition)), prep.metric(t.metric)
+        per = [col[prep.rows(r, c)] for r in range(len(spec.readings()))]
+        per = [v[np.isfinite(v)] for v in per]
+        s2 = np.array([v.var(ddof=1) if len(v) > 1 else math.nan for v in per])
+        dof = np.array([len(v) - 1 for v in per])
+        prep.d0[i], prep.s0sq[i] = variance_prior(s2, dof)
+    return prep
 
 
 def _metric(runs: pd.DataFrame, metric: str) -> np.ndarray:
@@ -581,47 +787,30 @@ def _metric(runs: pd.DataFrame, metric: str) -> np.ndarray:
     return pd.to_numeric(runs[metric], errors="coerce").to_numpy(dtype=float)
 
 
-def _correlation(values: np.ndarray, group: np.ndarray) -> tuple[list[int], np.ndarray]:
-    """The columns of ``values`` (runs x numbers) that are not linear functions of earlier
-    ones, and their pooled within-``group`` correlation (identity where it cannot be
-    estimated: too few runs per group, or a number without spread)."""
+def _correlation(values: np.ndarray, group: np.ndarray) -> np.ndarray:
+    """The pooled within-``group`` correlation of the columns of ``values`` (runs x
+    numbers): identity where it cannot be estimated (too few runs per group, a number
+    without spread) or is singular (an undeclared dependence: declare it in the spec's
+    ``dependent``)."""
     finite = np.isfinite(values).all(axis=1)
     values, group = values[finite], group[finite]
     k = values.shape[1]
-    if len(values) < 2:
-        return list(range(k)), np.eye(k)
-    # exact dependence on the runs as measured (a constraint holds on every run)
-    centred = values - values.mean(axis=0)
-    gram = centred.T @ centred
-    kept: list[int] = []
-    for j in range(k):
-        var = gram[j, j]
-        if var <= 0 or not kept:
-            kept.append(j)
-            continue
-        a = gram[np.ix_(kept, kept)]
-        b = gram[kept, j]
-        resid = var - b @ np.linalg.lstsq(a, b, rcond=None)[0]
-        if resid > _DEPENDENT * var:
-            kept.append(j)
-    n_kept = len(kept)
-    sub = values[:, kept]
-    resid = sub.copy()
+    resid = values.copy()
     labels = np.unique(group)
     for g in labels:
-        resid[group == g] -= sub[group == g].mean(axis=0)
-    within_dof = len(sub) - len(labels)
-    if within_dof < n_kept + 1:
-        return kept, np.eye(n_kept)
+        resid[group == g] -= values[group == g].mean(axis=0)
+    within_dof = len(values) - len(labels)
+    if within_dof < k + 1:
+        return np.eye(k)
     cov = resid.T @ resid / within_dof
     sd = np.sqrt(np.diag(cov))
-    corr = np.eye(n_kept)
+    corr = np.eye(k)
     ok = sd > 0
     corr[np.ix_(ok, ok)] = cov[np.ix_(ok, ok)] / np.outer(sd[ok], sd[ok])
     np.fill_diagonal(corr, 1.0)
     if np.linalg.eigvalsh(corr).min() < 1e-6:
-        return kept, np.eye(n_kept)
-    return kept, corr
+        return np.eye(k)
+    return corr
 
 
 TARGET_COLUMNS = ("table", "name", "value", "se")
@@ -910,6 +1099,7 @@ def run_explore(
                 lead_p = float(boot.p_rank1[leader])
                 contenders = _contenders(table, leader)
                 table["in_contention"] = table.reading.isin(contenders)
+                tied = indistinguishable(table, leader)
                 rounds += 1
                 if not racing:
                     stopped = FIXED
@@ -942,6 +1132,8 @@ def run_explore(
             "leader": {c: _plain(table[c].iloc[0]) for c in spec.choices},
             "leader_p_rank1": lead_p,
             "in_contention": int(table.in_contention.sum()),
+            "indistinguishable": {str(r): round(p, 4) for r, p in tied.items()},
+            "dropped": dependent_dropped(spec, targets),
             "unranked": int((table["unranked"] != "").sum()),
         }
         write_atomic(table_path, lambda tmp: table.to_csv(tmp, index=False))
@@ -981,6 +1173,15 @@ def race_settings(
             f"condition(s) x {reps} replications)"
         ) from None
     return confidence, budget, step
+
+
+def indistinguishable(table: pd.DataFrame, leader: int) -> dict[int, float]:
+    """The readings the paper's noise cannot separate from the leader: those that rank
+    first in some resample of the paper's numbers alone (``p_rank1_paper > 0``, our runs as
+    measured), most likely first, the leader left out; reading -> that share."""
+    others = table[(table.reading != leader) & (table.p_rank1_paper > 0)]
+    others = others.sort_values("p_rank1_paper", ascending=False, kind="stable")
+    return {int(r): float(p) for r, p in zip(others.reading, others.p_rank1_paper, strict=True)}
 
 
 def _contenders(table: pd.DataFrame, leader: int) -> list[int]:
@@ -1035,8 +1236,19 @@ def explore_line(res: ExploreResult) -> str:
         why = f"every reading run {m['replications']} time(s) per condition (no racing)"
     unranked = m.get("unranked", 0)
     left = f", {unranked} unranked (a metric missing in all their runs)" if unranked else ""
+    tied = m.get("indistinguishable", {})
+    shown = ", ".join(f"reading {r} ({p:.0%})" for r, p in list(tied.items())[:5])
+    more = f" and {len(tied) - 5} more" if len(tied) > 5 else ""
+    tied_line = f"; indistinguishable from the leader: {shown}{more}" if tied else ""
+    dropped = m.get("dropped", [])
+    dropped_line = (
+        f"; left out as declared dependent (a group summing to a constant): {', '.join(dropped)}"
+        if dropped
+        else ""
+    )
     return (
         f"{m['readings']} readings{left}, {m['missions']} missions in {m['rounds']} round(s); "
         f"the leader ranks first in {m['leader_p_rank1']:.0%} of {m['resamples']} bootstrap "
-        f"resamples, {m['in_contention']} reading(s) still in contention; {why}"
+        f"resamples, {m['in_contention']} reading(s) still in contention; {why}{tied_line}"
+        f"{dropped_line}"
     )

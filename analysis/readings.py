@@ -7,8 +7,9 @@ Standard errors of the paper's numbers (the paper side of :mod:`abm.explore`'s t
   Table 7: "Table 6", in the ranking) and as one run, as its text says ("in a given run"),
   the sd being the spread over that run's robots: then the se of the one run's mean is at
   most the sd (robots moving together), and we use the sd ("Table 6 as one run", scored,
-  not in the ranking). A mission's three traits sum to 1: the explorer drops the last one
-  (two degrees of freedom per N).
+  not in the ranking). A mission's three traits sum to 1, declared in the spec's
+  ``dependent``: the explorer leaves out the last one, cooperation (two degrees of freedom
+  per N), and says so.
 - Leaving the room (one run of 100 games): the mean total time 1.82 / sqrt(100) (the
   paper's own sd); the sd of the times and the games at the best 8 s from our run-to-run
   spread at the paper's n, one run of 100 games of the reading that gives the paper's times
@@ -119,6 +120,11 @@ def tracking(quick: bool = False) -> ExploreSpec:
         replications=3 if quick else 10,
         combined=("Table 7", "Table 6"),
         notes="Reading fields on top of the calibrated preset; shot model and N from the tables.",
+        dependent=[
+            tuple(f"{slug}_N{n}_{trait}_mean" for trait in row)
+            for slug in ("table6", "table6run")
+            for n, row in TABLE6.items()
+        ],
     )
 
 
@@ -250,6 +256,10 @@ def zero_sum(quick: bool = False) -> ExploreSpec:
         targets=targets,
         fixed={"n_iterations": PAPER_PLAYS_ZERO_SUM, "collect_every": 100},
         replications=3 if quick else 10,
+        dependent=[  # each player's action frequencies sum to 1 on every run
+            tuple(f"table3_{key}" for key in TABLE3 if key.startswith(player))
+            for player in ("A", "B")
+        ],
     )
 
 

@@ -173,25 +173,44 @@ def test_both_variances_enter_the_implausibility():
     se_ours = math.sqrt(3.2 / 3 / 4)
     assert t["se_u"].iloc[0] == pytest.approx(se_ours, rel=1e-4)
     assert t["imp_u"].iloc[0] == pytest.approx(0.2 / math.sqrt(0.09 + se_ours**2), rel=1e-4)
-    assert t["chi2_t"].iloc[0] == pytest.approx(t["imp_u"].iloc[0] ** 2)
+    assert t["stat_t"].iloc[0] == pytest.approx(t["imp_u"].iloc[0] ** 2)
+    # our variance from 4 runs: Welch's degrees of freedom, 3 / r^2 (r our share of the
+    # variance), and the chi-square of F(1, nu)'s p-value
+    from scipy.stats import chi2, f
+
+    nu = 3 / (se_ours**2 / (0.09 + se_ours**2)) ** 2
+    assert t["nu_t"].iloc[0] == pytest.approx(nu, rel=1e-9)
+    p = f.sf(t["stat_t"].iloc[0], 1, nu)
+    assert t["p_t"].iloc[0] == pytest.approx(p, rel=1e-9)
+    assert t["chi2_t"].iloc[0] == pytest.approx(chi2.isf(p, 1), rel=1e-9)
     # one run: our error is unknown and left out (only the paper's se counts)
     one = score(s, _runs({"u": [[1.6]]}, 1), 1)
     assert one["se_u"].iloc[0] == 0 and one["imp_u"].iloc[0] == pytest.approx(0.6 / 0.3)
 
 
-def test_numbers_that_sum_to_one_on_every_run_lose_a_degree_of_freedom():
+def test_a_declared_dependence_leaves_out_one_number_per_group_and_says_which():
     import numpy as np
+
+    from abm.explore import dependent_dropped
 
     rng = np.random.default_rng(1)
     a = rng.uniform(0.1, 0.4, size=(2, 6))
     b = rng.uniform(0.1, 0.4, size=(2, 6))
     c = 1 - a - b  # three shares of each run
-    s = ExploreSpec(
-        scenario=MODEL, choices={"mode": ["x", "y"]}, to_params=dict,
-        targets=[Target("T", n, n, 1 / 3, 0.05) for n in ("a", "b", "c")],
-    )  # fmt: skip
-    t = score(s, _runs({"a": a.tolist(), "b": b.tolist(), "c": c.tolist()}, 2), 2)
-    assert (t["dof_t"] == 2).all() and (t["dof"] == 2).all()
+    runs = _runs({"a": a.tolist(), "b": b.tolist(), "c": c.tolist(), "d": a.tolist()}, 2)
+    targets = [Target("T", n, n, 1 / 3, 0.05) for n in ("a", "b", "c", "d")]
+    kw = dict(scenario=MODEL, choices={"mode": ["x", "y"]}, to_params=dict, targets=targets)
+    s = ExploreSpec(**kw, dependent=[("a", "b", "c")])
+    assert dependent_dropped(s) == ["c"]
+    t = score(s, runs, 2)
+    assert (t["dof_t"] == 3).all() and (t["dof"] == 3).all()  # a, b and d kept
+    assert np.isfinite(t["imp_c"]).all()  # the dropped number is still reported
+    # never inferred from the runs: undeclared, every number counts (d = a on every run)
+    assert (score(ExploreSpec(**kw), runs, 2)["dof_t"] == 4).all()
+    with pytest.raises(ValueError, match="dependent: 'e' is not a target label"):
+        ExploreSpec(**kw, dependent=[("a", "e")])
+    with pytest.raises(ValueError, match="at least 2 target labels"):
+        ExploreSpec(**kw, dependent=[("a",)])
 
 
 def test_targets_round_trip_through_a_csv(tmp_path):

@@ -1,0 +1,134 @@
+"""abm.explore's test at the sizes used: its null distribution against exact solutions on
+planted normal truths, and P(rank 1) under the paper's noise."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.special import polygamma
+from scipy.stats import binomtest
+
+from abm.explore import (
+    ExploreSpec,
+    Target,
+    _trigamma_inverse,
+    block_test,
+    indistinguishable,
+    moderated_se,
+    rank_probability,
+    score,
+    variance_prior,
+)
+
+ALPHA = 0.05
+#: replicates per size; the 99.9 % binomial interval around 0.05 is about +-0.008
+REPLICATES = 8000
+
+
+def _size_holds(rejected: np.ndarray) -> tuple[float, bool]:
+    """The rejection rate and whether its 99.9 % Clopper-Pearson interval holds ALPHA."""
+    k, n = int(rejected.sum()), rejected.size
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.999, method="exact")
+    return k / n, ci.low <= ALPHA <= ci.high
+
+
+def _p(q: np.ndarray, k: int) -> np.ndarray:
+    from scipy.stats import chi2
+
+    return chi2.sf(q, k)
+
+
+def test_known_variance_gives_the_chi_square_and_its_size():
+    rng = np.random.default_rng(11)
+    k = 3
+    corr = np.array([[1.0, 0.6, 0.2], [0.6, 1.0, 0.4], [0.2, 0.4, 1.0]])
+    se_paper = np.array([0.5, 1.0, 2.0])
+    d = rng.multivariate_normal(np.zeros(k), corr * np.outer(se_paper, se_paper), REPLICATES)
+    stat, q, nu = block_test(d, se_paper, np.zeros((REPLICATES, k)), corr, np.zeros(REPLICATES))
+    assert np.isinf(nu).all() and np.allclose(q, stat)  # no estimated variance: chi-square
+    rate, ok = _size_holds(_p(q, k) < ALPHA)
+    assert ok, rate
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_our_variance_alone_estimated_from_n_runs_gives_student_t_exactly(n):
+    # the paper's se negligible: stat = t^2 on n - 1 degrees of freedom, exactly
+    rng = np.random.default_rng(n)
+    x = rng.normal(0.0, 2.0, size=(REPLICATES, n))
+    se, dof = moderated_se(x.std(axis=1, ddof=1), np.full(REPLICATES, n), np.zeros(1), np.zeros(1))
+    d = x.mean(axis=1, keepdims=True) - 0.0
+    stat, q, nu = block_test(d, np.array([1e-9]), se[:, None], np.eye(1), dof)
+    assert nu == pytest.approx(np.full(REPLICATES, n - 1), rel=1e-6)
+    rate, ok = _size_holds(_p(q, 1) < ALPHA)
+    assert ok, rate
+    # the chi-square the explorer used before rejects far too often at these sizes
+    rate_chi2 = float((_p(stat, 1) < ALPHA).mean())
+    assert rate_chi2 > 0.1, rate_chi2
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_variances_moderated_over_readings_give_the_nominal_size(n):
+    # 40 readings whose runs share one variance (the paper's se comparable to one run's):
+    # each reading's variance from n runs is moderated by the prior fitted over all 40
+    rng = np.random.default_rng(20 + n)
+    readings, trials = 40, REPLICATES // 40
+    rejected = []
+    for _ in range(trials):
+        x = rng.normal(0.0, 1.5, size=(readings, n))
+        paper = rng.normal(0.0, 0.5, size=readings)
+        sd = x.std(axis=1, ddof=1)
+        d0, s0sq = variance_prior(sd**2, np.full(readings, n - 1))
+        se, dof = moderated_se(sd, np.full(readings, n), np.full(1, d0), np.full(1, s0sq))
+        d = (x.mean(axis=1) - paper)[:, None]
+        _, q, _ = block_test(d, np.array([0.5]), se[:, None], np.eye(1), dof)
+        rejected.append(_p(q, 1) < ALPHA)
+    rate, ok = _size_holds(np.concatenate(rejected))
+    assert ok, rate
+
+
+def test_the_variance_prior_recovers_a_planted_one_and_stays_out_of_unequal_scales():
+    rng = np.random.default_rng(5)
+    s2 = 4.0 * rng.chisquare(3, size=4000) / 3  # one variance 4, 3 degrees of freedom
+    d0, s0sq = variance_prior(s2, np.full(4000, 3))
+    assert d0 > 100 and s0sq == pytest.approx(4.0, rel=0.05)
+    # scales spread over six decades (tracking's readings): almost no pooling
+    scales = 10.0 ** rng.uniform(-3, 3, size=40)
+    d0, _ = variance_prior(scales * rng.chisquare(2, size=40) / 2, np.full(40, 2))
+    assert d0 < 1.0
+    assert variance_prior(np.array([0.0, 0.0, 1.0]), np.full(3, 2)) == (0.0, 0.0)
+    for x in (1e-3, 0.5, 3.0, 1e3):
+        assert float(polygamma(1, _trigamma_inverse(x))) == pytest.approx(x, rel=1e-6)
+
+
+def _spec(se: float) -> ExploreSpec:
+    return ExploreSpec(
+        "explore_models:NoisyModel", {"x1": [0.0, 0.1]}, dict, [Target("T", "y", "y", 0.06, se)]
+    )
+
+
+def _runs(means: list[float], n: int) -> pd.DataFrame:
+    k = len(means)
+    return pd.DataFrame({"run_id": np.arange(n * k), "status": "ok", "y": np.tile(means, n)})
+
+
+def test_p_rank1_of_two_readings_the_papers_se_cannot_separate_is_a_coin_toss():
+    # readings at exactly 0.0 and 0.1, the paper 0.06 +- 1.0: the second ranks first when
+    # the paper's number is above 0.05, P = Phi(0.01) = 0.504; without the paper's noise
+    # it would rank first in every resample (0.06 is nearer 0.1)
+    b = 4000
+    p = rank_probability(_spec(1.0), _runs([0.0, 0.1], 5), 2, resamples=b, seed=3)
+    exact = 0.5 + 0.01 / math.sqrt(2 * math.pi)
+    sd = math.sqrt(exact * (1 - exact) / b)
+    assert abs(p.p_rank1[1] - exact) < 4 * sd and abs(p.p_rank1_paper[1] - exact) < 4 * sd
+    assert p.p_rank1.sum() == pytest.approx(1.0)
+    table = score(_spec(1.0), _runs([0.0, 0.1], 5), 2).join(p, on="reading")
+    leader = int(table.reading.iloc[0])
+    assert leader == 1 and list(indistinguishable(table, leader)) == [0]
+    # a paper precise enough separates them: the nearer reading wins every resample
+    sharp = rank_probability(_spec(0.001), _runs([0.0, 0.1], 5), 2, resamples=b, seed=3)
+    assert sharp.p_rank1.tolist() == [0.0, 1.0]
+    table = score(_spec(0.001), _runs([0.0, 0.1], 5), 2).join(sharp, on="reading")
+    assert indistinguishable(table, 1) == {}
