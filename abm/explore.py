@@ -10,20 +10,27 @@ data too: :func:`read_targets` reads any table as a CSV (``table,name,value,se``
 ``sd`` and ``n`` instead of ``se``), :func:`write_targets` writes a spec's own.
 
 Both sides are noisy, so both variances count. Per number the implausibility is
-``|mean_ours - paper| / sqrt(se_paper^2 + se_ours^2)``, ``se_ours`` the sd of the reading's
-own runs at the target's condition / sqrt(their number) (0 with one run: then only the
-paper's error counts). Per table the numbers measured on the same runs (one condition) are
-correlated; their correlation is the pooled within-reading correlation of our runs at that
-condition, taken for both sides, and a number that is an exact linear function of the
-others on every run (traits or frequencies that sum to 1) is dropped, so it adds no degree
-of freedom. A table's statistic is ``chi2 = d' V^-1 d`` over its conditions, ``V`` the
-sum of both sides' covariances, with ``dof`` the numbers kept; ``p = P(chi2_dof >= chi2)``
-(scipy.stats.chi2) and the verdict is "consistent" when ``p >= alpha`` (0.05), else
-"rejected". The combined statistic sums chi2 and dof over the spec's ``combined`` tables;
-readings are ranked by ``score = chi2 / dof`` (the reduced chi-square: about 1 for a
-reading that could have produced the numbers), equivalent to ranking by the combined p as
-every reading has the same dof. p-values are per reading, not corrected for the number of
-readings compared.
+``|mean_ours - paper| / sqrt(se_paper^2 + se_ours^2)``, ``se_ours`` the reading's own sd at
+the target's condition, moderated over the readings (:func:`moderated_se`: a few runs' variance
+pooled with the readings' fitted prior, Smyth 2004, so an sd of ~0 from 3 runs is not taken
+at its word; readings of very different scales keep their own), / sqrt(its runs) (0 with one
+run: then only the paper's error counts). Per table the numbers measured on the same runs
+(one condition) are correlated; their correlation is the pooled within-reading correlation
+of our runs at that condition, shrunk toward the identity (Ledoit-Wolf), taken for both
+sides. Numbers that sum to a constant on every run (traits, frequencies) are declared in
+the spec's ``dependent``, never inferred from a few runs: the last of each group is left
+out of the statistic (and named, :func:`dependent_dropped`), every other published number
+is kept. A block's statistic is ``d' V^-1 d``, ``V`` the sum of both sides' covariances,
+referred to ``F(k, nu)`` with the degrees of freedom of our estimated variances
+(:func:`block_test`); its p-value is carried as the chi-square with ``k`` dof of the same
+p, so blocks and tables add: a table's ``chi2`` and ``dof`` sum over its conditions, ``p =
+P(chi2_dof >= chi2)`` (scipy.stats) and the verdict is "consistent" when ``p >= alpha``
+(0.05), else "rejected". The combined statistic sums chi2 and dof over the spec's
+``combined`` tables; readings are ranked by ``score = chi2 / dof`` (the reduced chi-square:
+about 1 for a reading that could have produced the numbers), equivalent to ranking by the
+combined p as every reading has the same dof. p-values are per reading, not corrected for
+the number of readings compared. P(rank 1) (:func:`rank_probability`) resamples our runs
+and the paper's numbers (by their se), so readings the paper cannot separate share it.
 """
 
 from __future__ import annotations
@@ -473,7 +480,10 @@ def score(
     """One row per reading, ranked best first: its choices; per number its mean
     (``<label>``), our standard error (``se_<label>``) and implausibility
     (``imp_<label>``); per table ``chi2_<table>``, ``dof_<table>``, ``p_<table>`` and
-    ``verdict_<table>``; combined ``chi2``, ``dof``, ``p`` and ``score`` (chi2 / dof).
+    ``verdict_<table>`` (``chi2`` the chi-square equivalent of the small-sample test's p,
+    ``stat_<table>`` the raw ``d' V^-1 d`` and ``nu_<table>`` the smallest of its blocks'
+    degrees of freedom, :func:`block_test`); combined ``chi2``, ``dof``, ``p`` and
+    ``score`` (chi2 / dof). ``se_<label>`` is our moderated standard error.
 
     A reading whose runs never measure a target's metric at its condition (NaN, inf or not
     a number in every run) is **unranked**, not rejected: its ``unranked`` column says why
@@ -789,9 +799,12 @@ def _metric(runs: pd.DataFrame, metric: str) -> np.ndarray:
 
 def _correlation(values: np.ndarray, group: np.ndarray) -> np.ndarray:
     """The pooled within-``group`` correlation of the columns of ``values`` (runs x
-    numbers): identity where it cannot be estimated (too few runs per group, a number
-    without spread) or is singular (an undeclared dependence: declare it in the spec's
-    ``dependent``)."""
+    numbers), shrunk toward the identity by Ledoit and Wolf's (2004) estimated optimal
+    intensity (the within-group residuals standardised by their pooled sd): a few runs
+    give a noisy correlation whose small eigenvalues would inflate the statistic, many runs
+    give it nearly unshrunk. Identity where it cannot be estimated (fewer than 2 residual
+    degrees of freedom, a number without spread) or is singular even shrunk (an undeclared
+    exact dependence: declare it in the spec's ``dependent``)."""
     finite = np.isfinite(values).all(axis=1)
     values, group = values[finite], group[finite]
     k = values.shape[1]
@@ -800,17 +813,33 @@ def _correlation(values: np.ndarray, group: np.ndarray) -> np.ndarray:
     for g in labels:
         resid[group == g] -= values[group == g].mean(axis=0)
     within_dof = len(values) - len(labels)
-    if within_dof < k + 1:
+    if within_dof < 2:
         return np.eye(k)
-    cov = resid.T @ resid / within_dof
-    sd = np.sqrt(np.diag(cov))
-    corr = np.eye(k)
+    sd = np.sqrt((resid**2).sum(axis=0) / within_dof)
     ok = sd > 0
-    corr[np.ix_(ok, ok)] = cov[np.ix_(ok, ok)] / np.outer(sd[ok], sd[ok])
-    np.fill_diagonal(corr, 1.0)
-    if np.linalg.eigvalsh(corr).min() < 1e-6:
+    corr = np.eye(k)
+    if ok.sum() > 1:
+        corr[np.ix_(ok, ok)] = ledoit_wolf_correlation(resid[:, ok] / sd[ok], within_dof)
+    if np.linalg.eigvalsh(corr).min() < 1e-6:  # singular even shrunk: no correlation known
         return np.eye(k)
     return corr
+
+
+def ledoit_wolf_correlation(z: np.ndarray, dof: int) -> np.ndarray:
+    """Ledoit and Wolf's (2004) shrinkage of the sample correlation of ``z`` (centred,
+    standardised rows, ``dof`` degrees of freedom) toward the identity, at their estimated
+    optimal intensity (as scikit-learn's ``ledoit_wolf_shrinkage``, with ``dof`` for the
+    number of rows)."""
+    n, p = dof, z.shape[1]
+    emp = z.T @ z / n
+    mu = np.trace(emp) / p
+    delta = ((emp - mu * np.eye(p)) ** 2).sum() / p
+    z2 = z**2
+    beta = ((z2.T @ z2).sum() / n - ((z.T @ z) ** 2).sum() / n**2) / (p * n)
+    shrink = 0.0 if delta == 0 else min(beta, delta) / delta
+    out = (1 - shrink) * emp + shrink * mu * np.eye(p)
+    d = np.sqrt(np.diag(out))
+    return out / np.outer(d, d)
 
 
 TARGET_COLUMNS = ("table", "name", "value", "se")

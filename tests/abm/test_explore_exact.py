@@ -132,3 +132,27 @@ def test_p_rank1_of_two_readings_the_papers_se_cannot_separate_is_a_coin_toss():
     assert sharp.p_rank1.tolist() == [0.0, 1.0]
     table = score(_spec(0.001), _runs([0.0, 0.1], 5), 2).join(sharp, on="reading")
     assert indistinguishable(table, 1) == {}
+
+
+def test_the_pooled_correlation_is_shrunk_as_ledoit_and_wolf_estimate():
+    from abm.explore import _correlation, ledoit_wolf_correlation
+
+    rng = np.random.default_rng(8)
+    true = np.array([[1.0, -0.7, 0.3], [-0.7, 1.0, -0.2], [0.3, -0.2, 1.0]])
+    many = rng.multivariate_normal(np.zeros(3), true, size=(4000,))
+    group = np.repeat(np.arange(40), 100)
+    many += group[:, None] * np.array([1.0, 5.0, -2.0])  # reading means: removed
+    assert _correlation(many, group) == pytest.approx(true, abs=0.05)  # barely shrunk
+    # 8 unrelated numbers from 3 runs of 8 readings: mostly shrunk toward the identity
+    few = rng.standard_normal((24, 8))
+    off = _correlation(few, np.repeat(np.arange(8), 3)) - np.eye(8)
+    assert np.abs(off).max() < 0.2
+    sklearn = pytest.importorskip("sklearn.covariance")
+    z = rng.standard_normal((12, 5)) @ np.linalg.cholesky(np.eye(5) * 0.5 + 0.5).T
+    z -= z.mean(axis=0)
+    z /= np.sqrt((z**2).mean(axis=0))
+    s = sklearn.ledoit_wolf_shrinkage(z, assume_centered=True)
+    emp = z.T @ z / 12
+    ref = (1 - s) * emp + s * np.trace(emp) / 5 * np.eye(5)
+    ref /= np.sqrt(np.outer(np.diag(ref), np.diag(ref)))
+    assert ledoit_wolf_correlation(z, 12) == pytest.approx(ref, abs=1e-12)
