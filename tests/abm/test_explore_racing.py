@@ -131,3 +131,18 @@ def test_a_screen_balances_every_option_and_keeps_the_preset():
         assert set(counts) == set(opts)
         assert max(counts.values()) - min(counts.values()) <= 5  # ~24 / options each
     assert screened(s, 48, seed=3) is s  # the whole factorial: the spec itself
+
+
+def test_the_explore_line_names_the_declared_numbers_left_out_and_the_ties(tmp_path):
+    from abm.explore import explore_line
+
+    targets = [Target("T", "y_a", "y", 0.5, 5.0), Target("T", "y_b", "y", 0.5, 5.0)]
+    s = ExploreSpec(
+        MODEL, {"x2": [0.2, 0.8]}, dict, targets, replications=2, dependent=[("y_a", "y_b")]
+    )
+    res = run_explore(MODEL, tmp_path, spec=s, seed=1, engine="serial", progress=False)
+    assert res.meta["dropped"] == ["y_b"] and (res.table.dof == 1).all()
+    line = explore_line(res)
+    assert "left out as declared dependent (a group summing to a constant): y_b" in line
+    # x2 does not move y: the paper's se of 5 cannot separate the two readings
+    assert "indistinguishable from the leader: reading" in line
