@@ -60,6 +60,7 @@ nav:
       - Discover: guide/discover.md
       - Search the whole space: search.md
       - Check the verdicts: check.md
+      - The explorer's test: explore-test.md
       - Writing a scenario, in short: guide/new.md
   - Scenarios:
       - Zero-sum game: scenarios/zero-sum.md

@@ -9,10 +9,14 @@ scored by :func:`abm.explore.score` on that one reading: per table ``chi2``, ``d
 ``p`` with both errors (the paper's and our runs'), exactly as ``abm explore`` scores a
 reading.
 
-**Objectives.** ``objectives="tables"`` (default) minimises one ``chi2 / dof`` per table of
+**Objectives.** ``objectives="tables"`` (default) minimises one distance per table of
 the spec's ``combined`` tables with Optuna's multi-objective TPE sampler: the result is
 the Pareto front ("Table 6 vs Table 7"), not one sum. ``"combined"`` minimises the
-explorer's combined ``chi2 / dof`` with the single-objective TPE sampler.
+combined distance with the single-objective TPE sampler. A table's distance is the
+explorer's raw statistic per number, ``stat_<table> / dof`` (``d' V^-1 d`` with both
+errors); the verdicts, p and the best readings come from the explorer's small-sample test
+(its ``chi2`` is the chi-square equivalent of that test's p, which explodes in the far
+tail where a trial's few missions make it noisy: no objective for a sampler).
 
 **Missions where a trial is promising.** Single objective: successive halving over
 missions (Optuna's asynchronous SuccessiveHalvingPruner, reduction factor 2): a trial runs
@@ -239,6 +243,10 @@ class _Missions:
             s = _slug(table)
             out[f"chi2_{s}"], out[f"dof_{s}"] = _finite(row[f"chi2_{s}"]), int(row[f"dof_{s}"])
             out[f"p_{s}"] = float(row[f"p_{s}"])
+            out[f"stat_{s}"] = _finite(row[f"stat_{s}"])
+        combined = self.space.spec.combined or list(dict.fromkeys(t.table for t in self.targets))
+        raw = [out[f"stat_{_slug(t)}"] for t in combined]
+        out["distance"] = sum(raw) / max(sum(out[f"dof_{_slug(t)}"] for t in combined), 1)
         _add_summary(self.total, summary)
         return out
 
@@ -518,7 +526,7 @@ def _loop(
                 state = TrialState.FAIL
                 break
             if len(names) == 1 and m != rungs[-1]:
-                trial.report(res["score"], step=m)
+                trial.report(res["distance"], step=m)
                 if trial.should_prune():
                     state = TrialState.PRUNED
                     break
@@ -537,9 +545,14 @@ def _rungs(m0: int, m_max: int) -> list[int]:
 
 
 def _values(res: Mapping[str, Any], names: list[str]) -> list[float]:
+    """A trial's objectives: per table (or over the combined tables) the explorer's raw
+    distance ``d' V^-1 d`` per number (``stat_<table> / dof``), not the chi-square
+    equivalent of its small-sample p: that one explodes in the far tail, where its few
+    degrees of freedom make it noisy, and would teach the sampler that noise. The verdicts
+    still come from the p."""
     if names == ["combined"]:
-        return [res["score"]]
-    return [res[f"chi2_{_slug(t)}"] / max(res[f"dof_{_slug(t)}"], 1) for t in names]
+        return [res["distance"]]
+    return [res[f"stat_{_slug(t)}"] / max(res[f"dof_{_slug(t)}"], 1) for t in names]
 
 
 def _objective_matrix(trials: Sequence[Any]) -> np.ndarray:
@@ -634,9 +647,9 @@ def _results(out, study, space, missions, names, tables, stopped, budget, patien
         row["missions"] = stats.get("missions", 0)
         for table in tables:
             s = _slug(table)
-            for key in ("chi2", "dof", "p"):
+            for key in ("chi2", "dof", "p", "stat"):
                 row[f"{key}_{s}"] = stats.get(f"{key}_{s}", math.nan)
-        for key in ("chi2", "dof", "p", "score", "failed"):
+        for key in ("chi2", "dof", "p", "score", "distance", "failed"):
             row[key] = stats.get(key, math.nan)
         row["seed"] = t.user_attrs.get("seed")
         rows.append(row)
@@ -759,7 +772,8 @@ def summary_lines(res: SearchResult) -> list[str]:
     lines = [f"# Search of {name if isinstance(name, str) else _qualname(name)}", ""]
     lines.append(
         f"- {m['trials']} trials ({states}), {m['missions']} missions; objectives: "
-        f"{', '.join(res.objectives)} (chi2 / dof each)."
+        f"{', '.join(res.objectives)} (each the explorer's distance d' V^-1 d per number; "
+        "verdicts and the best readings by its test's p)."
     )
     if m["stopped"] == AT_PATIENCE:
         lines.append(
@@ -808,17 +822,17 @@ def search_figure(res: SearchResult) -> Any:
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
     done = res.table[res.table.state == "complete"]
     if len(res.objectives) >= 2:
-        x, y = (done[f"chi2_{_slug(o)}"] / done[f"dof_{_slug(o)}"] for o in res.objectives[:2])
+        x, y = (done[f"stat_{_slug(o)}"] / done[f"dof_{_slug(o)}"] for o in res.objectives[:2])
         ax.scatter(x, y, s=10, c="0.6", label="trials")
         f = done.on_front
         ax.scatter(x[f], y[f], s=20, c="C3", label="front")
-        ax.set_xlabel(f"{res.objectives[0]} chi2/dof")
-        ax.set_ylabel(f"{res.objectives[1]} chi2/dof")
+        ax.set_xlabel(f"{res.objectives[0]} distance per number")
+        ax.set_ylabel(f"{res.objectives[1]} distance per number")
         ax.set_xscale("log")
     else:
-        ax.scatter(done.trial, done.score, s=10, c="0.6", label="trials")
+        ax.scatter(done.trial, done.distance, s=10, c="0.6", label="trials")
         ax.set_xlabel("trial")
-        ax.set_ylabel("combined chi2/dof")
+        ax.set_ylabel("combined distance per number")
     ax.set_yscale("log")
     ax.legend()
     imp = res.importances

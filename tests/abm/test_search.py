@@ -42,10 +42,13 @@ def test_the_search_finds_a_reading_the_test_cannot_tell_from_the_truth(found):
     assert {c: best[c] for c in TRUTH} == TRUTH
     assert best.verdict == "consistent" and best.p >= 0.05
     assert abs(best["param.k"] - TRUE_K) < 0.2
-    # every trial at another reading is rejected: it is many standard errors off
+    # every trial at another reading is rejected by the explorer's test (at 4 missions its
+    # small-sample F reference leaves the nearest one, c off by one, at p ~ 1e-3 to 1e-2)
+    from abm.explore import ALPHA
+
     done = found.table[found.table.state == "complete"]
     wrong = done[(done[list(TRUTH)] != pd.Series(TRUTH)).any(axis=1)]
-    assert len(wrong) and (wrong.p < 1e-6).all()
+    assert len(wrong) and (wrong.p < ALPHA).all()
     assert found.stopped == "budget" and len(found.table) == 60
 
 
@@ -54,7 +57,7 @@ def test_one_objective_per_table_gives_a_pareto_front_and_the_importances(found)
     assert res.objectives == ["Table A", "Table B"]
     done = res.table[res.table.state == "complete"]
     assert len(done) == 60 and (done.missions == 4).all()  # no halving with two objectives
-    obj = np.column_stack([done.chi2_table_a / 2, done.chi2_table_b / 1])
+    obj = np.column_stack([done.stat_table_a / 2, done.stat_table_b / 1])
     front = done[search.on_front(obj)]
     assert sorted(res.front.trial) == sorted(front.trial)
     # no front trial is dominated by any trial
