@@ -102,9 +102,6 @@ class ReferenceTracking:
             gy += -(py - ys[j]) / self.sigma_r**2 * r
         return f, gx, gy
 
-    def robots_grad(self, i, px, py):
-        return self.robots_field(i, px, py)[1:]
-
     def launch(self, k):
         if k < self.n and k < self.max_seconds:
             self.state[k] = "active"
@@ -135,13 +132,13 @@ class ReferenceTracking:
         px, py = self.x[i], self.y[i]
         g1, g2, g3 = self.traits[i]
         t, tgx, tgy = self.target_grad(px, py)
-        self.f_max[i] = max(self.f_max[i], t)
-        rgx, rgy = self.robots_grad(i, px, py)
-        vx, vy = tgx + rgx, tgy + rgy
+        r, rgx, rgy = self.robots_field(i, px, py)
+        self.sense(i, t, r)
+        s = -1.0 if rd.robot_sign == "minus" else 1.0
+        vx, vy = tgx + s * rgx, tgy + s * rgy  # eq. (39), the robots' term signed
         nv = math.hypot(vx, vy)
         ux, uy = (vx / nv, vy / nv) if nv > self.floor_r else (0.0, 0.0)
-        ratio = math.hypot(tgx - rgx, tgy - rgy) / self.f_max[i] if self.f_max[i] > 0 else 0.0
-        p1 = min(max(ratio - g1 + g2 + g3, 0.0), 1.0)
+        p1 = self.p_high(i, t, tgx, tgy, rgx, rgy, g1, g2, g3)
         e1 = tgx * ux + tgy * uy
         e2 = rgx * ux + rgy * uy
         if rd.reward_scale != "raw":
@@ -200,11 +197,28 @@ class ReferenceTracking:
                 p = self.p_shot(i, nx, ny, 0.0, 0.0, 0.0, 0.0)
             else:
                 t2, ax, ay = self.target_grad(nx, ny)
-                self.f_max[i] = max(self.f_max[i], t2)
-                bx, by = self.robots_grad(i, nx, ny)
+                r2, bx, by = self.robots_field(i, nx, ny)
+                self.sense(i, t2, r2)
                 p = self.p_shot(i, nx, ny, ax, ay, bx, by)
             if draw_shot < p:
                 self.shoot(i, nx, ny)
+
+    def sense(self, i, t, r):
+        """F_max, "the maximum field found so far" (eq. 41): of the target's field T alone
+        (Reading.f_max_field "target") or of the total T + sum_j R_j ("total")."""
+        field = t + r if self.rd.f_max_field == "total" else t
+        self.f_max[i] = max(self.f_max[i], field)
+
+    def p_high(self, i, t, tgx, tgy, rgx, rgy, g1, g2, g3):
+        """P(theta1), truncated to [0, 1]; 0 before the traits while F_max is 0."""
+        if self.f_max[i] <= 0:
+            ratio = 0.0
+        elif self.rd.p_high_form == "field":
+            ratio = t / self.f_max[i]  # eq. (33), sigma of eq. (34)
+        else:  # eq. (41): "as-written" and "minus" subtract the robots, "plus" adds them
+            s = 1.0 if self.rd.robot_sign == "plus" else -1.0
+            ratio = math.hypot(tgx + s * rgx, tgy + s * rgy) / self.f_max[i]
+        return min(max(ratio - g1 + g2 + g3, 0.0), 1.0)
 
     def p_shot(self, i, px, py, tgx, tgy, rgx, rgy):
         if self.rd.shot_form == "field":
@@ -277,11 +291,12 @@ class ReferenceTracking:
         self.rng.bit_generator.state = model.rng.bit_generator.state
 
 
-def step_in_lock_step(model, ref) -> None:
-    """Step a TargetTrackingModel and this reference to the mission's end, loading the
-    model's exact state into the reference before each step: the same states and shots
-    each step, positions and traits equal to rounding (1e-7)."""
-    while model.running:
+def step_in_lock_step(model, ref, steps=None) -> None:
+    """Step a TargetTrackingModel and this reference to the mission's end (or for
+    ``steps`` steps), loading the model's exact state into the reference before each step:
+    the same states and shots each step, positions, traits and F_max equal to rounding
+    (1e-7)."""
+    while model.running and (steps is None or model.steps < steps):
         ref.load_state(model)
         before = len(ref.shots)
         model.step()
@@ -290,3 +305,4 @@ def step_in_lock_step(model, ref) -> None:
         assert [s["robot"] - 1 for s in model.shots[before:]] == [s[0] for s in ref.shots[before:]]
         np.testing.assert_allclose(model.space.agent_positions, np.c_[ref.x, ref.y], atol=1e-7)
         np.testing.assert_allclose(model.traits, np.array(ref.traits), atol=1e-7)
+        np.testing.assert_allclose([r.f_max for r in model.robots], ref.f_max, atol=1e-7)
