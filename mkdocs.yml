@@ -65,6 +65,7 @@ nav:
       - Zero-sum game: scenarios/zero-sum.md
       - Leaving a room: scenarios/leaving-room.md
       - Tracking a target: scenarios/tracking.md
+      - The tracking reference: scenarios/tracking-reference.md
       - Foraging: scenarios/foraging.md
       - Writing a scenario: writing-a-scenario.md
   - Results:

@@ -21,13 +21,11 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from models.tracking import TargetTrackingModel
+from models.tracking.kernel import vexp
+from models.tracking.reference import ReferenceTracking
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests" / "models"))
-
-from tracking_reference import ReferenceTracking  # noqa: E402
-
-from models.tracking import TargetTrackingModel  # noqa: E402
-from models.tracking.kernel import vexp  # noqa: E402
 
 STEP_SIZES = (20, 50, 100, 200, 500, 1000, 2000, 5000)
 
