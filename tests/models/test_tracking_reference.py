@@ -97,3 +97,27 @@ def test_every_option_steps_as_the_plain_reference(name, value):
     model = TargetTrackingModel(rng=SEED, collect_every=0, reading=reading, **SWARM)
     step_in_lock_step(model, ReferenceTracking(seed=SEED, reading=reading, **SWARM), STEPS)
     assert model.steps == STEPS and model.running
+
+
+#: the three fields issue 29 found without reference code, together and with the shot forms
+#: that read F_max after the move (calibrated) or before it (literal), for whole missions
+COMBINED = {
+    "gradient-shot-total-plus": dict(
+        n_robots=6, shot_model="eq47", max_seconds=150,
+        reading=replace(PRESET, shot_form="gradient", f_max_field="total", robot_sign="plus"),
+    ),
+    "literal-minus-total-field": dict(
+        n_robots=8, shot_model="eq47", max_seconds=150,
+        reading=replace(READINGS["literal"], robot_sign="minus", f_max_field="total",
+                        p_high_form="field"),
+    ),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("kw", COMBINED.values(), ids=COMBINED)
+def test_the_new_fields_together_step_as_the_plain_reference_for_a_whole_mission(kw):
+    """Together, and with F_max taken again after the move (eq. 46 at the new point), model
+    and reference take the same steps to the mission's end."""
+    model = TargetTrackingModel(rng=SEED, collect_every=0, **kw)
+    step_in_lock_step(model, ReferenceTracking(seed=SEED, **kw))
+    assert len(model.shots) > 0 and model.steps > 20
