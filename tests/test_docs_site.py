@@ -92,3 +92,28 @@ def test_ci_runs_the_readme_test_command_verbatim_then_ruff():
     assert lines.index(command) < lines.index(
         ".venv/bin/ruff check . && .venv/bin/ruff format --check ."
     )
+
+
+def _tables(text: str) -> dict[str, list[str]]:
+    """The Markdown tables of ``text``, each as its lines, keyed by its header line."""
+    out: dict[str, list[str]] = {}
+    current: list[str] | None = None
+    for line in text.splitlines():
+        if not line.startswith("|"):
+            current = None
+        elif current is None:
+            current = out[line] = [line]
+        else:
+            current.append(line)
+    return out
+
+
+def test_the_findings_page_quotes_the_readmes_tables():
+    """README's findings and check tables are the site's findings page's, links aside: one
+    set of numbers, never two that drift apart."""
+    readme = _tables((ROOT / "README.md").read_text())
+    page = _tables((ROOT / "docs" / "findings.md").read_text())
+    shared = [h for h in readme if h in page]
+    assert len(shared) >= 2, "the findings and the check tables"
+    for header in shared:
+        assert [re.sub(r"\]\(docs/", "](", r) for r in readme[header]] == page[header], header
