@@ -56,6 +56,7 @@ import pandas as pd
 
 from abm import calibrate_noise as cn
 from abm.atomic import write_atomic
+from abm.errors import UsageError, model_cause, refused
 from abm.explore import ALPHA, ExploreSpec, ReadingSpace, Target, _slug, load_spec, score
 from abm.lock import writing
 from abm.model import build_model
@@ -123,20 +124,20 @@ def make_priors(model_cls: type, params: Sequence[str], log: Sequence[str] = ())
     """Priors from ``name=low:high`` texts, checked against the model (names, ranges, both
     ends accepted by its constructor) before any simulation; ``log`` names log-uniform ones."""
     if not params:
-        raise ValueError("give at least one --param name=low:high to calibrate")
+        raise UsageError("give at least one --param name=low:high to calibrate")
     factors = typed_factors(model_cls, [parse_factor(p) for p in params])
     names = [f.name for f in factors]
     if len(set(names)) != len(names):
-        raise ValueError(f"--param: each parameter may be given once; got {names}")
+        raise UsageError(f"--param: each parameter may be given once; got {names}")
     for name in log:
         if list(log).count(name) > 1:
-            raise ValueError(f"--log {name}: given {list(log).count(name)} times; give it once")
+            raise UsageError(f"--log {name}: given {list(log).count(name)} times; give it once")
         if name not in names:
-            raise ValueError(f"--log {name}: not one of the --param names {names}")
+            raise UsageError(f"--log {name}: not one of the --param names {names}")
     priors = []
     for f in factors:
         if f.name in log and f.low <= 0:
-            raise ValueError(
+            raise UsageError(
                 f"--log {f.name}: a log-uniform prior needs low > 0; got {f.low:g}:{f.high:g}"
             )
         priors.append(Prior(f, f.name in log))
@@ -155,10 +156,12 @@ def check_ends(
                 for point in _points(spec, reading, priors, values):
                     try:
                         build_model(model_cls, point, 0)
-                    except (ValueError, TypeError) as exc:
-                        raise ValueError(
+                    except Exception as exc:
+                        if not refused(exc):
+                            raise
+                        raise UsageError(
                             f"--param {prior.name}={prior.factor.low:g}:{prior.factor.high:g}: "
-                            f"the model refuses {prior.name}={end:g} ({exc})"
+                            f"the model refuses {prior.name}={end:g} ({model_cause(exc)})"
                         ) from None
 
 
@@ -195,13 +198,13 @@ def choose_readings(spec: ExploreSpec, space: list[dict], text: str | None) -> l
             i = -1
         if not 0 <= i < len(space):
             shown = "; ".join(f"{j} = {reading_label(r)}" for j, r in enumerate(space[:4]))
-            raise ValueError(
+            raise UsageError(
                 f"--readings: {part.strip()!r} is not a reading index; {spec.scenario} has "
                 f"{len(space)} readings, 0-{len(space) - 1} ({shown}"
                 f"{'; ...' if len(space) > 4 else ''}) or 'all'"
             )
         if i in out:
-            raise ValueError(f"--readings: reading {i} given twice")
+            raise UsageError(f"--readings: reading {i} given twice")
         out.append(i)
     return out
 
@@ -250,11 +253,13 @@ def simulate(
     targets: Sequence[Target],
     missions: int,
     seeds: np.random.SeedSequence,
+    errors: list[str] | None = None,
 ) -> dict[str, float]:
     """Run ``missions`` runs per condition at one particle and score them as the explorer
     does: ``score`` (chi2 / dof over the spec's combined tables, the distance), ``chi2``,
     ``dof``, ``p``, per table ``chi2_/dof_/p_<table>``, per target its mean and ``se_``,
-    the parameter values (``param.<name>``) and ``failed`` (runs that raised)."""
+    the parameter values (``param.<name>``) and ``failed`` (runs that raised; the first
+    one's error line appended to ``errors`` when given)."""
     from abm.sweep import Run, execute
 
     sub = _one_reading_spec(spec, reading, priors, values)
@@ -267,6 +272,8 @@ def simulate(
         rows.append(row)
     runs = pd.DataFrame(rows)
     failed = int((runs.status != "ok").sum())
+    if failed and errors is not None:
+        errors.append(str(runs.error[runs.status != "ok"].iloc[0]))
     stats: dict[str, float] = {
         f"param.{p.name}": float(v) for p, v in zip(priors, values, strict=True)
     }
@@ -353,13 +360,22 @@ class Simulator:
         values = self.values(pars)
         return self.run(values, particle_seed(self.seed, self.index, values))
 
-    def run(self, values: Sequence[float], seeds: np.random.SeedSequence) -> dict[str, float]:
+    def run(
+        self,
+        values: Sequence[float],
+        seeds: np.random.SeedSequence,
+        errors: list[str] | None = None,
+    ) -> dict[str, float]:
         """One particle's statistics: :func:`simulate`'s, scored under the noise model
         (``score``, ``chi2``, ``p`` and per table; ``log_density``) when it is set."""
         spec, model_cls = self._loaded()
         stats = simulate(
-            spec, model_cls, self.reading, self.priors, values, self.targets, self.missions, seeds
-        )
+            spec, model_cls, self.reading, self.priors, values, self.targets, self.missions,
+            seeds, errors,
+        )  # fmt: skip
+        if stats["failed"] and all(math.isnan(stats[t.label]) for t in self.targets):
+            # every run raised: pyabc's kernel gives density 0 (rejected), not NaN weights
+            stats.update({t.label: math.inf for t in self.targets})
         if self.noise is not None:
             stats.update(cn.noise_scores(stats, self.noise))
             stats["log_density"] = cn.log_density(stats, self.noise)
@@ -497,6 +513,9 @@ class CalibrationResult:
     check: cn.PredictiveCheck | None = None
     #: "stochastic" (epsilon is the temperature) or "distance"
     acceptor: str = "stochastic"
+    #: this call's runs that raised in the particles' simulations, and the first's error
+    failed: int = 0
+    first_error: str = ""
 
     @property
     def settled(self) -> bool:
@@ -607,10 +626,10 @@ def run_calibrate(
     predictive_draws = check_int("predictive_draws", predictive_draws, low=0, high=10_000)
     pilot = check_int("pilot", pilot, low=2, high=10_000)
     if acceptor not in cn.ACCEPTORS:
-        raise ValueError(f"acceptor: must be one of {list(cn.ACCEPTORS)}; got {acceptor!r}")
+        raise UsageError(f"acceptor: must be one of {list(cn.ACCEPTORS)}; got {acceptor!r}")
     kept = cn.kept_targets(spec, targets)
     if not kept:
-        raise ValueError("targets: every target is declared dependent; none is left to score")
+        raise UsageError("targets: every target is declared dependent; none is left to score")
     stochastic = acceptor == "stochastic"
     if stochastic:
         min_eps = 1.0  # the temperature: 1 is exact inference
@@ -686,6 +705,9 @@ def run_calibrate(
                 max_sims, sampler.exhausted, stochastic,
             )  # fmt: skip
             result.timings = [(r["t"], r["simulations"], r["seconds"]) for r in sampler.records]
+            result.failed = failed_runs(sampler.records)
+            if result.failed:
+                result.first_error = first_failure(models, sampler.records)
             result.source = source
             draws = _predictive_draws(result.posterior, priors, predictive_draws, seed)
             fn = functools.partial(_predict, models, ids)
@@ -725,7 +747,7 @@ def _check_config(out: Path, config: dict[str, Any], overwrite: bool, *, clear: 
         return
     if not overwrite:
         differ = sorted(k for k in config if old is None or old.get(k) != config[k])
-        raise ValueError(
+        raise UsageError(
             f"out {str(out)!r} holds a calibration with other settings ({', '.join(differ)} "
             "differ); give the same ones to resume it, --overwrite to replace it, or another "
             "folder"
@@ -932,12 +954,40 @@ def _predict(models: Sequence[Simulator], ids: Sequence[int], job) -> dict[str, 
     return models[ids.index(reading_id)].run(values, seeds)
 
 
-def _pilot(runs: int, job) -> dict[str, float]:
-    """The pilot of one reading (in a worker): ``runs`` missions at the prior's centre."""
+def _pilot(runs: int, job) -> tuple[dict[str, float], list[str]]:
+    """The pilot of one reading (in a worker): ``runs`` missions at the prior's centre, and
+    the first failed run's error line (if one failed)."""
     model, values, seeds = job
     spec, model_cls = model._loaded()
-    return simulate(spec, model_cls, model.reading, model.priors, values, model.targets, runs,
-                    seeds)  # fmt: skip
+    errors: list[str] = []
+    stats = simulate(spec, model_cls, model.reading, model.priors, values, model.targets, runs,
+                     seeds, errors)  # fmt: skip
+    return stats, errors
+
+
+class PilotFailed(RuntimeError):
+    """Runs of the pilot raised (a model that fails at the prior's centre or quartiles):
+    nothing is calibrated, and the message names the first error."""
+
+
+def failed_runs(records: Sequence[Mapping[str, Any]]) -> int:
+    """The runs that raised in the particles of a sampler's rounds (``failed`` of each
+    particle's statistics, :func:`simulate`)."""
+    return sum(int(p.sum_stat.get("failed", 0)) for rec in records for p in rec["particles"])
+
+
+def first_failure(models: Sequence[Simulator], records: Sequence[Mapping[str, Any]]) -> str:
+    """The error line of the first failed run of the first particle with one: that particle
+    simulated again here (its seeds are a function of its values: the same failure)."""
+    for rec in records:
+        for p in rec["particles"]:
+            if p.sum_stat.get("failed", 0):
+                model = models[p.m]
+                values = model.values(p.parameter)
+                errors: list[str] = []
+                model.run(values, particle_seed(model.seed, model.index, values), errors)
+                return errors[0] if errors else "it did not fail again"
+    return ""
 
 
 def pilot_noise(
@@ -945,13 +995,21 @@ def pilot_noise(
 ) -> cn.Noise:
     """Our own noise from a pilot of ``runs`` missions per reading at the prior's quartiles
     and centre (seeds ``SeedSequence(seed, spawn_key=(_PILOT_KEY, k, q))`` for reading k at
-    point q), pooled over points and readings (:mod:`abm.calibrate_noise`)."""
+    point q), pooled over points and readings (:mod:`abm.calibrate_noise`).
+    :class:`PilotFailed` when any of its runs raised (the first one's error named)."""
     priors = models[0].priors
     where = [[p.value(p.bounds[0] + f * (p.bounds[1] - p.bounds[0])) for p in priors]
              for f in (0.25, 0.5, 0.75)]  # fmt: skip
     jobs = [(m, values, np.random.SeedSequence(seed, spawn_key=(_PILOT_KEY, m.index, q)))
             for m in models for q, values in enumerate(where)]  # fmt: skip
-    pilots = list(mapper(functools.partial(_pilot, runs), jobs))
+    done = list(mapper(functools.partial(_pilot, runs), jobs))
+    pilots = [stats for stats, _ in done]
+    failed = sum(int(stats["failed"]) for stats in pilots)
+    if failed:
+        first = next(errors[0] for _, errors in done if errors)
+        raise PilotFailed(
+            f"{failed} of the pilot's runs failed (first: {first}); nothing was calibrated"
+        )
     return cn.make_noise(kept, pilots, runs, models[0].missions)
 
 

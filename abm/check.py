@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from abm.atomic import save_figure, write_atomic
+from abm.errors import UsageError
 from abm.lock import writing
 from abm.validation import check_choice, check_int, check_number
 
@@ -86,7 +87,7 @@ class ExploreCheck:
         if self.confidence is not None:
             check_number("confidence", self.confidence, low=0, high=1, low_inclusive=False)
         if (self.confidence is not None or self.budget is not None) and not self.race:
-            raise ValueError("confidence and budget are racing settings: give race=True (--race)")
+            raise UsageError("confidence and budget are racing settings: give race=True (--race)")
         return self
 
 
@@ -278,7 +279,7 @@ def run_check(
 
     check_choice("engine", engine, ENGINES)
     if address is not None and engine != "dask":
-        raise ValueError(f"address is only used with engine 'dask'; got engine {engine!r}")
+        raise UsageError(f"address is only used with engine 'dask'; got engine {engine!r}")
     if workers is not None:
         check_int("workers", workers, low=1, high=1024)
     config, sizes = _prepare_check(config)
@@ -288,12 +289,12 @@ def run_check(
     if stored is not None and {**stored, "truths": 0} != {**meta, "truths": 0}:
         diff = [k for k in meta if k != "truths" and stored.get(k) != meta[k]]
         shown = ", ".join(f"{k} {stored.get(k)!r} there, {meta[k]!r} here" for k in diff[:3])
-        raise ValueError(
+        raise UsageError(
             f"out {str(out)!r} holds another check ({shown}); give another --out or the "
             "same command"
         )
     if stored is not None and int(stored.get("truths", 0)) > config.truths:
-        raise ValueError(
+        raise UsageError(
             f"out {str(out)!r} holds a check of {stored['truths']} truths; give --truths "
             f"{stored['truths']} or more (more truths add replicates to it)"
         )

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from abm.errors import UsageError
 from abm.validation import check_choice, check_int
 
 #: the null factor's name (a parameter of the wrapped model, ignored but for the seed)
@@ -85,10 +86,10 @@ class SensitivityCheck:
         check_int("replications", self.replications, low=1, high=10_000)
         check_int("seed", self.seed, low=0, high=2**63 - 1)
         if not self.factors:
-            raise ValueError("a sensitivity check needs at least one factor (--param)")
+            raise UsageError("a sensitivity check needs at least one factor (--param)")
         names = [Factor(*f).name for f in self.factors]
         if NULL in names:
-            raise ValueError(f"{NULL} is the check's own null factor; name another factor")
+            raise UsageError(f"{NULL} is the check's own null factor; name another factor")
         model_cls = resolve_model(self.scenario)
         check_parameters(model_cls, dict(self.fixed))
         check_parameters(model_cls, {n.partition(".")[0]: None for n in names})

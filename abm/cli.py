@@ -1,10 +1,12 @@
 """The ``abm`` command line: run a scenario, reproduce the paper's tables and figures.
 
 Every bad input (unknown scenario, unknown parameter, a value out of range, an output
-that cannot be written) prints one line naming the problem and exits with code 2, never a
-traceback. Exit code 1: runs failed (stored failures included, see :func:`study_exit`),
-readings ``abm explore`` left unranked (a metric missing in all their runs), or results
-could not be written (a full disk: one line). A refused command makes no output folder, and
+that cannot be written: a :class:`~abm.errors.UsageError`) prints one line naming the
+problem and exits with code 2, never a traceback. Exit code 1: runs failed (stored failures
+included, see :func:`study_exit`), readings ``abm explore`` left unranked (a metric missing
+in all their runs), results could not be written (a full disk: one line), or a model raised
+(one line naming the model and the step; ``--traceback`` or ``ABM_TRACEBACK=1`` shows the
+whole traceback; docs/errors.md). A refused command makes no output folder, and
 a results folder has one writer at a time (:mod:`abm.lock`).
 """
 
@@ -20,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from abm.atomic import OutputError, write_atomic
+from abm.errors import TRACEBACK_VARIABLE, ModelError, UsageError, traceback_wanted
 from abm.params import parse_params
 from abm.scenarios import (
     check_parameters,
@@ -38,10 +41,6 @@ EXIT_FAILED = 1
 #: Upper bounds of the command line's own sizes (a typo must not run for days).
 MAX_STEPS = 10**8
 MAX_REPLICATIONS = 10**6
-
-
-class UsageError(ValueError):
-    """A problem with what the user typed (reported in one line, exit code 2)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -176,7 +175,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_new_parser(sub)
     _add_calibration_parsers(sub)
     _add_check_parser(sub)
+    _add_traceback_option(parser, sub.choices.values())
     return parser
+
+
+TRACEBACK_HINT = f"--traceback or {TRACEBACK_VARIABLE}=1 for the traceback"
+
+
+def _add_traceback_option(parser: argparse.ArgumentParser, commands: Any) -> None:
+    """``--traceback`` before the command (``abm --traceback run``) or among its options."""
+    text = f"on an error in a model or in abm, show the whole traceback (or {TRACEBACK_VARIABLE}=1)"
+    parser.add_argument("--traceback", action="store_true", help=text)
+    for command in commands:  # not given here: the value given before the command stands
+        command.add_argument(
+            "--traceback", action="store_true", default=argparse.SUPPRESS, help=text
+        )
 
 
 def _add_engine_options(p: argparse.ArgumentParser) -> None:
@@ -387,7 +400,7 @@ def cmd_explore(args: argparse.Namespace) -> int:
         sys.stdout.write(write_targets(spec))
         return 0
     if args.out is None:
-        raise ValueError("--out is required (or give --print-targets)")
+        raise UsageError("--out is required (or give --print-targets)")
     targets = None if args.targets is None else read_targets(spec, args.targets)
     check_out_writable(args.out)
     seed = _study_seed(args.seed, args.out)
@@ -552,7 +565,7 @@ def _add_calibration_parsers(sub: Any) -> None:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from abm.calibrate import CONFIG, run_calibrate
+    from abm.calibrate import CONFIG, PilotFailed, run_calibrate
     from abm.explore import load_spec, read_targets
     from abm.sweep.executors import ENGINES
     from abm.validation import check_choice
@@ -582,6 +595,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         print(f"abm calibrate: interrupted; re-run the same command to resume (root seed "
               f"{seed})", file=sys.stderr)  # fmt: skip
         return 130
+    except PilotFailed as exc:  # the model raised: one line naming it and the step, exit 1
+        print(f"abm calibrate: {exc}; root seed {seed}; results in {args.out}", file=sys.stderr)
+        return EXIT_FAILED
     summary = res.summary
     for row in summary[summary.kind == "reading"].itertuples():
         print(f"  reading {int(row.reading)} ({row.name}): P = {row.mean:.3f}")
@@ -591,6 +607,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
               f"90 % [{row.q05:.4g}, {row.q95:.4g}], {row.vs_prior:.0%} of the prior's"
               f"{edge}")  # fmt: skip
     moving = res.settled_sentence()
+    if res.failed:
+        moving += f"; {res.failed} run(s) failed (first: {res.first_error})"
     eps = "temperature" if res.acceptor == "stochastic" else "epsilon"
     print(
         f"abm calibrate: {len(res.generations)} generations, "
@@ -599,7 +617,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         f"{res.final_epsilon:.3g}; stopped by {' and '.join(res.stopped_by)}; "
         f"{moving}; root seed {seed}; results in {args.out}"
     )
-    return 0
+    return EXIT_FAILED if res.failed else 0
 
 
 def _stored_calibration_seed(config: Path) -> int:
@@ -1299,9 +1317,12 @@ def _command(argv: Sequence[str] | None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2), already printed
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    given = os.environ.get(TRACEBACK_VARIABLE)
+    if args.traceback:  # for the runs of this command, in worker processes too
+        os.environ[TRACEBACK_VARIABLE] = "1"
     try:
         return args.func(args)
-    except ValueError as exc:  # bad input: one line, exit 2
+    except UsageError as exc:  # what the user typed: one line, exit 2
         print(f"abm: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
@@ -1313,6 +1334,26 @@ def _command(argv: Sequence[str] | None) -> int:
     except OutputError as exc:  # a full disk while writing results: one line, exit 1
         print(f"abm: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
+    except Exception as exc:  # a model's exception, or a bug: one line (or all), exit 1
+        return _failure(args.command, exc, traceback_wanted())
+    finally:
+        if given is None:
+            os.environ.pop(TRACEBACK_VARIABLE, None)
+        else:
+            os.environ[TRACEBACK_VARIABLE] = given
+
+
+def _failure(command: str, exc: Exception, show_traceback: bool = False) -> int:
+    """Report an exception of a model (a :class:`ModelError`: the model and the step named)
+    or of abm itself in one line, after its whole traceback when ``show_traceback``; exit 1."""
+    if show_traceback:
+        import traceback
+
+        traceback.print_exception(exc.error if isinstance(exc, ModelError) else exc)
+    text = str(exc) if isinstance(exc, ModelError) else f"{type(exc).__name__}: {exc}"
+    hint = "" if show_traceback else f" ({TRACEBACK_HINT})"
+    print(f"abm {command}: {_one_line(text)}{hint}", file=sys.stderr)
+    return EXIT_FAILED
 
 
 def _one_line(exc: BaseException) -> str:

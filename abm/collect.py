@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from abm.atomic import OutputError, atomic_path
+from abm.errors import UsageError
 
 if TYPE_CHECKING:
     import pyarrow as pa
@@ -432,7 +433,7 @@ class ParquetSink:
 
         self.path = Path(path)
         if self.path.suffix != ".parquet":
-            raise ValueError(f"path must end in .parquet; got {str(path)!r}")
+            raise UsageError(f"path must end in .parquet; got {str(path)!r}")
         self.agents_path = (
             self.path.with_name(f"{self.path.stem}_agents.parquet")
             if agents_path is None

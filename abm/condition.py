@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from abm.errors import UsageError
+
 #: Longest condition accepted (characters) and deepest nesting of and/or/not.
 MAX_LENGTH = 10_000
 MAX_DEPTH = 50
@@ -54,7 +56,7 @@ GRAMMAR = (
 Value = float | str | bool
 
 
-class ConditionError(ValueError):
+class ConditionError(UsageError):
     """A condition that is refused or cannot be evaluated (one line, exit code 2)."""
 
 
@@ -123,11 +125,11 @@ def _show_value(value: Value) -> str:
 def all_of(clauses: Sequence[tuple[str, str, Value]]) -> Condition:
     """The condition "every (column, op, value) holds", built as data (no text is parsed)."""
     if not clauses:
-        raise ValueError("all_of needs at least one (column, op, value)")
+        raise UsageError("all_of needs at least one (column, op, value)")
     parts = []
     for column, op, value in clauses:
         if op not in COMPARE:
-            raise ValueError(f"op must be one of {', '.join(COMPARE)}; got {op!r}")
+            raise UsageError(f"op must be one of {', '.join(COMPARE)}; got {op!r}")
         parts.append(Compare(Column(str(column)), op, Literal(value)))
     text = " and ".join(f"{show_name(c)} {op} {_show_value(v)}" for c, op, v in clauses)
     return Condition(text, parts[0] if len(parts) == 1 else BoolOp("and", tuple(parts)))

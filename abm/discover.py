@@ -39,6 +39,7 @@ import pandas as pd
 
 from abm.atomic import save_figure, write_atomic
 from abm.condition import Condition, all_of, parse_condition, show_name
+from abm.errors import UsageError
 from abm.explore import ALPHA, EXPLORE
 from abm.lock import folder_lock
 
@@ -49,7 +50,7 @@ FIGURE = "discover.png"
 MAX_FILE_BYTES = 2**30
 
 
-class FolderError(ValueError):
+class FolderError(UsageError):
     """A results folder, or a file in it, that cannot be read as the kind it claims to be
     (one line naming the file and what is wrong; exit code 2)."""
 
@@ -400,7 +401,7 @@ def _discover(
     kind, df, x_cols, default = cases(folder)
     parsed = parsed or default
     if parsed is None:
-        raise ValueError(
+        raise UsageError(
             f"a {kind} folder scores no tables: give --condition, comparisons of its "
             f"columns (e.g. '{_example(df, x_cols)}')"
         )

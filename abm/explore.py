@@ -42,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from abm.atomic import write_atomic
+from abm.errors import UsageError
 from abm.lock import writing
 from abm.validation import check_bool, check_int, check_number
 
@@ -66,7 +67,7 @@ class Target:
 
     def __post_init__(self) -> None:
         if not (self.se > 0 and math.isfinite(self.se)):
-            raise ValueError(f"target {self.label}: se must be a positive number; got {self.se}")
+            raise UsageError(f"target {self.label}: se must be a positive number; got {self.se}")
 
 
 @dataclass(frozen=True)
@@ -129,7 +130,7 @@ class ExploreSpec:
             return [dict(r) for r in self.subset]
         size = self.factorial_size()
         if size > MAX_LISTED:
-            raise ValueError(
+            raise UsageError(
                 f"{_name(self.scenario)}: {size} readings are too many to run or list whole "
                 f"(at most {MAX_LISTED}); screen them (abm explore --screen N, or "
                 "abm.explore.screened(spec, N))"
@@ -183,7 +184,7 @@ def screened(spec: ExploreSpec, n: int, seed: int = 0) -> ExploreSpec:
     """
     n = check_int("screen", n, low=1, high=10**6)
     if spec.subset is not None:
-        raise ValueError("screened: the spec is already a screened subset")
+        raise UsageError("screened: the spec is already a screened subset")
     names = list(spec.choices)
     opts_of = [list(spec.choices[c]) for c in names]
     size = spec.factorial_size() if spec.keep is None else len(spec.readings())
@@ -265,13 +266,13 @@ def load_spec(scenario: str | type, *, quick: bool = False) -> ExploreSpec:
         from abm.scenarios import scenario_names
 
         accepted = ", ".join(sorted({*eps, *scenario_names()})) or "(none installed)"
-        raise ValueError(
+        raise UsageError(
             f"scenario must be one of {accepted} or package.module:Class for explore; "
             f"got {scenario!r}"
         ) from None
     declare = getattr(cls, "explore_spec", None)
     if not callable(declare):
-        raise ValueError(
+        raise UsageError(
             f"scenario {_name(scenario)} declares no reading space (add a classmethod "
             f"explore_spec(cls, quick=False) -> abm.explore.ExploreSpec to {cls.__qualname__}, "
             f"or an {GROUP} entry point): explore and calibrate score readings against "
@@ -279,14 +280,14 @@ def load_spec(scenario: str | type, *, quick: bool = False) -> ExploreSpec:
             "docs/writing-a-scenario.md, section 6; abm run, sweep and sensitivity need none)"
         )
     if not isinstance(inspect.getattr_static(cls, "explore_spec"), classmethod | staticmethod):
-        raise ValueError(
+        raise UsageError(
             f"{cls.__qualname__}.explore_spec must be a classmethod (@classmethod above it)"
         )
     spec = _checked_spec(declare(quick=quick), scenario)
     if not spec.scenario or spec.scenario is cls:
         return replace(spec, scenario=scenario if isinstance(scenario, str) else cls)
     if resolve_model(spec.scenario) is not cls:
-        raise ValueError(
+        raise UsageError(
             f"{cls.__qualname__}.explore_spec names the scenario {_name(spec.scenario)}, "
             f"another model; give scenario=cls (or leave it empty) in its ExploreSpec"
         )
@@ -301,7 +302,7 @@ def _name(scenario: str | type) -> str:
 
 def _checked_spec(spec: Any, scenario: str | type) -> ExploreSpec:
     if not isinstance(spec, ExploreSpec):
-        raise ValueError(
+        raise UsageError(
             f"the reading space of {_name(scenario)} must be an abm.explore.ExploreSpec; "
             f"got {type(spec).__name__}"
         )
@@ -648,22 +649,22 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
     ValueError (one line naming the line and the field) on a bad file."""
     where = f"targets file {str(path)!r}"
     if Path(path).exists() and not Path(path).is_file():  # a FIFO would block the read
-        raise ValueError(f"{where}: not a regular file")
+        raise UsageError(f"{where}: not a regular file")
     try:
         _check_fields(path, where)
         df = pd.read_csv(path, dtype={"table": str, "name": str}, index_col=False)
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         if str(exc).startswith(where):
             raise
-        raise ValueError(f"{where}: cannot be read as CSV ({str(exc).splitlines()[0]})") from None
+        raise UsageError(f"{where}: cannot be read as CSV ({str(exc).splitlines()[0]})") from None
     cols = set(df.columns)
     if not {"table", "name", "value"} <= cols or not ({"se"} <= cols or {"sd", "n"} <= cols):
-        raise ValueError(
+        raise UsageError(
             f"{where}: needs columns table,name,value,se (or sd and n instead of se); "
             f"got {','.join(map(str, df.columns))}"
         )
     if df.empty:
-        raise ValueError(f"{where}: holds no targets")
+        raise UsageError(f"{where}: holds no targets")
     known = {t.label: t for t in spec.targets}
     out = []
     for line, rec in enumerate(df.to_dict("records"), start=2):
@@ -671,7 +672,7 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
         if name not in known:
             names = list(known)
             shown = ", ".join(names[:6]) + (", ..." if len(names) > 6 else "")
-            raise ValueError(
+            raise UsageError(
                 f"{where} line {line}: unknown name {name!r}; {spec.scenario} has "
                 f"{len(names)} ({shown}; `abm explore {spec.scenario} --print-targets` "
                 "lists them)"
@@ -679,7 +680,7 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
         has_se = "se" in cols and not pd.isna(rec.get("se"))
         has_sd = any(k in cols and not pd.isna(rec.get(k)) for k in ("sd", "n"))
         if has_se and has_sd:
-            raise ValueError(
+            raise UsageError(
                 f"{where} line {line} ({name}): gives both se and sd,n; give se, or sd and n "
                 "(se = sd / sqrt(n)), not both"
             )
@@ -688,25 +689,25 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
         else:
             sd, n = _number(rec.get("sd")), _number(rec.get("n"))
             if not (math.isfinite(n) and n == int(n) and n >= 2):
-                raise ValueError(
+                raise UsageError(
                     f"{where} line {line} ({name}): n must be a whole number of runs, at "
                     f"least 2; got {rec.get('n')!r}"
                 )
             se = sd / math.sqrt(n)
         value = _number(rec["value"])
         if not math.isfinite(value):
-            raise ValueError(f"{where} line {line}: value must be a number; got {rec['value']!r}")
+            raise UsageError(f"{where} line {line}: value must be a number; got {rec['value']!r}")
         if not (se > 0 and math.isfinite(se)):
-            raise ValueError(
+            raise UsageError(
                 f"{where} line {line} ({name}): se must be a positive number; got {se}"
             )
         if pd.isna(rec["table"]) or not str(rec["table"]).strip():
-            raise ValueError(f"{where} line {line} ({name}): table is empty")
+            raise UsageError(f"{where} line {line} ({name}): table is empty")
         base = known[name]
         out.append(Target(str(rec["table"]), name, base.metric, value, se, base.condition))
     dup = [n for n in dict.fromkeys(t.label for t in out) if [t.label for t in out].count(n) > 1]
     if dup:
-        raise ValueError(f"{where}: name {dup[0]!r} given twice")
+        raise UsageError(f"{where}: name {dup[0]!r} given twice")
     return out
 
 
@@ -724,11 +725,11 @@ def _check_fields(path: str | Path, where: str) -> None:
             line = rows.line_num
             if len(row) > len(header):
                 extra = ", ".join(repr(v) for v in row[len(header) :])
-                raise ValueError(
+                raise UsageError(
                     f"{where} line {line}: extra field(s) {extra} after the header's "
                     f"{len(header)} ({','.join(header)}); each row gives exactly those fields"
                 )
-            raise ValueError(
+            raise UsageError(
                 f"{where} line {line}: {len(row)} field(s), the header has {len(header)} "
                 f"({','.join(header)}); each row gives exactly those fields"
             )
@@ -861,7 +862,7 @@ def run_explore(
     out = Path(out)
     table_path = out / EXPLORE
     if table_path.exists() and not (out / "runs" / MANIFEST).exists() and not overwrite:
-        raise ValueError(
+        raise UsageError(
             f"out {str(out)!r} holds {EXPLORE} but no sweep in runs/ (not this explorer's); "
             "give --overwrite (overwrite=True) to replace it, or another folder"
         )
@@ -976,7 +977,7 @@ def race_settings(
     try:
         budget = check_int("budget", budget, low=first_round, high=10**8)
     except ValueError as exc:
-        raise ValueError(
+        raise UsageError(
             f"{exc} (missions, at least the first round: {n_read} readings x {n_cond} "
             f"condition(s) x {reps} replications)"
         ) from None

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from abm.errors import UsageError
 from abm.fixedmath import fixed_dot, matvec, vecmat
 from abm.validation import check_matrix, check_vector
 
@@ -127,28 +128,28 @@ def check_mapping(name: str, mapping: np.ndarray, n_strategies: int) -> np.ndarr
     traits >= strategies and rank A = strategies (so that A A^T is invertible)."""
     a = check_matrix(name, mapping, max_cols=MAX_MAPPING_TRAITS)
     if a.shape[0] != n_strategies:
-        raise ValueError(
+        raise UsageError(
             f"{name} must have one row per strategy ({n_strategies}); got shape {a.shape}"
         )
     if a.shape[1] < n_strategies:
-        raise ValueError(
+        raise UsageError(
             f"{name} must have at least as many traits (columns) as strategies "
             f"({n_strategies}); got shape {a.shape}"
         )
     rank = int(np.linalg.matrix_rank(a))
     if rank != n_strategies:
-        raise ValueError(f"{name} must have full row rank {n_strategies}; got rank {rank}")
+        raise UsageError(f"{name} must have full row rank {n_strategies}; got rank {rank}")
     # eq. (13) inverts A A^T: its entries must neither overflow nor vanish, and it must be
     # well conditioned, or the trait update is rounding noise
     size = float(np.max(np.abs(a)))
     if not MIN_MAPPING_SCALE <= size <= MAX_MAPPING_SCALE:
-        raise ValueError(
+        raise UsageError(
             f"{name} must have its largest |entry| in [{MIN_MAPPING_SCALE:g}, "
             f"{MAX_MAPPING_SCALE:g}]; got {size:g}"
         )
     cond = float(np.linalg.cond(a @ a.T))
     if not cond <= MAX_CONDITION:
-        raise ValueError(
+        raise UsageError(
             f"{name} is near-singular: A A^T has condition number {cond:.3g} "
             f"(at most {MAX_CONDITION:g})"
         )
@@ -159,5 +160,5 @@ def check_strategy(name: str, x: np.ndarray, n: int) -> np.ndarray:
     """Validate a probability vector of length ``n``."""
     v = check_vector(name, x, length=n, nonnegative=True)
     if abs(v.sum() - 1.0) > 1e-9:
-        raise ValueError(f"{name} must sum to 1; got sum {v.sum():g}")
+        raise UsageError(f"{name} must sum to 1; got sum {v.sum():g}")
     return v

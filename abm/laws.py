@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from abm.errors import UsageError
 from abm.traits import (
     DENOMINATOR_TOL,
     adapt_traits,
@@ -117,7 +118,7 @@ class DriftLaw(AdaptationLaw):
         if isinstance(drift, str):
             drift = DRIFTS[check_choice("drift", drift, tuple(DRIFTS))]
         elif not callable(drift):
-            raise ValueError(f"drift must be one of {tuple(DRIFTS)} or a function; got {drift!r}")
+            raise UsageError(f"drift must be one of {tuple(DRIFTS)} or a function; got {drift!r}")
         self.drift = drift
         self.normalize = check_bool("normalize", normalize)
 

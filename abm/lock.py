@@ -15,10 +15,12 @@ import stat
 from collections.abc import Iterator
 from pathlib import Path
 
+from abm.errors import UsageError
+
 LOCK = ".lock"
 
 
-class FolderLockError(ValueError):
+class FolderLockError(UsageError):
     """A results folder another process is writing to, or whose ``.lock`` is not a file."""
 
 

@@ -8,6 +8,7 @@ from typing import Any
 
 import mesa
 
+from abm.errors import ModelError, UsageError
 from abm.validation import check_rng
 
 
@@ -100,7 +101,7 @@ def seed_keyword(model_cls: type) -> str:
         return "rng"
     if "seed" in params:
         return "seed"
-    raise ValueError(
+    raise UsageError(
         f"{model_cls.__name__}.__init__ takes neither rng= nor seed=, so its runs cannot be "
         "seeded: give it rng=None and pass it to super().__init__(rng=rng)"
     )
@@ -108,10 +109,21 @@ def seed_keyword(model_cls: type) -> str:
 
 def build_model(model_cls: type, params: dict[str, Any], seed: Any) -> Any:
     """``model_cls(**params, rng=seed)``, or ``seed=seed`` for a model that takes that, or
-    ``scenario=Scenario(rng=seed, **params)`` for one that takes a Mesa Scenario."""
-    if (kind := scenario_type(model_cls)) is not None:
-        return model_cls(scenario=kind(rng=seed, **params))
-    return model_cls(**params, **{seed_keyword(model_cls): seed})
+    ``scenario=Scenario(rng=seed, **params)`` for one that takes a Mesa Scenario.
+
+    A :class:`~abm.errors.UsageError` the model's checks raise (a value out of range)
+    passes through; any other exception comes out as a :class:`~abm.errors.ModelError`
+    naming the model (its ``__cause__`` the original)."""
+    kind = scenario_type(model_cls)
+    keyword = seed_keyword(model_cls) if kind is None else "rng"
+    try:
+        if kind is not None:
+            return model_cls(scenario=kind(rng=seed, **params))
+        return model_cls(**params, **{keyword: seed})
+    except UsageError:  # a parameter value the model's checks refuse: what the user typed
+        raise
+    except Exception as exc:
+        raise ModelError(model_cls.__name__, None, exc) from exc
 
 
 def run_model(model: Any, max_steps: int | None = None) -> dict[str, Any]:
@@ -133,13 +145,19 @@ def run_model(model: Any, max_steps: int | None = None) -> dict[str, Any]:
       --collect-agents``);
     - a model whose ``__init__`` takes both ``rng`` and ``seed`` is seeded by ``rng``
       (batch_run passes ``seed``, which Mesa 3.5 deprecates); see :func:`seed_keyword`.
+
+    An exception the model raises comes out as a :class:`~abm.errors.ModelError` naming
+    the model and its ``steps`` counter then (its ``__cause__`` the original).
     """
-    if not is_plain(type(model)) or not isinstance(model, mesa.Model):
-        return model.run(max_steps=max_steps)
-    limit = PLAIN_MAX_STEPS if max_steps is None else max_steps
-    while model.running and model.steps < limit:
-        model.step()
-    return plain_metrics(model)
+    try:
+        if not is_plain(type(model)) or not isinstance(model, mesa.Model):
+            return model.run(max_steps=max_steps)
+        limit = PLAIN_MAX_STEPS if max_steps is None else max_steps
+        while model.running and model.steps < limit:
+            model.step()
+        return plain_metrics(model)
+    except Exception as exc:  # a check failing inside a step is the model's error too
+        raise ModelError(type(model).__name__, getattr(model, "steps", 0), exc) from exc
 
 
 def plain_metrics(model: Any) -> dict[str, Any]:

@@ -28,6 +28,8 @@ from matplotlib.ticker import MaxNLocator
 from mesa.visualization.utils import force_update, update_counter
 from PIL import Image
 
+from abm.errors import ModelError, model_cause
+
 
 def stay_offline() -> None:
     """Switch off what Solara fetches from outside the machine when a page is shown in a
@@ -287,8 +289,8 @@ def Controller(
                 model.value = type(model.value)(**parameters.value)
             else:
                 model.value = build(parameters.value)
-        except ValueError as exc:  # a value typed into a number input the model refuses
-            error.value = f"cannot build the model: {exc}"
+        except (ValueError, ModelError) as exc:  # a typed value the model refuses
+            error.value = f"cannot build the model: {model_cause(exc)}"
         running.value = bool(model.value.running)
         force_update()
 

@@ -12,6 +12,8 @@ import ast
 import re
 from typing import Any
 
+from abm.errors import UsageError
+
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _RANGE = re.compile(r"^(-?\d{1,18}):(-?\d{1,18})(?::(-?\d{1,18}))?$")
 #: Longest value text and most values one ``--param`` may give.
@@ -27,7 +29,7 @@ def parse_literal(text: str, option: str = "--param") -> Any:
     large for the parser) is kept as the string it is.
     """
     if len(text) > MAX_TEXT:
-        raise ValueError(f"{option} value is {len(text)} characters long; at most {MAX_TEXT}")
+        raise UsageError(f"{option} value is {len(text)} characters long; at most {MAX_TEXT}")
     try:
         return ast.literal_eval(text)
     except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
@@ -39,7 +41,7 @@ def split_assignment(text: str, option: str = "--param") -> tuple[str, str]:
     name, sep, value = text.partition("=")
     name = name.strip()
     if not sep or not _NAME.match(name):
-        raise ValueError(f"{option} must look like name=value; got {text!r}")
+        raise UsageError(f"{option} must look like name=value; got {text!r}")
     return name, value.strip()
 
 
@@ -57,10 +59,10 @@ def parse_sweep_param(text: str) -> tuple[str, list[Any]]:
         start, stop = int(m.group(1)), int(m.group(2))
         step = int(m.group(3) or 1)
         if step == 0 or (stop - start) * step < 0:
-            raise ValueError(f"--param {name}: range {value!r} is empty or its step is 0")
+            raise UsageError(f"--param {name}: range {value!r} is empty or its step is 0")
         values = range(start, stop + (1 if step > 0 else -1), step)
         if len(values) > MAX_VALUES:
-            raise ValueError(
+            raise UsageError(
                 f"--param {name}: range {value!r} gives {len(values)} values; at most {MAX_VALUES}"
             )
         return name, list(values)
@@ -70,7 +72,7 @@ def parse_sweep_param(text: str) -> tuple[str, list[Any]]:
     if isinstance(literal, str) and "," in value and not value.startswith("["):
         parts = value.split(",")
         if len(parts) > MAX_VALUES:
-            raise ValueError(f"--param {name}: {len(parts)} values; at most {MAX_VALUES}")
+            raise UsageError(f"--param {name}: {len(parts)} values; at most {MAX_VALUES}")
         return name, [parse_literal(v.strip()) for v in parts]
     return name, [literal]
 

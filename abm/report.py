@@ -23,6 +23,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from abm.atomic import save_figure, write_atomic, write_text_atomic
+from abm.errors import UsageError
 from abm.sweep import open_executor, reuse_pool
 from abm.validation import check_choice
 
@@ -227,7 +228,7 @@ def run_reproduce(
     loaded = time.perf_counter() - start
     if only and not sections:
         names = ", ".join(ep.name for ep in entry_points(group=GROUP))
-        raise ValueError(f"--only must match one of the report sections {names}; got {only}")
+        raise UsageError(f"--only must match one of the report sections {names}; got {only}")
     if not concurrent:
         with reuse_pool():
             for name, fn in sections:

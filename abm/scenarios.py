@@ -22,6 +22,8 @@ from importlib import import_module
 from importlib.metadata import entry_points
 from typing import Any
 
+from abm.errors import UsageError
+
 GROUP = "abm.scenarios"
 #: Parameters a scenario takes that are not model parameters a user sets by name.
 RESERVED = frozenset({"rng", "seed", "scenario"})
@@ -39,7 +41,7 @@ def load_scenario(name: str) -> type:
     eps = {ep.name: ep for ep in entry_points(group=GROUP)}
     if name not in eps:
         accepted = ", ".join(sorted(eps)) or "(none installed)"
-        raise ValueError(
+        raise UsageError(
             f"scenario must be one of {accepted} or package.module:Class; got {name!r}"
         )
     return eps[name].load()
@@ -50,16 +52,15 @@ def resolve_model(model: type | str) -> type:
     if isinstance(model, type):
         return model
     if not isinstance(model, str):
-        raise ValueError(f"model must be a class or a name; got {type(model).__name__}")
+        raise UsageError(f"model must be a class or a name; got {type(model).__name__}")
     if ":" not in model:
         return load_scenario(model)
     from abm.model import is_model_class
 
     obj = import_object(model)
     if not is_model_class(obj):
-        raise ValueError(
-            f"{model!r} is not a model class (a mesa.Model subclass or a class with a "
-            "run() method)"
+        raise UsageError(
+            f"{model!r} is not a model class (a mesa.Model subclass or a class with a run() method)"
         )
     return obj
 
@@ -69,7 +70,7 @@ def register_dataclass(cls: type) -> type:
     frozen dataclass whose fields are parameter values. Returns ``cls`` unchanged."""
     params = getattr(cls, "__dataclass_params__", None)
     if not isinstance(cls, type) or params is None or not params.frozen:
-        raise ValueError(f"register_dataclass takes a frozen dataclass; got {cls!r:.80}")
+        raise UsageError(f"register_dataclass takes a frozen dataclass; got {cls!r:.80}")
     _DATACLASSES[dataclass_ref(cls)] = cls
     return cls
 
@@ -93,7 +94,7 @@ def registered_dataclass(ref: Any) -> type:
             except Exception:  # a broken scenario is reported when it is used
                 continue
     if not isinstance(ref, str) or ref not in _DATACLASSES:
-        raise ValueError(
+        raise UsageError(
             f"a sweep identity names the dataclass {ref!r:.80}, which is not registered: a "
             "results folder is data and is never used to import or call anything else "
             "(a parameter dataclass joins abm.scenarios.register_dataclass in its module)"
@@ -108,7 +109,7 @@ def import_object(ref: str, what: str = "model") -> Any:
     """
     module, sep, qualname = ref.partition(":")
     if not sep or not module or not qualname:
-        raise ValueError(f"a {what} reference must look like package.module:Name; got {ref!r}")
+        raise UsageError(f"a {what} reference must look like package.module:Name; got {ref!r}")
     try:
         try:
             obj = import_module(module)
@@ -121,14 +122,14 @@ def import_object(ref: str, what: str = "model") -> Any:
         for part in qualname.split("."):
             obj = getattr(obj, part)
     except (ImportError, AttributeError) as exc:
-        raise ValueError(f"cannot import the {what} {ref!r}: {exc}") from None
+        raise UsageError(f"cannot import the {what} {ref!r}: {exc}") from None
     except SystemExit as exc:  # the module called sys.exit() (or exit()) while importing
-        raise ValueError(
+        raise UsageError(
             f"cannot import the {what} {ref!r}: the module called sys.exit({exc.code!r}) "
             "while being imported"
         ) from None
     except Exception as exc:  # the module itself raised while importing
-        raise ValueError(f"cannot import the {what} {ref!r}: {type(exc).__name__}: {exc}") from None
+        raise UsageError(f"cannot import the {what} {ref!r}: {type(exc).__name__}: {exc}") from None
     return obj
 
 
@@ -154,11 +155,11 @@ def check_parameters(model_cls: type, params: dict[str, Any]) -> None:
     known = model_parameters(model_cls)
     for name in params:
         if name in RESERVED:
-            raise ValueError(
+            raise UsageError(
                 f"{name} is not a model parameter: the seed is given with --seed (seed=)"
             )
         if name not in known:
             accepted = ", ".join(sorted(known))
-            raise ValueError(
+            raise UsageError(
                 f"{model_cls.__name__} has no parameter {name!r}; accepted: {accepted}"
             )

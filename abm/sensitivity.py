@@ -60,6 +60,7 @@ import numpy as np
 import pandas as pd
 
 from abm.atomic import save_figure, write_atomic, write_text_atomic
+from abm.errors import UsageError
 from abm.lock import writing
 from abm.validation import check_bool, check_choice, check_int, check_number
 
@@ -109,7 +110,7 @@ class Factor:
     def __post_init__(self) -> None:
         parts = self.name.split(".")
         if not self.name or len(parts) > 2 or not all(p.isidentifier() for p in parts):
-            raise ValueError(f"factor name must be 'param' or 'param.field'; got {self.name!r}")
+            raise UsageError(f"factor name must be 'param' or 'param.field'; got {self.name!r}")
         low = check_number(f"{self.name} low", self.low)
         check_number(f"{self.name} high", self.high, low=low, low_inclusive=False)
 
@@ -123,11 +124,11 @@ def parse_factor(text: str) -> Factor:
     name, sep, span = text.partition("=")
     low, colon, high = span.partition(":")
     if not sep or not colon:
-        raise ValueError(f"--param must look like name=low:high; got {text!r}")
+        raise UsageError(f"--param must look like name=low:high; got {text!r}")
     try:
         lo, hi = float(low), float(high)
     except ValueError:
-        raise ValueError(
+        raise UsageError(
             f"--param {name.strip()}: low and high must be numbers; got {span!r}"
         ) from None
     return Factor(name.strip(), lo, hi)
@@ -155,9 +156,9 @@ def problem(factors: Sequence[Factor], *, dummy: bool = False) -> dict[str, Any]
     factor on [0, 1])."""
     names = [f.name for f in factors]
     if len(set(names)) != len(names):
-        raise ValueError(f"each factor may be given once; got {names}")
+        raise UsageError(f"each factor may be given once; got {names}")
     if len(factors) < 2:
-        raise ValueError("a sensitivity analysis needs at least two factors")
+        raise UsageError("a sensitivity analysis needs at least two factors")
     bounds = [[f.low, f.high] for f in factors]
     if dummy:
         names, bounds = [*names, NULL], [*bounds, [0.0, 1.0]]
@@ -191,7 +192,7 @@ def sample(
     from SALib.sample import sobol
 
     if samples & (samples - 1):
-        raise ValueError(f"samples must be a power of two for Sobol (Saltelli); got {samples}")
+        raise UsageError(f"samples must be a power of two for Sobol (Saltelli); got {samples}")
     return sobol.sample(prob, samples, calc_second_order=False, seed=seed)
 
 
@@ -243,7 +244,7 @@ def points(
             if field:
                 inner = params.get(top)
                 if inner is not None and not isinstance(inner, Mapping):
-                    raise ValueError(
+                    raise UsageError(
                         f"factor {f.name}: parameter {top} is fixed to {inner!r}, not a dict"
                     )
                 params[top] = {**(inner or {}), field: f.value(value)}
@@ -601,7 +602,7 @@ def check_indices_folder(out: Path, analysis: Mapping[str, Any], *, overwrite: b
         why = "another analysis: " + ", ".join(
             f"{k} {stored.get(k)!r} there, {analysis.get(k)!r} now" for k in keys
         )
-    raise ValueError(
+    raise UsageError(
         f"out {str(out)!r} holds {found[0]} of {why}; give --overwrite (overwrite=True) to "
         "replace it, or another folder"
     )
@@ -627,7 +628,7 @@ def check_metrics(
     if metrics is None:
         return None
     if isinstance(metrics, str) or not all(isinstance(m, str) for m in metrics):
-        raise ValueError(f"{option} must be a list of metric names; got {metrics!r}")
+        raise UsageError(f"{option} must be a list of metric names; got {metrics!r}")
     from abm.scenarios import model_parameters
 
     params = model_parameters(model_cls)
@@ -635,7 +636,7 @@ def check_metrics(
     names = list(dict.fromkeys(metrics))
     for name in names:
         if name in (*BOOKKEEPING, "point"):
-            raise ValueError(
+            raise UsageError(
                 f"{option} {name!r} is a column the sweep keeps for every run "
                 f"({', '.join(BOOKKEEPING)}), not a metric"
             )
@@ -645,19 +646,19 @@ def check_metrics(
                 if (probe is not None and f"metric_{name}" in probe)
                 else ""
             )
-            raise ValueError(
+            raise UsageError(
                 f"{option} {name!r} is a parameter of {model_cls.__name__}, not a metric{stored}"
             )
         if probe is None or (derived and name not in probe):
             continue
         numeric = [k for k, v in probe.items() if _is_number(v)]
         if name not in probe:
-            raise ValueError(
+            raise UsageError(
                 f"{option} {name!r} is not a metric of {model_cls.__name__}; its numeric "
                 f"metrics: {', '.join(numeric)}"
             )
         if not _is_number(probe[name]):
-            raise ValueError(
+            raise UsageError(
                 f"{option} {name!r} is not numeric ({model_cls.__name__} gives "
                 f"{type(probe[name]).__name__} values); its numeric metrics: {', '.join(numeric)}"
             )
@@ -710,7 +711,7 @@ def _point_means(
     if metrics is not None:
         unknown = [m for m in metrics if m not in ok.columns]
         if unknown and len(ok):  # (checked before the runs unless the model's probe failed)
-            raise ValueError(f"metrics {unknown} are not among the run's metrics {numeric}")
+            raise UsageError(f"metrics {unknown} are not among the run's metrics {numeric}")
         numeric = list(metrics)
         ok = ok.reindex(columns=[*ok.columns, *unknown])  # no run ok: undefined (NaN)
     means = ok.groupby("point")[numeric].mean()

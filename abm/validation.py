@@ -2,7 +2,8 @@
 
 One small set of helpers, in the manner of scikit-learn's ``_param_validation``: each
 check names the parameter, the value received and what is accepted, and raises
-``ValueError`` (the command line turns it into one line and exit code 2).
+:class:`~abm.errors.UsageError`, a ValueError (the command line turns it into one line and
+exit code 2).
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
+
+from abm.errors import UsageError
 
 #: Largest seed a sweep, a run or the command line takes: seeds are stored in Parquet
 #: int64 columns and in ``sweep.json``, and read back as the same integer.
@@ -40,15 +43,15 @@ def check_number(
     0.1
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a real number; got {_fmt(value)}")
+        raise UsageError(f"{name} must be a real number; got {_fmt(value)}")
     value = float(value)
     if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite; got {_fmt(value)}")
+        raise UsageError(f"{name} must be finite; got {_fmt(value)}")
     interval = _interval(low, high, low_inclusive, high_inclusive)
     if low is not None and (value < low or (value == low and not low_inclusive)):
-        raise ValueError(f"{name} must be in {interval}; got {_fmt(value)}")
+        raise UsageError(f"{name} must be in {interval}; got {_fmt(value)}")
     if high is not None and (value > high or (value == high and not high_inclusive)):
-        raise ValueError(f"{name} must be in {interval}; got {_fmt(value)}")
+        raise UsageError(f"{name} must be in {interval}; got {_fmt(value)}")
     return value
 
 
@@ -58,11 +61,11 @@ def check_int(name: str, value: Any, *, low: int | None = None, high: int | None
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         else:
-            raise ValueError(f"{name} must be an integer; got {_fmt(value)}")
+            raise UsageError(f"{name} must be an integer; got {_fmt(value)}")
     value = int(value)
     interval = _interval(low, high, True, True, integer=True)
     if (low is not None and value < low) or (high is not None and value > high):
-        raise ValueError(f"{name} must be an integer in {interval}; got {_fmt(value)}")
+        raise UsageError(f"{name} must be an integer in {interval}; got {_fmt(value)}")
     return value
 
 
@@ -76,14 +79,14 @@ def check_choice(name: str, value: Any, options: Iterable[Any]) -> Any:
     options = list(options)
     if value not in options:
         accepted = ", ".join(repr(o) for o in options)
-        raise ValueError(f"{name} must be one of {accepted}; got {_fmt(value)}")
+        raise UsageError(f"{name} must be one of {accepted}; got {_fmt(value)}")
     return value
 
 
 def check_bool(name: str, value: Any) -> bool:
     """Return ``value`` if it is a bool (or numpy bool), or raise."""
     if not isinstance(value, bool | np.bool_):
-        raise ValueError(f"{name} must be True or False; got {_fmt(value)}")
+        raise UsageError(f"{name} must be True or False; got {_fmt(value)}")
     return bool(value)
 
 
@@ -105,7 +108,7 @@ def check_rng(value: Any) -> Any:
     if isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_):
         if 0 <= int(value) < 2**63:
             return int(value)
-    raise ValueError(f"rng must be {RNG_ACCEPTED}; got {_fmt(value)}")
+    raise UsageError(f"rng must be {RNG_ACCEPTED}; got {_fmt(value)}")
 
 
 def check_matrix(
@@ -129,30 +132,30 @@ def check_matrix(
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a 2-D matrix of numbers; got {_fmt(value)}") from None
+        raise UsageError(f"{name} must be a 2-D matrix of numbers; got {_fmt(value)}") from None
     if arr.ndim != 2:
-        raise ValueError(f"{name} must be a 2-D matrix; got an array with {arr.ndim} dimension(s)")
+        raise UsageError(f"{name} must be a 2-D matrix; got an array with {arr.ndim} dimension(s)")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must contain only finite numbers (no NaN or inf)")
+        raise UsageError(f"{name} must contain only finite numbers (no NaN or inf)")
     rows, cols = arr.shape
     if rows < min_rows or cols < min_cols:
-        raise ValueError(
+        raise UsageError(
             f"{name} must have at least {min_rows} row(s) and {min_cols} column(s); "
             f"got shape {arr.shape}"
         )
     if (max_rows is not None and rows > max_rows) or (max_cols is not None and cols > max_cols):
         shown = tuple("any" if m is None else m for m in (max_rows, max_cols))
-        raise ValueError(f"{name} must have at most shape {shown}; got shape {arr.shape}")
+        raise UsageError(f"{name} must have at most shape {shown}; got shape {arr.shape}")
     _check_magnitude(name, arr, max_abs)
     if square and rows != cols:
-        raise ValueError(f"{name} must be square; got shape {arr.shape}")
+        raise UsageError(f"{name} must be square; got shape {arr.shape}")
     if shape is not None:
         want_r, want_c = shape
         if (want_r is not None and rows != want_r) or (want_c is not None and cols != want_c):
             shown = tuple("any" if s is None else s for s in shape)
-            raise ValueError(f"{name} must have shape {shown}; got {arr.shape}")
+            raise UsageError(f"{name} must have shape {shown}; got {arr.shape}")
     if nonnegative and np.any(arr < 0):
-        raise ValueError(f"{name} must be non-negative")
+        raise UsageError(f"{name} must be non-negative")
     return arr
 
 
@@ -168,22 +171,22 @@ def check_vector(
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a vector of numbers; got {_fmt(value)}") from None
+        raise UsageError(f"{name} must be a vector of numbers; got {_fmt(value)}") from None
     if arr.ndim != 1:
-        raise ValueError(f"{name} must be a 1-D vector; got an array with {arr.ndim} dimension(s)")
+        raise UsageError(f"{name} must be a 1-D vector; got an array with {arr.ndim} dimension(s)")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must contain only finite numbers (no NaN or inf)")
+        raise UsageError(f"{name} must contain only finite numbers (no NaN or inf)")
     if length is not None and arr.shape[0] != length:
-        raise ValueError(f"{name} must have length {length}; got {arr.shape[0]}")
+        raise UsageError(f"{name} must have length {length}; got {arr.shape[0]}")
     _check_magnitude(name, arr, max_abs)
     if nonnegative and np.any(arr < 0):
-        raise ValueError(f"{name} must be non-negative; got {_fmt(arr.tolist())}")
+        raise UsageError(f"{name} must be non-negative; got {_fmt(arr.tolist())}")
     return arr
 
 
 def _check_magnitude(name: str, arr: np.ndarray, max_abs: float | None) -> None:
     if max_abs is not None and arr.size and float(np.max(np.abs(arr))) > max_abs:
-        raise ValueError(
+        raise UsageError(
             f"{name} must have every |entry| <= {max_abs:g}; got {float(np.max(np.abs(arr))):g}"
         )
 

@@ -123,14 +123,15 @@ def probe_range(model_cls: type, name: str, default: Any) -> tuple | list | None
     probe = _PROBES[type(default)] if type(default) in _PROBES else None
     if probe is None:
         return None
+    from abm.errors import model_cause
     from abm.model import build_model
 
     try:
         build_model(model_cls, {name: probe}, None)
-    except ValueError as err:
-        message = str(err)
-    except Exception:
-        return None
+    except Exception as err:
+        if not isinstance(model_cause(err), ValueError):
+            return None
+        message = str(model_cause(err))
     else:
         return None
     if not message.startswith(name):

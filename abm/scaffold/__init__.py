@@ -40,6 +40,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from types import ModuleType
 
+from abm.errors import UsageError
 from abm.scaffold import common, game, grid, swarm
 from abm.scaffold.game import SPACES
 
@@ -63,12 +64,12 @@ def package_name(name: str) -> str:
     """The import name of a scenario called ``name`` ('-' becomes '_'), or ValueError (one
     line saying what is accepted)."""
     if not isinstance(name, str) or _NAME.fullmatch(name) is None:
-        raise ValueError(f"name must be {_ACCEPTED}; got {name!r:.80}")
+        raise UsageError(f"name must be {_ACCEPTED}; got {name!r:.80}")
     if len(name) > MAX_NAME:
-        raise ValueError(f"name must be at most {MAX_NAME} characters; got {len(name)}")
+        raise UsageError(f"name must be at most {MAX_NAME} characters; got {len(name)}")
     pkg = name.replace("-", "_")
     if keyword.iskeyword(pkg):
-        raise ValueError(f"name must be {_ACCEPTED}; got {name!r}, a keyword")
+        raise UsageError(f"name must be {_ACCEPTED}; got {name!r}, a keyword")
     return pkg
 
 
@@ -85,17 +86,17 @@ def check_new(name: str, where: Path) -> tuple[str, Path]:
     try:
         taken = target.exists() or target.is_symlink()
     except OSError as exc:  # e.g. a folder that cannot be read
-        raise ValueError(f"cannot write in {str(target.parent)!r}: {exc.strerror}") from None
+        raise UsageError(f"cannot write in {str(target.parent)!r}: {exc.strerror}") from None
     if taken:
-        raise ValueError(f"{str(target)!r} already exists; choose another name or folder")
+        raise UsageError(f"{str(target)!r} already exists; choose another name or folder")
     if name in {ep.name for ep in entry_points(group="abm.scenarios")}:
-        raise ValueError(f"a scenario named {name!r} is already installed (see abm list)")
+        raise UsageError(f"a scenario named {name!r} is already installed (see abm list)")
     try:
         found = importlib.util.find_spec(pkg)
     except (ImportError, ValueError):
         found = None
     if found is not None:
-        raise ValueError(
+        raise UsageError(
             f"a module named {pkg!r} is already importable ({found.origin}); the package "
             "would clash with it: choose another name"
         )
@@ -156,14 +157,14 @@ def render(name: str, space: str | None = None, template: str = "game") -> dict[
 def _space_of(template: str, space: str | None) -> str:
     """The space a package after ``template`` runs on, or ValueError."""
     if template not in TEMPLATES:
-        raise ValueError(f"--template must be one of {', '.join(TEMPLATES)}; got {template!r}")
+        raise UsageError(f"--template must be one of {', '.join(TEMPLATES)}; got {template!r}")
     if space is not None and space not in SPACES:
-        raise ValueError(f"--space must be one of {', '.join(SPACES)}; got {space!r}")
+        raise UsageError(f"--space must be one of {', '.join(SPACES)}; got {space!r}")
     own = _OWN_SPACE.get(template)
     if own is None:
         return space or "grid"
     if space not in (None, own):
-        raise ValueError(
+        raise UsageError(
             f"--space {space} does not go with --template {template}, whose model runs on a "
             f"{game.SPACE_NAMES[own]}; --space chooses the game template's space"
         )
@@ -182,7 +183,7 @@ def write_package(
     try:
         staging = Path(tempfile.mkdtemp(prefix=f".{name}-", dir=target.parent))
     except OSError as exc:
-        raise ValueError(f"cannot write in {str(target.parent)!r}: {exc.strerror}") from None
+        raise UsageError(f"cannot write in {str(target.parent)!r}: {exc.strerror}") from None
     try:
         for path, text in files.items():
             file = staging / path

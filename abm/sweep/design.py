@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from abm.errors import UsageError
 from abm.scenarios import RESERVED, check_parameters, resolve_model, scenario_names
 from abm.sweep.identity import canonical, decode, differences, digest
 from abm.validation import MAX_SEED, check_choice, check_int, check_seed
@@ -136,11 +137,11 @@ class Design:
                 params = {k: decode(v) for k, v in design["params"].items()}
                 points = None
             else:
-                raise ValueError(f"unknown design kind {design['kind']!r:.40}")
+                raise UsageError(f"unknown design kind {design['kind']!r:.40}")
             seed_per = identity.get("seed_per", "run")  # absent: a seed per run
             streams = identity.get("streams")  # absent: no streams
         except (KeyError, TypeError, AttributeError, IndexError) as exc:
-            raise ValueError(f"the stored design is malformed ({type(exc).__name__})") from None
+            raise UsageError(f"the stored design is malformed ({type(exc).__name__})") from None
         replications = check_int("replications", replications, low=1)
         seed_per = check_choice("seed_per", seed_per, SEED_PER)
         streams = _check_streams(streams, points)
@@ -191,10 +192,10 @@ class Sweep:
             self.seed = int(np.random.SeedSequence().entropy) % (MAX_SEED + 1)
         self.seed = check_seed("seed", self.seed)
         if not isinstance(self.params, Mapping):
-            raise ValueError(f"params must be a dict; got {type(self.params).__name__}")
+            raise UsageError(f"params must be a dict; got {type(self.params).__name__}")
         reserved = RESERVED & set(self.params)
         if reserved:
-            raise ValueError(
+            raise UsageError(
                 f"{min(reserved)} is set for each run from the root seed; give seed= (--seed)"
             )
         self.params = {name: _as_values(name, v) for name, v in sorted(self.params.items())}
@@ -205,7 +206,7 @@ class Sweep:
                 check_parameters(self.model_cls, p)
         self.streams = _check_streams(self.streams, self.points)
         if self.n_runs > MAX_RUNS:
-            raise ValueError(
+            raise UsageError(
                 f"the design has {self.n_runs} runs ({self.n_points} points x "
                 f"{self.replications} replications); at most {MAX_RUNS}"
             )
@@ -313,7 +314,7 @@ class Sweep:
             design = Design.from_identity(ident, m["replications"])
             options = {k: ident[k] for k in ("max_steps", "collect_steps", "collect_agents")}
         except (KeyError, TypeError) as exc:
-            raise ValueError(
+            raise UsageError(
                 f"the stored sweep is malformed ({type(exc).__name__}: {exc})"
             ) from None
         sweep = cls(
@@ -328,7 +329,7 @@ class Sweep:
         )
         if sweep.digest != m.get("digest"):
             diff = differences(m["identity"], sweep.identity()) or ["digest"]
-            raise ValueError(f"the stored sweep cannot be rebuilt exactly ({diff[0]})")
+            raise UsageError(f"the stored sweep cannot be rebuilt exactly ({diff[0]})")
         return sweep
 
     @classmethod
@@ -338,7 +339,7 @@ class Sweep:
 
         m = read_manifest(out, required=True)
         if m["format"] != FORMAT:
-            raise ValueError(
+            raise UsageError(
                 f"{str(out)!r} was written in format {m['format']} (before sweep identities): "
                 "its runs can be read (read_results), not re-run from it"
             )
@@ -356,7 +357,7 @@ def _stored_model(m: Mapping[str, Any], model: type | str | None) -> type | str:
     if isinstance(name, str) and name in scenario_names():
         return name  # through the installed entry points only
     ran = m["identity"].get("model")
-    raise ValueError(
+    raise UsageError(
         f"its sweep ran the model {ran!r:.80}, not an installed scenario; a results folder "
         "is data and never names code to import: pass the class, e.g. "
         "Sweep.from_folder(out, model=ModelClass) or rerun(out, run_id, model=ModelClass)"
@@ -373,32 +374,32 @@ def _as_values(name: str, v: Any) -> list[Any]:
         v = list(v) if isinstance(v, range) else v.tolist()
     if isinstance(v, list):
         if not v:
-            raise ValueError(f"{name}: a swept parameter needs at least one value; got []")
+            raise UsageError(f"{name}: a swept parameter needs at least one value; got []")
         return list(v)
     return [v]
 
 
 def _check_points(points: Any, params: Mapping[str, list[Any]]) -> list[dict[str, Any]]:
     if isinstance(points, Mapping | str) or not isinstance(points, Sequence):
-        raise ValueError(f"points must be a list of dicts; got {type(points).__name__}")
+        raise UsageError(f"points must be a list of dicts; got {type(points).__name__}")
     if not points:
-        raise ValueError("points must hold at least one design point; got []")
+        raise UsageError("points must hold at least one design point; got []")
     many = [k for k, v in params.items() if len(v) != 1]
     if many:
-        raise ValueError(
+        raise UsageError(
             f"with points=, params holds fixed values only; {many[0]} has "
             f"{len(params[many[0]])} values (put them in the points)"
         )
     out = []
     for i, p in enumerate(points):
         if not isinstance(p, Mapping) or not all(isinstance(k, str) for k in p):
-            raise ValueError(f"points[{i}] must be a dict of parameter values; got {p!r:.80}")
+            raise UsageError(f"points[{i}] must be a dict of parameter values; got {p!r:.80}")
         both = sorted(set(p) & set(params))
         if both:
-            raise ValueError(f"points[{i}] sets {both[0]}, which params holds fixed")
+            raise UsageError(f"points[{i}] sets {both[0]}, which params holds fixed")
         reserved = sorted(RESERVED & set(p))
         if reserved:
-            raise ValueError(f"points[{i}] sets {reserved[0]}; seeds come from the root seed")
+            raise UsageError(f"points[{i}] sets {reserved[0]}; seeds come from the root seed")
         out.append(dict(sorted(p.items())))
     return out
 
@@ -408,12 +409,12 @@ def _check_streams(streams: Any, points: Sequence[Any] | None) -> list[int] | No
     if streams is None:
         return None
     if points is None:
-        raise ValueError("streams need an explicit list of points (points=)")
+        raise UsageError("streams need an explicit list of points (points=)")
     if isinstance(streams, Mapping | str) or not isinstance(streams, Sequence | np.ndarray):
-        raise ValueError(f"streams must be a list of integers; got {type(streams).__name__}")
+        raise UsageError(f"streams must be a list of integers; got {type(streams).__name__}")
     out = [check_int(f"streams[{i}]", s, low=0) for i, s in enumerate(streams)]
     if len(out) != len(points):
-        raise ValueError(f"streams must hold one integer per point ({len(points)}); got {len(out)}")
+        raise UsageError(f"streams must hold one integer per point ({len(points)}); got {len(out)}")
     return out
 
 

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from abm.errors import ModelError, UsageError, model_cause, traceback_wanted
 from abm.exits import end_workers_past_threads
 from abm.model import build_model, run_model
 from abm.scenarios import import_object, model_parameters
@@ -45,8 +46,9 @@ _POLL = 0.5
 def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[dict, Any]:
     """Run one run of a design; never raises. Returns ``(row, model)``.
 
-    An exception inside the model is recorded in the row (``status="error"`` and the
-    exception's message with the line that raised) instead of propagating; ``model`` is
+    An exception inside the model is recorded in the row (``status="error"`` and
+    :func:`error_line`: the exception, the model, its step and the line that raised)
+    instead of propagating; ``model`` is
     then whatever was built (or None). So is a metric that can never be stored (a name
     that is not a string, a value that cannot be turned into a cell): the run is an
     error naming it, never its chunk. A metric whose name is taken by a model parameter
@@ -66,10 +68,10 @@ def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[di
         status, error = OK, None
     except Exception as exc:
         metrics, status = {}, ERROR
-        error = f"{type(exc).__name__}: {exc}"
-        last = traceback.extract_tb(exc.__traceback__)[-1:]
-        if last:
-            error += f" ({Path(last[0].filename).name}:{last[0].lineno})"
+        error = error_line(exc)
+        if traceback_wanted():  # --traceback: every failed run's, where it ran
+            print(f"abm: run {run.run_id} failed:", file=sys.stderr)
+            traceback.print_exception(model_cause(exc))
     row.update(
         status=status,
         error=error,
@@ -80,6 +82,18 @@ def execute(model_cls: type, run: Run, max_steps: int | None = None) -> tuple[di
     for k, v in metrics.items():
         row[f"metric_{k}" if k in taken else k] = v
     return row, model
+
+
+def error_line(exc: Exception) -> str:
+    """A failed run's stored error: the exception, then where it was raised: the model and
+    its step for a :class:`~abm.errors.ModelError`, and the file and line that raised, as
+    ``ValueError: ... (Model at step 12, model.py:40)``."""
+    cause = model_cause(exc)
+    where = [f"{exc.model} {exc.where()}"] if isinstance(exc, ModelError) else []
+    last = traceback.extract_tb(cause.__traceback__)[-1:]
+    where += [f"{Path(last[0].filename).name}:{last[0].lineno}"] if last else []
+    text = f"{type(cause).__name__}: {str(cause).strip()}"
+    return text + (f" ({', '.join(where)})" if where else "")
 
 
 def storable_metrics(metrics: Any) -> dict[str, Any]:
@@ -298,7 +312,7 @@ def open_executor(
     """
     check_choice("engine", engine, ENGINES)
     if address is not None and engine != "dask":
-        raise ValueError(f"address is only used with engine 'dask'; got engine {engine!r}")
+        raise UsageError(f"address is only used with engine 'dask'; got engine {engine!r}")
     if workers is not None:
         workers = check_int("workers", workers, low=1, high=1024)
     if engine == "serial":
@@ -340,14 +354,14 @@ def _dask_client(workers: int | None, address: str | None):
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        raise ValueError(
+        raise UsageError(
             "engine 'dask' needs dask.distributed: pip install 'personality-swarm[dask]'"
         ) from None
     if address is not None:
         try:
             client = Client(address, timeout="10s")
         except (OSError, TimeoutError) as exc:
-            raise ValueError(f"cannot reach the dask scheduler at {address!r}: {exc}") from None
+            raise UsageError(f"cannot reach the dask scheduler at {address!r}: {exc}") from None
         with client:
             yield client
         return

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from abm.errors import UsageError
 from abm.scenarios import dataclass_ref, registered_dataclass
 
 
@@ -47,7 +48,7 @@ def canonical(value: Any, name: str = "value") -> Any:
         return {"tuple": [canonical(v, f"{name}[{i}]") for i, v in enumerate(value)]}
     if isinstance(value, np.ndarray):
         if value.dtype.hasobject:
-            raise ValueError(f"{name}: an object array cannot be part of a sweep's identity")
+            raise UsageError(f"{name}: an object array cannot be part of a sweep's identity")
         return {
             "ndarray": {
                 "dtype": value.dtype.str,
@@ -57,12 +58,12 @@ def canonical(value: Any, name: str = "value") -> Any:
         }
     if isinstance(value, dict):
         if not all(isinstance(k, str) for k in value):
-            raise ValueError(f"{name}: a dict parameter needs string keys; got {value!r:.80}")
+            raise UsageError(f"{name}: a dict parameter needs string keys; got {value!r:.80}")
         return {"dict": {k: canonical(v, f"{name}[{k!r}]") for k, v in sorted(value.items())}}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         cls = type(value)
         if not cls.__dataclass_params__.frozen:
-            raise ValueError(
+            raise UsageError(
                 f"{name}: a dataclass parameter must be frozen to be part of a sweep's "
                 f"identity; {cls.__qualname__} is not"
             )
@@ -70,13 +71,13 @@ def canonical(value: Any, name: str = "value") -> Any:
         try:
             registered_dataclass(ref)  # refused now, not when the folder is read back
         except ValueError as exc:
-            raise ValueError(f"{name}: {exc}") from None
+            raise UsageError(f"{name}: {exc}") from None
         fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value) if f.init}
         return {
             "dataclass": ref,
             "fields": {k: canonical(v, f"{name}.{k}") for k, v in fields.items()},
         }
-    raise ValueError(
+    raise UsageError(
         f"{name}: a value of type {type(value).__name__} cannot be part of a sweep's identity "
         "(use numbers, strings, bools, None, lists, tuples, dicts, numpy arrays or frozen "
         "dataclasses)"
@@ -107,9 +108,9 @@ def decode(data: Any) -> Any:
         cls = registered_dataclass(body)
         fields = data.get("fields")
         if not isinstance(fields, dict):
-            raise ValueError(f"the dataclass {body!r} in a sweep identity has no fields")
+            raise UsageError(f"the dataclass {body!r} in a sweep identity has no fields")
         return cls(**{k: decode(v) for k, v in fields.items()})
-    raise ValueError(f"unknown tag {tag!r} in a sweep identity")
+    raise UsageError(f"unknown tag {tag!r} in a sweep identity")
 
 
 def dumps(data: Any) -> str:

@@ -16,6 +16,7 @@ from typing import Any
 
 import pandas as pd
 
+from abm.errors import UsageError, model_cause, refused
 from abm.model import build_model
 from abm.sweep.design import Design, Sweep
 from abm.sweep.executors import ENGINES, OK, execute, open_executor, run_chunk
@@ -158,14 +159,14 @@ def run_sweep(
     retry_failed = check_bool("retry_failed", retry_failed)
     model_cls = sweep.model_cls
     if engine != "serial" and "<locals>" in model_cls.__qualname__:
-        raise ValueError(
+        raise UsageError(
             f"{model_cls.__qualname__} is defined inside a function; parallel engines need a "
             "model class importable by module path"
         )
     if not isinstance(engine, cf.Executor):
         check_choice("engine", engine, ENGINES)
         if address is not None and engine != "dask":
-            raise ValueError(f"address is only used with engine 'dask'; got engine {engine!r}")
+            raise UsageError(f"address is only used with engine 'dask'; got engine {engine!r}")
     if workers is not None:
         workers = check_int("workers", workers, low=1, high=1024)
     if check_values:
@@ -397,10 +398,10 @@ def _check_values(sweep: Sweep, tries: int = 20, most: int = 50) -> None:
         for i in range(min(sweep.n_points, tries)):
             try:
                 build_model(cls, sweep.point(i), 0)
-            except (ValueError, TypeError) as exc:
-                raise ValueError(f"points[{i}]: {exc}") from None
-            except Exception:
-                pass  # not a bad value as such: the run will record it
+            except Exception as exc:
+                if refused(exc):
+                    raise UsageError(f"points[{i}]: {model_cause(exc)}") from None
+                # else not a bad value as such: the run will record it
         return
     built: set[str] = set()
     for name, values in sweep.params.items():
@@ -415,16 +416,16 @@ def _check_values(sweep: Sweep, tries: int = 20, most: int = 50) -> None:
                 if key not in built:
                     try:
                         build_model(cls, params, 0)
-                    except (ValueError, TypeError) as exc:
-                        first = first or exc
-                        continue
-                    except Exception:
-                        pass  # not a bad value as such: the run will record it
+                    except Exception as exc:
+                        if refused(exc):
+                            first = first or model_cause(exc)
+                            continue
+                        # else not a bad value as such: the run will record it
                     built.add(key)
                 first = None
                 break
             if first is not None:
-                raise ValueError(f"{name}={value!r:.60}: {first}")
+                raise UsageError(f"{name}={value!r:.60}: {first}")
 
 
 def sweep(
@@ -472,5 +473,5 @@ def rerun(
     if not isinstance(sweep, Sweep):
         sweep = Sweep.from_folder(sweep, model=model)
     elif model is not None:
-        raise ValueError("model is only used with a folder; a Sweep names its own model")
+        raise UsageError("model is only used with a folder; a Sweep names its own model")
     return execute(sweep.model_cls, sweep.run(run_id), sweep.max_steps)

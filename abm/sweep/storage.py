@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from abm.errors import UsageError
 from abm.lock import file_kind as _kind
 from abm.lock import folder_lock as hold_lock
 from abm.sweep.design import FORMAT, Design, Sweep
@@ -50,7 +51,7 @@ FRAME_SIZES = "frame_sizes"
 _NAME = re.compile(r"^chunk-(\d{8,})-(\d{8,})-([0-9a-f]{64})\.parquet$")
 
 
-class SweepFolderError(ValueError):
+class SweepFolderError(UsageError):
     """A results folder that cannot be used as asked (one line naming the path)."""
 
 
@@ -71,7 +72,7 @@ def folder_path(out: Any, name: str = "out") -> Path:
         )
     text = os.fspath(out)
     if not text.strip() or "\0" in text:
-        raise ValueError(f"{name} must be a folder path; got {text!r}")
+        raise UsageError(f"{name} must be a folder path; got {text!r}")
     return Path(text)
 
 

@@ -17,6 +17,7 @@ from mesa.experimental.continuous_space import ContinuousSpace
 from pandas.api.internals import create_dataframe_from_blocks
 
 from abm.collect import ArrayCollector
+from abm.errors import UsageError
 from abm.laws import DriftLaw
 from abm.model import ScenarioModel
 from abm.validation import (
@@ -546,9 +547,9 @@ def _check_parameters(
     x = check_vector("payoff_x", payoff_x, length=N_ROBOTS, max_abs=MAX_PAYOFF)
     y = check_vector("payoff_y", payoff_y, length=N_ROBOTS, max_abs=MAX_PAYOFF)
     if np.any(x <= 0):  # eq. (29)
-        raise ValueError(f"payoff_x must be > 0 for every robot (eq. 29); got {x.tolist()}")
+        raise UsageError(f"payoff_x must be > 0 for every robot (eq. 29); got {x.tolist()}")
     if np.any(y >= 0):  # eq. (29)
-        raise ValueError(f"payoff_y must be < 0 for every robot (eq. 29); got {y.tolist()}")
+        raise UsageError(f"payoff_y must be < 0 for every robot (eq. 29); got {y.tolist()}")
     learn = check_bool("learn", learn)
     carry_traits = check_bool("carry_traits", carry_traits)
     conflict = check_choice("conflict", conflict, CONFLICT_RULES)
@@ -586,7 +587,7 @@ def _check_traits(value: Any) -> np.ndarray:
         "initial_traits", value, shape=(N_ROBOTS, len(TRAIT_NAMES)), nonnegative=True
     )
     if np.any(arr.max(axis=1) <= 0):
-        raise ValueError("initial_traits must have a positive sum in every row")
+        raise UsageError("initial_traits must have a positive sum in every row")
     arr = arr / arr.max(axis=1, keepdims=True)  # huge rows would overflow the sum
     return arr / arr.sum(axis=1, keepdims=True)  # eq. (4)
 
@@ -597,10 +598,10 @@ def _check_start(value: Any) -> np.ndarray:
     arr = check_matrix("start_positions", value, shape=(N_ROBOTS, 2), max_abs=MAX_START)
     for i, j in ((0, 1), (0, 2), (1, 2)):
         if np.hypot(*(arr[i] - arr[j])) < DIAMETER - TOL:
-            raise ValueError(
+            raise UsageError(
                 f"start_positions must not overlap (centre distance >= {DIAMETER:g}); "
                 f"robots {i + 1} and {j + 1} are {np.hypot(*(arr[i] - arr[j])):.3g} apart"
             )
     if np.any(np.hypot(*(arr - DOOR).T) <= TOL):
-        raise ValueError("start_positions must not be at the door centre")
+        raise UsageError("start_positions must not be at the door centre")
     return arr

@@ -19,6 +19,7 @@ from mesa.time import Priority
 
 from abm.bitgen import next_double_address
 from abm.collect import ArrayCollector
+from abm.errors import UsageError
 from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
 from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
 from abm.model import ScenarioModel
@@ -180,7 +181,7 @@ def reading_from(spec: Mapping[str, Any]) -> Reading:
     known = {f.name for f in fields(Reading)}
     unknown = sorted(set(spec) - known)
     if unknown:
-        raise ValueError(
+        raise UsageError(
             f"reading has no field(s) {unknown}; accepted: preset, {', '.join(sorted(known))}"
         )
     return replace(base, **spec)
@@ -262,7 +263,7 @@ def _check(
     elif isinstance(reading, Mapping):
         reading = reading_from(reading)
     elif not isinstance(reading, Reading):
-        raise ValueError(f"reading must be one of {sorted(READINGS)} or a Reading; got {reading!r}")
+        raise UsageError(f"reading must be one of {sorted(READINGS)} or a Reading; got {reading!r}")
     collect_every = check_int("collect_every", collect_every, low=0, high=MAX_SECONDS)
     params = _reading_params(reading, trait_law(reading, eta), f, c)
     params.flags.writeable = False  # shared by the models of this set: they copy it
@@ -295,7 +296,7 @@ def _check_range(name: str, value: Any, *, positive: bool) -> tuple[float, float
     try:
         lo, hi = value
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a pair (low, high); got {value!r}") from None
+        raise UsageError(f"{name} must be a pair (low, high); got {value!r}") from None
     low = MIN_LENGTH if positive else 0.0
     lo = check_number(f"{name}[0]", lo, low=low, high=MAX_LENGTH)
     hi = check_number(f"{name}[1]", hi, low=lo, high=MAX_LENGTH)

@@ -13,6 +13,7 @@ import numpy as np
 from mesa.time import EventGenerator, Priority, Schedule
 
 from abm.collect import ArrayCollector, ColumnKind
+from abm.errors import UsageError
 from abm.games import ZeroSumSolution, check_mapping, solve_zero_sum
 from abm.laws import DriftLaw
 from abm.model import ScenarioModel
@@ -173,11 +174,11 @@ class ZeroSumGameModel(ScenarioModel):
             check_choice(name, mapping, ("paper", "identity"))
             if mapping == "paper":
                 if not self.is_paper_game:
-                    raise ValueError(f"{name}='paper' is only defined for the paper's game (eq. 9)")
+                    raise UsageError(f"{name}='paper' is only defined for the paper's game (eq. 9)")
                 a = paper_default
             else:
                 if n_traits not in (None, n_strategies):
-                    raise ValueError(
+                    raise UsageError(
                         f"{name} must be given as a matrix when {traits_name} ({n_traits}) "
                         f"differs from the number of strategies ({n_strategies})"
                     )
@@ -187,7 +188,7 @@ class ZeroSumGameModel(ScenarioModel):
         if n_traits is not None:
             n_traits = check_int(traits_name, n_traits, low=n_strategies, high=MAX_TRAITS)
             if n_traits != a.shape[1]:
-                raise ValueError(
+                raise UsageError(
                     f"{traits_name} must equal the number of columns of {name} "
                     f"({a.shape[1]}); got {n_traits}"
                 )

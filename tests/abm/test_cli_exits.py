@@ -146,8 +146,8 @@ def test_run_exits_past_a_models_thread():
 
 
 def test_a_traceback_still_exits_past_a_models_thread(tmp_path):
-    """The model's step raises KeyError: a traceback and exit code 1, not a process
-    waiting for the thread."""
+    """The model's step raises KeyError: one line naming it and exit code 1 (the traceback
+    with --traceback, docs/errors.md), not a process waiting for the thread."""
     proc = abm("run", "thread_models:ThreadModel", "--seed", "1", "-p", "fail=True")
     assert proc.returncode == 1
     assert "KeyError" in proc.stderr and "left-by-the-model" in proc.stderr
