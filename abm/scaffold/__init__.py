@@ -127,6 +127,7 @@ def render(name: str, space: str | None = None, template: str = "game") -> dict[
             "__MOVE__\n": parts["move"],
             "__SPACE_IMPORT__": parts["space_import"],
             "__SPACE_FROM__": parts["space_from"],
+            "__ERRORS_IMPORT__": parts["errors_import"],
             "__SIGNATURE__": parts["signature"],
             "__ARGS_DOC__": parts["args_doc"],
             "__CHECKS__": parts["checks"],

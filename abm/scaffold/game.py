@@ -32,6 +32,7 @@ SPACE = {
         "move": "",
         "space_import": "",
         "space_from": "from mesa.discrete_space import OrthogonalMooreGrid",
+        "errors_import": "",
         "signature": "        width: int = 10,\n        height: int = 10,\n",
         "args_doc": """\
         width: grid width in cells, in [3, MAX_SIDE] (a torus).
@@ -76,6 +77,7 @@ MAX_SIDE = 300
 """,
         "space_import": "",
         "space_from": "from mesa.experimental.continuous_space import ContinuousSpace",
+        "errors_import": "",
         "signature": """\
         size: float = 10.0,
         radius: float = 1.5,
@@ -111,6 +113,7 @@ MAX_SIDE = 300
         "move": "",
         "space_import": "import networkx as nx\n",
         "space_from": "from mesa.discrete_space import Network",
+        "errors_import": "from abm.errors import UsageError\n",
         "signature": "        degree: int = 4,\n        rewire: float = 0.1,\n",
         "args_doc": """\
         degree: links of each node of the Watts-Strogatz ring before rewiring, even, in
@@ -121,7 +124,7 @@ MAX_SIDE = 300
         self.n_agents = check_int("n_agents", n_agents, low=3, high=MAX_AGENTS)
         degree = check_int("degree", degree, low=2, high=self.n_agents - 1)
         if degree % 2:
-            raise ValueError(f"degree must be even; got {degree}")
+            raise UsageError(f"degree must be even; got {degree}")
         rewire = check_number("rewire", rewire, low=0, high=1)
 """,
         "ranges": '        "degree": (2, 20, 2),\n        "rewire": (0.0, 1.0, 0.05),\n',
@@ -184,7 +187,7 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 __SPACE_IMPORT__from abm import DriftLaw, LogisticRule, ScenarioModel, SwarmArrays, trait_reporters
-from abm.explore import ExploreSpec, Target
+__ERRORS_IMPORT__from abm.explore import ExploreSpec, Target
 from abm.validation import check_int, check_number
 from mesa import DataCollector
 __SPACE_FROM__

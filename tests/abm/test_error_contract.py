@@ -38,6 +38,8 @@ RAISED = {
     "shape": ("ValueError", "operands could not be broadcast together with shapes (3,) (4,)"),
 }
 STUDY = ["--seed", "1", "--engine", "serial", "--no-progress"]
+#: the models whose explore and calibrate runs raise each failure (error_models)
+MODELS = [("FailingModel", "value"), ("KeyFailingModel", "key"), ("ShapeFailingModel", "shape")]
 
 
 @pytest.fixture(autouse=True)
@@ -177,9 +179,7 @@ def test_a_sweep_with_traceback_prints_each_failed_run_s_where_it_ran(tmp_path):
     assert quiet.returncode == 1 and quiet.stderr == "", quiet.stderr
 
 
-@pytest.mark.parametrize(
-    "model, fail", [("KeyFailingModel", "key"), ("ShapeFailingModel", "shape")]
-)
+@pytest.mark.parametrize("model, fail", MODELS)
 def test_explore_stores_the_failed_runs_and_its_last_line_names_the_first(
     tmp_path, capsys, model, fail
 ):
@@ -196,15 +196,16 @@ def test_explore_stores_the_failed_runs_and_its_last_line_names_the_first(
     assert "Traceback" not in err
 
 
-def test_calibrate_stops_in_one_line_when_the_pilot_s_runs_raise(tmp_path, capsys):
-    args = ["calibrate", "error_models:FailingModel", "-p", "a=0.2:0.8", "--out", str(tmp_path)]
+@pytest.mark.parametrize("model, fail", MODELS)
+def test_calibrate_stops_in_one_line_when_the_pilot_s_runs_raise(tmp_path, capsys, model, fail):
+    args = ["calibrate", f"error_models:{model}", "-p", "a=0.2:0.8", "--out", str(tmp_path)]
     args += ["--population", "2", "--generations", "1", "--pilot", "2", "--missions", "1"]
     assert main([*args, *STUDY]) == 1
     stdout, err = capsys.readouterr()
-    _, message = RAISED["value"]
+    kind, message = RAISED[fail]
     assert err.startswith(
-        f"abm calibrate: 6 of the pilot's runs failed (first: ValueError: {message} "
-        "(FailingModel at step 2, error_models.py:"
+        f"abm calibrate: 6 of the pilot's runs failed (first: {kind}: {message} "
+        f"({model} at step 2, error_models.py:"
     )  # 2 missions at 3 points of the prior
     assert err.count("\n") == 1 and stdout == ""
     assert not (tmp_path / "abc.db").exists()  # nothing was calibrated
@@ -222,3 +223,22 @@ def test_calibrate_counts_the_runs_that_raise_past_the_pilot_and_exits_1(tmp_pat
     assert " run(s) failed (first: ValueError: " + message in last
     assert "(EdgeFailingModel at step 2, error_models.py:" in last
     assert last.startswith("abm calibrate: 1 generations")
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["sweep", "error_models:FailingModel", "-p", "at=-1,2"],
+         "at=-1: at must be an integer in [0, inf]; got -1"),
+        (["calibrate", "error_models:FailingModel", "-p", "a=0.2:1.5"],
+         "--param a=0.2:1.5: the model refuses a=1.5 (a must be in [0, 1]; got 1.5)"),
+        (["explore", "error_models:FailingModel", "--replications", "0"],
+         "argument --replications/-r: must be in [1, 1000000]; got 0"),
+    ],
+)  # fmt: skip
+def test_a_study_s_bad_value_is_still_one_line_and_exit_2(tmp_path, capsys, args, message):
+    out = tmp_path / "out"
+    assert main([*args, "--out", str(out), *STUDY, "--traceback"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not out.exists()  # refused before anything ran
