@@ -15,6 +15,7 @@ identity may name only such classes (see docs/results-folder.md: a folder is dat
 
 from __future__ import annotations
 
+import enum
 import inspect
 import os
 import sys
@@ -67,10 +68,12 @@ def resolve_model(model: type | str) -> type:
 
 def register_dataclass(cls: type) -> type:
     """Class decorator: let sweep identities (and so results folders) name ``cls``, a
-    frozen dataclass whose fields are parameter values. Returns ``cls`` unchanged."""
+    frozen dataclass whose fields are parameter values, or an Enum (a field's or a
+    parameter's type). Returns ``cls`` unchanged."""
     params = getattr(cls, "__dataclass_params__", None)
-    if not isinstance(cls, type) or params is None or not params.frozen:
-        raise UsageError(f"register_dataclass takes a frozen dataclass; got {cls!r:.80}")
+    is_enum = isinstance(cls, type) and issubclass(cls, enum.Enum)
+    if not is_enum and (not isinstance(cls, type) or params is None or not params.frozen):
+        raise UsageError(f"register_dataclass takes a frozen dataclass or an Enum; got {cls!r:.80}")
     _DATACLASSES[dataclass_ref(cls)] = cls
     return cls
 
@@ -136,10 +139,11 @@ def import_object(ref: str, what: str = "model") -> Any:
 def model_parameters(model_cls: type) -> dict[str, Any]:
     """The keyword parameters a user sets on a model (``rng`` aside), with their defaults:
     a Mesa Scenario's fields for a model that takes one (``__init__(self, scenario=None)``)."""
+    from abm.mesa_compat import scenario_defaults
     from abm.model import scenario_type
 
     if (kind := scenario_type(model_cls)) is not None:
-        return {k: v for k, v in kind._scenario_defaults.items() if k not in RESERVED}
+        return {k: v for k, v in scenario_defaults(kind).items() if k not in RESERVED}
     sig = inspect.signature(model_cls.__init__)
     return {
         p.name: p.default

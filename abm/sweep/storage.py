@@ -1,6 +1,7 @@
 """Storage and integrity of a results folder (see docs/results-folder.md).
 
-Layout::
+Layout (``layout`` 2 in ``sweep.json``; a folder without it is layout 1, whose runs cells
+keep dataclass parameter values as their repr: see docs/results-folder.md)::
 
     sweep.json                          the sweep's identity, its digest, replications
     runs/chunk-A-B-<sha256>.parquet     one tidy row per run, runs A..B of one chunk
@@ -34,15 +35,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from abm.errors import UsageError
 from abm.lock import file_kind as _kind
 from abm.lock import folder_lock as hold_lock
-from abm.sweep.design import FORMAT, Design, Sweep
-from abm.sweep.executors import OK, cell
-from abm.sweep.identity import differences, digest
+from abm.sweep.codec import LAYOUT, OK, canonical, decode, holds_class_value, param_cell
+from abm.sweep.design import Design, Sweep, renewed_identity
+from abm.sweep.folder import MANIFEST as MANIFEST
+from abm.sweep.folder import NeedsMigration as NeedsMigration
+from abm.sweep.folder import NotRegular as NotRegular
+from abm.sweep.folder import SweepFolderError as SweepFolderError
+from abm.sweep.folder import WrongSize as WrongSize
+from abm.sweep.folder import check_stat
+from abm.sweep.folder import folder_layout as folder_layout
+from abm.sweep.folder import folder_path as folder_path
+from abm.sweep.folder import read_manifest as read_manifest
+from abm.sweep.folder import read_regular as read_regular
+from abm.sweep.identity import FORMAT, differences, dumps
 from abm.sweep.tables import encode_table, runs_frame, table_meta, table_rows
 
-MANIFEST = "sweep.json"
 FRAMES = ("steps", "agents")
 SUBFOLDERS = ("runs", *FRAMES)
 #: The runs file's record of its frame files' sizes in bytes (folders written before it
@@ -51,29 +60,12 @@ FRAME_SIZES = "frame_sizes"
 _NAME = re.compile(r"^chunk-(\d{8,})-(\d{8,})-([0-9a-f]{64})\.parquet$")
 
 
-class SweepFolderError(UsageError):
-    """A results folder that cannot be used as asked (one line naming the path)."""
-
-
 class SweepDataWarning(UserWarning):
     """A stored file was left out (damaged, of another sweep, not a regular file, or a
     frame file no sound runs file names)."""
 
 
 # --------------------------------------------------------------------------- the folder
-
-
-def folder_path(out: Any, name: str = "out") -> Path:
-    """``out`` as the Path of a results folder: a str or path naming one (TypeError or
-    ValueError naming ``name`` otherwise)."""
-    if not isinstance(out, str | os.PathLike) or isinstance(os.fspath(out), bytes):
-        raise TypeError(
-            f"{name} must be a folder path (a str or pathlib.Path); got {type(out).__name__}"
-        )
-    text = os.fspath(out)
-    if not text.strip() or "\0" in text:
-        raise UsageError(f"{name} must be a folder path; got {text!r}")
-    return Path(text)
 
 
 def ensure_folder(out: Path) -> None:
@@ -100,53 +92,6 @@ def folder_lock(out: Path) -> Iterator[None]:
         yield
 
 
-def read_manifest(out: str | Path, required: bool = False) -> dict[str, Any] | None:
-    """The folder's ``sweep.json`` (None if absent and not ``required``)."""
-    out = folder_path(out)
-    path = out / MANIFEST
-    if not out.exists():
-        if required:
-            raise SweepFolderError(f"{str(out)!r} does not exist")
-        return None
-    if not path.exists():
-        if required:
-            raise SweepFolderError(f"{str(out)!r} holds no sweep ({MANIFEST} not found)")
-        return None
-    try:
-        m = json.loads(read_regular(path, limit=MANIFEST_LIMIT).decode())
-        if not isinstance(m, dict):
-            raise ValueError("not a JSON object")
-        fmt = m.get("format")
-        if fmt == 1:
-            return m
-        if fmt != FORMAT:
-            raise ValueError(f"unknown format {fmt!r}")
-        for key in ("digest", "identity", "replications"):
-            if key not in m:
-                raise ValueError(f"no {key!r} entry")
-        if digest(m["identity"]) != m["digest"]:
-            raise ValueError("its digest is not the SHA-256 of its identity")
-    except (OSError, UnicodeDecodeError, ValueError, TypeError) as exc:
-        raise SweepFolderError(f"{str(path)!r} is unreadable or damaged: {exc}") from None
-    return m
-
-
-def read_regular(path: Path, size: int | None = None, limit: int | None = None) -> bytes:
-    """The bytes of ``path``, a regular file (:class:`NotRegular` for anything else) of
-    ``size`` bytes when that is known, else of at most ``limit`` (:class:`WrongSize`).
-
-    The file is opened without blocking and checked before a byte is read, so a FIFO
-    (which would block an ordinary open forever), a socket, a device or a folder is
-    never read, nor is a file larger than it may be (a 50 GB sparse file named like a
-    chunk is refused at once, never read into memory).
-    """
-    _check_stat(os.stat(path), size, limit)
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
-    with open(fd, "rb") as fh:
-        _check_stat(os.fstat(fd), size, limit, "read")  # replaced since the check
-        return fh.read()
-
-
 def read_chunk_bytes(path: Path, size: int | None = None) -> bytes:
     """The bytes of a chunk file, checked before they are read whole: a regular file,
     of the ``size`` its runs file records (frame files), and in every case exactly as
@@ -158,11 +103,11 @@ def read_chunk_bytes(path: Path, size: int | None = None) -> bytes:
 def read_chunk(path: Path, size: int | None = None) -> tuple[bytes, Any]:
     """:func:`read_chunk_bytes` and the file's Parquet metadata, parsed from its footer
     once (the footer read first is the one the bytes end with)."""
-    _check_stat(os.stat(path), size, None)
+    check_stat(os.stat(path), size, None)
     fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     with open(fd, "rb") as fh:
         info = os.fstat(fd)
-        _check_stat(info, size, None, "read")
+        check_stat(info, size, None, "read")
         metadata, footer = _check_footer(fd, info.st_size)
         try:
             data = fh.read()
@@ -173,20 +118,8 @@ def read_chunk(path: Path, size: int | None = None) -> tuple[bytes, Any]:
     return data, metadata
 
 
-def _check_stat(info: os.stat_result, size: int | None, limit: int | None, verb="opened") -> None:
-    kind = _kind(info.st_mode)
-    if kind:
-        raise NotRegular(f"not a regular file ({kind}): never {verb}")
-    if size is not None and info.st_size != size:
-        raise WrongSize(f"it holds {info.st_size} bytes, {size} were written (never {verb})")
-    if limit is not None and info.st_size > limit:
-        raise WrongSize(f"it holds {info.st_size} bytes, more than {limit} (never {verb})")
-
-
 #: Largest Parquet footer a chunk file may have (ours hold a few kilobytes).
 FOOTER_LIMIT = 2**26
-#: Largest ``sweep.json`` read (an identity listing 10**6 design points is ~100 MB).
-MANIFEST_LIMIT = 2**30
 _MAGIC = b"PAR1"
 
 
@@ -225,14 +158,6 @@ def _check_footer(fd: int, size: int) -> tuple[Any, bytes]:
     return meta, raw
 
 
-class NotRegular(OSError):
-    """A path that is not a regular file (a FIFO, socket, device or folder)."""
-
-
-class WrongSize(OSError):
-    """A regular file whose size is not what was written (checked before reading it)."""
-
-
 def _chunk_files(out: Path) -> list[Path]:
     return [p for sub in SUBFOLDERS if (out / sub).is_dir() for p in (out / sub).iterdir()]
 
@@ -258,18 +183,34 @@ def check_manifest(sweep: Sweep, out: Path) -> dict[str, Any]:
             f"{str(out)!r} was written in format {old['format']} (before sweep identities); "
             "it can be read, not resumed: use a new folder"
         )
-    elif old["digest"] != new["digest"]:
+    elif old["digest"] != new["digest"] and not _same_values(out, old, new):
         diff = differences(old["identity"], new["identity"]) or ["digest"]
         shown = "; ".join(diff[:3]) + ("; ..." if len(diff) > 3 else "")
         raise SweepFolderError(f"{str(out)!r} holds a different sweep ({shown}); use a new folder")
-    elif new["replications"] < old["replications"]:
+    if old is not None and new["replications"] < old["replications"]:
         raise SweepFolderError(
             f"{str(out)!r} holds {old['replications']} replications; asked for "
             f"{new['replications']} (a sweep can be extended, not shrunk)"
         )
     if old is not None and old.get("scenario") and not new["scenario"]:
         new["scenario"] = old["scenario"]
+    if old is not None:  # the folder keeps its identity, digest and layout
+        new |= {k: old[k] for k in ("digest", "identity", "layout")}
     return new
+
+
+def _same_values(out: Path, old: dict[str, Any], new: dict[str, Any]) -> bool:
+    """Whether the stored identity names the same values as ``new``'s once decoded with
+    the classes of today (a dataclass that gained a field with a default names the same
+    values); a stored value today's classes refuse is one line naming its field."""
+    try:
+        renewed = renewed_identity(old["identity"])
+    except ValueError as exc:
+        raise SweepFolderError(f"{str(out / MANIFEST)!r}: {exc}") from None
+    if dumps(renewed) != dumps(new["identity"]):
+        old["identity"] = renewed  # shown as it differs today
+        return False
+    return True
 
 
 def write_manifest(out: Path, manifest: dict[str, Any]) -> None:
@@ -306,12 +247,12 @@ def _sync_dir(folder: Path) -> None:
 
 
 def pack_chunk(
-    first: int, last: int, rows, steps, agents, digest: str
+    first: int, last: int, rows, steps, agents, digest: str, layout: int = LAYOUT
 ) -> list[tuple[str, str, bytes]]:
     """A chunk as files ``(subfolder, name, bytes)``: its frame files (``steps``,
     ``agents``: DataFrames or None) and its runs file last, which names them; each named
     ``chunk-A-B-<sha256 of its bytes>.parquet``. Runs in the worker: the parent only
-    writes bytes."""
+    writes bytes. A runs file of layout 2 records it (``layout`` in its metadata)."""
     meta: dict[str, Any] = {"digest": digest, "format": FORMAT}
     files: list[tuple[str, str, bytes]] = []
     frames: dict[str, str | None] = {}
@@ -319,16 +260,18 @@ def pack_chunk(
     for sub, df in (("steps", steps), ("agents", agents)):
         frames[sub] = None
         if df is not None:
-            files.append(_named(sub, first, last, encode_table(df, meta)))
+            files.append(named_file(sub, first, last, encode_table(df, meta)))
             frames[sub] = files[-1][1]
             sizes[sub] = len(files[-1][2])
     runs, as_json = runs_frame(rows)
     chunk_meta = meta | {"frames": frames} | ({FRAME_SIZES: sizes} if sizes else {})
-    files.append(_named("runs", first, last, encode_table(runs, chunk_meta, as_json)))
+    if layout >= 2:
+        chunk_meta["layout"] = layout
+    files.append(named_file("runs", first, last, encode_table(runs, chunk_meta, as_json)))
     return files
 
 
-def _named(sub: str, first: int, last: int, data: bytes) -> tuple[str, str, bytes]:
+def named_file(sub: str, first: int, last: int, data: bytes) -> tuple[str, str, bytes]:
     return sub, f"chunk-{first:08d}-{last:08d}-{hashlib.sha256(data).hexdigest()}.parquet", data
 
 
@@ -405,13 +348,18 @@ def chunk_range(path: Path) -> tuple[int, int]:
 
 
 #: What is wrong with a file a survey does not trust.
-DAMAGED, DUPLICATE, FOREIGN, UNCOMMITTED, NOT_REGULAR = (
+DAMAGED, DUPLICATE, FOREIGN, UNCOMMITTED, NOT_REGULAR, STAGED = (
     "damaged",
     "duplicate",
     "foreign",
     "uncommitted",
     "not regular",
+    "staged",
 )
+
+
+class Staged(Exception):
+    """A runs file of another layout than its folder's: left by an unfinished migration."""
 
 
 @dataclass
@@ -449,7 +397,12 @@ class Survey:
 
 
 def survey(
-    out: Path, design: Design, digest: str, check: tuple[str, ...] = FRAMES, keep=()
+    out: Path,
+    design: Design,
+    digest: str,
+    check: tuple[str, ...] = FRAMES,
+    keep=(),
+    layout: int = LAYOUT,
 ) -> Survey:
     """Check a folder's chunks against ``design``: the one scan the resume and every
     reader trust.
@@ -460,14 +413,20 @@ def survey(
     ``check`` are sound and hold only its runs. A run stored in two sound chunks keeps
     the first (in run-id order). Frame files no sound runs file names, and anything
     named like a chunk that is not a regular file, are left out. ``keep`` lists the
-    frame subfolders whose checked tables are kept in the chunks.
+    frame subfolders whose checked tables are kept in the chunks. A runs file of another
+    ``layout`` than the folder's (one an unfinished migration left) is left out.
     """
     found = Survey()
     done: set[int] = set()
     named: set[Path] = set()
     for path in _listed(out / "runs", found):
         try:
-            chunk = _check_chunk(out, path, design, digest, check, keep)
+            chunk = _check_chunk(out, path, design, digest, check, keep, layout)
+        except Staged as exc:
+            found.findings.append(Finding(path, str(exc), STAGED))
+            continue
+        except NeedsMigration as exc:
+            raise NeedsMigration(f"{str(out)!r}: {exc}") from None
         except (Damaged, NotRegular) as exc:  # replaced by a FIFO since it was listed
             found.findings.append(Finding(path, str(exc), DAMAGED))
             continue
@@ -512,15 +471,20 @@ def _listed(folder: Path, found: Survey) -> list[Path]:
     return sorted(paths, key=lambda p: (chunk_range(p), p.name))
 
 
-def _check_chunk(out, path, design, digest, check, keep) -> Chunk:
+def _check_chunk(out, path, design, digest, check, keep, layout) -> Chunk:
     table, meta = check_file(path, digest)
+    if meta.get("layout", 1) != layout:
+        raise Staged(
+            f"it is of layout {meta.get('layout', 1)!r:.20}, the folder of layout {layout} "
+            "(left by an unfinished migration)"
+        )
     rows = table_rows(table, meta)
     first, last = chunk_range(path)
     ids = [r.get("run_id") for r in rows]
     inside = all(isinstance(i, int) and first <= i <= last for i in ids)
     if not inside or len(set(ids)) != len(ids):
         raise Damaged(f"its run ids are not unique and inside its range {first}..{last}")
-    _check_rows(path.name, rows, design, digest)
+    _check_rows(path.name, rows, design, digest, layout)
     frames = {}
     for sub, name in (meta.get("frames") or {}).items():
         if sub in FRAMES and name:
@@ -559,16 +523,24 @@ class Stored:
     retried: int = 0
 
 
-def scan(out: Path, sweep: Sweep, retry_failed: bool = False) -> Stored:
+def scan(
+    out: Path,
+    sweep: Sweep,
+    retry_failed: bool = False,
+    digest: str | None = None,
+    layout: int = LAYOUT,
+) -> Stored:
     """Resume's side of :func:`survey`: refuse a folder holding another sweep's files; set
     damaged chunks (``*.corrupt``) and duplicates (``*.duplicate``) aside; delete
-    half-written files, uncommitted frame files and (``retry_failed``) the chunks holding
-    failed runs, so those runs run again; warn of what is not a regular file."""
+    half-written files, uncommitted frame files, runs files an unfinished migration left
+    and (``retry_failed``) the chunks holding failed runs, so those runs run again; warn
+    of what is not a regular file. ``digest`` and ``layout``: the folder's (default: the
+    sweep's digest, this code's layout)."""
     for sub in SUBFOLDERS:
         for tmp in (out / sub).glob(".tmp-*"):
             if not tmp.is_dir():
                 tmp.unlink(missing_ok=True)
-    found = survey(out, sweep.design, sweep.digest)
+    found = survey(out, sweep.design, digest or sweep.digest, layout=layout)
     for finding in found.findings:
         if finding.kind == FOREIGN:
             raise SweepFolderError(
@@ -581,7 +553,7 @@ def scan(out: Path, sweep: Sweep, retry_failed: bool = False) -> Stored:
             _set_aside(finding.path, stored, ".corrupt")
         elif finding.kind == DUPLICATE:
             _set_aside(finding.path, stored, ".duplicate")
-        elif finding.kind == UNCOMMITTED:
+        elif finding.kind in (UNCOMMITTED, STAGED):
             finding.path.unlink(missing_ok=True)
         else:
             warnings.warn(finding.line(), SweepDataWarning, stacklevel=3)
@@ -611,7 +583,9 @@ def _set_aside(path: Path, stored: Stored, suffix: str) -> None:
 _ROWS_MATCH: set[tuple[str, str]] = set()
 
 
-def _check_rows(name: str, rows: list[dict[str, Any]], design: Design, digest: str) -> None:
+def _check_rows(
+    name: str, rows: list[dict[str, Any]], design: Design, digest: str, layout: int
+) -> None:
     """Raise :class:`SweepFolderError` unless every row is what ``design`` gives its id."""
     for row in rows:
         if not 0 <= row["run_id"] < design.n_runs:
@@ -621,8 +595,9 @@ def _check_rows(name: str, rows: list[dict[str, Any]], design: Design, digest: s
     key = (digest, _name_hash(name))
     if key in _ROWS_MATCH:
         return
+    known: dict[Any, str] = {}  # a value's canonical text, by its cell's text / the value
     for row in rows:
-        _check_row(row, design)
+        _check_row(row, design, layout, known)
     _ROWS_MATCH.add(key)
 
 
@@ -631,16 +606,49 @@ def _name_hash(name: str) -> str:
     return m.group(3) if m else name
 
 
-def _check_row(row: dict[str, Any], design: Design) -> None:
+def _check_row(row: dict[str, Any], design: Design, layout: int, known: dict) -> None:
     rid = row["run_id"]
     run = design.run(rid)
-    expected = {"replication": run.replication, "seed": run.seed}
-    expected |= {k: cell(v) for k, v in run.params.items()}
-    for key, want in expected.items():
+    for key, want in {"replication": run.replication, "seed": run.seed}.items():
+        _check_cell(rid, key, row.get(key, _MISSING), want)
+    for key, value in run.params.items():
         got = row.get(key, _MISSING)
-        if not _same(got, want):
-            shown = "no such column" if got is _MISSING else f"{got!r:.60}"
-            raise SweepFolderError(f"run {rid} holds {key}={shown}, this sweep gives {want!r:.60}")
+        if layout >= 2 and holds_class_value(value):
+            _check_value(rid, key, got, value, known)
+            continue
+        if layout == 1 and holds_class_value(value) and not _same(got, param_cell(value, 1)):
+            raise NeedsMigration(
+                f"run {rid} holds {key} as the repr of an older class ({str(got)[:80]}); "
+                "a layout-1 folder keys values by repr: migrate it (`abm folder FOLDER "
+                "--migrate`)"
+            )
+        _check_cell(rid, key, got, param_cell(value, layout))
+
+
+def _check_cell(rid: int, key: str, got: Any, want: Any) -> None:
+    if not _same(got, want):
+        shown = "no such column" if got is _MISSING else f"{got!r:.60}"
+        raise SweepFolderError(f"run {rid} holds {key}={shown}, this sweep gives {want!r:.60}")
+
+
+def _check_value(rid: int, key: str, got: Any, want: Any, known: dict) -> None:
+    """A layout-2 cell against the design's value: decoded with today's classes (a field
+    gained since takes its default) and compared as values, never as reprs. ``known``
+    holds the values already decoded and encoded (a design repeats its values)."""
+    if got is _MISSING:
+        raise SweepFolderError(f"run {rid} holds no {key} column, this sweep gives one")
+    try:
+        cell_text = dumps(got)
+        if cell_text not in known:
+            known[cell_text] = dumps(canonical(decode(got)))
+    except (ValueError, TypeError, KeyError) as exc:
+        raise SweepFolderError(f"run {rid}: {key}: {exc}") from None
+    if id(want) not in known:
+        known[id(want)] = dumps(canonical(want))
+    if known[cell_text] != known[id(want)]:
+        raise SweepFolderError(
+            f"run {rid} holds {key}={decode(got)!r:.80}, this sweep gives {want!r:.80}"
+        )
 
 
 _MISSING = object()

@@ -1,0 +1,225 @@
+"""abm search: Optuna over a scenario's readings and loose numbers, on a model with a known
+answer (tests/abm/search_models.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from search_models import ChoiceModel
+
+import abm.search as search
+from abm.calibrate import make_priors, synthetic_targets
+from abm.cli import main
+from abm.explore import load_spec
+
+MODEL = "search_models:ChoiceModel"
+TRUTH = {"a": "z", "b": "q", "c": 2}
+TRUE_K = 0.8
+FAST = dict(engine="serial", figures=False, min_missions=2, max_missions=4)
+
+
+def truth_targets(seed: int = 2027):
+    """A "paper" made by the model at a reading that is not the preset (fresh seeds)."""
+    spec = load_spec(MODEL)
+    priors = make_priors(ChoiceModel, ["k=0:1"])
+    return synthetic_targets(spec, TRUTH, priors, [TRUE_K], 30, seed=seed)
+
+
+@pytest.fixture(scope="module")
+def found(tmp_path_factory):
+    """One search per table (the default objectives) against the truth's synthetic paper:
+    60 trials over 18 readings x k on [0, 1], 4 missions per condition, seed 0 (found the
+    truth in 5 of 5 seeds measured at 60 trials, 4 of 5 at 40; docs/search.md)."""
+    return search.run_search(
+        MODEL, tmp_path_factory.mktemp("found") / "s", params=["k=0:1"], budget=60,
+        patience=1000, targets=truth_targets(), seed=0, importance_seeds=2, **FAST,
+    )  # fmt: skip
+
+
+def test_the_search_finds_a_reading_the_test_cannot_tell_from_the_truth(found):
+    best = found.best[found.best.table == "combined"].iloc[0]
+    assert {c: best[c] for c in TRUTH} == TRUTH
+    assert best.verdict == "consistent" and best.p >= 0.05
+    assert abs(best["param.k"] - TRUE_K) < 0.2
+    # every trial at another reading is rejected: it is many standard errors off
+    done = found.table[found.table.state == "complete"]
+    wrong = done[(done[list(TRUTH)] != pd.Series(TRUTH)).any(axis=1)]
+    assert len(wrong) and (wrong.p < 1e-6).all()
+    assert found.stopped == "budget" and len(found.table) == 60
+
+
+def test_one_objective_per_table_gives_a_pareto_front_and_the_importances(found):
+    res = found
+    assert res.objectives == ["Table A", "Table B"]
+    done = res.table[res.table.state == "complete"]
+    assert len(done) == 60 and (done.missions == 4).all()  # no halving with two objectives
+    obj = np.column_stack([done.chi2_table_a / 2, done.chi2_table_b / 1])
+    front = done[search.on_front(obj)]
+    assert sorted(res.front.trial) == sorted(front.trial)
+    # no front trial is dominated by any trial
+    for row in obj[search.on_front(obj)]:
+        assert not ((obj <= row).all(axis=1) & (obj < row).any(axis=1)).any()
+    imp = res.importances.set_index(["objective", "parameter"]).importance
+    # Table A depends on a and b, never on c or k; Table B on c and k, never on a or b
+    assert imp["Table A", "b"] + imp["Table A", "a"] > 0.8
+    assert imp["Table B", "c"] + imp["Table B", "k"] > 0.8
+    text = (res.out / search.REPORT).read_text()
+    assert "Stopped at the budget of 60 trials" in text and "What matters for Table A" in text
+    for _, d in res.best.groupby("table"):  # ranked by the explorer's joint score
+        assert list(d["rank"]) == [1, 2, 3]
+        assert (np.diff((d.chi2 / d.dof).to_numpy()) >= 0).all()
+        assert d.p_rank1.sum() == pytest.approx(1.0)
+    table_a = res.best[res.best.table == "Table A"].iloc[0]
+    assert (table_a.a, table_a.b) == ("z", "q") and table_a.verdict == "consistent"
+
+
+def _run(out, **kw):
+    return search.run_search(
+        MODEL, out, params=["k=0:1"], budget=8, objectives="combined", patience=100,
+        seed=5, startup=3, importance_seeds=2, **FAST, **kw,
+    )  # fmt: skip
+
+
+def test_same_seed_same_trials_and_a_killed_search_resumes_to_them(tmp_path, monkeypatch):
+    a = _run(tmp_path / "a")
+    b = _run(tmp_path / "b")
+    ta = pd.read_csv(tmp_path / "a" / search.SEARCH)
+    pd.testing.assert_frame_equal(ta, pd.read_csv(tmp_path / "b" / search.SEARCH))
+    assert (ta.state == "pruned").any()  # the halving pruned some (it is exercised)
+    assert a.summary.ran == b.summary.ran > 0
+
+    calls = {"n": 0}
+    evaluate = search._Missions.evaluate
+
+    def killed(self, reading, values, seed, missions):  # the 6th evaluation is killed
+        calls["n"] += 1
+        if calls["n"] == 6:
+            self.run(reading, values, seed, missions)  # its missions are stored, then Ctrl+C
+            raise KeyboardInterrupt
+        return evaluate(self, reading, values, seed, missions)
+
+    monkeypatch.setattr(search._Missions, "evaluate", killed)
+    with pytest.raises(KeyboardInterrupt):
+        _run(tmp_path / "c")
+    monkeypatch.setattr(search._Missions, "evaluate", evaluate)
+    c = _run(tmp_path / "c")
+    tc = pd.read_csv(tmp_path / "c" / search.SEARCH)
+    # the same trials in the same order (Optuna's trial numbers skip the killed one)
+    pd.testing.assert_frame_equal(ta.drop(columns="number"), tc.drop(columns="number"))
+    assert c.summary.already_done > 0  # the killed trial's stored missions were reused
+    # the default storage is the journal file in the folder, nothing else
+    top = {p.name for p in (tmp_path / "c").iterdir()}
+    assert top == {
+        ".lock", "search.journal", "search.json", "search.csv", "front.csv", "best.csv",
+        "importances.csv", "search.md", "trials",
+    }  # fmt: skip
+
+
+def test_trial_seeds_come_from_the_reading_and_the_parameter_bits():
+    s = search.trial_seed(0, 5, [0.25])
+    assert s == search.trial_seed(0, 5, [0.25])
+    assert s != search.trial_seed(0, 5, [np.nextafter(0.25, 1)])
+    assert s != search.trial_seed(0, 6, [0.25]) != search.trial_seed(1, 5, [0.25])
+
+
+def test_front_bookkeeping_on_known_points():
+    v = np.array([[3.0, 3.0], [1.0, 4.0], [2.0, 2.0], [2.0, 2.0], [5.0, 0.5], [4.0, 4.0]])
+    assert search.improved_front(v).tolist() == [True, True, True, False, True, False]
+    assert search.on_front(v).tolist() == [False, True, True, True, True, False]
+    assert search._rungs(2, 8) == [2, 4, 8] and search._rungs(2, 6) == [2, 4, 6]
+    assert search._rungs(3, 3) == [3]
+
+
+def test_other_settings_in_the_folder_are_refused(tmp_path):
+    search.run_search(
+        MODEL, tmp_path / "a", params=["k=0:1"], budget=2, objectives="combined",
+        seed=5, startup=3, importance_seeds=2, **FAST,
+    )  # fmt: skip
+    with pytest.raises(ValueError, match=r"other settings \(max_missions\)"):
+        search.run_search(
+            MODEL, tmp_path / "a", params=["k=0:1"], budget=2, objectives="combined",
+            seed=5, startup=3, engine="serial", figures=False, max_missions=8,
+        )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--param", "k=1:0"], "k high must be in (1, inf); got 0.0"),
+        (["--param", "k"], "--param must look like name=low:high; got 'k'"),
+        (["--param", "nope=0:1"], "has no parameter 'nope'"),
+        (["--log", "k", "--param", "k=0:1"], "--log k: a log-uniform prior needs low > 0"),
+        (["--storage", "redis://x"], "storage must be an RDB URL"),
+        (["--min-missions", "8", "--max-missions", "4"], "--min-missions 8 is above"),
+    ],
+)
+def test_bad_options_are_one_line_refusals(tmp_path, capsys, argv, message):
+    out = tmp_path / "s"
+    code = main(["search", MODEL, "--out", str(out), "--engine", "serial", *argv])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and message in err
+    assert not out.exists()
+
+
+def test_the_stopping_rule_ends_a_search_whose_front_stopped_moving(tmp_path):
+    res = search.run_search(
+        MODEL, tmp_path / "s", params=["k=0:1"], budget=40, objectives="combined",
+        patience=5, seed=0, startup=3, importance_seeds=2, **FAST,
+    )  # fmt: skip
+    t = res.table
+    assert res.stopped == "patience" and len(t) < 40
+    # the last 5 trials improved nothing; the one before them did (else it stopped earlier)
+    assert not t.improved_front.tail(5).any()
+    assert res.meta["last_improved"] == t.trial[t.improved_front].max() < len(t) - 5
+    assert (
+        "Stopped by the rule: the last 5 trials did not improve the front"
+        in (tmp_path / "s" / search.REPORT).read_text()
+    )
+
+
+def test_a_shared_rdb_study_is_resumed_and_an_unreachable_one_refused(tmp_path, capsys):
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    kw = dict(params=["k=0:1"], objectives="combined", seed=2, startup=3, storage=url)
+    first = search.run_search(MODEL, tmp_path / "w1", budget=2, importance_seeds=2, **kw, **FAST)
+    more = search.run_search(MODEL, tmp_path / "w1", budget=4, importance_seeds=2, **kw, **FAST)
+    assert len(first.table) == 2 and len(more.table) == 4
+    # the first two trials are kept as they were (only the front moved on)
+    keep = [c for c in first.table if c != "on_front"]
+    pd.testing.assert_frame_equal(more.table.head(2)[keep], first.table[keep])
+    assert not (tmp_path / "w1" / search.JOURNAL).exists()
+    bad = "postgresql://u:p@127.0.0.1:1/db"
+    code = main(["search", MODEL, "--storage", bad, "--out", str(tmp_path / "w2")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "cannot be opened" in err
+    assert not (tmp_path / "w2").exists()
+
+
+def test_the_command_searches_readings_alone_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "s"
+    argv = ["search", MODEL, "--out", str(out), "--engine", "serial", "--budget", "3",
+            "--objectives", "combined", "--seed", "4", "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1].startswith("abm search: ") and "root seed 4; 3 trials" in lines[-1]
+    table = pd.read_csv(out / search.SEARCH)
+    assert list(table.columns[3:6]) == ["a", "b", "c"] and len(table) == 3
+    assert not any(c.startswith("param.") for c in table.columns)  # no --param: readings only
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(search, "run_search", interrupted)
+    assert main([*argv[:-3], "--budget", "5", "--no-progress"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted; re-run the same command to resume (root seed" in err
+
+
+def test_abm_folder_names_a_search_and_its_trial_folders(found, capsys):
+    """``abm folder`` on a search: the study, then each trial's sweep folder (two levels
+    down, ``trials/<seed>/``), written at today's layout."""
+    assert main(["folder", str(found.out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    trials = {p.name for p in (found.out / search.TRIALS).iterdir()}
+    assert lines[0].endswith(f"search study, {len(trials)} sweep folder(s)")
+    assert len(lines) == 1 + len(trials) and all("layout 2" in line for line in lines[1:])
