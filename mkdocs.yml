@@ -60,11 +60,13 @@ nav:
       - Discover: guide/discover.md
       - Search the whole space: search.md
       - Check the verdicts: check.md
+      - The explorer's test: explore-test.md
       - Writing a scenario, in short: guide/new.md
   - Scenarios:
       - Zero-sum game: scenarios/zero-sum.md
       - Leaving a room: scenarios/leaving-room.md
       - Tracking a target: scenarios/tracking.md
+      - The tracking reference: scenarios/tracking-reference.md
       - Foraging: scenarios/foraging.md
       - Writing a scenario: writing-a-scenario.md
   - Results:
