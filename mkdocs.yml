@@ -75,6 +75,7 @@ nav:
   - Guarantees:
       - Results folders: results-folder.md
       - Reliability: reliability.md
+      - Errors and exit codes: errors.md
       - The seam to Mesa: mesa-seam.md
       - Performance: performance.md
       - Mesa's hex grid: upstream/mesa-hexgrid.md

@@ -63,6 +63,7 @@ import pandas as pd
 
 from abm.atomic import write_atomic
 from abm.calibrate import Prior, _one_reading_spec, _to_params, check_ends, make_priors
+from abm.errors import UsageError
 from abm.explore import (
     ALPHA,
     CONSISTENT,
@@ -310,9 +311,9 @@ def run_search(
     check_choice("engine", engine, ENGINES)
     progress, figures = check_bool("progress", progress), check_bool("figures", figures)
     if address is not None and engine != "dask":
-        raise ValueError(f"address is only used with engine 'dask'; got engine {engine!r}")
+        raise UsageError(f"address is only used with engine 'dask'; got engine {engine!r}")
     if storage is not None and not _is_rdb_url(storage):
-        raise ValueError(
+        raise UsageError(
             "storage must be an RDB URL (postgresql://user:pass@host/db, mysql://..., "
             f"sqlite:///path.db); got {storage!r}"
         )
@@ -392,21 +393,21 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
     path = out / CONFIG
     if not path.exists():
         if (out / JOURNAL).exists():
-            raise ValueError(
+            raise UsageError(
                 f"out {str(out)!r} holds {JOURNAL} but no {CONFIG}; give another folder"
             )
         return
     try:
         old = json.loads(path.read_text())
     except (OSError, ValueError):
-        raise ValueError(
+        raise UsageError(
             f"out {str(out)!r}: {CONFIG} cannot be read; give another folder"
         ) from None
     if not isinstance(old, dict):
-        raise ValueError(f"out {str(out)!r}: {CONFIG} is not a search's; give another folder")
+        raise UsageError(f"out {str(out)!r}: {CONFIG} is not a search's; give another folder")
     changed = [k for k in config if json.loads(json.dumps(config[k])) != old.get(k)]
     if changed:
-        raise ValueError(
+        raise UsageError(
             f"out {str(out)!r} holds a search with other settings ({', '.join(changed)}); "
             "give the same settings to resume it, or another folder"
         )
@@ -421,7 +422,7 @@ def _rdb(storage: str) -> Any:
         return RDBStorage(storage)
     except Exception as exc:  # SQLAlchemy's and the drivers' errors
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise ValueError(f"storage {storage!r} cannot be opened: {first}") from None
+        raise UsageError(f"storage {storage!r} cannot be opened: {first}") from None
 
 
 def _open_study(out: Path, store: Any, names: list[str], min_missions: int) -> Any:

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from abm.errors import UsageError
 from abm.scenarios import dataclass_ref, registered_dataclass
 
 #: The layout of the results folders this code writes: 1 kept dataclass parameter cells
@@ -47,7 +48,7 @@ VERSION_ATTR = "__abm_version__"
 FIELD_VERSION = "abm_version"
 
 
-class StoredValueError(ValueError):
+class StoredValueError(UsageError):
     """A stored value the code of today cannot build (one line naming the field)."""
 
 
@@ -94,7 +95,7 @@ def canonical(value: Any, name: str = "value", *, version: bool = False) -> Any:
         return {"tuple": [enc(v, f"{name}[{i}]") for i, v in enumerate(value)]}
     if isinstance(value, np.ndarray):
         if value.dtype.hasobject:
-            raise ValueError(f"{name}: an object array cannot be part of a sweep's identity")
+            raise UsageError(f"{name}: an object array cannot be part of a sweep's identity")
         return {
             "ndarray": {
                 "dtype": value.dtype.str,
@@ -104,14 +105,14 @@ def canonical(value: Any, name: str = "value", *, version: bool = False) -> Any:
         }
     if isinstance(value, dict):
         if not all(isinstance(k, str) for k in value):
-            raise ValueError(f"{name}: a dict parameter needs string keys; got {value!r:.80}")
+            raise UsageError(f"{name}: a dict parameter needs string keys; got {value!r:.80}")
         return {"dict": {k: enc(v, f"{name}[{k!r}]") for k, v in sorted(value.items())}}
     if isinstance(value, enum.Enum):
         return {"enum": _allowed_ref(type(value), name), "name": value.name}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         cls = type(value)
         if not cls.__dataclass_params__.frozen:
-            raise ValueError(
+            raise UsageError(
                 f"{name}: a dataclass parameter must be frozen to be part of a sweep's "
                 f"identity; {cls.__qualname__} is not"
             )
@@ -125,7 +126,7 @@ def canonical(value: Any, name: str = "value", *, version: bool = False) -> Any:
         if version or n != 1:
             out["version"] = n
         return out
-    raise ValueError(
+    raise UsageError(
         f"{name}: a value of type {type(value).__name__} cannot be part of a sweep's identity "
         "(use numbers, strings, bools, None, lists, tuples, dicts, numpy arrays, enums or "
         "frozen dataclasses)"
@@ -137,7 +138,7 @@ def _allowed_ref(cls: type, name: str) -> str:
     try:
         registered_dataclass(ref)  # refused now, not when the folder is read back
     except ValueError as exc:
-        raise ValueError(f"{name}: {exc}") from None
+        raise UsageError(f"{name}: {exc}") from None
     return ref
 
 
@@ -176,7 +177,7 @@ def decode(data: Any, allowed: Callable[[Any], type] = registered_dataclass) -> 
         return np.array(body["data"], dtype=np.dtype(body["dtype"])).reshape(body["shape"])
     if tag == "dict":
         return {k: decode(v, allowed) for k, v in body.items()}
-    raise ValueError(f"unknown tag {tag!r:.40} in a stored value")
+    raise UsageError(f"unknown tag {tag!r:.40} in a stored value")
 
 
 def _decode_dataclass(data: dict[str, Any], allowed: Callable[[Any], type]) -> Any:
@@ -184,7 +185,7 @@ def _decode_dataclass(data: dict[str, Any], allowed: Callable[[Any], type]) -> A
     cls = allowed(ref)
     stored = data.get("fields")
     if not isinstance(stored, dict):
-        raise ValueError(f"the stored dataclass {ref!r:.80} has no fields")
+        raise UsageError(f"the stored dataclass {ref!r:.80} has no fields")
     check_version(cls, ref, data.get("version", 1))
     init = {f.name: f for f in dataclasses.fields(cls) if f.init}
     for key in stored:

@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from abm.errors import UsageError
 from abm.lock import file_kind as _kind
 from abm.sweep.codec import LAYOUT
 from abm.sweep.identity import FORMAT, digest
@@ -22,7 +23,7 @@ MANIFEST = "sweep.json"
 MANIFEST_LIMIT = 2**30
 
 
-class SweepFolderError(ValueError):
+class SweepFolderError(UsageError):
     """A results folder that cannot be used as asked (one line naming the path)."""
 
 
@@ -40,7 +41,7 @@ def folder_path(out: Any, name: str = "out") -> Path:
         )
     text = os.fspath(out)
     if not text.strip() or "\0" in text:
-        raise ValueError(f"{name} must be a folder path; got {text!r}")
+        raise UsageError(f"{name} must be a folder path; got {text!r}")
     return Path(text)
 
 
