@@ -11,9 +11,11 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
+from abm.explore import ALPHA, block_test
 from abm.fields import gaussian_field
-from abm.report import Report, subplots
+from abm.report import DIFFERS, REPRODUCED, Report, Verdict, subplots
 from models.tracking import TargetTrackingModel
 
 #: Table 6 (eq. 46): N -> trait -> (mean, sd).
@@ -39,6 +41,16 @@ SNAPSHOT_STEP = 60
 
 #: Steps at which per-step cohesion is also reported (when collected every step).
 COHESION_STEPS = (60, 100)
+#: Missions per row and seed block (quick, full); every row is run on two disjoint blocks.
+MISSIONS = (20, 400)
+#: Offset of the second seed block from the first (the blocks' two root seeds).
+SECOND_BLOCK = 500_000
+#: Table 6's numbers in the family-wise test: cooperation = 1 - courage - fear on every
+#: mission, so it is left out as dependent (as abm explore's spec declares it).
+TABLE6_TESTED = ("courage", "fear")
+UNSETTLED = "unsettled (the blocks disagree)"
+NOT_SHOWN = "not shown at this size"
+UNDERPOWERED = "under-powered at the quick size"
 
 
 def run_missions(report: Report, n_runs: int, desc: str, seed0: int = 0, **params: Any):
@@ -71,6 +83,91 @@ def ten_run_band(values: pd.Series, size: int = PAPER_RUNS, draws: int = 2000):
     gen = np.random.default_rng(0)
     means = gen.choice(v, size=(draws, size), replace=True).mean(axis=1)
     return float(np.quantile(means, 0.05)), float(np.quantile(means, 0.95))
+
+
+def one_sided_welch(smaller: pd.Series, larger: pd.Series) -> tuple[float, float, float]:
+    """Welch's t test that ``larger`` has the larger mean: (difference of the means, its
+    se, one-sided p), missions without the number left out."""
+    a, b = smaller.dropna().to_numpy(), larger.dropna().to_numpy()
+    se = float(np.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b)))
+    p = stats.ttest_ind(b, a, equal_var=False, alternative="greater").pvalue
+    return float(b.mean() - a.mean()), se, float(p)
+
+
+def family_test(
+    runs: dict[int, pd.DataFrame], paper: dict[int, dict[str, tuple[float, float]]],
+    columns: dict[str, str],
+) -> tuple[float, int, float]:  # fmt: skip
+    """One table's numbers against the paper's 10-mission means, both sides noisy (paper se
+    = sd / sqrt(10), ours sd / sqrt(missions)): :func:`abm.explore.block_test` per N (the
+    numbers of one N are measured on the same missions, their correlation estimated from
+    ours), the blocks' chi-squares added as :func:`abm.explore.score` adds them. ``columns``
+    maps a paper label to our column. Returns (chi2, dof, p)."""
+    total, dof = 0.0, 0
+    for n, df in runs.items():
+        v = df[[columns[k] for k in columns]].dropna().to_numpy()
+        d = v.mean(axis=0) - np.array([paper[n][k][0] for k in columns])
+        se_paper = np.array([paper[n][k][1] for k in columns]) / np.sqrt(PAPER_RUNS)
+        se_ours = v.std(axis=0, ddof=1) / np.sqrt(len(v))
+        corr = np.atleast_2d(np.corrcoef(v, rowvar=False))
+        _, q, _ = block_test(d, se_paper, se_ours, corr, np.asarray(len(v) - 1.0))
+        total, dof = total + float(q), dof + len(columns)
+    return total, dof, float(stats.chi2.sf(total, dof))
+
+
+def agreed(verdicts: list[bool]) -> str:
+    """The verdict both seed blocks give, or :data:`UNSETTLED`."""
+    if all(verdicts):
+        return REPRODUCED
+    return DIFFERS if not any(verdicts) else UNSETTLED
+
+
+def quick_mark(report: Report, n_runs: int) -> str:
+    """The mark a quick report's verdict carries, empty in the full report."""
+    return f"(quick: {n_runs} missions per row) " if report.quick else ""
+
+
+def trend_verdict(
+    sec, report: Report, item: str, paper: str, smaller: pd.Series, larger: pd.Series, n_runs: int
+) -> tuple[float, float, float]:
+    """A "grows with N" claim as one-sided Welch's test (:func:`one_sided_welch`): reproduced
+    when p < ALPHA in the paper's direction, else :data:`NOT_SHOWN`."""
+    diff, se, p = one_sided_welch(smaller, larger)
+    sec.verdicts.append(Verdict(
+        item, paper, f"difference {diff:.2f} +- {se:.2f} (se), p = {p:.2g}",
+        REPRODUCED if p < ALPHA else NOT_SHOWN,
+        quick_mark(report, n_runs) + f"one-sided Welch's t, both seed blocks pooled; "
+        f"reproduced when p < {ALPHA}",
+    ))  # fmt: skip
+    return diff, se, p
+
+
+def table_verdict(
+    sec, report: Report, table: str, blocks: list[dict[int, pd.DataFrame]],
+    paper: dict[int, dict[str, tuple[float, float]]], columns: dict[str, str], n_runs: int,
+    item: str = "all numbers at once",
+) -> list[tuple[float, int, float]]:  # fmt: skip
+    """The table's family-wise verdict (:func:`family_test` on each seed block; drawn where
+    both agree), or :data:`UNDERPOWERED` in a quick report whose se exceeds the paper's."""
+    tests = [family_test(b, paper, columns) for b in blocks]
+    verdict = agreed([p >= ALPHA for _, _, p in tests])
+    se_paper = {(n, k): paper[n][k][1] / np.sqrt(PAPER_RUNS) for n in paper for k in columns}
+    worst = max(
+        b[n][columns[k]].std(ddof=1) / np.sqrt(b[n][columns[k]].count()) / se_paper[n, k]
+        for b in blocks for n, k in se_paper
+    )  # fmt: skip
+    if report.quick and worst > 1:
+        verdict = UNDERPOWERED
+    sec.verdicts.append(Verdict(
+        f"{table}, {item} (family-wise)",
+        "paper's 10-mission means, se = sd / sqrt(10)",
+        "; ".join(f"block {i + 1}: chi2 {c:.1f} on {d} dof, p = {p:.2g}"
+                  for i, (c, d, p) in enumerate(tests)),
+        verdict,
+        quick_mark(report, n_runs) + f"abm.explore.block_test per N, both errors; consistent "
+        f"when p >= {ALPHA} in both seed blocks; our se at most {worst:.2f} x the paper's",
+    ))  # fmt: skip
+    return tests
 
 
 def run_until(model: TargetTrackingModel, step: int) -> TargetTrackingModel:
@@ -113,13 +210,19 @@ def draw_snapshot(ax, model: TargetTrackingModel, title: str) -> None:
 def reproduce(report: Report) -> None:
     """Add the target-tracking section to the report."""
     sec = report.section("Scenario 3: tracking a target (sec. 4.5, Algorithm 4, Tables 6-7)")
-    n_runs = 20 if report.quick else 100
+    n_runs = MISSIONS[0] if report.quick else MISSIONS[1]
     sec.text(
         "Calibrated reading (`reading='calibrated'`, see docs/paper-notes.md). The paper "
-        f"averages {PAPER_RUNS} missions per row; we run {n_runs} and give, besides mean and "
-        f"sd over missions, the 5-95% range of {PAPER_RUNS}-mission means (the spread the "
-        "paper's own numbers would have if re-run, by bootstrap). A verdict is "
-        "*reproduced* when the paper's value falls inside that range."
+        f"averages {PAPER_RUNS} missions per row; we run {n_runs} on each of two disjoint seed "
+        f"blocks (root seeds {SECOND_BLOCK} apart) and give both means with their se (sd / "
+        f"sqrt({n_runs})), the sd over both blocks' missions and the 5-95% range of "
+        f"{PAPER_RUNS}-mission means (the spread the paper's own numbers would have if re-run, "
+        "by bootstrap). A number is *reproduced* when the paper's value falls inside that "
+        "range in both blocks, *differs* when in neither, else *unsettled*. Each table's "
+        "verdict is family-wise: all its numbers at once against the paper's 10-mission "
+        "means, both errors counted (paper se = sd / sqrt(10)), by abm explore's test "
+        "(`abm.explore.block_test` per N, docs/explore-test.md), in each block. The trends "
+        "with N are one-sided Welch's t tests on N=10 against N=50 (both blocks pooled)."
     )
     _table7(sec, report, n_runs)
     t6 = _table6(sec, report, n_runs)
@@ -129,61 +232,73 @@ def reproduce(report: Report) -> None:
     _literal(sec, report, 5 if report.quick else 20)
 
 
-def _table7(sec, report: Report, n_runs: int) -> dict[int, pd.DataFrame]:
-    res = {
-        n: run_missions(
-            report, n_runs, f"Table 7 N={n}", n_robots=n, shot_model="eq47", collect_every=0
-        )
-        for n in TABLE7
-    }
+def run_blocks(report: Report, n_runs: int, desc: str, seed0: int, rows, **params: Any):
+    """The missions of every N in ``rows`` on both seed blocks: [{N: frame}, {N: frame}]."""
+    return [
+        {n: run_missions(report, n_runs, f"{desc} N={n} block {b + 1}", seed0 + b * SECOND_BLOCK,
+                         n_robots=n, collect_every=0, **params) for n in rows}
+        for b in range(2)
+    ]  # fmt: skip
+
+
+def block_row(blocks: list[dict[int, pd.DataFrame]], n: int, col: str) -> dict[str, float]:
+    """Both blocks' mean and se of one number, and the pooled sd and 10-run band."""
+    row: dict[str, float] = {}
+    for b, runs in enumerate(blocks):
+        v = runs[n][col]
+        row[f"ours mean {b + 1}"] = v.mean()
+        row[f"se {b + 1}"] = v.std(ddof=1) / np.sqrt(v.count())
+    both = pd.concat([runs[n][col] for runs in blocks])
+    lo, hi = ten_run_band(both)
+    return {**row, "ours sd": both.std(ddof=1), "10-run means 5%": lo, "10-run means 95%": hi}
+
+
+def number_verdict(sec, report, item, p_mean, blocks, n, col, n_runs, fmt) -> None:
+    """One paper number against both blocks' 10-run bands (:func:`agreed`)."""
+    inside, ours = [], []
+    for runs in blocks:
+        lo, hi = ten_run_band(runs[n][col])
+        inside.append(lo <= p_mean <= hi)
+        v = runs[n][col]
+        ours.append(f"{v.mean():{fmt}} +- {v.std(ddof=1) / np.sqrt(v.count()):{fmt}} "
+                    f"[{lo:{fmt}}, {hi:{fmt}}]")  # fmt: skip
+    sec.verdicts.append(Verdict(item, f"{p_mean:{fmt}}", " / ".join(ours), agreed(inside),
+                                quick_mark(report, n_runs).strip()))  # fmt: skip
+
+
+def _table7(sec, report: Report, n_runs: int) -> list[dict[int, pd.DataFrame]]:
+    blocks = run_blocks(report, n_runs, "Table 7", 0, TABLE7, shot_model="eq47")
     rows = []
-    for n, df in res.items():
+    for n in TABLE7:
         for key, (p_mean, p_sd) in TABLE7[n].items():
-            lo, hi = ten_run_band(df[key])
             rows.append({"N": n, "metric": key, "paper mean": p_mean, "paper sd": p_sd,
-                         "ours mean": df[key].mean(), "ours sd": df[key].std(ddof=1),
-                         "10-run means 5%": lo, "10-run means 95%": hi})  # fmt: skip
-            sec.verdict(
-                f"Table 7, N={n}, {key}",
-                f"{p_mean:.1f}",
-                f"{df[key].mean():.1f} [{lo:.1f}, {hi:.1f}]",
-                lo <= p_mean <= hi,
-            )
+                         "paper se": p_sd / np.sqrt(PAPER_RUNS),
+                         **block_row(blocks, n, key)})  # fmt: skip
+            number_verdict(sec, report, f"Table 7, N={n}, {key}", p_mean, blocks, n, key,
+                           n_runs, ".1f")  # fmt: skip
     sec.text(
-        f"**Table 7** (shot model eq. 47, {n_runs} missions per row): location error of the "
-        "best robot, mission time, and mean location error over all shot robots."
+        f"**Table 7** (shot model eq. 47, {n_runs} missions per row and block): location "
+        "error of the best robot, mission time, and mean location error over all shot "
+        "robots; block 1 seeds from 0, block 2 from "
+        f"{SECOND_BLOCK}."
     )
     sec.table(rows, floatfmt=".2f")
-    t = {n: res[n].total_time.mean() for n in res}
-    best = {n: res[n].best_location_error.mean() for n in res}
-    sec.verdict(
-        "Mission time grows with N (Table 7)",
-        "93 < 136 < 322",
-        " < ".join(f"{t[n]:.0f}" for n in res),
-        t[10] < t[20] < t[50],
-    )
-    sec.verdict(
-        "Best location error falls with N (Table 7)",
-        "12.2 > 8.4 (N=10 vs 50)",
-        f"{best[10]:.1f} vs {best[50]:.1f}",
-        best[50] < best[10],
-    )
-    return res
+    table_verdict(sec, report, "Table 7", blocks, TABLE7, {k: k for k in TABLE7[10]}, n_runs)
+    errors = {k: k for k in ("best_location_error", "mean_location_error")}
+    table_verdict(sec, report, "Table 7", blocks, TABLE7, errors, n_runs,
+                  "location errors only")  # fmt: skip
+    pooled = {n: pd.concat([b[n] for b in blocks]) for n in TABLE7}
+    trend_verdict(sec, report, "Mission time grows with N (Table 7, N=10 vs 50)",
+                  "93.3 < 322.5", pooled[10].total_time, pooled[50].total_time, n_runs)  # fmt: skip
+    trend_verdict(sec, report, "Best location error falls with N (Table 7, N=10 vs 50)",
+                  "12.2 > 8.4", pooled[50].best_location_error,
+                  pooled[10].best_location_error, n_runs)  # fmt: skip
+    return blocks
 
 
 def _table6(sec, report: Report, n_runs: int) -> dict[int, pd.DataFrame]:
-    res = {
-        n: run_missions(
-            report,
-            n_runs,
-            f"Table 6 N={n}",
-            n_robots=n,
-            shot_model="eq46",
-            collect_every=0,
-            seed0=10_000,
-        )
-        for n in TABLE6
-    }
+    blocks = run_blocks(report, n_runs, "Table 6", 10_000, TABLE6, shot_model="eq46")
+    res = {n: pd.concat([b[n] for b in blocks], ignore_index=True) for n in TABLE6}
     # cohesion needs every step collected: fewer, costlier missions
     n_hud = 8 if report.quick else 20
     hud_runs = {
@@ -199,28 +314,27 @@ def _table6(sec, report: Report, n_runs: int) -> dict[int, pd.DataFrame]:
         for n in TABLE6
     }
     rows = []
-    for n, df in res.items():
+    for n in TABLE6:
         for trait in TRAITS:
             p_mean, p_sd = TABLE6[n][trait]
-            col = df[f"{trait}_mean"]
-            lo, hi = ten_run_band(col)
             rows.append({"N": n, "trait": trait, "paper mean": p_mean, "paper sd": p_sd,
-                         "ours mean": col.mean(), "ours sd over robots": df[f"{trait}_std"].mean(),
-                         "10-run means 5%": lo, "10-run means 95%": hi})  # fmt: skip
-        coop = df.cooperation_mean
-        lo, hi = ten_run_band(coop)
-        sec.verdict(
-            f"Table 6, N={n}, cooperation",
-            f"{TABLE6[n]['cooperation'][0]:.2f}",
-            f"{coop.mean():.2f} [{lo:.2f}, {hi:.2f}]",
-            lo <= TABLE6[n]["cooperation"][0] <= hi,
-        )
+                         "paper se": p_sd / np.sqrt(PAPER_RUNS),
+                         **block_row(blocks, n, f"{trait}_mean"),
+                         "ours sd over robots": res[n][f"{trait}_std"].mean()})  # fmt: skip
+        coop = TABLE6[n]["cooperation"][0]
+        number_verdict(sec, report, f"Table 6, N={n}, cooperation", coop, blocks, n,
+                       "cooperation_mean", n_runs, ".3f")  # fmt: skip
     sec.text(
-        f"**Table 6** (shot model eq. 46, {n_runs} missions per row): traits of every robot "
-        "just before it was shot (or at the end), averaged over robots; 'sd over robots' is "
-        "the within-mission spread, as the paper's columns read."
+        f"**Table 6** (shot model eq. 46, {n_runs} missions per row and block, block 1 seeds "
+        f"from 10000, block 2 from {10_000 + SECOND_BLOCK}): traits of every robot just "
+        "before it was shot (or at the end), averaged over robots; 'sd over robots' is the "
+        "within-mission spread, as the paper's columns read; 'ours sd' is over missions. "
+        "The family-wise test reads the paper's sd as over its 10 missions (docs/paper-notes.md) "
+        "and leaves cooperation out (1 - courage - fear on every mission)."
     )
     sec.table(rows, floatfmt=".3f")
+    table_verdict(sec, report, "Table 6", blocks, TABLE6, {t: f"{t}_mean" for t in TABLE6_TESTED},
+                  n_runs)  # fmt: skip
     largest = all(
         res[n].cooperation_mean.mean() > max(res[n].courage_mean.mean(), res[n].fear_mean.mean())
         for n in (20, 30)
@@ -410,4 +524,4 @@ def _literal(sec, report: Report, n_runs: int) -> None:
 
 
 #: expected seconds (quick, full), measured; they only order abm.report's work
-reproduce.cost = (2.7, 5.5)  # type: ignore[attr-defined]
+reproduce.cost = (2.7, 12.3)  # type: ignore[attr-defined]

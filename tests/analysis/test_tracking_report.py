@@ -4,9 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
-from abm.report import Report
-from analysis.tracking import reproduce, ten_run_band
+from abm.report import DIFFERS, REPRODUCED, Report
+from analysis.tracking import (
+    NOT_SHOWN,
+    UNDERPOWERED,
+    UNSETTLED,
+    family_test,
+    one_sided_welch,
+    reproduce,
+    run_missions,
+    table_verdict,
+    ten_run_band,
+    trend_verdict,
+)
 
 
 def test_quick_section_has_its_tables_figures_and_verdicts(tmp_path):
@@ -14,7 +26,10 @@ def test_quick_section_has_its_tables_figures_and_verdicts(tmp_path):
     reproduce(report)
     (section,) = report.sections
     verdicts = {v.item: v.verdict for v in section.verdicts}
-    assert verdicts["Mission time grows with N (Table 7)"] == "reproduced"
+    assert verdicts["Mission time grows with N (Table 7, N=10 vs 50)"] == "reproduced"
+    marks = {v.item: v.why for v in section.verdicts}
+    assert marks["Table 7, N=20, total_time"] == "(quick: 20 missions per row)"
+    assert marks["Table 6, all numbers at once (family-wise)"].startswith("(quick: 20 missions")
     assert verdicts["Cooperation is the largest trait for N >= 20 (eq. 46)"] == "reproduced"
     assert verdicts["Robots huddle in one tight group (eq. 46)"] == "reproduced"
     # the printed eq. 46-47 gradient forms do not locate the target (paper-notes)
@@ -35,3 +50,68 @@ def test_ten_run_band_is_the_spread_of_ten_mission_means():
     half = 1.645 * v.std(ddof=0) / np.sqrt(10)
     assert abs(lo - (v.mean() - half)) < 0.1 and abs(hi - (v.mean() + half)) < 0.1
     assert all(np.isnan(ten_run_band(pd.Series([np.nan, np.nan]))))
+
+
+def test_welch_gives_the_planted_difference_its_se_and_p():
+    x = np.random.default_rng(2).normal(0.0, 2.0, size=50)
+    diff, se, p = one_sided_welch(pd.Series(x), pd.Series(x + 0.5))
+    # equal variances and sizes: se = sqrt(2 s^2 / n), Welch's dof = 2 (n - 1)
+    assert abs(diff - 0.5) < 1e-12
+    assert abs(se - np.sqrt(2 * x.var(ddof=1) / 50)) < 1e-12
+    assert abs(p - stats.t.sf(0.5 / se, 98)) < 1e-12
+    # a planted difference of 1 sd in 400 missions each: shown one way, not the other
+    gen = np.random.default_rng(3)
+    a, b = pd.Series(gen.normal(10, 1, 400)), pd.Series(gen.normal(11, 1, 400))
+    assert one_sided_welch(a, b)[2] < 1e-20 and one_sided_welch(b, a)[2] > 0.999
+
+
+def test_trend_verdict_follows_from_p_on_real_missions(tmp_path):
+    report = Report(tmp_path, quick=True, progress=False, engine="serial")
+    sec = report.section("t")
+    runs = {n: run_missions(report, 12, f"N={n}", n_robots=n, shot_model="eq47",
+                            collect_every=0) for n in (10, 50)}  # fmt: skip
+    for col in ("total_time", "best_location_error"):
+        for small, large in ((10, 50), (50, 10)):
+            diff, se, p = trend_verdict(sec, report, col, "", runs[small][col], runs[large][col],
+                                        12)  # fmt: skip
+            assert (diff, se, p) == one_sided_welch(runs[small][col], runs[large][col])
+            assert sec.verdicts[-1].verdict == (REPRODUCED if p < 0.05 else NOT_SHOWN)
+            assert f"p = {p:.2g}" in sec.verdicts[-1].ours
+    assert sec.verdicts[0].verdict == REPRODUCED  # time grows with N even at 12 missions
+    assert sec.verdicts[1].verdict == NOT_SHOWN  # and does not fall
+
+
+def _runs(means, sd, n, seed):
+    """Missions whose sample mean is exactly ``means`` (per N) and whose sd is ``sd``."""
+    gen = np.random.default_rng(seed)
+    out = {}
+    for key, m in means.items():
+        z = gen.normal(size=n)
+        out[key] = pd.DataFrame({"x": m + sd * (z - z.mean()) / z.std(ddof=1)})
+    return out
+
+
+def test_family_test_is_abm_explores_test_with_both_errors():
+    paper = {10: {"x": (5.0, np.sqrt(10.0))}, 20: {"x": (7.0, np.sqrt(10.0))}}  # se 1 each
+    # ours exactly the paper's: chi2 0, p 1
+    chi2, dof, p = family_test(_runs({10: 5.0, 20: 7.0}, 1.0, 100, 0), paper, {"x": "x"})
+    assert dof == 2 and chi2 < 1e-9 and p > 1 - 1e-9
+    # one number 3 paper se off, our se 0.01: the chi-square of 9 / (1 + 1e-4) on 2 dof
+    chi2, dof, p = family_test(_runs({10: 8.0, 20: 7.0}, 1.0, 10_000, 1), paper, {"x": "x"})
+    assert abs(p - stats.chi2.sf(9 / (1 + 1e-4), 2)) < 1e-4 and p < 0.05
+
+
+def test_table_verdict_is_drawn_only_where_both_blocks_agree(tmp_path):
+    paper = {10: {"x": (5.0, np.sqrt(10.0))}}
+    sec = Report(tmp_path, progress=False).section("t")
+    near, far = _runs({10: 5.0}, 1.0, 100, 0), _runs({10: 10.0}, 1.0, 100, 1)
+    for blocks, want in (([near, near], REPRODUCED), ([far, far], DIFFERS),
+                         ([near, far], UNSETTLED)):  # fmt: skip
+        table_verdict(sec, sec.report, "T", blocks, paper, {"x": "x"}, 100)
+        assert sec.verdicts[-1].verdict == want
+    # a quick report whose se (sd 20 / sqrt(100) = 2) exceeds the paper's (1): under-powered
+    quick = Report(tmp_path, quick=True, progress=False).section("t")
+    wide = _runs({10: 5.0}, 20.0, 100, 2)
+    table_verdict(quick, quick.report, "T", [wide, wide], paper, {"x": "x"}, 100)
+    assert quick.verdicts[-1].verdict == UNDERPOWERED
+    assert "our se at most 2.00 x the paper's" in quick.verdicts[-1].why
