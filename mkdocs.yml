@@ -72,6 +72,7 @@ nav:
   - Results:
       - Findings: findings.md
       - Paper notes: paper-notes.md
+      - The tracking headlines: tracking-headlines.md
   - Guarantees:
       - Results folders: results-folder.md
       - Reliability: reliability.md

@@ -297,19 +297,22 @@ def synthetic_targets(
     values: Sequence[float],
     runs: int,
     seed: int,
-    se_floor: float = 1e-4,
 ) -> list[Target]:
     """A synthetic "paper" made by the model itself at a known reading and parameter point:
     every spec target's metric averaged over ``runs`` runs (seeds from ``seed``), its se
-    the runs' sd / sqrt(runs) (at least ``se_floor``). For recovery tests."""
+    the runs' sd / sqrt(runs). A number with no spread among the runs (a converged game,
+    or ``runs=1``) takes the se its spec target declares (the paper's), as ``abm check``'s
+    synthetic papers do: a zero or floored se would make it a hard constraint. For
+    recovery tests."""
     from abm.scenarios import resolve_model
 
     model_cls = resolve_model(spec.scenario)
     ss = np.random.SeedSequence(seed, spawn_key=(_PPC_KEY - 1,))
     stats = simulate(spec, model_cls, reading, priors, values, spec.targets, runs, ss)
+    se = {t.label: stats[f"se_{t.label}"] for t in spec.targets}
     return [
         Target(t.table, t.label, t.metric, stats[t.label],
-               max(stats[f"se_{t.label}"], se_floor), t.condition)
+               se[t.label] if se[t.label] > 0 else t.se, t.condition)
         for t in spec.targets
     ]  # fmt: skip
 

@@ -313,3 +313,15 @@ def test_the_posterior_figures_title_is_inside_the_figure(tmp_path, params):
         assert page.x0 <= box.x0 and box.x1 <= page.x1 and box.y1 <= page.y1, (box, page)
     finally:
         plt.close(fig)
+
+
+def test_synthetic_targets_without_spread_take_the_declared_se():
+    spec = load_spec("leaving-room")
+    priors = make_priors(resolve_model(spec.scenario), ["eta=0.005:0.5"], ["eta"])
+    reading = reading_space(spec, priors)[ROOM_TRUTH]
+    # one run per condition has no spread: every se is the spec's (the paper's), not ~0
+    one = synthetic_targets(spec, reading, priors, [ROOM_TRUE_ETA], runs=1, seed=99)
+    assert [t.se for t in one] == [t.se for t in spec.targets]
+    # with spread, the runs' own se (not the paper's)
+    ten = synthetic_targets(spec, reading, priors, [ROOM_TRUE_ETA], runs=10, seed=99)
+    assert all(0 < t.se != s.se for t, s in zip(ten, spec.targets, strict=True))
