@@ -1294,7 +1294,8 @@ def _add_search_parser(sub: Any) -> None:
         "search",
         help="search the whole reading space and loose numbers on Optuna (resumable)",
         description="Optuna over every reading choice of the scenario and each --param: "
-        "trials scored by the explorer's chi-square per table (both errors); one objective "
+        "trials scored by the explorer's test per table (both errors; the sampler minimises "
+        "its distance d' V^-1 d per number); one objective "
         "per table (multi-objective TPE: the Pareto front) or --objectives combined (TPE, "
         "missions by successive halving). Writes OUT/search.csv, OUT/front.csv, "
         "OUT/best.csv, OUT/importances.csv (fANOVA), OUT/search.md and OUT/search.png; "
