@@ -67,8 +67,10 @@ nav:
       - Leaving a room: scenarios/leaving-room.md
       - Tracking a target: scenarios/tracking.md
       - The tracking reference: scenarios/tracking-reference.md
+      - The tracking options: scenarios/tracking-options.md
       - Foraging: scenarios/foraging.md
       - Writing a scenario: writing-a-scenario.md
+      - Options declared once: options.md
   - Results:
       - Findings: findings.md
       - Paper notes: paper-notes.md

@@ -63,36 +63,16 @@ def tracking(quick: bool = False) -> ExploreSpec:
     neighbour-shielding family and the target's placement (14,155,776 readings: far too many
     to run whole, the report screens them).
 
-    The fields added last (issue 17: update order, E3's form, eq. 35's form,
-    renormalisation, the shielding radius, and the never explored skip_first_update,
-    fear_bump, trait_tol, gradient_floor) come first, at their defaults first: readings
-    0-12287 are the earlier space in its order (the indices ``abm calibrate --readings``
-    takes keep their meaning)."""
+    The choices come from the Reading's declarations (abm.options), index-stable: the
+    option explored last comes first, at its default first (Reading.EXPLORE_ORDER), so a
+    reading number keeps its meaning when an option is added: readings 0-12287 are the
+    space before issue 17 in its order (the indices ``abm calibrate --readings`` takes)."""
+    from abm.options import schema_of
     from models.tracking.model import Reading
 
     names = {f.name for f in fields(Reading)}
-    d = Reading()
     choices: dict[str, list[Any]] = {
-        "robot_updates": ["sequential", "synchronous"],
-        "e3_form": ["dot", "norm", "field"],
-        "utility_form": ["product", "additive"],
-        "renormalise": [True, False],
-        "shield_radius": [d.shield_radius, 1.0, 4.0],
-        "skip_first_update": [True, False],
-        "fear_bump": [d.fear_bump, 0.5],
-        "trait_tol": [d.trait_tol, 1e-3],
-        "gradient_floor": [d.gradient_floor, 1e-3],
-        "neighbours": ["active", "unshot"],
-        "reward_scale": ["direction-cosine", "raw"],
-        "trait_denominator": ["delta-reward", "reward"],
-        "trait_clip": [1.0, None],
-        "shot_form": ["field", "gradient"],
-        "shot_after_move": [True, False],
-        "return_path": ["straight", "retrace"],
-        "shielding": [0.0, 0.1, 0.3, 1.0],
-        "p_high_form": ["gradient", "field"],
-        "robot_sign": ["as-written", "plus", "minus"],
-        "f_max_field": ["target", "total"],
+        **schema_of(Reading).explore_choices(),
         "target": list(TARGET_PLACEMENTS),
     }
     if quick:

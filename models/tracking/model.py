@@ -9,7 +9,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -17,160 +17,40 @@ import pandas as pd
 from mesa.experimental.continuous_space import ContinuousSpace
 from mesa.time import Priority
 
-from abm.bitgen import next_double_address
 from abm.collect import ArrayCollector
 from abm.errors import UsageError
-from abm.fields import max_gradient_norm, robot_amplitude, target_amplitude
+from abm.fields import target_amplitude
 from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
 from abm.mesa_compat import (
     BeforeEventLoop,
     count_events,
     count_generators,
-    mesa_step,
-    pause_steps,
-    resume_steps,
     steps_active,
     user_step,
 )
 from abm.model import ScenarioModel
-from abm.scenarios import register_dataclass
 from abm.swarm import COHESION_MEASURES
-from abm.traits import DENOMINATOR_TOL
-from abm.validation import (
-    CheckedSets,
-    check_bool,
-    check_choice,
-    check_int,
-    check_number,
-    frozen_key,
-)
+from abm.validation import CheckedSets, check_choice, check_int, check_number, frozen_key
 from models.tracking import kernel as K
 from models.tracking.agents import TRAIT_NAMES, Robot, RobotState
+from models.tracking.direct import DirectSteps
 from models.tracking.kernel import Swarm
+from models.tracking.params import reading_params, set_target
+from models.tracking.reading import (
+    E3_FORMS,
+    READINGS,
+    ROBOT_SIGNS,
+    SHOT_MODELS,
+    TABLE5,
+    Reading,
+    reading_from,
+    trait_law,
+)
 
-#: shot_model -> (factor f, weight c of the neighbours' gradient sum in eq. 46-47).
-SHOT_MODELS: dict[str, tuple[float, float]] = {
-    "eq46": (0.01, 1.0),  # eq. (46)
-    "eq47": (0.1, 10.0),  # eq. (47)
-    "eq47-10pct": (0.01, 10.0),  # "10% of the value in (47)", Figures 6-8
-}
-
-#: Table 5: rows are actions (uphill, downhill), columns states (high risk, low risk).
-TABLE5 = ((-1.0, 5.0), (4.0, -2.0))
-
-
-@register_dataclass  # a sweep over readings can be read back from its folder
-@dataclass(frozen=True)
-class Reading:
-    """Every choice where the paper leaves a gap (see docs/paper-notes.md, Scenario 3)."""
-
-    #: Whose fields a robot sums: "active" (out and not shot) or "unshot" (also those
-    #: still waiting at the base, the literal "j in Robots" of Algorithm 4).
-    neighbours: str = "active"
-    #: "direction-cosine": E1, E2 use unit gradients and E3 is divided by the largest
-    #: single-robot gradient; "raw": the paper's unscaled dot products.
-    reward_scale: str = "direction-cosine"
-    #: "delta-reward": Delta E_i / sum Delta E_j (eq. 26); "reward": / sum E_j (eq. 45).
-    trait_denominator: str = "delta-reward"
-    #: A gradient (or sum of gradients) weaker than this fraction of one source's peak
-    #: gradient counts as none: its direction cosine is 0 and a robot with a weaker
-    #: combined gradient does not move. Without it, rounding noise in exactly cancelling
-    #: sums (robots symmetric about one another) would pick a random direction.
-    gradient_floor: float = 1e-9
-    #: Below this |denominator| the trait step is zero.
-    trait_tol: float = DENOMINATOR_TOL
-    #: Each component of Delta gamma clipped to [-clip, clip] (None: no clipping).
-    trait_clip: float | None = 1.0
-    #: No trait update on a robot's first step (it has no previous reward).
-    skip_first_update: bool = True
-    #: "field": P(shot) = f T(p) / K; "gradient": f |grad T - c sum grad R| / F_max (eq. 46-47).
-    shot_form: str = "field"
-    #: Shoot at the position after the move (else before it, where the gradients were taken).
-    shot_after_move: bool = True
-    #: Home "straight" at speed 1, or "retrace" the outward track.
-    return_path: str = "straight"
-    #: Added to fear when shot, before renormalising.
-    fear_bump: float = 0.2
-    #: Standard deviation of a robot's field (Algorithm 4, step 2).
-    robot_sigma: float = 4.0
-    #: Distance moved per step (|v| = 1 unit/s).
-    speed: float = 1.0
-    #: Which robots are the fixed courageous ones: "random" ids or the "first" to leave.
-    courageous_pick: str = "random"
-    #: Neighbour shielding: P(shot) divided by 1 + shielding * n_near, n_near the other
-    #: active robots within 2 robot_sigma of the shot point (0: none, the paper's text).
-    shielding: float = 0.0
-    #: P(high risk) from "gradient": |grad T - sum grad R_j| / F_max (eq. 41, Algorithm 4
-    #: step 8), or "field": the field ratio T / F_max (eq. 33); minus the traits either way.
-    p_high_form: str = "gradient"
-    #: The sign of the robots' term: "as-written" (+ in the direction, eq. 39; - in the
-    #: risk, eq. 41), "plus" (+ in both) or "minus" (- in both: the swarm repels).
-    robot_sign: str = "as-written"
-    #: F_max ("the maximum field found so far", eq. 41) of the "target" field alone, or of
-    #: the "total" field the robot senses, T plus the other robots' sum_j R_j.
-    f_max_field: str = "target"
-    #: "sequential": robots in turn, each seeing the others' positions already moved this
-    #: step (Algorithm 4's "for i in Robots"); "synchronous": all on the step's start.
-    robot_updates: str = "sequential"
-    #: E3 = sum_j grad R_j at the new point p +- u: "dot" with the direction moved, its
-    #: "norm", or the "field" sum_j R_j there (scaled by A_R with "direction-cosine").
-    e3_form: str = "dot"
-    #: eq. (35): U = expected payoff x J ("product", as written) or payoff + J ("additive").
-    utility_form: str = "product"
-    #: Clip at 0 and renormalise the traits after step 13 and the fear bump (eq. 4); off:
-    #: eq. (44) alone, the traits' sum drifts.
-    renormalise: bool = True
-    #: The shielding radius in robot_sigma: the neighbours within shield_radius x
-    #: robot_sigma of the shot point count as n_near (only with shielding > 0).
-    shield_radius: float = 2.0
-
-    def __post_init__(self) -> None:
-        check_choice("reading.neighbours", self.neighbours, ("active", "unshot"))
-        check_choice("reading.reward_scale", self.reward_scale, ("direction-cosine", "raw"))
-        check_choice(
-            "reading.trait_denominator", self.trait_denominator, ("delta-reward", "reward")
-        )
-        check_number("reading.gradient_floor", self.gradient_floor, low=0)
-        check_number("reading.trait_tol", self.trait_tol, low=0)
-        if self.trait_clip is not None:
-            check_number("reading.trait_clip", self.trait_clip, low=0, low_inclusive=False)
-        check_bool("reading.skip_first_update", self.skip_first_update)
-        check_choice("reading.shot_form", self.shot_form, ("field", "gradient"))
-        check_bool("reading.shot_after_move", self.shot_after_move)
-        check_choice("reading.return_path", self.return_path, ("straight", "retrace"))
-        check_number("reading.fear_bump", self.fear_bump, low=0)
-        check_number("reading.robot_sigma", self.robot_sigma, low=1e-3, high=1e6)
-        check_number("reading.speed", self.speed, low=1e-3, high=1e6)
-        check_choice("reading.courageous_pick", self.courageous_pick, ("random", "first"))
-        check_number("reading.shielding", self.shielding, low=0, high=1e6)
-        check_choice("reading.p_high_form", self.p_high_form, ("gradient", "field"))
-        check_choice("reading.robot_sign", self.robot_sign, ROBOT_SIGNS)
-        check_choice("reading.f_max_field", self.f_max_field, ("target", "total"))
-        check_choice("reading.robot_updates", self.robot_updates, ("sequential", "synchronous"))
-        check_choice("reading.e3_form", self.e3_form, E3_FORMS)
-        check_choice("reading.utility_form", self.utility_form, ("product", "additive"))
-        check_bool("reading.renormalise", self.renormalise)
-        check_number("reading.shield_radius", self.shield_radius, low=0, high=1e6)
-
-
-#: Reading.e3_form -> the kernel's code for it
-E3_FORMS = {"dot": K.E3_DOT, "norm": K.E3_NORM, "field": K.E3_FIELD}
-#: Reading.robot_sign -> the sign of sum grad R_j in the direction (eq. 39) and the risk (eq. 41)
-ROBOT_SIGNS = {"as-written": (1.0, 1.0), "plus": (1.0, -1.0), "minus": (-1.0, 1.0)}
-
-READINGS: dict[str, Reading] = {
-    "calibrated": Reading(),
-    "literal": Reading(
-        neighbours="unshot",
-        reward_scale="raw",
-        trait_denominator="reward",
-        trait_clip=None,
-        shot_form="gradient",
-        shot_after_move=False,
-        return_path="retrace",
-    ),
-}
-
+__all__ = [
+    "E3_FORMS", "MAX_ROBOTS", "MAX_SECONDS", "READINGS", "ROBOT_SIGNS", "SHOT_MODELS",
+    "TABLE5", "Reading", "TargetTrackingModel", "reading_from", "trait_law",
+]  # fmt: skip
 
 #: Largest swarm the model accepts: the kernel's tables take ~200 bytes per robot, but a
 #: step is O(N^2) (10,000 robots: ~0.3 s per step) and a collected step O(N^2) too.
@@ -182,82 +62,13 @@ MAX_SECONDS = 10**7
 MIN_LENGTH, MAX_LENGTH = 1e-3, 1e6
 
 
-def reading_from(spec: Mapping[str, Any]) -> Reading:
-    """A Reading from a plain dict (what a sweep or the command line can hold): the fields
-    given, on top of the preset named by ``"preset"`` (default "calibrated")."""
-    spec = dict(spec)
-    preset = spec.pop("preset", "calibrated")
-    base = READINGS[check_choice("reading preset", preset, READINGS)]
-    known = {f.name for f in fields(Reading)}
-    unknown = sorted(set(spec) - known)
-    if unknown:
-        raise UsageError(
-            f"reading has no field(s) {unknown}; accepted: preset, {', '.join(sorted(known))}"
-        )
-    return replace(base, **spec)
-
-
-def trait_law(reading: Reading, eta: float) -> RelativeRewardLaw | RewardNormalisedLaw:
-    """The reading's adaptation law: eq. (26) ("delta-reward") or eq. (45) ("reward")."""
-    cls = RelativeRewardLaw if reading.trait_denominator == "delta-reward" else RewardNormalisedLaw
-    return cls(
-        eta=eta,
-        tol=reading.trait_tol,
-        clip=reading.trait_clip,
-        skip_first=reading.skip_first_update,
-        normalize=reading.renormalise,
-    )
-
-
-def _reading_params(
-    rd: Reading, law: RelativeRewardLaw | RewardNormalisedLaw, f: float, c: float
-) -> np.ndarray:
-    """The kernel's parameter vector but the target's entries (TargetTrackingModel.
-    _set_kernel_params): robot fields (eq. 37-38), shot model f, c and the trait law."""
-    p = np.zeros(K.N_PARAMS)
-    s_r = rd.robot_sigma
-    amp = robot_amplitude(s_r)
-    g_peak = max_gradient_norm(amp, s_r)
-    p[K.P_KR] = 1.0 / (2.0 * s_r**2)
-    p[K.P_CGRAD] = amp / s_r**2
-    p[K.P_E3SCALE] = 1.0 / g_peak if rd.reward_scale != "raw" else 1.0
-    p[K.P_FLOOR_R] = rd.gradient_floor * g_peak
-    p[K.P_RAW] = rd.reward_scale == "raw"
-    p[K.P_SHOT_GRADIENT] = rd.shot_form == "gradient"
-    p[K.P_AFTER_MOVE] = rd.shot_after_move
-    p[K.P_STRAIGHT] = rd.return_path == "straight"
-    p[K.P_SPEED] = rd.speed
-    p[K.P_SHOT_F], p[K.P_SHOT_C] = f, c
-    p[K.P_SHIELD] = rd.shielding
-    p[K.P_NEAR2] = (rd.shield_radius * s_r) ** 2
-    p[K.P_PHIGH_FIELD] = rd.p_high_form == "field"
-    p[K.P_DIR_SIGN], p[K.P_RATIO_SIGN] = ROBOT_SIGNS[rd.robot_sign]
-    p[K.P_FMAX_TOTAL], p[K.P_AR] = rd.f_max_field == "total", amp
-    p[K.P_SYNC] = rd.robot_updates == "synchronous"
-    p[K.P_E3FORM] = E3_FORMS[rd.e3_form]
-    scaled = rd.reward_scale != "raw"  # E3 over one robot's peak gradient, or field A_R
-    if rd.e3_form == "norm":
-        p[K.P_E3C] = amp / s_r**2 / g_peak if scaled else amp / s_r**2
-    else:
-        p[K.P_E3C] = 1.0 if scaled else amp
-    p[K.P_ADDITIVE] = rd.utility_form == "additive"
-    p[K.P_RENORM] = rd.renormalise
-    p[K.P_ETA] = law.eta  # the kernel runs this law (steps 12-13), compiled
-    p[K.P_TOL] = law.tol
-    p[K.P_CLIP] = math.inf if law.clip is None else law.clip
-    p[K.P_SKIP_FIRST] = law.skip_first
-    p[K.P_DELTA_DEN] = isinstance(law, RelativeRewardLaw)
-    p[K.P_PAYOFF : K.P_PAYOFF + 4] = np.ravel(TABLE5)
-    return p
-
-
 def _check(
     n_robots: Any, n_courageous: Any, eta: Any, shot_model: Any, shot_factor: Any,
     target_distance: Any, target_sigma: Any, max_seconds: Any, collect_every: Any,
     reading: Any,
 ) -> tuple:  # fmt: skip
     """TargetTrackingModel's parameters checked at the boundary, in its order, with the
-    kernel's parameter vector but the target's entries (kept in _CHECKED)."""
+    kernel's record but the target's fields (kept in _CHECKED)."""
     n = check_int("n_robots", n_robots, low=1, high=MAX_ROBOTS)
     n_brave = check_int("n_courageous", n_courageous, low=0, high=n)
     eta = check_number("eta", eta, low=0, high=1, low_inclusive=False)
@@ -275,7 +86,7 @@ def _check(
     elif not isinstance(reading, Reading):
         raise UsageError(f"reading must be one of {sorted(READINGS)} or a Reading; got {reading!r}")
     collect_every = check_int("collect_every", collect_every, low=0, high=MAX_SECONDS)
-    params = _reading_params(reading, trait_law(reading, eta), f, c)
+    params = reading_params(reading, trait_law(reading, eta).eta, f, c)
     params.flags.writeable = False  # shared by the models of this set: they copy it
     return (n, n_brave, eta, shot_model, f, c, distance, sigma, max_seconds, collect_every,
             reading, params)  # fmt: skip
@@ -313,7 +124,7 @@ def _check_range(name: str, value: Any, *, positive: bool) -> tuple[float, float
     return lo, hi
 
 
-class TargetTrackingModel(BeforeEventLoop, ScenarioModel):
+class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
     """Algorithm 4: a swarm locating a target, robots updating in turn.
 
     The swarm's arrays are one :class:`~models.tracking.kernel.Swarm` (``model.swarm``);
@@ -412,7 +223,7 @@ class TargetTrackingModel(BeforeEventLoop, ScenarioModel):
         swarm.adaptive[:] = 1
         if brave:
             swarm.adaptive[sorted(brave)] = 0
-        swarm.params[:] = params
+        swarm.param_array[:] = params
         self._set_kernel_params()
 
         #: The shot log as the kernel writes it: (robot index, step, robots active) rows in
@@ -454,14 +265,11 @@ class TargetTrackingModel(BeforeEventLoop, ScenarioModel):
         return trait_law(self.reading, self.eta)
 
     def _set_kernel_params(self) -> None:
-        """The target's field constants (eq. 37-38), as the kernel reads them (the rest of
-        ``swarm.params`` depends on the parameters only: :func:`_reading_params`)."""
-        p = self.swarm.params
-        p[K.P_TX], p[K.P_TY] = self.target.real, self.target.imag
-        p[K.P_TK] = self.target_K
-        p[K.P_KT] = 1.0 / (2.0 * self.target_sigma**2)
+        """The target's field constants (eq. 37-38) into the kernel's record (the rest of
+        ``swarm.params`` depends on the parameters only: params.reading_params)."""
+        t = self.target
         floor = self.reading.gradient_floor
-        p[K.P_FLOOR_T] = floor * max_gradient_norm(self.target_K, self.target_sigma)
+        set_target(self.swarm.params, t.real, t.imag, self.target_K, self.target_sigma, floor)
 
     @property
     def traits(self) -> np.ndarray:
@@ -625,242 +433,6 @@ class TargetTrackingModel(BeforeEventLoop, ScenarioModel):
             if not names.isdisjoint(r.__dict__):  # replaced on the robot
                 return False
         return True
-
-    def _run_compiled(self, limit: int) -> None:
-        """The steps up to ``limit`` in run_mission, off Mesa's event list (as direct steps).
-
-        Mesa 3.5 has no public call to advance its clock past steps run elsewhere, so this
-        pauses the model's step generator (``abm.mesa_compat.pause_steps``) and sets ``steps`` and
-        ``time``; the generator resumes, and the launch chain and step cap are scheduled,
-        only when Mesa's loop or anything else uses the event list (:meth:`_resume_mesa`),
-        and :meth:`_compiled_run_applies` reads the list's length. The tests step such a
-        model on and compare it with one stepped throughout (mesa is pinned to 3.5.x)."""
-        self._enter_direct()
-        sw, dc = self.swarm, self.datacollector
-        mission = self._mission
-        mission[K.M_STEPS] = self.steps
-        mission[K.M_LAUNCHED] = self._n_launched
-        mission[K.M_HOME] = self._n_home
-        mission[K.M_ACTIVE] = self._n_active
-        mission[K.M_RUNNING] = 1
-        mission[K.M_NEXT_LAUNCH] = self._next_launch
-        mission[K.M_COLLECT_EVERY] = self.collect_every
-        draw_fn, draw_state = self._draw_address()
-        status = K.RUN_TRACK_FULL
-        while status != K.RUN_DONE:
-            if status == K.RUN_TRACK_FULL:
-                sw.reserve_track(int(sw.track_len.max()) + 1)
-                self._step_arrays = self._swarm_arrays()  # (the track may have moved)
-            # room for the collections of up to 256 steps (the kernel asks for more)
-            rows, blocks = dc.reserve(256 if self.collect_every else 1)
-            times = np.empty(len(rows))
-            status, k, self._n_shots = K.run_mission(
-                *self._step_arrays[:13], draw_fn, draw_state, mission, limit, self._fear_bump,
-                self._link_radius, rows, blocks, times, self._shot_log, self._n_shots,
-            )  # fmt: skip
-            dc.commit(times[:k])
-        self.steps = int(mission[K.M_STEPS])
-        self.time = float(self.steps)
-        self._n_launched = int(mission[K.M_LAUNCHED])
-        self._n_home = int(mission[K.M_HOME])
-        self._n_active = int(mission[K.M_ACTIVE])
-        self._next_launch = int(mission[K.M_NEXT_LAUNCH])
-        if not mission[K.M_RUNNING]:
-            self.running = False
-            self.total_time = int(mission[K.M_TOTAL_TIME])
-            self._cancel_cap()
-
-    def _enter_direct(self) -> None:
-        """Off Mesa's event list (:meth:`run` and direct steps): its step generator paused
-        and the launch chain owed until :meth:`_resume_mesa`; what the compiled steps read
-        besides the swarm."""
-        self._direct_from = self.steps
-        pause_steps(self)
-        if self._launch_event is not None:
-            self._launch_event.cancel()
-            self._launch_event = None
-        self._launch_owed = True
-        self._courageous = np.array([r.courageous for r in self.robots], dtype=np.int64)
-        self._mission = np.zeros(K.N_MISSION, dtype=np.int64)  # the model's counters
-        self._mission[K.M_N_LAUNCH] = self._n_launch_events
-        self._mission[K.M_MAX_SECONDS] = self.max_seconds
-        rd = self.reading
-        self._retrace = rd.return_path == "retrace"
-        self._fear_bump, self._link_radius = rd.fear_bump, 2.0 * rd.robot_sigma
-        self._step_arrays = self._swarm_arrays()
-        self._step_table_of = None  # (step_table, made by the first direct step)
-
-    # ---- model.step(): the step path ------------------------------------------------------
-    def _step_path(self) -> None:
-        """``model.step()``: one time unit, as Mesa's wrapper (``_advance_time``) does it, but,
-        when :meth:`run` would compile the mission (nothing but the model's own step, events
-        and collector), without Mesa's event list: the step and this time's events in Mesa's
-        order (the launch and step cap scheduled before this time, then those the step
-        schedules) in one compiled call, :meth:`_mission_step`, as :meth:`run` does each
-        step. (A mission ended from outside between two such steps steps in Python: the
-        model's step, then this time's low priority events, called directly.)
-
-        The first such step pauses Mesa's step generator and the launch chain (as :meth:`run`
-        does); they resume, and the launch chain and step cap the model owes the event list
-        from its construction are scheduled, when the mission ends or before anything else
-        uses the schedule (``schedule_event`` from outside a step, ``schedule_recurring``,
-        ``run_for``, ``run_until``, Mesa's own loop in ``_advance_time``, :meth:`run`). Tests
-        compare it, step for step, with Mesa's loop."""
-        if self._direct_from is None:
-            if not (self.running and self._compiled_run_applies()):
-                mesa_step(self)
-                return
-            self._enter_direct()
-        t = self.steps + 1
-        while self._next_launch < t and self._next_launch < self._n_launch_events:
-            self._launch_direct()  # launches before time t
-        self.time = float(t)
-        self.steps = t
-        if self.running:
-            self._mission_step(t)
-            if not self.running:
-                self._resume_mesa()
-            return
-        self._same_time = events = []  # (a mission ended from outside: the steps in Python)
-        try:
-            user_step(self)()
-            if t == self.max_seconds:  # the cap, scheduled first
-                self.end_mission()
-            if self._next_launch == t and t < self._n_launch_events:  # scheduled at t - 1
-                self._launch_direct()
-            for event in events:  # the step's events (the list grows as they run)
-                event()
-        finally:
-            self._same_time = None
-        if not self.running or self._mesa_after_step:
-            self._mesa_after_step = False
-            self._resume_mesa()
-
-    def _mission_step(self, t: int) -> None:
-        """The step at time ``t`` and this time's events in one compiled call,
-        :func:`~models.tracking.kernel.mission_step` (what :meth:`run` does for each step):
-        the model's counters go in and come back as numbers."""
-        sw = self.swarm
-        if self._retrace:  # a retraced track may grow by one point
-            sw.reserve_track(int(sw.track_len.max()) + 1)
-            if sw.track is not self._step_arrays[6]:
-                self._step_arrays = self._swarm_arrays()
-        draw_fn, draw_state = self._draw_address()  # (action, shot) draws of every robot
-        dc = self.datacollector
-        rows, blocks, k_row, k_block = dc.slot()
-        counts = (
-            self._fear_bump, self._link_radius, rows, blocks, k_row, k_block, self._shot_log,
-            self._n_shots, draw_fn, draw_state, t - 1, self._n_launched, self._n_home,
-            self._n_active, self._next_launch, self.collect_every,
-        )  # fmt: skip
-        if self._step_table_of is not self._step_arrays:  # new arrays (or a copy's own)
-            # their addresses for counted_step_at (None: one is not as the kernel reads it);
-            # the tuple keeps the arrays alive while the table is used
-            self._step_table = K.step_table(self._step_arrays)
-            self._step_table_of = self._step_arrays
-        if self._step_table is not None:  # the swarm's arrays by their addresses (one argument)
-            out = K.counted_step_at(self._step_table, *counts)
-        else:
-            out = K.counted_step(*self._step_arrays, *counts)
-        (
-            self._n_shots,
-            collected,
-            self._n_launched,
-            self._n_home,
-            self._n_active,
-            running,
-            total,
-            self._next_launch,
-        ) = out
-        if collected:
-            dc.commit_one(float(t))  # model.time (read without its Observable)
-        if not running:
-            self.running = False
-            self.total_time = total
-            self._cancel_cap()
-
-    def _draw_address(self) -> tuple[int, int]:
-        """model.rng's BitGenerator's next_double and state addresses, for the compiled
-        draws (no Generator to type and unbox), kept while model.rng is the same object."""
-        if self.rng is not self._draws_from:
-            self._draws_from = self.rng
-            self._draw_addresses = next_double_address(self.rng)
-        return self._draw_addresses
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_draws_from"] = None  # the draws' addresses belong to this Generator object
-        state["_step_table"] = state["_step_table_of"] = None  # and these to these arrays
-        return state
-
-    def _swarm_arrays(self) -> tuple[np.ndarray, ...]:
-        """The arrays the compiled step takes first (those of :meth:`_run_compiled`)."""
-        sw = self.swarm
-        return (
-            sw.params, sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track,
-            sw.track_len, sw.work, sw.log, sw.shot_traits, sw.courage_left, self._courageous,
-            self._mission,
-        )  # fmt: skip
-
-    def _launch_direct(self) -> None:
-        """The launch event's work (:meth:`_launch_next`) without scheduling the next one."""
-        i = self._next_launch
-        self._next_launch = i + 1
-        self.robots[i].launch()
-
-    def _resume_mesa(self, events: bool = True) -> None:
-        """Back to Mesa's event list after direct steps (or :meth:`run`): its step generator;
-        with ``events``, the launch chain's next event and the step cap, which the model owes
-        the list from its construction (or its direct steps) until they are needed: before
-        Mesa's loop runs or anything else is scheduled."""
-        if self._direct_from is not None:
-            steps_run, self._direct_from = self.steps - self._direct_from, None
-            resume_steps(self, steps_run)  # the next step at time + 1
-        if events and (self._launch_owed or self._cap_owed):
-            launch, cap = self._launch_owed, self._cap_owed
-            self._launch_owed = self._cap_owed = False
-            if launch and self.running and self._next_launch < self._n_launch_events:
-                self._launch_event = self.schedule_event(
-                    self._launch_next, at=self._next_launch, priority=Priority.LOW
-                )
-            if cap and self.running:
-                self._cap_event = self.schedule_event(
-                    self.end_mission, at=self.max_seconds, priority=Priority.LOW
-                )
-
-    def _cancel_cap(self) -> None:
-        """The mission ended: its step cap leaves the event list (or is no longer owed)."""
-        self._cap_owed = False
-        if self._cap_event is not None:
-            self._cap_event.cancel()
-            self._cap_event = None
-
-    def before_event_loop(self) -> None:
-        # Mesa's loop (step(), run_for, run_until, a simulator): the model's events first
-        self._resume_mesa()
-
-    def schedule_event(self, function: Any, *args: Any, **kwargs: Any) -> Any:
-        at, priority = kwargs.get("at"), kwargs.get("priority")
-        if self._same_time is not None and at == self.time and priority is Priority.LOW:
-            self._same_time.append(function)  # a direct step's own event at this time
-            return None
-        if self._same_time is None:
-            self._resume_mesa()
-        else:  # anything else scheduled in a direct step: Mesa's events resume after it
-            self._mesa_after_step = True
-        return super().schedule_event(function, *args, **kwargs)
-
-    def schedule_recurring(self, *args: Any, **kwargs: Any) -> Any:
-        self._resume_mesa()
-        return super().schedule_recurring(*args, **kwargs)
-
-    def run_for(self, duration: float | int) -> None:
-        self._resume_mesa()
-        super().run_for(duration)
-
-    def run_until(self, end_time: float | int) -> None:
-        self._resume_mesa()
-        super().run_until(end_time)
 
     def _note_robots_left(self) -> None:
         if self._n_launched < self.n_robots:
