@@ -65,6 +65,7 @@ nav:
   - Scenarios:
       - Zero-sum game: scenarios/zero-sum.md
       - Leaving a room: scenarios/leaving-room.md
+      - The leaving-room options: scenarios/leaving-room-options.md
       - Tracking a target: scenarios/tracking.md
       - The tracking reference: scenarios/tracking-reference.md
       - The tracking options: scenarios/tracking-options.md

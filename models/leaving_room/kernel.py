@@ -39,10 +39,8 @@ CONFLICT_CODES = {"all": 0, "colliding": 1, "pairs": 2}
 #: a draw this close to the probability is decided by numpy's own value (see choose_action).
 DRAW_GUARD = 1e-12
 
-# ---- the parameter vector (Room.params) ----------------------------------------------------
-P_ETA, P_SCALE, P_LEARN, P_CARRY, P_CONFLICT, P_SIMULTANEOUS, P_N_GAMES, P_MAX_SECONDS = range(8)
-P_COLLECT_EVERY = 8  # collection period in seconds of the run (steps)
-N_PARAMS = 9
+# ---- the parameters (Room.params): one named record in a one-element array, the fields of
+# models/leaving_room/reading.py's options and the model's (leaving_room.model.PARAMS) ------
 # ---- per-robot integers (Room.ints): columns -----------------------------------------------
 I_CHOSEN, I_LAST, I_IN_ROOM, I_EXIT, I_LOG_START, I_LOG_END = range(6)
 N_INTS = 6
@@ -238,7 +236,7 @@ def choose_action(u: float, walk: float, wait: float, scale: float) -> int:
 def _learn(traits, payoffs, params, ints, pos, i: int) -> None:
     """Add eta * sum_j M(A_i, A_j) to the chosen action's trait, over the robots j in the
     room that i is in conflict with, then clip at 0 and renormalise (lines 11-15)."""
-    conflict = int(params[P_CONFLICT])
+    conflict = params[0].conflict
     a = ints[i, I_CHOSEN]
     reward, any_opponent = 0.0, False  # Python's sum(): 0 + M(A_i, A_j) + ...
     for j in range(N_ROBOTS):
@@ -247,7 +245,7 @@ def _learn(traits, payoffs, params, ints, pos, i: int) -> None:
             any_opponent = True
     if not any_opponent:
         return
-    eta = params[P_ETA]
+    eta = params[0].eta
     g0 = traits[i, 0] + eta * (reward if a == 0 else 0.0)  # eq. (5) with F = E
     g1 = traits[i, 1] + eta * (reward if a == 1 else 0.0)
     g0, g1 = _normalize(g0, g1)  # eq. (4)
@@ -271,7 +269,7 @@ def _normalize(g0: float, g1: float) -> tuple[float, float]:
 def _decide(traits, payoffs, params, ints, pos, log, i: int) -> None:
     """Lines 7-17: walk if alone (or, under "pairs", in no conflicting pair), else learn
     from the game against the others; record the action."""
-    conflict = int(params[P_CONFLICT])
+    conflict = params[0].conflict
     others, conflicting = False, False
     for j in range(N_ROBOTS):
         if j != i and ints[j, I_IN_ROOM]:
@@ -280,7 +278,7 @@ def _decide(traits, payoffs, params, ints, pos, log, i: int) -> None:
                 conflicting = True
     if not others or not conflicting:
         ints[i, I_CHOSEN] = WALK  # line 8: no conflict, walk
-    elif params[P_LEARN]:
+    elif params[0].learn:
         _learn(traits, payoffs, params, ints, pos, i)  # lines 10-15
     ints[i, I_LAST] = ints[i, I_CHOSEN]
     log[i, ints[i, I_LOG_END]] = ints[i, I_CHOSEN]  # line 17
@@ -303,7 +301,7 @@ def play_second(pos, traits, payoffs, params, ints, clock, log) -> None:
     for i in range(N_ROBOTS):
         if ints[i, I_IN_ROOM]:
             playing |= 1 << i
-    if not params[P_SIMULTANEOUS]:
+    if not params[0].simultaneous:
         for i in range(N_ROBOTS):  # robots 1, 2, 3 in turn, each seeing the moves before it
             if _has(playing, i):
                 _decide(traits, payoffs, params, ints, pos, log, i)
@@ -396,12 +394,12 @@ def _end_game(pos, traits, start, initial, params, ints, clock, games, outcome: 
         g[G_LOG_START + i], g[G_LOG_END + i] = ints[i, I_LOG_START], ints[i, I_LOG_END]
         g[G_WALK + i], g[G_WAIT + i] = traits[i, WALK], traits[i, WAIT]
     clock[C_N_FINISHED] += 1
-    if clock[C_GAME] >= params[P_N_GAMES]:
+    if clock[C_GAME] >= params[0].n_games:
         clock[C_RUNNING] = 0
         return
     clock[C_GAME] += 1
     clock[C_SECOND] = 0
-    if not params[P_CARRY]:
+    if not params[0].carry:
         for i in range(N_ROBOTS):  # an element at a time: a slice assignment may allocate
             traits[i, WALK], traits[i, WAIT] = initial[i, WALK], initial[i, WAIT]
     for i in range(N_ROBOTS):
@@ -422,14 +420,14 @@ def _whole_second(
     for i in range(N_ROBOTS):  # line 5, robots 1, 2, 3 in the room
         if ints[i, I_IN_ROOM]:
             ints[i, I_CHOSEN] = choose_action(
-                draws[k], traits[i, WALK], traits[i, WAIT], params[P_SCALE]
+                draws[k], traits[i, WALK], traits[i, WAIT], params[0].scale
             )
             k += 1
     play_second(pos, traits, payoffs, params, ints, clock, log)
     n_in = ints[0, I_IN_ROOM] + ints[1, I_IN_ROOM] + ints[2, I_IN_ROOM]
-    ends = n_in == 0 or clock[C_SECOND] >= params[P_MAX_SECONDS]
-    collected = (ends and clock[C_GAME] >= params[P_N_GAMES]) or (
-        step % int(params[P_COLLECT_EVERY]) == 0
+    ends = n_in == 0 or clock[C_SECOND] >= params[0].max_seconds
+    collected = (ends and clock[C_GAME] >= params[0].n_games) or (
+        step % params[0].collect_every == 0
     )
     if collected:
         observe(pos, traits, ints, clock, row, block)

@@ -21,10 +21,10 @@ from abm.errors import UsageError
 from abm.laws import DriftLaw
 from abm.mesa_compat import advance_clock, only_steps_pending
 from abm.model import ScenarioModel
+from abm.options import schema_of
 from abm.validation import (
     CheckedSets,
     check_bool,
-    check_choice,
     check_int,
     check_matrix,
     check_number,
@@ -41,6 +41,7 @@ from models.leaving_room.agents import (
     RoomRobot,
     payoff_matrix,
 )
+from models.leaving_room.reading import RoomReading
 
 #: The room's corners (0, 0) and (8, 8).
 ROOM = np.array([[0.0, 8.0], [0.0, 8.0]])
@@ -66,8 +67,15 @@ PAPER_Y = (-1.0, -1.0, -1.0)
 #: The fastest possible evacuation of the paper's geometry, in seconds (proved by
 #: :func:`fastest_evacuation`, pinned by tests/models/test_leaving_room.py).
 BEST_TOTAL_TIME = 8
-CONFLICT_RULES = ("all", "colliding", "pairs")
-MOVE_RULES = ("sequential", "simultaneous")
+READING = schema_of(RoomReading)
+CONFLICT_RULES = READING.by_name["conflict"].choices
+MOVE_RULES = READING.by_name["moves"].choices
+#: The kernel's parameters (Room.params): one record, the options' fields, then the
+#: adaptation law's rate, eq. (32)'s scale, learning on or off, and the run's sizes.
+PARAMS = READING.record_dtype(
+    [("eta", "f8"), ("scale", "f8"), ("learn", "?"), ("n_games", "i8"), ("max_seconds", "i8"),
+     ("collect_every", "i8")]
+)  # fmt: skip
 EVACUATED, CAPPED = "evacuated", "capped"
 OUTCOMES = (EVACUATED, CAPPED)  # indexed by kernel.EVACUATED, kernel.CAPPED
 
@@ -157,13 +165,12 @@ class LeavingRoomModel(ScenarioModel):
         )
 
         payoffs, normalized, dimensions = self._derived
-        params = np.zeros(K.N_PARAMS)  # the kernel runs this law and eq. (32), compiled
-        params[K.P_ETA], params[K.P_SCALE] = self.law.eta, CHOICE.scale
-        params[K.P_LEARN], params[K.P_CARRY] = self.learn, self.carry_traits
-        params[K.P_CONFLICT] = K.CONFLICT_CODES[self.conflict]
-        params[K.P_SIMULTANEOUS] = self.moves == "simultaneous"
-        params[K.P_N_GAMES], params[K.P_MAX_SECONDS] = self.n_games, self.max_seconds
-        params[K.P_COLLECT_EVERY] = self.collect_every
+        params = np.zeros(1, PARAMS)  # the kernel runs this law and eq. (32), compiled
+        p = params[0]
+        READING.encode(self, p)  # the options' codes (conflict, moves, carry_traits)
+        p["eta"], p["scale"], p["learn"] = self.law.eta, CHOICE.scale, self.learn
+        p["n_games"], p["max_seconds"] = self.n_games, self.max_seconds
+        p["collect_every"] = self.collect_every
         # seconds of collection allocated at first (a game takes 8-20 s; grown when full)
         capacity = min(self.default_max_steps, 16 * self.n_games, 2**16) + 1
         #: The robots' arrays, played by the compiled Algorithm 3 (kernel.py).
@@ -547,9 +554,9 @@ def _check_parameters(
     if np.any(y >= 0):  # eq. (29)
         raise UsageError(f"payoff_y must be < 0 for every robot (eq. 29); got {y.tolist()}")
     learn = check_bool("learn", learn)
-    carry_traits = check_bool("carry_traits", carry_traits)
-    conflict = check_choice("conflict", conflict, CONFLICT_RULES)
-    moves = check_choice("moves", moves, MOVE_RULES)
+    carry_traits = READING.by_name["carry_traits"].check(carry_traits)
+    conflict = READING.by_name["conflict"].check(conflict)
+    moves = READING.by_name["moves"].check(moves)
     max_seconds = check_int("max_seconds", max_seconds, low=1, high=MAX_SECONDS)
     arrays = (x, y, _check_traits(initial_traits), _check_start(start_positions))
     law = DriftLaw(eta=eta, drift="reward", normalize=True)
