@@ -191,6 +191,8 @@ class Schema:
                 f"{sorted(explored)}; got {list(explore_order)}"
             )
         self.explore_order = tuple(explore_order)
+        #: (option, record fields, value -> codes) of each option the kernel reads.
+        self._plan = [(o.name, o.fields, _coder(o)) for o in self.options if o.fields]
 
     def record_fields(self) -> list[tuple[str, str]]:
         """(field, dtype) of each record field the options fill, in declaration order: bool
@@ -214,11 +216,21 @@ class Schema:
         the target, the trait law's rate, ...), aligned as numba reads it."""
         return np.dtype([*self.record_fields(), *extra], align=True)
 
-    def encode(self, values: Any, out: np.ndarray) -> None:
-        """The options' codes of ``values`` (the dataclass object) into record ``out``."""
-        for o in self.options:
-            for name, code in zip(o.fields, o.code(getattr(values, o.name)), strict=True):
-                out[name] = code
+    def codes(self, values: Any) -> dict[str, Any]:
+        """Record field -> code of each option of ``values`` (an object with the options as
+        attributes: the dataclass, or a model that keeps them)."""
+        out: dict[str, Any] = {}
+        for name, fields, code in self._plan:
+            out.update(zip(fields, code(getattr(values, name)), strict=True))
+        return out
+
+    def record(self, values: Any, dtype: np.dtype, extra: Mapping[str, Any]) -> np.ndarray:
+        """A one-element array of ``dtype`` (a :meth:`record_dtype`) holding the options'
+        codes of ``values`` and the ``extra`` fields (the rest 0), written in one go."""
+        fields = {**self.codes(values), **extra}
+        out = np.zeros(1, dtype)
+        out[0] = tuple(fields.get(name, 0) for name in dtype.names)
+        return out
 
     def explore_choices(self) -> dict[str, list[Any]]:
         """The explore space's choices, index-stable: the option explored last comes first,
@@ -238,6 +250,17 @@ class Schema:
                      o.encoding(), explored, " ".join(o.doc.split()))  # fmt: skip
             lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
         return "\n".join(lines) + "\n"
+
+
+def _coder(o: Option) -> Callable[[Any], tuple[Any, ...]]:
+    """``o.code`` made once: a table lookup for a mapping (the codes as tuples), else the
+    value or the function's result as a tuple."""
+    if o.kernel == "value":
+        return lambda value: (value,)
+    if isinstance(o.kernel, Mapping):
+        table = {k: (c if isinstance(c, tuple) else (c,)) for k, c in o.kernel.items()}
+        return table.__getitem__
+    return o.code
 
 
 def _same(a: Any, b: Any) -> bool:

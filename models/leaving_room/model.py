@@ -165,12 +165,13 @@ class LeavingRoomModel(ScenarioModel):
         )
 
         payoffs, normalized, dimensions = self._derived
-        params = np.zeros(1, PARAMS)  # the kernel runs this law and eq. (32), compiled
-        p = params[0]
-        READING.encode(self, p)  # the options' codes (conflict, moves, carry_traits)
-        p["eta"], p["scale"], p["learn"] = self.law.eta, CHOICE.scale, self.learn
-        p["n_games"], p["max_seconds"] = self.n_games, self.max_seconds
-        p["collect_every"] = self.collect_every
+        # the kernel runs this law and eq. (32), compiled: the options' codes (conflict,
+        # moves, carry_traits) and the model's fields, one record
+        params = READING.record(self, PARAMS, {
+            "eta": self.law.eta, "scale": CHOICE.scale, "learn": self.learn,
+            "n_games": self.n_games, "max_seconds": self.max_seconds,
+            "collect_every": self.collect_every,
+        })  # fmt: skip
         # seconds of collection allocated at first (a game takes 8-20 s; grown when full)
         capacity = min(self.default_max_steps, 16 * self.n_games, 2**16) + 1
         #: The robots' arrays, played by the compiled Algorithm 3 (kernel.py).

@@ -208,7 +208,7 @@ class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
             [[-bound, bound], [-bound, bound]], torus=False, random=self.random, n_agents=n
         )
         #: The swarm's arrays (positions are the space's agent_positions), for the kernel.
-        self.swarm = swarm = Swarm(n, rd.neighbours == "unshot")
+        self.swarm = swarm = Swarm(n, rd.neighbours == "unshot", params)
         # the draws normalised into the swarm's traits (in [0, 1): finite, no check needed)
         np.divide(initial, initial.sum(axis=1, keepdims=True), out=swarm.traits)
         if brave:
@@ -223,7 +223,6 @@ class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
         swarm.adaptive[:] = 1
         if brave:
             swarm.adaptive[sorted(brave)] = 0
-        swarm.param_array[:] = params
         self._set_kernel_params()
 
         #: The shot log as the kernel writes it: (robot index, step, robots active) rows in

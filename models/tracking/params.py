@@ -30,26 +30,22 @@ def reading_params(rd: Reading, eta: float, f: float, c: float) -> np.ndarray:
     """The kernel's record (a one-element array) but the target's fields
     (:func:`set_target`): the reading's codes, the robot fields (eq. 37-38), the shot
     model's f, c and the trait law's rate eta."""
-    out = np.zeros(1, PARAMS)
-    p = out[0]
-    schema_of(Reading).encode(rd, p)
     s_r = rd.robot_sigma
     amp = robot_amplitude(s_r)
     g_peak = max_gradient_norm(amp, s_r)
     scaled = rd.reward_scale != "raw"  # E3 over one robot's peak gradient, or field A_R
-    p["kr"] = 1.0 / (2.0 * s_r**2)
-    p["cgrad"] = amp / s_r**2
-    p["ar"] = amp
-    p["e3scale"] = 1.0 / g_peak if scaled else 1.0
     if rd.e3_form == "norm":
-        p["e3c"] = amp / s_r**2 / g_peak if scaled else amp / s_r**2
+        e3c = amp / s_r**2 / g_peak if scaled else amp / s_r**2
     else:
-        p["e3c"] = 1.0 if scaled else amp
-    p["floor_r"] = rd.gradient_floor * g_peak
-    p["near2"] = (rd.shield_radius * s_r) ** 2
-    p["shot_f"], p["shot_c"], p["eta"] = f, c, eta
-    (p["a11"], p["a12"]), (p["a21"], p["a22"]) = TABLE5
-    return out
+        e3c = 1.0 if scaled else amp
+    (a11, a12), (a21, a22) = TABLE5
+    derived = {
+        "kr": 1.0 / (2.0 * s_r**2), "cgrad": amp / s_r**2, "ar": amp,
+        "e3scale": 1.0 / g_peak if scaled else 1.0, "e3c": e3c,
+        "floor_r": rd.gradient_floor * g_peak, "near2": (rd.shield_radius * s_r) ** 2,
+        "shot_f": f, "shot_c": c, "eta": eta, "a11": a11, "a12": a12, "a21": a21, "a22": a22,
+    }  # fmt: skip
+    return schema_of(Reading).record(rd, PARAMS, derived)
 
 
 def set_target(p: np.void, x: float, y: float, k: float, sigma: float, floor: float) -> None:

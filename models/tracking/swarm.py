@@ -38,9 +38,12 @@ class Swarm:
     exposed through the named views below.
     """
 
-    def __init__(self, positions: np.ndarray | int, neighbours_waiting: bool) -> None:
+    def __init__(
+        self, positions: np.ndarray | int, neighbours_waiting: bool, params: Any = None
+    ) -> None:
         # positions: the space's agent_positions, or the number of robots n when the
-        # robots are made after the swarm (then :meth:`bind_positions` once they are in)
+        # robots are made after the swarm (then :meth:`bind_positions` once they are in);
+        # params: the kernel's record to start from (copied; zeros when None)
         n = positions if isinstance(positions, int) else len(positions)
         self.n = n
         self.positions = np.zeros((n, 2)) if isinstance(positions, int) else positions
@@ -54,7 +57,7 @@ class Swarm:
         self.flags = np.zeros((n, L.N_FLAGS), dtype=np.int64)
         #: The kernel's parameters: one record of params.PARAMS, held by a one-element
         #: array (``param_array``); ``params`` is the record, a view of it, read by name.
-        self.param_array = np.zeros(1, PARAMS)
+        self.param_array = np.zeros(1, PARAMS) if params is None else np.array(params, PARAMS)
         self.draws = np.zeros((n, 2))
         #: The "retrace" return path's outward tracks: robot i's points are
         #: track[i, :track_len[i]] (grown by :meth:`reserve_track`; one point otherwise).

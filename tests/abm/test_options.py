@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numpy as np
 import pytest
 
 from abm.errors import UsageError
@@ -74,9 +73,12 @@ def test_the_record_is_made_of_the_declarations_with_named_typed_fields():
     assert dtype.names == ("mode", "rate", "s1", "s2", "on", "eta")
     kinds = [dtype.fields[n][0].kind for n in dtype.names]
     assert kinds == ["i", "f", "f", "f", "b", "f"]
-    rec = np.zeros(1, dtype)
-    schema_of(Toy).encode(Toy(mode="b", rate=None, sign="down", on=False), rec[0])
-    assert rec[0].tolist() == (1, math.inf, -1.0, 1.0, False, 0.0)
+    values = Toy(mode="b", rate=None, sign="down", on=False)
+    rec = schema_of(Toy).record(values, dtype, {"eta": 0.5})
+    assert rec.shape == (1,) and rec[0].tolist() == (1, math.inf, -1.0, 1.0, False, 0.5)
+    assert schema_of(Toy).codes(values) == {"mode": 1, "rate": math.inf, "s1": -1.0, "s2": 1.0,
+                                            "on": False}  # fmt: skip
+    assert schema_of(Toy).record(Toy(), dtype, {})[0].tolist() == (0, 0.5, 1.0, -1.0, True, 0.0)
 
 
 def test_explore_choices_put_the_latest_option_first_so_reading_numbers_keep_their_meaning():
