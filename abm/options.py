@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from abm.errors import UsageError
-from abm.validation import _interval, check_bool, check_choice, check_number
+from abm.validation import check_bool, check_choice, check_number
 
 #: The key of an option's declaration in its dataclass field's metadata.
 OPTION = "abm.option"
@@ -42,9 +42,10 @@ class Option:
     none: bool = False
     #: Where the paper states (or leaves open) the choice: "eq. (35)", "Algorithm 4, step 8".
     paper: str = ""
-    #: How a kernel reads it: None (not a record field of its own), "value" (the number
-    #: itself, float64), a mapping value -> code, or a function value -> code; a code is a
-    #: bool, int or float, or a tuple of them for several fields.
+    #: How a kernel reads it: None (not a record field of its own), "value" (the value
+    #: itself: float64, or bool for a True/False option), a mapping value -> code, or a
+    #: function value -> code; a code is a bool, int or float, or a tuple of them for
+    #: several fields.
     kernel: Mapping[Any, Any] | Callable[[Any], Any] | str | None = None
     #: The record field(s) the codes go to (default: the option's name).
     field: str | tuple[str, ...] | None = None
@@ -74,7 +75,9 @@ class Option:
             return ", ".join(f"`{c!r}`" for c in self.choices)
         if isinstance(self.default, bool):
             return "`True`, `False`"
-        text = _interval(self.low, self.high, self.low_inclusive, True)  # as the message says
+        # as check_number's message writes the interval
+        lo = "(-inf" if self.low is None else f"{'[' if self.low_inclusive else '('}{self.low:g}"
+        text = f"{lo}, {'inf)' if self.high is None else f'{self.high:g}]'}"
         return text + (", or `None`" if self.none else "")
 
     @property
