@@ -25,7 +25,7 @@ import json
 import math
 import shutil
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -73,6 +73,10 @@ class ExploreCheck:
     budget: int | None = None
     seed: int = 0
     alpha: float = 0.05
+    #: explore a screening subset of this many readings (abm.explore.screened), as the
+    #: full report explores tracking; None: the whole space
+    screen: int | None = None
+    screen_seed: int = 0
     study: str = "explore"
 
     def checked(self) -> ExploreCheck:
@@ -86,6 +90,9 @@ class ExploreCheck:
         check_number("alpha", self.alpha, low=0, high=1, low_inclusive=False, high_inclusive=False)
         if self.confidence is not None:
             check_number("confidence", self.confidence, low=0, high=1, low_inclusive=False)
+        if self.screen is not None:
+            check_int("screen", self.screen, low=1, high=10**6)
+        check_int("screen_seed", self.screen_seed, low=0, high=2**63 - 1)
         if (self.confidence is not None or self.budget is not None) and not self.race:
             raise UsageError("confidence and budget are racing settings: give race=True (--race)")
         return self
@@ -116,6 +123,15 @@ def _run_points(spec: Any, points: list[dict[str, Any]], seeds: list[int]) -> pd
         rows.append(row)
     df = pd.DataFrame(rows)
     return spec.derive(df) if spec.derive is not None else df
+
+
+def check_spec(config: ExploreCheck) -> Any:
+    """The reading space a check explores: the scenario's spec (quick or full), screened to
+    ``config.screen`` readings (seed ``config.screen_seed``) when given."""
+    from abm.explore import load_spec, screened
+
+    spec = load_spec(config.scenario, quick=config.quick)
+    return spec if config.screen is None else screened(spec, config.screen, config.screen_seed)
 
 
 def default_replications(spec: Any, config: ExploreCheck) -> int:
@@ -170,9 +186,9 @@ def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config:
 def explore_replicate(config: ExploreCheck, replicate: int, work: str | Path) -> dict[str, Any]:
     """One replicate of an explore check (``work``: a scratch folder, removed after):
     the truth, its synthetic paper, the explorer run against it; one row of ``check.csv``."""
-    from abm.explore import load_spec, run_explore
+    from abm.explore import run_explore
 
-    spec = load_spec(config.scenario, quick=config.quick)
+    spec = check_spec(config)
     size = len(spec.readings())
     truth = pick_truth(config, size, replicate)
     reps = default_replications(spec, config)
@@ -236,11 +252,9 @@ def _prepare_check(config: Any) -> tuple[Any, str]:
     if config.study == "calibrate":
         return config, (
             f"population = {config.population}, generations = {config.generations}, "
-            f"missions = {config.missions}"
+            f"missions = {config.missions}, acceptor = {config.acceptor}"
         )
-    from abm.explore import load_spec
-
-    spec = load_spec(config.scenario, quick=config.quick)
+    spec = check_spec(config)
     size = len(spec.readings())
     if config.truth is not None:
         check_int("truth", config.truth, low=0, high=size - 1)
@@ -285,7 +299,7 @@ def run_check(
     config, sizes = _prepare_check(config)
     out = Path(out)
     meta = json.loads(json.dumps({**asdict(config), "layout": 1}))
-    stored = _stored_meta(out)
+    stored = _stored_meta(out, config)
     if stored is not None and {**stored, "truths": 0} != {**meta, "truths": 0}:
         diff = [k for k in meta if k != "truths" and stored.get(k) != meta[k]]
         shown = ", ".join(f"{k} {stored.get(k)!r} there, {meta[k]!r} here" for k in diff[:3])
@@ -327,11 +341,19 @@ def run_check(
     return summary
 
 
-def _stored_meta(out: Path) -> dict[str, Any] | None:
+def _stored_meta(out: Path, config: Any) -> dict[str, Any] | None:
+    """The settings stored in ``out``, a field added since taking its default (a new
+    setting with a default does not orphan an older check's folder)."""
     try:
-        return json.loads((out / CHECK_JSON).read_text())
+        stored = json.loads((out / CHECK_JSON).read_text())
     except (OSError, ValueError):
         return None
+    defaults = {
+        f.name: json.loads(json.dumps(f.default))
+        for f in fields(config)
+        if f.default is not MISSING
+    }
+    return {**defaults, **stored}
 
 
 def _stored_rows(out: Path) -> list[dict[str, Any]]:

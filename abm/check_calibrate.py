@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from abm.validation import check_int, check_number
+from abm.validation import check_choice, check_int, check_number
 
 #: the central probability of calibrate's interval (q05, q95)
 COVERAGE = 0.90
@@ -42,12 +42,15 @@ class CalibrateCheck:
     generations: int = 8
     min_eps: float = 1.0
     rank_draws: int = 19
+    #: calibrate's route of acceptance (abm.calibrate_noise.ACCEPTORS)
+    acceptor: str = "stochastic"
     truths: int = 4
     seed: int = 0
     study: str = "calibrate"
 
     def checked(self) -> CalibrateCheck:
         from abm.calibrate import check_ends, choose_readings, make_priors, reading_space
+        from abm.calibrate_noise import ACCEPTORS
         from abm.explore import load_spec
         from abm.scenarios import resolve_model
 
@@ -58,6 +61,7 @@ class CalibrateCheck:
         check_number("min_eps", self.min_eps, low=0.0)
         check_int("rank_draws", self.rank_draws, low=1, high=10_000)
         check_int("seed", self.seed, low=0, high=2**63 - 1)
+        check_choice("acceptor", self.acceptor, ACCEPTORS)
         spec = load_spec(self.scenario, quick=self.quick)
         model_cls = resolve_model(spec.scenario)
         priors = make_priors(model_cls, list(self.params), list(self.log))
@@ -104,7 +108,8 @@ def calibrate_replicate(config: CalibrateCheck, replicate: int, work: str | Path
             readings=config.readings, targets=targets, quick=config.quick,
             missions=config.missions, population=config.population,
             generations=config.generations, min_eps=config.min_eps, seed=seed,
-            engine="serial", progress=False, predictive_draws=0, figures=False,
+            acceptor=config.acceptor, engine="serial", progress=False, predictive_draws=0,
+            figures=False,
         )  # fmt: skip
     finally:
         shutil.rmtree(work, ignore_errors=True)

@@ -55,6 +55,10 @@ FACTORS = (
     Factor("shot_factor", 0.02, 0.2),
     Factor("reading.shielding", 0.0, 1.0),
 )
+#: Morris trajectories and seeds per point of "What the results depend on", by quick
+SENSITIVITY_SIZES = {True: (4, 2), False: (10, 4)}
+#: the sensitivity section's fixed parameters of every mission
+SENSITIVITY_FIXED = {"n_robots": 20, "shot_model": "eq47", "collect_every": 10}
 COHESION_STEP = 60
 SENSITIVITY_METRICS = (
     "best_location_error",
@@ -137,14 +141,21 @@ def _readings_intro(sec: Any, quick: bool) -> None:
     )
 
 
+def explore_sizes(scenario: str, quick: bool) -> tuple[int, int, int | None]:
+    """The report's explore of ``scenario``: missions per condition in the first round, the
+    racing's budget of missions and the screened readings (None: the whole space). Quick:
+    half the quick spec's replications (at least 2) and a budget of that one round."""
+    if not quick:
+        return FULL_RACE[scenario]
+    spec = load_spec(scenario, quick=True)
+    reps = max(2, spec.replications // 2)
+    return reps, spec.size() * len(spec.conditions()) * reps, None
+
+
 def _explore_scenario(sec: Any, report: Report, scenario: str) -> None:
     full = load_spec(scenario, quick=report.quick)
-    if report.quick:
-        reps = max(2, full.replications // 2)
-        spec, budget = full, full.size() * len(full.conditions()) * reps
-    else:
-        reps, budget, n_screen = FULL_RACE[scenario]
-        spec = full if n_screen is None else screened(full, n_screen, seed=ROOT_SEED)
+    reps, budget, n_screen = explore_sizes(scenario, report.quick)
+    spec = full if n_screen is None else screened(full, n_screen, seed=ROOT_SEED)
     out = report.out_dir / "sweeps" / f"explore-{scenario}"
     shutil.rmtree(out, ignore_errors=True)  # a report is regenerated, never resumed
     res = run_explore(
@@ -261,14 +272,14 @@ def reproduce_sensitivity(report: Report) -> None:
     common seeds, the null factor as the noise reference and sentences written from the
     intervals printed beside them (and marked when the sample is below the calibrated size)."""
     sec = report.section("What the results depend on (abm sensitivity, tracking)")
-    samples, reps = (4, 2) if report.quick else (10, 4)
+    samples, reps = SENSITIVITY_SIZES[report.quick]
     out = report.out_dir / "sweeps" / "sensitivity-tracking"
     shutil.rmtree(out, ignore_errors=True)
     with warnings.catch_warnings():  # said in the section's text instead
         warnings.simplefilter("ignore", SensitivityWarning)
         res = run_sensitivity(
             "tracking", "morris", FACTORS, out, samples=samples, replications=reps,
-            seed=ROOT_SEED, fixed={"n_robots": 20, "shot_model": "eq47", "collect_every": 10},
+            seed=ROOT_SEED, fixed=SENSITIVITY_FIXED,
             metrics=SENSITIVITY_METRICS, collect_steps=True, derive=cohesion_at_step,
             progress=report.show_progress, engine=report.engine,
         )  # fmt: skip

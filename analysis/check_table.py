@@ -1,0 +1,132 @@
+"""The checks behind the report, read back: the rows of ``analysis/checks/report_checks.csv``
+(written by ``python -m analysis.checks``) that the report quotes beside its verdicts.
+
+A row is one ``abm check`` statistic at exactly one of the report's sizes: its rate, its
+Clopper-Pearson 95 % interval over ``n`` replicates and the verdict ``abm.check.verdict``
+draws from it (calibrated / undecided / NOT calibrated). The report withholds a verdict
+whose row says NOT calibrated, and says "not checked at this size" where no row matches.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+#: the checked-in artifact (``python -m analysis.checks`` rewrites it)
+ARTIFACT = Path(__file__).parent / "checks" / "report_checks.csv"
+RERUN = "python -m analysis.checks"
+CALIBRATED, UNDECIDED, NOT_CALIBRATED = "calibrated", "undecided", "NOT calibrated"
+COLUMNS = (
+    "scenario", "study", "mode", "sizes", "statistic", "what", "k", "n", "rate", "low",
+    "high", "nominal", "verdict", "seed", "commit", "test_version", "wall_s",
+)  # fmt: skip
+
+
+def mode_of(quick: bool) -> str:
+    return "quick" if quick else "full"
+
+
+def explore_sizes_text(
+    replications: int, budget: int, confidence: float, screen: int | None
+) -> str:
+    """The sizes of an explore as the artifact records them."""
+    text = f"r = {replications}, budget = {budget}, confidence = {confidence:g}"
+    return text + (f", screen = {screen}" if screen is not None else "")
+
+
+def calibrate_sizes_text(population: int, generations: int, missions: int, acceptor: str) -> str:
+    return (
+        f"population = {population}, generations = {generations}, missions = {missions}, "
+        f"acceptor = {acceptor}"
+    )
+
+
+def sensitivity_sizes_text(samples: int, replications: int) -> str:
+    return f"samples = {samples}, r = {replications}"
+
+
+@functools.cache
+def _artifact(path: str) -> pd.DataFrame:
+    p = Path(path)
+    if not p.is_file():
+        return pd.DataFrame(columns=list(COLUMNS))
+    return pd.read_csv(p, keep_default_na=False, na_values=[""])
+
+
+def read_artifact(path: str | Path = ARTIFACT) -> pd.DataFrame:
+    """The artifact's rows (an empty table when there is none)."""
+    return _artifact(str(path)).copy()
+
+
+@dataclass(frozen=True)
+class Quote:
+    """One artifact row as the report shows it."""
+
+    statistic: str
+    what: str
+    k: int
+    n: int
+    rate: float
+    low: float
+    high: float
+    verdict: str
+
+    @property
+    def not_calibrated(self) -> bool:
+        return self.verdict == NOT_CALIBRATED
+
+    def text(self) -> str:
+        """``size (combined) 0.650 [0.535, 0.753] of 80, NOT calibrated``."""
+        name = f"{self.statistic.replace('_', '-')} ({self.what})"
+        return (
+            f"{name} {self.rate:.2f} [{self.low:.2f}, {self.high:.2f}] of {self.n}, {self.verdict}"
+        )
+
+
+def quote(
+    scenario: str,
+    study: str,
+    quick: bool,
+    sizes: str,
+    statistic: str,
+    what: str | None = None,
+    path: str | Path = ARTIFACT,
+) -> list[Quote]:
+    """The artifact's rows of ``statistic`` (and ``what``, if given) for this scenario,
+    study, mode and exactly these sizes; [] when the check was not run at them."""
+    df = read_artifact(path)
+    sel = (
+        (df.scenario == scenario) & (df.study == study) & (df["mode"] == mode_of(quick))
+        & (df.sizes == sizes) & (df.statistic == statistic)
+    )  # fmt: skip
+    if what is not None:
+        sel &= df.what.astype(str) == what
+    return [
+        Quote(r.statistic, str(r.what), int(r.k), int(r.n), float(r.rate), float(r.low),
+              float(r.high), str(r.verdict))
+        for r in df[sel].itertuples(index=False)
+    ]  # fmt: skip
+
+
+def check_cell(quotes: list[Quote]) -> tuple[str, bool]:
+    """A verdict's check column and whether to withhold the verdict (some row NOT
+    calibrated)."""
+    if not quotes:
+        return f"not checked at this size ({RERUN})", False
+    return "; ".join(q.text() for q in quotes), any(q.not_calibrated for q in quotes)
+
+
+def check_sentence(label: str, quotes: list[Quote]) -> str:
+    """One sentence quoting the check of a statement printed in a section's text."""
+    if not quotes:
+        return f"Check of {label}: not checked at this size (`{RERUN}`)."
+    worst = " **The check says NOT calibrated: read it as indicative only.**"
+    return (
+        f"Check of {label} (`{RERUN}`, Clopper-Pearson 95 %): "
+        + "; ".join(q.text() for q in quotes)
+        + "."
+        + (worst if any(q.not_calibrated for q in quotes) else "")
+    )

@@ -1,0 +1,268 @@
+"""The checks behind the report: ``abm check`` at exactly the sizes ``abm reproduce`` uses
+(full and quick), written to one checked-in table the report quotes beside its verdicts.
+
+    PYTHONPATH=. .venv/bin/python -m analysis.checks [--workers 2] [--only tracking]
+
+The sizes come from the report's own constants (``analysis.explore_report.explore_sizes``,
+``SENSITIVITY_SIZES``, ``analysis.calibration_report.BUDGET``), so they cannot drift; a test
+compares the artifact's sizes and test versions with the current ones. Each check runs in
+its own folder under ``--work`` and resumes there (``abm.check.run_check``); a folder
+checked on another version of the test is started afresh.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import hashlib
+import importlib.util
+import json
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from analysis.check_table import (
+    ARTIFACT,
+    COLUMNS,
+    calibrate_sizes_text,
+    explore_sizes_text,
+    mode_of,
+    sensitivity_sizes_text,
+)
+
+#: root seed of every check (fresh: the report's own runs use 50_000 and 65_000)
+SEED = 11
+#: replicates per check, by study: truths for an explore, analyses for sensitivity, whole
+#: calibrations for calibrate (each one costs a calibration)
+TRUTHS = {"explore": 40, "calibrate": 8, "sensitivity": 20}
+#: the modules whose code a study's verdicts (and its check) depend on: a change to any of
+#: them changes :func:`study_version`
+TESTED = {
+    "explore": ("abm.explore", "abm.check", "analysis.readings"),
+    "calibrate": ("abm.calibrate", "abm.calibrate_noise", "abm.check_calibrate", "abm.check"),
+    "sensitivity": ("abm.sensitivity", "abm.check_sensitivity", "abm.check"),
+}
+VERSION_FILE = "study_version.txt"
+WALL_FILE = "wall_s.txt"
+
+
+@dataclass(frozen=True)
+class Job:
+    """One check: a study of a scenario at one mode's sizes."""
+
+    scenario: str
+    study: str
+    quick: bool
+    sizes: str
+    config: Any
+
+    @property
+    def name(self) -> str:
+        return f"{self.study}-{self.scenario}-{mode_of(self.quick)}"
+
+
+def _files(module: str) -> list[Path]:
+    spec = importlib.util.find_spec(module)
+    if spec is None or spec.origin is None:
+        raise ValueError(f"module {module!r} not found")
+    if spec.submodule_search_locations:  # a package: every module in it
+        return sorted(p for d in spec.submodule_search_locations for p in Path(d).rglob("*.py"))
+    return [Path(spec.origin)]
+
+
+def _code_tokens(source: str) -> str:
+    """The code of a module without its comments, docstrings and layout: node types and
+    their literal fields in walk order (the same code on any Python >= 3.12 gives one)."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (
+            isinstance(body, list) and body and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str)
+        ):  # fmt: skip
+            node.body = body[1:] or [ast.Pass()]
+    out = []
+    for node in ast.walk(tree):
+        out.append(type(node).__name__)
+        for name, value in ast.iter_fields(node):
+            if isinstance(value, str | int | float | complex | bytes | bool) or value is None:
+                out.append(f"{name}={value!r}")
+    return "\n".join(out)
+
+
+def study_version(study: str) -> str:
+    """A fingerprint of the code the study's verdicts rest on (:data:`TESTED`): 12 hex
+    digits, changed by any change to that code and by nothing else."""
+    h = hashlib.sha256()
+    for module in TESTED[study]:
+        for path in _files(module):
+            h.update(_code_tokens(path.read_text()).encode())
+    return h.hexdigest()[:12]
+
+
+def jobs(truths: dict[str, int] | None = None) -> list[Job]:
+    """Every check the report's verdicts quote, at the report's sizes, cheapest first."""
+    from abm.check import ExploreCheck
+    from abm.check_calibrate import CalibrateCheck
+    from abm.check_sensitivity import SensitivityCheck
+    from abm.explore import CONFIDENCE
+    from analysis import calibration_report as cr
+    from analysis import explore_report as er
+
+    n = {**TRUTHS, **(truths or {})}
+    out = []
+    for quick in (True, False):
+        for scenario in er.SCENARIOS:
+            reps, budget, screen = er.explore_sizes(scenario, quick)
+            config = ExploreCheck(
+                scenario, truths=n["explore"], replications=reps, quick=quick, race=True,
+                confidence=CONFIDENCE, budget=budget, seed=SEED, screen=screen,
+                screen_seed=er.ROOT_SEED,
+            )  # fmt: skip
+            sizes = explore_sizes_text(reps, budget, CONFIDENCE, screen)
+            out.append(Job(scenario, "explore", quick, sizes, config))
+        samples, reps = er.SENSITIVITY_SIZES[quick]
+        config = SensitivityCheck(
+            "tracking", tuple((f.name, f.low, f.high) for f in er.FACTORS), samples=samples,
+            replications=reps, metrics=checked_metrics(), fixed=tuple(er.SENSITIVITY_FIXED.items()),
+            truths=n["sensitivity"], seed=SEED,
+        )  # fmt: skip
+        out.append(
+            Job("tracking", "sensitivity", quick, sensitivity_sizes_text(samples, reps), config)
+        )
+    for quick in (True, False):
+        population, generations, missions = cr.BUDGET[quick]
+        for case in cr.CASES:
+            if quick and case.scenario not in cr.QUICK_CASES:
+                continue
+            config = CalibrateCheck(
+                case.scenario, case.params, log=case.log, readings=case.readings,
+                missions=missions, population=population, generations=generations,
+                min_eps=cr.THRESHOLD, acceptor=cr.ACCEPTOR[quick], truths=n["calibrate"],
+                seed=SEED,
+            )  # fmt: skip
+            sizes = calibrate_sizes_text(population, generations, missions, cr.ACCEPTOR[quick])
+            out.append(Job(case.scenario, "calibrate", quick, sizes, config))
+    return out
+
+
+def checked_metrics() -> tuple[str, ...]:
+    """The sensitivity section's metrics the check can name: those a run reports (the
+    cohesion read at a step is derived from the steps table, which the check does not keep)."""
+    from analysis.explore_report import SENSITIVITY_METRICS
+
+    return tuple(m for m in SENSITIVITY_METRICS if "@" not in m)
+
+
+def verdict_word(line: str) -> str:
+    """calibrated / undecided / NOT calibrated from an ``abm.check.verdict`` line."""
+    for word in ("NOT calibrated", "undecided", "calibrated"):
+        if line.startswith(word):
+            return word
+    return "no nominal"
+
+
+def _commit() -> str:
+    root = Path(__file__).parents[1]
+    try:
+        sha = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
+            capture_output=True, text=True, check=True,
+        ).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--", "abm", "analysis", "models"],
+            capture_output=True, text=True, check=True,
+        ).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return sha + ("+dirty" if dirty else "")
+
+
+def run_job(job: Job, work: Path, workers: int, commit: str) -> pd.DataFrame:
+    """Run (or resume) one check in ``work / job.name``; its artifact rows."""
+    from abm.check import run_check, verdict
+
+    folder = work / job.name
+    version = study_version(job.study)
+    stamp = folder / VERSION_FILE
+    if folder.exists() and (not stamp.is_file() or stamp.read_text().strip() != version):
+        shutil.rmtree(folder)  # checked on another test: start afresh
+    folder.mkdir(parents=True, exist_ok=True)
+    stamp.write_text(version + "\n")
+    wall_file = folder / WALL_FILE
+    before = float(wall_file.read_text()) if wall_file.is_file() else 0.0
+    start = time.perf_counter()
+    summary = run_check(job.config, folder, engine="processes", workers=workers, figure=False)
+    wall = before + time.perf_counter() - start
+    wall_file.write_text(f"{wall:.1f}\n")
+    summary = summary[summary.statistic != "power"]
+    rows = []
+    for _, r in summary.iterrows():
+        rows.append(
+            {"scenario": job.scenario, "study": job.study, "mode": mode_of(job.quick),
+             "sizes": job.sizes, "statistic": r.statistic, "what": r.what, "k": int(r.k),
+             "n": int(r.n), "rate": r.rate, "low": r.low, "high": r.high,
+             "nominal": r.nominal, "verdict": verdict_word(verdict(r, job.sizes)),
+             "seed": job.config.seed, "commit": commit, "test_version": version,
+             "wall_s": round(wall, 1)}
+        )  # fmt: skip
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def write_artifact(frames: list[pd.DataFrame], path: Path) -> None:
+    """The artifact, rows of checks not rerun kept from the old one."""
+    from abm.atomic import write_atomic
+
+    new = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(COLUMNS))
+    if path.is_file():
+        old = pd.read_csv(path)
+        key = ["scenario", "study", "mode"]
+        rerun = set(map(tuple, new[key].astype(str).to_numpy()))
+        keep = [tuple(x) not in rerun for x in old[key].astype(str).to_numpy()]
+        new = pd.concat([old[keep], new], ignore_index=True)
+    new = new.sort_values(["study", "scenario", "mode"], kind="stable", ignore_index=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(path, lambda p: new.to_csv(p, index=False, float_format="%.4f"))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m analysis.checks", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("--out", type=Path, default=ARTIFACT, help="the artifact (CSV)")
+    ap.add_argument("--work", type=Path, default=Path("results/report-checks"),
+                    help="the check folders (resumed on a rerun)")  # fmt: skip
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--only", action="append", default=[],
+                    help="only the checks whose name (study-scenario-mode) holds this")  # fmt: skip
+    for study, n in TRUTHS.items():
+        ap.add_argument(f"--{study}-truths", type=int, default=n,
+                        help=f"replicates per {study} check (default {n})")  # fmt: skip
+    ap.add_argument("--list", action="store_true", help="list the checks and exit")
+    args = ap.parse_args(argv)
+    truths = {s: getattr(args, f"{s}_truths") for s in TRUTHS}
+    todo = [j for j in jobs(truths) if not args.only or any(o in j.name for o in args.only)]
+    if args.list:
+        for j in todo:
+            version = study_version(j.study)
+            print(f"{j.name}: {j.sizes}, {j.config.truths} replicates, version {version}")
+        return 0
+    commit = _commit()
+    frames = []
+    for job in todo:
+        start = time.perf_counter()
+        frames.append(run_job(job, args.work, args.workers, commit))
+        write_artifact(frames, args.out)  # after each check: a killed run keeps the rest
+        print(f"{job.name}: {time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
+    print(json.dumps({"artifact": str(args.out), "checks": len(frames)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
