@@ -33,6 +33,8 @@ SERIAL_BELOW = 0.5
 
 REPRODUCED = "reproduced"
 DIFFERS = "differs"
+#: a verdict not drawn: the check of its test says the test is not calibrated at the size
+NO_VERDICT = "no verdict"
 
 
 @dataclass
@@ -44,6 +46,8 @@ class Verdict:
     ours: str
     verdict: str
     why: str = ""
+    #: the calibration check of the verdict's test at the size used (``abm check``), if any
+    check: str = ""
 
 
 @dataclass
@@ -87,16 +91,42 @@ class Section:
         self.blocks.append(f"![{caption}]({path.name})\n\n*{caption}*")
         return path
 
-    def verdict(self, item: str, paper: str, ours: str, reproduced: bool, why: str = "") -> None:
-        """Record paper vs ours with a verdict; shown as a table at the end of the section."""
-        self.verdicts.append(Verdict(item, paper, ours, REPRODUCED if reproduced else DIFFERS, why))
+    def verdict(
+        self,
+        item: str,
+        paper: str,
+        ours: str,
+        reproduced: bool,
+        why: str = "",
+        *,
+        check: str = "",
+        withhold: bool = False,
+    ) -> None:
+        """Record paper vs ours with a verdict; shown as a table at the end of the section.
+        ``check``: the check of the verdict's test at this size, shown beside it;
+        ``withhold``: that check says the test is not calibrated here, so no verdict is
+        drawn (:data:`NO_VERDICT`, the reason in the Why column)."""
+        if withhold:
+            reason = f"no verdict: the test is not calibrated at this size ({check})"
+            self.verdicts.append(Verdict(item, paper, ours, NO_VERDICT, reason, check))
+            return
+        word = REPRODUCED if reproduced else DIFFERS
+        self.verdicts.append(Verdict(item, paper, ours, word, why, check))
 
     def render(self) -> str:
         parts = [f"## {self.title}", *self.blocks]
         if self.verdicts:
             df = pd.DataFrame([v.__dict__ for v in self.verdicts])
-            df.columns = ["Item", "Paper", "Ours", "Verdict", "Why"]
+            df.columns = ["Item", "Paper", "Ours", "Verdict", "Why", "Check"]
+            if not df.Check.astype(bool).any():  # a section without checks: no column
+                df = df.drop(columns="Check")
             parts.append("### Verdicts\n\n" + _markdown_table(df, ".4f"))
+            withheld = sum(v.verdict == NO_VERDICT for v in self.verdicts)
+            if withheld:
+                parts.append(
+                    f"{withheld} of {len(self.verdicts)} verdict(s) not drawn: the check of "
+                    "their test (the Check column) says it is not calibrated at the size used."
+                )
         return "\n\n".join(parts)
 
 
@@ -172,9 +202,17 @@ class Report:
         vs = self.verdicts()
         if vs:
             n_ok = sum(v.verdict == REPRODUCED for v in vs)
-            head.append(
-                f"**{n_ok} of {len(vs)} checks reproduced**; each section says why the rest differ."
+            drawn = [v for v in vs if v.verdict != NO_VERDICT]
+            line = (
+                f"**{n_ok} of {len(drawn)} checks reproduced**; each section says why the rest "
+                "differ."
             )
+            if len(drawn) < len(vs):
+                line += (
+                    f" {len(vs) - len(drawn)} more not drawn: their test is not calibrated at "
+                    "the size used."
+                )
+            head.append(line)
         if self.timings:
             took = ", ".join(f"{name} {sec:.1f} s" for name, sec in self.timings.items())
             line = f"Sections took {sum(self.timings.values()):.0f} s: {took}."

@@ -18,6 +18,7 @@ from scipy.stats import chi2 as chi2_dist
 from abm.calibrate import CalibrationResult, run_calibrate
 from abm.explore import ALPHA
 from abm.report import Report, Section
+from analysis.check_table import Quote, calibrate_sizes_text, check_cell, quote
 
 ROOT_SEED = 65_000
 
@@ -105,7 +106,9 @@ def reproduce(report: Report, part: str | None = None) -> None:
             acceptor=ACCEPTOR[report.quick],
             predictive_draws=PREDICTIVE_DRAWS[report.quick], figures=not report.quick,
         )  # fmt: skip
-        _describe(sec, case, res)
+        sizes = calibrate_sizes_text(population, generations, missions, ACCEPTOR[report.quick])
+        coverage = quote(case.scenario, "calibrate", report.quick, sizes, "coverage")
+        _describe(sec, case, res, coverage=coverage)
 
 
 def _parts(quick: bool) -> list[tuple[str | None, tuple[float, float]]]:
@@ -156,7 +159,12 @@ def _intro(sec: Section, population: int, generations: int, missions: int, quick
         )
 
 
-def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
+def _describe(
+    sec: Section, case: Case, res: CalibrationResult, coverage: list[Quote] | None = None
+) -> None:
+    """One case's text, tables and verdicts; ``coverage``: the check of its intervals at
+    this budget (analysis/checks/report_checks.csv), quoted beside each verdict, which is
+    withheld where the check says NOT calibrated (None: unchecked, no check column)."""
     sims = int(res.generations.simulations.sum()) if len(res.generations) else 0
     eps = res.final_epsilon
     what = "temperature" if res.acceptor == "stochastic" else "epsilon"
@@ -232,6 +240,10 @@ def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
     if len(pred):
         sec.text("Posterior predictive check (the tables simulated at posterior draws):")
         sec.table(_predictive(pred), floatfmt=".3g")
+        checks: dict[str, Any] = {}
+        if coverage is not None:
+            cell, withhold = check_cell(coverage)
+            checks = {"check": cell, "withhold": withhold}
         for table, d in pred.groupby("table", sort=False):
             sec.verdict(
                 f"{case.scenario}: {table}",
@@ -240,6 +252,7 @@ def _describe(sec: Section, case: Case, res: CalibrationResult) -> None:
                 "consistent (p >= 0.05)",
                 bool(d.table_consistent.iloc[0] >= 0.5),
                 f"calibration budget {sims} simulations, {what} {eps:.3g}",
+                **checks,
             )
 
 

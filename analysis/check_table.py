@@ -56,9 +56,9 @@ def _artifact(path: str) -> pd.DataFrame:
     return pd.read_csv(p, keep_default_na=False, na_values=[""])
 
 
-def read_artifact(path: str | Path = ARTIFACT) -> pd.DataFrame:
-    """The artifact's rows (an empty table when there is none)."""
-    return _artifact(str(path)).copy()
+def read_artifact(path: str | Path | None = None) -> pd.DataFrame:
+    """The artifact's rows (default :data:`ARTIFACT`; an empty table when there is none)."""
+    return _artifact(str(ARTIFACT if path is None else path)).copy()
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,8 @@ class Quote:
     def text(self) -> str:
         """``size (combined) 0.650 [0.535, 0.753] of 80, NOT calibrated``."""
         name = f"{self.statistic.replace('_', '-')} ({self.what})"
+        if self.n == 0:
+            return f"{name}: no replicate to count (0)"
         return (
             f"{name} {self.rate:.2f} [{self.low:.2f}, {self.high:.2f}] of {self.n}, {self.verdict}"
         )
@@ -93,7 +95,7 @@ def quote(
     sizes: str,
     statistic: str,
     what: str | None = None,
-    path: str | Path = ARTIFACT,
+    path: str | Path | None = None,
 ) -> list[Quote]:
     """The artifact's rows of ``statistic`` (and ``what``, if given) for this scenario,
     study, mode and exactly these sizes; [] when the check was not run at them."""

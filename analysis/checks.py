@@ -21,6 +21,7 @@ import shutil
 import subprocess
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -165,7 +166,7 @@ def verdict_word(line: str) -> str:
     for word in ("NOT calibrated", "undecided", "calibrated"):
         if line.startswith(word):
             return word
-    return "no nominal"
+    return "no replicates" if line.endswith("no replicates") else "no nominal"
 
 
 def _commit() -> str:
@@ -227,8 +228,27 @@ def write_artifact(frames: list[pd.DataFrame], path: Path) -> None:
         keep = [tuple(x) not in rerun for x in old[key].astype(str).to_numpy()]
         new = pd.concat([old[keep], new], ignore_index=True)
     new = new.sort_values(["study", "scenario", "mode"], kind="stable", ignore_index=True)
+    rates = ["rate", "low", "high", "nominal"]
+    new[rates] = new[rates].astype(float).round(4)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(path, lambda p: new.to_csv(p, index=False, float_format="%.4f"))
+    write_atomic(path, lambda p: new.to_csv(p, index=False))
+
+
+def markdown(path: Path = ARTIFACT) -> str:
+    """The artifact as the Markdown table docs/check.md shows."""
+    df = pd.read_csv(path, keep_default_na=False, na_values=[""])
+    lines = [
+        "| check | sizes | statistic | k of n | rate [95 % interval] | nominal | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in df.itertuples(index=False):
+        nominal = "" if pd.isna(r.nominal) else f"{r.nominal:.3f}"
+        lines.append(
+            f"| {r.study} {r.scenario} {r.mode} | {r.sizes} | {r.statistic} ({r.what}) | "
+            f"{r.k} of {r.n} | {r.rate:.3f} [{r.low:.3f}, {r.high:.3f}] | {nominal} | "
+            f"{r.verdict} |"
+        )
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -245,14 +265,23 @@ def main(argv: list[str] | None = None) -> int:
         ap.add_argument(f"--{study}-truths", type=int, default=n,
                         help=f"replicates per {study} check (default {n})")  # fmt: skip
     ap.add_argument("--list", action="store_true", help="list the checks and exit")
+    ap.add_argument("--markdown", action="store_true", help="print the artifact as a table")
     args = ap.parse_args(argv)
+    from abm.sensitivity import SensitivityWarning
+
     truths = {s: getattr(args, f"{s}_truths") for s in TRUTHS}
     todo = [j for j in jobs(truths) if not args.only or any(o in j.name for o in args.only)]
+    if args.markdown:
+        print(markdown(args.out))
+        return 0
     if args.list:
         for j in todo:
             version = study_version(j.study)
             print(f"{j.name}: {j.sizes}, {j.config.truths} replicates, version {version}")
         return 0
+    # each check's sizes are the report's: the report says where they are below the
+    # calibrated size, so the analyses' own warning of it is not repeated per replicate
+    warnings.simplefilter("ignore", SensitivityWarning)
     commit = _commit()
     frames = []
     for job in todo:

@@ -36,6 +36,14 @@ from abm.sensitivity import (
 from abm.sensitivity import RESAMPLES as SA_RESAMPLES
 from abm.sweep import read_results, read_steps
 from abm.validation import check_choice
+from analysis.check_table import (
+    Quote,
+    check_cell,
+    check_sentence,
+    explore_sizes_text,
+    quote,
+    sensitivity_sizes_text,
+)
 
 SCENARIOS = ("zero-sum", "leaving-room", "tracking")
 ROOT_SEED = 50_000
@@ -76,22 +84,19 @@ READINGS_PARTS = {
     "zero-sum": (1.0, 3.0),
     "leaving-room": (1.5, 5.0),
     "tracking": (3.0, 14.0),
-    "calibration": (3.5, 8.0),
 }
 
 
 def reproduce_readings(report: Report, part: str | None = None) -> None:
-    """Section "Which readings reproduce the paper": every scenario's explore, ranked, and
-    the calibration of the explorer's test on the room model; one ``part`` of it
-    (:data:`READINGS_PARTS`) if given."""
+    """Section "Which readings reproduce the paper": every scenario's explore, ranked, each
+    verdict beside its check at the sizes run; one ``part`` of it (:data:`READINGS_PARTS`)
+    if given."""
     sec = report.section("Which readings reproduce the paper (abm explore)")
     parts = list(READINGS_PARTS) if part is None else [check_choice("part", part, READINGS_PARTS)]
     if parts[0] == next(iter(READINGS_PARTS)):
         _readings_intro(sec, report.quick)
-    for scenario in [p for p in parts if p in SCENARIOS]:
+    for scenario in parts:
         _explore_scenario(sec, report, scenario)
-    if "calibration" in parts:
-        _calibration_of_the_test(sec, report.quick)
 
 
 def _readings_parts(quick: bool) -> list[tuple[str, tuple[float, float]]]:
@@ -139,6 +144,20 @@ def _readings_intro(sec: Any, quick: bool) -> None:
             "equally often, the calibrated preset always in), raced in the same way."
         )
     )
+    sec.text(
+        "**The checks behind the verdicts.** Each verdict's Check column quotes `abm check` "
+        "run at exactly this report's sizes (`python -m analysis.checks`, the table "
+        "`analysis/checks/report_checks.csv`, docs/check.md): truths drawn from the reading "
+        "space, a synthetic paper made from each (one run per condition, the spec's se), "
+        "the explore run as here against it. Size: the share of truths found consistent "
+        f"(nominal {1 - ALPHA:g}), with its Clopper-Pearson 95 % interval over the truths; "
+        "calibrated when the interval holds the nominal and is at most 0.2 wide, undecided "
+        "when it holds it but is wider, NOT calibrated when it excludes it. A verdict whose "
+        "check says NOT calibrated is not drawn: at that size the test rejects (or keeps) "
+        "its own truth at another rate than it claims, so neither word would mean what it "
+        "says. Below each block, the same check of the leader's P(rank 1) (how often a "
+        "leader stated in that bin is the truth) and of a race's stop at the confidence."
+    )
 
 
 def explore_sizes(scenario: str, quick: bool) -> tuple[int, int, int | None]:
@@ -163,40 +182,22 @@ def _explore_scenario(sec: Any, report: Report, scenario: str) -> None:
         confidence=CONFIDENCE, budget=budget, progress=report.show_progress,
         engine=report.engine,
     )  # fmt: skip
-    _explore_block(sec, res, full.size())
+    sizes = explore_sizes_text(reps, budget, CONFIDENCE, n_screen)
+    _explore_block(sec, res, full.size(), checked=(report.quick, sizes))
 
 
-def _calibration_of_the_test(sec: Any, quick: bool) -> None:
-    from analysis.readings import calibrate_room
-
-    cal = calibrate_room(n_tables=10 if quick else 30, seed=ROOT_SEED)
-    sec.text(
-        f"**Calibration of the test.** {cal.n_tables} synthetic tables drawn from the room "
-        f"model at a known reading ({_reading(pd.Series(cal.truth), list(cal.truth))}; each "
-        "table one run of 100 games, the paper's n, its se the run-to-run sd of 60 other "
-        f"runs), each scored against all {cal.n_readings} quick readings with "
-        f"{cal.replications} fresh runs each: the true reading is consistent (combined "
-        f"p >= {cal.alpha:g}) on {cal.consistent} of {cal.n_tables} (nominal "
-        f"{(1 - cal.alpha) * cal.n_tables:.1f}), ranked first on {cal.ranked_first} of "
-        f"{cal.n_tables}; {sum(p < 0.5 for p in cal.p_truth)} of {cal.n_tables} of its "
-        "p-values are below 0.5 (uniform: half). A clearly different reading "
-        f"({_reading(pd.Series(cal.other), list(cal.other))}) is rejected on "
-        f"{cal.other_rejected} of {cal.n_tables}. Pinned by "
-        "`tests/analysis/test_explore_calibration.py` (binomial 1% tails)."
-    )
-    from scipy.stats import binom  # here: the report's workers import this module
-
-    need = int(binom.ppf(0.01, cal.n_tables, 1 - cal.alpha))
-    ok = cal.consistent >= need and cal.other_rejected >= need
-    sec.text(  # a check of our own test, not a claim of the paper: not among the verdicts
-        f"The calibration {'holds' if ok else 'FAILS'}: it needs at least {need} of "
-        f"{cal.n_tables} consistent and as many rejections of the other reading (the "
-        f"binomial 1% tail); it got {cal.consistent} and {cal.other_rejected}."
-    )
-
-
-def _explore_block(sec: Any, res: ExploreResult, n_space: int) -> None:
+def _explore_block(
+    sec: Any, res: ExploreResult, n_space: int, checked: tuple[bool, str] | None = None
+) -> None:
+    """The block of one explore; ``checked`` (quick, the sizes run) quotes the checks of
+    its verdicts at those sizes (analysis/checks/report_checks.csv) beside them."""
     spec, t, m = res.spec, res.table, res.meta
+
+    def check(statistic: str, what: str | None = None) -> list[Quote]:
+        if checked is None:
+            return []
+        return quote(spec.scenario, "explore", checked[0], checked[1], statistic, what)
+
     choices = list(spec.choices)
     slugs = [_slug(tb) for tb in res.tables]
     lead_p = m["leader_p_rank1"]
@@ -217,6 +218,8 @@ def _explore_block(sec: Any, res: ExploreResult, n_space: int) -> None:
         + f". The racing stopped because {why}: the leader ranks first in {lead_p:.0%} of "
         f"the resamples, {m['in_contention']} reading(s) still in contention."
     )
+    if checked is not None:
+        sec.text(_race_checks(check, lead_p, res.stopped == AT_CONFIDENCE))
     cols = [c for s in slugs for c in (f"chi2_{s}", f"dof_{s}", f"p_{s}", f"verdict_{s}")]
     shown = ["rank", *choices, *cols, "chi2", "dof", "p", "p_rank1", "runs"]
     sec.table(t[shown].head(5), floatfmt=".3g")
@@ -241,6 +244,7 @@ def _explore_block(sec: Any, res: ExploreResult, n_space: int) -> None:
             f"{int(top[f'dof_{slug}'])} dof, p = {top[f'p_{slug}']:.2g} "
             f"({_reading(top, choices)})",
             bool(len(ok)),
+            **_check_args(checked, check("size", slug)),
         )
     ranked = [s for s in slugs if s in {_slug(x) for x in (spec.combined or res.tables)}]
     together = (t[[f"verdict_{s}" for s in ranked]] == CONSISTENT).all(axis=1)
@@ -250,7 +254,38 @@ def _explore_block(sec: Any, res: ExploreResult, n_space: int) -> None:
         f"{int(together.sum())} of {len(t)} readings; best combined chi2 {best['chi2']:.1f} "
         f"on {int(best['dof'])} dof, p = {best['p']:.2g} ({_reading(best, choices)})",
         bool(together.any()),
+        **_check_args(checked, check("size", "combined")),
     )
+
+
+def _check_args(checked: tuple[bool, str] | None, quotes: list[Quote]) -> dict[str, Any]:
+    """A verdict's check and whether to withhold it (none when the block is unchecked)."""
+    if checked is None:
+        return {}
+    cell, withhold = check_cell(quotes)
+    return {"check": cell, "withhold": withhold}
+
+
+def _race_checks(check: Any, lead_p: float, at_confidence: bool) -> str:
+    """The checks of the racing's statements: the reliability of the leader's stated
+    P(rank 1) (the bin holding it) and, when the race stopped at the confidence, how often
+    such a stop is on a wrong leader."""
+    bins = [q for q in check("reliability") if _in_bin(q.what, lead_p)]
+    text = check_sentence(
+        f"the leader's P(rank 1) = {lead_p:.2f} (how often a leader stated in its bin is "
+        "the truth)",
+        bins,
+    )
+    if at_confidence:
+        text += " " + check_sentence("a stop at the confidence", check("wrong_leader"))
+    return text
+
+
+def _in_bin(what: str, p: float) -> bool:
+    """Whether ``p`` lies in a reliability bin named ``P(rank 1) in [low, high]`` (the
+    last bin holds its upper end)."""
+    low, high = (float(x) for x in what.split("[", 1)[1].rstrip("]").split(","))
+    return low <= p < high or (high >= 1.0 and p == 1.0)
 
 
 def cohesion_at_step(folder: Path, step: int = COHESION_STEP) -> pd.DataFrame:
@@ -309,6 +344,15 @@ def reproduce_sensitivity(report: Report) -> None:
         + (f" Notes: {'; '.join(res.skipped)}." if res.skipped else "")
     )
     sec.text(calibration_sentence(samples, calibrated))
+    sizes = sensitivity_sizes_text(samples, reps)
+    nulls = quote("tracking", "sensitivity", report.quick, sizes, "false_positive")
+    sec.text(
+        check_sentence(
+            "above_noise (how often a factor that only moves the random stream is above noise "
+            "at these sizes, per metric the check can read; nominal at most 0.05)",
+            nulls,
+        )
+    )
     idx = res.indices.copy()
     idx["rank"] = idx.groupby("metric").mu_star.rank(ascending=False, method="min").astype(int)
     sec.table(idx.sort_values(["metric", "rank"]), floatfmt=".3g")

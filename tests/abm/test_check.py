@@ -270,3 +270,27 @@ def test_a_verdict_says_calibrated_only_when_its_interval_is_narrow_and_holds_th
          "low": low, "high": high, "nominal": nominal}
     )  # fmt: skip
     assert verdict(row, "r = 2").startswith(f"{word} at r = 2")
+
+
+def test_a_screened_check_draws_its_truths_from_the_screened_readings(tmp_path):
+    import json
+
+    from abm.check import check_spec
+    from abm.explore import load_spec, screened
+
+    config = ExploreCheck(MODEL, truths=2, replications=4, screen=2, screen_seed=3, seed=4)
+    kept = screened(load_spec(MODEL), 2, seed=3)
+    assert check_spec(config).readings() == kept.readings() and len(kept.readings()) == 2
+    summary = run_check(config, tmp_path / "s", engine="serial", figure=False)
+    df = read_check(tmp_path / "s")
+    assert list(df.truth) == [0, 1]  # the two screened readings in turn
+    assert list(summary[summary.statistic == "power"].n) == [1, 1]
+    # a folder written before a setting existed resumes: the setting takes its default
+    plain = ExploreCheck(MODEL, truths=1, replications=4, seed=4)
+    run_check(plain, tmp_path / "p", engine="serial", figure=False)
+    meta = json.loads((tmp_path / "p" / "check.json").read_text())
+    del meta["screen"], meta["screen_seed"]
+    (tmp_path / "p" / "check.json").write_text(json.dumps(meta))
+    run_check(ExploreCheck(MODEL, truths=2, replications=4, seed=4), tmp_path / "p",
+              engine="serial", figure=False)  # fmt: skip
+    assert len(read_check(tmp_path / "p")) == 2

@@ -89,7 +89,8 @@ def test_the_quick_section_says_it_is_below_the_calibrated_size(tmp_path, monkey
     )
 
 
-def test_the_readings_block_says_what_was_run_and_why_the_race_stopped(tmp_path):
+def noisy_explore(tmp_path):
+    """A small raced explore of the noisy test model: two readings, a budget of 20."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).parents[1] / "abm"))  # the explore test models
@@ -101,10 +102,14 @@ def test_the_readings_block_says_what_was_run_and_why_the_race_stopped(tmp_path)
         "explore_models:NoisyModel", {"x2": [0.2, 0.8]}, dict,
         [Target("T", "y", "y", 0.5, 0.1)], replications=2,
     )  # fmt: skip
-    res = run_explore(
+    return run_explore(
         spec.scenario, tmp_path / "x", spec=spec, seed=6, budget=20, engine="serial",
         progress=False,
     )  # fmt: skip
+
+
+def test_the_readings_block_says_what_was_run_and_why_the_race_stopped(tmp_path):
+    res = noisy_explore(tmp_path)
     report = Report(tmp_path, quick=True, progress=False)
     sec = report.section("readings")
     explore_report._explore_block(sec, res, 6)
