@@ -41,7 +41,7 @@ from analysis.check_table import (
 SEED = 11
 #: replicates per check, by study: truths for an explore, analyses for sensitivity, whole
 #: calibrations for calibrate (each one costs a calibration)
-TRUTHS = {"explore": 40, "calibrate": 8, "sensitivity": 20}
+TRUTHS = {"explore": 40, "calibrate": 8, "sensitivity": 40}
 #: the modules whose code a study's verdicts (and its check) depend on: a change to any of
 #: them changes :func:`study_version`
 TESTED = {
