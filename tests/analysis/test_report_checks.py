@@ -50,8 +50,9 @@ def test_the_artifact_is_at_the_reports_sizes_and_its_tests_version():
             f"{job.name} was checked on test version {versions}, the code is now "
             f"{study_version(job.study)}: rerun `{RERUN}`"
         )
-        assert (rows.n > 0).all() and (rows.k <= rows.n).all()
-        assert ((rows.low <= rows.rate) & (rows.rate <= rows.high)).all()
+        assert (rows.n > 0).any() and ((0 <= rows.k) & (rows.k <= rows.n)).all()
+        counted = rows[rows.n > 0]  # a race check may have no race stopped at the confidence
+        assert ((counted.low <= counted.rate) & (counted.rate <= counted.high)).all()
 
 
 def test_the_version_follows_the_code_not_its_comments_or_layout():
