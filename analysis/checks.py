@@ -45,7 +45,7 @@ TRUTHS = {"explore": 40, "calibrate": 8, "sensitivity": 40}
 #: the modules whose code a study's verdicts (and its check) depend on: a change to any of
 #: them changes :func:`study_version`
 TESTED = {
-    "explore": ("abm.explore", "abm.check", "analysis.readings"),
+    "explore": ("abm.explore", "abm.check"),
     "calibrate": ("abm.calibrate", "abm.calibrate_noise", "abm.check_calibrate", "abm.check"),
     "sensitivity": ("abm.sensitivity", "abm.check_sensitivity", "abm.check"),
 }
@@ -97,13 +97,35 @@ def _code_tokens(source: str) -> str:
     return "\n".join(out)
 
 
+def spec_tokens(scenario: str) -> str:
+    """What an explore check's verdicts read from a scenario's spec, quick and full: its
+    choices, targets (numbers, se, conditions), replications and fixed parameters (the
+    spec's data, not the code that builds it: a refactor that keeps it keeps the version)."""
+    from abm.explore import load_spec
+
+    out = []
+    for quick in (True, False):
+        spec = load_spec(scenario, quick=quick)
+        out.append(repr({k: list(v) for k, v in spec.choices.items()}))
+        out += [repr((t.table, t.label, t.metric, t.paper, t.se, dict(t.condition)))
+                for t in spec.targets]  # fmt: skip
+        out.append(repr((spec.replications, sorted(spec.fixed.items()), spec.combined)))
+    return "\n".join(out)
+
+
 def study_version(study: str) -> str:
-    """A fingerprint of the code the study's verdicts rest on (:data:`TESTED`): 12 hex
-    digits, changed by any change to that code and by nothing else."""
+    """A fingerprint of what the study's verdicts rest on: the code of its modules
+    (:data:`TESTED`) and, for explore, the scenarios' specs (:func:`spec_tokens`); 12 hex
+    digits, changed by any change to those and by nothing else."""
+    from analysis.explore_report import SCENARIOS
+
     h = hashlib.sha256()
     for module in TESTED[study]:
         for path in _files(module):
             h.update(_code_tokens(path.read_text()).encode())
+    if study == "explore":
+        for scenario in SCENARIOS:
+            h.update(spec_tokens(scenario).encode())
     return h.hexdigest()[:12]
 
 
@@ -177,7 +199,8 @@ def _commit() -> str:
             capture_output=True, text=True, check=True,
         ).stdout.strip()  # fmt: skip
         dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--", "abm", "analysis", "models"],
+            ["git", "-C", str(root), "status", "--porcelain", "--", "abm", "analysis", "models",
+             f":!{ARTIFACT.relative_to(root)}"],
             capture_output=True, text=True, check=True,
         ).stdout.strip()  # fmt: skip
     except (OSError, subprocess.CalledProcessError):
