@@ -37,7 +37,7 @@ from abm.errors import UsageError
 from abm.lock import writing
 from abm.validation import check_choice, check_int, check_number
 
-STUDIES = ("explore", "calibrate", "sensitivity")
+STUDIES = ("explore", "calibrate", "sensitivity", "search")
 SE_SOURCES = ("targets", "reference")
 CHECK_CSV, CHECK_JSON, CHECK_MD, CHECK_PNG = "check.csv", "check.json", "check.md", "check.png"
 #: the bins of the reliability table: a leader's stated P(rank 1) in [low, high)
@@ -225,6 +225,10 @@ def _replicate(config: Any, replicate: int, work: str) -> dict[str, Any]:
         from abm.check_sensitivity import sensitivity_replicate
 
         return sensitivity_replicate(config, replicate, folder)
+    if config.study == "search":
+        from abm.check_search import search_replicate
+
+        return search_replicate(config, replicate, folder)
     return explore_replicate(config, replicate, folder)
 
 
@@ -233,6 +237,10 @@ def _prepare_check(config: Any) -> tuple[Any, str]:
     config = config.checked()
     if config.study == "sensitivity":
         return config, f"samples = {config.samples}, r = {config.replications}"
+    if config.study == "search":
+        return config, (
+            f"{config.budget} trials, missions {config.min_missions} -> {config.max_missions}"
+        )
     if config.study == "calibrate":
         return config, (
             f"population = {config.population}, generations = {config.generations}, "
@@ -256,6 +264,10 @@ def _summarize(df: pd.DataFrame, config: Any) -> pd.DataFrame:
         from abm.check_sensitivity import summarize_sensitivity
 
         return summarize_sensitivity(df, config)
+    if config.study == "search":
+        from abm.check_search import summarize_search
+
+        return summarize_search(df, config)
     return summarize(df, config)
 
 
@@ -425,7 +437,7 @@ def verdict(row: pd.Series, sizes: str) -> str:
     shown = f"{row.rate:.3f} [{row.low:.3f}, {row.high:.3f}] of {row.n}"
     if row.statistic == "power":
         return f"power against {row.what} at {r}: {shown}"
-    if row.statistic == "reading":
+    if row.statistic in ("reading", "pruner"):
         return f"{row.what} at {r}: {shown}"
     name = {
         "size": f"size ({row.what})",
@@ -483,20 +495,22 @@ def draw(summary: pd.DataFrame, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
-    size = summary[summary.statistic.isin(["size", "false_positive", "coverage"])]
+    size = summary[summary.statistic.isin(["size", "false_positive", "coverage", "pruner"])]
     x = np.arange(len(size))
     ax1.errorbar(x, size.rate, yerr=[size.rate - size.low, size.high - size.rate], fmt="o")
-    if len(size):
+    if len(size) and np.isfinite(size.nominal.iloc[0]):
         ax1.axhline(float(size.nominal.iloc[0]), ls="--", color="grey", label="nominal")
+        ax1.legend()
     ax1.set_xticks(x, size.what, rotation=20)
     ax1.set_ylim(0, 1.05)
     ax1.set_ylabel("share of replicates")
     ax1.set_title(
-        {"size": "size (truth consistent)", "coverage": "coverage of the 90 % interval"}.get(
-            str(size.statistic.iloc[0]) if len(size) else "", "null factor above noise"
-        )
+        {
+            "size": "size (truth consistent)",
+            "coverage": "coverage of the 90 % interval",
+            "pruner": "the search's pruner",
+        }.get(str(size.statistic.iloc[0]) if len(size) else "", "null factor above noise")
     )
-    ax1.legend()
     rel = summary[summary.statistic == "reliability"]
     ax2.plot([0, 1], [0, 1], ls="--", color="grey")
     ax2.errorbar(rel.nominal, rel.rate, yerr=[rel.rate - rel.low, rel.high - rel.rate], fmt="o")

@@ -1132,7 +1132,12 @@ def _add_check_parser(sub: Any) -> None:
     ck.add_argument(
         "scenario", help="a scenario (with a reading space for explore) or package.module:Class"
     )
-    ck.add_argument("--study", required=True, help="the study to check: explore or sensitivity")
+    ck.add_argument(
+        "--study",
+        required=True,
+        help="the study to check: explore, calibrate, sensitivity or search (the pruner's "
+        "wrong drops)",
+    )
     ck.add_argument("--out", type=_path, required=True, help="results folder")
     ck.add_argument(
         "--truths",
@@ -1194,7 +1199,14 @@ def _add_check_parser(sub: Any) -> None:
     ck.add_argument("--reference-runs", type=_bounded(2, 100_000), default=20)
     ck.add_argument("--race", action="store_true", help="race as abm explore --confidence does")
     ck.add_argument("--confidence", type=float, default=None, help="the race's (default 0.95)")
-    ck.add_argument("--budget", type=_bounded(1, 10**8), default=None, help="the race's budget")
+    ck.add_argument(
+        "--budget",
+        type=_bounded(1, 10**8),
+        default=None,
+        help="the race's budget; search: trials per search (default 30)",
+    )
+    ck.add_argument("--min-missions", type=_bounded(1, 1000), default=2, help="search (2)")
+    ck.add_argument("--max-missions", type=_bounded(1, 1000), default=8, help="search (8)")
     ck.add_argument("--alpha", type=float, default=0.05, help="the tests' level (0.05)")
     ck.add_argument(
         "--seed", type=_seed, default=None, help="root seed (default: the folder's, else 0)"
@@ -1208,13 +1220,14 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     from abm.check import CHECK_JSON, CHECK_MD, STUDIES, ExploreCheck, run_check
     from abm.check_calibrate import CalibrateCheck
+    from abm.check_search import SearchCheck
     from abm.check_sensitivity import SensitivityCheck
 
     if args.study not in STUDIES:
         raise UsageError(f"--study must be one of {', '.join(STUDIES)}; got {args.study!r}")
     if args.param and args.study == "explore":
         raise UsageError("--param is for --study calibrate or sensitivity, not explore")
-    if args.study != "explore" and not args.param:
+    if args.study in ("calibrate", "sensitivity") and not args.param:
         raise UsageError(f"--study {args.study} needs at least one --param NAME=LOW:HIGH")
     truths = args.truths or (4 if args.study == "calibrate" else 20)
     if args.address is not None and args.engine != "dask":
@@ -1236,6 +1249,12 @@ def cmd_check(args: argparse.Namespace) -> int:
             replications=args.replications or 4, levels=args.levels,
             metrics=tuple(args.metric) if args.metric else None, fixed=fixed,
             truths=truths, seed=seed,
+        )  # fmt: skip
+    elif args.study == "search":
+        config = SearchCheck(
+            args.scenario, tuple(args.param or ()), log=tuple(args.log), quick=args.quick,
+            budget=args.budget or 30, min_missions=args.min_missions,
+            max_missions=args.max_missions, truths=truths, seed=seed, alpha=args.alpha,
         )  # fmt: skip
     elif args.study == "calibrate":
         config = CalibrateCheck(
@@ -1334,6 +1353,11 @@ def _add_search_parser(sub: Any) -> None:
     se.add_argument("--quick", action="store_true", help="the scenario's reduced reading space")
     se.add_argument("--seed", type=_seed, default=None,
                     help="root seed (default: the folder's, else drawn)")  # fmt: skip
+    se.add_argument("--repeats", type=_bounded(1, 1000), default=1,
+                    help="run this many independent searches (OUT/repeat-<k>/, seeds from the "
+                    "root seed, null choices added) and report each choice's importance "
+                    "with its spread over them in OUT/importances.csv, OUT/search.md and "
+                    "OUT/search.png (default 1: one search)")  # fmt: skip
     _add_engine_options(se)
     se.set_defaults(func=cmd_search)
 
@@ -1351,10 +1375,17 @@ def cmd_search(args: argparse.Namespace) -> int:
         raise UsageError(
             f"--min-missions {args.min_missions} is above --max-missions {args.max_missions}"
         )
+    if args.repeats > 1 and args.storage is not None:
+        raise UsageError("--storage holds one study: give --repeats 1 with it, or no --storage")
     spec = load_spec(args.scenario, quick=args.quick)
     targets = None if args.targets is None else read_targets(spec, args.targets)
-    seed = args.seed if args.seed is not None else _stored_calibration_seed(args.out / CONFIG)
+    from abm.search_repeats import REPEATS_JSON
+
+    stored = args.out / (CONFIG if args.repeats == 1 else REPEATS_JSON)
+    seed = args.seed if args.seed is not None else _stored_calibration_seed(stored)
     check_out_writable(args.out)
+    if args.repeats > 1:
+        return study_exit("search", seed, args.out, lambda: _repeats(args, spec, targets, seed))
 
     def run() -> tuple[SweepSummary, str]:
         res = run_search(
@@ -1373,6 +1404,22 @@ def cmd_search(args: argparse.Namespace) -> int:
         return res.summary, where
 
     return study_exit("search", seed, args.out, run)
+
+
+def _repeats(args: argparse.Namespace, spec: Any, targets: Any, seed: int) -> tuple[Any, str]:
+    """``abm search --repeats K``: the K searches and the importances' spread."""
+    from abm.search_repeats import repeats_lines, run_repeats
+
+    res = run_repeats(
+        args.scenario, args.out, repeats=args.repeats, seed=seed, params=args.param,
+        log=args.log, budget=args.budget, objectives=args.objectives, engine=args.engine,
+        workers=args.workers, address=args.address, patience=args.patience,
+        min_missions=args.min_missions, max_missions=args.max_missions, targets=targets,
+        quick=args.quick, spec=spec, progress=not args.no_progress,
+    )  # fmt: skip
+    for line in repeats_lines(res, seed)[2:]:
+        print(line)
+    return res.summary, f"{args.repeats} searches; importances in {args.out / 'importances.csv'}"
 
 
 def _add_folder_parser(sub: Any) -> None:

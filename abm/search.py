@@ -101,6 +101,22 @@ BEST_N = 3
 _SAMPLER_KEY, _TRIAL_KEY = 0x5EA4C4, 0x7121A1
 #: how the search ended
 AT_PATIENCE, AT_BUDGET = "patience", "budget"
+#: the null choices (``null=True``): ``"(null k)"`` with k options for each number of
+#: options k a choice of the space has, suggested last, given to no model; the importance
+#: of the null with k options is what a choice of k options gets that does nothing (the
+#: noise reference: fANOVA counts a categorical's one-hot columns, more options more splits)
+NULL = "(null"
+
+
+def null_name(options: int) -> str:
+    """The null choice with ``options`` options."""
+    return f"{NULL} {options})"
+
+
+def is_null(name: str) -> bool:
+    return name.startswith(NULL)
+
+
 _PRIMITIVE = (str, int, float, bool, type(None))
 
 
@@ -133,11 +149,13 @@ class SearchResult:
 
 @dataclass(frozen=True)
 class Space:
-    """The search space: the spec's choices (those no prior calibrates) and the priors."""
+    """The search space: the spec's choices (those no prior calibrates) and the priors;
+    with ``null`` the null choices (:func:`null_name`) that no model sees."""
 
     spec: ExploreSpec
     choices: Mapping[str, Sequence[Any]]
     priors: tuple[Prior, ...]
+    null: bool = False
 
     def labels(self, name: str) -> list[Any]:
         """Optuna's categorical choices for a reading choice: its options when they are
@@ -157,7 +175,26 @@ class Space:
             )
             for p in self.priors
         ]
+        if self.null:  # last: independent TPE draws the other choices as without it
+            for k in self.null_sizes():
+                trial.suggest_categorical(null_name(k), list(range(k)))
         return reading, values
+
+    def null_sizes(self) -> list[int]:
+        """The numbers of options of the null choices: each the choices have (2 if none)."""
+        return sorted({max(2, len(o)) for o in self.choices.values()} or {2})
+
+    def option(self, name: str, shown: Any) -> Any:
+        """The option of choice ``name`` that a results table shows as ``shown`` (plain
+        values or their ``str``; None is NaN in a float column)."""
+        opts = list(self.choices[name])
+        if shown is None or (isinstance(shown, float) and math.isnan(shown)):
+            return next(o for o in opts if o is None)
+        return next(o for o in opts if str(o) == str(shown) or o == shown)
+
+    def reading_of(self, row: Mapping[str, Any]) -> dict[str, Any]:
+        """The reading of a row of ``search.csv`` (or of the front, or of ``best.csv``)."""
+        return {name: self.option(name, row[name]) for name in self.choices}
 
     def index(self, reading: Mapping[str, Any]) -> int:
         """The reading's index in the choices' factorial (last choice fastest)."""
@@ -165,6 +202,14 @@ class Space:
         for name, opts in self.choices.items():
             i = i * len(opts) + list(opts).index(reading[name])
         return i
+
+
+def search_space(spec: ExploreSpec, priors: Sequence[Prior], null: bool = False) -> Space:
+    """The space a search of ``spec`` with ``priors`` runs over: the spec's choices but
+    those a prior calibrates (a ``reading.<field>`` prior replaces that choice)."""
+    calibrated = {p.name for p in priors} | {p.name.partition(".")[2] for p in priors}
+    choices = {k: v for k, v in spec.choices.items() if k not in calibrated}
+    return Space(spec, choices, tuple(priors), null)
 
 
 def trial_seed(seed: int, reading_index: int, values: Sequence[float]) -> int:
@@ -283,12 +328,15 @@ def run_search(
     figures: bool = True,
     startup: int = 10,
     importance_seeds: int = IMPORTANCE_SEEDS,
+    null: bool = False,
 ) -> SearchResult:
     """Search the scenario's readings and ``params`` (``NAME=LOW:HIGH``) on Optuna; see the
     module's docstring. Resumable: the same call on the same ``out`` continues the study
     (``budget`` and ``patience`` may grow; the other settings must match ``search.json``).
     ``startup`` trials are drawn at random (seeded) before TPE models the space; the
-    importances' spread is over ``importance_seeds`` fANOVA evaluator seeds."""
+    importances' spread is over ``importance_seeds`` fANOVA evaluator seeds. ``null`` adds
+    the null choices (:func:`null_name`: the importances' noise reference; the readings, missions
+    and scores are those of the same search without it)."""
     import optuna
 
     from abm.scenarios import resolve_model
@@ -297,9 +345,7 @@ def run_search(
     spec = spec or load_spec(scenario, quick=quick)
     model_cls = resolve_model(spec.scenario)
     priors = tuple(make_priors(model_cls, params, log)) if params else ()
-    calibrated = {p.name for p in priors} | {p.name.partition(".")[2] for p in priors}
-    choices = {k: v for k, v in spec.choices.items() if k not in calibrated}
-    space = Space(spec, choices, priors)
+    space = search_space(spec, priors, check_bool("null", null))
     budget = check_int("budget", budget, low=1, high=10**6)
     patience = check_int("patience", patience, low=1, high=10**6)
     min_missions = check_int("min_missions", min_missions, low=1, high=1000)
@@ -328,7 +374,7 @@ def run_search(
     config = {
         "scenario": scenario if isinstance(scenario, str) else _qualname(scenario),
         "quick": quick,
-        "choices": {k: [_plain(o) for o in v] for k, v in choices.items()},
+        "choices": {k: [_plain(o) for o in v] for k, v in space.choices.items()},
         "params": [[p.name, p.factor.low, p.factor.high, p.log] for p in priors],
         "targets": [[t.table, t.label, t.paper, t.se] for t in targets],
         "objectives": names,
@@ -338,6 +384,8 @@ def run_search(
         "startup": startup,
         "storage": "journal" if storage is None else "rdb",
     }
+    if space.null:  # only when set: a folder from before the option resumes as it was
+        config["null"] = True
     _check_config(out, config)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     store = None if storage is None else _rdb(storage)  # refused before the folder is made
@@ -557,6 +605,8 @@ def _values(res: Mapping[str, Any], names: list[str]) -> list[float]:
 
 
 def _objective_matrix(trials: Sequence[Any]) -> np.ndarray:
+    if not trials:  # every trial pruned or failed
+        return np.zeros((0, 1))
     return np.array([t.values for t in trials], dtype=float).reshape(len(trials), -1)
 
 
@@ -790,7 +840,7 @@ def summary_lines(res: SearchResult) -> list[str]:
             "before the end), so the front may still move."
         )
     lines.append(f"- The front holds {len(res.front)} trial(s).")
-    for table_name, d in res.best.groupby("table", sort=False):
+    for table_name, d in res.best.groupby("table", sort=False) if len(res.best) else []:
         r = d.iloc[0]
         choice = ", ".join(f"{c}={r[c]}" for c in res.spec.choices if c in r) or "the defaults"
         pars = ", ".join(f"{c[6:]}={r[c]:.4g}" for c in d if c.startswith("param."))

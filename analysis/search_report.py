@@ -1,0 +1,236 @@
+"""Report section "Searching the whole reading space": budgeted Optuna searches of the
+tracking readings (``abm search --repeats``), their fronts confirmed on fresh seeds.
+
+The searches' own verdicts rest on the few missions each trial ran and on readings picked
+for scoring well on them (the best of many is optimistic), so the readings they put on a
+front or first per table are run again on fresh seeds at the paper's 10 missions per
+condition and scored by the explorer (:func:`abm.explore.run_explore`); the section's
+verdicts are those.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from abm.explore import ALPHA, CONSISTENT, _slug, load_spec, run_explore
+from abm.report import Report
+from abm.search import is_null, search_space
+from abm.search_repeats import distinct_readings, importance_sentences, run_repeats, spread_figure
+from analysis.explore_report import ROOT_SEED
+
+SCENARIO = "tracking"
+#: (searches, trials per search, missions per condition of a trial): full and quick
+FULL_SEARCH = (3, 40, 2)
+QUICK_SEARCH = (2, 6, 1)
+#: missions per condition of the confirmation on fresh seeds: full and quick
+FULL_CONFIRM, QUICK_CONFIRM = 10, 2
+#: spawn key of the confirmation's root seed (fresh: no search's trial seed)
+_CONFIRM_KEY = 0xC0F1
+#: importances shown per table (the null choices' rows besides)
+SHOWN = 6
+
+
+def confirm_seed(seed: int = ROOT_SEED) -> int:
+    """The root seed of the confirmation's missions."""
+    ss = np.random.SeedSequence(seed, spawn_key=(_CONFIRM_KEY,))
+    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def reproduce_search(report: Report) -> None:
+    """Section "Searching the whole reading space (abm search, tracking)"."""
+    sec = report.section("Searching the whole reading space (abm search, tracking)")
+    quick = report.quick
+    repeats, budget, missions = QUICK_SEARCH if quick else FULL_SEARCH
+    size = load_spec(SCENARIO).size()
+    spec = load_spec(SCENARIO, quick=quick)
+    out = report.out_dir / "sweeps" / f"search-{SCENARIO}"
+    shutil.rmtree(out, ignore_errors=True)  # a report is regenerated, never resumed
+    res = run_repeats(
+        SCENARIO, out, repeats=repeats, seed=ROOT_SEED, spec=spec, quick=quick,
+        budget=budget, patience=10**6, min_missions=missions, max_missions=missions,
+        engine=report.engine, importance_seeds=2, figures=False,
+    )  # fmt: skip
+    preset = spec.reading(0)
+    tried = set().union(*(distinct_readings(r) for r in res.searches))
+    trials = sum(len(r.table) for r in res.searches)
+    n_cond = len(spec.conditions())
+    sec.text(
+        f"{repeats} independent searches (`abm search {SCENARIO} --repeats {repeats}`: Optuna's "
+        "multi-objective TPE, one objective per table, Table 7 and Table 6, each the "
+        "explorer's distance d' V^-1 d per number with both errors) of the tracking reading "
+        f"space ({spec.size():,} readings"
+        + (
+            f"; quick: the reduced space, not the whole {size:,}: the full report searches that"
+            if quick
+            else ": every choice of `abm explore tracking`"
+        )
+        + f"), each {budget} trials at {_missions(missions)} per condition ({missions * n_cond} "
+        f"a trial; a reading TPE proposes again reuses its stored missions), seeds from the "
+        f"root seed {ROOT_SEED}; each search also draws null choices (as many options as a "
+        "real choice, seen by no model: the importances' noise reference). In all "
+        f"{trials} trials tried "
+        f"{len(tried)} distinct readings ({len(tried) / spec.size():.2g} of the space), "
+        f"{sum(r.summary.ran + r.summary.already_done for r in res.searches)} missions, "
+        f"stored in `sweeps/search-{SCENARIO}/`. Readings below are given by the choices "
+        "in which they differ from the calibrated preset; the searches' own p are at their "
+        "few missions, on the missions that picked them."
+    )
+    sec.table(_searches_table(res), floatfmt=".3g")
+    candidates = _candidates(res)
+    reps = QUICK_CONFIRM if quick else FULL_CONFIRM
+    conf = run_explore(
+        SCENARIO, out / "confirm", spec=replace(spec, subset=tuple(candidates)),
+        replications=reps, seed=confirm_seed(), engine=report.engine, progress=False,
+    )  # fmt: skip
+    why = f"quick: the {spec.size()}-reading reduced space, {_missions(reps)}" if quick else ""
+    _confirmation(sec, conf, preset, reps, len(candidates), why)
+    _importances(sec, res, report)
+
+
+def _missions(n: int) -> str:
+    return f"{n} mission" + ("" if n == 1 else "s")
+
+
+def _diff(reading: Any, preset: dict[str, Any]) -> str:
+    """The choices in which ``reading`` differs from the preset."""
+    shown = {c: _plain(reading[c]) for c in preset}
+    changed = [f"{c}={shown[c]}" for c in preset if str(shown[c]) != str(preset[c])]
+    return ", ".join(changed) or "the preset"
+
+
+def _plain(v: Any) -> Any:
+    return None if isinstance(v, float) and np.isnan(v) else v
+
+
+def _searches_table(res: Any) -> list[dict[str, Any]]:
+    """Per search: its trials, distinct readings, front and the best per ranked table (its
+    p at the search's missions and its P(rank 1) among the search's 3 best)."""
+    rows = []
+    for k, r in enumerate(res.searches):
+        row: dict[str, Any] = {"search": k, "seed": res.seeds[k], "trials": len(r.table),
+                               "distinct readings": len(distinct_readings(r)),
+                               "front": len(r.front)}  # fmt: skip
+        missions = int(r.table.missions.max()) if len(r.table) else 0
+        for table in ("Table 7", "Table 6", "combined"):
+            best = r.best[r.best.table == table]
+            if len(best):
+                row[f"best p, {table} ({_missions(missions)})"] = float(best.p.iloc[0])
+                row[f"its P(rank 1) of 3, {table}"] = float(best.p_rank1.iloc[0])
+        rows.append(row)
+    return rows
+
+
+def _candidates(res: Any) -> list[dict[str, Any]]:
+    """The distinct readings on the searches' fronts and first per table, in order."""
+    out: dict[str, dict[str, Any]] = {}
+    for r in res.searches:
+        space = search_space(r.spec, ())
+        for row in [*r.front.to_dict("records"), *r.best[r.best["rank"] == 1].to_dict("records")]:
+            reading = space.reading_of(row)
+            out.setdefault(repr(sorted((c, str(v)) for c, v in reading.items())), reading)
+    return list(out.values())
+
+
+def _confirmation(
+    sec: Any, conf: Any, preset: dict[str, Any], reps: int, n: int, why: str = ""
+) -> None:
+    t = conf.table
+    slugs = [_slug(x) for x in conf.tables]
+    sec.text(
+        f"**Confirmed on fresh seeds.** The {n} distinct readings on the searches' fronts or "
+        f"first per table, run again at {reps} missions per condition on fresh seeds "
+        f"({conf.n_runs} missions, {conf.failed} failed) and scored by the explorer's test "
+        "(per table p, both errors; P(rank 1) among these readings by its bootstrap). The "
+        f"p-values are per reading: among {n} readings that do not reproduce a table about "
+        f"{n * ALPHA:.1f} consistent verdicts are expected by chance."
+    )
+    rows = []
+    for _, r in t.iterrows():
+        row: dict[str, Any] = {"rank": r["rank"], "reading": _diff(r, preset)}
+        for table, s in zip(conf.tables, slugs, strict=True):
+            row[f"p {table}"] = float(r[f"p_{s}"])
+            row[f"verdict {table}"] = r[f"verdict_{s}"]
+        row.update(p=float(r.p), p_rank1=float(r.p_rank1))
+        rows.append(row)
+    sec.table(rows, floatfmt=".3g")
+    ranked = [_slug(x) for x in conf.spec.combined or conf.tables]
+    fresh = f"p >= {ALPHA:g} on fresh seeds ({_missions(reps)} per condition)"
+    for table, s in zip(conf.tables, slugs, strict=True):
+        n_ok = int((t[f"verdict_{s}"] == CONSISTENT).sum())
+        top = t.loc[(t[f"chi2_{s}"] / t[f"dof_{s}"]).idxmin()]
+        ours = f"{n_ok} of {len(t)} confirmed readings; best p = {top[f'p_{s}']:.2g}"
+        item = f"tracking, searched: some reading is consistent with {table}"
+        sec.verdict(item, fresh, f"{ours} ({_diff(top, preset)})", n_ok > 0, why)
+    together = (t[[f"verdict_{s}" for s in ranked]] == CONSISTENT).all(axis=1)
+    best = t.iloc[0]
+    sec.verdict(
+        "tracking, searched: one reading is consistent with Tables 7 and 6 together",
+        "the paper's claims hold together",
+        f"{int(together.sum())} of {len(t)} confirmed readings; best combined p = "
+        f"{best.p:.2g} ({_diff(best, preset)})",
+        bool(together.any()),
+        why,
+    )
+    sec.text(supported_sentence(conf, together, reps))
+
+
+def supported_sentence(conf: Any, together: pd.Series, reps: int) -> str:
+    """What the search supports about Tables 7 and 6 together, from the confirmation."""
+    t = conf.table
+    best = t.iloc[0]
+    if together.any():
+        return (
+            f"**What the search supports:** {int(together.sum())} of the {len(t)} readings it "
+            f"found are consistent with Tables 7 and 6 together on fresh seeds ({reps} "
+            f"missions per condition; the best at combined p = {best.p:.2g}, first in "
+            f"{best.p_rank1:.0%} of the resamples)."
+        )
+    return (
+        "**What the search supports:** no reading it found is consistent with Tables 7 and "
+        f"6 together on fresh seeds: of {len(t)} readings on its fronts or first per table, "
+        f"the best scores combined p = {best.p:.2g} at {reps} missions per condition. The "
+        "searches sampled a small part of the space; this says that TPE, steered by both "
+        "tables, found no such reading, not that none exists."
+    )
+
+
+def _importances(sec: Any, res: Any, report: Report) -> None:
+    imps = res.importances
+    k = len(res.searches)
+    sec.text(
+        f"**Which choices matter per table**: each search's fANOVA importances (Optuna's "
+        f"FanovaImportanceEvaluator over its complete trials, mean of 2 evaluator seeds), "
+        f"their mean, sd and range over the {k} searches. A choice is said to matter for a "
+        "table only when its smallest importance is above the largest of its null (the null "
+        "choice with as many options: fANOVA sums a choice's one-hot columns, so more options "
+        "give more chance splits), and "
+        "to stand out when it is above every other choice's largest as well. fANOVA reads "
+        "trials TPE chose, not a balanced design: a choice that travels with a good one in "
+        "the chosen trials can borrow its importance."
+    )
+    if not len(imps):
+        sec.text("Too few complete trials for importances.")
+        return
+    parts = []
+    for _, d in imps.groupby("objective", sort=False):
+        null = d.parameter.map(is_null)
+        parts.append(pd.concat([d[~null].head(SHOWN), d[null]]))
+    shown = pd.concat(parts)
+    cols = ["objective", "parameter", "mean", "sd", "min", "max", "null", "matters",
+            "stands_out"]  # fmt: skip
+    sec.table(shown[cols], floatfmt=".3f")
+    sec.figure(
+        spread_figure(imps), "search-importances",
+        f"fANOVA importance per table over {k} searches (bar: mean; whisker: range; grey: "
+        "the null choices)",
+    )  # fmt: skip
+    sec.text("\n".join(f"- {s}" for s in importance_sentences(imps)))
+
+
+#: expected seconds (quick, full), measured; they only order abm.report's work
+reproduce_search.cost = (15.0, 60.0)  # type: ignore[attr-defined]
