@@ -650,7 +650,8 @@ def _settled(study, finished, names, patience) -> bool | None:
 def importances(study: Any, trials: Sequence[Any], names: list[str], seeds: int) -> pd.DataFrame:
     """fANOVA importances (Optuna's FanovaImportanceEvaluator) of every parameter for each
     objective, over ``trials`` (complete ones), as mean and sd over ``seeds`` evaluator
-    seeds."""
+    seeds. An objective equal on every trial (one reading proposed again and again) has no
+    variance to share out: it gets no rows."""
     import optuna
     from optuna.importance import FanovaImportanceEvaluator
 
@@ -658,6 +659,8 @@ def importances(study: Any, trials: Sequence[Any], names: list[str], seeds: int)
     copy.add_trials(trials)
     rows = []
     for i, name in enumerate(names):
+        if np.ptp([t.values[i] for t in trials]) == 0:  # fANOVA: "zero total variance"
+            continue
         per_seed = []
         for s in range(seeds):
             with warnings.catch_warnings():

@@ -226,3 +226,18 @@ def test_abm_folder_names_a_search_and_its_trial_folders(found, capsys):
     trials = {p.name for p in (found.out / search.TRIALS).iterdir()}
     assert lines[0].endswith(f"search study, {len(trials)} sweep folder(s)")
     assert len(lines) == 1 + len(trials) and all("layout 2" in line for line in lines[1:])
+
+
+def test_an_objective_equal_on_every_trial_gets_no_importances():
+    """One reading proposed again and again: fANOVA has no variance to share out (it raises
+    "zero total variance"); that objective gets no rows, the other its importances."""
+    import optuna
+
+    study = optuna.create_study(directions=["minimize", "minimize"])
+    for i in range(6):
+        t = study.ask()
+        x = t.suggest_categorical("x", ["p", "q"])
+        t.suggest_float("y", 0, 1)
+        study.tell(t, [1.0, float(i) + (x == "q")])
+    imp = search.importances(study, study.trials, ["flat", "moving"], 2)
+    assert set(imp.objective) == {"moving"} and set(imp.parameter) == {"x", "y"}
