@@ -88,3 +88,4 @@ nav:
       - Studies: reference/studies.md
       - Report and command line: reference/report.md
       - Browser pages: reference/viz.md
+      - Old import paths: reference/moved.md

@@ -3,15 +3,15 @@
 Built on Mesa. Implements the building blocks of Givigi & Schwartz, "Swarm Robot Systems
 Based on the Evolution of Personality Traits": the personality agent, adaptation laws and
 choice rules as objects, standard trait reporters, matrix-game tools, a generic browser
-page (``abm.viz``), and the machinery to run, sweep and report; for speed, the array layer
-(``SwarmArrays``, ``SwarmRow``, ``ArrayCollector``; compiled helpers in ``abm.kernels``).
+page (``abm.pages``), and the machinery to run, sweep and report; for speed, the array layer
+(``SwarmArrays``, ``SwarmRow``, ``ArrayCollector``; compiled helpers in ``abm.core.kernels``).
 docs/writing-a-scenario.md shows how a scenario composes them, and how to make it fast.
 """
 
-from abm import exits as _exits  # noqa: F401  (first: Ctrl+C while `abm` starts, abm.exits)
-from abm.agent import PersonalityAgent
-from abm.arrays import SwarmArrays, SwarmRow
-from abm.choice import (
+from abm.core import exits as _exits  # noqa: F401  (first: Ctrl+C while `abm` starts)
+from abm.core.agent import PersonalityAgent
+from abm.core.arrays import SwarmArrays, SwarmRow
+from abm.core.choice import (
     BoltzmannRule,
     LogisticRule,
     as_distribution,
@@ -20,8 +20,8 @@ from abm.choice import (
     sample_index,
     two_action_probability,
 )
-from abm.collect import ArrayCollector
-from abm.games import (
+from abm.core.collect import ArrayCollector
+from abm.core.games import (
     ZeroSumSolution,
     best_response_col,
     best_response_row,
@@ -30,16 +30,16 @@ from abm.games import (
     row_regret,
     solve_zero_sum,
 )
-from abm.laws import (
+from abm.core.laws import (
     AdaptationLaw,
     DriftLaw,
     RelativeRewardLaw,
     RewardNormalisedLaw,
     RewardStepLaw,
 )
-from abm.model import ScenarioModel
-from abm.reporters import trait_agent_reporters, trait_model_reporters, trait_reporters
-from abm.traits import (
+from abm.core.model import ScenarioModel
+from abm.core.reporters import trait_agent_reporters, trait_model_reporters, trait_reporters
+from abm.core.traits import (
     adapt_traits,
     delta_over_reward_step,
     fictitious_play_drift,
@@ -49,6 +49,13 @@ from abm.traits import (
     right_pseudo_inverse,
     trait_update,
 )
+
+# The modules that importing abm made attributes of the package before the core moved to
+# abm.core, under their old names (each is the core module itself; docs/layers.md).
+from abm import (  # noqa: E402, F401
+    agent, arrays, atomic, choice, collect, errors, exits, fixedmath, games, laws, mesa_compat,
+    model, reporters, traits, validation,
+)  # fmt: skip
 
 __all__ = [
     "AdaptationLaw",

@@ -18,7 +18,7 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from abm.scenarios import load_scenario, scenario_names
+from abm.core.scenarios import load_scenario, scenario_names
 
 #: Steps each warm-up run makes at most (by step(), then by run()).
 STEPS = 3

@@ -1,4 +1,4 @@
-"""One seam to Mesa: no file but abm/mesa_compat.py touches a private name of Mesa's.
+"""One seam to Mesa: no file but abm/core/mesa_compat.py touches a private name of Mesa's.
 
 Mesa's private names are harvested at test time from the installed Mesa's source (every
 ``_name`` a Mesa class defines or sets on ``self``, and every module-level ``_name``). A use
@@ -22,7 +22,7 @@ import mesa
 
 ROOT = Path(__file__).resolve().parents[1]
 SCANNED = ("abm", "models", "analysis", "tests", "benchmarks", "examples", "scripts")
-SEAM = Path("abm/mesa_compat.py")
+SEAM = Path("abm/core/mesa_compat.py")
 MESA_ROOT = Path(mesa.__file__).parent
 
 
@@ -83,6 +83,8 @@ class Module:
     tree: ast.Module
     imports: dict[str, str] = field(default_factory=dict)  # local name -> dotted target
     classes: dict[str, ast.ClassDef] = field(default_factory=dict)
+    #: the module an old path stands for (``sys.modules[__name__] = new``: docs/layers.md)
+    alias_of: str | None = None
 
 
 def _parse(name: str, path: Path, source: str) -> Module:
@@ -99,6 +101,13 @@ def _parse(name: str, path: Path, source: str) -> Module:
             for a in node.names:
                 mod.imports[a.asname or a.name] = f"{node.module}.{a.name}"
     mod.classes = {n.name: n for n in mod.tree.body if isinstance(n, ast.ClassDef)}
+    for node in mod.tree.body:
+        if (
+            isinstance(node, ast.Assign)
+            and ast.unparse(node.targets[0]) == "sys.modules[__name__]"
+            and isinstance(node.value, ast.Name)
+        ):
+            mod.alias_of = mod.imports.get(node.value.id)
     return mod
 
 
@@ -144,6 +153,8 @@ class Seam:
         mod = self.modules.get(module)
         if mod is None or dotted in seen:
             return frozenset()
+        if mod.alias_of is not None:  # an old path: the module it stands for
+            return self._bases_of(f"{mod.alias_of}.{name}", seen | {dotted})
         if name in mod.classes:
             return self.mesa_privates(mod, mod.classes[name], seen | {dotted})
         if name in mod.imports:  # re-exported
@@ -301,7 +312,7 @@ def test_the_scan_finds_each_kind_of_use_and_spares_our_own_names():
 
 def test_no_file_but_the_seam_uses_a_mesa_private_name():
     seam = Seam(project_modules())
-    assert "abm.mesa_compat" in seam.modules and len(seam.modules) > 100
+    assert "abm.core.mesa_compat" in seam.modules and len(seam.modules) > 100
     assert violations(seam) == []
     # the seam itself is scanned and does use them (the scan sees what it should)
-    assert len(list(seam.uses(seam.modules["abm.mesa_compat"]))) >= 10
+    assert len(list(seam.uses(seam.modules["abm.core.mesa_compat"]))) >= 10
