@@ -938,7 +938,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def scenario_app(name: str) -> Path | None:
     """The scenario's own SolaraViz page, ``app.py`` beside its Model's module, or None:
-    then ``abm viz`` serves the framework's generic page (abm/viz_page.py) of the model,
+    then ``abm viz`` serves the framework's generic page (abm/pages/viz_page.py) of the model,
     built in memory by the module ``abm.viz_app`` (no file is written)."""
     import importlib.util
 
@@ -952,8 +952,8 @@ def scenario_app(name: str) -> Path | None:
     return None
 
 
-#: The module ``solara run`` serves for a scenario without an app.py (abm/viz_app.py).
-GENERIC_APP = "abm.viz_app"
+#: The module ``solara run`` serves for a scenario without an app.py (abm/pages/viz_app.py).
+GENERIC_APP = "abm.pages.viz_app"
 
 
 def viz_command(app: Path | str, host: str, port: int) -> list[str]:

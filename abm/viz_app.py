@@ -1,16 +1,7 @@
-"""The Solara app ``abm viz`` serves for a scenario without an ``app.py``: the generic page
-(:func:`abm.viz_page.scenario_page`) of the scenario named in the environment variable
-``ABM_VIZ_SCENARIO`` (a registered name or ``package.module:Class``). ``abm viz`` runs it
-as a module (``solara run abm.viz_app``): no app file is written anywhere."""
+"""Moved to :mod:`abm.pages.viz_app`: this old path is that module itself (docs/layers.md)."""
 
-from __future__ import annotations
+import sys
 
-import os
+from abm.pages import viz_app
 
-from abm.viz import SCENARIO_VARIABLE
-from abm.viz_page import scenario_page
-
-if not os.environ.get(SCENARIO_VARIABLE):
-    raise RuntimeError(f"{SCENARIO_VARIABLE} names no scenario: serve this app with `abm viz`")
-
-Page = scenario_page(os.environ[SCENARIO_VARIABLE])
+sys.modules[__name__] = viz_app

@@ -1,4 +1,4 @@
-"""Browser speed of the scenario pages and of the generic page (abm/viz_page.py: foraging,
+"""Browser speed of the scenario pages and of the generic page (abm/pages/viz_page.py: foraging,
 and tests/viz/user_scenarios.py's grid, continuous and network scenarios served as
 ``module:Class``) against Mesa's own wolf_sheep page, in one run.
 
