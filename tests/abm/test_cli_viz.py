@@ -180,7 +180,7 @@ def test_killing_abm_viz_outright_stops_its_server_too():
 _DYING_SERVER = """
 import sys
 from abm import cli
-cli.viz_command = lambda app, host, port: [
+cli.viz.viz_command = lambda app, host, port: [
     sys.executable, "-c",
     "print('Solara server is starting at http://x'); import sys; sys.exit('no such app')",
 ]

@@ -118,7 +118,7 @@ def test_a_bug_in_abm_is_one_line_and_exit_1_with_its_traceback_when_asked(capsy
     def broken(*args, **kwargs):
         raise KeyError("a bug")
 
-    monkeypatch.setattr(abm.cli, "check_parameters", broken)
+    monkeypatch.setattr(abm.cli.run, "check_parameters", broken)
     assert main(_run()) == 1
     assert capsys.readouterr().err == f"abm run: KeyError: 'a bug'{HINT}\n"
     assert main(["--traceback", *_run()]) == 1
