@@ -78,6 +78,7 @@ nav:
       - Reliability: reliability.md
       - Errors and exit codes: errors.md
       - The seam to Mesa: mesa-seam.md
+      - The layers of abm: layers.md
       - Performance: performance.md
       - Mesa's hex grid: upstream/mesa-hexgrid.md
   - API reference:
