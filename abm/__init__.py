@@ -50,12 +50,26 @@ from abm.core.traits import (
     trait_update,
 )
 
+# isort: split
 # The modules that importing abm made attributes of the package before the core moved to
 # abm.core, under their old names (each is the core module itself; docs/layers.md).
-from abm import (  # noqa: E402, F401
-    agent, arrays, atomic, choice, collect, errors, exits, fixedmath, games, laws, mesa_compat,
-    model, reporters, traits, validation,
-)  # fmt: skip
+from abm import (  # noqa: F401
+    agent,
+    arrays,
+    atomic,
+    choice,
+    collect,
+    errors,
+    exits,
+    fixedmath,
+    games,
+    laws,
+    mesa_compat,
+    model,
+    reporters,
+    traits,
+    validation,
+)
 
 __all__ = [
     "AdaptationLaw",

@@ -29,10 +29,10 @@ COMMAND_MODULES = ("abm", "abm.cli")
 
 
 def started_as_command() -> bool:
-    """Whether this process is the ``abm`` command: its console script or
-    ``python -m abm`` (or ``abm.cli``) as the interpreter was started (``sys.orig_argv``), not a session,
-    a test or a worker process that imports ``abm`` (a spawned worker is given the
-    parent's ``sys.argv``, never its ``orig_argv``)."""
+    """Whether this process is the ``abm`` command: its console script or ``python -m abm``
+    (or ``abm.cli``) as the interpreter was started (``sys.orig_argv``), not a session, a
+    test or a worker process that imports ``abm`` (a spawned worker is given the parent's
+    ``sys.argv``, never its ``orig_argv``)."""
     argv = list(getattr(sys, "orig_argv", []))[1:]
     takes_value = {"-X", "-W", "--check-hash-based-pycs"}
     i = 0

@@ -38,6 +38,7 @@ from matplotlib.lines import Line2D
 from abm.core.agent import PersonalityAgent
 from abm.core.mesa_compat import collection_times, given_position, property_layers, space_cells
 from abm.core.model import build_model
+from abm.core.validation import check_int
 from abm.pages.page import (
     LiveFigure,
     ScenarioPage,
@@ -48,7 +49,6 @@ from abm.pages.page import (
     read_while_playing,
     summary,
 )
-from abm.core.validation import check_int
 from abm.pages.viz_inputs import SEED, page_color_of, parameter_inputs
 
 #: The trait colours (a trait keeps its colour in every figure).

@@ -1,4 +1,4 @@
-"""The generic `abm viz` page (abm/pages/viz.py, abm/pages/viz_page.py) for a scenario without app.py:
+"""The generic `abm viz` page (abm/pages/viz.py, viz_page.py) for a scenario without app.py:
 its inputs, its figures on every kind of Mesa space, the page in Solara's test renderer,
 and in a real browser on three scenarios written as a user would (tests/viz/
 user_scenarios.py, registered nowhere, served as ``user_scenarios:Class``).
