@@ -230,7 +230,7 @@ def test_viz_writes_and_follows_no_file_in_the_shared_temp_folder(tmp_path, monk
     for scenario in ("foraging", "user_scenarios:NetworkDilemma"):
         assert main(["viz", scenario, "--port", str(free_port()), "--dry-run"]) == 0
         out = capsys.readouterr().out
-        assert f"ABM_VIZ_SCENARIO={scenario} " in out and "solara run abm.viz_app" in out
+        assert f"ABM_VIZ_SCENARIO={scenario} " in out and "solara run abm.pages.viz_app" in out
     assert victim.read_text() == "mine"
     assert sorted(p.name for p in shared.rglob("*")) == before
 
