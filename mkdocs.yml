@@ -81,6 +81,7 @@ nav:
       - Reliability: reliability.md
       - Errors and exit codes: errors.md
       - The seam to Mesa: mesa-seam.md
+      - The layers of abm: layers.md
       - Performance: performance.md
       - Mesa's hex grid: upstream/mesa-hexgrid.md
   - API reference:
@@ -91,3 +92,4 @@ nav:
       - Studies: reference/studies.md
       - Report and command line: reference/report.md
       - Browser pages: reference/viz.md
+      - Old import paths: reference/moved.md
