@@ -25,7 +25,7 @@ import json
 import math
 import shutil
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -140,8 +140,10 @@ def pick_truth(config: ExploreCheck, size: int, replicate: int) -> int:
 def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config: ExploreCheck):
     """The spec's targets with the paper's numbers from one run of reading ``truth`` per
     condition (seeds from ``ss``), se the spec's or, with ``config.se == "reference"``, the
-    sd of ``config.reference_runs`` runs of the truth per condition; and those seeds."""
-    from abm.explore import Target
+    sd of ``config.reference_runs`` runs of the truth per condition; and those seeds. A
+    target declared as the paper's runs (``paper_runs``) keeps that declaration with the
+    spec's se (the test takes each reading's own noise); with the reference se it is the
+    paper's error as it would have been, taken as known."""
 
     reading = spec.readings()[truth]
     params = {**spec.fixed, **spec.to_params(dict(reading))}
@@ -163,7 +165,8 @@ def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config:
             sd = pd.to_numeric(ref[ref._condition == c][t.metric], errors="coerce").std(ddof=1)
             se = float(sd) if np.isfinite(sd) and sd > 0 else t.se
         value = float(pd.to_numeric(paper[t.metric], errors="coerce").iloc[c])
-        out.append(Target(t.table, t.label, t.metric, value, se, t.condition))
+        own = {} if ref is None else {"paper_runs": None, "resolution": 0.0}
+        out.append(replace(t, paper=value, se=se, **own))
     return out, seeds
 
 

@@ -63,7 +63,15 @@ EXPLORE = "explore.csv"
 @dataclass(frozen=True)
 class Target:
     """One published number: ``metric`` averaged over runs at ``condition`` should be
-    ``paper``, whose standard error is ``se`` (e.g. the paper's sd / sqrt(its runs))."""
+    ``paper``, whose standard error is ``se`` (e.g. the paper's sd / sqrt(its runs)).
+
+    ``paper_runs`` declares the number as the mean of that many runs of the model like
+    ours (the paper's n per run, as the spec's fixed parameters give it): under reading
+    ``j`` its noise is then reading ``j``'s own, its variance ``s_j^2 / paper_runs`` from
+    our runs of ``j`` (moderated, :func:`moderated_se`) plus ``resolution^2``, the paper's
+    rounding or reporting error; ``se`` is used only where ``j`` has fewer than 2 runs
+    (and by what needs one number: P(rank 1)'s draws of the paper, calibrate, the check's
+    ``--se targets``). ``None``: ``se`` is the paper's error, whatever the reading."""
 
     table: str
     label: str
@@ -71,10 +79,19 @@ class Target:
     paper: float
     se: float
     condition: Mapping[str, Any] = field(default_factory=dict)
+    paper_runs: int | None = None
+    resolution: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.se > 0 and math.isfinite(self.se)):
             raise UsageError(f"target {self.label}: se must be a positive number; got {self.se}")
+        if self.paper_runs is not None:
+            check_int(f"target {self.label}: paper_runs", self.paper_runs, low=1, high=10**6)
+            check_number(
+                f"target {self.label}: resolution", self.resolution, low=0, low_inclusive=False
+            )  # a reading whose runs agree exactly would leave the paper's number no noise
+        else:
+            check_number(f"target {self.label}: resolution", self.resolution, low=0)
 
 
 @dataclass(frozen=True)
@@ -425,7 +442,8 @@ def block_test(
     d: np.ndarray, se_paper: np.ndarray, se_ours: np.ndarray, corr: np.ndarray, dof: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The test of one block of ``k`` numbers measured on the same runs, vectorised over
-    leading axes: ``d`` (..., k) our means minus the paper's, ``se_paper`` (k,), ``se_ours``
+    leading axes: ``d`` (..., k) our means minus the paper's, ``se_paper`` (k,) or (..., k)
+    the known part of the paper's error, ``se_ours``
     (..., k) our standard errors, whose variances are estimated with ``dof`` (...) degrees
     of freedom (``n - 1`` from ``n`` runs; more when moderated, :func:`moderated_se`),
     ``corr`` (k, k) both sides' correlation. Returns ``(stat, chi2, nu)``.
@@ -443,7 +461,8 @@ def block_test(
     from scipy.stats import f as f_dist
 
     k = d.shape[-1]
-    vp = corr * np.outer(se_paper, se_paper)
+    se_paper = np.asarray(se_paper, dtype=float)
+    vp = corr * (se_paper[..., :, None] * se_paper[..., None, :])
     vo = corr * (se_ours[..., :, None] * se_ours[..., None, :])
     v = vp + vo
     good = np.isfinite(d).all(axis=-1)
@@ -468,6 +487,31 @@ def block_test(
     with np.errstate(over="ignore"):
         q = np.where(p > 0, chi2_dist.isf(np.where(p > 0, p, 1.0), k), stat)
     return stat, q, nu
+
+
+def paper_noise(
+    targets: Sequence[Target], se_ours: np.ndarray, n: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Both sides' standard errors under each reading, as :func:`block_test` takes them:
+    ``(se_paper, se_est)``, the paper's known part and the estimated part, over leading
+    axes (..., targets) of ``se_ours`` (our moderated standard errors from ``n`` runs).
+
+    A target declared as ``paper_runs`` runs like ours takes reading ``j``'s own noise
+    (under "j made the paper" the paper's number is ``paper_runs`` runs of ``j``): both
+    sides' variances come from the same moderated ``s_j^2 = se_ours^2 n``, the
+    two-sample prediction ``s_j^2 (1 / n + 1 / paper_runs)`` is all estimated (on our
+    variance's degrees of freedom) and only ``resolution`` is known. Any other target, and
+    a reading with fewer than 2 runs: ``se`` known, ``se_ours`` estimated (as before)."""
+    se_ours = np.asarray(se_ours, dtype=float)
+    n = np.broadcast_to(np.asarray(n, dtype=float), se_ours.shape)
+    runs = np.array([t.paper_runs or 0 for t in targets], dtype=float)
+    stated = np.array([t.se for t in targets], dtype=float)
+    resolution = np.array([t.resolution for t in targets], dtype=float)
+    own = (runs > 0) & (n > 1)
+    paper_var = se_ours**2 * n / np.maximum(runs, 1)  # s_j^2 / paper_runs
+    se_est = np.where(own, np.sqrt(se_ours**2 + paper_var), se_ours)  # eq.: s_j^2 (1/n + 1/n_p)
+    se_paper = np.where(own, resolution, np.broadcast_to(stated, se_ours.shape))
+    return se_paper, se_est
 
 
 def score(
@@ -520,9 +564,9 @@ def score(
             if len(v) > 1:
                 se_ours[i] = float(v.std(ddof=1))  # the sd, moderated below
         se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
-        se_paper = np.array([t.se for t in targets])
+        se_paper, se_est = paper_noise(targets, se_ours, n_of)
         paper = np.array([t.paper for t in targets])
-        imp = np.abs(means - paper) / np.sqrt(se_paper**2 + se_ours**2)
+        imp = np.abs(means - paper) / np.sqrt(se_paper**2 + se_est**2)
         absent = [t.metric in missing and not np.isfinite(means[i]) for i, t in enumerate(targets)]
         for i, t in enumerate(targets):
             row[t.label] = means[i]
@@ -537,7 +581,7 @@ def score(
                 d = means[kept] - paper[kept]
                 dof += len(kept)
                 b_raw, b_stat, b_nu = block_test(
-                    d, se_paper[kept], se_ours[kept], corr, dof_ours[kept].min()
+                    d, se_paper[kept], se_est[kept], corr, dof_ours[kept].min()
                 )
                 stat, raw, nu = stat + float(b_stat), raw + float(b_raw), min(nu, float(b_nu))
             p = float(chi2_dist.sf(stat, dof)) if math.isfinite(stat) else 0.0
@@ -641,6 +685,7 @@ def rank_probability(
             n_of[at] = count
             se_ours[at] = np.where(count > 1, sd, 0.0)  # the sd, moderated below
     se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
+    known, se_est = paper_noise(prep.targets, se_ours, n_of)
     paper_rng = np.random.default_rng(
         np.random.SeedSequence(seed, spawn_key=(_BOOTSTRAP_KEY, round, 1))
     )
@@ -657,13 +702,12 @@ def rank_probability(
             )
             paper = np.array([prep.targets[i].paper for i in kept]) + noise  # b x numbers
             dof_min = dof_ours[:, :, kept].min(axis=2)
-            total += block_test(means[:, :, kept] - paper, sp, se_ours[:, :, kept], corr, dof_min)[
-                1
-            ]
-            m0, s0, n0 = (x[:, None, kept] for x in full)
+            at = (slice(None), slice(None), kept)
+            total += block_test(means[at] - paper, known[at], se_est[at], corr, dof_min)[1]
+            m0, k0, s0, n0 = (x[:, None, kept] for x in full)
             d0 = m0 - paper[None]
-            s0 = np.broadcast_to(s0, d0.shape)
-            total_paper += block_test(d0, sp, s0, corr, n0.min(axis=2))[1]  # n0: dof
+            k0, s0 = np.broadcast_to(k0, d0.shape), np.broadcast_to(s0, d0.shape)
+            total_paper += block_test(d0, k0, s0, corr, n0.min(axis=2))[1]  # n0: dof
     scores = total / max(dof, 1)
     p_rank1 = _first_share(scores)
     p_rank1_paper = _first_share(total_paper / max(dof, 1))
@@ -690,9 +734,12 @@ def _first_share(scores: np.ndarray) -> np.ndarray:
     return (first / first.sum(axis=0)).sum(axis=1) / scores.shape[1]
 
 
-def _full_data(prep: _Prepared, n_read: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per reading and target (readings x targets): our mean, standard error and its
-    degrees of freedom, as :func:`score` computes them from every run."""
+def _full_data(
+    prep: _Prepared, n_read: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per reading and target (readings x targets): our mean, the paper's known and the
+    estimated standard error (:func:`paper_noise`) and its degrees of freedom, as
+    :func:`score` computes them from every run."""
     means = np.full((n_read, len(prep.targets)), math.nan)
     se = np.zeros_like(means)
     n_of = np.zeros_like(means)
@@ -708,7 +755,7 @@ def _full_data(prep: _Prepared, n_read: int) -> tuple[np.ndarray, np.ndarray, np
             if len(v) > 1:
                 se[r, i] = v.std(ddof=1)
     se, dof = moderated_se(se, n_of, prep.d0, prep.s0sq)
-    return means, se, dof
+    return means, *paper_noise(prep.targets, se, n_of), dof
 
 
 @dataclass
@@ -922,7 +969,7 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
         if pd.isna(rec["table"]) or not str(rec["table"]).strip():
             raise UsageError(f"{where} line {line} ({name}): table is empty")
         base = known[name]
-        out.append(Target(str(rec["table"]), name, base.metric, value, se, base.condition))
+        out.append(replace(base, table=str(rec["table"]), paper=value, se=se))
     dup = [n for n in dict.fromkeys(t.label for t in out) if [t.label for t in out].count(n) > 1]
     if dup:
         raise UsageError(f"{where}: name {dup[0]!r} given twice")

@@ -15,13 +15,20 @@ Standard errors of the paper's numbers (the paper side of :mod:`abm.explore`'s t
   spread at the paper's n, one run of 100 games of the reading that gives the paper's times
   (conflict=pairs, sequential, traits reset; 200 runs, seeds 10000-10199): 0.19 s (the
   textbook 1.82 / sqrt(2 x 99) = 0.13 is 1.4x too small) and 4.9 games (binomial 4.3).
-  The end pattern (one side robot walks, the other waits, the middle one 50/50) is a
-  claim without a spread: we score it with a tolerance of 0.1 on each final walk trait.
-- Table 3 (zero-sum, one run of 5000 plays): our run-to-run sd of each number at the
-  paper's n, one run of 5000 plays, RMS over the four eta = 1 readings (both update orders
-  and mappings, 40 runs each, seeds 20000-20039): 1.6x to 3.8x the binomial
-  sqrt(p (1 - p) / 5000), which takes the plays as independent (they are not: a player's
-  belief moves slowly). At least 0.0001, the table's rounding.
+  The end pattern (one side robot walks, the other waits, the middle one 50/50) is the
+  end of that same run, told in words: declared as one run (``paper_runs=1``), so under a
+  reading its noise is the reading's own run-to-run spread of the final walk traits, plus
+  the words' rounding: a tolerance of 0.1 on each trait, taken as a uniform error on
+  [-0.1, 0.1] (sd 0.1 / sqrt(3) = 0.058); 0.1 stays its stated se.
+- Table 3 (zero-sum, one run of 5000 plays): declared as one run (``paper_runs=1``): under
+  a reading its noise is that reading's own run-to-run spread (one run at eta = 0.1 spreads
+  2-5x wider than at eta = 1), plus the table's rounding to 0.01 % (sd 0.0001 / sqrt(12)).
+  The stated se (P(rank 1)'s draws of the paper, calibrate, the check's ``--se targets``)
+  is our run-to-run sd of each number at the paper's n, one run of 5000 plays, RMS over
+  the four eta = 1 readings (both update orders and mappings, 40 runs each, seeds
+  20000-20039): 1.6x to 3.8x the binomial sqrt(p (1 - p) / 5000), which takes the plays
+  as independent (they are not: a player's belief moves slowly). At least 0.0001, the
+  table's rounding.
 """
 
 from __future__ import annotations
@@ -42,6 +49,8 @@ PAPER_RUNS_TRACKING = 10
 PAPER_GAMES_ROOM = 100
 PAPER_PLAYS_ZERO_SUM = 5000
 END_PATTERN_TOLERANCE = 0.1
+#: the end pattern's words as a uniform error on [-0.1, 0.1]: its sd
+END_PATTERN_RESOLUTION = END_PATTERN_TOLERANCE / math.sqrt(3)
 TABLE6_ONE_RUN = "Table 6 as one run"
 #: run-to-run sd of one run of 100 games (conflict=pairs, sequential, traits reset)
 ROOM_SE_STD_TIME = 0.19
@@ -53,6 +62,8 @@ TABLE3_SE = {
     "mean_payoff_b": 0.0191,
 }  # fmt: skip
 TABLE3_SE_FLOOR = 0.0001
+#: Table 3 is rounded to 0.01 % (the mean payoff to 0.0001): the rounding's sd
+TABLE3_RESOLUTION = 0.0001 / math.sqrt(12)
 
 
 # --------------------------------------------------------------------------- tracking
@@ -175,6 +186,10 @@ def _room_end_pattern(runs: pd.DataFrame) -> pd.DataFrame:
     )
 
 
+#: the end pattern is the end of the paper's one run, told in words (module docstring)
+ONE_RUN_ROOM = {"paper_runs": 1, "resolution": END_PATTERN_RESOLUTION}
+
+
 def leaving_room(quick: bool = False) -> ExploreSpec:
     """Whom a robot plays against each second (every robot, as lines 6-14 say; only those it
     would collide with; or per pair, a robot in no conflicting pair walking without a game),
@@ -201,13 +216,14 @@ def leaving_room(quick: bool = False) -> ExploreSpec:
             float(PAPER_BEST_GAMES),
             ROOM_SE_BEST_GAMES,
         ),
-        Target(
-            "End pattern", "walk_trait_walker", "walk_trait_side_high", 1.0, END_PATTERN_TOLERANCE
+        *(
+            Target("End pattern", label, metric, value, END_PATTERN_TOLERANCE, **ONE_RUN_ROOM)
+            for label, metric, value in (
+                ("walk_trait_walker", "walk_trait_side_high", 1.0),
+                ("walk_trait_waiter", "walk_trait_side_low", 0.0),
+                ("walk_trait_middle", "walk_trait_middle", 0.5),
+            )
         ),
-        Target(
-            "End pattern", "walk_trait_waiter", "walk_trait_side_low", 0.0, END_PATTERN_TOLERANCE
-        ),
-        Target("End pattern", "walk_trait_middle", "walk_trait_middle", 0.5, END_PATTERN_TOLERANCE),
     ]
     return ExploreSpec(
         scenario="leaving-room",
@@ -231,10 +247,11 @@ def zero_sum(quick: bool = False) -> ExploreSpec:
         "update_order": ["paper", "beliefs-first"],
         "mappings": ["paper", "identity"],
     }
+    one_run = {"paper_runs": 1, "resolution": TABLE3_RESOLUTION}  # the paper's one run
     targets = []
     for key, pct in TABLE3.items():
         se = max(TABLE3_SE[key], TABLE3_SE_FLOOR)
-        targets.append(Target("Table 3", f"table3_{key}", f"freq_{key}", pct / 100, se))
+        targets.append(Target("Table 3", f"table3_{key}", f"freq_{key}", pct / 100, se, **one_run))
     targets.append(
         Target(
             "Table 3",
@@ -242,6 +259,7 @@ def zero_sum(quick: bool = False) -> ExploreSpec:
             "mean_payoff_b",
             PAPER_MEAN_PAYOFF_B,
             TABLE3_SE["mean_payoff_b"],
+            **one_run,
         )
     )
 

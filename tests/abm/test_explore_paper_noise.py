@@ -1,0 +1,126 @@
+"""The paper's noise per reading (``Target.paper_runs``): when the paper's number is one
+run of a model like ours, under reading j its noise is reading j's own run-to-run spread,
+and the test keeps its size whatever the readings' scales."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.stats import binomtest, chi2
+
+from abm.errors import UsageError
+from abm.explore import (
+    ExploreSpec,
+    Target,
+    block_test,
+    moderated_se,
+    paper_noise,
+    read_targets,
+    score,
+)
+
+ALPHA = 0.05
+
+
+def _size_holds(rejected: np.ndarray, level: float = 0.999) -> tuple[float, bool]:
+    """The rejection rate and whether its Clopper-Pearson interval holds ALPHA."""
+    k, n = int(rejected.sum()), rejected.size
+    ci = binomtest(k, n).proportion_ci(confidence_level=level, method="exact")
+    return k / n, ci.low <= ALPHA <= ci.high
+
+
+def _one_run(se: float = 1.0, runs: int | None = 1, resolution: float = 1e-9) -> Target:
+    return Target("T", "y", "y", 0.0, se, paper_runs=runs, resolution=resolution)
+
+
+@pytest.mark.parametrize("r", [2, 3, 10])
+def test_a_paper_of_one_run_tested_with_its_readings_own_noise_has_the_nominal_size(r):
+    # exact case: runs ~ N(0, sigma^2), the paper one run of the same reading; the
+    # statistic is the two-sample prediction t = d / (s sqrt(1/r + 1)) on r - 1 dof
+    replicates, sigma = 8000, 3.0
+    rng = np.random.default_rng(100 + r)
+    x = rng.normal(0.0, sigma, size=(replicates, r))
+    paper = rng.normal(0.0, sigma, size=replicates)
+    se, dof = moderated_se(x.std(axis=1, ddof=1), np.full(replicates, r), np.zeros(1), np.zeros(1))
+    known, est = paper_noise([_one_run(se=sigma / 5)], se[:, None], np.full((replicates, 1), r))
+    assert est[:, 0] == pytest.approx(x.std(axis=1, ddof=1) * math.sqrt(1 / r + 1))
+    assert (known == 1e-9).all()  # the stated se (sigma / 5) is not used
+    d = (x.mean(axis=1) - paper)[:, None]
+    _, q, nu = block_test(d, known, est, np.eye(1), dof)
+    assert nu == pytest.approx(np.full(replicates, r - 1), rel=1e-6)
+    rate, ok = _size_holds(chi2.sf(q, 1) < ALPHA)
+    assert ok, rate
+    # the same papers against a stated se 5x too small (zero-sum's eta = 1 se against an
+    # eta = 0.1 truth): far too many rejections
+    known, est = paper_noise([_one_run(se=sigma / 5, runs=None)], se[:, None], r)
+    _, q, _ = block_test(d, known, est, np.eye(1), dof)
+    assert float((chi2.sf(q, 1) < ALPHA).mean()) > 3 * ALPHA  # 0.20 at r = 2, 0.57 at 10
+
+
+def _spec(targets: list[Target], readings: int) -> ExploreSpec:
+    return ExploreSpec("explore_models:NoisyModel", {"k": list(range(readings))}, dict, targets)
+
+
+def _tables(papers: np.ndarray, se: float, runs: int | None) -> list[Target]:
+    """One table of one number per condition ``c``, the paper's number ``papers[c]``."""
+    return [
+        Target(f"T{c}", f"y{c}", "y", float(v), se, {"c": c}, paper_runs=runs, resolution=1e-4)
+        for c, v in enumerate(papers)
+    ]
+
+
+def test_through_score_a_truths_tables_keep_the_size_with_its_own_noise():
+    # 8 readings whose runs spread sigma = 3 (moderated over the 8), 3 runs each, and 150
+    # conditions, each its own table: the paper one run of the truth per condition, so one
+    # score gives 150 independent tests of the truth; the stated se (1) is another
+    # reading's sd, as zero-sum's eta = 1 se is for an eta = 0.1 truth
+    readings, conditions, r, sigma, truth = 8, 150, 3, 3.0, 5
+    rng = np.random.default_rng(7)
+    y = rng.normal(0.0, sigma, size=(r, readings, conditions))
+    runs = pd.DataFrame({"run_id": np.arange(y.size), "status": "ok", "y": y.ravel()})
+    papers = rng.normal(0.0, sigma, size=conditions)
+    rejected = {}
+    for declared in (1, None):
+        spec = _spec(_tables(papers, 1.0, declared), readings)
+        table = score(spec, runs, readings * conditions).set_index("reading")
+        rejected[declared] = table.loc[truth, [f"p_t{c}" for c in range(conditions)]] < ALPHA
+    rate, ok = _size_holds(rejected[1].to_numpy(), level=0.99)
+    assert ok, rate
+    assert rejected[None].mean() > 4 * ALPHA, rejected[None].mean()
+
+
+def test_a_declared_number_needs_its_rounding_and_a_whole_count_of_runs():
+    with pytest.raises(UsageError, match="resolution must be in"):
+        Target("T", "y", "y", 0.0, 1.0, paper_runs=1)
+    with pytest.raises(UsageError, match="paper_runs must be an integer in"):
+        Target("T", "y", "y", 0.0, 1.0, paper_runs=0, resolution=0.1)
+    with pytest.raises(UsageError, match="resolution must be in"):
+        Target("T", "y", "y", 0.0, 1.0, resolution=-1.0)
+    # fewer than 2 runs of a reading: its noise cannot be estimated, the stated se counts
+    known, est = paper_noise([_one_run(se=0.7)], np.zeros((1, 1)), np.ones((1, 1)))
+    assert known[0, 0] == 0.7 and est[0, 0] == 0.0
+
+
+def test_a_targets_file_keeps_the_specs_declaration(tmp_path):
+    spec = _spec([_one_run(se=0.5, resolution=0.01)], 2)
+    path = tmp_path / "t.csv"
+    path.write_text("table,name,value,se\nMine,y,0.3,0.2\n")
+    (t,) = read_targets(spec, path)
+    assert (t.table, t.paper, t.se, t.paper_runs, t.resolution) == ("Mine", 0.3, 0.2, 1, 0.01)
+
+
+def test_the_specs_declare_zero_sums_table_3_and_the_rooms_end_pattern_as_one_run():
+    from analysis.readings import leaving_room, tracking, zero_sum
+
+    for quick in (True, False):
+        zs = zero_sum(quick=quick)
+        assert {(t.paper_runs, t.resolution) for t in zs.targets} == {(1, 1e-4 / math.sqrt(12))}
+        room = {t.label: (t.paper_runs, t.resolution) for t in leaving_room(quick).targets}
+        end = ("walk_trait_walker", "walk_trait_waiter", "walk_trait_middle")
+        assert {room.pop(k) for k in end} == {(1, 0.1 / math.sqrt(3))}
+        assert set(room.values()) == {(None, 0.0)}  # the time table keeps its stated se
+    # tracking's tables give the paper's own sd over its 10 missions: their se stays
+    assert {t.paper_runs for t in tracking(quick=True).targets} == {None}
