@@ -14,7 +14,11 @@ Both sides are noisy, so both variances count. Per number the implausibility is
 the target's condition, moderated over the readings (:func:`moderated_se`: a few runs' variance
 pooled with the readings' fitted prior, Smyth 2004, so an sd of ~0 from 3 runs is not taken
 at its word; readings of very different scales keep their own), / sqrt(its runs) (0 with one
-run: then only the paper's error counts). Per table the numbers measured on the same runs
+run: then only the paper's error counts). A target declared as the paper's runs
+(``Target.paper_runs``: the paper's number is that many runs of a model like ours) takes
+each reading's own noise instead of its se (:func:`paper_noise`: under "reading j made the
+paper" both sides' variances are j's, ``s_j^2 (1 / n + 1 / paper_runs)``, plus the paper's
+rounding). Per table the numbers measured on the same runs
 (one condition) are correlated; their correlation is the pooled within-reading correlation
 of our runs at that condition, shrunk toward the identity (Ledoit-Wolf), taken for both
 sides. Numbers that sum to a constant on every run (traits, frequencies) are declared in
@@ -528,7 +532,9 @@ def score(
     ``verdict_<table>`` (``chi2`` the chi-square equivalent of the small-sample test's p,
     ``stat_<table>`` the raw ``d' V^-1 d`` and ``nu_<table>`` the smallest of its blocks'
     degrees of freedom, :func:`block_test`); combined ``chi2``, ``dof``, ``p`` and
-    ``score`` (chi2 / dof). ``se_<label>`` is our moderated standard error.
+    ``score`` (chi2 / dof). ``se_<label>`` is our moderated standard error; a target
+    declared as the paper's runs (``paper_runs``) also gets ``se_paper_<label>``, the
+    paper's se under that reading (:func:`paper_noise`).
 
     A reading whose runs never measure a target's metric at its condition (NaN, inf or not
     a number in every run) is **unranked**, not rejected: its ``unranked`` column says why
@@ -571,6 +577,10 @@ def score(
         for i, t in enumerate(targets):
             row[t.label] = means[i]
             row[f"se_{t.label}"] = se_ours[i]
+            if t.paper_runs is not None:  # the paper's se under this reading
+                row[f"se_paper_{t.label}"] = math.sqrt(
+                    se_paper[i] ** 2 + se_est[i] ** 2 - se_ours[i] ** 2
+                )
             row[f"imp_{t.label}"] = (
                 imp[i] if np.isfinite(means[i]) else math.nan if absent[i] else math.inf
             )
@@ -910,7 +920,8 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
     """Targets from a CSV with columns ``table,name,value`` and ``se`` (or ``sd`` and ``n``:
     se = sd / sqrt(n), ``n`` a whole number of runs >= 2; a row gives one or the other, not
     both); ``name`` is one of the spec's target names (which gives the metric and
-    condition), ``table`` any grouping. Every row has the header's fields, no more. Raises
+    condition, and a declared ``paper_runs``), ``table`` any grouping. Every row has the
+    header's fields, no more. Raises
     ValueError (one line naming the line and the field) on a bad file."""
     where = f"targets file {str(path)!r}"
     if Path(path).exists() and not Path(path).is_file():  # a FIFO would block the read

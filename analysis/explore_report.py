@@ -212,10 +212,11 @@ def _explore_block(sec: Any, res: ExploreResult, n_space: int) -> None:
     best = t.iloc[0]
     sec.table(
         [
-            {"number": tg.label, "paper": tg.paper, "se paper": tg.se,
+            {"number": tg.label, "paper": tg.paper,
+             "se paper": best.get(f"se_paper_{tg.label}", tg.se),
              "best reading": best[tg.label], "se ours": best[f"se_{tg.label}"],
              "implausibility": best[f"imp_{tg.label}"], "z (paper se only)":
-             abs(best[tg.label] - tg.paper) / tg.se}
+             abs(best[tg.label] - tg.paper) / best.get(f"se_paper_{tg.label}", tg.se)}
             for tg in res.targets
         ],
         floatfmt=".3g",

@@ -87,6 +87,12 @@ def test_through_score_a_truths_tables_keep_the_size_with_its_own_noise():
         spec = _spec(_tables(papers, 1.0, declared), readings)
         table = score(spec, runs, readings * conditions).set_index("reading")
         rejected[declared] = table.loc[truth, [f"p_t{c}" for c in range(conditions)]] < ALPHA
+        if declared:  # the paper's se under each reading: its one run's, and the rounding
+            se_ours = table[[f"se_y{c}" for c in range(conditions)]].to_numpy()
+            expected = np.sqrt(1e-8 + se_ours**2 * r)
+            assert table[[f"se_paper_y{c}" for c in range(conditions)]].to_numpy() == (
+                pytest.approx(expected, rel=1e-12)
+            )
     rate, ok = _size_holds(rejected[1].to_numpy(), level=0.99)
     assert ok, rate
     assert rejected[None].mean() > 4 * ALPHA, rejected[None].mean()
