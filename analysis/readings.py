@@ -18,8 +18,8 @@ Standard errors of the paper's numbers (the paper side of :mod:`abm.explore`'s t
   The end pattern (one side robot walks, the other waits, the middle one 50/50) is the
   end of that same run, told in words: declared as one run (``paper_runs=1``), so under a
   reading its noise is the reading's own run-to-run spread of the final walk traits, plus
-  the words' rounding: a tolerance of 0.1 on each trait, taken as a uniform error on
-  [-0.1, 0.1] (sd 0.1 / sqrt(3) = 0.058); 0.1 stays its stated se.
+  the words' error: the tolerance of 0.1 on each trait, taken as an sd as before (it is
+  also its stated se).
 - Table 3 (zero-sum, one run of 5000 plays): declared as one run (``paper_runs=1``): under
   a reading its noise is that reading's own run-to-run spread (one run at eta = 0.1 spreads
   2-5x wider than at eta = 1), plus the table's rounding to 0.01 % (sd 0.0001 / sqrt(12)).
@@ -49,8 +49,9 @@ PAPER_RUNS_TRACKING = 10
 PAPER_GAMES_ROOM = 100
 PAPER_PLAYS_ZERO_SUM = 5000
 END_PATTERN_TOLERANCE = 0.1
-#: the end pattern's words as a uniform error on [-0.1, 0.1]: its sd
-END_PATTERN_RESOLUTION = END_PATTERN_TOLERANCE / math.sqrt(3)
+#: the end pattern's words: their error, the tolerance taken as an sd (as before the
+#: run's own noise was added)
+END_PATTERN_RESOLUTION = END_PATTERN_TOLERANCE
 TABLE6_ONE_RUN = "Table 6 as one run"
 #: run-to-run sd of one run of 100 games (conflict=pairs, sequential, traits reset)
 ROOM_SE_STD_TIME = 0.19

@@ -126,7 +126,7 @@ def test_the_specs_declare_zero_sums_table_3_and_the_rooms_end_pattern_as_one_ru
         assert {(t.paper_runs, t.resolution) for t in zs.targets} == {(1, 1e-4 / math.sqrt(12))}
         room = {t.label: (t.paper_runs, t.resolution) for t in leaving_room(quick).targets}
         end = ("walk_trait_walker", "walk_trait_waiter", "walk_trait_middle")
-        assert {room.pop(k) for k in end} == {(1, 0.1 / math.sqrt(3))}
+        assert {room.pop(k) for k in end} == {(1, 0.1)}
         assert set(room.values()) == {(None, 0.0)}  # the time table keeps its stated se
     # tracking's tables give the paper's own sd over its 10 missions: their se stays
     assert {t.paper_runs for t in tracking(quick=True).targets} == {None}
