@@ -513,7 +513,7 @@ def paper_noise(
     resolution = np.array([t.resolution for t in targets], dtype=float)
     own = (runs > 0) & (n > 1)
     paper_var = se_ours**2 * n / np.maximum(runs, 1)  # s_j^2 / paper_runs
-    se_est = np.where(own, np.sqrt(se_ours**2 + paper_var), se_ours)  # eq.: s_j^2 (1/n + 1/n_p)
+    se_est = np.where(own, np.sqrt(se_ours**2 + paper_var), se_ours)  # s_j^2 (1/n + 1/n_p)
     se_paper = np.where(own, resolution, np.broadcast_to(stated, se_ours.shape))
     return se_paper, se_est
 
