@@ -160,12 +160,13 @@ def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config:
     out = []
     for t in spec.targets:
         c = conditions.index(dict(t.condition))
-        se = t.se
-        if ref is not None:
+        se, own = t.se, {}
+        if ref is not None:  # the truth's sd over n runs: known up to its n - 1 dof
             sd = pd.to_numeric(ref[ref._condition == c][t.metric], errors="coerce").std(ddof=1)
-            se = float(sd) if np.isfinite(sd) and sd > 0 else t.se
+            ok = bool(np.isfinite(sd) and sd > 0)
+            se = float(sd) if ok else t.se
+            own = {"paper_runs": None, "resolution": 0.0, "se_dof": n - 1 if ok else t.se_dof}
         value = float(pd.to_numeric(paper[t.metric], errors="coerce").iloc[c])
-        own = {} if ref is None else {"paper_runs": None, "resolution": 0.0}
         out.append(replace(t, paper=value, se=se, **own))
     return out, seeds
 

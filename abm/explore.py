@@ -75,7 +75,9 @@ class Target:
     our runs of ``j`` (moderated, :func:`moderated_se`) plus ``resolution^2``, the paper's
     rounding or reporting error; ``se`` is used only where ``j`` has fewer than 2 runs
     (and by what needs one number: P(rank 1)'s draws of the paper, calibrate, the check's
-    ``--se targets``). ``None``: ``se`` is the paper's error, whatever the reading."""
+    ``--se targets``). ``None``: ``se`` is the paper's error, whatever the reading.
+    ``se_dof``: the degrees of freedom ``se`` was estimated with (an sd over ``n`` runs:
+    ``n - 1``), counted in the test's F reference as ours are; ``None``: known."""
 
     table: str
     label: str
@@ -85,6 +87,7 @@ class Target:
     condition: Mapping[str, Any] = field(default_factory=dict)
     paper_runs: int | None = None
     resolution: float = 0.0
+    se_dof: float | None = None
 
     def __post_init__(self) -> None:
         if not (self.se > 0 and math.isfinite(self.se)):
@@ -96,6 +99,8 @@ class Target:
             )  # a reading whose runs agree exactly would leave the paper's number no noise
         else:
             check_number(f"target {self.label}: resolution", self.resolution, low=0)
+        if self.se_dof is not None:
+            check_number(f"target {self.label}: se_dof", self.se_dof, low=0, low_inclusive=False)
 
 
 @dataclass(frozen=True)
@@ -443,7 +448,12 @@ def moderated_se(
 
 
 def block_test(
-    d: np.ndarray, se_paper: np.ndarray, se_ours: np.ndarray, corr: np.ndarray, dof: np.ndarray
+    d: np.ndarray,
+    se_paper: np.ndarray,
+    se_ours: np.ndarray,
+    corr: np.ndarray,
+    dof: np.ndarray,
+    dof_paper: float = math.inf,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The test of one block of ``k`` numbers measured on the same runs, vectorised over
     leading axes: ``d`` (..., k) our means minus the paper's, ``se_paper`` (k,) or (..., k)
@@ -458,7 +468,10 @@ def block_test(
     freedom of the estimated ``V`` (Krishnamoorthy & Yu 2004, with ``dof`` for the
     Wishart's): ``nu = k (k + 1) dof / (tr(A^2) + tr(A)^2)``, ``A = Do C Do V^-1``; ``nu``
     is ``dof`` when our noise is all of ``V`` and infinite (the chi-square) when it is none
-    of it. ``chi2`` is the chi-square with ``k`` degrees
+    of it. ``dof_paper`` (finite: the paper's se estimated, e.g. an sd over its runs) adds
+    the paper's Wishart term, ``(tr(B^2) + tr(B)^2) / dof_paper`` with ``B = Dp C Dp
+    V^-1``, to the denominator, as Krishnamoorthy and Yu's two-sample statistic counts
+    both samples. ``chi2`` is the chi-square with ``k`` degrees
     of freedom of the same p-value (so blocks and tables add), ``stat`` where that p
     underflows to 0."""
     from scipy.stats import chi2 as chi2_dist
@@ -482,6 +495,10 @@ def block_test(
         df = np.broadcast_to(np.asarray(dof, dtype=float), d.shape[:-1])[good]
         with np.errstate(divide="ignore", invalid="ignore"):
             den = np.where(df > 0, (tr2 + tr**2) / df, 0.0)
+        if math.isfinite(dof_paper):  # the paper's se estimated too
+            bp = np.linalg.solve(vg, np.broadcast_to(vp, full)[good])
+            trp = np.trace(bp, axis1=-2, axis2=-1)
+            den = den + (np.einsum("...ij,...ji->...", bp, bp) + trp**2) / dof_paper
         with np.errstate(divide="ignore"):
             nu[good] = np.where(den > 0, k * (k + 1) / den, math.inf)
     finite_nu = good & (nu < _NU_INFINITE)
@@ -516,6 +533,14 @@ def paper_noise(
     se_est = np.where(own, np.sqrt(se_ours**2 + paper_var), se_ours)  # s_j^2 (1/n + 1/n_p)
     se_paper = np.where(own, resolution, np.broadcast_to(stated, se_ours.shape))
     return se_paper, se_est
+
+
+def _paper_dof(targets: Sequence[Target], n: np.ndarray) -> np.ndarray:
+    """Per target, the degrees of freedom of the paper's known part (:func:`paper_noise`):
+    its ``se_dof`` where the stated se counts, infinite (known) otherwise."""
+    own = np.array([t.paper_runs is not None for t in targets]) & (np.asarray(n) > 1)
+    stated = np.array([math.inf if t.se_dof is None else t.se_dof for t in targets])
+    return np.where(own, math.inf, stated)
 
 
 def score(
@@ -571,6 +596,7 @@ def score(
                 se_ours[i] = float(v.std(ddof=1))  # the sd, moderated below
         se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
         se_paper, se_est = paper_noise(targets, se_ours, n_of)
+        dof_paper = _paper_dof(targets, n_of)
         paper = np.array([t.paper for t in targets])
         imp = np.abs(means - paper) / np.sqrt(se_paper**2 + se_est**2)
         absent = [t.metric in missing and not np.isfinite(means[i]) for i, t in enumerate(targets)]
@@ -591,8 +617,9 @@ def score(
                 d = means[kept] - paper[kept]
                 dof += len(kept)
                 b_raw, b_stat, b_nu = block_test(
-                    d, se_paper[kept], se_est[kept], corr, dof_ours[kept].min()
-                )
+                    d, se_paper[kept], se_est[kept], corr, dof_ours[kept].min(),
+                    float(dof_paper[kept].min()),
+                )  # fmt: skip
                 stat, raw, nu = stat + float(b_stat), raw + float(b_raw), min(nu, float(b_nu))
             p = float(chi2_dist.sf(stat, dof)) if math.isfinite(stat) else 0.0
             slug = _slug(table)
@@ -713,11 +740,12 @@ def rank_probability(
             paper = np.array([prep.targets[i].paper for i in kept]) + noise  # b x numbers
             dof_min = dof_ours[:, :, kept].min(axis=2)
             at = (slice(None), slice(None), kept)
-            total += block_test(means[at] - paper, known[at], se_est[at], corr, dof_min)[1]
+            dof_p = float(_paper_dof([prep.targets[i] for i in kept], np.full(len(kept), 2)).min())
+            total += block_test(means[at] - paper, known[at], se_est[at], corr, dof_min, dof_p)[1]
             m0, k0, s0, n0 = (x[:, None, kept] for x in full)
             d0 = m0 - paper[None]
             k0, s0 = np.broadcast_to(k0, d0.shape), np.broadcast_to(s0, d0.shape)
-            total_paper += block_test(d0, k0, s0, corr, n0.min(axis=2))[1]  # n0: dof
+            total_paper += block_test(d0, k0, s0, corr, n0.min(axis=2), dof_p)[1]  # n0: dof
     scores = total / max(dof, 1)
     p_rank1 = _first_share(scores)
     p_rank1_paper = _first_share(total_paper / max(dof, 1))

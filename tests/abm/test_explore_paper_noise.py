@@ -130,3 +130,20 @@ def test_the_specs_declare_zero_sums_table_3_and_the_rooms_end_pattern_as_one_ru
         assert set(room.values()) == {(None, 0.0)}  # the time table keeps its stated se
     # tracking's tables give the paper's own sd over its 10 missions: their se stays
     assert {t.paper_runs for t in tracking(quick=True).targets} == {None}
+
+
+def test_a_paper_se_estimated_from_its_runs_counts_its_degrees_of_freedom():
+    # ours negligible, the paper's se the sd of m = 5 runs: d / s_p is Student's t on 4
+    # degrees of freedom, exactly; taken as known (the chi-square) it rejects too often
+    replicates, m = 8000, 5
+    rng = np.random.default_rng(31)
+    ref = rng.normal(0.0, 2.0, size=(replicates, m))
+    d = rng.normal(0.0, 2.0, size=(replicates, 1))
+    sp = ref.std(axis=1, ddof=1)[:, None]
+    tiny, no_dof = np.full((replicates, 1), 1e-9), np.full(replicates, np.inf)
+    _, q, nu = block_test(d, sp, tiny, np.eye(1), no_dof, dof_paper=m - 1.0)
+    assert nu == pytest.approx(np.full(replicates, m - 1.0), rel=1e-6)
+    rate, ok = _size_holds(chi2.sf(q, 1) < ALPHA)
+    assert ok, rate
+    _, q, _ = block_test(d, sp, tiny, np.eye(1), no_dof)
+    assert float((chi2.sf(q, 1) < ALPHA).mean()) > 2 * ALPHA
