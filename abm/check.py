@@ -25,7 +25,7 @@ import json
 import math
 import shutil
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import MISSING, asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +37,7 @@ from abm.errors import UsageError
 from abm.lock import writing
 from abm.validation import check_choice, check_int, check_number
 
-STUDIES = ("explore", "calibrate", "sensitivity")
+STUDIES = ("explore", "calibrate", "sensitivity", "search")
 SE_SOURCES = ("targets", "reference")
 CHECK_CSV, CHECK_JSON, CHECK_MD, CHECK_PNG = "check.csv", "check.json", "check.md", "check.png"
 #: the bins of the reliability table: a leader's stated P(rank 1) in [low, high)
@@ -73,6 +73,10 @@ class ExploreCheck:
     budget: int | None = None
     seed: int = 0
     alpha: float = 0.05
+    #: explore a screening subset of this many readings (abm.explore.screened), as the
+    #: full report explores tracking; None: the whole space
+    screen: int | None = None
+    screen_seed: int = 0
     study: str = "explore"
 
     def checked(self) -> ExploreCheck:
@@ -86,6 +90,9 @@ class ExploreCheck:
         check_number("alpha", self.alpha, low=0, high=1, low_inclusive=False, high_inclusive=False)
         if self.confidence is not None:
             check_number("confidence", self.confidence, low=0, high=1, low_inclusive=False)
+        if self.screen is not None:
+            check_int("screen", self.screen, low=1, high=10**6)
+        check_int("screen_seed", self.screen_seed, low=0, high=2**63 - 1)
         if (self.confidence is not None or self.budget is not None) and not self.race:
             raise UsageError("confidence and budget are racing settings: give race=True (--race)")
         return self
@@ -116,6 +123,15 @@ def _run_points(spec: Any, points: list[dict[str, Any]], seeds: list[int]) -> pd
         rows.append(row)
     df = pd.DataFrame(rows)
     return spec.derive(df) if spec.derive is not None else df
+
+
+def check_spec(config: ExploreCheck) -> Any:
+    """The reading space a check explores: the scenario's spec (quick or full), screened to
+    ``config.screen`` readings (seed ``config.screen_seed``) when given."""
+    from abm.explore import load_spec, screened
+
+    spec = load_spec(config.scenario, quick=config.quick)
+    return spec if config.screen is None else screened(spec, config.screen, config.screen_seed)
 
 
 def default_replications(spec: Any, config: ExploreCheck) -> int:
@@ -174,9 +190,9 @@ def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config:
 def explore_replicate(config: ExploreCheck, replicate: int, work: str | Path) -> dict[str, Any]:
     """One replicate of an explore check (``work``: a scratch folder, removed after):
     the truth, its synthetic paper, the explorer run against it; one row of ``check.csv``."""
-    from abm.explore import load_spec, run_explore
+    from abm.explore import run_explore
 
-    spec = load_spec(config.scenario, quick=config.quick)
+    spec = check_spec(config)
     size = len(spec.readings())
     truth = pick_truth(config, size, replicate)
     reps = default_replications(spec, config)
@@ -229,6 +245,10 @@ def _replicate(config: Any, replicate: int, work: str) -> dict[str, Any]:
         from abm.check_sensitivity import sensitivity_replicate
 
         return sensitivity_replicate(config, replicate, folder)
+    if config.study == "search":
+        from abm.check_search import search_replicate
+
+        return search_replicate(config, replicate, folder)
     return explore_replicate(config, replicate, folder)
 
 
@@ -237,14 +257,16 @@ def _prepare_check(config: Any) -> tuple[Any, str]:
     config = config.checked()
     if config.study == "sensitivity":
         return config, f"samples = {config.samples}, r = {config.replications}"
+    if config.study == "search":
+        return config, (
+            f"{config.budget} trials, missions {config.min_missions} -> {config.max_missions}"
+        )
     if config.study == "calibrate":
         return config, (
             f"population = {config.population}, generations = {config.generations}, "
-            f"missions = {config.missions}"
+            f"missions = {config.missions}, acceptor = {config.acceptor}"
         )
-    from abm.explore import load_spec
-
-    spec = load_spec(config.scenario, quick=config.quick)
+    spec = check_spec(config)
     size = len(spec.readings())
     if config.truth is not None:
         check_int("truth", config.truth, low=0, high=size - 1)
@@ -260,6 +282,10 @@ def _summarize(df: pd.DataFrame, config: Any) -> pd.DataFrame:
         from abm.check_sensitivity import summarize_sensitivity
 
         return summarize_sensitivity(df, config)
+    if config.study == "search":
+        from abm.check_search import summarize_search
+
+        return summarize_search(df, config)
     return summarize(df, config)
 
 
@@ -289,7 +315,7 @@ def run_check(
     config, sizes = _prepare_check(config)
     out = Path(out)
     meta = json.loads(json.dumps({**asdict(config), "layout": 1}))
-    stored = _stored_meta(out)
+    stored = _stored_meta(out, config)
     if stored is not None and {**stored, "truths": 0} != {**meta, "truths": 0}:
         diff = [k for k in meta if k != "truths" and stored.get(k) != meta[k]]
         shown = ", ".join(f"{k} {stored.get(k)!r} there, {meta[k]!r} here" for k in diff[:3])
@@ -331,11 +357,19 @@ def run_check(
     return summary
 
 
-def _stored_meta(out: Path) -> dict[str, Any] | None:
+def _stored_meta(out: Path, config: Any) -> dict[str, Any] | None:
+    """The settings stored in ``out``, a field added since taking its default (a new
+    setting with a default does not orphan an older check's folder)."""
     try:
-        return json.loads((out / CHECK_JSON).read_text())
+        stored = json.loads((out / CHECK_JSON).read_text())
     except (OSError, ValueError):
         return None
+    defaults = {
+        f.name: json.loads(json.dumps(f.default))
+        for f in fields(config)
+        if f.default is not MISSING
+    }
+    return {**defaults, **stored}
 
 
 def _stored_rows(out: Path) -> list[dict[str, Any]]:
@@ -429,7 +463,7 @@ def verdict(row: pd.Series, sizes: str) -> str:
     shown = f"{row.rate:.3f} [{row.low:.3f}, {row.high:.3f}] of {row.n}"
     if row.statistic == "power":
         return f"power against {row.what} at {r}: {shown}"
-    if row.statistic == "reading":
+    if row.statistic in ("reading", "pruner"):
         return f"{row.what} at {r}: {shown}"
     name = {
         "size": f"size ({row.what})",
@@ -487,20 +521,22 @@ def draw(summary: pd.DataFrame, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
-    size = summary[summary.statistic.isin(["size", "false_positive", "coverage"])]
+    size = summary[summary.statistic.isin(["size", "false_positive", "coverage", "pruner"])]
     x = np.arange(len(size))
     ax1.errorbar(x, size.rate, yerr=[size.rate - size.low, size.high - size.rate], fmt="o")
-    if len(size):
+    if len(size) and np.isfinite(size.nominal.iloc[0]):
         ax1.axhline(float(size.nominal.iloc[0]), ls="--", color="grey", label="nominal")
+        ax1.legend()
     ax1.set_xticks(x, size.what, rotation=20)
     ax1.set_ylim(0, 1.05)
     ax1.set_ylabel("share of replicates")
     ax1.set_title(
-        {"size": "size (truth consistent)", "coverage": "coverage of the 90 % interval"}.get(
-            str(size.statistic.iloc[0]) if len(size) else "", "null factor above noise"
-        )
+        {
+            "size": "size (truth consistent)",
+            "coverage": "coverage of the 90 % interval",
+            "pruner": "the search's pruner",
+        }.get(str(size.statistic.iloc[0]) if len(size) else "", "null factor above noise")
     )
-    ax1.legend()
     rel = summary[summary.statistic == "reliability"]
     ax2.plot([0, 1], [0, 1], ls="--", color="grey")
     ax2.errorbar(rel.nominal, rel.rate, yerr=[rel.rate - rel.low, rel.high - rel.rate], fmt="o")
