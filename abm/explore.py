@@ -14,7 +14,11 @@ Both sides are noisy, so both variances count. Per number the implausibility is
 the target's condition, moderated over the readings (:func:`moderated_se`: a few runs' variance
 pooled with the readings' fitted prior, Smyth 2004, so an sd of ~0 from 3 runs is not taken
 at its word; readings of very different scales keep their own), / sqrt(its runs) (0 with one
-run: then only the paper's error counts). Per table the numbers measured on the same runs
+run: then only the paper's error counts). A target declared as the paper's runs
+(``Target.paper_runs``: the paper's number is that many runs of a model like ours) takes
+each reading's own noise instead of its se (:func:`paper_noise`: under "reading j made the
+paper" both sides' variances are j's, ``s_j^2 (1 / n + 1 / paper_runs)``, plus the paper's
+rounding). Per table the numbers measured on the same runs
 (one condition) are correlated; their correlation is the pooled within-reading correlation
 of our runs at that condition, shrunk toward the identity (Ledoit-Wolf), taken for both
 sides. Numbers that sum to a constant on every run (traits, frequencies) are declared in
@@ -63,7 +67,17 @@ EXPLORE = "explore.csv"
 @dataclass(frozen=True)
 class Target:
     """One published number: ``metric`` averaged over runs at ``condition`` should be
-    ``paper``, whose standard error is ``se`` (e.g. the paper's sd / sqrt(its runs))."""
+    ``paper``, whose standard error is ``se`` (e.g. the paper's sd / sqrt(its runs)).
+
+    ``paper_runs`` declares the number as the mean of that many runs of the model like
+    ours (the paper's n per run, as the spec's fixed parameters give it): under reading
+    ``j`` its noise is then reading ``j``'s own, its variance ``s_j^2 / paper_runs`` from
+    our runs of ``j`` (moderated, :func:`moderated_se`) plus ``resolution^2``, the paper's
+    rounding or reporting error; ``se`` is used only where ``j`` has fewer than 2 runs
+    (and by what needs one number: P(rank 1)'s draws of the paper, calibrate, the check's
+    ``--se targets``). ``None``: ``se`` is the paper's error, whatever the reading.
+    ``se_dof``: the degrees of freedom ``se`` was estimated with (an sd over ``n`` runs:
+    ``n - 1``), counted in the test's F reference as ours are; ``None``: known."""
 
     table: str
     label: str
@@ -71,10 +85,22 @@ class Target:
     paper: float
     se: float
     condition: Mapping[str, Any] = field(default_factory=dict)
+    paper_runs: int | None = None
+    resolution: float = 0.0
+    se_dof: float | None = None
 
     def __post_init__(self) -> None:
         if not (self.se > 0 and math.isfinite(self.se)):
             raise UsageError(f"target {self.label}: se must be a positive number; got {self.se}")
+        if self.paper_runs is not None:
+            check_int(f"target {self.label}: paper_runs", self.paper_runs, low=1, high=10**6)
+            check_number(
+                f"target {self.label}: resolution", self.resolution, low=0, low_inclusive=False
+            )  # a reading whose runs agree exactly would leave the paper's number no noise
+        else:
+            check_number(f"target {self.label}: resolution", self.resolution, low=0)
+        if self.se_dof is not None:
+            check_number(f"target {self.label}: se_dof", self.se_dof, low=0, low_inclusive=False)
 
 
 @dataclass(frozen=True)
@@ -422,10 +448,16 @@ def moderated_se(
 
 
 def block_test(
-    d: np.ndarray, se_paper: np.ndarray, se_ours: np.ndarray, corr: np.ndarray, dof: np.ndarray
+    d: np.ndarray,
+    se_paper: np.ndarray,
+    se_ours: np.ndarray,
+    corr: np.ndarray,
+    dof: np.ndarray,
+    dof_paper: float = math.inf,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The test of one block of ``k`` numbers measured on the same runs, vectorised over
-    leading axes: ``d`` (..., k) our means minus the paper's, ``se_paper`` (k,), ``se_ours``
+    leading axes: ``d`` (..., k) our means minus the paper's, ``se_paper`` (k,) or (..., k)
+    the known part of the paper's error, ``se_ours``
     (..., k) our standard errors, whose variances are estimated with ``dof`` (...) degrees
     of freedom (``n - 1`` from ``n`` runs; more when moderated, :func:`moderated_se`),
     ``corr`` (k, k) both sides' correlation. Returns ``(stat, chi2, nu)``.
@@ -436,14 +468,18 @@ def block_test(
     freedom of the estimated ``V`` (Krishnamoorthy & Yu 2004, with ``dof`` for the
     Wishart's): ``nu = k (k + 1) dof / (tr(A^2) + tr(A)^2)``, ``A = Do C Do V^-1``; ``nu``
     is ``dof`` when our noise is all of ``V`` and infinite (the chi-square) when it is none
-    of it. ``chi2`` is the chi-square with ``k`` degrees
+    of it. ``dof_paper`` (finite: the paper's se estimated, e.g. an sd over its runs) adds
+    the paper's Wishart term, ``(tr(B^2) + tr(B)^2) / dof_paper`` with ``B = Dp C Dp
+    V^-1``, to the denominator, as Krishnamoorthy and Yu's two-sample statistic counts
+    both samples. ``chi2`` is the chi-square with ``k`` degrees
     of freedom of the same p-value (so blocks and tables add), ``stat`` where that p
     underflows to 0."""
     from scipy.stats import chi2 as chi2_dist
     from scipy.stats import f as f_dist
 
     k = d.shape[-1]
-    vp = corr * np.outer(se_paper, se_paper)
+    se_paper = np.asarray(se_paper, dtype=float)
+    vp = corr * (se_paper[..., :, None] * se_paper[..., None, :])
     vo = corr * (se_ours[..., :, None] * se_ours[..., None, :])
     v = vp + vo
     good = np.isfinite(d).all(axis=-1)
@@ -459,6 +495,10 @@ def block_test(
         df = np.broadcast_to(np.asarray(dof, dtype=float), d.shape[:-1])[good]
         with np.errstate(divide="ignore", invalid="ignore"):
             den = np.where(df > 0, (tr2 + tr**2) / df, 0.0)
+        if math.isfinite(dof_paper):  # the paper's se estimated too
+            bp = np.linalg.solve(vg, np.broadcast_to(vp, full)[good])
+            trp = np.trace(bp, axis1=-2, axis2=-1)
+            den = den + (np.einsum("...ij,...ji->...", bp, bp) + trp**2) / dof_paper
         with np.errstate(divide="ignore"):
             nu[good] = np.where(den > 0, k * (k + 1) / den, math.inf)
     finite_nu = good & (nu < _NU_INFINITE)
@@ -468,6 +508,39 @@ def block_test(
     with np.errstate(over="ignore"):
         q = np.where(p > 0, chi2_dist.isf(np.where(p > 0, p, 1.0), k), stat)
     return stat, q, nu
+
+
+def paper_noise(
+    targets: Sequence[Target], se_ours: np.ndarray, n: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Both sides' standard errors under each reading, as :func:`block_test` takes them:
+    ``(se_paper, se_est)``, the paper's known part and the estimated part, over leading
+    axes (..., targets) of ``se_ours`` (our moderated standard errors from ``n`` runs).
+
+    A target declared as ``paper_runs`` runs like ours takes reading ``j``'s own noise
+    (under "j made the paper" the paper's number is ``paper_runs`` runs of ``j``): both
+    sides' variances come from the same moderated ``s_j^2 = se_ours^2 n``, the
+    two-sample prediction ``s_j^2 (1 / n + 1 / paper_runs)`` is all estimated (on our
+    variance's degrees of freedom) and only ``resolution`` is known. Any other target, and
+    a reading with fewer than 2 runs: ``se`` known, ``se_ours`` estimated (as before)."""
+    se_ours = np.asarray(se_ours, dtype=float)
+    n = np.broadcast_to(np.asarray(n, dtype=float), se_ours.shape)
+    runs = np.array([t.paper_runs or 0 for t in targets], dtype=float)
+    stated = np.array([t.se for t in targets], dtype=float)
+    resolution = np.array([t.resolution for t in targets], dtype=float)
+    own = (runs > 0) & (n > 1)
+    paper_var = se_ours**2 * n / np.maximum(runs, 1)  # s_j^2 / paper_runs
+    se_est = np.where(own, np.sqrt(se_ours**2 + paper_var), se_ours)  # s_j^2 (1/n + 1/n_p)
+    se_paper = np.where(own, resolution, np.broadcast_to(stated, se_ours.shape))
+    return se_paper, se_est
+
+
+def _paper_dof(targets: Sequence[Target], n: np.ndarray) -> np.ndarray:
+    """Per target, the degrees of freedom of the paper's known part (:func:`paper_noise`):
+    its ``se_dof`` where the stated se counts, infinite (known) otherwise."""
+    own = np.array([t.paper_runs is not None for t in targets]) & (np.asarray(n) > 1)
+    stated = np.array([math.inf if t.se_dof is None else t.se_dof for t in targets])
+    return np.where(own, math.inf, stated)
 
 
 def score(
@@ -484,7 +557,9 @@ def score(
     ``verdict_<table>`` (``chi2`` the chi-square equivalent of the small-sample test's p,
     ``stat_<table>`` the raw ``d' V^-1 d`` and ``nu_<table>`` the smallest of its blocks'
     degrees of freedom, :func:`block_test`); combined ``chi2``, ``dof``, ``p`` and
-    ``score`` (chi2 / dof). ``se_<label>`` is our moderated standard error.
+    ``score`` (chi2 / dof). ``se_<label>`` is our moderated standard error; a target
+    declared as the paper's runs (``paper_runs``) also gets ``se_paper_<label>``, the
+    paper's se under that reading (:func:`paper_noise`).
 
     A reading whose runs never measure a target's metric at its condition (NaN, inf or not
     a number in every run) is **unranked**, not rejected: its ``unranked`` column says why
@@ -520,13 +595,18 @@ def score(
             if len(v) > 1:
                 se_ours[i] = float(v.std(ddof=1))  # the sd, moderated below
         se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
-        se_paper = np.array([t.se for t in targets])
+        se_paper, se_est = paper_noise(targets, se_ours, n_of)
+        dof_paper = _paper_dof(targets, n_of)
         paper = np.array([t.paper for t in targets])
-        imp = np.abs(means - paper) / np.sqrt(se_paper**2 + se_ours**2)
+        imp = np.abs(means - paper) / np.sqrt(se_paper**2 + se_est**2)
         absent = [t.metric in missing and not np.isfinite(means[i]) for i, t in enumerate(targets)]
         for i, t in enumerate(targets):
             row[t.label] = means[i]
             row[f"se_{t.label}"] = se_ours[i]
+            if t.paper_runs is not None:  # the paper's se under this reading
+                row[f"se_paper_{t.label}"] = math.sqrt(
+                    se_paper[i] ** 2 + se_est[i] ** 2 - se_ours[i] ** 2
+                )
             row[f"imp_{t.label}"] = (
                 imp[i] if np.isfinite(means[i]) else math.nan if absent[i] else math.inf
             )
@@ -537,8 +617,9 @@ def score(
                 d = means[kept] - paper[kept]
                 dof += len(kept)
                 b_raw, b_stat, b_nu = block_test(
-                    d, se_paper[kept], se_ours[kept], corr, dof_ours[kept].min()
-                )
+                    d, se_paper[kept], se_est[kept], corr, dof_ours[kept].min(),
+                    float(dof_paper[kept].min()),
+                )  # fmt: skip
                 stat, raw, nu = stat + float(b_stat), raw + float(b_raw), min(nu, float(b_nu))
             p = float(chi2_dist.sf(stat, dof)) if math.isfinite(stat) else 0.0
             slug = _slug(table)
@@ -641,6 +722,7 @@ def rank_probability(
             n_of[at] = count
             se_ours[at] = np.where(count > 1, sd, 0.0)  # the sd, moderated below
     se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
+    known, se_est = paper_noise(prep.targets, se_ours, n_of)
     paper_rng = np.random.default_rng(
         np.random.SeedSequence(seed, spawn_key=(_BOOTSTRAP_KEY, round, 1))
     )
@@ -657,13 +739,13 @@ def rank_probability(
             )
             paper = np.array([prep.targets[i].paper for i in kept]) + noise  # b x numbers
             dof_min = dof_ours[:, :, kept].min(axis=2)
-            total += block_test(means[:, :, kept] - paper, sp, se_ours[:, :, kept], corr, dof_min)[
-                1
-            ]
-            m0, s0, n0 = (x[:, None, kept] for x in full)
+            at = (slice(None), slice(None), kept)
+            dof_p = float(_paper_dof([prep.targets[i] for i in kept], np.full(len(kept), 2)).min())
+            total += block_test(means[at] - paper, known[at], se_est[at], corr, dof_min, dof_p)[1]
+            m0, k0, s0, n0 = (x[:, None, kept] for x in full)
             d0 = m0 - paper[None]
-            s0 = np.broadcast_to(s0, d0.shape)
-            total_paper += block_test(d0, sp, s0, corr, n0.min(axis=2))[1]  # n0: dof
+            k0, s0 = np.broadcast_to(k0, d0.shape), np.broadcast_to(s0, d0.shape)
+            total_paper += block_test(d0, k0, s0, corr, n0.min(axis=2), dof_p)[1]  # n0: dof
     scores = total / max(dof, 1)
     p_rank1 = _first_share(scores)
     p_rank1_paper = _first_share(total_paper / max(dof, 1))
@@ -690,9 +772,12 @@ def _first_share(scores: np.ndarray) -> np.ndarray:
     return (first / first.sum(axis=0)).sum(axis=1) / scores.shape[1]
 
 
-def _full_data(prep: _Prepared, n_read: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per reading and target (readings x targets): our mean, standard error and its
-    degrees of freedom, as :func:`score` computes them from every run."""
+def _full_data(
+    prep: _Prepared, n_read: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per reading and target (readings x targets): our mean, the paper's known and the
+    estimated standard error (:func:`paper_noise`) and its degrees of freedom, as
+    :func:`score` computes them from every run."""
     means = np.full((n_read, len(prep.targets)), math.nan)
     se = np.zeros_like(means)
     n_of = np.zeros_like(means)
@@ -708,7 +793,7 @@ def _full_data(prep: _Prepared, n_read: int) -> tuple[np.ndarray, np.ndarray, np
             if len(v) > 1:
                 se[r, i] = v.std(ddof=1)
     se, dof = moderated_se(se, n_of, prep.d0, prep.s0sq)
-    return means, se, dof
+    return means, *paper_noise(prep.targets, se, n_of), dof
 
 
 @dataclass
@@ -863,7 +948,8 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
     """Targets from a CSV with columns ``table,name,value`` and ``se`` (or ``sd`` and ``n``:
     se = sd / sqrt(n), ``n`` a whole number of runs >= 2; a row gives one or the other, not
     both); ``name`` is one of the spec's target names (which gives the metric and
-    condition), ``table`` any grouping. Every row has the header's fields, no more. Raises
+    condition, and a declared ``paper_runs``), ``table`` any grouping. Every row has the
+    header's fields, no more. Raises
     ValueError (one line naming the line and the field) on a bad file."""
     where = f"targets file {str(path)!r}"
     if Path(path).exists() and not Path(path).is_file():  # a FIFO would block the read
@@ -922,7 +1008,7 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
         if pd.isna(rec["table"]) or not str(rec["table"]).strip():
             raise UsageError(f"{where} line {line} ({name}): table is empty")
         base = known[name]
-        out.append(Target(str(rec["table"]), name, base.metric, value, se, base.condition))
+        out.append(replace(base, table=str(rec["table"]), paper=value, se=se))
     dup = [n for n in dict.fromkeys(t.label for t in out) if [t.label for t in out].count(n) > 1]
     if dup:
         raise UsageError(f"{where}: name {dup[0]!r} given twice")

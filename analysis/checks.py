@@ -99,15 +99,17 @@ def _code_tokens(source: str) -> str:
 
 def spec_tokens(scenario: str) -> str:
     """What an explore check's verdicts read from a scenario's spec, quick and full: its
-    choices, targets (numbers, se, conditions), replications and fixed parameters (the
-    spec's data, not the code that builds it: a refactor that keeps it keeps the version)."""
+    choices, targets (numbers, se, conditions, the paper's noise declared), replications and
+    fixed parameters (the spec's data, not the code that builds it: a refactor that keeps
+    it keeps the version)."""
     from abm.explore import load_spec
 
     out = []
     for quick in (True, False):
         spec = load_spec(scenario, quick=quick)
         out.append(repr({k: list(v) for k, v in spec.choices.items()}))
-        out += [repr((t.table, t.label, t.metric, t.paper, t.se, dict(t.condition)))
+        out += [repr((t.table, t.label, t.metric, t.paper, t.se, dict(t.condition),
+                      t.paper_runs, t.resolution, t.se_dof))
                 for t in spec.targets]  # fmt: skip
         out.append(repr((spec.replications, sorted(spec.fixed.items()), spec.combined)))
     return "\n".join(out)
