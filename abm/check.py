@@ -10,7 +10,8 @@ parameters give the paper's n, as they give every run; ``se`` from the spec's ta
 the sd of ``reference_runs`` runs of the truth), then runs :func:`abm.explore.run_explore`
 on fresh seeds against those targets, as ``abm explore --targets`` would, and records the
 truth's verdicts, its rank, every other reading's verdict, the leader's P(rank 1) and,
-with ``race``, why the race stopped and whether it stopped on a wrong leader.
+with ``race``, why the race stopped and whether it stopped on a wrong leader; and the
+most probable reading (highest P(truth)), its P(truth) and the truth's.
 
 Rates are reported with Clopper-Pearson (exact binomial) intervals
 (``scipy.stats.binomtest(k, n).proportion_ci(method="exact")``); a statistic is called
@@ -40,7 +41,7 @@ from abm.validation import check_choice, check_int, check_number
 STUDIES = ("explore", "calibrate", "sensitivity", "search")
 SE_SOURCES = ("targets", "reference")
 CHECK_CSV, CHECK_JSON, CHECK_MD, CHECK_PNG = "check.csv", "check.json", "check.md", "check.png"
-#: the bins of the reliability table: a leader's stated P(rank 1) in [low, high)
+#: the bins of the reliability table: the most probable reading's stated P(truth) in [low, high)
 RELIABILITY_BINS = (0.0, 0.5, 0.8, 0.95, 1.0 + 1e-9)
 #: the central probability of every Clopper-Pearson interval the check reports
 LEVEL = 0.95
@@ -224,9 +225,14 @@ def explore_replicate(config: ExploreCheck, replicate: int, work: str | Path) ->
     row["leader"] = leader
     row["leader_p_rank1"] = float(res.table.p_rank1.iloc[0])
     row["leader_is_truth"] = float(leader == truth)
+    likely = int(res.table.reading[res.table.p_truth.idxmax()])  # the most probable reading
+    row["likely"] = likely
+    row["likely_p_truth"] = float(table.p_truth[likely])
+    row["likely_is_truth"] = float(likely == truth)
+    row["truth_p_truth"] = float(me["p_truth"])
     row["stopped"] = res.stopped
     row["missions"] = res.n_runs
-    row["wrong_leader"] = float(res.stopped == "confidence" and leader != truth)
+    row["wrong_leader"] = float(res.stopped == "confidence" and likely != truth)
     return row
 
 
@@ -405,9 +411,9 @@ def summarize(df: pd.DataFrame, config: ExploreCheck) -> pd.DataFrame:
     Clopper-Pearson interval (``low``, ``high``) and the nominal value where there is one:
     ``size`` per table and combined (the truth consistent; nominal 1 - alpha), ``power``
     per other reading (rejected when it is not the truth), ``reliability`` per bin of the
-    leader's P(rank 1) (the leader is the truth; nominal the bin's mean stated P), and
-    ``wrong_leader`` (races stopped at the confidence on a reading that is not the truth;
-    nominal 1 - confidence)."""
+    most probable reading's P(truth) (it is the truth; nominal the bin's mean stated P,
+    :func:`reliability_rows`), and ``wrong_leader`` (races stopped at the confidence on a
+    most probable reading that is not the truth; nominal 1 - confidence)."""
     rows = []
     for col in [c for c in df if c.startswith("consistent")]:
         v = df[col].dropna()
@@ -422,15 +428,7 @@ def summarize(df: pd.DataFrame, config: ExploreCheck) -> pd.DataFrame:
             k_n[1] += 1
     for r in sorted(counts):
         rows.append(_rate("power", f"reading {r}", *counts[r], None))
-    stated = df.leader_p_rank1.to_numpy(dtype=float)
-    for lo, hi in itertools.pairwise(RELIABILITY_BINS):
-        sel = (stated >= lo) & (stated < hi)
-        if sel.any():
-            k = int(df.leader_is_truth[sel].sum())
-            rows.append(
-                _rate("reliability", f"P(rank 1) in [{lo:g}, {min(hi, 1):g}]", k, int(sel.sum()),
-                      float(stated[sel].mean()))
-            )  # fmt: skip
+    rows += reliability_rows(df)
     if config.race:
         stops = df[df.stopped == "confidence"]
         conf = config.confidence or 0.95
@@ -439,6 +437,34 @@ def summarize(df: pd.DataFrame, config: ExploreCheck) -> pd.DataFrame:
                   len(stops), 1 - conf)
         )  # fmt: skip
     return pd.DataFrame(rows)
+
+
+def reliability_rows(
+    df: pd.DataFrame,
+    stated: str = "likely_p_truth",
+    hit: str = "likely_is_truth",
+    name: str = "P(truth)",
+) -> list[dict]:
+    """The reliability rows: per bin of the most probable reading's stated P(truth) (the
+    top-label reliability diagram), the share of replicates in which it is the truth, nominal
+    the bin's mean stated P. ``stated="leader_p_rank1", hit="leader_is_truth", name="P(rank
+    1)"`` gives the bootstrap leader's table from the same ``check.csv``; rows without the
+    column (a check stored before it) are left out."""
+    if stated not in df:
+        return []
+    keep = df[stated].notna().to_numpy()
+    p, truth = df[stated].to_numpy(dtype=float)[keep], df[hit].to_numpy(dtype=float)[keep]
+    rows = []
+    for lo, hi in itertools.pairwise(RELIABILITY_BINS):
+        sel = (p >= lo) & (p < hi)
+        if sel.any():
+            what = f"{name} in [{lo:g}, {min(hi, 1):g}]"
+            rows.append(
+                _rate(
+                    "reliability", what, int(truth[sel].sum()), int(sel.sum()), float(p[sel].mean())
+                )
+            )
+    return rows
 
 
 #: statistics whose nominal is a ceiling (calibrated when the rate can be at most it)
@@ -510,7 +536,7 @@ def report(summary: pd.DataFrame, config: Any, sizes: str) -> str:
 
 def draw(summary: pd.DataFrame, path: str | Path) -> Path:
     """``check.png``: the size per table with its interval against the nominal, and the
-    reliability diagram (stated P(rank 1) against the observed share leader == truth)."""
+    reliability diagram (stated P(truth) against the observed share it is the truth)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -538,8 +564,8 @@ def draw(summary: pd.DataFrame, path: str | Path) -> Path:
     ax2.errorbar(rel.nominal, rel.rate, yerr=[rel.rate - rel.low, rel.high - rel.rate], fmt="o")
     ax2.set_xlim(0, 1.05)
     ax2.set_ylim(0, 1.05)
-    ax2.set_xlabel("stated P(rank 1) of the leader")
-    ax2.set_ylabel("observed share leader == truth")
+    ax2.set_xlabel("stated P(truth) of the most probable reading")
+    ax2.set_ylabel("observed share it is the truth")
     ax2.set_title("reliability")
     fig.tight_layout()
     try:

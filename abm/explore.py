@@ -30,7 +30,11 @@ P(chi2_dof >= chi2)`` (scipy.stats) and the verdict is "consistent" when ``p >= 
 about 1 for a reading that could have produced the numbers), equivalent to ranking by the
 combined p as every reading has the same dof. p-values are per reading, not corrected for
 the number of readings compared. P(rank 1) (:func:`rank_probability`) resamples our runs
-and the paper's numbers (by their se), so readings the paper cannot separate share it.
+and the paper's numbers (by their se), so readings the paper cannot separate share it: it
+says how stable the ranking is. P(truth) (``p_truth``, :func:`truth_probability`) is the
+posterior probability that a reading made the paper's numbers, a uniform prior over the
+readings compared and, per block, the multivariate-t predictive density whose ``d' V^-1 d
+/ k`` is the test's F (:func:`block_log_density`); racing stops on it.
 """
 
 from __future__ import annotations
@@ -470,6 +474,50 @@ def block_test(
     return stat, q, nu
 
 
+def block_log_density(
+    stat: np.ndarray, se_paper: np.ndarray, se_ours: np.ndarray, corr: np.ndarray, nu: np.ndarray
+) -> np.ndarray:
+    """The log predictive density of the paper's ``k`` numbers of one block under a reading,
+    from :func:`block_test`'s ``stat = d' V^-1 d`` and ``nu`` (vectorised over leading
+    axes like it): the multivariate t with ``nu`` degrees of freedom, location our means
+    and scale ``V = Dp C Dp + Do C Do``, the distribution whose ``stat / k`` is the test's
+    ``F(k, nu)`` (Kotz & Nadarajah 2004, eq. 1.1), the normal ``N(our means, V)`` when
+    ``nu`` is infinite; ``-inf`` where ``stat`` is. Its ``log |V|`` is what a bare p-value
+    leaves out: a reading whose runs spread wider explains any paper less sharply."""
+    from scipy.special import gammaln
+
+    k = corr.shape[-1]
+    vp = corr * np.outer(se_paper, se_paper)
+    v = vp + corr * (se_ours[..., :, None] * se_ours[..., None, :])
+    logdet = np.linalg.slogdet(v)[1]
+    stat, nu = np.broadcast_arrays(np.asarray(stat, float), np.asarray(nu, float))
+    t = np.isfinite(nu) & (nu < _NU_INFINITE)
+    n = np.where(t, nu, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):  # eq. (1.1): the multivariate t
+        kernel = np.where(
+            t,
+            gammaln((n + k) / 2) - gammaln(n / 2) - k / 2 * np.log(n * math.pi)
+            - (n + k) / 2 * np.log1p(stat / n),
+            -k / 2 * math.log(2 * math.pi) - stat / 2,
+        )  # fmt: skip
+    return np.where(np.isfinite(stat), kernel - logdet / 2, -math.inf)
+
+
+def truth_probability(log_density: np.ndarray) -> np.ndarray:
+    """The posterior probability that each reading made the paper's numbers, under a
+    uniform prior over the readings compared (Bayes' rule: each reading's predictive
+    density of the paper's numbers over their sum, :func:`block_log_density` summed over
+    the combined tables); a NaN density (an unranked reading) is not compared (0), all
+    ``-inf`` gives 0 everywhere."""
+    x = np.asarray(log_density, dtype=float)
+    x = np.where(np.isnan(x), -math.inf, x)
+    top = x.max(initial=-math.inf)
+    if not np.isfinite(top):
+        return np.zeros_like(x)
+    w = np.exp(x - top)
+    return w / w.sum()
+
+
 def score(
     spec: ExploreSpec,
     runs: pd.DataFrame,
@@ -485,6 +533,11 @@ def score(
     ``stat_<table>`` the raw ``d' V^-1 d`` and ``nu_<table>`` the smallest of its blocks'
     degrees of freedom, :func:`block_test`); combined ``chi2``, ``dof``, ``p`` and
     ``score`` (chi2 / dof). ``se_<label>`` is our moderated standard error.
+    ``log_density`` is the paper's numbers' predictive log density under the reading over
+    the combined tables (:func:`block_log_density`) and ``p_truth`` the posterior
+    probability that the reading made them, a uniform prior over the readings scored
+    (:func:`truth_probability`): unlike the bootstrap's ``p_rank1`` it is a probability of
+    being the truth, and it sums to 1 over the ranked readings.
 
     A reading whose runs never measure a target's metric at its condition (NaN, inf or not
     a number in every run) is **unranked**, not rejected: its ``unranked`` column says why
@@ -501,7 +554,7 @@ def score(
     prep = _prepare(spec, runs, n_points, targets)
     targets, reading_of, conditions = prep.targets, prep.reading_of, prep.conditions
     tables, combined, blocks = prep.tables, prep.combined, prep.blocks
-    rows = []
+    rows, ours = [], []
     for r, reading in enumerate(spec.readings()):
         row: dict[str, Any] = {"reading": r, **reading}
         means = np.full(len(targets), math.nan)
@@ -560,13 +613,104 @@ def score(
         if missing:  # a metric never measured: the reading cannot be ranked (nor rejected)
             row["chi2"] = row["p"] = row["score"] = math.nan
         rows.append(row)
-    df = pd.DataFrame(rows).sort_values("score", kind="stable", ignore_index=True)
+        ours.append((means, se_ours, dof_ours, not missing))
+    df = pd.DataFrame(rows)
+    df["log_density"] = _log_densities(spec, prep, ours)
+    df["p_truth"] = truth_probability(df["log_density"].to_numpy())
+    df = df.sort_values("score", kind="stable", ignore_index=True)
     ranked = (df["unranked"] == "").to_numpy()
     rank: Any = np.arange(1, len(df) + 1)
     if not ranked.all():  # unranked readings last, without a rank
         rank = pd.array([k if ok else pd.NA for k, ok in zip(rank, ranked, strict=True)], "Int64")
     df.insert(0, "rank", rank)
     return df
+
+
+def _log_densities(
+    spec: ExploreSpec, prep: _Prepared, ours: list[tuple[np.ndarray, np.ndarray, np.ndarray, bool]]
+) -> np.ndarray:
+    """Per reading, the paper's numbers' predictive log density over the combined tables
+    (NaN for an unranked reading): each number's mean under the reading is the posterior
+    of :func:`reading_posterior` over the ranked readings, its uncertainty that posterior's
+    sd on our variances' degrees of freedom, the paper's se and the block's correlation as
+    in the test (:func:`block_test`, :func:`block_log_density`)."""
+    means = np.array([m for m, *_ in ours])
+    se = np.array([s for _, s, *_ in ours])
+    dof = np.array([d for *_, d, _ in ours])
+    ranked = np.array([ok for *_, ok in ours])
+    readings = spec.readings()
+    post_m, post_se = means.copy(), se.copy()
+    for i in range(len(prep.targets)):
+        sel = ranked & np.isfinite(means[:, i])
+        if sel.sum() >= 3:
+            rows = [readings[r] for r in np.flatnonzero(sel)]
+            post_m[sel, i], post_se[sel, i] = reading_posterior(means[sel, i], se[sel, i], rows)
+    se_paper = np.array([t.se for t in prep.targets])
+    paper = np.array([t.paper for t in prep.targets])
+    out = np.zeros(len(ours))
+    for table in prep.combined:
+        for kept, corr in prep.blocks[table]:
+            d = post_m[:, kept] - paper[kept]
+            stat, _, nu = block_test(d, se_paper[kept], post_se[:, kept], corr, dof[:, kept].min(1))
+            out += block_log_density(stat, se_paper[kept], post_se[:, kept], corr, nu)
+    return np.where(ranked, out, math.nan)
+
+
+def reading_posterior(
+    means: np.ndarray, se: np.ndarray, readings: Sequence[Mapping[str, Any]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """One number's mean under each reading given every reading's runs: the posterior mean
+    and sd of a random-effects model over the reading space (empirical Bayes).
+
+    ``means`` (R,) our means, ``se`` (R,) their standard errors, ``readings`` the R readings'
+    choices. The reading means are ``mu = 1 b + sum_g Z_g u_g``: a flat grand mean ``b``, one
+    effect per option of each choice that varies (``u_g ~ N(0, tau_g^2 I)``) and one per
+    reading (the interactions), ``means ~ N(mu, diag(se^2))``; the ``tau_g^2`` are fitted by
+    restricted maximum likelihood (Patterson & Thompson 1971; Harville 1977), and the
+    posterior is the BLUP ``mu~ = 1 b^ + K P m = m - S P m`` with error variance ``diag(S -
+    S P S)`` (``S = diag(se^2)``, ``K = sum_g tau_g^2 Z_g Z_g'``, ``M = K + S``, ``P = M^-1
+    - M^-1 1 1' M^-1 / 1' M^-1 1``; Henderson 1975), ``b`` uncertain as well. A choice
+    that changes nothing gets ``tau_g = 0``, so readings differing only in it get the same
+    mean and share the paper's evidence instead of splitting it by their runs' noise (the
+    flat prior's overconfidence, docs/explore-test.md).
+    """
+    from scipy.optimize import minimize
+
+    m, s2 = np.asarray(means, float), np.asarray(se, float) ** 2
+    n = len(m)
+    groups = [np.eye(n)]
+    for name in readings[0]:
+        opts = [repr(r[name]) for r in readings]
+        levels = sorted(set(opts))
+        if 1 < len(levels) < n:
+            z = np.array([[o == lv for lv in levels] for o in opts], dtype=float)
+            groups.append(z @ z.T)
+    g = np.stack(groups)
+    scale = max(float(np.var(m)), float(np.mean(s2)), 1e-300)
+    one = np.ones(n)
+
+    def parts(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k = np.tensordot(np.exp(theta) * scale, g, axes=1)
+        mi = np.linalg.inv(k + np.diag(s2) + 1e-12 * scale * np.eye(n))
+        w = mi @ one
+        return k, mi, mi - np.outer(w, w) / (one @ w)
+
+    def reml(theta: np.ndarray) -> tuple[float, np.ndarray]:  # minus the REML log likelihood
+        k, mi, p = parts(theta)
+        logdet = np.linalg.slogdet(k + np.diag(s2) + 1e-12 * scale * np.eye(n))[1]
+        pm = p @ m
+        value = 0.5 * (logdet + math.log(one @ mi @ one) + m @ pm)
+        grad = 0.5 * np.exp(theta) * scale * (
+            np.einsum("ij,gji->g", p, g) - np.einsum("i,gij,j->g", pm, g, pm)
+        )  # fmt: skip
+        return float(value), grad
+
+    start = np.full(len(g), math.log(1 / len(g)))
+    fit = minimize(reml, start, jac=True, method="L-BFGS-B", bounds=[(-30.0, 5.0)] * len(g))
+    _, _, p = parts(fit.x)
+    sp = s2[:, None] * p  # S P, S = diag(se^2): mu~ = m - S P m, its error S - S P S
+    var = np.clip(s2 - s2**2 * np.diag(p), 0, None)
+    return m - sp @ m, np.sqrt(var)
 
 
 #: bootstrap resamples behind P(rank 1) and the score intervals
@@ -981,7 +1125,8 @@ class ExploreResult:
     summary: SweepSummary
     #: what the table was scored against (the spec's targets unless others were given)
     targets: list[Target] = field(default_factory=list)
-    #: what ``explore.json`` holds: missions, rounds, why it stopped, the leader's P(rank 1)
+    #: what ``explore.json`` holds: missions, rounds, why it stopped, the leader's P(rank 1),
+    #: the most probable reading and its P(truth)
     meta: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -1051,14 +1196,19 @@ def run_explore(
     replace the spec's numbers in the scoring, not its runs.
 
     Every reading is first run ``replications`` times per condition (default: the
-    spec's), and the table gets each reading's ``p_rank1`` and bootstrap score interval
-    (:func:`rank_probability`). With ``confidence`` or ``budget`` the explorer then races
-    (adaptive replication): while the leader's ``p_rank1`` is below ``confidence``
-    (default 0.95) it adds ``step`` replications per condition (default: as many as the
-    reading has, doubling its missions each round) to every reading still in contention
-    (``p_rank1 > 0``, or its score interval reaching the leader's), most likely first, as
-    long as they fit the ``budget`` of missions (runs, the first round's included; default
-    ten times the first round's); it stops when no contender's step fits.
+    spec's), and the table gets each reading's ``p_truth`` (:func:`score`), ``p_rank1``
+    and bootstrap score interval (:func:`rank_probability`). With ``confidence`` or
+    ``budget`` the explorer then races (adaptive replication): while the most probable
+    reading's ``p_truth`` is below ``confidence`` (default 0.95) it adds ``step``
+    replications per condition (default: as many as the reading has, doubling its missions
+    each round) to every reading still in contention (``p_truth`` at least ``(1 -
+    confidence) / readings``, ``p_rank1 > 0``, or its score interval reaching the
+    leader's), most probable first, as long as they fit the ``budget`` of missions (runs,
+    the first round's included; default ten times the first round's); it stops when no
+    contender's step fits. A posterior does not depend on the stopping rule (the
+    likelihood principle), so a race stopped at ``p_truth >= confidence`` names a wrong
+    reading at most ``1 - confidence`` of the time when the posterior is calibrated
+    (``abm check --race`` measures it).
     ``result.stopped`` (and ``explore.json``) says which ended it. Run ``k`` of a
     reading is the same run whatever the budget (the sweep's run-id seeds), and the
     bootstrap of round ``k`` is seeded from (``seed``, ``k``), so a seed gives the same
@@ -1127,14 +1277,15 @@ def run_explore(
                 table = table.join(boot, on="reading")
                 leader = int(table.reading.iloc[0])
                 lead_p = float(boot.p_rank1[leader])
-                contenders = _contenders(table, leader)
+                likely = table.loc[table.p_truth.idxmax()]  # the most probable reading
+                contenders = _contenders(table, leader, confidence or CONFIDENCE)
                 table["in_contention"] = table.reading.isin(contenders)
                 tied = indistinguishable(table, leader)
                 rounds += 1
                 if not racing:
                     stopped = FIXED
                     break
-                if lead_p >= confidence:
+                if likely.p_truth >= confidence:
                     stopped = AT_CONFIDENCE
                     break
                 left, added = budget - used, False
@@ -1161,6 +1312,9 @@ def run_explore(
             "seed": seed,
             "leader": {c: _plain(table[c].iloc[0]) for c in spec.choices},
             "leader_p_rank1": lead_p,
+            "most_probable": {c: _plain(likely[c]) for c in spec.choices},
+            "most_probable_reading": int(likely.reading),
+            "p_truth": float(likely.p_truth),
             "in_contention": int(table.in_contention.sum()),
             "indistinguishable": {str(r): round(p, 4) for r, p in tied.items()},
             "dropped": dependent_dropped(spec, targets),
@@ -1214,12 +1368,18 @@ def indistinguishable(table: pd.DataFrame, leader: int) -> dict[int, float]:
     return {int(r): float(p) for r, p in zip(others.reading, others.p_rank1_paper, strict=True)}
 
 
-def _contenders(table: pd.DataFrame, leader: int) -> list[int]:
-    """The readings still in contention with the leader (``p_rank1 > 0``, or a score
-    interval reaching the leader's), most likely first, then by score."""
+def _contenders(table: pd.DataFrame, leader: int, confidence: float) -> list[int]:
+    """The readings still in contention: ``p_truth`` at least ``(1 - confidence) / n`` of
+    the ``n`` readings (all those below it together hold less than ``1 - confidence``, so
+    they cannot keep the most probable reading below the confidence), ``p_rank1 > 0``, or a
+    score interval reaching the leader's; most probable first, then by P(rank 1) and
+    score."""
     top = table.score_high[table.reading == leader].iloc[0]
-    keep = table[(table.p_rank1 > 0) | (table.score_low <= top)]
-    keep = keep.sort_values(["p_rank1", "score"], ascending=[False, True], kind="stable")
+    floor = (1 - confidence) / len(table)
+    keep = table[(table.p_truth >= floor) | (table.p_rank1 > 0) | (table.score_low <= top)]
+    keep = keep.sort_values(
+        ["p_truth", "p_rank1", "score"], ascending=[False, False, True], kind="stable"
+    )
     return [int(r) for r in keep.reading]
 
 
@@ -1253,10 +1413,11 @@ def _plain(x: Any) -> Any:
 
 
 def explore_line(res: ExploreResult) -> str:
-    """One sentence: readings and missions run, the leader's P(rank 1), why it stopped."""
+    """One sentence: readings and missions run, the leader's P(rank 1), the most probable
+    reading's P(truth), why it stopped."""
     m = res.meta
     if m["stopped"] == AT_CONFIDENCE:
-        why = f"racing stopped at the confidence {m['confidence']:g}"
+        why = f"racing stopped at the confidence {m['confidence']:g} (of P(truth))"
     elif m["stopped"] == AT_BUDGET:
         why = (
             f"racing stopped at the budget of {m['budget']} missions (confidence "
@@ -1276,9 +1437,17 @@ def explore_line(res: ExploreResult) -> str:
         if dropped
         else ""
     )
+    truth = ""
+    if "p_truth" in m:  # explore.json written before P(truth) has none
+        truth = (
+            f"; P(truth) (the posterior probability that a reading made the paper's numbers, "
+            f"a uniform prior over the readings): reading {m['most_probable_reading']} "
+            f"{m['p_truth']:.0%}"
+        )
     return (
         f"{m['readings']} readings{left}, {m['missions']} missions in {m['rounds']} round(s); "
         f"the leader ranks first in {m['leader_p_rank1']:.0%} of {m['resamples']} bootstrap "
-        f"resamples, {m['in_contention']} reading(s) still in contention; {why}{tied_line}"
+        f"resamples (P(rank 1): how stable the ranking is, not a probability of being the "
+        f"truth){truth}, {m['in_contention']} reading(s) still in contention; {why}{tied_line}"
         f"{dropped_line}"
     )

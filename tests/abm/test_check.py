@@ -220,7 +220,7 @@ def test_a_racing_check_records_why_each_race_stopped(tmp_path):
     assert set(df.stopped) <= {"confidence", "budget"}
     stops = df[df.stopped == "confidence"]
     assert list(df.wrong_leader) == [float(s == "confidence" and not t) for s, t in
-                                     zip(df.stopped, df.leader_is_truth, strict=True)]  # fmt: skip
+                                     zip(df.stopped, df.likely_is_truth, strict=True)]  # fmt: skip
     wrong = summary[summary.statistic == "wrong_leader"].iloc[0]
     assert (wrong.k, wrong.n) == (int(stops.wrong_leader.sum()), len(stops))
     assert wrong.nominal == pytest.approx(0.05)
