@@ -254,7 +254,8 @@ def _add_study_parsers(sub: Any) -> None:
         "--confidence",
         type=float,
         default=None,
-        help="race: add missions to the readings in contention until the leader's P(rank 1) "
+        help="race: add missions to the readings in contention until the most probable "
+        "reading's P(truth) (the posterior probability that it made the paper's numbers) "
         "reaches this (0 < c <= 1; 0.95 when only --budget is given)",
     )
     ex.add_argument(

@@ -689,24 +689,24 @@ def reading_posterior(
     scale = max(float(np.var(m)), float(np.mean(s2)), 1e-300)
     one = np.ones(n)
 
-    def parts(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        k = np.tensordot(np.exp(theta) * scale, g, axes=1)
+    def parts(tau2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k = np.tensordot(tau2 * scale, g, axes=1)  # tau_g^2 in units of the means' spread
         mi = np.linalg.inv(k + np.diag(s2) + 1e-12 * scale * np.eye(n))
         w = mi @ one
         return k, mi, mi - np.outer(w, w) / (one @ w)
 
-    def reml(theta: np.ndarray) -> tuple[float, np.ndarray]:  # minus the REML log likelihood
-        k, mi, p = parts(theta)
+    def reml(tau2: np.ndarray) -> tuple[float, np.ndarray]:  # minus the REML log likelihood
+        k, mi, p = parts(tau2)
         logdet = np.linalg.slogdet(k + np.diag(s2) + 1e-12 * scale * np.eye(n))[1]
         pm = p @ m
         value = 0.5 * (logdet + math.log(one @ mi @ one) + m @ pm)
-        grad = 0.5 * np.exp(theta) * scale * (
+        grad = 0.5 * scale * (
             np.einsum("ij,gji->g", p, g) - np.einsum("i,gij,j->g", pm, g, pm)
         )  # fmt: skip
         return float(value), grad
 
-    start = np.full(len(g), math.log(1 / len(g)))
-    fit = minimize(reml, start, jac=True, method="L-BFGS-B", bounds=[(-30.0, 5.0)] * len(g))
+    start = np.full(len(g), 1 / len(g))  # on tau^2 >= 0, so a null effect can reach 0
+    fit = minimize(reml, start, jac=True, method="L-BFGS-B", bounds=[(0.0, 100.0)] * len(g))
     _, _, p = parts(fit.x)
     sp = s2[:, None] * p  # S P, S = diag(se^2): mu~ = m - S P m, its error S - S P S
     var = np.clip(s2 - s2**2 * np.diag(p), 0, None)

@@ -128,10 +128,15 @@ def _readings_intro(sec: Any, quick: bool) -> None:
         "How sure the ranking is: P(rank 1), the share of "
         f"{RESAMPLES} bootstrap resamples (each reading's missions resampled per table row, "
         "the paper's numbers drawn from their se, every reading re-scored) in which a "
-        "reading ranks first. The explorer races: after "
+        "reading ranks first: how stable the ranking is, not the probability that a reading "
+        "made the paper's numbers. That is P(truth), the posterior under a uniform prior over "
+        "the readings (each reading's predictive density of the paper's numbers, its means "
+        "pooled over the reading space by a random-effects model; docs/explore-test.md). "
+        "The explorer races: after "
         "a first round it doubles the missions of every reading still in contention "
-        "(P(rank 1) > 0, or a bootstrap 95% score interval reaching the leader's) until the "
-        f"leader's P(rank 1) reaches {CONFIDENCE:g} or the next doubling would exceed the "
+        "(P(truth) at least (1 - confidence) / readings, P(rank 1) > 0, or a bootstrap 95% "
+        "score interval reaching the leader's) until the most probable reading's P(truth) "
+        f"reaches {CONFIDENCE:g} or the next doubling would exceed the "
         "mission budget, and says which ended it."
         + (
             " Quick mode: the reduced reading spaces and one round of missions, no racing: "
@@ -202,10 +207,10 @@ def _explore_block(
     slugs = [_slug(tb) for tb in res.tables]
     lead_p = m["leader_p_rank1"]
     why = (
-        f"the leader's P(rank 1) reached {m['confidence']:g}"
+        f"the most probable reading's P(truth) reached {m['confidence']:g}"
         if res.stopped == AT_CONFIDENCE
-        else f"the budget of {m['budget']} missions ended it before the leader's P(rank 1) "
-        f"reached {m['confidence']:g}"
+        else f"the budget of {m['budget']} missions ended it before the most probable "
+        f"reading's P(truth) reached {m['confidence']:g}"
     )
     sec.text(
         f"**{spec.scenario}**: {len(t)} of the {n_space} readings"
@@ -216,12 +221,13 @@ def _explore_block(
         f"reading), stored in `sweeps/explore-{spec.scenario}/`. Ranked by chi2 / dof over "
         + ", ".join(spec.combined or res.tables)
         + f". The racing stopped because {why}: the leader ranks first in {lead_p:.0%} of "
-        f"the resamples, {m['in_contention']} reading(s) still in contention."
+        f"the resamples, the most probable reading's P(truth) is {m['p_truth']:.0%}, "
+        f"{m['in_contention']} reading(s) still in contention."
     )
     if checked is not None:
         sec.text(_race_checks(check, lead_p, res.stopped == AT_CONFIDENCE))
     cols = [c for s in slugs for c in (f"chi2_{s}", f"dof_{s}", f"p_{s}", f"verdict_{s}")]
-    shown = ["rank", *choices, *cols, "chi2", "dof", "p", "p_rank1", "runs"]
+    shown = ["rank", *choices, *cols, "chi2", "dof", "p", "p_rank1", "p_truth", "runs"]
     sec.table(t[shown].head(5), floatfmt=".3g")
     best = t.iloc[0]
     sec.table(

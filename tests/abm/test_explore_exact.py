@@ -156,3 +156,61 @@ def test_the_pooled_correlation_is_shrunk_as_ledoit_and_wolf_estimate():
     ref = (1 - s) * emp + s * np.trace(emp) / 5 * np.eye(5)
     ref /= np.sqrt(np.outer(np.diag(ref), np.diag(ref)))
     assert ledoit_wolf_correlation(z, 12) == pytest.approx(ref, abs=1e-12)
+
+
+def test_the_predictive_density_is_the_multivariate_t_of_the_test_and_normal_without_our_noise():
+    from scipy.stats import multivariate_normal, multivariate_t
+
+    from abm.explore import block_log_density
+
+    rng = np.random.default_rng(4)
+    corr = np.array([[1.0, 0.5, -0.2], [0.5, 1.0, 0.1], [-0.2, 0.1, 1.0]])
+    sp, so = np.array([0.3, 0.7, 1.1]), np.array([0.4, 0.2, 0.9])
+    d = rng.normal(size=(5, 3))
+    stat, _, nu = block_test(d, sp, np.tile(so, (5, 1)), corr, np.full(5, 4.0))
+    v = corr * np.outer(sp, sp) + corr * np.outer(so, so)
+    want = [
+        multivariate_t(np.zeros(3), v, df=float(n)).logpdf(x) for x, n in zip(d, nu, strict=True)
+    ]
+    got = block_log_density(stat, sp, np.tile(so, (5, 1)), corr, nu)
+    assert got == pytest.approx(want, rel=1e-10)
+    stat, _, nu = block_test(d, sp, np.zeros((5, 3)), corr, np.zeros(5))  # no noise of ours
+    want = multivariate_normal(np.zeros(3), corr * np.outer(sp, sp)).logpdf(d)
+    assert block_log_density(stat, sp, np.zeros((5, 3)), corr, nu) == pytest.approx(want)
+    assert block_log_density(np.array(math.inf), sp, so, corr, np.array(3.0)) == -math.inf
+
+
+def test_p_truth_of_two_exact_readings_is_bayes_rule_with_the_papers_normal():
+    # readings at exactly 0.0 and 0.1, the paper 0.06 +- se: P(truth = 0.1) is
+    # N(0.06; 0.1, se) / (N(0.06; 0.0, se) + N(0.06; 0.1, se)) = 1 / (1 + exp(-0.002 / 2se^2))
+    for se in (1.0, 0.05, 0.001):
+        table = score(_spec(se), _runs([0.0, 0.1], 5), 2).set_index("reading")
+        exact = 1 / (1 + math.exp(-0.002 / (2 * se**2)))
+        assert table.p_truth[1] == pytest.approx(exact, rel=1e-9)
+        assert table.p_truth.sum() == pytest.approx(1.0)
+    # at se 0.05 the bootstrap's P(rank 1) is Phi(0.2) = 0.579, not the 0.599 of Bayes' rule
+    p = rank_probability(_spec(0.05), _runs([0.0, 0.1], 5), 2, resamples=4000, seed=3)
+    assert abs(p.p_rank1[1] - 0.5793) < 4 * math.sqrt(0.25 / 4000)
+
+
+def test_the_reading_posterior_pools_readings_that_differ_only_in_an_inert_choice():
+    import itertools
+
+    from abm.explore import reading_posterior
+
+    readings = [dict(a=a, b=b, c=c) for a, b, c in itertools.product([0, 1], repeat=3)]
+    # additive, noiseless and effects far above the noise: the main effects take it all
+    # (no interactions) and barely shrink, so the posterior is the least-squares fit of
+    # 1 + 3 main effects: the means themselves, sd se * sqrt(leverage) = 0.5 * sqrt(4 / 8)
+    exact = np.array([4000.0 * r["a"] + 2000 * r["b"] + 1000 * r["c"] for r in readings])
+    mean, sd = reading_posterior(exact, np.full(8, 0.5), readings)
+    assert mean == pytest.approx(exact, abs=1e-3)
+    assert sd == pytest.approx(np.full(8, 0.5 * math.sqrt(0.5)), rel=1e-3)
+    # only `a` matters; b and c add noise alone: readings with the same a share a mean
+    rng = np.random.default_rng(2)
+    spread = []
+    for _ in range(20):
+        m = np.array([3.0 * r["a"] for r in readings]) + 0.5 * rng.standard_normal(8)
+        mean, _ = reading_posterior(m, np.full(8, 0.5), readings)
+        spread.append([np.ptp(mean[:4]) / np.ptp(m[:4]), np.ptp(mean[4:]) / np.ptp(m[4:])])
+    assert np.median(spread) < 0.5  # pooled: within a level most of the noise is gone (0.28)

@@ -119,7 +119,8 @@ def test_the_readings_block_says_what_was_run_and_why_the_race_stopped(tmp_path)
     assert f"{res.n_runs} missions in {m['rounds']} round(s)" in text
     assert res.stopped == "budget" and "the budget of 20 missions ended it" in text
     assert f"the leader ranks first in {m['leader_p_rank1']:.0%} of the resamples" in text
-    assert "p_rank1" in text and "runs" in text  # the table's columns
+    assert "p_rank1" in text and "p_truth" in text and "runs" in text  # the table's columns
+    assert f"the most probable reading's P(truth) is {m['p_truth']:.0%}" in text
 
 
 def test_quick_readings_run_one_round_and_say_what_it_cannot_tell(tmp_path):
@@ -131,4 +132,4 @@ def test_quick_readings_run_one_round_and_say_what_it_cannot_tell(tmp_path):
     assert "one round of missions, no racing" in text and "not to rank close ones" in text
     # 8 readings x 1 condition x 2 missions: the budget is the first round, all of it run
     assert "16 missions in 1 round(s)" in text and "(0 failed; 2 to 2 per reading)" in text
-    assert "the budget of 16 missions ended it before the leader's P(rank 1)" in text
+    assert "the budget of 16 missions ended it before the most probable reading's P(truth)" in text
