@@ -214,3 +214,28 @@ def test_the_reading_posterior_pools_readings_that_differ_only_in_an_inert_choic
         mean, _ = reading_posterior(m, np.full(8, 0.5), readings)
         spread.append([np.ptp(mean[:4]) / np.ptp(m[:4]), np.ptp(mean[4:]) / np.ptp(m[4:])])
     assert np.median(spread) < 0.5  # pooled: within a level most of the noise is gone (0.28)
+
+
+def test_p_truth_is_calibrated_on_planted_truths():
+    # three readings 0, 0.5 and 3 (the first two one paper se apart), the paper one run of
+    # a truth drawn uniformly (se 0.5, known), ours 4 runs of sd 0.5 per reading: over
+    # papers, the most probable reading is the truth as often as its P(truth) says, within
+    # the binomial 99 % interval (the flat-prior limit: 3 readings, one choice)
+    rng = np.random.default_rng(12)
+    levels = np.array([0.0, 0.5, 3.0])
+    spec = ExploreSpec(
+        "explore_models:NoisyModel", {"x1": list(levels)}, dict, [Target("T", "y", "y", 0.0, 0.5)]
+    )
+    stated, hit = [], []
+    for _ in range(300):
+        truth = int(rng.integers(3))
+        paper = [Target("T", "y", "y", levels[truth] + 0.5 * rng.standard_normal(), 0.5)]
+        y = np.tile(levels, 4) + 0.5 * rng.standard_normal(12)
+        runs = pd.DataFrame({"run_id": np.arange(12), "status": "ok", "y": y})
+        t = score(spec, runs, 3, targets=paper)
+        top = t.loc[t.p_truth.idxmax()]
+        stated.append(top.p_truth)
+        hit.append(top.reading == truth)
+    expected = float(np.sum(stated))
+    sd = math.sqrt(float(np.sum(np.array(stated) * (1 - np.array(stated)))))
+    assert abs(sum(hit) - expected) < 2.58 * sd, (sum(hit), expected)
