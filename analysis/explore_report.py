@@ -225,7 +225,7 @@ def _explore_block(
         f"{m['in_contention']} reading(s) still in contention."
     )
     if checked is not None:
-        sec.text(_race_checks(check, lead_p, res.stopped == AT_CONFIDENCE))
+        sec.text(_race_checks(check, m["p_truth"], res.stopped == AT_CONFIDENCE))
     cols = [c for s in slugs for c in (f"chi2_{s}", f"dof_{s}", f"p_{s}", f"verdict_{s}")]
     shown = ["rank", *choices, *cols, "chi2", "dof", "p", "p_rank1", "p_truth", "runs"]
     sec.table(t[shown].head(5), floatfmt=".3g")
@@ -272,14 +272,14 @@ def _check_args(checked: tuple[bool, str] | None, quotes: list[Quote]) -> dict[s
     return {"check": cell, "withhold": withhold}
 
 
-def _race_checks(check: Any, lead_p: float, at_confidence: bool) -> str:
-    """The checks of the racing's statements: the reliability of the leader's stated
-    P(rank 1) (the bin holding it) and, when the race stopped at the confidence, how often
-    such a stop is on a wrong leader."""
-    bins = [q for q in check("reliability") if _in_bin(q.what, lead_p)]
+def _race_checks(check: Any, p_truth: float, at_confidence: bool) -> str:
+    """The checks of the racing's statements: the reliability of the most probable
+    reading's stated P(truth) (the bin holding it) and, when the race stopped at the
+    confidence, how often such a stop is on a wrong reading."""
+    bins = [q for q in check("reliability") if _in_bin(q.what, p_truth)]
     text = check_sentence(
-        f"the leader's P(rank 1) = {lead_p:.2f} (how often a leader stated in its bin is "
-        "the truth)",
+        f"the most probable reading's P(truth) = {p_truth:.2f} (how often a reading stated "
+        "in its bin is the truth)",
         bins,
     )
     if at_confidence:
@@ -288,7 +288,7 @@ def _race_checks(check: Any, lead_p: float, at_confidence: bool) -> str:
 
 
 def _in_bin(what: str, p: float) -> bool:
-    """Whether ``p`` lies in a reliability bin named ``P(rank 1) in [low, high]`` (the
+    """Whether ``p`` lies in a reliability bin named ``P(truth) in [low, high]`` (the
     last bin holds its upper end)."""
     low, high = (float(x) for x in what.split("[", 1)[1].rstrip("]").split(","))
     return low <= p < high or (high >= 1.0 and p == 1.0)
