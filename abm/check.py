@@ -155,9 +155,11 @@ def pick_truth(config: ExploreCheck, size: int, replicate: int) -> int:
 
 
 def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config: ExploreCheck):
-    """The spec's targets with the paper's numbers from one run of reading ``truth`` per
-    condition (seeds from ``ss``), se the spec's or, with ``config.se == "reference"``, the
-    sd of ``config.reference_runs`` runs of the truth per condition; and those seeds. A
+    """The spec's targets with the paper's numbers from runs of reading ``truth`` per
+    condition (seeds from ``ss``): each number the mean of as many runs as the paper's
+    averages (:func:`_averaged`: one for most; Table 7's 10 missions), se the spec's or,
+    with ``config.se == "reference"``, the sd of ``config.reference_runs`` runs of the
+    truth per condition over the square root of that many; and the first runs' seeds. A
     target declared as the paper's runs (``paper_runs``) keeps that declaration with the
     spec's se (the test takes each reading's own noise); with the reference se it is the
     paper's error as it would have been, taken as known."""
@@ -166,8 +168,21 @@ def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config:
     params = {**spec.fixed, **spec.to_params(dict(reading))}
     conditions = spec.conditions()
     paper_ss, ref_ss = ss.spawn(2)
-    seeds = [_int_seed(s) for s in paper_ss.spawn(len(conditions))]
+    cond_ss = paper_ss.spawn(len(conditions))
+    seeds = [_int_seed(s) for s in cond_ss]
     paper = _run_points(spec, [{**params, **c} for c in conditions], seeds)
+    paper["_condition"] = np.arange(len(conditions))
+    count = [1] * len(conditions)  # runs the paper's numbers at a condition average
+    for t in spec.targets:
+        c = conditions.index(dict(t.condition))
+        count[c] = max(count[c], _averaged(t))
+    more = [(c, s) for c, k in enumerate(count) for s in cond_ss[c].spawn(k - 1)]
+    if more:  # the rest of a condition's runs, on seeds spawned from its first one's
+        extra = _run_points(
+            spec, [{**params, **conditions[c]} for c, _ in more], [_int_seed(s) for _, s in more]
+        )
+        extra["_condition"] = [c for c, _ in more]
+        paper = pd.concat([paper, extra], ignore_index=True)
     ref = None
     if config.se == "reference":
         n = config.reference_runs
@@ -177,15 +192,23 @@ def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config:
     out = []
     for t in spec.targets:
         c = conditions.index(dict(t.condition))
+        k = _averaged(t)
         se, own = t.se, {}
-        if ref is not None:  # the truth's sd over n runs: known up to its n - 1 dof
+        if ref is not None:  # the truth's sd over n runs / sqrt(k): known up to n - 1 dof
             sd = pd.to_numeric(ref[ref._condition == c][t.metric], errors="coerce").std(ddof=1)
             ok = bool(np.isfinite(sd) and sd > 0)
-            se = float(sd) if ok else t.se
+            se = float(sd) / math.sqrt(k) if ok else t.se
             own = {"paper_runs": None, "resolution": 0.0, "se_dof": n - 1 if ok else t.se_dof}
-        value = float(pd.to_numeric(paper[t.metric], errors="coerce").iloc[c])
+        runs = pd.to_numeric(paper[paper._condition == c][t.metric], errors="coerce")
+        value = float(runs.iloc[:k].mean())  # the first k runs of the condition: the paper's
         out.append(replace(t, paper=value, se=se, **own))
     return out, seeds
+
+
+def _averaged(target: Any) -> int:
+    """How many runs of the truth a synthetic paper's number averages: the target's
+    declared ``paper_runs``, else its ``averages`` (the paper's n behind its se)."""
+    return int(target.paper_runs or target.averages)
 
 
 def explore_replicate(config: ExploreCheck, replicate: int, work: str | Path) -> dict[str, Any]:

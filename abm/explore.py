@@ -81,7 +81,11 @@ class Target:
     (and by what needs one number: P(rank 1)'s draws of the paper, calibrate, the check's
     ``--se targets``). ``None``: ``se`` is the paper's error, whatever the reading.
     ``se_dof``: the degrees of freedom ``se`` was estimated with (an sd over ``n`` runs:
-    ``n - 1``), counted in the test's F reference as ours are; ``None``: known."""
+    ``n - 1``), counted in the test's F reference as ours are; ``None``: known.
+    ``averages``: how many runs the paper's number is the mean of (its se their sd /
+    sqrt(averages), e.g. Table 7's 10 missions); the test does not read it (``se`` says
+    it), ``abm check`` makes its synthetic paper the mean of as many runs of the truth
+    (``paper_runs``, when declared, is that number)."""
 
     table: str
     label: str
@@ -92,8 +96,10 @@ class Target:
     paper_runs: int | None = None
     resolution: float = 0.0
     se_dof: float | None = None
+    averages: int = 1
 
     def __post_init__(self) -> None:
+        check_int(f"target {self.label}: averages", self.averages, low=1, high=10**6)
         if not (self.se > 0 and math.isfinite(self.se)):
             raise UsageError(f"target {self.label}: se must be a positive number; got {self.se}")
         if self.paper_runs is not None:
@@ -1154,6 +1160,7 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
                     f"least 2; got {rec.get('n')!r}"
                 )
             se = sd / math.sqrt(n)
+        averages = known[name].averages if has_se else int(n)  # sd and n: the mean of n runs
         value = _number(rec["value"])
         if not math.isfinite(value):
             raise UsageError(f"{where} line {line}: value must be a number; got {rec['value']!r}")
@@ -1164,7 +1171,7 @@ def read_targets(spec: ExploreSpec, path: str | Path) -> list[Target]:
         if pd.isna(rec["table"]) or not str(rec["table"]).strip():
             raise UsageError(f"{where} line {line} ({name}): table is empty")
         base = known[name]
-        out.append(replace(base, table=str(rec["table"]), paper=value, se=se))
+        out.append(replace(base, table=str(rec["table"]), paper=value, se=se, averages=averages))
     dup = [n for n in dict.fromkeys(t.label for t in out) if [t.label for t in out].count(n) > 1]
     if dup:
         raise UsageError(f"{where}: name {dup[0]!r} given twice")

@@ -109,7 +109,7 @@ def spec_tokens(scenario: str) -> str:
         spec = load_spec(scenario, quick=quick)
         out.append(repr({k: list(v) for k, v in spec.choices.items()}))
         out += [repr((t.table, t.label, t.metric, t.paper, t.se, dict(t.condition),
-                      t.paper_runs, t.resolution, t.se_dof))
+                      t.paper_runs, t.resolution, t.se_dof, t.averages))
                 for t in spec.targets]  # fmt: skip
         out.append(repr((spec.replications, sorted(spec.fixed.items()), spec.combined)))
     return "\n".join(out)

@@ -148,6 +148,7 @@ def _tracking_targets(
             mean,
             sd / math.sqrt(runs),
             {"n_robots": n, "shot_model": shot_model},
+            averages=runs,
         )
         for n, row in rows.items()
         for key, (mean, sd) in row.items()

@@ -44,3 +44,25 @@ class NormalModel(ScenarioModel):
             fixed={"draws": DRAWS},
             replications=10,
         )
+
+
+#: runs the averaged model's paper number ``a`` is the mean of
+AVERAGED = 5
+
+
+class AveragedNormalModel(NormalModel):
+    """:class:`NormalModel` whose paper gives ``a`` as the mean of :data:`AVERAGED` runs (se
+    the run's sd / sqrt(AVERAGED), ``Target.averages``), ``b`` as one run."""
+
+    @classmethod
+    def explore_spec(cls, quick=False):
+        se = 1 / math.sqrt(DRAWS)
+        a = Target("Table A", "a", "a", 0.0, se / math.sqrt(AVERAGED), averages=AVERAGED)
+        return ExploreSpec(
+            scenario="",
+            choices={"level": list(LEVELS)},
+            to_params=dict,
+            targets=[a, Target("Table B", "b", "b", 0.0, se)],
+            fixed={"draws": DRAWS},
+            replications=10,
+        )

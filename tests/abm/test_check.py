@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from check_models import NormalModel  # noqa: F401  (importable by the engine)
+from check_models import AVERAGED, AveragedNormalModel, NormalModel  # noqa: F401
 from scipy.stats import beta, binom
 
 from abm.check import CHECK_CSV, ExploreCheck, clopper_pearson, read_check, run_check
@@ -56,6 +56,34 @@ def test_the_size_of_a_nearly_exact_test_on_a_planted_truth_is_nominal(tmp_path)
     assert df.rejected.str.split(";").map(lambda r: "0" in r).all()
     text = (tmp_path / "c" / "check.md").read_text()
     assert "size (combined)" in text and "nominal 0.950" in text
+
+
+def test_a_paper_number_that_averages_runs_is_made_from_as_many_runs_of_the_truth(tmp_path):
+    # Target.averages = 5: the synthetic paper's a is the mean of 5 runs (its spread
+    # 1 / sqrt(5) of one run's, as its se says), b one run; so the size stays nominal
+    import numpy as np
+    from scipy.stats import f as f_dist
+
+    from abm.check import synthetic_targets
+    from abm.explore import load_spec
+
+    spec = load_spec("check_models:AveragedNormalModel")
+    config = ExploreCheck("check_models:AveragedNormalModel", truths=1)
+    papers = [
+        synthetic_targets(spec, 0, ss, config)[0] for ss in np.random.SeedSequence(3).spawn(300)
+    ]
+    a = np.array([t[0].paper for t in papers])
+    b = np.array([t[1].paper for t in papers])
+    ratio = b.var(ddof=1) / a.var(ddof=1)  # about AVERAGED
+    lo, hi = AVERAGED * f_dist.ppf([0.001, 0.999], len(b) - 1, len(a) - 1)
+    assert lo <= ratio <= hi, ratio
+    n = 60
+    summary = run_check(
+        ExploreCheck("check_models:AveragedNormalModel", truths=n, replications=10, truth=2,
+                     seed=4), tmp_path / "c", engine="serial", figure=False,
+    )  # fmt: skip
+    size = summary[summary.statistic == "size"].set_index("what")
+    assert binom.ppf(0.005, n, 0.95) <= size.loc["table_a", "k"] <= binom.ppf(0.995, n, 0.95)
 
 
 def test_every_reading_is_a_truth_in_turn_and_power_is_per_other_reading(tmp_path):
