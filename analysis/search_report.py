@@ -21,6 +21,7 @@ from abm.explore import ALPHA, CONSISTENT, _slug, load_spec, run_explore
 from abm.report import Report
 from abm.search import is_null, search_space
 from abm.search_repeats import distinct_readings, importance_sentences, run_repeats, spread_figure
+from analysis.check_table import check_cell
 from analysis.explore_report import ROOT_SEED
 
 SCENARIO = "tracking"
@@ -160,12 +161,15 @@ def _confirmation(
     sec.table(rows, floatfmt=".3g")
     ranked = [_slug(x) for x in conf.spec.combined or conf.tables]
     fresh = f"p >= {ALPHA:g} on fresh seeds ({_missions(reps)} per condition)"
+    # no abm check has run at the confirmation's size (analysis.checks has no job for it):
+    # the verdicts say so beside them rather than borrow the explore section's check
+    unchecked = check_cell([])[0]
     for table, s in zip(conf.tables, slugs, strict=True):
         n_ok = int((t[f"verdict_{s}"] == CONSISTENT).sum())
         top = t.loc[(t[f"chi2_{s}"] / t[f"dof_{s}"]).idxmin()]
         ours = f"{n_ok} of {len(t)} confirmed readings; best p = {top[f'p_{s}']:.2g}"
         item = f"tracking, searched: some reading is consistent with {table}"
-        sec.verdict(item, fresh, f"{ours} ({_diff(top, preset)})", n_ok > 0, why)
+        sec.verdict(item, fresh, f"{ours} ({_diff(top, preset)})", n_ok > 0, why, check=unchecked)
     together = (t[[f"verdict_{s}" for s in ranked]] == CONSISTENT).all(axis=1)
     best = t.iloc[0]
     sec.verdict(
@@ -175,6 +179,7 @@ def _confirmation(
         f"{best.p:.2g} ({_diff(best, preset)})",
         bool(together.any()),
         why,
+        check=unchecked,
     )
     sec.text(supported_sentence(conf, together, reps))
 
@@ -188,14 +193,16 @@ def supported_sentence(conf: Any, together: pd.Series, reps: int) -> str:
             f"**What the search supports:** {int(together.sum())} of the {len(t)} readings it "
             f"found are consistent with Tables 7 and 6 together on fresh seeds ({reps} "
             f"missions per condition; the best at combined p = {best.p:.2g}, first in "
-            f"{best.p_rank1:.0%} of the resamples)."
+            f"{best.p_rank1:.0%} of the resamples; no `abm check` has run at this size)."
         )
     return (
         "**What the search supports:** no reading it found is consistent with Tables 7 and "
         f"6 together on fresh seeds: of {len(t)} readings on its fronts or first per table, "
         f"the best scores combined p = {best.p:.2g} at {reps} missions per condition. The "
         "searches sampled a small part of the space; this says that TPE, steered by both "
-        "tables, found no such reading, not that none exists."
+        "tables, found no such reading, not that none exists. No `abm check` has run at "
+        "this size (the explore section's checks are at 2 missions per condition, where the "
+        "tracking test is not calibrated), so these p-values are not yet shown calibrated."
     )
 
 
