@@ -785,7 +785,9 @@ def reading_posterior(
             z = np.array([[o == lv for lv in levels] for o in opts], dtype=float)
             groups.append(z @ z.T)
     g = np.stack(groups)
-    scale = max(float(np.var(m)), float(np.mean(s2)), 1e-300)
+    scale = max(float(np.var(m)), float(np.mean(s2)))
+    if not scale > 1e-150:  # a number the same under every reading, without noise: itself
+        return m.copy(), np.sqrt(s2)
     one = np.ones(n)
 
     def parts(tau2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -216,6 +216,19 @@ def test_the_reading_posterior_pools_readings_that_differ_only_in_an_inert_choic
     assert np.median(spread) < 0.5  # pooled: within a level most of the noise is gone (0.28)
 
 
+def test_the_reading_posterior_of_a_number_without_spread_is_itself_without_warnings():
+    import warnings
+
+    from abm.explore import reading_posterior
+
+    readings = [dict(a=a) for a in range(4)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # it overflowed in the search's report section
+        mean, sd = reading_posterior(np.full(4, 2.5), np.zeros(4), readings)
+    assert mean.tolist() == [2.5] * 4
+    assert sd.tolist() == [0.0] * 4
+
+
 def test_p_truth_is_calibrated_on_planted_truths():
     # three readings 0, 0.5 and 3 (the first two one paper se apart), the paper one run of
     # a truth drawn uniformly (se 0.5, known), ours 4 runs of sd 0.5 per reading: over
