@@ -64,6 +64,7 @@ nav:
       - Writing a scenario, in short: guide/new.md
   - Scenarios:
       - Zero-sum game: scenarios/zero-sum.md
+      - The zero-sum options: scenarios/zero-sum-options.md
       - Leaving a room: scenarios/leaving-room.md
       - The leaving-room options: scenarios/leaving-room-options.md
       - Tracking a target: scenarios/tracking.md

@@ -54,6 +54,10 @@ class Option:
     kernel_doc: str = ""
     #: The values an explore space tries, the default first (empty: not explored).
     explore: tuple[Any, ...] = ()
+    #: False: ``explore`` keeps the order its space was made with, the default among them
+    #: but not first (only an option in the space from its start: its reading numbers keep
+    #: their meaning; an option that joins a space later starts at its default).
+    explore_default_first: bool = True
 
     def check(self, value: Any, prefix: str = "") -> Any:
         """``value`` if accepted, else UsageError naming the option and its accepted values."""
@@ -159,6 +163,13 @@ class Options:
             opt.check(getattr(self, opt.name), schema.prefix)
 
 
+class ModelOptions(Options):
+    """Options a model takes as its keyword parameters (the leaving room's, the zero-sum
+    game's): the messages name them bare, as the parameters they are."""
+
+    PREFIX: ClassVar[str] = ""
+
+
 def _dtype_of(codes: Sequence[Any]) -> str:
     if all(isinstance(c, bool | np.bool_) for c in codes):
         return "?"
@@ -185,8 +196,10 @@ class Schema:
             o.check(o.default, self.prefix)  # a declaration's own default is accepted
             for v in o.explore:
                 o.check(v, self.prefix)
-            if o.explore and not _same(o.explore[0], o.default):
+            if o.explore and o.explore_default_first and not _same(o.explore[0], o.default):
                 raise TypeError(f"{o.name}: its explore values must start with its default")
+            if o.explore and not any(_same(v, o.default) for v in o.explore):
+                raise TypeError(f"{o.name}: its explore values must include its default")
         explored = [o.name for o in self.options if o.explore]
         if sorted(explore_order) != sorted(explored):
             raise TypeError(
@@ -249,6 +262,8 @@ class Schema:
         lines = [head, "|---|---|---|---|---|---|---|"]
         for o in self.options:
             explored = ", ".join(f"`{v!r}`" for v in o.explore) or "-"
+            if o.explore and not o.explore_default_first:
+                explored += " (the space's order since it was made)"
             cells = (f"`{o.name}`", f"`{o.default!r}`", o.accepted, o.paper or "-",
                      o.encoding(), explored, " ".join(o.doc.split()))  # fmt: skip
             lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
@@ -294,8 +309,8 @@ def options_page(cls: type, title: str) -> str:
         f'again with `python -m abm.options {ref} "{title}" > <this file>` (a test checks '
         "it is up to date).\n\n"
         "*kernel*: the field(s) of the kernel's named record the option fills and the code of "
-        "each value; *explored*: the values `abm explore` tries, the default first.\n\n"
-        + schema_of(cls).markdown()
+        "each value; *explored*: the values `abm explore` tries, the default first (unless "
+        "said otherwise).\n\n" + schema_of(cls).markdown()
     )
 
 

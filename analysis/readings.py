@@ -175,12 +175,14 @@ ONE_RUN_ROOM = {"paper_runs": 1, "resolution": END_PATTERN_RESOLUTION}
 def leaving_room(quick: bool = False) -> ExploreSpec:
     """Whom a robot plays against each second (every robot, as lines 6-14 say; only those it
     would collide with; or per pair, a robot in no conflicting pair walking without a game),
-    sequential or simultaneous moves, and traits carried across games or reset."""
-    choices: dict[str, list[Any]] = {
-        "conflict": ["all", "colliding", "pairs"],
-        "moves": ["sequential", "simultaneous"],
-        "carry_traits": [True, False],
-    }
+    sequential or simultaneous moves, and traits carried across games or reset.
+
+    The choices come from RoomReading's declarations (abm.options), index-stable
+    (RoomReading.EXPLORE_ORDER): conflict, moves, carry_traits, as the space was made."""
+    from abm.options import schema_of
+    from models.leaving_room.reading import RoomReading
+
+    choices: dict[str, list[Any]] = schema_of(RoomReading).explore_choices()
     se_mean = PAPER_STD / math.sqrt(PAPER_GAMES_ROOM)
     targets = [
         Target("Time to leave", "mean_total_time_mean", "mean_total_time", PAPER_MEAN, se_mean),
@@ -223,12 +225,17 @@ def leaving_room(quick: bool = False) -> ExploreSpec:
 
 
 def zero_sum(quick: bool = False) -> ExploreSpec:
-    """Learning rate, order of updates and trait mappings of Algorithm 2."""
-    choices: dict[str, list[Any]] = {
-        "eta": [0.1, 1.0] if quick else [0.05, 0.1, 0.3, 1.0],
-        "update_order": ["paper", "beliefs-first"],
-        "mappings": ["paper", "identity"],
-    }
+    """Learning rate, order of updates and trait mappings of Algorithm 2.
+
+    The choices come from ZeroSumReading's declarations (abm.options), index-stable
+    (ZeroSumReading.EXPLORE_ORDER): eta, update_order, mappings, as the space was made; the
+    quick space tries eta at the paper's 0.1 and at classic fictitious play's 1 only."""
+    from abm.options import schema_of
+    from models.zero_sum.reading import ZeroSumReading, reading_params
+
+    choices: dict[str, list[Any]] = schema_of(ZeroSumReading).explore_choices()
+    if quick:
+        choices["eta"] = [0.1, 1.0]
     one_run = {"paper_runs": 1, "resolution": TABLE3_RESOLUTION}  # the paper's one run
     targets = []
     for key, pct in TABLE3.items():
@@ -245,14 +252,10 @@ def zero_sum(quick: bool = False) -> ExploreSpec:
         )
     )
 
-    def to_params(r: dict[str, Any]) -> dict[str, Any]:
-        m = r.pop("mappings")
-        return {**r, "mapping_a": m, "mapping_b": m}
-
     return ExploreSpec(
         scenario="zero-sum",
         choices=choices,
-        to_params=to_params,
+        to_params=reading_params,
         targets=targets,
         fixed={"n_iterations": PAPER_PLAYS_ZERO_SUM, "collect_every": 100},
         replications=3 if quick else 10,

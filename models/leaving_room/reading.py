@@ -8,16 +8,15 @@ made from these declarations.
 
 from dataclasses import dataclass
 
-from abm.options import Options, either, flag, option
+from abm.options import ModelOptions, either, flag, option
 from models.leaving_room.kernel import CONFLICT_CODES
 
 
 @dataclass(frozen=True)
-class RoomReading(Options):
+class RoomReading(ModelOptions):
     """The leaving-room model's reading of the gaps in Algorithm 3 (docs/paper-notes.md,
     Scenario 2)."""
 
-    PREFIX = ""  # (the model's keyword parameters: the messages name them bare)
     #: The explored options in the order they joined the explore space (append only).
     EXPLORE_ORDER = ("carry_traits", "moves", "conflict")
 

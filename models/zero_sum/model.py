@@ -17,9 +17,11 @@ from abm.games import ZeroSumSolution, check_mapping, solve_zero_sum
 from abm.laws import DriftLaw
 from abm.mesa_compat import advance_clock, only_steps_pending
 from abm.model import ScenarioModel
-from abm.validation import check_choice, check_int, check_matrix, check_number
+from abm.options import schema_of
+from abm.validation import check_choice, check_int, check_matrix
 from models.zero_sum import kernel as K
 from models.zero_sum.agents import PlayerAgent
+from models.zero_sum.reading import ZeroSumReading
 
 #: The 3 x 6 game of Table 1, payoffs to player A.  # eq. (9)
 PAPER_PAYOFF = np.array(
@@ -52,7 +54,11 @@ PAPER_MAPPING_B = np.array(
     ]
 )
 
-UPDATE_ORDERS = ("paper", "beliefs-first")
+#: The declared options (models/zero_sum/reading.py): the checks of eta, update_order and
+#: the named mappings.
+READING = schema_of(ZeroSumReading)
+UPDATE_ORDERS = READING.by_name["update_order"].choices
+MAPPINGS = READING.by_name["mappings"].choices
 #: Iterations per kernel call in run() (their draws are made first, 16 bytes each).
 DRAW_BLOCK = 1 << 16
 #: Size and magnitude bounds (a typo must not run for days, allocate without end or
@@ -121,8 +127,8 @@ class ZeroSumGameModel(ScenarioModel):
         m, n = self.payoff.shape
         self.mapping_a = self._mapping("mapping_a", mapping_a, n_traits_a, m, PAPER_MAPPING_A)
         self.mapping_b = self._mapping("mapping_b", mapping_b, n_traits_b, n, PAPER_MAPPING_B)
-        self.eta = check_number("eta", eta, low=0, high=1, low_inclusive=False)
-        self.update_order = check_choice("update_order", update_order, UPDATE_ORDERS)
+        self.eta = READING.by_name["eta"].check(eta)
+        self.update_order = READING.by_name["update_order"].check(update_order)
         self.n_iterations = check_int("n_iterations", n_iterations, low=1, high=MAX_ITERATIONS)
         self.collect_every = check_int("collect_every", collect_every, low=1, high=MAX_ITERATIONS)
         self.solution = _solution(self.payoff)
@@ -171,7 +177,7 @@ class ZeroSumGameModel(ScenarioModel):
             use_paper = self.is_paper_game and n_traits in (None, paper_default.shape[1])
             mapping = "paper" if use_paper else "identity"
         if isinstance(mapping, str):
-            check_choice(name, mapping, ("paper", "identity"))
+            check_choice(name, mapping, MAPPINGS)
             if mapping == "paper":
                 if not self.is_paper_game:
                     raise UsageError(f"{name}='paper' is only defined for the paper's game (eq. 9)")

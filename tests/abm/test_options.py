@@ -119,6 +119,32 @@ def test_an_explore_space_must_start_at_the_default_and_list_every_explored_opti
         schema_of(Undeclared)
 
 
+def test_an_option_in_the_space_from_its_start_may_keep_its_own_order_with_the_default():
+    """``explore_default_first=False`` (an option whose space was made in another order, the
+    zero-sum eta): its values stay in their order, the default must be among them, and the
+    docs table says so."""
+
+    @dataclasses.dataclass(frozen=True)
+    class AsMade(Options):
+        EXPLORE_ORDER = ("k", "rate")
+        k: str = option("a", "k", choices=("a", "b"), explore=("a", "b"))
+        rate: float = option(0.1, "r", low=0, high=1, explore=(0.05, 0.1, 1.0),
+                             explore_default_first=False)  # fmt: skip
+
+    schema = schema_of(AsMade)
+    assert schema.explore_choices() == {"rate": [0.05, 0.1, 1.0], "k": ["a", "b"]}
+    assert "`0.05`, `0.1`, `1.0` (the space's order since it was made)" in schema.markdown()
+
+    @dataclasses.dataclass(frozen=True)
+    class DefaultMissing(Options):
+        EXPLORE_ORDER = ("rate",)
+        rate: float = option(0.1, "r", low=0, high=1, explore=(0.05, 1.0),
+                             explore_default_first=False)  # fmt: skip
+
+    with pytest.raises(TypeError, match="rate: its explore values must include its default"):
+        schema_of(DefaultMissing)
+
+
 def test_the_docs_table_has_a_row_per_option_with_its_accepted_values_and_encoding():
     page = options_page(ToyPlus, "Toy")
     rows = [line for line in page.splitlines() if line.startswith("| `")]

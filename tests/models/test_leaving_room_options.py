@@ -3,11 +3,13 @@ checks, the kernel's record and the explore space come from the declarations."""
 
 from __future__ import annotations
 
+from itertools import product
 from pathlib import Path
 
 import pytest
 
 from abm.options import options_page, schema_of
+from analysis.readings import leaving_room as leaving_room_spec
 from models.leaving_room import LeavingRoomModel
 from models.leaving_room.model import PARAMS
 from models.leaving_room.reading import RoomReading
@@ -15,14 +17,28 @@ from models.leaving_room.reading import RoomReading
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_the_explore_choices_are_the_room_spec_s_in_its_order():
-    """analysis/readings.py's room space as written there (the reading numbers' meaning)."""
-    assert schema_of(RoomReading).explore_choices() == {
-        "conflict": ["all", "colliding", "pairs"],
-        "moves": ["sequential", "simultaneous"],
-        "carry_traits": [True, False],
-    }
-    assert list(schema_of(RoomReading).explore_choices()) == ["conflict", "moves", "carry_traits"]
+#: The room's explore space as analysis/readings.py wrote it out by hand before it was built
+#: from the declarations (issue 29): the same readings in the same order, so that every
+#: reading number (stored explore folders, ``abm calibrate --readings``) keeps its meaning.
+HAND_WRITTEN = {
+    "conflict": ["all", "colliding", "pairs"],
+    "moves": ["sequential", "simultaneous"],
+    "carry_traits": [True, False],
+}
+
+
+@pytest.mark.parametrize("quick", [False, True])
+def test_the_explore_space_is_the_one_the_reading_numbers_were_given_in(quick):
+    spec = leaving_room_spec(quick=quick)
+    assert spec.choices == HAND_WRITTEN == schema_of(RoomReading).explore_choices()
+    assert list(spec.choices) == ["conflict", "moves", "carry_traits"]
+    expected = [
+        dict(zip(HAND_WRITTEN, values, strict=True)) for values in product(*HAND_WRITTEN.values())
+    ]  # the last choice varying fastest
+    assert spec.readings() == expected
+    assert [spec.reading(i) for i in range(len(expected))] == expected
+    assert expected[0] == {"conflict": "all", "moves": "sequential", "carry_traits": True}
+    assert expected[9] == {"conflict": "pairs", "moves": "sequential", "carry_traits": False}
 
 
 def test_the_options_page_is_up_to_date():
