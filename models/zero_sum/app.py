@@ -12,7 +12,7 @@ import numpy as np
 import solara
 
 from abm.page import LiveFigure, ScenarioPage, figure, grown, image, integer_axis, summary
-from models.zero_sum.model import UPDATE_ORDERS, ZeroSumGameModel
+from models.zero_sum.model import READING, UPDATE_ORDERS, ZeroSumGameModel
 
 DEFAULT_SEED = 42
 #: Below this an optimal probability counts as 0 (those actions share one line).
@@ -23,15 +23,15 @@ model_params = {
     "rng": {"type": "InputInt", "value": DEFAULT_SEED, "label": "Seed"},
     "eta": {
         "type": "SliderFloat",
-        "value": 0.1,
+        "value": READING.by_name["eta"].default,
         "min": 0.01,
-        "max": 1.0,
+        "max": float(READING.by_name["eta"].high),
         "step": 0.01,
         "label": "Learning rate eta (eq. 5)",
     },
     "update_order": {
         "type": "Select",
-        "value": "paper",
+        "value": READING.by_name["update_order"].default,
         "values": list(UPDATE_ORDERS),
         "label": "Update order",
         "help": {
