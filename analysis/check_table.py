@@ -37,6 +37,11 @@ def explore_sizes_text(
     return text + (f", screen = {screen}" if screen is not None else "")
 
 
+def confirm_sizes_text(replications: int, screen: int) -> str:
+    """The sizes of an unraced explore at fixed replications (the search's confirmation)."""
+    return f"r = {replications}, unraced, screen = {screen}"
+
+
 def calibrate_sizes_text(population: int, generations: int, missions: int, acceptor: str) -> str:
     return (
         f"population = {population}, generations = {generations}, missions = {missions}, "

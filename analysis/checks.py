@@ -32,6 +32,7 @@ from analysis.check_table import (
     ARTIFACT,
     COLUMNS,
     calibrate_sizes_text,
+    confirm_sizes_text,
     explore_sizes_text,
     mode_of,
     sensitivity_sizes_text,
@@ -62,10 +63,14 @@ class Job:
     quick: bool
     sizes: str
     config: Any
+    #: tells apart two checks of one study, scenario and mode at other sizes
+    tag: str = ""
 
     @property
     def name(self) -> str:
-        return f"{self.study}-{self.scenario}-{mode_of(self.quick)}"
+        return f"{self.study}-{self.scenario}-{mode_of(self.quick)}" + (
+            f"-{self.tag}" if self.tag else ""
+        )
 
 
 def _files(module: str) -> list[Path]:
@@ -152,6 +157,7 @@ def jobs(truths: dict[str, int] | None = None) -> list[Job]:
             )  # fmt: skip
             sizes = explore_sizes_text(reps, budget, CONFIDENCE, screen)
             out.append(Job(scenario, "explore", quick, sizes, config))
+        out.append(confirm_job(quick, n["explore"]))
         samples, reps = er.SENSITIVITY_SIZES[quick]
         config = SensitivityCheck(
             "tracking", tuple((f.name, f.low, f.high) for f in er.FACTORS), samples=samples,
@@ -175,6 +181,27 @@ def jobs(truths: dict[str, int] | None = None) -> list[Job]:
             sizes = calibrate_sizes_text(population, generations, missions, cr.ACCEPTOR[quick])
             out.append(Job(case.scenario, "calibrate", quick, sizes, config))
     return out
+
+
+#: readings screened by the check of the search's confirmation: the truths are drawn among
+#: them, and each truth's test is run beside the others, as the confirmation runs its
+#: readings (fewer than the confirmation's 20, for the check's cost)
+CONFIRM_SCREEN = 8
+
+
+def confirm_job(quick: bool, truths: int) -> Job:
+    """The check of the search section's confirmation: the explorer's test, unraced, at the
+    confirmation's missions per condition, on tracking's spec (quick: its reduced space)."""
+    from abm.check import ExploreCheck
+    from analysis import search_report as sr
+
+    reps = sr.QUICK_CONFIRM if quick else sr.FULL_CONFIRM
+    config = ExploreCheck(
+        sr.SCENARIO, truths=truths, replications=reps, quick=quick, seed=SEED,
+        screen=CONFIRM_SCREEN, screen_seed=sr.ROOT_SEED,
+    )  # fmt: skip
+    return Job(sr.SCENARIO, "explore", quick, confirm_sizes_text(reps, CONFIRM_SCREEN), config,
+               tag="confirm")  # fmt: skip
 
 
 def checked_metrics() -> tuple[str, ...]:
@@ -241,16 +268,22 @@ def run_job(job: Job, work: Path, workers: int, commit: str) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
-def write_artifact(frames: list[pd.DataFrame], path: Path) -> None:
-    """The artifact, rows of checks not rerun kept from the old one."""
+def write_artifact(
+    frames: list[pd.DataFrame], path: Path, current: set[tuple[str, ...]] | None = None
+) -> None:
+    """The artifact, rows of checks not rerun kept from the old one (only those of a check
+    in ``current``, (scenario, study, mode, sizes), when given: no stale sizes)."""
     from abm.atomic import write_atomic
 
     new = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(COLUMNS))
     if path.is_file():
         old = pd.read_csv(path)
-        key = ["scenario", "study", "mode"]
+        key = ["scenario", "study", "mode", "sizes"]
         rerun = set(map(tuple, new[key].astype(str).to_numpy()))
-        keep = [tuple(x) not in rerun for x in old[key].astype(str).to_numpy()]
+        keep = [
+            tuple(x) not in rerun and (current is None or tuple(x) in current)
+            for x in old[key].astype(str).to_numpy()
+        ]
         new = pd.concat([old[keep], new], ignore_index=True)
     new = new.sort_values(["study", "scenario", "mode"], kind="stable", ignore_index=True)
     rates = ["rate", "low", "high", "nominal"]
@@ -308,11 +341,12 @@ def main(argv: list[str] | None = None) -> int:
     # calibrated size, so the analyses' own warning of it is not repeated per replicate
     warnings.simplefilter("ignore", SensitivityWarning)
     commit = _commit()
+    current = {(j.scenario, j.study, mode_of(j.quick), j.sizes) for j in jobs(truths)}
     frames = []
     for job in todo:
         start = time.perf_counter()
         frames.append(run_job(job, args.work, args.workers, commit))
-        write_artifact(frames, args.out)  # after each check: a killed run keeps the rest
+        write_artifact(frames, args.out, current)  # after each check: a killed run keeps the rest
         print(f"{job.name}: {time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
     print(json.dumps({"artifact": str(args.out), "checks": len(frames)}))
     return 0

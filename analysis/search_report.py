@@ -21,7 +21,7 @@ from abm.explore import ALPHA, CONSISTENT, _slug, load_spec, run_explore
 from abm.report import Report
 from abm.search import is_null, search_space
 from abm.search_repeats import distinct_readings, importance_sentences, run_repeats, spread_figure
-from analysis.check_table import check_cell
+from analysis.check_table import Quote, check_cell, check_sentence, confirm_sizes_text, quote
 from analysis.explore_report import ROOT_SEED
 
 SCENARIO = "tracking"
@@ -89,7 +89,7 @@ def reproduce_search(report: Report) -> None:
         replications=reps, seed=confirm_seed(), engine=report.engine, progress=False,
     )  # fmt: skip
     why = f"quick: the {spec.size()}-reading reduced space, {_missions(reps)}" if quick else ""
-    _confirmation(sec, conf, preset, reps, len(candidates), why)
+    _confirmation(sec, conf, preset, reps, len(candidates), why, quick)
     _importances(sec, res, report)
 
 
@@ -137,8 +137,23 @@ def _candidates(res: Any) -> list[dict[str, Any]]:
     return list(out.values())
 
 
+def confirm_check(quick: bool, reps: int, what: str) -> list[Quote]:
+    """The check of the confirmation's test for one table (or ``combined``): its size at
+    the confirmation's missions per condition (analysis.checks' confirm job)."""
+    from analysis.checks import CONFIRM_SCREEN
+
+    sizes = confirm_sizes_text(reps, CONFIRM_SCREEN)
+    return quote(SCENARIO, "explore", quick, sizes, "size", what)
+
+
 def _confirmation(
-    sec: Any, conf: Any, preset: dict[str, Any], reps: int, n: int, why: str = ""
+    sec: Any,
+    conf: Any,
+    preset: dict[str, Any],
+    reps: int,
+    n: int,
+    why: str = "",
+    quick: bool = False,
 ) -> None:
     t = conf.table
     slugs = [_slug(x) for x in conf.tables]
@@ -161,17 +176,20 @@ def _confirmation(
     sec.table(rows, floatfmt=".3g")
     ranked = [_slug(x) for x in conf.spec.combined or conf.tables]
     fresh = f"p >= {ALPHA:g} on fresh seeds ({_missions(reps)} per condition)"
-    # no abm check has run at the confirmation's size (analysis.checks has no job for it):
-    # the verdicts say so beside them rather than borrow the explore section's check
-    unchecked = check_cell([])[0]
+    checks = {}
     for table, s in zip(conf.tables, slugs, strict=True):
+        checks[table] = check_cell(confirm_check(quick, reps, s))
         n_ok = int((t[f"verdict_{s}"] == CONSISTENT).sum())
         top = t.loc[(t[f"chi2_{s}"] / t[f"dof_{s}"]).idxmin()]
         ours = f"{n_ok} of {len(t)} confirmed readings; best p = {top[f'p_{s}']:.2g}"
         item = f"tracking, searched: some reading is consistent with {table}"
-        sec.verdict(item, fresh, f"{ours} ({_diff(top, preset)})", n_ok > 0, why, check=unchecked)
+        cell, withhold = checks[table]
+        sec.verdict(item, fresh, f"{ours} ({_diff(top, preset)})", n_ok > 0, why, check=cell,
+                    withhold=withhold)  # fmt: skip
     together = (t[[f"verdict_{s}" for s in ranked]] == CONSISTENT).all(axis=1)
     best = t.iloc[0]
+    combined = confirm_check(quick, reps, "combined")
+    cell, withhold = check_cell(combined)
     sec.verdict(
         "tracking, searched: one reading is consistent with Tables 7 and 6 together",
         "the paper's claims hold together",
@@ -179,30 +197,41 @@ def _confirmation(
         f"{best.p:.2g} ({_diff(best, preset)})",
         bool(together.any()),
         why,
-        check=unchecked,
+        check=cell,
+        withhold=withhold,
     )
-    sec.text(supported_sentence(conf, together, reps))
+    sec.text(supported_sentence(conf, together, reps, combined))
 
 
-def supported_sentence(conf: Any, together: pd.Series, reps: int) -> str:
-    """What the search supports about Tables 7 and 6 together, from the confirmation."""
+def supported_sentence(
+    conf: Any, together: pd.Series, reps: int, check: list[Quote] | None = None
+) -> str:
+    """What the search supports about Tables 7 and 6 together, from the confirmation, with
+    the check of the combined test at the confirmation's size beside it."""
     t = conf.table
     best = t.iloc[0]
+    quotes = check or []
+    checked = check_sentence(f"the combined test at {reps} missions per condition", quotes)
+    if any(q.not_calibrated for q in quotes):
+        return (
+            f"**What the search supports:** nothing yet about Tables 7 and 6 together: the "
+            f"combined test is not calibrated at the confirmation's {reps} missions per "
+            f"condition, so its {int(together.sum())} of {len(t)} consistent readings (best "
+            f"combined p = {best.p:.2g}) are not read as a verdict. {checked}"
+        )
     if together.any():
         return (
             f"**What the search supports:** {int(together.sum())} of the {len(t)} readings it "
             f"found are consistent with Tables 7 and 6 together on fresh seeds ({reps} "
             f"missions per condition; the best at combined p = {best.p:.2g}, first in "
-            f"{best.p_rank1:.0%} of the resamples; no `abm check` has run at this size)."
+            f"{best.p_rank1:.0%} of the resamples). {checked}"
         )
     return (
         "**What the search supports:** no reading it found is consistent with Tables 7 and "
         f"6 together on fresh seeds: of {len(t)} readings on its fronts or first per table, "
         f"the best scores combined p = {best.p:.2g} at {reps} missions per condition. The "
         "searches sampled a small part of the space; this says that TPE, steered by both "
-        "tables, found no such reading, not that none exists. No `abm check` has run at "
-        "this size (the explore section's checks are at 2 missions per condition, where the "
-        "tracking test is not calibrated), so these p-values are not yet shown calibrated."
+        f"tables, found no such reading, not that none exists. {checked}"
     )
 
 

@@ -35,16 +35,15 @@ def test_the_artifact_is_at_the_reports_sizes_and_its_tests_version():
     from analysis.checks import jobs, study_version
 
     art = pd.read_csv(ARTIFACT, keep_default_na=False, na_values=[""])
+    current = {(j.scenario, j.study, mode_of(j.quick), j.sizes) for j in jobs()}
+    stale = set(map(tuple, art[["scenario", "study", "mode", "sizes"]].to_numpy())) - current
+    assert not stale, f"{ARTIFACT.name} holds checks at sizes no report runs: {stale}; rerun"
     for job in jobs():
         rows = art[
             (art.scenario == job.scenario) & (art.study == job.study)
-            & (art["mode"] == mode_of(job.quick))
+            & (art["mode"] == mode_of(job.quick)) & (art.sizes == job.sizes)
         ]  # fmt: skip
-        assert len(rows), f"{job.name} is not in {ARTIFACT.name}: rerun `{RERUN}`"
-        sizes = set(rows.sizes)
-        assert sizes == {job.sizes}, (
-            f"{job.name} was checked at {sizes}, the report runs {job.sizes}: rerun `{RERUN}`"
-        )
+        assert len(rows), f"{job.name} at {job.sizes} is not in {ARTIFACT.name}: rerun `{RERUN}`"
         versions = set(rows.test_version)
         assert versions == {study_version(job.study)}, (
             f"{job.name} was checked on test version {versions}, the code is now "
