@@ -52,6 +52,14 @@ END_PATTERN_TOLERANCE = 0.1
 #: the end pattern's words: their error, the tolerance taken as an sd (as before the
 #: run's own noise was added)
 END_PATTERN_RESOLUTION = END_PATTERN_TOLERANCE
+#: the paper's printing of its numbers, each as a rounding's sd (the known part of a
+#: number declared as the paper's runs): the room's times to 0.01 s, its count of 8 s games
+#: to the game (a count's unit, so that a reading whose runs agree still leaves it noise),
+#: Table 7 to 0.1 at its coarsest (12.2, 93.3), Table 6 to 0.0001
+ROOM_TIME_RESOLUTION = 0.01 / math.sqrt(12)
+ROOM_GAMES_RESOLUTION = 1 / math.sqrt(12)
+TABLE7_RESOLUTION = 0.1 / math.sqrt(12)
+TABLE6_RESOLUTION = 0.0001 / math.sqrt(12)
 TABLE6_ONE_RUN = "Table 6 as one run"
 #: run-to-run sd of one run of 100 games (conflict=pairs, sequential, traits reset)
 ROOM_SE_STD_TIME = 0.19
@@ -97,10 +105,18 @@ def tracking(quick: bool = False) -> ExploreSpec:
     if missing:
         raise ValueError(f"the tracking Reading has no field(s) {sorted(missing)}")
     targets = [
-        *_tracking_targets("Table 7", TABLE7, "eq47", lambda key: key),
-        *_tracking_targets("Table 6", TABLE6, "eq46", lambda trait: f"{trait}_mean"),
+        *_tracking_targets("Table 7", TABLE7, "eq47", lambda key: key, TABLE7_RESOLUTION),
         *_tracking_targets(
-            TABLE6_ONE_RUN, TABLE6, "eq46", lambda t: f"{t}_mean", runs=1, slug="table6run"
+            "Table 6", TABLE6, "eq46", lambda trait: f"{trait}_mean", TABLE6_RESOLUTION
+        ),
+        *_tracking_targets(
+            TABLE6_ONE_RUN,
+            TABLE6,
+            "eq46",
+            lambda t: f"{t}_mean",
+            TABLE6_RESOLUTION,
+            runs=1,
+            slug="table6run",
         ),
     ]
     return ExploreSpec(
@@ -136,9 +152,17 @@ def _tracking_params(reading: dict[str, Any]) -> dict[str, Any]:
 
 
 def _tracking_targets(
-    table: str, rows: dict, shot_model: str, metric_of, runs=PAPER_RUNS_TRACKING, slug=None
+    table: str,
+    rows: dict,
+    shot_model: str,
+    metric_of,
+    resolution: float,
+    runs=PAPER_RUNS_TRACKING,
+    slug=None,
 ) -> list[Target]:
-    """One target per N and number of a tracking table: its mean, se = sd / sqrt(runs)."""
+    """One target per N and number of a tracking table: its mean, se = sd / sqrt(runs),
+    declared as the mean of the paper's ``runs`` missions (``paper_runs``: under a reading
+    its noise is that reading's own) printed to ``resolution``."""
     slug = slug or table.lower().replace(" ", "")
     return [
         Target(
@@ -148,7 +172,8 @@ def _tracking_targets(
             mean,
             sd / math.sqrt(runs),
             {"n_robots": n, "shot_model": shot_model},
-            averages=runs,
+            paper_runs=runs,
+            resolution=resolution,
         )
         for n, row in rows.items()
         for key, (mean, sd) in row.items()
@@ -182,14 +207,23 @@ def leaving_room(quick: bool = False) -> ExploreSpec:
         "carry_traits": [True, False],
     }
     se_mean = PAPER_STD / math.sqrt(PAPER_GAMES_ROOM)
+    one_run_time = {"paper_runs": 1, "resolution": ROOM_TIME_RESOLUTION}  # the paper's one run
     targets = [
-        Target("Time to leave", "mean_total_time_mean", "mean_total_time", PAPER_MEAN, se_mean),
+        Target(
+            "Time to leave",
+            "mean_total_time_mean",
+            "mean_total_time",
+            PAPER_MEAN,
+            se_mean,
+            **one_run_time,
+        ),
         Target(
             "Time to leave",
             "std_total_time_mean",
             "std_total_time",
             PAPER_STD,
             ROOM_SE_STD_TIME,
+            **one_run_time,
         ),
         Target(
             "Time to leave",
@@ -197,6 +231,8 @@ def leaving_room(quick: bool = False) -> ExploreSpec:
             "n_best_games",
             float(PAPER_BEST_GAMES),
             ROOM_SE_BEST_GAMES,
+            paper_runs=1,
+            resolution=ROOM_GAMES_RESOLUTION,
         ),
         *(
             Target("End pattern", label, metric, value, END_PATTERN_TOLERANCE, **ONE_RUN_ROOM)

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from scipy.stats import binomtest, chi2
+from scipy.stats import binomtest, chi2, norm
 
 from abm.errors import UsageError
 from abm.explore import (
@@ -58,6 +58,42 @@ def test_a_paper_of_one_run_tested_with_its_readings_own_noise_has_the_nominal_s
     known, est = paper_noise([_one_run(se=sigma / 5, runs=None)], se[:, None], r)
     _, q, _ = block_test(d, known, est, np.eye(1), dof)
     assert float((chi2.sf(q, 1) < ALPHA).mean()) > 3 * ALPHA  # 0.20 at r = 2, 0.57 at 10
+
+
+def test_a_paper_mean_of_ten_runs_keeps_its_size_at_every_r_and_a_wrong_stated_se_does_not():
+    # exact case: the paper's number the mean of m = 10 runs of the truth (Table 7's 10
+    # missions), ours of r; declared (paper_runs = 10) the statistic is the two-sample t,
+    # d / (s sqrt(1/r + 1/m)) on r - 1 dof, at every r. The same papers against a stated
+    # se that is another sd over sqrt(m) (the paper's own, half the truth's): the test is
+    # right only while our error dominates, and rejects more the more runs we make (the
+    # pattern of the report's checks: full worse than quick)
+    replicates, sigma, m = 8000, 2.0, 10
+    rng = np.random.default_rng(41)
+    rates = {}
+    for r in (2, 10, 40, 200):
+        x = rng.normal(0.0, sigma, size=(replicates, r))
+        paper = rng.normal(0.0, sigma, size=(replicates, m)).mean(axis=1)
+        d = (x.mean(axis=1) - paper)[:, None]
+        s = x.std(axis=1, ddof=1)
+        se, dof = moderated_se(s, np.full(replicates, r), np.zeros(1), np.zeros(1))
+        n = np.full((replicates, 1), r)
+        known, est = paper_noise([_one_run(se=sigma / 2 / math.sqrt(m), runs=m)], se[:, None], n)
+        assert est[:, 0] == pytest.approx(s * math.sqrt(1 / r + 1 / m))
+        _, q, nu = block_test(d, known, est, np.eye(1), dof)
+        assert nu == pytest.approx(np.full(replicates, r - 1), rel=1e-6)
+        rate, ok = _size_holds(chi2.sf(q, 1) < ALPHA)
+        assert ok, (r, rate)
+        stated = _one_run(se=sigma / 2 / math.sqrt(m), runs=None)
+        known, est = paper_noise([stated], se[:, None], n)
+        _, q, _ = block_test(d, known, est, np.eye(1), dof)
+        rates[r] = float((chi2.sf(q, 1) < ALPHA).mean())
+    # the stated se's variance is a quarter of the paper's: the truth's d has variance
+    # sigma^2 (1/r + 1/m), the test gives it sigma^2 (1/r + 1/(4m)); with many runs z-like
+    for r in (40, 200):
+        inflation = (1 / r + 1 / m) / (1 / r + 1 / (4 * m))  # 2.5 at r = 40, 3.5 at 200
+        expected = 2 * norm.sf(norm.isf(ALPHA / 2) / math.sqrt(inflation))  # 0.215, 0.295
+        assert rates[r] == pytest.approx(expected, abs=0.02), (r, rates)
+    assert ALPHA < rates[10] < rates[40] < rates[200], rates
 
 
 def _spec(targets: list[Target], readings: int) -> ExploreSpec:
@@ -118,8 +154,20 @@ def test_a_targets_file_keeps_the_specs_declaration(tmp_path):
     assert (t.table, t.paper, t.se, t.paper_runs, t.resolution) == ("Mine", 0.3, 0.2, 1, 0.01)
 
 
-def test_the_specs_declare_zero_sums_table_3_and_the_rooms_end_pattern_as_one_run():
-    from analysis.readings import leaving_room, tracking, zero_sum
+def test_the_specs_declare_every_paper_number_as_the_papers_runs():
+    # every published number is the mean of the paper's runs of a model like ours (one run
+    # of 5000 plays, one run of 100 games, 10 missions; "Table 6 as one run": one mission),
+    # so under a reading its noise is that reading's own, plus the paper's printing
+    from analysis.readings import (
+        ROOM_GAMES_RESOLUTION,
+        ROOM_TIME_RESOLUTION,
+        TABLE6_ONE_RUN,
+        TABLE6_RESOLUTION,
+        TABLE7_RESOLUTION,
+        leaving_room,
+        tracking,
+        zero_sum,
+    )
 
     for quick in (True, False):
         zs = zero_sum(quick=quick)
@@ -127,9 +175,17 @@ def test_the_specs_declare_zero_sums_table_3_and_the_rooms_end_pattern_as_one_ru
         room = {t.label: (t.paper_runs, t.resolution) for t in leaving_room(quick).targets}
         end = ("walk_trait_walker", "walk_trait_waiter", "walk_trait_middle")
         assert {room.pop(k) for k in end} == {(1, 0.1)}
-        assert set(room.values()) == {(None, 0.0)}  # the time table keeps its stated se
-    # tracking's tables give the paper's own sd over its 10 missions: their se stays
-    assert {t.paper_runs for t in tracking(quick=True).targets} == {None}
+        assert room == {
+            "mean_total_time_mean": (1, ROOM_TIME_RESOLUTION),
+            "std_total_time_mean": (1, ROOM_TIME_RESOLUTION),
+            "best_games_of_100": (1, ROOM_GAMES_RESOLUTION),
+        }
+    declared = {(t.table, t.paper_runs, t.resolution) for t in tracking(quick=True).targets}
+    assert declared == {
+        ("Table 7", 10, TABLE7_RESOLUTION),
+        ("Table 6", 10, TABLE6_RESOLUTION),
+        (TABLE6_ONE_RUN, 1, TABLE6_RESOLUTION),
+    }
 
 
 def test_a_paper_se_estimated_from_its_runs_counts_its_degrees_of_freedom():
