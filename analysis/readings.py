@@ -1,7 +1,15 @@
 """The reading spaces of the three scenarios and the paper's numbers each is scored against
 (``abm explore``), with the standard error we give each published number.
 
-Standard errors of the paper's numbers (the paper side of :mod:`abm.explore`'s tests):
+Every published number is declared as the mean of the paper's runs of a model like ours
+(``Target.paper_runs``: one run of 100 games, 10 missions, one run of 5000 plays), so the
+explorer's test takes each reading's own run-to-run noise for the paper's side, plus the
+paper's printing (``resolution``); the stated se below is what needs one number (P(rank 1)'s
+draws of the paper, calibrate, a reading with fewer than 2 runs). Issue 28: a truth's
+spread is not the stated se's (the room's 0.7-1.9x, Table 7's up to 4.9x), and a test that
+believes the se rejects such truths the more, the more missions we make.
+
+Standard errors of the paper's numbers (stated; see above):
 - Table 7 (tracking): the paper's sd over its 10 missions / sqrt(10).
 - Table 6 (tracking) is read two ways, both scored: as 10 missions (sd / sqrt(10), like
   Table 7: "Table 6", in the ranking) and as one run, as its text says ("in a given run"),
