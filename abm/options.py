@@ -239,7 +239,7 @@ class Schema:
         """The explore space's choices, index-stable: the option explored last comes first,
         at its default first, so an explore space's reading numbers keep their meaning when
         an option is appended to ``EXPLORE_ORDER`` (readings 0..old size - 1 are the old
-        space, in its order: :meth:`abm.explore.ExploreSpec.reading` varies the last choice
+        space, in its order: :meth:`abm.studies.explore.ExploreSpec.reading` varies the last choice
         fastest)."""
         return {name: list(self.by_name[name].explore) for name in reversed(self.explore_order)}
 

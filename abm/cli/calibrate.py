@@ -1,5 +1,5 @@
 """``abm calibrate``: ABC-SMC of numeric parameters under readings as models
-(:mod:`abm.calibrate`)."""
+(:mod:`abm.studies.calibrate`)."""
 
 from __future__ import annotations
 
@@ -78,10 +78,10 @@ def add_parser(sub: Any) -> None:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from abm.calibrate import CONFIG, PilotFailed, run_calibrate
     from abm.core.validation import check_choice
-    from abm.explore import load_spec, read_targets
-    from abm.sweep.executors import ENGINES
+    from abm.studies.calibrate import CONFIG, PilotFailed, run_calibrate
+    from abm.studies.explore import load_spec, read_targets
+    from abm.studies.sweep.executors import ENGINES
 
     check_choice("--engine", args.engine, ENGINES)
     if args.address is not None and args.engine != "dask":

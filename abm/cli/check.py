@@ -1,4 +1,4 @@
-"""``abm check``: a study's verdicts checked by simulation (:mod:`abm.check`)."""
+"""``abm check``: a study's verdicts checked by simulation (:mod:`abm.studies.check`)."""
 
 from __future__ import annotations
 
@@ -118,10 +118,10 @@ def add_parser(sub: Any) -> None:
 def cmd_check(args: argparse.Namespace) -> int:
     import json
 
-    from abm.check import CHECK_JSON, CHECK_MD, STUDIES, ExploreCheck, run_check
-    from abm.check_calibrate import CalibrateCheck
-    from abm.check_search import SearchCheck
-    from abm.check_sensitivity import SensitivityCheck
+    from abm.studies.check import CHECK_JSON, CHECK_MD, STUDIES, ExploreCheck, run_check
+    from abm.studies.check_calibrate import CalibrateCheck
+    from abm.studies.check_search import SearchCheck
+    from abm.studies.check_sensitivity import SensitivityCheck
 
     if args.study not in STUDIES:
         raise UsageError(f"--study must be one of {', '.join(STUDIES)}; got {args.study!r}")
@@ -140,7 +140,7 @@ def cmd_check(args: argparse.Namespace) -> int:
             seed = 0
     config: Any
     if args.study == "sensitivity":
-        from abm.sensitivity import parse_factor
+        from abm.studies.sensitivity import parse_factor
 
         factors = tuple((f.name, f.low, f.high) for f in map(parse_factor, args.param))
         fixed = tuple(parse_params(args.set, option="--set").items())

@@ -17,7 +17,7 @@ from abm.core.errors import TRACEBACK_VARIABLE, UsageError
 from abm.core.validation import MAX_SEED
 
 if TYPE_CHECKING:
-    from abm.sweep import SweepSummary
+    from abm.studies.sweep import SweepSummary
 
 
 EXIT_USAGE = 2
@@ -132,7 +132,7 @@ def study_exit(
     exit code is 1 while any run of the folder is failed (``--retry-failed`` runs them
     again) or could not run, else 0. Ctrl+C says how to resume (exit 130).
     """
-    from abm.sweep import IncompleteSweep
+    from abm.studies.sweep import IncompleteSweep
 
     try:
         summary, where = run()
@@ -153,7 +153,7 @@ def _study_seed(seed: int | None, out: Path) -> int:
     """The given seed, else the one a previous run stored in ``out/runs``, else drawn."""
     import numpy as np
 
-    from abm.sweep import resume_seed
+    from abm.studies.sweep import resume_seed
 
     if seed is not None:
         return seed

@@ -1,4 +1,4 @@
-"""``abm discover``: PRIM scenario discovery over a study's folder (:mod:`abm.discover`)."""
+"""``abm discover``: PRIM scenario discovery over a study's folder (:mod:`abm.studies.discover`)."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def add_parser(sub: Any) -> None:
 
 
 def cmd_discover(args: argparse.Namespace) -> int:
-    from abm.discover import run_discover
+    from abm.studies.discover import run_discover
 
     res = run_discover(args.folder, condition=args.condition, boxes=args.boxes,
                        min_coverage=args.min_coverage)  # fmt: skip

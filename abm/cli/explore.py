@@ -1,5 +1,5 @@
 """``abm explore``: every reading of the paper scored against its published numbers
-(:mod:`abm.explore`)."""
+(:mod:`abm.studies.explore`)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from abm.cli.common import (
 from abm.core.errors import UsageError
 
 if TYPE_CHECKING:
-    from abm.sweep import SweepSummary
+    from abm.studies.sweep import SweepSummary
 
 
 def add_parser(sub: Any) -> None:
@@ -103,7 +103,7 @@ def add_parser(sub: Any) -> None:
 
 
 def cmd_explore(args: argparse.Namespace) -> int:
-    from abm.explore import (
+    from abm.studies.explore import (
         explore_line,
         load_spec,
         race_settings,

@@ -24,8 +24,8 @@ def add_parser(sub: Any) -> None:
 
 
 def cmd_folder(args: argparse.Namespace) -> int:
-    from abm.sweep.layout import describe, migrate, study_kind, sweep_folders
-    from abm.sweep.storage import folder_path
+    from abm.studies.sweep.layout import describe, migrate, study_kind, sweep_folders
+    from abm.studies.sweep.storage import folder_path
 
     out = folder_path(args.folder, "folder")
     if not out.is_dir():

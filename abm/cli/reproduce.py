@@ -1,4 +1,4 @@
-"""``abm reproduce``: the paper's tables and figures (:mod:`abm.report`)."""
+"""``abm reproduce``: the paper's tables and figures (:mod:`abm.studies.report`)."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def add_parser(sub: Any) -> None:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from abm.report import run_reproduce
+    from abm.studies.report import run_reproduce
 
     if any(not name.strip() for name in args.only or []):
         raise UsageError("--only must name a report section; got an empty name")

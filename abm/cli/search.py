@@ -1,5 +1,5 @@
 """``abm search``: the whole reading space and loose numbers searched on Optuna
-(:mod:`abm.search`)."""
+(:mod:`abm.studies.search`)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from abm.cli.common import (
 from abm.core.errors import UsageError
 
 if TYPE_CHECKING:
-    from abm.sweep import SweepSummary
+    from abm.studies.sweep import SweepSummary
 
 
 def add_parser(sub: Any) -> None:
@@ -78,9 +78,9 @@ def add_parser(sub: Any) -> None:
 
 def cmd_search(args: argparse.Namespace) -> int:
     from abm.core.validation import check_choice
-    from abm.explore import load_spec, read_targets
-    from abm.search import CONFIG, run_search
-    from abm.sweep.executors import ENGINES
+    from abm.studies.explore import load_spec, read_targets
+    from abm.studies.search import CONFIG, run_search
+    from abm.studies.sweep.executors import ENGINES
 
     check_choice("--engine", args.engine, ENGINES)
     if args.address is not None and args.engine != "dask":
@@ -93,7 +93,7 @@ def cmd_search(args: argparse.Namespace) -> int:
         raise UsageError("--storage holds one study: give --repeats 1 with it, or no --storage")
     spec = load_spec(args.scenario, quick=args.quick)
     targets = None if args.targets is None else read_targets(spec, args.targets)
-    from abm.search_repeats import REPEATS_JSON
+    from abm.studies.search_repeats import REPEATS_JSON
 
     stored = args.out / (CONFIG if args.repeats == 1 else REPEATS_JSON)
     seed = args.seed if args.seed is not None else _stored_calibration_seed(stored)
@@ -109,7 +109,7 @@ def cmd_search(args: argparse.Namespace) -> int:
             min_missions=args.min_missions, max_missions=args.max_missions,
             targets=targets, quick=args.quick, spec=spec, progress=not args.no_progress,
         )  # fmt: skip
-        from abm.search import summary_lines
+        from abm.studies.search import summary_lines
 
         for line in summary_lines(res)[2:]:
             print(line)
@@ -122,7 +122,7 @@ def cmd_search(args: argparse.Namespace) -> int:
 
 def _repeats(args: argparse.Namespace, spec: Any, targets: Any, seed: int) -> tuple[Any, str]:
     """``abm search --repeats K``: the K searches and the importances' spread."""
-    from abm.search_repeats import repeats_lines, run_repeats
+    from abm.studies.search_repeats import repeats_lines, run_repeats
 
     res = run_repeats(
         args.scenario, args.out, repeats=args.repeats, seed=seed, params=args.param,

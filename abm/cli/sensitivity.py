@@ -1,5 +1,5 @@
 """``abm sensitivity``: global sensitivity analysis of every run metric
-(:mod:`abm.sensitivity`)."""
+(:mod:`abm.studies.sensitivity`)."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from abm.core.params import parse_params
 from abm.core.scenarios import check_parameters, resolve_model
 
 if TYPE_CHECKING:
-    from abm.sweep import SweepSummary
+    from abm.studies.sweep import SweepSummary
 
 
 def add_parser(sub: Any) -> None:
@@ -89,7 +89,7 @@ def add_parser(sub: Any) -> None:
 def cmd_sensitivity(args: argparse.Namespace) -> int:
     import warnings
 
-    from abm.sensitivity import SensitivityWarning, parse_factor, run_sensitivity
+    from abm.studies.sensitivity import SensitivityWarning, parse_factor, run_sensitivity
 
     model_cls = resolve_model(args.scenario)
     factors = [parse_factor(p) for p in args.param]

@@ -1,4 +1,4 @@
-"""``abm sweep``: a replicated parameter sweep into a results folder (:mod:`abm.sweep`)."""
+"""``abm sweep``: a replicated parameter sweep into a results folder (:mod:`abm.studies.sweep`)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from abm.cli.common import (
 from abm.core.errors import UsageError
 
 if TYPE_CHECKING:
-    from abm.sweep import SweepSummary
+    from abm.studies.sweep import SweepSummary
 
 
 def add_parser(sub: Any) -> None:
@@ -77,7 +77,7 @@ def add_parser(sub: Any) -> None:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from abm.core.params import parse_sweep_param
-    from abm.sweep import Sweep, resume_seed, run_sweep
+    from abm.studies.sweep import Sweep, resume_seed, run_sweep
 
     params: dict[str, Any] = {}
     for item in args.param or []:

@@ -97,7 +97,7 @@ def folder_lock(
 def writing(out: str | Path, what: str) -> Iterator[Path]:
     """Make the folder ``out`` (and its parents) and hold its lock while the block writes
     there (the study commands' one writer per folder; a sweep's folder takes
-    :func:`abm.sweep.folder_lock`, which also makes its subfolders). Call it only once
+    :func:`abm.studies.sweep.folder_lock`, which also makes its subfolders). Call it only once
     everything is checked, so that a refused command leaves no folder behind."""
     out = Path(out)
     if out.exists() and not out.is_dir():

@@ -1,78 +1,11 @@
-"""Replicated parameter sweeps: a full factorial design (or an explicit list of design
-points) run on one core, local processes or a dask cluster, streamed to a Parquet folder
-chunk by chunk, verified and resumable after a kill.
+"""Moved to :mod:`abm.studies.sweep`: this old path is that package itself, and each old
+submodule path (``abm.sweep.storage``, ...) is the moved submodule (docs/layers.md)."""
 
-A sweep is data (as in Mesa's ``batch_run``, NetLogo's BehaviorSpace and Agents.jl's
-``paramscan``): a model class or scenario name, a dict of parameter -> value or list of
-values, a number of replications and one root seed. Run ``i`` of the design gets the seed
-``SeedSequence(root).spawn(...)[i]`` turned into an integer, so ``Model(**params, rng=seed)``
-alone reproduces it (:func:`rerun`; for any model, ``abm.model.build_model`` and
-``run_model``: a plain ``mesa.Model`` runs as ``mesa.batch_run`` runs it). What a results
-folder guarantees is in docs/results-folder.md.
+import importlib
+import sys
 
-One module per seam: :mod:`~abm.sweep.codec` (values as exact JSON and as cells, keyed
-by value), :mod:`~abm.sweep.design` (design and seeds), :mod:`~abm.sweep.identity`
-(canonical identity and digest), :mod:`~abm.sweep.executors` (where runs execute),
-:mod:`~abm.sweep.tables` (tables as Parquet bytes, every value kept),
-:mod:`~abm.sweep.storage` (folder layout and integrity), :mod:`~abm.sweep.layout` (which
-layout a folder holds; migration), :mod:`~abm.sweep.reading` (tables back) and
-:mod:`~abm.sweep.runner` (the loop).
-"""
+from abm.studies import sweep
 
-from abm.sweep.design import FORMAT, Design, Run, Sweep, run_seed
-from abm.sweep.executors import (
-    ENGINES,
-    ERROR,
-    OK,
-    SerialExecutor,
-    execute,
-    open_executor,
-    reuse_pool,
-    run_chunk,
-)
-from abm.sweep.identity import canonical, decode, digest
-from abm.sweep.reading import SweepDataWarning, read_agents, read_results, read_steps, resume_seed
-from abm.sweep.runner import (
-    CHUNK_SECONDS,
-    MAX_CHUNK,
-    IncompleteSweep,
-    SweepSummary,
-    rerun,
-    run_sweep,
-    sweep,
-)
-from abm.sweep.storage import MANIFEST, SweepFolderError, folder_lock
-
-__all__ = [
-    "CHUNK_SECONDS",
-    "ENGINES",
-    "ERROR",
-    "FORMAT",
-    "MANIFEST",
-    "MAX_CHUNK",
-    "OK",
-    "Design",
-    "IncompleteSweep",
-    "Run",
-    "SerialExecutor",
-    "Sweep",
-    "SweepDataWarning",
-    "SweepFolderError",
-    "SweepSummary",
-    "canonical",
-    "decode",
-    "digest",
-    "execute",
-    "folder_lock",
-    "open_executor",
-    "read_agents",
-    "read_results",
-    "read_steps",
-    "rerun",
-    "resume_seed",
-    "reuse_pool",
-    "run_chunk",
-    "run_seed",
-    "run_sweep",
-    "sweep",
-]
+sys.modules[__name__] = sweep
+for _name in sweep.SUBMODULES:  # else `import abm.sweep.storage` loads storage a second time
+    sys.modules[f"{__name__}.{_name}"] = importlib.import_module(f"{sweep.__name__}.{_name}")

@@ -24,7 +24,16 @@ CORE = (
     "pickling", "mesa_compat", "errors", "atomic", "lock", "exits",
 )  # fmt: skip
 PAGES = ("viz", "viz_app", "viz_page", "viz_inputs", "page")
-MOVED = {f"abm.{m}": f"abm.core.{m}" for m in CORE} | {f"abm.{m}": f"abm.pages.{m}" for m in PAGES}
+STUDIES = (
+    "explore", "calibrate", "calibrate_noise", "sensitivity", "search", "search_repeats",
+    "check", "check_calibrate", "check_sensitivity", "check_search", "discover", "condition",
+    "report",
+)  # fmt: skip
+MOVED = (
+    {f"abm.{m}": f"abm.core.{m}" for m in CORE}
+    | {f"abm.{m}": f"abm.pages.{m}" for m in PAGES}
+    | {f"abm.{m}": f"abm.studies.{m}" for m in STUDIES}
+)
 
 
 def _alias_target(path: Path) -> str | None:

@@ -35,22 +35,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from abm.lock import file_kind as _kind
-from abm.lock import folder_lock as hold_lock
-from abm.sweep.codec import LAYOUT, OK, canonical, decode, holds_class_value, param_cell
-from abm.sweep.design import Design, Sweep, renewed_identity
-from abm.sweep.folder import MANIFEST as MANIFEST
-from abm.sweep.folder import NeedsMigration as NeedsMigration
-from abm.sweep.folder import NotRegular as NotRegular
-from abm.sweep.folder import SweepFolderError as SweepFolderError
-from abm.sweep.folder import WrongSize as WrongSize
-from abm.sweep.folder import check_stat
-from abm.sweep.folder import folder_layout as folder_layout
-from abm.sweep.folder import folder_path as folder_path
-from abm.sweep.folder import read_manifest as read_manifest
-from abm.sweep.folder import read_regular as read_regular
-from abm.sweep.identity import FORMAT, differences, dumps
-from abm.sweep.tables import encode_table, runs_frame, table_meta, table_rows
+from abm.core.lock import file_kind as _kind
+from abm.core.lock import folder_lock as hold_lock
+from abm.studies.sweep.codec import LAYOUT, OK, canonical, decode, holds_class_value, param_cell
+from abm.studies.sweep.design import Design, Sweep, renewed_identity
+from abm.studies.sweep.folder import MANIFEST as MANIFEST
+from abm.studies.sweep.folder import NeedsMigration as NeedsMigration
+from abm.studies.sweep.folder import NotRegular as NotRegular
+from abm.studies.sweep.folder import SweepFolderError as SweepFolderError
+from abm.studies.sweep.folder import WrongSize as WrongSize
+from abm.studies.sweep.folder import check_stat
+from abm.studies.sweep.folder import folder_layout as folder_layout
+from abm.studies.sweep.folder import folder_path as folder_path
+from abm.studies.sweep.folder import read_manifest as read_manifest
+from abm.studies.sweep.folder import read_regular as read_regular
+from abm.studies.sweep.identity import FORMAT, differences, dumps
+from abm.studies.sweep.tables import encode_table, runs_frame, table_meta, table_rows
 
 FRAMES = ("steps", "agents")
 SUBFOLDERS = ("runs", *FRAMES)
@@ -85,7 +85,7 @@ def ensure_folder(out: Path) -> None:
 @contextlib.contextmanager
 def folder_lock(out: Path) -> Iterator[None]:
     """Hold ``out/.lock`` while a sweep writes there (released by the OS if killed); the
-    one lock of every results folder (:func:`abm.lock.folder_lock`)."""
+    one lock of every results folder (:func:`abm.core.lock.folder_lock`)."""
     out = folder_path(out)
     ensure_folder(out)
     with hold_lock(out, "sweep", SweepFolderError):

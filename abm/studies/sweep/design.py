@@ -15,7 +15,7 @@ are the parameters', not the noise's: common random numbers). A design may also 
 point a random ``stream`` (an integer, :attr:`Design.streams`): the seed of a run is then
 child ``(child, stream)`` of ``SeedSequence(root)``, so points of different streams are
 different random runs and points of one stream keep the scheme above between them (what
-``abm.sensitivity``'s null factor uses). Without streams the seeds are as they always were.
+``abm.studies.sensitivity``'s null factor uses). Without streams the seeds are as they always were.
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ from typing import Any
 
 import numpy as np
 
-from abm.errors import UsageError
-from abm.scenarios import RESERVED, check_parameters, resolve_model, scenario_names
-from abm.sweep.codec import LAYOUT
-from abm.sweep.folder import SweepFolderError, folder_path, read_manifest
-from abm.sweep.identity import FORMAT, canonical, decode, differences, digest, dumps
-from abm.validation import MAX_SEED, check_choice, check_int, check_seed
+from abm.core.errors import UsageError
+from abm.core.scenarios import RESERVED, check_parameters, resolve_model, scenario_names
+from abm.core.validation import MAX_SEED, check_choice, check_int, check_seed
+from abm.studies.sweep.codec import LAYOUT
+from abm.studies.sweep.folder import SweepFolderError, folder_path, read_manifest
+from abm.studies.sweep.identity import FORMAT, canonical, decode, differences, digest, dumps
 
 #: Most runs one sweep may hold (the run ids of a sweep are listed in memory).
 MAX_RUNS = 10**8
@@ -44,7 +44,7 @@ SEED_PER = ("run", "replication")
 @dataclass(frozen=True)
 class Run:
     """One run of a design: ``run_model(build_model(model_cls, params, seed), max_steps)``
-    (``abm.model``: ``model_cls(**params, rng=seed).run(max_steps)`` for a ScenarioModel)."""
+    (``abm.core.model``: ``model_cls(**params, rng=seed).run(max_steps)`` for a ScenarioModel)."""
 
     run_id: int
     replication: int
@@ -357,7 +357,7 @@ def _stored_model(m: Mapping[str, Any], model: type | str | None) -> type | str:
 def design_identity(
     params: Mapping[str, list[Any]], points: Sequence[Mapping[str, Any]] | None
 ) -> dict[str, Any]:
-    """The ``design`` entry of an identity: the values, canonical (:mod:`abm.sweep.codec`)."""
+    """The ``design`` entry of an identity: the values, canonical (:mod:`~abm.sweep.codec`)."""
     if points is None:
         return {"kind": "factorial", "params": {k: canonical(v, k) for k, v in params.items()}}
     return {

@@ -3,7 +3,7 @@ folder to this code's layout in place (``abm folder FOLDER --migrate``).
 
 Layout 1 (folders without ``layout`` in ``sweep.json``) kept a parameter value holding a
 dataclass or an enum as its ``repr`` in the runs cells; layout 2 keeps it as its codec
-data (:mod:`abm.sweep.codec`: its fields and schema version). The migration rewrites the
+data (:mod:`abm.studies.sweep.codec`: its fields and schema version). The migration rewrites the
 runs files only (the frame files hold no parameters; the folder keeps its identity and
 digest), under the folder's lock: every new runs file is written beside the old ones and
 flushed to disk, then ``sweep.json`` is replaced by one saying ``layout: 2`` (the one
@@ -20,9 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from abm.sweep.codec import LAYOUT, canonical, holds_class_value, old_repr
-from abm.sweep.design import FORMAT, Design
-from abm.sweep.storage import (
+from abm.studies.sweep.codec import LAYOUT, canonical, holds_class_value, old_repr
+from abm.studies.sweep.design import FORMAT, Design
+from abm.studies.sweep.storage import (
     FOREIGN,
     MANIFEST,
     STAGED,
@@ -37,7 +37,7 @@ from abm.sweep.storage import (
     write_files,
     write_manifest,
 )
-from abm.sweep.tables import JSON_COLUMNS, encode_arrow, to_json
+from abm.studies.sweep.tables import JSON_COLUMNS, encode_arrow, to_json
 
 #: Files that mark a study folder (its sweep folders are its subfolders holding sweep.json).
 STUDIES = {
@@ -134,7 +134,7 @@ class _Written:
 
 def as_written(design: Design, identity: dict[str, Any]) -> Design:
     """``design`` with each value holding a dataclass or an enum replaced by the repr the
-    code that wrote the folder gave it (:func:`~abm.sweep.codec.old_repr` of its stored
+    code that wrote the folder gave it (:func:`~abm.studies.sweep.codec.old_repr` of its stored
     fields), to check layout-1 cells against."""
 
     def old(stored: Any, value: Any) -> Any:

@@ -27,14 +27,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from abm.errors import ModelError, UsageError, model_cause, traceback_wanted
-from abm.exits import end_workers_past_threads
-from abm.mesa_compat import collection_times
-from abm.model import build_model, run_model
-from abm.scenarios import import_object, model_parameters
-from abm.sweep.codec import ERROR, LAYOUT, OK, metric_cell, param_cell
-from abm.sweep.design import Run
-from abm.validation import check_choice, check_int
+from abm.core.errors import ModelError, UsageError, model_cause, traceback_wanted
+from abm.core.exits import end_workers_past_threads
+from abm.core.mesa_compat import collection_times
+from abm.core.model import build_model, run_model
+from abm.core.scenarios import import_object, model_parameters
+from abm.core.validation import check_choice, check_int
+from abm.studies.sweep.codec import ERROR, LAYOUT, OK, metric_cell, param_cell
+from abm.studies.sweep.design import Run
 
 ENGINES = ("serial", "processes", "dask")
 #: How often a worker without pidfd support checks that its parent is alive (s).
@@ -89,7 +89,7 @@ def execute(
 
 def error_line(exc: Exception) -> str:
     """A failed run's stored error: the exception, then where it was raised: the model and
-    its step for a :class:`~abm.errors.ModelError`, and the file and line that raised, as
+    its step for a :class:`~abm.core.errors.ModelError`, and the file and line that raised, as
     ``ValueError: ... (Model at step 12, model.py:40)``."""
     cause = model_cause(exc)
     where = [f"{exc.model} {exc.where()}"] if isinstance(exc, ModelError) else []

@@ -16,7 +16,7 @@ from the stored fields, a field the class gained since (with a default) taking i
 default. It refuses in one line naming the field a stored field the class no longer has,
 a field without default that is not stored, and a value stored at another schema version
 than the class's (:func:`schema_version`: the meaning of a field changed). Only
-allow-listed classes are built (:func:`abm.scenarios.register_dataclass`): decoding never
+allow-listed classes are built (:func:`abm.core.scenarios.register_dataclass`): decoding never
 imports or calls anything a folder names.
 
 The cells of a runs row (:func:`cell`, :func:`param_cell`, :func:`metric_cell`) are what a
@@ -34,8 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from abm.errors import UsageError
-from abm.scenarios import dataclass_ref, registered_dataclass
+from abm.core.errors import UsageError
+from abm.core.scenarios import dataclass_ref, registered_dataclass
 
 #: The layout of the results folders this code writes: 1 kept dataclass parameter cells
 #: as their repr; 2 keeps them as their codec data (fields and schema version).

@@ -13,10 +13,10 @@ import os
 from pathlib import Path
 from typing import Any
 
-from abm.errors import UsageError
-from abm.lock import file_kind as _kind
-from abm.sweep.codec import LAYOUT
-from abm.sweep.identity import FORMAT, digest
+from abm.core.errors import UsageError
+from abm.core.lock import file_kind as _kind
+from abm.studies.sweep.codec import LAYOUT
+from abm.studies.sweep.identity import FORMAT, digest
 
 MANIFEST = "sweep.json"
 #: Largest ``sweep.json`` read (an identity listing 10**6 design points is ~100 MB).

@@ -1,6 +1,6 @@
 """Reading a results folder: one tidy table of runs, and the optional per-collection frames.
 
-Every reader trusts exactly the files the resume would keep (:func:`~abm.sweep.storage.
+Every reader trusts exactly the files the resume would keep (:func:`~abm.studies.sweep.storage.
 survey`): a chunk counts when its runs file (the commit record) is sound and its rows are
 what the stored design gives their run ids; a run stored twice is read from its first
 chunk; frame files are read only when a sound runs file names them. A file left out is
@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from abm.sweep.codec import holds_class_value
-from abm.sweep.design import Design
-from abm.sweep.storage import (
+from abm.studies.sweep.codec import holds_class_value
+from abm.studies.sweep.design import Design
+from abm.studies.sweep.storage import (
     MANIFEST,
     STAGED,
     NotRegular,
@@ -32,7 +32,7 @@ from abm.sweep.storage import (
     read_manifest,
     survey,
 )
-from abm.sweep.tables import table_frame
+from abm.studies.sweep.tables import table_frame
 
 __all__ = ["SweepDataWarning", "read_agents", "read_results", "read_steps", "resume_seed"]
 

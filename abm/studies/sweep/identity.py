@@ -1,10 +1,10 @@
 """The identity of a sweep: an exact, order-independent serialisation of everything that
 fixes what each run id means, and its SHA-256 digest (the values through the codec,
-:mod:`abm.sweep.codec`).
+:mod:`abm.studies.sweep.codec`).
 
-The identity holds every parameter value as :func:`~abm.sweep.codec.canonical` data (a
+The identity holds every parameter value as :func:`~abm.studies.sweep.codec.canonical` data (a
 dataclass by its fields, its schema version recorded when it is not 1, so identities of
-version-1 classes keep their digests); :func:`~abm.sweep.codec.decode` is its inverse.
+version-1 classes keep their digests); :func:`~abm.studies.sweep.codec.decode` is its inverse.
 """
 
 from __future__ import annotations
@@ -13,12 +13,12 @@ import hashlib
 import json
 from typing import Any
 
-from abm.sweep.codec import canonical, decode
+from abm.studies.sweep.codec import canonical, decode
 
 __all__ = ["FORMAT", "canonical", "decode", "differences", "digest", "dumps"]
 
 #: Version of the folder layout and identity written by this code (1: before identities;
-#: the layout of the cells is the folder's ``layout``, :data:`abm.sweep.codec.LAYOUT`).
+#: the layout of the cells is the folder's ``layout``, :data:`abm.studies.sweep.codec.LAYOUT`).
 FORMAT = 2
 
 

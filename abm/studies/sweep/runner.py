@@ -16,13 +16,14 @@ from typing import Any
 
 import pandas as pd
 
-from abm.errors import UsageError, model_cause, refused
-from abm.model import build_model
-from abm.sweep.codec import LAYOUT
-from abm.sweep.design import Design, Sweep
-from abm.sweep.executors import ENGINES, OK, execute, open_executor, run_chunk
-from abm.sweep.reading import read_results
-from abm.sweep.storage import (
+from abm.core.errors import UsageError, model_cause, refused
+from abm.core.model import build_model
+from abm.core.validation import check_bool, check_choice, check_int
+from abm.studies.sweep.codec import LAYOUT
+from abm.studies.sweep.design import Design, Sweep
+from abm.studies.sweep.executors import ENGINES, OK, execute, open_executor, run_chunk
+from abm.studies.sweep.reading import read_results
+from abm.studies.sweep.storage import (
     check_manifest,
     folder_layout,
     folder_lock,
@@ -32,7 +33,6 @@ from abm.sweep.storage import (
     write_files,
     write_manifest,
 )
-from abm.validation import check_bool, check_choice, check_int
 
 #: Default chunking: about this many seconds of runs per task (few files, little lost to a
 #: kill), at most MAX_CHUNK runs.
@@ -134,7 +134,7 @@ def run_sweep(
     """Run ``sweep`` into the folder ``out``, skipping the runs already stored there.
 
     ``run_ids`` runs only those runs of the design (default: all of them); the summary then
-    counts only those (adaptive designs, e.g. :func:`abm.explore.run_explore`'s racing).
+    counts only those (adaptive designs, e.g. :func:`abm.studies.explore.run_explore`'s racing).
 
     ``engine`` is ``"serial"``, ``"processes"`` (default; ``workers`` = cores), ``"dask"``
     (a LocalCluster, or the scheduler at ``address``), or any ``concurrent.futures``
@@ -473,7 +473,7 @@ def rerun(
 
     Returns ``(row, model)``: the row as the sweep stores it (wall time aside) and the
     finished model, for inspection (its DataCollector included). The same run by hand is
-    ``run_model(build_model(model_cls, run.params, run.seed), max_steps)`` (``abm.model``)
+    ``run_model(build_model(model_cls, run.params, run.seed), max_steps)`` (``abm.core.model``)
     with ``run = sweep.run(run_id)``. A folder names no code: the model of a folder's
     sweep is its installed scenario, or ``model`` (the class the sweep ran) for a
     ``module:Class`` sweep.
