@@ -1,7 +1,7 @@
-"""Moved to :mod:`abm.studies.calibrate_noise`: this old path is that module (docs/layers.md)."""
+"""Moved to :mod:`abm.studies.calibrate.noise`: this old path is that module (docs/layers.md)."""
 
 import sys
 
-from abm.studies import calibrate_noise
+from abm.studies.calibrate import noise
 
-sys.modules[__name__] = calibrate_noise
+sys.modules[__name__] = noise

@@ -1,7 +1,7 @@
-"""Moved to :mod:`abm.studies.check_calibrate`: this old path is that module (docs/layers.md)."""
+"""Moved to :mod:`abm.studies.check.calibrate`: this old path is that module (docs/layers.md)."""
 
 import sys
 
-from abm.studies import check_calibrate
+from abm.studies.check import calibrate
 
-sys.modules[__name__] = check_calibrate
+sys.modules[__name__] = calibrate

@@ -1,7 +1,7 @@
-"""Moved to :mod:`abm.studies.check_sensitivity`: this old path is that module (docs/layers.md)."""
+"""Moved to :mod:`abm.studies.check.sensitivity`: this old path is that module (docs/layers.md)."""
 
 import sys
 
-from abm.studies import check_sensitivity
+from abm.studies.check import sensitivity
 
-sys.modules[__name__] = check_sensitivity
+sys.modules[__name__] = sensitivity

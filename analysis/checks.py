@@ -42,12 +42,16 @@ SEED = 11
 #: replicates per check, by study: truths for an explore, analyses for sensitivity, whole
 #: calibrations for calibrate (each one costs a calibration)
 TRUTHS = {"explore": 40, "calibrate": 8, "sensitivity": 40}
+#: the modules of abm.studies.check that every study's check runs through (abm check's
+#: replicates, rates and verdicts; its explore check)
+CHECK = ("abm.studies.check.common", "abm.studies.check.explore", "abm.studies.check.run")
 #: the modules whose code a study's verdicts (and its check) depend on: a change to any of
-#: them changes :func:`study_version`
+#: them changes :func:`study_version`. Each is named by its real path, never by an old one:
+#: an old path's file (abm/explore.py) is a three-line alias, not the code
 TESTED = {
-    "explore": ("abm.explore", "abm.check"),
-    "calibrate": ("abm.calibrate", "abm.calibrate_noise", "abm.check_calibrate", "abm.check"),
-    "sensitivity": ("abm.sensitivity", "abm.check_sensitivity", "abm.check"),
+    "explore": ("abm.studies.explore", *CHECK),
+    "calibrate": ("abm.studies.calibrate", "abm.studies.check.calibrate", *CHECK),
+    "sensitivity": ("abm.studies.sensitivity", "abm.studies.check.sensitivity", *CHECK),
 }
 VERSION_FILE = "study_version.txt"
 WALL_FILE = "wall_s.txt"

@@ -119,9 +119,9 @@ def cmd_check(args: argparse.Namespace) -> int:
     import json
 
     from abm.studies.check import CHECK_JSON, CHECK_MD, STUDIES, ExploreCheck, run_check
-    from abm.studies.check_calibrate import CalibrateCheck
-    from abm.studies.check_search import SearchCheck
-    from abm.studies.check_sensitivity import SensitivityCheck
+    from abm.studies.check.calibrate import CalibrateCheck
+    from abm.studies.check.search import SearchCheck
+    from abm.studies.check.sensitivity import SensitivityCheck
 
     if args.study not in STUDIES:
         raise UsageError(f"--study must be one of {', '.join(STUDIES)}; got {args.study!r}")

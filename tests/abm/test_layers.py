@@ -24,16 +24,20 @@ CORE = (
     "pickling", "mesa_compat", "errors", "atomic", "lock", "exits",
 )  # fmt: skip
 PAGES = ("viz", "viz_app", "viz_page", "viz_inputs", "page")
-STUDIES = (
-    "explore", "calibrate", "calibrate_noise", "sensitivity", "search", "search_repeats",
-    "check", "check_calibrate", "check_sensitivity", "check_search", "discover", "condition",
-    "report",
-)  # fmt: skip
+STUDIES = ("explore", "calibrate", "sensitivity", "search", "search_repeats", "check")
+STUDIES += ("discover", "condition", "report")
 MOVED = (
     {f"abm.{m}": f"abm.core.{m}" for m in CORE}
     | {f"abm.{m}": f"abm.pages.{m}" for m in PAGES}
     | {f"abm.{m}": f"abm.studies.{m}" for m in STUDIES}
+    | {"abm.calibrate_noise": "abm.studies.calibrate.noise"}
+    | {f"abm.check_{m}": f"abm.studies.check.{m}" for m in ("calibrate", "sensitivity", "search")}
 )
+#: the studies split into packages (a module each over ~600 lines before): what their
+#: __init__ gives is every name the one module gave
+PACKAGES = ("explore", "calibrate", "sensitivity", "check")
+#: the longest module abm may hold (Mesa keeps its modules small and single-purpose)
+MAX_LINES = 600
 
 
 def _alias_target(path: Path) -> str | None:
@@ -61,7 +65,8 @@ def test_the_old_path_files_are_exactly_the_moved_modules():
     for old, new in MOVED.items():  # a shim holds nothing else: a docstring and the alias
         tree = ast.parse((ROOT / "abm" / f"{old.split('.')[1]}.py").read_text())
         assert len(tree.body) == 4, old
-        assert (ROOT / Path(*new.split("."))).with_suffix(".py").is_file(), new
+        path = ROOT / Path(*new.split("."))
+        assert path.with_suffix(".py").is_file() or (path / "__init__.py").is_file(), new
 
 
 @pytest.mark.parametrize("old", sorted(set(MOVED) - {"abm.viz_app", "abm.viz_page", "abm.page"}))
@@ -104,6 +109,92 @@ def test_a_class_keeps_its_new_path_and_a_pickle_naming_the_old_paths_loads():
     assert b"cabm.laws\nDriftLaw\n" in old and b"abm.core" not in old
     loaded = pickle.loads(old)
     assert type(loaded) is DriftLaw and vars(loaded) == vars(law)
+
+
+def test_the_old_sweep_package_and_each_of_its_submodules_are_the_moved_ones():
+    """``abm.sweep`` is ``abm.studies.sweep``, and so is every submodule: a package alias
+    alone would make ``import abm.sweep.storage`` load storage a second time, from the new
+    package's folder, with a second copy of every class."""
+    from abm.studies import sweep
+
+    old_files = [p.name for p in (ROOT / "abm" / "sweep").iterdir() if p.suffix == ".py"]
+    assert old_files == ["__init__.py"]  # the alias; its submodules have no files of their own
+    found = sorted(p.stem for p in (ROOT / "abm" / "studies" / "sweep").glob("*.py"))
+    assert sorted(sweep.SUBMODULES) == [m for m in found if m != "__init__"]
+    assert "storage" in sweep.SUBMODULES and "integrity" in sweep.SUBMODULES
+    assert importlib.import_module("abm.sweep") is sweep
+    for name in sweep.SUBMODULES:
+        new = importlib.import_module(f"abm.studies.sweep.{name}")
+        assert importlib.import_module(f"abm.sweep.{name}") is new, name
+        assert sys.modules[f"abm.sweep.{name}"] is new, name
+        assert getattr(importlib.import_module("abm.sweep"), name) is new, name
+
+
+def test_a_fresh_process_importing_the_old_sweep_paths_first_loads_each_module_once():
+    code = (
+        "import sys\n"
+        "import abm.sweep.storage as old\n"
+        "from abm.sweep.runner import SweepSummary\n"
+        "from abm.sweep import storage, folder\n"
+        "import abm.studies.sweep.storage as new\n"
+        "from abm.studies.sweep.runner import SweepSummary as New\n"
+        "assert old is storage is new and SweepSummary is New\n"
+        "assert folder.SweepFolderError is new.SweepFolderError\n"
+        "prefixes = ('abm.sweep', 'abm.studies.sweep')\n"
+        "mods = {id(m): m for k, m in sys.modules.items() if k.startswith(prefixes)}\n"
+        "files = [m.__file__ for m in mods.values()]\n"
+        "assert len(files) == len(set(files)), sorted(files)\n"
+        "print(len(mods))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    from abm.studies import sweep
+
+    assert int(done.stdout) == len(sweep.SUBMODULES) + 1  # the package and each submodule once
+
+
+@pytest.mark.parametrize("name", PACKAGES)
+def test_a_split_study_gives_every_name_its_one_module_gave(name):
+    """Names other modules, tests, analysis/ and docs import from the old path."""
+    package = importlib.import_module(f"abm.studies.{name}")
+    assert importlib.import_module(f"abm.{name}") is package
+    parts = [p.stem for p in (ROOT / "abm" / "studies" / name).glob("*.py") if p.stem != "__init__"]
+    assert len(parts) >= 3, parts
+    for public in getattr(package, "__all__", ()):
+        assert hasattr(package, public), public
+    if name == "explore":
+        from abm.explore import (  # noqa: F401
+            RESAMPLES,
+            ExploreSpec,
+            Target,
+            block_log_density,
+            block_test,
+            load_spec,
+            moderated_se,
+            paper_noise,
+            rank_probability,
+            read_targets,
+            reading_posterior,
+            run_explore,
+            score,
+            screened,
+            truth_probability,
+            variance_prior,
+        )  # fmt: skip
+
+
+def test_no_module_of_abm_is_long():
+    """One concept per module: no file under abm/ over MAX_LINES lines (none is exempt)."""
+    sizes = {
+        str(p.relative_to(ROOT)): len(p.read_text().splitlines())
+        for p in (ROOT / "abm").rglob("*.py")
+    }
+    assert len(sizes) > 100
+    long = {path: n for path, n in sizes.items() if n > MAX_LINES}
+    assert long == {}, long
 
 
 def test_no_module_of_the_command_line_is_long():

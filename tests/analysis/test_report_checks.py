@@ -3,12 +3,16 @@ the report shows each verdict's check beside it and withholds a verdict its chec
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pandas as pd
 import pytest
 
 import analysis.check_table as check_table
 from abm.report import NO_VERDICT, REPRODUCED, Report
 from analysis.check_table import ARTIFACT, COLUMNS, RERUN, explore_sizes_text, mode_of
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _row(scenario, study, quick, sizes, statistic, what, k, n, low, high, nominal, verdict):
@@ -53,6 +57,28 @@ def test_the_artifact_is_at_the_reports_sizes_and_its_tests_version():
         assert (rows.n > 0).any() and ((0 <= rows.k) & (rows.k <= rows.n)).all()
         counted = rows[rows.n > 0]  # a race check may have no race stopped at the confidence
         assert ((counted.low <= counted.rate) & (counted.rate <= counted.high)).all()
+
+
+def test_every_tested_module_is_the_code_itself_not_an_old_paths_alias():
+    """An old path (abm.explore) is a three-line file that makes itself the moved module:
+    hashing it would miss every change to the code the verdicts rest on."""
+    import importlib
+
+    from analysis.checks import TESTED, _files
+
+    for study, modules in TESTED.items():
+        for name in modules:
+            assert importlib.import_module(name).__name__ == name, (study, name)
+            files = _files(name)
+            assert files, (study, name)
+            for path in files:
+                assert "sys.modules[__name__]" not in path.read_text(), (study, path)
+    # the old paths the studies had are aliases: their files hold no code to hash
+    for old in ("explore", "calibrate", "sensitivity", "check"):
+        assert importlib.import_module(f"abm.{old}").__name__ != f"abm.{old}"
+        assert len((ROOT / "abm" / f"{old}.py").read_text().splitlines()) < 10
+    # every module of the studies' packages is hashed: explore's five parts, calibrate's six
+    assert len(_files("abm.studies.explore")) == 6 and len(_files("abm.studies.calibrate")) == 7
 
 
 def test_the_version_follows_the_code_not_its_comments_or_layout():

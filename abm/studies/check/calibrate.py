@@ -42,7 +42,7 @@ class CalibrateCheck:
     generations: int = 8
     min_eps: float = 1.0
     rank_draws: int = 19
-    #: calibrate's route of acceptance (abm.studies.calibrate_noise.ACCEPTORS)
+    #: calibrate's route of acceptance (abm.studies.calibrate.noise_model.ACCEPTORS)
     acceptor: str = "stochastic"
     truths: int = 4
     seed: int = 0
@@ -51,7 +51,7 @@ class CalibrateCheck:
     def checked(self) -> CalibrateCheck:
         from abm.core.scenarios import resolve_model
         from abm.studies.calibrate import check_ends, choose_readings, make_priors, reading_space
-        from abm.studies.calibrate_noise import ACCEPTORS
+        from abm.studies.calibrate.noise_model import ACCEPTORS
         from abm.studies.explore import load_spec
 
         check_int("truths", self.truths, low=1, high=100_000)
@@ -76,7 +76,7 @@ def calibrate_replicate(config: CalibrateCheck, replicate: int, work: str | Path
     coverage and SBC rank per parameter (one row of ``check.csv``)."""
     from abm.core.scenarios import resolve_model
     from abm.studies.calibrate import choose_readings, make_priors, reading_space, run_calibrate
-    from abm.studies.check import _int_seed, _run_points, replicate_seed
+    from abm.studies.check.common import _int_seed, _run_points, replicate_seed
     from abm.studies.explore import Target, load_spec
     from abm.studies.sensitivity import points
 
@@ -145,7 +145,7 @@ def summarize_calibrate(df: pd.DataFrame, config: CalibrateCheck) -> pd.DataFram
     counts in equal bins of 0..rank_draws)."""
     from scipy.stats import chisquare
 
-    from abm.studies.check import _rate
+    from abm.studies.check.common import _rate
 
     rows = []
     for col in [c for c in df if c.startswith("covered_")]:

@@ -94,7 +94,7 @@ def search_replicate(config: SearchCheck, replicate: int, work: str | Path) -> d
     """One replicate (see the module): one row of ``check.csv``."""
     from abm.core.scenarios import resolve_model
     from abm.studies.calibrate import make_priors, synthetic_targets
-    from abm.studies.check import _int_seed, replicate_seed
+    from abm.studies.check.common import _int_seed, replicate_seed
     from abm.studies.explore import load_spec
     from abm.studies.search import _Missions, run_search, search_space
 
@@ -162,7 +162,7 @@ def summarize_search(df: pd.DataFrame, config: SearchCheck) -> pd.DataFrame:
     missions, so the trials are not independent), the truth's own trials pruned, searches
     in which every trial of the truth's reading was pruned (of those that tried it), and
     searches that kept a reading consistent with the truth."""
-    from abm.studies.check import _rate
+    from abm.studies.check.common import _rate
 
     lost = df.truth_lost.dropna()
     return pd.DataFrame([

@@ -36,7 +36,7 @@ NOMINAL_FP = 0.05
 
 def null_model(model_cls: type) -> type:
     """``model_cls`` with one more keyword parameter, :data:`NULL`, that only changes the
-    seed (module-level in :mod:`abm.studies.check_sensitivity`, so the sweep can name it)."""
+    seed (module-level in :mod:`abm.studies.check.sensitivity`, so the sweep can name it)."""
     name = f"Null{model_cls.__name__}"
     known = globals().get(name)
     if isinstance(known, type) and known.__mro__[1] is model_cls:
@@ -107,7 +107,7 @@ def sensitivity_replicate(
     """One replicate: the analysis with the null factor on the replicate's root seed; per
     metric whether the null factor is above noise (one row of ``check.csv``)."""
     from abm.core.scenarios import resolve_model
-    from abm.studies.check import _int_seed, replicate_seed
+    from abm.studies.check.common import _int_seed, replicate_seed
     from abm.studies.sensitivity import Factor, run_sensitivity
 
     model = null_model(resolve_model(config.scenario))
@@ -136,7 +136,7 @@ def sensitivity_replicate(
 def summarize_sensitivity(df: pd.DataFrame, config: SensitivityCheck) -> pd.DataFrame:
     """One row per metric (and ``any``): how often the null factor is above noise, with
     its Clopper-Pearson interval and the nominal :data:`NOMINAL_FP`."""
-    from abm.studies.check import _rate
+    from abm.studies.check.common import _rate
 
     rows = []
     for col in [c for c in df if c.startswith("null_above_")]:
