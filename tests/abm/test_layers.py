@@ -186,6 +186,34 @@ def test_a_split_study_gives_every_name_its_one_module_gave(name):
         )  # fmt: skip
 
 
+@pytest.mark.parametrize(
+    ("old", "new", "name"),
+    [
+        ("abm.explore", "abm.studies.explore.spec", "Target"),
+        ("abm.sensitivity", "abm.studies.sensitivity.design", "Factor"),
+        ("abm.sweep.folder", "abm.studies.sweep.folder", "SweepFolderError"),
+        ("abm.check", "abm.studies.check.explore", "ExploreCheck"),
+    ],
+)
+def test_a_pickle_naming_a_studys_old_path_loads_the_moved_class(old, new, name):
+    cls = getattr(importlib.import_module(new), name)
+    assert cls.__module__ == new and getattr(importlib.import_module(old), name) is cls
+    if name == "Target":
+        value = cls(table="T", label="n", metric="m", paper=1.0, se=0.5)
+    elif name == "Factor":
+        value = cls("x", 0.0, 1.0)
+    elif name == "ExploreCheck":
+        value = cls("zero-sum", truths=3)
+    else:
+        value = cls("a folder")
+    data = pickle.dumps(value, protocol=2)
+    assert f"c{new}\n{name}\n".encode() in data
+    before = data.replace(f"c{new}\n".encode(), f"c{old}\n".encode())  # as written before
+    loaded = pickle.loads(before)
+    assert type(loaded) is cls
+    assert (str(loaded) == str(value)) if name == "SweepFolderError" else (loaded == value)
+
+
 def test_no_module_of_abm_is_long():
     """One concept per module: no file under abm/ over MAX_LINES lines (none is exempt)."""
     sizes = {
