@@ -1,56 +1,33 @@
-"""Storage and integrity of a results folder (see docs/results-folder.md).
-
-Layout (``layout`` 2 in ``sweep.json``; a folder without it is layout 1, whose runs cells
-keep dataclass parameter values as their repr: see docs/results-folder.md)::
-
-    sweep.json                          the sweep's identity, its digest, replications
-    runs/chunk-A-B-<sha256>.parquet     one tidy row per run, runs A..B of one chunk
-    steps/chunk-A-B-<sha256>.parquet    optional: DataCollector model rows of those runs
-    agents/chunk-A-B-<sha256>.parquet   optional: DataCollector agent rows of those runs
-
-Every chunk file is written to a temporary name, flushed to disk, named after the SHA-256
-of its bytes and renamed into place; its Parquet metadata holds the sweep's digest. The
-``runs`` file of a chunk is written last and names its frame files: it marks the chunk
-as done. :func:`survey` checks every file whole (its bytes against its name, its digest
-against the folder's, each row's run id, seed and parameters against the design, the
-frame files its runs file names); the resume (:func:`scan`) and every reader use it, so
-they trust exactly the same files. The resume sets a damaged chunk aside (renamed
-``*.corrupt``) and runs its runs again; a reader leaves it out with a warning. Only
-regular files are ever opened: a FIFO, socket, device or folder named like a chunk (or
-like ``sweep.json``) is never opened; nor is a file read whole whose size is not what its
-runs file records (``frame_sizes``) or what its own Parquet footer accounts for.
-"""
+"""A results folder's chunk files read back and checked: their bytes and Parquet footers,
+each file against the design (:func:`check_file`), the folder surveyed and scanned for
+damaged, duplicate, foreign, uncommitted and staged files (:func:`survey`, :func:`scan`)."""
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
-import json
 import math
 import os
 import re
 import warnings
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from abm.lock import file_kind as _kind
-from abm.lock import folder_lock as hold_lock
-from abm.sweep.codec import LAYOUT, OK, canonical, decode, holds_class_value, param_cell
-from abm.sweep.design import Design, Sweep, renewed_identity
-from abm.sweep.folder import MANIFEST as MANIFEST
-from abm.sweep.folder import NeedsMigration as NeedsMigration
-from abm.sweep.folder import NotRegular as NotRegular
-from abm.sweep.folder import SweepFolderError as SweepFolderError
-from abm.sweep.folder import WrongSize as WrongSize
-from abm.sweep.folder import check_stat
-from abm.sweep.folder import folder_layout as folder_layout
-from abm.sweep.folder import folder_path as folder_path
-from abm.sweep.folder import read_manifest as read_manifest
-from abm.sweep.folder import read_regular as read_regular
-from abm.sweep.identity import FORMAT, differences, dumps
-from abm.sweep.tables import encode_table, runs_frame, table_meta, table_rows
+from abm.core.lock import file_kind as _kind
+from abm.studies.sweep.codec import LAYOUT, OK, canonical, decode, holds_class_value, param_cell
+from abm.studies.sweep.design import Design, Sweep
+from abm.studies.sweep.folder import MANIFEST as MANIFEST
+from abm.studies.sweep.folder import NeedsMigration as NeedsMigration
+from abm.studies.sweep.folder import NotRegular as NotRegular
+from abm.studies.sweep.folder import SweepFolderError as SweepFolderError
+from abm.studies.sweep.folder import WrongSize as WrongSize
+from abm.studies.sweep.folder import check_stat
+from abm.studies.sweep.folder import folder_layout as folder_layout
+from abm.studies.sweep.folder import folder_path as folder_path
+from abm.studies.sweep.folder import read_manifest as read_manifest
+from abm.studies.sweep.folder import read_regular as read_regular
+from abm.studies.sweep.identity import dumps
+from abm.studies.sweep.tables import table_meta, table_rows
 
 FRAMES = ("steps", "agents")
 SUBFOLDERS = ("runs", *FRAMES)
@@ -63,33 +40,6 @@ _NAME = re.compile(r"^chunk-(\d{8,})-(\d{8,})-([0-9a-f]{64})\.parquet$")
 class SweepDataWarning(UserWarning):
     """A stored file was left out (damaged, of another sweep, not a regular file, or a
     frame file no sound runs file names)."""
-
-
-# --------------------------------------------------------------------------- the folder
-
-
-def ensure_folder(out: Path) -> None:
-    """Create ``out`` (and its subfolders) or raise one line naming the problem."""
-    if out.exists() and not out.is_dir():
-        raise SweepFolderError(f"out {str(out)!r} is a file, not a folder")
-    try:
-        for sub in SUBFOLDERS:
-            (out / sub).mkdir(parents=True, exist_ok=True)
-        probe = out / f".tmp-{os.getpid()}-probe"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise SweepFolderError(f"out {str(out)!r} cannot be written: {exc.strerror}") from None
-
-
-@contextlib.contextmanager
-def folder_lock(out: Path) -> Iterator[None]:
-    """Hold ``out/.lock`` while a sweep writes there (released by the OS if killed); the
-    one lock of every results folder (:func:`abm.lock.folder_lock`)."""
-    out = folder_path(out)
-    ensure_folder(out)
-    with hold_lock(out, "sweep", SweepFolderError):
-        yield
 
 
 def read_chunk_bytes(path: Path, size: int | None = None) -> bytes:
@@ -160,139 +110,6 @@ def _check_footer(fd: int, size: int) -> tuple[Any, bytes]:
 
 def _chunk_files(out: Path) -> list[Path]:
     return [p for sub in SUBFOLDERS if (out / sub).is_dir() for p in (out / sub).iterdir()]
-
-
-def check_manifest(sweep: Sweep, out: Path) -> dict[str, Any]:
-    """The manifest to write for ``sweep``, after refusing a folder that does not prove it
-    holds this sweep.
-
-    A sweep with more replications than the stored one extends it; anything else that
-    differs is an error naming the difference (a different sweep wants a new folder).
-    """
-    new = sweep.manifest()
-    old = read_manifest(out)
-    if old is None:
-        data = [p for p in _chunk_files(out) if not p.name.startswith(".tmp-")]
-        if data:
-            raise SweepFolderError(
-                f"{str(out)!r} holds {len(data)} result file(s) but no {MANIFEST}: nothing "
-                "proves they belong to this sweep; use a new folder"
-            )
-    elif old["format"] != FORMAT:
-        raise SweepFolderError(
-            f"{str(out)!r} was written in format {old['format']} (before sweep identities); "
-            "it can be read, not resumed: use a new folder"
-        )
-    elif old["digest"] != new["digest"] and not _same_values(out, old, new):
-        diff = differences(old["identity"], new["identity"]) or ["digest"]
-        shown = "; ".join(diff[:3]) + ("; ..." if len(diff) > 3 else "")
-        raise SweepFolderError(f"{str(out)!r} holds a different sweep ({shown}); use a new folder")
-    if old is not None and new["replications"] < old["replications"]:
-        raise SweepFolderError(
-            f"{str(out)!r} holds {old['replications']} replications; asked for "
-            f"{new['replications']} (a sweep can be extended, not shrunk)"
-        )
-    if old is not None and old.get("scenario") and not new["scenario"]:
-        new["scenario"] = old["scenario"]
-    if old is not None:  # the folder keeps its identity, digest and layout
-        new |= {k: old[k] for k in ("digest", "identity", "layout")}
-    return new
-
-
-def _same_values(out: Path, old: dict[str, Any], new: dict[str, Any]) -> bool:
-    """Whether the stored identity names the same values as ``new``'s once decoded with
-    the classes of today (a dataclass that gained a field with a default names the same
-    values); a stored value today's classes refuse is one line naming its field."""
-    try:
-        renewed = renewed_identity(old["identity"])
-    except ValueError as exc:
-        raise SweepFolderError(f"{str(out / MANIFEST)!r}: {exc}") from None
-    if dumps(renewed) != dumps(new["identity"]):
-        old["identity"] = renewed  # shown as it differs today
-        return False
-    return True
-
-
-def write_manifest(out: Path, manifest: dict[str, Any]) -> None:
-    _write_bytes(out / MANIFEST, (json.dumps(manifest, indent=1) + "\n").encode())
-
-
-# --------------------------------------------------------------------------- writing
-
-
-def _write_bytes(path: Path, data: bytes, sync_dir: bool = True) -> None:
-    """Write to a temporary name, flush to disk, rename into place."""
-    tmp = path.with_name(f".tmp-{os.getpid()}-{path.name[:40]}")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:  # a full disk: give back the space of the partial file
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    if sync_dir:
-        _sync_dir(path.parent)
-
-
-def _sync_dir(folder: Path) -> None:
-    with contextlib.suppress(OSError, AttributeError):
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def pack_chunk(
-    first: int, last: int, rows, steps, agents, digest: str, layout: int = LAYOUT
-) -> list[tuple[str, str, bytes]]:
-    """A chunk as files ``(subfolder, name, bytes)``: its frame files (``steps``,
-    ``agents``: DataFrames or None) and its runs file last, which names them; each named
-    ``chunk-A-B-<sha256 of its bytes>.parquet``. Runs in the worker: the parent only
-    writes bytes. A runs file of layout 2 records it (``layout`` in its metadata)."""
-    meta: dict[str, Any] = {"digest": digest, "format": FORMAT}
-    files: list[tuple[str, str, bytes]] = []
-    frames: dict[str, str | None] = {}
-    sizes: dict[str, int] = {}
-    for sub, df in (("steps", steps), ("agents", agents)):
-        frames[sub] = None
-        if df is not None:
-            files.append(named_file(sub, first, last, encode_table(df, meta)))
-            frames[sub] = files[-1][1]
-            sizes[sub] = len(files[-1][2])
-    runs, as_json = runs_frame(rows)
-    chunk_meta = meta | {"frames": frames} | ({FRAME_SIZES: sizes} if sizes else {})
-    if layout >= 2:
-        chunk_meta["layout"] = layout
-    files.append(named_file("runs", first, last, encode_table(runs, chunk_meta, as_json)))
-    return files
-
-
-def named_file(sub: str, first: int, last: int, data: bytes) -> tuple[str, str, bytes]:
-    return sub, f"chunk-{first:08d}-{last:08d}-{hashlib.sha256(data).hexdigest()}.parquet", data
-
-
-def write_files(out: Path, files: list[tuple[str, str, bytes]], digest: str | None = None) -> None:
-    """Write packed chunk files durably, in order (the runs file, last, marks it done).
-
-    ``digest``: the files were packed here from that design (by :func:`pack_chunk`), so
-    their rows need no check against it when they are read back in this process."""
-    for sub, name, data in files:
-        _write_bytes(out / sub / name, data, sync_dir=False)
-    for sub in {sub for sub, _, _ in files}:
-        _sync_dir(out / sub)
-    if digest is not None:
-        _ROWS_MATCH.update((digest, _name_hash(name)) for sub, name, _ in files if sub == "runs")
-
-
-def write_chunk(out: Path, first: int, last: int, rows, steps, agents, sweep: Sweep) -> None:
-    """Store one chunk: its frames, then its runs file (which names them) last."""
-    steps = steps if sweep.collect_steps else None
-    agents = agents if sweep.collect_agents else None
-    write_files(out, pack_chunk(first, last, rows, steps, agents, sweep.digest))
 
 
 # --------------------------------------------------------------------------- checking
