@@ -187,12 +187,6 @@ def jobs(truths: dict[str, int] | None = None) -> list[Job]:
     return out
 
 
-#: readings screened by the check of the search's confirmation: the truths are drawn among
-#: them, and each truth's test is run beside the others, as the confirmation runs its
-#: readings (fewer than the confirmation's 20, for the check's cost)
-CONFIRM_SCREEN = 8
-
-
 def confirm_job(quick: bool, truths: int) -> Job:
     """The check of the search section's confirmation: the explorer's test, unraced, at the
     confirmation's missions per condition, on tracking's spec (quick: its reduced space)."""
@@ -202,9 +196,9 @@ def confirm_job(quick: bool, truths: int) -> Job:
     reps = sr.QUICK_CONFIRM if quick else sr.FULL_CONFIRM
     config = ExploreCheck(
         sr.SCENARIO, truths=truths, replications=reps, quick=quick, seed=SEED,
-        screen=CONFIRM_SCREEN, screen_seed=sr.ROOT_SEED,
+        screen=sr.CONFIRM_SCREEN, screen_seed=sr.ROOT_SEED,
     )  # fmt: skip
-    return Job(sr.SCENARIO, "explore", quick, confirm_sizes_text(reps, CONFIRM_SCREEN), config,
+    return Job(sr.SCENARIO, "explore", quick, confirm_sizes_text(reps, sr.CONFIRM_SCREEN), config,
                tag="confirm")  # fmt: skip
 
 

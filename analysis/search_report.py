@@ -32,6 +32,10 @@ QUICK_SEARCH = (2, 6, 1)
 FULL_CONFIRM, QUICK_CONFIRM = 10, 2
 #: spawn key of the confirmation's root seed (fresh: no search's trial seed)
 _CONFIRM_KEY = 0xC0F1
+#: readings screened by the check of the confirmation (analysis.checks): the truths are
+#: drawn among them, each truth's test run beside the others as the confirmation runs its
+#: readings (fewer than the confirmation's 20, for the check's cost)
+CONFIRM_SCREEN = 8
 #: importances shown per table (the null choices' rows besides)
 SHOWN = 6
 
@@ -140,8 +144,6 @@ def _candidates(res: Any) -> list[dict[str, Any]]:
 def confirm_check(quick: bool, reps: int, what: str) -> list[Quote]:
     """The check of the confirmation's test for one table (or ``combined``): its size at
     the confirmation's missions per condition (analysis.checks' confirm job)."""
-    from analysis.checks import CONFIRM_SCREEN
-
     sizes = confirm_sizes_text(reps, CONFIRM_SCREEN)
     return quote(SCENARIO, "explore", quick, sizes, "size", what)
 

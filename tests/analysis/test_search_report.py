@@ -13,9 +13,8 @@ from abm.search import FRONT, SEARCH
 
 def _confirm_rows(verdict, k):
     from analysis.check_table import confirm_sizes_text
-    from analysis.checks import CONFIRM_SCREEN
 
-    sizes = confirm_sizes_text(sr.QUICK_CONFIRM, CONFIRM_SCREEN)
+    sizes = confirm_sizes_text(sr.QUICK_CONFIRM, sr.CONFIRM_SCREEN)
     return [
         {"scenario": "tracking", "study": "explore", "mode": "quick", "sizes": sizes,
          "statistic": "size", "what": what, "k": k, "n": 40, "rate": k / 40, "low": 0.8,
