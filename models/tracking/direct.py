@@ -15,6 +15,7 @@ import numpy as np
 from mesa.time import Priority
 
 from abm.bitgen import next_double_address
+from abm.core.threads import numba_threads
 from abm.mesa_compat import mesa_step, pause_steps, resume_steps, user_step
 from models.tracking import kernel as K
 
@@ -51,10 +52,12 @@ class DirectSteps:
             # room for the collections of up to 256 steps (the kernel asks for more)
             rows, blocks = dc.reserve(256 if self.collect_every else 1)
             times = np.empty(len(rows))
-            status, k, self._n_shots = K.run_mission(
-                *self._step_arrays[:13], draw_fn, draw_state, mission, limit, self._fear_bump,
-                self._link_radius, rows, blocks, times, self._shot_log, self._n_shots,
-            )  # fmt: skip
+            with numba_threads(sw.threads):
+                status, k, self._n_shots = K.run_mission(
+                    *self._step_arrays[:13], draw_fn, draw_state, mission, limit,
+                    self._fear_bump, self._link_radius, rows, blocks, times, self._shot_log,
+                    self._n_shots, sw.threads,
+                )  # fmt: skip
             dc.commit(times[:k])
         self.steps = int(mission[K.M_STEPS])
         self.time = float(self.steps)
@@ -148,17 +151,18 @@ class DirectSteps:
         counts = (
             self._fear_bump, self._link_radius, rows, blocks, k_row, k_block, self._shot_log,
             self._n_shots, draw_fn, draw_state, t - 1, self._n_launched, self._n_home,
-            self._n_active, self._next_launch, self.collect_every,
+            self._n_active, self._next_launch, self.collect_every, sw.threads,
         )  # fmt: skip
         if self._step_table_of is not self._step_arrays:  # new arrays (or a copy's own)
             # their addresses for counted_step_at (None: one is not as the kernel reads it);
             # the tuple keeps the arrays alive while the table is used
             self._step_table = K.step_table(self._step_arrays)
             self._step_table_of = self._step_arrays
-        if self._step_table is not None:  # the swarm's arrays by their addresses (one argument)
-            out = K.counted_step_at(self._step_table, *counts)
+        if sw.threads is not None:  # the pair terms on threads (the same bits)
+            with numba_threads(sw.threads):
+                out = self._counted_step(counts)
         else:
-            out = K.counted_step(*self._step_arrays, *counts)
+            out = self._counted_step(counts)
         (
             self._n_shots,
             collected,
@@ -189,6 +193,11 @@ class DirectSteps:
         state["_draws_from"] = None  # the draws' addresses belong to this Generator object
         state["_step_table"] = state["_step_table_of"] = None  # and these to these arrays
         return state
+
+    def _counted_step(self, counts: tuple) -> tuple:
+        if self._step_table is not None:  # the swarm's arrays by their addresses (one argument)
+            return K.counted_step_at(self._step_table, *counts)
+        return K.counted_step(*self._step_arrays, *counts)
 
     def _swarm_arrays(self) -> tuple[np.ndarray, ...]:
         """The arrays the compiled step takes first (those of :meth:`_run_compiled`)."""

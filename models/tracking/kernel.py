@@ -4,7 +4,8 @@ re-exported for the model, the tests and the notebooks that import it from here.
 - models/tracking/layout.py: robot states, table columns, mission counters;
 - models/tracking/params.py: the kernel's parameters as one named record (``PARAMS``);
 - models/tracking/swarm.py: :class:`Swarm`, the arrays of one swarm;
-- models/tracking/sums.py: the exponential and the O(N) neighbour sums (eq. 38);
+- models/tracking/sums.py: the exponential and the O(N) neighbour sums (eq. 38), their pair
+  terms on one thread or several;
 - models/tracking/step.py: one robot's pass and :func:`tracking_step` (steps 5-16);
 - models/tracking/mission.py: observation, the mission's events and loop;
 - models/tracking/summary.py: the end-of-mission numbers.
@@ -57,6 +58,7 @@ from models.tracking.sums import (
     cooperation_forms,
     cooperation_sums,
     neighbour_gradient,
+    pair_terms_parallel,
     vexp,
 )  # fmt: skip
 from models.tracking.swarm import Swarm
@@ -110,6 +112,7 @@ __all__ += [
     "mission_summary",
     "neighbour_gradient",
     "observe_swarm",
+    "pair_terms_parallel",
     "run_mission",
     "set_on_simplex",
     "shot_probability",

@@ -165,7 +165,7 @@ def bump_fear(table, i, bump, renormalise=True):
 def mission_step(
     par, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
     courage_left, courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots,
-    n_shots, draw_fn, draw_state,
+    n_shots, draw_fn, draw_state, threads=None,
 ):  # fmt: skip
     """One step of :func:`run_mission`: the step's ``draws`` (drawn here from the model's
     Generator as ``rng.random(out=draws)`` would, through the ``draw_fn`` and ``draw_state``
@@ -174,7 +174,8 @@ def mission_step(
     homecomings' steps, the courage with k robots left, the launch event at this time, the
     step cap, each shot logged after the adaptation with its fear bump, the end when all are
     home) and the collection into ``rows[k_row]`` and ``blocks[k_block]`` when due. The
-    model's step path calls it once per ``step()``, with the collector's arrays.
+    model's step path calls it once per ``step()``, with the collector's arrays. ``threads``:
+    None, or the threads of each robot's pair terms (models/tracking/sums.py; the same bits).
 
     Returns (shots logged in ``shots`` so far, whether it collected).
     """
@@ -182,7 +183,9 @@ def mission_step(
     every = mission[M_COLLECT_EVERY]
     if draw_fn != 0:
         fill_uniform(draws, draw_fn, draw_state)
-    n_shot, _, n_active = tracking_step(par, pos, near, table, flags, draws, track, track_len, work)
+    n_shot, _, n_active = tracking_step(
+        par, pos, near, table, flags, draws, track, track_len, work, threads
+    )
     t = mission[M_STEPS] + 1
     mission[M_STEPS] = t
     mission[M_ACTIVE] = n_active
@@ -228,6 +231,7 @@ def counted_step(
     params, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
     courage_left, courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots,
     n_shots, draw_fn, draw_state, steps, launched, home, active, next_launch, every,
+    threads=None,
 ):  # fmt: skip
     """:func:`mission_step` with the model's counters as numbers (its step count, robots
     launched, home and active, the next launch, the collection period), written into
@@ -244,7 +248,7 @@ def counted_step(
     n_shots, collected = mission_step(
         params[0], pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
         courage_left, courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block,
-        shots, n_shots, draw_fn, draw_state,
+        shots, n_shots, draw_fn, draw_state, threads,
     )  # fmt: skip
     return (
         n_shots, collected, mission[M_LAUNCHED], mission[M_HOME], mission[M_ACTIVE],
@@ -317,7 +321,7 @@ def _address(typingctx, address):
 @njit(cache=True, error_model="numpy")  # (numba's carray views need its runtime on)
 def counted_step_at(
     table, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots, draw_fn,
-    draw_state, steps, launched, home, active, next_launch, every,
+    draw_state, steps, launched, home, active, next_launch, every, threads=None,
 ):  # fmt: skip
     """:func:`counted_step` with its first 14 arrays given by :func:`step_table`: numba's
     dispatcher types and unboxes one array instead of 14 (a step by ``model.step()`` pays
@@ -339,7 +343,7 @@ def counted_step_at(
         carray(_address(table[14]), (n,), np.int64),
         carray(_address(table[15]), (N_MISSION,), np.int64),
         fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots, draw_fn, draw_state,
-        steps, launched, home, active, next_launch, every,
+        steps, launched, home, active, next_launch, every, threads,
     )  # fmt: skip
 
 
@@ -356,7 +360,7 @@ def _longest(track_len):
 def run_mission(
     params, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
     courage_left, courageous, draw_fn, draw_state, mission, limit, fear_bump, radius, rows,
-    blocks, times, shots, n_shots,
+    blocks, times, shots, n_shots, threads=None,
 ):  # fmt: skip
     """Steps of Algorithm 4 with the mission's events, until it ends or ``limit`` steps.
 
@@ -372,7 +376,7 @@ def run_mission(
 
     Returns (status, collections written, rows of ``shots`` now logged); status
     RUN_TRACK_FULL or RUN_COLLECTOR_FULL asks for room before the next step (nothing of it
-    done yet).
+    done yet). ``threads``: None, or the threads of each robot's pair terms (the same bits).
     """
     par = params[0]  # the kernel's record (a view of params)
     straight = par.straight
@@ -391,7 +395,7 @@ def run_mission(
         n_shots, collected = mission_step(  # the draws as rng.random(out=draws) (draw_fn)
             par, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
             courage_left, courageous, mission, fear_bump, radius, rows, blocks, k, k, shots,
-            n_shots, draw_fn, draw_state,
+            n_shots, draw_fn, draw_state, threads,
         )  # fmt: skip
         if collected:
             times[k] = mission[M_STEPS]

@@ -18,6 +18,7 @@ from mesa.experimental.continuous_space import ContinuousSpace
 from mesa.time import Priority
 
 from abm.collect import ArrayCollector
+from abm.core.threads import kernel_threads
 from abm.errors import UsageError
 from abm.fields import target_amplitude
 from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
@@ -48,13 +49,17 @@ from models.tracking.reading import (
 )
 
 __all__ = [
-    "E3_FORMS", "MAX_ROBOTS", "MAX_SECONDS", "READINGS", "ROBOT_SIGNS", "SHOT_MODELS",
-    "TABLE5", "Reading", "TargetTrackingModel", "reading_from", "trait_law",
+    "E3_FORMS", "MAX_ROBOTS", "MAX_SECONDS", "PARALLEL_MIN_ROBOTS", "READINGS",
+    "ROBOT_SIGNS", "SHOT_MODELS", "TABLE5", "Reading", "TargetTrackingModel", "reading_from",
+    "trait_law",
 ]  # fmt: skip
 
 #: Largest swarm the model accepts: the kernel's tables take ~200 bytes per robot, but a
-#: step is O(N^2) (10,000 robots: ~0.3 s per step) and a collected step O(N^2) too.
+#: step is O(N^2) (measured in docs/performance.md) and a collected step O(N^2) too.
 MAX_ROBOTS = 10_000
+#: Smallest swarm whose step runs on every core by default (threads=None): from here a
+#: step's pair terms are worth splitting over threads (benchmarks/bench_parallel.py).
+PARALLEL_MIN_ROBOTS = 2_000
 #: Longest mission (steps of one second), also the longest collection period.
 MAX_SECONDS = 10**7
 #: Accepted range of every length scale (sigmas, distances, speed), so that no field
@@ -147,6 +152,9 @@ class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
             on top of a preset (``{"preset": "literal", "robot_sigma": 3.0}``).
         collect_every: DataCollector period in steps (0: only at the start and the end).
         rng: seed (or Generator) of all randomness.
+        threads: threads of each step's pair terms, 1 to numba's NUMBA_NUM_THREADS; None:
+            every core for PARALLEL_MIN_ROBOTS robots or more, unless this process is a
+            worker of a sweep (then 1). The same bits on any number (docs/parallel.md).
     """
 
     default_max_steps = 1000
@@ -165,6 +173,7 @@ class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
         reading: str | Reading = "calibrated",
         collect_every: int = 1,
         rng: Any = None,
+        threads: int | None = None,
     ) -> None:
         super().__init__(rng=rng)
         #: Steps when model.step() began stepping without Mesa's event list (None: with it).
@@ -209,6 +218,9 @@ class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
         )
         #: The swarm's arrays (positions are the space's agent_positions), for the kernel.
         self.swarm = swarm = Swarm(n, rd.neighbours == "unshot", params)
+        #: Threads of the step's pair terms (1: the serial kernel).
+        self.threads = kernel_threads(threads, n, PARALLEL_MIN_ROBOTS)
+        swarm.threads = None if self.threads == 1 else self.threads
         # the draws normalised into the swarm's traits (in [0, 1): finite, no check needed)
         np.divide(initial, initial.sum(axis=1, keepdims=True), out=swarm.traits)
         if brave:

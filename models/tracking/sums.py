@@ -1,5 +1,5 @@
 """The tracking kernel's arithmetic: a vectorisable exponential and the O(N) neighbour sums
-(eq. 38), each with the same bits on every x86-64 CPU."""
+(eq. 38), each with the same bits on every x86-64 CPU and on any number of threads."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import njit, prange, types
 from numba.extending import intrinsic
 
-from abm.kernels import NO_REFCOUNTS
+from abm.kernels import KEEPS_RUNTIME, NO_REFCOUNTS
 from models.tracking.layout import ACTIVE, F_STATE
 
 
@@ -89,28 +89,113 @@ def fixed_sum(a):
     return total
 
 
-@njit(error_model="numpy", **NO_REFCOUNTS)
-def neighbour_gradient(near, px, py, kr, w):
-    """sum_j w_j (p_j - p) with w_j = mask_j e^{-kr |p_j - p|^2}.  # eq. (38)
+# A sum's threads: with ``threads`` None (the serial kernel) the pair terms are one loop; with
+# an int, :func:`pair_terms_parallel` computes them in that many blocks of robots, one thread
+# each (numba's prange). A term is the same arithmetic in either loop and the sums stay the
+# serial :func:`fixed_sum` over all robots, so the bits do not depend on the threads. numba
+# prunes the branch not taken (``threads is None`` is known from its type), so the serial
+# kernel neither compiles nor loads the parallel one.
+GRADIENT, SHARED_EXP, OWN_EXP, NORM_FORM, FIELD_FORM = range(5)
 
-    Times A_R / sigma_R^2 the sum is sum_j grad R_j(p). The weights are left in ``w[0]`` for
-    :func:`cooperation_sums`; ``w[1]``, ``w[2]`` are work rows. The caller has zeroed its
-    own mask entry.
-    """
-    xs, ys, mask = near[0], near[1], near[2]
-    weight, tx, ty = w[0], w[1], w[2]
-    for j in range(xs.shape[0]):
+
+@njit(inline="always", error_model="numpy", cache=True)
+def _gradient_terms(xs, ys, mask, px, py, kr, weight, tx, ty, lo, hi):
+    """w_j = mask_j e^{-kr |p_j - p|^2} and w_j (p_j - p) for j in [lo, hi).  # eq. (38)"""
+    for j in range(lo, hi):
         dx = xs[j] - px
         dy = ys[j] - py
         wj = vexp(-kr * (dx * dx + dy * dy)) * mask[j]
         weight[j] = wj
         tx[j] = wj * dx
         ty[j] = wj * dy
-    return fixed_sum(tx), fixed_sum(ty)
+
+
+@njit(inline="always", error_model="numpy", cache=True)
+def _shared_exp_terms(xs, ys, weight, px, py, ux, uy, kr, up, down, lo, hi):
+    """:func:`cooperation_sums`' terms from the weights w_j, for j in [lo, hi)."""
+    k2 = 2.0 * kr
+    q = k2 * (ux * ux + uy * uy)
+    for j in range(lo, hi):
+        b = k2 * ((xs[j] - px) * ux + (ys[j] - py) * uy)
+        e = vexp(min(max(b, -700.0), 700.0))
+        up[j] = weight[j] * e * (b - q)
+        down[j] = weight[j] / e * (b + q)
+
+
+@njit(inline="always", error_model="numpy", cache=True)
+def _own_exp_terms(xs, ys, mask, px, py, ux, uy, kr, up, down, lo, hi):
+    """:func:`cooperation_sums`' terms with their own exponents, for j in [lo, hi)."""
+    k2 = 2.0 * kr
+    uu = ux * ux + uy * uy
+    q = k2 * uu
+    for j in range(lo, hi):
+        dx = xs[j] - px
+        dy = ys[j] - py
+        a = -kr * (dx * dx + dy * dy + uu)
+        b = k2 * (dx * ux + dy * uy)
+        up[j] = mask[j] * vexp(a + b) * (b - q)
+        down[j] = mask[j] * vexp(a - b) * (b + q)
+
+
+@njit(inline="always", error_model="numpy", cache=True)
+def _form_terms(xs, ys, mask, px, py, ux, uy, kr, norm, w, lo, hi):
+    """:func:`cooperation_forms`' terms for j in [lo, hi): the weights at p + u and p - u,
+    times p_j - (p +- u) with ``norm`` (w[0..3]), else alone (w[0], w[1])."""
+    ax, ay, bx, by = px + ux, py + uy, px - ux, py - uy
+    for j in range(lo, hi):
+        dx = xs[j] - ax
+        dy = ys[j] - ay
+        wu = mask[j] * vexp(-kr * (dx * dx + dy * dy))
+        ex = xs[j] - bx
+        ey = ys[j] - by
+        wd = mask[j] * vexp(-kr * (ex * ex + ey * ey))
+        if norm:
+            w[0, j] = wu * dx
+            w[1, j] = wu * dy
+            w[2, j] = wd * ex
+            w[3, j] = wd * ey
+        else:
+            w[0, j] = wu
+            w[1, j] = wd
+
+
+@njit(parallel=True, error_model="numpy", cache=True, **KEEPS_RUNTIME)
+def pair_terms_parallel(kind, near, px, py, ux, uy, kr, w, blocks):
+    """The pair terms of one neighbour sum (``kind``: GRADIENT, SHARED_EXP, OWN_EXP,
+    NORM_FORM or FIELD_FORM) in ``blocks`` blocks of robots, one thread each."""
+    xs, ys, mask = near[0], near[1], near[2]
+    n = xs.shape[0]
+    for b in prange(blocks):
+        lo = n * b // blocks
+        hi = n * (b + 1) // blocks
+        if kind == GRADIENT:
+            _gradient_terms(xs, ys, mask, px, py, kr, w[0], w[1], w[2], lo, hi)
+        elif kind == SHARED_EXP:
+            _shared_exp_terms(xs, ys, w[0], px, py, ux, uy, kr, w[1], w[2], lo, hi)
+        elif kind == OWN_EXP:
+            _own_exp_terms(xs, ys, mask, px, py, ux, uy, kr, w[1], w[2], lo, hi)
+        else:
+            _form_terms(xs, ys, mask, px, py, ux, uy, kr, kind == NORM_FORM, w, lo, hi)
 
 
 @njit(error_model="numpy", **NO_REFCOUNTS)
-def cooperation_sums(near, px, py, ux, uy, kr, w):
+def neighbour_gradient(near, px, py, kr, w, threads=None):
+    """sum_j w_j (p_j - p) with w_j = mask_j e^{-kr |p_j - p|^2}.  # eq. (38)
+
+    Times A_R / sigma_R^2 the sum is sum_j grad R_j(p). The weights are left in ``w[0]`` for
+    :func:`cooperation_sums`; ``w[1]``, ``w[2]`` are work rows. The caller has zeroed its
+    own mask entry. ``threads``: None, or the blocks of the parallel pair terms.
+    """
+    xs, ys, mask = near[0], near[1], near[2]
+    if threads is None:
+        _gradient_terms(xs, ys, mask, px, py, kr, w[0], w[1], w[2], 0, xs.shape[0])
+    else:
+        pair_terms_parallel(GRADIENT, near, px, py, 0.0, 0.0, kr, w, threads)
+    return fixed_sum(w[1]), fixed_sum(w[2])
+
+
+@njit(error_model="numpy", **NO_REFCOUNTS)
+def cooperation_sums(near, px, py, ux, uy, kr, w, threads=None):
     """E3 sums for uphill and downhill: sum_j grad R_j(p +- u) . (+-u), unscaled.
 
     With d_j = p_j - p, s_j = d_j . u and b_j = 2 kr s_j, the weight at p +- u is
@@ -121,33 +206,27 @@ def cooperation_sums(near, px, py, ux, uy, kr, w):
     they are the two E3 of eq. (38).
     """
     xs, ys, mask = near[0], near[1], near[2]
-    weight, up, down = w[0], w[1], w[2]
-    k2 = 2.0 * kr
-    uu = ux * ux + uy * uy
-    q = k2 * uu
+    n = xs.shape[0]
     if kr <= KR_SHARED_EXP:
         # the weights w_j of neighbour_gradient times e^{+-b_j}, and the common factor
         # e^{-kr |u|^2} outside the sums: one more exponential per pair. Exact while
         # |b| <= 700 wherever w_j is not negligible, i.e. 2 sqrt(745 kr) < 700
-        for j in range(xs.shape[0]):
-            b = k2 * ((xs[j] - px) * ux + (ys[j] - py) * uy)
-            e = vexp(min(max(b, -700.0), 700.0))
-            up[j] = weight[j] * e * (b - q)
-            down[j] = weight[j] / e * (b + q)
-        c = vexp(-kr * uu)
-        return fixed_sum(up) * c, -(fixed_sum(down) * c)
-    for j in range(xs.shape[0]):  # sharp robot fields (sigma_R < 0.055): own exponents
-        dx = xs[j] - px
-        dy = ys[j] - py
-        a = -kr * (dx * dx + dy * dy + uu)
-        b = k2 * (dx * ux + dy * uy)
-        up[j] = mask[j] * vexp(a + b) * (b - q)
-        down[j] = mask[j] * vexp(a - b) * (b + q)
-    return fixed_sum(up), -fixed_sum(down)
+        if threads is None:
+            _shared_exp_terms(xs, ys, w[0], px, py, ux, uy, kr, w[1], w[2], 0, n)
+        else:
+            pair_terms_parallel(SHARED_EXP, near, px, py, ux, uy, kr, w, threads)
+        c = vexp(-kr * (ux * ux + uy * uy))
+        return fixed_sum(w[1]) * c, -(fixed_sum(w[2]) * c)
+    # sharp robot fields (sigma_R < 0.055): own exponents
+    if threads is None:
+        _own_exp_terms(xs, ys, mask, px, py, ux, uy, kr, w[1], w[2], 0, n)
+    else:
+        pair_terms_parallel(OWN_EXP, near, px, py, ux, uy, kr, w, threads)
+    return fixed_sum(w[1]), -fixed_sum(w[2])
 
 
 @njit(error_model="numpy", **NO_REFCOUNTS)
-def cooperation_forms(near, px, py, ux, uy, kr, norm, w):
+def cooperation_forms(near, px, py, ux, uy, kr, norm, w, threads=None):
     """E3 read off the neighbours' fields at p + u and p - u without the dot product:
     (|sum_j w_j+ (p_j - p - u)|, |sum_j w_j- (p_j - p + u)|) with ``norm``, times
     A_R / sigma_R^2 the norms |sum_j grad R_j(p +- u)|; else (sum_j w_j+, sum_j w_j-), times
@@ -157,29 +236,14 @@ def cooperation_forms(near, px, py, ux, uy, kr, norm, w):
     Reading.e3_form take this path.
     """
     xs, ys, mask = near[0], near[1], near[2]
-    n = xs.shape[0]
-    ax, ay, bx, by = px + ux, py + uy, px - ux, py - uy
+    if threads is None:
+        _form_terms(xs, ys, mask, px, py, ux, uy, kr, norm, w, 0, xs.shape[0])
+    else:
+        kind = NORM_FORM if norm else FIELD_FORM
+        pair_terms_parallel(kind, near, px, py, ux, uy, kr, w, threads)
     if norm:
-        for j in range(n):
-            dx = xs[j] - ax
-            dy = ys[j] - ay
-            wu = mask[j] * vexp(-kr * (dx * dx + dy * dy))
-            w[0, j] = wu * dx
-            w[1, j] = wu * dy
-            dx = xs[j] - bx
-            dy = ys[j] - by
-            wd = mask[j] * vexp(-kr * (dx * dx + dy * dy))
-            w[2, j] = wd * dx
-            w[3, j] = wd * dy
         up = math.hypot(fixed_sum(w[0]), fixed_sum(w[1]))
         return up, math.hypot(fixed_sum(w[2]), fixed_sum(w[3]))
-    for j in range(n):
-        dx = xs[j] - ax
-        dy = ys[j] - ay
-        w[0, j] = mask[j] * vexp(-kr * (dx * dx + dy * dy))
-        dx = xs[j] - bx
-        dy = ys[j] - by
-        w[1, j] = mask[j] * vexp(-kr * (dx * dx + dy * dy))
     return fixed_sum(w[0]), fixed_sum(w[1])
 
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from abm.core.threads import numba_threads
 from models.tracking import layout as L
 from models.tracking.params import PARAMS
 from models.tracking.step import swarm_step
@@ -76,6 +77,9 @@ class Swarm:
         #: Mean courage of the active robots when k were left (index k; NaN: not seen).
         self.courage_left = np.empty(n + 1)
         self.courage_left.fill(math.nan)
+        #: Threads of the compiled step's pair terms (models/tracking/sums.py): None for
+        #: the serial kernel, or a count of 2 or more (the same bits, docs/parallel.md).
+        self.threads: int | None = None
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -131,14 +135,9 @@ class Swarm:
         """One compiled step over the current draws: (robots shot, arrived home, active)."""
         if not self.params["straight"]:  # a track may grow by one point in this step
             self.reserve_track(int(self.track_len.max()) + 1)
-        return swarm_step(
-            self.param_array,
-            self.positions,
-            self.near,
-            self.table,
-            self.flags,
-            self.draws,
-            self.track,
-            self.track_len,
-            self.work,
-        )
+        arrays = (self.param_array, self.positions, self.near, self.table, self.flags,
+                  self.draws, self.track, self.track_len, self.work)  # fmt: skip
+        if self.threads is None:
+            return swarm_step(*arrays, None)
+        with numba_threads(self.threads):
+            return swarm_step(*arrays, self.threads)

@@ -1,0 +1,175 @@
+"""One big tracking mission on every core: the step's pair terms on threads against the serial
+kernel, the scaling of a step with N, memory per robot, and the parallel kernel's compile.
+
+Run: .venv/bin/python benchmarks/bench_parallel.py [--sizes 10,100,1000,5000,20000]
+[--repeats 7] [--speedup-only] [--no-compile] [--no-rss]
+
+- the speed-up: one huddled step (benchmarks/bench_tracking.py's huddle: all N robots out,
+  mean nearest-neighbour distance ~0.3), the serial kernel and the parallel one
+  (``swarm.threads``) timed in turn in each repeat on the same state, wall time; the ratio
+  is the median of the per-repeat ratios (what to compare: the machine is shared);
+- the scaling curve: the median step time of each path at each N;
+- memory per robot: the bytes of the swarm's arrays (``Swarm``) over N, and the peak RSS of
+  a fresh process running a 30-step mission at a few N with collection off;
+- the first compile of the parallel kernel: a fresh process with an empty numba cache runs
+  one short mission on the serial path, then one on the parallel path (the second's time
+  is the parallel kernel's compile and load, the first's the serial one's).
+
+Every result is printed with the load average (``os.getloadavg``): with other work on the
+cores, the threads wait for each other at every robot and the speed-up falls (below 1
+under heavy load).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from bench_tracking import huddle  # noqa: E402
+
+from abm.core.threads import available_threads, numba_threads  # noqa: E402
+from models.tracking import model as tracking_model  # noqa: E402
+from models.tracking.kernel import Swarm  # noqa: E402
+
+SIZES = (10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000)
+
+
+def load() -> str:
+    return "load {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
+
+def big_huddle(n: int):
+    """bench_tracking's huddle, also above the model's MAX_ROBOTS (lifted for the call: the
+    kernel itself has no cap)."""
+    cap = tracking_model.MAX_ROBOTS
+    tracking_model.MAX_ROBOTS = max(cap, n)
+    try:
+        return huddle(n)
+    finally:
+        tracking_model.MAX_ROBOTS = cap
+
+
+def step_times(n: int, repeats: int, threads: int) -> tuple[list[float], list[float]]:
+    """Wall seconds of one huddled step, serial then parallel in each repeat (same state)."""
+    model = big_huddle(n)
+    sw = model.swarm
+    saved = sw.positions.copy(), sw.table.copy(), sw.flags.copy(), sw.near.copy()
+    model.rng.random(out=sw.draws)
+    serial, parallel = [], []
+    for k in range(repeats + 1):  # the first repeat loads the kernels (not counted)
+        for path, times in ((None, serial), (threads, parallel)):
+            sw.positions[:], sw.table[:], sw.flags[:], sw.near[:] = saved
+            sw.threads = path
+            t = time.perf_counter()
+            sw.step()
+            if k:
+                times.append(time.perf_counter() - t)
+    return serial, parallel
+
+
+def speedup(n: int, repeats: int, threads: int) -> tuple[float, float, float, float, float]:
+    """(median ratio, its min, max, serial ms, parallel ms) of one huddled step."""
+    serial, parallel = step_times(n, repeats, threads)
+    ratios = [s / p for s, p in zip(serial, parallel, strict=True)]
+    return (statistics.median(ratios), min(ratios), max(ratios),
+            statistics.median(serial) * 1e3, statistics.median(parallel) * 1e3)  # fmt: skip
+
+
+def bytes_per_robot(n: int = 1000) -> float:
+    """The swarm's arrays (positions, near, table, flags, draws, a one-point track, work,
+    log, shot traits, courage by robots left) in bytes per robot."""
+    sw = Swarm(n, True)
+    arrays = (sw.positions, sw.near, sw.table, sw.flags, sw.draws, sw.track, sw.track_len,
+              sw.work, sw.log, sw.shot_traits, sw.courage_left)  # fmt: skip
+    return sum(a.nbytes for a in arrays) / n
+
+
+_RSS = """
+import resource, sys
+from models.tracking import TargetTrackingModel
+n = int(sys.argv[1])
+TargetTrackingModel(n_robots=n, rng=0, collect_every=0, max_seconds=30, threads=1).run()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def peak_rss_mb(n: int) -> float:
+    out = subprocess.run([sys.executable, "-c", _RSS, str(n)], capture_output=True, text=True,
+                         check=True, cwd=ROOT)  # fmt: skip
+    return int(out.stdout.split()[-1]) / 1024
+
+
+_COMPILE = """
+import time
+t = time.perf_counter()
+from models.tracking import TargetTrackingModel
+for threads in (1, 2):
+    t = time.perf_counter()
+    TargetTrackingModel(n_robots=40, rng=0, collect_every=0, max_seconds=5, threads=threads).run()
+    print(time.perf_counter() - t)
+"""
+
+
+def compile_seconds() -> tuple[float, float]:
+    """(serial, parallel) first-mission seconds in a fresh process with an empty cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": str(ROOT)}
+        out = subprocess.run([sys.executable, "-c", _COMPILE], capture_output=True, text=True,
+                             check=True, cwd=ROOT, env=env)  # fmt: skip
+    serial, parallel = map(float, out.stdout.split())
+    return serial, parallel
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default=",".join(map(str, SIZES)))
+    parser.add_argument("--repeats", type=int, default=7, help="timed steps at N = 5,000")
+    parser.add_argument("--speedup-only", action="store_true", help="N = 5,000 only")
+    parser.add_argument("--no-compile", action="store_true", help="skip the compile timing")
+    parser.add_argument("--no-rss", action="store_true", help="skip the peak RSS runs")
+    args = parser.parse_args()
+    threads = available_threads()
+    print(f"threads {threads}; {load()}")
+    if threads < 2:
+        sys.exit("one thread available (NUMBA_NUM_THREADS): nothing to compare")
+    with numba_threads(threads):
+        ratio, lo, hi, s_ms, p_ms = speedup(5000, args.repeats, threads)
+    print(
+        f"N = 5,000, one huddled step: serial {s_ms:.1f} ms, {threads} threads {p_ms:.1f} ms,"
+        f" speed-up {ratio:.2f}x (repeats {lo:.2f}-{hi:.2f}, {args.repeats}); {load()}"
+    )
+    if args.speedup_only:
+        return
+    print("step time against N (medians; ms): N, serial, parallel, speed-up")
+    for n in map(int, args.sizes.split(",")):
+        repeats = max(3, min(300, 2 * 10**8 // (n * n)))
+        with numba_threads(threads):
+            ratio, lo, hi, s_ms, p_ms = speedup(n, repeats, threads)
+        print(
+            f"  {n:6d} {s_ms:10.3f} {p_ms:10.3f} {ratio:6.2f}x ({lo:.2f}-{hi:.2f}, {repeats})"
+            f"  {load()}"
+        )
+    print(f"swarm arrays: {bytes_per_robot():.0f} bytes per robot")
+    if not args.no_rss:
+        for n in (100, 1000, 5000, 20000):
+            print(f"  peak RSS of a 30-step mission, N = {n}: {peak_rss_mb(n):.0f} MB")
+    if not args.no_compile:
+        serial, parallel = compile_seconds()
+        print(
+            f"first mission, empty cache: serial {serial:.1f} s, then parallel {parallel:.1f} s"
+            f"  {load()}"
+        )
+    print(load())
+
+
+if __name__ == "__main__":
+    main()
