@@ -43,12 +43,11 @@ def kernel_threads(threads: int | None, size: int, min_size: int) -> int:
     :func:`available_threads`), else every available core when ``size`` (its robots) is at
     least ``min_size``, this is not a worker process and the machine has cores to spare
     (:func:`cores_to_spare`), else 1."""
-    high = available_threads()
     if threads is not None:
-        return check_int("threads", threads, low=1, high=high)
-    if high < 2 or size < min_size or in_worker_process() or not cores_to_spare():
+        return check_int("threads", threads, low=1, high=available_threads())
+    if size < min_size or available_threads() < 2 or in_worker_process():
         return 1
-    return high
+    return available_threads() if cores_to_spare() else 1
 
 
 @contextlib.contextmanager

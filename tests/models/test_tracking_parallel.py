@@ -2,6 +2,9 @@
 on any number of threads, and the policy that picks the threads (abm/core/threads.py)."""
 
 import multiprocessing
+import os
+import subprocess
+import sys
 
 import numba
 import numpy as np
@@ -118,3 +121,24 @@ def test_the_model_takes_its_threads_and_says_which_it_runs(monkeypatch):
 def test_bad_threads_name_themselves_and_the_range(bad):
     with pytest.raises(UsageError, match=r"threads must be an integer"):
         TargetTrackingModel(n_robots=5, threads=bad)
+
+
+SERIAL_ONLY = """
+import numba.np.ufunc.parallel as P
+from models.tracking import TargetTrackingModel as M
+from models.tracking.sums import pair_terms_parallel
+M(n_robots=20, rng=0).run()
+m = M(n_robots=20, rng=0)
+for _ in range(3):
+    m.step()
+print(len(pair_terms_parallel.signatures), P._is_initialized)
+"""
+
+
+def test_a_serial_mission_neither_compiles_nor_loads_the_parallel_kernel():
+    """run() and step() of a small swarm: numba's threads never start (the report's and the
+    sweeps' missions pay nothing for the parallel path)."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    out = subprocess.run([sys.executable, "-c", SERIAL_ONLY], capture_output=True, text=True,
+                         check=True, env=env)  # fmt: skip
+    assert out.stdout.split() == ["0", "False"]
