@@ -83,6 +83,7 @@ nav:
       - The seam to Mesa: mesa-seam.md
       - The layers of abm: layers.md
       - Performance: performance.md
+      - One big mission on every core: parallel.md
       - Mesa's hex grid: upstream/mesa-hexgrid.md
   - API reference:
       - Agents, traits, laws: reference/core.md

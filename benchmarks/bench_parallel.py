@@ -10,7 +10,7 @@ Run: .venv/bin/python benchmarks/bench_parallel.py [--sizes 10,100,1000,5000,200
   is the median of the per-repeat ratios (what to compare: the machine is shared);
 - the scaling curve: the median step time of each path at each N;
 - memory per robot: the bytes of the swarm's arrays (``Swarm``) over N, and the peak RSS of
-  a fresh process running a 30-step mission at a few N with collection off;
+  a fresh process running a 30-step mission at a few N up to MAX_ROBOTS with collection off;
 - the first compile of the parallel kernel: a fresh process with an empty numba cache runs
   one short mission on the serial path, then one on the parallel path (the second's time
   is the parallel kernel's compile and load, the first's the serial one's).
@@ -160,8 +160,11 @@ def main() -> None:
         )
     print(f"swarm arrays: {bytes_per_robot():.0f} bytes per robot")
     if not args.no_rss:
-        for n in (100, 1000, 5000, 20000):
-            print(f"  peak RSS of a 30-step mission, N = {n}: {peak_rss_mb(n):.0f} MB")
+        rss = {n: peak_rss_mb(n) for n in (100, 1000, 5000, 10000)}
+        for n, mb in rss.items():
+            print(f"  peak RSS of a 30-step mission, N = {n}: {mb:.0f} MB")
+        per = (rss[10000] - rss[100]) * 2**20 / 9900
+        print(f"  peak RSS per robot (N = 100 -> 10,000): {per:.0f} bytes")
     if not args.no_compile:
         serial, parallel = compile_seconds()
         print(
