@@ -58,14 +58,20 @@ def big_huddle(n: int):
         tracking_model.MAX_ROBOTS = cap
 
 
-def step_times(n: int, repeats: int, threads: int) -> tuple[list[float], list[float]]:
-    """Wall seconds of one huddled step, serial then parallel in each repeat (same state)."""
+def step_times(
+    n: int, repeats: int, threads: int, budget: float = 20.0
+) -> tuple[list[float], list[float]]:
+    """Wall seconds of one huddled step, serial then parallel in each repeat (same state);
+    fewer repeats (3 at least) once they took ``budget`` seconds (a loaded machine)."""
     model = big_huddle(n)
     sw = model.swarm
     saved = sw.positions.copy(), sw.table.copy(), sw.flags.copy(), sw.near.copy()
     model.rng.random(out=sw.draws)
     serial, parallel = [], []
+    start = time.perf_counter()
     for k in range(repeats + 1):  # the first repeat loads the kernels (not counted)
+        if k > 3 and time.perf_counter() - start > budget:
+            break
         for path, times in ((None, serial), (threads, parallel)):
             sw.positions[:], sw.table[:], sw.flags[:], sw.near[:] = saved
             sw.threads = path
@@ -76,11 +82,11 @@ def step_times(n: int, repeats: int, threads: int) -> tuple[list[float], list[fl
     return serial, parallel
 
 
-def speedup(n: int, repeats: int, threads: int) -> tuple[float, float, float, float, float]:
-    """(median ratio, its min, max, serial ms, parallel ms) of one huddled step."""
+def speedup(n: int, repeats: int, threads: int) -> tuple[float, float, float, int, float, float]:
+    """(median ratio, its min, max, repeats, serial ms, parallel ms) of one huddled step."""
     serial, parallel = step_times(n, repeats, threads)
     ratios = [s / p for s, p in zip(serial, parallel, strict=True)]
-    return (statistics.median(ratios), min(ratios), max(ratios),
+    return (statistics.median(ratios), min(ratios), max(ratios), len(ratios),
             statistics.median(serial) * 1e3, statistics.median(parallel) * 1e3)  # fmt: skip
 
 
