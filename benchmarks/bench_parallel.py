@@ -148,10 +148,10 @@ def main() -> None:
     if threads < 2:
         sys.exit("one thread available (NUMBA_NUM_THREADS): nothing to compare")
     with numba_threads(threads):
-        ratio, lo, hi, s_ms, p_ms = speedup(5000, args.repeats, threads)
+        ratio, lo, hi, k, s_ms, p_ms = speedup(5000, args.repeats, threads)
     print(
         f"N = 5,000, one huddled step: serial {s_ms:.1f} ms, {threads} threads {p_ms:.1f} ms,"
-        f" speed-up {ratio:.2f}x (repeats {lo:.2f}-{hi:.2f}, {args.repeats}); {load()}"
+        f" speed-up {ratio:.2f}x (repeats {lo:.2f}-{hi:.2f}, {k}); {load()}"
     )
     if args.speedup_only:
         return
@@ -159,10 +159,9 @@ def main() -> None:
     for n in map(int, args.sizes.split(",")):
         repeats = max(3, min(300, 2 * 10**8 // (n * n)))
         with numba_threads(threads):
-            ratio, lo, hi, s_ms, p_ms = speedup(n, repeats, threads)
+            ratio, lo, hi, k, s_ms, p_ms = speedup(n, repeats, threads)
         print(
-            f"  {n:6d} {s_ms:10.3f} {p_ms:10.3f} {ratio:6.2f}x ({lo:.2f}-{hi:.2f}, {repeats})"
-            f"  {load()}"
+            f"  {n:6d} {s_ms:10.3f} {p_ms:10.3f} {ratio:6.2f}x ({lo:.2f}-{hi:.2f}, {k})  {load()}"
         )
     print(f"swarm arrays: {bytes_per_robot():.0f} bytes per robot")
     if not args.no_rss:
