@@ -23,6 +23,7 @@ under heavy load).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import subprocess
@@ -69,10 +70,11 @@ def step_times(
     model.rng.random(out=sw.draws)
     serial, parallel = [], []
     start = time.perf_counter()
+    paths = ((None, serial), (threads, parallel)) if threads else ((None, serial),)
     for k in range(repeats + 1):  # the first repeat loads the kernels (not counted)
         if k > 3 and time.perf_counter() - start > budget:
             break
-        for path, times in ((None, serial), (threads, parallel)):
+        for path, times in paths:
             sw.positions[:], sw.table[:], sw.flags[:], sw.near[:] = saved
             sw.threads = path
             t = time.perf_counter()
@@ -85,6 +87,8 @@ def step_times(
 def speedup(n: int, repeats: int, threads: int) -> tuple[float, float, float, int, float, float]:
     """(median ratio, its min, max, repeats, serial ms, parallel ms) of one huddled step."""
     serial, parallel = step_times(n, repeats, threads)
+    if not parallel:  # the serial kernel alone (threads 0)
+        return math.nan, math.nan, math.nan, len(serial), statistics.median(serial) * 1e3, math.nan
     ratios = [s / p for s, p in zip(serial, parallel, strict=True)]
     return (statistics.median(ratios), min(ratios), max(ratios), len(ratios),
             statistics.median(serial) * 1e3, statistics.median(parallel) * 1e3)  # fmt: skip
@@ -142,24 +146,29 @@ def main() -> None:
     parser.add_argument("--speedup-only", action="store_true", help="N = 5,000 only")
     parser.add_argument("--no-compile", action="store_true", help="skip the compile timing")
     parser.add_argument("--no-rss", action="store_true", help="skip the peak RSS runs")
+    more = "above this N time the serial kernel alone (a loaded machine)"
+    parser.add_argument("--parallel-up-to", type=int, default=10**9, help=more)
+    parser.add_argument("--skip-speedup", action="store_true", help="no N = 5,000 line")
     args = parser.parse_args()
     threads = available_threads()
     print(f"threads {threads}; {load()}")
     if threads < 2:
         sys.exit("one thread available (NUMBA_NUM_THREADS): nothing to compare")
-    with numba_threads(threads):
-        ratio, lo, hi, k, s_ms, p_ms = speedup(5000, args.repeats, threads)
-    print(
-        f"N = 5,000, one huddled step: serial {s_ms:.1f} ms, {threads} threads {p_ms:.1f} ms,"
-        f" speed-up {ratio:.2f}x (repeats {lo:.2f}-{hi:.2f}, {k}); {load()}"
-    )
+    if not args.skip_speedup:
+        with numba_threads(threads):
+            ratio, lo, hi, k, s_ms, p_ms = speedup(5000, args.repeats, threads)
+        print(
+            f"N = 5,000, one huddled step: serial {s_ms:.1f} ms, {threads} threads {p_ms:.1f} ms,"
+            f" speed-up {ratio:.2f}x (repeats {lo:.2f}-{hi:.2f}, {k}); {load()}"
+        )
     if args.speedup_only:
         return
     print("step time against N (medians; ms): N, serial, parallel, speed-up")
     for n in map(int, args.sizes.split(",")):
         repeats = max(3, min(300, 2 * 10**8 // (n * n)))
+        on = threads if n <= args.parallel_up_to else 0
         with numba_threads(threads):
-            ratio, lo, hi, k, s_ms, p_ms = speedup(n, repeats, threads)
+            ratio, lo, hi, k, s_ms, p_ms = speedup(n, repeats, on)
         print(
             f"  {n:6d} {s_ms:10.3f} {p_ms:10.3f} {ratio:6.2f}x ({lo:.2f}-{hi:.2f}, {k})  {load()}"
         )
