@@ -154,7 +154,8 @@ class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
         rng: seed (or Generator) of all randomness.
         threads: threads of each step's pair terms, 1 to numba's NUMBA_NUM_THREADS; None:
             every core for PARALLEL_MIN_ROBOTS robots or more, unless this process is a
-            worker of a sweep (then 1). The same bits on any number (docs/parallel.md).
+            sweep's worker or the machine is loaded (then 1). The same bits on any number
+            (docs/parallel.md).
     """
 
     default_max_steps = 1000
