@@ -71,6 +71,7 @@ import math
 import statistics
 import time
 
+import mesa
 import numpy as np
 from numba import njit
 
@@ -238,22 +239,48 @@ def zero_sum(iterations: int, repeats: int) -> None:
     def whole():
         ZeroSumGameModel(n_iterations=iterations, collect_every=10**8, rng=2).run()
 
-    for fn in (floor, kernel, whole):
+    def default_run():  # the default collection (every iteration), construction included
+        ZeroSumGameModel(n_iterations=iterations, rng=2).run()
+
+    def default_frame():  # ... and the model frame read once, as a user reads it
+        m = ZeroSumGameModel(n_iterations=iterations, rng=2)
+        m.run()
+        m.datacollector.get_model_vars_dataframe()
+
+    def construction():
+        ZeroSumGameModel(n_iterations=iterations, rng=2)
+
+    def mesa_init():  # Mesa's own Model.__init__, the floor of any construction
+        mesa.Model(rng=2)
+
+    timed = {
+        "floor": floor, "kernel": kernel, "whole": whole, "default": default_run,
+        "frame": default_frame, "construction": construction, "mesa": mesa_init,
+    }  # fmt: skip
+    for fn in timed.values():
         fn()  # compiled or loaded before timing
-    times: dict[str, list[float]] = {"floor": [], "kernel": [], "whole": []}
-    for _ in range(repeats):  # alternately, so that a load change hits all three
-        for name, fn in (("floor", floor), ("kernel", kernel), ("whole", whole)):
+    times: dict[str, list[float]] = {name: [] for name in timed}
+    for _ in range(repeats):  # alternately, so that a load change hits every one
+        for name, fn in timed.items():
             times[name].append(_cpu_median(fn, 1))
     t_floor = statistics.median(times["floor"]) / iterations * 1e6
     floors = times["floor"]
-    kernel_x = statistics.median([k / f for k, f in zip(times["kernel"], floors, strict=True)])
-    whole_x = statistics.median([w / f for w, f in zip(times["whole"], floors, strict=True)])
-    print(f"zero-sum, {iterations} iterations, collection off; CPU us per iteration, medians "
+    print(f"zero-sum, {iterations} iterations; CPU us per iteration, medians "
           f"of {repeats} (ratios per repeat)")  # fmt: skip
-    print(f"  floor loop        {t_floor:7.3f}")
-    print(f"  kernel play()     {t_floor * kernel_x:7.3f}   {kernel_x:5.1f}x the floor")
-    print(f"  model run()       {t_floor * whole_x:7.3f}   {whole_x:5.1f}x the floor "
-          "(construction, draws, metrics)")  # fmt: skip
+    print(f"  floor loop                  {t_floor:7.3f}")
+    labels = {
+        "kernel": "kernel play(), no collection",
+        "whole": "run(), no collection",
+        "default": "run(), default collection",
+        "frame": "run() + model frame",
+        "construction": "construction alone",
+        "mesa": "mesa.Model.__init__ alone",
+    }
+    for name, label in labels.items():
+        x = statistics.median([t / f for t, f in zip(times[name], floors, strict=True)])
+        print(f"  {label:28s}{t_floor * x:7.3f}   {x:5.2f}x the floor")
+    print("  (run(): construction, draws, metrics included; + model frame: "
+          "datacollector.get_model_vars_dataframe() once)")  # fmt: skip
 
 
 def leaving_room(games: int, repeats: int) -> None:
@@ -294,11 +321,29 @@ def leaving_room(games: int, repeats: int) -> None:
         end = time.process_time()
         return end - t, end - t_games
 
+    def with_model_frame():  # construction, run() and the model frame read once
+        t = time.process_time()
+        m = LeavingRoomModel(n_games=games, rng=seed)
+        m.run()
+        m.datacollector.get_model_vars_dataframe()
+        return time.process_time() - t
+
+    def construction():
+        t = time.process_time()
+        LeavingRoomModel(n_games=games, rng=seed)
+        return time.process_time() - t
+
+    def mesa_init():
+        t = time.process_time()
+        mesa.Model(rng=seed)
+        return time.process_time() - t
+
     _, n = floor()  # compiled or loaded before timing
     if n != robot_seconds or not np.array_equal(seconds, expected):
         raise RuntimeError("the floor loop does not play the model's games")
     kernel()
-    ratios: dict[str, list[float]] = {k: [] for k in ("kernel", "run", "games", "frame", "thin")}
+    keys = ("kernel", "run", "games", "frame", "thin", "model_frame", "construction", "mesa")
+    ratios: dict[str, list[float]] = {k: [] for k in keys}
     floors = []
     for _ in range(repeats):  # alternately, so that a load change hits both sides
         t_floor = floor()[0]
@@ -309,6 +354,9 @@ def leaving_room(games: int, repeats: int) -> None:
         ratios["games"].append(t_whole / t_floor)
         ratios["frame"].append(t_games / t_floor)
         ratios["thin"].append(whole(False, 10**6) / t_floor)
+        ratios["model_frame"].append(with_model_frame() / t_floor)
+        ratios["construction"].append(construction() / t_floor)
+        ratios["mesa"].append(mesa_init() / t_floor)
     per = statistics.median(floors) / robot_seconds * 1e6
     print(f"leaving-room, {games} games (seed {seed}: {int(seconds.sum())} seconds, "
           f"{robot_seconds} robot-seconds); CPU, medians of {repeats}")  # fmt: skip
@@ -319,10 +367,13 @@ def leaving_room(games: int, repeats: int) -> None:
         "games": "run() + games",
         "frame": "the games alone",
         "thin": "run(), no frames",
+        "model_frame": "run() + model frame",
+        "construction": "construction alone",
+        "mesa": "mesa.Model() alone",
     }
     for key, label in labels.items():
         r = statistics.median(ratios[key])
-        print(f"  {label:18s}  {per * r:7.3f} us per robot-second  {r:5.1f}x the floor")
+        print(f"  {label:20s}  {per * r:7.3f} us per robot-second  {r:5.2f}x the floor")
     print("  (run(): construction, the run with its collection, metrics; + games: the DataFrame,")
     print("   the games alone: reading model.games after that run, built on that first access;")
     print("   no frames: collect_every=10**6, only the first and last rows collected)")

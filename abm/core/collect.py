@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import mesa
 import numpy as np
 import pandas as pd
+from pandas.api.internals import create_dataframe_from_blocks
 
 from abm.core.atomic import OutputError, atomic_path
 from abm.core.errors import UsageError
@@ -360,15 +361,34 @@ class ArrayCollector(DerivedRecordsCollector):
         return view
 
     def get_model_vars_dataframe(self) -> pd.DataFrame:
-        """One row per collection, one column per model value (as mesa.DataCollector)."""
-        rows, _, _ = self._snapshot(agents=False)
-        return self._model_frame(rows)
+        """One row per collection, one column per model value (as mesa.DataCollector).
+
+        Built once per collection count and kept until the next collection; each call
+        returns a shallow copy (pandas' copy-on-write: writing to it leaves the kept frame
+        and the arrays as they are)."""
+        with self._lock:
+            n, hit = self._n_model, self._built.get("model_frame")
+            if hit is None or hit[0] != n:
+                hit = self._built["model_frame"] = (n, self._model_frame(self._model[:n]))
+        return hit[1].copy(deep=False)
 
     def _model_frame(self, rows: np.ndarray) -> pd.DataFrame:
-        frame = pd.DataFrame(rows, columns=list(self.model_reporters))
-        for k in self._int_columns:
-            frame.isetitem(k, frame.iloc[:, k].astype(np.int64))
-        return frame
+        """The frame of these model rows: the float columns copied once into one block, the
+        "int" columns into another (the frame ``pd.DataFrame(rows)`` with those columns cast
+        to int64 gives: the same columns, dtypes, index and values)."""
+        names = list(self.model_reporters)
+        ints = self._int_columns
+        floats = [k for k in range(len(names)) if k not in ints]
+        blocks = []
+        if floats:
+            values = np.ascontiguousarray(rows[:, floats].T)
+            blocks.append((values, np.array(floats, dtype=np.intp)))
+        if ints:
+            values = np.ascontiguousarray(rows[:, ints].T.astype(np.int64))
+            blocks.append((values, np.array(ints, dtype=np.intp)))
+        if not blocks:
+            return pd.DataFrame(index=pd.RangeIndex(len(rows)))
+        return create_dataframe_from_blocks(blocks, pd.RangeIndex(len(rows)), pd.Index(names))
 
     def get_agent_vars_dataframe(self) -> pd.DataFrame:
         """Rows indexed by (Step, AgentID), one column per agent value (as mesa's)."""

@@ -11,6 +11,7 @@ otherwise turn NaN into the uniform vector and inf into ``[nan, 0, ...]``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -74,6 +75,30 @@ def right_pseudo_inverse(mapping: np.ndarray) -> np.ndarray:
     """
     a = np.asarray(mapping, dtype=float)
     return solve(gram(a), a).T
+
+
+#: Mappings whose right pseudo-inverse :func:`shared_right_pseudo_inverse` keeps (least
+#: recently used dropped): a sweep or a report builds thousands of models from a few.
+PSEUDO_INVERSES_KEPT = 256
+
+
+def shared_right_pseudo_inverse(mapping: np.ndarray) -> np.ndarray:
+    """:func:`right_pseudo_inverse` solved once per process per mapping.  # eq. (14)-(15)
+
+    Kept under a key of the mapping's shape and the bits of its float64 entries (never the
+    array's identity: a mapping changed in place is a new key), at most
+    :data:`PSEUDO_INVERSES_KEPT` of them; each call returns a new array (writable, the layout
+    :func:`right_pseudo_inverse` gives), the same bits as solving it again.
+    """
+    a = np.ascontiguousarray(mapping, dtype=float)
+    return _kept_pseudo_inverse(a.shape, a.tobytes()).copy(order="K")
+
+
+@lru_cache(maxsize=PSEUDO_INVERSES_KEPT)
+def _kept_pseudo_inverse(shape: tuple[int, ...], data: bytes) -> np.ndarray:
+    solved = right_pseudo_inverse(np.frombuffer(data).reshape(shape))
+    solved.flags.writeable = False
+    return solved
 
 
 def pseudo_inverse_reward(mapping: np.ndarray, best_response: np.ndarray) -> np.ndarray:

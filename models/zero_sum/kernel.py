@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from abm.kernels import NO_REFCOUNTS, PAIRWISE_BLOCK, block_sum_inline, pairwise_sum_range
-from abm.traits import right_pseudo_inverse
+from abm.traits import shared_right_pseudo_inverse
 
 # ---- the round's integers (GameArrays.ints) and floats (GameArrays.floats) ---------------
 I_STEPS, I_OBSERVED, I_ACTION_A, I_ACTION_B = 0, 1, 2, 3
@@ -51,7 +51,8 @@ class PlayerArrays:
         n_own, n_opp = payoff.shape
         self.payoff = payoff
         self.mapping = np.ascontiguousarray(mapping, dtype=float)
-        self.reward_map = right_pseudo_inverse(self.mapping)  # eq. (14)-(15), computed once
+        # eq. (14)-(15), solved once per mapping in a process (abm.traits)
+        self.reward_map = shared_right_pseudo_inverse(self.mapping)
         self.traits = np.array(traits, dtype=float)
         self.raw_strategy = np.zeros(n_own)
         self.strategy = np.zeros(n_own)

@@ -213,9 +213,9 @@ class ZeroSumGameModel(ScenarioModel):
         g = self.game
         start = int(g.ints[K.I_STEPS])
         every, stop = self.collect_every, start + k
-        collected = list(range((start // every + 1) * every, stop + 1, every))
+        collected = np.arange((start // every + 1) * every, stop + 1, every, dtype=float)
         if self.n_iterations % every and start < self.n_iterations <= stop:
-            collected.append(self.n_iterations)
+            collected = np.append(collected, float(self.n_iterations))
         rows, blocks = self.datacollector.reserve(len(collected))
         # The players' draws, A then B each iteration, as 2k calls of rng.random() give them
         uniforms = self.rng.random((k, 2))
@@ -225,7 +225,7 @@ class ZeroSumGameModel(ScenarioModel):
         )  # fmt: skip
         assert done == len(collected)
         offset = self.time - self.steps  # Mesa's clock runs with the steps
-        self.datacollector.commit([t + offset for t in collected])
+        self.datacollector.commit(collected + offset)  # float64: read in one tolist
 
     def _record(self, row: np.ndarray, block: np.ndarray) -> None:
         g = self.game

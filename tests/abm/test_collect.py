@@ -96,6 +96,22 @@ def test_many_collections_in_one_reserve():
         dc.commit([4.0])
 
 
+def test_the_model_frame_is_kept_until_the_next_collection_and_read_as_a_copy():
+    m = Counting(rng=2)
+    for _ in range(5):
+        m.step()
+    frame = m.arrays.get_model_vars_dataframe()
+    assert frame["n_moving"].dtype == np.int64 and frame["mean_x"].dtype == np.float64
+    frame.loc[0, "mean_x"] = -1.0  # copy-on-write: the kept frame and the arrays as they were
+    again = m.arrays.get_model_vars_dataframe()
+    pd.testing.assert_frame_equal(again, m.plain.get_model_vars_dataframe(), check_exact=True)
+    m.step()  # a collection: the next read has its row
+    assert len(m.arrays.get_model_vars_dataframe()) == len(again) + 1 == 7
+    empty = ArrayCollector({"k": "int", "v": "float"}, {}, []).get_model_vars_dataframe()
+    assert list(empty.columns) == ["k", "v"] and len(empty) == 0
+    assert list(empty.dtypes) == [np.int64, np.float64]
+
+
 class Clock:
     """A stand-in model: only ``time`` is read by ``collect``."""
 

@@ -6,6 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from abm.core import traits as T
 from abm.traits import (
     adapt_traits,
     delta_over_reward_step,
@@ -14,6 +15,7 @@ from abm.traits import (
     pseudo_inverse_reward,
     relative_reward_step,
     right_pseudo_inverse,
+    shared_right_pseudo_inverse,
     trait_update,
 )
 
@@ -126,3 +128,20 @@ def test_steps_are_vectorised_over_robots(fn):
     assert out.shape == x.shape
     np.testing.assert_allclose(out[0], [0.25, 0.25, 0.5])
     np.testing.assert_array_equal(out[1:], 0.0)
+
+
+def test_the_shared_pseudo_inverse_is_the_solved_one_per_mapping_value():
+    rng = np.random.default_rng(5)
+    a = rng.random((3, 5))
+    first, again = shared_right_pseudo_inverse(a), shared_right_pseudo_inverse(a.copy())
+    solved = right_pseudo_inverse(a)
+    assert first.tobytes() == solved.tobytes() and first.strides == solved.strides
+    assert again is not first and first.flags.writeable  # a new array each call
+    first[...] = 0.0  # writing to one leaves what is kept as it was
+    np.testing.assert_array_equal(shared_right_pseudo_inverse(a), solved)
+    np.testing.assert_allclose(a @ shared_right_pseudo_inverse(a), np.eye(3), atol=1e-12)
+    b = a.copy()
+    b[0, 0] = np.nextafter(b[0, 0], 2.0)  # one bit of one entry: another mapping
+    assert shared_right_pseudo_inverse(b).tobytes() == right_pseudo_inverse(b).tobytes()
+    assert shared_right_pseudo_inverse(b).tobytes() != solved.tobytes()
+    assert T._kept_pseudo_inverse.cache_info().maxsize == T.PSEUDO_INVERSES_KEPT
