@@ -237,7 +237,7 @@ def observe(belief, seen, counts, frequency, n_observed, own_action, opponent_ac
         frequency[i] = counts[i] / n_observed
 
 
-@njit(error_model="numpy", **NO_REFCOUNTS)
+@njit(error_model="numpy", inline="always", **NO_REFCOUNTS)
 def exploitability(payoff, x, y, my, xm, products):
     """V12 = V1 + V2 of Theorem 1 at strategies x (rows) and y (columns).  # eq. (22)-(25)
 
@@ -266,7 +266,7 @@ def extreme(values, sign):
 
 
 # ---- collection and the iteration ---------------------------------------------------------
-@njit(error_model="numpy", **NO_REFCOUNTS)
+@njit(error_model="numpy", inline="always", **NO_REFCOUNTS)
 def record(ints, floats, payoff, pa, pb, row, block):
     """One collection: the model row and the two players' agent rows.
 
@@ -289,7 +289,7 @@ def record(ints, floats, payoff, pa, pb, row, block):
     record_player(pb, 1, ints, row, col, block[1])
 
 
-@njit(error_model="numpy", **NO_REFCOUNTS)
+@njit(error_model="numpy", inline="always", **NO_REFCOUNTS)
 def record_player(p, who, ints, row, col, agent_row):
     """A player's q and freq columns from ``col`` on, and its agent row; the next column."""
     strategy, frequency = p[STRATEGY], p[FREQUENCY]
