@@ -59,6 +59,9 @@ class ArrayCollector(DerivedRecordsCollector):
         fill: called by :meth:`collect` with the row and block to write (a model that
             writes many collections at once uses :meth:`reserve` and :meth:`commit`).
         capacity: collections to allocate at first (doubled when full).
+        columns_first: store the model rows a column at a time (each column contiguous; the
+            rows a kernel fills are then strided views): the model frame's float columns,
+            when they are side by side, are views of these arrays instead of a copy.
 
     As in Mesa, agent records are keyed by ``model.time``: two collections at one time give
     two model rows but one set of agent rows (the later).
@@ -73,6 +76,7 @@ class ArrayCollector(DerivedRecordsCollector):
         agent_ids: Sequence[int],
         fill: Fill | None = None,
         capacity: int = 64,
+        columns_first: bool = False,
     ) -> None:
         self._lock = threading.RLock()
         super().__init__()
@@ -84,7 +88,11 @@ class ArrayCollector(DerivedRecordsCollector):
         self._ids = np.asarray(agent_ids, dtype=np.int64)
         self._fill = fill
         capacity = max(1, int(capacity))
-        self._model = np.empty((capacity, len(self.model_reporters)))
+        self._columns_first = columns_first
+        n_columns = len(self.model_reporters)
+        self._model = (
+            np.empty((n_columns, capacity)).T if columns_first else np.empty((capacity, n_columns))
+        )
         self._agents = np.empty((capacity, len(self._ids), len(self._kinds)))
         self._n_model = 0
         self._agent_times: list[float] = []
@@ -108,6 +116,7 @@ class ArrayCollector(DerivedRecordsCollector):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self.__dict__.setdefault("_columns_first", False)  # pickled before the option
         self._lock = threading.RLock()
 
     def _snapshot(self, agents: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -381,7 +390,13 @@ class ArrayCollector(DerivedRecordsCollector):
         floats = [k for k in range(len(names)) if k not in ints]
         blocks = []
         if floats:
-            values = np.ascontiguousarray(rows[:, floats].T)
+            side_by_side = floats == list(range(floats[0], floats[-1] + 1))
+            if self._columns_first and side_by_side and rows.strides[0] == rows.itemsize:
+                # stored a column at a time: the float columns as a view (rows before
+                # n_model are never written again; pandas' copy-on-write guards the frame)
+                values = rows.T[floats[0] : floats[-1] + 1]
+            else:
+                values = np.ascontiguousarray(rows[:, floats].T)
             blocks.append((values, np.array(floats, dtype=np.intp)))
         if ints:
             values = np.ascontiguousarray(rows[:, ints].T.astype(np.int64))
@@ -415,7 +430,10 @@ class ArrayCollector(DerivedRecordsCollector):
 
 
 def _doubled(array: np.ndarray) -> np.ndarray:
-    out = np.empty((2 * len(array), *array.shape[1:]))
+    """The array with twice the rows, the first half copied (stored as it was: row by row,
+    or a column at a time)."""
+    columns_first = array.flags.f_contiguous and not array.flags.c_contiguous
+    out = np.empty((2 * len(array), *array.shape[1:]), order="F" if columns_first else "C")
     out[: len(array)] = array
     return out
 

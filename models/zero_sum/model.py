@@ -167,6 +167,7 @@ class ZeroSumGameModel(ScenarioModel):
             [self.player_a.unique_id, self.player_b.unique_id],
             self._record,
             capacity=2 + self.n_iterations // self.collect_every,
+            columns_first=True,  # the model frame's float columns are views, not a copy
         )  # fmt: skip
         self.datacollector.collect(self)  # step 0: the initial traits and strategies
 

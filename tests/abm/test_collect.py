@@ -112,6 +112,33 @@ def test_the_model_frame_is_kept_until_the_next_collection_and_read_as_a_copy():
     assert list(empty.dtypes) == [np.int64, np.float64]
 
 
+def test_rows_stored_a_column_at_a_time_give_the_same_frames_and_view_the_float_columns():
+    dc = ArrayCollector({"k": "int", "u": "float", "v": "float"}, {"on": "bool"}, [7],
+                        capacity=2, columns_first=True)  # fmt: skip
+    plain = ArrayCollector({"k": "int", "u": "float", "v": "float"}, {"on": "bool"}, [7])
+    for t in range(1, 12):  # past the first capacity: the arrays double, stored as they were
+        for c in (dc, plain):
+            rows, blocks = c.reserve(1)
+            rows[0] = t, t / 3, -t
+            blocks[0, 0, 0] = t % 2
+            c.commit([float(t)])
+    assert dc._model.strides[0] == dc._model.itemsize  # each column contiguous
+    frame = dc.get_model_vars_dataframe()
+    pd.testing.assert_frame_equal(frame, plain.get_model_vars_dataframe(), check_exact=True)
+    pd.testing.assert_frame_equal(
+        dc.get_agent_vars_dataframe(), plain.get_agent_vars_dataframe(), check_exact=True
+    )
+    assert dc.model_vars == plain.model_vars
+    assert np.shares_memory(frame["u"].to_numpy(), dc.model_rows())  # a view, not a copy
+    frame.loc[0, "u"] = 99.0  # written to the copy the read returned, not to the rows
+    assert dc.model_column("u")[0] == 1 / 3
+    rows, _ = dc.reserve(1)
+    rows[0] = 12, 4.0, -12
+    dc.commit([12.0])
+    assert dc.get_model_vars_dataframe()["v"].tolist() == [-t for t in range(1, 13)]
+    assert frame["v"].tolist() == [-t for t in range(1, 12)]  # an earlier read is as it was
+
+
 class Clock:
     """A stand-in model: only ``time`` is read by ``collect``."""
 
