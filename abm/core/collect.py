@@ -20,6 +20,7 @@ only a hidden temporary file, never one that reads as complete.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -403,7 +404,8 @@ class ArrayCollector(DerivedRecordsCollector):
             blocks.append((values, np.array(ints, dtype=np.intp)))
         if not blocks:
             return pd.DataFrame(index=pd.RangeIndex(len(rows)))
-        return create_dataframe_from_blocks(blocks, pd.RangeIndex(len(rows)), pd.Index(names))
+        columns = _column_index(tuple(names)).view()  # its own object: a name set stays in it
+        return create_dataframe_from_blocks(blocks, pd.RangeIndex(len(rows)), columns)
 
     def get_agent_vars_dataframe(self) -> pd.DataFrame:
         """Rows indexed by (Step, AgentID), one column per agent value (as mesa's)."""
@@ -427,6 +429,13 @@ class ArrayCollector(DerivedRecordsCollector):
             names=["Step", "AgentID"],
         )  # fmt: skip
         return pd.DataFrame(data, index=index)
+
+
+@functools.lru_cache(maxsize=256)
+def _column_index(names: tuple[str, ...]) -> pd.Index:
+    """The frame's column labels, built once per process for each list of names (a pandas
+    Index of str is an Arrow array: about half the cost of a small frame)."""
+    return pd.Index(list(names))
 
 
 def _doubled(array: np.ndarray) -> np.ndarray:
