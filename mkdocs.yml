@@ -84,6 +84,7 @@ nav:
       - The seam to Mesa: mesa-seam.md
       - The layers of abm: layers.md
       - Performance: performance.md
+      - Fixed costs of a run: fixed-costs.md
       - Mesa's hex grid: upstream/mesa-hexgrid.md
   - API reference:
       - Agents, traits, laws: reference/core.md

@@ -15,6 +15,10 @@ pinned). Timed: the floor loop, the kernel's ``play`` over the same draws (state
 each time), and the whole model run (construction, draws and metrics included), all per
 iteration; CPU time (``time.process_time``), the three timed in turn in each repeat, medians
 of the per-repeat ratios to the floor; the ratios are what to compare.
+Also timed in turn with them (issue 31, runs whose fixed costs vanish): ``run()`` with the
+default collection (every iteration), that plus the model frame read once
+(``datacollector.get_model_vars_dataframe()``), the construction alone and Mesa's own
+``mesa.Model.__init__`` alone (the floor of any construction); docs/fixed-costs.md.
 
 What separated the kernel from the floor (issue 20, measured with numba's inspect_llvm and
 this script): not the arithmetic, nor the pairwise sum (below 8 terms it is the plain sum;
@@ -47,8 +51,9 @@ robot-second (one robot in the room for one second): the floor, the kernel's ``p
 a fresh model (collection into preallocated rows included), ``LeavingRoomModel(...).run()``
 (construction, run, metrics), that plus the ``games`` DataFrame (and that first read of
 ``games`` alone), and ``run()`` collecting only the first and last seconds
-(``collect_every=10**6``); CPU time, medians of the per-repeat ratios to the floor (floor
-and model timed alternately in each repeat).
+(``collect_every=10**6``), ``run()`` plus the model frame read once, the construction alone
+and ``mesa.Model.__init__`` alone; CPU time, medians of the per-repeat ratios to the floor
+(floor and model timed alternately in each repeat).
 
 The room's kernel is compiled as zero-sum's, without reference counts (issue 20, third
 pass): ``play`` went from 2.2x its floor to 1.6x, with the same bits.
