@@ -195,7 +195,7 @@ class ArrayCollector(DerivedRecordsCollector):
     def _room(self, n: int) -> None:
         """Room for ``n`` more model rows and agent blocks (each array doubled as needed)."""
         while self._n_model + n > len(self._model):
-            self._model = _doubled(self._model)
+            self._model = _doubled(self._model, self._columns_first)
         while self._n_blocks + n > len(self._agents):
             self._agents = _doubled(self._agents)
 
@@ -438,10 +438,9 @@ def _column_index(names: tuple[str, ...]) -> pd.Index:
     return pd.Index(list(names))
 
 
-def _doubled(array: np.ndarray) -> np.ndarray:
-    """The array with twice the rows, the first half copied (stored as it was: row by row,
-    or a column at a time)."""
-    columns_first = array.flags.f_contiguous and not array.flags.c_contiguous
+def _doubled(array: np.ndarray, columns_first: bool = False) -> np.ndarray:
+    """The array with twice the rows, the first half copied (stored row by row, or a column
+    at a time)."""
     out = np.empty((2 * len(array), *array.shape[1:]), order="F" if columns_first else "C")
     out[: len(array)] = array
     return out

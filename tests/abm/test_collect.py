@@ -114,7 +114,7 @@ def test_the_model_frame_is_kept_until_the_next_collection_and_read_as_a_copy():
 
 def test_rows_stored_a_column_at_a_time_give_the_same_frames_and_view_the_float_columns():
     dc = ArrayCollector({"k": "int", "u": "float", "v": "float"}, {"on": "bool"}, [7],
-                        capacity=2, columns_first=True)  # fmt: skip
+                        capacity=1, columns_first=True)  # fmt: skip
     plain = ArrayCollector({"k": "int", "u": "float", "v": "float"}, {"on": "bool"}, [7])
     for t in range(1, 12):  # past the first capacity: the arrays double, stored as they were
         for c in (dc, plain):
