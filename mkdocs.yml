@@ -85,6 +85,7 @@ nav:
       - The layers of abm: layers.md
       - Performance: performance.md
       - One big mission on every core: parallel.md
+      - Fixed costs of a run: fixed-costs.md
       - Mesa's hex grid: upstream/mesa-hexgrid.md
   - API reference:
       - Agents, traits, laws: reference/core.md

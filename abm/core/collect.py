@@ -20,6 +20,7 @@ only a hidden temporary file, never one that reads as complete.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -29,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import mesa
 import numpy as np
 import pandas as pd
+from pandas.api.internals import create_dataframe_from_blocks
 
 from abm.core.atomic import OutputError, atomic_path
 from abm.core.errors import UsageError
@@ -58,6 +60,9 @@ class ArrayCollector(DerivedRecordsCollector):
         fill: called by :meth:`collect` with the row and block to write (a model that
             writes many collections at once uses :meth:`reserve` and :meth:`commit`).
         capacity: collections to allocate at first (doubled when full).
+        columns_first: store the model rows a column at a time (each column contiguous; the
+            rows a kernel fills are then strided views): the model frame's float columns,
+            when they are side by side, are views of these arrays instead of a copy.
 
     As in Mesa, agent records are keyed by ``model.time``: two collections at one time give
     two model rows but one set of agent rows (the later).
@@ -72,6 +77,7 @@ class ArrayCollector(DerivedRecordsCollector):
         agent_ids: Sequence[int],
         fill: Fill | None = None,
         capacity: int = 64,
+        columns_first: bool = False,
     ) -> None:
         self._lock = threading.RLock()
         super().__init__()
@@ -83,7 +89,11 @@ class ArrayCollector(DerivedRecordsCollector):
         self._ids = np.asarray(agent_ids, dtype=np.int64)
         self._fill = fill
         capacity = max(1, int(capacity))
-        self._model = np.empty((capacity, len(self.model_reporters)))
+        self._columns_first = columns_first
+        n_columns = len(self.model_reporters)
+        self._model = (
+            np.empty((n_columns, capacity)).T if columns_first else np.empty((capacity, n_columns))
+        )
         self._agents = np.empty((capacity, len(self._ids), len(self._kinds)))
         self._n_model = 0
         self._agent_times: list[float] = []
@@ -107,6 +117,7 @@ class ArrayCollector(DerivedRecordsCollector):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self.__dict__.setdefault("_columns_first", False)  # pickled before the option
         self._lock = threading.RLock()
 
     def _snapshot(self, agents: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -184,7 +195,7 @@ class ArrayCollector(DerivedRecordsCollector):
     def _room(self, n: int) -> None:
         """Room for ``n`` more model rows and agent blocks (each array doubled as needed)."""
         while self._n_model + n > len(self._model):
-            self._model = _doubled(self._model)
+            self._model = _doubled(self._model, self._columns_first)
         while self._n_blocks + n > len(self._agents):
             self._agents = _doubled(self._agents)
 
@@ -360,15 +371,41 @@ class ArrayCollector(DerivedRecordsCollector):
         return view
 
     def get_model_vars_dataframe(self) -> pd.DataFrame:
-        """One row per collection, one column per model value (as mesa.DataCollector)."""
-        rows, _, _ = self._snapshot(agents=False)
-        return self._model_frame(rows)
+        """One row per collection, one column per model value (as mesa.DataCollector).
+
+        Built once per collection count and kept until the next collection; each call
+        returns a shallow copy (pandas' copy-on-write: writing to it leaves the kept frame
+        and the arrays as they are)."""
+        with self._lock:
+            n, hit = self._n_model, self._built.get("model_frame")
+            if hit is None or hit[0] != n:
+                hit = self._built["model_frame"] = (n, self._model_frame(self._model[:n]))
+        return hit[1].copy(deep=False)
 
     def _model_frame(self, rows: np.ndarray) -> pd.DataFrame:
-        frame = pd.DataFrame(rows, columns=list(self.model_reporters))
-        for k in self._int_columns:
-            frame.isetitem(k, frame.iloc[:, k].astype(np.int64))
-        return frame
+        """The frame of these model rows: the float columns copied once into one block, the
+        "int" columns into another (the frame ``pd.DataFrame(rows)`` with those columns cast
+        to int64 gives: the same columns, dtypes, index and values)."""
+        names = list(self.model_reporters)
+        ints = self._int_columns
+        floats = [k for k in range(len(names)) if k not in ints]
+        blocks = []
+        if floats:
+            side_by_side = floats == list(range(floats[0], floats[-1] + 1))
+            if self._columns_first and side_by_side and rows.strides[0] == rows.itemsize:
+                # stored a column at a time: the float columns as a view (rows before
+                # n_model are never written again; pandas' copy-on-write guards the frame)
+                values = rows.T[floats[0] : floats[-1] + 1]
+            else:
+                values = np.ascontiguousarray(rows[:, floats].T)
+            blocks.append((values, np.array(floats, dtype=np.intp)))
+        if ints:
+            values = np.ascontiguousarray(rows[:, ints].T.astype(np.int64))
+            blocks.append((values, np.array(ints, dtype=np.intp)))
+        if not blocks:
+            return pd.DataFrame(index=pd.RangeIndex(len(rows)))
+        columns = _column_index(tuple(names)).view()  # its own object: a name set stays in it
+        return create_dataframe_from_blocks(blocks, pd.RangeIndex(len(rows)), columns)
 
     def get_agent_vars_dataframe(self) -> pd.DataFrame:
         """Rows indexed by (Step, AgentID), one column per agent value (as mesa's)."""
@@ -394,8 +431,17 @@ class ArrayCollector(DerivedRecordsCollector):
         return pd.DataFrame(data, index=index)
 
 
-def _doubled(array: np.ndarray) -> np.ndarray:
-    out = np.empty((2 * len(array), *array.shape[1:]))
+@functools.lru_cache(maxsize=256)
+def _column_index(names: tuple[str, ...]) -> pd.Index:
+    """The frame's column labels, built once per process for each list of names (a pandas
+    Index of str is an Arrow array: about half the cost of a small frame)."""
+    return pd.Index(list(names))
+
+
+def _doubled(array: np.ndarray, columns_first: bool = False) -> np.ndarray:
+    """The array with twice the rows, the first half copied (stored row by row, or a column
+    at a time)."""
+    out = np.empty((2 * len(array), *array.shape[1:]), order="F" if columns_first else "C")
     out[: len(array)] = array
     return out
 

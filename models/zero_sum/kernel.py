@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from abm.kernels import NO_REFCOUNTS, PAIRWISE_BLOCK, block_sum_inline, pairwise_sum_range
-from abm.traits import right_pseudo_inverse
+from abm.traits import shared_right_pseudo_inverse
 
 # ---- the round's integers (GameArrays.ints) and floats (GameArrays.floats) ---------------
 I_STEPS, I_OBSERVED, I_ACTION_A, I_ACTION_B = 0, 1, 2, 3
@@ -51,7 +51,8 @@ class PlayerArrays:
         n_own, n_opp = payoff.shape
         self.payoff = payoff
         self.mapping = np.ascontiguousarray(mapping, dtype=float)
-        self.reward_map = right_pseudo_inverse(self.mapping)  # eq. (14)-(15), computed once
+        # eq. (14)-(15), solved once per mapping in a process (abm.traits)
+        self.reward_map = shared_right_pseudo_inverse(self.mapping)
         self.traits = np.array(traits, dtype=float)
         self.raw_strategy = np.zeros(n_own)
         self.strategy = np.zeros(n_own)
@@ -236,7 +237,7 @@ def observe(belief, seen, counts, frequency, n_observed, own_action, opponent_ac
         frequency[i] = counts[i] / n_observed
 
 
-@njit(error_model="numpy", **NO_REFCOUNTS)
+@njit(error_model="numpy", inline="always", **NO_REFCOUNTS)
 def exploitability(payoff, x, y, my, xm, products):
     """V12 = V1 + V2 of Theorem 1 at strategies x (rows) and y (columns).  # eq. (22)-(25)
 
@@ -265,7 +266,7 @@ def extreme(values, sign):
 
 
 # ---- collection and the iteration ---------------------------------------------------------
-@njit(error_model="numpy", **NO_REFCOUNTS)
+@njit(error_model="numpy", inline="always", **NO_REFCOUNTS)
 def record(ints, floats, payoff, pa, pb, row, block):
     """One collection: the model row and the two players' agent rows.
 
@@ -288,7 +289,7 @@ def record(ints, floats, payoff, pa, pb, row, block):
     record_player(pb, 1, ints, row, col, block[1])
 
 
-@njit(error_model="numpy", **NO_REFCOUNTS)
+@njit(error_model="numpy", inline="always", **NO_REFCOUNTS)
 def record_player(p, who, ints, row, col, agent_row):
     """A player's q and freq columns from ``col`` on, and its agent row; the next column."""
     strategy, frequency = p[STRATEGY], p[FREQUENCY]

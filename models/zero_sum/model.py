@@ -167,6 +167,7 @@ class ZeroSumGameModel(ScenarioModel):
             [self.player_a.unique_id, self.player_b.unique_id],
             self._record,
             capacity=2 + self.n_iterations // self.collect_every,
+            columns_first=True,  # the model frame's float columns are views, not a copy
         )  # fmt: skip
         self.datacollector.collect(self)  # step 0: the initial traits and strategies
 
@@ -213,9 +214,9 @@ class ZeroSumGameModel(ScenarioModel):
         g = self.game
         start = int(g.ints[K.I_STEPS])
         every, stop = self.collect_every, start + k
-        collected = list(range((start // every + 1) * every, stop + 1, every))
+        collected = np.arange((start // every + 1) * every, stop + 1, every, dtype=float)
         if self.n_iterations % every and start < self.n_iterations <= stop:
-            collected.append(self.n_iterations)
+            collected = np.append(collected, float(self.n_iterations))
         rows, blocks = self.datacollector.reserve(len(collected))
         # The players' draws, A then B each iteration, as 2k calls of rng.random() give them
         uniforms = self.rng.random((k, 2))
@@ -225,7 +226,7 @@ class ZeroSumGameModel(ScenarioModel):
         )  # fmt: skip
         assert done == len(collected)
         offset = self.time - self.steps  # Mesa's clock runs with the steps
-        self.datacollector.commit([t + offset for t in collected])
+        self.datacollector.commit(collected + offset)  # float64: read in one tolist
 
     def _record(self, row: np.ndarray, block: np.ndarray) -> None:
         g = self.game
