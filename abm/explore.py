@@ -404,47 +404,10 @@ def variance_prior(s2: np.ndarray, dof: np.ndarray) -> tuple[float, float]:
     of freedom; Smyth 2004, limma's ``fitFDist``): ``d0 = 0`` (no pooling) when fewer than
     three readings have a positive variance, ``inf`` (one variance for all) when the log
     variances spread no more than sampling alone would. Readings with very different scales
-    give a wide spread, so a small ``d0``: each keeps its own variance.
-
-    A 2-D ``s2`` (readings x numbers: one metric at its conditions) is fitted with a
-    reading effect, ``log s0^2 = number + reading`` (least squares on the log variances,
-    as limma's prior with a covariate): ``d0`` per cell from the spread left beyond it and
-    the fit's own error (its leverage), ``(d0, s0^2)`` both readings x numbers. A reading's
-    scale (missions at the time cap) is then seen at all its conditions, and a number
-    whose few runs agree by chance, or all sit at a cap (``s2 = 0``), is pooled toward it
-    instead of toward the other readings'(docs/explore-test.md)."""
+    give a wide spread, so a small ``d0``: each keeps its own variance."""
     from scipy.special import digamma, polygamma
 
     ok = (dof > 0) & (s2 > 0) & np.isfinite(s2)
-    if np.ndim(s2) == 2 and np.shape(s2)[1] > 1:
-        zero = np.zeros(np.shape(s2))
-        reading, number = np.nonzero(ok)
-        x = np.column_stack([np.eye(s2.shape[1])[number], np.eye(s2.shape[0])[reading]])
-        resid_dof = len(x) - (np.linalg.matrix_rank(x) if len(x) else 0)
-        if ok.sum() < 3 or resid_dof < 2:
-            return zero, zero
-        d = dof[ok].astype(float)
-        e = np.log(s2[ok]) - digamma(d / 2) + np.log(d / 2)
-        coef = np.linalg.lstsq(x, e, rcond=None)[0]
-        a, b = coef[: s2.shape[1]], coef[s2.shape[1] :]
-        seen = np.eye(s2.shape[0])[reading].any(axis=0)  # a reading without a variance: the
-        b = np.where(seen, b, b[seen].mean())  # mean reading's effect
-        fit = a[None, :] + b[:, None]
-        total = ((e - x @ coef) ** 2).sum() / resid_dof  # a cell's log variance's spread
-        excess = total - float(np.mean(polygamma(1, d / 2)))  # trigamma(d0 / 2), d0 between
-        y = _trigamma_inverse(excess) if excess > 0 else math.inf  # d0 / 2
-        shift = float(digamma(y) - math.log(y)) if excess > 0 else 0.0
-        # the fit's own error, leverage x (X'X)^+ x' times the spread, adds to the prior's
-        # spread: the prior's degrees of freedom are the between-reading spread's and the
-        # fit's together (a fit from a few cells is not a known variance)
-        cell = np.concatenate(
-            [np.tile(np.eye(s2.shape[1]), (s2.shape[0], 1)),
-             np.repeat(np.eye(s2.shape[0]), s2.shape[1], axis=0)], axis=1,
-        )  # fmt: skip
-        lever = np.einsum("ij,jk,ik->i", cell, np.linalg.pinv(x.T @ x), cell)
-        spread = max(excess, 0.0) + lever * total  # trigamma(d0 / 2) per cell
-        d0 = np.array([2 * _trigamma_inverse(v) if v > 0 else math.inf for v in spread])
-        return d0.reshape(s2.shape), np.exp(fit + shift)
     if ok.sum() < 3:
         return 0.0, 0.0
     s2, dof = s2[ok], dof[ok].astype(float)
@@ -690,7 +653,7 @@ def score(
                 means[i] = float(v.mean())
             if len(v) > 1:
                 se_ours[i] = float(v.std(ddof=1))  # the sd, moderated below
-        se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0[r], prep.s0sq[r])
+        se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
         se_paper, se_est = paper_noise(targets, se_ours, n_of)
         dof_paper = _paper_dof(targets, n_of)
         paper = np.array([t.paper for t in targets])
@@ -922,7 +885,7 @@ def rank_probability(
             means[at] = np.where(count > 0, m, math.nan)
             n_of[at] = count
             se_ours[at] = np.where(count > 1, sd, 0.0)  # the sd, moderated below
-    se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0[:, None], prep.s0sq[:, None])
+    se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
     known, se_est = paper_noise(prep.targets, se_ours, n_of)
     paper_rng = np.random.default_rng(
         np.random.SeedSequence(seed, spawn_key=(_BOOTSTRAP_KEY, round, 1))
@@ -1011,7 +974,7 @@ class _Prepared:
     tables: list[str]
     combined: list[str]
     blocks: dict[str, list[tuple[list[int], np.ndarray]]]
-    #: per reading and target, the prior of our variance (:func:`variance_prior`)
+    #: per target, the prior of our variance over the readings (:func:`variance_prior`)
     d0: np.ndarray = field(default_factory=lambda: np.zeros(0))
     s0sq: np.ndarray = field(default_factory=lambda: np.zeros(0))
     _metrics: dict[str, np.ndarray] = field(default_factory=dict)
@@ -1067,20 +1030,14 @@ def _prepare(
                 values = np.column_stack([_metric(ok, targets[i].metric)[sel] for i in idx])
                 blocks[table].append((idx, _correlation(values, reading_of[sel])))
     prep = _Prepared(targets, ok, reading_of, cond_of, conditions, tables, combined, blocks)
-    n_read = len(spec.readings())
-    s2, dof = np.full((n_read, len(targets)), math.nan), np.zeros((n_read, len(targets)))
-    for i, t in enumerate(targets):  # each number's variance over the readings
+    prep.d0, prep.s0sq = np.zeros(len(targets)), np.zeros(len(targets))
+    for i, t in enumerate(targets):  # each number's variance prior over the readings
         c, col = conditions.index(dict(t.condition)), prep.metric(t.metric)
-        per = [col[prep.rows(r, c)] for r in range(n_read)]
+        per = [col[prep.rows(r, c)] for r in range(len(spec.readings()))]
         per = [v[np.isfinite(v)] for v in per]
-        s2[:, i] = [v.var(ddof=1) if len(v) > 1 else math.nan for v in per]
-        dof[:, i] = [len(v) - 1 for v in per]
-    prep.d0, prep.s0sq = np.zeros_like(s2), np.zeros_like(s2)
-    # the variance prior per table and metric, with a reading effect shared by the
-    # metric's conditions (a reading whose missions sit at a cap at one N is noisy at all)
-    for key in dict.fromkeys((t.table, t.metric) for t in targets):
-        at = [i for i, t in enumerate(targets) if (t.table, t.metric) == key]
-        prep.d0[:, at], prep.s0sq[:, at] = variance_prior(s2[:, at], dof[:, at])
+        s2 = np.array([v.var(ddof=1) if len(v) > 1 else math.nan for v in per])
+        dof = np.array([len(v) - 1 for v in per])
+        prep.d0[i], prep.s0sq[i] = variance_prior(s2, dof)
     return prep
 
 
