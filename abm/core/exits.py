@@ -67,9 +67,44 @@ def guard_start() -> None:
 
 
 def started() -> None:
-    """The command's own handlers are in place: Ctrl+C raises KeyboardInterrupt again."""
+    """The command's own handlers are in place: Ctrl+C raises KeyboardInterrupt again (and
+    one that lands inside a C callback reaches the command too: :func:`_unraisable`)."""
     if signal.getsignal(signal.SIGINT) is _interrupted_at_start:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    if started_as_command() and sys.unraisablehook is not _unraisable:
+        global _previous_unraisable
+        _previous_unraisable = sys.unraisablehook
+        sys.unraisablehook = _unraisable
+
+
+_previous_unraisable = sys.unraisablehook
+
+
+def _unraisable(args: object) -> None:
+    """Ctrl+C that lands while C code runs a Python callback (numba's compiler and cache
+    call back through ctypes) cannot leave the callback: Python would print "Exception
+    ignored ... KeyboardInterrupt" with a traceback and carry on with the work. The press is
+    given back to the main thread instead (a SIGINT sent to it again), so the command stops
+    with its one line and exit code 130, as at any other moment; anything else goes to the
+    hook that was in place. It is given back a moment later, from another thread: raised at
+    once it would land in this hook, which cannot raise either."""
+    exc_type = getattr(args, "exc_type", None)
+    if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+        threading.Thread(target=_interrupt_main_soon, name="abm-interrupt", daemon=True).start()
+        return
+    _previous_unraisable(args)  # type: ignore[arg-type]
+
+
+def _interrupt_main_soon() -> None:
+    import time
+
+    time.sleep(REDELIVER_DELAY)  # past the hook's return (and the thread's start)
+    # a real SIGINT, so that a main thread blocked in a wait wakes to it
+    signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+
+
+#: Seconds after which a Ctrl+C swallowed by a C callback is given back to the main thread.
+REDELIVER_DELAY = 0.02
 
 
 def finish(code: int) -> int:

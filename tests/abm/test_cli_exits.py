@@ -82,6 +82,20 @@ def test_ctrl_c_caught_inside_a_string_exec_is_still_130(command):
     assert proc.stderr == "abm: interrupted\n"
 
 
+@pytest.mark.parametrize("command", ["module", "script"])
+def test_ctrl_c_inside_a_c_callback_is_still_the_commands_one_line_and_130(command):
+    """A KeyboardInterrupt raised in a ctypes callback (where a press lands while numba
+    compiles or loads its cache) is not lost as "Exception ignored ... Traceback": the
+    command stops with its one line and exit code 130."""
+    start = [sys.executable, "-m", "abm.cli"] if command == "module" else _console_script()
+    proc = subprocess.run(
+        [*start, "run", "thread_models:InterruptedInCallbackModel", "--seed", "1"],
+        capture_output=True, text=True, timeout=180, env=ENV,
+    )  # fmt: skip
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr == "abm: interrupted\n"
+
+
 def test_ctrl_c_as_the_command_ends_is_its_exit_code_or_130(tmp_path):
     """Ctrl+C at any moment of a short command, its last steps and Python's exit included:
     the exit code is the work's (0) or 130, never a death by SIGINT, and at most one line."""

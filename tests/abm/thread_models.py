@@ -5,6 +5,7 @@ their results are written (importable by module path, so worker processes can lo
 from __future__ import annotations
 
 import threading
+import time
 
 from abm.explore import ExploreSpec, Target
 from abm.model import ScenarioModel
@@ -54,3 +55,25 @@ class InterruptedInExecModel(ScenarioModel):
 
     def step(self):
         self.running = False
+
+
+class InterruptedInCallbackModel(ScenarioModel):
+    """Ctrl+C lands while C code runs a Python callback (as numba's compiler and cache call
+    back through ctypes): Python cannot raise it out of the callback, so the command must
+    still stop with its one line and 130 rather than print "Exception ignored" and go on."""
+
+    def __init__(self, *, rng=None):
+        super().__init__(rng=rng)
+        import ctypes
+
+        def interrupted():
+            raise KeyboardInterrupt
+
+        ctypes.CFUNCTYPE(None)(interrupted)()
+        time.sleep(30)  # the work goes on: the press must land in it
+
+    def step(self):
+        self.running = False
+
+    def metrics(self):
+        return {"y": 1.0}
