@@ -70,26 +70,16 @@ def test_ctrl_c_while_the_command_starts_is_one_line_and_130(tmp_path, delay, co
 
 
 @pytest.mark.parametrize("command", ["module", "script"])
-def test_ctrl_c_caught_inside_a_string_exec_is_still_130(command):
-    """CPython 3.12 marks an interrupt that ends a string ``exec`` as unhandled, even once the
-    command has caught it, and ``python -m`` then dies by SIGINT (-2) at exit (abm.exits.finish)."""
+@pytest.mark.parametrize("model", ["InterruptedInExecModel", "InterruptedInCallbackModel"])
+def test_ctrl_c_caught_where_python_cannot_raise_it_is_still_the_one_line_and_130(command, model):
+    """Two places an interrupt does not simply propagate: CPython 3.12 marks one that ends a
+    string ``exec`` as unhandled even once the command caught it (``python -m`` would then
+    die by SIGINT at exit: abm.exits.finish), and one raised in a ctypes callback (where a
+    press lands while numba compiles or loads its cache) is printed as "Exception ignored
+    ... Traceback" and lost (abm.exits._unraisable). Both: the one line and exit 130."""
     start = [sys.executable, "-m", "abm.cli"] if command == "module" else _console_script()
     proc = subprocess.run(
-        [*start, "run", "thread_models:InterruptedInExecModel", "--seed", "1"],
-        capture_output=True, text=True, timeout=180, env=ENV,
-    )  # fmt: skip
-    assert proc.returncode == 130, proc.stderr
-    assert proc.stderr == "abm: interrupted\n"
-
-
-@pytest.mark.parametrize("command", ["module", "script"])
-def test_ctrl_c_inside_a_c_callback_is_still_the_commands_one_line_and_130(command):
-    """A KeyboardInterrupt raised in a ctypes callback (where a press lands while numba
-    compiles or loads its cache) is not lost as "Exception ignored ... Traceback": the
-    command stops with its one line and exit code 130."""
-    start = [sys.executable, "-m", "abm.cli"] if command == "module" else _console_script()
-    proc = subprocess.run(
-        [*start, "run", "thread_models:InterruptedInCallbackModel", "--seed", "1"],
+        [*start, "run", f"thread_models:{model}", "--seed", "1"],
         capture_output=True, text=True, timeout=180, env=ENV,
     )  # fmt: skip
     assert proc.returncode == 130, proc.stderr
