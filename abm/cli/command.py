@@ -25,7 +25,13 @@ from abm.cli import (
 )
 from abm.cli.common import EXIT_FAILED, EXIT_USAGE, TRACEBACK_HINT, _add_traceback_option, _Parser
 from abm.core.atomic import OutputError
-from abm.core.errors import TRACEBACK_VARIABLE, ModelError, UsageError, traceback_wanted
+from abm.core.errors import (
+    TRACEBACK_VARIABLE,
+    ModelError,
+    UsageError,
+    interrupt_within,
+    traceback_wanted,
+)
 
 #: The subcommands, each a module with ``add_parser(sub)`` (its ``cmd_<name>`` set as
 #: the parser's ``func``), in the order ``abm --help`` lists them.
@@ -95,6 +101,9 @@ def _command(argv: Sequence[str] | None) -> int:
         print(f"abm: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
     except Exception as exc:  # a model's exception, or a bug: one line (or all), exit 1
+        if interrupt_within(exc) is not None:  # Ctrl+C inside an import it made
+            print("abm: interrupted", file=sys.stderr)
+            return 130
         return _failure(args.command, exc, traceback_wanted())
     finally:
         if given is None:

@@ -53,6 +53,22 @@ def model_cause(exc: BaseException) -> BaseException:
     return exc.error if isinstance(exc, ModelError) else exc
 
 
+def interrupt_within(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl+C hidden in ``exc``'s chain (``__cause__``, ``__context__``), or None.
+
+    An extension module whose import Ctrl+C interrupts (pybind11's, such as matplotlib's
+    ``ft2font``, imported lazily inside a model's ``__init__``) turns the KeyboardInterrupt
+    into ``ImportError: initialization failed`` with the interrupt as its cause: that is
+    the user's Ctrl+C, not the model's error."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def refused(exc: BaseException) -> bool:
     """Whether building a model failed because it refuses its parameter values: a
     ValueError or TypeError, the model's own (in a :class:`ModelError`) or its checks'."""

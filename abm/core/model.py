@@ -8,7 +8,7 @@ from typing import Any
 
 import mesa
 
-from abm.core.errors import ModelError, UsageError
+from abm.core.errors import ModelError, UsageError, interrupt_within
 from abm.core.validation import check_rng
 
 
@@ -123,6 +123,8 @@ def build_model(model_cls: type, params: dict[str, Any], seed: Any) -> Any:
     except UsageError:  # a parameter value the model's checks refuse: what the user typed
         raise
     except Exception as exc:
+        if (interrupt := interrupt_within(exc)) is not None:  # Ctrl+C inside an import
+            raise interrupt from exc
         raise ModelError(model_cls.__name__, None, exc) from exc
 
 
@@ -157,6 +159,8 @@ def run_model(model: Any, max_steps: int | None = None) -> dict[str, Any]:
             model.step()
         return plain_metrics(model)
     except Exception as exc:  # a check failing inside a step is the model's error too
+        if (interrupt := interrupt_within(exc)) is not None:  # Ctrl+C inside an import
+            raise interrupt from exc
         raise ModelError(type(model).__name__, getattr(model, "steps", 0), exc) from exc
 
 

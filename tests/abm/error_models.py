@@ -17,6 +17,8 @@ FAILURES = {
     "value": ValueError,  # int("twelve")
     "key": KeyError,  # {}["robot"]
     "shape": ValueError,  # np.ones(3) + np.ones(4): operands could not be broadcast
+    # Ctrl+C while a pybind11 extension is imported (matplotlib's ft2font, imported lazily)
+    "interrupted-import": ImportError,  # "initialization failed", the interrupt its cause
 }
 
 
@@ -28,6 +30,11 @@ def fail_now(fail: str) -> None:
         _ = {}["robot"]
     elif fail == "shape":
         _ = np.ones(3) + np.ones(4)
+    elif fail == "interrupted-import":
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:  # what pybind11's module init does with it
+            raise ImportError("initialization failed") from exc
 
 
 #: The one number explore and calibrate score: y = a, near 0.5.

@@ -67,6 +67,18 @@ def test_a_constructor_that_raises_is_named_in_init(capsys):
     assert err == f"abm run: FailingModel raised KeyError in __init__: 'robot'{HINT}\n"
 
 
+@pytest.mark.parametrize("at", [0, 2])
+def test_ctrl_c_inside_an_import_the_model_makes_is_an_interrupt_not_its_error(capsys, at):
+    """pybind11 turns a Ctrl+C during its module's import into ImportError("initialization
+    failed") caused by the KeyboardInterrupt: the command stops as on any Ctrl+C (one line,
+    exit 130), and a Python session gets the KeyboardInterrupt, not a ModelError."""
+    assert main(_run("-p", "fail=interrupted-import", "-p", f"at={at}")) == 130
+    assert capsys.readouterr().err == "abm: interrupted\n"
+    with pytest.raises(KeyboardInterrupt):
+        model = build_model(FailingModel, {"fail": "interrupted-import", "at": at}, 1)
+        run_model(model)
+
+
 @pytest.mark.parametrize(
     "where",
     ["before", "after", "environment"],
@@ -101,7 +113,11 @@ def test_abm_traceback_0_shows_none(capsys, monkeypatch):
 @pytest.mark.parametrize(
     "param, message",
     [
-        ("fail=twelve", "fail must be one of 'none', 'value', 'key', 'shape'; got 'twelve'"),
+        (
+            "fail=twelve",
+            "fail must be one of 'none', 'value', 'key', 'shape', 'interrupted-import'; "
+            "got 'twelve'",
+        ),
         ("at=-1", "at must be an integer in [0, inf]; got -1"),
         ("robots=3", "FailingModel has no parameter 'robots'"),
     ],
