@@ -113,7 +113,9 @@ def tracking(quick: bool = False) -> ExploreSpec:
     if missing:
         raise ValueError(f"the tracking Reading has no field(s) {sorted(missing)}")
     targets = [
-        *_tracking_targets("Table 7", TABLE7, "eq47", lambda key: key, TABLE7_RESOLUTION),
+        *_tracking_targets(
+            "Table 7", TABLE7, "eq47", lambda key: key, TABLE7_RESOLUTION, states_sd=True
+        ),
         *_tracking_targets(
             "Table 6", TABLE6, "eq46", lambda trait: f"{trait}_mean", TABLE6_RESOLUTION
         ),
@@ -167,10 +169,13 @@ def _tracking_targets(
     resolution: float,
     runs=PAPER_RUNS_TRACKING,
     slug=None,
+    states_sd=False,
 ) -> list[Target]:
     """One target per N and number of a tracking table: its mean, se = sd / sqrt(runs),
     declared as the mean of the paper's ``runs`` missions (``paper_runs``: under a reading
-    its noise is that reading's own) printed to ``resolution``."""
+    its noise is that reading's own) printed to ``resolution``; ``states_sd``: the sd is
+    over those missions (Table 7: "obtained through 10 executions"), declared on ``runs -
+    1`` degrees of freedom (``se_dof``) and pooled with ours under each reading."""
     slug = slug or table.lower().replace(" ", "")
     return [
         Target(
@@ -182,6 +187,7 @@ def _tracking_targets(
             {"n_robots": n, "shot_model": shot_model},
             paper_runs=runs,
             resolution=resolution,
+            se_dof=runs - 1 if states_sd else None,
         )
         for n, row in rows.items()
         for key, (mean, sd) in row.items()

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from scipy.stats import binomtest, chi2, norm
+from scipy.stats import binomtest, chi2, norm, ttest_ind
 
 from abm.errors import UsageError
 from abm.explore import (
@@ -18,6 +18,7 @@ from abm.explore import (
     block_test,
     moderated_se,
     paper_noise,
+    pooled_with_paper,
     read_targets,
     score,
 )
@@ -180,12 +181,16 @@ def test_the_specs_declare_every_paper_number_as_the_papers_runs():
             "std_total_time_mean": (1, ROOM_TIME_RESOLUTION),
             "best_games_of_100": (1, ROOM_GAMES_RESOLUTION),
         }
-    declared = {(t.table, t.paper_runs, t.resolution) for t in tracking(quick=True).targets}
-    assert declared == {
-        ("Table 7", 10, TABLE7_RESOLUTION),
-        ("Table 6", 10, TABLE6_RESOLUTION),
-        (TABLE6_ONE_RUN, 1, TABLE6_RESOLUTION),
-    }
+    for quick in (True, False):
+        declared = {
+            (t.table, t.paper_runs, t.resolution, t.se_dof) for t in tracking(quick).targets
+        }
+        assert declared == {  # Table 7 states its sd over the 10 missions (9 dof): pooled
+            ("Table 7", 10, TABLE7_RESOLUTION, 9),
+            ("Table 6", 10, TABLE6_RESOLUTION, None),
+            (TABLE6_ONE_RUN, 1, TABLE6_RESOLUTION, None),
+        }
+    assert all(t.se_dof is None for t in [*zero_sum().targets, *leaving_room().targets])
 
 
 def test_a_paper_se_estimated_from_its_runs_counts_its_degrees_of_freedom():
@@ -203,3 +208,95 @@ def test_a_paper_se_estimated_from_its_runs_counts_its_degrees_of_freedom():
     assert ok, rate
     _, q, _ = block_test(d, sp, tiny, np.eye(1), no_dof)
     assert float((chi2.sf(q, 1) < ALPHA).mean()) > 2 * ALPHA
+
+
+def _stating_sd(sd: float, m: int = 10) -> Target:
+    """The paper's number the mean of ``m`` runs, its se their sd / sqrt(m) (Table 7)."""
+    return Target(
+        "T", "y", "y", 0.0, sd / math.sqrt(m), paper_runs=m, resolution=1e-9, se_dof=m - 1
+    )
+
+
+def _pooled_test(x: np.ndarray, paper_runs: np.ndarray) -> np.ndarray:
+    """The test's p per replicate (rows): our runs ``x``, the paper's mean and stated sd
+    from its runs, as score takes them (moderated_se without a prior, pooled_with_paper,
+    paper_noise, block_test); one target per replicate along the targets axis."""
+    replicates, r = x.shape
+    m = paper_runs.shape[1]
+    targets = [_stating_sd(float(s), m) for s in paper_runs.std(axis=1, ddof=1)]
+    se, dof = moderated_se(x.std(axis=1, ddof=1), np.full(replicates, r), np.zeros(1), np.zeros(1))
+    n = np.full((1, replicates), r)
+    se, dof = pooled_with_paper(targets, se[None, :], n, dof[None, :])
+    assert (dof == r - 1 + m - 1).all()
+    known, est = paper_noise(targets, se, n)
+    d = (x.mean(axis=1) - paper_runs.mean(axis=1))[:, None]
+    _, q, _ = block_test(d, known.T, est.T, np.eye(1), dof[0])
+    return chi2.sf(q, 1)
+
+
+@pytest.mark.parametrize("r", [2, 3, 10])
+def test_a_paper_stating_its_runs_sd_is_pooled_as_the_two_sample_t_test(r):
+    # exact: Table 7 gives the mean and sd of the paper's 10 missions; under "j made the
+    # paper" both are runs of j, so the test is Student's two-sample t with the pooled
+    # variance on r + m - 2 degrees of freedom: the same p as scipy's, replicate by replicate
+    rng = np.random.default_rng(300 + r)
+    x, paper = rng.normal(3.0, 2.0, size=(400, r)), rng.normal(3.0, 2.0, size=(400, 10))
+    p = _pooled_test(x, paper)
+    assert p == pytest.approx(ttest_ind(x, paper, axis=1).pvalue, rel=1e-9, abs=1e-12)
+
+
+def test_pooling_the_papers_sd_keeps_the_size_of_a_two_mode_number_at_two_runs():
+    # the best robot's location error under the gradient shot form: half the missions
+    # below 1, half near 15 (docs/explore-test.md). From 2 runs alone (paper_runs without
+    # se_dof) two runs in the low mode give an sd near 0.3 against a paper mean of 10
+    # missions near 8: a true reading is rejected in about a quarter of papers; with the
+    # paper's sd over its 10 missions pooled in, about the nominal 5 %
+    rng = np.random.default_rng(12)
+
+    def draw(size):
+        return np.where(rng.random(size) < 0.5, rng.normal(0.5, 0.3, size), rng.normal(15, 5, size))
+
+    x, paper = draw((4000, 2)), draw((4000, 10))
+    pooled = float((_pooled_test(x, paper) < ALPHA).mean())
+    se, dof = moderated_se(x.std(axis=1, ddof=1), np.full(4000, 2), np.zeros(1), np.zeros(1))
+    known, est = paper_noise([_one_run(runs=10)], se[:, None], np.full((4000, 1), 2))
+    d = (x.mean(axis=1) - paper.mean(axis=1))[:, None]
+    alone = float((chi2.sf(block_test(d, known, est, np.eye(1), dof)[1], 1) < ALPHA).mean())
+    assert alone > 0.2 and 0.03 < pooled < 0.065, (alone, pooled)  # 0.26 and 0.042 at 20000
+
+
+def test_without_a_papers_sd_or_with_one_run_nothing_is_pooled():
+    se, n, dof = np.array([[0.5, 0.5, 0.5]]), np.array([[3, 3, 1]]), np.array([[2.0, 2.0, 0.0]])
+    targets = [_stating_sd(1.0), _one_run(runs=10), _stating_sd(1.0)]
+    pooled, pooled_dof = pooled_with_paper(targets, se, n, dof)
+    # the first: (2 * 0.75 + 9 * 1) / 11 pooled from s^2 = 0.5^2 * 3, over sqrt(3)
+    assert pooled[0, 0] == pytest.approx(math.sqrt((2 * 0.75 + 9 * 1.0) / 11 / 3))
+    assert pooled_dof[0].tolist() == [11.0, 2.0, 0.0]
+    assert pooled[0, 1:].tolist() == [0.5, 0.5]  # no sd stated; one run of ours
+
+
+def test_a_synthetic_paper_states_its_own_runs_sd_where_the_paper_states_one(monkeypatch):
+    # abm check's synthetic paper has the paper's shape: a number whose sd the paper states
+    # (Table 7) gets the sd of the synthetic paper's own 10 runs / sqrt(10); one that does
+    # not keeps the spec's se
+    import abm.studies.check.explore as check_explore
+    from abm.check import ExploreCheck
+
+    made = []
+    real = check_explore._run_points
+
+    def recording(spec, points, seeds):
+        out = real(spec, points, seeds)
+        made.append(out)
+        return out
+
+    monkeypatch.setattr(check_explore, "_run_points", recording)
+    stating = _stating_sd(0.25, m=10)
+    plain = Target("T", "z", "y", 0.0, 0.25, paper_runs=10, resolution=1e-9)
+    spec = ExploreSpec("explore_models:NoisyModel", {"noise": [0.3, 3.0]}, dict, [stating, plain])
+    config = ExploreCheck("explore_models:NoisyModel")
+    out, _ = check_explore.synthetic_targets(spec, 1, np.random.SeedSequence(4), config)
+    runs = pd.concat(made, ignore_index=True)["y"].iloc[:10]
+    assert out[0].se == pytest.approx(runs.std(ddof=1) / math.sqrt(10), rel=1e-12)
+    assert out[0].se > 0.5  # noise 3: the truth's own spread, not the spec's 0.25
+    assert out[1].se == 0.25 and out[0].paper == out[1].paper == pytest.approx(runs.mean())

@@ -101,8 +101,9 @@ def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config:
     with ``config.se == "reference"``, the sd of ``config.reference_runs`` runs of the
     truth per condition over the square root of that many; and the first runs' seeds. A
     target declared as the paper's runs (``paper_runs``) keeps that declaration with the
-    spec's se (the test takes each reading's own noise); with the reference se it is the
-    paper's error as it would have been, taken as known."""
+    spec's se (the test takes each reading's own noise), or where the paper states its
+    runs' sd (:func:`_states_its_sd`: Table 7) the sd of the synthetic paper's own runs;
+    with the reference se it is the paper's error as it would have been, taken as known."""
 
     reading = spec.readings()[truth]
     params = {**spec.fixed, **spec.to_params(dict(reading))}
@@ -141,8 +142,19 @@ def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config:
             own = {"paper_runs": None, "resolution": 0.0, "se_dof": n - 1 if ok else t.se_dof}
         runs = pd.to_numeric(paper[paper._condition == c][t.metric], errors="coerce")
         value = float(runs.iloc[:k].mean())  # the first k runs of the condition: the paper's
+        if ref is None and _states_its_sd(t):  # as the paper: its own runs' sd / sqrt(k)
+            sd = float(runs.iloc[:k].std(ddof=1))
+            se = max(sd if math.isfinite(sd) else 0.0, t.resolution) / math.sqrt(k)
         out.append(replace(t, paper=value, se=se, **own))
     return out, seeds
+
+
+def _states_its_sd(target: Any) -> bool:
+    """Whether the paper states its runs' sd for this number (``paper_runs`` with
+    ``se_dof``: Table 7), which the test pools with ours (``pooled_with_paper``): a
+    synthetic paper then states its own runs' sd, as the paper did, an sd of 0 (every run
+    alike, e.g. at the time cap) printed as the number's resolution."""
+    return target.paper_runs is not None and target.se_dof is not None
 
 
 def _averaged(target: Any) -> int:

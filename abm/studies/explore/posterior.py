@@ -27,6 +27,7 @@ from abm.studies.explore.statistic import (
     dependent_dropped,
     moderated_se,
     paper_noise,
+    pooled_with_paper,
     truth_probability,
     variance_prior,
 )
@@ -92,7 +93,8 @@ def score(
             if len(v) > 1:
                 se_ours[i] = float(v.std(ddof=1))  # the sd, moderated below
         se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
-        se_paper, se_est = paper_noise(targets, se_ours, n_of)
+        se_test, dof_test = pooled_with_paper(targets, se_ours, n_of, dof_ours)
+        se_paper, se_est = paper_noise(targets, se_test, n_of)
         dof_paper = _paper_dof(targets, n_of)
         paper = np.array([t.paper for t in targets])
         imp = np.abs(means - paper) / np.sqrt(se_paper**2 + se_est**2)
@@ -102,7 +104,7 @@ def score(
             row[f"se_{t.label}"] = se_ours[i]
             if t.paper_runs is not None:  # the paper's se under this reading
                 row[f"se_paper_{t.label}"] = math.sqrt(
-                    se_paper[i] ** 2 + se_est[i] ** 2 - se_ours[i] ** 2
+                    max(se_paper[i] ** 2 + se_est[i] ** 2 - se_test[i] ** 2, 0.0)
                 )
             row[f"imp_{t.label}"] = (
                 imp[i] if np.isfinite(means[i]) else math.nan if absent[i] else math.inf
@@ -114,7 +116,7 @@ def score(
                 d = means[kept] - paper[kept]
                 dof += len(kept)
                 b_raw, b_stat, b_nu = block_test(
-                    d, se_paper[kept], se_est[kept], corr, dof_ours[kept].min(),
+                    d, se_paper[kept], se_est[kept], corr, dof_test[kept].min(),
                     float(dof_paper[kept].min()),
                 )  # fmt: skip
                 stat, raw, nu = stat + float(b_stat), raw + float(b_raw), min(nu, float(b_nu))
@@ -179,14 +181,16 @@ def _log_densities(
     for r in range(len(ours)):
         # the paper's noise under reading r as the test takes it (paper_noise): the part a
         # declared target estimates from r's runs added to the posterior's uncertainty
-        se_paper, se_est = paper_noise(targets, se[r], n_of[r])
+        # (and the paper's own spread pooled into r's variance, pooled_with_paper)
+        se_pool, dof_pool = pooled_with_paper(targets, se[r], n_of[r], dof[r])
+        se_paper, se_est = paper_noise(targets, se_pool, n_of[r])
         est = np.sqrt(np.maximum(post_se[r] ** 2 + se_est**2 - se[r] ** 2, 0.0))
         dof_paper = _paper_dof(targets, n_of[r])
         for table in prep.combined:
             for kept, corr in prep.blocks[table]:
                 d = post_m[r, kept] - paper[kept]
                 stat, _, nu = block_test(
-                    d, se_paper[kept], est[kept], corr, dof[r, kept].min(),
+                    d, se_paper[kept], est[kept], corr, dof_pool[kept].min(),
                     float(dof_paper[kept].min()),
                 )  # fmt: skip
                 out[r] += block_log_density(stat, se_paper[kept], est[kept], corr, nu)
@@ -324,6 +328,7 @@ def rank_probability(
             n_of[at] = count
             se_ours[at] = np.where(count > 1, sd, 0.0)  # the sd, moderated below
     se_ours, dof_ours = moderated_se(se_ours, n_of, prep.d0, prep.s0sq)
+    se_ours, dof_ours = pooled_with_paper(prep.targets, se_ours, n_of, dof_ours)
     known, se_est = paper_noise(prep.targets, se_ours, n_of)
     paper_rng = np.random.default_rng(
         np.random.SeedSequence(seed, spawn_key=(_BOOTSTRAP_KEY, round, 1))
@@ -395,6 +400,7 @@ def _full_data(
             if len(v) > 1:
                 se[r, i] = v.std(ddof=1)
     se, dof = moderated_se(se, n_of, prep.d0, prep.s0sq)
+    se, dof = pooled_with_paper(prep.targets, se, n_of, dof)
     return means, *paper_noise(prep.targets, se, n_of), dof
 
 

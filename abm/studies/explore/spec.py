@@ -41,7 +41,11 @@ class Target:
     (and by what needs one number: P(rank 1)'s draws of the paper, calibrate, the check's
     ``--se targets``). ``None``: ``se`` is the paper's error, whatever the reading.
     ``se_dof``: the degrees of freedom ``se`` was estimated with (an sd over ``n`` runs:
-    ``n - 1``), counted in the test's F reference as ours are; ``None``: known.
+    ``n - 1``), counted in the test's F reference as ours are; ``None``: known. With
+    ``paper_runs`` it says ``se`` is the sd of those runs over ``sqrt(paper_runs)`` (Table
+    7's sd over its 10 missions): under reading ``j`` that sd is a second estimate of
+    ``j``'s spread, pooled with ours (:func:`pooled_with_paper`, on ``se_dof`` more degrees
+    of freedom), and a synthetic paper (``abm check``) states its own runs' sd.
     ``averages``: how many runs the paper's number is the mean of (its se their sd /
     sqrt(averages), e.g. Table 7's 10 missions); the test does not read it (``se`` says
     it), ``abm check`` makes its synthetic paper the mean of as many runs of the truth

@@ -161,6 +161,35 @@ def block_test(
     return stat, q, nu
 
 
+def pooled_with_paper(
+    targets: Sequence[Target], se_ours: np.ndarray, n: np.ndarray, dof: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Our standard errors and their degrees of freedom with the paper's own spread pooled
+    in, over leading axes (..., targets) like :func:`paper_noise` takes them: ``(se, dof)``.
+
+    A target declared as the mean of the paper's runs (``paper_runs``) whose ``se`` is
+    their sd over the square root of their number (``se_dof``: Table 7's sd over its 10
+    missions, 9) gives, under "reading j made the paper", a second sample of j's runs: j's
+    variance is estimated from both, ``s_pool^2 = (dof s~_j^2 + se_dof (se sqrt(paper_runs))^2)
+    / (dof + se_dof)`` on ``dof + se_dof`` degrees of freedom (the pooled variance of the
+    two-sample t test, Student's; with ``dof = n - 1`` its statistic is that test's exactly),
+    returned as ``s_pool / sqrt(n)``. Any other target, a reading with fewer than 2 runs, or
+    one whose variance is fully pooled (``dof`` infinite): unchanged."""
+    se_ours = np.asarray(se_ours, dtype=float)
+    n = np.broadcast_to(np.asarray(n, dtype=float), se_ours.shape)
+    dof = np.broadcast_to(np.asarray(dof, dtype=float), se_ours.shape)
+    runs = np.array([t.paper_runs or 0 for t in targets], dtype=float)
+    paper_dof = np.array([t.se_dof or 0.0 for t in targets], dtype=float)
+    sd_paper = np.array([t.se for t in targets], dtype=float) * np.sqrt(runs)
+    pooled = (runs > 0) & (paper_dof > 0) & (n > 1) & np.isfinite(dof)
+    if not pooled.any():
+        return se_ours, dof
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s2 = (dof * se_ours**2 * n + paper_dof * sd_paper**2) / (dof + paper_dof)
+        se = np.where(pooled, np.sqrt(s2 / np.maximum(n, 1)), se_ours)
+    return se, np.where(pooled, dof + paper_dof, dof)
+
+
 def paper_noise(
     targets: Sequence[Target], se_ours: np.ndarray, n: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
