@@ -300,3 +300,21 @@ def test_a_synthetic_paper_states_its_own_runs_sd_where_the_paper_states_one(mon
     assert out[0].se == pytest.approx(runs.std(ddof=1) / math.sqrt(10), rel=1e-12)
     assert out[0].se > 0.5  # noise 3: the truth's own spread, not the spec's 0.25
     assert out[1].se == 0.25 and out[0].paper == out[1].paper == pytest.approx(runs.mean())
+
+
+def test_the_predictive_sd_keeps_the_papers_part_when_its_spread_is_pooled():
+    from abm.studies.explore.posterior import predictive_se
+
+    # not pooled (se_pool = se): the reading posterior's sd of our mean plus the paper's part
+    post, se, paper = np.array([0.3, 0.5]), np.array([0.5, 0.5]), np.array([0.4, 0.0])
+    est = np.sqrt(se**2 + paper**2)
+    assert predictive_se(post, se, se, est) == pytest.approx(np.sqrt(post**2 + paper**2))
+    # pooled: our sd 10, the paper's runs' sd 1 (Table 7's stated sd much below a
+    # reading's own two runs'): the pooled variance is far below ours, and the predictive
+    # sd is the posterior's, rescaled, plus the paper's part, never ~0
+    se, se_pool = np.array([10.0]), np.array([1.5])
+    se_est = np.sqrt(se_pool**2 * (1 + 2 / 10))  # r = 2, paper_runs = 10
+    got = predictive_se(np.array([8.0]), se, se_pool, se_est)
+    assert got == pytest.approx(np.sqrt((8.0 * 1.5 / 10) ** 2 + se_pool**2 * 2 / 10))
+    assert predictive_se(np.array([10.0]), se, se_pool, se_est) == pytest.approx(se_est)
+    assert predictive_se(np.array([0.0]), np.array([0.0]), np.array([0.0]), np.array([0.2])) == 0.2

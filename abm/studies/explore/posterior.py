@@ -184,7 +184,7 @@ def _log_densities(
         # (and the paper's own spread pooled into r's variance, pooled_with_paper)
         se_pool, dof_pool = pooled_with_paper(targets, se[r], n_of[r], dof[r])
         se_paper, se_est = paper_noise(targets, se_pool, n_of[r])
-        est = np.sqrt(np.maximum(post_se[r] ** 2 + se_est**2 - se[r] ** 2, 0.0))
+        est = predictive_se(post_se[r], se[r], se_pool, se_est)
         dof_paper = _paper_dof(targets, n_of[r])
         for table in prep.combined:
             for kept, corr in prep.blocks[table]:
@@ -195,6 +195,22 @@ def _log_densities(
                 )  # fmt: skip
                 out[r] += block_log_density(stat, se_paper[kept], est[kept], corr, nu)
     return np.where(ranked, out, math.nan)
+
+
+def predictive_se(
+    post_se: np.ndarray, se: np.ndarray, se_pool: np.ndarray, se_est: np.ndarray
+) -> np.ndarray:
+    """The estimated part of a paper's number's predictive sd under a reading: the reading
+    posterior's sd of its mean ``post_se`` (:func:`reading_posterior`, from our se ``se``)
+    rescaled by how pooling the paper's spread changes our se (``se_pool / se``,
+    :func:`pooled_with_paper`), and the paper's own part beside it (``se_est^2 -
+    se_pool^2``, :func:`paper_noise`): ``sqrt(post_se^2 se_pool^2 / se^2 + se_est^2 -
+    se_pool^2)``. Without pooling it is ``sqrt(post_se^2 + se_est^2 - se^2)``; never below
+    the paper's part (subtracting ``se^2`` from a pooled ``se_est^2`` smaller than it left
+    a true reading a predictive sd near 0 and a log density near -400)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(se > 0, se_pool**2 / np.where(se > 0, se, 1.0) ** 2, 1.0)
+    return np.sqrt(np.maximum(post_se**2 * ratio + se_est**2 - se_pool**2, 0.0))
 
 
 def reading_posterior(
