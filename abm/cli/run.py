@@ -30,8 +30,9 @@ def add_parser(sub: Any) -> None:
     run.add_argument("scenario", help="scenario name (see `abm list`) or package.module:Class")
     _add_common_run_options(run)
     run.add_argument(
-        "--steps", type=_bounded(1, MAX_STEPS), default=None, help="stop after this many steps"
-    )
+        "--steps", "--max-steps", dest="steps", type=_bounded(1, MAX_STEPS), default=None,
+        help="stop after this many steps (--max-steps as abm sweep spells it)",
+    )  # fmt: skip
     run.add_argument(
         "--out",
         type=_path,

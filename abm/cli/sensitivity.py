@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 from abm.cli.common import (
     EXIT_FAILED,
     MAX_REPLICATIONS,
+    MAX_STEPS,
     _add_engine_options,
     _add_study_options,
     _bounded,
@@ -77,6 +78,11 @@ def add_parser(sub: Any) -> None:
         help="common: replication r runs every point with one seed (common random numbers, "
         "the default); independent: a seed per run",
     )  # fmt: skip
+    sa.add_argument(
+        "--max-steps", "--steps", dest="max_steps", type=_bounded(1, MAX_STEPS), default=None,
+        help="stop each run after N steps (a plain mesa.Model runs 1000 by default, as in "
+        "mesa.batch_run)",
+    )  # fmt: skip
     sa.add_argument("--out", type=_path, required=True, help="output folder")
     sa.add_argument(
         "--seed", type=_seed, default=None, help="root seed (default: the folder's, else drawn)"
@@ -110,7 +116,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
                 levels=args.levels, engine=args.engine, workers=args.workers,
                 address=args.address, progress=not args.no_progress,
                 retry_failed=args.retry_failed, overwrite=args.overwrite,
-                metrics_option="--metric", seeds=args.seeds,
+                metrics_option="--metric", seeds=args.seeds, max_steps=args.max_steps,
             )  # fmt: skip
         if res.warning:
             print(f"abm sensitivity: warning: {res.warning}", file=sys.stderr)

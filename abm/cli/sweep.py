@@ -55,8 +55,9 @@ def add_parser(sub: Any) -> None:
         help="root seed (default: the folder's, else drawn; printed and stored)",
     )
     sw.add_argument(
-        "--max-steps", type=_bounded(1, MAX_STEPS), default=None, help="stop each run after N steps"
-    )
+        "--max-steps", "--steps", dest="max_steps", type=_bounded(1, MAX_STEPS), default=None,
+        help="stop each run after N steps (--steps as abm run spells it)",
+    )  # fmt: skip
     sw.add_argument("--chunk-size", type=int, default=None, help="runs per task")
     sw.add_argument(
         "--collect-steps",

@@ -374,6 +374,30 @@ def test_sensitivity_runs_a_plain_model(tutorial, tmp_path):
     indices = pd.read_csv(tmp_path / "s" / "indices.csv")
     assert set(indices["metric"]) == {"Gini"}
     assert {"n", "width"} <= set(indices["parameter"])
+    assert (read_results(tmp_path / "s" / "runs")["model_steps"] == PLAIN_MAX_STEPS).all()
+
+
+@pytest.mark.parametrize("spelling", ["--max-steps", "--steps"])
+def test_every_command_that_runs_a_plain_model_takes_its_number_of_steps(
+    tutorial, tmp_path, spelling
+):
+    # abm run spells it --steps, abm sweep --max-steps; each takes both, and sensitivity
+    # takes them too (without, a plain model runs batch_run's 1000 steps)
+    folder = Path(tutorial.__file__).parent
+    sens = tmp_path / "s"
+    done = abm("sensitivity", "tutorial_models:RngMoneyModel", "--method", "morris",
+               "--param", "n=5:20", "--param", "width=3:10", "--samples", "2", "--seed", "1",
+               spelling, "4",
+               "--engine", "serial", "--no-progress", "--out", str(sens), cwd=folder)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert (read_results(sens / "runs")["model_steps"] == 4).all()
+    out = tmp_path / "b"
+    argv = ["sweep", BOLTZMANN, "-p", "n=10", spelling, "3", "--seed", "2", "--out", str(out)]
+    assert main([*argv, "--engine", "serial", "--no-progress"]) == 0
+    assert (read_results(out)["model_steps"] == 3).all()
+    ran = abm("run", "tutorial_models:RngMoneyModel", "-p", "n=8", "--seed", "6", spelling,
+              "5", cwd=folder)  # fmt: skip
+    assert ran.returncode == 0 and "tutorial_models:RngMoneyModel: 5 steps (seed 6)" in ran.stdout
 
 
 @pytest.mark.parametrize(

@@ -93,6 +93,7 @@ def run_sensitivity(
     metrics_option: str = "metrics",
     seeds: str = "common",
     figure: bool = True,
+    max_steps: int | None = None,
     **run_options: Any,
 ) -> SensitivityResult:
     """Sample, run (resumably, on any sweep engine), analyse; write ``indices.csv`` and a figure.
@@ -103,7 +104,9 @@ def run_sensitivity(
     (the module docstring says more). ``seeds="independent"`` gives every run its own
     seed. The :data:`NULL` factor is sampled in every analysis and changes only each
     point's random stream (:func:`null_streams`), never passed to the model; ``indices.csv``
-    has its rows and ``above_noise`` against it. Below :data:`CALIBRATED_SAMPLES` it warns
+    has its rows and ``above_noise`` against it. ``max_steps`` stops each run after that
+    many steps (a plain ``mesa.Model`` runs batch_run's 1000 without it). Below
+    :data:`CALIBRATED_SAMPLES` it warns
     (a :class:`SensitivityWarning`, and ``result.warning``).
 
     ``run_options`` go to :func:`abm.studies.sweep.run_sweep` (engine, workers, address, progress).
@@ -141,6 +144,7 @@ def run_sensitivity(
         replications=replications,
         seed=seed,
         collect_steps=collect_steps,
+        max_steps=max_steps,
         seed_per="replication" if seeds == "common" else "run",
         streams=null_streams(x[:, -1], len(factors) + 2 if method == "morris" else None),
     )
