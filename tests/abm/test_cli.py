@@ -68,7 +68,10 @@ def test_same_seed_same_output_from_the_command_line(tmp_path):
             "mapping_a must have full row rank 2",
         ),
         (["run", "zero-sum", "-p", "=3"], "--param must look like name=value"),
-        (["run", "zero-sum", "--steps", "0"], "argument --steps/--max-steps: must be in [1, 100000000]; got 0"),
+        (
+            ["run", "zero-sum", "--steps", "0"],
+            "argument --steps/--max-steps: must be in [1, 100000000]; got 0",
+        ),
         (["run", "zero-sum", "--out", "x.txt"], "--out must end in .csv or .parquet"),
     ],
 )
