@@ -38,14 +38,15 @@ def cores_to_spare() -> bool:
     return os.getloadavg()[0] < available_threads() - 0.5
 
 
-def kernel_threads(threads: int | None, size: int, min_size: int) -> int:
+def kernel_threads(threads: int | None, size: int, min_size: int | None) -> int:
     """The threads of one model's kernel: ``threads`` itself when given (1 to
     :func:`available_threads`), else every available core when ``size`` (its robots) is at
     least ``min_size``, this is not a worker process and the machine has cores to spare
-    (:func:`cores_to_spare`), else 1."""
+    (:func:`cores_to_spare`), else 1; ``min_size`` None: 1 (the kernel's threads only
+    when asked for)."""
     if threads is not None:
         return check_int("threads", threads, low=1, high=available_threads())
-    if size < min_size or available_threads() < 2 or in_worker_process():
+    if min_size is None or size < min_size or available_threads() < 2 or in_worker_process():
         return 1
     return available_threads() if cores_to_spare() else 1
 

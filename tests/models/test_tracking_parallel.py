@@ -88,15 +88,17 @@ def test_every_pair_sum_has_the_serial_bits_on_threads(reading):
 
 def test_the_serial_kernel_is_the_default_below_the_threshold_and_in_workers(monkeypatch):
     monkeypatch.setattr(T, "cores_to_spare", lambda: True)
-    high = T.available_threads()
-    assert T.kernel_threads(None, PARALLEL_MIN_ROBOTS - 1, PARALLEL_MIN_ROBOTS) == 1
-    assert T.kernel_threads(None, PARALLEL_MIN_ROBOTS, PARALLEL_MIN_ROBOTS) == high
+    high, size = T.available_threads(), 2_000  # a kernel that declares a threshold
+    assert T.kernel_threads(None, size - 1, size) == 1
+    assert T.kernel_threads(None, size, size) == high
     monkeypatch.setattr(T, "cores_to_spare", lambda: False)  # a loaded machine
-    assert T.kernel_threads(None, PARALLEL_MIN_ROBOTS, PARALLEL_MIN_ROBOTS) == 1
+    assert T.kernel_threads(None, size, size) == 1
     monkeypatch.setattr(T, "cores_to_spare", lambda: True)
     monkeypatch.setattr(T, "in_worker_process", lambda: True)
-    assert T.kernel_threads(None, 10**6, PARALLEL_MIN_ROBOTS) == 1
-    assert T.kernel_threads(high, 10, PARALLEL_MIN_ROBOTS) == high  # asked for: given
+    assert T.kernel_threads(None, 10**6, size) == 1
+    assert T.kernel_threads(high, 10, size) == high  # asked for: given
+    monkeypatch.setattr(T, "in_worker_process", lambda: False)
+    assert T.kernel_threads(None, 10**6, None) == 1  # no threshold: only when asked for
 
 
 def test_a_pool_worker_knows_it_is_one_and_keeps_one_thread():
@@ -112,9 +114,15 @@ def test_the_model_takes_its_threads_and_says_which_it_runs(monkeypatch):
     assert (model.threads, model.swarm.threads) == (1, None)
     assert TargetTrackingModel(n_robots=30, rng=0).threads == 1  # below the threshold
     monkeypatch.setattr(T, "cores_to_spare", lambda: True)
-    big = TargetTrackingModel(n_robots=PARALLEL_MIN_ROBOTS, rng=0, max_seconds=2)
-    assert big.threads == T.available_threads()
-    assert big.swarm.threads == (None if big.threads == 1 else big.threads)
+    # the tracking kernel's threads are slower than its serial loop on these machines
+    # (docs/parallel.md): a big swarm keeps the serial kernel unless asked
+    assert PARALLEL_MIN_ROBOTS is None
+    big = TargetTrackingModel(n_robots=5_000, rng=0, max_seconds=2)
+    assert (big.threads, big.swarm.threads) == (1, None)
+    high = T.available_threads()
+    asked = TargetTrackingModel(n_robots=30, rng=0, max_seconds=2, threads=high)
+    assert asked.threads == high
+    assert asked.swarm.threads == (None if high == 1 else high)
 
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, "two", 10**6])
