@@ -8,7 +8,9 @@ The server runs with a 1 s cull timeout (Solara's SOLARA_KERNEL_CULL_TIMEOUT, wh
 
 from __future__ import annotations
 
+import itertools
 import json
+import statistics
 import time
 import urllib.request
 import uuid
@@ -22,10 +24,14 @@ __all__ = ["browser"]  # the fixture, imported for pytest
 #: kernel, a model and its figures each), closed without the page's unload beacon.
 SOCKETS_PER_ROUND = 30
 PAGES_PER_ROUND = 2
-#: Growth of the server's memory allowed from one round to the next, after a first round
-#: that warms the server up (measured ~2 MB; ~14 MB a round with glibc's default malloc
-#: arenas, more with Solara's 24 h cull timeout).
+#: Growth of the server's memory allowed from one round to the next (the median of the
+#: measured rounds' growths), after a first round that warms the server up (measured ~2 MB;
+#: ~14 MB every round with glibc's default malloc arenas, more with Solara's 24 h cull
+#: timeout). A leak grows every round; a one-off allocation (a cache filled once: 21 MB in
+#: one round of a CI run, 4 MB in the one before it) moves one growth, not the median.
 RSS_GROWTH_MB = 8
+#: Rounds measured after the warm-up (their growths: one fewer).
+ROUNDS = 4
 CULL_WAIT = 30  # s for the server to cull every dropped session
 
 
@@ -64,7 +70,7 @@ def test_dropped_sessions_are_culled_and_memory_stays_flat(browser, tmp_path):
         server = server_of(proc)  # abm viz's child
         assert server.pid != proc.pid
         rss = []
-        for _ in range(3):  # warm-up, then two rounds measured
+        for _ in range(1 + ROUNDS):  # warm-up, then the rounds measured
             for _ in range(PAGES_PER_ROUND):
                 page = browser.new_page()
                 page.goto(url)
@@ -77,7 +83,8 @@ def test_dropped_sessions_are_culled_and_memory_stays_flat(browser, tmp_path):
             time.sleep(1)  # Solara's collection after a close
             rss.append(server.memory_info().rss / 2**20)
     # the first round warms the server up (imports, compiled kernels, fonts)
-    assert rss[2] - rss[1] <= RSS_GROWTH_MB, f"server RSS after each round (MB): {rss}"
+    median = statistics.median(b - a for a, b in itertools.pairwise(rss[1:]))
+    assert median <= RSS_GROWTH_MB, f"server RSS after each round (MB): {rss}"
     assert proc.returncode is not None  # stopped
 
 
