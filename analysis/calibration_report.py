@@ -15,7 +15,7 @@ from typing import Any
 import pandas as pd
 from scipy.stats import chi2 as chi2_dist
 
-from abm.calibrate import CalibrationResult, run_calibrate
+from abm.calibrate import INTERVAL_MIN_PARTICLES, CalibrationResult, run_calibrate
 from abm.explore import ALPHA
 from abm.report import Report, Section
 from analysis.check_table import Quote, calibrate_sizes_text, check_cell, quote
@@ -225,8 +225,15 @@ def _describe(
             f"edge (median {r.q50:.3g} within 10 % of an end): the range, not the data, "
             "bounds it."
         )
+    whole = read.whole_prior.astype(bool) if "whole_prior" in read else read.reading < 0
+    for r in read[whole].itertuples():
+        lines.append(
+            f"Under reading {int(r.reading)} the 90 % interval of {r.name} is the prior's range: "
+            f"{r.effective:.3g} effective particles are too few for one inside it "
+            f"({INTERVAL_MIN_PARTICLES} needed)."
+        )
     if "vs_prior" in read:
-        for r in read[read.vs_prior >= WIDE].itertuples():
+        for r in read[~whole & (read.vs_prior >= WIDE)].itertuples():
             lines.append(
                 f"Under reading {int(r.reading)} the 90 % interval of {r.name} is "
                 f"{r.vs_prior:.0%} of the prior's: the tables do not narrow it at this budget."

@@ -1,6 +1,6 @@
 """abm calibrate (pyabc ABC-SMC) and abm discover (EMA Workbench PRIM).
 
-Power: the recoveries run small ABC-SMCs (about 20 particles, 3 generations, 2 missions
+Power: the recoveries run small ABC-SMCs (20-30 particles, 3 generations, 2 missions
 per particle), so they check that the truth is inside the 90 % interval AND that the
 interval is clearly narrower than the prior's (it has learnt something), not that the
 posterior is well converged; the reading test compares two readings far apart (conflicts
@@ -84,8 +84,9 @@ def test_zero_sum_recovers_eta(tmp_path):
     space = reading_space(spec, priors)
     truth = 0.3
     targets = synthetic_targets(spec, space[0], priors, [truth], runs=6, seed=11)
+    # 30 particles: the 90 % interval of fewer than 19 effective ones is the prior's range
     res = run_calibrate(
-        "zero-sum", tmp_path, ["eta=0.05:1"], log=["eta"], targets=targets, population=20,
+        "zero-sum", tmp_path, ["eta=0.05:1"], log=["eta"], targets=targets, population=30,
         generations=3, missions=2, seed=4, engine="serial", progress=False,
         predictive_draws=0,
     )  # fmt: skip
@@ -325,3 +326,47 @@ def test_synthetic_targets_without_spread_take_the_declared_se():
     # with spread, the runs' own se (not the paper's)
     ten = synthetic_targets(spec, reading, priors, [ROOM_TRUE_ETA], runs=10, seed=99)
     assert all(0 < t.se != s.se for t, s in zip(ten, spec.targets, strict=True))
+
+
+@pytest.mark.parametrize("n", [2, 8, 18, 19, 20, 40, 101])
+def test_the_interval_covers_a_fresh_draw_at_any_number_of_particles(n):
+    """The 90 % interval from n equally weighted particles is [x_(l), x_(n+1-l)], l =
+    floor(0.05 (n + 1)), the prior's bounds as x_(0) and x_(n+1): a truth exchangeable with
+    the particles falls in it with probability (n + 1 - 2 l) / (n + 1) >= 0.90 (the
+    particles' own 5-95 % quantiles cover it at most (n - 1) / (n + 1): 1/3 at n = 2)."""
+    from scipy.stats import binomtest
+
+    from abm.studies.calibrate.results import particle_interval
+
+    rng = np.random.default_rng(n)
+    draws = rng.normal(size=(4000, n + 1))
+    low, high = np.array([particle_interval(d[:n], np.ones(n), (-50.0, 50.0)) for d in draws]).T
+    hits = int(np.sum((low <= draws[:, n]) & (draws[:, n] <= high)))
+    k = math.floor(0.05 * (n + 1))
+    exact = (n + 1 - 2 * k) / (n + 1)
+    assert exact >= 0.90
+    assert binomtest(hits, len(draws), exact).pvalue > 0.001
+    if n < 19:  # too few particles for a 90 % interval inside the prior: the prior
+        assert np.all(low == -50.0) and np.all(high == 50.0)
+    else:
+        s = np.sort(draws[:, :n], axis=1)
+        assert np.array_equal(low, s[:, k - 1]) and np.array_equal(high, s[:, n - k])
+
+
+def test_weighted_particles_use_their_effective_size():
+    """Importance-weighted particles (a wider proposal, weights to N(0, 1)) count as
+    Kish's effective size: the interval still covers a fresh N(0, 1) draw at least 90 %."""
+    from scipy.stats import binomtest, norm
+
+    from abm.studies.calibrate.results import effective_size, particle_interval
+
+    rng = np.random.default_rng(7)
+    hits = 0
+    for _ in range(3000):
+        x = rng.normal(scale=2.0, size=60)
+        w = norm.pdf(x) / norm.pdf(x, scale=2.0)
+        low, high = particle_interval(x, w, (-50.0, 50.0))
+        hits += low <= rng.normal() <= high
+    assert binomtest(hits, 3000, 0.90, alternative="less").pvalue > 0.001
+    assert effective_size(np.ones(7)) == 7.0
+    assert math.isclose(effective_size(np.array([1.0, 0.0, 0.0])), 1.0)

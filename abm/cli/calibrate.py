@@ -79,7 +79,7 @@ def add_parser(sub: Any) -> None:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from abm.core.validation import check_choice
-    from abm.studies.calibrate import CONFIG, PilotFailed, run_calibrate
+    from abm.studies.calibrate import CONFIG, INTERVAL_MIN_PARTICLES, PilotFailed, run_calibrate
     from abm.studies.explore import load_spec, read_targets
     from abm.studies.sweep.executors import ENGINES
 
@@ -116,9 +116,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         print(f"  reading {int(row.reading)} ({row.name}): P = {row.mean:.3f}")
     for row in summary[summary.kind == "parameter"].itertuples():
         edge = "  (piles at the range's edge)" if row.at_edge else ""
+        share = (
+            f"the prior's range: {row.effective:.3g} effective particles, a 90 % interval "
+            f"inside it needs {INTERVAL_MIN_PARTICLES}"
+            if row.whole_prior
+            else f"{row.vs_prior:.0%} of the prior's"
+        )
         print(f"    reading {int(row.reading)} {row.name} ({row.prior}): median {row.q50:.4g}, "
-              f"90 % [{row.q05:.4g}, {row.q95:.4g}], {row.vs_prior:.0%} of the prior's"
-              f"{edge}")  # fmt: skip
+              f"90 % [{row.q05:.4g}, {row.q95:.4g}], {share}{edge}")  # fmt: skip
     moving = res.settled_sentence()
     if res.failed:
         moving += f"; {res.failed} run(s) failed (first: {res.first_error})"

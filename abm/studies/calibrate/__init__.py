@@ -59,7 +59,12 @@ from abm.studies.calibrate.prior import (  # noqa: F401
     reading_label,
     reading_space,
 )
-from abm.studies.calibrate.results import CalibrationResult, posterior_figure
+from abm.studies.calibrate.results import (
+    INTERVAL_MIN_PARTICLES,
+    CalibrationResult,
+    particle_interval,
+    posterior_figure,
+)
 from abm.studies.calibrate.run import run_calibrate
 from abm.studies.calibrate.simulator import (
     PilotFailed,
@@ -81,6 +86,7 @@ __all__ = [
     "DENSITY_FIGURE",
     "EDGE",
     "GENERATIONS",
+    "INTERVAL_MIN_PARTICLES",
     "MAX_TRIES",
     "MOVED",
     "NOISE",
@@ -100,6 +106,7 @@ __all__ = [
     "first_failure",
     "loaded_spec",
     "make_priors",
+    "particle_interval",
     "particle_seed",
     "pilot_noise",
     "posterior_figure",

@@ -102,6 +102,53 @@ class CalibrationResult:
 # --------------------------------------------------------------------------- outputs
 
 
+def effective_size(w: np.ndarray) -> float:
+    """Kish's effective sample size of importance weights: (sum w)^2 / sum w^2."""
+    w = np.asarray(w, dtype=float)
+    return float(w.sum() ** 2 / np.sum(w**2)) if w.sum() > 0 else 0.0
+
+
+#: the fewest effective particles whose 90 % interval can lie inside the prior's range
+#: (l = floor(0.05 (n + 1)) >= 1): below it the interval is the prior's range
+INTERVAL_MIN_PARTICLES = 19
+
+
+def particle_interval(
+    x: np.ndarray, w: np.ndarray, bounds: tuple[float, float], level: float = 0.90
+) -> tuple[float, float]:
+    """The ``level`` interval a fresh draw of the posterior falls in, from ``n`` weighted
+    particles: the order-statistic prediction interval (Wilks 1941; Vovk et al. 2005's
+    conformal form), so that it keeps its coverage at any number of particles.
+
+    A truth exchangeable with ``n`` particles has each of the ``n + 1`` ranks with
+    probability ``1 / (n + 1)``, so the particles' own ``(1 - level) / 2`` quantiles cover
+    it less often than ``level`` (at ``n = 2``, never more than 1/3 of the time). Here
+    each end is the quantile of the particles with the mass ``1 / (n + 1)`` of the fresh
+    draw put beyond that end (``n``: the weights' effective size); where that quantile
+    falls on the added mass, the end is the prior's bound. With equal weights the
+    interval is ``[x_(l), x_(n + 1 - l)]``, ``l = floor((1 - level) / 2 * (n + 1))``,
+    ``x_(0)`` and ``x_(n + 1)`` the bounds: coverage at least ``level`` for exchangeable
+    draws, the whole prior below ``n = 19`` at 90 %."""
+    x = np.asarray(x, dtype=float)
+    w = np.asarray(w, dtype=float)
+    lo, hi = bounds
+    if not len(x) or w.sum() <= 0:
+        return float(lo), float(hi)
+    w = w / w.sum()
+    fresh = 1.0 / (effective_size(w) + 1.0)
+    need = (1.0 + level) / 2.0 / (1.0 - fresh)  # of the particles' own mass, per end
+    if need > 1.0 + 1e-12:
+        return float(lo), float(hi)
+    order = np.argsort(x, kind="stable")
+    xs, cum = x[order], np.cumsum(w[order])
+    # upper end: the smallest particle with at least `need` of the mass at or below it;
+    # lower end: the largest with at least `need` at or above it (the mirror)
+    upper = xs[min(int(np.searchsorted(cum, need - 1e-12)), len(xs) - 1)]
+    above = np.cumsum(w[order][::-1])
+    lower = xs[::-1][min(int(np.searchsorted(above, need - 1e-12)), len(xs) - 1)]
+    return float(lower), float(upper)
+
+
 def _results(
     out, scenario, priors, ids, chosen, targets, history, generations, min_eps, max_sims,
     exhausted, stochastic=False,
@@ -158,8 +205,9 @@ def _results(
         w = sel.weight.to_numpy() / sel.weight.sum()
         for prior in priors:
             x = sel[prior.name].to_numpy(dtype=float)
-            q05, q50, q95 = (float(weighted_quantile(x, w, alpha=a)) for a in (0.05, 0.5, 0.95))
+            q50 = float(weighted_quantile(x, w, alpha=0.5))
             lo, hi = prior.bounds
+            q05, q95 = particle_interval(x, w, (prior.factor.low, prior.factor.high))
             c = prior.coordinate(q50)
             edge = min(c - lo, hi - c) < EDGE * (hi - lo)
             summary_rows.append({
@@ -167,7 +215,8 @@ def _results(
                 "prior": prior.describe(), "mean": float(np.sum(w * x)),
                 "q05": q05, "q50": q50, "q95": q95, "at_edge": bool(edge),
                 "vs_prior": (prior.coordinate(q95) - prior.coordinate(q05)) / (0.9 * (hi - lo)),
-                "particles": len(sel),
+                "particles": len(sel), "effective": effective_size(w),
+                "whole_prior": bool(q05 <= prior.factor.low and q95 >= prior.factor.high),
             })  # fmt: skip
             if prev is not None:
                 old = [(prior.value(float(p.parameter[f"p{priors.index(prior)}"])), p.weight)
