@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -31,9 +31,6 @@ from abm.studies.explore.statistic import (
     truth_probability,
     variance_prior,
 )
-
-if TYPE_CHECKING:
-    pass
 
 
 def score(

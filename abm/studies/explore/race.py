@@ -3,16 +3,10 @@ still in the race beside the leader."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import pandas as pd
 
 from abm.core.errors import UsageError
 from abm.core.validation import check_int, check_number
-
-if TYPE_CHECKING:
-    pass
-
 
 #: how an explore ended: every reading run the same number of times, or the racing stopped
 #: at the confidence or at the budget

@@ -11,7 +11,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -19,10 +19,6 @@ import pandas as pd
 from abm.core.atomic import write_atomic
 from abm.core.errors import UsageError
 from abm.core.validation import check_bool, check_int, check_number
-
-if TYPE_CHECKING:
-    pass
-
 
 GROUP = "abm.explore"
 EXPLORE = "explore.csv"

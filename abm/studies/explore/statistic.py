@@ -6,16 +6,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from abm.studies.explore.spec import ExploreSpec, Target
-
-if TYPE_CHECKING:
-    pass
-
 
 ALPHA = 0.05
 CONSISTENT, REJECTED = "consistent", "rejected"

@@ -5,16 +5,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from abm.core.errors import UsageError
 from abm.core.validation import check_choice, check_int, check_number
-
-if TYPE_CHECKING:
-    pass
-
 
 METHODS = ("morris", "sobol")
 #: How the replications' seeds are spawned: common to every point, or one per run.

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -21,9 +21,6 @@ from abm.studies.sensitivity.design import (
     Factor,
     problem,
 )
-
-if TYPE_CHECKING:
-    pass
 
 
 def analyze(
