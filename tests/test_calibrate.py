@@ -370,3 +370,29 @@ def test_weighted_particles_use_their_effective_size():
     assert binomtest(hits, 3000, 0.90, alternative="less").pvalue > 0.001
     assert effective_size(np.ones(7)) == 7.0
     assert math.isclose(effective_size(np.array([1.0, 0.0, 0.0])), 1.0)
+
+
+@pytest.mark.parametrize("scenario, param, reading", [
+    ("leaving-room", "eta=0.001:0.5", 9), ("zero-sum", "eta=0.05:1", 0),
+])  # fmt: skip
+@pytest.mark.parametrize("missions", [1, 3])
+def test_the_noise_models_means_are_the_explorers_bit_for_bit(scenario, param, reading, missions):
+    """Under the noise model a particle is scored from its means alone (target_means,
+    without the explorer's whole score): each target's mean and se are the explorer's to
+    the bit, and the statistics keep the explorer's keys in its order."""
+    from abm.studies.calibrate.simulator import particle_seed, simulate
+
+    spec = load_spec(scenario)
+    model_cls = resolve_model(spec.scenario)
+    priors = make_priors(model_cls, [param], ["eta"])
+    space = reading_space(spec, priors)
+    values = [0.07]
+    args = (spec, model_cls, space[reading], priors, values, spec.targets, missions)
+    # a SeedSequence counts its spawns: each call gets a fresh one, so the same runs
+    full = simulate(*args, particle_seed(5, reading, values))
+    fast = simulate(*args, particle_seed(5, reading, values), means_only=True)
+    assert list(fast) == list(full)
+    for t in spec.targets:
+        for key in (t.label, f"se_{t.label}"):
+            assert np.float64(fast[key]).tobytes() == np.float64(full[key]).tobytes(), key
+    assert all(math.isnan(fast[k]) for k in ("score", "chi2", "dof", "p"))

@@ -18,3 +18,27 @@ def test_quick_section_has_its_verdicts_and_figures(tmp_path):
     assert (tmp_path / "leaving_room_traits.png").stat().st_size > 0
     assert (tmp_path / "leaving_room_exit_times.png").stat().st_size > 0
     assert "leaving_room_exit_times.png" in report.write().read_text()
+
+
+def test_the_end_pattern_sorts_the_side_robots_as_a_row_max_and_min_would():
+    """The explorer's derived columns of the room: the side robots' final walk traits as
+    walker (the larger) and waiter, NaN skipped as pandas' row max/min skip it, the
+    middle robot's as it is; the other columns and the index untouched."""
+    import numpy as np
+    import pandas as pd
+
+    from analysis.readings import _room_end_pattern
+
+    nan = float("nan")
+    runs = pd.DataFrame(
+        {"final_walk_trait_1": [0.9, 0.1, nan, nan], "final_walk_trait_2": [0.5, 0.4, 0.3, 0.2],
+         "final_walk_trait_3": [0.2, 0.8, 0.7, nan], "status": ["ok"] * 4},
+        index=[3, 5, 7, 9],
+    )  # fmt: skip
+    out = _room_end_pattern(runs)
+    side = runs[["final_walk_trait_1", "final_walk_trait_3"]]
+    same = {"check_names": False, "check_exact": True}
+    pd.testing.assert_series_equal(out.walk_trait_side_high, side.max(axis=1), **same)
+    pd.testing.assert_series_equal(out.walk_trait_side_low, side.min(axis=1), **same)
+    assert np.array_equal(out.walk_trait_middle, runs.final_walk_trait_2)
+    pd.testing.assert_frame_equal(out[runs.columns], runs, check_exact=True)

@@ -16,6 +16,7 @@ import pandas as pd
 from abm.studies.calibrate import noise_model as cn
 from abm.studies.calibrate.prior import _PILOT_KEY, _PPC_KEY, Prior, _one_reading_spec
 from abm.studies.explore import ALPHA, ExploreSpec, Target, _slug, load_spec, score
+from abm.studies.explore.statistic import _metric
 
 
 def particle_seed(seed: int, model: int, values: Sequence[float]) -> np.random.SeedSequence:
@@ -35,12 +36,16 @@ def simulate(
     missions: int,
     seeds: np.random.SeedSequence,
     errors: list[str] | None = None,
+    means_only: bool = False,
 ) -> dict[str, float]:
     """Run ``missions`` runs per condition at one particle and score them as the explorer
     does: ``score`` (chi2 / dof over the spec's combined tables, the distance), ``chi2``,
     ``dof``, ``p``, per table ``chi2_/dof_/p_<table>``, per target its mean and ``se_``,
     the parameter values (``param.<name>``) and ``failed`` (runs that raised; the first
-    one's error line appended to ``errors`` when given)."""
+    one's error line appended to ``errors`` when given). ``means_only``: per target its
+    mean alone (the explorer's, the same bits: :func:`target_means`), for the noise model,
+    which scores the means itself; the explorer's score was about 3/4 of a room
+    simulation's cost."""
     from abm.studies.sweep import Run, execute
 
     sub = _one_reading_spec(spec, reading, priors, values)
@@ -63,6 +68,9 @@ def simulate(
         stats.update(score=math.inf, chi2=math.inf, dof=0.0, p=0.0)
         stats.update({t.label: math.nan for t in targets})
         return stats
+    if means_only:
+        stats.update(target_means(sub, runs, len(pts), targets))
+        return stats
     row = score(sub, runs, len(pts), targets=targets).iloc[0]
     for key in ("score", "chi2", "dof", "p"):
         stats[key] = float(row[key])
@@ -76,6 +84,51 @@ def simulate(
     if not math.isfinite(stats["score"]):
         stats["score"] = math.inf
     return stats
+
+
+def target_means(
+    spec: ExploreSpec, runs: pd.DataFrame, n_points: int, targets: Sequence[Target]
+) -> dict[str, float]:
+    """Per target its mean (``<label>``) and se (``se_<label>``) over the ok runs at its
+    condition, as :func:`~abm.studies.explore.score` takes and gives them for a spec of
+    one reading (the same runs in the same order, the same bits; with one reading there
+    is no variance prior, so the se is the runs' sd / sqrt(n), 0 from one run); NaN where
+    no run measures a target. The scores' keys come first as NaN, in score's order, for
+    the noise model to fill (:func:`~abm.studies.calibrate.noise_model.noise_scores`), so
+    a particle's statistics keep their layout. Run ``i`` is design point ``i % n_points``
+    of ``spec`` (its points are its conditions)."""
+    from abm.studies.explore.statistic import moderated_se
+
+    good = (runs.status == "ok").to_numpy()
+    ok = runs if good.all() else runs[good]  # the same rows, without a copy when all ran
+    if spec.derive is not None and len(ok):
+        ok = spec.derive(ok)
+    _, index = spec.points()
+    conditions = spec.conditions()
+    cond_of = np.array([c for _, c in index])[(ok.run_id % n_points).to_numpy()]
+    out = dict.fromkeys(("score", "chi2", "dof", "p"), math.nan)
+    for table in dict.fromkeys(t.table for t in targets):
+        out.update(dict.fromkeys((f"{k}_{_slug(table)}" for k in ("chi2", "dof", "p")), math.nan))
+    means, sd, n = (np.full(len(targets), math.nan), np.zeros(len(targets)),
+                    np.zeros(len(targets)))  # fmt: skip
+    for i, t in enumerate(targets):
+        col = ok[t.metric] if t.metric in ok else None
+        v = (  # a float column as it is (to_numeric's coercion only changes other kinds)
+            col.to_numpy(dtype=float)
+            if col is not None and col.dtype == np.float64
+            else _metric(ok, t.metric)
+        )[cond_of == conditions.index(dict(t.condition))]
+        v = v[np.isfinite(v)]
+        n[i] = len(v)
+        if len(v):
+            means[i] = float(v.mean())
+        if len(v) > 1:
+            sd[i] = float(v.std(ddof=1))
+    zero = np.zeros(len(targets))
+    se, _ = moderated_se(sd, n, zero, zero)
+    for i, t in enumerate(targets):
+        out[t.label], out[f"se_{t.label}"] = float(means[i]), float(se[i])
+    return out
 
 
 def synthetic_targets(
@@ -137,6 +190,11 @@ class Simulator:
                 self._cache = loaded_spec(self.scenario, self.quick)
         return self._cache
 
+    def _noise_scores_all(self) -> bool:
+        """The noise model is set and scores every table of the targets (it overwrites
+        every score the explorer would give, so only the means are needed)."""
+        return self.noise is not None and {t.table for t in self.targets} <= set(self.noise.tables)
+
     def values(self, pars: Mapping[str, float]) -> list[float]:
         return [p.value(float(pars[f"p{i}"])) for i, p in enumerate(self.priors)]
 
@@ -155,7 +213,7 @@ class Simulator:
         spec, model_cls = self._loaded()
         stats = simulate(
             spec, model_cls, self.reading, self.priors, values, self.targets, self.missions,
-            seeds, errors,
+            seeds, errors, means_only=self._noise_scores_all(),
         )  # fmt: skip
         if stats["failed"] and all(math.isnan(stats[t.label]) for t in self.targets):
             # every run raised: pyabc's kernel gives density 0 (rejected), not NaN weights
