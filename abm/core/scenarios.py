@@ -32,14 +32,30 @@ RESERVED = frozenset({"rng", "seed", "scenario"})
 _DATACLASSES: dict[str, type] = {}
 
 
+#: the entry points found, per ``sys.path`` (a scan of every installed distribution's
+#: metadata costs about 40 ms; a search resolved its model that way once per trial)
+_FOUND: dict[tuple[str, ...], dict[str, Any]] = {}
+
+
+def _registered() -> dict[str, Any]:
+    """The group's entry points by name, scanned once per ``sys.path`` (a package
+    installed while a process runs, with ``sys.path`` as it was, is seen by the next
+    process)."""
+    key = tuple(sys.path)
+    if key not in _FOUND:
+        _FOUND.clear()
+        _FOUND[key] = {ep.name: ep for ep in entry_points(group=GROUP)}
+    return _FOUND[key]
+
+
 def scenario_names() -> list[str]:
     """Names of the installed scenarios, sorted."""
-    return sorted(ep.name for ep in entry_points(group=GROUP))
+    return sorted(_registered())
 
 
 def load_scenario(name: str) -> type:
     """The Model class registered under ``name``."""
-    eps = {ep.name: ep for ep in entry_points(group=GROUP)}
+    eps = _registered()
     if name not in eps:
         accepted = ", ".join(sorted(eps)) or "(none installed)"
         raise UsageError(

@@ -417,3 +417,22 @@ def test_a_folder_of_the_first_format_reads_with_a_warning_and_is_not_resumed(tm
         serial(toy(), tmp_path)
     with pytest.raises(ValueError, match="format 1 .* not re-run from it"):
         Sweep.from_folder(tmp_path)
+
+
+def test_the_registry_is_scanned_once_per_sys_path(tmp_path, monkeypatch):
+    """The entry points are read once per ``sys.path`` (a scan costs about 40 ms, and a
+    search resolves its model once per trial): a distribution on a new path entry is seen,
+    and one removed from the path is gone again."""
+    from abm.core import scenarios
+
+    dist = tmp_path / "fakescenario-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: fakescenario\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[abm.scenarios]\nfake-one = fake_mod:Model\n")
+    before = scenario_names()
+    assert "fake-one" not in before
+    assert scenarios._registered() is scenarios._registered()  # the same scan, kept
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert "fake-one" in scenario_names()
+    monkeypatch.undo()
+    assert scenario_names() == before
