@@ -59,6 +59,11 @@ def test_the_summary_gives_clopper_pearson_intervals(tmp_path):
     assert (first.low, first.high) == pytest.approx(clopper_pearson(first.k, first.n))
     text = (tmp_path / "c" / "check.md").read_text()
     assert "- trials the test cannot tell from the truth, pruned at 12 trials" in text
+    # the header counts replicates, not the trials pooled in a row's n
+    assert "\n2 replicate(s) of 2 at " in text
+    from abm.studies.check.run import report
+
+    assert "\n2 replicate(s) of 20 at " in report(summary.assign(n=58), CONFIG, "x", replicates=2)
     import pandas as pd
 
     df = pd.read_csv(tmp_path / "c" / "check.csv")

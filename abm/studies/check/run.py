@@ -140,7 +140,8 @@ def run_check(
                         in_flight.add(pool.submit(_replicate, config, b, str(work)))
         shutil.rmtree(work, ignore_errors=True)
         summary = _summarize(_frame(rows), config)
-        write_atomic(out / CHECK_MD, lambda p: Path(p).write_text(report(summary, config, sizes)))
+        text = report(summary, config, sizes, replicates=len(rows))
+        write_atomic(out / CHECK_MD, lambda p: Path(p).write_text(text))
         if figure:
             draw(summary, out / CHECK_PNG)
     return summary
@@ -230,14 +231,17 @@ def verdict(row: pd.Series, sizes: str) -> str:
     return line
 
 
-def report(summary: pd.DataFrame, config: Any, sizes: str) -> str:
-    """``check.md``: what was run, the table, and a verdict line per statistic."""
+def report(summary: pd.DataFrame, config: Any, sizes: str, replicates: int | None = None) -> str:
+    """``check.md``: what was run, the table, and a verdict line per statistic.
+    ``replicates``: how many ran (default the largest ``n``, which counts trials, not
+    replicates, in a search check)."""
     settings = ", ".join(f"{k} = {v}" for k, v in asdict(config).items() if k != "study")
     sbc = (" SBC ranks | uniformity p |", "---|---|") if "ranks" in summary else ("", "")
+    done = replicates if replicates is not None else int(summary.n.max()) if len(summary) else 0
     lines = [
         f"# abm check {config.scenario} --study {config.study}",
         "",
-        f"{int(summary.n.max()) if len(summary) else 0} replicate(s) of {config.truths} at "
+        f"{done} replicate(s) of {config.truths} at "
         f"{sizes}; {settings}. Intervals: Clopper-Pearson {LEVEL:.0%}.",
         "",
         "| statistic | what | k | n | rate | low | high | nominal |" + sbc[0],
