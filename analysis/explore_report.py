@@ -222,7 +222,14 @@ def _explore_block(
         f"reading), stored in `sweeps/explore-{spec.scenario}/`. Ranked by chi2 / dof over "
         + ", ".join(spec.combined or res.tables)
         + f". The racing stopped because {why}: the leader ranks first in {lead_p:.0%} of "
-        f"the resamples, the most probable reading's P(truth) is {m['p_truth']:.0%}, "
+        f"the resamples, the most probable reading's P(truth) is {m['p_truth']:.0%}"
+        + (
+            f" (its one-run tables' densities tempered by {m['temperature']:.2f}, fitted on "
+            f"our runs held out one at a time)"
+            if m.get("temperature", 1.0) < 1
+            else ""
+        )
+        + ", "
         f"{m['in_contention']} reading(s) still in contention."
     )
     if checked is not None:

@@ -4,6 +4,7 @@ planted normal truths, and P(rank 1) under the paper's noise."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -252,3 +253,59 @@ def test_p_truth_is_calibrated_on_planted_truths():
     expected = float(np.sum(stated))
     sd = math.sqrt(float(np.sum(np.array(stated) * (1 - np.array(stated)))))
     assert abs(sum(hit) - expected) < 2.58 * sd, (sum(hit), expected)
+
+
+def _one_run_papers(noise: str, runs: int, papers: int, seed: int) -> np.ndarray:
+    """Per paper (one run of a truth drawn uniformly from 6 readings, 3 numbers, readings
+    0.3 apart on a line): the fitted temperature, the most probable reading's P(truth) and
+    whether it is the truth; ours ``runs`` runs per reading of the same noise."""
+    rng = np.random.default_rng(seed)
+    levels = np.linspace(0.0, 1.5, 6)
+    mean = levels[:, None] * np.array([1.0, -0.5, 0.7])
+
+    def draw(size: Any) -> np.ndarray:
+        if noise == "normal":
+            return rng.standard_normal(size)
+        return rng.standard_t(3, size) / math.sqrt(3)  # unit variance, heavy tails
+
+    out = []
+    for _ in range(papers):
+        truth = int(rng.integers(6))
+        x = mean[truth] + draw(3)
+        targets = [
+            Target("T", f"y{i}", f"y{i}", float(x[i]), 1.0, paper_runs=1, resolution=1e-6)
+            for i in range(3)
+        ]
+        spec = ExploreSpec("explore_models:NoisyModel", {"x1": list(levels)}, dict, targets)
+        y = np.tile(mean, (runs, 1)) + draw((runs * 6, 3))
+        frame = pd.DataFrame(
+            {"run_id": np.arange(runs * 6), "status": "ok", **{f"y{i}": y[:, i] for i in range(3)}}
+        )
+        t = score(spec, frame, 6)
+        top = t.loc[t.p_truth.idxmax()]
+        out.append((t.temperature.iloc[0], top.p_truth, top.reading == truth))
+    return np.array(out, dtype=float)
+
+
+def _within_binomial(stated: np.ndarray, hit: np.ndarray) -> bool:
+    sd = math.sqrt(float(np.sum(stated * (1 - stated))))
+    return abs(hit.sum() - stated.sum()) < 2.58 * sd
+
+
+def test_p_truths_temperature_is_one_for_normal_runs_and_tempers_heavy_tails_to_calibration():
+    # normal runs, 10 per reading: the held-out runs' best temperature is the cap, 1, and
+    # P(truth) of the most probable reading is the truth as often as it says (99 %)
+    lam, stated, hit = _one_run_papers("normal", 10, 100, seed=1).T
+    assert np.median(lam) == 1.0
+    assert _within_binomial(stated, hit)
+    # heavy-tailed runs (Student's t on 3 dof), 4 per reading: the normal predictive is too
+    # sharp, the held-out runs say so (temperature below 1) and the tempered P(truth) is
+    # calibrated within the binomial 99 % interval
+    lam, stated, hit = _one_run_papers("t3", 4, 150, seed=2).T
+    assert np.median(lam) < 0.9
+    assert _within_binomial(stated, hit), (stated.sum(), hit.sum())
+
+
+def test_p_truth_is_untempered_without_one_run_targets():
+    table = score(_spec(0.05), _runs([0.0, 0.1], 5), 2)
+    assert (table.temperature == 1.0).all()

@@ -209,6 +209,7 @@ def explore_replicate(config: ExploreCheck, replicate: int, work: str | Path) ->
     row["likely_p_truth"] = float(table.p_truth[likely])
     row["likely_is_truth"] = float(likely == truth)
     row["truth_p_truth"] = float(me["p_truth"])
+    row["temperature"] = float(res.table.temperature.iloc[0])  # P(truth)'s, last round
     row["stopped"] = res.stopped
     row["missions"] = res.n_runs
     row["wrong_leader"] = float(res.stopped == "confidence" and likely != truth)

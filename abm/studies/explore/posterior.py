@@ -139,8 +139,15 @@ def score(
         rows.append(row)
         ours.append((means, se_ours, dof_ours, n_of, not missing))
     df = pd.DataFrame(rows)
-    df["log_density"] = _log_densities(spec, prep, ours)
-    df["p_truth"] = truth_probability(df["log_density"].to_numpy())
+    density, one_run, lam = _log_densities(spec, prep, ours)
+    df["log_density"], df["temperature"] = density, lam
+    with np.errstate(invalid="ignore"):  # P ~ f_other f_one_run^lambda
+        tempered = (
+            density
+            if lam == 1
+            else np.where(np.isfinite(one_run), density - (1 - lam) * one_run, density)
+        )
+    df["p_truth"] = truth_probability(tempered)
     df = df.sort_values("score", kind="stable", ignore_index=True)
     ranked = (df["unranked"] == "").to_numpy()
     rank: Any = np.arange(1, len(df) + 1)
@@ -154,12 +161,13 @@ def _log_densities(
     spec: ExploreSpec,
     prep: _Prepared,
     ours: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]],
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Per reading, the paper's numbers' predictive log density over the combined tables
     (NaN for an unranked reading): each number's mean under the reading is the posterior
     of :func:`reading_posterior` over the ranked readings, its uncertainty that posterior's
     sd on our variances' degrees of freedom, the paper's se and the block's correlation as
-    in the test (:func:`block_test`, :func:`block_log_density`)."""
+    in the test (:func:`block_test`, :func:`block_log_density`). Returns ``(log density,
+    its part from the one-run blocks, their temperature)`` (:func:`_temperature`)."""
     means = np.array([m for m, *_ in ours])
     se = np.array([s for _, s, *_ in ours])
     dof = np.array([d for _, _, d, *_ in ours])
@@ -167,14 +175,20 @@ def _log_densities(
     ranked = np.array([ok for *_, ok in ours])
     readings = spec.readings()
     post_m, post_se = means.copy(), se.copy()
+    effects: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
     for i in range(len(prep.targets)):
         sel = ranked & np.isfinite(means[:, i])
         if sel.sum() >= 3:
             rows = [readings[r] for r in np.flatnonzero(sel)]
-            post_m[sel, i], post_se[sel, i] = reading_posterior(means[sel, i], se[sel, i], rows)
+            post_m[sel, i], post_se[sel, i], k, scale = reading_posterior(
+                means[sel, i], se[sel, i], rows, with_effects=True
+            )
+            if k is not None:
+                effects[i] = (sel, k, scale)
     targets = prep.targets
     paper = np.array([t.paper for t in targets])
-    out = np.zeros(len(ours))
+    one_run = _one_run_blocks(prep)
+    out, part = np.zeros(len(ours)), np.zeros(len(ours))
     for r in range(len(ours)):
         # the paper's noise under reading r as the test takes it (paper_noise): the part a
         # declared target estimates from r's runs added to the posterior's uncertainty
@@ -190,8 +204,124 @@ def _log_densities(
                     d, se_paper[kept], est[kept], corr, dof_pool[kept].min(),
                     float(dof_paper[kept].min()),
                 )  # fmt: skip
-                out[r] += block_log_density(stat, se_paper[kept], est[kept], corr, nu)
-    return np.where(ranked, out, math.nan)
+                f = block_log_density(stat, se_paper[kept], est[kept], corr, nu)
+                out[r] += f
+                if any(kept == b for b, _, _ in one_run):
+                    part[r] += f
+    lam = _temperature(prep, one_run, means, se, dof, n_of, ranked, effects) if one_run else 1.0
+    return np.where(ranked, out, math.nan), np.where(ranked, part, math.nan), lam
+
+
+#: the smallest temperature :func:`_temperature` fits
+MIN_TEMPERATURE = 0.01
+
+
+def _one_run_blocks(prep: _Prepared) -> list[tuple[list[int], np.ndarray, int]]:
+    """The combined tables' blocks whose every number is one run of the paper
+    (``paper_runs=1``, its se not estimated): ``(kept, corr, condition)``; a held-out run
+    of ours has their shape."""
+    out = []
+    for table in prep.combined:
+        for kept, corr in prep.blocks[table]:
+            ts = [prep.targets[i] for i in kept]
+            if all(t.paper_runs == 1 and t.se_dof is None for t in ts):
+                out.append((kept, corr, prep.conditions.index(dict(ts[0].condition))))
+    return out
+
+
+def _temperature(
+    prep: _Prepared,
+    blocks: list[tuple[list[int], np.ndarray, int]],
+    means: np.ndarray,
+    se: np.ndarray,
+    dof: np.ndarray,
+    n_of: np.ndarray,
+    ranked: np.ndarray,
+    effects: Mapping[int, tuple[np.ndarray, np.ndarray, float]],
+) -> float:
+    """The temperature ``lambda`` in [MIN_TEMPERATURE, 1] of the one-run blocks' densities
+    in P(truth) (``P ~ f^lambda``, a generalised-Bayes posterior; Gruenwald 2012's
+    SafeBayes learning rate), fitted by leave-one-run-out on our own runs: each run of a
+    ranked reading at a one-run block's condition is held out as a one-run paper, every
+    reading's predictive density of it computed as for the paper (its own reading from
+    its other runs: the mean and moderated variance downdated, the reading posterior
+    refitted with the effects' variances held), and ``lambda`` maximises the mean log
+    probability of the held-out run's own reading (a proper scoring rule; concave in
+    ``lambda``). Where the predictive densities are right it comes out 1 (capped there);
+    where they are too sharp (zero-sum's bounded, non-normal frequencies,
+    docs/explore-test.md) below it. Held-out runs whose reading keeps no variance (one run
+    left and no variance prior) are skipped; none left: 1."""
+    from scipy.optimize import minimize_scalar
+
+    targets = prep.targets
+    res = np.array([t.resolution for t in targets], dtype=float)
+    d0 = np.broadcast_to(prep.d0, means.shape[-1:])
+    s0sq = np.broadcast_to(prep.s0sq, means.shape[-1:])
+    s2_all = se**2 * n_of  # each reading's moderated variance of one run
+    by_cond: dict[int, list[tuple[list[int], np.ndarray]]] = {}
+    for kept, corr, c in blocks:
+        by_cond.setdefault(c, []).append((kept, corr))
+    scores: list[np.ndarray] = []
+    owners: list[int] = []
+    for c, cblocks in by_cond.items():
+        idx = sorted({i for kept, _ in cblocks for i in kept})
+        cols = np.column_stack([prep.metric(targets[i].metric) for i in idx])
+        # compared: the ranked readings with a variance of their own on every number here
+        # (the held-out run's own reading from its other runs, below)
+        compared = ranked & (n_of[:, idx] >= 2).all(axis=1)
+        for j in np.flatnonzero(compared):
+            runs = cols[prep.rows(int(j), c)]
+            if len(runs) < 2:
+                continue
+            for h in range(len(runs)):
+                rest, x = np.delete(runs, h, axis=0), runs[h]
+                if not np.isfinite(x).all():
+                    continue
+                n1 = np.isfinite(rest).sum(axis=0).astype(float)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    m1 = np.nanmean(np.where(np.isfinite(rest), rest, np.nan), axis=0)
+                    ss = np.nansum((rest - m1) ** 2 * np.isfinite(rest), axis=0)
+                dd = np.where(np.isinf(d0[idx]), math.inf, d0[idx] + n1 - 1)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    v1 = np.where(np.isinf(d0[idx]), s0sq[idx], (d0[idx] * s0sq[idx] + ss) / dd)
+                if not (np.isfinite(m1).all() and (n1 >= 1).all() and (dd > 0).all()):
+                    continue  # one run left and no variance prior: no predictive
+                mj, s2j = means.copy(), s2_all.copy()
+                mj[j, idx], s2j[j, idx] = m1, v1
+                se_j = se.copy()
+                se_j[j, idx] = np.sqrt(v1 / n1)
+                dof_j = dof.copy()
+                dof_j[j, idx] = dd
+                pm, ps = mj.copy(), se_j.copy()
+                for i in idx:
+                    if i in effects:
+                        sel, k, scale = effects[i]
+                        pm[sel, i], ps[sel, i] = _blup(mj[sel, i], se_j[sel, i] ** 2, k, scale)
+                total = np.zeros(len(means))
+                for kept, corr in cblocks:
+                    pos = [idx.index(i) for i in kept]
+                    est = np.sqrt(ps[:, kept] ** 2 + s2j[:, kept])  # predictive_se, one run
+                    d = pm[:, kept] - x[pos]
+                    stat, _, nu = block_test(d, res[kept], est, corr, dof_j[:, kept].min(axis=1))
+                    total += block_log_density(stat, res[kept], est, corr, nu)
+                if np.isfinite(total[j]):
+                    scores.append(np.where(compared, total, -math.inf))
+                    owners.append(int(j))
+    if not scores:
+        return 1.0
+    f = np.array(scores)
+    own = f[np.arange(len(f)), owners]
+
+    def loss(lam: float) -> float:  # minus the mean log probability of the own reading
+        z = lam * f
+        top = z.max(axis=1)
+        lse = top + np.log(np.exp(z - top[:, None]).sum(axis=1))
+        return float(np.mean(lse - lam * own))
+
+    if loss(1.0) <= loss(1.0 - 1e-6):  # still improving at 1: the densities are right
+        return 1.0
+    fit = minimize_scalar(loss, bounds=(MIN_TEMPERATURE, 1.0), method="bounded")
+    return float(fit.x)
 
 
 def predictive_se(
@@ -211,8 +341,12 @@ def predictive_se(
 
 
 def reading_posterior(
-    means: np.ndarray, se: np.ndarray, readings: Sequence[Mapping[str, Any]]
-) -> tuple[np.ndarray, np.ndarray]:
+    means: np.ndarray,
+    se: np.ndarray,
+    readings: Sequence[Mapping[str, Any]],
+    *,
+    with_effects: bool = False,
+) -> tuple[np.ndarray, ...]:
     """One number's mean under each reading given every reading's runs: the posterior mean
     and sd of a random-effects model over the reading space (empirical Bayes).
 
@@ -226,7 +360,9 @@ def reading_posterior(
     - M^-1 1 1' M^-1 / 1' M^-1 1``; Henderson 1975), ``b`` uncertain as well. A choice
     that changes nothing gets ``tau_g = 0``, so readings differing only in it get the same
     mean and share the paper's evidence instead of splitting it by their runs' noise (the
-    flat prior's overconfidence, docs/explore-test.md).
+    flat prior's overconfidence, docs/explore-test.md). ``with_effects``: also the fitted
+    effects' covariance ``K`` and the scale it is in, for :func:`_blup` (``None`` for a
+    number without spread).
     """
     from scipy.optimize import minimize
 
@@ -242,7 +378,8 @@ def reading_posterior(
     g = np.stack(groups)
     scale = max(float(np.var(m)), float(np.mean(s2)))
     if not scale > 1e-150:  # a number the same under every reading, without noise: itself
-        return m.copy(), np.sqrt(s2)
+        post = m.copy(), np.sqrt(s2)
+        return (*post, None, scale) if with_effects else post
     one = np.ones(n)
 
     def parts(tau2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -263,7 +400,20 @@ def reading_posterior(
 
     start = np.full(len(g), 1 / len(g))  # on tau^2 >= 0, so a null effect can reach 0
     fit = minimize(reml, start, jac=True, method="L-BFGS-B", bounds=[(0.0, 100.0)] * len(g))
-    _, _, p = parts(fit.x)
+    k = np.tensordot(fit.x * scale, g, axes=1)
+    post = _blup(m, s2, k, scale)
+    return (*post, k, scale) if with_effects else post
+
+
+def _blup(
+    m: np.ndarray, s2: np.ndarray, k: np.ndarray, scale: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The posterior mean and sd of :func:`reading_posterior` with its effects' covariance
+    ``k`` fixed (Henderson 1975): ``m - S P m`` and ``sqrt(diag(S - S P S))``."""
+    n, one = len(m), np.ones(len(m))
+    mi = np.linalg.inv(k + np.diag(s2) + 1e-12 * scale * np.eye(n))
+    w = mi @ one
+    p = mi - np.outer(w, w) / (one @ w)
     sp = s2[:, None] * p  # S P, S = diag(se^2): mu~ = m - S P m, its error S - S P S
     var = np.clip(s2 - s2**2 * np.diag(p), 0, None)
     return m - sp @ m, np.sqrt(var)

@@ -229,6 +229,7 @@ def run_explore(
             "most_probable": {c: _plain(likely[c]) for c in spec.choices},
             "most_probable_reading": int(likely.reading),
             "p_truth": float(likely.p_truth),
+            "temperature": float(table.temperature.iloc[0]),
             "in_contention": int(table.in_contention.sum()),
             "indistinguishable": {str(r): round(p, 4) for r, p in tied.items()},
             "dropped": dependent_dropped(spec, targets),
@@ -302,6 +303,11 @@ def explore_line(res: ExploreResult) -> str:
             f"a uniform prior over the readings): reading {m['most_probable_reading']} "
             f"{m['p_truth']:.0%}"
         )
+        if m.get("temperature", 1.0) < 1:
+            truth += (
+                f" (its one-run tables' densities tempered by {m['temperature']:.2f}, fitted "
+                f"on our runs held out one at a time)"
+            )
     return (
         f"{m['readings']} readings{left}, {m['missions']} missions in {m['rounds']} round(s); "
         f"the leader ranks first in {m['leader_p_rank1']:.0%} of {m['resamples']} bootstrap "
