@@ -43,6 +43,13 @@ SEED = 11
 #: replicates per check, by study: truths for an explore, analyses for sensitivity, whole
 #: calibrations for calibrate (each one costs a calibration)
 TRUTHS = {"explore": 40, "calibrate": 8, "sensitivity": 40}
+#: checks run at more replicates than their study's default (while that default is kept):
+#: 40 truths give a size's interval about 0.2 wide, 120 about 0.12, enough to tell a test
+#: that keeps its truth 87 % of the time from one that keeps it 95 % (tracking's tables:
+#: 40 truths said undecided, 80-120 fresh ones NOT calibrated; docs/explore-test.md)
+JOB_TRUTHS = {
+    f"explore-tracking-{mode}{tag}": 120 for mode in ("quick", "full") for tag in ("", "-confirm")
+}
 #: the modules of abm.studies.check that every study's check runs through (abm check's
 #: replicates, rates and verdicts; its explore check)
 CHECK = ("abm.studies.check.common", "abm.studies.check.explore", "abm.studies.check.run")
@@ -184,7 +191,16 @@ def jobs(truths: dict[str, int] | None = None) -> list[Job]:
             )  # fmt: skip
             sizes = calibrate_sizes_text(population, generations, missions, cr.ACCEPTOR[quick])
             out.append(Job(case.scenario, "calibrate", quick, sizes, config))
-    return out
+    return [_more_truths(j, n) for j in out]
+
+
+def _more_truths(job: Job, n: dict[str, int]) -> Job:
+    """The job at :data:`JOB_TRUTHS`' replicates when its study runs at the default."""
+    from dataclasses import replace
+
+    if job.name not in JOB_TRUTHS or n[job.study] != TRUTHS[job.study]:
+        return job
+    return replace(job, config=replace(job.config, truths=JOB_TRUTHS[job.name]))
 
 
 def confirm_job(quick: bool, truths: int) -> Job:
