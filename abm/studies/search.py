@@ -21,7 +21,8 @@ tail where a trial's few missions make it noisy: no objective for a sampler).
 **Missions where a trial is promising.** Single objective: successive halving over
 missions (Optuna's asynchronous SuccessiveHalvingPruner, reduction factor 2): a trial runs
 ``min_missions`` per condition, reports its score, and doubles its missions while the
-pruner keeps it, up to ``max_missions``. Multi-objective studies cannot report
+pruner keeps it, up to ``max_missions``; a trial the test calls consistent at a rung (its
+combined p >= alpha) is never pruned there, whatever its rank. Multi-objective studies cannot report
 intermediate values in Optuna 4, so each trial runs ``max_missions`` at once.
 
 **Seeds.** The sampler of trial ``k`` (counting the search's trials in order) is a fresh
@@ -61,6 +62,7 @@ from abm.core.lock import writing
 from abm.core.validation import check_bool, check_choice, check_int, check_seed
 from abm.studies.calibrate import check_ends, make_priors
 from abm.studies.explore import (
+    ALPHA,
     ExploreSpec,
     Target,
     load_spec,
@@ -348,12 +350,16 @@ class _CountedStudy:
 
 def counted_halving(min_missions: int) -> Any:
     """Optuna's asynchronous SuccessiveHalvingPruner (reduction factor 2, first rung at
-    ``min_missions``) over the search's counted trials."""
+    ``min_missions``) over the search's counted trials, guarded by the test: a trial whose
+    combined p at the rung (its ``stats`` user attribute) is at least alpha, so the test
+    cannot yet tell it from the paper, is kept whatever its rank (the halving's rung
+    bookkeeping still counts it)."""
     import optuna
 
     class _Halving(optuna.pruners.SuccessiveHalvingPruner):
         def prune(self, study: Any, trial: Any) -> bool:
-            return super().prune(_CountedStudy(study), trial)
+            pruned = super().prune(_CountedStudy(study), trial)
+            return pruned and trial.user_attrs.get("stats", {}).get("p", 0.0) < ALPHA
 
     return _Halving(min_resource=min_missions, reduction_factor=2)
 

@@ -90,6 +90,8 @@ def test_same_seed_same_trials_and_a_killed_search_resumes_to_them(tmp_path, mon
     ta = pd.read_csv(tmp_path / "a" / search.SEARCH)
     pd.testing.assert_frame_equal(ta, pd.read_csv(tmp_path / "b" / search.SEARCH))
     assert (ta.state == "pruned").any()  # the halving pruned some (it is exercised)
+    # only trials the test rejected at the rung they stopped at (their last stats)
+    assert (ta.p[ta.state == "pruned"] < 0.05).all() and (ta.p[ta.state == "pruned"] >= 0).all()
     assert a.summary.ran == b.summary.ran > 0
 
     calls = {"n": 0}
@@ -241,3 +243,25 @@ def test_an_objective_equal_on_every_trial_gets_no_importances():
         study.tell(t, [1.0, float(i) + (x == "q")])
     imp = search.importances(study, study.trials, ["flat", "moving"], 2)
     assert set(imp.objective) == {"moving"} and set(imp.parameter) == {"x", "y"}
+
+
+def test_the_pruner_keeps_a_trial_the_test_cannot_yet_reject_whatever_its_rank():
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(pruner=search.counted_halving(2))
+
+    def trial_at(value: float, p: float) -> bool:
+        t = study.ask()
+        t.set_user_attr("stats", {"p": p})
+        t.report(value, step=2)
+        pruned = t.should_prune()
+        if pruned:
+            study.tell(t, state=optuna.trial.TrialState.PRUNED)
+        else:
+            study.tell(t, value)
+        return pruned
+
+    assert not any(trial_at(v, 0.5) for v in (1.0, 1.1, 1.2, 1.3))  # the best so far
+    assert trial_at(9.0, 0.01)  # the worst, rejected by the test: halving prunes it
+    assert not trial_at(9.0, 0.2)  # as bad, but consistent at this rung: kept
