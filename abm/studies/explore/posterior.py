@@ -42,29 +42,17 @@ def score(
     alpha: float = ALPHA,
 ) -> pd.DataFrame:
     """One row per reading, ranked best first: its choices; per number its mean
-    (``<label>``), our standard error (``se_<label>``) and implausibility
-    (``imp_<label>``); per table ``chi2_<table>``, ``dof_<table>``, ``p_<table>`` and
-    ``verdict_<table>`` (``chi2`` the chi-square equivalent of the small-sample test's p,
-    ``stat_<table>`` the raw ``d' V^-1 d`` and ``nu_<table>`` the smallest of its blocks'
-    degrees of freedom, :func:`block_test`); combined ``chi2``, ``dof``, ``p`` and
-    ``score`` (chi2 / dof). ``se_<label>`` is our moderated standard error; a target
-    declared as the paper's runs (``paper_runs``) also gets ``se_paper_<label>``, the
-    paper's se under that reading (:func:`paper_noise`).
-    ``log_density`` is the paper's numbers' predictive log density under the reading over
-    the combined tables (:func:`block_log_density`) and ``p_truth`` the posterior
-    probability that the reading made them, a uniform prior over the readings scored
-    (:func:`truth_probability`): unlike the bootstrap's ``p_rank1`` it is a probability of
-    being the truth, and it sums to 1 over the ranked readings.
-
-    A reading whose runs never measure a target's metric at its condition (NaN, inf or not
-    a number in every run) is **unranked**, not rejected: its ``unranked`` column says why
-    ("metric X missing in all N runs"), that table's verdict is ``"unranked"`` (chi2 and p
-    NaN), its combined score is NaN, and it comes last with no rank (``rank`` is then a
-    nullable integer). ``unranked`` is empty for a ranked reading.
-
-    ``runs`` is the sweep's results table; run ``i`` belongs to design point
-    ``i % n_points`` (the sweep engine puts replications outermost). ``targets`` (default:
-    the spec's) must be measured under the spec's conditions.
+    (``<label>``), our moderated se (``se_<label>``), implausibility (``imp_<label>``) and,
+    for a ``paper_runs`` target, the paper's se under the reading (``se_paper_<label>``);
+    per table ``chi2_``, ``dof_``, ``p_``, ``verdict_``, ``stat_`` (raw ``d' V^-1 d``) and
+    ``nu_<table>`` (:func:`block_test`); combined ``chi2``, ``dof``, ``p``, ``score`` (chi2
+    / dof); ``log_density`` (:func:`block_log_density` over the combined tables),
+    ``temperature`` (:func:`_temperature`) and ``p_truth``, the posterior probability that
+    the reading made the paper's numbers (uniform prior; sums to 1 over the ranked readings).
+    A reading whose runs never measure a target's metric at its condition is **unranked**
+    (its ``unranked`` column says why; that table's verdict ``"unranked"``, NaN scores, last,
+    no rank). Run ``i`` of ``runs`` belongs to design point ``i % n_points``; ``targets``
+    (default: the spec's) are measured under the spec's conditions (docs/explore-test.md).
     """
     from scipy.stats import chi2 as chi2_dist
 
@@ -162,12 +150,9 @@ def _log_densities(
     prep: _Prepared,
     ours: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]],
 ) -> tuple[np.ndarray, np.ndarray, float]:
-    """Per reading, the paper's numbers' predictive log density over the combined tables
-    (NaN for an unranked reading): each number's mean under the reading is the posterior
-    of :func:`reading_posterior` over the ranked readings, its uncertainty that posterior's
-    sd on our variances' degrees of freedom, the paper's se and the block's correlation as
-    in the test (:func:`block_test`, :func:`block_log_density`). Returns ``(log density,
-    its part from the one-run blocks, their temperature)`` (:func:`_temperature`)."""
+    """Per reading (NaN: unranked), the paper's predictive log density over the combined
+    tables, means and sd from :func:`reading_posterior`, noise as in the test
+    (:func:`block_test`); returns ``(density, its one-run blocks' part, their temperature)``."""
     means = np.array([m for m, *_ in ours])
     se = np.array([s for _, s, *_ in ours])
     dof = np.array([d for _, _, d, *_ in ours])
@@ -190,9 +175,7 @@ def _log_densities(
     one_run = _one_run_blocks(prep)
     out, part = np.zeros(len(ours)), np.zeros(len(ours))
     for r in range(len(ours)):
-        # the paper's noise under reading r as the test takes it (paper_noise): the part a
-        # declared target estimates from r's runs added to the posterior's uncertainty
-        # (and the paper's own spread pooled into r's variance, pooled_with_paper)
+        # the paper's noise under reading r as the test takes it (paper_noise, pooled_with_paper)
         se_pool, dof_pool = pooled_with_paper(targets, se[r], n_of[r], dof[r])
         se_paper, se_est = paper_noise(targets, se_pool, n_of[r])
         est = predictive_se(post_se[r], se[r], se_pool, se_est)
@@ -217,9 +200,8 @@ MIN_TEMPERATURE = 0.01
 
 
 def _one_run_blocks(prep: _Prepared) -> list[tuple[list[int], np.ndarray, int]]:
-    """The combined tables' blocks whose every number is one run of the paper
-    (``paper_runs=1``, its se not estimated): ``(kept, corr, condition)``; a held-out run
-    of ours has their shape."""
+    """The combined tables' blocks of one-run numbers (``paper_runs=1``, se not estimated),
+    ``(kept, corr, condition)``: a held-out run of ours has their shape."""
     out = []
     for table in prep.combined:
         for kept, corr in prep.blocks[table]:
@@ -240,17 +222,11 @@ def _temperature(
     effects: Mapping[int, tuple[np.ndarray, np.ndarray, float]],
 ) -> float:
     """The temperature ``lambda`` in [MIN_TEMPERATURE, 1] of the one-run blocks' densities
-    in P(truth) (``P ~ f^lambda``, a generalised-Bayes posterior; Gruenwald 2012's
-    SafeBayes learning rate), fitted by leave-one-run-out on our own runs: each run of a
-    ranked reading at a one-run block's condition is held out as a one-run paper, every
-    reading's predictive density of it computed as for the paper (its own reading from
-    its other runs: the mean and moderated variance downdated, the reading posterior
-    refitted with the effects' variances held), and ``lambda`` maximises the mean log
-    probability of the held-out run's own reading (a proper scoring rule; concave in
-    ``lambda``). Where the predictive densities are right it comes out 1 (capped there);
-    where they are too sharp (zero-sum's bounded, non-normal frequencies,
-    docs/explore-test.md) below it. Held-out runs whose reading keeps no variance (one run
-    left and no variance prior) are skipped; none left: 1."""
+    (``P(truth) ~ f^lambda``; Gruenwald 2012's SafeBayes): each run of a ranked reading held
+    out as a one-run paper (its reading downdated to its other runs, the reading posterior's
+    BLUP with the effects held), ``lambda`` maximising the mean log probability of the
+    held-out run's own reading (concave; capped at 1). docs/explore-test.md, "P(truth)
+    tempered by our held-out runs"."""
     from scipy.optimize import minimize_scalar
 
     targets = prep.targets
@@ -267,7 +243,6 @@ def _temperature(
         idx = sorted({i for kept, _ in cblocks for i in kept})
         cols = np.column_stack([prep.metric(targets[i].metric) for i in idx])
         # compared: the ranked readings with a variance of their own on every number here
-        # (the held-out run's own reading from its other runs, below)
         compared = ranked & (n_of[:, idx] >= 2).all(axis=1)
         for j in np.flatnonzero(compared):
             runs = cols[prep.rows(int(j), c)]
@@ -327,14 +302,10 @@ def _temperature(
 def predictive_se(
     post_se: np.ndarray, se: np.ndarray, se_pool: np.ndarray, se_est: np.ndarray
 ) -> np.ndarray:
-    """The estimated part of a paper's number's predictive sd under a reading: the reading
-    posterior's sd of its mean ``post_se`` (:func:`reading_posterior`, from our se ``se``)
-    rescaled by how pooling the paper's spread changes our se (``se_pool / se``,
-    :func:`pooled_with_paper`), and the paper's own part beside it (``se_est^2 -
-    se_pool^2``, :func:`paper_noise`): ``sqrt(post_se^2 se_pool^2 / se^2 + se_est^2 -
-    se_pool^2)``. Without pooling it is ``sqrt(post_se^2 + se_est^2 - se^2)``; never below
-    the paper's part (subtracting ``se^2`` from a pooled ``se_est^2`` smaller than it left
-    a true reading a predictive sd near 0 and a log density near -400)."""
+    """The estimated part of a paper's number's predictive sd under a reading:
+    ``sqrt(post_se^2 se_pool^2 / se^2 + se_est^2 - se_pool^2)``, the reading posterior's sd
+    rescaled by the paper's pooled spread (:func:`pooled_with_paper`) plus the paper's own
+    part (:func:`paper_noise`), never below the paper's part."""
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.where(se > 0, se_pool**2 / np.where(se > 0, se, 1.0) ** 2, 1.0)
     return np.sqrt(np.maximum(post_se**2 * ratio + se_est**2 - se_pool**2, 0.0))
@@ -348,22 +319,13 @@ def reading_posterior(
     with_effects: bool = False,
 ) -> tuple[np.ndarray, ...]:
     """One number's mean under each reading given every reading's runs: the posterior mean
-    and sd of a random-effects model over the reading space (empirical Bayes).
-
-    ``means`` (R,) our means, ``se`` (R,) their standard errors, ``readings`` the R readings'
-    choices. The reading means are ``mu = 1 b + sum_g Z_g u_g``: a flat grand mean ``b``, one
-    effect per option of each choice that varies (``u_g ~ N(0, tau_g^2 I)``) and one per
-    reading (the interactions), ``means ~ N(mu, diag(se^2))``; the ``tau_g^2`` are fitted by
-    restricted maximum likelihood (Patterson & Thompson 1971; Harville 1977), and the
-    posterior is the BLUP ``mu~ = 1 b^ + K P m = m - S P m`` with error variance ``diag(S -
-    S P S)`` (``S = diag(se^2)``, ``K = sum_g tau_g^2 Z_g Z_g'``, ``M = K + S``, ``P = M^-1
-    - M^-1 1 1' M^-1 / 1' M^-1 1``; Henderson 1975), ``b`` uncertain as well. A choice
-    that changes nothing gets ``tau_g = 0``, so readings differing only in it get the same
-    mean and share the paper's evidence instead of splitting it by their runs' noise (the
-    flat prior's overconfidence, docs/explore-test.md). ``with_effects``: also the fitted
-    effects' covariance ``K`` and the scale it is in, for :func:`_blup` (``None`` for a
-    number without spread).
-    """
+    and sd of a random-effects model over the reading space (empirical Bayes): ``mu = 1 b +
+    sum_g Z_g u_g``, one effect per option of each varying choice and one per reading,
+    ``u_g ~ N(0, tau_g^2 I)`` fitted by REML (Patterson & Thompson 1971), the BLUP ``m - S P
+    m`` with error ``diag(S - S P S)`` (Henderson 1975; :func:`_blup`). A choice that
+    changes nothing gets ``tau_g = 0``: readings differing only in it share the paper's
+    evidence (docs/explore-test.md). ``with_effects``: also the effects' covariance ``K``
+    and its scale (``None`` for a number without spread)."""
     from scipy.optimize import minimize
 
     m, s2 = np.asarray(means, float), np.asarray(se, float) ** 2
@@ -438,25 +400,14 @@ def rank_probability(
     round: int = 0,
     level: float = INTERVAL,
 ) -> pd.DataFrame:
-    """How sure the ranking is: per reading (index = reading number) ``p_rank1``, the
-    share of bootstrap resamples in which it ranks first, and ``score_low`` /
-    ``score_high``, the central ``level`` interval of its score over the resamples.
-
-    A resample draws, for every reading and every condition (table row), as many of that
-    reading's runs at that condition as it has, with replacement, and the paper's numbers
-    from their own noise (``paper + N(0, Dp C Dp)`` per table and condition, the paper's
-    se and the block's correlation: one draw per resample, shared by every reading), and
-    re-scores every reading as :func:`score` does (means, our standard errors, the
-    small-sample chi2 / dof over the combined tables), the correlations of each table's
-    numbers held at the full data's. Readings tied in a resample share its win. So two
-    readings the paper's se cannot separate share P(rank 1), however many runs we make.
-    ``p_rank1_paper`` is the same share with the paper's numbers resampled alone (our runs
-    as measured): what more of our runs could reach at most; a reading with
-    ``p_rank1_paper > 0`` beside the leader is "indistinguishable from the leader" by the
-    paper's noise. The generators are ``SeedSequence(seed, spawn_key=(0xB007, round))``
-    (our runs) and ``(0xB007, round, 1)`` (the paper's): the same runs and seed give the
-    same probabilities in any process.
-    """
+    """How sure the ranking is: per reading ``p_rank1``, the share of bootstrap resamples
+    in which it ranks first, and ``score_low`` / ``score_high``, the central ``level``
+    interval of its score. A resample draws each reading's runs per condition with
+    replacement and the paper's numbers from their noise (``paper + N(0, Dp C Dp)``, one
+    draw shared by every reading), and re-scores as :func:`score` does; ties share a win.
+    ``p_rank1_paper``: the paper's numbers resampled alone (> 0 beside the leader:
+    "indistinguishable from the leader"). Generators ``SeedSequence(seed, spawn_key=(0xB007,
+    round))`` and ``(0xB007, round, 1)``: the same in any process."""
     resamples = check_int("resamples", resamples, low=1, high=100_000)
     prep = _prepare(spec, runs, n_points, targets)
     n_read, n_tg, b = len(spec.readings()), len(prep.targets), resamples
