@@ -135,7 +135,10 @@ def tracking(quick: bool = False) -> ExploreSpec:
         to_params=_tracking_params,
         targets=targets,
         fixed={"collect_every": 0},
-        replications=3 if quick else 10,
+        # quick as full: 10 missions a reading, so the quick report's half is 5; at 2-3 the
+        # test rejects gradient truths, whose times sit at the cap, 11-13 % of the time
+        # (docs/explore-test.md, "Tracking's quick size")
+        replications=10,
         combined=("Table 7", "Table 6"),
         notes="Reading fields on top of the calibrated preset; shot model and N from the tables.",
         dependent=[
