@@ -28,8 +28,9 @@ SCENARIO = "tracking"
 #: (searches, trials per search, missions per condition of a trial): full and quick
 FULL_SEARCH = (3, 40, 2)
 QUICK_SEARCH = (2, 6, 1)
-#: missions per condition of the confirmation on fresh seeds: full and quick
-FULL_CONFIRM, QUICK_CONFIRM = 10, 2
+#: missions per condition of the confirmation on fresh seeds: full and quick (quick at 5, as
+#: the quick explore: at 2 the check read Table 7 104 and both tables 98 of 120, NOT)
+FULL_CONFIRM, QUICK_CONFIRM = 10, 5
 #: spawn key of the confirmation's root seed (fresh: no search's trial seed)
 _CONFIRM_KEY = 0xC0F1
 #: readings screened by the check of the confirmation (analysis.checks): the truths are
