@@ -71,7 +71,7 @@ def test_the_quick_section_says_what_it_ran_and_is_deterministic(tmp_path, artif
     assert all(v.check.startswith("size (") and "of 40, calibrated" in v.check
                for v in sec.verdicts)  # fmt: skip
     assert table7.check.startswith("size (table_7) 0.95")
-    assert "Check of the combined test at 2 missions per condition" in text
+    assert f"Check of the combined test at {sr.QUICK_CONFIRM} missions per condition" in text
     again, _ = _section(tmp_path, "b")
     assert again.render() == text and again.verdicts == sec.verdicts
 
