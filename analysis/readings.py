@@ -136,7 +136,7 @@ def tracking(quick: bool = False) -> ExploreSpec:
         targets=targets,
         fixed={"collect_every": 0},
         # quick as full: 10 missions a reading, so the quick report's half is 5; at 2-3 the
-        # test rejects gradient truths, whose times sit at the cap, 11-13 % of the time
+        # test rejects gradient truths, whose times sit at the cap, 16-19 % of the time
         # (docs/explore-test.md, "Tracking's quick size")
         replications=10,
         combined=("Table 7", "Table 6"),
