@@ -9,12 +9,10 @@ import numpy as np
 import pandas as pd
 
 from abm.report import Report, subplots
+from analysis.paper import PAPER_BEST_GAMES, PAPER_MEAN, PAPER_STD
 from models.leaving_room import BEST_TOTAL_TIME, LeavingRoomModel, fastest_evacuation
 from models.leaving_room.agents import walk_probability
 
-PAPER_MEAN = 10.04
-PAPER_STD = 1.82
-PAPER_BEST_GAMES = 24
 ROBOTS = (1, 2, 3)
 
 #: The runs compared; each is 100 games per seed.

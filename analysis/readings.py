@@ -49,9 +49,15 @@ import numpy as np
 import pandas as pd
 
 from abm.explore import ALPHA, ExploreSpec, Target, score
-from analysis.leaving_room import PAPER_BEST_GAMES, PAPER_MEAN, PAPER_STD
-from analysis.tracking import TABLE6, TABLE7
-from analysis.zero_sum import PAPER_MEAN_PAYOFF_B, TABLE3
+from analysis.paper import (
+    PAPER_BEST_GAMES,
+    PAPER_MEAN,
+    PAPER_MEAN_PAYOFF_B,
+    PAPER_STD,
+    TABLE3,
+    TABLE6,
+    TABLE7,
+)
 
 PAPER_RUNS_TRACKING = 10
 PAPER_GAMES_ROOM = 100

@@ -11,28 +11,14 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
+from abm.core.distributions import chi2_sf
 from abm.explore import ALPHA, block_test
 from abm.fields import gaussian_field
 from abm.report import DIFFERS, REPRODUCED, Report, Verdict, subplots
+from analysis.paper import TABLE6, TABLE7
 from models.tracking import TargetTrackingModel
 
-#: Table 6 (eq. 46): N -> trait -> (mean, sd).
-TABLE6 = {
-    10: {"courage": (0.1648, 0.1377), "fear": (0.1158, 0.1435), "cooperation": (0.7194, 0.2743)},
-    20: {"courage": (0.2451, 0.1006), "fear": (0.2381, 0.1713), "cooperation": (0.5167, 0.2316)},
-    30: {"courage": (0.1299, 0.0930), "fear": (0.3066, 0.1827), "cooperation": (0.5636, 0.1692)},
-}
-#: Table 7 (eq. 47): N -> metric -> (mean, sd).
-TABLE7 = {
-    10: {"best_location_error": (12.2, 6.5201), "total_time": (93.3, 55.6698),
-         "mean_location_error": (17.3810, 7.7339)},
-    20: {"best_location_error": (9.588, 3.8975), "total_time": (136.1, 45.4715),
-         "mean_location_error": (15.5337, 5.4713)},
-    50: {"best_location_error": (8.4136, 3.9315), "total_time": (322.5, 117.874),
-         "mean_location_error": (15.3012, 5.5135)},
-}  # fmt: skip
 TRAITS = ("courage", "fear", "cooperation")
 TRAIT_COLOURS = {"courage": "tab:red", "fear": "tab:blue", "cooperation": "tab:green"}
 PAPER_RUNS = 10  # "All the results are obtained through 10 executions"
@@ -88,6 +74,8 @@ def ten_run_band(values: pd.Series, size: int = PAPER_RUNS, draws: int = 2000):
 def one_sided_welch(smaller: pd.Series, larger: pd.Series) -> tuple[float, float, float]:
     """Welch's t test that ``larger`` has the larger mean: (difference of the means, its
     se, one-sided p), missions without the number left out."""
+    from scipy import stats  # (0.7-0.9 s to import: only where a report needs it)
+
     a, b = smaller.dropna().to_numpy(), larger.dropna().to_numpy()
     se = float(np.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b)))
     p = stats.ttest_ind(b, a, equal_var=False, alternative="greater").pvalue
@@ -112,7 +100,7 @@ def family_test(
         corr = np.atleast_2d(np.corrcoef(v, rowvar=False))
         _, q, _ = block_test(d, se_paper, se_ours, corr, np.asarray(len(v) - 1.0))
         total, dof = total + float(q), dof + len(columns)
-    return total, dof, float(stats.chi2.sf(total, dof))
+    return total, dof, float(chi2_sf(total, dof))
 
 
 def agreed(verdicts: list[bool]) -> str:

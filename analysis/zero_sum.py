@@ -10,17 +10,10 @@ import pandas as pd
 
 from abm.games import solve_zero_sum
 from abm.report import Report, subplots
+from analysis.paper import PAPER_MEAN_PAYOFF_B, TABLE2, TABLE3
 from models.zero_sum import ZeroSumGameModel
 from models.zero_sum.model import PAPER_PAYOFF
 
-#: Table 2 (optimal frequencies, percent, as printed).
-TABLE2 = {"A1": 24, "A2": 21, "A3": 55, "B1": 0, "B2": 36, "B3": 0, "B4": 57, "B5": 0, "B6": 7}
-#: Table 3 (experimental frequencies, percent).
-TABLE3 = {
-    "A1": 22.04, "A2": 23.93, "A3": 54.03,
-    "B1": 1.05, "B2": 36.10, "B3": 0.02, "B4": 56.39, "B5": 0.0, "B6": 6.44,
-}  # fmt: skip
-PAPER_MEAN_PAYOFF_B = 0.0710
 LABELS = list(TABLE2)
 
 READINGS = {

@@ -54,7 +54,7 @@ def score(
     no rank). Run ``i`` of ``runs`` belongs to design point ``i % n_points``; ``targets``
     (default: the spec's) are measured under the spec's conditions (docs/explore-test.md).
     """
-    from scipy.stats import chi2 as chi2_dist
+    from abm.core.distributions import chi2_sf
 
     prep = _prepare(spec, runs, n_points, targets)
     targets, reading_of, conditions = prep.targets, prep.reading_of, prep.conditions
@@ -105,7 +105,7 @@ def score(
                     float(dof_paper[kept].min()),
                 )  # fmt: skip
                 stat, raw, nu = stat + float(b_stat), raw + float(b_raw), min(nu, float(b_nu))
-            p = float(chi2_dist.sf(stat, dof)) if math.isfinite(stat) else 0.0
+            p = float(chi2_sf(stat, dof)) if math.isfinite(stat) else 0.0
             slug = _slug(table)
             row[f"stat_{slug}"], row[f"nu_{slug}"] = raw, nu
             verdict = CONSISTENT if p >= alpha else REJECTED
@@ -116,7 +116,7 @@ def score(
             if table in combined:
                 total, total_dof = total + stat, total_dof + dof
         row["chi2"], row["dof"] = total, total_dof
-        row["p"] = float(chi2_dist.sf(total, total_dof)) if math.isfinite(total) else 0.0
+        row["p"] = float(chi2_sf(total, total_dof)) if math.isfinite(total) else 0.0
         row["score"] = total / total_dof
         row["runs"] = int((reading_of == r).sum())
         row["unranked"] = "; ".join(

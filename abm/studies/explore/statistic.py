@@ -120,8 +120,7 @@ def block_test(
     both samples. ``chi2`` is the chi-square with ``k`` degrees
     of freedom of the same p-value (so blocks and tables add), ``stat`` where that p
     underflows to 0."""
-    from scipy.stats import chi2 as chi2_dist
-    from scipy.stats import f as f_dist
+    from abm.core.distributions import chi2_isf, chi2_sf, f_sf
 
     k = d.shape[-1]
     se_paper = np.asarray(se_paper, dtype=float)
@@ -148,11 +147,11 @@ def block_test(
         with np.errstate(divide="ignore"):
             nu[good] = np.where(den > 0, k * (k + 1) / den, math.inf)
     finite_nu = good & (nu < _NU_INFINITE)
-    p = np.where(np.isfinite(stat), chi2_dist.sf(np.where(np.isfinite(stat), stat, 0), k), 0.0)
+    p = np.where(np.isfinite(stat), chi2_sf(np.where(np.isfinite(stat), stat, 0), k), 0.0)
     if finite_nu.any():
-        p[finite_nu] = f_dist.sf(stat[finite_nu] / k, k, nu[finite_nu])
+        p[finite_nu] = f_sf(stat[finite_nu] / k, k, nu[finite_nu])
     with np.errstate(over="ignore"):
-        q = np.where(p > 0, chi2_dist.isf(np.where(p > 0, p, 1.0), k), stat)
+        q = np.where(p > 0, chi2_isf(np.where(p > 0, p, 1.0), k), stat)
     return stat, q, nu
 
 
