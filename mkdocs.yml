@@ -89,7 +89,7 @@ nav:
       - Mesa's hex grid: upstream/mesa-hexgrid.md
   - API reference:
       - Agents, traits, laws: reference/core.md
-      - Games, fields, swarm measures: reference/games.md
+      - Games, fields, swarm measures, distributions: reference/games.md
       - The array layer: reference/arrays.md
       - Sweeps: reference/sweep.md
       - Studies: reference/studies.md

@@ -1,7 +1,7 @@
 """A study's CPU against a plain loop over the same missions (issue 31, goal 4).
 
 Run: .venv/bin/python benchmarks/bench_study_cost.py [--study explore-tracking ...]
-[--repeats 5]
+[--repeats 5] [--compare DIR]
 
 Each study runs as a user runs it (``abm ...`` in a fresh process, the serial engine, a new
 folder each time), then the benchmark reads the runs it stored (parameters and seeds) and
@@ -13,9 +13,11 @@ times a fresh process doing only this, over the same runs::
 (``run()`` returns the run's metrics, so the plain loop computes what the study stores).
 The two are timed in turn in each repeat, as the CPU of the child process (user + system,
 ``resource.getrusage``), imports included in both; the ratio printed is the median of the
-per-repeat ratios. What the study pays beyond its missions is the difference: its imports
-(scipy.stats, pyarrow, the study's modules), the sweep folder (Parquet chunks, hashes, the
-lock), the scoring and its outputs.
+per-repeat ratios. ``--compare DIR`` also runs each study in another tree (an earlier
+revision, e.g. ``git archive REV | tar -x -C DIR``) in the same repeats, so that a change's
+effect is a ratio taken in one session. What the study pays beyond its missions is the
+difference: its imports (pyarrow, scipy.optimize, the study's modules), the values probe,
+the sweep folder (Parquet chunks, hashes, the lock), the scoring and its outputs.
 """
 
 from __future__ import annotations
@@ -40,6 +42,10 @@ STUDIES = {
         ["explore", "tracking", "--quick", "-r", "5"],
         "models.tracking.model:TargetTrackingModel",
     ),
+    "explore-zero-sum": (
+        ["explore", "zero-sum", "--quick", "-r", "30"],
+        "models.zero_sum.model:ZeroSumGameModel",
+    ),
     "explore-leaving-room": (
         ["explore", "leaving-room", "--quick", "-r", "20"],
         "models.leaving_room.model:LeavingRoomModel",
@@ -60,10 +66,10 @@ for params, seed in json.load(open(sys.argv[2])):
 """
 
 
-def child_cpu(cmd: list[str]) -> float:
-    """CPU seconds (user + system) of one child process run to its end."""
+def child_cpu(cmd: list[str], cwd: Path = ROOT) -> float:
+    """CPU seconds (user + system) of one child process run to its end, in ``cwd``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
@@ -99,6 +105,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", action="append", choices=list(STUDIES))
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--compare", type=Path, help="another tree whose study to time alongside")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f}; serial engine; medians of {args.repeats}")
     for name in args.study or list(STUDIES):
@@ -107,17 +114,23 @@ def main() -> None:
             tmp = Path(tmp)
             study = [*ABM, *cmd, "--engine", "serial", "--no-progress"]
             child_cpu([*study, "--out", str(tmp / "first")])  # warm: the kernels loaded once
+            if args.compare:
+                child_cpu([*study, "--out", str(tmp / "other-first")], args.compare)
             runs = stored_runs(tmp / "first", model)
             missions = tmp / "missions.json"
             missions.write_text(json.dumps(runs))
             plain = [sys.executable, "-c", PLAIN, model, str(missions)]
-            studies, plains, ratios = [], [], []
+            studies, plains, ratios, others, changes = [], [], [], [], []
             for k in range(args.repeats):
                 s = child_cpu([*study, "--out", str(tmp / f"r{k}")])
                 p = child_cpu(plain)
                 studies.append(s)
                 plains.append(p)
                 ratios.append(s / p)
+                if args.compare:
+                    o = child_cpu([*study, "--out", str(tmp / f"o{k}")], args.compare)
+                    others.append(o)
+                    changes.append(s / o)
         print(
             f"{name}: {len(runs)} missions; study {statistics.median(studies):.2f} s CPU, "
             f"plain loop {statistics.median(plains):.2f} s; ratio "
@@ -125,6 +138,14 @@ def main() -> None:
             f"load {os.getloadavg()[0]:.2f}",
             flush=True,
         )
+        if args.compare:
+            print(
+                f"  {args.compare}: study {statistics.median(others):.2f} s CPU, "
+                f"{statistics.median(others) / statistics.median(plains):.2f}x the plain loop; "
+                f"this tree / that one {statistics.median(changes):.2f} "
+                f"(repeats {min(changes):.2f}-{max(changes):.2f})",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
