@@ -244,7 +244,6 @@ def _temperature(
         cols = np.column_stack([prep.metric(targets[i].metric) for i in idx])
         # compared: the ranked readings with a variance of their own on every number here
         compared = ranked & (n_of[:, idx] >= 2).all(axis=1)
-        held: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         for j in np.flatnonzero(compared):
             runs = cols[prep.rows(int(j), c)]
             if len(runs) < 2:
@@ -262,40 +261,27 @@ def _temperature(
                     v1 = np.where(np.isinf(d0[idx]), s0sq[idx], (d0[idx] * s0sq[idx] + ss) / dd)
                 if not (np.isfinite(m1).all() and (n1 >= 1).all() and (dd > 0).all()):
                     continue  # one run left and no variance prior: no predictive
-                held.append((int(j), x, m1, v1, n1, dd))
-        if not held:
-            continue
-        # every held-out run of this condition at once (axis 0): its reading j downdated
-        rows_j = np.array([j for j, *_ in held])
-        at = (np.arange(len(held))[:, None], rows_j[:, None], np.array(idx)[None, :])
-        x_all = np.array([x for _, x, *_ in held])
-        mj = np.repeat(means[None], len(held), axis=0)
-        s2j = np.repeat(s2_all[None], len(held), axis=0)
-        se_j = np.repeat(se[None], len(held), axis=0)
-        dof_j = np.repeat(dof[None], len(held), axis=0)
-        mj[at] = np.array([m1 for *_, m1, _, _, _ in held])
-        v1s = np.array([v1 for *_, v1, _, _ in held])
-        s2j[at] = v1s
-        se_j[at] = np.sqrt(v1s / np.array([n1 for *_, n1, _ in held]))
-        dof_j[at] = np.array([dd for *_, dd in held])
-        pm, ps = mj.copy(), se_j.copy()
-        for i in idx:
-            if i in effects:
-                sel, k, scale = effects[i]
-                pm[:, sel, i], ps[:, sel, i] = _blup_rows(
-                    mj[:, sel, i], se_j[:, sel, i] ** 2, k, scale
-                )
-        total = np.zeros((len(held), len(means)))
-        for kept, corr in cblocks:
-            pos = [idx.index(i) for i in kept]
-            est = np.sqrt(ps[:, :, kept] ** 2 + s2j[:, :, kept])  # predictive_se, one run
-            d = pm[:, :, kept] - x_all[:, None, pos]
-            stat, _, nu = block_test(d, res[kept], est, corr, dof_j[:, :, kept].min(axis=2))
-            total += block_log_density(stat, res[kept], est, corr, nu)
-        for r, j in enumerate(rows_j):
-            if np.isfinite(total[r, j]):
-                scores.append(np.where(compared, total[r], -math.inf))
-                owners.append(int(j))
+                mj, s2j = means.copy(), s2_all.copy()
+                mj[j, idx], s2j[j, idx] = m1, v1
+                se_j = se.copy()
+                se_j[j, idx] = np.sqrt(v1 / n1)
+                dof_j = dof.copy()
+                dof_j[j, idx] = dd
+                pm, ps = mj.copy(), se_j.copy()
+                for i in idx:
+                    if i in effects:
+                        sel, k, scale = effects[i]
+                        pm[sel, i], ps[sel, i] = _blup(mj[sel, i], se_j[sel, i] ** 2, k, scale)
+                total = np.zeros(len(means))
+                for kept, corr in cblocks:
+                    pos = [idx.index(i) for i in kept]
+                    est = np.sqrt(ps[:, kept] ** 2 + s2j[:, kept])  # predictive_se, one run
+                    d = pm[:, kept] - x[pos]
+                    stat, _, nu = block_test(d, res[kept], est, corr, dof_j[:, kept].min(axis=1))
+                    total += block_log_density(stat, res[kept], est, corr, nu)
+                if np.isfinite(total[j]):
+                    scores.append(np.where(compared, total, -math.inf))
+                    owners.append(int(j))
     if not scores:
         return 1.0
     f = np.array(scores)
@@ -393,25 +379,6 @@ def _blup(
     sp = s2[:, None] * p  # S P, S = diag(se^2): mu~ = m - S P m, its error S - S P S
     var = np.clip(s2 - s2**2 * np.diag(p), 0, None)
     return m - sp @ m, np.sqrt(var)
-
-
-def _blup_rows(
-    m: np.ndarray, s2: np.ndarray, k: np.ndarray, scale: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_blup` of each row of ``m`` and ``s2`` (same ``k``), the same bits row by row:
-    the inverses stacked (LAPACK per matrix, as one at a time), each row's two BLAS
-    products (``1 . w`` and ``S P m``) called on its own."""
-    rows, n = m.shape
-    one = np.ones(n)
-    diag = np.zeros((rows, n, n))
-    diag[:, np.arange(n), np.arange(n)] = s2
-    mi = np.linalg.inv(k + diag + 1e-12 * scale * np.eye(n))
-    w = mi @ one
-    den = np.array([one @ w[r] for r in range(rows)])
-    p = mi - (w[:, :, None] * w[:, None, :]) / den[:, None, None]
-    sp = s2[:, :, None] * p
-    var = np.clip(s2 - s2**2 * np.diagonal(p, axis1=1, axis2=2), 0, None)
-    return m - np.array([sp[r] @ m[r] for r in range(rows)]), np.sqrt(var)
 
 
 #: bootstrap resamples behind P(rank 1) and the score intervals
