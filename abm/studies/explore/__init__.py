@@ -33,8 +33,8 @@ and ``dof`` sum over its conditions, ``p = P(chi2_dof >= chi2)`` (scipy.stats' v
 scipy.special: abm.core.distributions) and the verdict is "consistent" when ``p >= alpha``
 (0.05), else "rejected". The combined statistic sums chi2 and dof over the spec's
 ``combined`` tables; readings are ranked by ``score = chi2 / dof`` (the reduced chi-square:
-about 1 for a reading that could have produced the numbers),
-equivalent to ranking by the combined p as every reading has the same dof.
+about 1 for a reading that could have produced the numbers), equivalent to ranking by the
+combined p as every reading has the same dof.
 p-values are per reading, not corrected for the number of readings compared. P(rank 1)
 (:func:`rank_probability`) resamples our runs and the paper's numbers (by their se), so
 readings the paper cannot separate share it: it says how stable the ranking is. P(truth)
