@@ -28,7 +28,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=21)
     args = ap.parse_args()
-    blocks = posterior._one_run_blocks
+    blocks = posterior.one_run_blocks
     print(f"{'scenario':<14}{'runs':>6}{'lambda':>8}{'with ms':>9}{'without ms':>12}{'ratio':>7}")
     for scenario, reps in SIZES.items():
         spec = load_spec(scenario)
@@ -40,11 +40,11 @@ def main() -> None:
         lam = float(score(spec, runs, n_points).temperature.iloc[0])
         for _ in range(args.repeats):
             for on in (True, False):
-                posterior._one_run_blocks = blocks if on else (lambda prep: [])
+                posterior.one_run_blocks = blocks if on else (lambda prep: [])
                 t = time.perf_counter()
                 score(spec, runs, n_points)
                 times[on].append(time.perf_counter() - t)
-        posterior._one_run_blocks = blocks
+        posterior.one_run_blocks = blocks
         w, wo = (statistics.median(times[k]) * 1e3 for k in (True, False))
         print(f"{scenario:<14}{len(runs):>6}{lam:>8.2f}{w:>9.1f}{wo:>12.1f}{w / wo:>7.2f}")
 

@@ -309,3 +309,23 @@ def test_p_truths_temperature_is_one_for_normal_runs_and_tempers_heavy_tails_to_
 def test_p_truth_is_untempered_without_one_run_targets():
     table = score(_spec(0.05), _runs([0.0, 0.1], 5), 2)
     assert (table.temperature == 1.0).all()
+
+
+def test_the_held_out_blups_stacked_are_the_blups_one_at_a_time_to_the_bit():
+    """_temperature's BLUPs of every held-out run at once (_blup_rows) are _blup's row by
+    row, bit for bit (the stacked inverses are LAPACK per matrix)."""
+    from abm.studies.explore.posterior import _blup
+    from abm.studies.explore.temperature import _blup_rows
+
+    rng = np.random.default_rng(31)
+    for _ in range(40):
+        n, rows = int(rng.integers(2, 18)), int(rng.integers(1, 50))
+        b = rng.normal(size=(n, n))
+        k = b @ b.T * rng.uniform(0.01, 10.0)
+        m = rng.normal(size=(rows, n)) * 3.0
+        s2 = rng.uniform(1e-3, 2.0, size=(rows, n))
+        scale = float(rng.uniform(0.1, 10.0))
+        mean, sd = _blup_rows(m, s2, k, scale)
+        for r in range(rows):
+            one_mean, one_sd = _blup(m[r], s2[r], k, scale)
+            assert np.array_equal(mean[r], one_mean) and np.array_equal(sd[r], one_sd)

@@ -31,6 +31,7 @@ from abm.studies.explore.statistic import (
     truth_probability,
     variance_prior,
 )
+from abm.studies.explore.temperature import one_run_blocks, temperature
 
 
 def score(
@@ -47,8 +48,9 @@ def score(
     per table ``chi2_``, ``dof_``, ``p_``, ``verdict_``, ``stat_`` (raw ``d' V^-1 d``) and
     ``nu_<table>`` (:func:`block_test`); combined ``chi2``, ``dof``, ``p``, ``score`` (chi2
     / dof); ``log_density`` (:func:`block_log_density` over the combined tables),
-    ``temperature`` (:func:`_temperature`) and ``p_truth``, the posterior probability that
-    the reading made the paper's numbers (uniform prior; sums to 1 over the ranked readings).
+    ``temperature`` (:func:`~abm.studies.explore.temperature.temperature`) and ``p_truth``,
+    the posterior probability that the reading made the paper's numbers (uniform prior;
+    sums to 1 over the ranked readings).
     A reading whose runs never measure a target's metric at its condition is **unranked**
     (its ``unranked`` column says why; that table's verdict ``"unranked"``, NaN scores, last,
     no rank). Run ``i`` of ``runs`` belongs to design point ``i % n_points``; ``targets``
@@ -172,7 +174,7 @@ def _log_densities(
                 effects[i] = (sel, k, scale)
     targets = prep.targets
     paper = np.array([t.paper for t in targets])
-    one_run = _one_run_blocks(prep)
+    one_run = one_run_blocks(prep)
     out, part = np.zeros(len(ours)), np.zeros(len(ours))
     for r in range(len(ours)):
         # the paper's noise under reading r as the test takes it (paper_noise, pooled_with_paper)
@@ -191,112 +193,8 @@ def _log_densities(
                 out[r] += f
                 if any(kept == b for b, _, _ in one_run):
                     part[r] += f
-    lam = _temperature(prep, one_run, means, se, dof, n_of, ranked, effects) if one_run else 1.0
+    lam = temperature(prep, one_run, means, se, dof, n_of, ranked, effects) if one_run else 1.0
     return np.where(ranked, out, math.nan), np.where(ranked, part, math.nan), lam
-
-
-#: the smallest temperature :func:`_temperature` fits
-MIN_TEMPERATURE = 0.01
-
-
-def _one_run_blocks(prep: _Prepared) -> list[tuple[list[int], np.ndarray, int]]:
-    """The combined tables' blocks of one-run numbers (``paper_runs=1``, se not estimated),
-    ``(kept, corr, condition)``: a held-out run of ours has their shape."""
-    out = []
-    for table in prep.combined:
-        for kept, corr in prep.blocks[table]:
-            ts = [prep.targets[i] for i in kept]
-            if all(t.paper_runs == 1 and t.se_dof is None for t in ts):
-                out.append((kept, corr, prep.conditions.index(dict(ts[0].condition))))
-    return out
-
-
-def _temperature(
-    prep: _Prepared,
-    blocks: list[tuple[list[int], np.ndarray, int]],
-    means: np.ndarray,
-    se: np.ndarray,
-    dof: np.ndarray,
-    n_of: np.ndarray,
-    ranked: np.ndarray,
-    effects: Mapping[int, tuple[np.ndarray, np.ndarray, float]],
-) -> float:
-    """The temperature ``lambda`` in [MIN_TEMPERATURE, 1] of the one-run blocks' densities
-    (``P(truth) ~ f^lambda``; Gruenwald 2012's SafeBayes): each run of a ranked reading held
-    out as a one-run paper (its reading downdated to its other runs, the reading posterior's
-    BLUP with the effects held), ``lambda`` maximising the mean log probability of the
-    held-out run's own reading (concave; capped at 1). docs/explore-test.md, "P(truth)
-    tempered by our held-out runs"."""
-    from scipy.optimize import minimize_scalar
-
-    targets = prep.targets
-    res = np.array([t.resolution for t in targets], dtype=float)
-    d0 = np.broadcast_to(prep.d0, means.shape[-1:])
-    s0sq = np.broadcast_to(prep.s0sq, means.shape[-1:])
-    s2_all = se**2 * n_of  # each reading's moderated variance of one run
-    by_cond: dict[int, list[tuple[list[int], np.ndarray]]] = {}
-    for kept, corr, c in blocks:
-        by_cond.setdefault(c, []).append((kept, corr))
-    scores: list[np.ndarray] = []
-    owners: list[int] = []
-    for c, cblocks in by_cond.items():
-        idx = sorted({i for kept, _ in cblocks for i in kept})
-        cols = np.column_stack([prep.metric(targets[i].metric) for i in idx])
-        # compared: the ranked readings with a variance of their own on every number here
-        compared = ranked & (n_of[:, idx] >= 2).all(axis=1)
-        for j in np.flatnonzero(compared):
-            runs = cols[prep.rows(int(j), c)]
-            if len(runs) < 2:
-                continue
-            for h in range(len(runs)):
-                rest, x = np.delete(runs, h, axis=0), runs[h]
-                if not np.isfinite(x).all():
-                    continue
-                n1 = np.isfinite(rest).sum(axis=0).astype(float)
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    m1 = np.nanmean(np.where(np.isfinite(rest), rest, np.nan), axis=0)
-                    ss = np.nansum((rest - m1) ** 2 * np.isfinite(rest), axis=0)
-                dd = np.where(np.isinf(d0[idx]), math.inf, d0[idx] + n1 - 1)
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    v1 = np.where(np.isinf(d0[idx]), s0sq[idx], (d0[idx] * s0sq[idx] + ss) / dd)
-                if not (np.isfinite(m1).all() and (n1 >= 1).all() and (dd > 0).all()):
-                    continue  # one run left and no variance prior: no predictive
-                mj, s2j = means.copy(), s2_all.copy()
-                mj[j, idx], s2j[j, idx] = m1, v1
-                se_j = se.copy()
-                se_j[j, idx] = np.sqrt(v1 / n1)
-                dof_j = dof.copy()
-                dof_j[j, idx] = dd
-                pm, ps = mj.copy(), se_j.copy()
-                for i in idx:
-                    if i in effects:
-                        sel, k, scale = effects[i]
-                        pm[sel, i], ps[sel, i] = _blup(mj[sel, i], se_j[sel, i] ** 2, k, scale)
-                total = np.zeros(len(means))
-                for kept, corr in cblocks:
-                    pos = [idx.index(i) for i in kept]
-                    est = np.sqrt(ps[:, kept] ** 2 + s2j[:, kept])  # predictive_se, one run
-                    d = pm[:, kept] - x[pos]
-                    stat, _, nu = block_test(d, res[kept], est, corr, dof_j[:, kept].min(axis=1))
-                    total += block_log_density(stat, res[kept], est, corr, nu)
-                if np.isfinite(total[j]):
-                    scores.append(np.where(compared, total, -math.inf))
-                    owners.append(int(j))
-    if not scores:
-        return 1.0
-    f = np.array(scores)
-    own = f[np.arange(len(f)), owners]
-
-    def loss(lam: float) -> float:  # minus the mean log probability of the own reading
-        z = lam * f
-        top = z.max(axis=1)
-        lse = top + np.log(np.exp(z - top[:, None]).sum(axis=1))
-        return float(np.mean(lse - lam * own))
-
-    if loss(1.0) <= loss(1.0 - 1e-6):  # still improving at 1: the densities are right
-        return 1.0
-    fit = minimize_scalar(loss, bounds=(MIN_TEMPERATURE, 1.0), method="bounded")
-    return float(fit.x)
 
 
 def predictive_se(
