@@ -6,7 +6,9 @@ processes and a dask LocalCluster of 2 workers; speedup over serial; per-run ove
 
 ``--spin-ms`` times a synthetic model whose run takes that many milliseconds of CPU (a
 busy loop; :class:`SpinModel`), where per-run overhead decides the speedup: serial vs a
-warm pool of 2 processes, ``--repeats`` times each, interleaved, medians reported.
+warm pool of 2 processes and a warm dask LocalCluster of 2 workers (``--no-dask``: none),
+``--repeats`` times each, interleaved, medians reported, and dask's per-run cost over the
+processes' (the wall each adds beyond the runs themselves).
 
 The design is the zero-sum model (Algorithm 2) with ``n_iterations`` iterations per run.
 Each engine is timed twice: end to end (starting its workers included) and warm (workers
@@ -19,6 +21,7 @@ serial is timed first and last and the speedups are against the mean of the two.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import statistics
@@ -50,47 +53,68 @@ class SpinModel(ScenarioModel):
         return {"u": self.random.random()}
 
 
-def spin(runs: int, ms: float, repeats: int) -> None:
-    """Serial vs a warm pool of 2 processes on ``runs`` runs of ``ms`` ms; medians."""
+def spin(runs: int, ms: float, repeats: int, with_dask: bool = True) -> None:
+    """Serial vs a warm pool of 2 processes (and a warm dask LocalCluster of 2 workers) on
+    ``runs`` runs of ``ms`` ms, interleaved; medians."""
     sweep = Sweep("bench_sweep:SpinModel", {"ms": ms, "x": list(range(runs))}, seed=1)
-    walls: dict[str, list[float]] = {"serial": [], "processes (2)": []}
-    parent_cpu: dict[str, list[float]] = {"serial": [], "processes (2)": []}
-    with open_executor("processes", workers=2, model_ref=sweep.model_ref) as (pool, _):
-        warm = Sweep(sweep.model, {"ms": ms, "x": [0, 1]}, seed=0)
-        with tempfile.TemporaryDirectory() as tmp:
-            run_sweep(warm, Path(tmp), engine=pool, workers=2, progress=False)
-        for _ in range(repeats):  # interleaved, so drift on a shared machine hits both
-            for name, engine in (("serial", "serial"), ("processes (2)", pool)):
+    names = ["serial", "processes (2)"] + (["dask (2)"] if with_dask else [])
+    walls: dict[str, list[float]] = {k: [] for k in names}
+    parent_cpu: dict[str, list[float]] = {k: [] for k in names}
+    overheads: dict[str, list[float]] = {k: [] for k in names}
+    warm = Sweep(sweep.model, {"ms": ms, "x": [0, 1]}, seed=0)
+    with contextlib.ExitStack() as stack:
+        engines = {"serial": "serial"}
+        engines["processes (2)"] = stack.enter_context(
+            open_executor("processes", workers=2, model_ref=sweep.model_ref)
+        )[0]
+        if with_dask:
+            logging.getLogger("distributed").setLevel(logging.ERROR)
+            engines["dask (2)"] = stack.enter_context(open_executor("dask", workers=2))[0]
+        for name in names[1:]:  # start the workers (imports included) before timing
+            with tempfile.TemporaryDirectory() as tmp:
+                run_sweep(warm, Path(tmp), engine=engines[name], workers=2, progress=False)
+        for _ in range(repeats):  # interleaved, so drift on a shared machine hits all
+            for name in names:
                 with tempfile.TemporaryDirectory() as tmp:
                     start, cpu = time.perf_counter(), time.process_time()
-                    summary = run_sweep(sweep, Path(tmp), engine=engine, workers=2, progress=False)
+                    summary = run_sweep(
+                        sweep, Path(tmp), engine=engines[name], workers=2, progress=False
+                    )
                     walls[name].append(time.perf_counter() - start)
                     parent_cpu[name].append((time.process_time() - cpu) / runs)
                     assert summary.ok, summary.line()
                     model_s = read_results(Path(tmp))["wall_time"].sum()
                     n_chunks = len(list((Path(tmp) / "runs").glob("chunk-*")))
                 slots = 1 if name == "serial" else 2
-                overhead = (walls[name][-1] * slots - model_s) / runs
+                overheads[name].append((walls[name][-1] * slots - model_s) / runs)
                 print(
                     f"  {name:<14} {walls[name][-1]:6.2f} s  {runs / walls[name][-1]:7.0f} runs/s"
                     f"  run {1000 * model_s / runs:.3f} ms (wall)  overhead "
-                    f"{1000 * overhead:.3f} ms/run  parent CPU "
+                    f"{1000 * overheads[name][-1]:.3f} ms/run  parent CPU "
                     f"{1000 * parent_cpu[name][-1]:.3f} ms/run  {n_chunks} chunks  "
                     f"load {os.getloadavg()[0]:.1f}",
                     flush=True,
                 )
-    serial, pool = (statistics.median(walls[k]) for k in ("serial", "processes (2)"))
-    print(f"\n| {ms:g} ms runs x {runs} | median wall (s) | runs/s | speedup |")
-    print("|---|---|---|---|")
-    print(f"| serial | {serial:.2f} | {runs / serial:.0f} | 1.00x |")
-    print(f"| processes (2), warm | {pool:.2f} | {runs / pool:.0f} | {serial / pool:.2f}x |")
-    serial_cpu = statistics.median(parent_cpu["serial"])
-    parent = statistics.median(parent_cpu["processes (2)"])
-    print(
-        f"parent CPU per run: {1000 * parent:.3f} ms with the pool (serial, all work: "
-        f"{1000 * serial_cpu:.3f} ms); on 2 idle cores the pool's speedup is at most about "
-        f"{2 * serial_cpu / (serial_cpu + 2 * parent):.2f}x (the parent shares the cores)"
-    )
+    med = {k: statistics.median(walls[k]) for k in names}
+    serial = med["serial"]
+    print(f"\n| {ms:g} ms runs x {runs} | median wall (s) | runs/s | speedup | "
+          "overhead (ms/run) | parent CPU (ms/run) |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    for k in names:
+        print(
+            f"| {k}{', warm' if k != 'serial' else ''} | {med[k]:.2f} | {runs / med[k]:.0f} | "
+            f"{serial / med[k]:.2f}x | {1000 * statistics.median(overheads[k]):.3f} | "
+            f"{1000 * statistics.median(parent_cpu[k]):.3f} |"
+        )
+    if with_dask:
+        ratio = statistics.median(
+            (d * 2 - runs * ms / 1000) / max(p * 2 - runs * ms / 1000, 1e-9)
+            for d, p in zip(walls["dask (2)"], walls["processes (2)"], strict=True)
+        )
+        print(
+            f"dask's per-run cost over processes' (the wall both add beyond the runs' "
+            f"{ms:g} ms, per repeat, median): {ratio:.2f}x"
+        )
 
 
 def design(runs: int, n_iterations: int, seed: int = 2026) -> Sweep:
@@ -107,8 +131,9 @@ def timed(sweep: Sweep, engine: str, workers: int, warm: bool) -> dict:
         start = time.perf_counter()
         if warm:
             with open_executor(engine, workers=workers) as (executor, _):
-                # start every worker (imports included) on a throwaway run per worker
-                warmup = Sweep(sweep.model, {"n_iterations": 1}, replications=workers, seed=0)
+                # start every worker (imports and kernels loaded) on throwaway runs: 8 per
+                # worker, as one run per worker may all go to one of dask's workers
+                warmup = Sweep(sweep.model, {"n_iterations": 1}, replications=8 * workers, seed=0)
                 run_sweep(warmup, Path(tmp) / "warmup", engine=executor, progress=False)
                 start = time.perf_counter()
                 summary = run_sweep(sweep, out, engine=executor, workers=workers, progress=False)
@@ -137,9 +162,10 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="30 runs of 300 iterations")
     parser.add_argument("--spin-ms", type=float, default=None, help="time SpinModel runs")
     parser.add_argument("--repeats", type=int, default=3, help="repeats (with --spin-ms)")
+    parser.add_argument("--no-dask", action="store_true", help="with --spin-ms: no dask")
     args = parser.parse_args()
     if args.spin_ms is not None:
-        spin(args.runs if args.runs != 120 else 4000, args.spin_ms, args.repeats)
+        spin(args.runs if args.runs != 120 else 4000, args.spin_ms, args.repeats, not args.no_dask)
         return
     if args.quick:
         args.runs, args.n_iterations = 30, 300
