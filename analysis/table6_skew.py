@@ -1,0 +1,166 @@
+"""Why the explorer's Table 6 test rejects its truth more than 5 % of the time (issue 28):
+a bank of missions of every reading of the quick tracking space at Table 6's conditions
+(eq. 46, N = 10, 20, 30), resampled as the check makes a paper and our runs.
+
+For each reading (the truth), condition and trait (courage, fear: the two numbers the test
+keeps), the paper's number is the mean of 10 missions and ours the mean of ``r`` other
+missions of the same reading, disjoint, drawn from the bank; the paper's side carries the
+reading's own noise, as ``Target.paper_runs`` declares. Two tests of each number:
+
+- **estimated**: ``d / (s sqrt(1/r + 1/10))`` against Student's t on ``r - 1`` degrees of
+  freedom, ``s`` the sd of our ``r`` missions: the explorer's per-number test without the
+  variance prior (exact for normal missions);
+- **known**: the same ``d`` over the bank's sd, against the normal.
+
+Printed per cell: the trait means' skewness over the bank and the two rejection rates at
+each ``r``; with ``--bootstrap``, for the cells with ``|skew| >= 1``, a bootstrap-t of our
+own missions too (:func:`bootstrap_rates`). Run: ``.venv/bin/python -m analysis.table6_skew
+[--missions 200] [--resamples 3000] [--bootstrap]`` (about 35 s on 2 cores, 10 s more
+with ``--bootstrap``; docs/explore-test.md, "What Table 6's shortfall is").
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import os
+
+import numpy as np
+import pandas as pd
+
+#: the sizes of our side tried (the report's 2-10, and what would carry Table 6)
+SIZES = (5, 10, 20, 40, 80)
+#: missions the paper's Table 6 averages (its 10 executions)
+PAPER = 10
+TRAITS = ("courage_mean", "fear_mean")
+
+
+def _points(missions: int, root: int) -> list[tuple[int, int, dict, int]]:
+    """(reading, N, parameters, seed) of every mission of the bank."""
+    from abm.explore import load_spec
+
+    spec = load_spec("tracking", quick=True)
+    conditions = [c for c in spec.conditions() if c["shot_model"] == "eq46"]
+    cells = [(r, c) for r in range(len(spec.readings())) for c in conditions]
+    seeds = np.random.SeedSequence(root).generate_state(len(cells) * missions, dtype=np.uint64)
+    out = []
+    for k, (r, c) in enumerate(cells):
+        params = {**spec.fixed, **spec.to_params(dict(spec.readings()[r])), **c}
+        for j in range(missions):
+            out.append((r, c["n_robots"], params, int(seeds[k * missions + j] % 2**62)))
+    return out
+
+
+def _run(chunk: list[tuple[int, int, dict, int]]) -> pd.DataFrame:
+    from abm.explore import load_spec
+    from abm.studies.check.common import _run_points
+
+    spec = load_spec("tracking", quick=True)
+    df = _run_points(spec, [p for *_, p, _ in chunk], [s for *_, s in chunk])
+    df["reading"], df["N"] = [r for r, *_ in chunk], [n for _, n, *_ in chunk]
+    return df[["reading", "N", *TRAITS]]
+
+
+def bank(missions: int, root: int = 777, workers: int | None = None) -> pd.DataFrame:
+    """``missions`` missions of each reading of the quick space at each Table 6 condition."""
+    pts = _points(missions, root)
+    size = max(1, len(pts) // (4 * (workers or os.cpu_count() or 1)))
+    chunks = [pts[i : i + size] for i in range(0, len(pts), size)]
+    with cf.ProcessPoolExecutor(workers) as pool:
+        return pd.concat(list(pool.map(_run, chunks)), ignore_index=True)
+
+
+def rates(frame: pd.DataFrame, resamples: int, seed: int = 6) -> pd.DataFrame:
+    """The two tests' rejection rates (at 5 %) per reading, N, trait and size."""
+    from scipy import stats
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for (r, n), g in frame.groupby(["reading", "N"]):
+        for trait in TRAITS:
+            x = pd.to_numeric(g[trait], errors="coerce").to_numpy()
+            x = x[np.isfinite(x)]
+            sd = x.std(ddof=1)
+            row = {"reading": r, "N": n, "trait": trait[:-5], "skew": stats.skew(x), "sd": sd}
+            for size in SIZES:
+                if PAPER + size > len(x):
+                    continue
+                f = 1 / size + 1 / PAPER
+                pick = np.argsort(rng.random((resamples, len(x))), axis=1)[:, : PAPER + size]
+                paper, ours = x[pick[:, :PAPER]], x[pick[:, PAPER:]]
+                d = ours.mean(axis=1) - paper.mean(axis=1)
+                s = ours.std(axis=1, ddof=1)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    t = np.abs(d) / (s * np.sqrt(f))
+                row[f"estimated_r{size}"] = float(np.mean(t > stats.t.ppf(0.975, size - 1)))
+                row[f"known_r{size}"] = float(np.mean(np.abs(d) / (sd * np.sqrt(f)) > 1.96))
+            rows.append(row)
+    out = pd.DataFrame(rows)
+    first = ["reading", "N", "trait", "skew", "sd"]
+    est = [c for c in out.columns if c.startswith("estimated_")]
+    return out[first + est + [c for c in out.columns if c.startswith("known_")]]
+
+
+def bootstrap_rates(
+    frame: pd.DataFrame, papers: int = 1500, inner: int = 400, seed: int = 7
+) -> pd.DataFrame:
+    """For each cell with ``|skew| >= 1``: the estimated test's rate and a bootstrap-t's, its
+    reference the 2.5 % and 97.5 % quantiles of ``(mean(o*) - mean(p*)) / (sd(o*) sqrt(f))``
+    with ``o*`` (``r``) and ``p*`` (10) drawn with replacement from our ``r`` missions."""
+    from scipy import stats
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for (r, n), g in frame.groupby(["reading", "N"]):
+        for trait in TRAITS:
+            x = pd.to_numeric(g[trait], errors="coerce").to_numpy()
+            x = x[np.isfinite(x)]
+            if abs(stats.skew(x)) < 1:
+                continue
+            for size in (5, 10, 20):
+                f = 1 / size + 1 / PAPER
+                hits_t = hits_b = 0
+                for _ in range(papers):
+                    pick = rng.permutation(len(x))
+                    paper, ours = x[pick[:PAPER]], x[pick[PAPER : PAPER + size]]
+                    s = ours.std(ddof=1)
+                    d = ours.mean() - paper.mean()
+                    t = d / (s * np.sqrt(f)) if s > 0 else np.inf * np.sign(d)
+                    hits_t += abs(t) > stats.t.ppf(0.975, size - 1)
+                    o = ours[rng.integers(0, size, (inner, size))]
+                    p = ours[rng.integers(0, size, (inner, PAPER))]
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        ts = (o.mean(1) - p.mean(1)) / (o.std(1, ddof=1) * np.sqrt(f))
+                    ts = ts[np.isfinite(ts)]
+                    lo, hi = np.quantile(ts, [0.025, 0.975]) if len(ts) else (-np.inf, np.inf)
+                    hits_b += bool(t < lo or t > hi)
+                rows.append({"reading": r, "N": n, "trait": trait[:-5], "r": size,
+                             "estimated": hits_t / papers,
+                             "bootstrap_t": hits_b / papers})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--missions", type=int, default=200, help="missions per reading and N")
+    ap.add_argument("--resamples", type=int, default=3000, help="papers drawn per cell")
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--bootstrap", action="store_true", help="a bootstrap-t of the skewed cells")
+    args = ap.parse_args()
+    frame = bank(args.missions, workers=args.workers)
+    table = rates(frame, args.resamples)
+    pd.set_option("display.width", 250)
+    print(table.round(3).to_string(index=False))
+    est = [c for c in table.columns if c.startswith("estimated_")]
+    known = [c for c in table.columns if c.startswith("known_")]
+    skewed = table["skew"].abs() >= 1
+    for name, sel in (("|skew| >= 1", skewed), ("|skew| < 1", ~skewed)):
+        print(f"\n{name}: {int(sel.sum())} cells; mean rejection rate by r (nominal 0.05)")
+        print(table[sel][est + known].mean().round(3).to_string())
+    if args.bootstrap:
+        print("\nbootstrap-t of our missions, cells with |skew| >= 1 (nominal 0.05)")
+        print(bootstrap_rates(frame).round(3).to_string(index=False))
+
+
+if __name__ == "__main__":
+    main()
