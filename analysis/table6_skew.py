@@ -70,31 +70,36 @@ def bank(missions: int, root: int = 777, workers: int | None = None) -> pd.DataF
         return pd.concat(list(pool.map(_run, chunks)), ignore_index=True)
 
 
+def _cells(frame: pd.DataFrame):
+    """(reading, N, trait, the bank's finite values) of every cell."""
+    for (r, n), g in frame.groupby(["reading", "N"]):
+        for trait in TRAITS:
+            x = pd.to_numeric(g[trait], errors="coerce").to_numpy()
+            yield r, n, trait[:-5], x[np.isfinite(x)]
+
+
 def rates(frame: pd.DataFrame, resamples: int, seed: int = 6) -> pd.DataFrame:
     """The two tests' rejection rates (at 5 %) per reading, N, trait and size."""
     from scipy import stats
 
     rng = np.random.default_rng(seed)
     rows = []
-    for (r, n), g in frame.groupby(["reading", "N"]):
-        for trait in TRAITS:
-            x = pd.to_numeric(g[trait], errors="coerce").to_numpy()
-            x = x[np.isfinite(x)]
-            sd = x.std(ddof=1)
-            row = {"reading": r, "N": n, "trait": trait[:-5], "skew": stats.skew(x), "sd": sd}
-            for size in SIZES:
-                if PAPER + size > len(x):
-                    continue
-                f = 1 / size + 1 / PAPER
-                pick = np.argsort(rng.random((resamples, len(x))), axis=1)[:, : PAPER + size]
-                paper, ours = x[pick[:, :PAPER]], x[pick[:, PAPER:]]
-                d = ours.mean(axis=1) - paper.mean(axis=1)
-                s = ours.std(axis=1, ddof=1)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    t = np.abs(d) / (s * np.sqrt(f))
-                row[f"estimated_r{size}"] = float(np.mean(t > stats.t.ppf(0.975, size - 1)))
-                row[f"known_r{size}"] = float(np.mean(np.abs(d) / (sd * np.sqrt(f)) > 1.96))
-            rows.append(row)
+    for r, n, trait, x in _cells(frame):
+        sd = x.std(ddof=1)
+        row = {"reading": r, "N": n, "trait": trait, "skew": stats.skew(x), "sd": sd}
+        for size in SIZES:
+            if PAPER + size > len(x):
+                continue
+            f = 1 / size + 1 / PAPER
+            pick = np.argsort(rng.random((resamples, len(x))), axis=1)[:, : PAPER + size]
+            paper, ours = x[pick[:, :PAPER]], x[pick[:, PAPER:]]
+            d = ours.mean(axis=1) - paper.mean(axis=1)
+            s = ours.std(axis=1, ddof=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.abs(d) / (s * np.sqrt(f))
+            row[f"estimated_r{size}"] = float(np.mean(t > stats.t.ppf(0.975, size - 1)))
+            row[f"known_r{size}"] = float(np.mean(np.abs(d) / (sd * np.sqrt(f)) > 1.96))
+        rows.append(row)
     out = pd.DataFrame(rows)
     first = ["reading", "N", "trait", "skew", "sd"]
     est = [c for c in out.columns if c.startswith("estimated_")]
@@ -111,32 +116,29 @@ def bootstrap_rates(
 
     rng = np.random.default_rng(seed)
     rows = []
-    for (r, n), g in frame.groupby(["reading", "N"]):
-        for trait in TRAITS:
-            x = pd.to_numeric(g[trait], errors="coerce").to_numpy()
-            x = x[np.isfinite(x)]
-            if abs(stats.skew(x)) < 1:
-                continue
-            for size in (5, 10, 20):
-                f = 1 / size + 1 / PAPER
-                hits_t = hits_b = 0
-                for _ in range(papers):
-                    pick = rng.permutation(len(x))
-                    paper, ours = x[pick[:PAPER]], x[pick[PAPER : PAPER + size]]
-                    s = ours.std(ddof=1)
-                    d = ours.mean() - paper.mean()
-                    t = d / (s * np.sqrt(f)) if s > 0 else np.inf * np.sign(d)
-                    hits_t += abs(t) > stats.t.ppf(0.975, size - 1)
-                    o = ours[rng.integers(0, size, (inner, size))]
-                    p = ours[rng.integers(0, size, (inner, PAPER))]
-                    with np.errstate(divide="ignore", invalid="ignore"):
-                        ts = (o.mean(1) - p.mean(1)) / (o.std(1, ddof=1) * np.sqrt(f))
-                    ts = ts[np.isfinite(ts)]
-                    lo, hi = np.quantile(ts, [0.025, 0.975]) if len(ts) else (-np.inf, np.inf)
-                    hits_b += bool(t < lo or t > hi)
-                rows.append({"reading": r, "N": n, "trait": trait[:-5], "r": size,
-                             "estimated": hits_t / papers,
-                             "bootstrap_t": hits_b / papers})  # fmt: skip
+    for r, n, trait, x in _cells(frame):
+        if abs(stats.skew(x)) < 1:
+            continue
+        for size in (5, 10, 20):
+            f = 1 / size + 1 / PAPER
+            hits_t = hits_b = 0
+            for _ in range(papers):
+                pick = rng.permutation(len(x))
+                paper, ours = x[pick[:PAPER]], x[pick[PAPER : PAPER + size]]
+                s = ours.std(ddof=1)
+                d = ours.mean() - paper.mean()
+                t = d / (s * np.sqrt(f)) if s > 0 else np.inf * np.sign(d)
+                hits_t += abs(t) > stats.t.ppf(0.975, size - 1)
+                o = ours[rng.integers(0, size, (inner, size))]
+                p = ours[rng.integers(0, size, (inner, PAPER))]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ts = (o.mean(1) - p.mean(1)) / (o.std(1, ddof=1) * np.sqrt(f))
+                ts = ts[np.isfinite(ts)]
+                lo, hi = np.quantile(ts, [0.025, 0.975]) if len(ts) else (-np.inf, np.inf)
+                hits_b += bool(t < lo or t > hi)
+            rows.append({"reading": r, "N": n, "trait": trait, "r": size,
+                         "estimated": hits_t / papers,
+                         "bootstrap_t": hits_b / papers})  # fmt: skip
     return pd.DataFrame(rows)
 
 
