@@ -76,8 +76,11 @@ def test_every_tested_module_is_the_code_itself_not_an_old_paths_alias():
     for old in ("explore", "calibrate", "sensitivity", "check"):
         assert importlib.import_module(f"abm.{old}").__name__ != f"abm.{old}"
         assert len((ROOT / "abm" / f"{old}.py").read_text().splitlines()) < 10
-    # every module of the studies' packages is hashed: explore's five parts, calibrate's six
-    assert len(_files("abm.studies.explore")) == 6 and len(_files("abm.studies.calibrate")) == 7
+    # every module of the studies' packages is hashed: explore's six parts (P(truth)'s
+    # temperature among them), calibrate's six
+    explore = _files("abm.studies.explore")
+    assert len(explore) == 7 and len(_files("abm.studies.calibrate")) == 7
+    assert any(path.name == "temperature.py" for path in explore)
 
 
 def test_the_version_follows_the_code_not_its_comments_or_layout():
