@@ -1,0 +1,57 @@
+"""analysis/table6_skew.py's resampling on planted banks: normal missions give both tests
+their nominal size; skewed missions (exponential, skew 2) push the test whose variance is
+estimated from our few missions above it, while the known variance stays nominal."""
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from analysis.table6_skew import SIZES, bootstrap_rates, rates
+
+
+def _bank(draw, missions: int = 400) -> pd.DataFrame:
+    rng = np.random.default_rng(28)
+    return pd.DataFrame(
+        {
+            "reading": 0,
+            "N": 10,
+            "courage_mean": draw(rng, missions),
+            "fear_mean": draw(rng, missions),
+        }
+    )
+
+
+def _interval(rate: float, n: int, z: float = 4.0) -> tuple[float, float]:
+    half = z * math.sqrt(rate * (1 - rate) / n)
+    return rate - half, rate + half
+
+
+def test_normal_missions_give_both_tests_their_size():
+    resamples = 4000
+    table = rates(_bank(lambda rng, m: rng.normal(0.3, 0.05, m)), resamples)
+    low, high = _interval(0.05, resamples)
+    for size in SIZES:
+        for kind in ("estimated", "known"):
+            assert (table[f"{kind}_r{size}"].between(low, high)).all(), (kind, size)
+    assert (table["skew"].abs() < 0.5).all()
+
+
+def test_skewed_missions_oversize_the_estimated_variance_not_the_known_one():
+    resamples = 4000
+    table = rates(_bank(lambda rng, m: rng.exponential(0.05, m)), resamples)
+    low, high = _interval(0.05, resamples)
+    assert (table["skew"] > 1.2).all()
+    assert (table["estimated_r5"] > high).all()  # above what a nominal test gives
+    assert (table["estimated_r5"] > table["estimated_r80"]).all()  # falls with r
+    for size in SIZES:
+        assert table[f"known_r{size}"].between(low, high).all(), size
+
+
+def test_the_bootstrap_is_run_on_the_skewed_cells_only():
+    skewed = _bank(lambda rng, m: rng.exponential(0.05, m))
+    out = bootstrap_rates(skewed, papers=60, inner=50)
+    assert set(out.trait) == {"courage", "fear"} and set(out.r) == {5, 10, 20}
+    assert out[["estimated", "bootstrap_t"]].apply(lambda c: c.between(0, 1)).all().all()
+    plain = _bank(lambda rng, m: rng.normal(0.3, 0.05, m))
+    assert bootstrap_rates(plain, papers=10, inner=10).empty
