@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from abm.cli.common import (
     _add_engine_options,
+    _add_study_options,
     _bounded,
     _path,
     _seed,
@@ -73,6 +74,7 @@ def add_parser(sub: Any) -> None:
                     "with its spread over them in OUT/importances.csv, OUT/search.md and "
                     "OUT/search.png (default 1: one search)")  # fmt: skip
     _add_engine_options(se)
+    _add_study_options(se)
     se.set_defaults(func=cmd_search)
 
 
@@ -108,6 +110,7 @@ def cmd_search(args: argparse.Namespace) -> int:
             address=args.address, storage=args.storage, patience=args.patience,
             min_missions=args.min_missions, max_missions=args.max_missions,
             targets=targets, quick=args.quick, spec=spec, progress=not args.no_progress,
+            retry_failed=args.retry_failed,
         )  # fmt: skip
         from abm.studies.search import summary_lines
 
@@ -130,6 +133,7 @@ def _repeats(args: argparse.Namespace, spec: Any, targets: Any, seed: int) -> tu
         workers=args.workers, address=args.address, patience=args.patience,
         min_missions=args.min_missions, max_missions=args.max_missions, targets=targets,
         quick=args.quick, spec=spec, progress=not args.no_progress,
+        retry_failed=args.retry_failed,
     )  # fmt: skip
     for line in repeats_lines(res, seed)[2:]:
         print(line)

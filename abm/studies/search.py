@@ -165,6 +165,7 @@ def run_search(
     startup: int = 10,
     importance_seeds: int = IMPORTANCE_SEEDS,
     null: bool = False,
+    retry_failed: bool = False,
 ) -> SearchResult:
     """Search the scenario's readings and ``params`` (``NAME=LOW:HIGH``) on Optuna; see the
     module's docstring. Resumable: the same call on the same ``out`` continues the study
@@ -172,7 +173,10 @@ def run_search(
     ``startup`` trials are drawn at random (seeded) before TPE models the space; the
     importances' spread is over ``importance_seeds`` fANOVA evaluator seeds. ``null`` adds
     the null choices (:func:`null_name`: the importances' noise reference; the readings, missions
-    and scores are those of the same search without it)."""
+    and scores are those of the same search without it). Failed missions are stored in their
+    trial's folder and counted in ``result.summary`` by every later call (its ``ok`` False)
+    until ``retry_failed=True`` runs every trial holding them again, its failed missions
+    rerun, in the place of the old trial."""
     import optuna
 
     from abm.core.scenarios import resolve_model
@@ -192,6 +196,7 @@ def run_search(
     seed = check_seed("seed", seed)
     check_choice("engine", engine, ENGINES)
     progress, figures = check_bool("progress", progress), check_bool("figures", figures)
+    retry_failed = check_bool("retry_failed", retry_failed)
     if address is not None and engine != "dask":
         raise UsageError(f"address is only used with engine 'dask'; got engine {engine!r}")
     if storage is not None and not _is_rdb_url(storage):
@@ -235,6 +240,8 @@ def run_search(
             if engine != "serial":
                 runner = ex
             missions = _Missions(space, targets, out, runner, max_missions, progress)
+            if retry_failed:
+                _requeue_failed(study, missions)
             bar = None
             if progress:  # one bar over the trials (each trial's sweep runs without its own)
                 from tqdm import tqdm
@@ -252,7 +259,7 @@ def run_search(
             importance_seeds,
         )  # fmt: skip
         result.meta.update(config=config)
-        result.summary = missions.total
+        result.summary = _with_stored_failures(missions, study)
         _write(result, figures)
     return result
 
@@ -264,7 +271,15 @@ def _is_rdb_url(url: str) -> bool:
 
 
 def _check_config(out: Path, config: dict[str, Any]) -> None:
-    """Refuse a folder holding another search (other settings) or something else."""
+    """Refuse a folder holding another search (other settings) or another study."""
+    from abm.studies.sweep.layout import STUDIES
+
+    for name, kind in STUDIES.items():
+        if kind != "search" and (out / name).is_file():
+            raise UsageError(
+                f"out {str(out)!r} holds {'an' if kind[0] in 'aeiou' else 'a'} {kind} study "
+                f"({name}), not a search; give another folder"
+            )
     path = out / CONFIG
     if not path.exists():
         if (out / JOURNAL).exists():
@@ -301,12 +316,20 @@ def _rdb(storage: str) -> Any:
 
 
 def _open_study(out: Path, store: Any, names: list[str], min_missions: int) -> Any:
+    """The folder's study (made on the first call). The journal's path is absolute: Optuna's
+    lock is a symlink to it, which a relative path would leave dangling (its stale-lock
+    check then spins forever). A lock left by a killed search is removed first: the folder's
+    own lock (held here) makes this call the journal's only writer."""
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
     if store is None:
-        store = JournalStorage(JournalFileBackend(str(out / JOURNAL)))
+        path = (out / JOURNAL).resolve()
+        stale = path.with_name(path.name + ".lock")  # JournalFileSymlinkLock's file
+        if stale.is_symlink() or stale.exists():
+            stale.unlink()
+        store = _journal(JournalStorage, JournalFileBackend, path)
     pruner = None
     if len(names) == 1:
         pruner = counted_halving(min_missions)
@@ -314,6 +337,41 @@ def _open_study(out: Path, store: Any, names: list[str], min_missions: int) -> A
         storage=store, study_name=STUDY, directions=["minimize"] * len(names),
         load_if_exists=True, pruner=pruner,
     )  # fmt: skip
+
+
+def _journal(storage: Any, backend: Any, path: Path) -> Any:
+    """Optuna's journal storage on ``path``; a file that is not a journal (or damaged inside)
+    is refused in one line naming it."""
+    try:
+        return storage(backend(str(path)))
+    except (ValueError, KeyError, TypeError) as exc:  # json's errors, a record without its keys
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise UsageError(
+            f"{str(path)!r} is not a readable search journal ({first}); give another folder"
+        ) from None
+
+
+def _requeue_failed(study: Any, missions: _Missions) -> None:
+    """``retry_failed``: every counted finished trial with failed missions is set aside
+    (``retried_<number>``) and its parameters enqueued first, in order; its missions' failed
+    runs run again when the enqueued trial is evaluated (its seed in ``missions.retry``)."""
+    for t in _counted(study):
+        if t.state.is_finished() and t.user_attrs.get("stats", {}).get("failed"):
+            study.set_user_attr(f"retried_{t.number}", True)
+            study.enqueue_trial(t.params, user_attrs={"resumes": t.number})
+            missions.retry.add(int(t.user_attrs["seed"]))
+
+
+def _with_stored_failures(missions: _Missions, study: Any) -> Any:
+    """This call's sweep summary, with the failed missions of the trials it did not evaluate
+    (stored by earlier calls) counted as stored failures, the first of their errors named."""
+    total = missions.total
+    for t in _counted(study):
+        stats = t.user_attrs.get("stats", {})
+        if stats.get("failed") and t.user_attrs.get("seed") not in missions.seen:
+            total.stored_failed += int(stats["failed"])
+            total.first_error = total.first_error or stats.get("first_error")
+    return total
 
 
 def _requeue_killed(study: Any) -> None:

@@ -17,9 +17,14 @@ from abm.studies.search_space import IMPORTANCE_TOL
 
 
 def _counted(study: Any) -> list[Any]:
-    """The search's trials in order: every trial but those a kill interrupted."""
-    killed = {k for k in study.user_attrs if k.startswith("killed_")}
-    return [t for t in study.get_trials(deepcopy=False) if f"killed_{t.number}" not in killed]
+    """The search's trials in order: every trial but those a kill interrupted and those
+    run again for their failed missions (``retry_failed``: their reruns replace them)."""
+    gone = {k for k in study.user_attrs if k.startswith(("killed_", "retried_"))}
+    return [
+        t
+        for t in study.get_trials(deepcopy=False)
+        if f"killed_{t.number}" not in gone and f"retried_{t.number}" not in gone
+    ]
 
 
 def _values(res: Mapping[str, Any], names: list[str]) -> list[float]:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -163,6 +163,10 @@ class _Missions:
     max_missions: int
     progress: bool
     total: Any = None
+    #: the trial seeds whose stored failed missions run again (``retry_failed``)
+    retry: set[int] = field(default_factory=set)
+    #: the trial seeds this call evaluated (their failures are in ``total``)
+    seen: set[int] = field(default_factory=set)
 
     def __post_init__(self) -> None:
         from abm.studies.sweep import SweepSummary
@@ -186,8 +190,9 @@ class _Missions:
         folder = self.out / TRIALS / f"{seed:016x}"
         summary = run_sweep(
             design, folder, engine=self.engine, progress=False, check_values=False,
-            run_ids=range(missions * len(pts)),
+            run_ids=range(missions * len(pts)), retry_failed=seed in self.retry,
         )  # fmt: skip
+        self.seen.add(seed)
         runs = read_results(folder)
         return runs[runs.run_id < missions * len(pts)], len(pts), summary
 
@@ -205,6 +210,8 @@ class _Missions:
             "p": float(row["p"]),
             "unranked": str(row["unranked"]),
         }
+        if out["failed"]:  # said again by every later call until retried
+            out["first_error"] = summary.first_error
         for table in dict.fromkeys(t.table for t in self.targets):
             s = _slug(table)
             out[f"chi2_{s}"], out[f"dof_{s}"] = _finite(row[f"chi2_{s}"]), int(row[f"dof_{s}"])

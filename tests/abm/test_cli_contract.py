@@ -50,7 +50,11 @@ OPTIONS = {
                 "--overwrite"],
     "sensitivity": ["-p", "--set", "--set", "--metric", "--metric", "--levels", "--seed",
                     "--out", "-r", "--engine", "--workers", "--retry-failed", "--overwrite"],
+    "search": ["-p", "--log", "--seed", "--out", "--engine", "--workers", "--retry-failed",
+               "--repeats", "--patience"],
 }  # fmt: skip
+#: a search's scenario: the test model with a known answer (tests/abm/search_models.py)
+SEARCHED = "search_models:ChoiceModel"
 #: The study commands' own values: factors (NAME=LOW:HIGH), fixed values, metrics. None
 #: of them makes a run long (the toy model's n_steps has no upper bound of its own).
 FACTORS = ["x=0:3", "n_agents=1:3", "n_steps=1:3", "x=3:0", "x=a:b", "x=0:nan", "x", "=0:1",
@@ -73,7 +77,9 @@ def argv(draw, tmp: Path) -> list[str]:
     if command in ("explore", "sensitivity") and draw(st.integers(0, 9)):
         good = "zero-sum" if command == "explore" else TOY
         args.append(draw(pick([good, good, good, *STUDY_SCENARIOS])))
-    if command in ("sweep", "explore", "sensitivity") and draw(st.integers(0, 9)):
+    if command == "search" and draw(st.integers(0, 9)):
+        args.append(draw(pick([SEARCHED, SEARCHED, SEARCHED, *STUDY_SCENARIOS])))
+    if command in ("sweep", "explore", "sensitivity", "search") and draw(st.integers(0, 9)):
         args += ["--out", _out(tmp, draw(pick(["dir", "s1", "s2", "s2", *OUTS])))]
     if command == "sensitivity":  # the required options, mostly good
         if draw(st.integers(0, 9)):
@@ -88,7 +94,16 @@ def argv(draw, tmp: Path) -> list[str]:
     for _ in range(draw(st.integers(0, 4)) if names else 0):
         option = draw(pick(names))
         value = {
-            "-p": pick(FACTORS if command == "sensitivity" else PARAMS),
+            "-p": pick(
+                FACTORS
+                if command == "sensitivity"
+                else ["k=0:1", "k=0.1:1", *FACTORS]
+                if command == "search"
+                else PARAMS
+            ),
+            "--log": pick(["k", "x", ""]),
+            "--repeats": pick(["1", "2", "0", "x"]),
+            "--patience": pick(["1", "0", "x"]),
             "--set": pick(SETS),
             "--metric": pick(METRICS),
             "--levels": pick(["2", "4", "1", "101", "x"]),
@@ -117,6 +132,9 @@ def argv(draw, tmp: Path) -> list[str]:
         args += ["--quick", "-r", "1", "--engine", "serial", "--no-progress"]
     elif command == "sensitivity":
         args += ["--engine", "serial", "--no-progress"]
+    elif command == "search":
+        args += ["--budget", "2", "--max-missions", "2", "--min-missions", "1", "--objectives",
+                 "combined", "--engine", "serial", "--no-progress"]  # fmt: skip
     return args
 
 

@@ -143,6 +143,8 @@ def _toy_study(command: str, out, flag) -> list[str]:
         return ["sensitivity", "sweep_models:ToyModel", "--method", "morris", "-p", "x=0:3",
                 "-p", "n_agents=1:3", "--set", f"fail_flag={str(flag)!r}", "--samples", "4",
                 *common]  # fmt: skip
+    if command == "search":  # 10 trials of the 4 readings, x = 2 among them
+        return ["search", "toy", "--budget", "10", "--max-missions", "2", *common]
     return ["explore", "toy", *common]
 
 
@@ -159,7 +161,7 @@ def _toy_spec(flag):
     )
 
 
-@pytest.mark.parametrize("command", ["sensitivity", "explore"])
+@pytest.mark.parametrize("command", ["sensitivity", "explore", "search"])
 def test_stored_failures_are_reported_on_every_rerun_until_retried(
     tmp_path, capsys, monkeypatch, command
 ):
@@ -181,6 +183,9 @@ def test_stored_failures_are_reported_on_every_rerun_until_retried(
     assert main([*args, "--retry-failed"]) == 0
     assert "failed run(s) retried" in capsys.readouterr().out
     assert main(args) == 0
+    if command == "search":  # each retried trial replaced, not added: still 10 trials
+        table = pd.read_csv(tmp_path / "out" / "search.csv")
+        assert len(table) == 10 and (table.failed == 0).all() and (table.state == "complete").all()
 
 
 def test_the_python_calls_count_stored_failures_and_retry_them(tmp_path):
@@ -392,7 +397,7 @@ def test_a_huge_screen_is_refused_by_its_budget_before_it_is_drawn(tmp_path):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("command", ["explore", "sensitivity"])
+@pytest.mark.parametrize("command", ["explore", "sensitivity", "search"])
 def test_a_folder_another_study_writes_is_refused_in_one_line(tmp_path, capsys, command):
     """One writer per folder, whatever the commands: the refused one names the holder."""
     from abm.lock import folder_lock
@@ -403,6 +408,8 @@ def test_a_folder_another_study_writes_is_refused_in_one_line(tmp_path, capsys, 
         "explore": ["explore", "zero-sum", "--quick", "-r", "1", "--seed", "3"],
         "sensitivity": ["sensitivity", "explore_models:LinearModel", "--method", "morris",
                         "-p", "a=0:1", "-p", "b=0:1", "--samples", "4", "--seed", "1"],
+        "search": ["search", "search_models:ChoiceModel", "--budget", "2", "--objectives",
+                   "combined", "--seed", "1"],
     }[command]  # fmt: skip
     with folder_lock(out, "calibration"):  # as another process's: flock is per open file
         assert main([*args, "--out", str(out), "--engine", "serial", "--no-progress"]) == 2

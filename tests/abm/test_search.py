@@ -148,6 +148,48 @@ def test_other_settings_in_the_folder_are_refused(tmp_path):
         )  # fmt: skip
 
 
+def test_a_lock_a_killed_search_left_is_removed_whatever_the_path(tmp_path):
+    """Optuna's journal lock is a symlink to the journal: one left by a kill, made from a
+    relative --out, dangles, and Optuna's stale-lock check spun on it forever. The search
+    opens its journal by its absolute path and, holding the folder's lock, removes a stale
+    journal lock first (a subprocess, so that a regression fails by its timeout)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    argv = [sys.executable, "-m", "abm", "search", MODEL, "--out", "s", "--engine", "serial",
+            "--objectives", "combined", "--seed", "4", "--no-progress", "--budget"]  # fmt: skip
+    path = os.pathsep.join(filter(None, [str(Path(__file__).parent), os.environ.get("PYTHONPATH")]))
+    env = {**os.environ, "PYTHONPATH": path}
+    first = subprocess.run([*argv, "2"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                           timeout=300)  # fmt: skip
+    assert first.returncode == 0, first.stderr[-2000:]
+    lock = tmp_path / "s" / "search.journal.lock"
+    os.symlink("s/search.journal", lock)  # as Optuna made it from --out s, never released
+    again = subprocess.run([*argv, "3"], cwd=tmp_path, env=env,
+                           capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert "3 trials" in again.stdout and not lock.is_symlink()
+
+
+def test_another_study_s_folder_and_a_damaged_journal_are_refused_in_one_line(tmp_path):
+    def _run(out, budget):
+        return search.run_search(MODEL, out, budget=budget, objectives="combined", seed=5,
+                                 startup=3, importance_seeds=2, **FAST)  # fmt: skip
+
+    (tmp_path / "ex").mkdir()
+    (tmp_path / "ex" / "explore.json").write_text("{}")
+    with pytest.raises(ValueError, match=r"holds an explore study \(explore.json\), not a search"):
+        _run(tmp_path / "ex", 1)
+    assert {p.name for p in (tmp_path / "ex").iterdir()} == {"explore.json"}
+    _run(tmp_path / "j", 1)
+    journal = tmp_path / "j" / search.JOURNAL
+    journal.write_text("{not json\n" + journal.read_text())
+    with pytest.raises(ValueError, match=r"search.journal' is not a readable search journal"):
+        _run(tmp_path / "j", 2)
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
