@@ -56,11 +56,9 @@ def reproduce_search(report: Report) -> None:
     spec = load_spec(SCENARIO, quick=quick)
     out = report.out_dir / "sweeps" / f"search-{SCENARIO}"
     shutil.rmtree(out, ignore_errors=True)  # a report is regenerated, never resumed
-    res = run_repeats(
-        SCENARIO, out, repeats=repeats, seed=ROOT_SEED, spec=spec, quick=quick,
-        budget=budget, patience=10**6, min_missions=missions, max_missions=missions,
-        engine=report.engine, importance_seeds=2, figures=False,
-    )  # fmt: skip
+    res, candidates, conf = search_and_confirm(
+        spec, out, ROOT_SEED, confirm_seed(), quick, report.engine
+    )
     preset = spec.reading(0)
     tried = set().union(*(distinct_readings(r) for r in res.searches))
     trials = sum(len(r.table) for r in res.searches)
@@ -87,15 +85,40 @@ def reproduce_search(report: Report) -> None:
         "few missions, on the missions that picked them."
     )
     sec.table(_searches_table(res), floatfmt=".3g")
-    candidates = _candidates(res)
     reps = QUICK_CONFIRM if quick else FULL_CONFIRM
-    conf = run_explore(
-        SCENARIO, out / "confirm", spec=replace(spec, subset=tuple(candidates)),
-        replications=reps, seed=confirm_seed(), engine=report.engine, progress=False,
-    )  # fmt: skip
     why = f"quick: the {spec.size()}-reading reduced space, {_missions(reps)}" if quick else ""
     _confirmation(sec, conf, preset, reps, len(candidates), why, quick)
     _importances(sec, res, report)
+
+
+def search_and_confirm(
+    spec: Any,
+    out: Any,
+    seed: int,
+    confirm: int,
+    quick: bool,
+    engine: str = "processes",
+    targets: Any = None,
+) -> tuple[Any, list[dict[str, Any]], Any]:
+    """The section's procedure: the budgeted searches (:data:`FULL_SEARCH` or
+    :data:`QUICK_SEARCH`) from root seed ``seed`` into ``out``, then the distinct readings on
+    their fronts or first per table run again at the confirmation's missions per condition
+    on root seed ``confirm``, scored by the explorer against ``targets`` (default the
+    paper's). Returns the searches, those readings and the confirming explore
+    (analysis/search_power.py runs the same procedure against planted truths)."""
+    repeats, budget, missions = QUICK_SEARCH if quick else FULL_SEARCH
+    res = run_repeats(
+        SCENARIO, out, repeats=repeats, seed=seed, spec=spec, quick=quick,
+        budget=budget, patience=10**6, min_missions=missions, max_missions=missions,
+        engine=engine, importance_seeds=2, figures=False, targets=targets,
+    )  # fmt: skip
+    candidates = _candidates(res)
+    conf = run_explore(
+        SCENARIO, out / "confirm", spec=replace(spec, subset=tuple(candidates)),
+        replications=QUICK_CONFIRM if quick else FULL_CONFIRM, seed=confirm, engine=engine,
+        progress=False, targets=targets,
+    )  # fmt: skip
+    return res, candidates, conf
 
 
 def _missions(n: int) -> str:
