@@ -121,6 +121,19 @@ def test_same_seed_same_trials_and_a_killed_search_resumes_to_them(tmp_path, mon
     }  # fmt: skip
 
 
+def test_a_trial_s_missions_are_the_same_on_every_engine(tmp_path):
+    """The missions inside a trial go through the sweep engine: two worker processes give
+    the serial search's trials, scores and best readings, byte for byte."""
+    kw = dict(params=["k=0:1"], budget=4, objectives="combined", patience=100, seed=5,
+              startup=3, importance_seeds=2, figures=False, min_missions=2,
+              max_missions=4)  # fmt: skip
+    search.run_search(MODEL, tmp_path / "serial", engine="serial", **kw)
+    search.run_search(MODEL, tmp_path / "processes", engine="processes", workers=2, **kw)
+    for name in (search.SEARCH, search.BEST):
+        a, b = (tmp_path / e / name for e in ("serial", "processes"))
+        assert a.read_bytes() == b.read_bytes(), name
+
+
 def test_trial_seeds_come_from_the_reading_and_the_parameter_bits():
     s = search.trial_seed(0, 5, [0.25])
     assert s == search.trial_seed(0, 5, [0.25])
