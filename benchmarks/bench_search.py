@@ -3,7 +3,10 @@ overhead of Optuna's storage (journal file vs SQLite), and an estimate for 64 wo
 sharing one PostgreSQL study.
 
     .venv/bin/python benchmarks/bench_search.py [--scenario tracking] [--quick]
-        [--budget 8] [--max-missions 2] [--engines serial,processes] [--storage-trials 200]
+        [--budget 8] [--max-missions 2] [--engines serial,processes,dask] [--objectives tables]
+        [--storage-trials 200]
+
+Each engine's search is timed after a 2-trial warm-up search (the kernels loaded).
 
 Storage overhead: ``--storage-trials`` ask / set_user_attr / tell cycles on an empty
 objective, timed on ``JournalStorage(JournalFileBackend)`` and ``RDBStorage("sqlite:///")``
@@ -66,6 +69,12 @@ def main() -> None:
         )
         sqlite = storage_seconds(RDBStorage(f"sqlite:///{tmp}/s.db"), args.storage_trials)
     print(f"storage per trial: journal file {journal * 1e3:.1f} ms, sqlite {sqlite * 1e3:.1f} ms")
+    with tempfile.TemporaryDirectory() as tmp:  # warm: the kernels loaded, compiled if new
+        run_search(
+            args.scenario, Path(tmp) / "w", budget=2, quick=args.quick, engine="serial",
+            objectives=args.objectives, min_missions=1, max_missions=args.max_missions,
+            figures=False, patience=10**6, seed=1,
+        )  # fmt: skip
     per_trial = {}
     for engine in args.engines.split(","):
         with tempfile.TemporaryDirectory() as tmp:
@@ -80,7 +89,8 @@ def main() -> None:
         per_trial[engine] = dt / n
         print(
             f"{engine}: {n} trials, {res.summary.ran} missions in {dt:.1f} s: "
-            f"{n / dt:.3f} trials/s ({dt / n:.2f} s per trial, start-up included)"
+            f"{n / dt:.3f} trials/s ({dt / n:.2f} s per trial, the engine's start-up and the "
+            "final importances included; kernels warm)"
         )
     t_trial = min(per_trial.values())
     rate = min(WORKERS / t_trial, 1 / sqlite)

@@ -306,13 +306,19 @@ def _check_config(out: Path, config: dict[str, Any]) -> None:
 def _rdb(storage: str) -> Any:
     """The RDB storage at ``storage`` (no heartbeat: Optuna records heartbeats only inside
     ``Study.optimize``, and the search asks and tells)."""
+    import time
+
     from optuna.storages import RDBStorage
 
-    try:  # a server that does not answer, a driver not installed: one line
-        return RDBStorage(storage)
-    except Exception as exc:  # SQLAlchemy's and the drivers' errors
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise UsageError(f"storage {storage!r} cannot be opened: {first}") from None
+    for attempt in range(3):
+        try:  # a server that does not answer, a driver not installed: one line
+            return RDBStorage(storage)
+        except Exception as exc:  # SQLAlchemy's and the drivers' errors
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            if "already exists" in first and attempt < 2:  # two workers made its tables at once
+                time.sleep(0.2 * (attempt + 1))
+                continue
+            raise UsageError(f"storage {storage!r} cannot be opened: {first}") from None
 
 
 def _open_study(out: Path, store: Any, names: list[str], min_missions: int) -> Any:
@@ -436,7 +442,8 @@ def _loop(
         if bar is not None:
             bar.n = min(len(finished), budget)
             bar.refresh()
-        if len(finished) >= budget:
+        # other workers' running trials count (a shared RDB study; the journal has none here)
+        if len(finished) + sum(t.state == TrialState.RUNNING for t in counted) >= budget:
             return AT_BUDGET
         if len(finished) - checked >= max(1, patience // 5):
             settled = _settled(study, finished, names, patience)

@@ -255,6 +255,36 @@ def test_a_shared_rdb_study_is_resumed_and_an_unreachable_one_refused(tmp_path, 
     assert not (tmp_path / "w2").exists()
 
 
+def test_two_workers_started_together_share_one_rdb_study(tmp_path):
+    """Two `abm search` processes on one fresh SQLite study, started at once: both make or
+    load it and the study ends at the budget, or one over where both asked their last trial
+    in the same instant (a worker counts the other's running trials, not the one it is
+    about to ask). Both races are timing-dependent: this run may or may not meet them (the
+    table-creation race was seen once by hand, "table studies already exists"; the loser
+    now retries)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import optuna
+
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    path = os.pathsep.join(filter(None, [str(Path(__file__).parent), os.environ.get("PYTHONPATH")]))
+    env = {**os.environ, "PYTHONPATH": path}
+    argv = [sys.executable, "-m", "abm", "search", MODEL, "--storage", url, "--engine",
+            "serial", "--objectives", "combined", "--seed", "3", "--budget", "6",
+            "--no-progress"]  # fmt: skip
+    pipe = dict(cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    procs = [subprocess.Popen([*argv, "--out", f"w{k}"], **pipe) for k in (1, 2)]
+    for proc in procs:
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err[-2000:]
+    study = optuna.load_study(study_name=search.STUDY, storage=url)
+    assert 6 <= len(study.trials) <= 7
+    assert all(t.state.is_finished() for t in study.trials)
+
+
 def test_the_command_searches_readings_alone_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
     out = tmp_path / "s"
     argv = ["search", MODEL, "--out", str(out), "--engine", "serial", "--budget", "3",
