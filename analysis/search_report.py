@@ -226,14 +226,22 @@ def _confirmation(
         check=cell,
         withhold=withhold,
     )
-    sec.text(supported_sentence(conf, together, reps, combined))
+    from analysis.search_power import power_quote
+
+    sec.text(supported_sentence(conf, together, reps, combined, power_quote(quick)))
 
 
 def supported_sentence(
-    conf: Any, together: pd.Series, reps: int, check: list[Quote] | None = None
+    conf: Any,
+    together: pd.Series,
+    reps: int,
+    check: list[Quote] | None = None,
+    power: str | None = None,
 ) -> str:
     """What the search supports about Tables 7 and 6 together, from the confirmation, with
-    the check of the combined test at the confirmation's size beside it."""
+    the check of the combined test at the confirmation's size beside it and, where none is
+    found, ``power``: how often this procedure finds a reading when one made the paper
+    (:func:`analysis.search_power.power_quote`; None: not measured at these settings)."""
     t = conf.table
     best = t.iloc[0]
     quotes = check or []
@@ -257,8 +265,10 @@ def supported_sentence(
         f"6 together on fresh seeds: of {len(t)} readings on its fronts or first per table, "
         f"the best scores combined p = {best.p:.2g} at {reps} missions per condition. The "
         "searches sampled a small part of the space; this says that TPE, steered by both "
-        f"tables, found no such reading, not that none exists. {checked}"
-    )
+        f"tables, found no such reading, not that none exists. {checked} "
+        + (power or "How often this procedure finds a reading when one made the paper is not "
+           "measured at these settings (`python -m analysis.search_power`).")
+    )  # fmt: skip
 
 
 def _importances(sec: Any, res: Any, report: Report) -> None:

@@ -163,7 +163,14 @@ def spread(searches: list[SearchResult]) -> pd.DataFrame:
 
 
 def _range(r: Any) -> str:
-    return f"{r['min']:.2f}-{r['max']:.2f}"
+    """An importance's range, each end to two decimals, or to two significant digits below
+    0.1 (so that a range "above its null" shows it: 0.0021-0.0043 against 0.00065-0.0016,
+    not 0.00-0.00 against 0.00-0.00)."""
+    return f"{_number(r['min'])}-{_number(r['max'])}"
+
+
+def _number(v: float) -> str:
+    return f"{v:.2f}" if v == 0 or abs(v) >= 0.1 else f"{v:.2g}"
 
 
 def importance_sentences(imps: pd.DataFrame) -> list[str]:

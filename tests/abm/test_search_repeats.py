@@ -99,3 +99,12 @@ def test_the_command_runs_repeats_and_refuses_a_shared_study(tmp_path, capsys):
     code = main([*argv, "--storage", "sqlite:///x.db"])
     err = capsys.readouterr().err
     assert code == 2 and "--storage holds one study" in err
+
+
+def test_a_tiny_range_above_its_null_is_printed_so_that_it_shows():
+    """Ranges below 0.1 keep two significant digits: "above its null" must be visible in
+    the numbers printed beside it (two decimals made both 0.00-0.00 on tracking's Table 7)."""
+    n2 = search.null_name(2)
+    imps = spread(_fake({("T", "b"): [0.0021, 0.0043, 0.003], ("T", n2): [0.00065, 0.0016, 0.001]}))
+    (line,) = importance_sentences(imps)
+    assert "b (0.0021-0.0043; its null 0.00065-0.0016)" in line
