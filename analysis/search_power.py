@@ -20,7 +20,7 @@ only as far as that rate is high.
 
 writes ``analysis/checks/search_power.csv`` (one row per replicate, resumable: rows kept
 under ``--work`` are reused) and prints the rates; the report's search section quotes them
-when the file's settings are the report's (:func:`power_quote`).
+when the file's settings are the report's (:func:`analysis.search_report.power_quote`).
 """
 
 from __future__ import annotations
@@ -36,23 +36,17 @@ from typing import Any
 import pandas as pd
 
 from analysis import search_report as sr
+from analysis.search_report import POWER_ARTIFACT as ARTIFACT
+from analysis.search_report import POWER_VERDICTS as VERDICTS
+from analysis.search_report import power_quote
+from analysis.search_report import power_rates as rates
+from analysis.search_report import power_settings as settings
 
 #: root seed of the replicates (fresh: the report's own runs use 50_000 and 65_000)
 SEED = 31
 TRUTHS = 20
-ARTIFACT = Path(__file__).parent / "checks" / "search_power.csv"
-#: the tables the report's verdicts name, and "combined" (both together)
-VERDICTS = ("table_7", "table_6", "combined")
-
-
-def settings(quick: bool = False) -> str:
-    """The report's search settings, as the artifact's rows state them."""
-    repeats, budget, missions = sr.QUICK_SEARCH if quick else sr.FULL_SEARCH
-    confirm = sr.QUICK_CONFIRM if quick else sr.FULL_CONFIRM
-    return (
-        f"{repeats} searches x {budget} trials at {missions} missions per condition, "
-        f"confirmed at {confirm}"
-    )
+__all__ = ["ARTIFACT", "SEED", "TRUTHS", "VERDICTS", "power_quote", "rates", "replicate", "run",
+           "settings"]  # fmt: skip
 
 
 def replicate(b: int, quick: bool, work: Path) -> dict[str, Any]:
@@ -124,41 +118,6 @@ def run(truths: int, quick: bool, work: Path, workers: int | None) -> pd.DataFra
 def _line(row: dict[str, Any]) -> str:
     found = ", ".join(s for s in VERDICTS if row[f"found_{s}"]) or "nothing"
     return f"{row['tried']} readings tried, truth tried {row['truth_tried']}; found {found}"
-
-
-def rates(df: pd.DataFrame) -> pd.DataFrame:
-    """Per verdict: the replicates in which the confirmation found a consistent reading,
-    and the searches that tried the truth's own reading, each with its 95 % interval."""
-    from abm.studies.check.common import _rate
-
-    what = "some reading consistent with"
-    out = [_rate("detection", f"{what} {s}", int(df[f"found_{s}"].sum()), len(df), None)
-           for s in VERDICTS]  # fmt: skip
-    out.append(_rate("detection", "the truth's own reading tried", int(df.truth_tried.sum()),
-                     len(df), None))  # fmt: skip
-    return pd.DataFrame(out)
-
-
-def power_quote(quick: bool, path: Path = ARTIFACT) -> str | None:
-    """The sentence the report's search section prints beside "none found": the detection
-    rate of both tables together from the artifact, when its settings are the report's
-    (``None`` when there is no such artifact)."""
-    if not path.exists():
-        return None
-    df = pd.read_csv(path)
-    df = df[df.settings == settings(quick)]
-    if not len(df):
-        return None
-    r = rates(df).iloc[2]
-    tried = rates(df).iloc[3]
-    return (
-        f"Against papers made by a reading of the space (planted truths, {len(df)} of them, "
-        f"`python -m analysis.search_power`), this very procedure found a reading "
-        f"consistent with both tables in {int(r.k)} of {int(r.n)} ({r.rate:.2f} "
-        f"[{r.low:.2f}, {r.high:.2f}]), and its searches tried the truth's own reading in "
-        f'{int(tried.k)} of {int(tried.n)}: had some reading made the paper, "none found" '
-        f"would still have been the outcome about {1 - r.rate:.0%} of the time."
-    )
 
 
 def main() -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import shutil
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -226,8 +227,6 @@ def _confirmation(
         check=cell,
         withhold=withhold,
     )
-    from analysis.search_power import power_quote
-
     sec.text(supported_sentence(conf, together, reps, combined, power_quote(quick)))
 
 
@@ -241,7 +240,7 @@ def supported_sentence(
     """What the search supports about Tables 7 and 6 together, from the confirmation, with
     the check of the combined test at the confirmation's size beside it and, where none is
     found, ``power``: how often this procedure finds a reading when one made the paper
-    (:func:`analysis.search_power.power_quote`; None: not measured at these settings)."""
+    (:func:`power_quote`; None: not measured at these settings)."""
     t = conf.table
     best = t.iloc[0]
     quotes = check or []
@@ -302,6 +301,58 @@ def _importances(sec: Any, res: Any, report: Report) -> None:
         "the null choices)",
     )  # fmt: skip
     sec.text("\n".join(f"- {s}" for s in importance_sentences(imps)))
+
+
+#: the planted-truth detection rates of this section's procedure (analysis/search_power.py)
+POWER_ARTIFACT = Path(__file__).parent / "checks" / "search_power.csv"
+#: the tables the section's verdicts name, and "combined" (both together)
+POWER_VERDICTS = ("table_7", "table_6", "combined")
+
+
+def power_settings(quick: bool = False) -> str:
+    """The report's search settings, as the artifact's rows state them."""
+    repeats, budget, missions = QUICK_SEARCH if quick else FULL_SEARCH
+    confirm = QUICK_CONFIRM if quick else FULL_CONFIRM
+    return (
+        f"{repeats} searches x {budget} trials at {missions} missions per condition, "
+        f"confirmed at {confirm}"
+    )
+
+
+def power_rates(df: pd.DataFrame) -> pd.DataFrame:
+    """Per verdict: the replicates in which the confirmation found a consistent reading,
+    and the searches that tried the truth's own reading, each with its 95 % interval."""
+    from abm.studies.check.common import _rate
+
+    what = "some reading consistent with"
+    out = [_rate("detection", f"{what} {s}", int(df[f"found_{s}"].sum()), len(df), None)
+           for s in POWER_VERDICTS]  # fmt: skip
+    out.append(_rate("detection", "the truth's own reading tried", int(df.truth_tried.sum()),
+                     len(df), None))  # fmt: skip
+    return pd.DataFrame(out)
+
+
+def power_quote(quick: bool, path: Path | None = None) -> str | None:
+    """The sentence the report's search section prints beside "none found": the detection
+    rate of both tables together from the artifact, when its settings are the report's
+    (``None`` when there is no such artifact)."""
+    path = POWER_ARTIFACT if path is None else path
+    if not path.exists():
+        return None
+    df = pd.read_csv(path)
+    df = df[df.settings == power_settings(quick)]
+    if not len(df):
+        return None
+    r = power_rates(df).iloc[2]
+    tried = power_rates(df).iloc[3]
+    return (
+        f"Against papers made by a reading of the space (planted truths, {len(df)} of them, "
+        f"`python -m analysis.search_power`), this very procedure found a reading "
+        f"consistent with both tables in {int(r.k)} of {int(r.n)} ({r.rate:.2f} "
+        f"[{r.low:.2f}, {r.high:.2f}]), and its searches tried the truth's own reading in "
+        f'{int(tried.k)} of {int(tried.n)}: had some reading made the paper, "none found" '
+        f"would still have been the outcome about {1 - r.rate:.0%} of the time."
+    )
 
 
 #: expected seconds (quick, full), measured; they only order abm.report's work

@@ -107,6 +107,8 @@ def add_parser(sub: Any) -> None:
     )
     ck.add_argument("--min-missions", type=_bounded(1, 1000), default=2, help="search (2)")
     ck.add_argument("--max-missions", type=_bounded(1, 1000), default=8, help="search (8)")
+    ck.add_argument("--objectives", choices=("tables", "combined"), default="combined",
+                    help="search: the searches' objectives (combined)")  # fmt: skip
     ck.add_argument("--alpha", type=float, default=0.05, help="the tests' level (0.05)")
     ck.add_argument(
         "--seed", type=_seed, default=None, help="root seed (default: the folder's, else 0)"
@@ -155,6 +157,7 @@ def cmd_check(args: argparse.Namespace) -> int:
             args.scenario, tuple(args.param or ()), log=tuple(args.log), quick=args.quick,
             budget=args.budget or 30, min_missions=args.min_missions,
             max_missions=args.max_missions, truths=truths, seed=seed, alpha=args.alpha,
+            objectives=args.objectives,
         )  # fmt: skip
     elif args.study == "calibrate":
         config = CalibrateCheck(

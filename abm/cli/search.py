@@ -30,8 +30,9 @@ def add_parser(sub: Any) -> None:
         description="Optuna over every reading choice of the scenario and each --param: "
         "trials scored by the explorer's test per table (both errors; the sampler minimises "
         "its distance d' V^-1 d per number); one objective "
-        "per table (multi-objective TPE: the Pareto front) or --objectives combined (TPE, "
-        "missions by successive halving). Writes OUT/search.csv, OUT/front.csv, "
+        "per table (multi-objective TPE: the Pareto front; halving by domination) or "
+        "--objectives combined (TPE; Optuna's successive halving): a trial's missions "
+        "double from --min-missions while it is promising. Writes OUT/search.csv, OUT/front.csv, "
         "OUT/best.csv, OUT/importances.csv (fANOVA), OUT/search.md and OUT/search.png; "
         "the study is OUT/search.journal (or --storage URL), so a killed search resumes "
         "with the same command.",

@@ -23,7 +23,9 @@ missions (Optuna's asynchronous SuccessiveHalvingPruner, reduction factor 2): a 
 ``min_missions`` per condition, reports its score, and doubles its missions while the
 pruner keeps it, up to ``max_missions``; a trial the test calls consistent at a rung (its
 combined p >= alpha) is never pruned there, whatever its rank. Multi-objective studies cannot report
-intermediate values in Optuna 4, so each trial runs ``max_missions`` at once.
+intermediate values in Optuna 4, so their halving is ours (:func:`dominated_out`): a trial
+is pruned at a rung when at least half the trials that reached it dominate it there (every
+table's distance at most its, one below), unless some table's test cannot yet reject it.
 
 **Seeds.** The sampler of trial ``k`` (counting the search's trials in order) is a fresh
 ``TPESampler(seed=SeedSequence(seed, spawn_key=(0x5EA4C4, k)))``: a search is one
@@ -65,6 +67,7 @@ from abm.studies.explore import (
     ALPHA,
     ExploreSpec,
     Target,
+    _slug,
     load_spec,
 )
 from abm.studies.search_front import (
@@ -126,6 +129,7 @@ __all__ = [
     "SearchResult",
     "Space",
     "counted_halving",
+    "dominated_out",
     "importances",
     "improved_front",
     "is_null",
@@ -315,9 +319,9 @@ def _rdb(storage: str) -> Any:
             return RDBStorage(storage)
         except Exception as exc:  # SQLAlchemy's and the drivers' errors
             first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-            if "already exists" in first and attempt < 2:  # two workers made its tables at once
-                time.sleep(0.2 * (attempt + 1))
-                continue
+            if attempt < 2:  # two workers making its tables at once: "table studies already
+                time.sleep(0.2 * (attempt + 1))  # exists", "UNIQUE constraint failed:
+                continue  # alembic_version...": the loser opens it once they are made
             raise UsageError(f"storage {storage!r} cannot be opened: {first}") from None
 
 
@@ -456,7 +460,7 @@ def _loop(
         reading, values = space.suggest(trial)
         tseed = trial_seed(seed, space.index(reading), values)
         trial.set_user_attr("seed", tseed)
-        rungs = _rungs(m0, m_max) if len(names) == 1 else [m_max]
+        rungs = _rungs(m0, m_max)
         state, res = TrialState.COMPLETE, {}
         for m in rungs:
             res = missions.evaluate(reading, values, tseed, m)
@@ -464,15 +468,42 @@ def _loop(
             if res["unranked"] or (res["failed"] and not math.isfinite(res["score"])):
                 state = TrialState.FAIL
                 break
-            if len(names) == 1 and m != rungs[-1]:
+            if m == rungs[-1]:
+                continue
+            if len(names) == 1:
                 trial.report(res["distance"], step=m)
-                if trial.should_prune():
-                    state = TrialState.PRUNED
-                    break
+                pruned = trial.should_prune()
+            else:
+                pruned = dominated_out(study, trial, res, names, m)
+            if pruned:
+                state = TrialState.PRUNED
+                break
         if state == TrialState.COMPLETE:
             study.tell(trial, _values(res, names))
         else:
             study.tell(trial, state=state)
+
+
+def dominated_out(study: Any, trial: Any, res: dict[str, Any], names: list[str], m: int) -> bool:
+    """Successive halving of a multi-objective trial at its rung of ``m`` missions per
+    condition (reduction factor 2, as :func:`counted_halving`'s): its objectives at the rung
+    (``rung_<m>``, a user attribute) against those of every counted trial that reached the
+    rung before it; it is promoted while fewer than ``max(1, n // 2)`` of them dominate it
+    (``n`` the competitors, itself included: the first trial at a rung is always promoted,
+    as Optuna's halving promotes the best of its first ones), and a trial that some table's
+    test cannot yet reject at the rung (its p >= alpha) is never pruned, whatever its rank."""
+    own, ps = _values(res, names), [res[f"p_{_slug(t)}"] for t in names]
+    trial.set_user_attr(f"rung_{m}", own)
+    trial.set_user_attr(f"rung_{m}_p", ps)
+    if any(p >= ALPHA for p in ps):
+        return False
+    key = f"rung_{m}"
+    others = [t.user_attrs[key] for t in _counted(study)
+              if t.number != trial.number and key in t.user_attrs]  # fmt: skip
+    beaten = sum(
+        all(o <= v for o, v in zip(other, own, strict=True)) and other != own for other in others
+    )
+    return beaten >= max(1, (len(others) + 1) // 2)
 
 
 def _rungs(m0: int, m_max: int) -> list[int]:

@@ -87,3 +87,16 @@ def test_the_command_checks_the_search(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("- trials the test cannot tell from the truth, pruned at 6 trials")
     assert lines[-1].startswith("abm check: 1 replicate(s); root seed 0")
+
+
+def test_the_tables_search_s_halving_by_domination_is_checked_too(tmp_path):
+    """``objectives="tables"``: the multi-objective search prunes by domination
+    (abm.search.dominated_out), and the check counts its wrong drops as the halving's."""
+    config = SearchCheck(MODEL, ("k=0:1",), budget=12, min_missions=2, max_missions=4,
+                         startup=4, paper_runs=30, objectives="tables")  # fmt: skip
+    row = search_replicate(config, 0, tmp_path / "w")
+    assert row["trials"] == 12 and row["equivalent"] > 0 and row["truth_trials"] > 0
+    assert 0 < row["pruned"] < 12 and row["equivalent_pruned"] <= row["equivalent"]
+    assert row["equivalent"] <= row["truth_trials"]
+    with pytest.raises(UsageError, match="objectives"):
+        SearchCheck(MODEL, objectives="both").checked()

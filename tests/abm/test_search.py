@@ -56,7 +56,8 @@ def test_one_objective_per_table_gives_a_pareto_front_and_the_importances(found)
     res = found
     assert res.objectives == ["Table A", "Table B"]
     done = res.table[res.table.state == "complete"]
-    assert len(done) == 60 and (done.missions == 4).all()  # no halving with two objectives
+    assert (done.missions == 4).all() and (res.table.state != "fail").all()
+    _halved_by_domination(res)
     obj = np.column_stack([done.stat_table_a / 2, done.stat_table_b / 1])
     front = done[search.on_front(obj)]
     assert sorted(res.front.trial) == sorted(front.trial)
@@ -75,6 +76,28 @@ def test_one_objective_per_table_gives_a_pareto_front_and_the_importances(found)
         assert d.p_rank1.sum() == pytest.approx(1.0)
     table_a = res.best[res.best.table == "Table A"].iloc[0]
     assert (table_a.a, table_a.b) == ("z", "q") and table_a.verdict == "consistent"
+
+
+def _halved_by_domination(res):
+    """Every trial's fate at the 2-mission rung, derived again from the rung objectives the
+    study stored: pruned exactly when no table's p was >= 0.05 there and at least half the
+    trials that reached the rung before it (max 1) dominated it."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    store = JournalStorage(JournalFileBackend(str(res.out / search.JOURNAL)))
+    trials = optuna.load_study(study_name=search.STUDY, storage=store).trials
+    seen, pruned = [], 0
+    for t in trials:
+        own = t.user_attrs["rung_2"]
+        beaten = sum(all(o <= v for o, v in zip(x, own, strict=True)) and x != own for x in seen)
+        guard = max(t.user_attrs["rung_2_p"]) >= 0.05  # some table's test keeps it there
+        expect = not guard and beaten >= max(1, (len(seen) + 1) // 2)
+        assert (t.state.name == "PRUNED") == expect, t.number
+        pruned += expect
+        seen.append(own)
+    assert 0 < pruned < len(trials)  # the halving is exercised, and keeps some
 
 
 def _run(out, **kw):
@@ -260,8 +283,9 @@ def test_two_workers_started_together_share_one_rdb_study(tmp_path):
     load it and the study ends at the budget, or one over where both asked their last trial
     in the same instant (a worker counts the other's running trials, not the one it is
     about to ask). Both races are timing-dependent: this run may or may not meet them (the
-    table-creation race was seen once by hand, "table studies already exists"; the loser
-    now retries)."""
+    table-creation race, "table studies already exists" or "UNIQUE constraint failed:
+    alembic_version.version_num", made this test fail under load before the loser
+    retried)."""
     import os
     import subprocess
     import sys

@@ -5,8 +5,9 @@ Each replicate plants a truth: a reading that is not the preset (drawn from the 
 generator over the factorial's readings 1..size-1) and, with ``--param``, values drawn
 uniformly from the priors; makes a synthetic paper from ``paper_runs`` runs of it per
 condition on fresh seeds (:func:`abm.studies.calibrate.synthetic_targets`); runs
-:func:`abm.studies.search.run_search` against it as ``abm search --objectives combined`` would
-(successive halving from ``min_missions`` to ``max_missions`` per condition); then runs
+:func:`abm.studies.search.run_search` against it as ``abm search --objectives combined`` (or
+``tables``) would (successive halving from ``min_missions`` to ``max_missions`` per
+condition; by domination with ``tables``); then runs
 every pruned trial on to ``max_missions`` (its stored missions extended: the same missions
 it would have had) and scores it as the complete ones were. A trial the test cannot tell
 from the truth has combined p >= alpha at ``max_missions``; the pruner dropped it wrongly
@@ -49,6 +50,9 @@ class SearchCheck:
     truths: int = 20
     seed: int = 0
     alpha: float = 0.05
+    #: the search's objectives: "combined" (Optuna's halving) or "tables" (one per table,
+    #: the Pareto front, halving by domination: abm.studies.search.dominated_out)
+    objectives: str = "combined"
     study: str = "search"
 
     def checked(self) -> SearchCheck:
@@ -66,6 +70,10 @@ class SearchCheck:
         check_int("paper_runs", self.paper_runs, low=2, high=100_000)
         check_int("seed", self.seed, low=0, high=2**63 - 1)
         check_number("alpha", self.alpha, low=0, high=1, low_inclusive=False, high_inclusive=False)
+        from abm.core.validation import check_choice
+        from abm.studies.search import OBJECTIVES
+
+        check_choice("objectives", self.objectives, OBJECTIVES)
         from abm.core.scenarios import resolve_model
         from abm.studies.calibrate import make_priors
         from abm.studies.explore import load_spec
@@ -111,7 +119,7 @@ def search_replicate(config: SearchCheck, replicate: int, work: str | Path) -> d
     try:
         res = run_search(
             config.scenario, work, params=list(config.params), log=list(config.log),
-            budget=config.budget, objectives="combined", seed=seed, engine="serial",
+            budget=config.budget, objectives=config.objectives, seed=seed, engine="serial",
             patience=10**6, min_missions=config.min_missions,
             max_missions=config.max_missions, targets=targets, quick=config.quick,
             spec=spec, figures=False, startup=config.startup, importance_seeds=2,
