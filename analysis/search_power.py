@@ -16,7 +16,7 @@ Clopper-Pearson interval, is how often the procedure would have found a reading 
 the space made the paper: "none found" is evidence against "some reading makes the paper"
 only as far as that rate is high.
 
-    PYTHONPATH=. .venv/bin/python -m analysis.search_power [--truths 20] [--workers 2]
+    PYTHONPATH=. .venv/bin/python -m analysis.search_power [--truths 30] [--workers 2]
 
 writes ``analysis/checks/search_power.csv`` (one row per replicate, resumable: rows kept
 under ``--work`` are reused) and prints the rates; the report's search section quotes them
@@ -44,7 +44,8 @@ from analysis.search_report import power_settings as settings
 
 #: root seed of the replicates (fresh: the report's own runs use 50_000 and 65_000)
 SEED = 31
-TRUTHS = 20
+#: the checked-in artifact's truths (the default reproduces it)
+TRUTHS = 30
 __all__ = ["ARTIFACT", "SEED", "TRUTHS", "VERDICTS", "power_quote", "rates", "replicate", "run",
            "settings"]  # fmt: skip
 

@@ -329,7 +329,8 @@ def _open_study(out: Path, store: Any, names: list[str], min_missions: int) -> A
     """The folder's study (made on the first call). The journal's path is absolute: Optuna's
     lock is a symlink to it, which a relative path would leave dangling (its stale-lock
     check then spins forever). A lock left by a killed search is removed first: the folder's
-    own lock (held here) makes this call the journal's only writer."""
+    own lock (held here) makes this call the journal's only writer. A file that is not a
+    journal (or is damaged inside) is refused in one line naming it."""
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -339,7 +340,13 @@ def _open_study(out: Path, store: Any, names: list[str], min_missions: int) -> A
         stale = path.with_name(path.name + ".lock")  # JournalFileSymlinkLock's file
         if stale.is_symlink() or stale.exists():
             stale.unlink()
-        store = _journal(JournalStorage, JournalFileBackend, path)
+        try:
+            store = JournalStorage(JournalFileBackend(str(path)))
+        except (ValueError, KeyError, TypeError) as exc:  # json's errors, a record's keys
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise UsageError(
+                f"{str(path)!r} is not a readable search journal ({first}); give another folder"
+            ) from None
     pruner = None
     if len(names) == 1:
         pruner = counted_halving(min_missions)
@@ -347,18 +354,6 @@ def _open_study(out: Path, store: Any, names: list[str], min_missions: int) -> A
         storage=store, study_name=STUDY, directions=["minimize"] * len(names),
         load_if_exists=True, pruner=pruner,
     )  # fmt: skip
-
-
-def _journal(storage: Any, backend: Any, path: Path) -> Any:
-    """Optuna's journal storage on ``path``; a file that is not a journal (or damaged inside)
-    is refused in one line naming it."""
-    try:
-        return storage(backend(str(path)))
-    except (ValueError, KeyError, TypeError) as exc:  # json's errors, a record without its keys
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise UsageError(
-            f"{str(path)!r} is not a readable search journal ({first}); give another folder"
-        ) from None
 
 
 def _requeue_failed(study: Any, missions: _Missions) -> None:
