@@ -343,8 +343,8 @@ def power_quote(quick: bool, path: Path | None = None) -> str | None:
     df = df[df.settings == power_settings(quick)]
     if not len(df):
         return None
-    r = power_rates(df).iloc[2]
-    tried = power_rates(df).iloc[3]
+    rows = power_rates(df)
+    r, tried = rows.iloc[2], rows.iloc[3]  # both tables together; the truth's reading tried
     return (
         f"Against papers made by a reading of the space (planted truths, {len(df)} of them, "
         f"`python -m analysis.search_power`), this very procedure found a reading "
