@@ -8,15 +8,25 @@ registered scenario, stepped and run (and the results its class names in ``warmu
 read), compiles what later runs of it load. Scenarios are
 warmed in parallel processes (``--jobs``, default one per core); nothing is written but
 numba's cache files.
+
+numba checks a cached kernel against the file that defines it, not against the files of the
+functions it calls: after an update that changed ``models/tracking/sums.py`` but not
+``step.py``, the step would load its old compiled sums. So the warm-up first compares a
+digest of every source file of the packages it warms (and of ``abm``) with the one it wrote
+beside their caches last time, and removes the packages' numba cache files when they differ
+(:func:`refresh_caches`).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import importlib
 import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 from abm.core.scenarios import load_scenario, scenario_names
 
@@ -41,6 +51,47 @@ def warm(name: str) -> tuple[str, float]:
     return name, time.perf_counter() - start
 
 
+#: The digest of the sources, written in each package's top ``__pycache__``.
+STAMP = "abm-kernel-sources.sha256"
+
+
+def package_roots(names: list[str]) -> list[Path]:
+    """The top package directories of ``abm`` and of the scenarios ``names``."""
+    modules = {"abm"} | {load_scenario(n).__module__.split(".")[0] for n in names}
+    roots = {Path(importlib.import_module(m).__file__).resolve().parent for m in modules}
+    return sorted(roots)
+
+
+def sources_digest(roots: list[Path]) -> str:
+    """SHA-256 of every ``.py`` file under ``roots`` (paths and contents)."""
+    h = hashlib.sha256()
+    for root in roots:
+        for path in sorted(root.rglob("*.py")):
+            h.update(str(path.relative_to(root.parent)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def refresh_caches(roots: list[Path]) -> int:
+    """For each package of ``roots`` whose sources, or ``abm``'s (which its kernels call),
+    changed since its digest was last written: remove its numba cache files (``*.nbi``,
+    ``*.nbc``), then write the digest. Returns the files removed."""
+    framework = Path(__file__).resolve().parent
+    removed = 0
+    for root in roots:
+        digest = sources_digest(sorted({framework, root}))
+        stamp = root / "__pycache__" / STAMP
+        if stamp.is_file() and stamp.read_text().strip() == digest:
+            continue
+        for pattern in ("*.nbi", "*.nbc"):
+            for path in root.rglob(f"__pycache__/{pattern}"):
+                path.unlink(missing_ok=True)
+                removed += 1
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(digest + "\n")
+    return removed
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m abm.warmup", description=__doc__.splitlines()[0]
@@ -54,6 +105,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"abm.warmup: unknown scenario(s) {unknown}; installed: {scenario_names()}")
         return 2
     start = time.perf_counter()
+    removed = refresh_caches(package_roots(names))
+    if removed:
+        print(f"abm.warmup: the sources changed since the kernels were cached: {removed} "
+              "numba cache files removed, compiling again")  # fmt: skip
     try:
         if args.jobs > 1 and len(names) > 1:
             with ProcessPoolExecutor(min(args.jobs, len(names))) as pool:

@@ -32,12 +32,14 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_tracking import huddle  # noqa: E402
 
-from abm.core.threads import available_threads, numba_threads  # noqa: E402
+from abm.core.threads import available_threads  # noqa: E402
 from models.tracking import model as tracking_model  # noqa: E402
 from models.tracking.kernel import Swarm  # noqa: E402
 
@@ -92,6 +94,54 @@ def speedup(n: int, repeats: int, threads: int) -> tuple[float, float, float, in
     ratios = [s / p for s, p in zip(serial, parallel, strict=True)]
     return (statistics.median(ratios), min(ratios), max(ratios), len(ratios),
             statistics.median(serial) * 1e3, statistics.median(parallel) * 1e3)  # fmt: skip
+
+
+def sums_speedup(n: int, repeats: int = 7, turns: int = 3000) -> tuple[float, float, float]:
+    """(serial us, pooled us, ratio) of a robot's two sums alone (``neighbour_gradient`` then
+    ``cooperation_sums`` at each robot of a huddle in turn), medians of ``repeats``: the
+    sums without the rest of a step."""
+    from numba import njit
+
+    from abm.core.spin import SpinPool
+    from models.tracking import sums as S
+
+    model = big_huddle(n)
+    sw = model.swarm
+    near = np.ascontiguousarray(np.vstack([sw.positions.T, np.ones((1, n))]))
+    work = np.zeros((2, 4, n))
+    kr = float(sw.params["kr"])
+    pool = SpinPool(S.pair_worker, (S.pool_totals(n, 2), near, work), 2)
+    arrays = (pool.ctrl, pool.args[0])
+
+    @njit
+    def turns_of(near, w, kr, turns, pool):
+        acc = 0.0
+        for r in range(turns):
+            i = r % near.shape[1]
+            near[2, i] = 0.0
+            if pool is None:
+                sx, sy = S.neighbour_gradient(near, near[0, i], near[1, i], kr, w)
+                up, down = S.cooperation_sums(near, near[0, i], near[1, i], 0.6, 0.8, kr, w)
+            else:
+                sx, sy = S.neighbour_gradient(near, near[0, i], near[1, i], kr, w, pool)
+                up, down = S.cooperation_sums(near, near[0, i], near[1, i], 0.6, 0.8, kr, w,
+                                              pool)  # fmt: skip
+            near[2, i] = 1.0
+            acc += sx + sy + up + down
+        return acc
+
+    try:
+        assert turns_of(near, work[0], kr, 50, None) == turns_of(near, work[0], kr, 50, arrays)
+        serial, pooled = [], []
+        for _ in range(repeats):
+            for path, times in ((None, serial), (arrays, pooled)):
+                t = time.perf_counter()
+                turns_of(near, work[0], kr, turns, path)
+                times.append((time.perf_counter() - t) / turns * 1e6)
+    finally:
+        pool.close()
+    s_us, p_us = statistics.median(serial), statistics.median(pooled)
+    return s_us, p_us, s_us / p_us
 
 
 def bytes_per_robot(n: int = 1000) -> float:
@@ -155,11 +205,15 @@ def main() -> None:
     if threads < 2:
         sys.exit("one thread available (NUMBA_NUM_THREADS): nothing to compare")
     if not args.skip_speedup:
-        with numba_threads(threads):
-            ratio, lo, hi, k, s_ms, p_ms = speedup(5000, args.repeats, threads)
+        ratio, lo, hi, k, s_ms, p_ms = speedup(5000, args.repeats, threads)
         print(
             f"N = 5,000, one huddled step: serial {s_ms:.1f} ms, {threads} threads {p_ms:.1f} ms,"
             f" speed-up {ratio:.2f}x (repeats {lo:.2f}-{hi:.2f}, {k}); {load()}"
+        )
+        s_us, p_us, r = sums_speedup(5000)
+        print(
+            f"N = 5,000, a robot's two sums alone: serial {s_us:.2f} us, pooled on 2 threads"
+            f" {p_us:.2f} us, speed-up {r:.2f}x; {load()}"
         )
     if args.speedup_only:
         return
@@ -167,8 +221,7 @@ def main() -> None:
     for n in map(int, args.sizes.split(",")):
         repeats = max(3, min(300, 2 * 10**8 // (n * n)))
         on = threads if n <= args.parallel_up_to else 0
-        with numba_threads(threads):
-            ratio, lo, hi, k, s_ms, p_ms = speedup(n, repeats, on)
+        ratio, lo, hi, k, s_ms, p_ms = speedup(n, repeats, on)
         print(
             f"  {n:6d} {s_ms:10.3f} {p_ms:10.3f} {ratio:6.2f}x ({lo:.2f}-{hi:.2f}, {k})  {load()}"
         )

@@ -2,7 +2,17 @@
 
 from __future__ import annotations
 
+import pytest
+
 from abm import warmup
+
+refresh_caches = warmup.refresh_caches  # (the fixture below stubs the module's)
+
+
+@pytest.fixture(autouse=True)
+def _keep_the_caches(monkeypatch):
+    """The suite's own kernels stay cached (refresh_caches has its own test below)."""
+    monkeypatch.setattr(warmup, "refresh_caches", lambda roots: 0)
 
 
 def test_warmup_compiles_the_scenarios_kernels(capsys):
@@ -41,3 +51,27 @@ def test_warmup_refuses_an_unknown_scenario_in_one_line(capsys):
     assert len(out) == 1
     assert out[0].startswith("abm.warmup: unknown scenario(s) ['no-such-scenario']; installed:")
     assert "'zero-sum'" in out[0]
+
+
+def test_stale_kernel_caches_are_removed_when_a_package_source_changes(tmp_path):
+    """numba checks a cached kernel against its own file only: a kernel whose callee in
+    another file changed would load its old code. The warm-up clears a package's caches
+    when any of its sources (or abm's) changed since it last looked."""
+    pkg = tmp_path / "pkg"
+    (pkg / "__pycache__").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sums.py").write_text("A = 1\n")
+
+    def cache_files():
+        for name in ("step.kernel-10.py312.nbi", "step.kernel-10.py312.1.nbc"):
+            (pkg / "__pycache__" / name).write_bytes(b"x")
+
+    cache_files()
+    assert refresh_caches([pkg]) == 2  # no digest yet: cleared, digest written
+    cache_files()
+    assert refresh_caches([pkg]) == 0  # nothing changed: kept
+    assert len(list((pkg / "__pycache__").glob("*.nb?"))) == 2
+    (pkg / "sums.py").write_text("A = 2\n")  # a callee's file changed
+    assert refresh_caches([pkg]) == 2
+    assert not list((pkg / "__pycache__").glob("*.nb?"))
+    assert (pkg / "__pycache__" / warmup.STAMP).is_file()

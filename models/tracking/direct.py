@@ -15,7 +15,6 @@ import numpy as np
 from mesa.time import Priority
 
 from abm.bitgen import next_double_address
-from abm.core.threads import numba_threads
 from abm.mesa_compat import mesa_step, pause_steps, resume_steps, user_step
 from models.tracking import kernel as K
 
@@ -52,12 +51,11 @@ class DirectSteps:
             # room for the collections of up to 256 steps (the kernel asks for more)
             rows, blocks = dc.reserve(256 if self.collect_every else 1)
             times = np.empty(len(rows))
-            with numba_threads(sw.threads):
-                status, k, self._n_shots = K.run_mission(
-                    *self._step_arrays[:13], draw_fn, draw_state, mission, limit,
-                    self._fear_bump, self._link_radius, rows, blocks, times, self._shot_log,
-                    self._n_shots, sw.threads,
-                )  # fmt: skip
+            status, k, self._n_shots = K.run_mission(
+                *self._step_arrays[:13], draw_fn, draw_state, mission, limit,
+                self._fear_bump, self._link_radius, rows, blocks, times, self._shot_log,
+                self._n_shots, sw.kernel_pool(),
+            )  # fmt: skip
             dc.commit(times[:k])
         self.steps = int(mission[K.M_STEPS])
         self.time = float(self.steps)
@@ -151,18 +149,14 @@ class DirectSteps:
         counts = (
             self._fear_bump, self._link_radius, rows, blocks, k_row, k_block, self._shot_log,
             self._n_shots, draw_fn, draw_state, t - 1, self._n_launched, self._n_home,
-            self._n_active, self._next_launch, self.collect_every, sw.threads,
+            self._n_active, self._next_launch, self.collect_every, sw.kernel_pool(),
         )  # fmt: skip
         if self._step_table_of is not self._step_arrays:  # new arrays (or a copy's own)
             # their addresses for counted_step_at (None: one is not as the kernel reads it);
             # the tuple keeps the arrays alive while the table is used
             self._step_table = K.step_table(self._step_arrays)
             self._step_table_of = self._step_arrays
-        if sw.threads is not None:  # the pair terms on threads (the same bits)
-            with numba_threads(sw.threads):
-                out = self._counted_step(counts)
-        else:
-            out = self._counted_step(counts)
+        out = self._counted_step(counts)
         (
             self._n_shots,
             collected,

@@ -58,7 +58,8 @@ from models.tracking.sums import (
     cooperation_forms,
     cooperation_sums,
     neighbour_gradient,
-    pair_terms_parallel,
+    pair_worker,
+    pooled_sums,
     vexp,
 )  # fmt: skip
 from models.tracking.swarm import Swarm
@@ -112,7 +113,8 @@ __all__ += [
     "mission_summary",
     "neighbour_gradient",
     "observe_swarm",
-    "pair_terms_parallel",
+    "pair_worker",
+    "pooled_sums",
     "run_mission",
     "set_on_simplex",
     "shot_probability",

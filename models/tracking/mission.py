@@ -165,7 +165,7 @@ def bump_fear(table, i, bump, renormalise=True):
 def mission_step(
     par, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
     courage_left, courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots,
-    n_shots, draw_fn, draw_state, threads=None,
+    n_shots, draw_fn, draw_state, pool=None,
 ):  # fmt: skip
     """One step of :func:`run_mission`: the step's ``draws`` (drawn here from the model's
     Generator as ``rng.random(out=draws)`` would, through the ``draw_fn`` and ``draw_state``
@@ -174,8 +174,8 @@ def mission_step(
     homecomings' steps, the courage with k robots left, the launch event at this time, the
     step cap, each shot logged after the adaptation with its fear bump, the end when all are
     home) and the collection into ``rows[k_row]`` and ``blocks[k_block]`` when due. The
-    model's step path calls it once per ``step()``, with the collector's arrays. ``threads``:
-    None, or the threads of each robot's pair terms (models/tracking/sums.py; the same bits).
+    model's step path calls it once per ``step()``, with the collector's arrays. ``pool``:
+    None, or the thread pool of each robot's pair terms (models/tracking/sums.py; the same bits).
 
     Returns (shots logged in ``shots`` so far, whether it collected).
     """
@@ -184,7 +184,7 @@ def mission_step(
     if draw_fn != 0:
         fill_uniform(draws, draw_fn, draw_state)
     n_shot, _, n_active = tracking_step(
-        par, pos, near, table, flags, draws, track, track_len, work, threads
+        par, pos, near, table, flags, draws, track, track_len, work, pool
     )
     t = mission[M_STEPS] + 1
     mission[M_STEPS] = t
@@ -231,7 +231,7 @@ def counted_step(
     params, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
     courage_left, courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block, shots,
     n_shots, draw_fn, draw_state, steps, launched, home, active, next_launch, every,
-    threads=None,
+    pool=None,
 ):  # fmt: skip
     """:func:`mission_step` with the model's counters as numbers (its step count, robots
     launched, home and active, the next launch, the collection period), written into
@@ -248,7 +248,7 @@ def counted_step(
     n_shots, collected = mission_step(
         params[0], pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
         courage_left, courageous, mission, fear_bump, radius, rows, blocks, k_row, k_block,
-        shots, n_shots, draw_fn, draw_state, threads,
+        shots, n_shots, draw_fn, draw_state, pool,
     )  # fmt: skip
     return (
         n_shots, collected, mission[M_LAUNCHED], mission[M_HOME], mission[M_ACTIVE],
@@ -321,7 +321,7 @@ def _address(typingctx, address):
 @njit(cache=True, error_model="numpy")  # (numba's carray views need its runtime on)
 def counted_step_at(
     table, fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots, draw_fn,
-    draw_state, steps, launched, home, active, next_launch, every, threads=None,
+    draw_state, steps, launched, home, active, next_launch, every, pool=None,
 ):  # fmt: skip
     """:func:`counted_step` with its first 14 arrays given by :func:`step_table`: numba's
     dispatcher types and unboxes one array instead of 14 (a step by ``model.step()`` pays
@@ -343,7 +343,7 @@ def counted_step_at(
         carray(_address(table[14]), (n,), np.int64),
         carray(_address(table[15]), (N_MISSION,), np.int64),
         fear_bump, radius, rows, blocks, k_row, k_block, shots, n_shots, draw_fn, draw_state,
-        steps, launched, home, active, next_launch, every, threads,
+        steps, launched, home, active, next_launch, every, pool,
     )  # fmt: skip
 
 
@@ -360,7 +360,7 @@ def _longest(track_len):
 def run_mission(
     params, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
     courage_left, courageous, draw_fn, draw_state, mission, limit, fear_bump, radius, rows,
-    blocks, times, shots, n_shots, threads=None,
+    blocks, times, shots, n_shots, pool=None,
 ):  # fmt: skip
     """Steps of Algorithm 4 with the mission's events, until it ends or ``limit`` steps.
 
@@ -376,7 +376,7 @@ def run_mission(
 
     Returns (status, collections written, rows of ``shots`` now logged); status
     RUN_TRACK_FULL or RUN_COLLECTOR_FULL asks for room before the next step (nothing of it
-    done yet). ``threads``: None, or the threads of each robot's pair terms (the same bits).
+    done yet). ``pool``: None, or the thread pool of each robot's pair terms (the same bits).
     """
     par = params[0]  # the kernel's record (a view of params)
     straight = par.straight
@@ -395,7 +395,7 @@ def run_mission(
         n_shots, collected = mission_step(  # the draws as rng.random(out=draws) (draw_fn)
             par, pos, near, table, flags, draws, track, track_len, work, log, shot_traits,
             courage_left, courageous, mission, fear_bump, radius, rows, blocks, k, k, shots,
-            n_shots, draw_fn, draw_state, threads,
+            n_shots, draw_fn, draw_state, pool,
         )  # fmt: skip
         if collected:
             times[k] = mission[M_STEPS]

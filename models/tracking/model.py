@@ -57,11 +57,11 @@ __all__ = [
 #: Largest swarm the model accepts: the kernel's tables take ~200 bytes per robot, but a
 #: step is O(N^2) (measured in docs/performance.md) and a collected step O(N^2) too.
 MAX_ROBOTS = 10_000
-#: Smallest swarm whose step would run on every core by default (threads=None); None:
-#: none does, the parallel pair terms run only when asked for (threads=k). Measured on the
-#: 2-core machines, idle, a huddled step on two threads takes 1.7-2x the serial kernel's at
-#: N = 5,000 and 20,000 (benchmarks/bench_parallel.py, docs/parallel.md).
-PARALLEL_MIN_ROBOTS: int | None = None
+#: Smallest swarm whose step runs on every core by default (threads=None), on an idle
+#: machine in a process that is not a sweep's worker (abm.core.threads.kernel_threads):
+#: measured on the 2-core machines, the pooled pair sums pay from about 2,000 robots
+#: (benchmarks/bench_parallel.py, docs/parallel.md).
+PARALLEL_MIN_ROBOTS: int | None = 2_000
 #: Longest mission (steps of one second), also the longest collection period.
 MAX_SECONDS = 10**7
 #: Accepted range of every length scale (sigmas, distances, speed), so that no field
@@ -155,8 +155,8 @@ class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
         collect_every: DataCollector period in steps (0: only at the start and the end).
         rng: seed (or Generator) of all randomness.
         threads: threads of each step's pair terms, 1 to numba's NUMBA_NUM_THREADS; None:
-            the serial kernel (PARALLEL_MIN_ROBOTS: on these machines the threads are
-            slower). The same bits on any number (docs/parallel.md).
+            every core from PARALLEL_MIN_ROBOTS robots on an idle machine outside a sweep's
+            workers, else 1. The same bits on any number (docs/parallel.md).
     """
 
     default_max_steps = 1000

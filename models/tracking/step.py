@@ -102,14 +102,15 @@ def _project(gx, gy, ux, uy, raw, floor):
 
 
 @njit(error_model="numpy", **NO_REFCOUNTS)
-def explore(par, pos, near, src, table, flags, draws, track, track_len, i, w, threads=None):
+def explore(par, pos, near, src, table, flags, draws, track, track_len, i, w, pool=None):
     """One pass of Algorithm 4, steps 6-11 and 14-15, for active robot i.
 
     Leaves the rewards of the chosen action in the table (the traits adapt after all robots
     moved, :func:`adapt_traits`), moves the robot, and flags it when shot. The neighbour
     sums and the shielding count read ``src``: ``near`` itself (sequential updates, the
     others' positions as moved so far) or the step's starting copy of it (synchronous).
-    ``threads``: None (one thread) or the threads of the pair terms (models/tracking/sums.py).
+    ``pool``: None (one thread) or the arrays of the pair terms' thread pool
+    (models/tracking/sums.py).
     """
     px = near[0, i]
     py = near[1, i]
@@ -125,7 +126,7 @@ def explore(par, pos, near, src, table, flags, draws, track, track_len, i, w, th
     kr = par.kr
     sync = par.sync
     src[2, i] = 0.0  # a robot is not its own neighbour
-    sx, sy = neighbour_gradient(src, px, py, kr, w, threads)
+    sx, sy = neighbour_gradient(src, px, py, kr, w, pool)
     rgx = sx * par.cgrad
     rgy = sy * par.cgrad
     if par.fmax_total:  # F_max of the total field T + sum_j R_j (eq. 37-38)
@@ -156,13 +157,13 @@ def explore(par, pos, near, src, table, flags, draws, track, track_len, i, w, th
     e3_up = 0.0
     e3_down = 0.0
     if moving and par.e3_form == E3_DOT:  # sum_j grad R_j(p +- u) . (+-u)
-        up, down = cooperation_sums(src, px, py, ux, uy, kr, w, threads)
+        up, down = cooperation_sums(src, px, py, ux, uy, kr, w, pool)
         c = par.cgrad * par.e3scale / (2.0 * kr)
         e3_up = up * c
         e3_down = down * c
     elif moving:  # |sum_j grad R_j(p +- u)| or sum_j R_j(p +- u)
         norm = par.e3_form == E3_NORM
-        up, down = cooperation_forms(src, px, py, ux, uy, kr, norm, w, threads)
+        up, down = cooperation_forms(src, px, py, ux, uy, kr, norm, w, pool)
         e3_up = up * par.e3c
         e3_down = down * par.e3c
 
@@ -206,7 +207,7 @@ def explore(par, pos, near, src, table, flags, draws, track, track_len, i, w, th
             t2, tgx, tgy = target_field(par, nx, ny)
             f_max = max(f_max, t2)
             table[i, C_FMAX] = f_max
-            sx, sy = neighbour_gradient(src, nx, ny, kr, w, threads)
+            sx, sy = neighbour_gradient(src, nx, ny, kr, w, pool)
             rgx = sx * par.cgrad
             rgy = sy * par.cgrad
             if par.fmax_total:
@@ -327,12 +328,12 @@ def adapt_traits(par, table, flags):
 
 
 @njit(error_model="numpy", **NO_REFCOUNTS)
-def tracking_step(par, pos, near, table, flags, draws, track, track_len, work, threads=None):
+def tracking_step(par, pos, near, table, flags, draws, track, track_len, work, pool=None):
     """Algorithm 4, steps 5-16: every robot in turn, then the traits adapt.
 
     Active robots explore; returning robots head home, in a straight line or back along
     their track (Reading.return_path). Returns (robots shot, arrived home, active).
-    ``threads``: None, or the threads of each robot's pair terms (the same bits).
+    ``pool``: None, or the thread pool of each robot's pair terms (the same bits).
     """
     n = pos.shape[0]
     w = work[0]  # work rows of the neighbour sums
@@ -354,7 +355,7 @@ def tracking_step(par, pos, near, table, flags, draws, track, track_len, work, t
     for i in range(n):
         s = flags[i, F_STATE]
         if s == ACTIVE:
-            explore(par, pos, near, src, table, flags, draws, track, track_len, i, w, threads)
+            explore(par, pos, near, src, table, flags, draws, track, track_len, i, w, pool)
         elif s == RETURNING:
             if straight:
                 head_home_straight(par, pos, near, flags, i)
@@ -370,8 +371,8 @@ def tracking_step(par, pos, near, table, flags, draws, track, track_len, work, t
 
 
 @njit(error_model="numpy", **NO_REFCOUNTS)
-def swarm_step(params, pos, near, table, flags, draws, track, track_len, work, threads=None):
+def swarm_step(params, pos, near, table, flags, draws, track, track_len, work, pool=None):
     """:func:`tracking_step` with the kernel's record as the one-element array holding it
     (what ``Swarm.step`` hands over: numba types an array faster than a record)."""
     par = params[0]
-    return tracking_step(par, pos, near, table, flags, draws, track, track_len, work, threads)
+    return tracking_step(par, pos, near, table, flags, draws, track, track_len, work, pool)

@@ -15,10 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from abm.core.threads import numba_threads
+from abm.core.spin import SpinPool
 from models.tracking import layout as L
 from models.tracking.params import PARAMS
 from models.tracking.step import swarm_step
+from models.tracking.sums import pair_worker, pool_totals
 
 
 def _view(array: str, columns: int | slice) -> functools.cached_property:
@@ -80,6 +81,7 @@ class Swarm:
         #: Threads of the compiled step's pair terms (models/tracking/sums.py): None for
         #: the serial kernel, or a count of 2 or more (the same bits, docs/parallel.md).
         self.threads: int | None = None
+        self._pool: SpinPool | None = None  # made by kernel_pool when first needed
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -97,11 +99,37 @@ class Swarm:
     def __getstate__(self) -> dict[str, Any]:
         # numpy pickles (and deep-copies) a view as an array of its own: the views are
         # left out and made again of the loaded arrays
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+        # (and the thread pool: a copy or a loaded swarm makes its own when it steps)
+        state = {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+        state["_pool"] = None
+        return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._bind_views()
+
+    def kernel_pool(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """What the kernels take as ``pool``: None for the serial kernel (``threads`` None),
+        else the arrays of this swarm's thread pool (abm.core.spin), started on first use
+        and again when ``threads`` changed, in a forked child or after :meth:`close_pool`."""
+        if self.threads is None:
+            return None
+        pool = self._pool
+        if (
+            pool is None or pool.threads != self.threads or not pool.alive()
+            or pool.args[1] is not self.near or pool.args[2] is not self.work  # a copy's
+        ):  # fmt: skip
+            if pool is not None:
+                pool.close()
+            args = (pool_totals(self.n, self.threads), self.near, self.work)
+            self._pool = pool = SpinPool(pair_worker, args, self.threads)
+        return pool.ctrl, pool.args[0]
+
+    def close_pool(self) -> None:
+        """Stop the thread pool's workers now (else when the swarm is collected, or at exit)."""
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
 
     # The other named views of the table, made when first read (the kernels read the table).
     rewards = _view("table", slice(L.C_REWARD, L.C_REWARD + 3))
@@ -137,7 +165,4 @@ class Swarm:
             self.reserve_track(int(self.track_len.max()) + 1)
         arrays = (self.param_array, self.positions, self.near, self.table, self.flags,
                   self.draws, self.track, self.track_len, self.work)  # fmt: skip
-        if self.threads is None:
-            return swarm_step(*arrays, None)
-        with numba_threads(self.threads):
-            return swarm_step(*arrays, self.threads)
+        return swarm_step(*arrays, self.kernel_pool())

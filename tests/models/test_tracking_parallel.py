@@ -3,10 +3,10 @@ on any number of threads, and the policy that picks the threads (abm/core/thread
 
 import multiprocessing
 import os
+import pickle
 import subprocess
 import sys
 
-import numba
 import numpy as np
 import pytest
 
@@ -14,22 +14,18 @@ from abm.core import threads as T
 from abm.errors import UsageError
 from models.tracking import TargetTrackingModel
 from models.tracking.model import PARALLEL_MIN_ROBOTS
-
-TWO = numba.config.NUMBA_NUM_THREADS >= 2
-needs_two = pytest.mark.skipif(not TWO, reason="one numba thread (NUMBA_NUM_THREADS)")
+from models.tracking.sums import CHUNK, _lanes, fixed_sum
 
 
-def mission(pair_threads: int | None, numba_threads: int, n: int = 2500, **kw):
-    """A short mission's end state with the step's pair terms in ``pair_threads`` blocks
-    (None: the serial kernel), numba running ``numba_threads`` threads."""
+def mission(pair_threads: int | None, n: int = 2500, **kw):
+    """A short mission's end state with the step's pair terms on ``pair_threads`` threads
+    (None: the serial kernel)."""
     model = TargetTrackingModel(n_robots=n, rng=11, threads=1, max_seconds=14, **kw)
     model.swarm.threads = pair_threads
-    before = numba.get_num_threads()
-    numba.set_num_threads(numba_threads)
     try:
         metrics = model.run()
     finally:
-        numba.set_num_threads(before)
+        model.swarm.close_pool()
     frame = model.datacollector.get_model_vars_dataframe().to_numpy(float)
     sw = model.swarm
     return metrics, (frame, sw.positions.copy(), sw.table.copy(), sw.flags.copy(), sw.log.copy())
@@ -40,19 +36,19 @@ def assert_same_bits(a, b):
         assert x.tobytes() == y.tobytes()
 
 
-@needs_two
-def test_a_big_mission_has_the_serial_kernels_bits_on_one_and_two_threads():
-    metrics, serial = mission(None, 1)
+def test_a_big_mission_has_the_serial_kernels_bits_on_two_and_three_threads():
+    metrics, serial = mission(None)
     assert metrics["n_never_launched"] == 2500 - 14  # one out per step; sums over all 2,500
-    _, one = mission(1, 1)
-    _, two = mission(2, 2)
-    _, two_on_one = mission(2, 1)  # two blocks, one thread
-    for other in (one, two, two_on_one):
+    # 2,500 robots are 5 chunks: parts of 3 + 2 chunks on two threads, 1 + 2 + 2 on three
+    # (more threads than cores: the same bits, only slower)
+    for threads in (2, 3):
+        _, other = mission(threads)
         assert_same_bits(serial, other)
 
 
-def huddled_step(pair_threads, reading, n=400):
-    """One step of n robots all out in a huddle, under ``reading`` (a dict on calibrated)."""
+def huddled_step(pair_threads, reading, n=1100):
+    """One step of n robots (3 chunks of the sums) all out in a huddle, under ``reading``
+    (a dict on calibrated)."""
     model = TargetTrackingModel(
         n_robots=n, rng=2, threads=1, collect_every=0, reading={"preset": "calibrated", **reading}
     )
@@ -61,14 +57,15 @@ def huddled_step(pair_threads, reading, n=400):
     scale = 0.3 * np.sqrt(n) / 2.0
     model.space.agent_positions[:] = np.random.default_rng(2).normal(scale=scale, size=(n, 2))
     model.swarm.threads = pair_threads
-    with T.numba_threads(pair_threads):
+    try:
         model.step()
+    finally:
+        model.swarm.close_pool()
     sw = model.swarm
     assert sw.flags[:, 4].any()  # they acted
     return sw.positions.copy(), sw.table.copy(), sw.flags.copy()
 
 
-@needs_two
 @pytest.mark.parametrize(
     "reading",
     [
@@ -83,7 +80,86 @@ def huddled_step(pair_threads, reading, n=400):
 def test_every_pair_sum_has_the_serial_bits_on_threads(reading):
     serial = huddled_step(None, reading)
     assert_same_bits(serial, huddled_step(2, reading))
-    assert_same_bits(serial, huddled_step(1, reading))
+    assert_same_bits(serial, huddled_step(3, reading))
+
+
+def test_a_sum_is_one_chunk_up_to_chunk_robots_and_chunk_totals_in_order_above():
+    """fixed_sum's order: up to CHUNK terms the four lanes of every swarm the report and the
+    pinned runs use (so their bits did not move), above it the chunks' totals in order."""
+    rng = np.random.default_rng(5)
+    for n in (1, 3, 4, 7, 100, CHUNK - 1, CHUNK):
+        a = rng.normal(size=n) * 10.0 ** rng.integers(-8, 8, size=n)
+        assert fixed_sum(a) == _lanes(a) == four_lanes(a)
+    a = rng.normal(size=3 * CHUNK + 17) * 10.0 ** rng.integers(-8, 8, size=3 * CHUNK + 17)
+    chunks = [four_lanes(a[lo : lo + CHUNK]) for lo in range(0, len(a), CHUNK)]
+    expect = chunks[0]
+    for t in chunks[1:]:
+        expect += t
+    assert fixed_sum(a) == expect
+
+
+def four_lanes(a):
+    """The four interleaved partial sums, in Python (the order fixed_sum keeps per chunk)."""
+    s = [0.0, 0.0, 0.0, 0.0]
+    body = len(a) - len(a) % 4
+    for j in range(body):
+        s[j % 4] += float(a[j])
+    total = (s[0] + s[1]) + (s[2] + s[3])
+    for j in range(body, len(a)):
+        total += float(a[j])
+    return total
+
+
+def test_a_pool_is_made_again_for_new_threads_a_copy_and_after_close():
+    model = TargetTrackingModel(n_robots=1100, rng=3, threads=1, collect_every=0, max_seconds=3)
+    sw = model.swarm
+    assert sw.kernel_pool() is None  # the serial kernel: no pool, no thread
+    sw.threads = 2
+    ctrl, _ = sw.kernel_pool()
+    assert sw.kernel_pool()[0] is ctrl  # kept while it serves
+    workers = sw._pool.workers
+    assert all(t.is_alive() for t in workers)
+    sw.threads = 3
+    assert sw.kernel_pool()[0] is not ctrl  # three threads: a new pool, the old one stopped
+    assert not any(t.is_alive() for t in workers)
+    copy = pickle.loads(pickle.dumps(sw))
+    assert copy._pool is None and copy.kernel_pool()[0] is not sw.kernel_pool()[0]
+    for s in (sw, copy):
+        threads = s._pool.workers
+        s.close_pool()
+        assert s._pool is None and not any(t.is_alive() for t in threads)
+
+
+def test_a_forked_child_starts_its_own_pool():
+    """The workers do not survive a fork: a child stepping its parent's swarm makes its own
+    pool (else it would wait for threads that are not there)."""
+    model = TargetTrackingModel(n_robots=1100, rng=3, threads=1, collect_every=0, max_seconds=3)
+    model.swarm.threads = 2
+    model.swarm.kernel_pool()
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(1) as pool:
+        child = pool.apply(_step_in_child, (model,))  # pickled: the child's copy
+    assert child == 2
+    pid = os.fork()
+    if pid == 0:  # the forked child steps the very swarm it inherited
+        code = 0
+        try:
+            assert not model.swarm._pool.alive()
+            model.step()
+            assert model.swarm._pool.alive()
+        except BaseException:
+            code = 1
+        os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    model.swarm.close_pool()
+    assert os.waitstatus_to_exitcode(status) == 0
+
+
+def _step_in_child(model):
+    model.step()
+    threads = model.swarm._pool.threads
+    model.swarm.close_pool()
+    return threads
 
 
 def test_the_serial_kernel_is_the_default_below_the_threshold_and_in_workers(monkeypatch):
@@ -103,7 +179,6 @@ def test_the_serial_kernel_is_the_default_below_the_threshold_and_in_workers(mon
 
 def test_a_pool_worker_knows_it_is_one_and_keeps_one_thread():
     assert not T.in_worker_process()
-    # spawned (GNU OpenMP's threads, once started, do not survive a fork)
     with multiprocessing.get_context("spawn").Pool(1) as pool:
         assert pool.apply(T.in_worker_process) is True
         assert pool.apply(T.kernel_threads, (None, 10**6, 1)) == 1
@@ -113,13 +188,13 @@ def test_the_model_takes_its_threads_and_says_which_it_runs(monkeypatch):
     model = TargetTrackingModel(n_robots=30, rng=0, threads=1)
     assert (model.threads, model.swarm.threads) == (1, None)
     assert TargetTrackingModel(n_robots=30, rng=0).threads == 1  # below the threshold
-    monkeypatch.setattr(T, "cores_to_spare", lambda: True)
-    # the tracking kernel's threads are slower than its serial loop on these machines
-    # (docs/parallel.md): a big swarm keeps the serial kernel unless asked
-    assert PARALLEL_MIN_ROBOTS is None
-    big = TargetTrackingModel(n_robots=5_000, rng=0, max_seconds=2)
-    assert (big.threads, big.swarm.threads) == (1, None)
     high = T.available_threads()
+    monkeypatch.setattr(T, "cores_to_spare", lambda: True)  # an idle machine
+    big = TargetTrackingModel(n_robots=PARALLEL_MIN_ROBOTS, rng=0, max_seconds=2)
+    assert (big.threads, big.swarm.threads) == (high, None if high == 1 else high)
+    assert TargetTrackingModel(n_robots=PARALLEL_MIN_ROBOTS - 1, rng=0).threads == 1
+    monkeypatch.setattr(T, "cores_to_spare", lambda: False)  # a loaded one
+    assert TargetTrackingModel(n_robots=PARALLEL_MIN_ROBOTS, rng=0).threads == 1
     asked = TargetTrackingModel(n_robots=30, rng=0, max_seconds=2, threads=high)
     assert asked.threads == high
     assert asked.swarm.threads == (None if high == 1 else high)
@@ -132,21 +207,21 @@ def test_bad_threads_name_themselves_and_the_range(bad):
 
 
 SERIAL_ONLY = """
-import numba.np.ufunc.parallel as P
+import threading
 from models.tracking import TargetTrackingModel as M
-from models.tracking.sums import pair_terms_parallel
+from models.tracking.sums import pair_worker, pooled_sums
 M(n_robots=20, rng=0).run()
 m = M(n_robots=20, rng=0)
 for _ in range(3):
     m.step()
-print(len(pair_terms_parallel.signatures), P._is_initialized)
+print(len(pair_worker.signatures), len(pooled_sums.signatures), threading.active_count())
 """
 
 
-def test_a_serial_mission_neither_compiles_nor_loads_the_parallel_kernel():
-    """run() and step() of a small swarm: numba's threads never start (the report's and the
-    sweeps' missions pay nothing for the parallel path)."""
+def test_a_serial_mission_neither_compiles_nor_starts_the_pool():
+    """run() and step() of a small swarm: no pool thread starts and the pooled kernels are
+    neither compiled nor loaded (the report's and the sweeps' missions pay nothing)."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     out = subprocess.run([sys.executable, "-c", SERIAL_ONLY], capture_output=True, text=True,
                          check=True, env=env)  # fmt: skip
-    assert out.stdout.split() == ["0", "False"]
+    assert out.stdout.split() == ["0", "0", "1"]
