@@ -14,9 +14,12 @@ reading's own noise, as ``Target.paper_runs`` declares. Two tests of each number
 
 Printed per cell: the trait means' skewness over the bank and the two rejection rates at
 each ``r``; with ``--bootstrap``, for the cells with ``|skew| >= 1``, a bootstrap-t of our
-own missions too (:func:`bootstrap_rates`). Run: ``.venv/bin/python -m analysis.table6_skew
-[--missions 200] [--resamples 3000] [--bootstrap]`` (about 35 s on 2 cores, 10 s more
-with ``--bootstrap``; docs/explore-test.md, "What Table 6's shortfall is").
+own missions too (:func:`bootstrap_rates`); with ``--independent``, the estimated test with
+its variance taken from ``v`` other missions, disjoint from our ``r`` and the paper's 10
+(:func:`independent_rates`: is it the variance's dependence on our mean, or its noise?).
+Run: ``.venv/bin/python -m analysis.table6_skew [--missions 200] [--resamples 3000]
+[--bootstrap] [--independent]`` (about 35 s on 2 cores, 10 s more with ``--bootstrap``;
+docs/explore-test.md, "What Table 6's shortfall is").
 """
 
 from __future__ import annotations
@@ -106,6 +109,35 @@ def rates(frame: pd.DataFrame, resamples: int, seed: int = 6) -> pd.DataFrame:
     return out[first + est + [c for c in out.columns if c.startswith("known_")]]
 
 
+#: (r, v) pairs of :func:`independent_rates`: our missions, and the variance's own missions
+INDEPENDENT = ((2, 2), (2, 20), (5, 5), (5, 10), (5, 20), (10, 10), (10, 20), (5, 40))
+
+
+def independent_rates(frame: pd.DataFrame, resamples: int, seed: int = 8) -> pd.DataFrame:
+    """The estimated test's rejection rate (at 5 %) with the sd from ``v`` missions disjoint
+    from our ``r`` and from the paper's 10: ``d / (s_v sqrt(1/r + 1/10))`` against Student's
+    t on ``v - 1`` degrees of freedom (exact for normal missions), per cell and (r, v)."""
+    from scipy import stats
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for r, n, trait, x in _cells(frame):
+        row = {"reading": r, "N": n, "trait": trait, "skew": stats.skew(x)}
+        for size, v in INDEPENDENT:
+            if PAPER + size + v > len(x):
+                continue
+            f = 1 / size + 1 / PAPER
+            pick = np.argsort(rng.random((resamples, len(x))), axis=1)[:, : PAPER + size + v]
+            paper, ours = x[pick[:, :PAPER]], x[pick[:, PAPER : PAPER + size]]
+            s = x[pick[:, PAPER + size :]].std(axis=1, ddof=1)
+            d = ours.mean(axis=1) - paper.mean(axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.abs(d) / (s * np.sqrt(f))
+            row[f"r{size}_v{v}"] = float(np.mean(t > stats.t.ppf(0.975, v - 1)))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def bootstrap_rates(
     frame: pd.DataFrame, papers: int = 1500, inner: int = 400, seed: int = 7
 ) -> pd.DataFrame:
@@ -148,6 +180,8 @@ def main() -> None:
     ap.add_argument("--resamples", type=int, default=3000, help="papers drawn per cell")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--bootstrap", action="store_true", help="a bootstrap-t of the skewed cells")
+    more = "the variance from missions disjoint from ours"
+    ap.add_argument("--independent", action="store_true", help=more)
     args = ap.parse_args()
     frame = bank(args.missions, workers=args.workers)
     table = rates(frame, args.resamples)
@@ -162,6 +196,17 @@ def main() -> None:
     if args.bootstrap:
         print("\nbootstrap-t of our missions, cells with |skew| >= 1 (nominal 0.05)")
         print(bootstrap_rates(frame).round(3).to_string(index=False))
+    if args.independent:
+        ind = independent_rates(frame, args.resamples)
+        cols = [c for c in ind.columns if c.startswith("r")]
+        print("\nthe variance from v other missions, r ours (nominal 0.05)")
+        print(ind[ind["skew"].abs() >= 1].round(3).to_string(index=False))
+        for name, sel in (
+            ("|skew| >= 1", ind["skew"].abs() >= 1),
+            ("|skew| < 1", ind["skew"].abs() < 1),
+        ):
+            print(f"\n{name}: mean rejection rate by (r, v)")
+            print(ind[sel][cols].mean().round(3).to_string())
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from analysis.table6_skew import SIZES, bootstrap_rates, rates
+from analysis.table6_skew import INDEPENDENT, SIZES, bootstrap_rates, independent_rates, rates
 
 
 def _bank(draw, missions: int = 400) -> pd.DataFrame:
@@ -55,3 +55,18 @@ def test_the_bootstrap_is_run_on_the_skewed_cells_only():
     assert out[["estimated", "bootstrap_t"]].apply(lambda c: c.between(0, 1)).all().all()
     plain = _bank(lambda rng, m: rng.normal(0.3, 0.05, m))
     assert bootstrap_rates(plain, papers=10, inner=10).empty
+
+
+def test_a_variance_from_other_missions_is_nominal_for_normal_missions_not_for_skewed_ones():
+    """Independent of our mean, the variance's own noise still oversizes the test under skew
+    (the t reference assumes a chi-square variance; a skewed, heavy-tailed mean's sd from a
+    few missions is more often small)."""
+    resamples = 4000
+    low, high = _interval(0.05, resamples)
+    plain = independent_rates(_bank(lambda rng, m: rng.normal(0.3, 0.05, m)), resamples)
+    columns = [f"r{r}_v{v}" for r, v in INDEPENDENT]
+    for column in columns:
+        assert plain[column].between(low, high).all(), column
+    skewed = independent_rates(_bank(lambda rng, m: rng.exponential(0.05, m)), resamples)
+    assert (skewed["r5_v5"] > high).all()
+    assert (skewed["r5_v5"] > skewed["r5_v40"]).all()  # more of the variance's missions help
