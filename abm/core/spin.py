@@ -16,7 +16,7 @@ The protocol, all in the control array ``ctrl`` (each field on its own cache lin
   caller's :func:`wait` (acquire loads) then sees them. No lock, no fastmath: what a worker
   computes is what the caller would have computed.
 - A worker idle for a while backs off (``sched_yield``, then ``usleep``), so an idle pool
-  costs almost no CPU; the first task after a long idle waits at most :data:`NAP_US`.
+  costs almost no CPU; the first task after a long idle waits at most :data:`LONG_NAP_US`.
 - Spinning threads suit an idle machine only: a worker whose core another process holds
   makes every meeting wait for the scheduler (the policy in :mod:`abm.core.threads` asks for
   threads only with cores to spare).
@@ -46,8 +46,10 @@ GEN, STOP, THREADS = 0, 8, 16
 TASK = 1
 #: Pause instructions before a worker starts yielding its core, and yields before it naps.
 SPINS, YIELDS = 1 << 16, 1 << 12
-#: A napping worker's sleep per look, in microseconds.
-NAP_US = 200
+#: A napping worker's sleep per look, in microseconds: NAP_US for its first NAPS looks (0.1 s),
+#: then LONG_NAP_US (an idle pool, say a model left in a notebook, then costs ~500 wake-ups
+#: a second; the first task after that waits at most 2 ms).
+NAP_US, NAPS, LONG_NAP_US = 200, 500, 2000
 
 
 def done_slot(part: int) -> int:
@@ -162,7 +164,8 @@ def wait(ctrl, gen):
 @njit(nogil=True, cache=True)
 def next_task(ctrl, seen):
     """A worker's wait for a generation other than ``seen``: it, or -1 when told to stop.
-    Spins, then yields its core, then naps (:data:`SPINS`, :data:`YIELDS`, :data:`NAP_US`)."""
+    Spins, then yields its core, then naps (:data:`SPINS`, :data:`YIELDS`, :data:`NAP_US`,
+    then :data:`LONG_NAP_US`)."""
     idle = 0
     while True:
         gen = load_acquire(ctrl, GEN)
@@ -175,8 +178,10 @@ def next_task(ctrl, seen):
             cpu_pause()
         elif idle < SPINS + YIELDS:
             os_yield()
-        else:
+        elif idle < SPINS + YIELDS + NAPS:
             os_nap(NAP_US)
+        else:
+            os_nap(LONG_NAP_US)
 
 
 @njit(nogil=True, cache=True)

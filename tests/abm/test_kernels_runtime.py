@@ -40,12 +40,11 @@ def test_the_kernels_hot_functions_count_nothing_and_their_allocating_helpers_ke
     hot += (RK.play_seconds, RK.play_drawn_second, RK.play_second, RK.observe, RK._end_game)
     hot += (TK.run_mission, TK.counted_step, TK.mission_step, TK.tracking_step, TK.explore)
     hot += (TK.neighbour_gradient, TK.cooperation_sums, TK.adapt_traits, TK.launch_robot)
-    hot += (TK.cooperation_forms,)
+    hot += (TK.cooperation_forms, TK.pooled_sums)
     for fn in hot:
         assert fn.targetoptions["_nrt"] is False, fn.__name__
         assert "fastmath" not in fn.targetoptions
     allocating = (kernels.pairwise_sum_range, RK._move_all, RK.choose_action)
     allocating += (TK.observe_swarm, TK.active_courage_mean, TK.mission_summary)
-    allocating += (TK.pair_terms_parallel,)  # numba's parallel loop allocates its schedule
     for fn in allocating:
         assert fn.targetoptions["_nrt"] is True, fn.__name__
