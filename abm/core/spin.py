@@ -57,9 +57,21 @@ def done_slot(part: int) -> int:
     return 24 + 8 * part
 
 
+def line_aligned_zeros(shape: int | tuple[int, ...], dtype: type = np.float64) -> np.ndarray:
+    """A zeroed C array whose data starts on a cache line (64 bytes) and is followed by a
+    line of padding, so that no other object's bytes share its lines (a thread writing
+    beside a pool's arrays would otherwise slow every meeting: false sharing)."""
+    dt = np.dtype(dtype)
+    count = int(np.prod(shape))
+    raw = np.zeros(count * dt.itemsize + 3 * 64, dtype=np.uint8)
+    start = (-raw.ctypes.data) % 64 + 64
+    return raw[start : start + count * dt.itemsize].view(dt).reshape(shape)
+
+
 def control_array(threads: int) -> np.ndarray:
-    """A zeroed control array for a pool of ``threads`` (the caller's included)."""
-    ctrl = np.zeros(done_slot(threads) + 8, dtype=np.int64)
+    """A zeroed control array for a pool of ``threads`` (the caller's included), each slot
+    group on its own cache line."""
+    ctrl = line_aligned_zeros(done_slot(threads) + 8, np.int64)
     ctrl[THREADS] = threads
     return ctrl
 

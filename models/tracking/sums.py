@@ -10,7 +10,16 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from abm.core.spin import TASK, THREADS, finish, next_task, post, started, wait
+from abm.core.spin import (
+    TASK,
+    THREADS,
+    finish,
+    line_aligned_zeros,
+    next_task,
+    post,
+    started,
+    wait,
+)
 from abm.kernels import NO_REFCOUNTS
 from models.tracking.layout import ACTIVE, F_STATE
 
@@ -296,7 +305,7 @@ def pair_worker(ctrl, part, tot, near, work):
 def pool_totals(n: int, threads: int) -> np.ndarray:
     """The chunk totals of a pool of ``threads`` serving a swarm of ``n`` robots: four rows,
     chunk c of part p in column c + GAP p."""
-    return np.zeros((4, -(-n // CHUNK) + GAP * threads))
+    return line_aligned_zeros((4, -(-n // CHUNK) + GAP * threads))
 
 
 @njit(error_model="numpy", **NO_REFCOUNTS)
