@@ -9,8 +9,9 @@ Run: .venv/bin/python benchmarks/bench_parallel.py [--sizes 10,100,1000,5000,200
   (``swarm.threads``) timed in turn in each repeat on the same state, wall time; the ratio
   is the median of the per-repeat ratios (what to compare: the machine is shared);
 - the scaling curve: the median step time of each path at each N;
-- memory per robot: the bytes of the swarm's arrays (``Swarm``) over N, and the peak RSS of
-  a fresh process running a 30-step mission at a few N up to MAX_ROBOTS with collection off;
+- memory per robot: the bytes of the swarm's arrays (``Swarm``) over N, and what a fresh
+  process's resident memory grows by when it makes and runs a 30-step mission at a few N up
+  to MAX_ROBOTS with collection off (the model held; the imports' peak does not hide it);
 - the first compile of the parallel kernel: a fresh process with an empty numba cache runs
   one short mission on the serial path, then one on the parallel path (the second's time
   is the parallel kernel's compile and load, the first's the serial one's).
@@ -154,18 +155,32 @@ def bytes_per_robot(n: int = 1000) -> float:
 
 
 _RSS = """
-import resource, sys
+import sys
 from models.tracking import TargetTrackingModel
+
+
+def rss():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS"))
+
+
 n = int(sys.argv[1])
-TargetTrackingModel(n_robots=n, rng=0, collect_every=0, max_seconds=30, threads=1).run()
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+TargetTrackingModel(n_robots=10, rng=0, collect_every=0, max_seconds=3, threads=1).run()
+before = rss()  # the imports and the kernels loaded
+model = TargetTrackingModel(n_robots=n, rng=0, collect_every=0, max_seconds=30, threads=1)
+model.run()
+print(before, rss())
 """
 
 
-def peak_rss_mb(n: int) -> float:
+def rss_mb(n: int) -> tuple[float, float]:
+    """(resident MB before the mission, after it) of a fresh process running one 30-step
+    mission of ``n`` robots with collection off, its model still held: the difference is
+    what the model itself holds (its Mesa agents, the space, the swarm's arrays)."""
     out = subprocess.run([sys.executable, "-c", _RSS, str(n)], capture_output=True, text=True,
                          check=True, cwd=ROOT)  # fmt: skip
-    return int(out.stdout.split()[-1]) / 1024
+    before, after = map(int, out.stdout.split()[-2:])
+    return before / 1024, after / 1024
 
 
 _COMPILE = """
@@ -227,11 +242,13 @@ def main() -> None:
         )
     print(f"swarm arrays: {bytes_per_robot():.0f} bytes per robot")
     if not args.no_rss:
-        rss = {n: peak_rss_mb(n) for n in (100, 1000, 5000, 10000)}
-        for n, mb in rss.items():
-            print(f"  peak RSS of a 30-step mission, N = {n}: {mb:.0f} MB")
-        per = (rss[10000] - rss[100]) * 2**20 / 9900
-        print(f"  peak RSS per robot (N = 100 -> 10,000): {per:.0f} bytes")
+        grown = {}
+        for n in (100, 1000, 5000, 10000):
+            before, after = rss_mb(n)
+            grown[n] = after - before
+            print(f"  RSS of a 30-step mission, N = {n}: {before:.0f} MB before, {after:.0f} after")
+        per = (grown[10000] - grown[100]) * 2**20 / 9900
+        print(f"  the model's resident bytes per robot (N = 100 -> 10,000): {per:.0f}")
     if not args.no_compile:
         serial, parallel = compile_seconds()
         print(
