@@ -225,7 +225,7 @@ class SpinPool:
     that waits for the GIL.
     """
 
-    def __init__(self, worker: Callable, args: tuple, threads: int, timeout: float = 120.0):
+    def __init__(self, worker: Callable, args: tuple, threads: int, timeout: float = 900.0):
         if threads < 2:
             raise ValueError(f"threads must be at least 2 for a pool; got {threads}")
         self.threads = threads
