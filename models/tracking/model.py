@@ -50,8 +50,8 @@ from models.tracking.reading import (
 
 __all__ = [
     "E3_FORMS", "MAX_ROBOTS", "MAX_SECONDS", "PARALLEL_MIN_ROBOTS", "READINGS",
-    "ROBOT_SIGNS", "SHOT_MODELS", "TABLE5", "Reading", "TargetTrackingModel", "reading_from",
-    "trait_law",
+    "ROBOTS_PER_THREAD", "ROBOT_SIGNS", "SHOT_MODELS", "TABLE5", "Reading",
+    "TargetTrackingModel", "reading_from", "trait_law",
 ]  # fmt: skip
 
 #: Largest swarm the model accepts: the kernel's tables take ~200 bytes per robot, but a
@@ -62,6 +62,10 @@ MAX_ROBOTS = 10_000
 #: measured on the 2-core machines, the pooled pair sums pay from about 2,000 robots
 #: (benchmarks/bench_parallel.py, docs/parallel.md).
 PARALLEL_MIN_ROBOTS: int | None = 2_000
+#: Robots per thread the default gives at least (threads=None on a machine of many cores):
+#: about two of the sums' chunks each (models/tracking/sums.py CHUNK), so that no thread
+#: waits at every meeting with nothing to do.
+ROBOTS_PER_THREAD = 1_000
 #: Longest mission (steps of one second), also the longest collection period.
 MAX_SECONDS = 10**7
 #: Accepted range of every length scale (sigmas, distances, speed), so that no field
@@ -156,7 +160,8 @@ class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
         rng: seed (or Generator) of all randomness.
         threads: threads of each step's pair terms, 1 to numba's NUMBA_NUM_THREADS; None:
             every core from PARALLEL_MIN_ROBOTS robots on an idle machine outside a sweep's
-            workers, else 1. The same bits on any number (docs/parallel.md).
+            workers (at most one per ROBOTS_PER_THREAD robots), else 1. The same bits on
+            any number (docs/parallel.md).
     """
 
     default_max_steps = 1000
@@ -222,6 +227,8 @@ class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
         self.swarm = swarm = Swarm(n, rd.neighbours == "unshot", params)
         #: Threads of the step's pair terms (1: the serial kernel).
         self.threads = kernel_threads(threads, n, PARALLEL_MIN_ROBOTS)
+        if threads is None:
+            self.threads = max(1, min(self.threads, n // ROBOTS_PER_THREAD))
         swarm.threads = None if self.threads == 1 else self.threads
         # the draws normalised into the swarm's traits (in [0, 1): finite, no check needed)
         np.divide(initial, initial.sum(axis=1, keepdims=True), out=swarm.traits)

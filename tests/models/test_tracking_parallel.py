@@ -195,6 +195,11 @@ def test_the_model_takes_its_threads_and_says_which_it_runs(monkeypatch):
     assert TargetTrackingModel(n_robots=PARALLEL_MIN_ROBOTS - 1, rng=0).threads == 1
     monkeypatch.setattr(T, "cores_to_spare", lambda: False)  # a loaded one
     assert TargetTrackingModel(n_robots=PARALLEL_MIN_ROBOTS, rng=0).threads == 1
+    # many cores: about 1,000 robots (two chunks of the sums) per thread at least
+    monkeypatch.setattr(T, "cores_to_spare", lambda: True)
+    monkeypatch.setattr(T, "available_threads", lambda: 8)
+    for n, expect in ((2_000, 2), (5_500, 5), (9_000, 8)):
+        assert TargetTrackingModel(n_robots=n, rng=0, max_seconds=2).threads == expect
     asked = TargetTrackingModel(n_robots=30, rng=0, max_seconds=2, threads=high)
     assert asked.threads == high
     assert asked.swarm.threads == (None if high == 1 else high)
