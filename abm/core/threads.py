@@ -2,16 +2,15 @@
 process, one in a worker process of a sweep (whose processes already share the cores).
 
 A kernel whose parallel path gives the same bits as its serial one (the tracking step's
-pair terms, models/tracking/sums.py) asks :func:`kernel_threads` once per model; numba's
-``NUMBA_NUM_THREADS`` caps it (``NUMBA_NUM_THREADS=1``: every kernel serial).
+pair sums on a spin pool, models/tracking/sums.py and :mod:`abm.core.spin`) asks
+:func:`kernel_threads` once per model; numba's ``NUMBA_NUM_THREADS`` caps it
+(``NUMBA_NUM_THREADS=1``: every kernel serial).
 """
 
 from __future__ import annotations
 
-import contextlib
 import multiprocessing
 import os
-from collections.abc import Iterator
 
 import numba
 
@@ -49,18 +48,3 @@ def kernel_threads(threads: int | None, size: int, min_size: int | None) -> int:
     if min_size is None or size < min_size or available_threads() < 2 or in_worker_process():
         return 1
     return available_threads() if cores_to_spare() else 1
-
-
-@contextlib.contextmanager
-def numba_threads(threads: int | None) -> Iterator[None]:
-    """numba's thread count set to ``threads`` in this thread for the block, then restored
-    (numba keeps one count per calling thread); None leaves it as it is."""
-    before = numba.get_num_threads() if threads is not None else None
-    if before == threads:
-        yield
-        return
-    numba.set_num_threads(threads)
-    try:
-        yield
-    finally:
-        numba.set_num_threads(before)
