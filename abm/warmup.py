@@ -5,7 +5,8 @@ run) of a fresh clone loads its kernels from ``__pycache__`` instead of compilin
 A kernel is compiled for the argument types of its first call, together with every
 compiled function it calls, whatever branches a run takes; so one short run of each
 registered scenario, stepped and run (and the results its class names in ``warmup_reads``
-read), compiles what later runs of it load. Scenarios are
+read; then one more such run for each parameter set its class's ``warmup_params()`` gives,
+for kernels the defaults do not reach), compiles what later runs of it load. Scenarios are
 warmed in parallel processes (``--jobs``, default one per core); nothing is written but
 numba's cache files.
 
@@ -48,6 +49,13 @@ def warm(name: str) -> tuple[str, float]:
         getattr(model, attribute)  # results a compiled function builds on their first read
     # the compiled whole-run path, where a scenario has one (a fresh model: nothing stepped)
     load_scenario(name)(rng=0).run(max_steps=STEPS)
+    cls = load_scenario(name)
+    for params in getattr(cls, "warmup_params", lambda: ())():  # e.g. a kernel's threads
+        stepped = cls(rng=0, **params)
+        for _ in range(STEPS):
+            if stepped.running:
+                stepped.step()
+        cls(rng=0, **params).run(max_steps=STEPS)
     return name, time.perf_counter() - start
 
 

@@ -75,3 +75,20 @@ def test_stale_kernel_caches_are_removed_when_a_package_source_changes(tmp_path)
     assert refresh_caches([pkg]) == 2
     assert not list((pkg / "__pycache__").glob("*.nb?"))
     assert (pkg / "__pycache__" / warmup.STAMP).is_file()
+
+
+def test_warmup_runs_the_parameter_sets_a_scenario_adds(capsys, monkeypatch):
+    """tracking's warmup_params: a swarm of three chunks on two threads, so the bootstrap
+    compiles the pooled kernels (none on a machine of one thread)."""
+    from abm.core import threads as T
+    from models.tracking import TargetTrackingModel
+    from models.tracking.sums import pair_worker
+
+    (params,) = TargetTrackingModel.warmup_params()
+    assert params["threads"] == 2 and params["n_robots"] > 2 * 512
+    assert warmup.main(["--jobs", "1", "tracking"]) == 0
+    assert "tracking" in capsys.readouterr().out
+    assert pair_worker.signatures  # compiled (or loaded) by the warm-up's pooled run
+    monkeypatch.setattr(T, "available_threads", lambda: 1)
+    monkeypatch.setattr("models.tracking.model.available_threads", lambda: 1)
+    assert TargetTrackingModel.warmup_params() == ()

@@ -18,7 +18,7 @@ from mesa.experimental.continuous_space import ContinuousSpace
 from mesa.time import Priority
 
 from abm.collect import ArrayCollector
-from abm.core.threads import kernel_threads
+from abm.core.threads import available_threads, kernel_threads
 from abm.errors import UsageError
 from abm.fields import target_amplitude
 from abm.laws import RelativeRewardLaw, RewardNormalisedLaw
@@ -47,6 +47,7 @@ from models.tracking.reading import (
     reading_from,
     trait_law,
 )
+from models.tracking.sums import CHUNK
 
 __all__ = [
     "E3_FORMS", "MAX_ROBOTS", "MAX_SECONDS", "PARALLEL_MIN_ROBOTS", "READINGS",
@@ -165,6 +166,15 @@ class TargetTrackingModel(DirectSteps, BeforeEventLoop, ScenarioModel):
     """
 
     default_max_steps = 1000
+
+    @staticmethod
+    def warmup_params() -> tuple[dict[str, Any], ...]:
+        """What ``python -m abm.warmup`` runs besides the defaults: a swarm of three chunks
+        on two threads, so that the pooled kernels (docs/parallel.md) are compiled by the
+        bootstrap rather than by a machine's first big mission (none with one thread)."""
+        if available_threads() < 2:
+            return ()
+        return ({"n_robots": 3 * CHUNK - 100, "threads": 2, "max_seconds": 3},)
 
     def __init__(
         self,
