@@ -78,9 +78,10 @@ def huddled_step(pair_threads, reading, n=1100):
     ],
 )
 def test_every_pair_sum_has_the_serial_bits_on_threads(reading):
+    # two threads: each branch split 1 + 2 chunks. Three threads (more than these 2 cores)
+    # are tested on the big mission above; on this huddle they take about 15 s a branch.
     serial = huddled_step(None, reading)
     assert_same_bits(serial, huddled_step(2, reading))
-    assert_same_bits(serial, huddled_step(3, reading))
 
 
 def test_a_sum_is_one_chunk_up_to_chunk_robots_and_chunk_totals_in_order_above():
