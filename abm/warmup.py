@@ -35,26 +35,29 @@ from abm.core.scenarios import load_scenario, scenario_names
 STEPS = 3
 
 
-def warm(name: str) -> tuple[str, float]:
-    """One scenario: its model with the default parameters, stepped, run and summarised
-    (seconds taken: mostly compiling, or loading from the cache)."""
-    start = time.perf_counter()
-    model = load_scenario(name)(rng=0)
+def _step_then_run(cls: type, params: dict) -> object:
+    """A model of ``cls`` stepped :data:`STEPS` times, then run as many steps more."""
+    model = cls(rng=0, **params)
     for _ in range(STEPS):
         if model.running:
             model.step()
     model.run(max_steps=model.steps + STEPS)
+    return model
+
+
+def warm(name: str) -> tuple[str, float]:
+    """One scenario: its model with the default parameters, stepped, run and summarised
+    (seconds taken: mostly compiling, or loading from the cache)."""
+    start = time.perf_counter()
+    cls = load_scenario(name)
+    model = _step_then_run(cls, {})
     model.metrics()
-    for attribute in getattr(type(model), "warmup_reads", ()):
+    for attribute in getattr(cls, "warmup_reads", ()):
         getattr(model, attribute)  # results a compiled function builds on their first read
     # the compiled whole-run path, where a scenario has one (a fresh model: nothing stepped)
-    load_scenario(name)(rng=0).run(max_steps=STEPS)
-    cls = load_scenario(name)
+    cls(rng=0).run(max_steps=STEPS)
     for params in getattr(cls, "warmup_params", lambda: ())():  # e.g. a kernel's threads
-        stepped = cls(rng=0, **params)
-        for _ in range(STEPS):
-            if stepped.running:
-                stepped.step()
+        _step_then_run(cls, params)
         cls(rng=0, **params).run(max_steps=STEPS)
     return name, time.perf_counter() - start
 
