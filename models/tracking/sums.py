@@ -130,9 +130,9 @@ GRADIENT, SHARED_EXP, OWN_EXP, NORM_FORM, FIELD_FORM = range(5)
 
 
 @njit(inline="always", error_model="numpy", cache=True)
-def _gradient_terms(xs, ys, mask, px, py, kr, weight, tx, ty, lo, hi):
-    """w_j = mask_j e^{-kr |p_j - p|^2} and w_j (p_j - p) for j in [lo, hi).  # eq. (38)"""
-    for j in range(lo, hi):
+def _gradient_terms(xs, ys, mask, px, py, kr, weight, tx, ty):
+    """w_j = mask_j e^{-kr |p_j - p|^2} and w_j (p_j - p).  # eq. (38)"""
+    for j in range(xs.shape[0]):
         dx = xs[j] - px
         dy = ys[j] - py
         wj = vexp(-kr * (dx * dx + dy * dy)) * mask[j]
@@ -142,11 +142,11 @@ def _gradient_terms(xs, ys, mask, px, py, kr, weight, tx, ty, lo, hi):
 
 
 @njit(inline="always", error_model="numpy", cache=True)
-def _shared_exp_terms(xs, ys, weight, px, py, ux, uy, kr, up, down, lo, hi):
-    """:func:`cooperation_sums`' terms from the weights w_j, for j in [lo, hi)."""
+def _shared_exp_terms(xs, ys, weight, px, py, ux, uy, kr, up, down):
+    """:func:`cooperation_sums`' terms from the weights w_j,."""
     k2 = 2.0 * kr
     q = k2 * (ux * ux + uy * uy)
-    for j in range(lo, hi):
+    for j in range(xs.shape[0]):
         b = k2 * ((xs[j] - px) * ux + (ys[j] - py) * uy)
         e = vexp(min(max(b, -700.0), 700.0))
         up[j] = weight[j] * e * (b - q)
@@ -154,12 +154,12 @@ def _shared_exp_terms(xs, ys, weight, px, py, ux, uy, kr, up, down, lo, hi):
 
 
 @njit(inline="always", error_model="numpy", cache=True)
-def _own_exp_terms(xs, ys, mask, px, py, ux, uy, kr, up, down, lo, hi):
-    """:func:`cooperation_sums`' terms with their own exponents, for j in [lo, hi)."""
+def _own_exp_terms(xs, ys, mask, px, py, ux, uy, kr, up, down):
+    """:func:`cooperation_sums`' terms with their own exponents,."""
     k2 = 2.0 * kr
     uu = ux * ux + uy * uy
     q = k2 * uu
-    for j in range(lo, hi):
+    for j in range(xs.shape[0]):
         dx = xs[j] - px
         dy = ys[j] - py
         a = -kr * (dx * dx + dy * dy + uu)
@@ -169,11 +169,11 @@ def _own_exp_terms(xs, ys, mask, px, py, ux, uy, kr, up, down, lo, hi):
 
 
 @njit(inline="always", error_model="numpy", cache=True)
-def _form_terms(xs, ys, mask, px, py, ux, uy, kr, norm, w0, w1, w2, w3, lo, hi):
-    """:func:`cooperation_forms`' terms for j in [lo, hi): the weights at p + u and p - u,
+def _form_terms(xs, ys, mask, px, py, ux, uy, kr, norm, w0, w1, w2, w3):
+    """:func:`cooperation_forms`' terms: the weights at p + u and p - u,
     times p_j - (p +- u) with ``norm`` (w0..w3), else alone (w0, w1)."""
     ax, ay, bx, by = px + ux, py + uy, px - ux, py - uy
-    for j in range(lo, hi):
+    for j in range(xs.shape[0]):
         dx = xs[j] - ax
         dy = ys[j] - ay
         wu = mask[j] * vexp(-kr * (dx * dx + dy * dy))
@@ -194,25 +194,25 @@ def _form_terms(xs, ys, mask, px, py, ux, uy, kr, norm, w0, w1, w2, w3, lo, hi):
 # LLVM left some of their loops scalar: 5-10x slower), returning the chunk's totals.
 @njit(error_model="numpy", **NO_REFCOUNTS)
 def _gradient_chunk(xs, ys, mask, px, py, kr, w0, w1, w2):
-    _gradient_terms(xs, ys, mask, px, py, kr, w0, w1, w2, 0, xs.shape[0])
+    _gradient_terms(xs, ys, mask, px, py, kr, w0, w1, w2)
     return _lanes(w1), _lanes(w2), 0.0, 0.0
 
 
 @njit(error_model="numpy", **NO_REFCOUNTS)
 def _shared_exp_chunk(xs, ys, w0, px, py, ux, uy, kr, w1, w2):
-    _shared_exp_terms(xs, ys, w0, px, py, ux, uy, kr, w1, w2, 0, xs.shape[0])
+    _shared_exp_terms(xs, ys, w0, px, py, ux, uy, kr, w1, w2)
     return _lanes(w1), _lanes(w2), 0.0, 0.0
 
 
 @njit(error_model="numpy", **NO_REFCOUNTS)
 def _own_exp_chunk(xs, ys, mask, px, py, ux, uy, kr, w1, w2):
-    _own_exp_terms(xs, ys, mask, px, py, ux, uy, kr, w1, w2, 0, xs.shape[0])
+    _own_exp_terms(xs, ys, mask, px, py, ux, uy, kr, w1, w2)
     return _lanes(w1), _lanes(w2), 0.0, 0.0
 
 
 @njit(error_model="numpy", **NO_REFCOUNTS)
 def _form_chunk(xs, ys, mask, px, py, ux, uy, kr, norm, w0, w1, w2, w3):
-    _form_terms(xs, ys, mask, px, py, ux, uy, kr, norm, w0, w1, w2, w3, 0, xs.shape[0])
+    _form_terms(xs, ys, mask, px, py, ux, uy, kr, norm, w0, w1, w2, w3)
     if norm:
         return _lanes(w0), _lanes(w1), _lanes(w2), _lanes(w3)
     return _lanes(w0), _lanes(w1), 0.0, 0.0
@@ -318,7 +318,7 @@ def neighbour_gradient(near, px, py, kr, w, pool=None):
     """
     xs, ys, mask = near[0], near[1], near[2]
     if pool is None:
-        _gradient_terms(xs, ys, mask, px, py, kr, w[0], w[1], w[2], 0, xs.shape[0])
+        _gradient_terms(xs, ys, mask, px, py, kr, w[0], w[1], w[2])
         return fixed_sum(w[1]), fixed_sum(w[2])
     pooled_sums(GRADIENT, near, w, px, py, 0.0, 0.0, kr, pool)
     n = xs.shape[0]
@@ -344,13 +344,13 @@ def cooperation_sums(near, px, py, ux, uy, kr, w, pool=None):
         # |b| <= 700 wherever w_j is not negligible, i.e. 2 sqrt(745 kr) < 700
         c = vexp(-kr * (ux * ux + uy * uy))
         if pool is None:
-            _shared_exp_terms(xs, ys, w[0], px, py, ux, uy, kr, w[1], w[2], 0, n)
+            _shared_exp_terms(xs, ys, w[0], px, py, ux, uy, kr, w[1], w[2])
             return fixed_sum(w[1]) * c, -(fixed_sum(w[2]) * c)
         pooled_sums(SHARED_EXP, near, w, px, py, ux, uy, kr, pool)
         return _pool_total(pool, 0, n) * c, -(_pool_total(pool, 1, n) * c)
     # sharp robot fields (sigma_R < 0.055): own exponents
     if pool is None:
-        _own_exp_terms(xs, ys, mask, px, py, ux, uy, kr, w[1], w[2], 0, n)
+        _own_exp_terms(xs, ys, mask, px, py, ux, uy, kr, w[1], w[2])
         return fixed_sum(w[1]), -fixed_sum(w[2])
     pooled_sums(OWN_EXP, near, w, px, py, ux, uy, kr, pool)
     return _pool_total(pool, 0, n), -_pool_total(pool, 1, n)
@@ -368,8 +368,7 @@ def cooperation_forms(near, px, py, ux, uy, kr, norm, w, pool=None):
     """
     xs, ys, mask = near[0], near[1], near[2]
     if pool is None:
-        _form_terms(xs, ys, mask, px, py, ux, uy, kr, norm, w[0], w[1], w[2], w[3], 0,
-                    xs.shape[0])  # fmt: skip
+        _form_terms(xs, ys, mask, px, py, ux, uy, kr, norm, w[0], w[1], w[2], w[3])
         s0, s1 = fixed_sum(w[0]), fixed_sum(w[1])
         if not norm:
             return s0, s1
