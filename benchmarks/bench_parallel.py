@@ -4,6 +4,9 @@ kernel, the scaling of a step with N, memory per robot, and the parallel kernel'
 Run: .venv/bin/python benchmarks/bench_parallel.py [--sizes 10,100,1000,5000,20000]
 [--repeats 7] [--speedup-only] [--no-compile] [--no-rss]
 
+- the host's ceiling, in the same repeats as the speed-up: two independent halves of
+  compiled work on two threads against one (:class:`HostCeiling`: nothing shared, no
+  meeting), and the step's speed-up as a fraction of it;
 - the speed-up: one huddled step (benchmarks/bench_tracking.py's huddle: all N robots out,
   mean nearest-neighbour distance ~0.3), the serial kernel and the parallel one
   (``swarm.threads``) timed in turn in each repeat on the same state, wall time; the ratio
@@ -63,10 +66,11 @@ def big_huddle(n: int):
 
 
 def step_times(
-    n: int, repeats: int, threads: int, budget: float = 20.0
+    n: int, repeats: int, threads: int, budget: float = 20.0, each=None
 ) -> tuple[list[float], list[float]]:
     """Wall seconds of one huddled step, serial then parallel in each repeat (same state);
-    fewer repeats (3 at least) once they took ``budget`` seconds (a loaded machine)."""
+    fewer repeats (3 at least) once they took ``budget`` seconds (a loaded machine).
+    ``each``: called once in each timed repeat, between the two paths."""
     model = big_huddle(n)
     sw = model.swarm
     saved = sw.positions.copy(), sw.table.copy(), sw.flags.copy(), sw.near.copy()
@@ -78,6 +82,8 @@ def step_times(
         if k > 3 and time.perf_counter() - start > budget:
             break
         for path, times in paths:
+            if k and each is not None and times is parallel:
+                each()
             sw.positions[:], sw.table[:], sw.flags[:], sw.near[:] = saved
             sw.threads = path
             t = time.perf_counter()
@@ -87,9 +93,11 @@ def step_times(
     return serial, parallel
 
 
-def speedup(n: int, repeats: int, threads: int) -> tuple[float, float, float, int, float, float]:
+def speedup(
+    n: int, repeats: int, threads: int, each=None
+) -> tuple[float, float, float, int, float, float]:
     """(median ratio, its min, max, repeats, serial ms, parallel ms) of one huddled step."""
-    serial, parallel = step_times(n, repeats, threads)
+    serial, parallel = step_times(n, repeats, threads, each=each)
     if not parallel:  # the serial kernel alone (threads 0)
         return math.nan, math.nan, math.nan, len(serial), statistics.median(serial) * 1e3, math.nan
     ratios = [s / p for s, p in zip(serial, parallel, strict=True)]
@@ -143,6 +151,45 @@ def sums_speedup(n: int, repeats: int = 7, turns: int = 3000) -> tuple[float, fl
         pool.close()
     s_us, p_us = statistics.median(serial), statistics.median(pooled)
     return s_us, p_us, s_us / p_us
+
+
+class HostCeiling:
+    """What the host itself allows two threads at a moment: two independent halves of
+    compiled work (the step's exponential over a row of ``n`` in cache, ``reps`` times), one
+    thread each, against both on one thread. Nothing shared and no meeting, so the ratio is
+    the ceiling of any step on this host (turbo, a sibling's load, steal), and it moves
+    from minute to minute on these shared machines."""
+
+    def __init__(self, n: int = 2500, reps: int = 2000):
+        from numba import njit
+
+        from models.tracking.sums import vexp
+
+        @njit(nogil=True, error_model="numpy")
+        def work(a, out, reps):
+            for _ in range(reps):
+                for j in range(a.shape[0]):
+                    out[j] = vexp(-a[j] * a[j]) * a[j]
+
+        self.work, self.reps = work, reps
+        self.a = [np.random.default_rng(k).random(n) for k in (0, 1)]
+        self.out = [np.zeros(n), np.zeros(n)]
+        work(self.a[0], self.out[0], 1)
+
+    def ratio(self) -> float:
+        import threading
+
+        work, a, out, reps = self.work, self.a, self.out, self.reps
+        t = time.perf_counter()
+        work(a[0], out[0], reps)
+        work(a[1], out[1], reps)
+        one = time.perf_counter() - t
+        t = time.perf_counter()
+        other = threading.Thread(target=work, args=(a[1], out[1], reps))
+        other.start()
+        work(a[0], out[0], reps)
+        other.join()
+        return one / (time.perf_counter() - t)
 
 
 def bytes_per_robot(n: int = 1000) -> float:
@@ -220,10 +267,19 @@ def main() -> None:
     if threads < 2:
         sys.exit("one thread available (NUMBA_NUM_THREADS): nothing to compare")
     if not args.skip_speedup:
-        ratio, lo, hi, k, s_ms, p_ms = speedup(5000, args.repeats, threads)
+        host, ceilings = HostCeiling(), []
+        ratio, lo, hi, k, s_ms, p_ms = speedup(
+            5000, args.repeats, threads, each=lambda: ceilings.append(host.ratio())
+        )
         print(
             f"N = 5,000, one huddled step: serial {s_ms:.1f} ms, {threads} threads {p_ms:.1f} ms,"
             f" speed-up {ratio:.2f}x (repeats {lo:.2f}-{hi:.2f}, {k}); {load()}"
+        )
+        c = statistics.median(ceilings)
+        print(
+            f"  the host's ceiling in the same repeats (two independent halves of compiled work"
+            f" on 2 threads): {c:.2f}x ({min(ceilings):.2f}-{max(ceilings):.2f}); the step"
+            f" reached {ratio / c:.2f} of it"
         )
         s_us, p_us, r = sums_speedup(5000)
         print(
