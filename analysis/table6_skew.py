@@ -16,9 +16,11 @@ Printed per cell: the trait means' skewness over the bank and the two rejection 
 each ``r``; with ``--bootstrap``, for the cells with ``|skew| >= 1``, a bootstrap-t of our
 own missions too (:func:`bootstrap_rates`); with ``--independent``, the estimated test with
 its variance taken from ``v`` other missions, disjoint from our ``r`` and the paper's 10
-(:func:`independent_rates`: is it the variance's dependence on our mean, or its noise?).
+(:func:`independent_rates`: is it the variance's dependence on our mean, or its noise?);
+with ``--kurtosis``, the t reference on degrees of freedom corrected for the missions'
+kurtosis (:func:`kurtosis_rates`).
 Run: ``.venv/bin/python -m analysis.table6_skew [--missions 200] [--resamples 3000]
-[--bootstrap] [--independent]`` (about 35 s on 2 cores, 10 s more with ``--bootstrap``;
+[--bootstrap] [--independent] [--kurtosis]`` (about 35 s on 2 cores, 10 s more with ``--bootstrap``;
 docs/explore-test.md, "What Table 6's shortfall is").
 """
 
@@ -138,6 +140,41 @@ def independent_rates(frame: pd.DataFrame, resamples: int, seed: int = 8) -> pd.
     return pd.DataFrame(rows)
 
 
+def kurtosis_rates(frame: pd.DataFrame, resamples: int, seed: int = 9) -> pd.DataFrame:
+    """The estimated test's rate (at 5 %) with its t reference on degrees of freedom
+    corrected for the missions' kurtosis: ``var(s^2) / sigma^4 = 2 / (r - 1) + k / r`` for
+    excess kurtosis ``k``, so ``nu = 2 / (2 / (r - 1) + k / r)`` (a chi-square matched to the
+    variance's variance). ``k`` three ways: the cell's own over the bank (``oracle``: what no
+    explorer has), pooled over every cell of the trait (each standardised in its cell), and
+    our ``r`` missions' own; per cell and r."""
+    from scipy import stats
+
+    rng = np.random.default_rng(seed)
+    pooled = {}
+    for trait in TRAITS:
+        z = [(x - x.mean()) / x.std() for r, n, t, x in _cells(frame) if t == trait[:-5]]
+        pooled[trait[:-5]] = float(np.mean(np.concatenate(z) ** 4) - 3)
+    rows = []
+    for r, n, trait, x in _cells(frame):
+        row = {"reading": r, "N": n, "trait": trait, "skew": stats.skew(x),
+               "kurtosis": stats.kurtosis(x)}  # fmt: skip
+        for size in (5, 10):
+            f = 1 / size + 1 / PAPER
+            pick = np.argsort(rng.random((resamples, len(x))), axis=1)[:, : PAPER + size]
+            paper, ours = x[pick[:, :PAPER]], x[pick[:, PAPER:]]
+            d = ours.mean(axis=1) - paper.mean(axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.abs(d) / (ours.std(axis=1, ddof=1) * np.sqrt(f))
+                z = (ours - ours.mean(axis=1, keepdims=True)) / ours.std(axis=1, keepdims=True)
+                own = np.nan_to_num(np.mean(z**4, axis=1) - 3)
+            row[f"t_r{size}"] = float(np.mean(t > stats.t.ppf(0.975, size - 1)))
+            for name, k in (("oracle", row["kurtosis"]), ("pooled", pooled[trait]), ("own", own)):
+                nu = 2 / (2 / (size - 1) + np.maximum(k, 0.0) / size)
+                row[f"{name}_r{size}"] = float(np.mean(t > stats.t.ppf(0.975, nu)))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def bootstrap_rates(
     frame: pd.DataFrame, papers: int = 1500, inner: int = 400, seed: int = 7
 ) -> pd.DataFrame:
@@ -182,6 +219,8 @@ def main() -> None:
     ap.add_argument("--bootstrap", action="store_true", help="a bootstrap-t of the skewed cells")
     more = "the variance from missions disjoint from ours"
     ap.add_argument("--independent", action="store_true", help=more)
+    more = "the t reference on degrees of freedom corrected for kurtosis"
+    ap.add_argument("--kurtosis", action="store_true", help=more)
     args = ap.parse_args()
     frame = bank(args.missions, workers=args.workers)
     table = rates(frame, args.resamples)
@@ -197,16 +236,28 @@ def main() -> None:
         print("\nbootstrap-t of our missions, cells with |skew| >= 1 (nominal 0.05)")
         print(bootstrap_rates(frame).round(3).to_string(index=False))
     if args.independent:
-        ind = independent_rates(frame, args.resamples)
-        cols = [c for c in ind.columns if c.startswith("r")]
-        print("\nthe variance from v other missions, r ours (nominal 0.05)")
-        print(ind[ind["skew"].abs() >= 1].round(3).to_string(index=False))
-        for name, sel in (
-            ("|skew| >= 1", ind["skew"].abs() >= 1),
-            ("|skew| < 1", ind["skew"].abs() < 1),
-        ):
-            print(f"\n{name}: mean rejection rate by (r, v)")
-            print(ind[sel][cols].mean().round(3).to_string())
+        _print_skewed(
+            independent_rates(frame, args.resamples),
+            "the variance from v other missions, r ours",
+            lambda c: c.startswith("r"),
+        )
+    if args.kurtosis:
+        _print_skewed(
+            kurtosis_rates(frame, args.resamples),
+            "the t reference on kurtosis-corrected degrees of freedom",
+            lambda c: "_r" in c,
+        )
+
+
+def _print_skewed(table: pd.DataFrame, title: str, is_rate) -> None:
+    """The skewed cells' rows, then the mean rejection rates of the skewed and other cells."""
+    cols = [c for c in table.columns if is_rate(c)]
+    skewed = table["skew"].abs() >= 1
+    print(f"\n{title} (nominal 0.05)")
+    print(table[skewed].round(3).to_string(index=False))
+    for name, sel in (("|skew| >= 1", skewed), ("|skew| < 1", ~skewed)):
+        print(f"\n{name}: mean rejection rate")
+        print(table[sel][cols].mean().round(3).to_string())
 
 
 if __name__ == "__main__":

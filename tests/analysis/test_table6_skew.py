@@ -7,7 +7,14 @@ import math
 import numpy as np
 import pandas as pd
 
-from analysis.table6_skew import INDEPENDENT, SIZES, bootstrap_rates, independent_rates, rates
+from analysis.table6_skew import (
+    INDEPENDENT,
+    SIZES,
+    bootstrap_rates,
+    independent_rates,
+    kurtosis_rates,
+    rates,
+)
 
 
 def _bank(draw, missions: int = 400) -> pd.DataFrame:
@@ -70,3 +77,20 @@ def test_a_variance_from_other_missions_is_nominal_for_normal_missions_not_for_s
     skewed = independent_rates(_bank(lambda rng, m: rng.exponential(0.05, m)), resamples)
     assert (skewed["r5_v5"] > high).all()
     assert (skewed["r5_v5"] > skewed["r5_v40"]).all()  # more of the variance's missions help
+
+
+def test_kurtosis_corrected_degrees_of_freedom_do_not_mend_a_skewed_mean():
+    """Normal missions (excess kurtosis 0) leave the corrected reference Student's t on
+    r - 1 degrees of freedom; exponential ones (skew 2, kurtosis 6) are overcorrected by
+    their true kurtosis (the test then rejects less than 5 %) where the plain t is oversized,
+    so matching the variance's variance is no fix for a skewed mean (docs/explore-test.md)."""
+    resamples = 4000
+    low, high = _interval(0.05, resamples)
+    plain = kurtosis_rates(_bank(lambda rng, m: rng.normal(0.3, 0.05, m)), resamples)
+    for size in (5, 10):
+        for name in ("t", "oracle", "pooled", "own"):
+            assert plain[f"{name}_r{size}"].between(low, high).all(), (name, size)
+    skewed = kurtosis_rates(_bank(lambda rng, m: rng.exponential(0.05, m)), resamples)
+    assert (skewed["kurtosis"] > 3).all()
+    assert (skewed["t_r5"] > high).all()
+    assert (skewed["oracle_r5"] < low).all()
