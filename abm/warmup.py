@@ -8,7 +8,9 @@ registered scenario, stepped and run (and the results its class names in ``warmu
 read; then one more such run for each parameter set its class's ``warmup_params()`` gives,
 for kernels the defaults do not reach), compiles what later runs of it load. Scenarios are
 warmed in parallel processes (``--jobs``, default one per core); nothing is written but
-numba's cache files.
+numba's cache files. A compiled class that is not a registered scenario's (a scenario's
+fast twin that a report section runs, say) is declared in the ``abm.warmup`` entry-point
+group (``name = "package.module:Class"``) and warmed in the same way.
 
 numba checks a cached kernel against the file that defines it, not against the files of the
 functions it calls: after an update that changed ``models/tracking/sums.py`` but not
@@ -27,12 +29,20 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from importlib.metadata import entry_points
 from pathlib import Path
 
-from abm.core.scenarios import load_scenario, scenario_names
+from abm.core.scenarios import resolve_model, scenario_names
 
 #: Steps each warm-up run makes at most (by step(), then by run()).
 STEPS = 3
+#: Entry points of compiled model classes to warm besides the registered scenarios'.
+GROUP = "abm.warmup"
+
+
+def extra_classes() -> list[str]:
+    """The ``package.module:Class`` references the ``abm.warmup`` group declares."""
+    return sorted(ep.value for ep in entry_points(group=GROUP))
 
 
 def _step_then_run(cls: type, params: dict) -> object:
@@ -46,10 +56,11 @@ def _step_then_run(cls: type, params: dict) -> object:
 
 
 def warm(name: str) -> tuple[str, float]:
-    """One scenario: its model with the default parameters, stepped, run and summarised
-    (seconds taken: mostly compiling, or loading from the cache)."""
+    """One scenario (a registered name or a ``package.module:Class``): its model with the
+    default parameters, stepped, run and summarised (seconds taken: mostly compiling, or
+    loading from the cache)."""
     start = time.perf_counter()
-    cls = load_scenario(name)
+    cls = resolve_model(name)
     model = _step_then_run(cls, {})
     model.metrics()
     for attribute in getattr(cls, "warmup_reads", ()):
@@ -68,7 +79,7 @@ STAMP = "abm-kernel-sources.sha256"
 
 def package_roots(names: list[str]) -> list[Path]:
     """The top package directories of ``abm`` and of the scenarios ``names``."""
-    modules = {"abm"} | {load_scenario(n).__module__.split(".")[0] for n in names}
+    modules = {"abm"} | {resolve_model(n).__module__.split(".")[0] for n in names}
     roots = {Path(importlib.import_module(m).__file__).resolve().parent for m in modules}
     return sorted(roots)
 
@@ -108,10 +119,11 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m abm.warmup", description=__doc__.splitlines()[0]
     )
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="processes")
-    parser.add_argument("scenarios", nargs="*", help="registered names (default: all)")
+    more = f"registered names or package.module:Class (default: all, and {GROUP}'s classes)"
+    parser.add_argument("scenarios", nargs="*", help=more)
     args = parser.parse_args(argv)
-    names = args.scenarios or scenario_names()
-    unknown = sorted(set(names) - set(scenario_names()))
+    names = args.scenarios or scenario_names() + extra_classes()
+    unknown = sorted(n for n in set(names) - set(scenario_names()) if ":" not in n)
     if unknown:
         print(f"abm.warmup: unknown scenario(s) {unknown}; installed: {scenario_names()}")
         return 2

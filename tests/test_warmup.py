@@ -92,3 +92,16 @@ def test_warmup_runs_the_parameter_sets_a_scenario_adds(capsys, monkeypatch):
     monkeypatch.setattr(T, "available_threads", lambda: 1)
     monkeypatch.setattr("models.tracking.model.available_threads", lambda: 1)
     assert TargetTrackingModel.warmup_params() == ()
+
+
+def test_the_warmup_group_adds_compiled_classes_no_scenario_reaches(capsys):
+    """The report runs the fast foraging twin; the registered foraging scenario is the plain
+    model, so its kernels are warmed through the ``abm.warmup`` entry-point group (by
+    default, with the scenarios) or named as ``package.module:Class``."""
+    from models.foraging import fast
+
+    ref = "models.foraging.fast:FastForagingModel"
+    assert ref in warmup.extra_classes()
+    assert warmup.main(["--jobs", "1", ref]) == 0
+    assert ref in capsys.readouterr().out
+    assert fast.forage_step.signatures
