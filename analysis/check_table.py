@@ -21,7 +21,7 @@ RERUN = "python -m analysis.checks"
 CALIBRATED, UNDECIDED, NOT_CALIBRATED = "calibrated", "undecided", "NOT calibrated"
 COLUMNS = (
     "scenario", "study", "mode", "sizes", "statistic", "what", "k", "n", "rate", "low",
-    "high", "nominal", "verdict", "seed", "commit", "test_version", "wall_s",
+    "high", "nominal", "verdict", "seed", "commit", "test_version", "wall_s", "detail",
 )  # fmt: skip
 
 

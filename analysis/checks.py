@@ -42,7 +42,7 @@ from analysis.check_table import (
 SEED = 11
 #: replicates per check, by study: truths for an explore, analyses for sensitivity, whole
 #: calibrations for calibrate (each one costs a calibration)
-TRUTHS = {"explore": 40, "calibrate": 8, "sensitivity": 40}
+TRUTHS = {"explore": 40, "calibrate": 40, "sensitivity": 40}
 #: checks run at more replicates than their study's default (while that default is kept):
 #: 40 truths give a size's interval about 0.2 wide, 120 about 0.12, enough to tell a test
 #: that keeps its truth 87 % of the time from one that keeps it 95 % (tracking's tables:
@@ -277,9 +277,17 @@ def run_job(job: Job, work: Path, workers: int, commit: str) -> pd.DataFrame:
              "n": int(r.n), "rate": r.rate, "low": r.low, "high": r.high,
              "nominal": r.nominal, "verdict": verdict_word(verdict(r, job.sizes)),
              "seed": job.config.seed, "commit": commit, "test_version": version,
-             "wall_s": round(wall, 1)}
+             "wall_s": round(wall, 1), "detail": _detail(r)}
         )  # fmt: skip
     return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def _detail(row: pd.Series) -> str:
+    """What a row carries besides its rate: a coverage row's SBC rank histogram."""
+    ranks = row.get("ranks")
+    if isinstance(ranks, str) and ranks:
+        return f"SBC ranks {ranks} (uniformity p = {float(row.rank_p):.2g})"
+    return ""
 
 
 def write_artifact(

@@ -285,6 +285,10 @@ def test_more_truths_add_replicates_to_a_check_and_fewer_are_refused(tmp_path, c
         ("false_positive", 0, 80, 0.05, "calibrated"),  # [0, 0.045]
         ("false_positive", 0, 10, 0.05, "undecided"),  # [0, 0.31]
         ("false_positive", 12, 40, 0.05, "NOT calibrated"),  # [0.17, 0.47]
+        # a ceiling: calibrated only when the interval stays below twice the nominal
+        ("wrong_leader", 5, 119, 0.05, "calibrated"),  # [0.014, 0.095]
+        ("wrong_leader", 1, 40, 0.05, "undecided"),  # [0.0006, 0.13]: narrow, but not shown
+        ("wrong_leader", 9, 40, 0.05, "NOT calibrated"),  # [0.11, 0.39]
     ],
 )
 def test_a_verdict_says_calibrated_only_when_its_interval_is_narrow_and_holds_the_nominal(

@@ -2,8 +2,9 @@
 
 Each replicate draws a truth from the priors (each ``--param`` uniform on its range, or in
 log10 for a ``--log`` one, as calibrate's prior is) and, with several ``--readings``, one of
-them; makes synthetic targets from one run of the truth per condition on fresh seeds (se
-the spec's); runs :func:`abm.studies.calibrate.run_calibrate` against them at the sizes given, as
+them; makes synthetic targets on fresh seeds as the explore check does (each number the mean
+of the paper's runs of the truth, ``Target.paper_runs``: Tables 6-7's 10 missions; the se the
+spec's); runs :func:`abm.studies.calibrate.run_calibrate` against them at the sizes given, as
 ``abm calibrate --targets`` would; and records per parameter whether the truth is inside
 the 90 % interval of its reading's posterior and its rank among ``rank_draws`` draws from
 that posterior (simulation-based calibration, Talts et al. 2018: over truths drawn from
@@ -76,8 +77,9 @@ def calibrate_replicate(config: CalibrateCheck, replicate: int, work: str | Path
     coverage and SBC rank per parameter (one row of ``check.csv``)."""
     from abm.core.scenarios import resolve_model
     from abm.studies.calibrate import choose_readings, make_priors, reading_space, run_calibrate
-    from abm.studies.check.common import _int_seed, _run_points, replicate_seed
-    from abm.studies.explore import Target, load_spec
+    from abm.studies.check.common import _int_seed, replicate_seed
+    from abm.studies.check.explore import synthetic_targets
+    from abm.studies.explore import load_spec
     from abm.studies.sensitivity import points
 
     spec = load_spec(config.scenario, quick=config.quick)
@@ -90,15 +92,9 @@ def calibrate_replicate(config: CalibrateCheck, replicate: int, work: str | Path
     values = [p.value(float(rng.uniform(*p.bounds))) for p in priors]
     params = spec.to_params(dict(space[truth_id]))
     params = points([p.factor for p in priors], np.array([values], dtype=float), params)[0]
-    conditions = spec.conditions()
-    seeds = [_int_seed(s) for s in paper_ss.spawn(len(conditions))]
-    paper = _run_points(spec, [{**spec.fixed, **params, **c} for c in conditions], seeds)
-    targets = [
-        Target(t.table, t.label, t.metric,
-               float(pd.to_numeric(paper[t.metric]).iloc[conditions.index(dict(t.condition))]),
-               t.se, t.condition)
-        for t in spec.targets
-    ]  # fmt: skip
+    # the paper as the explore check makes it: each number the mean of the paper's runs
+    # (Tables 6-7: 10 missions), the se the spec's (or Table 7's own runs' sd)
+    targets, _ = synthetic_targets(spec, truth_id, paper_ss, config, {**spec.fixed, **params})
     seed = _int_seed(run_ss)
     work = Path(work)
     shutil.rmtree(work, ignore_errors=True)

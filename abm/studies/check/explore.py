@@ -94,9 +94,17 @@ def pick_truth(config: ExploreCheck, size: int, replicate: int) -> int:
     return int(np.random.default_rng(pick).integers(size))
 
 
-def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config: ExploreCheck):
+def synthetic_targets(
+    spec: Any,
+    truth: int,
+    ss: np.random.SeedSequence,
+    config: Any,
+    params: dict[str, Any] | None = None,
+):
     """The spec's targets with the paper's numbers from runs of reading ``truth`` per
-    condition (seeds from ``ss``): each number the mean of as many runs as the paper's
+    condition (or of the model's ``params``, when given: a calibrate check's truth, a
+    reading at a point of the priors; seeds from ``ss``): each number the mean of as many
+    runs as the paper's
     averages (:func:`_averaged`: one for most; Table 7's 10 missions), se the spec's or,
     with ``config.se == "reference"``, the sd of ``config.reference_runs`` runs of the
     truth per condition over the square root of that many; and the first runs' seeds. A
@@ -105,8 +113,8 @@ def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config:
     runs' sd (:func:`_states_its_sd`: Table 7) the sd of the synthetic paper's own runs;
     with the reference se it is the paper's error as it would have been, taken as known."""
 
-    reading = spec.readings()[truth]
-    params = {**spec.fixed, **spec.to_params(dict(reading))}
+    if params is None:
+        params = {**spec.fixed, **spec.to_params(dict(spec.readings()[truth]))}
     conditions = spec.conditions()
     paper_ss, ref_ss = ss.spawn(2)
     cond_ss = paper_ss.spawn(len(conditions))
@@ -125,7 +133,7 @@ def synthetic_targets(spec: Any, truth: int, ss: np.random.SeedSequence, config:
         extra["_condition"] = [c for c, _ in more]
         paper = pd.concat([paper, extra], ignore_index=True)
     ref = None
-    if config.se == "reference":
+    if getattr(config, "se", "spec") == "reference":
         n = config.reference_runs
         pts = [{**params, **c} for c in conditions for _ in range(n)]
         ref = _run_points(spec, pts, [_int_seed(s) for s in ref_ss.spawn(len(pts))])

@@ -187,8 +187,14 @@ def read_check(out: str | Path) -> pd.DataFrame:
     return _frame(_stored_rows(Path(out)))
 
 
-#: statistics whose nominal is a ceiling (calibrated when the rate can be at most it)
+#: statistics whose nominal is a ceiling: NOT calibrated when the interval's lower end is
+#: above it, calibrated only when its upper end is at most :data:`CEILING_FACTOR` times it
+#: (the rate shown at most that), undecided in between
 AT_MOST = ("wrong_leader", "false_positive")
+#: how far above a ceiling's nominal the interval may reach for "calibrated": a wrong-leader
+#: rate of 0.05 is then shown below 0.10 (the two-sided rows allow their miss rate up to
+#: 4-5x nominal: a size of 0.95 with an interval 0.2 wide)
+CEILING_FACTOR = 2.0
 
 
 #: a verdict's interval wider than this is "undecided" even when it holds the nominal: at a
@@ -198,9 +204,11 @@ MAX_WIDTH = 0.2
 
 def verdict(row: pd.Series, sizes: str) -> str:
     """One sentence from a summary row's interval: calibrated when it holds the nominal
-    (for a rate that should be at most its nominal, when its lower end is at most it) and
-    is at most :data:`MAX_WIDTH` wide; undecided when it holds it but is wider; NOT
-    calibrated when it excludes it."""
+    and is at most :data:`MAX_WIDTH` wide; undecided when it holds it but is wider; NOT
+    calibrated when it excludes it. For a rate that should be at most its nominal
+    (:data:`AT_MOST`): NOT when the interval's lower end is above the nominal, calibrated
+    when its upper end is at most :data:`CEILING_FACTOR` times the nominal, else
+    undecided."""
     r = sizes
     shown = f"{row.rate:.3f} [{row.low:.3f}, {row.high:.3f}] of {row.n}"
     if row.statistic == "power":
@@ -217,6 +225,12 @@ def verdict(row: pd.Series, sizes: str) -> str:
         return f"{name} at {r}: no replicates"
     if row.statistic in AT_MOST:
         ok = row.low <= row.nominal
+        ceiling = CEILING_FACTOR * row.nominal
+        if ok and row.high > ceiling:  # can be at most the nominal, but not shown so
+            return (
+                f"undecided at {r}: {name} {shown} can be at most nominal {row.nominal:.3f},"
+                f" but the interval reaches above {ceiling:.3f} (give more --truths)"
+            )
     else:
         ok = row.low <= row.nominal <= row.high
     if ok and row.high - row.low > MAX_WIDTH:  # holds the nominal, but so would much else
