@@ -249,8 +249,7 @@ def _describe(
         sec.table(_predictive(pred), floatfmt=".3g")
         checks: dict[str, Any] = {}
         if coverage is not None:
-            cell, withhold = check_cell(coverage)
-            checks = {"check": cell, "withhold": withhold}
+            checks = check_cell(coverage)
         for table, d in pred.groupby("table", sort=False):
             sec.verdict(
                 f"{case.scenario}: {table}",

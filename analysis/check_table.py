@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -118,22 +119,31 @@ def quote(
     ]  # fmt: skip
 
 
-def check_cell(quotes: list[Quote]) -> tuple[str, bool]:
-    """A verdict's check column and whether to withhold the verdict (some row NOT
-    calibrated)."""
+def check_cell(quotes: list[Quote]) -> dict[str, Any]:
+    """A verdict's check column and what it allows (``Section.verdict``'s keywords):
+    ``withhold`` when some row is NOT calibrated; ``indicative`` when none is, but not
+    every row is calibrated (undecided, or the check was not run at this size)."""
     if not quotes:
-        return f"not checked at this size ({RERUN})", False
-    return "; ".join(q.text() for q in quotes), any(q.not_calibrated for q in quotes)
+        return {"check": f"not checked at this size ({RERUN})", "indicative": True}
+    withhold = any(q.not_calibrated for q in quotes)
+    shown = all(q.verdict == CALIBRATED for q in quotes)
+    return {"check": "; ".join(q.text() for q in quotes), "withhold": withhold,
+            "indicative": not withhold and not shown}  # fmt: skip
 
 
 def check_sentence(label: str, quotes: list[Quote]) -> str:
     """One sentence quoting the check of a statement printed in a section's text."""
     if not quotes:
         return f"Check of {label}: not checked at this size (`{RERUN}`)."
-    worst = " **The check says NOT calibrated: read it as indicative only.**"
+    if any(q.not_calibrated for q in quotes):
+        tail = " **The check says NOT calibrated: read it as indicative only.**"
+    elif not all(q.verdict == CALIBRATED for q in quotes):
+        tail = " The check does not yet show it calibrated here: read it as indicative only."
+    else:
+        tail = ""
     return (
         f"Check of {label} (`{RERUN}`, Clopper-Pearson 95 %): "
         + "; ".join(q.text() for q in quotes)
         + "."
-        + (worst if any(q.not_calibrated for q in quotes) else "")
+        + tail
     )

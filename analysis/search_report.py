@@ -210,13 +210,11 @@ def _confirmation(
         top = t.loc[(t[f"chi2_{s}"] / t[f"dof_{s}"]).idxmin()]
         ours = f"{n_ok} of {len(t)} confirmed readings; best p = {top[f'p_{s}']:.2g}"
         item = f"tracking, searched: some reading is consistent with {table}"
-        cell, withhold = checks[table]
-        sec.verdict(item, fresh, f"{ours} ({_diff(top, preset)})", n_ok > 0, why, check=cell,
-                    withhold=withhold)  # fmt: skip
+        sec.verdict(item, fresh, f"{ours} ({_diff(top, preset)})", n_ok > 0, why,
+                    **checks[table])  # fmt: skip
     together = (t[[f"verdict_{s}" for s in ranked]] == CONSISTENT).all(axis=1)
     best = t.iloc[0]
     combined = confirm_check(quick, reps, "combined")
-    cell, withhold = check_cell(combined)
     sec.verdict(
         "tracking, searched: one reading is consistent with Tables 7 and 6 together",
         "the paper's claims hold together",
@@ -224,8 +222,7 @@ def _confirmation(
         f"{best.p:.2g} ({_diff(best, preset)})",
         bool(together.any()),
         why,
-        check=cell,
-        withhold=withhold,
+        **check_cell(combined),
     )
     sec.text(supported_sentence(conf, together, reps, combined, power_quote(quick)))
 

@@ -35,6 +35,9 @@ REPRODUCED = "reproduced"
 DIFFERS = "differs"
 #: a verdict not drawn: the check of its test says the test is not calibrated at the size
 NO_VERDICT = "no verdict"
+#: appended to a verdict whose check cannot yet show its test calibrated at the size used
+#: (undecided, or not checked there): drawn, but not counted with the calibrated ones
+INDICATIVE = " (indicative)"
 
 
 @dataclass
@@ -101,16 +104,25 @@ class Section:
         *,
         check: str = "",
         withhold: bool = False,
+        indicative: bool = False,
     ) -> None:
         """Record paper vs ours with a verdict; shown as a table at the end of the section.
         ``check``: the check of the verdict's test at this size, shown beside it;
         ``withhold``: that check says the test is not calibrated here, so no verdict is
-        drawn (:data:`NO_VERDICT`, the reason in the Why column)."""
+        drawn (:data:`NO_VERDICT`, the reason in the Why column); ``indicative``: the
+        check cannot yet show the test calibrated here (undecided, or not run at this
+        size), so the verdict is marked :data:`INDICATIVE` and not counted as drawn."""
         if withhold:
             reason = f"no verdict: the test is not calibrated at this size ({check})"
             self.verdicts.append(Verdict(item, paper, ours, NO_VERDICT, reason, check))
             return
         word = REPRODUCED if reproduced else DIFFERS
+        if indicative:
+            word += INDICATIVE
+            why = "; ".join(
+                x for x in ("indicative only: the check does not yet show the test calibrated "
+                            "at this size", why) if x
+            )  # fmt: skip
         self.verdicts.append(Verdict(item, paper, ours, word, why, check))
 
     def render(self) -> str:
@@ -126,6 +138,13 @@ class Section:
                 parts.append(
                     f"{withheld} of {len(self.verdicts)} verdict(s) not drawn: the check of "
                     "their test (the Check column) says it is not calibrated at the size used."
+                )
+            marked = sum(v.verdict.endswith(INDICATIVE) for v in self.verdicts)
+            if marked:
+                parts.append(
+                    f"{marked} of {len(self.verdicts)} verdict(s) indicative only: the check "
+                    "of their test (the Check column) does not yet show it calibrated at the "
+                    "size used (undecided, or not run there)."
                 )
         return "\n\n".join(parts)
 
@@ -202,15 +221,22 @@ class Report:
         vs = self.verdicts()
         if vs:
             n_ok = sum(v.verdict == REPRODUCED for v in vs)
-            drawn = [v for v in vs if v.verdict != NO_VERDICT]
+            marked = [v for v in vs if v.verdict.endswith(INDICATIVE)]
+            drawn = [v for v in vs if v.verdict != NO_VERDICT and v not in marked]
             line = (
                 f"**{n_ok} of {len(drawn)} checks reproduced**; each section says why the rest "
                 "differ."
             )
-            if len(drawn) < len(vs):
+            withheld = len(vs) - len(drawn) - len(marked)
+            if withheld:
                 line += (
-                    f" {len(vs) - len(drawn)} more not drawn: their test is not calibrated at "
-                    "the size used."
+                    f" {withheld} more not drawn: their test is not calibrated at the size used."
+                )
+            if marked:
+                n_marked = sum(v.verdict == REPRODUCED + INDICATIVE for v in marked)
+                line += (
+                    f" {len(marked)} more indicative only ({n_marked} of them reproduced): the"
+                    " check does not yet show their test calibrated at the size used."
                 )
             head.append(line)
         if self.timings:

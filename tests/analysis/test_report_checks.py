@@ -10,6 +10,7 @@ import pytest
 
 import analysis.check_table as check_table
 from abm.report import NO_VERDICT, REPRODUCED, Report
+from abm.studies.report import INDICATIVE
 from analysis.check_table import ARTIFACT, COLUMNS, RERUN, explore_sizes_text, mode_of
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -132,10 +133,10 @@ def test_each_explore_verdict_shows_its_check_and_a_not_calibrated_one_is_withhe
     assert "| Check |" in text and "0.95 [0.88, 0.99] of 80, calibrated" in text
     assert "1 of 2 verdict(s) not drawn" in text
     assert "reliability (P(rank 1) in [0, 1]) 0.75 [0.59, 0.87] of 40, undecided" in text
-    # a report whose sizes were never checked says so and draws its verdicts
+    # a report whose sizes were never checked says so and marks its verdicts indicative
     sec2 = report.section("unchecked")
     explore_report._explore_block(sec2, res, 6, checked=(False, sizes))
-    assert {v.verdict for v in sec2.verdicts} <= {REPRODUCED, "differs"}
+    assert {v.verdict for v in sec2.verdicts} <= {REPRODUCED + INDICATIVE, "differs" + INDICATIVE}
     assert all(v.check.startswith("not checked at this size") for v in sec2.verdicts)
 
 
@@ -149,10 +150,15 @@ def test_the_head_counts_withheld_verdicts_apart_and_unchecked_sections_keep_the
     checked.verdict("b", "1", "1", True, check="size 0.95 [0.9, 0.99] of 80, calibrated")
     checked.verdict("c", "1", "2", False, check="size 0.6 [0.5, 0.7] of 80, NOT calibrated",
                     withhold=True)  # fmt: skip
+    checked.verdict("d", "1", "1", True, check="size 1.0 [0.63, 1.0] of 8, undecided",
+                    indicative=True)  # fmt: skip
     assert "Check" not in plain.render()  # no check given: the table as before
     text = report.write().read_text()
     assert "**2 of 2 checks reproduced**" in text and "1 more not drawn" in text
+    assert "1 more indicative only (1 of them reproduced)" in text
     assert "| c | 1 | 2 | no verdict | no verdict: the test is not calibrated" in text
+    assert "| d | 1 | 1 | reproduced (indicative) | indicative only: the check does not" in text
+    assert "1 of 3 verdict(s) indicative only" in text
 
 
 def test_the_calibration_verdict_is_withheld_when_its_coverage_fails(tmp_path):
@@ -162,9 +168,11 @@ def test_the_calibration_verdict_is_withheld_when_its_coverage_fails(tmp_path):
     from analysis.check_table import Quote
 
     bad = [Quote("coverage", "eta", 3, 8, 0.375, 0.085, 0.755, "NOT calibrated")]
-    good = [Quote("coverage", "eta", 8, 8, 1.0, 0.631, 1.0, "undecided")]
+    unsure = [Quote("coverage", "eta", 8, 8, 1.0, 0.631, 1.0, "undecided")]
+    good = [Quote("coverage", "eta", 36, 40, 0.9, 0.763, 0.972, "calibrated")]
     texts = []
-    for quotes, word in ((bad, NO_VERDICT), (good, REPRODUCED)):
+    cases = ((bad, NO_VERDICT), (unsure, REPRODUCED + INDICATIVE), (good, REPRODUCED))
+    for quotes, word in cases:
         sec = Report(tmp_path, quick=True, progress=False).section("calibration")
         _describe(sec, CASES[0], _result(tmp_path, best=0.5, edge=False, few=10), quotes)
         (v,) = sec.verdicts
@@ -172,6 +180,8 @@ def test_the_calibration_verdict_is_withheld_when_its_coverage_fails(tmp_path):
         texts.append(sec.render())
     assert "(coverage (eta) 0.38 [0.09, 0.76] of 8, NOT calibrated)" in texts[0]
     assert "1 of 1 verdict(s) not drawn" in texts[0] and "not drawn" not in texts[1]
+    assert "1 of 1 verdict(s) indicative only" in texts[1]
+    assert "indicative" not in texts[2] and "not drawn" not in texts[2]
 
 
 def test_the_sensitivity_section_quotes_the_null_factors_check(tmp_path, monkeypatch,
