@@ -231,6 +231,7 @@ def _explore_block(
         )
         + ", "
         f"{m['in_contention']} reading(s) still in contention."
+        + _tied_sentence(m.get("indistinguishable", {}))
     )
     if checked is not None:
         sec.text(_race_checks(check, m["p_truth"], res.stopped == AT_CONFIDENCE))
@@ -273,12 +274,24 @@ def _explore_block(
     )
 
 
+def _tied_sentence(tied: dict[str, float]) -> str:
+    """The readings the paper's noise cannot separate from the leader (those ranking first
+    in some resample of the paper's numbers alone), named rather than a leader alone."""
+    if not tied:
+        return ""
+    shown = ", ".join(f"{r} ({p:.0%} of the paper's resamples)" for r, p in list(tied.items())[:5])
+    more = f" and {len(tied) - 5} more" if len(tied) > 5 else ""
+    return (
+        f" The paper's own noise cannot separate the leader from reading(s) {shown}{more}: "
+        "indistinguishable from the leader."
+    )
+
+
 def _check_args(checked: tuple[bool, str] | None, quotes: list[Quote]) -> dict[str, Any]:
     """A verdict's check and whether to withhold it (none when the block is unchecked)."""
     if checked is None:
         return {}
-    cell, withhold = check_cell(quotes)
-    return {"check": cell, "withhold": withhold}
+    return check_cell(quotes)
 
 
 def _race_checks(check: Any, p_truth: float, at_confidence: bool) -> str:

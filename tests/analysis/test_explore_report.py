@@ -123,6 +123,31 @@ def test_the_readings_block_says_what_was_run_and_why_the_race_stopped(tmp_path)
     assert f"the most probable reading's P(truth) is {m['p_truth']:.0%}" in text
 
 
+def test_the_readings_block_names_the_readings_the_papers_noise_cannot_separate(tmp_path):
+    res = noisy_explore(tmp_path)
+    tied = res.meta.get("indistinguishable", {})
+    report = Report(tmp_path, quick=True, progress=False)
+    sec = report.section("readings")
+    explore_report._explore_block(sec, res, 6)
+    text = sec.render()
+    if tied:  # as the explorer found them
+        assert "indistinguishable from the leader" in text
+        for r in tied:
+            assert f"{r} (" in text
+    res.meta["indistinguishable"] = {"5": 0.31, "2": 0.04}  # planted
+    sec = report.section("planted")
+    explore_report._explore_block(sec, res, 6)
+    assert (
+        "The paper's own noise cannot separate the leader from reading(s) 5 (31% of the "
+        "paper's resamples), 2 (4% of the paper's resamples): indistinguishable from the "
+        "leader." in sec.render()
+    )
+    res.meta["indistinguishable"] = {}
+    sec = report.section("none")
+    explore_report._explore_block(sec, res, 6)
+    assert "indistinguishable" not in sec.render()
+
+
 def test_quick_readings_run_one_round_and_say_what_it_cannot_tell(tmp_path):
     report = Report(tmp_path, quick=True, progress=False, engine="serial")
     sec = report.section("readings")
