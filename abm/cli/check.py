@@ -77,6 +77,16 @@ def add_parser(sub: Any) -> None:
     ck.add_argument("--generations", type=_bounded(1, 1000), default=8, help="calibrate (8)")
     ck.add_argument("--min-eps", type=float, default=1.0, help="calibrate (1)")
     ck.add_argument(
+        "--acceptor",
+        choices=("stochastic", "distance"),
+        default="stochastic",
+        help="calibrate: as abm calibrate --acceptor (stochastic: the paper's noise model)",
+    )
+    screen = "explore: a screening subset of this many readings, as abm explore --screen"
+    ck.add_argument("--screen", type=_bounded(1, 10**6), default=None, help=screen)
+    ck.add_argument("--screen-seed", type=_bounded(0, 2**63 - 1), default=0,
+                    help="explore: the screening subset's seed (0)")  # fmt: skip
+    ck.add_argument(
         "--rank-draws",
         type=_bounded(1, 10_000),
         default=19,
@@ -164,14 +174,15 @@ def cmd_check(args: argparse.Namespace) -> int:
             args.scenario, tuple(args.param), log=tuple(args.log), readings=args.readings,
             quick=args.quick, missions=args.missions, population=args.population,
             generations=args.generations, min_eps=args.min_eps, rank_draws=args.rank_draws,
-            truths=truths, seed=seed,
+            acceptor=args.acceptor, truths=truths, seed=seed,
         )  # fmt: skip
     else:
         config = ExploreCheck(
             args.scenario, truths=truths, replications=args.replications,
             quick=args.quick, truth=args.truth, se=args.se,
             reference_runs=args.reference_runs, race=args.race, confidence=args.confidence,
-            budget=args.budget, seed=seed, alpha=args.alpha,
+            budget=args.budget, seed=seed, alpha=args.alpha, screen=args.screen,
+            screen_seed=args.screen_seed,
         )  # fmt: skip
     check_out_writable(args.out)
     bar: Any = None

@@ -326,3 +326,24 @@ def test_a_screened_check_draws_its_truths_from_the_screened_readings(tmp_path):
     run_check(ExploreCheck(MODEL, truths=2, replications=4, seed=4), tmp_path / "p",
               engine="serial", figure=False)  # fmt: skip
     assert len(read_check(tmp_path / "p")) == 2
+
+
+def test_the_check_takes_the_reports_screen_and_acceptor_from_the_command_line(tmp_path):
+    """The report's full tracking explore is screened and its quick calibration accepts by
+    distance: ``abm check`` reruns both at their sizes (``--screen``, ``--acceptor``)."""
+    import json
+
+    from abm.cli.command import build_parser
+
+    out = tmp_path / "s"
+    args = ["check", "leaving-room", "--study", "explore", "--quick", "--screen", "2",
+            "--screen-seed", "5", "-r", "2", "--truths", "1", "--engine", "serial",
+            "--no-progress", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    config = json.loads((out / "check.json").read_text())
+    assert (config["screen"], config["screen_seed"]) == (2, 5)
+    parsed = build_parser().parse_args(
+        ["check", "leaving-room", "--study", "calibrate", "--param", "eta=0.001:0.1",
+         "--acceptor", "distance", "--out", str(tmp_path / "c")]
+    )  # fmt: skip
+    assert parsed.acceptor == "distance"
