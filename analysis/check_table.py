@@ -119,6 +119,28 @@ def quote(
     ]  # fmt: skip
 
 
+#: the check beside the tracking headlines (``python -m analysis.headline_check``)
+HEADLINE_ARTIFACT = ARTIFACT.parent / "headline_checks.csv"
+
+
+def headline_quotes(
+    table: str, quick: bool, missions: int, version: str, path: str | Path | None = None
+) -> list[Quote]:
+    """The headline check's size row of ``table`` at this mode and size, on the test of
+    this ``version``; [] when it was not run there, or on another test (stale)."""
+    p = Path(path or HEADLINE_ARTIFACT)
+    if not p.is_file():
+        return []
+    df = pd.read_csv(p, keep_default_na=False, na_values=[""])
+    sel = (df.table == table) & (df["mode"] == mode_of(quick)) & (df.missions == missions)
+    sel &= (df.statistic == "size") & (df.test_version.astype(str) == version)
+    return [
+        Quote("size", f"the truth's papers of 10 missions, {r.what}", int(r.k), int(r.n),
+              float(r.rate), float(r.low), float(r.high), str(r.verdict))
+        for r in df[sel].itertuples(index=False)
+    ]  # fmt: skip
+
+
 def check_cell(quotes: list[Quote]) -> dict[str, Any]:
     """A verdict's check column and what it allows (``Section.verdict``'s keywords):
     ``withhold`` when some row is NOT calibrated; ``indicative`` when none is, but not

@@ -16,6 +16,7 @@ from abm.core.distributions import chi2_sf
 from abm.explore import ALPHA, block_test
 from abm.fields import gaussian_field
 from abm.report import DIFFERS, REPRODUCED, Report, Verdict, subplots
+from analysis.check_table import check_cell, headline_quotes
 from analysis.paper import TABLE6, TABLE7
 from models.tracking import TargetTrackingModel
 
@@ -86,21 +87,38 @@ def family_test(
     runs: dict[int, pd.DataFrame], paper: dict[int, dict[str, tuple[float, float]]],
     columns: dict[str, str],
 ) -> tuple[float, int, float]:  # fmt: skip
-    """One table's numbers against the paper's 10-mission means, both sides noisy (paper se
-    = sd / sqrt(10), ours sd / sqrt(missions)): :func:`abm.explore.block_test` per N (the
-    numbers of one N are measured on the same missions, their correlation estimated from
-    ours), the blocks' chi-squares added as :func:`abm.explore.score` adds them. ``columns``
-    maps a paper label to our column. Returns (chi2, dof, p)."""
+    """One table's numbers against the paper's 10-mission means, under "our model made the
+    paper": the paper's mean of 10 missions then has our missions' variance over 10, so
+    the difference's variance is ``s^2 (1/missions + 1/10)``, all of it estimated from ours
+    (the two-sample test's pooled variance, as abm explore's ``paper_runs`` takes it;
+    docs/explore-test.md). :func:`abm.explore.block_test` per N (the numbers of one N are
+    measured on the same missions, their correlation estimated from ours; with one number
+    it is Student's t on ``missions - 1`` degrees of freedom), the blocks' chi-squares
+    added as :func:`abm.explore.score` adds them. The paper's stated sd does not enter: from
+    10 skewed missions it is too noisy to be taken as known (the headline check measured
+    the size 0.69-0.79 with it, analysis/headline_check.py). ``columns`` maps a paper
+    label to our column. Returns (chi2, dof, p)."""
     total, dof = 0.0, 0
     for n, df in runs.items():
         v = df[[columns[k] for k in columns]].dropna().to_numpy()
         d = v.mean(axis=0) - np.array([paper[n][k][0] for k in columns])
-        se_paper = np.array([paper[n][k][1] for k in columns]) / np.sqrt(PAPER_RUNS)
-        se_ours = v.std(axis=0, ddof=1) / np.sqrt(len(v))
+        se = v.std(axis=0, ddof=1) * np.sqrt(1 / len(v) + 1 / PAPER_RUNS)
         corr = np.atleast_2d(np.corrcoef(v, rowvar=False))
-        _, q, _ = block_test(d, se_paper, se_ours, corr, np.asarray(len(v) - 1.0))
+        _, q, _ = block_test(d, np.zeros_like(se), se, corr, np.asarray(len(v) - 1.0))
         total, dof = total + float(q), dof + len(columns)
     return total, dof, float(chi2_sf(total, dof))
+
+
+def family_test_version() -> str:
+    """The code the table verdicts rest on (:func:`family_test`, :func:`agreed`, abm
+    explore's ``block_test``): the headline check's rows hold it (analysis/headline_check.py)."""
+    import hashlib
+    import inspect
+
+    h = hashlib.sha256()
+    for fn in (family_test, agreed, block_test):
+        h.update(inspect.getsource(fn).encode())
+    return h.hexdigest()[:12]
 
 
 def agreed(verdicts: list[bool]) -> str:
@@ -146,15 +164,17 @@ def table_verdict(
     )  # fmt: skip
     if report.quick and worst > 1:
         verdict = UNDERPOWERED
-    sec.verdicts.append(Verdict(
+    quotes = headline_quotes(f"{table}, {item}", report.quick, n_runs, family_test_version())
+    sec.checked(Verdict(
         f"{table}, {item} (family-wise)",
-        "paper's 10-mission means, se = sd / sqrt(10)",
+        "paper's 10-mission means, their noise ours / sqrt(10)",
         "; ".join(f"block {i + 1}: chi2 {c:.1f} on {d} dof, p = {p:.2g}"
                   for i, (c, d, p) in enumerate(tests)),
         verdict,
-        quick_mark(report, n_runs) + f"abm.explore.block_test per N, both errors; consistent "
-        f"when p >= {ALPHA} in both seed blocks; our se at most {worst:.2f} x the paper's",
-    ))  # fmt: skip
+        quick_mark(report, n_runs) + f"abm.explore.block_test per N, the difference's variance "
+        f"s^2 (1/{n_runs} + 1/10) from our missions; consistent when p >= {ALPHA} in both seed "
+        f"blocks; our se at most {worst:.2f} x the paper's",
+    ), **check_cell(quotes))  # fmt: skip
     return tests
 
 
@@ -208,8 +228,11 @@ def reproduce(report: Report) -> None:
         "by bootstrap). A number is *reproduced* when the paper's value falls inside that "
         "range in both blocks, *differs* when in neither, else *unsettled*. Each table's "
         "verdict is family-wise: all its numbers at once against the paper's 10-mission "
-        "means, both errors counted (paper se = sd / sqrt(10)), by abm explore's test "
-        "(`abm.explore.block_test` per N, docs/explore-test.md), in each block. The trends "
+        'means, their noise under "our model made the paper" our missions\' sd / sqrt(10) '
+        "(the paper's sd from 10 missions is too noisy to take as known), by abm explore's "
+        "test (`abm.explore.block_test` per N, docs/explore-test.md), in each block; beside "
+        "it, how often it keeps its truth when our model makes the paper "
+        "(`python -m analysis.headline_check`). The trends "
         "with N are one-sided Welch's t tests on N=10 against N=50 (both blocks pooled)."
     )
     _table7(sec, report, n_runs)
@@ -317,8 +340,9 @@ def _table6(sec, report: Report, n_runs: int) -> dict[int, pd.DataFrame]:
         f"from 10000, block 2 from {10_000 + SECOND_BLOCK}): traits of every robot just "
         "before it was shot (or at the end), averaged over robots; 'sd over robots' is the "
         "within-mission spread, as the paper's columns read; 'ours sd' is over missions. "
-        "The family-wise test reads the paper's sd as over its 10 missions (docs/paper-notes.md) "
-        "and leaves cooperation out (1 - courage - fear on every mission)."
+        "The paper's sd is read as over its 10 missions (docs/paper-notes.md); the family-wise "
+        "test takes the paper's noise from ours and leaves cooperation out (1 - courage - fear "
+        "on every mission)."
     )
     sec.table(rows, floatfmt=".3f")
     table_verdict(sec, report, "Table 6", blocks, TABLE6, {t: f"{t}_mean" for t in TABLE6_TESTED},

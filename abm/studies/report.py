@@ -14,7 +14,7 @@ import sys
 import time
 import warnings
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
@@ -112,18 +112,24 @@ class Section:
         drawn (:data:`NO_VERDICT`, the reason in the Why column); ``indicative``: the
         check cannot yet show the test calibrated here (undecided, or not run at this
         size), so the verdict is marked :data:`INDICATIVE` and not counted as drawn."""
+        word = REPRODUCED if reproduced else DIFFERS
+        self.checked(Verdict(item, paper, ours, word, why), check=check, withhold=withhold,
+                     indicative=indicative)  # fmt: skip
+
+    def checked(
+        self, v: Verdict, *, check: str = "", withhold: bool = False, indicative: bool = False
+    ) -> None:
+        """Record a verdict of any wording with its check, as :meth:`verdict` does: not drawn
+        when ``withhold``, marked :data:`INDICATIVE` when ``indicative``."""
         if withhold:
             reason = f"no verdict: the test is not calibrated at this size ({check})"
-            self.verdicts.append(Verdict(item, paper, ours, NO_VERDICT, reason, check))
-            return
-        word = REPRODUCED if reproduced else DIFFERS
-        if indicative:
-            word += INDICATIVE
-            why = "; ".join(
-                x for x in ("indicative only: the check does not yet show the test calibrated "
-                            "at this size", why) if x
-            )  # fmt: skip
-        self.verdicts.append(Verdict(item, paper, ours, word, why, check))
+            v = replace(v, verdict=NO_VERDICT, why=reason)
+        elif indicative:
+            lead = "indicative only: the check does not yet show the test calibrated at this size"
+            v = replace(
+                v, verdict=v.verdict + INDICATIVE, why="; ".join(x for x in (lead, v.why) if x)
+            )
+        self.verdicts.append(replace(v, check=check or v.check))
 
     def render(self) -> str:
         parts = [f"## {self.title}", *self.blocks]

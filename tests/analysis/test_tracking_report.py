@@ -6,12 +6,14 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from abm.report import DIFFERS, REPRODUCED, Report
+from abm.report import DIFFERS, NO_VERDICT, REPRODUCED, Report
+from abm.studies.report import INDICATIVE
 from analysis.tracking import (
     NOT_SHOWN,
     UNDERPOWERED,
     UNSETTLED,
     family_test,
+    family_test_version,
     one_sided_welch,
     reproduce,
     run_missions,
@@ -29,7 +31,11 @@ def test_quick_section_has_its_tables_figures_and_verdicts(tmp_path):
     assert verdicts["Mission time grows with N (Table 7, N=10 vs 50)"] == "reproduced"
     marks = {v.item: v.why for v in section.verdicts}
     assert marks["Table 7, N=20, total_time"] == "(quick: 20 missions per row)"
-    assert marks["Table 6, all numbers at once (family-wise)"].startswith("(quick: 20 missions")
+    assert marks["Table 7, all numbers at once (family-wise)"].startswith("(quick: 20 missions")
+    # the headline check: Table 6's test is conservative at 20 missions (0.985 of the
+    # truth's papers kept), NOT calibrated, so its quick verdict is not drawn
+    assert verdicts["Table 6, all numbers at once (family-wise)"] == NO_VERDICT
+    assert "NOT calibrated" in marks["Table 6, all numbers at once (family-wise)"]
     assert verdicts["Cooperation is the largest trait for N >= 20 (eq. 46)"] == "reproduced"
     assert verdicts["Robots huddle in one tight group (eq. 46)"] == "reproduced"
     # the printed eq. 46-47 gradient forms do not locate the target (paper-notes)
@@ -91,14 +97,22 @@ def _runs(means, sd, n, seed):
     return out
 
 
-def test_family_test_is_abm_explores_test_with_both_errors():
-    paper = {10: {"x": (5.0, np.sqrt(10.0))}, 20: {"x": (7.0, np.sqrt(10.0))}}  # se 1 each
-    # ours exactly the paper's: chi2 0, p 1
+def test_family_test_takes_the_papers_noise_as_ours_and_is_students_t_for_one_number():
+    """Under "our model made the paper" the paper's 10-mission mean has our variance over 10:
+    one number per N is the two-sample t test on our missions' sd (n - 1 dof), whatever sd
+    the paper states; two N add as chi-squares of the same p."""
+    paper = {10: {"x": (5.0, 99.0)}, 20: {"x": (7.0, 0.01)}}  # stated sds: never read
     chi2, dof, p = family_test(_runs({10: 5.0, 20: 7.0}, 1.0, 100, 0), paper, {"x": "x"})
-    assert dof == 2 and chi2 < 1e-9 and p > 1 - 1e-9
-    # one number 3 paper se off, our se 0.01: the chi-square of 9 / (1 + 1e-4) on 2 dof
-    chi2, dof, p = family_test(_runs({10: 8.0, 20: 7.0}, 1.0, 10_000, 1), paper, {"x": "x"})
-    assert abs(p - stats.chi2.sf(9 / (1 + 1e-4), 2)) < 1e-4 and p < 0.05
+    assert dof == 2 and chi2 < 1e-9 and p > 1 - 1e-9  # ours exactly the paper's
+    runs = _runs({10: 6.0}, 2.0, 40, 1)  # 1 off, sd 2
+    _, dof, p = family_test(runs, {10: paper[10]}, {"x": "x"})
+    t = 1.0 / (2.0 * np.sqrt(1 / 40 + 1 / 10))
+    assert dof == 1 and abs(p - 2 * stats.t.sf(t, 39)) < 1e-9
+    both = {**runs, **_runs({20: 7.5}, 1.0, 40, 2)}
+    chi2, dof, p2 = family_test(both, paper, {"x": "x"})
+    t2 = 0.5 / np.sqrt(1 / 40 + 1 / 10)
+    q = stats.chi2.isf(2 * stats.t.sf(t, 39), 1) + stats.chi2.isf(2 * stats.t.sf(t2, 39), 1)
+    assert dof == 2 and abs(chi2 - q) < 1e-6 and abs(p2 - stats.chi2.sf(q, 2)) < 1e-9
 
 
 def test_table_verdict_is_drawn_only_where_both_blocks_agree(tmp_path):
@@ -108,10 +122,49 @@ def test_table_verdict_is_drawn_only_where_both_blocks_agree(tmp_path):
     for blocks, want in (([near, near], REPRODUCED), ([far, far], DIFFERS),
                          ([near, far], UNSETTLED)):  # fmt: skip
         table_verdict(sec, sec.report, "T", blocks, paper, {"x": "x"}, 100)
-        assert sec.verdicts[-1].verdict == want
+        # "T" has no headline check: the verdict is drawn as indicative only
+        assert sec.verdicts[-1].verdict == want + INDICATIVE
+        assert sec.verdicts[-1].check.startswith("not checked at this size")
     # a quick report whose se (sd 20 / sqrt(100) = 2) exceeds the paper's (1): under-powered
     quick = Report(tmp_path, quick=True, progress=False).section("t")
     wide = _runs({10: 5.0}, 20.0, 100, 2)
     table_verdict(quick, quick.report, "T", [wide, wide], paper, {"x": "x"}, 100)
-    assert quick.verdicts[-1].verdict == UNDERPOWERED
+    assert quick.verdicts[-1].verdict == UNDERPOWERED + INDICATIVE
     assert "our se at most 2.00 x the paper's" in quick.verdicts[-1].why
+
+
+def test_a_table_verdict_shows_its_headline_check_and_is_withheld_where_it_fails(
+    tmp_path, monkeypatch
+):
+    from analysis import check_table
+    from analysis.headline_check import COLUMNS
+
+    paper = {10: {"x": (5.0, np.sqrt(10.0))}}
+    near = _runs({10: 5.0}, 1.0, 100, 0)
+    artifact = tmp_path / "headline.csv"
+    monkeypatch.setattr(check_table, "HEADLINE_ARTIFACT", artifact)
+    row = {"table": "T, all numbers at once", "mode": "full", "missions": 100,
+           "statistic": "size", "what": "one block", "n": 200, "nominal": 0.95,
+           "papers_seed": 1, "test_version": family_test_version()}  # fmt: skip
+    cases = (
+        ((189, 0.945, 0.905, 0.971, "calibrated"), REPRODUCED),
+        ((170, 0.85, 0.793, 0.895, "NOT calibrated"), NO_VERDICT),
+    )
+    for (k, rate, low, high, word), want in cases:
+        planted = {**row, "k": k, "rate": rate, "low": low, "high": high, "verdict": word}
+        pd.DataFrame([planted], columns=list(COLUMNS)).to_csv(artifact, index=False)
+        sec = Report(tmp_path, progress=False).section("t")
+        table_verdict(sec, sec.report, "T", [near, near], paper, {"x": "x"}, 100)
+        (v,) = sec.verdicts
+        assert v.verdict == want
+        assert v.check == (
+            f"size (the truth's papers of 10 missions, one block) {rate:.2f} [{low:.2f}, "
+            f"{high:.2f}] of 200, {word}"
+        )
+    # a row of another test's version is stale: not quoted
+    pd.DataFrame([{**row, "k": 189, "rate": 0.945, "low": 0.905, "high": 0.971,
+                   "verdict": "calibrated", "test_version": "old"}],
+                 columns=list(COLUMNS)).to_csv(artifact, index=False)  # fmt: skip
+    sec = Report(tmp_path, progress=False).section("t")
+    table_verdict(sec, sec.report, "T", [near, near], paper, {"x": "x"}, 100)
+    assert sec.verdicts[0].verdict == REPRODUCED + INDICATIVE

@@ -1,0 +1,183 @@
+"""The check beside the tracking headlines (issue 28): how often the report's family-wise
+test of Tables 7 and 6 (:func:`analysis.tracking.family_test`, drawn where both seed blocks
+agree) keeps the truth, when the truth made the paper.
+
+Our side is exactly the report's: its two seed blocks of missions of the calibrated reading
+(400 per row and block in the full report, 20 in the quick one; the same seeds). The paper
+is made as the paper made its own: the mean and sd of 10 fresh missions of the same model
+per row (seeds from :data:`PAPER_SEED`, disjoint from ours), ``papers`` times. For each
+paper both blocks are tested as the report tests them. Counted, per table and mode:
+
+- **size**: the share of (paper, block) tests with p >= 0.05 (nominal 0.95; the blocks'
+  two tests of one paper share it, so the interval is over the papers, each counted once
+  by its first block);
+- **verdict**: how often the report's verdict on its truth would read *reproduced* (both
+  blocks), *unsettled* or *differs* (neither).
+
+The rows go to :data:`ARTIFACT` with the test's version
+(``analysis.tracking.family_test_version``: the code of the family test and of
+``block_test``), which the report quotes beside the table verdicts
+(``analysis.tracking.table_verdict``); a changed test makes the rows stale (a test says so).
+Run: ``PYTHONPATH=. .venv/bin/python -m analysis.headline_check [--papers 200]
+[--workers 2]`` (about 2 minutes on 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.check_table import CALIBRATED, HEADLINE_ARTIFACT, NOT_CALIBRATED, UNDECIDED
+from analysis.paper import TABLE6, TABLE7
+
+ARTIFACT = HEADLINE_ARTIFACT
+#: root seed of the papers' missions (the report's blocks use 0-900,000)
+PAPER_SEED = 2_000_000
+PAPERS = 200
+COLUMNS = ("table", "mode", "missions", "statistic", "what", "k", "n", "rate", "low", "high",
+           "nominal", "verdict", "papers_seed", "test_version")  # fmt: skip
+
+
+def tables() -> dict[str, tuple[dict, dict[str, str], dict, int]]:
+    """The report's family-wise verdicts: name -> (paper table, paper label -> our column,
+    the missions' parameters, the first block's root seed)."""
+    from analysis.tracking import TABLE6_TESTED
+
+    errors = {k: k for k in ("best_location_error", "mean_location_error")}
+    eq47, eq46 = {"shot_model": "eq47"}, {"shot_model": "eq46"}
+    return {
+        "Table 7, all numbers at once": (TABLE7, {k: k for k in TABLE7[10]}, eq47, 0),
+        "Table 7, location errors only": (TABLE7, errors, eq47, 0),
+        "Table 6, all numbers at once": (
+            TABLE6, {t: f"{t}_mean" for t in TABLE6_TESTED}, eq46, 10_000,
+        ),
+    }  # fmt: skip
+
+
+def _rows(chunk: list[tuple[int, int, dict]]) -> list[dict]:
+    from analysis.tracking import mission_row
+
+    return [
+        {"N": n, **mission_row(seed, {**params, "n_robots": n, "collect_every": 0})}
+        for n, seed, params in chunk
+    ]
+
+
+def _run(points: list[tuple[int, int, dict]], workers: int) -> pd.DataFrame:
+    size = max(1, len(points) // (8 * workers))
+    chunks = [points[i : i + size] for i in range(0, len(points), size)]
+    with cf.ProcessPoolExecutor(workers) as pool:
+        return pd.DataFrame([r for rows in pool.map(_rows, chunks) for r in rows])
+
+
+def missions(papers: int, workers: int, modes: tuple[int, ...]) -> dict[str, pd.DataFrame]:
+    """Per shot model: the report's blocks at the largest of ``modes`` missions per row (the
+    smaller modes are their first missions) and the papers' missions, one frame with a
+    ``block`` column (1, 2, or 0 for the papers, numbered by ``paper``)."""
+    from analysis.tracking import PAPER_RUNS, SECOND_BLOCK
+
+    out = {}
+    seen = {}
+    for paper_table, _, params, seed0 in tables().values():
+        key = params["shot_model"]
+        if key in seen:
+            continue
+        seen[key] = True
+        pts, tags = [], []
+        for n in paper_table:
+            for b in (1, 2):
+                base = seed0 + (b - 1) * SECOND_BLOCK
+                pts += [(n, base + s, params) for s in range(max(modes))]
+                tags += [(b, -1)] * max(modes)
+            base = PAPER_SEED + (0 if key == "eq47" else 1_000_000) + n * 10_000
+            pts += [(n, base + s, params) for s in range(papers * PAPER_RUNS)]
+            tags += [(0, s // PAPER_RUNS) for s in range(papers * PAPER_RUNS)]
+        df = _run(pts, workers)
+        df["block"], df["paper"] = [b for b, _ in tags], [p for _, p in tags]
+        out[key] = df
+    return out
+
+
+def check(frames: dict[str, pd.DataFrame], modes: dict[str, int], papers: int) -> pd.DataFrame:
+    """The size and the verdicts' shares per table and mode (see the module's docstring)."""
+    from abm.explore import ALPHA
+    from abm.studies.check import clopper_pearson
+    from analysis.tracking import PAPER_RUNS, agreed, family_test
+
+    rows = []
+    from analysis.tracking import family_test_version
+
+    version = family_test_version()
+    for table, (paper_table, columns, params, _) in tables().items():
+        df = frames[params["shot_model"]]
+        for mode, size in modes.items():
+            blocks = [
+                {n: df[(df.N == n) & (df.block == b)].iloc[:size] for n in paper_table}
+                for b in (1, 2)
+            ]
+            papers_of = df[df.block == 0].groupby(["N", "paper"])[list(columns.values())]
+            assert (papers_of.size() == PAPER_RUNS).all()
+            means, sds = papers_of.mean(), papers_of.std(ddof=1)
+            kept, words = [], []
+            for p in range(papers):
+                paper = {
+                    n: {k: (float(means.at[(n, p), c]), float(sds.at[(n, p), c]))
+                        for k, c in columns.items()}
+                    for n in paper_table
+                }  # fmt: skip
+                ok = [family_test(b, paper, columns)[2] >= ALPHA for b in blocks]
+                kept.append(ok[0])
+                words.append(agreed(ok))
+            k = int(sum(kept))
+            low, high = clopper_pearson(k, papers)
+            base = {"table": table, "mode": mode, "missions": size, "papers_seed": PAPER_SEED,
+                    "test_version": version}  # fmt: skip
+            rows.append({**base, "statistic": "size", "what": "one block", "k": k, "n": papers,
+                         "rate": k / papers, "low": low, "high": high, "nominal": 1 - ALPHA,
+                         "verdict": _verdict(low, high, 1 - ALPHA)})  # fmt: skip
+            for word in dict.fromkeys(("reproduced", "unsettled (the blocks disagree)",
+                                       "differs")):  # fmt: skip
+                k = sum(w == word for w in words)
+                low, high = clopper_pearson(k, papers)
+                rows.append({**base, "statistic": "verdict", "what": word, "k": k,
+                             "n": papers, "rate": k / papers, "low": low, "high": high,
+                             "nominal": np.nan, "verdict": ""})  # fmt: skip
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def _verdict(low: float, high: float, nominal: float) -> str:
+    """abm check's rule for a two-sided rate (``abm.check.verdict``)."""
+    from abm.studies.check import MAX_WIDTH
+
+    if not low <= nominal <= high:
+        return NOT_CALIBRATED
+    return CALIBRATED if high - low <= MAX_WIDTH else UNDECIDED
+
+
+def main(argv: list[str] | None = None) -> int:
+    from abm.atomic import write_atomic
+    from analysis.tracking import MISSIONS
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--papers", type=int, default=PAPERS, help="synthetic papers per table")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path, default=ARTIFACT)
+    args = ap.parse_args(argv)
+    modes = {"quick": MISSIONS[0], "full": MISSIONS[1]}
+    frames = missions(args.papers, args.workers, tuple(modes.values()))
+    table = check(frames, modes, args.papers)
+    write_atomic(args.out, lambda tmp: table.to_csv(tmp, index=False))
+    pd.set_option("display.width", 200)
+    print(table.drop(columns=["papers_seed", "test_version"]).round(3).to_string(index=False))
+    print(json.dumps({"artifact": str(args.out), "rows": len(table)}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
