@@ -17,7 +17,8 @@ from scipy.stats import chi2 as chi2_dist
 
 from abm.calibrate import INTERVAL_MIN_PARTICLES, CalibrationResult, run_calibrate
 from abm.explore import ALPHA
-from abm.report import Report, Section
+from abm.report import DIFFERS, REPRODUCED, Report, Section, Verdict
+from abm.studies.check import clopper_pearson
 from analysis.check_table import Quote, calibrate_sizes_text, check_cell, quote
 
 ROOT_SEED = 65_000
@@ -251,15 +252,31 @@ def _describe(
         if coverage is not None:
             checks = check_cell(coverage)
         for table, d in pred.groupby("table", sort=False):
-            sec.verdict(
+            n = int(d.draws.iloc[0])
+            k = round(float(d.table_consistent.iloc[0]) * n)
+            low, high = clopper_pearson(k, n)
+            mark = f"(quick: {n} posterior draws) " if sec.report.quick else ""
+            sec.checked(Verdict(
                 f"{case.scenario}: {table}",
                 "published",
-                f"{d.table_consistent.iloc[0]:.0%} of {int(d.draws.iloc[0])} posterior draws "
-                "consistent (p >= 0.05)",
-                bool(d.table_consistent.iloc[0] >= 0.5),
-                f"calibration budget {sims} simulations, {what} {eps:.3g}",
-                **checks,
-            )
+                f"{k} of {n} posterior draws consistent (p >= 0.05): {k / n:.0%} "
+                f"[{low:.0%}, {high:.0%}]",
+                _posterior_word(low, high),
+                mark + f"reproduced when the posterior's share of consistent draws is shown "
+                f"above 50 % (Clopper-Pearson 95 %), differs when shown below; calibration "
+                f"budget {sims} simulations, {what} {eps:.3g}",
+            ), **checks)  # fmt: skip
+
+
+#: a posterior whose share of consistent draws is neither shown above nor below one half
+UNSETTLED_POSTERIOR = "unsettled (too few posterior draws to tell)"
+
+
+def _posterior_word(low: float, high: float) -> str:
+    """The verdict from the interval of the posterior's share of consistent draws."""
+    if low > 0.5:
+        return REPRODUCED
+    return DIFFERS if high < 0.5 else UNSETTLED_POSTERIOR
 
 
 def _differing(res: CalibrationResult, reading: int) -> str:

@@ -31,7 +31,7 @@ def _result(tmp_path, best: float, edge: bool, few: int) -> CalibrationResult:
     pred = pd.DataFrame([{"table": "Time to leave", "name": "mean_total_time_mean",
                           "source": "paper", "target": 10.04, "se": 0.18, "mean": 9.9,
                           "q05": 9.5, "q95": 10.3,
-                          "draws": 8, "table_consistent": 0.75}])  # fmt: skip
+                          "draws": 10, "table_consistent": 1.0}])  # fmt: skip
     return CalibrationResult(
         tmp_path, "leaving-room", priors, readings, [0, 9], posterior, summary, gens, pred,
         ["generation count (2)"], False, [],
@@ -55,7 +55,21 @@ def test_sentences_follow_the_numbers(tmp_path):
     # the edge is said only for the reading with enough particles
     assert "Under reading 9 the posterior of eta piles" in text
     assert "Under reading 0" not in text
-    assert "75% of 8 posterior draws consistent" in text and "| reproduced |" in text
+    assert "10 of 10 posterior draws consistent (p >= 0.05): 100% [69%, 100%]" in text
+    assert "| reproduced (quick: 10 posterior draws) reproduced when" not in text
+    assert "(quick: 10 posterior draws) reproduced when the posterior's share" in text
+
+
+def test_the_calibration_verdict_comes_from_the_interval_of_the_posteriors_share():
+    """Reproduced when more than half the posterior's draws are shown consistent, differs
+    when fewer are shown, else unsettled: 4 draws (the quick report's) never tell."""
+    from abm.studies.check import clopper_pearson
+    from analysis.calibration_report import UNSETTLED_POSTERIOR, _posterior_word
+
+    for k, n, word in ((10, 10, "reproduced"), (8, 10, UNSETTLED_POSTERIOR),
+                       (0, 10, "differs"), (4, 4, UNSETTLED_POSTERIOR),
+                       (0, 4, UNSETTLED_POSTERIOR), (30, 40, "reproduced")):  # fmt: skip
+        assert _posterior_word(*clopper_pearson(k, n)) == word, (k, n)
 
 
 def test_no_claims_the_numbers_do_not_carry(tmp_path):
