@@ -153,6 +153,22 @@ def check_cell(quotes: list[Quote]) -> dict[str, Any]:
             "indicative": not withhold and not shown}  # fmt: skip
 
 
+def power_sentence(quotes: list[Quote]) -> str:
+    """The check's power rows in one sentence: per reading, how often the combined test
+    rejected it (p < 0.05) in the check's papers made by another reading; the median over
+    the readings and the lowest with its interval; empty without rows."""
+    rows = [q for q in quotes if q.n > 0]
+    if not rows:
+        return ""
+    low = min(rows, key=lambda q: q.rate)
+    mid = sorted(q.rate for q in rows)[len(rows) // 2]
+    return (
+        f" Power (the same check): a reading that did not make the paper is rejected by the "
+        f"combined test in {mid:.2f} of the papers at the median over {len(rows)} readings, "
+        f"{low.rate:.2f} [{low.low:.2f}, {low.high:.2f}] of {low.n} at the lowest ({low.what})."
+    )
+
+
 def check_sentence(label: str, quotes: list[Quote]) -> str:
     """One sentence quoting the check of a statement printed in a section's text."""
     if not quotes:

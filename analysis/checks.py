@@ -268,7 +268,6 @@ def run_job(job: Job, work: Path, workers: int, commit: str) -> pd.DataFrame:
     summary = run_check(job.config, folder, engine="processes", workers=workers, figure=False)
     wall = before + time.perf_counter() - start
     wall_file.write_text(f"{wall:.1f}\n")
-    summary = summary[summary.statistic != "power"]
     rows = []
     for _, r in summary.iterrows():
         rows.append(

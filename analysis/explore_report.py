@@ -41,6 +41,7 @@ from analysis.check_table import (
     check_cell,
     check_sentence,
     explore_sizes_text,
+    power_sentence,
     quote,
     sensitivity_sizes_text,
 )
@@ -234,7 +235,10 @@ def _explore_block(
         + _tied_sentence(m.get("indistinguishable", {}))
     )
     if checked is not None:
-        sec.text(_race_checks(check, m["p_truth"], res.stopped == AT_CONFIDENCE))
+        sec.text(
+            _race_checks(check, m["p_truth"], res.stopped == AT_CONFIDENCE)
+            + power_sentence(check("power"))
+        )
     cols = [c for s in slugs for c in (f"chi2_{s}", f"dof_{s}", f"p_{s}", f"verdict_{s}")]
     shown = ["rank", *choices, *cols, "chi2", "dof", "p", "p_rank1", "p_truth", "runs"]
     sec.table(t[shown].head(5), floatfmt=".3g")

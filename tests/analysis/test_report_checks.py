@@ -210,3 +210,18 @@ def test_the_sensitivity_section_quotes_the_null_factors_check(tmp_path, monkeyp
     text = report.sections[0].render()
     assert "false-positive (any) 0.15 [0.03, 0.38] of 20, NOT calibrated" in text
     assert "The check says NOT calibrated: read it as indicative only." in text
+
+
+def test_the_power_sentence_gives_the_median_and_the_lowest_with_its_interval():
+    from analysis.check_table import Quote, power_sentence
+
+    counts = ((0, 40), (1, 12), (2, 38))
+    rows = [
+        Quote("power", f"reading {r}", k, 40, k / 40, max(0.0, k / 40 - 0.1),
+              min(1.0, k / 40 + 0.05), "no nominal")
+        for r, k in counts
+    ]  # fmt: skip
+    text = power_sentence(rows)
+    assert "in 0.95 of the papers at the median over 3 readings" in text
+    assert "0.30 [0.20, 0.35] of 40 at the lowest (reading 1)" in text
+    assert power_sentence([]) == ""
