@@ -32,6 +32,7 @@ from concurrent.futures import ProcessPoolExecutor
 from importlib.metadata import entry_points
 from pathlib import Path
 
+from abm.core.model import build_model, run_model
 from abm.core.scenarios import resolve_model, scenario_names
 
 #: Steps each warm-up run makes at most (by step(), then by run()).
@@ -46,12 +47,13 @@ def extra_classes() -> list[str]:
 
 
 def _step_then_run(cls: type, params: dict) -> object:
-    """A model of ``cls`` stepped :data:`STEPS` times, then run as many steps more."""
-    model = cls(rng=0, **params)
+    """A model of ``cls`` stepped :data:`STEPS` times, then run as many steps more (built
+    and run as a sweep builds and runs it, so a plain ``mesa.Model`` warms too)."""
+    model = build_model(cls, params, 0)
     for _ in range(STEPS):
         if model.running:
             model.step()
-    model.run(max_steps=model.steps + STEPS)
+    run_model(model, max_steps=model.steps + STEPS)
     return model
 
 
@@ -62,14 +64,14 @@ def warm(name: str) -> tuple[str, float]:
     start = time.perf_counter()
     cls = resolve_model(name)
     model = _step_then_run(cls, {})
-    model.metrics()
+    getattr(model, "metrics", dict)()
     for attribute in getattr(cls, "warmup_reads", ()):
         getattr(model, attribute)  # results a compiled function builds on their first read
     # the compiled whole-run path, where a scenario has one (a fresh model: nothing stepped)
-    cls(rng=0).run(max_steps=STEPS)
+    run_model(build_model(cls, {}, 0), max_steps=STEPS)
     for params in getattr(cls, "warmup_params", lambda: ())():  # e.g. a kernel's threads
         _step_then_run(cls, params)
-        cls(rng=0, **params).run(max_steps=STEPS)
+        run_model(build_model(cls, params, 0), max_steps=STEPS)
     return name, time.perf_counter() - start
 
 
@@ -78,10 +80,12 @@ STAMP = "abm-kernel-sources.sha256"
 
 
 def package_roots(names: list[str]) -> list[Path]:
-    """The top package directories of ``abm`` and of the scenarios ``names``."""
+    """The top package directories of ``abm`` and of the scenarios ``names`` (a scenario
+    in a single-file module has no package whose caches could go stale apart from its own
+    file, which numba checks itself: it adds none, so no folder around it is walked)."""
     modules = {"abm"} | {resolve_model(n).__module__.split(".")[0] for n in names}
-    roots = {Path(importlib.import_module(m).__file__).resolve().parent for m in modules}
-    return sorted(roots)
+    files = [Path(importlib.import_module(m).__file__).resolve() for m in modules]
+    return sorted({f.parent for f in files if f.name == "__init__.py"})
 
 
 def sources_digest(roots: list[Path]) -> str:

@@ -105,3 +105,27 @@ def test_the_warmup_group_adds_compiled_classes_no_scenario_reaches(capsys):
     assert warmup.main(["--jobs", "1", ref]) == 0
     assert ref in capsys.readouterr().out
     assert fast.forage_step.signatures
+
+
+def test_a_plain_mesa_model_warms_as_module_class_and_no_folder_around_it_is_walked(
+    tmp_path, monkeypatch, capsys
+):
+    """A tutorial's mesa.Model (``seed=``, no ``run()``) is built and run as a sweep runs
+    it; a single-file module adds no package root, so its folder is never walked."""
+    (tmp_path / "coins.py").write_text(
+        "import mesa\n\n"
+        "class Coin(mesa.Agent):\n"
+        "    def step(self):\n"
+        "        self.heads = getattr(self, 'heads', 0) + (self.random.random() < 0.5)\n\n"
+        "class CoinModel(mesa.Model):\n"
+        "    def __init__(self, n=10, seed=None):\n"
+        "        super().__init__(seed=seed)\n"
+        "        Coin.create_agents(self, n)\n\n"
+        "    def step(self):\n"
+        "        self.agents.shuffle_do('step')\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert warmup.main(["--jobs", "1", "coins:CoinModel"]) == 0
+    assert "coins:CoinModel" in capsys.readouterr().out
+    roots = warmup.package_roots(["coins:CoinModel"])
+    assert [r.name for r in roots] == ["abm"]
