@@ -82,13 +82,11 @@ def missions(papers: int, workers: int, modes: tuple[int, ...]) -> dict[str, pd.
     ``block`` column (1, 2, or 0 for the papers, numbered by ``paper``)."""
     from analysis.tracking import PAPER_RUNS, SECOND_BLOCK
 
-    out = {}
-    seen = {}
+    out: dict[str, pd.DataFrame] = {}
     for paper_table, _, params, seed0 in tables().values():
         key = params["shot_model"]
-        if key in seen:
+        if key in out:
             continue
-        seen[key] = True
         pts, tags = [], []
         for n in paper_table:
             for b in (1, 2):
@@ -108,11 +106,9 @@ def check(frames: dict[str, pd.DataFrame], modes: dict[str, int], papers: int) -
     """The size and the verdicts' shares per table and mode (see the module's docstring)."""
     from abm.explore import ALPHA
     from abm.studies.check import clopper_pearson
-    from analysis.tracking import PAPER_RUNS, agreed, family_test
+    from analysis.tracking import PAPER_RUNS, agreed, family_test, family_test_version
 
     rows = []
-    from analysis.tracking import family_test_version
-
     version = family_test_version()
     for table, (paper_table, columns, params, _) in tables().items():
         df = frames[params["shot_model"]]
@@ -169,6 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=ARTIFACT)
     args = ap.parse_args(argv)
+    if not 1 <= args.papers <= 999:  # the papers' seeds of one N stay within 10,000
+        ap.error(f"--papers must be in [1, 999]; got {args.papers}")
     modes = {"quick": MISSIONS[0], "full": MISSIONS[1]}
     frames = missions(args.papers, args.workers, tuple(modes.values()))
     table = check(frames, modes, args.papers)

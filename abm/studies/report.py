@@ -228,7 +228,9 @@ class Report:
         if vs:
             n_ok = sum(v.verdict == REPRODUCED for v in vs)
             marked = [v for v in vs if v.verdict.endswith(INDICATIVE)]
-            drawn = [v for v in vs if v.verdict != NO_VERDICT and v not in marked]
+            drawn = [
+                v for v in vs if v.verdict != NO_VERDICT and not v.verdict.endswith(INDICATIVE)
+            ]
             line = (
                 f"**{n_ok} of {len(drawn)} checks reproduced**; each section says why the rest "
                 "differ."
