@@ -347,3 +347,28 @@ def test_the_check_takes_the_reports_screen_and_acceptor_from_the_command_line(t
          "--acceptor", "distance", "--out", str(tmp_path / "c")]
     )  # fmt: skip
     assert parsed.acceptor == "distance"
+
+
+class SeedKeywordModel:
+    """A model as Mesa's older tutorials write one: seeded by ``seed=``, not ``rng=``."""
+
+    def __init__(self, n: int = 10, seed=None):
+        self.n, self.seed = n, seed
+
+    def run(self, max_steps=None):
+        return {"n": self.n}
+
+
+def test_the_null_factor_wraps_a_model_seeded_by_seed_as_by_rng():
+    """The sensitivity check's null factor shifts the seed by whichever keyword the model
+    takes (a plain mesa.Model of the tutorials takes ``seed=``): the same seed and null
+    level give the same stream, another null level another."""
+    from abm.core.model import seed_keyword
+    from abm.studies.check.sensitivity import null_model
+
+    wrapped = null_model(SeedKeywordModel)
+    assert seed_keyword(wrapped) == "seed"
+    a, b = wrapped(n=3, seed=5, check_null=0.0), wrapped(n=3, seed=5, check_null=0.0)
+    c = wrapped(n=3, seed=5, check_null=0.5)
+    assert a.n == 3 and a.seed == b.seed != c.seed
+    assert wrapped(n=3).seed is None  # unseeded stays unseeded

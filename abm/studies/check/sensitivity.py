@@ -42,12 +42,20 @@ def null_model(model_cls: type) -> type:
     if isinstance(known, type) and known.__mro__[1] is model_cls:
         return known
 
-    def __init__(self, *args: Any, check_null: float = 0.0, rng: Any = None, **kw: Any) -> None:
-        if rng is not None:
+    from abm.core.model import seed_keyword
+
+    try:  # rng= (Mesa 3.5's), or seed= as Mesa's tutorials write a plain model
+        key = seed_keyword(model_cls)
+    except UsageError:
+        key = "rng"
+
+    def __init__(self: Any, *args: Any, check_null: float = 0.0, **kw: Any) -> None:
+        seed = kw.pop(key, None)
+        if seed is not None:
             shift = round(float(check_null) * NULL_LEVELS)
-            ss = np.random.SeedSequence(int(rng), spawn_key=(shift,))
-            rng = int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
-        model_cls.__init__(self, *args, rng=rng, **kw)
+            ss = np.random.SeedSequence(int(seed), spawn_key=(shift,))
+            seed = int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+        model_cls.__init__(self, *args, **{key: seed}, **kw)
 
     sig = inspect.signature(model_cls.__init__)
     params = list(sig.parameters.values())
