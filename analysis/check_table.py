@@ -10,6 +10,7 @@ whose row says NOT calibrated, and says "not checked at this size" where no row 
 from __future__ import annotations
 
 import functools
+import statistics
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -161,7 +162,7 @@ def power_sentence(quotes: list[Quote]) -> str:
     if not rows:
         return ""
     low = min(rows, key=lambda q: q.rate)
-    mid = sorted(q.rate for q in rows)[len(rows) // 2]
+    mid = statistics.median(q.rate for q in rows)
     return (
         f" Power (the same check): a reading that did not make the paper is rejected by the "
         f"combined test in {mid:.2f} of the papers at the median over {len(rows)} readings, "
