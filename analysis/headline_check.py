@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.check_table import CALIBRATED, HEADLINE_ARTIFACT, NOT_CALIBRATED, UNDECIDED
+from analysis.check_table import HEADLINE_ARTIFACT
 from analysis.paper import TABLE6, TABLE7
 
 ARTIFACT = HEADLINE_ARTIFACT
@@ -105,8 +105,16 @@ def missions(papers: int, workers: int, modes: tuple[int, ...]) -> dict[str, pd.
 def check(frames: dict[str, pd.DataFrame], modes: dict[str, int], papers: int) -> pd.DataFrame:
     """The size and the verdicts' shares per table and mode (see the module's docstring)."""
     from abm.explore import ALPHA
-    from abm.studies.check import clopper_pearson
-    from analysis.tracking import PAPER_RUNS, agreed, family_test, family_test_version
+    from abm.report import DIFFERS, REPRODUCED
+    from abm.studies.check import clopper_pearson, verdict
+    from analysis.checks import verdict_word
+    from analysis.tracking import (
+        PAPER_RUNS,
+        UNSETTLED,
+        agreed,
+        family_test,
+        family_test_version,
+    )
 
     rows = []
     version = family_test_version()
@@ -134,26 +142,19 @@ def check(frames: dict[str, pd.DataFrame], modes: dict[str, int], papers: int) -
             low, high = clopper_pearson(k, papers)
             base = {"table": table, "mode": mode, "missions": size, "papers_seed": PAPER_SEED,
                     "test_version": version}  # fmt: skip
-            rows.append({**base, "statistic": "size", "what": "one block", "k": k, "n": papers,
-                         "rate": k / papers, "low": low, "high": high, "nominal": 1 - ALPHA,
-                         "verdict": _verdict(low, high, 1 - ALPHA)})  # fmt: skip
-            for word in dict.fromkeys(("reproduced", "unsettled (the blocks disagree)",
-                                       "differs")):  # fmt: skip
+            size_row = {**base, "statistic": "size", "what": "one block", "k": k,
+                        "n": papers, "rate": k / papers, "low": low, "high": high,
+                        "nominal": 1 - ALPHA}  # fmt: skip
+            # abm check's own rule for the row (calibrated / undecided / NOT calibrated)
+            word = verdict_word(verdict(pd.Series(size_row), f"{size} missions"))
+            rows.append({**size_row, "verdict": word})
+            for word in (REPRODUCED, UNSETTLED, DIFFERS):
                 k = sum(w == word for w in words)
                 low, high = clopper_pearson(k, papers)
                 rows.append({**base, "statistic": "verdict", "what": word, "k": k,
                              "n": papers, "rate": k / papers, "low": low, "high": high,
                              "nominal": np.nan, "verdict": ""})  # fmt: skip
     return pd.DataFrame(rows, columns=list(COLUMNS))
-
-
-def _verdict(low: float, high: float, nominal: float) -> str:
-    """abm check's rule for a two-sided rate (``abm.check.verdict``)."""
-    from abm.studies.check import MAX_WIDTH
-
-    if not low <= nominal <= high:
-        return NOT_CALIBRATED
-    return CALIBRATED if high - low <= MAX_WIDTH else UNDECIDED
 
 
 def main(argv: list[str] | None = None) -> int:
