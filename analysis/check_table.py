@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import statistics
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -122,22 +123,62 @@ def quote(
 
 #: the check beside the tracking headlines (``python -m analysis.headline_check``)
 HEADLINE_ARTIFACT = ARTIFACT.parent / "headline_checks.csv"
+#: a headline check's mode for a size the quick and the full report share
+BOTH_MODES = "quick and full"
+#: a headline check's rows (analysis/headline_check.py, analysis/zero_sum_check.py)
+HEADLINE_COLUMNS = ("table", "mode", "missions", "statistic", "what", "k", "n", "rate", "low",
+                    "high", "nominal", "verdict", "papers_seed", "test_version")  # fmt: skip
+
+
+def headline_main(
+    argv: list[str] | None, doc: str, out: Path, papers: int, max_papers: int,
+    make: Callable[[int, int], pd.DataFrame],
+) -> int:  # fmt: skip
+    """A headline check's command line: ``--papers`` (1 to ``max_papers``, default
+    ``papers``), ``--workers``, ``--out`` (default ``out``); ``make(papers, workers)``
+    gives its rows, written atomically and printed."""
+    import argparse
+    import json
+    import os
+
+    from abm.atomic import write_atomic
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--papers", type=int, default=papers, help="synthetic papers per verdict")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path, default=out)
+    args = ap.parse_args(argv)
+    if not 1 <= args.papers <= max_papers:  # the papers' seeds stay apart
+        ap.error(f"--papers must be in [1, {max_papers}]; got {args.papers}")
+    if args.workers < 1:
+        ap.error(f"--workers must be at least 1; got {args.workers}")
+    table = make(args.papers, args.workers)
+    write_atomic(args.out, lambda tmp: table.to_csv(tmp, index=False))
+    pd.set_option("display.width", 200)
+    print(table.drop(columns=["papers_seed", "test_version"]).round(3).to_string(index=False))
+    print(json.dumps({"artifact": str(args.out), "rows": len(table)}))
+    return 0
 
 
 def headline_quotes(
-    table: str, quick: bool, missions: int, version: str, path: str | Path | None = None
-) -> list[Quote]:
-    """The headline check's size row of ``table`` at this mode and size, on the test of
-    this ``version``; [] when it was not run there, or on another test (stale)."""
+    table: str, quick: bool, missions: int, version: str, path: str | Path | None = None,
+    *, paper: str = "the truth's papers of 10 missions", statistic: str = "size",
+) -> list[Quote]:  # fmt: skip
+    """A headline check's ``statistic`` rows of ``table`` at this mode (or
+    :data:`BOTH_MODES`) and size, on the test of this ``version``; [] when it was not run
+    there, or on another test (stale). ``paper`` says how the check made its papers (its
+    ``{what}``, if any, takes the row's ``what``; else the row's ``what`` follows it)."""
     p = Path(path or HEADLINE_ARTIFACT)
     if not p.is_file():
         return []
     df = pd.read_csv(p, keep_default_na=False, na_values=[""])
-    sel = (df.table == table) & (df["mode"] == mode_of(quick)) & (df.missions == missions)
-    sel &= (df.statistic == "size") & (df.test_version.astype(str) == version)
+    sel = (df.table == table) & df["mode"].isin([mode_of(quick), BOTH_MODES])
+    sel &= (df.missions == missions) & (df.statistic == statistic)
+    sel &= df.test_version.astype(str) == version
     return [
-        Quote("size", f"the truth's papers of 10 missions, {r.what}", int(r.k), int(r.n),
-              float(r.rate), float(r.low), float(r.high), str(r.verdict))
+        Quote(statistic, paper.format(what=r.what) if "{what}" in paper else f"{paper}, {r.what}",
+              int(r.k), int(r.n), float(r.rate),
+              float(r.low), float(r.high), str(r.verdict))
         for r in df[sel].itertuples(index=False)
     ]  # fmt: skip
 

@@ -24,24 +24,19 @@ Run: ``PYTHONPATH=. .venv/bin/python -m analysis.headline_check [--papers 200]
 
 from __future__ import annotations
 
-import argparse
 import concurrent.futures as cf
-import json
-import os
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from analysis.check_table import HEADLINE_ARTIFACT
+from analysis.check_table import HEADLINE_ARTIFACT, HEADLINE_COLUMNS, headline_main
 from analysis.paper import TABLE6, TABLE7
 
 ARTIFACT = HEADLINE_ARTIFACT
 #: root seed of the papers' missions (the report's blocks use 0-900,000)
 PAPER_SEED = 2_000_000
 PAPERS = 200
-COLUMNS = ("table", "mode", "missions", "statistic", "what", "k", "n", "rate", "low", "high",
-           "nominal", "verdict", "papers_seed", "test_version")  # fmt: skip
+COLUMNS = HEADLINE_COLUMNS
 
 
 def tables() -> dict[str, tuple[dict, dict[str, str], dict, int]]:
@@ -158,24 +153,15 @@ def check(frames: dict[str, pd.DataFrame], modes: dict[str, int], papers: int) -
 
 
 def main(argv: list[str] | None = None) -> int:
-    from abm.atomic import write_atomic
     from analysis.tracking import MISSIONS
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--papers", type=int, default=PAPERS, help="synthetic papers per table")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--out", type=Path, default=ARTIFACT)
-    args = ap.parse_args(argv)
-    if not 1 <= args.papers <= 999:  # the papers' seeds of one N stay within 10,000
-        ap.error(f"--papers must be in [1, 999]; got {args.papers}")
     modes = {"quick": MISSIONS[0], "full": MISSIONS[1]}
-    frames = missions(args.papers, args.workers, tuple(modes.values()))
-    table = check(frames, modes, args.papers)
-    write_atomic(args.out, lambda tmp: table.to_csv(tmp, index=False))
-    pd.set_option("display.width", 200)
-    print(table.drop(columns=["papers_seed", "test_version"]).round(3).to_string(index=False))
-    print(json.dumps({"artifact": str(args.out), "rows": len(table)}))
-    return 0
+
+    def make(papers: int, workers: int) -> pd.DataFrame:
+        return check(missions(papers, workers, tuple(modes.values())), modes, papers)
+
+    # at most 999: the papers' seeds of one N stay within 10,000
+    return headline_main(argv, __doc__, ARTIFACT, PAPERS, 999, make)
 
 
 if __name__ == "__main__":

@@ -3,14 +3,19 @@ and the exploitability (Theorem 1's Lyapunov function) falling over iterations."
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import partial
 
 import numpy as np
 import pandas as pd
 
-from abm.games import solve_zero_sum
-from abm.report import Report, subplots
+from abm.explore import ALPHA, ExploreSpec, Target, score
+from abm.games import exploitability, solve_zero_sum
+from abm.report import DIFFERS, REPRODUCED, Report, Verdict, subplots
+from analysis.check_table import check_cell, headline_quotes
 from analysis.paper import PAPER_MEAN_PAYOFF_B, TABLE2, TABLE3
+from analysis.readings import TABLE3_RESOLUTION
+from analysis.readings import zero_sum as zero_sum_spec
 from models.zero_sum import ZeroSumGameModel
 from models.zero_sum.model import PAPER_PAYOFF
 
@@ -20,6 +25,95 @@ READINGS = {
     "classic FP (eta=1, beliefs first)": {"eta": 1.0, "update_order": "beliefs-first"},
     "literal (eta=0.1, paper order)": {"eta": 0.1, "update_order": "paper"},
 }
+
+
+#: the section's two tests of a reading against Table 3 (tables of ``abm.explore.score``)
+NUMBERS = "Table 3"
+CONVERGENCE = "Table 3's exploitability"
+#: the section's verdicts -> (reading, the test they draw on)
+TESTED = {
+    "Table 3, all numbers at once (classic FP reading)": (
+        "classic FP (eta=1, beliefs first)", NUMBERS,
+    ),
+    "Table 3's exploitability with the stated eta = 0.1 (literal reading)": (
+        "literal (eta=0.1, paper order)", CONVERGENCE,
+    ),
+}  # fmt: skip
+#: runs per reading behind Table 3's verdicts, quick and full alike (at 5 the 9-number test
+#: kept its truth 0.79 of the time: analysis/zero_sum_check.py)
+N_SEEDS = 20
+#: the check of the two verdicts (analysis/zero_sum_check.py)
+CHECK_ARTIFACT = "analysis/checks/zero_sum_checks.csv"
+#: run-to-run sd of one run's exploitability at eta = 1, beliefs first (40 runs, seeds
+#: 20000-20039): the stated se, used only where a number needs one (the test takes the
+#: reading's own spread: Target.paper_runs)
+EXPLOITABILITY_SE = 0.0025
+
+
+def printed_exploitability(freq: dict[str, float]) -> tuple[float, float]:
+    """V1 + V2 (eq. 22-25) at frequencies printed to 0.01 % (``freq``: label -> percent),
+    and the sd the printing's rounding gives it: the gradient's norm (V is piecewise
+    linear in the frequencies; central differences) times one rounding's sd."""
+    f = np.array([freq[k] for k in LABELS], dtype=float) / 100
+
+    def v(g: np.ndarray) -> float:
+        return exploitability(PAPER_PAYOFF, g[:3], g[3:])
+
+    h = 1e-7
+    grad = [(v(f + h * e) - v(f - h * e)) / (2 * h) for e in np.eye(len(f))]
+    return v(f), TABLE3_RESOLUTION * float(np.linalg.norm(grad))
+
+
+def table3_targets(paper: dict[str, float] | None = None) -> list[Target]:
+    """The explorer's Table 3 (its frequencies and B's mean payoff, one run:
+    ``analysis.readings.zero_sum``) and :data:`CONVERGENCE`, the exploitability at the
+    printed frequencies, as one run too; ``paper`` (the frequencies in percent and
+    ``mean_payoff_b``) replaces the printed numbers (a synthetic paper)."""
+    paper = paper or {**TABLE3, "mean_payoff_b": PAPER_MEAN_PAYOFF_B}
+    value, rounding = printed_exploitability(paper)
+    out = [
+        replace(t, paper=paper[t.metric[5:]] / 100 if t.metric.startswith("freq_")
+                else paper[t.metric])
+        for t in zero_sum_spec().targets
+    ]  # fmt: skip
+    out.append(Target(CONVERGENCE, "table3_exploitability", "exploitability", value,
+                      EXPLOITABILITY_SE, paper_runs=1, resolution=rounding))  # fmt: skip
+    return out
+
+
+def table3_tests(
+    runs: pd.DataFrame, targets: list[Target] | None = None
+) -> dict[str, tuple[float, int, float]]:
+    """One reading's runs (end-of-run rows) against Table 3 by the explorer's test
+    (``abm.explore.score``, each table declared as one run of the reading, each player's
+    frequencies summing to 1): table -> (chi2, dof, p)."""
+    spec = ExploreSpec(
+        scenario=ZeroSumGameModel, choices={"reading": ["ours"]}, to_params=lambda r: {},
+        targets=table3_targets() if targets is None else targets,
+        dependent=zero_sum_spec().dependent,
+    )  # fmt: skip
+    runs = runs.assign(status="ok", run_id=np.arange(len(runs)))
+    row = score(spec, runs, 1).iloc[0]
+    slug = {NUMBERS: "table_3", CONVERGENCE: "table_3_s_exploitability"}
+    return {
+        t: (float(row[f"chi2_{s}"]), int(row[f"dof_{s}"]), float(row[f"p_{s}"]))
+        for t, s in slug.items()
+    }
+
+
+def table3_test_version() -> str:
+    """The code the section's Table 3 verdicts rest on (:func:`table3_tests`, its
+    targets, the explorer's score and statistic modules): the check's rows hold it."""
+    import hashlib
+    import inspect
+
+    import abm.studies.explore.posterior as posterior
+    import abm.studies.explore.statistic as statistic
+
+    h = hashlib.sha256()
+    for obj in (printed_exploitability, table3_targets, table3_tests, posterior, statistic):
+        h.update(inspect.getsource(obj).encode())
+    return h.hexdigest()[:12]
 
 
 def percents(freq: dict[str, float]) -> str:
@@ -50,7 +144,7 @@ def run_one(seed: int, params: dict, n_iterations: int, every: int) -> tuple[dic
 def reproduce(report: Report) -> None:
     """Add the zero-sum section to the report."""
     sec = report.section("Scenario 1: zero-sum game (sec. 4.2, Algorithm 2, Tables 2-3)")
-    n_seeds = 5 if report.quick else 20
+    n_seeds = N_SEEDS
     long_iters = 10_000 if report.quick else 50_000
     seeds = list(range(n_seeds))
 
@@ -107,38 +201,62 @@ def reproduce(report: Report) -> None:
     sec.table([*rows, payoff_row, expl_row], floatfmt=".3f")
 
     fp, _ = results["classic FP (eta=1, beliefs first)"]
-    lit, _ = results["literal (eta=0.1, paper order)"]
-    worst = max(
-        abs(100 * fp[f"freq_{k}"].mean() - TABLE3[k]) - (1.0 if k in ("B4", "B6") else 0.0)
-        for k in LABELS
+    tests = {name: table3_tests(df) for name, (df, _) in results.items()}
+    paper_v, _ = printed_exploitability(TABLE3)
+    sec.text(
+        "Each reading is tested against Table 3 as the readings explorer tests it "
+        "(`abm.explore.score`: Table 3 declared as one run of the reading, so the paper's "
+        f"noise is the reading's own run-to-run spread, the difference's variance s^2 (1/"
+        f"{n_seeds} + 1); each player's frequencies sum to 1, one left out per player): "
+        f"its 9 frequencies and B's mean payoff together, and the exploitability V1 + V2 at "
+        f"Table 3's printed frequencies ({paper_v:.4f}) alone."
     )
-    sec.verdict(
-        "Table 3 frequencies (classic FP reading)",
-        "22.0/23.9/54.0; 1.1/36.1/0.0/56.4/0.0/6.4 %",
-        percents({k: fp[f"freq_{k}"].mean() for k in LABELS}),
-        worst <= 2.0,
-        "within 2 points of Table 3 (B4, B6 within 3) with eta = 1",
+    sec.table(
+        [{"reading": name, **{f"{t}: {c}": v for t, (chi2, dof, p) in tt.items()
+                              for c, v in (("chi2", chi2), ("dof", dof), ("p", p))}}
+         for name, tt in tests.items()],
+        floatfmt=".3g",
+    )  # fmt: skip
+    worst = max(abs(100 * fp[f"freq_{k}"].mean() - TABLE3[k]) for k in LABELS)
+    sec.text(
+        f"Classic fictitious play's frequencies are within {worst:.1f} points of Table 3; "
+        f"B3 and B5 are played {100 * fp.freq_B3.mean():.3f} % and "
+        f"{100 * fp.freq_B5.mean():.3f} % of the time (the paper: 0.02 %, 0 %)."
     )
-    sec.verdict(
-        "Mean payoff to B (classic FP reading)",
-        "0.0710",
-        f"{fp.mean_payoff_b.mean():.4f} +- {fp.mean_payoff_b.std(ddof=1):.4f}",
-        abs(fp.mean_payoff_b.mean() - PAPER_MEAN_PAYOFF_B) <= 0.01,
-    )
-    sec.verdict(
-        "B3 and B5 almost never used, B5 never",
-        "0.02 %, 0 %",
-        f"{100 * fp.freq_B3.mean():.3f} %, {100 * fp.freq_B5.mean():.3f} %",
-        fp.freq_B3.mean() < 1e-3 and fp.freq_B5.mean() < 1e-3,
-    )
-    sec.verdict(
-        "Table 3 with the stated eta = 0.1 (literal reading)",
-        "exploitability ~0.05 (Table 3)",
-        f"exploitability {lit.exploitability.mean():.3f} "
-        f"[{lit.exploitability.min():.3f}, {lit.exploitability.max():.3f}]",
-        bool(lit.exploitability.max() < 0.065),
-        "Algorithm 2's eta = 0.1 converges too slowly: Table 3 is not what it gives in 5000 "
-        "iterations (see docs/paper-notes.md)",
+    for item, (reading, table) in TESTED.items():
+        chi2, dof, p = tests[reading][table]
+        df = results[reading][0]
+        ours = (
+            percents({k: df[f"freq_{k}"].mean() for k in LABELS})
+            + f", B payoff {df.mean_payoff_b.mean():.4f}"
+            if table == NUMBERS
+            else f"exploitability {df.exploitability.mean():.4f} +- "
+            f"{df.exploitability.std(ddof=1):.4f} (sd)"
+        )
+        paper = (
+            "22.0/23.9/54.0; 1.1/36.1/0.0/56.4/0.0/6.4 %, B payoff 0.0710"
+            if table == NUMBERS
+            else f"exploitability {paper_v:.4f} at the printed frequencies"
+        )
+        quotes, power = (
+            headline_quotes(item, report.quick, n_seeds, table3_test_version(),
+                            CHECK_ARTIFACT, paper="papers of {what}", statistic=statistic)
+            for statistic in ("size", "power")
+        )  # fmt: skip
+        why = f"chi2 {chi2:.1f} on {dof} dof, p = {p:.2g} ({n_seeds} runs; consistent at "
+        why += f"p >= {ALPHA})"
+        if power:
+            q = power[0]
+            why += (f"; power: when the other reading made the paper, this test rejects "
+                    f"the reading in {q.rate:.2f} [{q.low:.2f}, {q.high:.2f}] of {q.n} papers "
+                    f"({q.what})")  # fmt: skip
+        sec.checked(
+            Verdict(item, paper, ours, REPRODUCED if p >= ALPHA else DIFFERS, why),
+            **check_cell(quotes),
+        )
+    sec.text(
+        "With the stated eta = 0.1, Algorithm 2 converges too slowly: Table 3 is not what it "
+        "gives in 5000 iterations (see docs/paper-notes.md)."
     )
 
     # -- the literal reading keeps converging ----------------------------------------------
