@@ -14,6 +14,10 @@ paper both blocks are tested as the report tests them. Counted, per table and mo
 - **verdict**: how often the report's verdict on its truth would read *reproduced* (both
   blocks), *unsettled* or *differs* (neither).
 
+The same papers check the per-number verdicts (:func:`numbers`: the paper's mean inside our
+10-run band, ``analysis.tracking.ten_run_band``, in both blocks): the share of papers
+inside the first block's band (nominal 0.90), and the verdicts' shares.
+
 The rows go to :data:`ARTIFACT` with the test's version
 (``analysis.tracking.family_test_version``: the code of the family test and of
 ``block_test``), which the report quotes beside the table verdicts
@@ -100,12 +104,8 @@ def missions(papers: int, workers: int, modes: tuple[int, ...]) -> dict[str, pd.
 def check(frames: dict[str, pd.DataFrame], modes: dict[str, int], papers: int) -> pd.DataFrame:
     """The size and the verdicts' shares per table and mode (see the module's docstring)."""
     from abm.explore import ALPHA
-    from abm.report import DIFFERS, REPRODUCED
-    from abm.studies.check import clopper_pearson, verdict
-    from analysis.checks import verdict_word
     from analysis.tracking import (
         PAPER_RUNS,
-        UNSETTLED,
         agreed,
         family_test,
         family_test_version,
@@ -133,23 +133,69 @@ def check(frames: dict[str, pd.DataFrame], modes: dict[str, int], papers: int) -
                 ok = [family_test(b, paper, columns)[2] >= ALPHA for b in blocks]
                 kept.append(ok[0])
                 words.append(agreed(ok))
-            k = int(sum(kept))
-            low, high = clopper_pearson(k, papers)
             base = {"table": table, "mode": mode, "missions": size, "papers_seed": PAPER_SEED,
                     "test_version": version}  # fmt: skip
-            size_row = {**base, "statistic": "size", "what": "one block", "k": k,
-                        "n": papers, "rate": k / papers, "low": low, "high": high,
-                        "nominal": 1 - ALPHA}  # fmt: skip
-            # abm check's own rule for the row (calibrated / undecided / NOT calibrated)
-            word = verdict_word(verdict(pd.Series(size_row), f"{size} missions"))
-            rows.append({**size_row, "verdict": word})
-            for word in (REPRODUCED, UNSETTLED, DIFFERS):
-                k = sum(w == word for w in words)
-                low, high = clopper_pearson(k, papers)
-                rows.append({**base, "statistic": "verdict", "what": word, "k": k,
-                             "n": papers, "rate": k / papers, "low": low, "high": high,
-                             "nominal": np.nan, "verdict": ""})  # fmt: skip
+            rows += _size_and_verdicts(base, kept, words, "one block", 1 - ALPHA)
+    rows += band_rows(frames, modes, papers, version)
     return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def _size_and_verdicts(
+    base: dict, kept: list[bool], words: list[str], what: str, nominal: float
+) -> list[dict]:
+    """The size row (the share of papers ``kept``, with ``abm check``'s verdict on it) and
+    the verdicts' shares (``words``, one per paper), each with ``base``'s columns."""
+    from abm.report import DIFFERS, REPRODUCED
+    from abm.studies.check import clopper_pearson, verdict
+    from analysis.checks import verdict_word
+    from analysis.tracking import UNSETTLED
+
+    n = len(kept)
+    k = int(sum(kept))
+    low, high = clopper_pearson(k, n)
+    size = {**base, "statistic": "size", "what": what, "k": k, "n": n, "rate": k / n,
+            "low": low, "high": high, "nominal": nominal}  # fmt: skip
+    # abm check's own rule for the row (calibrated / undecided / NOT calibrated)
+    rows = [{**size, "verdict": verdict_word(verdict(pd.Series(size), f"{base['missions']}"))}]
+    for word in (REPRODUCED, UNSETTLED, DIFFERS):
+        k = sum(w == word for w in words)
+        low, high = clopper_pearson(k, n)
+        rows.append({**base, "statistic": "verdict", "what": word, "k": k, "n": n,
+                     "rate": k / n, "low": low, "high": high, "nominal": np.nan,
+                     "verdict": ""})  # fmt: skip
+    return rows
+
+
+def numbers() -> dict[str, tuple[str, int, str]]:
+    """The report's per-number verdicts (``analysis.tracking.number_verdict``): item ->
+    (shot model, N, our column)."""
+    out = {f"Table 7, N={n}, {k}": ("eq47", n, k) for n in TABLE7 for k in TABLE7[n]}
+    out |= {f"Table 6, N={n}, cooperation": ("eq46", n, "cooperation_mean") for n in TABLE6}
+    return out
+
+
+def band_rows(
+    frames: dict[str, pd.DataFrame], modes: dict[str, int], papers: int, version: str
+) -> list[dict]:
+    """Per number and mode: how often a paper of 10 missions of the truth falls inside the
+    first block's 10-run band (``analysis.tracking.ten_run_band``, nominal 0.90), and the
+    verdict both blocks give it (:func:`analysis.tracking.agreed`)."""
+    from analysis.tracking import PAPER_RUNS, agreed, ten_run_band
+
+    rows = []
+    for item, (key, n, col) in numbers().items():
+        df = frames[key]
+        means = df[(df.block == 0) & (df.N == n)].groupby("paper")[col].mean()
+        assert len(means) == papers and PAPER_RUNS == 10
+        for mode, size in modes.items():
+            bands = [ten_run_band(df[(df.N == n) & (df.block == b)][col].iloc[:size])
+                     for b in (1, 2)]  # fmt: skip
+            inside = [[lo <= m <= hi for m in means] for lo, hi in bands]
+            base = {"table": item, "mode": mode, "missions": size, "papers_seed": PAPER_SEED,
+                    "test_version": version}  # fmt: skip
+            words = [agreed(list(pair)) for pair in zip(*inside, strict=True)]
+            rows += _size_and_verdicts(base, inside[0], words, "one block's 10-run band", 0.90)
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:

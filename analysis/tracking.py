@@ -110,13 +110,14 @@ def family_test(
 
 
 def family_test_version() -> str:
-    """The code the table verdicts rest on (:func:`family_test`, :func:`agreed`, abm
-    explore's ``block_test``): the headline check's rows hold it (analysis/headline_check.py)."""
+    """The code the table and number verdicts rest on (:func:`family_test`, :func:`agreed`,
+    :func:`ten_run_band`, abm explore's ``block_test``): the headline check's rows hold it
+    (analysis/headline_check.py)."""
     import hashlib
     import inspect
 
     h = hashlib.sha256()
-    for fn in (family_test, agreed, block_test):
+    for fn in (family_test, agreed, ten_run_band, block_test):
         h.update(inspect.getsource(fn).encode())
     return h.hexdigest()[:12]
 
@@ -273,8 +274,10 @@ def number_verdict(sec, report, item, p_mean, blocks, n, col, n_runs, fmt) -> No
         v = runs[n][col]
         ours.append(f"{v.mean():{fmt}} +- {v.std(ddof=1) / np.sqrt(v.count()):{fmt}} "
                     f"[{lo:{fmt}}, {hi:{fmt}}]")  # fmt: skip
-    sec.verdicts.append(Verdict(item, f"{p_mean:{fmt}}", " / ".join(ours), agreed(inside),
-                                quick_mark(report, n_runs).strip()))  # fmt: skip
+    quotes = headline_quotes(item, report.quick, n_runs, family_test_version())
+    why = quick_mark(report, n_runs) + "the paper's mean inside our 10-run band (5-95 %) in "
+    sec.checked(Verdict(item, f"{p_mean:{fmt}}", " / ".join(ours), agreed(inside),
+                        why + "both seed blocks"), **check_cell(quotes))  # fmt: skip
 
 
 def _table7(sec, report: Report, n_runs: int) -> list[dict[int, pd.DataFrame]]:

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.check_table import HEADLINE_ARTIFACT, headline_quotes
-from analysis.headline_check import check, tables
+from analysis.headline_check import check, numbers, tables
 from analysis.tracking import MISSIONS, PAPER_RUNS, family_test_version
 
 
@@ -23,6 +23,7 @@ def _planted(ours: int, papers: int) -> dict[str, pd.DataFrame]:
         key = params["shot_model"]
         cols = sorted(
             {c for _, cs, ps, _ in tables().values() if ps == params for c in cs.values()}
+            | {c for k, _, c in numbers().values() if k == key}
         )
         rows = []
         for n in paper_table:
@@ -38,11 +39,17 @@ def test_the_family_test_keeps_a_normal_truth_at_its_nominal_size():
     papers = 200
     out = check(_planted(200, papers), {"full": 200}, papers)
     size = out[out.statistic == "size"]
-    assert len(size) == len(tables())
+    assert len(size) == len(tables()) + len(numbers())
+    tests = size[size.nominal == 0.95]
+    assert set(tests.table) == set(tables())
     half = 4 * math.sqrt(0.05 * 0.95 / papers)
-    assert size.rate.between(0.95 - half, 0.95 + half).all(), size[["table", "rate"]]
-    words = out[out.statistic == "verdict"].groupby("table").k.sum()
+    assert tests.rate.between(0.95 - half, 0.95 + half).all(), tests[["table", "rate"]]
+    words = out[out.statistic == "verdict"].groupby(["table", "mode"]).k.sum()
     assert (words == papers).all()  # every paper gets one of the three verdicts
+    bands = size[size.nominal == 0.90]
+    assert set(bands.table) == set(numbers())
+    half = 4 * math.sqrt(0.10 * 0.90 / papers)
+    assert bands.rate.between(0.90 - half, 0.90 + half).all(), bands[["table", "rate"]]
 
 
 def test_the_checked_in_rows_are_current_for_every_table_verdict_the_report_draws():
@@ -50,7 +57,7 @@ def test_the_checked_in_rows_are_current_for_every_table_verdict_the_report_draw
     ``PYTHONPATH=. python -m analysis.headline_check``."""
     df = pd.read_csv(HEADLINE_ARTIFACT)
     assert set(df.test_version.astype(str)) == {family_test_version()}, "rerun the check"
-    for table in tables():
+    for table in [*tables(), *numbers()]:
         for quick, missions in ((True, MISSIONS[0]), (False, MISSIONS[1])):
             (q,) = headline_quotes(table, quick, missions, family_test_version())
             assert q.n >= 200 and 0 <= q.low <= q.rate <= q.high <= 1

@@ -30,7 +30,11 @@ def test_quick_section_has_its_tables_figures_and_verdicts(tmp_path):
     verdicts = {v.item: v.verdict for v in section.verdicts}
     assert verdicts["Mission time grows with N (Table 7, N=10 vs 50)"] == "reproduced"
     marks = {v.item: v.why for v in section.verdicts}
-    assert marks["Table 7, N=20, total_time"] == "(quick: 20 missions per row)"
+    assert marks["Table 7, N=10, best_location_error"].startswith("(quick: 20 missions per row)")
+    # the headline check: a 10-run band from 20 missions keeps the truth's paper of N = 20's
+    # time only 0.81 of the time (nominal 0.90): NOT calibrated, so not drawn
+    assert verdicts["Table 7, N=20, total_time"] == NO_VERDICT
+    assert "10-run band" in marks["Table 7, N=20, total_time"]
     assert marks["Table 7, all numbers at once (family-wise)"].startswith("(quick: 20 missions")
     # the headline check: Table 6's test is conservative at 20 missions (0.985 of the
     # truth's papers kept), NOT calibrated, so its quick verdict is not drawn
