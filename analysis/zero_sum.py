@@ -9,13 +9,13 @@ from functools import partial
 import numpy as np
 import pandas as pd
 
-from abm.explore import ALPHA, ExploreSpec, Target, score
+from abm.explore import ALPHA, Target
 from abm.games import exploitability, solve_zero_sum
 from abm.report import DIFFERS, REPRODUCED, Report, Verdict, subplots
-from analysis.check_table import check_cell, headline_quotes
 from analysis.paper import PAPER_MEAN_PAYOFF_B, TABLE2, TABLE3
 from analysis.readings import TABLE3_RESOLUTION
 from analysis.readings import zero_sum as zero_sum_spec
+from analysis.section_tests import Tested, one_reading_tests, quotes, test_version
 from models.zero_sum import ZeroSumGameModel
 from models.zero_sum.model import PAPER_PAYOFF
 
@@ -30,15 +30,14 @@ READINGS = {
 #: the section's two tests of a reading against Table 3 (tables of ``abm.explore.score``)
 NUMBERS = "Table 3"
 CONVERGENCE = "Table 3's exploitability"
-#: the section's verdicts -> (reading, the test they draw on)
+CLASSIC, LITERAL = "classic FP (eta=1, beliefs first)", "literal (eta=0.1, paper order)"
+#: the section's verdicts: the reading each asks about, its test, the power's reading
 TESTED = {
-    "Table 3, all numbers at once (classic FP reading)": (
-        "classic FP (eta=1, beliefs first)", NUMBERS,
+    "Table 3, all numbers at once (classic FP reading)": Tested((CLASSIC,), NUMBERS, LITERAL),
+    "Table 3's exploitability with the stated eta = 0.1 (literal reading)": Tested(
+        (LITERAL,), CONVERGENCE, CLASSIC
     ),
-    "Table 3's exploitability with the stated eta = 0.1 (literal reading)": (
-        "literal (eta=0.1, paper order)", CONVERGENCE,
-    ),
-}  # fmt: skip
+}
 #: runs per reading behind Table 3's verdicts, quick and full alike (at 5 the 9-number test
 #: kept its truth 0.79 of the time: analysis/zero_sum_check.py)
 N_SEEDS = 20
@@ -85,35 +84,17 @@ def table3_tests(
     runs: pd.DataFrame, targets: list[Target] | None = None
 ) -> dict[str, tuple[float, int, float]]:
     """One reading's runs (end-of-run rows) against Table 3 by the explorer's test
-    (``abm.explore.score``, each table declared as one run of the reading, each player's
-    frequencies summing to 1): table -> (chi2, dof, p)."""
-    spec = ExploreSpec(
-        scenario=ZeroSumGameModel, choices={"reading": ["ours"]}, to_params=lambda r: {},
-        targets=table3_targets() if targets is None else targets,
-        dependent=zero_sum_spec().dependent,
-    )  # fmt: skip
-    runs = runs.assign(status="ok", run_id=np.arange(len(runs)))
-    row = score(spec, runs, 1).iloc[0]
-    slug = {NUMBERS: "table_3", CONVERGENCE: "table_3_s_exploitability"}
-    return {
-        t: (float(row[f"chi2_{s}"]), int(row[f"dof_{s}"]), float(row[f"p_{s}"]))
-        for t, s in slug.items()
-    }
+    (:func:`analysis.section_tests.one_reading_tests`: each table declared as one run of the
+    reading, each player's frequencies summing to 1): table -> (chi2, dof, p)."""
+    return one_reading_tests(
+        zero_sum_spec(), runs, table3_targets() if targets is None else targets
+    )
 
 
 def table3_test_version() -> str:
     """The code the section's Table 3 verdicts rest on (:func:`table3_tests`, its
-    targets, the explorer's score and statistic modules): the check's rows hold it."""
-    import hashlib
-    import inspect
-
-    import abm.studies.explore.posterior as posterior
-    import abm.studies.explore.statistic as statistic
-
-    h = hashlib.sha256()
-    for obj in (printed_exploitability, table3_targets, table3_tests, posterior, statistic):
-        h.update(inspect.getsource(obj).encode())
-    return h.hexdigest()[:12]
+    targets, the explorer's test): the check's rows hold it."""
+    return test_version(printed_exploitability, table3_targets, table3_tests)
 
 
 def percents(freq: dict[str, float]) -> str:
@@ -223,7 +204,8 @@ def reproduce(report: Report) -> None:
         f"B3 and B5 are played {100 * fp.freq_B3.mean():.3f} % and "
         f"{100 * fp.freq_B5.mean():.3f} % of the time (the paper: 0.02 %, 0 %)."
     )
-    for item, (reading, table) in TESTED.items():
+    for item, tested in TESTED.items():
+        (reading,), table = tested.readings, tested.table
         chi2, dof, p = tests[reading][table]
         df = results[reading][0]
         ours = (
@@ -238,22 +220,10 @@ def reproduce(report: Report) -> None:
             if table == NUMBERS
             else f"exploitability {paper_v:.4f} at the printed frequencies"
         )
-        quotes, power = (
-            headline_quotes(item, report.quick, n_seeds, table3_test_version(),
-                            CHECK_ARTIFACT, paper="papers of {what}", statistic=statistic)
-            for statistic in ("size", "power")
-        )  # fmt: skip
+        cell, power = quotes(item, report.quick, n_seeds, table3_test_version(), CHECK_ARTIFACT)
         why = f"chi2 {chi2:.1f} on {dof} dof, p = {p:.2g} ({n_seeds} runs; consistent at "
-        why += f"p >= {ALPHA})"
-        if power:
-            q = power[0]
-            why += (f"; power: when the other reading made the paper, this test rejects "
-                    f"the reading in {q.rate:.2f} [{q.low:.2f}, {q.high:.2f}] of {q.n} papers "
-                    f"({q.what})")  # fmt: skip
-        sec.checked(
-            Verdict(item, paper, ours, REPRODUCED if p >= ALPHA else DIFFERS, why),
-            **check_cell(quotes),
-        )
+        why += f"p >= {ALPHA}){power}"
+        sec.checked(Verdict(item, paper, ours, REPRODUCED if p >= ALPHA else DIFFERS, why), **cell)
     sec.text(
         "With the stated eta = 0.1, Algorithm 2 converges too slowly: Table 3 is not what it "
         "gives in 5000 iterations (see docs/paper-notes.md)."
