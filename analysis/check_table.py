@@ -10,6 +10,7 @@ whose row says NOT calibrated, and says "not checked at this size" where no row 
 from __future__ import annotations
 
 import functools
+import math
 import statistics
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -81,10 +82,24 @@ class Quote:
     low: float
     high: float
     verdict: str
+    nominal: float = math.nan
 
     @property
     def not_calibrated(self) -> bool:
         return self.verdict == NOT_CALIBRATED
+
+    def leaves(self, verdict: str | None) -> bool:
+        """Whether this size row, NOT calibrated, still leaves ``verdict`` valid: a test
+        that keeps its truth more often than nominal (conservative) rejects at most at its
+        level, so its *differs* stands; one that keeps it less often (liberal) rejects too
+        often, so a reading it keeps (*reproduced*) stands."""
+        from abm.report import DIFFERS, REPRODUCED
+
+        if self.statistic != "size" or not math.isfinite(self.nominal):
+            return False
+        return (verdict == DIFFERS and self.low > self.nominal) or (
+            verdict == REPRODUCED and self.high < self.nominal
+        )
 
     def text(self) -> str:
         """``size (combined) 0.650 [0.535, 0.753] of 80, NOT calibrated``."""
@@ -116,7 +131,7 @@ def quote(
         sel &= df.what.astype(str) == what
     return [
         Quote(r.statistic, str(r.what), int(r.k), int(r.n), float(r.rate), float(r.low),
-              float(r.high), str(r.verdict))
+              float(r.high), str(r.verdict), _float(r.nominal))
         for r in df[sel].itertuples(index=False)
     ]  # fmt: skip
 
@@ -178,21 +193,53 @@ def headline_quotes(
     return [
         Quote(statistic, paper.format(what=r.what) if "{what}" in paper else f"{paper}, {r.what}",
               int(r.k), int(r.n), float(r.rate),
-              float(r.low), float(r.high), str(r.verdict))
+              float(r.low), float(r.high), str(r.verdict), _float(r.nominal))
         for r in df[sel].itertuples(index=False)
     ]  # fmt: skip
 
 
-def check_cell(quotes: list[Quote]) -> dict[str, Any]:
+#: a verdict computed exactly (linear programming, an exhaustive search): nothing to check
+EXACT: dict[str, Any] = {"check": "exact (no sampling: nothing to calibrate)"}
+#: a verdict drawn by a rule on our runs alone, no paper number tested: not checked by
+#: simulation, so drawn as indicative (``Section.verdict``'s keywords)
+DESCRIPTIVE: dict[str, Any] = {
+    "check": "a rule on our runs, not a test of the paper's numbers: not checked by simulation",
+    "indicative": True,
+}
+
+
+def check_cell(quotes: list[Quote], verdict: str | None = None) -> dict[str, Any]:
     """A verdict's check column and what it allows (``Section.verdict``'s keywords):
-    ``withhold`` when some row is NOT calibrated; ``indicative`` when none is, but not
-    every row is calibrated (undecided, or the check was not run at this size)."""
+    ``withhold`` when some row is NOT calibrated in a way that does not leave ``verdict``
+    (the word to be drawn) valid (:meth:`Quote.leaves`: a conservative test's *differs* and
+    a liberal test's *reproduced* stand, and the column says why); ``indicative`` when
+    none is NOT, but not every row is calibrated (undecided, or the check was not run at
+    this size)."""
+    from abm.report import DIFFERS
+
     if not quotes:
         return {"check": f"not checked at this size ({RERUN})", "indicative": True}
-    withhold = any(q.not_calibrated for q in quotes)
-    shown = all(q.verdict == CALIBRATED for q in quotes)
-    return {"check": "; ".join(q.text() for q in quotes), "withhold": withhold,
+    bad = [q for q in quotes if q.not_calibrated]
+    excused = [q for q in bad if q.leaves(verdict)]
+    withhold = len(excused) < len(bad)
+    shown = all(q.verdict == CALIBRATED for q in quotes if q not in excused)
+    text = "; ".join(q.text() for q in quotes)
+    if excused and not withhold:
+        text += (
+            ": conservative (it keeps its truth more often than nominal), so its rejection "
+            "holds at its level"
+            if verdict == DIFFERS
+            else ": liberal (it rejects its truth too often), so a reading it keeps stands"
+        )
+    return {"check": text, "withhold": withhold,
             "indicative": not withhold and not shown}  # fmt: skip
+
+
+def _float(x: Any) -> float:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def power_sentence(quotes: list[Quote]) -> str:

@@ -23,7 +23,7 @@ from abm.explore import (
     run_explore,
     screened,
 )
-from abm.report import Report
+from abm.report import DIFFERS, REPRODUCED, Report
 from abm.sensitivity import (
     CALIBRATED_SAMPLES,
     CONF_LEVEL,
@@ -264,7 +264,7 @@ def _explore_block(
             f"{int(top[f'dof_{slug}'])} dof, p = {top[f'p_{slug}']:.2g} "
             f"({_reading(top, choices)})",
             bool(len(ok)),
-            **_check_args(checked, check("size", slug)),
+            **_check_args(checked, check("size", slug), bool(len(ok))),
         )
     ranked = [s for s in slugs if s in {_slug(x) for x in (spec.combined or res.tables)}]
     together = (t[[f"verdict_{s}" for s in ranked]] == CONSISTENT).all(axis=1)
@@ -274,7 +274,7 @@ def _explore_block(
         f"{int(together.sum())} of {len(t)} readings; best combined chi2 {best['chi2']:.1f} "
         f"on {int(best['dof'])} dof, p = {best['p']:.2g} ({_reading(best, choices)})",
         bool(together.any()),
-        **_check_args(checked, check("size", "combined")),
+        **_check_args(checked, check("size", "combined"), bool(together.any())),
     )
 
 
@@ -291,11 +291,13 @@ def _tied_sentence(tied: dict[str, float]) -> str:
     )
 
 
-def _check_args(checked: tuple[bool, str] | None, quotes: list[Quote]) -> dict[str, Any]:
+def _check_args(
+    checked: tuple[bool, str] | None, quotes: list[Quote], reproduced: bool
+) -> dict[str, Any]:
     """A verdict's check and whether to withhold it (none when the block is unchecked)."""
     if checked is None:
         return {}
-    return check_cell(quotes)
+    return check_cell(quotes, REPRODUCED if reproduced else DIFFERS)
 
 
 def _race_checks(check: Any, p_truth: float, at_confidence: bool) -> str:

@@ -137,7 +137,48 @@ def check(frames: dict[str, pd.DataFrame], modes: dict[str, int], papers: int) -
                     "test_version": version}  # fmt: skip
             rows += _size_and_verdicts(base, kept, words, "one block", 1 - ALPHA)
     rows += band_rows(frames, modes, papers, version)
+    rows += trend_rows(frames, modes, papers, version)
     return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def trends() -> dict[str, tuple[str, int, int]]:
+    """The report's trend verdicts (``analysis.tracking.trend_verdict``, eq. 47): item ->
+    (our column, the N expected smaller, the N expected larger)."""
+    return {
+        "Mission time grows with N (Table 7, N=10 vs 50)": ("total_time", 10, 50),
+        "Best location error falls with N (Table 7, N=10 vs 50)": ("best_location_error", 50, 10),
+    }
+
+
+def trend_rows(
+    frames: dict[str, pd.DataFrame], modes: dict[str, int], papers: int, version: str
+) -> list[dict]:
+    """Per trend and mode, the size of its one-sided Welch test where there is no trend:
+    both blocks' missions of the two N pooled and split at random into two groups of the
+    report's sizes, ``papers`` times (a permutation: the verdict would read *reproduced*,
+    p < 0.05, in about 5 % of splits if the test is calibrated on missions of this shape;
+    counted is the share *not* shown, nominal 0.95)."""
+    from abm.explore import ALPHA
+    from analysis.tracking import one_sided_welch
+
+    df = frames["eq47"]
+    rows = []
+    for item, (col, small, large) in trends().items():
+        for mode, size in modes.items():
+            pick = [df[(df.N == n) & (df.block == b)].iloc[:size] for n in (small, large)
+                    for b in (1, 2)]  # fmt: skip
+            pooled = pd.concat(pick)[col].dropna().to_numpy()
+            half = len(pooled) // 2
+            gen = np.random.default_rng(PAPER_SEED + size)
+            kept = []
+            for _ in range(papers):
+                x = gen.permutation(pooled)
+                kept.append(one_sided_welch(pd.Series(x[:half]), pd.Series(x[half:]))[2] >= ALPHA)
+            base = {"table": item, "mode": mode, "missions": size, "papers_seed": PAPER_SEED,
+                    "test_version": version}  # fmt: skip
+            what = "our missions split at random"
+            rows += _size_and_verdicts(base, kept, [], what, 1 - ALPHA)[:1]
+    return rows
 
 
 def _size_and_verdicts(

@@ -8,8 +8,19 @@ from functools import partial
 import numpy as np
 import pandas as pd
 
-from abm.report import Report, subplots
+from abm.explore import ALPHA, Target
+from abm.report import DIFFERS, REPRODUCED, Report, Verdict, subplots
+from analysis.check_table import EXACT
 from analysis.paper import PAPER_BEST_GAMES, PAPER_MEAN, PAPER_STD
+from analysis.readings import leaving_room as room_spec
+from analysis.section_tests import (
+    Tested,
+    one_reading_tests,
+    quotes,
+    test_version,
+    tests_table,
+    verdict_p,
+)
 from models.leaving_room import BEST_TOTAL_TIME, LeavingRoomModel, fastest_evacuation
 from models.leaving_room.agents import walk_probability
 
@@ -31,6 +42,56 @@ READINGS = {
     "fixed: all walk traits 1": {"learn": False, "initial_traits": [[1.0, 0.0]] * 3},
 }
 LITERAL, RESET, COLLIDING, PATTERN_A, PATTERN_B, ALL_WALK = READINGS
+#: the explorer's two tables of the room (analysis.readings.leaving_room)
+TIME, END = "Time to leave", "End pattern"
+#: the section's verdicts: the readings each asks about (reproduced when one is kept), its
+#: table, the reading whose papers measure its power
+TESTED = {
+    "Time to leave, all numbers at once (literal reading, traits carried)": Tested(
+        (LITERAL,), TIME, RESET
+    ),
+    "End pattern (literal reading, traits carried)": Tested((LITERAL,), END, PATTERN_A),
+    "The claimed end pattern gives the paper's times": Tested(
+        (PATTERN_A, PATTERN_B), TIME, LITERAL
+    ),
+    'Rule conflict="colliding" (learn only from robots one would bump into): the times': (
+        Tested((COLLIDING,), TIME, LITERAL)
+    ),
+}
+#: runs of 100 games per reading, quick and full alike (analysis/room_check.py)
+N_SEEDS = 20
+#: the check of the section's verdicts (analysis/room_check.py)
+CHECK_ARTIFACT = "analysis/checks/room_checks.csv"
+
+
+def room_tests(
+    runs: pd.DataFrame, targets: list[Target] | None = None
+) -> dict[str, tuple[float, int, float]]:
+    """One reading's runs (end-of-run rows) against the room's tables by the explorer's test
+    (:func:`analysis.section_tests.one_reading_tests` on ``analysis.readings.leaving_room``:
+    each table declared as the paper's one run of 100 games): table -> (chi2, dof, p)."""
+    return one_reading_tests(room_spec(), runs, targets)
+
+
+def room_test_version() -> str:
+    """The code the section's verdicts rest on: the check's rows hold it."""
+    return test_version(room_tests, room_spec)
+
+
+def _tested(sec, report: Report, item: str, tests: dict, paper: str, ours: str) -> None:
+    """Draw one of :data:`TESTED`'s verdicts from the tests of its readings, with its check."""
+    tested = TESTED[item]
+    p = verdict_p(tests, tested)
+    stats = "; ".join(
+        f"{r}: chi2 {tests[r][tested.table][0]:.1f} on {tests[r][tested.table][1]} dof, "
+        f"p = {tests[r][tested.table][2]:.2g}"
+        for r in tested.readings
+    )
+    word = REPRODUCED if p >= ALPHA else DIFFERS
+    cell, power = quotes(item, report.quick, N_SEEDS, room_test_version(), CHECK_ARTIFACT, word)
+    why = f"the explorer's test of {tested.table}, {N_SEEDS} runs a reading ({stats}); "
+    why += f"consistent at p >= {ALPHA}{power}"
+    sec.checked(Verdict(item, paper, ours, word, why), **cell)
 
 
 def play(params: dict, seeds: list[int], report: Report, desc: str):
@@ -52,7 +113,7 @@ def play_one(seed: int, params: dict) -> tuple[dict, pd.DataFrame]:
 def reproduce(report: Report) -> None:
     """Add the leaving-a-room section to the report."""
     sec = report.section("Scenario 2: robots leaving a room (sec. 4.4, Algorithm 3)")
-    seeds = list(range(4 if report.quick else 20))
+    seeds = list(range(N_SEEDS))
     sec.text(
         "Three robots of diameter 1 walk straight to the door at (3, 8) at 1 unit/s or wait, "
         "with P(Walk) = e^g1 / (e^g1 + e^g2) (eq. 32) and the payoffs M1, M2 of eq. (30)-(31); "
@@ -71,7 +132,7 @@ def reproduce(report: Report) -> None:
         "(robots 1 and 3 leave at 6 s, robot 2 is blocked one second near the door and "
         "leaves at 8 s). No sequence is faster."
     )
-    sec.verdict("Best total time", "8 s", f"{best} s (exhaustive search)", best == 8)
+    sec.verdict("Best total time", "8 s", f"{best} s (exhaustive search)", best == 8, **EXACT)
 
     # -- the runs -------------------------------------------------------------------------
     metrics, games = {}, {}
@@ -103,36 +164,27 @@ def reproduce(report: Report) -> None:
     )
     sec.text("**Per reading**, averaged over seeds (each seed is one run of 100 games):")
     sec.table(pd.DataFrame(rows), floatfmt=".2f")
+    tests = {name: room_tests(m) for name, m in metrics.items()}
+    sec.text(
+        "Each reading is tested against the paper as the readings explorer tests it (the "
+        "paper's time table and its end pattern each declared as one run of the reading, "
+        "so the paper's noise is the reading's own run-to-run spread; "
+        "`analysis.readings.leaving_room`):"
+    )
+    sec.table(tests_table(tests), floatfmt=".3g")
 
     lit = metrics[LITERAL]
-    run_means, run_stds = lit["mean_total_time"], lit["std_total_time"]
-    # The paper reports one run: compare it with the spread of single-run values.
-    lo, hi = _two_sd(run_means)
-    sec.verdict(
-        "Mean total time, 100 games",
-        f"{PAPER_MEAN} s",
-        f"{run_means.mean():.2f} s (runs {run_means.min():.2f}-{run_means.max():.2f})",
-        lo <= PAPER_MEAN <= hi,
-        "reproduced if the paper's single run lies within our mean +- 2 sd of run means "
-        f"({lo:.2f}-{hi:.2f})",
-    )
-    slo, shi = _two_sd(run_stds)
-    sec.verdict(
-        "Std of total time",
-        f"{PAPER_STD} s",
-        f"{run_stds.mean():.2f} s (runs {run_stds.min():.2f}-{run_stds.max():.2f})",
-        slo <= PAPER_STD <= shi,
-        f"same criterion ({slo:.2f}-{shi:.2f})",
-    )
     top = metrics[ALL_WALK]["n_best_games"].mean()
-    sec.verdict(
-        "Games at the best 8 s",
-        f"{PAPER_BEST_GAMES} of 100",
-        f"{lit['n_best_games'].mean():.1f} of 100 (runs {lit['n_best_games'].min()}-"
-        f"{lit['n_best_games'].max()})",
-        lit["n_best_games"].min() <= PAPER_BEST_GAMES <= lit["n_best_games"].max(),
-        f"under eq. (32) P(Walk) <= e/(e+1) = {walk_probability(np.array([1.0, 0.0])):.3f}; "
-        f"even traits fixed at always-walk give {top:.1f} of 100",
+    _tested(
+        sec, report, "Time to leave, all numbers at once (literal reading, traits carried)",
+        tests, f"mean {PAPER_MEAN} s, sd {PAPER_STD} s, {PAPER_BEST_GAMES} games at 8 s",
+        f"mean {lit.mean_total_time.mean():.2f} s, sd {lit.std_total_time.mean():.2f} s, "
+        f"{lit.n_best_games.mean():.1f} games at 8 s",
+    )  # fmt: skip
+    sec.text(
+        f"The paper's {PAPER_BEST_GAMES} games of 100 at the best 8 s are out of reach of "
+        f"eq. (32): P(Walk) <= e/(e+1) = {walk_probability(np.array([1.0, 0.0])):.3f}, and "
+        f"even traits fixed at always-walk give {top:.1f} of 100."
     )
 
     # -- trait trajectories -----------------------------------------------------------
@@ -157,16 +209,17 @@ def reproduce(report: Report) -> None:
         f"over {len(seeds)} seeds, min-max band, seed {seeds[0]} dashed. All three go to 1.",
     )
     final = {i: lit[f"final_walk_trait_{i}"] for i in ROBOTS}
-    sec.verdict(
-        "End state of the traits",
+    _tested(
+        sec, report, "End pattern (literal reading, traits carried)", tests,
         "one side robot walk 1, the other wait 1, middle 50/50",
         "walk trait -> 1 for all three (min over runs "
         + "/".join(f"{final[i].min():.3f}" for i in ROBOTS)
-        + ")",
-        bool(_paper_end_state(lit).mean() >= 0.5),
-        "a Wait while others walk earns Y < 0 on gamma_wait, so waiting lowers itself; "
-        "at gamma = (1, 0) a Walk keeps it there after renormalising and a Wait is clipped "
-        "at 0: (1, 0) is absorbing",
+        + f"; {_paper_end_state(lit).mean():.0%} of runs end in the paper's pattern)",
+    )  # fmt: skip
+    sec.text(
+        "Why the traits all go to walk: a Wait while others walk earns Y < 0 on gamma_wait, so "
+        "waiting lowers itself; at gamma = (1, 0) a Walk keeps it there after renormalising "
+        "and a Wait is clipped at 0: (1, 0) is absorbing."
     )
 
     # -- exit times and the claimed pattern ---------------------------------------------
@@ -199,38 +252,40 @@ def reproduce(report: Report) -> None:
         f"walking: with every walk trait at 1 a game takes "
         f"{metrics[ALL_WALK]['mean_total_time'].mean():.2f} s."
     )
-    sec.verdict(
-        "Claimed pattern gives the paper's times",
-        f"{PAPER_MEAN} s",
+    _tested(
+        sec,
+        report,
+        "The claimed end pattern gives the paper's times",
+        tests,
+        f"mean {PAPER_MEAN} s",
         f"{pa.mean():.2f} s / {pb.mean():.2f} s (either side walking)",
-        any(_two_sd(p)[0] <= PAPER_MEAN <= _two_sd(p)[1] for p in (pa, pb)),
-        "the claimed end state and the reported times contradict each other under eq. (32)",
+    )
+    sec.text(
+        "So the claimed end state and the reported times contradict each other under eq. (32)."
     )
     col = metrics[COLLIDING]
-    sec.verdict(
-        'Rule conflict="colliding" (learn only from robots one would bump into)',
-        f"{PAPER_BEST_GAMES} games at 8 s",
-        f"{col['n_best_games'].mean():.1f} games at 8 s, "
-        f"mean {col['mean_total_time'].mean():.2f} s",
-        col["n_best_games"].min() <= PAPER_BEST_GAMES <= col["n_best_games"].max(),
-        "robots far apart stop teaching each other and the traits stay near 1/2 longer: "
+    _tested(
+        sec, report,
+        'Rule conflict="colliding" (learn only from robots one would bump into): the times',
+        tests, f"mean {PAPER_MEAN} s, {PAPER_BEST_GAMES} games at 8 s",
+        f"mean {col['mean_total_time'].mean():.2f} s, {col['n_best_games'].mean():.1f} games "
+        "at 8 s",
+    )  # fmt: skip
+    sec.text(
+        "Under that rule robots far apart stop teaching each other and the traits stay near "
+        "1/2 longer: "
         + (
             "further from the paper than the literal reading"
             if col["n_best_games"].mean() < lit["n_best_games"].mean()
             else "closer to the paper than the literal reading"
-        ),
+        )
+        + " in games at the best 8 s."
     )
     rs = metrics[RESET]["mean_total_time"]
     sec.text(
         f"With traits reset every game a game takes {rs.mean():.2f} s on average (runs "
         f"{rs.min():.2f}-{rs.max():.2f}): carrying the traits is what brings the time down."
     )
-
-
-def _two_sd(values: pd.Series) -> tuple[float, float]:
-    """Mean +- 2 sd of per-run values: where a single run (the paper's) should fall."""
-    m, sd = float(values.mean()), float(values.std(ddof=1))
-    return m - 2 * sd, m + 2 * sd
 
 
 def _paper_end_state(metrics: pd.DataFrame) -> pd.Series:

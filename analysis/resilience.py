@@ -18,6 +18,7 @@ import pandas as pd
 
 from abm.report import Report, subplots
 from abm.sweep import Sweep, read_results, read_steps, run_sweep
+from analysis.check_table import DESCRIPTIVE
 
 N_ROBOTS = 20
 SHOT_MODEL = "eq47-10pct"
@@ -182,6 +183,7 @@ def reproduce(report: Report) -> None:
         change is not None and change <= N_ROBOTS // 2,
         "reproduced if the spread at step 60 differs from the all-adaptive swarm "
         "(Welch 5%) at some k <= 10: the claim is an upper bound",
+        **DESCRIPTIVE,
     )
     sec.verdict(
         "Figures 6-8: the group breaks more as courageous robots are added, up to 10 of 20",
@@ -191,6 +193,7 @@ def reproduce(report: Report) -> None:
         worst >= N_ROBOTS // 2,
         "reproduced if the largest-cluster fraction keeps falling up to k = 10 (its minimum "
         "at k >= 10)",
+        **DESCRIPTIVE,
     )
 
 

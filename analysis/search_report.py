@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from abm.explore import ALPHA, CONSISTENT, _slug, load_spec, run_explore
-from abm.report import Report
+from abm.report import DIFFERS, REPRODUCED, Report
 from abm.search import is_null, search_space
 from abm.search_repeats import distinct_readings, importance_sentences, run_repeats, spread_figure
 from analysis.check_table import Quote, check_cell, check_sentence, confirm_sizes_text, quote
@@ -205,8 +205,8 @@ def _confirmation(
     fresh = f"p >= {ALPHA:g} on fresh seeds ({_missions(reps)} per condition)"
     checks = {}
     for table, s in zip(conf.tables, slugs, strict=True):
-        checks[table] = check_cell(confirm_check(quick, reps, s))
         n_ok = int((t[f"verdict_{s}"] == CONSISTENT).sum())
+        checks[table] = check_cell(confirm_check(quick, reps, s), REPRODUCED if n_ok else DIFFERS)
         top = t.loc[(t[f"chi2_{s}"] / t[f"dof_{s}"]).idxmin()]
         ours = f"{n_ok} of {len(t)} confirmed readings; best p = {top[f'p_{s}']:.2g}"
         item = f"tracking, searched: some reading is consistent with {table}"
@@ -222,7 +222,7 @@ def _confirmation(
         f"{best.p:.2g} ({_diff(best, preset)})",
         bool(together.any()),
         why,
-        **check_cell(combined),
+        **check_cell(combined, REPRODUCED if together.any() else DIFFERS),
     )
     sec.text(supported_sentence(conf, together, reps, combined, power_quote(quick)))
 

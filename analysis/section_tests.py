@@ -51,6 +51,15 @@ def one_reading_tests(
     }
 
 
+def tests_table(tests: dict[str, dict[str, tuple[float, int, float]]]) -> list[dict]:
+    """The section's table of its tests: per reading, each table's chi2, dof and p."""
+    return [
+        {"reading": name, **{f"{t}: {c}": v for t, (chi2, dof, p) in tt.items()
+                             for c, v in (("chi2", chi2), ("dof", dof), ("p", p))}}
+        for name, tt in tests.items()
+    ]  # fmt: skip
+
+
 def test_version(*objects: Any) -> str:
     """A hash of the code a section's verdicts rest on: ``objects`` (functions, modules),
     :func:`one_reading_tests` and the explorer's score and statistic modules."""
@@ -79,8 +88,11 @@ def verdict_p(tests: dict[str, dict[str, tuple[float, int, float]]], tested: Tes
     return max(tests[r][tested.table][2] for r in tested.readings)
 
 
-def quotes(item: str, quick: bool, n: int, version: str, artifact: str) -> tuple[dict, str]:
-    """A section verdict's check (``Section.checked``'s keywords) and its power sentence."""
+def quotes(
+    item: str, quick: bool, n: int, version: str, artifact: str, verdict: str
+) -> tuple[dict, str]:
+    """A section verdict's check (``Section.checked``'s keywords, for the word ``verdict``
+    to be drawn: ``analysis.check_table.check_cell``) and its power sentence."""
     size, power = (
         headline_quotes(item, quick, n, version, artifact, paper="papers of {what}",
                         statistic=statistic)
@@ -91,7 +103,7 @@ def quotes(item: str, quick: bool, n: int, version: str, artifact: str) -> tuple
         q = power[0]
         text = (f"; power: when another reading made the paper ({q.what}), this test rejects "
                 f"in {q.rate:.2f} [{q.low:.2f}, {q.high:.2f}] of {q.n} papers")  # fmt: skip
-    return check_cell(size), text
+    return check_cell(size, verdict), text
 
 
 @dataclass(frozen=True)
@@ -110,6 +122,20 @@ class SectionCheck:
     version: str
     paper_seed: int
     ours_seed: int
+
+
+def check_main(
+    argv: list[str] | None, doc: str, artifact: Any, config: Callable[[], SectionCheck]
+) -> int:
+    """A section check's command line (``analysis.check_table.headline_main``): 200 papers
+    by default."""
+    from analysis.check_table import headline_main
+
+    def make(papers: int, workers: int) -> pd.DataFrame:
+        cfg = config()
+        return check_rows(cfg, check_runs(cfg, papers, workers), papers)
+
+    return headline_main(argv, doc, artifact, 200, 99_999, make)
 
 
 def _runs(run: Callable[[str, int], dict], chunk: list[tuple[str, int]]) -> list[dict]:

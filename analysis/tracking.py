@@ -16,7 +16,7 @@ from abm.core.distributions import chi2_sf
 from abm.explore import ALPHA, block_test
 from abm.fields import gaussian_field
 from abm.report import DIFFERS, REPRODUCED, Report, Verdict, subplots
-from analysis.check_table import check_cell, headline_quotes
+from analysis.check_table import DESCRIPTIVE, check_cell, headline_quotes
 from analysis.paper import TABLE6, TABLE7
 from models.tracking import TargetTrackingModel
 
@@ -117,7 +117,7 @@ def family_test_version() -> str:
     import inspect
 
     h = hashlib.sha256()
-    for fn in (family_test, agreed, ten_run_band, block_test):
+    for fn in (family_test, agreed, ten_run_band, one_sided_welch, block_test):
         h.update(inspect.getsource(fn).encode())
     return h.hexdigest()[:12]
 
@@ -140,12 +140,14 @@ def trend_verdict(
     """A "grows with N" claim as one-sided Welch's test (:func:`one_sided_welch`): reproduced
     when p < ALPHA in the paper's direction, else :data:`NOT_SHOWN`."""
     diff, se, p = one_sided_welch(smaller, larger)
-    sec.verdicts.append(Verdict(
+    quotes = headline_quotes(item, report.quick, n_runs, family_test_version(),
+                             paper="{what}")  # fmt: skip
+    sec.checked(Verdict(
         item, paper, f"difference {diff:.2f} +- {se:.2f} (se), p = {p:.2g}",
         REPRODUCED if p < ALPHA else NOT_SHOWN,
         quick_mark(report, n_runs) + f"one-sided Welch's t, both seed blocks pooled; "
         f"reproduced when p < {ALPHA}",
-    ))  # fmt: skip
+    ), **check_cell(quotes))  # fmt: skip
     return diff, se, p
 
 
@@ -175,7 +177,7 @@ def table_verdict(
         quick_mark(report, n_runs) + f"abm.explore.block_test per N, the difference's variance "
         f"s^2 (1/{n_runs} + 1/10) from our missions; consistent when p >= {ALPHA} in both seed "
         f"blocks; our se at most {worst:.2f} x the paper's",
-    ), **check_cell(quotes))  # fmt: skip
+    ), **check_cell(quotes, verdict))  # fmt: skip
     return tests
 
 
@@ -276,8 +278,9 @@ def number_verdict(sec, report, item, p_mean, blocks, n, col, n_runs, fmt) -> No
                     f"[{lo:{fmt}}, {hi:{fmt}}]")  # fmt: skip
     quotes = headline_quotes(item, report.quick, n_runs, family_test_version())
     why = quick_mark(report, n_runs) + "the paper's mean inside our 10-run band (5-95 %) in "
-    sec.checked(Verdict(item, f"{p_mean:{fmt}}", " / ".join(ours), agreed(inside),
-                        why + "both seed blocks"), **check_cell(quotes))  # fmt: skip
+    word = agreed(inside)
+    sec.checked(Verdict(item, f"{p_mean:{fmt}}", " / ".join(ours), word,
+                        why + "both seed blocks"), **check_cell(quotes, word))  # fmt: skip
 
 
 def _table7(sec, report: Report, n_runs: int) -> list[dict[int, pd.DataFrame]]:
@@ -355,15 +358,17 @@ def _table6(sec, report: Report, n_runs: int) -> dict[int, pd.DataFrame]:
         for n in (20, 30)
     )
     sec.verdict("Cooperation is the largest trait for N >= 20 (eq. 46)", "yes", str(largest),
-                largest)  # fmt: skip
+                largest, **DESCRIPTIVE)  # fmt: skip
     c = {n: res[n].cooperation_mean.mean() for n in res}
-    rising = c[10] < c[20] < c[30]
+    rising, dip = c[10] < c[20] < c[30], c[10] > c[20] < c[30]
     sec.verdict(
         "Cooperation vs N (eq. 46)",
         "0.72, 0.52, 0.56 (not monotone)",
         ", ".join(f"{c[n]:.2f}" for n in res),
-        False,
-        "ours rises with N" if rising else "ours is not monotone either",
+        dip,
+        "reproduced when ours dips at N = 20 as the paper's does: "
+        + ("ours rises with N" if rising else "ours dips" if dip else "ours does not dip"),
+        **DESCRIPTIVE,
     )
     # the last robots are more courageous (sec. 4.5, after Figure 5, under eq. 46)
     df = res[20]
@@ -374,6 +379,7 @@ def _table6(sec, report: Report, n_runs: int) -> dict[int, pd.DataFrame]:
         f"{left[1]:.3f} / {left[2]:.3f} vs {left[10]:.3f}",
         min(left[1], left[2]) > left[10],
         "mean courage of the active robots when 1, 2 and 10 are left (eq. 46)",
+        **DESCRIPTIVE,
     )
     nn = {n: hud_runs[n].nn_distance_mean.mean() for n in res}
     clusters = {n: hud_runs[n].n_clusters_mean.mean() for n in res}
@@ -400,6 +406,7 @@ def _table6(sec, report: Report, n_runs: int) -> dict[int, pd.DataFrame]:
         "(N=20)",
         nn60 < 1.0 and clusters[20] < 1.5,
         "one cluster with sub-unit spacing",
+        **DESCRIPTIVE,
     )
     return res
 
@@ -438,6 +445,7 @@ def _figure4(sec, t6: dict[int, pd.DataFrame]) -> None:
         wobble < 0.05,
         "steady when the last-50-step range of every trait is below 0.05; which trait wins "
         "depends on the run",
+        **DESCRIPTIVE,
     )
 
 
@@ -499,6 +507,7 @@ def _figures6to8(sec, report: Report) -> None:
         "largest-cluster fraction " + " / ".join(f"{f:.2f}" for f in frac),
         bool(frac[0] > frac[1] > frac[2]),
         "reproduced only if the largest cluster shrinks steadily from 2 to 5 to 10",
+        **DESCRIPTIVE,
     )
 
 
@@ -535,6 +544,7 @@ def _literal(sec, report: Report, n_runs: int) -> None:
         not fails,
         "the gradient vanishes at the target and is largest on the field's flanks, so the "
         "literal shot model shoots robots far from the target or never",
+        **DESCRIPTIVE,
     )
 
 

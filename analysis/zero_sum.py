@@ -12,10 +12,17 @@ import pandas as pd
 from abm.explore import ALPHA, Target
 from abm.games import exploitability, solve_zero_sum
 from abm.report import DIFFERS, REPRODUCED, Report, Verdict, subplots
+from analysis.check_table import DESCRIPTIVE, EXACT
 from analysis.paper import PAPER_MEAN_PAYOFF_B, TABLE2, TABLE3
 from analysis.readings import TABLE3_RESOLUTION
 from analysis.readings import zero_sum as zero_sum_spec
-from analysis.section_tests import Tested, one_reading_tests, quotes, test_version
+from analysis.section_tests import (
+    Tested,
+    one_reading_tests,
+    quotes,
+    test_version,
+    tests_table,
+)
 from models.zero_sum import ZeroSumGameModel
 from models.zero_sum.model import PAPER_PAYOFF
 
@@ -149,9 +156,14 @@ def reproduce(report: Report) -> None:
         percents(lp),
         rounded_ok,
         "LP optimum equals Table 2 to the printed precision",
+        **EXACT,
     )
     sec.verdict(
-        "Game value to B", "0.07", f"{sol.col_value:.4f} (1/14)", abs(sol.col_value - 0.07) < 5e-3
+        "Game value to B",
+        "0.07",
+        f"{sol.col_value:.4f} (1/14)",
+        abs(sol.col_value - 0.07) < 5e-3,
+        **EXACT,
     )
 
     # -- Table 3 under both readings ----------------------------------------------------
@@ -192,12 +204,7 @@ def reproduce(report: Report) -> None:
         f"its 9 frequencies and B's mean payoff together, and the exploitability V1 + V2 at "
         f"Table 3's printed frequencies ({paper_v:.4f}) alone."
     )
-    sec.table(
-        [{"reading": name, **{f"{t}: {c}": v for t, (chi2, dof, p) in tt.items()
-                              for c, v in (("chi2", chi2), ("dof", dof), ("p", p))}}
-         for name, tt in tests.items()],
-        floatfmt=".3g",
-    )  # fmt: skip
+    sec.table(tests_table(tests), floatfmt=".3g")
     worst = max(abs(100 * fp[f"freq_{k}"].mean() - TABLE3[k]) for k in LABELS)
     sec.text(
         f"Classic fictitious play's frequencies are within {worst:.1f} points of Table 3; "
@@ -220,10 +227,13 @@ def reproduce(report: Report) -> None:
             if table == NUMBERS
             else f"exploitability {paper_v:.4f} at the printed frequencies"
         )
-        cell, power = quotes(item, report.quick, n_seeds, table3_test_version(), CHECK_ARTIFACT)
+        word = REPRODUCED if p >= ALPHA else DIFFERS
+        cell, power = quotes(
+            item, report.quick, n_seeds, table3_test_version(), CHECK_ARTIFACT, word
+        )
         why = f"chi2 {chi2:.1f} on {dof} dof, p = {p:.2g} ({n_seeds} runs; consistent at "
         why += f"p >= {ALPHA}){power}"
-        sec.checked(Verdict(item, paper, ours, REPRODUCED if p >= ALPHA else DIFFERS, why), **cell)
+        sec.checked(Verdict(item, paper, ours, word, why), **cell)
     sec.text(
         "With the stated eta = 0.1, Algorithm 2 converges too slowly: Table 3 is not what it "
         "gives in 5000 iterations (see docs/paper-notes.md)."
@@ -248,6 +258,7 @@ def reproduce(report: Report) -> None:
         f"{at.loc[checkpoints[0]]:.3f} -> {at.loc[checkpoints[-1]]:.3f}",
         bool(np.all(np.diff([at.loc[c] for c in checkpoints]) < 0)),
         "monotone decrease of the mean over seeds at the checkpoints",
+        **DESCRIPTIVE,
     )
 
     # -- figures ---------------------------------------------------------------------------

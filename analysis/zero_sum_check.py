@@ -35,8 +35,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.check_table import headline_main
-from analysis.section_tests import SectionCheck, check_rows, check_runs
+from analysis.section_tests import SectionCheck, check_main
 from analysis.zero_sum import (
     CHECK_ARTIFACT,
     LABELS,
@@ -53,7 +52,6 @@ ARTIFACT = Path(CHECK_ARTIFACT)
 #: root seeds of the papers' runs and of ours (the section's runs use seeds 0-19)
 PAPER_SEED = 3_000_000
 OURS_SEED = 4_000_000
-PAPERS = 200
 
 
 def one_run(name: str, seed: int) -> dict:
@@ -74,20 +72,12 @@ def paper_targets(run: pd.Series) -> list:
     return table3_targets(printed(run))
 
 
-def config() -> SectionCheck:
-    return SectionCheck(
-        tested=TESTED, readings=tuple(READINGS), run=one_run, paper=paper_targets,
-        test=table3_tests, n=N_SEEDS, version=table3_test_version(),
-        paper_seed=PAPER_SEED, ours_seed=OURS_SEED,
-    )  # fmt: skip
-
-
 def main(argv: list[str] | None = None) -> int:
-    def make(papers: int, workers: int) -> pd.DataFrame:
-        cfg = config()
-        return check_rows(cfg, check_runs(cfg, papers, workers), papers)
+    def config() -> SectionCheck:  # (SectionCheck's fields in order)
+        args = (TESTED, tuple(READINGS), one_run, paper_targets, table3_tests, N_SEEDS)
+        return SectionCheck(*args, table3_test_version(), PAPER_SEED, OURS_SEED)
 
-    return headline_main(argv, __doc__, ARTIFACT, PAPERS, 99_999, make)
+    return check_main(argv, __doc__, ARTIFACT, config)
 
 
 if __name__ == "__main__":

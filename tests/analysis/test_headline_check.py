@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.check_table import HEADLINE_ARTIFACT, headline_quotes
-from analysis.headline_check import check, numbers, tables
+from analysis.headline_check import check, numbers, tables, trends
 from analysis.tracking import MISSIONS, PAPER_RUNS, family_test_version
 
 
@@ -39,9 +39,9 @@ def test_the_family_test_keeps_a_normal_truth_at_its_nominal_size():
     papers = 200
     out = check(_planted(200, papers), {"full": 200}, papers)
     size = out[out.statistic == "size"]
-    assert len(size) == len(tables()) + len(numbers())
-    tests = size[size.nominal == 0.95]
-    assert set(tests.table) == set(tables())
+    assert len(size) == len(tables()) + len(numbers()) + len(trends())
+    tests = size[size.nominal == 0.95]  # the tables' tests and the trends' Welch tests
+    assert set(tests.table) == set(tables()) | set(trends())
     half = 4 * math.sqrt(0.05 * 0.95 / papers)
     assert tests.rate.between(0.95 - half, 0.95 + half).all(), tests[["table", "rate"]]
     words = out[out.statistic == "verdict"].groupby(["table", "mode"]).k.sum()
@@ -57,7 +57,7 @@ def test_the_checked_in_rows_are_current_for_every_table_verdict_the_report_draw
     ``PYTHONPATH=. python -m analysis.headline_check``."""
     df = pd.read_csv(HEADLINE_ARTIFACT)
     assert set(df.test_version.astype(str)) == {family_test_version()}, "rerun the check"
-    for table in [*tables(), *numbers()]:
+    for table in [*tables(), *numbers(), *trends()]:
         for quick, missions in ((True, MISSIONS[0]), (False, MISSIONS[1])):
-            (q,) = headline_quotes(table, quick, missions, family_test_version())
+            (q,) = headline_quotes(table, quick, missions, family_test_version(), paper="{what}")
             assert q.n >= 200 and 0 <= q.low <= q.rate <= q.high <= 1

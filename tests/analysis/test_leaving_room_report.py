@@ -12,9 +12,17 @@ def test_quick_section_has_its_verdicts_and_figures(tmp_path):
     (section,) = report.sections
     verdicts = {v.item: v.verdict for v in section.verdicts}
     assert verdicts["Best total time"] == "reproduced"
-    assert verdicts["Games at the best 8 s"] == "differs"
-    assert verdicts["End state of the traits"] == "differs"
-    assert verdicts["Claimed pattern gives the paper's times"] == "differs"
+    # the explorer's test, each verdict checked (analysis/room_check.py)
+    whys = {v.item: v.why for v in section.verdicts}
+    checks = {v.item: v.check for v in section.verdicts}
+    time = "Time to leave, all numbers at once (literal reading, traits carried)"
+    assert verdicts[time] == "differs" and "calibrated" in checks[time]
+    assert "power: when another reading made the paper" in whys[time]
+    # the end pattern's test is conservative (its words carry less error than it allows):
+    # its rejection still holds at its level, so the verdict is drawn and the check says so
+    end = "End pattern (literal reading, traits carried)"
+    assert verdicts[end] == "differs" and "so its rejection holds" in checks[end]
+    assert verdicts["The claimed end pattern gives the paper's times"] == "differs"
     assert (tmp_path / "leaving_room_traits.png").stat().st_size > 0
     assert (tmp_path / "leaving_room_exit_times.png").stat().st_size > 0
     assert "leaving_room_exit_times.png" in report.write().read_text()

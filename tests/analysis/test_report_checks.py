@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 import analysis.check_table as check_table
-from abm.report import NO_VERDICT, REPRODUCED, Report
+from abm.report import DIFFERS, NO_VERDICT, REPRODUCED, Report
 from abm.studies.report import INDICATIVE
 from analysis.check_table import ARTIFACT, COLUMNS, RERUN, explore_sizes_text, mode_of
 
@@ -106,7 +106,8 @@ def test_each_explore_verdict_shows_its_check_and_a_not_calibrated_one_is_withhe
     sizes = explore_sizes_text(2, 20, 0.95, None)
     lead = float(res.meta["leader_p_rank1"])
     fake_artifact([
-        _row(scenario, "explore", True, sizes, "size", slug, 52, 80, 0.535, 0.753, 0.95,
+        # conservative: the verdict it would draw (some reading consistent) is withheld
+        _row(scenario, "explore", True, sizes, "size", slug, 80, 80, 0.96, 1.0, 0.95,
              "NOT calibrated"),
         _row(scenario, "explore", True, sizes, "size", "combined", 76, 80, 0.877, 0.986,
              0.95, "calibrated"),
@@ -124,8 +125,8 @@ def test_each_explore_verdict_shows_its_check_and_a_not_calibrated_one_is_withhe
     table = by_item[f"{scenario}: some reading is consistent with {res.tables[0]}"]
     assert table.verdict == NO_VERDICT
     assert table.why == (
-        f"no verdict: the test is not calibrated at this size (size ({slug}) 0.65 "
-        "[0.54, 0.75] of 80, NOT calibrated)"
+        f"no verdict: the test is not calibrated at this size (size ({slug}) 1.00 "
+        "[0.96, 1.00] of 80, NOT calibrated)"
     )
     both = by_item[f"{scenario}: one reading is consistent with every ranked table"]
     assert both.verdict != NO_VERDICT
@@ -225,3 +226,29 @@ def test_the_power_sentence_gives_the_median_and_the_lowest_with_its_interval():
     assert "in 0.95 of the papers at the median over 3 readings" in text
     assert "0.30 [0.20, 0.35] of 40 at the lowest (reading 1)" in text
     assert power_sentence([]) == ""
+
+
+def test_a_miscalibrated_size_withholds_only_the_verdict_it_undermines():
+    """A conservative test (its truth kept more often than nominal) rejects at most at its
+    level: its *differs* is drawn, its *reproduced* withheld. A liberal one rejects too
+    often: its *reproduced* is drawn, its *differs* withheld. Other statistics (coverage)
+    and an unknown verdict withhold as before."""
+    from analysis.check_table import Quote, check_cell
+
+    conservative = [Quote("size", "t", 200, 200, 1.0, 0.982, 1.0, "NOT calibrated", 0.95)]
+    liberal = [Quote("size", "t", 160, 200, 0.8, 0.74, 0.85, "NOT calibrated", 0.95)]
+    coverage = [Quote("coverage", "eta", 40, 40, 1.0, 0.91, 1.0, "NOT calibrated", 0.90)]
+    assert check_cell(conservative, DIFFERS) == {
+        "check": conservative[0].text() + ": conservative (it keeps its truth more often "
+        "than nominal), so its rejection holds at its level",
+        "withhold": False, "indicative": False,
+    }  # fmt: skip
+    assert check_cell(conservative, REPRODUCED)["withhold"]
+    assert not check_cell(liberal, REPRODUCED)["withhold"]
+    assert "liberal" in check_cell(liberal, REPRODUCED)["check"]
+    assert check_cell(liberal, DIFFERS)["withhold"]
+    assert check_cell(coverage, DIFFERS)["withhold"] and check_cell(liberal)["withhold"]
+    # an undecided row beside an excused one still marks the verdict indicative
+    unsure = Quote("size", "u", 8, 8, 1.0, 0.63, 1.0, "undecided", 0.95)
+    cell = check_cell([*conservative, unsure], DIFFERS)
+    assert not cell["withhold"] and cell["indicative"]

@@ -37,13 +37,21 @@ def test_quick_section_has_its_tables_figures_and_verdicts(tmp_path):
     assert "10-run band" in marks["Table 7, N=20, total_time"]
     assert marks["Table 7, all numbers at once (family-wise)"].startswith("(quick: 20 missions")
     # the headline check: Table 6's test is conservative at 20 missions (0.985 of the
-    # truth's papers kept), NOT calibrated, so its quick verdict is not drawn
-    assert verdicts["Table 6, all numbers at once (family-wise)"] == NO_VERDICT
-    assert "NOT calibrated" in marks["Table 6, all numbers at once (family-wise)"]
-    assert verdicts["Cooperation is the largest trait for N >= 20 (eq. 46)"] == "reproduced"
-    assert verdicts["Robots huddle in one tight group (eq. 46)"] == "reproduced"
+    # truth's papers kept), NOT calibrated; a conservative test's rejection holds at its
+    # level, so its quick "differs" is drawn and the check says why
+    checks = {v.item: v.check for v in section.verdicts}
+    assert verdicts["Table 6, all numbers at once (family-wise)"] == "differs"
+    assert "so its rejection holds" in checks["Table 6, all numbers at once (family-wise)"]
+    # rules on our runs alone, not tests of the paper's numbers: drawn as indicative
+    assert verdicts["Cooperation is the largest trait for N >= 20 (eq. 46)"] == (
+        "reproduced" + INDICATIVE
+    )
+    assert verdicts["Robots huddle in one tight group (eq. 46)"] == "reproduced" + INDICATIVE
+    assert "not checked by simulation" in checks["Robots huddle in one tight group (eq. 46)"]
     # the printed eq. 46-47 gradient forms do not locate the target (paper-notes)
-    assert verdicts["Literal eq. 46-47 gradient forms locate the target"] == "differs"
+    assert verdicts["Literal eq. 46-47 gradient forms locate the target"] == (
+        "differs" + INDICATIVE
+    )
     assert sum(k.startswith("Table 7, N=") for k in verdicts) == 9
     assert sum(k.startswith("Table 6, N=") for k in verdicts) == 3
     text = report.write().read_text()
@@ -85,10 +93,12 @@ def test_trend_verdict_follows_from_p_on_real_missions(tmp_path):
             diff, se, p = trend_verdict(sec, report, col, "", runs[small][col], runs[large][col],
                                         12)  # fmt: skip
             assert (diff, se, p) == one_sided_welch(runs[small][col], runs[large][col])
-            assert sec.verdicts[-1].verdict == (REPRODUCED if p < 0.05 else NOT_SHOWN)
+            # (unchecked at 12 missions: marked indicative)
+            word = sec.verdicts[-1].verdict.removesuffix(INDICATIVE)
+            assert word == (REPRODUCED if p < 0.05 else NOT_SHOWN)
             assert f"p = {p:.2g}" in sec.verdicts[-1].ours
-    assert sec.verdicts[0].verdict == REPRODUCED  # time grows with N even at 12 missions
-    assert sec.verdicts[1].verdict == NOT_SHOWN  # and does not fall
+    assert sec.verdicts[0].verdict == REPRODUCED + INDICATIVE  # time grows even at 12 missions
+    assert sec.verdicts[1].verdict == NOT_SHOWN + INDICATIVE  # and does not fall
 
 
 def _runs(means, sd, n, seed):
@@ -152,7 +162,10 @@ def test_a_table_verdict_shows_its_headline_check_and_is_withheld_where_it_fails
            "papers_seed": 1, "test_version": family_test_version()}  # fmt: skip
     cases = (
         ((189, 0.945, 0.905, 0.971, "calibrated"), REPRODUCED),
-        ((170, 0.85, 0.793, 0.895, "NOT calibrated"), NO_VERDICT),
+        # conservative: a reading it keeps may only be one it cannot tell apart
+        ((199, 0.995, 0.972, 1.0, "NOT calibrated"), NO_VERDICT),
+        # liberal: it rejects its truth too often, so a reading it keeps stands
+        ((170, 0.85, 0.793, 0.895, "NOT calibrated"), REPRODUCED),
     )
     for (k, rate, low, high, word), want in cases:
         planted = {**row, "k": k, "rate": rate, "low": low, "high": high, "verdict": word}
@@ -161,7 +174,7 @@ def test_a_table_verdict_shows_its_headline_check_and_is_withheld_where_it_fails
         table_verdict(sec, sec.report, "T", [near, near], paper, {"x": "x"}, 100)
         (v,) = sec.verdicts
         assert v.verdict == want
-        assert v.check == (
+        assert v.check.startswith(
             f"size (the truth's papers of 10 missions, one block) {rate:.2f} [{low:.2f}, "
             f"{high:.2f}] of 200, {word}"
         )
