@@ -50,10 +50,10 @@ TESTED = {
 N_SEEDS = 20
 #: the check of the two verdicts (analysis/zero_sum_check.py)
 CHECK_ARTIFACT = "analysis/checks/zero_sum_checks.csv"
-#: run-to-run sd of one run's exploitability at eta = 1, beliefs first (40 runs, seeds
-#: 20000-20039): the stated se, used only where a number needs one (the test takes the
-#: reading's own spread: Target.paper_runs)
-EXPLOITABILITY_SE = 0.0025
+#: run-to-run sd of one run's exploitability at eta = 1, beliefs first (200 runs, seeds
+#: 3,000,000-3,000,199: 0.00214): the stated se, used only where a number needs one (the
+#: test takes the reading's own spread: Target.paper_runs)
+EXPLOITABILITY_SE = 0.0021
 
 
 def printed_exploitability(freq: dict[str, float]) -> tuple[float, float]:
