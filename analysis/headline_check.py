@@ -177,15 +177,16 @@ def trend_rows(
             base = {"table": item, "mode": mode, "missions": size, "papers_seed": PAPER_SEED,
                     "test_version": version}  # fmt: skip
             what = "our missions split at random"
-            rows += _size_and_verdicts(base, kept, [], what, 1 - ALPHA)[:1]
+            rows += _size_and_verdicts(base, kept, None, what, 1 - ALPHA)
     return rows
 
 
 def _size_and_verdicts(
-    base: dict, kept: list[bool], words: list[str], what: str, nominal: float
+    base: dict, kept: list[bool], words: list[str] | None, what: str, nominal: float
 ) -> list[dict]:
     """The size row (the share of papers ``kept``, with ``abm check``'s verdict on it) and
-    the verdicts' shares (``words``, one per paper), each with ``base``'s columns."""
+    the verdicts' shares (``words``, one per paper; none without them), each with
+    ``base``'s columns."""
     from abm.report import DIFFERS, REPRODUCED
     from abm.studies.check import clopper_pearson, verdict
     from analysis.checks import verdict_word
@@ -198,7 +199,7 @@ def _size_and_verdicts(
             "low": low, "high": high, "nominal": nominal}  # fmt: skip
     # abm check's own rule for the row (calibrated / undecided / NOT calibrated)
     rows = [{**size, "verdict": verdict_word(verdict(pd.Series(size), f"{base['missions']}"))}]
-    for word in (REPRODUCED, UNSETTLED, DIFFERS):
+    for word in (REPRODUCED, UNSETTLED, DIFFERS) if words is not None else ():
         k = sum(w == word for w in words)
         low, high = clopper_pearson(k, n)
         rows.append({**base, "statistic": "verdict", "what": word, "k": k, "n": n,
@@ -221,13 +222,13 @@ def band_rows(
     """Per number and mode: how often a paper of 10 missions of the truth falls inside the
     first block's 10-run band (``analysis.tracking.ten_run_band``, nominal 0.90), and the
     verdict both blocks give it (:func:`analysis.tracking.agreed`)."""
-    from analysis.tracking import PAPER_RUNS, agreed, ten_run_band
+    from analysis.tracking import agreed, ten_run_band
 
     rows = []
     for item, (key, n, col) in numbers().items():
         df = frames[key]
         means = df[(df.block == 0) & (df.N == n)].groupby("paper")[col].mean()
-        assert len(means) == papers and PAPER_RUNS == 10
+        assert len(means) == papers
         for mode, size in modes.items():
             bands = [ten_run_band(df[(df.N == n) & (df.block == b)][col].iloc[:size])
                      for b in (1, 2)]  # fmt: skip
