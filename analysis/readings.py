@@ -42,13 +42,14 @@ Standard errors of the paper's numbers (stated; see above):
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from abm.explore import ALPHA, ExploreSpec, Target, score
+from abm.explore import ALPHA, ColumnDerive, ExploreSpec, Target, score
 from analysis.paper import (
     PAPER_BEST_GAMES,
     PAPER_MEAN,
@@ -206,21 +207,20 @@ def _tracking_targets(
 # --------------------------------------------------------------------------- leaving the room
 
 
-def _room_end_pattern(runs: pd.DataFrame) -> pd.DataFrame:
+def _room_end_columns(runs: Mapping[str, Any]) -> dict[str, Any]:
     """Side robots' final walk traits sorted (walker, waiter) and the middle robot's.
-    (``np.fmax``/``fmin`` skip a NaN as ``DataFrame.max(axis=1)`` does; the three columns
-    joined in one ``concat``, a third of ``assign``'s cost on a calibration's one run.)"""
-    one = runs["final_walk_trait_1"].to_numpy(dtype=float)
-    three = runs["final_walk_trait_3"].to_numpy(dtype=float)
-    extra = pd.DataFrame(
-        {
-            "walk_trait_side_high": np.fmax(one, three),
-            "walk_trait_side_low": np.fmin(one, three),
-            "walk_trait_middle": runs["final_walk_trait_2"],
-        },
-        index=runs.index,
-    )
-    return pd.concat([runs, extra], axis=1)
+    (``np.fmax``/``fmin`` skip a NaN as ``DataFrame.max(axis=1)`` does.)"""
+    one = np.asarray(runs["final_walk_trait_1"], dtype=float)
+    three = np.asarray(runs["final_walk_trait_3"], dtype=float)
+    return {
+        "walk_trait_side_high": np.fmax(one, three),
+        "walk_trait_side_low": np.fmin(one, three),
+        "walk_trait_middle": runs["final_walk_trait_2"],
+    }
+
+
+#: the end pattern added to a results table (or, in a calibration, to a particle's arrays)
+_room_end_pattern = ColumnDerive(_room_end_columns)
 
 
 #: the end pattern is the end of the paper's one run, told in words (module docstring)

@@ -396,3 +396,40 @@ def test_the_noise_models_means_are_the_explorers_bit_for_bit(scenario, param, r
         for key in (t.label, f"se_{t.label}"):
             assert np.float64(fast[key]).tobytes() == np.float64(full[key]).tobytes(), key
     assert all(math.isnan(fast[k]) for k in ("score", "chi2", "dof", "p"))
+
+
+def test_row_means_are_target_means_of_the_frame_bit_for_bit():
+    """A particle's means without a pandas frame (row_means, for a spec with no derive or a
+    ColumnDerive) are target_means of pd.DataFrame(rows) to the bit: floats, ints, a
+    None, a string that to_numeric reads and one it does not, a failed run, a metric no run
+    has, two conditions and several runs each; a frame-only derive is not read on rows."""
+    from abm.explore import ColumnDerive, ExploreSpec, Target
+    from abm.studies.calibrate.simulator import derives_on_rows, row_means, target_means
+
+    def extra(runs):
+        a = np.asarray(runs["a"], dtype=float)
+        return {"twice": 2 * a, "n_copy": runs["n"]}
+
+    conds = [{"n_robots": 10}, {"n_robots": 20}]
+    metrics = ["a", "n", "maybe", "text", "twice", "n_copy", "absent"]
+    targets = [Target("T", f"{m}{c['n_robots']}", m, 1.0, 0.1, condition=c)
+               for c in conds for m in metrics]  # fmt: skip
+    spec = ExploreSpec("zero-sum", {}, lambda r: {}, targets, derive=ColumnDerive(extra))
+    rng = np.random.default_rng(3)
+    rows = []
+    for i in range(7):
+        rows.append({
+            "run_id": i, "status": "failed" if i == 4 else "ok", "error": None,
+            "a": float(rng.normal()), "n": int(rng.integers(0, 50)),
+            "maybe": None if i == 2 else float(rng.normal()),
+            "text": "1.25" if i % 2 else "x",
+        })  # fmt: skip
+    frame = target_means(spec, pd.DataFrame(rows), 2, targets)
+    rowed = row_means(spec, rows, 2, targets)
+    assert list(rowed) == list(frame)
+    for key in frame:
+        assert np.float64(rowed[key]).tobytes() == np.float64(frame[key]).tobytes(), key
+    assert frame["se_twice10"] > 0 and math.isnan(frame["absent20"])
+    assert derives_on_rows(spec)
+    assert not derives_on_rows(ExploreSpec("zero-sum", {}, lambda r: {}, targets,
+                                           derive=lambda runs: runs))  # fmt: skip

@@ -10,6 +10,8 @@ already imported with Mesa (docs/performance.md, "Studies against a plain loop")
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy import special
 
@@ -29,6 +31,16 @@ def chi2_sf(x, df):
     with np.errstate(invalid="ignore"):
         p = special.chdtrc(df, np.where(x > 0, x, 1.0))
     return _out(np.where(df > 0, _support(x, p), np.nan))
+
+
+def chi2_sf_one(x: float, df: float) -> float:
+    """:func:`chi2_sf` of one number as a float, without the array checks (a few us
+    against 20-50: a calibration scores every particle with it)."""
+    if df != df or df <= 0 or x != x:
+        return math.nan
+    if x <= 0:
+        return 1.0
+    return 0.0 if x == math.inf else float(special.chdtrc(df, x))
 
 
 def chi2_isf(q, df):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from abm.core.distributions import chi2_isf, chi2_sf, f_sf
+from abm.core.distributions import chi2_isf, chi2_sf, chi2_sf_one, f_sf
 
 X = np.array([-np.inf, -1.0, -0.0, 0.0, 1e-300, 1e-5, 0.3, 1.0, 5.0, 50.0, 700.0, 1e6, np.inf])
 X = np.append(X, np.nan)
@@ -43,3 +43,15 @@ def test_random_arguments_and_scalars():
     # a scalar in, a numpy scalar out (float() of it is the p-value), as scipy.stats does
     assert type(chi2_sf(3.0, 2)) is np.float64 and chi2_sf(3.0, 2) == stats.chi2.sf(3.0, 2)
     assert chi2_sf(0.0, 4) == 1.0 and chi2_isf(0.05, 1) == pytest.approx(3.841458820694124)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_the_scalar_chi2_tail_is_scipy_stats_to_the_bit():
+    """chi2_sf_one (a calibration's per-particle p-values) is chi2.sf of each number."""
+    rng = np.random.default_rng(11)
+    xs = [*X, *rng.exponential(8.0, 3000)]
+    dfs = [*DF, *rng.integers(1, 40, 50).astype(float)]
+    for x in xs[::7] + list(X):
+        for df in dfs:
+            a, b = chi2_sf_one(float(x), float(df)), float(stats.chi2.sf(x, df))
+            assert type(a) is float and np.array_equal(a, b, equal_nan=True), (x, df, a, b)

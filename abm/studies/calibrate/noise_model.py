@@ -127,13 +127,13 @@ def noise_scores(stats: Mapping[str, float], noise: Noise) -> dict[str, float]:
 
 def _sf(stat: float, dof: int) -> float:
     """P(chi2_dof >= stat); on 0 degrees of freedom 1 for 0 and 0 otherwise."""
-    from scipy.stats import chi2 as chi2_dist
+    from abm.core.distributions import chi2_sf_one  # scipy.stats' value, without its import
 
     if not math.isfinite(stat):
         return 0.0
     if dof == 0:
         return 1.0 if stat == 0 else 0.0
-    return float(chi2_dist.sf(stat, dof))
+    return chi2_sf_one(stat, dof)
 
 
 def log_density(stats: Mapping[str, float], noise: Noise) -> float:

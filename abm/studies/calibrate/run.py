@@ -186,6 +186,7 @@ def run_calibrate(
     import pyabc
 
     from abm.core.scenarios import resolve_model
+    from abm.studies.calibrate.pyabc_parts import ArrayNormalTransition, model_kernel
     from abm.studies.sweep.executors import open_executor
 
     given = spec
@@ -268,7 +269,8 @@ def run_calibrate(
                 kw, dist, x0 = {"eps": pyabc.MedianEpsilon()}, distance, {"score": 0.0}
             abc = pyabc.ABCSMC(
                 models, [prior] * len(models), dist, population_size=population,
-                sampler=sampler, **kw,
+                sampler=sampler, model_perturbation_kernel=model_kernel(len(models)),
+                transitions=[ArrayNormalTransition() for _ in models], **kw,
             )  # fmt: skip
             done, history = _open_history(abc, url, x0)
             if stochastic and done:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,7 +15,15 @@ import pandas as pd
 
 from abm.studies.calibrate import noise_model as cn
 from abm.studies.calibrate.prior import _PILOT_KEY, _PPC_KEY, Prior, _one_reading_spec
-from abm.studies.explore import ALPHA, ExploreSpec, Target, _slug, load_spec, score
+from abm.studies.explore import (
+    ALPHA,
+    ColumnDerive,
+    ExploreSpec,
+    Target,
+    _slug,
+    load_spec,
+    score,
+)
 from abm.studies.explore.statistic import _metric
 
 
@@ -43,9 +51,9 @@ def simulate(
     ``dof``, ``p``, per table ``chi2_/dof_/p_<table>``, per target its mean and ``se_``,
     the parameter values (``param.<name>``) and ``failed`` (runs that raised; the first
     one's error line appended to ``errors`` when given). ``means_only``: per target its
-    mean alone (the explorer's, the same bits: :func:`target_means`), for the noise model,
-    which scores the means itself; the explorer's score was about 3/4 of a room
-    simulation's cost."""
+    mean alone (the explorer's, the same bits: :func:`target_means`, or :func:`row_means`
+    without a frame where the spec's ``derive`` allows), for the noise model, which scores
+    the means itself; the explorer's score was about 3/4 of a room simulation's cost."""
     from abm.studies.sweep import Run, execute
 
     sub = _one_reading_spec(spec, reading, priors, values)
@@ -56,18 +64,21 @@ def simulate(
         seed = int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
         row, _ = execute(model_cls, Run(i, i // len(pts), seed, pts[i % len(pts)]), sub.max_steps)
         rows.append(row)
-    runs = pd.DataFrame(rows)
-    failed = int((runs.status != "ok").sum())
-    if failed and errors is not None:
-        errors.append(str(runs.error[runs.status != "ok"].iloc[0]))
+    bad = [r for r in rows if r["status"] != "ok"]
+    if bad and errors is not None:
+        errors.append(str(bad[0]["error"]))
     stats: dict[str, float] = {
         f"param.{p.name}": float(v) for p, v in zip(priors, values, strict=True)
     }
-    stats["failed"] = float(failed)
-    if failed == len(runs):
+    stats["failed"] = float(len(bad))
+    if len(bad) == len(rows):
         stats.update(score=math.inf, chi2=math.inf, dof=0.0, p=0.0)
         stats.update({t.label: math.nan for t in targets})
         return stats
+    if means_only and derives_on_rows(sub):
+        stats.update(row_means(sub, rows, len(pts), targets))
+        return stats
+    runs = pd.DataFrame(rows)
     if means_only:
         stats.update(target_means(sub, runs, len(pts), targets))
         return stats
@@ -97,27 +108,107 @@ def target_means(
     the noise model to fill (:func:`~abm.studies.calibrate.noise_model.noise_scores`), so
     a particle's statistics keep their layout. Run ``i`` is design point ``i % n_points``
     of ``spec`` (its points are its conditions)."""
-    from abm.studies.explore.statistic import moderated_se
-
     good = (runs.status == "ok").to_numpy()
     ok = runs if good.all() else runs[good]  # the same rows, without a copy when all ran
     if spec.derive is not None and len(ok):
         ok = spec.derive(ok)
+
+    def values(metric: str) -> np.ndarray:
+        col = ok[metric] if metric in ok else None
+        if col is not None and col.dtype == np.float64:  # as it is (to_numeric: other kinds)
+            return col.to_numpy(dtype=float)
+        return _metric(ok, metric)
+
+    return _means(spec, (ok.run_id % n_points).to_numpy(), targets, values)
+
+
+def row_means(
+    spec: ExploreSpec, rows: Sequence[Mapping[str, Any]], n_points: int, targets: Sequence[Target]
+) -> dict[str, float]:
+    """:func:`target_means` of ``pd.DataFrame(rows)`` without the frame, for a spec with no
+    ``derive`` or a :class:`~abm.studies.explore.ColumnDerive` (the same bits: a column of
+    floats as it is, any other through pandas' ``to_numeric`` as the explorer reads it). A
+    room particle's one mission costs about 1 ms; its frame and the end pattern derived on
+    it cost 1.2 ms more."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    cols = _RowColumns(ok)
+    extra = dict(spec.derive.columns(cols)) if spec.derive is not None and ok else {}
+
+    def values(metric: str) -> np.ndarray:
+        if metric in extra:
+            return _floats(extra[metric])
+        return _floats(cols.values(metric))
+
+    run_id = np.array([r["run_id"] for r in ok], dtype=np.int64)
+    return _means(spec, run_id % n_points, targets, values)
+
+
+def derives_on_rows(spec: ExploreSpec) -> bool:
+    """Whether :func:`row_means` can score ``spec``'s particles (no frame-only ``derive``)."""
+    return spec.derive is None or isinstance(spec.derive, ColumnDerive)
+
+
+class _RowColumns(Mapping):
+    """Runs' rows read as columns (``cols[name]``: a numpy array, one value per run; a
+    name no row has: NaNs, as a frame's missing column reads), built on first use."""
+
+    def __init__(self, rows: Sequence[Mapping[str, Any]]) -> None:
+        self._rows = rows
+        self._names = list(dict.fromkeys(k for r in rows[:1] for k in r))
+        self._cache: dict[str, np.ndarray] = {}
+
+    def values(self, name: str) -> list[Any]:
+        return [r.get(name) for r in self._rows]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self._names:
+            raise KeyError(name)
+        if name not in self._cache:
+            values = self.values(name)
+            floats = all(type(v) is float for v in values)
+            self._cache[name] = np.array(values) if floats else pd.Series(values).to_numpy()
+        return self._cache[name]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
+def _floats(values: Any) -> np.ndarray:
+    """A column's values as the explorer reads a frame's: floats as they are, anything else
+    through ``pd.to_numeric(..., errors="coerce")`` (NaN where not a number)."""
+    if isinstance(values, np.ndarray) and values.dtype == np.float64:
+        return values
+    if isinstance(values, list) and all(type(v) is float for v in values):
+        return np.array(values, dtype=float)
+    if isinstance(values, list) and all(type(v) is int and abs(v) < 2**53 for v in values):
+        return np.array(values, dtype=float)  # exact, as an int64 column cast to float
+    if isinstance(values, pd.Series) and values.dtype == np.float64:
+        return values.to_numpy(dtype=float)
+    return pd.to_numeric(pd.Series(values), errors="coerce").to_numpy(dtype=float)
+
+
+def _means(
+    spec: ExploreSpec,
+    point: np.ndarray,
+    targets: Sequence[Target],
+    values: Callable[[str], np.ndarray],
+) -> dict[str, float]:
+    """:func:`target_means`' statistics from each ok run's design point and its metrics."""
+    from abm.studies.explore.statistic import moderated_se
+
     _, index = spec.points()
     conditions = spec.conditions()
-    cond_of = np.array([c for _, c in index])[(ok.run_id % n_points).to_numpy()]
+    cond_of = np.array([c for _, c in index])[point]
     out = dict.fromkeys(("score", "chi2", "dof", "p"), math.nan)
-    for table in dict.fromkeys(t.table for t in targets):
-        out.update(dict.fromkeys((f"{k}_{_slug(table)}" for k in ("chi2", "dof", "p")), math.nan))
+    for slug in map(_slug, dict.fromkeys(t.table for t in targets)):
+        out.update(dict.fromkeys((f"{k}_{slug}" for k in ("chi2", "dof", "p")), math.nan))
     means, sd, n = (np.full(len(targets), math.nan), np.zeros(len(targets)),
                     np.zeros(len(targets)))  # fmt: skip
     for i, t in enumerate(targets):
-        col = ok[t.metric] if t.metric in ok else None
-        v = (  # a float column as it is (to_numeric's coercion only changes other kinds)
-            col.to_numpy(dtype=float)
-            if col is not None and col.dtype == np.float64
-            else _metric(ok, t.metric)
-        )[cond_of == conditions.index(dict(t.condition))]
+        v = values(t.metric)[cond_of == conditions.index(dict(t.condition))]
         v = v[np.isfinite(v)]
         n[i] = len(v)
         if len(v):
