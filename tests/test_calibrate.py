@@ -433,3 +433,29 @@ def test_row_means_are_target_means_of_the_frame_bit_for_bit():
     assert derives_on_rows(spec)
     assert not derives_on_rows(ExploreSpec("zero-sum", {}, lambda r: {}, targets,
                                            derive=lambda runs: runs))  # fmt: skip
+
+
+def test_a_parameter_named_p_is_not_overwritten_by_the_p_value(tmp_path):
+    """A plain mesa.Model whose parameter is named ``p`` (as a statistic is): the
+    posterior's ``p`` is the parameter (inside its prior), the particle's p-value is
+    ``stat.p``, and the summary's median is the parameter's; its share of heads comes from
+    a ColumnDerive, on the particle's rows."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent / "abm"))
+    try:
+        res = run_calibrate(
+            "explore_models:CoinModel", tmp_path, ["p=0.3:0.9"], population=8,
+            generations=2, missions=2, seed=3, engine="serial", progress=False,
+            predictive_draws=0, figures=False,
+        )  # fmt: skip
+    finally:
+        sys.path.remove(str(Path(__file__).parent / "abm"))
+    post = pd.read_csv(tmp_path / "posterior.csv")
+    assert post.p.between(0.3, 0.9).all() and post["stat.p"].between(0, 1).all()
+    assert np.array_equal(post["stat.p"], post.p_lab)  # one table: its p is the combined p
+    assert not np.array_equal(post.p, post["stat.p"])
+    q05, q95 = res.interval("p")
+    assert 0.3 <= q05 <= q95 <= 0.9
+    median = res.summary.set_index("name").loc["p", "q50"]
+    assert post.p.min() <= median <= post.p.max()

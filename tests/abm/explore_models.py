@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import ClassVar
 
+import mesa
+
 from abm.model import ScenarioModel
 from abm.validation import check_choice, check_number
 
@@ -78,3 +80,45 @@ class NoisyModel(ScenarioModel):
 
     def metrics(self):
         return {"y": self.slope * self.x1 + self.noise * float(self.rng.normal())}
+
+
+class CoinModel(mesa.Model):
+    """A plain ``mesa.Model`` as Mesa's tutorials write one (``seed=``, agents, a
+    DataCollector): ``n`` coins flipped 20 times with P(heads) ``p``; its reading space
+    scores the share of heads, a column derived from the runs' ``heads`` and ``n``
+    (a ColumnDerive). A parameter named ``p`` shares its name with a statistic."""
+
+    def __init__(self, n=10, p=0.5, seed=None):
+        super().__init__(seed=seed)
+        self.p, self.n = p, n
+        for _ in range(n):
+            mesa.Agent(self).heads = 0
+        self.datacollector = mesa.DataCollector(
+            model_reporters={"heads": lambda m: sum(a.heads for a in m.agents)}
+        )
+
+    def step(self):
+        for a in self.agents:
+            a.heads += self.random.random() < self.p
+        self.datacollector.collect(self)
+        self.running = self.steps < 20
+
+    @classmethod
+    def explore_spec(cls, quick=False):
+        from abm.explore import ColumnDerive, ExploreSpec, Target
+
+        return ExploreSpec(
+            "",
+            {"n": [10]},
+            dict,
+            [Target("lab", "share of heads", "share", 0.62, 0.02)],
+            replications=2,
+            derive=ColumnDerive(_share_of_heads),
+        )
+
+
+def _share_of_heads(runs):
+    import numpy as np
+
+    n = np.asarray(runs["n"], dtype=float)
+    return {"share": np.asarray(runs["heads"], dtype=float) / (20 * n)}

@@ -183,7 +183,7 @@ def _results(
             r["distance"] = float(p.distance)
             for k, v in p.sum_stat.items():
                 if k.startswith("p_") or k in ("chi2", "p", "dof", "score", "log_density"):
-                    r[k] = float(v)
+                    r[f"stat.{k}" if k in r else k] = float(v)  # a parameter named p keeps p
             rows.append(r)
         posterior = pd.DataFrame(rows)
         posterior["weight"] /= posterior["weight"].sum()
