@@ -49,7 +49,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from abm.explore import ALPHA, ColumnDerive, ExploreSpec, Target, score
+from abm.core.columns import ColumnDerive
+from abm.explore import ALPHA, ExploreSpec, Target, score
 from analysis.paper import (
     PAPER_BEST_GAMES,
     PAPER_MEAN,

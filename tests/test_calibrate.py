@@ -403,7 +403,8 @@ def test_row_means_are_target_means_of_the_frame_bit_for_bit():
     ColumnDerive) are target_means of pd.DataFrame(rows) to the bit: floats, ints, a
     None, a string that to_numeric reads and one it does not, a failed run, a metric no run
     has, two conditions and several runs each; a frame-only derive is not read on rows."""
-    from abm.explore import ColumnDerive, ExploreSpec, Target
+    from abm.core.columns import ColumnDerive
+    from abm.explore import ExploreSpec, Target
     from abm.studies.calibrate.simulator import derives_on_rows, row_means, target_means
 
     def extra(runs):

@@ -105,7 +105,8 @@ class CoinModel(mesa.Model):
 
     @classmethod
     def explore_spec(cls, quick=False):
-        from abm.explore import ColumnDerive, ExploreSpec, Target
+        from abm.core.columns import ColumnDerive
+        from abm.explore import ExploreSpec, Target
 
         return ExploreSpec(
             "",

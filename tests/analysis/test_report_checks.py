@@ -78,9 +78,9 @@ def test_every_tested_module_is_the_code_itself_not_an_old_paths_alias():
         assert importlib.import_module(f"abm.{old}").__name__ != f"abm.{old}"
         assert len((ROOT / "abm" / f"{old}.py").read_text().splitlines()) < 10
     # every module of the studies' packages is hashed: explore's six parts (P(truth)'s
-    # temperature among them), calibrate's six
+    # temperature among them), calibrate's seven (pyabc_parts among them)
     explore = _files("abm.studies.explore")
-    assert len(explore) == 7 and len(_files("abm.studies.calibrate")) == 7
+    assert len(explore) == 7 and len(_files("abm.studies.calibrate")) == 8
     assert any(path.name == "temperature.py" for path in explore)
 
 

@@ -13,17 +13,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from abm.core.columns import ColumnDerive
 from abm.studies.calibrate import noise_model as cn
 from abm.studies.calibrate.prior import _PILOT_KEY, _PPC_KEY, Prior, _one_reading_spec
-from abm.studies.explore import (
-    ALPHA,
-    ColumnDerive,
-    ExploreSpec,
-    Target,
-    _slug,
-    load_spec,
-    score,
-)
+from abm.studies.explore import ALPHA, ExploreSpec, Target, _slug, load_spec, score
 from abm.studies.explore.statistic import _metric
 
 
@@ -126,7 +119,7 @@ def row_means(
     spec: ExploreSpec, rows: Sequence[Mapping[str, Any]], n_points: int, targets: Sequence[Target]
 ) -> dict[str, float]:
     """:func:`target_means` of ``pd.DataFrame(rows)`` without the frame, for a spec with no
-    ``derive`` or a :class:`~abm.studies.explore.ColumnDerive` (the same bits: a column of
+    ``derive`` or a :class:`~abm.core.columns.ColumnDerive` (the same bits: a column of
     floats as it is, any other through pandas' ``to_numeric`` as the explorer reads it). A
     room particle's one mission costs about 1 ms; its frame and the end pattern derived on
     it cost 1.2 ms more."""

@@ -74,22 +74,6 @@ class Target:
 
 
 @dataclass(frozen=True)
-class ColumnDerive:
-    """A spec's ``derive`` written per run: ``columns(runs)`` returns the new columns (name
-    -> one value per run) from the runs' columns, ``runs[name]`` being a results table's
-    column or a numpy array. Called on a results table, it is a ``derive`` (the table with
-    the new columns after its own); a calibration's particle, whose one mission costs less
-    than a pandas frame of it, calls ``columns`` on plain arrays instead
-    (:func:`abm.studies.calibrate.simulator.target_means`)."""
-
-    columns: Callable[[Mapping[str, Any]], Mapping[str, Any]]
-
-    def __call__(self, runs: pd.DataFrame) -> pd.DataFrame:
-        extra = pd.DataFrame(dict(self.columns(runs)), index=runs.index)
-        return pd.concat([runs, extra], axis=1)
-
-
-@dataclass(frozen=True)
 class ExploreSpec:
     """A scenario's reading space and the paper's numbers to score it against."""
 
@@ -108,8 +92,7 @@ class ExploreSpec:
     max_steps: int | None = None
     #: a reading -> False to leave it out (e.g. options that only matter together)
     keep: Callable[[dict[str, Any]], bool] | None = None
-    #: the results table -> the same with derived metric columns the targets name (a
-    #: :class:`ColumnDerive` also derives them from plain arrays, without a frame)
+    #: the results table -> the same with derived metric columns the targets name
     derive: Callable[[pd.DataFrame], pd.DataFrame] | None = None
     #: the tables whose chi-squares the combined statistic sums (None: every table); a
     #: table read another way (Table 6 as one run) is scored but left out of the ranking
