@@ -142,12 +142,13 @@ def derives_on_rows(spec: ExploreSpec) -> bool:
 
 
 class _RowColumns(Mapping):
-    """Runs' rows read as columns (``cols[name]``: a numpy array, one value per run; a
-    name no row has: NaNs, as a frame's missing column reads), built on first use."""
+    """Runs' rows read as columns, as a frame of them reads (``cols[name]``: a numpy array,
+    one value per run, None where a row lacks it; a name no row has: KeyError), each
+    built on first use."""
 
     def __init__(self, rows: Sequence[Mapping[str, Any]]) -> None:
         self._rows = rows
-        self._names = list(dict.fromkeys(k for r in rows[:1] for k in r))
+        self._names = list(dict.fromkeys(k for r in rows for k in r))
         self._cache: dict[str, np.ndarray] = {}
 
     def values(self, name: str) -> list[Any]:
