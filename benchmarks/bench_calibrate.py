@@ -5,28 +5,30 @@ an estimate for a 64-core dask cluster.
     .venv/bin/python benchmarks/bench_calibrate.py [--population 32] [--generations 3]
         [--missions 1] [--workers 2] [--engine processes]
 
-How the 64-core figure is estimated: from this run, the cost of one simulation
-``t_sim = seconds x workers / simulations`` over the generations (the prior sample, which
-also starts the workers and imports pyabc in them, left out) and each generation's
-acceptance rate ``a``. pyabc's MappingSampler runs one
-job per particle, each simulating until it is accepted, so a generation on ``c`` cores
-takes at least ``simulations x t_sim / min(c, population)`` (perfect balance) and about
-``ceil(population / c) x t_sim x H(min(c, population)) / a`` where the slowest of the
-parallel jobs sets the pace (H the harmonic number: the expected maximum of that many
-geometric waiting times is about H / a draws). Both are printed; dask's own overhead
-(about a millisecond per task) is left out.
+How the other numbers of workers are estimated: from this run, the cost of one
+simulation ``t_sim = seconds x workers / simulations`` over the generations (the prior
+sample, which also starts the workers and imports pyabc in them, left out) and, per
+generation, the simulations each particle took until its acceptance (which do not depend on
+the workers). Each sampler's schedule of those is then replayed for ``c`` workers
+(:func:`abm.studies.calibrate.run.scheduled`): the jobs sampler gives each particle's
+simulations to one worker, in order, so a generation is as long as its busiest worker's
+and uses at most ``population`` workers; the streams sampler runs each particle's attempts
+side by side in waves, speculative attempts included. The replay takes every simulation
+as ``t_sim`` long and leaves out the engine's own overhead (about a millisecond a task on
+dask); both samplers' particles come out the same way (the first acceptance of a stream of
+independent attempts), so one run's attempts stand for either.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import tempfile
 import time
 from pathlib import Path
 
 from abm.calibrate import run_calibrate
+from abm.studies.calibrate.run import scheduled
 from analysis.calibration_report import CASES
 
 CORES = 64
@@ -39,6 +41,7 @@ def main() -> None:
     ap.add_argument("--missions", type=int, default=1)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--engine", default="processes")
+    ap.add_argument("--sampler", default="jobs", choices=("jobs", "streams"))
     args = ap.parse_args()
     case = next(c for c in CASES if c.scenario == "tracking")
     with tempfile.TemporaryDirectory() as tmp:
@@ -47,7 +50,7 @@ def main() -> None:
             "tracking", Path(tmp) / "cal", list(case.params), log=list(case.log),
             readings=case.readings, population=args.population, generations=args.generations,
             missions=args.missions, seed=1, engine=args.engine, workers=args.workers,
-            progress=True, predictive_draws=0,
+            progress=True, predictive_draws=0, sampler=args.sampler,
         )  # fmt: skip
         wall = time.perf_counter() - start
     gens = res.generations
@@ -63,15 +66,21 @@ def main() -> None:
         f"{t_sim * 1000:.0f} ms per simulation and worker in the generations"
     )
     print(gens.to_string(index=False, float_format="{:.3g}".format))
-    c = min(CORES, args.population)
-    ideal = sims * t_sim / c  # the prior sample included, at the generations' speed
-    rounds = math.ceil(args.population / CORES)
-    harmonic = sum(1 / k for k in range(1, c + 1))
-    paced = t_sim * rounds * (1 + sum(harmonic / max(a, 1e-9) for a in gens.acceptance_rate))
+    gens_attempts = [a for t, a, _ in res.attempts if t >= 0]
     print(
-        f"estimate on {CORES} dask cores: {ideal:.1f} s if perfectly balanced, about "
-        f"{paced:.1f} s paced by the slowest job of each generation"
+        f"seconds for the {len(gens_attempts)} generations at {t_sim * 1000:.0f} ms a "
+        "simulation, replayed for other numbers of workers (simulations run in brackets):"
     )
+    for cores in (args.workers, 8, CORES):
+        cells = []
+        for sampler in ("jobs", "streams"):
+            length = run = 0
+            for attempts in gens_attempts:
+                a, b = scheduled(attempts, cores, sampler)
+                length, run = length + a, run + b
+            cells.append(f"{sampler} {length * t_sim:.1f} s ({run})")
+        ideal = sum(map(sum, gens_attempts)) * t_sim / cores
+        print(f"  {cores:3d} workers: {', '.join(cells)}; perfectly balanced {ideal:.1f} s")
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ from abm.calibrate import (
     synthetic_targets,
 )
 from abm.cli import main
+from abm.core.errors import UsageError
 from abm.discover import find_boxes, run_discover
 from abm.explore import load_spec
 from abm.scenarios import resolve_model
@@ -460,3 +461,24 @@ def test_a_parameter_named_p_is_not_overwritten_by_the_p_value(tmp_path):
     assert 0.3 <= q05 <= q95 <= 0.9
     median = res.summary.set_index("name").loc["p", "q50"]
     assert post.p.min() <= median <= post.p.max()
+
+
+def test_the_streams_sampler_gives_one_posterior_on_any_engine_and_is_kept_on_resume(
+    tmp_path, capsys
+):
+    """--sampler streams: the same posterior serially and on 2 worker processes (each
+    particle's attempts seeded one by one), another draw than the jobs sampler's; a folder
+    made with one sampler is not resumed with the other."""
+    args = dict(readings=str(ROOM_TRUTH), population=8, generations=2, missions=1, seed=3,
+                progress=False, predictive_draws=0, figures=False)  # fmt: skip
+    runs = {}
+    for name, kw in {"serial": dict(engine="serial"), "two": dict(workers=2),
+                     "jobs": dict(engine="serial", sampler="jobs")}.items():  # fmt: skip
+        kw = {"sampler": "streams", **kw}
+        run_calibrate("leaving-room", tmp_path / name, ["eta=0.005:0.5"], log=["eta"],
+                      **args, **kw)  # fmt: skip
+        runs[name] = (tmp_path / name / "posterior.csv").read_bytes()
+    assert runs["serial"] == runs["two"] != runs["jobs"]
+    with pytest.raises(UsageError, match="sampler"):
+        run_calibrate("leaving-room", tmp_path / "serial", ["eta=0.005:0.5"], log=["eta"],
+                      **args, engine="serial")  # fmt: skip

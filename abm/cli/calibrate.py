@@ -64,6 +64,10 @@ def add_parser(sub: Any) -> None:
     ca.add_argument("--acceptor", choices=("stochastic", "distance"), default="stochastic",
                     help="stochastic (default): exact inference under the paper's noise; "
                     "distance: MedianEpsilon on chi2 / dof")  # fmt: skip
+    ca.add_argument("--sampler", choices=("jobs", "streams"), default="jobs",
+                    help="jobs (default): one job per particle; streams: each particle's "
+                    "attempts seeded one by one and run side by side, every worker busy "
+                    "(another posterior draw, the same on any number of workers)")  # fmt: skip
     ca.add_argument("--pilot", type=_bounded(2, 10_000), default=20,
                     help="missions per reading at the prior's centre that estimate our own "
                     "noise (default 20)")  # fmt: skip
@@ -102,7 +106,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             max_sims=args.max_sims, seed=seed, engine=args.engine, workers=args.workers,
             address=args.address, progress=not args.no_progress, overwrite=args.overwrite,
             source=None if args.targets is None else args.targets.name,
-            acceptor=args.acceptor, pilot=args.pilot,
+            acceptor=args.acceptor, pilot=args.pilot, sampler=args.sampler,
         )  # fmt: skip
     except KeyboardInterrupt:
         print(f"abm calibrate: interrupted; re-run the same command to resume (root seed "

@@ -49,6 +49,9 @@ class CalibrationResult:
     targets: list[Target]
     #: this call's sampling rounds: (generation, -1 the prior sample), simulations, seconds
     timings: list[tuple[int, int, float]] = field(default_factory=list)
+    #: the same rounds' simulations per particle (attempts until its acceptance) and the
+    #: sampler's waves (1 for the jobs sampler): what another number of workers would take
+    attempts: list[tuple[int, list[int], int]] = field(default_factory=list)
     #: where the targets come from: "paper" (the spec's own), or a targets file's name
     source: str = "paper"
     #: the posterior predictive check (None without predictive draws)

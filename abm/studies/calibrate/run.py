@@ -55,7 +55,13 @@ from abm.studies.explore import ExploreSpec, Target, load_spec
 # --------------------------------------------------------------------------- the sampler
 
 
-def _make_sampler(executor: Any, seed: int, progress: bool, out: Path):
+#: ``run_calibrate(sampler=...)``: one job per particle (the default), or attempt streams
+SAMPLERS = ("jobs", "streams")
+
+
+def _make_sampler(
+    executor: Any, seed: int, progress: bool, out: Path, sampler: str = "jobs", slots: int = 1
+):
     from pyabc.sampler import MappingSampler
 
     class SeededSampler(MappingSampler):
@@ -64,10 +70,16 @@ def _make_sampler(executor: Any, seed: int, progress: bool, out: Path):
         samplers reseed from the operating system), keeps every simulation it makes (for
         ``abm discover``) and gives up a job after :data:`MAX_TRIES` simulations or the
         remaining budget (the generation is then incomplete and pyabc stops). Each
-        round's simulations are written to ``out/simulations/`` as soon as it is sampled."""
+        round's simulations are written to ``out/simulations/`` as soon as it is sampled.
+        With ``sampler="streams"`` particle ``j`` is the first accepted of its own stream of
+        attempts instead, attempt ``k`` seeded from ``SeedSequence(seed, spawn_key=(t + 1,
+        j, k))`` alone (:func:`_stream_attempts`), so that attempts of one particle can run
+        side by side and every worker is kept busy."""
 
         def __init__(self) -> None:
             super().__init__(map_=executor.map if executor is not None else map)
+            self.streams = sampler == "streams"
+            self.slots = slots
             self.seed = seed
             self.progress = progress
             self.records: list[dict[str, Any]] = []
@@ -79,9 +91,13 @@ def _make_sampler(executor: Any, seed: int, progress: bool, out: Path):
         ):
             start = time.perf_counter()
             cap = MAX_TRIES if not math.isfinite(max_eval) else max(1, min(MAX_TRIES, max_eval))
-            jobs = [((t + 1, j), int(cap)) for j in range(n)]
-            fn = functools.partial(_job, self.pickle(simulate_one), self.seed)
-            results = list(self.map_(fn, jobs))
+            if self.streams:
+                results, waves = _streams(self.map_, self.pickle(simulate_one), self.seed, t, n,
+                                          int(cap), self.slots)  # fmt: skip
+            else:
+                jobs = [((t + 1, j), int(cap)) for j in range(n)]
+                fn = functools.partial(_job, self.pickle(simulate_one), self.seed)
+                results, waves = list(self.map_(fn, jobs)), 1
             sample = self._create_empty_sample()
             evals, ok = 0, True
             for part, count, accepted in results:
@@ -93,7 +109,8 @@ def _make_sampler(executor: Any, seed: int, progress: bool, out: Path):
             sample.ok = ok
             seconds = time.perf_counter() - start
             record = {"t": t, "particles": sample.all_particles, "seconds": seconds,
-                      "simulations": evals}  # fmt: skip
+                      "simulations": evals, "attempts": [c for _, c, _ in results],
+                      "waves": waves}  # fmt: skip
             _store_generation(out, record)
             self.records.append(record)
             if self.progress:
@@ -137,6 +154,101 @@ def _job(simulate_one: bytes, seed: int, job: tuple[tuple[int, int], int]):
     return sample, cap, False
 
 
+def _streams(map_, simulate_one: bytes, seed: int, t: int, n: int, cap: int, slots: int):
+    """The ``streams`` sampler's generation: particle ``j`` is the first accepted attempt of
+    its stream ``(t + 1, j, k)``, ``k = 0, 1, ...`` (at most ``cap``). Each wave gives every
+    particle still without one ``ceil(max(slots, active) / active)`` attempts of its stream,
+    dealt into one task a worker (``slots`` tasks); attempts after a
+    particle's first acceptance are left out and not counted, so the result is the same for
+    any ``slots``. Returns per particle (its attempts' sample, their count, accepted) and
+    the waves run."""
+    from pyabc.population import Sample
+
+    fn = functools.partial(_stream_attempts, simulate_one, seed, t)
+    tried: list[list[Any]] = [[] for _ in range(n)]  # each particle's attempts 0, 1, ...
+    first: dict[int, int] = {}  # particle -> its first accepted attempt
+    active, waves = list(range(n)), 0
+    while active:
+        width = -(-max(slots, len(active)) // len(active))
+        tasks = [(j, k) for j in active for k in range(len(tried[j]), len(tried[j]) + width)
+                 if k < cap]  # fmt: skip
+        chunks = [tasks[i::slots] for i in range(min(slots, len(tasks)))]  # one a worker
+        finished = sorted(r for chunk in map_(fn, chunks) for r in chunk)
+        for j, k, particle in finished:
+            if len(tried[j]) == k and j not in first:  # in order; none after an acceptance
+                tried[j].append(particle)
+                if particle.accepted:
+                    first[j] = k
+        waves += 1
+        active = [j for j in active if j not in first and len(tried[j]) < cap]
+    out = []
+    for j in range(n):
+        sample = Sample(record_rejected=True)
+        for particle in tried[j]:
+            sample.append(particle)
+        out.append((sample, len(tried[j]), j in first))
+    return out, waves
+
+
+def _stream_attempts(simulate_one: bytes, seed: int, t: int, tasks: list[tuple[int, int]]):
+    """Attempts of the ``streams`` sampler (in a worker), each ``(j, k)`` seeding numpy and
+    random from ``SeedSequence(seed, spawn_key=(t + 1, j, k))`` and simulating once;
+    returns their (j, k, particle). The unpickled ``simulate_one`` is kept for the
+    generation's other attempts."""
+    fn = _loaded(simulate_one)
+    out = []
+    for j, k in tasks:
+        ss = np.random.SeedSequence(seed, spawn_key=(t + 1, j, k))
+        np.random.seed(ss.generate_state(4))  # noqa: NPY002 (pyabc draws from the global state)
+        random.seed(int(ss.generate_state(1, np.uint64)[0]))
+        out.append((j, k, fn()))
+    return out
+
+
+def scheduled(attempts: Sequence[int], workers: int, sampler: str) -> tuple[int, int]:
+    """What one generation whose particles took ``attempts`` simulations each would take on
+    ``workers`` workers, in simulations of equal cost: (its length, the simulations run).
+    ``jobs``: each particle a job, given in order to the first free worker (the executors'
+    maps do), so the length is the busiest worker's; ``streams``: the waves of
+    :func:`_streams`, each as long as its tasks over the workers, its speculative attempts
+    after an acceptance run too."""
+    import heapq
+
+    workers = check_int("workers", workers, low=1, high=10**6)
+    if sampler == "jobs":
+        loads = [0] * workers
+        for n in attempts:
+            heapq.heappush(loads, heapq.heappop(loads) + n)
+        return max(loads), sum(attempts)
+    done = [0] * len(attempts)
+    active = [j for j, n in enumerate(attempts) if n > 0]
+    length = run = 0
+    while active:
+        width = -(-max(workers, len(active)) // len(active))
+        tasks = len(active) * width
+        length, run = length + -(-tasks // workers), run + tasks
+        for j in active:
+            done[j] += width
+        active = [j for j in active if done[j] < attempts[j]]
+    return length, run
+
+
+_LOADED: dict[bytes, Any] = {}
+
+
+def _loaded(simulate_one: bytes) -> Any:
+    """``simulate_one`` unpickled once per worker and generation (keyed by its digest)."""
+    import hashlib
+
+    import cloudpickle
+
+    key = hashlib.blake2b(simulate_one, digest_size=16).digest()
+    if key not in _LOADED:
+        _LOADED.clear()
+        _LOADED[key] = cloudpickle.loads(simulate_one)
+    return _LOADED[key]
+
+
 def run_calibrate(
     scenario: str,
     out: str | Path,
@@ -163,6 +275,7 @@ def run_calibrate(
     source: str | None = None,
     acceptor: str = "stochastic",
     pilot: int = 20,
+    sampler: str = "jobs",
 ) -> CalibrationResult:
     """ABC-SMC of ``params`` (``name=low:high``) under the chosen readings; resumable.
 
@@ -182,6 +295,12 @@ def run_calibrate(
     noise model, MedianEpsilon down to ``min_eps``). ``pilot`` missions per reading at the
     prior's centre estimate our own noise (:mod:`~abm.studies.calibrate.noise_model`). The summary's
     ``settled`` row says whether the posterior predictive check agrees.
+
+    ``sampler``: ``"jobs"`` (one job per particle, simulating until it is accepted: a
+    generation uses at most ``population`` workers and waits for its slowest job) or
+    ``"streams"`` (each particle's attempts seeded one by one, run side by side so that
+    every worker is busy, as many workers as the engine has). Each gives the same posterior
+    on any number of workers; the two differ from each other (other draws).
     """
     import pyabc
 
@@ -208,6 +327,8 @@ def run_calibrate(
     pilot = check_int("pilot", pilot, low=2, high=10_000)
     if acceptor not in cn.ACCEPTORS:
         raise UsageError(f"acceptor: must be one of {list(cn.ACCEPTORS)}; got {acceptor!r}")
+    if sampler not in SAMPLERS:
+        raise UsageError(f"sampler: must be one of {list(SAMPLERS)}; got {sampler!r}")
     kept = cn.kept_targets(spec, targets)
     if not kept:
         raise UsageError("targets: every target is declared dependent; none is left to score")
@@ -227,6 +348,7 @@ def run_calibrate(
         "seed": seed,
         "acceptor": acceptor,
         "pilot": pilot,
+        **({} if sampler == "jobs" else {"sampler": sampler}),  # older folders: jobs
     }
     _check_config(out, config, overwrite, clear=False)  # refused before anything is made
     models = [
@@ -243,7 +365,7 @@ def run_calibrate(
     url = f"sqlite:///{out / DB}"
     with open_executor(engine, workers=workers, address=address, model_ref=None) as (
         executor,
-        _slots,
+        slots,
     ):
         # the engine is up: the run starts; one writer at a time (abc.db is not shared)
         with writing(out, "calibration"):
@@ -261,7 +383,9 @@ def run_calibrate(
             )
             for m in models:
                 m.noise = noise
-            sampler = _make_sampler(executor if engine != "serial" else None, seed, progress, out)
+            sampler = _make_sampler(
+                executor if engine != "serial" else None, seed, progress, out, sampler, slots
+            )
             if stochastic:
                 kw = {"acceptor": cn.acceptor(), "eps": cn.temperature(generations)}
                 dist, x0 = cn.kernel(noise), dict(zip(noise.labels, noise.paper, strict=True))
@@ -287,6 +411,7 @@ def run_calibrate(
                 max_sims, sampler.exhausted, stochastic,
             )  # fmt: skip
             result.timings = [(r["t"], r["simulations"], r["seconds"]) for r in sampler.records]
+            result.attempts = [(r["t"], r["attempts"], r["waves"]) for r in sampler.records]
             result.failed = failed_runs(sampler.records)
             if result.failed:
                 result.first_error = first_failure(models, sampler.records)
