@@ -27,8 +27,15 @@ if [ ! -x .venv/bin/python ]; then
   echo "bootstrap: creating .venv with $PY ($("$PY" --version))"
   "$PY" -m venv .venv
 fi
-.venv/bin/python -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
-.venv/bin/python -m pip install --quiet -e ".[all]"
+# pip runs again only when pyproject.toml (the dependencies, the entry points) changed since
+# the last install here (the package is installed editable: its code needs no reinstall);
+# remove .venv/bootstrap-stamp to force it.
+stamp=$(.venv/bin/python -c 'import hashlib, sys; print(hashlib.sha256(open("pyproject.toml", "rb").read()).hexdigest(), sys.version)')
+if [ "$(cat .venv/bootstrap-stamp 2>/dev/null)" != "$stamp" ]; then
+  .venv/bin/python -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
+  .venv/bin/python -m pip install --quiet -e ".[all]"
+  echo "$stamp" > .venv/bootstrap-stamp
+fi
 # Compile the numba kernels now (into __pycache__), not in the first report or test run.
 .venv/bin/python -m abm.warmup || echo "bootstrap: kernel warm-up failed; they compile on first use" >&2
 # The browser tests (tests/viz) drive Debian's Chromium through Playwright; a test tool's
