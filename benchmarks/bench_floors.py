@@ -80,6 +80,7 @@ import mesa
 import numpy as np
 from numba import njit
 
+from abm.bitgen import next_double, next_double_address
 from models.leaving_room import LeavingRoomModel
 from models.leaving_room import kernel as RK
 from models.zero_sum import ZeroSumGameModel
@@ -150,9 +151,11 @@ def floor_loop(uniforms, eta, pay_a, pay_b, map_a, map_b, rmap_a, rmap_b, tr_a, 
 
 
 @njit(cache=True, error_model="numpy")
-def room_floor_loop(rng, n_games, eta, start, traits, payoffs, seconds):
+def room_floor_loop(fn, state, n_games, eta, start, traits, payoffs, seconds):
     """The room's floor: n_games evacuations of Algorithm 3, seconds[g] = game g's length;
-    returns the robot-seconds played (traits updated in place)."""
+    returns the robot-seconds played (traits updated in place). The draws are a Generator's,
+    through its next_double (``fn``, ``state``: abm.bitgen.next_double_address, as the
+    model's kernel draws them: no Generator to type and unbox at the call)."""
     pos = start.copy()
     inside = np.ones(3, dtype=np.bool_)
     chosen = np.zeros(3, dtype=np.int64)
@@ -168,7 +171,7 @@ def room_floor_loop(rng, n_games, eta, start, traits, payoffs, seconds):
             for i in range(3):  # line 5, eq. (32)
                 if inside[i]:
                     p = 0.5 * (1.0 + math.tanh(0.5 * (traits[i, 0] - traits[i, 1])))
-                    chosen[i] = 0 if rng.random() < p else 1
+                    chosen[i] = 0 if next_double(fn, state) < p else 1
             for i in range(3):  # robots 1, 2, 3 in turn
                 if not inside[i]:
                     continue
@@ -300,8 +303,8 @@ def leaving_room(games: int, repeats: int) -> None:
     def floor():
         rng = np.random.default_rng(seed)  # model.rng's stream for this seed
         t = time.process_time()
-        n = room_floor_loop(rng, games, model.eta, room.start, room.initial_traits.copy(),
-                            room.payoffs, seconds)  # fmt: skip
+        n = room_floor_loop(*next_double_address(rng), games, model.eta, room.start,
+                            room.initial_traits.copy(), room.payoffs, seconds)  # fmt: skip
         return time.process_time() - t, n
 
     # rows for every second of the run, allocated once (a collector grown to them on every

@@ -52,6 +52,9 @@ class RoomRobot(PersonalityAgent, ContinuousSpaceAgent):
     (``model.room``), which the compiled Algorithm 3 plays: ``position`` (the space's row),
     the traits, ``chosen`` (this second's action), ``last_action``, ``in_room``,
     ``exit_time`` and ``actions`` (this game's, line 17) read and write it.
+
+    ``traits`` (checked, copied) or ``trait_row`` (a row of an array already checked and on
+    the simplex, viewed: the model passes its rows of ``room.traits``) give the traits.
     """
 
     trait_names = TRAIT_NAMES
@@ -64,13 +67,14 @@ class RoomRobot(PersonalityAgent, ContinuousSpaceAgent):
         payoff: np.ndarray,
         start: np.ndarray,
         *,
-        traits: np.ndarray,
+        traits: np.ndarray | None = None,
+        trait_row: np.ndarray | None = None,
     ) -> None:
         self.index = number - 1
         self._ints = model.room.ints[self.index]  # I_* columns of this robot
         # The traits come on the simplex (the model normalised all three rows at once, eq. 4):
         # stored as given, then kept there (normalized) like any normalised agent's.
-        super().__init__(space, model, traits=traits, normalized=False)
+        super().__init__(space, model, traits=traits, trait_row=trait_row, normalized=False)
         self.normalized = True
         self.number = number
         self.payoff = np.asarray(payoff, dtype=float)

@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numba import njit, objmode
 
+from abm.bitgen import next_double, next_double_address
 from abm.choice import LogisticRule
 from abm.kernels import KEEPS_RUNTIME, NO_REFCOUNTS
 
@@ -146,10 +147,11 @@ class Room:
         stops early when the run ends or a buffer is full (grow and call again). Returns the
         seconds played and the rows filled."""
         self.ensure_room()
+        fn, state = next_double_address(rng)  # its BitGenerator's draws, without typing rng
         return play_seconds(
-            rng, self.positions, self.traits, self.start, self.initial_traits, self.payoffs,
-            self.params, self.ints, self.clock, self.log, self.games, model_rows, agents,
-            n_seconds, step, self.draws,
+            fn, state, self.positions, self.traits, self.start, self.initial_traits,
+            self.payoffs, self.params, self.ints, self.clock, self.log, self.games, model_rows,
+            agents, n_seconds, step, self.draws,
         )  # fmt: skip
 
     def play_drawn(
@@ -451,14 +453,15 @@ def play_drawn_second(
 
 @njit(**NO_REFCOUNTS)
 def play_seconds(
-    rng, pos, traits, start, initial, payoffs, params, ints, clock, log, games, rows, blocks, n,
-    step, draws,
+    fn, state, pos, traits, start, initial, payoffs, params, ints, clock, log, games, rows,
+    blocks, n, step, draws,
 ) -> tuple[int, int]:  # fmt: skip
     """Up to n seconds of Algorithm 3 (lines 5-20) after the run's ``step``-th, a game ending
     when the room is empty or at max_seconds; the collected seconds (see _whole_second) go
     into rows[k], blocks[k], k = 0, 1, ... Stops early when the run ends, or when rows, the
     log or the games table is full. Returns the seconds played and the rows filled.
-    ``draws`` (N_ROBOTS long) is work space for a second's draws."""
+    ``draws`` (N_ROBOTS long) is work space for a second's draws; ``fn`` and ``state`` are
+    the model Generator's next_double and its state (``abm.bitgen.next_double_address``)."""
     done, filled = 0, 0
     while done < n and clock[C_RUNNING]:
         if filled == len(rows) or clock[C_N_FINISHED] == len(games):
@@ -471,7 +474,7 @@ def play_seconds(
         k = 0
         for i in range(N_ROBOTS):
             if ints[i, I_IN_ROOM]:
-                draws[k] = rng.random()  # model.rng's stream, as rng.random() in Python
+                draws[k] = next_double(fn, state)  # model.rng's stream, as rng.random()
                 k += 1
         done += 1
         if _whole_second(

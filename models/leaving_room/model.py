@@ -190,21 +190,17 @@ class LeavingRoomModel(ScenarioModel):
             dimensions.copy(), torus=False, random=self.random, n_agents=N_ROBOTS
         )
         self.room.traits[...] = normalized  # eq. (4) once more (_check_parameters)
-        #: The robots as an AgentSet (in the order 1, 2, 3) and as a plain list.
-        self.swarm = RoomRobot.create_agents(
-            self,
-            N_ROBOTS,
-            self.space,
-            [1, 2, 3],
-            list(self.room.payoffs),
-            list(self.start_positions),
-            traits=list(self.room.traits),
-        )
-        self.robots: list[RoomRobot] = self.swarm.to_list()
         #: The swarm's traits, one [walk, wait] row per robot; each robot views its row.
         self.traits = self.room.traits
-        for robot, row in zip(self.robots, self.traits, strict=True):
-            robot.bind_traits(row)
+        #: The robots as a plain list and as an AgentSet (in the order 1, 2, 3): made one
+        #: by one (Mesa's ``create_agents`` would check the traits a second time and copy
+        #: them before each robot's row is bound to the room's array)
+        self.robots: list[RoomRobot] = [
+            RoomRobot(self, self.space, k + 1, self.room.payoffs[k], self.start_positions[k],
+                      trait_row=self.traits[k])
+            for k in range(N_ROBOTS)
+        ]  # fmt: skip
+        self.swarm = mesa.agent.AgentSet(self.robots, random=self.random)
         self.room.positions = self.space.agent_positions  # row i is robot i + 1's position
         self.room.positions[...] = self.start_positions  # in the space's bounds, by their make
         if not all(
