@@ -361,7 +361,10 @@ def _lost_worker(exc: BaseException) -> bool:
 class _Chunker:
     """Cuts the pending runs into chunks: of ``size`` runs, or (``size`` None) of about
     ``CHUNK_SECONDS`` of work each, judged from the runs done so far (the first chunks
-    hold one run), and never so large near the end that a worker would sit idle."""
+    hold one run), and never so large near the end that a worker would sit idle (with one
+    slot no worker can: the rest is one chunk, within ``CHUNK_SECONDS`` and ``MAX_CHUNK``;
+    halving it for nobody cost the report's search a Parquet chunk, packed and read back,
+    per halving: 642 -> 319 chunks, 5-8 s of its 41-51 s of CPU)."""
 
     def __init__(self, runs: list[int], size: int | None, slots: int):
         self.runs, self.size, self.slots = runs, size, slots
@@ -381,7 +384,7 @@ class _Chunker:
         size = self.size
         if size is None:
             per_run = max(self.seconds / self.done, 1e-6) if self.done else math.inf
-            fair = math.ceil(self.left / (2 * self.slots))
+            fair = self.left if self.slots == 1 else math.ceil(self.left / (2 * self.slots))
             size = max(1, min(int(CHUNK_SECONDS / per_run), MAX_CHUNK, fair))
         chunk = self.runs[self.pos : self.pos + size]
         self.pos += len(chunk)
