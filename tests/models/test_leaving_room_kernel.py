@@ -212,7 +212,10 @@ def test_robots_read_and_write_their_row_of_the_room():
     assert r2.index == 1 and r2.in_room and r2.exit_time is None and r2.last_action is None
     m.play_second([WALK, WAIT, WALK])
     assert r2.actions == [WAIT] and r2.last_action == WAIT and r2.action_name == "wait"
-    assert np.shares_memory(r2.position, m.room.positions)
+    for i, robot in enumerate(m.robots):  # each robot views its own rows, in the order 1, 2, 3
+        assert robot.number == i + 1 and list(m.swarm)[i] is robot
+        assert np.shares_memory(robot.position, m.room.positions[i])
+        assert np.shares_memory(robot.traits, m.traits[i]) and m.traits is m.room.traits
     r2.in_room = False
     assert m.room.ints[1, K.I_IN_ROOM] == 0 and m.n_in_room == 2
     r2.position = np.array([1.0, 1.0])
