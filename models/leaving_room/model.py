@@ -203,9 +203,9 @@ class LeavingRoomModel(ScenarioModel):
         self.swarm = mesa.agent.AgentSet(self.robots, random=self.random)
         self.room.positions = self.space.agent_positions  # row i is robot i + 1's position
         self.room.positions[...] = self.start_positions  # in the space's bounds, by their make
-        # robot i's position is row space._agent_to_index[robot] of agent_positions (Mesa's
-        # ContinuousSpaceAgent.position): the rows must be 0, 1, 2
-        if [self.space._agent_to_index[r] for r in self.robots] != [0, 1, 2]:
+        if not all(
+            np.shares_memory(r.position, self.room.positions[i]) for i, r in enumerate(self.robots)
+        ):
             raise RuntimeError("the space must hold the robots' positions in the order 1, 2, 3")
 
         #: One model row and one block of agent rows per second, in preallocated arrays.
