@@ -232,11 +232,15 @@ class Seam:
 
 @functools.cache
 def project_modules() -> tuple[Module, ...]:
-    """Every scanned file, parsed (once per session)."""
+    """Every scanned file, parsed (once per session); not those under a hidden folder,
+    which git ignores or never holds (``benchmarks/.baseline/``: an earlier revision's tree,
+    extracted by the benchmarks)."""
     modules = []
     for top in SCANNED:
         for path in sorted((ROOT / top).rglob("*.py")):
             rel = path.relative_to(ROOT)
+            if any(part.startswith(".") for part in rel.parts):
+                continue
             parts = list(rel.with_suffix("").parts)
             name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
             modules.append(_parse(name, rel, path.read_text(encoding="utf-8")))
