@@ -440,7 +440,7 @@ def test_sweeps_in_a_reuse_pool_block_share_one_pool_and_a_broken_one_is_replace
 
 
 def test_default_chunks_halve_the_rest_for_several_workers_and_not_for_one():
-    from abm.studies.sweep.runner import CHUNK_SECONDS, _Chunker
+    from abm.studies.sweep.runner import CHUNK_SECONDS, SMALL_REST_SECONDS, _Chunker
 
     def sizes(slots: int, n: int, per_run: float) -> list[int]:
         chunks, out = _Chunker(list(range(n)), None, slots), []
@@ -449,10 +449,13 @@ def test_default_chunks_halve_the_rest_for_several_workers_and_not_for_one():
             chunks.observe(len(c), per_run * len(c))
         return out
 
-    # the first chunk holds one run (nothing timed yet); then, with one slot, the rest at
-    # once, as no worker waits; with two, half of what is left per slot, so none sits idle
+    # the first chunk holds one run (nothing timed yet); then, with one slot, a small rest
+    # at once, as no worker waits; with two, half of what is left per slot, so none idles
     assert sizes(1, 12, 0.01) == [1, 11]
     assert sizes(2, 12, 0.01) == [1, 3, 2, 2, 1, 1, 1, 1]
-    # one slot still keeps a chunk to about CHUNK_SECONDS of work (little lost to a kill)
+    # one slot keeps a chunk to about CHUNK_SECONDS of work (little lost to a kill) and
+    # halves a rest of more than SMALL_REST_SECONDS (the memory a chunk holds stays small)
     big = sizes(1, 1000, 0.1)
     assert big[0] == 1 and max(big) == int(CHUNK_SECONDS / 0.1) and sum(big) == 1000
+    assert big[-3:] == [10, 5, 4] and 4 * 0.1 <= SMALL_REST_SECONDS < 9 * 0.1
+    assert sizes(1, 630, 0.0035)[:3] == [1, 315, 157]

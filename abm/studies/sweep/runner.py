@@ -38,6 +38,8 @@ from abm.studies.sweep.storage import (
 #: kill), at most MAX_CHUNK runs.
 CHUNK_SECONDS = 2.0
 MAX_CHUNK = 1000
+#: With one slot, a rest of at most this much work is one chunk (see _Chunker).
+SMALL_REST_SECONDS = CHUNK_SECONDS / 4
 
 GUARD_HINT = (
     'if this is a script, start the sweep under `if __name__ == "__main__":` '
@@ -361,10 +363,11 @@ def _lost_worker(exc: BaseException) -> bool:
 class _Chunker:
     """Cuts the pending runs into chunks: of ``size`` runs, or (``size`` None) of about
     ``CHUNK_SECONDS`` of work each, judged from the runs done so far (the first chunks
-    hold one run), and never so large near the end that a worker would sit idle (with one
-    slot no worker can: the rest is one chunk, within ``CHUNK_SECONDS`` and ``MAX_CHUNK``;
-    halving it for nobody cost the report's search a Parquet chunk, packed and read back,
-    per halving: 642 -> 319 chunks, 5-8 s of its 41-51 s of CPU)."""
+    hold one run), and never so large near the end that a worker would sit idle. With one
+    slot no worker can, but halving keeps a big sweep's chunks, and the memory they hold
+    while packed, small; a rest of at most ``SMALL_REST_SECONDS`` of work is one chunk (the
+    report's search, 157 sweeps of 12 quick missions: 642 -> 319 Parquet chunks, each packed
+    and read back, 5-8 s of its 41-51 s of CPU)."""
 
     def __init__(self, runs: list[int], size: int | None, slots: int):
         self.runs, self.size, self.slots = runs, size, slots
@@ -384,7 +387,9 @@ class _Chunker:
         size = self.size
         if size is None:
             per_run = max(self.seconds / self.done, 1e-6) if self.done else math.inf
-            fair = self.left if self.slots == 1 else math.ceil(self.left / (2 * self.slots))
+            fair = math.ceil(self.left / (2 * self.slots))
+            if self.slots == 1 and self.left * per_run <= SMALL_REST_SECONDS:
+                fair = self.left  # one more chunk would cost more than halving buys
             size = max(1, min(int(CHUNK_SECONDS / per_run), MAX_CHUNK, fair))
         chunk = self.runs[self.pos : self.pos + size]
         self.pos += len(chunk)
