@@ -21,7 +21,14 @@ from abm.core.model import build_model
 from abm.core.validation import check_bool, check_choice, check_int
 from abm.studies.sweep.codec import LAYOUT
 from abm.studies.sweep.design import Design, Sweep
-from abm.studies.sweep.executors import ENGINES, OK, execute, open_executor, run_chunk
+from abm.studies.sweep.executors import (
+    ENGINES,
+    OK,
+    SerialExecutor,
+    execute,
+    open_executor,
+    run_chunk,
+)
 from abm.studies.sweep.reading import read_results
 from abm.studies.sweep.storage import (
     check_manifest,
@@ -286,7 +293,9 @@ def run_and_pack(task: ChunkTask, run_ids: list[int]):
 
 
 def _drive(executor, slots, sweep, pending, where, chunk_size, summary, bar) -> None:
-    """Keep two chunks per slot in flight; store each as it finishes; fill ``summary``.
+    """Keep two chunks per slot in flight (one on the serial engine, which runs a chunk as
+    it is handed out: a second one would be cut before the first is timed); store each as
+    it finishes; fill ``summary``.
     A chunk that cannot be written (a full disk) stops the sweep: the rest is not run.
     ``where``: the folder, its digest and its layout."""
     out, digest, layout = where
@@ -310,7 +319,8 @@ def _drive(executor, slots, sweep, pending, where, chunk_size, summary, bar) -> 
         return True
 
     try:
-        while len(in_flight) < 2 * slots and submit_next():
+        ahead = 1 if isinstance(executor, SerialExecutor) else 2 * slots
+        while len(in_flight) < ahead and submit_next():
             pass
         while in_flight:
             finished, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
