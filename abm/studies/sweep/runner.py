@@ -375,9 +375,8 @@ class _Chunker:
     ``CHUNK_SECONDS`` of work each, judged from the runs done so far (the first chunks
     hold one run), and never so large near the end that a worker would sit idle. With one
     slot no worker can, but halving keeps a big sweep's chunks, and the memory they hold
-    while packed, small; a rest of at most ``SMALL_REST_SECONDS`` of work is one chunk (the
-    report's search, 157 sweeps of 12 quick missions: 642 -> 319 Parquet chunks, each packed
-    and read back, 5-8 s of its 41-51 s of CPU)."""
+    while packed, small; a rest of at most ``SMALL_REST_SECONDS`` of work is one chunk (a
+    sweep of 12 quick missions: 6 -> 2 Parquet chunks, each packed and read back)."""
 
     def __init__(self, runs: list[int], size: int | None, slots: int):
         self.runs, self.size, self.slots = runs, size, slots
