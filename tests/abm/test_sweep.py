@@ -459,3 +459,14 @@ def test_default_chunks_halve_the_rest_for_several_workers_and_not_for_one():
     assert big[0] == 1 and max(big) == int(CHUNK_SECONDS / 0.1) and sum(big) == 1000
     assert big[-3:] == [10, 5, 4] and 4 * 0.1 <= SMALL_REST_SECONDS < 9 * 0.1
     assert sizes(1, 630, 0.0035)[:3] == [1, 315, 157]
+
+
+def test_a_small_serial_sweep_is_its_first_run_then_the_rest_in_one_chunk(tmp_path):
+    # the serial engine runs a chunk as it is handed out: one in flight, so the second
+    # chunk is cut once the first is timed (not before, at one run)
+    sweep = Sweep(ToyModel, {"x": [0, 1, 2, 3]}, replications=3, seed=7)
+    summary = run_sweep(sweep, tmp_path, engine="serial", progress=False)
+    assert summary.ran == 12
+    names = sorted(p.name[:23] for p in (tmp_path / "runs").glob("chunk-*.parquet"))
+    assert names == ["chunk-00000000-00000000", "chunk-00000001-00000011"]
+    assert sorted(read_results(tmp_path).run_id) == list(range(12))
